@@ -24,7 +24,7 @@ from bipedjax.config import Config
 from bipedjax.population import population_terms
 from bipedjax.rollout import _check_weights
 
-__all__ = ["fitness", "objective_terms", "fitness_fn", "BLOCK"]
+__all__ = ["fitness", "objective_terms", "fitness_fn", "FitnessFn", "BLOCK"]
 
 #: Members are evaluated in whole blocks of this many lanes (padding with zeros).
 BLOCK = 8
@@ -69,8 +69,100 @@ def fitness(weights, config: Config = Config()) -> jax.Array:
     return objective_terms(weights, config)[..., 0]
 
 
+def _fitness_data(weights: jax.Array, c: dict, static: tuple[int, int, str]) -> jax.Array:
+    """E for (..., D) weights with the config as arrays ``c`` (Config.arrays())."""
+    w = jnp.asarray(weights, jnp.float32)
+    q = static[1]
+    dim = 5 * q + (q + 1) * 4
+    if w.ndim == 0 or w.shape[-1] != dim:
+        raise ValueError(f"weights: last axis must have length D = {dim} (hidden = {q}), "
+                         f"got shape {tuple(w.shape)}")
+    return _terms_flat(w.reshape((-1, dim)), c, static)[:, 0].reshape(w.shape[:-1])
+
+
 @functools.lru_cache(maxsize=None)
-def fitness_fn(config: Config = Config()):
+def _batch_invariant(static: tuple[int, int, str]):
+    """``f(x, c)``: :func:`_fitness_data` with the runs-flattening vmap rule and a VJP."""
+    plain = functools.partial(_fitness_data, static=static)
+
+    @custom_batching.custom_vmap
+    def batched(x, c):
+        return plain(x, c)
+
+    @batched.def_vmap
+    def _flatten_runs(axis_size, in_batched, x, c):
+        x_b, c_b = in_batched
+        if any(jax.tree.leaves(c_b)):  # a batch of configs: the plain batching rule
+            axes = (0 if x_b else None, jax.tree.map(lambda b: 0 if b else None, c_b))
+            return jax.vmap(plain, in_axes=axes, axis_size=axis_size)(x, c), True
+        if not x_b:
+            return batched(x, c), False
+        return batched(x.reshape((-1, x.shape[-1])), c).reshape(x.shape[:-1]), True
+
+    @jax.custom_vjp
+    def f(x, c):
+        return batched(x, c)
+
+    def fwd(x, c):
+        # symbolic zeros: differentiate the config only when asked to, so that the weights'
+        # gradient is exactly jax.grad(fitness)'s (the same backward program)
+        if any(p.perturbed for p in jax.tree.leaves(c)):
+            return jax.vjp(plain, x.value, jax.tree.map(lambda p: p.value, c))
+        cv = jax.tree.map(lambda p: p.value, c)
+        return jax.vjp(lambda xx: plain(xx, cv), x.value)
+
+    def bwd(pullback, g):
+        cts = pullback(g)
+        return cts if len(cts) == 2 else (cts[0], None)
+
+    f.defvjp(fwd, bwd, symbolic_zeros=True)
+    return f
+
+
+@jax.tree_util.register_pytree_node_class
+class FitnessFn:
+    """``fn((..., D)) -> (...,)``: the objective E (eq. 11) of one configuration.
+
+    The callable :func:`fitness_fn` returns. It is a pytree: its leaves are the float
+    config values (``arrays``, the dict of :meth:`Config.arrays` as float32 JAX scalars),
+    its static part the shape-setting ``(n_samples, hidden, accel)``. The optimizers
+    (:func:`bipedjax.optimizers.base.split_fn`) pass the leaves to their compiled programs
+    as arguments, so the config is data there, as in a direct :func:`fitness` call:
+
+    * XLA cannot constant-fold the config into the arithmetic, which with the XLA CPU
+      flags of :mod:`bipedjax.xla_setup` changed the last bits of E in "ad" mode against
+      a direct call (measured: 1 of 60 members); the optimizers see exactly the numbers
+      :func:`fitness` gives;
+    * configs that differ only in float values (``lam``, ``h_ref``, masses, ...) share
+      one compiled program.
+
+    Under ``jax.vmap`` the runs are flattened into one population (see :func:`fitness_fn`).
+
+    Attributes:
+      arrays: dict of () / (4,) float32 arrays, the traced config.
+      static: ``(n_samples, hidden, accel)``.
+    """
+
+    def __init__(self, arrays: dict, static: tuple[int, int, str]):
+        self.arrays = arrays
+        self.static = static
+
+    def __call__(self, x: jax.Array) -> jax.Array:
+        return _batch_invariant(self.static)(x, self.arrays)
+
+    def tree_flatten(self):
+        return (self.arrays,), self.static
+
+    @classmethod
+    def tree_unflatten(cls, static, children):
+        return cls(children[0], static)
+
+    def __repr__(self) -> str:
+        return f"FitnessFn(static={self.static})"
+
+
+@functools.lru_cache(maxsize=None)
+def fitness_fn(config: Config = Config()) -> FitnessFn:
     """``fn((NP, D)) -> (NP,)`` for the optimizers: :func:`fitness` bound to a config.
 
     The optimizers batch R independent runs with ``jax.vmap``. Under a plain vmap the
@@ -81,31 +173,11 @@ def fitness_fn(config: Config = Config()):
     one population of R * NP members, along which :func:`fitness` is batch-invariant (it
     pads to whole blocks), so run r of a batch sees exactly the numbers it sees alone.
 
-    One function object per config (cached), so jit caches are shared. Reverse mode
-    (``jax.grad``, the Adam polish) differentiates :func:`fitness` itself.
+    The result is a :class:`FitnessFn` pytree whose leaves are the config values, so the
+    optimizers trace the config instead of baking it in (bit-identical to :func:`fitness`;
+    a float-only config change does not recompile). One object per config (cached).
+    Reverse mode (``jax.grad``, the Adam polish) differentiates :func:`fitness` itself,
+    with respect to the weights and the config leaves.
     """
-    plain = functools.partial(fitness, config=config)
-
-    @custom_batching.custom_vmap
-    def batched(x):
-        return plain(x)
-
-    @batched.def_vmap
-    def _flatten_runs(axis_size, in_batched, x):
-        del axis_size
-        if not in_batched[0]:
-            return batched(x), False
-        return batched(x.reshape((-1, x.shape[-1]))).reshape(x.shape[:-1]), True
-
-    @jax.custom_vjp
-    def fn(x):
-        return batched(x)
-
-    def fwd(x):
-        return jax.vjp(plain, x)
-
-    def bwd(pullback, g):
-        return pullback(g)
-
-    fn.defvjp(fwd, bwd)
-    return fn
+    arrays = {k: jnp.asarray(v) for k, v in config.arrays().items()}
+    return FitnessFn(arrays, config.static)

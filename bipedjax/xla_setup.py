@@ -1,9 +1,17 @@
 """XLA CPU settings for this workload, applied at the edges (CLI, benchmark scripts).
 
-Two process-wide XLA flags measurably speed up bipedjax on a CPU host (see
-docs/PERFORMANCE.md); both must be in ``XLA_FLAGS`` before JAX starts its backend, so a
+Three process-wide XLA flags measurably speed up bipedjax on a CPU host (see
+docs/PERFORMANCE.md); all must be in ``XLA_FLAGS`` before JAX starts its backend, so a
 library import never sets them: call :func:`configure_cpu` first thing, as the ``bipedjax``
 command line does.
+
+* ``--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=<2^40>``: XLA's CPU
+  runtime runs each fused loop of a ``while`` body as a separate "thunk"; the closed-loop
+  body is ~25 tiny loops per sample, so at NP = 50 the hand-offs cost more than the
+  arithmetic. XLA compiles a ``while`` loop whose bytes accessed are under this threshold
+  (default 256 bytes) into one function instead; raising it compiles the rollout loop, and
+  the optimizers' generation loop around it, that way (fd, NP = 50: about 80k -> 140k
+  evaluations/s; an EDE generation 0.66 -> 0.29 ms).
 
 * ``--xla_cpu_enable_concurrency_optimized_scheduler=false``: the closed-loop scan body is
   ~25 tiny fused loops per sample; XLA's concurrency-optimized schedule spreads them over
@@ -13,8 +21,9 @@ command line does.
   batched runs of ``optimizers.run`` are sharded over all cores (the fitness kernel is
   single-threaded).
 
-Neither changes a single bit of any result (tested: ``reproduce`` gives identical
-results.json with and without them).
+None changes a bit of an "fd" result (tested). The loop flag changes the last bits of some
+"ad" values (a different code generator for the same float32 expressions), so "ad" runs
+reproduce bit for bit under the same flags, which the command line always sets.
 """
 
 from __future__ import annotations
@@ -24,9 +33,11 @@ import os
 __all__ = ["configure_cpu"]
 
 _SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
+_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
+_LOOP_FLAG = f"--xla_backend_extra_options={_LOOP_OPTION}={2**40}"
 _DEVICES_FLAG = "--xla_force_host_platform_device_count"
-# jaxlib versions on which the scheduler flag is known to exist (an unknown XLA flag
-# aborts the process at backend start-up, so it is added only where tested).
+# jaxlib versions on which these flags are known to exist and help (an unknown XLA flag
+# aborts the process at backend start-up, so they are added only where tested).
 _SCHEDULER_TESTED = ((0, 10),)
 
 
@@ -40,13 +51,17 @@ def _jaxlib_minor() -> tuple[int, int] | None:
         return None
 
 
-def configure_cpu(devices: int | None = None, *, scheduler: bool = True) -> str:
+def configure_cpu(devices: int | None = None, *, scheduler: bool = True,
+                  fuse_loops: bool = True) -> str:
     """Add bipedjax's XLA CPU flags to ``XLA_FLAGS`` (before JAX starts its backend).
 
     Args:
       devices: XLA CPU devices to split the host into; None reads
         ``BIPEDJAX_CPU_DEVICES`` (default: the number of cores); < 2 adds nothing.
       scheduler: turn off XLA's concurrency-optimized scheduler (on tested jaxlib only).
+      fuse_loops: raise XLA's small-while-loop threshold, so while loops compile to one
+        function each (on tested jaxlib only; not added when ``XLA_FLAGS`` already has
+        ``--xla_backend_extra_options``, which it would replace).
 
     Flags the user already set in ``XLA_FLAGS`` are kept and win. Has no effect once the
     JAX backend is running (e.g. when called inside a test process).
@@ -56,8 +71,11 @@ def configure_cpu(devices: int | None = None, *, scheduler: bool = True) -> str:
     """
     flags = os.environ.get("XLA_FLAGS", "")
     extra = []
-    if scheduler and "concurrency_optimized_scheduler" not in flags and _jaxlib_minor() in _SCHEDULER_TESTED:
+    tested = _jaxlib_minor() in _SCHEDULER_TESTED
+    if scheduler and "concurrency_optimized_scheduler" not in flags and tested:
         extra.append(_SCHEDULER_FLAG)
+    if fuse_loops and "xla_backend_extra_options" not in flags and tested:
+        extra.append(_LOOP_FLAG)
     if devices is None:
         want = os.environ.get("BIPEDJAX_CPU_DEVICES", str(os.cpu_count() or 1))
         devices = int(want) if want.isdigit() else 1

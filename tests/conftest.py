@@ -1,9 +1,18 @@
-"""Shared fixtures: small, stable weight vectors for cross-implementation tests."""
+"""Shared fixtures: small, stable weight vectors for cross-implementation tests.
 
-import numpy as np
-import pytest
+The suite runs under the XLA flags the command line sets (``configure_cpu``, one device):
+the configuration whose results ``make run`` reports. ``test_fitness`` checks in a
+separate process that the flags change no bit of an "fd" result.
+"""
 
-import bipedjax as bj
+from bipedjax.xla_setup import configure_cpu
+
+configure_cpu(devices=1)  # before JAX starts its backend
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import bipedjax as bj  # noqa: E402
 
 
 def stable_weights(n: int, seed: int = 0, scale: float = 2.0) -> np.ndarray:

@@ -152,15 +152,26 @@ def test_configure_cpu_respects_user_flags(monkeypatch):
     monkeypatch.setattr(xla_setup, "_jaxlib_minor", lambda: (0, 10))
     monkeypatch.setenv("XLA_FLAGS", "--xla_dump_to=/tmp/x")
     monkeypatch.setenv("BIPEDJAX_CPU_DEVICES", "3")
+    loops = f"--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold={2**40}"
     flags = xla_setup.configure_cpu()
-    assert flags == ("--xla_dump_to=/tmp/x --xla_cpu_enable_concurrency_optimized_scheduler=false"
-                     " --xla_force_host_platform_device_count=3")
+    assert flags == ("--xla_dump_to=/tmp/x --xla_cpu_enable_concurrency_optimized_scheduler=false "
+                     f"{loops} --xla_force_host_platform_device_count=3")
     assert xla_setup.configure_cpu() == flags  # already set: unchanged
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=5")
     monkeypatch.setenv("BIPEDJAX_CPU_DEVICES", "0")
     assert xla_setup.configure_cpu() == (
-        "--xla_force_host_platform_device_count=5 --xla_cpu_enable_concurrency_optimized_scheduler=false")
-    # an untested jaxlib gets no scheduler flag (an unknown XLA flag aborts at start-up)
+        "--xla_force_host_platform_device_count=5 --xla_cpu_enable_concurrency_optimized_scheduler=false "
+        f"{loops}")
+    # the user's own backend options are kept, not replaced; each flag can be turned off
+    monkeypatch.setenv("XLA_FLAGS", "--xla_backend_extra_options=foo=1")
+    assert xla_setup.configure_cpu() == (
+        "--xla_backend_extra_options=foo=1 --xla_cpu_enable_concurrency_optimized_scheduler=false")
+    monkeypatch.setenv("XLA_FLAGS", "")
+    assert xla_setup.configure_cpu(scheduler=False) == loops
+    monkeypatch.setenv("XLA_FLAGS", "")
+    assert xla_setup.configure_cpu(fuse_loops=False) == (
+        "--xla_cpu_enable_concurrency_optimized_scheduler=false")
+    # an untested jaxlib gets neither flag (an unknown XLA flag aborts at start-up)
     monkeypatch.setattr(xla_setup, "_jaxlib_minor", lambda: (9, 9))
     monkeypatch.setenv("XLA_FLAGS", "")
     assert xla_setup.configure_cpu(devices=1) == ""

@@ -178,3 +178,90 @@ def test_fitness_fn_is_differentiable_like_fitness():
     g1 = jax.grad(lambda x: bj.fitness_fn(c)(x).sum())(w)
     g2 = jax.grad(lambda x: bj.fitness(x, c).sum())(w)
     np.testing.assert_array_equal(g1, g2)
+
+
+def test_optimizer_sees_public_fitness_bit_for_bit_in_ad():
+    """fitness_fn passes the config to the optimizer's compiled program as data, so every
+    member's E there is exactly bipedjax.fitness's ("ad": where a baked-in constant config
+    moved the last bits under the command line's XLA flags)."""
+    from bipedjax import optimizers as opt
+
+    c = bj.Config(accel="ad", n_samples=40)
+    lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)
+    res = opt.run("ede", bj.fitness_fn(c), lo, hi, pop_size=16, generations=3, seeds=[0, 1],
+                  chunk=3, devices=1)
+    public = np.asarray(bj.fitness(res.state.population, c))
+    np.testing.assert_array_equal(public, res.state.fitness)
+
+
+def test_fitness_fn_is_a_pytree_of_the_float_config():
+    """A float-only config change gives an equal structure: the optimizer's compiled
+    programs are reused (not recompiled), and the results follow the new values."""
+    from bipedjax import optimizers as opt
+    from bipedjax.optimizers import driver
+
+    a, b = bj.Config(n_samples=40), bj.Config(n_samples=40, lam=0.5, h_ref=1.5)
+    fa, fb = bj.fitness_fn(a), bj.fitness_fn(b)
+    assert jax.tree.structure(fa) == jax.tree.structure(fb)
+    assert len(jax.tree.leaves(fb)) == len(b.arrays()) and float(fb.arrays["lam"]) == 0.5
+    lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)
+    kw = dict(pop_size=8, generations=2, seeds=[0], chunk=2, devices=1)
+    ra = opt.run("de", fa, lo, hi, **kw)
+    n_programs = driver._run_chunk_batch._cache_size()
+    rb = opt.run("de", fb, lo, hi, **kw)
+    assert driver._run_chunk_batch._cache_size() == n_programs, "a float config change recompiled"
+    np.testing.assert_array_equal(rb.state.fitness, np.asarray(bj.fitness(rb.state.population, b)))
+    assert not np.array_equal(ra.state.fitness, rb.state.fitness)
+
+
+def test_gradient_with_respect_to_the_config():
+    """E = lam E1 + (1 - lam) E2 (eq. 11), so dE/dlam = E1 - E2 exactly; the VJP of
+    fitness_fn also reaches the config leaves."""
+    c = bj.Config(n_samples=20)
+    fn = bj.fitness_fn(c)
+    w = jnp.asarray(stable_weights(1, seed=3))
+    dfn = jax.grad(lambda f: f(w)[0])(fn)
+    e, e1, e2 = np.asarray(bj.objective_terms(w[0], c))
+    np.testing.assert_allclose(float(dfn.arrays["lam"]), e1 - e2, rtol=1e-5)
+    assert np.isfinite(float(dfn.arrays["h_ref"])) and float(dfn.arrays["h_ref"]) != 0.0
+
+
+def test_vmap_over_configs():
+    """A batch of configs (leaves with a leading axis) under vmap: each row is that config's
+    fitness (the plain batching rule, not the runs-flattening one)."""
+    from bipedjax.fitness import FitnessFn
+
+    cs = [bj.Config(n_samples=40, lam=v) for v in (0.2, 0.9)]
+    w = stable_weights(6, seed=5)
+    stacked = jax.tree.map(lambda *v: jnp.stack(v), *[bj.fitness_fn(c).arrays for c in cs])
+    static = bj.fitness_fn(cs[0]).static
+    out = jax.vmap(lambda arr: FitnessFn(arr, static)(w))(stacked)
+    for i, c in enumerate(cs):
+        np.testing.assert_allclose(np.asarray(out[i]), np.asarray(bj.fitness(w, c)), rtol=1e-6)
+
+
+_NO_FLAGS = """
+import sys
+import numpy as np
+import bipedjax as bj
+w = np.random.default_rng(11).uniform(-20, 20, (50, 76)).astype(np.float32)
+w[:25] *= 0.1
+np.save(sys.argv[1], np.asarray(bj.objective_terms(w, bj.Config(accel="fd"))))
+"""
+
+
+def test_xla_flags_change_no_bit_in_fd(tmp_path):
+    """The suite runs under configure_cpu's XLA flags; a process with XLA's defaults gives
+    the same "fd" terms bit for bit (docs/PERFORMANCE.md: the flags are speed only)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    out = tmp_path / "terms.npy"
+    subprocess.run([sys.executable, "-c", _NO_FLAGS, str(out)], env=env, check=True, timeout=300)
+    assert "small_while_loop" in os.environ.get("XLA_FLAGS", ""), "the suite should run with the flags"
+    w = np.random.default_rng(11).uniform(-20, 20, (50, 76)).astype(np.float32)
+    w[:25] *= 0.1
+    here = np.asarray(bj.objective_terms(w, bj.Config(accel="fd")))
+    np.testing.assert_array_equal(np.load(out), here)

@@ -7,7 +7,8 @@ that they compile while this process works:
 
 * ``kill``: ``bipedjax train`` killed by SIGKILL once a checkpoint exists, while the next
   checkpoint is being written; then resumed here with ``--resume``;
-* ``devices``: the driver on 2 forced host devices vs 1 (``XLA_FLAGS`` set before jax).
+* ``devices``: the driver on 2 forced host devices vs 1 (``configure_cpu(devices=2)``
+  before jax starts), on a test function and on the biped objective in "ad" mode.
 """
 
 from __future__ import annotations
@@ -76,8 +77,11 @@ _WATCHER = textwrap.dedent("""
 """)
 
 _DEVICES = textwrap.dedent("""
-    import json, sys
+    import json, os, sys
+    from bipedjax.xla_setup import configure_cpu
+    configure_cpu(devices=2)  # the command line's XLA flags, on 2 host devices
     import jax, jax.numpy as jnp, numpy as np
+    import bipedjax as bj
     from bipedjax import optimizers as opt
     from bipedjax.optimizers import driver
     assert jax.local_device_count() == 2, jax.devices()
@@ -118,8 +122,20 @@ _DEVICES = textwrap.dedent("""
     resumed = opt.run("ede", fn, lo, hi, devices=1, checkpoint=ck, resume=True, **kw)
     same_resumed = all(np.array_equal(a, b)
                        for a, b in zip(jax.tree.leaves(resumed), jax.tree.leaves(one)))
+    # the biped objective ("ad": the mode whose bits the XLA flags can move): the config
+    # travels as data, so 2 devices, 1 device and the public fitness agree bit for bit
+    cfg = bj.Config(accel="ad")
+    lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)
+    kw = dict(pop_size=8, generations=3, seeds=[3, 4, 5], chunk=3)
+    b_two = opt.run("ede", bj.fitness_fn(cfg), lo, hi, devices=2, **kw)
+    b_one = opt.run("ede", bj.fitness_fn(cfg), lo, hi, devices=1, **kw)
+    same_biped = all(np.array_equal(a, b)
+                     for a, b in zip(jax.tree.leaves(b_two), jax.tree.leaves(b_one)))
+    public = np.asarray(bj.fitness(b_one.state.population, cfg))
+    same_public = np.array_equal(public, b_one.state.fitness)
     print(json.dumps({"same": same, "same_resumed": same_resumed, "spread": spread,
-                      "shape": list(two.history.shape)}))
+                      "shape": list(two.history.shape), "same_biped": same_biped,
+                      "same_public": bool(same_public), "flags": os.environ["XLA_FLAGS"]}))
 """)
 
 
@@ -146,8 +162,7 @@ def background(tmp_path_factory):
     procs["devices"] = (subprocess.Popen(
         [sys.executable, "-c", _DEVICES, str(dev_out / "ck.npz")], stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True,
-        env=_py_env(XLA_FLAGS="--xla_force_host_platform_device_count=2",
-                    JAX_PLATFORMS="cpu")), dev_out)
+        env=_py_env(JAX_PLATFORMS="cpu")), dev_out)
     yield procs
     for p, _ in procs.values():
         if p.poll() is None:
@@ -328,6 +343,9 @@ def test_two_devices_bit_identical_to_one(background):
     assert info["same"], "devices=2 differs from devices=1"
     assert info["same_resumed"], "a 2-device checkpoint resumed on 1 device differs"
     assert info["shape"] == [3, 5]
+    assert "small_while_loop" in info["flags"], info["flags"]
+    assert info["same_biped"], "biped fitness: devices=2 differs from devices=1"
+    assert info["same_public"], "the optimizer's fitness differs from bipedjax.fitness"
 
 
 def test_make_mesh_rejects_bad_device_counts():

@@ -6,8 +6,11 @@ NamedTuple state, in the style of optax/evosax::
     state = algo.init(key, fn, lower, upper, pop_size, params)
     state = algo.step(key, state, fn, lower, upper, params)
 
-``fn`` maps a population ``(NP, D) float32`` to ``(NP,) float32`` and is minimised; it is a
-static argument under ``jax.jit`` (pass the same function object to avoid recompiles).
+``fn`` maps a population ``(NP, D) float32`` to ``(NP,) float32`` and is minimised. The
+runners split it with :func:`split_fn`: its array leaves (if it is a pytree callable such as
+:func:`bipedjax.fitness_fn`'s, whose leaves are the model configuration) are traced data of
+the compiled program, the rest (the function itself) is static; pass the same function
+object, or equal pytree structures, to avoid recompiles.
 ``pop_size`` and ``D`` (from ``lower.shape``) are static; ``params`` (a NamedTuple of float32
 scalars) and the bounds are traced, so sweeping them never recompiles.
 
@@ -27,8 +30,43 @@ from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 Fn = Callable[[jax.Array], jax.Array]
+
+
+class FnSpec(NamedTuple):
+    """The static part of an objective (hashable): its pytree structure and non-array leaves."""
+
+    treedef: Any
+    static_leaves: tuple  # the non-array leaves, None where an array leaf goes
+
+
+def _is_array(leaf) -> bool:
+    return isinstance(leaf, (jax.Array, np.ndarray, np.generic))
+
+
+def split_fn(fn: Fn) -> tuple[FnSpec, tuple]:
+    """Split an objective into ``(spec, arrays)``: ``spec`` static, ``arrays`` traced.
+
+    A plain function is one static leaf (``arrays == ()``). A pytree callable (e.g. the
+    :class:`bipedjax.fitness.FitnessFn` of :func:`bipedjax.fitness_fn`, or a
+    ``jax.tree_util.Partial``) has its array leaves passed to the compiled program as
+    arguments, so the program reads them at run time: XLA cannot constant-fold them (which
+    could change float32 rounding against a call that takes them as arguments), and
+    changing their values never recompiles.
+    """
+    leaves, treedef = jax.tree_util.tree_flatten(fn)
+    static = tuple(None if _is_array(leaf) else leaf for leaf in leaves)
+    arrays = tuple(leaf for leaf in leaves if _is_array(leaf))
+    return FnSpec(treedef, static), arrays
+
+
+def join_fn(spec: FnSpec, arrays) -> Fn:
+    """Inverse of :func:`split_fn` (inside a trace, ``arrays`` are tracers)."""
+    it = iter(arrays)
+    leaves = [next(it) if leaf is None else leaf for leaf in spec.static_leaves]
+    return jax.tree_util.tree_unflatten(spec.treedef, leaves)
 
 
 class State(NamedTuple):

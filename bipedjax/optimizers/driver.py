@@ -40,7 +40,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import checkpoint as ckpt
 from . import de, ede, shade
-from .base import Algorithm
+from .base import Algorithm, join_fn, split_fn
 from .validate import check_box, check_int, check_pop_size, params_to_dict, resolve_params
 
 ALGOS: dict[str, Algorithm] = {a.name: a for a in (de.ALGORITHM, ede.ALGORITHM, shade.ALGORITHM)}
@@ -90,49 +90,56 @@ def _chunk_one(algo, fn, lower, upper, state, key, params, n_gen):
     return state, key, hist
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "fn", "pop_size"))
-def _init_run(algo, fn, lower, upper, pop_size, key, params):
-    return _init_one(algo, fn, lower, upper, pop_size, key, params)
+# The compiled programs take the objective as (spec, fn_data) = split_fn(fn): the spec is
+# static, the array leaves (bipedjax.fitness_fn's config) are traced arguments.
+@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size"))
+def _init_run(algo, spec, fn_data, lower, upper, pop_size, key, params):
+    return _init_one(algo, join_fn(spec, fn_data), lower, upper, pop_size, key, params)
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "fn", "pop_size"))
-def _init_batch(algo, fn, lower, upper, pop_size, keys, params):
+@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size"))
+def _init_batch(algo, spec, fn_data, lower, upper, pop_size, keys, params):
+    fn = join_fn(spec, fn_data)
     return jax.vmap(lambda k: _init_one(algo, fn, lower, upper, pop_size, k, params))(keys)
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "fn", "pop_size", "n_gen"))
-def _run_chunk(algo, fn, lower, upper, pop_size, state, key, params, n_gen):
-    return _chunk_one(algo, fn, lower, upper, state, key, params, n_gen)
+@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size", "n_gen"))
+def _run_chunk(algo, spec, fn_data, lower, upper, pop_size, state, key, params, n_gen):
+    return _chunk_one(algo, join_fn(spec, fn_data), lower, upper, state, key, params, n_gen)
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "fn", "pop_size", "n_gen"))
-def _run_chunk_batch(algo, fn, lower, upper, pop_size, states, keys, params, n_gen):
+@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size", "n_gen"))
+def _run_chunk_batch(algo, spec, fn_data, lower, upper, pop_size, states, keys, params, n_gen):
+    fn = join_fn(spec, fn_data)
     one = lambda s, k: _chunk_one(algo, fn, lower, upper, s, k, params, n_gen)  # noqa: E731
     return jax.vmap(one)(states, keys)
 
 
 _RUNS = PartitionSpec("runs")
+_REP = PartitionSpec()
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "fn", "pop_size", "mesh"))
-def _init_sharded(algo, fn, lower, upper, pop_size, keys, params, mesh):
-    def local(keys, lower, upper, params):
+@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size", "mesh"))
+def _init_sharded(algo, spec, fn_data, lower, upper, pop_size, keys, params, mesh):
+    def local(keys, fn_data, lower, upper, params):
+        fn = join_fn(spec, fn_data)
         return jax.vmap(lambda k: _init_one(algo, fn, lower, upper, pop_size, k, params))(keys)
 
-    rep = PartitionSpec()
-    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, rep, rep, rep),
-                         out_specs=_RUNS, check_vma=False)(keys, lower, upper, params)
+    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, _REP, _REP, _REP, _REP),
+                         out_specs=_RUNS, check_vma=False)(keys, fn_data, lower, upper, params)
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "fn", "pop_size", "n_gen", "mesh"))
-def _run_chunk_sharded(algo, fn, lower, upper, pop_size, states, keys, params, n_gen, mesh):
-    def local(states, keys, lower, upper, params):
+@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size", "n_gen", "mesh"))
+def _run_chunk_sharded(algo, spec, fn_data, lower, upper, pop_size, states, keys, params, n_gen,
+                       mesh):
+    def local(states, keys, fn_data, lower, upper, params):
+        fn = join_fn(spec, fn_data)
         one = lambda s, k: _chunk_one(algo, fn, lower, upper, s, k, params, n_gen)  # noqa: E731
         return jax.vmap(one)(states, keys)
 
-    rep = PartitionSpec()
-    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, _RUNS, rep, rep, rep),
-                         out_specs=_RUNS, check_vma=False)(states, keys, lower, upper, params)
+    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, _RUNS, _REP, _REP, _REP, _REP),
+                         out_specs=_RUNS, check_vma=False)(states, keys, fn_data, lower, upper,
+                                                           params)
 
 
 def _traced_args(lower, upper, params):
@@ -145,7 +152,8 @@ def init_run(algo: Algorithm, fn, lower, upper, pop_size: int, key: jax.Array, p
 
     Args:
       algo: an :class:`Algorithm` (static).
-      fn: ``(NP, D) -> (NP,)`` objective (static).
+      fn: ``(NP, D) -> (NP,)`` objective (static; array leaves of a pytree callable are
+        traced, see :func:`bipedjax.optimizers.base.split_fn`).
       lower, upper: (D,) box.
       pop_size: NP (static).
       key: ``jax.random.PRNGKey(seed)``, (2,) uint32.
@@ -155,13 +163,13 @@ def init_run(algo: Algorithm, fn, lower, upper, pop_size: int, key: jax.Array, p
       ``(state, loop_key)``: the initial state and the key :func:`run_chunk` takes.
     """
     lower, upper, params = _traced_args(lower, upper, params)
-    return _init_run(algo, fn, lower, upper, pop_size, key, params)
+    return _init_run(algo, *split_fn(fn), lower, upper, pop_size, key, params)
 
 
 def init_batch(algo: Algorithm, fn, lower, upper, pop_size: int, keys: jax.Array, params):
     """:func:`init_run` for R runs at once; keys (R, 2) -> (states, loop_keys), leading R."""
     lower, upper, params = _traced_args(lower, upper, params)
-    return _init_batch(algo, fn, lower, upper, pop_size, keys, params)
+    return _init_batch(algo, *split_fn(fn), lower, upper, pop_size, keys, params)
 
 
 def run_chunk(algo: Algorithm, fn, lower, upper, pop_size: int, state, key, params, n_gen: int):
@@ -169,7 +177,7 @@ def run_chunk(algo: Algorithm, fn, lower, upper, pop_size: int, state, key, para
 
     Args:
       algo: an :class:`Algorithm` (static).
-      fn: ``(NP, D) -> (NP,)`` objective (static).
+      fn: ``(NP, D) -> (NP,)`` objective (as in :func:`init_run`).
       lower, upper: (D,) box.
       pop_size: NP (static; must match ``state.population``).
       state: the run's state.
@@ -183,7 +191,7 @@ def run_chunk(algo: Algorithm, fn, lower, upper, pop_size: int, state, key, para
     if state.population.shape[-2] != pop_size:
         raise ValueError(f"pop_size {pop_size} != state population {state.population.shape}")
     lower, upper, params = _traced_args(lower, upper, params)
-    return _run_chunk(algo, fn, lower, upper, pop_size, state, key, params, n_gen)
+    return _run_chunk(algo, *split_fn(fn), lower, upper, pop_size, state, key, params, n_gen)
 
 
 def run_chunk_batch(algo: Algorithm, fn, lower, upper, pop_size: int, states, keys, params,
@@ -192,7 +200,8 @@ def run_chunk_batch(algo: Algorithm, fn, lower, upper, pop_size: int, states, ke
     if states.population.shape[-2] != pop_size:
         raise ValueError(f"pop_size {pop_size} != state population {states.population.shape}")
     lower, upper, params = _traced_args(lower, upper, params)
-    return _run_chunk_batch(algo, fn, lower, upper, pop_size, states, keys, params, n_gen)
+    return _run_chunk_batch(algo, *split_fn(fn), lower, upper, pop_size, states, keys, params,
+                            n_gen)
 
 
 def get_algorithm(algo) -> Algorithm:
@@ -261,7 +270,9 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
 
     Args:
       algo_name: a name in :data:`ALGOS` ("de", "ede", "shade") or an :class:`Algorithm`.
-      fn: objective ``(NP, D) float32 -> (NP,) float32`` (vmapped over runs; static).
+      fn: objective ``(NP, D) float32 -> (NP,) float32`` (vmapped over runs; static, except
+        the array leaves of a pytree callable such as :func:`bipedjax.fitness_fn`'s, which
+        are traced arguments).
       lower, upper: (D,) box, ``lower < upper``.
       pop_size: NP.
       generations: G >= 1, generations per run.
@@ -305,11 +316,13 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     else:
         runs_sharding = NamedSharding(mesh, _RUNS)
         place = functools.partial(jax.device_put, device=runs_sharding)
-        t_lo, t_hi, t_params = jax.device_put(_traced_args(lo, hi, params),
-                                              NamedSharding(mesh, PartitionSpec()))
-        init = lambda k: _init_sharded(algo, fn, t_lo, t_hi, pop_size, k, t_params, mesh)  # noqa: E731
+        spec, fn_data = split_fn(fn)
+        t_data, t_lo, t_hi, t_params = jax.device_put(
+            (fn_data, *_traced_args(lo, hi, params)), NamedSharding(mesh, _REP))
+        init = lambda k: _init_sharded(algo, spec, t_data, t_lo, t_hi, pop_size, k, t_params,  # noqa: E731
+                                       mesh)
         step = lambda s, k, n: _run_chunk_sharded(  # noqa: E731
-            algo, fn, t_lo, t_hi, pop_size, s, k, t_params, n, mesh)
+            algo, spec, t_data, t_lo, t_hi, pop_size, s, k, t_params, n, mesh)
 
     if checkpoint is not None:
         ckpt.remove_stale_temporaries(checkpoint)

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from .base import sanitize
+from .base import join_fn, sanitize, split_fn
 
 
 class PolishResult(NamedTuple):
@@ -37,8 +37,9 @@ def _finite(f, g):
     return jnp.isfinite(f) & jnp.all(jnp.isfinite(g))
 
 
-@functools.partial(jax.jit, static_argnames=("fn", "steps"))
-def _adam(fn, x0, lower, upper, learning_rate, max_grad_norm, shrink, steps):
+@functools.partial(jax.jit, static_argnames=("spec", "steps"))
+def _adam(spec, fn_data, x0, lower, upper, learning_rate, max_grad_norm, shrink, steps):
+    fn = join_fn(spec, fn_data)
     value_and_grad = jax.value_and_grad(lambda x: fn(x[None])[0])
     tx = optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(learning_rate))
     f0, g0 = value_and_grad(x0)
@@ -68,7 +69,8 @@ def adam(fn, x0, lower, upper, *, steps: int = 100, learning_rate=1e-2, max_grad
     """Polish ``x0`` by ``steps`` Adam steps on ``fn(x[None])[0]``, projected to the box.
 
     Args:
-      fn: batched objective ``(N, D) -> (N,)`` (static under jit), differentiable.
+      fn: batched objective ``(N, D) -> (N,)``, differentiable (static under jit, except
+        the array leaves of a pytree callable: :func:`bipedjax.optimizers.base.split_fn`).
       x0: (D,) starting point (inside the box).
       lower, upper: (D,) box.
       steps: number of Adam steps K (static), >= 1.
@@ -80,5 +82,5 @@ def adam(fn, x0, lower, upper, *, steps: int = 100, learning_rate=1e-2, max_grad
       :class:`PolishResult`; ``best_f <= f(x0)`` (NaN counts as +inf).
     """
     f32 = functools.partial(jnp.asarray, dtype=jnp.float32)
-    return _adam(fn, f32(x0), f32(lower), f32(upper), f32(learning_rate), f32(max_grad_norm),
+    return _adam(*split_fn(fn), f32(x0), f32(lower), f32(upper), f32(learning_rate), f32(max_grad_norm),
                  f32(shrink), int(steps))
