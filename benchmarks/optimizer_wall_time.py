@@ -15,9 +15,11 @@ The problem is the paper's: NP = 50, D = 76, weights in [-20, 20]^76, the biped 
   ``lax.scan`` (the evosax way);
 * ``bipedjax de / ede / shade``: ``bipedjax.optimizers.run``, one run;
 * ``bipedjax ede xR``: R runs batched in one program (``--batch-runs``), time per run;
-* ``fitness only``: no optimizer, the 1 + G fitness calls alone in a jitted scan: the floor
-  any optimizer on this fitness pays, so ``scipy+jax / fitness only`` bounds the speed-up a
-  single run can have over scipy+jax.
+* ``fitness only``: no optimizer, the 1 + G fitness calls alone in a jitted scan (each on a
+  shifted, clipped copy of one population). Every peer's time is also given in units of
+  it: how much an optimizer costs beyond its fitness calls. It is a reference, not a
+  strict floor: XLA compiles each program whole, and an optimizer's program can come in
+  slightly under it.
 
 Two comparisons:
 
@@ -206,7 +208,7 @@ class BipedjaxPeer(Peer):
 
 
 class FitnessFloor(Peer):
-    """Not an optimizer: 1 + G fitness calls of NP members in one jitted scan (the floor)."""
+    """Not an optimizer: 1 + G fitness calls of NP members in one jitted scan (the reference)."""
 
     name = "fitness only"
 
@@ -369,15 +371,14 @@ def main(argv=None):
         print(f"target: EDE >= {need:g}x faster than {peer}: measured {speedup:.2f}x -> "
               f"{'met' if speedup >= need else 'NOT met'}")
     floor = next((x for x in rows if x["peer"] == "fitness only"), None)
-    bounds = {}
+    units = {}
     if floor is not None:
         for peer in ("scipy+jax", "evosax_de", REF):
             r = next((x for x in rows if x["peer"] == peer), None)
             if r is not None:
-                bounds[peer] = r["median_s_per_run"] / floor["median_s_per_run"]
-        print("ceiling: a single run on this fitness can be at most "
-              + ", ".join(f"{v:.2f}x faster than {k}" for k, v in bounds.items())
-              + " (time / 'fitness only' time)")
+                units[peer] = r["median_s_per_run"] / floor["median_s_per_run"]
+        print("in units of the bare fitness calls ('fitness only'): "
+              + ", ".join(f"{k} {v:.2f}" for k, v in units.items()))
     if race_rows:
         print(f"\nEqual wall clock: {args.race_seconds:g} s per run (programs compiled), "
               f"median over {args.race_seeds} seeds")
@@ -389,7 +390,7 @@ def main(argv=None):
     meta["loadavg_end"] = list(os.getloadavg())
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     with open(args.out, "w") as fh:
-        json.dump({"meta": meta, "fixed": rows, "targets": targets, "ceilings": bounds, "race": race_rows}, fh, indent=2)
+        json.dump({"meta": meta, "fixed": rows, "targets": targets, "in_fitness_units": units, "race": race_rows}, fh, indent=2)
     print(f"wrote {args.out}")
     return rows, race_rows
 

@@ -631,13 +631,13 @@ def render(out, args, bench):
             L.append(f"- target: bipedjax EDE at least {t['target']:g} x faster than {t['peer']}: measured "
                      f"{fmt(t['speedup_of_ede'], 3)} x, {'met' if t['met'] else 'not met'}.")
         L.append("")
-        if bench.get("ceilings"):
-            L.append("Ceiling: \"fitness only\" is the 1 + G fitness calls alone, no optimizer; no single "
-                     "run on this fitness can beat it, so a peer's time / that time bounds the speed-up "
-                     "of one run over the peer: " + ", ".join(
-                         f"{fmt(v, 3)} x over {k}" for k, v in bench["ceilings"].items())
-                     + ". Batched runs (\"x10\") share each generation's fixed costs, so their time "
-                     "per run can go below it.")
+        if bench.get("in_fitness_units"):
+            L.append("\"fitness only\" is the 1 + G fitness calls alone in a compiled scan, no optimizer. "
+                     "In units of its time: " + ", ".join(
+                         f"{k} {fmt(v, 3)}" for k, v in bench["in_fitness_units"].items())
+                     + ". So an optimizer's cost beyond its fitness calls is what exceeds 1. It is a "
+                     "reference, not a strict floor: XLA compiles each program whole, and a bipedjax "
+                     "run can come in slightly under it.")
             L.append("")
         if bench.get("race"):
             L.append(f"Equal wall clock ({bench['race'][0]['seconds']:g} s per run, compiled programs warm; "

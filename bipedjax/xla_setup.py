@@ -21,9 +21,11 @@ command line does.
   batched runs of ``optimizers.run`` are sharded over all cores (the fitness kernel is
   single-threaded).
 
-None changes a bit of an "fd" result (tested). The loop flag changes the last bits of some
-"ad" values (a different code generator for the same float32 expressions), so "ad" runs
-reproduce bit for bit under the same flags, which the command line always sets.
+None changes a bit of an "fd" fitness value, so "fd" optimizer runs are identical with and
+without them (tested). The loop flag changes the last bits of some "ad" values and of
+gradients in both modes (another code generator for the same float32 expressions), so "ad"
+runs, the Adam polish and the loop gains reproduce bit for bit under the same flags, which
+the command line always sets.
 """
 
 from __future__ import annotations
