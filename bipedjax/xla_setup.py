@@ -40,7 +40,7 @@ _LOOP_FLAG = f"--xla_backend_extra_options={_LOOP_OPTION}={2**40}"
 _DEVICES_FLAG = "--xla_force_host_platform_device_count"
 # jaxlib versions on which these flags are known to exist and help (an unknown XLA flag
 # aborts the process at backend start-up, so they are added only where tested).
-_SCHEDULER_TESTED = ((0, 10),)
+_TESTED_JAXLIB = ((0, 10),)
 
 
 def _jaxlib_minor() -> tuple[int, int] | None:
@@ -73,7 +73,7 @@ def configure_cpu(devices: int | None = None, *, scheduler: bool = True,
     """
     flags = os.environ.get("XLA_FLAGS", "")
     extra = []
-    tested = _jaxlib_minor() in _SCHEDULER_TESTED
+    tested = _jaxlib_minor() in _TESTED_JAXLIB
     if scheduler and "concurrency_optimized_scheduler" not in flags and tested:
         extra.append(_SCHEDULER_FLAG)
     if fuse_loops and "xla_backend_extra_options" not in flags and tested:

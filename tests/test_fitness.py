@@ -257,6 +257,10 @@ def test_xla_flags_change_no_bit_in_fd(tmp_path):
     import subprocess
     import sys
 
+    from bipedjax import xla_setup
+
+    if xla_setup._jaxlib_minor() not in xla_setup._TESTED_JAXLIB:
+        pytest.skip("configure_cpu adds no flags on this jaxlib")
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
     out = tmp_path / "terms.npy"
     subprocess.run([sys.executable, "-c", _NO_FLAGS, str(out)], env=env, check=True, timeout=300)

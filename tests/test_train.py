@@ -343,7 +343,10 @@ def test_two_devices_bit_identical_to_one(background):
     assert info["same"], "devices=2 differs from devices=1"
     assert info["same_resumed"], "a 2-device checkpoint resumed on 1 device differs"
     assert info["shape"] == [3, 5]
-    assert "small_while_loop" in info["flags"], info["flags"]
+    from bipedjax import xla_setup
+
+    if xla_setup._jaxlib_minor() in xla_setup._TESTED_JAXLIB:
+        assert "small_while_loop" in info["flags"], info["flags"]
     assert info["same_biped"], "biped fitness: devices=2 differs from devices=1"
     assert info["same_public"], "the optimizer's fitness differs from bipedjax.fitness"
 
