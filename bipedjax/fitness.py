@@ -10,6 +10,12 @@ vector differently from full vectors, so a member's float32 result could depend 
 how many members share its batch. Padding every population to whole blocks of
 :data:`BLOCK` lanes keeps each member's arithmetic identical whatever the batch
 size (tested in ``tests/test_fitness.py``).
+
+:func:`fitness_fn` binds a config for the optimizers as a :class:`FitnessFn`, a pytree
+whose leaves are the config's float values, so that compiled optimizer programs take the
+config as data (never as constants XLA or LLVM could fold into the arithmetic) and
+flatten vmapped runs into one population: the optimizers see exactly :func:`fitness`'s
+numbers.
 """
 
 from __future__ import annotations
