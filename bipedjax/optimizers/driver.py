@@ -246,8 +246,11 @@ def make_mesh(devices: int | None = None) -> Mesh | None:
     return None if n == 1 else Mesh(np.array(avail[:n]), ("runs",))
 
 
-def _compile_in_background(lower: Callable) -> threading.Thread:
-    """Start ``lower().compile()`` on a daemon thread; the thread, to join.
+_COMPILED: set = set()  # programs _compile_in_background has compiled (their cache keys)
+
+
+def _compile_in_background(key, lower: Callable) -> threading.Thread:
+    """Start ``lower().compile()`` on a daemon thread and record ``key``; the thread, to join.
 
     An error there is dropped: the real call compiles again and raises it.
     """
@@ -256,7 +259,10 @@ def _compile_in_background(lower: Callable) -> threading.Thread:
         try:
             lower().compile()
         except Exception:  # noqa: BLE001 - reported by the real call
-            pass
+            return
+        if len(_COMPILED) > 256:  # keys hold the objective; do not grow without bound
+            _COMPILED.clear()
+        _COMPILED.add(key)
 
     thread = threading.Thread(target=work, name="bipedjax-compile", daemon=True)
     thread.start()
@@ -366,15 +372,21 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
         keys = place(_pad_runs(seed_keys, n_pad))
         # compile the first chunk's program on another thread while init compiles and runs
         # (jit's cache is shared, so the first step call finds it compiled)
-        like = abstract(jax.eval_shape(init, keys))
-        compiling = _compile_in_background(
-            lambda: chunk_program.lower(*chunk_args(*like, min(chunk, generations))))
+        n_first = min(chunk, generations)
+        program = (chunk_program, algo, spec, pop_size, n_first, mesh, keys.shape, lo.shape,
+                   tuple((a.shape, a.dtype) for a in jax.tree.leaves(t_data)))
+        compiling = None
+        if program not in _COMPILED:  # (eval_shape and lowering cost ms per call)
+            like = abstract(jax.eval_shape(init, keys))
+            compiling = _compile_in_background(
+                program, lambda: chunk_program.lower(*chunk_args(*like, n_first)))
         states, loop_keys = init(keys)
         done = 0
         first = jax.device_get(states.fitness)[:n_runs]
         best_h = np.asarray(jax.device_get(states.best_f))[:n_runs, None]
         mean_h = np.mean(first, axis=1, dtype=np.float32)[:, None]
-        compiling.join()
+        if compiling is not None:
+            compiling.join()
 
     while done < generations:
         n = min(chunk, generations - done)
