@@ -1,10 +1,11 @@
-"""What every benchmark script shares: the machine description and the JSON writer."""
+"""What every benchmark script shares: the machine description, a timer, the JSON writer."""
 
 from __future__ import annotations
 
 import json
 import os
 import platform
+import time
 from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
@@ -24,6 +25,16 @@ def meta(**extra) -> dict:
             pass
     out.update(extra)
     return out
+
+
+def median_time(fn, repeats: int) -> tuple[float, list[float]]:
+    """Median wall time of ``repeats`` calls of ``fn()`` (s), and all the times."""
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(ts)), [float(t) for t in ts]
 
 
 def write_json(path: str, payload: dict) -> None:

@@ -21,17 +21,8 @@ import numpy as np
 
 from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
-from _common import meta, write_json
+from _common import meta, median_time, write_json
 from bipedjax.numpy_model import fitness_numpy
-
-
-def _median_time(fn, repeats):
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)), [float(t) for t in ts]
 
 
 def main(argv=None):
@@ -54,8 +45,8 @@ def main(argv=None):
             t0 = time.perf_counter()
             f(wj).block_until_ready()
             compile_s = time.perf_counter() - t0
-            jax_s, jax_all = _median_time(lambda: f(wj).block_until_ready(), args.repeats)
-            np_s, np_all = _median_time(lambda: fitness_numpy(w, cfg), args.numpy_repeats)
+            jax_s, jax_all = median_time(lambda: f(wj).block_until_ready(), args.repeats)
+            np_s, np_all = median_time(lambda: fitness_numpy(w, cfg), args.numpy_repeats)
             rows.append({
                 "accel": accel, "pop_size": npop,
                 "jax_evals_per_s": npop / jax_s, "numpy_evals_per_s": npop / np_s,

@@ -42,11 +42,8 @@ scipy+jax, no slower than evosax_de. Prints tables; writes JSON (default
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import time
-from importlib.metadata import version
 
 import jax
 import jax.numpy as jnp
@@ -56,6 +53,7 @@ from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
 from bipedjax import optimizers as opt
 from bipedjax.numpy_model import fitness_numpy
+from _common import meta, write_json
 
 NP, D, BOUND = 50, 76, 20.0
 F, CR = 0.38, 0.88
@@ -207,7 +205,7 @@ class BipedjaxPeer(Peer):
                 return trace
 
 
-class FitnessFloor(Peer):
+class FitnessOnly(Peer):
     """Not an optimizer: 1 + G fitness calls of NP members in one jitted scan (the reference)."""
 
     name = "fitness only"
@@ -237,19 +235,6 @@ class FitnessFloor(Peer):
 def _best_at(trace, seconds, offset=0.0):
     ok = [b for t, b in trace if t + offset <= seconds]
     return min(ok) if ok else float("inf")
-
-
-def _meta(args, cfg):
-    meta = {"device": str(jax.devices()[0]), "device_kind": jax.devices()[0].device_kind,
-            "backend": jax.default_backend(), "python": platform.python_version(),
-            "machine": platform.machine(), "processor": platform.processor(), "cpus": os.cpu_count(),
-            "args": vars(args), "config": cfg.to_dict(), "xla_flags": os.environ.get("XLA_FLAGS", "")}
-    for pkg in ("jax", "jaxlib", "numpy", "scipy", "evosax", "bipedjax"):
-        try:
-            meta[pkg] = version(pkg)
-        except Exception:  # noqa: BLE001
-            meta[pkg] = None
-    return meta
 
 
 def main(argv=None):
@@ -288,7 +273,7 @@ def main(argv=None):
     peers += [BipedjaxPeer(a, fn, args.chunk) for a in ("de", "ede", "shade")]
     if args.batch_runs > 1:
         peers.append(BipedjaxPeer("ede", fn, args.chunk, runs=args.batch_runs))
-    peers.append(FitnessFloor(fn, args.chunk))
+    peers.append(FitnessOnly(fn, args.chunk))
     peers = [p for p in peers if p.name not in args.skip]
     g = args.generations
     print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), {os.cpu_count()} cpus, "
@@ -337,7 +322,7 @@ def main(argv=None):
     race_rows = []
     if args.race_seconds > 0:
         for p in peers:
-            if getattr(p, "runs", 1) > 1 or isinstance(p, FitnessFloor):
+            if getattr(p, "runs", 1) > 1 or isinstance(p, FitnessOnly):
                 continue
             traces = [p.race(args.race_seconds, 100 + s) for s in range(args.race_seeds)]
             comp = next(r["compile_s"] for r in rows if r["peer"] == p.name)
@@ -386,12 +371,9 @@ def main(argv=None):
         for r in sorted(race_rows, key=lambda r: r["rank"]):
             print(f"{r['peer']:18} {r['rank']:4d} {int(np.median(r['generations'])):12d} "
                   f"{r['median_best_f']:12.5g} {r['median_best_f_incl_compile']:21.5g}")
-    meta = _meta(args, cfg)
-    meta["loadavg_end"] = list(os.getloadavg())
-    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-    with open(args.out, "w") as fh:
-        json.dump({"meta": meta, "fixed": rows, "targets": targets, "in_fitness_units": units, "race": race_rows}, fh, indent=2)
-    print(f"wrote {args.out}")
+    run_meta = meta(args=vars(args), config=cfg.to_dict(), device_kind=jax.devices()[0].device_kind)
+    write_json(args.out, {"meta": run_meta, "fixed": rows, "targets": targets,
+                          "in_fitness_units": units, "race": race_rows})
     return rows, race_rows
 
 

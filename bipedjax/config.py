@@ -24,6 +24,8 @@ from typing import Any
 
 import numpy as np
 
+from bipedjax.narx import weight_dim
+
 __all__ = ["Config", "STATIC_FIELDS", "PARAM_NAMES"]
 
 #: Names of the four gait parameters, in NARX output order (MODEL.md §2).
@@ -105,7 +107,7 @@ class Config:
     @property
     def dim(self) -> int:
         """D, the number of NARX weights: (4 + 1) q + (q + 1) 4 (paper eq. 8)."""
-        return 5 * self.hidden + (self.hidden + 1) * 4
+        return weight_dim(self.hidden)
 
     @property
     def static(self) -> tuple[int, int, str]:

@@ -54,12 +54,16 @@ def _terms_flat(flat: jax.Array, c: dict, static: tuple[int, int, str]) -> jax.A
     return population_terms(padded, c, static)[:m]
 
 
+def _terms(weights, c: dict, static: tuple[int, int, str]) -> jax.Array:
+    """(..., 3) [E, E1, E2] for (..., D) weights, the config as arrays ``c`` (Config.arrays())."""
+    w = _check_weights(weights, static[1])
+    lead = w.shape[:-1]
+    return _terms_flat(w.reshape((-1, w.shape[-1])), c, static).reshape(lead + (3,))
+
+
 def objective_terms(weights, config: Config = Config()) -> jax.Array:
     """[E, E1, E2] (eq. 9-11) for weights of shape (..., D); returns (..., 3), cm^2."""
-    w = _check_weights(weights, config)
-    lead = w.shape[:-1]
-    out = _terms_flat(w.reshape((-1, config.dim)), config.arrays(), config.static)
-    return out.reshape(lead + (3,))
+    return _terms(weights, config.arrays(), config.static)
 
 
 def fitness(weights, config: Config = Config()) -> jax.Array:
@@ -75,15 +79,9 @@ def fitness(weights, config: Config = Config()) -> jax.Array:
     return objective_terms(weights, config)[..., 0]
 
 
-def _fitness_data(weights: jax.Array, c: dict, static: tuple[int, int, str]) -> jax.Array:
-    """E for (..., D) weights with the config as arrays ``c`` (Config.arrays())."""
-    w = jnp.asarray(weights, jnp.float32)
-    q = static[1]
-    dim = 5 * q + (q + 1) * 4
-    if w.ndim == 0 or w.shape[-1] != dim:
-        raise ValueError(f"weights: last axis must have length D = {dim} (hidden = {q}), "
-                         f"got shape {tuple(w.shape)}")
-    return _terms_flat(w.reshape((-1, dim)), c, static)[:, 0].reshape(w.shape[:-1])
+def _fitness_data(weights, c: dict, static: tuple[int, int, str]) -> jax.Array:
+    """E (...,) for (..., D) weights with the config as arrays ``c``."""
+    return _terms(weights, c, static)[..., 0]
 
 
 @functools.lru_cache(maxsize=None)

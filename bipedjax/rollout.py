@@ -24,7 +24,7 @@ import jax.numpy as jnp
 
 from bipedjax import kinematics as kin
 from bipedjax.config import Config
-from bipedjax.narx import narx_step, unpack
+from bipedjax.narx import narx_step, unpack, weight_dim
 from bipedjax.reference import reference_from_arrays, sample_times
 from bipedjax.zmp import point_masses, second_time_derivative, zmp
 
@@ -144,17 +144,18 @@ def rollout(weights, config: Config = Config()) -> Rollout:
     Returns:
       A :class:`Rollout` of N samples.
     """
-    w = _check_weights(weights, config)
+    w = _check_weights(weights, config.hidden)
     if w.ndim != 1:
         raise ValueError(f"rollout: weights must have shape ({config.dim},), got {w.shape}")
     return _rollout_jit(w, config.arrays(), config.static)
 
 
-def _check_weights(weights, config: Config) -> jax.Array:
+def _check_weights(weights, hidden: int) -> jax.Array:
     w = jnp.asarray(weights, dtype=jnp.float32)
-    if w.ndim == 0 or w.shape[-1] != config.dim:
+    dim = weight_dim(hidden)
+    if w.ndim == 0 or w.shape[-1] != dim:
         raise ValueError(
-            f"weights: last axis must have length D = {config.dim} (hidden = {config.hidden}), "
+            f"weights: last axis must have length D = {dim} (hidden = {hidden}), "
             f"got shape {tuple(w.shape)}"
         )
     return w

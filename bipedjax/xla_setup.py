@@ -9,9 +9,9 @@ command line does.
   runtime runs each fused loop of a ``while`` body as a separate "thunk"; the closed-loop
   body is ~25 tiny loops per sample, so at NP = 50 the hand-offs cost more than the
   arithmetic. XLA compiles a ``while`` loop whose bytes accessed are under this threshold
-  (default 256 bytes) into one function instead; raising it compiles the rollout loop, and
-  the optimizers' generation loop around it, that way (fd, NP = 50: about 80k -> 140k
-  evaluations/s; an EDE generation 0.66 -> 0.29 ms).
+  (a few hundred bytes by default) into one function instead; raising it compiles the
+  rollout loop, and the optimizers' generation loop around it, that way
+  (``benchmarks/xla_flags.py`` measures the gain and the compile-time cost).
 
 * ``--xla_cpu_enable_concurrency_optimized_scheduler=false``: the closed-loop scan body is
   ~25 tiny fused loops per sample; XLA's concurrency-optimized schedule spreads them over

@@ -10,8 +10,8 @@ The batched programs are ``jax.vmap`` over a leading run axis R of the state and
 params and bounds shared (traced, so changing them never recompiles).
 
 Compilation: a fresh :func:`run` compiles the first chunk's program on a second thread while
-the init program compiles and runs (both land in jit's cache), which takes 0.7-1.2 s off the
-start of a 10-run EDE batch on 2 cores.
+the init program compiles and runs (both land in jit's cache), once per program
+(docs/PERFORMANCE.md).
 
 Histories have G + 1 columns: column 0 after initialisation (the best, and the mean, of the
 uniform initial population; that mean is taken on the host), column g after generation g.
