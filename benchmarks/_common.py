@@ -10,7 +10,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
-from bipedjax.train import machine_info
+from bipedjax.runner.machine import machine_info
 
 
 def meta(**extra) -> dict:

@@ -2,7 +2,7 @@
 
 One evaluation is a full N-sample closed-loop rollout of one weight vector. For
 NP = 50 and NP = 500 and both accel modes the JAX fitness (jit, one vectorized call
-per population) and :func:`bipedjax.numpy_model.fitness_numpy` (vectorized over the
+per population) and :func:`fitness_numpy` of tests/oracle.py (vectorized over the
 population, a Python loop over samples) are timed side by side in one process:
 median of several repeats, compile time reported apart. Prints a table and writes
 JSON (default ``results/bench/fitness_throughput.json``).
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 import jax
@@ -22,7 +23,8 @@ import numpy as np
 from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
 from _common import meta, median_time, write_json
-from bipedjax.numpy_model import fitness_numpy
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "tests"))
+from oracle import fitness_numpy  # noqa: E402  (the NumPy oracle, tests/oracle.py)
 
 
 def main(argv=None):

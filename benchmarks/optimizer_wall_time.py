@@ -5,7 +5,7 @@ The problem is the paper's: NP = 50, D = 76, weights in [-20, 20]^76, the biped 
 (50 + 50 G evaluations):
 
 * ``scipy+numpy``: ``scipy.optimize.differential_evolution`` on the package's NumPy fitness
-  (:func:`bipedjax.numpy_model.fitness_numpy`, float64): strategy rand1bin, mutation 0.38,
+  (:func:`fitness_numpy` of tests/oracle.py, float64): strategy rand1bin, mutation 0.38,
   recombination 0.88, vectorized=True, updating="deferred", polish=False, tol=0, atol=0,
   init = a (50, 76) uniform array, bounds [-20, 20] (what a SciPy user would write);
 * ``scipy+jax``: the same SciPy call driving bipedjax's jitted JAX fitness (the fair peer:
@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 import jax
@@ -52,7 +53,8 @@ import numpy as np
 from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
 from bipedjax import optimizers as opt
-from bipedjax.numpy_model import fitness_numpy
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "tests"))
+from oracle import fitness_numpy  # noqa: E402  (the NumPy oracle, tests/oracle.py)
 from _common import meta, write_json
 
 NP, D, BOUND = 50, 76, 20.0

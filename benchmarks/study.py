@@ -10,11 +10,11 @@ bipedjax DE, EDE and SHADE (paper §3-4, MODEL.md §8: NP = 50, weights in [-20,
   (through ``bipedjax.fitness_fn``, whose custom VJP differentiates ``bipedjax.fitness``);
 * Table 3 / Table 4 analogues (per-run E; best, worst, mean, sample variance, evaluations,
   wall time per run) beside the paper's own numbers;
-* Mann-Whitney U tests between every pair (:func:`bipedjax.analysis.mann_whitney_u`);
-* baselines: the best constant gait (:func:`bipedjax.analysis.best_constant_gait`) and the
+* Mann-Whitney U tests between every pair (:func:`bipedjax.study.analysis.mann_whitney_u`);
+* baselines: the best constant gait (:func:`bipedjax.study.analysis.best_constant_gait`) and the
   paper's Table 5 weights, evaluated in this model;
 * cross-evaluation (each mode's best weights in the other mode) and the closed-loop gain of
-  every solution (:func:`bipedjax.analysis.closed_loop_gain`);
+  every solution (:func:`bipedjax.study.analysis.closed_loop_gain`);
 * convergence figures (best E against generations and against wall time);
 * the MuJoCo check (``bipedjax.sim.simulate``, ``--sim-steps`` steps) of the best gaits.
 
@@ -47,8 +47,8 @@ import numpy as np
 
 from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
-from bipedjax import analysis as an
-from bipedjax.io import jsonable
+from bipedjax.study import analysis as an
+from bipedjax.runner.files import jsonable
 from bipedjax import optimizers as opt
 from bipedjax import plots
 

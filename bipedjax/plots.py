@@ -673,7 +673,8 @@ def plot_params(
 
 
 # --------------------------------------------------------------------------- all
-def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str = "") -> dict[str, str]:
+def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str = "",
+             joints_csv: bool = True) -> dict[str, str]:
     """Write every per-rollout figure and file into ``out_dir``.
 
     Files (each name preceded by ``prefix``): ``fig7_zmp.png``, ``fig8_joints.png``,
@@ -684,6 +685,7 @@ def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str 
       config: its :class:`bipedjax.Config`.
       out_dir: the folder (made if missing).
       prefix: prepended to every file name.
+      joints_csv: write ``best_gait_joints.csv`` (False: the caller writes its own).
 
     Returns:
       Dict from the un-prefixed file name (e.g. ``"fig7_zmp.png"``) to the path written.
@@ -702,7 +704,8 @@ def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str 
     plot_gait(rollout, config, p("fig9_gait.png"))
     out["fig9_gait.png"] = p("fig9_gait.png")
     out["gait.gif"] = animate_gait(rollout, config, p("gait.gif"))
-    out["best_gait_joints.csv"] = write_joints_csv(rollout, p("best_gait_joints.csv"))
+    if joints_csv:
+        out["best_gait_joints.csv"] = write_joints_csv(rollout, p("best_gait_joints.csv"))
     plot_params(rollout, p("params.png"), config=config)
     out["params.png"] = p("params.png")
     return out

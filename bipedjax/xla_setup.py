@@ -1,4 +1,8 @@
-"""XLA CPU settings for this workload, applied at the edges (CLI, benchmark scripts).
+"""XLA settings for this workload, applied at the edges (CLI, benchmark scripts).
+
+Two kinds: the CPU flags of :func:`configure_cpu` (below) and JAX's persistent compilation
+cache, :func:`configure_cache`, which the command line turns on so that a second identical
+command loads its compiled programs from disk instead of compiling them again.
 
 Three process-wide XLA flags measurably speed up bipedjax on a CPU host (see
 docs/PERFORMANCE.md); all must be in ``XLA_FLAGS`` before JAX starts its backend, so a
@@ -31,8 +35,12 @@ the command line always sets.
 from __future__ import annotations
 
 import os
+import sys
 
-__all__ = ["configure_cpu"]
+__all__ = ["cache_dir", "configure_cache", "configure_cpu"]
+
+#: The environment variable that moves the compilation cache (``0``: no cache).
+CACHE_ENV = "BIPEDJAX_CACHE_DIR"
 
 _SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
 _LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
@@ -86,3 +94,61 @@ def configure_cpu(devices: int | None = None, *, scheduler: bool = True,
     if extra:
         os.environ["XLA_FLAGS"] = " ".join([flags, *extra]).strip()
     return os.environ.get("XLA_FLAGS", "")
+
+
+def cache_dir(environ=None) -> str | None:
+    """Where :func:`configure_cache` keeps compiled programs; None when turned off.
+
+    ``$BIPEDJAX_CACHE_DIR`` if set (``0``, ``off``, ``false``, ``no`` or empty: off), else the
+    platform's user cache folder: ``$XDG_CACHE_HOME/bipedjax/jax`` or
+    ``~/.cache/bipedjax/jax`` (``~/Library/Caches/bipedjax/jax`` on macOS,
+    ``%LOCALAPPDATA%\\bipedjax\\jax`` on Windows).
+    """
+    env = os.environ if environ is None else environ
+    if CACHE_ENV in env:
+        value = env[CACHE_ENV].strip()
+        if value.lower() in ("", "0", "off", "false", "no"):
+            return None
+        return os.path.abspath(os.path.expanduser(value))
+    if sys.platform == "darwin":
+        base = os.path.expanduser("~/Library/Caches")
+    elif os.name == "nt":
+        base = env.get("LOCALAPPDATA") or os.path.expanduser("~\\AppData\\Local")
+    else:
+        base = env.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
+    return os.path.join(base, "bipedjax", "jax")
+
+
+def configure_cache(path: str | None = None) -> str | None:
+    """Turn on JAX's persistent compilation cache in ``path`` (default :func:`cache_dir`).
+
+    Every program is cached, however quick its compilation and however small
+    (``jax_persistent_cache_min_compile_time_secs = 0``, ``..._min_entry_size_bytes = 0``):
+    the optimizers' chunk program takes seconds to compile and milliseconds to load. Cached
+    programs are keyed by their HLO, the XLA flags and the jax version, so a cache hit runs
+    exactly the program a compilation would give. A folder that cannot be made leaves the
+    cache off (returns None); an entry that cannot be written or read later (a full disk)
+    is skipped without JAX's warning. Call it before the first compilation.
+
+    Returns:
+      The cache folder, or None when the cache is off.
+    """
+    path = cache_dir() if path is None else path
+    if path is None:
+        return None
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError:
+        return None
+    if not os.access(path, os.W_OK | os.X_OK):
+        return None
+    import warnings
+
+    import jax
+
+    # a cache entry that cannot be written or read (a full disk) only costs a compilation
+    warnings.filterwarnings("ignore", message=r"Error (writing|reading) persistent compilation")
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return path

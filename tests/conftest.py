@@ -5,7 +5,18 @@ the configuration whose results ``make run`` reports. ``test_fitness`` checks in
 separate process that the flags change no bit of an "fd" result.
 """
 
-from bipedjax.xla_setup import configure_cpu
+import atexit
+import os
+import shutil
+import tempfile
+
+# The command line turns on JAX's persistent compilation cache: every test (and every
+# process a test starts, which inherits the environment) uses a temporary one.
+_CACHE = tempfile.mkdtemp(prefix="bipedjax-test-cache-")
+os.environ.setdefault("BIPEDJAX_CACHE_DIR", _CACHE)
+atexit.register(shutil.rmtree, _CACHE, True)
+
+from bipedjax.xla_setup import configure_cpu  # noqa: E402
 
 configure_cpu(devices=1)  # before JAX starts its backend
 

@@ -1,4 +1,4 @@
-"""Tests of bipedjax.analysis: the rank test against scipy, the loop gain, the constant-gait baseline."""
+"""Tests of bipedjax.study.analysis: the rank test against scipy, the loop gain, the constant-gait baseline."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import pytest
 from scipy import stats
 
 import bipedjax as bj
-from bipedjax import analysis as an
-from bipedjax.numpy_model import gait_kinematics_numpy, narx_numpy, zmp_numpy
+from bipedjax.study import analysis as an
+from oracle import gait_kinematics_numpy, narx_numpy, zmp_numpy
 
 from conftest import stable_weights
 

@@ -1,22 +1,35 @@
-"""Tests of the ``bipedjax`` command line: help, argument errors (status 2, one line naming
-the argument, nothing written), ``evaluate`` on the paper's weights, ``simulate`` without
-MuJoCo. Training and the study are tested in ``test_train.py``."""
+"""Tests of the ``bipedjax`` command line without training: help, argument errors (status 2,
+one line naming the argument, nothing written), bad weights and results files, ``--config``
+files, ``evaluate`` on the paper's weights, ``simulate`` without MuJoCo, the XLA settings and
+the compilation-cache folder. Training, resume, locks and faults are in ``test_train.py``.
+
+The command line turns on JAX's persistent compilation cache; these tests point it at a
+temporary folder (``BIPEDJAX_CACHE_DIR``), never the user's.
+"""
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
+import json
 import os
 import subprocess
 import sys
 
-import numpy as np
-import pytest
+# conftest.py points BIPEDJAX_CACHE_DIR at a temporary folder
 
-from bipedjax import cli
-from bipedjax import io as bio
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import bipedjax as bj  # noqa: E402
+from bipedjax import cli  # noqa: E402
+from bipedjax import xla_setup  # noqa: E402
+from bipedjax.cli import errors  # noqa: E402
+from bipedjax.runner import config_file, files  # noqa: E402
 
 COMMANDS = ("train", "evaluate", "reproduce", "simulate")
 TRAIN = ["train", "--algo", "ede", "--runs", "2", "--generations", "3", "--pop-size", "8"]
+DE = ["train", "--algo", "de", "--runs", "1", "--generations", "2"]
 
 
 def run_cli(*argv) -> int:
@@ -35,32 +48,69 @@ def test_help(command, capsys):
     if command == "train":
         for flag in ("--algo", "--runs", "--generations", "--pop-size", "--seed", "--accel",
                      "--chunk", "--devices", "--polish-steps", "--threshold", "--out",
-                     "--resume", "--quiet"):
+                     "--resume", "--quiet", "--config", "--lam", "--h-ref", "--F", "--CR",
+                     "--f-range", "--cr-range"):
             assert flag in out, flag
 
 
 def test_console_script_entry_point():
     """The installed ``bipedjax`` script (pyproject: bipedjax.cli:main), else ``-m``."""
     script = os.path.join(os.path.dirname(sys.executable), "bipedjax")
-    cmd = [script] if os.path.exists(script) else [sys.executable, "-m", "bipedjax.cli"]
-    out = subprocess.run(cmd + ["train", "--help"], capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0 and "usage: bipedjax train" in out.stdout
-    bad = subprocess.run(cmd + ["train", "--algo", "nope"], capture_output=True, text=True,
+    for cmd in ([script] if os.path.exists(script) else []) + [[sys.executable, "-m",
+                                                                 "bipedjax.cli"]]:
+        cmd = cmd if isinstance(cmd, list) else [cmd]
+        out = subprocess.run(cmd + ["train", "--help"], capture_output=True, text=True,
+                             timeout=120)
+        assert out.returncode == 0 and "usage: bipedjax train" in out.stdout
+        bad = subprocess.run(cmd + ["train", "--algo", "nope"], capture_output=True, text=True,
+                             timeout=120)
+        assert bad.returncode == 2 and "argument --algo" in bad.stderr
+
+
+def test_layout_runner_knows_no_cli():
+    """The runner and the study import nothing of the command line; bipedjax.io is gone."""
+    code = ("import sys, bipedjax.runner, bipedjax.study.reproduce; "
+            "print(sorted(m for m in sys.modules if m.startswith('bipedjax.cli')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120)
-    assert bad.returncode == 2 and "argument --algo" in bad.stderr
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+    assert importlib.util.find_spec("bipedjax.io") is None
+    assert callable(cli.main) and importlib.import_module("bipedjax.cli.main").main is cli.main
 
 
 @pytest.fixture
-def files(tmp_path):
-    """A file (for 'an --out under a file') and bad weight files."""
-    (tmp_path / "a_file").write_text("x")
-    np.save(tmp_path / "short.npy", np.zeros(75))
+def files_dir(tmp_path):
+    """A file (for 'an --out under a file'), bad weight files and bad config files."""
+    d = tmp_path
+    (d / "a_file").write_text("x")
+    np.save(d / "short.npy", np.zeros(75))
     nan = np.zeros(76)
     nan[7] = np.nan
-    np.save(tmp_path / "nan.npy", nan)
-    bio.atomic_write_json(tmp_path / "bad.json", {"runs": [{"best_fitness": 1.0,
-                                                            "best_weights": [0.0] * 10}]})
-    return tmp_path
+    np.save(d / "nan.npy", nan)
+    np.save(d / "complex.npy", np.zeros(76, np.complex64) + 1j)
+    np.save(d / "bool.npy", np.ones(76, bool))
+    files.atomic_write_json(d / "bools.json", [True] * 76)
+    files.atomic_write_json(d / "strings.json", ["1.0"] * 76)
+    w = [0.0] * 76
+    files.atomic_write_json(d / "bad.json", {"runs": [{"best_fitness": 1.0,
+                                                        "best_weights": w[:10]}]})
+    files.atomic_write_json(d / "abc.json", {"runs": [{"best_fitness": "abc", "best_weights": w}]})
+    files.atomic_write_json(d / "ints.json", {"runs": [1, 2]})
+    files.atomic_write_json(d / "accel.json", {"runs": [{"best_fitness": 1.0, "best_weights": w}],
+                                               "config": {"accel": "xy"}})
+    files.atomic_write_json(d / "cfgkey.json", {"runs": [{"best_fitness": 1.0, "best_weights": w}],
+                                                "config": {"nope": 1}})
+    (d / "unknown.toml").write_text("lam = 0.8\nstride = 3\n")
+    (d / "type.toml").write_text('d1 = "abc"\n')
+    (d / "range.toml").write_text("lam = 2.0\n")
+    (d / "int.json").write_text('{"n_samples": 202.5}')
+    (d / "reach.toml").write_text("hi = [12.0, 2.5, 4.0, 9.0]\n")
+    (d / "syntax.toml").write_text("lam = = 1\n")
+    (d / "cfg.yaml").write_text("lam: 1\n")
+    (d / "list.json").write_text("[1, 2]")
+    (d / "ok.toml").write_text("lam = 0.8\n")
+    return d
 
 
 BAD = [
@@ -81,74 +131,182 @@ BAD = [
     (TRAIN + ["--polish-steps", "5"], "--polish-steps 5: only for <algo>+adam"),
     (["train", "--algo", "ede+adam", "--runs", "1", "--generations", "2", "--polish-steps", "0"],
      "--polish-steps 0"),
-    (["train", "--algo", "de", "--runs", "1", "--generations", "2", "--threshold", "1e-3"],
-     "--threshold 0.001: only EDE"),
+    (DE + ["--threshold", "1e-3"], "--threshold 0.001: only for EDE, not de"),
     (TRAIN + ["--threshold", "-1"], "--threshold -1"),
+    (TRAIN + ["--threshold", "nan"], "--threshold nan: must be a finite number"),
     (TRAIN + ["--accel", "xy"], "argument --accel"),
-    (TRAIN + ["--n-samples", "4"], "--n-samples 4"),
+    (TRAIN + ["--n-samples", "4"], "--n-samples 4: allowed an integer >= 8"),
     (TRAIN + ["--polish-lr", "0"], "--polish-lr 0"),
+    (TRAIN + ["--lam", "2"], "--lam 2.0: allowed [0, 1]"),
+    (TRAIN + ["--h-ref", "-1"], "--h-ref -1.0: allowed >= 0"),
+    (DE + ["--F", "3"], "--F 3.0: must lie in [0, 2] for DE"),
+    (DE + ["--cr", "1.5"], "--CR 1.5: must lie in [0, 1] for DE"),
+    (TRAIN + ["--F", "0.5"], "--F 0.5: only for DE, not ede"),
+    (DE + ["--f-range", "0.3", "1"], "--f-range 0.3 1: only for EDE, not de"),
+    (TRAIN + ["--f-range", "0.9", "0.3"], "--f-range 0.9 0.3: f_lo must be <= f_hi"),
+    (TRAIN + ["--cr-range", "0", "2"], "--cr-range 0 2: cr_hi must lie in [0, 1] for EDE"),
+    (TRAIN + ["--f-range", "0.5"], "argument --f-range: expected 2 arguments"),
+    (TRAIN + ["--config", "{d}/unknown.toml"], "--config {d}/unknown.toml: unknown field 'stride'"),
+    (TRAIN + ["--config", "{d}/type.toml"], "--config {d}/type.toml: Config.d1='abc': allowed a "
+                                            "finite real number"),
+    (TRAIN + ["--config", "{d}/range.toml"], "--config {d}/range.toml: Config.lam=2.0: allowed"),
+    (TRAIN + ["--config", "{d}/int.json"], "Config.n_samples=202.5: allowed an integer"),
+    (TRAIN + ["--config", "{d}/reach.toml"], "beyond the reach"),
+    (TRAIN + ["--config", "{d}/syntax.toml"], "--config {d}/syntax.toml: not valid TOML"),
+    (TRAIN + ["--config", "{d}/cfg.yaml"], "use a .toml or a .json file"),
+    (TRAIN + ["--config", "{d}/list.json"], "must be a table of Config fields"),
+    (TRAIN + ["--config", "{d}/missing.toml"], "--config {d}/missing.toml: cannot read"),
+    (TRAIN + ["--config", "{d}/ok.toml", "--lam", "-1"], "--lam -1.0: allowed [0, 1]"),
+    (TRAIN + ["--out", ""], "--out '': an empty folder name"),
     (["evaluate", "{d}/short.npy"], "WEIGHTS"),
     (["evaluate", "{d}/nan.npy"], "non-finite"),
+    (["evaluate", "{d}/complex.npy"], "must be real numbers, got complex64"),
+    (["evaluate", "{d}/bool.npy"], "must be real numbers, got bool"),
+    (["evaluate", "{d}/bools.json"], "entry 0 is True, not a number"),
+    (["evaluate", "{d}/strings.json"], "entry 0 is '1.0', not a number"),
     (["evaluate", "{d}/bad.json"], "need 76 numbers"),
+    (["evaluate", "{d}/abc.json"], "runs[0].best_fitness is 'abc', not a number or null"),
+    (["evaluate", "{d}/ints.json"], "runs[0] is 1, not an object"),
+    (["evaluate", "{d}/accel.json"], "its field config.accel='xy': allowed 'fd' or 'ad'"),
+    (["evaluate", "{d}/cfgkey.json"], "its field config: unknown field 'nope'"),
     (["evaluate", "{d}/missing.npy"], "WEIGHTS"),
     (["evaluate", "paper", "--out", "{d}/a_file"], "--out"),
+    (["evaluate", "paper", "--out", ""], "--out '': an empty folder name"),
+    (["evaluate", "paper", "--config", "{d}/range.toml"], "--config"),
     (["reproduce", "--pop-size", "5"], "--pop-size 5"),
     (["reproduce", "--runs", "0"], "--runs 0"),
     (["reproduce", "--generations", "0"], "--generations 0"),
+    (["reproduce", "--F", "9"], "--F 9.0: must lie in [0, 2] for DE"),
+    (["reproduce", "--config", "{d}/unknown.toml"], "unknown field 'stride'"),
     (["simulate", "paper", "--steps", "0"], "--steps 0"),
     (["simulate", "{d}/short.npy"], "WEIGHTS"),
 ]
 
 
 @pytest.mark.parametrize("argv, needle", BAD, ids=[" ".join(a[:1] + [n]) for a, n in BAD])
-def test_bad_arguments_exit_2_naming_the_argument(argv, needle, files, capsys):
-    argv = [a.format(d=files) for a in argv]
+def test_bad_arguments_exit_2_naming_the_argument(argv, needle, files_dir, capsys):
+    argv = [a.format(d=files_dir) for a in argv]
+    needle = needle.format(d=files_dir)
     if "--out" not in argv:
-        argv += ["--out", str(files / "out")]
-    before = sorted(os.listdir(files))
+        argv += ["--out", str(files_dir / "out")]
+    before = sorted(os.listdir(files_dir))
     assert run_cli(*argv) == 2
     cap = capsys.readouterr()
     lines = cap.err.strip().splitlines()
     assert len(lines) == 1, cap.err
     assert lines[0].startswith(f"bipedjax {argv[0]}: error: "), lines[0]
     assert needle in lines[0], lines[0]
-    assert sorted(os.listdir(files)) == before, "something was written"
+    assert "Traceback" not in cap.err
+    if "accel.json" in argv[1:2]:
+        assert "--accel" not in lines[0], "a results file's field reported as a flag"
+    assert sorted(os.listdir(files_dir)) == before, "something was written"
 
 
-def test_unwritable_out_is_refused_before_compute(files, capsys):
+def test_unwritable_out_is_refused_before_compute(files_dir, capsys):
     """--out below a regular file: cannot be made (works as root, unlike chmod)."""
-    assert run_cli(*TRAIN, "--out", files / "a_file" / "sub") == 2
+    before = sorted(os.listdir(files_dir))
+    assert run_cli(*TRAIN, "--out", files_dir / "a_file" / "sub") == 2
     err = capsys.readouterr().err
     assert "--out" in err and "not a folder" in err
-    assert run_cli(*TRAIN, "--out", files / "a_file") == 2
-    assert sorted(os.listdir(files)) == ["a_file", "bad.json", "nan.npy", "short.npy"]
+    assert run_cli(*TRAIN, "--out", files_dir / "a_file") == 2
+    assert sorted(os.listdir(files_dir)) == before
 
 
-def test_evaluate_paper_weights_in_ad(tmp_path, capsys):
+def test_evaluate_paper_weights_with_a_config_file(tmp_path, capsys):
+    """--config sets accel = "ad" (a TOML file); a flag overrides a file value."""
+    (tmp_path / "ad.toml").write_text('# the quasi-static mode\naccel = "ad"\nlam = 0.5\n')
     out = tmp_path / "ev"
-    assert run_cli("evaluate", "paper", "--accel", "ad", "--no-figures", "--out", out) == 0
+    assert run_cli("evaluate", "paper", "--config", tmp_path / "ad.toml", "--lam", "0.9",
+                   "--no-figures", "--out", out) == 0
     text = capsys.readouterr().out
-    data = bio.read_json(out / "evaluate.json")
+    data = files.read_json(out / "evaluate.json")
     assert data["E"] == pytest.approx(2318.45, abs=0.5), data  # MODEL.md §7b: about 2.3e3
     assert data["E1"] > 0 and data["E2"] > 0
-    assert data["config"]["accel"] == "ad" and data["weights"]["source"] == "paper"
+    assert data["config"]["accel"] == "ad" and data["config"]["lam"] == 0.9
+    assert data["weights"]["source"] == "paper"
     assert "E  = 2318" in text and "E1 = " in text and "E2 = " in text
-    assert sorted(os.listdir(out)) == ["evaluate.json"]
+    assert sorted(os.listdir(out)) == ["evaluate.json"], "lock or staging files left"
 
 
-def test_simulate_without_mujoco_says_so(tmp_path, capsys, monkeypatch):
+def test_load_config_file_fields_and_precedence(tmp_path):
+    base = bj.Config(accel="ad")
+    (tmp_path / "c.toml").write_text("step = 10.5\nlo = [6, 0, 2, 0]\nn_samples = 101\n")
+    c = config_file.load_config(tmp_path / "c.toml", base=base, lam=0.7)
+    assert (c.step, c.lo, c.n_samples, c.accel, c.lam) == (10.5, (6.0, 0.0, 2.0, 0.0), 101,
+                                                          "ad", 0.7)
+    (tmp_path / "c.json").write_text(json.dumps({"h_ref": 1.5, "hidden": 6}))
+    c = config_file.load_config(tmp_path / "c.json")
+    assert (c.h_ref, c.hidden, c.dim) == (1.5, 6, 5 * 6 + 7 * 4)
+    # a file bipedjax wrote: its config entry
+    files.atomic_write_json(tmp_path / "results.json", {"format": "bipedjax.results/2",
+                                                        "config": bj.Config(lam=0.6).to_dict(),
+                                                        "runs": []})
+    assert config_file.load_config(tmp_path / "results.json") == bj.Config(lam=0.6)
+    with pytest.raises(ValueError, match=r"c2.toml: Config.t_dsp=0.95: allowed"):
+        (tmp_path / "c2.toml").write_text("t_dsp = 0.95\n")
+        config_file.load_config(tmp_path / "c2.toml")
+
+
+def test_runner_errors_map_to_flags():
+    class Args:
+        pop_size, f_range, out = 4, [0.9, 0.3], ""
+
+    e = errors.from_value_error(ValueError("pop_size=4: must be >= 6 (x)"), Args())
+    assert str(e) == "--pop-size 4: must be >= 6 (x)"
+    e = errors.from_value_error(ValueError("f_lo=0.9: must be <= f_hi = 0.3 for EDE"), Args())
+    assert str(e) == "--f-range 0.9 0.3: f_lo must be <= f_hi = 0.3 for EDE"
+    assert str(errors.from_value_error(ValueError("out='': empty"), Args())) == "--out '': empty"
+    assert errors.from_value_error(ValueError("weights: bad"), Args()) is None
+    assert str(errors.from_value_error(ValueError("resume: x.npz was made with a=1"), Args())
+               ) == "--resume: x.npz was made with a=1"
+
+
+def test_simulate_without_mujoco_says_how_to_install(tmp_path, capsys, monkeypatch):
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: None if name == "mujoco" else real(name, *a))
     assert run_cli("simulate", "paper", "--out", tmp_path / "sim") == 1
-    err = capsys.readouterr().err
-    assert "MuJoCo is not installed" in err and "bipedjax[sim]" in err
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "MuJoCo is not installed" in err and "pip install mujoco" in err
+    assert "bipedjax[sim]" not in err, "bipedjax is not on PyPI: that install cannot work"
+    assert os.path.basename(os.path.dirname(sys.executable)) in err  # this environment's pip
     assert not (tmp_path / "sim").exists()
 
 
-def test_configure_cpu_respects_user_flags(monkeypatch):
-    from bipedjax import xla_setup
+def test_cache_dir_env_and_platform_default():
+    home = os.path.expanduser("~")
+    assert xla_setup.cache_dir({"BIPEDJAX_CACHE_DIR": "0"}) is None
+    assert xla_setup.cache_dir({"BIPEDJAX_CACHE_DIR": "off"}) is None
+    assert xla_setup.cache_dir({"BIPEDJAX_CACHE_DIR": "/x/y"}) == "/x/y"
+    if sys.platform.startswith("linux"):
+        assert xla_setup.cache_dir({"XDG_CACHE_HOME": "/c"}) == "/c/bipedjax/jax"
+        assert xla_setup.cache_dir({}) == os.path.join(home, ".cache", "bipedjax", "jax")
+    # the tests themselves run with a temporary cache, never the user's
+    assert xla_setup.cache_dir() == os.environ["BIPEDJAX_CACHE_DIR"] != xla_setup.cache_dir({})
 
+
+def test_configure_cache_sets_jax(tmp_path, monkeypatch):
+    import jax
+
+    keys = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
+            "jax_persistent_cache_min_entry_size_bytes")
+    old = {k: getattr(jax.config, k) for k in keys}
+    try:
+        assert xla_setup.configure_cache(str(tmp_path / "c")) == str(tmp_path / "c")
+        assert jax.config.jax_compilation_cache_dir == str(tmp_path / "c")
+        assert jax.config.jax_persistent_cache_min_compile_time_secs == 0
+        assert jax.config.jax_persistent_cache_min_entry_size_bytes == 0
+        (tmp_path / "file").write_text("x")
+        assert xla_setup.configure_cache(str(tmp_path / "file" / "c")) is None  # cannot be made
+        monkeypatch.setenv("BIPEDJAX_CACHE_DIR", "0")
+        assert xla_setup.configure_cache() is None
+    finally:
+        for k, v in old.items():
+            jax.config.update(k, v)
+
+
+def test_configure_cpu_respects_user_flags(monkeypatch):
     monkeypatch.setattr(xla_setup, "_jaxlib_minor", lambda: (0, 10))
     monkeypatch.setenv("XLA_FLAGS", "--xla_dump_to=/tmp/x")
     monkeypatch.setenv("BIPEDJAX_CPU_DEVICES", "3")

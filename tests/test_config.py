@@ -29,6 +29,13 @@ def test_default_is_the_paper_setup():
         ("d1", math.nan, "finite"),
         ("w", math.inf, "finite"),
         ("t_dsp", 0.8, "t_dsp + t_ssp < t_cycle"),
+        ("t_dsp", 1.0, "t_cycle"),
+        ("t_ssp", 1e-9, "one sample interval"),
+        ("step", 0.0, "> 0"),
+        ("step", -9.9, "> 0"),
+        ("h_ref", -0.5, ">= 0"),
+        ("d3", "6", "real number"),
+        ("lam", True, "real number"),
         ("n_samples", 4, ">= 8"),
         ("n_samples", 20.5, "integer"),
         ("hidden", 0, ">= 1"),
@@ -43,8 +50,9 @@ def test_invalid_values_name_the_field(field, value, fragment):
     with pytest.raises(ValueError) as err:
         bj.Config(**{field: value})
     msg = str(err.value)
-    # t_dsp + t_ssp is reported on t_ssp, the field that closes the interval.
-    named = "t_ssp" if field == "t_dsp" else field
+    # t_dsp + t_ssp >= t_cycle is reported on t_ssp, the field that closes the interval;
+    # t_dsp >= t_cycle on t_dsp itself.
+    named = "t_ssp" if (field, value) == ("t_dsp", 0.8) else field
     assert f"Config.{named}=" in msg
     assert fragment in msg
 
@@ -70,5 +78,29 @@ def test_reachable_variations_are_accepted():
 def test_roundtrip_dict():
     c = bj.Config(accel="ad", hidden=4, lo=[6, 0, 2, 0])
     assert bj.Config.from_dict(c.to_dict()) == c
-    with pytest.raises(ValueError, match="unknown field"):
+    with pytest.raises(ValueError, match="unknown field 'nope'"):
         bj.Config.from_dict({"nope": 1})
+
+
+def test_config_is_a_pytree_with_static_shape_fields():
+    """n_samples, hidden, accel are static (in the tree structure); every float a leaf."""
+    import jax
+    import numpy as np
+
+    c = bj.Config()
+    leaves, tree = jax.tree.flatten(c)
+    assert len(leaves) == 27 + 8 and all(isinstance(v, np.float32) for v in leaves)
+    assert float(leaves[0]) == c.d0
+    back = jax.tree.unflatten(tree, leaves)
+    assert back.accel == "fd" and back.n_samples == 202 and float(back.lo[2]) == 2.0
+    assert jax.tree.structure(c.replace(lam=0.2)) == tree
+    for changed in (c.replace(accel="ad"), c.replace(n_samples=100), c.replace(hidden=4)):
+        assert jax.tree.structure(changed) != tree
+    doubled = jax.tree.map(lambda v: 2 * v, c)  # pytree ops skip validation
+    assert float(doubled.d1) == np.float32(2 * np.float32(c.d1))
+
+
+def test_numbers_are_normalised_to_floats():
+    c = bj.Config(d1=5, lo=[6, 0, 2, 0])
+    assert isinstance(c.d1, float) and c.lo == (6.0, 0.0, 2.0, 0.0)
+    assert hash(c) == hash(bj.Config(d1=5.0))

@@ -1,5 +1,5 @@
-"""The batched fitness: against the NumPy oracle, the single-sample reference, and
-its own batching (MODEL.md §4-7, §9)."""
+"""The batched fitness: against the NumPy oracle, the single rollout, and its own
+batching (MODEL.md §4-7, §9)."""
 
 import jax
 import jax.numpy as jnp
@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 
 import bipedjax as bj
-from bipedjax.numpy_model import objective_terms_numpy, rollout_numpy
-from bipedjax.rollout import objective_arrays
 from conftest import stable_weights
+from oracle import objective_terms_numpy, rollout_numpy
 
 
 @pytest.mark.parametrize("accel", ["fd", "ad"])
@@ -51,17 +50,26 @@ def test_rollout_equals_numpy_rollout(accel):
 
 
 @pytest.mark.parametrize("accel", ["fd", "ad"])
-def test_population_path_equals_single_sample_reference(accel):
+def test_fitness_is_rollout_energy_bit_for_bit(accel):
+    """One kernel: rollout is the population kernel at M = 1, so fitness(w) == rollout(w).E
+    exactly, also for chaotic "fd" weights; its E1, E2 are those of its own trajectories."""
     c = bj.Config(accel=accel)
-    w = stable_weights(5, seed=11)
-    fast = np.asarray(bj.objective_terms(w, c))
-    ref = np.asarray(jax.vmap(objective_arrays, in_axes=(0, None, None))(jnp.asarray(w), c.arrays(), c.static))
-    np.testing.assert_allclose(fast, ref, rtol=1e-4, err_msg="[E, E1, E2]")
+    w = np.concatenate([stable_weights(3, seed=11),
+                        np.random.default_rng(4).uniform(-20, 20, (3, 76)).astype(np.float32)])
+    terms = np.asarray(bj.objective_terms(w, c))
+    for i in range(len(w)):
+        r = bj.rollout(w[i], c)
+        got = np.array([r.E, r.E1, r.E2], np.float32)
+        np.testing.assert_array_equal(got, terms[i], err_msg=f"member {i}")
     r = bj.rollout(w[0], c)
     e1 = float(((r.reference - r.zmp) ** 2).sum())
     e2 = float(((r.params[:, 1] - c.h_ref) ** 2).sum())
-    np.testing.assert_allclose(fast[0, 1:], [e1, e2], rtol=1e-4, err_msg="rollout terms")
-    np.testing.assert_allclose(fast[0, 0], c.lam * e1 + (1 - c.lam) * e2, rtol=1e-4)
+    np.testing.assert_allclose(terms[0, 1:], [e1, e2], rtol=1e-4, err_msg="rollout terms")
+    np.testing.assert_allclose(terms[0, 0], c.lam * e1 + (1 - c.lam) * e2, rtol=1e-4)
+    # the joint angles are those of gait() at the rollout's own parameters
+    theta, points = bj.gait(r.times, r.params, c)
+    np.testing.assert_allclose(theta, r.theta, atol=1e-6, err_msg="theta")
+    np.testing.assert_allclose(points, r.points, atol=1e-5, err_msg="points")
 
 
 def test_any_leading_batch_shape_and_jit_vmap_consistency():
@@ -89,11 +97,15 @@ def test_member_result_does_not_depend_on_batch_size(accel):
 
 
 def test_nonfinite_fitness_is_inf_and_fd_explodes_for_paper_weights():
+    """MODEL.md §7: a non-finite E counts as +inf; a weight of +inf, -inf or NaN too
+    (before, +inf in a saturated bias gave a finite E and NaN gave +inf)."""
     c = bj.Config()
-    w = np.zeros((2, 76), np.float32)
+    w = np.zeros((4, 76), np.float32)
     w[1, 0] = np.nan
+    w[2, 75] = np.inf
+    w[3, 40] = -np.inf
     e = np.asarray(bj.fitness(w, c))
-    assert np.isfinite(e[0]) and e[1] == np.inf
+    assert np.isfinite(e[0]) and np.all(e[1:] == np.inf), e
     e_ad = float(bj.fitness(bj.PAPER_WEIGHTS, c.replace(accel="ad")))
     e_fd = float(bj.fitness(bj.PAPER_WEIGHTS, c))
     assert 2.2e3 < e_ad < 2.45e3          # MODEL.md §7b: about 2.3e3
@@ -108,6 +120,10 @@ def test_bad_weight_shapes_are_refused():
         bj.fitness(np.float32(1.0), c)
     with pytest.raises(ValueError, match=r"\(76,\)"):
         bj.rollout(np.zeros((2, 76)), c)
+    with pytest.raises(ValueError, match="real numbers"):
+        bj.fitness(np.zeros(76, np.complex64), c)
+    with pytest.raises(ValueError, match="real numbers"):
+        bj.fitness(np.zeros(76, bool), c)
 
 
 def test_second_call_does_not_recompile():
@@ -158,20 +174,6 @@ def test_runs_axis_vmap_is_bit_identical_to_single_runs():
         np.testing.assert_array_equal(np.asarray(f(w[:r_count])), single[:r_count], err_msg=f"R = {r_count}")
 
 
-@pytest.mark.parametrize("pop_size", [8, 12, 16])
-def test_fitness_fn_under_vmap_is_bit_identical_for_small_populations(pop_size):
-    """fitness_fn's vmap rule flattens runs into one population, so small populations
-    (where a plain vmap changed the last bits) are exact too."""
-    c = bj.Config()
-    fn = bj.fitness_fn(c)
-    assert bj.fitness_fn(c) is fn
-    w = np.random.default_rng(pop_size).uniform(-20, 20, (3, pop_size, 76)).astype(np.float32)
-    one = jax.jit(fn)
-    single = np.stack([np.asarray(one(w[r])) for r in range(3)])
-    batched = np.asarray(jax.jit(jax.vmap(fn))(w))
-    np.testing.assert_array_equal(batched, single, err_msg=f"NP = {pop_size}")
-
-
 def test_fitness_fn_is_differentiable_like_fitness():
     c = bj.Config(accel="ad", n_samples=40)
     w = jnp.asarray(stable_weights(1, seed=8))
@@ -194,48 +196,66 @@ def test_optimizer_sees_public_fitness_bit_for_bit_in_ad():
     np.testing.assert_array_equal(public, res.state.fitness)
 
 
-def test_fitness_fn_is_a_pytree_of_the_float_config():
-    """A float-only config change gives an equal structure: the optimizer's compiled
-    programs are reused (not recompiled), and the results follow the new values."""
+def _compiles(fn):
+    """The XLA compilations that ``fn()`` triggers (messages of jax.log_compiles)."""
+    import logging
+
+    records = []
+    handler = logging.Handler()
+    handler.emit = records.append
+    logger = logging.getLogger("jax")
+    logger.addHandler(handler)
+    try:
+        with jax.log_compiles():
+            fn()
+    finally:
+        logger.removeHandler(handler)
+    return [r.getMessage() for r in records if "Compiling" in r.getMessage()]
+
+
+def test_config_is_a_pytree_whose_floats_are_leaves():
+    """Static fields in the structure, every float a leaf: a float-only change gives an
+    equal structure, so the optimizer's compiled programs are reused, and the results
+    follow the new values."""
     from bipedjax import optimizers as opt
-    from bipedjax.optimizers import driver
 
     a, b = bj.Config(n_samples=40), bj.Config(n_samples=40, lam=0.5, h_ref=1.5)
+    assert jax.tree.structure(a) == jax.tree.structure(b)
+    assert jax.tree.structure(a) != jax.tree.structure(bj.Config(n_samples=41))
+    assert len(jax.tree.leaves(a)) == 27 + 8  # 27 floats, lo and hi four each
     fa, fb = bj.fitness_fn(a), bj.fitness_fn(b)
     assert jax.tree.structure(fa) == jax.tree.structure(fb)
-    assert len(jax.tree.leaves(fb)) == len(b.arrays()) and float(fb.arrays["lam"]) == 0.5
     lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)
     kw = dict(pop_size=8, generations=2, seeds=[0], chunk=2, devices=1)
     ra = opt.run("de", fa, lo, hi, **kw)
-    n_programs = driver._run_chunk_batch._cache_size()
-    rb = opt.run("de", fb, lo, hi, **kw)
-    assert driver._run_chunk_batch._cache_size() == n_programs, "a float config change recompiled"
+    out = {}
+    compiled = _compiles(lambda: out.setdefault("rb", opt.run("de", fb, lo, hi, **kw)))
+    assert not compiled, compiled
+    rb = out["rb"]
     np.testing.assert_array_equal(rb.state.fitness, np.asarray(bj.fitness(rb.state.population, b)))
     assert not np.array_equal(ra.state.fitness, rb.state.fitness)
 
 
 def test_gradient_with_respect_to_the_config():
-    """E = lam E1 + (1 - lam) E2 (eq. 11), so dE/dlam = E1 - E2 exactly; the VJP of
-    fitness_fn also reaches the config leaves."""
+    """E = lam E1 + (1 - lam) E2 (eq. 11), so dE/dlam = E1 - E2 exactly; the gradient
+    reaches every float of the config."""
     c = bj.Config(n_samples=20)
-    fn = bj.fitness_fn(c)
     w = jnp.asarray(stable_weights(1, seed=3))
-    dfn = jax.grad(lambda f: f(w)[0])(fn)
+    dc = jax.grad(lambda cfg: bj.fitness(w, cfg)[0])(c)
     e, e1, e2 = np.asarray(bj.objective_terms(w[0], c))
-    np.testing.assert_allclose(float(dfn.arrays["lam"]), e1 - e2, rtol=1e-5)
-    assert np.isfinite(float(dfn.arrays["h_ref"])) and float(dfn.arrays["h_ref"]) != 0.0
+    np.testing.assert_allclose(float(dc.lam), e1 - e2, rtol=1e-5)
+    assert np.isfinite(float(dc.h_ref)) and float(dc.h_ref) != 0.0
+    dfn = jax.grad(lambda f: f(w)[0])(bj.fitness_fn(c))
+    assert float(dfn.keywords["config"].lam) == float(dc.lam)
 
 
 def test_vmap_over_configs():
-    """A batch of configs (leaves with a leading axis) under vmap: each row is that config's
-    fitness (the plain batching rule, not the runs-flattening one)."""
-    from bipedjax.fitness import FitnessFn
-
+    """A batch of configs (leaves with a leading axis) under vmap: each row is that
+    config's fitness."""
     cs = [bj.Config(n_samples=40, lam=v) for v in (0.2, 0.9)]
     w = stable_weights(6, seed=5)
-    stacked = jax.tree.map(lambda *v: jnp.stack(v), *[bj.fitness_fn(c).arrays for c in cs])
-    static = bj.fitness_fn(cs[0]).static
-    out = jax.vmap(lambda arr: FitnessFn(arr, static)(w))(stacked)
+    stacked = jax.tree.map(lambda *v: jnp.stack([jnp.float32(x) for x in v]), *cs)
+    out = jax.vmap(lambda cfg: bj.fitness(w, cfg))(stacked)
     for i, c in enumerate(cs):
         np.testing.assert_allclose(np.asarray(out[i]), np.asarray(bj.fitness(w, c)), rtol=1e-6)
 

@@ -7,14 +7,9 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 import bipedjax as bj
-from bipedjax import kinematics as kin
-from bipedjax import reference as refm
-from bipedjax.rollout import positions
-from bipedjax.zmp import point_masses, zmp
-
-
-def _arrays(config):
-    return {k: jnp.asarray(v) for k, v in config.arrays().items()}
+from bipedjax.model import kinematics as kin
+from bipedjax.model import reference as refm
+from bipedjax.model.zmp import point_masses, zmp_of_points
 
 
 def _random_tp(n, config, seed=0):
@@ -26,11 +21,10 @@ def _random_tp(n, config, seed=0):
 
 def test_fk_after_ik_returns_knee_and_hip():
     c = bj.Config()
-    ca = _arrays(c)
     t, p = _random_tp(300, c)
-    theta, pts = jax.vmap(lambda tt, pp: bj.gait(tt, pp, c))(t, p)
+    theta, pts = bj.gait(t, p, c)
     k_s, q_s, k_w, q_w = jax.vmap(kin.forward_kinematics, in_axes=(0, 0, 0, None, None))(
-        theta, pts[:, 0], pts[:, 3], ca["d2"], ca["d3"])
+        theta, pts[:, 0], pts[:, 3], c.d2, c.d3)
     np.testing.assert_allclose(k_s, pts[:, 1], atol=2e-5, err_msg="support knee")
     np.testing.assert_allclose(q_s, pts[:, 2], atol=2e-5, err_msg="support hip")
     np.testing.assert_allclose(k_w, pts[:, 4], atol=2e-5, err_msg="swing knee")
@@ -43,8 +37,10 @@ def test_fk_after_ik_returns_knee_and_hip():
 def test_paper_angle_identities():
     c = bj.Config()
     t, p = _random_tp(200, c, seed=1)
-    th, _ = jax.vmap(lambda tt, pp: bj.gait(tt, pp, c))(t, p)
+    th, _ = bj.gait(t, p, c)
     th = np.asarray(th)
+    one = np.stack([np.asarray(bj.gait(t[i], p[i], c)[0]) for i in range(5)])
+    np.testing.assert_allclose(one, th[:5], atol=1e-6, err_msg="one sample vs a batch")
     np.testing.assert_allclose(th[:, 4], -th[:, 0], atol=1e-7, err_msg="theta5 = -theta1")
     np.testing.assert_allclose(th[:, 5], -th[:, 9], atol=1e-7, err_msg="theta6 = -theta10")
     np.testing.assert_allclose(th[:, 1], th[:, 2] - th[:, 3], atol=1e-6, err_msg="theta2 = theta3 - theta4")
@@ -53,12 +49,15 @@ def test_paper_angle_identities():
 
 
 def test_algebraic_knee_equals_trigonometric_knee():
+    """The law-of-cosines knee (knee_offset) is MODEL.md §3's K = A + d2 (sin phi, ...)."""
     c = bj.Config()
-    ca = _arrays(c)
     t, p = _random_tp(300, c, seed=2)
-    _, pts = jax.vmap(lambda tt, pp: bj.gait(tt, pp, c))(t, p)
-    alg = jax.vmap(positions, in_axes=(0, 0, None))(t, p, ca)
-    np.testing.assert_allclose(alg, pts, atol=3e-5, err_msg="mass points")
+    theta, pts = bj.gait(t, p, c)
+    for leg, ankle, knee, roll, phi in (("support", 0, 1, 0, 1), ("swing", 3, 4, 9, 8)):
+        r, f = np.asarray(theta[:, roll]), np.asarray(theta[:, phi])
+        trig = np.asarray(pts[:, ankle]) + c.d2 * np.stack(
+            [np.sin(f), np.cos(f) * np.sin(r), np.cos(f) * np.cos(r)], -1)
+        np.testing.assert_allclose(pts[:, knee], trig, atol=3e-5, err_msg=f"{leg} knee")
 
 
 def test_gait_positions_match_model_equations():
@@ -81,11 +80,10 @@ def test_gait_positions_match_model_equations():
 
 def test_static_pose_zmp_is_com_projection():
     c = bj.Config()
-    ca = _arrays(c)
     _, pts = bj.gait(0.3, jnp.array([10.0, 1.0, 3.0, 3.0]), c)
-    m = point_masses(ca)
-    z = zmp(pts, jnp.zeros_like(pts), m, ca["g"])
-    com = (np.asarray(m)[:, None] * np.asarray(pts)).sum(0) / float(m.sum())
+    m = np.asarray(point_masses(c))
+    z = zmp_of_points(pts, jnp.zeros_like(pts), c)
+    com = (m[:, None] * np.asarray(pts)).sum(0) / float(m.sum())
     np.testing.assert_allclose(z, com[:2], atol=1e-5, err_msg="static ZMP")
 
 
@@ -122,13 +120,23 @@ def test_fd_and_ad_agree_to_first_order_for_constant_parameters():
 
 
 def test_ad_acceleration_of_hip_is_analytic():
-    c = bj.Config()
-    ca = _arrays(c)
-    from bipedjax.zmp import second_time_derivative
-    p = jnp.array([9.0, 1.0, 3.0, 2.0])
-    t = jnp.float32(0.37)
-    _, acc = second_time_derivative(lambda tt: positions(tt, p, ca), t)
+    """The "ad" mode's acceleration is exact: a constant-parameter rollout's hip x and y
+    accelerations are (S/4) w^2 cos(w t) and -n w^2 sin(w t), w = pi/Tc; checked through
+    its ZMP against eq. 5 with the analytic accelerations of every point."""
+    c = bj.Config(accel="ad")
+    from bipedjax.model.narx import sigmoid
+    w = np.zeros(76, np.float32)
+    w[72:76] = [0.3, -0.5, 0.8, -0.2]
+    r = bj.rollout(w, c)
+    p = np.asarray(c.lo) + (np.asarray(c.hi) - np.asarray(c.lo)) * np.asarray(sigmoid(w[72:76]))
+    np.testing.assert_allclose(r.params, np.broadcast_to(p, r.params.shape), rtol=1e-6)
+    pts = lambda tt: bj.gait(tt, jnp.asarray(p, jnp.float32), c)[1]  # noqa: E731
+    acc = jax.vmap(jax.jacfwd(jax.jacfwd(pts)))(r.times)
+    np.testing.assert_allclose(zmp_of_points(r.points, acc, c), r.zmp, atol=2e-4, err_msg="ad zmp")
     om = np.pi / c.t_cycle
+    t = jnp.float32(0.37)
+    p = jnp.array([9.0, 1.0, 3.0, 2.0])
+    acc = jax.jacfwd(jax.jacfwd(lambda tt: bj.gait(tt, p, c)[1]))(t)
     np.testing.assert_allclose(acc[2, 0], (9.0 / 4) * om**2 * np.cos(om * 0.37), rtol=1e-4)
     np.testing.assert_allclose(acc[2, 1], -2.0 * om**2 * np.sin(om * 0.37), rtol=1e-4)
     assert abs(float(acc[2, 2])) < 1e-3
@@ -153,8 +161,7 @@ def test_reference_matches_scipy_periodic_spline():
 
 def test_reference_knots_and_c2_across_step_boundary():
     c = bj.Config()
-    ca = _arrays(c)
-    f = lambda tt: refm.reference_from_arrays(jnp.atleast_1d(tt), ca)[0]
+    f = lambda tt: refm.reference(jnp.atleast_1d(tt), c)[0]
     S, w, tc, td, ts = c.step, c.w, c.t_cycle, c.t_dsp, c.t_ssp
     knots = {0.0: (-S / 4, -w / 2), td: (c.x_leave, c.y_leave), td + ts: (c.x_land, c.y_land), tc: (S / 4, -w / 2)}
     for tk, val in knots.items():

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from bipedjax.config import Config
-from bipedjax import numpy_model as nm
+from bipedjax import Config
+import oracle as nm
 
 CFG = Config()
 LO, HI = np.array(CFG.lo), np.array(CFG.hi)

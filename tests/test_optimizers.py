@@ -1,5 +1,9 @@
 """Tests of bipedjax.optimizers: DE, EDE (paper §3, Tables 1-2; MODEL.md §8), SHADE, polish.
 
+In evosax's style: every algorithm in a Python ask/tell loop and inside ``lax.scan`` gives
+identical results; selection never worsens a member; seeds, batches of runs, chunk sizes and
+checkpoint/resume reproduce bit for bit (devices in ``test_ask_tell.py``).
+
 Most tests share one problem at the paper's shapes (NP = 50, D = 76): Rastrigin with a NaN
 region, so that compiled programs are reused across tests. XLA's float32 reductions can depend
 on the batch shape (``jnp.sum`` over 76 terms differs in the last bit between a (10, 50, 76)
@@ -51,13 +55,24 @@ def rosenbrock(x):
     return jnp.sum(100.0 * (x[..., 1:] - x[..., :-1] ** 2) ** 2 + (1.0 - x[..., :-1]) ** 2, -1)
 
 
-_STEPS = {}
+_JIT = {}
 
 
-def jit_step(algo):
-    if algo.name not in _STEPS:
-        _STEPS[algo.name] = jax.jit(algo.step, static_argnums=2)
-    return _STEPS[algo.name]
+def jitted(algo):
+    """Jitted ``(ask, tell)`` of an algorithm, made once."""
+    if algo.name not in _JIT:
+        _JIT[algo.name] = (jax.jit(algo.ask), jax.jit(algo.tell))
+    return _JIT[algo.name]
+
+
+_FN = jax.jit(nan_rastrigin)
+
+
+def generation(algo, key, state, params, fn=_FN):
+    """One generation by hand: jitted ask, fn, jitted tell."""
+    ask, tell = jitted(algo)
+    x, state = ask(key, state, params)
+    return tell(x, fn(x), state, params)
 
 
 def assert_trees_equal(a, b, what):
@@ -65,6 +80,12 @@ def assert_trees_equal(a, b, what):
     assert len(la) == len(lb), what
     for i, (x, y) in enumerate(zip(la, lb)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y), err_msg=f"{what}: leaf {i}")
+
+
+def per_run(res, r):
+    """Run r's arrays of a batched Result (drops the scalar success/message)."""
+    arrays = (res.x, res.fun, res.history, res.mean_history, res.nfev, res.nit, res.state)
+    return jax.tree.map(lambda a: a[r], arrays)
 
 
 def run_batch(name, seeds=(3, 4, 5), chunk=CHUNK, **kw):
@@ -82,13 +103,13 @@ def single_run(algo, seed, n_gen=G, params=None):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_python_loop_of_step_equals_scan(name):
+def test_python_ask_tell_loop_equals_scan(name):
     algo = opt.ALGOS[name]
     p = algo.default_params()
     s0, key = opt.init_run(algo, nan_rastrigin, LO, HI, NP, jax.random.PRNGKey(3), p)
     s = s0
     for _ in range(G):
-        s = jit_step(algo)(jax.random.fold_in(key, s.generation), s, nan_rastrigin, LO, HI, p)
+        s = generation(algo, jax.random.fold_in(key, s.generation), s, p)
     s_scan, _, hist = opt.run_chunk(algo, nan_rastrigin, LO, HI, NP, s0, key, p, G)
     assert_trees_equal(s, s_scan, f"{name} loop vs scan")
     assert int(s_scan.generation) == G and s_scan.generation.dtype == jnp.int32
@@ -100,10 +121,14 @@ def test_python_loop_of_step_equals_scan(name):
 def test_selection_never_worsens_and_stays_in_box(name):
     algo = opt.ALGOS[name]
     p = algo.default_params()
+    ask, tell = jitted(algo)
     s, key = opt.init_run(algo, nan_rastrigin, LO, HI, NP, jax.random.PRNGKey(11), p)
     assert not np.any(np.isnan(s.fitness))
     for _ in range(G):
-        new = jit_step(algo)(jax.random.fold_in(key, s.generation), s, nan_rastrigin, LO, HI, p)
+        x, asked = ask(jax.random.fold_in(key, s.generation), s, p)
+        assert np.all(x >= LO) and np.all(x <= HI), "a trial left the box"
+        assert_trees_equal(asked.population, s.population, "ask changed the population")
+        new = tell(x, _FN(x), asked, p)
         assert np.all(new.fitness <= s.fitness), "a member got worse"
         assert new.best_f <= s.best_f, "best_f increased"
         assert not np.any(np.isnan(new.fitness)), "NaN fitness kept"
@@ -146,8 +171,7 @@ def test_batch_of_runs_equals_single_runs(name):
 def test_chunk_size_does_not_change_results(name):
     """chunk = 7 (three scans, R = 3) vs chunk = 50 (one scan of 21, R = 1 driver)."""
     batch, one = run_batch(name, chunk=7), run_batch(name, seeds=(4,), chunk=50)
-    assert_trees_equal(jax.tree.map(lambda a: a[1], batch), jax.tree.map(lambda a: a[0], one),
-                       f"{name} chunks")
+    assert_trees_equal(per_run(batch, 1), per_run(one, 0), f"{name} chunks")
 
 
 class _Crash(Exception):
@@ -175,7 +199,8 @@ def test_checkpoint_resume_is_bit_identical(name, tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["run.npz"], "temporary files left behind"
     again = run_batch(name, checkpoint=path, resume=True)  # finished: nothing left to run
     assert_trees_equal(again, straight, f"{name} resume of a finished run")
-    with pytest.raises(ValueError, match="seeds"):
+    with pytest.raises(ValueError, match=r"refusing to resume .*checkpoint has seeds=\[3, 4, 5\], "
+                                         r"this run has \[3, 4, 6\]"):
         run_batch(name, seeds=(3, 4, 6), checkpoint=path, resume=True)
     first = opt.ALGOS[name].param_ranges[0][0]
     with pytest.raises(ValueError, match="params"):
@@ -237,7 +262,7 @@ def test_ede_delta_switch():
                           algo.default_params())
     for thr, is_local in ((np.inf, True), (0.0, False)):
         p = opt.ede.Params(*(jnp.float32(v) for v in (0.0, 0.0, 1.0, 1.0, 0.3, thr)))
-        new = jit_step(algo)(key, s, nan_rastrigin, LO, HI, p)
+        new = generation(algo, key, s, p)
         if is_local:
             np.testing.assert_array_equal(new.population, np.broadcast_to(s.best_x, (NP, D)))
         else:
@@ -349,7 +374,17 @@ def test_minimize_with_adam_polish():
         ({"polish_steps": -1}, "polish_steps"),
         ({"lower": HI5, "upper": LO5}, "lower must be < upper"),
         ({"lower": LO5[:3]}, "shape"),
-        ({"seed": -1}, "seeds"),
+        ({"seed": -1}, "seed"),
+        ({"tol": -1.0}, r"tol must be a finite number >= 0"),
+        ({"atol": np.nan}, r"atol must be a finite number >= 0"),
+        ({"init": "sobol"}, "init must be one of"),
+        ({"init": np.zeros((9, 5))}, r"init must be .* shape \(10, 5\)"),
+        ({"init": np.full((10, 5), 9.0)}, "init must lie inside the box"),
+        ({"x0": np.zeros(4)}, r"x0 must have shape \(5,\)"),
+        ({"x0": np.full(5, np.nan)}, "x0 must be finite"),
+        ({"chunk": 0}, "chunk"),
+        ({"generations": 3, "maxiter": 3}, "maxiter"),
+        ({"lower": -1.0, "upper": 1.0}, "dim="),
     ],
 )
 def test_minimize_rejects_bad_arguments(kwargs, match):
@@ -370,14 +405,18 @@ def test_new_params_do_not_recompile(name):
     """F/CR/threshold/... and the bounds are traced data: changing them never re-traces fn."""
     algo = opt.ALGOS[name]
     p = algo.default_params()
+    ask, tell = jitted(algo)
     s, k = opt.init_run(algo, nan_rastrigin, LO, HI, NP, jax.random.PRNGKey(0), p)
     opt.run_chunk(algo, nan_rastrigin, LO, HI, NP, s, k, p, G)  # compiled here or earlier
-    jit_step(algo)(k, s, nan_rastrigin, LO, HI, p)
+    ask(k, s, p)
     n_traces = len(TRACES)
+    n_ask = ask._cache_size()
     for field, (lo, hi) in zip(p._fields, ((lo, hi) for _, lo, hi in algo.param_ranges)):
         v = min(hi, lo + 0.25)
         opt.run_chunk(algo, nan_rastrigin, LO, HI, NP, s, k, p._replace(**{field: v}), G)
-        # a raw jax.jit of step needs float32 arrays (a Python float is weakly typed: retrace)
-        jit_step(algo)(k, s, nan_rastrigin, LO, HI, p._replace(**{field: jnp.float32(v)}))
+        # a raw jax.jit of ask needs float32 arrays (a Python float is weakly typed: retrace)
+        ask(k, s, p._replace(**{field: jnp.float32(v)}))
     opt.run_chunk(algo, nan_rastrigin, LO - 1.0, HI + 1.0, NP, s, k, p, G)  # new bounds
+    ask(k, s._replace(lower=s.lower - 1.0), p)
     assert len(TRACES) == n_traces, f"{name}: new params or bounds re-traced fn"
+    assert ask._cache_size() == n_ask, f"{name}: new params or bounds recompiled ask"

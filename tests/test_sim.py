@@ -1,14 +1,24 @@
-"""MuJoCo physics check (bipedjax.sim): model build, FK agreement, standing, falling, outputs."""
+"""MuJoCo physics check (bipedjax.sim): model build, FK agreement, standing, falling, outputs,
+and the package without MuJoCo."""
 
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 import bipedjax as bj
+from bipedjax import sim
+from oracle import gait_kinematics_numpy, zmp_numpy
 
-mujoco = pytest.importorskip("mujoco")
-from bipedjax import sim  # noqa: E402
+try:
+    import mujoco
+except ImportError:
+    mujoco = None
+
+needs_mujoco = pytest.mark.skipif(mujoco is None, reason="MuJoCo is not installed")
 
 CM = 0.01
 OTHER = bj.Config(d0=10.0, d1=4.0, d2=7.0, d3=6.5, d4=3.0, w=7.0, link_mass=50.0, trunk_mass=300.0)
@@ -18,6 +28,7 @@ def _site(m, d, name):
     return d.site_xpos[m.site(name).id] / CM
 
 
+@needs_mujoco
 @pytest.mark.parametrize("config", [bj.Config(), OTHER], ids=["paper", "other"])
 def test_mass_and_geometry_come_from_config(config):
     m = sim.build_model(config)
@@ -47,6 +58,7 @@ def test_mass_and_geometry_come_from_config(config):
     np.testing.assert_allclose(trunk - waist, [0, 0, config.d0 / 2], atol=1e-9, err_msg="trunk mass at d0/2")
 
 
+@needs_mujoco
 @pytest.mark.parametrize("config", [bj.Config(), OTHER], ids=["paper", "other"])
 def test_mujoco_sites_land_on_the_gait_points(config):
     """qpos from gait() angles -> mj_kinematics -> sites = the model's points, both mirrors."""
@@ -97,6 +109,7 @@ def test_theta_to_qpos_mirror():
         sim.theta_to_qpos(theta, "middle")
 
 
+@needs_mujoco
 def test_standing_stays_up_and_cop_is_com_projection():
     config = bj.Config()
     stand = sim.open_loop_rollout((0.0, 0.0, 1.0, 0.0), config)  # feet side by side, knees bent 1 cm
@@ -112,6 +125,7 @@ def test_standing_stays_up_and_cop_is_com_projection():
     np.testing.assert_allclose(r.normal_force, 9.81 * 0.9, rtol=0.05, err_msg="feet carry the weight (N)")
 
 
+@needs_mujoco
 def test_zero_weights_walk_and_cop_tracks_model_zmp_in_single_support():
     config = bj.Config()
     r = sim.simulate(np.zeros(config.dim), config, steps=2)
@@ -124,6 +138,7 @@ def test_zero_weights_walk_and_cop_tracks_model_zmp_in_single_support():
     np.testing.assert_allclose(r.anchors[1, :2] - r.anchors[0, :2], [4.5, -config.w], atol=1.0)
 
 
+@needs_mujoco
 def test_bad_gait_falls():
     """The zero-weights gait at 3x speed: the hip sway throws the ZMP ~7 cm out of the foot."""
     fast = bj.Config(t_cycle=0.3, t_dsp=0.15, t_ssp=0.06)
@@ -138,6 +153,7 @@ def test_bad_gait_falls():
     assert np.isnan(r.cop_rmse_zmp[-1]), "steps after the fall have no RMSE"
 
 
+@needs_mujoco
 def test_outputs_and_render_fallback(tmp_path, monkeypatch):
     config = bj.Config()
     r = sim.playback(sim.open_loop_rollout((9.0, 1.25, 3.0, 2.5), config), config, steps=1,
@@ -159,6 +175,7 @@ def test_outputs_and_render_fallback(tmp_path, monkeypatch):
     assert mujoco.MjModel.from_xml_path(str(tmp_path / "robot.xml")).nu == 10
 
 
+@needs_mujoco
 def test_load_weights_and_config_validation(tmp_path):
     np.testing.assert_array_equal(sim.load_weights("paper"), bj.PAPER_WEIGHTS)
     w = np.linspace(-1, 1, 76)
@@ -175,3 +192,48 @@ def test_load_weights_and_config_validation(tmp_path):
         sim.SimConfig(timestep=0.01)
     with pytest.raises(ValueError, match="steps"):
         sim.playback(sim.open_loop_rollout((9.0, 1.0, 3.0, 2.0)), bj.Config(), steps=0)
+
+
+def test_open_loop_rollout_matches_the_numpy_oracle():
+    """The constant-gait trajectory (model gait + eq. 5) against tests/oracle.py (float64)."""
+    config = bj.Config()
+    p = np.array([9.0, 1.25, 3.0, 2.5])
+    tr = sim.open_loop_rollout(p, config)
+    t = np.asarray(tr.times, np.float64)
+    kin = gait_kinematics_numpy(t, np.tile(p, (t.size, 1)), config)
+    np.testing.assert_allclose(tr.points, kin["points"], atol=1e-4, err_msg="points (cm)")
+    np.testing.assert_allclose(tr.theta, kin["theta"], atol=1e-5, err_msg="theta (rad)")
+    z = zmp_numpy(kin["points"], kin["acceleration"], config)
+    np.testing.assert_allclose(tr.zmp, z, atol=1e-4, err_msg="ZMP (cm)")
+    # the commanded motion's ZMP equals it for a constant gait, away from the one-sided ends
+    np.testing.assert_allclose(sim.executed_zmp(tr.points, tr.times, config)[2:-2], z[2:-2], atol=2e-3,
+                               err_msg="executed ZMP (cm)")
+    with pytest.raises(ValueError, match="S, H, h, n"):
+        sim.open_loop_rollout((9.0, 1.0, 3.0))
+
+
+def test_import_without_mujoco_and_clear_error():
+    """``import bipedjax.sim`` works with MuJoCo hidden; a MuJoCo function says how to install it."""
+    code = (
+        "import sys; sys.modules['mujoco'] = None\n"
+        "import numpy as np\n"
+        "import bipedjax.sim as sim\n"
+        "sim.build_mjcf(); sim.SimConfig(); sim.theta_to_qpos(np.zeros(10))\n"
+        "for f in (lambda: sim.simulate(np.zeros(76)), sim.build_model,\n"
+        "          lambda: sim.playback(sim.Trajectory(*(np.zeros((8, 2)),) * 3, np.zeros((8, 10)),\n"
+        "                                              np.zeros((8, 7, 3)), np.linspace(0, 0.9, 8)))):\n"
+        "    try:\n"
+        "        f()\n"
+        "    except ImportError as e:\n"
+        "        print('ERR', e)\n"
+        "    else:\n"
+        "        print('NO ERROR')\n"
+    )
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr
+    errs = [ln for ln in proc.stdout.splitlines() if ln.startswith(("ERR", "NO ERROR"))]
+    assert len(errs) == 3 and all(ln.startswith("ERR") for ln in errs), proc.stdout
+    for ln in errs:
+        assert "MuJoCo is not installed" in ln and ".venv/bin/pip install mujoco" in ln, ln
+        assert "bipedjax[sim]" not in ln, ln

@@ -1,35 +1,48 @@
-"""Tests of the runner (bipedjax.train), the study (bipedjax.reproduce) and the driver's devices.
+"""Tests of the runner (bipedjax.runner), the study (bipedjax.study.reproduce), the command
+line's training paths and the faults the issue "Trust and fixed cost" lists.
 
 Budgets are tiny (NP = 8, G = 6, chunk = 2, R = 3, the real biped fitness in "fd" mode) and
-every in-process test uses the same shapes, so the compiled programs are shared. Two checks
-need their own processes; they start together at the beginning (fixture ``background``), so
+every in-process test uses the same shapes, so the compiled programs are shared. The checks
+that need their own processes start together at the beginning (fixture ``background``), so
 that they compile while this process works:
 
 * ``kill``: ``bipedjax train`` killed by SIGKILL once a checkpoint exists, while the next
   checkpoint is being written; then resumed here with ``--resume``;
 * ``devices``: the driver on 2 forced host devices vs 1 (``configure_cpu(devices=2)``
-  before jax starts), on a test function and on the biped objective in "ad" mode.
+  before jax starts), on a test function and on the biped objective in "ad" mode;
+* ``sigint``: the console script interrupted (SIGINT, as Ctrl-C) while it compiles its first
+  programs, with the compilation cache off so that it really compiles.
+
+The compilation cache of every command here is a temporary folder (``BIPEDJAX_CACHE_DIR``).
 """
 
 from __future__ import annotations
 
-import glob
+import errno
+import hashlib
+import importlib
 import io as _stdio
 import json
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
 
-import numpy as np
-import pytest
+# conftest.py points BIPEDJAX_CACHE_DIR at a temporary folder
 
-import bipedjax as bj
-from bipedjax import cli
-from bipedjax import io as bio
-from bipedjax import optimizers as opt
-from bipedjax import reproduce as rp
-from bipedjax import train as tr
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import bipedjax as bj  # noqa: E402
+from bipedjax import cli  # noqa: E402
+from bipedjax import optimizers as opt  # noqa: E402
+from bipedjax.cli.progress import ProgressBar  # noqa: E402
+from bipedjax.runner import files as bio  # noqa: E402
+
+from bipedjax.study import reproduce as rp  # noqa: E402
+
+tr = importlib.import_module("bipedjax.runner.train")  # the package's ``train`` is the function
 
 R, G, NP, SEED, CHUNK = 3, 6, 8, 5, 2
 SIZE = ["--runs", str(R), "--generations", str(G), "--pop-size", str(NP), "--seed", str(SEED),
@@ -139,6 +152,26 @@ _DEVICES = textwrap.dedent("""
 """)
 
 
+_SIGINT = textwrap.dedent("""
+    import json, os, signal, subprocess, sys, time
+    out, cmd = sys.argv[1], sys.argv[2:]
+    env = dict(os.environ, BIPEDJAX_CACHE_DIR="0")  # really compile
+    p = subprocess.Popen(cmd + ["--out", out], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, env=env)
+    first = p.stderr.readline()  # "EDE: compiling ...", printed just before the compile
+    time.sleep(1.5)
+    p.send_signal(signal.SIGINT)
+    stdout, err = p.communicate()
+    print(json.dumps({"rc": p.returncode, "err": first + err, "stdout": stdout,
+                      "files": sorted(os.listdir(out))}))
+""")
+
+
+def _console() -> list[str]:
+    script = os.path.join(os.path.dirname(sys.executable), "bipedjax")
+    return [script] if os.path.exists(script) else [sys.executable, "-m", "bipedjax.cli"]
+
+
 def _py_env(**extra):
     env = dict(os.environ)
     env.pop("XLA_FLAGS", None)
@@ -163,6 +196,12 @@ def background(tmp_path_factory):
         [sys.executable, "-c", _DEVICES, str(dev_out / "ck.npz")], stdout=subprocess.PIPE,
         stderr=subprocess.PIPE, text=True,
         env=_py_env(JAX_PLATFORMS="cpu")), dev_out)
+    sig_out = base / "sigint"
+    sig_out.mkdir()
+    procs["sigint"] = (subprocess.Popen(
+        [sys.executable, "-c", _SIGINT, str(sig_out), *_console(), "train", "--algo", "ede",
+         "--runs", str(R), "--generations", "100000", "--pop-size", str(NP), "--chunk", "50"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_py_env()), sig_out)
     yield procs
     for p, _ in procs.values():
         if p.poll() is None:
@@ -181,6 +220,7 @@ def _finish(proc) -> str:
     return out
 
 
+
 def run_cli(*argv) -> int:
     try:
         return cli.main([str(a) for a in argv])
@@ -192,6 +232,26 @@ def numbers(results: dict) -> list:
     """Everything of results.json that must be reproducible (not timings or the machine)."""
     return [{k: run[k] for k in ("seed", "best_fitness", "best_weights", "history",
                                  "evaluations", "E1", "E2")} for run in results["runs"]]
+
+
+def snapshot(folder) -> dict:
+    """name -> (size, mtime_ns, sha256) of every entry: "nothing changed on disk"."""
+    out = {}
+    for name in sorted(os.listdir(folder)):
+        p = os.path.join(folder, name)
+        st = os.stat(p)
+        digest = hashlib.sha256(open(p, "rb").read()).hexdigest() if os.path.isfile(p) else None
+        out[name] = (st.st_size, st.st_mtime_ns, digest)
+    return out
+
+
+def one_error_line(capsys, prog: str) -> str:
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"bipedjax {prog}: error: "), lines[0]
+    assert "Traceback" not in err
+    return lines[0]
 
 
 @pytest.fixture(scope="module")
@@ -211,17 +271,27 @@ def study(ede3, tmp_path_factory):
     return out
 
 
+def copy_of(src, dst, names):
+    dst.mkdir()
+    for name in names:
+        shutil.copy2(src / name, dst / name)
+    return dst
+
+
 # --------------------------------------------------------------------------- results.json
 def test_results_schema_and_public_fitness(ede3):
     out, res = ede3
-    assert sorted(os.listdir(out)) == ["checkpoint.npz", "results.json"]
-    for key in ("algo", "config", "optimizer", "runs", "summary", "machine"):
+    assert sorted(os.listdir(out)) == ["checkpoint.npz", "results.json"], "lock or temp left"
+    for key in ("algo", "config", "optimizer", "fingerprint", "runs", "summary", "machine"):
         assert key in res, key
     assert res["algo"] == "ede"
     assert bj.Config.from_dict(res["config"]) == bj.Config()
     o = res["optimizer"]
     assert (o["pop_size"], o["generations"], o["seeds"]) == (NP, G, [SEED, SEED + 1, SEED + 2])
     assert o["params"]["threshold"] == pytest.approx(1e-4) and o["polish"] is None
+    fp = res["fingerprint"]
+    assert fp["config"] == res["config"] and fp["seeds"] == o["seeds"] and fp["dim"] == 76
+    assert fp["code"].startswith("sha256:") and fp["bipedjax"] == bj.__version__
     assert {"jax", "device", "cpus"} <= set(res["machine"])
     assert len(res["runs"]) == R
     for r, run in enumerate(res["runs"]):
@@ -230,7 +300,7 @@ def test_results_schema_and_public_fitness(ede3):
         assert w.shape == (76,) and np.array_equal(w, w.astype(np.float32))
         w32 = w.astype(np.float32)
         assert run["best_fitness"] == float(bj.fitness(w32)), "best_fitness != public fitness"
-        e, e1, e2 = np.asarray(bj.objective_terms(w32))
+        e, e1, e2 = np.asarray(bj.objective_terms(w32, bj.Config()))
         assert (run["E1"], run["E2"]) == (float(e1), float(e2))
         h = np.asarray([bio.as_float(v) for v in run["history"]])
         assert h.shape == (G + 1,), "history must hold G + 1 entries"
@@ -253,7 +323,7 @@ def test_same_command_twice_is_identical(ede3, tmp_path):
     assert run_cli("train", "--algo", "ede", *SIZE, "--out", tmp_path) == 0
     again = bio.read_json(tmp_path / "results.json")
     assert numbers(again) == numbers(res)
-    for key in ("algo", "config", "optimizer"):
+    for key in ("algo", "config", "optimizer", "fingerprint"):
         assert again[key] == res[key]
 
 
@@ -278,21 +348,98 @@ def test_evaluate_results_file_and_npy_give_the_best_run(ede3, tmp_path, capsys)
         assert run_cli("evaluate", src, "--no-figures", "--out", ev) == 0
         data = bio.read_json(ev / "evaluate.json")
         assert data["E"] == best["best_fitness"] and data["E1"] == best["E1"]
-        assert f"{best['best_fitness']:.6g}" in capsys.readouterr().out
+        text = capsys.readouterr().out
+        assert f"{best['best_fitness']:.6g}" in text
+        if src.suffix == ".json":  # runs are numbered 1..R for people, as in Table 3
+            assert f"(run {res['summary']['best_run'] + 1}, seed {best['seed']})" in text
 
 
-def test_resume_with_other_settings_is_refused(ede3, tmp_path, capsys):
-    out, res = ede3
-    d = tmp_path / "copy"
-    d.mkdir()
-    (d / "checkpoint.npz").write_bytes((out / "checkpoint.npz").read_bytes())
-    argv = ["train", "--algo", "ede", "--runs", R, "--generations", G, "--pop-size", NP,
-            "--seed", SEED + 1, "--chunk", CHUNK, "--quiet", "--out", d, "--resume"]
+# --------------------------------------------------------------------------- resume checks
+MISMATCH = [
+    (["--accel", "ad"], "config.accel='fd', this run has config.accel='ad'"),
+    (["--n-samples", "100"], "config.n_samples=202, this run has config.n_samples=100"),
+    (["--lam", "0.8"], "config.lam=0.9, this run has config.lam=0.8"),
+    (["--threshold", "1e-3"], "params.threshold="),
+    (["--f-range", "0.4", "1"], "params.f_lo=0.3"),
+    (["--seed", str(SEED + 1)], "seeds=[5, 6, 7], this run has seeds=[6, 7, 8]"),
+    (["--pop-size", "10"], "pop_size=8, this run has pop_size=10"),
+    (["--config", "{d}/step.toml"], "config.step=9.9, this run has config.step=10.0"),
+]
+
+
+@pytest.mark.parametrize("extra, needle", MISMATCH, ids=[m[0][0] for m in MISMATCH])
+@pytest.mark.parametrize("what", ["checkpoint", "results"])
+def test_resume_with_any_other_setting_is_refused(ede3, tmp_path, capsys, extra, needle, what):
+    """``--resume`` after a change of any setting: status 2, one line naming the first
+    differing setting and both values, and nothing on disk changes (checkpoint alone, or
+    results.json alone)."""
+    out, _ = ede3
+    name = "checkpoint.npz" if what == "checkpoint" else "results.json"
+    d = copy_of(out, tmp_path / "copy", [name])
+    (tmp_path / "step.toml").write_text("step = 10.0\n")
+    before = snapshot(d)
+    argv = ["train", "--algo", "ede", "--runs", R, "--generations", G, "--chunk", CHUNK,
+            "--quiet", "--out", d, "--resume", *[a.format(d=tmp_path) for a in extra]]
+    for flag, value in (("--pop-size", NP), ("--seed", SEED)):
+        if flag not in extra:
+            argv += [flag, value]
     assert run_cli(*argv) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("bipedjax train: error: --resume") and "seeds" in err
-    assert len(err.splitlines()) == 1
-    assert sorted(os.listdir(d)) == ["checkpoint.npz"]
+    line = one_error_line(capsys, "train")
+    assert line.startswith(f"bipedjax train: error: --resume: {d / name} was made with "), line
+    assert needle in line, line
+    assert snapshot(d) == before, "the refused resume changed the folder"
+
+
+def test_resume_after_a_code_change_is_refused(ede3, tmp_path, capsys, monkeypatch):
+    out, _ = ede3
+    d = copy_of(out, tmp_path / "copy", ["checkpoint.npz", "results.json"])
+    before = snapshot(d)
+    real = tr.versions
+    monkeypatch.setattr(tr, "versions", lambda: dict(real(), code="sha256:0123456789abcdef"))
+    assert run_cli("train", "--algo", "ede", *SIZE, "--out", d, "--resume") == 2
+    line = one_error_line(capsys, "train")
+    assert "was made with code='sha256:" in line and "'sha256:0123456789abcdef'" in line
+    assert snapshot(d) == before
+
+
+def test_resume_of_an_old_or_broken_checkpoint_is_refused(ede3, tmp_path, capsys):
+    out, _ = ede3
+    d = tmp_path / "old"
+    d.mkdir()
+    meta = opt.checkpoint.load_meta(out / "checkpoint.npz")
+    with np.load(out / "checkpoint.npz") as z:
+        leaves = [z[k] for k in sorted(k for k in z.files if k.startswith("leaf_"))]
+    meta.pop("fingerprint")
+    opt.checkpoint.save(d / "checkpoint.npz", leaves, meta)
+    assert run_cli("train", "--algo", "ede", *SIZE, "--out", d, "--resume") == 2
+    assert "was made with fingerprint=" in one_error_line(capsys, "train")
+    (d / "checkpoint.npz").write_bytes(b"not a zip file")
+    before = snapshot(d)
+    assert run_cli("train", "--algo", "ede", *SIZE, "--out", d, "--resume") == 2
+    assert "cannot read the checkpoint" in one_error_line(capsys, "train")
+    assert snapshot(d) == before
+
+
+def test_resume_with_fewer_generations_is_refused(ede3, tmp_path, capsys):
+    out, _ = ede3
+    d = copy_of(out, tmp_path / "copy", ["checkpoint.npz"])
+    argv = [a if a != str(G) else "4" for a in SIZE]
+    assert run_cli("train", "--algo", "ede", *argv, "--out", d, "--resume") == 2
+    assert f"holds {G} generations, this run asks for generations=4" in one_error_line(
+        capsys, "train")
+
+
+def test_resume_to_more_generations_equals_the_longer_run(ede3, tmp_path):
+    """G = 4, finished; then ``--resume --generations 6``: bit-identical to G = 6 at once."""
+    out, res = ede3
+    short = [a if a != str(G) else "4" for a in SIZE]
+    assert run_cli("train", "--algo", "ede", *short, "--out", tmp_path) == 0
+    assert len(bio.read_json(tmp_path / "results.json")["runs"][0]["history"]) == 5
+    assert run_cli("train", "--algo", "ede", *SIZE, "--out", tmp_path, "--resume") == 0
+    longer = bio.read_json(tmp_path / "results.json")
+    assert longer["timing"]["resumed"] is True
+    assert numbers(longer) == numbers(res), "extended run differs from the uninterrupted one"
+    assert longer["fingerprint"] == res["fingerprint"]
 
 
 # --------------------------------------------------------------------------- kill / resume
@@ -303,13 +450,97 @@ def test_killed_run_resumes_to_the_uninterrupted_result(background, ede3):
     assert info["first_done"] == CHUNK, "the first checkpoint is after the first chunk"
     assert info["done"] == CHUNK and info["tmp"], f"not killed during the 2nd write: {info}"
     assert "results.json" not in info["files"]
+    assert bio.LOCK_NAME in info["files"], "the killed writer's lock should be left behind"
     assert run_cli("train", "--algo", "ede", *SIZE, "--out", out, "--resume") == 0
     resumed = bio.read_json(out / "results.json")
     assert resumed["timing"]["resumed"] is True
     assert numbers(resumed) == numbers(ede3[1]), "resumed run differs from the uninterrupted one"
-    assert not glob.glob(str(out / "*.tmp")), "stale temporary file left"
+    assert sorted(os.listdir(out)) == ["checkpoint.npz", "results.json"], "leftovers not removed"
     # resuming a finished run redoes only the deterministic tail
     assert run_cli("train", "--algo", "ede", *SIZE, "--out", out, "--resume") == 0
+    assert numbers(bio.read_json(out / "results.json")) == numbers(ede3[1])
+    # the child used the (temporary) persistent compilation cache
+    assert os.listdir(os.environ["BIPEDJAX_CACHE_DIR"]), "nothing was cached"
+
+
+def test_ctrl_c_during_the_first_compile_exits_130(background):
+    """SIGINT while the console script compiles (a background compile thread runs): status
+    130 and one line, not SIGABRT/SIGSEGV; the lock is released."""
+    proc, _ = background["sigint"]
+    text = _finish(proc)
+    info = json.loads(text.strip().splitlines()[-1] if text.strip() else "{}")
+    assert info, f"no report from the watcher: {text!r}"
+    err = info["err"]
+    assert info["rc"] == 130, info
+    assert "compiling" in err.splitlines()[0], err
+    assert err.strip().splitlines()[-1] == ("bipedjax train: interrupted; rerun with --resume "
+                                            "to continue"), err
+    assert "Traceback" not in err and "terminate called" not in err
+    assert bio.LOCK_NAME not in info["files"] and not [f for f in info["files"]
+                                                      if f.endswith(".tmp")]
+
+
+# --------------------------------------------------------------------------- faults
+def test_full_disk_while_checkpointing_exits_1_with_the_fix(ede3, tmp_path, capsys, monkeypatch):
+    """ENOSPC in the middle of a checkpoint write: status 1, one line with the errno's text
+    and what to do; no temporary file, no lock, no results; then the run works."""
+    real = np.savez
+
+    def full(fh, *a, **k):
+        fh.write(b"PK\x03\x04 partial")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(np, "savez", full)
+    assert run_cli("train", "--algo", "ede", *SIZE, "--out", tmp_path) == 1
+    line = one_error_line(capsys, "train")
+    assert "No space left on device" in line and "free some space" in line, line
+    assert "--resume" in line
+    assert os.listdir(tmp_path) == [], os.listdir(tmp_path)
+    monkeypatch.setattr(np, "savez", real)
+    assert run_cli("train", "--algo", "ede", *SIZE, "--out", tmp_path, "--resume") == 0
+    assert numbers(bio.read_json(tmp_path / "results.json")) == numbers(ede3[1])
+
+
+_HOLDER = textwrap.dedent("""
+    import os, sys
+    from bipedjax.runner import files
+    held = files.locked(sys.argv[1])  # keep a reference: a collected generator would release it
+    held.__enter__()
+    print("locked", flush=True)
+    sys.stdin.read()  # hold the lock until stdin closes,
+    os._exit(0)  # then die without releasing it (as a killed process would)
+""")
+
+
+def test_one_writer_per_folder_and_stale_locks(ede3, tmp_path, capsys):
+    """A live writer's folder: status 2, one line naming its PID; once it is dead, its lock
+    is taken over (with a message) and the leftovers of dead writers are removed."""
+    out = tmp_path / "out"
+    holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(out)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        before = snapshot(out)
+        assert run_cli("train", "--algo", "ede", *SIZE, "--out", out) == 2
+        line = one_error_line(capsys, "train")
+        assert f"--out {out}: in use by process {holder.pid} on host " in line, line
+        assert run_cli("evaluate", "paper", "--no-figures", "--out", out) == 2
+        assert f"in use by process {holder.pid}" in one_error_line(capsys, "evaluate")
+        assert snapshot(out) == before
+    finally:
+        holder.stdin.close()
+        holder.wait(60)
+    assert bio.LOCK_NAME in os.listdir(out), "the dead holder's lock should still be there"
+    (out / ".staging-abc123").mkdir()
+    (out / ".staging-abc123" / "table3.md").write_text("half")
+    (out / ".results.json.k2j3.tmp").write_text("half")
+    (out / "checkpoint.npz.x9y8.tmp").write_text("half")
+    argv = [a for a in SIZE if a != "--quiet"]
+    assert run_cli("train", "--algo", "ede", *argv, "--out", out) == 0
+    err = capsys.readouterr().err
+    assert f"took over the lock of process {holder.pid}" in err, err
+    assert "removed 3 leftover(s)" in err, err
+    assert sorted(os.listdir(out)) == ["checkpoint.npz", "results.json"]
     assert numbers(bio.read_json(out / "results.json")) == numbers(ede3[1])
 
 
@@ -322,6 +553,7 @@ def test_adam_polish_is_never_worse_and_recorded(study, tmp_path):
     polished = bio.read_json(tmp_path / "results.json")
     plain = bio.read_json(study / "results_de.json")
     assert polished["algo"] == "de+adam" and polished["optimizer"]["polish"]["steps"] == 5
+    assert polished["fingerprint"]["polish"]["steps"] == 5
     for a, b in zip(polished["runs"], plain["runs"]):
         assert a["seed"] == b["seed"] and a["history"] == b["history"], "same DE run expected"
         p = a["polish"]
@@ -333,6 +565,16 @@ def test_adam_polish_is_never_worse_and_recorded(study, tmp_path):
             assert a["best_weights"] == b["best_weights"]
         w = np.asarray(a["best_weights"], np.float32)
         assert a["best_fitness"] == float(bj.fitness(w))
+
+
+def test_optimizer_flags_reach_the_optimizer(tmp_path):
+    """--F/--CR set DE's parameters (recorded, and in the fingerprint)."""
+    assert run_cli("train", "--algo", "de", "--runs", 1, "--generations", 2, "--pop-size", NP,
+                   "--chunk", CHUNK, "--quiet", "--F", "0.5", "--cr", "0.7", "--out",
+                   tmp_path) == 0
+    res = bio.read_json(tmp_path / "results.json")
+    assert res["optimizer"]["params"] == pytest.approx({"f": 0.5, "cr": 0.7})
+    assert res["fingerprint"]["params"] == res["optimizer"]["params"]
 
 
 # --------------------------------------------------------------------------- devices
@@ -367,7 +609,7 @@ def test_reproduce_writes_every_file(study, ede3):
     files = sorted(os.listdir(study))
     for name in rp.FILES:
         assert name in files, name
-    assert not [f for f in files if f.startswith(".")], "staging files left"
+    assert not [f for f in files if f.startswith(".")], "staging or lock files left"
     for name in ("fig6_convergence.png", "fig7_zmp.png", "fig8_joints.png", "fig9_gait.png"):
         assert _is_png(study / name), name
     assert (study / "gait.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
@@ -382,15 +624,49 @@ def test_reproduce_writes_every_file(study, ede3):
     assert summary["algos"]["DE"]["per_run"] == [r["best_fitness"] for r in de["runs"]]
     best = min(r["best_fitness"] for r in de["runs"] + ede["runs"])
     assert summary["best"]["E"] == best
+    assert summary["best"]["run"] == summary["best"]["index"] + 1
+    best_res = de if summary["best"]["algo"] == "DE" else ede
     assert np.allclose(np.degrees(bj.rollout(np.asarray(
-        (de if summary["best"]["algo"] == "DE" else ede)["runs"][summary["best"]["run"]][
-            "best_weights"], np.float32)).theta), joints[:, 1:], atol=1e-5)
+        best_res["runs"][summary["best"]["index"]]["best_weights"], np.float32)).theta),
+        joints[:, 1:], atol=1e-5)
     t4 = (study / "table4.md").read_text()
     for number in ("343.809", "680.712", "441.516", "1.241e+04", "17909.2",
                    "332.134", "390.073", "342.037", "18479.6"):
         assert number in t4, number
     assert "reconstruction" in t4
     assert len((study / "table3.md").read_text().splitlines()) > R + 4
+
+
+def test_reproduce_resume_reuses_and_numbers_runs_as_table3(study, tmp_path, capsys):
+    """A finished study resumed: nothing retrained; the console's best run is Table 3's row."""
+    names = ["results_de.json", "results_ede.json", "checkpoint_de.npz", "checkpoint_ede.npz"]
+    d = copy_of(study, tmp_path / "copy", names)
+    assert run_cli("reproduce", "--runs", R, "--generations", G, "--pop-size", NP, "--seed",
+                   SEED, "--chunk", CHUNK, "--out", d, "--resume") == 0
+    err = capsys.readouterr().err
+    assert "DE: " in err and "is complete, not rerun" in err
+    summary = bio.read_json(d / "summary.json")
+    b = summary["best"]
+    assert f"best gait: {b['algo']} run {b['run']} (seed {b['seed']};" in err, err
+    rows = {row.split(",")[0]: row.split(",") for row in
+            (d / "table3.csv").read_text().splitlines()}
+    col = 1 if b["algo"] == "DE" else 2
+    assert float(rows[str(b["run"])][col]) == pytest.approx(b["E"], rel=1e-12)
+    assert b["seed"] == SEED + b["run"] - 1
+
+
+def test_reproduce_resume_with_other_settings_changes_nothing(study, tmp_path, capsys):
+    names = ["results_de.json", "results_ede.json", "checkpoint_de.npz", "checkpoint_ede.npz",
+             "summary.json"]
+    d = copy_of(study, tmp_path / "copy", names)
+    before = snapshot(d)
+    assert run_cli("reproduce", "--runs", R, "--generations", G, "--pop-size", NP, "--seed",
+                   SEED, "--chunk", CHUNK, "--quiet", "--out", d, "--resume", "--accel",
+                   "ad") == 2
+    line = one_error_line(capsys, "reproduce")
+    assert "checkpoint_de.npz was made with config.accel='fd', this run has config.accel='ad'" \
+        in line, line
+    assert snapshot(d) == before
 
 
 # --------------------------------------------------------------------------- pieces
@@ -410,19 +686,19 @@ def _progress(gen, best):
 
 def test_progress_bar_tty_plain_and_quiet():
     tty = _Stream(True)
-    bar = tr.ProgressBar("EDE", stream=tty)
+    bar = ProgressBar("EDE", stream=tty)
     bar(_progress(2, [3.0, np.inf]))
     bar(_progress(4, [2.0, 1.0]))
     text = tty.getvalue()
     assert text.count("\r") == 2 and text.endswith("\n") and text.count("\n") == 1
     assert "gen 2/4" in text and "best E 3" in text and "1,234 evals/s" in text
     plain = _Stream(False)
-    bar = tr.ProgressBar("DE", stream=plain)
+    bar = ProgressBar("DE", stream=plain)
     bar(_progress(2, [3.0]))
     bar(_progress(4, [1.0]))
     assert "\r" not in plain.getvalue() and len(plain.getvalue().splitlines()) == 2
     quiet = _Stream(True)
-    bar = tr.ProgressBar("DE", stream=quiet, quiet=True)
+    bar = ProgressBar("DE", stream=quiet, quiet=True)
     bar(_progress(2, [3.0]))
     bar.message("x")
     assert quiet.getvalue() == ""
@@ -448,3 +724,15 @@ def test_load_weights_picks_the_best_run(tmp_path):
     np.testing.assert_array_equal(w, np.asarray(bj.PAPER_WEIGHTS, np.float32))
     with pytest.raises(bio.WeightsError, match="76"):
         bio.load_weights(np.zeros(75))
+
+
+def test_make_spec_names_parameters_not_flags():
+    """The runner speaks in parameters; the command line maps them to flags."""
+    with pytest.raises(ValueError, match=r"^pop_size=4: must be >= 6"):
+        tr.make_spec("ede", pop_size=4)
+    with pytest.raises(ValueError, match=r"^f=3: must lie in \[0, 2\] for DE"):
+        tr.make_spec("de", params={"f": 3})
+    with pytest.raises(ValueError, match=r"^threshold=0.001: not a parameter of DE"):
+        tr.make_spec("de", params={"threshold": 1e-3})
+    with pytest.raises(ValueError, match=r"^cr_lo=0.9: must be <= cr_hi = 0.8"):
+        tr.make_spec("ede", params={"cr_lo": 0.9, "cr_hi": 0.8})

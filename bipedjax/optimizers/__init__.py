@@ -1,21 +1,24 @@
-"""Generic box-constrained minimisers of batched functions ``fn((NP, D)) -> (NP,)``.
+"""Generic box-constrained minimisers of batched functions ``fn((M, D)) -> (M,)``.
 
 DE (rand/1/bin, the paper's baseline), EDE (paper §3, Tables 1-2, MODEL.md §8), SHADE
 (Tanabe & Fukunaga, CEC 2013) and an Adam polish. They know nothing about bipeds.
 
-Each algorithm module exposes ``Params``, ``default_params()``, ``State``,
-``init(key, fn, lower, upper, pop_size, params)``, ``step(key, state, fn, lower, upper, params)``
-and ``ALGORITHM`` (the :class:`Algorithm` registered in :data:`ALGOS`).
+Each algorithm module exposes ``Params``, ``default_params()``, ``State`` and evosax's
+ask/tell protocol (pure, jit-able, the PRNG key first):
+``init(key, population, fitness, lower, upper, params) -> State``,
+``ask(key, state, params) -> (x, State)`` and ``tell(x, fitness, state, params) -> State``,
+plus ``ALGORITHM`` (the :class:`Algorithm` registered in :data:`ALGOS`). The drivers
+(:func:`run`, :func:`minimize`) evaluate the objective between ask and tell.
 """
 
 from . import de, ede, polish, shade
-from .base import Algorithm, State
-from .minimize import minimize
+from .base import Algorithm, State, as_objective, lhs_population, sanitize, uniform_population
 from .driver import (
     ALGOS,
     History,
     Progress,
     Result,
+    converged,
     get_algorithm,
     init_batch,
     init_run,
@@ -24,6 +27,7 @@ from .driver import (
     run_chunk,
     run_chunk_batch,
 )
+from .minimize import ask_tell_loop, minimize
 from .sampling import draw_distinct
 
 __all__ = [
@@ -33,17 +37,23 @@ __all__ = [
     "Progress",
     "Result",
     "State",
+    "as_objective",
+    "ask_tell_loop",
+    "converged",
     "de",
     "draw_distinct",
     "ede",
     "get_algorithm",
     "init_batch",
     "init_run",
+    "lhs_population",
     "make_mesh",
     "minimize",
     "polish",
     "run",
     "run_chunk",
     "run_chunk_batch",
+    "sanitize",
     "shade",
+    "uniform_population",
 ]

@@ -1,31 +1,37 @@
 """Pieces every box-constrained minimiser here shares (MODEL.md §8, paper §3).
 
-An optimizer is an :class:`Algorithm`: a NamedTuple of two pure functions over an immutable
-NamedTuple state, in the style of optax/evosax::
+An optimizer is an :class:`Algorithm`, in evosax's ask/tell shape: pure functions over an
+immutable NamedTuple state, the PRNG key first::
 
-    state = algo.init(key, fn, lower, upper, pop_size, params)
-    state = algo.step(key, state, fn, lower, upper, params)
+    state = algo.init(key, population, fitness, lower, upper, params)
+    x, state = algo.ask(key, state, params)       # trial population (NP, D), in the box
+    state = algo.tell(x, fitness_of_x, state, params)
 
-``fn`` maps a population ``(NP, D) float32`` to ``(NP,) float32`` and is minimised. The
-runners split it with :func:`split_fn`: its array leaves (if it is a pytree callable such as
-:func:`bipedjax.fitness_fn`'s, whose leaves are the model configuration) are traced data of
-the compiled program, the rest (the function itself) is static; pass the same function
-object, or equal pytree structures, to avoid recompiles.
-``pop_size`` and ``D`` (from ``lower.shape``) are static; ``params`` (a NamedTuple of float32
-scalars) and the bounds are traced, so sweeping them never recompiles.
+The algorithms never call the objective: whoever drives them evaluates ``fitness = fn(x)``
+between ask and tell (the driver: one flat call for all runs of a batch; or a Python loop
+with any, even non-JAX, function). ``NP`` and ``D`` come from the array shapes (static);
+``params`` (a NamedTuple of float32 scalars) and the box, which the state carries
+(``state.lower``, ``state.upper``), are data, so sweeping them never recompiles.
 
-Shared rules, as MODEL.md §8 fixes them: the initial population is uniform in the box; each
-generation evaluates its whole trial population in one call of ``fn``; NaN fitness counts as
-``+inf``; greedy selection keeps a trial when ``f(trial) <= f(target)`` (one ``jnp.where``).
+Shared rules, as MODEL.md §7-8 fix them: the initial population is uniform in the box
+(:func:`uniform_population`); any non-finite fitness counts as ``+inf`` (:func:`sanitize`);
+greedy selection keeps a trial when ``f(trial) <= f(target)`` (one ``jnp.where``).
 
-Randomness: a step draws all its random numbers as ONE ``(NP, k)`` block of uniforms from its
+Randomness: ``ask`` draws all its random numbers as ONE ``(NP, k)`` block of uniforms from its
 key and hands named column slices to the helpers below (instead of one subkey per helper).
-XLA inlines a threefry loop for every draw, so on CPU each extra draw costs about 0.1 s of
-compile time and a few microseconds per generation; one draw keeps both small.
+XLA inlines a threefry loop for every draw, so each extra draw costs compile time and a
+little run time per generation; one draw keeps both small. Draws that ``tell`` needs (SHADE's
+F_i, CR_i and archive priorities) travel from ask to tell in the state.
+
+Objectives: :func:`as_objective` turns ``fn`` into a pytree callable that the compiled
+programs take as an ordinary argument: its array leaves (e.g. the config values of
+:func:`bipedjax.fitness_fn`'s callable, or the keywords of a ``jax.tree_util.Partial``) are
+traced data, never constants folded into the code, and changing them never recompiles.
 """
 
 from __future__ import annotations
 
+import numbers
 from typing import Any, Callable, NamedTuple
 
 import jax
@@ -35,58 +41,65 @@ import numpy as np
 Fn = Callable[[jax.Array], jax.Array]
 
 
-class FnSpec(NamedTuple):
-    """The static part of an objective (hashable): its pytree structure and non-array leaves."""
+def as_objective(fn: Fn):
+    """``fn`` as a pytree callable to pass to jitted programs as an argument.
 
-    treedef: Any
-    static_leaves: tuple  # the non-array leaves, None where an array leaf goes
+    A plain function (a pytree leaf) becomes ``jax.tree_util.Partial(fn)``, which has no
+    leaves: the function sits in the tree structure, static (same function object, same
+    compiled program). A pytree callable (``Partial``, :class:`bipedjax.fitness.FitnessFn`,
+    a registered dataclass) is returned as is; its leaves must be arrays or numbers.
 
-
-def _is_array(leaf) -> bool:
-    return isinstance(leaf, (jax.Array, np.ndarray, np.generic))
-
-
-def split_fn(fn: Fn) -> tuple[FnSpec, tuple]:
-    """Split an objective into ``(spec, arrays)``: ``spec`` static, ``arrays`` traced.
-
-    A plain function is one static leaf (``arrays == ()``). A pytree callable (e.g. the
-    :class:`bipedjax.fitness.FitnessFn` of :func:`bipedjax.fitness_fn`, or a
-    ``jax.tree_util.Partial``) has its array leaves passed to the compiled program as
-    arguments, so the program reads them at run time: XLA cannot constant-fold them (which
-    could change float32 rounding against a call that takes them as arguments), and
-    changing their values never recompiles.
+    Raises:
+      TypeError: ``fn`` is not callable, or a leaf is neither an array nor a number.
     """
+    if not callable(fn):
+        raise TypeError(f"fn must be a callable (M, D) -> (M,), got {type(fn).__name__}")
     leaves, treedef = jax.tree_util.tree_flatten(fn)
-    static = tuple(None if _is_array(leaf) else leaf for leaf in leaves)
-    arrays = tuple(leaf for leaf in leaves if _is_array(leaf))
-    return FnSpec(treedef, static), arrays
+    if jax.tree_util.treedef_is_leaf(treedef):
+        return jax.tree_util.Partial(fn)
+    for leaf in leaves:
+        if not isinstance(leaf, (jax.Array, np.ndarray, np.generic, numbers.Number)):
+            raise TypeError(
+                f"fn is a pytree whose leaf {leaf!r} is not an array or a number; "
+                "make such values static (e.g. close over them) so fn can be a jit argument"
+            )
+    return fn
 
 
-def join_fn(spec: FnSpec, arrays) -> Fn:
-    """Inverse of :func:`split_fn` (inside a trace, ``arrays`` are tracers)."""
-    it = iter(arrays)
-    leaves = [next(it) if leaf is None else leaf for leaf in spec.static_leaves]
-    return jax.tree_util.tree_unflatten(spec.treedef, leaves)
+def evaluate(fn: Fn, x: jax.Array) -> jax.Array:
+    """One vectorised call ``fn(x)`` for ``x (M, D)``; the raw ``(M,)`` result (not sanitised).
+
+    Raises:
+      ValueError: ``fn(x)`` does not have shape ``(M,)``.
+    """
+    f = jnp.asarray(fn(x))
+    if f.shape != x.shape[:1]:
+        raise ValueError(f"fn must map (M, D) = {x.shape} to (M,), got shape {f.shape}")
+    return f
 
 
 class State(NamedTuple):
-    """Fields every algorithm's state starts with (DE uses exactly these)."""
+    """Fields every algorithm's state has (DE's state is exactly this)."""
 
     population: jax.Array  # (NP, D) float32, inside [lower, upper]
-    fitness: jax.Array  # (NP,) float32, NaN replaced by +inf
+    fitness: jax.Array  # (NP,) float32, non-finite values replaced by +inf
     best_x: jax.Array  # (D,) float32, the best member
     best_f: jax.Array  # () float32, its fitness (monotone non-increasing)
-    generation: jax.Array  # () int32, generations done
+    generation: jax.Array  # () int32, generations done (tells)
     evaluations: jax.Array  # () int32, calls of fn per individual so far
+    lower: jax.Array  # (D,) float32, the box
+    upper: jax.Array  # (D,) float32
 
 
 class Algorithm(NamedTuple):
-    """One optimizer: its name, pure functions, and the static facts the runner checks.
+    """One optimizer: its name, pure functions, and the static facts the drivers check.
 
     Attributes:
       name: registry name ("de", "ede", "shade").
-      init: ``(key, fn, lower, upper, pop_size, params) -> State``.
-      step: ``(key, state, fn, lower, upper, params) -> State``, one generation.
+      init: ``(key, population (NP, D), fitness (NP,), lower (D,), upper (D,), params)
+        -> State``.
+      ask: ``(key, state, params) -> (x (NP, D), state)``, the trial population.
+      tell: ``(x (NP, D), fitness (NP,), state, params) -> state``, selection and bookkeeping.
       default_params: ``() -> Params`` with the paper's values.
       min_pop_size: smallest NP the mutation can draw its distinct indices from.
       param_ranges: ``((name, lo, hi), ...)`` closed intervals each parameter must lie in.
@@ -95,7 +108,8 @@ class Algorithm(NamedTuple):
 
     name: str
     init: Callable[..., Any]
-    step: Callable[..., Any]
+    ask: Callable[..., Any]
+    tell: Callable[..., Any]
     default_params: Callable[[], Any]
     min_pop_size: int
     param_ranges: tuple
@@ -113,37 +127,58 @@ def uniform_int(u: jax.Array, m) -> jax.Array:
 
 
 def sanitize(f: jax.Array) -> jax.Array:
-    """Fitness ``(NP,)`` as float32 with NaN replaced by ``+inf`` (MODEL.md §7)."""
+    """Fitness as float32, every non-finite value (NaN, -inf, +inf) as ``+inf`` (MODEL.md §7)."""
     f = jnp.asarray(f, jnp.float32)
-    return jnp.where(jnp.isnan(f), jnp.inf, f)
+    return jnp.where(jnp.isfinite(f), f, jnp.inf)
 
 
-def evaluate(fn: Fn, x: jax.Array) -> jax.Array:
-    """One vectorised call ``fn(x)`` for a population ``x (NP, D)``, sanitised to ``(NP,)``."""
-    f = fn(x)
-    if f.shape != x.shape[:1]:
-        raise ValueError(f"fn must map (NP, D) = {x.shape} to (NP,), got shape {f.shape}")
-    return sanitize(f)
-
-
-def uniform_population(key: jax.Array, lower: jax.Array, upper: jax.Array, pop_size: int):
-    """``(pop_size, D)`` points uniform in the box ``[lower, upper]`` (MODEL.md §8)."""
+def uniform_population(key: jax.Array, lower, upper, pop_size: int) -> jax.Array:
+    """``(pop_size, D)`` float32 points uniform in the box ``[lower, upper]`` (MODEL.md §8)."""
+    lower, upper = jnp.asarray(lower, jnp.float32), jnp.asarray(upper, jnp.float32)
     u = jax.random.uniform(key, (pop_size, lower.shape[0]), jnp.float32)
     return jnp.clip(lower + u * (upper - lower), lower, upper)
 
 
-def init_state(key: jax.Array, fn: Fn, lower: jax.Array, upper: jax.Array, pop_size: int):
-    """Uniform initial population, evaluated once: the common :class:`State`."""
-    pop = uniform_population(key, lower, upper, pop_size)
-    fit = evaluate(fn, pop)
+def lhs_population(key: jax.Array, lower, upper, pop_size: int) -> jax.Array:
+    """``(pop_size, D)`` Latin hypercube sample of the box (SciPy's ``init="latinhypercube"``).
+
+    Each coordinate's range is cut into ``pop_size`` equal strata; every stratum holds exactly
+    one member, at a uniform position inside it, and the strata are paired across
+    coordinates by independent random permutations.
+    """
+    lower, upper = jnp.asarray(lower, jnp.float32), jnp.asarray(upper, jnp.float32)
+    d = lower.shape[0]
+    k_pos, k_perm = jax.random.split(key)
+    u = jax.random.uniform(k_pos, (pop_size, d), jnp.float32)
+    perm = jax.vmap(lambda k: jax.random.permutation(k, pop_size))(jax.random.split(k_perm, d))
+    s = (perm.T.astype(jnp.float32) + u) / pop_size  # (NP, D) in [0, 1)
+    return jnp.clip(lower + s * (upper - lower), lower, upper)
+
+
+def init_state(population: jax.Array, fitness: jax.Array, lower, upper) -> State:
+    """The common :class:`State` of an evaluated initial population.
+
+    Args:
+      population: (NP, D) members inside the box.
+      fitness: (NP,) their objective values (sanitised here).
+      lower, upper: (D,) the box.
+    """
+    pop = jnp.asarray(population, jnp.float32)
+    fit = sanitize(fitness)
+    if fit.shape != pop.shape[:1]:
+        raise ValueError(f"fitness must have shape {pop.shape[:1]}, got {fit.shape}")
     b = jnp.argmin(fit)
+    lower = jnp.broadcast_to(jnp.asarray(lower, jnp.float32), pop.shape[1:])
+    upper = jnp.broadcast_to(jnp.asarray(upper, jnp.float32), pop.shape[1:])
     return State(
         population=pop,
         fitness=fit,
         best_x=pop[b],
         best_f=fit[b],
         generation=jnp.zeros((), jnp.int32),
-        evaluations=jnp.asarray(pop_size, jnp.int32),
+        evaluations=jnp.asarray(pop.shape[0], jnp.int32),
+        lower=lower,
+        upper=upper,
     )
 
 
@@ -163,6 +198,17 @@ def binomial_crossover(u: jax.Array, target: jax.Array, mutant: jax.Array, cr: j
     j_rand = uniform_int(u[:, d], d)
     take = (u[:, :d] < jnp.reshape(cr, (-1, 1))) | (jnp.arange(d)[None, :] == j_rand[:, None])
     return jnp.where(take, mutant, target)
+
+
+def check_fitness(x: jax.Array, f, state) -> jax.Array:
+    """``f`` as sanitised ``(NP,)`` float32 for trials ``x (NP, D)`` of ``state``'s shape."""
+    f = sanitize(f)
+    if x.shape != state.population.shape or f.shape != x.shape[:1]:
+        raise ValueError(
+            f"tell needs x of shape {state.population.shape} and fitness of shape "
+            f"{state.population.shape[:1]}, got {x.shape} and {f.shape}"
+        )
+    return f
 
 
 def select(state, trial: jax.Array, f_trial: jax.Array):

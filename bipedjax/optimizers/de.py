@@ -2,8 +2,8 @@
 
 Paper §4.1 / Table 2 and MODEL.md §8: F = 0.38, CR = 0.88. Per individual i and generation:
 r1, r2, r3 distinct and != i (drawn once per individual, ``sampling.draw_distinct``),
-``v = x_r1 + F (x_r2 - x_r3)``, binomial crossover with j_rand, clipping to the box, greedy
-selection ``f(u) <= f(x)``.
+``v = x_r1 + F (x_r2 - x_r3)``, binomial crossover with j_rand, clipping to the box (ask);
+greedy selection ``f(u) <= f(x)`` (tell).
 """
 
 from __future__ import annotations
@@ -30,35 +30,34 @@ def default_params() -> Params:
     return Params(f=jnp.float32(0.38), cr=jnp.float32(0.88))
 
 
-def init(key: jax.Array, fn, lower: jax.Array, upper: jax.Array, pop_size: int, params: Params):
-    """Uniform population in the box, evaluated once.
+def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
+         upper: jax.Array, params: Params) -> State:
+    """The state of an evaluated initial population.
 
     Args:
-      key: PRNG key.
-      fn: ``(NP, D) -> (NP,)`` objective (static).
+      key: PRNG key (unused; kept for the shared signature).
+      population: (NP, D) initial members inside the box.
+      fitness: (NP,) their objective values.
       lower, upper: (D,) float32 box.
-      pop_size: NP (static).
       params: unused (kept for the shared signature).
 
     Returns:
       :class:`base.State`.
     """
-    del params
-    return base.init_state(key, fn, lower, upper, pop_size)
+    del key, params
+    return base.init_state(population, fitness, lower, upper)
 
 
-def step(key: jax.Array, state: State, fn, lower: jax.Array, upper: jax.Array, params: Params):
-    """One DE/rand/1/bin generation.
+def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]:
+    """The trial population of one DE/rand/1/bin generation.
 
     Args:
       key: PRNG key for this generation.
       state: current :class:`base.State`, population (NP, D).
-      fn: ``(NP, D) -> (NP,)`` objective (static).
-      lower, upper: (D,) float32 box.
       params: :class:`Params`.
 
     Returns:
-      The next :class:`base.State`.
+      ``(x, state)``: x (NP, D) trials inside the box; the state unchanged.
     """
     pop = state.population
     n, d = pop.shape
@@ -66,15 +65,22 @@ def step(key: jax.Array, state: State, fn, lower: jax.Array, upper: jax.Array, p
     i = jnp.arange(n, dtype=jnp.int32)
     r = draw_distinct(u[:, 0:3], n, i[:, None])
     mutant = pop[r[:, 0]] + params.f * (pop[r[:, 1]] - pop[r[:, 2]])
-    trial = jnp.clip(base.binomial_crossover(u[:, 3:], pop, mutant, params.cr), lower, upper)
-    new, _ = base.select(state, trial, base.evaluate(fn, trial))
+    trial = base.binomial_crossover(u[:, 3:], pop, mutant, params.cr)
+    return jnp.clip(trial, state.lower, state.upper), state
+
+
+def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> State:
+    """Greedy selection ``f(x_i) <= f(member_i)`` of trials ``x (NP, D)``, ``fitness (NP,)``."""
+    del params
+    new, _ = base.select(state, x, base.check_fitness(x, fitness, state))
     return new
 
 
 ALGORITHM = base.Algorithm(
     name="de",
     init=init,
-    step=step,
+    ask=ask,
+    tell=tell,
     default_params=default_params,
     min_pop_size=4,
     param_ranges=(("f", 0.0, 2.0), ("cr", 0.0, 1.0)),

@@ -1,37 +1,51 @@
-"""The generation loop: ``lax.scan`` in chunks, R independent runs as one program, a driver.
+"""The generation loop: ask / one flat fn call / tell in ``lax.scan``, in chunks, R runs at once.
+
+One generation of R runs is ``vmap(ask)`` over the runs, ONE call ``fn(x.reshape(R * NP, D))``
+for all runs' trials, and ``vmap(tell)``. Since the objective sees one flat population, a run's
+numbers do not depend on how many runs share the batch whenever ``fn`` is batch-invariant
+along its member axis (the biped fitness pads to whole blocks of members for that); no custom
+batching rule is needed.
 
 Keys (made from seeds only here, at the edge): run r of a batch uses
-``jax.random.PRNGKey(seeds[r])``, split once into ``(init_key, loop_key)``; generation g (0-based)
-steps with ``fold_in(loop_key, g)``, g read from the state. So everything a run does derives
-from its own key and its own state: a batch of R runs reproduces, bit for bit, the single runs
-with the same seeds; chunk boundaries and checkpoint/resume cannot change results either.
+``jax.random.PRNGKey(seeds[r])``, split once into ``(init_key, loop_key)``; the initial
+population is drawn from ``init_key``; generation g (0-based) asks with
+``fold_in(loop_key, g)``, g read from the state. So everything a run does derives from its own
+key and its own state: a batch of R runs reproduces, bit for bit, the single runs with the same
+seeds; chunk boundaries and checkpoint/resume cannot change results either.
 
-The batched programs are ``jax.vmap`` over a leading run axis R of the state and keys, with
-params and bounds shared (traced, so changing them never recompiles).
+Chunks: every chunk runs the same compiled program of ``min(chunk, generations)`` scan steps;
+steps past the generations asked for are skipped by a ``lax.cond`` (the state stops changing;
+their history entries are dropped), so a leftover chunk never compiles a second program.
+With a tolerance (``tol``/``atol``), a run whose population meets SciPy's rule
+``std(f) <= atol + tol |mean(f)|`` at the start of a generation stops changing from there on,
+inside the program, so results do not depend on the chunk size.
 
-Compilation: a fresh :func:`run` compiles the first chunk's program on a second thread while
-the init program compiles and runs (both land in jit's cache), once per program
-(docs/PERFORMANCE.md).
+The objective travels to the compiled programs as an ordinary argument
+(:func:`bipedjax.optimizers.base.as_objective`): its array leaves are traced data, its
+function static; params and the box are traced too, so changing any of them never recompiles.
+
+Compilation: a fresh :func:`run` compiles the chunk program on a second thread while the init
+program compiles and runs (both land in jit's cache), once per program (docs/PERFORMANCE.md).
 
 Histories have G + 1 columns: column 0 after initialisation (the best, and the mean, of the
-uniform initial population; that mean is taken on the host), column g after generation g.
+initial population; that mean is taken on the host), column g after generation g.
 Checkpoints keep all columns.
 
 Devices: :func:`run` spreads the run axis over ``devices`` local JAX devices (default: all).
 The runs axis of the state and keys is placed with ``NamedSharding(Mesh(devices, ("runs",)),
-PartitionSpec("runs"))`` and every program is a ``jax.shard_map`` of the vmapped program over
-that mesh, so each device steps its own block of runs with no communication. When R is not a
-multiple of the device count the batch is padded with copies of the last run (same seed, so
-the same work); the copies' results are dropped and never reach a checkpoint, so checkpoints
-do not depend on the device count and a run may resume on another number of devices. Each
-device runs the same vmapped program as one device does, on ceil(R / n) runs instead of R,
-so results are bit-identical to one device whenever ``fn`` does not depend on the batch
-size (the optimizers' own arithmetic does not; tested with ``devices=2`` vs ``1``).
+PartitionSpec("runs"))`` and every program is a ``jax.shard_map`` over that mesh: each device
+asks and tells for its own block of runs and evaluates that block's trials in one call, with
+no communication. When R is not a multiple of the device count the batch is padded with copies
+of the last run (same seed, so the same work); the copies' results are dropped and never reach
+a checkpoint, so checkpoints do not depend on the device count and a run may resume on another
+number of devices. Results are bit-identical to one device whenever ``fn`` is batch-invariant.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import os
 import threading
 import time
@@ -40,15 +54,18 @@ from typing import Any, Callable, NamedTuple, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
-
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import checkpoint as ckpt
 from . import de, ede, shade
-from .base import Algorithm, join_fn, split_fn
-from .validate import check_box, check_int, check_pop_size, params_to_dict, resolve_params
+from .base import Algorithm, as_objective, evaluate, lhs_population, uniform_population
+from .validate import (check_box, check_init, check_int, check_pop_size, check_tol,
+                       check_x0, params_to_dict, resolve_params)
 
 ALGOS: dict[str, Algorithm] = {a.name: a for a in (de.ALGORITHM, ede.ALGORITHM, shade.ALGORITHM)}
+
+_TRACE_ERRORS = (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError,
+                 jax.errors.TracerBoolConversionError, jax.errors.TracerIntegerConversionError)
 
 
 class History(NamedTuple):
@@ -59,7 +76,7 @@ class History(NamedTuple):
 
 
 class Progress(NamedTuple):
-    """What :func:`run` passes to ``callback`` after each chunk."""
+    """What :func:`run` passes to ``callback`` after each chunk (return True to stop)."""
 
     generation: int  # generations done
     generations: int  # generations asked for
@@ -70,143 +87,213 @@ class Progress(NamedTuple):
 
 
 class Result(NamedTuple):
-    """Outcome of :func:`run` (leading R axis) or ``minimize`` (no run axis)."""
+    """Outcome of :func:`run` (leading R axis) or ``minimize`` (no run axis), SciPy's names.
 
-    best_x: np.ndarray  # (R, D) best point per run
-    best_f: np.ndarray  # (R,) its fitness
-    history: np.ndarray  # (R, G + 1) best fitness after initialisation and each generation
-    mean_history: np.ndarray  # (R, G + 1) mean population fitness, likewise (+inf if any is)
-    evaluations: np.ndarray  # (R,) fitness evaluations per run (polish not counted)
+    ``best_x``, ``best_f`` and ``evaluations`` are aliases of ``x``, ``fun`` and ``nfev``.
+    """
+
+    x: np.ndarray  # (R, D) best point per run
+    fun: np.ndarray  # (R,) its fitness
+    history: np.ndarray  # (R, G' + 1) best fitness after initialisation and each generation
+    mean_history: np.ndarray  # (R, G' + 1) mean population fitness, likewise (+inf if any is)
+    nfev: np.ndarray  # (R,) int32 fitness evaluations per run (polish not counted)
+    nit: np.ndarray  # (R,) int32 generations per run (< G where a tolerance stopped it)
+    success: bool  # False only when a callback stopped the run
+    message: str  # why the run ended
     state: Any = None  # final algorithm state (numpy leaves, leading R axis)
     polish_history: np.ndarray | None = None  # (K,) minimize: best f after each Adam step
 
+    @property
+    def best_x(self) -> np.ndarray:
+        """Alias of ``x``."""
+        return self.x
 
-def _init_one(algo, fn, lower, upper, pop_size, key, params):
-    k_init, k_loop = jax.random.split(key)
-    return algo.init(k_init, fn, lower, upper, pop_size, params), k_loop
+    @property
+    def best_f(self) -> np.ndarray:
+        """Alias of ``fun``."""
+        return self.fun
 
-
-def _chunk_one(algo, fn, lower, upper, state, key, params, n_gen):
-    def body(s, _):
-        s = algo.step(jax.random.fold_in(key, s.generation), s, fn, lower, upper, params)
-        return s, History(s.best_f, jnp.mean(s.fitness))
-
-    state, hist = jax.lax.scan(body, state, None, length=n_gen)
-    return state, key, hist
-
-
-# The compiled programs take the objective as (spec, fn_data) = split_fn(fn): the spec is
-# static, the array leaves (bipedjax.fitness_fn's config) are traced arguments.
-@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size"))
-def _init_run(algo, spec, fn_data, lower, upper, pop_size, key, params):
-    return _init_one(algo, join_fn(spec, fn_data), lower, upper, pop_size, key, params)
+    @property
+    def evaluations(self) -> np.ndarray:
+        """Alias of ``nfev``."""
+        return self.nfev
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size"))
-def _init_batch(algo, spec, fn_data, lower, upper, pop_size, keys, params):
-    fn = join_fn(spec, fn_data)
-    return jax.vmap(lambda k: _init_one(algo, fn, lower, upper, pop_size, k, params))(keys)
+class _Control(NamedTuple):
+    """Traced settings of a chunk program."""
+
+    n_active: jax.Array  # () int32, scan steps that run a generation (the rest are skipped)
+    tol: jax.Array  # () float32, SciPy's relative tolerance
+    atol: jax.Array  # () float32, its absolute tolerance
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size", "n_gen"))
-def _run_chunk(algo, spec, fn_data, lower, upper, pop_size, state, key, params, n_gen):
-    return _chunk_one(algo, join_fn(spec, fn_data), lower, upper, state, key, params, n_gen)
+def _control(n_active: int, tol: float = 0.0, atol: float = 0.0) -> _Control:
+    return _Control(jnp.int32(n_active), jnp.float32(tol), jnp.float32(atol))
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size", "n_gen"))
-def _run_chunk_batch(algo, spec, fn_data, lower, upper, pop_size, states, keys, params, n_gen):
-    fn = join_fn(spec, fn_data)
-    one = lambda s, k: _chunk_one(algo, fn, lower, upper, s, k, params, n_gen)  # noqa: E731
-    return jax.vmap(one)(states, keys)
+def _call(fn, x: jax.Array) -> jax.Array:
+    """``fn`` on the flat ``(R, NP, D)`` population: one call of ``(R NP, D)``, back to (R, NP)."""
+    r, n, d = x.shape
+    return evaluate(fn, x.reshape(r * n, d)).reshape(r, n)
+
+
+def _generation(algo: Algorithm, fn, states, keys, params):
+    """One generation of R runs: vmapped ask, ONE call of fn over all runs, vmapped tell."""
+    gen_keys = jax.vmap(jax.random.fold_in)(keys, states.generation)
+    x, states = jax.vmap(algo.ask, in_axes=(0, 0, None))(gen_keys, states, params)
+    f = _call(fn, x)
+    return jax.vmap(algo.tell, in_axes=(0, 0, 0, None))(x, f, states, params)
+
+
+def converged(fitness: jax.Array, tol, atol) -> jax.Array:
+    """SciPy's stopping rule ``std(f) <= atol + tol |mean(f)|`` over the last axis of ``fitness``.
+
+    A population with an infinite member never converges (its std is NaN).
+    """
+    return jnp.std(fitness, axis=-1) <= atol + tol * jnp.abs(jnp.mean(fitness, axis=-1))
+
+
+def _chunk(algo: Algorithm, fn, states, keys, params, ctl: _Control, n_gen: int, stopping: bool):
+    """``n_gen`` scan steps of :func:`_generation`; steps ``>= ctl.n_active`` change nothing."""
+
+    def generation(s):
+        new = _generation(algo, fn, s, keys, params)
+        if not stopping:
+            return new
+        done = converged(s.fitness, ctl.tol, ctl.atol)  # (R,) frozen runs keep their state
+        return jax.tree.map(
+            lambda a, b: jnp.where(jnp.reshape(done, done.shape + (1,) * (a.ndim - 1)), b, a),
+            new, s)
+
+    def body(s, i):
+        s = jax.lax.cond(i < ctl.n_active, generation, lambda s: s, s)
+        return s, History(s.best_f, jnp.mean(s.fitness, axis=-1))
+
+    states, hist = jax.lax.scan(body, states, jnp.arange(n_gen, dtype=jnp.int32))
+    return states, keys, History(hist.best_f.T, hist.mean_f.T)  # (R, n_gen)
+
+
+def _init(algo: Algorithm, fn, keys, lower, upper, params, population, x0, pop_size: int,
+          mode: str):
+    """Initial states of R runs: population (drawn or given), ONE call of fn, vmapped init."""
+    split = jax.vmap(jax.random.split)(keys)  # (R, 2, 2)
+    k_init, k_loop = split[:, 0], split[:, 1]
+    if mode == "random":
+        pop = jax.vmap(lambda k: uniform_population(k, lower, upper, pop_size))(k_init)
+    elif mode == "lhs":
+        pop = jax.vmap(lambda k: lhs_population(k, lower, upper, pop_size))(k_init)
+    else:  # "array": given (R, NP, D)
+        pop = population
+    if x0 is not None:  # SciPy's x0 replaces member 0
+        pop = pop.at[:, 0].set(x0)
+    f = _call(fn, pop)
+    init = jax.vmap(algo.init, in_axes=(0, 0, 0, None, None, None))
+    return init(k_init, pop, f, lower, upper, params), k_loop
+
+
+@functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode"))
+def _init_batch(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode):
+    return _init(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode)
+
+
+@functools.partial(jax.jit, static_argnames=("algo", "n_gen", "stopping"))
+def _run_chunk_batch(algo, fn, states, keys, params, ctl, n_gen, stopping):
+    return _chunk(algo, fn, states, keys, params, ctl, n_gen, stopping)
 
 
 _RUNS = PartitionSpec("runs")
 _REP = PartitionSpec()
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size", "mesh"))
-def _init_sharded(algo, spec, fn_data, lower, upper, pop_size, keys, params, mesh):
-    def local(keys, fn_data, lower, upper, params):
-        fn = join_fn(spec, fn_data)
-        return jax.vmap(lambda k: _init_one(algo, fn, lower, upper, pop_size, k, params))(keys)
+@functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode", "mesh"))
+def _init_sharded(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode, mesh):
+    def local(keys, population, x0, fn, lower, upper, params):
+        return _init(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode)
 
-    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, _REP, _REP, _REP, _REP),
-                         out_specs=_RUNS, check_vma=False)(keys, fn_data, lower, upper, params)
-
-
-@functools.partial(jax.jit, static_argnames=("algo", "spec", "pop_size", "n_gen", "mesh"))
-def _run_chunk_sharded(algo, spec, fn_data, lower, upper, pop_size, states, keys, params, n_gen,
-                       mesh):
-    def local(states, keys, fn_data, lower, upper, params):
-        fn = join_fn(spec, fn_data)
-        one = lambda s, k: _chunk_one(algo, fn, lower, upper, s, k, params, n_gen)  # noqa: E731
-        return jax.vmap(one)(states, keys)
-
-    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, _RUNS, _REP, _REP, _REP, _REP),
-                         out_specs=_RUNS, check_vma=False)(states, keys, fn_data, lower, upper,
+    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, _RUNS, _RUNS, _REP, _REP, _REP, _REP),
+                         out_specs=_RUNS, check_vma=False)(keys, population, x0, fn, lower, upper,
                                                            params)
 
 
-def _traced_args(lower, upper, params):
-    f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
-    return f32(lower), f32(upper), jax.tree.map(f32, params)
+@functools.partial(jax.jit, static_argnames=("algo", "n_gen", "stopping", "mesh"))
+def _run_chunk_sharded(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh):
+    def local(states, keys, fn, params, ctl):
+        return _chunk(algo, fn, states, keys, params, ctl, n_gen, stopping)
+
+    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, _RUNS, _REP, _REP, _REP),
+                         out_specs=_RUNS, check_vma=False)(states, keys, fn, params, ctl)
 
 
-def init_run(algo: Algorithm, fn, lower, upper, pop_size: int, key: jax.Array, params):
-    """Start one run from its seed key.
+def _f32(tree):
+    return jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), tree)
 
-    Args:
-      algo: an :class:`Algorithm` (static).
-      fn: ``(NP, D) -> (NP,)`` objective (static; array leaves of a pytree callable are
-        traced, see :func:`bipedjax.optimizers.base.split_fn`).
-      lower, upper: (D,) box.
-      pop_size: NP (static).
-      key: ``jax.random.PRNGKey(seed)``, (2,) uint32.
-      params: the algorithm's ``Params``.
 
-    Returns:
-      ``(state, loop_key)``: the initial state and the key :func:`run_chunk` takes.
-    """
-    lower, upper, params = _traced_args(lower, upper, params)
-    return _init_run(algo, *split_fn(fn), lower, upper, pop_size, key, params)
+def _traced_fn_error(err: Exception) -> TypeError:
+    return TypeError(
+        "fn could not be traced by JAX (it converts its input to NumPy or branches on "
+        f"values: {type(err).__name__}); run() needs a JAX function. For a NumPy objective "
+        "use minimize(..., jax_fn=False), or the ask/tell loop in docs/OPTIMIZERS.md"
+    )
+
+
+# --- the building blocks, one run or a batch (benchmarks and tests) --------------------------
 
 
 def init_batch(algo: Algorithm, fn, lower, upper, pop_size: int, keys: jax.Array, params):
-    """:func:`init_run` for R runs at once; keys (R, 2) -> (states, loop_keys), leading R."""
-    lower, upper, params = _traced_args(lower, upper, params)
-    return _init_batch(algo, *split_fn(fn), lower, upper, pop_size, keys, params)
-
-
-def run_chunk(algo: Algorithm, fn, lower, upper, pop_size: int, state, key, params, n_gen: int):
-    """Run ``n_gen`` generations of one run as one ``lax.scan`` (jit; n_gen static).
+    """Start R runs from their seed keys: uniform populations, one call of ``fn``, ``init``.
 
     Args:
       algo: an :class:`Algorithm` (static).
-      fn: ``(NP, D) -> (NP,)`` objective (as in :func:`init_run`).
+      fn: ``(M, D) -> (M,)`` objective (see :func:`run`).
       lower, upper: (D,) box.
-      pop_size: NP (static; must match ``state.population``).
-      state: the run's state.
-      key: its loop key (from :func:`init_run`); generation g steps with ``fold_in(key, g)``.
-      params: the algorithm's ``Params`` (traced).
-      n_gen: generations in this chunk (static).
+      pop_size: NP (static).
+      keys: (R, 2) uint32, ``jax.random.PRNGKey(seed)`` per run.
+      params: the algorithm's ``Params``.
 
     Returns:
-      ``(state, key, History)``, History fields of shape (n_gen,).
+      ``(states, loop_keys)`` with a leading R axis; loop_keys go to :func:`run_chunk_batch`.
     """
-    if state.population.shape[-2] != pop_size:
-        raise ValueError(f"pop_size {pop_size} != state population {state.population.shape}")
-    lower, upper, params = _traced_args(lower, upper, params)
-    return _run_chunk(algo, *split_fn(fn), lower, upper, pop_size, state, key, params, n_gen)
+    return _init_batch(algo, as_objective(fn), keys, *_f32((lower, upper, params)), None, None,
+                       pop_size, "random")
+
+
+def init_run(algo: Algorithm, fn, lower, upper, pop_size: int, key: jax.Array, params):
+    """:func:`init_batch` for one run (key (2,)): ``(state, loop_key)`` without a run axis."""
+    out = init_batch(algo, fn, lower, upper, pop_size, jnp.asarray(key)[None], params)
+    return jax.tree.map(lambda a: a[0], out)
 
 
 def run_chunk_batch(algo: Algorithm, fn, lower, upper, pop_size: int, states, keys, params,
                     n_gen: int):
-    """:func:`run_chunk` for R runs as one vmapped program; leading R axis on states/keys."""
+    """Run ``n_gen`` generations of R runs as one compiled ``lax.scan`` (n_gen static).
+
+    Args:
+      algo: an :class:`Algorithm` (static).
+      fn: ``(M, D) -> (M,)`` objective.
+      lower, upper: (D,) box, written into the states (so it may change between chunks).
+      pop_size: NP (must match ``states.population``).
+      states: the runs' states (leading R axis).
+      keys: their loop keys (R, 2); generation g asks with ``fold_in(key, g)``.
+      params: the algorithm's ``Params`` (traced).
+      n_gen: generations in this chunk (static).
+
+    Returns:
+      ``(states, keys, History)``, History fields of shape (R, n_gen).
+    """
     if states.population.shape[-2] != pop_size:
         raise ValueError(f"pop_size {pop_size} != state population {states.population.shape}")
-    lower, upper, params = _traced_args(lower, upper, params)
-    return _run_chunk_batch(algo, *split_fn(fn), lower, upper, pop_size, states, keys, params,
-                            n_gen)
+    lo, hi, params = _f32((lower, upper, params))
+    states = states._replace(lower=jnp.broadcast_to(lo, states.lower.shape),
+                             upper=jnp.broadcast_to(hi, states.upper.shape))
+    return _run_chunk_batch(algo, as_objective(fn), states, keys, params, _control(n_gen),
+                            int(n_gen), False)
+
+
+def run_chunk(algo: Algorithm, fn, lower, upper, pop_size: int, state, key, params, n_gen: int):
+    """:func:`run_chunk_batch` for one run (no run axis); History fields (n_gen,)."""
+    batch = jax.tree.map(lambda a: jnp.asarray(a)[None], (state, key))
+    out = run_chunk_batch(algo, fn, lower, upper, pop_size, *batch, params, n_gen)
+    return jax.tree.map(lambda a: a[0], out)
 
 
 def get_algorithm(algo) -> Algorithm:
@@ -231,7 +318,7 @@ def _check_seeds(seeds) -> list[int]:
 def make_mesh(devices: int | None = None) -> Mesh | None:
     """The 1-D mesh ``("runs",)`` over the first ``devices`` local devices (None: all).
 
-    Returns None for a single device (the plain vmapped programs are used).
+    Returns None for a single device (the plain programs are used).
 
     Raises:
       ValueError: ``devices`` is not an integer in [1, number of local devices].
@@ -276,49 +363,112 @@ def _pad_runs(tree, n_pad: int):
     return jax.tree.map(lambda a: np.concatenate([a, np.repeat(a[-1:], n_pad, 0)]), tree)
 
 
-def _resume(path, meta, like):
+def _digest(a) -> str | None:
+    """A short content hash of an array setting, for checkpoint metadata."""
+    if a is None:
+        return None
+    a = np.ascontiguousarray(a, np.float32)
+    return f"sha256:{hashlib.sha256(a.tobytes() + str(a.shape).encode()).hexdigest()[:16]}"
+
+
+def _json(v):
+    """``v`` as it reads back from JSON (tuples become lists), to compare with saved metadata."""
+    return json.loads(json.dumps(v))
+
+
+def _resume(path, meta: dict, generations: int, like):
+    """Load the checkpoint at ``path`` after checking it belongs to this run; (tree, done)."""
     saved = ckpt.load_meta(path)
     for k, v in meta.items():
-        if saved.get(k) != v:
-            raise ValueError(
-                f"checkpoint {path} has {k}={saved.get(k)!r} but this run has {k}={v!r}; "
-                "refusing to resume (delete it or pass resume=False)"
-            )
+        old, v = saved.get(k), _json(v)
+        if old != v:
+            if isinstance(old, dict) and isinstance(v, dict):  # name the first differing entry
+                sub = next(j for j in sorted(set(old) | set(v), key=str) if old.get(j) != v.get(j))
+                k, old, v = f"{k}[{sub!r}]", old.get(sub), v.get(sub)
+            raise ValueError(f"refusing to resume {os.fspath(path)}: checkpoint has "
+                             f"{k}={old!r}, this run has {v!r}")
     done = int(saved["done"])
+    if done > generations:
+        raise ValueError(f"refusing to resume {os.fspath(path)}: checkpoint has done {done} "
+                         f"generations, this run asks for generations={generations}")
     r = len(meta["seeds"])
     hist = jax.ShapeDtypeStruct((r, done + 1), jnp.float32)
-    return ckpt.load(path, (*like, hist, hist)), done
+    tree = ckpt.load(path, (*like, hist, hist))
+    _check_loaded(path, tree[0], np.asarray(meta["lower"], np.float32),
+                  np.asarray(meta["upper"], np.float32))
+    return tree, done
+
+
+def _check_loaded(path, states, lo, hi) -> None:
+    """Refuse a checkpointed state that no run of these optimizers can produce."""
+    pop, fit = np.asarray(states.population), np.asarray(states.fitness)
+    where = f"refusing to resume {os.fspath(path)}: its population"
+    if not np.all(np.isfinite(pop)):
+        raise ValueError(f"{where} holds non-finite values")
+    if np.any(pop < lo) or np.any(pop > hi):
+        raise ValueError(f"{where} lies outside the box [lower, upper]")
+    if np.any(np.isnan(fit)) or np.any(fit == -np.inf):
+        raise ValueError(f"{where}'s fitness holds NaN or -inf (only +inf may be non-finite)")
+
+
+def _initial_population(init, n_runs: int, pop_size: int, lo, hi):
+    """``init`` as (mode, (R, NP, D) array or None) for the init program, checked."""
+    if isinstance(init, str):
+        return check_init(init, pop_size, lo, hi), None
+    pop = check_init(init, pop_size, lo, hi, n_runs=n_runs)  # (NP, D) or (R, NP, D)
+    if pop.ndim == 2:
+        pop = np.broadcast_to(pop, (n_runs, *pop.shape))
+    return "array", np.ascontiguousarray(pop)
 
 
 def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: int,
         seeds: Sequence[int], params=None, chunk: int = 100, callback: Callable | None = None,
         checkpoint: str | os.PathLike | None = None, resume: bool = False,
-        devices: int | None = None) -> Result:
-    """Run ``len(seeds)`` independent minimisations of ``fn`` as one batched program.
+        devices: int | None = None, init="random", x0=None, tol: float = 0.0,
+        atol: float = 0.0, fingerprint: dict | None = None) -> Result:
+    """Run ``len(seeds)`` independent minimisations of ``fn`` as one compiled program.
 
     Args:
       algo_name: a name in :data:`ALGOS` ("de", "ede", "shade") or an :class:`Algorithm`.
-      fn: objective ``(NP, D) float32 -> (NP,) float32`` (vmapped over runs; static, except
-        the array leaves of a pytree callable such as :func:`bipedjax.fitness_fn`'s, which
-        are traced arguments).
+      fn: objective ``(M, D) float32 -> (M,) float32``, a JAX function called once per
+        generation on all runs' trials (M = R NP). A pytree callable (e.g.
+        ``jax.tree_util.Partial(f, scale=jnp.float32(2))`` or :func:`bipedjax.fitness_fn`'s)
+        is a jit argument: its array leaves are traced, so new values never recompile.
       lower, upper: (D,) box, ``lower < upper``.
       pop_size: NP.
       generations: G >= 1, generations per run.
       seeds: run r uses ``jax.random.PRNGKey(seeds[r])``.
       params: None (paper defaults), a dict of overrides, or a ``Params``.
       chunk: generations per compiled ``lax.scan`` call (results do not depend on it).
-      callback: called with a :class:`Progress` after each chunk.
+      callback: called with a :class:`Progress` after each chunk; returning True stops the
+        run there (``success`` False).
       checkpoint: path of an ``.npz`` (re)written atomically after each chunk: state, loop
         keys and history of all runs, plus JSON metadata. Temporary files a killed writer
         left beside it are removed first.
-      resume: continue from ``checkpoint`` if it exists (its metadata must match this call:
-        algo, pop_size, D, seeds, generations, params, bounds); otherwise start afresh.
+      resume: continue from ``checkpoint`` if it exists: its settings (algo, pop_size, D,
+        seeds, params, bounds, init, x0, tol, atol, fingerprint) must match this call's, and
+        it may hold fewer generations than asked for (a finished run continues to the new
+        G, bit-identical to an uninterrupted run); otherwise start afresh.
       devices: number of local JAX devices the runs are spread over (None: all of them).
         Results do not depend on it (see the module docstring; R is padded to a multiple).
+      init: the initial populations: "random" (uniform in the box, the default), "lhs"
+        (Latin hypercube), or an array (NP, D) for every run or (R, NP, D), inside the box.
+      x0: None, or a (D,) point (or (R, D), one per run) that replaces member 0 of the
+        initial population (as SciPy does).
+      tol, atol: SciPy's convergence rule; a run stops (its state frozen) at the first
+        generation whose population has ``std(f) <= atol + tol |mean(f)|``. Both 0 (the
+        default): never stop early.
+      fingerprint: a JSON-able dict stored in the checkpoint and compared on resume like
+        the settings above (e.g. the model config and a code hash).
 
     Returns:
       :class:`Result` with a leading run axis R = len(seeds); ``history`` and
-      ``mean_history`` have G + 1 columns (after initialisation, then each generation).
+      ``mean_history`` have one column after initialisation, then one per generation run.
+
+    Raises:
+      ValueError: an argument out of its range (before any compute), or a checkpoint that
+        does not belong to this run.
+      TypeError: ``fn`` cannot be traced by JAX.
     """
     algo = get_algorithm(algo_name)
     lo, hi = check_box(lower, upper)
@@ -327,85 +477,120 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     chunk = check_int("chunk", chunk, 1)
     seeds = _check_seeds(seeds)
     params = resolve_params(algo, params)
-    mesh = make_mesh(devices)
-    meta = dict(format=2, algo=algo.name, pop_size=pop_size, dim=int(lo.shape[0]), seeds=seeds,
-                generations=generations, params=params_to_dict(params), lower=lo.tolist(),
-                upper=hi.tolist())
+    tol, atol = check_tol("tol", tol), check_tol("atol", atol)
     n_runs = len(seeds)
+    mode, population = _initial_population(init, n_runs, pop_size, lo, hi)
+    x0 = check_x0(x0, lo, hi, n_runs=n_runs)
+    if x0 is not None and x0.ndim == 1:
+        x0 = np.broadcast_to(x0, (n_runs, x0.shape[0]))
+    if fingerprint is not None and not isinstance(fingerprint, dict):
+        raise ValueError(f"fingerprint must be a dict or None, got {type(fingerprint).__name__}")
+    try:
+        fingerprint = _json(fingerprint)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"fingerprint must be JSON-serialisable: {err}") from None
+    if callback is not None and not callable(callback):
+        raise ValueError("callback must be callable or None")
+    fn = as_objective(fn)
+    mesh = make_mesh(devices)
+    meta = dict(format=3, algo=algo.name, pop_size=pop_size, dim=int(lo.shape[0]), seeds=seeds,
+                params=params_to_dict(params), lower=lo.tolist(), upper=hi.tolist(),
+                init=mode if population is None else _digest(population),
+                x0=_digest(x0), tol=tol, atol=atol, fingerprint=fingerprint)
     n_dev = 1 if mesh is None else mesh.size
     n_pad = (-n_runs) % n_dev
-    lo, hi = jnp.asarray(lo), jnp.asarray(hi)
+    stopping = tol > 0 or atol > 0
+    n_gen = min(chunk, generations)
     t_start = time.perf_counter()
 
-    spec, fn_data = split_fn(fn)
-    traced = (fn_data, *_traced_args(lo, hi, params))
+    traced = (fn, *_f32((lo, hi, params)))
     if mesh is None:
         place = jnp.asarray
-        chunk_program = _run_chunk_batch
-        t_data, t_lo, t_hi, t_params = traced
-        chunk_args = lambda s, k, n: (  # noqa: E731
-            algo, spec, t_data, t_lo, t_hi, pop_size, s, k, t_params, n)
-        init = lambda k: _init_batch(algo, spec, t_data, t_lo, t_hi, pop_size, k, t_params)  # noqa: E731
+        t_fn, t_lo, t_hi, t_params = traced
+        chunk_program = functools.partial(_run_chunk_batch, algo)
+        init_program = functools.partial(_init_batch, algo, t_fn)
+        statics = dict(n_gen=n_gen, stopping=stopping)
+        init_statics = dict(pop_size=pop_size, mode=mode)
         abstract = lambda tree: tree  # noqa: E731
     else:
         runs_sharding = NamedSharding(mesh, _RUNS)
         place = functools.partial(jax.device_put, device=runs_sharding)
-        chunk_program = _run_chunk_sharded
-        t_data, t_lo, t_hi, t_params = jax.device_put(traced, NamedSharding(mesh, _REP))
-        chunk_args = lambda s, k, n: (  # noqa: E731
-            algo, spec, t_data, t_lo, t_hi, pop_size, s, k, t_params, n, mesh)
-        init = lambda k: _init_sharded(algo, spec, t_data, t_lo, t_hi, pop_size, k, t_params,  # noqa: E731
-                                       mesh)
+        t_fn, t_lo, t_hi, t_params = jax.device_put(traced, NamedSharding(mesh, _REP))
+        chunk_program = functools.partial(_run_chunk_sharded, algo)
+        init_program = functools.partial(_init_sharded, algo, t_fn)
+        statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
+        init_statics = dict(pop_size=pop_size, mode=mode, mesh=mesh)
         abstract = lambda tree: jax.tree.map(  # noqa: E731
             lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=runs_sharding), tree)
-    step = lambda s, k, n: chunk_program(*chunk_args(s, k, n))  # noqa: E731
+    t_ctl = lambda n: _control(n, tol, atol)  # noqa: E731
+    step = lambda s, k, n: chunk_program(t_fn, s, k, t_params, t_ctl(n), **statics)  # noqa: E731
+
+    seed_keys = np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds])
+    pad = lambda a: None if a is None else place(_pad_runs(a, n_pad))  # noqa: E731
+    keys, t_pop, t_x0 = pad(seed_keys), pad(population), pad(x0)
+    start = lambda k: init_program(  # noqa: E731
+        k, t_lo, t_hi, t_params, t_pop, t_x0, **init_statics)
 
     if checkpoint is not None:
         ckpt.remove_stale_temporaries(checkpoint)
-    seed_keys = np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds])
-    if resume and checkpoint is not None and os.path.exists(checkpoint):
-        like = jax.eval_shape(lambda k: init_batch(algo, fn, lo, hi, pop_size, k, params),
-                              jnp.asarray(seed_keys))
-        (states, loop_keys, best_h, mean_h), done = _resume(checkpoint, meta, like)
-        states, loop_keys = jax.tree.map(place, _pad_runs((states, loop_keys), n_pad))
-    else:
-        keys = place(_pad_runs(seed_keys, n_pad))
-        # compile the first chunk's program on another thread while init compiles and runs
-        # (jit's cache is shared, so the first step call finds it compiled)
-        n_first = min(chunk, generations)
-        program = (chunk_program, algo, spec, pop_size, n_first, mesh, keys.shape, lo.shape,
-                   tuple((a.shape, a.dtype) for a in jax.tree.leaves(t_data)))
-        compiling = None
-        if program not in _COMPILED:  # (eval_shape and lowering cost ms per call)
-            like = abstract(jax.eval_shape(init, keys))
-            compiling = _compile_in_background(
-                program, lambda: chunk_program.lower(*chunk_args(*like, n_first)))
-        states, loop_keys = init(keys)
-        done = 0
-        first = jax.device_get(states.fitness)[:n_runs]
-        best_h = np.asarray(jax.device_get(states.best_f))[:n_runs, None]
-        mean_h = np.mean(first, axis=1, dtype=np.float32)[:, None]
-        if compiling is not None:
-            compiling.join()
+    try:
+        if resume and checkpoint is not None and os.path.exists(checkpoint):
+            like = jax.tree.map(lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype),
+                                jax.eval_shape(start, keys))
+            (states, loop_keys, best_h, mean_h), done = _resume(checkpoint, meta, generations,
+                                                                like)
+            states, loop_keys = jax.tree.map(place, _pad_runs((states, loop_keys), n_pad))
+        else:
+            # compile the chunk program on another thread while init compiles and runs
+            # (jit's cache is shared, so the first step call finds it compiled)
+            program = (chunk_program.func, algo, mesh, n_gen, stopping, keys.shape,
+                       jax.tree.structure(t_fn),
+                       tuple((a.shape, a.dtype) for a in jax.tree.leaves(t_fn)))
+            compiling = None
+            if program not in _COMPILED:  # (eval_shape and lowering cost ms per call)
+                like = abstract(jax.eval_shape(start, keys))
+                compiling = _compile_in_background(program, lambda: chunk_program.lower(
+                    t_fn, *like, t_params, t_ctl(n_gen), **statics))
+            states, loop_keys = start(keys)
+            done = 0
+            first = jax.device_get(states.fitness)[:n_runs]
+            best_h = np.asarray(jax.device_get(states.best_f))[:n_runs, None]
+            mean_h = np.mean(first, axis=1, dtype=np.float32)[:, None]
+            if compiling is not None:
+                compiling.join()
 
-    while done < generations:
-        n = min(chunk, generations - done)
-        t0 = time.perf_counter()
-        states, loop_keys, h = step(states, loop_keys, n)
-        h = jax.tree.map(lambda a: np.asarray(a)[:n_runs], jax.device_get(h))
-        dt = time.perf_counter() - t0
-        best_h = np.concatenate([best_h, h.best_f], axis=1)
-        mean_h = np.concatenate([mean_h, h.mean_f], axis=1)
-        done += n
-        if checkpoint is not None:
-            host = jax.tree.map(lambda a: np.asarray(a)[:n_runs],
-                                jax.device_get((states, loop_keys)))
-            ckpt.save(checkpoint, (*host, best_h, mean_h), dict(meta, done=done))
-        if callback is not None:
-            callback(Progress(done, generations, h.best_f[:, -1], h.mean_f[:, -1],
-                              n * pop_size * n_runs / max(dt, 1e-12),
-                              time.perf_counter() - t_start))
+        stopped = False
+        all_converged = lambda s: stopping and bool(np.all(jax.device_get(  # noqa: E731
+            converged(s.fitness, np.float32(tol), np.float32(atol)))))
+        while done < generations and not all_converged(states):
+            n = min(n_gen, generations - done)
+            t0 = time.perf_counter()
+            states, loop_keys, h = step(states, loop_keys, n)
+            h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, :n], jax.device_get(h))
+            dt = time.perf_counter() - t0
+            best_h = np.concatenate([best_h, h.best_f], axis=1)
+            mean_h = np.concatenate([mean_h, h.mean_f], axis=1)
+            done += n
+            if checkpoint is not None:
+                host = jax.tree.map(lambda a: np.asarray(a)[:n_runs],
+                                    jax.device_get((states, loop_keys)))
+                ckpt.save(checkpoint, (*host, best_h, mean_h),
+                          dict(meta, done=done, generations=generations))
+            if callback is not None and callback(Progress(
+                    done, generations, h.best_f[:, -1], h.mean_f[:, -1],
+                    n * pop_size * n_runs / max(dt, 1e-12), time.perf_counter() - t_start)):
+                stopped = True
+                break
+    except _TRACE_ERRORS as err:
+        raise _traced_fn_error(err) from err
 
     states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], jax.device_get(states))
-    return Result(best_x=states.best_x, best_f=states.best_f, history=best_h,
-                  mean_history=mean_h, evaluations=states.evaluations, state=states)
+    if stopped:
+        message = f"stopped by callback after {done} generations"
+    elif stopping and done < generations or np.any(states.generation < done):
+        message = "converged: std(f) <= atol + tol * |mean(f)|"
+    else:
+        message = f"completed {generations} generations"
+    return Result(x=states.best_x, fun=states.best_f, history=best_h, mean_history=mean_h,
+                  nfev=states.evaluations, nit=states.generation, success=not stopped,
+                  message=message, state=states)

@@ -8,7 +8,8 @@ Per individual i and generation:
 - if ``delta > threshold`` (global search): rand/1 or rand/2, r1..r5 distinct and != i;
 - else (local search): best/1 or best/2 with base = current best, r1..r4 distinct, != i,
   != best;
-- binomial crossover with j_rand, clipping to the box, greedy selection ``f(u) <= f(x)``;
+- binomial crossover with j_rand, clipping to the box (ask); greedy selection ``f(u) <= f(x)``
+  (tell);
 - ``delta = |mean(E) / min(E) - 1|`` over the population, computed on the initial population
   and after every generation; ``threshold = 1e-4`` (Table 2; §3 prefers 1e-3).
 
@@ -58,6 +59,8 @@ class State(NamedTuple):
     evaluations: jax.Array  # () int32
     delta: jax.Array  # () float32, |mean(E)/min(E) - 1| of the current population
     global_steps: jax.Array  # () int32, generations run in global (rand/x) mode
+    lower: jax.Array  # (D,) float32, the box
+    upper: jax.Array  # (D,) float32
 
 
 def tolerance_index(fitness: jax.Array) -> jax.Array:
@@ -65,36 +68,43 @@ def tolerance_index(fitness: jax.Array) -> jax.Array:
     return jnp.abs(jnp.mean(fitness) / jnp.min(fitness) - 1.0)
 
 
-def init(key: jax.Array, fn, lower: jax.Array, upper: jax.Array, pop_size: int, params: Params):
-    """Uniform population, evaluated once, with its delta.
+def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
+         upper: jax.Array, params: Params) -> State:
+    """The state of an evaluated initial population, with its delta.
 
     Args:
-      key: PRNG key.
-      fn: ``(NP, D) -> (NP,)`` objective (static).
+      key: PRNG key (unused; kept for the shared signature).
+      population: (NP, D) initial members inside the box, NP >= 6.
+      fitness: (NP,) their objective values.
       lower, upper: (D,) float32 box.
-      pop_size: NP (static), at least 6.
       params: unused (kept for the shared signature).
 
     Returns:
       :class:`State`.
     """
-    del params
-    s = base.init_state(key, fn, lower, upper, pop_size)
-    return State(*s, delta=tolerance_index(s.fitness), global_steps=jnp.zeros((), jnp.int32))
+    del key, params
+    s = base.init_state(population, fitness, lower, upper)
+    return State(population=s.population, fitness=s.fitness, best_x=s.best_x, best_f=s.best_f,
+                 generation=s.generation, evaluations=s.evaluations,
+                 delta=tolerance_index(s.fitness), global_steps=jnp.zeros((), jnp.int32),
+                 lower=s.lower, upper=s.upper)
 
 
-def step(key: jax.Array, state: State, fn, lower: jax.Array, upper: jax.Array, params: Params):
-    """One EDE generation (Table 1, lines 5-38).
+def _is_global(state: State, params: Params) -> jax.Array:
+    """() bool: global (rand/x) search this generation, ``not delta <= threshold``."""
+    return jnp.logical_not(state.delta <= params.threshold)
+
+
+def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]:
+    """The trial population of one EDE generation (Table 1, lines 5-36).
 
     Args:
       key: PRNG key for this generation.
       state: current :class:`State`, population (NP, D).
-      fn: ``(NP, D) -> (NP,)`` objective (static).
-      lower, upper: (D,) float32 box.
       params: :class:`Params`.
 
     Returns:
-      The next :class:`State`.
+      ``(x, state)``: x (NP, D) trials inside the box; the state unchanged.
     """
     pop = state.population
     n, d = pop.shape
@@ -102,7 +112,7 @@ def step(key: jax.Array, state: State, fn, lower: jax.Array, upper: jax.Array, p
     f = (params.f_lo + u[:, 0] * (params.f_hi - params.f_lo))[:, None]
     cr = params.cr_lo + u[:, 1] * (params.cr_hi - params.cr_lo)
     two_diff = u[:, 2:3] <= params.switch
-    is_global = jnp.logical_not(state.delta <= params.threshold)
+    is_global = _is_global(state, params)
 
     i = jnp.arange(n, dtype=jnp.int32)
     best = jnp.argmin(state.fitness).astype(jnp.int32)
@@ -111,19 +121,34 @@ def step(key: jax.Array, state: State, fn, lower: jax.Array, upper: jax.Array, p
     r = draw_distinct(u[:, 4:8], n, jnp.stack([i, base_idx], axis=1))
     one = pop[base_idx] + f * (pop[r[:, 0]] - pop[r[:, 1]])
     mutant = jnp.where(two_diff, one + f * (pop[r[:, 2]] - pop[r[:, 3]]), one)
+    trial = base.binomial_crossover(u[:, 8:], pop, mutant, cr)
+    return jnp.clip(trial, state.lower, state.upper), state
 
-    trial = jnp.clip(base.binomial_crossover(u[:, 8:], pop, mutant, cr), lower, upper)
-    new, _ = base.select(state, trial, base.evaluate(fn, trial))
+
+def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> State:
+    """Greedy selection (Table 1, line 37) and the new delta (line 38).
+
+    Args:
+      x: (NP, D) the trials :func:`ask` returned for ``state``.
+      fitness: (NP,) their objective values.
+      state: the state :func:`ask` returned.
+      params: :class:`Params` (the same as for ask).
+
+    Returns:
+      The next :class:`State`.
+    """
+    new, _ = base.select(state, x, base.check_fitness(x, fitness, state))
     return new._replace(
         delta=tolerance_index(new.fitness),
-        global_steps=state.global_steps + is_global.astype(jnp.int32),
+        global_steps=state.global_steps + _is_global(state, params).astype(jnp.int32),
     )
 
 
 ALGORITHM = base.Algorithm(
     name="ede",
     init=init,
-    step=step,
+    ask=ask,
+    tell=tell,
     default_params=default_params,
     min_pop_size=6,
     param_ranges=(

@@ -1,67 +1,209 @@
-"""``minimize``: one run of an evolutionary algorithm, optionally followed by Adam polish."""
+"""``minimize``: one run of an evolutionary algorithm (SciPy's habits), optionally Adam-polished.
+
+Two ways to evaluate the objective, the same algorithms and the same numbers:
+
+* ``jax_fn=True`` (default): ``fn`` is a JAX function, and the run is the compiled driver
+  (:func:`bipedjax.optimizers.run` with one seed: ``lax.scan`` over generations, in chunks);
+* ``jax_fn=False``: ``fn`` is any Python function of a NumPy array ``(NP, D) float32`` (e.g.
+  a NumPy or simulator objective); a Python loop calls the jitted ``ask`` and ``tell`` and
+  evaluates ``fn`` between them. Given the same fitness values it gives bit for bit the
+  compiled driver's result.
+"""
 
 from __future__ import annotations
 
+import time
+
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from . import polish
-from .driver import ALGOS, Result, run
-from .validate import check_box, check_int
+from .base import lhs_population, uniform_population
+from .driver import ALGOS, Progress, Result, converged, get_algorithm, run
+from .validate import (check_bounds, check_init, check_int, check_pop_size, check_tol, check_x0,
+                       resolve_params)
 
 POLISH_DEFAULTS = {"polish_lr": 1e-2, "polish_max_grad_norm": 1.0}
 DEFAULT_POLISH_STEPS = 100  # used by "<algo>+adam" when polish_steps is 0
 
 
-def minimize(fn, lower, upper, *, algo: str = "ede", pop_size: int = 50, generations: int = 200,
-             seed: int = 0, polish_steps: int = 0, **params) -> Result:
-    """Minimise a batched ``fn`` over the box ``[lower, upper]``.
+def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
+             algo: str = "ede", pop_size: int = 50, generations: int | None = None,
+             maxiter: int | None = None, seed: int = 0, x0=None, init="random",
+             tol: float = 0.0, atol: float = 0.0, callback=None, chunk: int = 100,
+             jax_fn: bool = True, polish_steps: int = 0, **params) -> Result:
+    """Minimise a batched ``fn`` over a box.
 
     Args:
-      fn: objective ``(NP, D) float32 -> (NP,) float32``; differentiable if polished.
-      lower, upper: (D,) box, ``lower < upper``.
+      fn: objective ``(NP, D) float32 -> (NP,) float32``; a JAX function (differentiable if
+        polished) when ``jax_fn``, else any Python function of a NumPy array.
+      lower, upper: (D,) box, ``lower < upper``; scalars broadcast to ``dim`` coordinates.
+      bounds: instead of lower/upper, SciPy's sequence of D ``(lo, hi)`` pairs (or an object
+        with ``lb``/``ub`` such as ``scipy.optimize.Bounds``).
+      dim: D, needed only when the bounds are scalars.
       algo: "de", "ede", "shade", or "<one of them>+adam" (Adam polish of the best member).
       pop_size: NP.
-      generations: G >= 1.
+      generations: G >= 1 (default 200); ``maxiter`` is SciPy's name for it.
       seed: the run uses ``jax.random.PRNGKey(seed)``.
+      x0: None or a (D,) point inside the box; it replaces member 0 of the initial
+        population (as in SciPy).
+      init: "random" (uniform in the box: the default), "lhs"/"latinhypercube", or an
+        (NP, D) array, the initial population.
+      tol, atol: stop when ``std(f) <= atol + tol * |mean(f)|`` over the population (SciPy's
+        rule, checked before every generation); both 0 (the default): never stop early.
+      callback: called with a :class:`Progress` after every ``chunk`` generations; returning
+        True stops the run (``success`` False, as in SciPy).
+      chunk: generations per compiled scan call / per callback (results do not depend on it).
+      jax_fn: True runs the compiled driver; False the Python ask/tell loop (for a non-JAX
+        ``fn``; no polish).
       polish_steps: Adam steps after the run (0: none, or DEFAULT_POLISH_STEPS for "+adam").
       **params: algorithm parameters (see each module's ``Params``) and ``polish_lr`` (1e-2),
         ``polish_max_grad_norm`` (1.0).
 
     Returns:
-      :class:`Result` without a run axis: best_x (D,), best_f (), history (G + 1,)
-      (best after initialisation, then after each generation), ...; the
-      polish replaces best only if it improved it, and its curve is ``polish_history``.
+      :class:`Result` without a run axis: ``x`` (D,), ``fun`` (), ``nfev``, ``nit``,
+      ``success``, ``message``, history (nit + 1,) (best after initialisation, then after
+      each generation), ...; old names ``best_x``, ``best_f``, ``evaluations`` are aliases.
+      The polish replaces the best only if it improved it; its curve is ``polish_history``.
 
     Raises:
       ValueError: unknown algo or parameter, or an argument out of its range (before compute).
+      TypeError: ``jax_fn`` is True but ``fn`` cannot be traced by JAX.
     """
     if not isinstance(algo, str):
         raise ValueError(f"algo must be a string, one of {_names()}, got {algo!r}")
     name, plus_adam = (algo[: -len("+adam")], True) if algo.endswith("+adam") else (algo, False)
     if name not in ALGOS:
         raise ValueError(f"algo must be one of {_names()}, got {algo!r}")
+    if generations is not None and maxiter is not None:
+        raise ValueError("give generations or maxiter (its SciPy name), not both")
+    generations = 200 if generations is None and maxiter is None else (
+        generations if maxiter is None else maxiter)
     polish_steps = check_int("polish_steps", polish_steps, 0)
-    lo, hi = check_box(lower, upper)
+    lo, hi = check_bounds(lower, upper, bounds, dim)
     popts = {k: float(params.pop(k, v)) for k, v in POLISH_DEFAULTS.items()}
     if not popts["polish_lr"] > 0 or not popts["polish_max_grad_norm"] > 0:
         raise ValueError(f"polish_lr and polish_max_grad_norm must be > 0, got {popts}")
     if plus_adam and polish_steps == 0:
         polish_steps = DEFAULT_POLISH_STEPS
+    if not jax_fn and polish_steps:
+        raise ValueError("the Adam polish needs a JAX function: jax_fn=False allows no polish")
 
-    res = run(name, fn, lo, hi, pop_size=pop_size, generations=generations, seeds=[seed],
-              params=params)
-    res = Result(best_x=res.best_x[0], best_f=res.best_f[0], history=res.history[0],
-                 mean_history=res.mean_history[0], evaluations=res.evaluations[0],
-                 state=jax.tree.map(lambda a: a[0], res.state))
+    kw = dict(pop_size=pop_size, generations=generations, params=params, chunk=chunk,
+              callback=callback, init=init, x0=x0, tol=tol, atol=atol)
+    if jax_fn:
+        res = run(name, fn, lo, hi, seeds=[check_int("seed", seed, 0)], **kw)
+        res = res._replace(**{k: getattr(res, k)[0] for k in
+                              ("x", "fun", "history", "mean_history", "nfev", "nit")},
+                           state=jax.tree.map(lambda a: a[0], res.state))
+    else:
+        res = ask_tell_loop(name, fn, lo, hi, seed=seed, **kw)
     if polish_steps == 0:
         return res
-    p = polish.adam(fn, res.best_x, lo, hi, steps=polish_steps, learning_rate=popts["polish_lr"],
+    p = polish.adam(fn, res.x, lo, hi, steps=polish_steps, learning_rate=popts["polish_lr"],
                     max_grad_norm=popts["polish_max_grad_norm"])
     hist = np.asarray(p.history)
-    if float(p.best_f) < float(res.best_f):
-        res = res._replace(best_x=np.asarray(p.best_x), best_f=np.asarray(p.best_f))
+    if float(p.best_f) < float(res.fun):
+        res = res._replace(x=np.asarray(p.best_x), fun=np.asarray(p.best_f))
     return res._replace(polish_history=hist)
+
+
+@jax.jit
+def _mean(fitness):
+    return jnp.mean(fitness[None], axis=-1)[0]  # as the driver's per-generation mean
+
+
+def _numpy_fitness(fn, x: jax.Array) -> np.ndarray:
+    f = np.asarray(fn(np.asarray(x)), np.float32)
+    if f.shape != x.shape[:1]:
+        raise ValueError(f"fn must map (NP, D) = {x.shape} to (NP,), got shape {f.shape}")
+    return f
+
+
+def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, seed: int = 0,
+                  params=None, init="random", x0=None, tol: float = 0.0, atol: float = 0.0,
+                  callback=None, chunk: int = 100) -> Result:
+    """One run as a Python loop of jitted ``ask`` / ``fn`` in NumPy / jitted ``tell``.
+
+    The same keys as the compiled driver (``PRNGKey(seed)`` split into init and loop keys;
+    generation g asks with ``fold_in(loop_key, g)``), so the same fitness values give the
+    same run bit for bit. Arguments as in :func:`minimize` (``lower``/``upper`` (D,) arrays;
+    ``fn`` gets a NumPy ``(NP, D) float32`` array and returns ``(NP,)`` numbers).
+
+    Returns:
+      :class:`Result` without a run axis.
+    """
+    algo = get_algorithm(algo)
+    lo, hi = check_bounds(lower, upper)
+    pop_size = check_pop_size(algo, pop_size)
+    generations = check_int("generations", generations, 1)
+    chunk = check_int("chunk", chunk, 1)
+    seed = check_int("seed", seed, 0)
+    params = resolve_params(algo, params)
+    tol, atol = check_tol("tol", tol), check_tol("atol", atol)
+    init = check_init(init, pop_size, lo, hi)
+    x0 = check_x0(x0, lo, hi)
+    stopping = tol > 0 or atol > 0
+    ask, tell, start = _jitted(algo)
+    t_start = time.perf_counter()
+
+    k_init, k_loop = jax.random.split(jax.random.PRNGKey(seed))
+    if isinstance(init, str):
+        draw = uniform_population if init == "random" else lhs_population
+        pop = np.array(_draw(draw, pop_size)(k_init, lo, hi))
+    else:
+        pop = init.copy()
+    if x0 is not None:
+        pop[0] = x0
+    state = start(k_init, pop, _numpy_fitness(fn, pop), lo, hi, params)
+    best_h = [np.float32(state.best_f)]
+    mean_h = [np.mean(np.asarray(state.fitness), dtype=np.float32)]
+    stopped, t0 = False, time.perf_counter()
+    while int(state.generation) < generations:
+        if stopping and bool(converged(state.fitness, np.float32(tol), np.float32(atol))):
+            break
+        x, state = ask(jax.random.fold_in(k_loop, state.generation), state, params)
+        state = tell(x, _numpy_fitness(fn, x), state, params)
+        best_h.append(np.float32(state.best_f))
+        mean_h.append(np.float32(_mean(state.fitness)))
+        g = int(state.generation)
+        if callback is not None and (g % chunk == 0 or g == generations):
+            n = (g - 1) % chunk + 1
+            dt, t0 = time.perf_counter() - t0, time.perf_counter()
+            if callback(Progress(g, generations, np.asarray([best_h[-1]]),
+                                 np.asarray([mean_h[-1]]), n * pop_size / max(dt, 1e-12),
+                                 time.perf_counter() - t_start)):
+                stopped = True
+                break
+    state = jax.tree.map(np.asarray, state)
+    g = int(state.generation)
+    if stopped:
+        message = f"stopped by callback after {g} generations"
+    elif g < generations:
+        message = "converged: std(f) <= atol + tol * |mean(f)|"
+    else:
+        message = f"completed {generations} generations"
+    return Result(x=state.best_x, fun=state.best_f, history=np.asarray(best_h, np.float32),
+                  mean_history=np.asarray(mean_h, np.float32), nfev=state.evaluations,
+                  nit=state.generation, success=not stopped, message=message, state=state)
+
+
+_JITTED: dict = {}
+
+
+def _jitted(algo):
+    """Jitted ``(ask, tell, init)`` of an algorithm, made once."""
+    if algo not in _JITTED:
+        _JITTED[algo] = (jax.jit(algo.ask), jax.jit(algo.tell), jax.jit(algo.init))
+    return _JITTED[algo]
+
+
+def _draw(draw, pop_size: int):
+    key = (draw, pop_size)
+    if key not in _JITTED:
+        _JITTED[key] = jax.jit(lambda k, lo, hi: draw(k, lo, hi, pop_size))
+    return _JITTED[key]
 
 
 def _names() -> list[str]:

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from .base import join_fn, sanitize, split_fn
+from .base import as_objective, sanitize
 
 
 class PolishResult(NamedTuple):
@@ -37,9 +37,8 @@ def _finite(f, g):
     return jnp.isfinite(f) & jnp.all(jnp.isfinite(g))
 
 
-@functools.partial(jax.jit, static_argnames=("spec", "steps"))
-def _adam(spec, fn_data, x0, lower, upper, learning_rate, max_grad_norm, shrink, steps):
-    fn = join_fn(spec, fn_data)
+@functools.partial(jax.jit, static_argnames=("steps",))
+def _adam(fn, x0, lower, upper, learning_rate, max_grad_norm, shrink, steps):
     value_and_grad = jax.value_and_grad(lambda x: fn(x[None])[0])
     tx = optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(learning_rate))
     f0, g0 = value_and_grad(x0)
@@ -69,8 +68,9 @@ def adam(fn, x0, lower, upper, *, steps: int = 100, learning_rate=1e-2, max_grad
     """Polish ``x0`` by ``steps`` Adam steps on ``fn(x[None])[0]``, projected to the box.
 
     Args:
-      fn: batched objective ``(N, D) -> (N,)``, differentiable (static under jit, except
-        the array leaves of a pytree callable: :func:`bipedjax.optimizers.base.split_fn`).
+      fn: batched objective ``(N, D) -> (N,)``, differentiable by JAX; a jit argument
+        (:func:`bipedjax.optimizers.base.as_objective`: the array leaves of a pytree
+        callable are traced, a plain function is static).
       x0: (D,) starting point (inside the box).
       lower, upper: (D,) box.
       steps: number of Adam steps K (static), >= 1.
@@ -82,5 +82,5 @@ def adam(fn, x0, lower, upper, *, steps: int = 100, learning_rate=1e-2, max_grad
       :class:`PolishResult`; ``best_f <= f(x0)`` (NaN counts as +inf).
     """
     f32 = functools.partial(jnp.asarray, dtype=jnp.float32)
-    return _adam(*split_fn(fn), f32(x0), f32(lower), f32(upper), f32(learning_rate), f32(max_grad_norm),
-                 f32(shrink), int(steps))
+    return _adam(as_objective(fn), f32(x0), f32(lower), f32(upper), f32(learning_rate),
+                 f32(max_grad_norm), f32(shrink), int(steps))

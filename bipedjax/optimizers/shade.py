@@ -15,7 +15,12 @@ Per generation, for every individual i:
 - on strict improvement ``f(u) < f(x)``: the parent enters the archive (size NP; when it
   overflows, random members are removed, as in JADE), and (F_i, CR_i, |Δf_i|) are recorded;
 - if any success: ``M_CR[k] = sum w CR`` (weighted mean), ``M_F[k] = sum w F^2 / sum w F``
-  (weighted Lehmer mean), ``w ∝ |Δf|``; then ``k = (k + 1) mod H``.
+  (weighted Lehmer mean), ``w_k = |Δf_k| / sum |Δf|`` (paper eq. 7-9); then
+  ``k = (k + 1) mod H``.
+
+In ask/tell form: ask draws the slots, F_i, CR_i, p-best, r1, r2 and the archive priorities
+and builds the trials; the state carries F_i, CR_i and the priorities to tell, which does the
+selection, the memory update and the archive.
 
 Choices (write them in the docs):
 
@@ -25,7 +30,10 @@ Choices (write them in the docs):
   one is used; if all 16 are <= 0 (probability < 2^-16 since M_F > 0) F_i = min(M_F[r_i], 1);
 - bounds: the SHADE/JADE rule, a coordinate outside the box is set half-way between the
   parent's value and the violated bound, ``(x_ij + bound) / 2`` (then clipped for safety);
-- an infinite |Δf| (parent at +inf) makes the weights uniform over the infinite ones.
+- an infinite |Δf| (parent at +inf) makes the weights uniform over the infinite ones;
+- when every success has a float32 gain of 0 (both values so small that their difference
+  flushes to zero) the weights are equal over the successes (the paper's weights are 0/0
+  there), so the memories stay finite.
 """
 
 from __future__ import annotations
@@ -57,7 +65,7 @@ def default_params() -> Params:
 
 
 class State(NamedTuple):
-    """SHADE state: the common fields plus the success history and the archive."""
+    """SHADE state: the common fields, the success history, the archive, ask's draws for tell."""
 
     population: jax.Array  # (NP, D) float32
     fitness: jax.Array  # (NP,) float32
@@ -70,30 +78,49 @@ class State(NamedTuple):
     k: jax.Array  # () int32, next memory slot to write
     archive: jax.Array  # (NP, D) float32, first `archive_size` rows valid
     archive_size: jax.Array  # () int32
+    f_i: jax.Array  # (NP,) float32, the F_i of the last ask's trials
+    cr_i: jax.Array  # (NP,) float32, their CR_i
+    priority: jax.Array  # (2 NP,) float32, the last ask's archive priorities (archive | parents)
+    lower: jax.Array  # (D,) float32, the box
+    upper: jax.Array  # (D,) float32
 
 
-def init(key: jax.Array, fn, lower: jax.Array, upper: jax.Array, pop_size: int, params):
-    """Uniform population, evaluated once; memories at ``memory_init``; empty archive.
+def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
+         upper: jax.Array, params: Params) -> State:
+    """The state of an evaluated initial population; memories at ``memory_init``; no archive.
 
     Args:
-      key: PRNG key.
-      fn: ``(NP, D) -> (NP,)`` objective (static).
+      key: PRNG key (unused; kept for the shared signature).
+      population: (NP, D) initial members inside the box; NP is also the memory size H and
+        the archive size.
+      fitness: (NP,) their objective values.
       lower, upper: (D,) float32 box.
-      pop_size: NP (static); also the memory size H and the archive size.
       params: :class:`Params`.
 
     Returns:
       :class:`State`.
     """
-    s = base.init_state(key, fn, lower, upper, pop_size)
-    mem = jnp.full((pop_size,), params.memory_init, jnp.float32)
+    del key
+    s = base.init_state(population, fitness, lower, upper)
+    n = s.population.shape[0]
+    mem = jnp.full((n,), params.memory_init, jnp.float32)
     return State(
-        *s,
+        population=s.population,
+        fitness=s.fitness,
+        best_x=s.best_x,
+        best_f=s.best_f,
+        generation=s.generation,
+        evaluations=s.evaluations,
         m_f=mem,
         m_cr=mem,
         k=jnp.zeros((), jnp.int32),
         archive=jnp.zeros_like(s.population),
         archive_size=jnp.zeros((), jnp.int32),
+        f_i=jnp.zeros((n,), jnp.float32),
+        cr_i=jnp.zeros((n,), jnp.float32),
+        priority=jnp.zeros((2 * n,), jnp.float32),
+        lower=s.lower,
+        upper=s.upper,
     )
 
 
@@ -115,11 +142,16 @@ def _sample_f(u, loc, scale):
 
 
 def _weights(gain: jax.Array, success: jax.Array) -> jax.Array:
-    """Weights ∝ |Δf| over the successes (NP,), overflow- and inf-safe; sum 1 if any."""
+    """Weights ``|Δf_k| / sum |Δf|`` over the successes (NP,); sum 1 if any success.
+
+    Overflow- and inf-safe (scaled by the largest finite gain; infinite gains share the
+    weight equally); when every success has a gain of 0 in float32, equal weights.
+    """
     gain = jnp.where(success, gain, 0.0)
     inf = jnp.isinf(gain)
     top = jnp.max(jnp.where(inf, 0.0, gain))
     raw = jnp.where(jnp.any(inf), inf.astype(jnp.float32), gain / jnp.where(top > 0, top, 1.0))
+    raw = jnp.where(jnp.sum(raw) > 0, raw, success.astype(jnp.float32))  # all gains 0: equal
     total = jnp.sum(raw)
     return raw / jnp.where(total > 0, total, 1.0)
 
@@ -143,18 +175,17 @@ def _archive_update(u, state: State, success: jax.Array):
     return pool[order], size.astype(jnp.int32)
 
 
-def step(key: jax.Array, state: State, fn, lower: jax.Array, upper: jax.Array, params: Params):
-    """One SHADE generation.
+def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]:
+    """The trial population of one SHADE generation.
 
     Args:
       key: PRNG key for this generation.
       state: current :class:`State`, population (NP, D).
-      fn: ``(NP, D) -> (NP,)`` objective (static).
-      lower, upper: (D,) float32 box.
       params: :class:`Params`.
 
     Returns:
-      The next :class:`State`.
+      ``(x, state)``: x (NP, D) trials inside the box; the state with ``f_i``, ``cr_i`` and
+      ``priority`` set for :func:`tell`.
     """
     pop, fit = state.population, state.fitness
     (n, d), h = pop.shape, state.m_f.shape[0]
@@ -178,11 +209,28 @@ def step(key: jax.Array, state: State, fn, lower: jax.Array, upper: jax.Array, p
     fc = f[:, None]
     mutant = pop + fc * (pop[pbest] - pop) + fc * (pop[r1] - union[r2])
 
+    lower, upper = state.lower, state.upper
     trial = base.binomial_crossover(u[:, 8 + N_REDRAW :], pop, mutant, cr)
     trial = jnp.where(trial < lower, 0.5 * (pop + lower), trial)
     trial = jnp.clip(jnp.where(trial > upper, 0.5 * (pop + upper), trial), lower, upper)
+    return trial, state._replace(f_i=f, cr_i=cr, priority=u[:, 6:8].T.reshape(-1))
 
-    f_trial = base.evaluate(fn, trial)
+
+def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> State:
+    """Selection, success-history update and archive of one SHADE generation.
+
+    Args:
+      x: (NP, D) the trials :func:`ask` returned with ``state``.
+      fitness: (NP,) their objective values.
+      state: the state :func:`ask` returned (carries F_i, CR_i, the priorities).
+      params: :class:`Params` (unused here).
+
+    Returns:
+      The next :class:`State`.
+    """
+    del params
+    f_trial = base.check_fitness(x, fitness, state)
+    fit, f, cr, h = state.fitness, state.f_i, state.cr_i, state.m_f.shape[0]
     success = f_trial < fit
     w = _weights(fit - f_trial, success)
     any_s = jnp.any(success)
@@ -190,16 +238,17 @@ def step(key: jax.Array, state: State, fn, lower: jax.Array, upper: jax.Array, p
     m_f = jnp.where(any_s, state.m_f.at[state.k].set(lehmer), state.m_f)
     m_cr = jnp.where(any_s, state.m_cr.at[state.k].set(jnp.sum(w * cr)), state.m_cr)
     k = jnp.where(any_s, (state.k + 1) % h, state.k).astype(jnp.int32)
-    archive, archive_size = _archive_update(u[:, 6:8].T.reshape(-1), state, success)
+    archive, archive_size = _archive_update(state.priority, state, success)
 
-    new, _ = base.select(state, trial, f_trial)
+    new, _ = base.select(state, x, f_trial)
     return new._replace(m_f=m_f, m_cr=m_cr, k=k, archive=archive, archive_size=archive_size)
 
 
 ALGORITHM = base.Algorithm(
     name="shade",
     init=init,
-    step=step,
+    ask=ask,
+    tell=tell,
     default_params=default_params,
     min_pop_size=4,
     param_ranges=(

@@ -88,3 +88,97 @@ def resolve_params(algo: Algorithm, params: Any = None, **overrides):
 def params_to_dict(params: Mapping | Any) -> dict[str, float]:
     """A ``Params`` NamedTuple as ``{name: float}`` (for metadata and reports)."""
     return {k: float(np.asarray(v)) for k, v in params._asdict().items()}
+
+
+INIT_MODES = {"random": "random", "lhs": "lhs", "latinhypercube": "lhs"}
+
+
+def check_tol(name: str, value: Any) -> float:
+    """A tolerance as a finite float ``>= 0``."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        v = math.nan
+    if isinstance(value, bool) or not (math.isfinite(v) and v >= 0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    return v
+
+
+def _check_points(name: str, a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite")
+    if np.any(a < lo) or np.any(a > hi):
+        raise ValueError(f"{name} must lie inside the box [lower, upper]")
+
+
+def check_init(init: Any, pop_size: int, lo: np.ndarray, hi: np.ndarray, n_runs: int = 1):
+    """``init``: a mode name ("random", "lhs"/"latinhypercube") or a population array.
+
+    Returns:
+      The mode ("random" or "lhs"), or the population as float32 (NP, D) or (R, NP, D),
+      finite and inside the box.
+    """
+    if isinstance(init, str):
+        if init not in INIT_MODES:
+            raise ValueError(f"init must be one of {sorted(INIT_MODES)} or an array of shape "
+                             f"({pop_size}, {lo.shape[0]}), got {init!r}")
+        return INIT_MODES[init]
+    a = np.asarray(init, np.float32)
+    shapes = [(pop_size, lo.shape[0]), (n_runs, pop_size, lo.shape[0])]
+    if a.shape not in shapes:
+        raise ValueError(f"init must be a mode name or an array of shape {shapes[0]} or "
+                         f"(R, NP, D) = {shapes[1]}, got shape {a.shape}")
+    _check_points("init", a, lo, hi)
+    return a
+
+
+def check_x0(x0: Any, lo: np.ndarray, hi: np.ndarray, n_runs: int = 1):
+    """``x0``: None, or a (D,) / (R, D) point inside the box, as float32."""
+    if x0 is None:
+        return None
+    a = np.asarray(x0, np.float32)
+    d = lo.shape[0]
+    if a.shape not in [(d,), (n_runs, d)]:
+        raise ValueError(f"x0 must have shape ({d},) or (R, D) = ({n_runs}, {d}), got {a.shape}")
+    _check_points("x0", a, lo, hi)
+    return a
+
+
+def check_bounds(lower: Any = None, upper: Any = None, bounds: Any = None,
+                 dim: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """The box from SciPy-style arguments, as two (D,) float32 arrays (see ``minimize``).
+
+    Accepts ``lower``/``upper`` as (D,) arrays or scalars (scalars need ``dim``), or
+    ``bounds`` as a sequence of D ``(lo, hi)`` pairs (SciPy's form) or an object with
+    ``lb``/``ub`` (``scipy.optimize.Bounds``; scalar ``lb``/``ub`` need ``dim``).
+    """
+    if bounds is not None:
+        if lower is not None or upper is not None:
+            raise ValueError("give either bounds or lower/upper, not both")
+        if hasattr(bounds, "lb") and hasattr(bounds, "ub"):
+            lower, upper = bounds.lb, bounds.ub
+        else:
+            try:
+                b = np.asarray(bounds, np.float64)
+            except (TypeError, ValueError):
+                raise ValueError("bounds must be a sequence of (lo, hi) pairs, got "
+                                 f"{bounds!r}") from None
+            if b.ndim != 2 or b.shape[1] != 2:
+                raise ValueError(f"bounds must be a sequence of D (lo, hi) pairs, got shape "
+                                 f"{b.shape}")
+            lower, upper = b[:, 0], b[:, 1]
+    if lower is None or upper is None:
+        raise ValueError("give the box: lower and upper, or bounds")
+    lo, hi = np.asarray(lower, np.float32), np.asarray(upper, np.float32)
+    if dim is not None:
+        d = check_int("dim", dim, 1)
+        try:
+            lo, hi = np.broadcast_to(lo, (d,)).copy(), np.broadcast_to(hi, (d,)).copy()
+        except ValueError:
+            raise ValueError(f"lower and upper must be scalars or have shape (dim,) = ({d},), "
+                             f"got {lo.shape} and {hi.shape}") from None
+    elif lo.ndim == 0 or hi.ndim == 0:
+        if lo.ndim == 0 and hi.ndim == 0:
+            raise ValueError("scalar bounds need dim= (the number of coordinates D)")
+        lo, hi = np.broadcast_arrays(lo, hi)
+    return check_box(lo, hi)

@@ -1,7 +1,7 @@
 """The paper's study (§4.1, Tables 3-4, Figs. 6-9): DE vs EDE, R runs each, tables and figures.
 
 :func:`reproduce` trains DE and EDE (paper Table 2 settings: NP = 50, G = 2000, 10 runs by
-default) with :func:`bipedjax.train.train`, both algorithms on the same seeds ``seed + r``
+default) with :func:`bipedjax.runner.train`, both algorithms on the same seeds ``seed + r``
 (so run r of DE and run r of EDE start from the same initial population: a paired
 comparison), and writes into ``out``:
 
@@ -17,10 +17,15 @@ comparison), and writes into ``out``:
   gait over both algorithms;
 * ``summary.json``: all of the above, machine-readable.
 
+Runs are numbered 1..R wherever a person reads them (Table 3, the messages, ``summary.json``'s
+``best.run``); ``best.index`` is the 0-based index into the results file's ``runs``.
+
 Resumable: each algorithm's training has its own checkpoint; with ``resume=True`` an
-algorithm whose results file exists with the same settings is not rerun, an unfinished one
-continues from its checkpoint. Tables and figures are staged in a hidden folder and moved in
-file by file (each file appears whole or not at all).
+algorithm whose results file exists with the same fingerprint and generations is not rerun,
+an unfinished one (or one asked for more generations) continues from its checkpoint, and any
+difference of settings is refused before anything is written. The folder is locked while the
+study writes it. Tables and figures are staged in a hidden folder and moved in file by file
+(each file appears whole or not at all).
 """
 
 from __future__ import annotations
@@ -34,10 +39,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from bipedjax import io
-from bipedjax.config import Config
-from bipedjax.train import (ArgError, TrainSpec, machine_info, make_spec, spec_matches,
-                            summarize, train)
+import bipedjax as bj
+from bipedjax.model import Config
+from bipedjax.runner import files
+from bipedjax.runner.machine import machine_info
+from bipedjax.runner.train import TrainSpec, check_resume, make_spec, summarize, train
 
 __all__ = ["ALGOS", "PAPER_TABLE3", "PAPER_TABLE4", "FILES", "reproduce", "reproduce_specs"]
 
@@ -75,10 +81,14 @@ RECONSTRUCTION_NOTE = (
 
 def reproduce_specs(*, runs: int = 10, generations: int = 2000, pop_size: int = 50,
                     seed: int = 0, config: Config | None = None, chunk: int = 100,
-                    devices: int | None = None) -> dict[str, TrainSpec]:
-    """The two :class:`~bipedjax.train.TrainSpec` of the study (validated; ArgError if not)."""
+                    devices: int | None = None,
+                    params: dict[str, dict[str, Any]] | None = None) -> dict[str, TrainSpec]:
+    """The two :class:`~bipedjax.runner.TrainSpec` of the study (validated: ValueError naming
+    the parameter, as :func:`~bipedjax.runner.make_spec`)."""
+    params = params or {}
     return {key: make_spec(key, runs=runs, generations=generations, pop_size=pop_size,
-                           seed=seed, config=config, chunk=chunk, devices=devices)
+                           seed=seed, config=config, chunk=chunk, devices=devices,
+                           params=params.get(key))
             for key, _ in ALGOS}
 
 
@@ -97,7 +107,7 @@ def _sci(x: Any) -> str:
 
 def _table3(results: dict[str, dict]) -> tuple[str, str]:
     labels = [label for _, label in ALGOS]
-    per = {label: [io.as_float(r["best_fitness"]) for r in results[label]["runs"]]
+    per = {label: [files.as_float(r["best_fitness"]) for r in results[label]["runs"]]
            for label in labels}
     n = max(len(v) for v in per.values())
     avg = {label: (float(np.mean(v)) if np.all(np.isfinite(v)) else math.inf)
@@ -152,11 +162,12 @@ def _table4(results: dict[str, dict], machine: dict) -> str:
 
 
 def _history(res: dict) -> np.ndarray:
-    return np.asarray([[io.as_float(v) for v in r["history"]] for r in res["runs"]], np.float64)
+    return np.asarray([[files.as_float(v) for v in r["history"]] for r in res["runs"]], np.float64)
 
 
 def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, seed: int = 0,
               config: Config | None = None, chunk: int = 100, devices: int | None = None,
+              params: dict[str, dict[str, Any]] | None = None,
               out: str | os.PathLike = "results/reproduce", resume: bool = False,
               progress: Callable[[str], Any] | None = None,
               log: Callable[[str], Any] | None = None) -> dict[str, Any]:
@@ -167,6 +178,8 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
       config: the model (default ``Config()``, accel "fd").
       chunk: generations per compiled scan (progress/checkpoint interval).
       devices: JAX devices to spread the runs over (None: all).
+      params: algorithm parameters by algorithm, e.g. ``{"de": {"f": 0.5}, "ede":
+        {"threshold": 1e-3}}`` (default: the paper's Table 2).
       out: the output folder (checked before any compute, made if missing).
       resume: continue unfinished trainings and skip finished ones.
       progress: ``label -> callable(Progress)`` factory for each training's progress bar.
@@ -176,50 +189,57 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
       The summary.json dict.
 
     Raises:
-      ArgError: a bad argument (before any compute), or ``resume`` with files of other
-        settings.
+      ValueError: a bad argument (before any compute, naming the parameter), ``resume``
+        with files of other settings (``"resume: ..."``), or another process writing
+        ``out`` (``"out=...: in use by ..."``).
+      OSError: the files cannot be written (e.g. a full disk).
     """
     specs = reproduce_specs(runs=runs, generations=generations, pop_size=pop_size, seed=seed,
-                            config=config, chunk=chunk, devices=devices)
-    out = io.check_out_dir(out)
+                            config=config, chunk=chunk, devices=devices, params=params)
+    out = files.check_out_dir(out)
     say = log or (lambda s: None)
+    with files.locked(out, log=say):
+        return _reproduce(specs, out, resume=resume, progress=progress, say=say)
+
+
+def _reproduce(specs: dict[str, TrainSpec], out: str, *, resume: bool,
+               progress: Callable[[str], Any] | None, say: Callable[[str], Any]) -> dict:
     t0 = time.perf_counter()
     results: dict[str, dict] = {}
     reused: dict[str, bool] = {}
+    spec = specs["de"]
+    runs, generations, pop_size = spec.runs, spec.generations, spec.pop_size
+    if resume:  # check both algorithms' files before anything is written
+        for key, _ in ALGOS:
+            check_resume(specs[key], os.path.join(out, f"checkpoint_{key}.npz"),
+                         os.path.join(out, f"results_{key}.json"))
     for key, label in ALGOS:
         spec = specs[key]
         path = os.path.join(out, f"results_{key}.json")
         if resume and os.path.exists(path):
-            try:
-                saved = io.read_json(path)
-            except (OSError, ValueError) as e:
-                raise ArgError("--resume", None, f"cannot read {path}: {e}") from None
-            if not spec_matches(spec, saved):
-                raise ArgError("--resume", None,
-                               f"{path} was made with other settings; use another --out or "
-                               "run without --resume")
-            say(f"{label}: {path} is complete, not rerun")
-            results[label], reused[label] = saved, True
-            continue
+            saved = files.read_json(path)
+            if saved.get("optimizer", {}).get("generations") == spec.generations:
+                say(f"{label}: {path} is complete, not rerun")
+                results[label], reused[label] = saved, True
+                continue
         bar = progress(label) if progress is not None else None
-        results[label] = io.jsonable(train(spec, out, resume=resume, progress=bar,
-                                           results_name=f"results_{key}.json",
-                                           checkpoint_name=f"checkpoint_{key}.npz"))
+        results[label] = files.jsonable(train(spec, out, resume=resume, progress=bar, log=say,
+                                              results_name=f"results_{key}.json",
+                                              checkpoint_name=f"checkpoint_{key}.npz"))
         reused[label] = False
 
-    import bipedjax as bj
-    from bipedjax import plots
+    from bipedjax import plots  # matplotlib: imported when the figures are drawn
 
     cfg = specs["de"].config
-    cands = [(io.as_float(r["best_fitness"]), label, i) for _, label in ALGOS
+    cands = [(files.as_float(r["best_fitness"]), label, i) for _, label in ALGOS
              for i, r in enumerate(results[label]["runs"])]
     best_e, best_label, best_i = min(cands, key=lambda c: c[0])
     best_run = results[best_label]["runs"][best_i]
-    w = io.check_weights(best_run["best_weights"], cfg.dim, "best_weights")
+    w = files.check_weights(best_run["best_weights"], cfg.dim, "best_weights")
     machine = machine_info()
     t3_md, t3_csv = _table3(results)
     say("writing tables and figures")
-    with io.staged_outputs(out) as stage:
+    with files.staged_outputs(out) as stage:
         with open(os.path.join(stage, "table3.md"), "w", encoding="utf-8") as fh:
             fh.write(t3_md)
         with open(os.path.join(stage, "table3.csv"), "w", encoding="utf-8") as fh:
@@ -246,13 +266,15 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
                 "params": results[label]["optimizer"]["params"],
                 "paper": {"per_run": list(PAPER_TABLE3[label]), **PAPER_TABLE4[label]},
             } for key, label in ALGOS},
-            "best": {"algo": best_label, "run": best_i, "seed": best_run["seed"],
+            "best": {"algo": best_label, "run": best_i + 1, "index": best_i,
+                     "seed": best_run["seed"],
                      "E": best_run["best_fitness"], "E1": best_run["E1"], "E2": best_run["E2"]},
             "files": list(FILES),
             "note": RECONSTRUCTION_NOTE,
             "wall_s": time.perf_counter() - t0,
             "machine": machine,
         }
-        io.atomic_write_json(os.path.join(stage, "summary.json"), summary)
-    say(f"best gait: {best_label} run {best_i} (seed {best_run['seed']}), E = {_num(best_e)}")
+        files.atomic_write_json(os.path.join(stage, "summary.json"), summary)
+    say(f"best gait: {best_label} run {best_i + 1} (seed {best_run['seed']}; Table 3's numbering), "
+        f"E = {_num(best_e)}")
     return summary

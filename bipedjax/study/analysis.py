@@ -1,17 +1,18 @@
 """Analysis of trained gaits: loop gain, a no-network baseline, cross-evaluation, a rank test.
 
-These are the measuring tools of ``benchmarks/study.py`` (``docs/RESULTS.md``); they read
+These are the measuring tools of ``benchmarks/study.py`` (docs/RESULTS.md); they read
 weights and configurations and never train a network.
 
-* :func:`closed_loop_gain`: the Jacobian ``d zmp(k) / d zmp(k-1)`` (2 x 2) of one closed-loop
-  step (NARX step, gait, ZMP; MODEL.md §4-5) along a weight vector's own rollout, by
-  forward-mode autodiff, and its spectral radius and norm.
+* :func:`closed_loop_gain` / :func:`step_jacobians`: the Jacobian ``d zmp(k) / d zmp(k-1)``
+  (2 x 2) of one step of the closed loop (NARX eq. 6, gait eq. 3-4, ZMP eq. 5; MODEL.md
+  §4-5), the model's own :func:`bipedjax.model.loop.loop_step`, along a weight vector's own
+  rollout, by forward-mode autodiff; its spectral radius and norm, and their products.
 * :func:`constant_gait_weights` / :func:`best_constant_gait`: the best *constant* gait,
-  p(k) = p for all k, found in the package's own objective (MODEL.md §7) with the NARX
+  p(k) = p for all k, in the package's own objective (eq. 9-11, MODEL.md §7) with the NARX
   switched off (V = 0, W = 0): what the network buys over a fixed gait.
 * :func:`cross_evaluate`: E of the same weights under several ``accel`` modes.
-* :func:`mann_whitney_u`: the Mann-Whitney U rank test in NumPy (exact null distribution, or
-  the normal approximation with tie and continuity corrections), scipy's conventions.
+* :func:`mann_whitney_u`: the Mann-Whitney U rank test (``scipy.stats.mannwhitneyu``; scipy
+  is a test/bench extra, imported when the test runs), as used for the paper's Table 3.
 * :func:`summary`: best / worst / mean / variance of a set of E values (paper Table 4).
 
 Units: cm, cm^2 for E.
@@ -26,12 +27,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bipedjax.config import Config
-from bipedjax.fitness import fitness
-from bipedjax.narx import narx_step, unpack
-from bipedjax.reference import reference_from_arrays, sample_times
-from bipedjax.rollout import positions, rollout_arrays
-from bipedjax.zmp import point_masses, second_time_derivative, zmp
+from bipedjax import optimizers as opt
+from bipedjax.model import BLOCK, Config, check_weights, fitness
+from bipedjax.model.loop import LoopCarry, closed_loop, loop_setup, loop_step
 
 __all__ = [
     "LoopGain",
@@ -74,63 +72,70 @@ class LoopGain(NamedTuple):
     log10_max_growth: np.ndarray
 
 
-def _one_step_zmp(z_prev, t_k, r_k, p1, p2, nw, c, accel, dt):
-    """zmp(k) (2,) from the fed-back zmp(k-1) (2,), history positions p1, p2 (7, 3) held."""
-    p = narx_step(nw, jnp.concatenate([z_prev, r_k]), c["lo"], c["hi"])
-    if accel == "fd":
-        pts = positions(t_k, p, c)
-        acc = (pts - 2.0 * p1 + p2) / (dt * dt)
-    else:
-        pts, acc = second_time_derivative(lambda tt: positions(tt, p, c), t_k)
-    return zmp(pts, acc, point_masses(c), c["g"])
+@jax.jit
+def _jacobians(weights: jax.Array, config: Config):
+    """One-step Jacobians along the rollouts of M networks (M a multiple of BLOCK).
 
+    Returns:
+      ``(jac (M, N-1, 2, 2), z_one (M, N-1, 2), z_roll (M, N-1, 2))`` for k = 1..N-1.
+    """
+    _, (zx, zy, _, mov) = closed_loop(weights, config, keep=True)
+    net, init, xs = loop_setup(weights, config)
+    # The carry entering sample k: zmp(k-1), and the executed history P_{k-1}, P_{k-2}
+    # (P_{-1} = P(t_0 - dt; p_0) at k = 1, MODEL.md §4), as the scan had it.
+    p1 = mov[:-1]
+    p2 = jnp.concatenate([init.p1[None], mov[:-2]])
+    xs_k = jax.tree.map(lambda a: a[1:], xs)
+    zero, one = jnp.zeros_like(init.zx), jnp.ones_like(init.zx)
 
-def _jacobians_arrays(weights, c, static):
-    """(N-1, 2, 2) Jacobians and the (N-1, 2) one-step zmp(k), k = 1..N-1, for (D,) weights."""
-    n, hidden, accel = static
-    nw = unpack(weights, hidden)
-    roll = rollout_arrays(weights, c, static)
-    t = sample_times(c, n)
-    dt = c["t_cycle"] / (n - 1)
-    ref = reference_from_arrays(t, c)
-    # Executed positions P_{k-1}, P_{k-2} for k = 1..N-1; P_{-1} = P(t_0 - dt; p_0) (MODEL.md §4).
-    p_minus1 = positions(-dt, roll.params[0], c)
-    p1 = roll.points[:-1]
-    p2 = jnp.concatenate([p_minus1[None], roll.points[:-2]])
-    f = lambda z, tk, rk, a, b: _one_step_zmp(z, tk, rk, a, b, nw, c, accel, dt)  # noqa: E731
-    args = (roll.zmp[:-1], t[1:], ref[1:], p1, p2)
-    jac = jax.vmap(jax.jacfwd(f))(*args)
-    z_next = jax.vmap(f)(*args)
-    return jac, z_next, roll.zmp[1:]
+    def at_k(zx_k, zy_k, p1_k, p2_k, x_k):
+        def step(a, b):  # zmp(k-1) -> zmp(k), rows (M,); the history held
+            _, (ox, oy, _, _) = loop_step(net, config, LoopCarry(a, b, p1_k, p2_k, zero, zero), x_k)
+            return jnp.stack([ox, oy])
+        # The members are independent lanes: one jvp per input gives a column for all of them.
+        out, col_x = jax.jvp(step, (zx_k, zy_k), (one, zero))
+        _, col_y = jax.jvp(step, (zx_k, zy_k), (zero, one))
+        return out, jnp.stack([col_x, col_y], -1)  # (2, M), (2, M, 2)
 
-
-# One weight vector per call: one compiled program per mode, whatever the batch size.
-_jacobians_one = jax.jit(_jacobians_arrays, static_argnums=2)
+    z_one, jac = jax.vmap(at_k)(zx[:-1], zy[:-1], p1, p2, xs_k)
+    z_roll = jnp.stack([zx[1:], zy[1:]], -1)  # (N-1, M, 2)
+    return jnp.moveaxis(jac, 2, 0), jnp.moveaxis(z_one, 2, 0), jnp.moveaxis(z_roll, 1, 0)
 
 
 def step_jacobians(weights, config: Config = Config()):
-    """The raw one-step Jacobians and a self-check, for weights (..., D).
+    """The raw one-step Jacobians of the closed loop and a self-check, for weights (..., D).
+
+    For every sample k = 1..N-1 of each weight vector's own rollout, the scan body
+    :func:`bipedjax.model.loop.loop_step` is differentiated with respect to the fed-back
+    zmp(k-1) (forward-mode autodiff), with the rest of the carry held: the reference, and
+    in ``"fd"`` the executed history P_{k-1}, P_{k-2} of the rollout.
+
+    Args:
+      weights: (..., D) NARX-MLP weights.
+      config: the model configuration (``accel`` picks the mode).
 
     Returns:
       ``(jacobians (..., N-1, 2, 2), zmp_one_step (..., N-1, 2), zmp_rollout (..., N-1, 2))``:
-      the last two agree (the one-step map reproduces the rollout it is linearised along).
+      ``jacobians[..., k-1, i, j]`` is d zmp_i(k) / d zmp_j(k-1) (cm/cm); the last two
+      agree (the one-step map reproduces the rollout it is linearised along), cm.
     """
-    w = np.asarray(weights, np.float32)
-    if w.ndim == 0 or w.shape[-1] != config.dim:
-        raise ValueError(f"weights: last axis must have length D = {config.dim}, got {w.shape}")
+    w = np.asarray(check_weights(weights, config.dim))
     lead = w.shape[:-1]
     flat = w.reshape(-1, config.dim)
-    c = config.arrays()
-    outs = [jax.device_get(_jacobians_one(jnp.asarray(w1), c, config.static)) for w1 in flat]
-    return tuple(np.stack([o[i] for o in outs]).reshape(lead + outs[0][i].shape) for i in range(3))
+    m = flat.shape[0]
+    pad = (-m) % BLOCK  # whole blocks, as the fitness: the rollout bits do not depend on M
+    flat = np.concatenate([flat, np.zeros((pad, config.dim), np.float32)]) if pad else flat
+    outs = jax.device_get(_jacobians(jnp.asarray(flat), config))
+    return tuple(np.asarray(o[:m]).reshape(lead + o.shape[1:]) for o in outs)
 
 
 def closed_loop_gain(weights, config: Config = Config()) -> LoopGain:
     """Gain of the closed loop through the fed-back real ZMP (MODEL.md §4-5).
 
     For every sample k = 1..N-1 of the weights' own rollout, the map
-    zmp(k-1) -> phi(k) -> p(k) (NARX, eq. 6) -> gait (eq. 3-4) -> zmp(k) (eq. 5) is
-    differentiated by forward-mode autodiff with everything else held: the reference, and in
+    zmp(k-1) -> phi(k) -> p(k) (NARX, eq. 6) -> gait (eq. 3-4) -> zmp(k) (eq. 5), one step of
+    the model's closed loop (:func:`step_jacobians`), is differentiated by forward-mode
+    autodiff with everything else held: the reference, and in
     ``"fd"`` the executed history P_{k-1}, P_{k-2} (so the 1/dt^2 of the backward difference
     is in the gain). Its 2 x 2 Jacobian J_k is reported with its spectral radius and its
     spectral norm. ``max_k ||J_k|| < 1`` means the linearised one-step map contracts along
@@ -209,6 +214,7 @@ def constant_gait_weights(p, config: Config = Config()) -> np.ndarray:
 
 
 def _bias_weights(b, dim):
+    """(..., D) float32 weights with V = 0, b_h = 0, W = 0 and output biases b (..., 4)."""
     b = np.asarray(b, np.float32)
     w = np.zeros(b.shape[:-1] + (dim,), np.float32)
     w[..., dim - 4:] = b
@@ -228,6 +234,12 @@ class ConstantGait(NamedTuple):
 _EPS = 1e-6  # fractions of the box searched: [_EPS, 1 - _EPS] (a bound needs an infinite bias)
 
 
+def _logit_weights(u, dim):
+    """(M, D) weights of the constant gaits at box fractions u (M, 4), clipped to [_EPS, 1 - _EPS]."""
+    u = np.clip(np.asarray(u, np.float64), _EPS, 1.0 - _EPS)
+    return _bias_weights(np.log(u) - np.log1p(-u), dim)
+
+
 def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations: int = 150,
                        pop_size: int = 16, seed: int = 0) -> ConstantGait:
     """The best constant gait p in the box [lo, hi], in the package's own objective.
@@ -237,14 +249,18 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
     ``config``'s mode (a constant gait has no feedback, so "fd" and "ad" differ only by the
     O(dt) of MODEL.md §4). The search runs on the box fractions u = (p - lo) / (hi - lo)
     in [1e-6, 1 - 1e-6]^4: first a ``grid^4`` grid (odd ``grid``: the box centre is on it),
-    then a small DE/rand/1/bin (F = 0.38, CR = 0.88, greedy selection; NumPy driving the
-    jitted fitness, ``pop_size`` members per call, so one compiled shape serves it all).
-    The better of grid and DE is returned, so ``energy <= centre_energy``.
+    then the package's own DE/rand/1/bin (:func:`bipedjax.optimizers.minimize`,
+    ``algo="de"``: F = 0.38, CR = 0.88, greedy selection) on [0, 1]^4 with ``pop_size``
+    members for ``generations`` generations, its ask/tell loop driving the jitted fitness
+    (``pop_size`` members per call, so one compiled shape serves grid and DE). The better
+    of grid and DE is returned, so ``energy <= centre_energy``.
 
     Args:
       config: the model configuration.
       grid: points per parameter of the grid (odd, >= 1).
-      generations, pop_size, seed: of the DE (generations 0: grid only; pop_size >= 4).
+      generations: of the DE (0: grid only).
+      pop_size: of the DE (>= 4).
+      seed: of the DE (``jax.random.PRNGKey(seed)``).
 
     Returns:
       :class:`ConstantGait`.
@@ -253,15 +269,14 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
         raise ValueError(f"best_constant_gait: grid must be an odd integer >= 1, got {grid}")
     if pop_size < 4:
         raise ValueError(f"best_constant_gait: pop_size must be >= 4, got {pop_size}")
+    if generations < 0:
+        raise ValueError(f"best_constant_gait: generations must be >= 0, got {generations}")
     lo, hi = np.asarray(config.lo, np.float64), np.asarray(config.hi, np.float64)
 
-    def energy(u):  # (M, 4) fractions -> (M,) E, in calls of pop_size members
-        u = np.clip(u, _EPS, 1.0 - _EPS)
-        b = np.log(u) - np.log1p(-u)
-        w = _bias_weights(b, config.dim)
+    def energy(u):  # (M, 4) fractions -> (M,) E, in calls of pop_size members (one compiled shape)
+        w = _logit_weights(u, config.dim)
         m = w.shape[0]
-        pad = (-m) % pop_size
-        w = np.concatenate([w, np.repeat(w[:1], pad, 0)])
+        w = np.concatenate([w, np.repeat(w[:1], (-m) % pop_size, 0)])
         out = [np.asarray(fitness(w[i:i + pop_size], config)) for i in range(0, w.shape[0], pop_size)]
         return np.concatenate(out)[:m].astype(np.float64)
 
@@ -271,31 +286,17 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
     e_grid = energy(u_grid)
     centre = float(e_grid[np.all(u_grid == 0.5, axis=1)][0])
     i = int(np.argmin(e_grid))
-    best_u, best_e, evals = u_grid[i], float(e_grid[i]), u_grid.shape[0]
-
-    rng = np.random.default_rng(seed)
-    pop = rng.uniform(0.0, 1.0, (pop_size, 4))
-    fit = energy(pop)
-    evals += pop_size
-    f_de, cr = 0.38, 0.88
-    idx = np.arange(pop_size)
-    for _ in range(generations):
-        r = np.stack([rng.permutation(np.delete(idx, j))[:3] for j in idx])
-        mutant = pop[r[:, 0]] + f_de * (pop[r[:, 1]] - pop[r[:, 2]])
-        take = rng.uniform(size=(pop_size, 4)) < cr
-        take[idx, rng.integers(0, 4, pop_size)] = True
-        trial = np.clip(np.where(take, mutant, pop), 0.0, 1.0)
-        f_trial = energy(trial)
-        evals += pop_size
-        keep = f_trial <= fit
-        pop[keep], fit[keep] = trial[keep], f_trial[keep]
-    j = int(np.argmin(fit))
-    if generations > 0 and fit[j] < best_e:
-        best_u, best_e = pop[j], float(fit[j])
-    u = np.clip(best_u, _EPS, 1.0 - _EPS)
-    w = _bias_weights(np.log(u) - np.log1p(-u), config.dim)
+    cands, evals = [u_grid[i]], u_grid.shape[0]
+    if generations > 0:
+        res = opt.minimize(energy, np.zeros(4), np.ones(4), algo="de", pop_size=pop_size,
+                           generations=generations, seed=seed, jax_fn=False)
+        cands.append(np.asarray(res.x, np.float64))
+        evals += int(res.nfev)
+    e_cands = energy(np.stack(cands))
+    j = int(np.argmin(e_cands))  # ties keep the grid's point
+    w = _logit_weights(cands[j][None], config.dim)[0]
     p = lo + (hi - lo) / (1.0 + np.exp(-w[-4:].astype(np.float64)))
-    return ConstantGait(p, best_e, w, centre, evals)
+    return ConstantGait(p, float(e_cands[j]), w, centre, evals)
 
 
 # ----------------------------------------------------------------------------- cross-evaluation
@@ -328,51 +329,20 @@ class MannWhitney(NamedTuple):
 
     statistic: float  # U1, the U statistic of x (scipy's convention)
     pvalue: float
-    method: str  # "exact" or "asymptotic"
-
-
-def _average_ranks(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """1-based average ranks of a (n,) and the sizes of its tie groups."""
-    order = np.argsort(a, kind="mergesort")
-    s = a[order]
-    starts = np.flatnonzero(np.r_[True, s[1:] != s[:-1]])
-    counts = np.diff(np.r_[starts, s.size])
-    avg = starts + (counts + 1) / 2.0  # mean of ranks start+1 .. start+count
-    ranks = np.empty(a.size)
-    ranks[order] = np.repeat(avg, counts)
-    return ranks, counts
-
-
-def _u_counts(n1: int, n2: int) -> np.ndarray:
-    """Number of arrangements with U = 0 .. n1 n2 (float64), by the recurrence
-    c(m, n, u) = c(m - 1, n, u - n) + c(m, n - 1, u)."""
-    # table[n] holds c(m, n, .) for the current m, lengths m n + 1.
-    table = [np.ones(1) for _ in range(n2 + 1)]  # m = 0: c = 1 at u = 0
-    for m in range(1, n1 + 1):
-        new = [np.ones(1)]  # n = 0: c = 1 at u = 0
-        for n in range(1, n2 + 1):
-            c = np.zeros(m * n + 1)
-            prev_m = table[n]  # c(m-1, n, .), length (m-1) n + 1
-            c[n:n + prev_m.size] += prev_m
-            prev_n = new[n - 1]  # c(m, n-1, .), length m (n-1) + 1
-            c[:prev_n.size] += prev_n
-            new.append(c)
-        table = new
-    return table[n2]
+    method: str  # "exact" or "asymptotic": the one used
 
 
 def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto",
                    use_continuity: bool = True) -> MannWhitney:
-    """The Mann-Whitney U test of two independent samples (NumPy only).
+    """The Mann-Whitney U test of two independent samples (``scipy.stats.mannwhitneyu``).
 
-    Follows ``scipy.stats.mannwhitneyu``: U1 = R1 - n1 (n1 + 1) / 2 from the average ranks
-    R1 of x in the pooled sample; "greater" tests whether x tends to be larger than y, "less"
-    smaller. ``method``: "exact" (the null distribution of U by counting arrangements; no tie
-    correction), "asymptotic" (normal approximation with the tie-corrected variance
-    n1 n2 / 12 ((n + 1) - sum(t^3 - t) / (n (n - 1))) and, if ``use_continuity``, a 1/2
-    continuity correction), or "auto" (scipy's rule: exact when a sample has at most 8
-    members and there are no ties, else asymptotic). +inf values are allowed (they tie with
-    each other); NaN is refused.
+    U1 = R1 - n1 (n1 + 1) / 2 from the average ranks R1 of x in the pooled sample; "greater"
+    tests whether x tends to be larger than y, "less" smaller. ``method``: "exact" (the null
+    distribution of U), "asymptotic" (normal approximation with tie correction and, if
+    ``use_continuity``, a 1/2 continuity correction), or "auto" (scipy's rule, resolved here
+    so that the result names it: exact when a sample has at most 8 members and there are no
+    ties, else asymptotic). +inf values are allowed (an exploded loop; they tie with each
+    other); NaN is refused.
 
     Args:
       x, y: 1-D samples.
@@ -382,6 +352,10 @@ def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto"
 
     Returns:
       :class:`MannWhitney` (statistic U1, p-value, the method used).
+
+    Raises:
+      ValueError: an empty sample, NaN, or an unknown alternative or method.
+      ImportError: scipy is not installed (a test/bench extra).
     """
     x = np.asarray(x, np.float64).ravel()
     y = np.asarray(y, np.float64).ravel()
@@ -393,30 +367,13 @@ def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto"
         raise ValueError(f"mann_whitney_u: alternative must be 'two-sided', 'less' or 'greater', got {alternative!r}")
     if method not in ("auto", "exact", "asymptotic"):
         raise ValueError(f"mann_whitney_u: method must be 'auto', 'exact' or 'asymptotic', got {method!r}")
-    n1, n2 = x.size, y.size
-    ranks, ties = _average_ranks(np.concatenate([x, y]))
-    u1 = float(ranks[:n1].sum() - n1 * (n1 + 1) / 2.0)
-    u2 = n1 * n2 - u1
-    if alternative == "greater":
-        u, factor = u1, 1.0
-    elif alternative == "less":
-        u, factor = u2, 1.0
-    else:
-        u, factor = max(u1, u2), 2.0
+    try:
+        from scipy import stats
+    except ImportError as e:
+        raise ImportError("mann_whitney_u needs scipy: run `.venv/bin/pip install scipy` "
+                          "(or `pip install -e '.[test]'` in the clone)") from e
     if method == "auto":
-        method = "asymptotic" if (n1 > 8 and n2 > 8) or np.any(ties > 1) else "exact"
-    if method == "exact":
-        counts = _u_counts(min(n1, n2), max(n1, n2))
-        # P(U >= u); a half-integer u (ties) is truncated, as scipy does.
-        p = float(counts[int(math.floor(u)):].sum() / counts.sum())
-    else:
-        n = n1 + n2
-        tie_term = float(np.sum(ties.astype(np.float64) ** 3 - ties))
-        s = math.sqrt(n1 * n2 / 12.0 * ((n + 1) - tie_term / (n * (n - 1))))
-        num = u - n1 * n2 / 2.0 - (0.5 if use_continuity else 0.0)
-        if s == 0.0:
-            z = math.inf if num > 0 else (-math.inf if num < 0 else math.nan)
-        else:
-            z = num / s
-        p = 0.5 * math.erfc(z / math.sqrt(2.0)) if not math.isnan(z) else 1.0
-    return MannWhitney(u1, float(min(max(p * factor, 0.0), 1.0)), method)
+        ties = np.unique(np.concatenate([x, y])).size < x.size + y.size
+        method = "asymptotic" if (x.size > 8 and y.size > 8) or ties else "exact"
+    r = stats.mannwhitneyu(x, y, alternative=alternative, method=method, use_continuity=use_continuity)
+    return MannWhitney(float(r.statistic), float(r.pvalue), method)

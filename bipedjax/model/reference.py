@@ -19,9 +19,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from bipedjax.config import Config
-
-__all__ = ["periodic_spline_coeffs", "periodic_spline_eval", "zmp_reference", "reference_from_arrays"]
+__all__ = ["periodic_spline_coeffs", "periodic_spline_eval", "reference", "sample_times",
+           "zmp_reference"]
 
 
 def periodic_spline_coeffs(knots: jax.Array, values: jax.Array, period: jax.Array) -> jax.Array:
@@ -50,10 +49,8 @@ def periodic_spline_coeffs(knots: jax.Array, values: jax.Array, period: jax.Arra
     return jnp.linalg.solve(a, rhs)
 
 
-def periodic_spline_eval(
-    t: jax.Array, knots: jax.Array, values: jax.Array, second: jax.Array, period: jax.Array
-) -> jax.Array:
-    """Evaluate the periodic cubic spline at times t (any shape)."""
+def periodic_spline_eval(t, knots, values, second, period) -> jax.Array:
+    """Evaluate the periodic cubic spline of :func:`periodic_spline_coeffs` at times t (any shape)."""
     tau = jnp.mod(t - knots[0], period) + knots[0]
     i = jnp.clip(jnp.searchsorted(knots, tau, side="right") - 1, 0, knots.shape[0] - 1)
     t_next = jnp.concatenate([knots[1:], knots[:1] + period])
@@ -66,52 +63,52 @@ def periodic_spline_eval(
     return (m0 * a**3 + m1 * b**3) / (6.0 * h) + (y0 / h - m0 * h / 6.0) * a + (y1 / h - m1 * h / 6.0) * b
 
 
-def reference_from_arrays(t: jax.Array, c: dict) -> jax.Array:
-    """Reference ZMP at times t from the traced config arrays (see Config.arrays).
+def reference(t: jax.Array, config) -> jax.Array:
+    """Reference ZMP (eq. 1-2) at times t.
 
     Args:
       t: (T,) times in s (any values; the curves are defined for all t).
-      c: dict of config scalars.
+      config: the :class:`~bipedjax.Config` (traced or not).
 
     Returns:
-      (T, 2) reference (x, y) in cm.
+      (T, 2) reference (x, y) in cm, in the support-foot frame.
     """
-    tc, td, ts = c["t_cycle"], c["t_dsp"], c["t_ssp"]
-    s, w = c["step"], c["w"]
+    tc, td, ts = (jnp.asarray(v, jnp.float32) for v in (config.t_cycle, config.t_dsp, config.t_ssp))
+    s, w = config.step, config.w
     zero = jnp.zeros_like(tc)
     # x: linear trend + periodic residual (period Tc).
     kx = jnp.stack([zero, td, td + ts])
-    trend = lambda tt: s / 2.0 * tt / tc - s / 4.0
-    vx = jnp.stack([-s / 4.0, c["x_leave"], c["x_land"]]) - trend(kx)
+    trend = lambda tt: s / 2.0 * tt / tc - s / 4.0  # noqa: E731
+    vx = jnp.stack([-s / 4.0, config.x_leave, config.x_land]) - trend(kx)
     mx = periodic_spline_coeffs(kx, vx, tc)
     x = trend(t) + periodic_spline_eval(t, kx, vx, mx, tc)
     # y: two mirrored steps (period 2 Tc).
     ky = jnp.stack([zero, td, td + ts, tc, tc + td, tc + td + ts])
-    yl, yd = c["y_leave"], c["y_land"]
+    yl, yd = config.y_leave, config.y_land
     vy = jnp.stack([-w / 2.0, yl, yd, -w / 2.0, -w - yl, -w - yd])
     my = periodic_spline_coeffs(ky, vy, 2.0 * tc)
     y = periodic_spline_eval(t, ky, vy, my, 2.0 * tc)
     return jnp.stack([x, y], -1)
 
 
-def sample_times(c: dict, n: int) -> jax.Array:
-    """(n,) sample times t_k = k Tc / (n - 1) (MODEL.md §4)."""
-    return jnp.arange(n, dtype=jnp.float32) * (c["t_cycle"] / (n - 1))
+def sample_times(config) -> jax.Array:
+    """(N,) sample times t_k = k Tc / (N - 1) (MODEL.md §4), s."""
+    n = config.n_samples
+    return jnp.arange(n, dtype=jnp.float32) * (config.t_cycle / (n - 1))
 
 
 @jax.jit
-def _reference(c: dict, t: jax.Array) -> jax.Array:
-    return reference_from_arrays(t, c)
+def _reference_jit(config) -> jax.Array:
+    return reference(sample_times(config), config)
 
 
-def zmp_reference(config: Config = Config()) -> jax.Array:
+def zmp_reference(config) -> jax.Array:
     """The reference ZMP at the N sample times of one step (paper eq. 1-2).
 
     Args:
-      config: the model configuration.
+      config: the :class:`~bipedjax.Config`.
 
     Returns:
       (N, 2) float32 (x_ref, y_ref) in cm, in the support-foot frame.
     """
-    c = config.arrays()
-    return _reference(c, sample_times(c, config.n_samples))
+    return _reference_jit(config)

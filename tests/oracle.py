@@ -2,8 +2,8 @@
 
 This module re-implements, from ``MODEL.md`` alone, everything between a NARX weight
 vector and its objective value. It shares nothing with the JAX implementation except
-:class:`bipedjax.config.Config`, so it can serve as a test oracle for it, and as the
-benchmark peer "what a NumPy user would write": a Python loop over the samples k,
+:class:`bipedjax.Config` (for the numbers), so it can serve as a test oracle for it, and
+as the benchmark peer "what a NumPy user would write": a Python loop over the samples k,
 NumPy vectorisation over the population. Speed is not the point; readability is.
 
 Map to the paper (``paper.md``) and the contract (``MODEL.md``, which wins):
@@ -45,7 +45,7 @@ from typing import Callable
 
 import numpy as np
 
-from bipedjax.config import Config
+from bipedjax import Config
 
 __all__ = [
     "PeriodicCubicSpline",

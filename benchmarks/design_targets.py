@@ -1,0 +1,121 @@
+"""The targets of ``bipedjax design`` (default robot, "fd", 10 runs, 300 s) and what it reached.
+
+Runs :func:`bipedjax.study.design.design` (the same call as ``bipedjax design``), then checks
+every target of the "Gaits that walk" issue against each run's walk card:
+
+* every run's paper E below the best constant gait's, the median at most 0.8 x it;
+* every run's largest joint speed at most 350 deg/s;
+* the swing foot lifts: RMS of H - h_ref at most 0.5 cm in every run;
+* the ZMP's margin never more than 0.5 cm worse than the reference's own, in >= 9 of 10 runs;
+* MuJoCo: >= 9 of 10 best gaits walk 6 steps without falling, covering >= 70 % of nominal.
+
+Writes ``docs/DESIGN.md`` (the table and the verdicts) and the raw numbers as JSON.
+
+    python benchmarks/design_targets.py [--runs 10] [--budget-s 300] [--out results/bench/design]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import sys
+import time
+
+from bipedjax.xla_setup import configure_cpu
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=10)
+    ap.add_argument("--budget-s", type=float, default=300.0)
+    ap.add_argument("--starts", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--margin-weight", type=float, default=None,
+                    help="override DESIGN_TERMS['margin_weight'] (cm^2 per cm^2)")
+    ap.add_argument("--out", default="results/bench/design")
+    ap.add_argument("--doc", default="docs/DESIGN.md")
+    args = ap.parse_args(argv)
+    configure_cpu()
+
+    import numpy as np
+
+    import bipedjax as bj
+    from bipedjax.study.analysis import best_constant_gait
+    from bipedjax.study.design import DESIGN_TERMS, design
+    from _common import meta, write_json
+
+    terms = {} if args.margin_weight is None else {"margin_weight": args.margin_weight}
+    c = bj.Config()
+    const = best_constant_gait(c)
+    t0 = time.perf_counter()
+    res = design(c, runs=args.runs, budget_s=args.budget_s, seed=args.seed, starts=args.starts,
+                 out_dir=args.out, simulate=True,
+                 log=lambda s: print(s, file=sys.stderr), **terms)
+    wall = time.perf_counter() - t0
+    cards = [r["walk"] for r in res["runs"]]
+    e = np.array([r["best_fitness"] for r in res["runs"]])
+    v = np.array([k["max_joint_speed_deg_s"] for k in cards])
+    lift = np.array([k["lift_rmse_cm"] for k in cards])
+    gap = np.array([k["margin_gap_cm"] for k in cards])
+    sims = [k.get("sim") for k in cards]
+    walked = [s is not None and not s["fell"] and (s["distance_ratio"] or 0) >= 0.7 for s in sims]
+    stayed = [s is not None and not s["fell"] for s in sims]
+    n = len(e)
+    targets = [
+        ("every run's paper E below the best constant gait's", f"{int(np.sum(e < const.energy))} of {n} below {const.energy:.1f}", bool(np.all(e < const.energy))),
+        ("median E <= 0.8 x the constant gait's", f"median {np.median(e):.1f} = {np.median(e) / const.energy:.3f} x (target {0.8 * const.energy:.1f})", bool(np.median(e) <= 0.8 * const.energy)),
+        ("every run's max joint speed <= 350 deg/s", f"max {v.max():.0f} deg/s", bool(np.all(v <= 350.0))),
+        ("every run's lift RMS <= 0.5 cm", f"max {lift.max():.3f} cm", bool(np.all(lift <= 0.5))),
+        ("margin gap <= 0.5 cm in >= 9 of 10 runs", f"{int(np.sum(gap <= 0.5))} of {n} (gaps {gap.min():.2f}-{gap.max():.2f} cm)", bool(np.sum(gap <= 0.5) >= 0.9 * n)),
+        ("MuJoCo: >= 9 of 10 walk 6 steps, >= 70 % of nominal", f"{sum(walked)} of {n} (stay up: {sum(stayed)})", sum(walked) >= 0.9 * n),
+    ]
+    info = meta(runs=args.runs, budget_s=args.budget_s, starts=args.starts, seed=args.seed)
+    payload = {"meta": info, "constant_gait": {"E": const.energy, "p": list(map(float, const.p))},
+               "design_terms": {**DESIGN_TERMS, **terms}, "wall_s": wall,
+               "steps_done": res["steps_done"], "runs": res["runs"],
+               "targets": [{"target": t, "measured": m, "met": ok} for t, m, ok in targets]}
+    write_json(os.path.join(args.out, "design_targets.json"), payload)
+
+    lines = [
+        "# `bipedjax design`: the targets and what it reached",
+        "",
+        f"Written by `benchmarks/design_targets.py` on {datetime.date.today().isoformat()} "
+        f"(`python benchmarks/design_targets.py --runs {args.runs} --budget-s {args.budget_s:g}"
+        + (f" --margin-weight {args.margin_weight:g}" if terms else "") + "`); do not edit by hand.",
+        "",
+        f"Machine: {info.get('cpu_model') or '?'}, {os.cpu_count()} cores, load average at the end "
+        f"{info['loadavg_end'][0]:.2f}; jax {info.get('jax', '?')}. Default robot, \"fd\", "
+        f"{n} runs x {args.starts} starts, budget {args.budget_s:g} s for the whole search "
+        f"({res['steps_done']} Adam steps done; the search plus the walk cards and MuJoCo "
+        f"checks took {wall:.0f} s). Objective E + P with "
+        + ", ".join(f"{k} = {v:g}" for k, v in {**DESIGN_TERMS, **terms}.items())
+        + " (`bipedjax.model.terms`); E below is always the paper's. Best constant gait "
+        f"(no network): E = {const.energy:.1f} cm² at p = {np.round(const.p, 3).tolist()}.",
+        "",
+        "| target | measured | met |",
+        "|---|---|---|",
+    ] + [f"| {t} | {m} | {'yes' if ok else '**no**'} |" for t, m, ok in targets] + [
+        "",
+        "## Walk card of every run's best gait",
+        "",
+        "| run | E (cm²) | E + P | max joint speed (deg/s) | lift RMSE (cm) | margin gap (cm) | ZMP RMSE (cm) | MuJoCo: fell | distance / nominal |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r, k, s in zip(res["runs"], cards, sims):
+        lines.append(
+            f"| {r['run']} | {r['best_fitness']:.1f} | {r['objective']:.1f} | {k['max_joint_speed_deg_s']:.0f} | "
+            f"{k['lift_rmse_cm']:.3f} | {k['margin_gap_cm']:.2f} | {k['zmp_rmse_cm']:.2f} | "
+            + ("—" if s is None else ("yes" if s["fell"] else "no")) + " | "
+            + ("—" if s is None or s["distance_ratio"] is None else f"{s['distance_ratio']:.2f}") + " |")
+    lines += ["", "The method is in `bipedjax/study/design.py`'s docstring; the reasoning and the "
+              "frontier are in docs/RESULTS.md (\"Gaits that walk\")."]
+    with open(args.doc, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    print(f"wrote {args.doc}")
+    print(json.dumps(payload["targets"], indent=1))
+
+
+if __name__ == "__main__":
+    main()

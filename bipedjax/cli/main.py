@@ -1,0 +1,484 @@
+"""The ``bipedjax`` command line: ``train``, ``evaluate``, ``reproduce``, ``design``, ``simulate``.
+
+Every argument is checked before any compute; a bad one ends the program with status 2 and
+one line on stderr naming it, e.g. ``bipedjax train: error: --pop-size 4: must be >= 6
+(rand/2 needs 5 distinct members besides i)``, and nothing is written. An environment
+failure (a full disk, no MuJoCo) ends with status 1 and one line with the fix; Ctrl-C with
+status 130, after which ``--resume`` continues. No traceback is printed (``BIPEDJAX_DEBUG=1``
+shows one for an internal error).
+
+The command line only parses and prints: the work is done by :mod:`bipedjax.runner`,
+:mod:`bipedjax.study.reproduce`, :mod:`bipedjax.plots` and (lazily, MuJoCo being optional)
+:mod:`bipedjax.sim`. Nothing in the library imports this package. It turns on JAX's
+persistent compilation cache (:func:`bipedjax.xla_setup.configure_cache`; set
+``BIPEDJAX_CACHE_DIR`` to move it, ``BIPEDJAX_CACHE_DIR=0`` to turn it off).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import importlib.util
+import io as _stdio
+import os
+import signal
+import sys
+import threading
+from typing import Sequence
+
+import numpy as np
+
+import bipedjax as bj
+from bipedjax.cli.errors import ArgError, from_value_error, os_error_message
+from bipedjax.cli.progress import ProgressBar
+from bipedjax.model import Config
+from bipedjax.runner import files
+from bipedjax.runner.config_file import load_config
+from bipedjax.runner.train import ALGO_NAMES, make_spec, train
+from bipedjax.study import reproduce as rp
+from bipedjax.xla_setup import configure_cache, configure_cpu
+
+__all__ = ["main", "build_parser"]
+
+#: Optimizer flags (argparse dest) -> (runner parameter names, the algorithms that have them).
+OPT_FLAGS = {
+    "F": (("f",), ("de",)),
+    "CR": (("cr",), ("de",)),
+    "f_range": (("f_lo", "f_hi"), ("ede",)),
+    "cr_range": (("cr_lo", "cr_hi"), ("ede",)),
+    "threshold": (("threshold",), ("ede",)),
+}
+_OPT_FLAG_NAMES = {"F": "--F", "CR": "--CR", "f_range": "--f-range", "cr_range": "--cr-range",
+                   "threshold": "--threshold"}
+#: Config fields with a flag of their own (argparse dest = field name).
+CONFIG_FLAGS = ("accel", "n_samples", "lam", "h_ref")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (no usage block) and exit status 2."""
+
+    def error(self, message: str):  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _add_config_args(p: argparse.ArgumentParser, from_weights: bool = False) -> None:
+    p.add_argument("--config", metavar="FILE",
+                   help="a .toml or .json file of Config fields (geometry, masses, step, "
+                        "timing, h_ref, lam, lo/hi, accel, n_samples, hidden); the flags below "
+                        "override it" + ("; it overrides the results file's config"
+                                         if from_weights else ""))
+    p.add_argument("--accel", choices=("fd", "ad"), default=None,
+                   help="accelerations: 'fd' the executed motion, 'ad' quasi-static "
+                        "(MODEL.md §4); default: " + ("the results file's, else " if from_weights
+                                                      else "") + "fd")
+    p.add_argument("--n-samples", type=int, default=None, metavar="N",
+                   help="samples per step (default 202, MODEL.md §4)")
+    p.add_argument("--lam", type=float, default=None, metavar="LAMBDA",
+                   help="weight of E1 in E = lambda E1 + (1 - lambda) E2, in [0, 1] (0.9)")
+    p.add_argument("--h-ref", type=float, default=None, metavar="CM",
+                   help="reference foot lift H_ref of E2, cm, >= 0 (1.0)")
+
+
+def _add_optimizer_args(p: argparse.ArgumentParser, study: bool = False) -> None:
+    de, ede = ("DE's", "EDE's") if study else ("DE only:", "EDE only:")
+    p.add_argument("--F", "--f", dest="F", type=float, default=None,
+                   help=f"{de} mutation factor F, in [0, 2] (paper: 0.38)")
+    p.add_argument("--CR", "--cr", dest="CR", type=float, default=None,
+                   help=f"{de} crossover rate CR, in [0, 1] (paper: 0.88)")
+    p.add_argument("--f-range", nargs=2, type=float, default=None, metavar=("LO", "HI"),
+                   help=f"{ede} F_i ~ U[LO, HI], in [0, 2] (paper: 0.3 1.0)")
+    p.add_argument("--cr-range", nargs=2, type=float, default=None, metavar=("LO", "HI"),
+                   help=f"{ede} CR_i ~ U[LO, HI], in [0, 1] (paper: 0.6 1.0)")
+    p.add_argument("--threshold", type=float, default=None,
+                   help=f"{ede} delta threshold of global/local search (paper Table 2: 1e-4)")
+
+
+def _add_run_args(p: argparse.ArgumentParser, out_default: str | None) -> None:
+    """The options ``train`` and ``reproduce`` share: chunks, devices, output, resume."""
+    p.add_argument("--chunk", type=int, default=100,
+                   help="generations per compiled chunk: progress and checkpoint interval (100)")
+    p.add_argument("--devices", type=int, default=None, metavar="N",
+                   help="JAX devices to spread the runs over (default: all local devices)")
+    if out_default is None:
+        p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    else:
+        p.add_argument("--out", default=out_default, metavar="DIR",
+                       help=f"output folder ({out_default})")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from the checkpoints in DIR; every setting must be the same "
+                        "(checked), except --generations, which may grow; finished trainings "
+                        "are not rerun")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of ``bipedjax`` (one subparser per command)."""
+    parser = _Parser(prog="bipedjax", description=(
+        "NARX-MLP walking-pattern generator of a ten-joint biped, trained by DE/EDE in JAX."))
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
+                                parser_class=_Parser)
+
+    t = sub.add_parser("train", help="train R runs of one algorithm, write DIR/results.json",
+                       description="Train R independent runs of one algorithm (one batched "
+                                   "program; run r uses seed + r) and write DIR/results.json. "
+                                   "Non-finite numbers are written as null.")
+    t.add_argument("--algo", required=True, choices=ALGO_NAMES,
+                   help="de (paper baseline), ede (paper), shade, or <algo>+adam (then an Adam "
+                        "polish of each run's best)")
+    t.add_argument("--runs", type=int, required=True, metavar="R", help="independent runs")
+    t.add_argument("--generations", type=int, required=True, metavar="G",
+                   help="generations per run (paper: 2000)")
+    t.add_argument("--pop-size", type=int, default=50, metavar="NP", help="population (50)")
+    t.add_argument("--seed", type=int, default=0, help="run r uses seed + r (0)")
+    _add_config_args(t)
+    _add_optimizer_args(t)
+    t.add_argument("--polish-steps", type=int, default=None, metavar="K",
+                   help="Adam steps of <algo>+adam (default 100)")
+    t.add_argument("--polish-lr", type=float, default=1e-2, help="Adam step size (0.01)")
+    _add_run_args(t, out_default=None)
+
+    e = sub.add_parser("evaluate", help="E, E1, E2 and the figures of one weight vector",
+                       description="Print E, E1, E2 of a weight vector and write the figures "
+                                   "of its gait (ZMP, joints, gait, GIF, joint CSV).")
+    e.add_argument("weights", metavar="WEIGHTS",
+                   help="a results.json (its best run), a .npy of 76 numbers, or 'paper' "
+                        "(Table 5)")
+    _add_config_args(e, from_weights=True)
+    e.add_argument("--out", default="results/evaluate", metavar="DIR",
+                   help="output folder (results/evaluate)")
+    e.add_argument("--no-figures", action="store_true", help="only print E (and write "
+                                                             "DIR/evaluate.json)")
+
+    r = sub.add_parser("reproduce", help="the paper's study: DE vs EDE, Tables 3-4, Figs. 6-9",
+                       description="DE vs EDE, R runs each (paper §4.1): tables 3-4, figures "
+                                   "6-9, a GIF, the best gait's joint CSV and summary.json.")
+    r.add_argument("--runs", type=int, default=10, metavar="R", help="runs per algorithm (10)")
+    r.add_argument("--generations", type=int, default=2000, metavar="G", help="(2000)")
+    r.add_argument("--pop-size", type=int, default=50, metavar="NP", help="(50)")
+    _add_config_args(r)
+    _add_optimizer_args(r, study=True)
+    r.add_argument("--seed", type=int, default=0, help="run r uses seed + r, both algos (0)")
+    _add_run_args(r, out_default="results/reproduce")
+
+    d = sub.add_parser("design", help="the best walkable gait for a robot in a time budget",
+                       description="Search the best gait the project can find for a robot "
+                                   "(bipedjax.study.design): E plus penalties on servo speed and "
+                                   "foot lift, feedback-free NARX, multi-start Adam, within a "
+                                   "wall-clock budget. Writes results.json, walk.json/.md, "
+                                   "best_gait_joints.csv (two mirrored steps, degrees), the "
+                                   "figures and, where MuJoCo is installed, its check.")
+    _add_config_args(d)
+    d.add_argument("--budget-s", type=float, default=300.0, metavar="S",
+                   help="wall-clock seconds for the whole search, all runs together (300)")
+    d.add_argument("--runs", type=int, default=10, metavar="R", help="independent runs (10)")
+    d.add_argument("--seed", type=int, default=0, help="run r uses seed + r (0)")
+    d.add_argument("--starts", type=int, default=8, help="starts per run (8)")
+    d.add_argument("--speed-limit", type=float, default=None, metavar="DEG_S",
+                   help="joint speed above which the objective pays (300 deg/s)")
+    d.add_argument("--margin-weight", type=float, default=None, metavar="W",
+                   help="weight of the ZMP-margin penalty, cm^2 per cm^2 (0: off)")
+    d.add_argument("--no-sim", action="store_true", help="skip the MuJoCo check")
+    d.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    d.add_argument("--resume", action="store_true",
+                   help="continue an interrupted design in DIR with the budget it had left "
+                        "(every setting must be the same, checked)")
+    d.add_argument("--quiet", action="store_true", help="no progress output")
+
+    s = sub.add_parser("simulate", help="play a gait back in MuJoCo (needs mujoco)",
+                       description="Play the gait of a weight vector back on a MuJoCo robot "
+                                   "(bipedjax.sim; needs the mujoco package).")
+    s.add_argument("weights", metavar="WEIGHTS", help="as for evaluate")
+    s.add_argument("--steps", type=int, default=6, help="steps to walk (6)")
+    _add_config_args(s, from_weights=True)
+    s.add_argument("--render", choices=("auto", "mujoco", "matplotlib", "none"), default="auto",
+                   help="how to draw sim.gif (auto)")
+    s.add_argument("--out", default="results/sim", metavar="DIR", help="output folder")
+    return parser
+
+
+# --------------------------------------------------------------------------- arguments
+def _config(args, info: dict | None = None) -> Config:
+    """The model config: defaults < the results file's < --config FILE < the flags."""
+    config = Config()
+    if info is not None and "config" in info:
+        try:
+            config = Config.from_dict(info["config"])
+        except (TypeError, ValueError) as e:
+            raise ArgError("WEIGHTS", info["source"],
+                           "its field " + str(e).replace("Config.", "config.", 1)
+                           .replace("Config: ", "config: ", 1)) from None
+    if args.config is not None:
+        try:
+            config = load_config(args.config, base=config)
+        except ValueError as e:
+            reason = str(e).removeprefix(f"{args.config}: ")
+            raise ArgError("--config", args.config, reason) from None
+    flags = {k: getattr(args, k) for k in CONFIG_FLAGS if getattr(args, k) is not None}
+    if flags:
+        try:
+            config = config.replace(**flags)
+        except ValueError as e:
+            err = from_value_error(e, args, allowed=set(flags))
+            if err is not None:
+                raise err from None
+            src = ("--config", args.config) if args.config else ("config", None)
+            raise ArgError(*src, str(e)) from None
+    return config
+
+
+def _opt_params(args, algos: Sequence[str]) -> dict[str, dict[str, float]]:
+    """Optimizer flags as runner parameters per base algorithm; a flag no algo has: ArgError."""
+    out: dict[str, dict[str, float]] = {a: {} for a in algos}
+    for dest, (names, owners) in OPT_FLAGS.items():
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        values = value if isinstance(value, list) else [value]
+        hits = [a for a in algos if a in owners]
+        if not hits:
+            shown = " ".join(f"{v:g}" for v in values)
+            raise ArgError(_OPT_FLAG_NAMES[dest], shown,
+                           f"only for {'/'.join(o.upper() for o in owners)}, not "
+                           f"{args.algo if hasattr(args, 'algo') else ', '.join(algos)}")
+        for a in hits:
+            out[a].update(zip(names, values))
+    return out
+
+
+def _weights(args) -> tuple:
+    try:
+        return files.load_weights(args.weights)
+    except files.WeightsError as e:
+        raise ArgError("WEIGHTS", None, str(e)) from None
+
+
+def _say(quiet: bool):
+    return (lambda s: None) if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
+
+
+def _f(x) -> str:
+    if x is None:
+        return "-"
+    return f"{x:.6g}" if abs(x) != float("inf") else "inf"
+
+
+# --------------------------------------------------------------------------- commands
+def _train(args) -> int:
+    base = args.algo.removesuffix("+adam")
+    params = _opt_params(args, [base])[base]
+    spec = make_spec(args.algo, runs=args.runs, generations=args.generations,
+                     pop_size=args.pop_size, seed=args.seed, config=_config(args),
+                     chunk=args.chunk, devices=args.devices, polish_steps=args.polish_steps,
+                     polish_lr=args.polish_lr, params=params)
+    out = files.check_out_dir(args.out)
+    bar = ProgressBar(args.algo.upper(), quiet=args.quiet)
+    res = train(spec, out, resume=args.resume, progress=bar, log=bar.message)
+    s = res["summary"]
+    print(f"{args.algo}: {spec.runs} run(s) x {spec.generations} generations, NP = "
+          f"{spec.pop_size}: best E {_f(s['best'])} (run {s['best_run'] + 1}), worst "
+          f"{_f(s['worst'])}, mean {_f(s['mean'])} cm^2; {s['wall_s_per_run']:.2f} s per run; "
+          f"wrote {os.path.join(out, 'results.json')}")
+    return 0
+
+
+def _evaluate(args) -> int:
+    w, info = _weights(args)
+    config = _config(args, info)
+    out = files.check_out_dir(args.out)
+    with files.locked(out, log=_say(False)):
+        print("compiling the closed loop ...", file=sys.stderr, flush=True)
+        e, e1, e2 = (float(v) for v in np.asarray(bj.objective_terms(w, config)))
+        src = info["source"] + (f" (run {info['run'] + 1}, seed {info['seed']})"
+                                if "run" in info else "")
+        print(f"weights: {src}; accel {config.accel}, N = {config.n_samples}")
+        print(f"E  = {_f(e)} cm^2  (lambda E1 + (1 - lambda) E2, lambda = {config.lam})")
+        print(f"E1 = {_f(e1)} cm^2  (ZMP tracking)")
+        print(f"E2 = {_f(e2)} cm^2  (foot lift)")
+        with files.staged_outputs(out) as stage:
+            names = ["evaluate.json"]
+            if not args.no_figures:
+                from bipedjax import plots  # matplotlib
+
+                names += sorted(plots.save_all(bj.rollout(w, config), config, stage))
+            files.atomic_write_json(os.path.join(stage, "evaluate.json"), {
+                "format": "bipedjax.evaluate/1",
+                "weights": {k: v for k, v in info.items() if k != "config"}, "E": e, "E1": e1,
+                "E2": e2, "config": config.to_dict(), "best_weights": w.astype(float).tolist(),
+                "files": names})
+    print(f"wrote {out}: {' '.join(names)}")
+    return 0
+
+
+def _reproduce(args) -> int:
+    config = _config(args)
+    params = _opt_params(args, [key for key, _ in rp.ALGOS])
+    kw = dict(runs=args.runs, generations=args.generations, pop_size=args.pop_size,
+              seed=args.seed, config=config, chunk=args.chunk, devices=args.devices,
+              params=params)
+    rp.reproduce_specs(**kw)
+    out = files.check_out_dir(args.out)
+    summary = rp.reproduce(**kw, out=out, resume=args.resume,
+                           progress=lambda label: ProgressBar(label, quiet=args.quiet),
+                           log=_say(args.quiet))
+    for label, a in summary["algos"].items():
+        s = a["summary"]
+        print(f"{label}: best {_f(s['best'])}, worst {_f(s['worst'])}, mean {_f(s['mean'])} cm^2, "
+              f"{s['wall_s_per_run']:.2f} s per run")
+    print(f"wrote {out}: {' '.join(summary['files'])}")
+    return 0
+
+
+def _design(args) -> int:
+    from bipedjax.study.design import design
+
+    for flag, v, ok in (("--runs", args.runs, args.runs >= 1), ("--starts", args.starts, args.starts >= 1),
+                        ("--seed", args.seed, args.seed >= 0),
+                        ("--budget-s", args.budget_s, np.isfinite(args.budget_s) and args.budget_s > 0)):
+        if not ok:
+            raise ArgError(flag, v, "must be > 0" if flag == "--budget-s" else
+                           f"must be >= {0 if flag == '--seed' else 1}")
+    terms = {}
+    for flag, name in (("--speed-limit", "speed_limit"), ("--margin-weight", "margin_weight")):
+        v = getattr(args, name)
+        if v is not None:
+            if not (np.isfinite(v) and v >= 0):
+                raise ArgError(flag, v, "must be a number >= 0")
+            terms[name] = v
+    config = _config(args)
+    out = files.check_out_dir(args.out)
+    say = _say(args.quiet)
+
+    def progress(p) -> None:
+        if not args.quiet:
+            b = np.asarray(p["best_objective"])
+            print(f"design: {p['elapsed_s']:5.0f}/{p['budget_s']:.0f} s  {p['steps']} steps  "
+                  f"best E + P over runs {np.min(b):.1f}, median {np.median(b):.1f} cm^2",
+                  file=sys.stderr, flush=True)
+
+    res = design(config, runs=args.runs, budget_s=args.budget_s, seed=args.seed,
+                 starts=args.starts, out_dir=out, resume=args.resume,
+                 simulate=False if args.no_sim else "auto", progress=progress, log=say, **terms)
+    best = res["runs"][res["best_run"]]
+    e = [r["best_fitness"] for r in res["runs"]]
+    wk = best["walk"]
+    print(f"design: {args.runs} run(s), {res['steps_done']} steps in {res['wall_s']:.0f} s: paper E "
+          f"best {_f(min(e))} (run {res['best_run'] + 1}), median {_f(float(np.median(e)))} cm^2; "
+          f"best gait: max joint speed {_f(wk['max_joint_speed_deg_s'])} deg/s, lift RMSE "
+          f"{_f(wk['lift_rmse_cm'])} cm; wrote {out}")
+    return 0
+
+
+def _pip_hint() -> str:
+    pip = os.path.join(os.path.dirname(sys.executable), "pip")
+    rel = os.path.relpath(pip)
+    return rel if not rel.startswith("..") else pip
+
+
+def _simulate(args) -> int:
+    if args.steps < 1:
+        raise ArgError("--steps", args.steps, "must be >= 1")
+    w, info = _weights(args)
+    config = _config(args, info)
+    out = files.check_out_dir(args.out)
+    if importlib.util.find_spec("mujoco") is None:
+        raise _Environment(f"MuJoCo is not installed; install it into this environment with "
+                           f"{_pip_hint()} install mujoco")
+    from bipedjax import sim  # mujoco: optional
+
+    with files.locked(out, log=_say(False)), files.staged_outputs(out) as stage:
+        buf = _stdio.StringIO()
+        with contextlib.redirect_stdout(buf):
+            sim.simulate_cli(w, steps=args.steps, out_dir=stage, config=config,
+                             render=args.render)
+    sys.stdout.write(buf.getvalue().replace(stage, out))
+    return 0
+
+
+class _Environment(Exception):
+    """An environment problem with its fix (exit status 1)."""
+
+
+_COMMANDS = {"train": _train, "evaluate": _evaluate, "reproduce": _reproduce,
+             "design": _design, "simulate": _simulate}
+
+
+# --------------------------------------------------------------------------- main
+def _exit_now(status: int) -> None:
+    """Leave at once (no interpreter shutdown): a compile thread may still run in XLA."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(status)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``bipedjax`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status.
+
+    Called without ``argv`` (the console script), an interrupt ends the process at once with
+    status 130: JAX may be compiling on a background thread, and a normal interpreter
+    shutdown under it aborts (SIGABRT, status 134).
+    """
+    standalone = argv is None
+    prog = "bipedjax"
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        sub = parser._subparsers._group_actions[0].choices[args.command]  # type: ignore[union-attr]
+        prog = sub.prog
+        if threading.current_thread() is threading.main_thread():
+            with contextlib.suppress(AttributeError, ValueError):  # a write past ulimit -f:
+                signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG, not a core dump
+        # one device per core only where runs are sharded; the scheduler flag everywhere
+        configure_cpu(None if args.command in ("train", "reproduce") else 1)
+        configure_cache()
+        return _run(args, sub)
+    except KeyboardInterrupt:
+        if standalone:
+            with contextlib.suppress(Exception):
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+        resumable = prog.endswith(("train", "reproduce", "design"))
+        hint = "; rerun with --resume to continue" if resumable else ""
+        print(f"{prog}: interrupted{hint}", file=sys.stderr, flush=True)
+        if standalone:
+            _exit_now(130)
+        return 130
+
+
+def _run(args, sub) -> int:
+    def fail(status: int, text: str) -> int:
+        lines = text.strip().splitlines() or ["?"]
+        line = lines[0] + (" (...)" if len(lines) > 1 else "")
+        print(f"{sub.prog}: error: {line}", file=sys.stderr, flush=True)
+        return status
+
+    resumable = args.command in ("train", "reproduce", "design")
+    try:
+        return _COMMANDS[args.command](args)
+    except ArgError as e:
+        return fail(2, str(e))
+    except files.WeightsError as e:
+        return fail(2, f"WEIGHTS: {e}")
+    except ValueError as e:
+        err = from_value_error(e, args)
+        if err is None and os.environ.get("BIPEDJAX_DEBUG"):
+            raise
+        return fail(2, str(err) if err is not None else str(e))
+    except _Environment as e:
+        return fail(1, str(e))
+    except OSError as e:
+        if os.environ.get("BIPEDJAX_DEBUG"):
+            raise
+        return fail(1, os_error_message(e, getattr(args, "out", None), resumable))
+    except MemoryError:
+        return fail(1, "out of memory (use fewer --runs or a smaller --pop-size)")
+    except KeyboardInterrupt:
+        raise
+    except Exception as e:  # noqa: BLE001 - one line, never a traceback
+        if os.environ.get("BIPEDJAX_DEBUG"):
+            raise
+        return fail(1, f"internal error: {type(e).__name__}: {e} (BIPEDJAX_DEBUG=1 shows the "
+                       "traceback; please report it)")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""The progress line of ``train`` and ``reproduce``, on stderr."""
+
+from __future__ import annotations
+
+import math
+import sys
+from typing import TextIO
+
+import numpy as np
+
+__all__ = ["ProgressBar"]
+
+
+def _fmt(x: float) -> str:
+    if not math.isfinite(x):
+        return "inf"
+    return f"{x:.4g}" if abs(x) < 1e5 else f"{x:.3e}"
+
+
+class ProgressBar:
+    """A progress line on stderr after every chunk; call it with an ``optimizers.Progress``.
+
+    On a terminal it redraws one line with ``\\r`` (a bar, the generation, the best E over
+    the runs, the mean over the runs of their best E, evaluations/s and the elapsed time);
+    otherwise it prints one plain line per chunk. ``quiet=True`` prints nothing.
+    :meth:`message` prints a line of its own (the runner's ``log``).
+    """
+
+    def __init__(self, label: str = "", *, stream: TextIO | None = None, quiet: bool = False,
+                 width: int = 24):
+        self.label, self.quiet, self.width = label, quiet, width
+        self.stream = sys.stderr if stream is None else stream
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._open = False
+        self._len = 0
+
+    def __call__(self, p) -> None:
+        if self.quiet:
+            return
+        best = np.asarray(p.best_f, np.float64)
+        b = float(np.min(best)) if best.size else math.inf
+        m = float(np.mean(best)) if np.all(np.isfinite(best)) else math.inf
+        frac = p.generation / max(p.generations, 1)
+        fill = int(round(frac * self.width))
+        bar = "#" * fill + "." * (self.width - fill)
+        text = (f"{self.label + ' ' if self.label else ''}[{bar}] gen {p.generation}/"
+                f"{p.generations}  best E {_fmt(b)}  mean best E {_fmt(m)}  "
+                f"{p.evals_per_s:,.0f} evals/s  {p.elapsed_s:.1f} s")
+        if self.tty:
+            self.stream.write("\r" + text.ljust(self._len))
+            self._len = len(text)
+            self._open = p.generation < p.generations
+            if not self._open:
+                self.stream.write("\n")
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def message(self, text: str) -> None:
+        """A line of its own (ends an open bar first)."""
+        if self.quiet:
+            return
+        if self._open:
+            self.stream.write("\n")
+            self._open = False
+        self.stream.write(text + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End an unfinished bar line."""
+        if self._open and not self.quiet:
+            self.stream.write("\n")
+            self.stream.flush()
+        self._open = False

@@ -1,0 +1,285 @@
+"""The configuration: every number of MODEL.md §1-8 in one typed pytree, :class:`Config`.
+
+``Config()`` is the paper's set-up (paper §4: d1 = 5.6, d2 = d3 = 6, d4 = 4, d0 = 9,
+w = 6.3 cm, m = 70 g, m0 = 200 g; the ZMP knots of eq. 1-2; N = 202, q = 8,
+H_ref = 1, lambda = 0.9 of eq. 9-11).
+
+A :class:`Config` is a JAX pytree, as mjx types its Model: the shape-setting fields
+``n_samples``, ``hidden`` and ``accel`` (:data:`STATIC_FIELDS`) are static (part of the
+tree structure), every float is a leaf (``lo``/``hi`` are 4 leaves each). Pass a config to
+a jitted function as an argument and changing a float never recompiles; the model
+functions read its fields directly (``config.d1``), traced or not.
+
+Validation happens when a config is made (``__post_init__``), before any compute: a bad
+value raises ``ValueError`` naming the field, its value and the allowed range, including the
+reach check of MODEL.md §3 (both legs stay inside d2 + d3, and the hip above the ankle, for
+every gait-parameter vector of the box [lo, hi] and every t). Pytree operations rebuild a
+config without validation (their leaves may be tracers).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from typing import Any
+
+import jax
+import numpy as np
+
+from bipedjax.model.kinematics import gait_positions, phase
+from bipedjax.model.narx import weight_dim
+
+__all__ = ["Config", "STATIC_FIELDS", "PARAM_NAMES", "FLOAT_FIELDS"]
+
+#: Names of the four gait parameters, in NARX output order (MODEL.md §2).
+PARAM_NAMES = ("S", "H", "h", "n")
+
+#: Fields that set shapes or code paths (static in the pytree); every other one is a leaf.
+STATIC_FIELDS = ("n_samples", "hidden", "accel", "objective")
+
+_POSITIVE = (
+    "d0", "d1", "d2", "d3", "d4", "w", "link_mass", "trunk_mass", "g",
+    "step", "t_cycle", "t_dsp", "t_ssp", "foot_length", "foot_width",
+)
+_NON_NEGATIVE = ("h_ref", "speed_limit", "speed_weight", "lift_tol", "lift_weight",
+                 "margin_tol", "margin_weight")
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """All numbers of the model (MODEL.md §9). Units: cm, s, g; angles in rad.
+
+    Robot (MODEL.md §1): ``d0`` trunk height above the waist, ``d1`` sole to ankle,
+    ``d2`` shank, ``d3`` thigh, ``d4`` hip to waist, ``w`` leg spacing,
+    ``link_mass`` m of each of the 10 joint links, ``trunk_mass`` m0, ``g`` in cm/s^2.
+
+    Reference ZMP (MODEL.md §6, paper eq. 1-2): ``step`` S, ``x_leave``,
+    ``y_leave``, ``x_land``, ``y_land``, ``t_cycle`` Tc, ``t_dsp`` Td,
+    ``t_ssp`` Ts, ``n_samples`` N (static).
+
+    Objective (MODEL.md §7, paper eq. 9-11): ``h_ref``, ``lam``.
+
+    NARX (MODEL.md §5, paper eq. 6-8): ``hidden`` q (static), ``lo``/``hi`` the bounds of
+    the outputs (S, H, h, n).
+
+    ``accel`` (static): ``"fd"`` (executed motion, default) or ``"ad"`` (quasi-static),
+    MODEL.md §4.
+
+    Beyond MODEL.md (docs/MODEL_NOTES.md), for gaits a robot can play:
+    ``objective`` (static): ``"paper"`` (default: E of eq. 11) or ``"walk"`` (E plus the
+    penalties of :mod:`bipedjax.model.terms`); their weights and limits:
+    ``speed_limit`` deg/s and ``speed_weight`` cm^2/(deg/s)^2 (joint speeds),
+    ``lift_tol`` cm and ``lift_weight`` (RMS of H - h_ref), ``margin_tol`` cm and
+    ``margin_weight`` (the ZMP's margin in the foot against the reference's), and the sole
+    ``foot_length`` x ``foot_width`` cm (centred under the ankle, as in :mod:`bipedjax.sim`).
+    """
+
+    d0: float = 9.0
+    d1: float = 5.6
+    d2: float = 6.0
+    d3: float = 6.0
+    d4: float = 4.0
+    w: float = 6.3
+    link_mass: float = 70.0
+    trunk_mass: float = 200.0
+    g: float = 981.0
+    step: float = 9.9
+    x_leave: float = -1.2
+    y_leave: float = 0.9
+    x_land: float = 1.6
+    y_land: float = 1.0
+    t_cycle: float = 0.9
+    t_dsp: float = 0.5
+    t_ssp: float = 0.18
+    n_samples: int = 202
+    h_ref: float = 1.0
+    lam: float = 0.9
+    hidden: int = 8
+    lo: tuple[float, float, float, float] = (6.0, 0.0, 2.0, 0.0)
+    hi: tuple[float, float, float, float] = (12.0, 2.5, 4.0, 5.0)
+    accel: str = "fd"
+    objective: str = "paper"
+    speed_limit: float = 350.0
+    speed_weight: float = 0.0
+    lift_tol: float = 0.5
+    lift_weight: float = 0.0
+    margin_tol: float = 0.5
+    margin_weight: float = 0.0
+    foot_length: float = 10.0
+    foot_width: float = 6.0
+
+    def __post_init__(self) -> None:
+        for name in ("lo", "hi"):
+            value = getattr(self, name)
+            try:
+                tup = tuple(_real(name, v) for v in value)
+            except TypeError:
+                raise ValueError(
+                    f"Config.{name}={value!r}: allowed 4 finite numbers (S, H, h, n)"
+                ) from None
+            if len(tup) != 4:
+                raise ValueError(
+                    f"Config.{name}={value!r}: must have 4 entries (S, H, h, n), got {len(tup)}"
+                )
+            object.__setattr__(self, name, tup)
+        for name in FLOAT_FIELDS:
+            if name not in ("lo", "hi"):
+                object.__setattr__(self, name, _real(name, getattr(self, name)))
+        _validate(self)
+
+    @property
+    def dim(self) -> int:
+        """D, the number of NARX weights: (4 + 1) q + (q + 1) 4 (paper eq. 8)."""
+        return weight_dim(self.hidden)
+
+    @property
+    def dt(self):
+        """The sample interval Tc / (N - 1), s (MODEL.md §4)."""
+        return self.t_cycle / (self.n_samples - 1)
+
+    def replace(self, **changes: Any) -> "Config":
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain-Python view for JSON (lo/hi as lists)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["lo"], d["hi"] = list(self.lo), list(self.hi)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Config":
+        """Inverse of :meth:`to_dict`; an unknown key raises ValueError naming it."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(
+                f"Config: unknown field {unknown[0]!r}; allowed fields: {', '.join(sorted(names))}"
+            )
+        return cls(**dict(d))
+
+
+#: The float fields: the pytree's leaves (lo and hi four each), in field order.
+FLOAT_FIELDS = tuple(f.name for f in dataclasses.fields(Config) if f.name not in STATIC_FIELDS)
+
+
+def _leaf(v):
+    # a Python float (a config made on the host) is presented as a float32 scalar array
+    if isinstance(v, tuple):
+        return tuple(_leaf(x) for x in v)
+    return np.float32(v) if isinstance(v, float) else v
+
+
+def _flatten(c: Config):
+    return (tuple(_leaf(getattr(c, n)) for n in FLOAT_FIELDS),
+            tuple(getattr(c, n) for n in STATIC_FIELDS))
+
+
+def _flatten_with_keys(c: Config):
+    leaves, aux = _flatten(c)
+    return tuple((jax.tree_util.GetAttrKey(n), v) for n, v in zip(FLOAT_FIELDS, leaves)), aux
+
+
+def _unflatten(aux, leaves) -> Config:
+    c = object.__new__(Config)  # no validation: leaves may be tracers or placeholders
+    for n, v in zip(FLOAT_FIELDS, leaves):
+        object.__setattr__(c, n, v)
+    for n, v in zip(STATIC_FIELDS, aux):
+        object.__setattr__(c, n, v)
+    return c
+
+
+jax.tree_util.register_pytree_with_keys(Config, _flatten_with_keys, _unflatten, _flatten)
+
+
+def _fail(name: str, value: Any, allowed: str) -> None:
+    raise ValueError(f"Config.{name}={value!r}: allowed {allowed}")
+
+
+def _real(name: str, v: Any) -> float:
+    """A finite real number as a Python float, or ValueError naming the field."""
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
+        if isinstance(v, (list, tuple)) and name not in ("lo", "hi"):
+            _fail(name, v, "a finite real number")
+        if name in ("lo", "hi"):
+            raise TypeError
+        _fail(name, v, "a finite real number")
+    if not math.isfinite(float(v)):
+        _fail(name, v, "a finite real number")
+    return float(v)
+
+
+def _validate(c: Config) -> None:
+    if c.accel not in ("fd", "ad"):
+        _fail("accel", c.accel, "'fd' or 'ad'")
+    if c.objective not in ("paper", "walk"):
+        _fail("objective", c.objective, "'paper' or 'walk'")
+    for name in ("n_samples", "hidden"):
+        v = getattr(c, name)
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+            _fail(name, v, "an integer")
+        object.__setattr__(c, name, int(v))
+    if c.n_samples < 8:
+        _fail("n_samples", c.n_samples, "an integer >= 8")
+    if c.hidden < 1:
+        _fail("hidden", c.hidden, "an integer >= 1")
+    for name in _POSITIVE:
+        if not getattr(c, name) > 0:
+            _fail(name, getattr(c, name), "> 0")
+    for name in _NON_NEGATIVE:
+        if not getattr(c, name) >= 0:
+            _fail(name, getattr(c, name), ">= 0")
+    dt = c.t_cycle / (c.n_samples - 1)
+    # each phase of the reference must span at least one sample interval
+    if not dt <= c.t_dsp <= c.t_cycle - 2 * dt:
+        _fail("t_dsp", c.t_dsp, f"[{dt:.6g}, {c.t_cycle - 2 * dt:.6g}] (one sample interval "
+              f"Tc/(N-1) = {dt:.6g} s up to t_cycle = {c.t_cycle} less two)")
+    if not dt <= c.t_ssp <= c.t_cycle - c.t_dsp - dt:
+        _fail("t_ssp", c.t_ssp, f"[{dt:.6g}, {c.t_cycle - c.t_dsp - dt:.6g}] (at least one "
+              f"sample interval, and t_dsp + t_ssp < t_cycle = {c.t_cycle} by one; t_dsp = {c.t_dsp})")
+    if not 0.0 <= c.lam <= 1.0:
+        _fail("lam", c.lam, "[0, 1]")
+    for i, pname in enumerate(PARAM_NAMES):
+        if not c.lo[i] < c.hi[i]:
+            _fail("lo", list(c.lo), f"lo < hi elementwise; {pname}: lo = {c.lo[i]} >= hi = {c.hi[i]}")
+    if c.lo[1] < 0:
+        _fail("lo", list(c.lo), f"a foot lift H >= 0; lo[1] = {c.lo[1]}")
+    _check_reach(c)
+
+
+def _check_reach(c: Config) -> None:
+    """Refuse bounds whose legs could leave the workspace (MODEL.md §3).
+
+    For fixed t every component of Q - A is affine in p, so |Q - A|^2 is convex in
+    p and its maximum over the box is at a corner; the vertical component is affine
+    too, so its minimum is at a corner. A dense grid in t (plus the sample times and
+    the two history samples of "fd") covers the time axis. Eq. 3 is the model's own
+    :func:`~bipedjax.model.kinematics.gait_positions`, on NumPy arrays here.
+    """
+    t = np.concatenate([
+        np.linspace(0.0, c.t_cycle, 2001),
+        np.arange(-2, c.n_samples) * c.t_cycle / (c.n_samples - 1),
+    ])
+    ph = phase(t, c, xp=np)
+    reach = c.d2 + c.d3
+    shortest = abs(c.d2 - c.d3)
+    for corner in itertools.product(*zip(c.lo, c.hi)):
+        hx, hy, hz, ax, az = gait_positions(ph, np.asarray(corner, np.float64), c)
+        legs = {"support": (hx, hy, hz - c.d1), "swing": (hx - ax, hy, hz - az)}
+        for leg, (x, y, z) in legs.items():
+            l = np.sqrt(x * x + y * y + z * z)
+            if l.max() > reach * (1 - 1e-6):
+                raise ValueError(
+                    f"Config.hi={list(c.hi)} / Config.lo={list(c.lo)}: the {leg} leg needs "
+                    f"|hip - ankle| = {l.max():.4f} cm at p = {corner}, beyond the reach "
+                    f"d2 + d3 = {reach}; allowed: bounds with |hip - ankle| < d2 + d3 "
+                    "for every t (lower hi[0] (S) or hi[3] (n), or raise lo[2] (h))"
+                )
+            if np.min(z) <= shortest + 1e-6:
+                raise ValueError(
+                    f"Config.hi={list(c.hi)}: the {leg} leg's hip comes within "
+                    f"{np.min(z):.4f} cm of its ankle height at p = {corner}; allowed: "
+                    f"hip above ankle by more than |d2 - d3| = {shortest} "
+                    "(lower hi[1] (H) or hi[2] (h))"
+                )

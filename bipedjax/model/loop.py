@@ -1,0 +1,302 @@
+"""The closed loop of one step and its objective (paper eq. 5-11, MODEL.md §4-7).
+
+One kernel, :func:`closed_loop`, runs M networks at once (population on the minor axis,
+every quantity a row of shape (M,)): it is the batched :func:`fitness` and, padded from
+M = 1, the single :func:`rollout`, so ``fitness(w) == rollout(w).E`` bit for bit.
+
+The loop is sequential in the sample index k (``lax.scan``):
+phi(k) -> p(k) (NARX, eq. 6) -> gait (eq. 3) -> mass points -> ZMP(k) (eq. 5) -> phi(k + 1),
+with the real ZMP of k = -1 taken as the reference ZMP of k = 0.
+
+Accelerations (MODEL.md §4): in ``"fd"`` the executed positions P_k = P(t_k; p_k) are
+differenced, a_k = (P_k - 2 P_{k-1} + P_{k-2}) / dt^2, with the history
+P_{-1} = P(t_0 - dt; p_0), P_{-2} = P(t_0 - 2 dt; p_0) from this step's own formulas at
+t < 0. In ``"ad"``, a_k = d^2/dt^2 P(t; p_k) at t_k exactly: d^2/dt^2 P(x(t)) equals
+d^2/dtau^2 P(x0 + tau x1 + tau^2/2 x2) at tau = 0, with x the phase triple of
+:func:`~bipedjax.model.kinematics.phase` and x1, x2 its exact time derivatives (nested
+forward-mode autodiff), so no trigonometry runs inside the loop.
+
+Objective (eq. 9-11): E1 = sum_k |zmp_ref(k) - zmp_real(k)|^2,
+E2 = sum_k (H(k) - H_ref)^2, E = lam E1 + (1 - lam) E2 in cm^2; a non-finite E, or a
+weight vector with a non-finite entry, gives +inf.
+
+Two things keep a member's numbers independent of the batch it is evaluated in
+(docs/PERFORMANCE.md): populations are padded to whole blocks of :data:`BLOCK` lanes (XLA's
+CPU loops treat a trailing partial vector, and a population of 1, differently), and the
+config passes an ``optimization_barrier`` (an outer ``jit`` that made it a constant could
+otherwise fold it into different arithmetic).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from bipedjax.model import kinematics as kin
+from bipedjax.model.config import Config
+from bipedjax.model.narx import Net, narx, unpack, weight_dim
+from bipedjax.model.reference import reference, sample_times
+from bipedjax.model.terms import walk_penalty
+from bipedjax.model.zmp import zmp
+
+__all__ = ["BLOCK", "Rollout", "closed_loop", "fitness", "fitness_fn", "gait",
+           "objective_terms", "rollout", "check_weights"]
+
+#: Members are evaluated in whole blocks of this many lanes (padding with zeros).
+BLOCK = 8
+
+
+class Rollout(NamedTuple):
+    """Result of one closed-loop step (MODEL.md §9).
+
+    Fields (N = n_samples): ``zmp`` (N, 2) real ZMP, cm; ``reference`` (N, 2) reference
+    ZMP, cm; ``params`` (N, 4) gait parameters (S, H, h, n), cm; ``theta`` (N, 10) joint
+    angles, rad; ``points`` (N, 7, 3) mass points, cm; ``times`` (N,) sample times, s;
+    ``E``, ``E1``, ``E2`` () the objective and its terms (eq. 9-11), cm^2.
+    """
+
+    zmp: jax.Array
+    reference: jax.Array
+    params: jax.Array
+    theta: jax.Array
+    points: jax.Array
+    times: jax.Array
+    E: jax.Array
+    E1: jax.Array
+    E2: jax.Array
+
+
+def _phase_jets(t, config):
+    """The phase triple (3, T) and its first two time derivatives, by nested jvp."""
+    def stacked(tt):
+        return jnp.stack(kin.phase(tt, config))
+
+    one = jnp.ones_like(t)
+    first = lambda tt: jax.jvp(stacked, (tt,), (one,))  # noqa: E731
+    (x0, x1), (_, x2) = jax.jvp(first, (t,), (one,))
+    return x0, x1, x2
+
+
+class LoopInputs(NamedTuple):
+    """What the scan of :func:`closed_loop` runs over, per sample k (leading axis N)."""
+
+    ph0: jax.Array  # (N, 3) the phase triple at t_k
+    ph1: jax.Array  # (N, 3) its first time derivative ("ad")
+    ph2: jax.Array  # (N, 3) its second time derivative ("ad")
+    ref: jax.Array  # (N, 2) reference ZMP, cm
+
+
+class LoopCarry(NamedTuple):
+    """The state carried from sample k - 1 to k (rows (M,))."""
+
+    zx: jax.Array  # (M,) real ZMP x of k - 1, cm
+    zy: jax.Array  # (M,) real ZMP y of k - 1, cm
+    p1: jax.Array  # (11, M) moving coordinates P_{k-1}, cm
+    p2: jax.Array  # (11, M) moving coordinates P_{k-2}, cm
+    e1: jax.Array  # (M,) E1 so far, cm^2
+    e2: jax.Array  # (M,) E2 so far, cm^2
+
+
+def loop_setup(weights: jax.Array, config: Config) -> tuple[Net, LoopCarry, LoopInputs]:
+    """The networks, the initial carry and the scanned inputs of the closed loop.
+
+    Args:
+      weights: (M, D) float32 weight vectors.
+      config: the :class:`Config`.
+    """
+    fd = config.accel == "fd"
+    net = unpack(weights, config.hidden)
+    t = sample_times(config)
+    dt = config.t_cycle / (config.n_samples - 1)
+    ref = reference(t, config)
+    x0, x1, x2 = _phase_jets(t, config)
+    hist = jnp.stack(kin.phase(jnp.stack([-dt, -2.0 * dt]), config))
+    zero = jnp.zeros_like(weights[:, 0])
+    rx0, ry0 = ref[0, 0] + zero, ref[0, 1] + zero
+    lo, span = _bounds(config)
+    p0 = narx(net, (rx0, ry0, rx0, ry0), lo, span)
+    pm1 = kin.moving_coordinates(hist[:, 0], p0, config, stack_legs=fd)
+    pm2 = kin.moving_coordinates(hist[:, 1], p0, config, stack_legs=fd)
+    carry = LoopCarry(rx0, ry0, pm1, pm2, zero, zero)
+    return net, carry, LoopInputs(x0.T, x1.T, x2.T, ref)
+
+
+def _bounds(config: Config):
+    lo = jnp.stack(config.lo)[:, None]
+    return lo, (jnp.stack(config.hi) - jnp.stack(config.lo))[:, None]
+
+
+def loop_step(net: Net, config: Config, carry: LoopCarry, xs: LoopInputs):
+    """One sample of the closed loop (the ``lax.scan`` body of :func:`closed_loop`).
+
+    Returns:
+      ``(carry, (zx, zy, p, pos))``: the next :class:`LoopCarry`, and this sample's real ZMP
+      rows (M,), gait parameters (4, M) and moving coordinates (11, M).
+    """
+    fd = config.accel == "fd"
+    ph0, ph1, ph2, rk = xs
+    lo, span = _bounds(config)
+    p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]), lo, span)
+    if fd:
+        dt = config.t_cycle / (config.n_samples - 1)
+        pos = kin.moving_coordinates(ph0, p, config, stack_legs=True)
+        acc = (pos - 2.0 * carry.p1 + carry.p2) * (1.0 / (dt * dt))
+    else:
+        g = lambda tau: kin.moving_coordinates(ph0 + tau * ph1 + 0.5 * tau * tau * ph2, p, config)  # noqa: E731
+        tau0, one = jnp.zeros_like(ph0[0]), jnp.ones_like(ph0[0])
+        dg = lambda tau: jax.jvp(g, (tau,), (one,))  # noqa: E731
+        (pos, _), (_, acc) = jax.jvp(dg, (tau0,), (one,))
+    zx, zy = zmp(kin.mass_points(pos, config), kin.point_accelerations(acc), config)
+    ex, ey = rk[0] - zx, rk[1] - zy
+    dh = p[1] - config.h_ref
+    carry = LoopCarry(zx, zy, pos, carry.p1, carry.e1 + (ex * ex + ey * ey), carry.e2 + dh * dh)
+    return carry, (zx, zy, p, pos)
+
+
+def closed_loop(weights: jax.Array, config: Config, keep: bool = False):
+    """The closed loop of one step for M networks (MODEL.md §4-7).
+
+    Args:
+      weights: (M, D) float32 weight vectors.
+      config: the :class:`Config`.
+      keep: also return the per-sample trajectories.
+
+    Returns:
+      ``(terms, traj)``: terms (M, 3) [E, E1, E2] in cm^2 (E +inf where not finite or a
+      weight is not finite; with ``config.objective == "walk"`` E includes the penalties of
+      :mod:`bipedjax.model.terms`); traj None, or ``(zx (N, M), zy (N, M), params (N, 4, M),
+      moving (N, 11, M))``.
+    """
+    net, init, xs = loop_setup(weights, config)
+    walk = config.objective == "walk"
+
+    def body(carry, x):
+        carry, out = loop_step(net, config, carry, x)
+        return carry, (out if keep or walk else None)
+
+    last, traj = jax.lax.scan(body, init, xs)
+    e1, e2 = last.e1, last.e2
+    e = config.lam * e1 + (1.0 - config.lam) * e2
+    if walk:
+        zx, zy, params, _ = traj
+        t = sample_times(config)[:, None]
+        theta = kin.joint_angles(kin.phase(t, config), jnp.moveaxis(params, 1, 0), config)
+        e = e + walk_penalty(theta, zx, zy, xs.ref, e2, config)
+    ok = jnp.isfinite(e) & jnp.all(jnp.isfinite(weights), axis=1)
+    e = jnp.where(ok, e, jnp.inf)
+    return jnp.stack([e, e1, e2], -1), traj
+
+
+def _pad(flat: jax.Array) -> jax.Array:
+    pad = (-flat.shape[0]) % BLOCK
+    return jnp.concatenate([flat, jnp.zeros((pad, flat.shape[1]), flat.dtype)]) if pad else flat
+
+
+@jax.jit
+def _terms_flat(flat: jax.Array, config: Config) -> jax.Array:
+    config = jax.lax.optimization_barrier(config)  # see the module docstring
+    return closed_loop(_pad(flat), config)[0][: flat.shape[0]]
+
+
+def check_weights(weights, dim: int) -> jax.Array:
+    """Weights as a float32 array whose last axis is D, or ValueError naming the problem."""
+    kind = np.asarray(weights).dtype.kind if not isinstance(weights, jax.Array) else weights.dtype.kind
+    if kind not in "fiu":
+        raise ValueError(f"weights: must be real numbers, got dtype {np.asarray(weights).dtype}")
+    w = jnp.asarray(weights, dtype=jnp.float32)
+    if w.ndim == 0 or w.shape[-1] != dim:
+        raise ValueError(f"weights: last axis must have length D = {dim}, got shape {tuple(w.shape)}")
+    return w
+
+
+def objective_terms(weights, config: Config = Config()) -> jax.Array:
+    """[E, E1, E2] (eq. 9-11) for weights of shape (..., D); returns (..., 3), cm^2."""
+    w = check_weights(weights, config.dim)
+    lead = w.shape[:-1]
+    return _terms_flat(w.reshape((-1, w.shape[-1])), config).reshape(lead + (3,))
+
+
+def fitness(weights, config: Config = Config()) -> jax.Array:
+    """The objective E (eq. 11) for weights of any leading batch shape.
+
+    Args:
+      weights: (..., D) NARX-MLP weight vectors (D = 76 for the default q = 8).
+      config: the model configuration; its ``accel`` picks "fd" or "ad".
+
+    Returns:
+      (...,) float32 E in cm^2; +inf where E is not finite.
+    """
+    return objective_terms(weights, config)[..., 0]
+
+
+def fitness_fn(config: Config = Config()) -> jax.tree_util.Partial:
+    """``fn((M, D)) -> (M,)``: :func:`fitness` bound to a config, for the optimizers.
+
+    A ``jax.tree_util.Partial`` whose leaves are the config's floats: the optimizers pass it
+    to their compiled programs as an argument, so the config is data there, exactly as in a
+    direct :func:`fitness` call, and a float-only change never recompiles.
+    """
+    return jax.tree_util.Partial(fitness, config=config)
+
+
+@jax.jit
+def _rollout(w: jax.Array, config: Config) -> Rollout:
+    config = jax.lax.optimization_barrier(config)
+    terms, (zx, zy, params, mov) = closed_loop(_pad(w[None]), config, keep=True)
+    t = sample_times(config)
+    p = params[:, :, 0].T                                   # (4, N)
+    theta = kin.joint_angles(kin.phase(t, config), p, config)
+    points = kin.stack_points(kin.mass_points(mov[:, :, 0].T, config), t.shape)
+    return Rollout(jnp.stack([zx[:, 0], zy[:, 0]], -1), reference(t, config), p.T, theta,
+                   points, t, terms[0, 0], terms[0, 1], terms[0, 2])
+
+
+def rollout(weights, config: Config = Config()) -> Rollout:
+    """Run the closed loop of one step for one weight vector (MODEL.md §5).
+
+    The population kernel of :func:`fitness` at M = 1 (padded to a block), plus the joint
+    angles (eq. 4) and the (7, 3) mass points of every sample.
+
+    Args:
+      weights: (D,) NARX-MLP weights (D = 76 for q = 8), Table 5 layout.
+      config: the model configuration.
+
+    Returns:
+      A :class:`Rollout` of N samples.
+    """
+    w = check_weights(weights, config.dim)
+    if w.ndim != 1:
+        raise ValueError(f"rollout: weights must have shape ({config.dim},), got {tuple(w.shape)}")
+    return _rollout(w, config)
+
+
+@jax.jit
+def _gait(t, p, config):
+    ph = kin.phase(t, config)
+    rows = jnp.moveaxis(p, -1, 0)
+    theta = kin.joint_angles(ph, rows, config)
+    pts = kin.stack_points(kin.mass_points(kin.moving_coordinates(ph, rows, config), config),
+                           jnp.shape(t))
+    return theta, pts
+
+
+def gait(t, p, config: Config = Config()) -> tuple[jax.Array, jax.Array]:
+    """The walking-pattern generator (eq. 3-4, MODEL.md §2-3) at time(s) t.
+
+    Args:
+      t: () time within the step, s (0 <= t <= Tc; the formulas extend beyond), or an array
+        of times (...,).
+      p: (4,) gait parameters (S, H, h, n), cm, or (..., 4) with t's leading shape.
+
+    Returns:
+      (theta, points): (..., 10) joint angles theta1..theta10 in rad, and (..., 7, 3) mass
+      points in cm (MODEL.md §1 order).
+    """
+    t = jnp.asarray(t, jnp.float32)
+    p = jnp.asarray(p, jnp.float32)
+    t = jnp.broadcast_to(t, jnp.broadcast_shapes(t.shape, p.shape[:-1]))
+    p = jnp.broadcast_to(p, t.shape + (4,))
+    return _gait(t, p, config)

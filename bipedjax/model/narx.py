@@ -1,0 +1,97 @@
+"""The NARX-MLP (paper eq. 6-8, MODEL.md §5) and the paper's Table 5 weights.
+
+phi(k) = [x_real(k-1), y_real(k-1), x_ref(k), y_ref(k)] (cm);
+hidden = sigmoid(phi V + b_h) with q sigmoid nodes;
+p(k) = lo + (hi - lo) sigmoid(hidden W + b_o), the gait parameters (S, H, h, n).
+
+The weight vector theta has D = (4 + 1) q + (q + 1) 4 entries, laid out as Table 5:
+V (4 x q, row = input, row-major), b_h (q,), W (q x 4, row = hidden, row-major), b_o (4,).
+
+Written on rows: the weights of M networks are unpacked with the population on the minor
+axis (V (4, q, M), ...), and the products are unrolled multiply-adds, so that a population
+step is a few elementwise loops over M lanes that XLA fuses. The sigmoid is
+(1 + tanh(x/2))/2: XLA's CPU tanh is an inline rational approximation that vectorizes,
+its exp a scalar library call.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+__all__ = ["Net", "unpack", "narx", "sigmoid", "PAPER_WEIGHTS", "weight_dim"]
+
+
+class Net(NamedTuple):
+    """Unpacked weights of M networks, population on the minor axis."""
+
+    v: jax.Array  # (4, q, M) input -> hidden
+    b_h: jax.Array  # (q, M) hidden biases
+    w: jax.Array  # (q, 4, M) hidden -> output
+    b_o: jax.Array  # (4, M) output biases
+
+
+def weight_dim(hidden: int) -> int:
+    """D = (4 + 1) q + (q + 1) 4 (paper eq. 8)."""
+    return 5 * hidden + 4 * (hidden + 1)
+
+
+def unpack(weights: jax.Array, hidden: int) -> Net:
+    """Split (M, D) weight vectors (Table 5 layout) into a :class:`Net` of rows."""
+    q = hidden
+    wr = weights.T  # (D, M)
+    return Net(wr[: 4 * q].reshape(4, q, -1), wr[4 * q : 5 * q],
+               wr[5 * q : 9 * q].reshape(q, 4, -1), wr[9 * q : 9 * q + 4])
+
+
+def sigmoid(x):
+    """1 / (1 + exp(-x)), written as (1 + tanh(x/2))/2."""
+    return 0.5 + 0.5 * jnp.tanh(0.5 * x)
+
+
+def narx(net: Net, phi, lo: jax.Array, span: jax.Array) -> jax.Array:
+    """One NARX-MLP evaluation (eq. 6) for M networks.
+
+    Args:
+      net: the unpacked weights.
+      phi: the regressor [x_real(k-1), y_real(k-1), x_ref(k), y_ref(k)]: 4 rows (M,), cm.
+      lo: (4, 1) lower output bounds; span: (4, 1) hi - lo.
+
+    Returns:
+      (4, M) gait parameters (S, H, h, n).
+    """
+    v = net.v
+    hid = sigmoid(net.b_h + phi[0] * v[0] + phi[1] * v[1] + phi[2] * v[2] + phi[3] * v[3])
+    out = net.b_o
+    for j in range(net.w.shape[0]):
+        out = out + hid[j] * net.w[j]
+    return lo + span * sigmoid(out)
+
+
+# Table 5 of the paper: v_ij (rows i = inputs 1..4, columns j = hidden 1..8), b_h,
+# w_ij (rows i = hidden 1..8, columns j = outputs 1..4), b_0.
+_V = [
+    [8.073, -9.295, 9.129, 9.684, 10.676, -7.413, -6.026, -9.142],
+    [-1.254, 1.697, -2.411, -1.501, -5.090, 0.216, 1.359, -0.251],
+    [-13.915, 13.436, -11.240, -13.652, -12.959, 13.956, 10.256, 13.697],
+    [11.843, -10.579, 12.652, 11.077, 13.143, -13.565, -12.417, -9.112],
+]
+_BH = [-8.803, 16.067, -5.757, -0.286, 11.228, -13.738, 13.197, -17.288]
+_W = [
+    [-12.489, 2.308, -6.216, -14.537],
+    [12.470, -1.260, -11.558, 7.235],
+    [-12.302, -12.488, -7.976, -9.887],
+    [-14.280, 9.119, 0.915, -13.703],
+    [-12.544, 1.818, -12.071, -9.930],
+    [13.465, -6.578, -3.327, -0.474],
+    [10.497, 10.251, 13.682, 10.835],
+    [12.987, 4.780, -8.028, -4.887],
+]
+_BO = [13.843, 3.568, -7.441, -12.884]
+
+#: The paper's published weights (Table 5) as a (76,) float32 array.
+PAPER_WEIGHTS = np.concatenate([np.ravel(_V), _BH, np.ravel(_W), _BO]).astype(np.float32)
+PAPER_WEIGHTS.setflags(write=False)

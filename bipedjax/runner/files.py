@@ -1,0 +1,473 @@
+"""Files of the runner: weights sources, strict JSON, atomic writes, output folders and their lock.
+
+* Non-finite floats are written as JSON ``null`` (:func:`jsonable`) and read back as +inf
+  (:func:`as_float`): results files are strict JSON, as other tools expect.
+* Every file is written to a temporary file in its folder, fsync'ed and moved over the target
+  with ``os.replace`` (:func:`atomic_write_text`, :func:`atomic_write_json`); a folder of
+  outputs is built in a hidden staging folder beside the target and its files moved in one by
+  one (:func:`staged_outputs`), so a reader never sees a half-written file.
+* :func:`check_out_dir` tells, without creating anything, whether an output folder can be
+  made and written.
+* :func:`locked` makes a process the only writer of an output folder: a lock file
+  ``.bipedjax.lock`` (owner PID and host) held with ``flock``; a second process is refused, a
+  lock left by a dead process is taken over, and the temporary files and staging folders that
+  dead writers left are removed (:func:`remove_leftovers`).
+
+Errors are ``ValueError`` subclasses whose message starts with the parameter it concerns
+(``"out=/x: not writable (...)"``, ``"weights: ..."``); the command line turns the parameter
+into its flag.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fcntl
+import functools
+import glob
+import json
+import math
+import os
+import shutil
+import socket
+import tempfile
+import time
+from typing import Any, Callable, Iterator
+
+import numpy as np
+
+from bipedjax.model import PAPER_WEIGHTS
+
+__all__ = [
+    "LOCK_NAME",
+    "OutDirError",
+    "WeightsError",
+    "as_float",
+    "atomic_write_bytes",
+    "atomic_write_json",
+    "atomic_write_text",
+    "check_out_dir",
+    "check_weights",
+    "jsonable",
+    "load_weights",
+    "locked",
+    "read_json",
+    "remove_leftovers",
+    "staged_outputs",
+]
+
+#: The lock file of an output folder (:func:`locked`).
+LOCK_NAME = ".bipedjax.lock"
+
+
+class WeightsError(ValueError):
+    """A weights source that cannot be used (missing, wrong shape or type, non-finite)."""
+
+
+class OutDirError(ValueError):
+    """An output folder that cannot be created or written, or that another process writes."""
+
+
+# --------------------------------------------------------------------------- weights
+def _number_list(w: list, what: str) -> list:
+    """A JSON list of numbers (``null`` -> NaN); booleans, strings and nesting refused."""
+    out = []
+    for i, v in enumerate(w):
+        if v is None:
+            out.append(math.nan)
+        elif isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise WeightsError(f"{what}: entry {i} is {v!r}, not a number")
+        else:
+            out.append(v)
+    return out
+
+
+def check_weights(w: Any, dim: int = 76, what: str = "weights") -> np.ndarray:
+    """``w`` as a finite ``(dim,)`` float32 array (a ``(1, dim)`` array is accepted).
+
+    Only real numbers are weights: boolean, complex, string and object arrays are refused
+    (NumPy would turn ``True`` into 1.0 and drop imaginary parts).
+
+    Raises:
+      WeightsError: wrong type or shape, or NaN/inf entries (their indices are named).
+    """
+    if isinstance(w, list):
+        w = _number_list(w, what)
+    a = np.asarray(w)
+    if a.dtype.kind not in "fiu":
+        raise WeightsError(f"{what}: must be real numbers, got {a.dtype} values")
+    a = a.astype(np.float64)
+    if a.shape == (1, dim):
+        a = a[0]
+    if a.shape != (dim,):
+        raise WeightsError(f"{what}: need {dim} numbers (shape ({dim},)), got shape {a.shape}")
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        raise WeightsError(f"{what}: {bad.size} non-finite value(s) (NaN or inf) at index "
+                           f"{', '.join(map(str, bad[:5]))}{' ...' if bad.size > 5 else ''}")
+    f32 = a.astype(np.float32)
+    if not np.all(np.isfinite(f32)):
+        raise WeightsError(f"{what}: values overflow float32")
+    return f32
+
+
+def _fitness_value(v: Any) -> float:
+    """A results file's E: a number, or null (+inf); anything else raises TypeError."""
+    if v is None:
+        return math.inf
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise TypeError
+    return float(v)
+
+
+def _best_run(obj: dict, what: str) -> tuple[Any, dict]:
+    runs = obj.get("runs")
+    if not isinstance(runs, list) or not runs:
+        raise WeightsError(f"{what}: a results file needs a non-empty 'runs' list")
+    values = []
+    for r, run in enumerate(runs):
+        if not isinstance(run, dict):
+            raise WeightsError(f"{what}: runs[{r}] is {run!r}, not an object with "
+                               "'best_fitness' and 'best_weights'")
+        try:
+            values.append(_fitness_value(run.get("best_fitness")))
+        except TypeError:
+            raise WeightsError(f"{what}: runs[{r}].best_fitness is {run.get('best_fitness')!r}, "
+                               "not a number or null") from None
+    best = int(np.argmin(values))
+    run = runs[best]
+    if "best_weights" not in run:
+        raise WeightsError(f"{what}: runs[{best}] has no 'best_weights'")
+    return run["best_weights"], {"run": best, "seed": run.get("seed"),
+                                 "best_fitness": run.get("best_fitness")}
+
+
+def load_weights(source: Any, dim: int = 76) -> tuple[np.ndarray, dict]:
+    """The (dim,) float32 weights of ``source`` and a description of where they came from.
+
+    Args:
+      source: ``"paper"`` (Table 5, :data:`bipedjax.PAPER_WEIGHTS`); a path to a
+        ``results.json`` of ``bipedjax train`` (the run of lowest ``best_fitness``; its
+        ``config`` is returned too), a JSON object with ``best_weights`` or ``weights``, a
+        JSON list, or a ``.npy`` of ``dim`` real numbers; or an array.
+      dim: D, the number of weights (76 for q = 8).
+
+    Returns:
+      ``(weights, info)``: info has ``source`` and, for a results file, ``run`` (0-based
+      index into its ``runs``), ``seed``, ``best_fitness`` and ``config`` (the dict the run
+      was made with, unchecked: :class:`~bipedjax.Config` checks it).
+
+    Raises:
+      WeightsError: the source does not exist, cannot be read, or holds no finite (dim,)
+        array of real numbers.
+    """
+    if isinstance(source, str) and source.lower() == "paper":
+        return check_weights(np.asarray(PAPER_WEIGHTS), dim, "paper"), {"source": "paper"}
+    if not isinstance(source, (str, os.PathLike)):
+        return check_weights(source, dim), {"source": "array"}
+    path = os.fspath(source)
+    what = f"weights file {path!r}"
+    if not os.path.isfile(path):
+        raise WeightsError(f"{path!r} is neither 'paper' nor an existing file")
+    info: dict[str, Any] = {"source": path}
+    if path.endswith(".npy"):
+        try:
+            w = np.load(path, allow_pickle=False)
+        except (OSError, ValueError) as e:
+            raise WeightsError(f"{what}: cannot read as .npy ({e})") from None
+        w = np.asarray(w)
+        if w.size == dim:
+            w = w.reshape(dim)
+    elif path.endswith(".json"):
+        try:
+            with open(path, encoding="utf-8") as fh:
+                obj = json.load(fh)
+        except (OSError, ValueError) as e:
+            raise WeightsError(f"{what}: cannot read as JSON ({e})") from None
+        if isinstance(obj, dict) and "runs" in obj:
+            w, extra = _best_run(obj, what)
+            info.update(extra)
+            if "config" in obj:
+                if not isinstance(obj["config"], dict):
+                    raise WeightsError(f"{what}: its 'config' is {obj['config']!r}, not an object")
+                info["config"] = obj["config"]
+        elif isinstance(obj, dict):
+            key = next((k for k in ("best_weights", "weights") if k in obj), None)
+            if key is None:
+                raise WeightsError(f"{what}: needs a 'runs', 'best_weights' or 'weights' entry")
+            w = obj[key]
+        else:
+            w = obj
+        if not isinstance(w, list):
+            raise WeightsError(f"{what}: the weights are {type(w).__name__} {w!r:.40}, "
+                               "not a list of numbers")
+    else:
+        raise WeightsError(f"{what}: use a .json (results or a list) or a .npy file, or 'paper'")
+    return check_weights(w, dim, what), info
+
+
+# --------------------------------------------------------------------------- JSON
+def as_float(v: Any) -> float:
+    """A JSON number as float; ``null`` (how non-finite values are written) as ``+inf``."""
+    return math.inf if v is None else float(v)
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` with numpy scalars/arrays as Python values and non-finite floats as None."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (bool, np.bool_)):
+        return bool(obj)
+    if isinstance(obj, (int, np.integer)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    return obj
+
+
+def read_json(path: str | os.PathLike) -> Any:
+    """Read a JSON file written by :func:`atomic_write_json`."""
+    with open(os.fspath(path), encoding="utf-8") as fh:
+        return json.load(fh)
+
+
+# --------------------------------------------------------------------------- atomic writes
+def _fsync_dir(directory: str) -> None:
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+@functools.lru_cache(maxsize=1)
+def _default_mode() -> int:
+    """0o666 less the umask: the mode ``open(path, "w")`` would give (mkstemp gives 0o600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> str:
+    """Write ``data`` to ``path`` atomically (temp file + fsync + ``os.replace``).
+
+    The temporary file is ``.<name>.<random>.tmp`` beside ``path``; it is removed on any
+    error (a full disk raises ``OSError`` with ``errno.ENOSPC`` and leaves the old file).
+    """
+    path = os.path.abspath(os.fspath(path))
+    directory = os.path.dirname(path)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix="." + os.path.basename(path) + ".",
+                               suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fchmod(fh.fileno(), _default_mode())
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    _fsync_dir(directory)
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> str:
+    """Write ``text`` (UTF-8) to ``path`` atomically."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_json(path: str | os.PathLike, obj: Any) -> str:
+    """Write ``jsonable(obj)`` to ``path`` atomically (strict JSON: no NaN/Infinity)."""
+    text = json.dumps(jsonable(obj), indent=1, allow_nan=False) + "\n"
+    return atomic_write_text(path, text)
+
+
+# --------------------------------------------------------------------------- folders
+def check_out_dir(path: str | os.PathLike, param: str = "out") -> str:
+    """Check that folder ``path`` exists and is writable, or can be created; create nothing.
+
+    The test writes and deletes a temporary file in the folder (or its nearest existing
+    ancestor), so permission bits, read-only file systems and ACLs are all covered. An empty
+    name is refused (it would mean the current folder).
+
+    Returns:
+      The absolute path.
+
+    Raises:
+      OutDirError: ``"<param>=<path>: <reason>"``.
+    """
+    if not os.fspath(path).strip():
+        raise OutDirError(f"{param}={os.fspath(path)!r}: an empty folder name (give a folder, "
+                          "e.g. results/run1; '.' for the current one)")
+    path = os.path.abspath(os.fspath(path))
+    probe = path
+    while not os.path.exists(probe):
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            break
+        probe = parent
+    if not os.path.isdir(probe):
+        what = "is not a folder" if probe == path else f"cannot be made: {probe!r} is not a folder"
+        raise OutDirError(f"{param}={path}: {what}")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=probe, prefix=".bipedjax-probe-")
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as e:
+        raise OutDirError(f"{param}={path}: not writable ({e.strerror or e})") from None
+    return path
+
+
+def remove_leftovers(out_dir: str | os.PathLike) -> list[str]:
+    """Delete what killed writers left in ``out_dir``; returns the removed paths.
+
+    Only names this package makes: staging folders ``.staging-*``, temporary files of
+    :func:`atomic_write_bytes` (``.<name>.*.tmp``) and of the optimizers' checkpoints
+    (``<name>.npz.*.tmp``), and write probes ``.bipedjax-probe-*``. Call it only while
+    holding the folder's lock (:func:`locked`), when no live process can own them.
+    """
+    d = glob.escape(os.path.abspath(os.fspath(out_dir)))
+    removed = []
+    for pattern in (".staging-*", ".*.tmp", "*.npz.*.tmp", ".bipedjax-probe-*"):
+        for p in sorted(glob.glob(os.path.join(d, pattern))):
+            try:
+                if os.path.isdir(p) and not os.path.islink(p):
+                    shutil.rmtree(p)
+                else:
+                    os.unlink(p)
+                removed.append(p)
+            except FileNotFoundError:
+                pass
+    return removed
+
+
+_HELD: dict[str, list] = {}  # lock path -> [fd, depth]: the locks this process holds
+
+
+def _read_owner(fd: int) -> dict:
+    try:
+        os.lseek(fd, 0, os.SEEK_SET)
+        data = os.read(fd, 4096)
+        owner = json.loads(data.decode("utf-8")) if data.strip() else {}
+        return owner if isinstance(owner, dict) else {}
+    except (OSError, ValueError, UnicodeDecodeError):
+        return {}
+
+
+def _owner_text(owner: dict) -> str:
+    if not owner:
+        return "another process"
+    return f"process {owner.get('pid', '?')} on host {owner.get('host', '?')}"
+
+
+@contextlib.contextmanager
+def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = None,
+           param: str = "out") -> Iterator[str]:
+    """Be the only writer of folder ``out_dir`` (made if missing) while the block runs.
+
+    The lock file ``out_dir/.bipedjax.lock`` holds the owner's PID and host as JSON and is
+    held with ``flock``, which the kernel releases when its process dies however it dies:
+
+    * held by a live process: ``OutDirError`` ``"out=DIR: in use by process P on host H
+      ..."``, and nothing is written;
+    * left by a dead process (the file exists, the ``flock`` is free): taken over, with a
+      message to ``log``;
+    * then what dead writers left (:func:`remove_leftovers`) is removed, with a message.
+
+    Re-entrant within a process (the study locks its folder and trains into it). The lock
+    file is removed on exit.
+
+    Yields:
+      The absolute path of the folder.
+    """
+    say = log or (lambda s: None)
+    out_dir = os.path.abspath(os.fspath(out_dir))
+    path = os.path.join(out_dir, LOCK_NAME)
+    if path in _HELD:
+        _HELD[path][1] += 1
+        try:
+            yield out_dir
+        finally:
+            _HELD[path][1] -= 1
+        return
+    os.makedirs(out_dir, exist_ok=True)
+    while True:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:
+            owner = _read_owner(fd)
+            os.close(fd)
+            if e.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
+                raise
+            raise OutDirError(
+                f"{param}={out_dir}: in use by {_owner_text(owner)} (lock {path}); wait for it "
+                "to finish or use another folder") from None
+        try:  # the file may have been removed by its previous owner after we opened it
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    try:
+        owner = _read_owner(fd)
+        if owner and owner.get("pid") != os.getpid():
+            say(f"{out_dir}: took over the lock of {_owner_text(owner)}, which is no longer "
+                "running")
+        me = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(me).encode("utf-8"), 0)
+        removed = remove_leftovers(out_dir)
+        if removed:
+            say(f"{out_dir}: removed {len(removed)} leftover(s) of an interrupted writer: "
+                + ", ".join(os.path.basename(p) for p in removed[:4])
+                + (" ..." if len(removed) > 4 else ""))
+        _HELD[path] = [fd, 0]
+        yield out_dir
+    finally:
+        _HELD.pop(path, None)
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def staged_outputs(out_dir: str | os.PathLike) -> Iterator[str]:
+    """A staging folder for files that belong in ``out_dir``; moved in on success.
+
+    ``out_dir`` is made if missing; the staging folder ``out_dir/.staging-XXXX`` is hidden.
+    On normal exit every file written there is moved into ``out_dir`` with ``os.replace``
+    (atomic per file) and the staging folder is removed; on an exception the staging folder
+    is removed and ``out_dir`` keeps its previous files. A staging folder a killed process
+    left is removed by the next writer (:func:`locked`).
+    """
+    out_dir = os.path.abspath(os.fspath(out_dir))
+    os.makedirs(out_dir, exist_ok=True)
+    stage = tempfile.mkdtemp(dir=out_dir, prefix=".staging-")
+    try:
+        yield stage
+        for root, _, files in os.walk(stage):
+            rel = os.path.relpath(root, stage)
+            target = out_dir if rel == "." else os.path.join(out_dir, rel)
+            os.makedirs(target, exist_ok=True)
+            for name in files:
+                src = os.path.join(root, name)
+                with open(src, "rb+") as fh:
+                    os.fsync(fh.fileno())
+                os.replace(src, os.path.join(target, name))
+        _fsync_dir(out_dir)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)

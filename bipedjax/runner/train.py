@@ -1,0 +1,489 @@
+"""The runner: batched training runs of the biped problem, Adam polish, ``results.json``.
+
+Between a caller (the command line, a study, a notebook) and the optimizers: it binds the
+objective E to a :class:`~bipedjax.Config` (:func:`bipedjax.fitness_fn`, a pytree the
+optimizers trace, so a float-only config change never recompiles), runs R independent runs
+of one algorithm as one compiled program (:func:`bipedjax.optimizers.run`: ``lax.scan`` in
+chunks, R runs at once, sharded over devices, checkpointed), optionally polishes each run's
+best member with Adam, re-evaluates the winners with the public :func:`bipedjax.fitness` and
+writes everything as JSON. It speaks in parameters, not flags: a bad argument raises
+``ValueError("pop_size=4: must be >= 6 (...)")``.
+
+Conventions (MODEL.md §8):
+
+* the search box is [-20, 20]^76 (:data:`LOWER`, :data:`UPPER`);
+* run r uses seed ``seed + r``: ``runs=1, seed=s+r`` repeats run r of a batch bit for bit,
+  and the same call twice gives the same numbers;
+* ``history`` has G + 1 entries per run: the best E the optimizer saw after initialisation
+  and after each generation (non-increasing; +inf written as ``null``);
+* ``best_fitness`` is ``float(bipedjax.fitness(best_weights))`` of the (76,) float32 vector,
+  and E1/E2 come from :func:`bipedjax.objective_terms` of the same vector. For a plain
+  algorithm it equals ``history[-1]`` (the fitness is batch-invariant; tested);
+* ``<algo>+adam``: after the run, :func:`bipedjax.optimizers.polish.adam` starts from each
+  run's best; its result replaces the best only if its public E is strictly lower. Each
+  run's ``polish`` record keeps the steps, the evaluations (steps + 1 value-and-gradient
+  calls), the E before and after and whether it was accepted;
+* the output folder is locked while a training writes it (:func:`bipedjax.runner.files.locked`);
+* the checkpoint (``checkpoint.npz`` beside ``results.json``) is written atomically after
+  every chunk and kept after success, so ``resume=True`` on a finished run only redoes the
+  cheap, deterministic tail (polish and re-evaluation), and on a finished run with more
+  generations asked for continues it, bit-identical to an uninterrupted run of the new
+  length. Both files carry :meth:`TrainSpec.fingerprint` (every setting that decides the
+  numbers, and a hash of the code); a resume whose fingerprint differs is refused, naming
+  the first differing setting, before anything is written;
+* wall times: ``summary.wall_s_per_run`` is this call's wall time (compilation included)
+  divided by R, since the R runs share one program; a resumed call counts only its own time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import time
+import zipfile
+from typing import Any, Callable
+
+import jax
+import numpy as np
+
+from bipedjax import optimizers as opt
+from bipedjax.model import Config, fitness_fn, objective_terms
+from bipedjax.optimizers import checkpoint as ckpt
+from bipedjax.optimizers.validate import params_to_dict, resolve_params
+from bipedjax.runner import files
+from bipedjax.runner.fingerprint import first_difference, versions
+from bipedjax.runner.machine import machine_info
+
+__all__ = [
+    "ALGO_NAMES",
+    "DEFAULT_POLISH_STEPS",
+    "LOWER",
+    "RESULTS_FORMAT",
+    "UPPER",
+    "TrainSpec",
+    "check_resume",
+    "make_spec",
+    "summarize",
+    "train",
+]
+
+#: The search box of every weight (MODEL.md §8).
+LOWER, UPPER = -20.0, 20.0
+#: Adam steps of "<algo>+adam" when none are given.
+DEFAULT_POLISH_STEPS = 100
+_BASE_ALGOS = ("de", "ede", "shade")
+#: Every algorithm name :func:`make_spec` takes.
+ALGO_NAMES = _BASE_ALGOS + tuple(f"{a}+adam" for a in _BASE_ALGOS)
+RESULTS_FORMAT = "bipedjax.results/2"
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainSpec:
+    """Everything that fixes the numbers of a training call (validated by :func:`make_spec`).
+
+    ``params`` holds the algorithm-parameter overrides as sorted (name, value) pairs;
+    ``polish_steps`` is 0 for a plain algorithm.
+    """
+
+    algo: str
+    runs: int
+    generations: int
+    pop_size: int
+    seed: int
+    config: Config
+    chunk: int
+    devices: int | None
+    polish_steps: int
+    polish_lr: float
+    polish_max_grad_norm: float
+    params: tuple[tuple[str, float], ...]
+
+    @property
+    def base_algo(self) -> str:
+        """The evolutionary algorithm ("de", "ede", "shade")."""
+        return self.algo.removesuffix("+adam")
+
+    @property
+    def seeds(self) -> list[int]:
+        """Run r uses seed + r."""
+        return [self.seed + r for r in range(self.runs)]
+
+    def resolved_params(self):
+        """The algorithm's ``Params``: its defaults with :attr:`params` applied."""
+        return resolve_params(opt.ALGOS[self.base_algo], dict(self.params))
+
+    def polish_record(self) -> dict[str, Any] | None:
+        """The polish settings (None for a plain algorithm)."""
+        return None if not self.polish_steps else {
+            "method": "adam", "steps": self.polish_steps, "learning_rate": self.polish_lr,
+            "max_grad_norm": self.polish_max_grad_norm}
+
+    def optimizer_record(self) -> dict[str, Any]:
+        """The ``optimizer`` entry of results.json."""
+        return {
+            "algo": self.base_algo,
+            "pop_size": self.pop_size,
+            "generations": self.generations,
+            "runs": self.runs,
+            "seed": self.seed,
+            "seeds": self.seeds,
+            "lower": LOWER,
+            "upper": UPPER,
+            "params": params_to_dict(self.resolved_params()),
+            "polish": self.polish_record(),
+        }
+
+    def fingerprint(self) -> dict[str, Any]:
+        """Every setting that decides the numbers, and the versions and code hash.
+
+        Not the generations (a finished run may be continued), the chunk or the devices
+        (results do not depend on them). Ordered as a resume mismatch is reported: the
+        first differing key is named.
+        """
+        return files.jsonable({
+            "algo": self.algo,
+            "config": self.config.to_dict(),
+            "params": params_to_dict(self.resolved_params()),
+            "polish": self.polish_record(),
+            "pop_size": self.pop_size,
+            "dim": self.config.dim,
+            "lower": LOWER,
+            "upper": UPPER,
+            "seeds": self.seeds,
+            **versions(),
+        })
+
+
+def _int(name: str, value: Any, minimum: int, why: str = "") -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name}={value!r}: must be an integer")
+    if value < minimum:
+        raise ValueError(f"{name}={value}: must be >= {minimum}" + (f" ({why})" if why else ""))
+    return int(value)
+
+
+def _real(name: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"{name}={value!r}: must be a number")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}={value!r}: must be a number") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name}={value}: must be a finite number")
+    return v
+
+
+def _positive(name: str, value: Any) -> float:
+    v = _real(name, value)
+    if not v > 0:
+        raise ValueError(f"{name}={value}: must be a finite number > 0")
+    return v
+
+
+def check_params(algo: str, params: dict[str, Any]) -> dict[str, float]:
+    """Algorithm parameters by name, each checked against the algorithm's ranges.
+
+    Raises:
+      ValueError: ``"<name>=<value>: <reason>"``, naming the first bad parameter.
+    """
+    algorithm = opt.ALGOS[algo]
+    fields = tuple(algorithm.default_params()._fields)
+    label = algo.upper()
+    out: dict[str, float] = {}
+    for k, v in params.items():
+        if k not in fields:
+            raise ValueError(f"{k}={v!r}: not a parameter of {label} (its parameters: "
+                             f"{', '.join(fields)})")
+        out[k] = _real(k, v)
+    for k, lo, hi in algorithm.param_ranges:
+        if k in out and not lo <= out[k] <= hi:
+            raise ValueError(f"{k}={out[k]:g}: must lie in [{lo:g}, {hi:g}] for {label}")
+    defaults = params_to_dict(algorithm.default_params())
+    for k in fields:
+        if k.endswith("_lo"):
+            hi_key = k[:-3] + "_hi"
+            lo_v, hi_v = out.get(k, defaults[k]), out.get(hi_key, defaults[hi_key])
+            if lo_v > hi_v:
+                raise ValueError(f"{k}={lo_v:g}: must be <= {hi_key} = {hi_v:g} for {label}")
+    try:
+        resolve_params(algorithm, out)
+    except ValueError as e:  # a rule of the optimizers not mirrored above
+        raise ValueError(f"params={out}: {e}") from None
+    return out
+
+
+def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: int = 50,
+              seed: int = 0, config: Config | None = None, chunk: int = 100,
+              devices: int | None = None, polish_steps: int | None = None,
+              polish_lr: float = 1e-2, polish_max_grad_norm: float = 1.0,
+              params: dict[str, Any] | None = None) -> TrainSpec:
+    """Check every argument of a training call, before anything is compiled.
+
+    Args:
+      algo: one of :data:`ALGO_NAMES`.
+      runs: R >= 1 independent runs.  generations: G >= 1.  pop_size: NP (DE/SHADE >= 4,
+        EDE >= 6).  seed: run r uses seed + r (all in [0, 2^32)).  config: the model
+        (default ``Config()``).  chunk: generations per compiled scan.  devices: JAX devices
+        to spread the runs over (None: all).  polish_steps: Adam steps K for "+adam" (None:
+        :data:`DEFAULT_POLISH_STEPS`; only allowed with "+adam").  polish_lr,
+        polish_max_grad_norm: Adam step size and gradient-clipping norm.  params: the
+        algorithm's parameters by name (DE: f, cr; EDE: f_lo, f_hi, cr_lo, cr_hi, switch,
+        threshold; SHADE: p_max, f_scale, cr_scale, memory_init).
+
+    Returns:
+      A :class:`TrainSpec`.
+
+    Raises:
+      ValueError: ``"<parameter>=<value>: <reason>"`` (e.g. ``"pop_size=4: must be >= 6
+        (rand/2 needs 5 distinct members besides i)"``).
+    """
+    if algo not in ALGO_NAMES:
+        raise ValueError(f"algo={algo!r}: must be one of {', '.join(ALGO_NAMES)}")
+    base = algo.removesuffix("+adam")
+    algorithm = opt.ALGOS[base]
+    runs = _int("runs", runs, 1)
+    generations = _int("generations", generations, 1)
+    pop_size = _int("pop_size", pop_size, algorithm.min_pop_size, algorithm.pop_size_reason)
+    seed = _int("seed", seed, 0)
+    if seed + runs - 1 >= 2**32:
+        raise ValueError(f"seed={seed}: seed + runs - 1 must be < 2**32 (runs = {runs})")
+    chunk = _int("chunk", chunk, 1)
+    if devices is not None:
+        n_dev = jax.local_device_count()
+        devices = _int("devices", devices, 1)
+        if devices > n_dev:
+            raise ValueError(f"devices={devices}: only {n_dev} local {jax.default_backend()} "
+                             "device(s)")
+    if algo.endswith("+adam"):
+        steps = DEFAULT_POLISH_STEPS if polish_steps is None else _int("polish_steps",
+                                                                         polish_steps, 1)
+    elif polish_steps is not None:
+        raise ValueError(f"polish_steps={polish_steps}: only for <algo>+adam, not {algo}")
+    else:
+        steps = 0
+    polish_lr = _positive("polish_lr", polish_lr)
+    polish_max_grad_norm = _positive("polish_max_grad_norm", polish_max_grad_norm)
+    checked = check_params(base, dict(params or {}))
+    if config is None:
+        config = Config()
+    elif not isinstance(config, Config):
+        raise ValueError(f"config={config!r}: must be a bipedjax.Config")
+    return TrainSpec(algo, runs, generations, pop_size, seed, config, chunk, devices, steps,
+                     polish_lr, polish_max_grad_norm, tuple(sorted(checked.items())))
+
+
+# --------------------------------------------------------------------------- helpers
+def summarize(values) -> dict[str, Any]:
+    """best (min), worst (max), mean and sample variance (ddof 1, as paper Table 4) of E.
+
+    Non-finite values (+inf) make worst, mean and variance +inf; ``finite`` counts the
+    finite ones. One value: variance is None.
+    """
+    v = np.asarray([files.as_float(x) for x in values], np.float64)
+    fin = np.isfinite(v)
+    out: dict[str, Any] = {"n": int(v.size), "finite": int(fin.sum())}
+    out["best"] = float(np.min(v)) if v.size else None
+    out["worst"] = float(np.max(v)) if v.size else None
+    if v.size and fin.all():
+        out["mean"] = float(np.mean(v))
+        out["variance"] = float(np.var(v, ddof=1)) if v.size > 1 else None
+    else:
+        out["mean"] = math.inf if v.size else None
+        out["variance"] = math.inf if v.size > 1 else None
+    return out
+
+
+def _terms(w: np.ndarray, config: Config) -> np.ndarray:
+    """(E, E1, E2) of one (76,) float32 vector by the public objective (float32)."""
+    return np.asarray(objective_terms(w, config), np.float32)
+
+
+def _fmt(x: float) -> str:
+    if not math.isfinite(x):
+        return "inf"
+    return f"{x:.4g}" if abs(x) < 1e5 else f"{x:.3e}"
+
+
+def _mismatch(path: str, diff: tuple[str, Any, Any]) -> ValueError:
+    key, old, new = diff
+    return ValueError(f"resume: {path} was made with {key}={old!r}, this run has {key}={new!r}; "
+                      "use the same settings, or another output folder")
+
+
+def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -> int | None:
+    """Check that the files a resume would continue belong to ``spec``; read only.
+
+    Returns:
+      The generations the checkpoint holds (None: no checkpoint, a fresh start).
+
+    Raises:
+      ValueError: ``"resume: <file> was made with <setting>=<old>, this run has
+        <setting>=<new>; ..."`` for the first differing setting of the fingerprint, or an
+        unreadable file, or a checkpoint with more generations than asked for.
+    """
+    want = spec.fingerprint()
+    done = None
+    if checkpoint is not None and os.path.exists(checkpoint):
+        try:
+            meta = ckpt.load_meta(checkpoint)
+            done = int(meta["done"])
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as e:
+            raise ValueError(f"resume: cannot read the checkpoint {checkpoint} ({e}); delete it "
+                             "to start afresh") from None
+        diff = first_difference(meta.get("fingerprint"), want)
+        if diff is not None:
+            raise _mismatch(checkpoint, diff)
+        if done > spec.generations:
+            raise ValueError(f"resume: {checkpoint} holds {done} generations, this run asks for "
+                             f"generations={spec.generations}; ask for >= {done}")
+    if results is not None and os.path.exists(results):
+        try:
+            saved = files.read_json(results)
+        except (OSError, ValueError) as e:
+            raise ValueError(f"resume: cannot read {results} ({e})") from None
+        fp = saved.get("fingerprint") if isinstance(saved, dict) else None
+        diff = first_difference(fp, want)
+        if diff is not None:
+            raise _mismatch(results, diff)
+    return done
+
+
+# --------------------------------------------------------------------------- train
+def train(spec: TrainSpec, out_dir: str | os.PathLike | None = None, *, resume: bool = False,
+          progress: Callable | None = None, log: Callable[[str], Any] | None = None,
+          results_name: str = "results.json",
+          checkpoint_name: str = "checkpoint.npz") -> dict[str, Any]:
+    """Run ``spec.runs`` runs of ``spec.algo`` on the biped objective; return results.json.
+
+    Args:
+      spec: from :func:`make_spec`.
+      out_dir: folder of ``results_name`` and ``checkpoint_name`` (made if missing, locked
+        while this call writes it); None: nothing is written and nothing can be resumed.
+      resume: continue from the checkpoint in ``out_dir`` if there is one (its fingerprint
+        must match ``spec``'s; it may hold fewer generations than ``spec.generations``); the
+        result is bit-identical to an uninterrupted call.
+      progress: called after every chunk with an ``optimizers.Progress`` (e.g. the command
+        line's progress bar); if it has a ``close`` method it is called at the end.
+      log: called with one-line messages (compiling, polish results, lock takeovers).
+      results_name, checkpoint_name: file names in ``out_dir``.
+
+    Returns:
+      The results dict (module docstring; non-finite numbers as ``inf`` here, ``null`` in
+      the file).
+
+    Raises:
+      ValueError: ``"resume: ..."``, a resume of other settings or of an unreadable file;
+        ``"out=...: in use by ..."``, another process writes ``out_dir``.
+      OSError: the files cannot be written (a full disk: ``errno.ENOSPC``).
+    """
+    if out_dir is None:
+        return _train(spec, None, None, resume=False, progress=progress, log=log)
+    with files.locked(out_dir, log=log) as out:
+        ck = os.path.join(out, checkpoint_name)
+        results = os.path.join(out, results_name)
+        return _train(spec, ck, results, resume=resume, progress=progress, log=log)
+
+
+def _train(spec: TrainSpec, ck: str | None, results: str | None, *, resume: bool,
+           progress: Callable | None, log: Callable[[str], Any] | None) -> dict[str, Any]:
+    say = log or (lambda s: None)
+    t0 = time.perf_counter()
+    config = spec.config
+    fn = fitness_fn(config)
+    dim = config.dim
+    lo, hi = np.full(dim, LOWER, np.float32), np.full(dim, UPPER, np.float32)
+    params = spec.resolved_params()
+    done = check_resume(spec, ck, results) if resume else None
+    resuming = done is not None
+    if done is None or done < spec.generations:
+        what = (f"continuing from generation {done}" if resuming else "starting")
+        say(f"{spec.base_algo.upper()}: compiling ({spec.runs} run(s) x NP = {spec.pop_size}, "
+            f"{config.accel}), then {what}")
+
+    try:
+        res = opt.run(spec.base_algo, fn, lo, hi, pop_size=spec.pop_size,
+                      generations=spec.generations, seeds=spec.seeds, params=params,
+                      chunk=spec.chunk, callback=progress, checkpoint=ck, resume=resuming,
+                      devices=spec.devices, fingerprint=spec.fingerprint())
+    except (ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
+        if not resuming:
+            raise
+        raise ValueError(f"resume: cannot resume from {ck}: {e}") from None
+    finally:
+        if progress is not None and hasattr(progress, "close"):
+            progress.close()
+    t_opt = time.perf_counter()
+
+    best_x = np.asarray(res.best_x, np.float32)
+    runs = []
+    polish_s = 0.0
+    for r, seed in enumerate(spec.seeds):
+        w = best_x[r].copy()
+        terms = _terms(w, config)
+        run: dict[str, Any] = {"seed": seed}
+        if spec.polish_steps:
+            tp = time.perf_counter()
+            p = opt.polish.adam(fn, w, lo, hi, steps=spec.polish_steps,
+                                learning_rate=spec.polish_lr,
+                                max_grad_norm=spec.polish_max_grad_norm)
+            p_x = np.asarray(p.best_x, np.float32)
+            p_terms = _terms(p_x, config)
+            accepted = bool(p_terms[0] < terms[0])
+            polish = {
+                "method": "adam",
+                "steps": spec.polish_steps,
+                "evaluations": spec.polish_steps + 1,
+                "learning_rate": spec.polish_lr,
+                "max_grad_norm": spec.polish_max_grad_norm,
+                "start_fitness": float(terms[0]),
+                "polished_fitness": float(p_terms[0]),
+                "accepted": accepted,
+                "rejected_steps": int(p.rejected),
+                "history": np.asarray(p.history, np.float64).tolist(),
+            }
+            if accepted:
+                w, terms = p_x, p_terms
+            polish_s += time.perf_counter() - tp
+            say(f"polish run {r + 1}/{spec.runs} (seed {seed}): E {_fmt(polish['start_fitness'])}"
+                f" -> {_fmt(float(p_terms[0]))} ({'accepted' if accepted else 'kept the run best'})")
+        run.update({
+            "best_fitness": float(terms[0]),
+            "best_weights": w.astype(np.float64).tolist(),
+            "history": np.asarray(res.history[r], np.float64).tolist(),
+            "evaluations": int(res.evaluations[r]),
+            "E1": float(terms[1]),
+            "E2": float(terms[2]),
+        })
+        if spec.polish_steps:
+            run["polish"] = polish
+        runs.append(run)
+    wall = time.perf_counter() - t0
+
+    summary = summarize([run["best_fitness"] for run in runs])
+    summary["best_run"] = int(np.argmin([run["best_fitness"] for run in runs]))
+    summary["wall_s_per_run"] = wall / spec.runs
+    mesh = opt.make_mesh(spec.devices)
+    out = {
+        "format": RESULTS_FORMAT,
+        "algo": spec.algo,
+        "config": config.to_dict(),
+        "optimizer": spec.optimizer_record(),
+        "fingerprint": spec.fingerprint(),
+        "runs": runs,
+        "summary": summary,
+        "timing": {
+            "wall_s": wall,
+            "optimizer_s": t_opt - t0,
+            "polish_s": polish_s,
+            "resumed": resuming,
+            "chunk": spec.chunk,
+            "devices": 1 if mesh is None else mesh.size,
+            "note": "one batched program for all runs; wall_s includes compilation",
+        },
+        "machine": machine_info(),
+    }
+    if results is not None:
+        files.atomic_write_json(results, out)
+    return out

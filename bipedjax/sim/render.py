@@ -1,0 +1,261 @@
+"""The outputs of a physics check: the CoP-vs-ZMP figure, the animation, sim.json.
+
+:func:`save_sim_outputs` writes, for a :class:`~bipedjax.sim.playback.SimResult`, the MJCF
+used (``robot.xml``), ``cop_zmp.png`` (CoP of the MuJoCo contact forces against the model's
+ZMP of paper eq. 5 and the reference ZMP of eq. 1-2, per axis and from above), ``sim.gif``
+(MuJoCo's offscreen renderer in a subprocess, else a matplotlib stick figure of the recorded
+sites) and ``sim.json`` (the summary numbers). docs/SIM.md describes every choice.
+
+matplotlib, PIL and MuJoCo are imported only when a function runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+from typing import Any
+
+import numpy as np
+
+from bipedjax.sim.mjcf import _CORNERS, SIDES, SITE_NAMES, require_mujoco
+from bipedjax.sim.playback import SimResult
+
+__all__ = ["save_sim_outputs"]
+
+
+def _plot_cop(result: SimResult, path: pathlib.Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    r = result
+    fig, axes = plt.subplots(3, 1, figsize=(9, 10), gridspec_kw={"height_ratios": [1, 1, 1.3]})
+    for ax, j, name in ((axes[0], 0, "x"), (axes[1], 1, "y")):
+        ax.plot(r.time, r.ref[:, j], "k--", lw=1, label="reference ZMP")
+        ax.plot(r.time, r.zmp[:, j], "C0", lw=1.2, label="model ZMP")
+        ax.plot(r.time, r.zmp_exec[:, j], "C1", lw=0.8, alpha=0.8, label="ZMP of commanded motion")
+        ax.plot(r.time, r.cop[:, j], "C3", lw=0.8, label="MuJoCo CoP")
+        ax.plot(r.time, r.com[:, j], "C2:", lw=1, label="CoM")
+        ax.set_ylabel(f"{name} (cm, world)")
+        ax.set_xlim(0.0, r.time[-1])
+        for k in range(1, r.steps + 1):
+            ax.axvline(k * r.t_cycle, color="0.8", lw=0.6)
+        if r.fell:
+            ax.axvline(r.fall_time, color="r", lw=1.5, label=f"fall ({r.fall_reason})")
+    axes[0].legend(loc="best", fontsize=8, ncol=3)
+    axes[1].set_xlabel("time (s)")
+    ax = axes[2]
+    corners = [SITE_NAMES.index(f"{sd}_{cn}") for sd in SIDES for cn in _CORNERS]
+    for k in range(r.steps):
+        i = np.searchsorted(r.time, k * r.t_cycle)
+        if i >= len(r.time) or (r.fell and k * r.t_cycle > r.fall_time):
+            break
+        side = k % 2
+        poly = r.sites[i, corners[4 * side: 4 * side + 4], :2]
+        ax.add_patch(Polygon(poly, closed=True, fill=False, ec="C1" if side == 0 else "C4", lw=1))
+    ax.plot(r.ref[:, 0], r.ref[:, 1], "k--", lw=1, label="reference ZMP")
+    ax.plot(r.zmp[:, 0], r.zmp[:, 1], "C0", lw=1.2, label="model ZMP")
+    ax.plot(r.cop[:, 0], r.cop[:, 1], ".", color="C3", ms=1, label="MuJoCo CoP")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (cm)")
+    ax.set_ylabel("y (cm)")
+    ax.set_title("top view: support soles at each step start (orange left, purple right)", fontsize=9)
+    rm = ", ".join("-" if not np.isfinite(v) else f"{v:.2f}" for v in r.cop_rmse_zmp)
+    fig.suptitle(f"CoP vs ZMP: fell={r.fell}"
+                 + (f" at {r.fall_time:.2f} s" if r.fell else "")
+                 + f", distance {r.distance:.1f} cm\nCoP RMSE vs model ZMP per step (cm): {rm}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _frame_indices(result: SimResult, fps: float) -> np.ndarray:
+    dt = result.time[1] - result.time[0] if len(result.time) > 1 else 1.0
+    every = max(1, int(round(1.0 / (fps * dt))))
+    return np.arange(0, len(result.time), every)
+
+
+def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tuple[int, int]) -> None:
+    """Stick-figure animation from the recorded site positions (side and front views).
+
+    No OpenGL: matplotlib's Agg canvas, fixed axes (drawn once) and blitted artists.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    r = result
+    ix = {n: i for i, n in enumerate(SITE_NAMES)}
+    chains = {side: [ix["waist"], ix[f"{side}_hip"], ix[f"{side}_knee"], ix[f"{side}_ankle"], ix[f"{side}_sole"]]
+              for side in SIDES}
+    foot = {side: [ix[f"{side}_{c}"] for c in _CORNERS + (_CORNERS[0],)] for side in SIDES}
+    frames_i = _frame_indices(r, fps)
+    pts_all = r.sites[frames_i]
+    dpi = 80
+    fig, axes = plt.subplots(1, 2, figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi,
+                             gridspec_kw={"width_ratios": [1.6, 1]})
+    top = float(np.nanmax(pts_all[..., 2])) + 2.0
+    artists = []
+    for ax, a, title in ((axes[0], 0, "side (x-z), cm"), (axes[1], 1, "front (y-z), cm")):
+        lo, hi = float(np.nanmin(pts_all[..., a])) - 3.0, float(np.nanmax(pts_all[..., a])) + 3.0
+        ax.set_xlim(lo, hi)
+        ax.set_ylim(-1.0, top)
+        ax.set_aspect("equal", adjustable="box")
+        ax.axhline(0.0, color="0.5", lw=1)
+        ax.set_title(title, fontsize=8)
+        ax.tick_params(labelsize=6)
+        for side, col in (("left", "C1"), ("right", "C4")):
+            artists.append((ax, a, "leg", side, ax.plot([], [], "-o", color=col, ms=3, lw=2, animated=True)[0]))
+            artists.append((ax, a, "foot", side, ax.plot([], [], "-", color=col, lw=1.5, animated=True)[0]))
+        artists.append((ax, a, "trunk", None, ax.plot([], [], "-", color="C0", lw=4, animated=True)[0]))
+        artists.append((ax, a, "cop", None, ax.plot([], [], "v", color="C3", ms=6, animated=True)[0]))
+        artists.append((ax, a, "zmp", None, ax.plot([], [], "x", color="k", ms=6, animated=True)[0]))
+    label = fig.text(0.01, 0.02, "", fontsize=7, animated=True)
+    fig.text(0.99, 0.02, "v CoP   x model ZMP   (matplotlib stick figure)", fontsize=6, ha="right")
+    fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
+    frames = []
+    for i, pts in zip(frames_i, pts_all):
+        fig.canvas.restore_region(background)
+        for ax, a, kind, side, art in artists:
+            if kind == "leg":
+                art.set_data(pts[chains[side], a], pts[chains[side], 2])
+            elif kind == "foot":
+                art.set_data(pts[foot[side], a], pts[foot[side], 2])
+            elif kind == "trunk":
+                art.set_data(pts[[ix["waist"], ix["trunk"]], a], pts[[ix["waist"], ix["trunk"]], 2])
+            else:
+                v = (r.cop if kind == "cop" else r.zmp)[i, a]
+                art.set_data(([v], [0.0]) if np.isfinite(v) else ([], []))
+            ax.draw_artist(art)
+        label.set_text(f"t = {r.time[i]:5.2f} s   step {min(r.step[i], r.steps - 1) + 1}/{r.steps}"
+                       + ("   FALLEN" if r.fell and r.time[i] >= r.fall_time else ""))
+        fig.draw_artist(label)
+        fig.canvas.blit(fig.bbox)
+        frames.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()))
+    plt.close(fig)
+    _save_gif(frames, path, fps)
+
+
+def _save_gif(frames, path, fps: float) -> None:
+    """Frames (PIL RGB) -> GIF, one palette (from the first frame) for all: fast."""
+    from PIL import Image
+
+    pal = frames[0].quantize(colors=128, method=Image.Quantize.FASTOCTREE)
+    out = [pal] + [f.quantize(palette=pal, dither=Image.Dither.NONE) for f in frames[1:]]
+    out[0].save(path, save_all=True, append_images=out[1:], duration=int(round(1000 / fps)), loop=0)
+
+
+def _render_worker(npz_path: str) -> None:
+    """Subprocess entry: render a GIF with mujoco.Renderer (MUJOCO_GL set by the caller)."""
+    from PIL import Image
+
+    mujoco = require_mujoco()
+    z = np.load(npz_path)
+    model = mujoco.MjModel.from_xml_string(str(z["xml"]))
+    data = mujoco.MjData(model)
+    width, height = (int(v) for v in z["size"])
+    renderer = mujoco.Renderer(model, height=height, width=width)
+    cam = mujoco.MjvCamera()
+    cam.distance, cam.azimuth, cam.elevation = 0.75, 135.0, -15.0
+    frames = []
+    for q in z["qpos"]:
+        data.qpos[:] = q
+        mujoco.mj_forward(model, data)
+        cam.lookat[:] = (q[0], q[1], 0.12)
+        renderer.update_scene(data, camera=cam)
+        frames.append(Image.fromarray(renderer.render()))
+    renderer.close()
+    _save_gif(frames, pathlib.Path(str(z["out"])), float(z["fps"]))
+
+
+def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend: str, timeout: float = 300.0):
+    """Try rendering with mujoco.Renderer in a subprocess under MUJOCO_GL=backend.
+
+    A subprocess, because MuJoCo picks its GL backend once, at import. Returns None
+    on success, else the reason it failed.
+    """
+    with tempfile.TemporaryDirectory() as tmp:
+        npz = os.path.join(tmp, "frames.npz")
+        idx = _frame_indices(result, fps)
+        np.savez(npz, xml=np.array(result.xml), qpos=result.qpos[idx], size=np.array(size),
+                 fps=np.array(fps), out=np.array(str(path)))
+        env = dict(os.environ, MUJOCO_GL=backend)
+        root = str(pathlib.Path(__file__).resolve().parents[2])  # importable without install
+        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        if backend == "osmesa":
+            env.setdefault("PYOPENGL_PLATFORM", "osmesa")
+        elif backend == "egl":
+            env.setdefault("PYOPENGL_PLATFORM", "egl")
+        cmd = [sys.executable, "-c", f"from bipedjax.sim.render import _render_worker; _render_worker({npz!r})"]
+        try:
+            proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return f"{backend}: timed out"
+        if proc.returncode != 0 or not path.exists():
+            tail = (proc.stderr or proc.stdout).strip().splitlines()
+            return f"{backend}: {tail[-1] if tail else 'exit ' + str(proc.returncode)}"
+    return None
+
+
+def save_sim_outputs(result: SimResult, out_dir, render: str = "auto", fps: float | None = None) -> dict[str, Any]:
+    """Write ``sim.json``, ``cop_zmp.png`` and ``sim.gif`` (and ``robot.xml``) to out_dir.
+
+    Args:
+      result: a :class:`SimResult`.
+      out_dir: folder (created).
+      render: "auto" (mujoco.Renderer offscreen, trying MUJOCO_GL as set, else egl
+        then osmesa; falling back to matplotlib, the failed attempts listed under
+        "render_notes" in sim.json), "mujoco" (the same without the fallback: raises
+        RuntimeError), "matplotlib" (stick figure from
+        the recorded body sites; no OpenGL), or "none" (no GIF).
+      fps: frames per second of the GIF (default: the run's SimConfig.fps).
+
+    Returns:
+      The dict written to sim.json (with "files" and "render").
+    """
+    if render not in ("auto", "mujoco", "matplotlib", "none"):
+        raise ValueError(f"render={render!r}: allowed 'auto', 'mujoco', 'matplotlib' or 'none'")
+    out = pathlib.Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fps = float(fps or result.sim_config["fps"])
+    size = tuple(result.sim_config["gif_size"])
+    summary = result.summary()
+    files = {"json": "sim.json", "figure": "cop_zmp.png", "xml": "robot.xml"}
+    (out / "robot.xml").write_text(result.xml)
+    _plot_cop(result, out / "cop_zmp.png")
+    gif = out / "sim.gif"
+    used, notes = None, []
+    if render in ("auto", "mujoco"):
+        env_gl = os.environ.get("MUJOCO_GL")
+        try:
+            require_mujoco()
+            backends = [env_gl] if env_gl else ["egl", "osmesa"]
+        except ImportError as e:
+            backends = []
+            notes.append(str(e))
+        for backend in backends:
+            why = _gif_mujoco(result, gif, fps, size, backend)
+            if why is None:
+                used = f"mujoco.Renderer (MUJOCO_GL={backend})"
+                break
+            notes.append(why)
+        if used is None and render == "mujoco":
+            raise RuntimeError("save_sim_outputs(render='mujoco'): offscreen rendering failed: " + "; ".join(notes))
+    if render != "none" and used is None:
+        _gif_matplotlib(result, gif, fps, size)
+        used = "matplotlib stick figure" + (" (fallback: offscreen OpenGL unavailable)" if notes else "")
+    if render != "none":
+        files["gif"] = "sim.gif"
+    summary.update({"render": used or "none", "render_notes": notes, "files": files,
+                    "config": result.config, "sim_config": result.sim_config})
+    (out / "sim.json").write_text(json.dumps(summary, indent=2))
+    return summary

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Regenerate every measured number and figure of docs/ from the benchmark scripts.
+# Run from the repository root after `make test` (the venv with the test extras); the study
+# and the design benchmark take several minutes each on a 2-core CPU. Numbers are noisy on a
+# shared machine: the scripts record the load average beside them.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PY:-.venv/bin/python}
+$PY -m pip install -q -e ".[test,sim,bench]"
+$PY benchmarks/fitness_throughput.py          # docs/PERFORMANCE.md quotes its JSON
+$PY benchmarks/optimizer_bookkeeping.py
+$PY benchmarks/optimizer_wall_time.py         # the speed section of docs/RESULTS.md
+$PY benchmarks/study.py                       # docs/RESULTS.md and docs/img/
+$PY benchmarks/design_targets.py              # docs/DESIGN.md
+$PY benchmarks/fixed_cost.py                  # the fixed-cost table of docs/PERFORMANCE.md
+echo "regenerated; review with: git diff --stat docs/"
