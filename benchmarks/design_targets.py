@@ -26,12 +26,38 @@ import time
 from bipedjax.xla_setup import configure_cpu
 
 
+#: What was tried before this method, and why two targets look out of reach together. Not
+#: written by this script: measured on 2026-12-15 with throwaway probe scripts (a copy of the
+#: previous kernel, one core of the 2-core Intel Xeon VM, load average 5-6.6), so labelled.
+FRONTIER = """## The frontier (measured 2026-12-15 with throwaway probe scripts, not in this repository)
+
+- **Why the margin target and the E targets clash.** The best constant gait already misses
+  the margin target (gap 1.16 cm) and the lift target (0.58 cm): its worst sample is near
+  t = 0.76 s, where the ZMP lags the reference's move toward the next foot; the model has
+  no double support (MODEL.md §7b). Optimising smooth gait-parameter trajectories directly
+  (no network, a bound on what any network can reach; a local search) with the speed and
+  lift limits reached E = 319; adding the margin constraint (gap <= 0.5 cm) raised the best
+  feasible E to 389. So E <= 0.8 x 421.5 = 337 together with the margin target looks out of
+  reach for smooth gaits of this model.
+- **With the margin term on** (`--margin-weight 1000`, margin_tol 0.4, its weight ramped in
+  over the budget): the margin target was met (gaps <= 0.44 cm in 10 of 10 runs) but the
+  median E was 440-448 (only 1-2 of 10 runs below the constant gait), 7-8 of 10 walked >= 70 %.
+- **Without it** (this page's default), every run beats the constant gait, the servo and
+  lift targets hold, and every gait stays up in MuJoCo; the gaits that miss 70 % of the
+  nominal distance cover 67-69 %. Every solution sits at the speed cap at the step boundary,
+  where playback jumps from one step into the mirrored next; a separate, tighter cap there
+  is the next thing to try (not tried).
+- **Before the redesign** (evolutionary search on the paper's E, "fd"): the lowest-E gaits
+  chattered at about 7,500 deg/s and walked 1-3 cm of about 35 cm in MuJoCo (docs/RESULTS.md)."""
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--budget-s", type=float, default=300.0)
     ap.add_argument("--starts", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--init-scale", type=float, default=1.0)
     ap.add_argument("--margin-weight", type=float, default=None,
                     help="override DESIGN_TERMS['margin_weight'] (cm^2 per cm^2)")
     ap.add_argument("--out", default="results/bench/design")
@@ -51,6 +77,7 @@ def main(argv=None):
     const = best_constant_gait(c)
     t0 = time.perf_counter()
     res = design(c, runs=args.runs, budget_s=args.budget_s, seed=args.seed, starts=args.starts,
+                 init_scale=args.init_scale,
                  out_dir=args.out, simulate=True,
                  log=lambda s: print(s, file=sys.stderr), **terms)
     wall = time.perf_counter() - t0
@@ -109,8 +136,7 @@ def main(argv=None):
             f"{k['lift_rmse_cm']:.3f} | {k['margin_gap_cm']:.2f} | {k['zmp_rmse_cm']:.2f} | "
             + ("—" if s is None else ("yes" if s["fell"] else "no")) + " | "
             + ("—" if s is None or s["distance_ratio"] is None else f"{s['distance_ratio']:.2f}") + " |")
-    lines += ["", "The method is in `bipedjax/study/design.py`'s docstring; the reasoning and the "
-              "frontier are in docs/RESULTS.md (\"Gaits that walk\")."]
+    lines += ["", "The method is in `bipedjax/study/design.py`'s docstring.", "", FRONTIER]
     with open(args.doc, "w") as fh:
         fh.write("\n".join(lines) + "\n")
     print(f"wrote {args.doc}")

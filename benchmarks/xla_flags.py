@@ -54,7 +54,7 @@ def _child(threshold: str, parts: list[str], repeats: int, bits_out: str) -> dic
 
     import bipedjax as bj
     from bipedjax import optimizers as opt
-    from bipedjax.fitness import _terms_flat
+    from bipedjax.model.loop import _terms_flat
 
     out: dict = {"xla_flags": os.environ.get("XLA_FLAGS", "")}
     rng = np.random.default_rng(0)
@@ -119,9 +119,8 @@ def _child(threshold: str, parts: list[str], repeats: int, bits_out: str) -> dic
         arrays["grad_fd"] = np.asarray(jax.grad(lambda v: bj.fitness(v, fd).sum())(stable))
         np.savez(bits_out, **arrays)
         ad = bj.Config(accel="ad")
-        c, static = ad.arrays(), ad.static
-        direct = np.asarray(_terms_flat(w[:60], c, static))[:, 0]
-        baked = np.asarray(jax.jit(lambda v: _terms_flat(v, c, static))(w[:60]))[:, 0]
+        direct = np.asarray(_terms_flat(w[:60], ad))[:, 0]
+        baked = np.asarray(jax.jit(lambda v: _terms_flat(v, ad))(w[:60]))[:, 0]
         out["ad_members_differing_baked_config"] = int(np.sum(direct.view(np.uint32)
                                                               != baked.view(np.uint32)))
         out["ad_members_compared"] = 60

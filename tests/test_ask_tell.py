@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 from bipedjax import optimizers as opt
-from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.optimizers import shade
 
 NAMES = sorted(opt.ALGOS)

@@ -30,15 +30,15 @@ def test_initial_weights_start_at_the_gait_and_cut_the_feedback():
 
 def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     out = tmp_path / "d"
-    c = bj.Config(n_samples=60)
+    c = bj.Config(n_samples=40, trunk_mass=250.0)  # as the command-line test: one compile
     seen = []
-    res = design(c, runs=2, budget_s=4.0, starts=2, chunk=5, out_dir=out, simulate=False,
+    res = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
                  progress=seen.append)
     for name in ("results.json", "walk.json", "walk.md", "best_gait_joints.csv", "fig7_zmp.png",
                  "fig8_joints.png", "fig9_gait.png", "params.png", "checkpoint.npz"):
         assert (out / name).exists(), name
     saved = json.loads((out / "results.json").read_text())
-    assert saved["steps_done"] == res["steps_done"] >= 5 and seen and seen[-1]["steps"] == res["steps_done"]
+    assert saved["steps_done"] == res["steps_done"] >= 50 and seen and seen[-1]["steps"] == res["steps_done"]
     for r in saved["runs"]:
         w = np.asarray(r["best_weights"], np.float32)
         assert np.all(w[:2 * c.hidden] == 0.0), "the feedback weights stay cut"
@@ -48,10 +48,10 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     cards = json.loads((out / "walk.json").read_text())
     assert set(cards) == {"run 0", "run 1"}
     with pytest.raises(ValueError, match="config.lam"):
-        design(c.replace(lam=0.5), runs=2, budget_s=4.0, starts=2, chunk=5, out_dir=out,
+        design(c.replace(lam=0.5), runs=2, budget_s=2.0, starts=2, out_dir=out,
                simulate=False, resume=True)
     # resuming a finished design with its own settings continues from its checkpoint
-    again = design(c, runs=2, budget_s=4.0, starts=2, chunk=5, out_dir=out, simulate=False,
+    again = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
                    resume=True)
     assert again["steps_done"] >= res["steps_done"]
 
@@ -79,8 +79,8 @@ def test_design_command_line(tmp_path, capsys):
     assert "--budget-s" in capsys.readouterr().err and not out.exists()
     good = tmp_path / "robot.toml"
     good.write_text("n_samples = 40\ntrunk_mass = 250.0\n")
-    assert cli.main(["design", "--config", str(good), "--out", str(out), "--budget-s", "2",
-                     "--runs", "1", "--starts", "2", "--no-sim", "--quiet"]) == 0
+    assert cli.main(["design", "--config", str(good), "--out", str(out), "--budget-s", "1",
+                     "--runs", "2", "--starts", "2", "--no-sim", "--quiet"]) == 0
     res = json.loads((out / "results.json").read_text())
     assert res["config"]["trunk_mass"] == 250.0 and res["config"]["n_samples"] == 40
     assert (out / "best_gait_joints.csv").exists() and (out / "walk.md").exists()

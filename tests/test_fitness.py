@@ -11,6 +11,23 @@ from conftest import stable_weights
 from oracle import objective_terms_numpy, rollout_numpy
 
 
+def _compiles(fn):
+    """The XLA compilations that ``fn()`` triggers (messages of jax.log_compiles)."""
+    import logging
+
+    records = []
+    handler = logging.Handler()
+    handler.emit = records.append
+    logger = logging.getLogger("jax")
+    logger.addHandler(handler)
+    try:
+        with jax.log_compiles():
+            fn()
+    finally:
+        logger.removeHandler(handler)
+    return [r.getMessage() for r in records if "Compiling" in r.getMessage()]
+
+
 @pytest.mark.parametrize("accel", ["fd", "ad"])
 def test_jax_fitness_equals_numpy_on_stable_weights(accel):
     c = bj.Config(accel=accel)
@@ -130,21 +147,14 @@ def test_second_call_does_not_recompile():
     c = bj.Config(accel="ad", n_samples=40)
     w = stable_weights(7, seed=4)
     bj.fitness(w, c).block_until_ready()
-    with jax.log_compiles():
-        import logging
-        records = []
-        handler = logging.Handler()
-        handler.emit = records.append
-        logger = logging.getLogger("jax")
-        logger.addHandler(handler)
-        try:
-            bj.fitness(w + 1.0, c).block_until_ready()
-            # a different mass is data, not a new program
-            bj.fitness(w, c.replace(link_mass=50.0)).block_until_ready()
-        finally:
-            logger.removeHandler(handler)
-    compiles = [r for r in records if "Compiling" in r.getMessage()]
-    assert not compiles, [r.getMessage() for r in compiles]
+
+    def again():
+        bj.fitness(w + 1.0, c).block_until_ready()
+        # a different mass is data, not a new program
+        bj.fitness(w, c.replace(link_mass=50.0)).block_until_ready()
+
+    compiled = _compiles(again)
+    assert not compiled, compiled
 
 
 @pytest.mark.parametrize("accel", ["fd", "ad"])
@@ -194,23 +204,6 @@ def test_optimizer_sees_public_fitness_bit_for_bit_in_ad():
                   chunk=3, devices=1)
     public = np.asarray(bj.fitness(res.state.population, c))
     np.testing.assert_array_equal(public, res.state.fitness)
-
-
-def _compiles(fn):
-    """The XLA compilations that ``fn()`` triggers (messages of jax.log_compiles)."""
-    import logging
-
-    records = []
-    handler = logging.Handler()
-    handler.emit = records.append
-    logger = logging.getLogger("jax")
-    logger.addHandler(handler)
-    try:
-        with jax.log_compiles():
-            fn()
-    finally:
-        logger.removeHandler(handler)
-    return [r.getMessage() for r in records if "Compiling" in r.getMessage()]
 
 
 def test_config_is_a_pytree_whose_floats_are_leaves():

@@ -3,7 +3,6 @@
 import numpy as np
 import jax
 import jax.numpy as jnp
-import pytest
 from scipy.interpolate import CubicSpline
 
 import bipedjax as bj

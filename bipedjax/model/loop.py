@@ -37,7 +37,7 @@ import numpy as np
 
 from bipedjax.model import kinematics as kin
 from bipedjax.model.config import Config
-from bipedjax.model.narx import Net, narx, unpack, weight_dim
+from bipedjax.model.narx import Net, narx, unpack
 from bipedjax.model.reference import reference, sample_times
 from bipedjax.model.terms import walk_penalty
 from bipedjax.model.zmp import zmp

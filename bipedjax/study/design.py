@@ -66,17 +66,18 @@ def _feedback_mask(config: Config) -> np.ndarray:
     return m
 
 
-def initial_weights(key: jax.Array, n: int, config: Config, p0) -> jax.Array:
+def initial_weights(key: jax.Array, n: int, config: Config, p0, scale: float = 1.0) -> jax.Array:
     """(n, D) starts: output biases at the logits of p0 (+ N(0, 0.2)), reference-input weights
-    and hidden biases N(0, 0.5), hidden-to-output weights N(0, 0.3), feedback weights 0."""
+    and hidden biases N(0, 0.5 scale), hidden-to-output weights N(0, 0.3 scale), feedback
+    weights 0."""
     q = config.hidden
     lo, hi = np.asarray(config.lo), np.asarray(config.hi)
     frac = np.clip((np.asarray(p0, np.float64) - lo) / (hi - lo), 0.05, 0.95)
     k_v, k_b, k_w, k_o = jax.random.split(key, 4)
     w = jnp.zeros((n, config.dim), jnp.float32)
-    w = w.at[:, 2 * q:4 * q].set(0.5 * jax.random.normal(k_v, (n, 2 * q)))
-    w = w.at[:, 4 * q:5 * q].set(0.5 * jax.random.normal(k_b, (n, q)))
-    w = w.at[:, 5 * q:9 * q].set(0.3 * jax.random.normal(k_w, (n, 4 * q)))
+    w = w.at[:, 2 * q:4 * q].set(0.5 * scale * jax.random.normal(k_v, (n, 2 * q)))
+    w = w.at[:, 4 * q:5 * q].set(0.5 * scale * jax.random.normal(k_b, (n, q)))
+    w = w.at[:, 5 * q:9 * q].set(0.3 * scale * jax.random.normal(k_w, (n, 4 * q)))
     bias = np.log(frac / (1.0 - frac)).astype(np.float32)
     return w.at[:, 9 * q:].set(bias + 0.2 * jax.random.normal(k_o, (n, 4)))
 
@@ -106,8 +107,8 @@ def _steps(w, state, lr, mask, config, n_steps_like):
 
 
 def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0, seed: int = 0,
-           starts: int = 8, chunk: int = 50, out_dir: str | os.PathLike | None = None,
-           resume: bool = False, simulate: bool | str = "auto",
+           starts: int = 8, chunk: int = 50, init_scale: float = 1.0,
+           out_dir: str | os.PathLike | None = None, resume: bool = False, simulate: bool | str = "auto",
            progress: Callable[[dict], Any] | None = None,
            log: Callable[[str], Any] | None = None, **terms: float) -> dict[str, Any]:
     """Search the best walkable gait of ``config``'s robot (module docstring).
@@ -119,6 +120,7 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
       seed: the first run's seed.
       starts: starts per run.
       chunk: Adam steps per compiled call (the budget is checked between chunks).
+      init_scale: multiplies the spread of the starts' hidden weights.
       out_dir: where results.json, walk.json/.md, best_gait_joints.csv, figures and the
         checkpoint go (locked while written); None: nothing is written.
       resume: continue from ``out_dir``'s checkpoint (same fingerprint) with the budget left.
@@ -142,23 +144,26 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
     cfg = design_config(config, **terms)  # validates the terms
     paper = config.replace(objective="paper")
     if out_dir is None:
-        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, None, resume, simulate,
-                       progress, log)
+        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, None, resume,
+                       simulate, progress, log)
     with files.locked(out_dir, log=log) as out:
-        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, out, resume, simulate,
-                       progress, log)
+        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, out, resume,
+                       simulate, progress, log)
 
 
-def _fingerprint(cfg: Config, runs: int, budget_s: float, seed: int, starts: int) -> dict:
+def _fingerprint(cfg: Config, runs: int, budget_s: float, seed: int, starts: int,
+                 init_scale: float) -> dict:
     return files.jsonable({"command": "design", "config": cfg.to_dict(), "runs": runs,
                            "seeds": list(range(seed, seed + runs)), "starts": starts,
+                           "init_scale": float(init_scale),
                            "budget_s": float(budget_s), "lr": list(LR), **versions()})
 
 
-def _design(cfg, paper, runs, budget_s, seed, starts, chunk, out, resume, simulate, progress, log):
+def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, out, resume, simulate,
+            progress, log):
     say = log or (lambda s: None)
     t0 = time.perf_counter()
-    fp = _fingerprint(cfg, runs, budget_s, seed, starts)
+    fp = _fingerprint(cfg, runs, budget_s, seed, starts, init_scale)
     ck = None if out is None else os.path.join(out, "checkpoint.npz")
     mask = jnp.asarray(_feedback_mask(cfg))
     n = runs * starts
@@ -180,7 +185,7 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, out, resume, simula
         p0 = np.array(const.p, np.float64)
         p0[1] = np.clip(paper.h_ref, paper.lo[1], paper.hi[1])
         keys = [jax.random.PRNGKey(s) for s in range(seed, seed + runs)]
-        w = jnp.concatenate([initial_weights(k, starts, cfg, p0) for k in keys])
+        w = jnp.concatenate([initial_weights(k, starts, cfg, p0, init_scale) for k in keys])
         state = _adam().init(w)
         steps, spent = 0, 0.0
         say(f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near the best "
@@ -235,7 +240,8 @@ def _finish(w, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, si
         "format": RESULTS_FORMAT, "command": "design", "fingerprint": fp,
         "config": paper.to_dict(), "objective_config": cfg.to_dict(),
         "method": {"search": "multi-start Adam on E + P, feedback weights held at 0",
-                   "starts": starts, "lr": list(LR), "terms": {k: getattr(cfg, k) for k in DESIGN_TERMS},
+                   "starts": starts, "init_scale": fp["init_scale"], "lr": list(LR),
+                   "terms": {k: getattr(cfg, k) for k in DESIGN_TERMS},
                    "start_near": np.round(p0, 6).tolist()},
         "budget_s": budget_s, "wall_s": wall, "steps_done": steps,
         "evaluations_per_start": steps,

@@ -206,3 +206,16 @@ def write_gait_csv(roll, path: str | os.PathLike) -> str:
     rows = [header] + [",".join([f"{ti:.6f}"] + [f"{v:.4f}" for v in np.degrees(qi)])
                        for ti, qi in zip(t, q)]
     return atomic_write_text(os.fspath(path), "\n".join(rows) + "\n")
+
+
+def run_cards(runs, config: Config, *, simulate: bool | str = "auto") -> dict[str, dict[str, Any]]:
+    """Walk cards of the best gait of each run of a results file (``runs[i]["best_weights"]``).
+
+    Only the run of lowest ``best_fitness`` is simulated (MuJoCo is the slow part); the
+    others get ``sim: None``. Runs are named 1..R, as the command line numbers them.
+    """
+    e = [float("inf") if r.get("best_fitness") is None else float(r["best_fitness"]) for r in runs]
+    best = int(np.argmin(e)) if runs else -1
+    return {f"run {i + 1}": walk_card(np.asarray(r["best_weights"], np.float32), config,
+                                      simulate=simulate if i == best else False)
+            for i, r in enumerate(runs)}
