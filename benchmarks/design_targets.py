@@ -60,8 +60,13 @@ def main(argv=None):
     ap.add_argument("--init-scale", type=float, default=1.0)
     ap.add_argument("--margin-weight", type=float, default=None,
                     help="override DESIGN_TERMS['margin_weight'] (cm^2 per cm^2)")
+    ap.add_argument("--speed-limit", type=float, default=None,
+                    help="override DESIGN_TERMS['speed_limit'] (deg/s)")
     ap.add_argument("--out", default="results/bench/design")
     ap.add_argument("--doc", default="docs/DESIGN.md")
+    ap.add_argument("--from-json", default=None, help="render the doc from a saved run's JSON")
+    ap.add_argument("--variants", nargs="*", default=[],
+                    help="JSON files of other runs of this script, summarised in one table")
     args = ap.parse_args(argv)
     configure_cpu()
 
@@ -72,17 +77,46 @@ def main(argv=None):
     from bipedjax.study.design import DESIGN_TERMS, design
     from _common import meta, write_json
 
-    terms = {} if args.margin_weight is None else {"margin_weight": args.margin_weight}
-    c = bj.Config()
-    const = best_constant_gait(c)
-    t0 = time.perf_counter()
-    res = design(c, runs=args.runs, budget_s=args.budget_s, seed=args.seed, starts=args.starts,
-                 init_scale=args.init_scale,
-                 out_dir=args.out, simulate=True,
-                 log=lambda s: print(s, file=sys.stderr), **terms)
-    wall = time.perf_counter() - t0
-    cards = [r["walk"] for r in res["runs"]]
-    e = np.array([r["best_fitness"] for r in res["runs"]])
+    terms = {k: v for k, v in (("margin_weight", args.margin_weight),
+                               ("speed_limit", args.speed_limit)) if v is not None}
+    if args.from_json:
+        with open(args.from_json) as fh:
+            payload = json.load(fh)
+    else:
+        c = bj.Config()
+        const = best_constant_gait(c)
+        t0 = time.perf_counter()
+        res = design(c, runs=args.runs, budget_s=args.budget_s, seed=args.seed, starts=args.starts,
+                     init_scale=args.init_scale, out_dir=args.out, simulate=True,
+                     log=lambda s: print(s, file=sys.stderr), **terms)
+        payload = {"meta": meta(runs=args.runs, budget_s=args.budget_s, starts=args.starts,
+                                seed=args.seed, init_scale=args.init_scale,
+                                date=datetime.date.today().isoformat()),
+                   "constant_gait": {"E": const.energy, "p": list(map(float, const.p))},
+                   "design_terms": {**DESIGN_TERMS, **terms}, "wall_s": time.perf_counter() - t0,
+                   "steps_done": res["steps_done"], "runs": res["runs"]}
+        payload["targets"] = [{"target": t, "measured": m, "met": ok} for t, m, ok in _targets(payload)]
+        write_json(os.path.join(args.out, "design_targets.json"), payload)
+    variants = []
+    for path in args.variants:
+        with open(path) as fh:
+            variants.append(json.load(fh))
+    with open(args.doc, "w") as fh:
+        src = args.from_json or os.path.join(args.out, "design_targets.json")
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        fh.write(render(payload, variants, os.path.relpath(os.path.abspath(src), root)))
+    print(f"wrote {args.doc}")
+    print(json.dumps(payload["targets"], indent=1))
+
+
+def _targets(payload):
+    """(target, measured, met) of every target, from a payload's walk cards."""
+    import numpy as np
+
+    e_const = payload["constant_gait"]["E"]
+    runs = payload["runs"]
+    cards = [r["walk"] for r in runs]
+    e = np.array([r["best_fitness"] for r in runs])
     v = np.array([k["max_joint_speed_deg_s"] for k in cards])
     lift = np.array([k["lift_rmse_cm"] for k in cards])
     gap = np.array([k["margin_gap_cm"] for k in cards])
@@ -90,57 +124,83 @@ def main(argv=None):
     walked = [s is not None and not s["fell"] and (s["distance_ratio"] or 0) >= 0.7 for s in sims]
     stayed = [s is not None and not s["fell"] for s in sims]
     n = len(e)
-    targets = [
-        ("every run's paper E below the best constant gait's", f"{int(np.sum(e < const.energy))} of {n} below {const.energy:.1f}", bool(np.all(e < const.energy))),
-        ("median E <= 0.8 x the constant gait's", f"median {np.median(e):.1f} = {np.median(e) / const.energy:.3f} x (target {0.8 * const.energy:.1f})", bool(np.median(e) <= 0.8 * const.energy)),
+    return [
+        ("every run's paper E below the best constant gait's", f"{int(np.sum(e < e_const))} of {n} below {e_const:.1f}", bool(np.all(e < e_const))),
+        ("median E <= 0.8 x the constant gait's", f"median {np.median(e):.1f} = {np.median(e) / e_const:.3f} x (target {0.8 * e_const:.1f})", bool(np.median(e) <= 0.8 * e_const)),
         ("every run's max joint speed <= 350 deg/s", f"max {v.max():.0f} deg/s", bool(np.all(v <= 350.0))),
         ("every run's lift RMS <= 0.5 cm", f"max {lift.max():.3f} cm", bool(np.all(lift <= 0.5))),
         ("margin gap <= 0.5 cm in >= 9 of 10 runs", f"{int(np.sum(gap <= 0.5))} of {n} (gaps {gap.min():.2f}-{gap.max():.2f} cm)", bool(np.sum(gap <= 0.5) >= 0.9 * n)),
         ("MuJoCo: >= 9 of 10 walk 6 steps, >= 70 % of nominal", f"{sum(walked)} of {n} (stay up: {sum(stayed)})", sum(walked) >= 0.9 * n),
     ]
-    info = meta(runs=args.runs, budget_s=args.budget_s, starts=args.starts, seed=args.seed)
-    payload = {"meta": info, "constant_gait": {"E": const.energy, "p": list(map(float, const.p))},
-               "design_terms": {**DESIGN_TERMS, **terms}, "wall_s": wall,
-               "steps_done": res["steps_done"], "runs": res["runs"],
-               "targets": [{"target": t, "measured": m, "met": ok} for t, m, ok in targets]}
-    write_json(os.path.join(args.out, "design_targets.json"), payload)
 
+
+def _flags(payload) -> str:
+    from bipedjax.study.design import DESIGN_TERMS
+
+    m = payload["meta"]
+    out = f"--runs {m['runs']} --budget-s {m['budget_s']:g}"
+    if m.get("starts", 8) != 8:
+        out += f" --starts {m['starts']}"
+    if m.get("init_scale", 1.0) != 1.0:
+        out += f" --init-scale {m['init_scale']:g}"
+    for k, v in payload["design_terms"].items():
+        if v != DESIGN_TERMS[k]:
+            out += f" --{k.replace('_', '-')} {v:g}"
+    return out
+
+
+def render(payload, variants, source: str) -> str:
+    """docs/DESIGN.md from a payload of this script (and variants' payloads)."""
+    import numpy as np
+
+    info, runs = payload["meta"], payload["runs"]
+    cards = [r["walk"] for r in runs]
+    sims = [k.get("sim") for k in cards]
+    const = payload["constant_gait"]
     lines = [
         "# `bipedjax design`: the targets and what it reached",
         "",
-        f"Written by `benchmarks/design_targets.py` on {datetime.date.today().isoformat()} "
-        f"(`python benchmarks/design_targets.py --runs {args.runs} --budget-s {args.budget_s:g}"
-        + (f" --margin-weight {args.margin_weight:g}" if terms else "") + "`); do not edit by hand.",
+        f"Written by `benchmarks/design_targets.py` (`python benchmarks/design_targets.py "
+        f"{_flags(payload)}`, run on {info.get('date', '?')}; raw numbers in `{source}`); "
+        "do not edit by hand.",
         "",
-        f"Machine: {info.get('cpu_model') or '?'}, {os.cpu_count()} cores, load average at the end "
-        f"{info['loadavg_end'][0]:.2f}; jax {info.get('jax', '?')}. Default robot, \"fd\", "
-        f"{n} runs x {args.starts} starts, budget {args.budget_s:g} s for the whole search "
-        f"({res['steps_done']} Adam steps done; the search plus the walk cards and MuJoCo "
-        f"checks took {wall:.0f} s). Objective E + P with "
-        + ", ".join(f"{k} = {v:g}" for k, v in {**DESIGN_TERMS, **terms}.items())
+        f"Machine: {info.get('cpu_model') or '?'}, {info.get('cpus', '?')} cores, load average at "
+        f"the end {info['loadavg_end'][0]:.2f}; jax {info.get('jax', '?')}. Default robot, \"fd\", "
+        f"{len(runs)} runs x {info['starts']} starts, budget {info['budget_s']:g} s for the whole "
+        f"search ({payload['steps_done']} Adam steps done; the search plus the walk cards and "
+        f"MuJoCo checks took {payload['wall_s']:.0f} s). Objective E + P with "
+        + ", ".join(f"{k} = {v:g}" for k, v in payload["design_terms"].items())
         + " (`bipedjax.model.terms`); E below is always the paper's. Best constant gait "
-        f"(no network): E = {const.energy:.1f} cm² at p = {np.round(const.p, 3).tolist()}.",
+        f"(no network): E = {const['E']:.1f} cm² at p = {np.round(const['p'], 3).tolist()}.",
         "",
         "| target | measured | met |",
         "|---|---|---|",
-    ] + [f"| {t} | {m} | {'yes' if ok else '**no**'} |" for t, m, ok in targets] + [
+    ] + [f"| {t['target']} | {t['measured']} | {'yes' if t['met'] else '**no**'} |"
+         for t in payload["targets"]] + [
         "",
         "## Walk card of every run's best gait",
         "",
         "| run | E (cm²) | E + P | max joint speed (deg/s) | lift RMSE (cm) | margin gap (cm) | ZMP RMSE (cm) | MuJoCo: fell | distance / nominal |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    for r, k, s in zip(res["runs"], cards, sims):
+    for r, k, s in zip(runs, cards, sims):
         lines.append(
             f"| {r['run']} | {r['best_fitness']:.1f} | {r['objective']:.1f} | {k['max_joint_speed_deg_s']:.0f} | "
             f"{k['lift_rmse_cm']:.3f} | {k['margin_gap_cm']:.2f} | {k['zmp_rmse_cm']:.2f} | "
             + ("—" if s is None else ("yes" if s["fell"] else "no")) + " | "
             + ("—" if s is None or s["distance_ratio"] is None else f"{s['distance_ratio']:.2f}") + " |")
+    if variants:
+        lines += ["", "## Variants of the method (the same script with other flags)", "",
+                  "| flags | Adam steps | load at end | median E | runs below the constant gait | max joint speed | walk >= 70 % |",
+                  "|---|---|---|---|---|---|---|"]
+        for v in [payload] + variants:
+            t = [x["measured"] for x in v["targets"]]  # in _targets' order
+            e = np.median([r["best_fitness"] for r in v["runs"]])
+            lines.append(f"| `{_flags(v)}` | {v['steps_done']} | {v['meta']['loadavg_end'][0]:.1f} | "
+                         f"{e:.1f} | {t[0].split(' below')[0]} | {t[2].removeprefix('max ')} | "
+                         f"{t[5].split(' (')[0]} |")
     lines += ["", "The method is in `bipedjax/study/design.py`'s docstring.", "", FRONTIER]
-    with open(args.doc, "w") as fh:
-        fh.write("\n".join(lines) + "\n")
-    print(f"wrote {args.doc}")
-    print(json.dumps(payload["targets"], indent=1))
+    return "\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

@@ -13,6 +13,14 @@ The problem is the paper's: NP = 50, D = 76, weights in [-20, 20]^76, the biped 
 * ``evosax_de``: evosax's DifferentialEvolution (elitism off = rand/1, F 0.38, CR 0.88,
   trials clipped to the box) on the JAX fitness, ask / clip / evaluate / tell inside a jitted
   ``lax.scan`` (the evosax way);
+* ``evosax_cma``: evosax's ``CMA_ES`` (population 50, step size 5, mean at a uniform point;
+  trials clipped to the box for evaluation, a quadratic penalty outside it:
+  ``benchmarks/peers.py``), ask / evaluate / tell in a jitted ``lax.scan``;
+* ``mutax_de``: ``mutax.differential_evolution`` (SciPy's interface in JAX), rand1bin,
+  mutation 0.38, recombination 0.88, deferred, vectorized, no polish, tol 0; its population
+  is ``popsize * D``, at least 76 members, so it does 76 evaluations per generation, not 50
+  (compare its time per evaluation); it has no callback, so in the race its generation
+  count is set from its fixed-budget speed (``benchmarks/peers.py``);
 * ``bipedjax de / ede / shade``: ``bipedjax.optimizers.run``, one run;
 * ``bipedjax ede xR``: R runs batched in one program (``--batch-runs``), time per run;
 * ``fitness only``: no optimizer, the 1 + G fitness calls alone in a jitted scan (each on a
@@ -55,7 +63,8 @@ import bipedjax as bj
 from bipedjax import optimizers as opt
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "tests"))
 from oracle import fitness_numpy  # noqa: E402  (the NumPy oracle, tests/oracle.py)
-from _common import meta, write_json
+from _common import meta, write_json  # noqa: E402
+import peers as outside  # noqa: E402  (evosax CMA-ES, mutax DE)
 
 NP, D, BOUND = 50, 76, 20.0
 F, CR = 0.38, 0.88
@@ -175,6 +184,50 @@ class EvosaxPeer(Peer):
                 return trace
 
 
+class CmaPeer(Peer):
+    name = "evosax_cma"
+
+    def __init__(self, fn, chunk):
+        self.fn, self.chunk = fn, chunk
+        self.lo, self.hi = np.full(D, -BOUND, np.float32), np.full(D, BOUND, np.float32)
+
+    def warmup(self, generations):  # twice: the second call still compiled a program once
+        self.fixed(generations, 0)
+        self.fixed(generations, 0)
+
+    def fixed(self, generations, seed):
+        r = outside.cma_es(self.fn, self.lo, self.hi, seeds=[seed], pop_size=NP,
+                           generations=generations, chunk=self.chunk)
+        return float(r["best_f"][0])
+
+    def race(self, seconds, seed):
+        return outside.cma_es(self.fn, self.lo, self.hi, seeds=[seed], pop_size=NP,
+                              budget_s=seconds, chunk=self.chunk)["trace"]
+
+
+class MutaxPeer(Peer):
+    name = "mutax_de"
+    evals_per_generation = D  # popsize * D with popsize = 1
+
+    def __init__(self, fn):
+        self.fn = fn
+        self.lo, self.hi = np.full(D, -BOUND, np.float32), np.full(D, BOUND, np.float32)
+        self.per_gen_s = None  # set from the fixed-budget median before the race
+
+    def warmup(self, generations):
+        self.fixed(generations, 0)
+
+    def fixed(self, generations, seed):
+        r = outside.mutax_de(self.fn, self.lo, self.hi, seeds=[seed], generations=generations)
+        return float(r["best_f"][0])
+
+    def race(self, seconds, seed):
+        r = outside.mutax_de(self.fn, self.lo, self.hi, seeds=[seed], budget_s=0.97 * seconds,
+                             per_gen_s=self.per_gen_s)
+        self.race_generations = int(r["generations"][0])
+        return [(min(r["wall_s"], seconds), float(r["best_f"][0]))]
+
+
 # ----------------------------------------------------------------------------- bipedjax
 class BipedjaxPeer(Peer):
     def __init__(self, algo, fn, chunk, runs=1):
@@ -271,7 +324,7 @@ def main(argv=None):
         return np.asarray(jfit(np.ascontiguousarray(x.T, dtype=np.float32)), dtype=np.float64)
 
     peers = [ScipyPeer("scipy+numpy", numpy_func, False), ScipyPeer("scipy+jax", jax_func, True),
-             EvosaxPeer(fn, args.chunk)]
+             EvosaxPeer(fn, args.chunk), CmaPeer(fn, args.chunk), MutaxPeer(fn)]
     peers += [BipedjaxPeer(a, fn, args.chunk) for a in ("de", "ede", "shade")]
     if args.batch_runs > 1:
         peers.append(BipedjaxPeer("ede", fn, args.chunk, runs=args.batch_runs))
@@ -311,18 +364,27 @@ def main(argv=None):
             comp = first[p.name]
         else:
             comp = max(first[p.name] - med * runs, 0.0) if p.jax_program else 0.0
+        npop = getattr(p, "evals_per_generation", NP)
         rows.append({"peer": p.name, "runs_per_call": runs, "generations": g,
-                     "evaluations": NP + NP * g, "median_s_per_run": med,
+                     "evaluations": npop + npop * g, "median_s_per_run": med,
                      "ms_per_generation": 1e3 * med / g, "compile_s": comp,
+                     "us_per_evaluation": 1e6 * med / (npop + npop * g),
                      "median_best_f": float(np.median(best[p.name])), "best_f": best[p.name],
                      "times_s": times[p.name]})
     ref = next(r for r in rows if r["peer"] == REF)
     for r in rows:
         r["time_ratio_to_ede"] = r["median_s_per_run"] / ref["median_s_per_run"]
+        r["evaluation_time_ratio_to_ede"] = r["us_per_evaluation"] / ref["us_per_evaluation"]
+        if r["peer"] == "mutax_de":
+            next(p for p in peers if p.name == "mutax_de").per_gen_s = r["median_s_per_run"] / g
 
     # -------------------------------------------------------------- equal wall clock
     race_rows = []
     if args.race_seconds > 0:
+        for p in peers:  # the race's own programs (chunk loops) compiled before any is timed
+            if getattr(p, "runs", 1) == 1 and not isinstance(p, FitnessOnly) and p.jax_program:
+                for _ in range(2 if isinstance(p, CmaPeer) else 1):
+                    p.race(0.0, 0)
         for p in peers:
             if getattr(p, "runs", 1) > 1 or isinstance(p, FitnessOnly):
                 continue
@@ -330,7 +392,10 @@ def main(argv=None):
             comp = next(r["compile_s"] for r in rows if r["peer"] == p.name)
             warm = [_best_at(tr, args.race_seconds) for tr in traces]
             cold = [_best_at(tr, args.race_seconds, comp) for tr in traces]
-            gens = [len(tr) * (1 if p.name.startswith("scipy") else args.chunk) for tr in traces]
+            if p.name == "mutax_de":  # the same count for every seed (set from its speed)
+                gens = [p.race_generations] * len(traces)
+            else:
+                gens = [len(tr) * (1 if p.name.startswith("scipy") else args.chunk) for tr in traces]
             race_rows.append({"peer": p.name, "seconds": args.race_seconds,
                               "median_best_f": float(np.median(warm)), "best_f": warm,
                               "median_best_f_incl_compile": float(np.median(cold)),
@@ -344,10 +409,12 @@ def main(argv=None):
     # -------------------------------------------------------------- report
     print(f"\nFixed budget: G = {g} generations, {NP + NP * g} evaluations per run; "
           f"median of {args.repeats} repeats (scipy+numpy: {args.numpy_repeats}); compile excluded")
-    print(f"{'peer':18} {'s/run':>9} {'ms/gen':>8} {'compile s':>9} {'peer/EDE':>9} {'median best E':>14}")
+    print(f"{'peer':18} {'s/run':>9} {'ms/gen':>8} {'us/eval':>8} {'compile s':>9} {'peer/EDE':>9} "
+          f"{'per eval':>9} {'median best E':>14}")
     for r in rows:
         print(f"{r['peer']:18} {r['median_s_per_run']:9.3f} {r['ms_per_generation']:8.2f} "
-              f"{r['compile_s']:9.2f} {r['time_ratio_to_ede']:9.2f} {r['median_best_f']:14.5g}")
+              f"{r['us_per_evaluation']:8.2f} {r['compile_s']:9.2f} {r['time_ratio_to_ede']:9.2f} "
+              f"{r['evaluation_time_ratio_to_ede']:9.2f} {r['median_best_f']:14.5g}")
     targets = []
     for peer, need in TARGETS.items():
         r = next((x for x in rows if x["peer"] == peer), None)
@@ -360,7 +427,7 @@ def main(argv=None):
     floor = next((x for x in rows if x["peer"] == "fitness only"), None)
     units = {}
     if floor is not None:
-        for peer in ("scipy+jax", "evosax_de", REF):
+        for peer in ("scipy+jax", "evosax_de", "evosax_cma", REF):
             r = next((x for x in rows if x["peer"] == peer), None)
             if r is not None:
                 units[peer] = r["median_s_per_run"] / floor["median_s_per_run"]

@@ -15,8 +15,17 @@ bipedjax DE, EDE and SHADE (paper §3-4, MODEL.md §8: NP = 50, weights in [-20,
   paper's Table 5 weights, evaluated in this model;
 * cross-evaluation (each mode's best weights in the other mode) and the closed-loop gain of
   every solution (:func:`bipedjax.study.analysis.closed_loop_gain`);
-* convergence figures (best E against generations and against wall time);
-* the MuJoCo check (``bipedjax.sim.simulate``, ``--sim-steps`` steps) of the best gaits.
+* convergence figures (best E against generations, and against the wall time measured at
+  every chunk end by the driver's callback);
+* fd, DE and EDE continued from their checkpoints to ``--budgets`` (10,000 and 40,000)
+  generations: median difference with a bootstrap 95% interval, Hodges-Lehmann shift,
+  Vargha-Delaney A12, Mann-Whitney p (scipy) with Holm's correction over the budgets, and
+  EDE's generations in local (best/x) search (``State.global_steps``);
+* fd, equal wall clock (``--race-seconds`` for ``--runs`` runs of each contender):
+  ``bipedjax.study.design.design`` against bipedjax DE / EDE / SHADE, evosax CMA-ES and
+  mutax DE (``benchmarks/peers.py``), in paper E and walk cards;
+* the walk card (``bipedjax.study.walk.walk_card``: E, margins, lift RMSE, joint speed and
+  acceleration, and the MuJoCo check of ``--sim-steps`` steps) of every distinct best gait.
 
 Writes ``docs/RESULTS.md``, its figures in ``docs/img/`` and the raw numbers as JSON
 (``results/study/study.json``). ``--quick`` is a smoke run (3 runs, 60 generations, fewer
@@ -25,6 +34,7 @@ paths are given. If ``results/bench/optimizer_wall_time.json`` exists (written b
 ``benchmarks/optimizer_wall_time.py``), its speed tables are copied into the document.
 
     python benchmarks/study.py [--quick] [--runs 10] [--generations 2000] [--devices N]
+        [--budgets 10000 40000] [--race-seconds 60]
 """
 
 from __future__ import annotations
@@ -51,6 +61,8 @@ from bipedjax.study import analysis as an
 from bipedjax.runner.files import jsonable
 from bipedjax import optimizers as opt
 from bipedjax import plots
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # benchmarks/peers.py
 
 NP, D, BOUND = 50, 76, 20.0
 ALGOS = ("de", "ede", "shade")
@@ -150,9 +162,17 @@ def _devices_kw(devices):
 
 
 # ----------------------------------------------------------------------------- the runs
-def run_algo(algo, fn, mode_i, algo_i, args):
-    """R batched runs of one algorithm; returns the numbers and timing."""
-    lo, hi = np.full(D, -BOUND, np.float32), np.full(D, BOUND, np.float32)
+BOX = (np.full(D, -BOUND, np.float32), np.full(D, BOUND, np.float32))
+
+
+def run_algo(algo, fn, mode_i, algo_i, args, checkpoint=None):
+    """R batched runs of one algorithm; returns the numbers and timing.
+
+    ``progress``: (generation, seconds) at the end of every chunk, measured by the driver's
+    callback (batch time, all runs), for the wall-clock convergence figure. With
+    ``checkpoint`` the final state is kept there, so :func:`longer_budgets` can continue it.
+    """
+    lo, hi = BOX
     seeds = [10000 * (mode_i + 1) + 1000 * (algo_i + 1) + r for r in range(args.runs)]
     kw = dict(pop_size=NP, seeds=seeds, chunk=args.chunk, **_devices_kw(args.devices))
     t0 = time.perf_counter()
@@ -160,14 +180,183 @@ def run_algo(algo, fn, mode_i, algo_i, args):
     warm = time.perf_counter() - t0
     progress = []
     t0 = time.perf_counter()
-    res = opt.run(algo, fn, lo, hi, generations=args.generations,
+    res = opt.run(algo, fn, lo, hi, generations=args.generations, checkpoint=checkpoint,
                   callback=lambda p: progress.append((p.generation, p.elapsed_s)), **kw)
     total = time.perf_counter() - t0
     compile_s = max(warm - total * args.chunk / args.generations, 0.0)
-    return {"seeds": seeds, "best_f": np.asarray(res.best_f, np.float64), "best_x": np.asarray(res.best_x),
-            "history": np.asarray(res.history, np.float64), "evaluations": np.asarray(res.evaluations),
-            "batch_s": total, "wall_per_run_s": total / args.runs, "compile_s": compile_s,
-            "progress": progress}
+    out = {"seeds": seeds, "best_f": np.asarray(res.best_f, np.float64), "best_x": np.asarray(res.best_x),
+           "history": np.asarray(res.history, np.float64), "evaluations": np.asarray(res.evaluations),
+           "batch_s": total, "wall_per_run_s": total / args.runs, "compile_s": compile_s,
+           "progress": progress}
+    if hasattr(res.state, "global_steps"):
+        out["global_steps"] = np.asarray(res.state.global_steps)
+    return out
+
+
+def longer_budgets(fn, m, args, ckpts):
+    """DE and EDE continued from their ``args.generations`` checkpoints to each budget.
+
+    The driver continues a checkpoint bit for bit as an uninterrupted run, so the runs at
+    10,000 generations are the first 10,000 generations of the runs at 40,000, and both
+    extend the Table 3 runs. Returns {budget: {algo: {best_f, best_x, global_steps, s}}}.
+    """
+    lo, hi = BOX
+    out = {args.generations: {a: {"best_f": m["variants"][a]["best_f"], "best_x": m["variants"][a]["best_x"],
+                                  "global_steps": m["variants"][a].get("global_steps"),
+                                  "batch_s": m["variants"][a]["batch_s"]} for a in ckpts}}
+    for g in args.budgets:
+        if g <= args.generations:
+            continue
+        out[g] = {}
+        for a, ck in ckpts.items():
+            v = m["variants"][a]
+            t0 = time.perf_counter()
+            res = opt.run(a, fn, lo, hi, pop_size=NP, generations=g, seeds=v["seeds"], chunk=args.chunk,
+                          checkpoint=ck, resume=True, **_devices_kw(args.devices))
+            prev = max(k for k in out if k < g)
+            out[g][a] = {"best_f": np.asarray(res.best_f, np.float64), "best_x": np.asarray(res.best_x),
+                         "global_steps": (np.asarray(res.state.global_steps)
+                                          if hasattr(res.state, "global_steps") else None),
+                         "batch_s": out[prev][a]["batch_s"] + time.perf_counter() - t0}
+            print(f"[fd] {a} at {g} generations: median E {np.median(out[g][a]['best_f']):.5g} "
+                  f"({out[g][a]['batch_s']:.0f} s for the batch so far)", flush=True)
+    return out
+
+
+def holm(ps):
+    """Holm-Bonferroni adjusted p-values, in the input order."""
+    ps = np.asarray(ps, np.float64)
+    order = np.argsort(ps)
+    adj = np.empty_like(ps)
+    run = 0.0
+    for i, j in enumerate(order):
+        run = max(run, min(1.0, (ps.size - i) * ps[j]))
+        adj[j] = run
+    return adj
+
+
+def shift_stats(a, b, seed=0):
+    """a (e.g. EDE) against b (DE), lower E better: median difference a - b with a percentile
+    bootstrap 95% interval (``scipy.stats.bootstrap``, 10,000 resamples, each sample resampled
+    on its own), the Hodges-Lehmann shift (median of all a_i - b_j), Vargha-Delaney A12 =
+    P(a < b) + P(a = b) / 2 (the chance that an a run ends lower; 0.5: no tendency) and the
+    Mann-Whitney test (:func:`rank_test`)."""
+    from scipy import stats
+
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    out = {"median_a": float(np.median(a)), "median_b": float(np.median(b)),
+           "median_diff": float(np.median(a) - np.median(b)),
+           "hodges_lehmann": float(np.median(a[:, None] - b[None, :])),
+           "a12_a_lower": float((np.sum(a[:, None] < b[None, :]) + 0.5 * np.sum(a[:, None] == b[None, :]))
+                                / (a.size * b.size))}
+    if np.all(np.isfinite(a)) and np.all(np.isfinite(b)):
+        ci = stats.bootstrap((a, b), lambda x, y, axis=-1: np.median(x, axis=axis) - np.median(y, axis=axis),
+                             n_resamples=10000, confidence_level=0.95, method="percentile",
+                             rng=np.random.default_rng(seed)).confidence_interval
+        out["ci95"] = [float(ci.low), float(ci.high)]
+    else:
+        out["ci95"] = [float("nan"), float("nan")]
+    out.update(rank_test(a, b))
+    return out
+
+
+def distinct(ws):
+    """Indices of the distinct rows of ws (N, D), first occurrence kept (bit-equal rows are one)."""
+    seen, keep = set(), []
+    for i, w in enumerate(np.asarray(ws, np.float32)):
+        k = w.tobytes()
+        if k not in seen:
+            seen.add(k)
+            keep.append(i)
+    return keep
+
+
+# ----------------------------------------------------------------------------- equal wall clock
+def _bipedjax_race(algo_name, fn, seeds, budget_s, chunk):
+    """R runs of a bipedjax optimizer, chunk by chunk, until budget_s (the driver's programs)."""
+    lo, hi = BOX
+    algo = opt.get_algorithm(algo_name)
+    params = algo.default_params()
+    keys = jax.numpy.stack([jax.random.PRNGKey(s) for s in seeds])
+    t0 = time.perf_counter()
+    states, loop_keys = opt.init_batch(algo, fn, lo, hi, NP, keys, params)
+    done = 0
+    while True:
+        states, loop_keys, _ = opt.run_chunk_batch(algo, fn, lo, hi, NP, states, loop_keys, params, chunk)
+        done += chunk
+        jax.block_until_ready(states.best_f)
+        if time.perf_counter() - t0 >= budget_s:
+            break
+    return {"best_x": np.asarray(states.best_x), "best_f": np.asarray(states.best_f, np.float64),
+            "generations": np.full(len(seeds), done), "pop_size": NP,
+            "wall_s": time.perf_counter() - t0}
+
+
+def race(cfg, fn, args):
+    """design, bipedjax DE / EDE / SHADE, evosax CMA-ES and mutax DE: args.runs runs each in
+    args.race_seconds seconds (all runs of a contender together), programs compiled first."""
+    import peers as outside
+    from bipedjax.study import design as dz
+
+    R, B = args.runs, args.race_seconds
+    out = {}
+    # warm-ups: every contender's programs compiled (and timed) before the clock starts
+    t0 = time.perf_counter()
+    dz.design(cfg, runs=R, budget_s=1e-3, simulate=False)
+    compile_s = {"design": time.perf_counter() - t0}
+    for a in ALGOS:
+        t0 = time.perf_counter()
+        _bipedjax_race(a, fn, [0] * R, 0.0, args.chunk)
+        compile_s[a] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    outside.cma_es(fn, *BOX, seeds=list(range(R)), pop_size=NP, generations=2 * args.chunk,
+                   chunk=args.chunk)  # two chunks: the state out of init and out of a chunk differ in type
+    compile_s["cma_es"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    outside.mutax_de(fn, *BOX, seeds=[0], generations=10)
+    compile_s["mutax_de"] = time.perf_counter() - t0
+    probe = outside.mutax_de(fn, *BOX, seeds=[0], generations=200)
+    per_gen = probe["wall_s"] / 200
+    for j, name in enumerate(["design", *ALGOS, "cma_es", "mutax_de"]):
+        seeds = [50000 + 1000 * j + r for r in range(R)]
+        print(f"[race] {name}: {R} runs in {B:g} s", flush=True)
+        if name == "design":
+            res = dz.design(cfg, runs=R, budget_s=B, seed=seeds[0], simulate=False)
+            r = {"best_x": np.asarray([x["best_weights"] for x in res["runs"]], np.float32),
+                 "best_f": np.asarray([x["best_fitness"] for x in res["runs"]], np.float64),
+                 "generations": np.full(R, res["steps_done"]), "pop_size": res["method"]["starts"],
+                 "wall_s": res["wall_s"], "unit": "Adam steps x starts"}
+        elif name in ALGOS:
+            r = _bipedjax_race(name, fn, seeds, B, args.chunk)
+        elif name == "cma_es":
+            r = outside.cma_es(fn, *BOX, seeds=seeds, pop_size=NP, budget_s=B, chunk=args.chunk)
+        else:
+            r = outside.mutax_de(fn, *BOX, seeds=seeds, budget_s=0.97 * B, per_gen_s=per_gen)
+        r["compile_s"] = compile_s[name]
+        r["evaluations_per_run"] = int(r["pop_size"] * (np.median(r["generations"]) + (name != "design")))
+        r["cards"] = [_card(w, cfg, False) for w in r["best_x"]]
+        i = int(np.argmin(r["best_f"]))
+        r["best_card"] = _card(r["best_x"][i], cfg, args.sim_steps > 0, args.sim_steps)
+        out[name] = r
+        print(f"[race] {name}: median E {np.median(r['best_f']):.5g}, {r['wall_s']:.1f} s", flush=True)
+    return out
+
+
+def _card(w, cfg, simulate, steps=6):
+    from bipedjax.study.walk import walk_card
+
+    c = walk_card(np.asarray(w, np.float32), cfg, simulate="auto" if simulate else False,
+                  steps=max(int(steps), 1))
+    c.pop("samples", None)
+    return c
+
+
+def walkable(card):
+    """design's rule for a gait a servo can play: max joint speed <= 350 deg/s, lift RMSE <= 0.5 cm."""
+    from bipedjax.study.walk import SERVO_SPEED_DEG_S
+
+    sp, lift = card.get("max_joint_speed_deg_s"), card.get("lift_rmse_cm")
+    return sp is not None and lift is not None and sp <= SERVO_SPEED_DEG_S and lift <= 0.5
 
 
 def polish_runs(fn, best_x, args):
@@ -209,6 +398,38 @@ def gain_figure(gains, mode, path):
     fig.savefig(path, dpi=100)
 
 
+def chunk_times(v, runs):
+    """(G+1,) seconds per run at each generation: the measured chunk ends (driver callback,
+    batch time / runs), linear inside a chunk, 0 before the initial population."""
+    g = np.array([0] + [p[0] for p in v["progress"]], np.float64)
+    t = np.array([0.0] + [p[1] for p in v["progress"]]) / runs
+    return np.interp(np.arange(v["history"].shape[1]), g, t)
+
+
+def wall_figure(variants, args, path, title):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.0), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    for i, (name, v) in enumerate(variants.items()):
+        col = {"DE": "tab:blue", "EDE": "tab:red"}.get(name, f"C{i + 2}")
+        t = chunk_times(v, args.runs)
+        h = np.where(np.isfinite(v["history"]) & (v["history"] > 0), v["history"], np.nan)
+        for r in range(h.shape[0]):
+            ax.plot(t, h[r], color=col, lw=0.6, ls="--", alpha=0.5)
+        ax.plot(t, np.nanmean(h, 0), color=col, lw=2.0, label=name)
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time per run (s): measured at every chunk end, batch time / runs")
+    ax.set_ylabel("best E (cm²)")
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
 # ----------------------------------------------------------------------------- the study
 def study(args):
     t_start = time.perf_counter()
@@ -224,13 +445,20 @@ def study(args):
         except Exception as e:  # noqa: BLE001
             print(f"MuJoCo check skipped: {e}")
 
+    import tempfile
+    ck_dir = tempfile.mkdtemp(prefix="bipedjax-study-")
+    fns = {}
     for mode_i, mode in enumerate(args.modes):
         cfg = bj.Config(accel=mode)
-        fn = bj.fitness_fn(cfg)
+        fn = fns[mode] = bj.fitness_fn(cfg)
         m = {"variants": {}}
+        ckpts = {}
         for algo_i, algo in enumerate(args.algos):
             print(f"[{mode}] {algo}: {args.runs} runs x {args.generations} generations", flush=True)
-            r = run_algo(algo, fn, mode_i, algo_i, args)
+            ck = None
+            if mode == "fd" and algo in ("de", "ede") and args.budgets:
+                ck = ckpts[algo] = os.path.join(ck_dir, f"{algo}.npz")
+            r = run_algo(algo, fn, MODES.index(mode), ALGOS.index(algo), args, checkpoint=ck)
             m["variants"][algo] = r
             print(f"[{mode}] {algo}: median E {np.median(r['best_f']):.5g}, "
                   f"{r['batch_s']:.1f} s for the batch", flush=True)
@@ -261,6 +489,22 @@ def study(args):
             v["gain_log10_growth"] = g.log10_max_growth
         out["modes"][mode] = m
         print(f"[{mode}] baselines and gains done", flush=True)
+        if len(ckpts) == 2:
+            m["budgets"] = longer_budgets(fn, m, args, ckpts)
+            b = m["budgets"]
+            ps = []
+            m["budget_tests"] = {}
+            for g in sorted(b):
+                t = shift_stats(b[g]["ede"]["best_f"], b[g]["de"]["best_f"])
+                t["ede_local_generations"] = (None if b[g]["ede"]["global_steps"] is None else
+                                              (g - np.asarray(b[g]["ede"]["global_steps"])).tolist())
+                m["budget_tests"][g] = t
+                ps.append(t["p_two_sided"])
+            for g, q in zip(sorted(b), holm(ps)):
+                m["budget_tests"][g]["p_holm"] = float(q)
+
+    if "fd" in out["modes"] and args.race_seconds > 0:
+        out["race"] = race(bj.Config(accel="fd"), fns["fd"], args)
 
     # cross-evaluation and gain in the other mode, best solution of each variant
     cross = []
@@ -282,43 +526,43 @@ def study(args):
     out["cross"] = cross
     print("cross-evaluation done", flush=True)
 
-    # MuJoCo check
-    sims = []
-    if sim is not None:
-        for mode, m in out["modes"].items():
-            cfg = bj.Config(accel=mode)
-            cands = [(n, v) for n, v in m["variants"].items()]
-            cands.append(("constant gait", {"best_x": m["constant_weights"][None], "best_f": np.array(
-                [m["baselines"]["constant_gait"]["energy"]])}))
-            for name, v in cands:
-                i = int(np.argmin(v["best_f"]))
-                t0 = time.perf_counter()
-                try:
-                    s = sim.simulate(v["best_x"][i], cfg, steps=args.sim_steps)
-                except Exception as e:  # noqa: BLE001 - an exploded rollout cannot be played
-                    sims.append({"variant": name, "mode": mode, "error": f"{type(e).__name__}: {e}"})
-                    continue
-                sm = s.summary()
-                sims.append({"variant": name, "mode": mode, "E": float(v["best_f"][i]), "fell": sm["fell"],
-                             "fall_time": sm["fall_time"], "fall_reason": sm["fall_reason"],
-                             "steps_completed": sm["steps_completed"], "distance": sm["distance"],
-                             "distance_nominal": sm["distance_nominal"],
-                             "cop_rmse_zmp": sm["cop_rmse_zmp_mean"], "cop_rmse_ref": sm["cop_rmse_ref_mean"],
-                             "max_tilt_deg": sm["max_tilt_deg"], "seconds": time.perf_counter() - t0})
-                print(f"sim {mode} {name}: fell={sm['fell']} distance={sm['distance']}", flush=True)
-    out["sim"] = sims
+    # walk cards (with the MuJoCo check) of every distinct best gait
+    cards = []
+    for mode, m in out["modes"].items():
+        cfg = bj.Config(accel=mode)
+        cands = [(n, v["best_x"][int(np.argmin(v["best_f"]))]) for n, v in m["variants"].items()]
+        cands.append(("constant gait", np.asarray(m["constant_weights"], np.float32)))
+        seen = {}
+        for name, w in cands:
+            key = np.asarray(w, np.float32).tobytes()
+            if key in seen:  # a polish that changed nothing: the same gait, not another one
+                cards.append({"variant": name, "mode": mode, "same_as": seen[key]})
+                continue
+            seen[key] = name
+            t0 = time.perf_counter()
+            try:
+                c = _card(w, cfg, sim is not None and args.sim_steps > 0, args.sim_steps)
+            except Exception as e:  # noqa: BLE001 - an exploded rollout cannot be played
+                cards.append({"variant": name, "mode": mode, "error": f"{type(e).__name__}: {e}"})
+                continue
+            cards.append({"variant": name, "mode": mode, "card": c, "seconds": time.perf_counter() - t0})
+            sm = c.get("sim")
+            print(f"walk card {mode} {name}: E {c['E']}, max speed {c['max_joint_speed_deg_s']}"
+                  + (f", fell={sm['fell']}" if sm else ""), flush=True)
+    out["cards"] = cards
 
     # figures
     figs = {}
     for mode, m in out["modes"].items():
         hist = {k.upper(): v["history"] for k, v in m["variants"].items() if "history" in v}
-        walls = {k.upper(): np.full(args.runs, v["wall_per_run_s"]) for k, v in m["variants"].items()
-                 if "history" in v}
-        for x in ("generation", "wall"):
-            name = f"convergence_{mode}_{x}.png"
-            plots.plot_convergence(hist, os.path.join(args.img_dir, name), wall_times=walls, x=x,
-                                   title=f"Best E, {args.runs} runs each, {MODE_TEXT[mode]}")
-            figs[f"{mode}_{x}"] = name
+        name = f"convergence_{mode}_generation.png"
+        plots.plot_convergence(hist, os.path.join(args.img_dir, name), x="generation",
+                               title=f"Best E, {args.runs} runs each, {MODE_TEXT[mode]}")
+        figs[f"{mode}_generation"] = name
+        name = f"convergence_{mode}_wall.png"
+        wall_figure({k.upper(): v for k, v in m["variants"].items() if "history" in v}, args,
+                    os.path.join(args.img_dir, name), f"Best E against measured wall time, {MODE_TEXT[mode]}")
+        figs[f"{mode}_wall"] = name
         gains = {}
         cfg = bj.Config(accel=mode)
         for k, v in m["variants"].items():
@@ -546,7 +790,11 @@ def render(out, args, bench):
                  f"![convergence {mode} wall time](img/{f[mode + '_wall']})")
         L.append("")
         L.append("Thin dashed lines: single runs; bold: the mean over runs (cf. paper Fig. 6). Against "
-                 "wall time, each run's time per run is spread evenly over its generations.")
+                 "wall time: the times the driver's callback measured at the end of every chunk of "
+                 f"{a.chunk} generations (batch time / runs, the initial population included), linear "
+                 "within a chunk; compile excluded (the programs were compiled by a first call).")
+        if m.get("budgets"):
+            L.extend(budget_section(m, a))
         L.append("")
         zname, zbest = f[mode + "_zmp"]
         L.append(f"![zmp {mode}](img/{zname})")
@@ -581,33 +829,10 @@ def render(out, args, bench):
                  f"{sum(r['E']['ad'] > 2 * r['E']['fd'] for r in fd_rows)} of {len(fd_rows)}.")
         L.append("")
 
-    # MuJoCo
-    L.append(f"## MuJoCo check: the best gaits walked for {a.sim_steps} steps")
-    L.append("")
-    if out["sim"]:
-        L.append("`bipedjax.sim.simulate(weights, Config(accel=mode), steps)` (docs/SIM.md): the rollout's "
-                 "ten joint angles played back by position servos on a MuJoCo model of the robot, each "
-                 "step mirrored. CoP RMSE: RMS of |CoP - model ZMP| over the contact samples before a "
-                 "fall, mean over the steps; distance: trunk travel (cm) until the end or the fall; "
-                 "nominal: what the model's footholds would give.")
-        L.append("")
-        rows = []
-        for s in out["sim"]:
-            if "error" in s:
-                rows.append([s["variant"], s["mode"], "-", "not played: " + s["error"], "", "", "", "", ""])
-                continue
-            rows.append([s["variant"], s["mode"], fmt(s["E"]), "yes" if s["fell"] else "no",
-                         fmt(s["fall_time"], 3) if s["fell"] else "-",
-                         f"{s['steps_completed']}/{a.sim_steps}", fmt(s["distance"], 3),
-                         fmt(s["distance_nominal"], 3), fmt(s["cop_rmse_zmp"], 3)])
-        L.append(table(["variant", "mode", "E (cm²)", "fell", "fall time (s)", "steps completed",
-                        "distance (cm)", "nominal distance (cm)", "CoP RMSE vs model ZMP (cm)"], rows))
-        up = [f"{s['variant']} ({s['mode']})" for s in out["sim"] if "error" not in s and not s["fell"]]
-        L.append("")
-        L.append("Stayed up: " + (", ".join(up) if up else "none") + ".")
-    else:
-        L.append("Not run (MuJoCo not installed or `--sim-steps 0`).")
-    L.append("")
+    # walk cards
+    L.extend(walk_section(out, a))
+    if out.get("race"):
+        L.extend(race_section(out["race"], a))
 
     # speed
     L.append("## Speed: bipedjax against SciPy and evosax")
@@ -623,9 +848,17 @@ def render(out, args, bench):
                  f"(scipy+numpy: {ba.get('numpy_repeats')}), peers interleaved; compile excluded.")
         L.append("")
         rows = [[r["peer"], fmt(r["median_s_per_run"], 4), fmt(r["ms_per_generation"], 3),
-                 fmt(r["compile_s"], 3), fmt(r["time_ratio_to_ede"], 3), fmt(r["median_best_f"])]
+                 fmt(r.get("us_per_evaluation"), 3), fmt(r["compile_s"], 3), fmt(r["time_ratio_to_ede"], 3),
+                 fmt(r.get("evaluation_time_ratio_to_ede"), 3), fmt(r["median_best_f"])]
                 for r in bench["fixed"]]
-        L.append(table(["peer", "s / run", "ms / generation", "compile (s)", "time / EDE's", "median best E"], rows))
+        L.append(table(["peer", "s / run", "ms / generation", "µs / evaluation", "compile (s)", "time / EDE's",
+                        "time per evaluation / EDE's", "median best E"], rows))
+        L.append("")
+        L.append("evosax_cma: evosax `CMA_ES`, population 50, step size 5, mean at a uniform point of the box, "
+                 "trials clipped for evaluation with a quadratic penalty outside the box. mutax_de: "
+                 "`mutax.differential_evolution`, rand1bin, mutation 0.38, recombination 0.88, deferred, "
+                 "vectorized, no polish, tol 0; its population is popsize x D, so 76 members, not 50: compare "
+                 "it per evaluation (`benchmarks/peers.py`).")
         L.append("")
         for t in bench.get("targets", []):
             L.append(f"- target: bipedjax EDE at least {t['target']:g} x faster than {t['peer']}: measured "
@@ -656,6 +889,120 @@ def render(out, args, bench):
     return "\n".join(L) + "\n"
 
 
+def _card_row(name, c):
+    sim = c.get("sim")
+    return [name, fmt(c["E"]), fmt(c["zmp_rmse_cm"], 3), fmt(c["min_margin_cm"], 3), fmt(c["margin_gap_cm"], 3),
+            fmt(c["lift_rmse_cm"], 3), fmt(c["max_joint_speed_deg_s"], 4), fmt(c["max_joint_accel_deg_s2"], 3),
+            "yes" if walkable(c) else "no",
+            "-" if sim is None else ("yes" if sim["fell"] else "no"),
+            "-" if sim is None else f"{sim['steps_completed']}/{sim['steps']}",
+            "-" if sim is None or sim["distance_ratio"] is None else fmt(sim["distance_ratio"], 3)]
+
+
+CARD_HEADER = ["gait", "E (cm²)", "ZMP RMSE (cm)", "min margin (cm)", "margin gap (cm)", "lift RMSE (cm)",
+               "max joint speed (deg/s)", "max joint accel (deg/s²)", "walkable", "MuJoCo: fell",
+               "steps completed", "distance / nominal"]
+
+
+def walk_section(out, a):
+    L = ["## Walk cards of the best gaits", ""]
+    L.append("`bipedjax.study.walk.walk_card(weights, Config(accel=mode))` of the best run of every "
+             "variant and of the best constant gait, in the mode it was trained in. A +adam best that is "
+             "bit-equal to its parent's is the same gait and is listed once. Walkable: design's rule, max "
+             "joint speed <= 350 deg/s (a hobby servo) and foot-lift RMSE <= 0.5 cm. Margin: signed distance "
+             "of the ZMP to the support foot's edge (negative: outside); gap: the most it is below the "
+             "reference's own margin. MuJoCo: `bipedjax.sim.simulate` of "
+             f"{a.sim_steps} steps (docs/SIM.md), position servos playing the joint angles open loop.")
+    L.append("")
+    for mode in out["modes"]:
+        rows = []
+        for c in out.get("cards", []):
+            if c["mode"] != mode:
+                continue
+            if "same_as" in c:
+                rows.append([c["variant"], f"same gait as {c['same_as']}"] + [""] * (len(CARD_HEADER) - 2))
+            elif "error" in c:
+                rows.append([c["variant"], "not played: " + c["error"]] + [""] * (len(CARD_HEADER) - 2))
+            else:
+                rows.append(_card_row(c["variant"], c["card"]))
+        L.append(f"### {MODE_TEXT[mode]}")
+        L.append("")
+        L.append(table(CARD_HEADER, rows))
+        L.append("")
+    return L
+
+
+RACE_TEXT = {
+    "design": "bipedjax design (multi-start Adam on E + walk penalties, feedback weights held at 0)",
+    "de": "bipedjax DE", "ede": "bipedjax EDE", "shade": "bipedjax SHADE",
+    "cma_es": "evosax CMA_ES (NP 50, step size 5, clipped + quadratic penalty)",
+    "mutax_de": "mutax differential_evolution (rand1bin, NP 76 = popsize 1 x D)",
+}
+
+
+def race_section(rc, a):
+    L = [f"## Equal wall clock: design against the optimizers, fd, {a.runs} runs in {a.race_seconds:g} s", ""]
+    L.append(f"Every contender gets the same {a.race_seconds:g} s of wall time for all its {a.runs} runs "
+             "together, after its programs were compiled (compile times apart below). bipedjax DE / EDE / "
+             "SHADE: the runs batched, chunks of "
+             f"{a.chunk} generations until the budget is spent; evosax CMA-ES: the runs vmapped, likewise; "
+             "mutax: one run after another, each with the generations its measured speed fits into "
+             "budget / runs (it has no callback); design: `bipedjax.study.design.design(config, runs, "
+             "budget_s)` (its best-constant-gait start is inside its budget; it checks the budget after every "
+             "chunk of Adam steps). Seeds: contender j (in the order below), run r: `50000 + 1000 j + r`. "
+             "E is the paper's E (eq. 11) in fd for every contender; design optimises E + P (walk "
+             "penalties), the others E alone. Walkable: design's rule (joint speed <= 350 deg/s, lift "
+             "RMSE <= 0.5 cm) on each run's best gait.")
+    L.append("")
+    rows = []
+    for n, r in rc.items():
+        f = r["best_f"]
+        spd = [c["max_joint_speed_deg_s"] for c in r["cards"]]
+        spd = [x for x in spd if x is not None]
+        rows.append([RACE_TEXT.get(n, n), fmt(r["wall_s"], 3), fmt(r["compile_s"], 3),
+                     f"{int(np.median(r['generations']))}" + (" steps x " + str(r["pop_size"]) + " starts"
+                                                              if n == "design" else f" x NP {r['pop_size']}"),
+                     fmt(np.median(f)), fmt(np.min(f)), fmt(np.max(f)),
+                     f"{sum(walkable(c) for c in r['cards'])}/{len(r['cards'])}",
+                     fmt(np.median(spd), 4) if spd else "-"])
+    L.append(table(["contender", "wall s (all runs)", "compile (s)", "generations / run", "median E", "best E",
+                    "worst E", "walkable runs", "median max joint speed (deg/s)"], rows))
+    L.append("")
+    L.append("Walk card of each contender's best run (lowest paper E):")
+    L.append("")
+    L.append(table(CARD_HEADER, [_card_row(n, r["best_card"]) for n, r in rc.items()]))
+    L.append("")
+    return L
+
+
+def budget_section(m, a):
+    L = [f"### DE against EDE at {', '.join(str(g) for g in sorted(m['budget_tests']))} generations, fd", ""]
+    L.append(f"The {a.runs} runs of each algorithm above (NP {NP}), continued from their checkpoints (the "
+             "driver continues a checkpoint bit for bit as one uninterrupted run, so each budget's runs are "
+             "the same runs, longer). EDE − DE: the difference of the medians (negative: EDE lower) with a "
+             "percentile bootstrap 95% interval (`scipy.stats.bootstrap`, 10,000 resamples, each sample "
+             "resampled on its own); Hodges-Lehmann shift: the median of all 100 pairwise differences; "
+             "A12 (EDE lower) = P(an EDE run ends lower than a DE run) + P(tie)/2 (Vargha-Delaney; 0.5: no "
+             "tendency); p: `scipy.stats.mannwhitneyu`, two-sided, and Holm-corrected over the budgets "
+             "(the budgets are the same runs, so the tests are dependent; Holm holds under any dependence). "
+             "Local search: generations EDE ran in best/x mode (delta <= 1e-4), from `State.global_steps`.")
+    L.append("")
+    rows = []
+    for g, t in sorted(m["budget_tests"].items()):
+        b = m["budgets"][g]
+        loc = t.get("ede_local_generations")
+        rows.append([str(g), fmt(t["median_b"]), fmt(t["median_a"]), fmt(t["median_diff"]),
+                     f"[{fmt(t['ci95'][0])}, {fmt(t['ci95'][1])}]", fmt(t["hodges_lehmann"]),
+                     f"{t['a12_a_lower']:.2f}", fmt_p(t["p_two_sided"]), fmt_p(t["p_holm"]),
+                     "-" if not loc else f"{fmt(np.median(loc))} (min {int(np.min(loc))}, max {int(np.max(loc))})",
+                     fmt(b["de"]["batch_s"] / a.runs, 3), fmt(b["ede"]["batch_s"] / a.runs, 3)])
+    L.append(table(["generations", "median DE", "median EDE", "EDE − DE (medians)", "95% bootstrap",
+                    "Hodges-Lehmann", "A12 (EDE lower)", "p", "p (Holm)", "EDE local generations, median",
+                    "DE s / run", "EDE s / run"], rows))
+    L.append("")
+    return L
+
+
 def summary_lines(out, a, bench):
     """The measured headlines, generated from the same numbers as the tables."""
     S = ["## Summary (measured)", ""]
@@ -674,12 +1021,14 @@ def summary_lines(out, a, bench):
         n_beat = sum(np.median(V[n]["best_f"]) < cg for n in V)
         S.append(f"  Best constant gait (no network) E = {fmt(cg)}; variants whose median beats it: "
                  f"{n_beat} of {len(V)}. Paper Table 5 weights here: E = {fmt(m['baselines']['paper_table5'])}.")
-        rad = np.concatenate([V[n]["gain_max_radius"] for n in V])
-        nrm = np.concatenate([V[n]["gain_max_norm"] for n in V])
-        amp = np.concatenate([V[n]["gain_log10_amp"] for n in V])
-        ab = np.concatenate([V[n]["gain_above_one"] for n in V])
-        gr = np.concatenate([V[n]["gain_log10_growth"] for n in V])
-        S.append(f"  Loop gain of the {rad.size} solutions: max_k ρ < 1 in {int(np.sum(rad < 1))}, "
+        keep = distinct(np.concatenate([V[n]["best_x"] for n in V]))  # a polish that changed nothing
+        rad = np.concatenate([V[n]["gain_max_radius"] for n in V])[keep]
+        nrm = np.concatenate([V[n]["gain_max_norm"] for n in V])[keep]
+        amp = np.concatenate([V[n]["gain_log10_amp"] for n in V])[keep]
+        ab = np.concatenate([V[n]["gain_above_one"] for n in V])[keep]
+        gr = np.concatenate([V[n]["gain_log10_growth"] for n in V])[keep]
+        S.append(f"  Loop gain of the {rad.size} distinct solutions (of {sum(V[n]['best_x'].shape[0] for n in V)} "
+                 f"runs; a polish that changed nothing is not another solution): max_k ρ < 1 in {int(np.sum(rad < 1))}, "
                  f"max_k ‖J‖ < 1 in {int(np.sum(nrm < 1))}; median number of samples with ‖J_k‖ > 1: "
                  f"{fmt(np.median(ab))} of {bj.Config().n_samples - 1}; chained over the step the one-step "
                  f"maps shrink a perturbation of zmp(0) in {int(np.sum(amp < 0))}; the worst window "
@@ -689,10 +1038,29 @@ def summary_lines(out, a, bench):
         blow = sum(r["E"]["fd"] > 2 * r["E"]["ad"] for r in ad_rows)
         S.append(f"- Cross-evaluation: {blow} of {len(ad_rows)} best ad gaits have more than twice their "
                  "E when executed (fd).")
-    sims = [x for x in out["sim"] if "error" not in x]
-    if sims:
-        up = sum(not x["fell"] for x in sims)
-        S.append(f"- MuJoCo ({a.sim_steps} steps): {up} of {len(sims)} gaits played stay up.")
+    for mode, m in out["modes"].items():
+        for g, t in sorted(m.get("budget_tests", {}).items()):
+            loc = t.get("ede_local_generations")
+            S.append(f"- EDE − DE, {mode}, {g} generations: median difference {fmt(t['median_diff'])} cm² "
+                     f"(95% bootstrap [{fmt(t['ci95'][0])}, {fmt(t['ci95'][1])}]), Hodges-Lehmann "
+                     f"{fmt(t['hodges_lehmann'])}, A12 (EDE lower) {t['a12_a_lower']:.2f}, Mann-Whitney "
+                     f"p = {fmt_p(t['p_two_sided'])} (Holm over the {len(m['budget_tests'])} budgets: "
+                     f"{fmt_p(t['p_holm'])})" + (f"; EDE in local (best/x) search for a median "
+                                                 f"{fmt(np.median(loc))} of {g} generations" if loc else "") + ".")
+    played = [c for c in out.get("cards", []) if "card" in c and c["card"].get("sim")]
+    if played:
+        up = sum(not c["card"]["sim"]["fell"] for c in played)
+        S.append(f"- MuJoCo ({a.sim_steps} steps): {up} of {len(played)} distinct best gaits stay up "
+                 f"({', '.join(c['variant'] + ' ' + c['mode'] for c in played if not c['card']['sim']['fell']) or 'none'}); "
+                 f"walkable by design's rule (max joint speed <= 350 deg/s, lift RMSE <= 0.5 cm): "
+                 f"{sum(walkable(c['card']) for c in out['cards'] if 'card' in c)} of "
+                 f"{sum('card' in c for c in out['cards'])}.")
+    if out.get("race"):
+        rc = out["race"]
+        S.append(f"- Equal wall clock, fd, {a.runs} runs in {a.race_seconds:g} s per contender: median paper E "
+                 + ", ".join(f"{n} {fmt(np.median(r['best_f']))}" for n, r in rc.items())
+                 + "; walkable runs: " + ", ".join(f"{n} {sum(walkable(c) for c in r['cards'])}/{len(r['cards'])}"
+                                                   for n, r in rc.items()) + ".")
     if bench:
         for t in bench.get("targets", []):
             S.append(f"- Speed target, EDE >= {t['target']:g} x faster than {t['peer']}: "
@@ -716,6 +1084,10 @@ def main(argv=None):
     ap.add_argument("--const-grid", type=int, default=7)
     ap.add_argument("--const-generations", type=int, default=150)
     ap.add_argument("--sim-steps", type=int, default=6, help="MuJoCo steps (0: skip the check)")
+    ap.add_argument("--budgets", type=int, nargs="*", default=[10000, 40000],
+                    help="fd: DE and EDE continued to these generation counts (none: skip)")
+    ap.add_argument("--race-seconds", type=float, default=60.0,
+                    help="fd: equal wall clock for design, DE, EDE, SHADE, CMA-ES, mutax (0: skip)")
     ap.add_argument("--devices", type=int, default=None,
                     help="shard the runs axis over N devices (passed to optimizers.run)")
     ap.add_argument("--quick", action="store_true",
@@ -736,12 +1108,13 @@ def main(argv=None):
     if args.quick:
         args.runs, args.generations, args.chunk, args.polish_steps = 3, 60, 20, 20
         args.sim_steps, args.const_grid, args.const_generations = 2, 3, 20
+        args.budgets, args.race_seconds = [120], 4.0
     root = "results/study-quick" if args.quick else None
     args.doc = args.doc or (f"{root}/RESULTS.md" if root else "docs/RESULTS.md")
     args.img_dir = args.img_dir or (f"{root}/img" if root else "docs/img")
     args.json = args.json or (f"{root}/study.json" if root else "results/study/study.json")
-    if args.generations % args.chunk:
-        ap.error("--generations must be a multiple of --chunk")
+    if args.generations % args.chunk or any(g % args.chunk for g in args.budgets):
+        ap.error("--generations and --budgets must be multiples of --chunk")
     args.argv = argv_list
     _devices_kw(args.devices)
 
@@ -750,7 +1123,7 @@ def main(argv=None):
             out = pickle.load(fh)
         for k in ("runs", "generations", "chunk", "modes", "algos", "polish_steps", "polish_lr",
                   "polish_max_grad_norm", "const_grid", "const_generations", "sim_steps", "devices",
-                  "cache_dir", "argv"):
+                  "cache_dir", "argv", "budgets", "race_seconds"):
             setattr(args, k, out["args"][k])
     else:
         out = study(args)

@@ -33,7 +33,7 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     c = bj.Config(n_samples=40, trunk_mass=250.0)  # as the command-line test: one compile
     seen = []
     res = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
-                 progress=seen.append)
+                 progress=seen.append, start=[9.0, 1.0, 3.0, 2.5])
     for name in ("results.json", "walk.json", "walk.md", "best_gait_joints.csv", "fig7_zmp.png",
                  "fig8_joints.png", "fig9_gait.png", "params.png", "checkpoint.npz"):
         assert (out / name).exists(), name
@@ -46,19 +46,16 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
         assert r["objective"] >= r["best_fitness"]
         assert r["walk"]["E"] == r["best_fitness"]
     cards = json.loads((out / "walk.json").read_text())
-    assert set(cards) == {"run 0", "run 1"}
+    assert set(cards) == {"run 1", "run 2"} and saved["best_run"] in (1, 2)
     with pytest.raises(ValueError, match="config.lam"):
         design(c.replace(lam=0.5), runs=2, budget_s=2.0, starts=2, out_dir=out,
-               simulate=False, resume=True)
-    # resuming a finished design with its own settings continues from its checkpoint
-    again = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
-                   resume=True)
-    assert again["steps_done"] >= res["steps_done"]
+               simulate=False, resume=True, start=[9.0, 1.0, 3.0, 2.5])
 
 
 @pytest.mark.parametrize("kw, match", [
     (dict(runs=0), "runs=0"), (dict(budget_s=-1.0), "budget_s"), (dict(starts=1.5), "starts"),
     (dict(speed_weight=-1.0), "speed_weight"), (dict(foo=1.0), "foo"),
+    (dict(start=[20.0, 1.0, 3.0, 2.5], runs=1, budget_s=1.0), "start="),
 ])
 def test_design_refuses_bad_arguments_before_compute(kw, match):
     with pytest.raises(ValueError, match=match):

@@ -271,6 +271,10 @@ def study(ede3, tmp_path_factory):
     return out
 
 
+#: What `bipedjax train` leaves in its folder (walk cards of every run's best gait included).
+TRAIN_FILES = ["checkpoint.npz", "results.json", "walk.json", "walk.md"]
+
+
 def copy_of(src, dst, names):
     dst.mkdir()
     for name in names:
@@ -281,7 +285,10 @@ def copy_of(src, dst, names):
 # --------------------------------------------------------------------------- results.json
 def test_results_schema_and_public_fitness(ede3):
     out, res = ede3
-    assert sorted(os.listdir(out)) == ["checkpoint.npz", "results.json"], "lock or temp left"
+    assert sorted(os.listdir(out)) == TRAIN_FILES, "lock or temp left"
+    cards = json.loads((out / "walk.json").read_text())
+    assert [cards[f"run {i + 1}"]["E"] for i in range(len(res["runs"]))] == \
+        [r["best_fitness"] for r in res["runs"]], "a walk card per run, of its best gait"
     for key in ("algo", "config", "optimizer", "fingerprint", "runs", "summary", "machine"):
         assert key in res, key
     assert res["algo"] == "ede"
@@ -455,7 +462,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(background, ede3):
     resumed = bio.read_json(out / "results.json")
     assert resumed["timing"]["resumed"] is True
     assert numbers(resumed) == numbers(ede3[1]), "resumed run differs from the uninterrupted one"
-    assert sorted(os.listdir(out)) == ["checkpoint.npz", "results.json"], "leftovers not removed"
+    assert sorted(os.listdir(out)) == TRAIN_FILES, "leftovers not removed"
     # resuming a finished run redoes only the deterministic tail
     assert run_cli("train", "--algo", "ede", *SIZE, "--out", out, "--resume") == 0
     assert numbers(bio.read_json(out / "results.json")) == numbers(ede3[1])
@@ -540,7 +547,7 @@ def test_one_writer_per_folder_and_stale_locks(ede3, tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"took over the lock of process {holder.pid}" in err, err
     assert "removed 3 leftover(s)" in err, err
-    assert sorted(os.listdir(out)) == ["checkpoint.npz", "results.json"]
+    assert sorted(os.listdir(out)) == TRAIN_FILES
     assert numbers(bio.read_json(out / "results.json")) == numbers(ede3[1])
 
 
@@ -634,6 +641,10 @@ def test_reproduce_writes_every_file(study, ede3):
                    "332.134", "390.073", "342.037", "18479.6"):
         assert number in t4, number
     assert "reconstruction" in t4
+    for part in ("| Median (cm^2) |", "| best constant gait (no network) |", "Mann-Whitney", "Walk card"):
+        assert part in t4, part
+    t = summary["algos"]["EDE"]["timing"]
+    assert t["compile_s"] >= 0 and t["stepping_s_per_run"] > 0, t
     assert len((study / "table3.md").read_text().splitlines()) > R + 4
 
 

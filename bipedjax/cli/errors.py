@@ -39,6 +39,9 @@ PARAM_FLAGS = {
     "out": "--out",
     "resume": "--resume",
     "steps": "--steps",
+    "coordinator": "--coordinator",
+    "num_processes": "--num-processes",
+    "process_id": "--process-id",
 }
 #: Flag -> the argparse dest holding what was typed.
 _DEST = {"--F": "F", "--CR": "CR", "--f-range": "f_range", "--cr-range": "cr_range"}

@@ -1,4 +1,5 @@
-"""The ``bipedjax`` command line: ``train``, ``evaluate``, ``reproduce``, ``design``, ``simulate``.
+"""The ``bipedjax`` command line: ``train``, ``evaluate``, ``reproduce``, ``sweep``, ``design``,
+``simulate``.
 
 Every argument is checked before any compute; a bad one ends the program with status 2 and
 one line on stderr naming it, e.g. ``bipedjax train: error: --pop-size 4: must be >= 6
@@ -12,6 +13,12 @@ The command line only parses and prints: the work is done by :mod:`bipedjax.runn
 :mod:`bipedjax.sim`. Nothing in the library imports this package. It turns on JAX's
 persistent compilation cache (:func:`bipedjax.xla_setup.configure_cache`; set
 ``BIPEDJAX_CACHE_DIR`` to move it, ``BIPEDJAX_CACHE_DIR=0`` to turn it off).
+
+``train``, ``reproduce`` and ``sweep`` run in several processes with ``--coordinator HOST:PORT
+--num-processes P --process-id I`` (or inside a SLURM job step: ``srun`` sets the variables
+:data:`bipedjax.optimizers.distributed.SLURM_VARS`): ``jax.distributed`` is initialized before
+anything else touches JAX, process 0 runs the command and writes every file, the others lend
+it their devices (docs/SCALING.md).
 """
 
 from __future__ import annotations
@@ -32,10 +39,12 @@ import bipedjax as bj
 from bipedjax.cli.errors import ArgError, from_value_error, os_error_message
 from bipedjax.cli.progress import ProgressBar
 from bipedjax.model import Config
+from bipedjax.optimizers import distributed
 from bipedjax.runner import files
 from bipedjax.runner.config_file import load_config
 from bipedjax.runner.train import ALGO_NAMES, make_spec, train
 from bipedjax.study import reproduce as rp
+from bipedjax.study import walk
 from bipedjax.xla_setup import configure_cache, configure_cpu
 
 __all__ = ["main", "build_parser"]
@@ -109,6 +118,18 @@ def _add_run_args(p: argparse.ArgumentParser, out_default: str | None) -> None:
                         "(checked), except --generations, which may grow; finished trainings "
                         "are not rerun")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    _add_process_args(p)
+
+
+def _add_process_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("several processes (docs/SCALING.md; default: SLURM's variables "
+                             "inside srun, else one process)")
+    g.add_argument("--coordinator", default=None, metavar="HOST:PORT",
+                   help="address of process 0's coordinator (all processes give the same)")
+    g.add_argument("--num-processes", type=int, default=None, metavar="P",
+                   help="number of processes")
+    g.add_argument("--process-id", type=int, default=None, metavar="I",
+                   help="this process's index in [0, P-1]; 0 writes the files")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -148,6 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output folder (results/evaluate)")
     e.add_argument("--no-figures", action="store_true", help="only print E (and write "
                                                              "DIR/evaluate.json)")
+    e.add_argument("--no-sim", action="store_true",
+                   help="no MuJoCo playback in the walk card (walk.json, walk.md)")
 
     r = sub.add_parser("reproduce", help="the paper's study: DE vs EDE, Tables 3-4, Figs. 6-9",
                        description="DE vs EDE, R runs each (paper §4.1): tables 3-4, figures "
@@ -159,6 +182,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_optimizer_args(r, study=True)
     r.add_argument("--seed", type=int, default=0, help="run r uses seed + r, both algos (0)")
     _add_run_args(r, out_default="results/reproduce")
+
+    w = sub.add_parser("sweep", help="a grid of algorithms x parameters x config values x seeds",
+                       description="Train every setting of a grid (bipedjax.study.sweep: "
+                                   "algo, F, CR, f_range, cr_range, threshold, pop_size, lam, "
+                                   "h_ref, accel, n_samples, runs, seed, generations, "
+                                   "polish_steps) and write DIR/sweep.csv, DIR/sweep.md (median, "
+                                   "best, worst, IQR of E and the best gait's walk card per "
+                                   "setting), DIR/sweep.json and DIR/runs/<setting>/results.json.")
+    w.add_argument("--grid", required=True, metavar="FILE", help="the grid, .toml or .json")
+    _add_run_args(w, out_default=None)
 
     d = sub.add_parser("design", help="the best walkable gait for a robot in a time budget",
                        description="Search the best gait the project can find for a robot "
@@ -273,6 +306,8 @@ def _train(args) -> int:
     out = files.check_out_dir(args.out)
     bar = ProgressBar(args.algo.upper(), quiet=args.quiet)
     res = train(spec, out, resume=args.resume, progress=bar, log=bar.message)
+    with files.locked(out, log=bar.message):
+        walk.write_walk(walk.run_cards(res["runs"], spec.config, simulate=False), out)
     s = res["summary"]
     print(f"{args.algo}: {spec.runs} run(s) x {spec.generations} generations, NP = "
           f"{spec.pop_size}: best E {_f(s['best'])} (run {s['best_run'] + 1}), worst "
@@ -300,6 +335,9 @@ def _evaluate(args) -> int:
                 from bipedjax import plots  # matplotlib
 
                 names += sorted(plots.save_all(bj.rollout(w, config), config, stage))
+                card = walk.walk_card(w, config, simulate=False if args.no_sim else "auto")
+                walk.write_walk({"weights": card}, stage)
+                names += ["walk.json", "walk.md"]
             files.atomic_write_json(os.path.join(stage, "evaluate.json"), {
                 "format": "bipedjax.evaluate/1",
                 "weights": {k: v for k, v in info.items() if k != "config"}, "E": e, "E1": e1,
@@ -325,6 +363,27 @@ def _reproduce(args) -> int:
         print(f"{label}: best {_f(s['best'])}, worst {_f(s['worst'])}, mean {_f(s['mean'])} cm^2, "
               f"{s['wall_s_per_run']:.2f} s per run")
     print(f"wrote {out}: {' '.join(summary['files'])}")
+    return 0
+
+
+def _sweep(args) -> int:
+    from bipedjax.study import sweep as sw
+
+    try:
+        grid = sw.load_grid(args.grid)
+        settings = sw.plan(grid, source=args.grid, chunk=args.chunk, devices=args.devices)
+    except ValueError as e:
+        err = from_value_error(e, args, allowed={"chunk", "devices"})
+        if err is not None:
+            raise err from None
+        raise ArgError("--grid", None, str(e)) from None
+    out = files.check_out_dir(args.out)
+    say = _say(args.quiet)
+    say(f"sweep: {len(settings)} setting(s), {sw.programs(settings)} compiled program(s)")
+    res = sw.sweep(settings, out, resume=args.resume,
+                   progress=lambda label: ProgressBar(label, quiet=args.quiet), log=say)
+    print(f"sweep: {res['settings']} setting(s) in {res['wall_s']:.1f} s; wrote "
+          f"{os.path.join(out, 'sweep.md')} and sweep.csv")
     return 0
 
 
@@ -358,11 +417,11 @@ def _design(args) -> int:
     res = design(config, runs=args.runs, budget_s=args.budget_s, seed=args.seed,
                  starts=args.starts, out_dir=out, resume=args.resume,
                  simulate=False if args.no_sim else "auto", progress=progress, log=say, **terms)
-    best = res["runs"][res["best_run"]]
+    best = res["runs"][res["best_run"] - 1]
     e = [r["best_fitness"] for r in res["runs"]]
     wk = best["walk"]
     print(f"design: {args.runs} run(s), {res['steps_done']} steps in {res['wall_s']:.0f} s: paper E "
-          f"best {_f(min(e))} (run {res['best_run'] + 1}), median {_f(float(np.median(e)))} cm^2; "
+          f"best {_f(min(e))} (run {res['best_run']}), median {_f(float(np.median(e)))} cm^2; "
           f"best gait: max joint speed {_f(wk['max_joint_speed_deg_s'])} deg/s, lift RMSE "
           f"{_f(wk['lift_rmse_cm'])} cm; wrote {out}")
     return 0
@@ -399,7 +458,9 @@ class _Environment(Exception):
 
 
 _COMMANDS = {"train": _train, "evaluate": _evaluate, "reproduce": _reproduce,
-             "design": _design, "simulate": _simulate}
+             "sweep": _sweep, "design": _design, "simulate": _simulate}
+#: Commands that run in several processes (--coordinator ...).
+_MULTIPROCESS = ("train", "reproduce", "sweep")
 
 
 # --------------------------------------------------------------------------- main
@@ -429,14 +490,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             with contextlib.suppress(AttributeError, ValueError):  # a write past ulimit -f:
                 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG, not a core dump
         # one device per core only where runs are sharded; the scheduler flag everywhere
-        configure_cpu(None if args.command in ("train", "reproduce") else 1)
+        configure_cpu(None if args.command in _MULTIPROCESS else 1)
         configure_cache()
         return _run(args, sub)
     except KeyboardInterrupt:
         if standalone:
             with contextlib.suppress(Exception):
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
-        resumable = prog.endswith(("train", "reproduce", "design"))
+        resumable = prog.endswith(("train", "reproduce", "sweep", "design"))
         hint = "; rerun with --resume to continue" if resumable else ""
         print(f"{prog}: interrupted{hint}", file=sys.stderr, flush=True)
         if standalone:
@@ -444,16 +505,58 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def _join(args) -> bool:
+    """Join the processes the flags (or SLURM) name, before JAX starts; whether several run."""
+    flags = {"coordinator": "--coordinator", "num_processes": "--num-processes",
+             "process_id": "--process-id"}
+    values = {k: getattr(args, k, None) for k in flags}
+    given = [k for k, v in values.items() if v is not None]
+    if given and len(given) < len(flags):
+        missing = [flags[k] for k in flags if k not in given]
+        raise ArgError(flags[given[0]], values[given[0]],
+                       f"needs {' and '.join(missing)} too")
+    try:
+        cluster = distributed.resolve(**values)
+    except ValueError as e:
+        name, _, reason = str(e).partition(": ")
+        k = name.partition("=")[0]
+        raise ArgError(flags.get(k, k), values.get(k), reason) from None
+    try:
+        return distributed.initialize(cluster)
+    except RuntimeError as e:
+        raise _Environment(str(e)) from None
+
+
 def _run(args, sub) -> int:
+    """The command, in this process or, with --coordinator (or SLURM), in several."""
+    if args.command not in _MULTIPROCESS:
+        return _guarded(args, sub, _COMMANDS[args.command])
+    joined = []
+
+    def command(a) -> int:
+        joined.append(_join(a))
+        if not joined[0]:
+            return _COMMANDS[a.command](a)
+        if not distributed.is_main():  # lend the devices to process 0's driver calls
+            return distributed.serve()
+        with distributed.lead() as set_status:
+            status = _guarded(a, sub, _COMMANDS[a.command])
+            set_status(status)
+            return status
+
+    return _guarded(args, sub, command)
+
+
+def _guarded(args, sub, command) -> int:
     def fail(status: int, text: str) -> int:
         lines = text.strip().splitlines() or ["?"]
         line = lines[0] + (" (...)" if len(lines) > 1 else "")
         print(f"{sub.prog}: error: {line}", file=sys.stderr, flush=True)
         return status
 
-    resumable = args.command in ("train", "reproduce", "design")
+    resumable = args.command in ("train", "reproduce", "sweep", "design")
     try:
-        return _COMMANDS[args.command](args)
+        return command(args)
     except ArgError as e:
         return fail(2, str(e))
     except files.WeightsError as e:

@@ -11,6 +11,7 @@ checkpoint is intact); :func:`remove_stale_temporaries` deletes such leftovers.
 from __future__ import annotations
 
 import glob
+import io
 import json
 import os
 import tempfile
@@ -70,24 +71,29 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[str]:
     return removed
 
 
-def load_meta(path: str | os.PathLike) -> dict:
-    """The metadata dict stored in the checkpoint at ``path``."""
-    with np.load(os.fspath(path), allow_pickle=False) as z:
+def _source(path):
+    """A file name, or the bytes of a checkpoint file (another process read it)."""
+    return io.BytesIO(path) if isinstance(path, (bytes, bytearray)) else os.fspath(path)
+
+
+def load_meta(path: str | os.PathLike | bytes) -> dict:
+    """The metadata dict stored in the checkpoint at ``path`` (or in these file bytes)."""
+    with np.load(_source(path), allow_pickle=False) as z:
         return json.loads(str(z["__meta__"]))
 
 
-def load(path: str | os.PathLike, like: Any) -> Any:
+def load(path: str | os.PathLike | bytes, like: Any) -> Any:
     """Read the pytree saved at ``path``, with the structure, shapes and dtypes of ``like``.
 
     Args:
-      path: checkpoint file.
+      path: checkpoint file (or its bytes).
       like: a pytree (arrays or ``jax.ShapeDtypeStruct``) the saved one must match.
 
     Returns:
       The saved pytree as numpy arrays.
     """
     leaves, treedef = jax.tree.flatten(like)
-    with np.load(os.fspath(path), allow_pickle=False) as z:
+    with np.load(_source(path), allow_pickle=False) as z:
         meta = json.loads(str(z["__meta__"]))
         if meta.get("treedef") != str(treedef) or meta.get("n_leaves") != len(leaves):
             raise ValueError(f"checkpoint {path}: state structure differs from this run's")

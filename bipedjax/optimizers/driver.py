@@ -39,6 +39,14 @@ no communication. When R is not a multiple of the device count the batch is padd
 of the last run (same seed, so the same work); the copies' results are dropped and never reach
 a checkpoint, so checkpoints do not depend on the device count and a run may resume on another
 number of devices. Results are bit-identical to one device whenever ``fn`` is batch-invariant.
+
+Processes: after ``jax.distributed.initialize`` (:mod:`bipedjax.optimizers.distributed`) the
+mesh spans every process's devices (``devices`` of each, in process order), host arrays are
+placed with ``make_array_from_callback`` (each process its own shards) and read back with
+``process_allgather``; every process calls :func:`run` with the same arguments (or process 0
+forwards its calls, :func:`~bipedjax.optimizers.distributed.lead`). Process 0 alone writes and
+reads the checkpoint (on resume it broadcasts the file) and its callback alone decides a stop,
+so the other processes need no files. Results are bit-identical to one process.
 """
 
 from __future__ import annotations
@@ -57,7 +65,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import checkpoint as ckpt
-from . import de, ede, shade
+from . import de, distributed, ede, shade
 from .base import Algorithm, as_objective, evaluate, lhs_population, uniform_population
 from .validate import (check_box, check_init, check_int, check_pop_size, check_tol,
                        check_x0, params_to_dict, resolve_params)
@@ -318,7 +326,8 @@ def _check_seeds(seeds) -> list[int]:
 def make_mesh(devices: int | None = None) -> Mesh | None:
     """The 1-D mesh ``("runs",)`` over the first ``devices`` local devices (None: all).
 
-    Returns None for a single device (the plain programs are used).
+    With several processes (``jax.distributed``), the first ``devices`` of every process's
+    devices, in process order. Returns None for a single device (the plain programs are used).
 
     Raises:
       ValueError: ``devices`` is not an integer in [1, number of local devices].
@@ -330,6 +339,12 @@ def make_mesh(devices: int | None = None) -> Mesh | None:
             f"devices must be an integer in [1, {len(avail)}] (the local "
             f"{avail[0].platform} devices), got {n}"
         )
+    if jax.process_count() > 1:
+        by_process: dict[int, list] = {}
+        for d in sorted(jax.devices(), key=lambda d: (d.process_index, d.id)):
+            by_process.setdefault(d.process_index, []).append(d)
+        return Mesh(np.array([d for p in sorted(by_process) for d in by_process[p][:n]]),
+                    ("runs",))
     return None if n == 1 else Mesh(np.array(avail[:n]), ("runs",))
 
 
@@ -376,9 +391,11 @@ def _json(v):
     return json.loads(json.dumps(v))
 
 
-def _resume(path, meta: dict, generations: int, like):
-    """Load the checkpoint at ``path`` after checking it belongs to this run; (tree, done)."""
-    saved = ckpt.load_meta(path)
+def _resume(path, meta: dict, generations: int, like, name=None):
+    """Load the checkpoint at ``path`` (or its bytes, ``name`` the file) after checking it
+    belongs to this run; (tree, done)."""
+    source, path = path, (path if name is None else name)
+    saved = ckpt.load_meta(source)
     for k, v in meta.items():
         old, v = saved.get(k), _json(v)
         if old != v:
@@ -393,7 +410,7 @@ def _resume(path, meta: dict, generations: int, like):
                          f"generations, this run asks for generations={generations}")
     r = len(meta["seeds"])
     hist = jax.ShapeDtypeStruct((r, done + 1), jnp.float32)
-    tree = ckpt.load(path, (*like, hist, hist))
+    tree = ckpt.load(source, (*like, hist, hist))
     _check_loaded(path, tree[0], np.asarray(meta["lower"], np.float32),
                   np.asarray(meta["upper"], np.float32))
     return tree, done
@@ -470,6 +487,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
         does not belong to this run.
       TypeError: ``fn`` cannot be traced by JAX.
     """
+    distributed.forward(run, dict(locals(), callback=None))  # process 0 leading: the others too
     algo = get_algorithm(algo_name)
     lo, hi = check_box(lower, upper)
     pop_size = check_pop_size(algo, pop_size)
@@ -493,6 +511,9 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
         raise ValueError("callback must be callable or None")
     fn = as_objective(fn)
     mesh = make_mesh(devices)
+    procs = jax.process_count() > 1
+    main = jax.process_index() == 0
+    host = distributed.gather if procs else jax.device_get
     meta = dict(format=3, algo=algo.name, pop_size=pop_size, dim=int(lo.shape[0]), seeds=seeds,
                 params=params_to_dict(params), lower=lo.tolist(), upper=hi.tolist(),
                 init=mode if population is None else _digest(population),
@@ -514,8 +535,16 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
         abstract = lambda tree: tree  # noqa: E731
     else:
         runs_sharding = NamedSharding(mesh, _RUNS)
-        place = functools.partial(jax.device_put, device=runs_sharding)
-        t_fn, t_lo, t_hi, t_params = jax.device_put(traced, NamedSharding(mesh, _REP))
+        if procs:  # each process places its own shards of the same host arrays
+            place = lambda a: jax.make_array_from_callback(  # noqa: E731
+                np.shape(a), runs_sharding, lambda i: np.asarray(a)[i])
+            rep = NamedSharding(mesh, _REP)
+            t_fn, t_lo, t_hi, t_params = jax.tree.map(
+                lambda a: jax.make_array_from_callback(np.shape(a), rep, lambda i: np.asarray(a)),
+                traced)
+        else:
+            place = functools.partial(jax.device_put, device=runs_sharding)
+            t_fn, t_lo, t_hi, t_params = jax.device_put(traced, NamedSharding(mesh, _REP))
         chunk_program = functools.partial(_run_chunk_sharded, algo)
         init_program = functools.partial(_init_sharded, algo, t_fn)
         statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
@@ -531,14 +560,26 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     start = lambda k: init_program(  # noqa: E731
         k, t_lo, t_hi, t_params, t_pop, t_x0, **init_statics)
 
-    if checkpoint is not None:
+    saving = checkpoint is not None and main  # process 0 keeps the checkpoint for all
+    if saving:
         ckpt.remove_stale_temporaries(checkpoint)
+    source = checkpoint if resume and checkpoint is not None and os.path.exists(checkpoint) \
+        else None
+    if procs:  # process 0's checkpoint, whatever the others' folders hold
+        if main:
+            blob = b""
+            if source is not None:
+                with open(source, "rb") as fh:
+                    blob = fh.read()
+            distributed.share_bytes(blob)
+        else:
+            source = distributed.share_bytes() or None
     try:
-        if resume and checkpoint is not None and os.path.exists(checkpoint):
+        if source is not None:
             like = jax.tree.map(lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype),
                                 jax.eval_shape(start, keys))
-            (states, loop_keys, best_h, mean_h), done = _resume(checkpoint, meta, generations,
-                                                                like)
+            (states, loop_keys, best_h, mean_h), done = _resume(source, meta, generations,
+                                                                like, name=checkpoint)
             states, loop_keys = jax.tree.map(place, _pad_runs((states, loop_keys), n_pad))
         else:
             # compile the chunk program on another thread while init compiles and runs
@@ -553,38 +594,42 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                     t_fn, *like, t_params, t_ctl(n_gen), **statics))
             states, loop_keys = start(keys)
             done = 0
-            first = jax.device_get(states.fitness)[:n_runs]
-            best_h = np.asarray(jax.device_get(states.best_f))[:n_runs, None]
+            first, best0 = host((states.fitness, states.best_f))
+            first = np.asarray(first)[:n_runs]
+            best_h = np.asarray(best0)[:n_runs, None]
             mean_h = np.mean(first, axis=1, dtype=np.float32)[:, None]
             if compiling is not None:
                 compiling.join()
 
         stopped = False
-        all_converged = lambda s: stopping and bool(np.all(jax.device_get(  # noqa: E731
+        all_converged = lambda s: stopping and bool(np.all(host(  # noqa: E731
             converged(s.fitness, np.float32(tol), np.float32(atol)))))
         while done < generations and not all_converged(states):
             n = min(n_gen, generations - done)
             t0 = time.perf_counter()
             states, loop_keys, h = step(states, loop_keys, n)
-            h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, :n], jax.device_get(h))
+            h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, :n], host(h))
             dt = time.perf_counter() - t0
             best_h = np.concatenate([best_h, h.best_f], axis=1)
             mean_h = np.concatenate([mean_h, h.mean_f], axis=1)
             done += n
-            if checkpoint is not None:
-                host = jax.tree.map(lambda a: np.asarray(a)[:n_runs],
-                                    jax.device_get((states, loop_keys)))
-                ckpt.save(checkpoint, (*host, best_h, mean_h),
-                          dict(meta, done=done, generations=generations))
-            if callback is not None and callback(Progress(
-                    done, generations, h.best_f[:, -1], h.mean_f[:, -1],
-                    n * pop_size * n_runs / max(dt, 1e-12), time.perf_counter() - t_start)):
+            if checkpoint is not None and (saving or procs):  # a gather: every process
+                now = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host((states, loop_keys)))
+                if saving:
+                    ckpt.save(checkpoint, (*now, best_h, mean_h),
+                              dict(meta, done=done, generations=generations))
+            stop = callback is not None and bool(callback(Progress(
+                done, generations, h.best_f[:, -1], h.mean_f[:, -1],
+                n * pop_size * n_runs / max(dt, 1e-12), time.perf_counter() - t_start)))
+            if procs:  # process 0's callback decides for all
+                stop = bool(distributed.share_json(stop if main else None))
+            if stop:
                 stopped = True
                 break
     except _TRACE_ERRORS as err:
         raise _traced_fn_error(err) from err
 
-    states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], jax.device_get(states))
+    states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host(states))
     if stopped:
         message = f"stopped by callback after {done} generations"
     elif stopping and done < generations or np.any(states.generation < done):

@@ -107,7 +107,7 @@ def _steps(w, state, lr, mask, config, n_steps_like):
 
 
 def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0, seed: int = 0,
-           starts: int = 8, chunk: int = 50, init_scale: float = 1.0,
+           starts: int = 8, chunk: int = 50, init_scale: float = 1.0, start=None,
            out_dir: str | os.PathLike | None = None, resume: bool = False, simulate: bool | str = "auto",
            progress: Callable[[dict], Any] | None = None,
            log: Callable[[str], Any] | None = None, **terms: float) -> dict[str, Any]:
@@ -121,6 +121,8 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
       starts: starts per run.
       chunk: Adam steps per compiled call (the budget is checked between chunks).
       init_scale: multiplies the spread of the starts' hidden weights.
+      start: (4,) gait (S, H, h, n) the starts are centred on; None: the best constant gait
+        of ``config`` (:func:`bipedjax.study.analysis.best_constant_gait`) with H = h_ref.
       out_dir: where results.json, walk.json/.md, best_gait_joints.csv, figures and the
         checkpoint go (locked while written); None: nothing is written.
       resume: continue from ``out_dir``'s checkpoint (same fingerprint) with the budget left.
@@ -144,11 +146,11 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
     cfg = design_config(config, **terms)  # validates the terms
     paper = config.replace(objective="paper")
     if out_dir is None:
-        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, None, resume,
-                       simulate, progress, log)
+        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, None,
+                       resume, simulate, progress, log)
     with files.locked(out_dir, log=log) as out:
-        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, out, resume,
-                       simulate, progress, log)
+        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, out,
+                       resume, simulate, progress, log)
 
 
 def _fingerprint(cfg: Config, runs: int, budget_s: float, seed: int, starts: int,
@@ -159,8 +161,8 @@ def _fingerprint(cfg: Config, runs: int, budget_s: float, seed: int, starts: int
                            "budget_s": float(budget_s), "lr": list(LR), **versions()})
 
 
-def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, out, resume, simulate,
-            progress, log):
+def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, out, resume,
+            simulate, progress, log):
     say = log or (lambda s: None)
     t0 = time.perf_counter()
     fp = _fingerprint(cfg, runs, budget_s, seed, starts, init_scale)
@@ -181,15 +183,22 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, out, re
         p0 = np.asarray(meta["p0"])
         say(f"design: resuming at step {steps}, {spent:.0f} s of {budget_s:.0f} s spent")
     else:
-        const = best_constant_gait(paper)
-        p0 = np.array(const.p, np.float64)
-        p0[1] = np.clip(paper.h_ref, paper.lo[1], paper.hi[1])
+        if start is None:
+            const = best_constant_gait(paper)
+            p0 = np.array(const.p, np.float64)
+            p0[1] = np.clip(paper.h_ref, paper.lo[1], paper.hi[1])
+            near = f"the best constant gait p = {np.round(p0, 3).tolist()} (its E {const.energy:.1f} cm^2)"
+        else:
+            p0 = np.asarray(start, np.float64)
+            if p0.shape != (4,) or not np.all((p0 > paper.lo) & (p0 < paper.hi)):
+                raise ValueError(f"start={start!r}: must be 4 numbers (S, H, h, n) strictly inside "
+                                 f"lo = {list(paper.lo)}, hi = {list(paper.hi)}")
+            near = f"p = {p0.tolist()}"
         keys = [jax.random.PRNGKey(s) for s in range(seed, seed + runs)]
         w = jnp.concatenate([initial_weights(k, starts, cfg, p0, init_scale) for k in keys])
         state = _adam().init(w)
         steps, spent = 0, 0.0
-        say(f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near the best "
-            f"constant gait p = {np.round(p0, 3).tolist()} (its E {const.energy:.1f} cm^2); compiling")
+        say(f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near {near}; compiling")
     blank = jnp.zeros((chunk, 0))
     limit = budget_s - spent
     first = True
@@ -226,9 +235,9 @@ def _finish(w, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, si
         i = int(np.argmin(score))
         best.append(w[sl][i])
         card = walk.walk_card(w[sl][i], paper, simulate=simulate)
-        cards[f"run {r}"] = card
+        cards[f"run {r + 1}"] = card
         out_runs.append({
-            "run": r, "seed": fp["seeds"][r], "start": i, "feasible_starts": int(ok.sum()),
+            "run": r + 1, "seed": fp["seeds"][r], "start": i, "feasible_starts": int(ok.sum()),
             "best_fitness": float(pap[r * starts + i, 0]), "E1": float(pap[r * starts + i, 1]),
             "E2": float(pap[r * starts + i, 2]), "objective": float(obj[r * starts + i, 0]),
             "best_weights": w[sl][i].tolist(),
@@ -247,7 +256,7 @@ def _finish(w, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, si
         "evaluations_per_start": steps,
         "E_meaning": {"best_fitness": "the paper's E (eq. 11), cm^2",
                       "objective": "E + P, the design objective, cm^2"},
-        "runs": out_runs, "best_run": int(order[0]),
+        "runs": out_runs, "best_run": int(order[0]) + 1,
         "machine": machine_info(),
     })
     if out is not None:

@@ -9,8 +9,13 @@ comparison), and writes into ``out``:
   checkpoints ``checkpoint_de.npz``, ``checkpoint_ede.npz``;
 * ``table3.md`` / ``table3.csv``: E of every run and the average (paper Table 3, whose
   numbers stand beside ours in the .md);
-* ``table4.md``: best, worst, mean, sample variance (ddof = 1, which is what reproduces the
-  paper's own Table 4 from its Table 3) and wall time per run, with the paper's values;
+* ``table4.md``: best, worst, mean, median, sample variance (ddof = 1, which is what
+  reproduces the paper's own Table 4 from its Table 3) and wall time per run, with the
+  paper's values; the time split into compile (first chunk minus one chunk of stepping,
+  measured through the progress callback) and stepping per run; the best constant gait
+  (:func:`bipedjax.study.analysis.best_constant_gait`, no network) as a row; the DE-vs-EDE
+  Mann-Whitney p (scipy, where installed); and the walk card
+  (:func:`bipedjax.study.walk.walk_card`, no MuJoCo) of each algorithm's best gait;
 * ``fig6_convergence.png`` (every run dashed, the mean bold; DE blue, EDE red),
   ``fig7_zmp.png``, ``fig8_joints.png``, ``fig9_gait.png``, ``gait.gif``,
   ``best_gait_joints.csv`` (t and the ten angles in degrees) and ``params.png`` for the best
@@ -44,6 +49,8 @@ from bipedjax.model import Config
 from bipedjax.runner import files
 from bipedjax.runner.machine import machine_info
 from bipedjax.runner.train import TrainSpec, check_resume, make_spec, summarize, train
+from bipedjax.study import walk
+from bipedjax.study.analysis import best_constant_gait, mann_whitney_u
 
 __all__ = ["ALGOS", "PAPER_TABLE3", "PAPER_TABLE4", "FILES", "reproduce", "reproduce_specs"]
 
@@ -134,31 +141,127 @@ def _table3(results: dict[str, dict]) -> tuple[str, str]:
     return "\n".join(lines), buf.getvalue()
 
 
-def _table4(results: dict[str, dict], machine: dict) -> str:
-    head = "| Algorithm | Best (cm^2) | Worst (cm^2) | Mean (cm^2) | Variance (cm^2) | Time for 1 run (s) |"
-    lines = ["# Table 4: comparison of E over the runs", "", head, "|---|---:|---:|---:|---:|---:|"]
+class _ChunkTimes:
+    """A progress callback that records (generation, elapsed_s) after every chunk and passes
+    the Progress on to ``bar`` (its return value too: True stops the run)."""
+
+    def __init__(self, bar):
+        self.bar, self.marks = bar, []
+
+    def __call__(self, p):
+        self.marks.append((int(p.generation), float(p.elapsed_s)))
+        return self.bar(p) if self.bar is not None else None
+
+    def close(self):
+        if self.bar is not None and hasattr(self.bar, "close"):
+            self.bar.close()
+
+
+def _timing(marks: list[tuple[int, float]], runs: int, start_generation: int = 0) -> dict:
+    """Compile and stepping apart, from the chunk ends: the first chunk holds the compile
+    (and the initial population), the later chunks are stepping alone, so stepping per
+    generation = (t_last - t_first) / (g_last - g_first) and compile = t_first - that rate x
+    the first chunk's generations. None where there is one chunk only."""
+    if len(marks) < 2:
+        return {"compile_s": None, "stepping_s_per_run": None, "first_chunk_s": (
+            marks[0][1] if marks else None)}
+    (g1, t1), (g2, t2) = marks[0], marks[-1]
+    rate = (t2 - t1) / (g2 - g1)  # s per generation, whole batch
+    total_gens = g2 - start_generation
+    return {"compile_s": max(t1 - rate * (g1 - start_generation), 0.0),
+            "stepping_s_per_run": rate * total_gens / runs, "first_chunk_s": t1}
+
+
+def _table4(results: dict[str, dict], machine: dict, extras: dict | None = None) -> str:
+    extras = extras or {}
+    timing = extras.get("timing", {})
+    head = ("| Algorithm | Best (cm^2) | Worst (cm^2) | Mean (cm^2) | Median (cm^2) | "
+            "Variance (cm^2) | Time for 1 run (s) | Compile, once per batch (s) | "
+            "Stepping, per run (s) |")
+    lines = ["# Table 4: comparison of E over the runs", "", head,
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for _, label in ALGOS:
         s = summarize([r["best_fitness"] for r in results[label]["runs"]])
         s["wall_s_per_run"] = results[label]["summary"]["wall_s_per_run"]
         n = len(results[label]["runs"])
+        med = float(np.median([files.as_float(r["best_fitness"]) for r in results[label]["runs"]]))
+        t = timing.get(label, {})
         lines.append(f"| {label} (bipedjax, {n} runs) | {_num(s['best'])} | {_num(s['worst'])} | "
-                     f"{_num(s['mean'])} | {_sci(s['variance'])} | {_num(s['wall_s_per_run'], '{:.2f}')} |")
+                     f"{_num(s['mean'])} | {_num(med)} | {_sci(s['variance'])} | "
+                     f"{_num(s['wall_s_per_run'], '{:.2f}')} | {_num(t.get('compile_s'), '{:.2f}')} | "
+                     f"{_num(t.get('stepping_s_per_run'), '{:.3f}')} |")
         p = PAPER_TABLE4[label]
         lines.append(f"| {label} (paper) | {_num(p['best'])} | {_num(p['worst'])} | "
-                     f"{_num(p['mean'])} | {_sci(p['variance'])} | {p['wall_s_per_run']:.1f} |")
-    lines += [
-        "",
-        RECONSTRUCTION_NOTE,
-        "",
+                     f"{_num(p['mean'])} | {_num(float(np.median(PAPER_TABLE3[label])))} | "
+                     f"{_sci(p['variance'])} | {p['wall_s_per_run']:.1f} | - | - |")
+    cg = extras.get("constant_gait")
+    if cg is not None:
+        lines.append(f"| best constant gait (no network) | {_num(cg['E'])} | - | - | - | - | "
+                     f"{_num(cg['seconds'], '{:.2f}')} | - | - |")
+    lines += ["", RECONSTRUCTION_NOTE, ""]
+    rt = extras.get("rank_test")
+    if rt is not None:
+        lines.append(
+            "Median and mean side by side: a mean can be carried by one run. DE vs EDE, "
+            "Mann-Whitney U (scipy.stats.mannwhitneyu, two-sided, "
+            + (f"{rt['method']}): U(DE) = {rt['u']:.1f}, p = {rt['p']:.4g}; "
+               f"{'significant' if rt['p'] < 0.05 else 'not significant'} at 0.05 with {rt['n']} runs each."
+               if rt.get("p") is not None else f"not run: {rt['error']}).")
+            + " Run r of DE and of EDE share a seed (same initial population).")
+        lines.append("")
+    if cg is not None:
+        lines.append(
+            "Best constant gait: p(k) = (S, H, h, n) = (" + ", ".join(f"{v:.3f}" for v in cg["p"])
+            + ") cm at every sample (V = 0, W = 0), the best of a 7^4 grid and a 150-generation DE "
+            "in this objective (`bipedjax.study.analysis.best_constant_gait`): what the network "
+            "has to beat.")
+        lines.append("")
+    lines.append(
         "Variance: the sample variance (ddof = 1) of the runs' E, the convention that gives the "
         "paper's Table 4 from its Table 3. Time for 1 run: bipedjax runs all runs of an "
         "algorithm as one batched, compiled program, so this is the wall time of the batch "
         "(compilation included) divided by the number of runs, on "
         f"{machine.get('device')} ({machine.get('cpus')} CPU cores, jax {machine.get('jax')}); "
-        "the paper's is MATLAB 2020b on 2x Intel Xeon Silver 4216, one run at a time.",
-        "",
-    ]
+        "the paper's is MATLAB 2020b on 2x Intel Xeon Silver 4216, one run at a time. Compile: "
+        "the first chunk's time less one chunk of stepping, for the whole batch (it does not "
+        "shrink with more runs); stepping per run: the later chunks' rate over all generations, "
+        "divided by the runs (measured through the progress callback; '-' for a reused result "
+        "or a single chunk).")
+    lines.append("")
+    cards = extras.get("walk")
+    if cards:
+        lines += ["## Walk card of each algorithm's best gait", "", walk.walk_markdown(cards),
+                  "MuJoCo is not run here (`bipedjax simulate` or `bipedjax design` do); "
+                  "docs/RESULTS.md has the study's walk cards with it.", ""]
     return "\n".join(lines)
+
+
+def _extras(results: dict[str, dict], cfg: Config, timing: dict) -> dict:
+    """Table 4's additions: the constant gait, the rank test, the walk cards."""
+    t0 = time.perf_counter()
+    cg = best_constant_gait(cfg)
+    constant = {"E": cg.energy, "p": np.asarray(cg.p).tolist(), "evaluations": cg.evaluations,
+                "seconds": time.perf_counter() - t0}
+    e = {label: [files.as_float(r["best_fitness"]) for r in results[label]["runs"]]
+         for _, label in ALGOS}
+    try:
+        mw = mann_whitney_u(e["DE"], e["EDE"])
+        rank = {"test": "mann-whitney-u", "u": mw.statistic, "p": mw.pvalue, "method": mw.method,
+                "n": len(e["DE"])}
+    except ImportError as err:
+        rank = {"test": "mann-whitney-u", "p": None, "error": str(err).split(":")[0]}
+    cards = {}
+    for _, label in ALGOS:
+        runs = results[label]["runs"]
+        i = int(np.argmin(e[label]))
+        w = files.check_weights(runs[i]["best_weights"], cfg.dim, "best_weights")
+        c = walk.walk_card(w, cfg, simulate=False)
+        c.pop("samples", None)
+        cards[f"{label} best (run {i + 1})"] = c
+    c = walk.walk_card(cg.weights, cfg, simulate=False)
+    c.pop("samples", None)
+    cards["best constant gait"] = c
+    return {"constant_gait": constant, "rank_test": rank, "walk": cards, "timing": timing}
 
 
 def _history(res: dict) -> np.ndarray:
@@ -207,6 +310,7 @@ def _reproduce(specs: dict[str, TrainSpec], out: str, *, resume: bool,
     t0 = time.perf_counter()
     results: dict[str, dict] = {}
     reused: dict[str, bool] = {}
+    timing: dict[str, dict] = {}
     spec = specs["de"]
     runs, generations, pop_size = spec.runs, spec.generations, spec.pop_size
     if resume:  # check both algorithms' files before anything is written
@@ -222,11 +326,16 @@ def _reproduce(specs: dict[str, TrainSpec], out: str, *, resume: bool,
                 say(f"{label}: {path} is complete, not rerun")
                 results[label], reused[label] = saved, True
                 continue
-        bar = progress(label) if progress is not None else None
+        bar = _ChunkTimes(progress(label) if progress is not None else None)
+        start = 0
+        if resume and os.path.exists(os.path.join(out, f"checkpoint_{key}.npz")):
+            start = None  # continued: the first chunk's generation is not known here
         results[label] = files.jsonable(train(spec, out, resume=resume, progress=bar, log=say,
                                               results_name=f"results_{key}.json",
                                               checkpoint_name=f"checkpoint_{key}.npz"))
         reused[label] = False
+        timing[label] = (_timing(bar.marks, spec.runs) if start == 0 else
+                         {"compile_s": None, "stepping_s_per_run": None, "first_chunk_s": None})
 
     from bipedjax import plots  # matplotlib: imported when the figures are drawn
 
@@ -238,6 +347,7 @@ def _reproduce(specs: dict[str, TrainSpec], out: str, *, resume: bool,
     w = files.check_weights(best_run["best_weights"], cfg.dim, "best_weights")
     machine = machine_info()
     t3_md, t3_csv = _table3(results)
+    extras = _extras(results, cfg, timing)
     say("writing tables and figures")
     with files.staged_outputs(out) as stage:
         with open(os.path.join(stage, "table3.md"), "w", encoding="utf-8") as fh:
@@ -245,7 +355,7 @@ def _reproduce(specs: dict[str, TrainSpec], out: str, *, resume: bool,
         with open(os.path.join(stage, "table3.csv"), "w", encoding="utf-8") as fh:
             fh.write(t3_csv)
         with open(os.path.join(stage, "table4.md"), "w", encoding="utf-8") as fh:
-            fh.write(_table4(results, machine))
+            fh.write(_table4(results, machine, extras))
         plots.plot_convergence({label: _history(results[label]) for _, label in ALGOS},
                                os.path.join(stage, "fig6_convergence.png"),
                                title=f"Convergence of E, {runs} runs each (cf. paper Fig. 6)")
@@ -264,11 +374,18 @@ def _reproduce(specs: dict[str, TrainSpec], out: str, *, resume: bool,
                 "per_run": [r["best_fitness"] for r in results[label]["runs"]],
                 "summary": results[label]["summary"],
                 "params": results[label]["optimizer"]["params"],
+                "median": float(np.median([files.as_float(r["best_fitness"])
+                                           for r in results[label]["runs"]])),
+                "timing": timing.get(label, {"compile_s": None, "stepping_s_per_run": None,
+                                             "first_chunk_s": None}),
                 "paper": {"per_run": list(PAPER_TABLE3[label]), **PAPER_TABLE4[label]},
             } for key, label in ALGOS},
             "best": {"algo": best_label, "run": best_i + 1, "index": best_i,
                      "seed": best_run["seed"],
                      "E": best_run["best_fitness"], "E1": best_run["E1"], "E2": best_run["E2"]},
+            "constant_gait": extras["constant_gait"],
+            "rank_test": extras["rank_test"],
+            "walk": extras["walk"],
             "files": list(FILES),
             "note": RECONSTRUCTION_NOTE,
             "wall_s": time.perf_counter() - t0,

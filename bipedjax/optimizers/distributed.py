@@ -1,0 +1,265 @@
+"""Several processes, one batch of runs: ``jax.distributed`` and a global ``("runs",)`` mesh.
+
+JAX's multi-controller runtime joins P processes (one per node, or several on one host) into
+one set of devices: ``jax.devices()`` lists every process's devices, ``jax.local_devices()``
+this process's. The driver (:func:`bipedjax.optimizers.run`) then spreads the runs axis over
+the global mesh exactly as it spreads it over one process's devices, so results are
+bit-identical to one process whenever the objective is batch-invariant.
+
+Two ways to use it:
+
+* SPMD, the library's way: every process calls :func:`~bipedjax.optimizers.run` with the same
+  arguments. Process 0 alone reads and writes the checkpoint (a resume sends its contents to
+  the others) and its callback alone decides a stop; every process gets the whole Result.
+* lead / serve, the command line's way: process 0 runs the command (train, reproduce, sweep:
+  the files, the polish, the tables) inside :func:`lead`, and every driver call it makes is
+  forwarded to the other processes, which sit in :func:`serve` and lend their devices to it.
+  Only process 0 touches the output folder, so the folders of the others (on other nodes,
+  or the same shared one) need nothing: a relaunch of all processes with ``resume`` continues
+  from process 0's checkpoint, whichever process was killed.
+
+Messages between processes (forwarded calls, stop decisions, sizes) go through the
+coordination service's key-value store; bulk data (a checkpoint) is broadcast over the
+collectives (gloo on CPU).
+
+:func:`initialize` must run before anything touches the JAX backend.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import json
+import os
+import pickle
+import sys
+from typing import Any, Callable, Iterator, Mapping
+
+import numpy as np
+
+__all__ = ["Cluster", "cluster_from_env", "gloo_available", "initialize", "is_main", "lead",
+           "leading", "multiprocess", "process_count", "process_index", "resolve", "serve",
+           "share_bytes", "share_json"]
+
+#: The variables JAX's ``SlurmCluster`` reads (all must be set; srun sets them in a job step).
+SLURM_VARS = ("SLURM_JOB_ID", "SLURM_STEP_NODELIST", "SLURM_NTASKS", "SLURM_PROCID",
+              "SLURM_LOCALID")
+_PREFIX = "bipedjax/msg/"
+_seq = itertools.count()  # message numbers: every process sends/receives in the same order
+_leading = False
+
+
+class Cluster(dict):
+    """Arguments of ``jax.distributed.initialize`` (empty: JAX detects SLURM by itself)."""
+
+
+def gloo_available() -> bool:
+    """Whether the installed jaxlib has the gloo CPU collectives (needed on CPU)."""
+    try:
+        from jax._src.lib import _jax
+    except ImportError:  # older jaxlib
+        try:
+            from jax._src.lib import xla_client
+            _jax = xla_client._xla
+        except ImportError:
+            return False
+    return hasattr(_jax, "make_gloo_tcp_collectives")
+
+
+def cluster_from_env(environ: Mapping[str, str] | None = None) -> Cluster | None:
+    """A :class:`Cluster` where SLURM started several tasks (``SLURM_NTASKS`` > 1), else None.
+
+    Only inside a job step (``srun``), where all of :data:`SLURM_VARS` are set: a plain
+    ``sbatch`` script's shell is one process and stays one.
+    """
+    env = os.environ if environ is None else environ
+    if all(v in env for v in SLURM_VARS) and env["SLURM_NTASKS"].isdigit() \
+            and int(env["SLURM_NTASKS"]) > 1:
+        return Cluster()
+    return None
+
+
+def resolve(coordinator: str | None, num_processes: int | None, process_id: int | None,
+            environ: Mapping[str, str] | None = None) -> Cluster | None:
+    """The cluster to join from explicit settings, else from SLURM's variables; None: one process.
+
+    Raises:
+      ValueError: ``"<name>=<value>: <reason>"`` (a setting missing or out of range).
+    """
+    given = {"coordinator": coordinator, "num_processes": num_processes,
+             "process_id": process_id}
+    if all(v is None for v in given.values()):
+        return cluster_from_env(environ)
+    missing = [k for k, v in given.items() if v is None]
+    if missing:
+        k = missing[0]
+        raise ValueError(f"{k}=None: coordinator, num_processes and process_id go together "
+                         f"(missing: {', '.join(missing)})")
+    host, _, port = str(coordinator).rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"coordinator={coordinator!r}: must be HOST:PORT with a port in "
+                         "[1, 65535]")
+    for k in ("num_processes", "process_id"):
+        v = given[k]
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise ValueError(f"{k}={v!r}: must be an integer")
+    if num_processes < 1:
+        raise ValueError(f"num_processes={num_processes}: must be >= 1")
+    if not 0 <= process_id < num_processes:
+        raise ValueError(f"process_id={process_id}: must lie in [0, {num_processes - 1}] "
+                         f"(num_processes = {num_processes})")
+    if num_processes == 1:
+        return None
+    return Cluster(coordinator_address=str(coordinator), num_processes=int(num_processes),
+                   process_id=int(process_id))
+
+
+def initialize(cluster: Cluster | None, *, timeout_s: int = 300) -> bool:
+    """Join ``cluster`` (None: stay one process); returns whether several processes run.
+
+    Turns on gloo for the CPU collectives (ignored by GPU backends), then calls
+    ``jax.distributed.initialize``. Must run before anything touches the JAX backend.
+
+    Raises:
+      RuntimeError: the jaxlib has no gloo (CPU clusters need it).
+    """
+    if cluster is None:
+        return False
+    import jax
+
+    if not gloo_available():
+        raise RuntimeError("this jaxlib has no gloo CPU collectives; multi-process runs need "
+                           "a jaxlib built with them (pip install -U jaxlib)")
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    jax.distributed.initialize(**cluster, initialization_timeout=timeout_s)
+    return jax.process_count() > 1
+
+
+def process_count() -> int:
+    """``jax.process_count()`` (starts the backend)."""
+    import jax
+
+    return jax.process_count()
+
+
+def process_index() -> int:
+    """``jax.process_index()`` (starts the backend)."""
+    import jax
+
+    return jax.process_index()
+
+
+def multiprocess() -> bool:
+    """Whether this program is one of several JAX processes (starts the backend)."""
+    return process_count() > 1
+
+
+def is_main() -> bool:
+    """Whether this process writes the files (process 0, or the only one)."""
+    return not multiprocess() or process_index() == 0
+
+
+def _client():
+    from jax._src import distributed
+
+    return distributed.global_state.client
+
+
+def _post(value: bytes) -> None:
+    _client().key_value_set_bytes(f"{_PREFIX}{next(_seq)}", value)
+
+
+def _wait(poll_ms: int = 60_000) -> bytes:
+    key = f"{_PREFIX}{next(_seq)}"
+    while True:
+        try:
+            return _client().blocking_key_value_get_bytes(key, poll_ms)
+        except Exception as err:  # noqa: BLE001 - a timeout: wait on; anything else: raise
+            if "DEADLINE" not in str(err).upper():
+                raise
+
+
+def share_json(value: Any = None) -> Any:
+    """Process 0's JSON-able ``value``, on every process (one process: ``value``)."""
+    if not multiprocess():
+        return value
+    if process_index() == 0:
+        _post(json.dumps(value).encode())
+        return value
+    return json.loads(_wait().decode())
+
+
+def share_bytes(data: bytes | None = None) -> bytes:
+    """Process 0's ``data`` on every process, broadcast over the collectives (bulk data)."""
+    if not multiprocess():
+        return data or b""
+    from jax.experimental import multihost_utils
+
+    main = process_index() == 0
+    n = share_json(len(data or b"") if main else None)
+    if n == 0:
+        return b""
+    buf = np.frombuffer(data, np.uint8) if main else np.zeros(n, np.uint8)
+    return np.asarray(multihost_utils.broadcast_one_to_all(buf)).tobytes()  # uint8 sums: exact
+
+
+def gather(tree):
+    """Every process's shards of global arrays, as whole host (NumPy) arrays."""
+    import jax
+
+    if not multiprocess():
+        return jax.device_get(tree)
+    from jax.experimental import multihost_utils
+
+    return multihost_utils.process_allgather(tree, tiled=True)
+
+
+# --- lead / serve -----------------------------------------------------------------------------
+def leading() -> bool:
+    """Whether this is process 0 inside :func:`lead` (driver calls are forwarded)."""
+    return _leading
+
+
+def forward(func: Callable, kwargs: dict) -> None:
+    """Process 0 inside :func:`lead`: have every other process call ``func(**kwargs)`` too."""
+    if _leading:
+        _post(pickle.dumps(("call", func, kwargs)))
+
+
+@contextlib.contextmanager
+def lead() -> Iterator[Callable[[int], None]]:
+    """Process 0 runs a command; the others :func:`serve` its driver calls until it ends.
+
+    Yields a function to record the exit status the other processes return with (default 1
+    when the block raises, else 0); it is sent to them when the block ends.
+    """
+    global _leading
+    status = [0]
+    _leading = multiprocess() and process_index() == 0
+    try:
+        yield lambda s: status.__setitem__(0, int(s))
+    except BaseException:
+        status[0] = status[0] or 1
+        raise
+    finally:
+        if _leading:
+            _leading = False
+            _post(pickle.dumps(("stop", status[0], None)))
+
+
+def serve(log: Callable[[str], Any] | None = None) -> int:
+    """A process other than 0: run process 0's forwarded calls until it stops; its status.
+
+    A call that raises here is reported to ``log`` and the next one awaited (process 0 meets
+    the same error, since every process computes from the same data).
+    """
+    say = log or (lambda s: print(s, file=sys.stderr, flush=True))
+    while True:
+        kind, func, kwargs = pickle.loads(_wait())
+        if kind == "stop":
+            return func
+        try:
+            func(**kwargs)
+        except Exception as err:  # noqa: BLE001 - process 0 reports it
+            text = str(err).splitlines()[0][:300] if str(err) else ""
+            say(f"process {process_index()}: {type(err).__name__}: {text}")

@@ -1,0 +1,225 @@
+"""Several JAX processes on loopback: the same numbers as one process, and kill -9 + resume.
+
+Each multi-process check starts 2 local CPU processes (gloo collectives, a free port on
+127.0.0.1, a timeout, both processes' output captured and shown on failure) and compares
+with the same work done in this (one-process, one-device) test process, bit for bit:
+
+* ``bipedjax sweep`` over a tiny grid (the biped at N = 8): the same sweep.csv, sweep.md and
+  per-setting results (each setting is a ``bipedjax train``);
+* the driver, run SPMD by both processes with a cheap objective: killed with SIGKILL mid-run
+  (process 1, then process 0), relaunched with resume, it ends where one process ends.
+
+Skipped where the installed jaxlib has no gloo.
+"""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from bipedjax import optimizers as opt
+from bipedjax.cli import main
+from bipedjax.optimizers import checkpoint as ckpt
+from bipedjax.optimizers import distributed as dist
+from bipedjax.study import sweep as sw
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+needs_gloo = pytest.mark.skipif(not dist.gloo_available(),
+                                reason="the installed jaxlib has no gloo CPU collectives")
+
+GRID = """
+algo = "de"
+F = [0.5, 0.7]
+CR = 0.88
+pop_size = 6
+n_samples = 8
+runs = 3
+generations = 2
+"""
+
+
+def _port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _env() -> dict:
+    env = dict(os.environ, BIPEDJAX_CPU_DEVICES="1", JAX_PLATFORMS="cpu")
+    # one device per process (an in-process main() may have added a device count here)
+    env["XLA_FLAGS"] = " ".join(f for f in env.get("XLA_FLAGS", "").split()
+                                if not f.startswith("--xla_force_host_platform_device_count"))
+    env["PYTHONPATH"] = os.pathsep.join([HERE, env.get("PYTHONPATH", "")]).strip(os.pathsep)
+    return env
+
+
+def _start(argvs: list[list[str]], logs: list[str]) -> list[subprocess.Popen]:
+    procs = []
+    for argv, log in zip(argvs, logs):
+        with open(log, "wb") as fh:
+            procs.append(subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, env=_env()))
+    return procs
+
+
+def _output(logs: list[str]) -> str:
+    text = []
+    for i, log in enumerate(logs):
+        with open(log, errors="replace") as fh:
+            lines = [ln for ln in fh.read().splitlines() if not ln.startswith(("I0", "W0"))]
+        text.append(f"--- process {i}:\n" + "\n".join(lines[-30:]))
+    return "\n".join(text)
+
+
+def _wait(procs, logs, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    try:
+        for p in procs:
+            p.wait(timeout=max(1.0, deadline - time.monotonic()))
+    except subprocess.TimeoutExpired:
+        for p in procs:
+            p.kill()
+        pytest.fail(f"processes timed out after {timeout_s} s\n{_output(logs)}")
+    codes = [p.returncode for p in procs]
+    assert codes == [0] * len(procs), f"exit codes {codes}\n{_output(logs)}"
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "bipedjax.cli", *args]
+
+
+def _procs_flags(port: int, i: int) -> list[str]:
+    return ["--coordinator", f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", str(i)]
+
+
+@needs_gloo
+def test_sweep_two_processes_is_bit_identical_to_one(tmp_path):
+    grid = tmp_path / "grid.toml"
+    grid.write_text(GRID)
+    one, two = tmp_path / "one", tmp_path / "two"
+    assert main(["sweep", "--grid", str(grid), "--out", str(one), "--chunk", "1",
+                 "--quiet"]) == 0
+    port = _port()
+    logs = [str(tmp_path / f"p{i}.log") for i in range(2)]
+    # process 1 gets its own --out: only process 0 writes, so it stays empty
+    outs = [two, tmp_path / "two-p1"]
+    procs = _start([_cli("sweep", "--grid", str(grid), "--out", str(outs[i]), "--chunk", "1",
+                         "--quiet", *_procs_flags(port, i)) for i in range(2)], logs)
+    _wait(procs, logs, 240)
+    for name in ("sweep.csv", "sweep.md"):
+        assert (one / name).read_text() == (two / name).read_text(), name
+    assert not outs[1].exists()
+    rows = json.loads((one / "sweep.json").read_text())["rows"]
+    assert len(rows) == 2
+    for s in sw.plan(sw.load_grid(grid)):
+        a, b = (json.loads((d / "runs" / s.name / "results.json").read_text()) for d in (one, two))
+        assert a["runs"] == b["runs"], s.name  # every weight, history and E
+        assert a["fingerprint"] == b["fingerprint"]
+        assert b["timing"]["devices"] == 2
+
+
+def _driver(n: int, port: int, out, generations: int, sleep_s: float) -> list[list[str]]:
+    return [[sys.executable, os.path.join(HERE, "_multiprocess_driver.py"), str(n), str(i),
+             str(port), str(out), str(generations), str(sleep_s)] for i in range(n)]
+
+
+@needs_gloo
+def test_driver_kill_9_and_resume_across_processes(tmp_path):
+    from tests_objective import SETTINGS, objective
+
+    generations = 30
+    want = opt.run("de", objective, **SETTINGS, generations=generations)
+    out = tmp_path / "run"
+    out.mkdir()
+    logs = [str(tmp_path / f"p{i}.log") for i in range(2)]
+    procs = _start(_driver(2, _port(), out, generations, 0.3), logs)
+    path = out / "checkpoint.npz"
+    deadline = time.monotonic() + 120
+    try:
+        while not (path.exists() and ckpt.load_meta(path)["done"] >= 3):
+            assert time.monotonic() < deadline, f"no checkpoint\n{_output(logs)}"
+            assert all(p.poll() is None for p in procs), f"a process ended\n{_output(logs)}"
+            time.sleep(0.1)
+    except BaseException:
+        for p in procs:
+            p.kill()
+        raise
+    procs[1].send_signal(signal.SIGKILL)
+    procs[1].wait()
+    procs[0].send_signal(signal.SIGKILL)
+    procs[0].wait()
+    done = ckpt.load_meta(path)["done"]
+    assert 3 <= done < generations and not (out / "result.npz").exists()
+
+    procs = _start(_driver(2, _port(), out, generations, 0.0), logs)
+    _wait(procs, logs, 120)
+    got = np.load(out / "result.npz")
+    np.testing.assert_array_equal(got["x"], want.x)
+    np.testing.assert_array_equal(got["fun"], want.fun)
+    np.testing.assert_array_equal(got["history"], want.history)
+    np.testing.assert_array_equal(got["nfev"], want.nfev)
+
+
+# --- no processes started: the settings and the grid, checked before any compute --------------
+def test_resolve_names_the_bad_setting():
+    assert dist.resolve(None, None, None, environ={}) is None
+    assert dist.resolve("127.0.0.1:1234", 1, 0) is None
+    c = dist.resolve("127.0.0.1:1234", 2, 1)
+    assert c == {"coordinator_address": "127.0.0.1:1234", "num_processes": 2, "process_id": 1}
+    for args, name in ((("localhost", 2, 0), "coordinator"), (("h:0", 2, 0), "coordinator"),
+                       (("h:1", 0, 0), "num_processes"), (("h:1", 2, 2), "process_id"),
+                       (("h:1", 2, None), "process_id")):
+        with pytest.raises(ValueError, match=f"^{name}="):
+            dist.resolve(*args)
+
+
+def test_slurm_variables_as_jax_reads_them():
+    env = {"SLURM_JOB_ID": "7", "SLURM_STEP_NODELIST": "n[1-2]", "SLURM_NTASKS": "2",
+           "SLURM_PROCID": "1", "SLURM_LOCALID": "0"}
+    assert dist.cluster_from_env(env) == {}  # jax.distributed.initialize() reads them itself
+    assert dist.cluster_from_env(dict(env, SLURM_NTASKS="1")) is None
+    assert dist.cluster_from_env({k: v for k, v in env.items() if k != "SLURM_STEP_NODELIST"}) \
+        is None  # an sbatch shell outside srun: one process
+
+
+@pytest.mark.parametrize("flags, says", [
+    (["--coordinator", "127.0.0.1:5", "--num-processes", "2"], "--coordinator 127.0.0.1:5: "
+     "needs --process-id too"),
+    (["--coordinator", "nohost", "--num-processes", "2", "--process-id", "0"],
+     "--coordinator nohost: must be HOST:PORT"),
+    (["--coordinator", "h:5", "--num-processes", "2", "--process-id", "3"],
+     "--process-id 3: must lie in [0, 1]"),
+])
+def test_cli_process_flags_exit_2(tmp_path, capsys, flags, says):
+    argv = ["train", "--algo", "de", "--runs", "1", "--generations", "1", "--out",
+            str(tmp_path / "o"), *flags]
+    assert main(argv) == 2
+    assert says in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_grid_errors_name_every_bad_key(tmp_path, capsys):
+    grid = tmp_path / "g.toml"
+    grid.write_text('algo = ["de", "ede"]\nF = [0.5, 2.5]\nthreshold = -1\nbogus = 1\n'
+                    'lam = 3\nruns = 2\ngenerations = 1\n')
+    assert main(["sweep", "--grid", str(grid), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    for part in ("'bogus'", "F = 2.5", "threshold = -1", "lam = 3"):
+        assert part in err, (part, err)
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(ValueError, match="F: only for DE, not ede"):
+        sw.plan({"algo": "ede", "F": 0.5, "runs": 1, "generations": 1})
+
+
+def test_grid_settings_share_programs():
+    settings = sw.plan({"algo": ["de", "ede"], "F": [0.38, 0.5, 0.7], "CR": [0.5, 0.88],
+                        "threshold": [1e-4, 1e-3], "lam": [0.8, 0.9], "runs": 5,
+                        "generations": 10})
+    assert len(settings) == 6 * 2 + 2 * 2
+    assert sw.programs(settings) == 2  # F, CR, threshold and lam are traced data
+    assert len({s.name for s in settings}) == len(settings)
