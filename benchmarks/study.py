@@ -968,6 +968,12 @@ def race_section(rc, a):
     L.append(table(["contender", "wall s (all runs)", "compile (s)", "generations / run", "median E", "best E",
                     "worst E", "walkable runs", "median max joint speed (deg/s)"], rows))
     L.append("")
+    over = [f"{n} by {r['wall_s'] - a.race_seconds:.1f} s" for n, r in rc.items()
+            if r["wall_s"] > 1.1 * a.race_seconds]
+    if over:
+        L.append("Over the budget by more than 10%: " + ", ".join(over) + " (a last chunk that ran long, or "
+                 "a program compiled inside the budget; its generations are then fewer than a warm run's).")
+        L.append("")
     L.append("Walk card of each contender's best run (lowest paper E):")
     L.append("")
     L.append(table(CARD_HEADER, [_card_row(n, r["best_card"]) for n, r in rc.items()]))

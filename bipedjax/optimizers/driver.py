@@ -14,8 +14,10 @@ key and its own state: a batch of R runs reproduces, bit for bit, the single run
 seeds; chunk boundaries and checkpoint/resume cannot change results either.
 
 Chunks: every chunk runs the same compiled program of ``min(chunk, generations)`` scan steps;
-steps past the generations asked for are skipped by a ``lax.cond`` (the state stops changing;
-their history entries are dropped), so a leftover chunk never compiles a second program.
+steps past the generations asked for are computed and thrown away by a select (the state
+stops changing; their history entries are dropped), so a leftover chunk never compiles a
+second program. (A ``lax.cond`` around the generation would skip that work but slows every
+generation on CPU: docs/PERFORMANCE.md.)
 With a tolerance (``tol``/``atol``), a run whose population meets SciPy's rule
 ``std(f) <= atol + tol |mean(f)|`` at the start of a generation stops changing from there on,
 inside the program, so results do not depend on the chunk size.
@@ -174,7 +176,10 @@ def _chunk(algo: Algorithm, fn, states, keys, params, ctl: _Control, n_gen: int,
             new, s)
 
     def body(s, i):
-        s = jax.lax.cond(i < ctl.n_active, generation, lambda s: s, s)
+        # a select, not a lax.cond (slower on CPU, docs/PERFORMANCE.md): the steps past
+        # n_active (only in a leftover chunk) are computed and thrown away
+        new = generation(s)
+        s = jax.tree.map(lambda a, b: jnp.where(i < ctl.n_active, a, b), new, s)
         return s, History(s.best_f, jnp.mean(s.fitness, axis=-1))
 
     states, hist = jax.lax.scan(body, states, jnp.arange(n_gen, dtype=jnp.int32))
