@@ -20,7 +20,7 @@ run: $(VENV)/.installed
 	$(BIN)/bipedjax reproduce --out results/reproduce
 
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadfile   # two workers, one test file each at a time
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python -m pip install -q -e ".[bench]"

@@ -1011,7 +1011,10 @@ def budget_section(m, a):
 
 def summary_lines(out, a, bench):
     """The measured headlines, generated from the same numbers as the tables."""
-    S = ["## Summary (measured)", ""]
+    S = ["## Summary (measured)", "",
+         "`bipedjax design` against the targets of gaits a robot can play (servo speeds, lift, the "
+         "ZMP's margin, MuJoCo), and the frontier where a target is out of reach: "
+         "[DESIGN.md](DESIGN.md) (`benchmarks/design_targets.py`).", ""]
     for mode, m in out["modes"].items():
         V = m["variants"]
         best_name = min(V, key=lambda k: np.min(V[k]["best_f"]))

@@ -76,7 +76,7 @@ PAPER_TABLE4 = {
 #: Every file :func:`reproduce` writes.
 FILES = ("results_de.json", "results_ede.json", "table3.md", "table3.csv", "table4.md",
          "fig6_convergence.png", "fig7_zmp.png", "fig8_joints.png", "fig9_gait.png", "gait.gif",
-         "best_gait_joints.csv", "params.png", "summary.json")
+         "best_gait_joints.csv", "params.png", "walk.json", "walk.md", "summary.json")
 
 RECONSTRUCTION_NOTE = (
     "This is a reconstruction: the paper leaves the geometry, the inverse kinematics and its "
@@ -361,6 +361,7 @@ def _reproduce(specs: dict[str, TrainSpec], out: str, *, resume: bool,
                                title=f"Convergence of E, {runs} runs each (cf. paper Fig. 6)")
         ro = bj.rollout(w, cfg)
         plots.save_all(ro, cfg, stage)
+        walk.write_walk(extras["walk"], stage)
         summary = {
             "format": "bipedjax.reproduce/1",
             "config": cfg.to_dict(),
