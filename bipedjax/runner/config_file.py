@@ -25,7 +25,29 @@ from typing import Any
 
 from bipedjax.model import Config
 
-__all__ = ["load_config", "read_config_fields"]
+__all__ = ["load_config", "read_config_fields", "read_table"]
+
+
+def read_table(path: str | os.PathLike) -> Any:
+    """The parsed content of a ``.toml`` or ``.json`` file.
+
+    Raises:
+      ValueError: ``"<path>: ..."`` for another extension, a missing or unreadable file, or
+        bad TOML/JSON.
+    """
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".toml", ".json"):
+        raise ValueError(f"{path}: use a .toml or a .json file")
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read()
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read ({e.strerror or e})") from None
+    try:
+        return tomllib.loads(raw.decode("utf-8")) if ext == ".toml" else json.loads(raw)
+    except (tomllib.TOMLDecodeError, ValueError) as e:
+        raise ValueError(f"{path}: not valid {ext[1:].upper()} ({e})") from None
 
 
 def read_config_fields(path: str | os.PathLike) -> dict[str, Any]:
@@ -36,18 +58,7 @@ def read_config_fields(path: str | os.PathLike) -> dict[str, Any]:
         file that is not a table/object of fields.
     """
     path = os.fspath(path)
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in (".toml", ".json"):
-        raise ValueError(f"{path}: use a .toml or a .json file of Config fields")
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read()
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read ({e.strerror or e})") from None
-    try:
-        obj = tomllib.loads(raw.decode("utf-8")) if ext == ".toml" else json.loads(raw)
-    except (tomllib.TOMLDecodeError, ValueError) as e:
-        raise ValueError(f"{path}: not valid {ext[1:].upper()} ({e})") from None
+    obj = read_table(path)
     if not isinstance(obj, dict):
         raise ValueError(f"{path}: must be a table of Config fields, got {type(obj).__name__}")
     fmt = obj.get("format")

@@ -44,17 +44,16 @@ from __future__ import annotations
 import csv
 import io as _stdio
 import itertools
-import json
 import math
 import os
 import time
-import tomllib
 from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
 from bipedjax.model import Config
 from bipedjax.runner import files
+from bipedjax.runner.config_file import read_table
 from bipedjax.runner.train import (ALGO_NAMES, TrainSpec, check_params, check_resume, make_spec,
                                    summarize, train)
 
@@ -94,17 +93,7 @@ def load_grid(path: str | os.PathLike) -> dict[str, Any]:
       ValueError: ``"<path>: ..."`` for a missing or unreadable file or bad TOML/JSON.
     """
     path = os.fspath(path)
-    try:
-        with open(path, "rb") as fh:
-            data = fh.read()
-    except OSError as e:
-        raise ValueError(f"{path}: cannot read it ({e.strerror or e})") from None
-    try:
-        grid = json.loads(data) if path.lower().endswith(".json") else tomllib.loads(
-            data.decode("utf-8"))
-    except (ValueError, UnicodeDecodeError) as e:
-        raise ValueError(f"{path}: not valid {'JSON' if path.endswith('.json') else 'TOML'} "
-                         f"({e})") from None
+    grid = read_table(path)
     if not isinstance(grid, dict):
         raise ValueError(f"{path}: must be a table of grid keys")
     return grid

@@ -26,6 +26,7 @@ functions :mod:`bipedjax.model.terms` penalises with ``Config.objective = "walk"
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
@@ -124,14 +125,8 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
 
 
 def _simulate(weights, config, sim_config, steps, simulate) -> dict[str, Any] | None:
-    if simulate is False:
+    if simulate is False or (simulate == "auto" and importlib.util.find_spec("mujoco") is None):
         return None
-    try:
-        import mujoco  # noqa: F401
-    except ImportError:
-        if simulate == "auto":
-            return None
-        raise
     from bipedjax import sim
 
     res = sim.simulate(weights, config, steps=steps, sim_config=sim_config)
