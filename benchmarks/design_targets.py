@@ -70,8 +70,6 @@ def main(argv=None):
     args = ap.parse_args(argv)
     configure_cpu()
 
-    import numpy as np
-
     import bipedjax as bj
     from bipedjax.study.analysis import best_constant_gait
     from bipedjax.study.design import DESIGN_TERMS, design
