@@ -26,6 +26,7 @@ left; the checkpoint and results carry a fingerprint of every setting.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -86,9 +87,9 @@ def _adam():
     return optax.inject_hyperparams(optax.adam)(learning_rate=LR[0])
 
 
-@jax.jit
-def _steps(w, state, lr, mask, config, n_steps_like):
-    """``n_steps_like.shape[0]`` Adam steps on sum(E + P) of the population w (M, D)."""
+@functools.partial(jax.jit, static_argnames="n_steps")
+def _steps(w, state, lr, mask, config, n_steps: int):
+    """``n_steps`` Adam steps on sum(E + P) of the population w (M, D)."""
     opt = _adam()
     state.hyperparams["learning_rate"] = lr
 
@@ -102,7 +103,7 @@ def _steps(w, state, lr, mask, config, n_steps_like):
         up, st = opt.update(g, st)
         return (optax.apply_updates(x, up), st), None
 
-    (w, state), _ = jax.lax.scan(body, (w, state), n_steps_like)
+    (w, state), _ = jax.lax.scan(body, (w, state), None, length=n_steps)
     return w, state
 
 
@@ -199,14 +200,13 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
         state = _adam().init(w)
         steps, spent = 0, 0.0
         say(f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near {near}; compiling")
-    blank = jnp.zeros((chunk, 0))
     limit = budget_s - spent
     first = True
     while first or time.perf_counter() - t0 < limit:  # at least one chunk; stop at the one that crosses
         first = False
         frac = min((spent + time.perf_counter() - t0) / budget_s, 1.0)
         lr = LR[1] + 0.5 * (LR[0] - LR[1]) * (1.0 + math.cos(math.pi * frac))
-        w, state = _steps(w, state, jnp.float32(lr), mask, cfg, blank)
+        w, state = _steps(w, state, jnp.float32(lr), mask, cfg, chunk)
         w.block_until_ready()
         steps += chunk
         elapsed = spent + time.perf_counter() - t0
