@@ -42,7 +42,7 @@ from bipedjax.model import Config
 from bipedjax.optimizers import distributed
 from bipedjax.runner import files
 from bipedjax.runner.config_file import load_config
-from bipedjax.runner.train import ALGO_NAMES, make_spec, train
+from bipedjax.runner.train import ALGO_NAMES, OPTIMIZER_SETTINGS, make_spec, train
 from bipedjax.study import reproduce as rp
 from bipedjax.study import walk
 from bipedjax.xla_setup import configure_cache, configure_cpu
@@ -50,13 +50,7 @@ from bipedjax.xla_setup import configure_cache, configure_cpu
 __all__ = ["main", "build_parser"]
 
 #: Optimizer flags (argparse dest) -> (runner parameter names, the algorithms that have them).
-OPT_FLAGS = {
-    "F": (("f",), ("de",)),
-    "CR": (("cr",), ("de",)),
-    "f_range": (("f_lo", "f_hi"), ("ede",)),
-    "cr_range": (("cr_lo", "cr_hi"), ("ede",)),
-    "threshold": (("threshold",), ("ede",)),
-}
+OPT_FLAGS = OPTIMIZER_SETTINGS
 _OPT_FLAG_NAMES = {"F": "--F", "CR": "--CR", "f_range": "--f-range", "cr_range": "--cr-range",
                    "threshold": "--threshold"}
 #: Config fields with a flag of their own (argparse dest = field name).

@@ -59,6 +59,7 @@ __all__ = [
     "ALGO_NAMES",
     "DEFAULT_POLISH_STEPS",
     "LOWER",
+    "OPTIMIZER_SETTINGS",
     "RESULTS_FORMAT",
     "UPPER",
     "TrainSpec",
@@ -70,6 +71,15 @@ __all__ = [
 
 #: The search box of every weight (MODEL.md §8).
 LOWER, UPPER = -20.0, 20.0
+#: Optimizer settings users name (a flag, a grid key) -> (the algorithm parameters they set,
+#: the algorithms that have them).
+OPTIMIZER_SETTINGS = {
+    "F": (("f",), ("de",)),
+    "CR": (("cr",), ("de",)),
+    "f_range": (("f_lo", "f_hi"), ("ede",)),
+    "cr_range": (("cr_lo", "cr_hi"), ("ede",)),
+    "threshold": (("threshold",), ("ede",)),
+}
 #: Adam steps of "<algo>+adam" when none are given.
 DEFAULT_POLISH_STEPS = 100
 _BASE_ALGOS = ("de", "ede", "shade")

@@ -54,19 +54,13 @@ import numpy as np
 from bipedjax.model import Config
 from bipedjax.runner import files
 from bipedjax.runner.config_file import read_table
-from bipedjax.runner.train import (ALGO_NAMES, TrainSpec, check_params, check_resume, make_spec,
-                                   summarize, train)
+from bipedjax.runner.train import (ALGO_NAMES, OPTIMIZER_SETTINGS, TrainSpec, check_params,
+                                   check_resume, make_spec, summarize, train)
 
 __all__ = ["GRID_KEYS", "Setting", "load_grid", "plan", "programs", "sweep", "table"]
 
 #: Optimizer keys -> (runner parameter names, the algorithms that have them).
-OPT_KEYS = {
-    "F": (("f",), ("de",)),
-    "CR": (("cr",), ("de",)),
-    "f_range": (("f_lo", "f_hi"), ("ede",)),
-    "cr_range": (("cr_lo", "cr_hi"), ("ede",)),
-    "threshold": (("threshold",), ("ede",)),
-}
+OPT_KEYS = OPTIMIZER_SETTINGS
 #: Config fields a grid may vary.
 CONFIG_KEYS = ("lam", "h_ref", "accel", "n_samples")
 #: Keys that take one value (not a list).
