@@ -6,10 +6,12 @@ Public names (MODEL.md §9): :class:`Config`, :func:`zmp_reference`, :func:`gait
 take). The parts: :mod:`bipedjax.model`, :mod:`bipedjax.optimizers`, :mod:`bipedjax.sim`,
 :mod:`bipedjax.study`, :mod:`bipedjax.runner` and the command line :mod:`bipedjax.cli`
 (docs/ARCHITECTURE.md).
+
+The names are loaded on first use (PEP 562), so that ``import bipedjax.cli`` starts without
+JAX and the command line can answer a Ctrl-C during JAX's import with status 130.
 """
 
-from bipedjax.model import (PAPER_WEIGHTS, Config, Rollout, fitness, fitness_fn, gait,
-                            objective_terms, rollout, zmp_reference)
+import importlib
 
 __all__ = [
     "Config",
@@ -23,3 +25,20 @@ __all__ = [
     "zmp_reference",
 ]
 __version__ = "0.2.0"
+
+_PARTS = ("model", "optimizers", "sim", "study", "runner", "cli", "plots", "xla_setup")
+
+
+def __getattr__(name: str):
+    if name in __all__:
+        value = getattr(importlib.import_module("bipedjax.model"), name)
+    elif name in _PARTS:
+        value = importlib.import_module(f"bipedjax.{name}")
+    else:
+        raise AttributeError(f"module 'bipedjax' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted({*globals(), *__all__, *_PARTS})

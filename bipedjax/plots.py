@@ -1,55 +1,32 @@
 """Figures of the study: analogues of the paper's Figs. 6-9, a GIF and a servo CSV.
 
-The paper (§4.1-4.2) shows
+The paper (§4.1-4.2) shows the convergence of E, every run dashed and the mean bold, DE blue
+and EDE red (Fig. 6, :func:`plot_convergence`), the real vs the reference ZMP (Fig. 7,
+:func:`plot_zmp`), the ten joint angles over the step (Fig. 8, :func:`plot_joints`) and
+stick-figure snapshots of the gait of HUBOT-5 (Fig. 9, :func:`plot_gait` and the animation
+:func:`animate_gait`). Extras: :func:`plot_params` (the NARX outputs S, H, h, n),
+:func:`write_joints_csv` (the joint angles in degrees, for servos) and :func:`save_all`.
 
-* Fig. 6, "The LMS convergent velocity in estimating procedure": best-so-far E of every
-  run dashed, the mean of the runs bold, DE blue and EDE red -> :func:`plot_convergence`;
-* Fig. 7, "Comparison between responded ZMP and reference ZMP trajectories" -> :func:`plot_zmp`;
-* Fig. 8, the ten joint angles over the step -> :func:`plot_joints`;
-* Fig. 9, "Performance in gait simulation of humanoid HUBOT-5" (stick-figure snapshots)
-  -> :func:`plot_gait` and the animation :func:`animate_gait`.
+These functions only read results (a :class:`bipedjax.Rollout` or anything with its fields,
+optimizer histories). Each returns a :class:`matplotlib.figure.Figure` on its own Agg canvas,
+saved to ``path`` if given; pyplot and the global backend are never touched, and matplotlib
+is imported only when a function runs (docs/ARCHITECTURE.md, "Figures").
 
-Extras: :func:`plot_params` (the four NARX outputs S, H, h, n over the step),
-:func:`write_joints_csv` (the joint trajectory in degrees, one row per sample, for servos)
-and :func:`save_all` (everything for one rollout into a folder).
-
-These functions only read results (a :class:`bipedjax.Rollout` or anything with its
-fields, and optimizer histories); they never train or evaluate the objective.
-
-Rendering is headless and leaves the caller's matplotlib state alone: every figure is a
-:class:`matplotlib.figure.Figure` attached to its own Agg canvas
-(:class:`matplotlib.backends.backend_agg.FigureCanvasAgg`), so neither the global backend
-(``matplotlib.use``) nor pyplot's figure registry is touched, and matplotlib is imported
-only when a function runs, never at ``import bipedjax``. Each function returns the Figure;
-given ``path`` it also saves it there. Because the figure was never registered with pyplot
-there is nothing to close: it is freed with its last reference, so loops that save many
-figures do not pile up open pyplot figures (show one in Jupyter by leaving it as a cell's
-value, or with ``IPython.display.display(fig)``).
-
-Geometry conventions (MODEL.md §1-2): cm and s; the support (left) sole centre at the
-origin, x forward, y to the left, z up, the swing (right) foot at y = -w, moving from
-x = -S/2 to x = +S/2 during the step.
+Geometry (MODEL.md §1-2): cm and s; the support (left) sole centre at the origin, x forward,
+y to the left, z up, the swing (right) foot at y = -w, moving from x = -S/2 to +S/2.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 import re
 from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = [
-    "plot_convergence",
-    "plot_zmp",
-    "plot_joints",
-    "plot_gait",
-    "animate_gait",
-    "write_joints_csv",
-    "plot_params",
-    "save_all",
-    "DEFAULT_FOOT",
-]
+__all__ = ["plot_convergence", "plot_zmp", "plot_joints", "plot_gait", "animate_gait",
+           "write_joints_csv", "plot_params", "save_all", "DEFAULT_FOOT"]
 
 #: Default foot outline (length along x, width along y) in cm: a small humanoid's sole.
 #: The paper does not give HUBOT-5's foot size.
@@ -72,32 +49,27 @@ def _figure(figsize: tuple[float, float]):
     return fig
 
 
+def _made_path(path: str | os.PathLike) -> str:
+    """``path`` as a str, its parent folders made."""
+    path = os.fspath(path)
+    if os.path.dirname(path):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+    return path
+
+
 def _finish(fig, path: str | os.PathLike | None):
     """Save ``fig`` to ``path`` (if given; parent folders are made) and return it."""
     if path is not None:
-        path = os.fspath(path)
-        parent = os.path.dirname(path)
-        if parent:
-            os.makedirs(parent, exist_ok=True)
-        fig.savefig(path, dpi=_DPI)
+        fig.savefig(_made_path(path), dpi=_DPI)
     return fig
 
 
 def _field(rollout: Any, name: str) -> np.ndarray:
     """A Rollout field as a float64 NumPy array (attribute or mapping key)."""
-    if isinstance(rollout, Mapping):
-        if name not in rollout:
-            raise ValueError(f"rollout: missing field {name!r}")
-        value = rollout[name]
-    else:
-        if not hasattr(rollout, name):
-            raise ValueError(f"rollout: missing field {name!r}")
-        value = getattr(rollout, name)
-    return np.asarray(value, dtype=np.float64)
-
-
-def _times(rollout: Any) -> np.ndarray:
-    return _field(rollout, "times")
+    mapping = isinstance(rollout, Mapping)
+    if not (name in rollout if mapping else hasattr(rollout, name)):
+        raise ValueError(f"rollout: missing field {name!r}")
+    return np.asarray(rollout[name] if mapping else getattr(rollout, name), dtype=np.float64)
 
 
 def _finite(a: np.ndarray) -> np.ndarray:
@@ -107,61 +79,31 @@ def _finite(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _step_length(rollout: Any, config: Any) -> float:
-    """S for drawing the swing foot: the rollout's mean S, else config.step."""
-    s = _finite(_field(rollout, "params")[:, 0])
-    if np.any(np.isfinite(s)):
-        return float(np.nanmean(s))
-    return float(config.step)
-
-
-def _rect(ax, cx: float, cy: float, length: float, width: float, **kw):
-    from matplotlib.patches import Rectangle
-
-    ax.add_patch(Rectangle((cx - 0.5 * length, cy - 0.5 * width), length, width, **kw))
-
-
-def _algo_base(name: str) -> str:
-    """The algorithm family of a history key: 'EDE (1e-3)' -> 'EDE', 'de_run' -> 'DE'."""
-    parts = re.split(r"[\s_\-(/:,.]+", str(name).strip().upper())
-    return parts[0] if parts else ""
-
-
 # --------------------------------------------------------------------------- Fig. 6
-def plot_convergence(
-    histories: Mapping[str, Any],
-    path: str | os.PathLike | None = None,
-    wall_times: Mapping[str, Any] | None = None,
-    x: str = "generation",
-    *,
-    title: str | None = None,
-):
+def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | None = None,
+                     wall_times: Mapping[str, Any] | None = None, x: str = "generation", *,
+                     title: str | None = None):
     """Fig. 6 analogue: convergence of the best-so-far E of every run, per algorithm.
 
-    Every run is a thin dashed line, the mean over the runs of an algorithm a bold line;
-    DE is blue, EDE red (matched on the name's first word, case-insensitive: "DE",
-    "de-fast", "EDE (1e-3)" ...), other algorithms take other colours. The y axis is
-    logarithmic. Non-finite entries (+inf: an exploded closed loop) and non-positive
-    ones are masked; the mean at a generation is taken over the runs whose value is
-    finite there (NaN, i.e. a gap, where none is).
+    Every run is a thin dashed line, the mean of an algorithm's runs a bold line; DE is
+    blue, EDE red (matched on the name's first word, case-insensitive: "de-fast",
+    "EDE (1e-3)"), others take other colours; the y axis is logarithmic. Non-finite and
+    non-positive entries are masked; the mean at a generation is over the runs finite there.
 
     Args:
-      histories: name -> (R, G+1) array, the best E after generation 0..G of each of R
-        runs (a 1-D (G+1,) array is taken as a single run).
+      histories: name -> (R, G+1) best E after generation 0..G of each of R runs, cm^2
+        (a (G+1,) array is one run).
       path: where to save the PNG; None to only return the figure.
       wall_times: name -> (R,) wall-clock seconds of each run; needed for x="wall".
-      x: "generation" (x = generation index) or "wall" (seconds: each run's time spread
-        linearly over its G+1 points, generation g at wall * (g+1)/(G+1), i.e. in
-        proportion to the evaluations done; the mean is drawn against the runs' mean
-        time).
+      x: "generation" or "wall" (s: generation g of a run at wall * (g+1)/(G+1); the mean
+        is drawn against the runs' mean time).
       title: optional axes title.
 
     Returns:
       The matplotlib Figure.
 
     Raises:
-      ValueError: for an unknown ``x``, an empty ``histories``, or missing/misshaped
-        wall times.
+      ValueError: an unknown ``x``, empty ``histories``, missing or misshaped wall times.
     """
     if x not in ("generation", "wall"):
         raise ValueError(f"plot_convergence: x must be 'generation' or 'wall', got {x!r}")
@@ -169,13 +111,12 @@ def plot_convergence(
         raise ValueError("plot_convergence: histories is empty")
     from matplotlib.lines import Line2D
 
-    others = ["tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink",
-              "tab:gray", "tab:olive", "tab:cyan"]
+    others = itertools.cycle(["tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink",
+                              "tab:gray", "tab:olive", "tab:cyan"])
     fixed = {"DE": "tab:blue", "EDE": "tab:red"}
     fig = _figure((6.4, 4.2))
     ax = fig.add_subplot(1, 1, 1)
     handles = []
-    k_other = 0
     for name, hist in histories.items():
         h = np.asarray(hist, dtype=np.float64)
         if h.ndim == 1:
@@ -185,21 +126,16 @@ def plot_convergence(
         h = _finite(h)
         h[h <= 0] = np.nan
         runs, npts = h.shape
-        base = _algo_base(name)
-        if base in fixed:
-            color = fixed[base]
-        else:
-            color = others[k_other % len(others)]
-            k_other += 1
+        base = re.split(r"[\s_\-(/:,.]+", str(name).strip().upper())[0]  # 'EDE (1e-3)' -> 'EDE'
+        color = fixed[base] if base in fixed else next(others)
         frac = np.arange(1, npts + 1) / npts
         if x == "wall":
             if wall_times is None or name not in wall_times:
                 raise ValueError(f"plot_convergence: x='wall' needs wall_times[{name!r}]")
             wt = np.atleast_1d(np.asarray(wall_times[name], dtype=np.float64))
             if wt.shape != (runs,):
-                raise ValueError(
-                    f"plot_convergence: wall_times[{name!r}] must have shape ({runs},), got {wt.shape}"
-                )
+                raise ValueError(f"plot_convergence: wall_times[{name!r}] must have shape ({runs},), "
+                                 f"got {wt.shape}")
             xs = wt[:, None] * frac[None, :]
             x_mean = float(np.mean(wt)) * frac
         else:
@@ -212,12 +148,9 @@ def plot_convergence(
         total = np.where(ok, h, 0.0).sum(axis=0)
         mean = np.full(npts, np.nan)
         np.divide(total, count, out=mean, where=count > 0)
-        label = f"{name}: mean of {runs} run{'s' if runs != 1 else ''}"
-        if np.isfinite(mean).any():
-            last = mean[np.isfinite(mean)][-1]
-            label += f" (final {last:.4g})"
-        else:
-            label += " (no finite values)"
+        finite = mean[np.isfinite(mean)]
+        label = (f"{name}: mean of {runs} run{'s' if runs != 1 else ''}"
+                 + (f" (final {finite[-1]:.4g})" if finite.size else " (no finite values)"))
         (line,) = ax.plot(x_mean, mean, ls="-", lw=2.2, color=color, label=label, gid=f"{name}/mean")
         handles.append(line)
     handles.append(Line2D([], [], ls="--", lw=0.7, color="k", label="single runs"))
@@ -232,25 +165,14 @@ def plot_convergence(
 
 
 # --------------------------------------------------------------------------- Fig. 7
-def plot_zmp(
-    rollout: Any,
-    config: Any,
-    path: str | os.PathLike | None = None,
-    title: str | None = None,
-    *,
-    foot: tuple[float, float] = DEFAULT_FOOT,
-    clip: float = 4.0,
-):
+def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
+             title: str | None = None, *, foot: tuple[float, float] = DEFAULT_FOOT, clip: float = 4.0):
     """Fig. 7 analogue: real vs reference ZMP over one step.
 
-    Left panel: the x-y plane with the support-foot outline (a ``foot`` rectangle about
-    the support sole centre at the origin, solid) and the swing foot at its start
-    (x = -S/2) and end (x = +S/2) at y = -w (dashed); S is the mean of the rollout's S.
-    Right panel: x(t) and y(t) of both, against time.
-
-    If the real ZMP runs far outside the scene (an unstable loop), the x-y view is held
-    to ``clip`` times the span of the feet and the reference around them, and a note gives
-    the real ZMP's actual range.
+    Left: the x-y plane with the support foot (a ``foot`` rectangle about the origin, solid)
+    and the swing foot at its start (x = -S/2) and end (x = +S/2) at y = -w (dashed), S the
+    rollout's mean S. Right: x(t) and y(t) of both. A real ZMP beyond ``clip`` times the
+    span of the feet and the reference is left out of the x-y view, and a note gives its range.
 
     Args:
       rollout: a :class:`bipedjax.Rollout` (or anything with ``zmp``, ``reference``,
@@ -264,21 +186,25 @@ def plot_zmp(
     Returns:
       The matplotlib Figure.
     """
+    from matplotlib.patches import Rectangle
+
     zmp = _finite(_field(rollout, "zmp"))
     ref = _finite(_field(rollout, "reference"))
-    t = _times(rollout)
-    S = _step_length(rollout, config)
+    t = _field(rollout, "times")
+    s = _finite(_field(rollout, "params")[:, 0])
+    S = float(np.nanmean(s)) if np.any(np.isfinite(s)) else float(config.step)
     w = float(config.w)
     fl, fw = (float(v) for v in foot)
 
     fig = _figure((10.0, 5.0))
     fig.set_layout_engine("constrained")
     ax = fig.add_subplot(1, 2, 1)
-    _rect(ax, 0.0, 0.0, fl, fw, fill=True, fc="0.92", ec="k", lw=1.2, label="support foot")
-    _rect(ax, -0.5 * S, -w, fl, fw, fill=False, ec="tab:green", ls="--", lw=1.0,
-          label=f"swing foot, t = 0 (x = -S/2, S = {S:.2f})")
-    _rect(ax, 0.5 * S, -w, fl, fw, fill=False, ec="tab:purple", ls="--", lw=1.0,
-          label="swing foot, t = Tc (x = +S/2)")
+    for cx, cy, kw in ((0.0, 0.0, dict(fill=True, fc="0.92", ec="k", lw=1.2, label="support foot")),
+                       (-0.5 * S, -w, dict(fill=False, ec="tab:green", ls="--", lw=1.0,
+                                           label=f"swing foot, t = 0 (x = -S/2, S = {S:.2f})")),
+                       (0.5 * S, -w, dict(fill=False, ec="tab:purple", ls="--", lw=1.0,
+                                          label="swing foot, t = Tc (x = +S/2)"))):
+        ax.add_patch(Rectangle((cx - 0.5 * fl, cy - 0.5 * fw), fl, fw, **kw))
     ax.plot([0.0], [0.0], "+", color="k", ms=7)
     ax.plot(ref[:, 0], ref[:, 1], "--", color="tab:blue", lw=1.6, label="reference ZMP")
     ax.plot(zmp[:, 0], zmp[:, 1], "-", color="tab:red", lw=1.6, label="real ZMP")
@@ -321,10 +247,9 @@ def plot_zmp(
     ax.grid(True, alpha=0.3)
 
     ax2 = fig.add_subplot(1, 2, 2)
-    ax2.plot(t, ref[:, 0], "--", color="tab:blue", lw=1.4, label="x reference")
-    ax2.plot(t, zmp[:, 0], "-", color="tab:blue", lw=1.4, label="x real")
-    ax2.plot(t, ref[:, 1], "--", color="tab:orange", lw=1.4, label="y reference")
-    ax2.plot(t, zmp[:, 1], "-", color="tab:orange", lw=1.4, label="y real")
+    for j, (coord, color) in enumerate((("x", "tab:blue"), ("y", "tab:orange"))):
+        ax2.plot(t, ref[:, j], "--", color=color, lw=1.4, label=f"{coord} reference")
+        ax2.plot(t, zmp[:, j], "-", color=color, lw=1.4, label=f"{coord} real")
     if note:
         both = np.concatenate([ref.ravel(), [lo[0], lo[1], hi[0], hi[1]]])
         ax2.set_ylim(np.nanmin(both) - pad, np.nanmax(both) + pad)
@@ -340,25 +265,17 @@ def plot_zmp(
 
 
 # --------------------------------------------------------------------------- Fig. 8
-def plot_joints(
-    rollout: Any,
-    path: str | os.PathLike | None = None,
-    *,
-    compare: Any | None = None,
-    labels: tuple[str, str] = ("NARX", "compare"),
-    title: str | None = None,
-):
+def plot_joints(rollout: Any, path: str | os.PathLike | None = None, *, compare: Any | None = None,
+                labels: tuple[str, str] = ("NARX", "compare"), title: str | None = None):
     """Fig. 8 analogue: the ten joint angles theta_1..theta_10 over the step, in degrees.
 
-    A 2 x 5 grid in the paper's order (MODEL.md §3): theta_1..theta_5 support leg
-    (ankle roll, ankle pitch, knee, hip pitch, hip roll), theta_6..theta_10 swing leg
-    (hip roll, hip pitch, knee, ankle pitch, ankle roll).
+    A 2 x 5 grid in the paper's order (MODEL.md §3): theta_1..theta_5 the support leg from
+    the ankle roll up, theta_6..theta_10 the swing leg from the hip roll down.
 
     Args:
       rollout: a :class:`bipedjax.Rollout` (``theta`` (N, 10) rad and ``times``).
       path: where to save the PNG; None to only return the figure.
-      compare: optional second rollout drawn dashed (the paper's Fig. 8 compares two sets
-        of curves, e.g. a nominal constant-parameter gait).
+      compare: optional second rollout drawn dashed (e.g. a constant-parameter gait).
       labels: legend labels of ``rollout`` and ``compare``.
       title: optional figure title.
 
@@ -366,21 +283,18 @@ def plot_joints(
       The matplotlib Figure.
     """
     th = np.degrees(_finite(_field(rollout, "theta")))
-    t = _times(rollout)
+    t = _field(rollout, "times")
     if th.ndim != 2 or th.shape[1] != 10:
         raise ValueError(f"plot_joints: theta must be (N, 10), got {th.shape}")
-    cmp_th = cmp_t = None
     if compare is not None:
-        cmp_th = np.degrees(_finite(_field(compare, "theta")))
-        cmp_t = _times(compare)
-    names = ("support ankle roll", "support ankle pitch", "support knee", "support hip pitch",
-             "support hip roll", "swing hip roll", "swing hip pitch", "swing knee",
-             "swing ankle pitch", "swing ankle roll")
+        cmp_t, cmp_th = _field(compare, "times"), np.degrees(_finite(_field(compare, "theta")))
+    leg = ("ankle roll", "ankle pitch", "knee", "hip pitch", "hip roll")
+    names = [f"support {j}" for j in leg] + [f"swing {j}" for j in leg[::-1]]
     fig = _figure((12.0, 4.8))
     axes = fig.subplots(2, 5, sharex=True)
     for j, ax in enumerate(axes.ravel()):
         ax.plot(t, th[:, j], "-", color="tab:red", lw=1.5, label=labels[0])
-        if cmp_th is not None:
+        if compare is not None:
             ax.plot(cmp_t, cmp_th[:, j], "--", color="tab:blue", lw=1.2, label=labels[1])
         ax.set_title(f"$\\theta_{{{j + 1}}}$  ({names[j]})", fontsize=8)
         ax.grid(True, alpha=0.3)
@@ -389,7 +303,7 @@ def plot_joints(
             ax.set_ylabel("angle (deg)", fontsize=8)
         if j >= 5:
             ax.set_xlabel("t (s)", fontsize=8)
-    if cmp_th is not None:
+    if compare is not None:
         axes[0, 0].legend(fontsize=7)
     fig.suptitle(title or "Joint angles over one step (cf. paper Fig. 8)", fontsize=11)
     fig.tight_layout()
@@ -425,29 +339,25 @@ def _skeleton(points: np.ndarray, config: Any, foot: tuple[float, float]) -> dic
     }
 
 
-def _draw_frame(ax_side, ax_front, sk: dict[str, np.ndarray], color, lw: float = 1.6,
-                alpha: float = 1.0, swing_color=None):
+def _draw_frame(ax_side, ax_front, sk: dict[str, np.ndarray], color, lw: float, swing_color=None):
     """Draw one skeleton in the side (x-z) and front (y-z) views; returns the artists.
 
-    The swing leg and foot use ``swing_color`` (default: ``color``).
-    """
+    The swing leg and foot use ``swing_color`` (default: ``color``)."""
     arts = []
     sc = color if swing_color is None else swing_color
     for ax, i, foot_key in ((ax_side, 0, "_x"), (ax_front, 1, "_y")):
         for key, c, wgt in (("support_leg", color, 1.0), ("swing_leg", sc, 0.75),
                             ("pelvis", color, 0.75), ("trunk", color, 1.4)):
             seg = sk[key]
-            arts += ax.plot(seg[:, i], seg[:, 2], "-", color=c, lw=lw * wgt, alpha=alpha,
-                            solid_capstyle="round")
+            arts += ax.plot(seg[:, i], seg[:, 2], "-", color=c, lw=lw * wgt, solid_capstyle="round")
         for key, c in (("support_leg", color), ("swing_leg", sc)):
             seg = sk[key]
-            arts += ax.plot(seg[1:, i], seg[1:, 2], "o", color=c, ms=2.5, alpha=alpha,
+            arts += ax.plot(seg[1:, i], seg[1:, 2], "o", color=c, ms=2.5,
                             mfc=c if key == "support_leg" else "white")
         for key, c in (("support_foot", color), ("swing_foot", sc)):
             seg = sk[key + foot_key]
-            arts += ax.plot(seg[:, i], seg[:, 2], "-", color=c, lw=lw * 1.6, alpha=alpha,
-                            solid_capstyle="butt")
-        arts += ax.plot(sk["trunk_mass"][:, i], sk["trunk_mass"][:, 2], "s", color=color, ms=4, alpha=alpha)
+            arts += ax.plot(seg[:, i], seg[:, 2], "-", color=c, lw=lw * 1.6, solid_capstyle="butt")
+        arts += ax.plot(sk["trunk_mass"][:, i], sk["trunk_mass"][:, 2], "s", color=color, ms=4)
     return arts
 
 
@@ -479,23 +389,15 @@ def _gait_axes(fig, points: np.ndarray, config: Any, foot: tuple[float, float]):
     return ax_side, ax_front
 
 
-def plot_gait(
-    rollout: Any,
-    config: Any,
-    path: str | os.PathLike | None = None,
-    snapshots: int = 8,
-    *,
-    foot: tuple[float, float] = DEFAULT_FOOT,
-    title: str | None = None,
-):
+def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None, snapshots: int = 8, *,
+              foot: tuple[float, float] = DEFAULT_FOOT, title: str | None = None):
     """Fig. 9 analogue: stick-figure snapshots of the step, side (x-z) and front (y-z).
 
-    Each snapshot draws both legs (sole - ankle - knee - hip; support leg thick, swing leg
-    thinner with open joint markers), the pelvis between the hip joints, the trunk from
-    the hips' midpoint up through the waist centre (d4) to d0 above it (the square is the
-    trunk mass point), and each foot as a flat segment of the ``foot`` size at sole height
-    (ankle z - d1). Snapshot colour runs from light (t = 0) to dark (t = Tc). The front
-    view looks from ahead (the robot's left, +y, on the viewer's right).
+    Each snapshot draws both legs (sole - ankle - knee - hip; the swing leg thinner, with open
+    joint markers), the pelvis, the trunk from the hips' midpoint up through the waist (d4)
+    to d0 above it (the square: the trunk mass point) and each foot flat at sole height
+    (ankle z - d1). Colour runs from light (t = 0) to dark (t = Tc); the front view looks
+    from ahead (the robot's left, +y, on the viewer's right).
 
     Args:
       rollout: a :class:`bipedjax.Rollout` (``points`` (N, 7, 3) cm, ``times``).
@@ -513,7 +415,7 @@ def plot_gait(
     if snapshots < 1:
         raise ValueError(f"plot_gait: snapshots must be >= 1, got {snapshots}")
     pts = _finite(_field(rollout, "points"))
-    t = _times(rollout)
+    t = _field(rollout, "times")
     idx = np.unique(np.linspace(0, len(t) - 1, snapshots).round().astype(int))
     fig = _figure((8.0, 4.8))
     fig.set_layout_engine("constrained")
@@ -534,28 +436,19 @@ def plot_gait(
     return _finish(fig, path)
 
 
-def animate_gait(
-    rollout: Any,
-    config: Any,
-    path: str | os.PathLike,
-    fps: int = 20,
-    *,
-    frames: int = 40,
-    foot: tuple[float, float] = DEFAULT_FOOT,
-    dpi: int = 80,
-):
+def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 20, *, frames: int = 40,
+                 foot: tuple[float, float] = DEFAULT_FOOT, dpi: int = 80):
     """Animated GIF of the step (side and front views) with the real and reference ZMP.
 
-    The N samples are subsampled to ``frames`` evenly spaced ones (t = 0 and Tc
-    included) so the file stays small (well under 2 MB at the defaults); at ``fps`` the
-    GIF plays in slow motion when frames / fps > Tc. The real ZMP is a red dot on the
-    ground line, the reference a blue ring.
+    The N samples are subsampled to ``frames`` evenly spaced ones (t = 0 and Tc included),
+    so the file stays well under 2 MB; the real ZMP is a red dot on the ground line, the
+    reference a blue ring.
 
     Args:
       rollout: a :class:`bipedjax.Rollout`.
       config: its :class:`bipedjax.Config`.
       path: the .gif to write (parent folders are made).
-      fps: frames per second of the GIF.
+      fps: frames per second of the GIF (slow motion when frames / fps > Tc).
       frames: number of frames (>= 2; capped at N).
       foot: (length, width) of the sole, cm.
       dpi: resolution of the frames.
@@ -563,20 +456,15 @@ def animate_gait(
     Returns:
       The path written (str).
     """
-    from matplotlib.animation import PillowWriter
+    from PIL import Image
 
     if frames < 2:
         raise ValueError(f"animate_gait: frames must be >= 2, got {frames}")
     if fps <= 0:
         raise ValueError(f"animate_gait: fps must be > 0, got {fps}")
-    path = os.fspath(path)
-    parent = os.path.dirname(path)
-    if parent:
-        os.makedirs(parent, exist_ok=True)
-    pts = _finite(_field(rollout, "points"))
-    zmp = _finite(_field(rollout, "zmp"))
-    ref = _finite(_field(rollout, "reference"))
-    t = _times(rollout)
+    path = _made_path(path)
+    pts, zmp, ref = (_finite(_field(rollout, name)) for name in ("points", "zmp", "reference"))
+    t = _field(rollout, "times")
     idx = np.unique(np.linspace(0, len(t) - 1, min(frames, len(t))).round().astype(int))
 
     fig = _figure((7.0, 4.4))
@@ -584,20 +472,29 @@ def animate_gait(
     ax_side, ax_front = _gait_axes(fig, pts, config, foot)
     txt = fig.suptitle("", fontsize=9)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.1, top=0.83, wspace=0.12)
-    writer = PillowWriter(fps=fps)
-    arts: list = []
-    with writer.saving(fig, path, dpi):
-        for k in idx:
-            for a in arts:
-                a.remove()
-            arts = _draw_frame(ax_side, ax_front, _skeleton(pts[k], config, foot), "k", lw=1.6,
-                               swing_color="tab:orange")
-            for ax, i in ((ax_side, 0), (ax_front, 1)):
-                arts += ax.plot([ref[k, i]], [0.0], "o", ms=7, mfc="none", mec="tab:blue", mew=1.5)
-                arts += ax.plot([zmp[k, i]], [0.0], "o", ms=4, color="tab:red")
-            txt.set_text(f"t = {t[k]:.3f} s   black: support (left) leg, orange: swing leg\n"
-                         "red dot: real ZMP, blue ring: reference ZMP (on the ground)")
-            writer.grab_frame()
+    # the axes, ticks and labels are drawn once; each frame draws only what moves onto them
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in idx:
+        canvas.restore_region(background)
+        arts = _draw_frame(ax_side, ax_front, _skeleton(pts[k], config, foot), "k", lw=1.6,
+                           swing_color="tab:orange")
+        for ax, i in ((ax_side, 0), (ax_front, 1)):
+            arts += ax.plot([ref[k, i]], [0.0], "o", ms=7, mfc="none", mec="tab:blue", mew=1.5)
+            arts += ax.plot([zmp[k, i]], [0.0], "o", ms=4, color="tab:red")
+        txt.set_text(f"t = {t[k]:.3f} s   black: support (left) leg, orange: swing leg\n"
+                     "red dot: real ZMP, blue ring: reference ZMP (on the ground)")
+        for a in arts:
+            a.axes.draw_artist(a)
+        fig.draw_artist(txt)
+        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
+        for a in arts:
+            a.remove()
+    first = images[0].quantize(colors=255)  # one palette for all frames (they share colours)
+    rest = [im.quantize(palette=first, dither=Image.Dither.NONE) for im in images[1:]]
+    first.save(path, save_all=True, append_images=rest, duration=round(1000 / fps), loop=0)
     return path
 
 
@@ -616,27 +513,19 @@ def write_joints_csv(rollout: Any, path: str | os.PathLike) -> str:
     Returns:
       The path written (str).
     """
-    t = _times(rollout)
+    t = _field(rollout, "times")
     th = np.degrees(_field(rollout, "theta"))
     if th.shape != (t.shape[0], 10):
         raise ValueError(f"write_joints_csv: theta must be ({t.shape[0]}, 10), got {th.shape}")
-    path = os.fspath(path)
-    parent = os.path.dirname(path)
-    if parent:
-        os.makedirs(parent, exist_ok=True)
+    path = _made_path(path)
     header = ",".join(["t_s"] + [f"theta{j}_deg" for j in range(1, 11)])
     np.savetxt(path, np.column_stack([t, th]), delimiter=",", fmt="%.6f", header=header, comments="")
     return path
 
 
 # --------------------------------------------------------------------------- params
-def plot_params(
-    rollout: Any,
-    path: str | os.PathLike | None = None,
-    *,
-    config: Any | None = None,
-    title: str | None = None,
-):
+def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: Any | None = None,
+                title: str | None = None):
     """The four gait parameters (NARX outputs) S, H, h, n over the step.
 
     Args:
@@ -650,7 +539,7 @@ def plot_params(
       The matplotlib Figure.
     """
     p = _finite(_field(rollout, "params"))
-    t = _times(rollout)
+    t = _field(rollout, "times")
     fig = _figure((9.0, 4.6))
     axes = fig.subplots(2, 2, sharex=True)
     for j, ax in enumerate(axes.ravel()):
@@ -677,9 +566,6 @@ def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str 
              joints_csv: bool = True) -> dict[str, str]:
     """Write every per-rollout figure and file into ``out_dir``.
 
-    Files (each name preceded by ``prefix``): ``fig7_zmp.png``, ``fig8_joints.png``,
-    ``fig9_gait.png``, ``gait.gif``, ``best_gait_joints.csv``, ``params.png``.
-
     Args:
       rollout: a :class:`bipedjax.Rollout`.
       config: its :class:`bipedjax.Config`.
@@ -688,24 +574,23 @@ def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str 
       joints_csv: write ``best_gait_joints.csv`` (False: the caller writes its own).
 
     Returns:
-      Dict from the un-prefixed file name (e.g. ``"fig7_zmp.png"``) to the path written.
+      Dict from the un-prefixed file name to the path written: ``fig7_zmp.png``,
+      ``fig8_joints.png``, ``fig9_gait.png``, ``gait.gif``, ``best_gait_joints.csv``,
+      ``params.png``.
     """
     out_dir = os.fspath(out_dir)
     os.makedirs(out_dir, exist_ok=True)
-
-    def p(name: str) -> str:
-        return os.path.join(out_dir, f"{prefix}{name}")
-
+    writers = {
+        "fig7_zmp.png": lambda p: plot_zmp(rollout, config, p),
+        "fig8_joints.png": lambda p: plot_joints(rollout, p),
+        "fig9_gait.png": lambda p: plot_gait(rollout, config, p),
+        "gait.gif": lambda p: animate_gait(rollout, config, p),
+        "best_gait_joints.csv": lambda p: write_joints_csv(rollout, p),
+        "params.png": lambda p: plot_params(rollout, p, config=config),
+    }
     out = {}
-    plot_zmp(rollout, config, p("fig7_zmp.png"))
-    out["fig7_zmp.png"] = p("fig7_zmp.png")
-    plot_joints(rollout, p("fig8_joints.png"))
-    out["fig8_joints.png"] = p("fig8_joints.png")
-    plot_gait(rollout, config, p("fig9_gait.png"))
-    out["fig9_gait.png"] = p("fig9_gait.png")
-    out["gait.gif"] = animate_gait(rollout, config, p("gait.gif"))
-    if joints_csv:
-        out["best_gait_joints.csv"] = write_joints_csv(rollout, p("best_gait_joints.csv"))
-    plot_params(rollout, p("params.png"), config=config)
-    out["params.png"] = p("params.png")
+    for name, write in writers.items():
+        if joints_csv or name != "best_gait_joints.csv":
+            out[name] = os.path.join(out_dir, f"{prefix}{name}")
+            write(out[name])
     return out

@@ -67,6 +67,29 @@ def test_console_script_entry_point():
         assert bad.returncode == 2 and "argument --algo" in bad.stderr
 
 
+@pytest.mark.parametrize("delay_s", [0.3, 1.0])
+def test_ctrl_c_while_jax_is_imported_exits_130(delay_s, tmp_path):
+    """SIGINT soon after the console script starts (while it imports JAX, on this machine
+    about 1.5 s, or just after): status 130, one line, no traceback, nothing written."""
+    import signal
+    import time
+
+    script = os.path.join(os.path.dirname(sys.executable), "bipedjax")
+    cmd = [script] if os.path.exists(script) else [sys.executable, "-m", "bipedjax.cli"]
+    out = tmp_path / "out"
+    p = subprocess.Popen(cmd + ["train", "--algo", "ede", "--runs", "1", "--generations", "100000",
+                               "--out", str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(delay_s)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "terminate called" not in err, err
+    assert err.strip().splitlines()[-1].startswith("bipedjax"), err
+    assert "interrupted" in err.strip().splitlines()[-1], err
+    assert not out.exists() or not [f for f in os.listdir(out) if f != ".bipedjax.lock"]
+
+
 def test_layout_runner_knows_no_cli():
     """The runner and the study import nothing of the command line; bipedjax.io is gone."""
     code = ("import sys, bipedjax.runner, bipedjax.study.reproduce; "
@@ -76,7 +99,7 @@ def test_layout_runner_knows_no_cli():
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
     assert importlib.util.find_spec("bipedjax.io") is None
-    assert callable(cli.main) and importlib.import_module("bipedjax.cli.main").main is cli.main
+    assert callable(cli.main) and callable(importlib.import_module("bipedjax.cli.app").main)
 
 
 @pytest.fixture

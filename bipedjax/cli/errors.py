@@ -14,37 +14,13 @@ from typing import Any
 
 __all__ = ["ArgError", "PARAM_FLAGS", "from_value_error", "os_error_message"]
 
-#: Runner parameter (or Config field) -> command-line flag.
-PARAM_FLAGS = {
-    "algo": "--algo",
-    "runs": "--runs",
-    "generations": "--generations",
-    "pop_size": "--pop-size",
-    "seed": "--seed",
-    "chunk": "--chunk",
-    "devices": "--devices",
-    "polish_steps": "--polish-steps",
-    "polish_lr": "--polish-lr",
-    "f": "--F",
-    "cr": "--CR",
-    "f_lo": "--f-range",
-    "f_hi": "--f-range",
-    "cr_lo": "--cr-range",
-    "cr_hi": "--cr-range",
-    "threshold": "--threshold",
-    "n_samples": "--n-samples",
-    "accel": "--accel",
-    "lam": "--lam",
-    "h_ref": "--h-ref",
-    "out": "--out",
-    "resume": "--resume",
-    "steps": "--steps",
-    "coordinator": "--coordinator",
-    "num_processes": "--num-processes",
-    "process_id": "--process-id",
-}
-#: Flag -> the argparse dest holding what was typed.
-_DEST = {"--F": "F", "--CR": "CR", "--f-range": "f_range", "--cr-range": "cr_range"}
+#: Runner parameter (or Config field) -> command-line flag (``pop_size`` -> ``--pop-size``).
+PARAM_FLAGS = {name: "--" + name.replace("_", "-") for name in (
+    "algo", "runs", "generations", "pop_size", "seed", "chunk", "devices", "polish_steps",
+    "polish_lr", "threshold", "n_samples", "accel", "lam", "h_ref", "out", "resume", "steps",
+    "coordinator", "num_processes", "process_id")}
+PARAM_FLAGS.update(f="--F", cr="--CR", f_lo="--f-range", f_hi="--f-range", cr_lo="--cr-range",
+                   cr_hi="--cr-range")
 
 _MESSAGE = re.compile(r"^(?:Config\.)?([A-Za-z_][\w.]*?)(?:=(.*?))?: (.*)$", re.S)
 
@@ -59,46 +35,37 @@ class ArgError(ValueError):
 
 def _typed(args, flag: str) -> Any:
     """What the user typed for ``flag`` (None if it is not an option of this command)."""
-    dest = _DEST.get(flag, flag[2:].replace("-", "_"))
-    v = getattr(args, dest, None)
+    v = getattr(args, flag[2:].replace("-", "_"), None)  # --F -> F, --f-range -> f_range
     if isinstance(v, (list, tuple)):
         return " ".join(f"{x:g}" if isinstance(x, float) else str(x) for x in v)
     return v
-
-
-def parse(message: str) -> tuple[str, str | None, str] | None:
-    """``"name=value: reason"`` -> (name, value, reason); None if not of that form."""
-    m = _MESSAGE.match(message)
-    return None if m is None else (m.group(1), m.group(2), m.group(3))
 
 
 def from_value_error(err: ValueError, args, *, allowed: set[str] | None = None) -> ArgError | None:
     """The runner's ``err`` as an :class:`ArgError` naming the flag; None if no flag fits.
 
     Args:
-      err: a ``ValueError`` whose message starts with a parameter name.
+      err: a ``ValueError`` whose message is ``"name=value: reason"`` or ``"name: reason"``.
       args: the parsed command line (for what was typed).
       allowed: parameters that may be named by their flag (default: all of
         :data:`PARAM_FLAGS` that this command has).
     """
-    parsed = parse(str(err))
-    if parsed is None:
+    m = _MESSAGE.match(str(err))
+    if m is None:
         return None
-    name, value, reason = parsed
+    name, value, reason = m.groups()
     flag = PARAM_FLAGS.get(name)
     if flag is None or (allowed is not None and name not in allowed):
         return None
-    typed = _typed(args, flag)
     if flag == "--resume":
         return ArgError(flag, None, reason)
-    if typed is None and flag not in ("--out",):
+    typed = _typed(args, flag)
+    if typed is None and flag != "--out":
         return None
     if flag in ("--f-range", "--cr-range"):
         reason = f"{name} {reason}"
     shown = typed if typed is not None else value
-    if isinstance(shown, str) and shown == "":
-        shown = "''"
-    return ArgError(flag, shown, reason)
+    return ArgError(flag, "''" if shown == "" else shown, reason)
 
 
 def os_error_message(err: OSError, where: str | None, resumable: bool) -> str:

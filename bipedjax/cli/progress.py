@@ -8,13 +8,9 @@ from typing import TextIO
 
 import numpy as np
 
+from bipedjax.runner.train import format_e as _fmt
+
 __all__ = ["ProgressBar"]
-
-
-def _fmt(x: float) -> str:
-    if not math.isfinite(x):
-        return "inf"
-    return f"{x:.4g}" if abs(x) < 1e5 else f"{x:.3e}"
 
 
 class ProgressBar:
@@ -58,13 +54,10 @@ class ProgressBar:
 
     def message(self, text: str) -> None:
         """A line of its own (ends an open bar first)."""
-        if self.quiet:
-            return
-        if self._open:
-            self.stream.write("\n")
-            self._open = False
-        self.stream.write(text + "\n")
-        self.stream.flush()
+        if not self.quiet:
+            self.close()
+            self.stream.write(text + "\n")
+            self.stream.flush()
 
     def close(self) -> None:
         """End an unfinished bar line."""

@@ -43,7 +43,7 @@ from bipedjax.model.terms import walk_penalty
 from bipedjax.model.zmp import zmp
 
 __all__ = ["BLOCK", "Rollout", "closed_loop", "fitness", "fitness_fn", "gait",
-           "objective_terms", "rollout", "check_weights"]
+           "objective_terms", "rollout", "compile_rollout", "check_weights"]
 
 #: Members are evaluated in whole blocks of this many lanes (padding with zeros).
 BLOCK = 8
@@ -271,6 +271,15 @@ def rollout(weights, config: Config = Config()) -> Rollout:
     if w.ndim != 1:
         raise ValueError(f"rollout: weights must have shape ({config.dim},), got {tuple(w.shape)}")
     return _rollout(w, config)
+
+
+def compile_rollout(config: Config = Config()) -> None:
+    """Trace and compile :func:`rollout`'s program for ``config``'s shapes, without running it.
+
+    jit's caches keep the result, so a later :func:`rollout` of this shape starts at once
+    (the runner does this on a thread while the optimizer steps).
+    """
+    _rollout.lower(jax.ShapeDtypeStruct((config.dim,), jnp.float32), config).compile()
 
 
 @jax.jit

@@ -1,32 +1,12 @@
-"""Pieces every box-constrained minimiser here shares (MODEL.md §8, paper §3).
+"""Pieces every box-constrained minimiser here shares (MODEL.md §7-8, paper §3).
 
-An optimizer is an :class:`Algorithm`, in evosax's ask/tell shape: pure functions over an
-immutable NamedTuple state, the PRNG key first::
-
-    state = algo.init(key, population, fitness, lower, upper, params)
-    x, state = algo.ask(key, state, params)       # trial population (NP, D), in the box
-    state = algo.tell(x, fitness_of_x, state, params)
-
-The algorithms never call the objective: whoever drives them evaluates ``fitness = fn(x)``
-between ask and tell (the driver: one flat call for all runs of a batch; or a Python loop
-with any, even non-JAX, function). ``NP`` and ``D`` come from the array shapes (static);
-``params`` (a NamedTuple of float32 scalars) and the box, which the state carries
-(``state.lower``, ``state.upper``), are data, so sweeping them never recompiles.
-
-Shared rules, as MODEL.md §7-8 fix them: the initial population is uniform in the box
-(:func:`uniform_population`); any non-finite fitness counts as ``+inf`` (:func:`sanitize`);
-greedy selection keeps a trial when ``f(trial) <= f(target)`` (one ``jnp.where``).
-
-Randomness: ``ask`` draws all its random numbers as ONE ``(NP, k)`` block of uniforms from its
-key and hands named column slices to the helpers below (instead of one subkey per helper).
-XLA inlines a threefry loop for every draw, so each extra draw costs compile time and a
-little run time per generation; one draw keeps both small. Draws that ``tell`` needs (SHADE's
-F_i, CR_i and archive priorities) travel from ask to tell in the state.
-
-Objectives: :func:`as_objective` turns ``fn`` into a pytree callable that the compiled
-programs take as an ordinary argument: its array leaves (e.g. the config values of
-:func:`bipedjax.fitness_fn`'s callable, or the keywords of a ``jax.tree_util.Partial``) are
-traced data, never constants folded into the code, and changing them never recompiles.
+An optimizer is an :class:`Algorithm` in evosax's ask/tell shape (docs/OPTIMIZERS.md): pure
+functions over an immutable NamedTuple state, the PRNG key first. The initial population is
+uniform in the box (:func:`uniform_population`); any non-finite fitness counts as ``+inf``
+(:func:`sanitize`); greedy selection keeps a trial when ``f(trial) <= f(target)``
+(:func:`select`). ``ask`` draws all its random numbers as ONE ``(NP, k)`` block of uniforms
+(each extra draw is an inlined threefry loop: compile and run time) and hands named column
+slices to the helpers below.
 """
 
 from __future__ import annotations
@@ -44,10 +24,9 @@ Fn = Callable[[jax.Array], jax.Array]
 def as_objective(fn: Fn):
     """``fn`` as a pytree callable to pass to jitted programs as an argument.
 
-    A plain function (a pytree leaf) becomes ``jax.tree_util.Partial(fn)``, which has no
-    leaves: the function sits in the tree structure, static (same function object, same
-    compiled program). A pytree callable (``Partial``, :class:`bipedjax.fitness.FitnessFn`,
-    a registered dataclass) is returned as is; its leaves must be arrays or numbers.
+    A plain function becomes ``jax.tree_util.Partial(fn)`` (no leaves: static). A pytree
+    callable (``Partial``, :class:`bipedjax.fitness.FitnessFn`) is returned as is; its array
+    leaves are traced data, so new values never recompile.
 
     Raises:
       TypeError: ``fn`` is not callable, or a leaf is neither an array nor a number.
@@ -156,7 +135,9 @@ def lhs_population(key: jax.Array, lower, upper, pop_size: int) -> jax.Array:
 
 
 def init_state(population: jax.Array, fitness: jax.Array, lower, upper) -> State:
-    """The common :class:`State` of an evaluated initial population.
+    """The common :class:`State` of an evaluated initial population (DE's ``init``).
+
+    An algorithm with more fields builds its state as ``State(**s._asdict(), ...)``.
 
     Args:
       population: (NP, D) members inside the box.
@@ -170,16 +151,9 @@ def init_state(population: jax.Array, fitness: jax.Array, lower, upper) -> State
     b = jnp.argmin(fit)
     lower = jnp.broadcast_to(jnp.asarray(lower, jnp.float32), pop.shape[1:])
     upper = jnp.broadcast_to(jnp.asarray(upper, jnp.float32), pop.shape[1:])
-    return State(
-        population=pop,
-        fitness=fit,
-        best_x=pop[b],
-        best_f=fit[b],
-        generation=jnp.zeros((), jnp.int32),
-        evaluations=jnp.asarray(pop.shape[0], jnp.int32),
-        lower=lower,
-        upper=upper,
-    )
+    return State(population=pop, fitness=fit, best_x=pop[b], best_f=fit[b],
+                 generation=jnp.zeros((), jnp.int32),
+                 evaluations=jnp.asarray(pop.shape[0], jnp.int32), lower=lower, upper=upper)
 
 
 def binomial_crossover(u: jax.Array, target: jax.Array, mutant: jax.Array, cr: jax.Array):
@@ -217,22 +191,15 @@ def select(state, trial: jax.Array, f_trial: jax.Array):
     Args:
       state: any algorithm state with the :class:`State` fields.
       trial: (NP, D) trial population (already inside the box).
-      f_trial: (NP,) its sanitised fitness.
+      f_trial: (NP,) its sanitised fitness (:func:`check_fitness`).
 
     Returns:
-      ``(state, replaced)``: the state with population, fitness, best, counters updated, and
-      the (NP,) bool mask of members replaced.
+      The state with population, fitness, best and counters updated.
     """
     replaced = f_trial <= state.fitness
     pop = jnp.where(replaced[:, None], trial, state.population)
     fit = jnp.where(replaced, f_trial, state.fitness)
     b = jnp.argmin(fit)
-    new = state._replace(
-        population=pop,
-        fitness=fit,
-        best_x=pop[b],
-        best_f=fit[b],
-        generation=state.generation + jnp.int32(1),
-        evaluations=state.evaluations + jnp.int32(pop.shape[0]),
-    )
-    return new, replaced
+    return state._replace(population=pop, fitness=fit, best_x=pop[b], best_f=fit[b],
+                          generation=state.generation + jnp.int32(1),
+                          evaluations=state.evaluations + jnp.int32(pop.shape[0]))

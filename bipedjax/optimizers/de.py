@@ -32,17 +32,11 @@ def default_params() -> Params:
 
 def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
          upper: jax.Array, params: Params) -> State:
-    """The state of an evaluated initial population.
+    """The :class:`base.State` of an evaluated initial population (key, params unused).
 
     Args:
-      key: PRNG key (unused; kept for the shared signature).
-      population: (NP, D) initial members inside the box.
-      fitness: (NP,) their objective values.
+      population: (NP, D) initial members inside the box; fitness: (NP,) their values.
       lower, upper: (D,) float32 box.
-      params: unused (kept for the shared signature).
-
-    Returns:
-      :class:`base.State`.
     """
     del key, params
     return base.init_state(population, fitness, lower, upper)
@@ -72,8 +66,7 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
 def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> State:
     """Greedy selection ``f(x_i) <= f(member_i)`` of trials ``x (NP, D)``, ``fitness (NP,)``."""
     del params
-    new, _ = base.select(state, x, base.check_fitness(x, fitness, state))
-    return new
+    return base.select(state, x, base.check_fitness(x, fitness, state))
 
 
 ALGORITHM = base.Algorithm(

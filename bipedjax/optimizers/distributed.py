@@ -1,28 +1,13 @@
 """Several processes, one batch of runs: ``jax.distributed`` and a global ``("runs",)`` mesh.
 
-JAX's multi-controller runtime joins P processes (one per node, or several on one host) into
-one set of devices: ``jax.devices()`` lists every process's devices, ``jax.local_devices()``
-this process's. The driver (:func:`bipedjax.optimizers.run`) then spreads the runs axis over
-the global mesh exactly as it spreads it over one process's devices, so results are
-bit-identical to one process whenever the objective is batch-invariant.
-
-Two ways to use it:
-
-* SPMD, the library's way: every process calls :func:`~bipedjax.optimizers.run` with the same
-  arguments. Process 0 alone reads and writes the checkpoint (a resume sends its contents to
-  the others) and its callback alone decides a stop; every process gets the whole Result.
-* lead / serve, the command line's way: process 0 runs the command (train, reproduce, sweep:
-  the files, the polish, the tables) inside :func:`lead`, and every driver call it makes is
-  forwarded to the other processes, which sit in :func:`serve` and lend their devices to it.
-  Only process 0 touches the output folder, so the folders of the others (on other nodes,
-  or the same shared one) need nothing: a relaunch of all processes with ``resume`` continues
-  from process 0's checkpoint, whichever process was killed.
-
-Messages between processes (forwarded calls, stop decisions, sizes) go through the
-coordination service's key-value store; bulk data (a checkpoint) is broadcast over the
-collectives (gloo on CPU).
-
-:func:`initialize` must run before anything touches the JAX backend.
+JAX's multi-controller runtime joins P processes into one set of devices; the driver
+(:func:`bipedjax.optimizers.run`) spreads the runs axis over the global mesh as over one
+process's devices, so results are bit-identical to one process whenever the objective is
+batch-invariant. Either every process calls ``run`` with the same arguments (SPMD), or process
+0 runs the command inside :func:`lead` and the others :func:`serve` its forwarded driver calls
+(docs/OPTIMIZERS.md). Messages go through the coordination service's key-value store, bulk
+data (a checkpoint) over the collectives (gloo on CPU). :func:`initialize` must run before
+anything touches the JAX backend.
 """
 
 from __future__ import annotations
@@ -38,8 +23,7 @@ from typing import Any, Callable, Iterator, Mapping
 import numpy as np
 
 __all__ = ["Cluster", "cluster_from_env", "gloo_available", "initialize", "is_main", "lead",
-           "leading", "multiprocess", "process_count", "process_index", "resolve", "serve",
-           "share_bytes", "share_json"]
+           "multiprocess", "process_index", "resolve", "serve", "share_bytes", "share_json"]
 
 #: The variables JAX's ``SlurmCluster`` reads (all must be set; srun sets them in a job step).
 SLURM_VARS = ("SLURM_JOB_ID", "SLURM_STEP_NODELIST", "SLURM_NTASKS", "SLURM_PROCID",
@@ -135,13 +119,6 @@ def initialize(cluster: Cluster | None, *, timeout_s: int = 300) -> bool:
     return jax.process_count() > 1
 
 
-def process_count() -> int:
-    """``jax.process_count()`` (starts the backend)."""
-    import jax
-
-    return jax.process_count()
-
-
 def process_index() -> int:
     """``jax.process_index()`` (starts the backend)."""
     import jax
@@ -151,7 +128,9 @@ def process_index() -> int:
 
 def multiprocess() -> bool:
     """Whether this program is one of several JAX processes (starts the backend)."""
-    return process_count() > 1
+    import jax
+
+    return jax.process_count() > 1
 
 
 def is_main() -> bool:
@@ -215,11 +194,6 @@ def gather(tree):
 
 
 # --- lead / serve -----------------------------------------------------------------------------
-def leading() -> bool:
-    """Whether this is process 0 inside :func:`lead` (driver calls are forwarded)."""
-    return _leading
-
-
 def forward(func: Callable, kwargs: dict) -> None:
     """Process 0 inside :func:`lead`: have every other process call ``func(**kwargs)`` too."""
     if _leading:

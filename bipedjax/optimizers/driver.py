@@ -1,54 +1,11 @@
-"""The generation loop: ask / one flat fn call / tell in ``lax.scan``, in chunks, R runs at once.
+"""The generation loop: ask / one flat fn call / tell in a loop, in chunks, R runs at once.
 
-One generation of R runs is ``vmap(ask)`` over the runs, ONE call ``fn(x.reshape(R * NP, D))``
-for all runs' trials, and ``vmap(tell)``. Since the objective sees one flat population, a run's
-numbers do not depend on how many runs share the batch whenever ``fn`` is batch-invariant
-along its member axis (the biped fitness pads to whole blocks of members for that); no custom
-batching rule is needed.
-
-Keys (made from seeds only here, at the edge): run r of a batch uses
-``jax.random.PRNGKey(seeds[r])``, split once into ``(init_key, loop_key)``; the initial
-population is drawn from ``init_key``; generation g (0-based) asks with
-``fold_in(loop_key, g)``, g read from the state. So everything a run does derives from its own
-key and its own state: a batch of R runs reproduces, bit for bit, the single runs with the same
-seeds; chunk boundaries and checkpoint/resume cannot change results either.
-
-Chunks: every chunk runs the same compiled program of ``min(chunk, generations)`` scan steps;
-steps past the generations asked for are computed and thrown away by a select (the state
-stops changing; their history entries are dropped), so a leftover chunk never compiles a
-second program. (A ``lax.cond`` around the generation would skip that work but slows every
-generation on CPU: docs/PERFORMANCE.md.)
-With a tolerance (``tol``/``atol``), a run whose population meets SciPy's rule
-``std(f) <= atol + tol |mean(f)|`` at the start of a generation stops changing from there on,
-inside the program, so results do not depend on the chunk size.
-
-The objective travels to the compiled programs as an ordinary argument
-(:func:`bipedjax.optimizers.base.as_objective`): its array leaves are traced data, its
-function static; params and the box are traced too, so changing any of them never recompiles.
-
-Compilation: a fresh :func:`run` compiles the chunk program on a second thread while the init
-program compiles and runs (both land in jit's cache), once per program (docs/PERFORMANCE.md).
-
-Histories have G + 1 columns: column 0 after initialisation (the best, and the mean, of the
-initial population; that mean is taken on the host), column g after generation g.
-Checkpoints keep all columns.
-
-Devices: :func:`run` spreads the run axis over ``devices`` local JAX devices (default: all).
-The runs axis of the state and keys is placed with ``NamedSharding(Mesh(devices, ("runs",)),
-PartitionSpec("runs"))`` and every program is a ``jax.shard_map`` over that mesh: each device
-asks and tells for its own block of runs and evaluates that block's trials in one call, with
-no communication. When R is not a multiple of the device count the batch is padded with copies
-of the last run (same seed, so the same work); the copies' results are dropped and never reach
-a checkpoint, so checkpoints do not depend on the device count and a run may resume on another
-number of devices. Results are bit-identical to one device whenever ``fn`` is batch-invariant.
-
-Processes: after ``jax.distributed.initialize`` (:mod:`bipedjax.optimizers.distributed`) the
-mesh spans every process's devices (``devices`` of each, in process order), host arrays are
-placed with ``make_array_from_callback`` (each process its own shards) and read back with
-``process_allgather``; every process calls :func:`run` with the same arguments (or process 0
-forwards its calls, :func:`~bipedjax.optimizers.distributed.lead`). Process 0 alone writes and
-reads the checkpoint (on resume it broadcasts the file) and its callback alone decides a stop,
-so the other processes need no files. Results are bit-identical to one process.
+One generation of R runs is ``vmap(ask)``, ONE call ``fn(x.reshape(R * NP, D))`` and
+``vmap(tell)``, so a run's numbers do not depend on the batch whenever ``fn`` is
+batch-invariant along its member axis. Run r uses ``PRNGKey(seeds[r])``, split into
+``(init_key, loop_key)``; generation g asks with ``fold_in(loop_key, g)``. The runs axis is
+sharded over devices and processes (``shard_map`` over a ``("runs",)`` mesh). Keys, chunks,
+histories, devices and processes: docs/OPTIMIZERS.md.
 """
 
 from __future__ import annotations
@@ -113,20 +70,9 @@ class Result(NamedTuple):
     state: Any = None  # final algorithm state (numpy leaves, leading R axis)
     polish_history: np.ndarray | None = None  # (K,) minimize: best f after each Adam step
 
-    @property
-    def best_x(self) -> np.ndarray:
-        """Alias of ``x``."""
-        return self.x
-
-    @property
-    def best_f(self) -> np.ndarray:
-        """Alias of ``fun``."""
-        return self.fun
-
-    @property
-    def evaluations(self) -> np.ndarray:
-        """Alias of ``nfev``."""
-        return self.nfev
+    best_x = property(lambda self: self.x, doc="Alias of ``x``.")
+    best_f = property(lambda self: self.fun, doc="Alias of ``fun``.")
+    evaluations = property(lambda self: self.nfev, doc="Alias of ``nfev``.")
 
 
 class _Control(NamedTuple):
@@ -164,26 +110,26 @@ def converged(fitness: jax.Array, tol, atol) -> jax.Array:
 
 
 def _chunk(algo: Algorithm, fn, states, keys, params, ctl: _Control, n_gen: int, stopping: bool):
-    """``n_gen`` scan steps of :func:`_generation`; steps ``>= ctl.n_active`` change nothing."""
+    """``ctl.n_active <= n_gen`` generations in a ``lax.while_loop``; History (R, n_gen).
 
-    def generation(s):
+    History columns past ``ctl.n_active`` (only in a leftover chunk) are NaN: callers drop them.
+    """
+
+    def body(carry):
+        s, best, mean, i = carry
         new = _generation(algo, fn, s, keys, params)
-        if not stopping:
-            return new
-        done = converged(s.fitness, ctl.tol, ctl.atol)  # (R,) frozen runs keep their state
-        return jax.tree.map(
-            lambda a, b: jnp.where(jnp.reshape(done, done.shape + (1,) * (a.ndim - 1)), b, a),
-            new, s)
+        if stopping:  # runs that have converged keep their state
+            done = converged(s.fitness, ctl.tol, ctl.atol)  # (R,)
+            new = jax.tree.map(
+                lambda a, b: jnp.where(jnp.reshape(done, done.shape + (1,) * (a.ndim - 1)), b, a),
+                new, s)
+        mean = mean.at[:, i].set(jnp.mean(new.fitness, axis=-1))
+        return new, best.at[:, i].set(new.best_f), mean, i + 1
 
-    def body(s, i):
-        # a select, not a lax.cond (slower on CPU, docs/PERFORMANCE.md): the steps past
-        # n_active (only in a leftover chunk) are computed and thrown away
-        new = generation(s)
-        s = jax.tree.map(lambda a, b: jnp.where(i < ctl.n_active, a, b), new, s)
-        return s, History(s.best_f, jnp.mean(s.fitness, axis=-1))
-
-    states, hist = jax.lax.scan(body, states, jnp.arange(n_gen, dtype=jnp.int32))
-    return states, keys, History(hist.best_f.T, hist.mean_f.T)  # (R, n_gen)
+    hist = jnp.full((*states.best_f.shape, n_gen), jnp.nan, jnp.float32)
+    states, best, mean, _ = jax.lax.while_loop(lambda c: c[3] < ctl.n_active, body,
+                                               (states, hist, hist, jnp.int32(0)))
+    return states, keys, History(best, mean)
 
 
 def _init(algo: Algorithm, fn, keys, lower, upper, params, population, x0, pop_size: int,
@@ -242,11 +188,10 @@ def _f32(tree):
 
 
 def _traced_fn_error(err: Exception) -> TypeError:
-    return TypeError(
-        "fn could not be traced by JAX (it converts its input to NumPy or branches on "
-        f"values: {type(err).__name__}); run() needs a JAX function. For a NumPy objective "
-        "use minimize(..., jax_fn=False), or the ask/tell loop in docs/OPTIMIZERS.md"
-    )
+    return TypeError("fn could not be traced by JAX (it converts its input to NumPy or branches "
+                     f"on values: {type(err).__name__}); run() needs a JAX function. For a NumPy "
+                     "objective use minimize(..., jax_fn=False), or the ask/tell loop in "
+                     "docs/OPTIMIZERS.md")
 
 
 # --- the building blocks, one run or a batch (benchmarks and tests) --------------------------
@@ -256,12 +201,8 @@ def init_batch(algo: Algorithm, fn, lower, upper, pop_size: int, keys: jax.Array
     """Start R runs from their seed keys: uniform populations, one call of ``fn``, ``init``.
 
     Args:
-      algo: an :class:`Algorithm` (static).
-      fn: ``(M, D) -> (M,)`` objective (see :func:`run`).
-      lower, upper: (D,) box.
-      pop_size: NP (static).
+      algo, fn, lower, upper, pop_size, params: as for :func:`run` (NP static).
       keys: (R, 2) uint32, ``jax.random.PRNGKey(seed)`` per run.
-      params: the algorithm's ``Params``.
 
     Returns:
       ``(states, loop_keys)`` with a leading R axis; loop_keys go to :func:`run_chunk_batch`.
@@ -278,16 +219,12 @@ def init_run(algo: Algorithm, fn, lower, upper, pop_size: int, key: jax.Array, p
 
 def run_chunk_batch(algo: Algorithm, fn, lower, upper, pop_size: int, states, keys, params,
                     n_gen: int):
-    """Run ``n_gen`` generations of R runs as one compiled ``lax.scan`` (n_gen static).
+    """Run ``n_gen`` generations of R runs as one compiled loop (n_gen static).
 
     Args:
-      algo: an :class:`Algorithm` (static).
-      fn: ``(M, D) -> (M,)`` objective.
+      algo, fn, pop_size, params: as for :func:`run` (NP must match ``states.population``).
       lower, upper: (D,) box, written into the states (so it may change between chunks).
-      pop_size: NP (must match ``states.population``).
-      states: the runs' states (leading R axis).
-      keys: their loop keys (R, 2); generation g asks with ``fold_in(key, g)``.
-      params: the algorithm's ``Params`` (traced).
+      states, keys: the runs' states and loop keys (R, 2), as :func:`init_batch` returns them.
       n_gen: generations in this chunk (static).
 
     Returns:
@@ -340,10 +277,8 @@ def make_mesh(devices: int | None = None) -> Mesh | None:
     avail = jax.local_devices()
     n = len(avail) if devices is None else check_int("devices", devices, 1)
     if n > len(avail):
-        raise ValueError(
-            f"devices must be an integer in [1, {len(avail)}] (the local "
-            f"{avail[0].platform} devices), got {n}"
-        )
+        raise ValueError(f"devices must be an integer in [1, {len(avail)}] (the local "
+                         f"{avail[0].platform} devices), got {n}")
     if jax.process_count() > 1:
         by_process: dict[int, list] = {}
         for d in sorted(jax.devices(), key=lambda d: (d.process_index, d.id)):
@@ -374,6 +309,15 @@ def _compile_in_background(key, lower: Callable) -> threading.Thread:
     thread = threading.Thread(target=work, name="bipedjax-compile", daemon=True)
     thread.start()
     return thread
+
+
+def _message(stopped: bool, done: int, generations: int, converged_early) -> str:
+    """Why a run ended (``Result.message``)."""
+    if stopped:
+        return f"stopped by callback after {done} generations"
+    if converged_early:
+        return "converged: std(f) <= atol + tol * |mean(f)|"
+    return f"completed {generations} generations"
 
 
 def _pad_runs(tree, n_pad: int):
@@ -461,7 +405,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
       generations: G >= 1, generations per run.
       seeds: run r uses ``jax.random.PRNGKey(seeds[r])``.
       params: None (paper defaults), a dict of overrides, or a ``Params``.
-      chunk: generations per compiled ``lax.scan`` call (results do not depend on it).
+      chunk: generations per compiled loop call (results do not depend on it).
       callback: called with a :class:`Progress` after each chunk; returning True stops the
         run there (``success`` False).
       checkpoint: path of an ``.npz`` (re)written atomically after each chunk: state, loop
@@ -635,12 +579,8 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
         raise _traced_fn_error(err) from err
 
     states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host(states))
-    if stopped:
-        message = f"stopped by callback after {done} generations"
-    elif stopping and done < generations or np.any(states.generation < done):
-        message = "converged: std(f) <= atol + tol * |mean(f)|"
-    else:
-        message = f"completed {generations} generations"
+    message = _message(stopped, done, generations,
+                       stopping and done < generations or np.any(states.generation < done))
     return Result(x=states.best_x, fun=states.best_f, history=best_h, mean_history=mean_h,
                   nfev=states.evaluations, nit=states.generation, success=not stopped,
                   message=message, state=states)

@@ -13,11 +13,8 @@ Per individual i and generation:
 - ``delta = |mean(E) / min(E) - 1|`` over the population, computed on the initial population
   and after every generation; ``threshold = 1e-4`` (Table 2; §3 prefers 1e-3).
 
-Choices beyond the paper (write them in the docs): r1..r5 are drawn once per individual, not
-per coordinate j as the pseudo-code's loop placement suggests (standard DE); one (global or
-local) mode holds for the whole generation, set by the delta of the previous one; a NaN delta
-(e.g. a population of all +inf) selects global search, i.e. the test is ``not delta <=
-threshold``.
+Choices beyond the paper (r1..r5 once per individual, one mode per generation, a NaN delta
+means global search): docs/OPTIMIZERS.md.
 """
 
 from __future__ import annotations
@@ -70,24 +67,16 @@ def tolerance_index(fitness: jax.Array) -> jax.Array:
 
 def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
          upper: jax.Array, params: Params) -> State:
-    """The state of an evaluated initial population, with its delta.
+    """The :class:`State` of an evaluated initial population, with its delta (key, params unused).
 
     Args:
-      key: PRNG key (unused; kept for the shared signature).
-      population: (NP, D) initial members inside the box, NP >= 6.
-      fitness: (NP,) their objective values.
+      population: (NP, D) initial members inside the box, NP >= 6; fitness: (NP,) their values.
       lower, upper: (D,) float32 box.
-      params: unused (kept for the shared signature).
-
-    Returns:
-      :class:`State`.
     """
     del key, params
     s = base.init_state(population, fitness, lower, upper)
-    return State(population=s.population, fitness=s.fitness, best_x=s.best_x, best_f=s.best_f,
-                 generation=s.generation, evaluations=s.evaluations,
-                 delta=tolerance_index(s.fitness), global_steps=jnp.zeros((), jnp.int32),
-                 lower=s.lower, upper=s.upper)
+    return State(**s._asdict(), delta=tolerance_index(s.fitness),
+                 global_steps=jnp.zeros((), jnp.int32))
 
 
 def _is_global(state: State, params: Params) -> jax.Array:
@@ -137,7 +126,7 @@ def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> Stat
     Returns:
       The next :class:`State`.
     """
-    new, _ = base.select(state, x, base.check_fitness(x, fitness, state))
+    new = base.select(state, x, base.check_fitness(x, fitness, state))
     return new._replace(
         delta=tolerance_index(new.fitness),
         global_steps=state.global_steps + _is_global(state, params).astype(jnp.int32),

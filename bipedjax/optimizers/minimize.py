@@ -1,13 +1,9 @@
 """``minimize``: one run of an evolutionary algorithm (SciPy's habits), optionally Adam-polished.
 
-Two ways to evaluate the objective, the same algorithms and the same numbers:
-
-* ``jax_fn=True`` (default): ``fn`` is a JAX function, and the run is the compiled driver
-  (:func:`bipedjax.optimizers.run` with one seed: ``lax.scan`` over generations, in chunks);
-* ``jax_fn=False``: ``fn`` is any Python function of a NumPy array ``(NP, D) float32`` (e.g.
-  a NumPy or simulator objective); a Python loop calls the jitted ``ask`` and ``tell`` and
-  evaluates ``fn`` between them. Given the same fitness values it gives bit for bit the
-  compiled driver's result.
+``jax_fn=True`` (default) runs the compiled driver (:func:`bipedjax.optimizers.run` with one
+seed); ``jax_fn=False`` a Python loop of the jitted ``ask`` and ``tell`` around any Python
+``fn`` of a NumPy ``(NP, D) float32`` array, which gives the same numbers for the same fitness
+values (docs/OPTIMIZERS.md).
 """
 
 from __future__ import annotations
@@ -20,7 +16,7 @@ import numpy as np
 
 from . import polish
 from .base import lhs_population, uniform_population
-from .driver import ALGOS, Progress, Result, converged, get_algorithm, run
+from .driver import ALGOS, Progress, Result, _message, converged, get_algorithm, run
 from .validate import (check_bounds, check_init, check_int, check_pop_size, check_tol, check_x0,
                        resolve_params)
 
@@ -178,12 +174,7 @@ def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, se
                 break
     state = jax.tree.map(np.asarray, state)
     g = int(state.generation)
-    if stopped:
-        message = f"stopped by callback after {g} generations"
-    elif g < generations:
-        message = "converged: std(f) <= atol + tol * |mean(f)|"
-    else:
-        message = f"completed {generations} generations"
+    message = _message(stopped, g, generations, g < generations)
     return Result(x=state.best_x, fun=state.best_f, history=np.asarray(best_h, np.float32),
                   mean_history=np.asarray(mean_h, np.float32), nfev=state.evaluations,
                   nit=state.generation, success=not stopped, message=message, state=state)

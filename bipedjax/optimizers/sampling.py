@@ -1,9 +1,8 @@
 """Distinct random member indices, vectorised over individuals, without a permutation each.
 
-DE's mutations need, for every individual i, a few members r1, r2, ... distinct from each
-other and from i (and, for best/1 and best/2, from the best member; MODEL.md §8). Drawing a
-permutation of NP per individual costs O(NP log NP) each; here each index costs one uniform
-number per individual (the sorted-exclusion trick):
+DE's mutations need, per individual i, members r1, r2, ... distinct from each other and from
+i (and for best/x from the best; MODEL.md §8). Instead of a permutation of NP per individual,
+each index costs one uniform number (the sorted-exclusion trick):
 
 1. keep the excluded values of each row sorted (an insertion network of min/max, no sort);
 2. draw ``u`` uniform in ``{0, ..., n - 1 - m}``, ``m`` the number of distinct excluded values
@@ -12,9 +11,8 @@ number per individual (the sorted-exclusion trick):
    which maps ``{0..n-1-m}`` one-to-one onto the allowed values;
 4. insert the drawn index among the excluded values and draw the next.
 
-So each index is uniform on the allowed values, and r1, r2, ... drawn in turn form a uniform
-ordered tuple of distinct indices. Every operation is elementwise on ``(M,)`` int32 vectors, so
-XLA fuses the whole draw into a few kernels.
+So r1, r2, ... drawn in turn form a uniform ordered tuple of distinct allowed indices, and
+every operation is elementwise on ``(M,)`` int32 vectors (XLA fuses them into a few kernels).
 """
 
 from __future__ import annotations

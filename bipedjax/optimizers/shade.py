@@ -18,22 +18,10 @@ Per generation, for every individual i:
   (weighted Lehmer mean), ``w_k = |Δf_k| / sum |Δf|`` (paper eq. 7-9); then
   ``k = (k + 1) mod H``.
 
-In ask/tell form: ask draws the slots, F_i, CR_i, p-best, r1, r2 and the archive priorities
-and builds the trials; the state carries F_i, CR_i and the priorities to tell, which does the
-selection, the memory update and the archive.
-
-Choices (write them in the docs):
-
-- memory size H = NP (the paper's setting H = NP = 100), memories start at 0.5;
-- the Cauchy redraw is jit-friendly: 16 candidates are drawn at once (by inversion,
-  ``tan(pi (u - 1/2))``; the normal for CR by ``sqrt(2) erfinv(2u - 1)``) and the first positive
-  one is used; if all 16 are <= 0 (probability < 2^-16 since M_F > 0) F_i = min(M_F[r_i], 1);
-- bounds: the SHADE/JADE rule, a coordinate outside the box is set half-way between the
-  parent's value and the violated bound, ``(x_ij + bound) / 2`` (then clipped for safety);
-- an infinite |Δf| (parent at +inf) makes the weights uniform over the infinite ones;
-- when every success has a float32 gain of 0 (both values so small that their difference
-  flushes to zero) the weights are equal over the successes (the paper's weights are 0/0
-  there), so the memories stay finite.
+ask draws the slots, F_i, CR_i, p-best, r1, r2 and the archive priorities and builds the
+trials; the state carries F_i, CR_i and the priorities to tell, which does the selection, the
+memory update and the archive. Choices beyond the paper (H = NP, the redraw, the bound rule,
+the weights of infinite or zero gains): docs/OPTIMIZERS.md.
 """
 
 from __future__ import annotations
@@ -87,41 +75,24 @@ class State(NamedTuple):
 
 def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
          upper: jax.Array, params: Params) -> State:
-    """The state of an evaluated initial population; memories at ``memory_init``; no archive.
+    """The :class:`State` of an evaluated initial population; memories at ``memory_init``.
+
+    The archive starts empty; key is unused.
 
     Args:
-      key: PRNG key (unused; kept for the shared signature).
       population: (NP, D) initial members inside the box; NP is also the memory size H and
-        the archive size.
-      fitness: (NP,) their objective values.
+        the archive size. fitness: (NP,) their values.
       lower, upper: (D,) float32 box.
       params: :class:`Params`.
-
-    Returns:
-      :class:`State`.
     """
     del key
     s = base.init_state(population, fitness, lower, upper)
     n = s.population.shape[0]
     mem = jnp.full((n,), params.memory_init, jnp.float32)
-    return State(
-        population=s.population,
-        fitness=s.fitness,
-        best_x=s.best_x,
-        best_f=s.best_f,
-        generation=s.generation,
-        evaluations=s.evaluations,
-        m_f=mem,
-        m_cr=mem,
-        k=jnp.zeros((), jnp.int32),
-        archive=jnp.zeros_like(s.population),
-        archive_size=jnp.zeros((), jnp.int32),
-        f_i=jnp.zeros((n,), jnp.float32),
-        cr_i=jnp.zeros((n,), jnp.float32),
-        priority=jnp.zeros((2 * n,), jnp.float32),
-        lower=s.lower,
-        upper=s.upper,
-    )
+    return State(**s._asdict(), m_f=mem, m_cr=mem, k=jnp.zeros((), jnp.int32),
+                 archive=jnp.zeros_like(s.population), archive_size=jnp.zeros((), jnp.int32),
+                 f_i=jnp.zeros((n,), jnp.float32), cr_i=jnp.zeros((n,), jnp.float32),
+                 priority=jnp.zeros((2 * n,), jnp.float32))
 
 
 def _sample_f(u, loc, scale):
@@ -170,7 +141,7 @@ def _archive_update(u, state: State, success: jax.Array):
     n = state.population.shape[0]
     pool = jnp.concatenate([state.archive, state.population], axis=0)
     valid = jnp.concatenate([jnp.arange(n) < state.archive_size, success])
-    order = jnp.argsort(jnp.where(valid, u, 2.0))[:n]
+    _, order = jax.lax.top_k(-jnp.where(valid, u, 2.0), n)  # argsort(...)[:n], ties in order
     size = jnp.minimum(state.archive_size + jnp.sum(success, dtype=jnp.int32), n)
     return pool[order], size.astype(jnp.int32)
 
@@ -200,7 +171,8 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
     p_lo = 2.0 / n
     p = p_lo + u[:, 2] * (jnp.maximum(params.p_max, p_lo) - p_lo)
     n_top = jnp.clip(jnp.round(p * n), 2, n).astype(jnp.int32)
-    pbest = jnp.argsort(fit)[base.uniform_int(u[:, 3], n_top)]
+    _, by_fitness = jax.lax.top_k(0.0 - fit, n)  # stable argsort(fit) (0 - f: no -0.0)
+    pbest = by_fitness[base.uniform_int(u[:, 3], n_top)]
 
     i = jnp.arange(n, dtype=jnp.int32)
     r1 = draw_distinct(u[:, 4:5], n, i[:, None])[:, 0]
@@ -240,7 +212,7 @@ def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> Stat
     k = jnp.where(any_s, (state.k + 1) % h, state.k).astype(jnp.int32)
     archive, archive_size = _archive_update(state.priority, state, success)
 
-    new, _ = base.select(state, x, f_trial)
+    new = base.select(state, x, f_trial)
     return new._replace(m_f=m_f, m_cr=m_cr, k=k, archive=archive, archive_size=archive_size)
 
 

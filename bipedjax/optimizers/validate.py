@@ -26,9 +26,8 @@ def check_box(lower, upper) -> tuple[np.ndarray, np.ndarray]:
     lo = np.asarray(lower, np.float32)
     hi = np.asarray(upper, np.float32)
     if lo.ndim != 1 or lo.shape != hi.shape or lo.shape[0] < 1:
-        raise ValueError(
-            f"lower and upper must both have shape (D,) with D >= 1, got {lo.shape} and {hi.shape}"
-        )
+        raise ValueError(f"lower and upper must both have shape (D,) with D >= 1, got {lo.shape} "
+                         f"and {hi.shape}")
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         raise ValueError("lower and upper must be finite")
     if not np.all(lo < hi):
@@ -39,13 +38,10 @@ def check_box(lower, upper) -> tuple[np.ndarray, np.ndarray]:
 
 def check_pop_size(algo: Algorithm, pop_size: Any) -> int:
     """``pop_size`` as an int, at least the algorithm's minimum."""
-    if isinstance(pop_size, bool) or not isinstance(pop_size, (int, np.integer)) or (
-        pop_size < algo.min_pop_size
-    ):
-        raise ValueError(
-            f"pop_size must be an integer >= {algo.min_pop_size} for {algo.name!r} "
-            f"({algo.pop_size_reason}), got {pop_size!r}"
-        )
+    if isinstance(pop_size, bool) or not isinstance(pop_size, (int, np.integer)) \
+            or pop_size < algo.min_pop_size:
+        raise ValueError(f"pop_size must be an integer >= {algo.min_pop_size} for {algo.name!r} "
+                         f"({algo.pop_size_reason}), got {pop_size!r}")
     return int(pop_size)
 
 
@@ -69,9 +65,8 @@ def resolve_params(algo: Algorithm, params: Any = None, **overrides):
     given.update(overrides)
     for k, v in given.items():
         if k not in values:
-            raise ValueError(
-                f"unknown parameter {k!r} for {algo.name!r}; allowed: {', '.join(fields)}"
-            )
+            raise ValueError(f"unknown parameter {k!r} for {algo.name!r}; allowed: "
+                             f"{', '.join(fields)}")
         values[k] = float(np.asarray(v))
     for k, lo, hi in algo.param_ranges:
         v = values[k]
@@ -79,9 +74,8 @@ def resolve_params(algo: Algorithm, params: Any = None, **overrides):
             raise ValueError(f"parameter {k} of {algo.name!r} must lie in [{lo}, {hi}], got {v}")
     for k in fields:
         if k.endswith("_lo") and values[k] > values[k[:-3] + "_hi"]:
-            raise ValueError(
-                f"parameter {k} must be <= {k[:-3]}_hi, got {values[k]} > {values[k[:-3] + '_hi']}"
-            )
+            raise ValueError(f"parameter {k} must be <= {k[:-3]}_hi, got {values[k]} > "
+                             f"{values[k[:-3] + '_hi']}")
     return type(defaults)(**{k: jnp.float32(values[k]) for k in fields})
 
 

@@ -1,16 +1,10 @@
 """The runner: training calls, their files and their checks, knowing nothing of the command line.
 
-* :mod:`bipedjax.runner.train`: :class:`TrainSpec`, :func:`make_spec` (every argument
-  checked before any compute), :func:`train` (R batched runs, checkpoints, resume, polish,
-  ``results.json``), :func:`summarize`;
-* :mod:`bipedjax.runner.files`: weights sources, strict JSON, atomic writes, staged outputs,
-  output-folder checks and the one-writer lock;
-* :mod:`bipedjax.runner.config_file`: :func:`load_config`, a Config from a TOML/JSON file;
-* :mod:`bipedjax.runner.fingerprint`: what a resume is checked against;
-* :mod:`bipedjax.runner.machine`: :func:`machine_info`.
-
-Errors are ``ValueError`` whose message starts with the parameter (``"pop_size=4: ..."``),
-or ``OSError`` for the environment (a full disk).
+:mod:`~bipedjax.runner.train` (the training calls), :mod:`~bipedjax.runner.files` (weights,
+JSON, atomic writes, the lock), :mod:`~bipedjax.runner.config_file`,
+:mod:`~bipedjax.runner.fingerprint`, :mod:`~bipedjax.runner.machine` (docs/CLI.md). Errors are
+``ValueError`` whose message starts with the parameter (``"pop_size=4: ..."``), or ``OSError``
+for the environment (a full disk).
 """
 
 from bipedjax.runner.config_file import load_config
@@ -20,22 +14,6 @@ from bipedjax.runner.machine import machine_info
 from bipedjax.runner.train import (ALGO_NAMES, DEFAULT_POLISH_STEPS, LOWER, UPPER, TrainSpec,
                                    check_params, check_resume, make_spec, summarize, train)
 
-__all__ = [
-    "ALGO_NAMES",
-    "DEFAULT_POLISH_STEPS",
-    "LOWER",
-    "OutDirError",
-    "TrainSpec",
-    "UPPER",
-    "WeightsError",
-    "check_out_dir",
-    "check_params",
-    "check_resume",
-    "load_config",
-    "load_weights",
-    "locked",
-    "machine_info",
-    "make_spec",
-    "summarize",
-    "train",
-]
+__all__ = ["ALGO_NAMES", "DEFAULT_POLISH_STEPS", "LOWER", "OutDirError", "TrainSpec", "UPPER",
+           "WeightsError", "check_out_dir", "check_params", "check_resume", "load_config",
+           "load_weights", "locked", "machine_info", "make_spec", "summarize", "train"]

@@ -1,19 +1,10 @@
-"""A model configuration from a file: TOML or JSON of :class:`~bipedjax.Config` fields.
+"""A model configuration from a file: a flat TOML or JSON table of :class:`~bipedjax.Config` fields.
 
-A file holds any subset of the fields, flat; the rest come from ``base``::
-
-    # walk.toml
-    step = 10.5          # S, cm
-    t_cycle = 1.0        # Tc, s
-    lam = 0.8
-    lo = [6.0, 0.0, 2.0, 0.0]
-    hi = [12.0, 2.0, 4.0, 4.5]
-    accel = "ad"
-    n_samples = 202
-
-A JSON object works the same; so does a file bipedjax wrote (``results.json``,
-``evaluate.json``, ``summary.json``: its ``config`` entry is used). Every value is checked
-by :class:`~bipedjax.Config` itself (types, ranges, and the reach of the legs).
+A file holds any subset of the fields (``step = 10.5``, ``accel = "ad"``, ``lo = [6.0, 0.0,
+2.0, 0.0]``); the rest come from ``base``. A file bipedjax wrote (``results.json``,
+``evaluate.json``, ``summary.json``) works too: its ``config`` entry is used. Every value is
+checked by :class:`~bipedjax.Config` itself (types, ranges, the reach of the legs); docs/CLI.md
+has an example.
 """
 
 from __future__ import annotations
@@ -25,7 +16,7 @@ from typing import Any
 
 from bipedjax.model import Config
 
-__all__ = ["load_config", "read_config_fields", "read_table"]
+__all__ = ["load_config", "read_table"]
 
 
 def read_table(path: str | os.PathLike) -> Any:
@@ -50,23 +41,6 @@ def read_table(path: str | os.PathLike) -> Any:
         raise ValueError(f"{path}: not valid {ext[1:].upper()} ({e})") from None
 
 
-def read_config_fields(path: str | os.PathLike) -> dict[str, Any]:
-    """The Config fields a file sets, as a dict (not yet checked against Config).
-
-    Raises:
-      ValueError: ``"<path>: ..."`` for a missing or unreadable file, bad TOML/JSON, or a
-        file that is not a table/object of fields.
-    """
-    path = os.fspath(path)
-    obj = read_table(path)
-    if not isinstance(obj, dict):
-        raise ValueError(f"{path}: must be a table of Config fields, got {type(obj).__name__}")
-    fmt = obj.get("format")
-    if isinstance(fmt, str) and fmt.startswith("bipedjax.") and isinstance(obj.get("config"), dict):
-        obj = obj["config"]  # a file bipedjax wrote: its config
-    return obj
-
-
 def load_config(path: str | os.PathLike, base: Config | None = None,
                 **overrides: Any) -> Config:
     """``base`` (default ``Config()``) with the fields of the file at ``path``, then ``overrides``.
@@ -80,12 +54,17 @@ def load_config(path: str | os.PathLike, base: Config | None = None,
       The checked :class:`~bipedjax.Config`.
 
     Raises:
-      ValueError: naming the file and the field: an unknown field, a wrong type, a value out
-        of range or bounds the legs cannot reach, e.g.
+      ValueError: naming the file (as :func:`read_table`, or not a table) and the field (an
+        unknown field, a wrong type, a value out of range), e.g.
         ``"walk.toml: Config.t_dsp=2.0: allowed [0.00447761, 0.891045] ..."``.
     """
     path = os.fspath(path)
-    fields = read_config_fields(path)
+    fields = read_table(path)
+    if not isinstance(fields, dict):
+        raise ValueError(f"{path}: must be a table of Config fields, got {type(fields).__name__}")
+    fmt = fields.get("format")
+    if isinstance(fmt, str) and fmt.startswith("bipedjax.") and isinstance(fields.get("config"), dict):
+        fields = fields["config"]  # a file bipedjax wrote: its config
     names = set(Config.__dataclass_fields__)
     unknown = sorted(set(fields) - names)
     if unknown:

@@ -1,21 +1,12 @@
 """Files of the runner: weights sources, strict JSON, atomic writes, output folders and their lock.
 
-* Non-finite floats are written as JSON ``null`` (:func:`jsonable`) and read back as +inf
-  (:func:`as_float`): results files are strict JSON, as other tools expect.
-* Every file is written to a temporary file in its folder, fsync'ed and moved over the target
-  with ``os.replace`` (:func:`atomic_write_text`, :func:`atomic_write_json`); a folder of
-  outputs is built in a hidden staging folder beside the target and its files moved in one by
-  one (:func:`staged_outputs`), so a reader never sees a half-written file.
-* :func:`check_out_dir` tells, without creating anything, whether an output folder can be
-  made and written.
-* :func:`locked` makes a process the only writer of an output folder: a lock file
-  ``.bipedjax.lock`` (owner PID and host) held with ``flock``; a second process is refused, a
-  lock left by a dead process is taken over, and the temporary files and staging folders that
-  dead writers left are removed (:func:`remove_leftovers`).
-
-Errors are ``ValueError`` subclasses whose message starts with the parameter it concerns
-(``"out=/x: not writable (...)"``, ``"weights: ..."``); the command line turns the parameter
-into its flag.
+Non-finite floats are written as JSON ``null`` and read back as +inf (strict JSON). Every file
+is written to a temporary file beside it, fsync'ed and moved over the target; a folder of
+outputs is staged in a hidden folder and moved in file by file, so a reader never sees a
+half-written file. :func:`locked` makes a process the only writer of an output folder
+(docs/CLI.md, "One writer per folder"). Errors are ``ValueError`` subclasses whose message
+starts with the parameter it concerns (``"out=/x: not writable (...)"``, ``"weights: ..."``);
+the command line turns the parameter into its flag.
 """
 
 from __future__ import annotations
@@ -38,23 +29,9 @@ import numpy as np
 
 from bipedjax.model import PAPER_WEIGHTS
 
-__all__ = [
-    "LOCK_NAME",
-    "OutDirError",
-    "WeightsError",
-    "as_float",
-    "atomic_write_bytes",
-    "atomic_write_json",
-    "atomic_write_text",
-    "check_out_dir",
-    "check_weights",
-    "jsonable",
-    "load_weights",
-    "locked",
-    "read_json",
-    "remove_leftovers",
-    "staged_outputs",
-]
+__all__ = ["LOCK_NAME", "OutDirError", "WeightsError", "as_float", "atomic_write_bytes",
+           "atomic_write_json", "atomic_write_text", "check_out_dir", "check_weights", "jsonable",
+           "load_weights", "locked", "read_json", "remove_leftovers", "staged_outputs"]
 
 #: The lock file of an output folder (:func:`locked`).
 LOCK_NAME = ".bipedjax.lock"
@@ -71,15 +48,10 @@ class OutDirError(ValueError):
 # --------------------------------------------------------------------------- weights
 def _number_list(w: list, what: str) -> list:
     """A JSON list of numbers (``null`` -> NaN); booleans, strings and nesting refused."""
-    out = []
     for i, v in enumerate(w):
-        if v is None:
-            out.append(math.nan)
-        elif isinstance(v, bool) or not isinstance(v, (int, float)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
             raise WeightsError(f"{what}: entry {i} is {v!r}, not a number")
-        else:
-            out.append(v)
-    return out
+    return [math.nan if v is None else v for v in w]
 
 
 def check_weights(w: Any, dim: int = 76, what: str = "weights") -> np.ndarray:
@@ -111,15 +83,6 @@ def check_weights(w: Any, dim: int = 76, what: str = "weights") -> np.ndarray:
     return f32
 
 
-def _fitness_value(v: Any) -> float:
-    """A results file's E: a number, or null (+inf); anything else raises TypeError."""
-    if v is None:
-        return math.inf
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise TypeError
-    return float(v)
-
-
 def _best_run(obj: dict, what: str) -> tuple[Any, dict]:
     runs = obj.get("runs")
     if not isinstance(runs, list) or not runs:
@@ -129,11 +92,10 @@ def _best_run(obj: dict, what: str) -> tuple[Any, dict]:
         if not isinstance(run, dict):
             raise WeightsError(f"{what}: runs[{r}] is {run!r}, not an object with "
                                "'best_fitness' and 'best_weights'")
-        try:
-            values.append(_fitness_value(run.get("best_fitness")))
-        except TypeError:
-            raise WeightsError(f"{what}: runs[{r}].best_fitness is {run.get('best_fitness')!r}, "
-                               "not a number or null") from None
+        e = run.get("best_fitness")
+        if e is not None and (isinstance(e, bool) or not isinstance(e, (int, float))):
+            raise WeightsError(f"{what}: runs[{r}].best_fitness is {e!r}, not a number or null")
+        values.append(as_float(e))
     best = int(np.argmin(values))
     run = runs[best]
     if "best_weights" not in run:
@@ -146,20 +108,18 @@ def load_weights(source: Any, dim: int = 76) -> tuple[np.ndarray, dict]:
     """The (dim,) float32 weights of ``source`` and a description of where they came from.
 
     Args:
-      source: ``"paper"`` (Table 5, :data:`bipedjax.PAPER_WEIGHTS`); a path to a
-        ``results.json`` of ``bipedjax train`` (the run of lowest ``best_fitness``; its
-        ``config`` is returned too), a JSON object with ``best_weights`` or ``weights``, a
-        JSON list, or a ``.npy`` of ``dim`` real numbers; or an array.
+      source: ``"paper"`` (Table 5); a ``results.json`` of ``bipedjax train`` (its run of
+        lowest ``best_fitness``), a JSON object with ``best_weights`` or ``weights``, a JSON
+        list, or a ``.npy`` of ``dim`` real numbers; or an array.
       dim: D, the number of weights (76 for q = 8).
 
     Returns:
       ``(weights, info)``: info has ``source`` and, for a results file, ``run`` (0-based
-      index into its ``runs``), ``seed``, ``best_fitness`` and ``config`` (the dict the run
-      was made with, unchecked: :class:`~bipedjax.Config` checks it).
+      index into ``runs``), ``seed``, ``best_fitness`` and ``config`` (unchecked).
 
     Raises:
-      WeightsError: the source does not exist, cannot be read, or holds no finite (dim,)
-        array of real numbers.
+      WeightsError: the source is missing or unreadable, or holds no finite (dim,) array of
+        real numbers.
     """
     if isinstance(source, str) and source.lower() == "paper":
         return check_weights(np.asarray(PAPER_WEIGHTS), dim, "paper"), {"source": "paper"}
@@ -180,8 +140,7 @@ def load_weights(source: Any, dim: int = 76) -> tuple[np.ndarray, dict]:
             w = w.reshape(dim)
     elif path.endswith(".json"):
         try:
-            with open(path, encoding="utf-8") as fh:
-                obj = json.load(fh)
+            obj = read_json(path)
         except (OSError, ValueError) as e:
             raise WeightsError(f"{what}: cannot read as JSON ({e})") from None
         if isinstance(obj, dict) and "runs" in obj:
@@ -238,16 +197,12 @@ def read_json(path: str | os.PathLike) -> Any:
 
 # --------------------------------------------------------------------------- atomic writes
 def _fsync_dir(directory: str) -> None:
-    try:
+    with contextlib.suppress(OSError):
         fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 @functools.lru_cache(maxsize=1)
@@ -290,17 +245,15 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> str:
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> str:
     """Write ``jsonable(obj)`` to ``path`` atomically (strict JSON: no NaN/Infinity)."""
-    text = json.dumps(jsonable(obj), indent=1, allow_nan=False) + "\n"
-    return atomic_write_text(path, text)
+    return atomic_write_text(path, json.dumps(jsonable(obj), indent=1, allow_nan=False) + "\n")
 
 
 # --------------------------------------------------------------------------- folders
 def check_out_dir(path: str | os.PathLike, param: str = "out") -> str:
     """Check that folder ``path`` exists and is writable, or can be created; create nothing.
 
-    The test writes and deletes a temporary file in the folder (or its nearest existing
-    ancestor), so permission bits, read-only file systems and ACLs are all covered. An empty
-    name is refused (it would mean the current folder).
+    A probe file is made and deleted in the folder (or its nearest existing ancestor), which
+    covers permission bits, read-only file systems and ACLs; an empty name is refused.
 
     Returns:
       The absolute path.
@@ -342,14 +295,12 @@ def remove_leftovers(out_dir: str | os.PathLike) -> list[str]:
     removed = []
     for pattern in (".staging-*", ".*.tmp", "*.npz.*.tmp", ".bipedjax-probe-*"):
         for p in sorted(glob.glob(os.path.join(d, pattern))):
-            try:
+            with contextlib.suppress(FileNotFoundError):
                 if os.path.isdir(p) and not os.path.islink(p):
                     shutil.rmtree(p)
                 else:
                     os.unlink(p)
                 removed.append(p)
-            except FileNotFoundError:
-                pass
     return removed
 
 
@@ -378,16 +329,10 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
     """Be the only writer of folder ``out_dir`` (made if missing) while the block runs.
 
     The lock file ``out_dir/.bipedjax.lock`` holds the owner's PID and host as JSON and is
-    held with ``flock``, which the kernel releases when its process dies however it dies:
-
-    * held by a live process: ``OutDirError`` ``"out=DIR: in use by process P on host H
-      ..."``, and nothing is written;
-    * left by a dead process (the file exists, the ``flock`` is free): taken over, with a
-      message to ``log``;
-    * then what dead writers left (:func:`remove_leftovers`) is removed, with a message.
-
-    Re-entrant within a process (the study locks its folder and trains into it). The lock
-    file is removed on exit.
+    held with ``flock`` (released by the kernel when its process dies). Held by a live
+    process: ``OutDirError`` ``"out=DIR: in use by process P on host H ..."``; left by a dead
+    one: taken over, with a message to ``log``, and :func:`remove_leftovers` is run.
+    Re-entrant within a process; the lock file is removed on exit.
 
     Yields:
       The absolute path of the folder.
@@ -415,12 +360,9 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
             raise OutDirError(
                 f"{param}={out_dir}: in use by {_owner_text(owner)} (lock {path}); wait for it "
                 "to finish or use another folder") from None
-        try:  # the file may have been removed by its previous owner after we opened it
-            same = os.fstat(fd).st_ino == os.stat(path).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
+        with contextlib.suppress(FileNotFoundError):  # its previous owner may have removed it
+            if os.fstat(fd).st_ino == os.stat(path).st_ino:
+                break
         os.close(fd)
     try:
         owner = _read_owner(fd)
@@ -446,13 +388,11 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
 
 @contextlib.contextmanager
 def staged_outputs(out_dir: str | os.PathLike) -> Iterator[str]:
-    """A staging folder for files that belong in ``out_dir``; moved in on success.
+    """A hidden staging folder ``out_dir/.staging-XXXX`` for files that belong in ``out_dir``.
 
-    ``out_dir`` is made if missing; the staging folder ``out_dir/.staging-XXXX`` is hidden.
-    On normal exit every file written there is moved into ``out_dir`` with ``os.replace``
-    (atomic per file) and the staging folder is removed; on an exception the staging folder
-    is removed and ``out_dir`` keeps its previous files. A staging folder a killed process
-    left is removed by the next writer (:func:`locked`).
+    On normal exit every file written there is moved into ``out_dir`` (made if missing) with
+    ``os.replace``, atomic per file; on an exception ``out_dir`` keeps its previous files. The
+    staging folder is removed either way (one a killed process left: by :func:`locked`).
     """
     out_dir = os.path.abspath(os.fspath(out_dir))
     os.makedirs(out_dir, exist_ok=True)

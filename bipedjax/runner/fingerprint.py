@@ -1,11 +1,9 @@
 """The fingerprint of a training: everything that decides its numbers, to check a resume against.
 
-A checkpoint and a results file carry ``fingerprint(...)``: the algorithm with its resolved
-parameters and polish settings, NP, D, the box, the seeds, every :class:`~bipedjax.Config`
-field, the bipedjax and jax versions and a hash of the source of :mod:`bipedjax.model` and
-:mod:`bipedjax.optimizers` (the code that computes the numbers). Not in it: the number of
-generations (a finished run may be continued to more), the chunk size and the device count
-(results do not depend on them).
+:meth:`bipedjax.runner.TrainSpec.fingerprint` adds :func:`versions` (the bipedjax and jax
+versions and :func:`code_hash`, a hash of the code that computes the numbers) to the
+settings; :func:`first_difference` names the first setting a saved one differs in
+(docs/CLI.md, "Checkpoints, --resume and the fingerprint").
 """
 
 from __future__ import annotations

@@ -2,37 +2,13 @@
 
 Between a caller (the command line, a study, a notebook) and the optimizers: it binds the
 objective E to a :class:`~bipedjax.Config` (:func:`bipedjax.fitness_fn`, a pytree the
-optimizers trace, so a float-only config change never recompiles), runs R independent runs
-of one algorithm as one compiled program (:func:`bipedjax.optimizers.run`: ``lax.scan`` in
-chunks, R runs at once, sharded over devices, checkpointed), optionally polishes each run's
-best member with Adam, re-evaluates the winners with the public :func:`bipedjax.fitness` and
-writes everything as JSON. It speaks in parameters, not flags: a bad argument raises
-``ValueError("pop_size=4: must be >= 6 (...)")``.
-
-Conventions (MODEL.md §8):
-
-* the search box is [-20, 20]^76 (:data:`LOWER`, :data:`UPPER`);
-* run r uses seed ``seed + r``: ``runs=1, seed=s+r`` repeats run r of a batch bit for bit,
-  and the same call twice gives the same numbers;
-* ``history`` has G + 1 entries per run: the best E the optimizer saw after initialisation
-  and after each generation (non-increasing; +inf written as ``null``);
-* ``best_fitness`` is ``float(bipedjax.fitness(best_weights))`` of the (76,) float32 vector,
-  and E1/E2 come from :func:`bipedjax.objective_terms` of the same vector. For a plain
-  algorithm it equals ``history[-1]`` (the fitness is batch-invariant; tested);
-* ``<algo>+adam``: after the run, :func:`bipedjax.optimizers.polish.adam` starts from each
-  run's best; its result replaces the best only if its public E is strictly lower. Each
-  run's ``polish`` record keeps the steps, the evaluations (steps + 1 value-and-gradient
-  calls), the E before and after and whether it was accepted;
-* the output folder is locked while a training writes it (:func:`bipedjax.runner.files.locked`);
-* the checkpoint (``checkpoint.npz`` beside ``results.json``) is written atomically after
-  every chunk and kept after success, so ``resume=True`` on a finished run only redoes the
-  cheap, deterministic tail (polish and re-evaluation), and on a finished run with more
-  generations asked for continues it, bit-identical to an uninterrupted run of the new
-  length. Both files carry :meth:`TrainSpec.fingerprint` (every setting that decides the
-  numbers, and a hash of the code); a resume whose fingerprint differs is refused, naming
-  the first differing setting, before anything is written;
-* wall times: ``summary.wall_s_per_run`` is this call's wall time (compilation included)
-  divided by R, since the R runs share one program; a resumed call counts only its own time.
+optimizers trace), runs R independent runs of one algorithm as one compiled program
+(:func:`bipedjax.optimizers.run`: chunked, sharded, checkpointed), optionally polishes each
+run's best member with Adam, re-evaluates the winners by :func:`bipedjax.rollout` (equal to
+:func:`bipedjax.fitness` bit for bit) and writes JSON. It speaks in parameters, not flags: a
+bad argument raises ``ValueError("pop_size=4: must be >= 6 (...)")``. The conventions (seeds,
+history, polish acceptance, checkpoints, the fingerprint, wall times) and the format of
+``results.json`` are in docs/CLI.md.
 """
 
 from __future__ import annotations
@@ -40,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import threading
 import time
 import zipfile
 from typing import Any, Callable
@@ -48,26 +25,16 @@ import jax
 import numpy as np
 
 from bipedjax import optimizers as opt
-from bipedjax.model import Config, fitness_fn, objective_terms
+from bipedjax.model import Config, fitness_fn, rollout
+from bipedjax.model.loop import compile_rollout
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.optimizers.validate import params_to_dict, resolve_params
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
 from bipedjax.runner.machine import machine_info
 
-__all__ = [
-    "ALGO_NAMES",
-    "DEFAULT_POLISH_STEPS",
-    "LOWER",
-    "OPTIMIZER_SETTINGS",
-    "RESULTS_FORMAT",
-    "UPPER",
-    "TrainSpec",
-    "check_resume",
-    "make_spec",
-    "summarize",
-    "train",
-]
+__all__ = ["ALGO_NAMES", "DEFAULT_POLISH_STEPS", "LOWER", "OPTIMIZER_SETTINGS", "RESULTS_FORMAT",
+           "UPPER", "TrainSpec", "check_resume", "format_e", "make_spec", "summarize", "train"]
 
 #: The search box of every weight (MODEL.md §8).
 LOWER, UPPER = -20.0, 20.0
@@ -145,12 +112,8 @@ class TrainSpec:
         }
 
     def fingerprint(self) -> dict[str, Any]:
-        """Every setting that decides the numbers, and the versions and code hash.
-
-        Not the generations (a finished run may be continued), the chunk or the devices
-        (results do not depend on them). Ordered as a resume mismatch is reported: the
-        first differing key is named.
-        """
+        """Every setting that decides the numbers, and the versions and code hash, in the
+        order a resume mismatch is named. Not the generations, the chunk or the devices."""
         return files.jsonable({
             "algo": self.algo,
             "config": self.config.to_dict(),
@@ -173,7 +136,7 @@ def _int(name: str, value: Any, minimum: int, why: str = "") -> int:
     return int(value)
 
 
-def _real(name: str, value: Any) -> float:
+def _real(name: str, value: Any, positive: bool = False) -> float:
     if isinstance(value, bool):
         raise ValueError(f"{name}={value!r}: must be a number")
     try:
@@ -182,12 +145,7 @@ def _real(name: str, value: Any) -> float:
         raise ValueError(f"{name}={value!r}: must be a number") from None
     if not math.isfinite(v):
         raise ValueError(f"{name}={value}: must be a finite number")
-    return v
-
-
-def _positive(name: str, value: Any) -> float:
-    v = _real(name, value)
-    if not v > 0:
+    if positive and not v > 0:
         raise ValueError(f"{name}={value}: must be a finite number > 0")
     return v
 
@@ -266,19 +224,16 @@ def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: in
         if devices > n_dev:
             raise ValueError(f"devices={devices}: only {n_dev} local {jax.default_backend()} "
                              "device(s)")
+    steps = 0
     if algo.endswith("+adam"):
-        steps = DEFAULT_POLISH_STEPS if polish_steps is None else _int("polish_steps",
-                                                                         polish_steps, 1)
+        steps = DEFAULT_POLISH_STEPS if polish_steps is None else _int("polish_steps", polish_steps, 1)
     elif polish_steps is not None:
         raise ValueError(f"polish_steps={polish_steps}: only for <algo>+adam, not {algo}")
-    else:
-        steps = 0
-    polish_lr = _positive("polish_lr", polish_lr)
-    polish_max_grad_norm = _positive("polish_max_grad_norm", polish_max_grad_norm)
+    polish_lr = _real("polish_lr", polish_lr, positive=True)
+    polish_max_grad_norm = _real("polish_max_grad_norm", polish_max_grad_norm, positive=True)
     checked = check_params(base, dict(params or {}))
-    if config is None:
-        config = Config()
-    elif not isinstance(config, Config):
+    config = Config() if config is None else config
+    if not isinstance(config, Config):
         raise ValueError(f"config={config!r}: must be a bipedjax.Config")
     return TrainSpec(algo, runs, generations, pop_size, seed, config, chunk, devices, steps,
                      polish_lr, polish_max_grad_norm, tuple(sorted(checked.items())))
@@ -289,7 +244,7 @@ def summarize(values) -> dict[str, Any]:
     """best (min), worst (max), mean and sample variance (ddof 1, as paper Table 4) of E.
 
     Non-finite values (+inf) make worst, mean and variance +inf; ``finite`` counts the
-    finite ones. One value: variance is None.
+    finite ones; one value: variance None.
     """
     v = np.asarray([files.as_float(x) for x in values], np.float64)
     fin = np.isfinite(v)
@@ -305,21 +260,35 @@ def summarize(values) -> dict[str, Any]:
     return out
 
 
+def _quietly(fn, *args) -> None:
+    """``fn(*args)``, dropping any error (the real call that follows raises it)."""
+    try:
+        fn(*args)
+    except Exception:  # noqa: BLE001
+        pass
+
+
 def _terms(w: np.ndarray, config: Config) -> np.ndarray:
-    """(E, E1, E2) of one (76,) float32 vector by the public objective (float32)."""
-    return np.asarray(objective_terms(w, config), np.float32)
+    """(E, E1, E2) of one (76,) float32 vector, from its rollout (float32; equal to the
+    fitness bit for bit, and the walk card reuses this compiled program)."""
+    r = rollout(w, config)
+    return np.array([r.E, r.E1, r.E2], np.float32)
 
 
-def _fmt(x: float) -> str:
+def format_e(x: float) -> str:
+    """An E for people: 4 significant digits, ``inf`` for non-finite values."""
     if not math.isfinite(x):
         return "inf"
     return f"{x:.4g}" if abs(x) < 1e5 else f"{x:.3e}"
 
 
-def _mismatch(path: str, diff: tuple[str, Any, Any]) -> ValueError:
-    key, old, new = diff
-    return ValueError(f"resume: {path} was made with {key}={old!r}, this run has {key}={new!r}; "
-                      "use the same settings, or another output folder")
+def _refuse_other_settings(path: str, saved: Any, want: dict) -> None:
+    """Raise if fingerprint ``saved`` (of the file at ``path``) differs from ``want``."""
+    diff = first_difference(saved, want)
+    if diff is not None:
+        key, old, new = diff
+        raise ValueError(f"resume: {path} was made with {key}={old!r}, this run has "
+                         f"{key}={new!r}; use the same settings, or another output folder")
 
 
 def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -> int | None:
@@ -329,9 +298,8 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
       The generations the checkpoint holds (None: no checkpoint, a fresh start).
 
     Raises:
-      ValueError: ``"resume: <file> was made with <setting>=<old>, this run has
-        <setting>=<new>; ..."`` for the first differing setting of the fingerprint, or an
-        unreadable file, or a checkpoint with more generations than asked for.
+      ValueError: ``"resume: <file> was made with <setting>=<old>, ..."`` (the first
+        differing setting), an unreadable file, or more generations than asked for.
     """
     want = spec.fingerprint()
     done = None
@@ -342,9 +310,7 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
         except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as e:
             raise ValueError(f"resume: cannot read the checkpoint {checkpoint} ({e}); delete it "
                              "to start afresh") from None
-        diff = first_difference(meta.get("fingerprint"), want)
-        if diff is not None:
-            raise _mismatch(checkpoint, diff)
+        _refuse_other_settings(checkpoint, meta.get("fingerprint"), want)
         if done > spec.generations:
             raise ValueError(f"resume: {checkpoint} holds {done} generations, this run asks for "
                              f"generations={spec.generations}; ask for >= {done}")
@@ -353,10 +319,8 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
             saved = files.read_json(results)
         except (OSError, ValueError) as e:
             raise ValueError(f"resume: cannot read {results} ({e})") from None
-        fp = saved.get("fingerprint") if isinstance(saved, dict) else None
-        diff = first_difference(fp, want)
-        if diff is not None:
-            raise _mismatch(results, diff)
+        _refuse_other_settings(results, saved.get("fingerprint") if isinstance(saved, dict)
+                               else None, want)
     return done
 
 
@@ -371,21 +335,19 @@ def train(spec: TrainSpec, out_dir: str | os.PathLike | None = None, *, resume: 
       spec: from :func:`make_spec`.
       out_dir: folder of ``results_name`` and ``checkpoint_name`` (made if missing, locked
         while this call writes it); None: nothing is written and nothing can be resumed.
-      resume: continue from the checkpoint in ``out_dir`` if there is one (its fingerprint
-        must match ``spec``'s; it may hold fewer generations than ``spec.generations``); the
-        result is bit-identical to an uninterrupted call.
-      progress: called after every chunk with an ``optimizers.Progress`` (e.g. the command
-        line's progress bar); if it has a ``close`` method it is called at the end.
+      resume: continue from the checkpoint in ``out_dir`` if there is one (checked by
+        :func:`check_resume`); the result is bit-identical to an uninterrupted call.
+      progress: called after every chunk with an ``optimizers.Progress``; its ``close``
+        method, if it has one, at the end.
       log: called with one-line messages (compiling, polish results, lock takeovers).
       results_name, checkpoint_name: file names in ``out_dir``.
 
     Returns:
-      The results dict (module docstring; non-finite numbers as ``inf`` here, ``null`` in
-      the file).
+      The results dict (docs/CLI.md; non-finite numbers as ``inf``, ``null`` in the file).
 
     Raises:
-      ValueError: ``"resume: ..."``, a resume of other settings or of an unreadable file;
-        ``"out=...: in use by ..."``, another process writes ``out_dir``.
+      ValueError: ``"resume: ..."`` (other settings, an unreadable file) or ``"out=...: in
+        use by ..."``.
       OSError: the files cannot be written (a full disk: ``errno.ENOSPC``).
     """
     if out_dir is None:
@@ -402,8 +364,7 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, *, resume: bool
     t0 = time.perf_counter()
     config = spec.config
     fn = fitness_fn(config)
-    dim = config.dim
-    lo, hi = np.full(dim, LOWER, np.float32), np.full(dim, UPPER, np.float32)
+    lo, hi = np.full(config.dim, LOWER, np.float32), np.full(config.dim, UPPER, np.float32)
     params = spec.resolved_params()
     done = check_resume(spec, ck, results) if resume else None
     resuming = done is not None
@@ -412,10 +373,18 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, *, resume: bool
         say(f"{spec.base_algo.upper()}: compiling ({spec.runs} run(s) x NP = {spec.pop_size}, "
             f"{config.accel}), then {what}")
 
+    # once the optimizer steps (XLA releases the GIL), compile the rollout the winners need
+    warm = threading.Thread(target=_quietly, args=(compile_rollout, config), daemon=True)
+
+    def report(p):
+        if warm.ident is None:
+            warm.start()
+        return None if progress is None else progress(p)
+
     try:
         res = opt.run(spec.base_algo, fn, lo, hi, pop_size=spec.pop_size,
                       generations=spec.generations, seeds=spec.seeds, params=params,
-                      chunk=spec.chunk, callback=progress, checkpoint=ck, resume=resuming,
+                      chunk=spec.chunk, callback=report, checkpoint=ck, resume=resuming,
                       devices=spec.devices, fingerprint=spec.fingerprint())
     except (ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
         if not resuming:
@@ -425,6 +394,8 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, *, resume: bool
         if progress is not None and hasattr(progress, "close"):
             progress.close()
     t_opt = time.perf_counter()
+    if warm.ident is not None:
+        warm.join()
 
     best_x = np.asarray(res.best_x, np.float32)
     runs = []
@@ -432,7 +403,6 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, *, resume: bool
     for r, seed in enumerate(spec.seeds):
         w = best_x[r].copy()
         terms = _terms(w, config)
-        run: dict[str, Any] = {"seed": seed}
         if spec.polish_steps:
             tp = time.perf_counter()
             p = opt.polish.adam(fn, w, lo, hi, steps=spec.polish_steps,
@@ -456,16 +426,18 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, *, resume: bool
             if accepted:
                 w, terms = p_x, p_terms
             polish_s += time.perf_counter() - tp
-            say(f"polish run {r + 1}/{spec.runs} (seed {seed}): E {_fmt(polish['start_fitness'])}"
-                f" -> {_fmt(float(p_terms[0]))} ({'accepted' if accepted else 'kept the run best'})")
-        run.update({
+            say(f"polish run {r + 1}/{spec.runs} (seed {seed}): E "
+                f"{format_e(polish['start_fitness'])} -> {format_e(float(p_terms[0]))} "
+                f"({'accepted' if accepted else 'kept the run best'})")
+        run: dict[str, Any] = {
+            "seed": seed,
             "best_fitness": float(terms[0]),
             "best_weights": w.astype(np.float64).tolist(),
             "history": np.asarray(res.history[r], np.float64).tolist(),
             "evaluations": int(res.evaluations[r]),
             "E1": float(terms[1]),
             "E2": float(terms[2]),
-        })
+        }
         if spec.polish_steps:
             run["polish"] = polish
         runs.append(run)

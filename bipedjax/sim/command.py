@@ -25,9 +25,9 @@ __all__ = ["load_weights", "simulate_cli"]
 def load_weights(source, config: Config = Config()) -> np.ndarray:
     """(D,) weights from an array, "paper", "zeros", or a file (.npy, .npz, .json, .txt/.csv).
 
-    .npz: the array under "weights", "best_weights", "best_x" or "best" (or the only
-    (D,)/(..., D) array); .json: a list, or a dict with one of those keys. A
-    (P, D) array (a population) gives its first row.
+    .npz: the array under one of "weights", "best_weights", "best_x", "best", "x" (or the
+    only (..., D) array); .json: a list, or a dict with one of those keys. A (P, D) array
+    (a population) gives its first row.
 
     Args:
       source: "paper" (or "table5"; :data:`bipedjax.PAPER_WEIGHTS`), "zeros", a path, or
@@ -41,37 +41,37 @@ def load_weights(source, config: Config = Config()) -> np.ndarray:
       ValueError: an unknown source, a file without weights, or the wrong shape.
     """
     keys = ("weights", "best_weights", "best_x", "best", "x")
-    if isinstance(source, str) and source.lower() in ("paper", "table5"):
+    name = source.lower() if isinstance(source, str) else None
+    p = pathlib.Path(source) if isinstance(source, (str, os.PathLike)) else None
+    if name in ("paper", "table5"):
         w = np.asarray(PAPER_WEIGHTS)
-    elif isinstance(source, str) and source.lower() in ("zero", "zeros"):
+    elif name in ("zero", "zeros"):
         w = np.zeros(config.dim)
-    elif isinstance(source, (str, os.PathLike)):
-        p = pathlib.Path(source)
-        if not p.exists():
-            raise ValueError(f"weights: {source!r} is neither 'paper', 'zeros' nor an existing file")
-        if p.suffix == ".npy":
-            w = np.load(p)
-        elif p.suffix == ".npz":
-            with np.load(p, allow_pickle=False) as z:
-                name = next((k for k in keys if k in z.files), None)
-                if name is None:
-                    cands = [k for k in z.files if z[k].ndim >= 1 and z[k].shape[-1] == config.dim]
-                    if len(cands) != 1:
-                        raise ValueError(f"weights: {p} has no array named one of {keys}")
-                    name = cands[0]
-                w = z[name]
-        elif p.suffix == ".json":
-            obj = json.loads(p.read_text())
-            if isinstance(obj, dict):
-                name = next((k for k in keys if k in obj), None)
-                if name is None:
-                    raise ValueError(f"weights: {p} has no key among {keys}")
-                obj = obj[name]
-            w = np.asarray(obj, dtype=np.float64)
-        else:
-            w = np.loadtxt(p, delimiter="," if p.suffix == ".csv" else None)
-    else:
+    elif p is None:
         w = np.asarray(source)
+    elif not p.exists():
+        raise ValueError(f"weights: {source!r} is neither 'paper', 'zeros' nor an existing file")
+    elif p.suffix == ".npy":
+        w = np.load(p)
+    elif p.suffix == ".npz":
+        with np.load(p, allow_pickle=False) as z:
+            key = next((k for k in keys if k in z.files), None)
+            if key is None:
+                cands = [k for k in z.files if z[k].ndim >= 1 and z[k].shape[-1] == config.dim]
+                if len(cands) != 1:
+                    raise ValueError(f"weights: {p} has no array named one of {keys}")
+                key = cands[0]
+            w = z[key]
+    elif p.suffix == ".json":
+        obj = json.loads(p.read_text())
+        if isinstance(obj, dict):
+            key = next((k for k in keys if k in obj), None)
+            if key is None:
+                raise ValueError(f"weights: {p} has no key among {keys}")
+            obj = obj[key]
+        w = np.asarray(obj, dtype=np.float64)
+    else:
+        w = np.loadtxt(p, delimiter="," if p.suffix == ".csv" else None)
     w = np.asarray(w, dtype=np.float64)
     if w.ndim == 2:
         w = w[0]
@@ -82,7 +82,7 @@ def load_weights(source, config: Config = Config()) -> np.ndarray:
 
 def simulate_cli(weights_source, steps: int = 6, out_dir="results/sim", config: Config = Config(),
                  sim_config: SimConfig = SimConfig(), render: str = "auto") -> dict[str, Any]:
-    """What a ``bipedjax sim`` subcommand calls: load, simulate, write outputs, print a line.
+    """What ``bipedjax simulate`` calls: load, simulate, write the outputs, print one line.
 
     Args:
       weights_source: see :func:`load_weights` ("paper", "zeros", a file or an array).
@@ -93,8 +93,7 @@ def simulate_cli(weights_source, steps: int = 6, out_dir="results/sim", config: 
       The sim.json dict.
     """
     w = load_weights(weights_source, config)
-    result = simulate(w, config, steps, sim_config)
-    summary = save_sim_outputs(result, out_dir, render=render)
+    summary = save_sim_outputs(simulate(w, config, steps, sim_config), out_dir, render=render)
     rm = summary["cop_rmse_zmp_mean"]
     print(f"sim: fell={summary['fell']}"
           + (f" at {summary['fall_time']:.3f} s ({summary['fall_reason']})" if summary["fell"] else "")

@@ -1,24 +1,11 @@
 """The MuJoCo model of the robot of MODEL.md §1, and the map from the paper's angles to it.
 
-:func:`build_mjcf` turns the kinematic model into MJCF (SI units): a free-floating trunk
-and two 5-joint legs with the link lengths d0..d4, w of MODEL.md §1, each of the 10 joints
-carrying one link mass m at its joint point (ankle 2m, knee m, hip 2m per leg) and the
-trunk m0 at d0/2 above the waist: the 7 mass points of MODEL.md §1 (paper §4, Fig. 4-5).
-:class:`SimConfig` holds the physics settings (feet, contact, servos, integration, run,
-falls, output); docs/SIM.md describes every choice.
-
-Joint order of the MuJoCo model (qpos[7:], ctrl): left hip roll, left hip pitch,
-left knee, left ankle pitch, left ankle roll, then the same for the right leg.
-Roll axes are +x, pitch axes +y (MuJoCo's right-hand rule; positive pitch moves
-the distal link backwards). With the leg's roll r, shank pitch phi and knee
-flexion kappa of MODEL.md §3 (paper eq. 4), one leg's qpos is (-r, phi - kappa, kappa, -phi, r)
-from hip to ankle, which is, in the paper's angles (:func:`theta_to_qpos`):
-
-* left support (even steps):  left  = ( th5, -th4, th3, -th2,  th1),
-                               right = ( th6, -th7, th8, -th9,  th10);
-* right support (odd steps, mirrored y -> -y, rolls change sign):
-                               right = (-th5, -th4, th3, -th2, -th1),
-                               left  = (-th6, -th7, th8, -th9, -th10).
+:func:`build_mjcf` turns the kinematic model into MJCF (SI units): a free-floating trunk and
+two 5-joint legs with the link lengths d0..d4, w of MODEL.md §1, each joint carrying one link
+mass m at its joint point and the trunk m0 at d0/2 above the waist: the 7 mass points of
+MODEL.md §1 (paper §4, Fig. 4-5). :class:`SimConfig` holds the physics settings.
+:func:`theta_to_qpos` maps the paper's angles (eq. 4, MODEL.md §3) to the joints, mirrored
+on odd steps. docs/SIM.md describes every choice (the body table, the axes, the angle map).
 
 MuJoCo is optional: it is imported only by the functions that need it
 (:func:`require_mujoco`), so this module imports without it.
@@ -34,18 +21,8 @@ import numpy as np
 
 from bipedjax.model import Config
 
-__all__ = [
-    "CM",
-    "JOINT_NAMES",
-    "SIDES",
-    "SITE_NAMES",
-    "SimConfig",
-    "build_mjcf",
-    "build_model",
-    "pose_qpos",
-    "require_mujoco",
-    "theta_to_qpos",
-]
+__all__ = ["CM", "JOINT_NAMES", "SIDES", "SITE_NAMES", "SimConfig", "build_mjcf", "build_model",
+           "pose_qpos", "require_mujoco", "theta_to_qpos"]
 
 #: What to tell a user without MuJoCo (the package is installed from its clone).
 MUJOCO_MISSING = ("MuJoCo is not installed: run `.venv/bin/pip install mujoco` "
@@ -71,29 +48,16 @@ SITE_NAMES = (
 # ----------------------------------------------------------------------------- config
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
-    """Settings of the physics check (lengths in cm, like :class:`bipedjax.Config`).
+    """Settings of the physics check, validated (lengths in cm, like :class:`bipedjax.Config`).
 
-    Robot and contact: ``foot_length`` x ``foot_width`` x ``foot_thickness`` box feet
-    (cm; centred under the ankle, sole d1 below the ankle axes), ``friction`` the
-    sliding friction coefficient of feet and floor, ``contact_timeconst`` (s) the
-    MuJoCo contact stiffness time constant (solref), ``point_radius`` (cm): each point
-    mass gets the inertia of a solid sphere of this radius, ``armature`` (kg m^2)
-    the reflected rotor inertia of each servo.
-
-    Servos: MuJoCo ``position`` actuators, torque = kp (target - q) - kv qdot,
-    ``kp`` (N m/rad), ``kv`` (N m s/rad), clipped to +-``torque_limit`` (N m; 0 for
-    none).
-
-    Integration: ``timestep`` (s), MuJoCo's "implicitfast" integrator.
-
-    Run: ``settle_time`` (s) at the first pose before the playback starts,
-    ``hold_time`` (s) at the last target after the last step, ``after_fall`` (s)
-    simulated after a fall is detected (for the pictures), then the run stops.
-
-    Falls: the trunk mass point drops below ``fall_height_frac`` of its height at
-    the start of the playback, or the trunk tilts more than ``fall_tilt_deg``.
-
-    Output: ``fps`` and ``gif_size`` (width, height) of the animation.
+    docs/SIM.md tables every field with its default and meaning. Robot and contact: box feet
+    ``foot_length`` x ``foot_width`` x ``foot_thickness`` (cm), ``friction``,
+    ``contact_timeconst`` (s, MuJoCo's solref), ``point_radius`` (cm, the sphere inertia of
+    each point mass), ``armature`` (kg m^2). Servos (torque = kp (target - q) - kv qdot):
+    ``kp`` (N m/rad), ``kv`` (N m s/rad), ``torque_limit`` (N m; 0 for none). ``timestep``
+    (s, "implicitfast"). Run: ``settle_time``, ``hold_time``, ``after_fall`` (s). Falls: the
+    trunk point below ``fall_height_frac`` of its start height, or tilted over
+    ``fall_tilt_deg``. Output: ``fps`` and ``gif_size`` (width, height) of the animation.
     """
 
     foot_length: float = 10.0
@@ -118,14 +82,12 @@ class SimConfig:
     def __post_init__(self) -> None:
         positive = ("foot_length", "foot_width", "foot_thickness", "friction", "contact_timeconst",
                     "point_radius", "kp", "timestep", "fps")
-        for name in positive:
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"SimConfig.{name}={v!r}: allowed a finite number > 0")
-        for name in ("armature", "kv", "torque_limit", "settle_time", "hold_time", "after_fall"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"SimConfig.{name}={v!r}: allowed a finite number >= 0")
+        non_negative = ("armature", "kv", "torque_limit", "settle_time", "hold_time", "after_fall")
+        for name in positive + non_negative:
+            v, strict = getattr(self, name), name in positive
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 if strict else v >= 0)):
+                bound = "> 0" if strict else ">= 0"
+                raise ValueError(f"SimConfig.{name}={v!r}: allowed a finite number {bound}")
         if not 0.0 < self.fall_height_frac < 1.0:
             raise ValueError(f"SimConfig.fall_height_frac={self.fall_height_frac!r}: allowed (0, 1)")
         if not 0.0 < self.fall_tilt_deg < 180.0:
@@ -162,16 +124,10 @@ def _vec(*xs: float) -> str:
 def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -> str:
     """The MJCF (XML string, SI units) of the robot of MODEL.md §1 on a floor.
 
-    Bodies: ``trunk`` (free joint; frame origin at the waist centre, the trunk mass
-    m0 at (0, 0, d0/2)); per leg ``{side}_hip_roll_link`` (hip roll joint at the hip
-    point (0, +-w/2, -d4), mass m there), ``{side}_thigh`` (hip pitch, mass m at the
-    hip point), ``{side}_shank`` (knee pitch at d3 below the hip, mass m at the knee),
-    ``{side}_ankle_link`` (ankle pitch at d2 below the knee, mass m at the ankle),
-    ``{side}_foot`` (ankle roll, mass m at the ankle, box foot with its sole d1 below
-    the ankle). So each of the 10 joints carries one link mass m at its joint point:
-    ankle 2m, knee m, hip 2m per leg, as MODEL.md's 7 mass points. All geoms are
-    massless (explicit ``inertial``): only the feet (and the trunk, for falls)
-    collide with the floor; legs do not collide with each other.
+    A free ``trunk`` (origin at the waist centre, m0 at (0, 0, d0/2)) and per leg the bodies
+    ``{side}_hip_roll_link``, ``_thigh``, ``_shank``, ``_ankle_link``, ``_foot``, each with
+    one joint and its link mass m at the joint point (docs/SIM.md, "What is modelled"). The
+    geoms are massless; only the feet and the trunk collide, with the floor alone.
     """
     c, s = config, sim_config
     m, m0 = c.link_mass * G_TO_KG, c.trunk_mass * G_TO_KG
@@ -181,25 +137,24 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
     fl, fw, ft = s.foot_length * CM, s.foot_width * CM, s.foot_thickness * CM
     grav = c.g * CM
     frange = (f'forcerange="{_vec(-s.torque_limit, s.torque_limit)}"' if s.torque_limit > 0 else "")
-    link_r = 0.004
 
     def inertial(mass: float, inert: float, z: float = 0.0) -> str:
-        return f'<inertial pos="{_vec(0, 0, z)}" mass="{_f(mass)}" diaginertia="{_vec(inert, inert, inert)}"/>'
+        return (f'<inertial pos="{_vec(0, 0, z)}" mass="{_f(mass)}" '
+                f'diaginertia="{_vec(inert, inert, inert)}"/>')
 
     def ball(name: str) -> str:
         return f'<geom name="{name}_mass" class="visual" type="sphere" size="{_f(r)}" rgba=".9 .5 .1 1"/>'
+
+    def capsule(*fromto: float) -> str:  # a link, drawn only
+        return f'<geom class="visual" type="capsule" fromto="{_vec(*fromto)}" size="0.004"/>'
 
     legs = []
     for side, sign in (("left", 1.0), ("right", -1.0)):
         inner = -sign  # the inner edge of each foot faces the other leg
         hw, hl = 0.5 * fw, 0.5 * fl
-        corners = {
-            "toe_out": (hl, -inner * hw), "toe_in": (hl, inner * hw),
-            "heel_in": (-hl, inner * hw), "heel_out": (-hl, -inner * hw),
-        }
         corner_sites = "\n".join(
-            f'            <site name="{side}_{k}" pos="{_vec(x, y, -d1)}" size="0.002"/>'
-            for k, (x, y) in corners.items()
+            f'            <site name="{side}_{k}" pos="{_vec(sx * hl, sy * inner * hw, -d1)}" size="0.002"/>'
+            for k, (sx, sy) in zip(_CORNERS, ((1, -1), (1, 1), (-1, 1), (-1, -1)))
         )
         legs.append(f"""
     <body name="{side}_hip_roll_link" pos="{_vec(0, sign * 0.5 * w, -d4)}">
@@ -210,13 +165,13 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
         <joint name="{side}_hip_pitch" axis="0 1 0"/>
         {inertial(m, i_link)}
         {ball(side + "_hip")}
-        <geom class="visual" type="capsule" fromto="{_vec(0, 0, 0, 0, 0, -d3)}" size="{_f(link_r)}"/>
+        {capsule(0, 0, 0, 0, 0, -d3)}
         <body name="{side}_shank" pos="{_vec(0, 0, -d3)}">
           <joint name="{side}_knee" axis="0 1 0"/>
           {inertial(m, i_link)}
           {ball(side + "_knee")}
           <site name="{side}_knee" size="0.003"/>
-          <geom class="visual" type="capsule" fromto="{_vec(0, 0, 0, 0, 0, -d2)}" size="{_f(link_r)}"/>
+          {capsule(0, 0, 0, 0, 0, -d2)}
           <body name="{side}_ankle_link" pos="{_vec(0, 0, -d2)}">
             <joint name="{side}_ankle_pitch" axis="0 1 0"/>
             {inertial(m, i_link)}
@@ -227,7 +182,7 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
               <site name="{side}_ankle" size="0.003"/>
               <site name="{side}_sole" pos="{_vec(0, 0, -d1)}" size="0.003"/>
 {corner_sites}
-              <geom class="visual" type="capsule" fromto="{_vec(0, 0, 0, 0, 0, -d1 + ft)}" size="{_f(link_r)}"/>
+              {capsule(0, 0, 0, 0, 0, -d1 + ft)}
               <geom name="{side}_foot" class="foot" type="box" pos="{_vec(0, 0, -d1 + 0.5 * ft)}"
                     size="{_vec(hl, hw, 0.5 * ft)}"/>
             </body>
@@ -270,8 +225,8 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
             contype="0" conaffinity="1" rgba=".55 .6 .75 .6"/>
       <geom name="trunk_mass" class="visual" type="sphere" pos="{_vec(0, 0, 0.5 * d0)}" size="{_f(1.5 * r)}"
             rgba=".9 .5 .1 1"/>
-      <geom class="visual" type="capsule" fromto="{_vec(0, 0, 0, 0, 0, -d4)}" size="{_f(link_r)}"/>
-      <geom class="visual" type="capsule" fromto="{_vec(0, 0.5 * w, -d4, 0, -0.5 * w, -d4)}" size="{_f(link_r)}"/>
+      {capsule(0, 0, 0, 0, 0, -d4)}
+      {capsule(0, 0.5 * w, -d4, 0, -0.5 * w, -d4)}
 {"".join(legs)}
     </body>
   </worldbody>
@@ -288,8 +243,7 @@ def build_model(config: Config = Config(), sim_config: SimConfig = SimConfig()):
     Raises:
       ImportError: MuJoCo is not installed (:func:`require_mujoco`).
     """
-    mujoco = require_mujoco()
-    return mujoco.MjModel.from_xml_string(build_mjcf(config, sim_config))
+    return require_mujoco().MjModel.from_xml_string(build_mjcf(config, sim_config))
 
 
 def require_mujoco():
@@ -306,8 +260,11 @@ def require_mujoco():
 
 
 # ----------------------------------------------------------------------------- angle mapping
-_LEFT_SUPPORT = (np.array([4, 3, 2, 1, 0, 5, 6, 7, 8, 9]), np.array([1, -1, 1, -1, 1, 1, -1, 1, -1, 1.0]))
-_RIGHT_SUPPORT = (np.array([5, 6, 7, 8, 9, 4, 3, 2, 1, 0]), np.array([-1, -1, 1, -1, -1, -1, -1, 1, -1, -1.0]))
+# support -> (paper angle index, sign) of each joint of JOINT_NAMES (docs/SIM.md's table)
+_ANGLE_MAP = {
+    "left": (np.array([4, 3, 2, 1, 0, 5, 6, 7, 8, 9]), np.array([1, -1, 1, -1, 1, 1, -1, 1, -1, 1.0])),
+    "right": (np.array([5, 6, 7, 8, 9, 4, 3, 2, 1, 0]), np.array([-1, -1, 1, -1, -1, -1, -1, 1, -1, -1.0])),
+}
 
 
 def theta_to_qpos(theta, support: str = "left") -> np.ndarray:
@@ -323,14 +280,10 @@ def theta_to_qpos(theta, support: str = "left") -> np.ndarray:
       (..., 10) qpos of :data:`JOINT_NAMES` (left hip roll .. left ankle roll,
       right hip roll .. right ankle roll), rad.
     """
-    theta = np.asarray(theta, dtype=np.float64)
-    if support == "left":
-        idx, sign = _LEFT_SUPPORT
-    elif support == "right":
-        idx, sign = _RIGHT_SUPPORT
-    else:
+    if support not in _ANGLE_MAP:
         raise ValueError(f"support={support!r}: allowed 'left' or 'right'")
-    return theta[..., idx] * sign
+    idx, sign = _ANGLE_MAP[support]
+    return np.asarray(theta, dtype=np.float64)[..., idx] * sign
 
 
 def pose_qpos(theta, points, config: Config = Config(), support: str = "left",

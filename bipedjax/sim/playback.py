@@ -2,14 +2,10 @@
 
 The ten joint angles of a :class:`bipedjax.Rollout` (or of :func:`open_loop_rollout`, a
 constant gait) are played back by position servos on the robot of :mod:`bipedjax.sim.mjcf`,
-each step the mirror image of the one before (:func:`playback`). The centre of pressure
-(CoP) of the foot contact forces is compared with the model's ZMP (paper eq. 5, MODEL.md §4)
-and the reference ZMP (eq. 1-2, MODEL.md §6), and falls are detected. docs/SIM.md describes
-every choice.
-
-Units: the model works in cm, g, s; MuJoCo is given SI (m, kg, s, N, N m; gravity from
-``Config.g``). Every length and position in a :class:`SimResult` is back in cm; forces are
-in N. MuJoCo is imported only when a playback runs.
+each step the mirror image of the one before (:func:`playback`). The centre of pressure (CoP)
+of the foot contacts is compared with the model's ZMP (paper eq. 5, MODEL.md §4) and the
+reference ZMP (eq. 1-2, MODEL.md §6), and falls are detected (docs/SIM.md). The model is in
+cm, g, s, MuJoCo in SI; a :class:`SimResult` is in cm and N. MuJoCo is imported lazily.
 """
 
 from __future__ import annotations
@@ -23,38 +19,31 @@ import jax.numpy as jnp
 import numpy as np
 
 from bipedjax.model import Config, gait, rollout, sample_times, zmp_of_points, zmp_reference
-from bipedjax.sim.mjcf import (_CORNERS, CM, SIDES, SITE_NAMES, SimConfig, build_mjcf, pose_qpos,
-                               require_mujoco, theta_to_qpos)
+from bipedjax.sim.mjcf import (CM, SIDES, SITE_NAMES, SimConfig, build_mjcf, pose_qpos, require_mujoco,
+                               theta_to_qpos)
 
 __all__ = ["SimResult", "Trajectory", "executed_zmp", "open_loop_rollout", "playback", "simulate"]
 
 
 # ----------------------------------------------------------------------------- trajectories
 class Trajectory(NamedTuple):
-    """What :func:`playback` needs of one step (a :class:`bipedjax.Rollout` is one).
+    """One step as :func:`playback` needs it (a :class:`bipedjax.Rollout` is one)."""
 
-    ``theta`` (N, 10) rad, ``points`` (N, 7, 3) cm, ``zmp`` (N, 2) cm model ZMP,
-    ``reference`` (N, 2) cm, ``params`` (N, 4), ``times`` (N,) s, all in the frame
-    of the support sole (MODEL.md §1).
-    """
-
-    zmp: Any
-    reference: Any
-    params: Any
-    theta: Any
-    points: Any
-    times: Any
+    zmp: Any  # (N, 2) model ZMP, cm
+    reference: Any  # (N, 2) reference ZMP, cm
+    params: Any  # (N, 4) gait parameters (S, H, h, n), cm
+    theta: Any  # (N, 10) joint angles, rad
+    points: Any  # (N, 7, 3) mass points, cm
+    times: Any  # (N,) s; all in the frame of the support sole (MODEL.md §1)
 
 
 def open_loop_rollout(p, config: Config = Config()) -> Trajectory:
     """One step with constant gait parameters p = (S, H, h, n) (no NARX, no bounds).
 
-    The gait is the model's :func:`bipedjax.gait` (eq. 3-4) at the N sample times, and the
-    ZMP that of eq. 5 (:func:`bipedjax.model.zmp_of_points`) with the exact accelerations
-    d^2/dt^2 of the mass points, by nested forward-mode autodiff of the gait (constant p:
-    "ad" and the executed motion agree, MODEL.md §4). p may lie outside Config.lo/hi (to
-    build bad gaits, e.g. n < 0: the hip sways away from the support foot), but the legs
-    must stay within reach.
+    The gait of eq. 3-4 (:func:`bipedjax.gait`) at the N sample times, and its ZMP of eq. 5
+    with the exact accelerations (nested forward-mode autodiff: for a constant p "ad" and
+    the executed motion agree, MODEL.md §4). p may lie outside Config.lo/hi (e.g. n < 0),
+    but the legs must stay within reach.
 
     Args:
       p: (4,) gait parameters (S, H, h, n), cm.
@@ -92,69 +81,44 @@ def _open_loop(p: jax.Array, config: Config):
 # ----------------------------------------------------------------------------- result
 @dataclasses.dataclass
 class SimResult:
-    """Outcome of :func:`playback` / :func:`simulate`. Lengths in cm, forces in N.
+    """Outcome of :func:`playback` / :func:`simulate`; docs/SIM.md, "Measurements".
 
-    Summary: ``fell`` (bool), ``fall_time`` (s since the playback started, or None),
-    ``fall_reason`` ("height" / "tilt" / None), ``distance`` (cm: trunk x at the end
-    of the playback, or at the fall, minus trunk x at its start), ``distance_nominal``
-    (cm: the same for the model's trunk point on the nominal footholds, all steps),
-    ``cop_rmse_zmp`` and ``cop_rmse_ref`` ((steps,) cm: RMS of |CoP - ZMP| over each
-    step's physics samples with foot contact, before any fall; NaN for a step not
-    reached), ``cop_rmse_zmp_single`` ((steps,) cm: the same vs the model ZMP over the
-    samples where only that step's support foot touches the floor),
-    ``cop_rmse_exec`` ((steps,) cm: vs the ZMP of the commanded motion,
-    :func:`executed_zmp`), ``steps`` the steps asked for, ``steps_completed`` those
-    finished before a fall.
-
-    Time series (T samples, one per physics step from the start of the playback;
-    the settling before it is not recorded): ``time`` (T,) s; ``step`` (T,) index of
-    the step (``steps`` during the final hold); ``cop`` (T, 2) (NaN when no foot
-    touches); ``zmp`` and ``ref`` (T, 2) the model and reference ZMP in the world,
-    placed on the actual support sole of each step (``anchors``); ``zmp_exec`` (T, 2)
-    the same for :func:`executed_zmp`; ``normal_force`` (T,) total foot normal force;
-    ``contact`` (T, 2) bool, left/right foot touching;
-    ``com`` (T, 3); ``trunk`` (T, 3) the trunk mass point; ``tilt`` (T,) deg;
-    ``sites`` (T, len(SITE_NAMES), 3); ``qpos`` (T, 17) (SI, MuJoCo's);
-    ``target`` (T, 10) the servo targets, rad.
-
-    Per step: ``anchors`` (steps, 3) (x, y cm, yaw rad) of the support sole at the
-    step's start, as measured; ``nominal_anchors`` (steps, 3) where the model puts it
-    (each landing at the mirrored swing-sole end point, x = S/2 ahead, w aside);
-    ``target_jump`` (steps,) rad, the largest jump of the servo targets entering each
-    step (0 for step 0: the mismatch of the model's last and first samples).
-    ``xml``: the MJCF used.
+    Lengths in cm, forces in N. Time series have T samples, one per physics step from the
+    start of the playback (the settling is not recorded); "world ZMP" series are placed on
+    the measured support sole of each step (``anchors``). Per-step RMSEs are over the step's
+    samples with foot contact before any fall, NaN for a step not reached.
     """
 
     fell: bool
-    fall_time: float | None
-    fall_reason: str | None
-    distance: float
-    distance_nominal: float
-    cop_rmse_zmp: np.ndarray
-    cop_rmse_ref: np.ndarray
-    cop_rmse_zmp_single: np.ndarray
-    cop_rmse_exec: np.ndarray
-    steps: int
-    steps_completed: int
-    time: np.ndarray
-    step: np.ndarray
-    cop: np.ndarray
-    zmp: np.ndarray
-    ref: np.ndarray
-    zmp_exec: np.ndarray
-    normal_force: np.ndarray
-    contact: np.ndarray
-    com: np.ndarray
-    trunk: np.ndarray
-    tilt: np.ndarray
-    sites: np.ndarray
-    qpos: np.ndarray
-    target: np.ndarray
-    anchors: np.ndarray
-    nominal_anchors: np.ndarray
-    target_jump: np.ndarray
+    fall_time: float | None  # s since the playback started
+    fall_reason: str | None  # "height" / "tilt"
+    distance: float  # trunk x at the end of the playback (or at the fall) minus at its start
+    distance_nominal: float  # the same for the model's trunk point on the nominal footholds
+    cop_rmse_zmp: np.ndarray  # (steps,) RMS |CoP - model ZMP|
+    cop_rmse_ref: np.ndarray  # (steps,) vs the reference ZMP
+    cop_rmse_zmp_single: np.ndarray  # (steps,) vs the model ZMP, only the support foot touching
+    cop_rmse_exec: np.ndarray  # (steps,) vs the ZMP of the commanded motion (executed_zmp)
+    steps: int  # asked for
+    steps_completed: int  # finished before a fall
+    time: np.ndarray  # (T,) s
+    step: np.ndarray  # (T,) index of the step (``steps`` during the final hold)
+    cop: np.ndarray  # (T, 2), NaN when no foot touches
+    zmp: np.ndarray  # (T, 2) model ZMP in the world
+    ref: np.ndarray  # (T, 2) reference ZMP in the world
+    zmp_exec: np.ndarray  # (T, 2) executed_zmp in the world
+    normal_force: np.ndarray  # (T,) total foot normal force
+    contact: np.ndarray  # (T, 2) bool, left/right foot touching
+    com: np.ndarray  # (T, 3)
+    trunk: np.ndarray  # (T, 3) the trunk mass point
+    tilt: np.ndarray  # (T,) deg
+    sites: np.ndarray  # (T, len(SITE_NAMES), 3)
+    qpos: np.ndarray  # (T, 17) MuJoCo's (SI)
+    target: np.ndarray  # (T, 10) servo targets, rad
+    anchors: np.ndarray  # (steps, 3) (x, y cm, yaw rad) of the support sole at each step start
+    nominal_anchors: np.ndarray  # (steps, 3) where the model puts it (S/2 ahead, w aside)
+    target_jump: np.ndarray  # (steps,) rad, largest servo-target jump entering each step (0 for step 0)
     t_cycle: float
-    xml: str
+    xml: str  # the MJCF used
     config: dict
     sim_config: dict
 
@@ -164,15 +128,18 @@ class SimResult:
             x = float(x)
             return x if math.isfinite(x) else None
 
+        def mean(v):
+            return num(np.nanmean(v)) if np.any(np.isfinite(v)) else None
+
         valid = ~np.isnan(self.cop[:, 0])
         before = self.time < (self.fall_time if self.fell else np.inf)
         sup = self.step % 2
         rows = np.arange(len(sup))
         single = self.contact[rows, sup] & ~self.contact[rows, 1 - sup] & (self.step < self.steps)
-
-        def mean(v):
-            return num(np.nanmean(v)) if np.any(np.isfinite(v)) else None
         track = np.abs(self.qpos[:, 7:] - self.target)[before]
+        rmse = {"cop_rmse_zmp": self.cop_rmse_zmp, "cop_rmse_ref": self.cop_rmse_ref,
+                "cop_rmse_zmp_single_support": self.cop_rmse_zmp_single,
+                "cop_rmse_zmp_executed": self.cop_rmse_exec}
         return {
             "fell": bool(self.fell),
             "fall_time": None if self.fall_time is None else float(self.fall_time),
@@ -181,14 +148,8 @@ class SimResult:
             "distance_nominal": num(self.distance_nominal),
             "steps": int(self.steps),
             "steps_completed": int(self.steps_completed),
-            "cop_rmse_zmp": [num(v) for v in self.cop_rmse_zmp],
-            "cop_rmse_ref": [num(v) for v in self.cop_rmse_ref],
-            "cop_rmse_zmp_single_support": [num(v) for v in self.cop_rmse_zmp_single],
-            "cop_rmse_zmp_executed": [num(v) for v in self.cop_rmse_exec],
-            "cop_rmse_zmp_mean": mean(self.cop_rmse_zmp),
-            "cop_rmse_ref_mean": mean(self.cop_rmse_ref),
-            "cop_rmse_zmp_single_support_mean": mean(self.cop_rmse_zmp_single),
-            "cop_rmse_zmp_executed_mean": mean(self.cop_rmse_exec),
+            **{k: [num(v) for v in a] for k, a in rmse.items()},
+            **{f"{k}_mean": mean(a) for k, a in rmse.items()},
             "contact_fraction": num(valid[before].mean()) if before.any() else None,
             "single_support_fraction": num(single[before].mean()) if before.any() else None,
             "max_tracking_error_rad": num(track.max()) if track.size else None,
@@ -206,18 +167,13 @@ def _interp_rows(t: np.ndarray, tk: np.ndarray, values: np.ndarray) -> np.ndarra
     return np.stack([np.interp(t, tk, values[:, j]) for j in range(values.shape[1])], axis=-1)
 
 
-def _yaw(xmat: np.ndarray) -> float:
-    return math.atan2(xmat[3], xmat[0])
-
-
 def executed_zmp(points, times, config: Config = Config()) -> np.ndarray:
     """The ZMP of eq. 5 for the commanded motion itself.
 
-    The accelerations are central differences (``np.gradient`` twice) of the mass
-    points over the sample times: what the played-back positions imply, including the
-    sample-to-sample changes of the gait parameters that the "ad" mode leaves out
-    (MODEL.md §4). Equals the model ZMP for constant parameters (to O(dt^2)). Eq. 5 is the
-    model's own :func:`bipedjax.model.zmp_of_points`.
+    The accelerations are central differences (``np.gradient`` twice) of the mass points
+    over the sample times: what the played-back positions imply, including the changes of
+    the gait parameters that the "ad" mode leaves out (MODEL.md §4); equal to the model ZMP
+    for constant parameters (to O(dt^2)).
 
     Args:
       points: (N, 7, 3) mass points (MODEL.md §1 order), cm.
@@ -233,23 +189,21 @@ def executed_zmp(points, times, config: Config = Config()) -> np.ndarray:
     return np.asarray(zmp_of_points(pts, acc, config), np.float64)
 
 
-def _to_world(local: np.ndarray, anchor: np.ndarray, mirror: float) -> np.ndarray:
-    """(T, 2) model-frame points -> world, for a support sole at anchor (x, y, yaw)."""
+def _to_world(local: np.ndarray, anchor: np.ndarray, k: int) -> np.ndarray:
+    """(T, 2) model-frame points of step k -> world, its support sole at anchor (x, y, yaw)."""
     cz, sz = math.cos(anchor[2]), math.sin(anchor[2])
-    x, y = local[:, 0], mirror * local[:, 1]
+    x, y = local[:, 0], (1.0 if k % 2 == 0 else -1.0) * local[:, 1]  # odd steps mirrored
     return np.stack([anchor[0] + cz * x - sz * y, anchor[1] + sz * x + cz * y], axis=-1)
 
 
-def playback(traj, config: Config = Config(), steps: int = 6, sim_config: SimConfig = SimConfig()) -> SimResult:
+def playback(traj, config: Config = Config(), steps: int = 6,
+             sim_config: SimConfig = SimConfig()) -> SimResult:
     """Play one step's joint trajectories back for ``steps`` steps in MuJoCo.
 
-    Step k (k = 0, 1, ...) plays ``traj.theta`` over [k Tc, (k+1) Tc), linearly
-    interpolated from the N model samples to the physics time step; even steps with
-    the left leg supporting, odd steps mirrored (right leg supporting, y -> -y about
-    the new support foot, which is where the swing foot landed). The robot starts
-    at rest in the first pose on the floor (both feet flat: the swing foot has not
-    lifted at t = 0), is settled there for ``settle_time`` with the servos holding
-    that pose, and after the last step holds the last target for ``hold_time``.
+    Step k plays ``traj.theta`` over [k Tc, (k+1) Tc), interpolated to the physics time
+    step; odd steps are mirrored (the right leg supports, y -> -y about the foot that just
+    landed). The robot starts at rest in the first pose, feet flat on the floor, settles
+    for ``settle_time`` and holds the last target for ``hold_time`` (docs/SIM.md).
 
     Args:
       traj: a :class:`bipedjax.Rollout` or :class:`Trajectory` of one step.
@@ -269,12 +223,9 @@ def playback(traj, config: Config = Config(), steps: int = 6, sim_config: SimCon
     steps = int(steps)
     mujoco = require_mujoco()
     s = sim_config
-    theta = np.asarray(traj.theta, np.float64)
-    points = np.asarray(traj.points, np.float64)
-    tk = np.asarray(traj.times, np.float64)
-    z_model = np.asarray(traj.zmp, np.float64)
-    z_ref = np.asarray(traj.reference, np.float64)
-    params = np.asarray(traj.params, np.float64)
+    theta, points, tk, z_model, z_ref, params = (
+        np.asarray(a, np.float64) for a in (traj.theta, traj.points, traj.times, traj.zmp,
+                                            traj.reference, traj.params))
     if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(points))):
         raise ValueError("playback: the trajectory has non-finite angles or points")
     tc = float(config.t_cycle)
@@ -299,20 +250,16 @@ def playback(traj, config: Config = Config(), steps: int = 6, sim_config: SimCon
     theta_t = _interp_rows(t_local, tk, theta)
     target = np.empty((t_play.size, 10))
     for k in range(steps):
-        sel = k_step == k
-        target[sel] = theta_to_qpos(theta_t[sel], "left" if k % 2 == 0 else "right")
-    last = theta_to_qpos(theta[-1], "left" if (steps - 1) % 2 == 0 else "right")
-    target[k_step == steps] = last
-    jumps = [0.0]
-    for k in range(1, steps):
-        prev = theta_to_qpos(theta[-1], "left" if (k - 1) % 2 == 0 else "right")
-        jumps.append(float(np.max(np.abs(theta_to_qpos(theta[0], "left" if k % 2 == 0 else "right") - prev))))
+        target[k_step == k] = theta_to_qpos(theta_t[k_step == k], SIDES[k % 2])
+    target[k_step == steps] = theta_to_qpos(theta[-1], SIDES[(steps - 1) % 2])
+    jumps = [0.0] + [float(np.max(np.abs(theta_to_qpos(theta[0], SIDES[k % 2])
+                                         - theta_to_qpos(theta[-1], SIDES[(k - 1) % 2]))))
+                     for k in range(1, steps)]
 
-    # First pose, feet flat on the floor, at rest; settle.
+    # First pose, feet flat on the floor (the last 8 sites are the sole corners), at rest; settle.
     data.qpos[:] = pose_qpos(theta[0], points[0], config, "left")
     mujoco.mj_kinematics(model, data)
-    lowest = min(data.site_xpos[model.site(f"{sd}_{cn}").id, 2] for sd in SIDES for cn in _CORNERS)
-    data.qpos[2] -= lowest
+    data.qpos[2] -= min(data.site_xpos[site_ids[-8:], 2])
     data.qvel[:] = 0.0
     data.ctrl[:] = target[0]
     for _ in range(int(round(s.settle_time / dt))):
@@ -334,7 +281,8 @@ def playback(traj, config: Config = Config(), steps: int = 6, sim_config: SimCon
             side = SIDES[k_step[i] % 2]
             mujoco.mj_kinematics(model, data)
             p = data.site_xpos[sole_site[side]]
-            anchors[k_step[i]] = (p[0] / CM, p[1] / CM, _yaw(data.xmat[foot_body[side]]))
+            xmat = data.xmat[foot_body[side]]
+            anchors[k_step[i]] = (p[0] / CM, p[1] / CM, math.atan2(xmat[3], xmat[0]))
         data.ctrl[:] = target[i]
         mujoco.mj_step(model, data)  # forces, contacts, sites below are those of time t_play[i]
         fz, mx, my = 0.0, 0.0, 0.0
@@ -375,56 +323,44 @@ def playback(traj, config: Config = Config(), steps: int = 6, sim_config: SimCon
     rec = {k: v[:nt] for k, v in rec.items()}
     t_rec, k_rec, target = t_play[:nt], k_step[:nt], target[:nt]
 
-    # Model and reference ZMP in the world, per step, on the measured support sole.
-    z_exec = executed_zmp(points, tk, config)
-    zmp_w = np.full((nt, 2), np.nan)
-    ref_w = np.full((nt, 2), np.nan)
-    exe_w = np.full((nt, 2), np.nan)
+    # Model, reference and executed ZMP in the world, per step, on the measured support sole.
+    zmp_w, ref_w, exe_w = (np.full((nt, 2), np.nan) for _ in range(3))
+    local = ((zmp_w, z_model), (ref_w, z_ref), (exe_w, executed_zmp(points, tk, config)))
     for k in range(steps):
         sel = k_rec == k
-        if not sel.any() or np.isnan(anchors[k, 0]):
-            continue
-        mirror = 1.0 if k % 2 == 0 else -1.0
-        tl = t_local[:nt][sel]
-        zmp_w[sel] = _to_world(_interp_rows(tl, tk, z_model), anchors[k], mirror)
-        ref_w[sel] = _to_world(_interp_rows(tl, tk, z_ref), anchors[k], mirror)
-        exe_w[sel] = _to_world(_interp_rows(tl, tk, z_exec), anchors[k], mirror)
+        if sel.any() and not np.isnan(anchors[k, 0]):
+            for world, z in local:
+                world[sel] = _to_world(_interp_rows(t_local[:nt][sel], tk, z), anchors[k], k)
     nominal = np.zeros((steps, 3))
     nominal[0] = anchors[0]
     land = np.array([[0.5 * params[-1, 0], -config.w]])  # swing sole at t = Tc, model frame
     for k in range(1, steps):
-        xy = _to_world(land, nominal[k - 1], 1.0 if (k - 1) % 2 == 0 else -1.0)[0]
+        xy = _to_world(land, nominal[k - 1], k - 1)[0]
         nominal[k] = (xy[0], xy[1], nominal[0, 2])
 
     t_stop = fall_time if fell else np.inf
     if fell:  # steps begun after the fall have no meaningful support sole
         anchors[np.arange(steps) * tc > fall_time] = np.nan
+    err_z, err_r, err_e = (np.sum((rec["cop"] - zw) ** 2, axis=1) for zw in (zmp_w, ref_w, exe_w))
     rm_z, rm_r, rm_1, rm_e = (np.full(steps, np.nan) for _ in range(4))
-    err_z = np.sum((rec["cop"] - zmp_w) ** 2, axis=1)
-    err_r = np.sum((rec["cop"] - ref_w) ** 2, axis=1)
-    err_e = np.sum((rec["cop"] - exe_w) ** 2, axis=1)
     sup = k_rec % 2
     rows = np.arange(nt)
     single = rec["contact"][rows, sup] & ~rec["contact"][rows, 1 - sup]
     for k in range(steps):
         sel = (k_rec == k) & (t_rec < t_stop) & ~np.isnan(rec["cop"][:, 0]) & ~np.isnan(zmp_w[:, 0])
-        if sel.any():
-            rm_z[k] = math.sqrt(np.mean(err_z[sel]))
-            rm_r[k] = math.sqrt(np.mean(err_r[sel]))
-            rm_e[k] = math.sqrt(np.mean(err_e[sel]))
-        if (sel & single).any():
-            rm_1[k] = math.sqrt(np.mean(err_z[sel & single]))
+        for rm, err, use in ((rm_z, err_z, sel), (rm_r, err_r, sel), (rm_e, err_e, sel),
+                             (rm_1, err_z, sel & single)):
+            if use.any():
+                rm[k] = math.sqrt(np.mean(err[use]))
     i_end = int(np.searchsorted(t_rec, fall_time)) if fell else min(n_play, nt) - 1
     i_end = min(i_end, nt - 1)
-    distance = float(rec["trunk"][i_end, 0] - rec["trunk"][0, 0])
-    last = steps - 1
-    trunk_end = _to_world(points[-1:, 6, :2], nominal[last], 1.0 if last % 2 == 0 else -1.0)[0]
-    trunk_start = _to_world(points[:1, 6, :2], nominal[0], 1.0)[0]
-    distance_nominal = float(trunk_end[0] - trunk_start[0])
+    trunk_end = _to_world(points[-1:, 6, :2], nominal[steps - 1], steps - 1)[0]
+    trunk_start = _to_world(points[:1, 6, :2], nominal[0], 0)[0]
     completed = int(min(steps, math.floor((fall_time if fell else steps * tc) / tc + 1e-9)))
     return SimResult(
-        fell=fell, fall_time=fall_time, fall_reason=fall_reason, distance=distance,
-        distance_nominal=distance_nominal,
+        fell=fell, fall_time=fall_time, fall_reason=fall_reason,
+        distance=float(rec["trunk"][i_end, 0] - rec["trunk"][0, 0]),
+        distance_nominal=float(trunk_end[0] - trunk_start[0]),
         cop_rmse_zmp=rm_z, cop_rmse_ref=rm_r, cop_rmse_zmp_single=rm_1, cop_rmse_exec=rm_e,
         steps=steps, steps_completed=completed,
         time=t_rec, step=k_rec, zmp=zmp_w, ref=ref_w, zmp_exec=exe_w, target=target,
@@ -433,14 +369,14 @@ def playback(traj, config: Config = Config(), steps: int = 6, sim_config: SimCon
     )
 
 
-def simulate(weights, config: Config = Config(), steps: int = 6, sim_config: SimConfig = SimConfig()) -> SimResult:
+def simulate(weights, config: Config = Config(), steps: int = 6,
+             sim_config: SimConfig = SimConfig()) -> SimResult:
     """Roll the NARX-MLP out for one step (:func:`bipedjax.rollout`) and play it back.
 
     Args:
       weights: (D,) NARX-MLP weights (Table 5 layout; D = 76 for q = 8).
-      config: the model configuration (``accel`` chooses the rollout's ZMP mode).
-      steps: number of steps to walk.
-      sim_config: the physics settings.
+      config, steps, sim_config: as for :func:`playback` (``config.accel`` chooses the
+        rollout's ZMP mode).
 
     Returns:
       A :class:`SimResult`.

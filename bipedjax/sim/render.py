@@ -1,12 +1,9 @@
 """The outputs of a physics check: the CoP-vs-ZMP figure, the animation, sim.json.
 
 :func:`save_sim_outputs` writes, for a :class:`~bipedjax.sim.playback.SimResult`, the MJCF
-used (``robot.xml``), ``cop_zmp.png`` (CoP of the MuJoCo contact forces against the model's
-ZMP of paper eq. 5 and the reference ZMP of eq. 1-2, per axis and from above), ``sim.gif``
-(MuJoCo's offscreen renderer in a subprocess, else a matplotlib stick figure of the recorded
-sites) and ``sim.json`` (the summary numbers). docs/SIM.md describes every choice.
-
-matplotlib, PIL and MuJoCo are imported only when a function runs.
+used (``robot.xml``), ``cop_zmp.png`` (the MuJoCo CoP against the model's ZMP of paper eq. 5
+and the reference ZMP of eq. 1-2), ``sim.gif`` and ``sim.json`` (docs/SIM.md, "Outputs and
+the rendering path"). matplotlib, PIL and MuJoCo are imported only when a function runs.
 """
 
 from __future__ import annotations
@@ -94,7 +91,7 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
 
     r = result
     ix = {n: i for i, n in enumerate(SITE_NAMES)}
-    chains = {side: [ix["waist"], ix[f"{side}_hip"], ix[f"{side}_knee"], ix[f"{side}_ankle"], ix[f"{side}_sole"]]
+    chains = {side: [ix["waist"]] + [ix[f"{side}_{p}"] for p in ("hip", "knee", "ankle", "sole")]
               for side in SIDES}
     foot = {side: [ix[f"{side}_{c}"] for c in _CORNERS + (_CORNERS[0],)] for side in SIDES}
     frames_i = _frame_indices(r, fps)
@@ -103,6 +100,12 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
     fig, axes = plt.subplots(1, 2, figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi,
                              gridspec_kw={"width_ratios": [1.6, 1]})
     top = float(np.nanmax(pts_all[..., 2])) + 2.0
+    styles = []  # (the site indices of a polyline, or the (T, 2) series of a ground marker; style)
+    for side, col in (("left", "C1"), ("right", "C4")):
+        styles += [(chains[side], "-o", dict(color=col, ms=3, lw=2)),
+                   (foot[side], "-", dict(color=col, lw=1.5))]
+    styles += [([ix["waist"], ix["trunk"]], "-", dict(color="C0", lw=4)),
+               (r.cop, "v", dict(color="C3", ms=6)), (r.zmp, "x", dict(color="k", ms=6))]
     artists = []
     for ax, a, title in ((axes[0], 0, "side (x-z), cm"), (axes[1], 1, "front (y-z), cm")):
         lo, hi = float(np.nanmin(pts_all[..., a])) - 3.0, float(np.nanmax(pts_all[..., a])) + 3.0
@@ -112,12 +115,7 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
         ax.axhline(0.0, color="0.5", lw=1)
         ax.set_title(title, fontsize=8)
         ax.tick_params(labelsize=6)
-        for side, col in (("left", "C1"), ("right", "C4")):
-            artists.append((ax, a, "leg", side, ax.plot([], [], "-o", color=col, ms=3, lw=2, animated=True)[0]))
-            artists.append((ax, a, "foot", side, ax.plot([], [], "-", color=col, lw=1.5, animated=True)[0]))
-        artists.append((ax, a, "trunk", None, ax.plot([], [], "-", color="C0", lw=4, animated=True)[0]))
-        artists.append((ax, a, "cop", None, ax.plot([], [], "v", color="C3", ms=6, animated=True)[0]))
-        artists.append((ax, a, "zmp", None, ax.plot([], [], "x", color="k", ms=6, animated=True)[0]))
+        artists += [(ax, a, what, ax.plot([], [], fmt, animated=True, **kw)[0]) for what, fmt, kw in styles]
     label = fig.text(0.01, 0.02, "", fontsize=7, animated=True)
     fig.text(0.99, 0.02, "v CoP   x model ZMP   (matplotlib stick figure)", fontsize=6, ha="right")
     fig.canvas.draw()
@@ -125,15 +123,11 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
     frames = []
     for i, pts in zip(frames_i, pts_all):
         fig.canvas.restore_region(background)
-        for ax, a, kind, side, art in artists:
-            if kind == "leg":
-                art.set_data(pts[chains[side], a], pts[chains[side], 2])
-            elif kind == "foot":
-                art.set_data(pts[foot[side], a], pts[foot[side], 2])
-            elif kind == "trunk":
-                art.set_data(pts[[ix["waist"], ix["trunk"]], a], pts[[ix["waist"], ix["trunk"]], 2])
+        for ax, a, what, art in artists:
+            if isinstance(what, list):
+                art.set_data(pts[what, a], pts[what, 2])
             else:
-                v = (r.cop if kind == "cop" else r.zmp)[i, a]
+                v = what[i, a]
                 art.set_data(([v], [0.0]) if np.isfinite(v) else ([], []))
             ax.draw_artist(art)
         label.set_text(f"t = {r.time[i]:5.2f} s   step {min(r.step[i], r.steps - 1) + 1}/{r.steps}"
@@ -177,7 +171,7 @@ def _render_worker(npz_path: str) -> None:
     _save_gif(frames, pathlib.Path(str(z["out"])), float(z["fps"]))
 
 
-def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend: str, timeout: float = 300.0):
+def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend: str):
     """Try rendering with mujoco.Renderer in a subprocess under MUJOCO_GL=backend.
 
     A subprocess, because MuJoCo picks its GL backend once, at import. Returns None
@@ -191,13 +185,12 @@ def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend
         env = dict(os.environ, MUJOCO_GL=backend)
         root = str(pathlib.Path(__file__).resolve().parents[2])  # importable without install
         env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-        if backend == "osmesa":
-            env.setdefault("PYOPENGL_PLATFORM", "osmesa")
-        elif backend == "egl":
-            env.setdefault("PYOPENGL_PLATFORM", "egl")
-        cmd = [sys.executable, "-c", f"from bipedjax.sim.render import _render_worker; _render_worker({npz!r})"]
+        if backend in ("osmesa", "egl"):
+            env.setdefault("PYOPENGL_PLATFORM", backend)
+        code = f"from bipedjax.sim.render import _render_worker; _render_worker({npz!r})"
         try:
-            proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout)
+            proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                  timeout=300.0)
         except subprocess.TimeoutExpired:
             return f"{backend}: timed out"
         if proc.returncode != 0 or not path.exists():
@@ -206,17 +199,17 @@ def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend
     return None
 
 
-def save_sim_outputs(result: SimResult, out_dir, render: str = "auto", fps: float | None = None) -> dict[str, Any]:
+def save_sim_outputs(result: SimResult, out_dir, render: str = "auto",
+                     fps: float | None = None) -> dict[str, Any]:
     """Write ``sim.json``, ``cop_zmp.png`` and ``sim.gif`` (and ``robot.xml``) to out_dir.
 
     Args:
       result: a :class:`SimResult`.
       out_dir: folder (created).
-      render: "auto" (mujoco.Renderer offscreen, trying MUJOCO_GL as set, else egl
-        then osmesa; falling back to matplotlib, the failed attempts listed under
-        "render_notes" in sim.json), "mujoco" (the same without the fallback: raises
-        RuntimeError), "matplotlib" (stick figure from
-        the recorded body sites; no OpenGL), or "none" (no GIF).
+      render: "auto" (mujoco.Renderer offscreen under MUJOCO_GL as set, else egl then
+        osmesa, falling back to matplotlib; the failures go to "render_notes"), "mujoco"
+        (no fallback: raises RuntimeError), "matplotlib" (a stick figure of the recorded
+        sites; no OpenGL), or "none" (no GIF).
       fps: frames per second of the GIF (default: the run's SimConfig.fps).
 
     Returns:
@@ -235,13 +228,11 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto", fps: floa
     gif = out / "sim.gif"
     used, notes = None, []
     if render in ("auto", "mujoco"):
-        env_gl = os.environ.get("MUJOCO_GL")
         try:
             require_mujoco()
-            backends = [env_gl] if env_gl else ["egl", "osmesa"]
+            backends = [os.environ["MUJOCO_GL"]] if os.environ.get("MUJOCO_GL") else ["egl", "osmesa"]
         except ImportError as e:
-            backends = []
-            notes.append(str(e))
+            backends, notes = [], [str(e)]
         for backend in backends:
             why = _gif_mujoco(result, gif, fps, size, backend)
             if why is None:
@@ -249,7 +240,8 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto", fps: floa
                 break
             notes.append(why)
         if used is None and render == "mujoco":
-            raise RuntimeError("save_sim_outputs(render='mujoco'): offscreen rendering failed: " + "; ".join(notes))
+            raise RuntimeError("save_sim_outputs(render='mujoco'): offscreen rendering failed: "
+                               + "; ".join(notes))
     if render != "none" and used is None:
         _gif_matplotlib(result, gif, fps, size)
         used = "matplotlib stick figure" + (" (fallback: offscreen OpenGL unavailable)" if notes else "")

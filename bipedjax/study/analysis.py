@@ -1,21 +1,12 @@
-"""Analysis of trained gaits: loop gain, a no-network baseline, cross-evaluation, a rank test.
+"""Analysis of trained gaits, the measuring tools of ``benchmarks/study.py`` (docs/RESULTS.md).
 
-These are the measuring tools of ``benchmarks/study.py`` (docs/RESULTS.md); they read
-weights and configurations and never train a network.
+* :func:`closed_loop_gain` / :func:`step_jacobians`: d zmp(k) / d zmp(k-1) of one step of the
+  closed loop (eq. 3-6, MODEL.md §4-5) along a rollout (docs/MODEL_NOTES.md, "Loop gain");
+* :func:`best_constant_gait`: the best constant gait p(k) = p (V = 0, W = 0) in eq. 9-11;
+* :func:`cross_evaluate`: E under several ``accel`` modes; :func:`mann_whitney_u`: the rank
+  test of the paper's Table 3 (scipy, imported lazily); :func:`summary`: paper Table 4's row.
 
-* :func:`closed_loop_gain` / :func:`step_jacobians`: the Jacobian ``d zmp(k) / d zmp(k-1)``
-  (2 x 2) of one step of the closed loop (NARX eq. 6, gait eq. 3-4, ZMP eq. 5; MODEL.md
-  §4-5), the model's own :func:`bipedjax.model.loop.loop_step`, along a weight vector's own
-  rollout, by forward-mode autodiff; its spectral radius and norm, and their products.
-* :func:`constant_gait_weights` / :func:`best_constant_gait`: the best *constant* gait,
-  p(k) = p for all k, in the package's own objective (eq. 9-11, MODEL.md §7) with the NARX
-  switched off (V = 0, W = 0): what the network buys over a fixed gait.
-* :func:`cross_evaluate`: E of the same weights under several ``accel`` modes.
-* :func:`mann_whitney_u`: the Mann-Whitney U rank test (``scipy.stats.mannwhitneyu``; scipy
-  is a test/bench extra, imported when the test runs), as used for the paper's Table 3.
-* :func:`summary`: best / worst / mean / variance of a set of E values (paper Table 4).
-
-Units: cm, cm^2 for E.
+They read weights and configurations and never train. Units: cm, cm^2 for E.
 """
 
 from __future__ import annotations
@@ -31,45 +22,21 @@ from bipedjax import optimizers as opt
 from bipedjax.model import BLOCK, Config, check_weights, fitness
 from bipedjax.model.loop import LoopCarry, closed_loop, loop_setup, loop_step
 
-__all__ = [
-    "LoopGain",
-    "closed_loop_gain",
-    "step_jacobians",
-    "ConstantGait",
-    "constant_gait_weights",
-    "best_constant_gait",
-    "cross_evaluate",
-    "MannWhitney",
-    "mann_whitney_u",
-    "summary",
-]
+__all__ = ["LoopGain", "closed_loop_gain", "step_jacobians", "ConstantGait", "constant_gait_weights",
+           "best_constant_gait", "cross_evaluate", "MannWhitney", "mann_whitney_u", "summary"]
 
 
-# ----------------------------------------------------------------------------- loop gain
 class LoopGain(NamedTuple):
-    """Gain of the fed-back ZMP along one rollout (k = 1 .. N-1; leading batch axes if any).
+    """Gain of the fed-back ZMP along one rollout (k = 1 .. N-1; leading batch axes "..." if any)."""
 
-    ``jacobians`` (..., N-1, 2, 2): row i, column j is d zmp_i(k) / d zmp_j(k-1) (cm/cm);
-    ``spectral_radius`` (..., N-1) max |eigenvalue|; ``norm`` (..., N-1) largest singular
-    value; ``max_radius`` / ``max_norm`` (...): their maxima over k (+inf where the rollout
-    or a Jacobian is not finite); ``above_one`` (...): how many k have ``norm > 1``;
-    ``log10_amplification`` (...): log10 of the norm of the product J_{N-1} ... J_1, the
-    growth of a perturbation of zmp(0) carried through the whole step by these one-step maps
-    (in "ad", where zmp(k) depends on the past only through zmp(k-1), it is exactly
-    ||d zmp(N-1) / d zmp(0)||; -inf if the product is 0, +inf if not finite);
-    ``log10_max_growth`` (...): the worst window, max over i <= j of log10 ||J_j ... J_i||,
-    the most a perturbation entering at any sample can grow by any later one (>= log10 of
-    ``max_norm``; > 0 means some perturbation grows).
-    """
-
-    jacobians: np.ndarray
-    spectral_radius: np.ndarray
-    norm: np.ndarray
-    max_radius: np.ndarray
-    max_norm: np.ndarray
-    above_one: np.ndarray
-    log10_amplification: np.ndarray
-    log10_max_growth: np.ndarray
+    jacobians: np.ndarray  # (..., N-1, 2, 2): [i, j] is d zmp_i(k) / d zmp_j(k-1), cm/cm
+    spectral_radius: np.ndarray  # (..., N-1) max |eigenvalue|
+    norm: np.ndarray  # (..., N-1) largest singular value
+    max_radius: np.ndarray  # (...) max over k (+inf where not finite)
+    max_norm: np.ndarray  # (...) max over k (+inf where not finite)
+    above_one: np.ndarray  # (...) how many k have norm > 1
+    log10_amplification: np.ndarray  # (...) log10 ||J_{N-1} ... J_1|| (-inf if 0, +inf if not finite)
+    log10_max_growth: np.ndarray  # (...) max over i <= j of log10 ||J_j ... J_i|| (> 0: a perturbation grows)
 
 
 @jax.jit
@@ -103,12 +70,8 @@ def _jacobians(weights: jax.Array, config: Config):
 
 
 def step_jacobians(weights, config: Config = Config()):
-    """The raw one-step Jacobians of the closed loop and a self-check, for weights (..., D).
-
-    For every sample k = 1..N-1 of each weight vector's own rollout, the scan body
-    :func:`bipedjax.model.loop.loop_step` is differentiated with respect to the fed-back
-    zmp(k-1) (forward-mode autodiff), with the rest of the carry held: the reference, and
-    in ``"fd"`` the executed history P_{k-1}, P_{k-2} of the rollout.
+    """The one-step Jacobians of the closed loop (:func:`bipedjax.model.loop.loop_step`
+    by forward-mode autodiff in zmp(k-1), the rest of the carry held) and a self-check.
 
     Args:
       weights: (..., D) NARX-MLP weights.
@@ -130,20 +93,10 @@ def step_jacobians(weights, config: Config = Config()):
 
 
 def closed_loop_gain(weights, config: Config = Config()) -> LoopGain:
-    """Gain of the closed loop through the fed-back real ZMP (MODEL.md §4-5).
+    """Gain of the closed loop zmp(k-1) -> p(k) (eq. 6) -> zmp(k) (eq. 3-5), MODEL.md §4-5.
 
-    For every sample k = 1..N-1 of the weights' own rollout, the map
-    zmp(k-1) -> phi(k) -> p(k) (NARX, eq. 6) -> gait (eq. 3-4) -> zmp(k) (eq. 5), one step of
-    the model's closed loop (:func:`step_jacobians`), is differentiated by forward-mode
-    autodiff with everything else held: the reference, and in
-    ``"fd"`` the executed history P_{k-1}, P_{k-2} (so the 1/dt^2 of the backward difference
-    is in the gain). Its 2 x 2 Jacobian J_k is reported with its spectral radius and its
-    spectral norm. ``max_k ||J_k|| < 1`` means the linearised one-step map contracts along
-    the rollout; ``max_k rho(J_k) < 1`` is the weaker frozen-time test. (In ``"fd"`` the
-    full loop also feeds zmp(k-2), zmp(k-3) through P_{k-1}, P_{k-2}; that higher-order
-    part is not in J_k.) A large J_k at a few samples need not make the step explode, so
-    the J_k are also chained: ``log10_max_growth`` is the most any window of consecutive
-    one-step maps amplifies a perturbation, ``log10_amplification`` the whole step's.
+    The 2 x 2 Jacobians J_k of :func:`step_jacobians`, their spectral radius and norm, and
+    their chained products (what each means: docs/MODEL_NOTES.md, "Loop gain").
 
     Args:
       weights: (..., D) NARX-MLP weights.
@@ -158,11 +111,18 @@ def closed_loop_gain(weights, config: Config = Config()) -> LoopGain:
     safe = np.where(ok[..., None, None], jac, 0.0)
     rad = np.max(np.abs(np.linalg.eigvals(safe)), axis=-1)
     nrm = np.linalg.norm(safe, 2, axis=(-2, -1))
-    rad = np.where(ok, rad, np.inf)
-    nrm = np.where(ok, nrm, np.inf)
+    rad, nrm, all_ok = np.where(ok, rad, np.inf), np.where(ok, nrm, np.inf), np.all(ok, axis=-1)
     return LoopGain(jac, rad, nrm, np.max(rad, axis=-1), np.max(nrm, axis=-1),
-                    np.sum(nrm > 1.0, axis=-1), _log10_product_norm(safe, np.all(ok, axis=-1)),
-                    _log10_max_window(safe, np.all(ok, axis=-1)))
+                    np.sum(nrm > 1.0, axis=-1), _log10_product_norm(safe, all_ok),
+                    _log10_max_window(safe, all_ok))
+
+
+def _renormalised(m: np.ndarray, log: np.ndarray):
+    """(m / ||m||, log + log10 ||m||) for products m (..., 2, 2); (0, -inf) where m = 0."""
+    s = np.linalg.norm(m, 2, axis=(-2, -1))
+    pos = s > 0
+    return (np.where(pos[..., None, None], m / np.where(pos, s, 1.0)[..., None, None], 0.0),
+            np.where(pos, log + np.log10(np.where(pos, s, 1.0)), -np.inf))
 
 
 def _log10_max_window(jac: np.ndarray, ok: np.ndarray) -> np.ndarray:
@@ -173,13 +133,8 @@ def _log10_max_window(jac: np.ndarray, ok: np.ndarray) -> np.ndarray:
     best = np.full(lead, -np.inf)
     for k in range(k_max):
         m[..., k, :, :] = np.eye(2)
-        jk = jac[..., k, None, :, :]
-        m[..., : k + 1, :, :] = jk @ m[..., : k + 1, :, :]
-        s = np.linalg.norm(m[..., : k + 1, :, :], 2, axis=(-2, -1))
-        pos = s > 0
-        log[..., : k + 1] = np.where(pos, log[..., : k + 1] + np.log10(np.where(pos, s, 1.0)), -np.inf)
-        m[..., : k + 1, :, :] = np.where(pos[..., None, None],
-                                         m[..., : k + 1, :, :] / np.where(pos, s, 1.0)[..., None, None], 0.0)
+        m[..., : k + 1, :, :], log[..., : k + 1] = _renormalised(
+            jac[..., k, None, :, :] @ m[..., : k + 1, :, :], log[..., : k + 1])
         best = np.maximum(best, np.max(log[..., : k + 1], axis=-1))
     return np.where(ok, best, np.inf)
 
@@ -189,20 +144,14 @@ def _log10_product_norm(jac: np.ndarray, ok: np.ndarray) -> np.ndarray:
     m = np.broadcast_to(np.eye(2), jac.shape[:-3] + (2, 2)).copy()
     log = np.zeros(jac.shape[:-3])
     for k in range(jac.shape[-3]):
-        m = jac[..., k, :, :] @ m
-        s = np.linalg.norm(m, 2, axis=(-2, -1))
-        pos = s > 0
-        log = np.where(pos, log + np.log10(np.where(pos, s, 1.0)), -np.inf)
-        m = np.where(pos[..., None, None], m / np.where(pos, s, 1.0)[..., None, None], 0.0)
+        m, log = _renormalised(jac[..., k, :, :] @ m, log)
     return np.where(ok, log, np.inf)
 
 
-# ----------------------------------------------------------------------------- constant gait
 def constant_gait_weights(p, config: Config = Config()) -> np.ndarray:
     """Weights (..., D) whose NARX outputs the constant gait p (..., 4) at every sample.
 
-    V = 0, b_h = 0, W = 0 and b_o = logit((p - lo) / (hi - lo)), so p(k) = lo + (hi - lo)
-    sigmoid(b_o) = p whatever the inputs (the feedback is cut). p must lie strictly inside
+    V = 0, b_h = 0, W = 0 and b_o = logit((p - lo) / (hi - lo)); p must lie strictly inside
     the box (a bound itself needs an infinite bias).
     """
     lo, hi = np.asarray(config.lo, np.float64), np.asarray(config.hi, np.float64)
@@ -210,12 +159,12 @@ def constant_gait_weights(p, config: Config = Config()) -> np.ndarray:
     frac = (p - lo) / (hi - lo)
     if not np.all((frac > 0) & (frac < 1)):
         raise ValueError(f"constant_gait_weights: p must lie strictly inside [{lo}, {hi}], got {p}")
-    return _bias_weights(np.log(frac) - np.log1p(-frac), config.dim)
+    return _bias_weights(frac, config.dim)
 
 
-def _bias_weights(b, dim):
-    """(..., D) float32 weights with V = 0, b_h = 0, W = 0 and output biases b (..., 4)."""
-    b = np.asarray(b, np.float32)
+def _bias_weights(u, dim):
+    """(..., D) float32 weights with V = 0, b_h = 0, W = 0 and output biases logit(u), u (..., 4)."""
+    b = np.asarray(np.log(u) - np.log1p(-u), np.float32)
     w = np.zeros(b.shape[:-1] + (dim,), np.float32)
     w[..., dim - 4:] = b
     return w
@@ -236,24 +185,17 @@ _EPS = 1e-6  # fractions of the box searched: [_EPS, 1 - _EPS] (a bound needs an
 
 def _logit_weights(u, dim):
     """(M, D) weights of the constant gaits at box fractions u (M, 4), clipped to [_EPS, 1 - _EPS]."""
-    u = np.clip(np.asarray(u, np.float64), _EPS, 1.0 - _EPS)
-    return _bias_weights(np.log(u) - np.log1p(-u), dim)
+    return _bias_weights(np.clip(np.asarray(u, np.float64), _EPS, 1.0 - _EPS), dim)
 
 
 def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations: int = 150,
                        pop_size: int = 16, seed: int = 0) -> ConstantGait:
-    """The best constant gait p in the box [lo, hi], in the package's own objective.
+    """The best constant gait p in the box [lo, hi], E by :func:`bipedjax.fitness` (eq. 11).
 
-    Each candidate p is turned into weights with V = 0, W = 0
-    (:func:`constant_gait_weights`), so its E is exactly :func:`bipedjax.fitness` in
-    ``config``'s mode (a constant gait has no feedback, so "fd" and "ad" differ only by the
-    O(dt) of MODEL.md §4). The search runs on the box fractions u = (p - lo) / (hi - lo)
-    in [1e-6, 1 - 1e-6]^4: first a ``grid^4`` grid (odd ``grid``: the box centre is on it),
-    then the package's own DE/rand/1/bin (:func:`bipedjax.optimizers.minimize`,
-    ``algo="de"``: F = 0.38, CR = 0.88, greedy selection) on [0, 1]^4 with ``pop_size``
-    members for ``generations`` generations, its ask/tell loop driving the jitted fitness
-    (``pop_size`` members per call, so one compiled shape serves grid and DE). The better
-    of grid and DE is returned, so ``energy <= centre_energy``.
+    On the box fractions u = (p - lo) / (hi - lo) in [1e-6, 1 - 1e-6]^4: a ``grid^4`` grid
+    (the centre on it), then DE (:func:`bipedjax.optimizers.minimize`, ``algo="de"``) on
+    [0, 1]^4, ``pop_size`` members per fitness call; the better of the two is returned,
+    so ``energy <= centre_energy``.
 
     Args:
       config: the model configuration.
@@ -265,12 +207,11 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
     Returns:
       :class:`ConstantGait`.
     """
-    if grid < 1 or grid % 2 == 0:
-        raise ValueError(f"best_constant_gait: grid must be an odd integer >= 1, got {grid}")
-    if pop_size < 4:
-        raise ValueError(f"best_constant_gait: pop_size must be >= 4, got {pop_size}")
-    if generations < 0:
-        raise ValueError(f"best_constant_gait: generations must be >= 0, got {generations}")
+    for name, v, bad, want in (("grid", grid, grid < 1 or grid % 2 == 0, "an odd integer >= 1"),
+                               ("pop_size", pop_size, pop_size < 4, ">= 4"),
+                               ("generations", generations, generations < 0, ">= 0")):
+        if bad:
+            raise ValueError(f"best_constant_gait: {name} must be {want}, got {v}")
     lo, hi = np.asarray(config.lo, np.float64), np.asarray(config.hi, np.float64)
 
     def energy(u):  # (M, 4) fractions -> (M,) E, in calls of pop_size members (one compiled shape)
@@ -299,13 +240,11 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
     return ConstantGait(p, float(e_cands[j]), w, centre, evals)
 
 
-# ----------------------------------------------------------------------------- cross-evaluation
 def cross_evaluate(weights, modes: Sequence[str] = ("fd", "ad"), config: Config = Config()) -> dict:
     """E of weights (..., D) under each ``accel`` mode: ``{mode: (...) E}`` (cm^2, +inf if not finite)."""
     return {m: np.asarray(fitness(weights, config.replace(accel=m))) for m in modes}
 
 
-# ----------------------------------------------------------------------------- statistics
 def summary(values) -> dict:
     """Best (min), worst (max), mean, sample variance (ddof 1, as paper Table 4), median, n.
 
@@ -315,13 +254,10 @@ def summary(values) -> dict:
     v = np.asarray(values, np.float64).ravel()
     fin = np.isfinite(v)
     allf = bool(np.all(fin))
-    return {
-        "n": int(v.size), "finite": int(fin.sum()),
-        "best": float(np.min(v)), "worst": float(np.max(v)),
-        "mean": float(np.mean(v)) if allf else math.inf,
-        "variance": float(np.var(v, ddof=1)) if allf and v.size > 1 else (math.inf if not allf else 0.0),
-        "median": float(np.median(v)),
-    }
+    return {"n": int(v.size), "finite": int(fin.sum()), "best": float(np.min(v)), "worst": float(np.max(v)),
+            "mean": float(np.mean(v)) if allf else math.inf,
+            "variance": float(np.var(v, ddof=1)) if allf and v.size > 1 else (math.inf if not allf else 0.0),
+            "median": float(np.median(v))}
 
 
 class MannWhitney(NamedTuple):
@@ -336,19 +272,14 @@ def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto"
                    use_continuity: bool = True) -> MannWhitney:
     """The Mann-Whitney U test of two independent samples (``scipy.stats.mannwhitneyu``).
 
-    U1 = R1 - n1 (n1 + 1) / 2 from the average ranks R1 of x in the pooled sample; "greater"
-    tests whether x tends to be larger than y, "less" smaller. ``method``: "exact" (the null
-    distribution of U), "asymptotic" (normal approximation with tie correction and, if
-    ``use_continuity``, a 1/2 continuity correction), or "auto" (scipy's rule, resolved here
-    so that the result names it: exact when a sample has at most 8 members and there are no
-    ties, else asymptotic). +inf values are allowed (an exploded loop; they tie with each
-    other); NaN is refused.
+    +inf is allowed (an exploded loop; they tie), NaN is refused.
 
     Args:
       x, y: 1-D samples.
-      alternative: "two-sided", "less" or "greater".
-      method: "auto", "exact" or "asymptotic".
-      use_continuity: continuity correction of the asymptotic method.
+      alternative: "two-sided", "less" (x tends smaller than y) or "greater".
+      method: "exact", "asymptotic" (tie correction) or "auto" (scipy's rule, resolved here
+        so the result names it: exact if a sample has <= 8 members and there are no ties).
+      use_continuity: the 1/2 continuity correction of the asymptotic method.
 
     Returns:
       :class:`MannWhitney` (statistic U1, p-value, the method used).
@@ -364,7 +295,8 @@ def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto"
     if np.isnan(x).any() or np.isnan(y).any():
         raise ValueError("mann_whitney_u: NaN in the samples")
     if alternative not in ("two-sided", "less", "greater"):
-        raise ValueError(f"mann_whitney_u: alternative must be 'two-sided', 'less' or 'greater', got {alternative!r}")
+        raise ValueError("mann_whitney_u: alternative must be 'two-sided', 'less' or 'greater', "
+                         f"got {alternative!r}")
     if method not in ("auto", "exact", "asymptotic"):
         raise ValueError(f"mann_whitney_u: method must be 'auto', 'exact' or 'asymptotic', got {method!r}")
     try:

@@ -1,31 +1,18 @@
 """``design``: the best gait the project finds for a robot in a wall-clock budget.
 
-The paper's E (eq. 11) in "fd" rewards chatter, so the search optimises
-E + P (``Config.objective = "walk"``, :mod:`bipedjax.model.terms`): penalties on servo
-speeds above ``speed_limit`` and on a foot-lift RMS above ``lift_tol`` (and, if its weight
-is set, on the ZMP's margin in the foot). Every number it reports says which E it is: the
-paper's (``E``) or the optimised one (``objective``).
-
-The method (docs/RESULTS.md has the numbers that chose it):
-
-* the NARX-MLP of MODEL.md §5 with its two fed-back real-ZMP inputs held at weight 0
-  (V rows 0-1): p(k) then follows the smooth reference alone, the closed loop of MODEL.md §4
-  has gain 0 (no chatter, no explosion), and E is smooth in the weights;
-* ``starts`` starts per run near the best constant gait (output biases at its logits, with
-  H at h_ref; small random hidden weights), all runs' starts as one population;
-* Adam on E + P through the closed loop (reverse mode through the scan), the learning rate
-  cosine-decayed over the wall-clock budget, in compiled chunks of ``chunk`` steps; it stops
-  at the chunk that crosses the budget and records the steps done;
-* each run returns its start with the lowest paper E among those that meet the servo limit
-  and the lift tolerance (else the lowest E + P).
-
-Run r uses seed ``seed + r``. A checkpoint after every chunk (weights, Adam state, steps,
-elapsed time) lets ``resume=True`` continue an interrupted design with the budget it had
-left; the checkpoint and results carry a fingerprint of every setting.
+The paper's E (eq. 11) in "fd" rewards chatter, so the search minimises E + P
+(``Config.objective = "walk"``, :mod:`bipedjax.model.terms`: penalties on servo speeds and
+foot lift, :data:`DESIGN_TERMS`) by multi-start Adam through the closed loop (MODEL.md §4-5)
+with the NARX's two fed-back real-ZMP inputs held at weight 0, the starts near the best
+constant gait, the learning rate cosine-decayed over the budget; each run returns its start
+of lowest paper E among those a servo can play. Every number says which E it is: the paper's
+(``E``) or the optimised one (``objective``). The method and its files: docs/CLI.md,
+"design"; what it reaches: docs/DESIGN.md.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import os
@@ -146,27 +133,19 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
         raise ValueError(f"{unknown[0]}: unknown design term; allowed: {', '.join(DESIGN_TERMS)}")
     cfg = design_config(config, **terms)  # validates the terms
     paper = config.replace(objective="paper")
-    if out_dir is None:
-        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, None,
-                       resume, simulate, progress, log)
-    with files.locked(out_dir, log=log) as out:
+    with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
         return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, out,
                        resume, simulate, progress, log)
-
-
-def _fingerprint(cfg: Config, runs: int, budget_s: float, seed: int, starts: int,
-                 init_scale: float) -> dict:
-    return files.jsonable({"command": "design", "config": cfg.to_dict(), "runs": runs,
-                           "seeds": list(range(seed, seed + runs)), "starts": starts,
-                           "init_scale": float(init_scale),
-                           "budget_s": float(budget_s), "lr": list(LR), **versions()})
 
 
 def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, out, resume,
             simulate, progress, log):
     say = log or (lambda s: None)
     t0 = time.perf_counter()
-    fp = _fingerprint(cfg, runs, budget_s, seed, starts, init_scale)
+    fp = files.jsonable({"command": "design", "config": cfg.to_dict(), "runs": runs,
+                         "seeds": list(range(seed, seed + runs)), "starts": starts,
+                         "init_scale": float(init_scale), "budget_s": float(budget_s), "lr": list(LR),
+                         **versions()})
     ck = None if out is None else os.path.join(out, "checkpoint.npz")
     mask = jnp.asarray(_feedback_mask(cfg))
     n = runs * starts
@@ -200,10 +179,7 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
         state = _adam().init(w)
         steps, spent = 0, 0.0
         say(f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near {near}; compiling")
-    limit = budget_s - spent
-    first = True
-    while first or time.perf_counter() - t0 < limit:  # at least one chunk; stop at the one that crosses
-        first = False
+    while True:  # at least one chunk; stop at the one that crosses the budget
         frac = min((spent + time.perf_counter() - t0) / budget_s, 1.0)
         lr = LR[1] + 0.5 * (LR[0] - LR[1]) * (1.0 + math.cos(math.pi * frac))
         w, state = _steps(w, state, jnp.float32(lr), mask, cfg, chunk)
@@ -217,6 +193,8 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
             e = np.asarray(objective_terms(w, cfg))[:, 0].reshape(runs, starts)
             progress({"elapsed_s": elapsed, "budget_s": budget_s, "steps": steps,
                       "best_objective": e.min(1)})
+        if time.perf_counter() - t0 >= budget_s - spent:
+            break
     return _finish(np.asarray(w), cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
                    simulate, p0, say)
 
@@ -233,18 +211,16 @@ def _finish(w, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, si
                        and c["lift_rmse_cm"] <= 0.5 for c in rows])
         score = np.where(ok, pap[sl, 0], np.inf) if ok.any() else obj[sl, 0]
         i = int(np.argmin(score))
-        best.append(w[sl][i])
-        card = walk.walk_card(w[sl][i], paper, simulate=simulate)
-        cards[f"run {r + 1}"] = card
+        j = r * starts + i
+        best.append(w[j])
+        card = cards[f"run {r + 1}"] = walk.walk_card(w[j], paper, simulate=simulate)
         out_runs.append({
             "run": r + 1, "seed": fp["seeds"][r], "start": i, "feasible_starts": int(ok.sum()),
-            "best_fitness": float(pap[r * starts + i, 0]), "E1": float(pap[r * starts + i, 1]),
-            "E2": float(pap[r * starts + i, 2]), "objective": float(obj[r * starts + i, 0]),
-            "best_weights": w[sl][i].tolist(),
+            "best_fitness": float(pap[j, 0]), "E1": float(pap[j, 1]), "E2": float(pap[j, 2]),
+            "objective": float(obj[j, 0]), "best_weights": w[j].tolist(),
             "walk": {k: v for k, v in card.items() if k != "samples"},
         })
     order = np.argsort([o["best_fitness"] for o in out_runs])
-    wall = spent + time.perf_counter() - t0
     results = files.jsonable({
         "format": RESULTS_FORMAT, "command": "design", "fingerprint": fp,
         "config": paper.to_dict(), "objective_config": cfg.to_dict(),
@@ -252,12 +228,11 @@ def _finish(w, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, si
                    "starts": starts, "init_scale": fp["init_scale"], "lr": list(LR),
                    "terms": {k: getattr(cfg, k) for k in DESIGN_TERMS},
                    "start_near": np.round(p0, 6).tolist()},
-        "budget_s": budget_s, "wall_s": wall, "steps_done": steps,
+        "budget_s": budget_s, "wall_s": spent + time.perf_counter() - t0, "steps_done": steps,
         "evaluations_per_start": steps,
         "E_meaning": {"best_fitness": "the paper's E (eq. 11), cm^2",
                       "objective": "E + P, the design objective, cm^2"},
-        "runs": out_runs, "best_run": int(order[0]) + 1,
-        "machine": machine_info(),
+        "runs": out_runs, "best_run": int(order[0]) + 1, "machine": machine_info(),
     })
     if out is not None:
         _write(out, results, cards, best[int(order[0])], paper, say)

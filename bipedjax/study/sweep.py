@@ -1,48 +1,18 @@
 """A parameter sweep: algorithms x optimizer parameters x config values x seeds, one table.
 
-A grid (TOML or JSON) gives each key one value or a list of values; the sweep is their
-cross product, every optimizer parameter crossed only with the algorithms that have it::
-
-    # grid.toml
-    algo = ["de", "ede"]
-    F = [0.38, 0.5, 0.7]           # DE
-    CR = [0.5, 0.88]               # DE
-    f_range = [[0.3, 1.0]]         # EDE: one [lo, hi] pair, or a list of pairs
-    cr_range = [0.6, 1.0]          # EDE
-    threshold = [1e-4, 1e-3]       # EDE
-    pop_size = 50
-    lam = [0.9]                    # config values: lam, h_ref, accel, n_samples
-    h_ref = 1.0
-    accel = "fd"
-    runs = 10                      # seeds seed .. seed + runs - 1, every setting (paired)
-    seed = 0
-    generations = 2000
-
-Keys are :data:`GRID_KEYS`; an unknown key, or a value out of its range, is a ``ValueError``
-naming every one of them, raised by :func:`plan` before anything is compiled.
-
-Each setting is one :func:`bipedjax.runner.train` call (R runs, one batched program) into
-``out/runs/<setting>/`` (``results.json``, the ``bipedjax train`` format with one record per
-run, and ``checkpoint.npz``). The optimizer parameters and the config's floats are traced
-data of the compiled programs, so the settings that differ only in F, CR, EDE's ranges and
-threshold, lam or h_ref share one program; a new program is compiled only per algorithm,
-NP, accel and n_samples (:func:`programs` counts them). Then ``out/sweep.csv`` and
-``out/sweep.md``: one row per setting with the median, best, worst and IQR of the runs' E
-and the walk card (:func:`bipedjax.study.walk.walk_card`, ``simulate=False``) of the
-setting's best gait: its max joint speed, lift RMSE and margin gap; ``out/sweep.json`` holds
-the same and the wall time.
-
-Resumable: with ``resume=True`` a setting whose results exist (same fingerprint, same
-generations) is not rerun, an unfinished one continues from its checkpoint, and settings
-files of other settings are refused before anything runs. With several JAX processes
-(:mod:`bipedjax.optimizers.distributed`), process 0 runs this module and the others serve
-its driver calls; the table is bit-identical to one process's.
+A grid (TOML or JSON, keys :data:`GRID_KEYS`; docs/CLI.md, "sweep", has an example) gives
+each key one value or a list; the sweep is their cross product, every optimizer parameter
+crossed only with the algorithms that have it. :func:`plan` checks every setting before
+anything is compiled; :func:`sweep` runs each as one :func:`bipedjax.runner.train` into
+``out/runs/<setting>/`` (settings differing only in traced values share a program:
+:func:`programs`) and writes ``out/sweep.csv``, ``sweep.md`` and ``sweep.json``: per setting
+the median, best, worst and IQR of the runs' E and the walk card of its best gait
+(:func:`bipedjax.study.walk.walk_card`, ``simulate=False``). Resumable; with several JAX
+processes (:mod:`bipedjax.optimizers.distributed`) process 0 runs it, bit-identically.
 """
 
 from __future__ import annotations
 
-import csv
-import io as _stdio
 import itertools
 import math
 import os
@@ -56,6 +26,7 @@ from bipedjax.runner import files
 from bipedjax.runner.config_file import read_table
 from bipedjax.runner.train import (ALGO_NAMES, OPTIMIZER_SETTINGS, TrainSpec, check_params,
                                    check_resume, make_spec, summarize, train)
+from bipedjax.study._common import best_weights, complete, csv_text, energies
 
 __all__ = ["GRID_KEYS", "Setting", "load_grid", "plan", "programs", "sweep", "table"]
 
@@ -86,18 +57,15 @@ def load_grid(path: str | os.PathLike) -> dict[str, Any]:
     Raises:
       ValueError: ``"<path>: ..."`` for a missing or unreadable file or bad TOML/JSON.
     """
-    path = os.fspath(path)
-    grid = read_table(path)
+    grid = read_table(os.fspath(path))
     if not isinstance(grid, dict):
-        raise ValueError(f"{path}: must be a table of grid keys")
+        raise ValueError(f"{os.fspath(path)}: must be a table of grid keys")
     return grid
 
 
 def _axis(key: str, value: Any) -> list:
     """The values of one grid key (a scalar or a one-pair range is one value)."""
-    if key in _PAIRS:
-        if isinstance(value, list) and value and all(isinstance(v, list) for v in value):
-            return value
+    if key in _PAIRS and not (isinstance(value, list) and value and all(isinstance(v, list) for v in value)):
         return [value]
     return value if isinstance(value, list) else [value]
 
@@ -121,32 +89,30 @@ def plan(grid: dict[str, Any], *, source: str = "grid", chunk: int = 100,
       ValueError: ``"<source>: <key> = <value>: <reason>; ..."`` naming every unknown key,
         empty list, missing key and out-of-range value, before anything is compiled.
     """
+    def fail():
+        return ValueError(f"{source}: " + "; ".join(_grid_words(e) for e in errors))
+
     errors = []
     unknown = [k for k in grid if k not in GRID_KEYS]
     if unknown:
         errors.append(f"unknown key(s) {', '.join(repr(k) for k in unknown)} (allowed: "
                       f"{', '.join(GRID_KEYS)})")
     errors += [f"{k}: missing" for k in _REQUIRED if k not in grid]
-    for k in SCALAR_KEYS:
-        if isinstance(grid.get(k), list):
-            errors.append(f"{k} = {grid[k]!r}: one value, not a list")
+    errors += [f"{k} = {grid[k]!r}: one value, not a list" for k in SCALAR_KEYS
+               if isinstance(grid.get(k), list)]
     axes = {k: _axis(k, v) for k, v in grid.items() if k in GRID_KEYS and k not in SCALAR_KEYS}
     errors += [f"{k} = []: an empty list" for k, v in axes.items() if not v]
     algos = axes.get("algo", [])
-    for a in algos:
-        if a not in ALGO_NAMES:
-            errors.append(f"algo = {a!r}: must be one of {', '.join(ALGO_NAMES)}")
+    errors += [f"algo = {a!r}: must be one of {', '.join(ALGO_NAMES)}" for a in algos if a not in ALGO_NAMES]
     bases = {a.removesuffix("+adam") for a in algos if a in ALGO_NAMES}
     for k, (_, owners) in OPT_KEYS.items():
         if k in axes and bases and not bases & set(owners):
             errors.append(f"{k}: only for {'/'.join(o.upper() for o in owners)}, not "
                           f"{', '.join(sorted(algos))}")
-    for k in _PAIRS:
-        for v in axes.get(k, []):
-            if not (isinstance(v, list) and len(v) == 2):
-                errors.append(f"{k} = {v!r}: must be a [lo, hi] pair")
+    errors += [f"{k} = {v!r}: must be a [lo, hi] pair" for k in _PAIRS for v in axes.get(k, [])
+               if not (isinstance(v, list) and len(v) == 2)]
     if len(errors) > bool(unknown):  # an unknown key alone does not stop the value checks
-        raise ValueError(f"{source}: " + "; ".join(errors))
+        raise fail()
     for k, vals in axes.items():  # each value on its own, so that every bad one is named
         for v in vals:
             try:
@@ -158,15 +124,14 @@ def plan(grid: dict[str, Any], *, source: str = "grid", chunk: int = 100,
             except ValueError as e:
                 errors.append(str(e).removeprefix("Config."))
     if errors:
-        raise ValueError(f"{source}: " + "; ".join(_grid_words(e) for e in errors))
+        raise fail()
 
     scalars = {k: grid[k] for k in SCALAR_KEYS if k in grid}
     settings: list[Setting] = []
     seen: set[str] = set()
     for algo in algos:
         base = algo.removesuffix("+adam")
-        keys = [k for k in ("algo", *OPT_KEYS, "pop_size", *CONFIG_KEYS)
-                if k in axes and (k not in OPT_KEYS or base in OPT_KEYS[k][1])]
+        keys = [k for k in _COLUMNS if k in axes and (k not in OPT_KEYS or base in OPT_KEYS[k][1])]
         lists = [[algo] if k == "algo" else axes[k] for k in keys]
         for combo in itertools.product(*lists):
             values = dict(zip(keys, combo))
@@ -183,7 +148,7 @@ def plan(grid: dict[str, Any], *, source: str = "grid", chunk: int = 100,
                 seen.add(name)
                 settings.append(Setting(name, values, spec))
     if errors:
-        raise ValueError(f"{source}: " + "; ".join(_grid_words(e) for e in errors))
+        raise fail()
     return settings
 
 
@@ -203,11 +168,8 @@ def _grid_words(msg: str) -> str:
 
 def _spec(values: dict, scalars: dict, chunk: int, devices: int | None) -> TrainSpec:
     base = values["algo"].removesuffix("+adam")
-    params: dict[str, float] = {}
-    for k, (names, _) in OPT_KEYS.items():
-        if k in values:
-            v = values[k] if isinstance(values[k], list) else [values[k]]
-            params.update(zip(names, v))
+    params = {n: x for k, (names, _) in OPT_KEYS.items() if k in values
+              for n, x in zip(names, values[k] if isinstance(values[k], list) else [values[k]])}
     config = Config().replace(**{k: values[k] for k in CONFIG_KEYS if k in values})
     return make_spec(values["algo"], runs=scalars.get("runs", 1),
                      generations=scalars.get("generations", 1),
@@ -229,54 +191,43 @@ def _quantile(v: np.ndarray, q: float) -> float:
 
 
 def _row(setting: Setting, res: dict, card: dict) -> dict[str, Any]:
-    e = np.asarray([files.as_float(r["best_fitness"]) for r in res["runs"]], np.float64)
+    e = np.asarray(energies(res), np.float64)
     s = summarize(e)
     iqr = _quantile(e, 0.75) - _quantile(e, 0.25)
-    return {
-        "setting": setting.name,
-        **{k: setting.values.get(k) for k in _COLUMNS},
-        "runs": setting.spec.runs,
-        "median": _quantile(e, 0.5),
-        "best": s["best"],
-        "worst": s["worst"],
-        "iqr": iqr if not math.isnan(iqr) else math.inf,
-        "best_seed": res["runs"][int(np.argmin(e))]["seed"],
-        "max_joint_speed_deg_s": card.get("max_joint_speed_deg_s"),
-        "lift_rmse_cm": card.get("lift_rmse_cm"),
-        "margin_gap_cm": card.get("margin_gap_cm"),
-    }
+    return {"setting": setting.name, **{k: setting.values.get(k) for k in _COLUMNS},
+            "runs": setting.spec.runs, "median": _quantile(e, 0.5), "best": s["best"], "worst": s["worst"],
+            "iqr": iqr if not math.isnan(iqr) else math.inf,
+            "best_seed": res["runs"][int(np.argmin(e))]["seed"],
+            **{k: card.get(k) for k in ("max_joint_speed_deg_s", "lift_rmse_cm", "margin_gap_cm")}}
+
+
+_HEADS = {"pop_size": "NP", "n_samples": "N", "median": "median E", "best": "best E", "worst": "worst E",
+          "iqr": "IQR E", "max_joint_speed_deg_s": "max joint speed (deg/s)",
+          "lift_rmse_cm": "lift RMSE (cm)", "margin_gap_cm": "margin gap (cm)"}
+
+
+def _cell(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return "inf" if not math.isfinite(v) else f"{v:.4g}" if abs(v) < 1e5 else f"{v:.3e}"
+    return _fmt(v)
 
 
 def table(rows: list[dict[str, Any]]) -> tuple[str, str]:
     """The sweep table as (CSV, Markdown); the CSV keeps every digit (``repr``)."""
     cols = [c for c in rows[0] if c in ("setting", "runs") or c not in _COLUMNS
             or any(r[c] is not None for r in rows)] if rows else []
-    buf = _stdio.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(cols)
-    for r in rows:
-        w.writerow(["" if r[c] is None else repr(r[c]) if isinstance(r[c], float)
-                    else _fmt(r[c]) for c in cols])
-
-    def cell(v: Any) -> str:
-        if v is None:
-            return "-"
-        if isinstance(v, float):
-            return "inf" if not math.isfinite(v) else f"{v:.4g}" if abs(v) < 1e5 else f"{v:.3e}"
-        return _fmt(v)
-
-    heads = {"pop_size": "NP", "n_samples": "N", "median": "median E", "best": "best E", "worst": "worst E", "iqr": "IQR E",
-             "max_joint_speed_deg_s": "max joint speed (deg/s)",
-             "lift_rmse_cm": "lift RMSE (cm)", "margin_gap_cm": "margin gap (cm)"}
+    csv_rows = [cols] + [["" if r[c] is None else repr(r[c]) if isinstance(r[c], float) else _fmt(r[c])
+                          for c in cols] for r in rows]
     md = ["# Sweep: E (cm^2) over the runs of each setting", "",
-          "| " + " | ".join(heads.get(c, c) for c in cols) + " |",
-          "|" + "|".join("---" if c in ("setting", "algo", "accel") else "---:" for c in cols)
-          + "|"]
-    md += ["| " + " | ".join(cell(r[c]) for c in cols) + " |" for r in rows]
+          "| " + " | ".join(_HEADS.get(c, c) for c in cols) + " |",
+          "|" + "|".join("---" if c in ("setting", "algo", "accel") else "---:" for c in cols) + "|"]
+    md += ["| " + " | ".join(_cell(r[c]) for c in cols) + " |" for r in rows]
     md += ["", "E of a run: its best gait's E by the public objective. IQR: the 75th minus the "
            "25th percentile (linear interpolation). The last three columns are the walk card "
            "(bipedjax.study.walk) of the setting's best gait, without the MuJoCo check.", ""]
-    return buf.getvalue(), "\n".join(md)
+    return csv_text(csv_rows), "\n".join(md)
 
 
 def sweep(settings: list[Setting], out: str | os.PathLike, *, resume: bool = False,
@@ -313,30 +264,24 @@ def sweep(settings: list[Setting], out: str | os.PathLike, *, resume: bool = Fal
                                                 s.spec.config.accel, s.spec.config.n_samples))
         results: dict[str, dict] = {}
         for i, s in enumerate(order):
-            path = os.path.join(where[s.name], "results.json")
-            if resume and os.path.exists(path):
-                saved = files.read_json(path)
-                if saved.get("optimizer", {}).get("generations") == s.spec.generations:
-                    say(f"[{i + 1}/{len(order)}] {s.name}: complete, not rerun")
-                    results[s.name] = saved
-                    continue
+            results[s.name] = complete(os.path.join(where[s.name], "results.json"), s.spec, resume)
+            if results[s.name] is not None:
+                say(f"[{i + 1}/{len(order)}] {s.name}: complete, not rerun")
+                continue
             say(f"[{i + 1}/{len(order)}] {s.name}")
             bar = progress(s.name) if progress is not None else None
             results[s.name] = files.jsonable(train(s.spec, where[s.name], resume=resume,
                                                    progress=bar, log=say))
         rows = []
         for s in settings:  # the grid's order
-            res = results[s.name]
-            best = min(res["runs"], key=lambda r: files.as_float(r["best_fitness"]))
-            w = files.check_weights(best["best_weights"], s.spec.config.dim, "best_weights")
-            rows.append(_row(s, res, walk_card(w, s.spec.config, simulate=False)))
-        csv_text, md_text = table(rows)
-        files.atomic_write_text(os.path.join(out, "sweep.csv"), csv_text)
-        files.atomic_write_text(os.path.join(out, "sweep.md"), md_text)
+            _, w = best_weights(results[s.name], s.spec.config.dim)
+            rows.append(_row(s, results[s.name], walk_card(w, s.spec.config, simulate=False)))
+        csv_out, md_out = table(rows)
+        files.atomic_write_text(os.path.join(out, "sweep.csv"), csv_out)
+        files.atomic_write_text(os.path.join(out, "sweep.md"), md_out)
         summary = {"format": "bipedjax.sweep/1", "settings": len(settings),
                    "programs": programs(settings), "rows": files.jsonable(rows),
-                   "results": {s.name: os.path.join("runs", s.name, "results.json")
-                               for s in settings},
+                   "results": {s.name: os.path.join("runs", s.name, "results.json") for s in settings},
                    "wall_s": time.perf_counter() - t0}
         files.atomic_write_json(os.path.join(out, "sweep.json"), summary)
     return summary

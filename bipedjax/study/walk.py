@@ -1,27 +1,14 @@
-"""The walk card: what a gait is worth on the robot, measured on its rollout.
+"""The walk card: what a gait (weights + Config) is worth on the robot, from its rollout.
 
-A gait generator is judged by gaits a robot can play, so every gait (weights + Config)
-gets one card of numbers beside the paper's objective:
-
-* ``E``, ``E1``, ``E2``: the paper's objective and its terms (eq. 9-11), cm^2;
-* ``zmp_rmse_cm``: RMS of |zmp_ref(k) - zmp_real(k)| over the N samples, cm;
-* ``margin``: the signed distance of the ZMP to the support foot's edge at every sample
-  (cm, positive inside, negative outside), and the same for the reference itself, which
-  lies between the feet at the step's ends (the model has no double support, MODEL.md
-  §7b); ``margin_gap_cm`` = max_k (reference margin - ZMP margin), how much worse the
-  gait's ZMP ever is than the reference's own margin at the same sample;
-* ``lift_rmse_cm``: RMS of H(k) - h_ref, cm;
-* ``max_joint_speed_deg_s`` / ``max_joint_accel_deg_s2``: the largest |d theta / dt| and
-  |d^2 theta / dt^2| over the ten joints, by finite differences over dt = Tc/(N-1) of the
-  two-step trajectory the robot plays (:func:`bipedjax.model.terms.servo_speeds`), which
-  includes the jump from the end of one step into the mirrored start of the next;
-* ``total_variation_cm``: sum_k |p(k+1) - p(k)| of each NARX output (S, H, h, n), cm;
-* ``sim`` (where MuJoCo is installed): the 6-step playback of :func:`bipedjax.sim.simulate`
-  (fell, fall time, distance, distance / nominal, CoP error in single support).
-
-The foot is the config's ``foot_length`` x ``foot_width`` sole centred under the ankle joint
-(the defaults are :class:`bipedjax.sim.SimConfig`'s, the MuJoCo model's); the margins and speeds are the
-functions :mod:`bipedjax.model.terms` penalises with ``Config.objective = "walk"``.
+Beside the paper's ``E``, ``E1``, ``E2`` (eq. 9-11, cm^2): ``zmp_rmse_cm`` (RMS of
+|zmp_ref - zmp_real|); the ZMP's and the reference's signed margins to the support foot's
+edge (cm, negative outside; the reference leaves the foot at the step's ends, MODEL.md §7b)
+and ``margin_gap_cm`` = max_k (reference margin - ZMP margin); ``lift_rmse_cm`` (RMS of
+H - h_ref); the largest joint speed and acceleration (deg/s, deg/s^2) of the two-step
+trajectory the robot plays (:func:`bipedjax.model.terms.servo_speeds`, the jump into the
+mirrored next step included); ``total_variation_cm`` of each NARX output; and ``sim``, the
+MuJoCo playback (:func:`bipedjax.sim.simulate`) where MuJoCo is installed. The foot is the
+config's ``foot_length`` x ``foot_width`` sole under the ankle (docs/CLI.md, "Walk cards").
 """
 
 from __future__ import annotations
@@ -32,6 +19,7 @@ import math
 import os
 from typing import Any, Mapping
 
+import jax
 import numpy as np
 
 from bipedjax.model import PARAM_NAMES, Config, rollout
@@ -46,12 +34,10 @@ SERVO_SPEED_DEG_S = 350.0
 
 
 def servo_trajectory(roll) -> tuple[np.ndarray, np.ndarray]:
-    """Two mirrored steps of servo angles, as the robot plays them.
+    """Two mirrored steps of servo angles, as the robot plays them (:func:`bipedjax.sim.playback`).
 
-    Step 1 with the left leg supporting (samples 0..N-2 at t_k), step 2 mirrored (the
-    right leg supports, samples 0..N-1 at Tc + t_k): at t = Tc the next step's first pose
-    replaces the last one, as in :func:`bipedjax.sim.playback`, so the jump between them is
-    one sample interval of motion.
+    Step 1 with the left leg supporting (samples 0..N-2 at t_k), step 2 mirrored (samples
+    0..N-1 at Tc + t_k): the next step's first pose replaces the last one at t = Tc.
 
     Args:
       roll: a :class:`bipedjax.Rollout` (``times`` (N,), ``theta`` (N, 10) rad).
@@ -74,6 +60,15 @@ def _num(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
+@jax.jit
+def _card_arrays(zmp, ref, theta, dt, foot_length, foot_width):
+    """The card's per-sample arrays, one compiled program: margins (N,) of the ZMP and the
+    reference (cm), joint speeds and accelerations (N-1, 10), the mirrored first pose (10,)."""
+    m_zmp = foot_margin(zmp[:, 0], zmp[:, 1], foot_length, foot_width)
+    m_ref = foot_margin(ref[:, 0], ref[:, 1], foot_length, foot_width)
+    return (m_zmp, m_ref, *servo_speeds(theta, dt), mirror_angles(theta[0]))
+
+
 def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "auto",
               sim_config: SimConfig = SimConfig(), steps: int = 6) -> dict[str, Any]:
     """The walk card of one gait (see the module docstring for every field).
@@ -89,35 +84,26 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
       A JSON-able dict; per-sample arrays under ``"samples"``.
     """
     roll = rollout(weights, config)
-    zmp = np.asarray(roll.zmp, np.float64)
-    ref = np.asarray(roll.reference, np.float64)
-    params = np.asarray(roll.params, np.float64)
-    finite = bool(np.all(np.isfinite(zmp)) and np.all(np.isfinite(np.asarray(roll.theta))))
+    zmp, ref, params, theta = (np.asarray(a, np.float64)
+                               for a in (roll.zmp, roll.reference, roll.params, roll.theta))
+    finite = bool(np.all(np.isfinite(zmp)) and np.all(np.isfinite(theta)))
     dt = config.t_cycle / (config.n_samples - 1)
     L, W = config.foot_length, config.foot_width
-    m_zmp = np.asarray(foot_margin(zmp[:, 0], zmp[:, 1], L, W), np.float64)
-    m_ref = np.asarray(foot_margin(ref[:, 0], ref[:, 1], L, W), np.float64)
-    theta = np.asarray(roll.theta, np.float64)
-    speed, accel = (np.asarray(a, np.float64) for a in servo_speeds(theta, dt))
-    names = _PAPER_JOINTS
+    m_zmp, m_ref, speed, accel, mirrored = (np.asarray(a, np.float64) for a in _card_arrays(
+        roll.zmp, roll.reference, roll.theta, dt, L, W))
     tv = np.sum(np.abs(np.diff(params, axis=0)), axis=0)
     card: dict[str, Any] = {
-        "E": _num(roll.E), "E1": _num(roll.E1), "E2": _num(roll.E2),
-        "finite": finite,
+        "E": _num(roll.E), "E1": _num(roll.E1), "E2": _num(roll.E2), "finite": finite,
         "zmp_rmse_cm": _num(np.sqrt(np.mean(np.sum((ref - zmp) ** 2, -1)))),
-        "min_margin_cm": _num(m_zmp.min()),
-        "min_margin_reference_cm": _num(m_ref.min()),
+        "min_margin_cm": _num(m_zmp.min()), "min_margin_reference_cm": _num(m_ref.min()),
         "margin_gap_cm": _num(np.max(m_ref - m_zmp)),
         "lift_rmse_cm": _num(np.sqrt(np.mean((params[:, 1] - config.h_ref) ** 2))),
         "max_joint_speed_deg_s": _num(np.abs(speed).max()),
         "max_joint_accel_deg_s2": _num(np.abs(accel).max()),
-        "fastest_joint": names[int(np.argmax(np.abs(speed).max(0)))] if finite else None,
-        "boundary_jump_deg": _num(np.degrees(np.abs(
-            np.asarray(mirror_angles(theta[0])) - theta[-1]).max())),
+        "fastest_joint": _PAPER_JOINTS[int(np.argmax(np.abs(speed).max(0)))] if finite else None,
+        "boundary_jump_deg": _num(np.degrees(np.abs(mirrored - theta[-1]).max())),
         "total_variation_cm": {k: _num(v) for k, v in zip(PARAM_NAMES, tv)},
-        "servo_speed_limit_deg_s": SERVO_SPEED_DEG_S,
-        "foot_cm": [L, W],
-        "accel": config.accel,
+        "servo_speed_limit_deg_s": SERVO_SPEED_DEG_S, "foot_cm": [L, W], "accel": config.accel,
         "samples": {"margin_cm": m_zmp.tolist(), "margin_reference_cm": m_ref.tolist()},
     }
     card["sim"] = _simulate(weights, config, sim_config, steps, simulate) if finite else None
@@ -129,26 +115,21 @@ def _simulate(weights, config, sim_config, steps, simulate) -> dict[str, Any] | 
         return None
     from bipedjax import sim
 
-    res = sim.simulate(weights, config, steps=steps, sim_config=sim_config)
-    s = res.summary()
+    s = sim.simulate(weights, config, steps=steps, sim_config=sim_config).summary()
     nominal = s["distance_nominal"]
-    return {
-        "steps": s["steps"], "fell": s["fell"], "fall_time_s": s["fall_time"],
-        "steps_completed": s["steps_completed"], "distance_cm": s["distance"],
-        "distance_nominal_cm": nominal,
-        "distance_ratio": (None if not nominal or s["distance"] is None
-                           else s["distance"] / nominal),
-        "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"],
-    }
+    return {"steps": s["steps"], "fell": s["fell"], "fall_time_s": s["fall_time"],
+            "steps_completed": s["steps_completed"], "distance_cm": s["distance"],
+            "distance_nominal_cm": nominal,
+            "distance_ratio": None if not nominal or s["distance"] is None else s["distance"] / nominal,
+            "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"]}
 
 
-_COLUMNS = (
+_COLUMNS = (  # (card key, walk.md heading, format)
     ("E", "E (cm^2)", "{:.1f}"), ("zmp_rmse_cm", "ZMP RMSE (cm)", "{:.2f}"),
     ("min_margin_cm", "min margin (cm)", "{:.2f}"), ("margin_gap_cm", "margin gap (cm)", "{:.2f}"),
     ("lift_rmse_cm", "lift RMSE (cm)", "{:.2f}"),
     ("max_joint_speed_deg_s", "max joint speed (deg/s)", "{:.0f}"),
-    ("max_joint_accel_deg_s2", "max joint accel (deg/s^2)", "{:.0f}"),
-)
+    ("max_joint_accel_deg_s2", "max joint accel (deg/s^2)", "{:.0f}"))
 
 
 def _fmt(v, f) -> str:
@@ -166,11 +147,10 @@ def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
         row += (["—", "—"] if s is None else
                 ["yes" if s["fell"] else "no", _fmt(s["distance_ratio"], "{:.2f}")])
         lines.append("| " + " | ".join(row) + " |")
-    lines.append("")
-    lines.append(f"Joint speeds by finite differences over dt = Tc/(N-1) of two mirrored steps "
-                 f"(a servo of this class: about {SERVO_SPEED_DEG_S:.0f} deg/s). Margin: signed "
-                 "distance of the ZMP to the support foot's edge (negative = outside); gap: the "
-                 "most the ZMP's margin is below the reference's own at the same sample.")
+    lines += ["", f"Joint speeds by finite differences over dt = Tc/(N-1) of two mirrored steps "
+              f"(a servo of this class: about {SERVO_SPEED_DEG_S:.0f} deg/s). Margin: signed "
+              "distance of the ZMP to the support foot's edge (negative = outside); gap: the "
+              "most the ZMP's margin is below the reference's own at the same sample."]
     return "\n".join(lines) + "\n"
 
 
@@ -178,21 +158,17 @@ def write_walk(cards: Mapping[str, Mapping[str, Any]], out_dir: str | os.PathLik
     """Write ``walk.json`` (every card, per-sample margins included) and ``walk.md``."""
     from bipedjax.runner.files import atomic_write_text
 
-    out = os.fspath(out_dir)
-    paths = {"walk.json": os.path.join(out, "walk.json"), "walk.md": os.path.join(out, "walk.md")}
+    paths = {name: os.path.join(os.fspath(out_dir), name) for name in ("walk.json", "walk.md")}
     atomic_write_text(paths["walk.json"], json.dumps(dict(cards), indent=1, sort_keys=True))
     atomic_write_text(paths["walk.md"], walk_markdown(cards))
     return paths
 
 
 def write_gait_csv(roll, path: str | os.PathLike) -> str:
-    """The servo trajectory of two mirrored steps as CSV (degrees), for playing on a robot.
+    """The servo trajectory (:func:`servo_trajectory`) as CSV, for playing on a robot.
 
-    Header: ``t_s`` then one column per joint of :data:`bipedjax.sim.JOINT_NAMES` with its
-    unit (``left_hip_roll_deg``, ...); rows at the model's sample times over two steps
-    (:func:`servo_trajectory`). Angles are the MuJoCo model's joint angles (the paper's
-    angles mapped to each physical joint, signs for its axes); zero offsets and servo
-    directions are the user's.
+    Header ``t_s``, then ``<joint>_deg`` for each of :data:`bipedjax.sim.JOINT_NAMES`: the
+    MuJoCo model's joint angles in degrees (zero offsets and servo directions are the user's).
     """
     from bipedjax.runner.files import atomic_write_text
 

@@ -1,24 +1,14 @@
 """The ``bipedjax`` command line: ``train``, ``evaluate``, ``reproduce``, ``sweep``, ``design``,
 ``simulate``.
 
-Every argument is checked before any compute; a bad one ends the program with status 2 and
-one line on stderr naming it, e.g. ``bipedjax train: error: --pop-size 4: must be >= 6
-(rand/2 needs 5 distinct members besides i)``, and nothing is written. An environment
-failure (a full disk, no MuJoCo) ends with status 1 and one line with the fix; Ctrl-C with
-status 130, after which ``--resume`` continues. No traceback is printed (``BIPEDJAX_DEBUG=1``
-shows one for an internal error).
-
-The command line only parses and prints: the work is done by :mod:`bipedjax.runner`,
-:mod:`bipedjax.study.reproduce`, :mod:`bipedjax.plots` and (lazily, MuJoCo being optional)
-:mod:`bipedjax.sim`. Nothing in the library imports this package. It turns on JAX's
-persistent compilation cache (:func:`bipedjax.xla_setup.configure_cache`; set
-``BIPEDJAX_CACHE_DIR`` to move it, ``BIPEDJAX_CACHE_DIR=0`` to turn it off).
-
-``train``, ``reproduce`` and ``sweep`` run in several processes with ``--coordinator HOST:PORT
---num-processes P --process-id I`` (or inside a SLURM job step: ``srun`` sets the variables
-:data:`bipedjax.optimizers.distributed.SLURM_VARS`): ``jax.distributed`` is initialized before
-anything else touches JAX, process 0 runs the command and writes every file, the others lend
-it their devices (docs/SCALING.md).
+Every argument is checked before any compute: a bad one ends with status 2 and one line on
+stderr naming it (``bipedjax train: error: --pop-size 4: must be >= 6 (...)``), and nothing
+is written; an environment failure with status 1 and the fix; Ctrl-C with status 130. No
+traceback is printed (``BIPEDJAX_DEBUG=1`` shows one for an internal error). The command line
+only parses and prints: the work is done by :mod:`bipedjax.runner`, :mod:`bipedjax.study`,
+:mod:`bipedjax.plots` and (lazily) :mod:`bipedjax.sim`. It turns on JAX's persistent
+compilation cache; ``train``, ``reproduce`` and ``sweep`` run in several processes with
+``--coordinator`` or inside SLURM (docs/CLI.md, docs/SCALING.md).
 """
 
 from __future__ import annotations
@@ -30,13 +20,12 @@ import io as _stdio
 import os
 import signal
 import sys
-import threading
 from typing import Sequence
 
 import numpy as np
 
 import bipedjax as bj
-from bipedjax.cli.errors import ArgError, from_value_error, os_error_message
+from bipedjax.cli.errors import PARAM_FLAGS, ArgError, from_value_error, os_error_message
 from bipedjax.cli.progress import ProgressBar
 from bipedjax.model import Config
 from bipedjax.optimizers import distributed
@@ -49,12 +38,11 @@ from bipedjax.xla_setup import configure_cache, configure_cpu
 
 __all__ = ["main", "build_parser"]
 
-#: Optimizer flags (argparse dest) -> (runner parameter names, the algorithms that have them).
-OPT_FLAGS = OPTIMIZER_SETTINGS
-_OPT_FLAG_NAMES = {"F": "--F", "CR": "--CR", "f_range": "--f-range", "cr_range": "--cr-range",
-                   "threshold": "--threshold"}
 #: Config fields with a flag of their own (argparse dest = field name).
 CONFIG_FLAGS = ("accel", "n_samples", "lam", "h_ref")
+#: Commands that run in several processes (--coordinator ...), and those --resume continues.
+_MULTIPROCESS = ("train", "reproduce", "sweep")
+_RESUMABLE = _MULTIPROCESS + ("design",)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -96,26 +84,27 @@ def _add_optimizer_args(p: argparse.ArgumentParser, study: bool = False) -> None
                    help=f"{ede} delta threshold of global/local search (paper Table 2: 1e-4)")
 
 
-def _add_run_args(p: argparse.ArgumentParser, out_default: str | None) -> None:
-    """The options ``train`` and ``reproduce`` share: chunks, devices, output, resume."""
-    p.add_argument("--chunk", type=int, default=100,
-                   help="generations per compiled chunk: progress and checkpoint interval (100)")
-    p.add_argument("--devices", type=int, default=None, metavar="N",
-                   help="JAX devices to spread the runs over (default: all local devices)")
+def _add_out_args(p: argparse.ArgumentParser, out_default: str | None, resume_help: str) -> None:
+    """``--out`` (required where ``out_default`` is None), ``--resume``, ``--quiet``."""
     if out_default is None:
         p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     else:
         p.add_argument("--out", default=out_default, metavar="DIR",
                        help=f"output folder ({out_default})")
-    p.add_argument("--resume", action="store_true",
-                   help="continue from the checkpoints in DIR; every setting must be the same "
-                        "(checked), except --generations, which may grow; finished trainings "
-                        "are not rerun")
+    p.add_argument("--resume", action="store_true", help=resume_help)
     p.add_argument("--quiet", action="store_true", help="no progress output")
-    _add_process_args(p)
 
 
-def _add_process_args(p: argparse.ArgumentParser) -> None:
+def _add_run_args(p: argparse.ArgumentParser, out_default: str | None) -> None:
+    """The options ``train``, ``reproduce`` and ``sweep`` share: chunks, devices, output,
+    resume, processes."""
+    p.add_argument("--chunk", type=int, default=100,
+                   help="generations per compiled chunk: progress and checkpoint interval (100)")
+    p.add_argument("--devices", type=int, default=None, metavar="N",
+                   help="JAX devices to spread the runs over (default: all local devices)")
+    _add_out_args(p, out_default, "continue from the checkpoints in DIR; every setting must be "
+                  "the same (checked), except --generations, which may grow; finished "
+                  "trainings are not rerun")
     g = p.add_argument_group("several processes (docs/SCALING.md; default: SLURM's variables "
                              "inside srun, else one process)")
     g.add_argument("--coordinator", default=None, metavar="HOST:PORT",
@@ -161,8 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(e, from_weights=True)
     e.add_argument("--out", default="results/evaluate", metavar="DIR",
                    help="output folder (results/evaluate)")
-    e.add_argument("--no-figures", action="store_true", help="only print E (and write "
-                                                             "DIR/evaluate.json)")
+    e.add_argument("--no-figures", action="store_true",
+                   help="only print E (and write DIR/evaluate.json)")
     e.add_argument("--no-sim", action="store_true",
                    help="no MuJoCo playback in the walk card (walk.json, walk.md)")
 
@@ -205,11 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--margin-weight", type=float, default=None, metavar="W",
                    help="weight of the ZMP-margin penalty, cm^2 per cm^2 (0: off)")
     d.add_argument("--no-sim", action="store_true", help="skip the MuJoCo check")
-    d.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    d.add_argument("--resume", action="store_true",
-                   help="continue an interrupted design in DIR with the budget it had left "
-                        "(every setting must be the same, checked)")
-    d.add_argument("--quiet", action="store_true", help="no progress output")
+    _add_out_args(d, None, "continue an interrupted design in DIR with the budget it had left "
+                  "(every setting must be the same, checked)")
 
     s = sub.add_parser("simulate", help="play a gait back in MuJoCo (needs mujoco)",
                        description="Play the gait of a weight vector back on a MuJoCo robot "
@@ -244,19 +230,16 @@ def _config(args, info: dict | None = None) -> Config:
     if flags:
         try:
             config = config.replace(**flags)
-        except ValueError as e:
-            err = from_value_error(e, args, allowed=set(flags))
-            if err is not None:
-                raise err from None
+        except ValueError as e:  # a flag's value, else one of the file's
             src = ("--config", args.config) if args.config else ("config", None)
-            raise ArgError(*src, str(e)) from None
+            raise from_value_error(e, args, allowed=set(flags)) or ArgError(*src, str(e)) from None
     return config
 
 
 def _opt_params(args, algos: Sequence[str]) -> dict[str, dict[str, float]]:
     """Optimizer flags as runner parameters per base algorithm; a flag no algo has: ArgError."""
     out: dict[str, dict[str, float]] = {a: {} for a in algos}
-    for dest, (names, owners) in OPT_FLAGS.items():
+    for dest, (names, owners) in OPTIMIZER_SETTINGS.items():
         value = getattr(args, dest, None)
         if value is None:
             continue
@@ -264,7 +247,7 @@ def _opt_params(args, algos: Sequence[str]) -> dict[str, dict[str, float]]:
         hits = [a for a in algos if a in owners]
         if not hits:
             shown = " ".join(f"{v:g}" for v in values)
-            raise ArgError(_OPT_FLAG_NAMES[dest], shown,
+            raise ArgError("--" + dest.replace("_", "-"), shown,
                            f"only for {'/'.join(o.upper() for o in owners)}, not "
                            f"{args.algo if hasattr(args, 'algo') else ', '.join(algos)}")
         for a in hits:
@@ -367,10 +350,8 @@ def _sweep(args) -> int:
         grid = sw.load_grid(args.grid)
         settings = sw.plan(grid, source=args.grid, chunk=args.chunk, devices=args.devices)
     except ValueError as e:
-        err = from_value_error(e, args, allowed={"chunk", "devices"})
-        if err is not None:
-            raise err from None
-        raise ArgError("--grid", None, str(e)) from None
+        allowed = {"chunk", "devices"}
+        raise from_value_error(e, args, allowed=allowed) or ArgError("--grid", None, str(e)) from None
     out = files.check_out_dir(args.out)
     say = _say(args.quiet)
     say(f"sweep: {len(settings)} setting(s), {sw.programs(settings)} compiled program(s)")
@@ -384,12 +365,12 @@ def _sweep(args) -> int:
 def _design(args) -> int:
     from bipedjax.study.design import design
 
-    for flag, v, ok in (("--runs", args.runs, args.runs >= 1), ("--starts", args.starts, args.starts >= 1),
-                        ("--seed", args.seed, args.seed >= 0),
-                        ("--budget-s", args.budget_s, np.isfinite(args.budget_s) and args.budget_s > 0)):
-        if not ok:
-            raise ArgError(flag, v, "must be > 0" if flag == "--budget-s" else
-                           f"must be >= {0 if flag == '--seed' else 1}")
+    for flag, v, lo in (("--runs", args.runs, 1), ("--starts", args.starts, 1),
+                        ("--seed", args.seed, 0)):
+        if v < lo:
+            raise ArgError(flag, v, f"must be >= {lo}")
+    if not (np.isfinite(args.budget_s) and args.budget_s > 0):
+        raise ArgError("--budget-s", args.budget_s, "must be > 0")
     terms = {}
     for flag, name in (("--speed-limit", "speed_limit"), ("--margin-weight", "margin_weight")):
         v = getattr(args, name)
@@ -402,18 +383,15 @@ def _design(args) -> int:
     say = _say(args.quiet)
 
     def progress(p) -> None:
-        if not args.quiet:
-            b = np.asarray(p["best_objective"])
-            print(f"design: {p['elapsed_s']:5.0f}/{p['budget_s']:.0f} s  {p['steps']} steps  "
-                  f"best E + P over runs {np.min(b):.1f}, median {np.median(b):.1f} cm^2",
-                  file=sys.stderr, flush=True)
+        b = np.asarray(p["best_objective"])
+        say(f"design: {p['elapsed_s']:5.0f}/{p['budget_s']:.0f} s  {p['steps']} steps  "
+            f"best E + P over runs {np.min(b):.1f}, median {np.median(b):.1f} cm^2")
 
     res = design(config, runs=args.runs, budget_s=args.budget_s, seed=args.seed,
                  starts=args.starts, out_dir=out, resume=args.resume,
                  simulate=False if args.no_sim else "auto", progress=progress, log=say, **terms)
-    best = res["runs"][res["best_run"] - 1]
     e = [r["best_fitness"] for r in res["runs"]]
-    wk = best["walk"]
+    wk = res["runs"][res["best_run"] - 1]["walk"]  # the best gait's card
     print(f"design: {args.runs} run(s), {res['steps_done']} steps in {res['wall_s']:.0f} s: paper E "
           f"best {_f(min(e))} (run {res['best_run']}), median {_f(float(np.median(e)))} cm^2; "
           f"best gait: max joint speed {_f(wk['max_joint_speed_deg_s'])} deg/s, lift RMSE "
@@ -453,8 +431,6 @@ class _Environment(Exception):
 
 _COMMANDS = {"train": _train, "evaluate": _evaluate, "reproduce": _reproduce,
              "sweep": _sweep, "design": _design, "simulate": _simulate}
-#: Commands that run in several processes (--coordinator ...).
-_MULTIPROCESS = ("train", "reproduce", "sweep")
 
 
 # --------------------------------------------------------------------------- main
@@ -480,9 +456,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
         sub = parser._subparsers._group_actions[0].choices[args.command]  # type: ignore[union-attr]
         prog = sub.prog
-        if threading.current_thread() is threading.main_thread():
-            with contextlib.suppress(AttributeError, ValueError):  # a write past ulimit -f:
-                signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG, not a core dump
+        # a write past ulimit -f: EFBIG, not a core dump (ValueError: not the main thread)
+        with contextlib.suppress(AttributeError, ValueError):
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         # one device per core only where runs are sharded; the scheduler flag everywhere
         configure_cpu(None if args.command in _MULTIPROCESS else 1)
         configure_cache()
@@ -491,8 +467,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if standalone:
             with contextlib.suppress(Exception):
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
-        resumable = prog.endswith(("train", "reproduce", "sweep", "design"))
-        hint = "; rerun with --resume to continue" if resumable else ""
+        hint = "; rerun with --resume to continue" if prog.endswith(_RESUMABLE) else ""
         print(f"{prog}: interrupted{hint}", file=sys.stderr, flush=True)
         if standalone:
             _exit_now(130)
@@ -501,8 +476,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _join(args) -> bool:
     """Join the processes the flags (or SLURM) name, before JAX starts; whether several run."""
-    flags = {"coordinator": "--coordinator", "num_processes": "--num-processes",
-             "process_id": "--process-id"}
+    flags = {k: PARAM_FLAGS[k] for k in ("coordinator", "num_processes", "process_id")}
     values = {k: getattr(args, k, None) for k in flags}
     given = [k for k, v in values.items() if v is not None]
     if given and len(given) < len(flags):
@@ -525,11 +499,9 @@ def _run(args, sub) -> int:
     """The command, in this process or, with --coordinator (or SLURM), in several."""
     if args.command not in _MULTIPROCESS:
         return _guarded(args, sub, _COMMANDS[args.command])
-    joined = []
 
     def command(a) -> int:
-        joined.append(_join(a))
-        if not joined[0]:
+        if not _join(a):
             return _COMMANDS[a.command](a)
         if not distributed.is_main():  # lend the devices to process 0's driver calls
             return distributed.serve()
@@ -548,7 +520,7 @@ def _guarded(args, sub, command) -> int:
         print(f"{sub.prog}: error: {line}", file=sys.stderr, flush=True)
         return status
 
-    resumable = args.command in ("train", "reproduce", "sweep", "design")
+    debug = bool(os.environ.get("BIPEDJAX_DEBUG"))
     try:
         return command(args)
     except ArgError as e:
@@ -557,25 +529,20 @@ def _guarded(args, sub, command) -> int:
         return fail(2, f"WEIGHTS: {e}")
     except ValueError as e:
         err = from_value_error(e, args)
-        if err is None and os.environ.get("BIPEDJAX_DEBUG"):
+        if err is None and debug:
             raise
-        return fail(2, str(err) if err is not None else str(e))
+        return fail(2, str(err or e))
     except _Environment as e:
         return fail(1, str(e))
     except OSError as e:
-        if os.environ.get("BIPEDJAX_DEBUG"):
+        if debug:
             raise
-        return fail(1, os_error_message(e, getattr(args, "out", None), resumable))
+        return fail(1, os_error_message(e, getattr(args, "out", None),
+                                        args.command in _RESUMABLE))
     except MemoryError:
         return fail(1, "out of memory (use fewer --runs or a smaller --pop-size)")
-    except KeyboardInterrupt:
-        raise
     except Exception as e:  # noqa: BLE001 - one line, never a traceback
-        if os.environ.get("BIPEDJAX_DEBUG"):
+        if debug:
             raise
         return fail(1, f"internal error: {type(e).__name__}: {e} (BIPEDJAX_DEBUG=1 shows the "
                        "traceback; please report it)")
-
-
-if __name__ == "__main__":
-    sys.exit(main())
