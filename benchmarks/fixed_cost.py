@@ -2,7 +2,8 @@
 
 Each command runs in its own process, as a user types it, with a fresh persistent
 compilation cache (``BIPEDJAX_CACHE_DIR`` set to a new temporary folder): first with the cache
-empty, then again with the cache the first call filled ("warm"), then with the cache off.
+empty, then again (``--warm-repeats`` times, the median reported) with the cache the first call
+filled ("warm"), then with the cache off.
 
 * ``train``: ``bipedjax train --algo ede --runs 1 --generations 2000``;
 * ``reproduce``: ``bipedjax reproduce`` (the ``make run`` job, full size).
@@ -24,6 +25,8 @@ import sys
 import tempfile
 import time
 
+import numpy as np
+
 from _common import meta, write_json
 
 BIN = os.path.join(os.path.dirname(sys.executable), "bipedjax")
@@ -44,6 +47,8 @@ def _run(cmd, cache, out):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=1, help="fresh-cache rounds per command")
+    ap.add_argument("--warm-repeats", type=int, default=3,
+                    help="warm-cache runs after each empty-cache run (their median is reported)")
     ap.add_argument("--skip-reproduce", action="store_true")
     ap.add_argument("--out", default="results/bench/fixed_cost.json")
     args = ap.parse_args(argv)
@@ -58,12 +63,15 @@ def main(argv=None):
                 cache = os.path.join(work, f"cache-{name}-{rep}")
                 out = os.path.join(work, f"out-{name}")
                 empty = _run(cmd, cache, out)
-                warm = _run(cmd, cache, out)
+                warm_all = [_run(cmd, cache, out) for _ in range(max(1, args.warm_repeats))]
+                warm = float(np.median(warm_all))
                 off = _run(cmd, "0", out)
                 size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(cache) for f in fs)
                 rows.append({"command": " ".join(["bipedjax"] + cmd[1:]), "empty_cache_s": empty,
-                             "warm_cache_s": warm, "cache_off_s": off, "cache_bytes": size})
-                print(f"{name:9s} empty cache {empty:6.1f} s  warm {warm:6.1f} s  off {off:6.1f} s  "
+                             "warm_cache_s": warm, "warm_cache_all_s": warm_all, "cache_off_s": off,
+                             "cache_bytes": size})
+                print(f"{name:9s} empty cache {empty:6.1f} s  warm {warm:6.1f} s (median of "
+                      f"{' '.join(f'{w:.1f}' for w in warm_all)})  off {off:6.1f} s  "
                       f"cache {size / 1e6:.1f} MB", flush=True)
     finally:
         shutil.rmtree(work, ignore_errors=True)

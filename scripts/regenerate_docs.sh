@@ -13,4 +13,5 @@ $PY benchmarks/optimizer_wall_time.py         # the speed section of docs/RESULT
 $PY benchmarks/study.py                       # docs/RESULTS.md and docs/img/
 $PY benchmarks/design_targets.py              # docs/DESIGN.md
 $PY benchmarks/fixed_cost.py                  # the fixed-cost table of docs/PERFORMANCE.md
+$PY benchmarks/kernel_variants.py             # the carry-layout table of docs/PERFORMANCE.md
 echo "regenerated; review with: git diff --stat docs/"

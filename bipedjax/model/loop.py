@@ -38,7 +38,7 @@ import numpy as np
 from bipedjax.model import kinematics as kin
 from bipedjax.model.config import Config
 from bipedjax.model.narx import Net, narx, unpack
-from bipedjax.model.reference import reference, sample_times
+from bipedjax.model.reference import sample_times, zmp_reference
 from bipedjax.model.terms import walk_penalty
 from bipedjax.model.zmp import zmp
 
@@ -111,7 +111,7 @@ def loop_setup(weights: jax.Array, config: Config) -> tuple[Net, LoopCarry, Loop
     net = unpack(weights, config.hidden)
     t = sample_times(config)
     dt = config.t_cycle / (config.n_samples - 1)
-    ref = reference(t, config)
+    ref = zmp_reference(config)  # a jit of its own: traced once, not in every program
     x0, x1, x2 = _phase_jets(t, config)
     hist = jnp.stack(kin.phase(jnp.stack([-dt, -2.0 * dt]), config))
     zero = jnp.zeros_like(weights[:, 0])
@@ -250,7 +250,7 @@ def _rollout(w: jax.Array, config: Config) -> Rollout:
     p = params[:, :, 0].T                                   # (4, N)
     theta = kin.joint_angles(kin.phase(t, config), p, config)
     points = kin.stack_points(kin.mass_points(mov[:, :, 0].T, config), t.shape)
-    return Rollout(jnp.stack([zx[:, 0], zy[:, 0]], -1), reference(t, config), p.T, theta,
+    return Rollout(jnp.stack([zx[:, 0], zy[:, 0]], -1), zmp_reference(config), p.T, theta,
                    points, t, terms[0, 0], terms[0, 1], terms[0, 2])
 
 
