@@ -47,6 +47,17 @@ FRONTIER = """## The frontier (measured 2026-12-15 with throwaway probe scripts,
   nominal distance cover 67-69 %. Every solution sits at the speed cap at the step boundary,
   where playback jumps from one step into the mirrored next; a separate, tighter cap there
   is the next thing to try (not tried).
+- **The median E target** (a second session of probes, 2026-12-15, on this page's 10 best
+  gaits or on fresh starts of the same method; each a fixed number of Adam steps so the load
+  does not matter): 9 of the 10 runs end in one basin (E 351.2-352.6, nearly the same gait
+  parameter trajectories), run 7 in another (325.8, which uses h, at its lower bound in the
+  others, near mid-step). Fresh starts, 16 each, 10,000 Adam steps: the method as it is
+  (best 353.6), h's output started at mid-range (352.5), h and n at mid-range (354.1), all
+  four at mid-range (353.9), Adam's first learning rate 0.01 (352.8) or 0.1 (354.3) instead of
+  0.03. From the 10 gaits: Adam with the feedback weights free (3e-4, 1,000 steps) and SHADE
+  (NP 50, 3,000 generations, the box best +- 1, feedback free) moved the nine by 0.0-0.4 and
+  run 7 to 317-321, all within the servo and lift limits. None left the 351 basin; the median
+  target needs the other basin in at least 6 of 10 runs, and what finds it is open.
 - **Before the redesign** (evolutionary search on the paper's E, "fd"): the lowest-E gaits
   chattered at about 7,500 deg/s and walked 1-3 cm of about 35 cm in MuJoCo (docs/RESULTS.md)."""
 

@@ -280,14 +280,14 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
     say = log or (lambda s: None)
     with files.locked(out, log=say), concurrent.futures.ThreadPoolExecutor(1) as background:
         t0 = time.perf_counter()
-        # while the optimizers run (XLA releases the GIL): the constant gait, then the imports
-        constant_gait = background.submit(_constant_gait, specs["de"].config)
-        background.submit(_preload)
         results, reused, timing = {}, {}, {}  # by label: results dict, reused (bool), timing dict
         if resume:  # check both algorithms' files before anything is written
             for key, _ in ALGOS:
                 check_resume(specs[key], os.path.join(out, f"checkpoint_{key}.npz"),
                              os.path.join(out, f"results_{key}.json"))
+        # while the optimizers run (XLA releases the GIL): the constant gait, then the imports
+        constant_gait = background.submit(_constant_gait, specs["de"].config)
+        background.submit(_preload)
         for key, label in ALGOS:
             path, ck = os.path.join(out, f"results_{key}.json"), os.path.join(out, f"checkpoint_{key}.npz")
             saved = complete(path, specs[key], resume)
