@@ -113,14 +113,16 @@ def _table3(results: dict[str, dict]) -> tuple[str, str]:
 
 
 class _ChunkTimes:
-    """A progress callback that records (generation, elapsed_s) after every chunk and passes
-    the Progress on to ``bar`` (its return value too: True stops the run)."""
+    """A progress callback that records (generation, elapsed_s) after every chunk, calls
+    ``after_chunk()`` and passes the Progress on to ``bar`` (its return value too: True stops
+    the run)."""
 
-    def __init__(self, bar):
-        self.bar, self.marks = bar, []
+    def __init__(self, bar, after_chunk: Callable[[], Any] = lambda: None):
+        self.bar, self.marks, self.after_chunk = bar, [], after_chunk
 
     def __call__(self, p):
         self.marks.append((int(p.generation), float(p.elapsed_s)))
+        self.after_chunk()
         return self.bar(p) if self.bar is not None else None
 
     def close(self):
@@ -285,9 +287,15 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
             for key, _ in ALGOS:
                 check_resume(specs[key], os.path.join(out, f"checkpoint_{key}.npz"),
                              os.path.join(out, f"results_{key}.json"))
-        # while the optimizers run (XLA releases the GIL): the constant gait, then the imports
-        constant_gait = background.submit(_constant_gait, specs["de"].config)
-        background.submit(_preload)
+        pending: dict[str, concurrent.futures.Future] = {}
+
+        def start_background():
+            # after the first chunk, while the optimizers step (XLA releases the GIL; any
+            # earlier, tracing here would slow theirs): the constant gait, then the imports
+            if not pending:
+                pending["constant_gait"] = background.submit(_constant_gait, specs["de"].config)
+                background.submit(_preload)
+
         for key, label in ALGOS:
             path, ck = os.path.join(out, f"results_{key}.json"), os.path.join(out, f"checkpoint_{key}.npz")
             saved = complete(path, specs[key], resume)
@@ -296,7 +304,7 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
                 say(f"{label}: {path} is complete, not rerun")
                 results[label] = saved
                 continue
-            bar = _ChunkTimes(progress(label) if progress is not None else None)
+            bar = _ChunkTimes(progress(label) if progress is not None else None, start_background)
             continued = resume and os.path.exists(ck)  # the first chunk's generation is not known here
             results[label] = files.jsonable(train(specs[key], out, resume=resume, progress=bar, log=say,
                                                   results_name=f"results_{key}.json",
@@ -312,7 +320,8 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
         w = files.check_weights(best_run["best_weights"], cfg.dim, "best_weights")
         machine = machine_info()
         t3_md, t3_csv = _table3(results)
-        extras = _extras(results, cfg, timing, constant_gait.result())
+        start_background()  # (when both trainings were reused)
+        extras = _extras(results, cfg, timing, pending["constant_gait"].result())
         say("writing tables and figures")
         with files.staged_outputs(out) as stage:
             for name, text in (("table3.md", t3_md), ("table3.csv", t3_csv),
