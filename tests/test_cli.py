@@ -90,6 +90,40 @@ def test_ctrl_c_while_jax_is_imported_exits_130(delay_s, tmp_path):
     assert not out.exists() or not [f for f in os.listdir(out) if f != ".bipedjax.lock"]
 
 
+_SWALLOWED = """
+import gc, os, signal, sys
+from bipedjax.cli import progress
+signal.signal(signal.SIGINT, progress.on_sigint)
+if sys.argv[1] == "quiet":
+    sys.unraisablehook = progress.quiet_interrupts(sys.unraisablehook)
+def cb(phase, info):
+    if phase == "start":
+        gc.callbacks.remove(cb)
+        os.kill(os.getpid(), signal.SIGINT)  # handled while this callback runs
+        for _ in range(1000):
+            pass
+gc.callbacks.append(cb)
+gc.collect()
+print("survived", progress.INTERRUPTED.is_set())
+try:
+    progress.check_interrupt()
+except KeyboardInterrupt:
+    print("interrupted")
+"""
+
+
+@pytest.mark.parametrize("hook", ["quiet", "default"])
+def test_a_ctrl_c_swallowed_in_a_callback_still_interrupts(hook):
+    """A KeyboardInterrupt raised inside a gc callback (as in JAX's) is swallowed by Python;
+    the CLI's handler keeps it in a flag that the next check raises again, and its unraisable
+    hook keeps the "Exception ignored ... Traceback" report off stderr."""
+    out = subprocess.run([sys.executable, "-c", _SWALLOWED, hook], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["survived", "True", "interrupted"], out.stdout
+    assert ("Traceback" in out.stderr) == (hook == "default"), out.stderr
+
+
 def test_layout_runner_knows_no_cli():
     """The runner and the study import nothing of the command line; bipedjax.io is gone."""
     code = ("import sys, bipedjax.runner, bipedjax.study.reproduce; "

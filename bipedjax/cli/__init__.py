@@ -17,10 +17,8 @@ __all__ = ["build_parser", "main"]
 def main(argv=None) -> int:
     """Run ``bipedjax`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
     if argv is None:  # the console script: a Ctrl-C before the commands start ends it at once
-        previous = signal.signal(signal.SIGINT, _interrupted_at_start)
+        signal.signal(signal.SIGINT, _interrupted_at_start)  # (app.main installs its own)
     app = importlib.import_module("bipedjax.cli.app")
-    if argv is None:
-        signal.signal(signal.SIGINT, previous)
     return app.main(argv)
 
 

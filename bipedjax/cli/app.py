@@ -26,7 +26,7 @@ import numpy as np
 
 import bipedjax as bj
 from bipedjax.cli.errors import PARAM_FLAGS, ArgError, from_value_error, os_error_message
-from bipedjax.cli.progress import ProgressBar
+from bipedjax.cli.progress import ProgressBar, check_interrupt, on_sigint, quiet_interrupts
 from bipedjax.model import Config
 from bipedjax.optimizers import distributed
 from bipedjax.runner import files
@@ -452,6 +452,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     standalone = argv is None
     prog = "bipedjax"
     try:
+        if standalone:  # a Ctrl-C swallowed in a callback still ends the run (cli.progress)
+            signal.signal(signal.SIGINT, on_sigint)
+            sys.unraisablehook = quiet_interrupts(sys.unraisablehook)
         parser = build_parser()
         args = parser.parse_args(argv)
         sub = parser._subparsers._group_actions[0].choices[args.command]  # type: ignore[union-attr]
@@ -462,7 +465,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # one device per core only where runs are sharded; the scheduler flag everywhere
         configure_cpu(None if args.command in _MULTIPROCESS else 1)
         configure_cache()
-        return _run(args, sub)
+        status = _run(args, sub)
+        check_interrupt()
+        return status
     except KeyboardInterrupt:
         if standalone:
             with contextlib.suppress(Exception):

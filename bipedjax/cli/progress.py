@@ -1,16 +1,47 @@
-"""The progress line of ``train`` and ``reproduce``, on stderr."""
+"""The progress line of ``train`` and ``reproduce``, on stderr; the Ctrl-C flag it checks.
+
+A Ctrl-C raises KeyboardInterrupt wherever Python happens to be, and where that is a callback
+(JAX's gc hook runs during tracing) the interpreter reports it as "Exception ignored" and
+carries on. The command line's SIGINT handler therefore also sets :data:`INTERRUPTED`; every
+progress report and the end of a command raise KeyboardInterrupt again while it is set.
+"""
 
 from __future__ import annotations
 
 import math
 import sys
+import threading
 from typing import TextIO
 
 import numpy as np
 
 from bipedjax.runner.train import format_e as _fmt
 
-__all__ = ["ProgressBar"]
+__all__ = ["INTERRUPTED", "ProgressBar", "check_interrupt", "on_sigint", "quiet_interrupts"]
+
+#: Set by :func:`on_sigint`: a Ctrl-C arrived (it may have been swallowed in a callback).
+INTERRUPTED = threading.Event()
+
+
+def on_sigint(signum, frame) -> None:
+    """The command line's SIGINT handler: remember it, then interrupt as Python would."""
+    INTERRUPTED.set()
+    raise KeyboardInterrupt
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if a Ctrl-C arrived (module docstring)."""
+    if INTERRUPTED.is_set():
+        raise KeyboardInterrupt
+
+
+def quiet_interrupts(hook):
+    """``sys.unraisablehook`` that drops a KeyboardInterrupt raised in a callback (it is in
+    :data:`INTERRUPTED`) and passes everything else to ``hook``."""
+    def unraisable(args):
+        if not (isinstance(args.exc_type, type) and issubclass(args.exc_type, KeyboardInterrupt)):
+            hook(args)
+    return unraisable
 
 
 class ProgressBar:
@@ -31,6 +62,7 @@ class ProgressBar:
         self._len = 0
 
     def __call__(self, p) -> None:
+        check_interrupt()
         if self.quiet:
             return
         best = np.asarray(p.best_f, np.float64)
