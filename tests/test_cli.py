@@ -67,7 +67,7 @@ def test_console_script_entry_point():
         assert bad.returncode == 2 and "argument --algo" in bad.stderr
 
 
-@pytest.mark.parametrize("delay_s", [0.3, 1.0])
+@pytest.mark.parametrize("delay_s", [0.6, 1.0])  # Python is up by then; JAX imports for ~1-2 s
 def test_ctrl_c_while_jax_is_imported_exits_130(delay_s, tmp_path):
     """SIGINT soon after the console script starts (while it imports JAX, on this machine
     about 1.5 s, or just after): status 130, one line, no traceback, nothing written."""
