@@ -183,7 +183,8 @@ def _table4(results: dict[str, dict], machine: dict, extras: dict | None = None)
             "Best constant gait: p(k) = (S, H, h, n) = (" + ", ".join(f"{v:.3f}" for v in cg["p"])
             + ") cm at every sample (V = 0, W = 0), the best of a 7^4 grid and a 150-generation DE "
             "in this objective (`bipedjax.study.analysis.best_constant_gait`): what the network "
-            "has to beat.", ""]
+            "has to beat. Its time is the wall time of that search, run on a thread beside the "
+            "optimizers (so it shares the cores with them).", ""]
     lines += [
         "Variance: the sample variance (ddof = 1) of the runs' E, the convention that gives the "
         "paper's Table 4 from its Table 3. Time for 1 run: bipedjax runs all runs of an "
