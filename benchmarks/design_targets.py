@@ -43,15 +43,19 @@ FRONTIER = """## The frontier (measured 2026-12-15 with throwaway probe scripts,
   over the budget): the margin target was met (gaps <= 0.44 cm in 10 of 10 runs) but the
   median E was 440-448 (only 1-2 of 10 runs below the constant gait), 7-8 of 10 walked >= 70 %.
 - **Without it** (this page's default), every run beats the constant gait, the servo and
-  lift targets hold, and every gait stays up in MuJoCo; the gaits that miss 70 % of the
-  nominal distance cover 67-69 %. Every solution sits at the speed cap at the step boundary,
-  where playback jumps from one step into the mirrored next; a separate, tighter cap there
-  is the next thing to try (not tried).
-- **The median E target** (a second session of probes, 2026-12-15, on this page's 10 best
-  gaits or on fresh starts of the same method; each a fixed number of Adam steps so the load
-  does not matter): 9 of the 10 runs end in one basin (E 351.2-352.6, nearly the same gait
-  parameter trajectories), run 7 in another (325.8, which uses h, at its lower bound in the
-  others, near mid-step). Fresh starts, 16 each, 10,000 Adam steps: the method as it is
+  lift targets hold, and every gait stays up in MuJoCo. The MuJoCo distance sits near the
+  70 % line: an earlier run of this script with the same settings (load 4.4, 27,850 Adam
+  steps) had 7 of 10 at >= 70 %, the misses at 67-69 %, and two of its gaits 0.3 cm² apart in
+  E walked 0.69 and 0.80 of nominal; this page's run has 10 of 10 (0.70-0.83), so one run
+  meeting that target does not make it a property of the method. Every solution sits at the
+  speed cap at the step boundary, where playback jumps from one step into the mirrored next;
+  a separate, tighter cap there is the next thing to try (not tried).
+- **The median E target** (a second session of probes, 2026-12-15, on the 10 best gaits of
+  an earlier run of this script, the same settings at load 4.4 with 27,850 Adam steps, median
+  351.8, or on fresh starts of the same method; each probe a fixed number of Adam steps so the
+  load does not matter): 9 of those 10 runs ended in one basin (E 351.2-352.6, nearly the same
+  gait parameter trajectories), run 7 in another (325.8, which uses h, at its lower bound in
+  the others, near mid-step). Fresh starts, 16 each, 10,000 Adam steps: the method as it is
   (best 353.6), h's output started at mid-range (352.5), h and n at mid-range (354.1), all
   four at mid-range (353.9), Adam's first learning rate 0.01 (352.8) or 0.1 (354.3) instead of
   0.03. From the 10 gaits: Adam with the feedback weights free (3e-4, 1,000 steps) and SHADE
