@@ -70,7 +70,7 @@ def test_console_script_entry_point():
 @pytest.mark.parametrize("delay_s", [0.6, 1.0])  # Python is up by then; JAX imports for ~1-2 s
 def test_ctrl_c_while_jax_is_imported_exits_130(delay_s, tmp_path):
     """SIGINT soon after the console script starts (while it imports JAX, on this machine
-    about 1.5 s, or just after): status 130, one line, no traceback, nothing written."""
+    about 1.5 s, or just after): status 130, one line, no traceback, no results."""
     import signal
     import time
 
@@ -87,7 +87,10 @@ def test_ctrl_c_while_jax_is_imported_exits_130(delay_s, tmp_path):
     assert "Traceback" not in err and "terminate called" not in err, err
     assert err.strip().splitlines()[-1].startswith("bipedjax"), err
     assert "interrupted" in err.strip().splitlines()[-1], err
-    assert not out.exists() or not [f for f in os.listdir(out) if f != ".bipedjax.lock"]
+    # during the import nothing is written; a Ctrl-C that lands later (a fast, warm start) may
+    # leave a checkpoint to resume from, but never results, temporary files or the lock
+    left = sorted(os.listdir(out)) if out.exists() else []
+    assert set(left) <= {"checkpoint.npz"}, left
 
 
 _SWALLOWED = """
