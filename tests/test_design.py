@@ -43,7 +43,9 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
         w = np.asarray(r["best_weights"], np.float32)
         assert np.all(w[:2 * c.hidden] == 0.0), "the feedback weights stay cut"
         assert r["best_fitness"] == float(bj.fitness(w, c)), "best_fitness is the paper's E"
-        assert r["objective"] >= r["best_fitness"]
+        # E + P with P >= 0; E comes from two compiled programs (walk and paper objective),
+        # whose float32 sums may differ in the last bit when P is 0
+        assert r["objective"] >= r["best_fitness"] * (1.0 - 1e-6)
         assert r["walk"]["E"] == r["best_fitness"]
     cards = json.loads((out / "walk.json").read_text())
     assert set(cards) == {"run 1", "run 2"} and saved["best_run"] in (1, 2)
