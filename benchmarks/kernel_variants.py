@@ -10,9 +10,10 @@ backend compiles best differed between hosts (an AVX-512 Intel Xeon and an AMD E
 - ``rows``: every moving coordinate carried as its own (M,) row;
 - ``one-array``: the whole carry as one (26, M) array.
 
-All three compute the same arithmetic; ``bit_identical`` says whether a variant's E equals the
-shipped one's for every member. Calls are interleaved (shipped, rows, one-array, repeat) and the
-median of each is reported with its ratio to shipped, for NP = 50 and 500 and two weight scales.
+All three run the model's own step (``loop.loop_step``, fd); only the carry is rearranged
+around it. ``bit_identical`` says whether a variant's E equals the shipped one's for every
+member. Calls are interleaved (shipped, rows, one-array, repeat) and the median of each is
+reported with its ratio to shipped, for NP = 50 and 500 and two weight scales.
 
     python benchmarks/kernel_variants.py [--repeats 11] [--out PATH]
 """
@@ -29,33 +30,19 @@ import numpy as np
 
 from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
-from bipedjax.model import kinematics as kin
 from bipedjax.model import loop
-from bipedjax.model.narx import narx
-from bipedjax.model.zmp import zmp
 from _common import meta, write_json
 
 
-def _body_parts(net, config, zx, zy, p1, p2, rk, ph0):
-    """One fd sample from the carried quantities: (zx, zy, pos (11, M), dE1, dE2)."""
-    lo, span = loop._bounds(config)
-    dt = config.t_cycle / (config.n_samples - 1)
-    p = narx(net, (zx, zy, rk[0], rk[1]), lo, span)
-    pos = kin.moving_coordinates(ph0, p, config, stack_legs=True)
-    acc = (pos - 2.0 * p1 + p2) * (1.0 / (dt * dt))
-    zx, zy = zmp(kin.mass_points(pos, config), kin.point_accelerations(acc), config)
-    ex, ey = rk[0] - zx, rk[1] - zy
-    dh = p[1] - config.h_ref
-    return zx, zy, pos, ex * ex + ey * ey, dh * dh
-
-
 def _rows(weights, config):
+    """The shipped step, its carry held as 26 separate (M,) rows."""
     net, c0, xs = loop.loop_setup(weights, config)
 
     def body(c, x):
         zx, zy, p1, p2, e1, e2 = c
-        zx, zy, pos, d1, d2 = _body_parts(net, config, zx, zy, jnp.stack(p1), jnp.stack(p2), x.ref, x.ph0)
-        return (zx, zy, tuple(pos[i] for i in range(11)), p1, e1 + d1, e2 + d2), None
+        new, _ = loop.loop_step(net, config, loop.LoopCarry(zx, zy, jnp.stack(p1), jnp.stack(p2),
+                                                            e1, e2), x)
+        return (new.zx, new.zy, tuple(new.p1[i] for i in range(11)), p1, new.e1, new.e2), None
 
     init = (c0.zx, c0.zy, tuple(c0.p1), tuple(c0.p2), c0.e1, c0.e2)
     (_, _, _, _, e1, e2), _ = jax.lax.scan(body, init, xs)
@@ -63,11 +50,14 @@ def _rows(weights, config):
 
 
 def _one_array(weights, config):
+    """The shipped step, its carry held as one (26, M) array."""
     net, c0, xs = loop.loop_setup(weights, config)
 
     def body(c, x):
-        zx, zy, pos, d1, d2 = _body_parts(net, config, c[0], c[1], c[2:13], c[13:24], x.ref, x.ph0)
-        return jnp.concatenate([zx[None], zy[None], pos, c[2:13], (c[24] + d1)[None], (c[25] + d2)[None]]), None
+        new, _ = loop.loop_step(net, config, loop.LoopCarry(c[0], c[1], c[2:13], c[13:24], c[24],
+                                                            c[25]), x)
+        return jnp.concatenate([new.zx[None], new.zy[None], new.p1, new.p2, new.e1[None],
+                                new.e2[None]]), None
 
     init = jnp.concatenate([c0.zx[None], c0.zy[None], c0.p1, c0.p2, c0.e1[None], c0.e2[None]])
     last, _ = jax.lax.scan(body, init, xs)

@@ -1,5 +1,6 @@
 """bipedjax design: a run of a few seconds writes every file; resume checks what it resumes."""
 
+import inspect
 import json
 
 import numpy as np
@@ -52,6 +53,12 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     with pytest.raises(ValueError, match="config.lam"):
         design(c.replace(lam=0.5), runs=2, budget_s=2.0, starts=2, out_dir=out,
                simulate=False, resume=True, start=[9.0, 1.0, 3.0, 2.5])
+    # resuming a finished design with its own settings continues from its checkpoint: its
+    # budget is spent, so it adds exactly one chunk (a fresh start would do many in 2 s)
+    again = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
+                   resume=True, start=[9.0, 1.0, 3.0, 2.5])
+    chunk = inspect.signature(design).parameters["chunk"].default
+    assert again["steps_done"] == res["steps_done"] + chunk
 
 
 @pytest.mark.parametrize("kw, match", [

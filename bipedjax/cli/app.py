@@ -383,6 +383,7 @@ def _design(args) -> int:
     say = _say(args.quiet)
 
     def progress(p) -> None:
+        check_interrupt()  # a progress report, as ProgressBar's (cli.progress)
         b = np.asarray(p["best_objective"])
         say(f"design: {p['elapsed_s']:5.0f}/{p['budget_s']:.0f} s  {p['steps']} steps  "
             f"best E + P over runs {np.min(b):.1f}, median {np.median(b):.1f} cm^2")

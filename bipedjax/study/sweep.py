@@ -25,7 +25,7 @@ from bipedjax.model import Config
 from bipedjax.runner import files
 from bipedjax.runner.config_file import read_table
 from bipedjax.runner.train import (ALGO_NAMES, OPTIMIZER_SETTINGS, TrainSpec, check_params,
-                                   check_resume, make_spec, summarize, train)
+                                   check_resume, format_e, make_spec, summarize, train)
 from bipedjax.study._common import best_weights, complete, csv_text, energies
 
 __all__ = ["GRID_KEYS", "Setting", "load_grid", "plan", "programs", "sweep", "table"]
@@ -209,9 +209,7 @@ _HEADS = {"pop_size": "NP", "n_samples": "N", "median": "median E", "best": "bes
 def _cell(v: Any) -> str:
     if v is None:
         return "-"
-    if isinstance(v, float):
-        return "inf" if not math.isfinite(v) else f"{v:.4g}" if abs(v) < 1e5 else f"{v:.3e}"
-    return _fmt(v)
+    return format_e(v) if isinstance(v, float) else _fmt(v)
 
 
 def table(rows: list[dict[str, Any]]) -> tuple[str, str]:
