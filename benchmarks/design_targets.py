@@ -26,42 +26,43 @@ import time
 from bipedjax.xla_setup import configure_cpu
 
 
-#: What was tried before this method, and why two targets look out of reach together. Not
-#: written by this script: measured on 2026-12-15 with throwaway probe scripts (a copy of the
-#: previous kernel, one core of the 2-core Intel Xeon VM, load average 5-6.6), so labelled.
+#: What was tried, and why two targets look out of reach together. Not written by this
+#: script: measured on 2026-12-15 with throwaway probe scripts (one or two cores of the 2-core
+#: Intel Xeon VM; each probe a fixed number of steps, so the load does not change its
+#: numbers), so labelled.
 FRONTIER = """## The frontier (measured 2026-12-15 with throwaway probe scripts, not in this repository)
 
+- **The median E target, and what met it.** With the network phase alone (the earlier
+  code; the variants table) 9 of 10 runs ended in one local minimum (E 350.5-352.6, nearly
+  the same gait-parameter trajectories: S from its upper bound down to about 7 cm within
+  a tenth of the step, h at its lower bound and n at its upper bound throughout), run 8 in
+  another (311.4). Probes on 96 fresh starts of that method (8,000 Adam steps each) all
+  ended at 352-356, also with the speed limit ramped from 900 down to 300 deg/s (best
+  352.0) or the lift weight ramped up from 1 (353.3); a floor of 0.05 under the output
+  sigmoid's derivative made it worse (373.4); earlier probes (h or n started mid-range,
+  other learning rates, feedback weights freed, SHADE around the best) moved nothing. The
+  gait itself was not stuck: the same networks' trajectories, optimised directly through the
+  same closed loop and E + P, fell to 180-200 with every sample free (within the servo
+  limit, but nothing a network of the reference ZMP can produce) and to 290-336 (median
+  327) as 40-coefficient cubic B-splines. Distilling those splines back into the networks
+  and tuning with a decaying proximal term took 21 of the 96 below 337, and the best of
+  each group of 8 starts below 337 in 10 of 12 groups; that is what design now runs
+  (`bipedjax.study.trajectory`, docs/CLI.md "design"), and this page's table is its run.
 - **Why the margin target and the E targets clash.** The best constant gait already misses
   the margin target (gap 1.16 cm) and the lift target (0.58 cm): its worst sample is near
   t = 0.76 s, where the ZMP lags the reference's move toward the next foot; the model has
-  no double support (MODEL.md §7b). Optimising smooth gait-parameter trajectories directly
-  (no network, a bound on what any network can reach; a local search) with the speed and
-  lift limits reached E = 319; adding the margin constraint (gap <= 0.5 cm) raised the best
-  feasible E to 389. So E <= 0.8 x 421.5 = 337 together with the margin target looks out of
-  reach for smooth gaits of this model.
-- **With the margin term on** (`--margin-weight 1000`, margin_tol 0.4, its weight ramped in
-  over the budget): the margin target was met (gaps <= 0.44 cm in 10 of 10 runs) but the
-  median E was 440-448 (only 1-2 of 10 runs below the constant gait), 7-8 of 10 walked >= 70 %.
-- **Without it** (this page's default), every run beats the constant gait, the servo and
-  lift targets hold, and every gait stays up in MuJoCo. The MuJoCo distance sits near the
-  70 % line: an earlier run of this script with the same settings (load 4.4, 27,850 Adam
-  steps) had 7 of 10 at >= 70 %, the misses at 67-69 %, and two of its gaits 0.3 cm² apart in
-  E walked 0.69 and 0.80 of nominal; this page's run has 10 of 10 (0.70-0.83), so one run
-  meeting that target does not make it a property of the method. Every solution sits at the
-  speed cap at the step boundary, where playback jumps from one step into the mirrored next;
-  a separate, tighter cap there is the next thing to try (not tried).
-- **The median E target** (a second session of probes, 2026-12-15, on the 10 best gaits of
-  an earlier run of this script, the same settings at load 4.4 with 27,850 Adam steps, median
-  351.8, or on fresh starts of the same method; each probe a fixed number of Adam steps so the
-  load does not matter): 9 of those 10 runs ended in one basin (E 351.2-352.6, nearly the same
-  gait parameter trajectories), run 7 in another (325.8, which uses h, at its lower bound in
-  the others, near mid-step). Fresh starts, 16 each, 10,000 Adam steps: the method as it is
-  (best 353.6), h's output started at mid-range (352.5), h and n at mid-range (354.1), all
-  four at mid-range (353.9), Adam's first learning rate 0.01 (352.8) or 0.1 (354.3) instead of
-  0.03. From the 10 gaits: Adam with the feedback weights free (3e-4, 1,000 steps) and SHADE
-  (NP 50, 3,000 generations, the box best +- 1, feedback free) moved the nine by 0.0-0.4 and
-  run 7 to 317-321, all within the servo and lift limits. None left the 351 basin; the median
-  target needs the other basin in at least 6 of 10 runs, and what finds it is open.
+  no double support (MODEL.md §7b). With the margin term on (`--margin-weight 1000`,
+  margin_tol 0.4; the variants table, same code as this page) the margin target is met
+  (gaps 0.41-0.43 cm in 10 of 10 runs) and 10 of 10 gaits walk >= 70 %, but the median E
+  is 422.5, the constant gait's (3 of 10 runs below it). Earlier probes, with the network
+  phase alone, gave the same picture (margin met, median E 440-448); a direct search of
+  smooth trajectories with the margin constraint (gap <= 0.5 cm) found E 389 at best. No
+  setting tried meets the median E and the margin targets together.
+- **MuJoCo.** The earlier code's gaits walked 0.70-0.83 of nominal in one run of this
+  script and 7 of 10 at >= 70 % (misses at 67-69 %) in another, on the 70 % line; this
+  page's gaits walk 0.80-0.89. Every solution sits at the speed cap at the step boundary,
+  where playback jumps from one step into the mirrored next; a separate, tighter cap there
+  is not tried.
 - **Before the redesign** (evolutionary search on the paper's E, "fd"): the lowest-E gaits
   chattered at about 7,500 deg/s and walked 1-3 cm of about 35 cm in MuJoCo (docs/RESULTS.md)."""
 
@@ -77,6 +78,9 @@ def main(argv=None):
                     help="override DESIGN_TERMS['margin_weight'] (cm^2 per cm^2)")
     ap.add_argument("--speed-limit", type=float, default=None,
                     help="override DESIGN_TERMS['speed_limit'] (deg/s)")
+    ap.add_argument("--phases", type=float, nargs=4, default=None, metavar="END",
+                    help="where design's four phases end, fractions of the budget "
+                         "(default design.PHASES; 1 1 1 1: the network phase alone)")
     ap.add_argument("--out", default="results/bench/design")
     ap.add_argument("--doc", default="docs/DESIGN.md")
     ap.add_argument("--from-json", default=None, help="render the doc from a saved run's JSON")
@@ -87,7 +91,7 @@ def main(argv=None):
 
     import bipedjax as bj
     from bipedjax.study.analysis import best_constant_gait
-    from bipedjax.study.design import DESIGN_TERMS, design
+    from bipedjax.study.design import DESIGN_TERMS, PHASES, design
     from _common import meta, write_json
 
     terms = {k: v for k, v in (("margin_weight", args.margin_weight),
@@ -100,10 +104,11 @@ def main(argv=None):
         const = best_constant_gait(c)
         t0 = time.perf_counter()
         res = design(c, runs=args.runs, budget_s=args.budget_s, seed=args.seed, starts=args.starts,
-                     init_scale=args.init_scale, out_dir=args.out, simulate=True,
+                     init_scale=args.init_scale, phases=args.phases, out_dir=args.out, simulate=True,
                      log=lambda s: print(s, file=sys.stderr), **terms)
         payload = {"meta": meta(runs=args.runs, budget_s=args.budget_s, starts=args.starts,
                                 seed=args.seed, init_scale=args.init_scale,
+                                phases=args.phases or [end for _, end in PHASES],
                                 date=datetime.date.today().isoformat()),
                    "constant_gait": {"E": const.energy, "p": list(map(float, const.p))},
                    "design_terms": {**DESIGN_TERMS, **terms}, "wall_s": time.perf_counter() - t0,
@@ -148,7 +153,7 @@ def _targets(payload):
 
 
 def _flags(payload) -> str:
-    from bipedjax.study.design import DESIGN_TERMS
+    from bipedjax.study.design import DESIGN_TERMS, PHASES
 
     m = payload["meta"]
     out = f"--runs {m['runs']} --budget-s {m['budget_s']:g}"
@@ -159,6 +164,10 @@ def _flags(payload) -> str:
     for k, v in payload["design_terms"].items():
         if v != DESIGN_TERMS[k]:
             out += f" --{k.replace('_', '-')} {v:g}"
+    if "phases" not in m:
+        return out + " [earlier code: the network phase alone]"
+    if list(m["phases"]) != [end for _, end in PHASES]:
+        out += " --phases " + " ".join(f"{e:g}" for e in m["phases"])
     return out
 
 
@@ -204,14 +213,14 @@ def render(payload, variants, source: str) -> str:
             + ("—" if s is None or s["distance_ratio"] is None else f"{s['distance_ratio']:.2f}") + " |")
     if variants:
         lines += ["", "## Variants of the method (the same script with other flags)", "",
-                  "| flags | Adam steps | load at end | median E | runs below the constant gait | max joint speed | walk >= 70 % |",
-                  "|---|---|---|---|---|---|---|"]
+                  "| flags | Adam steps | load at end | median E | runs below the constant gait | max joint speed | margin gap <= 0.5 cm | walk >= 70 % |",
+                  "|---|---|---|---|---|---|---|---|"]
         for v in [payload] + variants:
             t = [x["measured"] for x in v["targets"]]  # in _targets' order
             e = np.median([r["best_fitness"] for r in v["runs"]])
             lines.append(f"| `{_flags(v)}` | {v['steps_done']} | {v['meta']['loadavg_end'][0]:.1f} | "
                          f"{e:.1f} | {t[0].split(' below')[0]} | {t[2].removeprefix('max ')} | "
-                         f"{t[5].split(' (')[0]} |")
+                         f"{t[4].split(' (')[0]} | {t[5].split(' (')[0]} |")
     lines += ["", "The method is in `bipedjax/study/design.py`'s docstring.", "", FRONTIER]
     return "\n".join(lines) + "\n"
 

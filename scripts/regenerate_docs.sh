@@ -11,7 +11,11 @@ $PY benchmarks/fitness_throughput.py          # docs/PERFORMANCE.md quotes its J
 $PY benchmarks/optimizer_bookkeeping.py
 $PY benchmarks/optimizer_wall_time.py         # the speed section of docs/RESULTS.md
 $PY benchmarks/study.py                       # docs/RESULTS.md and docs/img/
-$PY benchmarks/design_targets.py              # docs/DESIGN.md
+# docs/DESIGN.md: the margin-term variant first, then the default run with every variant's
+# JSON in its table (results/bench/design_variants/*.json: kept runs of earlier code, if any)
+$PY benchmarks/design_targets.py --margin-weight 1000 --out results/bench/design_variants/margin1000 --doc /dev/null
+$PY benchmarks/design_targets.py --variants results/bench/design_variants/margin1000/design_targets.json \
+    $(ls results/bench/design_variants/*.json 2>/dev/null)
 $PY benchmarks/fixed_cost.py                  # the fixed-cost table of docs/PERFORMANCE.md
 $PY benchmarks/kernel_variants.py             # the carry-layout table of docs/PERFORMANCE.md
 echo "regenerated; review with: git diff --stat docs/"

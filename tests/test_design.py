@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 import bipedjax as bj
-from bipedjax.study.design import design, initial_weights
+from bipedjax.model import closed_loop
+from bipedjax.study import trajectory as traj
+from bipedjax.study.design import DISTIL_CHUNKS, PHASES, design, initial_weights
 
 
 def test_initial_weights_start_at_the_gait_and_cut_the_feedback():
@@ -29,6 +31,52 @@ def test_initial_weights_start_at_the_gait_and_cut_the_feedback():
         assert np.all(np.abs(logit - np.log(frac / (1 - frac))) < 1.0)
 
 
+def test_bspline_basis_equals_scipys():
+    from scipy.interpolate import BSpline
+
+    for n, k in ((202, 40), (40, 4), (17, 9)):
+        t = np.concatenate([[0.0] * 3, np.linspace(0, 1, k - 2), [1.0] * 3])
+        want = BSpline.design_matrix(np.linspace(0, 1, n), t, 3).toarray()
+        np.testing.assert_allclose(traj.bspline_basis(n, k), want, atol=1e-12)
+    with pytest.raises(ValueError, match="k=3"):
+        traj.bspline_basis(10, 3)
+
+
+@pytest.mark.parametrize("accel", ["fd", "ad"])
+def test_the_loop_driven_by_a_networks_own_trajectory_is_that_network(accel):
+    """closed_loop(params=p(w)) == closed_loop(w) for feedback-free networks: the trajectory
+    phase optimises the same E + P as the network phase."""
+    import jax
+
+    c = bj.Config(n_samples=60, accel=accel).replace(objective="walk", speed_limit=200.0,
+                                                     speed_weight=0.01, lift_weight=10.0)
+    w = initial_weights(jax.random.PRNGKey(3), 8, c, [9.0, 1.0, 3.0, 2.5], 2.0)
+    direct = np.asarray(closed_loop(w, c)[0])
+    given = np.asarray(closed_loop(None, c, params=traj.network_params(w, c))[0])
+    assert np.all(np.isfinite(direct)) and np.ptp(direct[:, 0]) > 1.0
+    np.testing.assert_allclose(given, direct, rtol=2e-5)
+
+
+def test_spline_fit_recovers_a_spline_and_distil_fits_the_network_to_it():
+    import jax
+    import jax.numpy as jnp
+
+    c = bj.Config(n_samples=60)
+    basis = jnp.asarray(traj.bspline_basis(c.n_samples, 12), jnp.float32)
+    coef = jax.random.uniform(jax.random.PRNGKey(0), (3, 12, 4), minval=0.2, maxval=0.8)
+    back = traj.spline_fit(traj.spline_params(coef, basis, c), np.asarray(basis), c)
+    np.testing.assert_allclose(back, coef, atol=2e-4)
+    w = initial_weights(jax.random.PRNGKey(1), 3, c, [9.0, 1.0, 3.0, 2.5])
+    target = traj.spline_units(coef, basis)
+    mask = jnp.asarray(np.r_[np.zeros(2 * c.hidden), np.ones(c.dim - 2 * c.hidden)], jnp.float32)
+    from bipedjax.study.design import _adam
+
+    fitted, _ = traj.distil_steps(w, _adam().init(w), target, jnp.float32(3e-3), mask, c, 300)
+    before, after = traj.fit_error(w, target, c), traj.fit_error(fitted, target, c)
+    assert np.all(np.asarray(after) < 0.5 * np.asarray(before))
+    assert np.all(np.asarray(fitted)[:, :2 * c.hidden] == 0.0)
+
+
 def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     out = tmp_path / "d"
     c = bj.Config(n_samples=40, trunk_mass=250.0)  # as the command-line test: one compile
@@ -47,7 +95,7 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
         # E + P with P >= 0; E comes from two compiled programs (walk and paper objective),
         # whose float32 sums may differ in the last bit when P is 0
         assert r["objective"] >= r["best_fitness"] * (1.0 - 1e-6)
-        assert r["walk"]["E"] == r["best_fitness"]
+        assert r["walk"]["E"] == r["best_fitness"] and r["from_phase"] in ("final", "network")
     cards = json.loads((out / "walk.json").read_text())
     assert set(cards) == {"run 1", "run 2"} and saved["best_run"] in (1, 2)
     with pytest.raises(ValueError, match="config.lam"):
@@ -58,13 +106,55 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     again = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
                    resume=True, start=[9.0, 1.0, 3.0, 2.5])
     chunk = inspect.signature(design).parameters["chunk"].default
-    assert again["steps_done"] == res["steps_done"] + chunk
+    log = again["phase_log"]
+    assert log[:len(res["phase_log"])] == res["phase_log"] and len(log) - len(res["phase_log"]) <= 1
+    more = chunk * (DISTIL_CHUNKS if log[-1]["phase"] == "distil" else 1)
+    assert again["steps_done"] == res["steps_done"] + more
+
+
+def test_every_phase_does_its_part():
+    """One chunk of each phase, in order, as design runs them (no clock): the network phase
+    lowers E + P, the trajectory phase the E + P of its splines, distil the fit error; the
+    feedback weights stay 0 throughout and the network phase's networks are kept."""
+    import jax
+    import jax.numpy as jnp
+
+    from bipedjax.study import design as d
+
+    c = d.design_config(bj.Config(n_samples=40))
+    w = initial_weights(jax.random.PRNGKey(0), 4, c, [9.0, 1.0, 3.0, 2.5])
+    basis = jnp.asarray(traj.bspline_basis(c.n_samples, d.KNOTS), jnp.float32)
+    mask = jnp.asarray(d._feedback_mask(c))
+    zc = jnp.zeros((4, d.KNOTS, 4), jnp.float32)
+    s = d._Search(w, d._adam().init(w), zc, d._adam().init(zc),
+                  jnp.zeros((c.n_samples, 4, 4), jnp.float32), w)
+    e0 = np.asarray(bj.objective_terms(w, c))[:, 0]
+    s, n = d._advance("network", s, 0.0, basis, mask, c, 50)
+    e1 = np.asarray(bj.objective_terms(s.w, c))[:, 0]
+    assert n == 50 and np.all(e1 < e0)
+    s = d._enter("trajectory", s, basis, c)
+    assert np.array_equal(s.kept, s.w)
+    spline_e = lambda s: np.asarray(closed_loop(None, c, params=traj.spline_params(s.coef, basis, c))[0])[:, 0]  # noqa: E731
+    t0 = spline_e(s)
+    np.testing.assert_allclose(t0, e1, rtol=0.05)  # the spline fit is close to the network
+    s, _ = d._advance("trajectory", s, 0.5, basis, mask, c, 50)
+    assert np.all(spline_e(s) < t0)
+    s = d._enter("distil", s, basis, c)
+    f0 = np.asarray(traj.fit_error(s.w, s.target, c))
+    s, n = d._advance("distil", s, 0.5, basis, mask, c, 50)
+    assert n == 50 * DISTIL_CHUNKS and np.all(np.asarray(traj.fit_error(s.w, s.target, c)) < f0)
+    s = d._enter("tune", s, basis, c)
+    s, _ = d._advance("tune", s, 0.0, basis, mask, c, 50)
+    assert np.all(np.isfinite(np.asarray(bj.objective_terms(s.w, c))))
+    assert np.all(np.asarray(s.w)[:, :2 * c.hidden] == 0.0) and not np.array_equal(s.kept, s.w)
 
 
 @pytest.mark.parametrize("kw, match", [
     (dict(runs=0), "runs=0"), (dict(budget_s=-1.0), "budget_s"), (dict(starts=1.5), "starts"),
     (dict(speed_weight=-1.0), "speed_weight"), (dict(foo=1.0), "foo"),
     (dict(start=[20.0, 1.0, 3.0, 2.5], runs=1, budget_s=1.0), "start="),
+    (dict(phases=(0.5, 0.4, 0.6, 1.0)), "phases="), (dict(phases=(0.1, 0.2, 1.0)), "phases="),
+    (dict(phases=(0.1, 0.2, 0.3, 0.9)), "phases="),
 ])
 def test_design_refuses_bad_arguments_before_compute(kw, match):
     with pytest.raises(ValueError, match=match):

@@ -179,8 +179,9 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("design", help="the best walkable gait for a robot in a time budget",
                        description="Search the best gait the project can find for a robot "
                                    "(bipedjax.study.design): E plus penalties on servo speed and "
-                                   "foot lift, feedback-free NARX, multi-start Adam, within a "
-                                   "wall-clock budget. Writes results.json, walk.json/.md, "
+                                   "foot lift, feedback-free NARX, multi-start Adam with a "
+                                   "spline-trajectory phase distilled back into the network, "
+                                   "within a wall-clock budget. Writes results.json, walk.json/.md, "
                                    "best_gait_joints.csv (two mirrored steps, degrees), the "
                                    "figures and, where MuJoCo is installed, its check.")
     _add_config_args(d)
@@ -385,7 +386,7 @@ def _design(args) -> int:
     def progress(p) -> None:
         check_interrupt()  # a progress report, as ProgressBar's (cli.progress)
         b = np.asarray(p["best_objective"])
-        say(f"design: {p['elapsed_s']:5.0f}/{p['budget_s']:.0f} s  {p['steps']} steps  "
+        say(f"design: {p['elapsed_s']:5.0f}/{p['budget_s']:.0f} s  {p['phase']:10s} {p['steps']} steps  "
             f"best E + P over runs {np.min(b):.1f}, median {np.median(b):.1f} cm^2")
 
     res = design(config, runs=args.runs, budget_s=args.budget_s, seed=args.seed,

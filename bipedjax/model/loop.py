@@ -100,24 +100,29 @@ class LoopCarry(NamedTuple):
     e2: jax.Array  # (M,) E2 so far, cm^2
 
 
-def loop_setup(weights: jax.Array, config: Config) -> tuple[Net, LoopCarry, LoopInputs]:
+def loop_setup(weights, config: Config, params=None) -> tuple[Net | None, LoopCarry, LoopInputs]:
     """The networks, the initial carry and the scanned inputs of the closed loop.
 
     Args:
-      weights: (M, D) float32 weight vectors.
+      weights: (M, D) float32 weight vectors, or None with ``params``.
       config: the :class:`Config`.
+      params: None, or (N, 4, M) gait parameters given per sample instead of the NARX's.
     """
     fd = config.accel == "fd"
-    net = unpack(weights, config.hidden)
+    net = None
     t = sample_times(config)
     dt = config.t_cycle / (config.n_samples - 1)
     ref = zmp_reference(config)  # a jit of its own: traced once, not in every program
     x0, x1, x2 = _phase_jets(t, config)
     hist = jnp.stack(kin.phase(jnp.stack([-dt, -2.0 * dt]), config))
-    zero = jnp.zeros_like(weights[:, 0])
+    zero = jnp.zeros_like((weights[:, 0] if params is None else params[0, 0]))
     rx0, ry0 = ref[0, 0] + zero, ref[0, 1] + zero
-    lo, span = _bounds(config)
-    p0 = narx(net, (rx0, ry0, rx0, ry0), lo, span)
+    if params is None:
+        net = unpack(weights, config.hidden)
+        lo, span = _bounds(config)
+        p0 = narx(net, (rx0, ry0, rx0, ry0), lo, span)
+    else:
+        p0 = params[0]
     pm1 = kin.moving_coordinates(hist[:, 0], p0, config, stack_legs=fd)
     pm2 = kin.moving_coordinates(hist[:, 1], p0, config, stack_legs=fd)
     carry = LoopCarry(rx0, ry0, pm1, pm2, zero, zero)
@@ -129,8 +134,11 @@ def _bounds(config: Config):
     return lo, (jnp.stack(config.hi) - jnp.stack(config.lo))[:, None]
 
 
-def loop_step(net: Net, config: Config, carry: LoopCarry, xs: LoopInputs):
+def loop_step(net: Net | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None):
     """One sample of the closed loop (the ``lax.scan`` body of :func:`closed_loop`).
+
+    ``p``: None (the NARX of ``net`` gives this sample's gait parameters), or their (4, M)
+    rows given (``net`` unused).
 
     Returns:
       ``(carry, (zx, zy, p, pos))``: the next :class:`LoopCarry`, and this sample's real ZMP
@@ -138,8 +146,9 @@ def loop_step(net: Net, config: Config, carry: LoopCarry, xs: LoopInputs):
     """
     fd = config.accel == "fd"
     ph0, ph1, ph2, rk = xs
-    lo, span = _bounds(config)
-    p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]), lo, span)
+    if p is None:
+        lo, span = _bounds(config)
+        p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]), lo, span)
     if fd:
         dt = config.t_cycle / (config.n_samples - 1)
         pos = kin.moving_coordinates(ph0, p, config, stack_legs=True)
@@ -156,13 +165,16 @@ def loop_step(net: Net, config: Config, carry: LoopCarry, xs: LoopInputs):
     return carry, (zx, zy, p, pos)
 
 
-def closed_loop(weights: jax.Array, config: Config, keep: bool = False):
+def closed_loop(weights, config: Config, keep: bool = False, params=None):
     """The closed loop of one step for M networks (MODEL.md §4-7).
 
     Args:
-      weights: (M, D) float32 weight vectors.
+      weights: (M, D) float32 weight vectors, or None with ``params``.
       config: the :class:`Config`.
       keep: also return the per-sample trajectories.
+      params: None, or (N, 4, M) gait parameters that replace the NARX's output at every
+        sample (the same loop driven by a given gait-parameter trajectory; design's
+        trajectory phase, :mod:`bipedjax.study.trajectory`).
 
     Returns:
       ``(terms, traj)``: terms (M, 3) [E, E1, E2] in cm^2 (E +inf where not finite or a
@@ -170,14 +182,15 @@ def closed_loop(weights: jax.Array, config: Config, keep: bool = False):
       :mod:`bipedjax.model.terms`); traj None, or ``(zx (N, M), zy (N, M), params (N, 4, M),
       moving (N, 11, M))``.
     """
-    net, init, xs = loop_setup(weights, config)
+    net, init, xs = loop_setup(weights, config, params)
     walk = config.objective == "walk"
 
     def body(carry, x):
-        carry, out = loop_step(net, config, carry, x)
+        x, p = x if params is not None else (x, None)
+        carry, out = loop_step(net, config, carry, x, p)
         return carry, (out if keep or walk else None)
 
-    last, traj = jax.lax.scan(body, init, xs)
+    last, traj = jax.lax.scan(body, init, xs if params is None else (xs, params))
     e1, e2 = last.e1, last.e2
     e = config.lam * e1 + (1.0 - config.lam) * e2
     if walk:
@@ -185,7 +198,8 @@ def closed_loop(weights: jax.Array, config: Config, keep: bool = False):
         t = sample_times(config)[:, None]
         theta = kin.joint_angles(kin.phase(t, config), jnp.moveaxis(params, 1, 0), config)
         e = e + walk_penalty(theta, zx, zy, xs.ref, e2, config)
-    ok = jnp.isfinite(e) & jnp.all(jnp.isfinite(weights), axis=1)
+    given = weights if params is None else params.reshape(-1, params.shape[-1]).T
+    ok = jnp.isfinite(e) & jnp.all(jnp.isfinite(given), axis=1)
     e = jnp.where(ok, e, jnp.inf)
     return jnp.stack([e, e1, e2], -1), traj
 

@@ -2,12 +2,15 @@
 
 The paper's E (eq. 11) in "fd" rewards chatter, so the search minimises E + P
 (``Config.objective = "walk"``, :mod:`bipedjax.model.terms`: penalties on servo speeds and
-foot lift, :data:`DESIGN_TERMS`) by multi-start Adam through the closed loop (MODEL.md §4-5)
-with the NARX's two fed-back real-ZMP inputs held at weight 0, the starts near the best
-constant gait, the learning rate cosine-decayed over the budget; each run returns its start
-of lowest paper E among those a servo can play. Every number says which E it is: the paper's
-(``E``) or the optimised one (``objective``). The method and its files: docs/CLI.md,
-"design"; what it reaches: docs/DESIGN.md.
+foot lift, :data:`DESIGN_TERMS`) through the closed loop (MODEL.md §4-5), the NARX's two
+fed-back real-ZMP inputs held at weight 0, from starts near the best constant gait, in the
+phases of :data:`PHASES` (each a fraction of the budget): multi-start Adam on the weights;
+Adam on a spline of each start's gait-parameter trajectory; distillation of that trajectory
+into the network; Adam on the weights again with a proximal term toward it
+(:mod:`bipedjax.study.trajectory`). Each run returns, of its starts' networks at the end of
+the first phase and at the end, the one of lowest paper E among those a servo can play.
+Every number says which E it is: the paper's (``E``) or the optimised one (``objective``).
+The method and its files: docs/CLI.md, "design"; what it reaches: docs/DESIGN.md.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ import functools
 import math
 import os
 import time
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -29,6 +32,7 @@ from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
 from bipedjax.runner.machine import machine_info
+from bipedjax.study import trajectory as traj
 from bipedjax.study import walk
 from bipedjax.study.analysis import best_constant_gait
 
@@ -37,8 +41,18 @@ __all__ = ["DESIGN_TERMS", "design", "design_config", "initial_weights"]
 #: The penalties design switches on (cm^2 per unit^2; limits in deg/s and cm).
 DESIGN_TERMS = dict(speed_limit=300.0, speed_weight=0.01, lift_tol=0.45, lift_weight=1e4,
                     margin_tol=0.4, margin_weight=0.0)
-#: Adam's learning rate: cosine from LR[0] to LR[1] over the budget.
+#: Adam's learning rate on the weights: cosine from LR[0] to LR[1] over the network phase.
 LR = (0.03, 5e-4)
+#: The phases of a run (:mod:`bipedjax.study.trajectory`) and the fraction of the budget at
+#: which each ends: Adam on the weights, Adam on spline trajectories, distillation of the
+#: trajectories into the networks, Adam on the weights with the proximal term.
+PHASES = (("network", 0.30), ("trajectory", 0.42), ("distil", 0.47), ("tune", 1.0))
+#: Spline coefficients per gait parameter; Adam's rates of the trajectory and distil phases;
+#: the tune phase's rate (cosine from TUNE_LR[0] to [1]) and its proximal weight (per unit^2
+#: of the bound-scaled parameters, summed over samples; linear from MU to 0 over its first half).
+KNOTS, TRAJ_LR, DISTIL_LR, TUNE_LR, MU = 40, 1e-3, 3e-3, (3e-3, 5e-4), 100.0
+#: Steps per chunk of the distil phase, in units of ``chunk`` (its steps are cheap: no loop).
+DISTIL_CHUNKS = 10
 RESULTS_FORMAT = "bipedjax.design/1"
 
 
@@ -75,13 +89,14 @@ def _adam():
 
 
 @functools.partial(jax.jit, static_argnames="n_steps")
-def _steps(w, state, lr, mask, config, n_steps: int):
-    """``n_steps`` Adam steps on sum(E + P) of the population w (M, D)."""
+def _steps(w, state, lr, mu, target, mask, config, n_steps: int):
+    """``n_steps`` Adam steps on sum(E + P + mu |u(w) - target|^2) of the population w (M, D)
+    (target (N, 4, M) in bound units, :func:`bipedjax.study.trajectory.fit_error`)."""
     opt = _adam()
     state.hyperparams["learning_rate"] = lr
 
     def loss(x):
-        return jnp.sum(objective_terms(x, config)[:, 0])
+        return jnp.sum(objective_terms(x, config)[:, 0] + mu * traj.fit_error(x, target, config))
 
     def body(carry, _):
         x, st = carry
@@ -95,7 +110,7 @@ def _steps(w, state, lr, mask, config, n_steps: int):
 
 
 def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0, seed: int = 0,
-           starts: int = 8, chunk: int = 50, init_scale: float = 1.0, start=None,
+           starts: int = 8, chunk: int = 50, init_scale: float = 1.0, start=None, phases=None,
            out_dir: str | os.PathLike | None = None, resume: bool = False, simulate: bool | str = "auto",
            progress: Callable[[dict], Any] | None = None,
            log: Callable[[str], Any] | None = None, **terms: float) -> dict[str, Any]:
@@ -111,12 +126,15 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
       init_scale: multiplies the spread of the starts' hidden weights.
       start: (4,) gait (S, H, h, n) the starts are centred on; None: the best constant gait
         of ``config`` (:func:`bipedjax.study.analysis.best_constant_gait`) with H = h_ref.
+      phases: None (:data:`PHASES`), or 4 non-decreasing fractions of the budget at which the
+        phases end, the last 1 (e.g. ``(1, 1, 1, 1)``: the network phase alone).
       out_dir: where results.json, walk.json/.md, best_gait_joints.csv, figures and the
         checkpoint go (locked while written); None: nothing is written.
       resume: continue from ``out_dir``'s checkpoint (same fingerprint) with the budget left.
       simulate: the MuJoCo check of the walk cards (True, False, "auto").
-      progress: called after every chunk with a dict (elapsed_s, budget_s, steps,
-        best_objective (runs,), best_E (runs,)).
+      progress: called after every chunk with a dict: elapsed_s, budget_s, steps (Adam
+        steps of all phases), phase (its name) and best_objective (runs,), the lowest E + P
+        of each run's networks.
       log: one-line messages.
       **terms: overrides of :data:`DESIGN_TERMS`.
 
@@ -131,37 +149,93 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
     unknown = sorted(set(terms) - set(DESIGN_TERMS))
     if unknown:
         raise ValueError(f"{unknown[0]}: unknown design term; allowed: {', '.join(DESIGN_TERMS)}")
+    ends = tuple(end for _, end in PHASES) if phases is None else phases
+    if (not isinstance(ends, (tuple, list)) or len(ends) != len(PHASES)
+            or not all(isinstance(e, (int, float)) and 0.0 <= e <= 1.0 for e in ends)
+            or list(ends) != sorted(ends) or ends[-1] != 1.0):
+        raise ValueError(f"phases={phases!r}: must be {len(PHASES)} non-decreasing fractions "
+                         "in [0, 1], the last 1")
     cfg = design_config(config, **terms)  # validates the terms
     paper = config.replace(objective="paper")
     with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
-        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, out,
-                       resume, simulate, progress, log)
+        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start,
+                       tuple(float(e) for e in ends), out, resume, simulate, progress, log)
 
 
-def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, out, resume,
-            simulate, progress, log):
+class _Search(NamedTuple):
+    """What a design carries from chunk to chunk (and checkpoints); M = runs x starts."""
+
+    w: jax.Array  # (M, D) the networks
+    w_state: Any  # Adam's state of w
+    coef: jax.Array  # (M, KNOTS, 4) spline coefficients (trajectory phase)
+    coef_state: Any  # Adam's state of coef
+    target: jax.Array  # (N, 4, M) distilled trajectories in bound units (distil, tune)
+    kept: jax.Array  # (M, D) the networks at the end of the network phase
+
+
+def _cosine(lr, g):
+    return lr[1] + 0.5 * (lr[0] - lr[1]) * (1.0 + math.cos(math.pi * min(max(g, 0.0), 1.0)))
+
+
+def _enter(name: str, s: _Search, basis, cfg) -> _Search:
+    """The search as the phase ``name`` starts it."""
+    if name == "trajectory":
+        coef = traj.spline_fit(traj.network_params(s.w, cfg), np.asarray(basis), cfg)
+        return s._replace(coef=coef, coef_state=_adam().init(coef), kept=s.w)
+    if name == "distil":
+        return s._replace(target=traj.spline_units(s.coef, basis), w_state=_adam().init(s.w))
+    return s._replace(w_state=_adam().init(s.w))  # "tune"
+
+
+def _advance(name: str, s: _Search, g: float, basis, mask, cfg, chunk: int) -> tuple[_Search, int]:
+    """One chunk of phase ``name``, ``g`` in [0, 1] the fraction of the phase spent; (s, steps)."""
+    if name == "network":
+        w, st = _steps(s.w, s.w_state, jnp.float32(_cosine(LR, g)), jnp.float32(0.0), s.target,
+                       mask, cfg, chunk)
+        return s._replace(w=w, w_state=st), chunk
+    if name == "trajectory":
+        c, st = traj.trajectory_steps(s.coef, s.coef_state, basis, jnp.float32(TRAJ_LR), cfg, chunk)
+        return s._replace(coef=c, coef_state=st), chunk
+    if name == "distil":
+        n = chunk * DISTIL_CHUNKS
+        w, st = traj.distil_steps(s.w, s.w_state, s.target, jnp.float32(DISTIL_LR), mask, cfg, n)
+        return s._replace(w=w, w_state=st), n
+    mu = MU * max(0.0, 1.0 - 2.0 * g)
+    w, st = _steps(s.w, s.w_state, jnp.float32(_cosine(TUNE_LR, g)), jnp.float32(mu), s.target,
+                   mask, cfg, chunk)
+    return s._replace(w=w, w_state=st), chunk
+
+
+def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, ends, out,
+            resume, simulate, progress, log):
     say = log or (lambda s: None)
     t0 = time.perf_counter()
     fp = files.jsonable({"command": "design", "config": cfg.to_dict(), "runs": runs,
                          "seeds": list(range(seed, seed + runs)), "starts": starts,
                          "init_scale": float(init_scale), "budget_s": float(budget_s), "lr": list(LR),
-                         **versions()})
+                         "phases": list(ends), "knots": KNOTS,
+                         "rates": [TRAJ_LR, DISTIL_LR, *TUNE_LR], "mu": MU, **versions()})
     ck = None if out is None else os.path.join(out, "checkpoint.npz")
     mask = jnp.asarray(_feedback_mask(cfg))
+    basis = jnp.asarray(traj.bspline_basis(cfg.n_samples, KNOTS), jnp.float32)
     n = runs * starts
-    like = jax.ShapeDtypeStruct((n, cfg.dim), jnp.float32)
-    state_like = jax.eval_shape(_adam().init, like)
+    w_like = jax.ShapeDtypeStruct((n, cfg.dim), jnp.float32)
+    c_like = jax.ShapeDtypeStruct((n, KNOTS, 4), jnp.float32)
+    like = _Search(w_like, jax.eval_shape(_adam().init, w_like), c_like,
+                   jax.eval_shape(_adam().init, c_like),
+                   jax.ShapeDtypeStruct((cfg.n_samples, 4, n), jnp.float32), w_like)
     if resume and ck is not None and os.path.exists(ck):
         meta = ckpt.load_meta(ck)
         diff = first_difference(meta.get("fingerprint"), fp)
         if diff is not None:
             raise ValueError(f"resume: {ck} was made with {diff[0]}={diff[1]!r}, this run has "
                              f"{diff[0]}={diff[2]!r}; refusing to mix them")
-        w, state = ckpt.load(ck, (like, state_like))
-        w, state = jnp.asarray(w), jax.tree.map(jnp.asarray, state)
+        search = jax.tree.map(jnp.asarray, _Search(*ckpt.load(ck, tuple(like))))
         steps, spent = int(meta["steps"]), float(meta["elapsed_s"])
+        phase, in_phase, log_ = int(meta["phase"]), int(meta["phase_chunks"]), meta["phase_log"]
         p0 = np.asarray(meta["p0"])
-        say(f"design: resuming at step {steps}, {spent:.0f} s of {budget_s:.0f} s spent")
+        say(f"design: resuming at step {steps} ({PHASES[phase][0]} phase), {spent:.0f} s of "
+            f"{budget_s:.0f} s spent")
     else:
         if start is None:
             const = best_constant_gait(paper)
@@ -176,60 +250,81 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
             near = f"p = {p0.tolist()}"
         keys = [jax.random.PRNGKey(s) for s in range(seed, seed + runs)]
         w = jnp.concatenate([initial_weights(k, starts, cfg, p0, init_scale) for k in keys])
-        state = _adam().init(w)
-        steps, spent = 0, 0.0
+        coef = jnp.zeros(c_like.shape, jnp.float32)
+        search = _Search(w, _adam().init(w), coef, _adam().init(coef),
+                         jnp.zeros(like.target.shape, jnp.float32), w)
+        steps, spent, phase, in_phase = 0, 0.0, 0, 0
+        log_ = [{"phase": PHASES[0][0], "from_step": 0, "from_s": 0.0}]
         say(f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near {near}; compiling")
-    while True:  # at least one chunk; stop at the one that crosses the budget
+    while True:  # at least one chunk per phase reached; stop at the chunk that crosses the budget
         frac = min((spent + time.perf_counter() - t0) / budget_s, 1.0)
-        lr = LR[1] + 0.5 * (LR[0] - LR[1]) * (1.0 + math.cos(math.pi * frac))
-        w, state = _steps(w, state, jnp.float32(lr), mask, cfg, chunk)
-        w.block_until_ready()
-        steps += chunk
+        if in_phase and phase + 1 < len(PHASES) and frac >= ends[phase]:
+            phase, in_phase = phase + 1, 0
+            search = _enter(PHASES[phase][0], search, basis, cfg)
+            log_.append({"phase": PHASES[phase][0], "from_step": steps, "from_s": frac * budget_s})
+        begin = ends[phase - 1] if phase else 0.0
+        g = (frac - begin) / max(ends[phase] - begin, 1e-9)
+        search, done = _advance(PHASES[phase][0], search, g, basis, mask, cfg, chunk)
+        jax.block_until_ready(search)
+        steps, in_phase = steps + done, in_phase + 1
         elapsed = spent + time.perf_counter() - t0
         if ck is not None:
-            ckpt.save(ck, jax.device_get((w, state)), {"fingerprint": fp, "steps": steps,
-                                                       "elapsed_s": elapsed, "p0": p0.tolist()})
+            ckpt.save(ck, tuple(jax.device_get(search)), {
+                "fingerprint": fp, "steps": steps, "elapsed_s": elapsed, "p0": p0.tolist(),
+                "phase": phase, "phase_chunks": in_phase, "phase_log": log_})
         if progress is not None:
-            e = np.asarray(objective_terms(w, cfg))[:, 0].reshape(runs, starts)
+            e = np.asarray(objective_terms(search.w, cfg))[:, 0].reshape(runs, starts)
             progress({"elapsed_s": elapsed, "budget_s": budget_s, "steps": steps,
-                      "best_objective": e.min(1)})
+                      "phase": PHASES[phase][0], "best_objective": e.min(1)})
         if time.perf_counter() - t0 >= budget_s - spent:
             break
-    return _finish(np.asarray(w), cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
-                   simulate, p0, say)
+    # each start's candidates: its network now and at the end of the network phase
+    cand = np.concatenate([np.asarray(search.w).reshape(runs, starts, -1),
+                           np.asarray(search.kept).reshape(runs, starts, -1)], axis=1)
+    return _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
+                   simulate, p0, log_, say)
 
 
-def _finish(w, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, simulate, p0, say):
-    obj = np.asarray(objective_terms(w, cfg), np.float64)
-    pap = np.asarray(objective_terms(w, paper), np.float64)
+def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, simulate, p0,
+            phase_log, say):
+    """Results: per run, the candidate (of cand (runs, 2 starts, D)) of lowest paper E among
+    those a servo can play (else of lowest E + P), with its walk card."""
+    flat = cand.reshape(-1, cand.shape[-1])
+    obj = np.asarray(objective_terms(flat, cfg), np.float64).reshape(runs, -1, 3)
+    pap = np.asarray(objective_terms(flat, paper), np.float64).reshape(runs, -1, 3)
     out_runs, cards, best = [], {}, []
     for r in range(runs):
-        sl = slice(r * starts, (r + 1) * starts)
-        rows = [walk.walk_card(x, paper, simulate=False) for x in w[sl]]
+        rows = [walk.walk_card(x, paper, simulate=False) for x in cand[r]]
         ok = np.array([c["max_joint_speed_deg_s"] is not None
                        and c["max_joint_speed_deg_s"] <= walk.SERVO_SPEED_DEG_S
                        and c["lift_rmse_cm"] <= 0.5 for c in rows])
-        score = np.where(ok, pap[sl, 0], np.inf) if ok.any() else obj[sl, 0]
+        score = np.where(ok, pap[r, :, 0], np.inf) if ok.any() else obj[r, :, 0]
         i = int(np.argmin(score))
-        j = r * starts + i
-        best.append(w[j])
-        card = cards[f"run {r + 1}"] = walk.walk_card(w[j], paper, simulate=simulate)
+        best.append(cand[r, i])
+        card = cards[f"run {r + 1}"] = walk.walk_card(cand[r, i], paper, simulate=simulate)
         out_runs.append({
-            "run": r + 1, "seed": fp["seeds"][r], "start": i, "feasible_starts": int(ok.sum()),
-            "best_fitness": float(pap[j, 0]), "E1": float(pap[j, 1]), "E2": float(pap[j, 2]),
-            "objective": float(obj[j, 0]), "best_weights": w[j].tolist(),
+            "run": r + 1, "seed": fp["seeds"][r], "start": i % starts,
+            "from_phase": "final" if i < starts else PHASES[0][0],
+            "feasible_starts": int(ok[:starts].sum()),
+            "best_fitness": float(pap[r, i, 0]), "E1": float(pap[r, i, 1]), "E2": float(pap[r, i, 2]),
+            "objective": float(obj[r, i, 0]), "best_weights": cand[r, i].tolist(),
             "walk": {k: v for k, v in card.items() if k != "samples"},
         })
     order = np.argsort([o["best_fitness"] for o in out_runs])
     results = files.jsonable({
         "format": RESULTS_FORMAT, "command": "design", "fingerprint": fp,
         "config": paper.to_dict(), "objective_config": cfg.to_dict(),
-        "method": {"search": "multi-start Adam on E + P, feedback weights held at 0",
+        "method": {"search": "multi-start Adam on E + P with the feedback weights held at 0, "
+                             "a spline-trajectory phase distilled back into the networks, then "
+                             "Adam with a decaying proximal term (bipedjax.study.trajectory)",
                    "starts": starts, "init_scale": fp["init_scale"], "lr": list(LR),
-                   "terms": {k: getattr(cfg, k) for k in DESIGN_TERMS},
+                   "phases": [[name, end] for (name, _), end in zip(PHASES, fp["phases"])],
+                   "knots": KNOTS,
+                   "rates": {"trajectory": TRAJ_LR, "distil": DISTIL_LR, "tune": list(TUNE_LR)},
+                   "mu": MU, "terms": {k: getattr(cfg, k) for k in DESIGN_TERMS},
                    "start_near": np.round(p0, 6).tolist()},
         "budget_s": budget_s, "wall_s": spent + time.perf_counter() - t0, "steps_done": steps,
-        "evaluations_per_start": steps,
+        "phase_log": phase_log,
         "E_meaning": {"best_fitness": "the paper's E (eq. 11), cm^2",
                       "objective": "E + P, the design objective, cm^2"},
         "runs": out_runs, "best_run": int(order[0]) + 1, "machine": machine_info(),

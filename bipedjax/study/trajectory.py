@@ -1,0 +1,141 @@
+"""design's way out of the networks' local minima: search the gait itself, then distil it.
+
+Multi-start Adam on the network's weights settles in a few local minima of E + P (MODEL.md
+§5 with :mod:`bipedjax.model.terms`), while the gait-parameter trajectory p(t) those
+networks produce can still descend: the outputs of the network (eq. 6-8) sit at their
+bounds over most of the step, where the sigmoid's gradient vanishes. So design lifts the
+search into the trajectory (docs/DESIGN.md, "the method"):
+
+1. the network's p(t) along the reference (feedback weights are 0 in design) is fitted by a
+   clamped cubic B-spline per parameter (:func:`bspline_basis`, K coefficients), and Adam
+   minimises E + P of the closed loop driven by that trajectory
+   (:func:`bipedjax.model.closed_loop` with ``params``), the spline clipped to the bounds;
+2. the network is fitted to the trajectory found (least squares on the outputs scaled to
+   [0, 1], :func:`distil_steps`);
+3. Adam on the network's E + P resumes with a proximal term ``mu |u(w) - u*|^2`` that holds
+   it near the distilled trajectory while ``mu`` decays to 0 (``design``'s ``_steps``).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from bipedjax.model import Config, closed_loop, zmp_reference
+from bipedjax.model.narx import narx, unpack
+
+__all__ = ["bspline_basis", "distil_steps", "fit_error", "network_params", "spline_fit",
+           "spline_params", "spline_units", "trajectory_steps"]
+
+
+def bspline_basis(n: int, k: int) -> np.ndarray:
+    """(n, k) clamped cubic B-spline basis on n equally spaced points of [0, 1].
+
+    Knots: 0 and 1 four times each, k - 4 equally spaced inner knots (Cox-de Boor recursion);
+    every row sums to 1, so a constant trajectory is a constant coefficient vector.
+    """
+    if k < 4:
+        raise ValueError(f"k={k}: a cubic B-spline needs at least 4 coefficients")
+    s = np.linspace(0.0, 1.0, n)
+    t = np.concatenate([np.zeros(3), np.linspace(0.0, 1.0, k - 2), np.ones(3)])
+    # degree 0: the half-open knot span holding s (the last span closed at s = 1)
+    b = np.array([(t[i] <= s) & (s < t[i + 1]) for i in range(len(t) - 1)], np.float64).T
+    b[s == 1.0, k - 1] = 1.0
+    b[s == 1.0, k:] = 0.0
+    for deg in range(1, 4):
+        nxt = np.zeros((n, len(t) - 1 - deg))
+        for i in range(nxt.shape[1]):
+            d1, d2 = t[i + deg] - t[i], t[i + deg + 1] - t[i + 1]
+            if d1 > 0:
+                nxt[:, i] += (s - t[i]) / d1 * b[:, i]
+            if d2 > 0:
+                nxt[:, i] += (t[i + deg + 1] - s) / d2 * b[:, i + 1]
+        b = nxt
+    return b
+
+
+def _bounds(config: Config):
+    lo = jnp.stack(config.lo)[None, :, None]
+    return lo, jnp.stack(config.hi)[None, :, None] - lo
+
+
+def network_params(w: jax.Array, config: Config) -> jax.Array:
+    """(N, 4, M) gait parameters of feedback-free networks w (M, D) along the reference.
+
+    With the two fed-back inputs' weights at 0 (design's networks) this is the closed loop's
+    p(k) exactly; otherwise it is the network's output with a feedback of 0.
+    """
+    net = unpack(w, config.hidden)
+    lo, span = (a[0] for a in _bounds(config))
+    zero = jnp.zeros_like(w[:, 0])
+    return jax.vmap(lambda r: narx(net, (zero, zero, r[0] + zero, r[1] + zero), lo, span))(
+        zmp_reference(config))
+
+
+def spline_units(coef: jax.Array, basis: jax.Array) -> jax.Array:
+    """(N, 4, M) splines of coefficients coef (M, K, 4) on the (N, K) basis, clipped to [0, 1]
+    (the gait parameters in bound units: 0 at ``config.lo``, 1 at ``config.hi``)."""
+    return jnp.clip(jnp.einsum("nk,mkj->njm", basis, coef), 0.0, 1.0)
+
+
+def spline_params(coef: jax.Array, basis: jax.Array, config: Config) -> jax.Array:
+    """(N, 4, M) gait parameters (cm) of :func:`spline_units`."""
+    lo, span = _bounds(config)
+    return lo + span * spline_units(coef, basis)
+
+
+def spline_fit(params: jax.Array, basis: np.ndarray, config: Config) -> jax.Array:
+    """Least-squares coefficients (M, K, 4) of trajectories (N, 4, M), in bound units."""
+    lo, span = _bounds(config)
+    u = (params - lo) / span
+    return jnp.einsum("kn,njm->mkj", jnp.asarray(np.linalg.pinv(basis), jnp.float32), u)
+
+
+def _adam():
+    return optax.inject_hyperparams(optax.adam)(learning_rate=1e-3)
+
+
+@functools.partial(jax.jit, static_argnames="n_steps")
+def trajectory_steps(coef, state, basis, lr, config: Config, n_steps: int):
+    """``n_steps`` Adam steps on sum(E + P) of the loop driven by the splines coef (M, K, 4)."""
+    opt = _adam()
+    state.hyperparams["learning_rate"] = lr
+
+    def loss(c):
+        return jnp.sum(closed_loop(None, config, params=spline_params(c, basis, config))[0][:, 0])
+
+    def body(carry, _):
+        c, st = carry
+        g = jax.grad(loss)(c)
+        up, st = opt.update(jnp.where(jnp.isfinite(g), g, 0.0), st)
+        return (optax.apply_updates(c, up), st), None
+
+    (coef, state), _ = jax.lax.scan(body, (coef, state), None, length=n_steps)
+    return coef, state
+
+
+def fit_error(w: jax.Array, target: jax.Array, config: Config) -> jax.Array:
+    """(M,) sum over samples and parameters of (u(w) - u*)^2, u the parameters in bound units."""
+    lo, span = _bounds(config)
+    return jnp.sum(((network_params(w, config) - lo) / span - target) ** 2, axis=(0, 1))
+
+
+@functools.partial(jax.jit, static_argnames="n_steps")
+def distil_steps(w, state, target, lr, mask, config: Config, n_steps: int):
+    """``n_steps`` Adam steps (the optimizer of ``state``) fitting networks w (M, D) to the
+    trajectories ``target`` (N, 4, M) in bound units; ``mask`` (D,) freezes weights at 0."""
+    opt = _adam()
+    state.hyperparams["learning_rate"] = lr
+
+    def body(carry, _):
+        x, st = carry
+        g = jax.grad(lambda x: jnp.sum(fit_error(x, target, config)))(x) * mask
+        up, st = opt.update(g, st)
+        return (optax.apply_updates(x, up), st), None
+
+    (w, state), _ = jax.lax.scan(body, (w, state), None, length=n_steps)
+    return w, state
