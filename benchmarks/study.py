@@ -933,7 +933,8 @@ def walk_section(out, a):
 
 
 RACE_TEXT = {
-    "design": "bipedjax design (multi-start Adam on E + walk penalties, feedback weights held at 0)",
+    "design": "bipedjax design (Adam on E + walk penalties, feedback weights held at 0, with the "
+              "spline-trajectory phase distilled back into the networks)",
     "de": "bipedjax DE", "ede": "bipedjax EDE", "shade": "bipedjax SHADE",
     "cma_es": "evosax CMA_ES (NP 50, step size 5, clipped + quadratic penalty)",
     "mutax_de": "mutax differential_evolution (rand1bin, NP 76 = popsize 1 x D)",
@@ -949,7 +950,8 @@ def race_section(rc, a):
              "mutax: one run after another, each with the generations its measured speed fits into "
              "budget / runs (it has no callback); design: `bipedjax.study.design.design(config, runs, "
              "budget_s)` (its best-constant-gait start is inside its budget; it checks the budget after every "
-             "chunk of Adam steps). Seeds: contender j (in the order below), run r: `50000 + 1000 j + r`. "
+             "chunk of Adam steps; only its first phase's program is compiled beforehand, so the "
+             "compiles of its trajectory and distil phases, a few seconds, are inside its budget). Seeds: contender j (in the order below), run r: `50000 + 1000 j + r`. "
              "E is the paper's E (eq. 11) in fd for every contender; design optimises E + P (walk "
              "penalties), the others E alone. Walkable: design's rule (joint speed <= 350 deg/s, lift "
              "RMSE <= 0.5 cm) on each run's best gait.")
