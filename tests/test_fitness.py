@@ -123,6 +123,9 @@ def test_nonfinite_fitness_is_inf_and_fd_explodes_for_paper_weights():
     w[3, 40] = -np.inf
     e = np.asarray(bj.fitness(w, c))
     assert np.isfinite(e[0]) and np.all(e[1:] == np.inf), e
+    walk = c.replace(objective="walk", speed_weight=0.01, lift_weight=10.0)
+    e = np.asarray(bj.fitness(w, walk))  # design's objective: the same rule
+    assert np.isfinite(e[0]) and np.all(e[1:] == np.inf), e
     e_ad = float(bj.fitness(bj.PAPER_WEIGHTS, c.replace(accel="ad")))
     e_fd = float(bj.fitness(bj.PAPER_WEIGHTS, c))
     assert 2.2e3 < e_ad < 2.45e3          # MODEL.md §7b: about 2.3e3

@@ -109,27 +109,26 @@ def loop_setup(weights, config: Config, params=None) -> tuple[Net | None, LoopCa
       params: None, or (N, 4, M) gait parameters given per sample instead of the NARX's.
     """
     fd = config.accel == "fd"
-    net = None
     t = sample_times(config)
     dt = config.t_cycle / (config.n_samples - 1)
     ref = zmp_reference(config)  # a jit of its own: traced once, not in every program
     x0, x1, x2 = _phase_jets(t, config)
     hist = jnp.stack(kin.phase(jnp.stack([-dt, -2.0 * dt]), config))
-    zero = jnp.zeros_like((weights[:, 0] if params is None else params[0, 0]))
+    zero = jnp.zeros_like(weights[:, 0] if params is None else params[0, 0])
     rx0, ry0 = ref[0, 0] + zero, ref[0, 1] + zero
     if params is None:
         net = unpack(weights, config.hidden)
-        lo, span = _bounds(config)
-        p0 = narx(net, (rx0, ry0, rx0, ry0), lo, span)
+        p0 = narx(net, (rx0, ry0, rx0, ry0), *param_bounds(config))
     else:
-        p0 = params[0]
+        net, p0 = None, params[0]
     pm1 = kin.moving_coordinates(hist[:, 0], p0, config, stack_legs=fd)
     pm2 = kin.moving_coordinates(hist[:, 1], p0, config, stack_legs=fd)
     carry = LoopCarry(rx0, ry0, pm1, pm2, zero, zero)
     return net, carry, LoopInputs(x0.T, x1.T, x2.T, ref)
 
 
-def _bounds(config: Config):
+def param_bounds(config: Config) -> tuple[jax.Array, jax.Array]:
+    """The gait parameters' lower bounds and spans (hi - lo), each (4, 1), cm."""
     lo = jnp.stack(config.lo)[:, None]
     return lo, (jnp.stack(config.hi) - jnp.stack(config.lo))[:, None]
 
@@ -147,8 +146,7 @@ def loop_step(net: Net | None, config: Config, carry: LoopCarry, xs: LoopInputs,
     fd = config.accel == "fd"
     ph0, ph1, ph2, rk = xs
     if p is None:
-        lo, span = _bounds(config)
-        p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]), lo, span)
+        p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]), *param_bounds(config))
     if fd:
         dt = config.t_cycle / (config.n_samples - 1)
         pos = kin.moving_coordinates(ph0, p, config, stack_legs=True)
@@ -194,9 +192,9 @@ def closed_loop(weights, config: Config, keep: bool = False, params=None):
     e1, e2 = last.e1, last.e2
     e = config.lam * e1 + (1.0 - config.lam) * e2
     if walk:
-        zx, zy, params, _ = traj
+        zx, zy, p_k, _ = traj
         t = sample_times(config)[:, None]
-        theta = kin.joint_angles(kin.phase(t, config), jnp.moveaxis(params, 1, 0), config)
+        theta = kin.joint_angles(kin.phase(t, config), jnp.moveaxis(p_k, 1, 0), config)
         e = e + walk_penalty(theta, zx, zy, xs.ref, e2, config)
     given = weights if params is None else params.reshape(-1, params.shape[-1]).T
     ok = jnp.isfinite(e) & jnp.all(jnp.isfinite(given), axis=1)

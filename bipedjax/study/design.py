@@ -25,9 +25,8 @@ from typing import Any, Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
-from bipedjax.model import Config, objective_terms, rollout
+from bipedjax.model import Config, closed_loop, objective_terms, rollout
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
@@ -84,29 +83,19 @@ def initial_weights(key: jax.Array, n: int, config: Config, p0, scale: float = 1
     return w.at[:, 9 * q:].set(bias + 0.2 * jax.random.normal(k_o, (n, 4)))
 
 
-def _adam():
-    return optax.inject_hyperparams(optax.adam)(learning_rate=LR[0])
+_adam = traj.adam  # the optimizer of every phase (its rate set per chunk)
 
 
 @functools.partial(jax.jit, static_argnames="n_steps")
 def _steps(w, state, lr, mu, target, mask, config, n_steps: int):
-    """``n_steps`` Adam steps on sum(E + P + mu |u(w) - target|^2) of the population w (M, D)
-    (target (N, 4, M) in bound units, :func:`bipedjax.study.trajectory.fit_error`)."""
-    opt = _adam()
-    state.hyperparams["learning_rate"] = lr
-
+    """``n_steps`` Adam steps on sum(E + P + mu |u - target|^2) of the population w (M, D),
+    u its gait parameters in bound units as the loop produced them (target (N, 4, M),
+    :func:`bipedjax.study.trajectory.unit_error`)."""
     def loss(x):
-        return jnp.sum(objective_terms(x, config)[:, 0] + mu * traj.fit_error(x, target, config))
+        terms, (_, _, p_k, _) = closed_loop(x, config, keep=True)
+        return jnp.sum(terms[:, 0] + mu * traj.unit_error(p_k, target, config))
 
-    def body(carry, _):
-        x, st = carry
-        g = jax.grad(loss)(x) * mask
-        g = jnp.where(jnp.isfinite(g), g, 0.0)
-        up, st = opt.update(g, st)
-        return (optax.apply_updates(x, up), st), None
-
-    (w, state), _ = jax.lax.scan(body, (w, state), None, length=n_steps)
-    return w, state
+    return traj.adam_steps(loss, w, state, lr, n_steps, mask)
 
 
 def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0, seed: int = 0,
@@ -278,17 +267,19 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
                       "phase": PHASES[phase][0], "best_objective": e.min(1)})
         if time.perf_counter() - t0 >= budget_s - spent:
             break
-    # each start's candidates: its network now and at the end of the network phase
-    cand = np.concatenate([np.asarray(search.w).reshape(runs, starts, -1),
-                           np.asarray(search.kept).reshape(runs, starts, -1)], axis=1)
+    # each start's candidates: its network now and, once the phases after it ran, at the end
+    # of the network phase
+    kept = [search.kept] if len(log_) > 1 else []
+    cand = np.concatenate([np.asarray(x).reshape(runs, starts, -1) for x in [search.w, *kept]],
+                          axis=1)
     return _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
                    simulate, p0, log_, say)
 
 
 def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, simulate, p0,
             phase_log, say):
-    """Results: per run, the candidate (of cand (runs, 2 starts, D)) of lowest paper E among
-    those a servo can play (else of lowest E + P), with its walk card."""
+    """Results: per run, the candidate (of cand (runs, starts or 2 starts, D)) of lowest paper E
+    among those a servo can play (else of lowest E + P), with its walk card."""
     flat = cand.reshape(-1, cand.shape[-1])
     obj = np.asarray(objective_terms(flat, cfg), np.float64).reshape(runs, -1, 3)
     pap = np.asarray(objective_terms(flat, paper), np.float64).reshape(runs, -1, 3)

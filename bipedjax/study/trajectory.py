@@ -26,10 +26,11 @@ import numpy as np
 import optax
 
 from bipedjax.model import Config, closed_loop, zmp_reference
+from bipedjax.model.loop import param_bounds
 from bipedjax.model.narx import narx, unpack
 
-__all__ = ["bspline_basis", "distil_steps", "fit_error", "network_params", "spline_fit",
-           "spline_params", "spline_units", "trajectory_steps"]
+__all__ = ["adam", "adam_steps", "bspline_basis", "distil_steps", "fit_error", "network_params",
+           "spline_fit", "spline_params", "spline_units", "trajectory_steps", "unit_error"]
 
 
 def bspline_basis(n: int, k: int) -> np.ndarray:
@@ -58,21 +59,17 @@ def bspline_basis(n: int, k: int) -> np.ndarray:
     return b
 
 
-def _bounds(config: Config):
-    lo = jnp.stack(config.lo)[None, :, None]
-    return lo, jnp.stack(config.hi)[None, :, None] - lo
-
-
 def network_params(w: jax.Array, config: Config) -> jax.Array:
     """(N, 4, M) gait parameters of feedback-free networks w (M, D) along the reference.
 
     With the two fed-back inputs' weights at 0 (design's networks) this is the closed loop's
-    p(k) exactly; otherwise it is the network's output with a feedback of 0.
+    p(k) (another program, so equal up to float32 rounding); otherwise it is the network's
+    output with a feedback of 0.
     """
     net = unpack(w, config.hidden)
-    lo, span = (a[0] for a in _bounds(config))
     zero = jnp.zeros_like(w[:, 0])
-    return jax.vmap(lambda r: narx(net, (zero, zero, r[0] + zero, r[1] + zero), lo, span))(
+    bounds = param_bounds(config)
+    return jax.vmap(lambda r: narx(net, (zero, zero, r[0] + zero, r[1] + zero), *bounds))(
         zmp_reference(config))
 
 
@@ -84,58 +81,64 @@ def spline_units(coef: jax.Array, basis: jax.Array) -> jax.Array:
 
 def spline_params(coef: jax.Array, basis: jax.Array, config: Config) -> jax.Array:
     """(N, 4, M) gait parameters (cm) of :func:`spline_units`."""
-    lo, span = _bounds(config)
+    lo, span = param_bounds(config)
     return lo + span * spline_units(coef, basis)
 
 
 def spline_fit(params: jax.Array, basis: np.ndarray, config: Config) -> jax.Array:
     """Least-squares coefficients (M, K, 4) of trajectories (N, 4, M), in bound units."""
-    lo, span = _bounds(config)
+    lo, span = param_bounds(config)
     u = (params - lo) / span
     return jnp.einsum("kn,njm->mkj", jnp.asarray(np.linalg.pinv(basis), jnp.float32), u)
 
 
-def _adam():
-    return optax.inject_hyperparams(optax.adam)(learning_rate=1e-3)
+def unit_error(params: jax.Array, target: jax.Array, config: Config) -> jax.Array:
+    """(M,) sum over samples and parameters of (u - u*)^2 for trajectories params (N, 4, M),
+    u the parameters in bound units, target u* (N, 4, M)."""
+    lo, span = param_bounds(config)
+    return jnp.sum(((params - lo) / span - target) ** 2, axis=(0, 1))
+
+
+def fit_error(w: jax.Array, target: jax.Array, config: Config) -> jax.Array:
+    """(M,) :func:`unit_error` of the feedback-free networks w (M, D) (:func:`network_params`)."""
+    return unit_error(network_params(w, config), target, config)
+
+
+def adam() -> optax.GradientTransformation:
+    """Adam whose learning rate lives in its state, so each call of :func:`adam_steps` sets it."""
+    return optax.inject_hyperparams(optax.adam)(learning_rate=0.0)
+
+
+def adam_steps(loss, x: jax.Array, state, lr, n_steps: int, mask=None):
+    """``n_steps`` steps of :func:`adam` (state ``state``, rate ``lr``) on ``loss(x)``, one
+    ``lax.scan`` (trace it inside a ``jit``); ``mask`` multiplies the gradient (0 freezes an
+    entry) and a non-finite gradient entry counts as 0. Returns ``(x, state)``."""
+    opt = adam()
+    state = state._replace(hyperparams={**state.hyperparams, "learning_rate": lr})
+
+    def body(carry, _):
+        x, st = carry
+        g = jax.grad(loss)(x)
+        g = g if mask is None else g * mask
+        up, st = opt.update(jnp.where(jnp.isfinite(g), g, 0.0), st)
+        return (optax.apply_updates(x, up), st), None
+
+    (x, state), _ = jax.lax.scan(body, (x, state), None, length=n_steps)
+    return x, state
 
 
 @functools.partial(jax.jit, static_argnames="n_steps")
 def trajectory_steps(coef, state, basis, lr, config: Config, n_steps: int):
     """``n_steps`` Adam steps on sum(E + P) of the loop driven by the splines coef (M, K, 4)."""
-    opt = _adam()
-    state.hyperparams["learning_rate"] = lr
-
     def loss(c):
         return jnp.sum(closed_loop(None, config, params=spline_params(c, basis, config))[0][:, 0])
 
-    def body(carry, _):
-        c, st = carry
-        g = jax.grad(loss)(c)
-        up, st = opt.update(jnp.where(jnp.isfinite(g), g, 0.0), st)
-        return (optax.apply_updates(c, up), st), None
-
-    (coef, state), _ = jax.lax.scan(body, (coef, state), None, length=n_steps)
-    return coef, state
-
-
-def fit_error(w: jax.Array, target: jax.Array, config: Config) -> jax.Array:
-    """(M,) sum over samples and parameters of (u(w) - u*)^2, u the parameters in bound units."""
-    lo, span = _bounds(config)
-    return jnp.sum(((network_params(w, config) - lo) / span - target) ** 2, axis=(0, 1))
+    return adam_steps(loss, coef, state, lr, n_steps)
 
 
 @functools.partial(jax.jit, static_argnames="n_steps")
 def distil_steps(w, state, target, lr, mask, config: Config, n_steps: int):
-    """``n_steps`` Adam steps (the optimizer of ``state``) fitting networks w (M, D) to the
-    trajectories ``target`` (N, 4, M) in bound units; ``mask`` (D,) freezes weights at 0."""
-    opt = _adam()
-    state.hyperparams["learning_rate"] = lr
-
-    def body(carry, _):
-        x, st = carry
-        g = jax.grad(lambda x: jnp.sum(fit_error(x, target, config)))(x) * mask
-        up, st = opt.update(g, st)
-        return (optax.apply_updates(x, up), st), None
-
-    (w, state), _ = jax.lax.scan(body, (w, state), None, length=n_steps)
-    return w, state
+    """``n_steps`` Adam steps fitting networks w (M, D) to the trajectories ``target``
+    (N, 4, M) in bound units (:func:`fit_error`); ``mask`` (D,) freezes weights at 0."""
+    return adam_steps(lambda x: jnp.sum(fit_error(x, target, config)), w, state, lr, n_steps,
+                      mask)
