@@ -59,6 +59,7 @@ from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
 from bipedjax.study import analysis as an
 from bipedjax.runner.files import jsonable
+from bipedjax.runner.train import summarize
 from bipedjax import optimizers as opt
 from bipedjax import plots
 
@@ -647,7 +648,7 @@ def render(out, args, bench):
             row = [str(r + 1)] + [fmt(V[n]["best_f"][r]) for n in names]
             row += [fmt(PAPER_TABLE3["DE"][r]) if r < 10 else "", fmt(PAPER_TABLE3["EDE"][r]) if r < 10 else ""]
             rows.append(row)
-        rows.append(["mean"] + [fmt(an.summary(V[n]["best_f"])["mean"]) for n in names]
+        rows.append(["mean"] + [fmt(summarize(V[n]["best_f"])["mean"]) for n in names]
                     + [fmt(np.mean(PAPER_TABLE3["DE"])), fmt(np.mean(PAPER_TABLE3["EDE"]))])
         L.append(table(hdr, rows))
         L.append("")
@@ -658,11 +659,12 @@ def render(out, args, bench):
                "finite runs", "evaluations / run", "wall time / run (s)", "compile (s)"]
         rows = []
         for n in names:
-            v, s = V[n], an.summary(V[n]["best_f"])
+            v, s = V[n], summarize(V[n]["best_f"])
             ev = f"{int(v['evaluations'][0])}" + (f" + {v['polish_steps']} gradient steps" if "parent" in v else "")
             comp = fmt(v["compile_s"], 3) if "compile_s" in v else "-"
-            rows.append([n, fmt(s["best"]), fmt(s["worst"]), fmt(s["mean"]), fmt(s["median"]),
-                         fmt(s["variance"]), f"{s['finite']}/{s['n']}", ev, fmt(v["wall_per_run_s"], 3), comp])
+            rows.append([n, fmt(s["best"]), fmt(s["worst"]), fmt(s["mean"]),
+                         fmt(np.median(v["best_f"])), fmt(s["variance"]), f"{s['finite']}/{s['n']}",
+                         ev, fmt(v["wall_per_run_s"], 3), comp])
         for n, p in PAPER_TABLE4.items():
             rows.append([f"paper {n}", fmt(p["best"]), fmt(p["worst"]), fmt(p["mean"]),
                          fmt(np.median(PAPER_TABLE3[n])), fmt(p["variance"]), "10/10", "100050",

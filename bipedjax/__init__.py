@@ -3,12 +3,8 @@
 Public names (MODEL.md §9): :class:`Config`, :func:`zmp_reference`, :func:`gait`,
 :func:`rollout` / :class:`Rollout`, :func:`fitness`, :data:`PAPER_WEIGHTS`; also
 :func:`objective_terms` ([E, E1, E2]) and :func:`fitness_fn` (the objective the optimizers
-take). The parts: :mod:`bipedjax.model`, :mod:`bipedjax.optimizers`, :mod:`bipedjax.sim`,
-:mod:`bipedjax.study`, :mod:`bipedjax.runner` and the command line :mod:`bipedjax.cli`
-(docs/ARCHITECTURE.md).
-
-The names are loaded on first use (PEP 562), so that ``import bipedjax.cli`` starts without
-JAX and the command line can answer a Ctrl-C during JAX's import with status 130.
+take). They and the parts (docs/ARCHITECTURE.md) are loaded on first use (PEP 562), so
+``import bipedjax.cli`` starts without JAX and can answer a Ctrl-C during its import.
 """
 
 import importlib

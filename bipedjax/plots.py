@@ -1,19 +1,11 @@
-"""Figures of the study: analogues of the paper's Figs. 6-9, a GIF and a servo CSV.
+"""Figures of the study: analogues of the paper's Figs. 6-9 (§4.1-4.2), a GIF and a servo CSV.
 
-The paper (§4.1-4.2) shows the convergence of E, every run dashed and the mean bold, DE blue
-and EDE red (Fig. 6, :func:`plot_convergence`), the real vs the reference ZMP (Fig. 7,
-:func:`plot_zmp`), the ten joint angles over the step (Fig. 8, :func:`plot_joints`) and
-stick-figure snapshots of the gait of HUBOT-5 (Fig. 9, :func:`plot_gait` and the animation
-:func:`animate_gait`). Extras: :func:`plot_params` (the NARX outputs S, H, h, n),
-:func:`write_joints_csv` (the joint angles in degrees, for servos) and :func:`save_all`.
-
-These functions only read results (a :class:`bipedjax.Rollout` or anything with its fields,
-optimizer histories). Each returns a :class:`matplotlib.figure.Figure` on its own Agg canvas,
-saved to ``path`` if given; pyplot and the global backend are never touched, and matplotlib
-is imported only when a function runs (docs/ARCHITECTURE.md, "Figures").
-
-Geometry (MODEL.md §1-2): cm and s; the support (left) sole centre at the origin, x forward,
-y to the left, z up, the swing (right) foot at y = -w, moving from x = -S/2 to +S/2.
+:func:`plot_convergence` (Fig. 6), :func:`plot_zmp` (Fig. 7), :func:`plot_joints` (Fig. 8),
+:func:`plot_gait` and :func:`animate_gait` (Fig. 9), :func:`plot_params` (the NARX outputs
+S, H, h, n), :func:`write_joints_csv` (joint angles in degrees, for servos), :func:`save_all`.
+They only read results; each figure is a :class:`matplotlib.figure.Figure` on its own Agg
+canvas, saved to ``path`` if given (docs/ARCHITECTURE.md, "Figures"). Geometry (MODEL.md
+§1-2): cm and s, the support (left) sole centre at the origin, x forward, y left, z up.
 """
 
 from __future__ import annotations
@@ -39,12 +31,12 @@ _A_S, _K_S, _Q_S, _A_W, _K_W, _Q_W, _TRUNK = range(7)
 
 
 # --------------------------------------------------------------------------- helpers
-def _figure(figsize: tuple[float, float]):
+def _figure(figsize: tuple[float, float], dpi: int = _DPI):
     """A Figure on its own Agg canvas (no pyplot, no global backend change)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize, dpi=_DPI)
+    fig = Figure(figsize=figsize, dpi=dpi)
     FigureCanvasAgg(fig)
     return fig
 
@@ -77,6 +69,28 @@ def _finite(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=np.float64)
     a[~np.isfinite(a)] = np.nan
     return a
+
+
+def _style(ax, title: str = "", xlabel: str = "", ylabel: str = "", size: int = 8,
+           grid: float = 0.3) -> None:
+    """Title (``size`` + 1 pt), axis labels (``size``), ticks (``size`` - 1), a light grid."""
+    ax.set_title(title, fontsize=size + 1)
+    ax.set_xlabel(xlabel, fontsize=size)
+    ax.set_ylabel(ylabel, fontsize=size)
+    ax.tick_params(labelsize=size - 1)
+    ax.grid(True, alpha=grid)
+
+
+def _save_gif(frames: list[np.ndarray], path, fps: float, colors: int = 255,
+              octree: bool = False) -> None:
+    """RGB frames (H, W, 3) -> a looping GIF, every frame on the first frame's palette."""
+    from PIL import Image
+
+    method = Image.Quantize.FASTOCTREE if octree else None
+    first = Image.fromarray(frames[0]).quantize(colors=colors, method=method)
+    rest = [Image.fromarray(f).quantize(palette=first, dither=Image.Dither.NONE)
+            for f in frames[1:]]
+    first.save(path, save_all=True, append_images=rest, duration=round(1000 / fps), loop=0)
 
 
 # --------------------------------------------------------------------------- Fig. 6
@@ -118,17 +132,17 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
     ax = fig.add_subplot(1, 1, 1)
     handles = []
     for name, hist in histories.items():
-        h = np.asarray(hist, dtype=np.float64)
+        h = _finite(hist)
         if h.ndim == 1:
             h = h[None, :]
         if h.ndim != 2 or h.shape[1] < 1:
             raise ValueError(f"plot_convergence: histories[{name!r}] must be (R, G+1), got {h.shape}")
-        h = _finite(h)
         h[h <= 0] = np.nan
         runs, npts = h.shape
         base = re.split(r"[\s_\-(/:,.]+", str(name).strip().upper())[0]  # 'EDE (1e-3)' -> 'EDE'
         color = fixed[base] if base in fixed else next(others)
-        frac = np.arange(1, npts + 1) / npts
+        x_mean = np.arange(npts, dtype=np.float64)
+        xs = np.broadcast_to(x_mean, h.shape)
         if x == "wall":
             if wall_times is None or name not in wall_times:
                 raise ValueError(f"plot_convergence: x='wall' needs wall_times[{name!r}]")
@@ -136,11 +150,9 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
             if wt.shape != (runs,):
                 raise ValueError(f"plot_convergence: wall_times[{name!r}] must have shape ({runs},), "
                                  f"got {wt.shape}")
+            frac = np.arange(1, npts + 1) / npts
             xs = wt[:, None] * frac[None, :]
             x_mean = float(np.mean(wt)) * frac
-        else:
-            xs = np.broadcast_to(np.arange(npts, dtype=np.float64), h.shape)
-            x_mean = np.arange(npts, dtype=np.float64)
         for r in range(runs):
             ax.plot(xs[r], h[r], ls="--", lw=0.7, color=color, alpha=0.6, gid=f"{name}/run{r}")
         ok = np.isfinite(h)
@@ -155,24 +167,23 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
         handles.append(line)
     handles.append(Line2D([], [], ls="--", lw=0.7, color="k", label="single runs"))
     ax.set_yscale("log")
-    ax.set_xlabel("generation" if x == "generation" else "wall-clock time (s)")
-    ax.set_ylabel("best E (cm$^2$)")
-    ax.grid(True, which="both", alpha=0.3)
+    _style(ax, title or "Convergence of E (cf. paper Fig. 6)",
+           "generation" if x == "generation" else "wall-clock time (s)", "best E (cm$^2$)", 9)
+    ax.grid(True, which="minor", alpha=0.3)
     ax.legend(handles=handles, fontsize=8)
-    ax.set_title(title or "Convergence of E (cf. paper Fig. 6)", fontsize=10)
     fig.tight_layout()
     return _finish(fig, path)
 
 
 # --------------------------------------------------------------------------- Fig. 7
 def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
-             title: str | None = None, *, foot: tuple[float, float] = DEFAULT_FOOT, clip: float = 4.0):
+             title: str | None = None, *, foot: tuple[float, float] = DEFAULT_FOOT):
     """Fig. 7 analogue: real vs reference ZMP over one step.
 
     Left: the x-y plane with the support foot (a ``foot`` rectangle about the origin, solid)
     and the swing foot at its start (x = -S/2) and end (x = +S/2) at y = -w (dashed), S the
-    rollout's mean S. Right: x(t) and y(t) of both. A real ZMP beyond ``clip`` times the
-    span of the feet and the reference is left out of the x-y view, and a note gives its range.
+    rollout's mean S. Right: x(t) and y(t) of both. A real ZMP beyond 4 times the span of
+    the feet and the reference is left out of the x-y view, and a note gives its range.
 
     Args:
       rollout: a :class:`bipedjax.Rollout` (or anything with ``zmp``, ``reference``,
@@ -181,7 +192,6 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
       path: where to save the PNG; None to only return the figure.
       title: optional figure title.
       foot: (length along x, width along y) of the sole outline, cm.
-      clip: how many scene spans the real ZMP may reach before the view is clipped.
 
     Returns:
       The matplotlib Figure.
@@ -225,7 +235,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     note = None
     if np.isfinite(zmp).any():
         zlo, zhi = np.nanmin(zmp, axis=0), np.nanmax(zmp, axis=0)
-        far = (zlo < lo - clip * span) | (zhi > hi + clip * span)
+        far = (zlo < lo - 4.0 * span) | (zhi > hi + 4.0 * span)
         if far.any():
             note = (f"real ZMP leaves the view: x in [{zlo[0]:.3g}, {zhi[0]:.3g}], "
                     f"y in [{zlo[1]:.3g}, {zhi[1]:.3g}] cm")
@@ -241,10 +251,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     if note:
         ax.text(0.02, 0.98, note, transform=ax.transAxes, fontsize=7, color="tab:red", va="top",
                 wrap=True, bbox=dict(fc="white", ec="tab:red", alpha=0.9, boxstyle="round,pad=0.3"))
-    ax.set_xlabel("x (cm)")
-    ax.set_ylabel("y (cm)")
-    ax.set_title("ZMP in the ground plane", fontsize=10)
-    ax.grid(True, alpha=0.3)
+    _style(ax, "ZMP in the ground plane", "x (cm)", "y (cm)", 9)
 
     ax2 = fig.add_subplot(1, 2, 2)
     for j, (coord, color) in enumerate((("x", "tab:blue"), ("y", "tab:orange"))):
@@ -253,10 +260,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     if note:
         both = np.concatenate([ref.ravel(), [lo[0], lo[1], hi[0], hi[1]]])
         ax2.set_ylim(np.nanmin(both) - pad, np.nanmax(both) + pad)
-    ax2.set_xlabel("t (s)")
-    ax2.set_ylabel("ZMP (cm)")
-    ax2.set_title("ZMP coordinates over the step", fontsize=10)
-    ax2.grid(True, alpha=0.3)
+    _style(ax2, "ZMP coordinates over the step", "t (s)", "ZMP (cm)", 9)
     ax2.legend(fontsize=7, ncol=2)
     fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=4, fontsize=7,
                frameon=False)
@@ -265,8 +269,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
 
 
 # --------------------------------------------------------------------------- Fig. 8
-def plot_joints(rollout: Any, path: str | os.PathLike | None = None, *, compare: Any | None = None,
-                labels: tuple[str, str] = ("NARX", "compare"), title: str | None = None):
+def plot_joints(rollout: Any, path: str | os.PathLike | None = None, *, title: str | None = None):
     """Fig. 8 analogue: the ten joint angles theta_1..theta_10 over the step, in degrees.
 
     A 2 x 5 grid in the paper's order (MODEL.md §3): theta_1..theta_5 the support leg from
@@ -275,8 +278,6 @@ def plot_joints(rollout: Any, path: str | os.PathLike | None = None, *, compare:
     Args:
       rollout: a :class:`bipedjax.Rollout` (``theta`` (N, 10) rad and ``times``).
       path: where to save the PNG; None to only return the figure.
-      compare: optional second rollout drawn dashed (e.g. a constant-parameter gait).
-      labels: legend labels of ``rollout`` and ``compare``.
       title: optional figure title.
 
     Returns:
@@ -286,25 +287,13 @@ def plot_joints(rollout: Any, path: str | os.PathLike | None = None, *, compare:
     t = _field(rollout, "times")
     if th.ndim != 2 or th.shape[1] != 10:
         raise ValueError(f"plot_joints: theta must be (N, 10), got {th.shape}")
-    if compare is not None:
-        cmp_t, cmp_th = _field(compare, "times"), np.degrees(_finite(_field(compare, "theta")))
     leg = ("ankle roll", "ankle pitch", "knee", "hip pitch", "hip roll")
     names = [f"support {j}" for j in leg] + [f"swing {j}" for j in leg[::-1]]
     fig = _figure((12.0, 4.8))
-    axes = fig.subplots(2, 5, sharex=True)
-    for j, ax in enumerate(axes.ravel()):
-        ax.plot(t, th[:, j], "-", color="tab:red", lw=1.5, label=labels[0])
-        if compare is not None:
-            ax.plot(cmp_t, cmp_th[:, j], "--", color="tab:blue", lw=1.2, label=labels[1])
-        ax.set_title(f"$\\theta_{{{j + 1}}}$  ({names[j]})", fontsize=8)
-        ax.grid(True, alpha=0.3)
-        ax.tick_params(labelsize=7)
-        if j % 5 == 0:
-            ax.set_ylabel("angle (deg)", fontsize=8)
-        if j >= 5:
-            ax.set_xlabel("t (s)", fontsize=8)
-    if compare is not None:
-        axes[0, 0].legend(fontsize=7)
+    for j, ax in enumerate(fig.subplots(2, 5, sharex=True).ravel()):
+        ax.plot(t, th[:, j], "-", color="tab:red", lw=1.5)
+        _style(ax, f"$\\theta_{{{j + 1}}}$  ({names[j]})", "t (s)" if j >= 5 else "",
+               "angle (deg)" if j % 5 == 0 else "")
     fig.suptitle(title or "Joint angles over one step (cf. paper Fig. 8)", fontsize=11)
     fig.tight_layout()
     return _finish(fig, path)
@@ -340,9 +329,7 @@ def _skeleton(points: np.ndarray, config: Any, foot: tuple[float, float]) -> dic
 
 
 def _draw_frame(ax_side, ax_front, sk: dict[str, np.ndarray], color, lw: float, swing_color=None):
-    """Draw one skeleton in the side (x-z) and front (y-z) views; returns the artists.
-
-    The swing leg and foot use ``swing_color`` (default: ``color``)."""
+    """Draw one skeleton in the side (x-z) and front (y-z) views; returns the artists."""
     arts = []
     sc = color if swing_color is None else swing_color
     for ax, i, foot_key in ((ax_side, 0, "_x"), (ax_front, 1, "_y")):
@@ -373,19 +360,15 @@ def _gait_axes(fig, points: np.ndarray, config: Any, foot: tuple[float, float]):
     gs = fig.add_gridspec(1, 2, width_ratios=[xhi - xlo, yhi - ylo])
     ax_side = fig.add_subplot(gs[0, 0])
     ax_front = fig.add_subplot(gs[0, 1], sharey=ax_side)
-    for ax, (a, b), lab in ((ax_side, (xlo, xhi), "x (cm), forward"),
-                            (ax_front, (ylo, yhi), "y (cm), robot's left")):
+    for ax, a, b, *labels in (
+            (ax_side, xlo, xhi, "side view (x-z)", "x (cm), forward", "z (cm)"),
+            (ax_front, ylo, yhi, "front view (y-z), seen from ahead", "y (cm), robot's left")):
         ax.axhspan(-1.0, 0.0, color="0.85", zorder=0)
         ax.axhline(0.0, color="0.4", lw=0.8, zorder=0)
         ax.set_xlim(a, b)
         ax.set_ylim(-1.0, top)
         ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel(lab, fontsize=8)
-        ax.tick_params(labelsize=7)
-        ax.grid(True, alpha=0.25)
-    ax_side.set_ylabel("z (cm)", fontsize=8)
-    ax_side.set_title("side view (x-z)", fontsize=9)
-    ax_front.set_title("front view (y-z), seen from ahead", fontsize=9)
+        _style(ax, *labels, grid=0.25)
     return ax_side, ax_front
 
 
@@ -424,11 +407,8 @@ def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None, 
     for j, k in enumerate(idx):
         color = cmap(0.15 + 0.85 * j / max(len(idx) - 1, 1))
         _draw_frame(ax_side, ax_front, _skeleton(pts[k], config, foot), color, lw=1.4)
-    from matplotlib.cm import ScalarMappable
-    from matplotlib.colors import Normalize
-
-    sm = ScalarMappable(norm=Normalize(t[idx[0]], t[idx[-1]]), cmap=mpl.colors.ListedColormap(
-        cmap(np.linspace(0.15, 1.0, 256))))
+    sm = mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(t[idx[0]], t[idx[-1]]),
+                               cmap=mpl.colors.ListedColormap(cmap(np.linspace(0.15, 1.0, 256))))
     cb = fig.colorbar(sm, ax=[ax_side, ax_front], fraction=0.025, pad=0.02)
     cb.set_label("t (s)", fontsize=8)
     cb.ax.tick_params(labelsize=7)
@@ -437,7 +417,7 @@ def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None, 
 
 
 def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 20, *, frames: int = 40,
-                 foot: tuple[float, float] = DEFAULT_FOOT, dpi: int = 80):
+                 foot: tuple[float, float] = DEFAULT_FOOT):
     """Animated GIF of the step (side and front views) with the real and reference ZMP.
 
     The N samples are subsampled to ``frames`` evenly spaced ones (t = 0 and Tc included),
@@ -451,13 +431,10 @@ def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 
       fps: frames per second of the GIF (slow motion when frames / fps > Tc).
       frames: number of frames (>= 2; capped at N).
       foot: (length, width) of the sole, cm.
-      dpi: resolution of the frames.
 
     Returns:
       The path written (str).
     """
-    from PIL import Image
-
     if frames < 2:
         raise ValueError(f"animate_gait: frames must be >= 2, got {frames}")
     if fps <= 0:
@@ -467,8 +444,7 @@ def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 
     t = _field(rollout, "times")
     idx = np.unique(np.linspace(0, len(t) - 1, min(frames, len(t))).round().astype(int))
 
-    fig = _figure((7.0, 4.4))
-    fig.dpi = dpi
+    fig = _figure((7.0, 4.4), dpi=80)
     ax_side, ax_front = _gait_axes(fig, pts, config, foot)
     txt = fig.suptitle("", fontsize=9)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.1, top=0.83, wspace=0.12)
@@ -489,12 +465,10 @@ def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 
         for a in arts:
             a.axes.draw_artist(a)
         fig.draw_artist(txt)
-        images.append(Image.fromarray(np.asarray(canvas.buffer_rgba())[..., :3].copy()))
+        images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
         for a in arts:
             a.remove()
-    first = images[0].quantize(colors=255)  # one palette for all frames (they share colours)
-    rest = [im.quantize(palette=first, dither=Image.Dither.NONE) for im in images[1:]]
-    first.save(path, save_all=True, append_images=rest, duration=round(1000 / fps), loop=0)
+    _save_gif(images, path, fps)
     return path
 
 
@@ -541,8 +515,7 @@ def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: 
     p = _finite(_field(rollout, "params"))
     t = _field(rollout, "times")
     fig = _figure((9.0, 4.6))
-    axes = fig.subplots(2, 2, sharex=True)
-    for j, ax in enumerate(axes.ravel()):
+    for j, ax in enumerate(fig.subplots(2, 2, sharex=True).ravel()):
         ax.plot(t, p[:, j], "-", color="tab:purple", lw=1.6)
         if config is not None:
             for b in (config.lo[j], config.hi[j]):
@@ -550,12 +523,7 @@ def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: 
             if j == 1:
                 ax.axhline(config.h_ref, color="tab:green", ls="--", lw=1.0, label="H_ref")
                 ax.legend(fontsize=7)
-        ax.set_title(_PARAM_LABELS[j], fontsize=9)
-        ax.set_ylabel("cm", fontsize=8)
-        ax.grid(True, alpha=0.3)
-        ax.tick_params(labelsize=7)
-        if j >= 2:
-            ax.set_xlabel("t (s)", fontsize=8)
+        _style(ax, _PARAM_LABELS[j], "t (s)" if j >= 2 else "", "cm")
     fig.suptitle(title or "Gait parameters (NARX outputs) over the step", fontsize=11)
     fig.tight_layout()
     return _finish(fig, path)
@@ -578,9 +546,7 @@ def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str 
       ``fig8_joints.png``, ``fig9_gait.png``, ``gait.gif``, ``best_gait_joints.csv``,
       ``params.png``.
     """
-    out_dir = os.fspath(out_dir)
-    os.makedirs(out_dir, exist_ok=True)
-    writers = {
+    writers = {  # each writer makes out_dir
         "fig7_zmp.png": lambda p: plot_zmp(rollout, config, p),
         "fig8_joints.png": lambda p: plot_joints(rollout, p),
         "fig9_gait.png": lambda p: plot_gait(rollout, config, p),

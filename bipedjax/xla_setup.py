@@ -1,35 +1,12 @@
 """XLA settings for this workload, applied at the edges (CLI, benchmark scripts).
 
-Two kinds: the CPU flags of :func:`configure_cpu` (below) and JAX's persistent compilation
-cache, :func:`configure_cache`, which the command line turns on so that a second identical
-command loads its compiled programs from disk instead of compiling them again.
-
-Three process-wide XLA flags measurably speed up bipedjax on a CPU host (see
-docs/PERFORMANCE.md); all must be in ``XLA_FLAGS`` before JAX starts its backend, so a
-library import never sets them: call :func:`configure_cpu` first thing, as the ``bipedjax``
-command line does.
-
-* ``--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=<2^40>``: XLA's CPU
-  runtime runs each fused loop of a ``while`` body as a separate "thunk"; the closed-loop
-  body is ~25 tiny loops per sample, so at NP = 50 the hand-offs cost more than the
-  arithmetic. XLA compiles a ``while`` loop whose bytes accessed are under this threshold
-  (a few hundred bytes by default) into one function instead; raising it compiles the
-  rollout loop, and the optimizers' generation loop around it, that way
-  (``benchmarks/xla_flags.py`` measures the gain and the compile-time cost).
-
-* ``--xla_cpu_enable_concurrency_optimized_scheduler=false``: the closed-loop scan body is
-  ~25 tiny fused loops per sample; XLA's concurrency-optimized schedule spreads them over
-  the thread pool, and the hand-offs cost more than the loops (fd, NP = 50: about 58k ->
-  84k evaluations/s, NP = 500: 163k -> 189k; medians of 3-5 invocations).
-* ``--xla_force_host_platform_device_count=<cores>``: one XLA device per core, so the
-  batched runs of ``optimizers.run`` are sharded over all cores (the fitness kernel is
-  single-threaded).
-
-None changes a bit of an "fd" fitness value, so "fd" optimizer runs are identical with and
-without them (tested). The loop flag changes the last bits of some "ad" values and of
-gradients in both modes (another code generator for the same float32 expressions), so "ad"
-runs, the Adam polish and the loop gains reproduce bit for bit under the same flags, which
-the command line always sets.
+:func:`configure_cpu` adds three process-wide CPU flags to ``XLA_FLAGS``, which must be set
+before JAX starts its backend (so a library import never sets them): a small-while-loop
+threshold of 2^40 bytes (each ``while`` loop compiles to one function), no
+concurrency-optimized scheduler, and one XLA device per core. None changes an "fd" fitness
+value; "ad" values and gradients reproduce bit for bit only under the same flags, which the
+command line always sets (docs/PERFORMANCE.md; docs/CLI.md, "Devices"). :func:`configure_cache`
+turns on JAX's persistent compilation cache (docs/CLI.md, "Compilation cache").
 """
 
 from __future__ import annotations
@@ -43,11 +20,9 @@ __all__ = ["cache_dir", "configure_cache", "configure_cpu"]
 CACHE_ENV = "BIPEDJAX_CACHE_DIR"
 
 _SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
-_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
-_LOOP_FLAG = f"--xla_backend_extra_options={_LOOP_OPTION}={2**40}"
+_LOOP_FLAG = f"--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold={2**40}"
 _DEVICES_FLAG = "--xla_force_host_platform_device_count"
-# jaxlib versions on which these flags are known to exist and help (an unknown XLA flag
-# aborts the process at backend start-up, so they are added only where tested).
+# the jaxlib versions these flags are tested on (an unknown XLA flag aborts at start-up)
 _TESTED_JAXLIB = ((0, 10),)
 
 
@@ -122,13 +97,10 @@ def cache_dir(environ=None) -> str | None:
 def configure_cache(path: str | None = None) -> str | None:
     """Turn on JAX's persistent compilation cache in ``path`` (default :func:`cache_dir`).
 
-    Every program is cached, however quick its compilation and however small
-    (``jax_persistent_cache_min_compile_time_secs = 0``, ``..._min_entry_size_bytes = 0``):
-    the optimizers' chunk program takes seconds to compile and milliseconds to load. Cached
-    programs are keyed by their HLO, the XLA flags and the jax version, so a cache hit runs
-    exactly the program a compilation would give. A folder that cannot be made leaves the
-    cache off (returns None); an entry that cannot be written or read later (a full disk)
-    is skipped without JAX's warning. Call it before the first compilation.
+    Every program is cached, however quick its compilation and however small (docs/CLI.md).
+    A folder that cannot be made leaves the cache off; an entry that cannot be written or
+    read later (a full disk) is skipped without JAX's warning. Call it before the first
+    compilation.
 
     Returns:
       The cache folder, or None when the cache is off.

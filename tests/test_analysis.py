@@ -7,6 +7,7 @@ import pytest
 from scipy import stats
 
 import bipedjax as bj
+from bipedjax.runner.train import summarize
 from bipedjax.study import analysis as an
 from oracle import gait_kinematics_numpy, narx_numpy, zmp_numpy
 
@@ -63,10 +64,10 @@ def test_mann_whitney_refuses_nan():
 
 
 def test_summary_uses_sample_variance():
-    s = an.summary([1.0, 2.0, 3.0, 4.0])
+    s = summarize([1.0, 2.0, 3.0, 4.0])
     assert (s["best"], s["worst"], s["mean"]) == (1.0, 4.0, 2.5)
     np.testing.assert_allclose(s["variance"], np.var([1, 2, 3, 4], ddof=1), err_msg="variance")
-    assert an.summary([1.0, np.inf])["mean"] == np.inf
+    assert summarize([1.0, np.inf])["mean"] == np.inf
 
 
 # ----------------------------------------------------------------------------- loop gain
@@ -180,8 +181,7 @@ def test_chained_gain_helpers_against_brute_force():
     jac = rng.normal(0, 0.8, (3, 12, 2, 2))
     jac[1, 4] = 0.0  # a zero factor: the windows through it are -inf, the others are not
     ok = np.ones(3, bool)
-    growth = an._log10_max_window(jac, ok)
-    total = an._log10_product_norm(jac, ok)
+    total, growth = an._log10_chain(jac, ok)
     for b in range(3):
         windows = [np.linalg.norm(np.linalg.multi_dot([np.eye(2)] + list(jac[b, i:j + 1][::-1])), 2)
                    for i in range(12) for j in range(i, 12)]

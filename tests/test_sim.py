@@ -176,16 +176,10 @@ def test_outputs_and_render_fallback(tmp_path, monkeypatch):
 
 
 @needs_mujoco
-def test_load_weights_and_config_validation(tmp_path):
-    np.testing.assert_array_equal(sim.load_weights("paper"), bj.PAPER_WEIGHTS)
-    w = np.linspace(-1, 1, 76)
-    np.save(tmp_path / "w.npy", w)
-    (tmp_path / "w.json").write_text(json.dumps({"best_weights": w.tolist()}))
-    np.savez(tmp_path / "w.npz", best=w[None])
-    for f in ("w.npy", "w.json", "w.npz"):
-        np.testing.assert_allclose(sim.load_weights(tmp_path / f), w)
+def test_simulate_cli_and_config_validation(tmp_path):
     with pytest.raises(ValueError, match="shape"):
-        sim.load_weights(np.zeros(5))
+        sim.simulate_cli(np.zeros(5), out_dir=tmp_path)
+    assert not any(tmp_path.iterdir())  # refused before any output
     with pytest.raises(ValueError, match="foot_width"):
         sim.SimConfig(foot_width=0.0)
     with pytest.raises(ValueError, match="contact_timeconst"):

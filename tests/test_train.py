@@ -99,14 +99,15 @@ _DEVICES = textwrap.dedent("""
     from bipedjax.optimizers import driver
     assert jax.local_device_count() == 2, jax.devices()
     spread = []
-    real = driver._run_chunk_sharded
+    real = driver._run_chunk_batch
 
     def spy(*a, **k):
         out = real(*a, **k)
-        spread.append(len(out[0].population.sharding.device_set))
+        if k.get("mesh") is not None:  # the sharded program
+            spread.append(len(out[0].population.sharding.device_set))
         return out
 
-    driver._run_chunk_sharded = spy
+    driver._run_chunk_batch = spy
 
     def fn(x):  # Rastrigin summed in a fixed order: batch-size invariant arithmetic
         t = x * x - 10.0 * jnp.cos(2 * jnp.pi * x)

@@ -1,14 +1,10 @@
 """The ``bipedjax`` command line: ``train``, ``evaluate``, ``reproduce``, ``sweep``, ``design``,
-``simulate``.
+``simulate`` (docs/CLI.md).
 
-Every argument is checked before any compute: a bad one ends with status 2 and one line on
-stderr naming it (``bipedjax train: error: --pop-size 4: must be >= 6 (...)``), and nothing
-is written; an environment failure with status 1 and the fix; Ctrl-C with status 130. No
-traceback is printed (``BIPEDJAX_DEBUG=1`` shows one for an internal error). The command line
-only parses and prints: the work is done by :mod:`bipedjax.runner`, :mod:`bipedjax.study`,
-:mod:`bipedjax.plots` and (lazily) :mod:`bipedjax.sim`. It turns on JAX's persistent
-compilation cache; ``train``, ``reproduce`` and ``sweep`` run in several processes with
-``--coordinator`` or inside SLURM (docs/CLI.md, docs/SCALING.md).
+Every argument is checked before any compute: a bad one ends with status 2 and one line
+naming it (``bipedjax train: error: --pop-size 4: must be >= 6 (...)``), nothing written; an
+environment failure with status 1 and the fix; Ctrl-C with status 130; never a traceback. It
+only parses and prints: :mod:`bipedjax.runner` and :mod:`bipedjax.study` do the work.
 """
 
 from __future__ import annotations
@@ -72,32 +68,30 @@ def _add_config_args(p: argparse.ArgumentParser, from_weights: bool = False) -> 
 
 def _add_optimizer_args(p: argparse.ArgumentParser, study: bool = False) -> None:
     de, ede = ("DE's", "EDE's") if study else ("DE only:", "EDE only:")
-    p.add_argument("--F", "--f", dest="F", type=float, default=None,
-                   help=f"{de} mutation factor F, in [0, 2] (paper: 0.38)")
-    p.add_argument("--CR", "--cr", dest="CR", type=float, default=None,
-                   help=f"{de} crossover rate CR, in [0, 1] (paper: 0.88)")
-    p.add_argument("--f-range", nargs=2, type=float, default=None, metavar=("LO", "HI"),
-                   help=f"{ede} F_i ~ U[LO, HI], in [0, 2] (paper: 0.3 1.0)")
-    p.add_argument("--cr-range", nargs=2, type=float, default=None, metavar=("LO", "HI"),
-                   help=f"{ede} CR_i ~ U[LO, HI], in [0, 1] (paper: 0.6 1.0)")
+    for name, what in (("F", "mutation factor F, in [0, 2] (paper: 0.38)"),
+                       ("CR", "crossover rate CR, in [0, 1] (paper: 0.88)")):
+        p.add_argument("--" + name, "--" + name.lower(), dest=name, type=float, default=None,
+                       help=f"{de} {what}")
+    for name, what in (("f", "F_i ~ U[LO, HI], in [0, 2] (paper: 0.3 1.0)"),
+                       ("cr", "CR_i ~ U[LO, HI], in [0, 1] (paper: 0.6 1.0)")):
+        p.add_argument(f"--{name}-range", nargs=2, type=float, default=None,
+                       metavar=("LO", "HI"), help=f"{ede} {what}")
     p.add_argument("--threshold", type=float, default=None,
                    help=f"{ede} delta threshold of global/local search (paper Table 2: 1e-4)")
 
 
-def _add_out_args(p: argparse.ArgumentParser, out_default: str | None, resume_help: str) -> None:
-    """``--out`` (required where ``out_default`` is None), ``--resume``, ``--quiet``."""
-    if out_default is None:
-        p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    else:
-        p.add_argument("--out", default=out_default, metavar="DIR",
-                       help=f"output folder ({out_default})")
-    p.add_argument("--resume", action="store_true", help=resume_help)
-    p.add_argument("--quiet", action="store_true", help="no progress output")
+def _add_out_args(p: argparse.ArgumentParser, out_default: str | None,
+                  resume_help: str | None = None) -> None:
+    """``--out`` (required if ``out_default`` is None); ``--resume``, ``--quiet`` if resumable."""
+    p.add_argument("--out", required=out_default is None, default=out_default, metavar="DIR",
+                   help="output folder" + (f" ({out_default})" if out_default else ""))
+    if resume_help is not None:
+        p.add_argument("--resume", action="store_true", help=resume_help)
+        p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
 def _add_run_args(p: argparse.ArgumentParser, out_default: str | None) -> None:
-    """The options ``train``, ``reproduce`` and ``sweep`` share: chunks, devices, output,
-    resume, processes."""
+    """Options of ``train``, ``reproduce`` and ``sweep``: chunks, devices, output, processes."""
     p.add_argument("--chunk", type=int, default=100,
                    help="generations per compiled chunk: progress and checkpoint interval (100)")
     p.add_argument("--devices", type=int, default=None, metavar="N",
@@ -148,8 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a results.json (its best run), a .npy of 76 numbers, or 'paper' "
                         "(Table 5)")
     _add_config_args(e, from_weights=True)
-    e.add_argument("--out", default="results/evaluate", metavar="DIR",
-                   help="output folder (results/evaluate)")
+    _add_out_args(e, "results/evaluate")
     e.add_argument("--no-figures", action="store_true",
                    help="only print E (and write DIR/evaluate.json)")
     e.add_argument("--no-sim", action="store_true",
@@ -206,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(s, from_weights=True)
     s.add_argument("--render", choices=("auto", "mujoco", "matplotlib", "none"), default="auto",
                    help="how to draw sim.gif (auto)")
-    s.add_argument("--out", default="results/sim", metavar="DIR", help="output folder")
+    _add_out_args(s, "results/sim")
     return parser
 
 
@@ -256,21 +249,12 @@ def _opt_params(args, algos: Sequence[str]) -> dict[str, dict[str, float]]:
     return out
 
 
-def _weights(args) -> tuple:
-    try:
-        return files.load_weights(args.weights)
-    except files.WeightsError as e:
-        raise ArgError("WEIGHTS", None, str(e)) from None
-
-
 def _say(quiet: bool):
     return (lambda s: None) if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
 
 
 def _f(x) -> str:
-    if x is None:
-        return "-"
-    return f"{x:.6g}" if abs(x) != float("inf") else "inf"
+    return "-" if x is None else f"{x:.6g}"
 
 
 # --------------------------------------------------------------------------- commands
@@ -295,7 +279,7 @@ def _train(args) -> int:
 
 
 def _evaluate(args) -> int:
-    w, info = _weights(args)
+    w, info = files.load_weights(args.weights)
     config = _config(args, info)
     out = files.check_out_dir(args.out)
     with files.locked(out, log=_say(False)):
@@ -351,8 +335,8 @@ def _sweep(args) -> int:
         grid = sw.load_grid(args.grid)
         settings = sw.plan(grid, source=args.grid, chunk=args.chunk, devices=args.devices)
     except ValueError as e:
-        allowed = {"chunk", "devices"}
-        raise from_value_error(e, args, allowed=allowed) or ArgError("--grid", None, str(e)) from None
+        err = from_value_error(e, args, allowed={"chunk", "devices"})
+        raise err or ArgError("--grid", None, str(e)) from None
     out = files.check_out_dir(args.out)
     say = _say(args.quiet)
     say(f"sweep: {len(settings)} setting(s), {sw.programs(settings)} compiled program(s)")
@@ -410,7 +394,7 @@ def _pip_hint() -> str:
 def _simulate(args) -> int:
     if args.steps < 1:
         raise ArgError("--steps", args.steps, "must be >= 1")
-    w, info = _weights(args)
+    w, info = files.load_weights(args.weights)
     config = _config(args, info)
     out = files.check_out_dir(args.out)
     if importlib.util.find_spec("mujoco") is None:
@@ -459,15 +443,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             sys.unraisablehook = quiet_interrupts(sys.unraisablehook)
         parser = build_parser()
         args = parser.parse_args(argv)
-        sub = parser._subparsers._group_actions[0].choices[args.command]  # type: ignore[union-attr]
-        prog = sub.prog
+        prog = f"{parser.prog} {args.command}"
         # a write past ulimit -f: EFBIG, not a core dump (ValueError: not the main thread)
         with contextlib.suppress(AttributeError, ValueError):
             signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         # one device per core only where runs are sharded; the scheduler flag everywhere
         configure_cpu(None if args.command in _MULTIPROCESS else 1)
         configure_cache()
-        status = _run(args, sub)
+        status = _run(args, prog)
         check_interrupt()
         return status
     except KeyboardInterrupt:
@@ -490,22 +473,17 @@ def _join(args) -> bool:
         missing = [flags[k] for k in flags if k not in given]
         raise ArgError(flags[given[0]], values[given[0]],
                        f"needs {' and '.join(missing)} too")
-    try:
-        cluster = distributed.resolve(**values)
-    except ValueError as e:
-        name, _, reason = str(e).partition(": ")
-        k = name.partition("=")[0]
-        raise ArgError(flags.get(k, k), values.get(k), reason) from None
+    cluster = distributed.resolve(**values)  # a ValueError: named by its flag in _guarded
     try:
         return distributed.initialize(cluster)
     except RuntimeError as e:
         raise _Environment(str(e)) from None
 
 
-def _run(args, sub) -> int:
+def _run(args, prog: str) -> int:
     """The command, in this process or, with --coordinator (or SLURM), in several."""
     if args.command not in _MULTIPROCESS:
-        return _guarded(args, sub, _COMMANDS[args.command])
+        return _guarded(args, prog, _COMMANDS[args.command])
 
     def command(a) -> int:
         if not _join(a):
@@ -513,18 +491,18 @@ def _run(args, sub) -> int:
         if not distributed.is_main():  # lend the devices to process 0's driver calls
             return distributed.serve()
         with distributed.lead() as set_status:
-            status = _guarded(a, sub, _COMMANDS[a.command])
+            status = _guarded(a, prog, _COMMANDS[a.command])
             set_status(status)
             return status
 
-    return _guarded(args, sub, command)
+    return _guarded(args, prog, command)
 
 
-def _guarded(args, sub, command) -> int:
+def _guarded(args, prog: str, command) -> int:
     def fail(status: int, text: str) -> int:
         lines = text.strip().splitlines() or ["?"]
         line = lines[0] + (" (...)" if len(lines) > 1 else "")
-        print(f"{sub.prog}: error: {line}", file=sys.stderr, flush=True)
+        print(f"{prog}: error: {line}", file=sys.stderr, flush=True)
         return status
 
     debug = bool(os.environ.get("BIPEDJAX_DEBUG"))

@@ -29,7 +29,6 @@ class ArgError(ValueError):
     """A bad argument, named as on the command line: ``"--pop-size 4: must be >= 6 (...)"``."""
 
     def __init__(self, flag: str, value: Any, reason: str):
-        self.flag, self.value, self.reason = flag, value, reason
         super().__init__(f"{flag} {value}: {reason}" if value is not None else f"{flag}: {reason}")
 
 

@@ -1,9 +1,8 @@
 """The progress line of ``train`` and ``reproduce``, on stderr; the Ctrl-C flag it checks.
 
-A Ctrl-C raises KeyboardInterrupt wherever Python happens to be, and where that is a callback
-(JAX's gc hook runs during tracing) the interpreter reports it as "Exception ignored" and
-carries on. The command line's SIGINT handler therefore also sets :data:`INTERRUPTED`; every
-progress report and the end of a command raise KeyboardInterrupt again while it is set.
+Python swallows a Ctrl-C that lands in a callback (JAX's gc hook), so the command line's SIGINT
+handler also sets :data:`INTERRUPTED`, and every progress report and the end of a command
+raise KeyboardInterrupt again while it is set (docs/RELIABILITY.md).
 """
 
 from __future__ import annotations

@@ -1,20 +1,8 @@
 """The configuration: every number of MODEL.md §1-8 in one typed pytree, :class:`Config`.
 
-``Config()`` is the paper's set-up (paper §4: d1 = 5.6, d2 = d3 = 6, d4 = 4, d0 = 9,
-w = 6.3 cm, m = 70 g, m0 = 200 g; the ZMP knots of eq. 1-2; N = 202, q = 8,
-H_ref = 1, lambda = 0.9 of eq. 9-11).
-
-A :class:`Config` is a JAX pytree, as mjx types its Model: the shape-setting fields
-``n_samples``, ``hidden`` and ``accel`` (:data:`STATIC_FIELDS`) are static (part of the
-tree structure), every float is a leaf (``lo``/``hi`` are 4 leaves each). Pass a config to
-a jitted function as an argument and changing a float never recompiles; the model
-functions read its fields directly (``config.d1``), traced or not.
-
-Validation happens when a config is made (``__post_init__``), before any compute: a bad
-value raises ``ValueError`` naming the field, its value and the allowed range, including the
-reach check of MODEL.md §3 (both legs stay inside d2 + d3, and the hip above the ankle, for
-every gait-parameter vector of the box [lo, hi] and every t). Pytree operations rebuild a
-config without validation (their leaves may be tracers).
+``Config()`` is the paper's set-up (paper §4, eq. 1-2 and 9-11). The fields of
+:data:`STATIC_FIELDS` are static in the pytree, every float is a leaf; a config is validated
+when made, pytree operations rebuild it without validation (docs/MODEL_NOTES.md).
 """
 
 from __future__ import annotations
@@ -51,28 +39,17 @@ class Config:
     """All numbers of the model (MODEL.md §9). Units: cm, s, g; angles in rad.
 
     Robot (MODEL.md §1): ``d0`` trunk height above the waist, ``d1`` sole to ankle,
-    ``d2`` shank, ``d3`` thigh, ``d4`` hip to waist, ``w`` leg spacing,
-    ``link_mass`` m of each of the 10 joint links, ``trunk_mass`` m0, ``g`` in cm/s^2.
+    ``d2`` shank, ``d3`` thigh, ``d4`` hip to waist, ``w`` leg spacing, ``link_mass`` m of
+    each of the 10 joint links, ``trunk_mass`` m0, ``g`` in cm/s^2. Reference ZMP (MODEL.md
+    §6): ``step`` S, ``x_leave``, ``y_leave``, ``x_land``, ``y_land``, ``t_cycle`` Tc,
+    ``t_dsp`` Td, ``t_ssp`` Ts, ``n_samples`` N. Objective (MODEL.md §7): ``h_ref``, ``lam``.
+    NARX (MODEL.md §5): ``hidden`` q, ``lo``/``hi`` the bounds of the outputs (S, H, h, n).
+    ``accel``: ``"fd"`` (executed motion, default) or ``"ad"`` (quasi-static), MODEL.md §4.
 
-    Reference ZMP (MODEL.md §6, paper eq. 1-2): ``step`` S, ``x_leave``,
-    ``y_leave``, ``x_land``, ``y_land``, ``t_cycle`` Tc, ``t_dsp`` Td,
-    ``t_ssp`` Ts, ``n_samples`` N (static).
-
-    Objective (MODEL.md §7, paper eq. 9-11): ``h_ref``, ``lam``.
-
-    NARX (MODEL.md §5, paper eq. 6-8): ``hidden`` q (static), ``lo``/``hi`` the bounds of
-    the outputs (S, H, h, n).
-
-    ``accel`` (static): ``"fd"`` (executed motion, default) or ``"ad"`` (quasi-static),
-    MODEL.md §4.
-
-    Beyond MODEL.md (docs/MODEL_NOTES.md), for gaits a robot can play:
-    ``objective`` (static): ``"paper"`` (default: E of eq. 11) or ``"walk"`` (E plus the
-    penalties of :mod:`bipedjax.model.terms`); their weights and limits:
-    ``speed_limit`` deg/s and ``speed_weight`` cm^2/(deg/s)^2 (joint speeds),
-    ``lift_tol`` cm and ``lift_weight`` (RMS of H - h_ref), ``margin_tol`` cm and
-    ``margin_weight`` (the ZMP's margin in the foot against the reference's), and the sole
-    ``foot_length`` x ``foot_width`` cm (centred under the ankle, as in :mod:`bipedjax.sim`).
+    Beyond MODEL.md (docs/MODEL_NOTES.md): ``objective`` ``"paper"`` (E of eq. 11) or
+    ``"walk"`` (E plus the penalties of :mod:`bipedjax.model.terms`): their limits
+    ``speed_limit`` deg/s, ``lift_tol`` and ``margin_tol`` cm, their ``*_weight`` in cm^2 per
+    unit^2, and the sole ``foot_length`` x ``foot_width`` cm.
     """
 
     d0: float = 9.0
@@ -110,22 +87,19 @@ class Config:
     foot_width: float = 6.0
 
     def __post_init__(self) -> None:
-        for name in ("lo", "hi"):
+        for name in FLOAT_FIELDS:  # finite Python floats; lo and hi 4-tuples of them
             value = getattr(self, name)
+            vector = name in ("lo", "hi")
             try:
-                tup = tuple(_real(name, v) for v in value)
+                norm = tuple(_real(name, v) for v in value) if vector else _real(name, value)
             except TypeError:
+                allowed = "4 finite numbers (S, H, h, n)" if vector else "a finite real number"
+                _fail(name, value, allowed)
+            if vector and len(norm) != 4:
                 raise ValueError(
-                    f"Config.{name}={value!r}: allowed 4 finite numbers (S, H, h, n)"
-                ) from None
-            if len(tup) != 4:
-                raise ValueError(
-                    f"Config.{name}={value!r}: must have 4 entries (S, H, h, n), got {len(tup)}"
+                    f"Config.{name}={value!r}: must have 4 entries (S, H, h, n), got {len(norm)}"
                 )
-            object.__setattr__(self, name, tup)
-        for name in FLOAT_FIELDS:
-            if name not in ("lo", "hi"):
-                object.__setattr__(self, name, _real(name, getattr(self, name)))
+            object.__setattr__(self, name, norm)
         _validate(self)
 
     @property
@@ -133,18 +107,13 @@ class Config:
         """D, the number of NARX weights: (4 + 1) q + (q + 1) 4 (paper eq. 8)."""
         return weight_dim(self.hidden)
 
-    @property
-    def dt(self):
-        """The sample interval Tc / (N - 1), s (MODEL.md §4)."""
-        return self.t_cycle / (self.n_samples - 1)
-
     def replace(self, **changes: Any) -> "Config":
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python view for JSON (lo/hi as lists)."""
-        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d = dataclasses.asdict(self)
         d["lo"], d["hi"] = list(self.lo), list(self.hi)
         return d
 
@@ -198,13 +167,9 @@ def _fail(name: str, value: Any, allowed: str) -> None:
 
 
 def _real(name: str, v: Any) -> float:
-    """A finite real number as a Python float, or ValueError naming the field."""
+    """A finite real number as a Python float; TypeError if not a number."""
     if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
-        if isinstance(v, (list, tuple)) and name not in ("lo", "hi"):
-            _fail(name, v, "a finite real number")
-        if name in ("lo", "hi"):
-            raise TypeError
-        _fail(name, v, "a finite real number")
+        raise TypeError
     if not math.isfinite(float(v)):
         _fail(name, v, "a finite real number")
     return float(v)
@@ -249,14 +214,7 @@ def _validate(c: Config) -> None:
 
 
 def _check_reach(c: Config) -> None:
-    """Refuse bounds whose legs could leave the workspace (MODEL.md §3).
-
-    For fixed t every component of Q - A is affine in p, so |Q - A|^2 is convex in
-    p and its maximum over the box is at a corner; the vertical component is affine
-    too, so its minimum is at a corner. A dense grid in t (plus the sample times and
-    the two history samples of "fd") covers the time axis. Eq. 3 is the model's own
-    :func:`~bipedjax.model.kinematics.gait_positions`, on NumPy arrays here.
-    """
+    """Refuse bounds whose legs could leave the workspace (MODEL.md §3, docs/MODEL_NOTES.md)."""
     t = np.concatenate([
         np.linspace(0.0, c.t_cycle, 2001),
         np.arange(-2, c.n_samples) * c.t_cycle / (c.n_samples - 1),

@@ -1,24 +1,10 @@
 """Walking-pattern generator and leg inverse kinematics (paper eq. 3-4, MODEL.md §1-3).
 
 Every function works on *rows of coordinates*: a coordinate is a scalar or an array of any
-shape (an (M,) population row, (N,) samples, ...), and points are (x, y, z) tuples of such
-rows, so the same code is one sample and a whole population (the population kernel of
-:mod:`bipedjax.model.rollout` runs it on (M,) rows).
-
-Gait of one step (eq. 3 as fixed by MODEL.md §2), with c = cos(pi t/Tc),
-s = sin(pi t/Tc) and p = (S, H, h, n):
-
-* support ankle joint A_s = (0, 0, d1);
-* support hip P5 = (-(S/4) c, n s, d1 + d2 + d3 - h), swing hip = P5 - (0, w, 0);
-* swing sole P10 = (-(S/2) c, -w, H sin(pi (P10x/S + 1/2))), swing ankle = P10 + (0, 0, d1).
-
-The lift factor sin(pi (P10x/S + 1/2)) = sin(pi (1 - c)/2) does not depend on p, so
-:func:`phase` computes (c, s, lift) from t alone (outside the closed loop).
-
-Inverse kinematics (eq. 4, MODEL.md §3): each leg is fixed by its ankle joint A and hip
-joint Q (trunk upright, feet flat). The knee point is placed by the law of cosines
-(:func:`knee_offset`, no trigonometry: only positions enter the ZMP); the angles of
-MODEL.md §3 come from :func:`leg_angles` (atan2/acos), for output only.
+shape, and points are (x, y, z) tuples of such rows, so the same code is one sample and a
+whole population. The time factors of eq. 3 do not depend on p (:func:`phase`); the knee is
+placed by the law of cosines without trigonometry (:func:`knee_offset`), the angles
+(:func:`leg_angles`) are for output only (docs/MODEL_NOTES.md).
 """
 
 from __future__ import annotations
@@ -27,8 +13,6 @@ import jax
 import jax.numpy as jnp
 
 __all__ = [
-    "MASS_POINT_NAMES",
-    "N_MOVING",
     "phase",
     "gait_positions",
     "knee_offset",
@@ -40,15 +24,6 @@ __all__ = [
     "joint_angles",
     "forward_kinematics",
 ]
-
-#: Names of the 7 mass points (MODEL.md §1), in array order.
-MASS_POINT_NAMES = (
-    "support_ankle", "support_knee", "support_hip",
-    "swing_ankle", "swing_knee", "swing_hip", "trunk",
-)
-
-#: Coordinates that move (see :func:`moving_coordinates`).
-N_MOVING = 11
 
 _EPS = 1e-12
 
@@ -107,11 +82,8 @@ def _safe_acos(x):
 def knee_offset(x, y, z, d2, d3):
     """Knee minus ankle for leg vectors (x, y, z) = Q - A, by the law of cosines (eq. 4).
 
-    In the leg plane spanned by e_x and e_r = (0, y, z)/rho, the knee lies at
-    ``along`` = (d2^2 - d3^2 + l^2)/(2 l) along u = (Q - A)/l and
-    ``perp`` = sqrt(d2^2 - along^2) along n = (rho e_x - x e_r)/l (forward of the
-    A->Q line): K - A = (along/l) (x, y, z) + (perp/l) (rho, -x y/rho, -x z/rho).
-    This is MODEL.md §3's K = A + d2 (sin phi, cos phi sin roll, cos phi cos roll).
+    MODEL.md §3's K = A + d2 (sin phi, cos phi sin roll, cos phi cos roll) without
+    trigonometry (the construction: docs/MODEL_NOTES.md).
 
     Args:
       x, y, z: rows of equal shape, cm.
@@ -174,7 +146,7 @@ def mass_points(mov, config):
     Returns:
       Seven (x, y, z) triples in MODEL.md §1 order, cm.
     """
-    hx, hy, hz, ax, az, sx, sy, sz, wx, wy, wz = (mov[i] for i in range(N_MOVING))
+    hx, hy, hz, ax, az, sx, sy, sz, wx, wy, wz = (mov[i] for i in range(11))
     w = config.w
     return (
         (0.0, 0.0, config.d1),
@@ -198,7 +170,7 @@ def point_accelerations(acc):
     Returns:
       Seven (ax, ay, az) triples, cm/s^2.
     """
-    hx, hy, hz, ax, az, sx, sy, sz, wx, wy, wz = (acc[i] for i in range(N_MOVING))
+    hx, hy, hz, ax, az, sx, sy, sz, wx, wy, wz = (acc[i] for i in range(11))
     return (
         (0.0, 0.0, 0.0),
         (sx, sy, sz),
@@ -217,11 +189,7 @@ def stack_points(points, shape) -> jax.Array:
 
 
 def leg_angles(x, y, z, d2, d3):
-    """The angles of one leg (eq. 4, MODEL.md §3) for leg vectors (x, y, z) = Q - A.
-
-    roll = atan2(y, z); rho = |(y, z)|; l = |Q - A|; beta = atan2(x, rho);
-    alpha, gamma by the law of cosines at ankle and hip; shank pitch phi = beta + alpha;
-    knee flexion kappa = alpha + gamma (the knee points forward).
+    """The angles of one leg (eq. 4, as MODEL.md §3 writes them) for (x, y, z) = Q - A.
 
     Args:
       x, y, z: rows, cm.  d2: shank, d3: thigh length, cm.

@@ -2,29 +2,12 @@
 
 One kernel, :func:`closed_loop`, runs M networks at once (population on the minor axis,
 every quantity a row of shape (M,)): it is the batched :func:`fitness` and, padded from
-M = 1, the single :func:`rollout`, so ``fitness(w) == rollout(w).E`` bit for bit.
-
-The loop is sequential in the sample index k (``lax.scan``):
-phi(k) -> p(k) (NARX, eq. 6) -> gait (eq. 3) -> mass points -> ZMP(k) (eq. 5) -> phi(k + 1),
-with the real ZMP of k = -1 taken as the reference ZMP of k = 0.
-
-Accelerations (MODEL.md §4): in ``"fd"`` the executed positions P_k = P(t_k; p_k) are
-differenced, a_k = (P_k - 2 P_{k-1} + P_{k-2}) / dt^2, with the history
-P_{-1} = P(t_0 - dt; p_0), P_{-2} = P(t_0 - 2 dt; p_0) from this step's own formulas at
-t < 0. In ``"ad"``, a_k = d^2/dt^2 P(t; p_k) at t_k exactly: d^2/dt^2 P(x(t)) equals
-d^2/dtau^2 P(x0 + tau x1 + tau^2/2 x2) at tau = 0, with x the phase triple of
-:func:`~bipedjax.model.kinematics.phase` and x1, x2 its exact time derivatives (nested
-forward-mode autodiff), so no trigonometry runs inside the loop.
-
-Objective (eq. 9-11): E1 = sum_k |zmp_ref(k) - zmp_real(k)|^2,
-E2 = sum_k (H(k) - H_ref)^2, E = lam E1 + (1 - lam) E2 in cm^2; a non-finite E, or a
-weight vector with a non-finite entry, gives +inf.
-
-Two things keep a member's numbers independent of the batch it is evaluated in
-(docs/PERFORMANCE.md): populations are padded to whole blocks of :data:`BLOCK` lanes (XLA's
-CPU loops treat a trailing partial vector, and a population of 1, differently), and the
-config passes an ``optimization_barrier`` (an outer ``jit`` that made it a constant could
-otherwise fold it into different arithmetic).
+M = 1, the single :func:`rollout`, so ``fitness(w) == rollout(w).E`` bit for bit. It scans
+the samples k: phi(k) -> p(k) (NARX, eq. 6) -> gait (eq. 3) -> ZMP(k) (eq. 5) -> phi(k + 1),
+the real ZMP of k = -1 being the reference's of k = 0. The accelerations ("fd" history,
+"ad" by nested jvp along the phase jets), the padding to :data:`BLOCK` lanes and the
+config's ``optimization_barrier`` (a member's numbers independent of its batch):
+docs/MODEL_NOTES.md and docs/PERFORMANCE.md.
 """
 
 from __future__ import annotations
@@ -171,8 +154,7 @@ def closed_loop(weights, config: Config, keep: bool = False, params=None):
       config: the :class:`Config`.
       keep: also return the per-sample trajectories.
       params: None, or (N, 4, M) gait parameters that replace the NARX's output at every
-        sample (the same loop driven by a given gait-parameter trajectory; design's
-        trajectory phase, :mod:`bipedjax.study.trajectory`).
+        sample (design's trajectory phase, :mod:`bipedjax.study.trajectory`).
 
     Returns:
       ``(terms, traj)``: terms (M, 3) [E, E1, E2] in cm^2 (E +inf where not finite or a
@@ -215,9 +197,9 @@ def _terms_flat(flat: jax.Array, config: Config) -> jax.Array:
 
 def check_weights(weights, dim: int) -> jax.Array:
     """Weights as a float32 array whose last axis is D, or ValueError naming the problem."""
-    kind = np.asarray(weights).dtype.kind if not isinstance(weights, jax.Array) else weights.dtype.kind
-    if kind not in "fiu":
-        raise ValueError(f"weights: must be real numbers, got dtype {np.asarray(weights).dtype}")
+    dtype = weights.dtype if isinstance(weights, jax.Array) else np.asarray(weights).dtype
+    if dtype.kind not in "fiu":
+        raise ValueError(f"weights: must be real numbers, got dtype {dtype}")
     w = jnp.asarray(weights, dtype=jnp.float32)
     if w.ndim == 0 or w.shape[-1] != dim:
         raise ValueError(f"weights: last axis must have length D = {dim}, got shape {tuple(w.shape)}")
@@ -247,9 +229,8 @@ def fitness(weights, config: Config = Config()) -> jax.Array:
 def fitness_fn(config: Config = Config()) -> jax.tree_util.Partial:
     """``fn((M, D)) -> (M,)``: :func:`fitness` bound to a config, for the optimizers.
 
-    A ``jax.tree_util.Partial`` whose leaves are the config's floats: the optimizers pass it
-    to their compiled programs as an argument, so the config is data there, exactly as in a
-    direct :func:`fitness` call, and a float-only change never recompiles.
+    Returns a ``jax.tree_util.Partial`` whose leaves are the config's floats, so the config
+    is data in the optimizers' compiled programs (docs/ARCHITECTURE.md).
     """
     return jax.tree_util.Partial(fitness, config=config)
 

@@ -7,11 +7,8 @@ p(k) = lo + (hi - lo) sigmoid(hidden W + b_o), the gait parameters (S, H, h, n).
 The weight vector theta has D = (4 + 1) q + (q + 1) 4 entries, laid out as Table 5:
 V (4 x q, row = input, row-major), b_h (q,), W (q x 4, row = hidden, row-major), b_o (4,).
 
-Written on rows: the weights of M networks are unpacked with the population on the minor
-axis (V (4, q, M), ...), and the products are unrolled multiply-adds, so that a population
-step is a few elementwise loops over M lanes that XLA fuses. The sigmoid is
-(1 + tanh(x/2))/2: XLA's CPU tanh is an inline rational approximation that vectorizes,
-its exp a scalar library call.
+Written on rows (population on the minor axis, unrolled multiply-adds), with the sigmoid
+as (1 + tanh(x/2))/2: docs/PERFORMANCE.md.
 """
 
 from __future__ import annotations

@@ -1,17 +1,9 @@
 """Reference ZMP trajectory of one step (paper eq. 1-2, MODEL.md §6).
 
-The paper asks for a third-order interpolation through four knots per step with
-first and second derivatives continuous at every node, step boundaries included.
-MODEL.md §6 fixes that as periodic cubic splines in the world frame:
-
-* x(t) = S/2 * t/Tc - S/4 + r(t), r the periodic (period Tc) cubic spline through
-  t = 0, Td, Td + Ts of the knot values minus that linear trend;
-* y(t): the next step mirrors about the new support foot (y -> -w - y), so y is the
-  periodic (period 2 Tc) cubic spline through the six knots of two steps.
-
-The spline is written here in JAX (a K x K cyclic system, K <= 6, solved once per
-call), so the package needs no scipy at run time; scipy's
-``CubicSpline(bc_type="periodic")`` is the test oracle.
+MODEL.md §6's periodic cubic splines: x(t) = S/2 t/Tc - S/4 + r(t), r of period Tc through
+t = 0, Td, Td + Ts; y of period 2 Tc through the six knots of two mirrored steps. Written in
+JAX (a K x K cyclic system, K <= 6), so no scipy at run time; scipy's periodic
+``CubicSpline`` is the test oracle.
 """
 
 from __future__ import annotations
@@ -98,10 +90,6 @@ def sample_times(config) -> jax.Array:
 
 
 @jax.jit
-def _reference_jit(config) -> jax.Array:
-    return reference(sample_times(config), config)
-
-
 def zmp_reference(config) -> jax.Array:
     """The reference ZMP at the N sample times of one step (paper eq. 1-2).
 
@@ -111,4 +99,4 @@ def zmp_reference(config) -> jax.Array:
     Returns:
       (N, 2) float32 (x_ref, y_ref) in cm, in the support-foot frame.
     """
-    return _reference_jit(config)
+    return reference(sample_times(config), config)

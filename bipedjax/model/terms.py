@@ -1,22 +1,14 @@
 """What the paper's E does not see: servo speeds, the ZMP's margin in the foot, the lift.
 
-In "fd" mode the paper's E (eq. 11) rewards chatter: the executed ZMP of a trajectory whose
-gait parameters jump from sample to sample can track the reference better than any smooth
-one, with joint speeds far beyond a servo's. These functions measure a gait as a robot plays
-it; with ``Config.objective = "walk"`` the closed loop adds them to E as penalties
-(:func:`walk_penalty`), each with a weight in cm^2 per unit^2, so E stays in cm^2:
+With ``Config.objective = "walk"`` the closed loop adds to E (docs/MODEL_NOTES.md) the
+penalties of :func:`walk_penalty`, each with a weight in cm^2 per unit^2, so E stays in cm^2:
 
   P = speed_weight * sum_{k, j} relu(|dq_j/dt|_k - speed_limit)^2      (deg/s)
     + lift_weight * relu(rms_k(H(k) - h_ref) - lift_tol)^2            (cm)
     + margin_weight * sum_k relu(m_ref(k) - m_zmp(k) - margin_tol)^2  (cm)
 
-with m the signed distance to the support foot's edge (:func:`foot_margin`, a
-``foot_length`` x ``foot_width`` sole centred under the ankle). The default
-``objective = "paper"`` computes none of this: E is the paper's.
-
-Joint speeds (:func:`servo_speeds`) are finite differences over dt = Tc/(N-1) of the angles
-as the robot plays them over two steps: samples 0..N-2 of this step, then the next step's
-first pose, mirrored (:func:`mirror_angles`), which replaces this step's last one at t = Tc.
+with m the signed distance to the support foot's edge (:func:`foot_margin`) and the joint
+speeds those of the two-step servo trajectory (:func:`servo_speeds`).
 """
 
 from __future__ import annotations

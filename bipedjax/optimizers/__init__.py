@@ -1,14 +1,11 @@
 """Generic box-constrained minimisers of batched functions ``fn((M, D)) -> (M,)``.
 
 DE (rand/1/bin, the paper's baseline), EDE (paper §3, Tables 1-2, MODEL.md §8), SHADE
-(Tanabe & Fukunaga, CEC 2013) and an Adam polish. They know nothing about bipeds.
-
-Each algorithm module exposes ``Params``, ``default_params()``, ``State`` and evosax's
-ask/tell protocol (pure, jit-able, the PRNG key first):
-``init(key, population, fitness, lower, upper, params) -> State``,
-``ask(key, state, params) -> (x, State)`` and ``tell(x, fitness, state, params) -> State``,
-plus ``ALGORITHM`` (the :class:`Algorithm` registered in :data:`ALGOS`). The drivers
-(:func:`run`, :func:`minimize`) evaluate the objective between ask and tell.
+(Tanabe & Fukunaga, CEC 2013) and an Adam polish; they know nothing about bipeds. Each
+algorithm module has ``Params``, ``default_params()``, ``State``, evosax's pure ask/tell
+protocol (``init``, ``ask``, ``tell``, the PRNG key first) and ``ALGORITHM`` (registered in
+:data:`ALGOS`); the drivers (:func:`run`, :func:`minimize`) evaluate the objective between ask
+and tell (docs/OPTIMIZERS.md).
 """
 
 from . import de, ede, polish, shade

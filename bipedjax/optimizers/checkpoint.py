@@ -10,6 +10,7 @@ checkpoint is intact); :func:`remove_stale_temporaries` deletes such leftovers.
 
 from __future__ import annotations
 
+import contextlib
 import glob
 import io
 import json
@@ -42,33 +43,20 @@ def save(path: str | os.PathLike, tree: Any, meta: dict) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
-    try:  # make the rename itself durable where the OS allows it
+    with contextlib.suppress(OSError):  # make the rename itself durable where the OS allows it
         dfd = os.open(directory, os.O_RDONLY)
         try:
             os.fsync(dfd)
         finally:
             os.close(dfd)
-    except OSError:
-        pass
 
 
-def remove_stale_temporaries(path: str | os.PathLike) -> list[str]:
-    """Delete temporary files an interrupted :func:`save` of ``path`` left; returns their paths.
-
-    Only names :func:`save` makes (``<name>.<random>.tmp`` beside ``path``) are touched. Call it
-    when no other process writes the same checkpoint.
-    """
-    path = os.path.abspath(os.fspath(path))
-    pattern = os.path.join(glob.escape(os.path.dirname(path)),
-                           glob.escape(os.path.basename(path)) + ".*.tmp")
-    removed = []
-    for tmp in glob.glob(pattern):
-        try:
+def remove_stale_temporaries(path: str | os.PathLike) -> None:
+    """Delete the temporary files (``<name>.<random>.tmp`` beside ``path``) that an interrupted
+    :func:`save` of ``path`` left. Call it when no other process writes the same checkpoint."""
+    for tmp in glob.glob(glob.escape(os.path.abspath(os.fspath(path))) + ".*.tmp"):
+        with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
-            removed.append(tmp)
-        except FileNotFoundError:
-            pass
-    return removed
 
 
 def _source(path):

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import itertools
 import json
 import os
+import pathlib
 import threading
 import time
 from typing import Any, Callable, NamedTuple, Sequence
@@ -30,10 +32,6 @@ from .validate import (check_box, check_init, check_int, check_pop_size, check_t
                        check_x0, params_to_dict, resolve_params)
 
 ALGOS: dict[str, Algorithm] = {a.name: a for a in (de.ALGORITHM, ede.ALGORITHM, shade.ALGORITHM)}
-
-_TRACE_ERRORS = (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError,
-                 jax.errors.TracerBoolConversionError, jax.errors.TracerIntegerConversionError)
-
 
 class History(NamedTuple):
     """Per-generation record of one chunk (a leading R axis when batched)."""
@@ -109,7 +107,7 @@ def converged(fitness: jax.Array, tol, atol) -> jax.Array:
     return jnp.std(fitness, axis=-1) <= atol + tol * jnp.abs(jnp.mean(fitness, axis=-1))
 
 
-def _chunk(algo: Algorithm, fn, states, keys, params, ctl: _Control, n_gen: int, stopping: bool):
+def _chunk(algo: Algorithm, states, keys, fn, params, ctl: _Control, n_gen: int, stopping: bool):
     """``ctl.n_active <= n_gen`` generations in a ``lax.while_loop``; History (R, n_gen).
 
     History columns past ``ctl.n_active`` (only in a leftover chunk) are NaN: callers drop them.
@@ -132,7 +130,7 @@ def _chunk(algo: Algorithm, fn, states, keys, params, ctl: _Control, n_gen: int,
     return states, keys, History(best, mean)
 
 
-def _init(algo: Algorithm, fn, keys, lower, upper, params, population, x0, pop_size: int,
+def _init(algo: Algorithm, keys, population, x0, fn, lower, upper, params, pop_size: int,
           mode: str):
     """Initial states of R runs: population (drawn or given), ONE call of fn, vmapped init."""
     split = jax.vmap(jax.random.split)(keys)  # (R, 2, 2)
@@ -150,48 +148,35 @@ def _init(algo: Algorithm, fn, keys, lower, upper, params, population, x0, pop_s
     return init(k_init, pop, f, lower, upper, params), k_loop
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode"))
-def _init_batch(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode):
-    return _init(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode)
-
-
-@functools.partial(jax.jit, static_argnames=("algo", "n_gen", "stopping"))
-def _run_chunk_batch(algo, fn, states, keys, params, ctl, n_gen, stopping):
-    return _chunk(algo, fn, states, keys, params, ctl, n_gen, stopping)
-
-
 _RUNS = PartitionSpec("runs")
 _REP = PartitionSpec()
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode", "mesh"))
-def _init_sharded(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode, mesh):
-    def local(keys, population, x0, fn, lower, upper, params):
-        return _init(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode)
+def _on_mesh(local, mesh: Mesh | None, n_split: int, *args):
+    """``local(*args)``, or over ``mesh`` its ``shard_map``: the first ``n_split`` args split
+    along the runs axis, the others replicated."""
+    if mesh is None:
+        return local(*args)
+    specs = (_RUNS,) * n_split + (_REP,) * (len(args) - n_split)
+    return jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=_RUNS,
+                         check_vma=False)(*args)
 
-    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, _RUNS, _RUNS, _REP, _REP, _REP, _REP),
-                         out_specs=_RUNS, check_vma=False)(keys, population, x0, fn, lower, upper,
-                                                           params)
+
+@functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode", "mesh"))
+def _init_batch(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode,
+                mesh=None):
+    local = functools.partial(_init, algo, pop_size=pop_size, mode=mode)
+    return _on_mesh(local, mesh, 3, keys, population, x0, fn, lower, upper, params)
 
 
 @functools.partial(jax.jit, static_argnames=("algo", "n_gen", "stopping", "mesh"))
-def _run_chunk_sharded(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh):
-    def local(states, keys, fn, params, ctl):
-        return _chunk(algo, fn, states, keys, params, ctl, n_gen, stopping)
-
-    return jax.shard_map(local, mesh=mesh, in_specs=(_RUNS, _RUNS, _REP, _REP, _REP),
-                         out_specs=_RUNS, check_vma=False)(states, keys, fn, params, ctl)
+def _run_chunk_batch(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh=None):
+    local = functools.partial(_chunk, algo, n_gen=n_gen, stopping=stopping)
+    return _on_mesh(local, mesh, 2, states, keys, fn, params, ctl)
 
 
 def _f32(tree):
     return jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), tree)
-
-
-def _traced_fn_error(err: Exception) -> TypeError:
-    return TypeError("fn could not be traced by JAX (it converts its input to NumPy or branches "
-                     f"on values: {type(err).__name__}); run() needs a JAX function. For a NumPy "
-                     "objective use minimize(..., jax_fn=False), or the ask/tell loop in "
-                     "docs/OPTIMIZERS.md")
 
 
 # --- the building blocks, one run or a batch (benchmarks and tests) --------------------------
@@ -280,10 +265,9 @@ def make_mesh(devices: int | None = None) -> Mesh | None:
         raise ValueError(f"devices must be an integer in [1, {len(avail)}] (the local "
                          f"{avail[0].platform} devices), got {n}")
     if jax.process_count() > 1:
-        by_process: dict[int, list] = {}
-        for d in sorted(jax.devices(), key=lambda d: (d.process_index, d.id)):
-            by_process.setdefault(d.process_index, []).append(d)
-        return Mesh(np.array([d for p in sorted(by_process) for d in by_process[p][:n]]),
+        devs = sorted(jax.devices(), key=lambda d: (d.process_index, d.id))
+        by_process = itertools.groupby(devs, key=lambda d: d.process_index)
+        return Mesh(np.array([d for _, g in by_process for d in itertools.islice(g, n)]),
                     ("runs",))
     return None if n == 1 else Mesh(np.array(avail[:n]), ("runs",))
 
@@ -322,8 +306,6 @@ def _message(stopped: bool, done: int, generations: int, converged_early) -> str
 
 def _pad_runs(tree, n_pad: int):
     """Append ``n_pad`` copies of the last run along the leading axis (host arrays)."""
-    if n_pad == 0:
-        return tree
     return jax.tree.map(lambda a: np.concatenate([a, np.repeat(a[-1:], n_pad, 0)]), tree)
 
 
@@ -340,10 +322,10 @@ def _json(v):
     return json.loads(json.dumps(v))
 
 
-def _resume(path, meta: dict, generations: int, like, name=None):
-    """Load the checkpoint at ``path`` (or its bytes, ``name`` the file) after checking it
-    belongs to this run; (tree, done)."""
-    source, path = path, (path if name is None else name)
+def _resume(source, path, meta: dict, generations: int, like):
+    """Load checkpoint ``source`` (the file ``path`` or its bytes) after checking that it belongs
+    to this run and holds a state these optimizers can produce; ``(tree, done)``."""
+    refuse = f"refusing to resume {os.fspath(path)}:"
     saved = ckpt.load_meta(source)
     for k, v in meta.items():
         old, v = saved.get(k), _json(v)
@@ -351,40 +333,28 @@ def _resume(path, meta: dict, generations: int, like, name=None):
             if isinstance(old, dict) and isinstance(v, dict):  # name the first differing entry
                 sub = next(j for j in sorted(set(old) | set(v), key=str) if old.get(j) != v.get(j))
                 k, old, v = f"{k}[{sub!r}]", old.get(sub), v.get(sub)
-            raise ValueError(f"refusing to resume {os.fspath(path)}: checkpoint has "
-                             f"{k}={old!r}, this run has {v!r}")
+            raise ValueError(f"{refuse} checkpoint has {k}={old!r}, this run has {v!r}")
     done = int(saved["done"])
     if done > generations:
-        raise ValueError(f"refusing to resume {os.fspath(path)}: checkpoint has done {done} "
-                         f"generations, this run asks for generations={generations}")
-    r = len(meta["seeds"])
-    hist = jax.ShapeDtypeStruct((r, done + 1), jnp.float32)
+        raise ValueError(f"{refuse} checkpoint has done {done} generations, this run asks for "
+                         f"generations={generations}")
+    hist = jax.ShapeDtypeStruct((len(meta["seeds"]), done + 1), jnp.float32)
     tree = ckpt.load(source, (*like, hist, hist))
-    _check_loaded(path, tree[0], np.asarray(meta["lower"], np.float32),
-                  np.asarray(meta["upper"], np.float32))
+    pop, fit = np.asarray(tree[0].population), np.asarray(tree[0].fitness)
+    lo, hi = (np.asarray(meta[k], np.float32) for k in ("lower", "upper"))
+    if not np.all(np.isfinite(pop)):
+        raise ValueError(f"{refuse} its population holds non-finite values")
+    if np.any(pop < lo) or np.any(pop > hi):
+        raise ValueError(f"{refuse} its population lies outside the box [lower, upper]")
+    if np.any(np.isnan(fit)) or np.any(fit == -np.inf):
+        raise ValueError(f"{refuse} its population's fitness holds NaN or -inf (only +inf may "
+                         "be non-finite)")
     return tree, done
 
 
-def _check_loaded(path, states, lo, hi) -> None:
-    """Refuse a checkpointed state that no run of these optimizers can produce."""
-    pop, fit = np.asarray(states.population), np.asarray(states.fitness)
-    where = f"refusing to resume {os.fspath(path)}: its population"
-    if not np.all(np.isfinite(pop)):
-        raise ValueError(f"{where} holds non-finite values")
-    if np.any(pop < lo) or np.any(pop > hi):
-        raise ValueError(f"{where} lies outside the box [lower, upper]")
-    if np.any(np.isnan(fit)) or np.any(fit == -np.inf):
-        raise ValueError(f"{where}'s fitness holds NaN or -inf (only +inf may be non-finite)")
-
-
-def _initial_population(init, n_runs: int, pop_size: int, lo, hi):
-    """``init`` as (mode, (R, NP, D) array or None) for the init program, checked."""
-    if isinstance(init, str):
-        return check_init(init, pop_size, lo, hi), None
-    pop = check_init(init, pop_size, lo, hi, n_runs=n_runs)  # (NP, D) or (R, NP, D)
-    if pop.ndim == 2:
-        pop = np.broadcast_to(pop, (n_runs, *pop.shape))
-    return "array", np.ascontiguousarray(pop)
+def _per_run(a, n_runs: int, ndim: int):
+    """A setting with a leading runs axis (one given for all runs is broadcast), or None."""
+    return None if a is None else np.broadcast_to(a, (n_runs, *np.shape(a)[-ndim:]))
 
 
 def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: int,
@@ -397,9 +367,8 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     Args:
       algo_name: a name in :data:`ALGOS` ("de", "ede", "shade") or an :class:`Algorithm`.
       fn: objective ``(M, D) float32 -> (M,) float32``, a JAX function called once per
-        generation on all runs' trials (M = R NP). A pytree callable (e.g.
-        ``jax.tree_util.Partial(f, scale=jnp.float32(2))`` or :func:`bipedjax.fitness_fn`'s)
-        is a jit argument: its array leaves are traced, so new values never recompile.
+        generation on all runs' trials (M = R NP); a pytree callable's array leaves are
+        traced (:func:`~bipedjax.optimizers.base.as_objective`), so new values never recompile.
       lower, upper: (D,) box, ``lower < upper``.
       pop_size: NP.
       generations: G >= 1, generations per run.
@@ -408,22 +377,18 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
       chunk: generations per compiled loop call (results do not depend on it).
       callback: called with a :class:`Progress` after each chunk; returning True stops the
         run there (``success`` False).
-      checkpoint: path of an ``.npz`` (re)written atomically after each chunk: state, loop
-        keys and history of all runs, plus JSON metadata. Temporary files a killed writer
-        left beside it are removed first.
-      resume: continue from ``checkpoint`` if it exists: its settings (algo, pop_size, D,
-        seeds, params, bounds, init, x0, tol, atol, fingerprint) must match this call's, and
-        it may hold fewer generations than asked for (a finished run continues to the new
-        G, bit-identical to an uninterrupted run); otherwise start afresh.
-      devices: number of local JAX devices the runs are spread over (None: all of them).
-        Results do not depend on it (see the module docstring; R is padded to a multiple).
-      init: the initial populations: "random" (uniform in the box, the default), "lhs"
-        (Latin hypercube), or an array (NP, D) for every run or (R, NP, D), inside the box.
-      x0: None, or a (D,) point (or (R, D), one per run) that replaces member 0 of the
-        initial population (as SciPy does).
-      tol, atol: SciPy's convergence rule; a run stops (its state frozen) at the first
-        generation whose population has ``std(f) <= atol + tol |mean(f)|``. Both 0 (the
-        default): never stop early.
+      checkpoint: path of an ``.npz`` (state, loop keys, histories, settings) written
+        atomically after each chunk; temporary files a killed writer left are removed first.
+      resume: continue from ``checkpoint`` if it exists (its settings must match this call's;
+        it may hold fewer generations than asked for); otherwise start afresh.
+      devices: number of local JAX devices the runs are spread over (None: all of them);
+        results do not depend on it.
+      init: "random" (uniform in the box, the default), "lhs" (Latin hypercube), or the
+        initial population, an array (NP, D) for every run or (R, NP, D), inside the box.
+      x0: None, or a (D,) point (or (R, D), one per run) replacing member 0 of the initial
+        population (as SciPy does).
+      tol, atol: a run stops (its state frozen) at the first generation whose population has
+        ``std(f) <= atol + tol |mean(f)|`` (SciPy's rule); both 0 (default): never early.
       fingerprint: a JSON-able dict stored in the checkpoint and compared on resume like
         the settings above (e.g. the model config and a code hash).
 
@@ -446,10 +411,10 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     params = resolve_params(algo, params)
     tol, atol = check_tol("tol", tol), check_tol("atol", atol)
     n_runs = len(seeds)
-    mode, population = _initial_population(init, n_runs, pop_size, lo, hi)
-    x0 = check_x0(x0, lo, hi, n_runs=n_runs)
-    if x0 is not None and x0.ndim == 1:
-        x0 = np.broadcast_to(x0, (n_runs, x0.shape[0]))
+    init = check_init(init, pop_size, lo, hi, n_runs=n_runs)  # a mode name or the population
+    mode = init if isinstance(init, str) else "array"
+    population = None if isinstance(init, str) else _per_run(init, n_runs, 2)
+    x0 = _per_run(check_x0(x0, lo, hi, n_runs=n_runs), n_runs, 1)
     if fingerprint is not None and not isinstance(fingerprint, dict):
         raise ValueError(f"fingerprint must be a dict or None, got {type(fingerprint).__name__}")
     try:
@@ -467,8 +432,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                 params=params_to_dict(params), lower=lo.tolist(), upper=hi.tolist(),
                 init=mode if population is None else _digest(population),
                 x0=_digest(x0), tol=tol, atol=atol, fingerprint=fingerprint)
-    n_dev = 1 if mesh is None else mesh.size
-    n_pad = (-n_runs) % n_dev
+    n_pad = 0 if mesh is None else (-n_runs) % mesh.size
     stopping = tol > 0 or atol > 0
     n_gen = min(chunk, generations)
     t_start = time.perf_counter()
@@ -476,38 +440,25 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     traced = (fn, *_f32((lo, hi, params)))
     if mesh is None:
         place = jnp.asarray
-        t_fn, t_lo, t_hi, t_params = traced
-        chunk_program = functools.partial(_run_chunk_batch, algo)
-        init_program = functools.partial(_init_batch, algo, t_fn)
-        statics = dict(n_gen=n_gen, stopping=stopping)
-        init_statics = dict(pop_size=pop_size, mode=mode)
-        abstract = lambda tree: tree  # noqa: E731
     else:
-        runs_sharding = NamedSharding(mesh, _RUNS)
+        runs_sharding, rep = NamedSharding(mesh, _RUNS), NamedSharding(mesh, _REP)
         if procs:  # each process places its own shards of the same host arrays
             place = lambda a: jax.make_array_from_callback(  # noqa: E731
                 np.shape(a), runs_sharding, lambda i: np.asarray(a)[i])
-            rep = NamedSharding(mesh, _REP)
-            t_fn, t_lo, t_hi, t_params = jax.tree.map(
-                lambda a: jax.make_array_from_callback(np.shape(a), rep, lambda i: np.asarray(a)),
-                traced)
+            traced = jax.tree.map(lambda a: jax.make_array_from_callback(
+                np.shape(a), rep, lambda i: np.asarray(a)), traced)
         else:
             place = functools.partial(jax.device_put, device=runs_sharding)
-            t_fn, t_lo, t_hi, t_params = jax.device_put(traced, NamedSharding(mesh, _REP))
-        chunk_program = functools.partial(_run_chunk_sharded, algo)
-        init_program = functools.partial(_init_sharded, algo, t_fn)
-        statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
-        init_statics = dict(pop_size=pop_size, mode=mode, mesh=mesh)
-        abstract = lambda tree: jax.tree.map(  # noqa: E731
-            lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype, sharding=runs_sharding), tree)
+            traced = jax.device_put(traced, rep)
+    t_fn, t_lo, t_hi, t_params = traced
+    statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
     t_ctl = lambda n: _control(n, tol, atol)  # noqa: E731
-    step = lambda s, k, n: chunk_program(t_fn, s, k, t_params, t_ctl(n), **statics)  # noqa: E731
 
-    seed_keys = np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds])
-    pad = lambda a: None if a is None else place(_pad_runs(a, n_pad))  # noqa: E731
-    keys, t_pop, t_x0 = pad(seed_keys), pad(population), pad(x0)
-    start = lambda k: init_program(  # noqa: E731
-        k, t_lo, t_hi, t_params, t_pop, t_x0, **init_statics)
+    pad = lambda tree: jax.tree.map(place, _pad_runs(tree, n_pad))  # noqa: E731
+    keys = pad(np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds]))
+    t_pop, t_x0 = pad(population), pad(x0)
+    start = lambda k: _init_batch(  # noqa: E731
+        algo, t_fn, k, t_lo, t_hi, t_params, t_pop, t_x0, pop_size=pop_size, mode=mode, mesh=mesh)
 
     saving = checkpoint is not None and main  # process 0 keeps the checkpoint for all
     if saving:
@@ -516,37 +467,34 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
         else None
     if procs:  # process 0's checkpoint, whatever the others' folders hold
         if main:
-            blob = b""
-            if source is not None:
-                with open(source, "rb") as fh:
-                    blob = fh.read()
-            distributed.share_bytes(blob)
+            distributed.share_bytes(b"" if source is None else pathlib.Path(source).read_bytes())
         else:
             source = distributed.share_bytes() or None
     try:
         if source is not None:
             like = jax.tree.map(lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype),
                                 jax.eval_shape(start, keys))
-            (states, loop_keys, best_h, mean_h), done = _resume(source, meta, generations,
-                                                                like, name=checkpoint)
-            states, loop_keys = jax.tree.map(place, _pad_runs((states, loop_keys), n_pad))
+            (states, loop_keys, best_h, mean_h), done = _resume(source, checkpoint, meta,
+                                                                generations, like)
+            states, loop_keys = pad((states, loop_keys))
         else:
             # compile the chunk program on another thread while init compiles and runs
             # (jit's cache is shared, so the first step call finds it compiled)
-            program = (chunk_program.func, algo, mesh, n_gen, stopping, keys.shape,
-                       jax.tree.structure(t_fn),
+            program = (algo, mesh, n_gen, stopping, keys.shape, jax.tree.structure(t_fn),
                        tuple((a.shape, a.dtype) for a in jax.tree.leaves(t_fn)))
             compiling = None
             if program not in _COMPILED:  # (eval_shape and lowering cost ms per call)
-                like = abstract(jax.eval_shape(start, keys))
-                compiling = _compile_in_background(program, lambda: chunk_program.lower(
-                    t_fn, *like, t_params, t_ctl(n_gen), **statics))
+                like = jax.eval_shape(start, keys)
+                if mesh is not None:
+                    like = jax.tree.map(lambda a: jax.ShapeDtypeStruct(
+                        a.shape, a.dtype, sharding=runs_sharding), like)
+                compiling = _compile_in_background(program, lambda: _run_chunk_batch.lower(
+                    algo, t_fn, *like, t_params, t_ctl(n_gen), **statics))
             states, loop_keys = start(keys)
             done = 0
             first, best0 = host((states.fitness, states.best_f))
-            first = np.asarray(first)[:n_runs]
             best_h = np.asarray(best0)[:n_runs, None]
-            mean_h = np.mean(first, axis=1, dtype=np.float32)[:, None]
+            mean_h = np.mean(np.asarray(first)[:n_runs], axis=1, dtype=np.float32)[:, None]
             if compiling is not None:
                 compiling.join()
 
@@ -556,7 +504,8 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
         while done < generations and not all_converged(states):
             n = min(n_gen, generations - done)
             t0 = time.perf_counter()
-            states, loop_keys, h = step(states, loop_keys, n)
+            states, loop_keys, h = _run_chunk_batch(algo, t_fn, states, loop_keys, t_params,
+                                                    t_ctl(n), **statics)
             h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, :n], host(h))
             dt = time.perf_counter() - t0
             best_h = np.concatenate([best_h, h.best_f], axis=1)
@@ -567,16 +516,19 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                 if saving:
                     ckpt.save(checkpoint, (*now, best_h, mean_h),
                               dict(meta, done=done, generations=generations))
-            stop = callback is not None and bool(callback(Progress(
+            stopped = callback is not None and bool(callback(Progress(
                 done, generations, h.best_f[:, -1], h.mean_f[:, -1],
                 n * pop_size * n_runs / max(dt, 1e-12), time.perf_counter() - t_start)))
             if procs:  # process 0's callback decides for all
-                stop = bool(distributed.share_json(stop if main else None))
-            if stop:
-                stopped = True
+                stopped = bool(distributed.share_json(stopped if main else None))
+            if stopped:
                 break
-    except _TRACE_ERRORS as err:
-        raise _traced_fn_error(err) from err
+    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError,
+            jax.errors.TracerBoolConversionError, jax.errors.TracerIntegerConversionError) as err:
+        raise TypeError("fn could not be traced by JAX (it converts its input to NumPy or "
+                        f"branches on values: {type(err).__name__}); run() needs a JAX function. "
+                        "For a NumPy objective use minimize(..., jax_fn=False), or the ask/tell "
+                        "loop in docs/OPTIMIZERS.md") from err
 
     states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host(states))
     message = _message(stopped, done, generations,

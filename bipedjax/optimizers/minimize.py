@@ -8,6 +8,7 @@ values (docs/OPTIMIZERS.md).
 
 from __future__ import annotations
 
+import functools
 import time
 
 import jax
@@ -145,11 +146,7 @@ def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, se
     t_start = time.perf_counter()
 
     k_init, k_loop = jax.random.split(jax.random.PRNGKey(seed))
-    if isinstance(init, str):
-        draw = uniform_population if init == "random" else lhs_population
-        pop = np.array(_draw(draw, pop_size)(k_init, lo, hi))
-    else:
-        pop = init.copy()
+    pop = np.array(_DRAW[init](k_init, lo, hi, pop_size) if isinstance(init, str) else init)
     if x0 is not None:
         pop[0] = x0
     state = start(k_init, pop, _numpy_fitness(fn, pop), lo, hi, params)
@@ -180,21 +177,14 @@ def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, se
                   nit=state.generation, success=not stopped, message=message, state=state)
 
 
-_JITTED: dict = {}
+_DRAW = {"random": jax.jit(uniform_population, static_argnums=3),
+         "lhs": jax.jit(lhs_population, static_argnums=3)}
 
 
+@functools.cache
 def _jitted(algo):
     """Jitted ``(ask, tell, init)`` of an algorithm, made once."""
-    if algo not in _JITTED:
-        _JITTED[algo] = (jax.jit(algo.ask), jax.jit(algo.tell), jax.jit(algo.init))
-    return _JITTED[algo]
-
-
-def _draw(draw, pop_size: int):
-    key = (draw, pop_size)
-    if key not in _JITTED:
-        _JITTED[key] = jax.jit(lambda k, lo, hi: draw(k, lo, hi, pop_size))
-    return _JITTED[key]
+    return jax.jit(algo.ask), jax.jit(algo.tell), jax.jit(algo.init)
 
 
 def _names() -> list[str]:

@@ -1,14 +1,9 @@
 """Gradient polish: optax Adam from one point, projected to the box, with a non-finite guard.
 
 Used by ``minimize(algo="<algo>+adam")`` to refine the best member an evolutionary run found
-(paper §3 trains by DE/EDE only; the polish is a bipedjax addition, off by default). It needs
-``fn`` to be differentiable by JAX; it calls ``fn`` on a batch of one, ``fn(x[None])[0]``.
-
-Each of the ``steps`` iterations proposes ``x' = clip(x + s * adam(clip_norm(grad f(x))))``
-and evaluates ``f`` and its gradient there. The proposal is accepted when both are finite;
-otherwise it is rejected: x and the Adam state stay as they were and the step scale ``s``
-(start 1) is multiplied by ``shrink`` (0.5), so the next proposal backtracks towards x.
-The best accepted point is tracked; the returned best is never worse than ``x0``.
+(a bipedjax addition to paper §3, off by default). Each step proposes
+``x' = clip(x + s * adam(clip_norm(grad f(x))))`` and accepts it when ``f`` and its gradient
+are finite there; else x and the Adam state stay and ``s`` shrinks (docs/OPTIMIZERS.md).
 """
 
 from __future__ import annotations
@@ -33,10 +28,6 @@ class PolishResult(NamedTuple):
     rejected: jax.Array  # () int32, proposals rejected as non-finite
 
 
-def _finite(f, g):
-    return jnp.isfinite(f) & jnp.all(jnp.isfinite(g))
-
-
 @functools.partial(jax.jit, static_argnames=("steps",))
 def _adam(fn, x0, lower, upper, learning_rate, max_grad_norm, shrink, steps):
     value_and_grad = jax.value_and_grad(lambda x: fn(x[None])[0])
@@ -49,7 +40,7 @@ def _adam(fn, x0, lower, upper, learning_rate, max_grad_norm, shrink, steps):
         upd, opt_new = tx.update(g, opt, x)
         x_new = jnp.clip(x + scale * upd, lower, upper)
         f_new, g_new = value_and_grad(x_new)
-        ok = _finite(f_new, g_new)
+        ok = jnp.isfinite(f_new) & jnp.all(jnp.isfinite(g_new))
         x, g = jnp.where(ok, x_new, x), jnp.where(ok, g_new, g)
         opt = jax.tree.map(lambda a, b: jnp.where(ok, a, b), opt_new, opt)
         scale = jnp.where(ok, scale, scale * shrink)

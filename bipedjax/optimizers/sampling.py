@@ -1,18 +1,11 @@
 """Distinct random member indices, vectorised over individuals, without a permutation each.
 
 DE's mutations need, per individual i, members r1, r2, ... distinct from each other and from
-i (and for best/x from the best; MODEL.md §8). Instead of a permutation of NP per individual,
-each index costs one uniform number (the sorted-exclusion trick):
-
-1. keep the excluded values of each row sorted (an insertion network of min/max, no sort);
-2. draw ``u`` uniform in ``{0, ..., n - 1 - m}``, ``m`` the number of distinct excluded values
-   (``base.uniform_int`` of one given uniform number);
-3. shift ``u`` past the excluded values in ascending order: ``for e in sorted(E): u += u >= e``,
-   which maps ``{0..n-1-m}`` one-to-one onto the allowed values;
-4. insert the drawn index among the excluded values and draw the next.
-
-So r1, r2, ... drawn in turn form a uniform ordered tuple of distinct allowed indices, and
-every operation is elementwise on ``(M,)`` int32 vectors (XLA fuses them into a few kernels).
+i (and for best/x from the best; MODEL.md §8). Each index costs one uniform number: ``u``
+uniform in ``{0, ..., n - 1 - m}`` (m distinct excluded values, kept sorted by an insertion
+network of min/max) is shifted past them, ``for e in sorted(E): u += u >= e``, a one-to-one
+map onto the allowed values; it then joins the exclusions for the next draw
+(docs/OPTIMIZERS.md). Every operation is elementwise on ``(M,)`` int32 vectors.
 """
 
 from __future__ import annotations

@@ -18,10 +18,9 @@ Per generation, for every individual i:
   (weighted Lehmer mean), ``w_k = |Δf_k| / sum |Δf|`` (paper eq. 7-9); then
   ``k = (k + 1) mod H``.
 
-ask draws the slots, F_i, CR_i, p-best, r1, r2 and the archive priorities and builds the
-trials; the state carries F_i, CR_i and the priorities to tell, which does the selection, the
-memory update and the archive. Choices beyond the paper (H = NP, the redraw, the bound rule,
-the weights of infinite or zero gains): docs/OPTIMIZERS.md.
+ask draws all the randomness; F_i, CR_i and the archive priorities travel to tell in the state.
+Choices beyond the paper (H = NP, the redraw, the bound rule, the weights of infinite or zero
+gains): docs/OPTIMIZERS.md.
 """
 
 from __future__ import annotations
@@ -96,16 +95,8 @@ def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.A
 
 
 def _sample_f(u, loc, scale):
-    """F_i ~ Cauchy(loc_i, scale) redrawn while <= 0, truncated to 1.
-
-    Args:
-      u: (NP, N_REDRAW) uniforms, one per candidate (Cauchy by inversion).
-      loc: (NP,) memory means M_F[r_i].
-      scale: () Cauchy scale.
-
-    Returns:
-      (NP,) F in (0, 1].
-    """
+    """(NP,) F_i ~ Cauchy(loc (NP,), scale) redrawn while <= 0 (over the candidates drawn by
+    inversion from ``u`` (NP, N_REDRAW)), truncated to 1."""
     cand = loc[:, None] + scale * jnp.tan(jnp.pi * (u - 0.5))
     pos = cand > 0
     first = jnp.take_along_axis(cand, jnp.argmax(pos, axis=1)[:, None], axis=1)[:, 0]
@@ -128,16 +119,8 @@ def _weights(gain: jax.Array, success: jax.Array) -> jax.Array:
 
 
 def _archive_update(u, state: State, success: jax.Array):
-    """Add the replaced parents; keep a uniform random NP-subset when it overflows.
-
-    Args:
-      u: (2 NP,) uniforms, random priorities of the archive rows and the parents.
-      state: the state before selection.
-      success: (NP,) bool, trials strictly better than their parents.
-
-    Returns:
-      ``(archive (NP, D), archive_size ())``.
-    """
+    """``(archive (NP, D), size ())`` with the parents of the ``success`` (NP,) trials added, a
+    random NP-subset by the priorities ``u`` (2 NP,) of archive rows and parents on overflow."""
     n = state.population.shape[0]
     pool = jnp.concatenate([state.archive, state.population], axis=0)
     valid = jnp.concatenate([jnp.arange(n) < state.archive_size, success])

@@ -45,13 +45,12 @@ def check_pop_size(algo: Algorithm, pop_size: Any) -> int:
     return int(pop_size)
 
 
-def resolve_params(algo: Algorithm, params: Any = None, **overrides):
-    """The algorithm's ``Params`` as float32 scalars: defaults, then ``params``, then overrides.
+def resolve_params(algo: Algorithm, params: Any = None):
+    """The algorithm's ``Params`` as float32 scalars: its defaults, overridden by ``params``.
 
     Args:
       algo: the algorithm.
       params: None, a mapping of names to numbers, or a ``Params`` NamedTuple.
-      **overrides: more names to set.
 
     Returns:
       ``Params`` NamedTuple of () float32 arrays, each inside ``algo.param_ranges``.
@@ -59,10 +58,8 @@ def resolve_params(algo: Algorithm, params: Any = None, **overrides):
     defaults = algo.default_params()
     fields = type(defaults)._fields
     values = {k: float(v) for k, v in defaults._asdict().items()}
-    given: dict[str, Any] = {}
-    if params is not None:
-        given.update(params._asdict() if hasattr(params, "_asdict") else dict(params))
-    given.update(overrides)
+    given = {} if params is None else params
+    given = given._asdict() if hasattr(given, "_asdict") else dict(given)
     for k, v in given.items():
         if k not in values:
             raise ValueError(f"unknown parameter {k!r} for {algo.name!r}; allowed: "

@@ -1,12 +1,9 @@
 """Files of the runner: weights sources, strict JSON, atomic writes, output folders and their lock.
 
-Non-finite floats are written as JSON ``null`` and read back as +inf (strict JSON). Every file
-is written to a temporary file beside it, fsync'ed and moved over the target; a folder of
-outputs is staged in a hidden folder and moved in file by file, so a reader never sees a
-half-written file. :func:`locked` makes a process the only writer of an output folder
-(docs/CLI.md, "One writer per folder"). Errors are ``ValueError`` subclasses whose message
-starts with the parameter it concerns (``"out=/x: not writable (...)"``, ``"weights: ..."``);
-the command line turns the parameter into its flag.
+Non-finite floats are written as JSON ``null`` and read back as +inf (strict JSON); a reader
+never sees a half-written file; :func:`locked` makes a process the only writer of an output
+folder (docs/CLI.md). Errors are ``ValueError`` subclasses whose message starts with the
+parameter it concerns (``"out=/x: not writable (...)"``); the command line names its flag.
 """
 
 from __future__ import annotations
@@ -29,9 +26,9 @@ import numpy as np
 
 from bipedjax.model import PAPER_WEIGHTS
 
-__all__ = ["LOCK_NAME", "OutDirError", "WeightsError", "as_float", "atomic_write_bytes",
-           "atomic_write_json", "atomic_write_text", "check_out_dir", "check_weights", "jsonable",
-           "load_weights", "locked", "read_json", "remove_leftovers", "staged_outputs"]
+__all__ = ["LOCK_NAME", "OutDirError", "WeightsError", "as_float", "atomic_write_json",
+           "atomic_write_text", "check_out_dir", "check_weights", "jsonable", "load_weights",
+           "locked", "read_json", "remove_leftovers", "staged_outputs"]
 
 #: The lock file of an output folder (:func:`locked`).
 LOCK_NAME = ".bipedjax.lock"
@@ -135,7 +132,6 @@ def load_weights(source: Any, dim: int = 76) -> tuple[np.ndarray, dict]:
             w = np.load(path, allow_pickle=False)
         except (OSError, ValueError) as e:
             raise WeightsError(f"{what}: cannot read as .npy ({e})") from None
-        w = np.asarray(w)
         if w.size == dim:
             w = w.reshape(dim)
     elif path.endswith(".json"):
@@ -213,11 +209,12 @@ def _default_mode() -> int:
     return 0o666 & ~mask
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> str:
-    """Write ``data`` to ``path`` atomically (temp file + fsync + ``os.replace``).
+def atomic_write_text(path: str | os.PathLike, text: str) -> str:
+    """Write ``text`` (UTF-8) to ``path`` atomically; returns the absolute path.
 
-    The temporary file is ``.<name>.<random>.tmp`` beside ``path``; it is removed on any
-    error (a full disk raises ``OSError`` with ``errno.ENOSPC`` and leaves the old file).
+    A temporary file ``.<name>.<random>.tmp`` beside ``path`` is fsync'ed and moved over it
+    (``os.replace``); it is removed on any error (a full disk raises ``OSError`` with
+    ``errno.ENOSPC`` and leaves the old file).
     """
     path = os.path.abspath(os.fspath(path))
     directory = os.path.dirname(path)
@@ -225,7 +222,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> str:
                                suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+            fh.write(text.encode("utf-8"))
             fh.flush()
             os.fchmod(fh.fileno(), _default_mode())
             os.fsync(fh.fileno())
@@ -238,18 +235,13 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> str:
     return path
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> str:
-    """Write ``text`` (UTF-8) to ``path`` atomically."""
-    return atomic_write_bytes(path, text.encode("utf-8"))
-
-
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> str:
     """Write ``jsonable(obj)`` to ``path`` atomically (strict JSON: no NaN/Infinity)."""
     return atomic_write_text(path, json.dumps(jsonable(obj), indent=1, allow_nan=False) + "\n")
 
 
 # --------------------------------------------------------------------------- folders
-def check_out_dir(path: str | os.PathLike, param: str = "out") -> str:
+def check_out_dir(path: str | os.PathLike) -> str:
     """Check that folder ``path`` exists and is writable, or can be created; create nothing.
 
     A probe file is made and deleted in the folder (or its nearest existing ancestor), which
@@ -259,10 +251,10 @@ def check_out_dir(path: str | os.PathLike, param: str = "out") -> str:
       The absolute path.
 
     Raises:
-      OutDirError: ``"<param>=<path>: <reason>"``.
+      OutDirError: ``"out=<path>: <reason>"``.
     """
     if not os.fspath(path).strip():
-        raise OutDirError(f"{param}={os.fspath(path)!r}: an empty folder name (give a folder, "
+        raise OutDirError(f"out={os.fspath(path)!r}: an empty folder name (give a folder, "
                           "e.g. results/run1; '.' for the current one)")
     path = os.path.abspath(os.fspath(path))
     probe = path
@@ -273,23 +265,21 @@ def check_out_dir(path: str | os.PathLike, param: str = "out") -> str:
         probe = parent
     if not os.path.isdir(probe):
         what = "is not a folder" if probe == path else f"cannot be made: {probe!r} is not a folder"
-        raise OutDirError(f"{param}={path}: {what}")
+        raise OutDirError(f"out={path}: {what}")
     try:
         fd, tmp = tempfile.mkstemp(dir=probe, prefix=".bipedjax-probe-")
         os.close(fd)
         os.unlink(tmp)
     except OSError as e:
-        raise OutDirError(f"{param}={path}: not writable ({e.strerror or e})") from None
+        raise OutDirError(f"out={path}: not writable ({e.strerror or e})") from None
     return path
 
 
 def remove_leftovers(out_dir: str | os.PathLike) -> list[str]:
     """Delete what killed writers left in ``out_dir``; returns the removed paths.
 
-    Only names this package makes: staging folders ``.staging-*``, temporary files of
-    :func:`atomic_write_bytes` (``.<name>.*.tmp``) and of the optimizers' checkpoints
-    (``<name>.npz.*.tmp``), and write probes ``.bipedjax-probe-*``. Call it only while
-    holding the folder's lock (:func:`locked`), when no live process can own them.
+    Only names this package makes (staging folders, temporary files, write probes;
+    docs/CLI.md). Call it only while holding the folder's lock (:func:`locked`).
     """
     d = glob.escape(os.path.abspath(os.fspath(out_dir)))
     removed = []
@@ -304,16 +294,15 @@ def remove_leftovers(out_dir: str | os.PathLike) -> list[str]:
     return removed
 
 
-_HELD: dict[str, list] = {}  # lock path -> [fd, depth]: the locks this process holds
+_HELD: set[str] = set()  # the lock paths this process holds
 
 
 def _read_owner(fd: int) -> dict:
     try:
-        os.lseek(fd, 0, os.SEEK_SET)
-        data = os.read(fd, 4096)
+        data = os.pread(fd, 4096, 0)
         owner = json.loads(data.decode("utf-8")) if data.strip() else {}
         return owner if isinstance(owner, dict) else {}
-    except (OSError, ValueError, UnicodeDecodeError):
+    except (OSError, ValueError):
         return {}
 
 
@@ -324,15 +313,13 @@ def _owner_text(owner: dict) -> str:
 
 
 @contextlib.contextmanager
-def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = None,
-           param: str = "out") -> Iterator[str]:
+def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = None) -> Iterator[str]:
     """Be the only writer of folder ``out_dir`` (made if missing) while the block runs.
 
-    The lock file ``out_dir/.bipedjax.lock`` holds the owner's PID and host as JSON and is
-    held with ``flock`` (released by the kernel when its process dies). Held by a live
-    process: ``OutDirError`` ``"out=DIR: in use by process P on host H ..."``; left by a dead
-    one: taken over, with a message to ``log``, and :func:`remove_leftovers` is run.
-    Re-entrant within a process; the lock file is removed on exit.
+    ``flock`` on ``out_dir/.bipedjax.lock`` (the owner's PID and host as JSON, removed on exit;
+    docs/CLI.md). A live owner: ``OutDirError`` ``"out=DIR: in use by process P ..."``; a
+    dead one's lock is taken over with a message to ``log``, then :func:`remove_leftovers`
+    runs. Re-entrant within a process.
 
     Yields:
       The absolute path of the folder.
@@ -341,11 +328,7 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
     out_dir = os.path.abspath(os.fspath(out_dir))
     path = os.path.join(out_dir, LOCK_NAME)
     if path in _HELD:
-        _HELD[path][1] += 1
-        try:
-            yield out_dir
-        finally:
-            _HELD[path][1] -= 1
+        yield out_dir
         return
     os.makedirs(out_dir, exist_ok=True)
     while True:
@@ -358,7 +341,7 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
             if e.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
                 raise
             raise OutDirError(
-                f"{param}={out_dir}: in use by {_owner_text(owner)} (lock {path}); wait for it "
+                f"out={out_dir}: in use by {_owner_text(owner)} (lock {path}); wait for it "
                 "to finish or use another folder") from None
         with contextlib.suppress(FileNotFoundError):  # its previous owner may have removed it
             if os.fstat(fd).st_ino == os.stat(path).st_ino:
@@ -377,10 +360,10 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
             say(f"{out_dir}: removed {len(removed)} leftover(s) of an interrupted writer: "
                 + ", ".join(os.path.basename(p) for p in removed[:4])
                 + (" ..." if len(removed) > 4 else ""))
-        _HELD[path] = [fd, 0]
+        _HELD.add(path)
         yield out_dir
     finally:
-        _HELD.pop(path, None)
+        _HELD.discard(path)
         with contextlib.suppress(FileNotFoundError):
             os.unlink(path)
         os.close(fd)
@@ -400,8 +383,7 @@ def staged_outputs(out_dir: str | os.PathLike) -> Iterator[str]:
     try:
         yield stage
         for root, _, files in os.walk(stage):
-            rel = os.path.relpath(root, stage)
-            target = out_dir if rel == "." else os.path.join(out_dir, rel)
+            target = os.path.normpath(os.path.join(out_dir, os.path.relpath(root, stage)))
             os.makedirs(target, exist_ok=True)
             for name in files:
                 src = os.path.join(root, name)

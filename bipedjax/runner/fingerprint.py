@@ -48,10 +48,8 @@ def versions() -> dict[str, Any]:
     return {"bipedjax": bipedjax.__version__, "jax": jax.__version__, "code": code_hash()}
 
 
-def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
+def flatten(d: dict, prefix: str = "") -> dict[str, Any]:
     """Nested dicts as one dict of dotted keys (``config.accel``), in insertion order."""
-    if not isinstance(d, dict):
-        return {prefix: d}
     out: dict[str, Any] = {}
     for k, v in d.items():
         key = f"{prefix}.{k}" if prefix else str(k)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 from typing import Any
@@ -18,12 +19,9 @@ def machine_info() -> dict[str, Any]:
     kinds = sorted({d.platform if d.device_kind == d.platform else f"{d.platform}: {d.device_kind}"
                     for d in devs})
     cpu_model = platform.processor() or None
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            cpu_model = next((ln.split(":", 1)[1].strip() for ln in fh
-                              if ln.startswith("model name")), cpu_model)
-    except OSError:
-        pass
+    with contextlib.suppress(OSError), open("/proc/cpuinfo", encoding="utf-8") as fh:
+        cpu_model = next((ln.split(":", 1)[1].strip() for ln in fh
+                          if ln.startswith("model name")), cpu_model)
     return {
         "jax": jax.__version__,
         "jaxlib": getattr(jaxlib, "__version__", "?"),

@@ -1,16 +1,10 @@
 """The runner: batched training runs of the biped problem, Adam polish, ``results.json``.
 
-Between a caller (the command line, a study, a notebook) and the optimizers: it binds the
-objective E to a :class:`~bipedjax.Config` (:func:`bipedjax.fitness_fn`, a pytree the
-optimizers trace), runs R independent runs of one algorithm as one compiled program
-(:func:`bipedjax.optimizers.run`: chunked, sharded, checkpointed), optionally polishes each
-run's best member with Adam, re-evaluates the winners by :func:`bipedjax.rollout` (equal to
-:func:`bipedjax.fitness` bit for bit) and writes JSON. It speaks in parameters, not flags: a
-bad argument raises ``ValueError("pop_size=4: must be >= 6 (...)")``. The conventions (seeds,
-history, polish acceptance, checkpoints, the fingerprint, wall times) and the format of
-``results.json`` are in docs/CLI.md.
+R independent runs of one algorithm on E (:func:`bipedjax.fitness_fn`) as one compiled
+program (:func:`bipedjax.optimizers.run`: chunked, sharded, checkpointed), an optional Adam
+polish of each run's best, the winners re-evaluated by :func:`bipedjax.rollout`, JSON out.
+Errors name parameters, not flags. Conventions and the ``results.json`` format: docs/CLI.md.
 """
-
 from __future__ import annotations
 
 import dataclasses
@@ -241,22 +235,20 @@ def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: in
 
 # --------------------------------------------------------------------------- helpers
 def summarize(values) -> dict[str, Any]:
-    """best (min), worst (max), mean and sample variance (ddof 1, as paper Table 4) of E.
+    """n, finite, best (min), worst (max), mean, sample variance (ddof 1, paper Table 4) of E.
 
-    Non-finite values (+inf) make worst, mean and variance +inf; ``finite`` counts the
-    finite ones; one value: variance None.
+    ``None`` is +inf; a non-finite value makes worst, mean and variance +inf; no values: the
+    four are None; one value: variance None.
     """
     v = np.asarray([files.as_float(x) for x in values], np.float64)
     fin = np.isfinite(v)
-    out: dict[str, Any] = {"n": int(v.size), "finite": int(fin.sum())}
-    out["best"] = float(np.min(v)) if v.size else None
-    out["worst"] = float(np.max(v)) if v.size else None
-    if v.size and fin.all():
-        out["mean"] = float(np.mean(v))
-        out["variance"] = float(np.var(v, ddof=1)) if v.size > 1 else None
-    else:
-        out["mean"] = math.inf if v.size else None
-        out["variance"] = math.inf if v.size > 1 else None
+    out: dict[str, Any] = dict(n=int(v.size), finite=int(fin.sum()), best=None, worst=None,
+                               mean=None, variance=None)
+    if v.size:
+        out.update(best=float(np.min(v)), worst=float(np.max(v)),
+                   mean=float(np.mean(v)) if fin.all() else math.inf)
+    if v.size > 1:
+        out["variance"] = float(np.var(v, ddof=1)) if fin.all() else math.inf
     return out
 
 
@@ -353,9 +345,8 @@ def train(spec: TrainSpec, out_dir: str | os.PathLike | None = None, *, resume: 
     if out_dir is None:
         return _train(spec, None, None, resume=False, progress=progress, log=log)
     with files.locked(out_dir, log=log) as out:
-        ck = os.path.join(out, checkpoint_name)
-        results = os.path.join(out, results_name)
-        return _train(spec, ck, results, resume=resume, progress=progress, log=log)
+        return _train(spec, os.path.join(out, checkpoint_name), os.path.join(out, results_name),
+                      resume=resume, progress=progress, log=log)
 
 
 def _train(spec: TrainSpec, ck: str | None, results: str | None, *, resume: bool,
@@ -443,9 +434,8 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, *, resume: bool
         runs.append(run)
     wall = time.perf_counter() - t0
 
-    summary = summarize([run["best_fitness"] for run in runs])
-    summary["best_run"] = int(np.argmin([run["best_fitness"] for run in runs]))
-    summary["wall_s_per_run"] = wall / spec.runs
+    e = [run["best_fitness"] for run in runs]
+    summary = {**summarize(e), "best_run": int(np.argmin(e)), "wall_s_per_run": wall / spec.runs}
     mesh = opt.make_mesh(spec.devices)
     out = {
         "format": RESULTS_FORMAT,

@@ -24,12 +24,7 @@ from bipedjax.model import Config
 __all__ = ["CM", "JOINT_NAMES", "SIDES", "SITE_NAMES", "SimConfig", "build_mjcf", "build_model",
            "pose_qpos", "require_mujoco", "theta_to_qpos"]
 
-#: What to tell a user without MuJoCo (the package is installed from its clone).
-MUJOCO_MISSING = ("MuJoCo is not installed: run `.venv/bin/pip install mujoco` "
-                  "(or `pip install -e '.[sim]'` in the clone)")
-
 CM = 0.01  # m per cm
-G_TO_KG = 1e-3
 
 SIDES = ("left", "right")
 _JOINTS = ("hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
@@ -48,36 +43,26 @@ SITE_NAMES = (
 # ----------------------------------------------------------------------------- config
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
-    """Settings of the physics check, validated (lengths in cm, like :class:`bipedjax.Config`).
+    """Settings of the physics check, validated; docs/SIM.md tables every field's meaning."""
 
-    docs/SIM.md tables every field with its default and meaning. Robot and contact: box feet
-    ``foot_length`` x ``foot_width`` x ``foot_thickness`` (cm), ``friction``,
-    ``contact_timeconst`` (s, MuJoCo's solref), ``point_radius`` (cm, the sphere inertia of
-    each point mass), ``armature`` (kg m^2). Servos (torque = kp (target - q) - kv qdot):
-    ``kp`` (N m/rad), ``kv`` (N m s/rad), ``torque_limit`` (N m; 0 for none). ``timestep``
-    (s, "implicitfast"). Run: ``settle_time``, ``hold_time``, ``after_fall`` (s). Falls: the
-    trunk point below ``fall_height_frac`` of its start height, or tilted over
-    ``fall_tilt_deg``. Output: ``fps`` and ``gif_size`` (width, height) of the animation.
-    """
-
-    foot_length: float = 10.0
+    foot_length: float = 10.0  # box feet, cm
     foot_width: float = 6.0
     foot_thickness: float = 1.0
     friction: float = 1.0
-    contact_timeconst: float = 0.005
-    point_radius: float = 1.0
-    armature: float = 1e-4
-    kp: float = 20.0
-    kv: float = 0.3
-    torque_limit: float = 2.0
-    timestep: float = 0.0005
-    settle_time: float = 0.5
-    hold_time: float = 0.5
-    after_fall: float = 0.5
-    fall_height_frac: float = 0.7
-    fall_tilt_deg: float = 30.0
-    fps: float = 25.0
-    gif_size: tuple[int, int] = (480, 360)
+    contact_timeconst: float = 0.005  # s, MuJoCo's solref
+    point_radius: float = 1.0  # cm, the sphere inertia of each point mass
+    armature: float = 1e-4  # kg m^2
+    kp: float = 20.0  # N m/rad; servo torque = kp (target - q) - kv qdot
+    kv: float = 0.3  # N m s/rad
+    torque_limit: float = 2.0  # N m; 0 for none
+    timestep: float = 0.0005  # s, "implicitfast"
+    settle_time: float = 0.5  # s
+    hold_time: float = 0.5  # s
+    after_fall: float = 0.5  # s
+    fall_height_frac: float = 0.7  # fall: the trunk point below this x its start height
+    fall_tilt_deg: float = 30.0  # fall: the trunk tilted more than this, deg
+    fps: float = 25.0  # of the animation
+    gif_size: tuple[int, int] = (480, 360)  # (width, height) of the animation
 
     def __post_init__(self) -> None:
         positive = ("foot_length", "foot_width", "foot_thickness", "friction", "contact_timeconst",
@@ -113,12 +98,8 @@ class SimConfig:
 
 
 # ----------------------------------------------------------------------------- model
-def _f(x: float) -> str:
-    return f"{x:.9g}"
-
-
 def _vec(*xs: float) -> str:
-    return " ".join(_f(x) for x in xs)
+    return " ".join(f"{x:.9g}" for x in xs)
 
 
 def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -> str:
@@ -130,7 +111,7 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
     geoms are massless; only the feet and the trunk collide, with the floor alone.
     """
     c, s = config, sim_config
-    m, m0 = c.link_mass * G_TO_KG, c.trunk_mass * G_TO_KG
+    m, m0 = c.link_mass * 1e-3, c.trunk_mass * 1e-3  # g -> kg
     r = s.point_radius * CM
     i_link, i_trunk = 0.4 * m * r * r, 0.4 * m0 * r * r
     d0, d1, d2, d3, d4, w = (v * CM for v in (c.d0, c.d1, c.d2, c.d3, c.d4, c.w))
@@ -139,11 +120,12 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
     frange = (f'forcerange="{_vec(-s.torque_limit, s.torque_limit)}"' if s.torque_limit > 0 else "")
 
     def inertial(mass: float, inert: float, z: float = 0.0) -> str:
-        return (f'<inertial pos="{_vec(0, 0, z)}" mass="{_f(mass)}" '
+        return (f'<inertial pos="{_vec(0, 0, z)}" mass="{mass:.9g}" '
                 f'diaginertia="{_vec(inert, inert, inert)}"/>')
 
     def ball(name: str) -> str:
-        return f'<geom name="{name}_mass" class="visual" type="sphere" size="{_f(r)}" rgba=".9 .5 .1 1"/>'
+        return (f'<geom name="{name}_mass" class="visual" type="sphere" size="{r:.9g}" '
+                'rgba=".9 .5 .1 1"/>')
 
     def capsule(*fromto: float) -> str:  # a link, drawn only
         return f'<geom class="visual" type="capsule" fromto="{_vec(*fromto)}" size="0.004"/>'
@@ -194,7 +176,7 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
     return f"""<mujoco model="bipedjax">
   <!-- built by bipedjax.sim.build_mjcf from Config {c.to_dict()} and SimConfig {s.to_dict()}; SI units -->
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
-  <option timestep="{_f(s.timestep)}" gravity="{_vec(0, 0, -grav)}" integrator="implicitfast" cone="elliptic"/>
+  <option timestep="{s.timestep:.9g}" gravity="{_vec(0, 0, -grav)}" integrator="implicitfast" cone="elliptic"/>
   <size memory="4M"/>
   <visual><global offwidth="{max(640, s.gif_size[0])}" offheight="{max(480, s.gif_size[1])}"/></visual>
   <asset>
@@ -203,14 +185,14 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
     <texture name="sky" type="skybox" builtin="gradient" rgb1=".75 .85 .95" rgb2="1 1 1" width="64" height="64"/>
   </asset>
   <default>
-    <joint armature="{_f(s.armature)}" damping="0" limited="false"/>
+    <joint armature="{s.armature:.9g}" damping="0" limited="false"/>
     <geom contype="0" conaffinity="0" density="0"/>
     <default class="visual"><geom contype="0" conaffinity="0" group="1" rgba=".35 .45 .7 1"/></default>
     <default class="foot">
       <geom contype="0" conaffinity="1" condim="3" friction="{_vec(s.friction, 0.005, 0.0001)}"
             solref="{_vec(s.contact_timeconst, 1)}" rgba=".25 .25 .3 1"/>
     </default>
-    <default class="servo"><position kp="{_f(s.kp)}" kv="{_f(s.kv)}" {frange}/></default>
+    <default class="servo"><position kp="{s.kp:.9g}" kv="{s.kv:.9g}" {frange}/></default>
   </default>
   <worldbody>
     <light name="sun" pos="0 0 2" dir="0 0 -1" directional="true"/>
@@ -223,7 +205,7 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
       <site name="trunk" pos="{_vec(0, 0, 0.5 * d0)}" size="0.003"/>
       <geom name="trunk" type="box" pos="{_vec(0, 0, 0.5 * d0)}" size="{_vec(0.02, 0.5 * w, 0.5 * d0)}"
             contype="0" conaffinity="1" rgba=".55 .6 .75 .6"/>
-      <geom name="trunk_mass" class="visual" type="sphere" pos="{_vec(0, 0, 0.5 * d0)}" size="{_f(1.5 * r)}"
+      <geom name="trunk_mass" class="visual" type="sphere" pos="{_vec(0, 0, 0.5 * d0)}" size="{1.5 * r:.9g}"
             rgba=".9 .5 .1 1"/>
       {capsule(0, 0, 0, 0, 0, -d4)}
       {capsule(0, 0.5 * w, -d4, 0, -0.5 * w, -d4)}
@@ -255,7 +237,8 @@ def require_mujoco():
     try:
         import mujoco
     except ImportError as e:
-        raise ImportError(MUJOCO_MISSING) from e
+        raise ImportError("MuJoCo is not installed: run `.venv/bin/pip install mujoco` "
+                          "(or `pip install -e '.[sim]'` in the clone)") from e
     return mujoco
 
 

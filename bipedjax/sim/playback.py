@@ -40,10 +40,8 @@ class Trajectory(NamedTuple):
 def open_loop_rollout(p, config: Config = Config()) -> Trajectory:
     """One step with constant gait parameters p = (S, H, h, n) (no NARX, no bounds).
 
-    The gait of eq. 3-4 (:func:`bipedjax.gait`) at the N sample times, and its ZMP of eq. 5
-    with the exact accelerations (nested forward-mode autodiff: for a constant p "ad" and
-    the executed motion agree, MODEL.md §4). p may lie outside Config.lo/hi (e.g. n < 0),
-    but the legs must stay within reach.
+    The gait of eq. 3-4 at the N sample times and its ZMP of eq. 5 with exact (forward-mode
+    autodiff) accelerations; p may lie outside Config.lo/hi, but the legs must reach.
 
     Args:
       p: (4,) gait parameters (S, H, h, n), cm.
@@ -133,9 +131,8 @@ class SimResult:
 
         valid = ~np.isnan(self.cop[:, 0])
         before = self.time < (self.fall_time if self.fell else np.inf)
-        sup = self.step % 2
-        rows = np.arange(len(sup))
-        single = self.contact[rows, sup] & ~self.contact[rows, 1 - sup] & (self.step < self.steps)
+        alone = np.all(self.contact == (self.step[:, None] % 2 == np.arange(2)), axis=1)
+        single = alone & (self.step < self.steps)  # only the support foot touches
         track = np.abs(self.qpos[:, 7:] - self.target)[before]
         rmse = {"cop_rmse_zmp": self.cop_rmse_zmp, "cop_rmse_ref": self.cop_rmse_ref,
                 "cop_rmse_zmp_single_support": self.cop_rmse_zmp_single,
@@ -170,10 +167,8 @@ def _interp_rows(t: np.ndarray, tk: np.ndarray, values: np.ndarray) -> np.ndarra
 def executed_zmp(points, times, config: Config = Config()) -> np.ndarray:
     """The ZMP of eq. 5 for the commanded motion itself.
 
-    The accelerations are central differences (``np.gradient`` twice) of the mass points
-    over the sample times: what the played-back positions imply, including the changes of
-    the gait parameters that the "ad" mode leaves out (MODEL.md §4); equal to the model ZMP
-    for constant parameters (to O(dt^2)).
+    The accelerations are central differences (``np.gradient`` twice) of the points over
+    the sample times, parameter changes included (docs/SIM.md, "Measurements").
 
     Args:
       points: (N, 7, 3) mass points (MODEL.md §1 order), cm.
@@ -200,10 +195,8 @@ def playback(traj, config: Config = Config(), steps: int = 6,
              sim_config: SimConfig = SimConfig()) -> SimResult:
     """Play one step's joint trajectories back for ``steps`` steps in MuJoCo.
 
-    Step k plays ``traj.theta`` over [k Tc, (k+1) Tc), interpolated to the physics time
-    step; odd steps are mirrored (the right leg supports, y -> -y about the foot that just
-    landed). The robot starts at rest in the first pose, feet flat on the floor, settles
-    for ``settle_time`` and holds the last target for ``hold_time`` (docs/SIM.md).
+    Step k plays ``traj.theta`` over [k Tc, (k+1) Tc), odd steps mirrored (the right leg
+    supports), after settling in the first pose (docs/SIM.md, "Playback and mirroring").
 
     Args:
       traj: a :class:`bipedjax.Rollout` or :class:`Trajectory` of one step.
@@ -343,9 +336,7 @@ def playback(traj, config: Config = Config(), steps: int = 6,
         anchors[np.arange(steps) * tc > fall_time] = np.nan
     err_z, err_r, err_e = (np.sum((rec["cop"] - zw) ** 2, axis=1) for zw in (zmp_w, ref_w, exe_w))
     rm_z, rm_r, rm_1, rm_e = (np.full(steps, np.nan) for _ in range(4))
-    sup = k_rec % 2
-    rows = np.arange(nt)
-    single = rec["contact"][rows, sup] & ~rec["contact"][rows, 1 - sup]
+    single = np.all(rec["contact"] == (k_rec[:, None] % 2 == np.arange(2)), axis=1)  # support alone
     for k in range(steps):
         sel = (k_rec == k) & (t_rec < t_stop) & ~np.isnan(rec["cop"][:, 0]) & ~np.isnan(zmp_w[:, 0])
         for rm, err, use in ((rm_z, err_z, sel), (rm_r, err_r, sel), (rm_e, err_e, sel),

@@ -3,7 +3,8 @@
 :func:`save_sim_outputs` writes, for a :class:`~bipedjax.sim.playback.SimResult`, the MJCF
 used (``robot.xml``), ``cop_zmp.png`` (the MuJoCo CoP against the model's ZMP of paper eq. 5
 and the reference ZMP of eq. 1-2), ``sim.gif`` and ``sim.json`` (docs/SIM.md, "Outputs and
-the rendering path"). matplotlib, PIL and MuJoCo are imported only when a function runs.
+the rendering path"); :func:`simulate_cli` is what ``bipedjax simulate`` runs. matplotlib, PIL
+and MuJoCo are imported only when a function runs.
 """
 
 from __future__ import annotations
@@ -18,21 +19,20 @@ from typing import Any
 
 import numpy as np
 
-from bipedjax.sim.mjcf import _CORNERS, SIDES, SITE_NAMES, require_mujoco
-from bipedjax.sim.playback import SimResult
+from bipedjax.model import Config
+from bipedjax.plots import _figure, _save_gif
+from bipedjax.sim.mjcf import _CORNERS, SIDES, SITE_NAMES, SimConfig, require_mujoco
+from bipedjax.sim.playback import SimResult, simulate
 
-__all__ = ["save_sim_outputs"]
+__all__ = ["save_sim_outputs", "simulate_cli"]
 
 
 def _plot_cop(result: SimResult, path: pathlib.Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.patches import Polygon
 
     r = result
-    fig, axes = plt.subplots(3, 1, figsize=(9, 10), gridspec_kw={"height_ratios": [1, 1, 1.3]})
+    fig = _figure((9, 10))
+    axes = fig.subplots(3, 1, gridspec_kw={"height_ratios": [1, 1, 1.3]})
     for ax, j, name in ((axes[0], 0, "x"), (axes[1], 1, "y")):
         ax.plot(r.time, r.ref[:, j], "k--", lw=1, label="reference ZMP")
         ax.plot(r.time, r.zmp[:, j], "C0", lw=1.2, label="model ZMP")
@@ -69,7 +69,6 @@ def _plot_cop(result: SimResult, path: pathlib.Path) -> None:
                  + f", distance {r.distance:.1f} cm\nCoP RMSE vs model ZMP per step (cm): {rm}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _frame_indices(result: SimResult, fps: float) -> np.ndarray:
@@ -79,16 +78,7 @@ def _frame_indices(result: SimResult, fps: float) -> np.ndarray:
 
 
 def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tuple[int, int]) -> None:
-    """Stick-figure animation from the recorded site positions (side and front views).
-
-    No OpenGL: matplotlib's Agg canvas, fixed axes (drawn once) and blitted artists.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from PIL import Image
-
+    """Stick figure of the recorded sites (side, front): no OpenGL; axes drawn once, blitted."""
     r = result
     ix = {n: i for i, n in enumerate(SITE_NAMES)}
     chains = {side: [ix["waist"]] + [ix[f"{side}_{p}"] for p in ("hip", "knee", "ankle", "sole")]
@@ -97,8 +87,8 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
     frames_i = _frame_indices(r, fps)
     pts_all = r.sites[frames_i]
     dpi = 80
-    fig, axes = plt.subplots(1, 2, figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi,
-                             gridspec_kw={"width_ratios": [1.6, 1]})
+    fig = _figure((size[0] / dpi, size[1] / dpi), dpi)
+    axes = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
     top = float(np.nanmax(pts_all[..., 2])) + 2.0
     styles = []  # (the site indices of a polyline, or the (T, 2) series of a ground marker; style)
     for side, col in (("left", "C1"), ("right", "C4")):
@@ -133,25 +123,12 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
         label.set_text(f"t = {r.time[i]:5.2f} s   step {min(r.step[i], r.steps - 1) + 1}/{r.steps}"
                        + ("   FALLEN" if r.fell and r.time[i] >= r.fall_time else ""))
         fig.draw_artist(label)
-        fig.canvas.blit(fig.bbox)
-        frames.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()))
-    plt.close(fig)
-    _save_gif(frames, path, fps)
-
-
-def _save_gif(frames, path, fps: float) -> None:
-    """Frames (PIL RGB) -> GIF, one palette (from the first frame) for all: fast."""
-    from PIL import Image
-
-    pal = frames[0].quantize(colors=128, method=Image.Quantize.FASTOCTREE)
-    out = [pal] + [f.quantize(palette=pal, dither=Image.Dither.NONE) for f in frames[1:]]
-    out[0].save(path, save_all=True, append_images=out[1:], duration=int(round(1000 / fps)), loop=0)
+        frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
+    _save_gif(frames, path, fps, colors=128, octree=True)
 
 
 def _render_worker(npz_path: str) -> None:
     """Subprocess entry: render a GIF with mujoco.Renderer (MUJOCO_GL set by the caller)."""
-    from PIL import Image
-
     mujoco = require_mujoco()
     z = np.load(npz_path)
     model = mujoco.MjModel.from_xml_string(str(z["xml"]))
@@ -166,9 +143,9 @@ def _render_worker(npz_path: str) -> None:
         mujoco.mj_forward(model, data)
         cam.lookat[:] = (q[0], q[1], 0.12)
         renderer.update_scene(data, camera=cam)
-        frames.append(Image.fromarray(renderer.render()))
+        frames.append(renderer.render())
     renderer.close()
-    _save_gif(frames, pathlib.Path(str(z["out"])), float(z["fps"]))
+    _save_gif(frames, pathlib.Path(str(z["out"])), float(z["fps"]), colors=128, octree=True)
 
 
 def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend: str):
@@ -250,4 +227,29 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto",
     summary.update({"render": used or "none", "render_notes": notes, "files": files,
                     "config": result.config, "sim_config": result.sim_config})
     (out / "sim.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def simulate_cli(weights, steps: int = 6, out_dir="results/sim", config: Config = Config(),
+                 sim_config: SimConfig = SimConfig(), render: str = "auto") -> dict[str, Any]:
+    """What ``bipedjax simulate`` calls: simulate, write the outputs, print one line.
+
+    Args:
+      weights: (D,) weights (paper eq. 8; ``bipedjax.runner.load_weights`` reads files).
+      steps: steps to walk.  out_dir: output folder.  config / sim_config: settings.
+      render: see :func:`save_sim_outputs`.
+
+    Returns:
+      The sim.json dict.
+    """
+    w = np.asarray(weights, dtype=np.float64)
+    if w.shape != (config.dim,):
+        raise ValueError(f"weights: need shape ({config.dim},), got {w.shape}")
+    summary = save_sim_outputs(simulate(w, config, steps, sim_config), out_dir, render=render)
+    rm = summary["cop_rmse_zmp_mean"]
+    fell = f" at {summary['fall_time']:.3f} s ({summary['fall_reason']})" if summary["fell"] else ""
+    print(f"sim: fell={summary['fell']}{fell}, distance {summary['distance']:.2f} cm, steps "
+          f"{summary['steps_completed']}/{steps}, CoP RMSE vs ZMP "
+          f"{'n/a' if rm is None else f'{rm:.3f} cm'}; render: {summary['render']}; "
+          f"wrote {out_dir}")
     return summary

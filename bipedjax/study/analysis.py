@@ -4,14 +4,13 @@
   closed loop (eq. 3-6, MODEL.md §4-5) along a rollout (docs/MODEL_NOTES.md, "Loop gain");
 * :func:`best_constant_gait`: the best constant gait p(k) = p (V = 0, W = 0) in eq. 9-11;
 * :func:`cross_evaluate`: E under several ``accel`` modes; :func:`mann_whitney_u`: the rank
-  test of the paper's Table 3 (scipy, imported lazily); :func:`summary`: paper Table 4's row.
+  test of the paper's Table 3 (scipy, imported lazily).
 
 They read weights and configurations and never train. Units: cm, cm^2 for E.
 """
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple, Sequence
 
 import jax
@@ -23,7 +22,7 @@ from bipedjax.model import BLOCK, Config, check_weights, fitness
 from bipedjax.model.loop import LoopCarry, closed_loop, loop_setup, loop_step
 
 __all__ = ["LoopGain", "closed_loop_gain", "step_jacobians", "ConstantGait", "constant_gait_weights",
-           "best_constant_gait", "cross_evaluate", "MannWhitney", "mann_whitney_u", "summary"]
+           "best_constant_gait", "cross_evaluate", "MannWhitney", "mann_whitney_u"]
 
 
 class LoopGain(NamedTuple):
@@ -85,9 +84,8 @@ def step_jacobians(weights, config: Config = Config()):
     w = np.asarray(check_weights(weights, config.dim))
     lead = w.shape[:-1]
     flat = w.reshape(-1, config.dim)
-    m = flat.shape[0]
-    pad = (-m) % BLOCK  # whole blocks, as the fitness: the rollout bits do not depend on M
-    flat = np.concatenate([flat, np.zeros((pad, config.dim), np.float32)]) if pad else flat
+    m = flat.shape[0]  # padded to whole blocks, as the fitness (the bits do not depend on M):
+    flat = np.pad(flat, ((0, (-m) % BLOCK), (0, 0)))
     outs = jax.device_get(_jacobians(jnp.asarray(flat), config))
     return tuple(np.asarray(o[:m]).reshape(lead + o.shape[1:]) for o in outs)
 
@@ -113,8 +111,7 @@ def closed_loop_gain(weights, config: Config = Config()) -> LoopGain:
     nrm = np.linalg.norm(safe, 2, axis=(-2, -1))
     rad, nrm, all_ok = np.where(ok, rad, np.inf), np.where(ok, nrm, np.inf), np.all(ok, axis=-1)
     return LoopGain(jac, rad, nrm, np.max(rad, axis=-1), np.max(nrm, axis=-1),
-                    np.sum(nrm > 1.0, axis=-1), _log10_product_norm(safe, all_ok),
-                    _log10_max_window(safe, all_ok))
+                    np.sum(nrm > 1.0, axis=-1), *_log10_chain(safe, all_ok))
 
 
 def _renormalised(m: np.ndarray, log: np.ndarray):
@@ -125,8 +122,9 @@ def _renormalised(m: np.ndarray, log: np.ndarray):
             np.where(pos, log + np.log10(np.where(pos, s, 1.0)), -np.inf))
 
 
-def _log10_max_window(jac: np.ndarray, ok: np.ndarray) -> np.ndarray:
-    """max over i <= j of log10 ||J_j ... J_i|| for jac (..., K, 2, 2): all windows at once."""
+def _log10_chain(jac: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(log10 ||J_K ... J_1||, max over i <= j of log10 ||J_j ... J_i||) for jac (..., K, 2, 2):
+    all windows at once, renormalised as they grow (no overflow); +inf where not ``ok``."""
     lead, k_max = jac.shape[:-3], jac.shape[-3]
     m = np.zeros(lead + (k_max, 2, 2))  # m[..., i] = J_k ... J_i / scale_i, for starts i <= k
     log = np.zeros(lead + (k_max,))
@@ -136,16 +134,7 @@ def _log10_max_window(jac: np.ndarray, ok: np.ndarray) -> np.ndarray:
         m[..., : k + 1, :, :], log[..., : k + 1] = _renormalised(
             jac[..., k, None, :, :] @ m[..., : k + 1, :, :], log[..., : k + 1])
         best = np.maximum(best, np.max(log[..., : k + 1], axis=-1))
-    return np.where(ok, best, np.inf)
-
-
-def _log10_product_norm(jac: np.ndarray, ok: np.ndarray) -> np.ndarray:
-    """log10 ||J_{K} ... J_1|| for jac (..., K, 2, 2), renormalising as it goes (no overflow)."""
-    m = np.broadcast_to(np.eye(2), jac.shape[:-3] + (2, 2)).copy()
-    log = np.zeros(jac.shape[:-3])
-    for k in range(jac.shape[-3]):
-        m, log = _renormalised(jac[..., k, :, :] @ m, log)
-    return np.where(ok, log, np.inf)
+    return np.where(ok, log[..., 0], np.inf), np.where(ok, best, np.inf)
 
 
 def constant_gait_weights(p, config: Config = Config()) -> np.ndarray:
@@ -245,21 +234,6 @@ def cross_evaluate(weights, modes: Sequence[str] = ("fd", "ad"), config: Config 
     return {m: np.asarray(fitness(weights, config.replace(accel=m))) for m in modes}
 
 
-def summary(values) -> dict:
-    """Best (min), worst (max), mean, sample variance (ddof 1, as paper Table 4), median, n.
-
-    Non-finite values (+inf: an exploded loop) make worst/mean/variance +inf; ``finite``
-    counts the finite ones.
-    """
-    v = np.asarray(values, np.float64).ravel()
-    fin = np.isfinite(v)
-    allf = bool(np.all(fin))
-    return {"n": int(v.size), "finite": int(fin.sum()), "best": float(np.min(v)), "worst": float(np.max(v)),
-            "mean": float(np.mean(v)) if allf else math.inf,
-            "variance": float(np.var(v, ddof=1)) if allf and v.size > 1 else (math.inf if not allf else 0.0),
-            "median": float(np.median(v))}
-
-
 class MannWhitney(NamedTuple):
     """Result of :func:`mann_whitney_u`."""
 
@@ -272,10 +246,8 @@ def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto"
                    use_continuity: bool = True) -> MannWhitney:
     """The Mann-Whitney U test of two independent samples (``scipy.stats.mannwhitneyu``).
 
-    +inf is allowed (an exploded loop; they tie), NaN is refused.
-
     Args:
-      x, y: 1-D samples.
+      x, y: 1-D samples; +inf is allowed (an exploded loop; they tie), NaN is refused.
       alternative: "two-sided", "less" (x tends smaller than y) or "greater".
       method: "exact", "asymptotic" (tie correction) or "auto" (scipy's rule, resolved here
         so the result names it: exact if a sample has <= 8 members and there are no ties).
@@ -285,20 +257,12 @@ def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto"
       :class:`MannWhitney` (statistic U1, p-value, the method used).
 
     Raises:
-      ValueError: an empty sample, NaN, or an unknown alternative or method.
+      ValueError: an empty sample, NaN, or an unknown alternative or method (scipy's check).
       ImportError: scipy is not installed (a test/bench extra).
     """
-    x = np.asarray(x, np.float64).ravel()
-    y = np.asarray(y, np.float64).ravel()
-    if x.size == 0 or y.size == 0:
-        raise ValueError("mann_whitney_u: x and y must be non-empty")
-    if np.isnan(x).any() or np.isnan(y).any():
-        raise ValueError("mann_whitney_u: NaN in the samples")
-    if alternative not in ("two-sided", "less", "greater"):
-        raise ValueError("mann_whitney_u: alternative must be 'two-sided', 'less' or 'greater', "
-                         f"got {alternative!r}")
-    if method not in ("auto", "exact", "asymptotic"):
-        raise ValueError(f"mann_whitney_u: method must be 'auto', 'exact' or 'asymptotic', got {method!r}")
+    x, y = (np.asarray(v, np.float64).ravel() for v in (x, y))
+    if x.size == 0 or y.size == 0 or np.isnan(x).any() or np.isnan(y).any():
+        raise ValueError("mann_whitney_u: x and y must be non-empty and free of NaN")
     try:
         from scipy import stats
     except ImportError as e:
@@ -307,5 +271,6 @@ def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto"
     if method == "auto":
         ties = np.unique(np.concatenate([x, y])).size < x.size + y.size
         method = "asymptotic" if (x.size > 8 and y.size > 8) or ties else "exact"
-    r = stats.mannwhitneyu(x, y, alternative=alternative, method=method, use_continuity=use_continuity)
+    r = stats.mannwhitneyu(x, y, alternative=alternative, method=method,
+                           use_continuity=use_continuity)
     return MannWhitney(float(r.statistic), float(r.pvalue), method)

@@ -1,13 +1,10 @@
 """The paper's study (§4.1, Tables 3-4, Figs. 6-9): DE vs EDE, R runs each, tables and figures.
 
-:func:`reproduce` trains DE and EDE (paper Table 2: NP = 50, G = 2000, 10 runs by default)
-with :func:`bipedjax.runner.train` on the same seeds ``seed + r`` (a paired comparison) and
-writes :data:`FILES` into ``out``: the results and checkpoints of each algorithm, Table 3
-(``table3.md``/``.csv``), Table 4 (``table4.md``: with the paper's values, the compile /
-stepping split of the time, the best constant gait, the Mann-Whitney p, the walk cards), the
-figures of the best gait and ``summary.json``. Runs are numbered 1..R wherever a person
-reads them. Resumable; the folder is locked and tables and figures are staged (docs/CLI.md,
-"reproduce").
+:func:`reproduce` trains DE and EDE (paper Table 2) with :func:`bipedjax.runner.train` on the
+same seeds ``seed + r`` (a paired comparison) and writes :data:`FILES` into ``out``: results,
+Tables 3-4 (with the paper's values, the compile/stepping split, the best constant gait, the
+Mann-Whitney p, the walk cards), the best gait's figures and ``summary.json``. Resumable,
+locked, staged (docs/CLI.md, "reproduce").
 """
 
 from __future__ import annotations
@@ -85,30 +82,30 @@ def _sci(x: Any) -> str:
     return _num(x, "{:.4g}") if x is not None and abs(float(x)) < 1e4 else _num(x, "{:.3e}")
 
 
-def _table3(results: dict[str, dict]) -> tuple[str, str]:
-    labels = [label for _, label in ALGOS]
-    per = {label: energies(results[label]) for label in labels}
+def _md(cells) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def _table3(per: dict[str, list[float]], stats: dict[str, dict]) -> tuple[str, str]:
+    """Table 3 as (Markdown, CSV) from each algorithm's E per run and :func:`summarize`."""
+    labels = list(per)
+    cols = [per[lb] for lb in labels] + [PAPER_TABLE3[lb] for lb in labels]
     n = max(len(v) for v in per.values())
-    avg = {label: (float(np.mean(v)) if np.all(np.isfinite(v)) else math.inf)
-           for label, v in per.items()}
 
     def at(v, r, fmt=_num, missing="-"):
         return fmt(v[r]) if r < len(v) else missing
 
     lines = ["# Table 3: E (LMS, cm^2) after each training run", "",
              "Paired runs: run r of DE and of EDE use the same seed (same initial population).",
-             "", "| Run | " + " | ".join(labels) + " | " +
-             " | ".join(f"paper {lb}" for lb in labels) + " |",
+             "", _md(["Run", *labels, *(f"paper {lb}" for lb in labels)]),
              "|---|" + "---:|" * (2 * len(labels))]
-    lines += [f"| {r + 1} | " + " | ".join([at(per[lb], r) for lb in labels]
-                                           + [at(PAPER_TABLE3[lb], r) for lb in labels]) + " |"
-              for r in range(n)]
-    lines.append("| Average | " + " | ".join([_num(avg[lb]) for lb in labels] +
-                                            [_num(PAPER_TABLE3_AVERAGE[lb]) for lb in labels])
-                 + " |")
+    lines += [_md([str(r + 1)] + [at(c, r) for c in cols]) for r in range(n)]
+    lines.append(_md(["Average"] + [_num(stats[lb]["mean"]) for lb in labels]
+                     + [_num(PAPER_TABLE3_AVERAGE[lb]) for lb in labels]))
     lines += ["", RECONSTRUCTION_NOTE, "", "inf: the closed loop exploded (E not finite).", ""]
-    rows = ([["run"] + labels] + [[r + 1] + [at(per[lb], r, repr, "") for lb in labels] for r in range(n)]
-            + [["average"] + [repr(avg[lb]) for lb in labels]])
+    rows = ([["run"] + labels] + [[r + 1] + [at(per[lb], r, repr, "") for lb in labels]
+                                  for r in range(n)]
+            + [["average"] + [repr(stats[lb]["mean"]) for lb in labels]])
     return "\n".join(lines), csv_text(rows)
 
 
@@ -143,49 +140,42 @@ def _timing(marks: list[tuple[int, float]], runs: int) -> dict:
             "first_chunk_s": t1}
 
 
-def _table4(results: dict[str, dict], machine: dict, extras: dict | None = None) -> str:
-    extras = extras or {}
-    timing = extras.get("timing", {})
+def _stats_row(name: str, s: dict, median: float, times: list[str]) -> str:
+    return _md([name, _num(s["best"]), _num(s["worst"]), _num(s["mean"]), _num(median),
+                _sci(s["variance"]), *times])
+
+
+def _table4(results: dict[str, dict], stats: dict[str, dict], machine: dict,
+            extras: dict) -> str:
     head = ("| Algorithm | Best (cm^2) | Worst (cm^2) | Mean (cm^2) | Median (cm^2) | "
             "Variance (cm^2) | Time for 1 run (s) | Compile, once per batch (s) | "
             "Stepping, per run (s) |")
     lines = ["# Table 4: comparison of E over the runs", "", head,
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    for _, label in ALGOS:
-        s = summarize([r["best_fitness"] for r in results[label]["runs"]])
-        n, med = len(results[label]["runs"]), float(np.median(energies(results[label])))
-        t = timing.get(label, {})
-        lines.append(f"| {label} (bipedjax, {n} runs) | {_num(s['best'])} | {_num(s['worst'])} | "
-                     f"{_num(s['mean'])} | {_num(med)} | {_sci(s['variance'])} | "
-                     f"{_num(results[label]['summary']['wall_s_per_run'], '{:.2f}')} | "
-                     f"{_num(t.get('compile_s'), '{:.2f}')} | "
-                     f"{_num(t.get('stepping_s_per_run'), '{:.3f}')} |")
+    for label, s in stats.items():
+        t = extras["timing"].get(label, {})
+        lines.append(_stats_row(f"{label} (bipedjax, {s['n']} runs)", s, s["median"], [
+            _num(results[label]["summary"]["wall_s_per_run"], "{:.2f}"),
+            _num(t.get("compile_s"), "{:.2f}"), _num(t.get("stepping_s_per_run"), "{:.3f}")]))
         p = PAPER_TABLE4[label]
-        lines.append(f"| {label} (paper) | {_num(p['best'])} | {_num(p['worst'])} | "
-                     f"{_num(p['mean'])} | {_num(float(np.median(PAPER_TABLE3[label])))} | "
-                     f"{_sci(p['variance'])} | {p['wall_s_per_run']:.1f} | - | - |")
-    cg = extras.get("constant_gait")
-    if cg is not None:
-        lines.append(f"| best constant gait (no network) | {_num(cg['E'])} | - | - | - | - | "
-                     f"{_num(cg['seconds'], '{:.2f}')} | - | - |")
-    lines += ["", RECONSTRUCTION_NOTE, ""]
-    rt = extras.get("rank_test")
-    if rt is not None:
-        lines += [
-            "Median and mean side by side: a mean can be carried by one run. DE vs EDE, "
-            "Mann-Whitney U (scipy.stats.mannwhitneyu, two-sided, "
-            + (f"{rt['method']}): U(DE) = {rt['u']:.1f}, p = {rt['p']:.4g}; "
-               f"{'significant' if rt['p'] < 0.05 else 'not significant'} at 0.05 with {rt['n']} runs each."
-               if rt.get("p") is not None else f"not run: {rt['error']}).")
-            + " Run r of DE and of EDE share a seed (same initial population).", ""]
-    if cg is not None:
-        lines += [
-            "Best constant gait: p(k) = (S, H, h, n) = (" + ", ".join(f"{v:.3f}" for v in cg["p"])
-            + ") cm at every sample (V = 0, W = 0), the best of a 7^4 grid and a 150-generation DE "
-            "in this objective (`bipedjax.study.analysis.best_constant_gait`): what the network "
-            "has to beat. Its time is the wall time of that search, run on a thread beside the "
-            "optimizers (so it shares the cores with them).", ""]
+        lines.append(_stats_row(f"{label} (paper)", p, float(np.median(PAPER_TABLE3[label])),
+                                [f"{p['wall_s_per_run']:.1f}", "-", "-"]))
+    cg, rt = extras["constant_gait"], extras["rank_test"]
+    lines.append(_md(["best constant gait (no network)", _num(cg["E"]), *["-"] * 4,
+                      _num(cg["seconds"], "{:.2f}"), "-", "-"]))
     lines += [
+        "", RECONSTRUCTION_NOTE, "",
+        "Median and mean side by side: a mean can be carried by one run. DE vs EDE, "
+        "Mann-Whitney U (scipy.stats.mannwhitneyu, two-sided, "
+        + (f"{rt['method']}): U(DE) = {rt['u']:.1f}, p = {rt['p']:.4g}; "
+           f"{'significant' if rt['p'] < 0.05 else 'not significant'} at 0.05 with {rt['n']} "
+           "runs each." if rt.get("p") is not None else f"not run: {rt['error']}).")
+        + " Run r of DE and of EDE share a seed (same initial population).", "",
+        "Best constant gait: p(k) = (S, H, h, n) = (" + ", ".join(f"{v:.3f}" for v in cg["p"])
+        + ") cm at every sample (V = 0, W = 0), the best of a 7^4 grid and a 150-generation DE "
+        "in this objective (`bipedjax.study.analysis.best_constant_gait`): what the network "
+        "has to beat. Its time is the wall time of that search, run on a thread beside the "
+        "optimizers (so it shares the cores with them).", "",
         "Variance: the sample variance (ddof = 1) of the runs' E, the convention that gives the "
         "paper's Table 4 from its Table 3. Time for 1 run: bipedjax runs all runs of an "
         "algorithm as one batched, compiled program, so this is the wall time of the batch "
@@ -195,23 +185,25 @@ def _table4(results: dict[str, dict], machine: dict, extras: dict | None = None)
         "the first chunk's time less one chunk of stepping, for the whole batch (it does not "
         "shrink with more runs); stepping per run: the later chunks' rate over all generations, "
         "divided by the runs (measured through the progress callback; '-' for a reused result "
-        "or a single chunk).", ""]
-    cards = extras.get("walk")
-    if cards:
-        lines += ["## Walk card of each algorithm's best gait", "", walk.walk_markdown(cards),
-                  "MuJoCo is not run here (`bipedjax simulate` or `bipedjax design` do); "
-                  "docs/RESULTS.md has the study's walk cards with it.", ""]
+        "or a single chunk).", "",
+        "## Walk card of each algorithm's best gait", "", walk.walk_markdown(extras["walk"]),
+        "MuJoCo is not run here (`bipedjax simulate` or `bipedjax design` do); "
+        "docs/RESULTS.md has the study's walk cards with it.", ""]
     return "\n".join(lines)
 
 
-def _card(w, cfg: Config) -> dict:
-    return {k: v for k, v in walk.walk_card(w, cfg, simulate=False).items() if k != "samples"}
+def _card(w, cfg: Config, roll=None) -> dict:
+    card = walk.walk_card(w, cfg, simulate=False, roll=roll)
+    return {k: v for k, v in card.items() if k != "samples"}
 
 
-def _constant_gait(cfg: Config) -> dict:
+def _constant_gait(cfg: Config) -> tuple[dict, np.ndarray]:
+    """The best constant gait as summary.json has it (its search's wall time too), its weights."""
     t0 = time.perf_counter()
     cg = best_constant_gait(cfg)
-    return {"gait": cg, "seconds": time.perf_counter() - t0}
+    seconds = time.perf_counter() - t0
+    return {"E": cg.energy, "p": np.asarray(cg.p).tolist(), "evaluations": cg.evaluations,
+            "seconds": seconds}, cg.weights
 
 
 def _preload() -> None:
@@ -224,23 +216,19 @@ def _preload() -> None:
             pass
 
 
-def _extras(results: dict[str, dict], cfg: Config, timing: dict, constant_gait: dict) -> dict:
-    """Table 4's additions: the constant gait, the rank test, the walk cards."""
-    cg = constant_gait["gait"]
-    constant = {"E": cg.energy, "p": np.asarray(cg.p).tolist(), "evaluations": cg.evaluations,
-                "seconds": constant_gait["seconds"]}
-    e = {label: energies(results[label]) for _, label in ALGOS}
+def _extras(per: dict[str, list[float]], cfg: Config, timing: dict, constant_gait: tuple,
+            best: dict[str, tuple], rolls: dict) -> dict:
+    """Table 4's additions: the constant gait, the rank test, the walk cards (of each
+    algorithm's best, ``best[label] = (index, weights)``, its rollout ``rolls[label]``)."""
+    constant, constant_weights = constant_gait
     try:
-        mw = mann_whitney_u(e["DE"], e["EDE"])
+        mw = mann_whitney_u(per["DE"], per["EDE"])
         rank = {"test": "mann-whitney-u", "u": mw.statistic, "p": mw.pvalue, "method": mw.method,
-                "n": len(e["DE"])}
+                "n": len(per["DE"])}
     except ImportError as err:
         rank = {"test": "mann-whitney-u", "p": None, "error": str(err).split(":")[0]}
-    cards = {}
-    for _, label in ALGOS:
-        i, w = best_weights(results[label], cfg.dim)
-        cards[f"{label} best (run {i + 1})"] = _card(w, cfg)
-    cards["best constant gait"] = _card(cg.weights, cfg)
+    cards = {f"{lb} best (run {i + 1})": _card(w, cfg, rolls[lb]) for lb, (i, w) in best.items()}
+    cards["best constant gait"] = _card(constant_weights, cfg)
     return {"constant_gait": constant, "rank_test": rank, "walk": cards, "timing": timing}
 
 
@@ -315,24 +303,26 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
         from bipedjax import plots  # matplotlib: imported when the figures are drawn
 
         spec, cfg = specs["de"], specs["de"].config
-        cands = [(e, label, i) for _, label in ALGOS for i, e in enumerate(energies(results[label]))]
-        best_e, best_label, best_i = min(cands, key=lambda c: c[0])
+        per = {label: energies(results[label]) for _, label in ALGOS}
+        stats = {lb: {**summarize(e), "median": float(np.median(e))} for lb, e in per.items()}
+        best = {lb: best_weights(results[lb], cfg.dim) for lb in per}  # (index, weights)
+        rolls = {lb: bj.rollout(w, cfg) for lb, (_, w) in best.items()}
+        best_label = min(per, key=lambda lb: per[lb][best[lb][0]])  # DE on ties, as Table 3
+        best_i = best[best_label][0]
         best_run = results[best_label]["runs"][best_i]
-        w = files.check_weights(best_run["best_weights"], cfg.dim, "best_weights")
         machine = machine_info()
-        t3_md, t3_csv = _table3(results)
+        t3_md, t3_csv = _table3(per, stats)
         start_background()  # (when both trainings were reused)
-        extras = _extras(results, cfg, timing, pending["constant_gait"].result())
+        extras = _extras(per, cfg, timing, pending["constant_gait"].result(), best, rolls)
         say("writing tables and figures")
         with files.staged_outputs(out) as stage:
             for name, text in (("table3.md", t3_md), ("table3.csv", t3_csv),
-                               ("table4.md", _table4(results, machine, extras))):
-                with open(os.path.join(stage, name), "w", encoding="utf-8") as fh:
-                    fh.write(text)
+                               ("table4.md", _table4(results, stats, machine, extras))):
+                files.atomic_write_text(os.path.join(stage, name), text)
             plots.plot_convergence({label: _history(results[label]) for _, label in ALGOS},
                                    os.path.join(stage, "fig6_convergence.png"),
                                    title=f"Convergence of E, {spec.runs} runs each (cf. paper Fig. 6)")
-            plots.save_all(bj.rollout(w, cfg), cfg, stage)
+            plots.save_all(rolls[best_label], cfg, stage)
             walk.write_walk(extras["walk"], stage)
             summary = {
                 "format": "bipedjax.reproduce/1", "config": cfg.to_dict(), "runs": spec.runs,
@@ -341,7 +331,7 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
                     "results": f"results_{key}.json", "reused": reused[label],
                     "per_run": [r["best_fitness"] for r in results[label]["runs"]],
                     "summary": results[label]["summary"], "params": results[label]["optimizer"]["params"],
-                    "median": float(np.median(energies(results[label]))),
+                    "median": stats[label]["median"],
                     "timing": timing.get(label, dict(_NO_TIMING)),
                     "paper": {"per_run": list(PAPER_TABLE3[label]), **PAPER_TABLE4[label]},
                 } for key, label in ALGOS},
@@ -353,5 +343,5 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
             }
             files.atomic_write_json(os.path.join(stage, "summary.json"), summary)
         say(f"best gait: {best_label} run {best_i + 1} (seed {best_run['seed']}; Table 3's numbering), "
-            f"E = {_num(best_e)}")
+            f"E = {_num(per[best_label][best_i])}")
         return summary

@@ -24,14 +24,13 @@ import numpy as np
 from bipedjax.model import Config
 from bipedjax.runner import files
 from bipedjax.runner.config_file import read_table
-from bipedjax.runner.train import (ALGO_NAMES, OPTIMIZER_SETTINGS, TrainSpec, check_params,
-                                   check_resume, format_e, make_spec, summarize, train)
+from bipedjax.runner.train import (ALGO_NAMES, OPTIMIZER_SETTINGS as OPT_KEYS, TrainSpec,
+                                   check_params, check_resume, format_e, make_spec, summarize,
+                                   train)
 from bipedjax.study._common import best_weights, complete, csv_text, energies
 
 __all__ = ["GRID_KEYS", "Setting", "load_grid", "plan", "programs", "sweep", "table"]
 
-#: Optimizer keys -> (runner parameter names, the algorithms that have them).
-OPT_KEYS = OPTIMIZER_SETTINGS
 #: Config fields a grid may vary.
 CONFIG_KEYS = ("lam", "h_ref", "accel", "n_samples")
 #: Keys that take one value (not a list).
@@ -127,8 +126,7 @@ def plan(grid: dict[str, Any], *, source: str = "grid", chunk: int = 100,
         raise fail()
 
     scalars = {k: grid[k] for k in SCALAR_KEYS if k in grid}
-    settings: list[Setting] = []
-    seen: set[str] = set()
+    settings: dict[str, Setting] = {}  # by name: the first of equal names
     for algo in algos:
         base = algo.removesuffix("+adam")
         keys = [k for k in _COLUMNS if k in axes and (k not in OPT_KEYS or base in OPT_KEYS[k][1])]
@@ -144,12 +142,10 @@ def plan(grid: dict[str, Any], *, source: str = "grid", chunk: int = 100,
                 continue
             name = "_".join([algo.replace("+", "-")] + [f"{_SHORT.get(k, k)}{_fmt(v)}"
                                                        for k, v in values.items() if k != "algo"])
-            if name not in seen:
-                seen.add(name)
-                settings.append(Setting(name, values, spec))
+            settings.setdefault(name, Setting(name, values, spec))
     if errors:
         raise fail()
-    return settings
+    return list(settings.values())
 
 
 _SHORT = {"pop_size": "NP", "n_samples": "N", "h_ref": "href", "f_range": "Frange",
@@ -167,7 +163,6 @@ def _grid_words(msg: str) -> str:
 
 
 def _spec(values: dict, scalars: dict, chunk: int, devices: int | None) -> TrainSpec:
-    base = values["algo"].removesuffix("+adam")
     params = {n: x for k, (names, _) in OPT_KEYS.items() if k in values
               for n, x in zip(names, values[k] if isinstance(values[k], list) else [values[k]])}
     config = Config().replace(**{k: values[k] for k in CONFIG_KEYS if k in values})
@@ -176,7 +171,7 @@ def _spec(values: dict, scalars: dict, chunk: int, devices: int | None) -> Train
                      pop_size=values.get("pop_size", 50), seed=scalars.get("seed", 0),
                      config=config, chunk=chunk, devices=devices,
                      polish_steps=scalars.get("polish_steps") if values["algo"].endswith("+adam")
-                     else None, params=params if base != "shade" else None)
+                     else None, params=params)
 
 
 def programs(settings: list[Setting]) -> int:

@@ -24,31 +24,13 @@ import numpy as np
 
 from bipedjax.model import PARAM_NAMES, Config, rollout
 from bipedjax.model.terms import foot_margin, mirror_angles, servo_speeds
+from bipedjax.runner.files import as_float, atomic_write_text
 from bipedjax.sim.mjcf import JOINT_NAMES, SimConfig, theta_to_qpos
 
-__all__ = ["servo_trajectory", "walk_card", "walk_markdown", "write_walk", "write_gait_csv",
-           "SERVO_SPEED_DEG_S"]
+__all__ = ["walk_card", "walk_markdown", "write_walk", "write_gait_csv", "SERVO_SPEED_DEG_S"]
 
 #: A hobby servo of this robot's class: about 0.17 s per 60 degrees.
 SERVO_SPEED_DEG_S = 350.0
-
-
-def servo_trajectory(roll) -> tuple[np.ndarray, np.ndarray]:
-    """Two mirrored steps of servo angles, as the robot plays them (:func:`bipedjax.sim.playback`).
-
-    Step 1 with the left leg supporting (samples 0..N-2 at t_k), step 2 mirrored (samples
-    0..N-1 at Tc + t_k): the next step's first pose replaces the last one at t = Tc.
-
-    Args:
-      roll: a :class:`bipedjax.Rollout` (``times`` (N,), ``theta`` (N, 10) rad).
-
-    Returns:
-      ``(t (2N-1,) s, q (2N-1, 10) rad)`` in :data:`bipedjax.sim.JOINT_NAMES` order.
-    """
-    t = np.asarray(roll.times, np.float64)
-    th = np.asarray(roll.theta, np.float64)
-    q1, q2 = theta_to_qpos(th, "left"), theta_to_qpos(th, "right")
-    return np.concatenate([t[:-1], t[-1] + t]), np.concatenate([q1[:-1], q2])
 
 
 #: The paper's joint names (MODEL.md §3 order), support leg first.
@@ -70,7 +52,7 @@ def _card_arrays(zmp, ref, theta, dt, foot_length, foot_width):
 
 
 def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "auto",
-              sim_config: SimConfig = SimConfig(), steps: int = 6) -> dict[str, Any]:
+              sim_config: SimConfig = SimConfig(), steps: int = 6, roll=None) -> dict[str, Any]:
     """The walk card of one gait (see the module docstring for every field).
 
     Args:
@@ -79,11 +61,12 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
       simulate: True (MuJoCo required), False, or "auto" (where MuJoCo is installed).
       sim_config: the physics of the simulation (its foot should be the config's).
       steps: steps of the MuJoCo playback.
+      roll: ``rollout(weights, config)`` if the caller has it (else it is computed).
 
     Returns:
       A JSON-able dict; per-sample arrays under ``"samples"``.
     """
-    roll = rollout(weights, config)
+    roll = rollout(weights, config) if roll is None else roll
     zmp, ref, params, theta = (np.asarray(a, np.float64)
                                for a in (roll.zmp, roll.reference, roll.params, roll.theta))
     finite = bool(np.all(np.isfinite(zmp)) and np.all(np.isfinite(theta)))
@@ -156,8 +139,6 @@ def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
 
 def write_walk(cards: Mapping[str, Mapping[str, Any]], out_dir: str | os.PathLike) -> dict[str, str]:
     """Write ``walk.json`` (every card, per-sample margins included) and ``walk.md``."""
-    from bipedjax.runner.files import atomic_write_text
-
     paths = {name: os.path.join(os.fspath(out_dir), name) for name in ("walk.json", "walk.md")}
     atomic_write_text(paths["walk.json"], json.dumps(dict(cards), indent=1, sort_keys=True))
     atomic_write_text(paths["walk.md"], walk_markdown(cards))
@@ -165,14 +146,20 @@ def write_walk(cards: Mapping[str, Mapping[str, Any]], out_dir: str | os.PathLik
 
 
 def write_gait_csv(roll, path: str | os.PathLike) -> str:
-    """The servo trajectory (:func:`servo_trajectory`) as CSV, for playing on a robot.
+    """Two mirrored steps of servo angles as CSV, as the robot plays them (:mod:`bipedjax.sim`).
 
-    Header ``t_s``, then ``<joint>_deg`` for each of :data:`bipedjax.sim.JOINT_NAMES`: the
-    MuJoCo model's joint angles in degrees (zero offsets and servo directions are the user's).
+    Step 1 with the left leg supporting (samples 0..N-2 at t_k), step 2 mirrored (samples
+    0..N-1 at Tc + t_k): the next step's first pose replaces the last one at t = Tc. Header
+    ``t_s``, then ``<joint>_deg`` for each of :data:`bipedjax.sim.JOINT_NAMES`: the MuJoCo
+    model's joint angles in degrees (zero offsets and servo directions are the user's).
+
+    Args:
+      roll: a :class:`bipedjax.Rollout` (``times`` (N,) s, ``theta`` (N, 10) rad).
+      path: the CSV file (its absolute path is returned).
     """
-    from bipedjax.runner.files import atomic_write_text
-
-    t, q = servo_trajectory(roll)
+    t, th = np.asarray(roll.times, np.float64), np.asarray(roll.theta, np.float64)
+    t = np.concatenate([t[:-1], t[-1] + t])
+    q = np.concatenate([theta_to_qpos(th, "left")[:-1], theta_to_qpos(th, "right")])
     header = ",".join(["t_s"] + [f"{n}_deg" for n in JOINT_NAMES])
     rows = [header] + [",".join([f"{ti:.6f}"] + [f"{v:.4f}" for v in np.degrees(qi)])
                        for ti, qi in zip(t, q)]
@@ -185,8 +172,7 @@ def run_cards(runs, config: Config, *, simulate: bool | str = "auto") -> dict[st
     Only the run of lowest ``best_fitness`` is simulated (MuJoCo is the slow part); the
     others get ``sim: None``. Runs are named 1..R, as the command line numbers them.
     """
-    e = [float("inf") if r.get("best_fitness") is None else float(r["best_fitness"]) for r in runs]
-    best = int(np.argmin(e)) if runs else -1
+    best = int(np.argmin([as_float(r.get("best_fitness")) for r in runs])) if runs else -1
     return {f"run {i + 1}": walk_card(np.asarray(r["best_weights"], np.float32), config,
                                       simulate=simulate if i == best else False)
             for i, r in enumerate(runs)}
