@@ -1,10 +1,8 @@
 """bipedjax: a NARX-MLP walking-pattern generator for a ten-joint biped, in JAX.
 
-Public names (MODEL.md §9): :class:`Config`, :func:`zmp_reference`, :func:`gait`,
-:func:`rollout` / :class:`Rollout`, :func:`fitness`, :data:`PAPER_WEIGHTS`; also
-:func:`objective_terms` ([E, E1, E2]) and :func:`fitness_fn` (the objective the optimizers
-take). They and the parts (docs/ARCHITECTURE.md) are loaded on first use (PEP 562), so
-``import bipedjax.cli`` starts without JAX and can answer a Ctrl-C during its import.
+The names of ``__all__`` (MODEL.md §9; :func:`objective_terms` gives [E, E1, E2],
+:func:`fitness_fn` the optimizers' objective) and the parts load on first use (PEP 562), so
+``import bipedjax.cli`` starts without JAX (docs/ARCHITECTURE.md).
 """
 
 import importlib

@@ -1,11 +1,8 @@
 """Figures of the study: analogues of the paper's Figs. 6-9 (§4.1-4.2), a GIF and a servo CSV.
 
-:func:`plot_convergence` (Fig. 6), :func:`plot_zmp` (Fig. 7), :func:`plot_joints` (Fig. 8),
-:func:`plot_gait` and :func:`animate_gait` (Fig. 9), :func:`plot_params` (the NARX outputs
-S, H, h, n), :func:`write_joints_csv` (joint angles in degrees, for servos), :func:`save_all`.
-They only read results; each figure is a :class:`matplotlib.figure.Figure` on its own Agg
-canvas, saved to ``path`` if given (docs/ARCHITECTURE.md, "Figures"). Geometry (MODEL.md
-§1-2): cm and s, the support (left) sole centre at the origin, x forward, y left, z up.
+Each figure is a :class:`matplotlib.figure.Figure` on its own Agg canvas, saved to ``path`` if
+given (docs/ARCHITECTURE.md, "Figures"). Geometry (MODEL.md §1-2): cm and s, the support
+(left) sole centre at the origin, x forward, y left, z up.
 """
 
 from __future__ import annotations
@@ -20,17 +17,14 @@ import numpy as np
 __all__ = ["plot_convergence", "plot_zmp", "plot_joints", "plot_gait", "animate_gait",
            "write_joints_csv", "plot_params", "save_all", "DEFAULT_FOOT"]
 
-#: Default foot outline (length along x, width along y) in cm: a small humanoid's sole.
-#: The paper does not give HUBOT-5's foot size.
+#: Foot outline (length along x, width along y), cm: a small humanoid's (the paper gives none).
 DEFAULT_FOOT = (10.0, 6.0)
 
 _DPI = 100
 _PARAM_LABELS = ("S (step length)", "H (foot lift)", "h (hip lowering)", "n (hip sway)")
-# Mass-point indices (MODEL.md §1).
-_A_S, _K_S, _Q_S, _A_W, _K_W, _Q_W, _TRUNK = range(7)
+_A_S, _K_S, _Q_S, _A_W, _K_W, _Q_W, _TRUNK = range(7)  # mass points (MODEL.md §1)
 
 
-# --------------------------------------------------------------------------- helpers
 def _figure(figsize: tuple[float, float], dpi: int = _DPI):
     """A Figure on its own Agg canvas (no pyplot, no global backend change)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -44,8 +38,7 @@ def _figure(figsize: tuple[float, float], dpi: int = _DPI):
 def _made_path(path: str | os.PathLike) -> str:
     """``path`` as a str, its parent folders made."""
     path = os.fspath(path)
-    if os.path.dirname(path):
-        os.makedirs(os.path.dirname(path), exist_ok=True)
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     return path
 
 
@@ -57,18 +50,16 @@ def _finish(fig, path: str | os.PathLike | None):
 
 
 def _field(rollout: Any, name: str) -> np.ndarray:
-    """A Rollout field as a float64 NumPy array (attribute or mapping key)."""
-    mapping = isinstance(rollout, Mapping)
-    if not (name in rollout if mapping else hasattr(rollout, name)):
+    """A Rollout field as a float64 NumPy array."""
+    if not hasattr(rollout, name):
         raise ValueError(f"rollout: missing field {name!r}")
-    return np.asarray(rollout[name] if mapping else getattr(rollout, name), dtype=np.float64)
+    return np.asarray(getattr(rollout, name), dtype=np.float64)
 
 
 def _finite(a: np.ndarray) -> np.ndarray:
     """Copy of ``a`` with non-finite entries replaced by NaN (matplotlib leaves gaps)."""
-    a = np.array(a, dtype=np.float64)
-    a[~np.isfinite(a)] = np.nan
-    return a
+    a = np.asarray(a, dtype=np.float64)
+    return np.where(np.isfinite(a), a, np.nan)
 
 
 def _style(ax, title: str = "", xlabel: str = "", ylabel: str = "", size: int = 8,
@@ -93,24 +84,16 @@ def _save_gif(frames: list[np.ndarray], path, fps: float, colors: int = 255,
     first.save(path, save_all=True, append_images=rest, duration=round(1000 / fps), loop=0)
 
 
-# --------------------------------------------------------------------------- Fig. 6
 def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | None = None,
                      wall_times: Mapping[str, Any] | None = None, x: str = "generation", *,
                      title: str | None = None):
-    """Fig. 6 analogue: convergence of the best-so-far E of every run, per algorithm.
-
-    Every run is a thin dashed line, the mean of an algorithm's runs a bold line; DE is
-    blue, EDE red (matched on the name's first word, case-insensitive: "de-fast",
-    "EDE (1e-3)"), others take other colours; the y axis is logarithmic. Non-finite and
-    non-positive entries are masked; the mean at a generation is over the runs finite there.
+    """Fig. 6 analogue: best-so-far E of every run and their mean, per algorithm, log y.
 
     Args:
-      histories: name -> (R, G+1) best E after generation 0..G of each of R runs, cm^2
-        (a (G+1,) array is one run).
+      histories: name -> (R, G+1) (or (G+1,)) best E after generation 0..G of each run, cm^2.
       path: where to save the PNG; None to only return the figure.
       wall_times: name -> (R,) wall-clock seconds of each run; needed for x="wall".
-      x: "generation" or "wall" (s: generation g of a run at wall * (g+1)/(G+1); the mean
-        is drawn against the runs' mean time).
+      x: "generation" or "wall" (generation g of a run drawn at wall * (g+1)/(G+1), s).
       title: optional axes title.
 
     Returns:
@@ -133,8 +116,7 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
     handles = []
     for name, hist in histories.items():
         h = _finite(hist)
-        if h.ndim == 1:
-            h = h[None, :]
+        h = h[None, :] if h.ndim == 1 else h
         if h.ndim != 2 or h.shape[1] < 1:
             raise ValueError(f"plot_convergence: histories[{name!r}] must be (R, G+1), got {h.shape}")
         h[h <= 0] = np.nan
@@ -155,11 +137,8 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
             x_mean = float(np.mean(wt)) * frac
         for r in range(runs):
             ax.plot(xs[r], h[r], ls="--", lw=0.7, color=color, alpha=0.6, gid=f"{name}/run{r}")
-        ok = np.isfinite(h)
-        count = ok.sum(axis=0)
-        total = np.where(ok, h, 0.0).sum(axis=0)
-        mean = np.full(npts, np.nan)
-        np.divide(total, count, out=mean, where=count > 0)
+        count = np.isfinite(h).sum(axis=0)  # the mean is NaN where no run is finite
+        mean = np.divide(np.nansum(h, axis=0), count, out=np.full(npts, np.nan), where=count > 0)
         finite = mean[np.isfinite(mean)]
         label = (f"{name}: mean of {runs} run{'s' if runs != 1 else ''}"
                  + (f" (final {finite[-1]:.4g})" if finite.size else " (no finite values)"))
@@ -175,20 +154,13 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
     return _finish(fig, path)
 
 
-# --------------------------------------------------------------------------- Fig. 7
 def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
              title: str | None = None, *, foot: tuple[float, float] = DEFAULT_FOOT):
-    """Fig. 7 analogue: real vs reference ZMP over one step.
-
-    Left: the x-y plane with the support foot (a ``foot`` rectangle about the origin, solid)
-    and the swing foot at its start (x = -S/2) and end (x = +S/2) at y = -w (dashed), S the
-    rollout's mean S. Right: x(t) and y(t) of both. A real ZMP beyond 4 times the span of
-    the feet and the reference is left out of the x-y view, and a note gives its range.
+    """Fig. 7 analogue: real vs reference ZMP over one step, in the ground plane and over time.
 
     Args:
-      rollout: a :class:`bipedjax.Rollout` (or anything with ``zmp``, ``reference``,
-        ``params`` and ``times``).
-      config: the :class:`bipedjax.Config` of the rollout (``w``; ``step`` as fallback).
+      rollout: a :class:`bipedjax.Rollout` (``zmp``, ``reference``, ``params``, ``times``).
+      config: its :class:`bipedjax.Config` (``w``; ``step`` if no S is finite).
       path: where to save the PNG; None to only return the figure.
       title: optional figure title.
       foot: (length along x, width along y) of the sole outline, cm.
@@ -198,8 +170,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     """
     from matplotlib.patches import Rectangle
 
-    zmp = _finite(_field(rollout, "zmp"))
-    ref = _finite(_field(rollout, "reference"))
+    zmp, ref = (_finite(_field(rollout, name)) for name in ("zmp", "reference"))
     t = _field(rollout, "times")
     s = _finite(_field(rollout, "params")[:, 0])
     S = float(np.nanmean(s)) if np.any(np.isfinite(s)) else float(config.step)
@@ -235,8 +206,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     note = None
     if np.isfinite(zmp).any():
         zlo, zhi = np.nanmin(zmp, axis=0), np.nanmax(zmp, axis=0)
-        far = (zlo < lo - 4.0 * span) | (zhi > hi + 4.0 * span)
-        if far.any():
+        if np.any((zlo < lo - 4.0 * span) | (zhi > hi + 4.0 * span)):
             note = (f"real ZMP leaves the view: x in [{zlo[0]:.3g}, {zhi[0]:.3g}], "
                     f"y in [{zlo[1]:.3g}, {zhi[1]:.3g}] cm")
         else:
@@ -245,8 +215,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
         bad = int(np.sum(~np.all(np.isfinite(zmp), axis=1)))
         note = (note + "; " if note else "") + f"{bad} non-finite samples"
     pad = 0.06 * (hi - lo).max()
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad))
     ax.set_aspect("equal", adjustable="box")
     if note:
         ax.text(0.02, 0.98, note, transform=ax.transAxes, fontsize=7, color="tab:red", va="top",
@@ -268,17 +237,12 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     return _finish(fig, path)
 
 
-# --------------------------------------------------------------------------- Fig. 8
-def plot_joints(rollout: Any, path: str | os.PathLike | None = None, *, title: str | None = None):
-    """Fig. 8 analogue: the ten joint angles theta_1..theta_10 over the step, in degrees.
-
-    A 2 x 5 grid in the paper's order (MODEL.md §3): theta_1..theta_5 the support leg from
-    the ankle roll up, theta_6..theta_10 the swing leg from the hip roll down.
+def plot_joints(rollout: Any, path: str | os.PathLike | None = None):
+    """Fig. 8 analogue: the ten joint angles over the step, degrees, in MODEL.md §3's order.
 
     Args:
       rollout: a :class:`bipedjax.Rollout` (``theta`` (N, 10) rad and ``times``).
       path: where to save the PNG; None to only return the figure.
-      title: optional figure title.
 
     Returns:
       The matplotlib Figure.
@@ -294,63 +258,39 @@ def plot_joints(rollout: Any, path: str | os.PathLike | None = None, *, title: s
         ax.plot(t, th[:, j], "-", color="tab:red", lw=1.5)
         _style(ax, f"$\\theta_{{{j + 1}}}$  ({names[j]})", "t (s)" if j >= 5 else "",
                "angle (deg)" if j % 5 == 0 else "")
-    fig.suptitle(title or "Joint angles over one step (cf. paper Fig. 8)", fontsize=11)
+    fig.suptitle("Joint angles over one step (cf. paper Fig. 8)", fontsize=11)
     fig.tight_layout()
     return _finish(fig, path)
 
 
-# --------------------------------------------------------------------------- Fig. 9
-def _skeleton(points: np.ndarray, config: Any, foot: tuple[float, float]) -> dict[str, np.ndarray]:
-    """Polylines (k, 3) of one frame of the stick figure, from its 7 mass points."""
+def _draw_frame(ax_side, ax_front, points: np.ndarray, config: Any, color, lw: float,
+                swing_color=None) -> list:
+    """Draw the stick figure of one frame's 7 mass points, side (x-z) and front (y-z) views."""
     p = np.asarray(points, dtype=np.float64)
-    d1, d4, d0 = float(config.d1), float(config.d4), float(config.d0)
-    fl, fw = foot
-    mid = 0.5 * (p[_Q_S] + p[_Q_W])
-    waist = mid + np.array([0.0, 0.0, d4])
-    head = waist + np.array([0.0, 0.0, d0])
-
-    def sole(a):
-        s = a - np.array([0.0, 0.0, d1])
-        # Flat foot: the x-extent (side view) and y-extent (front view) at sole height.
-        return s, np.stack([s - [0.5 * fl, 0, 0], s + [0.5 * fl, 0, 0]]), \
-            np.stack([s - [0, 0.5 * fw, 0], s + [0, 0.5 * fw, 0]])
-
-    s_s, fx_s, fy_s = sole(p[_A_S])
-    s_w, fx_w, fy_w = sole(p[_A_W])
-    return {
-        "support_leg": np.stack([s_s, p[_A_S], p[_K_S], p[_Q_S]]),
-        "swing_leg": np.stack([s_w, p[_A_W], p[_K_W], p[_Q_W]]),
-        "pelvis": np.stack([p[_Q_S], p[_Q_W]]),
-        "trunk": np.stack([mid, waist, head]),
-        "support_foot_x": fx_s, "support_foot_y": fy_s,
-        "swing_foot_x": fx_w, "swing_foot_y": fy_w,
-        "trunk_mass": p[_TRUNK][None, :],
-    }
-
-
-def _draw_frame(ax_side, ax_front, sk: dict[str, np.ndarray], color, lw: float, swing_color=None):
-    """Draw one skeleton in the side (x-z) and front (y-z) views; returns the artists."""
-    arts = []
     sc = color if swing_color is None else swing_color
-    for ax, i, foot_key in ((ax_side, 0, "_x"), (ax_front, 1, "_y")):
-        for key, c, wgt in (("support_leg", color, 1.0), ("swing_leg", sc, 0.75),
-                            ("pelvis", color, 0.75), ("trunk", color, 1.4)):
-            seg = sk[key]
+    mid = 0.5 * (p[_Q_S] + p[_Q_W])
+    waist = mid + np.array([0.0, 0.0, float(config.d4)])
+    trunk = np.stack([mid, waist, waist + np.array([0.0, 0.0, float(config.d0)])])
+    legs = [np.stack([p[a] - np.array([0.0, 0.0, float(config.d1)]), p[a], p[k], p[q]])
+            for a, k, q in ((_A_S, _K_S, _Q_S), (_A_W, _K_W, _Q_W))]  # sole, ankle, knee, hip
+    arts = []
+    for i, ax in enumerate((ax_side, ax_front)):
+        for seg, c, wgt in ((legs[0], color, 1.0), (legs[1], sc, 0.75),
+                            (p[[_Q_S, _Q_W]], color, 0.75), (trunk, color, 1.4)):
             arts += ax.plot(seg[:, i], seg[:, 2], "-", color=c, lw=lw * wgt, solid_capstyle="round")
-        for key, c in (("support_leg", color), ("swing_leg", sc)):
-            seg = sk[key]
-            arts += ax.plot(seg[1:, i], seg[1:, 2], "o", color=c, ms=2.5,
-                            mfc=c if key == "support_leg" else "white")
-        for key, c in (("support_foot", color), ("swing_foot", sc)):
-            seg = sk[key + foot_key]
-            arts += ax.plot(seg[:, i], seg[:, 2], "-", color=c, lw=lw * 1.6, solid_capstyle="butt")
-        arts += ax.plot(sk["trunk_mass"][:, i], sk["trunk_mass"][:, 2], "s", color=color, ms=4)
+        for leg, c, mfc in ((legs[0], color, color), (legs[1], sc, "white")):
+            arts += ax.plot(leg[1:, i], leg[1:, 2], "o", color=c, ms=2.5, mfc=mfc)
+        for leg, c in ((legs[0], color), (legs[1], sc)):  # flat feet at sole height
+            half = 0.5 * DEFAULT_FOOT[i]
+            arts += ax.plot([leg[0, i] - half, leg[0, i] + half], leg[[0, 0], 2], "-", color=c,
+                            lw=lw * 1.6, solid_capstyle="butt")
+        arts += ax.plot(p[[_TRUNK], i], p[[_TRUNK], 2], "s", color=color, ms=4)
     return arts
 
 
-def _gait_axes(fig, points: np.ndarray, config: Any, foot: tuple[float, float]):
+def _gait_axes(fig, points: np.ndarray, config: Any):
     """The side and front axes with limits covering all frames and a ground line."""
-    fl, fw = foot
+    fl, fw = DEFAULT_FOOT
     allp = points.reshape(-1, 3)
     top = float(np.nanmax(allp[:, 2])) + float(config.d0) * 0.55 + 0.5
     xlo = min(float(np.nanmin(allp[:, 0])) - 0.5 * fl, -0.5 * fl) - 1.0
@@ -365,30 +305,20 @@ def _gait_axes(fig, points: np.ndarray, config: Any, foot: tuple[float, float]):
             (ax_front, ylo, yhi, "front view (y-z), seen from ahead", "y (cm), robot's left")):
         ax.axhspan(-1.0, 0.0, color="0.85", zorder=0)
         ax.axhline(0.0, color="0.4", lw=0.8, zorder=0)
-        ax.set_xlim(a, b)
-        ax.set_ylim(-1.0, top)
+        ax.set(xlim=(a, b), ylim=(-1.0, top))
         ax.set_aspect("equal", adjustable="box")
         _style(ax, *labels, grid=0.25)
     return ax_side, ax_front
 
 
-def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None, snapshots: int = 8, *,
-              foot: tuple[float, float] = DEFAULT_FOOT, title: str | None = None):
-    """Fig. 9 analogue: stick-figure snapshots of the step, side (x-z) and front (y-z).
-
-    Each snapshot draws both legs (sole - ankle - knee - hip; the swing leg thinner, with open
-    joint markers), the pelvis, the trunk from the hips' midpoint up through the waist (d4)
-    to d0 above it (the square: the trunk mass point) and each foot flat at sole height
-    (ankle z - d1). Colour runs from light (t = 0) to dark (t = Tc); the front view looks
-    from ahead (the robot's left, +y, on the viewer's right).
+def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None,
+              snapshots: int = 8):
+    """Fig. 9 analogue: stick-figure snapshots of the step, side (x-z) and front (y-z) views.
 
     Args:
-      rollout: a :class:`bipedjax.Rollout` (``points`` (N, 7, 3) cm, ``times``).
-      config: its :class:`bipedjax.Config` (d0, d1, d4).
+      rollout, config: a :class:`bipedjax.Rollout` (``points`` (N, 7, 3) cm) and its Config.
       path: where to save the PNG; None to only return the figure.
       snapshots: how many evenly spaced samples to draw (>= 1; t = 0 and Tc included).
-      foot: (length, width) of the sole, cm.
-      title: optional figure title.
 
     Returns:
       The matplotlib Figure.
@@ -402,35 +332,29 @@ def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None, 
     idx = np.unique(np.linspace(0, len(t) - 1, snapshots).round().astype(int))
     fig = _figure((8.0, 4.8))
     fig.set_layout_engine("constrained")
-    ax_side, ax_front = _gait_axes(fig, pts, config, foot)
+    ax_side, ax_front = _gait_axes(fig, pts, config)
     cmap = mpl.colormaps["viridis_r"]
     for j, k in enumerate(idx):
         color = cmap(0.15 + 0.85 * j / max(len(idx) - 1, 1))
-        _draw_frame(ax_side, ax_front, _skeleton(pts[k], config, foot), color, lw=1.4)
+        _draw_frame(ax_side, ax_front, pts[k], config, color, lw=1.4)
     sm = mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(t[idx[0]], t[idx[-1]]),
                                cmap=mpl.colors.ListedColormap(cmap(np.linspace(0.15, 1.0, 256))))
     cb = fig.colorbar(sm, ax=[ax_side, ax_front], fraction=0.025, pad=0.02)
     cb.set_label("t (s)", fontsize=8)
     cb.ax.tick_params(labelsize=7)
-    fig.suptitle(title or f"Gait of one step, {len(idx)} snapshots (cf. paper Fig. 9)", fontsize=11)
+    fig.suptitle(f"Gait of one step, {len(idx)} snapshots (cf. paper Fig. 9)", fontsize=11)
     return _finish(fig, path)
 
 
-def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 20, *, frames: int = 40,
-                 foot: tuple[float, float] = DEFAULT_FOOT):
+def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 20, *,
+                 frames: int = 40):
     """Animated GIF of the step (side and front views) with the real and reference ZMP.
 
-    The N samples are subsampled to ``frames`` evenly spaced ones (t = 0 and Tc included),
-    so the file stays well under 2 MB; the real ZMP is a red dot on the ground line, the
-    reference a blue ring.
-
     Args:
-      rollout: a :class:`bipedjax.Rollout`.
-      config: its :class:`bipedjax.Config`.
+      rollout, config: a :class:`bipedjax.Rollout` and its :class:`bipedjax.Config`.
       path: the .gif to write (parent folders are made).
       fps: frames per second of the GIF (slow motion when frames / fps > Tc).
-      frames: number of frames (>= 2; capped at N).
-      foot: (length, width) of the sole, cm.
+      frames: number of evenly spaced samples drawn (>= 2; capped at N; t = 0 and Tc included).
 
     Returns:
       The path written (str).
@@ -445,17 +369,16 @@ def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 
     idx = np.unique(np.linspace(0, len(t) - 1, min(frames, len(t))).round().astype(int))
 
     fig = _figure((7.0, 4.4), dpi=80)
-    ax_side, ax_front = _gait_axes(fig, pts, config, foot)
+    ax_side, ax_front = _gait_axes(fig, pts, config)
     txt = fig.suptitle("", fontsize=9)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.1, top=0.83, wspace=0.12)
     # the axes, ticks and labels are drawn once; each frame draws only what moves onto them
-    canvas = fig.canvas
-    canvas.draw()
-    background = canvas.copy_from_bbox(fig.bbox)
+    fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
     images = []
     for k in idx:
-        canvas.restore_region(background)
-        arts = _draw_frame(ax_side, ax_front, _skeleton(pts[k], config, foot), "k", lw=1.6,
+        fig.canvas.restore_region(background)
+        arts = _draw_frame(ax_side, ax_front, pts[k], config, "k", lw=1.6,
                            swing_color="tab:orange")
         for ax, i in ((ax_side, 0), (ax_front, 1)):
             arts += ax.plot([ref[k, i]], [0.0], "o", ms=7, mfc="none", mec="tab:blue", mew=1.5)
@@ -465,20 +388,15 @@ def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 
         for a in arts:
             a.axes.draw_artist(a)
         fig.draw_artist(txt)
-        images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+        images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
         for a in arts:
             a.remove()
     _save_gif(images, path, fps)
     return path
 
 
-# --------------------------------------------------------------------------- CSV
 def write_joints_csv(rollout: Any, path: str | os.PathLike) -> str:
-    """Write the joint trajectory as CSV, one row per sample, ready for servos.
-
-    Header ``t_s,theta1_deg,...,theta10_deg``; time in seconds, angles in degrees in the
-    paper's order and signs (MODEL.md §3), 6 decimals. A servo mapping (zero offsets,
-    directions) is the user's; these are the model's joint angles.
+    """Write the joint trajectory as CSV for servos: ``t_s,theta1_deg,...,theta10_deg``.
 
     Args:
       rollout: a :class:`bipedjax.Rollout` (``times``, ``theta`` (N, 10) rad).
@@ -497,17 +415,13 @@ def write_joints_csv(rollout: Any, path: str | os.PathLike) -> str:
     return path
 
 
-# --------------------------------------------------------------------------- params
-def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: Any | None = None,
-                title: str | None = None):
+def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: Any):
     """The four gait parameters (NARX outputs) S, H, h, n over the step.
 
     Args:
       rollout: a :class:`bipedjax.Rollout` (``params`` (N, 4) cm, ``times``).
       path: where to save the PNG; None to only return the figure.
-      config: optional :class:`bipedjax.Config`: draws the bounds lo/hi (dotted) and
-        H_ref (dashed, in the H panel).
-      title: optional figure title.
+      config: its :class:`bipedjax.Config`: the bounds lo/hi (dotted) and H_ref (dashed).
 
     Returns:
       The matplotlib Figure.
@@ -517,34 +431,29 @@ def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: 
     fig = _figure((9.0, 4.6))
     for j, ax in enumerate(fig.subplots(2, 2, sharex=True).ravel()):
         ax.plot(t, p[:, j], "-", color="tab:purple", lw=1.6)
-        if config is not None:
-            for b in (config.lo[j], config.hi[j]):
-                ax.axhline(b, color="0.5", ls=":", lw=1.0)
-            if j == 1:
-                ax.axhline(config.h_ref, color="tab:green", ls="--", lw=1.0, label="H_ref")
-                ax.legend(fontsize=7)
+        for b in (config.lo[j], config.hi[j]):
+            ax.axhline(b, color="0.5", ls=":", lw=1.0)
+        if j == 1:
+            ax.axhline(config.h_ref, color="tab:green", ls="--", lw=1.0, label="H_ref")
+            ax.legend(fontsize=7)
         _style(ax, _PARAM_LABELS[j], "t (s)" if j >= 2 else "", "cm")
-    fig.suptitle(title or "Gait parameters (NARX outputs) over the step", fontsize=11)
+    fig.suptitle("Gait parameters (NARX outputs) over the step", fontsize=11)
     fig.tight_layout()
     return _finish(fig, path)
 
 
-# --------------------------------------------------------------------------- all
 def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str = "",
              joints_csv: bool = True) -> dict[str, str]:
-    """Write every per-rollout figure and file into ``out_dir``.
+    """Write every per-rollout figure and file into ``out_dir`` (made if missing).
 
     Args:
-      rollout: a :class:`bipedjax.Rollout`.
-      config: its :class:`bipedjax.Config`.
-      out_dir: the folder (made if missing).
-      prefix: prepended to every file name.
+      rollout, config: a :class:`bipedjax.Rollout` and its :class:`bipedjax.Config`.
+      out_dir: the folder.  prefix: prepended to every file name.
       joints_csv: write ``best_gait_joints.csv`` (False: the caller writes its own).
 
     Returns:
-      Dict from the un-prefixed file name to the path written: ``fig7_zmp.png``,
-      ``fig8_joints.png``, ``fig9_gait.png``, ``gait.gif``, ``best_gait_joints.csv``,
-      ``params.png``.
+      Un-prefixed file name (``fig7_zmp.png``, ``fig8_joints.png``, ``fig9_gait.png``,
+      ``gait.gif``, ``best_gait_joints.csv``, ``params.png``) -> the path written.
     """
     writers = {  # each writer makes out_dir
         "fig7_zmp.png": lambda p: plot_zmp(rollout, config, p),

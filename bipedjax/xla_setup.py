@@ -1,18 +1,17 @@
 """XLA settings for this workload, applied at the edges (CLI, benchmark scripts).
 
-:func:`configure_cpu` adds three process-wide CPU flags to ``XLA_FLAGS``, which must be set
-before JAX starts its backend (so a library import never sets them): a small-while-loop
-threshold of 2^40 bytes (each ``while`` loop compiles to one function), no
-concurrency-optimized scheduler, and one XLA device per core. None changes an "fd" fitness
-value; "ad" values and gradients reproduce bit for bit only under the same flags, which the
-command line always sets (docs/PERFORMANCE.md; docs/CLI.md, "Devices"). :func:`configure_cache`
-turns on JAX's persistent compilation cache (docs/CLI.md, "Compilation cache").
+:func:`configure_cpu` adds process-wide CPU flags to ``XLA_FLAGS`` before JAX starts its
+backend (a library import never sets them; docs/SCALING.md, docs/PERFORMANCE.md);
+:func:`configure_cache` turns on JAX's persistent compilation cache (docs/CLI.md).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
+import warnings
+from importlib.metadata import version
 
 __all__ = ["cache_dir", "configure_cache", "configure_cpu"]
 
@@ -28,8 +27,6 @@ _TESTED_JAXLIB = ((0, 10),)
 
 def _jaxlib_minor() -> tuple[int, int] | None:
     try:
-        from importlib.metadata import version
-
         major, minor = version("jaxlib").split(".")[:2]
         return int(major), int(minor)
     except Exception:  # noqa: BLE001 - no jaxlib metadata: leave the flags alone
@@ -38,46 +35,39 @@ def _jaxlib_minor() -> tuple[int, int] | None:
 
 def configure_cpu(devices: int | None = None, *, scheduler: bool = True,
                   fuse_loops: bool = True) -> str:
-    """Add bipedjax's XLA CPU flags to ``XLA_FLAGS`` (before JAX starts its backend).
+    """Add bipedjax's XLA CPU flags to ``XLA_FLAGS``; flags the user set there win.
 
     Args:
-      devices: XLA CPU devices to split the host into; None reads
-        ``BIPEDJAX_CPU_DEVICES`` (default: the number of cores); < 2 adds nothing.
-      scheduler: turn off XLA's concurrency-optimized scheduler (on tested jaxlib only).
-      fuse_loops: raise XLA's small-while-loop threshold, so while loops compile to one
-        function each (on tested jaxlib only; not added when ``XLA_FLAGS`` already has
-        ``--xla_backend_extra_options``, which it would replace).
-
-    Flags the user already set in ``XLA_FLAGS`` are kept and win. Has no effect once the
-    JAX backend is running (e.g. when called inside a test process).
+      devices: CPU devices to split the host into (None: ``$BIPEDJAX_CPU_DEVICES`` or the
+        core count); < 2 adds nothing.
+      scheduler: turn off the concurrency-optimized scheduler (tested jaxlib only).
+      fuse_loops: raise the small-while-loop threshold (tested jaxlib only).
 
     Returns:
-      The resulting ``XLA_FLAGS``.
+      The resulting ``XLA_FLAGS`` (no effect once the JAX backend is running).
     """
-    flags = os.environ.get("XLA_FLAGS", "")
-    extra = []
-    tested = _jaxlib_minor() in _TESTED_JAXLIB
-    if scheduler and "concurrency_optimized_scheduler" not in flags and tested:
-        extra.append(_SCHEDULER_FLAG)
-    if fuse_loops and "xla_backend_extra_options" not in flags and tested:
-        extra.append(_LOOP_FLAG)
     if devices is None:
         want = os.environ.get("BIPEDJAX_CPU_DEVICES", str(os.cpu_count() or 1))
         devices = int(want) if want.isdigit() else 1
-    if devices >= 2 and _DEVICES_FLAG not in flags:
-        extra.append(f"{_DEVICES_FLAG}={devices}")
+    tested = _jaxlib_minor() in _TESTED_JAXLIB
+    flags = os.environ.get("XLA_FLAGS", "")
+    wanted = ((scheduler and tested, "concurrency_optimized_scheduler", _SCHEDULER_FLAG),
+              (fuse_loops and tested, "xla_backend_extra_options", _LOOP_FLAG),
+              (devices >= 2, _DEVICES_FLAG, f"{_DEVICES_FLAG}={devices}"))
+    extra = [flag for on, key, flag in wanted if on and key not in flags]
     if extra:
         os.environ["XLA_FLAGS"] = " ".join([flags, *extra]).strip()
     return os.environ.get("XLA_FLAGS", "")
 
 
 def cache_dir(environ=None) -> str | None:
-    """Where :func:`configure_cache` keeps compiled programs; None when turned off.
+    """Where :func:`configure_cache` keeps compiled programs (docs/CLI.md).
 
-    ``$BIPEDJAX_CACHE_DIR`` if set (``0``, ``off``, ``false``, ``no`` or empty: off), else the
-    platform's user cache folder: ``$XDG_CACHE_HOME/bipedjax/jax`` or
-    ``~/.cache/bipedjax/jax`` (``~/Library/Caches/bipedjax/jax`` on macOS,
-    ``%LOCALAPPDATA%\\bipedjax\\jax`` on Windows).
+    Args:
+      environ: the environment to read (default ``os.environ``).
+
+    Returns:
+      ``$BIPEDJAX_CACHE_DIR`` or the platform's user cache folder; None when turned off.
     """
     env = os.environ if environ is None else environ
     if CACHE_ENV in env:
@@ -95,12 +85,10 @@ def cache_dir(environ=None) -> str | None:
 
 
 def configure_cache(path: str | None = None) -> str | None:
-    """Turn on JAX's persistent compilation cache in ``path`` (default :func:`cache_dir`).
+    """Turn on JAX's persistent compilation cache for every program (before compiling).
 
-    Every program is cached, however quick its compilation and however small (docs/CLI.md).
-    A folder that cannot be made leaves the cache off; an entry that cannot be written or
-    read later (a full disk) is skipped without JAX's warning. Call it before the first
-    compilation.
+    Args:
+      path: the cache folder (default :func:`cache_dir`); one that cannot be made: no cache.
 
     Returns:
       The cache folder, or None when the cache is off.
@@ -108,14 +96,10 @@ def configure_cache(path: str | None = None) -> str | None:
     path = cache_dir() if path is None else path
     if path is None:
         return None
-    try:
+    with contextlib.suppress(OSError):
         os.makedirs(path, exist_ok=True)
-    except OSError:
+    if not (os.path.isdir(path) and os.access(path, os.W_OK | os.X_OK)):
         return None
-    if not os.access(path, os.W_OK | os.X_OK):
-        return None
-    import warnings
-
     import jax
 
     # a cache entry that cannot be written or read (a full disk) only costs a compilation

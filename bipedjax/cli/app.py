@@ -99,6 +99,11 @@ def _add_run_args(p: argparse.ArgumentParser, out_default: str | None) -> None:
     _add_out_args(p, out_default, "continue from the checkpoints in DIR; every setting must be "
                   "the same (checked), except --generations, which may grow; finished "
                   "trainings are not rerun")
+    _add_process_args(p)
+
+
+def _add_process_args(p: argparse.ArgumentParser) -> None:
+    """``--coordinator``, ``--num-processes``, ``--process-id`` (issue #12)."""
     g = p.add_argument_group("several processes (docs/SCALING.md; default: SLURM's variables "
                              "inside srun, else one process)")
     g.add_argument("--coordinator", default=None, metavar="HOST:PORT",
@@ -159,6 +164,23 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0, help="run r uses seed + r, both algos (0)")
     _add_run_args(r, out_default="results/reproduce")
 
+    _add_sweep(sub)
+    _add_design(sub)
+
+    s = sub.add_parser("simulate", help="play a gait back in MuJoCo (needs mujoco)",
+                       description="Play the gait of a weight vector back on a MuJoCo robot "
+                                   "(bipedjax.sim; needs the mujoco package).")
+    s.add_argument("weights", metavar="WEIGHTS", help="as for evaluate")
+    s.add_argument("--steps", type=int, default=6, help="steps to walk (6)")
+    _add_config_args(s, from_weights=True)
+    s.add_argument("--render", choices=("auto", "mujoco", "matplotlib", "none"), default="auto",
+                   help="how to draw sim.gif (auto)")
+    _add_out_args(s, "results/sim")
+    return parser
+
+
+def _add_sweep(sub) -> None:
+    """The ``sweep`` command (issue #12)."""
     w = sub.add_parser("sweep", help="a grid of algorithms x parameters x config values x seeds",
                        description="Train every setting of a grid (bipedjax.study.sweep: "
                                    "algo, F, CR, f_range, cr_range, threshold, pop_size, lam, "
@@ -169,6 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--grid", required=True, metavar="FILE", help="the grid, .toml or .json")
     _add_run_args(w, out_default=None)
 
+
+def _add_design(sub) -> None:
+    """The ``design`` command (issue #9)."""
     d = sub.add_parser("design", help="the best walkable gait for a robot in a time budget",
                        description="Search the best gait the project can find for a robot "
                                    "(bipedjax.study.design): E plus penalties on servo speed and "
@@ -191,19 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_out_args(d, None, "continue an interrupted design in DIR with the budget it had left "
                   "(every setting must be the same, checked)")
 
-    s = sub.add_parser("simulate", help="play a gait back in MuJoCo (needs mujoco)",
-                       description="Play the gait of a weight vector back on a MuJoCo robot "
-                                   "(bipedjax.sim; needs the mujoco package).")
-    s.add_argument("weights", metavar="WEIGHTS", help="as for evaluate")
-    s.add_argument("--steps", type=int, default=6, help="steps to walk (6)")
-    _add_config_args(s, from_weights=True)
-    s.add_argument("--render", choices=("auto", "mujoco", "matplotlib", "none"), default="auto",
-                   help="how to draw sim.gif (auto)")
-    _add_out_args(s, "results/sim")
-    return parser
 
-
-# --------------------------------------------------------------------------- arguments
 def _config(args, info: dict | None = None) -> Config:
     """The model config: defaults < the results file's < --config FILE < the flags."""
     config = Config()
@@ -257,7 +270,6 @@ def _f(x) -> str:
     return "-" if x is None else f"{x:.6g}"
 
 
-# --------------------------------------------------------------------------- commands
 def _train(args) -> int:
     base = args.algo.removesuffix("+adam")
     params = _opt_params(args, [base])[base]
@@ -350,19 +362,8 @@ def _sweep(args) -> int:
 def _design(args) -> int:
     from bipedjax.study.design import design
 
-    for flag, v, lo in (("--runs", args.runs, 1), ("--starts", args.starts, 1),
-                        ("--seed", args.seed, 0)):
-        if v < lo:
-            raise ArgError(flag, v, f"must be >= {lo}")
-    if not (np.isfinite(args.budget_s) and args.budget_s > 0):
-        raise ArgError("--budget-s", args.budget_s, "must be > 0")
-    terms = {}
-    for flag, name in (("--speed-limit", "speed_limit"), ("--margin-weight", "margin_weight")):
-        v = getattr(args, name)
-        if v is not None:
-            if not (np.isfinite(v) and v >= 0):
-                raise ArgError(flag, v, "must be a number >= 0")
-            terms[name] = v
+    terms = {k: getattr(args, k) for k in ("speed_limit", "margin_weight")
+             if getattr(args, k) is not None}  # design() checks them all, before any compute
     config = _config(args)
     out = files.check_out_dir(args.out)
     say = _say(args.quiet)
@@ -419,7 +420,6 @@ _COMMANDS = {"train": _train, "evaluate": _evaluate, "reproduce": _reproduce,
              "sweep": _sweep, "design": _design, "simulate": _simulate}
 
 
-# --------------------------------------------------------------------------- main
 def _exit_now(status: int) -> None:
     """Leave at once (no interpreter shutdown): a compile thread may still run in XLA."""
     for stream in (sys.stdout, sys.stderr):

@@ -1,8 +1,7 @@
 """The configuration: every number of MODEL.md §1-8 in one typed pytree, :class:`Config`.
 
-``Config()`` is the paper's set-up (paper §4, eq. 1-2 and 9-11). The fields of
-:data:`STATIC_FIELDS` are static in the pytree, every float is a leaf; a config is validated
-when made, pytree operations rebuild it without validation (docs/MODEL_NOTES.md).
+``Config()`` is the paper's set-up (paper §4, eq. 1-2 and 9-11); its pytree layout and
+validation: docs/MODEL_NOTES.md.
 """
 
 from __future__ import annotations
@@ -26,30 +25,27 @@ PARAM_NAMES = ("S", "H", "h", "n")
 #: Fields that set shapes or code paths (static in the pytree); every other one is a leaf.
 STATIC_FIELDS = ("n_samples", "hidden", "accel", "objective")
 
-_POSITIVE = (
-    "d0", "d1", "d2", "d3", "d4", "w", "link_mass", "trunk_mass", "g",
-    "step", "t_cycle", "t_dsp", "t_ssp", "foot_length", "foot_width",
+_CHOICES = {"accel": ("fd", "ad"), "objective": ("paper", "walk")}
+# (fields, test, allowed) of the range checks, in the order they run
+_RANGES = (
+    (("n_samples",), lambda v: v >= 8, "an integer >= 8"),
+    (("hidden",), lambda v: v >= 1, "an integer >= 1"),
+    (("d0", "d1", "d2", "d3", "d4", "w", "link_mass", "trunk_mass", "g", "step", "t_cycle",
+      "t_dsp", "t_ssp", "foot_length", "foot_width"), lambda v: v > 0, "> 0"),
+    (("h_ref", "speed_limit", "speed_weight", "lift_tol", "lift_weight", "margin_tol",
+      "margin_weight"), lambda v: v >= 0, ">= 0"),
 )
-_NON_NEGATIVE = ("h_ref", "speed_limit", "speed_weight", "lift_tol", "lift_weight",
-                 "margin_tol", "margin_weight")
 
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-    """All numbers of the model (MODEL.md §9). Units: cm, s, g; angles in rad.
+    """All numbers of the model (MODEL.md §1-9); units cm, s, g, rad.
 
-    Robot (MODEL.md §1): ``d0`` trunk height above the waist, ``d1`` sole to ankle,
-    ``d2`` shank, ``d3`` thigh, ``d4`` hip to waist, ``w`` leg spacing, ``link_mass`` m of
-    each of the 10 joint links, ``trunk_mass`` m0, ``g`` in cm/s^2. Reference ZMP (MODEL.md
-    §6): ``step`` S, ``x_leave``, ``y_leave``, ``x_land``, ``y_land``, ``t_cycle`` Tc,
-    ``t_dsp`` Td, ``t_ssp`` Ts, ``n_samples`` N. Objective (MODEL.md §7): ``h_ref``, ``lam``.
-    NARX (MODEL.md §5): ``hidden`` q, ``lo``/``hi`` the bounds of the outputs (S, H, h, n).
-    ``accel``: ``"fd"`` (executed motion, default) or ``"ad"`` (quasi-static), MODEL.md §4.
-
-    Beyond MODEL.md (docs/MODEL_NOTES.md): ``objective`` ``"paper"`` (E of eq. 11) or
-    ``"walk"`` (E plus the penalties of :mod:`bipedjax.model.terms`): their limits
-    ``speed_limit`` deg/s, ``lift_tol`` and ``margin_tol`` cm, their ``*_weight`` in cm^2 per
-    unit^2, and the sole ``foot_length`` x ``foot_width`` cm.
+    Fields are MODEL.md's symbols (``step`` S, ``t_cycle`` Tc, ``t_dsp`` Td, ``t_ssp`` Ts,
+    ``n_samples`` N, ``hidden`` q, ``lo``/``hi`` the bounds of (S, H, h, n), ``link_mass`` m,
+    ``trunk_mass`` m0); ``accel``: ``"fd"`` or ``"ad"`` (§4); ``objective`` (``"paper"`` or
+    ``"walk"``) and the walk penalties' ``speed_*``, ``lift_*``, ``margin_*``, ``foot_*``
+    fields: docs/MODEL_NOTES.md.
     """
 
     d0: float = 9.0
@@ -100,7 +96,35 @@ class Config:
                     f"Config.{name}={value!r}: must have 4 entries (S, H, h, n), got {len(norm)}"
                 )
             object.__setattr__(self, name, norm)
-        _validate(self)
+        for name, allowed in _CHOICES.items():
+            if getattr(self, name) not in allowed:
+                _fail(name, getattr(self, name), " or ".join(map(repr, allowed)))
+        for name in ("n_samples", "hidden"):
+            v = getattr(self, name)
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
+                _fail(name, v, "an integer")
+            object.__setattr__(self, name, int(v))
+        for names, test, allowed in _RANGES:
+            for name in names:
+                if not test(getattr(self, name)):
+                    _fail(name, getattr(self, name), allowed)
+        dt = self.t_cycle / (self.n_samples - 1)  # each reference phase spans a sample interval
+        if not dt <= self.t_dsp <= self.t_cycle - 2 * dt:
+            _fail("t_dsp", self.t_dsp, f"[{dt:.6g}, {self.t_cycle - 2 * dt:.6g}] (one sample "
+                  f"interval Tc/(N-1) = {dt:.6g} s up to t_cycle = {self.t_cycle} less two)")
+        if not dt <= self.t_ssp <= self.t_cycle - self.t_dsp - dt:
+            _fail("t_ssp", self.t_ssp, f"[{dt:.6g}, {self.t_cycle - self.t_dsp - dt:.6g}] (at "
+                  f"least one sample interval, and t_dsp + t_ssp < t_cycle = {self.t_cycle} "
+                  f"by one; t_dsp = {self.t_dsp})")
+        if not 0.0 <= self.lam <= 1.0:
+            _fail("lam", self.lam, "[0, 1]")
+        lo, hi = self.lo, self.hi
+        for i, pname in enumerate(PARAM_NAMES):
+            if not lo[i] < hi[i]:
+                _fail("lo", list(lo), f"lo < hi elementwise; {pname}: lo = {lo[i]} >= hi = {hi[i]}")
+        if lo[1] < 0:
+            _fail("lo", list(lo), f"a foot lift H >= 0; lo[1] = {lo[1]}")
+        _check_reach(self)
 
     @property
     def dim(self) -> int:
@@ -134,7 +158,7 @@ FLOAT_FIELDS = tuple(f.name for f in dataclasses.fields(Config) if f.name not in
 
 
 def _leaf(v):
-    # a Python float (a config made on the host) is presented as a float32 scalar array
+    """A host float as a float32 scalar (lo and hi elementwise); tracers stay as they are."""
     if isinstance(v, tuple):
         return tuple(_leaf(x) for x in v)
     return np.float32(v) if isinstance(v, float) else v
@@ -152,9 +176,7 @@ def _flatten_with_keys(c: Config):
 
 def _unflatten(aux, leaves) -> Config:
     c = object.__new__(Config)  # no validation: leaves may be tracers or placeholders
-    for n, v in zip(FLOAT_FIELDS, leaves):
-        object.__setattr__(c, n, v)
-    for n, v in zip(STATIC_FIELDS, aux):
+    for n, v in zip(FLOAT_FIELDS + STATIC_FIELDS, (*leaves, *aux)):
         object.__setattr__(c, n, v)
     return c
 
@@ -173,44 +195,6 @@ def _real(name: str, v: Any) -> float:
     if not math.isfinite(float(v)):
         _fail(name, v, "a finite real number")
     return float(v)
-
-
-def _validate(c: Config) -> None:
-    if c.accel not in ("fd", "ad"):
-        _fail("accel", c.accel, "'fd' or 'ad'")
-    if c.objective not in ("paper", "walk"):
-        _fail("objective", c.objective, "'paper' or 'walk'")
-    for name in ("n_samples", "hidden"):
-        v = getattr(c, name)
-        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, np.integer)):
-            _fail(name, v, "an integer")
-        object.__setattr__(c, name, int(v))
-    if c.n_samples < 8:
-        _fail("n_samples", c.n_samples, "an integer >= 8")
-    if c.hidden < 1:
-        _fail("hidden", c.hidden, "an integer >= 1")
-    for name in _POSITIVE:
-        if not getattr(c, name) > 0:
-            _fail(name, getattr(c, name), "> 0")
-    for name in _NON_NEGATIVE:
-        if not getattr(c, name) >= 0:
-            _fail(name, getattr(c, name), ">= 0")
-    dt = c.t_cycle / (c.n_samples - 1)
-    # each phase of the reference must span at least one sample interval
-    if not dt <= c.t_dsp <= c.t_cycle - 2 * dt:
-        _fail("t_dsp", c.t_dsp, f"[{dt:.6g}, {c.t_cycle - 2 * dt:.6g}] (one sample interval "
-              f"Tc/(N-1) = {dt:.6g} s up to t_cycle = {c.t_cycle} less two)")
-    if not dt <= c.t_ssp <= c.t_cycle - c.t_dsp - dt:
-        _fail("t_ssp", c.t_ssp, f"[{dt:.6g}, {c.t_cycle - c.t_dsp - dt:.6g}] (at least one "
-              f"sample interval, and t_dsp + t_ssp < t_cycle = {c.t_cycle} by one; t_dsp = {c.t_dsp})")
-    if not 0.0 <= c.lam <= 1.0:
-        _fail("lam", c.lam, "[0, 1]")
-    for i, pname in enumerate(PARAM_NAMES):
-        if not c.lo[i] < c.hi[i]:
-            _fail("lo", list(c.lo), f"lo < hi elementwise; {pname}: lo = {c.lo[i]} >= hi = {c.hi[i]}")
-    if c.lo[1] < 0:
-        _fail("lo", list(c.lo), f"a foot lift H >= 0; lo[1] = {c.lo[1]}")
-    _check_reach(c)
 
 
 def _check_reach(c: Config) -> None:

@@ -1,10 +1,8 @@
 """Walking-pattern generator and leg inverse kinematics (paper eq. 3-4, MODEL.md §1-3).
 
-Every function works on *rows of coordinates*: a coordinate is a scalar or an array of any
-shape, and points are (x, y, z) tuples of such rows, so the same code is one sample and a
-whole population. The time factors of eq. 3 do not depend on p (:func:`phase`); the knee is
-placed by the law of cosines without trigonometry (:func:`knee_offset`), the angles
-(:func:`leg_angles`) are for output only (docs/MODEL_NOTES.md).
+Functions work on rows of coordinates (a scalar or an array of any shape; points are
+(x, y, z) tuples of rows), so the same code is one sample or a whole population. The knee
+is placed without trigonometry; the angles are for output only (docs/MODEL_NOTES.md).
 """
 
 from __future__ import annotations
@@ -25,19 +23,15 @@ __all__ = [
     "forward_kinematics",
 ]
 
-_EPS = 1e-12
-
-
 def phase(t, config, xp=jnp):
-    """The time factors of eq. 3: (cos(pi t/Tc), sin(pi t/Tc), sin(pi (1 - cos)/2)).
+    """The time factors of eq. 3, which do not depend on p.
 
     Args:
-      t: time(s) in s, any shape.
-      config: the :class:`~bipedjax.Config` (reads ``t_cycle``).
-      xp: the array module (``jax.numpy``; NumPy for the config's reach check).
+      t: times, s, any shape.  config: the :class:`~bipedjax.Config` (``t_cycle``).
+      xp: the array module (NumPy for the config's reach check).
 
     Returns:
-      (cs, sn, lift), each of t's shape.
+      (cos(pi t/Tc), sin(pi t/Tc), sin(pi (1 - cos)/2)), each of t's shape.
     """
     a = xp.pi * t / config.t_cycle
     cs = xp.cos(a)
@@ -45,16 +39,14 @@ def phase(t, config, xp=jnp):
 
 
 def gait_positions(ph, p, config):
-    """The moving coordinates of eq. 3 (MODEL.md §2): hips and swing ankle.
+    """The hips and the swing ankle of eq. 3 (MODEL.md §2).
 
     Args:
-      ph: the triple of :func:`phase`.
-      p: gait parameters (S, H, h, n): a sequence of 4 rows or a (4, ...) array, cm.
+      ph: the triple of :func:`phase`.  p: (S, H, h, n), 4 rows or a (4, ...) array, cm.
       config: the :class:`~bipedjax.Config`.
 
     Returns:
-      (hx, hy, hz, ax, az), cm: the support hip (hx, hy, hz) (the swing hip is
-      (hx, hy - w, hz)) and the swing ankle joint (ax, -w, az).
+      (hx, hy, hz, ax, az), cm: hips (hx, hy, hz), (hx, hy - w, hz); swing ankle (ax, -w, az).
     """
     cs, sn, lift = ph
     S, H, h, n = p[0], p[1], p[2], p[3]
@@ -68,7 +60,7 @@ def gait_positions(ph, p, config):
 
 def _safe_sqrt(x):
     """sqrt with a finite gradient at 0 (the "double where")."""
-    ok = x > _EPS
+    ok = x > 1e-12
     return jnp.where(ok, jnp.sqrt(jnp.where(ok, x, 1.0)), 0.0)
 
 
@@ -80,17 +72,13 @@ def _safe_acos(x):
 
 
 def knee_offset(x, y, z, d2, d3):
-    """Knee minus ankle for leg vectors (x, y, z) = Q - A, by the law of cosines (eq. 4).
-
-    MODEL.md §3's K = A + d2 (sin phi, cos phi sin roll, cos phi cos roll) without
-    trigonometry (the construction: docs/MODEL_NOTES.md).
+    """K - A for leg vectors (x, y, z) = Q - A, by the law of cosines (docs/MODEL_NOTES.md).
 
     Args:
-      x, y, z: rows of equal shape, cm.
-      d2, d3: shank and thigh lengths, cm.
+      x, y, z: rows of equal shape, cm.  d2, d3: shank and thigh lengths, cm.
 
     Returns:
-      (kx, ky, kz), each of the shape of x, cm.
+      (kx, ky, kz), each of x's shape, cm.
     """
     rho2 = y * y + z * z
     l2 = x * x + rho2
@@ -103,21 +91,15 @@ def knee_offset(x, y, z, d2, d3):
 
 
 def moving_coordinates(ph, p, config, stack_legs: bool = False):
-    """The 11 coordinates of the mass points that move, as one (11, ...) array.
-
-    Rows: support hip x, y, z (the swing hip is offset by -w in y), swing ankle x, z,
-    support knee x, y, z, swing knee x, y, z (cm). The support ankle, the swing ankle's y
-    and the trunk's offset from the hips are constants (:func:`mass_points`).
+    """The 11 coordinates of the mass points that move (the rest: :func:`mass_points`).
 
     Args:
-      ph: the triple of :func:`phase` (rows or scalars).
-      p: (4, ...) gait parameters (S, H, h, n), cm.
+      ph: the triple of :func:`phase`.  p: (4, ...) gait parameters (S, H, h, n), cm.
       config: the :class:`~bipedjax.Config`.
-      stack_legs: place both knees as one (2, ...) computation (fewer, wider loops: faster
-        for "fd"; nested forward-mode autodiff ("ad") compiles badly through the stack).
+      stack_legs: both knees as one (2, ...) computation (faster "fd"; "ad" compiles badly).
 
     Returns:
-      (11, ...) array, cm.
+      (11, ...) cm: support hip xyz, swing ankle xz, support knee xyz, swing knee xyz.
     """
     d1, d2, d3 = config.d1, config.d2, config.d3
     hx, hy, hz, ax, az = gait_positions(ph, p, config)
@@ -133,15 +115,10 @@ def moving_coordinates(ph, p, config, stack_legs: bool = False):
 
 
 def mass_points(mov, config):
-    """The 7 mass points (MODEL.md §1) as (x, y, z) triples, from the moving coordinates.
-
-    Constant coordinates stay scalars (the support ankle (0, 0, d1), the swing ankle's
-    y = -w). The trunk point is the waist centre (midpoint of the hips + (0, 0, d4)) plus
-    (0, 0, d0/2).
+    """The 7 mass points (MODEL.md §1), constant coordinates as scalars.
 
     Args:
-      mov: (11, ...) from :func:`moving_coordinates`.
-      config: the :class:`~bipedjax.Config`.
+      mov: (11, ...) from :func:`moving_coordinates`.  config: the :class:`~bipedjax.Config`.
 
     Returns:
       Seven (x, y, z) triples in MODEL.md §1 order, cm.
@@ -160,9 +137,7 @@ def mass_points(mov, config):
 
 
 def point_accelerations(acc):
-    """The accelerations of :func:`mass_points` from those of the moving coordinates.
-
-    A coordinate that does not move has acceleration 0.0.
+    """The accelerations of :func:`mass_points` (0.0 where a coordinate does not move).
 
     Args:
       acc: (11, ...) accelerations of the moving coordinates, cm/s^2.
@@ -171,15 +146,8 @@ def point_accelerations(acc):
       Seven (ax, ay, az) triples, cm/s^2.
     """
     hx, hy, hz, ax, az, sx, sy, sz, wx, wy, wz = (acc[i] for i in range(11))
-    return (
-        (0.0, 0.0, 0.0),
-        (sx, sy, sz),
-        (hx, hy, hz),
-        (ax, 0.0, az),
-        (wx, wy, wz),
-        (hx, hy, hz),
-        (hx, hy, hz),
-    )
+    hip = (hx, hy, hz)  # both hips and the trunk
+    return ((0.0, 0.0, 0.0), (sx, sy, sz), hip, (ax, 0.0, az), (wx, wy, wz), hip, hip)
 
 
 def stack_points(points, shape) -> jax.Array:
@@ -189,13 +157,13 @@ def stack_points(points, shape) -> jax.Array:
 
 
 def leg_angles(x, y, z, d2, d3):
-    """The angles of one leg (eq. 4, as MODEL.md §3 writes them) for (x, y, z) = Q - A.
+    """The angles of one leg (eq. 4, MODEL.md §3) for (x, y, z) = Q - A.
 
     Args:
-      x, y, z: rows, cm.  d2: shank, d3: thigh length, cm.
+      x, y, z: rows, cm.  d2, d3: shank and thigh lengths, cm.
 
     Returns:
-      (roll, phi, kappa), rad, each of the shape of x.
+      (roll, phi, kappa), rad, each of x's shape.
     """
     roll = jnp.arctan2(y, z)
     rho = _safe_sqrt(y * y + z * z)
@@ -207,12 +175,14 @@ def leg_angles(x, y, z, d2, d3):
 
 
 def joint_angles(ph, p, config) -> jax.Array:
-    """The ten joint angles theta1..theta10 (MODEL.md §3 order), (..., 10) rad.
+    """The ten joint angles theta1..theta10 (MODEL.md §3 order).
 
     Args:
-      ph: the triple of :func:`phase`.
-      p: (4, ...) gait parameters, cm.
+      ph: the triple of :func:`phase`.  p: (4, ...) gait parameters, cm.
       config: the :class:`~bipedjax.Config`.
+
+    Returns:
+      (..., 10) angles, rad.
     """
     hx, hy, hz, ax, az = gait_positions(ph, p, config)
     rs, ps, ks = leg_angles(hx, hy, hz - config.d1, config.d2, config.d3)
@@ -223,16 +193,12 @@ def joint_angles(ph, p, config) -> jax.Array:
 def forward_kinematics(theta, a_s, a_w, d2, d3):
     """Knees and hips from the ten angles and the two ankle joints (the inverse of eq. 4).
 
-    The shank leaves the ankle at pitch phi in the plane rolled by ``roll``; the thigh
-    leaves the knee at pitch phi - kappa (the knee flexes by kappa).
-
     Args:
-      theta: (10,) joint angles, rad.
-      a_s, a_w: (3,) support and swing ankle joints, cm.
+      theta: (10,) joint angles, rad.  a_s, a_w: (3,) support and swing ankles, cm.
       d2, d3: link lengths, cm.
 
     Returns:
-      (K_s, Q_s, K_w, Q_w): four (3,) points, cm.
+      (K_s, Q_s, K_w, Q_w): four (3,) points, cm; shank at pitch phi, thigh at phi - kappa.
     """
     def leg(a, roll, phi, kappa):
         def dirn(pitch):

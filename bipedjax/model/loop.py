@@ -1,13 +1,9 @@
 """The closed loop of one step and its objective (paper eq. 5-11, MODEL.md §4-7).
 
-One kernel, :func:`closed_loop`, runs M networks at once (population on the minor axis,
-every quantity a row of shape (M,)): it is the batched :func:`fitness` and, padded from
-M = 1, the single :func:`rollout`, so ``fitness(w) == rollout(w).E`` bit for bit. It scans
-the samples k: phi(k) -> p(k) (NARX, eq. 6) -> gait (eq. 3) -> ZMP(k) (eq. 5) -> phi(k + 1),
-the real ZMP of k = -1 being the reference's of k = 0. The accelerations ("fd" history,
-"ad" by nested jvp along the phase jets), the padding to :data:`BLOCK` lanes and the
-config's ``optimization_barrier`` (a member's numbers independent of its batch):
-docs/MODEL_NOTES.md and docs/PERFORMANCE.md.
+One kernel, :func:`closed_loop`, scans the samples k for M networks (rows of shape (M,)):
+phi(k) -> p(k) (eq. 6) -> gait (eq. 3) -> ZMP(k) (eq. 5) -> phi(k + 1). It is the batched
+:func:`fitness` and, padded from M = 1, :func:`rollout`, so ``fitness(w) == rollout(w).E``
+bit for bit; padding and barrier: docs/PERFORMANCE.md, docs/ARCHITECTURE.md.
 """
 
 from __future__ import annotations
@@ -33,11 +29,10 @@ BLOCK = 8
 
 
 class Rollout(NamedTuple):
-    """Result of one closed-loop step (MODEL.md §9).
+    """Result of one closed-loop step (MODEL.md §9), N = n_samples.
 
-    Fields (N = n_samples): ``zmp`` (N, 2) real ZMP, cm; ``reference`` (N, 2) reference
-    ZMP, cm; ``params`` (N, 4) gait parameters (S, H, h, n), cm; ``theta`` (N, 10) joint
-    angles, rad; ``points`` (N, 7, 3) mass points, cm; ``times`` (N,) sample times, s;
+    Fields: ``zmp``, ``reference`` (N, 2) real and reference ZMP, cm; ``params`` (N, 4)
+    (S, H, h, n), cm; ``theta`` (N, 10) rad; ``points`` (N, 7, 3) cm; ``times`` (N,) s;
     ``E``, ``E1``, ``E2`` () the objective and its terms (eq. 9-11), cm^2.
     """
 
@@ -50,17 +45,6 @@ class Rollout(NamedTuple):
     E: jax.Array
     E1: jax.Array
     E2: jax.Array
-
-
-def _phase_jets(t, config):
-    """The phase triple (3, T) and its first two time derivatives, by nested jvp."""
-    def stacked(tt):
-        return jnp.stack(kin.phase(tt, config))
-
-    one = jnp.ones_like(t)
-    first = lambda tt: jax.jvp(stacked, (tt,), (one,))  # noqa: E731
-    (x0, x1), (_, x2) = jax.jvp(first, (t,), (one,))
-    return x0, x1, x2
 
 
 class LoopInputs(NamedTuple):
@@ -87,15 +71,19 @@ def loop_setup(weights, config: Config, params=None) -> tuple[Net | None, LoopCa
     """The networks, the initial carry and the scanned inputs of the closed loop.
 
     Args:
-      weights: (M, D) float32 weight vectors, or None with ``params``.
-      config: the :class:`Config`.
-      params: None, or (N, 4, M) gait parameters given per sample instead of the NARX's.
+      weights, config, params: as for :func:`closed_loop`.
+
+    Returns:
+      (net or None, :class:`LoopCarry`, :class:`LoopInputs`).
     """
     fd = config.accel == "fd"
     t = sample_times(config)
     dt = config.t_cycle / (config.n_samples - 1)
     ref = zmp_reference(config)  # a jit of its own: traced once, not in every program
-    x0, x1, x2 = _phase_jets(t, config)
+    one = jnp.ones_like(t)  # the phase triple (3, N) and its two time derivatives, nested jvp
+    stacked = lambda u: jnp.stack(kin.phase(u, config))  # noqa: E731
+    first = lambda tt: jax.jvp(stacked, (tt,), (one,))  # noqa: E731
+    (x0, x1), (_, x2) = jax.jvp(first, (t,), (one,))
     hist = jnp.stack(kin.phase(jnp.stack([-dt, -2.0 * dt]), config))
     zero = jnp.zeros_like(weights[:, 0] if params is None else params[0, 0])
     rx0, ry0 = ref[0, 0] + zero, ref[0, 1] + zero
@@ -119,18 +107,17 @@ def param_bounds(config: Config) -> tuple[jax.Array, jax.Array]:
 def loop_step(net: Net | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None):
     """One sample of the closed loop (the ``lax.scan`` body of :func:`closed_loop`).
 
-    ``p``: None (the NARX of ``net`` gives this sample's gait parameters), or their (4, M)
-    rows given (``net`` unused).
+    Args:
+      net, config: from :func:`loop_setup`.  carry, xs: the carry and this sample's inputs.
+      p: None (the NARX of ``net``), or this sample's (4, M) gait parameters.
 
     Returns:
-      ``(carry, (zx, zy, p, pos))``: the next :class:`LoopCarry`, and this sample's real ZMP
-      rows (M,), gait parameters (4, M) and moving coordinates (11, M).
+      (next carry, (zx, zy (M,), p (4, M), moving coordinates (11, M))).
     """
-    fd = config.accel == "fd"
     ph0, ph1, ph2, rk = xs
     if p is None:
         p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]), *param_bounds(config))
-    if fd:
+    if config.accel == "fd":
         dt = config.t_cycle / (config.n_samples - 1)
         pos = kin.moving_coordinates(ph0, p, config, stack_legs=True)
         acc = (pos - 2.0 * carry.p1 + carry.p2) * (1.0 / (dt * dt))
@@ -151,16 +138,13 @@ def closed_loop(weights, config: Config, keep: bool = False, params=None):
 
     Args:
       weights: (M, D) float32 weight vectors, or None with ``params``.
-      config: the :class:`Config`.
+      config: the :class:`Config` (``objective="walk"`` adds :mod:`~bipedjax.model.terms`).
       keep: also return the per-sample trajectories.
-      params: None, or (N, 4, M) gait parameters that replace the NARX's output at every
-        sample (design's trajectory phase, :mod:`bipedjax.study.trajectory`).
+      params: None, or (N, 4, M) gait parameters replacing the NARX's at every sample.
 
     Returns:
-      ``(terms, traj)``: terms (M, 3) [E, E1, E2] in cm^2 (E +inf where not finite or a
-      weight is not finite; with ``config.objective == "walk"`` E includes the penalties of
-      :mod:`bipedjax.model.terms`); traj None, or ``(zx (N, M), zy (N, M), params (N, 4, M),
-      moving (N, 11, M))``.
+      (terms (M, 3) [E, E1, E2] cm^2, E +inf where it or a weight is not finite; traj None
+      or (zx, zy (N, M), params (N, 4, M), moving (N, 11, M))).
     """
     net, init, xs = loop_setup(weights, config, params)
     walk = config.objective == "walk"
@@ -191,7 +175,7 @@ def _pad(flat: jax.Array) -> jax.Array:
 
 @jax.jit
 def _terms_flat(flat: jax.Array, config: Config) -> jax.Array:
-    config = jax.lax.optimization_barrier(config)  # see the module docstring
+    config = jax.lax.optimization_barrier(config)  # docs/PERFORMANCE.md
     return closed_loop(_pad(flat), config)[0][: flat.shape[0]]
 
 
@@ -209,28 +193,26 @@ def check_weights(weights, dim: int) -> jax.Array:
 def objective_terms(weights, config: Config = Config()) -> jax.Array:
     """[E, E1, E2] (eq. 9-11) for weights of shape (..., D); returns (..., 3), cm^2."""
     w = check_weights(weights, config.dim)
-    lead = w.shape[:-1]
-    return _terms_flat(w.reshape((-1, w.shape[-1])), config).reshape(lead + (3,))
+    return _terms_flat(w.reshape((-1, w.shape[-1])), config).reshape(w.shape[:-1] + (3,))
 
 
 def fitness(weights, config: Config = Config()) -> jax.Array:
     """The objective E (eq. 11) for weights of any leading batch shape.
 
     Args:
-      weights: (..., D) NARX-MLP weight vectors (D = 76 for the default q = 8).
-      config: the model configuration; its ``accel`` picks "fd" or "ad".
+      weights: (..., D) weight vectors (D = 76 for q = 8).  config: the :class:`Config`.
 
     Returns:
-      (...,) float32 E in cm^2; +inf where E is not finite.
+      (...,) float32 E, cm^2; +inf where E is not finite.
     """
     return objective_terms(weights, config)[..., 0]
 
 
 def fitness_fn(config: Config = Config()) -> jax.tree_util.Partial:
-    """``fn((M, D)) -> (M,)``: :func:`fitness` bound to a config, for the optimizers.
+    """:func:`fitness` bound to ``config``: a ``Partial`` whose leaves are the config's floats.
 
-    Returns a ``jax.tree_util.Partial`` whose leaves are the config's floats, so the config
-    is data in the optimizers' compiled programs (docs/ARCHITECTURE.md).
+    Returns:
+      ``fn((M, D)) -> (M,)`` for the optimizers (docs/ARCHITECTURE.md).
     """
     return jax.tree_util.Partial(fitness, config=config)
 
@@ -248,17 +230,13 @@ def _rollout(w: jax.Array, config: Config) -> Rollout:
 
 
 def rollout(weights, config: Config = Config()) -> Rollout:
-    """Run the closed loop of one step for one weight vector (MODEL.md §5).
-
-    The population kernel of :func:`fitness` at M = 1 (padded to a block), plus the joint
-    angles (eq. 4) and the (7, 3) mass points of every sample.
+    """The closed loop of one step for one weight vector: :func:`fitness`'s kernel at M = 1.
 
     Args:
-      weights: (D,) NARX-MLP weights (D = 76 for q = 8), Table 5 layout.
-      config: the model configuration.
+      weights: (D,) weights, Table 5 layout.  config: the :class:`Config`.
 
     Returns:
-      A :class:`Rollout` of N samples.
+      A :class:`Rollout` of N samples, joint angles and mass points included.
     """
     w = check_weights(weights, config.dim)
     if w.ndim != 1:
@@ -267,11 +245,7 @@ def rollout(weights, config: Config = Config()) -> Rollout:
 
 
 def compile_rollout(config: Config = Config()) -> None:
-    """Trace and compile :func:`rollout`'s program for ``config``'s shapes, without running it.
-
-    jit's caches keep the result, so a later :func:`rollout` of this shape starts at once
-    (the runner does this on a thread while the optimizer steps).
-    """
+    """Compile :func:`rollout` for ``config`` without running it (jit's cache keeps it)."""
     _rollout.lower(jax.ShapeDtypeStruct((config.dim,), jnp.float32), config).compile()
 
 
@@ -289,13 +263,11 @@ def gait(t, p, config: Config = Config()) -> tuple[jax.Array, jax.Array]:
     """The walking-pattern generator (eq. 3-4, MODEL.md §2-3) at time(s) t.
 
     Args:
-      t: () time within the step, s (0 <= t <= Tc; the formulas extend beyond), or an array
-        of times (...,).
-      p: (4,) gait parameters (S, H, h, n), cm, or (..., 4) with t's leading shape.
+      t: () or (...,) times in the step, s (0 <= t <= Tc; the formulas extend beyond).
+      p: (4,) or (..., 4) gait parameters (S, H, h, n), cm.  config: the :class:`Config`.
 
     Returns:
-      (theta, points): (..., 10) joint angles theta1..theta10 in rad, and (..., 7, 3) mass
-      points in cm (MODEL.md §1 order).
+      (theta (..., 10) rad, points (..., 7, 3) cm in MODEL.md §1 order).
     """
     t = jnp.asarray(t, jnp.float32)
     p = jnp.asarray(p, jnp.float32)

@@ -1,14 +1,9 @@
 """The NARX-MLP (paper eq. 6-8, MODEL.md §5) and the paper's Table 5 weights.
 
-phi(k) = [x_real(k-1), y_real(k-1), x_ref(k), y_ref(k)] (cm);
-hidden = sigmoid(phi V + b_h) with q sigmoid nodes;
-p(k) = lo + (hi - lo) sigmoid(hidden W + b_o), the gait parameters (S, H, h, n).
-
-The weight vector theta has D = (4 + 1) q + (q + 1) 4 entries, laid out as Table 5:
-V (4 x q, row = input, row-major), b_h (q,), W (q x 4, row = hidden, row-major), b_o (4,).
-
-Written on rows (population on the minor axis, unrolled multiply-adds), with the sigmoid
-as (1 + tanh(x/2))/2: docs/PERFORMANCE.md.
+p(k) = lo + (hi - lo) sigmoid(sigmoid(phi V + b_h) W + b_o), the gait parameters (S, H, h, n),
+with phi(k) = [x_real(k-1), y_real(k-1), x_ref(k), y_ref(k)] (cm) and q hidden nodes. The
+D = (4 + 1) q + (q + 1) 4 weights are laid out as Table 5: V (4 x q), b_h (q,), W (q x 4),
+b_o (4,), each row-major. Written on rows, tanh sigmoid: docs/PERFORMANCE.md.
 """
 
 from __future__ import annotations
@@ -53,9 +48,8 @@ def narx(net: Net, phi, lo: jax.Array, span: jax.Array) -> jax.Array:
     """One NARX-MLP evaluation (eq. 6) for M networks.
 
     Args:
-      net: the unpacked weights.
-      phi: the regressor [x_real(k-1), y_real(k-1), x_ref(k), y_ref(k)]: 4 rows (M,), cm.
-      lo: (4, 1) lower output bounds; span: (4, 1) hi - lo.
+      net: the unpacked weights.  phi: the regressor, 4 rows (M,), cm.
+      lo, span: (4, 1) lower output bounds and hi - lo.
 
     Returns:
       (4, M) gait parameters (S, H, h, n).

@@ -1,9 +1,8 @@
 """Reference ZMP trajectory of one step (paper eq. 1-2, MODEL.md §6).
 
-MODEL.md §6's periodic cubic splines: x(t) = S/2 t/Tc - S/4 + r(t), r of period Tc through
-t = 0, Td, Td + Ts; y of period 2 Tc through the six knots of two mirrored steps. Written in
-JAX (a K x K cyclic system, K <= 6), so no scipy at run time; scipy's periodic
-``CubicSpline`` is the test oracle.
+Periodic cubic splines: x(t) = S/2 t/Tc - S/4 + r(t), r of period Tc through 0, Td, Td + Ts;
+y of period 2 Tc through the knots of two mirrored steps. A K x K cyclic solve in JAX (no
+scipy at run time; scipy's periodic ``CubicSpline`` is the test oracle).
 """
 
 from __future__ import annotations
@@ -19,12 +18,11 @@ def periodic_spline_coeffs(knots: jax.Array, values: jax.Array, period: jax.Arra
     """Second derivatives M (K,) of the C2 periodic cubic spline through the knots.
 
     Args:
-      knots: (K,) increasing times in [0, period), K >= 3.
-      values: (K,) values at the knots.
-      period: () the period; the spline repeats values[0] at knots[0] + period.
+      knots, values: (K,) increasing times in [0, period), K >= 3, and the values there.
+      period: () the period (values[0] again at knots[0] + period).
 
     Returns:
-      (K,) the spline's second derivatives at the knots.
+      (K,) second derivatives at the knots.
     """
     k = knots.shape[0]
     t_next = jnp.concatenate([knots[1:], knots[:1] + period])
@@ -59,22 +57,19 @@ def reference(t: jax.Array, config) -> jax.Array:
     """Reference ZMP (eq. 1-2) at times t.
 
     Args:
-      t: (T,) times in s (any values; the curves are defined for all t).
-      config: the :class:`~bipedjax.Config` (traced or not).
+      t: (T,) times, s (any values).  config: the :class:`~bipedjax.Config`.
 
     Returns:
-      (T, 2) reference (x, y) in cm, in the support-foot frame.
+      (T, 2) reference (x, y), cm, in the support-foot frame.
     """
     tc, td, ts = (jnp.asarray(v, jnp.float32) for v in (config.t_cycle, config.t_dsp, config.t_ssp))
     s, w = config.step, config.w
     zero = jnp.zeros_like(tc)
-    # x: linear trend + periodic residual (period Tc).
     kx = jnp.stack([zero, td, td + ts])
     trend = lambda tt: s / 2.0 * tt / tc - s / 4.0  # noqa: E731
     vx = jnp.stack([-s / 4.0, config.x_leave, config.x_land]) - trend(kx)
     mx = periodic_spline_coeffs(kx, vx, tc)
     x = trend(t) + periodic_spline_eval(t, kx, vx, mx, tc)
-    # y: two mirrored steps (period 2 Tc).
     ky = jnp.stack([zero, td, td + ts, tc, tc + td, tc + td + ts])
     yl, yd = config.y_leave, config.y_land
     vy = jnp.stack([-w / 2.0, yl, yd, -w / 2.0, -w - yl, -w - yd])
@@ -97,6 +92,6 @@ def zmp_reference(config) -> jax.Array:
       config: the :class:`~bipedjax.Config`.
 
     Returns:
-      (N, 2) float32 (x_ref, y_ref) in cm, in the support-foot frame.
+      (N, 2) float32 (x_ref, y_ref), cm, in the support-foot frame.
     """
     return reference(sample_times(config), config)

@@ -1,14 +1,13 @@
 """What the paper's E does not see: servo speeds, the ZMP's margin in the foot, the lift.
 
-With ``Config.objective = "walk"`` the closed loop adds to E (docs/MODEL_NOTES.md) the
-penalties of :func:`walk_penalty`, each with a weight in cm^2 per unit^2, so E stays in cm^2:
+With ``Config.objective = "walk"`` E gets the penalty (weights in cm^2 per unit^2;
+docs/MODEL_NOTES.md)
 
   P = speed_weight * sum_{k, j} relu(|dq_j/dt|_k - speed_limit)^2      (deg/s)
     + lift_weight * relu(rms_k(H(k) - h_ref) - lift_tol)^2            (cm)
     + margin_weight * sum_k relu(m_ref(k) - m_zmp(k) - margin_tol)^2  (cm)
 
-with m the signed distance to the support foot's edge (:func:`foot_margin`) and the joint
-speeds those of the two-step servo trajectory (:func:`servo_speeds`).
+with m the signed distance to the foot's edge (:func:`foot_margin`), dq/dt by :func:`servo_speeds`.
 """
 
 from __future__ import annotations
@@ -22,11 +21,13 @@ _DEG = 180.0 / jnp.pi
 
 
 def mirror_angles(theta: jax.Array) -> jax.Array:
-    """The next step's angles (..., 10) in this step's joint order (MODEL.md §3 layout).
+    """The next step's angles (..., 10) in this step's joint order: legs swap, rolls flip.
 
-    The legs swap roles and the frame mirrors (y -> -y), so the next step's swing-leg
-    angles drive this step's support-leg joints and the rolls change sign:
-    theta1' = -theta10, theta2..4' = theta9..7, theta5' = -theta6 and the other way round.
+    Args:
+      theta: (..., 10) joint angles, rad.
+
+    Returns:
+      (..., 10): theta1' = -theta10, theta2..4' = theta9..7, theta5' = -theta6, and back.
     """
     t = [theta[..., i] for i in range(10)]
     return jnp.stack([-t[9], t[8], t[7], t[6], -t[5], -t[4], t[3], t[2], t[1], -t[0]], -1)
@@ -40,8 +41,8 @@ def servo_speeds(theta: jax.Array, dt) -> tuple[jax.Array, jax.Array]:
       dt: the sample interval, s.
 
     Returns:
-      ``(speed (N-1, ..., 10) deg/s, accel (N-1, ..., 10) deg/s^2)``: every distinct
-      transition of the period, the jump into the mirrored next step included.
+      (speed deg/s, accel deg/s^2), each (N-1, ..., 10): every transition of the period, the
+      jump into the mirrored next step included.
     """
     nxt = mirror_angles(theta[:2])
     seq = jnp.concatenate([theta[:-1], nxt], 0)         # theta_0..theta_{N-2}, m(theta_0), m(theta_1)
@@ -52,10 +53,13 @@ def servo_speeds(theta: jax.Array, dt) -> tuple[jax.Array, jax.Array]:
 
 
 def foot_margin(x, y, foot_length, foot_width):
-    """Signed distance (cm) of points (x, y) to the edge of a sole centred at the origin.
+    """Signed distance of points to the edge of a sole centred at the origin.
 
-    Inside: min(L/2 - |x|, W/2 - |y|) > 0; outside: minus the Euclidean distance to the
-    rectangle (with a finite gradient on its edge).
+    Args:
+      x, y: rows, cm.  foot_length, foot_width: the sole, cm.
+
+    Returns:
+      x's shape, cm: min(L/2 - |x|, W/2 - |y|) inside, minus the distance to the sole outside.
     """
     dx = jnp.abs(x) - 0.5 * foot_length
     dy = jnp.abs(y) - 0.5 * foot_width
@@ -70,8 +74,7 @@ def walk_penalty(theta, zx, zy, ref, e2, config) -> jax.Array:
     Args:
       theta: (N, M, 10) joint angles, rad.
       zx, zy: (N, M) real ZMP, cm.  ref: (N, 2) reference ZMP, cm.
-      e2: (M,) E2 = sum_k (H(k) - h_ref)^2, cm^2.
-      config: the :class:`~bipedjax.Config` (weights, limits, foot size).
+      e2: (M,) E2 = sum_k (H(k) - h_ref)^2, cm^2.  config: the :class:`~bipedjax.Config`.
     """
     dt = config.t_cycle / (config.n_samples - 1)
     speed, _ = servo_speeds(theta, dt)

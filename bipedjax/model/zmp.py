@@ -1,10 +1,7 @@
 """Zero-moment point of the point-mass biped (paper eq. 5, MODEL.md §4).
 
 x_zmp = (sum m_i (az_i + g) x_i - sum m_i ax_i z_i) / sum m_i (az_i + g), y likewise,
-over the 7 mass points of MODEL.md §1 (masses 2m, m, 2m, 2m, m, 2m, m0).
-
-Written on rows: each point is an (x, y, z) triple of scalars or arrays (a coordinate
-that does not move is a scalar, its acceleration 0.0).
+over the 7 mass points of MODEL.md §1, each an (x, y, z) triple of rows or scalars.
 """
 
 from __future__ import annotations
@@ -25,12 +22,11 @@ def zmp(points, accels, config):
     """The ZMP of eq. 5.
 
     Args:
-      points: 7 (x, y, z) triples of positions, cm (rows of any common shape).
-      accels: 7 (ax, ay, az) triples of accelerations, cm/s^2.
+      points, accels: 7 (x, y, z) triples of positions (cm) and accelerations (cm/s^2).
       config: the :class:`~bipedjax.Config` (masses and g).
 
     Returns:
-      (x, y) of the ZMP on the ground, cm, rows.
+      (x, y) rows of the ZMP on the ground, cm.
     """
     g = config.g
     den = nx = ny = 0.0
@@ -48,8 +44,7 @@ def zmp_of_points(points: jax.Array, acc: jax.Array, config) -> jax.Array:
     """:func:`zmp` for stacked arrays.
 
     Args:
-      points: (..., 7, 3) mass-point positions, cm (MODEL.md §1 order).
-      acc: (..., 7, 3) their accelerations, cm/s^2.
+      points, acc: (..., 7, 3) mass points (MODEL.md §1 order), cm, and accelerations, cm/s^2.
       config: the :class:`~bipedjax.Config`.
 
     Returns:

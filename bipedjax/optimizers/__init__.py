@@ -1,12 +1,6 @@
-"""Generic box-constrained minimisers of batched functions ``fn((M, D)) -> (M,)``.
-
-DE (rand/1/bin, the paper's baseline), EDE (paper §3, Tables 1-2, MODEL.md §8), SHADE
-(Tanabe & Fukunaga, CEC 2013) and an Adam polish; they know nothing about bipeds. Each
-algorithm module has ``Params``, ``default_params()``, ``State``, evosax's pure ask/tell
-protocol (``init``, ``ask``, ``tell``, the PRNG key first) and ``ALGORITHM`` (registered in
-:data:`ALGOS`); the drivers (:func:`run`, :func:`minimize`) evaluate the objective between ask
-and tell (docs/OPTIMIZERS.md).
-"""
+"""Box-constrained minimisers of batched ``fn((M, D)) -> (M,)``: DE, EDE (paper §3, MODEL.md §8),
+SHADE and an Adam polish, in evosax's ask/tell shape, driven by :func:`run` and :func:`minimize`
+(docs/OPTIMIZERS.md)."""
 
 from . import de, ede, polish, shade
 from .base import Algorithm, State, as_objective, lhs_population, sanitize, uniform_population

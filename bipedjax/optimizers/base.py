@@ -1,12 +1,6 @@
-"""Pieces every box-constrained minimiser here shares (MODEL.md §7-8, paper §3).
-
-An optimizer is an :class:`Algorithm` in evosax's ask/tell shape (docs/OPTIMIZERS.md): pure
-functions over an immutable NamedTuple state, the PRNG key first. The initial population is
-uniform in the box (:func:`uniform_population`); any non-finite fitness counts as ``+inf``
-(:func:`sanitize`); greedy selection keeps a trial when ``f(trial) <= f(target)``
-(:func:`select`). ``ask`` draws all its random numbers as ONE ``(NP, k)`` block of uniforms
-(each extra draw is an inlined threefry loop: compile and run time) and hands named column
-slices to the helpers below.
+"""Pieces every box-constrained minimiser here shares (MODEL.md §7-8, paper §3): the
+:class:`Algorithm` protocol (docs/OPTIMIZERS.md), initial populations, non-finite fitness as
+``+inf`` (:func:`sanitize`), crossover and greedy selection ``f(trial) <= f(target)``.
 """
 
 from __future__ import annotations
@@ -18,15 +12,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-Fn = Callable[[jax.Array], jax.Array]
-
-
-def as_objective(fn: Fn):
-    """``fn`` as a pytree callable to pass to jitted programs as an argument.
-
-    A plain function becomes ``jax.tree_util.Partial(fn)`` (no leaves: static). A pytree
-    callable (``Partial``, :class:`bipedjax.fitness.FitnessFn`) is returned as is; its array
-    leaves are traced data, so new values never recompile.
+def as_objective(fn: Callable[[jax.Array], jax.Array]):
+    """``fn`` as a pytree callable for jitted programs: a plain function becomes (static)
+    ``jax.tree_util.Partial(fn)``; a pytree callable stays (its array leaves are traced).
 
     Raises:
       TypeError: ``fn`` is not callable, or a leaf is neither an array nor a number.
@@ -43,18 +31,6 @@ def as_objective(fn: Fn):
                 "make such values static (e.g. close over them) so fn can be a jit argument"
             )
     return fn
-
-
-def evaluate(fn: Fn, x: jax.Array) -> jax.Array:
-    """One vectorised call ``fn(x)`` for ``x (M, D)``; the raw ``(M,)`` result (not sanitised).
-
-    Raises:
-      ValueError: ``fn(x)`` does not have shape ``(M,)``.
-    """
-    f = jnp.asarray(fn(x))
-    if f.shape != x.shape[:1]:
-        raise ValueError(f"fn must map (M, D) = {x.shape} to (M,), got shape {f.shape}")
-    return f
 
 
 class State(NamedTuple):
@@ -75,14 +51,12 @@ class Algorithm(NamedTuple):
 
     Attributes:
       name: registry name ("de", "ede", "shade").
-      init: ``(key, population (NP, D), fitness (NP,), lower (D,), upper (D,), params)
-        -> State``.
-      ask: ``(key, state, params) -> (x (NP, D), state)``, the trial population.
-      tell: ``(x (NP, D), fitness (NP,), state, params) -> state``, selection and bookkeeping.
+      init, ask, tell: the protocol (docs/OPTIMIZERS.md): ``init(key, population, fitness,
+        lower, upper, params) -> State``, ``ask(key, state, params) -> (x (NP, D), state)``,
+        ``tell(x, fitness (NP,), state, params) -> state``.
       default_params: ``() -> Params`` with the paper's values.
-      min_pop_size: smallest NP the mutation can draw its distinct indices from.
+      min_pop_size, pop_size_reason: the smallest NP the mutation can draw from, and why.
       param_ranges: ``((name, lo, hi), ...)`` closed intervals each parameter must lie in.
-      pop_size_reason: why ``min_pop_size`` (for error messages).
     """
 
     name: str
@@ -96,11 +70,7 @@ class Algorithm(NamedTuple):
 
 
 def uniform_int(u: jax.Array, m) -> jax.Array:
-    """Uniform integers in ``{0, ..., m - 1}`` from uniforms ``u`` in [0, 1): ``floor(u m)``.
-
-    JAX's float32 uniforms are multiples of 2^-23, so each value has probability ``1/m`` up
-    to a relative error below ``m 2^-23``.
-    """
+    """Uniform integers in ``{0, ..., m - 1}`` from uniforms ``u`` in [0, 1): ``floor(u m)``."""
     m = jnp.asarray(m, jnp.int32)
     return jnp.minimum(jnp.floor(u * m.astype(jnp.float32)).astype(jnp.int32), m - 1)
 
@@ -119,12 +89,8 @@ def uniform_population(key: jax.Array, lower, upper, pop_size: int) -> jax.Array
 
 
 def lhs_population(key: jax.Array, lower, upper, pop_size: int) -> jax.Array:
-    """``(pop_size, D)`` Latin hypercube sample of the box (SciPy's ``init="latinhypercube"``).
-
-    Each coordinate's range is cut into ``pop_size`` equal strata; every stratum holds exactly
-    one member, at a uniform position inside it, and the strata are paired across
-    coordinates by independent random permutations.
-    """
+    """``(pop_size, D)`` Latin hypercube sample of the box (SciPy's ``init="latinhypercube"``):
+    one member per stratum of each coordinate, strata paired by random permutations."""
     lower, upper = jnp.asarray(lower, jnp.float32), jnp.asarray(upper, jnp.float32)
     d = lower.shape[0]
     k_pos, k_perm = jax.random.split(key)
@@ -137,11 +103,8 @@ def lhs_population(key: jax.Array, lower, upper, pop_size: int) -> jax.Array:
 def init_state(population: jax.Array, fitness: jax.Array, lower, upper) -> State:
     """The common :class:`State` of an evaluated initial population (DE's ``init``).
 
-    An algorithm with more fields builds its state as ``State(**s._asdict(), ...)``.
-
     Args:
-      population: (NP, D) members inside the box.
-      fitness: (NP,) their objective values (sanitised here).
+      population, fitness: (NP, D) members inside the box, (NP,) their values (sanitised here).
       lower, upper: (D,) the box.
     """
     pop = jnp.asarray(population, jnp.float32)
@@ -161,8 +124,7 @@ def binomial_crossover(u: jax.Array, target: jax.Array, mutant: jax.Array, cr: j
 
     Args:
       u: (NP, D + 1) uniforms in [0, 1): columns 0..D-1 the mask draws, column D j_rand.
-      target: (NP, D) current members.
-      mutant: (NP, D) mutant vectors.
+      target, mutant: (NP, D) current members and mutant vectors.
       cr: () or (NP,) crossover rate(s).
 
     Returns:
@@ -190,8 +152,7 @@ def select(state, trial: jax.Array, f_trial: jax.Array):
 
     Args:
       state: any algorithm state with the :class:`State` fields.
-      trial: (NP, D) trial population (already inside the box).
-      f_trial: (NP,) its sanitised fitness (:func:`check_fitness`).
+      trial, f_trial: (NP, D) trials inside the box, (NP,) their sanitised fitness.
 
     Returns:
       The state with population, fitness, best and counters updated.

@@ -1,11 +1,5 @@
-"""Atomic checkpoints of a batched run: one ``.npz`` of pytree leaves with its JSON metadata.
-
-The file holds ``leaf_000, leaf_001, ...`` (the leaves of ``(state, keys, history)`` in
-``jax.tree`` order) and ``__meta__``, a JSON string. It is written to a temporary file in the
-same directory, flushed and fsync'ed, then moved over the target with ``os.replace``, so a
-reader sees either the previous checkpoint or the new one, never a torn file. A writer killed
-between ``mkstemp`` and ``os.replace`` leaves only its temporary file behind (the previous
-checkpoint is intact); :func:`remove_stale_temporaries` deletes such leftovers.
+"""Atomic checkpoints of a batched run: one ``.npz`` of pytree leaves (``leaf_000``, ... in
+``jax.tree`` order) and ``__meta__``, a JSON string (layout and guarantees: docs/OPTIMIZERS.md).
 """
 
 from __future__ import annotations

@@ -1,9 +1,5 @@
-"""Classic differential evolution, DE/rand/1/bin (Storn & Price 1997): the paper's baseline.
-
-Paper §4.1 / Table 2 and MODEL.md §8: F = 0.38, CR = 0.88. Per individual i and generation:
-r1, r2, r3 distinct and != i (drawn once per individual, ``sampling.draw_distinct``),
-``v = x_r1 + F (x_r2 - x_r3)``, binomial crossover with j_rand, clipping to the box (ask);
-greedy selection ``f(u) <= f(x)`` (tell).
+"""Classic differential evolution, DE/rand/1/bin (Storn & Price 1997), the paper's baseline
+(§4.1, Table 2; MODEL.md §8): ``v = x_r1 + F (x_r2 - x_r3)``, r1, r2, r3 distinct and != i.
 """
 
 from __future__ import annotations
@@ -35,7 +31,7 @@ def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.A
     """The :class:`base.State` of an evaluated initial population (key, params unused).
 
     Args:
-      population: (NP, D) initial members inside the box; fitness: (NP,) their values.
+      population, fitness: (NP, D) initial members inside the box, (NP,) their values.
       lower, upper: (D,) float32 box.
     """
     del key, params
@@ -46,9 +42,7 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
     """The trial population of one DE/rand/1/bin generation.
 
     Args:
-      key: PRNG key for this generation.
-      state: current :class:`base.State`, population (NP, D).
-      params: :class:`Params`.
+      key, state, params: this generation's PRNG key, the :class:`base.State`, :class:`Params`.
 
     Returns:
       ``(x, state)``: x (NP, D) trials inside the box; the state unchanged.

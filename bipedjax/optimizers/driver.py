@@ -1,15 +1,11 @@
-"""The generation loop: ask / one flat fn call / tell in a loop, in chunks, R runs at once.
-
-One generation of R runs is ``vmap(ask)``, ONE call ``fn(x.reshape(R * NP, D))`` and
-``vmap(tell)``, so a run's numbers do not depend on the batch whenever ``fn`` is
-batch-invariant along its member axis. Run r uses ``PRNGKey(seeds[r])``, split into
-``(init_key, loop_key)``; generation g asks with ``fold_in(loop_key, g)``. The runs axis is
-sharded over devices and processes (``shard_map`` over a ``("runs",)`` mesh). Keys, chunks,
-histories, devices and processes: docs/OPTIMIZERS.md.
+"""The generation loop of R runs at once: ``vmap(ask)``, ONE call ``fn(x.reshape(R * NP, D))``,
+``vmap(tell)``, compiled in chunks, the runs axis sharded over devices and processes. Keys,
+chunks, histories, devices and processes: docs/OPTIMIZERS.md.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import itertools
@@ -27,11 +23,12 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import checkpoint as ckpt
 from . import de, distributed, ede, shade
-from .base import Algorithm, as_objective, evaluate, lhs_population, uniform_population
-from .validate import (check_box, check_init, check_int, check_pop_size, check_tol,
-                       check_x0, params_to_dict, resolve_params)
+from .base import Algorithm, as_objective, lhs_population, uniform_population
+from .validate import (check_box, check_init, check_int, check_pop_size, check_seeds,
+                       check_tol, check_x0, params_to_dict, resolve_params)
 
 ALGOS: dict[str, Algorithm] = {a.name: a for a in (de.ALGORITHM, ede.ALGORITHM, shade.ALGORITHM)}
+
 
 class History(NamedTuple):
     """Per-generation record of one chunk (a leading R axis when batched)."""
@@ -52,10 +49,8 @@ class Progress(NamedTuple):
 
 
 class Result(NamedTuple):
-    """Outcome of :func:`run` (leading R axis) or ``minimize`` (no run axis), SciPy's names.
-
-    ``best_x``, ``best_f`` and ``evaluations`` are aliases of ``x``, ``fun`` and ``nfev``.
-    """
+    """Outcome of :func:`run` (leading R axis) or ``minimize`` (no run axis), SciPy's names;
+    ``best_x``, ``best_f`` and ``evaluations`` are aliases of ``x``, ``fun`` and ``nfev``."""
 
     x: np.ndarray  # (R, D) best point per run
     fun: np.ndarray  # (R,) its fitness
@@ -88,7 +83,10 @@ def _control(n_active: int, tol: float = 0.0, atol: float = 0.0) -> _Control:
 def _call(fn, x: jax.Array) -> jax.Array:
     """``fn`` on the flat ``(R, NP, D)`` population: one call of ``(R NP, D)``, back to (R, NP)."""
     r, n, d = x.shape
-    return evaluate(fn, x.reshape(r * n, d)).reshape(r, n)
+    f = jnp.asarray(fn(x.reshape(r * n, d)))
+    if f.shape != (r * n,):
+        raise ValueError(f"fn must map (M, D) = {(r * n, d)} to (M,), got shape {f.shape}")
+    return f.reshape(r, n)
 
 
 def _generation(algo: Algorithm, fn, states, keys, params):
@@ -100,18 +98,14 @@ def _generation(algo: Algorithm, fn, states, keys, params):
 
 
 def converged(fitness: jax.Array, tol, atol) -> jax.Array:
-    """SciPy's stopping rule ``std(f) <= atol + tol |mean(f)|`` over the last axis of ``fitness``.
-
-    A population with an infinite member never converges (its std is NaN).
-    """
+    """SciPy's stopping rule ``std(f) <= atol + tol |mean(f)|`` over the last axis of ``fitness``
+    (never with an infinite member: its std is NaN)."""
     return jnp.std(fitness, axis=-1) <= atol + tol * jnp.abs(jnp.mean(fitness, axis=-1))
 
 
 def _chunk(algo: Algorithm, states, keys, fn, params, ctl: _Control, n_gen: int, stopping: bool):
-    """``ctl.n_active <= n_gen`` generations in a ``lax.while_loop``; History (R, n_gen).
-
-    History columns past ``ctl.n_active`` (only in a leftover chunk) are NaN: callers drop them.
-    """
+    """``ctl.n_active <= n_gen`` generations in a ``lax.while_loop``; History (R, n_gen), NaN
+    past ``n_active`` (a leftover chunk's columns, which callers drop)."""
 
     def body(carry):
         s, best, mean, i = carry
@@ -135,17 +129,14 @@ def _init(algo: Algorithm, keys, population, x0, fn, lower, upper, params, pop_s
     """Initial states of R runs: population (drawn or given), ONE call of fn, vmapped init."""
     split = jax.vmap(jax.random.split)(keys)  # (R, 2, 2)
     k_init, k_loop = split[:, 0], split[:, 1]
-    if mode == "random":
-        pop = jax.vmap(lambda k: uniform_population(k, lower, upper, pop_size))(k_init)
-    elif mode == "lhs":
-        pop = jax.vmap(lambda k: lhs_population(k, lower, upper, pop_size))(k_init)
-    else:  # "array": given (R, NP, D)
-        pop = population
+    if mode != "array":  # else the given (R, NP, D)
+        draw = {"random": uniform_population, "lhs": lhs_population}[mode]
+        population = jax.vmap(lambda k: draw(k, lower, upper, pop_size))(k_init)
     if x0 is not None:  # SciPy's x0 replaces member 0
-        pop = pop.at[:, 0].set(x0)
-    f = _call(fn, pop)
+        population = population.at[:, 0].set(x0)
+    f = _call(fn, population)
     init = jax.vmap(algo.init, in_axes=(0, 0, 0, None, None, None))
-    return init(k_init, pop, f, lower, upper, params), k_loop
+    return init(k_init, population, f, lower, upper, params), k_loop
 
 
 _RUNS = PartitionSpec("runs")
@@ -153,8 +144,7 @@ _REP = PartitionSpec()
 
 
 def _on_mesh(local, mesh: Mesh | None, n_split: int, *args):
-    """``local(*args)``, or over ``mesh`` its ``shard_map``: the first ``n_split`` args split
-    along the runs axis, the others replicated."""
+    """``local(*args)``, or its ``shard_map`` over ``mesh`` (the first ``n_split`` args split)."""
     if mesh is None:
         return local(*args)
     specs = (_RUNS,) * n_split + (_REP,) * (len(args) - n_split)
@@ -179,9 +169,6 @@ def _f32(tree):
     return jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), tree)
 
 
-# --- the building blocks, one run or a batch (benchmarks and tests) --------------------------
-
-
 def init_batch(algo: Algorithm, fn, lower, upper, pop_size: int, keys: jax.Array, params):
     """Start R runs from their seed keys: uniform populations, one call of ``fn``, ``init``.
 
@@ -204,13 +191,12 @@ def init_run(algo: Algorithm, fn, lower, upper, pop_size: int, key: jax.Array, p
 
 def run_chunk_batch(algo: Algorithm, fn, lower, upper, pop_size: int, states, keys, params,
                     n_gen: int):
-    """Run ``n_gen`` generations of R runs as one compiled loop (n_gen static).
+    """Run ``n_gen`` (static) generations of R runs as one compiled loop.
 
     Args:
-      algo, fn, pop_size, params: as for :func:`run` (NP must match ``states.population``).
-      lower, upper: (D,) box, written into the states (so it may change between chunks).
+      algo, fn, pop_size, params, n_gen: as for :func:`run` (NP as in ``states``).
+      lower, upper: (D,) box, written into the states (it may change between chunks).
       states, keys: the runs' states and loop keys (R, 2), as :func:`init_batch` returns them.
-      n_gen: generations in this chunk (static).
 
     Returns:
       ``(states, keys, History)``, History fields of shape (R, n_gen).
@@ -240,21 +226,9 @@ def get_algorithm(algo) -> Algorithm:
     return ALGOS[algo]
 
 
-def _check_seeds(seeds) -> list[int]:
-    seeds = list(seeds) if isinstance(seeds, (list, tuple, range, np.ndarray)) else None
-    if not seeds:
-        raise ValueError("seeds must be a non-empty list of integers in [0, 2**32)")
-    out = [check_int(f"seeds[{i}]", s, 0) for i, s in enumerate(seeds)]
-    if max(out) >= 2**32:
-        raise ValueError(f"seeds must be integers in [0, 2**32), got {max(out)}")
-    return out
-
-
 def make_mesh(devices: int | None = None) -> Mesh | None:
-    """The 1-D mesh ``("runs",)`` over the first ``devices`` local devices (None: all).
-
-    With several processes (``jax.distributed``), the first ``devices`` of every process's
-    devices, in process order. Returns None for a single device (the plain programs are used).
+    """The 1-D mesh ``("runs",)`` over the first ``devices`` local devices (None: all) of every
+    process, in process order; None for a single device (the plain programs).
 
     Raises:
       ValueError: ``devices`` is not an integer in [1, number of local devices].
@@ -264,49 +238,40 @@ def make_mesh(devices: int | None = None) -> Mesh | None:
     if n > len(avail):
         raise ValueError(f"devices must be an integer in [1, {len(avail)}] (the local "
                          f"{avail[0].platform} devices), got {n}")
-    if jax.process_count() > 1:
-        devs = sorted(jax.devices(), key=lambda d: (d.process_index, d.id))
-        by_process = itertools.groupby(devs, key=lambda d: d.process_index)
-        return Mesh(np.array([d for _, g in by_process for d in itertools.islice(g, n)]),
-                    ("runs",))
-    return None if n == 1 else Mesh(np.array(avail[:n]), ("runs",))
+    devs = sorted(jax.devices(), key=lambda d: (d.process_index, d.id))
+    by_process = itertools.groupby(devs, key=lambda d: d.process_index)
+    devs = [d for _, g in by_process for d in itertools.islice(g, n)]
+    return None if len(devs) == 1 else Mesh(np.array(devs), ("runs",))
 
 
 _COMPILED: set = set()  # programs _compile_in_background has compiled (their cache keys)
 
 
 def _compile_in_background(key, lower: Callable) -> threading.Thread:
-    """Start ``lower().compile()`` on a daemon thread and record ``key``; the thread, to join.
-
-    An error there is dropped: the real call compiles again and raises it.
-    """
+    """Start ``lower().compile()`` on a daemon thread that records ``key``; the thread, to join.
+    An error there is dropped: the real call compiles again and raises it."""
 
     def work():
-        try:
+        with contextlib.suppress(Exception):  # the real call reports it
             lower().compile()
-        except Exception:  # noqa: BLE001 - reported by the real call
-            return
-        if len(_COMPILED) > 256:  # keys hold the objective; do not grow without bound
-            _COMPILED.clear()
-        _COMPILED.add(key)
+            if len(_COMPILED) > 256:  # keys hold the objective; do not grow without bound
+                _COMPILED.clear()
+            _COMPILED.add(key)
 
     thread = threading.Thread(target=work, name="bipedjax-compile", daemon=True)
     thread.start()
     return thread
 
 
-def _message(stopped: bool, done: int, generations: int, converged_early) -> str:
-    """Why a run ended (``Result.message``)."""
-    if stopped:
-        return f"stopped by callback after {done} generations"
-    if converged_early:
-        return "converged: std(f) <= atol + tol * |mean(f)|"
-    return f"completed {generations} generations"
-
-
-def _pad_runs(tree, n_pad: int):
-    """Append ``n_pad`` copies of the last run along the leading axis (host arrays)."""
-    return jax.tree.map(lambda a: np.concatenate([a, np.repeat(a[-1:], n_pad, 0)]), tree)
+def _result(state, history, mean_history, stopped: bool, done, generations: int,
+            converged_early) -> Result:
+    """The :class:`Result` of a final state (numpy leaves), its histories and why it ended."""
+    message = (f"stopped by callback after {done} generations" if stopped
+               else "converged: std(f) <= atol + tol * |mean(f)|" if converged_early
+               else f"completed {generations} generations")
+    return Result(x=state.best_x, fun=state.best_f, history=history, mean_history=mean_history,
+                  nfev=state.evaluations, nit=state.generation, success=not stopped,
+                  message=message, state=state)
 
 
 def _digest(a) -> str | None:
@@ -366,39 +331,26 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
 
     Args:
       algo_name: a name in :data:`ALGOS` ("de", "ede", "shade") or an :class:`Algorithm`.
-      fn: objective ``(M, D) float32 -> (M,) float32``, a JAX function called once per
-        generation on all runs' trials (M = R NP); a pytree callable's array leaves are
-        traced (:func:`~bipedjax.optimizers.base.as_objective`), so new values never recompile.
+      fn: JAX objective ``(M, D) float32 -> (M,)``, one call per generation on all runs' trials.
       lower, upper: (D,) box, ``lower < upper``.
-      pop_size: NP.
-      generations: G >= 1, generations per run.
+      pop_size, generations: NP, and G >= 1 generations per run.
       seeds: run r uses ``jax.random.PRNGKey(seeds[r])``.
       params: None (paper defaults), a dict of overrides, or a ``Params``.
       chunk: generations per compiled loop call (results do not depend on it).
-      callback: called with a :class:`Progress` after each chunk; returning True stops the
-        run there (``success`` False).
-      checkpoint: path of an ``.npz`` (state, loop keys, histories, settings) written
-        atomically after each chunk; temporary files a killed writer left are removed first.
-      resume: continue from ``checkpoint`` if it exists (its settings must match this call's;
-        it may hold fewer generations than asked for); otherwise start afresh.
-      devices: number of local JAX devices the runs are spread over (None: all of them);
-        results do not depend on it.
-      init: "random" (uniform in the box, the default), "lhs" (Latin hypercube), or the
-        initial population, an array (NP, D) for every run or (R, NP, D), inside the box.
-      x0: None, or a (D,) point (or (R, D), one per run) replacing member 0 of the initial
-        population (as SciPy does).
-      tol, atol: a run stops (its state frozen) at the first generation whose population has
-        ``std(f) <= atol + tol |mean(f)|`` (SciPy's rule); both 0 (default): never early.
-      fingerprint: a JSON-able dict stored in the checkpoint and compared on resume like
-        the settings above (e.g. the model config and a code hash).
+      callback: called with a :class:`Progress` after each chunk; True stops the run.
+      checkpoint: ``.npz`` path (state, keys, histories, settings), written after each chunk.
+      resume: continue from ``checkpoint`` if it exists (its settings must match this call's).
+      devices: local JAX devices to spread the runs over (None: all; results do not change).
+      init: "random", "lhs", or the initial population (NP, D) or (R, NP, D) inside the box.
+      x0: None or a (D,) / (R, D) point replacing member 0 (as SciPy does).
+      tol, atol: a run freezes once ``std(f) <= atol + tol |mean(f)|``; both 0: never.
+      fingerprint: a JSON-able dict stored in the checkpoint and compared on resume.
 
     Returns:
-      :class:`Result` with a leading run axis R = len(seeds); ``history`` and
-      ``mean_history`` have one column after initialisation, then one per generation run.
+      :class:`Result` with a leading run axis R = len(seeds).
 
     Raises:
-      ValueError: an argument out of its range (before any compute), or a checkpoint that
-        does not belong to this run.
+      ValueError: an argument out of its range (before any compute), or a foreign checkpoint.
       TypeError: ``fn`` cannot be traced by JAX.
     """
     distributed.forward(run, dict(locals(), callback=None))  # process 0 leading: the others too
@@ -407,7 +359,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     pop_size = check_pop_size(algo, pop_size)
     generations = check_int("generations", generations, 1)
     chunk = check_int("chunk", chunk, 1)
-    seeds = _check_seeds(seeds)
+    seeds = check_seeds(seeds)
     params = resolve_params(algo, params)
     tol, atol = check_tol("tol", tol), check_tol("atol", atol)
     n_runs = len(seeds)
@@ -437,24 +389,15 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     n_gen = min(chunk, generations)
     t_start = time.perf_counter()
 
-    traced = (fn, *_f32((lo, hi, params)))
-    if mesh is None:
-        place = jnp.asarray
-    else:
-        runs_sharding, rep = NamedSharding(mesh, _RUNS), NamedSharding(mesh, _REP)
-        if procs:  # each process places its own shards of the same host arrays
-            place = lambda a: jax.make_array_from_callback(  # noqa: E731
-                np.shape(a), runs_sharding, lambda i: np.asarray(a)[i])
-            traced = jax.tree.map(lambda a: jax.make_array_from_callback(
-                np.shape(a), rep, lambda i: np.asarray(a)), traced)
-        else:
-            place = functools.partial(jax.device_put, device=runs_sharding)
-            traced = jax.device_put(traced, rep)
+    place, traced = jnp.asarray, (fn, *_f32((lo, hi, params)))
+    if mesh is not None:  # every process places its own shards of the same host arrays
+        put = lambda spec: lambda a: jax.make_array_from_callback(  # noqa: E731
+            np.shape(a), NamedSharding(mesh, spec), lambda i: np.asarray(a)[i])
+        place, traced = put(_RUNS), jax.tree.map(put(_REP), traced)
     t_fn, t_lo, t_hi, t_params = traced
     statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
-    t_ctl = lambda n: _control(n, tol, atol)  # noqa: E731
-
-    pad = lambda tree: jax.tree.map(place, _pad_runs(tree, n_pad))  # noqa: E731
+    pad = lambda tree: jax.tree.map(  # noqa: E731 - copies of the last run fill the mesh
+        lambda a: place(np.concatenate([a, np.repeat(a[-1:], n_pad, 0)])), tree)
     keys = pad(np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds]))
     t_pop, t_x0 = pad(population), pad(x0)
     start = lambda k: _init_batch(  # noqa: E731
@@ -463,8 +406,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     saving = checkpoint is not None and main  # process 0 keeps the checkpoint for all
     if saving:
         ckpt.remove_stale_temporaries(checkpoint)
-    source = checkpoint if resume and checkpoint is not None and os.path.exists(checkpoint) \
-        else None
+    source = checkpoint if resume and saving and os.path.exists(checkpoint) else None
     if procs:  # process 0's checkpoint, whatever the others' folders hold
         if main:
             distributed.share_bytes(b"" if source is None else pathlib.Path(source).read_bytes())
@@ -478,8 +420,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                                                                 generations, like)
             states, loop_keys = pad((states, loop_keys))
         else:
-            # compile the chunk program on another thread while init compiles and runs
-            # (jit's cache is shared, so the first step call finds it compiled)
+            # the chunk program compiles on another thread (into jit's cache) while init runs
             program = (algo, mesh, n_gen, stopping, keys.shape, jax.tree.structure(t_fn),
                        tuple((a.shape, a.dtype) for a in jax.tree.leaves(t_fn)))
             compiling = None
@@ -487,9 +428,9 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                 like = jax.eval_shape(start, keys)
                 if mesh is not None:
                     like = jax.tree.map(lambda a: jax.ShapeDtypeStruct(
-                        a.shape, a.dtype, sharding=runs_sharding), like)
+                        a.shape, a.dtype, sharding=NamedSharding(mesh, _RUNS)), like)
                 compiling = _compile_in_background(program, lambda: _run_chunk_batch.lower(
-                    algo, t_fn, *like, t_params, t_ctl(n_gen), **statics))
+                    algo, t_fn, *like, t_params, _control(n_gen, tol, atol), **statics))
             states, loop_keys = start(keys)
             done = 0
             first, best0 = host((states.fitness, states.best_f))
@@ -505,11 +446,10 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
             n = min(n_gen, generations - done)
             t0 = time.perf_counter()
             states, loop_keys, h = _run_chunk_batch(algo, t_fn, states, loop_keys, t_params,
-                                                    t_ctl(n), **statics)
+                                                    _control(n, tol, atol), **statics)
             h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, :n], host(h))
             dt = time.perf_counter() - t0
-            best_h = np.concatenate([best_h, h.best_f], axis=1)
-            mean_h = np.concatenate([mean_h, h.mean_f], axis=1)
+            best_h, mean_h = (np.concatenate(a, axis=1) for a in zip((best_h, mean_h), h))
             done += n
             if checkpoint is not None and (saving or procs):  # a gather: every process
                 now = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host((states, loop_keys)))
@@ -531,8 +471,5 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                         "loop in docs/OPTIMIZERS.md") from err
 
     states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host(states))
-    message = _message(stopped, done, generations,
-                       stopping and done < generations or np.any(states.generation < done))
-    return Result(x=states.best_x, fun=states.best_f, history=best_h, mean_history=mean_h,
-                  nfev=states.evaluations, nit=states.generation, success=not stopped,
-                  message=message, state=states)
+    return _result(states, best_h, mean_h, stopped, done, generations,
+                   stopping and done < generations or np.any(states.generation < done))

@@ -1,20 +1,6 @@
-"""Enhanced differential evolution (EDE), paper §3, Table 1 and Table 2; MODEL.md §8.
-
-Per individual i and generation:
-
-- ``F_i ~ U[f_lo, f_hi] = U[0.3, 1.0]``, ``CR_i ~ U[cr_lo, cr_hi] = U[0.6, 1.0]`` (Table 2; the
-  pseudo-code's [0.4, 1] and [0.7, 1] are reachable through the params), j_rand ~ U{1..D},
-  ``u ~ U[0, 1)``: ``u > switch (0.3)`` picks the one-difference form, else two differences;
-- if ``delta > threshold`` (global search): rand/1 or rand/2, r1..r5 distinct and != i;
-- else (local search): best/1 or best/2 with base = current best, r1..r4 distinct, != i,
-  != best;
-- binomial crossover with j_rand, clipping to the box (ask); greedy selection ``f(u) <= f(x)``
-  (tell);
-- ``delta = |mean(E) / min(E) - 1|`` over the population, computed on the initial population
-  and after every generation; ``threshold = 1e-4`` (Table 2; §3 prefers 1e-3).
-
-Choices beyond the paper (r1..r5 once per individual, one mode per generation, a NaN delta
-means global search): docs/OPTIMIZERS.md.
+"""Enhanced differential evolution (EDE), paper §3, Tables 1-2, MODEL.md §8: rand/x (global) or
+best/x (local) mutation by the tolerance index delta, F_i and CR_i uniform per individual. Step
+by step, and the choices beyond the paper: docs/OPTIMIZERS.md.
 """
 
 from __future__ import annotations
@@ -70,7 +56,7 @@ def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.A
     """The :class:`State` of an evaluated initial population, with its delta (key, params unused).
 
     Args:
-      population: (NP, D) initial members inside the box, NP >= 6; fitness: (NP,) their values.
+      population, fitness: (NP, D) initial members inside the box (NP >= 6), (NP,) their values.
       lower, upper: (D,) float32 box.
     """
     del key, params
@@ -88,9 +74,7 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
     """The trial population of one EDE generation (Table 1, lines 5-36).
 
     Args:
-      key: PRNG key for this generation.
-      state: current :class:`State`, population (NP, D).
-      params: :class:`Params`.
+      key, state, params: this generation's PRNG key, the :class:`State`, :class:`Params`.
 
     Returns:
       ``(x, state)``: x (NP, D) trials inside the box; the state unchanged.
@@ -118,10 +102,8 @@ def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> Stat
     """Greedy selection (Table 1, line 37) and the new delta (line 38).
 
     Args:
-      x: (NP, D) the trials :func:`ask` returned for ``state``.
-      fitness: (NP,) their objective values.
-      state: the state :func:`ask` returned.
-      params: :class:`Params` (the same as for ask).
+      x, fitness: (NP, D) the trials :func:`ask` returned with ``state``, (NP,) their values.
+      state, params: the state :func:`ask` returned, the :class:`Params` given to it.
 
     Returns:
       The next :class:`State`.

@@ -1,9 +1,6 @@
-"""``minimize``: one run of an evolutionary algorithm (SciPy's habits), optionally Adam-polished.
-
-``jax_fn=True`` (default) runs the compiled driver (:func:`bipedjax.optimizers.run` with one
-seed); ``jax_fn=False`` a Python loop of the jitted ``ask`` and ``tell`` around any Python
-``fn`` of a NumPy ``(NP, D) float32`` array, which gives the same numbers for the same fitness
-values (docs/OPTIMIZERS.md).
+"""``minimize``: one run of an evolutionary algorithm (SciPy's habits), optionally Adam-polished:
+the compiled driver for a JAX ``fn``, or a Python ask/tell loop around any NumPy ``fn`` that gives
+the same numbers for the same fitness values (docs/OPTIMIZERS.md).
 """
 
 from __future__ import annotations
@@ -17,7 +14,7 @@ import numpy as np
 
 from . import polish
 from .base import lhs_population, uniform_population
-from .driver import ALGOS, Progress, Result, _message, converged, get_algorithm, run
+from .driver import ALGOS, Progress, Result, _result, converged, get_algorithm, run
 from .validate import (check_bounds, check_init, check_int, check_pop_size, check_tol, check_x0,
                        resolve_params)
 
@@ -33,36 +30,21 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
     """Minimise a batched ``fn`` over a box.
 
     Args:
-      fn: objective ``(NP, D) float32 -> (NP,) float32``; a JAX function (differentiable if
-        polished) when ``jax_fn``, else any Python function of a NumPy array.
+      fn: ``(NP, D) float32 -> (NP,)``, a JAX function if ``jax_fn`` (else any NumPy function).
       lower, upper: (D,) box, ``lower < upper``; scalars broadcast to ``dim`` coordinates.
-      bounds: instead of lower/upper, SciPy's sequence of D ``(lo, hi)`` pairs (or an object
-        with ``lb``/``ub`` such as ``scipy.optimize.Bounds``).
+      bounds: instead, SciPy's D ``(lo, hi)`` pairs or a ``scipy.optimize.Bounds``.
       dim: D, needed only when the bounds are scalars.
       algo: "de", "ede", "shade", or "<one of them>+adam" (Adam polish of the best member).
       pop_size: NP.
       generations: G >= 1 (default 200); ``maxiter`` is SciPy's name for it.
       seed: the run uses ``jax.random.PRNGKey(seed)``.
-      x0: None or a (D,) point inside the box; it replaces member 0 of the initial
-        population (as in SciPy).
-      init: "random" (uniform in the box: the default), "lhs"/"latinhypercube", or an
-        (NP, D) array, the initial population.
-      tol, atol: stop when ``std(f) <= atol + tol * |mean(f)|`` over the population (SciPy's
-        rule, checked before every generation); both 0 (the default): never stop early.
-      callback: called with a :class:`Progress` after every ``chunk`` generations; returning
-        True stops the run (``success`` False, as in SciPy).
-      chunk: generations per compiled scan call / per callback (results do not depend on it).
-      jax_fn: True runs the compiled driver; False the Python ask/tell loop (for a non-JAX
-        ``fn``; no polish).
+      x0, init, tol, atol, callback, chunk: as for :func:`run`, for one run.
+      jax_fn: True runs the compiled driver; False the Python ask/tell loop (no polish).
       polish_steps: Adam steps after the run (0: none, or DEFAULT_POLISH_STEPS for "+adam").
-      **params: algorithm parameters (see each module's ``Params``) and ``polish_lr`` (1e-2),
-        ``polish_max_grad_norm`` (1.0).
+      **params: algorithm parameters, ``polish_lr`` (1e-2) and ``polish_max_grad_norm`` (1.0).
 
     Returns:
-      :class:`Result` without a run axis: ``x`` (D,), ``fun`` (), ``nfev``, ``nit``,
-      ``success``, ``message``, history (nit + 1,) (best after initialisation, then after
-      each generation), ...; old names ``best_x``, ``best_f``, ``evaluations`` are aliases.
-      The polish replaces the best only if it improved it; its curve is ``polish_history``.
+      :class:`Result` without a run axis; the polish's curve is ``polish_history``.
 
     Raises:
       ValueError: unknown algo or parameter, or an argument out of its range (before compute).
@@ -75,8 +57,8 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
         raise ValueError(f"algo must be one of {_names()}, got {algo!r}")
     if generations is not None and maxiter is not None:
         raise ValueError("give generations or maxiter (its SciPy name), not both")
-    generations = 200 if generations is None and maxiter is None else (
-        generations if maxiter is None else maxiter)
+    if generations is None:
+        generations = 200 if maxiter is None else maxiter
     polish_steps = check_int("polish_steps", polish_steps, 0)
     lo, hi = check_bounds(lower, upper, bounds, dim)
     popts = {k: float(params.pop(k, v)) for k, v in POLISH_DEFAULTS.items()}
@@ -91,19 +73,17 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
               callback=callback, init=init, x0=x0, tol=tol, atol=atol)
     if jax_fn:
         res = run(name, fn, lo, hi, seeds=[check_int("seed", seed, 0)], **kw)
-        res = res._replace(**{k: getattr(res, k)[0] for k in
-                              ("x", "fun", "history", "mean_history", "nfev", "nit")},
-                           state=jax.tree.map(lambda a: a[0], res.state))
+        first = ("x", "fun", "history", "mean_history", "nfev", "nit", "state")
+        res = res._replace(**{k: jax.tree.map(lambda a: a[0], getattr(res, k)) for k in first})
     else:
         res = ask_tell_loop(name, fn, lo, hi, seed=seed, **kw)
     if polish_steps == 0:
         return res
     p = polish.adam(fn, res.x, lo, hi, steps=polish_steps, learning_rate=popts["polish_lr"],
                     max_grad_norm=popts["polish_max_grad_norm"])
-    hist = np.asarray(p.history)
     if float(p.best_f) < float(res.fun):
         res = res._replace(x=np.asarray(p.best_x), fun=np.asarray(p.best_f))
-    return res._replace(polish_history=hist)
+    return res._replace(polish_history=np.asarray(p.history))
 
 
 @jax.jit
@@ -121,12 +101,11 @@ def _numpy_fitness(fn, x: jax.Array) -> np.ndarray:
 def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, seed: int = 0,
                   params=None, init="random", x0=None, tol: float = 0.0, atol: float = 0.0,
                   callback=None, chunk: int = 100) -> Result:
-    """One run as a Python loop of jitted ``ask`` / ``fn`` in NumPy / jitted ``tell``.
+    """One run as a Python loop of jitted ``ask`` / ``fn`` in NumPy / jitted ``tell``, with the
+    compiled driver's keys (the same fitness values give the same run bit for bit).
 
-    The same keys as the compiled driver (``PRNGKey(seed)`` split into init and loop keys;
-    generation g asks with ``fold_in(loop_key, g)``), so the same fitness values give the
-    same run bit for bit. Arguments as in :func:`minimize` (``lower``/``upper`` (D,) arrays;
-    ``fn`` gets a NumPy ``(NP, D) float32`` array and returns ``(NP,)`` numbers).
+    Args:
+      algo, fn, lower, upper, ...: as for :func:`minimize` (fn maps a NumPy (NP, D) to (NP,)).
 
     Returns:
       :class:`Result` without a run axis.
@@ -171,10 +150,8 @@ def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, se
                 break
     state = jax.tree.map(np.asarray, state)
     g = int(state.generation)
-    message = _message(stopped, g, generations, g < generations)
-    return Result(x=state.best_x, fun=state.best_f, history=np.asarray(best_h, np.float32),
-                  mean_history=np.asarray(mean_h, np.float32), nfev=state.evaluations,
-                  nit=state.generation, success=not stopped, message=message, state=state)
+    return _result(state, np.asarray(best_h, np.float32), np.asarray(mean_h, np.float32),
+                   stopped, g, generations, g < generations)
 
 
 _DRAW = {"random": jax.jit(uniform_population, static_argnums=3),

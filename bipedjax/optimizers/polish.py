@@ -1,9 +1,5 @@
-"""Gradient polish: optax Adam from one point, projected to the box, with a non-finite guard.
-
-Used by ``minimize(algo="<algo>+adam")`` to refine the best member an evolutionary run found
-(a bipedjax addition to paper §3, off by default). Each step proposes
-``x' = clip(x + s * adam(clip_norm(grad f(x))))`` and accepts it when ``f`` and its gradient
-are finite there; else x and the Adam state stay and ``s`` shrinks (docs/OPTIMIZERS.md).
+"""Gradient polish: optax Adam from one point, projected to the box, with a non-finite guard
+(``minimize(algo="<algo>+adam")``, a bipedjax addition to paper §3; docs/OPTIMIZERS.md).
 """
 
 from __future__ import annotations
@@ -59,15 +55,11 @@ def adam(fn, x0, lower, upper, *, steps: int = 100, learning_rate=1e-2, max_grad
     """Polish ``x0`` by ``steps`` Adam steps on ``fn(x[None])[0]``, projected to the box.
 
     Args:
-      fn: batched objective ``(N, D) -> (N,)``, differentiable by JAX; a jit argument
-        (:func:`bipedjax.optimizers.base.as_objective`: the array leaves of a pytree
-        callable are traced, a plain function is static).
-      x0: (D,) starting point (inside the box).
-      lower, upper: (D,) box.
-      steps: number of Adam steps K (static), >= 1.
-      learning_rate: Adam step size (traced).
-      max_grad_norm: ``optax.clip_by_global_norm`` threshold (traced).
-      shrink: factor on the step scale after a rejected, non-finite proposal (traced).
+      fn: batched objective ``(N, D) -> (N,)``, differentiable by JAX (a jit argument).
+      x0, lower, upper: (D,) starting point inside the box, and the box.
+      steps: number of Adam steps K >= 1 (static).
+      learning_rate, max_grad_norm: Adam's step size and ``clip_by_global_norm`` threshold.
+      shrink: factor on the step scale after a rejected, non-finite proposal.
 
     Returns:
       :class:`PolishResult`; ``best_f <= f(x0)`` (NaN counts as +inf).

@@ -1,11 +1,5 @@
-"""Distinct random member indices, vectorised over individuals, without a permutation each.
-
-DE's mutations need, per individual i, members r1, r2, ... distinct from each other and from
-i (and for best/x from the best; MODEL.md §8). Each index costs one uniform number: ``u``
-uniform in ``{0, ..., n - 1 - m}`` (m distinct excluded values, kept sorted by an insertion
-network of min/max) is shifted past them, ``for e in sorted(E): u += u >= e``, a one-to-one
-map onto the allowed values; it then joins the exclusions for the next draw
-(docs/OPTIMIZERS.md). Every operation is elementwise on ``(M,)`` int32 vectors.
+"""Distinct random member indices (MODEL.md §8's r1, r2, ... != i), one uniform number each and
+no permutation: the sorted-exclusion trick of docs/OPTIMIZERS.md, elementwise on (M,) int32.
 """
 
 from __future__ import annotations

@@ -1,26 +1,7 @@
-"""SHADE: success-history based adaptive DE (Tanabe & Fukunaga, IEEE CEC 2013).
-
-R. Tanabe and A. Fukunaga, "Success-History Based Parameter Adaptation for Differential
-Evolution", Proc. IEEE CEC 2013, pp. 71-78 (SHADE 1.0). A modern adaptive-DE reference beside
-the paper's DE and EDE (paper §3, Table 2; MODEL.md §8 fixes the shared box and selection).
-
-Per generation, for every individual i:
-
-- pick a memory slot ``r_i ~ U{0..H-1}``; ``CR_i ~ N(M_CR[r_i], 0.1)`` clipped to [0, 1];
-  ``F_i ~ Cauchy(M_F[r_i], 0.1)``, redrawn while ``<= 0`` and truncated to 1 when ``> 1``;
-- ``p_i ~ U[2/NP, p_max = 0.2]``; x_pbest uniform among the ``max(2, round(p_i NP))`` best;
-- current-to-pbest/1: ``v = x_i + F_i (x_pbest - x_i) + F_i (x_r1 - x~_r2)``, r1 from the
-  population, r2 from population ∪ archive, with i, r1, r2 distinct;
-- binomial crossover with j_rand; greedy selection ``f(u) <= f(x)``;
-- on strict improvement ``f(u) < f(x)``: the parent enters the archive (size NP; when it
-  overflows, random members are removed, as in JADE), and (F_i, CR_i, |Δf_i|) are recorded;
-- if any success: ``M_CR[k] = sum w CR`` (weighted mean), ``M_F[k] = sum w F^2 / sum w F``
-  (weighted Lehmer mean), ``w_k = |Δf_k| / sum |Δf|`` (paper eq. 7-9); then
-  ``k = (k + 1) mod H``.
-
-ask draws all the randomness; F_i, CR_i and the archive priorities travel to tell in the state.
-Choices beyond the paper (H = NP, the redraw, the bound rule, the weights of infinite or zero
-gains): docs/OPTIMIZERS.md.
+"""SHADE (Tanabe & Fukunaga, IEEE CEC 2013, pp. 71-78), an adaptive-DE reference beside the
+paper's DE and EDE (MODEL.md §8's box and selection): current-to-pbest/1 with an archive, F_i and
+CR_i drawn around memories updated by eq. 7-9. Step by step, and the choices beyond the paper:
+docs/OPTIMIZERS.md.
 """
 
 from __future__ import annotations
@@ -74,15 +55,12 @@ class State(NamedTuple):
 
 def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
          upper: jax.Array, params: Params) -> State:
-    """The :class:`State` of an evaluated initial population; memories at ``memory_init``.
-
-    The archive starts empty; key is unused.
+    """The :class:`State` of an evaluated initial population: memories at ``memory_init``, the
+    archive empty (key unused).
 
     Args:
-      population: (NP, D) initial members inside the box; NP is also the memory size H and
-        the archive size. fitness: (NP,) their values.
-      lower, upper: (D,) float32 box.
-      params: :class:`Params`.
+      population, fitness: (NP, D) initial members (NP = H = archive size), (NP,) their values.
+      lower, upper, params: (D,) float32 box, :class:`Params`.
     """
     del key
     s = base.init_state(population, fitness, lower, upper)
@@ -104,11 +82,8 @@ def _sample_f(u, loc, scale):
 
 
 def _weights(gain: jax.Array, success: jax.Array) -> jax.Array:
-    """Weights ``|Δf_k| / sum |Δf|`` over the successes (NP,); sum 1 if any success.
-
-    Overflow- and inf-safe (scaled by the largest finite gain; infinite gains share the
-    weight equally); when every success has a gain of 0 in float32, equal weights.
-    """
+    """Weights ``|Δf_k| / sum |Δf|`` over the successes (NP,), overflow- and inf-safe (scaled by
+    the largest finite gain); equal weights for infinite gains or when all gains are 0."""
     gain = jnp.where(success, gain, 0.0)
     inf = jnp.isinf(gain)
     top = jnp.max(jnp.where(inf, 0.0, gain))
@@ -133,13 +108,10 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
     """The trial population of one SHADE generation.
 
     Args:
-      key: PRNG key for this generation.
-      state: current :class:`State`, population (NP, D).
-      params: :class:`Params`.
+      key, state, params: this generation's PRNG key, the :class:`State`, :class:`Params`.
 
     Returns:
-      ``(x, state)``: x (NP, D) trials inside the box; the state with ``f_i``, ``cr_i`` and
-      ``priority`` set for :func:`tell`.
+      ``(x, state)``: x (NP, D) trials inside the box; the state with ask's draws for tell.
     """
     pop, fit = state.population, state.fitness
     (n, d), h = pop.shape, state.m_f.shape[0]
@@ -175,10 +147,8 @@ def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> Stat
     """Selection, success-history update and archive of one SHADE generation.
 
     Args:
-      x: (NP, D) the trials :func:`ask` returned with ``state``.
-      fitness: (NP,) their objective values.
-      state: the state :func:`ask` returned (carries F_i, CR_i, the priorities).
-      params: :class:`Params` (unused here).
+      x, fitness: (NP, D) the trials :func:`ask` returned with ``state``, (NP,) their values.
+      state, params: the state :func:`ask` returned (with its draws), :class:`Params` (unused).
 
     Returns:
       The next :class:`State`.

@@ -1,10 +1,9 @@
-"""Argument checks for the drivers, done in Python before anything is traced or compiled.
-
-Every failure is a ``ValueError`` that names the argument and the allowed range.
-"""
+"""Argument checks for the drivers, done in Python before anything is traced or compiled: every
+failure is a ``ValueError`` that names the argument and the allowed range."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 from typing import Any, Mapping
 
@@ -14,17 +13,27 @@ import numpy as np
 from .base import Algorithm
 
 
-def check_int(name: str, value: Any, minimum: int) -> int:
-    """``value`` as an int ``>= minimum`` (bools refused)."""
+def check_int(name: str, value: Any, minimum: int, why: str = "") -> int:
+    """``value`` as an int ``>= minimum`` (bools refused); ``why`` follows the bound in errors."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+        raise ValueError(f"{name} must be an integer >= {minimum}{why}, got {value!r}")
     return int(value)
+
+
+def check_seeds(seeds) -> list[int]:
+    """``seeds`` as a non-empty list of ints in [0, 2**32)."""
+    seeds = list(seeds) if isinstance(seeds, (list, tuple, range, np.ndarray)) else None
+    if not seeds:
+        raise ValueError("seeds must be a non-empty list of integers in [0, 2**32)")
+    out = [check_int(f"seeds[{i}]", s, 0) for i, s in enumerate(seeds)]
+    if max(out) >= 2**32:
+        raise ValueError(f"seeds must be integers in [0, 2**32), got {max(out)}")
+    return out
 
 
 def check_box(lower, upper) -> tuple[np.ndarray, np.ndarray]:
     """Bounds as two finite ``(D,) float32`` numpy arrays with ``lower < upper``."""
-    lo = np.asarray(lower, np.float32)
-    hi = np.asarray(upper, np.float32)
+    lo, hi = np.asarray(lower, np.float32), np.asarray(upper, np.float32)
     if lo.ndim != 1 or lo.shape != hi.shape or lo.shape[0] < 1:
         raise ValueError(f"lower and upper must both have shape (D,) with D >= 1, got {lo.shape} "
                          f"and {hi.shape}")
@@ -38,42 +47,38 @@ def check_box(lower, upper) -> tuple[np.ndarray, np.ndarray]:
 
 def check_pop_size(algo: Algorithm, pop_size: Any) -> int:
     """``pop_size`` as an int, at least the algorithm's minimum."""
-    if isinstance(pop_size, bool) or not isinstance(pop_size, (int, np.integer)) \
-            or pop_size < algo.min_pop_size:
-        raise ValueError(f"pop_size must be an integer >= {algo.min_pop_size} for {algo.name!r} "
-                         f"({algo.pop_size_reason}), got {pop_size!r}")
-    return int(pop_size)
+    return check_int("pop_size", pop_size, algo.min_pop_size,
+                     f" for {algo.name!r} ({algo.pop_size_reason})")
 
 
 def resolve_params(algo: Algorithm, params: Any = None):
-    """The algorithm's ``Params`` as float32 scalars: its defaults, overridden by ``params``.
+    """The algorithm's ``Params``: its defaults, overridden by ``params``.
 
     Args:
       algo: the algorithm.
       params: None, a mapping of names to numbers, or a ``Params`` NamedTuple.
 
     Returns:
-      ``Params`` NamedTuple of () float32 arrays, each inside ``algo.param_ranges``.
+      ``Params`` of () float32 arrays, each inside ``algo.param_ranges``.
     """
     defaults = algo.default_params()
-    fields = type(defaults)._fields
-    values = {k: float(v) for k, v in defaults._asdict().items()}
+    values = params_to_dict(defaults)
     given = {} if params is None else params
     given = given._asdict() if hasattr(given, "_asdict") else dict(given)
     for k, v in given.items():
         if k not in values:
             raise ValueError(f"unknown parameter {k!r} for {algo.name!r}; allowed: "
-                             f"{', '.join(fields)}")
+                             f"{', '.join(values)}")
         values[k] = float(np.asarray(v))
     for k, lo, hi in algo.param_ranges:
-        v = values[k]
-        if not (lo <= v <= hi) or math.isnan(v):
-            raise ValueError(f"parameter {k} of {algo.name!r} must lie in [{lo}, {hi}], got {v}")
-    for k in fields:
-        if k.endswith("_lo") and values[k] > values[k[:-3] + "_hi"]:
-            raise ValueError(f"parameter {k} must be <= {k[:-3]}_hi, got {values[k]} > "
+        if not lo <= values[k] <= hi:  # NaN too
+            raise ValueError(f"parameter {k} of {algo.name!r} must lie in [{lo}, {hi}], got "
+                             f"{values[k]}")
+    for k, v in values.items():
+        if k.endswith("_lo") and v > values[k[:-3] + "_hi"]:
+            raise ValueError(f"parameter {k} must be <= {k[:-3]}_hi, got {v} > "
                              f"{values[k[:-3] + '_hi']}")
-    return type(defaults)(**{k: jnp.float32(values[k]) for k in fields})
+    return type(defaults)(**{k: jnp.float32(v) for k, v in values.items()})
 
 
 def params_to_dict(params: Mapping | Any) -> dict[str, float]:
@@ -86,53 +91,47 @@ INIT_MODES = {"random": "random", "lhs": "lhs", "latinhypercube": "lhs"}
 
 def check_tol(name: str, value: Any) -> float:
     """A tolerance as a finite float ``>= 0``."""
-    try:
+    v = math.nan
+    with contextlib.suppress(TypeError, ValueError):
         v = float(value)
-    except (TypeError, ValueError):
-        v = math.nan
     if isinstance(value, bool) or not (math.isfinite(v) and v >= 0):
         raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
     return v
 
 
-def _check_points(name: str, a: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+def _check_points(name: str, value: Any, lo, hi, shapes: list, expected: str) -> np.ndarray:
+    """``value`` as float32 of one of ``shapes``, finite and inside the box."""
+    a = np.asarray(value, np.float32)
+    if a.shape not in shapes:
+        raise ValueError(f"{name} must {expected} {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite")
     if np.any(a < lo) or np.any(a > hi):
         raise ValueError(f"{name} must lie inside the box [lower, upper]")
+    return a
 
 
 def check_init(init: Any, pop_size: int, lo: np.ndarray, hi: np.ndarray, n_runs: int = 1):
     """``init``: a mode name ("random", "lhs"/"latinhypercube") or a population array.
 
     Returns:
-      The mode ("random" or "lhs"), or the population as float32 (NP, D) or (R, NP, D),
-      finite and inside the box.
+      The mode ("random" or "lhs"), or the population: float32 (NP, D) or (R, NP, D) in the box.
     """
-    if isinstance(init, str):
-        if init not in INIT_MODES:
-            raise ValueError(f"init must be one of {sorted(INIT_MODES)} or an array of shape "
-                             f"({pop_size}, {lo.shape[0]}), got {init!r}")
-        return INIT_MODES[init]
-    a = np.asarray(init, np.float32)
-    shapes = [(pop_size, lo.shape[0]), (n_runs, pop_size, lo.shape[0])]
-    if a.shape not in shapes:
-        raise ValueError(f"init must be a mode name or an array of shape {shapes[0]} or "
-                         f"(R, NP, D) = {shapes[1]}, got shape {a.shape}")
-    _check_points("init", a, lo, hi)
-    return a
+    one, per_run = (pop_size, lo.shape[0]), (n_runs, pop_size, lo.shape[0])
+    if not isinstance(init, str):
+        return _check_points("init", init, lo, hi, [one, per_run], "be a mode name or an array "
+                             f"of shape {one} or (R, NP, D) = {per_run}, got shape")
+    if init not in INIT_MODES:
+        raise ValueError(f"init must be one of {sorted(INIT_MODES)} or an array of shape {one}, "
+                         f"got {init!r}")
+    return INIT_MODES[init]
 
 
 def check_x0(x0: Any, lo: np.ndarray, hi: np.ndarray, n_runs: int = 1):
     """``x0``: None, or a (D,) / (R, D) point inside the box, as float32."""
-    if x0 is None:
-        return None
-    a = np.asarray(x0, np.float32)
     d = lo.shape[0]
-    if a.shape not in [(d,), (n_runs, d)]:
-        raise ValueError(f"x0 must have shape ({d},) or (R, D) = ({n_runs}, {d}), got {a.shape}")
-    _check_points("x0", a, lo, hi)
-    return a
+    shapes, expected = [(d,), (n_runs, d)], f"have shape ({d},) or (R, D) = ({n_runs}, {d}), got"
+    return None if x0 is None else _check_points("x0", x0, lo, hi, shapes, expected)
 
 
 def check_bounds(lower: Any = None, upper: Any = None, bounds: Any = None,

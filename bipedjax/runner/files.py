@@ -1,9 +1,6 @@
-"""Files of the runner: weights sources, strict JSON, atomic writes, output folders and their lock.
-
-Non-finite floats are written as JSON ``null`` and read back as +inf (strict JSON); a reader
-never sees a half-written file; :func:`locked` makes a process the only writer of an output
-folder (docs/CLI.md). Errors are ``ValueError`` subclasses whose message starts with the
-parameter it concerns (``"out=/x: not writable (...)"``); the command line names its flag.
+"""Files of the runner: weights sources, strict JSON (non-finite floats as ``null``), atomic
+writes, output folders and their lock (docs/CLI.md). Errors are ``ValueError`` subclasses whose
+message starts with the parameter it concerns (``"out=/x: not writable (...)"``).
 """
 
 from __future__ import annotations
@@ -42,7 +39,6 @@ class OutDirError(ValueError):
     """An output folder that cannot be created or written, or that another process writes."""
 
 
-# --------------------------------------------------------------------------- weights
 def _number_list(w: list, what: str) -> list:
     """A JSON list of numbers (``null`` -> NaN); booleans, strings and nesting refused."""
     for i, v in enumerate(w):
@@ -54,11 +50,9 @@ def _number_list(w: list, what: str) -> list:
 def check_weights(w: Any, dim: int = 76, what: str = "weights") -> np.ndarray:
     """``w`` as a finite ``(dim,)`` float32 array (a ``(1, dim)`` array is accepted).
 
-    Only real numbers are weights: boolean, complex, string and object arrays are refused
-    (NumPy would turn ``True`` into 1.0 and drop imaginary parts).
-
     Raises:
-      WeightsError: wrong type or shape, or NaN/inf entries (their indices are named).
+      WeightsError: not real numbers (booleans, complex, strings), the wrong shape, or NaN/inf
+        entries (their indices are named).
     """
     if isinstance(w, list):
         w = _number_list(w, what)
@@ -81,6 +75,7 @@ def check_weights(w: Any, dim: int = 76, what: str = "weights") -> np.ndarray:
 
 
 def _best_run(obj: dict, what: str) -> tuple[Any, dict]:
+    """The weights of a results file's run of lowest E, and where they came from."""
     runs = obj.get("runs")
     if not isinstance(runs, list) or not runs:
         raise WeightsError(f"{what}: a results file needs a non-empty 'runs' list")
@@ -97,26 +92,28 @@ def _best_run(obj: dict, what: str) -> tuple[Any, dict]:
     run = runs[best]
     if "best_weights" not in run:
         raise WeightsError(f"{what}: runs[{best}] has no 'best_weights'")
-    return run["best_weights"], {"run": best, "seed": run.get("seed"),
-                                 "best_fitness": run.get("best_fitness")}
+    info = {"run": best, "seed": run.get("seed"), "best_fitness": run.get("best_fitness")}
+    if "config" in obj:
+        if not isinstance(obj["config"], dict):
+            raise WeightsError(f"{what}: its 'config' is {obj['config']!r}, not an object")
+        info["config"] = obj["config"]
+    return run["best_weights"], info
 
 
 def load_weights(source: Any, dim: int = 76) -> tuple[np.ndarray, dict]:
     """The (dim,) float32 weights of ``source`` and a description of where they came from.
 
     Args:
-      source: ``"paper"`` (Table 5); a ``results.json`` of ``bipedjax train`` (its run of
-        lowest ``best_fitness``), a JSON object with ``best_weights`` or ``weights``, a JSON
-        list, or a ``.npy`` of ``dim`` real numbers; or an array.
+      source: ``"paper"`` (Table 5), an array, or a file: a ``results.json`` (its run of lowest
+        E), a JSON object with ``best_weights`` or ``weights``, a JSON list, or a ``.npy``.
       dim: D, the number of weights (76 for q = 8).
 
     Returns:
-      ``(weights, info)``: info has ``source`` and, for a results file, ``run`` (0-based
-      index into ``runs``), ``seed``, ``best_fitness`` and ``config`` (unchecked).
+      ``(weights, info)``: info has ``source`` and, for a results file, ``run`` (0-based),
+      ``seed``, ``best_fitness`` and ``config`` (unchecked).
 
     Raises:
-      WeightsError: the source is missing or unreadable, or holds no finite (dim,) array of
-        real numbers.
+      WeightsError: a missing or unreadable source, or no finite (dim,) real numbers in it.
     """
     if isinstance(source, str) and source.lower() == "paper":
         return check_weights(np.asarray(PAPER_WEIGHTS), dim, "paper"), {"source": "paper"}
@@ -126,42 +123,30 @@ def load_weights(source: Any, dim: int = 76) -> tuple[np.ndarray, dict]:
     what = f"weights file {path!r}"
     if not os.path.isfile(path):
         raise WeightsError(f"{path!r} is neither 'paper' nor an existing file")
-    info: dict[str, Any] = {"source": path}
-    if path.endswith(".npy"):
-        try:
-            w = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise WeightsError(f"{what}: cannot read as .npy ({e})") from None
-        if w.size == dim:
-            w = w.reshape(dim)
-    elif path.endswith(".json"):
-        try:
-            obj = read_json(path)
-        except (OSError, ValueError) as e:
-            raise WeightsError(f"{what}: cannot read as JSON ({e})") from None
-        if isinstance(obj, dict) and "runs" in obj:
-            w, extra = _best_run(obj, what)
-            info.update(extra)
-            if "config" in obj:
-                if not isinstance(obj["config"], dict):
-                    raise WeightsError(f"{what}: its 'config' is {obj['config']!r}, not an object")
-                info["config"] = obj["config"]
-        elif isinstance(obj, dict):
-            key = next((k for k in ("best_weights", "weights") if k in obj), None)
-            if key is None:
-                raise WeightsError(f"{what}: needs a 'runs', 'best_weights' or 'weights' entry")
-            w = obj[key]
-        else:
-            w = obj
-        if not isinstance(w, list):
-            raise WeightsError(f"{what}: the weights are {type(w).__name__} {w!r:.40}, "
-                               "not a list of numbers")
-    else:
+    npy = path.endswith(".npy")
+    if not npy and not path.endswith(".json"):
         raise WeightsError(f"{what}: use a .json (results or a list) or a .npy file, or 'paper'")
+    try:
+        w = np.load(path, allow_pickle=False) if npy else read_json(path)
+    except (OSError, ValueError) as e:
+        raise WeightsError(f"{what}: cannot read as {'.npy' if npy else 'JSON'} ({e})") from None
+    info: dict[str, Any] = {"source": path}
+    if npy:
+        return check_weights(w.reshape(dim) if w.size == dim else w, dim, what), info
+    if isinstance(w, dict) and "runs" in w:
+        w, extra = _best_run(w, what)
+        info.update(extra)
+    elif isinstance(w, dict):
+        key = next((k for k in ("best_weights", "weights") if k in w), None)
+        if key is None:
+            raise WeightsError(f"{what}: needs a 'runs', 'best_weights' or 'weights' entry")
+        w = w[key]
+    if not isinstance(w, list):
+        raise WeightsError(f"{what}: the weights are {type(w).__name__} {w!r:.40}, "
+                           "not a list of numbers")
     return check_weights(w, dim, what), info
 
 
-# --------------------------------------------------------------------------- JSON
 def as_float(v: Any) -> float:
     """A JSON number as float; ``null`` (how non-finite values are written) as ``+inf``."""
     return math.inf if v is None else float(v)
@@ -180,8 +165,7 @@ def jsonable(obj: Any) -> Any:
     if isinstance(obj, (int, np.integer)):
         return int(obj)
     if isinstance(obj, (float, np.floating)):
-        f = float(obj)
-        return f if math.isfinite(f) else None
+        return float(obj) if math.isfinite(obj) else None
     return obj
 
 
@@ -191,7 +175,6 @@ def read_json(path: str | os.PathLike) -> Any:
         return json.load(fh)
 
 
-# --------------------------------------------------------------------------- atomic writes
 def _fsync_dir(directory: str) -> None:
     with contextlib.suppress(OSError):
         fd = os.open(directory, os.O_RDONLY)
@@ -210,12 +193,8 @@ def _default_mode() -> int:
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> str:
-    """Write ``text`` (UTF-8) to ``path`` atomically; returns the absolute path.
-
-    A temporary file ``.<name>.<random>.tmp`` beside ``path`` is fsync'ed and moved over it
-    (``os.replace``); it is removed on any error (a full disk raises ``OSError`` with
-    ``errno.ENOSPC`` and leaves the old file).
-    """
+    """Write ``text`` (UTF-8) to ``path`` atomically (via ``.<name>.<random>.tmp``, fsync'ed,
+    ``os.replace``; an error, e.g. ENOSPC, leaves the old file); returns the absolute path."""
     path = os.path.abspath(os.fspath(path))
     directory = os.path.dirname(path)
     fd, tmp = tempfile.mkstemp(dir=directory, prefix="." + os.path.basename(path) + ".",
@@ -240,12 +219,9 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> str:
     return atomic_write_text(path, json.dumps(jsonable(obj), indent=1, allow_nan=False) + "\n")
 
 
-# --------------------------------------------------------------------------- folders
 def check_out_dir(path: str | os.PathLike) -> str:
-    """Check that folder ``path`` exists and is writable, or can be created; create nothing.
-
-    A probe file is made and deleted in the folder (or its nearest existing ancestor), which
-    covers permission bits, read-only file systems and ACLs; an empty name is refused.
+    """Check that folder ``path`` is writable or can be created (by a probe file made and deleted
+    in it or its nearest existing ancestor); create nothing.
 
     Returns:
       The absolute path.
@@ -258,11 +234,8 @@ def check_out_dir(path: str | os.PathLike) -> str:
                           "e.g. results/run1; '.' for the current one)")
     path = os.path.abspath(os.fspath(path))
     probe = path
-    while not os.path.exists(probe):
-        parent = os.path.dirname(probe)
-        if parent == probe:
-            break
-        probe = parent
+    while not os.path.exists(probe) and os.path.dirname(probe) != probe:
+        probe = os.path.dirname(probe)
     if not os.path.isdir(probe):
         what = "is not a folder" if probe == path else f"cannot be made: {probe!r} is not a folder"
         raise OutDirError(f"out={path}: {what}")
@@ -276,11 +249,8 @@ def check_out_dir(path: str | os.PathLike) -> str:
 
 
 def remove_leftovers(out_dir: str | os.PathLike) -> list[str]:
-    """Delete what killed writers left in ``out_dir``; returns the removed paths.
-
-    Only names this package makes (staging folders, temporary files, write probes;
-    docs/CLI.md). Call it only while holding the folder's lock (:func:`locked`).
-    """
+    """Delete what killed writers left in ``out_dir`` (staging folders, temporary files, write
+    probes; docs/CLI.md), holding its lock (:func:`locked`); returns the removed paths."""
     d = glob.escape(os.path.abspath(os.fspath(out_dir)))
     removed = []
     for pattern in (".staging-*", ".*.tmp", "*.npz.*.tmp", ".bipedjax-probe-*"):
@@ -314,15 +284,15 @@ def _owner_text(owner: dict) -> str:
 
 @contextlib.contextmanager
 def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = None) -> Iterator[str]:
-    """Be the only writer of folder ``out_dir`` (made if missing) while the block runs.
-
-    ``flock`` on ``out_dir/.bipedjax.lock`` (the owner's PID and host as JSON, removed on exit;
-    docs/CLI.md). A live owner: ``OutDirError`` ``"out=DIR: in use by process P ..."``; a
-    dead one's lock is taken over with a message to ``log``, then :func:`remove_leftovers`
-    runs. Re-entrant within a process.
+    """Be the only writer of folder ``out_dir`` (made if missing) while the block runs: ``flock``
+    on ``out_dir/.bipedjax.lock``, a dead owner's lock taken over (told to ``log``), then
+    :func:`remove_leftovers`; re-entrant within a process (docs/CLI.md).
 
     Yields:
       The absolute path of the folder.
+
+    Raises:
+      OutDirError: ``"out=DIR: in use by process P ..."`` (a live owner).
     """
     say = log or (lambda s: None)
     out_dir = os.path.abspath(os.fspath(out_dir))
@@ -373,9 +343,8 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
 def staged_outputs(out_dir: str | os.PathLike) -> Iterator[str]:
     """A hidden staging folder ``out_dir/.staging-XXXX`` for files that belong in ``out_dir``.
 
-    On normal exit every file written there is moved into ``out_dir`` (made if missing) with
-    ``os.replace``, atomic per file; on an exception ``out_dir`` keeps its previous files. The
-    staging folder is removed either way (one a killed process left: by :func:`locked`).
+    On normal exit its files are moved into ``out_dir`` (``os.replace``, atomic per file); on an
+    exception ``out_dir`` keeps its previous files. The staging folder is removed either way.
     """
     out_dir = os.path.abspath(os.fspath(out_dir))
     os.makedirs(out_dir, exist_ok=True)

@@ -1,12 +1,10 @@
-"""The runner: batched training runs of the biped problem, Adam polish, ``results.json``.
-
-R independent runs of one algorithm on E (:func:`bipedjax.fitness_fn`) as one compiled
-program (:func:`bipedjax.optimizers.run`: chunked, sharded, checkpointed), an optional Adam
-polish of each run's best, the winners re-evaluated by :func:`bipedjax.rollout`, JSON out.
-Errors name parameters, not flags. Conventions and the ``results.json`` format: docs/CLI.md.
+"""The runner: R runs of one algorithm on E as one compiled program, an optional Adam polish
+of each run's best, the winners re-evaluated by :func:`bipedjax.rollout`, ``results.json`` out.
+Errors name parameters, not flags; the format and conventions: docs/CLI.md.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -51,11 +49,8 @@ RESULTS_FORMAT = "bipedjax.results/2"
 
 @dataclasses.dataclass(frozen=True)
 class TrainSpec:
-    """Everything that fixes the numbers of a training call (validated by :func:`make_spec`).
-
-    ``params`` holds the algorithm-parameter overrides as sorted (name, value) pairs;
-    ``polish_steps`` is 0 for a plain algorithm.
-    """
+    """A training call, validated by :func:`make_spec` (``params``: sorted (name, value) pairs
+    of the algorithm's overrides; ``polish_steps``: 0 for a plain algorithm)."""
 
     algo: str
     runs: int
@@ -106,8 +101,8 @@ class TrainSpec:
         }
 
     def fingerprint(self) -> dict[str, Any]:
-        """Every setting that decides the numbers, and the versions and code hash, in the
-        order a resume mismatch is named. Not the generations, the chunk or the devices."""
+        """What decides the numbers (not the generations, chunk or devices), in the order a
+        resume mismatch is named."""
         return files.jsonable({
             "algo": self.algo,
             "config": self.config.to_dict(),
@@ -131,28 +126,27 @@ def _int(name: str, value: Any, minimum: int, why: str = "") -> int:
 
 
 def _real(name: str, value: Any, positive: bool = False) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"{name}={value!r}: must be a number")
     try:
+        if isinstance(value, bool):
+            raise TypeError
         v = float(value)
     except (TypeError, ValueError):
         raise ValueError(f"{name}={value!r}: must be a number") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name}={value}: must be a finite number")
-    if positive and not v > 0:
-        raise ValueError(f"{name}={value}: must be a finite number > 0")
+    if not math.isfinite(v) or positive and not v > 0:
+        raise ValueError(f"{name}={value}: must be a finite number"
+                         + (" > 0" if math.isfinite(v) else ""))
     return v
 
 
 def check_params(algo: str, params: dict[str, Any]) -> dict[str, float]:
-    """Algorithm parameters by name, each checked against the algorithm's ranges.
+    """Algorithm ``algo``'s parameters by name, as floats checked against its ranges.
 
     Raises:
       ValueError: ``"<name>=<value>: <reason>"``, naming the first bad parameter.
     """
     algorithm = opt.ALGOS[algo]
-    fields = tuple(algorithm.default_params()._fields)
-    label = algo.upper()
+    defaults = algorithm.default_params()
+    fields, label = defaults._fields, algo.upper()
     out: dict[str, float] = {}
     for k, v in params.items():
         if k not in fields:
@@ -162,13 +156,10 @@ def check_params(algo: str, params: dict[str, Any]) -> dict[str, float]:
     for k, lo, hi in algorithm.param_ranges:
         if k in out and not lo <= out[k] <= hi:
             raise ValueError(f"{k}={out[k]:g}: must lie in [{lo:g}, {hi:g}] for {label}")
-    defaults = params_to_dict(algorithm.default_params())
-    for k in fields:
-        if k.endswith("_lo"):
-            hi_key = k[:-3] + "_hi"
-            lo_v, hi_v = out.get(k, defaults[k]), out.get(hi_key, defaults[hi_key])
-            if lo_v > hi_v:
-                raise ValueError(f"{k}={lo_v:g}: must be <= {hi_key} = {hi_v:g} for {label}")
+    both = {**params_to_dict(defaults), **out}
+    for k, hi_key in ((k, k[:-3] + "_hi") for k in fields if k.endswith("_lo")):
+        if both[k] > both[hi_key]:
+            raise ValueError(f"{k}={both[k]:g}: must be <= {hi_key} = {both[hi_key]:g} for {label}")
     try:
         resolve_params(algorithm, out)
     except ValueError as e:  # a rule of the optimizers not mirrored above
@@ -185,21 +176,18 @@ def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: in
 
     Args:
       algo: one of :data:`ALGO_NAMES`.
-      runs: R >= 1 independent runs.  generations: G >= 1.  pop_size: NP (DE/SHADE >= 4,
-        EDE >= 6).  seed: run r uses seed + r (all in [0, 2^32)).  config: the model
-        (default ``Config()``).  chunk: generations per compiled scan.  devices: JAX devices
-        to spread the runs over (None: all).  polish_steps: Adam steps K for "+adam" (None:
-        :data:`DEFAULT_POLISH_STEPS`; only allowed with "+adam").  polish_lr,
-        polish_max_grad_norm: Adam step size and gradient-clipping norm.  params: the
-        algorithm's parameters by name (DE: f, cr; EDE: f_lo, f_hi, cr_lo, cr_hi, switch,
-        threshold; SHADE: p_max, f_scale, cr_scale, memory_init).
+      runs, generations, pop_size: R >= 1, G >= 1, NP (DE/SHADE >= 4, EDE >= 6).
+      seed: run r uses seed + r (all in [0, 2^32)).  config: the model (default ``Config()``).
+      chunk: generations per compiled scan.  devices: JAX devices for the runs (None: all).
+      polish_steps: Adam steps for "+adam" only (None: :data:`DEFAULT_POLISH_STEPS`).
+      polish_lr, polish_max_grad_norm: Adam step size and gradient-clipping norm.
+      params: the algorithm's parameters by name (:func:`check_params`).
 
     Returns:
       A :class:`TrainSpec`.
 
     Raises:
-      ValueError: ``"<parameter>=<value>: <reason>"`` (e.g. ``"pop_size=4: must be >= 6
-        (rand/2 needs 5 distinct members besides i)"``).
+      ValueError: ``"<parameter>=<value>: <reason>"`` (e.g. ``"pop_size=4: must be >= 6 ..."``).
     """
     if algo not in ALGO_NAMES:
         raise ValueError(f"algo={algo!r}: must be one of {', '.join(ALGO_NAMES)}")
@@ -212,17 +200,14 @@ def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: in
     if seed + runs - 1 >= 2**32:
         raise ValueError(f"seed={seed}: seed + runs - 1 must be < 2**32 (runs = {runs})")
     chunk = _int("chunk", chunk, 1)
-    if devices is not None:
-        n_dev = jax.local_device_count()
-        devices = _int("devices", devices, 1)
-        if devices > n_dev:
-            raise ValueError(f"devices={devices}: only {n_dev} local {jax.default_backend()} "
-                             "device(s)")
-    steps = 0
-    if algo.endswith("+adam"):
-        steps = DEFAULT_POLISH_STEPS if polish_steps is None else _int("polish_steps", polish_steps, 1)
-    elif polish_steps is not None:
+    devices = None if devices is None else _int("devices", devices, 1)
+    if devices is not None and devices > jax.local_device_count():
+        raise ValueError(f"devices={devices}: only {jax.local_device_count()} local "
+                         f"{jax.default_backend()} device(s)")
+    if base == algo and polish_steps is not None:
         raise ValueError(f"polish_steps={polish_steps}: only for <algo>+adam, not {algo}")
+    steps = DEFAULT_POLISH_STEPS if polish_steps is None else polish_steps
+    steps = 0 if base == algo else _int("polish_steps", steps, 1)
     polish_lr = _real("polish_lr", polish_lr, positive=True)
     polish_max_grad_norm = _real("polish_max_grad_norm", polish_max_grad_norm, positive=True)
     checked = check_params(base, dict(params or {}))
@@ -233,12 +218,10 @@ def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: in
                      polish_lr, polish_max_grad_norm, tuple(sorted(checked.items())))
 
 
-# --------------------------------------------------------------------------- helpers
 def summarize(values) -> dict[str, Any]:
     """n, finite, best (min), worst (max), mean, sample variance (ddof 1, paper Table 4) of E.
 
-    ``None`` is +inf; a non-finite value makes worst, mean and variance +inf; no values: the
-    four are None; one value: variance None.
+    ``None`` is +inf and makes worst, mean and variance +inf; None where there are too few values.
     """
     v = np.asarray([files.as_float(x) for x in values], np.float64)
     fin = np.isfinite(v)
@@ -254,15 +237,12 @@ def summarize(values) -> dict[str, Any]:
 
 def _quietly(fn, *args) -> None:
     """``fn(*args)``, dropping any error (the real call that follows raises it)."""
-    try:
+    with contextlib.suppress(Exception):
         fn(*args)
-    except Exception:  # noqa: BLE001
-        pass
 
 
 def _terms(w: np.ndarray, config: Config) -> np.ndarray:
-    """(E, E1, E2) of one (76,) float32 vector, from its rollout (float32; equal to the
-    fitness bit for bit, and the walk card reuses this compiled program)."""
+    """(E, E1, E2) of one (76,) float32 vector, float32, from its rollout (docs/CLI.md)."""
     r = rollout(w, config)
     return np.array([r.E, r.E1, r.E2], np.float32)
 
@@ -284,14 +264,14 @@ def _refuse_other_settings(path: str, saved: Any, want: dict) -> None:
 
 
 def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -> int | None:
-    """Check that the files a resume would continue belong to ``spec``; read only.
+    """Check, reading only, that the files a resume would continue belong to ``spec``.
 
     Returns:
       The generations the checkpoint holds (None: no checkpoint, a fresh start).
 
     Raises:
-      ValueError: ``"resume: <file> was made with <setting>=<old>, ..."`` (the first
-        differing setting), an unreadable file, or more generations than asked for.
+      ValueError: ``"resume: <file> was made with <setting>=<old>, ..."``, an unreadable
+        file, or more generations than asked for.
     """
     want = spec.fingerprint()
     done = None
@@ -316,7 +296,6 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
     return done
 
 
-# --------------------------------------------------------------------------- train
 def train(spec: TrainSpec, out_dir: str | os.PathLike | None = None, *, resume: bool = False,
           progress: Callable | None = None, log: Callable[[str], Any] | None = None,
           results_name: str = "results.json",
@@ -325,12 +304,9 @@ def train(spec: TrainSpec, out_dir: str | os.PathLike | None = None, *, resume: 
 
     Args:
       spec: from :func:`make_spec`.
-      out_dir: folder of ``results_name`` and ``checkpoint_name`` (made if missing, locked
-        while this call writes it); None: nothing is written and nothing can be resumed.
-      resume: continue from the checkpoint in ``out_dir`` if there is one (checked by
-        :func:`check_resume`); the result is bit-identical to an uninterrupted call.
-      progress: called after every chunk with an ``optimizers.Progress``; its ``close``
-        method, if it has one, at the end.
+      out_dir: folder of the two files, locked while written (None: no files, no resume).
+      resume: continue from the checkpoint in ``out_dir``, bit-identical to one call.
+      progress: called with an ``optimizers.Progress`` after every chunk (``close()`` at end).
       log: called with one-line messages (compiling, polish results, lock takeovers).
       results_name, checkpoint_name: file names in ``out_dir``.
 
@@ -338,18 +314,17 @@ def train(spec: TrainSpec, out_dir: str | os.PathLike | None = None, *, resume: 
       The results dict (docs/CLI.md; non-finite numbers as ``inf``, ``null`` in the file).
 
     Raises:
-      ValueError: ``"resume: ..."`` (other settings, an unreadable file) or ``"out=...: in
-        use by ..."``.
+      ValueError: ``"resume: ..."`` or ``"out=...: in use by ..."``.
       OSError: the files cannot be written (a full disk: ``errno.ENOSPC``).
     """
     if out_dir is None:
-        return _train(spec, None, None, resume=False, progress=progress, log=log)
+        return _train(spec, None, None, False, progress, log)
     with files.locked(out_dir, log=log) as out:
-        return _train(spec, os.path.join(out, checkpoint_name), os.path.join(out, results_name),
-                      resume=resume, progress=progress, log=log)
+        ck, results = os.path.join(out, checkpoint_name), os.path.join(out, results_name)
+        return _train(spec, ck, results, resume, progress, log)
 
 
-def _train(spec: TrainSpec, ck: str | None, results: str | None, *, resume: bool,
+def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
            progress: Callable | None, log: Callable[[str], Any] | None) -> dict[str, Any]:
     say = log or (lambda s: None)
     t0 = time.perf_counter()

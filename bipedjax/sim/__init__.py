@@ -1,13 +1,8 @@
 """Physics check in MuJoCo: play the optimised gait back on a simulated robot (docs/SIM.md).
 
-The kinematic model of MODEL.md §1-4 (paper eq. 3-5) becomes a MuJoCo model
-(:mod:`~bipedjax.sim.mjcf`), its joint trajectories are played back by position servos step
-after step and the centre of pressure of the foot contacts is compared with the model's ZMP
-(:mod:`~bipedjax.sim.playback`); :mod:`~bipedjax.sim.render` writes the figure, the GIF and
-sim.json, and holds what ``bipedjax simulate`` runs.
-
-MuJoCo is optional: ``import bipedjax.sim`` works without it, and a function that needs it
-raises ImportError saying how to install it. matplotlib and PIL are imported only to draw.
+The model of MODEL.md §1-4 (paper eq. 3-5) as MuJoCo MJCF (:mod:`~bipedjax.sim.mjcf`), the
+servo playback and CoP-vs-ZMP measurement (:mod:`~bipedjax.sim.playback`), the outputs
+(:mod:`~bipedjax.sim.render`). MuJoCo is optional: a function that needs it says how to install it.
 """
 
 from bipedjax.sim.mjcf import (CM, JOINT_NAMES, SIDES, SITE_NAMES, SimConfig, build_mjcf,

@@ -1,14 +1,8 @@
 """The MuJoCo model of the robot of MODEL.md §1, and the map from the paper's angles to it.
 
-:func:`build_mjcf` turns the kinematic model into MJCF (SI units): a free-floating trunk and
-two 5-joint legs with the link lengths d0..d4, w of MODEL.md §1, each joint carrying one link
-mass m at its joint point and the trunk m0 at d0/2 above the waist: the 7 mass points of
-MODEL.md §1 (paper §4, Fig. 4-5). :class:`SimConfig` holds the physics settings.
-:func:`theta_to_qpos` maps the paper's angles (eq. 4, MODEL.md §3) to the joints, mirrored
-on odd steps. docs/SIM.md describes every choice (the body table, the axes, the angle map).
-
-MuJoCo is optional: it is imported only by the functions that need it
-(:func:`require_mujoco`), so this module imports without it.
+:func:`build_mjcf` writes the robot (the 7 mass points of MODEL.md §1, paper §4, Fig. 4-5) as
+MJCF, :class:`SimConfig` holds the physics settings, :func:`theta_to_qpos` maps the paper's
+angles (eq. 4, MODEL.md §3) to the joints (docs/SIM.md). MuJoCo is imported only on use.
 """
 
 from __future__ import annotations
@@ -30,17 +24,15 @@ SIDES = ("left", "right")
 _JOINTS = ("hip_roll", "hip_pitch", "knee", "ankle_pitch", "ankle_roll")
 #: MuJoCo joint (and actuator) names, in qpos[7:] / ctrl order.
 JOINT_NAMES = tuple(f"{s}_{j}" for s in SIDES for j in _JOINTS)
-_POINT_SITES = ("ankle", "knee", "hip")
 _CORNERS = ("toe_out", "toe_in", "heel_in", "heel_out")
 #: Sites recorded every physics step (positions in ``SimResult.sites``), in this order.
 SITE_NAMES = (
     ("trunk", "waist")
-    + tuple(f"{s}_{p}" for s in SIDES for p in _POINT_SITES + ("sole",))
+    + tuple(f"{s}_{p}" for s in SIDES for p in ("ankle", "knee", "hip", "sole"))
     + tuple(f"{s}_{c}" for s in SIDES for c in _CORNERS)
 )
 
 
-# ----------------------------------------------------------------------------- config
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
     """Settings of the physics check, validated; docs/SIM.md tables every field's meaning."""
@@ -70,13 +62,13 @@ class SimConfig:
         non_negative = ("armature", "kv", "torque_limit", "settle_time", "hold_time", "after_fall")
         for name in positive + non_negative:
             v, strict = getattr(self, name), name in positive
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 if strict else v >= 0)):
+            ok = isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 if strict else v >= 0)
+            if not ok:
                 bound = "> 0" if strict else ">= 0"
                 raise ValueError(f"SimConfig.{name}={v!r}: allowed a finite number {bound}")
-        if not 0.0 < self.fall_height_frac < 1.0:
-            raise ValueError(f"SimConfig.fall_height_frac={self.fall_height_frac!r}: allowed (0, 1)")
-        if not 0.0 < self.fall_tilt_deg < 180.0:
-            raise ValueError(f"SimConfig.fall_tilt_deg={self.fall_tilt_deg!r}: allowed (0, 180)")
+        for name, hi in (("fall_height_frac", 1), ("fall_tilt_deg", 180)):
+            if not 0.0 < getattr(self, name) < hi:
+                raise ValueError(f"SimConfig.{name}={getattr(self, name)!r}: allowed (0, {hi})")
         if self.contact_timeconst < 2 * self.timestep:
             raise ValueError(
                 f"SimConfig.contact_timeconst={self.contact_timeconst!r}: allowed >= 2 timestep "
@@ -86,29 +78,23 @@ class SimConfig:
             raise ValueError(f"SimConfig.gif_size={self.gif_size!r}: allowed (width, height) >= 16")
         object.__setattr__(self, "gif_size", size)
 
-    def replace(self, **changes: Any) -> "SimConfig":
-        """A copy with some fields changed (validated again)."""
-        return dataclasses.replace(self, **changes)
-
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python view for JSON (gif_size as a list)."""
-        d = dataclasses.asdict(self)
-        d["gif_size"] = list(self.gif_size)
-        return d
+        return {**dataclasses.asdict(self), "gif_size": list(self.gif_size)}
 
 
-# ----------------------------------------------------------------------------- model
 def _vec(*xs: float) -> str:
     return " ".join(f"{x:.9g}" for x in xs)
 
 
 def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -> str:
-    """The MJCF (XML string, SI units) of the robot of MODEL.md §1 on a floor.
+    """The MJCF of the robot of MODEL.md §1 on a floor (docs/SIM.md, "What is modelled").
 
-    A free ``trunk`` (origin at the waist centre, m0 at (0, 0, d0/2)) and per leg the bodies
-    ``{side}_hip_roll_link``, ``_thigh``, ``_shank``, ``_ankle_link``, ``_foot``, each with
-    one joint and its link mass m at the joint point (docs/SIM.md, "What is modelled"). The
-    geoms are massless; only the feet and the trunk collide, with the floor alone.
+    Args:
+      config, sim_config: the model's geometry and masses; the physics settings.
+
+    Returns:
+      The XML string, SI units.
     """
     c, s = config, sim_config
     m, m0 = c.link_mass * 1e-3, c.trunk_mass * 1e-3  # g -> kg
@@ -242,7 +228,6 @@ def require_mujoco():
     return mujoco
 
 
-# ----------------------------------------------------------------------------- angle mapping
 # support -> (paper angle index, sign) of each joint of JOINT_NAMES (docs/SIM.md's table)
 _ANGLE_MAP = {
     "left": (np.array([4, 3, 2, 1, 0, 5, 6, 7, 8, 9]), np.array([1, -1, 1, -1, 1, 1, -1, 1, -1, 1.0])),
@@ -251,17 +236,14 @@ _ANGLE_MAP = {
 
 
 def theta_to_qpos(theta, support: str = "left") -> np.ndarray:
-    """The paper's ten angles theta1..theta10 -> the MuJoCo joint angles.
+    """The paper's ten angles theta1..theta10 -> the MuJoCo joint angles (docs/SIM.md's table).
 
     Args:
-      theta: (..., 10) angles in rad (MODEL.md §3 order; theta1..5 the support leg
-        from ankle roll up to hip roll, theta6..10 the swing leg from hip roll down).
-      support: "left" (the model's frame: left leg supports, the swing foot at
-        y = -w) or "right" (the mirror image, y -> -y: the right leg supports).
+      theta: (..., 10) angles in rad, MODEL.md §3 order.
+      support: "left" (the model's frame) or "right" (its mirror image, y -> -y).
 
     Returns:
-      (..., 10) qpos of :data:`JOINT_NAMES` (left hip roll .. left ankle roll,
-      right hip roll .. right ankle roll), rad.
+      (..., 10) qpos of :data:`JOINT_NAMES`, rad.
     """
     if support not in _ANGLE_MAP:
         raise ValueError(f"support={support!r}: allowed 'left' or 'right'")
@@ -269,26 +251,22 @@ def theta_to_qpos(theta, support: str = "left") -> np.ndarray:
     return np.asarray(theta, dtype=np.float64)[..., idx] * sign
 
 
-def pose_qpos(theta, points, config: Config = Config(), support: str = "left",
-              origin=(0.0, 0.0, 0.0), yaw: float = 0.0) -> np.ndarray:
-    """Full qpos (17,) placing the robot at one model pose (trunk upright).
-
-    The trunk (free joint, at the waist centre) is put where the model's points say,
-    in the frame of the support sole: model point P -> origin + Rz(yaw) (Px, +-Py, Pz)
-    (y mirrored for ``support="right"``), origin in cm.
+def pose_qpos(theta, points, config: Config = Config(), support: str = "left") -> np.ndarray:
+    """Full qpos placing the robot at one model pose, trunk upright at the model's waist.
 
     Args:
       theta: (10,) paper angles, rad.  points: (7, 3) the model's mass points, cm.
+      config: the model configuration (d4).
+      support: as for :func:`theta_to_qpos` (the support sole's frame, y mirrored for "right").
+
+    Returns:
+      (17,) qpos (SI).
     """
     pts = np.asarray(points, dtype=np.float64)
     mirror = 1.0 if support == "left" else -1.0
     waist = 0.5 * (pts[2] + pts[5]) + np.array([0.0, 0.0, config.d4])
-    local = np.array([waist[0], mirror * waist[1], waist[2]])
-    cz, sz = math.cos(yaw), math.sin(yaw)
-    world = np.asarray(origin, dtype=np.float64) + np.array(
-        [cz * local[0] - sz * local[1], sz * local[0] + cz * local[1], local[2]])
     q = np.zeros(17)
-    q[0:3] = world * CM
-    q[3:7] = (math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw))
+    q[0:3] = np.array([waist[0], mirror * waist[1], waist[2]]) * CM
+    q[3] = 1.0  # the identity quaternion
     q[7:] = theta_to_qpos(theta, support)
     return q

@@ -1,11 +1,9 @@
 """Play one step of the walking pattern back in MuJoCo, step after step, and measure it.
 
-The ten joint angles of a :class:`bipedjax.Rollout` (or of :func:`open_loop_rollout`, a
-constant gait) are played back by position servos on the robot of :mod:`bipedjax.sim.mjcf`,
-each step the mirror image of the one before (:func:`playback`). The centre of pressure (CoP)
-of the foot contacts is compared with the model's ZMP (paper eq. 5, MODEL.md §4) and the
-reference ZMP (eq. 1-2, MODEL.md §6), and falls are detected (docs/SIM.md). The model is in
-cm, g, s, MuJoCo in SI; a :class:`SimResult` is in cm and N. MuJoCo is imported lazily.
+Position servos play the joint angles of a :class:`bipedjax.Rollout` (or of
+:func:`open_loop_rollout`) on the robot of :mod:`bipedjax.sim.mjcf`, odd steps mirrored; the
+CoP of the foot contacts is compared with the model's ZMP (paper eq. 5, MODEL.md §4) and the
+reference ZMP (eq. 1-2, MODEL.md §6), and falls are detected (docs/SIM.md). Results in cm, N.
 """
 
 from __future__ import annotations
@@ -19,13 +17,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from bipedjax.model import Config, gait, rollout, sample_times, zmp_of_points, zmp_reference
-from bipedjax.sim.mjcf import (CM, SIDES, SITE_NAMES, SimConfig, build_mjcf, pose_qpos, require_mujoco,
-                               theta_to_qpos)
+from bipedjax.sim.mjcf import (CM, SIDES, SITE_NAMES, SimConfig, build_mjcf, pose_qpos,
+                               require_mujoco, theta_to_qpos)
 
 __all__ = ["SimResult", "Trajectory", "executed_zmp", "open_loop_rollout", "playback", "simulate"]
 
 
-# ----------------------------------------------------------------------------- trajectories
 class Trajectory(NamedTuple):
     """One step as :func:`playback` needs it (a :class:`bipedjax.Rollout` is one)."""
 
@@ -38,13 +35,10 @@ class Trajectory(NamedTuple):
 
 
 def open_loop_rollout(p, config: Config = Config()) -> Trajectory:
-    """One step with constant gait parameters p = (S, H, h, n) (no NARX, no bounds).
-
-    The gait of eq. 3-4 at the N sample times and its ZMP of eq. 5 with exact (forward-mode
-    autodiff) accelerations; p may lie outside Config.lo/hi, but the legs must reach.
+    """One step of the gait of eq. 3-4 with constant p, its ZMP of eq. 5 exact (forward-mode AD).
 
     Args:
-      p: (4,) gait parameters (S, H, h, n), cm.
+      p: (4,) gait parameters (S, H, h, n), cm; may lie outside Config.lo/hi.
       config: the model configuration.
 
     Returns:
@@ -59,8 +53,8 @@ def open_loop_rollout(p, config: Config = Config()) -> Trajectory:
     theta, pts, z, t = jax.device_get(_open_loop(jnp.asarray(pp), config))
     if not np.all(np.isfinite(theta)):
         raise ValueError(f"open_loop_rollout: p={tuple(pp.tolist())} leaves the legs' reach")
-    n = config.n_samples
-    return Trajectory(z, np.asarray(zmp_reference(config)), np.broadcast_to(pp, (n, 4)), theta, pts, t)
+    ref = np.asarray(zmp_reference(config))
+    return Trajectory(z, ref, np.broadcast_to(pp, (config.n_samples, 4)), theta, pts, t)
 
 
 @jax.jit
@@ -76,15 +70,11 @@ def _open_loop(p: jax.Array, config: Config):
     return theta, pts, zmp_of_points(pts, acc, config), t
 
 
-# ----------------------------------------------------------------------------- result
 @dataclasses.dataclass
 class SimResult:
-    """Outcome of :func:`playback` / :func:`simulate`; docs/SIM.md, "Measurements".
+    """Outcome of :func:`playback` / :func:`simulate` in cm and N (docs/SIM.md, "Measurements").
 
-    Lengths in cm, forces in N. Time series have T samples, one per physics step from the
-    start of the playback (the settling is not recorded); "world ZMP" series are placed on
-    the measured support sole of each step (``anchors``). Per-step RMSEs are over the step's
-    samples with foot contact before any fall, NaN for a step not reached.
+    Time series have T samples, one per physics step of the playback.
     """
 
     fell: bool
@@ -114,7 +104,7 @@ class SimResult:
     target: np.ndarray  # (T, 10) servo targets, rad
     anchors: np.ndarray  # (steps, 3) (x, y cm, yaw rad) of the support sole at each step start
     nominal_anchors: np.ndarray  # (steps, 3) where the model puts it (S/2 ahead, w aside)
-    target_jump: np.ndarray  # (steps,) rad, largest servo-target jump entering each step (0 for step 0)
+    target_jump: np.ndarray  # (steps,) rad, largest servo-target jump entering each step
     t_cycle: float
     xml: str  # the MJCF used
     config: dict
@@ -122,12 +112,10 @@ class SimResult:
 
     def summary(self) -> dict[str, Any]:
         """The JSON-able numbers (NaN -> None)."""
+
         def num(x):
             x = float(x)
             return x if math.isfinite(x) else None
-
-        def mean(v):
-            return num(np.nanmean(v)) if np.any(np.isfinite(v)) else None
 
         valid = ~np.isnan(self.cop[:, 0])
         before = self.time < (self.fall_time if self.fell else np.inf)
@@ -141,38 +129,33 @@ class SimResult:
             "fell": bool(self.fell),
             "fall_time": None if self.fall_time is None else float(self.fall_time),
             "fall_reason": self.fall_reason,
-            "distance": num(self.distance),
-            "distance_nominal": num(self.distance_nominal),
+            **{k: num(getattr(self, k)) for k in ("distance", "distance_nominal")},
             "steps": int(self.steps),
             "steps_completed": int(self.steps_completed),
             **{k: [num(v) for v in a] for k, a in rmse.items()},
-            **{f"{k}_mean": mean(a) for k, a in rmse.items()},
+            **{f"{k}_mean": num(np.nanmean(a)) if np.isfinite(a).any() else None
+               for k, a in rmse.items()},
             "contact_fraction": num(valid[before].mean()) if before.any() else None,
             "single_support_fraction": num(single[before].mean()) if before.any() else None,
             "max_tracking_error_rad": num(track.max()) if track.size else None,
             "max_target_jump_rad": num(np.max(self.target_jump)),
             "max_tilt_deg": num(np.max(self.tilt[before])) if before.any() else None,
-            "anchors": [[num(v) for v in a] for a in self.anchors],
-            "nominal_anchors": [[num(v) for v in a] for a in self.nominal_anchors],
+            **{k: [[num(v) for v in a] for a in getattr(self, k)]
+               for k in ("anchors", "nominal_anchors")},
             "units": {"length": "cm", "time": "s", "force": "N", "angle": "rad (tilt: deg)"},
         }
 
 
-# ----------------------------------------------------------------------------- playback
 def _interp_rows(t: np.ndarray, tk: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Linear interpolation of values (N, K) sampled at tk (N,) at times t (T,)."""
     return np.stack([np.interp(t, tk, values[:, j]) for j in range(values.shape[1])], axis=-1)
 
 
 def executed_zmp(points, times, config: Config = Config()) -> np.ndarray:
-    """The ZMP of eq. 5 for the commanded motion itself.
-
-    The accelerations are central differences (``np.gradient`` twice) of the points over
-    the sample times, parameter changes included (docs/SIM.md, "Measurements").
+    """The ZMP of eq. 5 of the commanded motion: central-difference accelerations (docs/SIM.md).
 
     Args:
-      points: (N, 7, 3) mass points (MODEL.md §1 order), cm.
-      times: (N,) their sample times, s.
+      points, times: (N, 7, 3) mass points (MODEL.md §1 order), cm, and (N,) their times, s.
       config: the model configuration (masses, g).
 
     Returns:
@@ -193,16 +176,12 @@ def _to_world(local: np.ndarray, anchor: np.ndarray, k: int) -> np.ndarray:
 
 def playback(traj, config: Config = Config(), steps: int = 6,
              sim_config: SimConfig = SimConfig()) -> SimResult:
-    """Play one step's joint trajectories back for ``steps`` steps in MuJoCo.
-
-    Step k plays ``traj.theta`` over [k Tc, (k+1) Tc), odd steps mirrored (the right leg
-    supports), after settling in the first pose (docs/SIM.md, "Playback and mirroring").
+    """Play one step's joint trajectories back for ``steps`` steps in MuJoCo (docs/SIM.md).
 
     Args:
       traj: a :class:`bipedjax.Rollout` or :class:`Trajectory` of one step.
-      config: the model configuration (geometry, masses, Tc).
-      steps: number of steps to walk, >= 1.
-      sim_config: the physics settings.
+      config, sim_config: the model configuration (geometry, masses, Tc); the physics.
+      steps: number of steps to walk, >= 1; odd steps mirrored (the right leg supports).
 
     Returns:
       A :class:`SimResult`.
@@ -228,9 +207,6 @@ def playback(traj, config: Config = Config(), steps: int = 6,
     data = mujoco.MjData(model)
     dt = model.opt.timestep
     site_ids = np.array([model.site(n).id for n in SITE_NAMES])
-    trunk_site = model.site("trunk").id
-    sole_site = {side: model.site(f"{side}_sole").id for side in SIDES}
-    foot_body = {side: model.body(f"{side}_foot").id for side in SIDES}
     trunk_body = model.body("trunk").id
     foot_geom = {model.geom("left_foot").id: 0, model.geom("right_foot").id: 1}
 
@@ -259,22 +235,20 @@ def playback(traj, config: Config = Config(), steps: int = 6,
         mujoco.mj_step(model, data)
 
     nt = t_play.size
-    rec = {
-        "cop": np.full((nt, 2), np.nan), "normal_force": np.zeros(nt), "contact": np.zeros((nt, 2), bool),
-        "com": np.zeros((nt, 3)), "trunk": np.zeros((nt, 3)), "tilt": np.zeros(nt),
-        "sites": np.zeros((nt, len(site_ids), 3)), "qpos": np.zeros((nt, model.nq)),
-    }
+    rec = {"cop": np.full((nt, 2), np.nan), "normal_force": np.zeros(nt),
+           "contact": np.zeros((nt, 2), bool), "com": np.zeros((nt, 3)),
+           "trunk": np.zeros((nt, 3)), "tilt": np.zeros(nt),
+           "sites": np.zeros((nt, len(site_ids), 3)), "qpos": np.zeros((nt, model.nq))}
     anchors = np.full((steps, 3), np.nan)
     f6 = np.zeros(6)
-    z0 = None
     fell, fall_time, fall_reason, end = False, None, None, nt
     cos_tilt = math.cos(math.radians(s.fall_tilt_deg))
     for i in range(nt):
         if i < n_play and (i == 0 or k_step[i] != k_step[i - 1]):
             side = SIDES[k_step[i] % 2]
             mujoco.mj_kinematics(model, data)
-            p = data.site_xpos[sole_site[side]]
-            xmat = data.xmat[foot_body[side]]
+            p = data.site_xpos[model.site(f"{side}_sole").id]
+            xmat = data.xmat[model.body(f"{side}_foot").id]
             anchors[k_step[i]] = (p[0] / CM, p[1] / CM, math.atan2(xmat[3], xmat[0]))
         data.ctrl[:] = target[i]
         mujoco.mj_step(model, data)  # forces, contacts, sites below are those of time t_play[i]
@@ -295,56 +269,50 @@ def playback(traj, config: Config = Config(), steps: int = 6,
             rec["cop"][i] = (mx / fz / CM, my / fz / CM)
         rec["normal_force"][i] = fz
         rec["com"][i] = data.subtree_com[trunk_body] / CM
-        rec["trunk"][i] = data.site_xpos[trunk_site] / CM
+        rec["sites"][i] = data.site_xpos[site_ids] / CM
+        rec["trunk"][i] = rec["sites"][i, 0]  # SITE_NAMES[0]: the trunk mass point
         r22 = data.xmat[trunk_body][8]
         rec["tilt"][i] = math.degrees(math.acos(max(-1.0, min(1.0, r22))))
-        rec["sites"][i] = data.site_xpos[site_ids] / CM
         rec["qpos"][i] = data.qpos  # state after this step; close enough for pictures
-        if z0 is None:
-            z0 = rec["trunk"][i, 2]
         if not fell:
-            if rec["trunk"][i, 2] < s.fall_height_frac * z0:
-                fell, fall_reason = True, "height"
-            elif r22 < cos_tilt:
-                fell, fall_reason = True, "tilt"
-            if fell:
-                fall_time = float(t_play[i])
+            low = rec["trunk"][i, 2] < s.fall_height_frac * rec["trunk"][0, 2]
+            fall_reason = "height" if low else "tilt" if r22 < cos_tilt else None
+            if fall_reason:
+                fell, fall_time, i_end = True, float(t_play[i]), i
                 end = min(nt, i + 1 + int(round(s.after_fall / dt)))
         if i + 1 >= end:
             break
-    nt = min(end, nt)
+    nt = end
     rec = {k: v[:nt] for k, v in rec.items()}
-    t_rec, k_rec, target = t_play[:nt], k_step[:nt], target[:nt]
+    t_rec, k_rec, target, t_local = t_play[:nt], k_step[:nt], target[:nt], t_local[:nt]
 
-    # Model, reference and executed ZMP in the world, per step, on the measured support sole.
-    zmp_w, ref_w, exe_w = (np.full((nt, 2), np.nan) for _ in range(3))
-    local = ((zmp_w, z_model), (ref_w, z_ref), (exe_w, executed_zmp(points, tk, config)))
-    for k in range(steps):
-        sel = k_rec == k
-        if sel.any() and not np.isnan(anchors[k, 0]):
-            for world, z in local:
-                world[sel] = _to_world(_interp_rows(t_local[:nt][sel], tk, z), anchors[k], k)
-    nominal = np.zeros((steps, 3))
-    nominal[0] = anchors[0]
+    def world(z):  # model-frame ZMP (N, 2) -> (T, 2) world, on each step's measured sole
+        out = np.full((nt, 2), np.nan)
+        for k in range(steps):
+            sel = k_rec == k
+            if sel.any() and not np.isnan(anchors[k, 0]):
+                out[sel] = _to_world(_interp_rows(t_local[sel], tk, z), anchors[k], k)
+        return out
+
+    zmp_w, ref_w, exe_w = (world(z) for z in (z_model, z_ref, executed_zmp(points, tk, config)))
+    nominal = np.tile(anchors[0], (steps, 1))
     land = np.array([[0.5 * params[-1, 0], -config.w]])  # swing sole at t = Tc, model frame
     for k in range(1, steps):
-        xy = _to_world(land, nominal[k - 1], k - 1)[0]
-        nominal[k] = (xy[0], xy[1], nominal[0, 2])
+        nominal[k, :2] = _to_world(land, nominal[k - 1], k - 1)[0]
 
-    t_stop = fall_time if fell else np.inf
     if fell:  # steps begun after the fall have no meaningful support sole
         anchors[np.arange(steps) * tc > fall_time] = np.nan
-    err_z, err_r, err_e = (np.sum((rec["cop"] - zw) ** 2, axis=1) for zw in (zmp_w, ref_w, exe_w))
-    rm_z, rm_r, rm_1, rm_e = (np.full(steps, np.nan) for _ in range(4))
-    single = np.all(rec["contact"] == (k_rec[:, None] % 2 == np.arange(2)), axis=1)  # support alone
-    for k in range(steps):
-        sel = (k_rec == k) & (t_rec < t_stop) & ~np.isnan(rec["cop"][:, 0]) & ~np.isnan(zmp_w[:, 0])
-        for rm, err, use in ((rm_z, err_z, sel), (rm_r, err_r, sel), (rm_e, err_e, sel),
-                             (rm_1, err_z, sel & single)):
-            if use.any():
-                rm[k] = math.sqrt(np.mean(err[use]))
-    i_end = int(np.searchsorted(t_rec, fall_time)) if fell else min(n_play, nt) - 1
-    i_end = min(i_end, nt - 1)
+    else:
+        i_end = n_play - 1
+    ok = (t_rec < (fall_time if fell else np.inf)) & ~np.isnan(rec["cop"][:, 0])
+    ok &= ~np.isnan(zmp_w[:, 0])
+    single = np.all(rec["contact"] == (k_rec[:, None] % 2 == np.arange(2)), axis=1)
+
+    def rmse(zw, use=True):  # per step: RMS |CoP - zw| over the samples ok (and use)
+        err = np.sum((rec["cop"] - zw) ** 2, axis=1)
+        sels = [(k_rec == k) & ok & use for k in range(steps)]
+        return np.array([math.sqrt(np.mean(err[u])) if u.any() else np.nan for u in sels])
+
     trunk_end = _to_world(points[-1:, 6, :2], nominal[steps - 1], steps - 1)[0]
     trunk_start = _to_world(points[:1, 6, :2], nominal[0], 0)[0]
     completed = int(min(steps, math.floor((fall_time if fell else steps * tc) / tc + 1e-9)))
@@ -352,7 +320,8 @@ def playback(traj, config: Config = Config(), steps: int = 6,
         fell=fell, fall_time=fall_time, fall_reason=fall_reason,
         distance=float(rec["trunk"][i_end, 0] - rec["trunk"][0, 0]),
         distance_nominal=float(trunk_end[0] - trunk_start[0]),
-        cop_rmse_zmp=rm_z, cop_rmse_ref=rm_r, cop_rmse_zmp_single=rm_1, cop_rmse_exec=rm_e,
+        cop_rmse_zmp=rmse(zmp_w), cop_rmse_ref=rmse(ref_w),
+        cop_rmse_zmp_single=rmse(zmp_w, single), cop_rmse_exec=rmse(exe_w),
         steps=steps, steps_completed=completed,
         time=t_rec, step=k_rec, zmp=zmp_w, ref=ref_w, zmp_exec=exe_w, target=target,
         anchors=anchors, nominal_anchors=nominal, target_jump=np.asarray(jumps),
@@ -366,8 +335,7 @@ def simulate(weights, config: Config = Config(), steps: int = 6,
 
     Args:
       weights: (D,) NARX-MLP weights (Table 5 layout; D = 76 for q = 8).
-      config, steps, sim_config: as for :func:`playback` (``config.accel`` chooses the
-        rollout's ZMP mode).
+      config, steps, sim_config: as for :func:`playback` (``config.accel``: the ZMP mode).
 
     Returns:
       A :class:`SimResult`.

@@ -1,10 +1,6 @@
-"""The outputs of a physics check: the CoP-vs-ZMP figure, the animation, sim.json.
-
-:func:`save_sim_outputs` writes, for a :class:`~bipedjax.sim.playback.SimResult`, the MJCF
-used (``robot.xml``), ``cop_zmp.png`` (the MuJoCo CoP against the model's ZMP of paper eq. 5
-and the reference ZMP of eq. 1-2), ``sim.gif`` and ``sim.json`` (docs/SIM.md, "Outputs and
-the rendering path"); :func:`simulate_cli` is what ``bipedjax simulate`` runs. matplotlib, PIL
-and MuJoCo are imported only when a function runs.
+"""The outputs of a physics check: robot.xml, the CoP-vs-ZMP figure (the model's ZMP of paper
+eq. 5, the reference of eq. 1-2), the animation and sim.json (docs/SIM.md, "Outputs and the
+rendering path"), and :func:`simulate_cli`, what ``bipedjax simulate`` runs.
 """
 
 from __future__ import annotations
@@ -39,8 +35,7 @@ def _plot_cop(result: SimResult, path: pathlib.Path) -> None:
         ax.plot(r.time, r.zmp_exec[:, j], "C1", lw=0.8, alpha=0.8, label="ZMP of commanded motion")
         ax.plot(r.time, r.cop[:, j], "C3", lw=0.8, label="MuJoCo CoP")
         ax.plot(r.time, r.com[:, j], "C2:", lw=1, label="CoM")
-        ax.set_ylabel(f"{name} (cm, world)")
-        ax.set_xlim(0.0, r.time[-1])
+        ax.set(ylabel=f"{name} (cm, world)", xlim=(0.0, r.time[-1]))
         for k in range(1, r.steps + 1):
             ax.axvline(k * r.t_cycle, color="0.8", lw=0.6)
         if r.fell:
@@ -48,20 +43,17 @@ def _plot_cop(result: SimResult, path: pathlib.Path) -> None:
     axes[0].legend(loc="best", fontsize=8, ncol=3)
     axes[1].set_xlabel("time (s)")
     ax = axes[2]
-    corners = [SITE_NAMES.index(f"{sd}_{cn}") for sd in SIDES for cn in _CORNERS]
     for k in range(r.steps):
         i = np.searchsorted(r.time, k * r.t_cycle)
         if i >= len(r.time) or (r.fell and k * r.t_cycle > r.fall_time):
             break
-        side = k % 2
-        poly = r.sites[i, corners[4 * side: 4 * side + 4], :2]
-        ax.add_patch(Polygon(poly, closed=True, fill=False, ec="C1" if side == 0 else "C4", lw=1))
+        poly = r.sites[i, [SITE_NAMES.index(f"{SIDES[k % 2]}_{c}") for c in _CORNERS], :2]
+        ax.add_patch(Polygon(poly, closed=True, fill=False, ec=("C1", "C4")[k % 2], lw=1))
     ax.plot(r.ref[:, 0], r.ref[:, 1], "k--", lw=1, label="reference ZMP")
     ax.plot(r.zmp[:, 0], r.zmp[:, 1], "C0", lw=1.2, label="model ZMP")
     ax.plot(r.cop[:, 0], r.cop[:, 1], ".", color="C3", ms=1, label="MuJoCo CoP")
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x (cm)")
-    ax.set_ylabel("y (cm)")
+    ax.set(xlabel="x (cm)", ylabel="y (cm)")
     ax.set_title("top view: support soles at each step start (orange left, purple right)", fontsize=9)
     rm = ", ".join("-" if not np.isfinite(v) else f"{v:.2f}" for v in r.cop_rmse_zmp)
     fig.suptitle(f"CoP vs ZMP: fell={r.fell}"
@@ -80,27 +72,25 @@ def _frame_indices(result: SimResult, fps: float) -> np.ndarray:
 def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tuple[int, int]) -> None:
     """Stick figure of the recorded sites (side, front): no OpenGL; axes drawn once, blitted."""
     r = result
-    ix = {n: i for i, n in enumerate(SITE_NAMES)}
-    chains = {side: [ix["waist"]] + [ix[f"{side}_{p}"] for p in ("hip", "knee", "ankle", "sole")]
-              for side in SIDES}
-    foot = {side: [ix[f"{side}_{c}"] for c in _CORNERS + (_CORNERS[0],)] for side in SIDES}
     frames_i = _frame_indices(r, fps)
     pts_all = r.sites[frames_i]
     dpi = 80
     fig = _figure((size[0] / dpi, size[1] / dpi), dpi)
     axes = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
     top = float(np.nanmax(pts_all[..., 2])) + 2.0
+    ix = SITE_NAMES.index
     styles = []  # (the site indices of a polyline, or the (T, 2) series of a ground marker; style)
-    for side, col in (("left", "C1"), ("right", "C4")):
-        styles += [(chains[side], "-o", dict(color=col, ms=3, lw=2)),
-                   (foot[side], "-", dict(color=col, lw=1.5))]
-    styles += [([ix["waist"], ix["trunk"]], "-", dict(color="C0", lw=4)),
+    for side, col in zip(SIDES, ("C1", "C4")):
+        chain = ["waist"] + [f"{side}_{p}" for p in ("hip", "knee", "ankle", "sole")]
+        styles += [([ix(n) for n in chain], "-o", dict(color=col, ms=3, lw=2)),
+                   ([ix(f"{side}_{c}") for c in _CORNERS + _CORNERS[:1]], "-",
+                    dict(color=col, lw=1.5))]
+    styles += [([ix("waist"), ix("trunk")], "-", dict(color="C0", lw=4)),
                (r.cop, "v", dict(color="C3", ms=6)), (r.zmp, "x", dict(color="k", ms=6))]
     artists = []
     for ax, a, title in ((axes[0], 0, "side (x-z), cm"), (axes[1], 1, "front (y-z), cm")):
         lo, hi = float(np.nanmin(pts_all[..., a])) - 3.0, float(np.nanmax(pts_all[..., a])) + 3.0
-        ax.set_xlim(lo, hi)
-        ax.set_ylim(-1.0, top)
+        ax.set(xlim=(lo, hi), ylim=(-1.0, top))
         ax.set_aspect("equal", adjustable="box")
         ax.axhline(0.0, color="0.5", lw=1)
         ax.set_title(title, fontsize=8)
@@ -133,8 +123,7 @@ def _render_worker(npz_path: str) -> None:
     z = np.load(npz_path)
     model = mujoco.MjModel.from_xml_string(str(z["xml"]))
     data = mujoco.MjData(model)
-    width, height = (int(v) for v in z["size"])
-    renderer = mujoco.Renderer(model, height=height, width=width)
+    renderer = mujoco.Renderer(model, height=int(z["size"][1]), width=int(z["size"][0]))
     cam = mujoco.MjvCamera()
     cam.distance, cam.azimuth, cam.elevation = 0.75, 135.0, -15.0
     frames = []
@@ -149,19 +138,14 @@ def _render_worker(npz_path: str) -> None:
 
 
 def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend: str):
-    """Try rendering with mujoco.Renderer in a subprocess under MUJOCO_GL=backend.
-
-    A subprocess, because MuJoCo picks its GL backend once, at import. Returns None
-    on success, else the reason it failed.
-    """
+    """Render with mujoco.Renderer under MUJOCO_GL=backend in a subprocess: None, or why not."""
     with tempfile.TemporaryDirectory() as tmp:
         npz = os.path.join(tmp, "frames.npz")
-        idx = _frame_indices(result, fps)
-        np.savez(npz, xml=np.array(result.xml), qpos=result.qpos[idx], size=np.array(size),
-                 fps=np.array(fps), out=np.array(str(path)))
+        np.savez(npz, xml=np.array(result.xml), qpos=result.qpos[_frame_indices(result, fps)],
+                 size=np.array(size), fps=np.array(fps), out=np.array(str(path)))
         env = dict(os.environ, MUJOCO_GL=backend)
         root = str(pathlib.Path(__file__).resolve().parents[2])  # importable without install
-        env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, (root, env.get("PYTHONPATH"))))
         if backend in ("osmesa", "egl"):
             env.setdefault("PYOPENGL_PLATFORM", backend)
         code = f"from bipedjax.sim.render import _render_worker; _render_worker({npz!r})"
@@ -176,27 +160,22 @@ def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend
     return None
 
 
-def save_sim_outputs(result: SimResult, out_dir, render: str = "auto",
-                     fps: float | None = None) -> dict[str, Any]:
-    """Write ``sim.json``, ``cop_zmp.png`` and ``sim.gif`` (and ``robot.xml``) to out_dir.
+def save_sim_outputs(result: SimResult, out_dir, render: str = "auto") -> dict[str, Any]:
+    """Write ``sim.json``, ``cop_zmp.png``, ``sim.gif`` and ``robot.xml`` to out_dir (created).
 
     Args:
-      result: a :class:`SimResult`.
-      out_dir: folder (created).
-      render: "auto" (mujoco.Renderer offscreen under MUJOCO_GL as set, else egl then
-        osmesa, falling back to matplotlib; the failures go to "render_notes"), "mujoco"
-        (no fallback: raises RuntimeError), "matplotlib" (a stick figure of the recorded
-        sites; no OpenGL), or "none" (no GIF).
-      fps: frames per second of the GIF (default: the run's SimConfig.fps).
+      result, out_dir: a :class:`SimResult`; the folder.
+      render: "auto" (offscreen mujoco.Renderer, else the matplotlib stick figure), "mujoco"
+        (raises RuntimeError instead of falling back), "matplotlib", or "none" (no GIF).
 
     Returns:
-      The dict written to sim.json (with "files" and "render").
+      The dict written to sim.json (with "files", "render" and "render_notes").
     """
     if render not in ("auto", "mujoco", "matplotlib", "none"):
         raise ValueError(f"render={render!r}: allowed 'auto', 'mujoco', 'matplotlib' or 'none'")
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    fps = float(fps or result.sim_config["fps"])
+    fps = float(result.sim_config["fps"])
     size = tuple(result.sim_config["gif_size"])
     summary = result.summary()
     files = {"json": "sim.json", "figure": "cop_zmp.png", "xml": "robot.xml"}
@@ -219,11 +198,12 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto",
         if used is None and render == "mujoco":
             raise RuntimeError("save_sim_outputs(render='mujoco'): offscreen rendering failed: "
                                + "; ".join(notes))
-    if render != "none" and used is None:
-        _gif_matplotlib(result, gif, fps, size)
-        used = "matplotlib stick figure" + (" (fallback: offscreen OpenGL unavailable)" if notes else "")
     if render != "none":
         files["gif"] = "sim.gif"
+        if used is None:
+            _gif_matplotlib(result, gif, fps, size)
+            fallback = " (fallback: offscreen OpenGL unavailable)" if notes else ""
+            used = "matplotlib stick figure" + fallback
     summary.update({"render": used or "none", "render_notes": notes, "files": files,
                     "config": result.config, "sim_config": result.sim_config})
     (out / "sim.json").write_text(json.dumps(summary, indent=2))

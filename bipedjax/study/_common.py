@@ -1,5 +1,4 @@
-"""What :mod:`bipedjax.study.reproduce` and :mod:`bipedjax.study.sweep` share: reading the
-results files of :func:`bipedjax.runner.train` and writing CSV."""
+"""What :mod:`~bipedjax.study.reproduce` and :mod:`~bipedjax.study.sweep` share: results, CSV."""
 
 from __future__ import annotations
 

@@ -1,12 +1,6 @@
-"""Analysis of trained gaits, the measuring tools of ``benchmarks/study.py`` (docs/RESULTS.md).
-
-* :func:`closed_loop_gain` / :func:`step_jacobians`: d zmp(k) / d zmp(k-1) of one step of the
-  closed loop (eq. 3-6, MODEL.md §4-5) along a rollout (docs/MODEL_NOTES.md, "Loop gain");
-* :func:`best_constant_gait`: the best constant gait p(k) = p (V = 0, W = 0) in eq. 9-11;
-* :func:`cross_evaluate`: E under several ``accel`` modes; :func:`mann_whitney_u`: the rank
-  test of the paper's Table 3 (scipy, imported lazily).
-
-They read weights and configurations and never train. Units: cm, cm^2 for E.
+"""Analysis of trained gaits (never training; cm, cm^2 for E), the tools of benchmarks/study.py:
+the closed loop's gain (eq. 3-6, MODEL.md §4-5), the best constant gait (eq. 9-11), E under
+several ``accel`` modes and the rank test of the paper's Table 3 (docs/MODEL_NOTES.md).
 """
 
 from __future__ import annotations
@@ -40,11 +34,7 @@ class LoopGain(NamedTuple):
 
 @jax.jit
 def _jacobians(weights: jax.Array, config: Config):
-    """One-step Jacobians along the rollouts of M networks (M a multiple of BLOCK).
-
-    Returns:
-      ``(jac (M, N-1, 2, 2), z_one (M, N-1, 2), z_roll (M, N-1, 2))`` for k = 1..N-1.
-    """
+    """(jac (M, N-1, 2, 2), z_one, z_roll (M, N-1, 2)) of M networks, M a multiple of BLOCK."""
     _, (zx, zy, _, mov) = closed_loop(weights, config, keep=True)
     net, init, xs = loop_setup(weights, config)
     # The carry entering sample k: zmp(k-1), and the executed history P_{k-1}, P_{k-2}
@@ -69,17 +59,15 @@ def _jacobians(weights: jax.Array, config: Config):
 
 
 def step_jacobians(weights, config: Config = Config()):
-    """The one-step Jacobians of the closed loop (:func:`bipedjax.model.loop.loop_step`
-    by forward-mode autodiff in zmp(k-1), the rest of the carry held) and a self-check.
+    """The one-step Jacobians of the closed loop (forward-mode autodiff of
+    :func:`bipedjax.model.loop.loop_step` in zmp(k-1), the rest of the carry held).
 
     Args:
-      weights: (..., D) NARX-MLP weights.
-      config: the model configuration (``accel`` picks the mode).
+      weights: (..., D) NARX-MLP weights.  config: the model (``accel`` picks the mode).
 
     Returns:
       ``(jacobians (..., N-1, 2, 2), zmp_one_step (..., N-1, 2), zmp_rollout (..., N-1, 2))``:
-      ``jacobians[..., k-1, i, j]`` is d zmp_i(k) / d zmp_j(k-1) (cm/cm); the last two
-      agree (the one-step map reproduces the rollout it is linearised along), cm.
+      ``jacobians[..., k-1, i, j]`` = d zmp_i(k) / d zmp_j(k-1) (cm/cm); the last two agree, cm.
     """
     w = np.asarray(check_weights(weights, config.dim))
     lead = w.shape[:-1]
@@ -91,17 +79,14 @@ def step_jacobians(weights, config: Config = Config()):
 
 
 def closed_loop_gain(weights, config: Config = Config()) -> LoopGain:
-    """Gain of the closed loop zmp(k-1) -> p(k) (eq. 6) -> zmp(k) (eq. 3-5), MODEL.md §4-5.
-
-    The 2 x 2 Jacobians J_k of :func:`step_jacobians`, their spectral radius and norm, and
-    their chained products (what each means: docs/MODEL_NOTES.md, "Loop gain").
+    """Gain of the closed loop zmp(k-1) -> p(k) (eq. 6) -> zmp(k) (eq. 3-5), MODEL.md §4-5:
+    the J_k of :func:`step_jacobians`, their radius, norm and products (docs/MODEL_NOTES.md).
 
     Args:
-      weights: (..., D) NARX-MLP weights.
-      config: the model configuration (``accel`` picks the mode).
+      weights: (..., D) NARX-MLP weights.  config: the model (``accel`` picks the mode).
 
     Returns:
-      :class:`LoopGain`; with zero feedback weights (V rows 0 and 1) J_k = 0 exactly.
+      :class:`LoopGain`.
     """
     jac, _, _ = step_jacobians(weights, config)
     jac = jac.astype(np.float64)
@@ -123,8 +108,7 @@ def _renormalised(m: np.ndarray, log: np.ndarray):
 
 
 def _log10_chain(jac: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(log10 ||J_K ... J_1||, max over i <= j of log10 ||J_j ... J_i||) for jac (..., K, 2, 2):
-    all windows at once, renormalised as they grow (no overflow); +inf where not ``ok``."""
+    """(log10 ||J_K ... J_1||, max_{i <= j} log10 ||J_j ... J_i||), +inf where not ``ok``."""
     lead, k_max = jac.shape[:-3], jac.shape[-3]
     m = np.zeros(lead + (k_max, 2, 2))  # m[..., i] = J_k ... J_i / scale_i, for starts i <= k
     log = np.zeros(lead + (k_max,))
@@ -138,11 +122,8 @@ def _log10_chain(jac: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarra
 
 
 def constant_gait_weights(p, config: Config = Config()) -> np.ndarray:
-    """Weights (..., D) whose NARX outputs the constant gait p (..., 4) at every sample.
-
-    V = 0, b_h = 0, W = 0 and b_o = logit((p - lo) / (hi - lo)); p must lie strictly inside
-    the box (a bound itself needs an infinite bias).
-    """
+    """Weights (..., D) whose NARX outputs the constant gait p (..., 4), strictly inside the box
+    [lo, hi] (cm), at every sample: V = 0, b_h = 0, W = 0, b_o = logit((p - lo) / (hi - lo))."""
     lo, hi = np.asarray(config.lo, np.float64), np.asarray(config.hi, np.float64)
     p = np.asarray(p, np.float64)
     frac = (p - lo) / (hi - lo)
@@ -172,29 +153,18 @@ class ConstantGait(NamedTuple):
 _EPS = 1e-6  # fractions of the box searched: [_EPS, 1 - _EPS] (a bound needs an infinite bias)
 
 
-def _logit_weights(u, dim):
-    """(M, D) weights of the constant gaits at box fractions u (M, 4), clipped to [_EPS, 1 - _EPS]."""
-    return _bias_weights(np.clip(np.asarray(u, np.float64), _EPS, 1.0 - _EPS), dim)
-
-
 def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations: int = 150,
                        pop_size: int = 16, seed: int = 0) -> ConstantGait:
-    """The best constant gait p in the box [lo, hi], E by :func:`bipedjax.fitness` (eq. 11).
-
-    On the box fractions u = (p - lo) / (hi - lo) in [1e-6, 1 - 1e-6]^4: a ``grid^4`` grid
-    (the centre on it), then DE (:func:`bipedjax.optimizers.minimize`, ``algo="de"``) on
-    [0, 1]^4, ``pop_size`` members per fitness call; the better of the two is returned,
-    so ``energy <= centre_energy``.
+    """The best constant gait p in the box [lo, hi], E by :func:`bipedjax.fitness` (eq. 11): a
+    ``grid^4`` grid of the box fractions, then DE on them (docs/MODEL_NOTES.md).
 
     Args:
       config: the model configuration.
       grid: points per parameter of the grid (odd, >= 1).
-      generations: of the DE (0: grid only).
-      pop_size: of the DE (>= 4).
-      seed: of the DE (``jax.random.PRNGKey(seed)``).
+      generations, pop_size, seed: of the DE (0: grid only; >= 4; its PRNGKey).
 
     Returns:
-      :class:`ConstantGait`.
+      :class:`ConstantGait` (``energy <= centre_energy``).
     """
     for name, v, bad, want in (("grid", grid, grid < 1 or grid % 2 == 0, "an odd integer >= 1"),
                                ("pop_size", pop_size, pop_size < 4, ">= 4"),
@@ -203,14 +173,17 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
             raise ValueError(f"best_constant_gait: {name} must be {want}, got {v}")
     lo, hi = np.asarray(config.lo, np.float64), np.asarray(config.hi, np.float64)
 
+    def weights(u):  # (M, 4) box fractions, clipped to [_EPS, 1 - _EPS] -> (M, D)
+        return _bias_weights(np.clip(np.asarray(u, np.float64), _EPS, 1.0 - _EPS), config.dim)
+
     def energy(u):  # (M, 4) fractions -> (M,) E, in calls of pop_size members (one compiled shape)
-        w = _logit_weights(u, config.dim)
+        w = weights(u)
         m = w.shape[0]
         w = np.concatenate([w, np.repeat(w[:1], (-m) % pop_size, 0)])
         out = [np.asarray(fitness(w[i:i + pop_size], config)) for i in range(0, w.shape[0], pop_size)]
         return np.concatenate(out)[:m].astype(np.float64)
 
-    axis = np.linspace(0.0, 1.0, grid) if grid > 1 else np.array([0.5])
+    axis = np.linspace(0.0, 1.0, grid)
     axis[grid // 2] = 0.5
     u_grid = np.stack(np.meshgrid(*[axis] * 4, indexing="ij"), -1).reshape(-1, 4)
     e_grid = energy(u_grid)
@@ -224,7 +197,7 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
         evals += int(res.nfev)
     e_cands = energy(np.stack(cands))
     j = int(np.argmin(e_cands))  # ties keep the grid's point
-    w = _logit_weights(cands[j][None], config.dim)[0]
+    w = weights(cands[j][None])[0]
     p = lo + (hi - lo) / (1.0 + np.exp(-w[-4:].astype(np.float64)))
     return ConstantGait(p, float(e_cands[j]), w, centre, evals)
 
@@ -249,8 +222,7 @@ def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto"
     Args:
       x, y: 1-D samples; +inf is allowed (an exploded loop; they tie), NaN is refused.
       alternative: "two-sided", "less" (x tends smaller than y) or "greater".
-      method: "exact", "asymptotic" (tie correction) or "auto" (scipy's rule, resolved here
-        so the result names it: exact if a sample has <= 8 members and there are no ties).
+      method: "exact", "asymptotic" or "auto" (exact if a sample has <= 8 members, no ties).
       use_continuity: the 1/2 continuity correction of the asymptotic method.
 
     Returns:

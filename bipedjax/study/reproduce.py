@@ -1,15 +1,11 @@
-"""The paper's study (§4.1, Tables 3-4, Figs. 6-9): DE vs EDE, R runs each, tables and figures.
-
-:func:`reproduce` trains DE and EDE (paper Table 2) with :func:`bipedjax.runner.train` on the
-same seeds ``seed + r`` (a paired comparison) and writes :data:`FILES` into ``out``: results,
-Tables 3-4 (with the paper's values, the compile/stepping split, the best constant gait, the
-Mann-Whitney p, the walk cards), the best gait's figures and ``summary.json``. Resumable,
-locked, staged (docs/CLI.md, "reproduce").
+"""The paper's study (§4.1, Tables 3-4, Figs. 6-9): DE and EDE (paper Table 2) trained on the
+same seeds ``seed + r``, R runs each; :data:`FILES` written into ``out`` (docs/CLI.md, "reproduce").
 """
 
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import importlib
 import math
 import os
@@ -37,8 +33,6 @@ PAPER_TABLE3 = {
     "DE": (544.568, 353.814, 436.233, 343.809, 368.244, 406.201, 680.712, 361.987, 540.523, 379.065),
     "EDE": (332.307, 353.814, 332.134, 334.724, 332.480, 342.878, 333.311, 332.442, 336.210, 390.073),
 }
-#: Paper Table 3's average row.
-PAPER_TABLE3_AVERAGE = {"DE": 441.516, "EDE": 342.037}
 #: Paper Table 4 (MATLAB 2020b, 2x Xeon Silver 4216).
 PAPER_TABLE4 = {
     "DE": {"best": 343.809, "worst": 680.712, "mean": 441.516, "variance": 1.241e4,
@@ -101,7 +95,7 @@ def _table3(per: dict[str, list[float]], stats: dict[str, dict]) -> tuple[str, s
              "|---|" + "---:|" * (2 * len(labels))]
     lines += [_md([str(r + 1)] + [at(c, r) for c in cols]) for r in range(n)]
     lines.append(_md(["Average"] + [_num(stats[lb]["mean"]) for lb in labels]
-                     + [_num(PAPER_TABLE3_AVERAGE[lb]) for lb in labels]))
+                     + [_num(PAPER_TABLE4[lb]["mean"]) for lb in labels]))
     lines += ["", RECONSTRUCTION_NOTE, "", "inf: the closed loop exploded (E not finite).", ""]
     rows = ([["run"] + labels] + [[r + 1] + [at(per[lb], r, repr, "") for lb in labels]
                                   for r in range(n)]
@@ -110,11 +104,9 @@ def _table3(per: dict[str, list[float]], stats: dict[str, dict]) -> tuple[str, s
 
 
 class _ChunkTimes:
-    """A progress callback that records (generation, elapsed_s) after every chunk, calls
-    ``after_chunk()`` and passes the Progress on to ``bar`` (its return value too: True stops
-    the run)."""
+    """Progress callback: records (generation, elapsed_s), calls ``after_chunk()``, then ``bar``."""
 
-    def __init__(self, bar, after_chunk: Callable[[], Any] = lambda: None):
+    def __init__(self, bar, after_chunk: Callable[[], Any]):
         self.bar, self.marks, self.after_chunk = bar, [], after_chunk
 
     def __call__(self, p):
@@ -123,15 +115,11 @@ class _ChunkTimes:
         return self.bar(p) if self.bar is not None else None
 
     def close(self):
-        if self.bar is not None and hasattr(self.bar, "close"):
-            self.bar.close()
+        getattr(self.bar, "close", lambda: None)()
 
 
 def _timing(marks: list[tuple[int, float]], runs: int) -> dict:
-    """Compile and stepping apart, from the chunk ends (generation, s) of a fresh training: the
-    first chunk holds the compile, the later ones are stepping alone at (t_last - t_first) /
-    (g_last - g_first) s per generation; compile = t_first - that rate x g_first. None where
-    there is one chunk only."""
+    """Compile and stepping per run, from a fresh training's chunk ends (generation, s)."""
     if len(marks) < 2:
         return {**_NO_TIMING, "first_chunk_s": marks[0][1] if marks else None}
     (g1, t1), (g2, t2) = marks[0], marks[-1]
@@ -208,12 +196,10 @@ def _constant_gait(cfg: Config) -> tuple[dict, np.ndarray]:
 
 def _preload() -> None:
     """Import what the tables and figures need (matplotlib, PIL, scipy.stats where installed)."""
-    for name in ("bipedjax.plots", "matplotlib.figure", "matplotlib.backends.backend_agg", "PIL.Image",
-                 "scipy.stats"):
-        try:
+    for name in ("bipedjax.plots", "matplotlib.figure", "matplotlib.backends.backend_agg",
+                 "PIL.Image", "scipy.stats"):
+        with contextlib.suppress(ImportError):
             importlib.import_module(name)
-        except ImportError:
-            pass
 
 
 def _extras(per: dict[str, list[float]], cfg: Config, timing: dict, constant_gait: tuple,
@@ -242,15 +228,12 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
               out: str | os.PathLike = "results/reproduce", resume: bool = False,
               progress: Callable[[str], Any] | None = None,
               log: Callable[[str], Any] | None = None) -> dict[str, Any]:
-    """Run the study and write its files (module docstring) into ``out``.
+    """Run the study and write :data:`FILES` into ``out``.
 
     Args:
-      runs, generations, pop_size, seed: of each algorithm (paper: 10, 2000, 50).
-      config: the model (default ``Config()``, accel "fd").
-      chunk: generations per compiled scan (progress/checkpoint interval).
-      devices: JAX devices to spread the runs over (None: all).
-      params: algorithm parameters by algorithm, e.g. ``{"de": {"f": 0.5}, "ede":
-        {"threshold": 1e-3}}`` (default: the paper's Table 2).
+      runs, generations, pop_size, seed, config, chunk, devices: of each algorithm, as for
+        :func:`~bipedjax.runner.make_spec` (paper: 10, 2000, 50).
+      params: algorithm parameters by algorithm, e.g. ``{"de": {"f": 0.5}}`` (default: Table 2).
       out: the output folder (checked before any compute, made if missing).
       resume: continue unfinished trainings and skip finished ones.
       progress: ``label -> callable(Progress)`` factory for each training's progress bar.
@@ -260,9 +243,8 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
       The summary.json dict.
 
     Raises:
-      ValueError: a bad argument (before any compute, naming the parameter), ``resume``
-        with files of other settings (``"resume: ..."``), or another process writing
-        ``out`` (``"out=...: in use by ..."``).
+      ValueError: a bad argument (before any compute, naming the parameter), ``"resume: ..."``
+        (files of other settings), or ``"out=...: in use by ..."``.
       OSError: the files cannot be written (e.g. a full disk).
     """
     specs = reproduce_specs(runs=runs, generations=generations, pop_size=pop_size, seed=seed,
