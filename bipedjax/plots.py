@@ -25,12 +25,12 @@ _PARAM_LABELS = ("S (step length)", "H (foot lift)", "h (hip lowering)", "n (hip
 _A_S, _K_S, _Q_S, _A_W, _K_W, _Q_W, _TRUNK = range(7)  # mass points (MODEL.md §1)
 
 
-def _figure(figsize: tuple[float, float], dpi: int = _DPI):
+def _figure(figsize: tuple[float, float], dpi: int = _DPI, layout: str | None = None):
     """A Figure on its own Agg canvas (no pyplot, no global backend change)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=figsize, dpi=dpi)
+    fig = Figure(figsize=figsize, dpi=dpi, layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
@@ -111,9 +111,8 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
     others = itertools.cycle(["tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink",
                               "tab:gray", "tab:olive", "tab:cyan"])
     fixed = {"DE": "tab:blue", "EDE": "tab:red"}
-    fig = _figure((6.4, 4.2))
+    fig = _figure((6.4, 4.2), layout="tight")
     ax = fig.add_subplot(1, 1, 1)
-    handles = []
     for name, hist in histories.items():
         h = _finite(hist)
         h = h[None, :] if h.ndim == 1 else h
@@ -142,15 +141,13 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
         finite = mean[np.isfinite(mean)]
         label = (f"{name}: mean of {runs} run{'s' if runs != 1 else ''}"
                  + (f" (final {finite[-1]:.4g})" if finite.size else " (no finite values)"))
-        (line,) = ax.plot(x_mean, mean, ls="-", lw=2.2, color=color, label=label, gid=f"{name}/mean")
-        handles.append(line)
-    handles.append(Line2D([], [], ls="--", lw=0.7, color="k", label="single runs"))
+        ax.plot(x_mean, mean, ls="-", lw=2.2, color=color, label=label, gid=f"{name}/mean")
     ax.set_yscale("log")
     _style(ax, title or "Convergence of E (cf. paper Fig. 6)",
            "generation" if x == "generation" else "wall-clock time (s)", "best E (cm$^2$)", 9)
     ax.grid(True, which="minor", alpha=0.3)
-    ax.legend(handles=handles, fontsize=8)
-    fig.tight_layout()
+    runs_proxy = Line2D([], [], ls="--", lw=0.7, color="k", label="single runs")
+    ax.legend(handles=ax.get_legend_handles_labels()[0] + [runs_proxy], fontsize=8)
     return _finish(fig, path)
 
 
@@ -177,8 +174,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     w = float(config.w)
     fl, fw = (float(v) for v in foot)
 
-    fig = _figure((10.0, 5.0))
-    fig.set_layout_engine("constrained")
+    fig = _figure((10.0, 5.0), layout="constrained")
     ax = fig.add_subplot(1, 2, 1)
     for cx, cy, kw in ((0.0, 0.0, dict(fill=True, fc="0.92", ec="k", lw=1.2, label="support foot")),
                        (-0.5 * S, -w, dict(fill=False, ec="tab:green", ls="--", lw=1.0,
@@ -198,10 +194,9 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     ax.plot([], [], "s", ms=5, mfc="k", mec="k", ls="none", label="t = Tc")
 
     # View: the feet and the reference, widened to the real ZMP unless it is far off.
-    xs = [-0.5 * S - 0.5 * fl, 0.5 * S + 0.5 * fl, -0.5 * fl, 0.5 * fl]
-    ys = [-w - 0.5 * fw, 0.5 * fw]
-    lo = np.array([min(xs + [np.nanmin(ref[:, 0])]), min(ys + [np.nanmin(ref[:, 1])])])
-    hi = np.array([max(xs + [np.nanmax(ref[:, 0])]), max(ys + [np.nanmax(ref[:, 1])])])
+    seen = np.array([[-0.5 * S - 0.5 * fl, -w - 0.5 * fw], [0.5 * S + 0.5 * fl, 0.5 * fw],
+                     [-0.5 * fl, 0.5 * fw], [0.5 * fl, 0.5 * fw], *ref])
+    lo, hi = np.nanmin(seen, axis=0), np.nanmax(seen, axis=0)
     span = hi - lo
     note = None
     if np.isfinite(zmp).any():
@@ -215,8 +210,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
         bad = int(np.sum(~np.all(np.isfinite(zmp), axis=1)))
         note = (note + "; " if note else "") + f"{bad} non-finite samples"
     pad = 0.06 * (hi - lo).max()
-    ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad))
-    ax.set_aspect("equal", adjustable="box")
+    ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal")
     if note:
         ax.text(0.02, 0.98, note, transform=ax.transAxes, fontsize=7, color="tab:red", va="top",
                 wrap=True, bbox=dict(fc="white", ec="tab:red", alpha=0.9, boxstyle="round,pad=0.3"))
@@ -253,21 +247,17 @@ def plot_joints(rollout: Any, path: str | os.PathLike | None = None):
         raise ValueError(f"plot_joints: theta must be (N, 10), got {th.shape}")
     leg = ("ankle roll", "ankle pitch", "knee", "hip pitch", "hip roll")
     names = [f"support {j}" for j in leg] + [f"swing {j}" for j in leg[::-1]]
-    fig = _figure((12.0, 4.8))
+    fig = _figure((12.0, 4.8), layout="tight")
     for j, ax in enumerate(fig.subplots(2, 5, sharex=True).ravel()):
         ax.plot(t, th[:, j], "-", color="tab:red", lw=1.5)
         _style(ax, f"$\\theta_{{{j + 1}}}$  ({names[j]})", "t (s)" if j >= 5 else "",
                "angle (deg)" if j % 5 == 0 else "")
     fig.suptitle("Joint angles over one step (cf. paper Fig. 8)", fontsize=11)
-    fig.tight_layout()
     return _finish(fig, path)
 
 
-def _draw_frame(ax_side, ax_front, points: np.ndarray, config: Any, color, lw: float,
-                swing_color=None) -> list:
-    """Draw the stick figure of one frame's 7 mass points, side (x-z) and front (y-z) views."""
-    p = np.asarray(points, dtype=np.float64)
-    sc = color if swing_color is None else swing_color
+def _draw_frame(ax_side, ax_front, p: np.ndarray, config: Any, color, sc, lw: float) -> list:
+    """Stick figure of one frame's (7, 3) points p (swing leg in sc), side and front views."""
     mid = 0.5 * (p[_Q_S] + p[_Q_W])
     waist = mid + np.array([0.0, 0.0, float(config.d4)])
     trunk = np.stack([mid, waist, waist + np.array([0.0, 0.0, float(config.d0)])])
@@ -305,8 +295,7 @@ def _gait_axes(fig, points: np.ndarray, config: Any):
             (ax_front, ylo, yhi, "front view (y-z), seen from ahead", "y (cm), robot's left")):
         ax.axhspan(-1.0, 0.0, color="0.85", zorder=0)
         ax.axhline(0.0, color="0.4", lw=0.8, zorder=0)
-        ax.set(xlim=(a, b), ylim=(-1.0, top))
-        ax.set_aspect("equal", adjustable="box")
+        ax.set(xlim=(a, b), ylim=(-1.0, top), aspect="equal", adjustable="box")
         _style(ax, *labels, grid=0.25)
     return ax_side, ax_front
 
@@ -330,13 +319,12 @@ def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     pts = _finite(_field(rollout, "points"))
     t = _field(rollout, "times")
     idx = np.unique(np.linspace(0, len(t) - 1, snapshots).round().astype(int))
-    fig = _figure((8.0, 4.8))
-    fig.set_layout_engine("constrained")
+    fig = _figure((8.0, 4.8), layout="constrained")
     ax_side, ax_front = _gait_axes(fig, pts, config)
     cmap = mpl.colormaps["viridis_r"]
     for j, k in enumerate(idx):
         color = cmap(0.15 + 0.85 * j / max(len(idx) - 1, 1))
-        _draw_frame(ax_side, ax_front, pts[k], config, color, lw=1.4)
+        _draw_frame(ax_side, ax_front, pts[k], config, color, color, lw=1.4)
     sm = mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(t[idx[0]], t[idx[-1]]),
                                cmap=mpl.colors.ListedColormap(cmap(np.linspace(0.15, 1.0, 256))))
     cb = fig.colorbar(sm, ax=[ax_side, ax_front], fraction=0.025, pad=0.02)
@@ -378,16 +366,14 @@ def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 
     images = []
     for k in idx:
         fig.canvas.restore_region(background)
-        arts = _draw_frame(ax_side, ax_front, pts[k], config, "k", lw=1.6,
-                           swing_color="tab:orange")
+        arts = _draw_frame(ax_side, ax_front, pts[k], config, "k", "tab:orange", lw=1.6)
         for ax, i in ((ax_side, 0), (ax_front, 1)):
             arts += ax.plot([ref[k, i]], [0.0], "o", ms=7, mfc="none", mec="tab:blue", mew=1.5)
             arts += ax.plot([zmp[k, i]], [0.0], "o", ms=4, color="tab:red")
         txt.set_text(f"t = {t[k]:.3f} s   black: support (left) leg, orange: swing leg\n"
                      "red dot: real ZMP, blue ring: reference ZMP (on the ground)")
-        for a in arts:
-            a.axes.draw_artist(a)
-        fig.draw_artist(txt)
+        for a in arts + [txt]:
+            fig.draw_artist(a)
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
         for a in arts:
             a.remove()
@@ -428,7 +414,7 @@ def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: 
     """
     p = _finite(_field(rollout, "params"))
     t = _field(rollout, "times")
-    fig = _figure((9.0, 4.6))
+    fig = _figure((9.0, 4.6), layout="tight")
     for j, ax in enumerate(fig.subplots(2, 2, sharex=True).ravel()):
         ax.plot(t, p[:, j], "-", color="tab:purple", lw=1.6)
         for b in (config.lo[j], config.hi[j]):
@@ -438,7 +424,6 @@ def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: 
             ax.legend(fontsize=7)
         _style(ax, _PARAM_LABELS[j], "t (s)" if j >= 2 else "", "cm")
     fig.suptitle("Gait parameters (NARX outputs) over the step", fontsize=11)
-    fig.tight_layout()
     return _finish(fig, path)
 
 
@@ -463,9 +448,8 @@ def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str 
         "best_gait_joints.csv": lambda p: write_joints_csv(rollout, p),
         "params.png": lambda p: plot_params(rollout, p, config=config),
     }
-    out = {}
-    for name, write in writers.items():
-        if joints_csv or name != "best_gait_joints.csv":
-            out[name] = os.path.join(out_dir, f"{prefix}{name}")
-            write(out[name])
+    out = {name: os.path.join(out_dir, f"{prefix}{name}") for name in writers
+           if joints_csv or name != "best_gait_joints.csv"}
+    for name, path in out.items():
+        writers[name](path)
     return out

@@ -288,6 +288,24 @@ def test_evaluate_paper_weights_with_a_config_file(tmp_path, capsys):
     assert sorted(os.listdir(out)) == ["evaluate.json"], "lock or staging files left"
 
 
+def test_evaluate_a_network_of_another_size(tmp_path, capsys):
+    """D follows the config's hidden (9 q + 4): a q = 4 results file evaluates to its own E,
+    and 76 weights under a q = 4 config are refused naming WEIGHTS and D = 40."""
+    (tmp_path / "q4.toml").write_text("hidden = 4\nn_samples = 40\n")
+    out = tmp_path / "t"
+    assert run_cli("train", "--algo", "de", "--runs", "1", "--generations", "2", "--pop-size",
+                   "6", "--config", tmp_path / "q4.toml", "--out", out, "--quiet") == 0
+    run = files.read_json(out / "results.json")["runs"][0]
+    assert len(run["best_weights"]) == 40
+    assert run_cli("evaluate", out / "results.json", "--no-figures", "--out", tmp_path / "e") == 0
+    assert files.read_json(tmp_path / "e" / "evaluate.json")["E"] == run["best_fitness"]
+    capsys.readouterr()
+    assert run_cli("evaluate", "paper", "--config", tmp_path / "q4.toml", "--no-figures",
+                   "--out", tmp_path / "p") == 2
+    err = capsys.readouterr().err
+    assert "WEIGHTS" in err and "need 40 numbers" in err and not (tmp_path / "p").exists()
+
+
 def test_load_config_file_fields_and_precedence(tmp_path):
     base = bj.Config(accel="ad")
     (tmp_path / "c.toml").write_text("step = 10.5\nlo = [6, 0, 2, 0]\nn_samples = 101\n")

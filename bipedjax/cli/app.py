@@ -262,6 +262,15 @@ def _opt_params(args, algos: Sequence[str]) -> dict[str, dict[str, float]]:
     return out
 
 
+def _weights(args) -> tuple[np.ndarray, dict, Config]:
+    """WEIGHTS and the config they run in, whose ``hidden`` sets their number D."""
+    w, info = files.load_weights(args.weights, dim=None)
+    config = _config(args, info)
+    src = info["source"]
+    what = src if src in ("paper", "array") else f"weights file {src!r}"
+    return files.check_weights(w, config.dim, what), info, config
+
+
 def _say(quiet: bool):
     return (lambda s: None) if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
 
@@ -291,8 +300,7 @@ def _train(args) -> int:
 
 
 def _evaluate(args) -> int:
-    w, info = files.load_weights(args.weights)
-    config = _config(args, info)
+    w, info, config = _weights(args)
     out = files.check_out_dir(args.out)
     with files.locked(out, log=_say(False)):
         print("compiling the closed loop ...", file=sys.stderr, flush=True)
@@ -395,8 +403,7 @@ def _pip_hint() -> str:
 def _simulate(args) -> int:
     if args.steps < 1:
         raise ArgError("--steps", args.steps, "must be >= 1")
-    w, info = files.load_weights(args.weights)
-    config = _config(args, info)
+    w, info, config = _weights(args)
     out = files.check_out_dir(args.out)
     if importlib.util.find_spec("mujoco") is None:
         raise _Environment(f"MuJoCo is not installed; install it into this environment with "

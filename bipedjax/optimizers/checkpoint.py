@@ -9,7 +9,6 @@ import glob
 import io
 import json
 import os
-import tempfile
 from typing import Any
 
 import jax
@@ -22,15 +21,11 @@ def save(path: str | os.PathLike, tree: Any, meta: dict) -> None:
     leaves, treedef = jax.tree.flatten(tree)
     arrays = {f"leaf_{i:03d}": np.asarray(a) for i, a in enumerate(leaves)}
     meta = dict(meta, treedef=str(treedef), n_leaves=len(leaves))
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=os.path.basename(path) + ".", suffix=".tmp")
+    tmp = f"{os.path.abspath(path)}.{os.urandom(6).hex()}.tmp"  # a name no other save uses
     try:
-        with os.fdopen(fd, "wb") as fh:
+        with open(tmp, "xb") as fh:  # open()'s mode (umask applied), not mkstemp's 0o600
             np.savez(fh, __meta__=np.array(json.dumps(meta, sort_keys=True)), **arrays)
             fh.flush()
-            mask = os.umask(0)
-            os.umask(mask)
-            os.fchmod(fh.fileno(), 0o666 & ~mask)  # the mode open() would give, not mkstemp's 0o600
             os.fsync(fh.fileno())
         os.replace(tmp, path)
     except BaseException:
@@ -38,7 +33,7 @@ def save(path: str | os.PathLike, tree: Any, meta: dict) -> None:
             os.unlink(tmp)
         raise
     with contextlib.suppress(OSError):  # make the rename itself durable where the OS allows it
-        dfd = os.open(directory, os.O_RDONLY)
+        dfd = os.open(os.path.dirname(tmp), os.O_RDONLY)
         try:
             os.fsync(dfd)
         finally:
@@ -79,13 +74,11 @@ def load(path: str | os.PathLike | bytes, like: Any) -> Any:
         meta = json.loads(str(z["__meta__"]))
         if meta.get("treedef") != str(treedef) or meta.get("n_leaves") != len(leaves):
             raise ValueError(f"checkpoint {path}: state structure differs from this run's")
-        out = []
-        for i, ref in enumerate(leaves):
-            a = z[f"leaf_{i:03d}"]
-            if a.shape != tuple(ref.shape) or a.dtype != np.dtype(ref.dtype):
-                raise ValueError(
-                    f"checkpoint {path}: leaf {i} is {a.dtype}{a.shape}, "
-                    f"expected {np.dtype(ref.dtype)}{tuple(ref.shape)}"
-                )
-            out.append(a)
+        out = [z[f"leaf_{i:03d}"] for i in range(len(leaves))]
+    for i, (a, ref) in enumerate(zip(out, leaves)):
+        if a.shape != tuple(ref.shape) or a.dtype != np.dtype(ref.dtype):
+            raise ValueError(
+                f"checkpoint {path}: leaf {i} is {a.dtype}{a.shape}, "
+                f"expected {np.dtype(ref.dtype)}{tuple(ref.shape)}"
+            )
     return jax.tree.unflatten(treedef, out)

@@ -49,8 +49,7 @@ class Progress(NamedTuple):
 
 
 class Result(NamedTuple):
-    """Outcome of :func:`run` (leading R axis) or ``minimize`` (no run axis), SciPy's names;
-    ``best_x``, ``best_f`` and ``evaluations`` are aliases of ``x``, ``fun`` and ``nfev``."""
+    """Outcome of :func:`run` (leading R axis) or ``minimize`` (no run axis), SciPy's names."""
 
     x: np.ndarray  # (R, D) best point per run
     fun: np.ndarray  # (R,) its fitness
@@ -98,14 +97,12 @@ def _generation(algo: Algorithm, fn, states, keys, params):
 
 
 def converged(fitness: jax.Array, tol, atol) -> jax.Array:
-    """SciPy's stopping rule ``std(f) <= atol + tol |mean(f)|`` over the last axis of ``fitness``
-    (never with an infinite member: its std is NaN)."""
+    """SciPy's stopping rule ``std(f) <= atol + tol |mean(f)|`` on the last axis of fitness f."""
     return jnp.std(fitness, axis=-1) <= atol + tol * jnp.abs(jnp.mean(fitness, axis=-1))
 
 
 def _chunk(algo: Algorithm, states, keys, fn, params, ctl: _Control, n_gen: int, stopping: bool):
-    """``ctl.n_active <= n_gen`` generations in a ``lax.while_loop``; History (R, n_gen), NaN
-    past ``n_active`` (a leftover chunk's columns, which callers drop)."""
+    """``ctl.n_active <= n_gen`` generations in a while_loop; History (R, n_gen), NaN past it."""
 
     def body(carry):
         s, best, mean, i = carry
@@ -239,8 +236,7 @@ def make_mesh(devices: int | None = None) -> Mesh | None:
         raise ValueError(f"devices must be an integer in [1, {len(avail)}] (the local "
                          f"{avail[0].platform} devices), got {n}")
     devs = sorted(jax.devices(), key=lambda d: (d.process_index, d.id))
-    by_process = itertools.groupby(devs, key=lambda d: d.process_index)
-    devs = [d for _, g in by_process for d in itertools.islice(g, n)]
+    devs = [d for _, g in itertools.groupby(devs, lambda d: d.process_index) for d in list(g)[:n]]
     return None if len(devs) == 1 else Mesh(np.array(devs), ("runs",))
 
 
@@ -248,8 +244,7 @@ _COMPILED: set = set()  # programs _compile_in_background has compiled (their ca
 
 
 def _compile_in_background(key, lower: Callable) -> threading.Thread:
-    """Start ``lower().compile()`` on a daemon thread that records ``key``; the thread, to join.
-    An error there is dropped: the real call compiles again and raises it."""
+    """Start ``lower().compile()`` on a daemon thread that records ``key``; the thread, to join."""
 
     def work():
         with contextlib.suppress(Exception):  # the real call reports it
@@ -263,15 +258,15 @@ def _compile_in_background(key, lower: Callable) -> threading.Thread:
     return thread
 
 
-def _result(state, history, mean_history, stopped: bool, done, generations: int,
-            converged_early) -> Result:
+def _result(state, history, mean_history, stopped: bool, done: int, generations: int) -> Result:
     """The :class:`Result` of a final state (numpy leaves), its histories and why it ended."""
+    early = np.any(state.generation < generations)  # a tolerance froze a run
     message = (f"stopped by callback after {done} generations" if stopped
-               else "converged: std(f) <= atol + tol * |mean(f)|" if converged_early
+               else "converged: std(f) <= atol + tol * |mean(f)|" if early
                else f"completed {generations} generations")
-    return Result(x=state.best_x, fun=state.best_f, history=history, mean_history=mean_history,
-                  nfev=state.evaluations, nit=state.generation, success=not stopped,
-                  message=message, state=state)
+    return Result(x=state.best_x, fun=state.best_f, history=np.asarray(history, np.float32),
+                  mean_history=np.asarray(mean_history, np.float32), nfev=state.evaluations,
+                  nit=state.generation, success=not stopped, message=message, state=state)
 
 
 def _digest(a) -> str | None:
@@ -282,18 +277,12 @@ def _digest(a) -> str | None:
     return f"sha256:{hashlib.sha256(a.tobytes() + str(a.shape).encode()).hexdigest()[:16]}"
 
 
-def _json(v):
-    """``v`` as it reads back from JSON (tuples become lists), to compare with saved metadata."""
-    return json.loads(json.dumps(v))
-
-
-def _resume(source, path, meta: dict, generations: int, like):
-    """Load checkpoint ``source`` (the file ``path`` or its bytes) after checking that it belongs
-    to this run and holds a state these optimizers can produce; ``(tree, done)``."""
+def _resume(source, path, meta: dict, generations: int, like, lo, hi):
+    """Checkpoint ``source`` (file ``path`` or its bytes) if it is this run's; ``(tree, done)``."""
     refuse = f"refusing to resume {os.fspath(path)}:"
     saved = ckpt.load_meta(source)
     for k, v in meta.items():
-        old, v = saved.get(k), _json(v)
+        old, v = saved.get(k), json.loads(json.dumps(v))  # as it reads back (tuples: lists)
         if old != v:
             if isinstance(old, dict) and isinstance(v, dict):  # name the first differing entry
                 sub = next(j for j in sorted(set(old) | set(v), key=str) if old.get(j) != v.get(j))
@@ -306,20 +295,13 @@ def _resume(source, path, meta: dict, generations: int, like):
     hist = jax.ShapeDtypeStruct((len(meta["seeds"]), done + 1), jnp.float32)
     tree = ckpt.load(source, (*like, hist, hist))
     pop, fit = np.asarray(tree[0].population), np.asarray(tree[0].fitness)
-    lo, hi = (np.asarray(meta[k], np.float32) for k in ("lower", "upper"))
-    if not np.all(np.isfinite(pop)):
-        raise ValueError(f"{refuse} its population holds non-finite values")
-    if np.any(pop < lo) or np.any(pop > hi):
-        raise ValueError(f"{refuse} its population lies outside the box [lower, upper]")
-    if np.any(np.isnan(fit)) or np.any(fit == -np.inf):
-        raise ValueError(f"{refuse} its population's fitness holds NaN or -inf (only +inf may "
-                         "be non-finite)")
+    for bad, what in ((~np.isfinite(pop), " holds non-finite values"),
+                      ((pop < lo) | (pop > hi), " lies outside the box [lower, upper]"),
+                      (np.isnan(fit) | (fit == -np.inf),
+                       "'s fitness holds NaN or -inf (only +inf may be non-finite)")):
+        if np.any(bad):
+            raise ValueError(f"{refuse} its population{what}")
     return tree, done
-
-
-def _per_run(a, n_runs: int, ndim: int):
-    """A setting with a leading runs axis (one given for all runs is broadcast), or None."""
-    return None if a is None else np.broadcast_to(a, (n_runs, *np.shape(a)[-ndim:]))
 
 
 def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: int,
@@ -363,23 +345,21 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     params = resolve_params(algo, params)
     tol, atol = check_tol("tol", tol), check_tol("atol", atol)
     n_runs = len(seeds)
-    init = check_init(init, pop_size, lo, hi, n_runs=n_runs)  # a mode name or the population
-    mode = init if isinstance(init, str) else "array"
-    population = None if isinstance(init, str) else _per_run(init, n_runs, 2)
-    x0 = _per_run(check_x0(x0, lo, hi, n_runs=n_runs), n_runs, 1)
+    init = check_init(init, pop_size, lo, hi, n_runs=n_runs)  # a mode name or (R, NP, D)
+    mode, population = (init, None) if isinstance(init, str) else ("array", init)
+    x0 = check_x0(x0, lo, hi, n_runs=n_runs)
     if fingerprint is not None and not isinstance(fingerprint, dict):
         raise ValueError(f"fingerprint must be a dict or None, got {type(fingerprint).__name__}")
     try:
-        fingerprint = _json(fingerprint)
+        fingerprint = json.loads(json.dumps(fingerprint))
     except (TypeError, ValueError) as err:
         raise ValueError(f"fingerprint must be JSON-serialisable: {err}") from None
     if callback is not None and not callable(callback):
         raise ValueError("callback must be callable or None")
     fn = as_objective(fn)
     mesh = make_mesh(devices)
-    procs = jax.process_count() > 1
     main = jax.process_index() == 0
-    host = distributed.gather if procs else jax.device_get
+    host = distributed.gather
     meta = dict(format=3, algo=algo.name, pop_size=pop_size, dim=int(lo.shape[0]), seeds=seeds,
                 params=params_to_dict(params), lower=lo.tolist(), upper=hi.tolist(),
                 init=mode if population is None else _digest(population),
@@ -407,17 +387,15 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     if saving:
         ckpt.remove_stale_temporaries(checkpoint)
     source = checkpoint if resume and saving and os.path.exists(checkpoint) else None
-    if procs:  # process 0's checkpoint, whatever the others' folders hold
-        if main:
-            distributed.share_bytes(b"" if source is None else pathlib.Path(source).read_bytes())
-        else:
-            source = distributed.share_bytes() or None
+    if jax.process_count() > 1:  # process 0's checkpoint, whatever the others' folders hold
+        data = distributed.share_bytes(source and pathlib.Path(source).read_bytes())
+        source = source if main else data or None
     try:
         if source is not None:
             like = jax.tree.map(lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype),
                                 jax.eval_shape(start, keys))
             (states, loop_keys, best_h, mean_h), done = _resume(source, checkpoint, meta,
-                                                                generations, like)
+                                                                generations, like, lo, hi)
             states, loop_keys = pad((states, loop_keys))
         else:
             # the chunk program compiles on another thread (into jit's cache) while init runs
@@ -440,9 +418,8 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                 compiling.join()
 
         stopped = False
-        all_converged = lambda s: stopping and bool(np.all(host(  # noqa: E731
-            converged(s.fitness, np.float32(tol), np.float32(atol)))))
-        while done < generations and not all_converged(states):
+        while not stopped and done < generations and not (stopping and bool(np.all(host(
+                converged(states.fitness, np.float32(tol), np.float32(atol)))))):
             n = min(n_gen, generations - done)
             t0 = time.perf_counter()
             states, loop_keys, h = _run_chunk_batch(algo, t_fn, states, loop_keys, t_params,
@@ -451,7 +428,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
             dt = time.perf_counter() - t0
             best_h, mean_h = (np.concatenate(a, axis=1) for a in zip((best_h, mean_h), h))
             done += n
-            if checkpoint is not None and (saving or procs):  # a gather: every process
+            if checkpoint is not None:  # a gather: every process
                 now = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host((states, loop_keys)))
                 if saving:
                     ckpt.save(checkpoint, (*now, best_h, mean_h),
@@ -459,10 +436,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
             stopped = callback is not None and bool(callback(Progress(
                 done, generations, h.best_f[:, -1], h.mean_f[:, -1],
                 n * pop_size * n_runs / max(dt, 1e-12), time.perf_counter() - t_start)))
-            if procs:  # process 0's callback decides for all
-                stopped = bool(distributed.share_json(stopped if main else None))
-            if stopped:
-                break
+            stopped = bool(distributed.share_json(stopped if main else None))  # process 0's
     except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError,
             jax.errors.TracerBoolConversionError, jax.errors.TracerIntegerConversionError) as err:
         raise TypeError("fn could not be traced by JAX (it converts its input to NumPy or "
@@ -471,5 +445,4 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                         "loop in docs/OPTIMIZERS.md") from err
 
     states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host(states))
-    return _result(states, best_h, mean_h, stopped, done, generations,
-                   stopping and done < generations or np.any(states.generation < done))
+    return _result(states, best_h, mean_h, stopped, done, generations)

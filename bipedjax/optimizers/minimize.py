@@ -20,6 +20,7 @@ from .validate import (check_bounds, check_init, check_int, check_pop_size, chec
 
 POLISH_DEFAULTS = {"polish_lr": 1e-2, "polish_max_grad_norm": 1.0}
 DEFAULT_POLISH_STEPS = 100  # used by "<algo>+adam" when polish_steps is 0
+_NAMES = sorted(ALGOS) + [f"{a}+adam" for a in sorted(ALGOS)]
 
 
 def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
@@ -35,10 +36,8 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
       bounds: instead, SciPy's D ``(lo, hi)`` pairs or a ``scipy.optimize.Bounds``.
       dim: D, needed only when the bounds are scalars.
       algo: "de", "ede", "shade", or "<one of them>+adam" (Adam polish of the best member).
-      pop_size: NP.
-      generations: G >= 1 (default 200); ``maxiter`` is SciPy's name for it.
-      seed: the run uses ``jax.random.PRNGKey(seed)``.
-      x0, init, tol, atol, callback, chunk: as for :func:`run`, for one run.
+      pop_size, generations: NP, and G >= 1 (default 200; ``maxiter`` is SciPy's name for G).
+      seed, x0, init, tol, atol, callback, chunk: as for :func:`run`, for one run (of ``seed``).
       jax_fn: True runs the compiled driver; False the Python ask/tell loop (no polish).
       polish_steps: Adam steps after the run (0: none, or DEFAULT_POLISH_STEPS for "+adam").
       **params: algorithm parameters, ``polish_lr`` (1e-2) and ``polish_max_grad_norm`` (1.0).
@@ -51,10 +50,10 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
       TypeError: ``jax_fn`` is True but ``fn`` cannot be traced by JAX.
     """
     if not isinstance(algo, str):
-        raise ValueError(f"algo must be a string, one of {_names()}, got {algo!r}")
-    name, plus_adam = (algo[: -len("+adam")], True) if algo.endswith("+adam") else (algo, False)
+        raise ValueError(f"algo must be a string, one of {_NAMES}, got {algo!r}")
+    name = algo.removesuffix("+adam")
     if name not in ALGOS:
-        raise ValueError(f"algo must be one of {_names()}, got {algo!r}")
+        raise ValueError(f"algo must be one of {_NAMES}, got {algo!r}")
     if generations is not None and maxiter is not None:
         raise ValueError("give generations or maxiter (its SciPy name), not both")
     if generations is None:
@@ -64,8 +63,7 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
     popts = {k: float(params.pop(k, v)) for k, v in POLISH_DEFAULTS.items()}
     if not popts["polish_lr"] > 0 or not popts["polish_max_grad_norm"] > 0:
         raise ValueError(f"polish_lr and polish_max_grad_norm must be > 0, got {popts}")
-    if plus_adam and polish_steps == 0:
-        polish_steps = DEFAULT_POLISH_STEPS
+    polish_steps = polish_steps or (DEFAULT_POLISH_STEPS if name != algo else 0)
     if not jax_fn and polish_steps:
         raise ValueError("the Adam polish needs a JAX function: jax_fn=False allows no polish")
 
@@ -73,8 +71,7 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
               callback=callback, init=init, x0=x0, tol=tol, atol=atol)
     if jax_fn:
         res = run(name, fn, lo, hi, seeds=[check_int("seed", seed, 0)], **kw)
-        first = ("x", "fun", "history", "mean_history", "nfev", "nit", "state")
-        res = res._replace(**{k: jax.tree.map(lambda a: a[0], getattr(res, k)) for k in first})
+        res = jax.tree.map(lambda a: a if isinstance(a, (bool, str)) else a[0], res)  # one run
     else:
         res = ask_tell_loop(name, fn, lo, hi, seed=seed, **kw)
     if polish_steps == 0:
@@ -101,8 +98,7 @@ def _numpy_fitness(fn, x: jax.Array) -> np.ndarray:
 def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, seed: int = 0,
                   params=None, init="random", x0=None, tol: float = 0.0, atol: float = 0.0,
                   callback=None, chunk: int = 100) -> Result:
-    """One run as a Python loop of jitted ``ask`` / ``fn`` in NumPy / jitted ``tell``, with the
-    compiled driver's keys (the same fitness values give the same run bit for bit).
+    """One run as a Python loop of jitted ``ask``, NumPy ``fn``, jitted ``tell`` (driver's keys).
 
     Args:
       algo, fn, lower, upper, ...: as for :func:`minimize` (fn maps a NumPy (NP, D) to (NP,)).
@@ -125,16 +121,15 @@ def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, se
     t_start = time.perf_counter()
 
     k_init, k_loop = jax.random.split(jax.random.PRNGKey(seed))
-    pop = np.array(_DRAW[init](k_init, lo, hi, pop_size) if isinstance(init, str) else init)
+    pop = np.array(_DRAW[init](k_init, lo, hi, pop_size) if isinstance(init, str) else init[0])
     if x0 is not None:
-        pop[0] = x0
+        pop[0] = x0[0]
     state = start(k_init, pop, _numpy_fitness(fn, pop), lo, hi, params)
     best_h = [np.float32(state.best_f)]
     mean_h = [np.mean(np.asarray(state.fitness), dtype=np.float32)]
     stopped, t0 = False, time.perf_counter()
-    while int(state.generation) < generations:
-        if stopping and bool(converged(state.fitness, np.float32(tol), np.float32(atol))):
-            break
+    while not stopped and int(state.generation) < generations and not (
+            stopping and bool(converged(state.fitness, np.float32(tol), np.float32(atol)))):
         x, state = ask(jax.random.fold_in(k_loop, state.generation), state, params)
         state = tell(x, _numpy_fitness(fn, x), state, params)
         best_h.append(np.float32(state.best_f))
@@ -143,15 +138,11 @@ def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, se
         if callback is not None and (g % chunk == 0 or g == generations):
             n = (g - 1) % chunk + 1
             dt, t0 = time.perf_counter() - t0, time.perf_counter()
-            if callback(Progress(g, generations, np.asarray([best_h[-1]]),
-                                 np.asarray([mean_h[-1]]), n * pop_size / max(dt, 1e-12),
-                                 time.perf_counter() - t_start)):
-                stopped = True
-                break
+            stopped = bool(callback(Progress(
+                g, generations, np.asarray([best_h[-1]]), np.asarray([mean_h[-1]]),
+                n * pop_size / max(dt, 1e-12), time.perf_counter() - t_start)))
     state = jax.tree.map(np.asarray, state)
-    g = int(state.generation)
-    return _result(state, np.asarray(best_h, np.float32), np.asarray(mean_h, np.float32),
-                   stopped, g, generations, g < generations)
+    return _result(state, best_h, mean_h, stopped, int(state.generation), generations)
 
 
 _DRAW = {"random": jax.jit(uniform_population, static_argnums=3),
@@ -162,7 +153,3 @@ _DRAW = {"random": jax.jit(uniform_population, static_argnums=3),
 def _jitted(algo):
     """Jitted ``(ask, tell, init)`` of an algorithm, made once."""
     return jax.jit(algo.ask), jax.jit(algo.tell), jax.jit(algo.init)
-
-
-def _names() -> list[str]:
-    return sorted(ALGOS) + [f"{a}+adam" for a in sorted(ALGOS)]

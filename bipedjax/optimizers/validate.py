@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from typing import Any, Mapping
+from typing import Any
 
 import jax.numpy as jnp
 import numpy as np
@@ -81,7 +81,7 @@ def resolve_params(algo: Algorithm, params: Any = None):
     return type(defaults)(**{k: jnp.float32(v) for k, v in values.items()})
 
 
-def params_to_dict(params: Mapping | Any) -> dict[str, float]:
+def params_to_dict(params: Any) -> dict[str, float]:
     """A ``Params`` NamedTuple as ``{name: float}`` (for metadata and reports)."""
     return {k: float(np.asarray(v)) for k, v in params._asdict().items()}
 
@@ -100,7 +100,7 @@ def check_tol(name: str, value: Any) -> float:
 
 
 def _check_points(name: str, value: Any, lo, hi, shapes: list, expected: str) -> np.ndarray:
-    """``value`` as float32 of one of ``shapes``, finite and inside the box."""
+    """``value`` of one of ``shapes``, finite, in the box: float32 broadcast to ``shapes[-1]``."""
     a = np.asarray(value, np.float32)
     if a.shape not in shapes:
         raise ValueError(f"{name} must {expected} {a.shape}")
@@ -108,14 +108,14 @@ def _check_points(name: str, value: Any, lo, hi, shapes: list, expected: str) ->
         raise ValueError(f"{name} must be finite")
     if np.any(a < lo) or np.any(a > hi):
         raise ValueError(f"{name} must lie inside the box [lower, upper]")
-    return a
+    return np.broadcast_to(a, shapes[-1])
 
 
 def check_init(init: Any, pop_size: int, lo: np.ndarray, hi: np.ndarray, n_runs: int = 1):
     """``init``: a mode name ("random", "lhs"/"latinhypercube") or a population array.
 
     Returns:
-      The mode ("random" or "lhs"), or the population: float32 (NP, D) or (R, NP, D) in the box.
+      The mode ("random" or "lhs"), or the population: float32 (R, NP, D) in the box.
     """
     one, per_run = (pop_size, lo.shape[0]), (n_runs, pop_size, lo.shape[0])
     if not isinstance(init, str):
@@ -128,7 +128,7 @@ def check_init(init: Any, pop_size: int, lo: np.ndarray, hi: np.ndarray, n_runs:
 
 
 def check_x0(x0: Any, lo: np.ndarray, hi: np.ndarray, n_runs: int = 1):
-    """``x0``: None, or a (D,) / (R, D) point inside the box, as float32."""
+    """``x0``: None, or a (D,) / (R, D) point inside the box, as float32 (R, D)."""
     d = lo.shape[0]
     shapes, expected = [(d,), (n_runs, d)], f"have shape ({d},) or (R, D) = ({n_runs}, {d}), got"
     return None if x0 is None else _check_points("x0", x0, lo, hi, shapes, expected)
@@ -142,21 +142,19 @@ def check_bounds(lower: Any = None, upper: Any = None, bounds: Any = None,
     ``bounds`` as a sequence of D ``(lo, hi)`` pairs (SciPy's form) or an object with
     ``lb``/``ub`` (``scipy.optimize.Bounds``; scalar ``lb``/``ub`` need ``dim``).
     """
-    if bounds is not None:
-        if lower is not None or upper is not None:
-            raise ValueError("give either bounds or lower/upper, not both")
-        if hasattr(bounds, "lb") and hasattr(bounds, "ub"):
-            lower, upper = bounds.lb, bounds.ub
-        else:
-            try:
-                b = np.asarray(bounds, np.float64)
-            except (TypeError, ValueError):
-                raise ValueError("bounds must be a sequence of (lo, hi) pairs, got "
-                                 f"{bounds!r}") from None
-            if b.ndim != 2 or b.shape[1] != 2:
-                raise ValueError(f"bounds must be a sequence of D (lo, hi) pairs, got shape "
-                                 f"{b.shape}")
-            lower, upper = b[:, 0], b[:, 1]
+    if bounds is not None and (lower is not None or upper is not None):
+        raise ValueError("give either bounds or lower/upper, not both")
+    if hasattr(bounds, "lb") and hasattr(bounds, "ub"):
+        lower, upper = bounds.lb, bounds.ub
+    elif bounds is not None:
+        try:
+            b = np.asarray(bounds, np.float64)
+        except (TypeError, ValueError):
+            raise ValueError("bounds must be a sequence of (lo, hi) pairs, got "
+                             f"{bounds!r}") from None
+        if b.ndim != 2 or b.shape[1] != 2:
+            raise ValueError(f"bounds must be a sequence of D (lo, hi) pairs, got shape {b.shape}")
+        lower, upper = b[:, 0], b[:, 1]
     if lower is None or upper is None:
         raise ValueError("give the box: lower and upper, or bounds")
     lo, hi = np.asarray(lower, np.float32), np.asarray(upper, np.float32)

@@ -47,12 +47,12 @@ def _number_list(w: list, what: str) -> list:
     return [math.nan if v is None else v for v in w]
 
 
-def check_weights(w: Any, dim: int = 76, what: str = "weights") -> np.ndarray:
-    """``w`` as a finite ``(dim,)`` float32 array (a ``(1, dim)`` array is accepted).
+def check_weights(w: Any, dim: int | None = 76, what: str = "weights") -> np.ndarray:
+    """``w`` as a finite ``(dim,)`` float32 array (a ``(1, dim)`` array is accepted; dim None:
+    any length, which the caller checks against its config).
 
     Raises:
-      WeightsError: not real numbers (booleans, complex, strings), the wrong shape, or NaN/inf
-        entries (their indices are named).
+      WeightsError: not real numbers, the wrong shape, or NaN/inf entries (named by index).
     """
     if isinstance(w, list):
         w = _number_list(w, what)
@@ -60,6 +60,8 @@ def check_weights(w: Any, dim: int = 76, what: str = "weights") -> np.ndarray:
     if a.dtype.kind not in "fiu":
         raise WeightsError(f"{what}: must be real numbers, got {a.dtype} values")
     a = a.astype(np.float64)
+    if dim is None:
+        dim = a.shape[-1] if a.ndim in (1, 2) else a.size
     if a.shape == (1, dim):
         a = a[0]
     if a.shape != (dim,):
@@ -100,13 +102,13 @@ def _best_run(obj: dict, what: str) -> tuple[Any, dict]:
     return run["best_weights"], info
 
 
-def load_weights(source: Any, dim: int = 76) -> tuple[np.ndarray, dict]:
+def load_weights(source: Any, dim: int | None = 76) -> tuple[np.ndarray, dict]:
     """The (dim,) float32 weights of ``source`` and a description of where they came from.
 
     Args:
       source: ``"paper"`` (Table 5), an array, or a file: a ``results.json`` (its run of lowest
         E), a JSON object with ``best_weights`` or ``weights``, a JSON list, or a ``.npy``.
-      dim: D, the number of weights (76 for q = 8).
+      dim: D, the number of weights (76 for q = 8); None: any length (see check_weights).
 
     Returns:
       ``(weights, info)``: info has ``source`` and, for a results file, ``run`` (0-based),
@@ -132,7 +134,7 @@ def load_weights(source: Any, dim: int = 76) -> tuple[np.ndarray, dict]:
         raise WeightsError(f"{what}: cannot read as {'.npy' if npy else 'JSON'} ({e})") from None
     info: dict[str, Any] = {"source": path}
     if npy:
-        return check_weights(w.reshape(dim) if w.size == dim else w, dim, what), info
+        return check_weights(w.reshape(dim) if dim and w.size == dim else w, dim, what), info
     if isinstance(w, dict) and "runs" in w:
         w, extra = _best_run(w, what)
         info.update(extra)
@@ -154,19 +156,13 @@ def as_float(v: Any) -> float:
 
 def jsonable(obj: Any) -> Any:
     """``obj`` with numpy scalars/arrays as Python values and non-finite floats as None."""
+    if isinstance(obj, (np.ndarray, np.generic)):
+        obj = obj.tolist()
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    return obj
+    return None if isinstance(obj, float) and not math.isfinite(obj) else obj
 
 
 def read_json(path: str | os.PathLike) -> Any:
@@ -196,9 +192,8 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> str:
     """Write ``text`` (UTF-8) to ``path`` atomically (via ``.<name>.<random>.tmp``, fsync'ed,
     ``os.replace``; an error, e.g. ENOSPC, leaves the old file); returns the absolute path."""
     path = os.path.abspath(os.fspath(path))
-    directory = os.path.dirname(path)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix="." + os.path.basename(path) + ".",
-                               suffix=".tmp")
+    directory, name = os.path.split(path)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(text.encode("utf-8"))
@@ -220,8 +215,7 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> str:
 
 
 def check_out_dir(path: str | os.PathLike) -> str:
-    """Check that folder ``path`` is writable or can be created (by a probe file made and deleted
-    in it or its nearest existing ancestor); create nothing.
+    """Check, by a probe file (docs/CLI.md), that folder ``path`` is writable or can be made.
 
     Returns:
       The absolute path.
@@ -269,11 +263,10 @@ _HELD: set[str] = set()  # the lock paths this process holds
 
 def _read_owner(fd: int) -> dict:
     try:
-        data = os.pread(fd, 4096, 0)
-        owner = json.loads(data.decode("utf-8")) if data.strip() else {}
-        return owner if isinstance(owner, dict) else {}
+        owner = json.loads(os.pread(fd, 4096, 0))
     except (OSError, ValueError):
         return {}
+    return owner if isinstance(owner, dict) else {}
 
 
 def _owner_text(owner: dict) -> str:
@@ -341,11 +334,9 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
 
 @contextlib.contextmanager
 def staged_outputs(out_dir: str | os.PathLike) -> Iterator[str]:
-    """A hidden staging folder ``out_dir/.staging-XXXX`` for files that belong in ``out_dir``.
-
-    On normal exit its files are moved into ``out_dir`` (``os.replace``, atomic per file); on an
-    exception ``out_dir`` keeps its previous files. The staging folder is removed either way.
-    """
+    """Yield a hidden staging folder ``out_dir/.staging-XXXX``, removed at the end: on normal exit
+    its files are first moved into ``out_dir`` (``os.replace``, atomic per file); on an exception
+    ``out_dir`` keeps its previous files."""
     out_dir = os.path.abspath(os.fspath(out_dir))
     os.makedirs(out_dir, exist_ok=True)
     stage = tempfile.mkdtemp(dir=out_dir, prefix=".staging-")

@@ -41,9 +41,8 @@ OPTIMIZER_SETTINGS = {
 }
 #: Adam steps of "<algo>+adam" when none are given.
 DEFAULT_POLISH_STEPS = 100
-_BASE_ALGOS = ("de", "ede", "shade")
 #: Every algorithm name :func:`make_spec` takes.
-ALGO_NAMES = _BASE_ALGOS + tuple(f"{a}+adam" for a in _BASE_ALGOS)
+ALGO_NAMES = tuple(opt.ALGOS) + tuple(f"{a}+adam" for a in opt.ALGOS)
 RESULTS_FORMAT = "bipedjax.results/2"
 
 
@@ -79,26 +78,13 @@ class TrainSpec:
         """The algorithm's ``Params``: its defaults with :attr:`params` applied."""
         return resolve_params(opt.ALGOS[self.base_algo], dict(self.params))
 
-    def polish_record(self) -> dict[str, Any] | None:
-        """The polish settings (None for a plain algorithm)."""
-        return None if not self.polish_steps else {
-            "method": "adam", "steps": self.polish_steps, "learning_rate": self.polish_lr,
-            "max_grad_norm": self.polish_max_grad_norm}
-
-    def optimizer_record(self) -> dict[str, Any]:
-        """The ``optimizer`` entry of results.json."""
-        return {
-            "algo": self.base_algo,
-            "pop_size": self.pop_size,
-            "generations": self.generations,
-            "runs": self.runs,
-            "seed": self.seed,
-            "seeds": self.seeds,
-            "lower": LOWER,
-            "upper": UPPER,
-            "params": params_to_dict(self.resolved_params()),
-            "polish": self.polish_record(),
-        }
+    def polish_record(self, **run: Any) -> dict[str, Any] | None:
+        """The polish settings (None for a plain algorithm); with ``run``, a run's polish."""
+        if not self.polish_steps:
+            return None
+        evaluations = {"evaluations": self.polish_steps + 1} if run else {}
+        return {"method": "adam", "steps": self.polish_steps, **evaluations,
+                "learning_rate": self.polish_lr, "max_grad_norm": self.polish_max_grad_norm, **run}
 
     def fingerprint(self) -> dict[str, Any]:
         """What decides the numbers (not the generations, chunk or devices), in the order a
@@ -224,21 +210,12 @@ def summarize(values) -> dict[str, Any]:
     ``None`` is +inf and makes worst, mean and variance +inf; None where there are too few values.
     """
     v = np.asarray([files.as_float(x) for x in values], np.float64)
-    fin = np.isfinite(v)
-    out: dict[str, Any] = dict(n=int(v.size), finite=int(fin.sum()), best=None, worst=None,
-                               mean=None, variance=None)
-    if v.size:
-        out.update(best=float(np.min(v)), worst=float(np.max(v)),
-                   mean=float(np.mean(v)) if fin.all() else math.inf)
-    if v.size > 1:
-        out["variance"] = float(np.var(v, ddof=1)) if fin.all() else math.inf
-    return out
-
-
-def _quietly(fn, *args) -> None:
-    """``fn(*args)``, dropping any error (the real call that follows raises it)."""
-    with contextlib.suppress(Exception):
-        fn(*args)
+    n, fin = v.size, np.isfinite(v)
+    return {"n": n, "finite": int(fin.sum()),
+            "best": float(np.min(v)) if n else None,
+            "worst": float(np.max(v)) if n else None,
+            "mean": None if not n else float(np.mean(v)) if fin.all() else math.inf,
+            "variance": None if n < 2 else float(np.var(v, ddof=1)) if fin.all() else math.inf}
 
 
 def _terms(w: np.ndarray, config: Config) -> np.ndarray:
@@ -254,9 +231,9 @@ def format_e(x: float) -> str:
     return f"{x:.4g}" if abs(x) < 1e5 else f"{x:.3e}"
 
 
-def _refuse_other_settings(path: str, saved: Any, want: dict) -> None:
-    """Raise if fingerprint ``saved`` (of the file at ``path``) differs from ``want``."""
-    diff = first_difference(saved, want)
+def _refuse_other_settings(path: str, saved: Any, spec: TrainSpec) -> None:
+    """Raise if fingerprint ``saved`` (of the file at ``path``) is not ``spec``'s."""
+    diff = first_difference(saved, spec.fingerprint())
     if diff is not None:
         key, old, new = diff
         raise ValueError(f"resume: {path} was made with {key}={old!r}, this run has "
@@ -273,7 +250,6 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
       ValueError: ``"resume: <file> was made with <setting>=<old>, ..."``, an unreadable
         file, or more generations than asked for.
     """
-    want = spec.fingerprint()
     done = None
     if checkpoint is not None and os.path.exists(checkpoint):
         try:
@@ -282,7 +258,7 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
         except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as e:
             raise ValueError(f"resume: cannot read the checkpoint {checkpoint} ({e}); delete it "
                              "to start afresh") from None
-        _refuse_other_settings(checkpoint, meta.get("fingerprint"), want)
+        _refuse_other_settings(checkpoint, meta.get("fingerprint"), spec)
         if done > spec.generations:
             raise ValueError(f"resume: {checkpoint} holds {done} generations, this run asks for "
                              f"generations={spec.generations}; ask for >= {done}")
@@ -292,7 +268,7 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
         except (OSError, ValueError) as e:
             raise ValueError(f"resume: cannot read {results} ({e})") from None
         _refuse_other_settings(results, saved.get("fingerprint") if isinstance(saved, dict)
-                               else None, want)
+                               else None, spec)
     return done
 
 
@@ -317,11 +293,9 @@ def train(spec: TrainSpec, out_dir: str | os.PathLike | None = None, *, resume: 
       ValueError: ``"resume: ..."`` or ``"out=...: in use by ..."``.
       OSError: the files cannot be written (a full disk: ``errno.ENOSPC``).
     """
-    if out_dir is None:
-        return _train(spec, None, None, False, progress, log)
-    with files.locked(out_dir, log=log) as out:
-        ck, results = os.path.join(out, checkpoint_name), os.path.join(out, results_name)
-        return _train(spec, ck, results, resume, progress, log)
+    with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
+        return _train(spec, out and os.path.join(out, checkpoint_name),
+                      out and os.path.join(out, results_name), resume, progress, log)
 
 
 def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
@@ -339,8 +313,11 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
         say(f"{spec.base_algo.upper()}: compiling ({spec.runs} run(s) x NP = {spec.pop_size}, "
             f"{config.accel}), then {what}")
 
-    # once the optimizer steps (XLA releases the GIL), compile the rollout the winners need
-    warm = threading.Thread(target=_quietly, args=(compile_rollout, config), daemon=True)
+    def warm_up():  # once the optimizer steps (XLA releases the GIL): the winners' rollout
+        with contextlib.suppress(Exception):  # the real call that follows raises it
+            compile_rollout(config)
+
+    warm = threading.Thread(target=warm_up, daemon=True)
 
     def report(p):
         if warm.ident is None:
@@ -357,7 +334,7 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
             raise
         raise ValueError(f"resume: cannot resume from {ck}: {e}") from None
     finally:
-        if progress is not None and hasattr(progress, "close"):
+        if hasattr(progress, "close"):
             progress.close()
     t_opt = time.perf_counter()
     if warm.ident is not None:
@@ -377,25 +354,20 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
             p_x = np.asarray(p.best_x, np.float32)
             p_terms = _terms(p_x, config)
             accepted = bool(p_terms[0] < terms[0])
-            polish = {
-                "method": "adam",
-                "steps": spec.polish_steps,
-                "evaluations": spec.polish_steps + 1,
-                "learning_rate": spec.polish_lr,
-                "max_grad_norm": spec.polish_max_grad_norm,
-                "start_fitness": float(terms[0]),
-                "polished_fitness": float(p_terms[0]),
-                "accepted": accepted,
-                "rejected_steps": int(p.rejected),
-                "history": np.asarray(p.history, np.float64).tolist(),
-            }
+            polish = spec.polish_record(
+                start_fitness=float(terms[0]),
+                polished_fitness=float(p_terms[0]),
+                accepted=accepted,
+                rejected_steps=int(p.rejected),
+                history=np.asarray(p.history, np.float64).tolist(),
+            )
             if accepted:
                 w, terms = p_x, p_terms
             polish_s += time.perf_counter() - tp
             say(f"polish run {r + 1}/{spec.runs} (seed {seed}): E "
                 f"{format_e(polish['start_fitness'])} -> {format_e(float(p_terms[0]))} "
                 f"({'accepted' if accepted else 'kept the run best'})")
-        run: dict[str, Any] = {
+        runs.append({
             "seed": seed,
             "best_fitness": float(terms[0]),
             "best_weights": w.astype(np.float64).tolist(),
@@ -403,10 +375,8 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
             "evaluations": int(res.evaluations[r]),
             "E1": float(terms[1]),
             "E2": float(terms[2]),
-        }
-        if spec.polish_steps:
-            run["polish"] = polish
-        runs.append(run)
+            **({"polish": polish} if spec.polish_steps else {}),
+        })
     wall = time.perf_counter() - t0
 
     e = [run["best_fitness"] for run in runs]
@@ -416,7 +386,18 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
         "format": RESULTS_FORMAT,
         "algo": spec.algo,
         "config": config.to_dict(),
-        "optimizer": spec.optimizer_record(),
+        "optimizer": {
+            "algo": spec.base_algo,
+            "pop_size": spec.pop_size,
+            "generations": spec.generations,
+            "runs": spec.runs,
+            "seed": spec.seed,
+            "seeds": spec.seeds,
+            "lower": LOWER,
+            "upper": UPPER,
+            "params": params_to_dict(params),
+            "polish": spec.polish_record(),
+        },
         "fingerprint": spec.fingerprint(),
         "runs": runs,
         "summary": summary,

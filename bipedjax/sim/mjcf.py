@@ -1,8 +1,6 @@
-"""The MuJoCo model of the robot of MODEL.md §1, and the map from the paper's angles to it.
-
-:func:`build_mjcf` writes the robot (the 7 mass points of MODEL.md §1, paper §4, Fig. 4-5) as
-MJCF, :class:`SimConfig` holds the physics settings, :func:`theta_to_qpos` maps the paper's
-angles (eq. 4, MODEL.md §3) to the joints (docs/SIM.md). MuJoCo is imported only on use.
+"""The robot of MODEL.md §1 (its 7 mass points, paper §4, Fig. 4-5) as MJCF, the physics settings
+(:class:`SimConfig`) and the paper's angles (eq. 4, MODEL.md §3) as its joints (docs/SIM.md).
+MuJoCo is imported only on use.
 """
 
 from __future__ import annotations
@@ -101,7 +99,7 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
     r = s.point_radius * CM
     i_link, i_trunk = 0.4 * m * r * r, 0.4 * m0 * r * r
     d0, d1, d2, d3, d4, w = (v * CM for v in (c.d0, c.d1, c.d2, c.d3, c.d4, c.w))
-    fl, fw, ft = s.foot_length * CM, s.foot_width * CM, s.foot_thickness * CM
+    hl, hw, ft = 0.5 * (s.foot_length * CM), 0.5 * (s.foot_width * CM), s.foot_thickness * CM
     grav = c.g * CM
     frange = (f'forcerange="{_vec(-s.torque_limit, s.torque_limit)}"' if s.torque_limit > 0 else "")
 
@@ -119,7 +117,6 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
     legs = []
     for side, sign in (("left", 1.0), ("right", -1.0)):
         inner = -sign  # the inner edge of each foot faces the other leg
-        hw, hl = 0.5 * fw, 0.5 * fl
         corner_sites = "\n".join(
             f'            <site name="{side}_{k}" pos="{_vec(sx * hl, sy * inner * hw, -d1)}" size="0.002"/>'
             for k, (sx, sy) in zip(_CORNERS, ((1, -1), (1, 1), (-1, 1), (-1, -1)))
@@ -263,10 +260,7 @@ def pose_qpos(theta, points, config: Config = Config(), support: str = "left") -
       (17,) qpos (SI).
     """
     pts = np.asarray(points, dtype=np.float64)
-    mirror = 1.0 if support == "left" else -1.0
     waist = 0.5 * (pts[2] + pts[5]) + np.array([0.0, 0.0, config.d4])
-    q = np.zeros(17)
-    q[0:3] = np.array([waist[0], mirror * waist[1], waist[2]]) * CM
-    q[3] = 1.0  # the identity quaternion
-    q[7:] = theta_to_qpos(theta, support)
-    return q
+    mirror = np.array([1.0, 1.0 if support == "left" else -1.0, 1.0])
+    return np.concatenate([waist * mirror * CM, [1.0, 0.0, 0.0, 0.0],  # the identity quaternion
+                           theta_to_qpos(theta, support)])

@@ -114,8 +114,7 @@ class SimResult:
         """The JSON-able numbers (NaN -> None)."""
 
         def num(x):
-            x = float(x)
-            return x if math.isfinite(x) else None
+            return None if x is None or not math.isfinite(x) else float(x)
 
         valid = ~np.isnan(self.cop[:, 0])
         before = self.time < (self.fall_time if self.fell else np.inf)
@@ -127,7 +126,7 @@ class SimResult:
                 "cop_rmse_zmp_executed": self.cop_rmse_exec}
         return {
             "fell": bool(self.fell),
-            "fall_time": None if self.fall_time is None else float(self.fall_time),
+            "fall_time": num(self.fall_time),
             "fall_reason": self.fall_reason,
             **{k: num(getattr(self, k)) for k in ("distance", "distance_nominal")},
             "steps": int(self.steps),
@@ -217,10 +216,9 @@ def playback(traj, config: Config = Config(), steps: int = 6,
     k_step = np.minimum(np.floor(t_play / tc + 1e-9).astype(int), steps)
     t_local = np.clip(t_play - k_step * tc, 0.0, tc)
     theta_t = _interp_rows(t_local, tk, theta)
-    target = np.empty((t_play.size, 10))
-    for k in range(steps):
-        target[k_step == k] = theta_to_qpos(theta_t[k_step == k], SIDES[k % 2])
-    target[k_step == steps] = theta_to_qpos(theta[-1], SIDES[(steps - 1) % 2])
+    theta_t[k_step == steps] = theta[-1]  # the final hold: the last pose, last step's side
+    right = (np.minimum(k_step, steps - 1) % 2 == 1)[:, None]
+    target = np.where(right, theta_to_qpos(theta_t, "right"), theta_to_qpos(theta_t))
     jumps = [0.0] + [float(np.max(np.abs(theta_to_qpos(theta[0], SIDES[k % 2])
                                          - theta_to_qpos(theta[-1], SIDES[(k - 1) % 2]))))
                      for k in range(1, steps)]
@@ -229,21 +227,15 @@ def playback(traj, config: Config = Config(), steps: int = 6,
     data.qpos[:] = pose_qpos(theta[0], points[0], config, "left")
     mujoco.mj_kinematics(model, data)
     data.qpos[2] -= min(data.site_xpos[site_ids[-8:], 2])
-    data.qvel[:] = 0.0
     data.ctrl[:] = target[0]
     for _ in range(int(round(s.settle_time / dt))):
         mujoco.mj_step(model, data)
 
-    nt = t_play.size
-    rec = {"cop": np.full((nt, 2), np.nan), "normal_force": np.zeros(nt),
-           "contact": np.zeros((nt, 2), bool), "com": np.zeros((nt, 3)),
-           "trunk": np.zeros((nt, 3)), "tilt": np.zeros(nt),
-           "sites": np.zeros((nt, len(site_ids), 3)), "qpos": np.zeros((nt, model.nq))}
+    rows, f6 = [], np.zeros(6)
     anchors = np.full((steps, 3), np.nan)
-    f6 = np.zeros(6)
-    fell, fall_time, fall_reason, end = False, None, None, nt
+    fall_time, fall_reason, nt, i_end = None, None, t_play.size, n_play - 1
     cos_tilt = math.cos(math.radians(s.fall_tilt_deg))
-    for i in range(nt):
+    for i in range(t_play.size):
         if i < n_play and (i == 0 or k_step[i] != k_step[i - 1]):
             side = SIDES[k_step[i] % 2]
             mujoco.mj_kinematics(model, data)
@@ -252,46 +244,41 @@ def playback(traj, config: Config = Config(), steps: int = 6,
             anchors[k_step[i]] = (p[0] / CM, p[1] / CM, math.atan2(xmat[3], xmat[0]))
         data.ctrl[:] = target[i]
         mujoco.mj_step(model, data)  # forces, contacts, sites below are those of time t_play[i]
-        fz, mx, my = 0.0, 0.0, 0.0
+        fz, moment, contact = 0.0, np.zeros(2), np.zeros(2, bool)
         for j in range(data.ncon):
             con = data.contact[j]
             foot = foot_geom.get(con.geom1, foot_geom.get(con.geom2))
             if foot is None:
                 continue
             mujoco.mj_contactForce(model, data, j, f6)
-            fn = f6[0]
-            if fn > 0:
-                fz += fn
-                mx += fn * con.pos[0]
-                my += fn * con.pos[1]
-                rec["contact"][i, foot] = True
-        if fz > 1e-6:
-            rec["cop"][i] = (mx / fz / CM, my / fz / CM)
-        rec["normal_force"][i] = fz
-        rec["com"][i] = data.subtree_com[trunk_body] / CM
-        rec["sites"][i] = data.site_xpos[site_ids] / CM
-        rec["trunk"][i] = rec["sites"][i, 0]  # SITE_NAMES[0]: the trunk mass point
+            if f6[0] > 0:
+                fz += f6[0]
+                moment += f6[0] * con.pos[:2]
+                contact[foot] = True
+        sites = data.site_xpos[site_ids] / CM  # SITE_NAMES[0]: the trunk mass point
         r22 = data.xmat[trunk_body][8]
-        rec["tilt"][i] = math.degrees(math.acos(max(-1.0, min(1.0, r22))))
-        rec["qpos"][i] = data.qpos  # state after this step; close enough for pictures
-        if not fell:
-            low = rec["trunk"][i, 2] < s.fall_height_frac * rec["trunk"][0, 2]
+        rows.append(dict(
+            cop=moment / fz / CM if fz > 1e-6 else np.full(2, np.nan), normal_force=fz,
+            contact=contact, com=data.subtree_com[trunk_body] / CM, trunk=sites[0], sites=sites,
+            tilt=math.degrees(math.acos(max(-1.0, min(1.0, r22)))),
+            qpos=data.qpos.copy()))  # the state after this step; close enough for pictures
+        if fall_reason is None:
+            low = sites[0, 2] < s.fall_height_frac * rows[0]["trunk"][2]
             fall_reason = "height" if low else "tilt" if r22 < cos_tilt else None
             if fall_reason:
-                fell, fall_time, i_end = True, float(t_play[i]), i
-                end = min(nt, i + 1 + int(round(s.after_fall / dt)))
-        if i + 1 >= end:
+                fall_time, i_end = float(t_play[i]), i
+                nt = min(nt, i + 1 + int(round(s.after_fall / dt)))
+        if i + 1 >= nt:
             break
-    nt = end
-    rec = {k: v[:nt] for k, v in rec.items()}
+    fell = fall_reason is not None
+    rec = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     t_rec, k_rec, target, t_local = t_play[:nt], k_step[:nt], target[:nt], t_local[:nt]
 
     def world(z):  # model-frame ZMP (N, 2) -> (T, 2) world, on each step's measured sole
         out = np.full((nt, 2), np.nan)
-        for k in range(steps):
+        for k in np.flatnonzero(~np.isnan(anchors[:, 0])):
             sel = k_rec == k
-            if sel.any() and not np.isnan(anchors[k, 0]):
-                out[sel] = _to_world(_interp_rows(t_local[sel], tk, z), anchors[k], k)
+            out[sel] = _to_world(_interp_rows(t_local[sel], tk, z), anchors[k], k)
         return out
 
     zmp_w, ref_w, exe_w = (world(z) for z in (z_model, z_ref, executed_zmp(points, tk, config)))
@@ -302,8 +289,6 @@ def playback(traj, config: Config = Config(), steps: int = 6,
 
     if fell:  # steps begun after the fall have no meaningful support sole
         anchors[np.arange(steps) * tc > fall_time] = np.nan
-    else:
-        i_end = n_play - 1
     ok = (t_rec < (fall_time if fell else np.inf)) & ~np.isnan(rec["cop"][:, 0])
     ok &= ~np.isnan(zmp_w[:, 0])
     single = np.all(rec["contact"] == (k_rec[:, None] % 2 == np.arange(2)), axis=1)

@@ -52,8 +52,7 @@ def _plot_cop(result: SimResult, path: pathlib.Path) -> None:
     ax.plot(r.ref[:, 0], r.ref[:, 1], "k--", lw=1, label="reference ZMP")
     ax.plot(r.zmp[:, 0], r.zmp[:, 1], "C0", lw=1.2, label="model ZMP")
     ax.plot(r.cop[:, 0], r.cop[:, 1], ".", color="C3", ms=1, label="MuJoCo CoP")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set(xlabel="x (cm)", ylabel="y (cm)")
+    ax.set(xlabel="x (cm)", ylabel="y (cm)", aspect="equal", adjustable="datalim")
     ax.set_title("top view: support soles at each step start (orange left, purple right)", fontsize=9)
     rm = ", ".join("-" if not np.isfinite(v) else f"{v:.2f}" for v in r.cop_rmse_zmp)
     fig.suptitle(f"CoP vs ZMP: fell={r.fell}"
@@ -90,8 +89,7 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
     artists = []
     for ax, a, title in ((axes[0], 0, "side (x-z), cm"), (axes[1], 1, "front (y-z), cm")):
         lo, hi = float(np.nanmin(pts_all[..., a])) - 3.0, float(np.nanmax(pts_all[..., a])) + 3.0
-        ax.set(xlim=(lo, hi), ylim=(-1.0, top))
-        ax.set_aspect("equal", adjustable="box")
+        ax.set(xlim=(lo, hi), ylim=(-1.0, top), aspect="equal", adjustable="box")
         ax.axhline(0.0, color="0.5", lw=1)
         ax.set_title(title, fontsize=8)
         ax.tick_params(labelsize=6)
@@ -177,7 +175,6 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto") -> dict[s
     out.mkdir(parents=True, exist_ok=True)
     fps = float(result.sim_config["fps"])
     size = tuple(result.sim_config["gif_size"])
-    summary = result.summary()
     files = {"json": "sim.json", "figure": "cop_zmp.png", "xml": "robot.xml"}
     (out / "robot.xml").write_text(result.xml)
     _plot_cop(result, out / "cop_zmp.png")
@@ -204,8 +201,8 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto") -> dict[s
             _gif_matplotlib(result, gif, fps, size)
             fallback = " (fallback: offscreen OpenGL unavailable)" if notes else ""
             used = "matplotlib stick figure" + fallback
-    summary.update({"render": used or "none", "render_notes": notes, "files": files,
-                    "config": result.config, "sim_config": result.sim_config})
+    summary = {**result.summary(), "render": used or "none", "render_notes": notes,
+               "files": files, "config": result.config, "sim_config": result.sim_config}
     (out / "sim.json").write_text(json.dumps(summary, indent=2))
     return summary
 

@@ -88,23 +88,13 @@ def closed_loop_gain(weights, config: Config = Config()) -> LoopGain:
     Returns:
       :class:`LoopGain`.
     """
-    jac, _, _ = step_jacobians(weights, config)
-    jac = jac.astype(np.float64)
+    jac = step_jacobians(weights, config)[0].astype(np.float64)
     ok = np.all(np.isfinite(jac), axis=(-2, -1))
     safe = np.where(ok[..., None, None], jac, 0.0)
-    rad = np.max(np.abs(np.linalg.eigvals(safe)), axis=-1)
-    nrm = np.linalg.norm(safe, 2, axis=(-2, -1))
-    rad, nrm, all_ok = np.where(ok, rad, np.inf), np.where(ok, nrm, np.inf), np.all(ok, axis=-1)
+    rad = np.where(ok, np.max(np.abs(np.linalg.eigvals(safe)), axis=-1), np.inf)
+    nrm = np.where(ok, np.linalg.norm(safe, 2, axis=(-2, -1)), np.inf)
     return LoopGain(jac, rad, nrm, np.max(rad, axis=-1), np.max(nrm, axis=-1),
-                    np.sum(nrm > 1.0, axis=-1), *_log10_chain(safe, all_ok))
-
-
-def _renormalised(m: np.ndarray, log: np.ndarray):
-    """(m / ||m||, log + log10 ||m||) for products m (..., 2, 2); (0, -inf) where m = 0."""
-    s = np.linalg.norm(m, 2, axis=(-2, -1))
-    pos = s > 0
-    return (np.where(pos[..., None, None], m / np.where(pos, s, 1.0)[..., None, None], 0.0),
-            np.where(pos, log + np.log10(np.where(pos, s, 1.0)), -np.inf))
+                    np.sum(nrm > 1.0, axis=-1), *_log10_chain(safe, np.all(ok, axis=-1)))
 
 
 def _log10_chain(jac: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -115,8 +105,12 @@ def _log10_chain(jac: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarra
     best = np.full(lead, -np.inf)
     for k in range(k_max):
         m[..., k, :, :] = np.eye(2)
-        m[..., : k + 1, :, :], log[..., : k + 1] = _renormalised(
-            jac[..., k, None, :, :] @ m[..., : k + 1, :, :], log[..., : k + 1])
+        prod = jac[..., k, None, :, :] @ m[..., : k + 1, :, :]
+        s = np.linalg.norm(prod, 2, axis=(-2, -1))  # renormalised: (0, -inf) where prod = 0
+        pos = s > 0
+        scale = np.where(pos, s, 1.0)
+        m[..., : k + 1, :, :] = np.where(pos[..., None, None], prod / scale[..., None, None], 0.0)
+        log[..., : k + 1] = np.where(pos, log[..., : k + 1] + np.log10(scale), -np.inf)
         best = np.maximum(best, np.max(log[..., : k + 1], axis=-1))
     return np.where(ok, log[..., 0], np.inf), np.where(ok, best, np.inf)
 
@@ -178,18 +172,16 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
 
     def energy(u):  # (M, 4) fractions -> (M,) E, in calls of pop_size members (one compiled shape)
         w = weights(u)
-        m = w.shape[0]
-        w = np.concatenate([w, np.repeat(w[:1], (-m) % pop_size, 0)])
-        out = [np.asarray(fitness(w[i:i + pop_size], config)) for i in range(0, w.shape[0], pop_size)]
-        return np.concatenate(out)[:m].astype(np.float64)
+        pad = np.concatenate([w, np.repeat(w[:1], (-len(w)) % pop_size, 0)])
+        out = [np.asarray(fitness(c, config)) for c in np.split(pad, len(pad) // pop_size)]
+        return np.concatenate(out)[:len(w)].astype(np.float64)
 
     axis = np.linspace(0.0, 1.0, grid)
     axis[grid // 2] = 0.5
     u_grid = np.stack(np.meshgrid(*[axis] * 4, indexing="ij"), -1).reshape(-1, 4)
     e_grid = energy(u_grid)
     centre = float(e_grid[np.all(u_grid == 0.5, axis=1)][0])
-    i = int(np.argmin(e_grid))
-    cands, evals = [u_grid[i]], u_grid.shape[0]
+    cands, evals = [u_grid[np.argmin(e_grid)]], len(u_grid)
     if generations > 0:
         res = opt.minimize(energy, np.zeros(4), np.ones(4), algo="de", pop_size=pop_size,
                            generations=generations, seed=seed, jax_fn=False)

@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import concurrent.futures
 import contextlib
+import functools
 import importlib
+import itertools
 import math
 import os
 import time
@@ -59,10 +61,9 @@ def reproduce_specs(*, runs: int = 10, generations: int = 2000, pop_size: int = 
                     params: dict[str, dict[str, Any]] | None = None) -> dict[str, TrainSpec]:
     """The two :class:`~bipedjax.runner.TrainSpec` of the study (validated: ValueError naming
     the parameter, as :func:`~bipedjax.runner.make_spec`)."""
-    params = params or {}
     return {key: make_spec(key, runs=runs, generations=generations, pop_size=pop_size,
                            seed=seed, config=config, chunk=chunk, devices=devices,
-                           params=params.get(key))
+                           params=(params or {}).get(key))
             for key, _ in ALGOS}
 
 
@@ -83,24 +84,21 @@ def _md(cells) -> str:
 def _table3(per: dict[str, list[float]], stats: dict[str, dict]) -> tuple[str, str]:
     """Table 3 as (Markdown, CSV) from each algorithm's E per run and :func:`summarize`."""
     labels = list(per)
-    cols = [per[lb] for lb in labels] + [PAPER_TABLE3[lb] for lb in labels]
     n = max(len(v) for v in per.values())
-
-    def at(v, r, fmt=_num, missing="-"):
-        return fmt(v[r]) if r < len(v) else missing
-
+    # run r: each algorithm's E, then the paper's (None past its 10 runs)
+    rows = list(itertools.zip_longest(*per.values(), *(PAPER_TABLE3[lb] for lb in labels)))[:n]
     lines = ["# Table 3: E (LMS, cm^2) after each training run", "",
              "Paired runs: run r of DE and of EDE use the same seed (same initial population).",
              "", _md(["Run", *labels, *(f"paper {lb}" for lb in labels)]),
              "|---|" + "---:|" * (2 * len(labels))]
-    lines += [_md([str(r + 1)] + [at(c, r) for c in cols]) for r in range(n)]
+    lines += [_md([str(r + 1), *map(_num, row)]) for r, row in enumerate(rows)]
     lines.append(_md(["Average"] + [_num(stats[lb]["mean"]) for lb in labels]
                      + [_num(PAPER_TABLE4[lb]["mean"]) for lb in labels]))
     lines += ["", RECONSTRUCTION_NOTE, "", "inf: the closed loop exploded (E not finite).", ""]
-    rows = ([["run"] + labels] + [[r + 1] + [at(per[lb], r, repr, "") for lb in labels]
-                                  for r in range(n)]
-            + [["average"] + [repr(stats[lb]["mean"]) for lb in labels]])
-    return "\n".join(lines), csv_text(rows)
+    csv_rows = ([["run", *labels]] + [[r + 1, *map(repr, row[:len(labels)])]
+                                      for r, row in enumerate(rows)]
+                + [["average"] + [repr(stats[lb]["mean"]) for lb in labels]])
+    return "\n".join(lines), csv_text(csv_rows)
 
 
 class _ChunkTimes:
@@ -117,15 +115,14 @@ class _ChunkTimes:
     def close(self):
         getattr(self.bar, "close", lambda: None)()
 
-
-def _timing(marks: list[tuple[int, float]], runs: int) -> dict:
-    """Compile and stepping per run, from a fresh training's chunk ends (generation, s)."""
-    if len(marks) < 2:
-        return {**_NO_TIMING, "first_chunk_s": marks[0][1] if marks else None}
-    (g1, t1), (g2, t2) = marks[0], marks[-1]
-    rate = (t2 - t1) / (g2 - g1)  # s per generation, whole batch
-    return {"compile_s": max(t1 - rate * g1, 0.0), "stepping_s_per_run": rate * g2 / runs,
-            "first_chunk_s": t1}
+    def timing(self, runs: int) -> dict:
+        """Compile and stepping per run, from a fresh training's chunk ends."""
+        if len(self.marks) < 2:
+            return {**_NO_TIMING, "first_chunk_s": self.marks[0][1] if self.marks else None}
+        (g1, t1), (g2, t2) = self.marks[0], self.marks[-1]
+        rate = (t2 - t1) / (g2 - g1)  # s per generation, whole batch
+        return {"compile_s": max(t1 - rate * g1, 0.0), "stepping_s_per_run": rate * g2 / runs,
+                "first_chunk_s": t1}
 
 
 def _stats_row(name: str, s: dict, median: float, times: list[str]) -> str:
@@ -133,22 +130,22 @@ def _stats_row(name: str, s: dict, median: float, times: list[str]) -> str:
                 _sci(s["variance"]), *times])
 
 
-def _table4(results: dict[str, dict], stats: dict[str, dict], machine: dict,
-            extras: dict) -> str:
+def _table4(summary: dict, stats: dict[str, dict]) -> str:
+    """Table 4 (Markdown) from the summary.json dict and each algorithm's statistics."""
     head = ("| Algorithm | Best (cm^2) | Worst (cm^2) | Mean (cm^2) | Median (cm^2) | "
             "Variance (cm^2) | Time for 1 run (s) | Compile, once per batch (s) | "
             "Stepping, per run (s) |")
     lines = ["# Table 4: comparison of E over the runs", "", head,
              "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for label, s in stats.items():
-        t = extras["timing"].get(label, {})
+        a, t = summary["algos"][label], summary["algos"][label]["timing"]
         lines.append(_stats_row(f"{label} (bipedjax, {s['n']} runs)", s, s["median"], [
-            _num(results[label]["summary"]["wall_s_per_run"], "{:.2f}"),
-            _num(t.get("compile_s"), "{:.2f}"), _num(t.get("stepping_s_per_run"), "{:.3f}")]))
+            _num(a["summary"]["wall_s_per_run"], "{:.2f}"),
+            _num(t["compile_s"], "{:.2f}"), _num(t["stepping_s_per_run"], "{:.3f}")]))
         p = PAPER_TABLE4[label]
         lines.append(_stats_row(f"{label} (paper)", p, float(np.median(PAPER_TABLE3[label])),
                                 [f"{p['wall_s_per_run']:.1f}", "-", "-"]))
-    cg, rt = extras["constant_gait"], extras["rank_test"]
+    cg, rt, machine = summary["constant_gait"], summary["rank_test"], summary["machine"]
     lines.append(_md(["best constant gait (no network)", _num(cg["E"]), *["-"] * 4,
                       _num(cg["seconds"], "{:.2f}"), "-", "-"]))
     lines += [
@@ -174,7 +171,7 @@ def _table4(results: dict[str, dict], stats: dict[str, dict], machine: dict,
         "shrink with more runs); stepping per run: the later chunks' rate over all generations, "
         "divided by the runs (measured through the progress callback; '-' for a reused result "
         "or a single chunk).", "",
-        "## Walk card of each algorithm's best gait", "", walk.walk_markdown(extras["walk"]),
+        "## Walk card of each algorithm's best gait", "", walk.walk_markdown(summary["walk"]),
         "MuJoCo is not run here (`bipedjax simulate` or `bipedjax design` do); "
         "docs/RESULTS.md has the study's walk cards with it.", ""]
     return "\n".join(lines)
@@ -200,22 +197,6 @@ def _preload() -> None:
                  "PIL.Image", "scipy.stats"):
         with contextlib.suppress(ImportError):
             importlib.import_module(name)
-
-
-def _extras(per: dict[str, list[float]], cfg: Config, timing: dict, constant_gait: tuple,
-            best: dict[str, tuple], rolls: dict) -> dict:
-    """Table 4's additions: the constant gait, the rank test, the walk cards (of each
-    algorithm's best, ``best[label] = (index, weights)``, its rollout ``rolls[label]``)."""
-    constant, constant_weights = constant_gait
-    try:
-        mw = mann_whitney_u(per["DE"], per["EDE"])
-        rank = {"test": "mann-whitney-u", "u": mw.statistic, "p": mw.pvalue, "method": mw.method,
-                "n": len(per["DE"])}
-    except ImportError as err:
-        rank = {"test": "mann-whitney-u", "p": None, "error": str(err).split(":")[0]}
-    cards = {f"{lb} best (run {i + 1})": _card(w, cfg, rolls[lb]) for lb, (i, w) in best.items()}
-    cards["best constant gait"] = _card(constant_weights, cfg)
-    return {"constant_gait": constant, "rank_test": rank, "walk": cards, "timing": timing}
 
 
 def _history(res: dict) -> np.ndarray:
@@ -251,36 +232,35 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
                             config=config, chunk=chunk, devices=devices, params=params)
     out = files.check_out_dir(out)
     say = log or (lambda s: None)
+    paths = {key: (os.path.join(out, f"checkpoint_{key}.npz"),
+                   os.path.join(out, f"results_{key}.json")) for key, _ in ALGOS}
     with files.locked(out, log=say), concurrent.futures.ThreadPoolExecutor(1) as background:
         t0 = time.perf_counter()
-        results, reused, timing = {}, {}, {}  # by label: results dict, reused (bool), timing dict
         if resume:  # check both algorithms' files before anything is written
             for key, _ in ALGOS:
-                check_resume(specs[key], os.path.join(out, f"checkpoint_{key}.npz"),
-                             os.path.join(out, f"results_{key}.json"))
-        pending: dict[str, concurrent.futures.Future] = {}
+                check_resume(specs[key], *paths[key])
 
-        def start_background():
+        @functools.cache
+        def constant_gait() -> concurrent.futures.Future:
             # after the first chunk, while the optimizers step (XLA releases the GIL; any
             # earlier, tracing here would slow theirs): the constant gait, then the imports
-            if not pending:
-                pending["constant_gait"] = background.submit(_constant_gait, specs["de"].config)
-                background.submit(_preload)
+            future = background.submit(_constant_gait, specs["de"].config)
+            background.submit(_preload)
+            return future
 
+        results, timing = {}, {}  # by label; timing of the trainings run here only
         for key, label in ALGOS:
-            path, ck = os.path.join(out, f"results_{key}.json"), os.path.join(out, f"checkpoint_{key}.npz")
-            saved = complete(path, specs[key], resume)
-            reused[label] = saved is not None
-            if saved is not None:
+            ck, path = paths[key]
+            results[label] = complete(path, specs[key], resume)
+            if results[label] is not None:
                 say(f"{label}: {path} is complete, not rerun")
-                results[label] = saved
                 continue
-            bar = _ChunkTimes(progress(label) if progress is not None else None, start_background)
-            continued = resume and os.path.exists(ck)  # the first chunk's generation is not known here
-            results[label] = files.jsonable(train(specs[key], out, resume=resume, progress=bar, log=say,
-                                                  results_name=f"results_{key}.json",
-                                                  checkpoint_name=f"checkpoint_{key}.npz"))
-            timing[label] = dict(_NO_TIMING) if continued else _timing(bar.marks, specs[key].runs)
+            bar = _ChunkTimes(progress(label) if progress is not None else None, constant_gait)
+            continued = resume and os.path.exists(ck)  # its first chunk's generation is unknown
+            results[label] = files.jsonable(train(
+                specs[key], out, resume=resume, progress=bar, log=say,
+                results_name=f"results_{key}.json", checkpoint_name=f"checkpoint_{key}.npz"))
+            timing[label] = dict(_NO_TIMING) if continued else bar.timing(specs[key].runs)
 
         from bipedjax import plots  # matplotlib: imported when the figures are drawn
 
@@ -292,38 +272,48 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
         best_label = min(per, key=lambda lb: per[lb][best[lb][0]])  # DE on ties, as Table 3
         best_i = best[best_label][0]
         best_run = results[best_label]["runs"][best_i]
-        machine = machine_info()
-        t3_md, t3_csv = _table3(per, stats)
-        start_background()  # (when both trainings were reused)
-        extras = _extras(per, cfg, timing, pending["constant_gait"].result(), best, rolls)
+        try:
+            mw = mann_whitney_u(per["DE"], per["EDE"])
+            rank = {"test": "mann-whitney-u", "u": mw.statistic, "p": mw.pvalue,
+                    "method": mw.method, "n": len(per["DE"])}
+        except ImportError as err:
+            rank = {"test": "mann-whitney-u", "p": None, "error": str(err).split(":")[0]}
+        constant, constant_weights = constant_gait().result()  # started here if both reused
+        cards = {f"{lb} best (run {i + 1})": _card(w, cfg, rolls[lb])
+                 for lb, (i, w) in best.items()}
+        cards["best constant gait"] = _card(constant_weights, cfg)
+        summary = {
+            "format": "bipedjax.reproduce/1", "config": cfg.to_dict(), "runs": spec.runs,
+            "generations": spec.generations, "pop_size": spec.pop_size, "seeds": spec.seeds,
+            "algos": {label: {
+                "results": f"results_{key}.json", "reused": label not in timing,
+                "per_run": [r["best_fitness"] for r in results[label]["runs"]],
+                "summary": results[label]["summary"],
+                "params": results[label]["optimizer"]["params"], "median": stats[label]["median"],
+                "timing": timing.get(label, dict(_NO_TIMING)),
+                "paper": {"per_run": list(PAPER_TABLE3[label]), **PAPER_TABLE4[label]},
+            } for key, label in ALGOS},
+            "best": {"algo": best_label, "run": best_i + 1, "index": best_i,
+                     "seed": best_run["seed"], "E": best_run["best_fitness"],
+                     "E1": best_run["E1"], "E2": best_run["E2"]},
+            "constant_gait": constant, "rank_test": rank, "walk": cards, "files": list(FILES),
+            "note": RECONSTRUCTION_NOTE, "wall_s": None,  # set once the files are written
+            "machine": machine_info(),
+        }
         say("writing tables and figures")
         with files.staged_outputs(out) as stage:
+            t3_md, t3_csv = _table3(per, stats)
             for name, text in (("table3.md", t3_md), ("table3.csv", t3_csv),
-                               ("table4.md", _table4(results, stats, machine, extras))):
+                               ("table4.md", _table4(summary, stats))):
                 files.atomic_write_text(os.path.join(stage, name), text)
-            plots.plot_convergence({label: _history(results[label]) for _, label in ALGOS},
-                                   os.path.join(stage, "fig6_convergence.png"),
-                                   title=f"Convergence of E, {spec.runs} runs each (cf. paper Fig. 6)")
+            plots.plot_convergence(
+                {label: _history(results[label]) for _, label in ALGOS},
+                os.path.join(stage, "fig6_convergence.png"),
+                title=f"Convergence of E, {spec.runs} runs each (cf. paper Fig. 6)")
             plots.save_all(rolls[best_label], cfg, stage)
-            walk.write_walk(extras["walk"], stage)
-            summary = {
-                "format": "bipedjax.reproduce/1", "config": cfg.to_dict(), "runs": spec.runs,
-                "generations": spec.generations, "pop_size": spec.pop_size, "seeds": spec.seeds,
-                "algos": {label: {
-                    "results": f"results_{key}.json", "reused": reused[label],
-                    "per_run": [r["best_fitness"] for r in results[label]["runs"]],
-                    "summary": results[label]["summary"], "params": results[label]["optimizer"]["params"],
-                    "median": stats[label]["median"],
-                    "timing": timing.get(label, dict(_NO_TIMING)),
-                    "paper": {"per_run": list(PAPER_TABLE3[label]), **PAPER_TABLE4[label]},
-                } for key, label in ALGOS},
-                "best": {"algo": best_label, "run": best_i + 1, "index": best_i, "seed": best_run["seed"],
-                         "E": best_run["best_fitness"], "E1": best_run["E1"], "E2": best_run["E2"]},
-                "constant_gait": extras["constant_gait"], "rank_test": extras["rank_test"],
-                "walk": extras["walk"], "files": list(FILES), "note": RECONSTRUCTION_NOTE,
-                "wall_s": time.perf_counter() - t0, "machine": machine,
-            }
+            walk.write_walk(cards, stage)
+            summary["wall_s"] = time.perf_counter() - t0
             files.atomic_write_json(os.path.join(stage, "summary.json"), summary)
-        say(f"best gait: {best_label} run {best_i + 1} (seed {best_run['seed']}; Table 3's numbering), "
-            f"E = {_num(per[best_label][best_i])}")
+        say(f"best gait: {best_label} run {best_i + 1} (seed {best_run['seed']}; Table 3's "
+            f"numbering), E = {_num(per[best_label][best_i])}")
         return summary
