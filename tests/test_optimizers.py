@@ -420,3 +420,18 @@ def test_new_params_do_not_recompile(name):
     ask(k, s._replace(lower=s.lower - 1.0), p)
     assert len(TRACES) == n_traces, f"{name}: new params or bounds re-traced fn"
     assert ask._cache_size() == n_ask, f"{name}: new params or bounds recompiled ask"
+
+
+def test_background_compile_is_keyed_by_the_shapes():
+    """The chunk program compiled on a thread is one per population size and dimension: a run
+    of another NP (or D) compiles its own in the background instead of assuming it is cached."""
+    from bipedjax.optimizers import driver
+
+    def sphere(x):
+        return jnp.sum(x * x, axis=-1)
+
+    driver._COMPILED.clear()
+    for n, d in ((6, 3), (8, 3), (8, 4)):
+        lo, hi = np.full(d, -2.0, np.float32), np.full(d, 2.0, np.float32)
+        opt.run("de", sphere, lo, hi, pop_size=n, generations=2, seeds=[0], chunk=2, devices=1)
+    assert len(driver._COMPILED) == 3, driver._COMPILED

@@ -399,7 +399,8 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
             states, loop_keys = pad((states, loop_keys))
         else:
             # the chunk program compiles on another thread (into jit's cache) while init runs
-            program = (algo, mesh, n_gen, stopping, keys.shape, jax.tree.structure(t_fn),
+            program = (algo, mesh, n_gen, stopping, keys.shape, pop_size, lo.shape,
+                       jax.tree.structure(t_fn),
                        tuple((a.shape, a.dtype) for a in jax.tree.leaves(t_fn)))
             compiling = None
             if program not in _COMPILED:  # (eval_shape and lowering cost ms per call)
