@@ -52,16 +52,17 @@ FRONTIER = """## The frontier (measured 2026-12-15 with throwaway probe scripts,
   the margin target (gap 1.16 cm) and the lift target (0.58 cm): its worst sample is near
   t = 0.76 s, where the ZMP lags the reference's move toward the next foot; the model has
   no double support (MODEL.md §7b). With the margin term on (`--margin-weight 1000`,
-  margin_tol 0.4; the variants table, same code as this page) the margin target is met
-  (gaps 0.41-0.43 cm in 10 of 10 runs) and 10 of 10 gaits walk >= 70 %, but the median E
-  is 417.2, 0.99 x the constant gait's (8 of 10 runs below it; an earlier run of the same
-  variant, before the proximal term took the loop's own gait parameters, gave 422.5). Earlier probes, with the network
+  margin_tol 0.4; its row in the variants table, same code as this page) the margin target
+  is met and the gaits walk, but the median E falls back to about the constant gait's (the
+  row's median E and runs below the constant gait; a run of the same variant before the
+  proximal term took the loop's own gait parameters gave 422.5). Earlier probes, with the network
   phase alone, gave the same picture (margin met, median E 440-448); a direct search of
   smooth trajectories with the margin constraint (gap <= 0.5 cm) found E 389 at best. No
   setting tried meets the median E and the margin targets together.
 - **MuJoCo.** The earlier code's gaits walked 0.70-0.83 of nominal in one run of this
   script and 7 of 10 at >= 70 % (misses at 67-69 %) in another, on the 70 % line; this
-  page's gaits walk 0.76-0.84 (an earlier run of this method 0.80-0.89). Every solution sits at the speed cap at the step boundary,
+  page's gaits walk as its walk-card table says (an earlier run of this method 0.80-0.89).
+  Every solution sits at the speed cap at the step boundary,
   where playback jumps from one step into the mirrored next; a separate, tighter cap there
   is not tried.
 - **Before the redesign** (evolutionary search on the paper's E, "fd"): the lowest-E gaits

@@ -134,6 +134,7 @@ def test_every_phase_does_its_part():
     assert n == 50 and np.all(e1 < e0)
     s = d._enter("trajectory", s, basis, c)
     assert np.array_equal(s.kept, s.w)
+    networks = s.w
     spline_e = lambda s: np.asarray(closed_loop(None, c, params=traj.spline_params(s.coef, basis, c))[0])[:, 0]  # noqa: E731
     t0 = spline_e(s)
     np.testing.assert_allclose(t0, e1, rtol=0.05)  # the spline fit is close to the network
@@ -144,9 +145,17 @@ def test_every_phase_does_its_part():
     s, n = d._advance("distil", s, 0.5, basis, mask, c, 50)
     assert n == 50 * DISTIL_CHUNKS and np.all(np.asarray(traj.fit_error(s.w, s.target, c)) < f0)
     s = d._enter("tune", s, basis, c)
-    s, _ = d._advance("tune", s, 0.0, basis, mask, c, 50)
+
+    def tune_loss(w):  # E + P + mu |u - target|^2 at the start of tune (mu = MU)
+        terms, (_, _, p_k, _) = closed_loop(w, c, keep=True)
+        return float(jnp.sum(terms[:, 0] + d.MU * traj.unit_error(p_k, s.target, c)))
+
+    before, loss0 = s.w, tune_loss(s.w)
+    s, n = d._advance("tune", s, 0.0, basis, mask, c, 50)
+    assert n == 50 and tune_loss(s.w) < loss0 and not np.array_equal(s.w, before)
     assert np.all(np.isfinite(np.asarray(bj.objective_terms(s.w, c))))
     assert np.all(np.asarray(s.w)[:, :2 * c.hidden] == 0.0) and not np.array_equal(s.kept, s.w)
+    assert np.array_equal(s.kept, networks)  # the network phase's networks, kept throughout
 
 
 @pytest.mark.parametrize("kw, match", [

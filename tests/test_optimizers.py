@@ -430,8 +430,14 @@ def test_background_compile_is_keyed_by_the_shapes():
     def sphere(x):
         return jnp.sum(x * x, axis=-1)
 
+    saved = set(driver._COMPILED)
     driver._COMPILED.clear()
-    for n, d in ((6, 3), (8, 3), (8, 4)):
-        lo, hi = np.full(d, -2.0, np.float32), np.full(d, 2.0, np.float32)
-        opt.run("de", sphere, lo, hi, pop_size=n, generations=2, seeds=[0], chunk=2, devices=1)
-    assert len(driver._COMPILED) == 3, driver._COMPILED
+    try:
+        for n, d in ((6, 3), (8, 3), (8, 4), (6, 3)):  # the last: found, not compiled again
+            lo, hi = np.full(d, -2.0, np.float32), np.full(d, 2.0, np.float32)
+            opt.run("de", sphere, lo, hi, pop_size=n, generations=2, seeds=[0], chunk=2,
+                    devices=1)
+        assert len(driver._COMPILED) == 3, driver._COMPILED
+    finally:
+        driver._COMPILED.clear()
+        driver._COMPILED.update(saved)

@@ -107,6 +107,7 @@ _DEVICES = textwrap.dedent("""
             spread.append(len(out[0].population.sharding.device_set))
         return out
 
+    spy.lower = real.lower  # the background compile lowers the real program
     driver._run_chunk_batch = spy
 
     def fn(x):  # Rastrigin summed in a fixed order: batch-size invariant arithmetic
@@ -736,6 +737,23 @@ def test_load_weights_picks_the_best_run(tmp_path):
     np.testing.assert_array_equal(w, np.asarray(bj.PAPER_WEIGHTS, np.float32))
     with pytest.raises(bio.WeightsError, match="76"):
         bio.load_weights(np.zeros(75))
+
+
+def test_load_weights_file_formats_round_trip(tmp_path):
+    """A .npy (also of shape (1, D)), a JSON list and a JSON object with "weights" or
+    "best_weights" give back the same float32 weights; dim=None takes any length."""
+    w = np.linspace(-3.0, 3.0, 76).astype(np.float32)
+    np.save(tmp_path / "a.npy", w)
+    np.save(tmp_path / "b.npy", w[None])
+    bio.atomic_write_json(tmp_path / "c.json", w.tolist())
+    bio.atomic_write_json(tmp_path / "d.json", {"weights": w.tolist()})
+    bio.atomic_write_json(tmp_path / "e.json", {"best_weights": w.tolist()})
+    for name in ("a.npy", "b.npy", "c.json", "d.json", "e.json"):
+        got, info = bio.load_weights(str(tmp_path / name))
+        assert got.dtype == np.float32 and info["source"] == str(tmp_path / name)
+        np.testing.assert_array_equal(got, w, err_msg=name)
+    got, _ = bio.load_weights(np.zeros(40), dim=None)
+    assert got.shape == (40,)
 
 
 def test_make_spec_names_parameters_not_flags():

@@ -316,8 +316,10 @@ def _evaluate(args) -> int:
             if not args.no_figures:
                 from bipedjax import plots  # matplotlib
 
-                names += sorted(plots.save_all(bj.rollout(w, config), config, stage))
-                card = walk.walk_card(w, config, simulate=False if args.no_sim else "auto")
+                roll = bj.rollout(w, config)
+                names += sorted(plots.save_all(roll, config, stage))
+                card = walk.walk_card(w, config, simulate=False if args.no_sim else "auto",
+                                      roll=roll)
                 walk.write_walk({"weights": card}, stage)
                 names += ["walk.json", "walk.md"]
             files.atomic_write_json(os.path.join(stage, "evaluate.json"), {

@@ -108,7 +108,7 @@ class Config:
             for name in names:
                 if not test(getattr(self, name)):
                     _fail(name, getattr(self, name), allowed)
-        dt = self.t_cycle / (self.n_samples - 1)  # each reference phase spans a sample interval
+        dt = self.dt  # each reference phase spans a sample interval
         if not dt <= self.t_dsp <= self.t_cycle - 2 * dt:
             _fail("t_dsp", self.t_dsp, f"[{dt:.6g}, {self.t_cycle - 2 * dt:.6g}] (one sample "
                   f"interval Tc/(N-1) = {dt:.6g} s up to t_cycle = {self.t_cycle} less two)")
@@ -125,6 +125,11 @@ class Config:
         if lo[1] < 0:
             _fail("lo", list(lo), f"a foot lift H >= 0; lo[1] = {lo[1]}")
         _check_reach(self)
+
+    @property
+    def dt(self) -> float:
+        """The sample interval Tc / (N - 1), s (MODEL.md §4)."""
+        return self.t_cycle / (self.n_samples - 1)
 
     @property
     def dim(self) -> int:

@@ -78,7 +78,7 @@ def loop_setup(weights, config: Config, params=None) -> tuple[Net | None, LoopCa
     """
     fd = config.accel == "fd"
     t = sample_times(config)
-    dt = config.t_cycle / (config.n_samples - 1)
+    dt = config.dt
     ref = zmp_reference(config)  # a jit of its own: traced once, not in every program
     one = jnp.ones_like(t)  # the phase triple (3, N) and its two time derivatives, nested jvp
     stacked = lambda u: jnp.stack(kin.phase(u, config))  # noqa: E731
@@ -118,7 +118,7 @@ def loop_step(net: Net | None, config: Config, carry: LoopCarry, xs: LoopInputs,
     if p is None:
         p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]), *param_bounds(config))
     if config.accel == "fd":
-        dt = config.t_cycle / (config.n_samples - 1)
+        dt = config.dt
         pos = kin.moving_coordinates(ph0, p, config, stack_legs=True)
         acc = (pos - 2.0 * carry.p1 + carry.p2) * (1.0 / (dt * dt))
     else:
@@ -149,12 +149,11 @@ def closed_loop(weights, config: Config, keep: bool = False, params=None):
     net, init, xs = loop_setup(weights, config, params)
     walk = config.objective == "walk"
 
-    def body(carry, x):
-        x, p = x if params is not None else (x, None)
-        carry, out = loop_step(net, config, carry, x, p)
+    def body(carry, x_p):  # params None: an empty pytree, so p is None (the NARX runs)
+        carry, out = loop_step(net, config, carry, *x_p)
         return carry, (out if keep or walk else None)
 
-    last, traj = jax.lax.scan(body, init, xs if params is None else (xs, params))
+    last, traj = jax.lax.scan(body, init, (xs, params))
     e1, e2 = last.e1, last.e2
     e = config.lam * e1 + (1.0 - config.lam) * e2
     if walk:

@@ -80,8 +80,7 @@ def reference(t: jax.Array, config) -> jax.Array:
 
 def sample_times(config) -> jax.Array:
     """(N,) sample times t_k = k Tc / (N - 1) (MODEL.md §4), s."""
-    n = config.n_samples
-    return jnp.arange(n, dtype=jnp.float32) * (config.t_cycle / (n - 1))
+    return jnp.arange(config.n_samples, dtype=jnp.float32) * config.dt
 
 
 @jax.jit

@@ -76,7 +76,7 @@ def walk_penalty(theta, zx, zy, ref, e2, config) -> jax.Array:
       zx, zy: (N, M) real ZMP, cm.  ref: (N, 2) reference ZMP, cm.
       e2: (M,) E2 = sum_k (H(k) - h_ref)^2, cm^2.  config: the :class:`~bipedjax.Config`.
     """
-    dt = config.t_cycle / (config.n_samples - 1)
+    dt = config.dt
     speed, _ = servo_speeds(theta, dt)
     over = jnp.maximum(jnp.abs(speed) - config.speed_limit, 0.0)
     p_speed = config.speed_weight * jnp.sum(over * over, axis=(0, 2))

@@ -100,6 +100,10 @@ def lhs_population(key: jax.Array, lower, upper, pop_size: int) -> jax.Array:
     return jnp.clip(lower + s * (upper - lower), lower, upper)
 
 
+#: The initial-population draws by mode name: ``draw(key, lower, upper, pop_size)``.
+POPULATIONS = {"random": uniform_population, "lhs": lhs_population}
+
+
 def init_state(population: jax.Array, fitness: jax.Array, lower, upper) -> State:
     """The common :class:`State` of an evaluated initial population (DE's ``init``).
 

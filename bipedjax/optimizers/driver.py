@@ -23,7 +23,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import checkpoint as ckpt
 from . import de, distributed, ede, shade
-from .base import Algorithm, as_objective, lhs_population, uniform_population
+from .base import POPULATIONS, Algorithm, as_objective
 from .validate import (check_box, check_init, check_int, check_pop_size, check_seeds,
                        check_tol, check_x0, params_to_dict, resolve_params)
 
@@ -127,7 +127,7 @@ def _init(algo: Algorithm, keys, population, x0, fn, lower, upper, params, pop_s
     split = jax.vmap(jax.random.split)(keys)  # (R, 2, 2)
     k_init, k_loop = split[:, 0], split[:, 1]
     if mode != "array":  # else the given (R, NP, D)
-        draw = {"random": uniform_population, "lhs": lhs_population}[mode]
+        draw = POPULATIONS[mode]
         population = jax.vmap(lambda k: draw(k, lower, upper, pop_size))(k_init)
     if x0 is not None:  # SciPy's x0 replaces member 0
         population = population.at[:, 0].set(x0)
@@ -377,7 +377,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     t_fn, t_lo, t_hi, t_params = traced
     statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
     pad = lambda tree: jax.tree.map(  # noqa: E731 - copies of the last run fill the mesh
-        lambda a: place(np.concatenate([a, np.repeat(a[-1:], n_pad, 0)])), tree)
+        lambda a: place(np.concatenate([a, np.repeat(a[-1:], n_pad, 0)]) if n_pad else a), tree)
     keys = pad(np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds]))
     t_pop, t_x0 = pad(population), pad(x0)
     start = lambda k: _init_batch(  # noqa: E731

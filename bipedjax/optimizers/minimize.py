@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import polish
-from .base import lhs_population, uniform_population
+from .base import POPULATIONS
 from .driver import ALGOS, Progress, Result, _result, converged, get_algorithm, run
 from .validate import (check_bounds, check_init, check_int, check_pop_size, check_tol, check_x0,
                        resolve_params)
@@ -145,8 +145,7 @@ def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, se
     return _result(state, best_h, mean_h, stopped, int(state.generation), generations)
 
 
-_DRAW = {"random": jax.jit(uniform_population, static_argnums=3),
-         "lhs": jax.jit(lhs_population, static_argnums=3)}
+_DRAW = {mode: jax.jit(draw, static_argnums=3) for mode, draw in POPULATIONS.items()}
 
 
 @functools.cache

@@ -285,14 +285,16 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
     pap = np.asarray(objective_terms(flat, paper), np.float64).reshape(runs, -1, 3)
     out_runs, cards, best = [], {}, []
     for r in range(runs):
-        rows = [walk.walk_card(x, paper, simulate=False) for x in cand[r]]
+        rolls = [rollout(x, paper) for x in cand[r]]
+        rows = [walk.walk_card(x, paper, simulate=False, roll=o) for x, o in zip(cand[r], rolls)]
         ok = np.array([c["max_joint_speed_deg_s"] is not None
                        and c["max_joint_speed_deg_s"] <= walk.SERVO_SPEED_DEG_S
                        and c["lift_rmse_cm"] <= 0.5 for c in rows])
         score = np.where(ok, pap[r, :, 0], np.inf) if ok.any() else obj[r, :, 0]
         i = int(np.argmin(score))
-        best.append(cand[r, i])
-        card = cards[f"run {r + 1}"] = walk.walk_card(cand[r, i], paper, simulate=simulate)
+        best.append(rolls[i])  # the run's chosen gait, for the files
+        card = cards[f"run {r + 1}"] = walk.walk_card(cand[r, i], paper, simulate=simulate,
+                                                      roll=rolls[i])
         out_runs.append({
             "run": r + 1, "seed": fp["seeds"][r], "start": i % starts,
             "from_phase": "final" if i < starts else PHASES[0][0],
@@ -325,12 +327,11 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
     return results
 
 
-def _write(out, results, cards, w_best, paper, say):
+def _write(out, results, cards, roll, paper, say):
     from bipedjax import plots
 
     files.atomic_write_json(os.path.join(out, "results.json"), results)
     walk.write_walk(cards, out)
-    roll = rollout(w_best, paper)
     walk.write_gait_csv(roll, os.path.join(out, "best_gait_joints.csv"))
     plots.save_all(roll, paper, out, joints_csv=False)
     best = cards[f"run {results['best_run']}"]

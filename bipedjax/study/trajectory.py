@@ -30,7 +30,8 @@ from bipedjax.model.loop import param_bounds
 from bipedjax.model.narx import narx, unpack
 
 __all__ = ["adam", "adam_steps", "bspline_basis", "distil_steps", "fit_error", "network_params",
-           "spline_fit", "spline_params", "spline_units", "trajectory_steps", "unit_error"]
+           "spline_fit", "spline_params", "spline_units", "to_units", "trajectory_steps",
+           "unit_error"]
 
 
 def bspline_basis(n: int, k: int) -> np.ndarray:
@@ -85,18 +86,22 @@ def spline_params(coef: jax.Array, basis: jax.Array, config: Config) -> jax.Arra
     return lo + span * spline_units(coef, basis)
 
 
+def to_units(params: jax.Array, config: Config) -> jax.Array:
+    """Gait parameters (4, ...) cm in bound units (the inverse of :func:`spline_params`)."""
+    lo, span = param_bounds(config)
+    return (params - lo) / span
+
+
 def spline_fit(params: jax.Array, basis: np.ndarray, config: Config) -> jax.Array:
     """Least-squares coefficients (M, K, 4) of trajectories (N, 4, M), in bound units."""
-    lo, span = param_bounds(config)
-    u = (params - lo) / span
-    return jnp.einsum("kn,njm->mkj", jnp.asarray(np.linalg.pinv(basis), jnp.float32), u)
+    pinv = jnp.asarray(np.linalg.pinv(basis), jnp.float32)
+    return jnp.einsum("kn,njm->mkj", pinv, to_units(params, config))
 
 
 def unit_error(params: jax.Array, target: jax.Array, config: Config) -> jax.Array:
     """(M,) sum over samples and parameters of (u - u*)^2 for trajectories params (N, 4, M),
     u the parameters in bound units, target u* (N, 4, M)."""
-    lo, span = param_bounds(config)
-    return jnp.sum(((params - lo) / span - target) ** 2, axis=(0, 1))
+    return jnp.sum((to_units(params, config) - target) ** 2, axis=(0, 1))
 
 
 def fit_error(w: jax.Array, target: jax.Array, config: Config) -> jax.Array:

@@ -70,7 +70,7 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
     zmp, ref, params, theta = (np.asarray(a, np.float64)
                                for a in (roll.zmp, roll.reference, roll.params, roll.theta))
     finite = bool(np.all(np.isfinite(zmp)) and np.all(np.isfinite(theta)))
-    dt = config.t_cycle / (config.n_samples - 1)
+    dt = config.dt
     L, W = config.foot_length, config.foot_width
     m_zmp, m_ref, speed, accel, mirrored = (np.asarray(a, np.float64) for a in _card_arrays(
         roll.zmp, roll.reference, roll.theta, dt, L, W))
