@@ -67,6 +67,24 @@ def test_console_script_entry_point():
         assert bad.returncode == 2 and "argument --algo" in bad.stderr
 
 
+def test_python_dash_m_and_version():
+    """``python -m bipedjax`` is the console script; ``--version`` prints the package's version
+    (without importing JAX: it answers before the commands load)."""
+    out = subprocess.run([sys.executable, "-m", "bipedjax", "--version"], capture_output=True,
+                         text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == f"bipedjax {bj.__version__}"
+    code = ("import sys; from bipedjax import cli; cli.main(['--version']); "
+            "print('jax' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.split() == ["bipedjax", bj.__version__, "False"]
+    out = subprocess.run([sys.executable, "-m", "bipedjax", "train", "--algo", "nope"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2 and "argument --algo" in out.stderr
+    with pytest.raises(SystemExit) as e:  # the parser knows the flag too (with other flags)
+        importlib.import_module("bipedjax.cli.app").build_parser().parse_args(["--version"])
+    assert e.value.code == 0
+
+
 @pytest.mark.parametrize("delay_s", [0.6, 1.0])  # Python is up by then; JAX imports for ~1-2 s
 def test_ctrl_c_while_jax_is_imported_exits_130(delay_s, tmp_path):
     """SIGINT soon after the console script starts (while it imports JAX, on this machine

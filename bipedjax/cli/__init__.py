@@ -15,6 +15,12 @@ __all__ = ["main"]
 
 def main(argv=None) -> int:
     """Run ``bipedjax`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    args = sys.argv[1:] if argv is None else list(argv)
+    if args in (["--version"], ["-V"]):  # answered without importing JAX
+        from bipedjax import __version__
+
+        print(f"bipedjax {__version__}")
+        return 0
     if argv is None:  # the console script: a Ctrl-C before the commands start ends it at once
         signal.signal(signal.SIGINT, _interrupted_at_start)  # (app.main installs its own)
     from bipedjax.cli import app  # imports JAX

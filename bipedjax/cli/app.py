@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 
 import bipedjax as bj
+from bipedjax import __version__
 from bipedjax.cli.errors import PARAM_FLAGS, ArgError, from_value_error, os_error_message
 from bipedjax.cli.progress import ProgressBar, check_interrupt, on_sigint, quiet_interrupts
 from bipedjax.model import Config
@@ -118,6 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of ``bipedjax`` (one subparser per command)."""
     parser = _Parser(prog="bipedjax", description=(
         "NARX-MLP walking-pattern generator of a ten-joint biped, trained by DE/EDE in JAX."))
+    parser.add_argument("-V", "--version", action="version", version=f"bipedjax {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
                                 parser_class=_Parser)
 
