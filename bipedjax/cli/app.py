@@ -144,8 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Print E, E1, E2 of a weight vector and write the figures "
                                    "of its gait (ZMP, joints, gait, GIF, joint CSV).")
     e.add_argument("weights", metavar="WEIGHTS",
-                   help="a results.json (its best run), a .npy of 76 numbers, or 'paper' "
-                        "(Table 5)")
+                   help="a results.json (its best run), a .npy of 76 numbers, 'paper' "
+                        "(Table 5), or 'preview' (the preview-control baseline, no network)")
     _add_config_args(e, from_weights=True)
     _add_out_args(e, "results/evaluate")
     e.add_argument("--no-figures", action="store_true",
@@ -170,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("simulate", help="play a gait back in MuJoCo (needs mujoco)",
                        description="Play the gait of a weight vector back on a MuJoCo robot "
                                    "(bipedjax.sim; needs the mujoco package).")
-    s.add_argument("weights", metavar="WEIGHTS", help="as for evaluate")
+    s.add_argument("weights", metavar="WEIGHTS", help="as for evaluate ('preview' too)")
     s.add_argument("--steps", type=int, default=6, help="steps to walk (6)")
     _add_config_args(s, from_weights=True)
     s.add_argument("--render", choices=("auto", "mujoco", "matplotlib", "none"), default="auto",
@@ -299,7 +299,42 @@ def _train(args) -> int:
     return 0
 
 
+def _is_preview(source: str) -> bool:
+    """WEIGHTS is the word 'preview': the preview-control baseline (bipedjax.study.preview)."""
+    return source.lower() == "preview" and not os.path.exists(source)
+
+
+def _evaluate_preview(args) -> int:
+    from bipedjax.study import preview  # scipy
+
+    config = _config(args)
+    out = files.check_out_dir(args.out)
+    with files.locked(out, log=_say(False)):
+        res = preview.preview_control(config)
+        traj, summary = res.trajectory, preview.preview_summary(res, config)
+        card = walk.trajectory_card(traj, config, simulate=False if args.no_sim else "auto")
+        print(f"preview control (Kajita 2003): cart-table ZMP RMSE {summary['cart_rmse_cm']:.4f} cm, "
+              f"multibody ZMP RMSE {summary['multibody_rmse_cm']:.4f} cm; E = {_f(card['E'])} cm^2")
+        with files.staged_outputs(out) as stage:
+            names = ["evaluate.json", "walk.json", "walk.md"]
+            walk.write_walk({"preview": card}, stage)
+            if not args.no_figures:
+                from bipedjax import plots  # matplotlib
+
+                names += sorted(plots.save_all(traj, config, stage, joints_csv=False))
+                walk.write_gait_csv(traj, os.path.join(stage, "best_gait_joints.csv"))
+                names.append("best_gait_joints.csv")
+            files.atomic_write_json(os.path.join(stage, "evaluate.json"), {
+                "format": "bipedjax.evaluate/1", "weights": {"source": "preview"},
+                "E": card["E"], "E1": card["E1"], "E2": card["E2"], "preview": summary,
+                "config": config.to_dict(), "files": names})
+    print(f"wrote {out}: {' '.join(names)}")
+    return 0
+
+
 def _evaluate(args) -> int:
+    if _is_preview(args.weights):
+        return _evaluate_preview(args)
     w, info, config = _weights(args)
     out = files.check_out_dir(args.out)
     with files.locked(out, log=_say(False)):
@@ -405,12 +440,18 @@ def _pip_hint() -> str:
 def _simulate(args) -> int:
     if args.steps < 1:
         raise ArgError("--steps", args.steps, "must be >= 1")
-    w, info, config = _weights(args)
+    preview = _is_preview(args.weights)
+    w, info, config = (None, None, _config(args)) if preview else _weights(args)
     out = files.check_out_dir(args.out)
     if importlib.util.find_spec("mujoco") is None:
         raise _Environment(f"MuJoCo is not installed; install it into this environment with "
                            f"{_pip_hint()} install mujoco")
     from bipedjax import sim  # mujoco: optional
+
+    if preview:  # the preview-control baseline's step (scipy)
+        from bipedjax.study.preview import preview_trajectory
+
+        w = preview_trajectory(config)
 
     with files.locked(out, log=_say(False)), files.staged_outputs(out) as stage:
         buf = _stdio.StringIO()

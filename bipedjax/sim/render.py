@@ -18,7 +18,7 @@ import numpy as np
 from bipedjax.model import Config
 from bipedjax.plots import _figure, _save_gif
 from bipedjax.sim.mjcf import _CORNERS, SIDES, SITE_NAMES, SimConfig, require_mujoco
-from bipedjax.sim.playback import SimResult, simulate
+from bipedjax.sim.playback import SimResult, Trajectory, playback, simulate
 
 __all__ = ["save_sim_outputs", "simulate_cli"]
 
@@ -212,17 +212,22 @@ def simulate_cli(weights, steps: int = 6, out_dir="results/sim", config: Config 
     """What ``bipedjax simulate`` calls: simulate, write the outputs, print one line.
 
     Args:
-      weights: (D,) weights (paper eq. 8; ``bipedjax.runner.load_weights`` reads files).
+      weights: (D,) weights (paper eq. 8; ``bipedjax.runner.load_weights`` reads files), or a
+        :class:`~bipedjax.sim.Trajectory` to play back as it is.
       steps: steps to walk.  out_dir: output folder.  config / sim_config: settings.
       render: see :func:`save_sim_outputs`.
 
     Returns:
       The sim.json dict.
     """
-    w = np.asarray(weights, dtype=np.float64)
-    if w.shape != (config.dim,):
-        raise ValueError(f"weights: need shape ({config.dim},), got {w.shape}")
-    summary = save_sim_outputs(simulate(w, config, steps, sim_config), out_dir, render=render)
+    if isinstance(weights, Trajectory):  # a trajectory of its own (the preview baseline)
+        result = playback(weights, config, steps, sim_config)
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        if w.shape != (config.dim,):
+            raise ValueError(f"weights: need shape ({config.dim},), got {w.shape}")
+        result = simulate(w, config, steps, sim_config)
+    summary = save_sim_outputs(result, out_dir, render=render)
     rm = summary["cop_rmse_zmp_mean"]
     fell = f" at {summary['fall_time']:.3f} s ({summary['fall_reason']})" if summary["fell"] else ""
     print(f"sim: fell={summary['fell']}{fell}, distance {summary['distance']:.2f} cm, steps "

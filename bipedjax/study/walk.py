@@ -7,7 +7,8 @@ and ``margin_gap_cm`` = max_k (reference margin - ZMP margin); ``lift_rmse_cm`` 
 H - h_ref); the largest joint speed and acceleration (deg/s, deg/s^2) of the two-step
 trajectory the robot plays (:func:`bipedjax.model.terms.servo_speeds`, the jump into the
 mirrored next step included); ``total_variation_cm`` of each NARX output; and ``sim``, the
-MuJoCo playback (:func:`bipedjax.sim.simulate`) where MuJoCo is installed. The foot is the
+MuJoCo playback (:func:`bipedjax.sim.playback` of the rollout) where MuJoCo is installed;
+:func:`trajectory_card` is the same card of any one-step trajectory (the preview baseline). The foot is the
 config's ``foot_length`` x ``foot_width`` sole under the ankle (docs/CLI.md, "Walk cards").
 """
 
@@ -27,7 +28,8 @@ from bipedjax.model.terms import foot_margin, mirror_angles, servo_speeds
 from bipedjax.runner.files import as_float, atomic_write_text
 from bipedjax.sim.mjcf import JOINT_NAMES, SimConfig, theta_to_qpos
 
-__all__ = ["walk_card", "walk_markdown", "write_walk", "write_gait_csv", "SERVO_SPEED_DEG_S"]
+__all__ = ["walk_card", "trajectory_card", "walk_markdown", "write_walk", "write_gait_csv",
+           "SERVO_SPEED_DEG_S"]
 
 #: A hobby servo of this robot's class: about 0.17 s per 60 degrees.
 SERVO_SPEED_DEG_S = 350.0
@@ -67,16 +69,40 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
       A JSON-able dict; per-sample arrays under ``"samples"``.
     """
     roll = rollout(weights, config) if roll is None else roll
+    return trajectory_card(roll, config, simulate=simulate, sim_config=sim_config, steps=steps)
+
+
+def trajectory_card(traj, config: Config = Config(), *, simulate: bool | str = "auto",
+                    sim_config: SimConfig = SimConfig(), steps: int = 6) -> dict[str, Any]:
+    """The walk card of any one-step trajectory (:func:`walk_card` without the network).
+
+    Args:
+      traj: a :class:`bipedjax.Rollout` or :class:`bipedjax.sim.Trajectory` (e.g. the
+        preview-control gait); without ``E``/``E1``/``E2`` they are eq. 9-11 of its ZMP and
+        its ``params``' H.
+      config, simulate, sim_config, steps: as for :func:`walk_card`; the MuJoCo part plays
+        ``traj`` back (:func:`bipedjax.sim.playback`).
+
+    Returns:
+      A JSON-able dict; per-sample arrays under ``"samples"``.
+    """
+    roll = traj
     zmp, ref, params, theta = (np.asarray(a, np.float64)
                                for a in (roll.zmp, roll.reference, roll.params, roll.theta))
     finite = bool(np.all(np.isfinite(zmp)) and np.all(np.isfinite(theta)))
+    if hasattr(roll, "E"):
+        e, e1, e2 = roll.E, roll.E1, roll.E2
+    else:  # eq. 9-11 of the trajectory itself
+        e1 = float(np.sum((ref - zmp) ** 2))
+        e2 = float(np.sum((params[:, 1] - config.h_ref) ** 2))
+        e = config.lam * e1 + (1.0 - config.lam) * e2
     dt = config.dt
     L, W = config.foot_length, config.foot_width
     m_zmp, m_ref, speed, accel, mirrored = (np.asarray(a, np.float64) for a in _card_arrays(
         roll.zmp, roll.reference, roll.theta, dt, L, W))
     tv = np.sum(np.abs(np.diff(params, axis=0)), axis=0)
     card: dict[str, Any] = {
-        "E": _num(roll.E), "E1": _num(roll.E1), "E2": _num(roll.E2), "finite": finite,
+        "E": _num(e), "E1": _num(e1), "E2": _num(e2), "finite": finite,
         "zmp_rmse_cm": _num(np.sqrt(np.mean(np.sum((ref - zmp) ** 2, -1)))),
         "min_margin_cm": _num(m_zmp.min()), "min_margin_reference_cm": _num(m_ref.min()),
         "margin_gap_cm": _num(np.max(m_ref - m_zmp)),
@@ -89,16 +115,16 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
         "servo_speed_limit_deg_s": SERVO_SPEED_DEG_S, "foot_cm": [L, W], "accel": config.accel,
         "samples": {"margin_cm": m_zmp.tolist(), "margin_reference_cm": m_ref.tolist()},
     }
-    card["sim"] = _simulate(weights, config, sim_config, steps, simulate) if finite else None
+    card["sim"] = _simulate(roll, config, sim_config, steps, simulate) if finite else None
     return card
 
 
-def _simulate(weights, config, sim_config, steps, simulate) -> dict[str, Any] | None:
+def _simulate(traj, config, sim_config, steps, simulate) -> dict[str, Any] | None:
     if simulate is False or (simulate == "auto" and importlib.util.find_spec("mujoco") is None):
         return None
     from bipedjax import sim
 
-    s = sim.simulate(weights, config, steps=steps, sim_config=sim_config).summary()
+    s = sim.playback(traj, config, steps=steps, sim_config=sim_config).summary()
     nominal = s["distance_nominal"]
     return {"steps": s["steps"], "fell": s["fell"], "fall_time_s": s["fall_time"],
             "steps_completed": s["steps_completed"], "distance_cm": s["distance"],
