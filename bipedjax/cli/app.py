@@ -313,8 +313,9 @@ def _evaluate_preview(args) -> int:
         res = preview.preview_control(config)
         traj, summary = res.trajectory, preview.preview_summary(res, config)
         card = walk.trajectory_card(traj, config, simulate=False if args.no_sim else "auto")
-        print(f"preview control (Kajita 2003): cart-table ZMP RMSE {summary['cart_rmse_cm']:.4f} cm, "
-              f"multibody ZMP RMSE {summary['multibody_rmse_cm']:.4f} cm; E = {_f(card['E'])} cm^2")
+        print(f"preview control (Kajita 2003): cart-table ZMP RMSE "
+              f"{summary['cart_rmse_cm']:.4f} cm, multibody ZMP RMSE "
+              f"{summary['multibody_rmse_cm']:.4f} cm; E = {_f(card['E'])} cm^2")
         with files.staged_outputs(out) as stage:
             names = ["evaluate.json", "walk.json", "walk.md"]
             walk.write_walk({"preview": card}, stage)

@@ -305,7 +305,8 @@ def preview_control(config: Config = Config(), *, steps: int = 10, step: int | N
     if not (np.isfinite(stand) and stand >= 0):
         raise ValueError(f"preview_control: stand={stand!r}: allowed a finite number >= 0")
     if int(filter_passes) != filter_passes or filter_passes < 0:
-        raise ValueError(f"preview_control: filter_passes={filter_passes!r}: allowed an integer >= 0")
+        raise ValueError(f"preview_control: filter_passes={filter_passes!r}: allowed an "
+                         "integer >= 0")
     h = 0.5 * (config.lo[2] + config.hi[2]) if h is None else float(h)
     lift = config.h_ref if lift is None else float(lift)
     if not 0.0 <= h < config.d2 + config.d3 - abs(config.d2 - config.d3):

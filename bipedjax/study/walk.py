@@ -7,9 +7,10 @@ and ``margin_gap_cm`` = max_k (reference margin - ZMP margin); ``lift_rmse_cm`` 
 H - h_ref); the largest joint speed and acceleration (deg/s, deg/s^2) of the two-step
 trajectory the robot plays (:func:`bipedjax.model.terms.servo_speeds`, the jump into the
 mirrored next step included); ``total_variation_cm`` of each NARX output; and ``sim``, the
-MuJoCo playback (:func:`bipedjax.sim.playback` of the rollout) where MuJoCo is installed;
-:func:`trajectory_card` is the same card of any one-step trajectory (the preview baseline). The foot is the
-config's ``foot_length`` x ``foot_width`` sole under the ankle (docs/CLI.md, "Walk cards").
+MuJoCo playback (:func:`bipedjax.sim.playback` of the rollout) where MuJoCo is installed.
+:func:`trajectory_card` is the card of any one-step trajectory (the preview baseline). The
+foot is the config's ``foot_length`` x ``foot_width`` sole under the ankle (docs/CLI.md,
+"Walk cards").
 """
 
 from __future__ import annotations
