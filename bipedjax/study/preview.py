@@ -47,6 +47,10 @@ __all__ = ["PreviewGains", "PreviewResult", "cart_table_run", "com_height", "hip
            "preview_control", "preview_gains", "preview_summary", "preview_trajectory"]
 
 
+_reference = jax.jit(reference)  # one program each, not one per operation
+_zmp_of_points = jax.jit(zmp_of_points)
+
+
 class PreviewGains(NamedTuple):
     """The preview servo of one cart-table (module docstring), SI-free: cm, s.
 
@@ -254,23 +258,29 @@ def _to_step(xy: np.ndarray, step: int, s: float, w: float) -> np.ndarray:
     return np.stack([x, y], -1)
 
 
+@jax.jit
+def _step_jax(t, cx, cy, p, config: Config):
+    """theta, points, hx, hy of :func:`_step_motion` (one program)."""
+    rows = jnp.broadcast_to(p[:, None], (4,) + t.shape)
+    _, _, hz, ax, az = kin.gait_positions(kin.phase(t, config), rows, config)
+    hx, hy = hips_for_com(cx, cy, hz, ax, az, config)
+    return (*_robot(hx, hy, hz, ax, az, config), hx, hy)
+
+
 def _step_motion(com_local, t_local, p, config):
     """IK of one step: hips for the CoM, swing ankle of eq. 3 (MODEL.md §2). Returns
     (theta (M, 10), points (M, 7, 3), hips (M, 2)), float32 as the model's."""
-    ph = kin.phase(jnp.asarray(t_local, jnp.float32), config)
-    rows = jnp.asarray(np.broadcast_to(np.asarray(p, np.float32)[:, None], (4, t_local.size)))
-    _, _, hz, ax, az = kin.gait_positions(ph, rows, config)
-    cx, cy = (jnp.asarray(com_local[:, j], jnp.float32) for j in (0, 1))
-    hx, hy = hips_for_com(cx, cy, hz, ax, az, config)
-    theta, pts = _robot(hx, hy, hz, ax, az, config)
-    return np.asarray(theta), np.asarray(pts), np.stack([np.asarray(hx), np.asarray(hy)], -1)
+    f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+    theta, pts, hx, hy = jax.device_get(_step_jax(f32(t_local), f32(com_local[:, 0]),
+                                                  f32(com_local[:, 1]), f32(p), config))
+    return theta, pts, np.stack([hx, hy], -1)
 
 
 def _zmp_fd(points: np.ndarray, dt: float, config: Config) -> np.ndarray:
     """Eq. 5 with central second differences of (M + 2, 7, 3) points: (M, 2) ZMP, cm."""
     pts = np.asarray(points, np.float64)
     acc = (pts[2:] - 2.0 * pts[1:-1] + pts[:-2]) / (dt * dt)
-    return np.asarray(zmp_of_points(pts[1:-1], acc, config), np.float64)
+    return np.asarray(_zmp_of_points(pts[1:-1], acc, config), np.float64)
 
 
 def preview_control(config: Config = Config(), *, steps: int = 10, step: int | None = None,
@@ -322,8 +332,8 @@ def preview_control(config: Config = Config(), *, steps: int = 10, step: int | N
     n_after = gains.G_d.shape[0] + 1
     k = np.arange(-n_stand, n_walk + n_after)
     times = k * dt
-    ref = np.asarray(reference(jnp.asarray(np.clip(times, 0.0, steps * tc), jnp.float32),
-                               config), np.float64)
+    ref = np.asarray(_reference(jnp.asarray(np.clip(times, 0.0, steps * tc), jnp.float32),
+                                config), np.float64)
     step_index = np.where(k < 0, -1, np.minimum(k // (n - 1), steps))
     com, jerk, zmp_cart = cart_table_run(ref, gains)
 
