@@ -18,4 +18,5 @@ $PY benchmarks/design_targets.py --variants results/bench/design_variants/margin
     $(ls results/bench/design_variants/*.json 2>/dev/null)
 $PY benchmarks/fixed_cost.py                  # the fixed-cost table of docs/PERFORMANCE.md
 $PY benchmarks/kernel_variants.py             # the carry-layout table of docs/PERFORMANCE.md
+$PY benchmarks/preview_card.py                # docs/PREVIEW.md, the preview-control baseline
 echo "regenerated; review with: git diff --stat docs/"
