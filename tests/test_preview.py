@@ -212,3 +212,13 @@ def test_preview_gait_walks_two_steps_in_mujoco(res):
     assert r.steps_completed == 2
     assert r.distance > 0.5 * r.distance_nominal
     assert np.max(r.target_jump) < 1e-3
+
+
+@pytest.mark.skipif(mujoco is None, reason="MuJoCo is not installed")
+def test_cli_simulate_preview(tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert cli.main(["simulate", "preview", "--steps", "1", "--render", "none",
+                     "--out", str(out)]) == 0
+    s = json.loads((out / "sim.json").read_text())
+    assert s["steps"] == 1 and not s["fell"]
+    assert "sim: fell=False" in capsys.readouterr().out

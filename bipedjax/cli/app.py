@@ -301,7 +301,7 @@ def _train(args) -> int:
 
 def _is_preview(source: str) -> bool:
     """WEIGHTS is the word 'preview': the preview-control baseline (bipedjax.study.preview)."""
-    return source.lower() == "preview" and not os.path.exists(source)
+    return source.lower() == "preview"
 
 
 def _evaluate_preview(args) -> int:

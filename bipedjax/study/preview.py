@@ -31,6 +31,7 @@ that :func:`bipedjax.sim.playback` repeats. Design notes: docs/PREVIEW.md.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -52,7 +53,7 @@ _zmp_of_points = jax.jit(zmp_of_points)
 
 
 class PreviewGains(NamedTuple):
-    """The preview servo of one cart-table (module docstring), SI-free: cm, s.
+    """The preview servo of one cart-table (module docstring); units cm, s.
 
     Fields: ``A`` (3, 3), ``B`` (3,), ``C`` (3,) the cart-table system; ``P`` (4, 4) the DARE
     solution of the augmented system ``At`` (4, 4), ``Bt`` (4,); ``Qt`` (4, 4), ``R`` ()
@@ -211,7 +212,7 @@ def _com_xy(hx, hy, hz, ax, az, config):
     return tuple(sum(mi * p[j] for mi, p in zip(m, pts)) / total for j in (0, 1))
 
 
-@jax.jit
+@functools.partial(jax.jit, static_argnames="iterations")
 def hips_for_com(cx, cy, hz, ax, az, config: Config, iterations: int = 8):
     """The hips whose 7-point CoM (MODEL.md §1) is (cx, cy): Newton on (hx, hy) per sample.
 
