@@ -193,6 +193,11 @@ def test_bad_options_are_refused(kw, name):
         pv.preview_gains(0.0, 981.0, 0.005)
 
 
+def test_out_of_reach_is_refused():
+    with pytest.raises(ValueError, match="reach"):
+        pv.preview_control(CONFIG, h=0.0, filter_passes=0)  # straight legs cannot sway
+
+
 def test_cli_evaluate_preview(tmp_path, capsys):
     out = tmp_path / "ev"
     assert cli.main(["evaluate", "preview", "--out", str(out), "--no-figures", "--no-sim"]) == 0

@@ -1,3 +1,4 @@
 """The study of trained gaits (docs/RESULTS.md): :mod:`bipedjax.study.analysis` (loop gain,
-constant-gait baseline, cross-evaluation, rank test, summaries) and
-:mod:`bipedjax.study.reproduce`. Import the submodules; nothing is imported here."""
+constant-gait baseline, cross-evaluation, rank test, summaries),
+:mod:`bipedjax.study.reproduce` and :mod:`bipedjax.study.preview` (the preview-control
+baseline, Kajita 2003). Import the submodules; nothing is imported here."""

@@ -352,8 +352,7 @@ def preview_control(config: Config = Config(), *, steps: int = 10, step: int | N
         dcom = cart_table_run(err_w, gains, np.zeros((3, 2)))[0][:, 0, :]
         c_loc = c_loc + dcom[sel] * _mirror(step)
     theta, pts, hips = _step_motion(c_loc, t_local, p, config)
-    if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(pts))):
-        raise ValueError(f"preview_control: h={h}, S={s}: the preview CoM leaves the legs' reach")
+    _check_reach(pts, c_loc, config, h)
     z_mb = _zmp_fd(pts, dt, config)
     in_step = slice(1, n + 1)
     ref_loc = _to_step(ref[sel][in_step], step, s, w)
@@ -363,6 +362,19 @@ def preview_control(config: Config = Config(), *, steps: int = 10, step: int | N
                       theta[in_step], pts[in_step], np.asarray(t_local[in_step], np.float32))
     return PreviewResult(traj, times, ref, com, jerk, zmp_cart, step_index, int(step), gains,
                          (s, lift, h), c_loc[in_step], z_mb)
+
+
+def _check_reach(pts: np.ndarray, com: np.ndarray, config: Config, h: float) -> None:
+    """ValueError if a leg is longer than d2 + d3 or the hips missed the CoM (cm)."""
+    legs = np.concatenate([np.linalg.norm(pts[:, 2] - pts[:, 0], axis=-1),
+                           np.linalg.norm(pts[:, 5] - pts[:, 3], axis=-1)])
+    m = np.asarray(point_masses(config))
+    miss = np.abs(np.einsum("i,kij->kj", m, pts[..., :2]) / m.sum() - com).max()
+    if not (np.all(np.isfinite(pts)) and legs.max() < (config.d2 + config.d3) * (1 - 1e-6)
+            and miss < 1e-3):
+        raise ValueError(f"preview_control: h={h}: the preview CoM leaves the legs' reach "
+                         f"(|hip - ankle| up to {legs.max():.4f} cm, d2 + d3 = "
+                         f"{config.d2 + config.d3}); allowed: a larger h")
 
 
 def _mirror(step: int) -> np.ndarray:
