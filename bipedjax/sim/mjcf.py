@@ -13,8 +13,8 @@ import numpy as np
 
 from bipedjax.model import Config
 
-__all__ = ["CM", "JOINT_NAMES", "SIDES", "SITE_NAMES", "SimConfig", "build_mjcf", "build_model",
-           "pose_qpos", "require_mujoco", "theta_to_qpos"]
+__all__ = ["CM", "JOINT_NAMES", "SENSORS", "SIDES", "SITE_NAMES", "SimConfig", "build_mjcf",
+           "build_model", "pose_qpos", "require_mujoco", "sensor_slices", "theta_to_qpos"]
 
 CM = 0.01  # m per cm
 
@@ -29,6 +29,34 @@ SITE_NAMES = (
     + tuple(f"{s}_{p}" for s in SIDES for p in ("ankle", "knee", "hip", "sole"))
     + tuple(f"{s}_{c}" for s in SIDES for c in _CORNERS)
 )
+#: The sensors of ``build_mjcf(..., sensors=True)``, in ``sensordata`` order: (name, width).
+#: Positions in m, quaternions (w, x, y, z) of the site frames (= their bodies'); per foot a
+#: ``contact`` sensor with ``reduce="netforce"``: found (number of contacts), the net force on
+#: the foot in the world frame (N) and the point it acts at (m: the force-weighted centroid of
+#: the contact points, i.e. that foot's centre of pressure on a flat floor).
+SENSORS = (("trunk_pos", 3), ("trunk_quat", 4)) + tuple(
+    (f"{s}_{k}", n) for s in SIDES for k, n in (("sole_pos", 3), ("sole_quat", 4),
+                                                 ("found", 1), ("force", 3), ("cop", 3)))
+
+
+def sensor_slices() -> dict[str, slice]:
+    """Where each of :data:`SENSORS` lies in ``sensordata``: name -> slice."""
+    out, i = {}, 0
+    for name, n in SENSORS:
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+def _sensor_block() -> str:
+    rows = ['    <framepos name="trunk_pos" objtype="site" objname="trunk"/>',
+            '    <framequat name="trunk_quat" objtype="site" objname="trunk"/>']
+    for s in SIDES:
+        rows += [f'    <framepos name="{s}_sole_pos" objtype="site" objname="{s}_sole"/>',
+                 f'    <framequat name="{s}_sole_quat" objtype="site" objname="{s}_sole"/>',
+                 f'    <contact name="{s}_contact" geom1="{s}_foot" geom2="floor" '
+                 'data="found force pos" reduce="netforce"/>']
+    return "  <sensor>\n" + "\n".join(rows) + "\n  </sensor>\n"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -85,11 +113,14 @@ def _vec(*xs: float) -> str:
     return " ".join(f"{x:.9g}" for x in xs)
 
 
-def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -> str:
+def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig(), *,
+               sensors: bool = False) -> str:
     """The MJCF of the robot of MODEL.md §1 on a floor (docs/SIM.md, "What is modelled").
 
     Args:
       config, sim_config: the model's geometry and masses; the physics settings.
+      sensors: add the sensors of :data:`SENSORS` (the batched runs of
+        :mod:`bipedjax.sim.batch` read them; they do not change the dynamics).
 
     Returns:
       The XML string, SI units.
@@ -198,17 +229,19 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
   <actuator>
 {actuators}
   </actuator>
-</mujoco>
+{_sensor_block() if sensors else ""}</mujoco>
 """
 
 
-def build_model(config: Config = Config(), sim_config: SimConfig = SimConfig()):
-    """The compiled ``mujoco.MjModel`` of :func:`build_mjcf`.
+def build_model(config: Config = Config(), sim_config: SimConfig = SimConfig(), *,
+                sensors: bool = False):
+    """The compiled ``mujoco.MjModel`` of :func:`build_mjcf` (``sensors`` as there).
 
     Raises:
       ImportError: MuJoCo is not installed (:func:`require_mujoco`).
     """
-    return require_mujoco().MjModel.from_xml_string(build_mjcf(config, sim_config))
+    return require_mujoco().MjModel.from_xml_string(build_mjcf(config, sim_config,
+                                                               sensors=sensors))
 
 
 def require_mujoco():

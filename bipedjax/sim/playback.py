@@ -20,7 +20,9 @@ from bipedjax.model import Config, gait, rollout, sample_times, zmp_of_points, z
 from bipedjax.sim.mjcf import (CM, SIDES, SITE_NAMES, SimConfig, build_mjcf, pose_qpos,
                                require_mujoco, theta_to_qpos)
 
-__all__ = ["SimResult", "Trajectory", "executed_zmp", "open_loop_rollout", "playback", "simulate"]
+__all__ = ["SimResult", "Trajectory", "executed_zmp", "fall_test", "initial_qpos",
+           "nominal_distance", "nominal_footholds", "open_loop_rollout", "playback",
+           "servo_targets", "simulate"]
 
 
 class Trajectory(NamedTuple):
@@ -173,6 +175,74 @@ def _to_world(local: np.ndarray, anchor: np.ndarray, k: int) -> np.ndarray:
     return np.stack([anchor[0] + cz * x - sz * y, anchor[1] + sz * x + cz * y], axis=-1)
 
 
+def servo_targets(t, theta, tk, tc: float, steps: int):
+    """The servo targets of the playback at times t: one step's angles, odd steps mirrored.
+
+    The one implementation of the targets, for :func:`playback` and :mod:`bipedjax.sim.batch`
+    (docs/SIM.md, "Playback and mirroring"): step k = floor(t / Tc) plays ``theta``
+    interpolated linearly at t - k Tc, mirrored for odd k; from ``steps`` Tc on (the final
+    hold) the last pose of the last step; before 0 the first pose.
+
+    Args:
+      t: (T,) times since the playback start, s.
+      theta: (N, 10) one step's paper angles, rad, sampled at tk (N,) s.
+      tc: the step duration Tc, s.  steps: number of steps played, >= 1.
+
+    Returns:
+      ``(target (T, 10) rad in JOINT_NAMES order, k_step (T,) int in [0, steps],
+      t_local (T,) s in [0, Tc])``.
+    """
+    t = np.maximum(np.asarray(t, np.float64), 0.0)
+    k_step = np.minimum(np.floor(t / tc + 1e-9).astype(int), steps)
+    t_local = np.clip(t - k_step * tc, 0.0, tc)
+    theta_t = _interp_rows(t_local, tk, theta)
+    theta_t[k_step == steps] = theta[-1]  # the final hold: the last pose, last step's side
+    right = (np.minimum(k_step, steps - 1) % 2 == 1)[:, None]
+    return np.where(right, theta_to_qpos(theta_t, "right"), theta_to_qpos(theta_t)), k_step, t_local
+
+
+def initial_qpos(model, theta, points, config: Config) -> np.ndarray:
+    """(17,) qpos of the first pose theta[0] (left support, trunk upright, left sole at the
+    origin), lowered until the lowest sole corner touches the floor (docs/SIM.md)."""
+    mujoco = require_mujoco()
+    data = mujoco.MjData(model)
+    data.qpos[:] = pose_qpos(theta[0], points[0], config, "left")
+    mujoco.mj_kinematics(model, data)
+    corners = [model.site(n).id for n in SITE_NAMES[-8:]]  # the last 8 sites: the sole corners
+    data.qpos[2] -= min(data.site_xpos[corners, 2])
+    return data.qpos.copy()
+
+
+def nominal_footholds(params, config: Config, steps: int, anchor0) -> np.ndarray:
+    """(steps, 3) where the model puts the support sole of each step (x, y cm, yaw rad): the
+    swing sole of step k lands at (S/2, -w) of its frame (S of the last sample), y mirrored."""
+    nominal = np.tile(np.asarray(anchor0, np.float64), (steps, 1))
+    land = np.array([[0.5 * float(params[-1, 0]), -config.w]])  # swing sole at t = Tc
+    for k in range(1, steps):
+        nominal[k, :2] = _to_world(land, nominal[k - 1], k - 1)[0]
+    return nominal
+
+
+def nominal_distance(points, nominal) -> float:
+    """cm the model's trunk point advances in x over the steps on the footholds ``nominal``."""
+    steps = len(nominal)
+    end = _to_world(np.asarray(points)[-1:, 6, :2], nominal[steps - 1], steps - 1)[0]
+    start = _to_world(np.asarray(points)[:1, 6, :2], nominal[0], 0)[0]
+    return float(end[0] - start[0])
+
+
+def fall_test(trunk_z, trunk_z0, r22, sim_config: SimConfig):
+    """Fall reason of samples: "height" (the trunk point below ``fall_height_frac`` x its
+    start height trunk_z0), else "tilt" (its z axis more than ``fall_tilt_deg`` from vertical:
+    r22 = that axis' z component, below the cosine), else None. Scalars, or arrays (then an
+    array of codes: 0 none, 1 height, 2 tilt)."""
+    low = np.asarray(trunk_z) < sim_config.fall_height_frac * np.asarray(trunk_z0)
+    tilt = np.asarray(r22) < math.cos(math.radians(sim_config.fall_tilt_deg))
+    if np.ndim(low) == 0 and np.ndim(tilt) == 0:
+        return "height" if low else "tilt" if tilt else None
+    return np.where(low, 1, np.where(tilt, 2, 0))
+
+
 def playback(traj, config: Config = Config(), steps: int = 6,
              sim_config: SimConfig = SimConfig()) -> SimResult:
     """Play one step's joint trajectories back for ``steps`` steps in MuJoCo (docs/SIM.md).
@@ -213,20 +283,13 @@ def playback(traj, config: Config = Config(), steps: int = 6,
     n_play = int(round(steps * tc / dt))
     n_hold = int(round(s.hold_time / dt))
     t_play = np.arange(n_play + n_hold) * dt
-    k_step = np.minimum(np.floor(t_play / tc + 1e-9).astype(int), steps)
-    t_local = np.clip(t_play - k_step * tc, 0.0, tc)
-    theta_t = _interp_rows(t_local, tk, theta)
-    theta_t[k_step == steps] = theta[-1]  # the final hold: the last pose, last step's side
-    right = (np.minimum(k_step, steps - 1) % 2 == 1)[:, None]
-    target = np.where(right, theta_to_qpos(theta_t, "right"), theta_to_qpos(theta_t))
+    target, k_step, t_local = servo_targets(t_play, theta, tk, tc, steps)
     jumps = [0.0] + [float(np.max(np.abs(theta_to_qpos(theta[0], SIDES[k % 2])
                                          - theta_to_qpos(theta[-1], SIDES[(k - 1) % 2]))))
                      for k in range(1, steps)]
 
     # First pose, feet flat on the floor (the last 8 sites are the sole corners), at rest; settle.
-    data.qpos[:] = pose_qpos(theta[0], points[0], config, "left")
-    mujoco.mj_kinematics(model, data)
-    data.qpos[2] -= min(data.site_xpos[site_ids[-8:], 2])
+    data.qpos[:] = initial_qpos(model, theta, points, config)
     data.ctrl[:] = target[0]
     for _ in range(int(round(s.settle_time / dt))):
         mujoco.mj_step(model, data)
@@ -234,7 +297,6 @@ def playback(traj, config: Config = Config(), steps: int = 6,
     rows, f6 = [], np.zeros(6)
     anchors = np.full((steps, 3), np.nan)
     fall_time, fall_reason, nt, i_end = None, None, t_play.size, n_play - 1
-    cos_tilt = math.cos(math.radians(s.fall_tilt_deg))
     for i in range(t_play.size):
         if i < n_play and (i == 0 or k_step[i] != k_step[i - 1]):
             side = SIDES[k_step[i] % 2]
@@ -263,8 +325,7 @@ def playback(traj, config: Config = Config(), steps: int = 6,
             tilt=math.degrees(math.acos(max(-1.0, min(1.0, r22)))),
             qpos=data.qpos.copy()))  # the state after this step; close enough for pictures
         if fall_reason is None:
-            low = sites[0, 2] < s.fall_height_frac * rows[0]["trunk"][2]
-            fall_reason = "height" if low else "tilt" if r22 < cos_tilt else None
+            fall_reason = fall_test(sites[0, 2], rows[0]["trunk"][2], r22, s)
             if fall_reason:
                 fall_time, i_end = float(t_play[i]), i
                 nt = min(nt, i + 1 + int(round(s.after_fall / dt)))
@@ -282,10 +343,7 @@ def playback(traj, config: Config = Config(), steps: int = 6,
         return out
 
     zmp_w, ref_w, exe_w = (world(z) for z in (z_model, z_ref, executed_zmp(points, tk, config)))
-    nominal = np.tile(anchors[0], (steps, 1))
-    land = np.array([[0.5 * params[-1, 0], -config.w]])  # swing sole at t = Tc, model frame
-    for k in range(1, steps):
-        nominal[k, :2] = _to_world(land, nominal[k - 1], k - 1)[0]
+    nominal = nominal_footholds(params, config, steps, anchors[0])
 
     if fell:  # steps begun after the fall have no meaningful support sole
         anchors[np.arange(steps) * tc > fall_time] = np.nan
@@ -298,13 +356,11 @@ def playback(traj, config: Config = Config(), steps: int = 6,
         sels = [(k_rec == k) & ok & use for k in range(steps)]
         return np.array([math.sqrt(np.mean(err[u])) if u.any() else np.nan for u in sels])
 
-    trunk_end = _to_world(points[-1:, 6, :2], nominal[steps - 1], steps - 1)[0]
-    trunk_start = _to_world(points[:1, 6, :2], nominal[0], 0)[0]
     completed = int(min(steps, math.floor((fall_time if fell else steps * tc) / tc + 1e-9)))
     return SimResult(
         fell=fell, fall_time=fall_time, fall_reason=fall_reason,
         distance=float(rec["trunk"][i_end, 0] - rec["trunk"][0, 0]),
-        distance_nominal=float(trunk_end[0] - trunk_start[0]),
+        distance_nominal=nominal_distance(points, nominal),
         cop_rmse_zmp=rmse(zmp_w), cop_rmse_ref=rmse(ref_w),
         cop_rmse_zmp_single=rmse(zmp_w, single), cop_rmse_exec=rmse(exe_w),
         steps=steps, steps_completed=completed,
