@@ -1,5 +1,5 @@
 """The ``bipedjax`` command line: ``train``, ``evaluate``, ``reproduce``, ``sweep``, ``design``,
-``simulate`` (docs/CLI.md).
+``simulate``, ``robustness`` (docs/CLI.md).
 
 Every argument is checked before any compute: a bad one ends with status 2 and one line
 naming it (``bipedjax train: error: --pop-size 4: must be >= 6 (...)``), nothing written; an
@@ -38,7 +38,7 @@ __all__ = ["main", "build_parser"]
 CONFIG_FLAGS = ("accel", "n_samples", "lam", "h_ref")
 #: Commands that run in several processes (--coordinator ...), and those --resume continues.
 _MULTIPROCESS = ("train", "reproduce", "sweep")
-_RESUMABLE = _MULTIPROCESS + ("design",)
+_RESUMABLE = _MULTIPROCESS + ("design", "robustness")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -176,7 +176,43 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--render", choices=("auto", "mujoco", "matplotlib", "none"), default="auto",
                    help="how to draw sim.gif (auto)")
     _add_out_args(s, "results/sim")
+    _add_robustness(sub)
     return parser
+
+
+def _add_robustness(sub) -> None:
+    """The ``robustness`` command (the MuJoCo robustness battery, docs/ROBUSTNESS.md)."""
+    b = sub.add_parser("robustness", help="a battery of disturbed MuJoCo walks (needs mujoco)",
+                       description="Walk a gait and the baselines (zero weights, the best "
+                                   "constant gait) through a seeded battery of MuJoCo episodes "
+                                   "(pushes, model mismatch, the long nominal walk) and write "
+                                   "robustness.json, robustness.md, robustness.png and the walk "
+                                   "card (bipedjax.study.robustness; needs the mujoco package).")
+    b.add_argument("gait", metavar="GAIT",
+                   help="a results.json of train/design (its best run, or --run K), a weights "
+                        "file (.npy, JSON list), 'paper', 'zeros' or 'constant' (the best "
+                        "constant gait)")
+    b.add_argument("--run", type=int, default=None, metavar="K",
+                   help="run K (1-based) of a results.json instead of its best")
+    _add_config_args(b, from_weights=True)
+    b.add_argument("--steps", type=int, default=20, help="steps of each walk (20)")
+    b.add_argument("--battery", default=None, metavar="NAME",
+                   help="standard (default), quick, a comma list of disturbances (push, push "
+                        "forward, trunk_mass, link_mass, stiffness, delay, friction, tilt, "
+                        "nominal) or a .json file of episodes")
+    b.add_argument("--episodes", type=int, default=None, metavar="N",
+                   help="instead of a named battery: N episodes drawn from the standard ranges")
+    b.add_argument("--push-sizes", type=float, nargs="+", default=None, metavar="CM_S",
+                   help="push sizes of the standard battery, cm/s (5 10 20 30 45)")
+    b.add_argument("--seed", type=int, default=0, help="seed of the battery's random parts (0)")
+    b.add_argument("--threads", type=int, default=None, metavar="T",
+                   help="rollout threads (default: the CPU count)")
+    b.add_argument("--chunk", type=int, default=32,
+                   help="episodes per batch: the checkpoint interval (32)")
+    b.add_argument("--no-baselines", action="store_true",
+                   help="run only GAIT, not the baselines (faster; tables without them)")
+    _add_out_args(b, None, "continue a killed battery in DIR (every setting must be the same, "
+                  "checked); finished episodes are not rerun")
 
 
 def _add_sweep(sub) -> None:
@@ -421,12 +457,111 @@ def _simulate(args) -> int:
     return 0
 
 
+def _robustness(args) -> int:
+    from bipedjax.sim import battery as bt
+
+    for flag, v, lo in (("--steps", args.steps, 1), ("--seed", args.seed, 0),
+                        ("--chunk", args.chunk, 1), ("--run", args.run, 1),
+                        ("--episodes", args.episodes, 1), ("--threads", args.threads, 1)):
+        if v is not None and v < lo:
+            raise ArgError(flag, v, f"must be >= {lo}")
+    if args.episodes is not None and (args.battery is not None or args.push_sizes is not None):
+        raise ArgError("--episodes", args.episodes, "draws its own episodes: give it without "
+                       "--battery and --push-sizes")
+    word = args.gait.lower()
+    if word in ("zeros", "constant"):
+        info, weights = None, None
+        config = _config(args)
+    else:
+        if args.run is not None:
+            weights, info = _run_weights(args.gait, args.run)
+        else:
+            weights, info = files.load_weights(args.gait, dim=None)
+        config = _config(args, info)
+        try:
+            weights = files.check_weights(weights, config.dim, f"gait {args.gait!r}")
+        except files.WeightsError as e:
+            raise ArgError("GAIT", args.gait, str(e)) from None
+    try:
+        if args.episodes is not None:
+            bat = bt.random_battery(args.episodes, args.seed, args.steps)
+        else:
+            bat = bt.battery(args.battery or "standard", args.seed, args.steps,
+                             args.push_sizes if args.push_sizes is not None else bt.PUSH_SIZES)
+    except ValueError as e:
+        flag = "--push-sizes" if str(e).startswith("push_sizes") else "--battery"
+        shown = (" ".join(f"{v:g}" for v in args.push_sizes) if flag == "--push-sizes"
+                 else args.battery)
+        raise ArgError(flag, shown, str(e).split(": ", 1)[-1]) from None
+    out = files.check_out_dir(args.out)
+    if importlib.util.find_spec("mujoco") is None:
+        raise _Environment(f"MuJoCo is not installed; install it into this environment with "
+                           f"{_pip_hint()} install mujoco")
+    from bipedjax.study import robustness as rb
+
+    say = _say(args.quiet)
+    if word == "zeros":
+        name, traj, weights = "zero weights", rb.zero_trajectory(config), np.zeros(config.dim)
+    elif word == "constant":
+        say("robustness: finding the best constant gait ...")
+        name, traj = "best constant gait", rb.constant_trajectory(config)
+        weights = rb.constant_weights(config)
+    else:
+        name = "gait" + (f" (run {info['run'] + 1})" if "run" in info else "")
+        traj = bj.rollout(weights, config)
+    if not np.all(np.isfinite(np.asarray(traj.theta))):
+        raise ArgError("GAIT", args.gait, "its step has non-finite joint angles: the legs cannot "
+                       "reach it in this robot (check --config)")
+
+    def progress(p) -> None:
+        check_interrupt()
+        say(f"robustness: {p['gait']}: {p['done']}/{p['episodes']} episodes, "
+            f"{p['elapsed_s']:.0f} s")
+
+    source = None if info is None else {k: v for k, v in info.items() if k != "config"}
+    res = rb.robustness((name, traj), config, bat, baselines=not args.no_baselines, out_dir=out,
+                        resume=args.resume, nthread=args.threads, chunk=args.chunk,
+                        source=source or {"source": word}, weights=weights, progress=progress,
+                        log=say)
+    for g, r in res["gaits"].items():
+        s = r["summary"]
+        env = ", ".join(f"{d} {'-' if v is None else f'{v:g}'}"
+                        for d, v in s["push_envelope_cm_s"].items())
+        print(f"{g}: success {100 * s['success_rate']:.0f} %, fell {100 * s['fall_rate']:.0f} % "
+              f"of {s['episodes']} episodes; push envelope (cm/s) {env or '-'}")
+    print(f"wrote {out}: robustness.json robustness.md robustness.png")
+    return 0
+
+
+def _run_weights(path: str, run: int):
+    """Weights of run ``run`` (1-based) of a results.json, and its info (as load_weights)."""
+    if not (os.path.isfile(path) and path.endswith(".json")):
+        raise ArgError("--run", run, "needs GAIT to be a results.json")
+    try:
+        obj = files.read_json(path)
+    except (OSError, ValueError) as e:
+        raise ArgError("GAIT", path, f"cannot read as JSON ({e})") from None
+    runs = obj.get("runs") if isinstance(obj, dict) else None
+    if not isinstance(runs, list) or not runs:
+        raise ArgError("--run", run, f"{path!r} has no 'runs'")
+    if run > len(runs):
+        raise ArgError("--run", run, f"{path!r} has {len(runs)} run(s)")
+    r = runs[run - 1]
+    if not isinstance(r, dict) or "best_weights" not in r:
+        raise ArgError("--run", run, "that run has no 'best_weights'")
+    info = {"source": path, "run": run - 1, "seed": r.get("seed")}
+    if isinstance(obj.get("config"), dict):
+        info["config"] = obj["config"]
+    return r["best_weights"], info
+
+
 class _Environment(Exception):
     """An environment problem with its fix (exit status 1)."""
 
 
 _COMMANDS = {"train": _train, "evaluate": _evaluate, "reproduce": _reproduce,
-             "sweep": _sweep, "design": _design, "simulate": _simulate}
+             "sweep": _sweep, "design": _design, "simulate": _simulate,
+             "robustness": _robustness}
 
 
 def _exit_now(status: int) -> None:

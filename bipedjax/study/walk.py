@@ -27,7 +27,8 @@ from bipedjax.model.terms import foot_margin, mirror_angles, servo_speeds
 from bipedjax.runner.files import as_float, atomic_write_text
 from bipedjax.sim.mjcf import JOINT_NAMES, SimConfig, theta_to_qpos
 
-__all__ = ["walk_card", "walk_markdown", "write_walk", "write_gait_csv", "SERVO_SPEED_DEG_S"]
+__all__ = ["walk_card", "walk_markdown", "write_walk", "write_gait_csv", "add_robustness",
+           "SERVO_SPEED_DEG_S"]
 
 #: A hobby servo of this robot's class: about 0.17 s per 60 degrees.
 SERVO_SPEED_DEG_S = 350.0
@@ -107,6 +108,14 @@ def _simulate(weights, config, sim_config, steps, simulate) -> dict[str, Any] | 
             "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"]}
 
 
+def add_robustness(card: dict[str, Any], summary: Mapping[str, Any]) -> dict[str, Any]:
+    """Put a robustness battery's summary (:func:`bipedjax.study.robustness.summarize`) on the
+    card, under ``"robustness"``: success and fall rates, the push envelope (cm/s)."""
+    card["robustness"] = {k: summary.get(k) for k in ("episodes", "success_rate", "fall_rate",
+                                                      "push_envelope_cm_s")}
+    return card
+
+
 _COLUMNS = (  # (card key, walk.md heading, format)
     ("E", "E (cm^2)", "{:.1f}"), ("zmp_rmse_cm", "ZMP RMSE (cm)", "{:.2f}"),
     ("min_margin_cm", "min margin (cm)", "{:.2f}"), ("margin_gap_cm", "margin gap (cm)", "{:.2f}"),
@@ -122,6 +131,8 @@ def _fmt(v, f) -> str:
 def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
     """A Markdown table, one row per named card."""
     head = ["gait"] + [c[1] for c in _COLUMNS] + ["TV of S (cm)", "MuJoCo: fell", "distance / nominal"]
+    robust = any(c.get("robustness") for c in cards.values())
+    head += ["battery: success (fell)"] if robust else []
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, c in cards.items():
         s = c.get("sim")
@@ -129,6 +140,10 @@ def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
         row.append(_fmt((c.get("total_variation_cm") or {}).get("S"), "{:.1f}"))
         row += (["—", "—"] if s is None else
                 ["yes" if s["fell"] else "no", _fmt(s["distance_ratio"], "{:.2f}")])
+        if robust:
+            r = c.get("robustness") or {}
+            row.append("—" if r.get("success_rate") is None else
+                       f"{100 * r['success_rate']:.0f} % ({100 * r['fall_rate']:.0f} %)")
         lines.append("| " + " | ".join(row) + " |")
     lines += ["", f"Joint speeds by finite differences over dt = Tc/(N-1) of two mirrored steps "
               f"(a servo of this class: about {SERVO_SPEED_DEG_S:.0f} deg/s). Margin: signed "
