@@ -17,6 +17,7 @@ from __future__ import annotations
 import copy
 import math
 import os
+import time
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -126,8 +127,21 @@ def _quat_axes(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return ax, ay, az
 
 
-def _tilt_deg(az: np.ndarray) -> np.ndarray:
-    return np.degrees(np.arccos(np.clip(az[..., 2], -1.0, 1.0)))
+def _zz(q: np.ndarray) -> np.ndarray:
+    """The z component of the z axis of the frames of quaternions q (..., 4): cos(tilt)."""
+    return 1.0 - 2.0 * (q[..., 1] ** 2 + q[..., 2] ** 2)
+
+
+def _tilt_deg(zz: np.ndarray) -> np.ndarray:
+    """Tilt (deg) of a frame from the z component of its z axis."""
+    return np.degrees(np.arccos(np.clip(zz, -1.0, 1.0)))
+
+
+def _lowest_corner(lay, pos: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Height (m) of the lowest sole corner from the sole site's pos (..., 3), quat (..., 4)."""
+    w, x, y, z = (q[..., i] for i in range(4))
+    xz, yz = 2 * (x * z - w * y), 2 * (y * z + w * x)  # z components of the x and y axes
+    return pos[..., 2] - np.abs(lay.hl * xz) - np.abs(lay.hw * yz)
 
 
 _PAIRS = np.triu_indices(8, 1)
@@ -208,8 +222,8 @@ def measure_segment(acc: dict, idx: np.ndarray, sens: np.ndarray, t: np.ndarray,
     tp, tq = sens[..., s["trunk_pos"]], sens[..., s["trunk_quat"]]
     if np.isnan(acc["z0"][idx]).any():  # the playback's first sample
         acc["z0"][idx], acc["x0"][idx], acc["y0"][idx] = tp[:, 0, 2], tp[:, 0, 0], tp[:, 0, 1]
-    _, _, az = _quat_axes(tq)
-    code = fall_test(tp[..., 2], acc["z0"][idx, None], az[..., 2], sim_config)
+    zz = _zz(tq)
+    code = fall_test(tp[..., 2], acc["z0"][idx, None], zz, sim_config)
     hit = code > 0
     first = np.where(hit.any(1), np.argmax(hit, 1), sens.shape[1])  # (b,) first fall sample
     before = np.arange(sens.shape[1])[None, :] < first[:, None]  # (b, n)
@@ -220,8 +234,8 @@ def measure_segment(acc: dict, idx: np.ndarray, sens: np.ndarray, t: np.ndarray,
     acc["fall_time"][new] = t[first[fell]]
     acc["fall_step"][new] = step
     acc["fall_code"][new] = code[rows[fell], first[fell]]
-    acc["fall_axis"][new] = az[rows[fell], first[fell], :2]
-    tilt = np.where(before, _tilt_deg(az), 0.0)
+    acc["fall_axis"][new] = _quat_axes(tq[rows[fell], first[fell]])[2][:, :2]
+    tilt = np.where(before, _tilt_deg(zz), 0.0)
     acc["max_tilt"][idx] = np.maximum(acc["max_tilt"][idx], tilt.max(1))
     last = np.where(fell, np.maximum(first - 1, 0), sens.shape[1] - 1)  # the last sample before any fall
     walking = step < acc["steps_total"][idx]  # else the final hold: only falls and tilt
@@ -231,14 +245,14 @@ def measure_segment(acc: dict, idx: np.ndarray, sens: np.ndarray, t: np.ndarray,
     acc["y_end"][idx] = np.where(walking, tp[rows, last, 1], acc["y_end"][idx])
     sup, swi = SIDES[step % 2], SIDES[(step + 1) % 2]
     sq, sp = sens[..., s[f"{sup}_sole_quat"]], sens[..., s[f"{sup}_sole_pos"]]
-    sax, _, saz = _quat_axes(sq)
-    yaw = np.arctan2(sax[rows, last, 1], sax[rows, last, 0])
+    sax = _quat_axes(sq[rows, last])[0]
+    yaw = np.arctan2(sax[:, 1], sax[:, 0])
     acc["yaw_end"][idx] = np.where(walking, yaw, acc["yaw_end"][idx])
     f_sup, f_all = (np.abs(sens[..., s[f"{side}_force"]][..., 2])
                     * (sens[..., s[f"{side}_found"]][..., 0] > 0) for side in (sup, swi))
     f_all = f_all + f_sup
     loaded = before & (f_sup > 0) & (f_sup >= 0.5 * f_all)  # the foot the robot stands on
-    sole_tilt = np.where(loaded, _tilt_deg(saz), 0.0)
+    sole_tilt = np.where(loaded, _tilt_deg(_zz(sq)), 0.0)
     acc["max_sole_tilt"][idx] = np.where(walking, np.maximum(acc["max_sole_tilt"][idx],
                                                              sole_tilt.max(1)),
                                          acc["max_sole_tilt"][idx])
@@ -247,8 +261,8 @@ def measure_segment(acc: dict, idx: np.ndarray, sens: np.ndarray, t: np.ndarray,
     acc["rotation_time"][idx[new_rot]] = t[np.argmax(rot[new_rot], 1)]
     acc["rotation_step"][idx[new_rot]] = step
     # the swing sole's clearance: its lowest corner's peak height in this step
-    wc = _corners(lay, sens[..., s[f"{swi}_sole_pos"]], sens[..., s[f"{swi}_sole_quat"]])
-    clear = np.where(before, wc[..., 2].min(-1), -np.inf).max(1) / CM
+    low = _lowest_corner(lay, sens[..., s[f"{swi}_sole_pos"]], sens[..., s[f"{swi}_sole_quat"]])
+    clear = np.where(before, low, -np.inf).max(1) / CM
     done = walking & ~fell
     acc["min_clear"][idx] = np.where(done, np.minimum(acc["min_clear"][idx], clear),
                                      acc["min_clear"][idx])
@@ -365,7 +379,7 @@ def _controls(traj, config: Config, episode: Episode, lay: _Layout, model, i0: i
 def run_episodes(traj, config: Config, episodes: Sequence[Episode],
                  sim_config: SimConfig = SimConfig(), *, nthread: int | None = None,
                  progress: Callable[[int, int], Any] | None = None,
-                 record: bool = False) -> list[dict[str, Any]]:
+                 record: bool = False, stats: dict | None = None) -> list[dict[str, Any]]:
     """Walk every episode with the gait ``traj`` (one step, odd steps mirrored) and measure.
 
     Args:
@@ -375,6 +389,8 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
       nthread: threads of the rollout (default: the CPU count).
       progress: called with (segments done, segments in all) after each segment.
       record: also return each episode's whole sensor series and states (tests, short runs).
+      stats: a dict that gets ``physics_steps`` (simulated, all episodes), ``rollout_s``
+        (wall time inside ``mujoco.rollout``) and ``host_s`` (the rest), added to its values.
 
     Returns:
       One dict of measures per episode (:func:`finish`), in order; with ``record``, each
@@ -428,6 +444,7 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
     rec = [{"sensordata": [], "state": [], "time": []} for _ in episodes] if record else None
     total = int(steps.max()) + 2
     alive = np.ones(len(episodes), bool)
+    t_start, t_roll, n_phys = time.perf_counter(), 0.0, 0
     with BatchSim(models, np.stack(states), nthread) as bs:
         for g in range(total):
             active = np.flatnonzero(alive & (g <= steps + 1))
@@ -437,7 +454,10 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
             for (i0, i1), members in sorted(groups.items()):
                 ctrl = np.stack([_controls(traj, config, episodes[i], lay, models[i], i0, i1, dt)
                                  for i in members])
+                t1 = time.perf_counter()
                 st, sens = bs.advance(members, ctrl, cspec)
+                t_roll += time.perf_counter() - t1
+                n_phys += len(members) * (i1 - i0)
                 t = np.arange(i0, i1) * dt
                 if record:
                     for j, i in enumerate(members):
@@ -452,6 +472,10 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
             if progress is not None:
                 progress(g + 1, total)
     out = [finish(acc, i, nominal[e.steps]) for i, e in enumerate(episodes)]
+    if stats is not None:
+        for k, v in (("physics_steps", n_phys), ("rollout_s", t_roll),
+                     ("host_s", time.perf_counter() - t_start - t_roll)):
+            stats[k] = stats.get(k, 0) + v
     if record:
         for o, r in zip(out, rec):
             o.update({k: np.concatenate(v) for k, v in r.items()})
