@@ -267,5 +267,6 @@ def test_cli_runs_and_bad_input_exits_2(tmp_path, capsys):
     assert _run_cli("robustness", "zeros", "--battery", "nominal", "--steps", "1",
                     "--no-baselines", "--threads", "1", "--out", out, "--quiet") == 0
     res = json.loads((out / "robustness.json").read_text())
-    assert list(res["gaits"]) == ["zero weights"] and len(res["gaits"]["zero weights"]["episodes"]) == 2
+    assert list(res["gaits"]) == ["zero weights"]
+    assert len(res["gaits"]["zero weights"]["episodes"]) == 2
     assert (out / "walk.json").exists() and "zero weights: success" in capsys.readouterr().out

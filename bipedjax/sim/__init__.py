@@ -2,7 +2,9 @@
 
 The model of MODEL.md §1-4 (paper eq. 3-5) as MuJoCo MJCF (:mod:`~bipedjax.sim.mjcf`), the
 servo playback and CoP-vs-ZMP measurement (:mod:`~bipedjax.sim.playback`), the outputs
-(:mod:`~bipedjax.sim.render`). MuJoCo is optional: a function that needs it says how to install it.
+(:mod:`~bipedjax.sim.render`); the robustness battery's episodes (:mod:`~bipedjax.sim.battery`)
+and their batched rollout (:mod:`~bipedjax.sim.batch`, docs/ROBUSTNESS.md). MuJoCo is
+optional: a function that needs it says how to install it.
 """
 
 from bipedjax.sim.mjcf import (CM, JOINT_NAMES, SIDES, SITE_NAMES, SimConfig, build_mjcf,

@@ -220,8 +220,9 @@ def measure_segment(acc: dict, idx: np.ndarray, sens: np.ndarray, t: np.ndarray,
     """
     s = lay.s
     tp, tq = sens[..., s["trunk_pos"]], sens[..., s["trunk_quat"]]
-    if np.isnan(acc["z0"][idx]).any():  # the playback's first sample
-        acc["z0"][idx], acc["x0"][idx], acc["y0"][idx] = tp[:, 0, 2], tp[:, 0, 0], tp[:, 0, 1]
+    first_seen = np.isnan(acc["z0"][idx])  # this segment starts the playback
+    for k, j in (("x0", 0), ("y0", 1), ("z0", 2)):
+        acc[k][idx[first_seen]] = tp[first_seen, 0, j]
     zz = _zz(tq)
     code = fall_test(tp[..., 2], acc["z0"][idx, None], zz, sim_config)
     hit = code > 0
@@ -237,7 +238,8 @@ def measure_segment(acc: dict, idx: np.ndarray, sens: np.ndarray, t: np.ndarray,
     acc["fall_axis"][new] = _quat_axes(tq[rows[fell], first[fell]])[2][:, :2]
     tilt = np.where(before, _tilt_deg(zz), 0.0)
     acc["max_tilt"][idx] = np.maximum(acc["max_tilt"][idx], tilt.max(1))
-    last = np.where(fell, np.maximum(first - 1, 0), sens.shape[1] - 1)  # the last sample before any fall
+    # the last sample before any fall
+    last = np.where(fell, np.maximum(first - 1, 0), sens.shape[1] - 1)
     walking = step < acc["steps_total"][idx]  # else the final hold: only falls and tilt
     if not walking.any():
         return

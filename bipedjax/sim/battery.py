@@ -51,7 +51,8 @@ def _number(name: str, v: Any, lo: float, hi: float = math.inf, *, lo_open: bool
     ok = ok and math.isfinite(float(v)) and (float(v) > lo if lo_open else float(v) >= lo)
     ok = ok and float(v) <= hi
     if not ok:
-        bound = (f"> {lo:g}" if lo_open else f">= {lo:g}") + ("" if hi == math.inf else f" and <= {hi:g}")
+        bound = f"> {lo:g}" if lo_open else f">= {lo:g}"
+        bound += "" if hi == math.inf else f" and <= {hi:g}"
         raise ValueError(f"{name}={v!r}: allowed a number {bound}{unit}")
     return float(v)
 
@@ -75,14 +76,15 @@ class Episode:
     push_duration: float = PUSH_DURATION  # s
     trunk_mass_scale: float = 1.0
     link_mass_scale: tuple[float, ...] = (1.0,) * _N_LINKS  # the 10 links, JOINT_NAMES order
-    kp_scale: float = 1.0  # servo stiffness kp (and kv with it: no)
+    kp_scale: float = 1.0  # servo stiffness kp (kv unchanged)
     delay_samples: int = 0  # servo delay, control samples of Tc / (N - 1)
     friction: float | None = None  # None: SimConfig.friction
     tilt_deg: tuple[float, float] = (0.0, 0.0)  # floor (pitch: rising ahead, roll: rising left)
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(f"kind={self.kind!r}: unknown disturbance; allowed: {', '.join(KINDS)}")
+            raise ValueError(f"kind={self.kind!r}: unknown disturbance; allowed: "
+                             f"{', '.join(KINDS)}")
         if isinstance(self.steps, bool) or not isinstance(self.steps, (int, np.integer)) \
                 or self.steps < 1:
             raise ValueError(f"steps={self.steps!r}: allowed an integer >= 1")
@@ -132,7 +134,8 @@ class Episode:
             return f"push {self.push_direction}"
         if self.kind == "nominal":
             return "nominal" if self.steps <= LONG_STEPS - 1 else f"nominal {self.steps} steps"
-        return {"trunk_mass": "trunk mass", "link_mass": "link masses", "stiffness": "servo stiffness",
+        return {"trunk_mass": "trunk mass", "link_mass": "link masses",
+                "stiffness": "servo stiffness",
                 "delay": "servo delay", "friction": "friction", "tilt": "floor tilt"}[self.kind]
 
     @property
@@ -169,7 +172,8 @@ class Episode:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"episode field {unknown[0]!r}: unknown; allowed: {', '.join(sorted(names))}")
+            raise ValueError(f"episode field {unknown[0]!r}: unknown; allowed: "
+                             f"{', '.join(sorted(names))}")
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
@@ -228,7 +232,8 @@ def quick_battery(seed: int = 0, steps: int = 4) -> Battery:
     links = rng.uniform(1 - LINK_MASS_SPREAD, 1 + LINK_MASS_SPREAD, _N_LINKS)
     return Battery("quick", int(seed), (
         Episode("nominal", steps),
-        Episode("push", steps, push_direction="forward", push_size=mid, push_phase=0.5, push_step=ps),
+        Episode("push", steps, push_direction="forward", push_size=mid, push_phase=0.5,
+                push_step=ps),
         Episode("push", steps, push_direction="left", push_size=mid, push_phase=0.25, push_step=ps),
         Episode("trunk_mass", steps, trunk_mass_scale=max(TRUNK_MASS_SCALES)),
         Episode("link_mass", steps, link_mass_scale=tuple(float(v) for v in links)),

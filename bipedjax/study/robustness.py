@@ -265,7 +265,8 @@ def robustness_markdown(results: Mapping[str, Any]) -> str:
                          f"{_pct(r['success_rate'])} ({_pct(r['fall_rate'])}) [{r['episodes']}]")
         lines.append(f"| {g} | " + " | ".join(cells) + " |")
     lines.append("| **all** | " + " | ".join(
-        f"**{_pct(sums[n]['success_rate'])}** ({_pct(sums[n]['fall_rate'])})" for n in names) + " |")
+        f"**{_pct(sums[n]['success_rate'])}** ({_pct(sums[n]['fall_rate'])})"
+        for n in names) + " |")
     lines += ["", "## Push envelope (cm/s)", "", results["envelope_definition"] + ".", "",
               head.rstrip("\n")]
     for d in DIRECTIONS:
@@ -276,7 +277,8 @@ def robustness_markdown(results: Mapping[str, Any]) -> str:
                                                    else f"{env[d]:g}"))
         lines.append(f"| {d} | " + " | ".join(cells) + " |")
     keys = (("distance_ratio", "distance / commanded", "{:.2f}"),
-            ("drift_cm", "sideways drift (cm)", "{:.1f}"), ("final_yaw_deg", "final yaw (deg)", "{:.1f}"),
+            ("drift_cm", "sideways drift (cm)", "{:.1f}"),
+            ("final_yaw_deg", "final yaw (deg)", "{:.1f}"),
             ("min_clearance_cm", "least swing clearance (cm)", "{:.2f}"),
             ("max_slip_cm", "largest support slip (cm)", "{:.2f}"),
             ("max_trunk_tilt_deg", "largest trunk tilt (deg)", "{:.1f}"))
