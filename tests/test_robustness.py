@@ -264,9 +264,11 @@ def test_cli_runs_and_bad_input_exits_2(tmp_path, capsys):
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and names in err[0], (argv, err)
         assert not (out / "robustness.json").exists()
-    assert _run_cli("robustness", "zeros", "--battery", "nominal", "--steps", "1",
-                    "--no-baselines", "--threads", "1", "--out", out, "--quiet") == 0
+    one = tmp_path / "one.json"
+    one.write_text(json.dumps({"episodes": [bt.Episode("nominal", 1).to_dict()]}))
+    assert _run_cli("robustness", "zeros", "--battery", one, "--no-baselines", "--threads", "1",
+                    "--out", out, "--quiet") == 0
     res = json.loads((out / "robustness.json").read_text())
     assert list(res["gaits"]) == ["zero weights"]
-    assert len(res["gaits"]["zero weights"]["episodes"]) == 2
+    assert len(res["gaits"]["zero weights"]["episodes"]) == 1
     assert (out / "walk.json").exists() and "zero weights: success" in capsys.readouterr().out

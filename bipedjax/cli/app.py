@@ -195,7 +195,8 @@ def _add_robustness(sub) -> None:
     b.add_argument("--run", type=int, default=None, metavar="K",
                    help="run K (1-based) of a results.json instead of its best")
     _add_config_args(b, from_weights=True)
-    b.add_argument("--steps", type=int, default=20, help="steps of each walk (20)")
+    b.add_argument("--steps", type=int, default=None,
+                   help="steps of each walk (20; the quick battery: 4)")
     b.add_argument("--battery", default=None, metavar="NAME",
                    help="standard (default), quick, a comma list of disturbances (push, push "
                         "forward, trunk_mass, link_mass, stiffness, delay, friction, tilt, "
@@ -468,6 +469,8 @@ def _robustness(args) -> int:
     if args.episodes is not None and (args.battery is not None or args.push_sizes is not None):
         raise ArgError("--episodes", args.episodes, "draws its own episodes: give it without "
                        "--battery and --push-sizes")
+    if args.steps is None:
+        args.steps = 4 if args.battery == "quick" else 20
     word = args.gait.lower()
     if word in ("zeros", "constant"):
         info, weights = None, None
