@@ -13,7 +13,7 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e ".[test,sim]"
+	$(BIN)/python -m pip install -q -e ".[test]"
 	touch $@
 
 run: $(VENV)/.installed

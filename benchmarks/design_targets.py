@@ -79,7 +79,7 @@ def main(argv=None):
     ap.add_argument("--margin-weight", type=float, default=None,
                     help="override DESIGN_TERMS['margin_weight'] (cm^2 per cm^2)")
     ap.add_argument("--speed-limit", type=float, default=None,
-                    help="override DESIGN_TERMS['speed_limit'] (deg/s)")
+                    help="override design_terms()['speed_limit'] (deg/s)")
     ap.add_argument("--phases", type=float, nargs=4, default=None, metavar="END",
                     help="where design's four phases end, fractions of the budget "
                          "(default design.PHASES; 1 1 1 1: the network phase alone)")
@@ -93,7 +93,7 @@ def main(argv=None):
 
     import bipedjax as bj
     from bipedjax.study.analysis import best_constant_gait
-    from bipedjax.study.design import DESIGN_TERMS, PHASES, design
+    from bipedjax.study.design import PHASES, design, design_terms
     from _common import meta, write_json
 
     terms = {k: v for k, v in (("margin_weight", args.margin_weight),
@@ -113,7 +113,7 @@ def main(argv=None):
                                 phases=args.phases or [end for _, end in PHASES],
                                 date=datetime.date.today().isoformat()),
                    "constant_gait": {"E": const.energy, "p": list(map(float, const.p))},
-                   "design_terms": {**DESIGN_TERMS, **terms}, "wall_s": time.perf_counter() - t0,
+                   "design_terms": design_terms(c, **terms), "wall_s": time.perf_counter() - t0,
                    "steps_done": res["steps_done"], "runs": res["runs"]}
         payload["targets"] = [{"target": t, "measured": m, "met": ok} for t, m, ok in _targets(payload)]
         write_json(os.path.join(args.out, "design_targets.json"), payload)
@@ -140,7 +140,9 @@ def _targets(payload):
     v = np.array([k["max_joint_speed_deg_s"] for k in cards])
     lift = np.array([k["lift_rmse_cm"] for k in cards])
     gap = np.array([k["margin_gap_cm"] for k in cards])
-    sims = [k.get("sim") for k in cards]
+    from bipedjax.study.walk import sim_result
+
+    sims = [sim_result(k) for k in cards]
     walked = [s is not None and not s["fell"] and (s["distance_ratio"] or 0) >= 0.7 for s in sims]
     stayed = [s is not None and not s["fell"] for s in sims]
     n = len(e)
@@ -155,8 +157,10 @@ def _targets(payload):
 
 
 def _flags(payload) -> str:
-    from bipedjax.study.design import DESIGN_TERMS, PHASES
+    import bipedjax as bj
+    from bipedjax.study.design import PHASES, design_terms
 
+    defaults = design_terms(bj.Config())
     m = payload["meta"]
     out = f"--runs {m['runs']} --budget-s {m['budget_s']:g}"
     if m.get("starts", 8) != 8:
@@ -164,7 +168,7 @@ def _flags(payload) -> str:
     if m.get("init_scale", 1.0) != 1.0:
         out += f" --init-scale {m['init_scale']:g}"
     for k, v in payload["design_terms"].items():
-        if v != DESIGN_TERMS[k]:
+        if v != defaults.get(k):
             out += f" --{k.replace('_', '-')} {v:g}"
     if "phases" not in m:
         return out + " [earlier code: the network phase alone]"
@@ -179,7 +183,9 @@ def render(payload, variants, source: str) -> str:
 
     info, runs = payload["meta"], payload["runs"]
     cards = [r["walk"] for r in runs]
-    sims = [k.get("sim") for k in cards]
+    from bipedjax.study.walk import sim_result
+
+    sims = [sim_result(k) for k in cards]
     const = payload["constant_gait"]
     lines = [
         "# `bipedjax design`: the targets and what it reached",

@@ -352,12 +352,18 @@ def _card(w, cfg, simulate, steps=6):
     return c
 
 
-def walkable(card):
-    """design's rule for a gait a servo can play: max joint speed <= 350 deg/s, lift RMSE <= 0.5 cm."""
-    from bipedjax.study.walk import SERVO_SPEED_DEG_S
+def sim_result(card):
+    """The card's MuJoCo summary, None where it was skipped (bipedjax.study.walk.sim_result)."""
+    s = card.get("sim")
+    return s if isinstance(s, dict) and "fell" in s else None
 
+
+def walkable(card):
+    """design's rule for a gait a servo can play: max joint speed <= the card's servo speed
+    (Config.speed_limit, 350 deg/s), lift RMSE <= 0.5 cm."""
     sp, lift = card.get("max_joint_speed_deg_s"), card.get("lift_rmse_cm")
-    return sp is not None and lift is not None and sp <= SERVO_SPEED_DEG_S and lift <= 0.5
+    limit = card.get("servo_speed_limit_deg_s", 350.0)
+    return sp is not None and lift is not None and sp <= limit and lift <= 0.5
 
 
 def polish_runs(fn, best_x, args):
@@ -547,7 +553,7 @@ def study(args):
                 cards.append({"variant": name, "mode": mode, "error": f"{type(e).__name__}: {e}"})
                 continue
             cards.append({"variant": name, "mode": mode, "card": c, "seconds": time.perf_counter() - t0})
-            sm = c.get("sim")
+            sm = sim_result(c)
             print(f"walk card {mode} {name}: E {c['E']}, max speed {c['max_joint_speed_deg_s']}"
                   + (f", fell={sm['fell']}" if sm else ""), flush=True)
     out["cards"] = cards
@@ -892,7 +898,7 @@ def render(out, args, bench):
 
 
 def _card_row(name, c):
-    sim = c.get("sim")
+    sim = sim_result(c)
     return [name, fmt(c["E"]), fmt(c["zmp_rmse_cm"], 3), fmt(c["min_margin_cm"], 3), fmt(c["margin_gap_cm"], 3),
             fmt(c["lift_rmse_cm"], 3), fmt(c["max_joint_speed_deg_s"], 4), fmt(c["max_joint_accel_deg_s2"], 3),
             "yes" if walkable(c) else "no",
@@ -1060,7 +1066,7 @@ def summary_lines(out, a, bench):
                      f"p = {fmt_p(t['p_two_sided'])} (Holm over the {len(m['budget_tests'])} budgets: "
                      f"{fmt_p(t['p_holm'])})" + (f"; EDE in local (best/x) search for a median "
                                                  f"{fmt(np.median(loc))} of {g} generations" if loc else "") + ".")
-    played = [c for c in out.get("cards", []) if "card" in c and c["card"].get("sim")]
+    played = [c for c in out.get("cards", []) if "card" in c and sim_result(c["card"])]
     if played:
         up = sum(not c["card"]["sim"]["fell"] for c in played)
         S.append(f"- MuJoCo ({a.sim_steps} steps): {up} of {len(played)} distinct best gaits stay up "

@@ -1,8 +1,10 @@
-"""Figures of the study: analogues of the paper's Figs. 6-9 (§4.1-4.2), a GIF and a servo CSV.
+"""Figures of the study: analogues of the paper's Figs. 6-9 (§4.1-4.2) and a GIF.
 
 Each figure is a :class:`matplotlib.figure.Figure` on its own Agg canvas, saved to ``path`` if
 given (docs/ARCHITECTURE.md, "Figures"). Geometry (MODEL.md §1-2): cm and s, the support
-(left) sole centre at the origin, x forward, y left, z up.
+(left) sole centre at the origin, x forward, y left, z up; the robot, its feet included
+(``foot_length`` x ``foot_width``), is the figure's Config. The joint CSV is
+:func:`bipedjax.study.walk.write_gait_csv`.
 """
 
 from __future__ import annotations
@@ -15,10 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 __all__ = ["plot_convergence", "plot_zmp", "plot_joints", "plot_gait", "animate_gait",
-           "write_joints_csv", "plot_params", "save_all", "DEFAULT_FOOT"]
-
-#: Foot outline (length along x, width along y), cm: a small humanoid's (the paper gives none).
-DEFAULT_FOOT = (10.0, 6.0)
+           "plot_params", "save_all"]
 
 _DPI = 100
 _PARAM_LABELS = ("S (step length)", "H (foot lift)", "h (hip lowering)", "n (hip sway)")
@@ -152,15 +151,15 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
 
 
 def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
-             title: str | None = None, *, foot: tuple[float, float] = DEFAULT_FOOT):
+             title: str | None = None):
     """Fig. 7 analogue: real vs reference ZMP over one step, in the ground plane and over time.
 
     Args:
       rollout: a :class:`bipedjax.Rollout` (``zmp``, ``reference``, ``params``, ``times``).
-      config: its :class:`bipedjax.Config` (``w``; ``step`` if no S is finite).
+      config: its :class:`bipedjax.Config` (``w``, the soles ``foot_length`` x ``foot_width``;
+        ``step`` if no S is finite).
       path: where to save the PNG; None to only return the figure.
       title: optional figure title.
-      foot: (length along x, width along y) of the sole outline, cm.
 
     Returns:
       The matplotlib Figure.
@@ -172,7 +171,7 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     s = _finite(_field(rollout, "params")[:, 0])
     S = float(np.nanmean(s)) if np.any(np.isfinite(s)) else float(config.step)
     w = float(config.w)
-    fl, fw = (float(v) for v in foot)
+    fl, fw = float(config.foot_length), float(config.foot_width)
 
     fig = _figure((10.0, 5.0), layout="constrained")
     ax = fig.add_subplot(1, 2, 1)
@@ -271,7 +270,7 @@ def _draw_frame(ax_side, ax_front, p: np.ndarray, config: Any, color, sc, lw: fl
         for leg, c, mfc in ((legs[0], color, color), (legs[1], sc, "white")):
             arts += ax.plot(leg[1:, i], leg[1:, 2], "o", color=c, ms=2.5, mfc=mfc)
         for leg, c in ((legs[0], color), (legs[1], sc)):  # flat feet at sole height
-            half = 0.5 * DEFAULT_FOOT[i]
+            half = 0.5 * float((config.foot_length, config.foot_width)[i])
             arts += ax.plot([leg[0, i] - half, leg[0, i] + half], leg[[0, 0], 2], "-", color=c,
                             lw=lw * 1.6, solid_capstyle="butt")
         arts += ax.plot(p[[_TRUNK], i], p[[_TRUNK], 2], "s", color=color, ms=4)
@@ -280,7 +279,7 @@ def _draw_frame(ax_side, ax_front, p: np.ndarray, config: Any, color, sc, lw: fl
 
 def _gait_axes(fig, points: np.ndarray, config: Any):
     """The side and front axes with limits covering all frames and a ground line."""
-    fl, fw = DEFAULT_FOOT
+    fl, fw = float(config.foot_length), float(config.foot_width)
     allp = points.reshape(-1, 3)
     top = float(np.nanmax(allp[:, 2])) + float(config.d0) * 0.55 + 0.5
     xlo = min(float(np.nanmin(allp[:, 0])) - 0.5 * fl, -0.5 * fl) - 1.0
@@ -381,26 +380,6 @@ def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 
     return path
 
 
-def write_joints_csv(rollout: Any, path: str | os.PathLike) -> str:
-    """Write the joint trajectory as CSV for servos: ``t_s,theta1_deg,...,theta10_deg``.
-
-    Args:
-      rollout: a :class:`bipedjax.Rollout` (``times``, ``theta`` (N, 10) rad).
-      path: the .csv to write (parent folders are made).
-
-    Returns:
-      The path written (str).
-    """
-    t = _field(rollout, "times")
-    th = np.degrees(_field(rollout, "theta"))
-    if th.shape != (t.shape[0], 10):
-        raise ValueError(f"write_joints_csv: theta must be ({t.shape[0]}, 10), got {th.shape}")
-    path = _made_path(path)
-    header = ",".join(["t_s"] + [f"theta{j}_deg" for j in range(1, 11)])
-    np.savetxt(path, np.column_stack([t, th]), delimiter=",", fmt="%.6f", header=header, comments="")
-    return path
-
-
 def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: Any):
     """The four gait parameters (NARX outputs) S, H, h, n over the step.
 
@@ -427,29 +406,26 @@ def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: 
     return _finish(fig, path)
 
 
-def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str = "",
-             joints_csv: bool = True) -> dict[str, str]:
-    """Write every per-rollout figure and file into ``out_dir`` (made if missing).
+def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike,
+             prefix: str = "") -> dict[str, str]:
+    """Write every per-rollout figure into ``out_dir`` (made if missing).
 
     Args:
       rollout, config: a :class:`bipedjax.Rollout` and its :class:`bipedjax.Config`.
       out_dir: the folder.  prefix: prepended to every file name.
-      joints_csv: write ``best_gait_joints.csv`` (False: the caller writes its own).
 
     Returns:
       Un-prefixed file name (``fig7_zmp.png``, ``fig8_joints.png``, ``fig9_gait.png``,
-      ``gait.gif``, ``best_gait_joints.csv``, ``params.png``) -> the path written.
+      ``gait.gif``, ``params.png``) -> the path written.
     """
     writers = {  # each writer makes out_dir
         "fig7_zmp.png": lambda p: plot_zmp(rollout, config, p),
         "fig8_joints.png": lambda p: plot_joints(rollout, p),
         "fig9_gait.png": lambda p: plot_gait(rollout, config, p),
         "gait.gif": lambda p: animate_gait(rollout, config, p),
-        "best_gait_joints.csv": lambda p: write_joints_csv(rollout, p),
         "params.png": lambda p: plot_params(rollout, p, config=config),
     }
-    out = {name: os.path.join(out_dir, f"{prefix}{name}") for name in writers
-           if joints_csv or name != "best_gait_joints.csv"}
+    out = {name: os.path.join(out_dir, f"{prefix}{name}") for name in writers}
     for name, path in out.items():
         writers[name](path)
     return out

@@ -26,7 +26,8 @@ from bipedjax.cli.progress import ProgressBar, check_interrupt, on_sigint, quiet
 from bipedjax.model import Config
 from bipedjax.optimizers import distributed
 from bipedjax.runner import files
-from bipedjax.runner.config_file import load_config
+from bipedjax.runner.config_file import load_robot
+from bipedjax.sim.mjcf import SimConfig
 from bipedjax.runner.train import ALGO_NAMES, OPTIMIZER_SETTINGS, make_spec, train
 from bipedjax.study import reproduce as rp
 from bipedjax.study import walk
@@ -50,8 +51,9 @@ class _Parser(argparse.ArgumentParser):
 
 def _add_config_args(p: argparse.ArgumentParser, from_weights: bool = False) -> None:
     p.add_argument("--config", metavar="FILE",
-                   help="a .toml or .json file of Config fields (geometry, masses, step, "
-                        "timing, h_ref, lam, lo/hi, accel, n_samples, hidden); the flags below "
+                   help="a robot file, .toml or .json: Config fields (geometry, masses, feet, "
+                        "servo speed_limit, step, timing, h_ref, lam, lo/hi, accel, n_samples, "
+                        "hidden) and a [sim] table of MuJoCo settings; the flags below "
                         "override it" + ("; it overrides the results file's config"
                                          if from_weights else ""))
     p.add_argument("--accel", choices=("fd", "ad"), default=None,
@@ -162,6 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(r)
     _add_optimizer_args(r, study=True)
     r.add_argument("--seed", type=int, default=0, help="run r uses seed + r, both algos (0)")
+    r.add_argument("--no-sim", action="store_true",
+                   help="no MuJoCo playback of the best gait (its walk card says so)")
     _add_run_args(r, out_default="results/reproduce")
 
     _add_sweep(sub)
@@ -209,7 +213,8 @@ def _add_design(sub) -> None:
     d.add_argument("--seed", type=int, default=0, help="run r uses seed + r (0)")
     d.add_argument("--starts", type=int, default=8, help="starts per run (8)")
     d.add_argument("--speed-limit", type=float, default=None, metavar="DEG_S",
-                   help="joint speed above which the objective pays (300 deg/s)")
+                   help="joint speed above which the objective pays (default: the robot's "
+                        "speed_limit less 50, 300 deg/s)")
     d.add_argument("--margin-weight", type=float, default=None, metavar="W",
                    help="weight of the ZMP-margin penalty, cm^2 per cm^2 (0: off)")
     d.add_argument("--no-sim", action="store_true", help="skip the MuJoCo check")
@@ -219,7 +224,12 @@ def _add_design(sub) -> None:
 
 def _config(args, info: dict | None = None) -> Config:
     """The model config: defaults < the results file's < --config FILE < the flags."""
-    config = Config()
+    return _robot(args, info)[0]
+
+
+def _robot(args, info: dict | None = None) -> tuple[Config, SimConfig]:
+    """The robot: the config of :func:`_config` and the physics of --config's [sim] table."""
+    config, sim_config = Config(), SimConfig()
     if info is not None and "config" in info:
         try:
             config = Config.from_dict(info["config"])
@@ -229,7 +239,7 @@ def _config(args, info: dict | None = None) -> Config:
                            .replace("Config: ", "config: ", 1)) from None
     if args.config is not None:
         try:
-            config = load_config(args.config, base=config)
+            config, sim_config = load_robot(args.config, base=config)
         except ValueError as e:
             reason = str(e).removeprefix(f"{args.config}: ")
             raise ArgError("--config", args.config, reason) from None
@@ -240,7 +250,7 @@ def _config(args, info: dict | None = None) -> Config:
         except ValueError as e:  # a flag's value, else one of the file's
             src = ("--config", args.config) if args.config else ("config", None)
             raise from_value_error(e, args, allowed=set(flags)) or ArgError(*src, str(e)) from None
-    return config
+    return config, sim_config
 
 
 def _opt_params(args, algos: Sequence[str]) -> dict[str, dict[str, float]]:
@@ -262,13 +272,13 @@ def _opt_params(args, algos: Sequence[str]) -> dict[str, dict[str, float]]:
     return out
 
 
-def _weights(args) -> tuple[np.ndarray, dict, Config]:
-    """WEIGHTS and the config they run in, whose ``hidden`` sets their number D."""
+def _weights(args) -> tuple[np.ndarray, dict, Config, SimConfig]:
+    """WEIGHTS, the config they run in (whose ``hidden`` sets their number D), its physics."""
     w, info = files.load_weights(args.weights, dim=None)
-    config = _config(args, info)
+    config, sim_config = _robot(args, info)
     src = info["source"]
     what = src if src in ("paper", "array") else f"weights file {src!r}"
-    return files.check_weights(w, config.dim, what), info, config
+    return files.check_weights(w, config.dim, what), info, config, sim_config
 
 
 def _say(quiet: bool):
@@ -300,7 +310,7 @@ def _train(args) -> int:
 
 
 def _evaluate(args) -> int:
-    w, info, config = _weights(args)
+    w, info, config, sim_config = _weights(args)
     out = files.check_out_dir(args.out)
     with files.locked(out, log=_say(False)):
         print("compiling the closed loop ...", file=sys.stderr, flush=True)
@@ -318,21 +328,23 @@ def _evaluate(args) -> int:
 
                 roll = bj.rollout(w, config)
                 names += sorted(plots.save_all(roll, config, stage))
+                walk.write_gait_csv(roll, os.path.join(stage, "best_gait_joints.csv"), config)
                 card = walk.walk_card(w, config, simulate=False if args.no_sim else "auto",
-                                      roll=roll)
+                                      sim_config=sim_config, roll=roll, why_not="--no-sim")
                 walk.write_walk({"weights": card}, stage)
-                names += ["walk.json", "walk.md"]
+                names += ["best_gait_joints.csv", "best_gait_joints.json", "walk.json", "walk.md"]
+                print(f"verdict: {card['verdict']}")
             files.atomic_write_json(os.path.join(stage, "evaluate.json"), {
                 "format": "bipedjax.evaluate/1",
                 "weights": {k: v for k, v in info.items() if k != "config"}, "E": e, "E1": e1,
-                "E2": e2, "config": config.to_dict(), "best_weights": w.astype(float).tolist(),
-                "files": names})
+                "E2": e2, "config": config.to_dict(), "sim_config": sim_config.to_dict(),
+                "best_weights": w.astype(float).tolist(), "files": names})
     print(f"wrote {out}: {' '.join(names)}")
     return 0
 
 
 def _reproduce(args) -> int:
-    config = _config(args)
+    config, sim_config = _robot(args)
     params = _opt_params(args, [key for key, _ in rp.ALGOS])
     kw = dict(runs=args.runs, generations=args.generations, pop_size=args.pop_size,
               seed=args.seed, config=config, chunk=args.chunk, devices=args.devices,
@@ -341,11 +353,14 @@ def _reproduce(args) -> int:
     out = files.check_out_dir(args.out)
     summary = rp.reproduce(**kw, out=out, resume=args.resume,
                            progress=lambda label: ProgressBar(label, quiet=args.quiet),
-                           log=_say(args.quiet))
+                           log=_say(args.quiet), simulate=False if args.no_sim else "auto",
+                           sim_config=sim_config)
     for label, a in summary["algos"].items():
         s = a["summary"]
         print(f"{label}: best {_f(s['best'])}, worst {_f(s['worst'])}, mean {_f(s['mean'])} cm^2, "
               f"{s['wall_s_per_run']:.2f} s per run")
+    b = summary["best"]
+    print(f"best gait ({b['algo']} run {b['run']}): {summary['verdict']}")
     print(f"wrote {out}: {' '.join(summary['files'])}")
     return 0
 
@@ -374,7 +389,7 @@ def _design(args) -> int:
 
     terms = {k: getattr(args, k) for k in ("speed_limit", "margin_weight")
              if getattr(args, k) is not None}  # design() checks them all, before any compute
-    config = _config(args)
+    config, sim_config = _robot(args)
     out = files.check_out_dir(args.out)
     say = _say(args.quiet)
 
@@ -386,13 +401,15 @@ def _design(args) -> int:
 
     res = design(config, runs=args.runs, budget_s=args.budget_s, seed=args.seed,
                  starts=args.starts, out_dir=out, resume=args.resume,
-                 simulate=False if args.no_sim else "auto", progress=progress, log=say, **terms)
+                 simulate=False if args.no_sim else "auto", progress=progress, log=say,
+                 sim_config=sim_config, **terms)
     e = [r["best_fitness"] for r in res["runs"]]
     wk = res["runs"][res["best_run"] - 1]["walk"]  # the best gait's card
     print(f"design: {args.runs} run(s), {res['steps_done']} steps in {res['wall_s']:.0f} s: paper E "
           f"best {_f(min(e))} (run {res['best_run']}), median {_f(float(np.median(e)))} cm^2; "
           f"best gait: max joint speed {_f(wk['max_joint_speed_deg_s'])} deg/s, lift RMSE "
           f"{_f(wk['lift_rmse_cm'])} cm; wrote {out}")
+    print(f"best gait (run {res['best_run']}): {wk['verdict']}")
     return 0
 
 
@@ -405,18 +422,18 @@ def _pip_hint() -> str:
 def _simulate(args) -> int:
     if args.steps < 1:
         raise ArgError("--steps", args.steps, "must be >= 1")
-    w, info, config = _weights(args)
+    w, info, config, sim_config = _weights(args)
     out = files.check_out_dir(args.out)
     if importlib.util.find_spec("mujoco") is None:
-        raise _Environment(f"MuJoCo is not installed; install it into this environment with "
-                           f"{_pip_hint()} install mujoco")
-    from bipedjax import sim  # mujoco: optional
+        raise _Environment(f"MuJoCo is not installed (a dependency of bipedjax); install it "
+                           f"into this environment with {_pip_hint()} install mujoco")
+    from bipedjax import sim  # imports mujoco on use
 
     with files.locked(out, log=_say(False)), files.staged_outputs(out) as stage:
         buf = _stdio.StringIO()
         with contextlib.redirect_stdout(buf):
             sim.simulate_cli(w, steps=args.steps, out_dir=stage, config=config,
-                             render=args.render)
+                             sim_config=sim_config, render=args.render)
     sys.stdout.write(buf.getvalue().replace(stage, out))
     return 0
 

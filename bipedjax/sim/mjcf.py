@@ -6,8 +6,9 @@ MuJoCo is imported only on use.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -33,11 +34,13 @@ SITE_NAMES = (
 
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
-    """Settings of the physics check, validated; docs/SIM.md tables every field's meaning."""
+    """Settings of the physics check, validated; docs/SIM.md tables every field's meaning.
 
-    foot_length: float = 10.0  # box feet, cm
-    foot_width: float = 6.0
-    foot_thickness: float = 1.0
+    The robot's geometry and masses, the foot's sole included, are the :class:`Config`'s;
+    ``foot_thickness`` (the box's height above the sole) only shapes the collision box.
+    """
+
+    foot_thickness: float = 1.0  # cm, the box feet's height (their sole: Config.foot_*)
     friction: float = 1.0
     contact_timeconst: float = 0.005  # s, MuJoCo's solref
     point_radius: float = 1.0  # cm, the sphere inertia of each point mass
@@ -55,15 +58,18 @@ class SimConfig:
     gif_size: tuple[int, int] = (480, 360)  # (width, height) of the animation
 
     def __post_init__(self) -> None:
-        positive = ("foot_length", "foot_width", "foot_thickness", "friction", "contact_timeconst",
-                    "point_radius", "kp", "timestep", "fps")
+        positive = ("foot_thickness", "friction", "contact_timeconst", "point_radius", "kp",
+                    "timestep", "fps")
         non_negative = ("armature", "kv", "torque_limit", "settle_time", "hold_time", "after_fall")
-        for name in positive + non_negative:
-            v, strict = getattr(self, name), name in positive
-            ok = isinstance(v, (int, float)) and math.isfinite(v) and (v > 0 if strict else v >= 0)
+        for name in positive + non_negative + ("fall_height_frac", "fall_tilt_deg"):
+            v, strict = getattr(self, name), name not in non_negative
+            ok = (isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+                  and math.isfinite(v)
+                  and (v > 0 if strict else v >= 0))
             if not ok:
                 bound = "> 0" if strict else ">= 0"
                 raise ValueError(f"SimConfig.{name}={v!r}: allowed a finite number {bound}")
+            object.__setattr__(self, name, float(v))
         for name, hi in (("fall_height_frac", 1), ("fall_tilt_deg", 180)):
             if not 0.0 < getattr(self, name) < hi:
                 raise ValueError(f"SimConfig.{name}={getattr(self, name)!r}: allowed (0, {hi})")
@@ -71,14 +77,44 @@ class SimConfig:
             raise ValueError(
                 f"SimConfig.contact_timeconst={self.contact_timeconst!r}: allowed >= 2 timestep "
                 f"= {2 * self.timestep} (MuJoCo's soft contacts need it)")
-        size = tuple(int(v) for v in self.gif_size)
-        if len(size) != 2 or min(size) < 16:
-            raise ValueError(f"SimConfig.gif_size={self.gif_size!r}: allowed (width, height) >= 16")
-        object.__setattr__(self, "gif_size", size)
+        size = self.gif_size
+        if (not isinstance(size, (tuple, list)) or len(size) != 2
+                or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 16
+                           for v in size)):
+            raise ValueError(f"SimConfig.gif_size={size!r}: allowed (width, height), integers "
+                             ">= 16")
+        object.__setattr__(self, "gif_size", tuple(int(v) for v in size))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python view for JSON (gif_size as a list)."""
         return {**dataclasses.asdict(self), "gif_size": list(self.gif_size)}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], base: "SimConfig | None" = None) -> "SimConfig":
+        """``base`` (default ``SimConfig()``) with the fields of ``d``, validated.
+
+        Raises:
+          ValueError: ``"SimConfig.<name>=...: allowed ..."``; an unknown key names the nearest
+            field; ``foot_length`` / ``foot_width`` say that the foot is the Config's.
+        """
+        names = [f.name for f in dataclasses.fields(cls)]
+        for key in d:
+            if key in _ROBOT_FIELDS:
+                raise ValueError(
+                    f"SimConfig.{key}: not a physics setting; the robot's {key} is "
+                    f"Config.{key} (the robot file's top level), which the model, the figures "
+                    "and MuJoCo all use")
+            if key not in names:
+                near = difflib.get_close_matches(str(key), names, n=1)
+                hint = f"did you mean {near[0]!r}? " if near else ""
+                raise ValueError(f"SimConfig: unknown field {key!r}; {hint}allowed fields: "
+                                 f"{', '.join(names)}")
+        return dataclasses.replace(base or cls(), **dict(d))
+
+
+#: Config fields the MJCF takes from the Config (refused in a SimConfig dict).
+_ROBOT_FIELDS = ("d0", "d1", "d2", "d3", "d4", "w", "link_mass", "trunk_mass", "g",
+                 "foot_length", "foot_width")
 
 
 def _vec(*xs: float) -> str:
@@ -89,7 +125,8 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
     """The MJCF of the robot of MODEL.md §1 on a floor (docs/SIM.md, "What is modelled").
 
     Args:
-      config, sim_config: the model's geometry and masses; the physics settings.
+      config, sim_config: the robot (geometry, masses, g, the feet's sole); the physics
+        settings (servos, contact, integration, the feet's thickness).
 
     Returns:
       The XML string, SI units.
@@ -99,7 +136,7 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig()) -
     r = s.point_radius * CM
     i_link, i_trunk = 0.4 * m * r * r, 0.4 * m0 * r * r
     d0, d1, d2, d3, d4, w = (v * CM for v in (c.d0, c.d1, c.d2, c.d3, c.d4, c.w))
-    hl, hw, ft = 0.5 * (s.foot_length * CM), 0.5 * (s.foot_width * CM), s.foot_thickness * CM
+    hl, hw, ft = 0.5 * (c.foot_length * CM), 0.5 * (c.foot_width * CM), s.foot_thickness * CM
     grav = c.g * CM
     frange = (f'forcerange="{_vec(-s.torque_limit, s.torque_limit)}"' if s.torque_limit > 0 else "")
 
@@ -220,8 +257,9 @@ def require_mujoco():
     try:
         import mujoco
     except ImportError as e:
-        raise ImportError("MuJoCo is not installed: run `.venv/bin/pip install mujoco` "
-                          "(or `pip install -e '.[sim]'` in the clone)") from e
+        raise ImportError("MuJoCo is not installed (a dependency of bipedjax): run "
+                          "`.venv/bin/pip install mujoco`, or `pip install -e .` again in the "
+                          "clone") from e
     return mujoco
 
 

@@ -31,15 +31,20 @@ from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
 from bipedjax.runner.machine import machine_info
+from bipedjax.sim.mjcf import SimConfig
 from bipedjax.study import trajectory as traj
 from bipedjax.study import walk
 from bipedjax.study.analysis import best_constant_gait
 
-__all__ = ["DESIGN_TERMS", "design", "design_config", "initial_weights"]
+__all__ = ["DESIGN_TERMS", "SPEED_HEADROOM_DEG_S", "design", "design_config", "design_terms",
+           "initial_weights"]
 
-#: The penalties design switches on (cm^2 per unit^2; limits in deg/s and cm).
-DESIGN_TERMS = dict(speed_limit=300.0, speed_weight=0.01, lift_tol=0.45, lift_weight=1e4,
-                    margin_tol=0.4, margin_weight=0.0)
+#: The penalties design switches on (cm^2 per unit^2; limits in cm); the speed term's limit
+#: is the robot's servo speed less :data:`SPEED_HEADROOM_DEG_S` (:func:`design_terms`).
+DESIGN_TERMS = dict(speed_weight=0.01, lift_tol=0.45, lift_weight=1e4, margin_tol=0.4,
+                    margin_weight=0.0)
+#: The objective pays for joint speeds above ``Config.speed_limit`` less this, deg/s.
+SPEED_HEADROOM_DEG_S = 50.0
 #: Adam's learning rate on the weights: cosine from LR[0] to LR[1] over the network phase.
 LR = (0.03, 5e-4)
 #: The phases of a run (:mod:`bipedjax.study.trajectory`) and the fraction of the budget at
@@ -55,9 +60,17 @@ DISTIL_CHUNKS = 10
 RESULTS_FORMAT = "bipedjax.design/1"
 
 
+def design_terms(config: Config, **terms: float) -> dict[str, float]:
+    """The objective's terms for ``config``'s robot: ``speed_limit`` = its ``speed_limit``
+    less :data:`SPEED_HEADROOM_DEG_S` (at least 0), then :data:`DESIGN_TERMS`, overridden by
+    ``terms``."""
+    return {"speed_limit": max(config.speed_limit - SPEED_HEADROOM_DEG_S, 0.0), **DESIGN_TERMS,
+            **terms}
+
+
 def design_config(config: Config, **terms: float) -> Config:
-    """``config`` with the walk objective: :data:`DESIGN_TERMS` overridden by ``terms``."""
-    return config.replace(objective="walk", **{**DESIGN_TERMS, **terms})
+    """``config`` with the walk objective and :func:`design_terms`."""
+    return config.replace(objective="walk", **design_terms(config, **terms))
 
 
 def _feedback_mask(config: Config) -> np.ndarray:
@@ -102,7 +115,8 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
            starts: int = 8, chunk: int = 50, init_scale: float = 1.0, start=None, phases=None,
            out_dir: str | os.PathLike | None = None, resume: bool = False, simulate: bool | str = "auto",
            progress: Callable[[dict], Any] | None = None,
-           log: Callable[[str], Any] | None = None, **terms: float) -> dict[str, Any]:
+           log: Callable[[str], Any] | None = None, sim_config: SimConfig | None = None,
+           **terms: float) -> dict[str, Any]:
     """Search the best walkable gait of ``config``'s robot (module docstring).
 
     Args:
@@ -121,11 +135,12 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
         checkpoint go (locked while written); None: nothing is written.
       resume: continue from ``out_dir``'s checkpoint (same fingerprint) with the budget left.
       simulate: the MuJoCo check of the walk cards (True, False, "auto").
+      sim_config: its physics (default ``SimConfig()``; the robot is ``config``).
       progress: called after every chunk with a dict: elapsed_s, budget_s, steps (Adam
         steps of all phases), phase (its name) and best_objective (runs,), the lowest E + P
         of each run's networks.
       log: one-line messages.
-      **terms: overrides of :data:`DESIGN_TERMS`.
+      **terms: overrides of :func:`design_terms` (``speed_limit`` and :data:`DESIGN_TERMS`).
 
     Returns:
       The results dict (also written to ``out_dir/results.json``).
@@ -135,9 +150,10 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
             raise ValueError(f"{name}={v!r}: must be an integer >= {lo}")
     if not (isinstance(budget_s, (int, float)) and math.isfinite(budget_s) and budget_s > 0):
         raise ValueError(f"budget_s={budget_s!r}: must be a number of seconds > 0")
-    unknown = sorted(set(terms) - set(DESIGN_TERMS))
+    allowed = list(design_terms(config))
+    unknown = sorted(set(terms) - set(allowed))
     if unknown:
-        raise ValueError(f"{unknown[0]}: unknown design term; allowed: {', '.join(DESIGN_TERMS)}")
+        raise ValueError(f"{unknown[0]}: unknown design term; allowed: {', '.join(allowed)}")
     ends = tuple(end for _, end in PHASES) if phases is None else phases
     if (not isinstance(ends, (tuple, list)) or len(ends) != len(PHASES)
             or not all(isinstance(e, (int, float)) and 0.0 <= e <= 1.0 for e in ends)
@@ -148,7 +164,8 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
     paper = config.replace(objective="paper")
     with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
         return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start,
-                       tuple(float(e) for e in ends), out, resume, simulate, progress, log)
+                       tuple(float(e) for e in ends), out, resume,
+                       (simulate, sim_config or SimConfig()), progress, log)
 
 
 class _Search(NamedTuple):
@@ -279,7 +296,9 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
 def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, simulate, p0,
             phase_log, say):
     """Results: per run, the candidate (of cand (runs, starts or 2 starts, D)) of lowest paper E
-    among those a servo can play (else of lowest E + P), with its walk card."""
+    among those a servo can play (else of lowest E + P), with its walk card; ``simulate`` is
+    (walk_card's simulate, the SimConfig)."""
+    simulate, sim_config = simulate
     flat = cand.reshape(-1, cand.shape[-1])
     obj = np.asarray(objective_terms(flat, cfg), np.float64).reshape(runs, -1, 3)
     pap = np.asarray(objective_terms(flat, paper), np.float64).reshape(runs, -1, 3)
@@ -288,13 +307,13 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
         rolls = [rollout(x, paper) for x in cand[r]]
         rows = [walk.walk_card(x, paper, simulate=False, roll=o) for x, o in zip(cand[r], rolls)]
         ok = np.array([c["max_joint_speed_deg_s"] is not None
-                       and c["max_joint_speed_deg_s"] <= walk.SERVO_SPEED_DEG_S
-                       and c["lift_rmse_cm"] <= 0.5 for c in rows])
+                       and c["max_joint_speed_deg_s"] <= paper.speed_limit
+                       and c["lift_rmse_cm"] <= paper.lift_tol for c in rows])
         score = np.where(ok, pap[r, :, 0], np.inf) if ok.any() else obj[r, :, 0]
         i = int(np.argmin(score))
         best.append(rolls[i])  # the run's chosen gait, for the files
         card = cards[f"run {r + 1}"] = walk.walk_card(cand[r, i], paper, simulate=simulate,
-                                                      roll=rolls[i])
+                                                      sim_config=sim_config, roll=rolls[i])
         out_runs.append({
             "run": r + 1, "seed": fp["seeds"][r], "start": i % starts,
             "from_phase": "final" if i < starts else PHASES[0][0],
@@ -314,13 +333,14 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
                    "phases": [[name, end] for (name, _), end in zip(PHASES, fp["phases"])],
                    "knots": KNOTS,
                    "rates": {"trajectory": TRAJ_LR, "distil": DISTIL_LR, "tune": list(TUNE_LR)},
-                   "mu": MU, "terms": {k: getattr(cfg, k) for k in DESIGN_TERMS},
+                   "mu": MU, "terms": {k: getattr(cfg, k) for k in design_terms(cfg)},
                    "start_near": np.round(p0, 6).tolist()},
         "budget_s": budget_s, "wall_s": spent + time.perf_counter() - t0, "steps_done": steps,
         "phase_log": phase_log,
         "E_meaning": {"best_fitness": "the paper's E (eq. 11), cm^2",
                       "objective": "E + P, the design objective, cm^2"},
-        "runs": out_runs, "best_run": int(order[0]) + 1, "machine": machine_info(),
+        "runs": out_runs, "best_run": int(order[0]) + 1, "sim_config": sim_config.to_dict(),
+        "machine": machine_info(),
     })
     if out is not None:
         _write(out, results, cards, best[int(order[0])], paper, say)
@@ -332,10 +352,12 @@ def _write(out, results, cards, roll, paper, say):
 
     files.atomic_write_json(os.path.join(out, "results.json"), results)
     walk.write_walk(cards, out)
-    walk.write_gait_csv(roll, os.path.join(out, "best_gait_joints.csv"))
-    plots.save_all(roll, paper, out, joints_csv=False)
+    walk.write_gait_csv(roll, os.path.join(out, "best_gait_joints.csv"), paper)
+    plots.save_all(roll, paper, out)
     best = cards[f"run {results['best_run']}"]
-    if best.get("sim") is not None:
-        say(f"design: MuJoCo check of the best gait: fell={best['sim']['fell']}, "
-            f"distance {best['sim']['distance_cm']:.1f} of {best['sim']['distance_nominal_cm']:.1f} cm")
-    say(f"design: wrote {out}/results.json, walk.json, walk.md, best_gait_joints.csv and figures")
+    played = walk.sim_result(best)
+    if played is not None:
+        say(f"design: MuJoCo check of the best gait: fell={played['fell']}, "
+            f"distance {played['distance_cm']:.1f} of {played['distance_nominal_cm']:.1f} cm")
+    say(f"design: wrote {out}/results.json, walk.json, walk.md, best_gait_joints.csv/.json and "
+        "figures")

@@ -21,6 +21,7 @@ from bipedjax.model import Config
 from bipedjax.runner import files
 from bipedjax.runner.machine import machine_info
 from bipedjax.runner.train import TrainSpec, check_resume, make_spec, summarize, train
+from bipedjax.sim.mjcf import SimConfig
 from bipedjax.study import walk
 from bipedjax.study._common import best_weights, complete, csv_text, energies
 from bipedjax.study.analysis import best_constant_gait, mann_whitney_u
@@ -45,7 +46,8 @@ PAPER_TABLE4 = {
 #: Every file :func:`reproduce` writes.
 FILES = ("results_de.json", "results_ede.json", "table3.md", "table3.csv", "table4.md",
          "fig6_convergence.png", "fig7_zmp.png", "fig8_joints.png", "fig9_gait.png", "gait.gif",
-         "best_gait_joints.csv", "params.png", "walk.json", "walk.md", "summary.json")
+         "best_gait_joints.csv", "best_gait_joints.json", "params.png", "walk.json", "walk.md",
+         "summary.json")
 _NO_TIMING = dict.fromkeys(("compile_s", "stepping_s_per_run", "first_chunk_s"))
 
 RECONSTRUCTION_NOTE = (
@@ -172,13 +174,14 @@ def _table4(summary: dict, stats: dict[str, dict]) -> str:
         "divided by the runs (measured through the progress callback; '-' for a reused result "
         "or a single chunk).", "",
         "## Walk card of each algorithm's best gait", "", walk.walk_markdown(summary["walk"]),
-        "MuJoCo is not run here (`bipedjax simulate` or `bipedjax design` do); "
-        "docs/RESULTS.md has the study's walk cards with it.", ""]
+        "MuJoCo plays the best gait over both algorithms (6 steps), the one of the figures and "
+        "of best_gait_joints.csv; the other cards say why they were not played.", ""]
     return "\n".join(lines)
 
 
-def _card(w, cfg: Config, roll=None) -> dict:
-    card = walk.walk_card(w, cfg, simulate=False, roll=roll)
+def _card(w, cfg: Config, roll=None, **sim) -> dict:
+    """A walk card without its per-sample arrays; ``sim``: walk_card's MuJoCo arguments."""
+    card = walk.walk_card(w, cfg, roll=roll, **{"simulate": False, **sim})
     return {k: v for k, v in card.items() if k != "samples"}
 
 
@@ -208,7 +211,8 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
               params: dict[str, dict[str, Any]] | None = None,
               out: str | os.PathLike = "results/reproduce", resume: bool = False,
               progress: Callable[[str], Any] | None = None,
-              log: Callable[[str], Any] | None = None) -> dict[str, Any]:
+              log: Callable[[str], Any] | None = None, simulate: bool | str = "auto",
+              sim_config: SimConfig | None = None) -> dict[str, Any]:
     """Run the study and write :data:`FILES` into ``out``.
 
     Args:
@@ -217,6 +221,8 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
       params: algorithm parameters by algorithm, e.g. ``{"de": {"f": 0.5}}`` (default: Table 2).
       out: the output folder (checked before any compute, made if missing).
       resume: continue unfinished trainings and skip finished ones.
+      simulate, sim_config: the MuJoCo check of the best gait (as for
+        :func:`~bipedjax.study.walk.walk_card`); its verdict is ``summary["verdict"]``.
       progress: ``label -> callable(Progress)`` factory for each training's progress bar.
       log: called with one-line messages.
 
@@ -279,9 +285,14 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
         except ImportError as err:
             rank = {"test": "mann-whitney-u", "p": None, "error": str(err).split(":")[0]}
         constant, constant_weights = constant_gait().result()  # started here if both reused
-        cards = {f"{lb} best (run {i + 1})": _card(w, cfg, rolls[lb])
+        say("MuJoCo check of the best gait" if simulate is not False else "walk cards")
+        played = dict(simulate=simulate, sim_config=sim_config or SimConfig())
+        why = "only the best gait over both algorithms is played"
+        cards = {f"{lb} best (run {i + 1})": _card(w, cfg, rolls[lb], why_not=why,
+                                                   **(played if lb == best_label else {}))
                  for lb, (i, w) in best.items()}
-        cards["best constant gait"] = _card(constant_weights, cfg)
+        cards["best constant gait"] = _card(constant_weights, cfg, why_not=why)
+        best_card = f"{best_label} best (run {best_i + 1})"
         summary = {
             "format": "bipedjax.reproduce/1", "config": cfg.to_dict(), "runs": spec.runs,
             "generations": spec.generations, "pop_size": spec.pop_size, "seeds": spec.seeds,
@@ -296,7 +307,9 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
             "best": {"algo": best_label, "run": best_i + 1, "index": best_i,
                      "seed": best_run["seed"], "E": best_run["best_fitness"],
                      "E1": best_run["E1"], "E2": best_run["E2"]},
-            "constant_gait": constant, "rank_test": rank, "walk": cards, "files": list(FILES),
+            "constant_gait": constant, "rank_test": rank, "walk": cards,
+            "verdict": cards[best_card]["verdict"], "sim_config": played["sim_config"].to_dict(),
+            "files": list(FILES),
             "note": RECONSTRUCTION_NOTE, "wall_s": None,  # set once the files are written
             "machine": machine_info(),
         }
@@ -311,6 +324,7 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
                 os.path.join(stage, "fig6_convergence.png"),
                 title=f"Convergence of E, {spec.runs} runs each (cf. paper Fig. 6)")
             plots.save_all(rolls[best_label], cfg, stage)
+            walk.write_gait_csv(rolls[best_label], os.path.join(stage, "best_gait_joints.csv"), cfg)
             walk.write_walk(cards, stage)
             summary["wall_s"] = time.perf_counter() - t0
             files.atomic_write_json(os.path.join(stage, "summary.json"), summary)

@@ -6,14 +6,16 @@ edge (cm, negative outside; the reference leaves the foot at the step's ends, MO
 and ``margin_gap_cm`` = max_k (reference margin - ZMP margin); ``lift_rmse_cm`` (RMS of
 H - h_ref); the largest joint speed and acceleration (deg/s, deg/s^2) of the two-step
 trajectory the robot plays (:func:`bipedjax.model.terms.servo_speeds`, the jump into the
-mirrored next step included); ``total_variation_cm`` of each NARX output; and ``sim``, the
-MuJoCo playback (:func:`bipedjax.sim.simulate`) where MuJoCo is installed. The foot is the
-config's ``foot_length`` x ``foot_width`` sole under the ankle (docs/CLI.md, "Walk cards").
+mirrored next step included); ``total_variation_cm`` of each NARX output;
+``max_foot_lift_cm``, the swing sole's highest point above the floor; ``sim``, the MuJoCo
+playback (:func:`bipedjax.sim.simulate`), or ``{"skipped": "<why>"}``; and ``verdict``
+(:func:`verdict`), whether a servo robot can play the gait. The foot is the config's
+``foot_length`` x ``foot_width`` sole under the ankle, the servo speed its ``speed_limit``
+(docs/CLI.md, "Walk cards"). :func:`write_gait_csv` writes the joint CSV of every command.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import os
@@ -27,11 +29,16 @@ from bipedjax.model.terms import foot_margin, mirror_angles, servo_speeds
 from bipedjax.runner.files import as_float, atomic_write_text
 from bipedjax.sim.mjcf import JOINT_NAMES, SimConfig, theta_to_qpos
 
-__all__ = ["walk_card", "walk_markdown", "write_walk", "write_gait_csv", "SERVO_SPEED_DEG_S"]
+__all__ = ["walk_card", "walk_markdown", "write_walk", "write_gait_csv", "read_gait_csv",
+           "gait_csv_meta_path", "verdict", "sim_result", "JOINTS_FORMAT", "DISTANCE_RATIO_MIN",
+           "NO_LIFT_CM"]
 
-#: A hobby servo of this robot's class: about 0.17 s per 60 degrees.
-SERVO_SPEED_DEG_S = 350.0
-
+#: A MuJoCo playback that covers less than this fraction of the nominal distance fails.
+DISTANCE_RATIO_MIN = 0.5
+#: A swing sole that never rises this high (cm) "never lifts".
+NO_LIFT_CM = 0.05
+#: The ``format`` of the joint CSV's sidecar JSON (:func:`write_gait_csv`).
+JOINTS_FORMAT = "bipedjax.joints/1"
 
 #: The paper's joint names (MODEL.md §3 order), support leg first.
 _PAPER_JOINTS = tuple(f"theta{i}" for i in range(1, 11))
@@ -52,16 +59,19 @@ def _card_arrays(zmp, ref, theta, dt, foot_length, foot_width):
 
 
 def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "auto",
-              sim_config: SimConfig = SimConfig(), steps: int = 6, roll=None) -> dict[str, Any]:
+              sim_config: SimConfig = SimConfig(), steps: int = 6, roll=None,
+              why_not: str = "not asked") -> dict[str, Any]:
     """The walk card of one gait (see the module docstring for every field).
 
     Args:
       weights: (D,) NARX-MLP weights.
-      config: the model configuration the gait runs in.
-      simulate: True (MuJoCo required), False, or "auto" (where MuJoCo is installed).
-      sim_config: the physics of the simulation (its foot should be the config's).
+      config: the robot and the model configuration the gait runs in.
+      simulate: True (MuJoCo required: its errors propagate), False, or "auto" (a playback
+        that cannot run, MuJoCo missing or failing, is ``{"skipped": "<why>"}``).
+      sim_config: the physics of the simulation (the robot itself is ``config``).
       steps: steps of the MuJoCo playback.
       roll: ``rollout(weights, config)`` if the caller has it (else it is computed).
+      why_not: the ``skipped`` reason when ``simulate`` is False.
 
     Returns:
       A JSON-able dict; per-sample arrays under ``"samples"``.
@@ -86,25 +96,101 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
         "fastest_joint": _PAPER_JOINTS[int(np.argmax(np.abs(speed).max(0)))] if finite else None,
         "boundary_jump_deg": _num(np.degrees(np.abs(mirrored - theta[-1]).max())),
         "total_variation_cm": {k: _num(v) for k, v in zip(PARAM_NAMES, tv)},
-        "servo_speed_limit_deg_s": SERVO_SPEED_DEG_S, "foot_cm": [L, W], "accel": config.accel,
+        "max_foot_lift_cm": _num(np.max(np.asarray(roll.points, np.float64)[:, 3, 2]) - config.d1),
+        "servo_speed_limit_deg_s": config.speed_limit, "foot_cm": [L, W], "accel": config.accel,
+        "criteria": {"speed_limit_deg_s": config.speed_limit, "h_ref_cm": config.h_ref,
+                     "lift_tol_cm": config.lift_tol, "margin_tol_cm": config.margin_tol,
+                     "distance_ratio_min": DISTANCE_RATIO_MIN, "no_lift_cm": NO_LIFT_CM},
         "samples": {"margin_cm": m_zmp.tolist(), "margin_reference_cm": m_ref.tolist()},
     }
-    card["sim"] = _simulate(weights, config, sim_config, steps, simulate) if finite else None
+    card["sim"] = (_simulate(weights, config, sim_config, steps, simulate, why_not) if finite
+                   else {"skipped": "the rollout is not finite"})
+    card["verdict"] = verdict(card)
     return card
 
 
-def _simulate(weights, config, sim_config, steps, simulate) -> dict[str, Any] | None:
-    if simulate is False or (simulate == "auto" and importlib.util.find_spec("mujoco") is None):
-        return None
+def _simulate(weights, config, sim_config, steps, simulate, why_not) -> dict[str, Any]:
+    """The card's ``sim``: the playback's summary, or ``{"skipped": why}``."""
+    if simulate is False:
+        return {"skipped": why_not}
+    if simulate not in (True, "auto"):
+        raise ValueError(f"simulate={simulate!r}: allowed True, False or 'auto'")
     from bipedjax import sim
 
-    s = sim.simulate(weights, config, steps=steps, sim_config=sim_config).summary()
+    try:
+        sim.require_mujoco()
+        s = sim.simulate(weights, config, steps=steps, sim_config=sim_config).summary()
+    except Exception as e:  # noqa: BLE001 - "auto": the card says why, the caller goes on
+        if simulate is True:
+            raise
+        return {"skipped": str(e) if isinstance(e, ImportError)
+                else f"the playback failed: {type(e).__name__}: {e}"}
     nominal = s["distance_nominal"]
     return {"steps": s["steps"], "fell": s["fell"], "fall_time_s": s["fall_time"],
             "steps_completed": s["steps_completed"], "distance_cm": s["distance"],
             "distance_nominal_cm": nominal,
             "distance_ratio": None if not nominal or s["distance"] is None else s["distance"] / nominal,
             "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"]}
+
+
+def sim_result(card: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The card's MuJoCo playback summary, or None where it was skipped (or absent)."""
+    s = card.get("sim")
+    return s if isinstance(s, Mapping) and "fell" in s else None
+
+
+def verdict(card: Mapping[str, Any]) -> str:
+    """One line: can a servo robot play the gait of ``card``?
+
+    "playable" when every check holds: the fastest joint within the servo speed
+    (``criteria.speed_limit_deg_s``, the Config's ``speed_limit``); the swing sole rising to
+    ``h_ref - lift_tol`` and the lift RMSE within ``lift_tol``; the ZMP no further outside the
+    support foot than the reference itself, plus ``margin_tol``; and, where MuJoCo ran, no
+    fall and at least :data:`DISTANCE_RATIO_MIN` of the nominal distance. Otherwise "not
+    playable: " and the failed checks, e.g. ``"not playable: 7,484 deg/s > 350, the foot
+    never lifts, falls at 1.7 s in MuJoCo"``. A playback that did not run is named with why.
+    """
+    crit = card.get("criteria") or {}
+    sim = card.get("sim")
+    ran = sim_result(card)
+    why = (sim or {}).get("skipped", "no playback in the card") if ran is None else None
+    if not card.get("finite", True) or card.get("max_joint_speed_deg_s") is None:
+        return "not playable: the closed loop explodes (the rollout is not finite)"
+    bad, good = [], []
+
+    def check(ok: bool, fail: str, passed: str) -> None:
+        (good if ok else bad).append(passed if ok else fail)
+
+    v, limit = card["max_joint_speed_deg_s"], crit.get("speed_limit_deg_s",
+                                                        card.get("servo_speed_limit_deg_s"))
+    if limit is not None:
+        check(v <= limit, f"{v:,.0f} deg/s > {limit:,.0f}", f"{v:,.0f} deg/s <= {limit:,.0f}")
+    peak, rmse = card.get("max_foot_lift_cm"), card.get("lift_rmse_cm")
+    tol, h_ref = crit.get("lift_tol_cm"), crit.get("h_ref_cm")
+    if None not in (peak, rmse, tol, h_ref):
+        if peak < h_ref - tol:
+            check(False, "the foot never lifts" if peak < crit.get("no_lift_cm", NO_LIFT_CM)
+                  else f"the foot lifts only {peak:.2f} cm (H_ref {h_ref:g})", "")
+        else:
+            check(rmse <= tol, f"lift RMSE {rmse:.2f} cm > {tol:g}",
+                  f"foot lift {peak:.2f} cm (RMSE {rmse:.2f})")
+    m, m_ref, mtol = (card.get("min_margin_cm"), card.get("min_margin_reference_cm"),
+                      crit.get("margin_tol_cm"))
+    if None not in (m, m_ref, mtol):
+        check(m >= min(m_ref, 0.0) - mtol, f"the ZMP leaves the foot by {-m:.2f} cm",
+              f"ZMP margin {m:+.2f} cm")
+    if ran is not None:
+        ratio, rmin = ran.get("distance_ratio"), crit.get("distance_ratio_min", DISTANCE_RATIO_MIN)
+        if ran["fell"]:
+            check(False, f"falls at {ran['fall_time_s']:.1f} s in MuJoCo", "")
+        else:
+            check(ratio is not None and ratio >= rmin,
+                  f"walks {0.0 if ratio is None else ratio:.0%} of the nominal distance in MuJoCo",
+                  f"walks {ran['steps']} steps in MuJoCo ({ratio:.0%} of the nominal distance)")
+    if bad:
+        return "not playable: " + ", ".join(bad) + ("" if why is None else f" (MuJoCo not run: {why})")
+    head = "playable" if why is None else f"playable in the model (MuJoCo not run: {why})"
+    return head + ": " + ", ".join(good)
 
 
 _COLUMNS = (  # (card key, walk.md heading, format)
@@ -124,16 +210,19 @@ def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
     head = ["gait"] + [c[1] for c in _COLUMNS] + ["TV of S (cm)", "MuJoCo: fell", "distance / nominal"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, c in cards.items():
-        s = c.get("sim")
+        s = sim_result(c)
         row = [name] + [_fmt(c.get(k), f) for k, _, f in _COLUMNS]
         row.append(_fmt((c.get("total_variation_cm") or {}).get("S"), "{:.1f}"))
         row += (["—", "—"] if s is None else
                 ["yes" if s["fell"] else "no", _fmt(s["distance_ratio"], "{:.2f}")])
         lines.append("| " + " | ".join(row) + " |")
-    lines += ["", f"Joint speeds by finite differences over dt = Tc/(N-1) of two mirrored steps "
-              f"(a servo of this class: about {SERVO_SPEED_DEG_S:.0f} deg/s). Margin: signed "
-              "distance of the ZMP to the support foot's edge (negative = outside); gap: the "
-              "most the ZMP's margin is below the reference's own at the same sample."]
+    limits = sorted({c.get("servo_speed_limit_deg_s") for c in cards.values()} - {None})
+    lines += ["", "Joint speeds by finite differences over dt = Tc/(N-1) of two mirrored steps "
+              f"(the servo speed: {', '.join(f'{v:g}' for v in limits) or '—'} deg/s, "
+              "Config.speed_limit). Margin: signed distance of the ZMP to the support foot's "
+              "edge (negative = outside); gap: the most the ZMP's margin is below the "
+              "reference's own at the same sample.", "", "Verdicts (`bipedjax.study.walk.verdict`):", ""]
+    lines += [f"- {name}: {c.get('verdict') or verdict(c)}" for name, c in cards.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -145,34 +234,85 @@ def write_walk(cards: Mapping[str, Mapping[str, Any]], out_dir: str | os.PathLik
     return paths
 
 
-def write_gait_csv(roll, path: str | os.PathLike) -> str:
-    """Two mirrored steps of servo angles as CSV, as the robot plays them (:mod:`bipedjax.sim`).
+def gait_csv_meta_path(path: str | os.PathLike) -> str:
+    """The sidecar JSON of the joint CSV at ``path``: the same name, ``.json``."""
+    return os.path.splitext(os.fspath(path))[0] + ".json"
 
-    Step 1 with the left leg supporting (samples 0..N-2 at t_k), step 2 mirrored (samples
-    0..N-1 at Tc + t_k): the next step's first pose replaces the last one at t = Tc. Header
-    ``t_s``, then ``<joint>_deg`` for each of :data:`bipedjax.sim.JOINT_NAMES`: the MuJoCo
-    model's joint angles in degrees (zero offsets and servo directions are the user's).
+
+def write_gait_csv(roll, path: str | os.PathLike, config: Config) -> str:
+    """The joint CSV of every command: two mirrored steps of servo angles, as the robot plays
+    them (:mod:`bipedjax.sim`), and its sidecar JSON (:func:`gait_csv_meta_path`).
+
+    Columns: ``t_s``, then ``<joint>_deg`` for each of :data:`bipedjax.sim.JOINT_NAMES`, in
+    MuJoCo's qpos order, the angles of the MuJoCo model in degrees (0 = straight legs, feet
+    flat; axes and signs as docs/SIM.md). Step 1 with the left leg supporting (samples
+    0..N-2 at t_k), step 2 mirrored (samples 0..N-1 at Tc + t_k): the next step's first pose
+    replaces the last one at t = Tc. Rows every ``config.dt`` s. The sidecar
+    (``format`` :data:`JOINTS_FORMAT`) has the columns, the rate, the steps' rows and the
+    fastest joint speed of the rows against ``config.speed_limit`` (docs/CLI.md, "The joint
+    CSV").
 
     Args:
       roll: a :class:`bipedjax.Rollout` (``times`` (N,) s, ``theta`` (N, 10) rad).
       path: the CSV file (its absolute path is returned).
+      config: the configuration of ``roll`` (the sample interval, the servo speed).
     """
     t, th = np.asarray(roll.times, np.float64), np.asarray(roll.theta, np.float64)
+    n = t.shape[0]
     t = np.concatenate([t[:-1], t[-1] + t])
-    q = np.concatenate([theta_to_qpos(th, "left")[:-1], theta_to_qpos(th, "right")])
-    header = ",".join(["t_s"] + [f"{n}_deg" for n in JOINT_NAMES])
-    rows = [header] + [",".join([f"{ti:.6f}"] + [f"{v:.4f}" for v in np.degrees(qi)])
-                       for ti, qi in zip(t, q)]
-    return atomic_write_text(os.fspath(path), "\n".join(rows) + "\n")
+    q = np.degrees(np.concatenate([theta_to_qpos(th, "left")[:-1], theta_to_qpos(th, "right")]))
+    columns = ["t_s"] + [f"{name}_deg" for name in JOINT_NAMES]
+    rows = [",".join(columns)] + [",".join([f"{ti:.6f}"] + [f"{v:.4f}" for v in qi])
+                                  for ti, qi in zip(t, q)]
+    path = atomic_write_text(os.fspath(path), "\n".join(rows) + "\n")
+    speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+    finite = bool(np.all(np.isfinite(speed)))
+    fastest = float(speed.max()) if finite else None
+    atomic_write_text(gait_csv_meta_path(path), json.dumps({
+        "format": JOINTS_FORMAT, "csv": os.path.basename(path), "columns": columns,
+        "joints": list(JOINT_NAMES), "units": {"time": "s", "angles": "deg"},
+        "dt_s": config.dt, "rate_hz": 1.0 / config.dt, "rows": int(t.shape[0]),
+        "zero_pose": "straight legs, feet flat, trunk upright (MuJoCo qpos 0)",
+        "axes": "roll joints about +x (forward), pitch joints and the knee about +y (left), "
+                "right-hand rule: docs/SIM.md",
+        "steps": [{"support": "left", "t0_s": 0.0, "first_row": 0, "last_row": n - 2},
+                  {"support": "right", "t0_s": float(t[n - 1]), "first_row": n - 1,
+                   "last_row": 2 * n - 2}],
+        "servo_speed_limit_deg_s": config.speed_limit,
+        "max_joint_speed_deg_s": fastest,
+        "fastest_joint": JOINT_NAMES[int(np.argmax(speed.max(0)))] if finite else None,
+        "within_speed_limit": finite and fastest <= config.speed_limit,
+    }, indent=1))
+    return path
+
+
+def read_gait_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """A joint CSV of :func:`write_gait_csv`: ``(t (T,) s, angles (T, 10) deg, sidecar dict)``.
+
+    Raises:
+      ValueError: ``"<path>: ..."`` when the header is not :func:`write_gait_csv`'s.
+    """
+    path = os.fspath(path)
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+    want = ["t_s"] + [f"{name}_deg" for name in JOINT_NAMES]
+    if header != want:
+        raise ValueError(f"{path}: header {header[:3]}...: not a bipedjax joint CSV "
+                         f"({', '.join(want[:3])}, ...)")
+    a = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    with open(gait_csv_meta_path(path)) as fh:
+        meta = json.load(fh)
+    return a[:, 0], a[:, 1:], meta
 
 
 def run_cards(runs, config: Config, *, simulate: bool | str = "auto") -> dict[str, dict[str, Any]]:
     """Walk cards of the best gait of each run of a results file (``runs[i]["best_weights"]``).
 
     Only the run of lowest ``best_fitness`` is simulated (MuJoCo is the slow part); the
-    others get ``sim: None``. Runs are named 1..R, as the command line numbers them.
+    others' ``sim`` says so. Runs are named 1..R, as the command line numbers them.
     """
     best = int(np.argmin([as_float(r.get("best_fitness")) for r in runs])) if runs else -1
+    why = "not asked" if simulate is False else f"only the best run (run {best + 1}) is played"
     return {f"run {i + 1}": walk_card(np.asarray(r["best_weights"], np.float32), config,
-                                      simulate=simulate if i == best else False)
+                                      simulate=simulate if i == best else False, why_not=why)
             for i, r in enumerate(runs)}
