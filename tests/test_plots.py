@@ -1,7 +1,6 @@
 """Tests of bipedjax.plots: every output is a valid, non-empty, small file with the right
 content, plots survive +inf histories, and the caller's matplotlib state is left alone."""
 
-import csv
 import os
 import subprocess
 import sys
@@ -51,7 +50,7 @@ def test_plot_zmp(ro, cfg, tmp_path):
     _check_png(p)
     assert len(fig.axes) == 2
     ax = fig.axes[0]
-    # Support foot + two swing-foot outlines, default 10 x 6 cm, swing feet at y = -w.
+    # Support foot + two swing-foot outlines, the config's 10 x 6 cm, swing feet at y = -w.
     rects = [r for r in ax.patches]
     assert len(rects) == 3
     S = float(np.mean(np.asarray(ro.params)[:, 0]))
@@ -63,12 +62,13 @@ def test_plot_zmp(ro, cfg, tmp_path):
     np.testing.assert_allclose(real.get_xydata(), np.asarray(ro.zmp), rtol=1e-6)
 
 
-def test_plot_zmp_foot_keyword_and_exploded_loop(ro, cfg):
+def test_plot_zmp_config_foot_and_exploded_loop(ro, cfg):
     big = ro._replace(zmp=np.asarray(ro.zmp) * 1e4)
     big = big._replace(zmp=np.where(np.arange(len(ro.times))[:, None] == 5, np.inf, big.zmp))
-    fig = plots.plot_zmp(big, cfg, foot=(8.0, 4.0))
+    fig = plots.plot_zmp(big, cfg.replace(foot_length=8.0, foot_width=4.0))
     ax = fig.axes[0]
-    assert all(np.isclose(r.get_width(), 8.0) for r in ax.patches)
+    assert all(np.isclose(r.get_width(), 8.0) and np.isclose(r.get_height(), 4.0)
+               for r in ax.patches)
     # View held near the feet, with a note.
     assert ax.get_xlim()[1] < 100
     assert any("leaves the view" in t.get_text() for t in ax.texts)
@@ -116,21 +116,6 @@ def test_animate_gait(ro, cfg, tmp_path):
         assert im.n_frames == 12
 
 
-def test_write_joints_csv(ro, tmp_path):
-    p = tmp_path / "j.csv"
-    plots.write_joints_csv(ro, p)
-    with open(p, newline="") as f:
-        rows = list(csv.reader(f))
-    header, body = rows[0], rows[1:]
-    assert header == ["t_s"] + [f"theta{j}_deg" for j in range(1, 11)]
-    n = len(np.asarray(ro.times))
-    assert len(body) == n
-    assert all(len(r) == 11 for r in body)
-    a = np.array(body, dtype=np.float64)
-    np.testing.assert_allclose(a[:, 0], np.asarray(ro.times), atol=1e-6)
-    np.testing.assert_allclose(a[:, 1:], np.degrees(np.asarray(ro.theta, np.float64)), atol=1e-4)
-
-
 def test_plot_convergence_inf_and_wall(tmp_path):
     G = 30
     de = np.array([np.geomspace(1e4, 500, G + 1), np.geomspace(2e4, 300, G + 1)])
@@ -171,8 +156,7 @@ def test_plot_convergence_inf_and_wall(tmp_path):
 
 def test_save_all(ro, cfg, tmp_path):
     out = plots.save_all(ro, cfg, tmp_path / "sub", prefix="best_")
-    expected = {"fig7_zmp.png", "fig8_joints.png", "fig9_gait.png", "gait.gif",
-                "best_gait_joints.csv", "params.png"}
+    expected = {"fig7_zmp.png", "fig8_joints.png", "fig9_gait.png", "gait.gif", "params.png"}
     assert set(out) == expected
     for name, path in out.items():
         assert os.path.basename(path) == "best_" + name

@@ -21,7 +21,8 @@ except ImportError:
 needs_mujoco = pytest.mark.skipif(mujoco is None, reason="MuJoCo is not installed")
 
 CM = 0.01
-OTHER = bj.Config(d0=10.0, d1=4.0, d2=7.0, d3=6.5, d4=3.0, w=7.0, link_mass=50.0, trunk_mass=300.0)
+OTHER = bj.Config(d0=10.0, d1=4.0, d2=7.0, d3=6.5, d4=3.0, w=7.0, link_mass=50.0, trunk_mass=300.0,
+                  foot_length=9.0, foot_width=5.5)
 
 
 def _site(m, d, name):
@@ -51,6 +52,8 @@ def test_mass_and_geometry_come_from_config(config):
         np.testing.assert_allclose(ankle[2] - sole[2], config.d1, atol=1e-9, err_msg="ankle above sole")
         foot = m.geom(f"{side}_foot")
         np.testing.assert_allclose(foot.pos[2] - foot.size[2], -config.d1 * CM, atol=1e-12, err_msg="sole = box bottom")
+        np.testing.assert_allclose(2 * foot.size[:2], [config.foot_length * CM, config.foot_width * CM],
+                                   atol=1e-12, err_msg="the sole is the Config's")
     waist, trunk = _site(m, d, "waist"), _site(m, d, "trunk")
     hips = [_site(m, d, f"{s}_hip") for s in sim.SIDES]
     np.testing.assert_allclose(hips[0][1] - hips[1][1], config.w, atol=1e-9, err_msg="hip spacing w")
@@ -180,8 +183,8 @@ def test_simulate_cli_and_config_validation(tmp_path):
     with pytest.raises(ValueError, match="shape"):
         sim.simulate_cli(np.zeros(5), out_dir=tmp_path)
     assert not any(tmp_path.iterdir())  # refused before any output
-    with pytest.raises(ValueError, match="foot_width"):
-        sim.SimConfig(foot_width=0.0)
+    with pytest.raises(ValueError, match="foot_thickness"):
+        sim.SimConfig(foot_thickness=0.0)
     with pytest.raises(ValueError, match="contact_timeconst"):
         sim.SimConfig(timestep=0.01)
     with pytest.raises(ValueError, match="steps"):

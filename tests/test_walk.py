@@ -111,9 +111,123 @@ def test_walk_card_markdown_and_files(tmp_path):
     import json
     assert json.loads((tmp_path / "walk.json").read_text())["constant gait"]["E"] == card["E"]
     assert set(paths) == {"walk.json", "walk.md"}
-    roll = bj.rollout(constant_gait_weights(P, c), c)
-    walk.write_gait_csv(roll, tmp_path / "g.csv")
-    rows = (tmp_path / "g.csv").read_text().splitlines()
-    assert rows[0].startswith("t_s,left_hip_roll_deg") and len(rows) == 1 + 2 * c.n_samples - 1
-    t = np.array([float(r.split(",")[0]) for r in rows[1:]])
-    np.testing.assert_allclose(np.diff(t), c.t_cycle / (c.n_samples - 1), atol=2e-6)
+    assert f"- constant gait: {card['verdict']}" in md
+
+
+def test_gait_csv_format_drives_mujoco(tmp_path):
+    """The one joint CSV: header, rows, rate and sidecar; its columns, put into MuJoCo's
+    qpos by joint name, place the robot on the model's points (left support for step 1,
+    the mirror for step 2); the sidecar's fastest speed is the card's (another code path)."""
+    mujoco = pytest.importorskip("mujoco")
+    from bipedjax import sim
+
+    c = bj.Config()
+    w = stable_weights(1, seed=2, scale=0.5)[0]
+    roll = bj.rollout(w, c)
+    card = walk.walk_card(w, c, simulate=False, roll=roll)
+    path = walk.write_gait_csv(roll, tmp_path / "g.csv", c)
+    t, q, meta = walk.read_gait_csv(path)
+    n = c.n_samples
+    assert (tmp_path / "g.csv").read_text().splitlines()[0] == ",".join(meta["columns"])
+    assert meta["columns"] == ["t_s"] + [f"{j}_deg" for j in sim.JOINT_NAMES]
+    assert meta["format"] == walk.JOINTS_FORMAT and meta["rows"] == len(t) == 2 * n - 1
+    np.testing.assert_allclose(np.diff(t), c.dt, atol=2e-6)
+    assert meta["rate_hz"] == pytest.approx(1.0 / c.dt)
+    assert meta["servo_speed_limit_deg_s"] == c.speed_limit
+    assert [s["support"] for s in meta["steps"]] == ["left", "right"]
+    assert meta["steps"][1]["first_row"] == n - 1 and t[n - 1] == pytest.approx(c.t_cycle)
+    assert meta["max_joint_speed_deg_s"] == pytest.approx(card["max_joint_speed_deg_s"], rel=1e-3)
+    assert meta["within_speed_limit"] == (card["max_joint_speed_deg_s"] <= c.speed_limit)
+    m = sim.build_model(c)
+    d = mujoco.MjData(m)
+    adr = [m.joint(j).qposadr[0] for j in meta["joints"]]
+    assert adr == list(range(7, 17)), "the columns are MuJoCo's qpos order"
+    pts = np.asarray(roll.points, np.float64)
+    for row, k, support in ((0, 0, "left"), (70, 70, "left"), (n - 1 + 40, 40, "right"),
+                            (2 * n - 2, n - 1, "right")):
+        mirror = np.array([1.0, 1.0 if support == "left" else -1.0, 1.0])
+        d.qpos[:] = 0.0
+        d.qpos[:3] = (0.5 * (pts[k, 2] + pts[k, 5]) + [0, 0, c.d4]) * mirror * sim.CM
+        d.qpos[3] = 1.0
+        d.qpos[adr] = np.radians(q[row])
+        mujoco.mj_kinematics(m, d)
+        swing = "right" if support == "left" else "left"
+        names = [f"{support}_ankle", f"{support}_knee", f"{support}_hip", f"{swing}_ankle",
+                 f"{swing}_knee", f"{swing}_hip", "trunk"]
+        got = np.array([d.site_xpos[m.site(nm).id] / sim.CM for nm in names])
+        np.testing.assert_allclose(got, pts[k] * mirror, atol=2e-3, err_msg=f"row {row}")
+
+
+def test_verdict_lines():
+    card = {"finite": True, "max_joint_speed_deg_s": 7484.2, "max_foot_lift_cm": 0.01,
+            "lift_rmse_cm": 0.9, "min_margin_cm": -0.2, "min_margin_reference_cm": -0.15,
+            "criteria": {"speed_limit_deg_s": 350.0, "h_ref_cm": 1.0, "lift_tol_cm": 0.5,
+                         "margin_tol_cm": 0.5},
+            "sim": {"steps": 6, "fell": True, "fall_time_s": 1.71, "distance_ratio": 0.1}}
+    assert walk.verdict(card) == ("not playable: 7,484 deg/s > 350, the foot never lifts, "
+                                  "falls at 1.7 s in MuJoCo")
+    good = {**card, "max_joint_speed_deg_s": 212.0, "max_foot_lift_cm": 1.0,
+            "lift_rmse_cm": 0.1, "sim": {"steps": 6, "fell": False, "fall_time_s": None,
+                                         "distance_ratio": 0.85}}
+    assert walk.verdict(good) == ("playable: 212 deg/s <= 350, foot lift 1.00 cm (RMSE 0.10), "
+                                  "ZMP margin -0.20 cm, walks 6 steps in MuJoCo (85% of the "
+                                  "nominal distance)")
+    short = {**good, "sim": {**good["sim"], "distance_ratio": 0.3}}
+    assert walk.verdict(short) == "not playable: walks 30% of the nominal distance in MuJoCo"
+    out = {**good, "min_margin_cm": -0.78, "sim": {"skipped": "--no-sim"}}
+    assert walk.verdict(out) == ("not playable: the ZMP leaves the foot by 0.78 cm "
+                                 "(MuJoCo not run: --no-sim)")
+    assert walk.verdict({**good, "sim": {"skipped": "why"}}).startswith(
+        "playable in the model (MuJoCo not run: why): 212 deg/s")
+    assert walk.verdict({**good, "finite": False}).startswith("not playable: the closed loop")
+
+
+def test_verdict_of_cards_follows_the_robot():
+    """The card's checks are the config's: its servo speed, its lift target, its foot."""
+    c = bj.Config()
+    w = constant_gait_weights(P, c)
+    card = walk.walk_card(w, c, simulate=False)
+    v = card["max_joint_speed_deg_s"]
+    assert card["verdict"].startswith("playable in the model (MuJoCo not run: not asked)")
+    assert card["max_foot_lift_cm"] == pytest.approx(P[1], abs=1e-4)  # the swing sole's top
+    slow = walk.walk_card(w, c.replace(speed_limit=v - 1.0), simulate=False)
+    assert slow["verdict"].startswith(f"not playable: {v:,.0f} deg/s > {v - 1:,.0f}")
+    assert slow["servo_speed_limit_deg_s"] == v - 1.0
+    flat = walk.walk_card(constant_gait_weights([9.9, 0.01, 3.0, 2.5], c), c, simulate=False)
+    assert "the foot never lifts" in flat["verdict"]
+    low = walk.walk_card(constant_gait_weights([9.9, 0.3, 3.0, 2.5], c), c, simulate=False)
+    assert "the foot lifts only 0.30 cm (H_ref 1)" in low["verdict"]
+    fast = bj.Config(t_cycle=0.3, t_dsp=0.15, t_ssp=0.06)  # the hip sway throws the ZMP out
+    out = walk.walk_card(constant_gait_weights([9.0, 1.25, 3.0, 4.9], fast), fast, simulate=False)
+    assert out["min_margin_cm"] < out["min_margin_reference_cm"] - fast.margin_tol
+    assert f"the ZMP leaves the foot by {-out['min_margin_cm']:.2f} cm" in out["verdict"]
+    assert "ZMP margin" in card["verdict"], "the slow gait's ZMP passes"
+
+
+def test_walk_card_says_why_mujoco_did_not_run(monkeypatch, tmp_path):
+    import sys
+
+    from bipedjax import sim
+
+    c = bj.Config()
+    w = constant_gait_weights(P, c)
+    roll = bj.rollout(w, c)
+    assert walk.walk_card(w, c, simulate=False, roll=roll, why_not="--no-sim")["sim"] == {
+        "skipped": "--no-sim"}
+
+    def broken(*a, **k):
+        raise RuntimeError("mjWARN_BADQACC")
+
+    monkeypatch.setattr(sim, "simulate", broken)
+    card = walk.walk_card(w, c, simulate="auto", roll=roll)
+    assert card["sim"] == {"skipped": "the playback failed: RuntimeError: mjWARN_BADQACC"}
+    with pytest.raises(RuntimeError):
+        walk.walk_card(w, c, simulate=True, roll=roll)
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # MuJoCo not importable
+    card = walk.walk_card(w, c, simulate="auto", roll=roll)
+    assert card["sim"]["skipped"].startswith("MuJoCo is not installed")
+    assert "MuJoCo not run: MuJoCo is not installed" in card["verdict"]
+    walk.write_walk({"g": card}, tmp_path)
+    assert "MuJoCo not run: MuJoCo is not installed" in (tmp_path / "walk.md").read_text()
+    with pytest.raises(ImportError, match="MuJoCo is not installed"):
+        walk.walk_card(w, c, simulate=True, roll=roll)
