@@ -40,7 +40,9 @@ from bipedjax import optimizers as opt  # noqa: E402
 from bipedjax.cli.progress import ProgressBar  # noqa: E402
 from bipedjax.runner import files as bio  # noqa: E402
 
+from bipedjax.sim.mjcf import theta_to_qpos  # noqa: E402
 from bipedjax.study import reproduce as rp  # noqa: E402
+from bipedjax.study import walk  # noqa: E402
 
 tr = importlib.import_module("bipedjax.runner.train")  # the package's ``train`` is the function
 
@@ -622,8 +624,9 @@ def test_reproduce_writes_every_file(study, ede3):
     for name in ("fig6_convergence.png", "fig7_zmp.png", "fig8_joints.png", "fig9_gait.png"):
         assert _is_png(study / name), name
     assert (study / "gait.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
-    joints = np.loadtxt(study / "best_gait_joints.csv", delimiter=",", skiprows=1)
-    assert joints.shape == (bj.Config().n_samples, 11)
+    t, joints, meta = walk.read_gait_csv(study / "best_gait_joints.csv")
+    n = bj.Config().n_samples
+    assert joints.shape == (2 * n - 1, 10) and meta["rate_hz"] == pytest.approx(1 / bj.Config().dt)
     t3 = (study / "table3.csv").read_text().splitlines()
     assert t3[0] == "run,DE,EDE" and len(t3) == R + 2 and t3[-1].startswith("average,")
     summary = bio.read_json(study / "summary.json")
@@ -635,9 +638,20 @@ def test_reproduce_writes_every_file(study, ede3):
     assert summary["best"]["E"] == best
     assert summary["best"]["run"] == summary["best"]["index"] + 1
     best_res = de if summary["best"]["algo"] == "DE" else ede
-    assert np.allclose(np.degrees(bj.rollout(np.asarray(
-        best_res["runs"][summary["best"]["index"]]["best_weights"], np.float32)).theta),
-        joints[:, 1:], atol=1e-5)
+    theta = bj.rollout(np.asarray(best_res["runs"][summary["best"]["index"]]["best_weights"],
+                                  np.float32)).theta
+    assert np.allclose(np.degrees(theta_to_qpos(theta, "left")), joints[:n], atol=1e-4)
+    assert np.allclose(np.degrees(theta_to_qpos(theta, "right")), joints[n - 1:], atol=1e-4)
+    # the best gait's verdict (MuJoCo played it: the test environment has MuJoCo)
+    b = summary["best"]
+    card = summary["walk"][f"{b['algo']} best (run {b['run']})"]
+    assert walk.sim_result(card) is not None and summary["verdict"] == card["verdict"]
+    assert summary["verdict"].startswith(("playable", "not playable"))
+    assert f"- {b['algo']} best (run {b['run']}): {summary['verdict']}" in (
+        study / "walk.md").read_text()
+    others = [c for k, c in summary["walk"].items() if c is not card]
+    assert all(c["sim"] == {"skipped": "only the best gait over both algorithms is played"}
+               for c in others)
     t4 = (study / "table4.md").read_text()
     for number in ("343.809", "680.712", "441.516", "1.241e+04", "17909.2",
                    "332.134", "390.073", "342.037", "18479.6"):
@@ -656,10 +670,12 @@ def test_reproduce_resume_reuses_and_numbers_runs_as_table3(study, tmp_path, cap
     d = copy_of(study, tmp_path / "copy", names)
     assert run_cli("reproduce", "--runs", R, "--generations", G, "--pop-size", NP, "--seed",
                    SEED, "--chunk", CHUNK, "--out", d, "--resume") == 0
-    err = capsys.readouterr().err
+    cap = capsys.readouterr()
+    err = cap.err
     assert "DE: " in err and "is complete, not rerun" in err
     summary = bio.read_json(d / "summary.json")
     b = summary["best"]
+    assert f"best gait ({b['algo']} run {b['run']}): {summary['verdict']}\n" in cap.out
     assert f"best gait: {b['algo']} run {b['run']} (seed {b['seed']};" in err, err
     rows = {row.split(",")[0]: row.split(",") for row in
             (d / "table3.csv").read_text().splitlines()}
