@@ -219,3 +219,10 @@ def test_sim_config_has_no_foot_of_its_own():
     with pytest.raises(ValueError, match="SimConfig.foot_width: not a physics setting"):
         sim.SimConfig.from_dict({**sim.SimConfig().to_dict(), "foot_width": 6.0})
     assert sim.SimConfig.from_dict(sim.SimConfig(kp=7.0).to_dict()) == sim.SimConfig(kp=7.0)
+
+
+def test_the_paper_robot_file_is_the_defaults():
+    import pathlib
+
+    path = pathlib.Path(__file__).parents[1] / "examples" / "paper_robot.toml"
+    assert load_robot(path) == (bj.Config(), sim.SimConfig())
