@@ -7,7 +7,6 @@ points and ZMP, by hand for the foot's margins); the field must also move that q
 from the default robot's, so a place that ignored the field fails.
 """
 
-import mujoco
 import numpy as np
 import pytest
 

@@ -52,7 +52,8 @@ def test_mass_and_geometry_come_from_config(config):
         np.testing.assert_allclose(ankle[2] - sole[2], config.d1, atol=1e-9, err_msg="ankle above sole")
         foot = m.geom(f"{side}_foot")
         np.testing.assert_allclose(foot.pos[2] - foot.size[2], -config.d1 * CM, atol=1e-12, err_msg="sole = box bottom")
-        np.testing.assert_allclose(2 * foot.size[:2], [config.foot_length * CM, config.foot_width * CM],
+        np.testing.assert_allclose(2 * foot.size[:2],
+                                   [config.foot_length * CM, config.foot_width * CM],
                                    atol=1e-12, err_msg="the sole is the Config's")
     waist, trunk = _site(m, d, "waist"), _site(m, d, "trunk")
     hips = [_site(m, d, f"{s}_hip") for s in sim.SIDES]
@@ -176,6 +177,11 @@ def test_outputs_and_render_fallback(tmp_path, monkeypatch):
     with Image.open(tmp_path / "sim.gif") as im:
         assert im.n_frames >= 9 and im.size == (160, 120)
     assert mujoco.MjModel.from_xml_path(str(tmp_path / "robot.xml")).nu == 10
+    # sim.json is a robot file: its Config and SimConfig come back
+    from bipedjax.runner.config_file import load_robot
+
+    assert load_robot(tmp_path / "sim.json") == (config, sim.SimConfig(hold_time=0.1, fps=10,
+                                                                       gif_size=(160, 120)))
 
 
 @needs_mujoco

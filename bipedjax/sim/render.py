@@ -201,7 +201,8 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto") -> dict[s
             _gif_matplotlib(result, gif, fps, size)
             fallback = " (fallback: offscreen OpenGL unavailable)" if notes else ""
             used = "matplotlib stick figure" + fallback
-    summary = {**result.summary(), "render": used or "none", "render_notes": notes,
+    summary = {"format": "bipedjax.sim/1", **result.summary(), "render": used or "none",
+               "render_notes": notes,
                "files": files, "config": result.config, "sim_config": result.sim_config}
     (out / "sim.json").write_text(json.dumps(summary, indent=2))
     return summary

@@ -188,7 +188,8 @@ def verdict(card: Mapping[str, Any]) -> str:
                   f"walks {0.0 if ratio is None else ratio:.0%} of the nominal distance in MuJoCo",
                   f"walks {ran['steps']} steps in MuJoCo ({ratio:.0%} of the nominal distance)")
     if bad:
-        return "not playable: " + ", ".join(bad) + ("" if why is None else f" (MuJoCo not run: {why})")
+        tail = "" if why is None else f" (MuJoCo not run: {why})"
+        return "not playable: " + ", ".join(bad) + tail
     head = "playable" if why is None else f"playable in the model (MuJoCo not run: {why})"
     return head + ": " + ", ".join(good)
 
@@ -221,7 +222,8 @@ def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
               f"(the servo speed: {', '.join(f'{v:g}' for v in limits) or '—'} deg/s, "
               "Config.speed_limit). Margin: signed distance of the ZMP to the support foot's "
               "edge (negative = outside); gap: the most the ZMP's margin is below the "
-              "reference's own at the same sample.", "", "Verdicts (`bipedjax.study.walk.verdict`):", ""]
+              "reference's own at the same sample.", "",
+              "Verdicts (`bipedjax.study.walk.verdict`):", ""]
     lines += [f"- {name}: {c.get('verdict') or verdict(c)}" for name, c in cards.items()]
     return "\n".join(lines) + "\n"
 
