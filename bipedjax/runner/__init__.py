@@ -7,7 +7,7 @@ JSON, atomic writes, the lock), :mod:`~bipedjax.runner.config_file`,
 for the environment (a full disk).
 """
 
-from bipedjax.runner.config_file import load_config
+from bipedjax.runner.config_file import load_config, load_robot
 from bipedjax.runner.files import (OutDirError, WeightsError, check_out_dir, load_weights,
                                    locked)
 from bipedjax.runner.machine import machine_info
@@ -16,4 +16,4 @@ from bipedjax.runner.train import (ALGO_NAMES, DEFAULT_POLISH_STEPS, LOWER, UPPE
 
 __all__ = ["ALGO_NAMES", "DEFAULT_POLISH_STEPS", "LOWER", "OutDirError", "TrainSpec", "UPPER",
            "WeightsError", "check_out_dir", "check_params", "check_resume", "load_config",
-           "load_weights", "locked", "machine_info", "make_spec", "summarize", "train"]
+           "load_robot", "load_weights", "locked", "machine_info", "make_spec", "summarize", "train"]
