@@ -204,7 +204,7 @@ def test_cli_evaluate_preview(tmp_path, capsys):
     ev = json.loads((out / "evaluate.json").read_text())
     assert ev["weights"]["source"] == "preview" and ev["preview"]["cart_rmse_cm"] <= 0.3
     cards = json.loads((out / "walk.json").read_text())
-    assert set(cards) == {"preview"} and cards["preview"]["sim"] is None
+    assert set(cards) == {"preview"} and cards["preview"]["sim"] == {"skipped": "--no-sim"}
     assert "preview control" in capsys.readouterr().out
 
 

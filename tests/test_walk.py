@@ -218,7 +218,7 @@ def test_walk_card_says_why_mujoco_did_not_run(monkeypatch, tmp_path):
     def broken(*a, **k):
         raise RuntimeError("mjWARN_BADQACC")
 
-    monkeypatch.setattr(sim, "simulate", broken)
+    monkeypatch.setattr(sim, "playback", broken)
     card = walk.walk_card(w, c, simulate="auto", roll=roll)
     assert card["sim"] == {"skipped": "the playback failed: RuntimeError: mjWARN_BADQACC"}
     with pytest.raises(RuntimeError):
