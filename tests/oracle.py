@@ -32,6 +32,10 @@ Implementation choices (all inside what MODEL.md fixes):
   difference.
 * The swing foot height uses ``H sin(pi (P10x/S + 1/2))`` with ``P10x/S`` replaced by
   its exact value ``-cos(pi t/Tc)/2``, which avoids a division by S.
+* Double support (``Config.double_support`` = f > 0): the swing sole is a piecewise jet,
+  at rest at (-S/2, -w, 0) for t <= f Tc/2 and at (S/2, -w, 0) for t >= Tc - f Tc/2, and in
+  between the sole of eq. 3 on the single-support clock tau = (t - f Tc/2) / ((1 - f) Tc):
+  x = -(S/2) cos(pi tau), height H sin(pi (x/S + 1/2)). The hip keeps eq. 3 on t/Tc.
 * ``acos`` arguments are clipped to [-1, 1]; where clipping is active the jet's
   derivatives are set to 0 ("double where": no inf/NaN in the derivative).
 * The sigmoid is evaluated as ``0.5 (1 + tanh(x/2))`` (no overflow for large |x|).
@@ -319,6 +323,29 @@ def _atan2(y, x):
     return _Jet(np.arctan2(y.v, x.v), d, dd)
 
 
+def _select(cond, a, b):
+    """The jet a where cond, else b (each part chosen, so a jet at rest has zero derivatives)."""
+    a, b = _Jet.lift(a), _Jet.lift(b)
+    return _Jet(np.where(cond, a.v, b.v), np.where(cond, a.d, b.d), np.where(cond, a.dd, b.dd))
+
+
+def _swing_sole(tj, c_, S, H, k, f):
+    """The swing sole's (x, height) jets: eq. 3 for f = 0; with double support f > 0 at rest
+    on its lift-off and landing points outside the single support (module docstring)."""
+    if f == 0:
+        x = c_ * (-S / 2)
+        return x, _sin((c_ * (-0.5) + 0.5) * np.pi) * H      # H sin(pi (P10x/S + 1/2))
+    Tc = k["t_cycle"]
+    t0, t1 = f * Tc / 2, Tc - f * Tc / 2
+    tau = (tj - t0) / (t1 - t0)
+    x = _cos(tau * np.pi) * (-S / 2)
+    z = _sin((x / S + 0.5) * np.pi) * H
+    rest_x = np.where(tj.v <= t0, -S / 2, S / 2)
+    rest = (tj.v <= t0) | (tj.v >= t1)
+    zero = 0 * (S + tj.v)
+    return _select(rest, rest_x + zero, x), _select(rest, zero, z)
+
+
 def _parts(j, shape, dtype):
     """(value, d/dt, d2/dt2) of a jet or constant, each broadcast to ``shape``."""
     j = _Jet.lift(np.asarray(j, dtype=dtype) if not isinstance(j, _Jet) else j)
@@ -373,8 +400,7 @@ def _gait_jets(t, p, c: Config, dtype):
     hip_s = (c_ * (-S / 4), s_ * n, d1 + d2 + d3 - h)
     # swing side
     hip_w = (hip_s[0], hip_s[1] - w, hip_s[2])
-    foot_x = c_ * (-S / 2)
-    lift = _sin((c_ * (-0.5) + 0.5) * np.pi) * H      # H sin(pi (P10x/S + 1/2))
+    foot_x, lift = _swing_sole(tj, c_, S, H, k, np.dtype(dtype).type(c.double_support))
     ankle_w = (foot_x, -w, lift + d1)
     roll_s, phi_s, kap_s, knee_s = _leg_ik(ankle_s, hip_s, k)
     roll_w, phi_w, kap_w, knee_w = _leg_ik(ankle_w, hip_w, k)

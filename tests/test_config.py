@@ -89,7 +89,7 @@ def test_config_is_a_pytree_with_static_shape_fields():
 
     c = bj.Config()
     leaves, tree = jax.tree.flatten(c)
-    assert len(leaves) == 27 + 8 and all(isinstance(v, np.float32) for v in leaves)
+    assert len(leaves) == 28 + 8 and all(isinstance(v, np.float32) for v in leaves)
     assert float(leaves[0]) == c.d0
     back = jax.tree.unflatten(tree, leaves)
     assert back.accel == "fd" and back.n_samples == 202 and float(back.lo[2]) == 2.0

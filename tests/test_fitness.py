@@ -218,7 +218,7 @@ def test_config_is_a_pytree_whose_floats_are_leaves():
     a, b = bj.Config(n_samples=40), bj.Config(n_samples=40, lam=0.5, h_ref=1.5)
     assert jax.tree.structure(a) == jax.tree.structure(b)
     assert jax.tree.structure(a) != jax.tree.structure(bj.Config(n_samples=41))
-    assert len(jax.tree.leaves(a)) == 27 + 8  # 27 floats, lo and hi four each
+    assert len(jax.tree.leaves(a)) == 28 + 8  # 28 floats, lo and hi four each
     fa, fb = bj.fitness_fn(a), bj.fitness_fn(b)
     assert jax.tree.structure(fa) == jax.tree.structure(fb)
     lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)

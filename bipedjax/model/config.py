@@ -34,7 +34,11 @@ _RANGES = (
       "t_dsp", "t_ssp", "foot_length", "foot_width"), lambda v: v > 0, "> 0"),
     (("h_ref", "speed_limit", "speed_weight", "lift_tol", "lift_weight", "margin_tol",
       "margin_weight"), lambda v: v >= 0, ">= 0"),
+    (("double_support",), lambda v: 0.0 <= v <= 0.9, "[0, 0.9] (a fraction of t_cycle)"),
 )
+
+#: The single-support window (1 - double_support) Tc spans at least this many sample intervals.
+_MIN_SWING_SAMPLES = 4
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,7 +49,8 @@ class Config:
     ``n_samples`` N, ``hidden`` q, ``lo``/``hi`` the bounds of (S, H, h, n), ``link_mass`` m,
     ``trunk_mass`` m0); ``accel``: ``"fd"`` or ``"ad"`` (§4); ``objective`` (``"paper"`` or
     ``"walk"``) and the walk penalties' ``speed_*``, ``lift_*``, ``margin_*``, ``foot_*``
-    fields: docs/MODEL_NOTES.md.
+    fields, ``double_support`` (the fraction of Tc with both feet down, 0: the paper's gait):
+    docs/MODEL_NOTES.md.
     """
 
     d0: float = 9.0
@@ -81,6 +86,7 @@ class Config:
     margin_weight: float = 0.0
     foot_length: float = 10.0
     foot_width: float = 6.0
+    double_support: float = 0.0
 
     def __post_init__(self) -> None:
         for name in FLOAT_FIELDS:  # finite Python floats; lo and hi 4-tuples of them
@@ -116,6 +122,11 @@ class Config:
             _fail("t_ssp", self.t_ssp, f"[{dt:.6g}, {self.t_cycle - self.t_dsp - dt:.6g}] (at "
                   f"least one sample interval, and t_dsp + t_ssp < t_cycle = {self.t_cycle} "
                   f"by one; t_dsp = {self.t_dsp})")
+        if (1.0 - self.double_support) * self.t_cycle < _MIN_SWING_SAMPLES * dt * (1 - 1e-9):
+            top = 1.0 - _MIN_SWING_SAMPLES / (self.n_samples - 1)
+            _fail("double_support", self.double_support, f"[0, {top:.6g}] (the single support "
+                  f"(1 - double_support) t_cycle must span {_MIN_SWING_SAMPLES} sample "
+                  f"intervals Tc/(N-1); n_samples = {self.n_samples})")
         if not 0.0 <= self.lam <= 1.0:
             _fail("lam", self.lam, "[0, 1]")
         lo, hi = self.lo, self.hi
@@ -221,7 +232,8 @@ def _check_reach(c: Config) -> None:
                     f"Config.hi={list(c.hi)} / Config.lo={list(c.lo)}: the {leg} leg needs "
                     f"|hip - ankle| = {l.max():.4f} cm at p = {corner}, beyond the reach "
                     f"d2 + d3 = {reach}; allowed: bounds with |hip - ankle| < d2 + d3 "
-                    "for every t (lower hi[0] (S) or hi[3] (n), or raise lo[2] (h))"
+                    "for every t (lower hi[0] (S) or hi[3] (n), or raise lo[2] (h)"
+                    + (", or lower double_support" if c.double_support > 0 else "") + ")"
                 )
             if np.min(z) <= shortest + 1e-6:
                 raise ValueError(

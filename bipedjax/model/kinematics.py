@@ -24,36 +24,47 @@ __all__ = [
 ]
 
 def phase(t, config, xp=jnp):
-    """The time factors of eq. 3, which do not depend on p.
+    """The time factors of eq. 3 (MODEL.md §2), which do not depend on p.
+
+    With f = ``config.double_support`` > 0 both feet are down for f Tc/2 at each end of the
+    step: the swing foot moves only in between, on tau = clip((t - f Tc/2) / ((1 - f) Tc), 0, 1)
+    in place of t/Tc; the hip keeps eq. 3's (docs/MODEL_NOTES.md). f = 0 is eq. 3 bit for bit.
 
     Args:
-      t: times, s, any shape.  config: the :class:`~bipedjax.Config` (``t_cycle``).
+      t: times, s, any shape.  config: the :class:`~bipedjax.Config` (``t_cycle``,
+        ``double_support``).
       xp: the array module (NumPy for the config's reach check).
 
     Returns:
-      (cos(pi t/Tc), sin(pi t/Tc), sin(pi (1 - cos)/2)), each of t's shape.
+      (c, s, cw, lift), each of t's shape: c = cos(pi t/Tc), s = sin(pi t/Tc) (the hip),
+      cw = cos(pi tau) (swing sole x = -(S/2) cw; c where f = 0) and sin(pi (1 - cw)/2)
+      (the swing sole's height over H).
     """
     a = xp.pi * t / config.t_cycle
     cs = xp.cos(a)
-    return cs, xp.sin(a), xp.sin(0.5 * xp.pi * (1.0 - cs))
+    f = config.double_support
+    u = (t - (0.5 * f) * config.t_cycle) / ((1.0 - f) * config.t_cycle)
+    tau = xp.where(u <= 0.0, 0.0, xp.where(u >= 1.0, 1.0, u))  # at rest on the window's ends
+    cw = xp.where(f > 0, xp.cos(xp.pi * tau), cs)
+    return cs, xp.sin(a), cw, xp.sin(0.5 * xp.pi * (1.0 - cw))
 
 
 def gait_positions(ph, p, config):
     """The hips and the swing ankle of eq. 3 (MODEL.md §2).
 
     Args:
-      ph: the triple of :func:`phase`.  p: (S, H, h, n), 4 rows or a (4, ...) array, cm.
+      ph: the four factors of :func:`phase`.  p: (S, H, h, n), 4 rows or a (4, ...) array, cm.
       config: the :class:`~bipedjax.Config`.
 
     Returns:
       (hx, hy, hz, ax, az), cm: hips (hx, hy, hz), (hx, hy - w, hz); swing ankle (ax, -w, az).
     """
-    cs, sn, lift = ph
+    cs, sn, cw, lift = ph
     S, H, h, n = p[0], p[1], p[2], p[3]
     hx = (-0.25 * cs) * S
     hy = sn * n
     hz = (config.d1 + config.d2 + config.d3) - h
-    ax = (-0.5 * cs) * S
+    ax = (-0.5 * cw) * S
     az = config.d1 + lift * H
     return hx, hy, hz, ax, az
 
@@ -94,7 +105,7 @@ def moving_coordinates(ph, p, config, stack_legs: bool = False):
     """The 11 coordinates of the mass points that move (the rest: :func:`mass_points`).
 
     Args:
-      ph: the triple of :func:`phase`.  p: (4, ...) gait parameters (S, H, h, n), cm.
+      ph: the four factors of :func:`phase`.  p: (4, ...) gait parameters (S, H, h, n), cm.
       config: the :class:`~bipedjax.Config`.
       stack_legs: both knees as one (2, ...) computation (faster "fd"; "ad" compiles badly).
 
@@ -178,7 +189,7 @@ def joint_angles(ph, p, config) -> jax.Array:
     """The ten joint angles theta1..theta10 (MODEL.md §3 order).
 
     Args:
-      ph: the triple of :func:`phase`.  p: (4, ...) gait parameters, cm.
+      ph: the four factors of :func:`phase`.  p: (4, ...) gait parameters, cm.
       config: the :class:`~bipedjax.Config`.
 
     Returns:

@@ -50,9 +50,9 @@ class Rollout(NamedTuple):
 class LoopInputs(NamedTuple):
     """What the scan of :func:`closed_loop` runs over, per sample k (leading axis N)."""
 
-    ph0: jax.Array  # (N, 3) the phase triple at t_k
-    ph1: jax.Array  # (N, 3) its first time derivative ("ad")
-    ph2: jax.Array  # (N, 3) its second time derivative ("ad")
+    ph0: jax.Array  # (N, 4) the four phase factors at t_k
+    ph1: jax.Array  # (N, 4) their first time derivative ("ad")
+    ph2: jax.Array  # (N, 4) their second time derivative ("ad")
     ref: jax.Array  # (N, 2) reference ZMP, cm
 
 
@@ -80,7 +80,7 @@ def loop_setup(weights, config: Config, params=None) -> tuple[Net | None, LoopCa
     t = sample_times(config)
     dt = config.dt
     ref = zmp_reference(config)  # a jit of its own: traced once, not in every program
-    one = jnp.ones_like(t)  # the phase triple (3, N) and its two time derivatives, nested jvp
+    one = jnp.ones_like(t)  # the phase factors (4, N) and two time derivatives, nested jvp
     stacked = lambda u: jnp.stack(kin.phase(u, config))  # noqa: E731
     first = lambda tt: jax.jvp(stacked, (tt,), (one,))  # noqa: E731
     (x0, x1), (_, x2) = jax.jvp(first, (t,), (one,))
@@ -160,7 +160,7 @@ def closed_loop(weights, config: Config, keep: bool = False, params=None):
         zx, zy, p_k, _ = traj
         t = sample_times(config)[:, None]
         theta = kin.joint_angles(kin.phase(t, config), jnp.moveaxis(p_k, 1, 0), config)
-        e = e + walk_penalty(theta, zx, zy, xs.ref, e2, config)
+        e = e + walk_penalty(theta, zx, zy, p_k[:, 0], xs.ref, e2, config)
     given = weights if params is None else params.reshape(-1, params.shape[-1]).T
     ok = jnp.isfinite(e) & jnp.all(jnp.isfinite(given), axis=1)
     e = jnp.where(ok, e, jnp.inf)

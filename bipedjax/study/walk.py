@@ -1,8 +1,10 @@
 """The walk card: what a gait (weights + Config) is worth on the robot, from its rollout.
 
 Beside the paper's ``E``, ``E1``, ``E2`` (eq. 9-11, cm^2): ``zmp_rmse_cm`` (RMS of
-|zmp_ref - zmp_real|); the ZMP's and the reference's signed margins to the support foot's
-edge (cm, negative outside; the reference leaves the foot at the step's ends, MODEL.md §7b)
+|zmp_ref - zmp_real|); the ZMP's and the reference's signed margins to the support region's
+edge (cm, negative outside: the support sole, or in double support the hull of both soles,
+:func:`bipedjax.model.terms.support_margin`; without it the reference leaves the foot at the
+step's ends, MODEL.md §7b)
 and ``margin_gap_cm`` = max_k (reference margin - ZMP margin); ``lift_rmse_cm`` (RMS of
 H - h_ref); the largest joint speed and acceleration (deg/s, deg/s^2) of the two-step
 trajectory the robot plays (:func:`bipedjax.model.terms.servo_speeds`, the jump into the
@@ -22,8 +24,8 @@ from typing import Any, Mapping
 import jax
 import numpy as np
 
-from bipedjax.model import PARAM_NAMES, Config, rollout
-from bipedjax.model.terms import foot_margin, mirror_angles, servo_speeds
+from bipedjax.model import PARAM_NAMES, Config, rollout, sample_times
+from bipedjax.model.terms import mirror_angles, servo_speeds, support_margin
 from bipedjax.runner.files import as_float, atomic_write_text
 from bipedjax.sim.mjcf import JOINT_NAMES, SimConfig, theta_to_qpos
 
@@ -43,12 +45,14 @@ def _num(x) -> float | None:
 
 
 @jax.jit
-def _card_arrays(zmp, ref, theta, dt, foot_length, foot_width):
+def _card_arrays(zmp, ref, theta, S, config):
     """The card's per-sample arrays, one compiled program: margins (N,) of the ZMP and the
-    reference (cm), joint speeds and accelerations (N-1, 10), the mirrored first pose (10,)."""
-    m_zmp = foot_margin(zmp[:, 0], zmp[:, 1], foot_length, foot_width)
-    m_ref = foot_margin(ref[:, 0], ref[:, 1], foot_length, foot_width)
-    return (m_zmp, m_ref, *servo_speeds(theta, dt), mirror_angles(theta[0]))
+    reference in the support region (cm), joint speeds and accelerations (N-1, 10), the
+    mirrored first pose (10,)."""
+    t = sample_times(config)
+    m_zmp = support_margin(zmp[:, 0], zmp[:, 1], t, S, config)
+    m_ref = support_margin(ref[:, 0], ref[:, 1], t, S, config)
+    return (m_zmp, m_ref, *servo_speeds(theta, config.dt), mirror_angles(theta[0]))
 
 
 def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "auto",
@@ -70,10 +74,9 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
     zmp, ref, params, theta = (np.asarray(a, np.float64)
                                for a in (roll.zmp, roll.reference, roll.params, roll.theta))
     finite = bool(np.all(np.isfinite(zmp)) and np.all(np.isfinite(theta)))
-    dt = config.dt
     L, W = config.foot_length, config.foot_width
     m_zmp, m_ref, speed, accel, mirrored = (np.asarray(a, np.float64) for a in _card_arrays(
-        roll.zmp, roll.reference, roll.theta, dt, L, W))
+        roll.zmp, roll.reference, roll.theta, roll.params[:, 0], config))
     tv = np.sum(np.abs(np.diff(params, axis=0)), axis=0)
     card: dict[str, Any] = {
         "E": _num(roll.E), "E1": _num(roll.E1), "E2": _num(roll.E2), "finite": finite,
@@ -87,6 +90,7 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
         "boundary_jump_deg": _num(np.degrees(np.abs(mirrored - theta[-1]).max())),
         "total_variation_cm": {k: _num(v) for k, v in zip(PARAM_NAMES, tv)},
         "servo_speed_limit_deg_s": SERVO_SPEED_DEG_S, "foot_cm": [L, W], "accel": config.accel,
+        "double_support": config.double_support,
         "samples": {"margin_cm": m_zmp.tolist(), "margin_reference_cm": m_ref.tolist()},
     }
     card["sim"] = _simulate(weights, config, sim_config, steps, simulate) if finite else None
@@ -132,7 +136,8 @@ def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
         lines.append("| " + " | ".join(row) + " |")
     lines += ["", f"Joint speeds by finite differences over dt = Tc/(N-1) of two mirrored steps "
               f"(a servo of this class: about {SERVO_SPEED_DEG_S:.0f} deg/s). Margin: signed "
-              "distance of the ZMP to the support foot's edge (negative = outside); gap: the "
+              "distance of the ZMP to the support region's edge (the support foot, or in double "
+              "support the hull of both feet; negative = outside); gap: the "
               "most the ZMP's margin is below the reference's own at the same sample."]
     return "\n".join(lines) + "\n"
 
