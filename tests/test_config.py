@@ -44,6 +44,10 @@ def test_default_is_the_paper_setup():
         ("lo", (6.0, 0.0, 2.0), "4 entries"),
         ("lo", (6.0, 3.0, 2.0, 0.0), "lo < hi"),
         ("hi", (12.0, 2.5, 4.0, math.nan), "finite"),
+        ("double_support", -0.1, "[0, 0.9]"),
+        ("double_support", 0.95, "[0, 0.9]"),
+        ("double_support", math.nan, "finite"),
+        ("double_support", "0.2", "real number"),
     ],
 )
 def test_invalid_values_name_the_field(field, value, fragment):
@@ -104,3 +108,15 @@ def test_numbers_are_normalised_to_floats():
     c = bj.Config(d1=5, lo=[6, 0, 2, 0])
     assert isinstance(c.d1, float) and c.lo == (6.0, 0.0, 2.0, 0.0)
     assert hash(c) == hash(bj.Config(d1=5.0))
+
+
+def test_double_support_needs_a_single_support_and_its_reach():
+    """The single support (1 - f) Tc must span 4 sample intervals; a long double support
+    moves the hip far from the resting swing foot, so the reach check sees it."""
+    assert bj.Config().double_support == 0.0
+    bj.Config(n_samples=8, double_support=0.4)  # (1 - 0.4) * 7 = 4.2 intervals
+    with pytest.raises(ValueError, match=r"Config.double_support=0.5: allowed \[0, 0.428571\]"):
+        bj.Config(n_samples=8, double_support=0.5)
+    bj.Config(double_support=0.6)
+    with pytest.raises(ValueError, match="swing leg .* beyond the reach.*lower double_support"):
+        bj.Config(double_support=0.9)

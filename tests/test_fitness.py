@@ -67,6 +67,25 @@ def test_rollout_equals_numpy_rollout(accel):
 
 
 @pytest.mark.parametrize("accel", ["fd", "ad"])
+def test_double_support_equals_numpy_oracle(accel):
+    """With double support the JAX model and the oracle (its own piecewise swing sole) agree:
+    stable weights' E and rollout in both modes, random weights' E in "ad"."""
+    c = bj.Config(accel=accel, double_support=0.35)
+    w = stable_weights(4, seed=13)
+    e = np.asarray(bj.objective_terms(w, c))
+    ne = np.stack(objective_terms_numpy(w.astype(np.float64), c), -1)
+    np.testing.assert_allclose(e, ne, rtol=2e-4, err_msg="E, E1, E2")
+    r, nr = bj.rollout(w[0], c), rollout_numpy(w[0].astype(np.float64), c)
+    np.testing.assert_allclose(r.points, nr["points"], atol=1e-4, err_msg="points")
+    np.testing.assert_allclose(r.theta, nr["theta"], atol=2e-4, err_msg="theta")
+    np.testing.assert_allclose(r.zmp, nr["zmp"], atol=2e-2 if accel == "fd" else 2e-4, err_msg="zmp")
+    if accel == "ad":
+        wr = np.random.default_rng(8).uniform(-20, 20, (8, 76)).astype(np.float32)
+        rel = np.abs(np.asarray(bj.fitness(wr, c)) / objective_terms_numpy(wr.astype(np.float64), c)[0] - 1)
+        assert np.median(rel) < 1e-5 and rel.max() < 1e-2, rel
+
+
+@pytest.mark.parametrize("accel", ["fd", "ad"])
 def test_fitness_is_rollout_energy_bit_for_bit(accel):
     """One kernel: rollout is the population kernel at M = 1, so fitness(w) == rollout(w).E
     exactly, also for chaotic "fd" weights; its E1, E2 are those of its own trajectories."""

@@ -188,3 +188,60 @@ def test_spline_is_exact_on_a_periodic_cubic_free_case():
     m = refm.periodic_spline_coeffs(k, v, jnp.float32(1.0))
     tt = jnp.linspace(-1.0, 2.0, 31)
     np.testing.assert_allclose(refm.periodic_spline_eval(tt, k, v, m, jnp.float32(1.0)), 2.5, atol=1e-6)
+
+
+# ---------------------------------------------------------------- double support
+def test_double_support_swing_foot_rests_then_lifts_by_h():
+    """With f > 0 the swing sole is on the floor and at rest (position and velocity) through
+    both double-support windows, at -S/2 then +S/2; it lifts by exactly H at Tc/2 and follows
+    x = -(S/2) cos(pi tau) in between; the hips are eq. 3's, as without double support."""
+    f = 0.4
+    c, c0 = bj.Config(double_support=f), bj.Config()
+    S, H, h, n = 9.0, 1.5, 3.0, 2.0
+    p = jnp.array([S, H, h, n])
+    half = f * c.t_cycle / 2
+    t_ds = np.concatenate([np.linspace(-2 * c.dt, half, 25), np.linspace(c.t_cycle - half, c.t_cycle, 25)])
+    _, pts = bj.gait(t_ds, p, c)
+    pts = np.asarray(pts)
+    np.testing.assert_allclose(pts[:, 3, 2], c.d1, atol=1e-6, err_msg="swing ankle height")
+    np.testing.assert_allclose(pts[:, 3, 0], np.where(t_ds <= half, -S / 2, S / 2), atol=1e-6)
+    vel = jax.vmap(jax.jacfwd(lambda tt: bj.gait(tt, p, c)[1][3]))(jnp.asarray(t_ds, jnp.float32))
+    np.testing.assert_allclose(np.asarray(vel), 0.0, atol=1e-4, err_msg="swing ankle at rest")
+    _, mid = bj.gait(c.t_cycle / 2, p, c)
+    assert abs(float(mid[3, 2]) - (c.d1 + H)) < 1e-5 and abs(float(mid[3, 0])) < 1e-5
+    t = np.linspace(0.0, c.t_cycle, 91)
+    _, a = bj.gait(t, p, c)
+    _, b = bj.gait(t, p, c0)
+    np.testing.assert_array_equal(np.asarray(a)[:, [0, 2, 5, 6]], np.asarray(b)[:, [0, 2, 5, 6]])
+    tau = np.clip((t - half) / ((1 - f) * c.t_cycle), 0, 1)
+    np.testing.assert_allclose(np.asarray(a)[:, 3, 0], -(S / 2) * np.cos(np.pi * tau), atol=1e-5)
+    lift = H * np.sin(np.pi * (-np.cos(np.pi * tau) / 2 + 0.5))
+    np.testing.assert_allclose(np.asarray(a)[:, 3, 2], c.d1 + lift, atol=1e-5)
+    assert np.all(np.asarray(a)[(t > half + 0.01) & (t < c.t_cycle - half - 0.01), 3, 2] > c.d1)
+
+
+def test_without_double_support_the_phase_tables_are_eq3_bit_for_bit():
+    """f = 0: the swing foot's factor cw is c = cos(pi t/Tc) bit for bit in the loop's tables
+    (values and both time derivatives, the "fd" history too), and lift is sin(pi (1 - c)/2),
+    so the kernel computes eq. 3's numbers; a tiny f > 0 already changes E."""
+    from bipedjax.model.loop import loop_setup
+
+    for accel in ("fd", "ad"):
+        c = bj.Config(accel=accel)
+        w = jnp.zeros((8, 76), jnp.float32)
+        _, carry, xs = jax.jit(loop_setup)(w, c)
+        for name, tab in zip(("value", "d/dt", "d2/dt2"), (xs.ph0, xs.ph1, xs.ph2)):
+            np.testing.assert_array_equal(tab[:, 2], tab[:, 0], err_msg=f"cw {name}")
+        t = np.asarray(refm.sample_times(c))
+        cs = np.cos(np.pi * t.astype(np.float64) / c.t_cycle)
+        np.testing.assert_allclose(xs.ph0[:, 0], cs, atol=1e-6)
+        np.testing.assert_allclose(xs.ph0[:, 3], np.sin(0.5 * np.pi * (1 - cs)), atol=1e-6)
+        hist = jax.jit(lambda cfg: jnp.stack(kin.phase(jnp.stack([-cfg.dt, -2 * cfg.dt]), cfg)))(c)
+        np.testing.assert_array_equal(hist[2], hist[0], err_msg="cw of the fd history")
+        wt = np.random.default_rng(0).uniform(-2, 2, (4, 76)).astype(np.float32)
+        wt[:, :16] = 0.0
+        e0 = np.asarray(bj.fitness(wt, c))
+        np.testing.assert_array_equal(e0, np.asarray(bj.fitness(wt, c.replace(double_support=0.0))))
+        e_tiny = np.asarray(bj.fitness(wt, c.replace(double_support=1e-3)))
+        e_ds = np.asarray(bj.fitness(wt, c.replace(double_support=0.3)))
+        assert np.all(e_tiny != e0) and np.all(np.abs(e_ds - e0) > 1e-3 * e0), (e0, e_tiny, e_ds)

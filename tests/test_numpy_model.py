@@ -299,3 +299,42 @@ def test_float32_close_to_float64(accel):
     e32 = nm.fitness_numpy(w, c, dtype=np.float32)
     assert e32.dtype == np.float32
     np.testing.assert_allclose(e32, nm.fitness_numpy(w, c), rtol=1e-3)
+
+
+# ----------------------------------------------------------------- double support
+def test_double_support_swing_sole_in_the_oracle():
+    """f > 0: the swing sole rests on the floor at -S/2 (t <= f Tc/2) and +S/2 (t >= Tc - f Tc/2)
+    with zero velocity and acceleration, lifts by H at Tc/2; the hips are those of f = 0; the
+    jets' derivatives match finite differences away from the two switching instants."""
+    f = 0.3
+    c = CFG.replace(double_support=f)
+    half = f * c.t_cycle / 2
+    rng = np.random.default_rng(9)
+    p = random_params(rng, 300)
+    t = rng.uniform(-0.02, c.t_cycle, 300)
+    kin, kin0 = nm.gait_kinematics_numpy(t, p, c), nm.gait_kinematics_numpy(t, p, CFG)
+    rest = (t <= half) | (t >= c.t_cycle - half)
+    ankle = kin["points"][:, 3]
+    np.testing.assert_allclose(ankle[rest, 2], c.d1, atol=1e-14)
+    np.testing.assert_allclose(ankle[rest, 0], np.where(t <= half, -p[:, 0], p[:, 0])[rest] / 2,
+                               atol=1e-14)
+    np.testing.assert_array_equal(kin["velocity"][rest, 3], 0.0)
+    np.testing.assert_array_equal(kin["acceleration"][rest, 3], 0.0)
+    assert np.all(ankle[~rest, 2] - c.d1 > 0) and rest.sum() > 30 and (~rest).sum() > 30
+    for i in (0, 2, 5, 6):  # support ankle, hips, trunk: unchanged
+        np.testing.assert_allclose(kin["points"][:, i], kin0["points"][:, i], atol=1e-14)
+    _, mid = nm.gait_numpy(c.t_cycle / 2, p[0], c)
+    assert mid[3, 2] - c.d1 == pytest.approx(p[0, 1], abs=1e-12) and abs(mid[3, 0]) < 1e-12
+    e = 1e-4
+    far = np.minimum(np.abs(t - half), np.abs(t - (c.t_cycle - half))) > 3 * e
+    fdiff = {j: nm.gait_kinematics_numpy(t + j * e, p, c)["points"] for j in (-1, 0, 1)}
+    acc_fd = (fdiff[1] - 2 * fdiff[0] + fdiff[-1]) / (e * e)
+    np.testing.assert_allclose(kin["acceleration"][far], acc_fd[far], atol=2e-3)
+    assert np.abs(kin["acceleration"][~rest & far, 3]).max() > 10.0
+
+
+def test_double_support_changes_the_oracles_objective():
+    w = stable_weights(np.random.default_rng(10), 2)
+    e0 = nm.fitness_numpy(w, CFG.replace(accel="ad"))
+    e1 = nm.fitness_numpy(w, CFG.replace(accel="ad", double_support=0.3))
+    assert np.all(np.abs(e1 - e0) > 1e-3 * e0)

@@ -4,9 +4,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy.spatial import ConvexHull
 
 import bipedjax as bj
-from bipedjax.model.terms import foot_margin, mirror_angles, servo_speeds
+from bipedjax.model.terms import (foot_margin, mirror_angles, servo_speeds, sole_hull_margin,
+                                  support_margin)
 from bipedjax.sim.mjcf import theta_to_qpos
 from bipedjax.study import walk
 from bipedjax.study.analysis import constant_gait_weights
@@ -117,3 +119,100 @@ def test_walk_card_markdown_and_files(tmp_path):
     assert rows[0].startswith("t_s,left_hip_roll_deg") and len(rows) == 1 + 2 * c.n_samples - 1
     t = np.array([float(r.split(",")[0]) for r in rows[1:]])
     np.testing.assert_allclose(np.diff(t), c.t_cycle / (c.n_samples - 1), atol=2e-6)
+
+
+def _segment_distance(p, a, b):
+    """Distance of points p (n, 2) to the segment a-b (2,), brute force."""
+    ab = b - a
+    s = np.clip(((p - a) @ ab) / (ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(p - (a + s[:, None] * ab), axis=1)
+
+
+def _hull_margin_scipy(p, centres, L, W):
+    """Signed distance of points p (n, 2) to the edge of the convex hull of soles L x W centred
+    at ``centres`` (scipy's hull of their corners; distance to its edges by brute force)."""
+    corners = np.array([[sx * L / 2, sy * W / 2] for sx in (1, -1) for sy in (1, -1)])
+    pts = np.concatenate([corners + c for c in centres])
+    hull = ConvexHull(pts)
+    poly = pts[hull.vertices]
+    d = np.min([_segment_distance(p, poly[i], poly[(i + 1) % len(poly)])
+                for i in range(len(poly))], axis=0)
+    inside = np.all(p @ hull.equations[:, :2].T + hull.equations[:, 2] <= 0, axis=1)
+    return np.where(inside, d, -d)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sole_hull_margin_matches_scipy_hull(seed):
+    """The hexagon's signed distance: random points inside and outside, second soles at the
+    gait's places (-+S/2, -w) and anywhere (above, beside, diagonal)."""
+    rng = np.random.default_rng(seed)
+    L, W = 10.0, 6.0
+    centres = [(-4.95, -6.3), (6.0, -6.3), tuple(rng.uniform(-9, 9, 2)), (0.0, -7.0), (8.0, 0.0)]
+    for bx, by in centres:
+        p = rng.uniform([-15, -15], [15, 12], (400, 2))
+        p[:100] = rng.uniform(0, 1, (100, 1)) * [bx, by] + rng.uniform([-5, -3], [5, 3], (100, 2))
+        want = _hull_margin_scipy(p, [(0.0, 0.0), (bx, by)], L, W)
+        got = np.asarray(sole_hull_margin(jnp.asarray(p[:, 0], jnp.float32), jnp.asarray(p[:, 1], jnp.float32),
+                                          jnp.float32(bx), jnp.float32(by), L, W))
+        np.testing.assert_allclose(got, want, atol=2e-5, err_msg=f"centre ({bx}, {by})")
+        assert (want > 0).sum() > 50 and (want < 0).sum() > 50, "both sides sampled"
+    # the gradient is finite everywhere, on the edge and at the centres included
+    g = jax.grad(lambda q: jnp.sum(sole_hull_margin(q[0], q[1], -4.95, -6.3, L, W)))(
+        jnp.array([[0.0, 5.0, -4.95, -2.475], [0.0, 0.0, -6.3, -3.15]]))
+    assert np.all(np.isfinite(np.asarray(g)))
+
+
+def test_support_margin_is_the_foot_without_double_support_and_the_hull_with_it():
+    rng = np.random.default_rng(4)
+    n = 500
+    x, y = rng.uniform(-12, 8, n).astype(np.float32), rng.uniform(-11, 5, n).astype(np.float32)
+    c0 = bj.Config()
+    t = rng.uniform(-0.02, c0.t_cycle + 0.02, n).astype(np.float32)
+    S = rng.uniform(6, 12, n).astype(np.float32)
+    t[:4] = [0.0, c0.t_cycle, -c0.dt, 1e-4]
+    np.testing.assert_array_equal(support_margin(x, y, t, S, c0), foot_margin(x, y, 10.0, 6.0))
+    f = 0.4
+    c = bj.Config(double_support=f)
+    got = np.asarray(support_margin(x, y, t, S, c))
+    half = f * c.t_cycle / 2
+    for i in range(n):
+        if half < t[i] < c.t_cycle - half:
+            want = _hull_margin_scipy(np.array([[x[i], y[i]]]), [(0.0, 0.0)], 10.0, 6.0)[0]
+        else:  # the swing sole at its lift-off (-S/2) or landing (+S/2) point
+            sx = -S[i] / 2 if t[i] <= half else S[i] / 2
+            want = _hull_margin_scipy(np.array([[x[i], y[i]]]), [(0.0, 0.0), (sx, -c.w)], 10.0, 6.0)[0]
+        assert got[i] == pytest.approx(want, abs=3e-5), (i, t[i])
+    # the reference lies between the feet at the step's ends: inside the hull, outside the foot
+    ref0 = np.asarray(bj.zmp_reference(c))[0]
+    assert float(support_margin(ref0[0], ref0[1], 0.0, c.step, c)) > 0.1
+    assert float(support_margin(ref0[0], ref0[1], 0.0, c.step, c0)) < 0.0
+
+
+def test_walk_card_and_objective_margins_in_double_support():
+    """With double support the card's margins and the walk objective's margin term are those
+    of the soles' hull, computed here from the oracle's ZMP and scipy's hull."""
+    c = bj.Config(accel="ad", double_support=0.3)
+    w = constant_gait_weights(P, c)
+    card = walk.walk_card(w, c, simulate=False)
+    r = rollout_numpy(w.astype(np.float64), c)
+    t = np.arange(c.n_samples) * c.dt
+    half = 0.5 * c.double_support * c.t_cycle
+
+    def margins(z):
+        out = []
+        for k in range(c.n_samples):
+            cen = [(0.0, 0.0)]
+            if not half < t[k] < c.t_cycle - half:
+                cen.append((-P[0] / 2 if t[k] <= half else P[0] / 2, -c.w))
+            out.append(_hull_margin_scipy(z[k][None], cen, c.foot_length, c.foot_width)[0])
+        return np.array(out)
+
+    m_zmp, m_ref = margins(r["zmp"]), margins(r["reference"])
+    np.testing.assert_allclose(card["samples"]["margin_cm"], m_zmp, atol=1e-4)
+    np.testing.assert_allclose(card["samples"]["margin_reference_cm"], m_ref, atol=1e-4)
+    assert card["margin_gap_cm"] == pytest.approx(np.max(m_ref - m_zmp), abs=1e-4)
+    assert card["double_support"] == 0.3
+    cm = c.replace(objective="walk", margin_weight=10.0, margin_tol=0.0)
+    extra = float(bj.objective_terms(w, cm)[0]) - float(bj.objective_terms(w, c)[0])
+    want = 10.0 * np.sum(np.maximum(m_ref - m_zmp, 0.0) ** 2)
+    assert want > 1.0 and extra == pytest.approx(want, rel=1e-3)
