@@ -78,10 +78,12 @@ def test_double_support_equals_numpy_oracle(accel):
     r, nr = bj.rollout(w[0], c), rollout_numpy(w[0].astype(np.float64), c)
     np.testing.assert_allclose(r.points, nr["points"], atol=1e-4, err_msg="points")
     np.testing.assert_allclose(r.theta, nr["theta"], atol=2e-4, err_msg="theta")
-    np.testing.assert_allclose(r.zmp, nr["zmp"], atol=2e-2 if accel == "fd" else 2e-4, err_msg="zmp")
+    np.testing.assert_allclose(r.zmp, nr["zmp"], atol=2e-2 if accel == "fd" else 2e-4,
+                               err_msg="zmp")
     if accel == "ad":
         wr = np.random.default_rng(8).uniform(-20, 20, (8, 76)).astype(np.float32)
-        rel = np.abs(np.asarray(bj.fitness(wr, c)) / objective_terms_numpy(wr.astype(np.float64), c)[0] - 1)
+        ne = objective_terms_numpy(wr.astype(np.float64), c)[0]
+        rel = np.abs(np.asarray(bj.fitness(wr, c)) / ne - 1)
         assert np.median(rel) < 1e-5 and rel.max() < 1e-2, rel
 
 

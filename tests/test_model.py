@@ -200,7 +200,8 @@ def test_double_support_swing_foot_rests_then_lifts_by_h():
     S, H, h, n = 9.0, 1.5, 3.0, 2.0
     p = jnp.array([S, H, h, n])
     half = f * c.t_cycle / 2
-    t_ds = np.concatenate([np.linspace(-2 * c.dt, half, 25), np.linspace(c.t_cycle - half, c.t_cycle, 25)])
+    t_ds = np.concatenate([np.linspace(-2 * c.dt, half, 25),
+                           np.linspace(c.t_cycle - half, c.t_cycle, 25)])
     _, pts = bj.gait(t_ds, p, c)
     pts = np.asarray(pts)
     np.testing.assert_allclose(pts[:, 3, 2], c.d1, atol=1e-6, err_msg="swing ankle height")

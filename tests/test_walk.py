@@ -152,8 +152,8 @@ def test_sole_hull_margin_matches_scipy_hull(seed):
         p = rng.uniform([-15, -15], [15, 12], (400, 2))
         p[:100] = rng.uniform(0, 1, (100, 1)) * [bx, by] + rng.uniform([-5, -3], [5, 3], (100, 2))
         want = _hull_margin_scipy(p, [(0.0, 0.0), (bx, by)], L, W)
-        got = np.asarray(sole_hull_margin(jnp.asarray(p[:, 0], jnp.float32), jnp.asarray(p[:, 1], jnp.float32),
-                                          jnp.float32(bx), jnp.float32(by), L, W))
+        px, py = (jnp.asarray(p[:, i], jnp.float32) for i in (0, 1))
+        got = np.asarray(sole_hull_margin(px, py, jnp.float32(bx), jnp.float32(by), L, W))
         np.testing.assert_allclose(got, want, atol=2e-5, err_msg=f"centre ({bx}, {by})")
         assert (want > 0).sum() > 50 and (want < 0).sum() > 50, "both sides sampled"
     # the gradient is finite everywhere, on the edge and at the centres included
@@ -180,7 +180,8 @@ def test_support_margin_is_the_foot_without_double_support_and_the_hull_with_it(
             want = _hull_margin_scipy(np.array([[x[i], y[i]]]), [(0.0, 0.0)], 10.0, 6.0)[0]
         else:  # the swing sole at its lift-off (-S/2) or landing (+S/2) point
             sx = -S[i] / 2 if t[i] <= half else S[i] / 2
-            want = _hull_margin_scipy(np.array([[x[i], y[i]]]), [(0.0, 0.0), (sx, -c.w)], 10.0, 6.0)[0]
+            want = _hull_margin_scipy(np.array([[x[i], y[i]]]), [(0.0, 0.0), (sx, -c.w)],
+                                      10.0, 6.0)[0]
         assert got[i] == pytest.approx(want, abs=3e-5), (i, t[i])
     # the reference lies between the feet at the step's ends: inside the hull, outside the foot
     ref0 = np.asarray(bj.zmp_reference(c))[0]
