@@ -67,6 +67,27 @@ def test_rollout_equals_numpy_rollout(accel):
 
 
 @pytest.mark.parametrize("accel", ["fd", "ad"])
+def test_double_support_equals_numpy_oracle(accel):
+    """With double support the JAX model and the oracle (its own piecewise swing sole) agree:
+    stable weights' E and rollout in both modes, random weights' E in "ad"."""
+    c = bj.Config(accel=accel, double_support=0.35)
+    w = stable_weights(4, seed=13)
+    e = np.asarray(bj.objective_terms(w, c))
+    ne = np.stack(objective_terms_numpy(w.astype(np.float64), c), -1)
+    np.testing.assert_allclose(e, ne, rtol=2e-4, err_msg="E, E1, E2")
+    r, nr = bj.rollout(w[0], c), rollout_numpy(w[0].astype(np.float64), c)
+    np.testing.assert_allclose(r.points, nr["points"], atol=1e-4, err_msg="points")
+    np.testing.assert_allclose(r.theta, nr["theta"], atol=2e-4, err_msg="theta")
+    np.testing.assert_allclose(r.zmp, nr["zmp"], atol=2e-2 if accel == "fd" else 2e-4,
+                               err_msg="zmp")
+    if accel == "ad":
+        wr = np.random.default_rng(8).uniform(-20, 20, (8, 76)).astype(np.float32)
+        ne = objective_terms_numpy(wr.astype(np.float64), c)[0]
+        rel = np.abs(np.asarray(bj.fitness(wr, c)) / ne - 1)
+        assert np.median(rel) < 1e-5 and rel.max() < 1e-2, rel
+
+
+@pytest.mark.parametrize("accel", ["fd", "ad"])
 def test_fitness_is_rollout_energy_bit_for_bit(accel):
     """One kernel: rollout is the population kernel at M = 1, so fitness(w) == rollout(w).E
     exactly, also for chaotic "fd" weights; its E1, E2 are those of its own trajectories."""
@@ -218,7 +239,7 @@ def test_config_is_a_pytree_whose_floats_are_leaves():
     a, b = bj.Config(n_samples=40), bj.Config(n_samples=40, lam=0.5, h_ref=1.5)
     assert jax.tree.structure(a) == jax.tree.structure(b)
     assert jax.tree.structure(a) != jax.tree.structure(bj.Config(n_samples=41))
-    assert len(jax.tree.leaves(a)) == 27 + 8  # 27 floats, lo and hi four each
+    assert len(jax.tree.leaves(a)) == 28 + 8  # 28 floats, lo and hi four each
     fa, fb = bj.fitness_fn(a), bj.fitness_fn(b)
     assert jax.tree.structure(fa) == jax.tree.structure(fb)
     lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)

@@ -1,8 +1,10 @@
 """The walk card: what a gait (weights + Config) is worth on the robot, from its rollout.
 
 Beside the paper's ``E``, ``E1``, ``E2`` (eq. 9-11, cm^2): ``zmp_rmse_cm`` (RMS of
-|zmp_ref - zmp_real|); the ZMP's and the reference's signed margins to the support foot's
-edge (cm, negative outside; the reference leaves the foot at the step's ends, MODEL.md §7b)
+|zmp_ref - zmp_real|); the ZMP's and the reference's signed margins to the support region's
+edge (cm, negative outside: the support sole, or in double support the hull of both soles,
+:func:`bipedjax.model.terms.support_margin`; without it the reference leaves the foot at the
+step's ends, MODEL.md §7b)
 and ``margin_gap_cm`` = max_k (reference margin - ZMP margin); ``lift_rmse_cm`` (RMS of
 H - h_ref); the largest joint speed and acceleration (deg/s, deg/s^2) of the two-step
 trajectory the robot plays (:func:`bipedjax.model.terms.servo_speeds`, the jump into the
@@ -26,8 +28,8 @@ from typing import Any, Mapping
 import jax
 import numpy as np
 
-from bipedjax.model import PARAM_NAMES, Config, rollout
-from bipedjax.model.terms import foot_margin, mirror_angles, servo_speeds
+from bipedjax.model import PARAM_NAMES, Config, rollout, sample_times
+from bipedjax.model.terms import mirror_angles, servo_speeds, support_margin
 from bipedjax.runner.files import as_float, atomic_write_text
 from bipedjax.sim.mjcf import JOINT_NAMES, SimConfig, theta_to_qpos
 
@@ -53,12 +55,14 @@ def _num(x) -> float | None:
 
 
 @jax.jit
-def _card_arrays(zmp, ref, theta, dt, foot_length, foot_width):
+def _card_arrays(zmp, ref, theta, S, config):
     """The card's per-sample arrays, one compiled program: margins (N,) of the ZMP and the
-    reference (cm), joint speeds and accelerations (N-1, 10), the mirrored first pose (10,)."""
-    m_zmp = foot_margin(zmp[:, 0], zmp[:, 1], foot_length, foot_width)
-    m_ref = foot_margin(ref[:, 0], ref[:, 1], foot_length, foot_width)
-    return (m_zmp, m_ref, *servo_speeds(theta, dt), mirror_angles(theta[0]))
+    reference in the support region (cm), joint speeds and accelerations (N-1, 10), the
+    mirrored first pose (10,)."""
+    t = sample_times(config)
+    m_zmp = support_margin(zmp[:, 0], zmp[:, 1], t, S, config)
+    m_ref = support_margin(ref[:, 0], ref[:, 1], t, S, config)
+    return (m_zmp, m_ref, *servo_speeds(theta, config.dt), mirror_angles(theta[0]))
 
 
 def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "auto",
@@ -109,10 +113,9 @@ def trajectory_card(traj, config: Config = Config(), *, simulate: bool | str = "
         e1 = float(np.sum((ref - zmp) ** 2))
         e2 = float(np.sum((params[:, 1] - config.h_ref) ** 2))
         e = config.lam * e1 + (1.0 - config.lam) * e2
-    dt = config.dt
     L, W = config.foot_length, config.foot_width
     m_zmp, m_ref, speed, accel, mirrored = (np.asarray(a, np.float64) for a in _card_arrays(
-        roll.zmp, roll.reference, roll.theta, dt, L, W))
+        roll.zmp, roll.reference, roll.theta, roll.params[:, 0], config))
     tv = np.sum(np.abs(np.diff(params, axis=0)), axis=0)
     card: dict[str, Any] = {
         "E": _num(e), "E1": _num(e1), "E2": _num(e2), "finite": finite,
@@ -130,6 +133,7 @@ def trajectory_card(traj, config: Config = Config(), *, simulate: bool | str = "
         "criteria": {"speed_limit_deg_s": config.speed_limit, "h_ref_cm": config.h_ref,
                      "lift_tol_cm": config.lift_tol, "margin_tol_cm": config.margin_tol,
                      "distance_ratio_min": DISTANCE_RATIO_MIN, "no_lift_cm": NO_LIFT_CM},
+        "double_support": config.double_support,
         "samples": {"margin_cm": m_zmp.tolist(), "margin_reference_cm": m_ref.tolist()},
     }
     card["sim"] = (_simulate(roll, config, sim_config, steps, simulate, why_not) if finite
@@ -263,9 +267,10 @@ def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
     limits = sorted({c.get("servo_speed_limit_deg_s") for c in cards.values()} - {None})
     lines += ["", "Joint speeds by finite differences over dt = Tc/(N-1) of two mirrored steps "
               f"(the servo speed: {', '.join(f'{v:g}' for v in limits) or '—'} deg/s, "
-              "Config.speed_limit). Margin: signed distance of the ZMP to the support foot's "
-              "edge (negative = outside); gap: the most the ZMP's margin is below the "
-              "reference's own at the same sample.", "",
+              "Config.speed_limit). Margin: signed distance of the ZMP to the support region's "
+              "edge (the support foot, or in double support the hull of both feet; negative = "
+              "outside); gap: the most the ZMP's margin is below the reference's own at the "
+              "same sample.", "",
               "Verdicts (`bipedjax.study.walk.verdict`):", ""]
     lines += [f"- {name}: {c.get('verdict') or verdict(c)}" for name, c in cards.items()]
     return "\n".join(lines) + "\n"
