@@ -24,36 +24,39 @@ __all__ = [
 ]
 
 def phase(t, config, xp=jnp):
-    """The time factors of eq. 3, which do not depend on p.
+    """The time factors of eq. 3, which do not depend on p (tables before the closed loop).
 
     Args:
       t: times, s, any shape.  config: the :class:`~bipedjax.Config` (``t_cycle``).
       xp: the array module (NumPy for the config's reach check).
 
     Returns:
-      (cos(pi t/Tc), sin(pi t/Tc), sin(pi (1 - cos)/2)), each of t's shape.
+      (c, s, cw, lift), each of t's shape: the hip's c = cos(pi t/Tc) and s = sin(pi t/Tc);
+      the swing ankle's x factor cw (P10x = -(S/2) cw; MODEL.md §2: cw = c) and its lift
+      factor sin(pi (1 - cw)/2).
     """
     a = xp.pi * t / config.t_cycle
     cs = xp.cos(a)
-    return cs, xp.sin(a), xp.sin(0.5 * xp.pi * (1.0 - cs))
+    cw = cs
+    return cs, xp.sin(a), cw, xp.sin(0.5 * xp.pi * (1.0 - cw))
 
 
 def gait_positions(ph, p, config):
     """The hips and the swing ankle of eq. 3 (MODEL.md §2).
 
     Args:
-      ph: the triple of :func:`phase`.  p: (S, H, h, n), 4 rows or a (4, ...) array, cm.
+      ph: the tables of :func:`phase`.  p: (S, H, h, n), 4 rows or a (4, ...) array, cm.
       config: the :class:`~bipedjax.Config`.
 
     Returns:
       (hx, hy, hz, ax, az), cm: hips (hx, hy, hz), (hx, hy - w, hz); swing ankle (ax, -w, az).
     """
-    cs, sn, lift = ph
+    cs, sn, cw, lift = ph
     S, H, h, n = p[0], p[1], p[2], p[3]
     hx = (-0.25 * cs) * S
     hy = sn * n
     hz = (config.d1 + config.d2 + config.d3) - h
-    ax = (-0.5 * cs) * S
+    ax = (-0.5 * cw) * S
     az = config.d1 + lift * H
     return hx, hy, hz, ax, az
 
@@ -72,7 +75,8 @@ def _safe_acos(x):
 
 
 def knee_offset(x, y, z, d2, d3):
-    """K - A for leg vectors (x, y, z) = Q - A, by the law of cosines (docs/MODEL_NOTES.md).
+    """K - A for leg vectors (x, y, z) = Q - A, by the law of cosines (docs/MODEL_NOTES.md),
+    one square root per leg.
 
     Args:
       x, y, z: rows of equal shape, cm.  d2, d3: shank and thigh lengths, cm.
@@ -84,9 +88,9 @@ def knee_offset(x, y, z, d2, d3):
     l2 = x * x + rho2
     inv_l2 = 1.0 / l2
     along_l = 0.5 * (d2 * d2 - d3 * d3 + l2)              # along * l
-    perp_l = _safe_sqrt(d2 * d2 * l2 - along_l * along_l)  # perp * l
     ka = along_l * inv_l2
-    kpr = perp_l * inv_l2 / _safe_sqrt(rho2)               # perp / (l rho)
+    # perp / (l rho) = sqrt((perp l)^2 / rho^2) / l^2, perp l = sqrt(d2^2 l^2 - along_l^2)
+    kpr = _safe_sqrt((d2 * d2 * l2 - along_l * along_l) / rho2) * inv_l2
     return ka * x + kpr * rho2, ka * y - kpr * x * y, ka * z - kpr * x * z
 
 
@@ -94,7 +98,7 @@ def moving_coordinates(ph, p, config, stack_legs: bool = False):
     """The 11 coordinates of the mass points that move (the rest: :func:`mass_points`).
 
     Args:
-      ph: the triple of :func:`phase`.  p: (4, ...) gait parameters (S, H, h, n), cm.
+      ph: the tables of :func:`phase`.  p: (4, ...) gait parameters (S, H, h, n), cm.
       config: the :class:`~bipedjax.Config`.
       stack_legs: both knees as one (2, ...) computation (faster "fd"; "ad" compiles badly).
 
@@ -178,7 +182,7 @@ def joint_angles(ph, p, config) -> jax.Array:
     """The ten joint angles theta1..theta10 (MODEL.md §3 order).
 
     Args:
-      ph: the triple of :func:`phase`.  p: (4, ...) gait parameters, cm.
+      ph: the tables of :func:`phase`.  p: (4, ...) gait parameters, cm.
       config: the :class:`~bipedjax.Config`.
 
     Returns:

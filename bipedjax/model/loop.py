@@ -16,7 +16,7 @@ import numpy as np
 
 from bipedjax.model import kinematics as kin
 from bipedjax.model.config import Config
-from bipedjax.model.narx import Net, narx, unpack
+from bipedjax.model.narx import Folded, fold, narx, unpack
 from bipedjax.model.reference import sample_times, zmp_reference
 from bipedjax.model.terms import walk_penalty
 from bipedjax.model.zmp import zmp
@@ -50,9 +50,9 @@ class Rollout(NamedTuple):
 class LoopInputs(NamedTuple):
     """What the scan of :func:`closed_loop` runs over, per sample k (leading axis N)."""
 
-    ph0: jax.Array  # (N, 3) the phase triple at t_k
-    ph1: jax.Array  # (N, 3) its first time derivative ("ad")
-    ph2: jax.Array  # (N, 3) its second time derivative ("ad")
+    ph0: jax.Array  # (N, 4) the time-only tables of kinematics.phase at t_k: c, s, cw, lift
+    ph1: jax.Array  # (N, 4) their first time derivatives ("ad")
+    ph2: jax.Array  # (N, 4) their second time derivatives ("ad")
     ref: jax.Array  # (N, 2) reference ZMP, cm
 
 
@@ -67,20 +67,24 @@ class LoopCarry(NamedTuple):
     e2: jax.Array  # (M,) E2 so far, cm^2
 
 
-def loop_setup(weights, config: Config, params=None) -> tuple[Net | None, LoopCarry, LoopInputs]:
+def loop_setup(weights, config: Config, params=None) -> tuple[Folded | None, LoopCarry, LoopInputs]:
     """The networks, the initial carry and the scanned inputs of the closed loop.
+
+    Everything that depends on time only (the phase tables of eq. 3 and their derivatives,
+    the reference) is computed here for all N samples, and the weights are folded for tanh
+    (:func:`~bipedjax.model.narx.fold`) once, so the scan body has no trigonometry.
 
     Args:
       weights, config, params: as for :func:`closed_loop`.
 
     Returns:
-      (net or None, :class:`LoopCarry`, :class:`LoopInputs`).
+      (folded net or None, :class:`LoopCarry`, :class:`LoopInputs`).
     """
     fd = config.accel == "fd"
     t = sample_times(config)
     dt = config.dt
     ref = zmp_reference(config)  # a jit of its own: traced once, not in every program
-    one = jnp.ones_like(t)  # the phase triple (3, N) and its two time derivatives, nested jvp
+    one = jnp.ones_like(t)  # the phase tables (4, N) and their two time derivatives, nested jvp
     stacked = lambda u: jnp.stack(kin.phase(u, config))  # noqa: E731
     first = lambda tt: jax.jvp(stacked, (tt,), (one,))  # noqa: E731
     (x0, x1), (_, x2) = jax.jvp(first, (t,), (one,))
@@ -88,8 +92,8 @@ def loop_setup(weights, config: Config, params=None) -> tuple[Net | None, LoopCa
     zero = jnp.zeros_like(weights[:, 0] if params is None else params[0, 0])
     rx0, ry0 = ref[0, 0] + zero, ref[0, 1] + zero
     if params is None:
-        net = unpack(weights, config.hidden)
-        p0 = narx(net, (rx0, ry0, rx0, ry0), *param_bounds(config))
+        net = fold(unpack(weights, config.hidden), *param_bounds(config))
+        p0 = narx(net, (rx0, ry0, rx0, ry0))
     else:
         net, p0 = None, params[0]
     pm1 = kin.moving_coordinates(hist[:, 0], p0, config, stack_legs=fd)
@@ -104,7 +108,7 @@ def param_bounds(config: Config) -> tuple[jax.Array, jax.Array]:
     return lo, (jnp.stack(config.hi) - jnp.stack(config.lo))[:, None]
 
 
-def loop_step(net: Net | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None):
+def loop_step(net: Folded | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None):
     """One sample of the closed loop (the ``lax.scan`` body of :func:`closed_loop`).
 
     Args:
@@ -116,7 +120,7 @@ def loop_step(net: Net | None, config: Config, carry: LoopCarry, xs: LoopInputs,
     """
     ph0, ph1, ph2, rk = xs
     if p is None:
-        p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]), *param_bounds(config))
+        p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]))
     if config.accel == "fd":
         dt = config.dt
         pos = kin.moving_coordinates(ph0, p, config, stack_legs=True)

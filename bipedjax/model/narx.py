@@ -3,7 +3,8 @@
 p(k) = lo + (hi - lo) sigmoid(sigmoid(phi V + b_h) W + b_o), the gait parameters (S, H, h, n),
 with phi(k) = [x_real(k-1), y_real(k-1), x_ref(k), y_ref(k)] (cm) and q hidden nodes. The
 D = (4 + 1) q + (q + 1) 4 weights are laid out as Table 5: V (4 x q), b_h (q,), W (q x 4),
-b_o (4,), each row-major. Written on rows, tanh sigmoid: docs/PERFORMANCE.md.
+b_o (4,), each row-major. Written on rows, the sigmoids as tanh with their 1/2 factors folded
+into the weights once per call (:func:`fold`): docs/PERFORMANCE.md.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["Net", "unpack", "narx", "sigmoid", "PAPER_WEIGHTS", "weight_dim"]
+__all__ = ["Net", "Folded", "unpack", "fold", "narx", "sigmoid", "PAPER_WEIGHTS", "weight_dim"]
 
 
 class Net(NamedTuple):
@@ -24,6 +25,17 @@ class Net(NamedTuple):
     b_h: jax.Array  # (q, M) hidden biases
     w: jax.Array  # (q, 4, M) hidden -> output
     b_o: jax.Array  # (4, M) output biases
+
+
+class Folded(NamedTuple):
+    """A :class:`Net` and the output bounds rewritten for tanh (:func:`fold`), rows (M,)."""
+
+    v: jax.Array  # (4, q, M) V / 2
+    b_h: jax.Array  # (q, M) b_h / 2
+    w: jax.Array  # (q, 4, M) W / 4
+    b_o: jax.Array  # (4, M) b_o / 2 + sum_j W_j / 4
+    mid: jax.Array  # (4, 1) lo + (hi - lo) / 2, cm
+    half: jax.Array  # (4, 1) (hi - lo) / 2, cm
 
 
 def weight_dim(hidden: int) -> int:
@@ -44,22 +56,43 @@ def sigmoid(x):
     return 0.5 + 0.5 * jnp.tanh(0.5 * x)
 
 
-def narx(net: Net, phi, lo: jax.Array, span: jax.Array) -> jax.Array:
+def fold(net: Net, lo: jax.Array, span: jax.Array) -> Folded:
+    """The weights of eq. 6 for tanh: sigmoid(x) = (1 + tanh(x/2))/2, the 1/2s folded in.
+
+    With hid = tanh(phi V/2 + b_h/2), sigmoid(sigmoid(a) W + b_o) is
+    (1 + tanh(hid W/4 + b_o/2 + sum_j W_j/4))/2, so p = mid + half tanh(...).
+
+    Args:
+      net: the unpacked weights.  lo, span: (4, 1) lower output bounds and hi - lo, cm.
+
+    Returns:
+      The :class:`Folded` weights (computed once per call, outside the closed loop's scan).
+    """
+    w_sum = net.w[0]
+    for j in range(1, net.w.shape[0]):  # added in order, not a reduction: the same bits
+        w_sum = w_sum + net.w[j]         # for any batch (a vmap's reduce may reorder)
+    return Folded(0.5 * net.v, 0.5 * net.b_h, 0.25 * net.w, 0.5 * net.b_o + 0.25 * w_sum,
+                  lo + 0.5 * span, 0.5 * span)
+
+
+def narx(net: Folded, phi) -> jax.Array:
     """One NARX-MLP evaluation (eq. 6) for M networks.
 
     Args:
-      net: the unpacked weights.  phi: the regressor, 4 rows (M,), cm.
-      lo, span: (4, 1) lower output bounds and hi - lo.
+      net: the :func:`fold`-ed weights.  phi: the regressor, 4 rows (M,) or scalars, cm:
+        the real ZMP (x, y) of k - 1 and the reference (x, y) of k.
 
     Returns:
-      (4, M) gait parameters (S, H, h, n).
+      (4, M) gait parameters (S, H, h, n), cm.
     """
+    # summed from b_h in input order: with phi[2] v[2] + phi[3] v[3] + b_h grouped, a vmap
+    # over runs differed from single runs in the last bits (tests/test_fitness.py)
     v = net.v
-    hid = sigmoid(net.b_h + phi[0] * v[0] + phi[1] * v[1] + phi[2] * v[2] + phi[3] * v[3])
+    hid = jnp.tanh(net.b_h + phi[0] * v[0] + phi[1] * v[1] + phi[2] * v[2] + phi[3] * v[3])
     out = net.b_o
-    for j in range(net.w.shape[0]):
+    for j in range(net.w.shape[0]):  # unrolled multiply-adds over (4, M) rows
         out = out + hid[j] * net.w[j]
-    return lo + span * sigmoid(out)
+    return net.mid + net.half * jnp.tanh(out)
 
 
 # Table 5 of the paper: v_ij (rows i = inputs 1..4, columns j = hidden 1..8), b_h,

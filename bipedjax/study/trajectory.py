@@ -27,7 +27,7 @@ import optax
 
 from bipedjax.model import Config, closed_loop, zmp_reference
 from bipedjax.model.loop import param_bounds
-from bipedjax.model.narx import narx, unpack
+from bipedjax.model.narx import fold, narx, unpack
 
 __all__ = ["adam", "adam_steps", "bspline_basis", "distil_steps", "fit_error", "network_params",
            "spline_fit", "spline_params", "spline_units", "to_units", "trajectory_steps",
@@ -67,10 +67,9 @@ def network_params(w: jax.Array, config: Config) -> jax.Array:
     p(k) (another program, so equal up to float32 rounding); otherwise it is the network's
     output with a feedback of 0.
     """
-    net = unpack(w, config.hidden)
+    net = fold(unpack(w, config.hidden), *param_bounds(config))
     zero = jnp.zeros_like(w[:, 0])
-    bounds = param_bounds(config)
-    return jax.vmap(lambda r: narx(net, (zero, zero, r[0] + zero, r[1] + zero), *bounds))(
+    return jax.vmap(lambda r: narx(net, (zero, zero, r[0] + zero, r[1] + zero)))(
         zmp_reference(config))
 
 
