@@ -43,6 +43,7 @@ PARTS = ("throughput", "scan", "ede", "polish", "bits")
 
 
 def _child(threshold: str, parts: list[str], repeats: int, bits_out: str) -> dict:
+    os.environ["BIPEDJAX_XLA_FLAGS"] = "0"  # this process sets its own threshold
     from bipedjax.xla_setup import configure_cpu
 
     configure_cpu(devices=1, fuse_loops=False)

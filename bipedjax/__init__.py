@@ -2,10 +2,16 @@
 
 The names of ``__all__`` (MODEL.md §9; :func:`objective_terms` gives [E, E1, E2],
 :func:`fitness_fn` the optimizers' objective) and the parts load on first use (PEP 562), so
-``import bipedjax.cli`` starts without JAX (docs/ARCHITECTURE.md).
+``import bipedjax.cli`` starts without JAX (docs/ARCHITECTURE.md). Importing the package sets
+XLA's CPU flags for the closed loop where the user set none and JAX's backend has not started
+(:func:`bipedjax.xla_setup.configure_import`; ``BIPEDJAX_XLA_FLAGS=0`` keeps XLA's defaults).
 """
 
 import importlib
+
+from bipedjax.xla_setup import configure_import
+
+configure_import()  # XLA's CPU flags for the closed loop, if nobody set any (docs/PERFORMANCE.md)
 
 __all__ = [
     "Config",

@@ -1,7 +1,9 @@
-"""XLA settings for this workload, applied at the edges (CLI, benchmark scripts).
+"""XLA settings for this workload, applied at the edges (CLI, benchmark scripts, import).
 
 :func:`configure_cpu` adds process-wide CPU flags to ``XLA_FLAGS`` before JAX starts its
-backend (a library import never sets them; docs/SCALING.md, docs/PERFORMANCE.md);
+backend (docs/SCALING.md, docs/PERFORMANCE.md); :func:`configure_import` is what
+``import bipedjax`` does: the same flags on one device, only where the user set no
+``XLA_FLAGS``, JAX's backend has not started and ``BIPEDJAX_XLA_FLAGS`` is not ``0``;
 :func:`configure_cache` turns on JAX's persistent compilation cache (docs/CLI.md).
 """
 
@@ -13,10 +15,13 @@ import sys
 import warnings
 from importlib.metadata import version
 
-__all__ = ["cache_dir", "configure_cache", "configure_cpu"]
+__all__ = ["cache_dir", "configure_cache", "configure_cpu", "configure_import"]
 
 #: The environment variable that moves the compilation cache (``0``: no cache).
 CACHE_ENV = "BIPEDJAX_CACHE_DIR"
+#: The environment variable that keeps ``import bipedjax`` off ``XLA_FLAGS`` (``0``).
+IMPORT_ENV = "BIPEDJAX_XLA_FLAGS"
+_OFF = ("0", "off", "false", "no")
 
 _SCHEDULER_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
 _LOOP_FLAG = f"--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold={2**40}"
@@ -58,6 +63,35 @@ def configure_cpu(devices: int | None = None, *, scheduler: bool = True,
     if extra:
         os.environ["XLA_FLAGS"] = " ".join([flags, *extra]).strip()
     return os.environ.get("XLA_FLAGS", "")
+
+
+def _backend_started() -> bool:
+    """Whether JAX has started a backend (then XLA_FLAGS are read already); True if unsure."""
+    if "jax" not in sys.modules:
+        return False
+    try:
+        from jax._src import xla_bridge  # no public probe; any failure: leave the flags
+
+        return bool(xla_bridge.backends_are_initialized())
+    except Exception:  # noqa: BLE001
+        return True
+
+
+def configure_import() -> str | None:
+    """What ``import bipedjax`` does: :func:`configure_cpu` on one device, when nobody chose.
+
+    Only where ``XLA_FLAGS`` is unset or empty, ``$BIPEDJAX_XLA_FLAGS`` is not ``0`` (the
+    opt-out) and JAX's backend has not started; the flags are speed only in "fd" (bits:
+    docs/PERFORMANCE.md).
+
+    Returns:
+      The ``XLA_FLAGS`` set, or None where nothing was changed.
+    """
+    if os.environ.get("XLA_FLAGS", "").strip():
+        return None
+    if os.environ.get(IMPORT_ENV, "").strip().lower() in _OFF or _backend_started():
+        return None
+    return configure_cpu(devices=1) or None
 
 
 def cache_dir(environ=None) -> str | None:

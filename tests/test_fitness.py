@@ -278,6 +278,7 @@ def test_xla_flags_change_no_bit_in_fd(tmp_path):
     if xla_setup._jaxlib_minor() not in xla_setup._TESTED_JAXLIB:
         pytest.skip("configure_cpu adds no flags on this jaxlib")
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["BIPEDJAX_XLA_FLAGS"] = "0"  # XLA's own defaults, not those import bipedjax sets
     out = tmp_path / "terms.npy"
     subprocess.run([sys.executable, "-c", _NO_FLAGS, str(out)], env=env, check=True, timeout=300)
     assert "small_while_loop" in os.environ.get("XLA_FLAGS", ""), "the suite should run with the flags"
@@ -285,3 +286,41 @@ def test_xla_flags_change_no_bit_in_fd(tmp_path):
     w[:25] *= 0.1
     here = np.asarray(bj.objective_terms(w, bj.Config(accel="fd")))
     np.testing.assert_array_equal(np.load(out), here)
+
+
+_IMPORT = """
+import os, sys
+{pre}
+import bipedjax
+print(os.environ.get("XLA_FLAGS", ""))
+"""
+
+
+@pytest.mark.parametrize("case", ["plain", "opt-out", "user-flags", "backend-started"])
+def test_import_sets_the_cpu_flags_only_where_nobody_chose(case):
+    """import bipedjax adds configure_cpu's one-device flags where XLA_FLAGS is empty and
+    JAX's backend has not started; BIPEDJAX_XLA_FLAGS=0 or the user's own flags keep them out."""
+    import os
+    import subprocess
+    import sys
+
+    from bipedjax import xla_setup
+
+    if xla_setup._jaxlib_minor() not in xla_setup._TESTED_JAXLIB:
+        pytest.skip("configure_cpu adds no flags on this jaxlib")
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "BIPEDJAX_XLA_FLAGS")}
+    pre = ""
+    if case == "opt-out":
+        env["BIPEDJAX_XLA_FLAGS"] = "0"
+    elif case == "user-flags":
+        env["XLA_FLAGS"] = "--xla_cpu_enable_fast_math=false"
+    elif case == "backend-started":
+        pre = "import jax; jax.numpy.zeros(1).block_until_ready()"
+    out = subprocess.run([sys.executable, "-c", _IMPORT.format(pre=pre)], env=env, check=True,
+                         capture_output=True, text=True, timeout=120).stdout.strip()
+    if case == "plain":
+        assert out == xla_setup._SCHEDULER_FLAG + " " + xla_setup._LOOP_FLAG, out
+    elif case == "user-flags":
+        assert out == "--xla_cpu_enable_fast_math=false", out
+    else:
+        assert out == "", out

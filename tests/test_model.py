@@ -188,3 +188,39 @@ def test_spline_is_exact_on_a_periodic_cubic_free_case():
     m = refm.periodic_spline_coeffs(k, v, jnp.float32(1.0))
     tt = jnp.linspace(-1.0, 2.0, 31)
     np.testing.assert_allclose(refm.periodic_spline_eval(tt, k, v, m, jnp.float32(1.0)), 2.5, atol=1e-6)
+
+
+def test_folded_tanh_narx_is_the_sigmoid_mlp_of_eq_6():
+    """narx(fold(net)) is lo + (hi - lo) sigmoid(sigmoid(phi V + b_h) W + b_o) (eq. 6) with
+    exp sigmoids in float64: the 1/2s folded into the weights change only the rounding."""
+    from bipedjax.model.loop import param_bounds
+    from bipedjax.model.narx import fold, narx, unpack
+
+    c = bj.Config()
+    rng = np.random.default_rng(5)
+    w = rng.normal(0.0, 2.0, (16, c.dim)).astype(np.float32)
+    phi = rng.normal(0.0, 2.0, (4, 16)).astype(np.float32)
+    got = np.asarray(narx(fold(unpack(jnp.asarray(w), c.hidden), *param_bounds(c)), tuple(phi)))
+    w64 = w.astype(np.float64)
+    q = c.hidden
+    v, bh = w64[:, :4 * q].reshape(-1, 4, q), w64[:, 4 * q:5 * q]
+    ww, bo = w64[:, 5 * q:9 * q].reshape(-1, q, 4), w64[:, 9 * q:]
+    sig = lambda x: 1.0 / (1.0 + np.exp(-x))  # noqa: E731
+    hid = sig(np.einsum("im,miq->mq", phi.astype(np.float64), v) + bh)
+    lo, hi = np.asarray(c.lo), np.asarray(c.hi)
+    want = (lo + (hi - lo) * sig(np.einsum("mq,mqo->mo", hid, ww) + bo)).T
+    np.testing.assert_allclose(got, want, rtol=2e-6, atol=2e-6, err_msg="p (S, H, h, n)")
+
+
+def test_phase_tables_are_eq_3s_time_factors():
+    """The time-only tables of the closed loop: c, s of the hip, the swing ankle's x factor
+    cw (MODEL.md §2: -(S/2) cw is P10x, so cw = c) and its lift sin(pi (1 - cw)/2)."""
+    c = bj.Config()
+    t = np.linspace(-0.1, c.t_cycle, 57)
+    cs, sn, cw, lift = kin.phase(t, c, xp=np)
+    a = np.pi * t / c.t_cycle
+    np.testing.assert_allclose(cs, np.cos(a), atol=1e-12, err_msg="c")
+    np.testing.assert_allclose(sn, np.sin(a), atol=1e-12, err_msg="s")
+    np.testing.assert_allclose(cw, np.cos(a), atol=1e-12, err_msg="cw")
+    # MODEL.md §2: the sole's height H sin(pi (P10x/S + 1/2)) with P10x = -(S/2) cw
+    np.testing.assert_allclose(lift, np.sin(np.pi * (-0.5 * cw + 0.5)), atol=1e-12, err_msg="lift")
