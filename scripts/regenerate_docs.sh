@@ -17,5 +17,7 @@ $PY benchmarks/design_targets.py --margin-weight 1000 --out results/bench/design
 $PY benchmarks/design_targets.py --variants results/bench/design_variants/margin1000/design_targets.json \
     $(ls results/bench/design_variants/*.json 2>/dev/null)
 $PY benchmarks/fixed_cost.py                  # the fixed-cost table of docs/PERFORMANCE.md
-$PY benchmarks/kernel_variants.py             # the carry-layout table of docs/PERFORMANCE.md
+$PY benchmarks/kernel_variants.py             # the naive / variant / fitness table of docs/PERFORMANCE.md
+$PY benchmarks/kernel_variants.py --kernels fitness rows one-array --xla cli --scale 1 \
+    --out results/bench/kernel_layouts.json   # its carry-layout table
 echo "regenerated; review with: git diff --stat docs/"
