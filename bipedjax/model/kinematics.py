@@ -83,7 +83,8 @@ def _safe_acos(x):
 
 
 def knee_offset(x, y, z, d2, d3):
-    """K - A for leg vectors (x, y, z) = Q - A, by the law of cosines (docs/MODEL_NOTES.md).
+    """K - A for leg vectors (x, y, z) = Q - A, by the law of cosines (docs/MODEL_NOTES.md),
+    one square root per leg.
 
     Args:
       x, y, z: rows of equal shape, cm.  d2, d3: shank and thigh lengths, cm.
@@ -95,9 +96,9 @@ def knee_offset(x, y, z, d2, d3):
     l2 = x * x + rho2
     inv_l2 = 1.0 / l2
     along_l = 0.5 * (d2 * d2 - d3 * d3 + l2)              # along * l
-    perp_l = _safe_sqrt(d2 * d2 * l2 - along_l * along_l)  # perp * l
     ka = along_l * inv_l2
-    kpr = perp_l * inv_l2 / _safe_sqrt(rho2)               # perp / (l rho)
+    # perp / (l rho) = sqrt((perp l)^2 / rho^2) / l^2, perp l = sqrt(d2^2 l^2 - along_l^2)
+    kpr = _safe_sqrt((d2 * d2 * l2 - along_l * along_l) / rho2) * inv_l2
     return ka * x + kpr * rho2, ka * y - kpr * x * y, ka * z - kpr * x * z
 
 

@@ -16,7 +16,7 @@ import numpy as np
 
 from bipedjax.model import kinematics as kin
 from bipedjax.model.config import Config
-from bipedjax.model.narx import Net, narx, unpack
+from bipedjax.model.narx import Folded, fold, narx, unpack
 from bipedjax.model.reference import sample_times, zmp_reference
 from bipedjax.model.terms import walk_penalty
 from bipedjax.model.zmp import zmp
@@ -67,14 +67,18 @@ class LoopCarry(NamedTuple):
     e2: jax.Array  # (M,) E2 so far, cm^2
 
 
-def loop_setup(weights, config: Config, params=None) -> tuple[Net | None, LoopCarry, LoopInputs]:
+def loop_setup(weights, config: Config, params=None) -> tuple[Folded | None, LoopCarry, LoopInputs]:
     """The networks, the initial carry and the scanned inputs of the closed loop.
+
+    Everything that depends on time only (the phase tables of eq. 3 and their derivatives,
+    the reference) is computed here for all N samples, and the weights are folded for tanh
+    (:func:`~bipedjax.model.narx.fold`) once, so the scan body has no trigonometry.
 
     Args:
       weights, config, params: as for :func:`closed_loop`.
 
     Returns:
-      (net or None, :class:`LoopCarry`, :class:`LoopInputs`).
+      (folded net or None, :class:`LoopCarry`, :class:`LoopInputs`).
     """
     fd = config.accel == "fd"
     t = sample_times(config)
@@ -88,8 +92,8 @@ def loop_setup(weights, config: Config, params=None) -> tuple[Net | None, LoopCa
     zero = jnp.zeros_like(weights[:, 0] if params is None else params[0, 0])
     rx0, ry0 = ref[0, 0] + zero, ref[0, 1] + zero
     if params is None:
-        net = unpack(weights, config.hidden)
-        p0 = narx(net, (rx0, ry0, rx0, ry0), *param_bounds(config))
+        net = fold(unpack(weights, config.hidden), *param_bounds(config))
+        p0 = narx(net, (rx0, ry0, rx0, ry0))
     else:
         net, p0 = None, params[0]
     pm1 = kin.moving_coordinates(hist[:, 0], p0, config, stack_legs=fd)
@@ -104,7 +108,7 @@ def param_bounds(config: Config) -> tuple[jax.Array, jax.Array]:
     return lo, (jnp.stack(config.hi) - jnp.stack(config.lo))[:, None]
 
 
-def loop_step(net: Net | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None):
+def loop_step(net: Folded | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None):
     """One sample of the closed loop (the ``lax.scan`` body of :func:`closed_loop`).
 
     Args:
@@ -116,7 +120,7 @@ def loop_step(net: Net | None, config: Config, carry: LoopCarry, xs: LoopInputs,
     """
     ph0, ph1, ph2, rk = xs
     if p is None:
-        p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]), *param_bounds(config))
+        p = narx(net, (carry.zx, carry.zy, rk[0], rk[1]))
     if config.accel == "fd":
         dt = config.dt
         pos = kin.moving_coordinates(ph0, p, config, stack_legs=True)
