@@ -93,15 +93,65 @@ def _weights(gain: jax.Array, success: jax.Array) -> jax.Array:
     return raw / jnp.where(total > 0, total, 1.0)
 
 
-def _archive_update(u, state: State, success: jax.Array):
-    """``(archive (NP, D), size ())`` with the parents of the ``success`` (NP,) trials added, a
-    random NP-subset by the priorities ``u`` (2 NP,) of archive rows and parents on overflow."""
-    n = state.population.shape[0]
-    pool = jnp.concatenate([state.archive, state.population], axis=0)
-    valid = jnp.concatenate([jnp.arange(n) < state.archive_size, success])
-    _, order = jax.lax.top_k(-jnp.where(valid, u, 2.0), n)  # argsort(...)[:n], ties in order
-    size = jnp.minimum(state.archive_size + jnp.sum(success, dtype=jnp.int32), n)
+def archive_update(u: jax.Array, archive: jax.Array, size: jax.Array, parents: jax.Array,
+                   success: jax.Array, capacity) -> tuple[jax.Array, jax.Array]:
+    """The archive with the ``success`` parents added: a random ``capacity``-subset (by the
+    priorities ``u``) of the valid archive rows and those parents when they overflow it.
+
+    Args:
+      u: (A + NP,) uniforms, priorities of the archive rows then of the parents.
+      archive, size: (A, D) rows, the first ``size`` () valid; parents (NP, D), success (NP,).
+      capacity: int or () int32 <= A, the archive's size limit.
+
+    Returns:
+      ``(archive (A, D), size ())``, the kept rows first (in priority order).
+    """
+    a = archive.shape[0]
+    pool = jnp.concatenate([archive, parents], axis=0)
+    valid = jnp.concatenate([jnp.arange(a) < size, success])
+    _, order = jax.lax.top_k(-jnp.where(valid, u, 2.0), a)  # argsort(...)[:a], ties in order
+    size = jnp.minimum(size + jnp.sum(success, dtype=jnp.int32), capacity)
     return pool[order], size.astype(jnp.int32)
+
+
+def current_to_pbest(u: jax.Array, pop: jax.Array, fit: jax.Array, f: jax.Array, n_top,
+                     archive: jax.Array, archive_size, n_active) -> jax.Array:
+    """Mutants of current-to-pbest/1 with an archive (JADE, SHADE 2013 eq. 1), drawn among the
+    first ``n_active`` members (the rest are never picked).
+
+    Args:
+      u: (NP, 3) uniforms: p-best, r1, r2.
+      pop, fit: (NP, D) members, (NP,) fitness (rows >= n_active hold +inf).
+      f: (NP,) F_i; n_top: (NP,) int32 p-best pool sizes, ``2 <= n_top <= n_active``.
+      archive, archive_size: (A, D) archive, its first ``archive_size`` () rows valid.
+      n_active: int or () int32, members that may be drawn (``>= 4``).
+
+    Returns:
+      (NP, D) ``v = x_i + F_i (x_pbest - x_i) + F_i (x_r1 - x~_r2)``, i, r1, r2 distinct, r1
+      from the population, r2 from population ∪ archive.
+    """
+    n = pop.shape[0]
+    _, by_fitness = jax.lax.top_k(0.0 - fit, n)  # stable argsort(fit) (0 - f: no -0.0)
+    pbest = by_fitness[base.uniform_int(u[:, 0], n_top)]
+    i = jnp.arange(n, dtype=jnp.int32)
+    r1 = draw_distinct(u[:, 1:2], n_active, i[:, None])[:, 0]
+    r2 = draw_distinct(u[:, 2:3], n_active + archive_size, jnp.stack([i, r1], axis=1))[:, 0]
+    union = jnp.concatenate([pop, archive], axis=0)
+    r2 = jnp.where(r2 < n_active, r2, r2 - n_active + n)  # the archive's rows follow NP
+    fc = f[:, None]
+    return pop + fc * (pop[pbest] - pop) + fc * (pop[r1] - union[r2])
+
+
+def bound(trial: jax.Array, parent: jax.Array, lower: jax.Array, upper: jax.Array):
+    """JADE/SHADE bound rule: a coordinate of ``trial`` (NP, D) outside the box is set half-way
+    between the ``parent``'s value and the violated bound (then clipped for safety)."""
+    trial = jnp.where(trial < lower, 0.5 * (parent + lower), trial)
+    return jnp.clip(jnp.where(trial > upper, 0.5 * (parent + upper), trial), lower, upper)
+
+
+def lehmer(w: jax.Array, v: jax.Array, any_s: jax.Array) -> jax.Array:
+    """Weighted Lehmer mean ``sum w v^2 / sum w v`` (eq. 8) of values v (NP,), weights w."""
+    return jnp.sum(w * v * v) / jnp.where(any_s, jnp.sum(w * v), 1.0)
 
 
 def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]:
@@ -115,7 +165,7 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
     """
     pop, fit = state.population, state.fitness
     (n, d), h = pop.shape, state.m_f.shape[0]
-    # slot, CR, p_i, p-best | r1, r2 | archive priorities (2) | F candidates | mask, j_rand
+    # slot, CR, p_i | p-best, r1, r2 | archive priorities (2) | F candidates | mask, j_rand
     u = jax.random.uniform(key, (n, 8 + N_REDRAW + d + 1))
 
     slot = base.uniform_int(u[:, 0], h)
@@ -126,20 +176,10 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
     p_lo = 2.0 / n
     p = p_lo + u[:, 2] * (jnp.maximum(params.p_max, p_lo) - p_lo)
     n_top = jnp.clip(jnp.round(p * n), 2, n).astype(jnp.int32)
-    _, by_fitness = jax.lax.top_k(0.0 - fit, n)  # stable argsort(fit) (0 - f: no -0.0)
-    pbest = by_fitness[base.uniform_int(u[:, 3], n_top)]
-
-    i = jnp.arange(n, dtype=jnp.int32)
-    r1 = draw_distinct(u[:, 4:5], n, i[:, None])[:, 0]
-    r2 = draw_distinct(u[:, 5:6], n + state.archive_size, jnp.stack([i, r1], axis=1))[:, 0]
-    union = jnp.concatenate([pop, state.archive], axis=0)
-    fc = f[:, None]
-    mutant = pop + fc * (pop[pbest] - pop) + fc * (pop[r1] - union[r2])
-
-    lower, upper = state.lower, state.upper
+    mutant = current_to_pbest(u[:, 3:6], pop, fit, f, n_top, state.archive, state.archive_size,
+                              n)
     trial = base.binomial_crossover(u[:, 8 + N_REDRAW :], pop, mutant, cr)
-    trial = jnp.where(trial < lower, 0.5 * (pop + lower), trial)
-    trial = jnp.clip(jnp.where(trial > upper, 0.5 * (pop + upper), trial), lower, upper)
+    trial = bound(trial, pop, state.lower, state.upper)
     return trial, state._replace(f_i=f, cr_i=cr, priority=u[:, 6:8].T.reshape(-1))
 
 
@@ -159,11 +199,11 @@ def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> Stat
     success = f_trial < fit
     w = _weights(fit - f_trial, success)
     any_s = jnp.any(success)
-    lehmer = jnp.sum(w * f * f) / jnp.where(any_s, jnp.sum(w * f), 1.0)
-    m_f = jnp.where(any_s, state.m_f.at[state.k].set(lehmer), state.m_f)
+    m_f = jnp.where(any_s, state.m_f.at[state.k].set(lehmer(w, f, any_s)), state.m_f)
     m_cr = jnp.where(any_s, state.m_cr.at[state.k].set(jnp.sum(w * cr)), state.m_cr)
     k = jnp.where(any_s, (state.k + 1) % h, state.k).astype(jnp.int32)
-    archive, archive_size = _archive_update(state.priority, state, success)
+    archive, archive_size = archive_update(state.priority, state.archive, state.archive_size,
+                                           state.population, success, state.archive.shape[0])
 
     new = base.select(state, x, f_trial)
     return new._replace(m_f=m_f, m_cr=m_cr, k=k, archive=archive, archive_size=archive_size)
