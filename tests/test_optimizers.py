@@ -1,4 +1,5 @@
-"""Tests of bipedjax.optimizers: DE, EDE (paper §3, Tables 1-2; MODEL.md §8), SHADE, polish.
+"""Tests of bipedjax.optimizers: DE, EDE (paper §3, Tables 1-2; MODEL.md §8), SHADE, L-SHADE,
+polish.
 
 In evosax's style: every algorithm in a Python ask/tell loop and inside ``lax.scan`` gives
 identical results; selection never worsens a member; seeds, batches of runs, chunk sizes and
@@ -274,6 +275,109 @@ def test_ede_delta_switch():
 def test_ede_delta_definition():
     f = jnp.array([2.0, 4.0, 6.0])
     np.testing.assert_allclose(opt.ede.tolerance_index(f), abs(4.0 / 2.0 - 1.0))
+
+
+# --- L-SHADE's population size reduction -----------------------------------------------------
+
+LS = opt.ALGOS["lshade"]
+LS_D, LS_NP, LS_BUDGET = 3, 16, 400  # the schedule spans 400 evaluations: NP 16 -> 4
+LS_LO, LS_HI = np.full(LS_D, -5.0, np.float32), np.full(LS_D, 5.0, np.float32)
+LS_P = LS.default_params()._replace(max_evals_per_dim=jnp.float32(LS_BUDGET / LS_D))
+
+
+def ls_sphere(x):
+    """Shifted sphere, its D terms added in a fixed order (as nan_rastrigin: batch-invariant)."""
+    t = (x - 0.5) ** 2
+    return t[..., 0] + t[..., 1] + t[..., 2]
+
+
+LS_FN = jax.jit(ls_sphere)
+
+
+def lshade_loop(seed, n_gen):
+    """States of an L-SHADE run by hand (jitted ask, fn, jitted tell), the initial one first."""
+    s, key = opt.init_run(LS, ls_sphere, LS_LO, LS_HI, LS_NP, jax.random.PRNGKey(seed), LS_P)
+    states = [s]
+    for _ in range(n_gen):
+        states.append(generation(LS, jax.random.fold_in(key, s.generation), s, LS_P, LS_FN))
+        s = states[-1]
+    return states, key
+
+
+def numpy_schedule(n_init, n_min, max_nfe, n_gen):
+    """Eq. 10 by hand (float64): active sizes after 0..n_gen generations, and evaluations."""
+    sizes, evals = [n_init], [n_init]
+    for _ in range(n_gen):
+        evals.append(evals[-1] + sizes[-1])
+        target = int(np.round(n_init + (n_min - n_init) * min(evals[-1] / max_nfe, 1.0)))
+        sizes.append(min(max(target, n_min), sizes[-1]))
+    return sizes, evals
+
+
+def test_lshade_active_size_follows_the_linear_schedule():
+    n_gen = 60
+    states, _ = lshade_loop(0, n_gen)
+    sizes, evals = numpy_schedule(LS_NP, 4, LS_BUDGET, n_gen)
+    assert sizes[-1] == 4 and sizes[5] < LS_NP, "the test's budget does not exercise LPSR"
+    assert [int(s.n_active) for s in states] == sizes
+    assert [int(s.evaluations) for s in states] == evals, "inactive members were counted"
+    assert opt.lshade.generations_for(LS_BUDGET, LS_NP) == next(
+        g for g, e in enumerate(evals) if e >= LS_BUDGET)
+    for old, new in zip(states, states[1:]):
+        n = int(new.n_active)
+        assert np.all(np.isinf(new.fitness[n:])) and np.all(np.isfinite(new.fitness[:n]))
+        # each member only improves, then the worst are removed: the k-th best never worsens
+        assert np.all(np.sort(new.fitness)[:n] <= np.sort(old.fitness)[:n]), "a member got worse"
+        assert new.best_f == np.min(new.fitness) <= old.best_f
+        assert int(new.archive_size) <= round(2.6 * n)
+        assert np.all(new.population >= LS_LO) and np.all(new.population <= LS_HI)
+
+
+def test_lshade_never_draws_inactive_members_or_archive_rows():
+    """Garbage in the inactive rows and in the archive beyond its size changes no trial of an
+    active member; the inactive rows' trials are their members (nothing new to evaluate)."""
+    states, key = lshade_loop(1, 25)
+    s = states[-1]
+    n, a = int(s.n_active), int(s.archive_size)
+    assert 4 < n < LS_NP and 0 < a < s.archive.shape[0]
+    ask = jitted(LS)[0]
+    k = jax.random.fold_in(key, s.generation)
+    x, _ = ask(k, s, LS_P)
+    junk = s._replace(population=s.population.at[n:].set(4.9),
+                      archive=s.archive.at[a:].set(-4.9))
+    x_junk, _ = ask(k, junk, LS_P)
+    np.testing.assert_array_equal(x[:n], x_junk[:n])
+    np.testing.assert_array_equal(x[n:], s.population[n:])
+
+
+def test_lshade_reduction_loop_equals_scan_and_reproduces():
+    n_gen = 30
+    states, key = lshade_loop(2, n_gen)
+    s_scan, _, hist = opt.run_chunk(LS, ls_sphere, LS_LO, LS_HI, LS_NP, states[0], key, LS_P,
+                                    n_gen)
+    assert_trees_equal(states[-1], s_scan, "lshade loop vs scan")
+    np.testing.assert_array_equal(hist.best_f, [s.best_f for s in states[1:]])
+    kw = dict(pop_size=LS_NP, generations=n_gen, params=LS_P, chunk=7)
+    one = opt.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2], **kw)  # 5 chunks, R = 1
+    assert_trees_equal(jax.tree.map(lambda v: v[0], one.state), s_scan, "lshade driver vs loop")
+    # (bit-identity across batch sizes is the parametrised test's, at NP = 50, D = 76: at other
+    # shapes XLA's float32 reductions may round differently for R = 1 and R = 2, in SHADE too)
+    a = opt.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2, 5], **kw)
+    b = opt.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2, 5], **kw)
+    assert_trees_equal(a, b, "lshade same seeds")
+    assert not np.array_equal(a.state.population[0], a.state.population[1])
+
+
+def test_lshade_converges_on_sphere_d5():
+    """L-SHADE 2014 reports error 0 (< 1e-8) on CEC 2014 F1-F3 at 10^4 D evaluations; on the
+    shifted sphere, D = 5, NP_init = 18 D, 5 10^4 evaluations, we ask < 1e-8."""
+    d, budget = 5, 50_000
+    shift = np.linspace(-2.0, 3.0, d).astype(np.float32)
+    gens = opt.lshade.generations_for(budget, 18 * d)
+    res = opt.minimize(lambda x: jnp.sum((x - shift) ** 2, -1), -5.0, 5.0, dim=d, algo="lshade",
+                       pop_size=18 * d, generations=gens, seed=0)
+    assert budget <= res.nfev < budget + 18 * d and int(res.state.n_active) == 4
+    assert res.fun < 1e-8, res.fun
 
 
 # --- convergence at D = 30 -------------------------------------------------------------------

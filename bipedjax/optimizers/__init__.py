@@ -1,8 +1,8 @@
 """Box-constrained minimisers of batched ``fn((M, D)) -> (M,)``: DE, EDE (paper §3, MODEL.md §8),
-SHADE and an Adam polish, in evosax's ask/tell shape, driven by :func:`run` and :func:`minimize`
-(docs/OPTIMIZERS.md)."""
+SHADE, L-SHADE and an Adam polish, in evosax's ask/tell shape, driven by :func:`run` and
+:func:`minimize` (docs/OPTIMIZERS.md)."""
 
-from . import de, ede, polish, shade
+from . import de, ede, lshade, polish, shade
 from .base import Algorithm, State, as_objective, lhs_population, sanitize, uniform_population
 from .driver import (ALGOS, History, Progress, Result, converged, get_algorithm, init_batch,
                      init_run, make_mesh, run, run_chunk, run_chunk_batch)
@@ -11,5 +11,6 @@ from .sampling import draw_distinct
 
 __all__ = ["ALGOS", "Algorithm", "History", "Progress", "Result", "State", "as_objective",
            "ask_tell_loop", "converged", "de", "draw_distinct", "ede", "get_algorithm",
-           "init_batch", "init_run", "lhs_population", "make_mesh", "minimize", "polish",
-           "run", "run_chunk", "run_chunk_batch", "sanitize", "shade", "uniform_population"]
+           "init_batch", "init_run", "lhs_population", "lshade", "make_mesh", "minimize",
+           "polish", "run", "run_chunk", "run_chunk_batch", "sanitize", "shade",
+           "uniform_population"]

@@ -22,12 +22,13 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from . import checkpoint as ckpt
-from . import de, distributed, ede, shade
+from . import de, distributed, ede, lshade, shade
 from .base import POPULATIONS, Algorithm, as_objective
 from .validate import (check_box, check_init, check_int, check_pop_size, check_seeds,
                        check_tol, check_x0, params_to_dict, resolve_params)
 
-ALGOS: dict[str, Algorithm] = {a.name: a for a in (de.ALGORITHM, ede.ALGORITHM, shade.ALGORITHM)}
+ALGOS: dict[str, Algorithm] = {a.name: a for a in (de.ALGORITHM, ede.ALGORITHM, shade.ALGORITHM,
+                                                   lshade.ALGORITHM)}
 
 
 class History(NamedTuple):
@@ -312,7 +313,7 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     """Run ``len(seeds)`` independent minimisations of ``fn`` as one compiled program.
 
     Args:
-      algo_name: a name in :data:`ALGOS` ("de", "ede", "shade") or an :class:`Algorithm`.
+      algo_name: a name in :data:`ALGOS` ("de", "ede", "shade", "lshade") or an :class:`Algorithm`.
       fn: JAX objective ``(M, D) float32 -> (M,)``, one call per generation on all runs' trials.
       lower, upper: (D,) box, ``lower < upper``.
       pop_size, generations: NP, and G >= 1 generations per run.

@@ -35,7 +35,7 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
       lower, upper: (D,) box, ``lower < upper``; scalars broadcast to ``dim`` coordinates.
       bounds: instead, SciPy's D ``(lo, hi)`` pairs or a ``scipy.optimize.Bounds``.
       dim: D, needed only when the bounds are scalars.
-      algo: "de", "ede", "shade", or "<one of them>+adam" (Adam polish of the best member).
+      algo: "de", "ede", "shade", "lshade", or "<one of them>+adam" (Adam polish of the best member).
       pop_size, generations: NP, and G >= 1 (default 200; ``maxiter`` is SciPy's name for G).
       seed, x0, init, tol, atol, callback, chunk: as for :func:`run`, for one run (of ``seed``).
       jax_fn: True runs the compiled driver; False the Python ask/tell loop (no polish).
