@@ -163,20 +163,30 @@ def _scipy(obj: Objective, d: int, seed: int) -> None:
                            maxiter=maxiter, vectorized=True, updating="deferred")
 
 
+_MUTAX = {"obj": None}  # the problem the one compiled mutax objective evaluates now
+
+
+def _mutax_cols(x):
+    """mutax's vectorized objective: x (D, S) -> (S,), evaluated on the host by cocoex (one
+    function object, so mutax compiles once per dimension, not once per problem)."""
+    import jax
+    import jax.numpy as jnp
+
+    spec = jax.ShapeDtypeStruct(x.shape[1:], jnp.float32)
+    return jax.pure_callback(lambda v: _MUTAX["obj"](np.asarray(v).T).astype(np.float32), spec,
+                             x, vmap_method="sequential")
+
+
 def _mutax(obj: Objective, d: int, seed: int) -> None:
     import jax
     import jax.numpy as jnp
     import mutax
 
-    def cols(x):  # vectorized: x (D, S) -> (S,), evaluated on the host by cocoex
-        spec = jax.ShapeDtypeStruct(x.shape[1:], jnp.float32)
-        return jax.pure_callback(lambda v: obj(np.asarray(v).T).astype(np.float32), spec, x,
-                                 vmap_method="sequential")
-
     obj.soft = True
+    _MUTAX["obj"] = obj
     maxiter = max(obj.remaining // (15 * d) - 1, 1)
     bounds = jnp.asarray([[-5.0, 5.0]] * d, jnp.float32)
-    mutax.differential_evolution(cols, bounds, key=jax.random.key(seed),
+    mutax.differential_evolution(_mutax_cols, bounds, key=jax.random.key(seed),
                                  maxiter=jnp.asarray(maxiter), polish=False,
                                  updating="deferred", vectorized=True)
 
@@ -217,6 +227,7 @@ def experiment(algo: str, dims, functions, instances, budget_mult: float, out: s
            f"function_indices: {','.join(map(str, functions))}")
     suite = cocoex.Suite("bbob", f"instances: {','.join(map(str, instances))}", sel)
     shutil.rmtree(os.path.join(out, "exdata", algo), ignore_errors=True)
+    os.makedirs(out, exist_ok=True)
     cwd = os.getcwd()
     os.chdir(out)  # cocoex writes exdata/<result_folder> below the working directory
     try:
@@ -328,6 +339,21 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
     print(f"wrote {doc}")
 
 
+FULL = "python benchmarks/bbob.py --dims 2,3,5,10,20 --instances 1-15 --budget-mult 10000"
+
+
+def full_estimate(summary: dict) -> dict:
+    """An upper bound of the full campaign's time from this run's evaluations per second: every
+    problem spends its whole budget (24 functions x 15 instances x sum(D) x 10^4 evaluations
+    per algorithm), at each algorithm's measured rate (its compiles included)."""
+    evals = 24 * 15 * sum((2, 3, 5, 10, 20)) * 1e4
+    secs = sum(evals / max(r, 1e-9) for r in summary["evals_per_s"].values())
+    return dict(command=FULL, seconds=secs, estimate=(
+        f"at most {evals:.3g} evaluations per algorithm; at this run's rates (evals/s in the "
+        f"table) about {secs / 3600:.0f} h on this machine, less where the final target stops "
+        "a problem early, more where D = 20's larger populations cost more per generation"))
+
+
 def _ints(text: str) -> list[int]:
     out = []
     for part in text.split(","):
@@ -348,6 +374,8 @@ def main(argv=None) -> int:
     ap.add_argument("--reduced", default="", help="say why the run is smaller than the full one")
     ap.add_argument("--post-only", action="store_true", help="only cocopp and the page")
     ap.add_argument("--no-post", action="store_true", help="skip cocopp")
+    ap.add_argument("--doc-only", action="store_true",
+                    help="only the page, from summary.json and the existing ppdata")
     args = ap.parse_args(argv)
     dims, instances, functions = _ints(args.dims), _ints(args.instances), _ints(args.functions)
     algos = args.algos.split(",")
@@ -361,7 +389,7 @@ def main(argv=None) -> int:
     out = os.path.abspath(args.out)
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "summary.json")
-    if args.post_only:
+    if args.post_only or args.doc_only:
         with open(path) as fh:
             summary = json.load(fh)
     else:
@@ -386,14 +414,17 @@ def main(argv=None) -> int:
             print(f"{a:11s} {dt:7.1f} s  {sum(r['evals'] for r in rows):>10d} evals  "
                   f"solved {summary['fractions'][a]}", flush=True)
         summary["wall_s"] = time.perf_counter() - t0
-    if not args.no_post:
+    summary["full"] = full_estimate(summary)
+    if args.doc_only:
+        pp = os.path.join(out, "ppdata")
+    elif not args.no_post:
         t0 = time.perf_counter()
         pp = postprocess(out, summary["algos"])
         summary["post_s"] = time.perf_counter() - t0
     with open(path, "w") as fh:
         json.dump(summary, fh, indent=1)
     print(f"wrote {path}")
-    if args.doc and not args.no_post:
+    if args.doc and (args.doc_only or not args.no_post):
         write_doc(args.doc, summary, pp)
     return 0
 

@@ -1,0 +1,54 @@
+"""The COCO/BBOB experiment of benchmarks/bbob.py at a tiny size (skipped without cocoex).
+
+The optimizers see ``f - f_opt`` of the observed ``cocoex`` problem: checked against an
+independent evaluation (``cocoex.BareProblem``, unobserved) and at the known optimum; one run of
+bipedjax's L-SHADE goes through COCO's logger, whose files must hold exactly the evaluations
+the script counted.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+
+import numpy as np
+import pytest
+
+cocoex = pytest.importorskip("cocoex")
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), os.pardir, "benchmarks"))
+import bbob  # noqa: E402
+
+
+@pytest.mark.parametrize("fid,dim,inst", [(1, 2, 1), (8, 3, 2), (15, 5, 3), (21, 2, 4)])
+def test_objective_is_cocoex_minus_fopt(tmp_path, fid, dim, inst):
+    bare = cocoex.BareProblem("bbob", fid, dim, inst)
+    fopt, xopt = bare.best_value(), np.asarray(bare.best_parameter())
+    suite = cocoex.Suite("bbob", f"instances: {inst}",
+                         f"dimensions: {dim} function_indices: {fid}")
+    problem = suite[0]
+    obj = bbob.Objective(problem, budget=12, fopt=fopt)
+    x = np.random.default_rng(fid).uniform(-5, 5, (10, dim))
+    f = obj(x)
+    np.testing.assert_allclose(f, [bare(row) - fopt for row in x], rtol=1e-12, atol=1e-12)
+    assert obj.best == np.min(f) and problem.evaluations == 10
+    assert abs(obj(xopt[None])[0]) < 1e-9, "f(x_opt) - f_opt is not 0"
+    obj(x[:1])  # the 12th evaluation: the budget is spent
+    with pytest.raises(bbob.OutOfBudget):
+        obj(x[:1])
+    assert problem.evaluations == 12
+    problem.free()
+
+
+def test_lshade_run_is_logged_by_cocoex(tmp_path):
+    rows = bbob.experiment("lshade", [2], [3], [1], 100, str(tmp_path))  # Rastrigin, 200 evals
+    assert len(rows) == 1 and rows[0]["evals"] == 200 and rows[0]["restarts"] >= 1
+    info = (tmp_path / "exdata" / "lshade" / "bbobexp_f3.info").read_text()
+    assert "algId = 'L-SHADE'" in info and "DIM = 2" in info
+    evals, best = re.search(r"1:(\d+)\|([-+.\deE]+)", info).groups()
+    assert int(evals) == rows[0]["evals"], "COCO logged another number of evaluations"
+    np.testing.assert_allclose(float(best), rows[0]["best"], rtol=0.06)  # .info: 2 digits
+    dat = (tmp_path / "exdata" / "lshade" / "data_f3" / "bbobexp_f3_DIM2.dat").read_text()
+    logged = [float(line.split()[2]) for line in dat.splitlines() if line[:1].isdigit()]
+    assert min(logged) == pytest.approx(rows[0]["best"], rel=1e-6)  # best f - f_opt recorded
+    assert bbob.fractions(rows)[2] == np.mean(rows[0]["best"] <= bbob.TARGETS + 1e-20)
