@@ -14,7 +14,9 @@ Per problem (function, dimension, instance) and algorithm: independent restarts 
 ``budget_mult * D`` evaluations are spent or the final target ``f_opt + 1e-8`` is hit. A run
 of a bipedjax algorithm or an evosax one ends (and the next starts) when its population's
 fitness has collapsed, ``std(f) <= 1e-12 + 1e-8 |mean(f)|``; SciPy's and mutax's runs end by
-their own default rule (``tol = 0.01``); a run also ends at the remaining budget. Settings:
+their own default rule (``tol = 0.01``); a run also ends at the remaining budget (L-SHADE's
+schedule spans the remaining budget, and its +inf inactive rows keep the collapse rule from
+firing, so it is one run per problem unless it ends early). Settings:
 
 * de, ede, shade: NP = max(10 D, 20), box [-5, 5]^D, the library's defaults (paper / SHADE
   2013); lshade: NP_init = 18 D, the schedule spanning the run's remaining budget.
@@ -31,7 +33,8 @@ Usage::
 
     PYTHONPATH=$PWD python benchmarks/bbob.py --dims 2,3,5,10,20 --instances 1-15 \\
         --budget-mult 10000 --out results/bbob          # the full campaign
-    PYTHONPATH=$PWD python benchmarks/bbob.py --post-only --out results/bbob --doc docs/BENCHMARKS.md
+    PYTHONPATH=$PWD python benchmarks/bbob.py --doc-only --out results/bbob \\
+        --doc docs/BENCHMARKS.md                         # the page again, from summary.json
 
 Output under ``--out``: ``exdata/<algo>/`` (COCO's layout, one folder per algorithm),
 ``ppdata/`` (cocopp's figures and tables), ``summary.json``; ``--doc`` writes the Markdown page
@@ -331,6 +334,18 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
               "(this machine, shared).", "",
               "cocopp's full output (per-function ECDFs, ERT tables, `index.html`): "
               f"`{os.path.relpath(pp)}` (git-ignored, remade by the command above).", ""]
+    lines += ["## Caveats", "",
+              "- bipedjax, evosax and mutax work in float32: near |x| = 4 a coordinate moves in "
+              "steps of about 5e-7, so on the ill-conditioned functions (f2, f10-f12, "
+              "condition 10^6) f - f_opt can stay above the final target 1e-8 for want of "
+              "resolution; SciPy works in float64.",
+              "- L-SHADE's population reduction spans the budget it is given: at budgets far "
+              "below its design value (10^4 x D) it has few generations at each population "
+              "size."]
+    if len(s["instances"]) == 1:
+        lines += ["- One instance per function gives cocopp one run per (function, dimension): "
+                  "its ECDFs are of single runs with restarts, not averages over instances."]
+    lines += [""]
     if summary.get("full"):
         lines += ["## The full campaign", "", f"`{summary['full']['command']}`: "
                   f"{summary['full']['estimate']}", ""]

@@ -32,12 +32,20 @@ def test_objective_is_cocoex_minus_fopt(tmp_path, fid, dim, inst):
     f = obj(x)
     np.testing.assert_allclose(f, [bare(row) - fopt for row in x], rtol=1e-12, atol=1e-12)
     assert obj.best == np.min(f) and problem.evaluations == 10
-    assert abs(obj(xopt[None])[0]) < 1e-9, "f(x_opt) - f_opt is not 0"
-    obj(x[:1])  # the 12th evaluation: the budget is spent
+    obj(x[:1])
+    assert abs(obj(xopt[None])[0]) < 1e-9, "f(x_opt) - f_opt is not 0"  # the 12th: budget spent
+    assert problem.final_target_hit
     with pytest.raises(bbob.OutOfBudget):
         obj(x[:1])
     assert problem.evaluations == 12
     problem.free()
+    fresh = suite[0]
+    short = bbob.Objective(fresh, budget=3, fopt=fopt)  # the budget alone stops it
+    assert np.all(np.isfinite(short(x[:3]))) and not fresh.final_target_hit
+    with pytest.raises(bbob.OutOfBudget):
+        short(x[:1])
+    assert fresh.evaluations == 3
+    fresh.free()
 
 
 def test_lshade_run_is_logged_by_cocoex(tmp_path):
