@@ -50,7 +50,7 @@ class Algorithm(NamedTuple):
     """One optimizer: its name, pure functions, and the static facts the drivers check.
 
     Attributes:
-      name: registry name ("de", "ede", "shade").
+      name: registry name ("de", "ede", "shade", "lshade").
       init, ask, tell: the protocol (docs/OPTIMIZERS.md): ``init(key, population, fitness,
         lower, upper, params) -> State``, ``ask(key, state, params) -> (x (NP, D), state)``,
         ``tell(x, fitness (NP,), state, params) -> state``.
