@@ -130,8 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "program; run r uses seed + r) and write DIR/results.json. "
                                    "Non-finite numbers are written as null.")
     t.add_argument("--algo", required=True, choices=ALGO_NAMES,
-                   help="de (paper baseline), ede (paper), shade, or <algo>+adam (then an Adam "
-                        "polish of each run's best)")
+                   help="de (paper baseline), ede (paper), shade, lshade, or <algo>+adam (then "
+                        "an Adam polish of each run's best)")
     t.add_argument("--runs", type=int, required=True, metavar="R", help="independent runs")
     t.add_argument("--generations", type=int, required=True, metavar="G",
                    help="generations per run (paper: 2000)")
