@@ -1,27 +1,71 @@
-"""The standard robustness battery on the baselines, its tables written into docs/ROBUSTNESS.md.
+"""The robustness battery on the baselines (and design's gaits), its tables in docs/ROBUSTNESS.md.
 
-Runs :func:`bipedjax.study.robustness.robustness` with no gait of its own (only
-:data:`~bipedjax.study.robustness.BASELINES`) on the default robot, writes the outputs to
-``--out`` (robustness.json/.md/.png) and replaces the part of docs/ROBUSTNESS.md between the
-``robustness-report`` markers with robustness.md's tables, dated, with the command.
+For each robot of ``--robots`` (default: the paper's model, ``Config()``, and the same robot
+with double support ``double_support = 0.4``, the fraction examples/long_legs.toml uses)
+runs :func:`bipedjax.study.robustness.robustness` with the
+:data:`~bipedjax.study.robustness.BASELINES` (zero weights, the best constant gait, preview
+control) and, with ``--design NAME=RESULTS.json``, every run's chosen gait of a ``design``
+results file made for that robot; writes each robot's outputs under ``--out/<robot>``
+(robustness.json/.md/.png), checks the battery's targets (a class that the zero weights fail
+in >= 50 % of its episodes; no class that every gait fails) and replaces the part of
+docs/ROBUSTNESS.md between the ``robustness-report`` markers with the tables, dated, with the
+command and the commit.
 
-    PYTHONPATH=$PWD .venv/bin/python benchmarks/robustness_report.py [--battery standard]
+    PYTHONPATH=$PWD .venv/bin/python benchmarks/robustness_report.py \
+        [--battery standard] [--design "double support 0.4=results/design_ds/results.json"]
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import subprocess
+import sys
+
+import numpy as np
 
 import bipedjax as bj
+from bipedjax.runner import files
 from bipedjax.sim import battery as bt
 from bipedjax.study import robustness as rb
 
 BEGIN, END = "<!-- robustness-report:begin -->", "<!-- robustness-report:end -->"
-DOC = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs",
-                   "ROBUSTNESS.md")
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+DOC = os.path.join(ROOT, "docs", "ROBUSTNESS.md")
+#: The robots of the report: name -> Config fields changed from Config().
+ROBOTS = {"paper model (no double support)": {},
+          "double support 0.4": {"double_support": 0.4}}
+
+
+def _slug(name: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in name).strip("_")
+
+
+def design_gaits(path: str, config: bj.Config) -> dict[str, object]:
+    """name -> one step of each run's chosen gait of a design ``results.json``."""
+    res = files.read_json(path)
+    if bj.Config.from_dict(res["config"]) != config:
+        raise SystemExit(f"{path}: its robot is not the report's ({res['config']})")
+    out = {}
+    for i, run in enumerate(res["runs"]):
+        w = np.asarray(run["best_weights"], np.float32)
+        out[f"design run {i + 1}"] = bj.rollout(w, config)
+    return out
+
+
+def targets(results: dict) -> dict:
+    """The battery's targets on these results: the classes the zero weights fail in >= 50 %
+    of their episodes, and the classes that every gait fails (success 0 in each)."""
+    gaits = results["gaits"]
+    per = {n: g["summary"]["by_disturbance"] for n, g in gaits.items()}
+    classes = list(next(iter(per.values())))
+    zero = per.get("zero weights", {})
+    failed_by_zero = [c for c in classes if zero and 1.0 - zero[c]["success_rate"] >= 0.5]
+    failed_by_all = [c for c in classes if all(per[n][c]["success_rate"] == 0.0 for n in per)]
+    return {"zero_weights_fail_at_least_half": failed_by_zero, "every_gait_fails": failed_by_all,
+            "discriminates": bool(failed_by_zero) and not failed_by_all}
 
 
 def main() -> None:
@@ -30,29 +74,60 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
+    ap.add_argument("--design", action="append", default=[], metavar="ROBOT=RESULTS",
+                    help="a design results.json of that robot: its runs' gaits join the table")
     ap.add_argument("--out", default="results/robustness_report")
     ap.add_argument("--no-doc", action="store_true", help="do not edit docs/ROBUSTNESS.md")
     a = ap.parse_args()
+    designs = dict(d.split("=", 1) for d in a.design)
+    unknown = set(designs) - set(a.robots)
+    if unknown:
+        sys.exit(f"--design: unknown robot {sorted(unknown)[0]!r}; robots: {a.robots}")
     bat = bt.battery(a.battery, a.seed, a.steps)
-    res = rb.robustness(None, bj.Config(), bat, out_dir=a.out, nthread=a.threads,
-                        log=print, progress=lambda p: print(
-                            f"  {p['gait']}: {p['done']}/{p['episodes']} ({p['elapsed_s']:.0f} s)"))
-    md = rb.robustness_markdown(res)
-    print(md)
+    sections, summary = [], {}
+    for robot in a.robots:
+        config = bj.Config(**ROBOTS[robot])
+        out = os.path.join(a.out, _slug(robot))
+
+        def progress(p, robot=robot):
+            print(f"  {robot}: {p['gait']}: {p['done']}/{p['episodes']} ({p['elapsed_s']:.0f} s)",
+                  flush=True)
+
+        res = rb.robustness(None, config, bat, out_dir=out, nthread=a.threads, log=print,
+                            progress=progress)
+        for name, traj in (design_gaits(designs[robot], config) if robot in designs
+                           else {}).items():
+            one = rb.robustness((name, traj), config, bat, baselines=False, nthread=a.threads,
+                                progress=progress)
+            res["gaits"][name] = one["gaits"][name]
+            res["wall_s"] += one["wall_s"]
+        files.atomic_write_json(os.path.join(out, "robustness.json"), res)
+        tg = targets(res)
+        summary[robot] = {"targets": tg, "wall_s": res["wall_s"], "summaries": {
+            n: g["summary"] for n, g in res["gaits"].items()}}
+        md = rb.robustness_markdown(res).split("\n", 2)[2].replace("\n## ", "\n#### ")
+        check = (f"Targets: classes the zero weights fail in >= 50 % of their episodes: "
+                 f"{', '.join(tg['zero_weights_fail_at_least_half']) or 'none'}; classes that "
+                 f"every gait fails: {', '.join(tg['every_gait_fails']) or 'none'}.")
+        sections.append(f"### {robot} (`Config({', '.join(f'{k}={v}' for k, v in ROBOTS[robot].items())})`)"
+                        f"\n\n{check}\n\n{md.strip()}\n")
+        print(check, flush=True)
+    files.atomic_write_json(os.path.join(a.out, "report.json"), summary)
+    print(json.dumps({r: s["targets"] for r, s in summary.items()}, indent=1))
     if a.no_doc:
         return
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True).stdout.strip()
-    body = md.split("\n", 2)[2]  # without robustness.md's title
-    body = body.replace("\n## ", "\n### ")
-    stamp = (f"Generated {datetime.date.today().isoformat()} by `benchmarks/robustness_report.py "
-             f"--battery {a.battery} --steps {a.steps} --seed {a.seed}` (commit {commit}, "
-             f"{res['machine'].get('cpus', '?')} CPUs, {res['wall_s']:.0f} s); the figure: "
-             f"`{a.out}/robustness.png`.")
+                            text=True, cwd=ROOT).stdout.strip()
+    cmd = " ".join(["benchmarks/robustness_report.py"] + sys.argv[1:])
+    wall = sum(s["wall_s"] for s in summary.values())
+    stamp = (f"Generated {datetime.date.today().isoformat()} by `{cmd}` (commit {commit}, "
+             f"{os.cpu_count()} CPUs, {wall:.0f} s of batteries); the figures: "
+             f"`{a.out}/<robot>/robustness.png`.")
     text = open(DOC).read()
     i, j = text.index(BEGIN), text.index(END)
     with open(DOC, "w") as fh:
-        fh.write(text[:i + len(BEGIN)] + "\n" + stamp + "\n\n" + body.strip() + "\n" + text[j:])
+        fh.write(text[:i + len(BEGIN)] + "\n" + stamp + "\n\n" + "\n".join(sections) + text[j:])
     print(f"wrote {DOC}")
 
 
