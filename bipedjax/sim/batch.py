@@ -29,7 +29,7 @@ from bipedjax.sim.playback import (fall_test, initial_qpos, nominal_distance, no
                                    servo_targets)
 
 __all__ = ["BatchSim", "FOOT_ROTATION_DEG", "MARGIN_EVERY", "episode_model", "hull_margin",
-           "run_episodes", "success"]
+           "measure_segment", "push_controls", "run_episodes", "success"]
 
 #: A support sole tilted more than this (deg) has rotated about an edge: its CoP reached it.
 FOOT_ROTATION_DEG = 2.0
@@ -364,8 +364,17 @@ def _controls(traj, config: Config, episode: Episode, lay: _Layout, model, i0: i
     delay = e.delay_samples * config.dt
     theta, tk = np.asarray(traj.theta, np.float64), np.asarray(traj.times, np.float64)
     target = servo_targets(t - delay, theta, tk, float(config.t_cycle), e.steps)[0]
-    out = np.zeros((i1 - i0, lay.nu + 6 * lay.nbody))
+    out = push_controls(config, e, lay, model, i0, i1, dt)
     out[:, :lay.nu] = target
+    return out
+
+
+def push_controls(config: Config, episode: Episode, lay: _Layout, model, i0: int, i1: int,
+                  dt: float) -> np.ndarray:
+    """(i1 - i0, nu + 6 nbody) controls of physics samples i0..i1-1, zero but for the push
+    (the trunk's xfrc_applied); the caller fills the servo targets ``[:, :nu]``."""
+    e = episode
+    out = np.zeros((i1 - i0, lay.nu + 6 * lay.nbody))
     if e.kind == "push" and e.push_size > 0:
         n = max(1, int(round(e.push_duration / dt)))
         j0 = int(round((e.push_step + e.push_phase) * config.t_cycle / dt))
@@ -396,8 +405,9 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
 
     Returns:
       One dict of measures per episode (:func:`finish`), in order; with ``record``, each
-      has ``"sensordata"`` (T, nsensordata) and ``"state"`` (T, nstate) of the settling and
-      the playback, and ``"time"`` (T,) s since the playback start.
+      has ``"sensordata"`` (T, nsensordata), ``"state"`` (T, nstate) and ``"control"``
+      (T, nu, the servo targets) of the settling and the playback, and ``"time"`` (T,) s
+      since the playback start.
 
     Raises:
       ValueError: a trajectory with non-finite angles (the legs cannot reach).
@@ -443,7 +453,8 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
     for k in set(steps.tolist()):
         feet = nominal_footholds(np.asarray(traj.params), config, k, (0.0, 0.0, 0.0))
         nominal[k] = nominal_distance(points, feet)
-    rec = [{"sensordata": [], "state": [], "time": []} for _ in episodes] if record else None
+    rec = ([{"sensordata": [], "state": [], "time": [], "control": []} for _ in episodes]
+           if record else None)
     total = int(steps.max()) + 2
     alive = np.ones(len(episodes), bool)
     t_start, t_roll, n_phys = time.perf_counter(), 0.0, 0
@@ -466,6 +477,7 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
                         rec[i]["sensordata"].append(sens[j])
                         rec[i]["state"].append(st[j])
                         rec[i]["time"].append(t)
+                        rec[i]["control"].append(ctrl[j, :, :lay.nu])
                 if g == 0:
                     continue
                 idx = np.array(members)

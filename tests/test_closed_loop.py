@@ -1,0 +1,120 @@
+"""The network online on the simulated robot (bipedjax.sim.closed_loop): zero feedback weights
+give the open loop's servo targets bit for bit, a network with feedback sees the measured CoP
+(its p(k) is the NARX of the CoP measured ``delay`` samples before), the measured CoP's frame
+on a synthetic sensor row, bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import bipedjax as bj
+from bipedjax.sim import battery as bt
+
+mujoco = pytest.importorskip("mujoco")
+
+from bipedjax.sim import batch, closed_loop as cl  # noqa: E402
+from bipedjax.sim.mjcf import SimConfig, build_model, sensor_slices  # noqa: E402
+
+CFG = bj.Config()
+SC = SimConfig(settle_time=0.1, hold_time=0.05)
+
+
+def _weights(feedback: float) -> np.ndarray:
+    """A small random network (it walks 2 steps) with its feedback rows of V scaled."""
+    g = np.random.default_rng(0)
+    q = CFG.hidden
+    w = np.zeros(CFG.dim, np.float32)
+    w[: 4 * q] = 0.2 * g.standard_normal(4 * q)
+    w[5 * q: 9 * q] = 0.5 * g.standard_normal(4 * q)  # W: p(k) depends on the hidden layer
+    w[: 2 * q] *= feedback
+    return w
+
+
+def test_zero_feedback_is_the_open_loop():
+    """Zero feedback weights: every servo target of the closed loop equals the open loop's to
+    the last bit (mirrored steps, a push, a servo delay); the states agree to the solver's
+    tolerance (the rollout's warm start restarts at each segment, and the closed loop has a
+    segment per control sample)."""
+    w = _weights(0.0)
+    assert not cl.has_feedback(w, CFG)
+    eps = [bt.Episode(steps=2), bt.Episode("push", 2, push_direction="left", push_size=10.0,
+                                           push_step=1, push_phase=0.25),
+           bt.Episode("delay", 2, delay_samples=2)]
+    traj = cl.open_loop_trajectory(w, CFG, len(eps))
+    # the model's own angles: the same p(k), another XLA program (float32 rounding)
+    np.testing.assert_allclose(traj.theta, bj.rollout(w, CFG).theta, atol=2e-6)
+    op = batch.run_episodes(traj, CFG, eps, SC, nthread=1, record=True)
+    cs = cl.run_closed_loop(w, CFG, eps, SC, nthread=1, record=True)
+    for o, c in zip(op, cs):
+        assert o["control"].shape == c["control"].shape
+        assert np.array_equal(o["control"], c["control"]), "servo targets, bit for bit"
+        np.testing.assert_array_equal(o["time"], c["time"])
+        # FULLPHYSICS: time, qpos (trunk position m, quaternion, 10 joints rad), ...; the
+        # contact solver's warm start, restarted every segment, leaves ~1e-3 rad at the feet
+        np.testing.assert_allclose(c["state"][:, 1:4], o["state"][:, 1:4], atol=2e-5)
+        np.testing.assert_allclose(c["state"][:, 8:18], o["state"][:, 8:18], atol=3e-3)
+        assert c["fell"] == o["fell"]
+        assert c["distance_cm"] == pytest.approx(o["distance_cm"], abs=1e-3)
+
+
+def test_feedback_sees_the_measured_cop():
+    """With feedback weights the targets differ from the open loop's, and each p(k) is the
+    NARX of the filtered CoP measured ``delay`` control samples before (x_ref(0) before the
+    start): the regressor's indexing, step boundary included."""
+    w = _weights(1.0)
+    assert cl.has_feedback(w, CFG)
+    delay = 2
+    out = cl.run_closed_loop(w, CFG, [bt.Episode(steps=2)], SC, nthread=1, record=True,
+                             delay=delay)[0]
+    op = batch.run_episodes(bj.rollout(w, CFG), CFG, [bt.Episode(steps=2)], SC, nthread=1,
+                            record=True)[0]
+    n = CFG.n_samples
+    m = min(len(out["control"]), len(op["control"]))
+    assert np.abs(out["control"][:m] - op["control"][:m]).max() > 1e-3
+    cop = out["cop"]  # (2 (N - 1) + 1, 2)
+    assert cop.shape == (2 * (n - 1) + 1, 2) and not out["fell"], out["why"]
+    assert np.all(np.isfinite(cop))
+    ref = np.asarray(bj.zmp_reference(CFG))
+    for s, k in ((0, 0), (0, 1), (0, 2), (0, 50), (0, n - 1), (1, 0), (1, 1), (1, 130)):
+        m = s * (n - 1) + k - delay
+        zx, zy = (ref[0, 0], ref[0, 1]) if m < 0 else cop[m]
+        p, _ = cl.network_gait(w, np.array([zx]), np.array([zy]), k, CFG)
+        np.testing.assert_allclose(out["params"][s, k], p[0], rtol=1e-6, err_msg=f"{s}, {k}")
+    # the support sole's frame: the standing robot's CoP lies between the feet (y < 0 of the
+    # left sole, about -w/2), in both mirrored steps the CoP is on the sole's side
+    assert -CFG.w < cop[0, 1] < 0
+
+
+def test_measured_cop_in_the_support_frame():
+    """A synthetic sensor row: sole yawed 90 deg at (1, 2) cm, both feet loaded; the CoP in
+    its frame by hand, and mirrored (y -> -y) for an odd step (right support)."""
+    base = build_model(CFG, SC, sensors=True)
+    lay = batch._Layout(base, SC)
+    s = sensor_slices()
+    row = np.zeros(base.nsensordata)
+    yaw = math.pi / 2
+    for side, f, p in (("left", 30.0, (0.02, 0.03, 0.0)), ("right", 10.0, (0.06, 0.03, 0.0))):
+        row[s[f"{side}_found"]] = 1
+        row[s[f"{side}_force"]] = (0.0, 0.0, f)
+        row[s[f"{side}_cop"]] = p
+        row[s[f"{side}_sole_pos"]] = (0.01, 0.02, 0.0)
+        row[s[f"{side}_sole_quat"]] = (math.cos(yaw / 2), 0, 0, math.sin(yaw / 2))
+    cop, ok = cl.measured_cop(row[None], lay, 0)
+    world = (0.75 * 2 + 0.25 * 6, 3.0)  # cm: force-weighted
+    d = (world[0] - 1.0, world[1] - 2.0)
+    np.testing.assert_allclose(cop[0], (d[1], -d[0]), atol=1e-9)  # x' = y, y' = -x (yaw 90)
+    cop1, _ = cl.measured_cop(row[None], lay, 1)
+    np.testing.assert_allclose(cop1[0], (d[1], d[0]), atol=1e-9)
+    row[s["left_found"]] = row[s["right_found"]] = 0
+    cop, ok = cl.measured_cop(row[None], lay, 0)
+    assert not ok[0] and np.isnan(cop[0]).all()
+
+
+@pytest.mark.parametrize("kw, msg", [({"tau": -0.1}, "tau="), ({"delay": 0}, "delay="),
+                                     ({"delay": 1.5}, "delay=")])
+def test_bad_input(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        cl.run_closed_loop(_weights(0.0), CFG, [bt.Episode(steps=1)], SC, **kw)
