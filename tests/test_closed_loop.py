@@ -118,3 +118,24 @@ def test_measured_cop_in_the_support_frame():
 def test_bad_input(kw, msg):
     with pytest.raises(ValueError, match=msg):
         cl.run_closed_loop(_weights(0.0), CFG, [bt.Episode(steps=1)], SC, **kw)
+
+
+def test_robustness_modes():
+    """``robustness``: a network with feedback gets its closed-loop column beside the open
+    (default "both"); zero feedback weights run open only, whatever the mode; a bad mode is
+    refused by name."""
+    from bipedjax.study import robustness as rb
+
+    bat = bt.Battery("t", 0, (bt.Episode(steps=1),))
+    w = _weights(1.0)
+    r = rb.robustness(("gait", bj.rollout(w, CFG)), CFG, bat, sim_config=SC, baselines=False,
+                      weights=w, nthread=1)
+    assert {k: v["mode"] for k, v in r["gaits"].items()} == {"gait": "open",
+                                                             "gait (closed loop)": "closed"}
+    assert "gait (closed loop)" in rb.robustness_markdown(r)
+    w0 = _weights(0.0)
+    r = rb.robustness(("gait", bj.rollout(w0, CFG)), CFG, bat, sim_config=SC, baselines=False,
+                      weights=w0, nthread=1, mode="both")
+    assert {k: v["mode"] for k, v in r["gaits"].items()} == {"gait": "open"}
+    with pytest.raises(ValueError, match="mode="):
+        rb.robustness(("gait", bj.rollout(w0, CFG)), CFG, bat, baselines=False, mode="half")

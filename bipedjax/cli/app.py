@@ -218,6 +218,11 @@ def _add_robustness(sub) -> None:
                    help="episodes per batch: the checkpoint interval (32)")
     b.add_argument("--no-baselines", action="store_true",
                    help="run only GAIT, not the baselines (faster; tables without them)")
+    b.add_argument("--mode", choices=("open", "closed", "both"), default=None,
+                   help="open: replay the model's joint angles; closed: the network online, "
+                        "fed the measured CoP (bipedjax.sim.closed_loop); both: the two side "
+                        "by side (default for a network with feedback weights; open otherwise; "
+                        "baselines are open loop)")
     _add_out_args(b, None, "continue a killed battery in DIR (every setting must be the same, "
                   "checked); finished episodes are not rerun")
 
@@ -592,7 +597,7 @@ def _robustness(args) -> int:
                         baselines=not args.no_baselines, out_dir=out,
                         resume=args.resume, nthread=args.threads, chunk=args.chunk,
                         source=source or {"source": word}, weights=weights, progress=progress,
-                        log=say)
+                        log=say, mode=args.mode)
     for g, r in res["gaits"].items():
         s = r["summary"]
         env = ", ".join(f"{d} {'-' if v is None else f'{v:g}'}"

@@ -27,6 +27,8 @@ from bipedjax.runner.fingerprint import first_difference, versions
 from bipedjax.runner.machine import machine_info
 from bipedjax.sim import batch
 from bipedjax.sim.battery import DIRECTIONS, Battery, Episode
+from bipedjax.sim.closed_loop import COP_DELAY, COP_TAU, has_feedback, run_closed_loop
+from bipedjax.sim.closed_loop import MODES as _MODES
 from bipedjax.sim.mjcf import SimConfig
 from bipedjax.study import preview
 
@@ -132,7 +134,8 @@ def robustness(gait: tuple[str, Any] | None, config: Config = Config(), bat: Bat
                out_dir: str | os.PathLike | None = None, resume: bool = False,
                nthread: int | None = None, chunk: int = 32, source: Mapping | None = None,
                weights=None, progress: Callable[[dict], Any] | None = None,
-               log: Callable[[str], Any] | None = None) -> dict[str, Any]:
+               log: Callable[[str], Any] | None = None, mode: str | None = None
+               ) -> dict[str, Any]:
     """Run the battery on a gait and the baselines; write the outputs (module docstring).
 
     Args:
@@ -149,6 +152,12 @@ def robustness(gait: tuple[str, Any] | None, config: Config = Config(), bat: Bat
       weights: (D,) the gait's weights, for its walk card (None: no card).
       progress: called after each chunk with {gait, done, episodes, elapsed_s}.
       log: one-line messages.
+      mode: "open" (replay the model's angles), "closed" (the network online on the robot,
+        :mod:`bipedjax.sim.closed_loop`), "both" (the closed loop as a second gait,
+        ``"<name> (closed loop)"``), or None: "both" for ``weights`` with a feedback weight
+        not zero, else "open". Without weights, or with zero feedback weights, the closed loop
+        is the open loop: "closed" and "both" run the open loop only (said in the log).
+        Baselines are open loop.
 
     Returns:
       The results dict (also ``out_dir/robustness.json``).
@@ -171,6 +180,21 @@ def robustness(gait: tuple[str, Any] | None, config: Config = Config(), bat: Bat
                 gaits[name] = fn(config)
     if not gaits:
         raise ValueError("robustness: no gait to run (give a gait or keep the baselines)")
+    if mode not in (None,) + _MODES + ("both",):
+        raise ValueError(f"mode={mode!r}: allowed {', '.join(_MODES + ('both',))}")
+    feedback = gait is not None and weights is not None and has_feedback(weights, config)
+    mode = ("both" if feedback else "open") if mode is None else mode
+    if mode != "open" and not feedback:
+        say(f"robustness: mode {mode}: the gait has no network feedback (no weights or zero "
+            "feedback weights), its closed loop is its open loop: open loop only")
+        mode = "open"
+    closed: dict[str, Any] = {}  # gait name -> weights, run with the network online
+    if mode == "closed":
+        closed[gait[0]] = weights
+    elif mode == "both":
+        gaits = {gait[0]: gaits[gait[0]], f"{gait[0]} (closed loop)": gaits[gait[0]],
+                 **{k: v for k, v in gaits.items() if k != gait[0]}}
+        closed[f"{gait[0]} (closed loop)"] = weights
     for name, traj in gaits.items():
         if not (np.all(np.isfinite(np.asarray(traj.theta)))
                 and np.all(np.isfinite(np.asarray(traj.points)))):
@@ -181,17 +205,18 @@ def robustness(gait: tuple[str, Any] | None, config: Config = Config(), bat: Bat
     fp = files.jsonable({
         "command": "robustness", "config": config.to_dict(), "sim_config": sim_config.to_dict(),
         "battery": bat.to_dict(), "gaits": {k: _traj_hash(v) for k, v in gaits.items()},
+        "closed_loop": {k: {"cop_tau_s": COP_TAU, "cop_delay": COP_DELAY} for k in closed},
         "mujoco": mujoco.__version__, "sim_code": _sim_code_hash(), **versions()})
     if out_dir is None:
         return _run(gaits, config, bat, sim_config, fp, None, resume, nthread, chunk, source,
-                    weights, gait, progress, say)
+                    weights, gait, progress, say, closed)
     with files.locked(out_dir, log=log) as out:
         return _run(gaits, config, bat, sim_config, fp, out, resume, nthread, chunk, source,
-                    weights, gait, progress, say)
+                    weights, gait, progress, say, closed)
 
 
 def _run(gaits, config, bat, sim_config, fp, out, resume, nthread, chunk, source, weights, gait,
-         progress, say):
+         progress, say, closed):
     t0 = time.perf_counter()
     ck = None if out is None else os.path.join(out, CHECKPOINT)
     done: dict[str, dict[str, dict]] = {name: {} for name in gaits}
@@ -211,8 +236,12 @@ def _run(gaits, config, bat, sim_config, fp, out, resume, nthread, chunk, source
         say(f"robustness: {name}: {len(eps)} episode(s), {len(todo)} to run")
         for c in range(0, len(todo), chunk):
             part = todo[c:c + chunk]
-            res = batch.run_episodes(traj, config, [eps[i] for i in part], sim_config,
-                                     nthread=nthread)
+            if name in closed:
+                res = run_closed_loop(closed[name], config, [eps[i] for i in part], sim_config,
+                                      nthread=nthread)
+            else:
+                res = batch.run_episodes(traj, config, [eps[i] for i in part], sim_config,
+                                         nthread=nthread)
             done[name].update({str(i): r for i, r in zip(part, res)})
             if ck is not None:
                 files.atomic_write_json(ck, {"fingerprint": fp, "done": done})
@@ -232,6 +261,7 @@ def _run(gaits, config, bat, sim_config, fp, out, resume, nthread, chunk, source
         ms = [done[name][str(i)] for i in range(len(eps))]
         results["gaits"][name] = {
             "baseline": name in BASELINES and (gait is None or name != gait[0]),
+            "mode": "closed" if name in closed else "open",
             "summary": summarize(eps, ms),
             "episodes": [{"episode": e.to_dict(), "label": e.label, "group": e.group, **m}
                          for e, m in zip(eps, ms)]}
