@@ -25,8 +25,8 @@ import numpy as np
 from bipedjax.model import Config
 from bipedjax.sim.battery import DIRECTIONS, Episode
 from bipedjax.sim.mjcf import CM, SIDES, SimConfig, build_model, require_mujoco, sensor_slices
-from bipedjax.sim.playback import (fall_test, initial_qpos, nominal_distance, nominal_footholds,
-                                   servo_targets)
+from bipedjax.sim.playback import (Trajectory, fall_test, initial_qpos, nominal_distance,
+                                   nominal_footholds, rate_limit, servo_targets)
 
 __all__ = ["BatchSim", "FOOT_ROTATION_DEG", "MARGIN_EVERY", "episode_model", "hull_margin",
            "measure_segment", "push_controls", "run_episodes", "success"]
@@ -420,6 +420,10 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
     episodes = list(episodes)
     if not episodes:
         return []
+    # what the servos can follow (the playback's limiter); theta[0], the first pose, is kept
+    traj = Trajectory(traj.zmp, traj.reference, traj.params,
+                      rate_limit(theta, traj.times, sim_config.servo_speed), traj.points,
+                      traj.times)
     base = build_model(config, sim_config, sensors=True)
     lay = _Layout(base, sim_config)
     dt = float(base.opt.timestep)

@@ -40,7 +40,7 @@ from bipedjax.sim.batch import (BatchSim, _Layout, _new_acc, episode_model, fini
 from bipedjax.sim.battery import Episode
 from bipedjax.sim.mjcf import CM, SIDES, SimConfig, build_model, require_mujoco
 from bipedjax.sim.playback import (initial_qpos, nominal_distance, nominal_footholds,
-                                   servo_targets)
+                                   rate_step, servo_targets)
 
 __all__ = ["COP_DELAY", "COP_TAU", "MODES", "feedback_weights", "has_feedback",
            "measured_cop", "network_gait", "open_loop_trajectory", "run_closed_loop"]
@@ -234,7 +234,11 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
         full_x, full_y = np.full(b, ref[0, 0]), np.full(b, ref[0, 1])  # fixed shape: one jit
         full_x[rows], full_y[rows] = zx, zy
         p, th = network_gait(w, full_x, full_y, k, config)
-        params[rows, s, k], theta[rows, s, k] = p[rows], th[rows]
+        th = th[rows]
+        if k > 0 and sim_config.servo_speed > 0:  # the playback's rate limiter, sample by sample
+            th = rate_step(theta[rows, s, k - 1], th,
+                           sim_config.servo_speed * (tk[k] - tk[k - 1]))
+        params[rows, s, k], theta[rows, s, k] = p[rows], th
 
     def targets(i: int, i0: int, i1: int) -> np.ndarray:
         t = np.arange(i0, i1) * dt - delays[i]

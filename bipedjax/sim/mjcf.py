@@ -14,7 +14,8 @@ import numpy as np
 
 from bipedjax.model import Config
 
-__all__ = ["CM", "JOINT_NAMES", "SENSORS", "SIDES", "SITE_NAMES", "SimConfig", "build_mjcf",
+__all__ = ["CM", "JOINT_NAMES", "KGF_CM", "MG996R", "SENSORS", "SERVO", "SIDES", "SITE_NAMES",
+           "ServoClass", "SimConfig", "build_mjcf",
            "build_model", "pose_qpos", "require_mujoco", "sensor_slices", "theta_to_qpos"]
 
 CM = 0.01  # m per cm
@@ -60,6 +61,35 @@ def _sensor_block() -> str:
     return "  <sensor>\n" + "\n".join(rows) + "\n  </sensor>\n"
 
 
+KGF_CM = 9.80665 * CM  # N m per kgf cm
+
+
+@dataclasses.dataclass(frozen=True)
+class ServoClass:
+    """A hobby servo's datasheet numbers: the one home of the playback's servo limits."""
+
+    name: str
+    voltage: float  # V, the datasheet's operating point used
+    stall_torque: float  # N m at that voltage
+    no_load_speed: float  # rad/s at that voltage
+    source: str
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON view, with the limits also in the datasheet's units."""
+        return {**dataclasses.asdict(self), "stall_torque_kgf_cm": self.stall_torque / KGF_CM,
+                "no_load_speed_deg_s": math.degrees(self.no_load_speed)}
+
+
+#: The servo class of the robot (about 0.9 kg, 30 cm, 12 cm legs): TowerPro MG996R at 4.8 V.
+MG996R = ServoClass(
+    name="TowerPro MG996R", voltage=4.8, stall_torque=9.4 * KGF_CM,
+    no_load_speed=math.radians(60.0) / 0.17,
+    source="TowerPro MG996R datasheet: stall torque 9.4 kgf cm (4.8 V), 11 kgf cm (6 V); "
+           "operating speed 0.17 s/60 deg (4.8 V), 0.14 s/60 deg (6 V), no load")
+#: The servo class the playback's defaults (``SimConfig.torque_limit``, ``servo_speed``) are.
+SERVO = MG996R
+
+
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
     """Settings of the physics check, validated; docs/SIM.md tables every field's meaning.
@@ -75,7 +105,8 @@ class SimConfig:
     armature: float = 1e-4  # kg m^2
     kp: float = 20.0  # N m/rad; servo torque = kp (target - q) - kv qdot
     kv: float = 0.3  # N m s/rad
-    torque_limit: float = 2.0  # N m; 0 for none
+    torque_limit: float = SERVO.stall_torque  # N m, the actuators' forcerange; 0 for none
+    servo_speed: float = SERVO.no_load_speed  # rad/s, the servo targets' rate limit; 0: none
     timestep: float = 0.0005  # s, "implicitfast"
     settle_time: float = 0.5  # s
     hold_time: float = 0.5  # s
@@ -88,7 +119,8 @@ class SimConfig:
     def __post_init__(self) -> None:
         positive = ("foot_thickness", "friction", "contact_timeconst", "point_radius", "kp",
                     "timestep", "fps")
-        non_negative = ("armature", "kv", "torque_limit", "settle_time", "hold_time", "after_fall")
+        non_negative = ("armature", "kv", "torque_limit", "servo_speed", "settle_time",
+                        "hold_time", "after_fall")
         for name in positive + non_negative + ("fall_height_frac", "fall_tilt_deg"):
             v, strict = getattr(self, name), name not in non_negative
             ok = (isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)

@@ -22,7 +22,7 @@ from bipedjax.sim.mjcf import (CM, SIDES, SITE_NAMES, SimConfig, build_mjcf, pos
 
 __all__ = ["SimResult", "Trajectory", "executed_zmp", "fall_test", "initial_qpos",
            "nominal_distance", "nominal_footholds", "open_loop_rollout", "playback",
-           "servo_targets", "simulate"]
+           "rate_limit", "rate_step", "servo_targets", "simulate"]
 
 
 class Trajectory(NamedTuple):
@@ -103,7 +103,8 @@ class SimResult:
     tilt: np.ndarray  # (T,) deg
     sites: np.ndarray  # (T, len(SITE_NAMES), 3)
     qpos: np.ndarray  # (T, 17) MuJoCo's (SI)
-    target: np.ndarray  # (T, 10) servo targets, rad
+    target: np.ndarray  # (T, 10) servo targets, rad (rate-limited: SimConfig.servo_speed)
+    torque: np.ndarray  # (T, 10) actuator torques (MuJoCo's actuator_force), N m
     anchors: np.ndarray  # (steps, 3) (x, y cm, yaw rad) of the support sole at each step start
     nominal_anchors: np.ndarray  # (steps, 3) where the model puts it (S/2 ahead, w aside)
     target_jump: np.ndarray  # (steps,) rad, largest servo-target jump entering each step
@@ -140,6 +141,12 @@ class SimResult:
             "single_support_fraction": num(single[before].mean()) if before.any() else None,
             "max_tracking_error_rad": num(track.max()) if track.size else None,
             "max_target_jump_rad": num(np.max(self.target_jump)),
+            "max_torque_nm": num(np.abs(self.torque[before]).max()) if before.any() else None,
+            "torque_limit_nm": num(self.sim_config.get("torque_limit")),
+            "max_target_speed_rad_s": (num(np.abs(np.diff(self.target, axis=0)).max()
+                                           / (self.time[1] - self.time[0]))
+                                       if len(self.time) > 1 else None),
+            "servo_speed_rad_s": num(self.sim_config.get("servo_speed")),
             "max_tilt_deg": num(np.max(self.tilt[before])) if before.any() else None,
             **{k: [[num(v) for v in a] for a in getattr(self, k)]
                for k in ("anchors", "nominal_anchors")},
@@ -173,6 +180,26 @@ def _to_world(local: np.ndarray, anchor: np.ndarray, k: int) -> np.ndarray:
     cz, sz = math.cos(anchor[2]), math.sin(anchor[2])
     x, y = local[:, 0], (1.0 if k % 2 == 0 else -1.0) * local[:, 1]  # odd steps mirrored
     return np.stack([anchor[0] + cz * x - sz * y, anchor[1] + sz * x + cz * y], axis=-1)
+
+
+def rate_step(prev: np.ndarray, x: np.ndarray, max_step) -> np.ndarray:
+    """One sample of the servo's rate limiter: x, or prev moved by at most max_step toward it
+    (x itself, bit for bit, where it is within reach)."""
+    d = x - prev
+    return np.where(np.abs(d) <= max_step, x, prev + np.clip(d, -max_step, max_step))
+
+
+def rate_limit(theta, tk, speed: float) -> np.ndarray:
+    """One step's angles (N, 10) rad at tk (N,) s, each moving at most ``speed`` rad/s from
+    sample to sample (causal, from theta[0]; 0: unchanged): what a servo of that no-load
+    speed can follow. The linear interpolation of :func:`servo_targets` keeps the limit."""
+    th = np.array(theta, np.float64)
+    if speed <= 0:
+        return th
+    dtk = np.diff(np.asarray(tk, np.float64))
+    for k in range(1, th.shape[0]):
+        th[k] = rate_step(th[k - 1], th[k], speed * dtk[k - 1])
+    return th
 
 
 def servo_targets(t, theta, tk, tc: float, steps: int):
@@ -283,7 +310,8 @@ def playback(traj, config: Config = Config(), steps: int = 6,
     n_play = int(round(steps * tc / dt))
     n_hold = int(round(s.hold_time / dt))
     t_play = np.arange(n_play + n_hold) * dt
-    target, k_step, t_local = servo_targets(t_play, theta, tk, tc, steps)
+    limited = rate_limit(theta, tk, s.servo_speed)  # what the servos can follow
+    target, k_step, t_local = servo_targets(t_play, limited, tk, tc, steps)
     jumps = [0.0] + [float(np.max(np.abs(theta_to_qpos(theta[0], SIDES[k % 2])
                                          - theta_to_qpos(theta[-1], SIDES[(k - 1) % 2]))))
                      for k in range(1, steps)]
@@ -323,7 +351,8 @@ def playback(traj, config: Config = Config(), steps: int = 6,
             cop=moment / fz / CM if fz > 1e-6 else np.full(2, np.nan), normal_force=fz,
             contact=contact, com=data.subtree_com[trunk_body] / CM, trunk=sites[0], sites=sites,
             tilt=math.degrees(math.acos(max(-1.0, min(1.0, r22)))),
-            qpos=data.qpos.copy()))  # the state after this step; close enough for pictures
+            qpos=data.qpos.copy(),  # the state after this step; close enough for pictures
+            torque=data.actuator_force.copy()))
         if fall_reason is None:
             fall_reason = fall_test(sites[0, 2], rows[0]["trunk"][2], r22, s)
             if fall_reason:

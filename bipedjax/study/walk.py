@@ -29,7 +29,7 @@ import numpy as np
 from bipedjax.model import PARAM_NAMES, Config, rollout
 from bipedjax.model.terms import foot_margin, mirror_angles, servo_speeds
 from bipedjax.runner.files import as_float, atomic_write_text
-from bipedjax.sim.mjcf import JOINT_NAMES, SimConfig, theta_to_qpos
+from bipedjax.sim.mjcf import JOINT_NAMES, SERVO, SimConfig, theta_to_qpos
 
 __all__ = ["walk_card", "trajectory_card", "add_robustness", "walk_markdown", "write_walk",
            "write_gait_csv", "read_gait_csv",
@@ -63,7 +63,7 @@ def _card_arrays(zmp, ref, theta, dt, foot_length, foot_width):
 
 def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "auto",
               sim_config: SimConfig = SimConfig(), steps: int = 6, roll=None,
-              why_not: str = "not asked") -> dict[str, Any]:
+              why_not: str = "not asked", mode: str = "open") -> dict[str, Any]:
     """The walk card of one gait (see the module docstring for every field).
 
     Args:
@@ -75,18 +75,23 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
       steps: steps of the MuJoCo playback.
       roll: ``rollout(weights, config)`` if the caller has it (else it is computed).
       why_not: the ``skipped`` reason when ``simulate`` is False.
+      mode: "open" (the playback of the model's angles, :func:`bipedjax.sim.playback`) or
+        "closed" (the network online, fed the measured CoP:
+        :func:`bipedjax.sim.closed_loop.run_closed_loop`, one nominal walk of ``steps``).
 
     Returns:
       A JSON-able dict; per-sample arrays under ``"samples"``.
     """
+    if mode not in ("open", "closed"):
+        raise ValueError(f"mode={mode!r}: allowed open, closed")
     roll = rollout(weights, config) if roll is None else roll
     return trajectory_card(roll, config, simulate=simulate, sim_config=sim_config, steps=steps,
-                           why_not=why_not)
+                           why_not=why_not, _closed=weights if mode == "closed" else None)
 
 
 def trajectory_card(traj, config: Config = Config(), *, simulate: bool | str = "auto",
                     sim_config: SimConfig = SimConfig(), steps: int = 6,
-                    why_not: str = "not asked") -> dict[str, Any]:
+                    why_not: str = "not asked", _closed=None) -> dict[str, Any]:
     """The walk card of any one-step trajectory (:func:`walk_card` without the network).
 
     Args:
@@ -132,20 +137,41 @@ def trajectory_card(traj, config: Config = Config(), *, simulate: bool | str = "
                      "distance_ratio_min": DISTANCE_RATIO_MIN, "no_lift_cm": NO_LIFT_CM},
         "samples": {"margin_cm": m_zmp.tolist(), "margin_reference_cm": m_ref.tolist()},
     }
-    card["sim"] = (_simulate(roll, config, sim_config, steps, simulate, why_not) if finite
-                   else {"skipped": "the rollout is not finite"})
+    card["sim"] = (_simulate(roll, config, sim_config, steps, simulate, why_not, _closed)
+                   if finite else {"skipped": "the rollout is not finite"})
     card["verdict"] = verdict(card)
     return card
 
 
-def _simulate(traj, config, sim_config, steps, simulate, why_not) -> dict[str, Any]:
-    """The card's ``sim``: the playback's summary, or ``{"skipped": why}``."""
+def _simulate(traj, config, sim_config, steps, simulate, why_not, closed=None
+              ) -> dict[str, Any]:
+    """The card's ``sim``: the playback's summary, or ``{"skipped": why}``; ``closed``: the
+    weights to run online (the closed loop's measures of one nominal walk)."""
     if simulate is False:
         return {"skipped": why_not}
     if simulate not in (True, "auto"):
         raise ValueError(f"simulate={simulate!r}: allowed True, False or 'auto'")
     from bipedjax import sim
 
+    servo = {"servo_class": SERVO.to_dict(), "torque_limit_nm": sim_config.torque_limit,
+             "servo_speed_limit_deg_s": math.degrees(sim_config.servo_speed)}
+    if closed is not None:
+        try:
+            sim.require_mujoco()
+            from bipedjax.sim import battery, closed_loop
+
+            m = closed_loop.run_closed_loop(closed, config, [battery.Episode(steps=steps)],
+                                            sim_config)[0]
+        except Exception as e:  # noqa: BLE001 - as the open loop's
+            if simulate is True:
+                raise
+            return {"skipped": str(e) if isinstance(e, ImportError)
+                    else f"the closed loop failed: {type(e).__name__}: {e}"}
+        return {"mode": "closed", "steps": steps, "fell": m["fell"],
+                "fall_time_s": m["fall_time_s"], "steps_completed": m["steps_completed"],
+                "distance_cm": m["distance_cm"], "distance_nominal_cm": m["distance_nominal_cm"],
+                "distance_ratio": m["distance_ratio"], "cop_rmse_single_support_cm": None,
+                "cop_tau_s": closed_loop.COP_TAU, "cop_delay": closed_loop.COP_DELAY, **servo}
     try:
         sim.require_mujoco()
         s = sim.playback(traj, config, steps=steps, sim_config=sim_config).summary()
@@ -159,7 +185,11 @@ def _simulate(traj, config, sim_config, steps, simulate, why_not) -> dict[str, A
             "steps_completed": s["steps_completed"], "distance_cm": s["distance"],
             "distance_nominal_cm": nominal,
             "distance_ratio": None if not nominal or s["distance"] is None else s["distance"] / nominal,
-            "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"]}
+            "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"],
+            "mode": "open", "max_torque_nm": s["max_torque_nm"],
+            "max_target_speed_deg_s": (None if s["max_target_speed_rad_s"] is None
+                                       else math.degrees(s["max_target_speed_rad_s"])),
+            **servo}
 
 
 def add_robustness(card: dict[str, Any], summary: Mapping[str, Any]) -> dict[str, Any]:
