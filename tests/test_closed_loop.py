@@ -5,6 +5,7 @@ on a synthetic sensor row, bad input."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -33,7 +34,8 @@ def _weights(feedback: float) -> np.ndarray:
     return w
 
 
-def test_zero_feedback_is_the_open_loop():
+@pytest.mark.parametrize("speed", [None, 1.0])
+def test_zero_feedback_is_the_open_loop(speed):
     """Zero feedback weights: every servo target of the closed loop equals the open loop's to
     the last bit (mirrored steps, a push, a servo delay); the states agree to the solver's
     tolerance (the rollout's warm start restarts at each segment, and the closed loop has a
@@ -43,11 +45,19 @@ def test_zero_feedback_is_the_open_loop():
     eps = [bt.Episode(steps=2), bt.Episode("push", 2, push_direction="left", push_size=10.0,
                                            push_step=1, push_phase=0.25),
            bt.Episode("delay", 2, delay_samples=2)]
+    sc = SC if speed is None else dataclasses.replace(SC, servo_speed=speed)  # 1 rad/s: limited
     traj = cl.open_loop_trajectory(w, CFG, len(eps))
     # the model's own angles: the same p(k), another XLA program (float32 rounding)
     np.testing.assert_allclose(traj.theta, bj.rollout(w, CFG).theta, atol=2e-6)
-    op = batch.run_episodes(traj, CFG, eps, SC, nthread=1, record=True)
-    cs = cl.run_closed_loop(w, CFG, eps, SC, nthread=1, record=True)
+    op = batch.run_episodes(traj, CFG, eps, sc, nthread=1, record=True)
+    cs = cl.run_closed_loop(w, CFG, eps, sc, nthread=1, record=True)
+    if speed is not None:  # the rate limiter did act, in both (same path)
+        fast = np.abs(np.diff(traj.theta, axis=0)).max() / CFG.dt
+        assert fast > speed
+        t = cs[0]["time"]
+        inside = cs[0]["control"][(t >= 0) & (t < CFG.t_cycle)]  # no step boundary
+        lim = np.abs(np.diff(inside, axis=0)).max() / SC.timestep
+        assert lim <= speed * (1 + 1e-4)  # float32 sample times vs the physics grid
     for o, c in zip(op, cs):
         assert o["control"].shape == c["control"].shape
         assert np.array_equal(o["control"], c["control"]), "servo targets, bit for bit"
