@@ -86,3 +86,59 @@ def test_walk_card_reports_the_servo():
     assert closed["sim"]["mode"] == "closed" and "fell" in closed["sim"]
     with pytest.raises(ValueError, match="mode="):
         walk.walk_card(np.zeros(bj.Config().dim, np.float32), mode="half")
+
+
+def _play_csv(path, config: bj.Config, sim_config):
+    """Play a joint CSV in MuJoCo by its joint names, as a robot would: the first row held
+    0.3 s from the feet on the floor, then the rows interpolated at the physics rate, then the
+    last row held 0.5 s. Returns (data, model, trunk height at the start)."""
+    t, q, meta = walk.read_gait_csv(path)
+    m = sim.build_model(config, sim_config, sensors=True)
+    d = mujoco.MjData(m)
+    adr = [m.joint(j).qposadr[0] for j in meta["joints"]]
+    act = [m.actuator(j).id for j in meta["joints"]]
+    d.qpos[3] = 1.0
+    d.qpos[adr] = np.radians(q[0])
+    mujoco.mj_kinematics(m, d)
+    corners = [m.site(nm).id for nm in sim.SITE_NAMES[-8:]]
+    d.qpos[2] -= d.site_xpos[corners, 2].min()
+    dt = m.opt.timestep
+    rad = np.radians(q)
+    for _ in range(int(round(0.3 / dt))):
+        d.ctrl[act] = rad[0]
+        mujoco.mj_step(m, d)
+    z0, x0 = d.site_xpos[m.site("trunk").id][2], d.qpos[0]
+    for ti in np.arange(0.0, t[-1] + 0.5, dt):
+        d.ctrl[act] = [np.interp(ti, t, rad[:, j]) for j in range(10)]
+        mujoco.mj_step(m, d)
+    return d, m, z0, x0, meta, t, q
+
+
+def test_servo_file_walks_from_rest_to_rest(tmp_path):
+    """The zero-weights gait's CSV (start, 2 steps, stop), played by joint names in MuJoCo:
+    the robot walks forward, ends standing on both feet, upright and at rest; every joint
+    speed of the file is within the servo class's no-load speed, as the sidecar says."""
+    c, sc = bj.Config(), sim.SimConfig()
+    roll = bj.rollout(np.zeros(c.dim, np.float32), c)
+    path = walk.write_gait_csv(roll, tmp_path / "g.csv", c, steps=2, sim_config=sc)
+    d, m, z0, x0, meta, t, q = _play_csv(path, c, sc)
+    s = sim.mjcf.sensor_slices()
+    assert d.sensordata[s["left_found"]][0] > 0 and d.sensordata[s["right_found"]][0] > 0
+    assert d.site_xpos[m.site("trunk").id][2] > 0.98 * z0, "standing, not fallen"
+    assert d.xmat[m.body("trunk").id][8] > math.cos(math.radians(5.0)), "upright"
+    assert np.abs(d.qvel).max() < 1e-2, "at rest"
+    assert (d.qpos[0] - x0) / sim.CM > 0.5 * 2 * 0.5 * float(roll.params[-1, 0])
+    speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
+    servo = math.degrees(sc.servo_speed)
+    assert speed.max() <= servo * (1 + 1e-3) and meta["within_servo_speed"]
+    assert meta["servo_class"]["name"] == sim.SERVO.name
+    assert meta["servo_limits"]["torque_nm"] == sc.torque_limit
+    # the start and stop steps stand: their first (last) row has every roll joint at 0
+    rolls = [i for i, j in enumerate(meta["joints"]) if j.endswith("_roll")]
+    assert np.all(q[0, rolls] == 0) and np.all(q[-1, rolls] == 0)
+    knees = [i for i, j in enumerate(meta["joints"]) if j.endswith("_knee")]
+    first = meta["steps"][1]["first_row"]
+    assert np.all(q[0, knees] < q[first, knees] - 5.0), "stands taller than it walks"
+    np.testing.assert_allclose(q[first - 1], q[first], atol=0.05)  # the start ends in the pose
+    with pytest.raises(ValueError, match="steps="):
+        walk.write_gait_csv(roll, tmp_path / "h.csv", c, steps=0)

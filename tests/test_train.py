@@ -626,7 +626,9 @@ def test_reproduce_writes_every_file(study, ede3):
     assert (study / "gait.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
     t, joints, meta = walk.read_gait_csv(study / "best_gait_joints.csv")
     n = bj.Config().n_samples
-    assert joints.shape == (2 * n - 1, 10) and meta["rate_hz"] == pytest.approx(1 / bj.Config().dt)
+    # rest to rest: a start step, 20 walking steps of N - 1 rows, a stop step of N rows
+    assert joints.shape == (21 * (n - 1) + n, 10) and meta["walk_steps"] == 20
+    assert meta["rate_hz"] == pytest.approx(1 / bj.Config().dt)
     t3 = (study / "table3.csv").read_text().splitlines()
     assert t3[0] == "run,DE,EDE" and len(t3) == R + 2 and t3[-1].startswith("average,")
     summary = bio.read_json(study / "summary.json")

@@ -116,8 +116,9 @@ def test_walk_card_markdown_and_files(tmp_path):
 
 def test_gait_csv_format_drives_mujoco(tmp_path):
     """The one joint CSV: header, rows, rate and sidecar; its columns, put into MuJoCo's
-    qpos by joint name, place the robot on the model's points (left support for step 1,
-    the mirror for step 2); the sidecar's fastest speed is the card's (another code path)."""
+    qpos by joint name, place the robot on the model's points (left support for walking step
+    1, the mirror for step 2, after the start step); the sidecar's fastest speed is the
+    card's (another code path)."""
     mujoco = pytest.importorskip("mujoco")
     from bipedjax import sim
 
@@ -125,17 +126,20 @@ def test_gait_csv_format_drives_mujoco(tmp_path):
     w = stable_weights(1, seed=2, scale=0.5)[0]
     roll = bj.rollout(w, c)
     card = walk.walk_card(w, c, simulate=False, roll=roll)
-    path = walk.write_gait_csv(roll, tmp_path / "g.csv", c)
+    path = walk.write_gait_csv(roll, tmp_path / "g.csv", c, steps=2)
     t, q, meta = walk.read_gait_csv(path)
     n = c.n_samples
     assert (tmp_path / "g.csv").read_text().splitlines()[0] == ",".join(meta["columns"])
     assert meta["columns"] == ["t_s"] + [f"{j}_deg" for j in sim.JOINT_NAMES]
-    assert meta["format"] == walk.JOINTS_FORMAT and meta["rows"] == len(t) == 2 * n - 1
+    # start step + 2 walking steps of N - 1 rows, the stop step's N rows
+    assert meta["format"] == walk.JOINTS_FORMAT and meta["rows"] == len(t) == 3 * (n - 1) + n
     np.testing.assert_allclose(np.diff(t), c.dt, atol=2e-6)
     assert meta["rate_hz"] == pytest.approx(1.0 / c.dt)
     assert meta["servo_speed_limit_deg_s"] == c.speed_limit
-    assert [s["support"] for s in meta["steps"]] == ["left", "right"]
-    assert meta["steps"][1]["first_row"] == n - 1 and t[n - 1] == pytest.approx(c.t_cycle)
+    assert [(s["kind"], s["support"]) for s in meta["steps"]] == [
+        ("start", "both"), ("walk", "left"), ("walk", "right"), ("stop", "both")]
+    assert meta["steps"][2]["first_row"] == 2 * (n - 1)
+    assert t[2 * (n - 1)] == pytest.approx(2 * c.t_cycle)
     assert meta["max_joint_speed_deg_s"] == pytest.approx(card["max_joint_speed_deg_s"], rel=1e-3)
     assert meta["within_speed_limit"] == (card["max_joint_speed_deg_s"] <= c.speed_limit)
     m = sim.build_model(c)
@@ -143,8 +147,8 @@ def test_gait_csv_format_drives_mujoco(tmp_path):
     adr = [m.joint(j).qposadr[0] for j in meta["joints"]]
     assert adr == list(range(7, 17)), "the columns are MuJoCo's qpos order"
     pts = np.asarray(roll.points, np.float64)
-    for row, k, support in ((0, 0, "left"), (70, 70, "left"), (n - 1 + 40, 40, "right"),
-                            (2 * n - 2, n - 1, "right")):
+    for row, k, support in ((n - 1, 0, "left"), (n - 1 + 70, 70, "left"),
+                            (2 * (n - 1) + 40, 40, "right"), (3 * (n - 1), n - 1, "right")):
         mirror = np.array([1.0, 1.0 if support == "left" else -1.0, 1.0])
         d.qpos[:] = 0.0
         d.qpos[:3] = (0.5 * (pts[k, 2] + pts[k, 5]) + [0, 0, c.d4]) * mirror * sim.CM

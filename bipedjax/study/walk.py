@@ -26,10 +26,10 @@ from typing import Any, Mapping
 import jax
 import numpy as np
 
-from bipedjax.model import PARAM_NAMES, Config, rollout
+from bipedjax.model import PARAM_NAMES, Config, gait, rollout
 from bipedjax.model.terms import foot_margin, mirror_angles, servo_speeds
 from bipedjax.runner.files import as_float, atomic_write_text
-from bipedjax.sim.mjcf import JOINT_NAMES, SERVO, SimConfig, theta_to_qpos
+from bipedjax.sim.mjcf import JOINT_NAMES, SERVO, SIDES, SimConfig, theta_to_qpos
 
 __all__ = ["walk_card", "trajectory_card", "add_robustness", "walk_markdown", "write_walk",
            "write_gait_csv", "read_gait_csv",
@@ -41,7 +41,7 @@ DISTANCE_RATIO_MIN = 0.5
 #: A swing sole that never rises this high (cm) "never lifts".
 NO_LIFT_CM = 0.05
 #: The ``format`` of the joint CSV's sidecar JSON (:func:`write_gait_csv`).
-JOINTS_FORMAT = "bipedjax.joints/1"
+JOINTS_FORMAT = "bipedjax.joints/2"
 
 #: The paper's joint names (MODEL.md §3 order), support leg first.
 _PAPER_JOINTS = tuple(f"theta{i}" for i in range(1, 11))
@@ -314,28 +314,75 @@ def gait_csv_meta_path(path: str | os.PathLike) -> str:
     return os.path.splitext(os.fspath(path))[0] + ".json"
 
 
-def write_gait_csv(roll, path: str | os.PathLike, config: Config) -> str:
-    """The joint CSV of every command: two mirrored steps of servo angles, as the robot plays
-    them (:mod:`bipedjax.sim`), and its sidecar JSON (:func:`gait_csv_meta_path`).
+#: The start and stop steps stand this far (cm) below the legs' full reach (docs/CLI.md).
+STAND_MARGIN_CM = 0.5
+
+
+def _blend(tk: np.ndarray, tc: float) -> np.ndarray:
+    """(N,) a smooth 0 -> 1 over one step, zero speed at both ends: (1 - cos(pi t / Tc)) / 2."""
+    return 0.5 - 0.5 * np.cos(np.pi * np.clip(tk / tc, 0.0, 1.0))
+
+
+def _stance(p, t: float, b: np.ndarray, config: Config, side: str) -> np.ndarray:
+    """(N, 10) qpos rows: the WPG's pose at t (0 or Tc: both feet on the floor, no sway) with
+    the hip lowering moved from the standing one (``STAND_MARGIN_CM`` below the legs' reach,
+    or h if less) to p's h by the blend b (N,); the model's own IK (:func:`bipedjax.gait`)."""
+    p = np.asarray(p, np.float64)
+    reach = config.d2 + config.d3
+    h_min = reach - math.sqrt(max(reach * reach - (0.25 * p[0]) ** 2, 0.0))
+    h_stand = min(float(p[2]), h_min + STAND_MARGIN_CM)
+    rows = np.tile(p, (b.shape[0], 1))
+    rows[:, 2] = h_stand + b * (p[2] - h_stand)
+    theta = np.asarray(gait(np.full(b.shape[0], t), rows, config)[0], np.float64)
+    return theta_to_qpos(theta, side)
+
+
+def write_gait_csv(roll, path: str | os.PathLike, config: Config, *, steps: int = 20,
+                   sim_config: SimConfig = SimConfig()) -> str:
+    """The joint CSV of every command: a walk from rest to rest, servo angles as the robot
+    plays them (:mod:`bipedjax.sim`), and its sidecar JSON (:func:`gait_csv_meta_path`).
 
     Columns: ``t_s``, then ``<joint>_deg`` for each of :data:`bipedjax.sim.JOINT_NAMES`, in
     MuJoCo's qpos order, the angles of the MuJoCo model in degrees (0 = straight legs, feet
-    flat; axes and signs as docs/SIM.md). Step 1 with the left leg supporting (samples
-    0..N-2 at t_k), step 2 mirrored (samples 0..N-1 at Tc + t_k): the next step's first pose
-    replaces the last one at t = Tc. Rows every ``config.dt`` s. The sidecar
-    (``format`` :data:`JOINTS_FORMAT`) has the columns, the rate, the steps' rows and the
-    fastest joint speed of the rows against ``config.speed_limit`` (docs/CLI.md, "The joint
-    CSV").
+    flat; axes and signs as docs/SIM.md). Rows every ``config.dt`` s (the control rate):
+
+    1. a start step (one Tc, from standing): the gait's first pose (left support; both feet
+       flat on the floor where the first step has them, no sway: the trunk between them)
+       with its hip lowering h blended smoothly, ``(1 - cos(pi t / Tc)) / 2``, from standing
+       tall (:data:`STAND_MARGIN_CM` below the legs' full reach) to the gait's, through the
+       model's IK;
+    2. ``steps`` walking steps (samples 0..N-2 of the step, left support first, odd steps
+       mirrored: the next step's first pose replaces the last one);
+    3. a stop step (one Tc, samples 0..N-1): the last step's last pose, its hip lowering
+       blended back to standing tall.
+
+    The sidecar (``format`` :data:`JOINTS_FORMAT`) has the columns, the rate, the segments'
+    rows, the servo class and limits the rows were checked against (the fastest joint speed
+    against ``config.speed_limit``, the verdict's, and against the servo class's no-load
+    speed ``sim_config.servo_speed``), docs/CLI.md, "The joint CSV".
 
     Args:
       roll: a :class:`bipedjax.Rollout` (``times`` (N,) s, ``theta`` (N, 10) rad).
       path: the CSV file (its absolute path is returned).
       config: the configuration of ``roll`` (the sample interval, the servo speed).
+      steps: walking steps between the start and the stop, >= 1.
+      sim_config: the servos' limits (``servo_speed``, ``torque_limit``).
+
+    Raises:
+      ValueError: steps < 1.
     """
-    t, th = np.asarray(roll.times, np.float64), np.asarray(roll.theta, np.float64)
-    n = t.shape[0]
-    t = np.concatenate([t[:-1], t[-1] + t])
-    q = np.degrees(np.concatenate([theta_to_qpos(th, "left")[:-1], theta_to_qpos(th, "right")]))
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ValueError(f"steps={steps!r}: allowed an integer >= 1")
+    steps = int(steps)
+    tk, th = np.asarray(roll.times, np.float64), np.asarray(roll.theta, np.float64)
+    n, tc = tk.shape[0], float(tk[-1])
+    b = _blend(tk, tc)
+    params = np.asarray(roll.params, np.float64)
+    start = _stance(params[0], 0.0, b, config, "left")[:-1]  # stand tall -> the first pose
+    stop = _stance(params[-1], float(tk[-1]), 1.0 - b, config, SIDES[(steps - 1) % 2])
+    walk_q = [theta_to_qpos(th, SIDES[k % 2])[:-1] for k in range(steps)]
+    q = np.degrees(np.concatenate([start] + walk_q + [stop]))
+    t = np.concatenate([k * tc + tk[:-1] for k in range(steps + 1)] + [(steps + 1) * tc + tk])
     columns = ["t_s"] + [f"{name}_deg" for name in JOINT_NAMES]
     rows = [",".join(columns)] + [",".join([f"{ti:.6f}"] + [f"{v:.4f}" for v in qi])
                                   for ti, qi in zip(t, q)]
@@ -343,20 +390,35 @@ def write_gait_csv(roll, path: str | os.PathLike, config: Config) -> str:
     speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
     finite = bool(np.all(np.isfinite(speed)))
     fastest = float(speed.max()) if finite else None
+    servo_deg_s = math.degrees(sim_config.servo_speed)
+    segs = [{"kind": "start", "support": "both", "t0_s": 0.0, "first_row": 0,
+             "last_row": n - 2}]
+    for k in range(steps):
+        r0 = (k + 1) * (n - 1)
+        segs.append({"kind": "walk", "support": SIDES[k % 2], "t0_s": float(t[r0]),
+                     "first_row": r0, "last_row": r0 + n - 2})
+    r0 = (steps + 1) * (n - 1)
+    segs.append({"kind": "stop", "support": "both", "t0_s": float(t[r0]), "first_row": r0,
+                 "last_row": r0 + n - 1})
     atomic_write_text(gait_csv_meta_path(path), json.dumps({
         "format": JOINTS_FORMAT, "csv": os.path.basename(path), "columns": columns,
         "joints": list(JOINT_NAMES), "units": {"time": "s", "angles": "deg"},
         "dt_s": config.dt, "rate_hz": 1.0 / config.dt, "rows": int(t.shape[0]),
+        "walk_steps": steps, "rest_to_rest": True,
         "zero_pose": "straight legs, feet flat, trunk upright (MuJoCo qpos 0)",
         "axes": "roll joints about +x (forward), pitch joints and the knee about +y (left), "
                 "right-hand rule: docs/SIM.md",
-        "steps": [{"support": "left", "t0_s": 0.0, "first_row": 0, "last_row": n - 2},
-                  {"support": "right", "t0_s": float(t[n - 1]), "first_row": n - 1,
-                   "last_row": 2 * n - 2}],
+        "start_stop": "one Tc each: the first (last) pose, both feet on the floor, its hip "
+                      "lowering h blended from (to) standing tall "
+                      f"({STAND_MARGIN_CM:g} cm below the legs' reach), (1 - cos(pi t / Tc)) / 2",
+        "steps": segs,
         "servo_speed_limit_deg_s": config.speed_limit,
+        "servo_class": SERVO.to_dict(),
+        "servo_limits": {"speed_deg_s": servo_deg_s, "torque_nm": sim_config.torque_limit},
         "max_joint_speed_deg_s": fastest,
         "fastest_joint": JOINT_NAMES[int(np.argmax(speed.max(0)))] if finite else None,
         "within_speed_limit": finite and fastest <= config.speed_limit,
+        "within_servo_speed": finite and fastest <= servo_deg_s,
     }, indent=1))
     return path
 
