@@ -149,3 +149,28 @@ def test_robustness_modes():
     assert {k: v["mode"] for k, v in r["gaits"].items()} == {"gait": "open"}
     with pytest.raises(ValueError, match="mode="):
         rb.robustness(("gait", bj.rollout(w0, CFG)), CFG, bat, baselines=False, mode="half")
+
+
+def test_simulate_cli_closed_mode(tmp_path):
+    """``bipedjax simulate --mode closed`` writes sim_closed.json: the closed loop's measures
+    and the measured CoP at every control sample; a trajectory gait is refused online."""
+    import json
+
+    from bipedjax import cli, sim
+
+    wfile = tmp_path / "w.npy"
+    np.save(wfile, _weights(1.0))
+    out = tmp_path / "sim"
+    try:
+        rc = cli.main(["simulate", str(wfile), "--steps", "1", "--mode", "closed",
+                       "--out", str(out)])
+    except SystemExit as e:
+        rc = int(e.code or 0)
+    assert rc == 0
+    d = json.loads((out / "sim_closed.json").read_text())
+    assert d["mode"] == "closed" and d["fell"] is False and d["steps_completed"] == 1
+    assert len(d["measured_cop_cm"]) == CFG.n_samples and len(d["params"]) == 1
+    assert not (out / "sim.json").exists()
+    traj = sim.open_loop_rollout((9.0, 1.25, 3.0, 2.5), CFG)
+    with pytest.raises(ValueError, match="mode="):
+        sim.simulate_cli(traj, 1, str(tmp_path / "x"), CFG, mode="closed")

@@ -181,6 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(s, from_weights=True)
     s.add_argument("--render", choices=("auto", "mujoco", "matplotlib", "none"), default="auto",
                    help="how to draw sim.gif (auto)")
+    s.add_argument("--mode", choices=("open", "closed", "both"), default="open",
+                   help="open: play the model's joint angles back (sim.json, pictures); "
+                        "closed: the network online, fed the measured CoP (sim_closed.json); "
+                        "both (open)")
     _add_out_args(s, "results/sim")
     _add_robustness(sub)
     return parser
@@ -522,7 +526,8 @@ def _simulate(args) -> int:
         buf = _stdio.StringIO()
         with contextlib.redirect_stdout(buf):
             sim.simulate_cli(w, steps=args.steps, out_dir=stage, config=config,
-                             sim_config=sim_config, render=args.render)
+                             sim_config=sim_config, render=args.render,
+                             mode="open" if preview else args.mode)
     sys.stdout.write(buf.getvalue().replace(stage, out))
     return 0
 

@@ -208,8 +208,33 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto") -> dict[s
     return summary
 
 
+def _closed_cli(weights, steps: int, out_dir, config: Config, sim_config: SimConfig
+                ) -> dict[str, Any]:
+    """The closed loop of ``simulate --mode closed|both``: one nominal walk with the network
+    online (:func:`bipedjax.sim.closed_loop.run_closed_loop`), written to sim_closed.json."""
+    from bipedjax.runner.files import atomic_write_json, jsonable
+    from bipedjax.sim import closed_loop
+    from bipedjax.sim.battery import Episode
+
+    m = closed_loop.run_closed_loop(weights, config, [Episode(steps=steps)], sim_config,
+                                    record=True)[0]
+    keep = {k: v for k, v in m.items() if k not in ("sensordata", "state", "control", "time",
+                                                    "cop", "params")}
+    out = {"mode": "closed", "steps": steps, **keep, "cop_tau_s": closed_loop.COP_TAU,
+           "cop_delay": closed_loop.COP_DELAY,
+           "measured_cop_cm": np.asarray(m["cop"]).tolist(),
+           "params": np.asarray(m["params"]).tolist(),
+           "units": {"length": "cm", "time": "s"}}
+    os.makedirs(out_dir, exist_ok=True)
+    atomic_write_json(os.path.join(out_dir, "sim_closed.json"), jsonable(out))
+    print(f"sim (closed loop): fell={m['fell']}, distance {m['distance_cm']:.2f} cm, steps "
+          f"{m['steps_completed']}/{steps}; wrote {out_dir}/sim_closed.json")
+    return out
+
+
 def simulate_cli(weights, steps: int = 6, out_dir="results/sim", config: Config = Config(),
-                 sim_config: SimConfig = SimConfig(), render: str = "auto") -> dict[str, Any]:
+                 sim_config: SimConfig = SimConfig(), render: str = "auto",
+                 mode: str = "open") -> dict[str, Any]:
     """What ``bipedjax simulate`` calls: simulate, write the outputs, print one line.
 
     Args:
@@ -217,10 +242,24 @@ def simulate_cli(weights, steps: int = 6, out_dir="results/sim", config: Config 
         :class:`~bipedjax.sim.Trajectory` to play back as it is.
       steps: steps to walk.  out_dir: output folder.  config / sim_config: settings.
       render: see :func:`save_sim_outputs`.
+      mode: "open" (the playback, sim.json and the pictures), "closed" (the network online:
+        sim_closed.json only), "both". A trajectory has no network: open only.
 
     Returns:
-      The sim.json dict.
+      The sim.json dict (closed: the sim_closed.json dict).
     """
+    if mode not in ("open", "closed", "both"):
+        raise ValueError(f"mode={mode!r}: allowed open, closed, both")
+    if isinstance(weights, Trajectory) and mode != "open":
+        raise ValueError(f"mode={mode!r}: a trajectory has no network to run online; allowed "
+                         "open")
+    if mode != "open":
+        w = np.asarray(weights, dtype=np.float64)
+        if w.shape != (config.dim,):
+            raise ValueError(f"weights: need shape ({config.dim},), got {w.shape}")
+        closed = _closed_cli(w.astype(np.float32), steps, out_dir, config, sim_config)
+        if mode == "closed":
+            return closed
     if isinstance(weights, Trajectory):  # a trajectory of its own (the preview baseline)
         result = playback(weights, config, steps, sim_config)
     else:
