@@ -6,7 +6,7 @@ and the 50-step nominal walk) of the zero-weights gait, on ``--threads`` rollout
 ``mujoco.rollout`` and the physics steps per second; writes the JSON under results/.
 
     PYTHONPATH=$PWD .venv/bin/python benchmarks/robustness_speed.py [--threads 2] [--repeats 1]
-        [--steps 20] [--mode open|closed]
+        [--steps 20] [--battery standard|quick] [--mode open|closed]
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=os.cpu_count())
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--battery", default="standard", help="a battery name (standard, quick)")
     ap.add_argument("--mode", choices=("open", "closed"), default="open",
                     help="open: replay the angles (sim.batch); closed: the network online "
                          "(sim.closed_loop, one segment per control sample)")
@@ -40,7 +41,7 @@ def main() -> None:
 
     config = bj.Config()
     traj = bj.rollout(np.zeros(config.dim, np.float32), config)
-    bat = bt.standard_battery(0, a.steps)
+    bat = bt.battery(a.battery, 0, a.steps)
     n20 = sum(e.steps == a.steps for e in bat.episodes)
     rows = []
     for r in range(a.repeats):
@@ -55,7 +56,8 @@ def main() -> None:
         rows.append({"wall_s": wall, **stats, "fell": int(sum(m["fell"] for m in res)),
                      "steps_per_s": stats["physics_steps"] / wall,
                      "rollout_steps_per_s": stats["physics_steps"] / stats["rollout_s"]})
-    print(f"standard battery, zero weights, {a.mode} loop: {len(bat.episodes)} episodes ({n20} x {a.steps} "
+    print(f"{a.battery} battery, zero weights, {a.mode} loop: {len(bat.episodes)} episodes "
+          f"({n20} x {a.steps} "
           f"steps + 1 x {max(e.steps for e in bat.episodes)}), {a.threads} thread(s), "
           f"MuJoCo {mujoco.__version__}")
     print("| repeat | wall (s) | in mujoco.rollout (s) | host (s) | physics steps | steps/s "
@@ -65,7 +67,8 @@ def main() -> None:
         print(f"| {i} | {r['wall_s']:.1f} | {r['rollout_s']:.1f} | {r['host_s']:.1f} | "
               f"{r['physics_steps']:,} | {r['steps_per_s']:,.0f} | {r['rollout_steps_per_s']:,.0f} "
               f"| {r['fell']} |")
-    write_json(a.out, meta(benchmark="robustness_speed", mode=a.mode, threads=a.threads, steps=a.steps,
+    write_json(a.out, meta(benchmark="robustness_speed", mode=a.mode, threads=a.threads,
+                           steps=a.steps,
                            episodes=len(bat.episodes), mujoco=mujoco.__version__, rows=rows))
 
 

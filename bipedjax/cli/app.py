@@ -252,7 +252,7 @@ def _add_design(sub) -> None:
                                    "foot lift, feedback-free NARX, multi-start Adam with a "
                                    "spline-trajectory phase distilled back into the network, "
                                    "within a wall-clock budget. Writes results.json, walk.json/.md, "
-                                   "best_gait_joints.csv (two mirrored steps, degrees), the "
+                                   "best_gait_joints.csv (20 steps, rest to rest, degrees), the "
                                    "figures and, where MuJoCo is installed, its check.")
     _add_config_args(d)
     d.add_argument("--budget-s", type=float, default=300.0, metavar="S",

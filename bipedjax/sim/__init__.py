@@ -14,7 +14,8 @@ from bipedjax.sim.playback import (SimResult, Trajectory, executed_zmp, open_loo
                                    playback, simulate)
 from bipedjax.sim.render import save_sim_outputs, simulate_cli
 
-__all__ = ["CM", "JOINT_NAMES", "SERVO", "SIDES", "ServoClass", "SITE_NAMES", "SimConfig", "SimResult", "Trajectory",
+__all__ = ["CM", "JOINT_NAMES", "SERVO", "SIDES", "ServoClass", "SITE_NAMES", "SimConfig",
+           "SimResult", "Trajectory",
            "build_mjcf", "build_model", "executed_zmp", "open_loop_rollout",
            "playback", "pose_qpos", "require_mujoco", "save_sim_outputs", "simulate",
            "simulate_cli", "theta_to_qpos"]
