@@ -83,12 +83,22 @@ def network_gait(weights, zx, zy, k: int, config: Config = Config()):
     Returns:
       (p (B, 4) cm, theta (B, 10) rad) as float64 NumPy arrays.
     """
-    w = jnp.asarray(check_weights(weights, config.dim))
-    ref = np.asarray(zmp_reference(config))
-    tk = sample_times(config)[k]
-    p, theta = _network_gait(w, jnp.asarray(zx, jnp.float32), jnp.asarray(zy, jnp.float32),
-                             jnp.asarray(ref[k]), tk, config)
-    return np.asarray(p, np.float64), np.asarray(theta, np.float64)
+    return _NetworkGait(weights, config)(zx, zy, k)
+
+
+class _NetworkGait:
+    """:func:`network_gait` with the weights, the reference and the times prepared once."""
+
+    def __init__(self, weights, config: Config):
+        self.w = jnp.asarray(check_weights(weights, config.dim))
+        self.ref = np.asarray(zmp_reference(config), np.float32)
+        self.tk = np.asarray(sample_times(config), np.float32)
+        self.config = config
+
+    def __call__(self, zx, zy, k: int):
+        p, theta = _network_gait(self.w, np.asarray(zx, np.float32), np.asarray(zy, np.float32),
+                                 self.ref[k], self.tk[k], self.config)
+        return np.asarray(p, np.float64), np.asarray(theta, np.float64)
 
 
 def open_loop_trajectory(weights, config: Config = Config(), batch: int = 1):
@@ -195,7 +205,8 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
     steps = np.array([e.steps for e in episodes])
     n_steps = int(steps.max())
     # p(0) of step 0 from x_real(-1) = x_ref(0): the first pose (the open loop's p(0))
-    p_first, th_first = network_gait(w, np.full(b, ref[0, 0]), np.full(b, ref[0, 1]), 0, config)
+    net = _NetworkGait(w, config)
+    p_first, th_first = net(np.full(b, ref[0, 0]), np.full(b, ref[0, 1]), 0)
     q0 = initial_qpos(base, th_first[:1], points, config)
     states = []
     for m in models:
@@ -233,7 +244,7 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
         zx, zy = regressor(rows, s, k)
         full_x, full_y = np.full(b, ref[0, 0]), np.full(b, ref[0, 1])  # fixed shape: one jit
         full_x[rows], full_y[rows] = zx, zy
-        p, th = network_gait(w, full_x, full_y, k, config)
+        p, th = net(full_x, full_y, k)
         th = th[rows]
         if k > 0 and sim_config.servo_speed > 0:  # the playback's rate limiter, sample by sample
             th = rate_step(theta[rows, s, k - 1], th,
