@@ -113,8 +113,8 @@ def open_loop_trajectory(weights, config: Config = Config(), batch: int = 1):
     z = np.asarray(r.zmp)
     ref = np.asarray(zmp_reference(config))
     prev = np.concatenate([ref[:1], z[:-1]])  # x_real(k-1): x_ref(0) at k = 0
-    theta = np.stack([network_gait(weights, np.full(batch, prev[k, 0]),
-                                   np.full(batch, prev[k, 1]), k, config)[1][0]
+    net = _NetworkGait(weights, config)
+    theta = np.stack([net(np.full(batch, prev[k, 0]), np.full(batch, prev[k, 1]), k)[1][0]
                       for k in range(config.n_samples)])
     return r._replace(theta=theta)
 

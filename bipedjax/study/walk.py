@@ -378,8 +378,15 @@ def write_gait_csv(roll, path: str | os.PathLike, config: Config, *, steps: int 
     n, tc = tk.shape[0], float(tk[-1])
     b = _blend(tk, tc)
     params = np.asarray(roll.params, np.float64)
-    start = _stance(params[0], 0.0, b, config, "left")[:-1]  # stand tall -> the first pose
-    stop = _stance(params[-1], float(tk[-1]), 1.0 - b, config, SIDES[(steps - 1) % 2])
+    first, last = theta_to_qpos(th[0], "left"), theta_to_qpos(th[-1], SIDES[(steps - 1) % 2])
+    # the WPG's crouch from standing tall, as a change of the gait's own first (last) pose:
+    # the start ends in theta[0], the stop begins at theta[-1], whatever made the trajectory
+    one = np.ones(1)
+    side = SIDES[(steps - 1) % 2]
+    start = first + (_stance(params[0], 0.0, b, config, "left")
+                     - _stance(params[0], 0.0, one, config, "left"))[:-1]
+    stop = last + (_stance(params[-1], float(tk[-1]), 1.0 - b, config, side)
+                   - _stance(params[-1], float(tk[-1]), one, config, side))
     walk_q = [theta_to_qpos(th, SIDES[k % 2])[:-1] for k in range(steps)]
     q = np.degrees(np.concatenate([start] + walk_q + [stop]))
     t = np.concatenate([k * tc + tk[:-1] for k in range(steps + 1)] + [(steps + 1) * tc + tk])
