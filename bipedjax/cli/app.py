@@ -181,6 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(s, from_weights=True)
     s.add_argument("--render", choices=("auto", "mujoco", "matplotlib", "none"), default="auto",
                    help="how to draw sim.gif (auto)")
+    s.add_argument("--mode", choices=("open", "closed", "both"), default="open",
+                   help="open: play the model's joint angles back (sim.json, pictures); "
+                        "closed: the network online, fed the measured CoP (sim_closed.json); "
+                        "both (open)")
     _add_out_args(s, "results/sim")
     _add_robustness(sub)
     return parser
@@ -218,6 +222,11 @@ def _add_robustness(sub) -> None:
                    help="episodes per batch: the checkpoint interval (32)")
     b.add_argument("--no-baselines", action="store_true",
                    help="run only GAIT, not the baselines (faster; tables without them)")
+    b.add_argument("--mode", choices=("open", "closed", "both"), default=None,
+                   help="open: replay the model's joint angles; closed: the network online, "
+                        "fed the measured CoP (bipedjax.sim.closed_loop); both: the two side "
+                        "by side (default for a network with feedback weights; open otherwise; "
+                        "baselines are open loop)")
     _add_out_args(b, None, "continue a killed battery in DIR (every setting must be the same, "
                   "checked); finished episodes are not rerun")
 
@@ -243,7 +252,7 @@ def _add_design(sub) -> None:
                                    "foot lift, feedback-free NARX, multi-start Adam with a "
                                    "spline-trajectory phase distilled back into the network, "
                                    "within a wall-clock budget. Writes results.json, walk.json/.md, "
-                                   "best_gait_joints.csv (two mirrored steps, degrees), the "
+                                   "best_gait_joints.csv (20 steps, rest to rest, degrees), the "
                                    "figures and, where MuJoCo is installed, its check.")
     _add_config_args(d)
     d.add_argument("--budget-s", type=float, default=300.0, metavar="S",
@@ -517,7 +526,8 @@ def _simulate(args) -> int:
         buf = _stdio.StringIO()
         with contextlib.redirect_stdout(buf):
             sim.simulate_cli(w, steps=args.steps, out_dir=stage, config=config,
-                             sim_config=sim_config, render=args.render)
+                             sim_config=sim_config, render=args.render,
+                             mode="open" if preview else args.mode)
     sys.stdout.write(buf.getvalue().replace(stage, out))
     return 0
 
@@ -592,7 +602,7 @@ def _robustness(args) -> int:
                         baselines=not args.no_baselines, out_dir=out,
                         resume=args.resume, nthread=args.threads, chunk=args.chunk,
                         source=source or {"source": word}, weights=weights, progress=progress,
-                        log=say)
+                        log=say, mode=args.mode)
     for g, r in res["gaits"].items():
         s = r["summary"]
         env = ", ".join(f"{d} {'-' if v is None else f'{v:g}'}"
