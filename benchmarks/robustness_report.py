@@ -79,6 +79,9 @@ def main() -> None:
                     help="a design results.json of that robot: its runs' gaits join the table")
     ap.add_argument("--out", default="results/robustness_report")
     ap.add_argument("--no-doc", action="store_true", help="do not edit docs/ROBUSTNESS.md")
+    ap.add_argument("--reuse", action="store_true",
+                    help="write the tables from the robustness.json files of an earlier run in "
+                         "--out (same battery) instead of running the batteries again")
     a = ap.parse_args()
     designs = dict(d.split("=", 1) for d in a.design)
     unknown = set(designs) - set(a.robots)
@@ -94,15 +97,24 @@ def main() -> None:
             print(f"  {robot}: {p['gait']}: {p['done']}/{p['episodes']} ({p['elapsed_s']:.0f} s)",
                   flush=True)
 
-        res = rb.robustness(None, config, bat, out_dir=out, nthread=a.threads, log=print,
-                            progress=progress)
-        for name, traj in (design_gaits(designs[robot], config) if robot in designs
-                           else {}).items():
+        saved = os.path.join(out, "robustness.json")
+        if a.reuse:
+            res = files.read_json(saved)
+            same = (res["battery"] == files.jsonable(bat.to_dict())
+                    and bj.Config.from_dict(res["config"]) == config)
+            if not same:
+                sys.exit(f"--reuse: {saved} is of another battery or robot")
+            print(f"{robot}: reusing {saved}")
+        else:
+            res = rb.robustness(None, config, bat, out_dir=out, nthread=a.threads, log=print,
+                                progress=progress)
+        for name, traj in (design_gaits(designs[robot], config)
+                           if robot in designs and not a.reuse else {}).items():
             one = rb.robustness((name, traj), config, bat, baselines=False, nthread=a.threads,
                                 progress=progress)
             res["gaits"][name] = one["gaits"][name]
             res["wall_s"] += one["wall_s"]
-        files.atomic_write_json(os.path.join(out, "robustness.json"), res)
+        files.atomic_write_json(saved, res)
         tg = targets(res)
         summary[robot] = {"targets": tg, "wall_s": res["wall_s"], "summaries": {
             n: g["summary"] for n, g in res["gaits"].items()}}
@@ -110,8 +122,8 @@ def main() -> None:
         check = (f"Targets: classes the zero weights fail in >= 50 % of their episodes: "
                  f"{', '.join(tg['zero_weights_fail_at_least_half']) or 'none'}; classes that "
                  f"every gait fails: {', '.join(tg['every_gait_fails']) or 'none'}.")
-        sections.append(f"### {robot} (`Config({', '.join(f'{k}={v}' for k, v in ROBOTS[robot].items())})`)"
-                        f"\n\n{check}\n\n{md.strip()}\n")
+        fields = ", ".join(f"{k}={v}" for k, v in ROBOTS[robot].items())
+        sections.append(f"### {robot} (`Config({fields})`)\n\n{check}\n\n{md.strip()}\n")
         print(check, flush=True)
     files.atomic_write_json(os.path.join(a.out, "report.json"), summary)
     print(json.dumps({r: s["targets"] for r, s in summary.items()}, indent=1))
