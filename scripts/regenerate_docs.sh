@@ -5,6 +5,13 @@
 # shared machine: the scripts record the load average beside them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# the numbers must belong to a commit: refuse a tree with changes (ALLOW_DIRTY=1 to try anyway)
+if [ -n "$(git status --porcelain --untracked-files=no)" ] && [ "${ALLOW_DIRTY:-0}" != 1 ]; then
+    echo "regenerate_docs.sh: the tree has uncommitted changes; commit them first" >&2
+    git status --short --untracked-files=no >&2
+    exit 2
+fi
+echo "regenerating at commit $(git rev-parse --short HEAD) on $(uname -n), $(nproc) CPUs"
 PY=${PY:-.venv/bin/python}
 $PY -m pip install -q -e ".[test,sim,bench]"
 $PY benchmarks/fitness_throughput.py          # docs/PERFORMANCE.md quotes its JSON
@@ -21,4 +28,8 @@ $PY benchmarks/kernel_variants.py             # the naive / variant / fitness ta
 $PY benchmarks/kernel_variants.py --kernels fitness rows one-array --xla cli --scale 1 \
     --out results/bench/kernel_layouts.json   # its carry-layout table
 $PY benchmarks/preview_card.py                # docs/PREVIEW.md, the preview-control baseline
+$PY benchmarks/double_support.py              # docs/MODEL_NOTES.md, "Double support"
+$PY benchmarks/robustness_speed.py            # the robustness battery's speed, docs/PERFORMANCE.md
+$PY benchmarks/robustness_report.py           # docs/ROBUSTNESS.md's tables
+$PY benchmarks/bbob.py --reduced              # docs/BENCHMARKS.md (a reduced COCO campaign)
 echo "regenerated; review with: git diff --stat docs/"
