@@ -82,7 +82,7 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     c = bj.Config(n_samples=40, trunk_mass=250.0)  # as the command-line test: one compile
     seen = []
     res = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
-                 progress=seen.append, start=[9.0, 1.0, 3.0, 2.5])
+                 progress=seen.append, start=[9.0, 1.0, 3.0, 2.5], select=False)
     for name in ("results.json", "walk.json", "walk.md", "best_gait_joints.csv", "fig7_zmp.png",
                  "fig8_joints.png", "fig9_gait.png", "params.png", "checkpoint.npz"):
         assert (out / name).exists(), name
@@ -100,11 +100,11 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     assert set(cards) == {"run 1", "run 2"} and saved["best_run"] in (1, 2)
     with pytest.raises(ValueError, match="config.lam"):
         design(c.replace(lam=0.5), runs=2, budget_s=2.0, starts=2, out_dir=out,
-               simulate=False, resume=True, start=[9.0, 1.0, 3.0, 2.5])
+               simulate=False, resume=True, start=[9.0, 1.0, 3.0, 2.5], select=False)
     # resuming a finished design with its own settings continues from its checkpoint: its
     # budget is spent, so it adds exactly one chunk (a fresh start would do many in 2 s)
     again = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
-                   resume=True, start=[9.0, 1.0, 3.0, 2.5])
+                   resume=True, start=[9.0, 1.0, 3.0, 2.5], select=False)
     chunk = inspect.signature(design).parameters["chunk"].default
     log = again["phase_log"]
     assert log[:len(res["phase_log"])] == res["phase_log"] and len(log) - len(res["phase_log"]) <= 1
@@ -185,7 +185,7 @@ def test_design_command_line(tmp_path, capsys):
     good = tmp_path / "robot.toml"
     good.write_text("n_samples = 40\ntrunk_mass = 250.0\n")
     assert cli.main(["design", "--config", str(good), "--out", str(out), "--budget-s", "1",
-                     "--runs", "2", "--starts", "2", "--no-sim", "--quiet"]) == 0
+                     "--runs", "2", "--starts", "2", "--no-sim", "--no-select", "--quiet"]) == 0
     res = json.loads((out / "results.json").read_text())
     assert res["config"]["trunk_mass"] == 250.0 and res["config"]["n_samples"] == 40
     assert (out / "best_gait_joints.csv").exists() and (out / "walk.md").exists()

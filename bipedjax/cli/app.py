@@ -257,6 +257,10 @@ def _add_design(sub) -> None:
     d.add_argument("--margin-weight", type=float, default=None, metavar="W",
                    help="weight of the ZMP-margin penalty, cm^2 per cm^2 (0: off)")
     d.add_argument("--no-sim", action="store_true", help="skip the MuJoCo check")
+    d.add_argument("--no-select", action="store_true",
+                   help="no select stage: the whole budget searches and each run keeps its "
+                        "servo-playable candidate of lowest paper E (default: the last 15 %% of "
+                        "the budget walks the candidates through the MuJoCo 'select' battery)")
     _add_out_args(d, None, "continue an interrupted design in DIR with the budget it had left "
                   "(every setting must be the same, checked)")
 
@@ -472,6 +476,12 @@ def _design(args) -> int:
 
     def progress(p) -> None:
         check_interrupt()  # a progress report, as ProgressBar's (cli.progress)
+        if p["phase"] == "select":
+            ok = [x for x in p["success"] if x is not None]
+            say(f"design: {p['elapsed_s']:5.0f}/{p['budget_s']:.0f} s  select     "
+                f"{p['walked']}/{p['candidates']} candidates walked  best battery success over "
+                f"runs {max(ok) if ok else 0:.0%}, lowest {min(ok) if ok else 0:.0%}")
+            return
         b = np.asarray(p["best_objective"])
         say(f"design: {p['elapsed_s']:5.0f}/{p['budget_s']:.0f} s  {p['phase']:10s} {p['steps']} steps  "
             f"best E + P over runs {np.min(b):.1f}, median {np.median(b):.1f} cm^2")
@@ -479,7 +489,7 @@ def _design(args) -> int:
     res = design(config, runs=args.runs, budget_s=args.budget_s, seed=args.seed,
                  starts=args.starts, out_dir=out, resume=args.resume,
                  simulate=False if args.no_sim else "auto", progress=progress, log=say,
-                 sim_config=sim_config, **terms)
+                 sim_config=sim_config, select=False if args.no_select else "auto", **terms)
     e = [r["best_fitness"] for r in res["runs"]]
     wk = res["runs"][res["best_run"] - 1]["walk"]  # the best gait's card
     print(f"design: {args.runs} run(s), {res['steps_done']} steps in {res['wall_s']:.0f} s: paper E "

@@ -4,7 +4,7 @@ An :class:`Episode` is one MuJoCo walk of ``steps`` steps of a gait (docs/SIM.md
 disturbance: a push on the trunk (a velocity change of the whole robot, cm/s, given as a
 short force), or a model mismatch (trunk or link masses, servo stiffness, a servo delay,
 friction, a floor tilt), or none. A :class:`Battery` is a named, seeded tuple of episodes;
-:func:`battery` makes the named ones ("standard", "quick"), subsets of the standard one
+:func:`battery` makes the named ones ("standard", "quick", "select"), subsets of the standard one
 ("push,tilt"), seeded random draws (:func:`random_battery`) and reads a JSON file of
 episodes. Nothing here needs MuJoCo: :mod:`bipedjax.sim.batch` runs them (docs/ROBUSTNESS.md).
 """
@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 __all__ = ["DIRECTIONS", "KINDS", "PUSH_PHASES", "PUSH_SIZES", "Battery", "Episode", "battery",
-           "quick_battery", "random_battery", "standard_battery"]
+           "quick_battery", "random_battery", "select_battery", "standard_battery"]
 
 #: The disturbances an episode may have.
 KINDS = ("nominal", "push", "trunk_mass", "link_mass", "stiffness", "delay", "friction", "tilt")
@@ -243,6 +243,28 @@ def quick_battery(seed: int = 0, steps: int = 4) -> Battery:
     ))
 
 
+#: The selection battery's pushes per direction: (size cm/s, phase of the step), and its
+#: mismatches (design's select stage, :func:`select_battery`).
+SELECT_PUSHES = ((10.0, 0.25), (20.0, 0.75))
+SELECT_TRUNK_MASS, SELECT_FRICTION, SELECT_DELAY = 1.3, 0.5, 1
+
+
+def select_battery(seed: int = 0, steps: int = 6) -> Battery:
+    """A fast subset for choosing among candidate gaits (``design``'s select stage): the
+    undisturbed walk, per direction the pushes of :data:`SELECT_PUSHES` in step
+    min(:data:`PUSH_STEP`, steps // 2), a heavier trunk, less friction and a servo delay
+    (:data:`SELECT_TRUNK_MASS` etc.); 12 episodes of ``steps`` steps. Nothing is drawn:
+    ``seed`` is only recorded."""
+    ps = _push_step(steps)
+    eps = [Episode("nominal", steps)]
+    eps += [Episode("push", steps, push_direction=d, push_size=s, push_phase=ph, push_step=ps)
+            for d in DIRECTIONS for s, ph in SELECT_PUSHES]
+    eps += [Episode("trunk_mass", steps, trunk_mass_scale=SELECT_TRUNK_MASS),
+            Episode("friction", steps, friction=SELECT_FRICTION),
+            Episode("delay", steps, delay_samples=SELECT_DELAY)]
+    return Battery("select", int(seed), tuple(eps))
+
+
 def random_battery(n: int, seed: int = 0, steps: int = 20) -> Battery:
     """``n`` episodes drawn (seeded) from the standard ranges: each a uniformly chosen
     disturbance of :data:`KINDS`, its size uniform in the standard battery's range (pushes in
@@ -283,7 +305,7 @@ def battery(spec: str = "standard", seed: int = 0, steps: int = 20,
     """The battery ``spec`` names.
 
     Args:
-      spec: "standard", "quick", a comma list of disturbances (:data:`KINDS`, "push forward"
+      spec: "standard", "quick", "select" (:func:`select_battery`), a comma list of disturbances (:data:`KINDS`, "push forward"
         etc.: those episodes of the standard battery), or a ``.json`` file (a list of
         :meth:`Episode.to_dict` objects, or ``{"episodes": [...]}``).
       seed: the seed of the random parts (link masses).
@@ -302,6 +324,8 @@ def battery(spec: str = "standard", seed: int = 0, steps: int = 20,
         return standard_battery(seed, steps, push_sizes)
     if spec == "quick":
         return quick_battery(seed, steps)
+    if spec == "select":
+        return select_battery(seed, steps)
     if spec.endswith(".json"):
         return _from_file(spec, seed)
     std = standard_battery(seed, steps, push_sizes)
@@ -319,7 +343,7 @@ def battery(spec: str = "standard", seed: int = 0, steps: int = 20,
         else:
             hit = [e for e in std.episodes if e.group == g]
         if not hit:
-            allowed = ["standard", "quick", "FILE.json", "push", *sorted(groups)]
+            allowed = ["standard", "quick", "select", "FILE.json", "push", *sorted(groups)]
             raise ValueError(f"battery={w!r}: unknown disturbance; allowed: {', '.join(allowed)} "
                              "(or a comma list of them)")
         chosen += [e for e in hit if e not in chosen]

@@ -9,6 +9,10 @@ Adam on a spline of each start's gait-parameter trajectory; distillation of that
 into the network; Adam on the weights again with a proximal term toward it
 (:mod:`bipedjax.study.trajectory`). Each run returns, of its starts' networks at the end of
 the first phase and at the end, the one of lowest paper E among those a servo can play.
+The select stage (the last :data:`SELECT_FRACTION` of the budget, ``select=True``) walks each
+run's servo-playable candidates, best paper E first, through the MuJoCo battery
+:func:`bipedjax.sim.battery.select_battery` and keeps, per run, the one of highest battery
+success, then fewest falls, then lowest paper E; ``select=False`` is the choice by paper E alone.
 Every number says which E it is: the paper's (``E``) or the optimised one (``objective``).
 The method and its files: docs/CLI.md, "design"; what it reaches: docs/DESIGN.md.
 """
@@ -31,12 +35,13 @@ from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
 from bipedjax.runner.machine import machine_info
-from bipedjax.sim.mjcf import SimConfig
+from bipedjax.sim import battery as battery_lib
+from bipedjax.sim.mjcf import SimConfig, require_mujoco
 from bipedjax.study import trajectory as traj
 from bipedjax.study import walk
 from bipedjax.study.analysis import best_constant_gait
 
-__all__ = ["DESIGN_TERMS", "SPEED_HEADROOM_DEG_S", "design", "design_config", "design_terms",
+__all__ = ["DESIGN_TERMS", "SELECT_FRACTION", "SELECT_STEPS", "SPEED_HEADROOM_DEG_S", "design", "design_config", "design_terms",
            "initial_weights"]
 
 #: The penalties design switches on (cm^2 per unit^2; limits in cm); the speed term's limit
@@ -58,6 +63,13 @@ KNOTS, TRAJ_LR, DISTIL_LR, TUNE_LR, MU = 40, 1e-3, 3e-3, (3e-3, 5e-4), 100.0
 #: Steps per chunk of the distil phase, in units of ``chunk`` (its steps are cheap: no loop).
 DISTIL_CHUNKS = 10
 RESULTS_FORMAT = "bipedjax.design/1"
+#: With the select stage: format 1's fields plus each run's ``selection`` and the top-level
+#: ``selection``; the run's gait is the one the battery chose.
+SELECT_FORMAT = "bipedjax.design/2"
+#: The select stage's share of the budget: the searching phases end at (1 - this) of it.
+SELECT_FRACTION = 0.15
+#: Steps of each walk of the selection battery.
+SELECT_STEPS = 6
 
 
 def design_terms(config: Config, **terms: float) -> dict[str, float]:
@@ -116,6 +128,7 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
            out_dir: str | os.PathLike | None = None, resume: bool = False, simulate: bool | str = "auto",
            progress: Callable[[dict], Any] | None = None,
            log: Callable[[str], Any] | None = None, sim_config: SimConfig | None = None,
+           select: bool | str = "auto", select_battery=None, nthread: int | None = None,
            **terms: float) -> dict[str, Any]:
     """Search the best walkable gait of ``config``'s robot (module docstring).
 
@@ -138,7 +151,14 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
       sim_config: its physics (default ``SimConfig()``; the robot is ``config``).
       progress: called after every chunk with a dict: elapsed_s, budget_s, steps (Adam
         steps of all phases), phase (its name) and best_objective (runs,), the lowest E + P
-        of each run's networks.
+        of each run's networks; in the select stage, phase "select" and also walked (the
+        candidates walked so far), candidates, success (runs,) the best battery success rate
+        of each run so far (None where none was walked).
+      select: the select stage (module docstring): True, False (today's choice by paper E,
+        the whole budget searching) or "auto" (True where MuJoCo is installed).
+      select_battery: its :class:`~bipedjax.sim.battery.Battery` (default: ``select``, seed 0,
+        :data:`SELECT_STEPS` steps).
+      nthread: threads of the select stage's MuJoCo rollouts (default: the CPU count).
       log: one-line messages.
       **terms: overrides of :func:`design_terms` (``speed_limit`` and :data:`DESIGN_TERMS`).
 
@@ -160,12 +180,25 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
             or list(ends) != sorted(ends) or ends[-1] != 1.0):
         raise ValueError(f"phases={phases!r}: must be {len(PHASES)} non-decreasing fractions "
                          "in [0, 1], the last 1")
+    if select not in (True, False, "auto"):
+        raise ValueError(f"select={select!r}: allowed True, False or 'auto'")
+    if select == "auto":
+        try:
+            require_mujoco()
+            select = True
+        except Exception:  # noqa: BLE001 - no MuJoCo: today's choice by paper E
+            select = False
+    bat = None
+    if select:
+        bat = select_battery or battery_lib.select_battery(0, SELECT_STEPS)
+        if not isinstance(bat, battery_lib.Battery) or not bat.episodes:
+            raise ValueError(f"select_battery={bat!r:.60}: allowed a non-empty Battery")
     cfg = design_config(config, **terms)  # validates the terms
     paper = config.replace(objective="paper")
     with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
         return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start,
                        tuple(float(e) for e in ends), out, resume,
-                       (simulate, sim_config or SimConfig()), progress, log)
+                       (simulate, sim_config or SimConfig()), progress, log, (bat, nthread))
 
 
 class _Search(NamedTuple):
@@ -213,14 +246,20 @@ def _advance(name: str, s: _Search, g: float, basis, mask, cfg, chunk: int) -> t
 
 
 def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, ends, out,
-            resume, simulate, progress, log):
+            resume, simulate, progress, log, sel):
     say = log or (lambda s: None)
     t0 = time.perf_counter()
+    bat, nthread = sel
     fp = files.jsonable({"command": "design", "config": cfg.to_dict(), "runs": runs,
                          "seeds": list(range(seed, seed + runs)), "starts": starts,
                          "init_scale": float(init_scale), "budget_s": float(budget_s), "lr": list(LR),
                          "phases": list(ends), "knots": KNOTS,
                          "rates": [TRAJ_LR, DISTIL_LR, *TUNE_LR], "mu": MU, **versions()})
+    if bat is not None:  # absent without the stage: a --no-select fingerprint is today's
+        fp["select"] = files.jsonable({"battery": bat.to_dict(), "fraction": SELECT_FRACTION,
+                                       "sim_config": simulate[1].to_dict()})
+    # the searching phases' budget: all of it, or all but the select stage's share
+    search_budget = budget_s * (1.0 - SELECT_FRACTION) if bat is not None else budget_s
     ck = None if out is None else os.path.join(out, "checkpoint.npz")
     mask = jnp.asarray(_feedback_mask(cfg))
     basis = jnp.asarray(traj.bspline_basis(cfg.n_samples, KNOTS), jnp.float32)
@@ -230,6 +269,7 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
     like = _Search(w_like, jax.eval_shape(_adam().init, w_like), c_like,
                    jax.eval_shape(_adam().init, c_like),
                    jax.ShapeDtypeStruct((cfg.n_samples, 4, n), jnp.float32), w_like)
+    searched, selected = False, {}
     if resume and ck is not None and os.path.exists(ck):
         meta = ckpt.load_meta(ck)
         diff = first_difference(meta.get("fingerprint"), fp)
@@ -240,8 +280,10 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
         steps, spent = int(meta["steps"]), float(meta["elapsed_s"])
         phase, in_phase, log_ = int(meta["phase"]), int(meta["phase_chunks"]), meta["phase_log"]
         p0 = np.asarray(meta["p0"])
-        say(f"design: resuming at step {steps} ({PHASES[phase][0]} phase), {spent:.0f} s of "
-            f"{budget_s:.0f} s spent")
+        searched, selected = bool(meta.get("searched", False)), dict(meta.get("selected", {}))
+        where = (f"the select stage, {len(selected)} candidate(s) walked" if searched
+                 else f"step {steps} ({PHASES[phase][0]} phase)")
+        say(f"design: resuming at {where}, {spent:.0f} s of {budget_s:.0f} s spent")
     else:
         if start is None:
             const = best_constant_gait(paper)
@@ -262,12 +304,12 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
         steps, spent, phase, in_phase = 0, 0.0, 0, 0
         log_ = [{"phase": PHASES[0][0], "from_step": 0, "from_s": 0.0}]
         say(f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near {near}; compiling")
-    while True:  # at least one chunk per phase reached; stop at the chunk that crosses the budget
-        frac = min((spent + time.perf_counter() - t0) / budget_s, 1.0)
+    while not searched:  # >= one chunk per phase reached; stop at the chunk crossing the budget
+        frac = min((spent + time.perf_counter() - t0) / search_budget, 1.0)
         if in_phase and phase + 1 < len(PHASES) and frac >= ends[phase]:
             phase, in_phase = phase + 1, 0
             search = _enter(PHASES[phase][0], search, basis, cfg)
-            log_.append({"phase": PHASES[phase][0], "from_step": steps, "from_s": frac * budget_s})
+            log_.append({"phase": PHASES[phase][0], "from_step": steps, "from_s": frac * search_budget})
         begin = ends[phase - 1] if phase else 0.0
         g = (frac - begin) / max(ends[phase] - begin, 1e-9)
         search, done = _advance(PHASES[phase][0], search, g, basis, mask, cfg, chunk)
@@ -282,49 +324,181 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
             e = np.asarray(objective_terms(search.w, cfg))[:, 0].reshape(runs, starts)
             progress({"elapsed_s": elapsed, "budget_s": budget_s, "steps": steps,
                       "phase": PHASES[phase][0], "best_objective": e.min(1)})
-        if time.perf_counter() - t0 >= budget_s - spent:
+        if time.perf_counter() - t0 >= search_budget - spent:
             break
+
+    def checkpoint_selection(done: dict) -> None:  # the search as it ended, the walked ones
+        if ck is not None:
+            ckpt.save(ck, tuple(jax.device_get(search)), {
+                "fingerprint": fp, "steps": steps, "elapsed_s": spent + time.perf_counter() - t0,
+                "p0": p0.tolist(), "phase": phase, "phase_chunks": in_phase, "phase_log": log_,
+                "searched": True, "selected": done})
+
     # each start's candidates: its network now and, once the phases after it ran, at the end
     # of the network phase
     kept = [search.kept] if len(log_) > 1 else []
     cand = np.concatenate([np.asarray(x).reshape(runs, starts, -1) for x in [search.w, *kept]],
                           axis=1)
+    sel = None
+    if bat is not None:
+        checkpoint_selection(selected)
+        sel = (bat, nthread, selected, checkpoint_selection, progress)
     return _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
-                   simulate, p0, log_, say)
+                   simulate, p0, log_, say, sel)
+
+
+def _walk_candidates(todo, rolls, paper, bat, sim_config, nthread, done, save, progress, budget_s,
+                     spent, t0, steps, obj, say):
+    """The select stage: walk ``todo`` (rounds of (run, candidate) pairs, each run's next best
+    by paper E) through ``bat``, round by round, while the budget's estimate allows; fills
+    ``done`` {"r:i": measures} and checkpoints it after every round. Returns the stage's
+    record (time per candidate, walked, skipped)."""
+    from bipedjax.sim import batch
+    from bipedjax.study.robustness import summarize
+
+    eps = list(bat.episodes)
+    n_all = sum(map(len, todo))
+    note, t_stage = None, time.perf_counter()
+    for k, rnd in enumerate(todo):
+        rnd = [(r, i) for r, i in rnd if f"{r}:{i}" not in done]
+        if not rnd:
+            continue
+        per = _per_candidate(done)
+        left = budget_s - (spent + time.perf_counter() - t0)
+        if k > 0 and per is not None and per * len(rnd) > left:
+            fit = max(int(left // per), 0) if per > 0 else len(rnd)
+            note = (f"the budget left ({max(left, 0.0):.2f} s) covers {fit} more candidate(s) at "
+                    f"{per:.2f} s each; the others were not walked (each run's best by paper E "
+                    "first)")
+            rnd = rnd[:fit]
+        for r, i in rnd:
+            t1 = time.perf_counter()
+            try:
+                ms = batch.run_episodes(rolls[r][i], paper, eps, sim_config, nthread=nthread)
+            except ValueError:  # non-finite trajectory: it cannot walk
+                ms = [{"success": False, "fell": True, "foot_rotated": False} for _ in eps]
+            done[f"{r}:{i}"] = files.jsonable({
+                "success": int(sum(bool(m["success"]) for m in ms)),
+                "fell": int(sum(bool(m["fell"]) for m in ms)), "episodes": len(ms),
+                "walk_s": time.perf_counter() - t1,
+                "summary": summarize(eps, ms) if all("drift_cm" in m for m in ms) else None})
+        save(done)
+        if progress is not None and rnd:
+            rate = lambda r: [done[x]["success"] / done[x]["episodes"]  # noqa: E731
+                              for x in done if x.split(":")[0] == str(r)]
+            progress({"elapsed_s": spent + time.perf_counter() - t0, "budget_s": budget_s,
+                      "steps": steps, "phase": "select", "best_objective": obj[:, :, 0].min(1),
+                      "walked": len(done), "candidates": n_all,
+                      "success": [max(rate(r), default=None) for r in range(len(rolls))]})
+        if note is not None:
+            break
+    if note is not None:
+        say(f"design: select: {note}")
+    return {"s_per_candidate": _per_candidate(done), "walked": len(done), "candidates": n_all,
+            "stage_s": time.perf_counter() - t_stage, "note": note}
+
+
+def _distinct(idx: list[int], w: np.ndarray) -> list[int]:
+    """``idx`` without the candidates whose weights equal an earlier one's (the same gait)."""
+    out: list[int] = []
+    for i in idx:
+        if not any(np.array_equal(w[i], w[j]) for j in out):
+            out.append(i)
+    return out
+
+
+def _per_candidate(done: dict) -> float | None:
+    """Mean wall seconds of the battery per walked candidate (None before the first)."""
+    return float(np.mean([m["walk_s"] for m in done.values()])) if done else None
 
 
 def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, simulate, p0,
-            phase_log, say):
+            phase_log, say, sel=None):
     """Results: per run, the candidate (of cand (runs, starts or 2 starts, D)) of lowest paper E
     among those a servo can play (else of lowest E + P), with its walk card; ``simulate`` is
-    (walk_card's simulate, the SimConfig)."""
+    (walk_card's simulate, the SimConfig). With ``sel`` (the battery, nthread, the walked
+    candidates, their checkpoint, progress), the feasible ones are walked through the battery
+    and the choice is by success, falls, then paper E (module docstring)."""
     simulate, sim_config = simulate
     flat = cand.reshape(-1, cand.shape[-1])
     obj = np.asarray(objective_terms(flat, cfg), np.float64).reshape(runs, -1, 3)
     pap = np.asarray(objective_terms(flat, paper), np.float64).reshape(runs, -1, 3)
-    out_runs, cards, best = [], {}, []
+    rolls, oks, firsts = [], [], []
     for r in range(runs):
-        rolls = [rollout(x, paper) for x in cand[r]]
-        rows = [walk.walk_card(x, paper, simulate=False, roll=o) for x, o in zip(cand[r], rolls)]
+        rolls.append([rollout(x, paper) for x in cand[r]])
+        rows = [walk.walk_card(x, paper, simulate=False, roll=o) for x, o in zip(cand[r], rolls[r])]
         ok = np.array([c["max_joint_speed_deg_s"] is not None
                        and c["max_joint_speed_deg_s"] <= paper.speed_limit
                        and c["lift_rmse_cm"] <= paper.lift_tol for c in rows])
         score = np.where(ok, pap[r, :, 0], np.inf) if ok.any() else obj[r, :, 0]
-        i = int(np.argmin(score))
-        best.append(rolls[i])  # the run's chosen gait, for the files
+        oks.append(ok)
+        firsts.append(int(np.argmin(score)))
+    stage = None
+    if sel is not None:
+        bat, nthread, done, save, progress = sel
+        # rounds: each run's feasible candidates by paper E (the fallback alone where none is)
+        order = [_distinct([int(i) for i in np.argsort(pap[r, :, 0], kind="stable") if oks[r][i]]
+                           or [firsts[r]], cand[r]) for r in range(runs)]
+        todo = [[(r, order[r][k]) for r in range(runs) if k < len(order[r])]
+                for k in range(max(map(len, order)))]
+        t_sel = spent + time.perf_counter() - t0
+        say(f"design: select: {sum(map(len, order))} candidate(s) of {runs} run(s) through the "
+            f"'{bat.name}' battery ({len(bat.episodes)} episodes), {budget_s - t_sel:.0f} s left")
+        stage = _walk_candidates(todo, rolls, paper, bat, sim_config, nthread, done, save,
+                                 progress, budget_s, spent, t0, steps, obj, say)
+        stage["started_s"] = t_sel
+    out_runs, cards, best, keys = [], {}, [], []
+    for r in range(runs):
+        i = firsts[r]
+        choice = None
+        if sel is not None:
+            walked = [j for j in order[r] if f"{r}:{j}" in done]
+            key = lambda j: (-done[f"{r}:{j}"]["success"] / done[f"{r}:{j}"]["episodes"],  # noqa: E731,B023
+                             done[f"{r}:{j}"]["fell"], pap[r, j, 0])
+            i = min(walked, key=key) if walked else i
+            choice = _selection_table(r, i, order[r], walked, done, pap, obj, starts, oks[r])
+        best.append(rolls[r][i])  # the run's chosen gait, for the files
         card = cards[f"run {r + 1}"] = walk.walk_card(cand[r, i], paper, simulate=simulate,
-                                                      sim_config=sim_config, roll=rolls[i])
-        out_runs.append({
+                                                      sim_config=sim_config, roll=rolls[r][i])
+        m = None if choice is None else done.get(f"{r}:{i}")
+        if m is not None and m.get("summary") is not None:
+            walk.add_robustness(card, m["summary"])
+        row = {
             "run": r + 1, "seed": fp["seeds"][r], "start": i % starts,
             "from_phase": "final" if i < starts else PHASES[0][0],
-            "feasible_starts": int(ok[:starts].sum()),
+            "feasible_starts": int(oks[r][:starts].sum()),
             "best_fitness": float(pap[r, i, 0]), "E1": float(pap[r, i, 1]), "E2": float(pap[r, i, 2]),
             "objective": float(obj[r, i, 0]), "best_weights": cand[r, i].tolist(),
             "walk": {k: v for k, v in card.items() if k != "samples"},
-        })
-    order = np.argsort([o["best_fitness"] for o in out_runs])
+        }
+        if choice is not None:
+            row["selection"] = choice
+            keys.append((-choice["success_rate"] if m else 0.0, m["fell"] if m else 0,
+                         float(pap[r, i, 0])))
+        else:
+            keys.append((float(pap[r, i, 0]),))
+        out_runs.append(row)
+    order_runs = (np.argsort([o["best_fitness"] for o in out_runs]) if sel is None
+                  else sorted(range(runs), key=lambda r: keys[r]))
+    e_meaning = {"best_fitness": "the paper's E (eq. 11), cm^2",
+                 "objective": "E + P, the design objective, cm^2"}
+    extra = {}
+    if sel is not None:
+        e_meaning.update({
+            "selection.table[].E": "the paper's E (eq. 11) of the candidate, cm^2",
+            "selection.table[].objective": "E + P of the candidate, cm^2",
+            "selection.table[].success_rate": "fraction of the selection battery's MuJoCo "
+                                              "episodes walked with success (no fall, no foot "
+                                              "rotation, >= 90 % of the distance); not an E"})
+        extra["selection"] = {
+            "battery": bat.to_dict(), "fraction": SELECT_FRACTION,
+            "search_budget_s": budget_s * (1.0 - SELECT_FRACTION),
+            "rule": "per run, of its walked servo-playable candidates: highest battery success "
+                    "rate, then fewest falls, then lowest paper E; best_run by the same key",
+            **stage, "wall_s_end": spent + time.perf_counter() - t0}
     results = files.jsonable({
-        "format": RESULTS_FORMAT, "command": "design", "fingerprint": fp,
+        "format": RESULTS_FORMAT if sel is None else SELECT_FORMAT, "command": "design",
+        "fingerprint": fp,
         "config": paper.to_dict(), "objective_config": cfg.to_dict(),
         "method": {"search": "multi-start Adam on E + P with the feedback weights held at 0, "
                              "a spline-trajectory phase distilled back into the networks, then "
@@ -337,14 +511,44 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
                    "start_near": np.round(p0, 6).tolist()},
         "budget_s": budget_s, "wall_s": spent + time.perf_counter() - t0, "steps_done": steps,
         "phase_log": phase_log,
-        "E_meaning": {"best_fitness": "the paper's E (eq. 11), cm^2",
-                      "objective": "E + P, the design objective, cm^2"},
-        "runs": out_runs, "best_run": int(order[0]) + 1, "sim_config": sim_config.to_dict(),
+        "E_meaning": e_meaning,
+        "runs": out_runs, "best_run": int(order_runs[0]) + 1, **extra,
+        "sim_config": sim_config.to_dict(),
         "machine": machine_info(),
     })
     if out is not None:
-        _write(out, results, cards, best[int(order[0])], paper, say)
+        _write(out, results, cards, best[int(order_runs[0])], paper, say)
     return results
+
+
+def _selection_table(r, chosen, order, walked, done, pap, obj, starts, ok):
+    """Run r's selection: a row per candidate (by paper E), the chosen one and why."""
+    table = []
+    for j in order:
+        m = done.get(f"{r}:{j}")
+        table.append({"candidate": int(j), "start": int(j % starts),
+                      "from_phase": "final" if j < starts else PHASES[0][0],
+                      "servo_playable": bool(ok[j]),
+                      "E": float(pap[r, j, 0]), "objective": float(obj[r, j, 0]),
+                      "walked": m is not None,
+                      "success": None if m is None else m["success"],
+                      "falls": None if m is None else m["fell"],
+                      "episodes": None if m is None else m["episodes"],
+                      "success_rate": None if m is None else m["success"] / m["episodes"]})
+    m = done.get(f"{r}:{chosen}")
+    lowest = order[0] if order else chosen
+    if m is None:
+        why = "no candidate was walked: the lowest paper E a servo can play"
+    else:
+        why = (f"highest battery success ({m['success']}/{m['episodes']}), then fewest falls "
+               f"({m['fell']}), then lowest paper E, of {len(walked)} walked of {len(order)} "
+               "candidate(s)")
+        why += ("; it is also the lowest paper E" if chosen == lowest else
+                f"; the lowest paper E (candidate {lowest}, E {pap[r, lowest, 0]:.2f}) "
+                "walked worse" if f"{r}:{lowest}" in done else "")
+    return {"table": table, "chosen": int(chosen), "why": why,
+            "success_rate": None if m is None else m["success"] / m["episodes"],
+            "falls": None if m is None else m["fell"]}
 
 
 def _write(out, results, cards, roll, paper, say):
