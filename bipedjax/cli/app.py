@@ -497,6 +497,13 @@ def _design(args) -> int:
           f"best gait: max joint speed {_f(wk['max_joint_speed_deg_s'])} deg/s, lift RMSE "
           f"{_f(wk['lift_rmse_cm'])} cm; wrote {out}")
     print(f"best gait (run {res['best_run']}): {wk['verdict']}")
+    if "selection" in res:
+        sel = res["selection"]
+        rates = [r["selection"]["success_rate"] for r in res["runs"]]
+        print(f"select: {sel['walked']} of {sel['candidates']} candidate(s) walked through the "
+              f"'{sel['battery']['name']}' battery; the chosen gaits' success "
+              + ", ".join("-" if x is None else f"{x:.0%}" for x in rates)
+              + (f" ({sel['note']})" if sel["note"] else ""))
     return 0
 
 

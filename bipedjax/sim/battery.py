@@ -305,9 +305,10 @@ def battery(spec: str = "standard", seed: int = 0, steps: int = 20,
     """The battery ``spec`` names.
 
     Args:
-      spec: "standard", "quick", "select" (:func:`select_battery`), a comma list of disturbances (:data:`KINDS`, "push forward"
-        etc.: those episodes of the standard battery), or a ``.json`` file (a list of
-        :meth:`Episode.to_dict` objects, or ``{"episodes": [...]}``).
+      spec: "standard", "quick", "select" (:func:`select_battery`), a comma list of
+        disturbances (:data:`KINDS`, "push forward" etc.: those episodes of the standard
+        battery), or a ``.json`` file (a list of :meth:`Episode.to_dict` objects, or
+        ``{"episodes": [...]}``).
       seed: the seed of the random parts (link masses).
       steps: steps of each walk.
       push_sizes: the standard battery's push sizes (cm/s, >= 0).

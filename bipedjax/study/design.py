@@ -41,7 +41,8 @@ from bipedjax.study import trajectory as traj
 from bipedjax.study import walk
 from bipedjax.study.analysis import best_constant_gait
 
-__all__ = ["DESIGN_TERMS", "SELECT_FRACTION", "SELECT_STEPS", "SPEED_HEADROOM_DEG_S", "design", "design_config", "design_terms",
+__all__ = ["DESIGN_TERMS", "SELECT_FORMAT", "SELECT_FRACTION", "SELECT_STEPS",
+           "SPEED_HEADROOM_DEG_S", "design", "design_config", "design_terms",
            "initial_weights"]
 
 #: The penalties design switches on (cm^2 per unit^2; limits in cm); the speed term's limit
@@ -142,8 +143,9 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
       init_scale: multiplies the spread of the starts' hidden weights.
       start: (4,) gait (S, H, h, n) the starts are centred on; None: the best constant gait
         of ``config`` (:func:`bipedjax.study.analysis.best_constant_gait`) with H = h_ref.
-      phases: None (:data:`PHASES`), or 4 non-decreasing fractions of the budget at which the
-        phases end, the last 1 (e.g. ``(1, 1, 1, 1)``: the network phase alone).
+      phases: None (:data:`PHASES`), or 4 non-decreasing fractions of the search's budget
+        (``budget_s``, or its first 1 - :data:`SELECT_FRACTION` with the select stage) at
+        which the phases end, the last 1 (e.g. ``(1, 1, 1, 1)``: the network phase alone).
       out_dir: where results.json, walk.json/.md, best_gait_joints.csv, figures and the
         checkpoint go (locked while written); None: nothing is written.
       resume: continue from ``out_dir``'s checkpoint (same fingerprint) with the budget left.
@@ -309,7 +311,8 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
         if in_phase and phase + 1 < len(PHASES) and frac >= ends[phase]:
             phase, in_phase = phase + 1, 0
             search = _enter(PHASES[phase][0], search, basis, cfg)
-            log_.append({"phase": PHASES[phase][0], "from_step": steps, "from_s": frac * search_budget})
+            log_.append({"phase": PHASES[phase][0], "from_step": steps,
+                         "from_s": frac * search_budget})
         begin = ends[phase - 1] if phase else 0.0
         g = (frac - begin) / max(ends[phase] - begin, 1e-9)
         search, done = _advance(PHASES[phase][0], search, g, basis, mask, cfg, chunk)
@@ -453,8 +456,10 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
         choice = None
         if sel is not None:
             walked = [j for j in order[r] if f"{r}:{j}" in done]
-            key = lambda j: (-done[f"{r}:{j}"]["success"] / done[f"{r}:{j}"]["episodes"],  # noqa: E731,B023
-                             done[f"{r}:{j}"]["fell"], pap[r, j, 0])
+            def key(j, r=r):  # highest success rate, fewest falls, lowest paper E
+                m = done[f"{r}:{j}"]
+                return (-m["success"] / m["episodes"], m["fell"], pap[r, j, 0])
+
             i = min(walked, key=key) if walked else i
             choice = _selection_table(r, i, order[r], walked, done, pap, obj, starts, oks[r])
         best.append(rolls[r][i])  # the run's chosen gait, for the files
