@@ -80,8 +80,9 @@ def main() -> None:
     ap.add_argument("--out", default="results/robustness_report")
     ap.add_argument("--no-doc", action="store_true", help="do not edit docs/ROBUSTNESS.md")
     ap.add_argument("--reuse", action="store_true",
-                    help="write the tables from the robustness.json files of an earlier run in "
-                         "--out (same battery) instead of running the batteries again")
+                    help="take the baselines' batteries from the robustness.json files of an "
+                         "earlier run in --out (same battery and robot) instead of running them "
+                         "again (--design gaits still run)")
     a = ap.parse_args()
     designs = dict(d.split("=", 1) for d in a.design)
     unknown = set(designs) - set(a.robots)
@@ -108,8 +109,8 @@ def main() -> None:
         else:
             res = rb.robustness(None, config, bat, out_dir=out, nthread=a.threads, log=print,
                                 progress=progress)
-        for name, traj in (design_gaits(designs[robot], config)
-                           if robot in designs and not a.reuse else {}).items():
+        for name, traj in (design_gaits(designs[robot], config) if robot in designs
+                           else {}).items():
             one = rb.robustness((name, traj), config, bat, baselines=False, nthread=a.threads,
                                 progress=progress)
             res["gaits"][name] = one["gaits"][name]
