@@ -8,6 +8,7 @@ bit for bit; padding and barrier: docs/PERFORMANCE.md, docs/ARCHITECTURE.md.
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -16,13 +17,15 @@ import numpy as np
 
 from bipedjax.model import kinematics as kin
 from bipedjax.model.config import Config
+from bipedjax.model import plant as pl
 from bipedjax.model.narx import Folded, fold, narx, unpack
 from bipedjax.model.reference import sample_times, zmp_reference
 from bipedjax.model.terms import walk_penalty
 from bipedjax.model.zmp import zmp
 
 __all__ = ["BLOCK", "Rollout", "closed_loop", "fitness", "fitness_fn", "gait",
-           "objective_terms", "rollout", "compile_rollout", "check_weights"]
+           "objective_terms", "plant_objective_terms", "robust_fitness", "robust_loop",
+           "rollout", "compile_rollout", "check_weights"]
 
 #: Members are evaluated in whole blocks of this many lanes (padding with zeros).
 BLOCK = 8
@@ -108,12 +111,14 @@ def param_bounds(config: Config) -> tuple[jax.Array, jax.Array]:
     return lo, (jnp.stack(config.hi) - jnp.stack(config.lo))[:, None]
 
 
-def loop_step(net: Folded | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None):
+def loop_step(net: Folded | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None,
+              masses=None):
     """One sample of the closed loop (the ``lax.scan`` body of :func:`closed_loop`).
 
     Args:
       net, config: from :func:`loop_setup`.  carry, xs: the carry and this sample's inputs.
       p: None (the NARX of ``net``), or this sample's (4, M) gait parameters.
+      masses: None (the config's), or the 7 point masses of the real ZMP (a plant's), g.
 
     Returns:
       (next carry, (zx, zy (M,), p (4, M), moving coordinates (11, M))).
@@ -130,14 +135,14 @@ def loop_step(net: Folded | None, config: Config, carry: LoopCarry, xs: LoopInpu
         tau0, one = jnp.zeros_like(ph0[0]), jnp.ones_like(ph0[0])
         dg = lambda tau: jax.jvp(g, (tau,), (one,))  # noqa: E731
         (pos, _), (_, acc) = jax.jvp(dg, (tau0,), (one,))
-    zx, zy = zmp(kin.mass_points(pos, config), kin.point_accelerations(acc), config)
+    zx, zy = zmp(kin.mass_points(pos, config), kin.point_accelerations(acc), config, masses)
     ex, ey = rk[0] - zx, rk[1] - zy
     dh = p[1] - config.h_ref
     carry = LoopCarry(zx, zy, pos, carry.p1, carry.e1 + (ex * ex + ey * ey), carry.e2 + dh * dh)
     return carry, (zx, zy, p, pos)
 
 
-def closed_loop(weights, config: Config, keep: bool = False, params=None):
+def closed_loop(weights, config: Config, keep: bool = False, params=None, plant=None):
     """The closed loop of one step for M networks (MODEL.md §4-7).
 
     Args:
@@ -145,6 +150,10 @@ def closed_loop(weights, config: Config, keep: bool = False, params=None):
       config: the :class:`Config` (``objective="walk"`` adds :mod:`~bipedjax.model.terms`).
       keep: also return the per-sample trajectories.
       params: None, or (N, 4, M) gait parameters replacing the NARX's at every sample.
+      plant: None (the planner's own robot), or a :class:`~bipedjax.model.plant.Plant` whose
+        leaves are scalars or rows (M,): the robot the real ZMP is computed on, its servo lag
+        and ZMP sensor (:func:`~bipedjax.model.plant.plant_step`); ``Plant()`` gives the same
+        bits as None. The trajectories' params are then the executed ones.
 
     Returns:
       (terms (M, 3) [E, E1, E2] cm^2, E +inf where it or a weight is not finite; traj None
@@ -153,11 +162,17 @@ def closed_loop(weights, config: Config, keep: bool = False, params=None):
     net, init, xs = loop_setup(weights, config, params)
     walk = config.objective == "walk"
 
+    step = functools.partial(loop_step, net, config)
+    if plant is not None:  # the plant's carry wraps the nominal one
+        init = pl.plant_carry(init, net, params)
+        step = functools.partial(pl.plant_step, step, net, config, plant)
+
     def body(carry, x_p):  # params None: an empty pytree, so p is None (the NARX runs)
-        carry, out = loop_step(net, config, carry, *x_p)
+        carry, out = step(carry, *x_p)
         return carry, (out if keep or walk else None)
 
     last, traj = jax.lax.scan(body, init, (xs, params))
+    last = last if plant is None else last.loop
     e1, e2 = last.e1, last.e2
     e = config.lam * e1 + (1.0 - config.lam) * e2
     if walk:
@@ -209,6 +224,85 @@ def fitness(weights, config: Config = Config()) -> jax.Array:
       (...,) float32 E, cm^2; +inf where E is not finite.
     """
     return objective_terms(weights, config)[..., 0]
+
+
+def robust_loop(weights, config: Config, plants: pl.Plant, keep: bool = False):
+    """:func:`closed_loop` of M networks on K plants, as one (M K)-row call.
+
+    Args:
+      weights: (M, D) weights.  config: the :class:`Config`.
+      plants: a :class:`~bipedjax.model.plant.Plant` of rows (K,).  keep: as for closed_loop.
+
+    Returns:
+      (terms (M, K, 3) [E, E1, E2] cm^2, traj None or closed_loop's with M K columns,
+      member-major: column i K + j is network i on plant j).
+    """
+    m, k = weights.shape[0], jnp.shape(plants.lag)[0]
+    terms, traj = closed_loop(jnp.repeat(weights, k, axis=0), config, keep,
+                              plant=pl.tile_plants(plants, m))
+    return terms.reshape(m, k, 3), traj
+
+
+def _pad_plant(plant: pl.Plant, rows: int) -> pl.Plant:
+    pad = (-rows) % BLOCK
+    return jax.tree.map(lambda v, d: jnp.concatenate([v, jnp.full((pad,), d, v.dtype)]),
+                        plant, pl.Plant()) if pad else plant
+
+
+@jax.jit
+def _plant_terms_flat(flat: jax.Array, config: Config, plant: pl.Plant) -> jax.Array:
+    config = jax.lax.optimization_barrier(config)
+    n = flat.shape[0]
+    return closed_loop(_pad(flat), config, plant=_pad_plant(plant, n))[0][:n]
+
+
+def plant_objective_terms(weights, config: Config = Config(), plant: pl.Plant = pl.Plant()):
+    """[E, E1, E2] (eq. 9-11, plus P for ``objective="walk"``) of M networks on plants.
+
+    Args:
+      weights: (M, D) weights.  config: the :class:`Config`.
+      plant: a :class:`~bipedjax.model.plant.Plant` of scalars (one plant for all) or rows
+        (M,) (one per network).
+
+    Returns:
+      (M, 3) float32, cm^2; E +inf where not finite.
+    """
+    w = check_weights(weights, config.dim)
+    if w.ndim != 2:
+        raise ValueError(f"weights: must have shape (M, {config.dim}), got {tuple(w.shape)}")
+    plant = pl.check_plant(plant)
+    if plant.lag.ndim == 1 and plant.lag.shape[0] != w.shape[0]:
+        raise ValueError(f"plant: rows must number M = {w.shape[0]}, got {plant.lag.shape[0]}")
+    plant = jax.tree.map(lambda v: jnp.broadcast_to(v, w.shape[:1]), plant)
+    return _plant_terms_flat(w, config, plant)
+
+
+@jax.jit
+def _robust_flat(w: jax.Array, config: Config, plants: pl.Plant) -> jax.Array:
+    m, k = w.shape[0], plants.lag.shape[0]
+    e = _plant_terms_flat(jnp.repeat(w, k, axis=0), config, pl.tile_plants(plants, m))[:, 0]
+    mean = jnp.mean(e.reshape(m, k), axis=1)
+    return jnp.where(jnp.isfinite(mean), mean, jnp.inf)
+
+
+def robust_fitness(weights, config: Config, plants: pl.Plant) -> jax.Array:
+    """The mean over K plants of E (+ P for ``objective="walk"``): one (M K)-row call.
+
+    Args:
+      weights: (M, D) weights.  config: the :class:`Config`.
+      plants: a :class:`~bipedjax.model.plant.Plant` of rows (K,)
+        (e.g. :func:`~bipedjax.model.plant.sample_plants`).
+
+    Returns:
+      (M,) float32 cm^2; +inf where any plant's E is not finite.
+    """
+    w = check_weights(weights, config.dim)
+    if w.ndim != 2:
+        raise ValueError(f"weights: must have shape (M, {config.dim}), got {tuple(w.shape)}")
+    plants = pl.check_plant(plants)
+    if plants.lag.ndim != 1:
+        raise ValueError("plants: leaves must be rows (K,), e.g. sample_plants(seed, K)")
+    return _robust_flat(w, config, plants)
 
 
 def fitness_fn(config: Config = Config()) -> jax.tree_util.Partial:

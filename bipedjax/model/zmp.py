@@ -18,19 +18,22 @@ def point_masses(config) -> tuple:
     return (2 * m, m, 2 * m, 2 * m, m, 2 * m, m0)
 
 
-def zmp(points, accels, config):
+def zmp(points, accels, config, masses=None):
     """The ZMP of eq. 5.
 
     Args:
       points, accels: 7 (x, y, z) triples of positions (cm) and accelerations (cm/s^2).
       config: the :class:`~bipedjax.Config` (masses and g).
+      masses: None (``point_masses(config)``), or 7 masses (scalars or rows), g: a plant's
+        (:mod:`bipedjax.model.plant`).
 
     Returns:
       (x, y) rows of the ZMP on the ground, cm.
     """
     g = config.g
     den = nx = ny = 0.0
-    for (x, y, z), (a_x, a_y, a_z), mi in zip(points, accels, point_masses(config)):
+    for (x, y, z), (a_x, a_y, a_z), mi in zip(points, accels,
+                                        point_masses(config) if masses is None else masses):
         fz = mi * (a_z + g)
         mz = mi * z
         den = den + fz
