@@ -537,6 +537,16 @@ def zmp_numpy(points, accel, config: Config | None = None, dtype=np.float64) -> 
     return np.stack([x, y], -1)
 
 
+def _zmp_masses(points, accel, m, g, dtype):
+    """:func:`zmp_numpy` with masses m (NP, 7) per member."""
+    g = np.dtype(dtype).type(g)
+    f = m * (accel[..., 2] + g)
+    den = f.sum(-1)
+    x = ((f * points[..., 0]).sum(-1) - (m * accel[..., 0] * points[..., 2]).sum(-1)) / den
+    y = ((f * points[..., 1]).sum(-1) - (m * accel[..., 1] * points[..., 2]).sum(-1)) / den
+    return np.stack([x, y], -1)
+
+
 # ------------------------------------------------------------------------ NARX
 def _sigmoid(x):
     return 0.5 * (1 + np.tanh(0.5 * x))
@@ -585,7 +595,16 @@ def _as_population(weights, config: Config, dtype):
     return w, single
 
 
-def rollout_numpy(weights, config: Config | None = None, dtype=np.float64) -> dict:
+def _plant_numpy(plant, NP, dtype):
+    """A plant (anything with the six fields of bipedjax's Plant, or None: nominal) as a dict
+    of (NP,) arrays."""
+    names = ("trunk_scale", "link_scale", "lag", "offset_x", "offset_y", "delay")
+    nominal = (1.0, 1.0, 1.0, 0.0, 0.0, 0.0)
+    vals = nominal if plant is None else tuple(getattr(plant, n) for n in names)
+    return {n: np.broadcast_to(np.asarray(v, dtype), (NP,)) for n, v in zip(names, vals)}
+
+
+def rollout_numpy(weights, config: Config | None = None, dtype=np.float64, plant=None) -> dict:
     """Closed-loop rollout of one step for a population (MODEL.md §4-5).
 
     A Python loop over the samples k = 0..N-1, vectorised over the population:
@@ -619,26 +638,37 @@ def rollout_numpy(weights, config: Config | None = None, dtype=np.float64) -> di
     theta = np.empty((NP, N, 10), dtype)
     points = np.empty((NP, N, 7, 3), dtype)
     accel = np.empty((NP, N, 7, 3), dtype)
-    prev_real = np.broadcast_to(ref[0], (NP, 2))
+    pd = _plant_numpy(plant, NP, dtype)
+    masses = point_masses_numpy(c, dtype)[None] * np.where(
+        np.arange(7) == 6, pd["trunk_scale"][:, None], pd["link_scale"][:, None])
+    delay = np.rint(np.clip(pd["delay"], 0, 2)).astype(int)
+    offset = np.stack([pd["offset_x"], pd["offset_y"]], -1)
+    lag = pd["lag"][:, None]
+    history = [np.broadcast_to(ref[0], (NP, 2))] * 3  # real ZMP of k-1, k-2, k-3
+    phi0 = np.concatenate([np.broadcast_to(ref[0], (NP, 2))] * 2, axis=-1)
+    executed = p_star = narx_numpy(phi0, w, c, dtype)
     tz = np.zeros(NP, dtype)                       # broadcast helper for the times
     with np.errstate(all="ignore"):                # unstable "fd" loops overflow
         for k in range(N):
-            phi = np.concatenate([prev_real, np.broadcast_to(ref[k], (NP, 2))], axis=-1)
+            sensed = np.stack(history, 1)[np.arange(NP), delay] + offset
+            phi = np.concatenate([sensed, np.broadcast_to(ref[k], (NP, 2))], axis=-1)
             p = narx_numpy(phi, w, c, dtype)
+            executed = p = lag * p + (1 - lag) * executed
             kin = gait_kinematics_numpy(tz + t[k], p, c, dtype)
             P = kin["points"]
             if c.accel == "ad":
                 a = kin["acceleration"]
             else:
                 if k == 0:
-                    P_m1 = gait_kinematics_numpy(tz + (t[0] - dt), p, c, dtype)["points"]
-                    P_m2 = gait_kinematics_numpy(tz + (t[0] - 2 * dt), p, c, dtype)["points"]
+                    P_m1 = gait_kinematics_numpy(tz + (t[0] - dt), p_star, c, dtype)["points"]
+                    P_m2 = gait_kinematics_numpy(tz + (t[0] - 2 * dt), p_star, c,
+                                                 dtype)["points"]
                 a = (P - 2 * P_m1 + P_m2) / (dt * dt)
                 P_m2, P_m1 = P_m1, P
-            z = zmp_numpy(P, a, c, dtype)
+            z = _zmp_masses(P, a, masses, c.g, dtype)
             zmp[:, k], params[:, k], theta[:, k] = z, p, kin["theta"]
             points[:, k], accel[:, k] = P, a
-            prev_real = z
+            history = [z] + history[:2]
     out = {"zmp": zmp, "reference": ref, "params": params, "theta": theta,
            "points": points, "accel": accel}
     if single:
@@ -647,7 +677,7 @@ def rollout_numpy(weights, config: Config | None = None, dtype=np.float64) -> di
 
 
 # ------------------------------------------------------------------- objective
-def objective_terms_numpy(weights, config: Config | None = None, dtype=np.float64):
+def objective_terms_numpy(weights, config: Config | None = None, dtype=np.float64, plant=None):
     """E, E1, E2 of paper eq. 9-11 (MODEL.md §7).
 
         E1 = sum_k |zmp_ref(k) - zmp_real(k)|^2,  E2 = sum_k (H(k) - H_ref)^2,
@@ -663,7 +693,7 @@ def objective_terms_numpy(weights, config: Config | None = None, dtype=np.float6
     """
     c = Config() if config is None else config
     w, single = _as_population(weights, c, dtype)
-    r = rollout_numpy(w, c, dtype)
+    r = rollout_numpy(w, c, dtype, plant)
     f = np.dtype(dtype).type
     with np.errstate(all="ignore"):
         e1 = ((r["zmp"] - r["reference"]) ** 2).sum(axis=(-1, -2))

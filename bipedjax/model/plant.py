@@ -8,7 +8,9 @@ The NARX (eq. 6) is trained on the planner's model (MODEL.md §1-5); a real robo
   trunk mass ``m0 * trunk_scale`` and the link masses ``m * link_scale``;
 * servo lag: the executed gait parameters follow the commanded ones (the NARX's p(k)) through
   a first-order lag, ``p_exec(k) = lag p(k) + (1 - lag) p_exec(k - 1)``, ``lag`` in (0, 1]
-  (1: no lag), ``p_exec(-1) = p(0)``; the WPG (eq. 3-4) plays ``p_exec``;
+  (1: no lag), ``p_exec(-1) = p*``, the NARX's output at the reference of sample 0 fed
+  back unperturbed (the gait the "fd" history of MODEL.md §4 uses, as without a plant); the
+  WPG (eq. 3-4) plays ``p_exec``, and E2 and the penalties see it;
 * ZMP sensor: the NARX's fed-back input phi(k)[0:2] is the real ZMP of sample
   ``k - 1 - delay`` (``delay`` 0, 1 or 2 samples, the nearest of a float leaf; before sample
   0 the reference of sample 0, as in MODEL.md §5) plus ``(offset_x, offset_y)``, cm.
@@ -121,8 +123,8 @@ def plant_masses(config, plant: Plant) -> tuple:
 
 def plant_carry(init, net, params=None) -> PlantCarry:
     """The plant's initial carry around the loop's ``init``: the real ZMP before sample 0 is
-    the reference of sample 0 (init's zx, zy), p_exec(-1) = p(0) (the NARX at that input or
-    ``params[0]``)."""
+    the reference of sample 0 (init's zx, zy), p_exec(-1) = p* (the NARX at that input
+    unperturbed, or ``params[0]``)."""
     p0 = narx(net, (init.zx, init.zy, init.zx, init.zy)) if params is None else params[0]
     return PlantCarry(init, init.zx, init.zy, init.zx, init.zy, p0)
 
