@@ -1,5 +1,6 @@
 """bipedjax design: a run of a few seconds writes every file; resume checks what it resumes."""
 
+import functools
 import inspect
 import json
 
@@ -158,12 +159,47 @@ def test_every_phase_does_its_part():
     assert np.array_equal(s.kept, networks)  # the network phase's networks, kept throughout
 
 
+def test_robust_plants_train_the_feedback_and_lower_the_mean_over_plants():
+    """plants=None is the nominal step (the same bits as Adam on closed_loop's E + P); with
+    plants and the mask off, one chunk from the same starts moves the feedback weights and
+    lowers the mean E + P over the plants."""
+    import jax
+    import jax.numpy as jnp
+
+    from bipedjax.model import robust_fitness, sample_plants
+    from bipedjax.study import design as d
+
+    c = d.design_config(bj.Config(n_samples=40, accel="ad"))
+    w = initial_weights(jax.random.PRNGKey(1), 4, c, [9.0, 1.0, 3.0, 2.5])
+    mask = jnp.asarray(d._feedback_mask(c))
+    lr, zero, target = jnp.float32(0.01), jnp.float32(0.0), jnp.zeros((40, 4, 4), jnp.float32)
+    nominal, _ = d._steps(w, d._adam().init(w), lr, zero, target, mask, c, 5)
+
+    @functools.partial(jax.jit, static_argnames="n_steps")
+    def old_steps(w, state, lr, mu, target, mask, config, n_steps):  # design's before plants
+        def loss(x):
+            terms, (_, _, p_k, _) = closed_loop(x, config, keep=True)
+            return jnp.sum(terms[:, 0] + mu * traj.unit_error(p_k, target, config))
+
+        return traj.adam_steps(loss, w, state, lr, n_steps, mask)
+
+    by_hand, _ = old_steps(w, d._adam().init(w), lr, zero, target, mask, c, 5)
+    np.testing.assert_array_equal(np.asarray(nominal), np.asarray(by_hand))
+    plants = sample_plants(0, 3)
+    free = jnp.ones(c.dim, jnp.float32)
+    robust, _ = d._steps(w, d._adam().init(w), lr, zero, target, free, c, 5, plants)
+    assert np.all(np.asarray(w)[:, :16] == 0.0) and np.all(np.asarray(robust)[:, :16] != 0.0)
+    before, after = robust_fitness(w, c, plants), robust_fitness(robust, c, plants)
+    assert np.all(np.asarray(after) < np.asarray(before))
+
+
 @pytest.mark.parametrize("kw, match", [
     (dict(runs=0), "runs=0"), (dict(budget_s=-1.0), "budget_s"), (dict(starts=1.5), "starts"),
     (dict(speed_weight=-1.0), "speed_weight"), (dict(foo=1.0), "foo"),
     (dict(start=[20.0, 1.0, 3.0, 2.5], runs=1, budget_s=1.0), "start="),
     (dict(phases=(0.5, 0.4, 0.6, 1.0)), "phases="), (dict(phases=(0.1, 0.2, 1.0)), "phases="),
-    (dict(phases=(0.1, 0.2, 0.3, 0.9)), "phases="),
+    (dict(phases=(0.1, 0.2, 0.3, 0.9)), "phases="), (dict(plants=-1), "plants="),
+    (dict(plants=2.0), "plants="),
 ])
 def test_design_refuses_bad_arguments_before_compute(kw, match):
     with pytest.raises(ValueError, match=match):

@@ -256,6 +256,9 @@ def _add_design(sub) -> None:
                         "speed_limit less 50, 300 deg/s)")
     d.add_argument("--margin-weight", type=float, default=None, metavar="W",
                    help="weight of the ZMP-margin penalty, cm^2 per cm^2 (0: off)")
+    d.add_argument("--robust-plants", type=int, default=0, metavar="K",
+                   help="train on the mean E + P over K perturbed plants (masses, servo lag, "
+                        "ZMP sensor offset and delay), the feedback weights free (0: off)")
     d.add_argument("--no-sim", action="store_true", help="skip the MuJoCo check")
     _add_out_args(d, None, "continue an interrupted design in DIR with the budget it had left "
                   "(every setting must be the same, checked)")
@@ -479,7 +482,7 @@ def _design(args) -> int:
     res = design(config, runs=args.runs, budget_s=args.budget_s, seed=args.seed,
                  starts=args.starts, out_dir=out, resume=args.resume,
                  simulate=False if args.no_sim else "auto", progress=progress, log=say,
-                 sim_config=sim_config, **terms)
+                 sim_config=sim_config, plants=args.robust_plants, **terms)
     e = [r["best_fitness"] for r in res["runs"]]
     wk = res["runs"][res["best_run"] - 1]["walk"]  # the best gait's card
     print(f"design: {args.runs} run(s), {res['steps_done']} steps in {res['wall_s']:.0f} s: paper E "

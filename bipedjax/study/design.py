@@ -10,6 +10,10 @@ into the network; Adam on the weights again with a proximal term toward it
 (:mod:`bipedjax.study.trajectory`). Each run returns, of its starts' networks at the end of
 the first phase and at the end, the one of lowest paper E among those a servo can play.
 Every number says which E it is: the paper's (``E``) or the optimised one (``objective``).
+With ``plants=K`` the network and tune phases minimise instead the mean of E + P over K
+perturbed plants (:mod:`bipedjax.model.plant`: masses, servo lag, ZMP-sensor offset and
+delay; drawn by :func:`~bipedjax.model.plant.sample_plants` from the first run's seed), one
+(M K)-row loop, and the feedback weights are trained too (from 0, the same starts).
 The method and its files: docs/CLI.md, "design"; what it reaches: docs/DESIGN.md.
 """
 
@@ -26,7 +30,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bipedjax.model import Config, closed_loop, objective_terms, rollout
+from bipedjax.model import (Config, closed_loop, objective_terms, robust_loop, rollout,
+                            sample_plants)
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
@@ -100,19 +105,26 @@ _adam = traj.adam  # the optimizer of every phase (its rate set per chunk)
 
 
 @functools.partial(jax.jit, static_argnames="n_steps")
-def _steps(w, state, lr, mu, target, mask, config, n_steps: int):
+def _steps(w, state, lr, mu, target, mask, config, n_steps: int, plants=None):
     """``n_steps`` Adam steps on sum(E + P + mu |u - target|^2) of the population w (M, D),
     u its gait parameters in bound units as the loop produced them (target (N, 4, M),
-    :func:`bipedjax.study.trajectory.unit_error`)."""
+    :func:`bipedjax.study.trajectory.unit_error`); with ``plants`` (a Plant of rows (K,)),
+    each term the mean over the K plants (u the executed parameters)."""
     def loss(x):
-        terms, (_, _, p_k, _) = closed_loop(x, config, keep=True)
-        return jnp.sum(terms[:, 0] + mu * traj.unit_error(p_k, target, config))
+        if plants is None:
+            terms, (_, _, p_k, _) = closed_loop(x, config, keep=True)
+            return jnp.sum(terms[:, 0] + mu * traj.unit_error(p_k, target, config))
+        terms, (_, _, p_k, _) = robust_loop(x, config, plants, keep=True)
+        k = terms.shape[1]
+        err = traj.unit_error(p_k, jnp.repeat(target, k, axis=2), config)
+        return jnp.sum(terms[:, :, 0] + mu * err.reshape(terms.shape[:2])) / k
 
     return traj.adam_steps(loss, w, state, lr, n_steps, mask)
 
 
 def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0, seed: int = 0,
            starts: int = 8, chunk: int = 50, init_scale: float = 1.0, start=None, phases=None,
+           plants: int = 0,
            out_dir: str | os.PathLike | None = None, resume: bool = False, simulate: bool | str = "auto",
            progress: Callable[[dict], Any] | None = None,
            log: Callable[[str], Any] | None = None, sim_config: SimConfig | None = None,
@@ -131,6 +143,9 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
         of ``config`` (:func:`bipedjax.study.analysis.best_constant_gait`) with H = h_ref.
       phases: None (:data:`PHASES`), or 4 non-decreasing fractions of the budget at which the
         phases end, the last 1 (e.g. ``(1, 1, 1, 1)``: the network phase alone).
+      plants: 0 (the planner's robot, feedback weights held at 0), or K >= 1: the network
+        and tune phases minimise the mean E + P over K perturbed plants, feedback trained
+        (module docstring).
       out_dir: where results.json, walk.json/.md, best_gait_joints.csv, figures and the
         checkpoint go (locked while written); None: nothing is written.
       resume: continue from ``out_dir``'s checkpoint (same fingerprint) with the budget left.
@@ -145,7 +160,8 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
     Returns:
       The results dict (also written to ``out_dir/results.json``).
     """
-    for name, v, lo in (("runs", runs, 1), ("starts", starts, 1), ("chunk", chunk, 1), ("seed", seed, 0)):
+    for name, v, lo in (("runs", runs, 1), ("starts", starts, 1), ("chunk", chunk, 1),
+                        ("seed", seed, 0), ("plants", plants, 0)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
             raise ValueError(f"{name}={v!r}: must be an integer >= {lo}")
     if not (isinstance(budget_s, (int, float)) and math.isfinite(budget_s) and budget_s > 0):
@@ -165,7 +181,7 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
     with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
         return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start,
                        tuple(float(e) for e in ends), out, resume,
-                       (simulate, sim_config or SimConfig()), progress, log)
+                       (simulate, sim_config or SimConfig()), progress, log, plants)
 
 
 class _Search(NamedTuple):
@@ -193,11 +209,13 @@ def _enter(name: str, s: _Search, basis, cfg) -> _Search:
     return s._replace(w_state=_adam().init(s.w))  # "tune"
 
 
-def _advance(name: str, s: _Search, g: float, basis, mask, cfg, chunk: int) -> tuple[_Search, int]:
-    """One chunk of phase ``name``, ``g`` in [0, 1] the fraction of the phase spent; (s, steps)."""
+def _advance(name: str, s: _Search, g: float, basis, mask, cfg, chunk: int,
+             plants=None) -> tuple[_Search, int]:
+    """One chunk of phase ``name``, ``g`` in [0, 1] the fraction of the phase spent; (s, steps);
+    ``plants`` None or the Plant rows (K,) of the network and tune phases."""
     if name == "network":
         w, st = _steps(s.w, s.w_state, jnp.float32(_cosine(LR, g)), jnp.float32(0.0), s.target,
-                       mask, cfg, chunk)
+                       mask, cfg, chunk, plants)
         return s._replace(w=w, w_state=st), chunk
     if name == "trajectory":
         c, st = traj.trajectory_steps(s.coef, s.coef_state, basis, jnp.float32(TRAJ_LR), cfg, chunk)
@@ -208,21 +226,23 @@ def _advance(name: str, s: _Search, g: float, basis, mask, cfg, chunk: int) -> t
         return s._replace(w=w, w_state=st), n
     mu = MU * max(0.0, 1.0 - 2.0 * g)
     w, st = _steps(s.w, s.w_state, jnp.float32(_cosine(TUNE_LR, g)), jnp.float32(mu), s.target,
-                   mask, cfg, chunk)
+                   mask, cfg, chunk, plants)
     return s._replace(w=w, w_state=st), chunk
 
 
 def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, ends, out,
-            resume, simulate, progress, log):
+            resume, simulate, progress, log, plants=0):
     say = log or (lambda s: None)
     t0 = time.perf_counter()
     fp = files.jsonable({"command": "design", "config": cfg.to_dict(), "runs": runs,
                          "seeds": list(range(seed, seed + runs)), "starts": starts,
                          "init_scale": float(init_scale), "budget_s": float(budget_s), "lr": list(LR),
                          "phases": list(ends), "knots": KNOTS,
-                         "rates": [TRAJ_LR, DISTIL_LR, *TUNE_LR], "mu": MU, **versions()})
+                         "rates": [TRAJ_LR, DISTIL_LR, *TUNE_LR], "mu": MU, **versions(),
+                         **({"robust_plants": plants} if plants else {})})
     ck = None if out is None else os.path.join(out, "checkpoint.npz")
-    mask = jnp.asarray(_feedback_mask(cfg))
+    mask = jnp.asarray(np.ones(cfg.dim, np.float32) if plants else _feedback_mask(cfg))
+    plant_set = sample_plants(seed, plants) if plants else None
     basis = jnp.asarray(traj.bspline_basis(cfg.n_samples, KNOTS), jnp.float32)
     n = runs * starts
     w_like = jax.ShapeDtypeStruct((n, cfg.dim), jnp.float32)
@@ -270,7 +290,7 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
             log_.append({"phase": PHASES[phase][0], "from_step": steps, "from_s": frac * budget_s})
         begin = ends[phase - 1] if phase else 0.0
         g = (frac - begin) / max(ends[phase] - begin, 1e-9)
-        search, done = _advance(PHASES[phase][0], search, g, basis, mask, cfg, chunk)
+        search, done = _advance(PHASES[phase][0], search, g, basis, mask, cfg, chunk, plant_set)
         jax.block_until_ready(search)
         steps, in_phase = steps + done, in_phase + 1
         elapsed = spent + time.perf_counter() - t0
