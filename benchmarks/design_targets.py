@@ -26,6 +26,47 @@ import time
 from bipedjax.xla_setup import configure_cpu
 
 
+#: The robust-plants comparison (hand-run, labelled with its date and commands).
+ROBUST = """## Robust plants: `design --robust-plants 8` against the feedback-free design (measured 2026-12-23)
+
+Hand-run, not by this script: 2-core Intel Xeon VM shared with other jobs, jax 0.10.2, the
+default robot with `double_support = 0.4` (`results/ds04.toml`, the one line `double_support = 0.4`), "fd", seed 0:
+`bipedjax design --config results/ds04.toml --runs 2 --budget-s 60 --no-sim [--robust-plants 8]`,
+then `bipedjax robustness RESULTS --no-baselines --battery quick|push --threads 1` on each
+design's best run (MuJoCo plays the gait open loop). "Held-out" is
+`robust_fitness(w, objective config, sample_plants(123, 32))`.
+
+| | plain (feedback at 0) | `--robust-plants 8` |
+|---|---|---|
+| Adam steps in 60 s (all phases) | 3450 | 1200 |
+| paper E of run 1 / run 2, cm² | 351.7 / 353.9 | 114,722 / 7,683,010 |
+| E + P of run 1 / run 2, cm² | 351.7 / 353.9 | 365,798 / 11,338,041 |
+| feedback weights (V rows 0-1), max abs / rms, run 1 | 0 / 0 | 0.048 / 0.035 |
+| mean E + P over 32 held-out plants, run 1 | 340.3 | 7.5e8 |
+| max joint speed / lift RMS, run 1 | 296 deg/s / 0.425 cm | 1330 deg/s / 0.161 cm |
+| battery `quick` (8 episodes): success (fell) | 12 % (12 %) | 62 % (0 %) |
+| battery `push` (80 episodes): success (fell) | 0 % (41 %) | 41 % (28 %) |
+| push envelope fwd / back / left / right, cm/s | 10 / 20 / - / 10 | 20 / 30 / 10 / 20 |
+
+What this says, and what it does not:
+
+- In "fd" the trained feedback makes the model's loop unstable: a feedback weight of a few
+  hundredths is enough to make the model's E explode (chatter at 1330 deg/s, far above the
+  servo's 350), on the nominal plant and the perturbed ones. Adam at design's rates (0.03)
+  moves the feedback weights that far in its first steps, and the mean over plants does not
+  stop it. The robust run's best gait is the network phase's (`from_phase` "network"). So
+  the robust objective as built does **not** give gaits that hold in the model, by its own
+  measure.
+- The MuJoCo battery plays the gait open loop, so it never sees the feedback act; the robust
+  gait's better battery scores come from its different trajectory (lower lift, 1200 Adam
+  steps), not from correcting anything. The plain gait failed the battery's nominal episode
+  as well (distance below 90 % of the commanded). Two runs, one battery seed: no claim.
+- Not tried for lack of time: "ad" (stable loop), a smaller rate or a norm penalty on the
+  feedback weights, a risk measure other than the mean; and the trajectory and distil
+  phases read a network with its feedback input at 0 (`trajectory.network_params`), which
+  no longer matches the loop once feedback weights are trained.
+"""
+
 #: What was tried, and why two targets look out of reach together. Not written by this
 #: script: measured on 2026-12-15 with throwaway probe scripts (one or two cores of the 2-core
 #: Intel Xeon VM; each probe a fixed number of steps, so the load does not change its
@@ -229,7 +270,8 @@ def render(payload, variants, source: str) -> str:
             lines.append(f"| `{_flags(v)}` | {v['steps_done']} | {v['meta']['loadavg_end'][0]:.1f} | "
                          f"{e:.1f} | {t[0].split(' below')[0]} | {t[2].removeprefix('max ')} | "
                          f"{t[4].split(' (')[0]} | {t[5].split(' (')[0]} |")
-    lines += ["", "The method is in `bipedjax/study/design.py`'s docstring.", "", FRONTIER]
+    lines += ["", "The method is in `bipedjax/study/design.py`'s docstring.", "", FRONTIER, "",
+              ROBUST]
     return "\n".join(lines) + "\n"
 
 
