@@ -30,7 +30,8 @@ from bipedjax.xla_setup import configure_cpu
 ROBUST = """## Robust plants: `design --robust-plants 8` against the feedback-free design (measured 2026-12-23)
 
 Hand-run, not by this script: 2-core Intel Xeon VM shared with other jobs, jax 0.10.2, the
-default robot with `double_support = 0.4` (`results/ds04.toml`, the one line `double_support = 0.4`), "fd", seed 0:
+default robot with `double_support = 0.4` (`results/ds04.toml`, that one line), "fd",
+seed 0:
 `bipedjax design --config results/ds04.toml --runs 2 --budget-s 60 --no-sim [--robust-plants 8]`,
 then `bipedjax robustness RESULTS --no-baselines --battery quick|push --threads 1` on each
 design's best run (MuJoCo plays the gait open loop). "Held-out" is
