@@ -642,8 +642,15 @@ def test_reproduce_writes_every_file(study, ede3):
     best_res = de if summary["best"]["algo"] == "DE" else ede
     theta = bj.rollout(np.asarray(best_res["runs"][summary["best"]["index"]]["best_weights"],
                                   np.float32)).theta
-    assert np.allclose(np.degrees(theta_to_qpos(theta, "left")), joints[:n], atol=1e-4)
-    assert np.allclose(np.degrees(theta_to_qpos(theta, "right")), joints[n - 1:], atol=1e-4)
+    first = next(seg for seg in meta["steps"] if seg["kind"] == "walk")  # after the start
+    assert first["support"] == "left" and first["first_row"] == n - 1
+    rows = slice(first["first_row"], first["last_row"] + 1)  # the step's samples 0..N-2
+    assert np.allclose(np.degrees(theta_to_qpos(theta, "left"))[:n - 1], joints[rows], atol=1e-4)
+    second = [seg for seg in meta["steps"] if seg["kind"] == "walk"][1]  # mirrored
+    assert second["support"] == "right" and second["first_row"] == 2 * (n - 1)
+    rows = slice(second["first_row"], second["last_row"] + 1)
+    assert np.allclose(np.degrees(theta_to_qpos(theta, "right"))[:n - 1], joints[rows],
+                       atol=1e-4)
     # the best gait's verdict (MuJoCo played it: the test environment has MuJoCo)
     b = summary["best"]
     card = summary["walk"][f"{b['algo']} best (run {b['run']})"]
