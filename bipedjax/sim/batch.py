@@ -29,7 +29,7 @@ from bipedjax.sim.playback import (Trajectory, fall_test, initial_qpos, nominal_
                                    nominal_footholds, rate_limit, servo_targets)
 
 __all__ = ["BatchSim", "FOOT_ROTATION_DEG", "MARGIN_EVERY", "episode_model", "hull_margin",
-           "measure_segment", "push_controls", "run_episodes", "success"]
+           "initial_states", "measure_segment", "push_controls", "run_episodes", "success"]
 
 #: A support sole tilted more than this (deg) has rotated about an edge: its CoP reached it.
 FOOT_ROTATION_DEG = 2.0
@@ -387,6 +387,19 @@ def push_controls(config: Config, episode: Episode, lay: _Layout, model, i0: int
     return out
 
 
+def initial_states(models: Sequence, q0: np.ndarray, spec: int) -> list[np.ndarray]:
+    """Each model's full physics state (``spec``) at rest in the pose qpos ``q0`` (17,)."""
+    mujoco = require_mujoco()
+    states = []
+    for m in models:
+        d = mujoco.MjData(m)
+        d.qpos[:] = q0
+        st = np.zeros(mujoco.mj_stateSize(m, spec))
+        mujoco.mj_getState(m, d, st, spec)
+        states.append(st)
+    return states
+
+
 def run_episodes(traj, config: Config, episodes: Sequence[Episode],
                  sim_config: SimConfig = SimConfig(), *, nthread: int | None = None,
                  progress: Callable[[int, int], Any] | None = None,
@@ -431,14 +444,7 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
     spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
     cspec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
     models = [episode_model(base, e, sim_config) for e in episodes]
-    q0 = initial_qpos(base, theta, points, config)
-    states = []
-    for m in models:
-        d = mujoco.MjData(m)
-        d.qpos[:] = q0
-        st = np.zeros(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, st, spec)
-        states.append(st)
+    states = initial_states(models, initial_qpos(base, theta, points, config), spec)
     n_settle = int(round(sim_config.settle_time / dt))
     n_hold = int(round(sim_config.hold_time / dt))
     steps = np.array([e.steps for e in episodes])

@@ -36,7 +36,7 @@ from bipedjax.model import Config, gait, rollout, sample_times, zmp_reference
 from bipedjax.model.loop import check_weights, param_bounds
 from bipedjax.model.narx import fold, narx, unpack
 from bipedjax.sim.batch import (BatchSim, _Layout, _new_acc, episode_model, finish,
-                                measure_segment, push_controls)
+                                initial_states, measure_segment, push_controls)
 from bipedjax.sim.battery import Episode
 from bipedjax.sim.mjcf import CM, SIDES, SimConfig, build_model, require_mujoco
 from bipedjax.sim.playback import (initial_qpos, nominal_distance, nominal_footholds,
@@ -207,14 +207,7 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
     # p(0) of step 0 from x_real(-1) = x_ref(0): the first pose (the open loop's p(0))
     net = _NetworkGait(w, config)
     p_first, th_first = net(np.full(b, ref[0, 0]), np.full(b, ref[0, 1]), 0)
-    q0 = initial_qpos(base, th_first[:1], points, config)
-    states = []
-    for m in models:
-        d = mujoco.MjData(m)
-        d.qpos[:] = q0
-        st = np.zeros(mujoco.mj_stateSize(m, spec))
-        mujoco.mj_getState(m, d, st, spec)
-        states.append(st)
+    states = initial_states(models, initial_qpos(base, th_first[:1], points, config), spec)
     n_settle = int(round(sim_config.settle_time / dt))
     n_hold = int(round(sim_config.hold_time / dt))
     bounds = [int(round(k * tc / dt)) for k in range(n_steps + 1)]
