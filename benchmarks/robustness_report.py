@@ -21,6 +21,7 @@ import argparse
 import datetime
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -111,11 +112,16 @@ def main() -> None:
                                 progress=progress)
         for name, traj in (design_gaits(designs[robot], config) if robot in designs
                            else {}).items():
+            if name in res["gaits"] and a.reuse:  # kept from the earlier run
+                continue
             one = rb.robustness((name, traj), config, bat, baselines=False, nthread=a.threads,
                                 progress=progress)
             res["gaits"][name] = one["gaits"][name]
             res["wall_s"] += one["wall_s"]
         files.atomic_write_json(saved, res)
+        png = rb.robustness_figure(res, os.path.join(out, "robustness.png"))
+        if not a.no_doc:  # a small copy for the docs
+            shutil.copyfile(png, os.path.join(ROOT, "docs", "img", f"robustness_{_slug(robot)}.png"))
         tg = targets(res)
         summary[robot] = {"targets": tg, "wall_s": res["wall_s"], "summaries": {
             n: g["summary"] for n, g in res["gaits"].items()}}
@@ -124,7 +130,9 @@ def main() -> None:
                  f"{', '.join(tg['zero_weights_fail_at_least_half']) or 'none'}; classes that "
                  f"every gait fails: {', '.join(tg['every_gait_fails']) or 'none'}.")
         fields = ", ".join(f"{k}={v}" for k, v in ROBOTS[robot].items())
-        sections.append(f"### {robot} (`Config({fields})`)\n\n{check}\n\n{md.strip()}\n")
+        fig = f"![{robot}](img/robustness_{_slug(robot)}.png)"
+        sections.append(f"### {robot} (`Config({fields})`)\n\n{check}\n\n{fig}\n\n"
+                        f"{md.strip()}\n")
         print(check, flush=True)
     files.atomic_write_json(os.path.join(a.out, "report.json"), summary)
     print(json.dumps({r: s["targets"] for r, s in summary.items()}, indent=1))

@@ -33,7 +33,7 @@ from bipedjax.sim.mjcf import SimConfig
 from bipedjax.study import preview
 
 __all__ = ["BASELINES", "RESULTS_FORMAT", "constant_trajectory", "envelope", "robustness",
-           "robustness_markdown", "summarize", "zero_trajectory"]
+           "robustness_figure", "robustness_markdown", "summarize", "zero_trajectory"]
 
 RESULTS_FORMAT = "bipedjax.robustness/1"
 CHECKPOINT = "robustness.checkpoint.json"
@@ -337,15 +337,17 @@ def robustness_markdown(results: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _figure(results: Mapping[str, Any], path: str) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def robustness_figure(results: Mapping[str, Any], path: str) -> str:
+    """robustness.png of a results dict: the push envelope per direction (left) and the success
+    and fall rates by disturbance (right), one colour per gait; returns ``path``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     names = list(results["gaits"])
     sums = [results["gaits"][n]["summary"] for n in names]
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.8), gridspec_kw={"width_ratios": [1, 1.6]})
+    fig = Figure(figsize=(12, 4.8))
+    FigureCanvasAgg(fig)  # its own canvas: pyplot's state and backend untouched
+    ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.6]})
     width = 0.8 / len(names)
     dirs = list(DIRECTIONS)
     sizes = sorted({e["push_size"] for e in results["battery"]["episodes"] if e["kind"] == "push"})
@@ -378,7 +380,6 @@ def _figure(results: Mapping[str, Any], path: str) -> str:
     fig.suptitle(f"MuJoCo robustness battery '{results['battery']['name']}'")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
@@ -387,7 +388,7 @@ def _write(out, results, config, weights, gait, say):
 
     files.atomic_write_json(os.path.join(out, "robustness.json"), results)
     files.atomic_write_text(os.path.join(out, "robustness.md"), robustness_markdown(results))
-    _figure(results, os.path.join(out, "robustness.png"))
+    robustness_figure(results, os.path.join(out, "robustness.png"))
     names = ["robustness.json", "robustness.md", "robustness.png"]
     if weights is not None and gait is not None:
         card = walk.walk_card(np.asarray(weights, np.float32), config, simulate=False)
