@@ -23,8 +23,8 @@ from bipedjax.model.reference import sample_times, zmp_reference
 from bipedjax.model.terms import walk_penalty
 from bipedjax.model.zmp import zmp
 
-__all__ = ["BLOCK", "Rollout", "closed_loop", "fitness", "fitness_fn", "gait",
-           "objective_terms", "plant_objective_terms", "robust_fitness", "robust_loop",
+__all__ = ["BLOCK", "LoopTables", "Rollout", "closed_loop", "fitness", "fitness_fn", "gait",
+           "loop_tables", "objective_terms", "plant_objective_terms", "robust_fitness", "robust_loop",
            "rollout", "compile_rollout", "check_weights"]
 
 #: Members are evaluated in whole blocks of this many lanes (padding with zeros).
@@ -70,28 +70,75 @@ class LoopCarry(NamedTuple):
     e2: jax.Array  # (M,) E2 so far, cm^2
 
 
-def loop_setup(weights, config: Config, params=None) -> tuple[Folded | None, LoopCarry, LoopInputs]:
-    """The networks, the initial carry and the scanned inputs of the closed loop.
+class LoopTables(NamedTuple):
+    """Everything of the closed loop that depends on the config only (time, not weights).
 
-    Everything that depends on time only (the phase tables of eq. 3 and their derivatives,
-    the reference) is computed here for all N samples, and the weights are folded for tanh
-    (:func:`~bipedjax.model.narx.fold`) once, so the scan body has no trigonometry.
-
-    Args:
-      weights, config, params: as for :func:`closed_loop`.
-
-    Returns:
-      (folded net or None, :class:`LoopCarry`, :class:`LoopInputs`).
+    Fields: ``xs`` the scanned :class:`LoopInputs` (N rows); ``hist`` (4, 2) the phase factors
+    at t = -dt and -2 dt (the samples before the first).
     """
-    fd = config.accel == "fd"
+
+    xs: LoopInputs
+    hist: jax.Array
+
+
+@jax.jit
+def _tables(config: Config) -> LoopTables:
     t = sample_times(config)
     dt = config.dt
-    ref = zmp_reference(config)  # a jit of its own: traced once, not in every program
+    ref = zmp_reference(config)
     one = jnp.ones_like(t)  # the phase factors (4, N) and two time derivatives, nested jvp
     stacked = lambda u: jnp.stack(kin.phase(u, config))  # noqa: E731
     first = lambda tt: jax.jvp(stacked, (tt,), (one,))  # noqa: E731
     (x0, x1), (_, x2) = jax.jvp(first, (t,), (one,))
     hist = jnp.stack(kin.phase(jnp.stack([-dt, -2.0 * dt]), config))
+    return LoopTables(LoopInputs(x0.T, x1.T, x2.T, ref), hist)
+
+
+_TABLES: dict = {}  # concrete configs' tables (a Config of Python floats is hashable)
+
+
+def loop_tables(config: Config) -> LoopTables:
+    """The time-only tables of :func:`closed_loop` for ``config`` (MODEL.md §2, §6, eq. 3).
+
+    A program of its own, so that the programs of the loop take the tables as data and do not
+    compile the reference spline and the phase factors again; kept per concrete config.
+
+    Args:
+      config: the :class:`Config` (concrete, or traced inside a caller's ``jit``).
+
+    Returns:
+      :class:`LoopTables`: ph0, ph1, ph2 (N, 4), ref (N, 2) cm, hist (4, 2).
+    """
+    try:
+        key = hash(config), config
+    except TypeError:  # traced or array leaves: no cache
+        return _tables(config)
+    tables = _TABLES.get(key)
+    if tables is None:
+        if len(_TABLES) >= 64:
+            _TABLES.clear()
+        tables = _TABLES[key] = _tables(config)
+    return tables
+
+
+def loop_setup(weights, config: Config, params=None,
+               tables: LoopTables | None = None) -> tuple[Folded | None, LoopCarry, LoopInputs]:
+    """The networks, the initial carry and the scanned inputs of the closed loop.
+
+    Everything that depends on time only (the phase tables of eq. 3 and their derivatives,
+    the reference) comes from :func:`loop_tables` for all N samples, and the weights are folded
+    for tanh (:func:`~bipedjax.model.narx.fold`) once, so the scan body has no trigonometry.
+
+    Args:
+      weights, config, params: as for :func:`closed_loop`.
+      tables: :func:`loop_tables` of ``config`` (None: computed here).
+
+    Returns:
+      (folded net or None, :class:`LoopCarry`, :class:`LoopInputs`).
+    """
+    fd = config.accel == "fd"
+    xs, hist = loop_tables(config) if tables is None else tables
+    ref = xs.ref
     zero = jnp.zeros_like(weights[:, 0] if params is None else params[0, 0])
     rx0, ry0 = ref[0, 0] + zero, ref[0, 1] + zero
     if params is None:
@@ -102,7 +149,7 @@ def loop_setup(weights, config: Config, params=None) -> tuple[Folded | None, Loo
     pm1 = kin.moving_coordinates(hist[:, 0], p0, config, stack_legs=fd)
     pm2 = kin.moving_coordinates(hist[:, 1], p0, config, stack_legs=fd)
     carry = LoopCarry(rx0, ry0, pm1, pm2, zero, zero)
-    return net, carry, LoopInputs(x0.T, x1.T, x2.T, ref)
+    return net, carry, xs
 
 
 def param_bounds(config: Config) -> tuple[jax.Array, jax.Array]:
@@ -142,7 +189,8 @@ def loop_step(net: Folded | None, config: Config, carry: LoopCarry, xs: LoopInpu
     return carry, (zx, zy, p, pos)
 
 
-def closed_loop(weights, config: Config, keep: bool = False, params=None, plant=None):
+def closed_loop(weights, config: Config, keep: bool = False, params=None, plant=None,
+                tables: LoopTables | None = None):
     """The closed loop of one step for M networks (MODEL.md §4-7).
 
     Args:
@@ -154,12 +202,14 @@ def closed_loop(weights, config: Config, keep: bool = False, params=None, plant=
         leaves are scalars or rows (M,): the robot the real ZMP is computed on, its servo lag
         and ZMP sensor (:func:`~bipedjax.model.plant.plant_step`); ``Plant()`` gives the same
         bits as None. The trajectories' params are then the executed ones.
+      tables: :func:`loop_tables` of ``config`` (None: computed inside, as part of the caller's
+        program).
 
     Returns:
       (terms (M, 3) [E, E1, E2] cm^2, E +inf where it or a weight is not finite; traj None
       or (zx, zy (N, M), params (N, 4, M), moving (N, 11, M))).
     """
-    net, init, xs = loop_setup(weights, config, params)
+    net, init, xs = loop_setup(weights, config, params, tables)
     walk = config.objective == "walk"
 
     step = functools.partial(loop_step, net, config)
@@ -192,9 +242,9 @@ def _pad(flat: jax.Array) -> jax.Array:
 
 
 @jax.jit
-def _terms_flat(flat: jax.Array, config: Config) -> jax.Array:
+def _terms_flat(flat: jax.Array, config: Config, tables: LoopTables) -> jax.Array:
     config = jax.lax.optimization_barrier(config)  # docs/PERFORMANCE.md
-    return closed_loop(_pad(flat), config)[0][: flat.shape[0]]
+    return closed_loop(_pad(flat), config, tables=tables)[0][: flat.shape[0]]
 
 
 def check_weights(weights, dim: int) -> jax.Array:
@@ -208,22 +258,29 @@ def check_weights(weights, dim: int) -> jax.Array:
     return w
 
 
-def objective_terms(weights, config: Config = Config()) -> jax.Array:
-    """[E, E1, E2] (eq. 9-11) for weights of shape (..., D); returns (..., 3), cm^2."""
+def objective_terms(weights, config: Config = Config(),
+                    tables: LoopTables | None = None) -> jax.Array:
+    """[E, E1, E2] (eq. 9-11) for weights of shape (..., D); returns (..., 3), cm^2.
+
+    ``tables``: :func:`loop_tables` of ``config`` (None: looked up or computed).
+    """
     w = check_weights(weights, config.dim)
-    return _terms_flat(w.reshape((-1, w.shape[-1])), config).reshape(w.shape[:-1] + (3,))
+    tables = loop_tables(config) if tables is None else tables
+    return _terms_flat(w.reshape((-1, w.shape[-1])), config, tables).reshape(
+        w.shape[:-1] + (3,))
 
 
-def fitness(weights, config: Config = Config()) -> jax.Array:
+def fitness(weights, config: Config = Config(), tables: LoopTables | None = None) -> jax.Array:
     """The objective E (eq. 11) for weights of any leading batch shape.
 
     Args:
       weights: (..., D) weight vectors (D = 76 for q = 8).  config: the :class:`Config`.
+      tables: :func:`loop_tables` of ``config`` (None: looked up, or computed when traced).
 
     Returns:
       (...,) float32 E, cm^2; +inf where E is not finite.
     """
-    return objective_terms(weights, config)[..., 0]
+    return objective_terms(weights, config, tables)[..., 0]
 
 
 def robust_loop(weights, config: Config, plants: pl.Plant, keep: bool = False):
@@ -250,10 +307,11 @@ def _pad_plant(plant: pl.Plant, rows: int) -> pl.Plant:
 
 
 @jax.jit
-def _plant_terms_flat(flat: jax.Array, config: Config, plant: pl.Plant) -> jax.Array:
+def _plant_terms_flat(flat: jax.Array, config: Config, plant: pl.Plant,
+                      tables: LoopTables) -> jax.Array:
     config = jax.lax.optimization_barrier(config)
     n = flat.shape[0]
-    return closed_loop(_pad(flat), config, plant=_pad_plant(plant, n))[0][:n]
+    return closed_loop(_pad(flat), config, plant=_pad_plant(plant, n), tables=tables)[0][:n]
 
 
 def plant_objective_terms(weights, config: Config = Config(), plant: pl.Plant = pl.Plant()):
@@ -274,13 +332,14 @@ def plant_objective_terms(weights, config: Config = Config(), plant: pl.Plant = 
     if plant.lag.ndim == 1 and plant.lag.shape[0] != w.shape[0]:
         raise ValueError(f"plant: rows must number M = {w.shape[0]}, got {plant.lag.shape[0]}")
     plant = jax.tree.map(lambda v: jnp.broadcast_to(v, w.shape[:1]), plant)
-    return _plant_terms_flat(w, config, plant)
+    return _plant_terms_flat(w, config, plant, loop_tables(config))
 
 
 @jax.jit
-def _robust_flat(w: jax.Array, config: Config, plants: pl.Plant) -> jax.Array:
+def _robust_flat(w: jax.Array, config: Config, plants: pl.Plant, tables: LoopTables) -> jax.Array:
     m, k = w.shape[0], plants.lag.shape[0]
-    e = _plant_terms_flat(jnp.repeat(w, k, axis=0), config, pl.tile_plants(plants, m))[:, 0]
+    e = _plant_terms_flat(jnp.repeat(w, k, axis=0), config, pl.tile_plants(plants, m),
+                          tables)[:, 0]
     mean = jnp.mean(e.reshape(m, k), axis=1)
     return jnp.where(jnp.isfinite(mean), mean, jnp.inf)
 
@@ -302,27 +361,28 @@ def robust_fitness(weights, config: Config, plants: pl.Plant) -> jax.Array:
     plants = pl.check_plant(plants)
     if plants.lag.ndim != 1:
         raise ValueError("plants: leaves must be rows (K,), e.g. sample_plants(seed, K)")
-    return _robust_flat(w, config, plants)
+    return _robust_flat(w, config, plants, loop_tables(config))
 
 
 def fitness_fn(config: Config = Config()) -> jax.tree_util.Partial:
-    """:func:`fitness` bound to ``config``: a ``Partial`` whose leaves are the config's floats.
+    """:func:`fitness` bound to ``config``: a ``Partial`` whose leaves are the config's floats
+    and its :func:`loop_tables` (data, so a program built on it does not compile them).
 
     Returns:
       ``fn((M, D)) -> (M,)`` for the optimizers (docs/ARCHITECTURE.md).
     """
-    return jax.tree_util.Partial(fitness, config=config)
+    return jax.tree_util.Partial(fitness, config=config, tables=loop_tables(config))
 
 
 @jax.jit
-def _rollout(w: jax.Array, config: Config) -> Rollout:
+def _rollout(w: jax.Array, config: Config, tables: LoopTables) -> Rollout:
     config = jax.lax.optimization_barrier(config)
-    terms, (zx, zy, params, mov) = closed_loop(_pad(w[None]), config, keep=True)
+    terms, (zx, zy, params, mov) = closed_loop(_pad(w[None]), config, keep=True, tables=tables)
     t = sample_times(config)
     p = params[:, :, 0].T                                   # (4, N)
     theta = kin.joint_angles(kin.phase(t, config), p, config)
     points = kin.stack_points(kin.mass_points(mov[:, :, 0].T, config), t.shape)
-    return Rollout(jnp.stack([zx[:, 0], zy[:, 0]], -1), zmp_reference(config), p.T, theta,
+    return Rollout(jnp.stack([zx[:, 0], zy[:, 0]], -1), tables.xs.ref, p.T, theta,
                    points, t, terms[0, 0], terms[0, 1], terms[0, 2])
 
 
@@ -338,12 +398,13 @@ def rollout(weights, config: Config = Config()) -> Rollout:
     w = check_weights(weights, config.dim)
     if w.ndim != 1:
         raise ValueError(f"rollout: weights must have shape ({config.dim},), got {tuple(w.shape)}")
-    return _rollout(w, config)
+    return _rollout(w, config, loop_tables(config))
 
 
 def compile_rollout(config: Config = Config()) -> None:
     """Compile :func:`rollout` for ``config`` without running it (jit's cache keeps it)."""
-    _rollout.lower(jax.ShapeDtypeStruct((config.dim,), jnp.float32), config).compile()
+    _rollout.lower(jax.ShapeDtypeStruct((config.dim,), jnp.float32), config,
+                   loop_tables(config)).compile()
 
 
 @jax.jit

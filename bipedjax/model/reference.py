@@ -31,18 +31,19 @@ def periodic_spline_coeffs(knots: jax.Array, values: jax.Array, period: jax.Arra
     y_next = jnp.roll(values, -1)
     y_prev = jnp.roll(values, 1)
     rhs = 6.0 * ((y_next - values) / h - (values - y_prev) / h_prev)
-    idx = jnp.arange(k)
-    a = jnp.zeros((k, k), values.dtype)
-    a = a.at[idx, idx].set(2.0 * (h_prev + h))
-    a = a.at[idx, (idx + 1) % k].add(h)
-    a = a.at[idx, (idx - 1) % k].add(h_prev)
-    return jnp.linalg.solve(a, rhs)
+    row = jnp.arange(k)[:, None]
+    col = jnp.arange(k)[None, :]  # the cyclic tridiagonal matrix, by masks (no scatters)
+    a = jnp.where(col == row, (2.0 * (h_prev + h))[:, None], 0.0)
+    a = jnp.where(col == (row + 1) % k, h[:, None], a)
+    a = jnp.where(col == (row - 1) % k, h_prev[:, None], a)
+    return jnp.linalg.solve(a.astype(values.dtype), rhs)
 
 
 def periodic_spline_eval(t, knots, values, second, period) -> jax.Array:
     """Evaluate the periodic cubic spline of :func:`periodic_spline_coeffs` at times t (any shape)."""
     tau = jnp.mod(t - knots[0], period) + knots[0]
-    i = jnp.clip(jnp.searchsorted(knots, tau, side="right") - 1, 0, knots.shape[0] - 1)
+    i = jnp.clip(jnp.searchsorted(knots, tau, side="right", method="compare_all") - 1, 0,
+                 knots.shape[0] - 1)
     t_next = jnp.concatenate([knots[1:], knots[:1] + period])
     y_next = jnp.roll(values, -1)
     m_next = jnp.roll(second, -1)

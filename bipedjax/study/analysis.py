@@ -13,7 +13,7 @@ import numpy as np
 
 from bipedjax import optimizers as opt
 from bipedjax.model import BLOCK, Config, check_weights, fitness
-from bipedjax.model.loop import LoopCarry, closed_loop, loop_setup, loop_step
+from bipedjax.model.loop import LoopCarry, closed_loop, loop_setup, loop_step, loop_tables
 
 __all__ = ["LoopGain", "closed_loop_gain", "step_jacobians", "ConstantGait", "constant_gait_weights",
            "best_constant_gait", "cross_evaluate", "MannWhitney", "mann_whitney_u"]
@@ -33,10 +33,11 @@ class LoopGain(NamedTuple):
 
 
 @jax.jit
-def _jacobians(weights: jax.Array, config: Config):
-    """(jac (M, N-1, 2, 2), z_one, z_roll (M, N-1, 2)) of M networks, M a multiple of BLOCK."""
-    _, (zx, zy, _, mov) = closed_loop(weights, config, keep=True)
-    net, init, xs = loop_setup(weights, config)
+def _jacobians(weights: jax.Array, config: Config, tables):
+    """(jac (M, N-1, 2, 2), z_one, z_roll (M, N-1, 2)) of M networks, M a multiple of BLOCK;
+    ``tables``: :func:`~bipedjax.model.loop.loop_tables` of ``config``."""
+    _, (zx, zy, _, mov) = closed_loop(weights, config, keep=True, tables=tables)
+    net, init, xs = loop_setup(weights, config, tables=tables)
     # The carry entering sample k: zmp(k-1), and the executed history P_{k-1}, P_{k-2}
     # (P_{-1} = P(t_0 - dt; p_0) at k = 1, MODEL.md §4), as the scan had it.
     p1 = mov[:-1]
@@ -74,7 +75,7 @@ def step_jacobians(weights, config: Config = Config()):
     flat = w.reshape(-1, config.dim)
     m = flat.shape[0]  # padded to whole blocks, as the fitness (the bits do not depend on M):
     flat = np.pad(flat, ((0, (-m) % BLOCK), (0, 0)))
-    outs = jax.device_get(_jacobians(jnp.asarray(flat), config))
+    outs = jax.device_get(_jacobians(jnp.asarray(flat), config, loop_tables(config)))
     return tuple(np.asarray(o[:m]).reshape(lead + o.shape[1:]) for o in outs)
 
 
