@@ -328,8 +328,8 @@ def study(args):
             print(f"[{mode}] {algo}: {args.seeds} runs x {args.generations} generations",
                   flush=True)
             ck = None
-            if mode == "fd" and algo in ("de", "ede") and longer:
-                ck = os.path.join(ck_dir, f"{algo}.npz")
+            if mode == "fd" and algo in ("de", "ede"):
+                ck = os.path.join(ck_dir, f"{algo}.npz") if longer else None
                 ckpts[algo] = (algo, None, ck)
             r = run_algo(algo, fn, args, checkpoint=ck)
             m["variants"][algo] = r
@@ -355,8 +355,7 @@ def study(args):
                     opt.validate.resolve_params(algorithm, params))
                 r["algorithm"] = algorithm.name
                 m["ablations"][name] = r
-                if ck:
-                    ckpts[name] = (algorithm, params, ck)
+                ckpts[name] = (algorithm, params, ck)
                 print(f"[fd] {name}: median E {np.median(r['best_f']):.5g}", flush=True)
 
         # baselines
@@ -380,7 +379,7 @@ def study(args):
         out["modes"][mode] = m
         print(f"[{mode}] baselines and gains done", flush=True)
         base = dict(m["variants"], **m.get("ablations", {}))
-        if ckpts:
+        if "de" in ckpts and "ede" in ckpts:  # the budgets' table, at least at args.generations
             m["budgets"], m["long_histories"] = continue_runs(fn, base, args, ckpts)
 
     if "fd" in out["modes"] and args.race_seconds > 0:
