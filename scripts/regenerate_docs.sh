@@ -17,7 +17,7 @@ $PY -m pip install -q -e ".[test,sim,bench]"
 $PY benchmarks/fitness_throughput.py          # docs/PERFORMANCE.md quotes its JSON
 $PY benchmarks/optimizer_bookkeeping.py
 $PY benchmarks/optimizer_wall_time.py         # the speed section of docs/RESULTS.md
-$PY benchmarks/study.py                       # docs/RESULTS.md and docs/img/
+$PY benchmarks/study.py --ablations           # docs/RESULTS.md, docs/img/, docs/data/results.json (hours on 2 cores)
 # docs/DESIGN.md: the margin-term variant first, then the default run with every variant's
 # JSON in its table (results/bench/design_variants/*.json: kept runs of earlier code, if any)
 $PY benchmarks/design_targets.py --margin-weight 1000 --out results/bench/design_variants/margin1000 --doc /dev/null
