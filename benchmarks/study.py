@@ -19,7 +19,8 @@ bipedjax DE, EDE and SHADE (paper §3-4, MODEL.md §8: NP = 50, weights in [-20,
 * the walk card (``bipedjax.study.walk.walk_card``, MuJoCo ``--sim-steps``) of every distinct
   best gait.
 
-Writes the raw summary as JSON (``--json``; default ``docs/data/results.json``; per-run final
+Writes the raw summary as JSON (``--json``; default ``docs/data/results.json`` for the full
+study, else ``results/study/results.json``; per-run final
 E and weights, best-so-far histories on a log-spaced grid of evaluations, timings, machine)
 and then ``benchmarks/study_render.py`` writes ``docs/RESULTS.md`` and its figures from that
 JSON alone (the statistics: ``bipedjax.study.stats``). ``--render-only RAW.json`` rewrites
@@ -83,8 +84,21 @@ def history_grid(generations, points=HISTORY_POINTS):
 
 
 def _subsample(history, grid):
-    h = np.asarray(history, np.float64)
+    h = np.asarray(history, np.float32)
     return h[:, np.minimum(grid, h.shape[1] - 1)]
+
+
+def compact(obj):
+    """``obj`` with every float32 array as lists of the shortest decimals that read back as the
+    same float32 (about half the JSON of float64 digits; exact after ``astype(float32)``)."""
+    if isinstance(obj, np.ndarray) and obj.dtype == np.float32:
+        flat = [float(x) for x in obj.ravel().astype(str)]
+        return np.asarray(flat, np.float64).reshape(obj.shape)
+    if isinstance(obj, dict):
+        return {k: compact(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [compact(v) for v in obj]
+    return obj
 
 def machine_info():
     info = {"platform": platform.platform(), "machine": platform.machine(),
@@ -104,7 +118,8 @@ def machine_info():
             info[pkg] = None
     try:
         root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True,
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root,
+                                capture_output=True,
                                 text=True, check=True).stdout.strip()
         dirty = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True,
                                text=True, check=True).stdout.strip()
@@ -149,7 +164,7 @@ def run_algo(algorithm, fn, args, params=None, checkpoint=None):
     total = time.perf_counter() - t0
     compile_s = max(warm - total * args.chunk / args.generations, 0.0)
     grid = history_grid(args.generations)
-    out = {"seeds": seeds, "best_f": np.asarray(res.best_f, np.float64),
+    out = {"seeds": seeds, "best_f": np.asarray(res.best_f, np.float32),
            "best_x": np.asarray(res.best_x), "grid": grid,
            "history": _subsample(res.history, grid), "evaluations": np.asarray(res.evaluations),
            "batch_s": total, "wall_per_run_s": total / args.seeds, "compile_s": compile_s,
@@ -189,7 +204,7 @@ def continue_runs(fn, runs, args, ckpts):
                           seeds=runs[a]["seeds"], chunk=args.chunk, checkpoint=ck, resume=True,
                           **_devices_kw(args.devices))
             prev = max(k for k in out if k < g)
-            out[g][a] = {"best_f": np.asarray(res.best_f, np.float64),
+            out[g][a] = {"best_f": np.asarray(res.best_f, np.float32),
                          "local_generations": (np.asarray(ede.local_generations(res.state))
                                                if hasattr(res.state, "global_steps") else None),
                          "batch_s": out[prev][a]["batch_s"] + time.perf_counter() - t0,
@@ -211,7 +226,8 @@ def _bipedjax_race(algo_name, fn, seeds, budget_s, chunk):
     states, loop_keys = opt.init_batch(algo, fn, lo, hi, NP, keys, params)
     done = 0
     while True:
-        states, loop_keys, _ = opt.run_chunk_batch(algo, fn, lo, hi, NP, states, loop_keys, params, chunk)
+        states, loop_keys, _ = opt.run_chunk_batch(algo, fn, lo, hi, NP, states, loop_keys,
+                                                   params, chunk)
         done += chunk
         jax.block_until_ready(states.best_f)
         if time.perf_counter() - t0 >= budget_s:
@@ -239,7 +255,7 @@ def race(cfg, fn, args):
         compile_s[a] = time.perf_counter() - t0
     t0 = time.perf_counter()
     outside.cma_es(fn, *BOX, seeds=list(range(R)), pop_size=NP, generations=2 * args.chunk,
-                   chunk=args.chunk)  # two chunks: the state out of init and out of a chunk differ in type
+                   chunk=args.chunk)  # two chunks: the states out of init and of a chunk differ
     compile_s["cma_es"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     outside.mutax_de(fn, *BOX, seeds=[0], generations=10)
@@ -262,12 +278,14 @@ def race(cfg, fn, args):
         else:
             r = outside.mutax_de(fn, *BOX, seeds=seeds, budget_s=0.97 * B, per_gen_s=per_gen)
         r["compile_s"] = compile_s[name]
-        r["evaluations_per_run"] = int(r["pop_size"] * (np.median(r["generations"]) + (name != "design")))
+        r["evaluations_per_run"] = int(r["pop_size"] * (np.median(r["generations"])
+                                                         + (name != "design")))
         r["cards"] = [_card(w, cfg, False) for w in r["best_x"]]
         i = int(np.argmin(r["best_f"]))
         r["best_card"] = _card(r["best_x"][i], cfg, args.sim_steps > 0, args.sim_steps)
         out[name] = r
-        print(f"[race] {name}: median E {np.median(r['best_f']):.5g}, {r['wall_s']:.1f} s", flush=True)
+        print(f"[race] {name}: median E {np.median(r['best_f']):.5g}, {r['wall_s']:.1f} s",
+              flush=True)
     return out
 
 
@@ -391,7 +409,8 @@ def study(args):
         for name, v in m["variants"].items():
             i = int(np.argmin(v["best_f"]))
             w = v["best_x"][i]
-            row = {"variant": name, "trained": mode, "run": i, "E": {}, "gain_radius": {}, "gain_norm": {},
+            row = {"variant": name, "trained": mode, "run": i, "E": {}, "gain_radius": {},
+                   "gain_norm": {},
                    "gain_log10_amp": {}, "gain_log10_growth": {}}
             ev = an.cross_evaluate(np.broadcast_to(w, (16, D)), modes=args.modes)
             for other in args.modes:
@@ -424,7 +443,8 @@ def study(args):
             except Exception as e:  # noqa: BLE001 - an exploded rollout cannot be played
                 cards.append({"variant": name, "mode": mode, "error": f"{type(e).__name__}: {e}"})
                 continue
-            cards.append({"variant": name, "mode": mode, "card": c, "seconds": time.perf_counter() - t0})
+            cards.append({"variant": name, "mode": mode, "card": c,
+                          "seconds": time.perf_counter() - t0})
             sm = sr.sim_result(c)
             print(f"walk card {mode} {name}: E {c['E']}, max speed {c['max_joint_speed_deg_s']}"
                   + (f", fell={sm['fell']}" if sm else ""), flush=True)
@@ -472,7 +492,7 @@ def parse(argv=None):
     ap.add_argument("--json", default=None, help="raw summary (default docs/data/results.json)")
     ap.add_argument("--bench-json", default="results/bench/optimizer_wall_time.json")
     ap.add_argument("--cache-dir", default=".jax_cache",
-                    help="JAX persistent compilation cache ('' for none): reruns skip most compiles")
+                    help="JAX persistent compilation cache ('' for none): reruns skip compiles")
     ap.add_argument("--render-only", default=None, metavar="RAW.json",
                     help="rewrite the document (and figures) from a saved raw summary")
     args = ap.parse_args(argv_list[1:])
@@ -485,7 +505,11 @@ def parse(argv=None):
     args.doc = args.doc or (f"{root}/RESULTS.md" if root else "docs/RESULTS.md")
     if args.img_dir is None:
         args.img_dir = f"{root}/img" if root else "docs/img"
-    args.json = args.json or (f"{root}/results.json" if root else "docs/data/results.json")
+    full = all(getattr(args, k) == v if k != "budgets" else sorted(args.budgets) == v
+               for k, v in sr.FULL_STUDY.items())
+    # only a full study writes the raw summary that is committed beside the docs
+    args.json = args.json or (f"{root}/results.json" if root else
+                              "docs/data/results.json" if full else "results/study/results.json")
     if args.seeds < 2:
         ap.error("--seeds must be >= 2")
     if args.generations % args.chunk or any(g % args.chunk for g in args.budgets):
@@ -512,7 +536,7 @@ def main(argv=None):
             jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
         _devices_kw(args.devices)
         # the document is rendered from the JSON text alone, so --render-only gives the same
-        raw = json.loads(json.dumps(jsonable(study(args))))
+        raw = json.loads(json.dumps(jsonable(compact(study(args)))))
         write(args.json, json.dumps(raw, separators=(",", ":")) + "\n")
     bench = None
     if args.bench_json and os.path.exists(args.bench_json):

@@ -226,7 +226,9 @@ def test_rows(tests, label=lambda t: [t["a"], t["b"]]):
             fmt(t["median_a"]), fmt(t["median_b"]), fmt(t["hl"]), f"[{fmt(lo)}, {fmt(hi)}]",
             f"{t['a12']:.2f} [{t['a12_ci'][0]:.2f}, {t['a12_ci'][1]:.2f}]",
             t["test"].split()[0] + (" (paired)" if t["paired"] else ""),
-            fmt_p(t["p_two_sided"]), fmt_p(t["p_holm"]), verdict(t["a"], t["b"], t, "p_holm")])
+            fmt_p(t["p_two_sided"]), fmt_p(t["p_holm"]),
+            verdict(t["a"], t["b"], t, "p_holm")
+            + (" (identical runs)" if t.get("method") == "identical runs" else "")])
     return rows
 
 
@@ -258,8 +260,14 @@ def _colour(name, i):
     return {"de": "tab:blue", "ede": "tab:red", "shade": "tab:green"}.get(name, f"C{i + 3}")
 
 
+def _dash(name, i):
+    """Ablations dashed (several can coincide with EDE's curve when they never differ)."""
+    return (0, (4, 1 + i % 3)) if ":" in name else "-"
+
+
 def anytime_figure(curves, path, title):
-    """Median (line) and IQR (band) of the best-so-far E against evaluations, log-log.
+    """Median (line) and IQR (band; not for the ablations) of the best-so-far E against
+    evaluations, log-log.
 
     curves: name -> (evaluations (K,), history (R, K))."""
     fig, ax = _canvas()
@@ -267,9 +275,11 @@ def anytime_figure(curves, path, title):
         q = st.anytime(h)
         c = _colour(name, i)
         mid = np.where(np.isfinite(q["median"]), q["median"], np.nan)
-        ax.plot(ev, mid, color=c, lw=1.6, label=name)
-        ax.fill_between(ev, np.where(np.isfinite(q["q25"]), q["q25"], np.nan),
-                        np.where(np.isfinite(q["q75"]), q["q75"], np.nan), color=c, alpha=0.2, lw=0)
+        ax.plot(ev, mid, color=c, lw=1.6, ls=_dash(name, i), label=name)
+        if ":" not in name:  # the ablations' bands would hide the rest: their medians only
+            ax.fill_between(ev, np.where(np.isfinite(q["q25"]), q["q25"], np.nan),
+                            np.where(np.isfinite(q["q75"]), q["q75"], np.nan), color=c,
+                            alpha=0.2, lw=0)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("evaluations (NP + NP x generations)")
@@ -295,7 +305,7 @@ def ecdf_figure(curves, targets, path, title):
     fig, ax = _canvas()
     for i, (name, (ev, h)) in enumerate(curves.items()):
         ax.step(ev, st.fixed_target_ecdf(h, targets), where="post", color=_colour(name, i),
-                lw=1.4, label=name)
+                lw=1.4, ls=_dash(name, i), label=name)
     ax.set_xscale("log")
     ax.set_ylim(0, 1)
     ax.set_xlabel("evaluations (NP + NP x generations)")
@@ -499,7 +509,8 @@ def render(raw, bench=None, img_dir=None, bench_json="results/bench/optimizer_wa
         L.append(f"## Mode {MODE_TEXT[mode]}")
         L.append("")
         # Table 3
-        L.append(f"### Table 3 analogue: E of each run (cm²), {mode}")
+        L.append(f"### Table 3 analogue: E of each run (cm²) after {evaluations(a.generations):,} "
+                 f"evaluations, {mode}")
         L.append("")
         hdr = ["run"] + names + ["paper DE", "paper EDE"]
         rows = []
@@ -830,10 +841,12 @@ def race_section(rc, a, fam=None):
         rows.append([RACE_TEXT.get(n, n), fmt(r["wall_s"], 3), fmt(r["compile_s"], 3),
                      f"{int(np.median(r['generations']))}" + (" steps x " + str(r["pop_size"]) + " starts"
                                                               if n == "design" else f" x NP {r['pop_size']}"),
+                     f"{int(r['evaluations_per_run']):,}",
                      fmt(np.median(f)), fmt(np.min(f)), fmt(np.max(f)),
                      f"{sum(walkable(c) for c in r['cards'])}/{len(r['cards'])}",
                      fmt(np.median(spd), 4) if spd else "-"])
-    L.append(table(["contender", "wall s (all runs)", "compile (s)", "generations / run", "median E", "best E",
+    L.append(table(["contender", "wall s (all runs)", "compile (s)", "generations / run",
+                    "evaluations / run (design: gradient steps x starts)", "median E", "best E",
                     "worst E", "walkable runs", "median max joint speed (deg/s)"], rows))
     L.append("")
     over = [f"{n} by {r['wall_s'] - a.race_seconds:.1f} s" for n, r in rc.items()

@@ -93,3 +93,22 @@ def test_render_reproduces_the_markdown(quick, tmp_path):
                 "--img-dir", "", "--bench-json", ""])
     assert (tmp_path / "R.md").read_text() == doc
     assert {p.name for p in (out / "img").iterdir()} >= {"anytime_fd.png", "ecdf_fd.png"}
+
+
+def test_race_table_renders_with_its_family(quick):
+    """The equal-wall-clock section (not in the quick preset) from a race entry of the schema
+    study.race writes: Mann-Whitney against EDE, Holm over the contenders."""
+    _, raw = quick
+    raw = json.loads(json.dumps(raw))
+    card = next(c["card"] for c in raw["cards"] if "card" in c)
+    v = raw["modes"]["fd"]["variants"]
+    raw["args"]["race_seconds"] = 5.0
+    raw["race"] = {n: {"best_x": v[n]["best_x"], "best_f": v[n]["best_f"], "generations": [40] * 3,
+                       "pop_size": 50, "wall_s": 5.0, "compile_s": 1.0,
+                       "evaluations_per_run": 2050, "cards": [card] * 3, "best_card": card}
+                   for n in ("de", "ede")}
+    doc = study_render.render(raw, None, img_dir=None, bench_json="")
+    assert "## Equal wall clock" in doc
+    t = study_render.analyse(study_render.load(raw))["race"]
+    assert [(x["a"], x["b"], x["test"]) for x in t] == [("de", "ede", "Mann-Whitney U")]
+    assert t[0]["p_holm"] == t[0]["p_two_sided"]  # a family of one

@@ -77,7 +77,7 @@ TABLE1_RANGES = {"f_lo": 0.4, "f_hi": 1.0, "cr_lo": 0.7, "cr_hi": 1.0}
 """Table 1's (pseudo-code) ranges F ~ U[0.4, 1], CR ~ U[0.7, 1], as :class:`Params` overrides."""
 
 PAPER_S3_THRESHOLD = {"threshold": 1e-3}
-"""§3's preferred threshold 10^-3 (Table 2 and the default: 10^-4), as a :class:`Params` override."""
+"""§3's preferred threshold 10^-3 (Table 2 and the default: 10^-4), a :class:`Params` override."""
 
 
 def _is_global(state: State, params: Params, local_search: bool = True) -> jax.Array:

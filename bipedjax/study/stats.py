@@ -106,7 +106,8 @@ def bca_interval(theta: float, boot, jack, confidence: float = 0.95) -> tuple[fl
     out = []
     for q in (alpha, 1.0 - alpha):
         z = special.ndtri(q)
-        out.append(float(np.percentile(boot, 100.0 * special.ndtr(z0 + (z0 + z) / (1 - acc * (z0 + z))))))
+        q_adj = special.ndtr(z0 + (z0 + z) / (1 - acc * (z0 + z)))
+        out.append(float(np.percentile(boot, 100.0 * q_adj)))
     return out[0], out[1]
 
 
