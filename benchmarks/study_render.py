@@ -567,7 +567,7 @@ def render(raw, bench=None, img_dir=None, bench_json="results/bench/optimizer_wa
                            else "a measured non-claim: no significant difference between EDE and DE"))
             L.append(f"\"EDE beats DE\" in {mode} at {evaluations(a.generations):,} evaluations: "
                      f"Wilcoxon p = {fmt_p(ede_de['p_two_sided'])} (Holm over the table's "
-                     f"{len(fam)} tests: {fmt_p(ede_de['p_holm'])}), one-sided p (EDE lower) = "
+                     f"{_n(len(fam), 'test')}: {fmt_p(ede_de['p_holm'])}), one-sided p (EDE lower) = "
                      f"{fmt_p(p_ede_lower)}, {a.runs} paired runs: {claim} at α = {ALPHA:g}.")
             L.append("")
         if pol:
@@ -906,6 +906,10 @@ def budget_section(m, a, tests, f):
     return L
 
 
+def _n(k, word):
+    return f"{k} {word}" + ("" if k == 1 else "s")
+
+
 def _local(loc, g):
     loc = np.asarray(loc)
     return (f"{fmt(np.median(loc))} ({int(np.min(loc))}, {int(np.max(loc))}), "
@@ -1022,7 +1026,7 @@ def summary_lines(out, a, bench, tests):
                      f"Hodges-Lehmann shift {fmt(t['hl'])} cm² (95% [{fmt(t['hl_ci'][0])}, "
                      f"{fmt(t['hl_ci'][1])}]), A12 (EDE lower) {t['a12']:.2f} [{t['a12_ci'][0]:.2f}, "
                      f"{t['a12_ci'][1]:.2f}], Wilcoxon p = {fmt_p(t['p_two_sided'])} (Holm over the "
-                     f"{len(tests[mode]['budgets'])} budgets: {fmt_p(t['p_holm'])})"
+                     f"{_n(len(tests[mode]['budgets']), 'budget')}: {fmt_p(t['p_holm'])})"
                      + (f"; EDE in local (best/x) search for a median {fmt(np.median(loc))} of {g} "
                         "generations" if loc is not None else "") + ".")
         abl = tests[mode].get("ablations", [])
