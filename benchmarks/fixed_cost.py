@@ -1,18 +1,24 @@
 """Fixed cost of the command line: compile, cache, end-to-end wall time of whole commands.
 
-Each command runs in its own process, as a user types it, with a fresh persistent
-compilation cache (``BIPEDJAX_CACHE_DIR`` set to a new temporary folder): first with the cache
-empty, then again (``--warm-repeats`` times, the median reported) with the cache the first call
-filled ("warm"), then with the cache off.
+Each command runs in its own process, as a user types it (``python -m bipedjax ...``), with a
+fresh persistent compilation cache (``BIPEDJAX_CACHE_DIR`` set to a new temporary folder):
+first with the cache empty, then again (``--warm-repeats`` times, the median reported) with
+the cache the first call filled ("warm"), then with the cache off.
 
 * ``train``: ``bipedjax train --algo ede --runs 1 --generations 2000``;
 * ``reproduce``: ``bipedjax reproduce`` (the ``make run`` job, full size).
 
-Targets of the "Trust and fixed cost" issue: a second identical ``train`` at most 4 s end to
-end; ``make run`` at most 25 s with an empty cache and 15 s with a warm one. Prints a table and
-writes JSON (default ``results/bench/fixed_cost.json``).
+With ``--baseline REV`` the same commands of the package at git revision REV (unpacked with
+``git archive`` into a temporary folder, run by the same interpreter) are timed interleaved
+with this tree's, each round tree then baseline, so both see the same machine; the table gives
+the ratio of the medians.
 
-    python benchmarks/fixed_cost.py [--repeats 1] [--skip-reproduce]
+Targets (issue "The kernel at the speed a pure-JAX kernel reaches on this host"): ``make
+run`` at most 20 s with an empty cache and 12 s warm on 2 cores; a warm 2000-generation
+``train`` at most 3 s. Prints a table and writes JSON (default
+``results/bench/fixed_cost.json``).
+
+    python benchmarks/fixed_cost.py [--repeats 1] [--skip-reproduce] [--baseline REV]
 """
 
 from __future__ import annotations
@@ -29,19 +35,66 @@ import numpy as np
 
 from _common import meta, write_json
 
-BIN = os.path.join(os.path.dirname(sys.executable), "bipedjax")
+TARGETS = {"train": {"warm_cache_s": 3.0}, "reproduce": {"empty_cache_s": 20.0, "warm_cache_s": 12.0}}
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def _run(cmd, cache, out):
-    env = dict(os.environ, BIPEDJAX_CACHE_DIR=cache)
+def _run(cmd, cache, out, pythonpath):
+    env = dict(os.environ, BIPEDJAX_CACHE_DIR=cache, PYTHONPATH=pythonpath)
     if os.path.exists(out):
         shutil.rmtree(out)
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd + ["--out", out, "--quiet"], env=env, capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-m", "bipedjax", *cmd, "--out", out, "--quiet"],
+                          env=env, capture_output=True, text=True, check=False)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
     return wall
+
+
+def _unpack(rev: str, into: str) -> str:
+    """The package of ``rev`` unpacked under ``into``; its folder (for PYTHONPATH)."""
+    dest = os.path.join(into, "baseline")
+    os.makedirs(dest)
+    tar = subprocess.run(["git", "-C", ROOT, "archive", rev, "bipedjax"], capture_output=True,
+                         check=True).stdout
+    subprocess.run(["tar", "-x", "-C", dest], input=tar, check=True)
+    return dest
+
+
+def _measure(name, cmd, tree, path, work, rep, warm_repeats):
+    cache = os.path.join(work, f"cache-{tree}-{name}-{rep}")
+    out = os.path.join(work, f"out-{tree}-{name}")
+    empty = _run(cmd, cache, out, path)
+    warm_all = [_run(cmd, cache, out, path) for _ in range(max(1, warm_repeats))]
+    off = _run(cmd, "0", out, path)
+    size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(cache) for f in fs)
+    row = {"tree": tree, "command": " ".join(["bipedjax", *cmd]), "round": rep + 1,
+           "empty_cache_s": empty, "warm_cache_s": float(np.median(warm_all)),
+           "warm_cache_all_s": warm_all, "cache_off_s": off, "cache_bytes": size,
+           "loadavg_1min": os.getloadavg()[0]}
+    print(f"{tree:8s} {name:9s} empty cache {empty:6.1f} s  warm {row['warm_cache_s']:6.1f} s "
+          f"(median of {' '.join(f'{w:.1f}' for w in warm_all)})  off {off:6.1f} s  "
+          f"cache {size / 1e6:.1f} MB  load {row['loadavg_1min']:.1f}", flush=True)
+    return row
+
+
+def _summary(rows, trees):
+    out = {}
+    for name in TARGETS:
+        for tree in trees:
+            mine = [r for r in rows if r["tree"] == tree and r["command"].split()[1] == name]
+            if not mine:
+                continue
+            s = {k: float(np.median([r[k] for r in mine])) for k in ("empty_cache_s", "warm_cache_s",
+                                                                      "cache_off_s")}
+            s["met"] = {k: s[k] <= v for k, v in TARGETS[name].items()}
+            out.setdefault(name, {})[tree] = s
+        if len(out.get(name, {})) == 2:
+            a, b = (out[name][t] for t in trees)
+            out[name]["ratio_tree_over_baseline"] = {k: a[k] / b[k] for k in ("empty_cache_s",
+                                                                             "warm_cache_s")}
+    return out
 
 
 def main(argv=None):
@@ -50,32 +103,29 @@ def main(argv=None):
     ap.add_argument("--warm-repeats", type=int, default=3,
                     help="warm-cache runs after each empty-cache run (their median is reported)")
     ap.add_argument("--skip-reproduce", action="store_true")
+    ap.add_argument("--baseline", metavar="REV", help="also time the package at git revision REV")
     ap.add_argument("--out", default="results/bench/fixed_cost.json")
     args = ap.parse_args(argv)
-    commands = {"train": [BIN, "train", "--algo", "ede", "--runs", "1", "--generations", "2000"]}
+    commands = {"train": ["train", "--algo", "ede", "--runs", "1", "--generations", "2000"]}
     if not args.skip_reproduce:
-        commands["reproduce"] = [BIN, "reproduce"]
+        commands["reproduce"] = ["reproduce"]
     rows = []
     work = tempfile.mkdtemp(prefix="bipedjax-fixed-cost-")
     try:
+        trees = {"tree": ROOT}
+        if args.baseline:
+            trees["baseline"] = _unpack(args.baseline, work)
         for name, cmd in commands.items():
             for rep in range(args.repeats):
-                cache = os.path.join(work, f"cache-{name}-{rep}")
-                out = os.path.join(work, f"out-{name}")
-                empty = _run(cmd, cache, out)
-                warm_all = [_run(cmd, cache, out) for _ in range(max(1, args.warm_repeats))]
-                warm = float(np.median(warm_all))
-                off = _run(cmd, "0", out)
-                size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(cache) for f in fs)
-                rows.append({"command": " ".join(["bipedjax"] + cmd[1:]), "empty_cache_s": empty,
-                             "warm_cache_s": warm, "warm_cache_all_s": warm_all, "cache_off_s": off,
-                             "cache_bytes": size})
-                print(f"{name:9s} empty cache {empty:6.1f} s  warm {warm:6.1f} s (median of "
-                      f"{' '.join(f'{w:.1f}' for w in warm_all)})  off {off:6.1f} s  "
-                      f"cache {size / 1e6:.1f} MB", flush=True)
+                for tree, path in trees.items():  # interleaved: the same machine state
+                    rows.append(_measure(name, cmd, tree, path, work, rep, args.warm_repeats))
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    write_json(args.out, {"meta": meta(repeats=args.repeats), "rows": rows})
+    summary = _summary(rows, list(trees))
+    for name, s in summary.items():
+        print(name, s)
+    write_json(args.out, {"meta": meta(repeats=args.repeats, baseline=args.baseline,
+                                       targets=TARGETS), "rows": rows, "summary": summary})
 
 
 if __name__ == "__main__":
