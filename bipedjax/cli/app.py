@@ -14,6 +14,7 @@ import contextlib
 import importlib.util
 import io as _stdio
 import os
+import shutil
 import signal
 import sys
 from typing import Sequence
@@ -24,6 +25,7 @@ import bipedjax as bj
 from bipedjax import __version__
 from bipedjax.cli.errors import PARAM_FLAGS, ArgError, from_value_error, os_error_message
 from bipedjax.cli.progress import ProgressBar, check_interrupt, on_sigint, quiet_interrupts
+from bipedjax.memory import check_fits
 from bipedjax.model import Config
 from bipedjax.optimizers import distributed
 from bipedjax.runner import files
@@ -90,6 +92,9 @@ def _add_out_args(p: argparse.ArgumentParser, out_default: str | None,
                    help="output folder" + (f" ({out_default})" if out_default else ""))
     if resume_help is not None:
         p.add_argument("--resume", action="store_true", help=resume_help)
+        p.add_argument("--overwrite", action="store_true",
+                       help="start afresh in a DIR that holds an earlier run's files (they are "
+                            "deleted first); without it such a DIR is refused")
         p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
@@ -336,6 +341,45 @@ def _weights(args) -> tuple[np.ndarray, dict, Config, SimConfig]:
     return files.check_weights(w, config.dim, what), info, config, sim_config
 
 
+#: The files a resumable command keeps in --out (by command): an earlier run's, if present.
+_STATE_FILES = {
+    "train": ("results.json", "checkpoint.npz"),
+    "reproduce": tuple(f"{kind}_{key}.{ext}" for key, _ in rp.ALGOS
+                       for kind, ext in (("results", "json"), ("checkpoint", "npz"))),
+    "sweep": ("sweep.json", "runs"),
+    "design": ("results.json", "checkpoint.npz"),
+    "robustness": ("robustness.json", "robustness.checkpoint.json"),
+}
+
+
+def _fresh_or_resume(args, out: str) -> None:
+    """Refuse a fresh start over an earlier run's files (unless --overwrite: then delete them)
+    and a --resume with nothing to resume, before any compute (docs/CLI.md, "Output folders")."""
+    names = _STATE_FILES[args.command]
+    found = [n for n in names if os.path.lexists(os.path.join(out, n))]
+    if args.resume and args.overwrite:
+        raise ArgError("--overwrite", None, "give --resume (continue) or --overwrite (start "
+                       "afresh), not both")
+    if args.resume and not found:
+        raise ArgError("--resume", None, f"{out} holds nothing to resume (none of "
+                       f"{', '.join(names)}); run without --resume to start")
+    if args.resume or not found:
+        return
+    if not args.overwrite:
+        raise ArgError("--out", out, f"holds {', '.join(found)} of an earlier run: --resume "
+                       "continues it, --overwrite deletes it and starts afresh, or use another "
+                       "folder")
+    if not distributed.is_main():
+        return
+    with files.locked(out):  # not under another writer's feet
+        for n in found:
+            path = os.path.join(out, n)
+            if os.path.isdir(path) and not os.path.islink(path):
+                shutil.rmtree(path)
+            else:
+                os.unlink(path)
+
+
 def _say(quiet: bool):
     return (lambda s: None) if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
 
@@ -352,6 +396,7 @@ def _train(args) -> int:
                      chunk=args.chunk, devices=args.devices, polish_steps=args.polish_steps,
                      polish_lr=args.polish_lr, params=params)
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     bar = ProgressBar(args.algo.upper(), quiet=args.quiet)
     res = train(spec, out, resume=args.resume, progress=bar, log=bar.message)
     with files.locked(out, log=bar.message):
@@ -444,6 +489,7 @@ def _reproduce(args) -> int:
               params=params)
     rp.reproduce_specs(**kw)
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     summary = rp.reproduce(**kw, out=out, resume=args.resume,
                            progress=lambda label: ProgressBar(label, quiet=args.quiet),
                            log=_say(args.quiet), simulate=False if args.no_sim else "auto",
@@ -468,6 +514,7 @@ def _sweep(args) -> int:
         err = from_value_error(e, args, allowed={"chunk", "devices"})
         raise err or ArgError("--grid", None, str(e)) from None
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     say = _say(args.quiet)
     say(f"sweep: {len(settings)} setting(s), {sw.programs(settings)} compiled program(s)")
     res = sw.sweep(settings, out, resume=args.resume,
@@ -483,7 +530,17 @@ def _design(args) -> int:
     terms = {k: getattr(args, k) for k in ("speed_limit", "margin_weight")
              if getattr(args, k) is not None}  # design() checks them all, before any compute
     config, sim_config = _robot(args)
+    if args.runs >= 1 and args.starts >= 1:  # design() names smaller values itself
+        try:  # R x starts networks at once, before anything is allocated
+            check_fits(config.dim, config.n_samples, runs=args.runs, pop_size=args.starts)
+        except ValueError as e:
+            name, value = str(e).split(":", 1)[0].split("=")
+            flag = {"runs": "--runs", "pop_size": "--starts"}.get(name, "--n-samples")
+            raise ArgError(flag, value, str(e).split(": ", 1)[1]
+                           .replace("member(s)", "start(s)").replace("NP", "starts")
+                           .replace(f"smaller {name}", f"smaller {flag}")) from None
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     say = _say(args.quiet)
 
     def progress(p) -> None:
@@ -592,6 +649,7 @@ def _robustness(args) -> int:
                  else args.battery)
         raise ArgError(flag, shown, str(e).split(": ", 1)[-1]) from None
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     if importlib.util.find_spec("mujoco") is None:
         raise _Environment(f"MuJoCo is not installed; install it into this environment with "
                            f"{_pip_hint()} install mujoco")
@@ -683,8 +741,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     standalone = argv is None
     prog = "bipedjax"
     try:
-        if standalone:  # a Ctrl-C swallowed in a callback still ends the run (cli.progress)
+        if standalone:  # a Ctrl-C swallowed in a callback still ends the run (cli.progress);
+            # SIGTERM (what SLURM and kill send) ends it the same way: checkpoint kept, lock
+            # released, status 130
             signal.signal(signal.SIGINT, on_sigint)
+            signal.signal(signal.SIGTERM, on_sigint)
             sys.unraisablehook = quiet_interrupts(sys.unraisablehook)
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -702,6 +763,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if standalone:
             with contextlib.suppress(Exception):
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
+                signal.signal(signal.SIGTERM, signal.SIG_IGN)
         hint = "; rerun with --resume to continue" if prog.endswith(_RESUMABLE) else ""
         print(f"{prog}: interrupted{hint}", file=sys.stderr, flush=True)
         if standalone:
@@ -743,6 +805,14 @@ def _run(args, prog: str) -> int:
     return _guarded(args, prog, command)
 
 
+#: What to lower when a command runs out of memory (the flags it has).
+_MEMORY_HINTS = {"train": "use fewer --runs or a smaller --pop-size",
+                 "reproduce": "use fewer --runs or a smaller --pop-size",
+                 "sweep": "use fewer runs or a smaller pop_size in --grid",
+                 "design": "use fewer --runs or --starts",
+                 "robustness": "use fewer --threads or a smaller --chunk"}
+
+
 def _guarded(args, prog: str, command) -> int:
     def fail(status: int, text: str) -> int:
         lines = text.strip().splitlines() or ["?"]
@@ -770,7 +840,8 @@ def _guarded(args, prog: str, command) -> int:
         return fail(1, os_error_message(e, getattr(args, "out", None),
                                         args.command in _RESUMABLE))
     except MemoryError:
-        return fail(1, "out of memory (use fewer --runs or a smaller --pop-size)")
+        return fail(1, "out of memory (" + _MEMORY_HINTS.get(args.command, "a smaller "
+                    "n_samples in --config, or a machine with more memory") + ")")
     except Exception as e:  # noqa: BLE001 - one line, never a traceback
         if debug:
             raise

@@ -14,6 +14,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from bipedjax.memory import available_bytes, estimate_bytes
 from bipedjax.model.kinematics import gait_positions, phase
 from bipedjax.model.narx import weight_dim
 
@@ -36,6 +37,9 @@ _RANGES = (
       "margin_weight"), lambda v: v >= 0, ">= 0"),
     (("double_support",), lambda v: 0.0 <= v <= 0.9, "[0, 0.9] (a fraction of t_cycle)"),
 )
+
+#: The largest float32: every float field is a float32 leaf (MODEL_NOTES.md).
+_F32_MAX = float(np.finfo(np.float32).max)
 
 #: The single-support window (1 - double_support) Tc spans at least this many sample intervals.
 _MIN_SWING_SAMPLES = 4
@@ -135,6 +139,11 @@ class Config:
                 _fail("lo", list(lo), f"lo < hi elementwise; {pname}: lo = {lo[i]} >= hi = {hi[i]}")
         if lo[1] < 0:
             _fail("lo", list(lo), f"a foot lift H >= 0; lo[1] = {lo[1]}")
+        need = estimate_bytes(1, self.dim, self.n_samples)  # before _check_reach's (N,) arrays
+        have = available_bytes() if need > 2**30 else None
+        if have is not None and need > have:
+            _fail("n_samples", self.n_samples, f"an integer whose arrays fit in memory (about "
+                  f"{need / 1e9:.3g} GB needed, {have / 1e9:.3g} GB available)")
         _check_reach(self)
 
     @property
@@ -210,6 +219,8 @@ def _real(name: str, v: Any) -> float:
         raise TypeError
     if not math.isfinite(float(v)):
         _fail(name, v, "a finite real number")
+    if abs(float(v)) > _F32_MAX:  # a leaf is float32: it would be inf, and every E NaN
+        _fail(name, v, f"a real number float32 holds (|x| <= {_F32_MAX:.6g})")
     return float(v)
 
 

@@ -23,12 +23,16 @@ import numpy as np
 
 from bipedjax.model import PAPER_WEIGHTS
 
-__all__ = ["LOCK_NAME", "OutDirError", "WeightsError", "as_float", "atomic_write_json",
+__all__ = ["LOCK_NAME", "RESULTS_FORMATS", "OutDirError", "WeightsError", "as_float", "atomic_write_json",
            "atomic_write_text", "check_out_dir", "check_weights", "jsonable", "load_weights",
            "locked", "read_json", "remove_leftovers", "staged_outputs"]
 
 #: The lock file of an output folder (:func:`locked`).
 LOCK_NAME = ".bipedjax.lock"
+#: The ``format`` values of the files :func:`load_weights` reads: train's and design's results
+#: and evaluate's ``evaluate.json`` (a file without ``format``, e.g. written by hand, too).
+RESULTS_FORMATS = ("bipedjax.results/1", "bipedjax.results/2", "bipedjax.design/1",
+                   "bipedjax.design/2", "bipedjax.evaluate/1")
 
 
 class WeightsError(ValueError):
@@ -90,7 +94,8 @@ def _best_run(obj: dict, what: str) -> tuple[Any, dict]:
         if e is not None and (isinstance(e, bool) or not isinstance(e, (int, float))):
             raise WeightsError(f"{what}: runs[{r}].best_fitness is {e!r}, not a number or null")
         values.append(as_float(e))
-    best = int(np.argmin(values))
+    # NaN (a hand-edited or foreign file: ours write null) never wins; +inf is last
+    best = int(np.argmin([math.inf if math.isnan(v) else v for v in values]))
     run = runs[best]
     if "best_weights" not in run:
         raise WeightsError(f"{what}: runs[{best}] has no 'best_weights'")
@@ -135,6 +140,9 @@ def load_weights(source: Any, dim: int | None = 76) -> tuple[np.ndarray, dict]:
     info: dict[str, Any] = {"source": path}
     if npy:
         return check_weights(w.reshape(dim) if dim and w.size == dim else w, dim, what), info
+    if isinstance(w, dict) and "format" in w and w["format"] not in RESULTS_FORMATS:
+        raise WeightsError(f"{what}: its format {w['format']!r:.60} is not one this version "
+                           f"reads ({', '.join(RESULTS_FORMATS)})")
     if isinstance(w, dict) and "runs" in w:
         w, extra = _best_run(w, what)
         info.update(extra)
@@ -295,7 +303,13 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
         return
     os.makedirs(out_dir, exist_ok=True)
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:  # never through a link: a symlinked lock would overwrite its target
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as e:
+            if e.errno != errno.ELOOP:
+                raise
+            raise OutDirError(f"out={out_dir}: its lock {path} is a symbolic link; remove it "
+                              "(bipedjax makes its own) or use another folder") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as e:

@@ -17,6 +17,7 @@ import jax
 import numpy as np
 
 from bipedjax import optimizers as opt
+from bipedjax.memory import check_fits
 from bipedjax.model import Config, fitness_fn, rollout
 from bipedjax.model.loop import compile_rollout
 from bipedjax.optimizers import checkpoint as ckpt
@@ -200,6 +201,7 @@ def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: in
     config = Config() if config is None else config
     if not isinstance(config, Config):
         raise ValueError(f"config={config!r}: must be a bipedjax.Config")
+    check_fits(config.dim, config.n_samples, runs=runs, pop_size=pop_size)  # before anything is allocated
     return TrainSpec(algo, runs, generations, pop_size, seed, config, chunk, devices, steps,
                      polish_lr, polish_max_grad_norm, tuple(sorted(checked.items())))
 

@@ -293,6 +293,12 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
                    jax.eval_shape(_adam().init, c_like),
                    jax.ShapeDtypeStruct((cfg.n_samples, 4, n), jnp.float32), w_like)
     searched, selected = False, {}
+    finished = None if out is None else os.path.join(out, "results.json")
+    if resume and finished is not None and os.path.exists(finished):  # nothing to run or write
+        saved = files.read_json(finished)
+        if isinstance(saved, dict) and saved.get("fingerprint") == fp:
+            say(f"design: {finished} is finished with these settings; nothing to run")
+            return saved
     if resume and ck is not None and os.path.exists(ck):
         meta = ckpt.load_meta(ck)
         diff = first_difference(meta.get("fingerprint"), fp)

@@ -69,6 +69,17 @@ def _axis(key: str, value: Any) -> list:
     return value if isinstance(value, list) else [value]
 
 
+def _name_part(v: Any) -> str:
+    """A grid value in a folder name: ``%g`` where that is exact (today's names), else every
+    digit (``repr``), so that distinct values never share a folder."""
+    if isinstance(v, (list, tuple)):
+        return "-".join(_name_part(x) for x in v)
+    if isinstance(v, float):
+        short = f"{v:g}"
+        return short if float(short) == v else repr(v)
+    return str(v)
+
+
 def _fmt(v: Any) -> str:
     if isinstance(v, (list, tuple)):
         return "-".join(_fmt(x) for x in v)
@@ -140,9 +151,12 @@ def plan(grid: dict[str, Any], *, source: str = "grid", chunk: int = 100,
                 if msg not in errors:
                     errors.append(msg)
                 continue
-            name = "_".join([algo.replace("+", "-")] + [f"{_SHORT.get(k, k)}{_fmt(v)}"
+            name = "_".join([algo.replace("+", "-")] + [f"{_SHORT.get(k, k)}{_name_part(v)}"
                                                        for k, v in values.items() if k != "algo"])
-            settings.setdefault(name, Setting(name, values, spec))
+            other = settings.setdefault(name, Setting(name, values, spec))
+            if other.spec.fingerprint() != spec.fingerprint():  # never two settings, one folder
+                errors.append(f"settings {other.values} and {values} share the folder name "
+                              f"{name!r}; give values that differ in their name")
     if errors:
         raise fail()
     return list(settings.values())
