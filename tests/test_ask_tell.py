@@ -95,16 +95,21 @@ def test_documented_ask_tell_loop():
     assert_trees_equal(state, jax.tree.map(lambda a: a[0], ref.state), "documented loop")
 
 
-def test_non_jax_objective_needs_jax_fn_false():
+def test_non_jax_objective_runs_the_host_loop_unless_jax_fn_true(capsys):
     def np_sphere(x):
         return np.sum(np.asarray(x) ** 2, axis=-1)
 
     with pytest.raises(TypeError, match="jax_fn=False"):
-        opt.minimize(np_sphere, LO, HI, algo="de", pop_size=NP, generations=3)
+        opt.minimize(np_sphere, LO, HI, algo="de", pop_size=NP, generations=3, jax_fn=True)
     res = opt.minimize(np_sphere, LO, HI, algo="de", pop_size=NP, generations=60, jax_fn=False)
     assert res.fun < 1.0 and res.nit == 60
-    with pytest.raises(ValueError, match="polish"):
-        opt.minimize(np_sphere, LO, HI, algo="de+adam", jax_fn=False)
+    assert capsys.readouterr().err == ""
+    detected = opt.minimize(np_sphere, LO, HI, algo="de", pop_size=NP, generations=60)
+    assert "host ask/tell loop" in capsys.readouterr().err
+    np.testing.assert_array_equal(detected.history, res.history)  # the same loop
+    for jax_fn in (False, None):
+        with pytest.raises(ValueError, match="polish"):
+            opt.minimize(np_sphere, LO, HI, algo="de+adam", jax_fn=jax_fn)
 
 
 # --- objectives as jit arguments -------------------------------------------------------------

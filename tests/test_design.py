@@ -1,7 +1,6 @@
 """bipedjax design: a run of a few seconds writes every file; resume checks what it resumes."""
 
 import functools
-import inspect
 import json
 
 import numpy as np
@@ -102,15 +101,14 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     with pytest.raises(ValueError, match="config.lam"):
         design(c.replace(lam=0.5), runs=2, budget_s=2.0, starts=2, out_dir=out,
                simulate=False, resume=True, start=[9.0, 1.0, 3.0, 2.5], select=False)
-    # resuming a finished design with its own settings continues from its checkpoint: its
-    # budget is spent, so it adds exactly one chunk (a fresh start would do many in 2 s)
+    # resuming a finished design with its own settings runs nothing and writes nothing: its
+    # results.json and joint CSV stay as they were, byte for byte and in their mtimes
+    kept = {n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns)
+            for n in ("results.json", "best_gait_joints.csv", "checkpoint.npz")}
     again = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
                    resume=True, start=[9.0, 1.0, 3.0, 2.5], select=False)
-    chunk = inspect.signature(design).parameters["chunk"].default
-    log = again["phase_log"]
-    assert log[:len(res["phase_log"])] == res["phase_log"] and len(log) - len(res["phase_log"]) <= 1
-    more = chunk * (DISTIL_CHUNKS if log[-1]["phase"] == "distil" else 1)
-    assert again["steps_done"] == res["steps_done"] + more
+    assert again == saved and again["steps_done"] == res["steps_done"]
+    assert kept == {n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns) for n in kept}
 
 
 def test_every_phase_does_its_part():

@@ -411,13 +411,15 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                         a.shape, a.dtype, sharding=NamedSharding(mesh, _RUNS)), like)
                 compiling = _compile_in_background(program, lambda: _run_chunk_batch.lower(
                     algo, t_fn, *like, t_params, _control(n_gen, tol, atol), **statics))
-            states, loop_keys = start(keys)
-            done = 0
-            first, best0 = host((states.fitness, states.best_f))
-            best_h = np.asarray(best0)[:n_runs, None]
-            mean_h = np.mean(np.asarray(first)[:n_runs], axis=1, dtype=np.float32)[:, None]
-            if compiling is not None:
-                compiling.join()
+            try:
+                states, loop_keys = start(keys)
+                done = 0
+                first, best0 = host((states.fitness, states.best_f))
+                best_h = np.asarray(best0)[:n_runs, None]
+                mean_h = np.mean(np.asarray(first)[:n_runs], axis=1, dtype=np.float32)[:, None]
+            finally:  # also when init raises: a compile thread left running aborts at exit
+                if compiling is not None:
+                    compiling.join()
 
         stopped = False
         while not stopped and done < generations and not (stopping and bool(np.all(host(

@@ -6,6 +6,7 @@ the same numbers for the same fitness values (docs/OPTIMIZERS.md).
 from __future__ import annotations
 
 import functools
+import sys
 import time
 
 import jax
@@ -27,7 +28,7 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
              algo: str = "ede", pop_size: int = 50, generations: int | None = None,
              maxiter: int | None = None, seed: int = 0, x0=None, init="random",
              tol: float = 0.0, atol: float = 0.0, callback=None, chunk: int = 100,
-             jax_fn: bool = True, polish_steps: int = 0, **params) -> Result:
+             jax_fn: bool | None = None, polish_steps: int = 0, **params) -> Result:
     """Minimise a batched ``fn`` over a box.
 
     Args:
@@ -38,7 +39,9 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
       algo: "de", "ede", "shade", "lshade", or "<one of them>+adam" (Adam polish of the best member).
       pop_size, generations: NP, and G >= 1 (default 200; ``maxiter`` is SciPy's name for G).
       seed, x0, init, tol, atol, callback, chunk: as for :func:`run`, for one run (of ``seed``).
-      jax_fn: True runs the compiled driver; False the Python ask/tell loop (no polish).
+      jax_fn: True runs the compiled driver; False the Python ask/tell loop (no polish);
+        None (default): the driver if JAX can trace ``fn`` (tried on one row by
+        ``jax.eval_shape``), else the loop, saying so in one line on stderr.
       polish_steps: Adam steps after the run (0: none, or DEFAULT_POLISH_STEPS for "+adam").
       **params: algorithm parameters, ``polish_lr`` (1e-2) and ``polish_max_grad_norm`` (1.0).
 
@@ -49,6 +52,8 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
       ValueError: unknown algo or parameter, or an argument out of its range (before compute).
       TypeError: ``jax_fn`` is True but ``fn`` cannot be traced by JAX.
     """
+    if jax_fn not in (None, True, False):
+        raise ValueError(f"jax_fn must be None (detect), True or False, got {jax_fn!r}")
     if not isinstance(algo, str):
         raise ValueError(f"algo must be a string, one of {_NAMES}, got {algo!r}")
     name = algo.removesuffix("+adam")
@@ -64,6 +69,12 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
     if not popts["polish_lr"] > 0 or not popts["polish_max_grad_norm"] > 0:
         raise ValueError(f"polish_lr and polish_max_grad_norm must be > 0, got {popts}")
     polish_steps = polish_steps or (DEFAULT_POLISH_STEPS if name != algo else 0)
+    if jax_fn is None:
+        jax_fn = traceable(fn, int(lo.shape[0]))
+        if not jax_fn:
+            print("minimize: fn cannot be traced by JAX (it converts its input to NumPy or "
+                  "branches on values): running the host ask/tell loop (jax_fn=False)",
+                  file=sys.stderr, flush=True)
     if not jax_fn and polish_steps:
         raise ValueError("the Adam polish needs a JAX function: jax_fn=False allows no polish")
 
@@ -81,6 +92,24 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
     if float(p.best_f) < float(res.fun):
         res = res._replace(x=np.asarray(p.best_x), fun=np.asarray(p.best_f))
     return res._replace(polish_history=np.asarray(p.history))
+
+
+_TRACER_ERRORS = (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError,
+                  jax.errors.TracerBoolConversionError, jax.errors.TracerIntegerConversionError)
+
+
+def traceable(fn, dim: int) -> bool:
+    """Whether JAX can trace ``fn`` on a ``(1, dim)`` float32 row (``jax.eval_shape``: nothing
+    is computed). A tracer error, or any error where a NumPy row works, means it cannot; an
+    error on the NumPy row too is ``fn``'s own and is raised."""
+    try:
+        jax.eval_shape(fn, jax.ShapeDtypeStruct((1, dim), jnp.float32))
+        return True
+    except _TRACER_ERRORS:
+        return False
+    except Exception:  # noqa: BLE001 - e.g. a SciPy function refusing a tracer: try NumPy
+        fn(np.zeros((1, dim), np.float32))  # raises fn's own error
+        return False
 
 
 @jax.jit
