@@ -16,6 +16,7 @@ import textwrap
 import threading
 import time
 
+import jax
 import numpy as np
 import pytest
 
@@ -226,13 +227,15 @@ def test_unknown_results_formats_are_refused(tmp_path, capsys):
 
 def test_minimize_raising_in_init_joins_its_compile_thread():
     """The compile thread outlived a raising minimize and aborted the interpreter at exit."""
-    def fn(x):  # the compile thread traces slowly; the main thread's init raises
-        if threading.current_thread().name == "bipedjax-compile":
-            time.sleep(1.0)
-            return (x * x).sum(-1)
+    def boom(x):
         raise RuntimeError("boom in init")
 
-    with pytest.raises(RuntimeError, match="boom in init"):
+    def fn(x):  # traced slowly by the compile thread; raises when init runs (not traces) it
+        if threading.current_thread().name == "bipedjax-compile":
+            time.sleep(1.0)
+        return jax.pure_callback(boom, jax.ShapeDtypeStruct(x.shape[:1], x.dtype), x)
+
+    with pytest.raises(Exception, match="boom in init"):
         opt.minimize(fn, -np.ones(3), np.ones(3), algo="de", pop_size=8, generations=2,
                      seed=12345, jax_fn=True)
     assert not [t for t in threading.enumerate() if t.name == "bipedjax-compile"]
