@@ -289,3 +289,61 @@ def test_sigterm_is_an_interrupt(tmp_path):
     more = [a if a != "100000" else str(done + 2) for a in argv]
     assert run_cli(*more, "--out", out, "--resume") == 0
     assert len(files.read_json(out / "results.json")["runs"][0]["history"]) == done + 3
+
+
+# --------------------------------------------------------------------------- several processes
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _procs(port: int, ids, n: int = 2, tmp=None) -> list[subprocess.Popen]:
+    env = dict(os.environ, BIPEDJAX_CPU_DEVICES="1", JAX_PLATFORMS="cpu",
+               BIPEDJAX_JOIN_TIMEOUT_S="8",
+               PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env["XLA_FLAGS"] = " ".join(f for f in env.get("XLA_FLAGS", "").split()
+                                if not f.startswith("--xla_force_host_platform_device_count"))
+    return [subprocess.Popen(
+        [sys.executable, "-m", "bipedjax", "train", "--algo", "de", *TINY, "--out",
+         str(tmp / f"o{k}"), "--coordinator", f"127.0.0.1:{port}", "--num-processes", str(n),
+         "--process-id", str(i)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        env=env) for k, i in enumerate(ids)]
+
+
+def _lines(p: subprocess.Popen) -> list[str]:
+    try:
+        _, err = p.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        pytest.fail("a process hung")
+    return [ln for ln in err.splitlines() if ln.strip()]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not __import__("bipedjax.optimizers.distributed", fromlist=["x"])
+                    .gloo_available(), reason="jaxlib without gloo")
+def test_multiprocess_failures_are_one_line(tmp_path):
+    """A port in use segfaulted (139); a missing peer or a duplicate id hung 300 s and aborted
+    (134) with a C++ stack: now one line each, status 1, within BIPEDJAX_JOIN_TIMEOUT_S."""
+    import socket
+
+    port = _free_port()
+    with socket.socket() as held:  # the coordinator's port, taken
+        held.bind(("127.0.0.1", port))
+        held.listen()
+        (p,) = _procs(port, [0], tmp=tmp_path)
+        lines = _lines(p)
+    assert p.returncode == 1 and lines == [
+        f"bipedjax train: error: --coordinator 127.0.0.1:{port}: port {port} is in use on this "
+        "host (Address already in use); give another free port"], lines
+    (p,) = _procs(_free_port(), [0], tmp=tmp_path)  # process 1 never comes
+    lines = _lines(p)
+    assert p.returncode == 1 and len(lines) == 1 and "did not all join" in lines[0], lines
+    ps = _procs(_free_port(), [0, 1, 1], tmp=tmp_path)  # two processes 1
+    for p in ps:
+        lines = _lines(p)
+        assert p.returncode == 1 and len(lines) == 1, lines
+        assert lines[0].startswith("bipedjax train: error: ") and " @ " not in lines[0], lines

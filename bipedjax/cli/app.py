@@ -24,6 +24,7 @@ import numpy as np
 import bipedjax as bj
 from bipedjax import __version__
 from bipedjax.cli.errors import PARAM_FLAGS, ArgError, from_value_error, os_error_message
+from bipedjax.cli import supervisor
 from bipedjax.cli.progress import ProgressBar, check_interrupt, on_sigint, quiet_interrupts
 from bipedjax.memory import check_fits
 from bipedjax.model import Config
@@ -749,6 +750,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             sys.unraisablehook = quiet_interrupts(sys.unraisablehook)
         parser = build_parser()
         args = parser.parse_args(argv)
+        args.argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]
         prog = f"{parser.prog} {args.command}"
         # a write past ulimit -f: EFBIG, not a core dump (ValueError: not the main thread)
         with contextlib.suppress(AttributeError, ValueError):
@@ -771,8 +773,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
-def _join(args) -> bool:
-    """Join the processes the flags (or SLURM) name, before JAX starts; whether several run."""
+def _cluster(args) -> distributed.Cluster | None:
+    """The processes the flags (or SLURM) name (None: one process), checked."""
     flags = {k: PARAM_FLAGS[k] for k in ("coordinator", "num_processes", "process_id")}
     values = {k: getattr(args, k, None) for k in flags}
     given = [k for k, v in values.items() if v is not None]
@@ -780,11 +782,15 @@ def _join(args) -> bool:
         missing = [flags[k] for k in flags if k not in given]
         raise ArgError(flags[given[0]], values[given[0]],
                        f"needs {' and '.join(missing)} too")
-    cluster = distributed.resolve(**values)  # a ValueError: named by its flag in _guarded
+    return distributed.resolve(**values)  # a ValueError: named by its flag in _guarded
+
+
+def _join(args, cluster: distributed.Cluster | None) -> bool:
+    """Join ``cluster`` before JAX starts; whether several processes run."""
     try:
-        return distributed.initialize(cluster)
+        return distributed.initialize(cluster, prog=f"bipedjax {args.command}")
     except RuntimeError as e:
-        raise _Environment(str(e)) from None
+        raise _Environment(str(e).replace("coordinator=", "--coordinator ", 1)) from None
 
 
 def _run(args, prog: str) -> int:
@@ -793,7 +799,10 @@ def _run(args, prog: str) -> int:
         return _guarded(args, prog, _COMMANDS[args.command])
 
     def command(a) -> int:
-        if not _join(a):
+        cluster = _cluster(a)
+        if cluster is not None and not os.environ.get(supervisor.SUPERVISED):
+            return supervisor.supervise(a.argv, prog)  # native crashes: one line, status 1
+        if not _join(a, cluster):
             return _COMMANDS[a.command](a)
         if not distributed.is_main():  # lend the devices to process 0's driver calls
             return distributed.serve()

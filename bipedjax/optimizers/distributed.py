@@ -17,12 +17,15 @@ import itertools
 import json
 import os
 import pickle
+import socket
 import sys
+import threading
 from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
-__all__ = ["Cluster", "cluster_from_env", "gloo_available", "initialize", "is_main", "lead",
+__all__ = ["HEARTBEAT_TIMEOUT_S", "JOIN_TIMEOUT_S", "Cluster", "check_port", "cluster_from_env",
+           "gloo_available", "join_timeout_s", "initialize", "is_main", "lead",
            "multiprocess", "process_index", "resolve", "serve", "share_bytes", "share_json"]
 
 #: The variables JAX's ``SlurmCluster`` reads (all must be set; srun sets them in a job step).
@@ -98,14 +101,48 @@ def resolve(coordinator: str | None, num_processes: int | None, process_id: int 
                    process_id=int(process_id))
 
 
-def initialize(cluster: Cluster | None, *, timeout_s: int = 300) -> bool:
-    """Join ``cluster`` (None: stay one process); returns whether several processes run.
+#: Seconds every process waits for all P to join before it ends with one line and status 1
+#: (a missing peer, two with one --process-id); the variable BIPEDJAX_JOIN_TIMEOUT_S overrides.
+JOIN_TIMEOUT_S = 60
+#: Seconds without a peer's heartbeat after which the runtime gives the job up (JAX: 100).
+HEARTBEAT_TIMEOUT_S = 30
 
-    Turns on gloo for the CPU collectives (ignored by GPU backends), then calls
-    ``jax.distributed.initialize``. Must run before anything touches the JAX backend.
+
+def check_port(address: str) -> None:
+    """Refuse a coordinator port that is in use on this host (JAX's service would crash on it).
 
     Raises:
-      RuntimeError: the jaxlib has no gloo (CPU clusters need it).
+      RuntimeError: ``"coordinator=HOST:PORT: port PORT is in use on this host; ..."``.
+    """
+    port = int(address.rpartition(":")[2])
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # TIME_WAIT is no owner
+        try:
+            s.bind(("", port))
+        except OSError as e:
+            raise RuntimeError(f"coordinator={address}: port {port} is in use on this host "
+                               f"({e.strerror or e}); give another free port") from None
+
+
+def join_timeout_s() -> int:
+    """:data:`JOIN_TIMEOUT_S`, or the integer in BIPEDJAX_JOIN_TIMEOUT_S (>= 1)."""
+    text = os.environ.get("BIPEDJAX_JOIN_TIMEOUT_S", "")
+    return max(int(text), 1) if text.strip().isdigit() else JOIN_TIMEOUT_S
+
+
+def initialize(cluster: Cluster | None, *, timeout_s: int | None = None,
+               prog: str = "bipedjax") -> bool:
+    """Join ``cluster`` (None: stay one process); returns whether several processes run.
+
+    Turns on gloo for the CPU collectives (ignored by GPU backends), checks that process 0's
+    coordinator port is free, then calls ``jax.distributed.initialize``. Where the processes do
+    not all join within ``timeout_s`` (None: :func:`join_timeout_s`), a watchdog prints one
+    line ``"<prog>: error: ..."`` and ends the process with status 1, before JAX's own timeout
+    (which aborts). Must run before anything touches the JAX backend.
+
+    Raises:
+      RuntimeError: the jaxlib has no gloo (CPU clusters need it), the port is in use, or the
+        runtime refused to join (one line).
     """
     if cluster is None:
         return False
@@ -114,8 +151,31 @@ def initialize(cluster: Cluster | None, *, timeout_s: int = 300) -> bool:
     if not gloo_available():
         raise RuntimeError("this jaxlib has no gloo CPU collectives; multi-process runs need "
                            "a jaxlib built with them (pip install -U jaxlib)")
+    timeout = join_timeout_s() if timeout_s is None else int(timeout_s)
+    address = cluster.get("coordinator_address")
+    if address is not None and cluster.get("process_id") == 0:
+        check_port(address)
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
-    jax.distributed.initialize(**cluster, initialization_timeout=timeout_s)
+    joined = threading.Event()
+
+    def watchdog() -> None:
+        if not joined.wait(timeout):
+            n = cluster.get("num_processes", "all")
+            print(f"{prog}: error: the {n} processes did not all join"
+                  + (f" at {address}" if address else "") + f" within {timeout} s (a process "
+                  "missing or not started, or two with the same --process-id; "
+                  "BIPEDJAX_JOIN_TIMEOUT_S sets the wait)", file=sys.stderr, flush=True)
+            os._exit(1)
+
+    threading.Thread(target=watchdog, name="bipedjax-join", daemon=True).start()
+    try:
+        jax.distributed.initialize(**cluster, initialization_timeout=timeout + 30,
+                                   heartbeat_timeout_seconds=HEARTBEAT_TIMEOUT_S)
+    except Exception as e:  # noqa: BLE001 - the runtime's error, as one line
+        text = (str(e).strip().splitlines() or [type(e).__name__])[0][:300]
+        raise RuntimeError(f"joining the processes failed: {text}") from None
+    finally:
+        joined.set()
     return jax.process_count() > 1
 
 
