@@ -508,7 +508,10 @@ def test_full_disk_while_checkpointing_exits_1_with_the_fix(ede3, tmp_path, caps
     assert "--resume" in line
     assert os.listdir(tmp_path) == [], os.listdir(tmp_path)
     monkeypatch.setattr(np, "savez", real)
-    assert run_cli("train", "--algo", "ede", *SIZE, "--out", tmp_path, "--resume") == 0
+    # nothing was written, so there is nothing to resume (status 2, docs/CLI.md): a fresh run
+    assert run_cli("train", "--algo", "ede", *SIZE, "--out", tmp_path, "--resume") == 2
+    assert "holds nothing to resume" in one_error_line(capsys, "train")
+    assert run_cli("train", "--algo", "ede", *SIZE, "--out", tmp_path) == 0
     assert numbers(bio.read_json(tmp_path / "results.json")) == numbers(ede3[1])
 
 
