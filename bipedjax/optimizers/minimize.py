@@ -69,7 +69,16 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
     if not popts["polish_lr"] > 0 or not popts["polish_max_grad_norm"] > 0:
         raise ValueError(f"polish_lr and polish_max_grad_norm must be > 0, got {popts}")
     polish_steps = polish_steps or (DEFAULT_POLISH_STEPS if name != algo else 0)
-    if jax_fn is None:
+    if jax_fn is None:  # every argument checked before fn is traced
+        algorithm = get_algorithm(name)
+        check_pop_size(algorithm, pop_size)
+        for k, v, least in (("generations", generations, 1), ("chunk", chunk, 1),
+                            ("seed", seed, 0)):
+            check_int(k, v, least)
+        resolve_params(algorithm, params)
+        check_tol("tol", tol), check_tol("atol", atol)
+        check_init(init, pop_size, lo, hi)
+        check_x0(x0, lo, hi)
         jax_fn = traceable(fn, int(lo.shape[0]))
         if not jax_fn:
             print("minimize: fn cannot be traced by JAX (it converts its input to NumPy or "
