@@ -701,6 +701,10 @@ def _run_weights(path: str, run: int):
         obj = files.read_json(path)
     except (OSError, ValueError) as e:
         raise ArgError("GAIT", path, f"cannot read as JSON ({e})") from None
+    if isinstance(obj, dict) and obj.get("format", files.RESULTS_FORMATS[0]) not in \
+            files.RESULTS_FORMATS:
+        raise ArgError("GAIT", path, f"its format {obj['format']!r:.60} is not one this "
+                       f"version reads ({', '.join(files.RESULTS_FORMATS)})")
     runs = obj.get("runs") if isinstance(obj, dict) else None
     if not isinstance(runs, list) or not runs:
         raise ArgError("--run", run, f"{path!r} has no 'runs'")
