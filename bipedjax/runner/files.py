@@ -23,9 +23,9 @@ import numpy as np
 
 from bipedjax.model import PAPER_WEIGHTS
 
-__all__ = ["LOCK_NAME", "RESULTS_FORMATS", "OutDirError", "WeightsError", "as_float", "atomic_write_json",
-           "atomic_write_text", "check_out_dir", "check_weights", "jsonable", "load_weights",
-           "locked", "read_json", "remove_leftovers", "staged_outputs"]
+__all__ = ["LOCK_NAME", "RESULTS_FORMATS", "OutDirError", "WeightsError", "as_float",
+           "atomic_write_json", "atomic_write_text", "check_out_dir", "check_weights", "jsonable",
+           "load_weights", "locked", "read_json", "remove_leftovers", "staged_outputs"]
 
 #: The lock file of an output folder (:func:`locked`).
 LOCK_NAME = ".bipedjax.lock"

@@ -201,7 +201,7 @@ def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: in
     config = Config() if config is None else config
     if not isinstance(config, Config):
         raise ValueError(f"config={config!r}: must be a bipedjax.Config")
-    check_fits(config.dim, config.n_samples, runs=runs, pop_size=pop_size)  # before anything is allocated
+    check_fits(config.dim, config.n_samples, runs=runs, pop_size=pop_size)  # before allocating
     return TrainSpec(algo, runs, generations, pop_size, seed, config, chunk, devices, steps,
                      polish_lr, polish_max_grad_norm, tuple(sorted(checked.items())))
 
