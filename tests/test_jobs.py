@@ -238,6 +238,11 @@ def test_minimize_raising_in_init_joins_its_compile_thread():
         opt.minimize(fn, -np.ones(3), np.ones(3), algo="de", pop_size=8, generations=2,
                      seed=12345, jax_fn=True)
     assert not [t for t in threading.enumerate() if t.name == "bipedjax-compile"]
+    for _ in range(2):  # JAX keeps the callback's error in its runtime token: drop it here
+        try:
+            jax.effects_barrier()
+        except Exception:  # noqa: BLE001 - the error raised above, once more
+            pass
 
 
 def test_minimize_runs_a_plain_numpy_function_without_extra_arguments(capsys):
