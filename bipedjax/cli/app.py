@@ -14,6 +14,7 @@ import contextlib
 import importlib.util
 import io as _stdio
 import os
+import shutil
 import signal
 import sys
 from typing import Sequence
@@ -23,7 +24,9 @@ import numpy as np
 import bipedjax as bj
 from bipedjax import __version__
 from bipedjax.cli.errors import PARAM_FLAGS, ArgError, from_value_error, os_error_message
+from bipedjax.cli import supervisor
 from bipedjax.cli.progress import ProgressBar, check_interrupt, on_sigint, quiet_interrupts
+from bipedjax.memory import check_fits
 from bipedjax.model import Config
 from bipedjax.optimizers import distributed
 from bipedjax.runner import files
@@ -90,6 +93,9 @@ def _add_out_args(p: argparse.ArgumentParser, out_default: str | None,
                    help="output folder" + (f" ({out_default})" if out_default else ""))
     if resume_help is not None:
         p.add_argument("--resume", action="store_true", help=resume_help)
+        p.add_argument("--overwrite", action="store_true",
+                       help="start afresh in a DIR that holds an earlier run's files (they are "
+                            "deleted first); without it such a DIR is refused")
         p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
@@ -336,6 +342,45 @@ def _weights(args) -> tuple[np.ndarray, dict, Config, SimConfig]:
     return files.check_weights(w, config.dim, what), info, config, sim_config
 
 
+#: The files a resumable command keeps in --out (by command): an earlier run's, if present.
+_STATE_FILES = {
+    "train": ("results.json", "checkpoint.npz"),
+    "reproduce": tuple(f"{kind}_{key}.{ext}" for key, _ in rp.ALGOS
+                       for kind, ext in (("results", "json"), ("checkpoint", "npz"))),
+    "sweep": ("sweep.json", "runs"),
+    "design": ("results.json", "checkpoint.npz"),
+    "robustness": ("robustness.json", "robustness.checkpoint.json"),
+}
+
+
+def _fresh_or_resume(args, out: str) -> None:
+    """Refuse a fresh start over an earlier run's files (unless --overwrite: then delete them)
+    and a --resume with nothing to resume, before any compute (docs/CLI.md, "Output folders")."""
+    names = _STATE_FILES[args.command]
+    found = [n for n in names if os.path.lexists(os.path.join(out, n))]
+    if args.resume and args.overwrite:
+        raise ArgError("--overwrite", None, "give --resume (continue) or --overwrite (start "
+                       "afresh), not both")
+    if args.resume and not found:
+        raise ArgError("--resume", None, f"{out} holds nothing to resume (none of "
+                       f"{', '.join(names)}); run without --resume to start")
+    if args.resume or not found:
+        return
+    if not args.overwrite:
+        raise ArgError("--out", out, f"holds {', '.join(found)} of an earlier run: --resume "
+                       "continues it, --overwrite deletes it and starts afresh, or use another "
+                       "folder")
+    if not distributed.is_main():
+        return
+    with files.locked(out):  # not under another writer's feet
+        for n in found:
+            path = os.path.join(out, n)
+            if os.path.isdir(path) and not os.path.islink(path):
+                shutil.rmtree(path)
+            else:
+                os.unlink(path)
+
+
 def _say(quiet: bool):
     return (lambda s: None) if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
 
@@ -352,6 +397,7 @@ def _train(args) -> int:
                      chunk=args.chunk, devices=args.devices, polish_steps=args.polish_steps,
                      polish_lr=args.polish_lr, params=params)
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     bar = ProgressBar(args.algo.upper(), quiet=args.quiet)
     res = train(spec, out, resume=args.resume, progress=bar, log=bar.message)
     with files.locked(out, log=bar.message):
@@ -444,6 +490,7 @@ def _reproduce(args) -> int:
               params=params)
     rp.reproduce_specs(**kw)
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     summary = rp.reproduce(**kw, out=out, resume=args.resume,
                            progress=lambda label: ProgressBar(label, quiet=args.quiet),
                            log=_say(args.quiet), simulate=False if args.no_sim else "auto",
@@ -468,6 +515,7 @@ def _sweep(args) -> int:
         err = from_value_error(e, args, allowed={"chunk", "devices"})
         raise err or ArgError("--grid", None, str(e)) from None
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     say = _say(args.quiet)
     say(f"sweep: {len(settings)} setting(s), {sw.programs(settings)} compiled program(s)")
     res = sw.sweep(settings, out, resume=args.resume,
@@ -483,7 +531,17 @@ def _design(args) -> int:
     terms = {k: getattr(args, k) for k in ("speed_limit", "margin_weight")
              if getattr(args, k) is not None}  # design() checks them all, before any compute
     config, sim_config = _robot(args)
+    if args.runs >= 1 and args.starts >= 1:  # design() names smaller values itself
+        try:  # R x starts networks at once, before anything is allocated
+            check_fits(config.dim, config.n_samples, runs=args.runs, pop_size=args.starts)
+        except ValueError as e:
+            name, value = str(e).split(":", 1)[0].split("=")
+            flag = {"runs": "--runs", "pop_size": "--starts"}.get(name, "--n-samples")
+            raise ArgError(flag, value, str(e).split(": ", 1)[1]
+                           .replace("member(s)", "start(s)").replace("NP", "starts")
+                           .replace(f"smaller {name}", f"smaller {flag}")) from None
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     say = _say(args.quiet)
 
     def progress(p) -> None:
@@ -592,6 +650,7 @@ def _robustness(args) -> int:
                  else args.battery)
         raise ArgError(flag, shown, str(e).split(": ", 1)[-1]) from None
     out = files.check_out_dir(args.out)
+    _fresh_or_resume(args, out)
     if importlib.util.find_spec("mujoco") is None:
         raise _Environment(f"MuJoCo is not installed; install it into this environment with "
                            f"{_pip_hint()} install mujoco")
@@ -642,6 +701,10 @@ def _run_weights(path: str, run: int):
         obj = files.read_json(path)
     except (OSError, ValueError) as e:
         raise ArgError("GAIT", path, f"cannot read as JSON ({e})") from None
+    if isinstance(obj, dict) and obj.get("format", files.RESULTS_FORMATS[0]) not in \
+            files.RESULTS_FORMATS:
+        raise ArgError("GAIT", path, f"its format {obj['format']!r:.60} is not one this "
+                       f"version reads ({', '.join(files.RESULTS_FORMATS)})")
     runs = obj.get("runs") if isinstance(obj, dict) else None
     if not isinstance(runs, list) or not runs:
         raise ArgError("--run", run, f"{path!r} has no 'runs'")
@@ -683,11 +746,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     standalone = argv is None
     prog = "bipedjax"
     try:
-        if standalone:  # a Ctrl-C swallowed in a callback still ends the run (cli.progress)
+        if standalone:  # a Ctrl-C swallowed in a callback still ends the run (cli.progress);
+            # SIGTERM (what SLURM and kill send) ends it the same way: checkpoint kept, lock
+            # released, status 130
             signal.signal(signal.SIGINT, on_sigint)
+            signal.signal(signal.SIGTERM, on_sigint)
             sys.unraisablehook = quiet_interrupts(sys.unraisablehook)
         parser = build_parser()
         args = parser.parse_args(argv)
+        args.argv = [str(a) for a in (sys.argv[1:] if argv is None else argv)]
         prog = f"{parser.prog} {args.command}"
         # a write past ulimit -f: EFBIG, not a core dump (ValueError: not the main thread)
         with contextlib.suppress(AttributeError, ValueError):
@@ -702,6 +769,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if standalone:
             with contextlib.suppress(Exception):
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
+                signal.signal(signal.SIGTERM, signal.SIG_IGN)
         hint = "; rerun with --resume to continue" if prog.endswith(_RESUMABLE) else ""
         print(f"{prog}: interrupted{hint}", file=sys.stderr, flush=True)
         if standalone:
@@ -709,8 +777,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
-def _join(args) -> bool:
-    """Join the processes the flags (or SLURM) name, before JAX starts; whether several run."""
+def _cluster(args) -> distributed.Cluster | None:
+    """The processes the flags (or SLURM) name (None: one process), checked."""
     flags = {k: PARAM_FLAGS[k] for k in ("coordinator", "num_processes", "process_id")}
     values = {k: getattr(args, k, None) for k in flags}
     given = [k for k, v in values.items() if v is not None]
@@ -718,11 +786,15 @@ def _join(args) -> bool:
         missing = [flags[k] for k in flags if k not in given]
         raise ArgError(flags[given[0]], values[given[0]],
                        f"needs {' and '.join(missing)} too")
-    cluster = distributed.resolve(**values)  # a ValueError: named by its flag in _guarded
+    return distributed.resolve(**values)  # a ValueError: named by its flag in _guarded
+
+
+def _join(args, cluster: distributed.Cluster | None) -> bool:
+    """Join ``cluster`` before JAX starts; whether several processes run."""
     try:
-        return distributed.initialize(cluster)
+        return distributed.initialize(cluster, prog=f"bipedjax {args.command}")
     except RuntimeError as e:
-        raise _Environment(str(e)) from None
+        raise _Environment(str(e).replace("coordinator=", "--coordinator ", 1)) from None
 
 
 def _run(args, prog: str) -> int:
@@ -731,7 +803,10 @@ def _run(args, prog: str) -> int:
         return _guarded(args, prog, _COMMANDS[args.command])
 
     def command(a) -> int:
-        if not _join(a):
+        cluster = _cluster(a)
+        if cluster is not None and not os.environ.get(supervisor.SUPERVISED):
+            return supervisor.supervise(a.argv, prog)  # native crashes: one line, status 1
+        if not _join(a, cluster):
             return _COMMANDS[a.command](a)
         if not distributed.is_main():  # lend the devices to process 0's driver calls
             return distributed.serve()
@@ -741,6 +816,14 @@ def _run(args, prog: str) -> int:
             return status
 
     return _guarded(args, prog, command)
+
+
+#: What to lower when a command runs out of memory (the flags it has).
+_MEMORY_HINTS = {"train": "use fewer --runs or a smaller --pop-size",
+                 "reproduce": "use fewer --runs or a smaller --pop-size",
+                 "sweep": "use fewer runs or a smaller pop_size in --grid",
+                 "design": "use fewer --runs or --starts",
+                 "robustness": "use fewer --threads or a smaller --chunk"}
 
 
 def _guarded(args, prog: str, command) -> int:
@@ -770,7 +853,8 @@ def _guarded(args, prog: str, command) -> int:
         return fail(1, os_error_message(e, getattr(args, "out", None),
                                         args.command in _RESUMABLE))
     except MemoryError:
-        return fail(1, "out of memory (use fewer --runs or a smaller --pop-size)")
+        return fail(1, "out of memory (" + _MEMORY_HINTS.get(args.command, "a smaller "
+                    "n_samples in --config, or a machine with more memory") + ")")
     except Exception as e:  # noqa: BLE001 - one line, never a traceback
         if debug:
             raise
