@@ -20,6 +20,7 @@ run: $(VENV)/.installed
 	$(BIN)/bipedjax reproduce --out results/reproduce
 
 test: $(VENV)/.installed-test
+	$(BIN)/ruff check . && $(BIN)/ruff format --check .   # lint and format, line length 100
 	$(BIN)/python -m pytest -n 2 --dist loadfile   # two workers, one test file each at a time
 
 bench: $(VENV)/.installed-test

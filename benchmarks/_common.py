@@ -15,9 +15,14 @@ from bipedjax.runner.machine import machine_info
 
 def meta(**extra) -> dict:
     """Machine, versions and load average, plus the script's own settings."""
-    out = dict(machine_info(), numpy=np.__version__, python=platform.python_version(),
-               machine=platform.machine(), loadavg_end=list(os.getloadavg()),
-               xla_flags=os.environ.get("XLA_FLAGS", ""))
+    out = dict(
+        machine_info(),
+        numpy=np.__version__,
+        python=platform.python_version(),
+        machine=platform.machine(),
+        loadavg_end=list(os.getloadavg()),
+        xla_flags=os.environ.get("XLA_FLAGS", ""),
+    )
     for pkg in ("scipy", "evosax"):
         try:
             out[pkg] = version(pkg)

@@ -62,9 +62,16 @@ from _common import meta  # noqa: E402
 __all__ = ["ALGOS", "Objective", "OutOfBudget", "fractions", "main", "run_problem"]
 
 ALGOS = ("de", "ede", "shade", "lshade", "evosax_de", "evosax_cma", "scipy_de", "mutax_de")
-LABELS = {"de": "DE", "ede": "EDE", "shade": "SHADE", "lshade": "L-SHADE",
-          "evosax_de": "evosax-DE", "evosax_cma": "evosax-CMA-ES", "scipy_de": "SciPy-DE",
-          "mutax_de": "mutax-DE"}
+LABELS = {
+    "de": "DE",
+    "ede": "EDE",
+    "shade": "SHADE",
+    "lshade": "L-SHADE",
+    "evosax_de": "evosax-DE",
+    "evosax_cma": "evosax-CMA-ES",
+    "scipy_de": "SciPy-DE",
+    "mutax_de": "mutax-DE",
+}
 TARGETS = 10.0 ** np.arange(2.0, -8.01, -0.2)  # COCO's 51 targets on f - f_opt
 STALL_TOL, STALL_ATOL = 1e-8, 1e-12
 
@@ -120,8 +127,20 @@ def _bipedjax(algo: str, obj: Objective, d: int, seed: int) -> None:
     if algo == "lshade":
         params = {"max_evals_per_dim": max(left / d, 1.0)}
         gens = max(opt.lshade.generations_for(left, n), 1)
-    opt.minimize(obj, -5.0, 5.0, dim=d, algo=algo, pop_size=n, generations=gens, seed=seed,
-                 jax_fn=False, tol=STALL_TOL, atol=STALL_ATOL, **params)
+    opt.minimize(
+        obj,
+        -5.0,
+        5.0,
+        dim=d,
+        algo=algo,
+        pop_size=n,
+        generations=gens,
+        seed=seed,
+        jax_fn=False,
+        tol=STALL_TOL,
+        atol=STALL_ATOL,
+        **params,
+    )
 
 
 _EVOSAX = {}
@@ -162,8 +181,14 @@ def _scipy(obj: Objective, d: int, seed: int) -> None:
 
     n = 15 * d
     maxiter = max(obj.remaining // n - 1, 1)
-    differential_evolution(lambda x: obj(np.asarray(x).T), [(-5.0, 5.0)] * d, rng=seed,
-                           maxiter=maxiter, vectorized=True, updating="deferred")
+    differential_evolution(
+        lambda x: obj(np.asarray(x).T),
+        [(-5.0, 5.0)] * d,
+        rng=seed,
+        maxiter=maxiter,
+        vectorized=True,
+        updating="deferred",
+    )
 
 
 _MUTAX = {"obj": None}  # the problem the one compiled mutax objective evaluates now
@@ -176,8 +201,12 @@ def _mutax_cols(x):
     import jax.numpy as jnp
 
     spec = jax.ShapeDtypeStruct(x.shape[1:], jnp.float32)
-    return jax.pure_callback(lambda v: _MUTAX["obj"](np.asarray(v).T).astype(np.float32), spec,
-                             x, vmap_method="sequential")
+    return jax.pure_callback(
+        lambda v: _MUTAX["obj"](np.asarray(v).T).astype(np.float32),
+        spec,
+        x,
+        vmap_method="sequential",
+    )
 
 
 def _mutax(obj: Objective, d: int, seed: int) -> None:
@@ -189,9 +218,15 @@ def _mutax(obj: Objective, d: int, seed: int) -> None:
     _MUTAX["obj"] = obj
     maxiter = max(obj.remaining // (15 * d) - 1, 1)
     bounds = jnp.asarray([[-5.0, 5.0]] * d, jnp.float32)
-    mutax.differential_evolution(_mutax_cols, bounds, key=jax.random.key(seed),
-                                 maxiter=jnp.asarray(maxiter), polish=False,
-                                 updating="deferred", vectorized=True)
+    mutax.differential_evolution(
+        _mutax_cols,
+        bounds,
+        key=jax.random.key(seed),
+        maxiter=jnp.asarray(maxiter),
+        polish=False,
+        updating="deferred",
+        vectorized=True,
+    )
 
 
 def run_problem(algo: str, problem, observer, budget_mult: float, seed0: int = 0) -> dict:
@@ -217,8 +252,12 @@ def run_problem(algo: str, problem, observer, budget_mult: float, seed0: int = 0
             else:
                 _mutax(obj, d, seed)
         restarts += 1
-    return dict(evals=int(problem.evaluations), restarts=restarts, best=float(obj.best),
-                seconds=time.perf_counter() - t0)
+    return dict(
+        evals=int(problem.evaluations),
+        restarts=restarts,
+        best=float(obj.best),
+        seconds=time.perf_counter() - t0,
+    )
 
 
 def experiment(algo: str, dims, functions, instances, budget_mult: float, out: str) -> list:
@@ -226,22 +265,29 @@ def experiment(algo: str, dims, functions, instances, budget_mult: float, out: s
     import cocoex
 
     cocoex.log_level("warning")
-    sel = (f"dimensions: {','.join(map(str, dims))} "
-           f"function_indices: {','.join(map(str, functions))}")
+    sel = (
+        f"dimensions: {','.join(map(str, dims))} function_indices: {','.join(map(str, functions))}"
+    )
     suite = cocoex.Suite("bbob", f"instances: {','.join(map(str, instances))}", sel)
     shutil.rmtree(os.path.join(out, "exdata", algo), ignore_errors=True)
     os.makedirs(out, exist_ok=True)
     cwd = os.getcwd()
     os.chdir(out)  # cocoex writes exdata/<result_folder> below the working directory
     try:
-        observer = cocoex.Observer("bbob", f"result_folder: {algo} algorithm_name: "
-                                           f"{LABELS[algo]}")
+        observer = cocoex.Observer("bbob", f"result_folder: {algo} algorithm_name: {LABELS[algo]}")
         rows = []
         for problem in suite:
             problem.observe_with(observer)
             rec = run_problem(algo, problem, observer, budget_mult)
-            rows.append(dict(rec, id=problem.id, f=problem.id_function, d=problem.dimension,
-                             i=problem.id_instance))
+            rows.append(
+                dict(
+                    rec,
+                    id=problem.id,
+                    f=problem.id_function,
+                    d=problem.dimension,
+                    i=problem.id_instance,
+                )
+            )
             problem.free()
     finally:
         os.chdir(cwd)
@@ -278,8 +324,7 @@ def postprocess(out: str, algos) -> str:
 def _ecdf_figures(pp: str) -> dict:
     """{dimension: path} of cocopp's all-functions runtime ECDF figures (pprldmany)."""
     found = {}
-    for path in glob.glob(os.path.join(pp, "**", "pprldmany_*D_noiselessall.png"),
-                          recursive=True):
+    for path in glob.glob(os.path.join(pp, "**", "pprldmany_*D_noiselessall.png"), recursive=True):
         found[int(os.path.basename(path).split("_")[1][:-1])] = path
     return dict(sorted(found.items()))
 
@@ -297,7 +342,7 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         "implemented here beside evosax's DE and CMA-ES, SciPy's and mutax's",
         "`differential_evolution`, on COCO's noiseless `bbob` suite through the `cocoex`",
         "experiment package (its logger records every evaluation) and post-processed by",
-        "`cocopp`; the reference line \"best 2009\" in the figures is the best-of-BBOB-2009",
+        '`cocopp`; the reference line "best 2009" in the figures is the best-of-BBOB-2009',
         "data set that ships with cocopp. Settings of each optimizer, the restarts and the",
         "f - f_opt offset: the script's docstring.",
         "",
@@ -312,43 +357,71 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         f"{summary['post_s']:.0f} s for cocopp",
     ]
     if summary.get("reduced"):
-        lines += [f"- **smaller than the full set-up** (all 24 functions, dimensions 2, 3, 5, "
-                  "10, 20, instances 1-15, 10^4 x D): " + summary["reduced"]]
-    lines += ["", "## Runtime ECDFs (cocopp)", "",
-              "Fraction of (function, target) pairs reached against evaluations / D, all "
-              "functions, 51 targets 10^2 .. 10^-8 (cocopp's `pprldmany`).", ""]
+        lines += [
+            "- **smaller than the full set-up** (all 24 functions, dimensions 2, 3, 5, "
+            "10, 20, instances 1-15, 10^4 x D): " + summary["reduced"]
+        ]
+    lines += [
+        "",
+        "## Runtime ECDFs (cocopp)",
+        "",
+        "Fraction of (function, target) pairs reached against evaluations / D, all "
+        "functions, 51 targets 10^2 .. 10^-8 (cocopp's `pprldmany`).",
+        "",
+    ]
     for d in sorted(figs, key=lambda d: (d != 5, d)):
         name = f"bbob_ecdf_{d:02d}D.png"
         shutil.copyfile(figs[d], os.path.join(img, name))
         lines += [f"![{d}-D runtime ECDF, all functions](img/{name})", ""]
-    lines += ["## Fraction of (function, instance, target) triples reached within the budget",
-              "", "From the script's own record of each problem's best f - f_opt (the value "
-              "the ECDFs reach at the budget).", "",
-              "| algorithm | " + " | ".join(f"{d}-D" for d in dims) + " | evals/s |",
-              "|---|" + "---:|" * (len(dims) + 1)]
+    lines += [
+        "## Fraction of (function, instance, target) triples reached within the budget",
+        "",
+        "From the script's own record of each problem's best f - f_opt (the value "
+        "the ECDFs reach at the budget).",
+        "",
+        "| algorithm | " + " | ".join(f"{d}-D" for d in dims) + " | evals/s |",
+        "|---|" + "---:|" * (len(dims) + 1),
+    ]
     for a in algos:
         fr, rate = summary["fractions"][a], summary["evals_per_s"][a]
-        lines.append(f"| {LABELS[a]} | " + " | ".join(f"{fr.get(str(d), fr.get(d, 0)):.2f}"
-                                                       for d in dims) + f" | {rate:,.0f} |")
-    lines += ["", "evals/s: evaluations logged per second of this run, cocoex's cost included "
-              "(this machine, shared).", "",
-              "cocopp's full output (per-function ECDFs, ERT tables, `index.html`): "
-              f"`{os.path.relpath(pp)}` (git-ignored, remade by the command above).", ""]
-    lines += ["## Caveats", "",
-              "- bipedjax, evosax and mutax work in float32: near |x| = 4 a coordinate moves in "
-              "steps of about 5e-7, so on the ill-conditioned functions (f2, f10-f12, "
-              "condition 10^6) f - f_opt can stay above the final target 1e-8 for want of "
-              "resolution; SciPy works in float64.",
-              "- L-SHADE's population reduction spans the budget it is given: at budgets far "
-              "below its design value (10^4 x D) it has few generations at each population "
-              "size."]
+        lines.append(
+            f"| {LABELS[a]} | "
+            + " | ".join(f"{fr.get(str(d), fr.get(d, 0)):.2f}" for d in dims)
+            + f" | {rate:,.0f} |"
+        )
+    lines += [
+        "",
+        "evals/s: evaluations logged per second of this run, cocoex's cost included "
+        "(this machine, shared).",
+        "",
+        "cocopp's full output (per-function ECDFs, ERT tables, `index.html`): "
+        f"`{os.path.relpath(pp)}` (git-ignored, remade by the command above).",
+        "",
+    ]
+    lines += [
+        "## Caveats",
+        "",
+        "- bipedjax, evosax and mutax work in float32: near |x| = 4 a coordinate moves in "
+        "steps of about 5e-7, so on the ill-conditioned functions (f2, f10-f12, "
+        "condition 10^6) f - f_opt can stay above the final target 1e-8 for want of "
+        "resolution; SciPy works in float64.",
+        "- L-SHADE's population reduction spans the budget it is given: at budgets far "
+        "below its design value (10^4 x D) it has few generations at each population "
+        "size.",
+    ]
     if len(s["instances"]) == 1:
-        lines += ["- One instance per function gives cocopp one run per (function, dimension): "
-                  "its ECDFs are of single runs with restarts, not averages over instances."]
+        lines += [
+            "- One instance per function gives cocopp one run per (function, dimension): "
+            "its ECDFs are of single runs with restarts, not averages over instances."
+        ]
     lines += [""]
     if summary.get("full"):
-        lines += ["## The full campaign", "", f"`{summary['full']['command']}`: "
-                  f"{summary['full']['estimate']}", ""]
+        lines += [
+            "## The full campaign",
+            "",
+            f"`{summary['full']['command']}`: {summary['full']['estimate']}",
+            "",
+        ]
     with open(doc, "w") as fh:
         fh.write("\n".join(lines))
     print(f"wrote {doc}")
@@ -363,10 +436,15 @@ def full_estimate(summary: dict) -> dict:
     per algorithm), at each algorithm's measured rate (its compiles included)."""
     evals = 24 * 15 * sum((2, 3, 5, 10, 20)) * 1e4
     secs = sum(evals / max(r, 1e-9) for r in summary["evals_per_s"].values())
-    return dict(command=FULL, seconds=secs, estimate=(
-        f"at most {evals:.3g} evaluations per algorithm; at this run's rates (evals/s in the "
-        f"table) about {secs / 3600:.0f} h on this machine, less where the final target stops "
-        "a problem early, more where D = 20's larger populations cost more per generation"))
+    return dict(
+        command=FULL,
+        seconds=secs,
+        estimate=(
+            f"at most {evals:.3g} evaluations per algorithm; at this run's rates (evals/s in the "
+            f"table) about {secs / 3600:.0f} h on this machine, less where the final target stops "
+            "a problem early, more where D = 20's larger populations cost more per generation"
+        ),
+    )
 
 
 def _ints(text: str) -> list[int]:
@@ -389,8 +467,11 @@ def main(argv=None) -> int:
     ap.add_argument("--reduced", default="", help="say why the run is smaller than the full one")
     ap.add_argument("--post-only", action="store_true", help="only cocopp and the page")
     ap.add_argument("--no-post", action="store_true", help="skip cocopp")
-    ap.add_argument("--doc-only", action="store_true",
-                    help="only the page, from summary.json and the existing ppdata")
+    ap.add_argument(
+        "--doc-only",
+        action="store_true",
+        help="only the page, from summary.json and the existing ppdata",
+    )
     args = ap.parse_args(argv)
     dims, instances, functions = _ints(args.dims), _ints(args.instances), _ints(args.functions)
     algos = args.algos.split(",")
@@ -408,14 +489,24 @@ def main(argv=None) -> int:
         with open(path) as fh:
             summary = json.load(fh)
     else:
-        summary = dict(date=datetime.datetime.now(datetime.timezone.utc).strftime(
-            "%Y-%m-%d %H:%M UTC"), command="python benchmarks/bbob.py " + " ".join(
-            sys.argv[1:] if argv is None else argv), algos=algos, rows={}, fractions={},
-            evals_per_s={}, settings=dict(dims=dims, instances=instances, functions=functions,
-                                          budget_mult=args.budget_mult,
-                                          functions_label=args.functions,
-                                          instances_label=args.instances),
-            reduced=args.reduced, meta=meta())
+        summary = dict(
+            date=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            command="python benchmarks/bbob.py " + " ".join(sys.argv[1:] if argv is None else argv),
+            algos=algos,
+            rows={},
+            fractions={},
+            evals_per_s={},
+            settings=dict(
+                dims=dims,
+                instances=instances,
+                functions=functions,
+                budget_mult=args.budget_mult,
+                functions_label=args.functions,
+                instances_label=args.instances,
+            ),
+            reduced=args.reduced,
+            meta=meta(),
+        )
         m = summary["meta"]
         summary["machine"] = f"{m.get('cpu', m.get('machine'))}, {os.cpu_count()} CPUs"
         t0 = time.perf_counter()
@@ -426,8 +517,11 @@ def main(argv=None) -> int:
             summary["rows"][a] = rows
             summary["fractions"][a] = fractions(rows)
             summary["evals_per_s"][a] = sum(r["evals"] for r in rows) / max(dt, 1e-9)
-            print(f"{a:11s} {dt:7.1f} s  {sum(r['evals'] for r in rows):>10d} evals  "
-                  f"solved {summary['fractions'][a]}", flush=True)
+            print(
+                f"{a:11s} {dt:7.1f} s  {sum(r['evals'] for r in rows):>10d} evals  "
+                f"solved {summary['fractions'][a]}",
+                flush=True,
+            )
         summary["wall_s"] = time.perf_counter() - t0
     summary["full"] = full_estimate(summary)
     if args.doc_only:

@@ -23,6 +23,7 @@ import numpy as np
 from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
 from _common import meta, median_time, write_json
+
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "tests"))
 from oracle import fitness_numpy  # noqa: E402  (the NumPy oracle, tests/oracle.py)
 
@@ -49,22 +50,38 @@ def main(argv=None):
             compile_s = time.perf_counter() - t0
             jax_s, jax_all = median_time(lambda: f(wj).block_until_ready(), args.repeats)
             np_s, np_all = median_time(lambda: fitness_numpy(w, cfg), args.numpy_repeats)
-            rows.append({
-                "accel": accel, "pop_size": npop,
-                "jax_evals_per_s": npop / jax_s, "numpy_evals_per_s": npop / np_s,
-                "speedup": np_s / jax_s, "jax_compile_s": compile_s,
-                "jax_median_s": jax_s, "numpy_median_s": np_s,
-                "jax_times_s": jax_all, "numpy_times_s": np_all,
-            })
+            rows.append(
+                {
+                    "accel": accel,
+                    "pop_size": npop,
+                    "jax_evals_per_s": npop / jax_s,
+                    "numpy_evals_per_s": npop / np_s,
+                    "speedup": np_s / jax_s,
+                    "jax_compile_s": compile_s,
+                    "jax_median_s": jax_s,
+                    "numpy_median_s": np_s,
+                    "jax_times_s": jax_all,
+                    "numpy_times_s": np_all,
+                }
+            )
 
-    print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), "
-          f"jax {jax.__version__}, numpy {np.__version__}, {os.cpu_count()} cpus")
-    print(f"{'accel':5} {'NP':>5} {'jax evals/s':>12} {'numpy evals/s':>14} {'ratio':>7} {'compile s':>10}")
+    print(
+        f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), "
+        f"jax {jax.__version__}, numpy {np.__version__}, {os.cpu_count()} cpus"
+    )
+    print(
+        f"{'accel':5} {'NP':>5} {'jax evals/s':>12} {'numpy evals/s':>14} {'ratio':>7} "
+        f"{'compile s':>10}"
+    )
     for r in rows:
-        print(f"{r['accel']:5} {r['pop_size']:5d} {r['jax_evals_per_s']:12.0f} "
-              f"{r['numpy_evals_per_s']:14.0f} {r['speedup']:7.1f} {r['jax_compile_s']:10.2f}")
-    write_json(args.out, {"meta": meta(n_samples=bj.Config().n_samples, repeats=args.repeats),
-                          "rows": rows})
+        print(
+            f"{r['accel']:5} {r['pop_size']:5d} {r['jax_evals_per_s']:12.0f} "
+            f"{r['numpy_evals_per_s']:14.0f} {r['speedup']:7.1f} {r['jax_compile_s']:10.2f}"
+        )
+    write_json(
+        args.out,
+        {"meta": meta(n_samples=bj.Config().n_samples, repeats=args.repeats), "rows": rows},
+    )
     return rows
 
 

@@ -35,7 +35,10 @@ import numpy as np
 
 from _common import meta, write_json
 
-TARGETS = {"train": {"warm_cache_s": 3.0}, "reproduce": {"empty_cache_s": 20.0, "warm_cache_s": 12.0}}
+TARGETS = {
+    "train": {"warm_cache_s": 3.0},
+    "reproduce": {"empty_cache_s": 20.0, "warm_cache_s": 12.0},
+}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -44,8 +47,13 @@ def _run(cmd, cache, out, pythonpath):
     if os.path.exists(out):
         shutil.rmtree(out)
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-m", "bipedjax", *cmd, "--out", out, "--quiet"],
-                          env=env, capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "bipedjax", *cmd, "--out", out, "--quiet"],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
@@ -56,8 +64,9 @@ def _unpack(rev: str, into: str) -> str:
     """The package of ``rev`` unpacked under ``into``; its folder (for PYTHONPATH)."""
     dest = os.path.join(into, "baseline")
     os.makedirs(dest)
-    tar = subprocess.run(["git", "-C", ROOT, "archive", rev, "bipedjax"], capture_output=True,
-                         check=True).stdout
+    tar = subprocess.run(
+        ["git", "-C", ROOT, "archive", rev, "bipedjax"], capture_output=True, check=True
+    ).stdout
     subprocess.run(["tar", "-x", "-C", dest], input=tar, check=True)
     return dest
 
@@ -69,13 +78,23 @@ def _measure(name, cmd, tree, path, work, rep, warm_repeats):
     warm_all = [_run(cmd, cache, out, path) for _ in range(max(1, warm_repeats))]
     off = _run(cmd, "0", out, path)
     size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(cache) for f in fs)
-    row = {"tree": tree, "command": " ".join(["bipedjax", *cmd]), "round": rep + 1,
-           "empty_cache_s": empty, "warm_cache_s": float(np.median(warm_all)),
-           "warm_cache_all_s": warm_all, "cache_off_s": off, "cache_bytes": size,
-           "loadavg_1min": os.getloadavg()[0]}
-    print(f"{tree:8s} {name:9s} empty cache {empty:6.1f} s  warm {row['warm_cache_s']:6.1f} s "
-          f"(median of {' '.join(f'{w:.1f}' for w in warm_all)})  off {off:6.1f} s  "
-          f"cache {size / 1e6:.1f} MB  load {row['loadavg_1min']:.1f}", flush=True)
+    row = {
+        "tree": tree,
+        "command": " ".join(["bipedjax", *cmd]),
+        "round": rep + 1,
+        "empty_cache_s": empty,
+        "warm_cache_s": float(np.median(warm_all)),
+        "warm_cache_all_s": warm_all,
+        "cache_off_s": off,
+        "cache_bytes": size,
+        "loadavg_1min": os.getloadavg()[0],
+    }
+    print(
+        f"{tree:8s} {name:9s} empty cache {empty:6.1f} s  warm {row['warm_cache_s']:6.1f} s "
+        f"(median of {' '.join(f'{w:.1f}' for w in warm_all)})  off {off:6.1f} s  "
+        f"cache {size / 1e6:.1f} MB  load {row['loadavg_1min']:.1f}",
+        flush=True,
+    )
     return row
 
 
@@ -86,22 +105,29 @@ def _summary(rows, trees):
             mine = [r for r in rows if r["tree"] == tree and r["command"].split()[1] == name]
             if not mine:
                 continue
-            s = {k: float(np.median([r[k] for r in mine])) for k in ("empty_cache_s", "warm_cache_s",
-                                                                      "cache_off_s")}
+            s = {
+                k: float(np.median([r[k] for r in mine]))
+                for k in ("empty_cache_s", "warm_cache_s", "cache_off_s")
+            }
             s["met"] = {k: s[k] <= v for k, v in TARGETS[name].items()}
             out.setdefault(name, {})[tree] = s
         if len(out.get(name, {})) == 2:
             a, b = (out[name][t] for t in trees)
-            out[name]["ratio_tree_over_baseline"] = {k: a[k] / b[k] for k in ("empty_cache_s",
-                                                                             "warm_cache_s")}
+            out[name]["ratio_tree_over_baseline"] = {
+                k: a[k] / b[k] for k in ("empty_cache_s", "warm_cache_s")
+            }
     return out
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=1, help="fresh-cache rounds per command")
-    ap.add_argument("--warm-repeats", type=int, default=3,
-                    help="warm-cache runs after each empty-cache run (their median is reported)")
+    ap.add_argument(
+        "--warm-repeats",
+        type=int,
+        default=3,
+        help="warm-cache runs after each empty-cache run (their median is reported)",
+    )
     ap.add_argument("--skip-reproduce", action="store_true")
     ap.add_argument("--baseline", metavar="REV", help="also time the package at git revision REV")
     ap.add_argument("--out", default="results/bench/fixed_cost.json")
@@ -124,8 +150,14 @@ def main(argv=None):
     summary = _summary(rows, list(trees))
     for name, s in summary.items():
         print(name, s)
-    write_json(args.out, {"meta": meta(repeats=args.repeats, baseline=args.baseline,
-                                       targets=TARGETS), "rows": rows, "summary": summary})
+    write_json(
+        args.out,
+        {
+            "meta": meta(repeats=args.repeats, baseline=args.baseline, targets=TARGETS),
+            "rows": rows,
+            "summary": summary,
+        },
+    )
 
 
 if __name__ == "__main__":

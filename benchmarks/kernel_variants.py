@@ -75,10 +75,10 @@ def variant_energy(weights, config):
     dt = config.dt
     wt = weights.T
     v = 0.5 * wt[: 4 * q].reshape(4, q, -1)
-    bh = 0.5 * wt[4 * q: 5 * q]
-    ww = wt[5 * q: 9 * q].reshape(q, 4, -1)
+    bh = 0.5 * wt[4 * q : 5 * q]
+    ww = wt[5 * q : 9 * q].reshape(q, 4, -1)
     wo = 0.25 * ww
-    bo = 0.5 * wt[9 * q: 9 * q + 4] + 0.25 * jnp.sum(ww, 0)
+    bo = 0.5 * wt[9 * q : 9 * q + 4] + 0.25 * jnp.sum(ww, 0)
     lo = jnp.stack(config.lo)[:, None]
     span = jnp.stack(config.hi)[:, None] - lo
     pc, ps = lo + 0.5 * span, 0.5 * span
@@ -88,7 +88,7 @@ def variant_energy(weights, config):
     cw = c
     lift = jnp.sin(0.5 * jnp.pi * (1.0 - cw))
     ref = zmp_reference(config)
-    hz = (d1 + d2 + d3)
+    hz = d1 + d2 + d3
     dd = d2 * d2 - d3 * d3
     d22 = d2 * d2
 
@@ -111,8 +111,9 @@ def variant_energy(weights, config):
         kx = ka * x + kpr * rho2
         ky = ka * y - kpr * x * y
         kz = ka * z - kpr * x * z
-        return jnp.stack([hx, hy, hzz, ax, az, kx[0], ky[0], kz[0] + d1,
-                          kx[1] + ax, ky[1] - w, kz[1] + az])
+        return jnp.stack(
+            [hx, hy, hzz, ax, az, kx[0], ky[0], kz[0] + d1, kx[1] + ax, ky[1] - w, kz[1] + az]
+        )
 
     def mlp(zx, zy, xr, yr):
         r = xr * v[2] + yr * v[3] + bh
@@ -123,16 +124,19 @@ def variant_energy(weights, config):
         return pc + ps * jnp.tanh(out)
 
     mh, mt = 2.0 * m, m0
-    mtot = 2 * m + m + 2 * m + 2 * m + m + 2 * m + m0
     zt = config.d4 + 0.5 * config.d0
 
     def zmp(pos, acc):
         hx, hy, hzz, ax, az, sx, sy, sz, wx, wy, wz = (pos[i] for i in range(11))
         ahx, ahy, ahz, aax, aaz, asx, asy, asz, awx, awy, awz = (acc[i] for i in range(11))
-        pts = ((m, sx, sy, sz, asx, asy, asz), (mh, hx, hy, hzz, ahx, ahy, ahz),
-               (mh, ax, -w, az, aax, 0.0, aaz), (m, wx, wy, wz, awx, awy, awz),
-               (mh, hx, hy - w, hzz, ahx, ahy, ahz),
-               (mt, hx, hy - 0.5 * w, hzz + zt, ahx, ahy, ahz))
+        pts = (
+            (m, sx, sy, sz, asx, asy, asz),
+            (mh, hx, hy, hzz, ahx, ahy, ahz),
+            (mh, ax, -w, az, aax, 0.0, aaz),
+            (m, wx, wy, wz, awx, awy, awz),
+            (mh, hx, hy - w, hzz, ahx, ahy, ahz),
+            (mt, hx, hy - 0.5 * w, hzz + zt, ahx, ahy, ahz),
+        )
         den = (2 * m) * g
         nx = 0.0
         ny = 0.0
@@ -186,9 +190,12 @@ def naive_energy(wv, config):
     d1, d2, d3, w = config.d1, config.d2, config.d3, config.w
     m, m0, g = config.link_mass, config.trunk_mass, config.g
     dt, tc = config.dt, config.t_cycle
-    V = wv[: 4 * q].reshape(4, q); bh = wv[4 * q: 5 * q]
-    W = wv[5 * q: 9 * q].reshape(q, 4); bo = wv[9 * q:]
-    lo = jnp.stack(config.lo); hi = jnp.stack(config.hi)
+    V = wv[: 4 * q].reshape(4, q)
+    bh = wv[4 * q : 5 * q]
+    W = wv[5 * q : 9 * q].reshape(q, 4)
+    bo = wv[9 * q :]
+    lo = jnp.stack(config.lo)
+    hi = jnp.stack(config.hi)
     sig = jax.nn.sigmoid
     ref = zmp_reference(config)
     masses = jnp.stack([2 * m, m, 2 * m, 2 * m, m, 2 * m, m0])
@@ -204,8 +211,9 @@ def naive_energy(wv, config):
         beta = jnp.arctan2(x, rho)
         alpha = jnp.arccos(jnp.clip((d2 * d2 + l * l - d3 * d3) / (2 * d2 * l), -1, 1))
         phi = beta + alpha
-        return a + d2 * jnp.stack([jnp.sin(phi), jnp.cos(phi) * jnp.sin(roll),
-                                   jnp.cos(phi) * jnp.cos(roll)])
+        return a + d2 * jnp.stack(
+            [jnp.sin(phi), jnp.cos(phi) * jnp.sin(roll), jnp.cos(phi) * jnp.cos(roll)]
+        )
 
     def points(t, p):
         S, H, h, nn = p
@@ -221,8 +229,15 @@ def naive_energy(wv, config):
     def zmp(pt, acc):
         fz = masses * (acc[:, 2] + g)
         den = fz.sum()
-        return jnp.stack([(fz * pt[:, 0] - masses * acc[:, 0] * pt[:, 2]).sum(),
-                          (fz * pt[:, 1] - masses * acc[:, 1] * pt[:, 2]).sum()]) / den
+        return (
+            jnp.stack(
+                [
+                    (fz * pt[:, 0] - masses * acc[:, 0] * pt[:, 2]).sum(),
+                    (fz * pt[:, 1] - masses * acc[:, 1] * pt[:, 2]).sum(),
+                ]
+            )
+            / den
+        )
 
     t = jnp.arange(n, dtype=jnp.float32) * dt
     p0 = narx(jnp.concatenate([ref[0], ref[0]]))
@@ -252,8 +267,9 @@ def _rows(weights, config):
 
     def body(c, x):
         zx, zy, p1, p2, e1, e2 = c
-        new, _ = loop.loop_step(net, config, loop.LoopCarry(zx, zy, jnp.stack(p1), jnp.stack(p2),
-                                                            e1, e2), x)
+        new, _ = loop.loop_step(
+            net, config, loop.LoopCarry(zx, zy, jnp.stack(p1), jnp.stack(p2), e1, e2), x
+        )
         return (new.zx, new.zy, tuple(new.p1[i] for i in range(11)), p1, new.e1, new.e2), None
 
     init = (c0.zx, c0.zy, tuple(c0.p1), tuple(c0.p2), c0.e1, c0.e2)
@@ -271,10 +287,12 @@ def _one_array(weights, config):
     net, c0, xs = loop.loop_setup(weights, config)
 
     def body(c, x):
-        new, _ = loop.loop_step(net, config, loop.LoopCarry(c[0], c[1], c[2:13], c[13:24], c[24],
-                                                            c[25]), x)
-        return jnp.concatenate([new.zx[None], new.zy[None], new.p1, new.p2, new.e1[None],
-                                new.e2[None]]), None
+        new, _ = loop.loop_step(
+            net, config, loop.LoopCarry(c[0], c[1], c[2:13], c[13:24], c[24], c[25]), x
+        )
+        return jnp.concatenate(
+            [new.zx[None], new.zy[None], new.p1, new.p2, new.e1[None], new.e2[None]]
+        ), None
 
     init = jnp.concatenate([c0.zx[None], c0.zy[None], c0.p1, c0.p2, c0.e1[None], c0.e2[None]])
     last, _ = jax.lax.scan(body, init, xs)
@@ -293,6 +311,7 @@ def _program(kernel):
         e1, e2 = kernel(loop._pad(w), config)
         e = config.lam * e1 + (1.0 - config.lam) * e2
         return jnp.where(jnp.isfinite(e), e, jnp.inf)[: w.shape[0]]
+
     return f
 
 
@@ -307,18 +326,21 @@ def _kernels(names):
         def f(w, config):
             config = jax.lax.optimization_barrier(config)
             return kernel(loop._pad(w), config)[: w.shape[0]]
+
         return f
 
-    make = {"naive": lambda: jax.jit(jax.vmap(naive_energy, in_axes=(0, None))),
-            "variant": lambda: padded(variant_energy),
-            "fitness": lambda: jax.jit(lambda w, c: bj.fitness(w, c)),
-            "rows": lambda: _program(_rows), "one-array": lambda: _program(_one_array)}
+    make = {
+        "naive": lambda: jax.jit(jax.vmap(naive_energy, in_axes=(0, None))),
+        "variant": lambda: padded(variant_energy),
+        "fitness": lambda: jax.jit(lambda w, c: bj.fitness(w, c)),
+        "rows": lambda: _program(_rows),
+        "one-array": lambda: _program(_one_array),
+    }
     return {k: make[k]() for k in names}
 
 
 def _child(args) -> list[dict]:
     _setup(args.xla)
-    import jax
     import jax.numpy as jnp
 
     import bipedjax as bj
@@ -340,16 +362,27 @@ def _child(args) -> list[dict]:
                 wall[k].append(time.perf_counter() - t0)
                 cpu[k].append(time.process_time() - c0)
         for k in kernels:
-            rows.append({"xla": args.xla, "pop_size": npop, "kernel": k,
-                         "evals_per_s": npop / float(np.median(wall[k])),
-                         "cpu_evals_per_s": npop / float(np.median(cpu[k])),
-                         "bit_identical": same[k], "wall_s": wall[k], "cpu_s": cpu[k]})
+            rows.append(
+                {
+                    "xla": args.xla,
+                    "pop_size": npop,
+                    "kernel": k,
+                    "evals_per_s": npop / float(np.median(wall[k])),
+                    "cpu_evals_per_s": npop / float(np.median(cpu[k])),
+                    "bit_identical": same[k],
+                    "wall_s": wall[k],
+                    "cpu_s": cpu[k],
+                }
+            )
     return rows
 
 
 def _ratio(rows, r, key, base):
-    ref = [x for x in rows if x["xla"] == r["xla"] and x["pop_size"] == r["pop_size"]
-           and x["kernel"] == base]
+    ref = [
+        x
+        for x in rows
+        if x["xla"] == r["xla"] and x["pop_size"] == r["pop_size"] and x["kernel"] == base
+    ]
     return f"{r[key] / ref[0][key]:.2f}" if ref else "-"
 
 
@@ -358,8 +391,12 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=11)
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 500])
     ap.add_argument("--scale", type=float, default=0.5, help="sigma of the N(0, sigma^2) weights")
-    ap.add_argument("--kernels", nargs="+", default=["naive", "variant", "fitness"],
-                    choices=["naive", "variant", "fitness", "rows", "one-array"])
+    ap.add_argument(
+        "--kernels",
+        nargs="+",
+        default=["naive", "variant", "fitness"],
+        choices=["naive", "variant", "fitness", "rows", "one-array"],
+    )
     ap.add_argument("--xla", nargs="+", default=list(SETTINGS), choices=SETTINGS)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", default="results/bench/kernel_variants.json")
@@ -371,28 +408,46 @@ def main(argv=None):
 
     rows = []
     for setting in args.xla:  # one process per flag set (XLA reads its flags once)
-        cmd = [sys.executable, os.path.abspath(__file__), "--child", "--xla", setting,
-               "--repeats", str(args.repeats), "--scale", str(args.scale),
-               "--sizes", *map(str, args.sizes), "--kernels", *args.kernels]
+        cmd = [
+            sys.executable,
+            os.path.abspath(__file__),
+            "--child",
+            "--xla",
+            setting,
+            "--repeats",
+            str(args.repeats),
+            "--scale",
+            str(args.scale),
+            "--sizes",
+            *map(str, args.sizes),
+            "--kernels",
+            *args.kernels,
+        ]
         env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "BIPEDJAX_XLA_FLAGS")}
         out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
         rows += json.loads(out)
     import jax
 
-    print(f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; device: "
-          f"{jax.devices()[0].device_kind}, jax {jax.__version__}, {os.cpu_count()} cpus, "
-          f"load {os.getloadavg()[0]:.2f}; weights N(0, {args.scale:g}^2), "
-          f"{args.repeats} interleaved repeats, medians")
-    print("| XLA flags | NP | kernel | evals/s (wall) | evals/s (CPU) | vs variant (wall / CPU) "
-          "| vs naive (wall / CPU) | E bit-identical to fitness |")
+    print(
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; device: "
+        f"{jax.devices()[0].device_kind}, jax {jax.__version__}, {os.cpu_count()} cpus, "
+        f"load {os.getloadavg()[0]:.2f}; weights N(0, {args.scale:g}^2), "
+        f"{args.repeats} interleaved repeats, medians"
+    )
+    print(
+        "| XLA flags | NP | kernel | evals/s (wall) | evals/s (CPU) | vs variant (wall / CPU) "
+        "| vs naive (wall / CPU) | E bit-identical to fitness |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['xla']} | {r['pop_size']} | {r['kernel']} | {r['evals_per_s']:.0f} | "
-              f"{r['cpu_evals_per_s']:.0f} | {_ratio(rows, r, 'evals_per_s', 'variant')} / "
-              f"{_ratio(rows, r, 'cpu_evals_per_s', 'variant')} | "
-              f"{_ratio(rows, r, 'evals_per_s', 'naive')} / "
-              f"{_ratio(rows, r, 'cpu_evals_per_s', 'naive')} | "
-              f"{'yes' if r['bit_identical'] else 'no'} |")
+        print(
+            f"| {r['xla']} | {r['pop_size']} | {r['kernel']} | {r['evals_per_s']:.0f} | "
+            f"{r['cpu_evals_per_s']:.0f} | {_ratio(rows, r, 'evals_per_s', 'variant')} / "
+            f"{_ratio(rows, r, 'cpu_evals_per_s', 'variant')} | "
+            f"{_ratio(rows, r, 'evals_per_s', 'naive')} / "
+            f"{_ratio(rows, r, 'cpu_evals_per_s', 'naive')} | "
+            f"{'yes' if r['bit_identical'] else 'no'} |"
+        )
     write_json(args.out, {"meta": meta(repeats=args.repeats, scale=args.scale), "rows": rows})
     return rows
 

@@ -51,9 +51,16 @@ def _worker(args) -> None:
     lo, hi = np.full(cfg.dim, -20.0, np.float32), np.full(cfg.dim, 20.0, np.float32)
 
     def call():
-        return opt.run("de", bj.fitness_fn(cfg), lo, hi, pop_size=50,
-                       generations=args.generations, chunk=args.generations,
-                       seeds=list(range(args.runs)))
+        return opt.run(
+            "de",
+            bj.fitness_fn(cfg),
+            lo,
+            hi,
+            pop_size=50,
+            generations=args.generations,
+            chunk=args.generations,
+            seeds=list(range(args.runs)),
+        )
 
     t0 = time.perf_counter()
     res = call()
@@ -66,10 +73,16 @@ def _worker(args) -> None:
     mesh = opt.make_mesh()
     if args.process_id == 0:
         with open(args.result, "w") as fh:
-            json.dump({"first_call_s": first, "times_s": times,
-                       "median_s": float(np.median(times)),
-                       "best_f": np.asarray(res.fun, np.float64).tolist(),
-                       "devices": 1 if mesh is None else mesh.size}, fh)
+            json.dump(
+                {
+                    "first_call_s": first,
+                    "times_s": times,
+                    "median_s": float(np.median(times)),
+                    "best_f": np.asarray(res.fun, np.float64).tolist(),
+                    "devices": 1 if mesh is None else mesh.size,
+                },
+                fh,
+            )
 
 
 def _port() -> int:
@@ -82,11 +95,35 @@ def _launch(n_proc: int, local_devices: int, a, tmp: str) -> dict:
     result = os.path.join(tmp, f"p{n_proc}.json")
     port = _port()
     env = dict(os.environ, JAX_PLATFORMS="cpu", BIPEDJAX_CACHE_DIR="0")
-    procs = [subprocess.Popen(
-        [sys.executable, __file__, "--worker", "--processes", str(n_proc), "--process-id", str(i),
-         "--port", str(port), "--local-devices", str(local_devices), "--runs", str(a.runs),
-         "--generations", str(a.generations), "--repeats", str(a.repeats), "--result", result],
-        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE) for i in range(n_proc)]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                __file__,
+                "--worker",
+                "--processes",
+                str(n_proc),
+                "--process-id",
+                str(i),
+                "--port",
+                str(port),
+                "--local-devices",
+                str(local_devices),
+                "--runs",
+                str(a.runs),
+                "--generations",
+                str(a.generations),
+                "--repeats",
+                str(a.repeats),
+                "--result",
+                result,
+            ],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
+        for i in range(n_proc)
+    ]
     for p in procs:
         _, err = p.communicate(timeout=1800)
         if p.returncode:
@@ -119,19 +156,44 @@ def _memory() -> list[dict]:
         for r in (1, 4):
             keys = jnp.stack([jax.random.PRNGKey(s) for s in range(r)])
             states, loop_keys = jax.eval_shape(
-                lambda k: driver._init_batch(algo, fn, k, lo, hi, params, None, None,
-                                             pop_size=np_, mode="random"), keys)
-            m = driver._run_chunk_batch.lower(algo, fn, states, loop_keys, params,
-                                              driver._control(10), n_gen=10,
-                                              stopping=False).compile().memory_analysis()
-            sizes[r] = {"argument_bytes": int(m.argument_size_in_bytes),
-                        "output_bytes": int(m.output_size_in_bytes),
-                        "temp_bytes": int(m.temp_size_in_bytes),
-                        "total_bytes": int(m.argument_size_in_bytes + m.output_size_in_bytes
-                                           + m.temp_size_in_bytes)}
+                lambda k: driver._init_batch(
+                    algo, fn, k, lo, hi, params, None, None, pop_size=np_, mode="random"
+                ),
+                keys,
+            )
+            m = (
+                driver._run_chunk_batch.lower(
+                    algo,
+                    fn,
+                    states,
+                    loop_keys,
+                    params,
+                    driver._control(10),
+                    n_gen=10,
+                    stopping=False,
+                )
+                .compile()
+                .memory_analysis()
+            )
+            sizes[r] = {
+                "argument_bytes": int(m.argument_size_in_bytes),
+                "output_bytes": int(m.output_size_in_bytes),
+                "temp_bytes": int(m.temp_size_in_bytes),
+                "total_bytes": int(
+                    m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes
+                ),
+            }
         per_run = (sizes[4]["total_bytes"] - sizes[1]["total_bytes"]) / 3
-        rows.append({"pop_size": np_, "n_samples": cfg.n_samples, "R1": sizes[1], "R4": sizes[4],
-                     "per_run_bytes": per_run, "runs_per_gib": int(2**30 // per_run)})
+        rows.append(
+            {
+                "pop_size": np_,
+                "n_samples": cfg.n_samples,
+                "R1": sizes[1],
+                "R4": sizes[4],
+                "per_run_bytes": per_run,
+                "runs_per_gib": int(2**30 // per_run),
+            }
+        )
     return rows
 
 
@@ -158,27 +220,44 @@ def main() -> None:
     assert one["best_f"] == two["best_f"], "2 processes gave other results than 1"
     ratio = two["median_s"] / one["median_s"]
     evals = a.runs * 50 * a.generations
-    print(f"{a.runs} runs x {a.generations} generations, NP = 50, fd: 1 process x 2 devices "
-          f"{one['median_s']:.3f} s, 2 processes x 1 device {two['median_s']:.3f} s: "
-          f"ratio {ratio:.3f} (same results)")
+    print(
+        f"{a.runs} runs x {a.generations} generations, NP = 50, fd: 1 process x 2 devices "
+        f"{one['median_s']:.3f} s, 2 processes x 1 device {two['median_s']:.3f} s: "
+        f"ratio {ratio:.3f} (same results)"
+    )
     memory = [] if a.skip_memory else _memory()
     for m in memory:
-        print(f"NP = {m['pop_size']}: {m['per_run_bytes'] / 2**20:.2f} MiB per run "
-              f"(R=1 total {m['R1']['total_bytes'] / 2**20:.2f} MiB), "
-              f"{m['runs_per_gib']} runs per GiB")
+        print(
+            f"NP = {m['pop_size']}: {m['per_run_bytes'] / 2**20:.2f} MiB per run "
+            f"(R=1 total {m['R1']['total_bytes'] / 2**20:.2f} MiB), "
+            f"{m['runs_per_gib']} runs per GiB"
+        )
     sys.path.insert(0, HERE)
     from _common import meta, write_json
 
-    write_json(a.out, {
-        "date": time.strftime("%Y-%m-%d"),
-        "settings": {"algo": "de", "accel": "fd", "pop_size": 50, "runs": a.runs,
-                     "generations": a.generations, "repeats": a.repeats,
-                     "evaluations_per_call": evals},
-        "one_process_two_devices": one, "two_processes_one_device": two,
-        "ratio_two_over_one": ratio, "memory": memory,
-        "meta": meta(memory_method="jax.jit(_run_chunk_batch).lower(...).compile()"
-                                   ".memory_analysis() on CPU, 10-generation chunk"),
-    })
+    write_json(
+        a.out,
+        {
+            "date": time.strftime("%Y-%m-%d"),
+            "settings": {
+                "algo": "de",
+                "accel": "fd",
+                "pop_size": 50,
+                "runs": a.runs,
+                "generations": a.generations,
+                "repeats": a.repeats,
+                "evaluations_per_call": evals,
+            },
+            "one_process_two_devices": one,
+            "two_processes_one_device": two,
+            "ratio_two_over_one": ratio,
+            "memory": memory,
+            "meta": meta(
+                memory_method="jax.jit(_run_chunk_batch).lower(...).compile()"
+                ".memory_analysis() on CPU, 10-generation chunk"
+            ),
+        },
+    )
 
 
 if __name__ == "__main__":

@@ -86,17 +86,30 @@ def main(argv=None):
     rows = []
     for name in runners:
         med = float(np.median(times[name]))
-        rows.append({"algo": name, "generations": g, "median_s": med, "us_per_generation": 1e6 * med / g,
-                     "first_call_s": compile_s[name], "compile_s": max(compile_s[name] - med, 0.0),
-                     "times_s": times[name]})
+        rows.append(
+            {
+                "algo": name,
+                "generations": g,
+                "median_s": med,
+                "us_per_generation": 1e6 * med / g,
+                "first_call_s": compile_s[name],
+                "compile_s": max(compile_s[name] - med, 0.0),
+                "times_s": times[name],
+            }
+        )
     ref = next((r for r in rows if r["algo"] == "ede"), rows[0])
-    print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}, "
-          f"{os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}; NP={NP}, D={D}, G={g}, trivial fn")
+    print(
+        f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), jax {jax.__version__}, "
+        f"{os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}; NP={NP}, D={D}, G={g}, trivial fn"
+    )
     print(f"{'algo':10} {'us/gen':>9} {'median s':>9} {'compile s':>10} {'vs ' + ref['algo']:>8}")
     for r in rows:
         r["ratio_to_" + ref["algo"]] = r["median_s"] / ref["median_s"]
-        print(f"{r['algo']:10} {r['us_per_generation']:9.1f} {r['median_s']:9.3f} {r['compile_s']:10.2f} "
-              f"{r['ratio_to_' + ref['algo']]:8.2f}")
+        print(
+            f"{r['algo']:10} {r['us_per_generation']:9.1f} {r['median_s']:9.3f} "
+            f"{r['compile_s']:10.2f} "
+            f"{r['ratio_to_' + ref['algo']]:8.2f}"
+        )
     write_json(args.out, {"meta": meta(repeats=args.repeats, pop_size=NP, dim=D), "rows": rows})
     return rows
 

@@ -61,6 +61,7 @@ import numpy as np
 from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
 from bipedjax import optimizers as opt
+
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "tests"))
 from oracle import fitness_numpy  # noqa: E402  (the NumPy oracle, tests/oracle.py)
 from _common import meta, write_json  # noqa: E402
@@ -99,9 +100,21 @@ class ScipyPeer(Peer):
         rng = np.random.default_rng(seed)
         init = rng.uniform(-BOUND, BOUND, (NP, D))
         return differential_evolution(
-            self.func, [(-BOUND, BOUND)] * D, strategy="rand1bin", maxiter=maxiter,
-            mutation=F, recombination=CR, init=init, polish=False, tol=0, atol=0,
-            vectorized=True, updating="deferred", rng=rng, callback=callback)
+            self.func,
+            [(-BOUND, BOUND)] * D,
+            strategy="rand1bin",
+            maxiter=maxiter,
+            mutation=F,
+            recombination=CR,
+            init=init,
+            polish=False,
+            tol=0,
+            atol=0,
+            vectorized=True,
+            updating="deferred",
+            rng=rng,
+            callback=callback,
+        )
 
     def warmup(self, generations):
         if self.jax_program:
@@ -134,8 +147,12 @@ class EvosaxPeer(Peer):
 
         es = DifferentialEvolution(population_size=NP, solution=jnp.zeros(D))
         params = es.default_params.replace(
-            elitism=False, crossover_rate=CR, differential_weight=F,
-            differential_weight_min=F, differential_weight_max=F)
+            elitism=False,
+            crossover_rate=CR,
+            differential_weight=F,
+            differential_weight_min=F,
+            differential_weight_max=F,
+        )
         lo, hi = jnp.full(D, -BOUND), jnp.full(D, BOUND)
         self.chunk = chunk
 
@@ -196,13 +213,21 @@ class CmaPeer(Peer):
         self.fixed(generations, 0)
 
     def fixed(self, generations, seed):
-        r = outside.cma_es(self.fn, self.lo, self.hi, seeds=[seed], pop_size=NP,
-                           generations=generations, chunk=self.chunk)
+        r = outside.cma_es(
+            self.fn,
+            self.lo,
+            self.hi,
+            seeds=[seed],
+            pop_size=NP,
+            generations=generations,
+            chunk=self.chunk,
+        )
         return float(r["best_f"][0])
 
     def race(self, seconds, seed):
-        return outside.cma_es(self.fn, self.lo, self.hi, seeds=[seed], pop_size=NP,
-                              budget_s=seconds, chunk=self.chunk)["trace"]
+        return outside.cma_es(
+            self.fn, self.lo, self.hi, seeds=[seed], pop_size=NP, budget_s=seconds, chunk=self.chunk
+        )["trace"]
 
 
 class MutaxPeer(Peer):
@@ -222,8 +247,14 @@ class MutaxPeer(Peer):
         return float(r["best_f"][0])
 
     def race(self, seconds, seed):
-        r = outside.mutax_de(self.fn, self.lo, self.hi, seeds=[seed], budget_s=0.97 * seconds,
-                             per_gen_s=self.per_gen_s)
+        r = outside.mutax_de(
+            self.fn,
+            self.lo,
+            self.hi,
+            seeds=[seed],
+            budget_s=0.97 * seconds,
+            per_gen_s=self.per_gen_s,
+        )
         self.race_generations = int(r["generations"][0])
         return [(min(r["wall_s"], seconds), float(r["best_f"][0]))]
 
@@ -239,8 +270,16 @@ class BipedjaxPeer(Peer):
         return [seed * 1000 + r for r in range(self.runs)]
 
     def fixed(self, generations, seed):
-        res = opt.run(self.algo, self.fn, self.lo, self.hi, pop_size=NP, generations=generations,
-                      seeds=self._seeds(seed), chunk=self.chunk)
+        res = opt.run(
+            self.algo,
+            self.fn,
+            self.lo,
+            self.hi,
+            pop_size=NP,
+            generations=generations,
+            seeds=self._seeds(seed),
+            chunk=self.chunk,
+        )
         return float(np.median(res.best_f))
 
     def race(self, seconds, seed):
@@ -251,8 +290,9 @@ class BipedjaxPeer(Peer):
         trace, t0 = [], time.perf_counter()
         states, loop_keys = opt.init_batch(algo, self.fn, self.lo, self.hi, NP, keys, params)
         while True:
-            states, loop_keys, _ = opt.run_chunk_batch(algo, self.fn, self.lo, self.hi, NP, states,
-                                                       loop_keys, params, self.chunk)
+            states, loop_keys, _ = opt.run_chunk_batch(
+                algo, self.fn, self.lo, self.hi, NP, states, loop_keys, params, self.chunk
+            )
             best = float(np.median(np.asarray(states.best_f)))
             t = time.perf_counter() - t0
             trace.append((t, best))
@@ -297,15 +337,20 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--accel", default="fd", choices=["fd", "ad"])
     ap.add_argument("--generations", type=int, default=200)
-    ap.add_argument("--chunk", type=int, default=50, help="generations per compiled call (JAX peers)")
+    ap.add_argument(
+        "--chunk", type=int, default=50, help="generations per compiled call (JAX peers)"
+    )
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--numpy-repeats", type=int, default=3)
     ap.add_argument("--race-seconds", type=float, default=10.0)
     ap.add_argument("--race-seeds", type=int, default=3)
     ap.add_argument("--batch-runs", type=int, default=10)
     ap.add_argument("--skip", nargs="*", default=[], help="peer names to leave out")
-    ap.add_argument("--quick", action="store_true",
-                    help="smoke run: G=20, 2 repeats, 1 numpy repeat, 2 s race, 1 seed")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="smoke run: G=20, 2 repeats, 1 numpy repeat, 2 s race, 1 seed",
+    )
     ap.add_argument("--out", default="results/bench/optimizer_wall_time.json")
     args = ap.parse_args(argv)
     if args.quick:
@@ -323,16 +368,24 @@ def main(argv=None):
     def jax_func(x):
         return np.asarray(jfit(np.ascontiguousarray(x.T, dtype=np.float32)), dtype=np.float64)
 
-    peers = [ScipyPeer("scipy+numpy", numpy_func, False), ScipyPeer("scipy+jax", jax_func, True),
-             EvosaxPeer(fn, args.chunk), CmaPeer(fn, args.chunk), MutaxPeer(fn)]
+    peers = [
+        ScipyPeer("scipy+numpy", numpy_func, False),
+        ScipyPeer("scipy+jax", jax_func, True),
+        EvosaxPeer(fn, args.chunk),
+        CmaPeer(fn, args.chunk),
+        MutaxPeer(fn),
+    ]
     peers += [BipedjaxPeer(a, fn, args.chunk) for a in ("de", "ede", "shade")]
     if args.batch_runs > 1:
         peers.append(BipedjaxPeer("ede", fn, args.chunk, runs=args.batch_runs))
     peers.append(FitnessOnly(fn, args.chunk))
     peers = [p for p in peers if p.name not in args.skip]
     g = args.generations
-    print(f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), {os.cpu_count()} cpus, "
-          f"load {os.getloadavg()[0]:.2f}; NP={NP}, D={D}, G={g}, accel={args.accel}", flush=True)
+    print(
+        f"device: {jax.devices()[0].device_kind} ({jax.default_backend()}), {os.cpu_count()} cpus, "
+        f"load {os.getloadavg()[0]:.2f}; NP={NP}, D={D}, G={g}, accel={args.accel}",
+        flush=True,
+    )
 
     # -------------------------------------------------------------- compile / warm-up
     first = {}
@@ -365,12 +418,21 @@ def main(argv=None):
         else:
             comp = max(first[p.name] - med * runs, 0.0) if p.jax_program else 0.0
         npop = getattr(p, "evals_per_generation", NP)
-        rows.append({"peer": p.name, "runs_per_call": runs, "generations": g,
-                     "evaluations": npop + npop * g, "median_s_per_run": med,
-                     "ms_per_generation": 1e3 * med / g, "compile_s": comp,
-                     "us_per_evaluation": 1e6 * med / (npop + npop * g),
-                     "median_best_f": float(np.median(best[p.name])), "best_f": best[p.name],
-                     "times_s": times[p.name]})
+        rows.append(
+            {
+                "peer": p.name,
+                "runs_per_call": runs,
+                "generations": g,
+                "evaluations": npop + npop * g,
+                "median_s_per_run": med,
+                "ms_per_generation": 1e3 * med / g,
+                "compile_s": comp,
+                "us_per_evaluation": 1e6 * med / (npop + npop * g),
+                "median_best_f": float(np.median(best[p.name])),
+                "best_f": best[p.name],
+                "times_s": times[p.name],
+            }
+        )
     ref = next(r for r in rows if r["peer"] == REF)
     for r in rows:
         r["time_ratio_to_ede"] = r["median_s_per_run"] / ref["median_s_per_run"]
@@ -395,35 +457,54 @@ def main(argv=None):
             if p.name == "mutax_de":  # the same count for every seed (set from its speed)
                 gens = [p.race_generations] * len(traces)
             else:
-                gens = [len(tr) * (1 if p.name.startswith("scipy") else args.chunk) for tr in traces]
-            race_rows.append({"peer": p.name, "seconds": args.race_seconds,
-                              "median_best_f": float(np.median(warm)), "best_f": warm,
-                              "median_best_f_incl_compile": float(np.median(cold)),
-                              "best_f_incl_compile": cold, "generations": gens,
-                              "traces": [[list(x) for x in tr] for tr in traces]})
+                gens = [
+                    len(tr) * (1 if p.name.startswith("scipy") else args.chunk) for tr in traces
+                ]
+            race_rows.append(
+                {
+                    "peer": p.name,
+                    "seconds": args.race_seconds,
+                    "median_best_f": float(np.median(warm)),
+                    "best_f": warm,
+                    "median_best_f_incl_compile": float(np.median(cold)),
+                    "best_f_incl_compile": cold,
+                    "generations": gens,
+                    "traces": [[list(x) for x in tr] for tr in traces],
+                }
+            )
             print(f"  race {p.name}: median best {np.median(warm):.4g}", flush=True)
         order = sorted(race_rows, key=lambda r: r["median_best_f"])
         for i, r in enumerate(order):
             r["rank"] = i + 1
 
     # -------------------------------------------------------------- report
-    print(f"\nFixed budget: G = {g} generations, {NP + NP * g} evaluations per run; "
-          f"median of {args.repeats} repeats (scipy+numpy: {args.numpy_repeats}); compile excluded")
-    print(f"{'peer':18} {'s/run':>9} {'ms/gen':>8} {'us/eval':>8} {'compile s':>9} {'peer/EDE':>9} "
-          f"{'per eval':>9} {'median best E':>14}")
+    print(
+        f"\nFixed budget: G = {g} generations, {NP + NP * g} evaluations per run; "
+        f"median of {args.repeats} repeats (scipy+numpy: {args.numpy_repeats}); compile excluded"
+    )
+    print(
+        f"{'peer':18} {'s/run':>9} {'ms/gen':>8} {'us/eval':>8} {'compile s':>9} {'peer/EDE':>9} "
+        f"{'per eval':>9} {'median best E':>14}"
+    )
     for r in rows:
-        print(f"{r['peer']:18} {r['median_s_per_run']:9.3f} {r['ms_per_generation']:8.2f} "
-              f"{r['us_per_evaluation']:8.2f} {r['compile_s']:9.2f} {r['time_ratio_to_ede']:9.2f} "
-              f"{r['evaluation_time_ratio_to_ede']:9.2f} {r['median_best_f']:14.5g}")
+        print(
+            f"{r['peer']:18} {r['median_s_per_run']:9.3f} {r['ms_per_generation']:8.2f} "
+            f"{r['us_per_evaluation']:8.2f} {r['compile_s']:9.2f} {r['time_ratio_to_ede']:9.2f} "
+            f"{r['evaluation_time_ratio_to_ede']:9.2f} {r['median_best_f']:14.5g}"
+        )
     targets = []
     for peer, need in TARGETS.items():
         r = next((x for x in rows if x["peer"] == peer), None)
         if r is None:
             continue
         speedup = r["time_ratio_to_ede"]
-        targets.append({"peer": peer, "speedup_of_ede": speedup, "target": need, "met": speedup >= need})
-        print(f"target: EDE >= {need:g}x faster than {peer}: measured {speedup:.2f}x -> "
-              f"{'met' if speedup >= need else 'NOT met'}")
+        targets.append(
+            {"peer": peer, "speedup_of_ede": speedup, "target": need, "met": speedup >= need}
+        )
+        print(
+            f"target: EDE >= {need:g}x faster than {peer}: measured {speedup:.2f}x -> "
+            f"{'met' if speedup >= need else 'NOT met'}"
+        )
     floor = next((x for x in rows if x["peer"] == "fitness only"), None)
     units = {}
     if floor is not None:
@@ -431,18 +512,35 @@ def main(argv=None):
             r = next((x for x in rows if x["peer"] == peer), None)
             if r is not None:
                 units[peer] = r["median_s_per_run"] / floor["median_s_per_run"]
-        print("in units of the bare fitness calls ('fitness only'): "
-              + ", ".join(f"{k} {v:.2f}" for k, v in units.items()))
+        print(
+            "in units of the bare fitness calls ('fitness only'): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in units.items())
+        )
     if race_rows:
-        print(f"\nEqual wall clock: {args.race_seconds:g} s per run (programs compiled), "
-              f"median over {args.race_seeds} seeds")
-        print(f"{'peer':18} {'rank':>4} {'generations':>12} {'best E':>12} {'best E incl. compile':>21}")
+        print(
+            f"\nEqual wall clock: {args.race_seconds:g} s per run (programs compiled), "
+            f"median over {args.race_seeds} seeds"
+        )
+        print(
+            f"{'peer':18} {'rank':>4} {'generations':>12} {'best E':>12} "
+            f"{'best E incl. compile':>21}"
+        )
         for r in sorted(race_rows, key=lambda r: r["rank"]):
-            print(f"{r['peer']:18} {r['rank']:4d} {int(np.median(r['generations'])):12d} "
-                  f"{r['median_best_f']:12.5g} {r['median_best_f_incl_compile']:21.5g}")
+            print(
+                f"{r['peer']:18} {r['rank']:4d} {int(np.median(r['generations'])):12d} "
+                f"{r['median_best_f']:12.5g} {r['median_best_f_incl_compile']:21.5g}"
+            )
     run_meta = meta(args=vars(args), config=cfg.to_dict(), device_kind=jax.devices()[0].device_kind)
-    write_json(args.out, {"meta": run_meta, "fixed": rows, "targets": targets,
-                          "in_fitness_units": units, "race": race_rows})
+    write_json(
+        args.out,
+        {
+            "meta": run_meta,
+            "fixed": rows,
+            "targets": targets,
+            "in_fitness_units": units,
+            "race": race_rows,
+        },
+    )
     return rows, race_rows
 
 

@@ -30,8 +30,19 @@ import numpy as np
 CMA_STD_INIT = 5.0  # an eighth of the box width [-20, 20]
 
 
-def cma_es(fn, lo, hi, *, seeds, pop_size=50, generations=None, budget_s=None, chunk=50,
-           std_init=CMA_STD_INIT, _cache={}):  # noqa: B006 - compiled programs per set-up
+def cma_es(
+    fn,
+    lo,
+    hi,
+    *,
+    seeds,
+    pop_size=50,
+    generations=None,
+    budget_s=None,
+    chunk=50,
+    std_init=CMA_STD_INIT,
+    _cache={},
+):  # noqa: B006 - compiled programs per set-up
     """R = len(seeds) CMA-ES runs for ``generations`` (a multiple of ``chunk``) or until
     ``budget_s`` seconds have passed (checked after every chunk)."""
     from evosax.algorithms import CMA_ES
@@ -70,8 +81,9 @@ def cma_es(fn, lo, hi, *, seeds, pop_size=50, generations=None, budget_s=None, c
         @jax.jit
         def init(keys):  # weak types stripped: the state out of init has the loop's types,
             # so the loop compiles once (evosax's init leaves best_fitness, std weakly typed)
-            return jax.tree.map(lambda a: jax.lax.convert_element_type(a, a.dtype),
-                                jax.vmap(init_one)(keys))
+            return jax.tree.map(
+                lambda a: jax.lax.convert_element_type(a, a.dtype), jax.vmap(init_one)(keys)
+            )
 
         _cache[key_c] = (init, loop, jax.jit(lambda x: fn(x)))
     init, loop, evaluate = _cache[key_c]
@@ -84,21 +96,38 @@ def cma_es(fn, lo, hi, *, seeds, pop_size=50, generations=None, budget_s=None, c
         done += chunk
         t = time.perf_counter() - t0
         trace.append((t, float(np.median(np.asarray(states.best_fitness)))))
-        if (generations is not None and done >= generations) or \
-                (budget_s is not None and t >= budget_s):
+        if (generations is not None and done >= generations) or (
+            budget_s is not None and t >= budget_s
+        ):
             break
     wall = time.perf_counter() - t0
     best_x = np.asarray(jnp.clip(states.best_solution, lo, hi), np.float32)
     best_f = np.asarray(evaluate(jnp.asarray(best_x)), np.float64)  # jitted, not eager
-    return {"best_x": best_x, "best_f": best_f, "generations": np.full(len(seeds), done),
-            "pop_size": pop_size, "wall_s": wall, "trace": trace}
+    return {
+        "best_x": best_x,
+        "best_f": best_f,
+        "generations": np.full(len(seeds), done),
+        "pop_size": pop_size,
+        "wall_s": wall,
+        "trace": trace,
+    }
 
 
 _COLUMNS = {}  # fn id -> its column-wise wrapper: mutax compiles once per function object
 
 
-def mutax_de(fn, lo, hi, *, seeds, generations=None, budget_s=None, per_gen_s=None,
-             mutation=0.38, recombination=0.88):
+def mutax_de(
+    fn,
+    lo,
+    hi,
+    *,
+    seeds,
+    generations=None,
+    budget_s=None,
+    per_gen_s=None,
+    mutation=0.38,
+    recombination=0.88,
+):
     """R = len(seeds) mutax DE runs, one after another: ``generations`` each, or the
     generations that ``per_gen_s`` says fit in ``budget_s / R`` seconds each."""
     import mutax
@@ -108,8 +137,10 @@ def mutax_de(fn, lo, hi, *, seeds, generations=None, budget_s=None, per_gen_s=No
     bounds = jnp.stack([jnp.asarray(lo), jnp.asarray(hi)], 1)
 
     if id(fn) not in _COLUMNS:
+
         def f_cols(x):  # vectorized=True: x (D, S) -> (S,)
             return fn(x.T)
+
         _COLUMNS[id(fn)] = (fn, f_cols)
     f_cols = _COLUMNS[id(fn)][1]
 
@@ -119,13 +150,30 @@ def mutax_de(fn, lo, hi, *, seeds, generations=None, budget_s=None, per_gen_s=No
     t0 = time.perf_counter()
     for s in seeds:
         r = mutax.differential_evolution(
-            f_cols, bounds, key=jax.random.key(s), strategy="rand1bin", maxiter=generations,
-            popsize=1, tol=0.0, atol=0.0, mutation=mutation, recombination=recombination,
-            polish=False, updating="deferred", vectorized=True)
+            f_cols,
+            bounds,
+            key=jax.random.key(s),
+            strategy="rand1bin",
+            maxiter=generations,
+            popsize=1,
+            tol=0.0,
+            atol=0.0,
+            mutation=mutation,
+            recombination=recombination,
+            polish=False,
+            updating="deferred",
+            vectorized=True,
+        )
         xs.append(np.asarray(r.x, np.float32))
         fs.append(float(r.fun))
         gens.append(int(r.nfev) // d - 1)  # nfev = D (init) + D per generation
     wall = time.perf_counter() - t0
     trace.append((wall, float(np.median(fs))))
-    return {"best_x": np.stack(xs), "best_f": np.asarray(fs, np.float64),
-            "generations": np.asarray(gens), "pop_size": d, "wall_s": wall, "trace": trace}
+    return {
+        "best_x": np.stack(xs),
+        "best_f": np.asarray(fs, np.float64),
+        "generations": np.asarray(gens),
+        "pop_size": d,
+        "wall_s": wall,
+        "trace": trace,
+    }

@@ -21,7 +21,6 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import numpy as np  # noqa: E402
 
 from _common import meta, write_json  # noqa: E402
 from bipedjax import Config, sim  # noqa: E402
@@ -35,10 +34,15 @@ CONSTANT_P = (9.577, 0.474, 2.0, 5.0)
 def _playback(traj, config, steps):
     s = sim.playback(traj, config, steps=steps).summary()
     nominal = s["distance_nominal"]
-    return {"steps": steps, "fell": s["fell"], "fall_time_s": s["fall_time"],
-            "steps_completed": s["steps_completed"], "distance_cm": s["distance"],
-            "distance_ratio": s["distance"] / nominal if nominal else None,
-            "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"]}
+    return {
+        "steps": steps,
+        "fell": s["fell"],
+        "fall_time_s": s["fall_time"],
+        "steps_completed": s["steps_completed"],
+        "distance_cm": s["distance"],
+        "distance_ratio": s["distance"] / nominal if nominal else None,
+        "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"],
+    }
 
 
 def _row(name, traj, config, extra=None):
@@ -53,14 +57,21 @@ def _row(name, traj, config, extra=None):
 def measure(config: Config) -> dict:
     t0 = time.perf_counter()
     rows, summaries = [], {}
-    for name, passes in (("preview control (dynamics filter, default)", 1),
-                         ("preview control, cart-table CoM only", 0)):
+    for name, passes in (
+        ("preview control (dynamics filter, default)", 1),
+        ("preview control, cart-table CoM only", 0),
+    ):
         res = pv.preview_control(config, filter_passes=passes)
         s = pv.preview_summary(res, config)
         summaries[name] = s
         rows.append(_row(name, res.trajectory, config, {"preview": s}))
-    rows.append(_row(f"constant gait p = {list(CONSTANT_P)} (open loop)",
-                     sim.open_loop_rollout(CONSTANT_P, config), config))
+    rows.append(
+        _row(
+            f"constant gait p = {list(CONSTANT_P)} (open loop)",
+            sim.open_loop_rollout(CONSTANT_P, config),
+            config,
+        )
+    )
     return {"rows": rows, "wall_s": time.perf_counter() - t0}
 
 
@@ -72,9 +83,11 @@ def render(payload: dict, cmd: str) -> str:
     info = payload["meta"]
     pre = payload["rows"][0]["preview"]
     lines = [
-        "# Preview control of the ZMP: the baseline (Kajita et al., ICRA 2003)", "",
+        "# Preview control of the ZMP: the baseline (Kajita et al., ICRA 2003)",
+        "",
         f"Written by `benchmarks/preview_card.py` (`{cmd}`, run on {info['date']}; raw numbers "
-        "in `results/bench/preview_card.json`); do not edit by hand.", "",
+        "in `results/bench/preview_card.json`); do not edit by hand.",
+        "",
         "The method a roboticist would pick instead of the NARX-MLP: the cart-table (linear "
         "inverted pendulum) model p = c - (z_c/g) c'' of each horizontal axis, sampled at "
         "dt = Tc/(N-1) with the jerk as input, and the preview servo of Katayama et al. "
@@ -87,7 +100,8 @@ def render(payload: dict, cmd: str) -> str:
         "S/2 apart, y alternating 0 and -w), from 1 s of standing; step 5, in its support "
         "sole's frame (mirrored on odd steps), is the periodic step the playback repeats. "
         "Kajita's dynamics filter (a second preview stage driven by p_ref minus the ZMP of "
-        "the multibody model, its CoM added) runs once by default (`filter_passes`).", "",
+        "the multibody model, its CoM added) runs once by default (`filter_passes`).",
+        "",
         "To the robot: z_c is the 7-point CoM height of the nominal pose (MODEL.md §1, hips "
         f"at d1 + d2 + d3 - h above the ankles): {pre['z_c_cm']:.3f} cm at h = "
         f"{pre['S_H_h_cm'][2]:g} cm (the middle of Config's h bounds; S = {pre['S_H_h_cm'][0]:g} "
@@ -97,14 +111,19 @@ def render(payload: dict, cmd: str) -> str:
         "(`preview.hips_for_com`, the knees of `knee_offset`); the joint angles are eq. 4's "
         "(`leg_angles`). The trajectory's ZMP is eq. 5 of that motion with central "
         "differences (the step's own formulas one sample beyond each end); its `params` "
-        "column n holds the support hip's y (the n sin(pi t/Tc) of eq. 3).", "",
+        "column n holds the support hip's y (the n sin(pi t/Tc) of eq. 3).",
+        "",
         "Use: `bipedjax evaluate preview --out DIR` (walk card, figures, joint CSV), "
         "`bipedjax simulate preview` (MuJoCo), `bipedjax.study.preview.preview_trajectory("
-        "config)` (a `bipedjax.sim.Trajectory`), `walk.trajectory_card(traj, config)`.", "",
-        f"Machine: {info.get('cpu_model', '?')}, {info.get('cpus', '?')} cores, load average at the "
+        "config)` (a `bipedjax.sim.Trajectory`), `walk.trajectory_card(traj, config)`.",
+        "",
+        f"Machine: {info.get('cpu_model', '?')}, {info.get('cpus', '?')} cores, "
+        "load average at the "
         f"end {info['loadavg_end'][0]:.2f}; jax {info.get('jax', '?')}, scipy "
-        f"{info.get('scipy', '?')}; the whole script took {payload['wall_s']:.0f} s.", "",
-        "## The preview servo", "",
+        f"{info.get('scipy', '?')}; the whole script took {payload['wall_s']:.0f} s.",
+        "",
+        "## The preview servo",
+        "",
         "| gait | cart-table ZMP RMSE, steady steps (cm) | over the walk from standing (cm) "
         "| multibody ZMP RMSE (cm) | periodic jump of the points (cm) |",
         "|---|---|---|---|---|",
@@ -112,36 +131,51 @@ def render(payload: dict, cmd: str) -> str:
     for r in payload["rows"]:
         s = r.get("preview")
         if s:
-            lines.append(f"| {r['gait']} | {s['cart_rmse_cm']:.4f} | {s['cart_rmse_walk_cm']:.4f} "
-                         f"| {s['multibody_rmse_cm']:.4f} | {s['periodic_jump_points_cm']:.1e} |")
-    lines += ["", "Target: the cart-table ZMP tracks the reference to <= 0.3 cm RMS "
-              f"({'met' if pre['cart_rmse_cm'] <= 0.3 else 'NOT met'}).", "",
-              "## Walk cards and the MuJoCo playback", "",
-              "| gait | E (cm^2) | ZMP RMSE (cm) | min margin (cm) | margin gap (cm) | "
-              "max joint speed (deg/s) | max joint accel (deg/s^2) | boundary jump (deg) | "
-              "6 steps: fell, distance / nominal, CoP RMSE (cm) | 20 steps: the same |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+            lines.append(
+                f"| {r['gait']} | {s['cart_rmse_cm']:.4f} | {s['cart_rmse_walk_cm']:.4f} "
+                f"| {s['multibody_rmse_cm']:.4f} | {s['periodic_jump_points_cm']:.1e} |"
+            )
+    lines += [
+        "",
+        "Target: the cart-table ZMP tracks the reference to <= 0.3 cm RMS "
+        f"({'met' if pre['cart_rmse_cm'] <= 0.3 else 'NOT met'}).",
+        "",
+        "## Walk cards and the MuJoCo playback",
+        "",
+        "| gait | E (cm^2) | ZMP RMSE (cm) | min margin (cm) | margin gap (cm) | "
+        "max joint speed (deg/s) | max joint accel (deg/s^2) | boundary jump (deg) | "
+        "6 steps: fell, distance / nominal, CoP RMSE (cm) | 20 steps: the same |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in payload["rows"]:
         c = r["card"]
 
         def sim_cell(s):
-            return (f"{'fell' if s['fell'] else 'no'}, {_f(s['distance_ratio'], '{:.2f}')}, "
-                    f"{_f(s['cop_rmse_single_support_cm'], '{:.2f}')}")
+            return (
+                f"{'fell' if s['fell'] else 'no'}, {_f(s['distance_ratio'], '{:.2f}')}, "
+                f"{_f(s['cop_rmse_single_support_cm'], '{:.2f}')}"
+            )
 
-        lines.append(f"| {r['gait']} | {_f(c['E'], '{:.1f}')} | {_f(c['zmp_rmse_cm'])} "
-                     f"| {_f(c['min_margin_cm'], '{:.2f}')} | {_f(c['margin_gap_cm'], '{:.2f}')} "
-                     f"| {_f(c['max_joint_speed_deg_s'], '{:.0f}')} "
-                     f"| {_f(c['max_joint_accel_deg_s2'], '{:.0f}')} "
-                     f"| {_f(c['boundary_jump_deg'], '{:.3f}')} | {sim_cell(r['sim6'])} "
-                     f"| {sim_cell(r['sim20'])} |")
-    lines += ["", "Margins: the ZMP's signed distance to the support foot's edge (negative: "
-              "outside; the reference itself leaves the foot at the step's ends, MODEL.md §7b). "
-              "Joint speeds by finite differences over dt of two mirrored steps. Distance: "
-              "the trunk's x travel in MuJoCo over the model's on the nominal footholds. CoP "
-              "RMSE: MuJoCo's centre of pressure against the trajectory's ZMP, single support "
-              "only, mean over the steps. The "
-              "constant gait is the open-loop gait of eq. 3 at docs/DESIGN.md's best constant "
-              "p, its ZMP eq. 5 exact.", ""]
+        lines.append(
+            f"| {r['gait']} | {_f(c['E'], '{:.1f}')} | {_f(c['zmp_rmse_cm'])} "
+            f"| {_f(c['min_margin_cm'], '{:.2f}')} | {_f(c['margin_gap_cm'], '{:.2f}')} "
+            f"| {_f(c['max_joint_speed_deg_s'], '{:.0f}')} "
+            f"| {_f(c['max_joint_accel_deg_s2'], '{:.0f}')} "
+            f"| {_f(c['boundary_jump_deg'], '{:.3f}')} | {sim_cell(r['sim6'])} "
+            f"| {sim_cell(r['sim20'])} |"
+        )
+    lines += [
+        "",
+        "Margins: the ZMP's signed distance to the support foot's edge (negative: "
+        "outside; the reference itself leaves the foot at the step's ends, MODEL.md §7b). "
+        "Joint speeds by finite differences over dt of two mirrored steps. Distance: "
+        "the trunk's x travel in MuJoCo over the model's on the nominal footholds. CoP "
+        "RMSE: MuJoCo's centre of pressure against the trajectory's ZMP, single support "
+        "only, mean over the steps. The "
+        "constant gait is the open-loop gait of eq. 3 at docs/DESIGN.md's best constant "
+        "p, its ZMP eq. 5 exact.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -156,11 +190,13 @@ def main(argv=None):
     for r in payload["rows"]:
         c, s6, s20 = r["card"], r["sim6"], r["sim20"]
         pre = r.get("preview") or {}
-        print(f"{r['gait']}: cart RMSE {_f(pre.get('cart_rmse_cm'), '{:.4f}')} cm, ZMP RMSE "
-              f"{c['zmp_rmse_cm']:.4f} cm, min margin {c['min_margin_cm']:.2f} cm, max joint "
-              f"speed {c['max_joint_speed_deg_s']:.0f} deg/s; 6 steps fell={s6['fell']} "
-              f"ratio {_f(s6['distance_ratio'], '{:.2f}')}; 20 steps fell={s20['fell']} ratio "
-              f"{_f(s20['distance_ratio'], '{:.2f}')}")
+        print(
+            f"{r['gait']}: cart RMSE {_f(pre.get('cart_rmse_cm'), '{:.4f}')} cm, ZMP RMSE "
+            f"{c['zmp_rmse_cm']:.4f} cm, min margin {c['min_margin_cm']:.2f} cm, max joint "
+            f"speed {c['max_joint_speed_deg_s']:.0f} deg/s; 6 steps fell={s6['fell']} "
+            f"ratio {_f(s6['distance_ratio'], '{:.2f}')}; 20 steps fell={s20['fell']} ratio "
+            f"{_f(s20['distance_ratio'], '{:.2f}')}"
+        )
     write_json(os.path.join(args.out, "preview_card.json"), payload)
     cmd = "python benchmarks/preview_card.py" + (" " + " ".join(argv or sys.argv[1:])).rstrip()
     with open(args.doc, "w") as fh:

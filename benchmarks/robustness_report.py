@@ -36,8 +36,7 @@ BEGIN, END = "<!-- robustness-report:begin -->", "<!-- robustness-report:end -->
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOC = os.path.join(ROOT, "docs", "ROBUSTNESS.md")
 #: The robots of the report: name -> Config fields changed from Config().
-ROBOTS = {"paper model (no double support)": {},
-          "double support 0.4": {"double_support": 0.4}}
+ROBOTS = {"paper model (no double support)": {}, "double support 0.4": {"double_support": 0.4}}
 
 
 def _slug(name: str) -> str:
@@ -65,8 +64,11 @@ def targets(results: dict) -> dict:
     zero = per.get("zero weights", {})
     failed_by_zero = [c for c in classes if zero and 1.0 - zero[c]["success_rate"] >= 0.5]
     failed_by_all = [c for c in classes if all(per[n][c]["success_rate"] == 0.0 for n in per)]
-    return {"zero_weights_fail_at_least_half": failed_by_zero, "every_gait_fails": failed_by_all,
-            "discriminates": bool(failed_by_zero) and not failed_by_all}
+    return {
+        "zero_weights_fail_at_least_half": failed_by_zero,
+        "every_gait_fails": failed_by_all,
+        "discriminates": bool(failed_by_zero) and not failed_by_all,
+    }
 
 
 def main() -> None:
@@ -76,14 +78,22 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
-    ap.add_argument("--design", action="append", default=[], metavar="ROBOT=RESULTS",
-                    help="a design results.json of that robot: its runs' gaits join the table")
+    ap.add_argument(
+        "--design",
+        action="append",
+        default=[],
+        metavar="ROBOT=RESULTS",
+        help="a design results.json of that robot: its runs' gaits join the table",
+    )
     ap.add_argument("--out", default="results/robustness_report")
     ap.add_argument("--no-doc", action="store_true", help="do not edit docs/ROBUSTNESS.md")
-    ap.add_argument("--reuse", action="store_true",
-                    help="take the baselines' batteries from the robustness.json files of an "
-                         "earlier run in --out (same battery and robot) instead of running them "
-                         "again (--design gaits still run)")
+    ap.add_argument(
+        "--reuse",
+        action="store_true",
+        help="take the baselines' batteries from the robustness.json files of an "
+        "earlier run in --out (same battery and robot) instead of running them "
+        "again (--design gaits still run)",
+    )
     a = ap.parse_args()
     designs = dict(d.split("=", 1) for d in a.design)
     unknown = set(designs) - set(a.robots)
@@ -96,59 +106,75 @@ def main() -> None:
         out = os.path.join(a.out, _slug(robot))
 
         def progress(p, robot=robot):
-            print(f"  {robot}: {p['gait']}: {p['done']}/{p['episodes']} ({p['elapsed_s']:.0f} s)",
-                  flush=True)
+            print(
+                f"  {robot}: {p['gait']}: {p['done']}/{p['episodes']} ({p['elapsed_s']:.0f} s)",
+                flush=True,
+            )
 
         saved = os.path.join(out, "robustness.json")
         if a.reuse:
             res = files.read_json(saved)
-            same = (res["battery"] == files.jsonable(bat.to_dict())
-                    and bj.Config.from_dict(res["config"]) == config)
+            same = (
+                res["battery"] == files.jsonable(bat.to_dict())
+                and bj.Config.from_dict(res["config"]) == config
+            )
             if not same:
                 sys.exit(f"--reuse: {saved} is of another battery or robot")
             print(f"{robot}: reusing {saved}")
         else:
-            res = rb.robustness(None, config, bat, out_dir=out, nthread=a.threads, log=print,
-                                progress=progress)
-        for name, traj in (design_gaits(designs[robot], config) if robot in designs
-                           else {}).items():
+            res = rb.robustness(
+                None, config, bat, out_dir=out, nthread=a.threads, log=print, progress=progress
+            )
+        for name, traj in (
+            design_gaits(designs[robot], config) if robot in designs else {}
+        ).items():
             if name in res["gaits"] and a.reuse:  # kept from the earlier run
                 continue
-            one = rb.robustness((name, traj), config, bat, baselines=False, nthread=a.threads,
-                                progress=progress)
+            one = rb.robustness(
+                (name, traj), config, bat, baselines=False, nthread=a.threads, progress=progress
+            )
             res["gaits"][name] = one["gaits"][name]
             res["wall_s"] += one["wall_s"]
         files.atomic_write_json(saved, res)
         png = rb.robustness_figure(res, os.path.join(out, "robustness.png"))
         if not a.no_doc:  # a small copy for the docs
-            shutil.copyfile(png, os.path.join(ROOT, "docs", "img", f"robustness_{_slug(robot)}.png"))
+            shutil.copyfile(
+                png, os.path.join(ROOT, "docs", "img", f"robustness_{_slug(robot)}.png")
+            )
         tg = targets(res)
-        summary[robot] = {"targets": tg, "wall_s": res["wall_s"], "summaries": {
-            n: g["summary"] for n, g in res["gaits"].items()}}
+        summary[robot] = {
+            "targets": tg,
+            "wall_s": res["wall_s"],
+            "summaries": {n: g["summary"] for n, g in res["gaits"].items()},
+        }
         md = rb.robustness_markdown(res).split("\n", 2)[2].replace("\n## ", "\n#### ")
-        check = (f"Targets: classes the zero weights fail in >= 50 % of their episodes: "
-                 f"{', '.join(tg['zero_weights_fail_at_least_half']) or 'none'}; classes that "
-                 f"every gait fails: {', '.join(tg['every_gait_fails']) or 'none'}.")
+        check = (
+            f"Targets: classes the zero weights fail in >= 50 % of their episodes: "
+            f"{', '.join(tg['zero_weights_fail_at_least_half']) or 'none'}; classes that "
+            f"every gait fails: {', '.join(tg['every_gait_fails']) or 'none'}."
+        )
         fields = ", ".join(f"{k}={v}" for k, v in ROBOTS[robot].items())
         fig = f"![{robot}](img/robustness_{_slug(robot)}.png)"
-        sections.append(f"### {robot} (`Config({fields})`)\n\n{check}\n\n{fig}\n\n"
-                        f"{md.strip()}\n")
+        sections.append(f"### {robot} (`Config({fields})`)\n\n{check}\n\n{fig}\n\n{md.strip()}\n")
         print(check, flush=True)
     files.atomic_write_json(os.path.join(a.out, "report.json"), summary)
     print(json.dumps({r: s["targets"] for r, s in summary.items()}, indent=1))
     if a.no_doc:
         return
-    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
-                            text=True, cwd=ROOT).stdout.strip()
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
+    ).stdout.strip()
     cmd = " ".join(["benchmarks/robustness_report.py"] + sys.argv[1:])
     wall = sum(s["wall_s"] for s in summary.values())
-    stamp = (f"Generated {datetime.date.today().isoformat()} by `{cmd}` (commit {commit}, "
-             f"{os.cpu_count()} CPUs, {wall:.0f} s of batteries); the figures: "
-             f"`{a.out}/<robot>/robustness.png`.")
+    stamp = (
+        f"Generated {datetime.date.today().isoformat()} by `{cmd}` (commit {commit}, "
+        f"{os.cpu_count()} CPUs, {wall:.0f} s of batteries); the figures: "
+        f"`{a.out}/<robot>/robustness.png`."
+    )
     text = open(DOC).read()
     i, j = text.index(BEGIN), text.index(END)
     with open(DOC, "w") as fh:
-        fh.write(text[:i + len(BEGIN)] + "\n" + stamp + "\n\n" + "\n".join(sections) + text[j:])
+        fh.write(text[: i + len(BEGIN)] + "\n" + stamp + "\n\n" + "\n".join(sections) + text[j:])
     print(f"wrote {DOC}")
 
 

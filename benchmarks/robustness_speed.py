@@ -32,9 +32,13 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--battery", default="standard", help="a battery name (standard, quick)")
-    ap.add_argument("--mode", choices=("open", "closed"), default="open",
-                    help="open: replay the angles (sim.batch); closed: the network online "
-                         "(sim.closed_loop, one segment per control sample)")
+    ap.add_argument(
+        "--mode",
+        choices=("open", "closed"),
+        default="open",
+        help="open: replay the angles (sim.batch); closed: the network online "
+        "(sim.closed_loop, one segment per control sample)",
+    )
     ap.add_argument("--out", default="results/benchmarks/robustness_speed.json")
     a = ap.parse_args()
     import mujoco
@@ -48,28 +52,54 @@ def main() -> None:
         stats: dict = {}
         t0 = time.perf_counter()
         if a.mode == "closed":
-            res = closed_loop.run_closed_loop(np.zeros(config.dim, np.float32), config,
-                                              bat.episodes, nthread=a.threads, stats=stats)
+            res = closed_loop.run_closed_loop(
+                np.zeros(config.dim, np.float32),
+                config,
+                bat.episodes,
+                nthread=a.threads,
+                stats=stats,
+            )
         else:
             res = batch.run_episodes(traj, config, bat.episodes, nthread=a.threads, stats=stats)
         wall = time.perf_counter() - t0
-        rows.append({"wall_s": wall, **stats, "fell": int(sum(m["fell"] for m in res)),
-                     "steps_per_s": stats["physics_steps"] / wall,
-                     "rollout_steps_per_s": stats["physics_steps"] / stats["rollout_s"]})
-    print(f"{a.battery} battery, zero weights, {a.mode} loop: {len(bat.episodes)} episodes "
-          f"({n20} x {a.steps} "
-          f"steps + 1 x {max(e.steps for e in bat.episodes)}), {a.threads} thread(s), "
-          f"MuJoCo {mujoco.__version__}")
-    print("| repeat | wall (s) | in mujoco.rollout (s) | host (s) | physics steps | steps/s "
-          "(wall) | steps/s (rollout) | fell |")
+        rows.append(
+            {
+                "wall_s": wall,
+                **stats,
+                "fell": int(sum(m["fell"] for m in res)),
+                "steps_per_s": stats["physics_steps"] / wall,
+                "rollout_steps_per_s": stats["physics_steps"] / stats["rollout_s"],
+            }
+        )
+    print(
+        f"{a.battery} battery, zero weights, {a.mode} loop: {len(bat.episodes)} episodes "
+        f"({n20} x {a.steps} "
+        f"steps + 1 x {max(e.steps for e in bat.episodes)}), {a.threads} thread(s), "
+        f"MuJoCo {mujoco.__version__}"
+    )
+    print(
+        "| repeat | wall (s) | in mujoco.rollout (s) | host (s) | physics steps | steps/s "
+        "(wall) | steps/s (rollout) | fell |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for i, r in enumerate(rows):
-        print(f"| {i} | {r['wall_s']:.1f} | {r['rollout_s']:.1f} | {r['host_s']:.1f} | "
-              f"{r['physics_steps']:,} | {r['steps_per_s']:,.0f} | {r['rollout_steps_per_s']:,.0f} "
-              f"| {r['fell']} |")
-    write_json(a.out, meta(benchmark="robustness_speed", mode=a.mode, threads=a.threads,
-                           steps=a.steps,
-                           episodes=len(bat.episodes), mujoco=mujoco.__version__, rows=rows))
+        print(
+            f"| {i} | {r['wall_s']:.1f} | {r['rollout_s']:.1f} | {r['host_s']:.1f} | "
+            f"{r['physics_steps']:,} | {r['steps_per_s']:,.0f} | {r['rollout_steps_per_s']:,.0f} "
+            f"| {r['fell']} |"
+        )
+    write_json(
+        a.out,
+        meta(
+            benchmark="robustness_speed",
+            mode=a.mode,
+            threads=a.threads,
+            steps=a.steps,
+            episodes=len(bat.episodes),
+            mujoco=mujoco.__version__,
+            rows=rows,
+        ),
+    )
 
 
 if __name__ == "__main__":

@@ -100,11 +100,17 @@ def compact(obj):
         return [compact(v) for v in obj]
     return obj
 
+
 def machine_info():
-    info = {"platform": platform.platform(), "machine": platform.machine(),
-            "local_devices": [str(d) for d in jax.local_devices()],
-            "python": platform.python_version(), "cpus": os.cpu_count(),
-            "jax_device": str(jax.devices()[0]), "jax_backend": jax.default_backend()}
+    info = {
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "local_devices": [str(d) for d in jax.local_devices()],
+        "python": platform.python_version(),
+        "cpus": os.cpu_count(),
+        "jax_device": str(jax.devices()[0]),
+        "jax_backend": jax.default_backend(),
+    }
     try:
         with open("/proc/cpuinfo") as fh:
             names = [ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")]
@@ -118,11 +124,16 @@ def machine_info():
             info[pkg] = None
     try:
         root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root,
-                                capture_output=True,
-                                text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain"], cwd=root, capture_output=True,
-                               text=True, check=True).stdout.strip()
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout.strip()
         info["git"] = commit + (" (with uncommitted changes)" if dirty else "")
     except Exception:  # noqa: BLE001
         info["git"] = None
@@ -133,8 +144,10 @@ def _devices_kw(devices):
     if devices is None:
         return {}
     if "devices" not in inspect.signature(opt.run).parameters:
-        sys.exit("study.py: --devices needs bipedjax.optimizers.run(..., devices=N); this "
-                 "bipedjax has no such argument yet")
+        sys.exit(
+            "study.py: --devices needs bipedjax.optimizers.run(..., devices=N); this "
+            "bipedjax has no such argument yet"
+        )
     return {"devices": devices}
 
 
@@ -152,23 +165,39 @@ def run_algo(algorithm, fn, args, params=None, checkpoint=None):
     """
     lo, hi = BOX
     seeds = paired_seeds(args.seeds)
-    kw = dict(pop_size=NP, seeds=seeds, chunk=args.chunk, params=params,
-              **_devices_kw(args.devices))
+    kw = dict(
+        pop_size=NP, seeds=seeds, chunk=args.chunk, params=params, **_devices_kw(args.devices)
+    )
     t0 = time.perf_counter()
     opt.run(algorithm, fn, lo, hi, generations=args.chunk, **kw)  # compile (init + one chunk)
     warm = time.perf_counter() - t0
     progress = []
     t0 = time.perf_counter()
-    res = opt.run(algorithm, fn, lo, hi, generations=args.generations, checkpoint=checkpoint,
-                  callback=lambda p: progress.append((p.generation, p.elapsed_s)), **kw)
+    res = opt.run(
+        algorithm,
+        fn,
+        lo,
+        hi,
+        generations=args.generations,
+        checkpoint=checkpoint,
+        callback=lambda p: progress.append((p.generation, p.elapsed_s)),
+        **kw,
+    )
     total = time.perf_counter() - t0
     compile_s = max(warm - total * args.chunk / args.generations, 0.0)
     grid = history_grid(args.generations)
-    out = {"seeds": seeds, "best_f": np.asarray(res.best_f, np.float32),
-           "best_x": np.asarray(res.best_x), "grid": grid,
-           "history": _subsample(res.history, grid), "evaluations": np.asarray(res.evaluations),
-           "batch_s": total, "wall_per_run_s": total / args.seeds, "compile_s": compile_s,
-           "progress": progress}
+    out = {
+        "seeds": seeds,
+        "best_f": np.asarray(res.best_f, np.float32),
+        "best_x": np.asarray(res.best_x),
+        "grid": grid,
+        "history": _subsample(res.history, grid),
+        "evaluations": np.asarray(res.evaluations),
+        "batch_s": total,
+        "wall_per_run_s": total / args.seeds,
+        "compile_s": compile_s,
+        "progress": progress,
+    }
     if hasattr(res.state, "global_steps"):
         out["local_generations"] = np.asarray(ede.local_generations(res.state))
     return out
@@ -200,20 +229,40 @@ def continue_runs(fn, runs, args, ckpts):
         out[g] = {}
         for a, (algorithm, params, ck) in ckpts.items():
             t0 = time.perf_counter()
-            res = opt.run(algorithm, fn, lo, hi, pop_size=NP, generations=g, params=params,
-                          seeds=runs[a]["seeds"], chunk=args.chunk, checkpoint=ck, resume=True,
-                          **_devices_kw(args.devices))
+            res = opt.run(
+                algorithm,
+                fn,
+                lo,
+                hi,
+                pop_size=NP,
+                generations=g,
+                params=params,
+                seeds=runs[a]["seeds"],
+                chunk=args.chunk,
+                checkpoint=ck,
+                resume=True,
+                **_devices_kw(args.devices),
+            )
             prev = max(k for k in out if k < g)
-            out[g][a] = {"best_f": np.asarray(res.best_f, np.float32),
-                         "local_generations": (np.asarray(ede.local_generations(res.state))
-                                               if hasattr(res.state, "global_steps") else None),
-                         "batch_s": out[prev][a]["batch_s"] + time.perf_counter() - t0,
-                         "evaluations": np.asarray(res.evaluations)}
+            out[g][a] = {
+                "best_f": np.asarray(res.best_f, np.float32),
+                "local_generations": (
+                    np.asarray(ede.local_generations(res.state))
+                    if hasattr(res.state, "global_steps")
+                    else None
+                ),
+                "batch_s": out[prev][a]["batch_s"] + time.perf_counter() - t0,
+                "evaluations": np.asarray(res.evaluations),
+            }
             grid = history_grid(g)
             hist[a] = {"grid": grid, "history": _subsample(res.history, grid)}
-            print(f"[fd] {a} at {g} generations: median E {np.median(out[g][a]['best_f']):.5g} "
-                  f"({out[g][a]['batch_s']:.0f} s for the batch so far)", flush=True)
+            print(
+                f"[fd] {a} at {g} generations: median E {np.median(out[g][a]['best_f']):.5g} "
+                f"({out[g][a]['batch_s']:.0f} s for the batch so far)",
+                flush=True,
+            )
     return out, hist
+
 
 # ----------------------------------------------------------------------------- equal wall clock
 def _bipedjax_race(algo_name, fn, seeds, budget_s, chunk):
@@ -226,15 +275,20 @@ def _bipedjax_race(algo_name, fn, seeds, budget_s, chunk):
     states, loop_keys = opt.init_batch(algo, fn, lo, hi, NP, keys, params)
     done = 0
     while True:
-        states, loop_keys, _ = opt.run_chunk_batch(algo, fn, lo, hi, NP, states, loop_keys,
-                                                   params, chunk)
+        states, loop_keys, _ = opt.run_chunk_batch(
+            algo, fn, lo, hi, NP, states, loop_keys, params, chunk
+        )
         done += chunk
         jax.block_until_ready(states.best_f)
         if time.perf_counter() - t0 >= budget_s:
             break
-    return {"best_x": np.asarray(states.best_x), "best_f": np.asarray(states.best_f, np.float64),
-            "generations": np.full(len(seeds), done), "pop_size": NP,
-            "wall_s": time.perf_counter() - t0}
+    return {
+        "best_x": np.asarray(states.best_x),
+        "best_f": np.asarray(states.best_f, np.float64),
+        "generations": np.full(len(seeds), done),
+        "pop_size": NP,
+        "wall_s": time.perf_counter() - t0,
+    }
 
 
 def race(cfg, fn, args):
@@ -254,8 +308,9 @@ def race(cfg, fn, args):
         _bipedjax_race(a, fn, [0] * R, 0.0, args.chunk)
         compile_s[a] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    outside.cma_es(fn, *BOX, seeds=list(range(R)), pop_size=NP, generations=2 * args.chunk,
-                   chunk=args.chunk)  # two chunks: the states out of init and of a chunk differ
+    outside.cma_es(
+        fn, *BOX, seeds=list(range(R)), pop_size=NP, generations=2 * args.chunk, chunk=args.chunk
+    )  # two chunks: the states out of init and of a chunk differ
     compile_s["cma_es"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     outside.mutax_de(fn, *BOX, seeds=[0], generations=10)
@@ -267,10 +322,14 @@ def race(cfg, fn, args):
         print(f"[race] {name}: {R} runs in {B:g} s", flush=True)
         if name == "design":
             res = dz.design(cfg, runs=R, budget_s=B, seed=seeds[0], simulate=False)
-            r = {"best_x": np.asarray([x["best_weights"] for x in res["runs"]], np.float32),
-                 "best_f": np.asarray([x["best_fitness"] for x in res["runs"]], np.float64),
-                 "generations": np.full(R, res["steps_done"]), "pop_size": res["method"]["starts"],
-                 "wall_s": res["wall_s"], "unit": "Adam steps x starts"}
+            r = {
+                "best_x": np.asarray([x["best_weights"] for x in res["runs"]], np.float32),
+                "best_f": np.asarray([x["best_fitness"] for x in res["runs"]], np.float64),
+                "generations": np.full(R, res["steps_done"]),
+                "pop_size": res["method"]["starts"],
+                "wall_s": res["wall_s"],
+                "unit": "Adam steps x starts",
+            }
         elif name in ALGOS:
             r = _bipedjax_race(name, fn, seeds, B, args.chunk)
         elif name == "cma_es":
@@ -278,41 +337,65 @@ def race(cfg, fn, args):
         else:
             r = outside.mutax_de(fn, *BOX, seeds=seeds, budget_s=0.97 * B, per_gen_s=per_gen)
         r["compile_s"] = compile_s[name]
-        r["evaluations_per_run"] = int(r["pop_size"] * (np.median(r["generations"])
-                                                         + (name != "design")))
+        r["evaluations_per_run"] = int(
+            r["pop_size"] * (np.median(r["generations"]) + (name != "design"))
+        )
         r["cards"] = [_card(w, cfg, False) for w in r["best_x"]]
         i = int(np.argmin(r["best_f"]))
         r["best_card"] = _card(r["best_x"][i], cfg, args.sim_steps > 0, args.sim_steps)
         out[name] = r
-        print(f"[race] {name}: median E {np.median(r['best_f']):.5g}, {r['wall_s']:.1f} s",
-              flush=True)
+        print(
+            f"[race] {name}: median E {np.median(r['best_f']):.5g}, {r['wall_s']:.1f} s", flush=True
+        )
     return out
 
 
 def _card(w, cfg, simulate, steps=6):
     from bipedjax.study.walk import walk_card
 
-    c = walk_card(np.asarray(w, np.float32), cfg, simulate="auto" if simulate else False,
-                  steps=max(int(steps), 1))
+    c = walk_card(
+        np.asarray(w, np.float32),
+        cfg,
+        simulate="auto" if simulate else False,
+        steps=max(int(steps), 1),
+    )
     c.pop("samples", None)
     return c
 
 
 def polish_runs(fn, best_x, args):
     lo, hi = np.full(D, -BOUND, np.float32), np.full(D, BOUND, np.float32)
-    opt.polish.adam(fn, best_x[0], lo, hi, steps=args.polish_steps, learning_rate=args.polish_lr,
-                    max_grad_norm=args.polish_max_grad_norm)  # compile
+    opt.polish.adam(
+        fn,
+        best_x[0],
+        lo,
+        hi,
+        steps=args.polish_steps,
+        learning_rate=args.polish_lr,
+        max_grad_norm=args.polish_max_grad_norm,
+    )  # compile
     xs, fs, ts, rej = [], [], [], []
     for x0 in best_x:
         t0 = time.perf_counter()
-        p = opt.polish.adam(fn, x0, lo, hi, steps=args.polish_steps, learning_rate=args.polish_lr,
-                            max_grad_norm=args.polish_max_grad_norm)
+        p = opt.polish.adam(
+            fn,
+            x0,
+            lo,
+            hi,
+            steps=args.polish_steps,
+            learning_rate=args.polish_lr,
+            max_grad_norm=args.polish_max_grad_norm,
+        )
         fs.append(float(p.best_f))
         ts.append(time.perf_counter() - t0)
         xs.append(np.asarray(p.best_x))
         rej.append(int(p.rejected))
-    return {"best_x": np.stack(xs), "best_f": np.asarray(fs), "polish_s": np.asarray(ts),
-            "rejected": np.asarray(rej)}
+    return {
+        "best_x": np.stack(xs),
+        "best_f": np.asarray(fs),
+        "polish_s": np.asarray(ts),
+        "rejected": np.asarray(rej),
+    }
 
 
 # ----------------------------------------------------------------------------- the study
@@ -322,10 +405,18 @@ def study(args):
     info = machine_info()
     info["loadavg_start"] = list(os.getloadavg())
     info["started"] = datetime.datetime.now().astimezone().isoformat(timespec="seconds")
-    out = {"schema": SCHEMA, "args": vars(args), "machine": info, "modes": {},
-           "model": {"n_samples": bj.Config().n_samples},
-           "seeding": {"seed_base": SEED_BASE, "rule": "run r of every algorithm, variant and "
-                       "mode: seed SEED_BASE + r (the same initial population)"}}
+    out = {
+        "schema": SCHEMA,
+        "args": vars(args),
+        "machine": info,
+        "modes": {},
+        "model": {"n_samples": bj.Config().n_samples},
+        "seeding": {
+            "seed_base": SEED_BASE,
+            "rule": "run r of every algorithm, variant and "
+            "mode: seed SEED_BASE + r (the same initial population)",
+        },
+    }
     sim = None
     if args.sim_steps > 0:
         try:
@@ -334,6 +425,7 @@ def study(args):
             print(f"MuJoCo check skipped: {e}")
 
     import tempfile
+
     ck_dir = tempfile.mkdtemp(prefix="bipedjax-study-")
     fns = {}
     longer = bool(args.budgets) and any(g > args.generations for g in args.budgets)
@@ -343,34 +435,45 @@ def study(args):
         m = {"variants": {}}
         ckpts = {}
         for algo in args.algos:
-            print(f"[{mode}] {algo}: {args.seeds} runs x {args.generations} generations",
-                  flush=True)
+            print(
+                f"[{mode}] {algo}: {args.seeds} runs x {args.generations} generations", flush=True
+            )
             ck = None
             if mode == "fd" and algo in ("de", "ede"):
                 ck = os.path.join(ck_dir, f"{algo}.npz") if longer else None
                 ckpts[algo] = (algo, None, ck)
             r = run_algo(algo, fn, args, checkpoint=ck)
             m["variants"][algo] = r
-            print(f"[{mode}] {algo}: median E {np.median(r['best_f']):.5g}, "
-                  f"{r['batch_s']:.1f} s for the batch", flush=True)
+            print(
+                f"[{mode}] {algo}: median E {np.median(r['best_f']):.5g}, "
+                f"{r['batch_s']:.1f} s for the batch",
+                flush=True,
+            )
             if args.polish_steps > 0:
                 p = polish_runs(fn, r["best_x"], args)
                 m["variants"][algo + "+adam"] = {
-                    "best_f": p["best_f"], "best_x": p["best_x"], "evaluations": r["evaluations"],
-                    "polish_steps": args.polish_steps, "rejected": p["rejected"],
+                    "best_f": p["best_f"],
+                    "best_x": p["best_x"],
+                    "evaluations": r["evaluations"],
+                    "polish_steps": args.polish_steps,
+                    "rejected": p["rejected"],
                     "wall_per_run_s": r["wall_per_run_s"] + float(np.median(p["polish_s"])),
-                    "polish_s": p["polish_s"], "parent": algo}
+                    "polish_s": p["polish_s"],
+                    "parent": algo,
+                }
                 print(f"[{mode}] {algo}+adam: median E {np.median(p['best_f']):.5g}", flush=True)
 
         if mode == "fd" and args.ablations and "ede" in m["variants"]:
             m["ablations"] = {}
             for j, (name, (algorithm, params)) in enumerate(ABLATIONS.items()):
-                print(f"[fd] {name}: {args.seeds} runs x {args.generations} generations",
-                      flush=True)
+                print(
+                    f"[fd] {name}: {args.seeds} runs x {args.generations} generations", flush=True
+                )
                 ck = os.path.join(ck_dir, f"ablation{j}.npz") if longer else None
                 r = run_algo(algorithm, fn, args, params=params, checkpoint=ck)
                 r["params"] = opt.validate.params_to_dict(
-                    opt.validate.resolve_params(algorithm, params))
+                    opt.validate.resolve_params(algorithm, params)
+                )
                 r["algorithm"] = algorithm.name
                 m["ablations"][name] = r
                 ckpts[name] = (algorithm, params, ck)
@@ -380,11 +483,16 @@ def study(args):
         t0 = time.perf_counter()
         cg = an.best_constant_gait(cfg, grid=args.const_grid, generations=args.const_generations)
         paper_e = float(bj.fitness(bj.PAPER_WEIGHTS, cfg))
-        m["baselines"] = {"constant_gait": {"p": cg.p.tolist(), "energy": cg.energy,
-                                            "centre_energy": cg.centre_energy,
-                                            "evaluations": cg.evaluations,
-                                            "seconds": time.perf_counter() - t0},
-                          "paper_table5": paper_e}
+        m["baselines"] = {
+            "constant_gait": {
+                "p": cg.p.tolist(),
+                "energy": cg.energy,
+                "centre_energy": cg.centre_energy,
+                "evaluations": cg.evaluations,
+                "seconds": time.perf_counter() - t0,
+            },
+            "paper_table5": paper_e,
+        }
         m["constant_weights"] = cg.weights
         # loop gain of every solution (in its own mode), and of each variant's best for the figure
         for name, v in m["variants"].items():
@@ -393,7 +501,8 @@ def study(args):
             v["gain_above_one"], v["gain_log10_amp"] = g.above_one, g.log10_amplification
             v["gain_log10_growth"] = g.log10_max_growth
             v["gain_norm_best"] = an.closed_loop_gain(
-                v["best_x"][int(np.argmin(v["best_f"]))], cfg).norm
+                v["best_x"][int(np.argmin(v["best_f"]))], cfg
+            ).norm
         out["modes"][mode] = m
         print(f"[{mode}] baselines and gains done", flush=True)
         base = dict(m["variants"], **m.get("ablations", {}))
@@ -409,9 +518,16 @@ def study(args):
         for name, v in m["variants"].items():
             i = int(np.argmin(v["best_f"]))
             w = v["best_x"][i]
-            row = {"variant": name, "trained": mode, "run": i, "E": {}, "gain_radius": {},
-                   "gain_norm": {},
-                   "gain_log10_amp": {}, "gain_log10_growth": {}}
+            row = {
+                "variant": name,
+                "trained": mode,
+                "run": i,
+                "E": {},
+                "gain_radius": {},
+                "gain_norm": {},
+                "gain_log10_amp": {},
+                "gain_log10_growth": {},
+            }
             ev = an.cross_evaluate(np.broadcast_to(w, (16, D)), modes=args.modes)
             for other in args.modes:
                 row["E"][other] = float(ev[other][0])
@@ -443,11 +559,15 @@ def study(args):
             except Exception as e:  # noqa: BLE001 - an exploded rollout cannot be played
                 cards.append({"variant": name, "mode": mode, "error": f"{type(e).__name__}: {e}"})
                 continue
-            cards.append({"variant": name, "mode": mode, "card": c,
-                          "seconds": time.perf_counter() - t0})
+            cards.append(
+                {"variant": name, "mode": mode, "card": c, "seconds": time.perf_counter() - t0}
+            )
             sm = sr.sim_result(c)
-            print(f"walk card {mode} {name}: E {c['E']}, max speed {c['max_joint_speed_deg_s']}"
-                  + (f", fell={sm['fell']}" if sm else ""), flush=True)
+            print(
+                f"walk card {mode} {name}: E {c['E']}, max speed {c['max_joint_speed_deg_s']}"
+                + (f", fell={sm['fell']}" if sm else ""),
+                flush=True,
+            )
     out["cards"] = cards
     shutil.rmtree(ck_dir, ignore_errors=True)
     info["loadavg_end"] = list(os.getloadavg())
@@ -462,39 +582,72 @@ def parse(argv=None):
     """The command line (``argv`` without the program name; None: sys.argv)."""
     argv_list = list(sys.argv if argv is None else ["benchmarks/study.py", *argv])
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", "--runs", dest="seeds", type=int, default=31,
-                    help="runs per algorithm and mode, seeds SEED_BASE + r, paired (default 31)")
+    ap.add_argument(
+        "--seeds",
+        "--runs",
+        dest="seeds",
+        type=int,
+        default=31,
+        help="runs per algorithm and mode, seeds SEED_BASE + r, paired (default 31)",
+    )
     ap.add_argument("--generations", type=int, default=2000)
     ap.add_argument("--chunk", type=int, default=100, help="generations per compiled call")
     ap.add_argument("--modes", nargs="+", default=list(MODES), choices=list(MODES))
     ap.add_argument("--algos", nargs="+", default=list(ALGOS), choices=list(ALGOS))
-    ap.add_argument("--polish-steps", type=int, default=100,
-                    help="Adam steps of the +adam variants (0: none)")
+    ap.add_argument(
+        "--polish-steps", type=int, default=100, help="Adam steps of the +adam variants (0: none)"
+    )
     ap.add_argument("--polish-lr", type=float, default=1e-2)
     ap.add_argument("--polish-max-grad-norm", type=float, default=1.0)
     ap.add_argument("--const-grid", type=int, default=7)
     ap.add_argument("--const-generations", type=int, default=150)
     ap.add_argument("--sim-steps", type=int, default=6, help="MuJoCo steps (0: skip the check)")
-    ap.add_argument("--budgets", type=int, nargs="*", default=[10000, 40000],
-                    help="fd: DE and EDE (and the ablations) continued to these generation counts")
-    ap.add_argument("--ablations", action="store_true",
-                    help="fd: EDE's ablations (ABLATIONS) at --generations and every --budgets")
-    ap.add_argument("--race-seconds", type=float, default=60.0,
-                    help="fd: equal wall clock for design, DE, EDE, SHADE, CMA-ES, mutax (0: skip)")
-    ap.add_argument("--devices", type=int, default=None,
-                    help="shard the runs axis over N devices (passed to optimizers.run)")
-    ap.add_argument("--quick", action="store_true",
-                    help="smoke preset: 3 seeds, 40 generations (budget 80), fd, DE and EDE, "
-                         "the ablations, 5 polish steps, no race, no MuJoCo; into "
-                         "results/study-quick/")
+    ap.add_argument(
+        "--budgets",
+        type=int,
+        nargs="*",
+        default=[10000, 40000],
+        help="fd: DE and EDE (and the ablations) continued to these generation counts",
+    )
+    ap.add_argument(
+        "--ablations",
+        action="store_true",
+        help="fd: EDE's ablations (ABLATIONS) at --generations and every --budgets",
+    )
+    ap.add_argument(
+        "--race-seconds",
+        type=float,
+        default=60.0,
+        help="fd: equal wall clock for design, DE, EDE, SHADE, CMA-ES, mutax (0: skip)",
+    )
+    ap.add_argument(
+        "--devices",
+        type=int,
+        default=None,
+        help="shard the runs axis over N devices (passed to optimizers.run)",
+    )
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="smoke preset: 3 seeds, 40 generations (budget 80), fd, DE and EDE, "
+        "the ablations, 5 polish steps, no race, no MuJoCo; into "
+        "results/study-quick/",
+    )
     ap.add_argument("--doc", default=None, help="Markdown out (default docs/RESULTS.md)")
     ap.add_argument("--img-dir", default=None, help="figures (default docs/img; '' for none)")
     ap.add_argument("--json", default=None, help="raw summary (default docs/data/results.json)")
     ap.add_argument("--bench-json", default="results/bench/optimizer_wall_time.json")
-    ap.add_argument("--cache-dir", default=".jax_cache",
-                    help="JAX persistent compilation cache ('' for none): reruns skip compiles")
-    ap.add_argument("--render-only", default=None, metavar="RAW.json",
-                    help="rewrite the document (and figures) from a saved raw summary")
+    ap.add_argument(
+        "--cache-dir",
+        default=".jax_cache",
+        help="JAX persistent compilation cache ('' for none): reruns skip compiles",
+    )
+    ap.add_argument(
+        "--render-only",
+        default=None,
+        metavar="RAW.json",
+        help="rewrite the document (and figures) from a saved raw summary",
+    )
     args = ap.parse_args(argv_list[1:])
     if args.quick:
         args.seeds, args.generations, args.chunk, args.polish_steps = 3, 40, 20, 5
@@ -505,11 +658,18 @@ def parse(argv=None):
     args.doc = args.doc or (f"{root}/RESULTS.md" if root else "docs/RESULTS.md")
     if args.img_dir is None:
         args.img_dir = f"{root}/img" if root else "docs/img"
-    full = all(getattr(args, k) == v if k != "budgets" else sorted(args.budgets) == v
-               for k, v in sr.FULL_STUDY.items())
+    full = all(
+        getattr(args, k) == v if k != "budgets" else sorted(args.budgets) == v
+        for k, v in sr.FULL_STUDY.items()
+    )
     # only a full study writes the raw summary that is committed beside the docs
-    args.json = args.json or (f"{root}/results.json" if root else
-                              "docs/data/results.json" if full else "results/study/results.json")
+    args.json = args.json or (
+        f"{root}/results.json"
+        if root
+        else "docs/data/results.json"
+        if full
+        else "results/study/results.json"
+    )
     if args.seeds < 2:
         ap.error("--seeds must be >= 2")
     if args.generations % args.chunk or any(g % args.chunk for g in args.budgets):
@@ -544,9 +704,12 @@ def main(argv=None):
             bench = json.load(fh)
     doc = sr.render(raw, bench, img_dir=args.img_dir or None, bench_json=args.bench_json)
     write(args.doc, doc)
-    print(f"wrote {args.doc}" + ("" if args.render_only else f", {args.json}")
-          + (f" and figures in {args.img_dir}" if args.img_dir else "")
-          + f" ({raw['machine']['study_s']:.0f} s of study)")
+    print(
+        f"wrote {args.doc}"
+        + ("" if args.render_only else f", {args.json}")
+        + (f" and figures in {args.img_dir}" if args.img_dir else "")
+        + f" ({raw['machine']['study_s']:.0f} s of study)"
+    )
 
 
 if __name__ == "__main__":

@@ -632,7 +632,7 @@ def render(raw, bench=None, img_dir=None, bench_json="results/bench/optimizer_wa
         "one batched "
         "program (`bipedjax.optimizers.run`); wall time per run = batch time / runs, compile "
         f"excluded (reported apart); runs spread over {a.devices or len(info['local_devices'])} "
-        f'of the local devices {", ".join(info["local_devices"])}. '
+        f"of the local devices {', '.join(info['local_devices'])}. "
         '"+adam": `optimizers.polish.adam` from each run\'s best, '
         f"{a.polish_steps} steps, learning rate {a.polish_lr:g}, gradient norm clipped at "
         f"{a.polish_max_grad_norm:g}; its wall time adds the median polish time. Seeds, **paired "
@@ -850,7 +850,7 @@ def render(raw, bench=None, img_dir=None, bench_json="results/bench/optimizer_wa
             "`analysis.best_constant_gait`) reaches E = "
             + fmt(cgb["energy"])
             + f"; the best trained network is {fmt(ratio, 3)} times lower. Variants whose median "
-              "run "
+            "run "
             "beats the constant gait: " + (", ".join(beat) if beat else "none") + "."
         )
         L.append("")

@@ -48,8 +48,10 @@ def _child(threshold: str, parts: list[str], repeats: int, bits_out: str) -> dic
 
     configure_cpu(devices=1, fuse_loops=False)
     if threshold != "default":
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_backend_extra_options="
-                                   f"xla_cpu_small_while_loop_byte_threshold={threshold}").strip()
+        os.environ["XLA_FLAGS"] = (
+            os.environ.get("XLA_FLAGS", "") + " --xla_backend_extra_options="
+            f"xla_cpu_small_while_loop_byte_threshold={threshold}"
+        ).strip()
     import jax
     import jax.numpy as jnp
 
@@ -83,6 +85,7 @@ def _child(threshold: str, parts: list[str], repeats: int, bits_out: str) -> dic
         def loop(x0):
             def body(b, k):
                 return jnp.minimum(b, jnp.min(fn(jnp.clip(x0 + 1e-3 * k, -20, 20)))), None
+
             return jax.lax.scan(body, jnp.float32(jnp.inf), jnp.arange(50.0))[0]
 
         first_call(lambda: loop(x0))
@@ -97,33 +100,45 @@ def _child(threshold: str, parts: list[str], repeats: int, bits_out: str) -> dic
             keys = jnp.stack([jax.random.PRNGKey(s) for s in range(runs)])
             t0 = time.perf_counter()
             st, lk = opt.init_batch(algo, fn, lo, hi, 50, keys, prm)
-            st, lk, _ = jax.block_until_ready(opt.run_chunk_batch(algo, fn, lo, hi, 50, st, lk, prm, 100))
+            st, lk, _ = jax.block_until_ready(
+                opt.run_chunk_batch(algo, fn, lo, hi, 50, st, lk, prm, 100)
+            )
             out[f"ede_first_chunk_s_R{runs}"] = time.perf_counter() - t0
-            t, _ = median_time(lambda: jax.block_until_ready(
-                opt.run_chunk_batch(algo, fn, lo, hi, 50, st, lk, prm, 100)), 3)
+            t, _ = median_time(
+                lambda: jax.block_until_ready(
+                    opt.run_chunk_batch(algo, fn, lo, hi, 50, st, lk, prm, 100)
+                ),
+                3,
+            )
             out[f"ede_ms_per_generation_per_run_R{runs}"] = 1e3 * t / 100 / runs
     if "polish" in parts:
         cfg = bj.Config(accel="ad")
         fn = bj.fitness_fn(cfg)
         x = jnp.asarray(rng.uniform(-2, 2, 76).astype(np.float32))
         lo, hi = -20 * jnp.ones(76), 20 * jnp.ones(76)
-        out["polish_first_call_s_ad_5"] = first_call(lambda: opt.polish.adam(fn, x, lo, hi, steps=5))
+        out["polish_first_call_s_ad_5"] = first_call(
+            lambda: opt.polish.adam(fn, x, lo, hi, steps=5)
+        )
         out["grad_first_call_s_ad"] = first_call(
-            lambda: jax.jit(jax.grad(lambda v: fn(v[None])[0]))(x))
+            lambda: jax.jit(jax.grad(lambda v: fn(v[None])[0]))(x)
+        )
     if "bits" in parts:
         w = np.random.default_rng(1).uniform(-3, 3, (64, 76)).astype(np.float32)
         stable = np.random.default_rng(2).uniform(-2, 2, (4, 76)).astype(np.float32)
         stable[:, :16] = 0.0
-        arrays = {f"terms_{a}": np.asarray(bj.objective_terms(w, bj.Config(accel=a)))
-                  for a in ("fd", "ad")}
+        arrays = {
+            f"terms_{a}": np.asarray(bj.objective_terms(w, bj.Config(accel=a)))
+            for a in ("fd", "ad")
+        }
         fd = bj.Config()
         arrays["grad_fd"] = np.asarray(jax.grad(lambda v: bj.fitness(v, fd).sum())(stable))
         np.savez(bits_out, **arrays)
         ad = bj.Config(accel="ad")
         direct = np.asarray(_terms_flat(w[:60], ad))[:, 0]
         baked = np.asarray(jax.jit(lambda v: _terms_flat(v, ad))(w[:60]))[:, 0]
-        out["ad_members_differing_baked_config"] = int(np.sum(direct.view(np.uint32)
-                                                              != baked.view(np.uint32)))
+        out["ad_members_differing_baked_config"] = int(
+            np.sum(direct.view(np.uint32) != baked.view(np.uint32))
+        )
         out["ad_members_compared"] = 60
     return out
 
@@ -131,8 +146,11 @@ def _child(threshold: str, parts: list[str], repeats: int, bits_out: str) -> dic
 def _compare(a: np.ndarray, b: np.ndarray) -> dict:
     differ = a.view(np.uint32) != b.view(np.uint32)
     rel = np.abs(a - b) / np.maximum(np.abs(a), 1e-30)
-    return {"differ": int(differ.sum()), "of": int(a.size),
-            "max_rel": float(np.nanmax(np.where(differ, rel, 0.0)))}
+    return {
+        "differ": int(differ.sum()),
+        "of": int(a.size),
+        "max_rel": float(np.nanmax(np.where(differ, rel, 0.0))),
+    }
 
 
 def main(argv=None):
@@ -164,23 +182,44 @@ def main(argv=None):
             name = f"{threshold}{' pinned' if pinned else ''}"
             parts = ["throughput"] if pinned else args.parts
             bits = os.path.join(tmp, f"{i}_{threshold}_{int(pinned)}.npz")
-            cmd = [sys.executable, os.path.abspath(__file__), "--child", threshold,
-                   "--repeats", str(args.repeats), "--bits-out", bits, "--parts", *parts]
+            cmd = [
+                sys.executable,
+                os.path.abspath(__file__),
+                "--child",
+                threshold,
+                "--repeats",
+                str(args.repeats),
+                "--bits-out",
+                bits,
+                "--parts",
+                *parts,
+            ]
             if pinned:
                 cmd = ["taskset", "-c", "0", *cmd]
             res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
             row = json.loads(res.stdout.strip().splitlines()[-1])
-            row.update(round=i, setting=name, bits_file=bits if "bits" in parts and not pinned else None)
+            row.update(
+                round=i, setting=name, bits_file=bits if "bits" in parts and not pinned else None
+            )
             rounds.append(row)
-            print(f"round {i + 1}/{args.pairs} {name}: " + ", ".join(
-                f"{k} {v:.4g}" for k, v in row.items() if isinstance(v, float)), flush=True)
+            print(
+                f"round {i + 1}/{args.pairs} {name}: "
+                + ", ".join(f"{k} {v:.4g}" for k, v in row.items() if isinstance(v, float)),
+                flush=True,
+            )
 
     names = list(dict.fromkeys(r["setting"] for r in rounds))
-    keys = sorted({k for r in rounds for k, v in r.items() if isinstance(v, (int, float))
-                   and k != "round"})
-    medians = {n: {k: float(np.median([r[k] for r in rounds if r["setting"] == n and k in r]))
-                   for k in keys if any(k in r for r in rounds if r["setting"] == n)}
-               for n in names}
+    keys = sorted(
+        {k for r in rounds for k, v in r.items() if isinstance(v, (int, float)) and k != "round"}
+    )
+    medians = {
+        n: {
+            k: float(np.median([r[k] for r in rounds if r["setting"] == n and k in r]))
+            for k in keys
+            if any(k in r for r in rounds if r["setting"] == n)
+        }
+        for n in names
+    }
     print(f"\nmedians over {args.pairs} rounds")
     print(f"{'measure':42}" + "".join(f"{n:>22}" for n in names))
     for k in keys:
@@ -197,11 +236,21 @@ def main(argv=None):
             other = np.load(path)
             bits[n] = {k: _compare(ref[k], other[k]) for k in ref.files}
             for k, v in bits[n].items():
-                print(f"bits {n} vs {ref_name}, {k}: {v['differ']} of {v['of']} differ "
-                      f"(max relative {v['max_rel']:.2g})")
-    write_json(args.out, {"meta": meta(args={k: v for k, v in vars(args).items()
-                                            if k not in ("child", "bits_out")}),
-                          "rounds": rounds, "medians": medians, "bits_vs_first": bits})
+                print(
+                    f"bits {n} vs {ref_name}, {k}: {v['differ']} of {v['of']} differ "
+                    f"(max relative {v['max_rel']:.2g})"
+                )
+    write_json(
+        args.out,
+        {
+            "meta": meta(
+                args={k: v for k, v in vars(args).items() if k not in ("child", "bits_out")}
+            ),
+            "rounds": rounds,
+            "medians": medians,
+            "bits_vs_first": bits,
+        },
+    )
     shutil.rmtree(tmp, ignore_errors=True)
     return medians
 

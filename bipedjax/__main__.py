@@ -4,5 +4,7 @@ import sys
 
 from bipedjax.cli import main
 
+__all__: list[str] = []  # a script: nothing to import
+
 if __name__ == "__main__":
     sys.exit(main())

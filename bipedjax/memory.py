@@ -60,8 +60,9 @@ def _gb(b: float) -> str:
     return f"{b / 1e9:.3g} GB"
 
 
-def check_fits(dim: int, n_samples: int, *, runs: int = 1, pop_size: int = 1,
-               available: int | None = None) -> int:
+def check_fits(
+    dim: int, n_samples: int, *, runs: int = 1, pop_size: int = 1, available: int | None = None
+) -> int:
     """Refuse a job whose arrays need more memory than there is, naming the size to lower.
 
     Args:
@@ -89,6 +90,8 @@ def check_fits(dim: int, n_samples: int, *, runs: int = 1, pop_size: int = 1,
         return estimate_bytes(s["runs"] * s["pop_size"], dim, s["n_samples"])
 
     name = min(sizes, key=without)
-    raise ValueError(f"{name}={sizes[name]}: needs about {_gb(need)} of memory ({runs} run(s) x "
-                     f"NP = {pop_size} member(s) x N = {n_samples} samples), {_gb(have)} are "
-                     f"available; use a smaller {name}")
+    raise ValueError(
+        f"{name}={sizes[name]}: needs about {_gb(need)} of memory ({runs} run(s) x "
+        f"NP = {pop_size} member(s) x N = {n_samples} samples), {_gb(have)} are "
+        f"available; use a smaller {name}"
+    )

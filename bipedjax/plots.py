@@ -16,8 +16,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
-__all__ = ["plot_convergence", "plot_zmp", "plot_joints", "plot_gait", "animate_gait",
-           "plot_params", "save_all"]
+__all__ = [
+    "plot_convergence",
+    "plot_zmp",
+    "plot_joints",
+    "plot_gait",
+    "animate_gait",
+    "plot_params",
+    "save_all",
+]
 
 _DPI = 100
 _PARAM_LABELS = ("S (step length)", "H (foot lift)", "h (hip lowering)", "n (hip sway)")
@@ -61,8 +68,9 @@ def _finite(a: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(a), a, np.nan)
 
 
-def _style(ax, title: str = "", xlabel: str = "", ylabel: str = "", size: int = 8,
-           grid: float = 0.3) -> None:
+def _style(
+    ax, title: str = "", xlabel: str = "", ylabel: str = "", size: int = 8, grid: float = 0.3
+) -> None:
     """Title (``size`` + 1 pt), axis labels (``size``), ticks (``size`` - 1), a light grid."""
     ax.set_title(title, fontsize=size + 1)
     ax.set_xlabel(xlabel, fontsize=size)
@@ -71,21 +79,28 @@ def _style(ax, title: str = "", xlabel: str = "", ylabel: str = "", size: int = 
     ax.grid(True, alpha=grid)
 
 
-def _save_gif(frames: list[np.ndarray], path, fps: float, colors: int = 255,
-              octree: bool = False) -> None:
+def _save_gif(
+    frames: list[np.ndarray], path, fps: float, colors: int = 255, octree: bool = False
+) -> None:
     """RGB frames (H, W, 3) -> a looping GIF, every frame on the first frame's palette."""
     from PIL import Image
 
     method = Image.Quantize.FASTOCTREE if octree else None
     first = Image.fromarray(frames[0]).quantize(colors=colors, method=method)
-    rest = [Image.fromarray(f).quantize(palette=first, dither=Image.Dither.NONE)
-            for f in frames[1:]]
+    rest = [
+        Image.fromarray(f).quantize(palette=first, dither=Image.Dither.NONE) for f in frames[1:]
+    ]
     first.save(path, save_all=True, append_images=rest, duration=round(1000 / fps), loop=0)
 
 
-def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | None = None,
-                     wall_times: Mapping[str, Any] | None = None, x: str = "generation", *,
-                     title: str | None = None):
+def plot_convergence(
+    histories: Mapping[str, Any],
+    path: str | os.PathLike | None = None,
+    wall_times: Mapping[str, Any] | None = None,
+    x: str = "generation",
+    *,
+    title: str | None = None,
+):
     """Fig. 6 analogue: best-so-far E of every run and their mean, per algorithm, log y.
 
     Args:
@@ -107,8 +122,18 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
         raise ValueError("plot_convergence: histories is empty")
     from matplotlib.lines import Line2D
 
-    others = itertools.cycle(["tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink",
-                              "tab:gray", "tab:olive", "tab:cyan"])
+    others = itertools.cycle(
+        [
+            "tab:green",
+            "tab:orange",
+            "tab:purple",
+            "tab:brown",
+            "tab:pink",
+            "tab:gray",
+            "tab:olive",
+            "tab:cyan",
+        ]
+    )
     fixed = {"DE": "tab:blue", "EDE": "tab:red"}
     fig = _figure((6.4, 4.2), layout="tight")
     ax = fig.add_subplot(1, 1, 1)
@@ -116,7 +141,9 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
         h = _finite(hist)
         h = h[None, :] if h.ndim == 1 else h
         if h.ndim != 2 or h.shape[1] < 1:
-            raise ValueError(f"plot_convergence: histories[{name!r}] must be (R, G+1), got {h.shape}")
+            raise ValueError(
+                f"plot_convergence: histories[{name!r}] must be (R, G+1), got {h.shape}"
+            )
         h[h <= 0] = np.nan
         runs, npts = h.shape
         base = re.split(r"[\s_\-(/:,.]+", str(name).strip().upper())[0]  # 'EDE (1e-3)' -> 'EDE'
@@ -128,8 +155,10 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
                 raise ValueError(f"plot_convergence: x='wall' needs wall_times[{name!r}]")
             wt = np.atleast_1d(np.asarray(wall_times[name], dtype=np.float64))
             if wt.shape != (runs,):
-                raise ValueError(f"plot_convergence: wall_times[{name!r}] must have shape ({runs},), "
-                                 f"got {wt.shape}")
+                raise ValueError(
+                    f"plot_convergence: wall_times[{name!r}] must have shape ({runs},), "
+                    f"got {wt.shape}"
+                )
             frac = np.arange(1, npts + 1) / npts
             xs = wt[:, None] * frac[None, :]
             x_mean = float(np.mean(wt)) * frac
@@ -138,20 +167,27 @@ def plot_convergence(histories: Mapping[str, Any], path: str | os.PathLike | Non
         count = np.isfinite(h).sum(axis=0)  # the mean is NaN where no run is finite
         mean = np.divide(np.nansum(h, axis=0), count, out=np.full(npts, np.nan), where=count > 0)
         finite = mean[np.isfinite(mean)]
-        label = (f"{name}: mean of {runs} run{'s' if runs != 1 else ''}"
-                 + (f" (final {finite[-1]:.4g})" if finite.size else " (no finite values)"))
+        label = f"{name}: mean of {runs} run{'s' if runs != 1 else ''}" + (
+            f" (final {finite[-1]:.4g})" if finite.size else " (no finite values)"
+        )
         ax.plot(x_mean, mean, ls="-", lw=2.2, color=color, label=label, gid=f"{name}/mean")
     ax.set_yscale("log")
-    _style(ax, title or "Convergence of E (cf. paper Fig. 6)",
-           "generation" if x == "generation" else "wall-clock time (s)", "best E (cm$^2$)", 9)
+    _style(
+        ax,
+        title or "Convergence of E (cf. paper Fig. 6)",
+        "generation" if x == "generation" else "wall-clock time (s)",
+        "best E (cm$^2$)",
+        9,
+    )
     ax.grid(True, which="minor", alpha=0.3)
     runs_proxy = Line2D([], [], ls="--", lw=0.7, color="k", label="single runs")
     ax.legend(handles=ax.get_legend_handles_labels()[0] + [runs_proxy], fontsize=8)
     return _finish(fig, path)
 
 
-def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
-             title: str | None = None):
+def plot_zmp(
+    rollout: Any, config: Any, path: str | os.PathLike | None = None, title: str | None = None
+):
     """Fig. 7 analogue: real vs reference ZMP over one step, in the ground plane and over time.
 
     Args:
@@ -175,11 +211,27 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
 
     fig = _figure((10.0, 5.0), layout="constrained")
     ax = fig.add_subplot(1, 2, 1)
-    for cx, cy, kw in ((0.0, 0.0, dict(fill=True, fc="0.92", ec="k", lw=1.2, label="support foot")),
-                       (-0.5 * S, -w, dict(fill=False, ec="tab:green", ls="--", lw=1.0,
-                                           label=f"swing foot, t = 0 (x = -S/2, S = {S:.2f})")),
-                       (0.5 * S, -w, dict(fill=False, ec="tab:purple", ls="--", lw=1.0,
-                                          label="swing foot, t = Tc (x = +S/2)"))):
+    for cx, cy, kw in (
+        (0.0, 0.0, dict(fill=True, fc="0.92", ec="k", lw=1.2, label="support foot")),
+        (
+            -0.5 * S,
+            -w,
+            dict(
+                fill=False,
+                ec="tab:green",
+                ls="--",
+                lw=1.0,
+                label=f"swing foot, t = 0 (x = -S/2, S = {S:.2f})",
+            ),
+        ),
+        (
+            0.5 * S,
+            -w,
+            dict(
+                fill=False, ec="tab:purple", ls="--", lw=1.0, label="swing foot, t = Tc (x = +S/2)"
+            ),
+        ),
+    ):
         ax.add_patch(Rectangle((cx - 0.5 * fl, cy - 0.5 * fw), fl, fw, **kw))
     ax.plot([0.0], [0.0], "+", color="k", ms=7)
     ax.plot(ref[:, 0], ref[:, 1], "--", color="tab:blue", lw=1.6, label="reference ZMP")
@@ -193,16 +245,25 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     ax.plot([], [], "s", ms=5, mfc="k", mec="k", ls="none", label="t = Tc")
 
     # View: the feet and the reference, widened to the real ZMP unless it is far off.
-    seen = np.array([[-0.5 * S - 0.5 * fl, -w - 0.5 * fw], [0.5 * S + 0.5 * fl, 0.5 * fw],
-                     [-0.5 * fl, 0.5 * fw], [0.5 * fl, 0.5 * fw], *ref])
+    seen = np.array(
+        [
+            [-0.5 * S - 0.5 * fl, -w - 0.5 * fw],
+            [0.5 * S + 0.5 * fl, 0.5 * fw],
+            [-0.5 * fl, 0.5 * fw],
+            [0.5 * fl, 0.5 * fw],
+            *ref,
+        ]
+    )
     lo, hi = np.nanmin(seen, axis=0), np.nanmax(seen, axis=0)
     span = hi - lo
     note = None
     if np.isfinite(zmp).any():
         zlo, zhi = np.nanmin(zmp, axis=0), np.nanmax(zmp, axis=0)
         if np.any((zlo < lo - 4.0 * span) | (zhi > hi + 4.0 * span)):
-            note = (f"real ZMP leaves the view: x in [{zlo[0]:.3g}, {zhi[0]:.3g}], "
-                    f"y in [{zlo[1]:.3g}, {zhi[1]:.3g}] cm")
+            note = (
+                f"real ZMP leaves the view: x in [{zlo[0]:.3g}, {zhi[0]:.3g}], "
+                f"y in [{zlo[1]:.3g}, {zhi[1]:.3g}] cm"
+            )
         else:
             lo, hi = np.minimum(lo, zlo), np.maximum(hi, zhi)
     if not np.all(np.isfinite(zmp)):
@@ -211,8 +272,17 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     pad = 0.06 * (hi - lo).max()
     ax.set(xlim=(lo[0] - pad, hi[0] + pad), ylim=(lo[1] - pad, hi[1] + pad), aspect="equal")
     if note:
-        ax.text(0.02, 0.98, note, transform=ax.transAxes, fontsize=7, color="tab:red", va="top",
-                wrap=True, bbox=dict(fc="white", ec="tab:red", alpha=0.9, boxstyle="round,pad=0.3"))
+        ax.text(
+            0.02,
+            0.98,
+            note,
+            transform=ax.transAxes,
+            fontsize=7,
+            color="tab:red",
+            va="top",
+            wrap=True,
+            bbox=dict(fc="white", ec="tab:red", alpha=0.9, boxstyle="round,pad=0.3"),
+        )
     _style(ax, "ZMP in the ground plane", "x (cm)", "y (cm)", 9)
 
     ax2 = fig.add_subplot(1, 2, 2)
@@ -224,8 +294,13 @@ def plot_zmp(rollout: Any, config: Any, path: str | os.PathLike | None = None,
         ax2.set_ylim(np.nanmin(both) - pad, np.nanmax(both) + pad)
     _style(ax2, "ZMP coordinates over the step", "t (s)", "ZMP (cm)", 9)
     ax2.legend(fontsize=7, ncol=2)
-    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=4, fontsize=7,
-               frameon=False)
+    fig.legend(
+        *ax.get_legend_handles_labels(),
+        loc="outside lower center",
+        ncol=4,
+        fontsize=7,
+        frameon=False,
+    )
     fig.suptitle(title or "Real vs reference ZMP (cf. paper Fig. 7)", fontsize=11)
     return _finish(fig, path)
 
@@ -249,8 +324,12 @@ def plot_joints(rollout: Any, path: str | os.PathLike | None = None):
     fig = _figure((12.0, 4.8), layout="tight")
     for j, ax in enumerate(fig.subplots(2, 5, sharex=True).ravel()):
         ax.plot(t, th[:, j], "-", color="tab:red", lw=1.5)
-        _style(ax, f"$\\theta_{{{j + 1}}}$  ({names[j]})", "t (s)" if j >= 5 else "",
-               "angle (deg)" if j % 5 == 0 else "")
+        _style(
+            ax,
+            f"$\\theta_{{{j + 1}}}$  ({names[j]})",
+            "t (s)" if j >= 5 else "",
+            "angle (deg)" if j % 5 == 0 else "",
+        )
     fig.suptitle("Joint angles over one step (cf. paper Fig. 8)", fontsize=11)
     return _finish(fig, path)
 
@@ -260,19 +339,31 @@ def _draw_frame(ax_side, ax_front, p: np.ndarray, config: Any, color, sc, lw: fl
     mid = 0.5 * (p[_Q_S] + p[_Q_W])
     waist = mid + np.array([0.0, 0.0, float(config.d4)])
     trunk = np.stack([mid, waist, waist + np.array([0.0, 0.0, float(config.d0)])])
-    legs = [np.stack([p[a] - np.array([0.0, 0.0, float(config.d1)]), p[a], p[k], p[q]])
-            for a, k, q in ((_A_S, _K_S, _Q_S), (_A_W, _K_W, _Q_W))]  # sole, ankle, knee, hip
+    legs = [
+        np.stack([p[a] - np.array([0.0, 0.0, float(config.d1)]), p[a], p[k], p[q]])
+        for a, k, q in ((_A_S, _K_S, _Q_S), (_A_W, _K_W, _Q_W))
+    ]  # sole, ankle, knee, hip
     arts = []
     for i, ax in enumerate((ax_side, ax_front)):
-        for seg, c, wgt in ((legs[0], color, 1.0), (legs[1], sc, 0.75),
-                            (p[[_Q_S, _Q_W]], color, 0.75), (trunk, color, 1.4)):
+        for seg, c, wgt in (
+            (legs[0], color, 1.0),
+            (legs[1], sc, 0.75),
+            (p[[_Q_S, _Q_W]], color, 0.75),
+            (trunk, color, 1.4),
+        ):
             arts += ax.plot(seg[:, i], seg[:, 2], "-", color=c, lw=lw * wgt, solid_capstyle="round")
         for leg, c, mfc in ((legs[0], color, color), (legs[1], sc, "white")):
             arts += ax.plot(leg[1:, i], leg[1:, 2], "o", color=c, ms=2.5, mfc=mfc)
         for leg, c in ((legs[0], color), (legs[1], sc)):  # flat feet at sole height
             half = 0.5 * float((config.foot_length, config.foot_width)[i])
-            arts += ax.plot([leg[0, i] - half, leg[0, i] + half], leg[[0, 0], 2], "-", color=c,
-                            lw=lw * 1.6, solid_capstyle="butt")
+            arts += ax.plot(
+                [leg[0, i] - half, leg[0, i] + half],
+                leg[[0, 0], 2],
+                "-",
+                color=c,
+                lw=lw * 1.6,
+                solid_capstyle="butt",
+            )
         arts += ax.plot(p[[_TRUNK], i], p[[_TRUNK], 2], "s", color=color, ms=4)
     return arts
 
@@ -290,8 +381,9 @@ def _gait_axes(fig, points: np.ndarray, config: Any):
     ax_side = fig.add_subplot(gs[0, 0])
     ax_front = fig.add_subplot(gs[0, 1], sharey=ax_side)
     for ax, a, b, *labels in (
-            (ax_side, xlo, xhi, "side view (x-z)", "x (cm), forward", "z (cm)"),
-            (ax_front, ylo, yhi, "front view (y-z), seen from ahead", "y (cm), robot's left")):
+        (ax_side, xlo, xhi, "side view (x-z)", "x (cm), forward", "z (cm)"),
+        (ax_front, ylo, yhi, "front view (y-z), seen from ahead", "y (cm), robot's left"),
+    ):
         ax.axhspan(-1.0, 0.0, color="0.85", zorder=0)
         ax.axhline(0.0, color="0.4", lw=0.8, zorder=0)
         ax.set(xlim=(a, b), ylim=(-1.0, top), aspect="equal", adjustable="box")
@@ -299,8 +391,7 @@ def _gait_axes(fig, points: np.ndarray, config: Any):
     return ax_side, ax_front
 
 
-def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None,
-              snapshots: int = 8):
+def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None, snapshots: int = 8):
     """Fig. 9 analogue: stick-figure snapshots of the step, side (x-z) and front (y-z) views.
 
     Args:
@@ -324,8 +415,10 @@ def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     for j, k in enumerate(idx):
         color = cmap(0.15 + 0.85 * j / max(len(idx) - 1, 1))
         _draw_frame(ax_side, ax_front, pts[k], config, color, color, lw=1.4)
-    sm = mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(t[idx[0]], t[idx[-1]]),
-                               cmap=mpl.colors.ListedColormap(cmap(np.linspace(0.15, 1.0, 256))))
+    sm = mpl.cm.ScalarMappable(
+        norm=mpl.colors.Normalize(t[idx[0]], t[idx[-1]]),
+        cmap=mpl.colors.ListedColormap(cmap(np.linspace(0.15, 1.0, 256))),
+    )
     cb = fig.colorbar(sm, ax=[ax_side, ax_front], fraction=0.025, pad=0.02)
     cb.set_label("t (s)", fontsize=8)
     cb.ax.tick_params(labelsize=7)
@@ -333,8 +426,9 @@ def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None,
     return _finish(fig, path)
 
 
-def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 20, *,
-                 frames: int = 40):
+def animate_gait(
+    rollout: Any, config: Any, path: str | os.PathLike, fps: int = 20, *, frames: int = 40
+):
     """Animated GIF of the step (side and front views) with the real and reference ZMP.
 
     Args:
@@ -369,8 +463,10 @@ def animate_gait(rollout: Any, config: Any, path: str | os.PathLike, fps: int = 
         for ax, i in ((ax_side, 0), (ax_front, 1)):
             arts += ax.plot([ref[k, i]], [0.0], "o", ms=7, mfc="none", mec="tab:blue", mew=1.5)
             arts += ax.plot([zmp[k, i]], [0.0], "o", ms=4, color="tab:red")
-        txt.set_text(f"t = {t[k]:.3f} s   black: support (left) leg, orange: swing leg\n"
-                     "red dot: real ZMP, blue ring: reference ZMP (on the ground)")
+        txt.set_text(
+            f"t = {t[k]:.3f} s   black: support (left) leg, orange: swing leg\n"
+            "red dot: real ZMP, blue ring: reference ZMP (on the ground)"
+        )
         for a in arts + [txt]:
             fig.draw_artist(a)
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
@@ -406,8 +502,9 @@ def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: 
     return _finish(fig, path)
 
 
-def save_all(rollout: Any, config: Any, out_dir: str | os.PathLike,
-             prefix: str = "") -> dict[str, str]:
+def save_all(
+    rollout: Any, config: Any, out_dir: str | os.PathLike, prefix: str = ""
+) -> dict[str, str]:
     """Write every per-rollout figure into ``out_dir`` (made if missing).
 
     Args:

@@ -38,8 +38,9 @@ def _jaxlib_minor() -> tuple[int, int] | None:
         return None
 
 
-def configure_cpu(devices: int | None = None, *, scheduler: bool = True,
-                  fuse_loops: bool = True) -> str:
+def configure_cpu(
+    devices: int | None = None, *, scheduler: bool = True, fuse_loops: bool = True
+) -> str:
     """Add bipedjax's XLA CPU flags to ``XLA_FLAGS``; flags the user set there win.
 
     Args:
@@ -56,9 +57,11 @@ def configure_cpu(devices: int | None = None, *, scheduler: bool = True,
         devices = int(want) if want.isdigit() else 1
     tested = _jaxlib_minor() in _TESTED_JAXLIB
     flags = os.environ.get("XLA_FLAGS", "")
-    wanted = ((scheduler and tested, "concurrency_optimized_scheduler", _SCHEDULER_FLAG),
-              (fuse_loops and tested, "xla_backend_extra_options", _LOOP_FLAG),
-              (devices >= 2, _DEVICES_FLAG, f"{_DEVICES_FLAG}={devices}"))
+    wanted = (
+        (scheduler and tested, "concurrency_optimized_scheduler", _SCHEDULER_FLAG),
+        (fuse_loops and tested, "xla_backend_extra_options", _LOOP_FLAG),
+        (devices >= 2, _DEVICES_FLAG, f"{_DEVICES_FLAG}={devices}"),
+    )
     extra = [flag for on, key, flag in wanted if on and key not in flags]
     if extra:
         os.environ["XLA_FLAGS"] = " ".join([flags, *extra]).strip()

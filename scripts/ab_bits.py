@@ -34,16 +34,21 @@ def snap(path: str) -> None:
     rng = np.random.default_rng(4)
     stable = rng.uniform(-2, 2, 76).astype(np.float32)
     stable[:16] = 0.0
-    ws = {"paper": np.asarray(PAPER_WEIGHTS, np.float32), "zero": np.zeros(76, np.float32),
-          "random": rng.uniform(-20, 20, 76).astype(np.float32), "stable": stable}
+    ws = {
+        "paper": np.asarray(PAPER_WEIGHTS, np.float32),
+        "zero": np.zeros(76, np.float32),
+        "random": rng.uniform(-20, 20, 76).astype(np.float32),
+        "stable": stable,
+    }
     pop = rng.uniform(-20, 20, (24, 76)).astype(np.float32)
     out = {}
     for accel in ("fd", "ad"):
         for obj in ("paper", "walk"):
             c = bj.Config(accel=accel)
             if obj == "walk":
-                c = c.replace(objective="walk", speed_weight=1e-3, lift_weight=1.0,
-                              margin_weight=2.0)
+                c = c.replace(
+                    objective="walk", speed_weight=1e-3, lift_weight=1.0, margin_weight=2.0
+                )
                 grad = jax.grad(lambda w, c=c: bj.fitness(w, c)[0])(stable[None])
                 out[f"grad_{accel}"] = np.asarray(grad)
             out[f"pop_{accel}_{obj}"] = np.asarray(bj.objective_terms(pop, c))
@@ -52,8 +57,13 @@ def snap(path: str) -> None:
                 for f in r._fields:
                     out[f"{name}_{accel}_{obj}_{f}"] = np.asarray(getattr(r, f))
     card = walk_card(stable, bj.Config(), simulate=False)
-    for k in ("min_margin_cm", "min_margin_reference_cm", "margin_gap_cm",
-              "max_joint_speed_deg_s", "max_joint_accel_deg_s2"):
+    for k in (
+        "min_margin_cm",
+        "min_margin_reference_cm",
+        "margin_gap_cm",
+        "max_joint_speed_deg_s",
+        "max_joint_accel_deg_s2",
+    ):
         out["card_" + k] = np.asarray(card[k])
     out["card_samples"] = np.asarray(card["samples"]["margin_cm"])
     for i, a in enumerate(open_loop_rollout([9.0, 1.2, 3.0, 2.0], bj.Config())):
@@ -66,19 +76,25 @@ def main(rev: str) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         old = os.path.join(tmp, "old")
         os.makedirs(old)
-        archive = subprocess.run(["git", "archive", rev, "bipedjax"], check=True,
-                                 capture_output=True).stdout
+        archive = subprocess.run(
+            ["git", "archive", rev, "bipedjax"], check=True, capture_output=True
+        ).stdout
         subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
         files = {}
         for tree, where in (("old", old), ("new", root)):
             files[tree] = os.path.join(tmp, f"{tree}.npz")
             env = {**os.environ, "PYTHONPATH": where}
-            subprocess.run([sys.executable, os.path.abspath(__file__), "--snap", files[tree]],
-                           env=env, check=True)
+            subprocess.run(
+                [sys.executable, os.path.abspath(__file__), "--snap", files[tree]],
+                env=env,
+                check=True,
+            )
         a, b = np.load(files["old"]), np.load(files["new"])
         bad = [k for k in a.files if not np.array_equal(a[k], b[k], equal_nan=True)]
-    print(f"{len(a.files)} arrays compared against {rev}: "
-          + ("all bit-identical" if not bad else f"{len(bad)} differ: {', '.join(bad)}"))
+    print(
+        f"{len(a.files)} arrays compared against {rev}: "
+        + ("all bit-identical" if not bad else f"{len(bad)} differ: {', '.join(bad)}")
+    )
     return 1 if bad else 0
 
 

@@ -24,14 +24,14 @@ PACKAGE = ROOT / "bipedjax"
 
 #: Modules that exist only for a later issue.
 LATER_FILES = {
-    "study/design.py": 9,        # `bipedjax design`
-    "study/trajectory.py": 9,    # design's spline-trajectory phase
-    "study/walk.py": 9,          # the walk card, the servo CSV
-    "model/terms.py": 9,         # servo-speed / lift / margin penalties of the design objective
+    "study/design.py": 9,  # `bipedjax design`
+    "study/trajectory.py": 9,  # design's spline-trajectory phase
+    "study/walk.py": 9,  # the walk card, the servo CSV
+    "model/terms.py": 9,  # servo-speed / lift / margin penalties of the design objective
     "runner/config_file.py": 9,  # a robot described in a TOML/JSON file
     "runner/fingerprint.py": 11,  # resume that checks what it resumes
     "optimizers/distributed.py": 12,  # jax.distributed
-    "study/sweep.py": 12,        # `bipedjax sweep`
+    "study/sweep.py": 12,  # `bipedjax sweep`
 }
 
 #: (module, top-level name or Class.method) -> the issue it serves alone.
@@ -41,37 +41,37 @@ LATER_DEFS = {
     ("cli/app.py", "_add_design"): 9,
     ("study/reproduce.py", "_card"): 9,
     # issue 11: trust and fixed cost
-    ("cli/app.py", "_exit_now"): 11,        # Ctrl-C while a compile thread runs: 130
+    ("cli/app.py", "_exit_now"): 11,  # Ctrl-C while a compile thread runs: 130
     ("cli/__init__.py", "_interrupted_at_start"): 11,
     ("cli/progress.py", "on_sigint"): 11,
     ("cli/progress.py", "check_interrupt"): 11,
     ("cli/progress.py", "quiet_interrupts"): 11,
-    ("cli/errors.py", "os_error_message"): 11,   # a full disk: one line, exit 1
-    ("cli/app.py", "_Environment"): 11,          # environment problems: exit 1 with the fix
+    ("cli/errors.py", "os_error_message"): 11,  # a full disk: one line, exit 1
+    ("cli/app.py", "_Environment"): 11,  # environment problems: exit 1 with the fix
     ("cli/app.py", "_pip_hint"): 11,
-    ("cli/app.py", "_add_optimizer_args"): 11,   # the CLI sets F, CR, EDE's ranges, threshold
+    ("cli/app.py", "_add_optimizer_args"): 11,  # the CLI sets F, CR, EDE's ranges, threshold
     ("cli/app.py", "_opt_params"): 11,
-    ("runner/files.py", "locked"): 11,           # one writer per output folder
+    ("runner/files.py", "locked"): 11,  # one writer per output folder
     ("runner/files.py", "_read_owner"): 11,
     ("runner/files.py", "_owner_text"): 11,
     ("runner/files.py", "remove_leftovers"): 11,
-    ("runner/files.py", "_number_list"): 11,     # booleans / strings refused as weights
+    ("runner/files.py", "_number_list"): 11,  # booleans / strings refused as weights
     ("runner/train.py", "check_resume"): 11,
     ("runner/train.py", "TrainSpec.fingerprint"): 11,
     ("optimizers/checkpoint.py", "remove_stale_temporaries"): 11,  # temp files of dead writers
     ("runner/train.py", "_refuse_other_settings"): 11,
-    ("optimizers/driver.py", "converged"): 11,   # SciPy's tol/atol stop
-    ("optimizers/driver.py", "_Control"): 11,    # tol/atol and a leftover chunk as data
+    ("optimizers/driver.py", "converged"): 11,  # SciPy's tol/atol stop
+    ("optimizers/driver.py", "_Control"): 11,  # tol/atol and a leftover chunk as data
     ("optimizers/driver.py", "_control"): 11,
-    ("optimizers/driver.py", "_digest"): 11,     # an initial population / x0 in the checkpoint
+    ("optimizers/driver.py", "_digest"): 11,  # an initial population / x0 in the checkpoint
     ("optimizers/validate.py", "check_tol"): 11,
     ("optimizers/validate.py", "check_x0"): 11,
     ("optimizers/validate.py", "check_init"): 11,
     ("optimizers/validate.py", "_check_points"): 11,
     ("optimizers/validate.py", "check_bounds"): 11,  # SciPy-style bounds
-    ("optimizers/base.py", "lhs_population"): 11,    # SciPy's "latinhypercube" init
-    ("study/reproduce.py", "_preload"): 11,      # imports while the first chunk compiles
-    ("xla_setup.py", "cache_dir"): 11,              # the persistent compilation cache
+    ("optimizers/base.py", "lhs_population"): 11,  # SciPy's "latinhypercube" init
+    ("study/reproduce.py", "_preload"): 11,  # imports while the first chunk compiles
+    ("xla_setup.py", "cache_dir"): 11,  # the persistent compilation cache
     ("xla_setup.py", "configure_cache"): 11,
     # issue 12: several processes, sweeps
     ("cli/app.py", "_sweep"): 12,
@@ -97,8 +97,10 @@ def _defs(path: pathlib.Path) -> dict[str, tuple[int, int]]:
 
 def count() -> dict:
     """Lines per module and per issue; raises if an attribution names nothing."""
-    modules = {str(p.relative_to(PACKAGE)): len(p.read_text().splitlines())
-               for p in sorted(PACKAGE.rglob("*.py"))}
+    modules = {
+        str(p.relative_to(PACKAGE)): len(p.read_text().splitlines())
+        for p in sorted(PACKAGE.rglob("*.py"))
+    }
     later = {9: 0, 11: 0, 12: 0}
     missing = [f for f in LATER_FILES if f not in modules]
     for f, issue in LATER_FILES.items():
@@ -112,8 +114,12 @@ def count() -> dict:
     if missing:
         raise SystemExit(f"count_lines: attributed but not found: {', '.join(missing)}")
     total = sum(modules.values())
-    return {"modules": modules, "total": total, "later": later,
-            "same_features": total - sum(later.values())}
+    return {
+        "modules": modules,
+        "total": total,
+        "later": later,
+        "same_features": total - sum(later.values()),
+    }
 
 
 def main(argv=None) -> int:

@@ -25,12 +25,23 @@ def main() -> None:
     def callback(p):
         time.sleep(float(sleep_s))
 
-    res = opt.run("de", objective, **SETTINGS, generations=int(generations),
-                  checkpoint=os.path.join(out, "checkpoint.npz"), resume=True,
-                  callback=callback if pid == 0 else None)
+    res = opt.run(
+        "de",
+        objective,
+        **SETTINGS,
+        generations=int(generations),
+        checkpoint=os.path.join(out, "checkpoint.npz"),
+        resume=True,
+        callback=callback if pid == 0 else None,
+    )
     if pid == 0:
-        np.savez(os.path.join(out, "result.npz"), x=res.x, fun=res.fun, history=res.history,
-                 nfev=res.nfev)
+        np.savez(
+            os.path.join(out, "result.npz"),
+            x=res.x,
+            fun=res.fun,
+            history=res.history,
+            nfev=res.nfev,
+        )
 
 
 if __name__ == "__main__":

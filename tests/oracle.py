@@ -87,8 +87,7 @@ class PeriodicCubicSpline:
       period: the period, in s.
     """
 
-    def __init__(self, knots: np.ndarray, values: np.ndarray, second: np.ndarray,
-                 period: float):
+    def __init__(self, knots: np.ndarray, values: np.ndarray, second: np.ndarray, period: float):
         self.knots = knots
         self.values = values
         self.second = second
@@ -110,8 +109,8 @@ class PeriodicCubicSpline:
         u = tk[0] + np.mod(t - tk[0], self.period)
         i = np.clip(np.searchsorted(tk, u, side="right") - 1, 0, len(tk) - 2)
         h = tk[i + 1] - tk[i]
-        a = tk[i + 1] - u          # distance to the right knot
-        b = u - tk[i]              # distance to the left knot
+        a = tk[i + 1] - u  # distance to the right knot
+        b = u - tk[i]  # distance to the left knot
         Mi, Mj, yi, yj = M[i], M[i + 1], y[i], y[i + 1]
         ci = yi / h - Mi * h / 6
         cj = yj / h - Mj * h / 6
@@ -155,11 +154,11 @@ def periodic_cubic_spline(knots_t, values, period, dtype=np.float64) -> Periodic
     h = np.diff(tt)
     if not np.all(h > 0):
         raise ValueError("knots_t must be strictly increasing within one period")
-    slope = np.diff(yy) / h                         # (K,) slope of interval i
+    slope = np.diff(yy) / h  # (K,) slope of interval i
     A = np.zeros((K, K), dtype=dtype)
     rhs = np.zeros(K, dtype=dtype)
     for i in range(K):
-        hm, hp = h[i - 1], h[i]                     # h_{i-1} (cyclic), h_i
+        hm, hp = h[i - 1], h[i]  # h_{i-1} (cyclic), h_i
         A[i, (i - 1) % K] += hm
         A[i, i] += 2 * (hm + hp)
         A[i, (i + 1) % K] += hp
@@ -177,8 +176,7 @@ def _reference_splines(c: Config, dtype=np.float64) -> tuple[Callable, Callable]
     xk = np.array([-S / 4, c.x_leave, c.x_land], dtype=dtype) - trend
     rx = periodic_cubic_spline(tx, xk, Tc, dtype)
     ty = np.array([0, Td, Td + Ts, Tc, Tc + Td, Tc + Td + Ts], dtype=dtype)
-    yk = np.array([-w / 2, c.y_leave, c.y_land, -w / 2, -w - c.y_leave, -w - c.y_land],
-                  dtype=dtype)
+    yk = np.array([-w / 2, c.y_leave, c.y_land, -w / 2, -w - c.y_leave, -w - c.y_land], dtype=dtype)
     ry = periodic_cubic_spline(ty, yk, 2 * Tc, dtype)
 
     def x_ref(t, nu=0):
@@ -227,7 +225,7 @@ class _Jet:
     """
 
     __slots__ = ("v", "d", "dd")
-    __array_ufunc__ = None    # make ``ndarray (op) _Jet`` defer to the jet's operators
+    __array_ufunc__ = None  # make ``ndarray (op) _Jet`` defer to the jet's operators
 
     def __init__(self, v, d, dd):
         self.v, self.d, self.dd = v, d, dd
@@ -254,9 +252,11 @@ class _Jet:
 
     def __mul__(self, o):
         if isinstance(o, _Jet):
-            return _Jet(self.v * o.v,
-                        self.d * o.v + self.v * o.d,
-                        self.dd * o.v + 2 * self.d * o.d + self.v * o.dd)
+            return _Jet(
+                self.v * o.v,
+                self.d * o.v + self.v * o.d,
+                self.dd * o.v + 2 * self.d * o.d + self.v * o.dd,
+            )
         return _Jet(self.v * o, self.d * o, self.dd * o)
 
     __rmul__ = __mul__
@@ -305,7 +305,7 @@ def _acos_clipped(u):
         return np.arccos(np.clip(u, -1, 1))
     x = np.clip(u.v, -1, 1)
     inside = np.abs(u.v) < 1
-    one_m = np.where(inside, 1 - x * x, 1)          # safe 1 - x^2
+    one_m = np.where(inside, 1 - x * x, 1)  # safe 1 - x^2
     f1 = np.where(inside, -1 / np.sqrt(one_m), 0)
     f2 = np.where(inside, -x / (one_m * np.sqrt(one_m)), 0)
     return _chain(u, np.arccos(x), f1.astype(x.dtype), f2.astype(x.dtype))
@@ -334,7 +334,7 @@ def _swing_sole(tj, c_, S, H, k, f):
     on its lift-off and landing points outside the single support (module docstring)."""
     if f == 0:
         x = c_ * (-S / 2)
-        return x, _sin((c_ * (-0.5) + 0.5) * np.pi) * H      # H sin(pi (P10x/S + 1/2))
+        return x, _sin((c_ * (-0.5) + 0.5) * np.pi) * H  # H sin(pi (P10x/S + 1/2))
     Tc = k["t_cycle"]
     t0, t1 = f * Tc / 2, Tc - f * Tc / 2
     tau = (tj - t0) / (t1 - t0)
@@ -372,12 +372,14 @@ def _leg_ik(ankle, hip, k):
     beta = _atan2(x, rho)
     alpha = _acos_clipped((d2 * d2 + l * l - d3 * d3) / (2 * d2 * l))
     gamma = _acos_clipped((d3 * d3 + l * l - d2 * d2) / (2 * d3 * l))
-    phi = beta + alpha                      # shank pitch from the vertical
-    kappa = alpha + gamma                   # knee flexion (knee points forward)
+    phi = beta + alpha  # shank pitch from the vertical
+    kappa = alpha + gamma  # knee flexion (knee points forward)
     cphi = _cos(phi)
-    knee = (ankle[0] + d2 * _sin(phi),
-            ankle[1] + d2 * cphi * _sin(roll),
-            ankle[2] + d2 * cphi * _cos(roll))
+    knee = (
+        ankle[0] + d2 * _sin(phi),
+        ankle[1] + d2 * cphi * _sin(roll),
+        ankle[2] + d2 * cphi * _cos(roll),
+    )
     return roll, phi, kappa, knee
 
 
@@ -404,8 +406,18 @@ def _gait_jets(t, p, c: Config, dtype):
     ankle_w = (foot_x, -w, lift + d1)
     roll_s, phi_s, kap_s, knee_s = _leg_ik(ankle_s, hip_s, k)
     roll_w, phi_w, kap_w, knee_w = _leg_ik(ankle_w, hip_w, k)
-    theta = [roll_s, phi_s, kap_s, kap_s - phi_s, -roll_s,
-             -roll_w, kap_w - phi_w, kap_w, phi_w, roll_w]
+    theta = [
+        roll_s,
+        phi_s,
+        kap_s,
+        kap_s - phi_s,
+        -roll_s,
+        -roll_w,
+        kap_w - phi_w,
+        kap_w,
+        phi_w,
+        roll_w,
+    ]
     trunk = (hip_s[0], hip_s[1] - w / 2, hip_s[2] + (d4 + d0 / 2))
     points = [ankle_s, knee_s, hip_s, ankle_w, knee_w, hip_w, trunk]
     return theta, points
@@ -459,8 +471,9 @@ def gait_numpy(t, p, config: Config | None = None, dtype=np.float64):
     return kin["theta"], kin["points"]
 
 
-def forward_kinematics_numpy(theta, ankle_s, ankle_w, config: Config | None = None,
-                             dtype=np.float64) -> dict:
+def forward_kinematics_numpy(
+    theta, ankle_s, ankle_w, config: Config | None = None, dtype=np.float64
+) -> dict:
     """Forward kinematics from the ankles and the ten angles (MODEL.md §3).
 
     From the angle definitions alone: for a leg with ankle roll r, shank pitch phi and
@@ -530,7 +543,7 @@ def zmp_numpy(points, accel, config: Config | None = None, dtype=np.float64) -> 
     a = np.asarray(accel, dtype=dtype)
     m = point_masses_numpy(c, dtype)
     g = np.dtype(dtype).type(c.g)
-    f = m * (a[..., 2] + g)                       # (..., 7) vertical forces
+    f = m * (a[..., 2] + g)  # (..., 7) vertical forces
     den = f.sum(-1)
     x = ((f * P[..., 0]).sum(-1) - (m * a[..., 0] * P[..., 2]).sum(-1)) / den
     y = ((f * P[..., 1]).sum(-1) - (m * a[..., 1] * P[..., 2]).sum(-1)) / den
@@ -555,10 +568,10 @@ def _sigmoid(x):
 def _unpack(weights: np.ndarray, q: int):
     """Split (NP, D) weights into V (NP,4,q), b_h (NP,q), W (NP,q,4), b_o (NP,4)."""
     NP = weights.shape[0]
-    V = weights[:, 0:4 * q].reshape(NP, 4, q)
-    bh = weights[:, 4 * q:5 * q]
-    W = weights[:, 5 * q:9 * q].reshape(NP, q, 4)
-    bo = weights[:, 9 * q:9 * q + 4]
+    V = weights[:, 0 : 4 * q].reshape(NP, 4, q)
+    bh = weights[:, 4 * q : 5 * q]
+    W = weights[:, 5 * q : 9 * q].reshape(NP, q, 4)
+    bo = weights[:, 9 * q : 9 * q + 4]
     return V, bh, W, bo
 
 
@@ -590,8 +603,10 @@ def _as_population(weights, config: Config, dtype):
     if single:
         w = w[None]
     if w.ndim != 2 or w.shape[1] != config.dim:
-        raise ValueError(f"weights of shape {np.shape(weights)}: expected (NP, {config.dim}) "
-                         f"or ({config.dim},) for hidden={config.hidden}")
+        raise ValueError(
+            f"weights of shape {np.shape(weights)}: expected (NP, {config.dim}) "
+            f"or ({config.dim},) for hidden={config.hidden}"
+        )
     return w, single
 
 
@@ -640,15 +655,16 @@ def rollout_numpy(weights, config: Config | None = None, dtype=np.float64, plant
     accel = np.empty((NP, N, 7, 3), dtype)
     pd = _plant_numpy(plant, NP, dtype)
     masses = point_masses_numpy(c, dtype)[None] * np.where(
-        np.arange(7) == 6, pd["trunk_scale"][:, None], pd["link_scale"][:, None])
+        np.arange(7) == 6, pd["trunk_scale"][:, None], pd["link_scale"][:, None]
+    )
     delay = np.rint(np.clip(pd["delay"], 0, 2)).astype(int)
     offset = np.stack([pd["offset_x"], pd["offset_y"]], -1)
     lag = pd["lag"][:, None]
     history = [np.broadcast_to(ref[0], (NP, 2))] * 3  # real ZMP of k-1, k-2, k-3
     phi0 = np.concatenate([np.broadcast_to(ref[0], (NP, 2))] * 2, axis=-1)
     executed = p_star = narx_numpy(phi0, w, c, dtype)
-    tz = np.zeros(NP, dtype)                       # broadcast helper for the times
-    with np.errstate(all="ignore"):                # unstable "fd" loops overflow
+    tz = np.zeros(NP, dtype)  # broadcast helper for the times
+    with np.errstate(all="ignore"):  # unstable "fd" loops overflow
         for k in range(N):
             sensed = np.stack(history, 1)[np.arange(NP), delay] + offset
             phi = np.concatenate([sensed, np.broadcast_to(ref[k], (NP, 2))], axis=-1)
@@ -661,16 +677,21 @@ def rollout_numpy(weights, config: Config | None = None, dtype=np.float64, plant
             else:
                 if k == 0:
                     P_m1 = gait_kinematics_numpy(tz + (t[0] - dt), p_star, c, dtype)["points"]
-                    P_m2 = gait_kinematics_numpy(tz + (t[0] - 2 * dt), p_star, c,
-                                                 dtype)["points"]
+                    P_m2 = gait_kinematics_numpy(tz + (t[0] - 2 * dt), p_star, c, dtype)["points"]
                 a = (P - 2 * P_m1 + P_m2) / (dt * dt)
                 P_m2, P_m1 = P_m1, P
             z = _zmp_masses(P, a, masses, c.g, dtype)
             zmp[:, k], params[:, k], theta[:, k] = z, p, kin["theta"]
             points[:, k], accel[:, k] = P, a
             history = [z] + history[:2]
-    out = {"zmp": zmp, "reference": ref, "params": params, "theta": theta,
-           "points": points, "accel": accel}
+    out = {
+        "zmp": zmp,
+        "reference": ref,
+        "params": params,
+        "theta": theta,
+        "points": points,
+        "accel": accel,
+    }
     if single:
         out = {key: (v if key == "reference" else v[0]) for key, v in out.items()}
     return out

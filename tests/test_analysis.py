@@ -1,4 +1,5 @@
-"""Tests of bipedjax.study.analysis: the rank test against scipy, the loop gain, the constant-gait baseline."""
+"""Tests of bipedjax.study.analysis: the rank test against scipy, the loop gain, the
+constant-gait baseline."""
 
 from __future__ import annotations
 
@@ -21,7 +22,10 @@ def _samples():
     yield rng.normal(size=10), rng.normal(0.5, size=10)  # the study's size
     yield rng.normal(size=3), rng.normal(size=15)
     yield rng.integers(0, 4, 9).astype(float), rng.integers(1, 5, 11).astype(float)  # ties
-    yield np.r_[rng.normal(size=6), np.inf, np.inf], np.r_[rng.normal(1, size=9), np.inf]  # +inf ties
+    yield (
+        np.r_[rng.normal(size=6), np.inf, np.inf],
+        np.r_[rng.normal(1, size=9), np.inf],
+    )  # +inf ties
     yield np.array([1.0, 2.0]), np.array([3.0])
 
 
@@ -52,8 +56,12 @@ def test_mann_whitney_paper_table3():
     ede = [332.307, 353.814, 332.134, 334.724, 332.480, 342.878, 333.311, 332.442, 336.210, 390.073]
     r = an.mann_whitney_u(ede, de, alternative="less")
     assert r.pvalue < 0.01
-    np.testing.assert_allclose(r.pvalue, stats.mannwhitneyu(ede, de, alternative="less").pvalue,
-                               rtol=1e-10, err_msg="p-value")
+    np.testing.assert_allclose(
+        r.pvalue,
+        stats.mannwhitneyu(ede, de, alternative="less").pvalue,
+        rtol=1e-10,
+        err_msg="p-value",
+    )
 
 
 def test_mann_whitney_refuses_nan():
@@ -107,27 +115,41 @@ def test_gain_matches_finite_differences_ad():
         for j in range(2):
             e = np.zeros(2)
             e[j] = h
-            fd[:, j] = (_numpy_step(z[k - 1] + e, k, w, ref, times, cfg)
-                        - _numpy_step(z[k - 1] - e, k, w, ref, times, cfg)) / (2 * h)
-        np.testing.assert_allclose(jac[k - 1], fd, rtol=2e-3, atol=2e-4 * np.abs(fd).max(),
-                                   err_msg=f"d zmp({k}) / d zmp({k - 1})")
+            fd[:, j] = (
+                _numpy_step(z[k - 1] + e, k, w, ref, times, cfg)
+                - _numpy_step(z[k - 1] - e, k, w, ref, times, cfg)
+            ) / (2 * h)
+        np.testing.assert_allclose(
+            jac[k - 1],
+            fd,
+            rtol=2e-3,
+            atol=2e-4 * np.abs(fd).max(),
+            err_msg=f"d zmp({k}) / d zmp({k - 1})",
+        )
     g = an.closed_loop_gain(w, cfg)
     eig = np.abs(np.linalg.eigvals(jac.astype(np.float64))).max(axis=-1)
     np.testing.assert_allclose(g.spectral_radius, eig, rtol=1e-12, err_msg="spectral radius")
     assert np.all(g.norm >= g.spectral_radius - 1e-12), "norm >= spectral radius"
     prod = np.linalg.multi_dot(list(jac.astype(np.float64)[::-1]))
-    np.testing.assert_allclose(g.log10_amplification, np.log10(np.linalg.norm(prod, 2)), rtol=1e-9,
-                               err_msg="log10 ||J_{N-1} ... J_1||")
+    np.testing.assert_allclose(
+        g.log10_amplification,
+        np.log10(np.linalg.norm(prod, 2)),
+        rtol=1e-9,
+        err_msg="log10 ||J_{N-1} ... J_1||",
+    )
     assert g.above_one == np.sum(g.norm > 1)
     # worst window, by brute force over a few windows and as a bound
     assert g.log10_max_growth >= np.log10(g.max_norm) - 1e-9
     assert g.log10_max_growth >= g.log10_amplification - 1e-9
     j64 = jac.astype(np.float64)
     for i, j in ((0, 5), (30, 60), (100, 200)):
-        w = np.linalg.norm(np.linalg.multi_dot(list(j64[i:j + 1][::-1])), 2)
+        w = np.linalg.norm(np.linalg.multi_dot(list(j64[i : j + 1][::-1])), 2)
         assert g.log10_max_growth >= np.log10(w) - 1e-9, (i, j)
-    brute = max(np.log10(np.linalg.norm(np.linalg.multi_dot([np.eye(2)] + list(j64[i:j + 1][::-1])), 2))
-                for i in range(0, 200, 7) for j in range(i, 200, 7))
+    brute = max(
+        np.log10(np.linalg.norm(np.linalg.multi_dot([np.eye(2)] + list(j64[i : j + 1][::-1])), 2))
+        for i in range(0, 200, 7)
+        for j in range(i, 200, 7)
+    )
     assert g.log10_max_growth >= brute - 1e-9
 
 
@@ -145,8 +167,9 @@ def test_constant_gait_weights_give_constant_params():
     cfg = bj.Config(accel="ad")
     p = np.array([9.0, 1.0, 3.0, 2.5])
     roll = bj.rollout(an.constant_gait_weights(p, cfg), cfg)
-    np.testing.assert_allclose(np.asarray(roll.params), np.broadcast_to(p, (cfg.n_samples, 4)),
-                               rtol=1e-5, err_msg="params")
+    np.testing.assert_allclose(
+        np.asarray(roll.params), np.broadcast_to(p, (cfg.n_samples, 4)), rtol=1e-5, err_msg="params"
+    )
     with pytest.raises(ValueError, match="strictly inside"):
         an.constant_gait_weights([12.0, 1.0, 3.0, 2.5], cfg)
 
@@ -172,8 +195,9 @@ def test_cross_evaluate_modes():
     out = an.cross_evaluate(w)
     assert set(out) == {"fd", "ad"}
     for m in out:
-        np.testing.assert_allclose(out[m], np.asarray(bj.fitness(w, bj.Config(accel=m))),
-                                   rtol=0, err_msg=f"E in {m}")
+        np.testing.assert_allclose(
+            out[m], np.asarray(bj.fitness(w, bj.Config(accel=m))), rtol=0, err_msg=f"E in {m}"
+        )
 
 
 def test_chained_gain_helpers_against_brute_force():
@@ -183,9 +207,14 @@ def test_chained_gain_helpers_against_brute_force():
     ok = np.ones(3, bool)
     total, growth = an._log10_chain(jac, ok)
     for b in range(3):
-        windows = [np.linalg.norm(np.linalg.multi_dot([np.eye(2)] + list(jac[b, i:j + 1][::-1])), 2)
-                   for i in range(12) for j in range(i, 12)]
-        np.testing.assert_allclose(growth[b], np.log10(max(windows)), rtol=1e-10, err_msg="max window")
+        windows = [
+            np.linalg.norm(np.linalg.multi_dot([np.eye(2)] + list(jac[b, i : j + 1][::-1])), 2)
+            for i in range(12)
+            for j in range(i, 12)
+        ]
+        np.testing.assert_allclose(
+            growth[b], np.log10(max(windows)), rtol=1e-10, err_msg="max window"
+        )
         full = np.linalg.norm(np.linalg.multi_dot(list(jac[b][::-1])), 2)
         if b == 1:
             assert total[b] == -np.inf

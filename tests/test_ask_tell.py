@@ -55,8 +55,9 @@ def assert_trees_equal(a, b, what):
 
 
 def go(name="ede", fn=ras, generations=20, seeds=(1, 2), chunk=6, **kw):
-    return opt.run(name, fn, LO, HI, pop_size=NP, generations=generations, seeds=list(seeds),
-                   chunk=chunk, **kw)
+    return opt.run(
+        name, fn, LO, HI, pop_size=NP, generations=generations, seeds=list(seeds), chunk=chunk, **kw
+    )
 
 
 # --- ask/tell in Python with a NumPy objective == the compiled driver -------------------------
@@ -117,8 +118,9 @@ def test_non_jax_objective_runs_the_host_loop_unless_jax_fn_true(capsys):
 
 def scaled_sphere(x, scale):
     TRACES.append(("scaled", x.shape))
-    s, _ = jax.lax.scan(lambda c, v: (c + v, None), jnp.zeros(x.shape[:-1]),
-                        jnp.moveaxis(x * x, -1, 0))
+    s, _ = jax.lax.scan(
+        lambda c, v: (c + v, None), jnp.zeros(x.shape[:-1]), jnp.moveaxis(x * x, -1, 0)
+    )
     return scale * s
 
 
@@ -186,8 +188,16 @@ def test_shade_weights_all_zero_gains_are_equal():
 def test_shade_memory_stays_finite_when_gains_flush_to_zero():
     """10-D sphere in [-20, 20]^10, 2000 generations: successes whose float32 gain is 0."""
     lo, hi = np.full(10, -20.0, np.float32), np.full(10, 20.0, np.float32)
-    res = opt.run("shade", lambda x: jnp.sum(x * x, -1), lo, hi, pop_size=50, generations=2000,
-                  seeds=[0], chunk=1000)
+    res = opt.run(
+        "shade",
+        lambda x: jnp.sum(x * x, -1),
+        lo,
+        hi,
+        pop_size=50,
+        generations=2000,
+        seeds=[0],
+        chunk=1000,
+    )
     assert res.fun[0] == 0.0
     assert np.all(np.isfinite(res.state.m_f)) and np.all(np.isfinite(res.state.m_cr))
     assert np.all(res.state.m_f > 0)
@@ -216,37 +226,67 @@ def test_resume_with_more_generations_is_bit_identical(name, tmp_path):
         go(name, generations=14, checkpoint=path, callback=stop)
     more = go(name, generations=20, checkpoint=path, resume=True)
     assert_trees_equal(arrays(more), arrays(straight), f"{name}: partial 6 -> 20")
-    with pytest.raises(ValueError, match=r"checkpoint has done 20 generations, this run asks "
-                                         r"for generations=10"):
+    with pytest.raises(
+        ValueError,
+        match=r"checkpoint has done 20 generations, this run asks "
+        r"for generations=10",
+    ):
         go(name, generations=10, checkpoint=path, resume=True)
 
 
 def test_resume_refusals_name_the_setting(tmp_path):
     path = tmp_path / "ck.npz"
     go("de", generations=6, checkpoint=path, fingerprint={"model": "ad", "code": "abc"})
-    with pytest.raises(ValueError, match=r"^refusing to resume .*: checkpoint has algo='de', "
-                                         r"this run has 'ede'$") as err:
-        go("ede", generations=6, checkpoint=path, resume=True,
-           fingerprint={"model": "ad", "code": "abc"})
+    with pytest.raises(
+        ValueError,
+        match=r"^refusing to resume .*: checkpoint has algo='de', "
+        r"this run has 'ede'$",
+    ) as err:
+        go(
+            "ede",
+            generations=6,
+            checkpoint=path,
+            resume=True,
+            fingerprint={"model": "ad", "code": "abc"},
+        )
     assert "resume=False" not in str(err.value)
-    with pytest.raises(ValueError, match=r"checkpoint has fingerprint\['code'\]='abc', this "
-                                         r"run has 'abd'$"):
-        go("de", generations=6, checkpoint=path, resume=True,
-           fingerprint={"model": "ad", "code": "abd"})
-    ok = go("de", generations=6, checkpoint=path, resume=True,
-            fingerprint={"code": "abc", "model": "ad"})
+    with pytest.raises(
+        ValueError,
+        match=r"checkpoint has fingerprint\['code'\]='abc', this "
+        r"run has 'abd'$",
+    ):
+        go(
+            "de",
+            generations=6,
+            checkpoint=path,
+            resume=True,
+            fingerprint={"model": "ad", "code": "abd"},
+        )
+    ok = go(
+        "de",
+        generations=6,
+        checkpoint=path,
+        resume=True,
+        fingerprint={"code": "abc", "model": "ad"},
+    )
     assert ok.nit.tolist() == [6, 6]
-    with pytest.raises(ValueError, match=r"fingerprint=\{'code': 'abc', 'model': 'ad'\}, this run "
-                                         r"has None"):
+    with pytest.raises(
+        ValueError,
+        match=r"fingerprint=\{'code': 'abc', 'model': 'ad'\}, this run "
+        r"has None",
+    ):
         go("de", generations=6, checkpoint=path, resume=True)
 
 
-@pytest.mark.parametrize("damage, match", [
-    (lambda pop, fit: pop.__setitem__((0, 3, 1), np.nan), "non-finite"),
-    (lambda pop, fit: pop.__setitem__((1, 0, 0), 6.0), "outside the box"),
-    (lambda pop, fit: fit.__setitem__((0, 2), -np.inf), "NaN or -inf"),
-    (lambda pop, fit: fit.__setitem__((1, 5), np.nan), "NaN or -inf"),
-])
+@pytest.mark.parametrize(
+    "damage, match",
+    [
+        (lambda pop, fit: pop.__setitem__((0, 3, 1), np.nan), "non-finite"),
+        (lambda pop, fit: pop.__setitem__((1, 0, 0), 6.0), "outside the box"),
+        (lambda pop, fit: fit.__setitem__((0, 2), -np.inf), "NaN or -inf"),
+        (lambda pop, fit: fit.__setitem__((1, 5), np.nan), "NaN or -inf"),
+    ],
+)
 def test_resume_refuses_corrupt_state(tmp_path, damage, match):
     path = tmp_path / "ck.npz"
     go("de", generations=6, checkpoint=path)
@@ -272,8 +312,11 @@ def test_x0_replaces_member_zero_and_init_array():
     per_run = np.stack([pop, pop[::-1]])
     both = opt.run("de", ras, LO, HI, pop_size=NP, generations=3, seeds=[0, 0], init=per_run)
     one = opt.run("de", ras, LO, HI, pop_size=NP, generations=3, seeds=[0], init=pop[::-1])
-    assert_trees_equal(jax.tree.map(lambda a: a[1], arrays(both)),
-                       jax.tree.map(lambda a: a[0], arrays(one)), "per-run init")
+    assert_trees_equal(
+        jax.tree.map(lambda a: a[1], arrays(both)),
+        jax.tree.map(lambda a: a[0], arrays(one)),
+        "per-run init",
+    )
     rand = opt.minimize(ras, LO, HI, algo="de", pop_size=NP, generations=3, init="random")
     dflt = opt.minimize(ras, LO, HI, algo="de", pop_size=NP, generations=3)
     assert_trees_equal(arrays(rand), arrays(dflt), "init='random' is the default")
@@ -303,12 +346,25 @@ def test_tol_stops_early_independent_of_chunk():
 
 def test_callback_returning_true_stops():
     seen = []
-    res = go("ede", generations=30, chunk=4, callback=lambda p: seen.append(p.generation) or
-             p.generation >= 8)
+    res = go(
+        "ede",
+        generations=30,
+        chunk=4,
+        callback=lambda p: seen.append(p.generation) or p.generation >= 8,
+    )
     assert seen == [4, 8] and not res.success and "callback" in res.message
     assert res.history.shape == (2, 9) and res.nit.tolist() == [8, 8]
-    m = opt.minimize(numpy_ras, LO, HI, algo="de", pop_size=NP, generations=30, chunk=5,
-                     jax_fn=False, callback=lambda p: p.generation >= 10)
+    m = opt.minimize(
+        numpy_ras,
+        LO,
+        HI,
+        algo="de",
+        pop_size=NP,
+        generations=30,
+        chunk=5,
+        jax_fn=False,
+        callback=lambda p: p.generation >= 10,
+    )
     assert m.nit == 10 and not m.success
 
 
@@ -344,7 +400,11 @@ _DEVICES = textwrap.dedent("""
     lo, hi = np.full(6, -5.12, np.float32), np.full(6, 5.12, np.float32)
     pop = np.asarray(opt.uniform_population(jax.random.PRNGKey(9), lo, hi, 12))
     out = {}
-    cases = {"de": {}, "ede": {"init": "lhs", "x0": np.zeros(6)}, "shade": {"init": pop, "tol": 0.05}}
+    cases = {
+        "de": {},
+        "ede": {"init": "lhs", "x0": np.zeros(6)},
+        "shade": {"init": pop, "tol": 0.05},
+    }
     for name, extra in cases.items():  # R = 3 runs: padded to 4 on 2 devices
         kw = dict(pop_size=12, generations=11, seeds=[3, 4, 5], chunk=4, **extra)
         two = opt.run(name, ras, lo, hi, devices=2, **kw)
@@ -357,8 +417,9 @@ _DEVICES = textwrap.dedent("""
 
 
 def test_two_devices_equal_one_device():
-    proc = subprocess.run([sys.executable, "-c", _DEVICES], capture_output=True, text=True,
-                          timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", _DEVICES], capture_output=True, text=True, timeout=600
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     assert all(out.values()), out

@@ -24,8 +24,7 @@ import bbob  # noqa: E402
 def test_objective_is_cocoex_minus_fopt(tmp_path, fid, dim, inst):
     bare = cocoex.BareProblem("bbob", fid, dim, inst)
     fopt, xopt = bare.best_value(), np.asarray(bare.best_parameter())
-    suite = cocoex.Suite("bbob", f"instances: {inst}",
-                         f"dimensions: {dim} function_indices: {fid}")
+    suite = cocoex.Suite("bbob", f"instances: {inst}", f"dimensions: {dim} function_indices: {fid}")
     problem = suite[0]
     obj = bbob.Objective(problem, budget=12, fopt=fopt)
     x = np.random.default_rng(fid).uniform(-5, 5, (10, dim))

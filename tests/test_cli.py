@@ -46,39 +46,64 @@ def test_help(command, capsys):
     out = capsys.readouterr().out
     assert out.startswith("usage: bipedjax" + ("" if command is None else f" {command}"))
     if command == "train":
-        for flag in ("--algo", "--runs", "--generations", "--pop-size", "--seed", "--accel",
-                     "--chunk", "--devices", "--polish-steps", "--threshold", "--out",
-                     "--resume", "--quiet", "--config", "--lam", "--h-ref", "--F", "--CR",
-                     "--f-range", "--cr-range"):
+        for flag in (
+            "--algo",
+            "--runs",
+            "--generations",
+            "--pop-size",
+            "--seed",
+            "--accel",
+            "--chunk",
+            "--devices",
+            "--polish-steps",
+            "--threshold",
+            "--out",
+            "--resume",
+            "--quiet",
+            "--config",
+            "--lam",
+            "--h-ref",
+            "--F",
+            "--CR",
+            "--f-range",
+            "--cr-range",
+        ):
             assert flag in out, flag
 
 
 def test_console_script_entry_point():
     """The installed ``bipedjax`` script (pyproject: bipedjax.cli:main), else ``-m``."""
     script = os.path.join(os.path.dirname(sys.executable), "bipedjax")
-    for cmd in ([script] if os.path.exists(script) else []) + [[sys.executable, "-m",
-                                                                 "bipedjax.cli"]]:
+    for cmd in ([script] if os.path.exists(script) else []) + [
+        [sys.executable, "-m", "bipedjax.cli"]
+    ]:
         cmd = cmd if isinstance(cmd, list) else [cmd]
-        out = subprocess.run(cmd + ["train", "--help"], capture_output=True, text=True,
-                             timeout=120)
+        out = subprocess.run(cmd + ["train", "--help"], capture_output=True, text=True, timeout=120)
         assert out.returncode == 0 and "usage: bipedjax train" in out.stdout
-        bad = subprocess.run(cmd + ["train", "--algo", "nope"], capture_output=True, text=True,
-                             timeout=120)
+        bad = subprocess.run(
+            cmd + ["train", "--algo", "nope"], capture_output=True, text=True, timeout=120
+        )
         assert bad.returncode == 2 and "argument --algo" in bad.stderr
 
 
 def test_python_dash_m_and_version():
     """``python -m bipedjax`` is the console script; ``--version`` prints the package's version
     (without importing JAX: it answers before the commands load)."""
-    out = subprocess.run([sys.executable, "-m", "bipedjax", "--version"], capture_output=True,
-                         text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "bipedjax", "--version"], capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 0 and out.stdout.strip() == f"bipedjax {bj.__version__}"
-    code = ("import sys; from bipedjax import cli; cli.main(['--version']); "
-            "print('jax' in sys.modules)")
+    code = (
+        "import sys; from bipedjax import cli; cli.main(['--version']); print('jax' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.split() == ["bipedjax", bj.__version__, "False"]
-    out = subprocess.run([sys.executable, "-m", "bipedjax", "train", "--algo", "nope"],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-m", "bipedjax", "train", "--algo", "nope"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 2 and "argument --algo" in out.stderr
     with pytest.raises(SystemExit) as e:  # the parser knows the flag too (with other flags)
         importlib.import_module("bipedjax.cli.app").build_parser().parse_args(["--version"])
@@ -95,9 +120,13 @@ def test_ctrl_c_while_jax_is_imported_exits_130(delay_s, tmp_path):
     script = os.path.join(os.path.dirname(sys.executable), "bipedjax")
     cmd = [script] if os.path.exists(script) else [sys.executable, "-m", "bipedjax.cli"]
     out = tmp_path / "out"
-    p = subprocess.Popen(cmd + ["train", "--algo", "ede", "--runs", "1", "--generations", "100000",
-                               "--out", str(out)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        cmd
+        + ["train", "--algo", "ede", "--runs", "1", "--generations", "100000", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(delay_s)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
@@ -138,8 +167,9 @@ def test_a_ctrl_c_swallowed_in_a_callback_still_interrupts(hook):
     """A KeyboardInterrupt raised inside a gc callback (as in JAX's) is swallowed by Python;
     the CLI's handler keeps it in a flag that the next check raises again, and its unraisable
     hook keeps the "Exception ignored ... Traceback" report off stderr."""
-    out = subprocess.run([sys.executable, "-c", _SWALLOWED, hook], capture_output=True,
-                         text=True, timeout=120)
+    out = subprocess.run(
+        [sys.executable, "-c", _SWALLOWED, hook], capture_output=True, text=True, timeout=120
+    )
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["survived", "True", "interrupted"], out.stdout
     assert ("Traceback" in out.stderr) == (hook == "default"), out.stderr
@@ -147,10 +177,11 @@ def test_a_ctrl_c_swallowed_in_a_callback_still_interrupts(hook):
 
 def test_layout_runner_knows_no_cli():
     """The runner and the study import nothing of the command line; bipedjax.io is gone."""
-    code = ("import sys, bipedjax.runner, bipedjax.study.reproduce; "
-            "print(sorted(m for m in sys.modules if m.startswith('bipedjax.cli')))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
+    code = (
+        "import sys, bipedjax.runner, bipedjax.study.reproduce; "
+        "print(sorted(m for m in sys.modules if m.startswith('bipedjax.cli')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
     assert importlib.util.find_spec("bipedjax.io") is None
@@ -171,14 +202,19 @@ def files_dir(tmp_path):
     files.atomic_write_json(d / "bools.json", [True] * 76)
     files.atomic_write_json(d / "strings.json", ["1.0"] * 76)
     w = [0.0] * 76
-    files.atomic_write_json(d / "bad.json", {"runs": [{"best_fitness": 1.0,
-                                                        "best_weights": w[:10]}]})
+    files.atomic_write_json(
+        d / "bad.json", {"runs": [{"best_fitness": 1.0, "best_weights": w[:10]}]}
+    )
     files.atomic_write_json(d / "abc.json", {"runs": [{"best_fitness": "abc", "best_weights": w}]})
     files.atomic_write_json(d / "ints.json", {"runs": [1, 2]})
-    files.atomic_write_json(d / "accel.json", {"runs": [{"best_fitness": 1.0, "best_weights": w}],
-                                               "config": {"accel": "xy"}})
-    files.atomic_write_json(d / "cfgkey.json", {"runs": [{"best_fitness": 1.0, "best_weights": w}],
-                                                "config": {"nope": 1}})
+    files.atomic_write_json(
+        d / "accel.json",
+        {"runs": [{"best_fitness": 1.0, "best_weights": w}], "config": {"accel": "xy"}},
+    )
+    files.atomic_write_json(
+        d / "cfgkey.json",
+        {"runs": [{"best_fitness": 1.0, "best_weights": w}], "config": {"nope": 1}},
+    )
     (d / "unknown.toml").write_text("lam = 0.8\nstride = 3\n")
     (d / "type.toml").write_text('d1 = "abc"\n')
     (d / "range.toml").write_text("lam = 2.0\n")
@@ -193,12 +229,18 @@ def files_dir(tmp_path):
 
 BAD = [
     (["train", "--algo", "cmaes", "--runs", "2", "--generations", "3"], "argument --algo"),
-    (TRAIN[:-2] + ["--pop-size", "4"],
-     "--pop-size 4: must be >= 6 (rand/2 needs 5 distinct members besides i)"),
-    (["train", "--algo", "de", "--runs", "2", "--generations", "3", "--pop-size", "3"],
-     "--pop-size 3: must be >= 4"),
-    (["train", "--algo", "de+adam", "--runs", "2", "--generations", "3", "--pop-size", "3"],
-     "--pop-size 3"),
+    (
+        TRAIN[:-2] + ["--pop-size", "4"],
+        "--pop-size 4: must be >= 6 (rand/2 needs 5 distinct members besides i)",
+    ),
+    (
+        ["train", "--algo", "de", "--runs", "2", "--generations", "3", "--pop-size", "3"],
+        "--pop-size 3: must be >= 4",
+    ),
+    (
+        ["train", "--algo", "de+adam", "--runs", "2", "--generations", "3", "--pop-size", "3"],
+        "--pop-size 3",
+    ),
     (TRAIN[:6] + ["0"], "--generations 0: must be >= 1"),
     (TRAIN[:4] + ["0"] + TRAIN[5:], "--runs 0: must be >= 1"),
     (TRAIN[:4] + ["two"] + TRAIN[5:], "argument --runs: invalid int value"),
@@ -207,8 +249,10 @@ BAD = [
     (TRAIN + ["--devices", "0"], "--devices 0"),
     (TRAIN + ["--devices", "100000"], "--devices 100000"),
     (TRAIN + ["--polish-steps", "5"], "--polish-steps 5: only for <algo>+adam"),
-    (["train", "--algo", "ede+adam", "--runs", "1", "--generations", "2", "--polish-steps", "0"],
-     "--polish-steps 0"),
+    (
+        ["train", "--algo", "ede+adam", "--runs", "1", "--generations", "2", "--polish-steps", "0"],
+        "--polish-steps 0",
+    ),
     (DE + ["--threshold", "1e-3"], "--threshold 0.001: only for EDE, not de"),
     (TRAIN + ["--threshold", "-1"], "--threshold -1"),
     (TRAIN + ["--threshold", "nan"], "--threshold nan: must be a finite number"),
@@ -225,8 +269,10 @@ BAD = [
     (TRAIN + ["--cr-range", "0", "2"], "--cr-range 0 2: cr_hi must lie in [0, 1] for EDE"),
     (TRAIN + ["--f-range", "0.5"], "argument --f-range: expected 2 arguments"),
     (TRAIN + ["--config", "{d}/unknown.toml"], "--config {d}/unknown.toml: unknown field 'stride'"),
-    (TRAIN + ["--config", "{d}/type.toml"], "--config {d}/type.toml: Config.d1='abc': allowed a "
-                                            "finite real number"),
+    (
+        TRAIN + ["--config", "{d}/type.toml"],
+        "--config {d}/type.toml: Config.d1='abc': allowed a finite real number",
+    ),
     (TRAIN + ["--config", "{d}/range.toml"], "--config {d}/range.toml: Config.lam=2.0: allowed"),
     (TRAIN + ["--config", "{d}/int.json"], "Config.n_samples=202.5: allowed an integer"),
     (TRAIN + ["--config", "{d}/reach.toml"], "beyond the reach"),
@@ -294,8 +340,20 @@ def test_evaluate_paper_weights_with_a_config_file(tmp_path, capsys):
     """--config sets accel = "ad" (a TOML file); a flag overrides a file value."""
     (tmp_path / "ad.toml").write_text('# the quasi-static mode\naccel = "ad"\nlam = 0.5\n')
     out = tmp_path / "ev"
-    assert run_cli("evaluate", "paper", "--config", tmp_path / "ad.toml", "--lam", "0.9",
-                   "--no-figures", "--out", out) == 0
+    assert (
+        run_cli(
+            "evaluate",
+            "paper",
+            "--config",
+            tmp_path / "ad.toml",
+            "--lam",
+            "0.9",
+            "--no-figures",
+            "--out",
+            out,
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     data = files.read_json(out / "evaluate.json")
     assert data["E"] == pytest.approx(2318.45, abs=0.5), data  # MODEL.md §7b: about 2.3e3
@@ -311,15 +369,42 @@ def test_evaluate_a_network_of_another_size(tmp_path, capsys):
     and 76 weights under a q = 4 config are refused naming WEIGHTS and D = 40."""
     (tmp_path / "q4.toml").write_text("hidden = 4\nn_samples = 40\n")
     out = tmp_path / "t"
-    assert run_cli("train", "--algo", "de", "--runs", "1", "--generations", "2", "--pop-size",
-                   "6", "--config", tmp_path / "q4.toml", "--out", out, "--quiet") == 0
+    assert (
+        run_cli(
+            "train",
+            "--algo",
+            "de",
+            "--runs",
+            "1",
+            "--generations",
+            "2",
+            "--pop-size",
+            "6",
+            "--config",
+            tmp_path / "q4.toml",
+            "--out",
+            out,
+            "--quiet",
+        )
+        == 0
+    )
     run = files.read_json(out / "results.json")["runs"][0]
     assert len(run["best_weights"]) == 40
     assert run_cli("evaluate", out / "results.json", "--no-figures", "--out", tmp_path / "e") == 0
     assert files.read_json(tmp_path / "e" / "evaluate.json")["E"] == run["best_fitness"]
     capsys.readouterr()
-    assert run_cli("evaluate", "paper", "--config", tmp_path / "q4.toml", "--no-figures",
-                   "--out", tmp_path / "p") == 2
+    assert (
+        run_cli(
+            "evaluate",
+            "paper",
+            "--config",
+            tmp_path / "q4.toml",
+            "--no-figures",
+            "--out",
+            tmp_path / "p",
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "WEIGHTS" in err and "need 40 numbers" in err and not (tmp_path / "p").exists()
 
@@ -328,15 +413,21 @@ def test_load_config_file_fields_and_precedence(tmp_path):
     base = bj.Config(accel="ad")
     (tmp_path / "c.toml").write_text("step = 10.5\nlo = [6, 0, 2, 0]\nn_samples = 101\n")
     c = config_file.load_config(tmp_path / "c.toml", base=base, lam=0.7)
-    assert (c.step, c.lo, c.n_samples, c.accel, c.lam) == (10.5, (6.0, 0.0, 2.0, 0.0), 101,
-                                                          "ad", 0.7)
+    assert (c.step, c.lo, c.n_samples, c.accel, c.lam) == (
+        10.5,
+        (6.0, 0.0, 2.0, 0.0),
+        101,
+        "ad",
+        0.7,
+    )
     (tmp_path / "c.json").write_text(json.dumps({"h_ref": 1.5, "hidden": 6}))
     c = config_file.load_config(tmp_path / "c.json")
     assert (c.h_ref, c.hidden, c.dim) == (1.5, 6, 5 * 6 + 7 * 4)
     # a file bipedjax wrote: its config entry
-    files.atomic_write_json(tmp_path / "results.json", {"format": "bipedjax.results/2",
-                                                        "config": bj.Config(lam=0.6).to_dict(),
-                                                        "runs": []})
+    files.atomic_write_json(
+        tmp_path / "results.json",
+        {"format": "bipedjax.results/2", "config": bj.Config(lam=0.6).to_dict(), "runs": []},
+    )
     assert config_file.load_config(tmp_path / "results.json") == bj.Config(lam=0.6)
     with pytest.raises(ValueError, match=r"c2.toml: Config.t_dsp=0.95: allowed"):
         (tmp_path / "c2.toml").write_text("t_dsp = 0.95\n")
@@ -353,14 +444,17 @@ def test_runner_errors_map_to_flags():
     assert str(e) == "--f-range 0.9 0.3: f_lo must be <= f_hi = 0.3 for EDE"
     assert str(errors.from_value_error(ValueError("out='': empty"), Args())) == "--out '': empty"
     assert errors.from_value_error(ValueError("weights: bad"), Args()) is None
-    assert str(errors.from_value_error(ValueError("resume: x.npz was made with a=1"), Args())
-               ) == "--resume: x.npz was made with a=1"
+    assert (
+        str(errors.from_value_error(ValueError("resume: x.npz was made with a=1"), Args()))
+        == "--resume: x.npz was made with a=1"
+    )
 
 
 def test_simulate_without_mujoco_says_how_to_install(tmp_path, capsys, monkeypatch):
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name == "mujoco" else real(name, *a))
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name == "mujoco" else real(name, *a)
+    )
     assert run_cli("simulate", "paper", "--out", tmp_path / "sim") == 1
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
@@ -385,8 +479,11 @@ def test_cache_dir_env_and_platform_default():
 def test_configure_cache_sets_jax(tmp_path, monkeypatch):
     import jax
 
-    keys = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
-            "jax_persistent_cache_min_entry_size_bytes")
+    keys = (
+        "jax_compilation_cache_dir",
+        "jax_persistent_cache_min_compile_time_secs",
+        "jax_persistent_cache_min_entry_size_bytes",
+    )
     old = {k: getattr(jax.config, k) for k in keys}
     try:
         assert xla_setup.configure_cache(str(tmp_path / "c")) == str(tmp_path / "c")
@@ -408,23 +505,29 @@ def test_configure_cpu_respects_user_flags(monkeypatch):
     monkeypatch.setenv("BIPEDJAX_CPU_DEVICES", "3")
     loops = f"--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold={2**40}"
     flags = xla_setup.configure_cpu()
-    assert flags == ("--xla_dump_to=/tmp/x --xla_cpu_enable_concurrency_optimized_scheduler=false "
-                     f"{loops} --xla_force_host_platform_device_count=3")
+    assert flags == (
+        "--xla_dump_to=/tmp/x --xla_cpu_enable_concurrency_optimized_scheduler=false "
+        f"{loops} --xla_force_host_platform_device_count=3"
+    )
     assert xla_setup.configure_cpu() == flags  # already set: unchanged
     monkeypatch.setenv("XLA_FLAGS", "--xla_force_host_platform_device_count=5")
     monkeypatch.setenv("BIPEDJAX_CPU_DEVICES", "0")
     assert xla_setup.configure_cpu() == (
-        "--xla_force_host_platform_device_count=5 --xla_cpu_enable_concurrency_optimized_scheduler=false "
-        f"{loops}")
+        "--xla_force_host_platform_device_count=5 "
+        "--xla_cpu_enable_concurrency_optimized_scheduler=false "
+        f"{loops}"
+    )
     # the user's own backend options are kept, not replaced; each flag can be turned off
     monkeypatch.setenv("XLA_FLAGS", "--xla_backend_extra_options=foo=1")
     assert xla_setup.configure_cpu() == (
-        "--xla_backend_extra_options=foo=1 --xla_cpu_enable_concurrency_optimized_scheduler=false")
+        "--xla_backend_extra_options=foo=1 --xla_cpu_enable_concurrency_optimized_scheduler=false"
+    )
     monkeypatch.setenv("XLA_FLAGS", "")
     assert xla_setup.configure_cpu(scheduler=False) == loops
     monkeypatch.setenv("XLA_FLAGS", "")
     assert xla_setup.configure_cpu(fuse_loops=False) == (
-        "--xla_cpu_enable_concurrency_optimized_scheduler=false")
+        "--xla_cpu_enable_concurrency_optimized_scheduler=false"
+    )
     # an untested jaxlib gets neither flag (an unknown XLA flag aborts at start-up)
     monkeypatch.setattr(xla_setup, "_jaxlib_minor", lambda: (9, 9))
     monkeypatch.setenv("XLA_FLAGS", "")

@@ -29,7 +29,7 @@ def _weights(feedback: float) -> np.ndarray:
     q = CFG.hidden
     w = np.zeros(CFG.dim, np.float32)
     w[: 4 * q] = 0.2 * g.standard_normal(4 * q)
-    w[5 * q: 9 * q] = 0.5 * g.standard_normal(4 * q)  # W: p(k) depends on the hidden layer
+    w[5 * q : 9 * q] = 0.5 * g.standard_normal(4 * q)  # W: p(k) depends on the hidden layer
     w[: 2 * q] *= feedback
     return w
 
@@ -42,9 +42,11 @@ def test_zero_feedback_is_the_open_loop(speed):
     segment per control sample)."""
     w = _weights(0.0)
     assert not cl.has_feedback(w, CFG)
-    eps = [bt.Episode(steps=2), bt.Episode("push", 2, push_direction="left", push_size=10.0,
-                                           push_step=1, push_phase=0.25),
-           bt.Episode("delay", 2, delay_samples=2)]
+    eps = [
+        bt.Episode(steps=2),
+        bt.Episode("push", 2, push_direction="left", push_size=10.0, push_step=1, push_phase=0.25),
+        bt.Episode("delay", 2, delay_samples=2),
+    ]
     sc = SC if speed is None else dataclasses.replace(SC, servo_speed=speed)  # 1 rad/s: limited
     traj = cl.open_loop_trajectory(w, CFG, len(eps))
     # the model's own angles: the same p(k), another XLA program (float32 rounding)
@@ -77,10 +79,12 @@ def test_feedback_sees_the_measured_cop():
     w = _weights(1.0)
     assert cl.has_feedback(w, CFG)
     delay = 2
-    out = cl.run_closed_loop(w, CFG, [bt.Episode(steps=2)], SC, nthread=1, record=True,
-                             delay=delay)[0]
-    op = batch.run_episodes(bj.rollout(w, CFG), CFG, [bt.Episode(steps=2)], SC, nthread=1,
-                            record=True)[0]
+    out = cl.run_closed_loop(
+        w, CFG, [bt.Episode(steps=2)], SC, nthread=1, record=True, delay=delay
+    )[0]
+    op = batch.run_episodes(
+        bj.rollout(w, CFG), CFG, [bt.Episode(steps=2)], SC, nthread=1, record=True
+    )[0]
     n = CFG.n_samples
     m = min(len(out["control"]), len(op["control"]))
     assert np.abs(out["control"][:m] - op["control"][:m]).max() > 1e-3
@@ -123,8 +127,9 @@ def test_measured_cop_in_the_support_frame():
     assert not ok[0] and np.isnan(cop[0]).all()
 
 
-@pytest.mark.parametrize("kw, msg", [({"tau": -0.1}, "tau="), ({"delay": 0}, "delay="),
-                                     ({"delay": 1.5}, "delay=")])
+@pytest.mark.parametrize(
+    "kw, msg", [({"tau": -0.1}, "tau="), ({"delay": 0}, "delay="), ({"delay": 1.5}, "delay=")]
+)
 def test_bad_input(kw, msg):
     with pytest.raises(ValueError, match=msg):
         cl.run_closed_loop(_weights(0.0), CFG, [bt.Episode(steps=1)], SC, **kw)
@@ -138,14 +143,25 @@ def test_robustness_modes():
 
     bat = bt.Battery("t", 0, (bt.Episode(steps=1),))
     w = _weights(1.0)
-    r = rb.robustness(("gait", bj.rollout(w, CFG)), CFG, bat, sim_config=SC, baselines=False,
-                      weights=w, nthread=1)
-    assert {k: v["mode"] for k, v in r["gaits"].items()} == {"gait": "open",
-                                                             "gait (closed loop)": "closed"}
+    r = rb.robustness(
+        ("gait", bj.rollout(w, CFG)), CFG, bat, sim_config=SC, baselines=False, weights=w, nthread=1
+    )
+    assert {k: v["mode"] for k, v in r["gaits"].items()} == {
+        "gait": "open",
+        "gait (closed loop)": "closed",
+    }
     assert "gait (closed loop)" in rb.robustness_markdown(r)
     w0 = _weights(0.0)
-    r = rb.robustness(("gait", bj.rollout(w0, CFG)), CFG, bat, sim_config=SC, baselines=False,
-                      weights=w0, nthread=1, mode="both")
+    r = rb.robustness(
+        ("gait", bj.rollout(w0, CFG)),
+        CFG,
+        bat,
+        sim_config=SC,
+        baselines=False,
+        weights=w0,
+        nthread=1,
+        mode="both",
+    )
     assert {k: v["mode"] for k, v in r["gaits"].items()} == {"gait": "open"}
     with pytest.raises(ValueError, match="mode="):
         rb.robustness(("gait", bj.rollout(w0, CFG)), CFG, bat, baselines=False, mode="half")
@@ -162,8 +178,9 @@ def test_simulate_cli_closed_mode(tmp_path):
     np.save(wfile, _weights(1.0))
     out = tmp_path / "sim"
     try:
-        rc = cli.main(["simulate", str(wfile), "--steps", "1", "--mode", "closed",
-                       "--out", str(out)])
+        rc = cli.main(
+            ["simulate", str(wfile), "--steps", "1", "--mode", "closed", "--out", str(out)]
+        )
     except SystemExit as e:
         rc = int(e.code or 0)
     assert rc == 0

@@ -74,8 +74,8 @@ def test_unreachable_bounds_are_refused():
 
 
 def test_reachable_variations_are_accepted():
-    bj.Config(hi=(14.0, 2.5, 4.0, 5.0))     # longer steps: (S/4)^2 < n^2 still
-    bj.Config(d2=6.5, d3=5.5)               # unequal links
+    bj.Config(hi=(14.0, 2.5, 4.0, 5.0))  # longer steps: (S/4)^2 < n^2 still
+    bj.Config(d2=6.5, d3=5.5)  # unequal links
     bj.Config(n_samples=8, hidden=1)
 
 

@@ -9,7 +9,7 @@ import pytest
 import bipedjax as bj
 from bipedjax.model import closed_loop
 from bipedjax.study import trajectory as traj
-from bipedjax.study.design import DISTIL_CHUNKS, PHASES, design, initial_weights
+from bipedjax.study.design import DISTIL_CHUNKS, design, initial_weights
 
 
 def test_initial_weights_start_at_the_gait_and_cut_the_feedback():
@@ -48,8 +48,9 @@ def test_the_loop_driven_by_a_networks_own_trajectory_is_that_network(accel):
     phase optimises the same E + P as the network phase."""
     import jax
 
-    c = bj.Config(n_samples=60, accel=accel).replace(objective="walk", speed_limit=200.0,
-                                                     speed_weight=0.01, lift_weight=10.0)
+    c = bj.Config(n_samples=60, accel=accel).replace(
+        objective="walk", speed_limit=200.0, speed_weight=0.01, lift_weight=10.0
+    )
     w = initial_weights(jax.random.PRNGKey(3), 8, c, [9.0, 1.0, 3.0, 2.5], 2.0)
     direct = np.asarray(closed_loop(w, c)[0])
     given = np.asarray(closed_loop(None, c, params=traj.network_params(w, c))[0])
@@ -74,23 +75,45 @@ def test_spline_fit_recovers_a_spline_and_distil_fits_the_network_to_it():
     fitted, _ = traj.distil_steps(w, _adam().init(w), target, jnp.float32(3e-3), mask, c, 300)
     before, after = traj.fit_error(w, target, c), traj.fit_error(fitted, target, c)
     assert np.all(np.asarray(after) < 0.5 * np.asarray(before))
-    assert np.all(np.asarray(fitted)[:, :2 * c.hidden] == 0.0)
+    assert np.all(np.asarray(fitted)[:, : 2 * c.hidden] == 0.0)
 
 
 def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     out = tmp_path / "d"
     c = bj.Config(n_samples=40, trunk_mass=250.0)  # as the command-line test: one compile
     seen = []
-    res = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
-                 progress=seen.append, start=[9.0, 1.0, 3.0, 2.5], select=False)
-    for name in ("results.json", "walk.json", "walk.md", "best_gait_joints.csv", "fig7_zmp.png",
-                 "fig8_joints.png", "fig9_gait.png", "params.png", "checkpoint.npz"):
+    res = design(
+        c,
+        runs=2,
+        budget_s=2.0,
+        starts=2,
+        out_dir=out,
+        simulate=False,
+        progress=seen.append,
+        start=[9.0, 1.0, 3.0, 2.5],
+        select=False,
+    )
+    for name in (
+        "results.json",
+        "walk.json",
+        "walk.md",
+        "best_gait_joints.csv",
+        "fig7_zmp.png",
+        "fig8_joints.png",
+        "fig9_gait.png",
+        "params.png",
+        "checkpoint.npz",
+    ):
         assert (out / name).exists(), name
     saved = json.loads((out / "results.json").read_text())
-    assert saved["steps_done"] == res["steps_done"] >= 50 and seen and seen[-1]["steps"] == res["steps_done"]
+    assert (
+        saved["steps_done"] == res["steps_done"] >= 50
+        and seen
+        and seen[-1]["steps"] == res["steps_done"]
+    )
     for r in saved["runs"]:
         w = np.asarray(r["best_weights"], np.float32)
-        assert np.all(w[:2 * c.hidden] == 0.0), "the feedback weights stay cut"
+        assert np.all(w[: 2 * c.hidden] == 0.0), "the feedback weights stay cut"
         assert r["best_fitness"] == float(bj.fitness(w, c)), "best_fitness is the paper's E"
         # E + P with P >= 0; E comes from two compiled programs (walk and paper objective),
         # whose float32 sums may differ in the last bit when P is 0
@@ -99,14 +122,34 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     cards = json.loads((out / "walk.json").read_text())
     assert set(cards) == {"run 1", "run 2"} and saved["best_run"] in (1, 2)
     with pytest.raises(ValueError, match="config.lam"):
-        design(c.replace(lam=0.5), runs=2, budget_s=2.0, starts=2, out_dir=out,
-               simulate=False, resume=True, start=[9.0, 1.0, 3.0, 2.5], select=False)
+        design(
+            c.replace(lam=0.5),
+            runs=2,
+            budget_s=2.0,
+            starts=2,
+            out_dir=out,
+            simulate=False,
+            resume=True,
+            start=[9.0, 1.0, 3.0, 2.5],
+            select=False,
+        )
     # resuming a finished design with its own settings runs nothing and writes nothing: its
     # results.json and joint CSV stay as they were, byte for byte and in their mtimes
-    kept = {n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns)
-            for n in ("results.json", "best_gait_joints.csv", "checkpoint.npz")}
-    again = design(c, runs=2, budget_s=2.0, starts=2, out_dir=out, simulate=False,
-                   resume=True, start=[9.0, 1.0, 3.0, 2.5], select=False)
+    kept = {
+        n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns)
+        for n in ("results.json", "best_gait_joints.csv", "checkpoint.npz")
+    }
+    again = design(
+        c,
+        runs=2,
+        budget_s=2.0,
+        starts=2,
+        out_dir=out,
+        simulate=False,
+        resume=True,
+        start=[9.0, 1.0, 3.0, 2.5],
+        select=False,
+    )
     assert again == saved and again["steps_done"] == res["steps_done"]
     assert kept == {n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns) for n in kept}
 
@@ -125,8 +168,9 @@ def test_every_phase_does_its_part():
     basis = jnp.asarray(traj.bspline_basis(c.n_samples, d.KNOTS), jnp.float32)
     mask = jnp.asarray(d._feedback_mask(c))
     zc = jnp.zeros((4, d.KNOTS, 4), jnp.float32)
-    s = d._Search(w, d._adam().init(w), zc, d._adam().init(zc),
-                  jnp.zeros((c.n_samples, 4, 4), jnp.float32), w)
+    s = d._Search(
+        w, d._adam().init(w), zc, d._adam().init(zc), jnp.zeros((c.n_samples, 4, 4), jnp.float32), w
+    )
     e0 = np.asarray(bj.objective_terms(w, c))[:, 0]
     s, n = d._advance("network", s, 0.0, basis, mask, c, 50)
     e1 = np.asarray(bj.objective_terms(s.w, c))[:, 0]
@@ -134,7 +178,9 @@ def test_every_phase_does_its_part():
     s = d._enter("trajectory", s, basis, c)
     assert np.array_equal(s.kept, s.w)
     networks = s.w
-    spline_e = lambda s: np.asarray(closed_loop(None, c, params=traj.spline_params(s.coef, basis, c))[0])[:, 0]  # noqa: E731
+    spline_e = lambda s: np.asarray(
+        closed_loop(None, c, params=traj.spline_params(s.coef, basis, c))[0]
+    )[:, 0]  # noqa: E731
     t0 = spline_e(s)
     np.testing.assert_allclose(t0, e1, rtol=0.05)  # the spline fit is close to the network
     s, _ = d._advance("trajectory", s, 0.5, basis, mask, c, 50)
@@ -153,7 +199,7 @@ def test_every_phase_does_its_part():
     s, n = d._advance("tune", s, 0.0, basis, mask, c, 50)
     assert n == 50 and tune_loss(s.w) < loss0 and not np.array_equal(s.w, before)
     assert np.all(np.isfinite(np.asarray(bj.objective_terms(s.w, c))))
-    assert np.all(np.asarray(s.w)[:, :2 * c.hidden] == 0.0) and not np.array_equal(s.kept, s.w)
+    assert np.all(np.asarray(s.w)[:, : 2 * c.hidden] == 0.0) and not np.array_equal(s.kept, s.w)
     assert np.array_equal(s.kept, networks)  # the network phase's networks, kept throughout
 
 
@@ -191,14 +237,22 @@ def test_robust_plants_train_the_feedback_and_lower_the_mean_over_plants():
     assert np.all(np.asarray(after) < np.asarray(before))
 
 
-@pytest.mark.parametrize("kw, match", [
-    (dict(runs=0), "runs=0"), (dict(budget_s=-1.0), "budget_s"), (dict(starts=1.5), "starts"),
-    (dict(speed_weight=-1.0), "speed_weight"), (dict(foo=1.0), "foo"),
-    (dict(start=[20.0, 1.0, 3.0, 2.5], runs=1, budget_s=1.0), "start="),
-    (dict(phases=(0.5, 0.4, 0.6, 1.0)), "phases="), (dict(phases=(0.1, 0.2, 1.0)), "phases="),
-    (dict(phases=(0.1, 0.2, 0.3, 0.9)), "phases="), (dict(plants=-1), "plants="),
-    (dict(plants=2.0), "plants="),
-])
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(runs=0), "runs=0"),
+        (dict(budget_s=-1.0), "budget_s"),
+        (dict(starts=1.5), "starts"),
+        (dict(speed_weight=-1.0), "speed_weight"),
+        (dict(foo=1.0), "foo"),
+        (dict(start=[20.0, 1.0, 3.0, 2.5], runs=1, budget_s=1.0), "start="),
+        (dict(phases=(0.5, 0.4, 0.6, 1.0)), "phases="),
+        (dict(phases=(0.1, 0.2, 1.0)), "phases="),
+        (dict(phases=(0.1, 0.2, 0.3, 0.9)), "phases="),
+        (dict(plants=-1), "plants="),
+        (dict(plants=2.0), "plants="),
+    ],
+)
 def test_design_refuses_bad_arguments_before_compute(kw, match):
     with pytest.raises(ValueError, match=match):
         design(bj.Config(), **kw)
@@ -218,8 +272,27 @@ def test_design_command_line(tmp_path, capsys):
     assert "--budget-s" in capsys.readouterr().err and not out.exists()
     good = tmp_path / "robot.toml"
     good.write_text("n_samples = 40\ntrunk_mass = 250.0\n")
-    assert cli.main(["design", "--config", str(good), "--out", str(out), "--budget-s", "1",
-                     "--runs", "2", "--starts", "2", "--no-sim", "--no-select", "--quiet"]) == 0
+    assert (
+        cli.main(
+            [
+                "design",
+                "--config",
+                str(good),
+                "--out",
+                str(out),
+                "--budget-s",
+                "1",
+                "--runs",
+                "2",
+                "--starts",
+                "2",
+                "--no-sim",
+                "--no-select",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     res = json.loads((out / "results.json").read_text())
     assert res["config"]["trunk_mass"] == 250.0 and res["config"]["n_samples"] == 40
     assert (out / "best_gait_joints.csv").exists() and (out / "walk.md").exists()

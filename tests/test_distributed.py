@@ -30,8 +30,9 @@ from bipedjax.optimizers import distributed as dist
 from bipedjax.study import sweep as sw
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-needs_gloo = pytest.mark.skipif(not dist.gloo_available(),
-                                reason="the installed jaxlib has no gloo CPU collectives")
+needs_gloo = pytest.mark.skipif(
+    not dist.gloo_available(), reason="the installed jaxlib has no gloo CPU collectives"
+)
 
 GRID = """
 algo = "de"
@@ -53,8 +54,11 @@ def _port() -> int:
 def _env() -> dict:
     env = dict(os.environ, BIPEDJAX_CPU_DEVICES="1", JAX_PLATFORMS="cpu")
     # one device per process (an in-process main() may have added a device count here)
-    env["XLA_FLAGS"] = " ".join(f for f in env.get("XLA_FLAGS", "").split()
-                                if not f.startswith("--xla_force_host_platform_device_count"))
+    env["XLA_FLAGS"] = " ".join(
+        f
+        for f in env.get("XLA_FLAGS", "").split()
+        if not f.startswith("--xla_force_host_platform_device_count")
+    )
     env["PYTHONPATH"] = os.pathsep.join([HERE, env.get("PYTHONPATH", "")]).strip(os.pathsep)
     return env
 
@@ -102,14 +106,28 @@ def test_sweep_two_processes_is_bit_identical_to_one(tmp_path):
     grid = tmp_path / "grid.toml"
     grid.write_text(GRID)
     one, two = tmp_path / "one", tmp_path / "two"
-    assert main(["sweep", "--grid", str(grid), "--out", str(one), "--chunk", "1",
-                 "--quiet"]) == 0
+    assert main(["sweep", "--grid", str(grid), "--out", str(one), "--chunk", "1", "--quiet"]) == 0
     port = _port()
     logs = [str(tmp_path / f"p{i}.log") for i in range(2)]
     # process 1 gets its own --out: only process 0 writes, so it stays empty
     outs = [two, tmp_path / "two-p1"]
-    procs = _start([_cli("sweep", "--grid", str(grid), "--out", str(outs[i]), "--chunk", "1",
-                         "--quiet", *_procs_flags(port, i)) for i in range(2)], logs)
+    procs = _start(
+        [
+            _cli(
+                "sweep",
+                "--grid",
+                str(grid),
+                "--out",
+                str(outs[i]),
+                "--chunk",
+                "1",
+                "--quiet",
+                *_procs_flags(port, i),
+            )
+            for i in range(2)
+        ],
+        logs,
+    )
     _wait(procs, logs, 240)
     for name in ("sweep.csv", "sweep.md"):
         assert (one / name).read_text() == (two / name).read_text(), name
@@ -124,8 +142,19 @@ def test_sweep_two_processes_is_bit_identical_to_one(tmp_path):
 
 
 def _driver(n: int, port: int, out, generations: int, sleep_s: float) -> list[list[str]]:
-    return [[sys.executable, os.path.join(HERE, "_multiprocess_driver.py"), str(n), str(i),
-             str(port), str(out), str(generations), str(sleep_s)] for i in range(n)]
+    return [
+        [
+            sys.executable,
+            os.path.join(HERE, "_multiprocess_driver.py"),
+            str(n),
+            str(i),
+            str(port),
+            str(out),
+            str(generations),
+            str(sleep_s),
+        ]
+        for i in range(n)
+    ]
 
 
 @needs_gloo
@@ -171,33 +200,62 @@ def test_resolve_names_the_bad_setting():
     assert dist.resolve("127.0.0.1:1234", 1, 0) is None
     c = dist.resolve("127.0.0.1:1234", 2, 1)
     assert c == {"coordinator_address": "127.0.0.1:1234", "num_processes": 2, "process_id": 1}
-    for args, name in ((("localhost", 2, 0), "coordinator"), (("h:0", 2, 0), "coordinator"),
-                       (("h:1", 0, 0), "num_processes"), (("h:1", 2, 2), "process_id"),
-                       (("h:1", 2, None), "process_id")):
+    for args, name in (
+        (("localhost", 2, 0), "coordinator"),
+        (("h:0", 2, 0), "coordinator"),
+        (("h:1", 0, 0), "num_processes"),
+        (("h:1", 2, 2), "process_id"),
+        (("h:1", 2, None), "process_id"),
+    ):
         with pytest.raises(ValueError, match=f"^{name}="):
             dist.resolve(*args)
 
 
 def test_slurm_variables_as_jax_reads_them():
-    env = {"SLURM_JOB_ID": "7", "SLURM_STEP_NODELIST": "n[1-2]", "SLURM_NTASKS": "2",
-           "SLURM_PROCID": "1", "SLURM_LOCALID": "0"}
+    env = {
+        "SLURM_JOB_ID": "7",
+        "SLURM_STEP_NODELIST": "n[1-2]",
+        "SLURM_NTASKS": "2",
+        "SLURM_PROCID": "1",
+        "SLURM_LOCALID": "0",
+    }
     assert dist.cluster_from_env(env) == {}  # jax.distributed.initialize() reads them itself
     assert dist.cluster_from_env(dict(env, SLURM_NTASKS="1")) is None
-    assert dist.cluster_from_env({k: v for k, v in env.items() if k != "SLURM_STEP_NODELIST"}) \
-        is None  # an sbatch shell outside srun: one process
+    assert (
+        dist.cluster_from_env({k: v for k, v in env.items() if k != "SLURM_STEP_NODELIST"}) is None
+    )  # an sbatch shell outside srun: one process
 
 
-@pytest.mark.parametrize("flags, says", [
-    (["--coordinator", "127.0.0.1:5", "--num-processes", "2"], "--coordinator 127.0.0.1:5: "
-     "needs --process-id too"),
-    (["--coordinator", "nohost", "--num-processes", "2", "--process-id", "0"],
-     "--coordinator nohost: must be HOST:PORT"),
-    (["--coordinator", "h:5", "--num-processes", "2", "--process-id", "3"],
-     "--process-id 3: must lie in [0, 1]"),
-])
+@pytest.mark.parametrize(
+    "flags, says",
+    [
+        (
+            ["--coordinator", "127.0.0.1:5", "--num-processes", "2"],
+            "--coordinator 127.0.0.1:5: needs --process-id too",
+        ),
+        (
+            ["--coordinator", "nohost", "--num-processes", "2", "--process-id", "0"],
+            "--coordinator nohost: must be HOST:PORT",
+        ),
+        (
+            ["--coordinator", "h:5", "--num-processes", "2", "--process-id", "3"],
+            "--process-id 3: must lie in [0, 1]",
+        ),
+    ],
+)
 def test_cli_process_flags_exit_2(tmp_path, capsys, flags, says):
-    argv = ["train", "--algo", "de", "--runs", "1", "--generations", "1", "--out",
-            str(tmp_path / "o"), *flags]
+    argv = [
+        "train",
+        "--algo",
+        "de",
+        "--runs",
+        "1",
+        "--generations",
+        "1",
+        "--out",
+        str(tmp_path / "o"),
+        *flags,
+    ]
     assert main(argv) == 2
     assert says in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
@@ -205,8 +263,10 @@ def test_cli_process_flags_exit_2(tmp_path, capsys, flags, says):
 
 def test_grid_errors_name_every_bad_key(tmp_path, capsys):
     grid = tmp_path / "g.toml"
-    grid.write_text('algo = ["de", "ede"]\nF = [0.5, 2.5]\nthreshold = -1\nbogus = 1\n'
-                    'lam = 3\nruns = 2\ngenerations = 1\n')
+    grid.write_text(
+        'algo = ["de", "ede"]\nF = [0.5, 2.5]\nthreshold = -1\nbogus = 1\n'
+        "lam = 3\nruns = 2\ngenerations = 1\n"
+    )
     assert main(["sweep", "--grid", str(grid), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     for part in ("'bogus'", "F = 2.5", "threshold = -1", "lam = 3"):
@@ -217,9 +277,17 @@ def test_grid_errors_name_every_bad_key(tmp_path, capsys):
 
 
 def test_grid_settings_share_programs():
-    settings = sw.plan({"algo": ["de", "ede"], "F": [0.38, 0.5, 0.7], "CR": [0.5, 0.88],
-                        "threshold": [1e-4, 1e-3], "lam": [0.8, 0.9], "runs": 5,
-                        "generations": 10})
+    settings = sw.plan(
+        {
+            "algo": ["de", "ede"],
+            "F": [0.38, 0.5, 0.7],
+            "CR": [0.5, 0.88],
+            "threshold": [1e-4, 1e-3],
+            "lam": [0.8, 0.9],
+            "runs": 5,
+            "generations": 10,
+        }
+    )
     assert len(settings) == 6 * 2 + 2 * 2
     assert sw.programs(settings) == 2  # F, CR, threshold and lam are traced data
     assert len({s.name for s in settings}) == len(settings)

@@ -16,7 +16,7 @@ NP, D = 12, 5
 def _state(params, seed=0):
     k = jax.random.PRNGKey(seed)
     pop = jax.random.uniform(k, (NP, D), minval=-3.0, maxval=3.0)
-    fit = jnp.sum(pop ** 2, axis=1) + 1.0
+    fit = jnp.sum(pop**2, axis=1) + 1.0
     lo, hi = jnp.full(D, -3.0), jnp.full(D, 3.0)
     return ede.init(k, pop, fit, lo, hi, params)
 
@@ -63,14 +63,14 @@ def test_global_only_never_searches_locally():
     x_glob = glob.ask(key, s, p_inf)[0]
     np.testing.assert_array_equal(x_glob, ede.ask(key, s, p_0)[0])
     assert not np.array_equal(x_glob, ede.ask(key, s, p_inf)[0])
-    f = jnp.sum(x_glob ** 2, axis=1) + 1.0
+    f = jnp.sum(x_glob**2, axis=1) + 1.0
     assert int(glob.tell(x_glob, f, s, p_inf).global_steps) == 1
     assert int(ede.tell(x_glob, f, s, p_inf).global_steps) == 0
     assert int(ede.local_generations(ede.tell(x_glob, f, s, p_inf))) == 1
 
 
 def test_variants_run_through_the_driver():
-    fn = lambda x: jnp.sum(x ** 2, axis=1)  # noqa: E731
+    fn = lambda x: jnp.sum(x**2, axis=1)  # noqa: E731
     lo, hi = np.full(D, -3.0, np.float32), np.full(D, 3.0, np.float32)
     kw = dict(pop_size=NP, generations=30, seeds=[0, 1], chunk=10)
     base = opt.run("ede", fn, lo, hi, **kw)

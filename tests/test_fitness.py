@@ -63,7 +63,9 @@ def test_rollout_equals_numpy_rollout(accel):
     np.testing.assert_allclose(r.params, nr["params"], atol=2e-5, err_msg="params")
     np.testing.assert_allclose(r.theta, nr["theta"], atol=2e-4, err_msg="theta")
     np.testing.assert_allclose(r.points, nr["points"], atol=1e-4, err_msg="points")
-    np.testing.assert_allclose(r.zmp, nr["zmp"], atol=2e-2 if accel == "fd" else 2e-4, err_msg="zmp")
+    np.testing.assert_allclose(
+        r.zmp, nr["zmp"], atol=2e-2 if accel == "fd" else 2e-4, err_msg="zmp"
+    )
 
 
 @pytest.mark.parametrize("accel", ["fd", "ad"])
@@ -78,8 +80,9 @@ def test_double_support_equals_numpy_oracle(accel):
     r, nr = bj.rollout(w[0], c), rollout_numpy(w[0].astype(np.float64), c)
     np.testing.assert_allclose(r.points, nr["points"], atol=1e-4, err_msg="points")
     np.testing.assert_allclose(r.theta, nr["theta"], atol=2e-4, err_msg="theta")
-    np.testing.assert_allclose(r.zmp, nr["zmp"], atol=2e-2 if accel == "fd" else 2e-4,
-                               err_msg="zmp")
+    np.testing.assert_allclose(
+        r.zmp, nr["zmp"], atol=2e-2 if accel == "fd" else 2e-4, err_msg="zmp"
+    )
     if accel == "ad":
         wr = np.random.default_rng(8).uniform(-20, 20, (8, 76)).astype(np.float32)
         ne = objective_terms_numpy(wr.astype(np.float64), c)[0]
@@ -92,8 +95,12 @@ def test_fitness_is_rollout_energy_bit_for_bit(accel):
     """One kernel: rollout is the population kernel at M = 1, so fitness(w) == rollout(w).E
     exactly, also for chaotic "fd" weights; its E1, E2 are those of its own trajectories."""
     c = bj.Config(accel=accel)
-    w = np.concatenate([stable_weights(3, seed=11),
-                        np.random.default_rng(4).uniform(-20, 20, (3, 76)).astype(np.float32)])
+    w = np.concatenate(
+        [
+            stable_weights(3, seed=11),
+            np.random.default_rng(4).uniform(-20, 20, (3, 76)).astype(np.float32),
+        ]
+    )
     terms = np.asarray(bj.objective_terms(w, c))
     for i in range(len(w)):
         r = bj.rollout(w[i], c)
@@ -130,8 +137,12 @@ def test_member_result_does_not_depend_on_batch_size(accel):
     w = np.random.default_rng(2).uniform(-20, 20, (64, 76)).astype(np.float32)
     full = np.asarray(bj.fitness(w, c))
     for m in (1, 3, 17, 50):
-        np.testing.assert_array_equal(np.asarray(bj.fitness(w[:m], c)), full[:m], err_msg=f"batch {m}")
-    np.testing.assert_array_equal(np.asarray(bj.fitness(w[::-1], c))[::-1], full, err_msg="reversed")
+        np.testing.assert_array_equal(
+            np.asarray(bj.fitness(w[:m], c)), full[:m], err_msg=f"batch {m}"
+        )
+    np.testing.assert_array_equal(
+        np.asarray(bj.fitness(w[::-1], c))[::-1], full, err_msg="reversed"
+    )
 
 
 def test_nonfinite_fitness_is_inf_and_fd_explodes_for_paper_weights():
@@ -149,8 +160,8 @@ def test_nonfinite_fitness_is_inf_and_fd_explodes_for_paper_weights():
     assert np.isfinite(e[0]) and np.all(e[1:] == np.inf), e
     e_ad = float(bj.fitness(bj.PAPER_WEIGHTS, c.replace(accel="ad")))
     e_fd = float(bj.fitness(bj.PAPER_WEIGHTS, c))
-    assert 2.2e3 < e_ad < 2.45e3          # MODEL.md §7b: about 2.3e3
-    assert e_fd > 1e5                      # and explodes in "fd"
+    assert 2.2e3 < e_ad < 2.45e3  # MODEL.md §7b: about 2.3e3
+    assert e_fd > 1e5  # and explodes in "fd"
 
 
 def test_bad_weight_shapes_are_refused():
@@ -205,7 +216,9 @@ def test_runs_axis_vmap_is_bit_identical_to_single_runs():
     f = jax.jit(jax.vmap(lambda x: bj.fitness(x, c)))
     single = np.stack([np.asarray(jax.jit(lambda x: bj.fitness(x, c))(w[r])) for r in range(3)])
     for r_count in (1, 2, 3):
-        np.testing.assert_array_equal(np.asarray(f(w[:r_count])), single[:r_count], err_msg=f"R = {r_count}")
+        np.testing.assert_array_equal(
+            np.asarray(f(w[:r_count])), single[:r_count], err_msg=f"R = {r_count}"
+        )
 
 
 def test_fitness_fn_is_differentiable_like_fitness():
@@ -224,8 +237,17 @@ def test_optimizer_sees_public_fitness_bit_for_bit_in_ad():
 
     c = bj.Config(accel="ad", n_samples=40)
     lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)
-    res = opt.run("ede", bj.fitness_fn(c), lo, hi, pop_size=16, generations=3, seeds=[0, 1],
-                  chunk=3, devices=1)
+    res = opt.run(
+        "ede",
+        bj.fitness_fn(c),
+        lo,
+        hi,
+        pop_size=16,
+        generations=3,
+        seeds=[0, 1],
+        chunk=3,
+        devices=1,
+    )
     public = np.asarray(bj.fitness(res.state.population, c))
     np.testing.assert_array_equal(public, res.state.fitness)
 
@@ -302,7 +324,9 @@ def test_xla_flags_change_no_bit_in_fd(tmp_path):
     env["BIPEDJAX_XLA_FLAGS"] = "0"  # XLA's own defaults, not those import bipedjax sets
     out = tmp_path / "terms.npy"
     subprocess.run([sys.executable, "-c", _NO_FLAGS, str(out)], env=env, check=True, timeout=300)
-    assert "small_while_loop" in os.environ.get("XLA_FLAGS", ""), "the suite should run with the flags"
+    assert "small_while_loop" in os.environ.get("XLA_FLAGS", ""), (
+        "the suite should run with the flags"
+    )
     w = np.random.default_rng(11).uniform(-20, 20, (50, 76)).astype(np.float32)
     w[:25] *= 0.1
     here = np.asarray(bj.objective_terms(w, bj.Config(accel="fd")))
@@ -337,8 +361,14 @@ def test_import_sets_the_cpu_flags_only_where_nobody_chose(case):
         env["XLA_FLAGS"] = "--xla_cpu_enable_fast_math=false"
     elif case == "backend-started":
         pre = "import jax; jax.numpy.zeros(1).block_until_ready()"
-    out = subprocess.run([sys.executable, "-c", _IMPORT.format(pre=pre)], env=env, check=True,
-                         capture_output=True, text=True, timeout=120).stdout.strip()
+    out = subprocess.run(
+        [sys.executable, "-c", _IMPORT.format(pre=pre)],
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    ).stdout.strip()
     if case == "plain":
         assert out == xla_setup._SCHEDULER_FLAG + " " + xla_setup._LOOP_FLAG, out
     elif case == "user-flags":

@@ -47,17 +47,23 @@ def error_line(capsys, prog: str) -> str:
 
 
 def snapshot(folder) -> dict:
-    return {n: open(os.path.join(folder, n), "rb").read() for n in sorted(os.listdir(folder))
-            if os.path.isfile(os.path.join(folder, n))}
+    return {
+        n: open(os.path.join(folder, n), "rb").read()
+        for n in sorted(os.listdir(folder))
+        if os.path.isfile(os.path.join(folder, n))
+    }
 
 
 # --------------------------------------------------------------------------- data mixed or lost
-@pytest.mark.parametrize("command, names", [
-    (["train", "--algo", "de", *TINY], ["results.json"]),
-    (["train", "--algo", "ede", *TINY], ["checkpoint.npz"]),
-    (["reproduce", *TINY], ["results_ede.json"]),
-    (["design", "--runs", "1", "--budget-s", "1", "--quiet"], ["results.json"]),
-])
+@pytest.mark.parametrize(
+    "command, names",
+    [
+        (["train", "--algo", "de", *TINY], ["results.json"]),
+        (["train", "--algo", "ede", *TINY], ["checkpoint.npz"]),
+        (["reproduce", *TINY], ["results_ede.json"]),
+        (["design", "--runs", "1", "--budget-s", "1", "--quiet"], ["results.json"]),
+    ],
+)
 def test_a_fresh_start_over_an_earlier_run_is_refused(tmp_path, capsys, command, names):
     """A fresh job into a folder holding another run's files: status 2, nothing touched."""
     for n in names:
@@ -76,13 +82,16 @@ def test_overwrite_deletes_the_earlier_run_first(tmp_path, capsys):
     assert run_cli("train", "--algo", "ede", *TINY, "--out", tmp_path, "--overwrite") == 0
     res = files.read_json(old)
     assert res["algo"] == "ede" and len(res["runs"]) == 1
-    assert run_cli("train", "--algo", "ede", *TINY, "--out", tmp_path, "--overwrite",
-                   "--resume") == 2
+    assert (
+        run_cli("train", "--algo", "ede", *TINY, "--out", tmp_path, "--overwrite", "--resume") == 2
+    )
     assert "not both" in error_line(capsys, "train")
 
 
-@pytest.mark.parametrize("command", [["train", "--algo", "de", *TINY], ["reproduce", *TINY],
-                                     ["design", "--runs", "1", "--quiet"]])
+@pytest.mark.parametrize(
+    "command",
+    [["train", "--algo", "de", *TINY], ["reproduce", *TINY], ["design", "--runs", "1", "--quiet"]],
+)
 def test_resume_with_nothing_to_resume_says_so(tmp_path, capsys, command):
     (tmp_path / "notes.txt").write_text("mine")
     assert run_cli(*command, "--out", tmp_path / "new", "--resume") == 2
@@ -94,8 +103,7 @@ def test_resume_with_nothing_to_resume_says_so(tmp_path, capsys, command):
 
 def test_sweep_folder_names_are_exact_and_never_shared(monkeypatch):
     """%g made F = 0.1234567 / 0.1234568 / 0.1234569 one folder (two settings lost)."""
-    grid = {"algo": "de", "F": [0.1234567, 0.1234568, 0.1234569, 0.5], "runs": 1,
-            "generations": 1}
+    grid = {"algo": "de", "F": [0.1234567, 0.1234568, 0.1234569, 0.5], "runs": 1, "generations": 1}
     names = [s.name for s in sw.plan(grid)]
     assert len(set(names)) == 4, names
     assert names[-1] == "de_F0.5", "a value %g writes exactly keeps its name"
@@ -120,18 +128,25 @@ def test_a_symlinked_lock_is_refused_and_its_target_kept(tmp_path):
 
 
 # --------------------------------------------------------------------------- sizes
-@pytest.mark.parametrize("argv, flag", [
-    (["train", "--algo", "de", "--runs", 10**8, "--generations", 1], "--runs"),
-    (["train", "--algo", "de", "--runs", 1, "--generations", 1, "--pop-size", 10**7],
-     "--pop-size"),
-    (["train", "--algo", "de", "--runs", 1, "--generations", 1, "--n-samples", 10**9],
-     "--n-samples"),
-    (["reproduce", "--runs", 10**8], "--runs"),
-    (["evaluate", "paper", "--n-samples", 10**9], "--n-samples"),
-    (["simulate", "paper", "--n-samples", 10**9], "--n-samples"),
-    (["design", "--runs", 10**7, "--starts", 100], "--runs"),
-    (["design", "--runs", 1, "--starts", 10**8], "--starts"),
-])
+@pytest.mark.parametrize(
+    "argv, flag",
+    [
+        (["train", "--algo", "de", "--runs", 10**8, "--generations", 1], "--runs"),
+        (
+            ["train", "--algo", "de", "--runs", 1, "--generations", 1, "--pop-size", 10**7],
+            "--pop-size",
+        ),
+        (
+            ["train", "--algo", "de", "--runs", 1, "--generations", 1, "--n-samples", 10**9],
+            "--n-samples",
+        ),
+        (["reproduce", "--runs", 10**8], "--runs"),
+        (["evaluate", "paper", "--n-samples", 10**9], "--n-samples"),
+        (["simulate", "paper", "--n-samples", 10**9], "--n-samples"),
+        (["design", "--runs", 10**7, "--starts", 100], "--runs"),
+        (["design", "--runs", 1, "--starts", 10**8], "--starts"),
+    ],
+)
 def test_sizes_beyond_the_memory_are_refused_before_allocating(tmp_path, capsys, argv, flag):
     """--runs 10^8, --pop-size 10^7, n_samples 10^9 grew to 24 GB and were killed (137)."""
     assert run_cli(*argv, "--out", tmp_path / "o") == 2
@@ -154,24 +169,29 @@ def test_check_fits_names_the_size_to_lower():
     assert memory.estimate_bytes(3, 76, 202) == 4 * (3 * (8 * 76 + 8 * 202) + 64 * 202)
     have = memory.estimate_bytes(500, 76, 202)
     assert memory.check_fits(76, 202, runs=10, pop_size=50, available=have) > 0
-    for kw, name in ((dict(runs=10**4, pop_size=50), "runs"),
-                     (dict(runs=2, pop_size=10**5), "pop_size"),
-                     (dict(runs=1, pop_size=50, n_samples=10**6), "n_samples")):
+    for kw, name in (
+        (dict(runs=10**4, pop_size=50), "runs"),
+        (dict(runs=2, pop_size=10**5), "pop_size"),
+        (dict(runs=1, pop_size=50, n_samples=10**6), "n_samples"),
+    ):
         n = kw.pop("n_samples", 202)
         with pytest.raises(ValueError, match=f"^{name}="):
             memory.check_fits(76, n, **kw, available=have)
 
 
-@pytest.mark.parametrize("command, hint", [("train", "--runs"), ("design", "--starts"),
-                                           ("simulate", "n_samples")])
-def test_out_of_memory_names_only_the_commands_flags(monkeypatch, tmp_path, capsys, command,
-                                                     hint):
+@pytest.mark.parametrize(
+    "command, hint", [("train", "--runs"), ("design", "--starts"), ("simulate", "n_samples")]
+)
+def test_out_of_memory_names_only_the_commands_flags(monkeypatch, tmp_path, capsys, command, hint):
     def oom(args):
         raise MemoryError
 
     monkeypatch.setitem(app._COMMANDS, command, oom)
-    argv = {"train": ["train", "--algo", "de", *TINY], "design": ["design"],
-            "simulate": ["simulate", "paper"]}[command]
+    argv = {
+        "train": ["train", "--algo", "de", *TINY],
+        "design": ["design"],
+        "simulate": ["simulate", "paper"],
+    }[command]
     assert run_cli(*argv, "--out", tmp_path) == 1
     line = error_line(capsys, command)
     assert "out of memory" in line and hint in line, line
@@ -182,8 +202,11 @@ def test_out_of_memory_names_only_the_commands_flags(monkeypatch, tmp_path, caps
 @pytest.mark.parametrize("field", ["g", "d0", "speed_limit"])
 def test_floats_that_overflow_float32_are_refused(field):
     """g = 1e300 was accepted: every E NaN."""
-    with pytest.raises(ValueError, match=rf"^Config\.{field}=1e\+300: allowed a real number "
-                                         "float32 holds"):
+    with pytest.raises(
+        ValueError,
+        match=rf"^Config\.{field}=1e\+300: allowed a real number "
+        "float32 holds",
+    ):
         bj.Config(**{field: 1e300})
     assert float(np.float32(bj.Config(g=3e38).g)) == pytest.approx(3e38)  # the edge holds
 
@@ -195,13 +218,16 @@ def test_float_overflow_named_on_the_command_line(tmp_path, capsys):
     assert "g=1e+300" in error_line(capsys, "evaluate")
     assert run_cli("evaluate", "paper", "--h-ref", "1e300", "--out", tmp_path / "o") == 2
     assert "error: --h-ref 1e+300: allowed a real number float32 holds" in error_line(
-        capsys, "evaluate")
+        capsys, "evaluate"
+    )
 
 
 # --------------------------------------------------------------------------- small things
 def _results(tmp_path, fitness, fmt="bipedjax.results/2"):
-    runs = [{"best_fitness": f, "best_weights": [float(i)] * 76, "seed": i}
-            for i, f in enumerate(fitness)]
+    runs = [
+        {"best_fitness": f, "best_weights": [float(i)] * 76, "seed": i}
+        for i, f in enumerate(fitness)
+    ]
     path = tmp_path / "results.json"
     path.write_text(json.dumps({"format": fmt, "runs": runs}))  # json writes NaN as NaN
     return path
@@ -226,6 +252,7 @@ def test_unknown_results_formats_are_refused(tmp_path, capsys):
 
 def test_minimize_raising_in_init_joins_its_compile_thread():
     """The compile thread outlived a raising minimize and aborted the interpreter at exit."""
+
     def boom(x):
         raise RuntimeError("boom in init")
 
@@ -235,8 +262,16 @@ def test_minimize_raising_in_init_joins_its_compile_thread():
         return jax.pure_callback(boom, jax.ShapeDtypeStruct(x.shape[:1], x.dtype), x)
 
     with pytest.raises(Exception, match="boom in init"):
-        opt.minimize(fn, -np.ones(3), np.ones(3), algo="de", pop_size=8, generations=2,
-                     seed=12345, jax_fn=True)
+        opt.minimize(
+            fn,
+            -np.ones(3),
+            np.ones(3),
+            algo="de",
+            pop_size=8,
+            generations=2,
+            seed=12345,
+            jax_fn=True,
+        )
     assert not [t for t in threading.enumerate() if t.name == "bipedjax-compile"]
     for _ in range(2):  # JAX keeps the callback's error in its runtime token: drop it here
         try:
@@ -247,6 +282,7 @@ def test_minimize_raising_in_init_joins_its_compile_thread():
 
 def test_minimize_runs_a_plain_numpy_function_without_extra_arguments(capsys):
     """SciPy's users expect any Python function to work: sphere, D = 5, below 1e-6."""
+
     def sphere(x):
         return np.sum(np.asarray(x) ** 2, axis=1)
 
@@ -280,11 +316,28 @@ _TERM = textwrap.dedent("""
 def test_sigterm_is_an_interrupt(tmp_path):
     """SIGTERM (what SLURM sends) exited 143 with a stale lock: now as Ctrl-C."""
     out = tmp_path / "o"
-    argv = ["train", "--algo", "de", "--runs", "1", "--generations", "100000", "--pop-size",
-            "8", "--chunk", "1", "--quiet"]
+    argv = [
+        "train",
+        "--algo",
+        "de",
+        "--runs",
+        "1",
+        "--generations",
+        "100000",
+        "--pop-size",
+        "8",
+        "--chunk",
+        "1",
+        "--quiet",
+    ]
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    done = subprocess.run([sys.executable, "-c", _TERM, str(out), *argv], capture_output=True,
-                          text=True, timeout=300, env=env)
+    done = subprocess.run(
+        [sys.executable, "-c", _TERM, str(out), *argv],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
     rc, listing, last = done.stdout.strip().splitlines()
     assert rc == "130", done.stdout + done.stderr
     assert "checkpoint.npz" in listing and files.LOCK_NAME not in listing, listing
@@ -305,16 +358,44 @@ def _free_port() -> int:
 
 
 def _procs(port: int, ids, n: int = 2, tmp=None) -> list[subprocess.Popen]:
-    env = dict(os.environ, BIPEDJAX_CPU_DEVICES="1", JAX_PLATFORMS="cpu",
-               BIPEDJAX_JOIN_TIMEOUT_S="8",
-               PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    env["XLA_FLAGS"] = " ".join(f for f in env.get("XLA_FLAGS", "").split()
-                                if not f.startswith("--xla_force_host_platform_device_count"))
-    return [subprocess.Popen(
-        [sys.executable, "-m", "bipedjax", "train", "--algo", "de", *TINY, "--out",
-         str(tmp / f"o{k}"), "--coordinator", f"127.0.0.1:{port}", "--num-processes", str(n),
-         "--process-id", str(i)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-        env=env) for k, i in enumerate(ids)]
+    env = dict(
+        os.environ,
+        BIPEDJAX_CPU_DEVICES="1",
+        JAX_PLATFORMS="cpu",
+        BIPEDJAX_JOIN_TIMEOUT_S="8",
+        PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""),
+    )
+    env["XLA_FLAGS"] = " ".join(
+        f
+        for f in env.get("XLA_FLAGS", "").split()
+        if not f.startswith("--xla_force_host_platform_device_count")
+    )
+    return [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "bipedjax",
+                "train",
+                "--algo",
+                "de",
+                *TINY,
+                "--out",
+                str(tmp / f"o{k}"),
+                "--coordinator",
+                f"127.0.0.1:{port}",
+                "--num-processes",
+                str(n),
+                "--process-id",
+                str(i),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+        )
+        for k, i in enumerate(ids)
+    ]
 
 
 def _lines(p: subprocess.Popen) -> list[str]:
@@ -327,8 +408,10 @@ def _lines(p: subprocess.Popen) -> list[str]:
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not __import__("bipedjax.optimizers.distributed", fromlist=["x"])
-                    .gloo_available(), reason="jaxlib without gloo")
+@pytest.mark.skipif(
+    not __import__("bipedjax.optimizers.distributed", fromlist=["x"]).gloo_available(),
+    reason="jaxlib without gloo",
+)
 def test_multiprocess_failures_are_one_line(tmp_path):
     """A port in use segfaulted (139); a missing peer or a duplicate id hung 300 s and aborted
     (134) with a C++ stack: now one line each, status 1, within BIPEDJAX_JOIN_TIMEOUT_S."""
@@ -342,7 +425,8 @@ def test_multiprocess_failures_are_one_line(tmp_path):
         lines = _lines(p)
     assert p.returncode == 1 and lines == [
         f"bipedjax train: error: --coordinator 127.0.0.1:{port}: port {port} is in use on this "
-        "host (Address already in use); give another free port"], lines
+        "host (Address already in use); give another free port"
+    ], lines
     (p,) = _procs(_free_port(), [0], tmp=tmp_path)  # process 1 never comes
     lines = _lines(p)
     assert p.returncode == 1 and len(lines) == 1 and "did not all join" in lines[0], lines

@@ -23,7 +23,8 @@ def test_fk_after_ik_returns_knee_and_hip():
     t, p = _random_tp(300, c)
     theta, pts = bj.gait(t, p, c)
     k_s, q_s, k_w, q_w = jax.vmap(kin.forward_kinematics, in_axes=(0, 0, 0, None, None))(
-        theta, pts[:, 0], pts[:, 3], c.d2, c.d3)
+        theta, pts[:, 0], pts[:, 3], c.d2, c.d3
+    )
     np.testing.assert_allclose(k_s, pts[:, 1], atol=2e-5, err_msg="support knee")
     np.testing.assert_allclose(q_s, pts[:, 2], atol=2e-5, err_msg="support hip")
     np.testing.assert_allclose(k_w, pts[:, 4], atol=2e-5, err_msg="swing knee")
@@ -42,8 +43,12 @@ def test_paper_angle_identities():
     np.testing.assert_allclose(one, th[:5], atol=1e-6, err_msg="one sample vs a batch")
     np.testing.assert_allclose(th[:, 4], -th[:, 0], atol=1e-7, err_msg="theta5 = -theta1")
     np.testing.assert_allclose(th[:, 5], -th[:, 9], atol=1e-7, err_msg="theta6 = -theta10")
-    np.testing.assert_allclose(th[:, 1], th[:, 2] - th[:, 3], atol=1e-6, err_msg="theta2 = theta3 - theta4")
-    np.testing.assert_allclose(th[:, 8], th[:, 7] - th[:, 6], atol=1e-6, err_msg="theta9 = theta8 - theta7")
+    np.testing.assert_allclose(
+        th[:, 1], th[:, 2] - th[:, 3], atol=1e-6, err_msg="theta2 = theta3 - theta4"
+    )
+    np.testing.assert_allclose(
+        th[:, 8], th[:, 7] - th[:, 6], atol=1e-6, err_msg="theta9 = theta8 - theta7"
+    )
     assert np.all(th[:, 2] > 0) and np.all(th[:, 7] > 0), "knees flex forward"
 
 
@@ -55,7 +60,8 @@ def test_algebraic_knee_equals_trigonometric_knee():
     for leg, ankle, knee, roll, phi in (("support", 0, 1, 0, 1), ("swing", 3, 4, 9, 8)):
         r, f = np.asarray(theta[:, roll]), np.asarray(theta[:, phi])
         trig = np.asarray(pts[:, ankle]) + c.d2 * np.stack(
-            [np.sin(f), np.cos(f) * np.sin(r), np.cos(f) * np.cos(r)], -1)
+            [np.sin(f), np.cos(f) * np.sin(r), np.cos(f) * np.cos(r)], -1
+        )
         np.testing.assert_allclose(pts[:, knee], trig, atol=3e-5, err_msg=f"{leg} knee")
 
 
@@ -66,7 +72,9 @@ def test_gait_positions_match_model_equations():
         _, pts = bj.gait(t, jnp.array([S, H, h, n]), c)
         cs, sn = np.cos(np.pi * t / c.t_cycle), np.sin(np.pi * t / c.t_cycle)
         np.testing.assert_allclose(pts[0], [0, 0, c.d1], atol=1e-6)
-        np.testing.assert_allclose(pts[2], [-(S / 4) * cs, n * sn, c.d1 + c.d2 + c.d3 - h], atol=1e-5)
+        np.testing.assert_allclose(
+            pts[2], [-(S / 4) * cs, n * sn, c.d1 + c.d2 + c.d3 - h], atol=1e-5
+        )
         np.testing.assert_allclose(pts[5], pts[2] - np.array([0, c.w, 0]), atol=1e-5)
         lift = H * np.sin(np.pi * (-(S / 2) * cs / S + 0.5))
         np.testing.assert_allclose(pts[3], [-(S / 2) * cs, -c.w, c.d1 + lift], atol=1e-5)
@@ -124,6 +132,7 @@ def test_ad_acceleration_of_hip_is_analytic():
     its ZMP against eq. 5 with the analytic accelerations of every point."""
     c = bj.Config(accel="ad")
     from bipedjax.model.narx import sigmoid
+
     w = np.zeros(76, np.float32)
     w[72:76] = [0.3, -0.5, 0.8, -0.2]
     r = bj.rollout(w, c)
@@ -162,7 +171,12 @@ def test_reference_knots_and_c2_across_step_boundary():
     c = bj.Config()
     f = lambda tt: refm.reference(jnp.atleast_1d(tt), c)[0]
     S, w, tc, td, ts = c.step, c.w, c.t_cycle, c.t_dsp, c.t_ssp
-    knots = {0.0: (-S / 4, -w / 2), td: (c.x_leave, c.y_leave), td + ts: (c.x_land, c.y_land), tc: (S / 4, -w / 2)}
+    knots = {
+        0.0: (-S / 4, -w / 2),
+        td: (c.x_leave, c.y_leave),
+        td + ts: (c.x_land, c.y_land),
+        tc: (S / 4, -w / 2),
+    }
     for tk, val in knots.items():
         np.testing.assert_allclose(f(jnp.float32(tk)), val, atol=2e-5, err_msg=f"knot t={tk}")
     d1 = jax.jacfwd(f)
@@ -187,7 +201,9 @@ def test_spline_is_exact_on_a_periodic_cubic_free_case():
     v = jnp.full(4, 2.5)
     m = refm.periodic_spline_coeffs(k, v, jnp.float32(1.0))
     tt = jnp.linspace(-1.0, 2.0, 31)
-    np.testing.assert_allclose(refm.periodic_spline_eval(tt, k, v, m, jnp.float32(1.0)), 2.5, atol=1e-6)
+    np.testing.assert_allclose(
+        refm.periodic_spline_eval(tt, k, v, m, jnp.float32(1.0)), 2.5, atol=1e-6
+    )
 
 
 # ---------------------------------------------------------------- double support
@@ -200,8 +216,9 @@ def test_double_support_swing_foot_rests_then_lifts_by_h():
     S, H, h, n = 9.0, 1.5, 3.0, 2.0
     p = jnp.array([S, H, h, n])
     half = f * c.t_cycle / 2
-    t_ds = np.concatenate([np.linspace(-2 * c.dt, half, 25),
-                           np.linspace(c.t_cycle - half, c.t_cycle, 25)])
+    t_ds = np.concatenate(
+        [np.linspace(-2 * c.dt, half, 25), np.linspace(c.t_cycle - half, c.t_cycle, 25)]
+    )
     _, pts = bj.gait(t_ds, p, c)
     pts = np.asarray(pts)
     np.testing.assert_allclose(pts[:, 3, 2], c.d1, atol=1e-6, err_msg="swing ankle height")
@@ -261,8 +278,8 @@ def test_folded_tanh_narx_is_the_sigmoid_mlp_of_eq_6():
     got = np.asarray(narx(fold(unpack(jnp.asarray(w), c.hidden), *param_bounds(c)), tuple(phi)))
     w64 = w.astype(np.float64)
     q = c.hidden
-    v, bh = w64[:, :4 * q].reshape(-1, 4, q), w64[:, 4 * q:5 * q]
-    ww, bo = w64[:, 5 * q:9 * q].reshape(-1, q, 4), w64[:, 9 * q:]
+    v, bh = w64[:, : 4 * q].reshape(-1, 4, q), w64[:, 4 * q : 5 * q]
+    ww, bo = w64[:, 5 * q : 9 * q].reshape(-1, q, 4), w64[:, 9 * q :]
     sig = lambda x: 1.0 / (1.0 + np.exp(-x))  # noqa: E731
     hid = sig(np.einsum("im,miq->mq", phi.astype(np.float64), v) + bh)
     lo, hi = np.asarray(c.lo), np.asarray(c.hi)

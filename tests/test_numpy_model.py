@@ -15,15 +15,23 @@ LO, HI = np.array(CFG.lo), np.array(CFG.hi)
 
 # Paper Table 5 (MODEL.md §5 layout): V rows = inputs 1..4 over hidden 1..8, b_h,
 # W rows = hidden 1..8 over outputs 1..4, b_0.
-_V = [[8.073, -9.295, 9.129, 9.684, 10.676, -7.413, -6.026, -9.142],
-      [-1.254, 1.697, -2.411, -1.501, -5.090, 0.216, 1.359, -0.251],
-      [-13.915, 13.436, -11.240, -13.652, -12.959, 13.956, 10.256, 13.697],
-      [11.843, -10.579, 12.652, 11.077, 13.143, -13.565, -12.417, -9.112]]
+_V = [
+    [8.073, -9.295, 9.129, 9.684, 10.676, -7.413, -6.026, -9.142],
+    [-1.254, 1.697, -2.411, -1.501, -5.090, 0.216, 1.359, -0.251],
+    [-13.915, 13.436, -11.240, -13.652, -12.959, 13.956, 10.256, 13.697],
+    [11.843, -10.579, 12.652, 11.077, 13.143, -13.565, -12.417, -9.112],
+]
 _BH = [-8.803, 16.067, -5.757, -0.286, 11.228, -13.738, 13.197, -17.288]
-_W = [[-12.489, 2.308, -6.216, -14.537], [12.470, -1.260, -11.558, 7.235],
-      [-12.302, -12.488, -7.976, -9.887], [-14.280, 9.119, 0.915, -13.703],
-      [-12.544, 1.818, -12.071, -9.930], [13.465, -6.578, -3.327, -0.474],
-      [10.497, 10.251, 13.682, 10.835], [12.987, 4.780, -8.028, -4.887]]
+_W = [
+    [-12.489, 2.308, -6.216, -14.537],
+    [12.470, -1.260, -11.558, 7.235],
+    [-12.302, -12.488, -7.976, -9.887],
+    [-14.280, 9.119, 0.915, -13.703],
+    [-12.544, 1.818, -12.071, -9.930],
+    [13.465, -6.578, -3.327, -0.474],
+    [10.497, 10.251, 13.682, 10.835],
+    [12.987, 4.780, -8.028, -4.887],
+]
 _BO = [13.843, 3.568, -7.441, -12.884]
 TABLE5 = np.concatenate([np.ravel(_V), _BH, np.ravel(_W), _BO])
 
@@ -35,7 +43,7 @@ def random_params(rng, n):
 def stable_weights(rng, n, scale=3.0):
     """Random weights with zero weight on the two fed-back real-ZMP inputs."""
     w = rng.uniform(-scale, scale, size=(n, CFG.dim))
-    w[:, 0:2 * CFG.hidden] = 0.0          # V rows of x_real(k-1), y_real(k-1)
+    w[:, 0 : 2 * CFG.hidden] = 0.0  # V rows of x_real(k-1), y_real(k-1)
     return w
 
 
@@ -61,11 +69,13 @@ def test_reference_matches_scipy_oracle():
     tk = np.arange(c.n_samples) * Tc / (c.n_samples - 1)
     tx = np.array([0, Td, Td + Ts, Tc])
     trend = S / 2 * tx / Tc - S / 4
-    xs = CubicSpline(tx, np.array([-S / 4, c.x_leave, c.x_land, S / 4]) - trend,
-                     bc_type="periodic")
+    xs = CubicSpline(tx, np.array([-S / 4, c.x_leave, c.x_land, S / 4]) - trend, bc_type="periodic")
     ty = np.array([0, Td, Td + Ts, Tc, Tc + Td, Tc + Td + Ts, 2 * Tc])
-    ys = CubicSpline(ty, [-w / 2, c.y_leave, c.y_land, -w / 2, -w - c.y_leave,
-                          -w - c.y_land, -w / 2], bc_type="periodic")
+    ys = CubicSpline(
+        ty,
+        [-w / 2, c.y_leave, c.y_land, -w / 2, -w - c.y_leave, -w - c.y_land, -w / 2],
+        bc_type="periodic",
+    )
     ref = nm.zmp_reference_numpy(c)
     assert ref.shape == (c.n_samples, 2)
     np.testing.assert_allclose(ref[:, 0], S / 2 * tk / Tc - S / 4 + xs(tk), atol=1e-12)
@@ -77,10 +87,12 @@ def test_reference_through_knots():
     c = CFG.replace(n_samples=91)
     ref = nm.zmp_reference_numpy(c)
     S, w = c.step, c.w
-    np.testing.assert_allclose(ref[[0, 50, 68, 90], 0],
-                               [-S / 4, c.x_leave, c.x_land, S / 4], atol=1e-12)
-    np.testing.assert_allclose(ref[[0, 50, 68, 90], 1],
-                               [-w / 2, c.y_leave, c.y_land, -w / 2], atol=1e-12)
+    np.testing.assert_allclose(
+        ref[[0, 50, 68, 90], 0], [-S / 4, c.x_leave, c.x_land, S / 4], atol=1e-12
+    )
+    np.testing.assert_allclose(
+        ref[[0, 50, 68, 90], 1], [-w / 2, c.y_leave, c.y_land, -w / 2], atol=1e-12
+    )
 
 
 def test_reference_c2_across_step_boundary():
@@ -88,7 +100,7 @@ def test_reference_c2_across_step_boundary():
     Tc, S, w = c.t_cycle, c.step, c.w
     x, y = nm._reference_splines(c)
     eps = 1e-9
-    left, right = Tc - eps, 0.0 + eps   # end of this step / start of the next (own frame)
+    left, right = Tc - eps, 0.0 + eps  # end of this step / start of the next (own frame)
     # x: the next step's world x is S/2 + x(t - Tc); the trend makes value jumps vanish.
     assert abs(x(left) - (S / 2 + x(right))) < 1e-7
     for nu in (1, 2):
@@ -143,16 +155,20 @@ def test_gait_single_sample_and_geometry():
     np.testing.assert_allclose(P[5], hip - [0, CFG.w, 0], atol=1e-14)
     np.testing.assert_allclose(P[6], hip + [0, -CFG.w / 2, CFG.d4 + CFG.d0 / 2], atol=1e-14)
     P10x = -(S / 2) * c
-    np.testing.assert_allclose(P[3], [P10x, -CFG.w, CFG.d1 + H * np.sin(np.pi * (P10x / S + 0.5))],
-                               atol=1e-14)
+    np.testing.assert_allclose(
+        P[3], [P10x, -CFG.w, CFG.d1 + H * np.sin(np.pi * (P10x / S + 0.5))], atol=1e-14
+    )
 
 
 def test_swing_foot_height():
     rng = np.random.default_rng(2)
     for p in random_params(rng, 20):
         S, H = p[0], p[1]
-        for t, height, x in ((0.0, 0.0, -S / 2), (CFG.t_cycle / 2, H, 0.0),
-                             (CFG.t_cycle, 0.0, S / 2)):
+        for t, height, x in (
+            (0.0, 0.0, -S / 2),
+            (CFG.t_cycle / 2, H, 0.0),
+            (CFG.t_cycle, 0.0, S / 2),
+        ):
             _, P = nm.gait_numpy(t, p, CFG)
             assert P[3, 2] - CFG.d1 == pytest.approx(height, abs=1e-12)
             assert P[3, 0] == pytest.approx(x, abs=1e-12)
@@ -190,7 +206,7 @@ def test_static_zmp_is_com_projection():
     rng = np.random.default_rng(4)
     p = random_params(rng, 30)
     P = nm.gait_kinematics_numpy(rng.uniform(0, CFG.t_cycle, 30), p, CFG)["points"]
-    m = np.array([140.0, 70, 140, 140, 70, 140, 200])     # MODEL.md §1 masses
+    m = np.array([140.0, 70, 140, 140, 70, 140, 200])  # MODEL.md §1 masses
     com = (m[:, None] * P).sum(-2) / m.sum()
     z = nm.zmp_numpy(P, np.zeros_like(P), CFG)
     np.testing.assert_allclose(z, com[:, :2], atol=1e-12)
@@ -203,18 +219,17 @@ def test_static_zmp_is_com_projection():
 
 def _gap(N):
     w = np.zeros(CFG.dim)
-    w[-4:] = [0.3, -0.5, 0.8, -0.2]                     # constant, non-midpoint p
+    w[-4:] = [0.3, -0.5, 0.8, -0.2]  # constant, non-midpoint p
     rf = nm.rollout_numpy(w, CFG.replace(accel="fd", n_samples=N))
     ra = nm.rollout_numpy(w, CFG.replace(accel="ad", n_samples=N))
-    assert np.ptp(rf["params"], axis=0).max() == 0.0    # parameters really constant
+    assert np.ptp(rf["params"], axis=0).max() == 0.0  # parameters really constant
     return np.abs(rf["zmp"] - ra["zmp"]).max()
 
 
 def test_fd_and_ad_agree_to_first_order_for_constant_parameters():
     g202, g403 = _gap(202), _gap(403)
-    print(f"fd-ad max |ZMP gap|: N=202 {g202:.6f} cm, N=403 {g403:.6f} cm, "
-          f"ratio {g202 / g403:.3f}")
-    assert 1e-3 < g202 < 0.05          # MODEL.md §4: about 0.006 cm
+    print(f"fd-ad max |ZMP gap|: N=202 {g202:.6f} cm, N=403 {g403:.6f} cm, ratio {g202 / g403:.3f}")
+    assert 1e-3 < g202 < 0.05  # MODEL.md §4: about 0.006 cm
     assert 1.7 < g202 / g403 < 2.3
 
 
@@ -249,8 +264,8 @@ def test_table5_weights():
     ead = nm.fitness_numpy(TABLE5, CFG.replace(accel="ad"))
     efd = nm.fitness_numpy(TABLE5, CFG.replace(accel="fd"))
     print(f"Table 5: E_ad = {ead:.6g}, E_fd = {efd:.6g}")
-    assert 2.2e3 < ead < 2.45e3        # MODEL.md §7b: about 2.3e3
-    assert efd > 1e5                   # explodes in "fd"
+    assert 2.2e3 < ead < 2.45e3  # MODEL.md §7b: about 2.3e3
+    assert efd > 1e5  # explodes in "fd"
 
 
 # ----------------------------------------------------------------------- rollout
@@ -316,8 +331,9 @@ def test_double_support_swing_sole_in_the_oracle():
     rest = (t <= half) | (t >= c.t_cycle - half)
     ankle = kin["points"][:, 3]
     np.testing.assert_allclose(ankle[rest, 2], c.d1, atol=1e-14)
-    np.testing.assert_allclose(ankle[rest, 0], np.where(t <= half, -p[:, 0], p[:, 0])[rest] / 2,
-                               atol=1e-14)
+    np.testing.assert_allclose(
+        ankle[rest, 0], np.where(t <= half, -p[:, 0], p[:, 0])[rest] / 2, atol=1e-14
+    )
     np.testing.assert_array_equal(kin["velocity"][rest, 3], 0.0)
     np.testing.assert_array_equal(kin["acceleration"][rest, 3], 0.0)
     assert np.all(ankle[~rest, 2] - c.d1 > 0) and rest.sum() > 30 and (~rest).sum() > 30

@@ -43,8 +43,9 @@ def nan_rastrigin(x):
     """Rastrigin summed in a fixed order, NaN where x_0 > 3 (20 % of the box): NaN -> +inf."""
     TRACES.append(x.shape)
     terms = x * x - 10.0 * jnp.cos(2 * jnp.pi * x)
-    total, _ = jax.lax.scan(lambda c, t: (c + t, None), jnp.zeros(x.shape[:-1]),
-                            jnp.moveaxis(terms, -1, 0))
+    total, _ = jax.lax.scan(
+        lambda c, t: (c + t, None), jnp.zeros(x.shape[:-1]), jnp.moveaxis(terms, -1, 0)
+    )
     return jnp.where(x[..., 0] > 3.0, jnp.nan, 10.0 * x.shape[-1] + total)
 
 
@@ -90,8 +91,17 @@ def per_run(res, r):
 
 
 def run_batch(name, seeds=(3, 4, 5), chunk=CHUNK, **kw):
-    return opt.run(name, nan_rastrigin, LO, HI, pop_size=NP, generations=G, seeds=list(seeds),
-                   chunk=chunk, **kw)
+    return opt.run(
+        name,
+        nan_rastrigin,
+        LO,
+        HI,
+        pop_size=NP,
+        generations=G,
+        seeds=list(seeds),
+        chunk=chunk,
+        **kw,
+    )
 
 
 def single_run(algo, seed, n_gen=G, params=None):
@@ -200,8 +210,11 @@ def test_checkpoint_resume_is_bit_identical(name, tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["run.npz"], "temporary files left behind"
     again = run_batch(name, checkpoint=path, resume=True)  # finished: nothing left to run
     assert_trees_equal(again, straight, f"{name} resume of a finished run")
-    with pytest.raises(ValueError, match=r"refusing to resume .*checkpoint has seeds=\[3, 4, 5\], "
-                                         r"this run has \[3, 4, 6\]"):
+    with pytest.raises(
+        ValueError,
+        match=r"refusing to resume .*checkpoint has seeds=\[3, 4, 5\], "
+        r"this run has \[3, 4, 6\]",
+    ):
         run_batch(name, seeds=(3, 4, 6), checkpoint=path, resume=True)
     first = opt.ALGOS[name].param_ranges[0][0]
     with pytest.raises(ValueError, match="params"):
@@ -259,8 +272,9 @@ def test_ede_delta_switch():
     # Behaviour: with F = 0 and CR = 1 a trial is its base vector, so one local step copies
     # the best member everywhere, and one global step only reshuffles members (rand/1 base).
     algo = opt.ALGOS["ede"]
-    s, key = opt.init_run(algo, nan_rastrigin, LO, HI, NP, jax.random.PRNGKey(5),
-                          algo.default_params())
+    s, key = opt.init_run(
+        algo, nan_rastrigin, LO, HI, NP, jax.random.PRNGKey(5), algo.default_params()
+    )
     for thr, is_local in ((np.inf, True), (0.0, False)):
         p = opt.ede.Params(*(jnp.float32(v) for v in (0.0, 0.0, 1.0, 1.0, 0.3, thr)))
         new = generation(algo, key, s, p)
@@ -322,7 +336,8 @@ def test_lshade_active_size_follows_the_linear_schedule():
     assert [int(s.n_active) for s in states] == sizes
     assert [int(s.evaluations) for s in states] == evals, "inactive members were counted"
     assert opt.lshade.generations_for(LS_BUDGET, LS_NP) == next(
-        g for g, e in enumerate(evals) if e >= LS_BUDGET)
+        g for g, e in enumerate(evals) if e >= LS_BUDGET
+    )
     for old, new in zip(states, states[1:]):
         n = int(new.n_active)
         assert np.all(np.isinf(new.fitness[n:])) and np.all(np.isfinite(new.fitness[:n]))
@@ -343,8 +358,7 @@ def test_lshade_never_draws_inactive_members_or_archive_rows():
     ask = jitted(LS)[0]
     k = jax.random.fold_in(key, s.generation)
     x, _ = ask(k, s, LS_P)
-    junk = s._replace(population=s.population.at[n:].set(4.9),
-                      archive=s.archive.at[a:].set(-4.9))
+    junk = s._replace(population=s.population.at[n:].set(4.9), archive=s.archive.at[a:].set(-4.9))
     x_junk, _ = ask(k, junk, LS_P)
     np.testing.assert_array_equal(x[:n], x_junk[:n])
     np.testing.assert_array_equal(x[n:], s.population[n:])
@@ -353,8 +367,7 @@ def test_lshade_never_draws_inactive_members_or_archive_rows():
 def test_lshade_reduction_loop_equals_scan_and_reproduces():
     n_gen = 30
     states, key = lshade_loop(2, n_gen)
-    s_scan, _, hist = opt.run_chunk(LS, ls_sphere, LS_LO, LS_HI, LS_NP, states[0], key, LS_P,
-                                    n_gen)
+    s_scan, _, hist = opt.run_chunk(LS, ls_sphere, LS_LO, LS_HI, LS_NP, states[0], key, LS_P, n_gen)
     assert_trees_equal(states[-1], s_scan, "lshade loop vs scan")
     np.testing.assert_array_equal(hist.best_f, [s.best_f for s in states[1:]])
     kw = dict(pop_size=LS_NP, generations=n_gen, params=LS_P, chunk=7)
@@ -374,8 +387,16 @@ def test_lshade_converges_on_sphere_d5():
     d, budget = 5, 50_000
     shift = np.linspace(-2.0, 3.0, d).astype(np.float32)
     gens = opt.lshade.generations_for(budget, 18 * d)
-    res = opt.minimize(lambda x: jnp.sum((x - shift) ** 2, -1), -5.0, 5.0, dim=d, algo="lshade",
-                       pop_size=18 * d, generations=gens, seed=0)
+    res = opt.minimize(
+        lambda x: jnp.sum((x - shift) ** 2, -1),
+        -5.0,
+        5.0,
+        dim=d,
+        algo="lshade",
+        pop_size=18 * d,
+        generations=gens,
+        seed=0,
+    )
     assert budget <= res.nfev < budget + 18 * d and int(res.state.n_active) == 4
     assert res.fun < 1e-8, res.fun
 
@@ -409,13 +430,15 @@ D30 = 30
 )
 def test_converges_on_standard_functions(algo, fn, bound, generations, params, threshold):
     lo, hi = np.full(D30, -bound, np.float32), np.full(D30, bound, np.float32)
-    res = opt.minimize(fn, lo, hi, algo=algo, pop_size=50, generations=generations, seed=0,
-                       **params)
+    res = opt.minimize(
+        fn, lo, hi, algo=algo, pop_size=50, generations=generations, seed=0, **params
+    )
     assert res.best_x.shape == (D30,) and res.history.shape == (generations + 1,)
     assert res.evaluations == 50 * (generations + 1)
     assert res.best_f < threshold, f"{algo} on {fn.__name__}: {res.best_f}"
-    np.testing.assert_allclose(fn(jnp.asarray(res.best_x)[None])[0], res.best_f, rtol=1e-5,
-                               atol=1e-30)
+    np.testing.assert_allclose(
+        fn(jnp.asarray(res.best_x)[None])[0], res.best_f, rtol=1e-5, atol=1e-30
+    )
 
 
 # --- polish ----------------------------------------------------------------------------------
@@ -455,8 +478,9 @@ def test_polish_guard_keeps_finite_and_never_worse():
 
 
 def test_minimize_with_adam_polish():
-    res = opt.minimize(shifted_sphere, LO5, HI5, algo="de+adam", pop_size=8, generations=5,
-                       seed=1, polish_lr=0.05)
+    res = opt.minimize(
+        shifted_sphere, LO5, HI5, algo="de+adam", pop_size=8, generations=5, seed=1, polish_lr=0.05
+    )
     assert res.polish_history.shape == (100,)
     assert res.best_f <= res.history[-1]
     assert res.best_f < 1e-3 < res.history[-1]
@@ -539,8 +563,7 @@ def test_background_compile_is_keyed_by_the_shapes():
     try:
         for n, d in ((6, 3), (8, 3), (8, 4), (6, 3)):  # the last: found, not compiled again
             lo, hi = np.full(d, -2.0, np.float32), np.full(d, 2.0, np.float32)
-            opt.run("de", sphere, lo, hi, pop_size=n, generations=2, seeds=[0], chunk=2,
-                    devices=1)
+            opt.run("de", sphere, lo, hi, pop_size=n, generations=2, seeds=[0], chunk=2, devices=1)
         assert len(driver._COMPILED) == 3, driver._COMPILED
     finally:
         driver._COMPILED.clear()

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 import bipedjax as bj
-from bipedjax.model import (Plant, closed_loop, plant_objective_terms, robust_fitness,
-                            sample_plants)
+from bipedjax.model import Plant, closed_loop, plant_objective_terms, robust_fitness, sample_plants
 from bipedjax.model.plant import PLANT_RANGES
 from conftest import stable_weights
 from oracle import objective_terms_numpy
@@ -39,8 +38,9 @@ def test_nominal_plant_is_the_loop_bit_for_bit(accel, objective):
             np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
         else:
             np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-6, atol=1e-6)
-    np.testing.assert_array_equal(np.asarray(bj.objective_terms(w, c)),
-                                  np.asarray(plant_objective_terms(w, c, Plant())))
+    np.testing.assert_array_equal(
+        np.asarray(bj.objective_terms(w, c)), np.asarray(plant_objective_terms(w, c, Plant()))
+    )
 
 
 @pytest.mark.parametrize("field,value", [("offset_x", 0.4), ("offset_y", -0.4), ("delay", 2.0)])
@@ -50,11 +50,11 @@ def test_sensor_changes_e_only_through_the_feedback_weights(field, value):
     c = bj.Config(accel="ad")
     plant = Plant(**{field: value})
     w0 = stable_weights(8, seed=5)
-    np.testing.assert_array_equal(np.asarray(plant_objective_terms(w0, c, plant)),
-                                  np.asarray(bj.objective_terms(w0, c)))
+    np.testing.assert_array_equal(
+        np.asarray(plant_objective_terms(w0, c, plant)), np.asarray(bj.objective_terms(w0, c))
+    )
     w1 = _feedback(8)
-    moved = np.asarray(plant_objective_terms(w1, c, plant))[:, 0] != np.asarray(
-        bj.fitness(w1, c))
+    moved = np.asarray(plant_objective_terms(w1, c, plant))[:, 0] != np.asarray(bj.fitness(w1, c))
     assert moved.all()
 
 
@@ -77,10 +77,10 @@ def test_servo_lag_is_a_first_order_filter_of_the_commanded_params():
     c = bj.Config(accel="ad")
     w = jnp.asarray(stable_weights(4, seed=7))
     a = 0.6
-    p = np.asarray(_loop(w, c)[1][2], np.float64)                 # (N, 4, M) commanded
+    p = np.asarray(_loop(w, c)[1][2], np.float64)  # (N, 4, M) commanded
     q = np.asarray(_loop_plant(w, c, Plant(lag=a))[1][2], np.float64)
     want = np.empty_like(p)
-    prev = p[0]                                                  # p* = p_0 with no feedback
+    prev = p[0]  # p* = p_0 with no feedback
     for k in range(p.shape[0]):
         prev = want[k] = a * p[k] + (1 - a) * prev
     np.testing.assert_allclose(q, want, rtol=1e-5, atol=1e-5)
@@ -96,10 +96,14 @@ def test_members_x_plants_batch_equals_per_plant_calls_bit_for_bit(accel):
     batch = np.asarray(plant_objective_terms(np.repeat(w, 3, axis=0), c, rows)).reshape(5, 3, 3)
     for j in range(3):
         one = Plant(*(v[j] for v in plants))
-        np.testing.assert_array_equal(np.asarray(plant_objective_terms(w, c, one)),
-                                      batch[:, j], err_msg=f"plant {j}")
-        np.testing.assert_array_equal(np.asarray(plant_objective_terms(w[:1], c, one)),
-                                      batch[:1, j], err_msg=f"plant {j}, M = 1")
+        np.testing.assert_array_equal(
+            np.asarray(plant_objective_terms(w, c, one)), batch[:, j], err_msg=f"plant {j}"
+        )
+        np.testing.assert_array_equal(
+            np.asarray(plant_objective_terms(w[:1], c, one)),
+            batch[:1, j],
+            err_msg=f"plant {j}, M = 1",
+        )
     robust = np.asarray(robust_fitness(w, c, plants))
     np.testing.assert_allclose(robust, batch[:, :, 0].mean(1), rtol=1e-6)
 
@@ -108,8 +112,9 @@ def test_robust_fitness_is_inf_where_a_plant_fails_and_nominal_k1_is_fitness():
     c = bj.Config(accel="fd")
     w = stable_weights(3, seed=9)
     one = Plant(*(jnp.ones(1) * v for v in Plant()))
-    np.testing.assert_array_equal(np.asarray(robust_fitness(w, c, one)),
-                                  np.asarray(bj.fitness(w, c)))
+    np.testing.assert_array_equal(
+        np.asarray(robust_fitness(w, c, one)), np.asarray(bj.fitness(w, c))
+    )
     w[1, 0] = np.nan
     e = np.asarray(robust_fitness(w, c, sample_plants(0, 2)))
     assert np.isinf(e[1]) and np.isfinite(e[[0, 2]]).all()
@@ -128,8 +133,10 @@ def test_sampler_is_seeded_and_within_its_ranges():
         sample_plants(0, 0)
 
 
-@pytest.mark.parametrize("field,value", [("lag", 0.0), ("lag", 1.5), ("delay", 3.0),
-                                         ("trunk_scale", -1.0), ("offset_x", float("nan"))])
+@pytest.mark.parametrize(
+    "field,value",
+    [("lag", 0.0), ("lag", 1.5), ("delay", 3.0), ("trunk_scale", -1.0), ("offset_x", float("nan"))],
+)
 def test_bad_plants_are_refused_naming_the_field(field, value):
     with pytest.raises(ValueError, match=f"plant.{field}"):
         plant_objective_terms(stable_weights(2), bj.Config(), Plant(**{field: value}))
@@ -141,9 +148,19 @@ def test_plant_equals_numpy_oracle(accel):
     weights, "fd" with the stable (feedback-free) ones."""
     c = bj.Config(accel=accel)
     w = _feedback(6) if accel == "ad" else stable_weights(6, seed=3)
-    rows = Plant(*(jnp.asarray(v) for v in (np.linspace(0.7, 1.6, 6), np.full(6, 1.1),
-                                             np.linspace(0.5, 1.0, 6), np.full(6, 0.4),
-                                             np.full(6, -0.3), np.arange(6) % 3 * 1.0)))
+    rows = Plant(
+        *(
+            jnp.asarray(v)
+            for v in (
+                np.linspace(0.7, 1.6, 6),
+                np.full(6, 1.1),
+                np.linspace(0.5, 1.0, 6),
+                np.full(6, 0.4),
+                np.full(6, -0.3),
+                np.arange(6) % 3 * 1.0,
+            )
+        )
+    )
     e = np.asarray(plant_objective_terms(w, c, rows))
     ne = objective_terms_numpy(w.astype(np.float64), c, plant=rows)
     for i, name in enumerate(("E", "E1", "E2")):

@@ -67,8 +67,9 @@ def test_plot_zmp_config_foot_and_exploded_loop(ro, cfg):
     big = big._replace(zmp=np.where(np.arange(len(ro.times))[:, None] == 5, np.inf, big.zmp))
     fig = plots.plot_zmp(big, cfg.replace(foot_length=8.0, foot_width=4.0))
     ax = fig.axes[0]
-    assert all(np.isclose(r.get_width(), 8.0) and np.isclose(r.get_height(), 4.0)
-               for r in ax.patches)
+    assert all(
+        np.isclose(r.get_width(), 8.0) and np.isclose(r.get_height(), 4.0) for r in ax.patches
+    )
     # View held near the feet, with a note.
     assert ax.get_xlim()[1] < 100
     assert any("leaves the view" in t.get_text() for t in ax.texts)
@@ -100,7 +101,9 @@ def test_plot_gait_and_params(ro, cfg, tmp_path):
     fig = plots.plot_params(ro, q, config=cfg)
     _check_png(q)
     assert len(fig.axes) == 4
-    np.testing.assert_allclose(fig.axes[2].lines[0].get_ydata(), np.asarray(ro.params)[:, 2], rtol=1e-6)
+    np.testing.assert_allclose(
+        fig.axes[2].lines[0].get_ydata(), np.asarray(ro.params)[:, 2], rtol=1e-6
+    )
 
 
 def test_animate_gait(ro, cfg, tmp_path):
@@ -120,8 +123,8 @@ def test_plot_convergence_inf_and_wall(tmp_path):
     G = 30
     de = np.array([np.geomspace(1e4, 500, G + 1), np.geomspace(2e4, 300, G + 1)])
     ede = de * 0.8
-    ede[0, :5] = np.inf                       # an exploded start
-    other = np.full((1, G + 1), np.inf)       # nothing finite at all
+    ede[0, :5] = np.inf  # an exploded start
+    other = np.full((1, G + 1), np.inf)  # nothing finite at all
     p = tmp_path / "conv.png"
     fig = plots.plot_convergence({"DE": de, "EDE": ede, "CMA-ES": other}, p)
     _check_png(p)
@@ -142,8 +145,9 @@ def test_plot_convergence_inf_and_wall(tmp_path):
     assert lines["DE/run0"].get_linestyle() == "--" and lines["DE/mean"].get_linestyle() == "-"
     assert lines["DE/mean"].get_linewidth() > lines["DE/run0"].get_linewidth()
 
-    fig = plots.plot_convergence({"DE": de, "EDE": ede}, wall_times={"DE": [10.0, 20.0], "EDE": [30.0, 30.0]},
-                                 x="wall")
+    fig = plots.plot_convergence(
+        {"DE": de, "EDE": ede}, wall_times={"DE": [10.0, 20.0], "EDE": [30.0, 30.0]}, x="wall"
+    )
     lines = {ln.get_gid(): ln for ln in fig.axes[0].lines if ln.get_gid()}
     assert lines["DE/run1"].get_xdata()[-1] == pytest.approx(20.0)
     assert lines["DE/mean"].get_xdata()[-1] == pytest.approx(15.0)
@@ -171,7 +175,7 @@ def test_no_global_matplotlib_state_change(ro, cfg, tmp_path):
     import matplotlib.pyplot as plt
 
     original = matplotlib.get_backend()
-    plt.switch_backend("svg")          # a caller on some other (non-Agg) backend
+    plt.switch_backend("svg")  # a caller on some other (non-Agg) backend
     try:
         before_figs = plt.get_fignums()
         plots.plot_joints(ro, tmp_path / "a.png")
@@ -184,7 +188,9 @@ def test_no_global_matplotlib_state_change(ro, cfg, tmp_path):
 
 
 def test_import_does_not_load_matplotlib():
-    code = ("import sys, bipedjax, bipedjax.plots; "
-            "bad = [m for m in sys.modules if m.startswith('matplotlib')]; "
-            "assert not bad, bad")
+    code = (
+        "import sys, bipedjax, bipedjax.plots; "
+        "bad = [m for m in sys.modules if m.startswith('matplotlib')]; "
+        "assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)

@@ -45,8 +45,12 @@ def test_cart_table_zmp_tracks_the_reference(res):
     assert _rms(res.zmp_cart[walking] - res.reference[walking]) <= 0.3
     # p = C x: the ZMP of the cart-table equation from the returned CoM state
     g = res.gains
-    np.testing.assert_allclose(res.zmp_cart, res.com[:, 0] - g.z_c / CONFIG.g * res.com[:, 2],
-                               atol=1e-9, err_msg="p = c - (z_c/g) c''")
+    np.testing.assert_allclose(
+        res.zmp_cart,
+        res.com[:, 0] - g.z_c / CONFIG.g * res.com[:, 2],
+        atol=1e-9,
+        err_msg="p = c - (z_c/g) c''",
+    )
 
 
 def test_world_reference_is_the_models_step_repeated(res):
@@ -55,7 +59,7 @@ def test_world_reference_is_the_models_step_repeated(res):
     one = zmp_reference_numpy(CONFIG)
     n, s, w = CONFIG.n_samples, CONFIG.step, CONFIG.w
     for j in (0, 1, 4, 7):
-        idx = np.flatnonzero(res.step_index == j)[:n - 1]
+        idx = np.flatnonzero(res.step_index == j)[: n - 1]
         local = pv._to_step(res.reference[idx], j, s, w)
         np.testing.assert_allclose(local, one[: n - 1], atol=2e-4, err_msg=f"step {j}")
     # standing before: the first reference value held
@@ -81,7 +85,7 @@ def test_preview_gains_decay_and_balance(res):
     d = np.abs(g.G_d)
     assert g.G_d[0] == -g.G_i
     assert d[-1] < 1e-3 * d.max(), "the gains have not decayed over the horizon"
-    late = d[np.argmax(d):]
+    late = d[np.argmax(d) :]
     assert np.all(np.diff(late) <= 1e-12 * d.max()), "|G_d| not decreasing after its peak"
     # at rest on a constant reference the jerk is 0: G_x[0] = -sum G_d (up to the tail cut)
     assert g.G_x[0] == pytest.approx(-g.G_d.sum(), rel=1e-4)
@@ -107,11 +111,14 @@ def test_cart_table_against_kajitas_summed_law_by_hand():
     for k in range(ref.size):
         zmp = c - g.z_c / cfg.g * a
         sum_e += zmp - ref[k]
-        preview = g.G_d @ padded[k + 1:k + 1 + n_l]
+        preview = g.G_d @ padded[k + 1 : k + 1 + n_l]
         uk = -g.G_i * sum_e - g.G_x @ np.array([c, v, a]) - preview + const
         p_hand[k] = zmp
-        c, v, a = (c + dt * v + dt**2 / 2 * a + dt**3 / 6 * uk, v + dt * a + dt**2 / 2 * uk,
-                   a + dt * uk)
+        c, v, a = (
+            c + dt * v + dt**2 / 2 * a + dt**3 / 6 * uk,
+            v + dt * a + dt**2 / 2 * uk,
+            a + dt * uk,
+        )
     np.testing.assert_allclose(p, p_hand, atol=1e-8, err_msg="cart-table ZMP")
     assert _rms(p[200:] - ref[200:]) < 0.05  # after the jump at 0.5 s
 
@@ -130,8 +137,9 @@ def test_ik_com_and_fk(res):
     cs = np.cos(np.pi * t / CONFIG.t_cycle)
     np.testing.assert_allclose(pts[:, 3, 0], -0.5 * CONFIG.step * cs, atol=1e-4)
     np.testing.assert_allclose(pts[:, 2, 2], CONFIG.d1 + CONFIG.d2 + CONFIG.d3 - 3.0, atol=1e-5)
-    np.testing.assert_allclose(pts[:, 5] - pts[:, 2], np.tile([0, -CONFIG.w, 0], (len(t), 1)),
-                               atol=1e-5)
+    np.testing.assert_allclose(
+        pts[:, 5] - pts[:, 2], np.tile([0, -CONFIG.w, 0], (len(t), 1)), atol=1e-5
+    )
 
 
 def test_ik_recovers_a_constant_gait():
@@ -152,8 +160,10 @@ def test_ik_recovers_a_constant_gait():
 
 def test_com_height_is_the_nominal_poses():
     h = 3.0
-    theta, pts = (np.asarray(a, np.float64) for a in bj.gait(0.0, np.array([0.0, 0.0, h, 0.0],
-                                                                            np.float32), CONFIG))
+    theta, pts = (
+        np.asarray(a, np.float64)
+        for a in bj.gait(0.0, np.array([0.0, 0.0, h, 0.0], np.float32), CONFIG)
+    )
     m = point_masses_numpy(CONFIG)
     assert pv.com_height(CONFIG, h) == pytest.approx(float(m @ pts[:, 2] / m.sum()), abs=1e-5)
 
@@ -183,9 +193,16 @@ def test_trajectory_card_terms(res):
     assert card["E"] == pytest.approx(CONFIG.lam * card["E1"], rel=1e-9)
 
 
-@pytest.mark.parametrize("kw, name", [({"steps": 2}, "steps"), ({"step": 9}, "step"),
-                                      ({"h": -1.0}, "h"), ({"stand": -1.0}, "stand"),
-                                      ({"filter_passes": -1}, "filter_passes")])
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        ({"steps": 2}, "steps"),
+        ({"step": 9}, "step"),
+        ({"h": -1.0}, "h"),
+        ({"stand": -1.0}, "stand"),
+        ({"filter_passes": -1}, "filter_passes"),
+    ],
+)
 def test_bad_options_are_refused(kw, name):
     with pytest.raises(ValueError, match=name):
         pv.preview_control(CONFIG, **kw)
@@ -222,8 +239,10 @@ def test_preview_gait_walks_two_steps_in_mujoco(res):
 @pytest.mark.skipif(mujoco is None, reason="MuJoCo is not installed")
 def test_cli_simulate_preview(tmp_path, capsys):
     out = tmp_path / "sim"
-    assert cli.main(["simulate", "preview", "--steps", "1", "--render", "none",
-                     "--out", str(out)]) == 0
+    assert (
+        cli.main(["simulate", "preview", "--steps", "1", "--render", "none", "--out", str(out)])
+        == 0
+    )
     s = json.loads((out / "sim.json").read_text())
     assert s["steps"] == 1 and not s["fell"]
     assert "sim: fell=False" in capsys.readouterr().out

@@ -22,17 +22,47 @@ CM = 0.01
 P = np.array([9.9, 1.0, 3.0, 2.5])  # a constant gait, strictly inside the default bounds
 #: field -> its value in the changed robot file (every one a valid robot; a short foot, so
 #: that its length, not only its width, sets some margins of the gait P)
-CHANGES = {"d0": 10.5, "d1": 4.5, "d2": 6.6, "d3": 6.5, "d4": 4.8, "w": 7.0, "link_mass": 55.0,
-           "trunk_mass": 260.0, "g": 900.0, "foot_length": 5.5, "foot_width": 5.5}
+CHANGES = {
+    "d0": 10.5,
+    "d1": 4.5,
+    "d2": 6.6,
+    "d3": 6.5,
+    "d4": 4.8,
+    "w": 7.0,
+    "link_mass": 55.0,
+    "trunk_mass": 260.0,
+    "g": 900.0,
+    "foot_length": 5.5,
+    "foot_width": 5.5,
+}
 #: place -> field -> the quantity of that place the field sets (the keys of the probes)
 SETS = {
-    "model": {"d0": "trunk_above_hips", "d1": "ankle_height", "d2": "shank", "d3": "thigh",
-              "d4": "trunk_above_hips", "w": "hip_spacing", "link_mass": "zmp",
-              "trunk_mass": "zmp", "g": "zmp", "foot_length": "margin", "foot_width": "margin"},
-    "figures": {"d0": "trunk", "d1": "ankle_above_sole", "d2": "shank", "d3": "thigh",
-                "d4": "waist_above_hips", "w": "hip_spacing", "link_mass": "zmp_line",
-                "trunk_mass": "zmp_line", "g": "zmp_line", "foot_length": "sole_x",
-                "foot_width": "sole_y"},
+    "model": {
+        "d0": "trunk_above_hips",
+        "d1": "ankle_height",
+        "d2": "shank",
+        "d3": "thigh",
+        "d4": "trunk_above_hips",
+        "w": "hip_spacing",
+        "link_mass": "zmp",
+        "trunk_mass": "zmp",
+        "g": "zmp",
+        "foot_length": "margin",
+        "foot_width": "margin",
+    },
+    "figures": {
+        "d0": "trunk",
+        "d1": "ankle_above_sole",
+        "d2": "shank",
+        "d3": "thigh",
+        "d4": "waist_above_hips",
+        "w": "hip_spacing",
+        "link_mass": "zmp_line",
+        "trunk_mass": "zmp_line",
+        "g": "zmp_line",
+        "foot_length": "sole_x",
+        "foot_width": "sole_y",
+    },
     "mujoco": {f: f for f in CHANGES},
 }
 
@@ -58,20 +88,30 @@ def _model(c):
     pts = np.asarray(roll.points, np.float64)
     card = walk.walk_card(w, c, simulate=False, roll=roll)
     k = 60  # a sample in single support
-    return {"ankle_height": pts[k, 0, 2], "shank": np.linalg.norm(pts[k, 1] - pts[k, 0]),
-            "thigh": np.linalg.norm(pts[k, 2] - pts[k, 1]),
-            "trunk_above_hips": pts[k, 6, 2] - pts[k, 2, 2],
-            "hip_spacing": pts[k, 2, 1] - pts[k, 5, 1], "zmp": np.asarray(roll.zmp, np.float64),
-            "margin": np.asarray(card["samples"]["margin_cm"])}
+    return {
+        "ankle_height": pts[k, 0, 2],
+        "shank": np.linalg.norm(pts[k, 1] - pts[k, 0]),
+        "thigh": np.linalg.norm(pts[k, 2] - pts[k, 1]),
+        "trunk_above_hips": pts[k, 6, 2] - pts[k, 2, 2],
+        "hip_spacing": pts[k, 2, 1] - pts[k, 5, 1],
+        "zmp": np.asarray(roll.zmp, np.float64),
+        "margin": np.asarray(card["samples"]["margin_cm"]),
+    }
 
 
 def _model_expected(c):
     kin = gait_kinematics_numpy(np.asarray(sample_times(c), np.float64)[60], P, c)
     pts = kin["points"]
     zmp = rollout_numpy(constant_gait_weights(P, c).astype(np.float64), c)["zmp"]
-    return {"ankle_height": c.d1, "shank": c.d2, "thigh": c.d3,
-            "trunk_above_hips": pts[6, 2] - pts[2, 2], "hip_spacing": c.w, "zmp": zmp,
-            "margin": _margin(zmp, c.foot_length, c.foot_width)}
+    return {
+        "ankle_height": c.d1,
+        "shank": c.d2,
+        "thigh": c.d3,
+        "trunk_above_hips": pts[6, 2] - pts[2, 2],
+        "hip_spacing": c.w,
+        "zmp": zmp,
+        "margin": _margin(zmp, c.foot_length, c.foot_width),
+    }
 
 
 def _figures(c):
@@ -90,54 +130,88 @@ def _figures(c):
     trunk = np.asarray(side[3].get_ydata())
     hips = np.asarray(front[2].get_xdata())
     foot_x, foot_y = np.asarray(side[6].get_xdata()), np.asarray(front[6].get_xdata())
-    return {"sole_x": (support.get_width(), np.ptp(foot_x),
-                       *[r.get_width() for r in swing]),
-            "sole_y": (support.get_height(), np.ptp(foot_y),
-                       *[r.get_height() for r in swing]),
-            "swing_foot_y": [r.get_y() + 0.5 * r.get_height() for r in swing],
-            "ankle_above_sole": leg[1, 2] - leg[0, 2], "shank": np.linalg.norm(leg[2] - leg[1]),
-            "thigh": np.linalg.norm(leg[3] - leg[2]), "waist_above_hips": trunk[1] - trunk[0],
-            "trunk": trunk[2] - trunk[1], "hip_spacing": hips[0] - hips[1],
-            "zmp_line": np.stack([real.get_xdata(), real.get_ydata()], -1)}
+    return {
+        "sole_x": (support.get_width(), np.ptp(foot_x), *[r.get_width() for r in swing]),
+        "sole_y": (support.get_height(), np.ptp(foot_y), *[r.get_height() for r in swing]),
+        "swing_foot_y": [r.get_y() + 0.5 * r.get_height() for r in swing],
+        "ankle_above_sole": leg[1, 2] - leg[0, 2],
+        "shank": np.linalg.norm(leg[2] - leg[1]),
+        "thigh": np.linalg.norm(leg[3] - leg[2]),
+        "waist_above_hips": trunk[1] - trunk[0],
+        "trunk": trunk[2] - trunk[1],
+        "hip_spacing": hips[0] - hips[1],
+        "zmp_line": np.stack([real.get_xdata(), real.get_ydata()], -1),
+    }
 
 
 def _figures_expected(c):
     zmp = rollout_numpy(constant_gait_weights(P, c).astype(np.float64), c)["zmp"]
-    return {"sole_x": (c.foot_length,) * 4, "sole_y": (c.foot_width,) * 4,
-            "swing_foot_y": [-c.w, -c.w], "ankle_above_sole": c.d1, "shank": c.d2,
-            "thigh": c.d3, "waist_above_hips": c.d4, "trunk": c.d0, "hip_spacing": c.w,
-            "zmp_line": zmp}
+    return {
+        "sole_x": (c.foot_length,) * 4,
+        "sole_y": (c.foot_width,) * 4,
+        "swing_foot_y": [-c.w, -c.w],
+        "ankle_above_sole": c.d1,
+        "shank": c.d2,
+        "thigh": c.d3,
+        "waist_above_hips": c.d4,
+        "trunk": c.d0,
+        "hip_spacing": c.w,
+        "zmp_line": zmp,
+    }
 
 
 def _mujoco(c, s):
     """What the compiled MuJoCo model holds, back in cm and g."""
     m = sim.build_model(c, s)
-    links = [m.body(f"{side}_{b}").mass[0] * 1e3 for side in sim.SIDES
-             for b in ("hip_roll_link", "thigh", "shank", "ankle_link", "foot")]
+    links = [
+        m.body(f"{side}_{b}").mass[0] * 1e3
+        for side in sim.SIDES
+        for b in ("hip_roll_link", "thigh", "shank", "ankle_link", "foot")
+    ]
     feet = [m.geom(f"{side}_foot").size for side in sim.SIDES]
-    return {"d0": 2 * m.body("trunk").ipos[2] / CM, "d1": -m.site("left_sole").pos[2] / CM,
-            "d2": -m.body("left_ankle_link").pos[2] / CM, "d3": -m.body("left_shank").pos[2] / CM,
-            "d4": -m.body("left_hip_roll_link").pos[2] / CM,
-            "w": (m.body("left_hip_roll_link").pos[1] - m.body("right_hip_roll_link").pos[1]) / CM,
-            "link_mass": links, "trunk_mass": m.body("trunk").mass[0] * 1e3,
-            "g": -m.opt.gravity[2] / CM, "foot_length": [2 * f[0] / CM for f in feet],
-            "foot_width": [2 * f[1] / CM for f in feet],
-            "foot_thickness": [2 * f[2] / CM for f in feet], "kp": m.actuator_gainprm[:, 0],
-            "friction": m.geom("left_foot").friction[0]}
+    return {
+        "d0": 2 * m.body("trunk").ipos[2] / CM,
+        "d1": -m.site("left_sole").pos[2] / CM,
+        "d2": -m.body("left_ankle_link").pos[2] / CM,
+        "d3": -m.body("left_shank").pos[2] / CM,
+        "d4": -m.body("left_hip_roll_link").pos[2] / CM,
+        "w": (m.body("left_hip_roll_link").pos[1] - m.body("right_hip_roll_link").pos[1]) / CM,
+        "link_mass": links,
+        "trunk_mass": m.body("trunk").mass[0] * 1e3,
+        "g": -m.opt.gravity[2] / CM,
+        "foot_length": [2 * f[0] / CM for f in feet],
+        "foot_width": [2 * f[1] / CM for f in feet],
+        "foot_thickness": [2 * f[2] / CM for f in feet],
+        "kp": m.actuator_gainprm[:, 0],
+        "friction": m.geom("left_foot").friction[0],
+    }
 
 
 def _mujoco_expected(c, s):
-    return {"d0": c.d0, "d1": c.d1, "d2": c.d2, "d3": c.d3, "d4": c.d4, "w": c.w,
-            "link_mass": [c.link_mass] * 10, "trunk_mass": c.trunk_mass, "g": c.g,
-            "foot_length": [c.foot_length] * 2, "foot_width": [c.foot_width] * 2,
-            "foot_thickness": [s.foot_thickness] * 2, "kp": np.full(10, s.kp),
-            "friction": s.friction}
+    return {
+        "d0": c.d0,
+        "d1": c.d1,
+        "d2": c.d2,
+        "d3": c.d3,
+        "d4": c.d4,
+        "w": c.w,
+        "link_mass": [c.link_mass] * 10,
+        "trunk_mass": c.trunk_mass,
+        "g": c.g,
+        "foot_length": [c.foot_length] * 2,
+        "foot_width": [c.foot_width] * 2,
+        "foot_thickness": [s.foot_thickness] * 2,
+        "kp": np.full(10, s.kp),
+        "friction": s.friction,
+    }
 
 
 def _places(c, s):
-    return {"model": (_model(c), _model_expected(c)),
-            "figures": (_figures(c), _figures_expected(c)),
-            "mujoco": (_mujoco(c, s), _mujoco_expected(c, s))}
+    return {
+        "model": (_model(c), _model_expected(c)),
+        "figures": (_figures(c), _figures_expected(c)),
+        "mujoco": (_mujoco(c, s), _mujoco_expected(c, s)),
+    }
 
 
 @pytest.fixture(scope="module")
@@ -147,9 +221,13 @@ def default_places(tmp_path_factory):
 
 def _check(got, want, what):
     for key, value in want.items():
-        np.testing.assert_allclose(np.asarray(got[key], np.float64),
-                                   np.asarray(value, np.float64), rtol=1e-5, atol=2e-3,
-                                   err_msg=f"{what}: {key}")
+        np.testing.assert_allclose(
+            np.asarray(got[key], np.float64),
+            np.asarray(value, np.float64),
+            rtol=1e-5,
+            atol=2e-3,
+            err_msg=f"{what}: {key}",
+        )
 
 
 @pytest.mark.parametrize("field", list(CHANGES))
@@ -161,8 +239,9 @@ def test_each_robot_field_reaches_the_model_the_figures_and_mujoco(field, tmp_pa
         key = SETS[place][field]
         before = np.asarray(default_places[place][1][key], np.float64)
         after = np.asarray(want[key], np.float64)
-        assert before.shape == after.shape and np.max(np.abs(after - before)) > 1e-2, \
+        assert before.shape == after.shape and np.max(np.abs(after - before)) > 1e-2, (
             f"{field} does not move the {place}'s {key}: the check could not fail"
+        )
 
 
 def test_default_robot_places_agree(default_places):
@@ -180,8 +259,9 @@ def test_issue_foot_the_card_and_fig7_see_the_same_foot(tmp_path):
     ax = plots.plot_zmp(roll, c).axes[0]
     rect = next(r for r in ax.patches if r.get_label() == "support foot")
     real = next(ln for ln in ax.lines if ln.get_label() == "real ZMP")
-    drawn = _margin(np.stack([real.get_xdata(), real.get_ydata()], -1), rect.get_width(),
-                    rect.get_height())
+    drawn = _margin(
+        np.stack([real.get_xdata(), real.get_ydata()], -1), rect.get_width(), rect.get_height()
+    )
     assert card["foot_cm"] == [9.0, 5.5]
     assert card["min_margin_cm"] == pytest.approx(float(drawn.min()), abs=1e-4)
     assert card["min_margin_cm"] < walk.walk_card(w, bj.Config(), simulate=False)["min_margin_cm"]
@@ -197,7 +277,7 @@ def test_sim_table_reaches_mujoco_and_is_checked(tmp_path):
     bad = {
         "[sim]\nkpp = 3\n": r"\[sim\] SimConfig: unknown field 'kpp'; did you mean 'kp'\?",
         "[sim]\nfoot_length = 9\n": r"\[sim\] SimConfig.foot_length: not a physics setting; "
-                                    r"the robot's foot_length is Config.foot_length",
+        r"the robot's foot_length is Config.foot_length",
         "[sim]\nkp = -1\n": r"\[sim\] SimConfig.kp=-1: allowed a finite number > 0",
         "[sim]\nkv = true\n": r"\[sim\] SimConfig.kv=True: allowed",
         "[sim]\ngif_size = [100]\n": r"\[sim\] SimConfig.gif_size=\[100\]",

@@ -46,8 +46,9 @@ def test_batch_agrees_with_the_python_playback(walk_traj):
     segment: agreement to the solver's tolerance, not bit for bit)."""
     sc = sim.SimConfig(hold_time=0.05)
     pb = sim.playback(walk_traj, CFG, steps=2, sim_config=sc)
-    out = batch.run_episodes(walk_traj, CFG, [bt.Episode("nominal", 2)], sc, nthread=1,
-                             record=True)[0]
+    out = batch.run_episodes(
+        walk_traj, CFG, [bt.Episode("nominal", 2)], sc, nthread=1, record=True
+    )[0]
     t = out["time"]
     play = t >= 0
     sl = sim.mjcf.sensor_slices()["trunk_pos"]
@@ -55,7 +56,7 @@ def test_batch_agrees_with_the_python_playback(walk_traj):
     n = min(len(trunk), len(pb.trunk))
     assert n == len(pb.trunk), "the batch covers the playback and its hold"
     np.testing.assert_allclose(trunk[:n], pb.trunk[:n], atol=1e-4, err_msg="trunk point (cm)")
-    qpos = out["state"][play][:n, 1:1 + 17]  # FULLPHYSICS: time, qpos, qvel, ...
+    qpos = out["state"][play][:n, 1 : 1 + 17]  # FULLPHYSICS: time, qpos, qvel, ...
     np.testing.assert_allclose(qpos[:, 7:], pb.qpos[:n, 7:], atol=1e-5, err_msg="joint angles")
     assert not out["fell"] and not pb.fell
     np.testing.assert_allclose(out["distance_cm"], pb.distance, atol=1e-3, err_msg="distance")
@@ -94,23 +95,35 @@ def test_push_changes_the_momentum_by_m_dv():
     total = m.body_subtreemass[1]
     # the semi-implicit step keeps the momentum of the rotating, servoed robot to O(dt) (it
     # changes by 0.1-0.3 % of M dv here), not to rounding; a wrong force or duration is >= 1 %
-    np.testing.assert_allclose(momentum[0] - momentum[1], [0.0, total * 0.30, 0.0],
-                               atol=5e-3 * total * 0.30, err_msg="momentum change = M dv (kg m/s)")
+    np.testing.assert_allclose(
+        momentum[0] - momentum[1],
+        [0.0, total * 0.30, 0.0],
+        atol=5e-3 * total * 0.30,
+        err_msg="momentum change = M dv (kg m/s)",
+    )
 
 
 def test_model_mismatch_reaches_the_mjmodel():
     base = sim.build_model(CFG, sensors=True)
     links = tuple(np.linspace(0.85, 1.15, 10))
-    ep = bt.Episode("trunk_mass", trunk_mass_scale=1.6, link_mass_scale=links, kp_scale=0.5,
-                    friction=0.3, tilt_deg=(2.0, -1.0))
+    ep = bt.Episode(
+        "trunk_mass",
+        trunk_mass_scale=1.6,
+        link_mass_scale=links,
+        kp_scale=0.5,
+        friction=0.3,
+        tilt_deg=(2.0, -1.0),
+    )
     m = batch.episode_model(base, ep)
     trunk = m.body("trunk").id
     np.testing.assert_allclose(m.body_mass[trunk], 1.6 * CFG.trunk_mass * 1e-3, rtol=1e-12)
-    np.testing.assert_allclose(m.body_mass[m.body("right_foot").id], 1.15 * CFG.link_mass * 1e-3,
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        m.body_mass[m.body("right_foot").id], 1.15 * CFG.link_mass * 1e-3, rtol=1e-12
+    )
     total = (1.6 * CFG.trunk_mass + CFG.link_mass * sum(links)) * 1e-3
-    np.testing.assert_allclose(m.body_subtreemass[trunk], total, rtol=1e-12,
-                               err_msg="derived masses recomputed")
+    np.testing.assert_allclose(
+        m.body_subtreemass[trunk], total, rtol=1e-12, err_msg="derived masses recomputed"
+    )
     np.testing.assert_allclose(m.actuator_gainprm[:, 0], 0.5 * sim.SimConfig().kp)
     np.testing.assert_allclose(m.actuator_biasprm[:, 1], -0.5 * sim.SimConfig().kp)
     for g in ("floor", "left_foot", "right_foot"):
@@ -172,9 +185,11 @@ def test_seeds_reproduce_and_episodes_do_not_depend_on_their_batch(walk_traj):
     assert len(bt.standard_battery().episodes) >= 101
     assert sum(e.steps == 20 for e in bt.standard_battery().episodes) >= 100
     assert bt.random_battery(5, seed=2) == bt.random_battery(5, seed=2)
-    eps = [bt.Episode("push", 2, push_direction="back", push_size=20.0, push_phase=0.5,
-                      push_step=0), bt.Episode("friction", 2, friction=0.3),
-           bt.Episode("nominal", 3)]
+    eps = [
+        bt.Episode("push", 2, push_direction="back", push_size=20.0, push_phase=0.5, push_step=0),
+        bt.Episode("friction", 2, friction=0.3),
+        bt.Episode("nominal", 3),
+    ]
     together = batch.run_episodes(walk_traj, CFG, eps, nthread=2)
     alone = batch.run_episodes(walk_traj, CFG, eps[:1], nthread=1)
     assert together == batch.run_episodes(walk_traj, CFG, eps, nthread=2), "bit for bit"
@@ -188,7 +203,12 @@ def test_battery_json_round_trip_and_errors(tmp_path):
     path.write_text(json.dumps(b.to_dict()))
     assert bt.battery(str(path), seed=1).episodes == b.episodes
     assert {e.group for e in bt.battery("push,tilt").episodes} == {
-        "push forward", "push back", "push left", "push right", "floor tilt"}
+        "push forward",
+        "push back",
+        "push left",
+        "push right",
+        "floor tilt",
+    }
     with pytest.raises(ValueError, match="unknown disturbance"):
         bt.battery("wind")
     with pytest.raises(ValueError, match="push_size"):
@@ -198,10 +218,15 @@ def test_battery_json_round_trip_and_errors(tmp_path):
 
 
 def test_resume_after_an_interrupt_gives_identical_episodes(tmp_path, walk_traj):
-    bat = bt.Battery("t", 0, (bt.Episode("nominal", 2),
-                              bt.Episode("push", 2, push_direction="forward", push_size=10.0,
-                                         push_step=1),
-                              bt.Episode("tilt", 2, tilt_deg=(0.0, 2.0))))
+    bat = bt.Battery(
+        "t",
+        0,
+        (
+            bt.Episode("nominal", 2),
+            bt.Episode("push", 2, push_direction="forward", push_size=10.0, push_step=1),
+            bt.Episode("tilt", 2, tilt_deg=(0.0, 2.0)),
+        ),
+    )
     kw = dict(config=CFG, bat=bat, baselines=False, nthread=1, chunk=1)
     full = rb.robustness(("g", walk_traj), **kw)
 
@@ -230,8 +255,11 @@ def test_resume_after_an_interrupt_gives_identical_episodes(tmp_path, walk_traj)
 
 
 def test_summary_envelope_and_walk_card():
-    eps = [bt.Episode("push", 2, push_direction="left", push_size=s, push_phase=ph, push_step=0)
-           for s in (5.0, 10.0, 20.0) for ph in (0.0, 0.5)]
+    eps = [
+        bt.Episode("push", 2, push_direction="left", push_size=s, push_phase=ph, push_step=0)
+        for s in (5.0, 10.0, 20.0)
+        for ph in (0.0, 0.5)
+    ]
     fell = [False, False, False, True, False, False]  # 10 cm/s falls at phase 0.5
     ms = [{"fell": f, "success": not f, "foot_rotated": False} for f in fell]
     assert rb.envelope(eps, ms) == {"left": 5.0}, "20 survived, but 10 did not"
@@ -253,21 +281,35 @@ def test_cli_runs_and_bad_input_exits_2(tmp_path, capsys):
     neg.write_text(json.dumps([{"kind": "push", "push_direction": "left", "push_size": -5}]))
     out = tmp_path / "o"
     for argv, names in (
-            (["zeros", "--battery", "wind"], "--battery wind"),
-            (["zeros", "--push-sizes", "5", "-5"], "--push-sizes"),
-            (["zeros", "--battery", neg], "push_size"),
-            ([short], "GAIT"),
-            (["zeros", "--config", cant], "--config"),  # Config refuses legs that cannot reach
-            (["zeros", "--steps", "0"], "--steps 0"),
-            (["zeros", "--episodes", "3", "--battery", "quick"], "--episodes")):
+        (["zeros", "--battery", "wind"], "--battery wind"),
+        (["zeros", "--push-sizes", "5", "-5"], "--push-sizes"),
+        (["zeros", "--battery", neg], "push_size"),
+        ([short], "GAIT"),
+        (["zeros", "--config", cant], "--config"),  # Config refuses legs that cannot reach
+        (["zeros", "--steps", "0"], "--steps 0"),
+        (["zeros", "--episodes", "3", "--battery", "quick"], "--episodes"),
+    ):
         assert _run_cli("robustness", *argv, "--out", out) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and names in err[0], (argv, err)
         assert not (out / "robustness.json").exists()
     one = tmp_path / "one.json"
     one.write_text(json.dumps({"episodes": [bt.Episode("nominal", 1).to_dict()]}))
-    assert _run_cli("robustness", "zeros", "--battery", one, "--no-baselines", "--threads", "1",
-                    "--out", out, "--quiet") == 0
+    assert (
+        _run_cli(
+            "robustness",
+            "zeros",
+            "--battery",
+            one,
+            "--no-baselines",
+            "--threads",
+            "1",
+            "--out",
+            out,
+            "--quiet",
+        )
+        == 0
+    )
     res = json.loads((out / "robustness.json").read_text())
     assert list(res["gaits"]) == ["zero weights"]
     assert len(res["gaits"]["zero weights"]["episodes"]) == 1

@@ -74,15 +74,25 @@ def test_a_fast_gait_is_played_at_the_servo_speed():
 
 def test_walk_card_reports_the_servo():
     """The card's sim names the servo class and reports the torque used against its limit."""
-    card = walk.walk_card(np.zeros(bj.Config().dim, np.float32), bj.Config(), simulate=True,
-                          steps=2, sim_config=sim.SimConfig(settle_time=0.2, hold_time=0.05))
+    card = walk.walk_card(
+        np.zeros(bj.Config().dim, np.float32),
+        bj.Config(),
+        simulate=True,
+        steps=2,
+        sim_config=sim.SimConfig(settle_time=0.2, hold_time=0.05),
+    )
     s = card["sim"]
     assert s["mode"] == "open" and s["servo_class"]["name"] == sim.SERVO.name
     assert 0 < s["max_torque_nm"] <= s["torque_limit_nm"] * (1 + 1e-9)
     assert card["max_joint_accel_deg_s2"] > 0
-    closed = walk.walk_card(np.zeros(bj.Config().dim, np.float32), bj.Config(), simulate=True,
-                            steps=1, sim_config=sim.SimConfig(settle_time=0.2, hold_time=0.05),
-                            mode="closed")
+    closed = walk.walk_card(
+        np.zeros(bj.Config().dim, np.float32),
+        bj.Config(),
+        simulate=True,
+        steps=1,
+        sim_config=sim.SimConfig(settle_time=0.2, hold_time=0.05),
+        mode="closed",
+    )
     assert closed["sim"]["mode"] == "closed" and "fell" in closed["sim"]
     with pytest.raises(ValueError, match="mode="):
         walk.walk_card(np.zeros(bj.Config().dim, np.float32), mode="half")

@@ -21,8 +21,18 @@ except ImportError:
 needs_mujoco = pytest.mark.skipif(mujoco is None, reason="MuJoCo is not installed")
 
 CM = 0.01
-OTHER = bj.Config(d0=10.0, d1=4.0, d2=7.0, d3=6.5, d4=3.0, w=7.0, link_mass=50.0, trunk_mass=300.0,
-                  foot_length=9.0, foot_width=5.5)
+OTHER = bj.Config(
+    d0=10.0,
+    d1=4.0,
+    d2=7.0,
+    d3=6.5,
+    d4=3.0,
+    w=7.0,
+    link_mass=50.0,
+    trunk_mass=300.0,
+    foot_length=9.0,
+    foot_width=5.5,
+)
 
 
 def _site(m, d, name):
@@ -35,31 +45,58 @@ def test_mass_and_geometry_come_from_config(config):
     m = sim.build_model(config)
     d = mujoco.MjData(m)
     total = (10 * config.link_mass + config.trunk_mass) * 1e-3
-    np.testing.assert_allclose(m.body_subtreemass[m.body("trunk").id], total, rtol=1e-12, err_msg="total mass")
-    np.testing.assert_allclose(m.body("trunk").mass[0], config.trunk_mass * 1e-3, rtol=1e-12, err_msg="trunk mass")
+    np.testing.assert_allclose(
+        m.body_subtreemass[m.body("trunk").id], total, rtol=1e-12, err_msg="total mass"
+    )
+    np.testing.assert_allclose(
+        m.body("trunk").mass[0], config.trunk_mass * 1e-3, rtol=1e-12, err_msg="trunk mass"
+    )
     for side in sim.SIDES:
         for body in ("hip_roll_link", "thigh", "shank", "ankle_link", "foot"):
-            np.testing.assert_allclose(m.body(f"{side}_{body}").mass[0], config.link_mass * 1e-3, rtol=1e-12,
-                                       err_msg=f"{side}_{body} mass")
+            np.testing.assert_allclose(
+                m.body(f"{side}_{body}").mass[0],
+                config.link_mass * 1e-3,
+                rtol=1e-12,
+                err_msg=f"{side}_{body} mass",
+            )
     np.testing.assert_allclose(m.opt.gravity, [0, 0, -config.g * CM], err_msg="gravity")
     assert m.nu == 10 and m.nq == 17
     # straight legs (qpos 0)
     mujoco.mj_kinematics(m, d)
     for side in sim.SIDES:
-        hip, knee, ankle, sole = (_site(m, d, f"{side}_{p}") for p in ("hip", "knee", "ankle", "sole"))
-        np.testing.assert_allclose(np.linalg.norm(hip - ankle), config.d2 + config.d3, atol=1e-9, err_msg="leg length")
-        np.testing.assert_allclose(np.linalg.norm(knee - ankle), config.d2, atol=1e-9, err_msg="shank")
-        np.testing.assert_allclose(ankle[2] - sole[2], config.d1, atol=1e-9, err_msg="ankle above sole")
+        hip, knee, ankle, sole = (
+            _site(m, d, f"{side}_{p}") for p in ("hip", "knee", "ankle", "sole")
+        )
+        np.testing.assert_allclose(
+            np.linalg.norm(hip - ankle), config.d2 + config.d3, atol=1e-9, err_msg="leg length"
+        )
+        np.testing.assert_allclose(
+            np.linalg.norm(knee - ankle), config.d2, atol=1e-9, err_msg="shank"
+        )
+        np.testing.assert_allclose(
+            ankle[2] - sole[2], config.d1, atol=1e-9, err_msg="ankle above sole"
+        )
         foot = m.geom(f"{side}_foot")
-        np.testing.assert_allclose(foot.pos[2] - foot.size[2], -config.d1 * CM, atol=1e-12, err_msg="sole = box bottom")
-        np.testing.assert_allclose(2 * foot.size[:2],
-                                   [config.foot_length * CM, config.foot_width * CM],
-                                   atol=1e-12, err_msg="the sole is the Config's")
+        np.testing.assert_allclose(
+            foot.pos[2] - foot.size[2], -config.d1 * CM, atol=1e-12, err_msg="sole = box bottom"
+        )
+        np.testing.assert_allclose(
+            2 * foot.size[:2],
+            [config.foot_length * CM, config.foot_width * CM],
+            atol=1e-12,
+            err_msg="the sole is the Config's",
+        )
     waist, trunk = _site(m, d, "waist"), _site(m, d, "trunk")
     hips = [_site(m, d, f"{s}_hip") for s in sim.SIDES]
-    np.testing.assert_allclose(hips[0][1] - hips[1][1], config.w, atol=1e-9, err_msg="hip spacing w")
-    np.testing.assert_allclose(waist - 0.5 * (hips[0] + hips[1]), [0, 0, config.d4], atol=1e-9, err_msg="d4")
-    np.testing.assert_allclose(trunk - waist, [0, 0, config.d0 / 2], atol=1e-9, err_msg="trunk mass at d0/2")
+    np.testing.assert_allclose(
+        hips[0][1] - hips[1][1], config.w, atol=1e-9, err_msg="hip spacing w"
+    )
+    np.testing.assert_allclose(
+        waist - 0.5 * (hips[0] + hips[1]), [0, 0, config.d4], atol=1e-9, err_msg="d4"
+    )
+    np.testing.assert_allclose(
+        trunk - waist, [0, 0, config.d0 / 2], atol=1e-9, err_msg="trunk mass at d0/2"
+    )
 
 
 @needs_mujoco
@@ -71,28 +108,53 @@ def test_mujoco_sites_land_on_the_gait_points(config):
     masses = np.array([2, 1, 2, 2, 1, 2, 0.0]) * config.link_mass
     masses[6] = config.trunk_mass
     rng = np.random.default_rng(1)
-    tp = [(0.0, config.lo), (config.t_cycle, config.hi), (0.5 * config.t_cycle, (9.0, 1.25, 3.0, 2.5))]
+    tp = [
+        (0.0, config.lo),
+        (config.t_cycle, config.hi),
+        (0.5 * config.t_cycle, (9.0, 1.25, 3.0, 2.5)),
+    ]
     tp += [(rng.uniform(0, config.t_cycle), rng.uniform(config.lo, config.hi)) for _ in range(8)]
     for t, p in tp:
-        theta, pts = (np.asarray(a, np.float64) for a in bj.gait(t, np.asarray(p, np.float32), config))
+        theta, pts = (
+            np.asarray(a, np.float64) for a in bj.gait(t, np.asarray(p, np.float32), config)
+        )
         for support, mirror in (("left", 1.0), ("right", -1.0)):
             sw = "right" if support == "left" else "left"
             d.qpos[:] = sim.pose_qpos(theta, pts, config, support)
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
-            names = [f"{support}_ankle", f"{support}_knee", f"{support}_hip", f"{sw}_ankle", f"{sw}_knee",
-                     f"{sw}_hip", "trunk"]
+            names = [
+                f"{support}_ankle",
+                f"{support}_knee",
+                f"{support}_hip",
+                f"{sw}_ankle",
+                f"{sw}_knee",
+                f"{sw}_hip",
+                "trunk",
+            ]
             got = np.array([_site(m, d, n) for n in names])
             want = pts * [1.0, mirror, 1.0]
-            np.testing.assert_allclose(got, want, atol=2e-4, err_msg=f"sites, t={t}, p={p}, support={support}")
+            np.testing.assert_allclose(
+                got, want, atol=2e-4, err_msg=f"sites, t={t}, p={p}, support={support}"
+            )
             for side in sim.SIDES:
-                np.testing.assert_allclose(d.xmat[m.body(f"{side}_foot").id], np.eye(3).ravel(), atol=1e-6,
-                                           err_msg=f"{side} foot flat")
+                np.testing.assert_allclose(
+                    d.xmat[m.body(f"{side}_foot").id],
+                    np.eye(3).ravel(),
+                    atol=1e-6,
+                    err_msg=f"{side} foot flat",
+                )
             com = (masses @ want) / masses.sum()
-            np.testing.assert_allclose(d.subtree_com[m.body("trunk").id] / CM, com, atol=2e-4,
-                                       err_msg="CoM = model mass-point CoM")
+            np.testing.assert_allclose(
+                d.subtree_com[m.body("trunk").id] / CM,
+                com,
+                atol=2e-4,
+                err_msg="CoM = model mass-point CoM",
+            )
     # the check discriminates: a wrong pitch sign puts the knee elsewhere
-    theta, pts = (np.asarray(a, np.float64) for a in bj.gait(0.3, np.float32([9, 1.25, 3, 2.5]), config))
+    theta, pts = (
+        np.asarray(a, np.float64) for a in bj.gait(0.3, np.float32([9, 1.25, 3, 2.5]), config)
+    )
     q = sim.pose_qpos(theta, pts, config, "left")
     q[7 + 2] *= -1.0  # left knee
     d.qpos[:] = q
@@ -116,17 +178,23 @@ def test_theta_to_qpos_mirror():
 @needs_mujoco
 def test_standing_stays_up_and_cop_is_com_projection():
     config = bj.Config()
-    stand = sim.open_loop_rollout((0.0, 0.0, 1.0, 0.0), config)  # feet side by side, knees bent 1 cm
+    stand = sim.open_loop_rollout(
+        (0.0, 0.0, 1.0, 0.0), config
+    )  # feet side by side, knees bent 1 cm
     r = sim.playback(stand, config, steps=3, sim_config=sim.SimConfig(hold_time=0.0))
     assert not r.fell, f"standing fell at {r.fall_time}"
     assert r.time[-1] >= 2.0
     assert r.contact.all(), "both feet on the floor all the time"
     # static: the CoP is the CoM's ground projection (a few mm asked; MuJoCo gives < 0.01 mm)
-    np.testing.assert_allclose(r.cop, r.com[:, :2], atol=0.05, err_msg="CoP vs CoM ground projection (cm)")
+    np.testing.assert_allclose(
+        r.cop, r.com[:, :2], atol=0.05, err_msg="CoP vs CoM ground projection (cm)"
+    )
     np.testing.assert_allclose(r.cop, r.zmp, atol=0.1, err_msg="CoP vs model ZMP (cm)")
     assert np.max(r.tilt) < 2.0
     assert abs(r.distance) < 0.2
-    np.testing.assert_allclose(r.normal_force, 9.81 * 0.9, rtol=0.05, err_msg="feet carry the weight (N)")
+    np.testing.assert_allclose(
+        r.normal_force, 9.81 * 0.9, rtol=0.05, err_msg="feet carry the weight (N)"
+    )
 
 
 @needs_mujoco
@@ -160,8 +228,12 @@ def test_bad_gait_falls():
 @needs_mujoco
 def test_outputs_and_render_fallback(tmp_path, monkeypatch):
     config = bj.Config()
-    r = sim.playback(sim.open_loop_rollout((9.0, 1.25, 3.0, 2.5), config), config, steps=1,
-                     sim_config=sim.SimConfig(hold_time=0.1, fps=10, gif_size=(160, 120)))
+    r = sim.playback(
+        sim.open_loop_rollout((9.0, 1.25, 3.0, 2.5), config),
+        config,
+        steps=1,
+        sim_config=sim.SimConfig(hold_time=0.1, fps=10, gif_size=(160, 120)),
+    )
     # no usable offscreen GL: "auto" must fall back to the matplotlib stick figure
     monkeypatch.setenv("MUJOCO_GL", "no-such-backend")
     s = sim.save_sim_outputs(r, tmp_path, render="auto")
@@ -180,8 +252,10 @@ def test_outputs_and_render_fallback(tmp_path, monkeypatch):
     # sim.json is a robot file: its Config and SimConfig come back
     from bipedjax.runner.config_file import load_robot
 
-    assert load_robot(tmp_path / "sim.json") == (config, sim.SimConfig(hold_time=0.1, fps=10,
-                                                                       gif_size=(160, 120)))
+    assert load_robot(tmp_path / "sim.json") == (
+        config,
+        sim.SimConfig(hold_time=0.1, fps=10, gif_size=(160, 120)),
+    )
 
 
 @needs_mujoco
@@ -209,22 +283,28 @@ def test_open_loop_rollout_matches_the_numpy_oracle():
     z = zmp_numpy(kin["points"], kin["acceleration"], config)
     np.testing.assert_allclose(tr.zmp, z, atol=1e-4, err_msg="ZMP (cm)")
     # the commanded motion's ZMP equals it for a constant gait, away from the one-sided ends
-    np.testing.assert_allclose(sim.executed_zmp(tr.points, tr.times, config)[2:-2], z[2:-2], atol=2e-3,
-                               err_msg="executed ZMP (cm)")
+    np.testing.assert_allclose(
+        sim.executed_zmp(tr.points, tr.times, config)[2:-2],
+        z[2:-2],
+        atol=2e-3,
+        err_msg="executed ZMP (cm)",
+    )
     with pytest.raises(ValueError, match="S, H, h, n"):
         sim.open_loop_rollout((9.0, 1.0, 3.0))
 
 
 def test_import_without_mujoco_and_clear_error():
-    """``import bipedjax.sim`` works with MuJoCo hidden; a MuJoCo function says how to install it."""
+    """``import bipedjax.sim`` works with MuJoCo hidden; a MuJoCo function says how to install
+    it."""
     code = (
         "import sys; sys.modules['mujoco'] = None\n"
         "import numpy as np\n"
         "import bipedjax.sim as sim\n"
         "sim.build_mjcf(); sim.SimConfig(); sim.theta_to_qpos(np.zeros(10))\n"
         "for f in (lambda: sim.simulate(np.zeros(76)), sim.build_model,\n"
-        "          lambda: sim.playback(sim.Trajectory(*(np.zeros((8, 2)),) * 3, np.zeros((8, 10)),\n"
-        "                                              np.zeros((8, 7, 3)), np.linspace(0, 0.9, 8)))):\n"
+        "          lambda: sim.playback(sim.Trajectory(\n"
+        "              *(np.zeros((8, 2)),) * 3, np.zeros((8, 10)),\n"
+        "              np.zeros((8, 7, 3)), np.linspace(0, 0.9, 8)))):\n"
         "    try:\n"
         "        f()\n"
         "    except ImportError as e:\n"
@@ -233,7 +313,9 @@ def test_import_without_mujoco_and_clear_error():
         "        print('NO ERROR')\n"
     )
     env = dict(os.environ, JAX_PLATFORMS="cpu")
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env
+    )
     assert proc.returncode == 0, proc.stderr
     errs = [ln for ln in proc.stdout.splitlines() if ln.startswith(("ERR", "NO ERROR"))]
     assert len(errs) == 3 and all(ln.startswith("ERR") for ln in errs), proc.stdout

@@ -40,8 +40,14 @@ def test_bca_matches_scipy_on_a12():
     rng = np.random.default_rng(3)
     a, b = rng.normal(0, 1, 14), rng.normal(0.6, 1, 11)
     mine = st.a12_ci(a, b, paired=False, n_resamples=20000, seed=0)
-    ref = stats.bootstrap((a, b), lambda x, y, axis=-1: _a12_axis(x, y, axis), method="BCa",
-                          n_resamples=20000, rng=np.random.default_rng(5), vectorized=True)
+    ref = stats.bootstrap(
+        (a, b),
+        lambda x, y, axis=-1: _a12_axis(x, y, axis),
+        method="BCa",
+        n_resamples=20000,
+        rng=np.random.default_rng(5),
+        vectorized=True,
+    )
     lo, hi = ref.confidence_interval
     width = hi - lo
     assert abs(mine[0] - lo) < 0.1 * width and abs(mine[1] - hi) < 0.1 * width
@@ -49,9 +55,15 @@ def test_bca_matches_scipy_on_a12():
     # paired: the same against scipy's paired resampling
     b2 = a + rng.normal(0.4, 0.5, a.size)
     mine = st.a12_ci(a, b2, paired=True, n_resamples=20000, seed=0)
-    ref = stats.bootstrap((a, b2), lambda x, y, axis=-1: _a12_axis(x, y, axis), method="BCa",
-                          paired=True, n_resamples=20000, rng=np.random.default_rng(6),
-                          vectorized=True).confidence_interval
+    ref = stats.bootstrap(
+        (a, b2),
+        lambda x, y, axis=-1: _a12_axis(x, y, axis),
+        method="BCa",
+        paired=True,
+        n_resamples=20000,
+        rng=np.random.default_rng(6),
+        vectorized=True,
+    ).confidence_interval
     width = ref.high - ref.low
     assert abs(mine[0] - ref.low) < 0.1 * width and abs(mine[1] - ref.high) < 0.1 * width
 
@@ -86,7 +98,7 @@ def test_signed_rank_null_cdf_brute_force(n):
     cdf = st.signed_rank_null_cdf(n)
     if n <= 10:
         sums = [sum(c) for r in range(n + 1) for c in itertools.combinations(range(1, n + 1), r)]
-        pmf = np.bincount(sums, minlength=n * (n + 1) // 2 + 1) / 2 ** n
+        pmf = np.bincount(sums, minlength=n * (n + 1) // 2 + 1) / 2**n
         np.testing.assert_allclose(cdf, np.cumsum(pmf))
     rng = np.random.default_rng(n)
     for _ in range(10):

@@ -21,9 +21,21 @@ import study_render  # noqa: E402
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
-    cmd = [sys.executable, os.path.join(ROOT, "benchmarks", "study.py"), "--quick",
-           "--doc", str(out / "RESULTS.md"), "--img-dir", str(out / "img"),
-           "--json", str(out / "results.json"), "--cache-dir", "", "--bench-json", ""]
+    cmd = [
+        sys.executable,
+        os.path.join(ROOT, "benchmarks", "study.py"),
+        "--quick",
+        "--doc",
+        str(out / "RESULTS.md"),
+        "--img-dir",
+        str(out / "img"),
+        "--json",
+        str(out / "results.json"),
+        "--cache-dir",
+        "",
+        "--bench-json",
+        "",
+    ]
     env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     subprocess.run(cmd, check=True, cwd=ROOT, env=env, capture_output=True, timeout=900)
     with open(out / "results.json") as fh:
@@ -53,16 +65,19 @@ def test_schema(quick):
         np.testing.assert_array_equal(h[:, -1], v["best_f"])
         lh = m["long_histories"][name]
         assert lh["grid"][-1] == g1 and np.shape(lh["history"]) == (3, len(lh["grid"]))
-        np.testing.assert_array_equal(np.asarray(lh["history"])[:, -1],
-                                      m["budgets"][str(g1)][name]["best_f"])
+        np.testing.assert_array_equal(
+            np.asarray(lh["history"])[:, -1], m["budgets"][str(g1)][name]["best_f"]
+        )
 
 
 def test_runs_pair_by_design(quick):
     """Run r of every algorithm and ablation starts from the same initial population."""
     _, raw = quick
     m = raw["modes"]["fd"]
-    first = [np.asarray(v["history"])[:, 0] for v in
-             [m["variants"]["de"], m["variants"]["ede"], *m["ablations"].values()]]
+    first = [
+        np.asarray(v["history"])[:, 0]
+        for v in [m["variants"]["de"], m["variants"]["ede"], *m["ablations"].values()]
+    ]
     for f in first[1:]:
         np.testing.assert_array_equal(f, first[0])
 
@@ -78,7 +93,8 @@ def test_ablations_share_random_numbers(quick):
             ab = b[name]
             for r in range(3):
                 if ede["local_generations"][r] == 0 and (
-                        ab["local_generations"][r] == 0 or "global only" in name):
+                    ab["local_generations"][r] == 0 or "global only" in name
+                ):
                     assert ab["best_f"][r] == ede["best_f"][r], (g, name, r)
         glob = b["ede: no threshold switch (global only)"]["local_generations"]
         assert glob == [0, 0, 0]
@@ -89,8 +105,18 @@ def test_render_reproduces_the_markdown(quick, tmp_path):
     doc = (out / "RESULTS.md").read_text()
     assert study_render.render(raw, None, img_dir=None, bench_json="") == doc
     assert "**This is a partial study**" in doc and "3 seeds (paired runs)" in doc
-    study.main(["--render-only", str(out / "results.json"), "--doc", str(tmp_path / "R.md"),
-                "--img-dir", "", "--bench-json", ""])
+    study.main(
+        [
+            "--render-only",
+            str(out / "results.json"),
+            "--doc",
+            str(tmp_path / "R.md"),
+            "--img-dir",
+            "",
+            "--bench-json",
+            "",
+        ]
+    )
     assert (tmp_path / "R.md").read_text() == doc
     assert {p.name for p in (out / "img").iterdir()} >= {"anytime_fd.png", "ecdf_fd.png"}
 
@@ -103,10 +129,20 @@ def test_race_table_renders_with_its_family(quick):
     card = next(c["card"] for c in raw["cards"] if "card" in c)
     v = raw["modes"]["fd"]["variants"]
     raw["args"]["race_seconds"] = 5.0
-    raw["race"] = {n: {"best_x": v[n]["best_x"], "best_f": v[n]["best_f"], "generations": [40] * 3,
-                       "pop_size": 50, "wall_s": 5.0, "compile_s": 1.0,
-                       "evaluations_per_run": 2050, "cards": [card] * 3, "best_card": card}
-                   for n in ("de", "ede")}
+    raw["race"] = {
+        n: {
+            "best_x": v[n]["best_x"],
+            "best_f": v[n]["best_f"],
+            "generations": [40] * 3,
+            "pop_size": 50,
+            "wall_s": 5.0,
+            "compile_s": 1.0,
+            "evaluations_per_run": 2050,
+            "cards": [card] * 3,
+            "best_card": card,
+        }
+        for n in ("de", "ede")
+    }
     doc = study_render.render(raw, None, img_dir=None, bench_json="")
     assert "## Equal wall clock" in doc
     t = study_render.analyse(study_render.load(raw))["race"]

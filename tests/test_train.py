@@ -47,8 +47,19 @@ from bipedjax.study import walk  # noqa: E402
 tr = importlib.import_module("bipedjax.runner.train")  # the package's ``train`` is the function
 
 R, G, NP, SEED, CHUNK = 3, 6, 8, 5, 2
-SIZE = ["--runs", str(R), "--generations", str(G), "--pop-size", str(NP), "--seed", str(SEED),
-        "--chunk", str(CHUNK), "--quiet"]
+SIZE = [
+    "--runs",
+    str(R),
+    "--generations",
+    str(G),
+    "--pop-size",
+    str(NP),
+    "--seed",
+    str(SEED),
+    "--chunk",
+    str(CHUNK),
+    "--quiet",
+]
 TIMEOUT = 300  # s, for the background subprocesses
 
 _CHILD = textwrap.dedent("""
@@ -190,22 +201,69 @@ def background(tmp_path_factory):
     procs = {}
     kill_out = base / "kill" / "out"
     kill_out.mkdir(parents=True)
-    procs["kill"] = (subprocess.Popen(
-        [sys.executable, "-c", _WATCHER, str(kill_out), _CHILD, "train", "--algo", "ede", *SIZE,
-         "--out", str(kill_out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env=_py_env(WATCH_TIMEOUT=str(TIMEOUT - 30))), kill_out)
+    procs["kill"] = (
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                _WATCHER,
+                str(kill_out),
+                _CHILD,
+                "train",
+                "--algo",
+                "ede",
+                *SIZE,
+                "--out",
+                str(kill_out),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=_py_env(WATCH_TIMEOUT=str(TIMEOUT - 30)),
+        ),
+        kill_out,
+    )
     dev_out = base / "devices"
     dev_out.mkdir()
-    procs["devices"] = (subprocess.Popen(
-        [sys.executable, "-c", _DEVICES, str(dev_out / "ck.npz")], stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE, text=True,
-        env=_py_env(JAX_PLATFORMS="cpu")), dev_out)
+    procs["devices"] = (
+        subprocess.Popen(
+            [sys.executable, "-c", _DEVICES, str(dev_out / "ck.npz")],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=_py_env(JAX_PLATFORMS="cpu"),
+        ),
+        dev_out,
+    )
     sig_out = base / "sigint"
     sig_out.mkdir()
-    procs["sigint"] = (subprocess.Popen(
-        [sys.executable, "-c", _SIGINT, str(sig_out), *_console(), "train", "--algo", "ede",
-         "--runs", str(R), "--generations", "100000", "--pop-size", str(NP), "--chunk", "50"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_py_env()), sig_out)
+    procs["sigint"] = (
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                _SIGINT,
+                str(sig_out),
+                *_console(),
+                "train",
+                "--algo",
+                "ede",
+                "--runs",
+                str(R),
+                "--generations",
+                "100000",
+                "--pop-size",
+                str(NP),
+                "--chunk",
+                "50",
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=_py_env(),
+        ),
+        sig_out,
+    )
     yield procs
     for p, _ in procs.values():
         if p.poll() is None:
@@ -224,7 +282,6 @@ def _finish(proc) -> str:
     return out
 
 
-
 def run_cli(*argv) -> int:
     try:
         return cli.main([str(a) for a in argv])
@@ -234,8 +291,13 @@ def run_cli(*argv) -> int:
 
 def numbers(results: dict) -> list:
     """Everything of results.json that must be reproducible (not timings or the machine)."""
-    return [{k: run[k] for k in ("seed", "best_fitness", "best_weights", "history",
-                                 "evaluations", "E1", "E2")} for run in results["runs"]]
+    return [
+        {
+            k: run[k]
+            for k in ("seed", "best_fitness", "best_weights", "history", "evaluations", "E1", "E2")
+        }
+        for run in results["runs"]
+    ]
 
 
 def snapshot(folder) -> dict:
@@ -270,8 +332,25 @@ def ede3(background, tmp_path_factory):
 def study(ede3, tmp_path_factory):
     """``bipedjax reproduce`` at the same tiny size (DE and EDE, seeds 5, 6, 7)."""
     out = tmp_path_factory.mktemp("study")
-    assert run_cli("reproduce", "--runs", R, "--generations", G, "--pop-size", NP, "--seed",
-                   SEED, "--chunk", CHUNK, "--quiet", "--out", out) == 0
+    assert (
+        run_cli(
+            "reproduce",
+            "--runs",
+            R,
+            "--generations",
+            G,
+            "--pop-size",
+            NP,
+            "--seed",
+            SEED,
+            "--chunk",
+            CHUNK,
+            "--quiet",
+            "--out",
+            out,
+        )
+        == 0
+    )
     return out
 
 
@@ -291,8 +370,9 @@ def test_results_schema_and_public_fitness(ede3):
     out, res = ede3
     assert sorted(os.listdir(out)) == TRAIN_FILES, "lock or temp left"
     cards = json.loads((out / "walk.json").read_text())
-    assert [cards[f"run {i + 1}"]["E"] for i in range(len(res["runs"]))] == \
-        [r["best_fitness"] for r in res["runs"]], "a walk card per run, of its best gait"
+    assert [cards[f"run {i + 1}"]["E"] for i in range(len(res["runs"]))] == [
+        r["best_fitness"] for r in res["runs"]
+    ], "a walk card per run, of its best gait"
     for key in ("algo", "config", "optimizer", "fingerprint", "runs", "summary", "machine"):
         assert key in res, key
     assert res["algo"] == "ede"
@@ -323,7 +403,9 @@ def test_results_schema_and_public_fitness(ede3):
     s = res["summary"]
     e = [run["best_fitness"] for run in res["runs"]]
     assert (s["best"], s["worst"]) == (min(e), max(e))
-    assert s["mean"] == pytest.approx(np.mean(e)) and s["variance"] == pytest.approx(np.var(e, ddof=1))
+    assert s["mean"] == pytest.approx(np.mean(e)) and s["variance"] == pytest.approx(
+        np.var(e, ddof=1)
+    )
     assert s["wall_s_per_run"] > 0
     text = (out / "results.json").read_text()
     assert "Infinity" not in text and "NaN" not in text
@@ -344,8 +426,10 @@ def test_batch_run_r_equals_single_run_with_seed_s_plus_r(ede3, tmp_path):
     single = ["--generations", G, "--pop-size", NP, "--chunk", CHUNK, "--quiet"]
     for r in range(R):
         d = tmp_path / str(r)
-        assert run_cli("train", "--algo", "ede", "--runs", 1, "--seed", SEED + r, *single,
-                       "--out", d) == 0
+        assert (
+            run_cli("train", "--algo", "ede", "--runs", 1, "--seed", SEED + r, *single, "--out", d)
+            == 0
+        )
         (one,) = numbers(bio.read_json(d / "results.json"))
         assert one == numbers(res)[r], f"run {r} of the batch differs from its single run"
 
@@ -389,8 +473,22 @@ def test_resume_with_any_other_setting_is_refused(ede3, tmp_path, capsys, extra,
     d = copy_of(out, tmp_path / "copy", [name])
     (tmp_path / "step.toml").write_text("step = 10.0\n")
     before = snapshot(d)
-    argv = ["train", "--algo", "ede", "--runs", R, "--generations", G, "--chunk", CHUNK,
-            "--quiet", "--out", d, "--resume", *[a.format(d=tmp_path) for a in extra]]
+    argv = [
+        "train",
+        "--algo",
+        "ede",
+        "--runs",
+        R,
+        "--generations",
+        G,
+        "--chunk",
+        CHUNK,
+        "--quiet",
+        "--out",
+        d,
+        "--resume",
+        *[a.format(d=tmp_path) for a in extra],
+    ]
     for flag, value in (("--pop-size", NP), ("--seed", SEED)):
         if flag not in extra:
             argv += [flag, value]
@@ -437,7 +535,8 @@ def test_resume_with_fewer_generations_is_refused(ede3, tmp_path, capsys):
     argv = [a if a != str(G) else "4" for a in SIZE]
     assert run_cli("train", "--algo", "ede", *argv, "--out", d, "--resume") == 2
     assert f"holds {G} generations, this run asks for generations=4" in one_error_line(
-        capsys, "train")
+        capsys, "train"
+    )
 
 
 def test_resume_to_more_generations_equals_the_longer_run(ede3, tmp_path):
@@ -484,11 +583,13 @@ def test_ctrl_c_during_the_first_compile_exits_130(background):
     err = info["err"]
     assert info["rc"] == 130, info
     assert "compiling" in err.splitlines()[0], err
-    assert err.strip().splitlines()[-1] == ("bipedjax train: interrupted; rerun with --resume "
-                                            "to continue"), err
+    assert err.strip().splitlines()[-1] == (
+        "bipedjax train: interrupted; rerun with --resume to continue"
+    ), err
     assert "Traceback" not in err and "terminate called" not in err
-    assert bio.LOCK_NAME not in info["files"] and not [f for f in info["files"]
-                                                      if f.endswith(".tmp")]
+    assert bio.LOCK_NAME not in info["files"] and not [
+        f for f in info["files"] if f.endswith(".tmp")
+    ]
 
 
 # --------------------------------------------------------------------------- faults
@@ -530,8 +631,12 @@ def test_one_writer_per_folder_and_stale_locks(ede3, tmp_path, capsys):
     """A live writer's folder: status 2, one line naming its PID; once it is dead, its lock
     is taken over (with a message) and the leftovers of dead writers are removed."""
     out = tmp_path / "out"
-    holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(out)], stdin=subprocess.PIPE,
-                              stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLDER, str(out)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "locked"
         before = snapshot(out)
@@ -562,8 +667,7 @@ def test_one_writer_per_folder_and_stale_locks(ede3, tmp_path, capsys):
 def test_adam_polish_is_never_worse_and_recorded(study, tmp_path):
     """de+adam vs plain DE (reproduce's, same seeds): the DE stage is the same run, bit for
     bit, and the polish never makes the reported E worse."""
-    assert run_cli("train", "--algo", "de+adam", *SIZE, "--polish-steps", 5,
-                   "--out", tmp_path) == 0
+    assert run_cli("train", "--algo", "de+adam", *SIZE, "--polish-steps", 5, "--out", tmp_path) == 0
     polished = bio.read_json(tmp_path / "results.json")
     plain = bio.read_json(study / "results_de.json")
     assert polished["algo"] == "de+adam" and polished["optimizer"]["polish"]["steps"] == 5
@@ -583,9 +687,29 @@ def test_adam_polish_is_never_worse_and_recorded(study, tmp_path):
 
 def test_optimizer_flags_reach_the_optimizer(tmp_path):
     """--F/--CR set DE's parameters (recorded, and in the fingerprint)."""
-    assert run_cli("train", "--algo", "de", "--runs", 1, "--generations", 2, "--pop-size", NP,
-                   "--chunk", CHUNK, "--quiet", "--F", "0.5", "--cr", "0.7", "--out",
-                   tmp_path) == 0
+    assert (
+        run_cli(
+            "train",
+            "--algo",
+            "de",
+            "--runs",
+            1,
+            "--generations",
+            2,
+            "--pop-size",
+            NP,
+            "--chunk",
+            CHUNK,
+            "--quiet",
+            "--F",
+            "0.5",
+            "--cr",
+            "0.7",
+            "--out",
+            tmp_path,
+        )
+        == 0
+    )
     res = bio.read_json(tmp_path / "results.json")
     assert res["optimizer"]["params"] == pytest.approx({"f": 0.5, "cr": 0.7})
     assert res["fingerprint"]["params"] == res["optimizer"]["params"]
@@ -643,33 +767,50 @@ def test_reproduce_writes_every_file(study, ede3):
     assert summary["best"]["E"] == best
     assert summary["best"]["run"] == summary["best"]["index"] + 1
     best_res = de if summary["best"]["algo"] == "DE" else ede
-    theta = bj.rollout(np.asarray(best_res["runs"][summary["best"]["index"]]["best_weights"],
-                                  np.float32)).theta
+    theta = bj.rollout(
+        np.asarray(best_res["runs"][summary["best"]["index"]]["best_weights"], np.float32)
+    ).theta
     first = next(seg for seg in meta["steps"] if seg["kind"] == "walk")  # after the start
     assert first["support"] == "left" and first["first_row"] == n - 1
     rows = slice(first["first_row"], first["last_row"] + 1)  # the step's samples 0..N-2
-    assert np.allclose(np.degrees(theta_to_qpos(theta, "left"))[:n - 1], joints[rows], atol=1e-4)
+    assert np.allclose(np.degrees(theta_to_qpos(theta, "left"))[: n - 1], joints[rows], atol=1e-4)
     second = [seg for seg in meta["steps"] if seg["kind"] == "walk"][1]  # mirrored
     assert second["support"] == "right" and second["first_row"] == 2 * (n - 1)
     rows = slice(second["first_row"], second["last_row"] + 1)
-    assert np.allclose(np.degrees(theta_to_qpos(theta, "right"))[:n - 1], joints[rows],
-                       atol=1e-4)
+    assert np.allclose(np.degrees(theta_to_qpos(theta, "right"))[: n - 1], joints[rows], atol=1e-4)
     # the best gait's verdict (MuJoCo played it: the test environment has MuJoCo)
     b = summary["best"]
     card = summary["walk"][f"{b['algo']} best (run {b['run']})"]
     assert walk.sim_result(card) is not None and summary["verdict"] == card["verdict"]
     assert summary["verdict"].startswith(("playable", "not playable"))
-    assert f"- {b['algo']} best (run {b['run']}): {summary['verdict']}" in (
-        study / "walk.md").read_text()
+    assert (
+        f"- {b['algo']} best (run {b['run']}): {summary['verdict']}"
+        in (study / "walk.md").read_text()
+    )
     others = [c for k, c in summary["walk"].items() if c is not card]
-    assert all(c["sim"] == {"skipped": "only the best gait over both algorithms is played"}
-               for c in others)
+    assert all(
+        c["sim"] == {"skipped": "only the best gait over both algorithms is played"} for c in others
+    )
     t4 = (study / "table4.md").read_text()
-    for number in ("343.809", "680.712", "441.516", "1.241e+04", "17909.2",
-                   "332.134", "390.073", "342.037", "18479.6"):
+    for number in (
+        "343.809",
+        "680.712",
+        "441.516",
+        "1.241e+04",
+        "17909.2",
+        "332.134",
+        "390.073",
+        "342.037",
+        "18479.6",
+    ):
         assert number in t4, number
     assert "reconstruction" in t4
-    for part in ("| Median (cm^2) |", "| best constant gait (no network) |", "Mann-Whitney", "Walk card"):
+    for part in (
+        "| Median (cm^2) |",
+        "| best constant gait (no network) |",
+        "Mann-Whitney",
+        "Walk card",
+    ):
         assert part in t4, part
     t = summary["algos"]["EDE"]["timing"]
     assert t["compile_s"] >= 0 and t["stepping_s_per_run"] > 0, t
@@ -680,8 +821,25 @@ def test_reproduce_resume_reuses_and_numbers_runs_as_table3(study, tmp_path, cap
     """A finished study resumed: nothing retrained; the console's best run is Table 3's row."""
     names = ["results_de.json", "results_ede.json", "checkpoint_de.npz", "checkpoint_ede.npz"]
     d = copy_of(study, tmp_path / "copy", names)
-    assert run_cli("reproduce", "--runs", R, "--generations", G, "--pop-size", NP, "--seed",
-                   SEED, "--chunk", CHUNK, "--out", d, "--resume") == 0
+    assert (
+        run_cli(
+            "reproduce",
+            "--runs",
+            R,
+            "--generations",
+            G,
+            "--pop-size",
+            NP,
+            "--seed",
+            SEED,
+            "--chunk",
+            CHUNK,
+            "--out",
+            d,
+            "--resume",
+        )
+        == 0
+    )
     cap = capsys.readouterr()
     err = cap.err
     assert "DE: " in err and "is complete, not rerun" in err
@@ -689,24 +847,50 @@ def test_reproduce_resume_reuses_and_numbers_runs_as_table3(study, tmp_path, cap
     b = summary["best"]
     assert f"best gait ({b['algo']} run {b['run']}): {summary['verdict']}\n" in cap.out
     assert f"best gait: {b['algo']} run {b['run']} (seed {b['seed']};" in err, err
-    rows = {row.split(",")[0]: row.split(",") for row in
-            (d / "table3.csv").read_text().splitlines()}
+    rows = {
+        row.split(",")[0]: row.split(",") for row in (d / "table3.csv").read_text().splitlines()
+    }
     col = 1 if b["algo"] == "DE" else 2
     assert float(rows[str(b["run"])][col]) == pytest.approx(b["E"], rel=1e-12)
     assert b["seed"] == SEED + b["run"] - 1
 
 
 def test_reproduce_resume_with_other_settings_changes_nothing(study, tmp_path, capsys):
-    names = ["results_de.json", "results_ede.json", "checkpoint_de.npz", "checkpoint_ede.npz",
-             "summary.json"]
+    names = [
+        "results_de.json",
+        "results_ede.json",
+        "checkpoint_de.npz",
+        "checkpoint_ede.npz",
+        "summary.json",
+    ]
     d = copy_of(study, tmp_path / "copy", names)
     before = snapshot(d)
-    assert run_cli("reproduce", "--runs", R, "--generations", G, "--pop-size", NP, "--seed",
-                   SEED, "--chunk", CHUNK, "--quiet", "--out", d, "--resume", "--accel",
-                   "ad") == 2
+    assert (
+        run_cli(
+            "reproduce",
+            "--runs",
+            R,
+            "--generations",
+            G,
+            "--pop-size",
+            NP,
+            "--seed",
+            SEED,
+            "--chunk",
+            CHUNK,
+            "--quiet",
+            "--out",
+            d,
+            "--resume",
+            "--accel",
+            "ad",
+        )
+        == 2
+    )
     line = one_error_line(capsys, "reproduce")
-    assert "checkpoint_de.npz was made with config.accel='fd', this run has config.accel='ad'" \
-        in line, line
+    assert (
+        "checkpoint_de.npz was made with config.accel='fd', this run has config.accel='ad'" in line
+    ), line
     assert snapshot(d) == before
 
 
@@ -721,8 +905,9 @@ class _Stream(_stdio.StringIO):
 
 
 def _progress(gen, best):
-    return opt.Progress(gen, 4, np.asarray(best, np.float32), np.asarray(best, np.float32),
-                        1234.0, 1.5)
+    return opt.Progress(
+        gen, 4, np.asarray(best, np.float32), np.asarray(best, np.float32), 1234.0, 1.5
+    )
 
 
 def test_progress_bar_tty_plain_and_quiet():
@@ -756,8 +941,10 @@ def test_json_non_finite_is_null_and_atomic_write(tmp_path):
 
 
 def test_load_weights_picks_the_best_run(tmp_path):
-    runs = [{"seed": 0, "best_fitness": None, "best_weights": [0.0] * 76},
-            {"seed": 1, "best_fitness": 5.0, "best_weights": [1.0] * 76}]
+    runs = [
+        {"seed": 0, "best_fitness": None, "best_weights": [0.0] * 76},
+        {"seed": 1, "best_fitness": 5.0, "best_weights": [1.0] * 76},
+    ]
     bio.atomic_write_json(tmp_path / "r.json", {"runs": runs, "config": bj.Config().to_dict()})
     w, info = bio.load_weights(str(tmp_path / "r.json"))
     assert w.dtype == np.float32 and np.all(w == 1.0) and info["run"] == 1

@@ -7,8 +7,13 @@ import pytest
 from scipy.spatial import ConvexHull
 
 import bipedjax as bj
-from bipedjax.model.terms import (foot_margin, mirror_angles, servo_speeds, sole_hull_margin,
-                                  support_margin)
+from bipedjax.model.terms import (
+    foot_margin,
+    mirror_angles,
+    servo_speeds,
+    sole_hull_margin,
+    support_margin,
+)
 from bipedjax.sim.mjcf import theta_to_qpos
 from bipedjax.study import walk
 from bipedjax.study.analysis import constant_gait_weights
@@ -22,8 +27,11 @@ def test_mirror_is_the_servo_mapping_of_the_next_step():
     """The next step plays the mirrored angles: MuJoCo's right-support mapping of theta
     equals its left-support mapping of mirror(theta) (sim.theta_to_qpos, written apart)."""
     th = np.random.default_rng(0).uniform(-1, 1, (20, 10))
-    np.testing.assert_allclose(theta_to_qpos(np.asarray(mirror_angles(th), np.float64), "left"),
-                               theta_to_qpos(th, "right"), atol=1e-7)
+    np.testing.assert_allclose(
+        theta_to_qpos(np.asarray(mirror_angles(th), np.float64), "left"),
+        theta_to_qpos(th, "right"),
+        atol=1e-7,
+    )
     np.testing.assert_allclose(mirror_angles(mirror_angles(th)), th, atol=1e-7)
 
 
@@ -45,9 +53,11 @@ def test_constant_gait_card_against_closed_form():
     assert card["lift_rmse_cm"] == pytest.approx(0.0, abs=1e-5)
     assert all(v == pytest.approx(0.0, abs=1e-4) for v in card["total_variation_cm"].values())
     z = rollout_numpy(w.astype(np.float64), c)["zmp"]
-    by_hand = np.where((np.abs(z[:, 0]) <= 5) & (np.abs(z[:, 1]) <= 3),
-                       np.minimum(5 - np.abs(z[:, 0]), 3 - np.abs(z[:, 1])),
-                       -np.hypot(np.maximum(np.abs(z[:, 0]) - 5, 0), np.maximum(np.abs(z[:, 1]) - 3, 0)))
+    by_hand = np.where(
+        (np.abs(z[:, 0]) <= 5) & (np.abs(z[:, 1]) <= 3),
+        np.minimum(5 - np.abs(z[:, 0]), 3 - np.abs(z[:, 1])),
+        -np.hypot(np.maximum(np.abs(z[:, 0]) - 5, 0), np.maximum(np.abs(z[:, 1]) - 3, 0)),
+    )
     np.testing.assert_allclose(card["samples"]["margin_cm"], by_hand, atol=2e-3)
     assert card["E"] == float(bj.fitness(w, c))
 
@@ -78,7 +88,9 @@ def test_servo_speeds_include_the_step_boundary():
 def test_foot_margin():
     x = jnp.array([0.0, 4.0, 6.0, 0.0, 8.0])
     y = jnp.array([0.0, 0.0, 0.0, -3.5, 7.0])
-    np.testing.assert_allclose(foot_margin(x, y, 10.0, 6.0), [3.0, 1.0, -1.0, -0.5, -5.0], atol=1e-6)
+    np.testing.assert_allclose(
+        foot_margin(x, y, 10.0, 6.0), [3.0, 1.0, -1.0, -0.5, -5.0], atol=1e-6
+    )
 
 
 def test_walk_objective_adds_the_penalties_and_defaults_to_the_paper():
@@ -92,12 +104,16 @@ def test_walk_objective_adds_the_penalties_and_defaults_to_the_paper():
     cw = c.replace(objective="walk", lift_weight=100.0, lift_tol=0.5)
     got = np.asarray(bj.objective_terms(w, cw))
     lift = np.sqrt(paper[:, 2] / c.n_samples)
-    np.testing.assert_allclose(got[:, 0], paper[:, 0] + 100.0 * np.maximum(lift - 0.5, 0) ** 2, rtol=1e-5)
+    np.testing.assert_allclose(
+        got[:, 0], paper[:, 0] + 100.0 * np.maximum(lift - 0.5, 0) ** 2, rtol=1e-5
+    )
     # the speed term: a limit below the gait's speed costs exactly sum relu(v - limit)^2
     card = walk.walk_card(w[0], c, simulate=False)
-    cs = c.replace(objective="walk", speed_weight=1.0, speed_limit=card["max_joint_speed_deg_s"] - 1.0)
+    cs = c.replace(
+        objective="walk", speed_weight=1.0, speed_limit=card["max_joint_speed_deg_s"] - 1.0
+    )
     extra = float(bj.objective_terms(w[0], cs)[0]) - paper[0, 0]
-    assert 0.0 < extra < 10 * 1.0 ** 2 * 20
+    assert 0.0 < extra < 10 * 1.0**2 * 20
     with pytest.raises(ValueError, match="Config.objective="):
         bj.Config(objective="smooth")
     with pytest.raises(ValueError, match="Config.speed_weight="):
@@ -111,6 +127,7 @@ def test_walk_card_markdown_and_files(tmp_path):
     md = (tmp_path / "walk.md").read_text()
     assert "| constant gait |" in md and "max joint speed" in md
     import json
+
     assert json.loads((tmp_path / "walk.json").read_text())["constant gait"]["E"] == card["E"]
     assert set(paths) == {"walk.json", "walk.md"}
     assert f"- constant gait: {card['verdict']}" in md
@@ -139,7 +156,11 @@ def test_gait_csv_format_drives_mujoco(tmp_path):
     assert meta["rate_hz"] == pytest.approx(1.0 / c.dt)
     assert meta["servo_speed_limit_deg_s"] == c.speed_limit
     assert [(s["kind"], s["support"]) for s in meta["steps"]] == [
-        ("start", "both"), ("walk", "left"), ("walk", "right"), ("stop", "both")]
+        ("start", "both"),
+        ("walk", "left"),
+        ("walk", "right"),
+        ("stop", "both"),
+    ]
     assert meta["steps"][2]["first_row"] == 2 * (n - 1)
     assert t[2 * (n - 1)] == pytest.approx(2 * c.t_cycle)
     assert meta["max_joint_speed_deg_s"] == pytest.approx(card["max_joint_speed_deg_s"], rel=1e-3)
@@ -149,8 +170,12 @@ def test_gait_csv_format_drives_mujoco(tmp_path):
     adr = [m.joint(j).qposadr[0] for j in meta["joints"]]
     assert adr == list(range(7, 17)), "the columns are MuJoCo's qpos order"
     pts = np.asarray(roll.points, np.float64)
-    for row, k, support in ((n - 1, 0, "left"), (n - 1 + 70, 70, "left"),
-                            (2 * (n - 1) + 40, 40, "right"), (3 * (n - 1), n - 1, "right")):
+    for row, k, support in (
+        (n - 1, 0, "left"),
+        (n - 1 + 70, 70, "left"),
+        (2 * (n - 1) + 40, 40, "right"),
+        (3 * (n - 1), n - 1, "right"),
+    ):
         mirror = np.array([1.0, 1.0 if support == "left" else -1.0, 1.0])
         d.qpos[:] = 0.0
         d.qpos[:3] = (0.5 * (pts[k, 2] + pts[k, 5]) + [0, 0, c.d4]) * mirror * sim.CM
@@ -158,33 +183,59 @@ def test_gait_csv_format_drives_mujoco(tmp_path):
         d.qpos[adr] = np.radians(q[row])
         mujoco.mj_kinematics(m, d)
         swing = "right" if support == "left" else "left"
-        names = [f"{support}_ankle", f"{support}_knee", f"{support}_hip", f"{swing}_ankle",
-                 f"{swing}_knee", f"{swing}_hip", "trunk"]
+        names = [
+            f"{support}_ankle",
+            f"{support}_knee",
+            f"{support}_hip",
+            f"{swing}_ankle",
+            f"{swing}_knee",
+            f"{swing}_hip",
+            "trunk",
+        ]
         got = np.array([d.site_xpos[m.site(nm).id] / sim.CM for nm in names])
         np.testing.assert_allclose(got, pts[k] * mirror, atol=2e-3, err_msg=f"row {row}")
 
 
 def test_verdict_lines():
-    card = {"finite": True, "max_joint_speed_deg_s": 7484.2, "max_foot_lift_cm": 0.01,
-            "lift_rmse_cm": 0.9, "min_margin_cm": -0.2, "min_margin_reference_cm": -0.15,
-            "criteria": {"speed_limit_deg_s": 350.0, "h_ref_cm": 1.0, "lift_tol_cm": 0.5,
-                         "margin_tol_cm": 0.5},
-            "sim": {"steps": 6, "fell": True, "fall_time_s": 1.71, "distance_ratio": 0.1}}
-    assert walk.verdict(card) == ("not playable: 7,484 deg/s > 350, the foot never lifts, "
-                                  "falls at 1.7 s in MuJoCo")
-    good = {**card, "max_joint_speed_deg_s": 212.0, "max_foot_lift_cm": 1.0,
-            "lift_rmse_cm": 0.1, "sim": {"steps": 6, "fell": False, "fall_time_s": None,
-                                         "distance_ratio": 0.85}}
-    assert walk.verdict(good) == ("playable: 212 deg/s <= 350, foot lift 1.00 cm (RMSE 0.10), "
-                                  "ZMP margin -0.20 cm, walks 6 steps in MuJoCo (85% of the "
-                                  "nominal distance)")
+    card = {
+        "finite": True,
+        "max_joint_speed_deg_s": 7484.2,
+        "max_foot_lift_cm": 0.01,
+        "lift_rmse_cm": 0.9,
+        "min_margin_cm": -0.2,
+        "min_margin_reference_cm": -0.15,
+        "criteria": {
+            "speed_limit_deg_s": 350.0,
+            "h_ref_cm": 1.0,
+            "lift_tol_cm": 0.5,
+            "margin_tol_cm": 0.5,
+        },
+        "sim": {"steps": 6, "fell": True, "fall_time_s": 1.71, "distance_ratio": 0.1},
+    }
+    assert walk.verdict(card) == (
+        "not playable: 7,484 deg/s > 350, the foot never lifts, falls at 1.7 s in MuJoCo"
+    )
+    good = {
+        **card,
+        "max_joint_speed_deg_s": 212.0,
+        "max_foot_lift_cm": 1.0,
+        "lift_rmse_cm": 0.1,
+        "sim": {"steps": 6, "fell": False, "fall_time_s": None, "distance_ratio": 0.85},
+    }
+    assert walk.verdict(good) == (
+        "playable: 212 deg/s <= 350, foot lift 1.00 cm (RMSE 0.10), "
+        "ZMP margin -0.20 cm, walks 6 steps in MuJoCo (85% of the "
+        "nominal distance)"
+    )
     short = {**good, "sim": {**good["sim"], "distance_ratio": 0.3}}
     assert walk.verdict(short) == "not playable: walks 30% of the nominal distance in MuJoCo"
     out = {**good, "min_margin_cm": -0.78, "sim": {"skipped": "--no-sim"}}
-    assert walk.verdict(out) == ("not playable: the ZMP leaves the foot by 0.78 cm "
-                                 "(MuJoCo not run: --no-sim)")
+    assert walk.verdict(out) == (
+        "not playable: the ZMP leaves the foot by 0.78 cm (MuJoCo not run: --no-sim)"
+    )
     assert walk.verdict({**good, "sim": {"skipped": "why"}}).startswith(
-        "playable in the model (MuJoCo not run: why): 212 deg/s")
+        "playable in the model (MuJoCo not run: why): 212 deg/s"
+    )
     assert walk.verdict({**good, "finite": False}).startswith("not playable: the closed loop")
 
 
@@ -219,7 +270,8 @@ def test_walk_card_says_why_mujoco_did_not_run(monkeypatch, tmp_path):
     w = constant_gait_weights(P, c)
     roll = bj.rollout(w, c)
     assert walk.walk_card(w, c, simulate=False, roll=roll, why_not="--no-sim")["sim"] == {
-        "skipped": "--no-sim"}
+        "skipped": "--no-sim"
+    }
 
     def broken(*a, **k):
         raise RuntimeError("mjWARN_BADQACC")
@@ -253,8 +305,9 @@ def _hull_margin_scipy(p, centres, L, W):
     pts = np.concatenate([corners + c for c in centres])
     hull = ConvexHull(pts)
     poly = pts[hull.vertices]
-    d = np.min([_segment_distance(p, poly[i], poly[(i + 1) % len(poly)])
-                for i in range(len(poly))], axis=0)
+    d = np.min(
+        [_segment_distance(p, poly[i], poly[(i + 1) % len(poly)]) for i in range(len(poly))], axis=0
+    )
     inside = np.all(p @ hull.equations[:, :2].T + hull.equations[:, 2] <= 0, axis=1)
     return np.where(inside, d, -d)
 
@@ -276,7 +329,8 @@ def test_sole_hull_margin_matches_scipy_hull(seed):
         assert (want > 0).sum() > 50 and (want < 0).sum() > 50, "both sides sampled"
     # the gradient is finite everywhere, on the edge and at the centres included
     g = jax.grad(lambda q: jnp.sum(sole_hull_margin(q[0], q[1], -4.95, -6.3, L, W)))(
-        jnp.array([[0.0, 5.0, -4.95, -2.475], [0.0, 0.0, -6.3, -3.15]]))
+        jnp.array([[0.0, 5.0, -4.95, -2.475], [0.0, 0.0, -6.3, -3.15]])
+    )
     assert np.all(np.isfinite(np.asarray(g)))
 
 
@@ -298,8 +352,9 @@ def test_support_margin_is_the_foot_without_double_support_and_the_hull_with_it(
             want = _hull_margin_scipy(np.array([[x[i], y[i]]]), [(0.0, 0.0)], 10.0, 6.0)[0]
         else:  # the swing sole at its lift-off (-S/2) or landing (+S/2) point
             sx = -S[i] / 2 if t[i] <= half else S[i] / 2
-            want = _hull_margin_scipy(np.array([[x[i], y[i]]]), [(0.0, 0.0), (sx, -c.w)],
-                                      10.0, 6.0)[0]
+            want = _hull_margin_scipy(
+                np.array([[x[i], y[i]]]), [(0.0, 0.0), (sx, -c.w)], 10.0, 6.0
+            )[0]
         assert got[i] == pytest.approx(want, abs=3e-5), (i, t[i])
     # the reference lies between the feet at the step's ends: inside the hull, outside the foot
     ref0 = np.asarray(bj.zmp_reference(c))[0]

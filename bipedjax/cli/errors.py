@@ -15,13 +15,38 @@ from typing import Any
 __all__ = ["ArgError", "PARAM_FLAGS", "from_value_error", "os_error_message"]
 
 #: Runner parameter (or Config field) -> command-line flag (``pop_size`` -> ``--pop-size``).
-PARAM_FLAGS = {name: "--" + name.replace("_", "-") for name in (
-    "algo", "runs", "generations", "pop_size", "seed", "chunk", "devices", "polish_steps",
-    "polish_lr", "threshold", "n_samples", "accel", "lam", "h_ref", "out", "resume", "steps",
-    "coordinator", "num_processes", "process_id", "budget_s", "starts", "speed_limit",
-    "margin_weight")}
-PARAM_FLAGS.update(f="--F", cr="--CR", f_lo="--f-range", f_hi="--f-range", cr_lo="--cr-range",
-                   cr_hi="--cr-range")
+PARAM_FLAGS = {
+    name: "--" + name.replace("_", "-")
+    for name in (
+        "algo",
+        "runs",
+        "generations",
+        "pop_size",
+        "seed",
+        "chunk",
+        "devices",
+        "polish_steps",
+        "polish_lr",
+        "threshold",
+        "n_samples",
+        "accel",
+        "lam",
+        "h_ref",
+        "out",
+        "resume",
+        "steps",
+        "coordinator",
+        "num_processes",
+        "process_id",
+        "budget_s",
+        "starts",
+        "speed_limit",
+        "margin_weight",
+    )
+}
+PARAM_FLAGS.update(
+    f="--F", cr="--CR", f_lo="--f-range", f_hi="--f-range", cr_lo="--cr-range", cr_hi="--cr-range"
+)
 
 _MESSAGE = re.compile(r"^(?:Config\.)?([A-Za-z_][\w.]*?)(?:=(.*?))?: (.*)$", re.S)
 

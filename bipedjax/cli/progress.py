@@ -37,9 +37,11 @@ def check_interrupt() -> None:
 def quiet_interrupts(hook):
     """``sys.unraisablehook`` that drops a KeyboardInterrupt raised in a callback (it is in
     :data:`INTERRUPTED`) and passes everything else to ``hook``."""
+
     def unraisable(args):
         if not (isinstance(args.exc_type, type) and issubclass(args.exc_type, KeyboardInterrupt)):
             hook(args)
+
     return unraisable
 
 
@@ -52,8 +54,9 @@ class ProgressBar:
     :meth:`message` prints a line of its own (the runner's ``log``).
     """
 
-    def __init__(self, label: str = "", *, stream: TextIO | None = None, quiet: bool = False,
-                 width: int = 24):
+    def __init__(
+        self, label: str = "", *, stream: TextIO | None = None, quiet: bool = False, width: int = 24
+    ):
         self.label, self.quiet, self.width = label, quiet, width
         self.stream = sys.stderr if stream is None else stream
         self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
@@ -70,9 +73,11 @@ class ProgressBar:
         frac = p.generation / max(p.generations, 1)
         fill = int(round(frac * self.width))
         bar = "#" * fill + "." * (self.width - fill)
-        text = (f"{self.label + ' ' if self.label else ''}[{bar}] gen {p.generation}/"
-                f"{p.generations}  best E {_fmt(b)}  mean best E {_fmt(m)}  "
-                f"{p.evals_per_s:,.0f} evals/s  {p.elapsed_s:.1f} s")
+        text = (
+            f"{self.label + ' ' if self.label else ''}[{bar}] gen {p.generation}/"
+            f"{p.generations}  best E {_fmt(b)}  mean best E {_fmt(m)}  "
+            f"{p.evals_per_s:,.0f} evals/s  {p.elapsed_s:.1f} s"
+        )
         if self.tty:
             self.stream.write("\r" + text.ljust(self._len))
             self._len = len(text)

@@ -24,8 +24,10 @@ __all__ = ["SUPERVISED", "supervise"]
 #: Set in the child's environment: it runs the command itself.
 SUPERVISED = "BIPEDJAX_SUPERVISED"
 # glog lines (E1223 18:50:02.33 123 file.cc:80] ...), stack frames, absl's signal report
-_NATIVE = re.compile(r"^(?:[EFWI]\d{4} \d\d:\d\d:\d\d\.\d+\s+\d+ \S+\] |\s+@\s|\*\*\* |PC: @|"
-                     r"RPC: |Fatal Python error|Aborted|terminate called|Stack \(most recent)")
+_NATIVE = re.compile(
+    r"^(?:[EFWI]\d{4} \d\d:\d\d:\d\d\.\d+\s+\d+ \S+\] |\s+@\s|\*\*\* |PC: @|"
+    r"RPC: |Fatal Python error|Aborted|terminate called|Stack \(most recent)"
+)
 
 
 # after a native line, its continuation lines are the runtime's too, up to a line of ours:
@@ -57,9 +59,14 @@ def supervise(argv: Sequence[str], prog: str) -> int:
       forwarded to it ended it.
     """
     env = dict(os.environ, **{SUPERVISED: "1"})
-    child = subprocess.Popen([sys.executable, "-m", "bipedjax", *argv], env=env,
-                             stderr=subprocess.PIPE, text=True, errors="replace",
-                             preexec_fn=_die_with_parent)
+    child = subprocess.Popen(
+        [sys.executable, "-m", "bipedjax", *argv],
+        env=env,
+        stderr=subprocess.PIPE,
+        text=True,
+        errors="replace",
+        preexec_fn=_die_with_parent,
+    )
     forwarded: list[int] = []
 
     def forward(signum, frame) -> None:
@@ -97,7 +104,10 @@ def supervise(argv: Sequence[str], prog: str) -> int:
         return 130
     why = reason[0] if reason else f"it ended by {sig}"
     why = why.split("absl::Status: ", 1)[-1].split(" Disable Python buffering")[0].rstrip(". ")
-    print(f"{prog}: error: the JAX distributed runtime ended this process ({sig}): "
-          f"{why[:300]}; check that all processes run, each with its own --process-id",
-          file=sys.stderr, flush=True)
+    print(
+        f"{prog}: error: the JAX distributed runtime ended this process ({sig}): "
+        f"{why[:300]}; check that all processes run, each with its own --process-id",
+        file=sys.stderr,
+        flush=True,
+    )
     return 1

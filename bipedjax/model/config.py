@@ -31,10 +31,40 @@ _CHOICES = {"accel": ("fd", "ad"), "objective": ("paper", "walk")}
 _RANGES = (
     (("n_samples",), lambda v: v >= 8, "an integer >= 8"),
     (("hidden",), lambda v: v >= 1, "an integer >= 1"),
-    (("d0", "d1", "d2", "d3", "d4", "w", "link_mass", "trunk_mass", "g", "step", "t_cycle",
-      "t_dsp", "t_ssp", "foot_length", "foot_width"), lambda v: v > 0, "> 0"),
-    (("h_ref", "speed_limit", "speed_weight", "lift_tol", "lift_weight", "margin_tol",
-      "margin_weight"), lambda v: v >= 0, ">= 0"),
+    (
+        (
+            "d0",
+            "d1",
+            "d2",
+            "d3",
+            "d4",
+            "w",
+            "link_mass",
+            "trunk_mass",
+            "g",
+            "step",
+            "t_cycle",
+            "t_dsp",
+            "t_ssp",
+            "foot_length",
+            "foot_width",
+        ),
+        lambda v: v > 0,
+        "> 0",
+    ),
+    (
+        (
+            "h_ref",
+            "speed_limit",
+            "speed_weight",
+            "lift_tol",
+            "lift_weight",
+            "margin_tol",
+            "margin_weight",
+        ),
+        lambda v: v >= 0,
+        ">= 0",
+    ),
     (("double_support",), lambda v: 0.0 <= v <= 0.9, "[0, 0.9] (a fraction of t_cycle)"),
 )
 
@@ -120,17 +150,29 @@ class Config:
                     _fail(name, getattr(self, name), allowed)
         dt = self.dt  # each reference phase spans a sample interval
         if not dt <= self.t_dsp <= self.t_cycle - 2 * dt:
-            _fail("t_dsp", self.t_dsp, f"[{dt:.6g}, {self.t_cycle - 2 * dt:.6g}] (one sample "
-                  f"interval Tc/(N-1) = {dt:.6g} s up to t_cycle = {self.t_cycle} less two)")
+            _fail(
+                "t_dsp",
+                self.t_dsp,
+                f"[{dt:.6g}, {self.t_cycle - 2 * dt:.6g}] (one sample "
+                f"interval Tc/(N-1) = {dt:.6g} s up to t_cycle = {self.t_cycle} less two)",
+            )
         if not dt <= self.t_ssp <= self.t_cycle - self.t_dsp - dt:
-            _fail("t_ssp", self.t_ssp, f"[{dt:.6g}, {self.t_cycle - self.t_dsp - dt:.6g}] (at "
-                  f"least one sample interval, and t_dsp + t_ssp < t_cycle = {self.t_cycle} "
-                  f"by one; t_dsp = {self.t_dsp})")
+            _fail(
+                "t_ssp",
+                self.t_ssp,
+                f"[{dt:.6g}, {self.t_cycle - self.t_dsp - dt:.6g}] (at "
+                f"least one sample interval, and t_dsp + t_ssp < t_cycle = {self.t_cycle} "
+                f"by one; t_dsp = {self.t_dsp})",
+            )
         if (1.0 - self.double_support) * self.t_cycle < _MIN_SWING_SAMPLES * dt * (1 - 1e-9):
             top = 1.0 - _MIN_SWING_SAMPLES / (self.n_samples - 1)
-            _fail("double_support", self.double_support, f"[0, {top:.6g}] (the single support "
-                  f"(1 - double_support) t_cycle must span {_MIN_SWING_SAMPLES} sample "
-                  f"intervals Tc/(N-1); n_samples = {self.n_samples})")
+            _fail(
+                "double_support",
+                self.double_support,
+                f"[0, {top:.6g}] (the single support "
+                f"(1 - double_support) t_cycle must span {_MIN_SWING_SAMPLES} sample "
+                f"intervals Tc/(N-1); n_samples = {self.n_samples})",
+            )
         if not 0.0 <= self.lam <= 1.0:
             _fail("lam", self.lam, "[0, 1]")
         lo, hi = self.lo, self.hi
@@ -142,8 +184,12 @@ class Config:
         need = estimate_bytes(1, self.dim, self.n_samples)  # before _check_reach's (N,) arrays
         have = available_bytes() if need > 2**30 else None
         if have is not None and need > have:
-            _fail("n_samples", self.n_samples, f"an integer whose arrays fit in memory (about "
-                  f"{need / 1e9:.3g} GB needed, {have / 1e9:.3g} GB available)")
+            _fail(
+                "n_samples",
+                self.n_samples,
+                f"an integer whose arrays fit in memory (about "
+                f"{need / 1e9:.3g} GB needed, {have / 1e9:.3g} GB available)",
+            )
         _check_reach(self)
 
     @property
@@ -190,8 +236,10 @@ def _leaf(v):
 
 
 def _flatten(c: Config):
-    return (tuple(_leaf(getattr(c, n)) for n in FLOAT_FIELDS),
-            tuple(getattr(c, n) for n in STATIC_FIELDS))
+    return (
+        tuple(_leaf(getattr(c, n)) for n in FLOAT_FIELDS),
+        tuple(getattr(c, n) for n in STATIC_FIELDS),
+    )
 
 
 def _flatten_with_keys(c: Config):
@@ -226,10 +274,12 @@ def _real(name: str, v: Any) -> float:
 
 def _check_reach(c: Config) -> None:
     """Refuse bounds whose legs could leave the workspace (MODEL.md §3, docs/MODEL_NOTES.md)."""
-    t = np.concatenate([
-        np.linspace(0.0, c.t_cycle, 2001),
-        np.arange(-2, c.n_samples) * c.t_cycle / (c.n_samples - 1),
-    ])
+    t = np.concatenate(
+        [
+            np.linspace(0.0, c.t_cycle, 2001),
+            np.arange(-2, c.n_samples) * c.t_cycle / (c.n_samples - 1),
+        ]
+    )
     ph = phase(t, c, xp=np)
     reach = c.d2 + c.d3
     shortest = abs(c.d2 - c.d3)
@@ -244,7 +294,8 @@ def _check_reach(c: Config) -> None:
                     f"|hip - ankle| = {l.max():.4f} cm at p = {corner}, beyond the reach "
                     f"d2 + d3 = {reach}; allowed: bounds with |hip - ankle| < d2 + d3 "
                     "for every t (lower hi[0] (S) or hi[3] (n), or raise lo[2] (h)"
-                    + (", or lower double_support" if c.double_support > 0 else "") + ")"
+                    + (", or lower double_support" if c.double_support > 0 else "")
+                    + ")"
                 )
             if np.min(z) <= shortest + 1e-6:
                 raise ValueError(

@@ -23,6 +23,7 @@ __all__ = [
     "forward_kinematics",
 ]
 
+
 def phase(t, config, xp=jnp):
     """The time factors of eq. 3 (MODEL.md §2), which do not depend on p.
 
@@ -95,7 +96,7 @@ def knee_offset(x, y, z, d2, d3):
     rho2 = y * y + z * z
     l2 = x * x + rho2
     inv_l2 = 1.0 / l2
-    along_l = 0.5 * (d2 * d2 - d3 * d3 + l2)              # along * l
+    along_l = 0.5 * (d2 * d2 - d3 * d3 + l2)  # along * l
     ka = along_l * inv_l2
     # perp / (l rho) = sqrt((perp l)^2 / rho^2) / l^2, perp l = sqrt(d2^2 l^2 - along_l^2)
     kpr = _safe_sqrt((d2 * d2 * l2 - along_l * along_l) / rho2) * inv_l2
@@ -115,10 +116,12 @@ def moving_coordinates(ph, p, config, stack_legs: bool = False):
     """
     d1, d2, d3 = config.d1, config.d2, config.d3
     hx, hy, hz, ax, az = gait_positions(ph, p, config)
-    # support leg: A = (0, 0, d1), Q = (hx, hy, hz); swing leg: A = (ax, -w, az), Q = (hx, hy - w, hz)
+    # support leg: A = (0, 0, d1), Q = (hx, hy, hz);
+    # swing leg: A = (ax, -w, az), Q = (hx, hy - w, hz)
     if stack_legs:
-        kx, ky, kz = knee_offset(jnp.stack([hx, hx - ax]), jnp.stack([hy, hy]),
-                                 jnp.stack([hz - d1, hz - az]), d2, d3)
+        kx, ky, kz = knee_offset(
+            jnp.stack([hx, hx - ax]), jnp.stack([hy, hy]), jnp.stack([hz - d1, hz - az]), d2, d3
+        )
         sx, sy, sz, wx, wy, wz = kx[0], ky[0], kz[0], kx[1], ky[1], kz[1]
     else:
         sx, sy, sz = knee_offset(hx, hy, hz - d1, d2, d3)
@@ -164,8 +167,13 @@ def point_accelerations(acc):
 
 def stack_points(points, shape) -> jax.Array:
     """(..., 7, 3) array of the triples of :func:`mass_points`, constants broadcast to ``shape``."""
-    return jnp.stack([jnp.stack([jnp.broadcast_to(jnp.asarray(c, jnp.float32), shape) for c in pt], -1)
-                      for pt in points], -2)
+    return jnp.stack(
+        [
+            jnp.stack([jnp.broadcast_to(jnp.asarray(c, jnp.float32), shape) for c in pt], -1)
+            for pt in points
+        ],
+        -2,
+    )
 
 
 def leg_angles(x, y, z, d2, d3):
@@ -212,9 +220,13 @@ def forward_kinematics(theta, a_s, a_w, d2, d3):
     Returns:
       (K_s, Q_s, K_w, Q_w): four (3,) points, cm; shank at pitch phi, thigh at phi - kappa.
     """
+
     def leg(a, roll, phi, kappa):
         def dirn(pitch):
-            return jnp.stack([jnp.sin(pitch), jnp.cos(pitch) * jnp.sin(roll), jnp.cos(pitch) * jnp.cos(roll)])
+            return jnp.stack(
+                [jnp.sin(pitch), jnp.cos(pitch) * jnp.sin(roll), jnp.cos(pitch) * jnp.cos(roll)]
+            )
+
         k = a + d2 * dirn(phi)
         return k, k + d3 * dirn(phi - kappa)
 

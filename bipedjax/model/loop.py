@@ -23,9 +23,23 @@ from bipedjax.model.reference import sample_times, zmp_reference
 from bipedjax.model.terms import walk_penalty
 from bipedjax.model.zmp import zmp
 
-__all__ = ["BLOCK", "LoopTables", "Rollout", "closed_loop", "fitness", "fitness_fn", "gait",
-           "loop_tables", "objective_terms", "plant_objective_terms", "robust_fitness", "robust_loop",
-           "rollout", "compile_rollout", "check_weights"]
+__all__ = [
+    "BLOCK",
+    "LoopTables",
+    "Rollout",
+    "closed_loop",
+    "fitness",
+    "fitness_fn",
+    "gait",
+    "loop_tables",
+    "objective_terms",
+    "plant_objective_terms",
+    "robust_fitness",
+    "robust_loop",
+    "rollout",
+    "compile_rollout",
+    "check_weights",
+]
 
 #: Members are evaluated in whole blocks of this many lanes (padding with zeros).
 BLOCK = 8
@@ -121,8 +135,9 @@ def loop_tables(config: Config) -> LoopTables:
     return tables
 
 
-def loop_setup(weights, config: Config, params=None,
-               tables: LoopTables | None = None) -> tuple[Folded | None, LoopCarry, LoopInputs]:
+def loop_setup(
+    weights, config: Config, params=None, tables: LoopTables | None = None
+) -> tuple[Folded | None, LoopCarry, LoopInputs]:
     """The networks, the initial carry and the scanned inputs of the closed loop.
 
     Everything that depends on time only (the phase tables of eq. 3 and their derivatives,
@@ -158,8 +173,9 @@ def param_bounds(config: Config) -> tuple[jax.Array, jax.Array]:
     return lo, (jnp.stack(config.hi) - jnp.stack(config.lo))[:, None]
 
 
-def loop_step(net: Folded | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None,
-              masses=None):
+def loop_step(
+    net: Folded | None, config: Config, carry: LoopCarry, xs: LoopInputs, p=None, masses=None
+):
     """One sample of the closed loop (the ``lax.scan`` body of :func:`closed_loop`).
 
     Args:
@@ -189,8 +205,14 @@ def loop_step(net: Folded | None, config: Config, carry: LoopCarry, xs: LoopInpu
     return carry, (zx, zy, p, pos)
 
 
-def closed_loop(weights, config: Config, keep: bool = False, params=None, plant=None,
-                tables: LoopTables | None = None):
+def closed_loop(
+    weights,
+    config: Config,
+    keep: bool = False,
+    params=None,
+    plant=None,
+    tables: LoopTables | None = None,
+):
     """The closed loop of one step for M networks (MODEL.md §4-7).
 
     Args:
@@ -254,20 +276,22 @@ def check_weights(weights, dim: int) -> jax.Array:
         raise ValueError(f"weights: must be real numbers, got dtype {dtype}")
     w = jnp.asarray(weights, dtype=jnp.float32)
     if w.ndim == 0 or w.shape[-1] != dim:
-        raise ValueError(f"weights: last axis must have length D = {dim}, got shape {tuple(w.shape)}")
+        raise ValueError(
+            f"weights: last axis must have length D = {dim}, got shape {tuple(w.shape)}"
+        )
     return w
 
 
-def objective_terms(weights, config: Config = Config(),
-                    tables: LoopTables | None = None) -> jax.Array:
+def objective_terms(
+    weights, config: Config = Config(), tables: LoopTables | None = None
+) -> jax.Array:
     """[E, E1, E2] (eq. 9-11) for weights of shape (..., D); returns (..., 3), cm^2.
 
     ``tables``: :func:`loop_tables` of ``config`` (None: looked up or computed).
     """
     w = check_weights(weights, config.dim)
     tables = loop_tables(config) if tables is None else tables
-    return _terms_flat(w.reshape((-1, w.shape[-1])), config, tables).reshape(
-        w.shape[:-1] + (3,))
+    return _terms_flat(w.reshape((-1, w.shape[-1])), config, tables).reshape(w.shape[:-1] + (3,))
 
 
 def fitness(weights, config: Config = Config(), tables: LoopTables | None = None) -> jax.Array:
@@ -295,20 +319,27 @@ def robust_loop(weights, config: Config, plants: pl.Plant, keep: bool = False):
       member-major: column i K + j is network i on plant j).
     """
     m, k = weights.shape[0], jnp.shape(plants.lag)[0]
-    terms, traj = closed_loop(jnp.repeat(weights, k, axis=0), config, keep,
-                              plant=pl.tile_plants(plants, m))
+    terms, traj = closed_loop(
+        jnp.repeat(weights, k, axis=0), config, keep, plant=pl.tile_plants(plants, m)
+    )
     return terms.reshape(m, k, 3), traj
 
 
 def _pad_plant(plant: pl.Plant, rows: int) -> pl.Plant:
     pad = (-rows) % BLOCK
-    return jax.tree.map(lambda v, d: jnp.concatenate([v, jnp.full((pad,), d, v.dtype)]),
-                        plant, pl.Plant()) if pad else plant
+    return (
+        jax.tree.map(
+            lambda v, d: jnp.concatenate([v, jnp.full((pad,), d, v.dtype)]), plant, pl.Plant()
+        )
+        if pad
+        else plant
+    )
 
 
 @jax.jit
-def _plant_terms_flat(flat: jax.Array, config: Config, plant: pl.Plant,
-                      tables: LoopTables) -> jax.Array:
+def _plant_terms_flat(
+    flat: jax.Array, config: Config, plant: pl.Plant, tables: LoopTables
+) -> jax.Array:
     config = jax.lax.optimization_barrier(config)
     n = flat.shape[0]
     return closed_loop(_pad(flat), config, plant=_pad_plant(plant, n), tables=tables)[0][:n]
@@ -338,8 +369,7 @@ def plant_objective_terms(weights, config: Config = Config(), plant: pl.Plant = 
 @jax.jit
 def _robust_flat(w: jax.Array, config: Config, plants: pl.Plant, tables: LoopTables) -> jax.Array:
     m, k = w.shape[0], plants.lag.shape[0]
-    e = _plant_terms_flat(jnp.repeat(w, k, axis=0), config, pl.tile_plants(plants, m),
-                          tables)[:, 0]
+    e = _plant_terms_flat(jnp.repeat(w, k, axis=0), config, pl.tile_plants(plants, m), tables)[:, 0]
     mean = jnp.mean(e.reshape(m, k), axis=1)
     return jnp.where(jnp.isfinite(mean), mean, jnp.inf)
 
@@ -379,11 +409,20 @@ def _rollout(w: jax.Array, config: Config, tables: LoopTables) -> Rollout:
     config = jax.lax.optimization_barrier(config)
     terms, (zx, zy, params, mov) = closed_loop(_pad(w[None]), config, keep=True, tables=tables)
     t = sample_times(config)
-    p = params[:, :, 0].T                                   # (4, N)
+    p = params[:, :, 0].T  # (4, N)
     theta = kin.joint_angles(kin.phase(t, config), p, config)
     points = kin.stack_points(kin.mass_points(mov[:, :, 0].T, config), t.shape)
-    return Rollout(jnp.stack([zx[:, 0], zy[:, 0]], -1), tables.xs.ref, p.T, theta,
-                   points, t, terms[0, 0], terms[0, 1], terms[0, 2])
+    return Rollout(
+        jnp.stack([zx[:, 0], zy[:, 0]], -1),
+        tables.xs.ref,
+        p.T,
+        theta,
+        points,
+        t,
+        terms[0, 0],
+        terms[0, 1],
+        terms[0, 2],
+    )
 
 
 def rollout(weights, config: Config = Config()) -> Rollout:
@@ -403,8 +442,9 @@ def rollout(weights, config: Config = Config()) -> Rollout:
 
 def compile_rollout(config: Config = Config()) -> None:
     """Compile :func:`rollout` for ``config`` without running it (jit's cache keeps it)."""
-    _rollout.lower(jax.ShapeDtypeStruct((config.dim,), jnp.float32), config,
-                   loop_tables(config)).compile()
+    _rollout.lower(
+        jax.ShapeDtypeStruct((config.dim,), jnp.float32), config, loop_tables(config)
+    ).compile()
 
 
 @jax.jit
@@ -412,8 +452,9 @@ def _gait(t, p, config):
     ph = kin.phase(t, config)
     rows = jnp.moveaxis(p, -1, 0)
     theta = kin.joint_angles(ph, rows, config)
-    pts = kin.stack_points(kin.mass_points(kin.moving_coordinates(ph, rows, config), config),
-                           jnp.shape(t))
+    pts = kin.stack_points(
+        kin.mass_points(kin.moving_coordinates(ph, rows, config), config), jnp.shape(t)
+    )
     return theta, pts
 
 

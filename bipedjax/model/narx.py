@@ -47,8 +47,12 @@ def unpack(weights: jax.Array, hidden: int) -> Net:
     """Split (M, D) weight vectors (Table 5 layout) into a :class:`Net` of rows."""
     q = hidden
     wr = weights.T  # (D, M)
-    return Net(wr[: 4 * q].reshape(4, q, -1), wr[4 * q : 5 * q],
-               wr[5 * q : 9 * q].reshape(q, 4, -1), wr[9 * q : 9 * q + 4])
+    return Net(
+        wr[: 4 * q].reshape(4, q, -1),
+        wr[4 * q : 5 * q],
+        wr[5 * q : 9 * q].reshape(q, 4, -1),
+        wr[9 * q : 9 * q + 4],
+    )
 
 
 def sigmoid(x):
@@ -70,9 +74,15 @@ def fold(net: Net, lo: jax.Array, span: jax.Array) -> Folded:
     """
     w_sum = net.w[0]
     for j in range(1, net.w.shape[0]):  # added in order, not a reduction: the same bits
-        w_sum = w_sum + net.w[j]         # for any batch (a vmap's reduce may reorder)
-    return Folded(0.5 * net.v, 0.5 * net.b_h, 0.25 * net.w, 0.5 * net.b_o + 0.25 * w_sum,
-                  lo + 0.5 * span, 0.5 * span)
+        w_sum = w_sum + net.w[j]  # for any batch (a vmap's reduce may reorder)
+    return Folded(
+        0.5 * net.v,
+        0.5 * net.b_h,
+        0.25 * net.w,
+        0.5 * net.b_o + 0.25 * w_sum,
+        lo + 0.5 * span,
+        0.5 * span,
+    )
 
 
 def narx(net: Folded, phi) -> jax.Array:

@@ -29,14 +29,28 @@ import jax.numpy as jnp
 import numpy as np
 
 from bipedjax.model.narx import narx
-from bipedjax.model.zmp import point_masses
 
-__all__ = ["PLANT_RANGES", "Plant", "PlantCarry", "check_plant", "plant_carry", "plant_masses",
-           "plant_step", "sample_plants", "tile_plants"]
+__all__ = [
+    "PLANT_RANGES",
+    "Plant",
+    "PlantCarry",
+    "check_plant",
+    "plant_carry",
+    "plant_masses",
+    "plant_step",
+    "sample_plants",
+    "tile_plants",
+]
 
 #: The ranges :func:`sample_plants` draws from (uniform; the delay an integer), per field.
-PLANT_RANGES = dict(trunk_scale=(0.7, 1.6), link_scale=(0.85, 1.15), lag=(0.5, 1.0),
-                    offset_x=(-0.5, 0.5), offset_y=(-0.5, 0.5), delay=(0, 2))
+PLANT_RANGES = dict(
+    trunk_scale=(0.7, 1.6),
+    link_scale=(0.85, 1.15),
+    lag=(0.5, 1.0),
+    offset_x=(-0.5, 0.5),
+    offset_y=(-0.5, 0.5),
+    delay=(0, 2),
+)
 
 
 class Plant(NamedTuple):
@@ -76,12 +90,18 @@ def check_plant(plant: Plant) -> Plant:
     leaves = [np.asarray(v, np.float64) for v in plant]
     shapes = {v.shape for v in leaves}
     if len(shapes) != 1 or len(next(iter(shapes))) > 1:
-        raise ValueError(f"plant: leaves must be scalars or rows of one length, got shapes "
-                         f"{[v.shape for v in leaves]}")
-    allowed = dict(trunk_scale=("> 0", lambda v: v > 0), link_scale=("> 0", lambda v: v > 0),
-                   lag=("in (0, 1]", lambda v: (v > 0) & (v <= 1)),
-                   offset_x=("finite, cm", np.isfinite), offset_y=("finite, cm", np.isfinite),
-                   delay=("in [0, 2] samples", lambda v: (v >= 0) & (v <= 2)))
+        raise ValueError(
+            f"plant: leaves must be scalars or rows of one length, got shapes "
+            f"{[v.shape for v in leaves]}"
+        )
+    allowed = dict(
+        trunk_scale=("> 0", lambda v: v > 0),
+        link_scale=("> 0", lambda v: v > 0),
+        lag=("in (0, 1]", lambda v: (v > 0) & (v <= 1)),
+        offset_x=("finite, cm", np.isfinite),
+        offset_y=("finite, cm", np.isfinite),
+        delay=("in [0, 2] samples", lambda v: (v >= 0) & (v <= 2)),
+    )
     for name, v in zip(Plant._fields, leaves):
         text, ok = allowed[name]
         if not np.all(np.isfinite(v) & ok(v)):
@@ -105,8 +125,7 @@ def sample_plants(seed: int, k: int) -> Plant:
     vals = {}
     for name in Plant._fields:
         lo, hi = PLANT_RANGES[name]
-        vals[name] = (rng.integers(lo, hi + 1, k) if name == "delay"
-                      else rng.uniform(lo, hi, k))
+        vals[name] = rng.integers(lo, hi + 1, k) if name == "delay" else rng.uniform(lo, hi, k)
     return Plant(**{n: jnp.asarray(v, jnp.float32) for n, v in vals.items()})
 
 
@@ -152,5 +171,3 @@ def plant_step(step, net, config, plant: Plant, carry: PlantCarry, xs, p=None):
     p = a * p + (1.0 - a) * carry.pe
     new, out = step(base, xs, p=p, masses=plant_masses(config, plant))
     return PlantCarry(new, base.zx, base.zy, carry.zx2, carry.zy2, p), out
-
-

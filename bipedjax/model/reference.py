@@ -10,8 +10,13 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-__all__ = ["periodic_spline_coeffs", "periodic_spline_eval", "reference", "sample_times",
-           "zmp_reference"]
+__all__ = [
+    "periodic_spline_coeffs",
+    "periodic_spline_eval",
+    "reference",
+    "sample_times",
+    "zmp_reference",
+]
 
 
 def periodic_spline_coeffs(knots: jax.Array, values: jax.Array, period: jax.Array) -> jax.Array:
@@ -26,8 +31,8 @@ def periodic_spline_coeffs(knots: jax.Array, values: jax.Array, period: jax.Arra
     """
     k = knots.shape[0]
     t_next = jnp.concatenate([knots[1:], knots[:1] + period])
-    h = t_next - knots                                   # h_i = t_{i+1} - t_i
-    h_prev = jnp.roll(h, 1)                              # h_{i-1}
+    h = t_next - knots  # h_i = t_{i+1} - t_i
+    h_prev = jnp.roll(h, 1)  # h_{i-1}
     y_next = jnp.roll(values, -1)
     y_prev = jnp.roll(values, 1)
     rhs = 6.0 * ((y_next - values) / h - (values - y_prev) / h_prev)
@@ -40,10 +45,11 @@ def periodic_spline_coeffs(knots: jax.Array, values: jax.Array, period: jax.Arra
 
 
 def periodic_spline_eval(t, knots, values, second, period) -> jax.Array:
-    """Evaluate the periodic cubic spline of :func:`periodic_spline_coeffs` at times t (any shape)."""
+    """The periodic cubic spline of :func:`periodic_spline_coeffs` at times t (any shape)."""
     tau = jnp.mod(t - knots[0], period) + knots[0]
-    i = jnp.clip(jnp.searchsorted(knots, tau, side="right", method="compare_all") - 1, 0,
-                 knots.shape[0] - 1)
+    i = jnp.clip(
+        jnp.searchsorted(knots, tau, side="right", method="compare_all") - 1, 0, knots.shape[0] - 1
+    )
     t_next = jnp.concatenate([knots[1:], knots[:1] + period])
     y_next = jnp.roll(values, -1)
     m_next = jnp.roll(second, -1)
@@ -51,7 +57,11 @@ def periodic_spline_eval(t, knots, values, second, period) -> jax.Array:
     y0, y1, m0, m1 = values[i], y_next[i], second[i], m_next[i]
     h = t1 - t0
     a, b = t1 - tau, tau - t0
-    return (m0 * a**3 + m1 * b**3) / (6.0 * h) + (y0 / h - m0 * h / 6.0) * a + (y1 / h - m1 * h / 6.0) * b
+    return (
+        (m0 * a**3 + m1 * b**3) / (6.0 * h)
+        + (y0 / h - m0 * h / 6.0) * a
+        + (y1 / h - m1 * h / 6.0) * b
+    )
 
 
 def reference(t: jax.Array, config) -> jax.Array:

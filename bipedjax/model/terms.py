@@ -19,8 +19,14 @@ import jax.numpy as jnp
 from bipedjax.model.kinematics import _safe_sqrt, phase
 from bipedjax.model.reference import sample_times
 
-__all__ = ["mirror_angles", "servo_speeds", "foot_margin", "sole_hull_margin", "support_margin",
-           "walk_penalty"]
+__all__ = [
+    "mirror_angles",
+    "servo_speeds",
+    "foot_margin",
+    "sole_hull_margin",
+    "support_margin",
+    "walk_penalty",
+]
 
 _DEG = 180.0 / jnp.pi
 
@@ -50,10 +56,10 @@ def servo_speeds(theta: jax.Array, dt) -> tuple[jax.Array, jax.Array]:
       jump into the mirrored next step included.
     """
     nxt = mirror_angles(theta[:2])
-    seq = jnp.concatenate([theta[:-1], nxt], 0)         # theta_0..theta_{N-2}, m(theta_0), m(theta_1)
+    seq = jnp.concatenate([theta[:-1], nxt], 0)  # theta_0..theta_{N-2}, m(theta_0), m(theta_1)
     d = seq[1:] - seq[:-1]
     speed = d[:-1] * (_DEG / dt)
-    accel = (d[1:] - d[:-1]) * (_DEG / (dt * dt))     # centred at theta_1 .. m(theta_0)
+    accel = (d[1:] - d[:-1]) * (_DEG / (dt * dt))  # centred at theta_1 .. m(theta_0)
     return speed, accel
 
 
@@ -70,7 +76,9 @@ def foot_margin(x, y, foot_length, foot_width):
     dy = jnp.abs(y) - 0.5 * foot_width
     out2 = jnp.maximum(dx, 0.0) ** 2 + jnp.maximum(dy, 0.0) ** 2
     safe = jnp.where(out2 > 0, out2, 1.0)
-    return jnp.where((dx <= 0) & (dy <= 0), -jnp.maximum(dx, dy), -jnp.where(out2 > 0, jnp.sqrt(safe), 0.0))
+    return jnp.where(
+        (dx <= 0) & (dy <= 0), -jnp.maximum(dx, dy), -jnp.where(out2 > 0, jnp.sqrt(safe), 0.0)
+    )
 
 
 def sole_hull_margin(x, y, bx, by, foot_length, foot_width):
@@ -96,9 +104,12 @@ def sole_hull_margin(x, y, bx, by, foot_length, foot_width):
     h_n = a * jnp.abs(nx) + b * jnp.abs(ny)  # support of the hull along +-n (n.B = 0)
     p_n = nx * x + ny * y
     depth = jnp.minimum(
-        jnp.minimum(jnp.minimum(a + jnp.maximum(bx, 0.0) - x, a + jnp.maximum(-bx, 0.0) + x),
-                    jnp.minimum(b + jnp.maximum(by, 0.0) - y, b + jnp.maximum(-by, 0.0) + y)),
-        jnp.minimum(h_n - p_n, h_n + p_n))
+        jnp.minimum(
+            jnp.minimum(a + jnp.maximum(bx, 0.0) - x, a + jnp.maximum(-bx, 0.0) + x),
+            jnp.minimum(b + jnp.maximum(by, 0.0) - y, b + jnp.maximum(-by, 0.0) + y),
+        ),
+        jnp.minimum(h_n - p_n, h_n + p_n),
+    )
 
     def rect2(u, v):  # squared distance to R, 0 inside
         return jnp.maximum(jnp.abs(u) - a, 0.0) ** 2 + jnp.maximum(jnp.abs(v) - b, 0.0) ** 2

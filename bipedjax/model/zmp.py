@@ -32,8 +32,9 @@ def zmp(points, accels, config, masses=None):
     """
     g = config.g
     den = nx = ny = 0.0
-    for (x, y, z), (a_x, a_y, a_z), mi in zip(points, accels,
-                                        point_masses(config) if masses is None else masses):
+    for (x, y, z), (a_x, a_y, a_z), mi in zip(
+        points, accels, point_masses(config) if masses is None else masses
+    ):
         fz = mi * (a_z + g)
         mz = mi * z
         den = den + fz

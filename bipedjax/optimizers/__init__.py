@@ -4,13 +4,48 @@ SHADE, L-SHADE and an Adam polish, in evosax's ask/tell shape, driven by :func:`
 
 from . import de, ede, lshade, polish, shade
 from .base import Algorithm, State, as_objective, lhs_population, sanitize, uniform_population
-from .driver import (ALGOS, History, Progress, Result, converged, get_algorithm, init_batch,
-                     init_run, make_mesh, run, run_chunk, run_chunk_batch)
+from .driver import (
+    ALGOS,
+    History,
+    Progress,
+    Result,
+    converged,
+    get_algorithm,
+    init_batch,
+    init_run,
+    make_mesh,
+    run,
+    run_chunk,
+    run_chunk_batch,
+)
 from .minimize import ask_tell_loop, minimize
 from .sampling import draw_distinct
 
-__all__ = ["ALGOS", "Algorithm", "History", "Progress", "Result", "State", "as_objective",
-           "ask_tell_loop", "converged", "de", "draw_distinct", "ede", "get_algorithm",
-           "init_batch", "init_run", "lhs_population", "lshade", "make_mesh", "minimize",
-           "polish", "run", "run_chunk", "run_chunk_batch", "sanitize", "shade",
-           "uniform_population"]
+__all__ = [
+    "ALGOS",
+    "Algorithm",
+    "History",
+    "Progress",
+    "Result",
+    "State",
+    "as_objective",
+    "ask_tell_loop",
+    "converged",
+    "de",
+    "draw_distinct",
+    "ede",
+    "get_algorithm",
+    "init_batch",
+    "init_run",
+    "lhs_population",
+    "lshade",
+    "make_mesh",
+    "minimize",
+    "polish",
+    "run",
+    "run_chunk",
+    "run_chunk_batch",
+    "sanitize",
+    "shade",
+    "uniform_population",
+]

@@ -12,6 +12,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+__all__ = [
+    "Algorithm",
+    "POPULATIONS",
+    "State",
+    "as_objective",
+    "binomial_crossover",
+    "check_fitness",
+    "init_state",
+    "lhs_population",
+    "sanitize",
+    "select",
+    "uniform_int",
+    "uniform_population",
+]
+
+
 def as_objective(fn: Callable[[jax.Array], jax.Array]):
     """``fn`` as a pytree callable for jitted programs: a plain function becomes (static)
     ``jax.tree_util.Partial(fn)``; a pytree callable stays (its array leaves are traced).
@@ -118,9 +134,16 @@ def init_state(population: jax.Array, fitness: jax.Array, lower, upper) -> State
     b = jnp.argmin(fit)
     lower = jnp.broadcast_to(jnp.asarray(lower, jnp.float32), pop.shape[1:])
     upper = jnp.broadcast_to(jnp.asarray(upper, jnp.float32), pop.shape[1:])
-    return State(population=pop, fitness=fit, best_x=pop[b], best_f=fit[b],
-                 generation=jnp.zeros((), jnp.int32),
-                 evaluations=jnp.asarray(pop.shape[0], jnp.int32), lower=lower, upper=upper)
+    return State(
+        population=pop,
+        fitness=fit,
+        best_x=pop[b],
+        best_f=fit[b],
+        generation=jnp.zeros((), jnp.int32),
+        evaluations=jnp.asarray(pop.shape[0], jnp.int32),
+        lower=lower,
+        upper=upper,
+    )
 
 
 def binomial_crossover(u: jax.Array, target: jax.Array, mutant: jax.Array, cr: jax.Array):
@@ -165,6 +188,11 @@ def select(state, trial: jax.Array, f_trial: jax.Array):
     pop = jnp.where(replaced[:, None], trial, state.population)
     fit = jnp.where(replaced, f_trial, state.fitness)
     b = jnp.argmin(fit)
-    return state._replace(population=pop, fitness=fit, best_x=pop[b], best_f=fit[b],
-                          generation=state.generation + jnp.int32(1),
-                          evaluations=state.evaluations + jnp.int32(pop.shape[0]))
+    return state._replace(
+        population=pop,
+        fitness=fit,
+        best_x=pop[b],
+        best_f=fit[b],
+        generation=state.generation + jnp.int32(1),
+        evaluations=state.evaluations + jnp.int32(pop.shape[0]),
+    )

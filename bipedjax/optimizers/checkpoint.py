@@ -14,6 +14,8 @@ from typing import Any
 import jax
 import numpy as np
 
+__all__ = ["load", "load_meta", "remove_stale_temporaries", "save"]
+
 
 def save(path: str | os.PathLike, tree: Any, meta: dict) -> None:
     """Write ``tree`` (a pytree of arrays) and ``meta`` (JSON-able) atomically to ``path``."""

@@ -13,6 +13,8 @@ from . import base
 from .base import State
 from .sampling import draw_distinct
 
+__all__ = ["ALGORITHM", "Params", "ask", "default_params", "init", "tell"]
+
 
 class Params(NamedTuple):
     """DE tunables (traced float32 scalars)."""
@@ -26,8 +28,14 @@ def default_params() -> Params:
     return Params(f=jnp.float32(0.38), cr=jnp.float32(0.88))
 
 
-def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
-         upper: jax.Array, params: Params) -> State:
+def init(
+    key: jax.Array,
+    population: jax.Array,
+    fitness: jax.Array,
+    lower: jax.Array,
+    upper: jax.Array,
+    params: Params,
+) -> State:
     """The :class:`base.State` of an evaluated initial population (key, params unused).
 
     Args:

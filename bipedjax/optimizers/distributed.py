@@ -24,13 +24,33 @@ from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
-__all__ = ["HEARTBEAT_TIMEOUT_S", "JOIN_TIMEOUT_S", "Cluster", "check_port", "cluster_from_env",
-           "gloo_available", "join_timeout_s", "initialize", "is_main", "lead",
-           "multiprocess", "process_index", "resolve", "serve", "share_bytes", "share_json"]
+__all__ = [
+    "HEARTBEAT_TIMEOUT_S",
+    "JOIN_TIMEOUT_S",
+    "Cluster",
+    "check_port",
+    "cluster_from_env",
+    "gloo_available",
+    "join_timeout_s",
+    "initialize",
+    "is_main",
+    "lead",
+    "multiprocess",
+    "process_index",
+    "resolve",
+    "serve",
+    "share_bytes",
+    "share_json",
+]
 
 #: The variables JAX's ``SlurmCluster`` reads (all must be set; srun sets them in a job step).
-SLURM_VARS = ("SLURM_JOB_ID", "SLURM_STEP_NODELIST", "SLURM_NTASKS", "SLURM_PROCID",
-              "SLURM_LOCALID")
+SLURM_VARS = (
+    "SLURM_JOB_ID",
+    "SLURM_STEP_NODELIST",
+    "SLURM_NTASKS",
+    "SLURM_PROCID",
+    "SLURM_LOCALID",
+)
 _PREFIX = "bipedjax/msg/"
 _seq = itertools.count()  # message numbers: every process sends/receives in the same order
 _leading = False
@@ -47,6 +67,7 @@ def gloo_available() -> bool:
     except ImportError:  # older jaxlib
         try:
             from jax._src.lib import xla_client
+
             _jax = xla_client._xla
         except ImportError:
             return False
@@ -60,32 +81,41 @@ def cluster_from_env(environ: Mapping[str, str] | None = None) -> Cluster | None
     ``sbatch`` script's shell is one process and stays one.
     """
     env = os.environ if environ is None else environ
-    if all(v in env for v in SLURM_VARS) and env["SLURM_NTASKS"].isdigit() \
-            and int(env["SLURM_NTASKS"]) > 1:
+    if (
+        all(v in env for v in SLURM_VARS)
+        and env["SLURM_NTASKS"].isdigit()
+        and int(env["SLURM_NTASKS"]) > 1
+    ):
         return Cluster()
     return None
 
 
-def resolve(coordinator: str | None, num_processes: int | None, process_id: int | None,
-            environ: Mapping[str, str] | None = None) -> Cluster | None:
+def resolve(
+    coordinator: str | None,
+    num_processes: int | None,
+    process_id: int | None,
+    environ: Mapping[str, str] | None = None,
+) -> Cluster | None:
     """The cluster to join from explicit settings, else from SLURM's variables; None: one process.
 
     Raises:
       ValueError: ``"<name>=<value>: <reason>"`` (a setting missing or out of range).
     """
-    given = {"coordinator": coordinator, "num_processes": num_processes,
-             "process_id": process_id}
+    given = {"coordinator": coordinator, "num_processes": num_processes, "process_id": process_id}
     if all(v is None for v in given.values()):
         return cluster_from_env(environ)
     missing = [k for k, v in given.items() if v is None]
     if missing:
         k = missing[0]
-        raise ValueError(f"{k}=None: coordinator, num_processes and process_id go together "
-                         f"(missing: {', '.join(missing)})")
+        raise ValueError(
+            f"{k}=None: coordinator, num_processes and process_id go together "
+            f"(missing: {', '.join(missing)})"
+        )
     host, _, port = str(coordinator).rpartition(":")
     if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"coordinator={coordinator!r}: must be HOST:PORT with a port in "
-                         "[1, 65535]")
+        raise ValueError(
+            f"coordinator={coordinator!r}: must be HOST:PORT with a port in [1, 65535]"
+        )
     for k in ("num_processes", "process_id"):
         v = given[k]
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
@@ -93,12 +123,17 @@ def resolve(coordinator: str | None, num_processes: int | None, process_id: int 
     if num_processes < 1:
         raise ValueError(f"num_processes={num_processes}: must be >= 1")
     if not 0 <= process_id < num_processes:
-        raise ValueError(f"process_id={process_id}: must lie in [0, {num_processes - 1}] "
-                         f"(num_processes = {num_processes})")
+        raise ValueError(
+            f"process_id={process_id}: must lie in [0, {num_processes - 1}] "
+            f"(num_processes = {num_processes})"
+        )
     if num_processes == 1:
         return None
-    return Cluster(coordinator_address=str(coordinator), num_processes=int(num_processes),
-                   process_id=int(process_id))
+    return Cluster(
+        coordinator_address=str(coordinator),
+        num_processes=int(num_processes),
+        process_id=int(process_id),
+    )
 
 
 #: Seconds every process waits for all P to join before it ends with one line and status 1
@@ -120,8 +155,10 @@ def check_port(address: str) -> None:
         try:
             s.bind(("", port))
         except OSError as e:
-            raise RuntimeError(f"coordinator={address}: port {port} is in use on this host "
-                               f"({e.strerror or e}); give another free port") from None
+            raise RuntimeError(
+                f"coordinator={address}: port {port} is in use on this host "
+                f"({e.strerror or e}); give another free port"
+            ) from None
 
 
 def join_timeout_s() -> int:
@@ -130,8 +167,9 @@ def join_timeout_s() -> int:
     return max(int(text), 1) if text.strip().isdigit() else JOIN_TIMEOUT_S
 
 
-def initialize(cluster: Cluster | None, *, timeout_s: int | None = None,
-               prog: str = "bipedjax") -> bool:
+def initialize(
+    cluster: Cluster | None, *, timeout_s: int | None = None, prog: str = "bipedjax"
+) -> bool:
     """Join ``cluster`` (None: stay one process); returns whether several processes run.
 
     Turns on gloo for the CPU collectives (ignored by GPU backends), checks that process 0's
@@ -149,8 +187,10 @@ def initialize(cluster: Cluster | None, *, timeout_s: int | None = None,
     import jax
 
     if not gloo_available():
-        raise RuntimeError("this jaxlib has no gloo CPU collectives; multi-process runs need "
-                           "a jaxlib built with them (pip install -U jaxlib)")
+        raise RuntimeError(
+            "this jaxlib has no gloo CPU collectives; multi-process runs need "
+            "a jaxlib built with them (pip install -U jaxlib)"
+        )
     timeout = join_timeout_s() if timeout_s is None else int(timeout_s)
     address = cluster.get("coordinator_address")
     if address is not None and cluster.get("process_id") == 0:
@@ -161,16 +201,24 @@ def initialize(cluster: Cluster | None, *, timeout_s: int | None = None,
     def watchdog() -> None:
         if not joined.wait(timeout):
             n = cluster.get("num_processes", "all")
-            print(f"{prog}: error: the {n} processes did not all join"
-                  + (f" at {address}" if address else "") + f" within {timeout} s (a process "
-                  "missing or not started, or two with the same --process-id; "
-                  "BIPEDJAX_JOIN_TIMEOUT_S sets the wait)", file=sys.stderr, flush=True)
+            print(
+                f"{prog}: error: the {n} processes did not all join"
+                + (f" at {address}" if address else "")
+                + f" within {timeout} s (a process "
+                "missing or not started, or two with the same --process-id; "
+                "BIPEDJAX_JOIN_TIMEOUT_S sets the wait)",
+                file=sys.stderr,
+                flush=True,
+            )
             os._exit(1)
 
     threading.Thread(target=watchdog, name="bipedjax-join", daemon=True).start()
     try:
-        jax.distributed.initialize(**cluster, initialization_timeout=timeout + 30,
-                                   heartbeat_timeout_seconds=HEARTBEAT_TIMEOUT_S)
+        jax.distributed.initialize(
+            **cluster,
+            initialization_timeout=timeout + 30,
+            heartbeat_timeout_seconds=HEARTBEAT_TIMEOUT_S,
+        )
     except Exception as e:  # noqa: BLE001 - the runtime's error, as one line
         text = (str(e).strip().splitlines() or [type(e).__name__])[0][:300]
         raise RuntimeError(f"joining the processes failed: {text}") from None

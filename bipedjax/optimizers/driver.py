@@ -24,11 +24,36 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 from . import checkpoint as ckpt
 from . import de, distributed, ede, lshade, shade
 from .base import POPULATIONS, Algorithm, as_objective
-from .validate import (check_box, check_init, check_int, check_pop_size, check_seeds,
-                       check_tol, check_x0, params_to_dict, resolve_params)
+from .validate import (
+    check_box,
+    check_init,
+    check_int,
+    check_pop_size,
+    check_seeds,
+    check_tol,
+    check_x0,
+    params_to_dict,
+    resolve_params,
+)
 
-ALGOS: dict[str, Algorithm] = {a.name: a for a in (de.ALGORITHM, ede.ALGORITHM, shade.ALGORITHM,
-                                                   lshade.ALGORITHM)}
+__all__ = [
+    "ALGOS",
+    "History",
+    "Progress",
+    "Result",
+    "converged",
+    "get_algorithm",
+    "init_batch",
+    "init_run",
+    "make_mesh",
+    "run",
+    "run_chunk",
+    "run_chunk_batch",
+]
+
+ALGOS: dict[str, Algorithm] = {
+    a.name: a for a in (de.ALGORITHM, ede.ALGORITHM, shade.ALGORITHM, lshade.ALGORITHM)
+}
 
 
 class History(NamedTuple):
@@ -112,18 +137,22 @@ def _chunk(algo: Algorithm, states, keys, fn, params, ctl: _Control, n_gen: int,
             done = converged(s.fitness, ctl.tol, ctl.atol)  # (R,)
             new = jax.tree.map(
                 lambda a, b: jnp.where(jnp.reshape(done, done.shape + (1,) * (a.ndim - 1)), b, a),
-                new, s)
+                new,
+                s,
+            )
         mean = mean.at[:, i].set(jnp.mean(new.fitness, axis=-1))
         return new, best.at[:, i].set(new.best_f), mean, i + 1
 
     hist = jnp.full((*states.best_f.shape, n_gen), jnp.nan, jnp.float32)
-    states, best, mean, _ = jax.lax.while_loop(lambda c: c[3] < ctl.n_active, body,
-                                               (states, hist, hist, jnp.int32(0)))
+    states, best, mean, _ = jax.lax.while_loop(
+        lambda c: c[3] < ctl.n_active, body, (states, hist, hist, jnp.int32(0))
+    )
     return states, keys, History(best, mean)
 
 
-def _init(algo: Algorithm, keys, population, x0, fn, lower, upper, params, pop_size: int,
-          mode: str):
+def _init(
+    algo: Algorithm, keys, population, x0, fn, lower, upper, params, pop_size: int, mode: str
+):
     """Initial states of R runs: population (drawn or given), ONE call of fn, vmapped init."""
     split = jax.vmap(jax.random.split)(keys)  # (R, 2, 2)
     k_init, k_loop = split[:, 0], split[:, 1]
@@ -146,13 +175,11 @@ def _on_mesh(local, mesh: Mesh | None, n_split: int, *args):
     if mesh is None:
         return local(*args)
     specs = (_RUNS,) * n_split + (_REP,) * (len(args) - n_split)
-    return jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=_RUNS,
-                         check_vma=False)(*args)
+    return jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=_RUNS, check_vma=False)(*args)
 
 
 @functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode", "mesh"))
-def _init_batch(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode,
-                mesh=None):
+def _init_batch(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode, mesh=None):
     local = functools.partial(_init, algo, pop_size=pop_size, mode=mode)
     return _on_mesh(local, mesh, 3, keys, population, x0, fn, lower, upper, params)
 
@@ -177,8 +204,9 @@ def init_batch(algo: Algorithm, fn, lower, upper, pop_size: int, keys: jax.Array
     Returns:
       ``(states, loop_keys)`` with a leading R axis; loop_keys go to :func:`run_chunk_batch`.
     """
-    return _init_batch(algo, as_objective(fn), keys, *_f32((lower, upper, params)), None, None,
-                       pop_size, "random")
+    return _init_batch(
+        algo, as_objective(fn), keys, *_f32((lower, upper, params)), None, None, pop_size, "random"
+    )
 
 
 def init_run(algo: Algorithm, fn, lower, upper, pop_size: int, key: jax.Array, params):
@@ -187,8 +215,9 @@ def init_run(algo: Algorithm, fn, lower, upper, pop_size: int, key: jax.Array, p
     return jax.tree.map(lambda a: a[0], out)
 
 
-def run_chunk_batch(algo: Algorithm, fn, lower, upper, pop_size: int, states, keys, params,
-                    n_gen: int):
+def run_chunk_batch(
+    algo: Algorithm, fn, lower, upper, pop_size: int, states, keys, params, n_gen: int
+):
     """Run ``n_gen`` (static) generations of R runs as one compiled loop.
 
     Args:
@@ -202,10 +231,13 @@ def run_chunk_batch(algo: Algorithm, fn, lower, upper, pop_size: int, states, ke
     if states.population.shape[-2] != pop_size:
         raise ValueError(f"pop_size {pop_size} != state population {states.population.shape}")
     lo, hi, params = _f32((lower, upper, params))
-    states = states._replace(lower=jnp.broadcast_to(lo, states.lower.shape),
-                             upper=jnp.broadcast_to(hi, states.upper.shape))
-    return _run_chunk_batch(algo, as_objective(fn), states, keys, params, _control(n_gen),
-                            int(n_gen), False)
+    states = states._replace(
+        lower=jnp.broadcast_to(lo, states.lower.shape),
+        upper=jnp.broadcast_to(hi, states.upper.shape),
+    )
+    return _run_chunk_batch(
+        algo, as_objective(fn), states, keys, params, _control(n_gen), int(n_gen), False
+    )
 
 
 def run_chunk(algo: Algorithm, fn, lower, upper, pop_size: int, state, key, params, n_gen: int):
@@ -234,8 +266,10 @@ def make_mesh(devices: int | None = None) -> Mesh | None:
     avail = jax.local_devices()
     n = len(avail) if devices is None else check_int("devices", devices, 1)
     if n > len(avail):
-        raise ValueError(f"devices must be an integer in [1, {len(avail)}] (the local "
-                         f"{avail[0].platform} devices), got {n}")
+        raise ValueError(
+            f"devices must be an integer in [1, {len(avail)}] (the local "
+            f"{avail[0].platform} devices), got {n}"
+        )
     devs = sorted(jax.devices(), key=lambda d: (d.process_index, d.id))
     devs = [d for _, g in itertools.groupby(devs, lambda d: d.process_index) for d in list(g)[:n]]
     return None if len(devs) == 1 else Mesh(np.array(devs), ("runs",))
@@ -262,12 +296,24 @@ def _compile_in_background(key, lower: Callable) -> threading.Thread:
 def _result(state, history, mean_history, stopped: bool, done: int, generations: int) -> Result:
     """The :class:`Result` of a final state (numpy leaves), its histories and why it ended."""
     early = np.any(state.generation < generations)  # a tolerance froze a run
-    message = (f"stopped by callback after {done} generations" if stopped
-               else "converged: std(f) <= atol + tol * |mean(f)|" if early
-               else f"completed {generations} generations")
-    return Result(x=state.best_x, fun=state.best_f, history=np.asarray(history, np.float32),
-                  mean_history=np.asarray(mean_history, np.float32), nfev=state.evaluations,
-                  nit=state.generation, success=not stopped, message=message, state=state)
+    message = (
+        f"stopped by callback after {done} generations"
+        if stopped
+        else "converged: std(f) <= atol + tol * |mean(f)|"
+        if early
+        else f"completed {generations} generations"
+    )
+    return Result(
+        x=state.best_x,
+        fun=state.best_f,
+        history=np.asarray(history, np.float32),
+        mean_history=np.asarray(mean_history, np.float32),
+        nfev=state.evaluations,
+        nit=state.generation,
+        success=not stopped,
+        message=message,
+        state=state,
+    )
 
 
 def _digest(a) -> str | None:
@@ -291,25 +337,47 @@ def _resume(source, path, meta: dict, generations: int, like, lo, hi):
             raise ValueError(f"{refuse} checkpoint has {k}={old!r}, this run has {v!r}")
     done = int(saved["done"])
     if done > generations:
-        raise ValueError(f"{refuse} checkpoint has done {done} generations, this run asks for "
-                         f"generations={generations}")
+        raise ValueError(
+            f"{refuse} checkpoint has done {done} generations, this run asks for "
+            f"generations={generations}"
+        )
     hist = jax.ShapeDtypeStruct((len(meta["seeds"]), done + 1), jnp.float32)
     tree = ckpt.load(source, (*like, hist, hist))
     pop, fit = np.asarray(tree[0].population), np.asarray(tree[0].fitness)
-    for bad, what in ((~np.isfinite(pop), " holds non-finite values"),
-                      ((pop < lo) | (pop > hi), " lies outside the box [lower, upper]"),
-                      (np.isnan(fit) | (fit == -np.inf),
-                       "'s fitness holds NaN or -inf (only +inf may be non-finite)")):
+    for bad, what in (
+        (~np.isfinite(pop), " holds non-finite values"),
+        ((pop < lo) | (pop > hi), " lies outside the box [lower, upper]"),
+        (
+            np.isnan(fit) | (fit == -np.inf),
+            "'s fitness holds NaN or -inf (only +inf may be non-finite)",
+        ),
+    ):
         if np.any(bad):
             raise ValueError(f"{refuse} its population{what}")
     return tree, done
 
 
-def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: int,
-        seeds: Sequence[int], params=None, chunk: int = 100, callback: Callable | None = None,
-        checkpoint: str | os.PathLike | None = None, resume: bool = False,
-        devices: int | None = None, init="random", x0=None, tol: float = 0.0,
-        atol: float = 0.0, fingerprint: dict | None = None) -> Result:
+def run(
+    algo_name,
+    fn: Callable,
+    lower,
+    upper,
+    *,
+    pop_size: int,
+    generations: int,
+    seeds: Sequence[int],
+    params=None,
+    chunk: int = 100,
+    callback: Callable | None = None,
+    checkpoint: str | os.PathLike | None = None,
+    resume: bool = False,
+    devices: int | None = None,
+    init="random",
+    x0=None,
+    tol: float = 0.0,
+    atol: float = 0.0,
+    fingerprint: dict | None = None,
+) -> Result:
     """Run ``len(seeds)`` independent minimisations of ``fn`` as one compiled program.
 
     Args:
@@ -361,10 +429,21 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
     mesh = make_mesh(devices)
     main = jax.process_index() == 0
     host = distributed.gather
-    meta = dict(format=3, algo=algo.name, pop_size=pop_size, dim=int(lo.shape[0]), seeds=seeds,
-                params=params_to_dict(params), lower=lo.tolist(), upper=hi.tolist(),
-                init=mode if population is None else _digest(population),
-                x0=_digest(x0), tol=tol, atol=atol, fingerprint=fingerprint)
+    meta = dict(
+        format=3,
+        algo=algo.name,
+        pop_size=pop_size,
+        dim=int(lo.shape[0]),
+        seeds=seeds,
+        params=params_to_dict(params),
+        lower=lo.tolist(),
+        upper=hi.tolist(),
+        init=mode if population is None else _digest(population),
+        x0=_digest(x0),
+        tol=tol,
+        atol=atol,
+        fingerprint=fingerprint,
+    )
     n_pad = 0 if mesh is None else (-n_runs) % mesh.size
     stopping = tol > 0 or atol > 0
     n_gen = min(chunk, generations)
@@ -372,17 +451,24 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
 
     place, traced = jnp.asarray, (fn, *_f32((lo, hi, params)))
     if mesh is not None:  # every process places its own shards of the same host arrays
-        put = lambda spec: lambda a: jax.make_array_from_callback(  # noqa: E731
-            np.shape(a), NamedSharding(mesh, spec), lambda i: np.asarray(a)[i])
+        put = lambda spec: (
+            lambda a: jax.make_array_from_callback(  # noqa: E731
+                np.shape(a), NamedSharding(mesh, spec), lambda i: np.asarray(a)[i]
+            )
+        )
         place, traced = put(_RUNS), jax.tree.map(put(_REP), traced)
     t_fn, t_lo, t_hi, t_params = traced
     statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
-    pad = lambda tree: jax.tree.map(  # noqa: E731 - copies of the last run fill the mesh
-        lambda a: place(np.concatenate([a, np.repeat(a[-1:], n_pad, 0)]) if n_pad else a), tree)
+    pad = (
+        lambda tree: jax.tree.map(  # noqa: E731 - copies of the last run fill the mesh
+            lambda a: place(np.concatenate([a, np.repeat(a[-1:], n_pad, 0)]) if n_pad else a), tree
+        )
+    )
     keys = pad(np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds]))
     t_pop, t_x0 = pad(population), pad(x0)
     start = lambda k: _init_batch(  # noqa: E731
-        algo, t_fn, k, t_lo, t_hi, t_params, t_pop, t_x0, pop_size=pop_size, mode=mode, mesh=mesh)
+        algo, t_fn, k, t_lo, t_hi, t_params, t_pop, t_x0, pop_size=pop_size, mode=mode, mesh=mesh
+    )
 
     saving = checkpoint is not None and main  # process 0 keeps the checkpoint for all
     if saving:
@@ -393,24 +479,43 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
         source = source if main else data or None
     try:
         if source is not None:
-            like = jax.tree.map(lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype),
-                                jax.eval_shape(start, keys))
-            (states, loop_keys, best_h, mean_h), done = _resume(source, checkpoint, meta,
-                                                                generations, like, lo, hi)
+            like = jax.tree.map(
+                lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype),
+                jax.eval_shape(start, keys),
+            )
+            (states, loop_keys, best_h, mean_h), done = _resume(
+                source, checkpoint, meta, generations, like, lo, hi
+            )
             states, loop_keys = pad((states, loop_keys))
         else:
             # the chunk program compiles on another thread (into jit's cache) while init runs
-            program = (algo, mesh, n_gen, stopping, keys.shape, pop_size, lo.shape,
-                       jax.tree.structure(t_fn),
-                       tuple((a.shape, a.dtype) for a in jax.tree.leaves(t_fn)))
+            program = (
+                algo,
+                mesh,
+                n_gen,
+                stopping,
+                keys.shape,
+                pop_size,
+                lo.shape,
+                jax.tree.structure(t_fn),
+                tuple((a.shape, a.dtype) for a in jax.tree.leaves(t_fn)),
+            )
             compiling = None
             if program not in _COMPILED:  # (eval_shape and lowering cost ms per call)
                 like = jax.eval_shape(start, keys)
                 if mesh is not None:
-                    like = jax.tree.map(lambda a: jax.ShapeDtypeStruct(
-                        a.shape, a.dtype, sharding=NamedSharding(mesh, _RUNS)), like)
-                compiling = _compile_in_background(program, lambda: _run_chunk_batch.lower(
-                    algo, t_fn, *like, t_params, _control(n_gen, tol, atol), **statics))
+                    like = jax.tree.map(
+                        lambda a: jax.ShapeDtypeStruct(
+                            a.shape, a.dtype, sharding=NamedSharding(mesh, _RUNS)
+                        ),
+                        like,
+                    )
+                compiling = _compile_in_background(
+                    program,
+                    lambda: _run_chunk_batch.lower(
+                        algo, t_fn, *like, t_params, _control(n_gen, tol, atol), **statics
+                    ),
+                )
             try:
                 states, loop_keys = start(keys)
                 done = 0
@@ -422,12 +527,19 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
                     compiling.join()
 
         stopped = False
-        while not stopped and done < generations and not (stopping and bool(np.all(host(
-                converged(states.fitness, np.float32(tol), np.float32(atol)))))):
+        while (
+            not stopped
+            and done < generations
+            and not (
+                stopping
+                and bool(np.all(host(converged(states.fitness, np.float32(tol), np.float32(atol)))))
+            )
+        ):
             n = min(n_gen, generations - done)
             t0 = time.perf_counter()
-            states, loop_keys, h = _run_chunk_batch(algo, t_fn, states, loop_keys, t_params,
-                                                    _control(n, tol, atol), **statics)
+            states, loop_keys, h = _run_chunk_batch(
+                algo, t_fn, states, loop_keys, t_params, _control(n, tol, atol), **statics
+            )
             h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, :n], host(h))
             dt = time.perf_counter() - t0
             best_h, mean_h = (np.concatenate(a, axis=1) for a in zip((best_h, mean_h), h))
@@ -435,18 +547,36 @@ def run(algo_name, fn: Callable, lower, upper, *, pop_size: int, generations: in
             if checkpoint is not None:  # a gather: every process
                 now = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host((states, loop_keys)))
                 if saving:
-                    ckpt.save(checkpoint, (*now, best_h, mean_h),
-                              dict(meta, done=done, generations=generations))
-            stopped = callback is not None and bool(callback(Progress(
-                done, generations, h.best_f[:, -1], h.mean_f[:, -1],
-                n * pop_size * n_runs / max(dt, 1e-12), time.perf_counter() - t_start)))
+                    ckpt.save(
+                        checkpoint,
+                        (*now, best_h, mean_h),
+                        dict(meta, done=done, generations=generations),
+                    )
+            stopped = callback is not None and bool(
+                callback(
+                    Progress(
+                        done,
+                        generations,
+                        h.best_f[:, -1],
+                        h.mean_f[:, -1],
+                        n * pop_size * n_runs / max(dt, 1e-12),
+                        time.perf_counter() - t_start,
+                    )
+                )
+            )
             stopped = bool(distributed.share_json(stopped if main else None))  # process 0's
-    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError,
-            jax.errors.TracerBoolConversionError, jax.errors.TracerIntegerConversionError) as err:
-        raise TypeError("fn could not be traced by JAX (it converts its input to NumPy or "
-                        f"branches on values: {type(err).__name__}); run() needs a JAX function. "
-                        "For a NumPy objective use minimize(..., jax_fn=False), or the ask/tell "
-                        "loop in docs/OPTIMIZERS.md") from err
+    except (
+        jax.errors.TracerArrayConversionError,
+        jax.errors.ConcretizationTypeError,
+        jax.errors.TracerBoolConversionError,
+        jax.errors.TracerIntegerConversionError,
+    ) as err:
+        raise TypeError(
+            "fn could not be traced by JAX (it converts its input to NumPy or "
+            f"branches on values: {type(err).__name__}); run() needs a JAX function. "
+            "For a NumPy objective use minimize(..., jax_fn=False), or the ask/tell "
+            "loop in docs/OPTIMIZERS.md"
+        ) from err
 
     states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host(states))
     return _result(states, best_h, mean_h, stopped, done, generations)

@@ -21,6 +21,22 @@ import jax.numpy as jnp
 from . import base
 from .sampling import draw_distinct
 
+__all__ = [
+    "ALGORITHM",
+    "PAPER_S3_THRESHOLD",
+    "Params",
+    "SWITCH_DRAWS",
+    "State",
+    "TABLE1_RANGES",
+    "ask",
+    "default_params",
+    "init",
+    "local_generations",
+    "tell",
+    "tolerance_index",
+    "variant",
+]
+
 
 class Params(NamedTuple):
     """EDE tunables (traced float32 scalars; Table 2 defaults)."""
@@ -59,8 +75,14 @@ def tolerance_index(fitness: jax.Array) -> jax.Array:
     return jnp.abs(jnp.mean(fitness) / jnp.min(fitness) - 1.0)
 
 
-def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
-         upper: jax.Array, params: Params) -> State:
+def init(
+    key: jax.Array,
+    population: jax.Array,
+    fitness: jax.Array,
+    lower: jax.Array,
+    upper: jax.Array,
+    params: Params,
+) -> State:
     """The :class:`State` of an evaluated initial population, with its delta (key, params unused).
 
     Args:
@@ -69,8 +91,9 @@ def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.A
     """
     del key, params
     s = base.init_state(population, fitness, lower, upper)
-    return State(**s._asdict(), delta=tolerance_index(s.fitness),
-                 global_steps=jnp.zeros((), jnp.int32))
+    return State(
+        **s._asdict(), delta=tolerance_index(s.fitness), global_steps=jnp.zeros((), jnp.int32)
+    )
 
 
 TABLE1_RANGES = {"f_lo": 0.4, "f_hi": 1.0, "cr_lo": 0.7, "cr_hi": 1.0}
@@ -88,8 +111,9 @@ def _is_global(state: State, params: Params, local_search: bool = True) -> jax.A
     return jnp.logical_not(state.delta <= params.threshold)
 
 
-def _ask(key: jax.Array, state: State, params: Params, local_search: bool,
-         switch_per_generation: bool) -> tuple[jax.Array, State]:
+def _ask(
+    key: jax.Array, state: State, params: Params, local_search: bool, switch_per_generation: bool
+) -> tuple[jax.Array, State]:
     """:func:`ask` with the two static ablation switches of :func:`variant`."""
     pop = state.population
     n, d = pop.shape
@@ -123,14 +147,14 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
     return _ask(key, state, params, True, False)
 
 
-def _tell(x: jax.Array, fitness: jax.Array, state: State, params: Params,
-          local_search: bool) -> State:
+def _tell(
+    x: jax.Array, fitness: jax.Array, state: State, params: Params, local_search: bool
+) -> State:
     """:func:`tell` with :func:`variant`'s local-search switch (for the mode count)."""
     new = base.select(state, x, base.check_fitness(x, fitness, state))
     return new._replace(
         delta=tolerance_index(new.fitness),
-        global_steps=state.global_steps
-        + _is_global(state, params, local_search).astype(jnp.int32),
+        global_steps=state.global_steps + _is_global(state, params, local_search).astype(jnp.int32),
     )
 
 
@@ -202,10 +226,12 @@ def _variant(local_search: bool, switch_draw: str) -> base.Algorithm:
     if local_search and switch_draw == "individual":
         return ALGORITHM
     tags = ([] if local_search else ["global-only"]) + (
-        ["switch-per-generation"] if switch_draw == "generation" else [])
+        ["switch-per-generation"] if switch_draw == "generation" else []
+    )
     return ALGORITHM._replace(
         name=f"ede[{','.join(tags)}]",
-        ask=functools.partial(_ask, local_search=local_search,
-                              switch_per_generation=switch_draw == "generation"),
+        ask=functools.partial(
+            _ask, local_search=local_search, switch_per_generation=switch_draw == "generation"
+        ),
         tell=functools.partial(_tell, local_search=local_search),
     )

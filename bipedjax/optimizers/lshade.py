@@ -16,8 +16,19 @@ import numpy as np
 
 from . import base, shade
 
-__all__ = ["ALGORITHM", "ARCHIVE_RATE_MAX", "MEMORY_SIZE", "Params", "State", "ask",
-           "default_params", "generations_for", "init", "schedule", "tell"]
+__all__ = [
+    "ALGORITHM",
+    "ARCHIVE_RATE_MAX",
+    "MEMORY_SIZE",
+    "Params",
+    "State",
+    "ask",
+    "default_params",
+    "generations_for",
+    "init",
+    "schedule",
+    "tell",
+]
 
 MEMORY_SIZE = 6  # H, the paper's value (static: the memories' shape)
 ARCHIVE_RATE_MAX = 3  # the archive holds at most ARCHIVE_RATE_MAX * NP_init rows (static)
@@ -40,9 +51,15 @@ def default_params() -> Params:
     """L-SHADE 2014: p = 0.11, r_arc = 2.6, NP_min = 4, MAX_NFE = 10 000 D (CEC 2014), scales
     0.1, memories start at 0.5 (NP_init = 18 D is the caller's ``pop_size``)."""
     f32 = jnp.float32
-    return Params(p=f32(0.11), archive_rate=f32(2.6), n_min=f32(4.0),
-                  max_evals_per_dim=f32(10_000.0), f_scale=f32(0.1), cr_scale=f32(0.1),
-                  memory_init=f32(0.5))
+    return Params(
+        p=f32(0.11),
+        archive_rate=f32(2.6),
+        n_min=f32(4.0),
+        max_evals_per_dim=f32(10_000.0),
+        f_scale=f32(0.1),
+        cr_scale=f32(0.1),
+        memory_init=f32(0.5),
+    )
 
 
 class State(NamedTuple):
@@ -82,8 +99,14 @@ def _capacity(params: Params, n_active) -> jax.Array:
     return jnp.round(params.archive_rate * n_active.astype(jnp.float32)).astype(jnp.int32)
 
 
-def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
-         upper: jax.Array, params: Params) -> State:
+def init(
+    key: jax.Array,
+    population: jax.Array,
+    fitness: jax.Array,
+    lower: jax.Array,
+    upper: jax.Array,
+    params: Params,
+) -> State:
     """The :class:`State` of an evaluated initial population: all NP_init members active,
     memories at ``memory_init``, the archive empty (key unused).
 
@@ -96,10 +119,18 @@ def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.A
     n, d = s.population.shape
     a = ARCHIVE_RATE_MAX * n
     mem = jnp.full((MEMORY_SIZE,), params.memory_init, jnp.float32)
-    return State(**s._asdict(), n_active=jnp.asarray(n, jnp.int32), m_f=mem, m_cr=mem,
-                 k=jnp.zeros((), jnp.int32), archive=jnp.zeros((a, d), jnp.float32),
-                 archive_size=jnp.zeros((), jnp.int32), f_i=jnp.zeros((n,), jnp.float32),
-                 cr_i=jnp.zeros((n,), jnp.float32), priority=jnp.zeros((a + n,), jnp.float32))
+    return State(
+        **s._asdict(),
+        n_active=jnp.asarray(n, jnp.int32),
+        m_f=mem,
+        m_cr=mem,
+        k=jnp.zeros((), jnp.int32),
+        archive=jnp.zeros((a, d), jnp.float32),
+        archive_size=jnp.zeros((), jnp.int32),
+        f_i=jnp.zeros((n,), jnp.float32),
+        cr_i=jnp.zeros((n,), jnp.float32),
+        priority=jnp.zeros((a + n,), jnp.float32),
+    )
 
 
 def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]:
@@ -125,8 +156,9 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
 
     n_top = jnp.clip(jnp.round(params.p * n_act.astype(jnp.float32)), 2, n_act)
     n_top = jnp.broadcast_to(n_top.astype(jnp.int32), (n,))
-    mutant = shade.current_to_pbest(u[:, 2:5], pop, fit, f, n_top, state.archive,
-                                    state.archive_size, n_act)
+    mutant = shade.current_to_pbest(
+        u[:, 2:5], pop, fit, f, n_top, state.archive, state.archive_size, n_act
+    )
     trial = base.binomial_crossover(u[:, 5 + shade.N_REDRAW :], pop, mutant, cr)
     trial = shade.bound(trial, pop, state.lower, state.upper)
     trial = jnp.where((jnp.arange(n) < n_act)[:, None], trial, pop)
@@ -166,16 +198,32 @@ def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> Stat
     _, order = jax.lax.top_k(0.0 - new.fitness, n)  # stable argsort: the active rows first
     shrink = n_next < state.n_active
     pop = jnp.where(shrink, new.population[order], new.population)
-    fit = jnp.where(shrink, jnp.where(jnp.arange(n) < n_next, new.fitness[order], jnp.inf),
-                    new.fitness)
-    archive, archive_size = shade.archive_update(state.priority, state.archive,
-                                                 state.archive_size, state.population, success,
-                                                 _capacity(params, n_next))
+    fit = jnp.where(
+        shrink, jnp.where(jnp.arange(n) < n_next, new.fitness[order], jnp.inf), new.fitness
+    )
+    archive, archive_size = shade.archive_update(
+        state.priority,
+        state.archive,
+        state.archive_size,
+        state.population,
+        success,
+        _capacity(params, n_next),
+    )
     b = jnp.argmin(fit)  # from the kept arrays: XLA may compute a fused trial twice, and the
     # two copies can round apart in the last bit (select's best_x vs the sorted population)
-    return new._replace(population=pop, fitness=fit, best_x=pop[b], best_f=fit[b],
-                        evaluations=evaluations, n_active=n_next,
-                        m_f=m_f, m_cr=m_cr, k=k, archive=archive, archive_size=archive_size)
+    return new._replace(
+        population=pop,
+        fitness=fit,
+        best_x=pop[b],
+        best_f=fit[b],
+        evaluations=evaluations,
+        n_active=n_next,
+        m_f=m_f,
+        m_cr=m_cr,
+        k=k,
+        archive=archive,
+        archive_size=archive_size,
+    )
 
 
 def generations_for(max_evals: int, pop_size: int, n_min: int = 4) -> int:

@@ -16,19 +16,45 @@ import numpy as np
 from . import polish
 from .base import POPULATIONS
 from .driver import ALGOS, Progress, Result, _result, converged, get_algorithm, run
-from .validate import (check_bounds, check_init, check_int, check_pop_size, check_tol, check_x0,
-                       resolve_params)
+from .validate import (
+    check_bounds,
+    check_init,
+    check_int,
+    check_pop_size,
+    check_tol,
+    check_x0,
+    resolve_params,
+)
+
+__all__ = ["DEFAULT_POLISH_STEPS", "POLISH_DEFAULTS", "ask_tell_loop", "minimize", "traceable"]
 
 POLISH_DEFAULTS = {"polish_lr": 1e-2, "polish_max_grad_norm": 1.0}
 DEFAULT_POLISH_STEPS = 100  # used by "<algo>+adam" when polish_steps is 0
 _NAMES = sorted(ALGOS) + [f"{a}+adam" for a in sorted(ALGOS)]
 
 
-def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
-             algo: str = "ede", pop_size: int = 50, generations: int | None = None,
-             maxiter: int | None = None, seed: int = 0, x0=None, init="random",
-             tol: float = 0.0, atol: float = 0.0, callback=None, chunk: int = 100,
-             jax_fn: bool | None = None, polish_steps: int = 0, **params) -> Result:
+def minimize(
+    fn,
+    lower=None,
+    upper=None,
+    *,
+    bounds=None,
+    dim: int | None = None,
+    algo: str = "ede",
+    pop_size: int = 50,
+    generations: int | None = None,
+    maxiter: int | None = None,
+    seed: int = 0,
+    x0=None,
+    init="random",
+    tol: float = 0.0,
+    atol: float = 0.0,
+    callback=None,
+    chunk: int = 100,
+    jax_fn: bool | None = None,
+    polish_steps: int = 0,
+    **params,
+) -> Result:
     """Minimise a batched ``fn`` over a box.
 
     Args:
@@ -36,7 +62,8 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
       lower, upper: (D,) box, ``lower < upper``; scalars broadcast to ``dim`` coordinates.
       bounds: instead, SciPy's D ``(lo, hi)`` pairs or a ``scipy.optimize.Bounds``.
       dim: D, needed only when the bounds are scalars.
-      algo: "de", "ede", "shade", "lshade", or "<one of them>+adam" (Adam polish of the best member).
+      algo: "de", "ede", "shade", "lshade", or "<one of them>+adam" (Adam polish of the best
+        member).
       pop_size, generations: NP, and G >= 1 (default 200; ``maxiter`` is SciPy's name for G).
       seed, x0, init, tol, atol, callback, chunk: as for :func:`run`, for one run (of ``seed``).
       jax_fn: True runs the compiled driver; False the Python ask/tell loop (no polish);
@@ -72,8 +99,11 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
     if jax_fn is None:  # every argument checked before fn is traced
         algorithm = get_algorithm(name)
         check_pop_size(algorithm, pop_size)
-        for k, v, least in (("generations", generations, 1), ("chunk", chunk, 1),
-                            ("seed", seed, 0)):
+        for k, v, least in (
+            ("generations", generations, 1),
+            ("chunk", chunk, 1),
+            ("seed", seed, 0),
+        ):
             check_int(k, v, least)
         resolve_params(algorithm, params)
         check_tol("tol", tol), check_tol("atol", atol)
@@ -81,14 +111,26 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
         check_x0(x0, lo, hi)
         jax_fn = traceable(fn, int(lo.shape[0]))
         if not jax_fn:
-            print("minimize: fn cannot be traced by JAX (it converts its input to NumPy or "
-                  "branches on values): running the host ask/tell loop (jax_fn=False)",
-                  file=sys.stderr, flush=True)
+            print(
+                "minimize: fn cannot be traced by JAX (it converts its input to NumPy or "
+                "branches on values): running the host ask/tell loop (jax_fn=False)",
+                file=sys.stderr,
+                flush=True,
+            )
     if not jax_fn and polish_steps:
         raise ValueError("the Adam polish needs a JAX function: jax_fn=False allows no polish")
 
-    kw = dict(pop_size=pop_size, generations=generations, params=params, chunk=chunk,
-              callback=callback, init=init, x0=x0, tol=tol, atol=atol)
+    kw = dict(
+        pop_size=pop_size,
+        generations=generations,
+        params=params,
+        chunk=chunk,
+        callback=callback,
+        init=init,
+        x0=x0,
+        tol=tol,
+        atol=atol,
+    )
     if jax_fn:
         res = run(name, fn, lo, hi, seeds=[check_int("seed", seed, 0)], **kw)
         res = jax.tree.map(lambda a: a if isinstance(a, (bool, str)) else a[0], res)  # one run
@@ -96,15 +138,26 @@ def minimize(fn, lower=None, upper=None, *, bounds=None, dim: int | None = None,
         res = ask_tell_loop(name, fn, lo, hi, seed=seed, **kw)
     if polish_steps == 0:
         return res
-    p = polish.adam(fn, res.x, lo, hi, steps=polish_steps, learning_rate=popts["polish_lr"],
-                    max_grad_norm=popts["polish_max_grad_norm"])
+    p = polish.adam(
+        fn,
+        res.x,
+        lo,
+        hi,
+        steps=polish_steps,
+        learning_rate=popts["polish_lr"],
+        max_grad_norm=popts["polish_max_grad_norm"],
+    )
     if float(p.best_f) < float(res.fun):
         res = res._replace(x=np.asarray(p.best_x), fun=np.asarray(p.best_f))
     return res._replace(polish_history=np.asarray(p.history))
 
 
-_TRACER_ERRORS = (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError,
-                  jax.errors.TracerBoolConversionError, jax.errors.TracerIntegerConversionError)
+_TRACER_ERRORS = (
+    jax.errors.TracerArrayConversionError,
+    jax.errors.ConcretizationTypeError,
+    jax.errors.TracerBoolConversionError,
+    jax.errors.TracerIntegerConversionError,
+)
 
 
 def traceable(fn, dim: int) -> bool:
@@ -133,9 +186,23 @@ def _numpy_fitness(fn, x: jax.Array) -> np.ndarray:
     return f
 
 
-def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, seed: int = 0,
-                  params=None, init="random", x0=None, tol: float = 0.0, atol: float = 0.0,
-                  callback=None, chunk: int = 100) -> Result:
+def ask_tell_loop(
+    algo,
+    fn,
+    lower,
+    upper,
+    *,
+    pop_size: int,
+    generations: int,
+    seed: int = 0,
+    params=None,
+    init="random",
+    x0=None,
+    tol: float = 0.0,
+    atol: float = 0.0,
+    callback=None,
+    chunk: int = 100,
+) -> Result:
     """One run as a Python loop of jitted ``ask``, NumPy ``fn``, jitted ``tell`` (driver's keys).
 
     Args:
@@ -166,8 +233,11 @@ def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, se
     best_h = [np.float32(state.best_f)]
     mean_h = [np.mean(np.asarray(state.fitness), dtype=np.float32)]
     stopped, t0 = False, time.perf_counter()
-    while not stopped and int(state.generation) < generations and not (
-            stopping and bool(converged(state.fitness, np.float32(tol), np.float32(atol)))):
+    while (
+        not stopped
+        and int(state.generation) < generations
+        and not (stopping and bool(converged(state.fitness, np.float32(tol), np.float32(atol))))
+    ):
         x, state = ask(jax.random.fold_in(k_loop, state.generation), state, params)
         state = tell(x, _numpy_fitness(fn, x), state, params)
         best_h.append(np.float32(state.best_f))
@@ -176,9 +246,18 @@ def ask_tell_loop(algo, fn, lower, upper, *, pop_size: int, generations: int, se
         if callback is not None and (g % chunk == 0 or g == generations):
             n = (g - 1) % chunk + 1
             dt, t0 = time.perf_counter() - t0, time.perf_counter()
-            stopped = bool(callback(Progress(
-                g, generations, np.asarray([best_h[-1]]), np.asarray([mean_h[-1]]),
-                n * pop_size / max(dt, 1e-12), time.perf_counter() - t_start)))
+            stopped = bool(
+                callback(
+                    Progress(
+                        g,
+                        generations,
+                        np.asarray([best_h[-1]]),
+                        np.asarray([mean_h[-1]]),
+                        n * pop_size / max(dt, 1e-12),
+                        time.perf_counter() - t_start,
+                    )
+                )
+            )
     state = jax.tree.map(np.asarray, state)
     return _result(state, best_h, mean_h, stopped, int(state.generation), generations)
 

@@ -13,6 +13,8 @@ import optax
 
 from .base import as_objective, sanitize
 
+__all__ = ["PolishResult", "adam"]
+
 
 class PolishResult(NamedTuple):
     """Outcome of :func:`adam`."""
@@ -50,8 +52,9 @@ def _adam(fn, x0, lower, upper, learning_rate, max_grad_norm, shrink, steps):
     return PolishResult(best_x, best_f, x, hist, rejected)
 
 
-def adam(fn, x0, lower, upper, *, steps: int = 100, learning_rate=1e-2, max_grad_norm=1.0,
-         shrink=0.5) -> PolishResult:
+def adam(
+    fn, x0, lower, upper, *, steps: int = 100, learning_rate=1e-2, max_grad_norm=1.0, shrink=0.5
+) -> PolishResult:
     """Polish ``x0`` by ``steps`` Adam steps on ``fn(x[None])[0]``, projected to the box.
 
     Args:
@@ -65,5 +68,13 @@ def adam(fn, x0, lower, upper, *, steps: int = 100, learning_rate=1e-2, max_grad
       :class:`PolishResult`; ``best_f <= f(x0)`` (NaN counts as +inf).
     """
     f32 = functools.partial(jnp.asarray, dtype=jnp.float32)
-    return _adam(as_objective(fn), f32(x0), f32(lower), f32(upper), f32(learning_rate),
-                 f32(max_grad_norm), f32(shrink), int(steps))
+    return _adam(
+        as_objective(fn),
+        f32(x0),
+        f32(lower),
+        f32(upper),
+        f32(learning_rate),
+        f32(max_grad_norm),
+        f32(shrink),
+        int(steps),
+    )

@@ -9,6 +9,8 @@ import jax.numpy as jnp
 
 from .base import uniform_int
 
+__all__ = ["draw_distinct"]
+
 _SENTINEL = jnp.iinfo(jnp.int32).max  # stands for "no value": never <= a drawn index
 
 
@@ -33,8 +35,10 @@ def draw_distinct(u: jax.Array, n, exclude: jax.Array) -> jax.Array:
       (M, num) int32, each row uniform over ordered tuples of distinct allowed indices.
     """
     if isinstance(n, int) and n < exclude.shape[1] + u.shape[1]:
-        raise ValueError(f"need n >= {exclude.shape[1] + u.shape[1]} to draw {u.shape[1]} "
-                         f"indices avoiding {exclude.shape[1]}, got n = {n}")
+        raise ValueError(
+            f"need n >= {exclude.shape[1] + u.shape[1]} to draw {u.shape[1]} "
+            f"indices avoiding {exclude.shape[1]}, got n = {n}"
+        )
     exclude = exclude.astype(jnp.int32)
     cols: list = []
     n_free = jnp.asarray(n, jnp.int32) - jnp.zeros(exclude.shape[:1], jnp.int32)

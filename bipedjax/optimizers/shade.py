@@ -14,6 +14,21 @@ import jax.numpy as jnp
 from . import base
 from .sampling import draw_distinct
 
+__all__ = [
+    "ALGORITHM",
+    "N_REDRAW",
+    "Params",
+    "State",
+    "archive_update",
+    "ask",
+    "bound",
+    "current_to_pbest",
+    "default_params",
+    "init",
+    "lehmer",
+    "tell",
+]
+
 N_REDRAW = 16  # Cauchy candidates per individual for F
 
 
@@ -53,8 +68,14 @@ class State(NamedTuple):
     upper: jax.Array  # (D,) float32
 
 
-def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.Array,
-         upper: jax.Array, params: Params) -> State:
+def init(
+    key: jax.Array,
+    population: jax.Array,
+    fitness: jax.Array,
+    lower: jax.Array,
+    upper: jax.Array,
+    params: Params,
+) -> State:
     """The :class:`State` of an evaluated initial population: memories at ``memory_init``, the
     archive empty (key unused).
 
@@ -66,10 +87,17 @@ def init(key: jax.Array, population: jax.Array, fitness: jax.Array, lower: jax.A
     s = base.init_state(population, fitness, lower, upper)
     n = s.population.shape[0]
     mem = jnp.full((n,), params.memory_init, jnp.float32)
-    return State(**s._asdict(), m_f=mem, m_cr=mem, k=jnp.zeros((), jnp.int32),
-                 archive=jnp.zeros_like(s.population), archive_size=jnp.zeros((), jnp.int32),
-                 f_i=jnp.zeros((n,), jnp.float32), cr_i=jnp.zeros((n,), jnp.float32),
-                 priority=jnp.zeros((2 * n,), jnp.float32))
+    return State(
+        **s._asdict(),
+        m_f=mem,
+        m_cr=mem,
+        k=jnp.zeros((), jnp.int32),
+        archive=jnp.zeros_like(s.population),
+        archive_size=jnp.zeros((), jnp.int32),
+        f_i=jnp.zeros((n,), jnp.float32),
+        cr_i=jnp.zeros((n,), jnp.float32),
+        priority=jnp.zeros((2 * n,), jnp.float32),
+    )
 
 
 def _sample_f(u, loc, scale):
@@ -93,8 +121,14 @@ def _weights(gain: jax.Array, success: jax.Array) -> jax.Array:
     return raw / jnp.where(total > 0, total, 1.0)
 
 
-def archive_update(u: jax.Array, archive: jax.Array, size: jax.Array, parents: jax.Array,
-                   success: jax.Array, capacity) -> tuple[jax.Array, jax.Array]:
+def archive_update(
+    u: jax.Array,
+    archive: jax.Array,
+    size: jax.Array,
+    parents: jax.Array,
+    success: jax.Array,
+    capacity,
+) -> tuple[jax.Array, jax.Array]:
     """The archive with the ``success`` parents added: a random ``capacity``-subset (by the
     priorities ``u``) of the valid archive rows and those parents when they overflow it.
 
@@ -114,8 +148,16 @@ def archive_update(u: jax.Array, archive: jax.Array, size: jax.Array, parents: j
     return pool[order], size.astype(jnp.int32)
 
 
-def current_to_pbest(u: jax.Array, pop: jax.Array, fit: jax.Array, f: jax.Array, n_top,
-                     archive: jax.Array, archive_size, n_active) -> jax.Array:
+def current_to_pbest(
+    u: jax.Array,
+    pop: jax.Array,
+    fit: jax.Array,
+    f: jax.Array,
+    n_top,
+    archive: jax.Array,
+    archive_size,
+    n_active,
+) -> jax.Array:
     """Mutants of current-to-pbest/1 with an archive (JADE, SHADE 2013 eq. 1), drawn among the
     first ``n_active`` members (the rest are never picked).
 
@@ -176,8 +218,7 @@ def ask(key: jax.Array, state: State, params: Params) -> tuple[jax.Array, State]
     p_lo = 2.0 / n
     p = p_lo + u[:, 2] * (jnp.maximum(params.p_max, p_lo) - p_lo)
     n_top = jnp.clip(jnp.round(p * n), 2, n).astype(jnp.int32)
-    mutant = current_to_pbest(u[:, 3:6], pop, fit, f, n_top, state.archive, state.archive_size,
-                              n)
+    mutant = current_to_pbest(u[:, 3:6], pop, fit, f, n_top, state.archive, state.archive_size, n)
     trial = base.binomial_crossover(u[:, 8 + N_REDRAW :], pop, mutant, cr)
     trial = bound(trial, pop, state.lower, state.upper)
     return trial, state._replace(f_i=f, cr_i=cr, priority=u[:, 6:8].T.reshape(-1))
@@ -202,8 +243,14 @@ def tell(x: jax.Array, fitness: jax.Array, state: State, params: Params) -> Stat
     m_f = jnp.where(any_s, state.m_f.at[state.k].set(lehmer(w, f, any_s)), state.m_f)
     m_cr = jnp.where(any_s, state.m_cr.at[state.k].set(jnp.sum(w * cr)), state.m_cr)
     k = jnp.where(any_s, (state.k + 1) % h, state.k).astype(jnp.int32)
-    archive, archive_size = archive_update(state.priority, state.archive, state.archive_size,
-                                           state.population, success, state.archive.shape[0])
+    archive, archive_size = archive_update(
+        state.priority,
+        state.archive,
+        state.archive_size,
+        state.population,
+        success,
+        state.archive.shape[0],
+    )
 
     new = base.select(state, x, f_trial)
     return new._replace(m_f=m_f, m_cr=m_cr, k=k, archive=archive, archive_size=archive_size)

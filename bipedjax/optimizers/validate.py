@@ -12,6 +12,20 @@ import numpy as np
 
 from .base import Algorithm
 
+__all__ = [
+    "INIT_MODES",
+    "check_bounds",
+    "check_box",
+    "check_init",
+    "check_int",
+    "check_pop_size",
+    "check_seeds",
+    "check_tol",
+    "check_x0",
+    "params_to_dict",
+    "resolve_params",
+]
+
 
 def check_int(name: str, value: Any, minimum: int, why: str = "") -> int:
     """``value`` as an int ``>= minimum`` (bools refused); ``why`` follows the bound in errors."""
@@ -35,8 +49,9 @@ def check_box(lower, upper) -> tuple[np.ndarray, np.ndarray]:
     """Bounds as two finite ``(D,) float32`` numpy arrays with ``lower < upper``."""
     lo, hi = np.asarray(lower, np.float32), np.asarray(upper, np.float32)
     if lo.ndim != 1 or lo.shape != hi.shape or lo.shape[0] < 1:
-        raise ValueError(f"lower and upper must both have shape (D,) with D >= 1, got {lo.shape} "
-                         f"and {hi.shape}")
+        raise ValueError(
+            f"lower and upper must both have shape (D,) with D >= 1, got {lo.shape} and {hi.shape}"
+        )
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         raise ValueError("lower and upper must be finite")
     if not np.all(lo < hi):
@@ -47,8 +62,9 @@ def check_box(lower, upper) -> tuple[np.ndarray, np.ndarray]:
 
 def check_pop_size(algo: Algorithm, pop_size: Any) -> int:
     """``pop_size`` as an int, at least the algorithm's minimum."""
-    return check_int("pop_size", pop_size, algo.min_pop_size,
-                     f" for {algo.name!r} ({algo.pop_size_reason})")
+    return check_int(
+        "pop_size", pop_size, algo.min_pop_size, f" for {algo.name!r} ({algo.pop_size_reason})"
+    )
 
 
 def resolve_params(algo: Algorithm, params: Any = None):
@@ -67,17 +83,20 @@ def resolve_params(algo: Algorithm, params: Any = None):
     given = given._asdict() if hasattr(given, "_asdict") else dict(given)
     for k, v in given.items():
         if k not in values:
-            raise ValueError(f"unknown parameter {k!r} for {algo.name!r}; allowed: "
-                             f"{', '.join(values)}")
+            raise ValueError(
+                f"unknown parameter {k!r} for {algo.name!r}; allowed: {', '.join(values)}"
+            )
         values[k] = float(np.asarray(v))
     for k, lo, hi in algo.param_ranges:
         if not lo <= values[k] <= hi:  # NaN too
-            raise ValueError(f"parameter {k} of {algo.name!r} must lie in [{lo}, {hi}], got "
-                             f"{values[k]}")
+            raise ValueError(
+                f"parameter {k} of {algo.name!r} must lie in [{lo}, {hi}], got {values[k]}"
+            )
     for k, v in values.items():
         if k.endswith("_lo") and v > values[k[:-3] + "_hi"]:
-            raise ValueError(f"parameter {k} must be <= {k[:-3]}_hi, got {v} > "
-                             f"{values[k[:-3] + '_hi']}")
+            raise ValueError(
+                f"parameter {k} must be <= {k[:-3]}_hi, got {v} > {values[k[:-3] + '_hi']}"
+            )
     return type(defaults)(**{k: jnp.float32(v) for k, v in values.items()})
 
 
@@ -119,11 +138,18 @@ def check_init(init: Any, pop_size: int, lo: np.ndarray, hi: np.ndarray, n_runs:
     """
     one, per_run = (pop_size, lo.shape[0]), (n_runs, pop_size, lo.shape[0])
     if not isinstance(init, str):
-        return _check_points("init", init, lo, hi, [one, per_run], "be a mode name or an array "
-                             f"of shape {one} or (R, NP, D) = {per_run}, got shape")
+        return _check_points(
+            "init",
+            init,
+            lo,
+            hi,
+            [one, per_run],
+            f"be a mode name or an array of shape {one} or (R, NP, D) = {per_run}, got shape",
+        )
     if init not in INIT_MODES:
-        raise ValueError(f"init must be one of {sorted(INIT_MODES)} or an array of shape {one}, "
-                         f"got {init!r}")
+        raise ValueError(
+            f"init must be one of {sorted(INIT_MODES)} or an array of shape {one}, got {init!r}"
+        )
     return INIT_MODES[init]
 
 
@@ -134,8 +160,9 @@ def check_x0(x0: Any, lo: np.ndarray, hi: np.ndarray, n_runs: int = 1):
     return None if x0 is None else _check_points("x0", x0, lo, hi, shapes, expected)
 
 
-def check_bounds(lower: Any = None, upper: Any = None, bounds: Any = None,
-                 dim: Any = None) -> tuple[np.ndarray, np.ndarray]:
+def check_bounds(
+    lower: Any = None, upper: Any = None, bounds: Any = None, dim: Any = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The box from SciPy-style arguments, as two (D,) float32 arrays (see ``minimize``).
 
     Accepts ``lower``/``upper`` as (D,) arrays or scalars (scalars need ``dim``), or
@@ -150,8 +177,9 @@ def check_bounds(lower: Any = None, upper: Any = None, bounds: Any = None,
         try:
             b = np.asarray(bounds, np.float64)
         except (TypeError, ValueError):
-            raise ValueError("bounds must be a sequence of (lo, hi) pairs, got "
-                             f"{bounds!r}") from None
+            raise ValueError(
+                f"bounds must be a sequence of (lo, hi) pairs, got {bounds!r}"
+            ) from None
         if b.ndim != 2 or b.shape[1] != 2:
             raise ValueError(f"bounds must be a sequence of D (lo, hi) pairs, got shape {b.shape}")
         lower, upper = b[:, 0], b[:, 1]
@@ -163,8 +191,10 @@ def check_bounds(lower: Any = None, upper: Any = None, bounds: Any = None,
         try:
             lo, hi = np.broadcast_to(lo, (d,)).copy(), np.broadcast_to(hi, (d,)).copy()
         except ValueError:
-            raise ValueError(f"lower and upper must be scalars or have shape (dim,) = ({d},), "
-                             f"got {lo.shape} and {hi.shape}") from None
+            raise ValueError(
+                f"lower and upper must be scalars or have shape (dim,) = ({d},), "
+                f"got {lo.shape} and {hi.shape}"
+            ) from None
     elif lo.ndim == 0 or hi.ndim == 0:
         if lo.ndim == 0 and hi.ndim == 0:
             raise ValueError("scalar bounds need dim= (the number of coordinates D)")

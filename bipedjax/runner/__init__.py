@@ -8,12 +8,38 @@ for the environment (a full disk).
 """
 
 from bipedjax.runner.config_file import load_config, load_robot
-from bipedjax.runner.files import (OutDirError, WeightsError, check_out_dir, load_weights,
-                                   locked)
+from bipedjax.runner.files import OutDirError, WeightsError, check_out_dir, load_weights, locked
 from bipedjax.runner.machine import machine_info
-from bipedjax.runner.train import (ALGO_NAMES, DEFAULT_POLISH_STEPS, LOWER, UPPER, TrainSpec,
-                                   check_params, check_resume, make_spec, summarize, train)
+from bipedjax.runner.train import (
+    ALGO_NAMES,
+    DEFAULT_POLISH_STEPS,
+    LOWER,
+    UPPER,
+    TrainSpec,
+    check_params,
+    check_resume,
+    make_spec,
+    summarize,
+    train,
+)
 
-__all__ = ["ALGO_NAMES", "DEFAULT_POLISH_STEPS", "LOWER", "OutDirError", "TrainSpec", "UPPER",
-           "WeightsError", "check_out_dir", "check_params", "check_resume", "load_config",
-           "load_robot", "load_weights", "locked", "machine_info", "make_spec", "summarize", "train"]
+__all__ = [
+    "ALGO_NAMES",
+    "DEFAULT_POLISH_STEPS",
+    "LOWER",
+    "OutDirError",
+    "TrainSpec",
+    "UPPER",
+    "WeightsError",
+    "check_out_dir",
+    "check_params",
+    "check_resume",
+    "load_config",
+    "load_robot",
+    "load_weights",
+    "locked",
+    "machine_info",
+    "make_spec",
+    "summarize",
+    "train",
+]

@@ -49,9 +49,12 @@ def read_table(path: str | os.PathLike) -> Any:
         raise ValueError(f"{path}: not valid {ext[1:].upper()} ({e})") from None
 
 
-def load_robot(path: str | os.PathLike, base: Config | None = None,
-               sim_base: SimConfig | None = None,
-               **overrides: Any) -> tuple[Config, SimConfig]:
+def load_robot(
+    path: str | os.PathLike,
+    base: Config | None = None,
+    sim_base: SimConfig | None = None,
+    **overrides: Any,
+) -> tuple[Config, SimConfig]:
     """The robot of the file at ``path``: its Config and its physics settings.
 
     Args:
@@ -74,7 +77,11 @@ def load_robot(path: str | os.PathLike, base: Config | None = None,
         raise ValueError(f"{path}: must be a table of Config fields, got {type(fields).__name__}")
     fmt = fields.get("format")
     sim_fields: Any = fields.get(SIM_TABLE, {})
-    if isinstance(fmt, str) and fmt.startswith("bipedjax.") and isinstance(fields.get("config"), dict):
+    if (
+        isinstance(fmt, str)
+        and fmt.startswith("bipedjax.")
+        and isinstance(fields.get("config"), dict)
+    ):
         sim_fields = fields.get("sim_config", {})  # a file bipedjax wrote: its config
         fields = fields["config"]
     else:
@@ -84,13 +91,20 @@ def load_robot(path: str | os.PathLike, base: Config | None = None,
         if key not in names:
             near = difflib.get_close_matches(key, names + [SIM_TABLE], n=1)
             hint = f"did you mean {near[0]!r}? " if near else ""
-            where = (" (a physics setting: put it in the [sim] table)"
-                     if key in SimConfig.__dataclass_fields__ else "")
-            raise ValueError(f"{path}: unknown field {key!r}{where}; {hint}allowed fields: "
-                             f"{', '.join(names)}, and a [{SIM_TABLE}] table")
+            where = (
+                " (a physics setting: put it in the [sim] table)"
+                if key in SimConfig.__dataclass_fields__
+                else ""
+            )
+            raise ValueError(
+                f"{path}: unknown field {key!r}{where}; {hint}allowed fields: "
+                f"{', '.join(names)}, and a [{SIM_TABLE}] table"
+            )
     if not isinstance(sim_fields, dict):
-        raise ValueError(f"{path}: [{SIM_TABLE}] must be a table of SimConfig fields, got "
-                         f"{type(sim_fields).__name__}")
+        raise ValueError(
+            f"{path}: [{SIM_TABLE}] must be a table of SimConfig fields, got "
+            f"{type(sim_fields).__name__}"
+        )
     d = (base or Config()).to_dict()
     d.update(fields)
     d.update(overrides)
@@ -104,7 +118,6 @@ def load_robot(path: str | os.PathLike, base: Config | None = None,
         raise ValueError(f"{path}: [{SIM_TABLE}] {e}") from None
 
 
-def load_config(path: str | os.PathLike, base: Config | None = None,
-                **overrides: Any) -> Config:
+def load_config(path: str | os.PathLike, base: Config | None = None, **overrides: Any) -> Config:
     """The Config of :func:`load_robot` (a ``[sim]`` table is checked and left out)."""
     return load_robot(path, base, **overrides)[0]

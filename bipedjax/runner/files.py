@@ -23,16 +23,35 @@ import numpy as np
 
 from bipedjax.model import PAPER_WEIGHTS
 
-__all__ = ["LOCK_NAME", "RESULTS_FORMATS", "OutDirError", "WeightsError", "as_float",
-           "atomic_write_json", "atomic_write_text", "check_out_dir", "check_weights", "jsonable",
-           "load_weights", "locked", "read_json", "remove_leftovers", "staged_outputs"]
+__all__ = [
+    "LOCK_NAME",
+    "RESULTS_FORMATS",
+    "OutDirError",
+    "WeightsError",
+    "as_float",
+    "atomic_write_json",
+    "atomic_write_text",
+    "check_out_dir",
+    "check_weights",
+    "jsonable",
+    "load_weights",
+    "locked",
+    "read_json",
+    "remove_leftovers",
+    "staged_outputs",
+]
 
 #: The lock file of an output folder (:func:`locked`).
 LOCK_NAME = ".bipedjax.lock"
 #: The ``format`` values of the files :func:`load_weights` reads: train's and design's results
 #: and evaluate's ``evaluate.json`` (a file without ``format``, e.g. written by hand, too).
-RESULTS_FORMATS = ("bipedjax.results/1", "bipedjax.results/2", "bipedjax.design/1",
-                   "bipedjax.design/2", "bipedjax.evaluate/1")
+RESULTS_FORMATS = (
+    "bipedjax.results/1",
+    "bipedjax.results/2",
+    "bipedjax.design/1",
+    "bipedjax.design/2",
+    "bipedjax.evaluate/1",
+)
 
 
 class WeightsError(ValueError):
@@ -72,8 +91,10 @@ def check_weights(w: Any, dim: int | None = 76, what: str = "weights") -> np.nda
         raise WeightsError(f"{what}: need {dim} numbers (shape ({dim},)), got shape {a.shape}")
     bad = np.flatnonzero(~np.isfinite(a))
     if bad.size:
-        raise WeightsError(f"{what}: {bad.size} non-finite value(s) (NaN or inf) at index "
-                           f"{', '.join(map(str, bad[:5]))}{' ...' if bad.size > 5 else ''}")
+        raise WeightsError(
+            f"{what}: {bad.size} non-finite value(s) (NaN or inf) at index "
+            f"{', '.join(map(str, bad[:5]))}{' ...' if bad.size > 5 else ''}"
+        )
     f32 = a.astype(np.float32)
     if not np.all(np.isfinite(f32)):
         raise WeightsError(f"{what}: values overflow float32")
@@ -88,8 +109,10 @@ def _best_run(obj: dict, what: str) -> tuple[Any, dict]:
     values = []
     for r, run in enumerate(runs):
         if not isinstance(run, dict):
-            raise WeightsError(f"{what}: runs[{r}] is {run!r}, not an object with "
-                               "'best_fitness' and 'best_weights'")
+            raise WeightsError(
+                f"{what}: runs[{r}] is {run!r}, not an object with "
+                "'best_fitness' and 'best_weights'"
+            )
         e = run.get("best_fitness")
         if e is not None and (isinstance(e, bool) or not isinstance(e, (int, float))):
             raise WeightsError(f"{what}: runs[{r}].best_fitness is {e!r}, not a number or null")
@@ -141,8 +164,10 @@ def load_weights(source: Any, dim: int | None = 76) -> tuple[np.ndarray, dict]:
     if npy:
         return check_weights(w.reshape(dim) if dim and w.size == dim else w, dim, what), info
     if isinstance(w, dict) and "format" in w and w["format"] not in RESULTS_FORMATS:
-        raise WeightsError(f"{what}: its format {w['format']!r:.60} is not one this version "
-                           f"reads ({', '.join(RESULTS_FORMATS)})")
+        raise WeightsError(
+            f"{what}: its format {w['format']!r:.60} is not one this version "
+            f"reads ({', '.join(RESULTS_FORMATS)})"
+        )
     if isinstance(w, dict) and "runs" in w:
         w, extra = _best_run(w, what)
         info.update(extra)
@@ -152,8 +177,9 @@ def load_weights(source: Any, dim: int | None = 76) -> tuple[np.ndarray, dict]:
             raise WeightsError(f"{what}: needs a 'runs', 'best_weights' or 'weights' entry")
         w = w[key]
     if not isinstance(w, list):
-        raise WeightsError(f"{what}: the weights are {type(w).__name__} {w!r:.40}, "
-                           "not a list of numbers")
+        raise WeightsError(
+            f"{what}: the weights are {type(w).__name__} {w!r:.40}, not a list of numbers"
+        )
     return check_weights(w, dim, what), info
 
 
@@ -232,8 +258,10 @@ def check_out_dir(path: str | os.PathLike) -> str:
       OutDirError: ``"out=<path>: <reason>"``.
     """
     if not os.fspath(path).strip():
-        raise OutDirError(f"out={os.fspath(path)!r}: an empty folder name (give a folder, "
-                          "e.g. results/run1; '.' for the current one)")
+        raise OutDirError(
+            f"out={os.fspath(path)!r}: an empty folder name (give a folder, "
+            "e.g. results/run1; '.' for the current one)"
+        )
     path = os.path.abspath(os.fspath(path))
     probe = path
     while not os.path.exists(probe) and os.path.dirname(probe) != probe:
@@ -308,8 +336,10 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
         except OSError as e:
             if e.errno != errno.ELOOP:
                 raise
-            raise OutDirError(f"out={out_dir}: its lock {path} is a symbolic link; remove it "
-                              "(bipedjax makes its own) or use another folder") from None
+            raise OutDirError(
+                f"out={out_dir}: its lock {path} is a symbolic link; remove it "
+                "(bipedjax makes its own) or use another folder"
+            ) from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as e:
@@ -319,7 +349,8 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
                 raise
             raise OutDirError(
                 f"out={out_dir}: in use by {_owner_text(owner)} (lock {path}); wait for it "
-                "to finish or use another folder") from None
+                "to finish or use another folder"
+            ) from None
         with contextlib.suppress(FileNotFoundError):  # its previous owner may have removed it
             if os.fstat(fd).st_ino == os.stat(path).st_ino:
                 break
@@ -327,16 +358,19 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
     try:
         owner = _read_owner(fd)
         if owner and owner.get("pid") != os.getpid():
-            say(f"{out_dir}: took over the lock of {_owner_text(owner)}, which is no longer "
-                "running")
+            say(
+                f"{out_dir}: took over the lock of {_owner_text(owner)}, which is no longer running"
+            )
         me = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
         os.ftruncate(fd, 0)
         os.pwrite(fd, json.dumps(me).encode("utf-8"), 0)
         removed = remove_leftovers(out_dir)
         if removed:
-            say(f"{out_dir}: removed {len(removed)} leftover(s) of an interrupted writer: "
+            say(
+                f"{out_dir}: removed {len(removed)} leftover(s) of an interrupted writer: "
                 + ", ".join(os.path.basename(p) for p in removed[:4])
-                + (" ..." if len(removed) > 4 else ""))
+                + (" ..." if len(removed) > 4 else "")
+            )
         _HELD.add(path)
         yield out_dir
     finally:

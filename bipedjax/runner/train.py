@@ -2,6 +2,7 @@
 of each run's best, the winners re-evaluated by :func:`bipedjax.rollout`, ``results.json`` out.
 Errors name parameters, not flags; the format and conventions: docs/CLI.md.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -26,8 +27,20 @@ from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
 from bipedjax.runner.machine import machine_info
 
-__all__ = ["ALGO_NAMES", "DEFAULT_POLISH_STEPS", "LOWER", "OPTIMIZER_SETTINGS", "RESULTS_FORMAT",
-           "UPPER", "TrainSpec", "check_resume", "format_e", "make_spec", "summarize", "train"]
+__all__ = [
+    "ALGO_NAMES",
+    "DEFAULT_POLISH_STEPS",
+    "LOWER",
+    "OPTIMIZER_SETTINGS",
+    "RESULTS_FORMAT",
+    "UPPER",
+    "TrainSpec",
+    "check_resume",
+    "format_e",
+    "make_spec",
+    "summarize",
+    "train",
+]
 
 #: The search box of every weight (MODEL.md §8).
 LOWER, UPPER = -20.0, 20.0
@@ -84,24 +97,32 @@ class TrainSpec:
         if not self.polish_steps:
             return None
         evaluations = {"evaluations": self.polish_steps + 1} if run else {}
-        return {"method": "adam", "steps": self.polish_steps, **evaluations,
-                "learning_rate": self.polish_lr, "max_grad_norm": self.polish_max_grad_norm, **run}
+        return {
+            "method": "adam",
+            "steps": self.polish_steps,
+            **evaluations,
+            "learning_rate": self.polish_lr,
+            "max_grad_norm": self.polish_max_grad_norm,
+            **run,
+        }
 
     def fingerprint(self) -> dict[str, Any]:
         """What decides the numbers (not the generations, chunk or devices), in the order a
         resume mismatch is named."""
-        return files.jsonable({
-            "algo": self.algo,
-            "config": self.config.to_dict(),
-            "params": params_to_dict(self.resolved_params()),
-            "polish": self.polish_record(),
-            "pop_size": self.pop_size,
-            "dim": self.config.dim,
-            "lower": LOWER,
-            "upper": UPPER,
-            "seeds": self.seeds,
-            **versions(),
-        })
+        return files.jsonable(
+            {
+                "algo": self.algo,
+                "config": self.config.to_dict(),
+                "params": params_to_dict(self.resolved_params()),
+                "polish": self.polish_record(),
+                "pop_size": self.pop_size,
+                "dim": self.config.dim,
+                "lower": LOWER,
+                "upper": UPPER,
+                "seeds": self.seeds,
+                **versions(),
+            }
+        )
 
 
 def _int(name: str, value: Any, minimum: int, why: str = "") -> int:
@@ -120,8 +141,9 @@ def _real(name: str, value: Any, positive: bool = False) -> float:
     except (TypeError, ValueError):
         raise ValueError(f"{name}={value!r}: must be a number") from None
     if not math.isfinite(v) or positive and not v > 0:
-        raise ValueError(f"{name}={value}: must be a finite number"
-                         + (" > 0" if math.isfinite(v) else ""))
+        raise ValueError(
+            f"{name}={value}: must be a finite number" + (" > 0" if math.isfinite(v) else "")
+        )
     return v
 
 
@@ -137,8 +159,9 @@ def check_params(algo: str, params: dict[str, Any]) -> dict[str, float]:
     out: dict[str, float] = {}
     for k, v in params.items():
         if k not in fields:
-            raise ValueError(f"{k}={v!r}: not a parameter of {label} (its parameters: "
-                             f"{', '.join(fields)})")
+            raise ValueError(
+                f"{k}={v!r}: not a parameter of {label} (its parameters: {', '.join(fields)})"
+            )
         out[k] = _real(k, v)
     for k, lo, hi in algorithm.param_ranges:
         if k in out and not lo <= out[k] <= hi:
@@ -154,11 +177,21 @@ def check_params(algo: str, params: dict[str, Any]) -> dict[str, float]:
     return out
 
 
-def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: int = 50,
-              seed: int = 0, config: Config | None = None, chunk: int = 100,
-              devices: int | None = None, polish_steps: int | None = None,
-              polish_lr: float = 1e-2, polish_max_grad_norm: float = 1.0,
-              params: dict[str, Any] | None = None) -> TrainSpec:
+def make_spec(
+    algo: str,
+    *,
+    runs: int = 1,
+    generations: int = 2000,
+    pop_size: int = 50,
+    seed: int = 0,
+    config: Config | None = None,
+    chunk: int = 100,
+    devices: int | None = None,
+    polish_steps: int | None = None,
+    polish_lr: float = 1e-2,
+    polish_max_grad_norm: float = 1.0,
+    params: dict[str, Any] | None = None,
+) -> TrainSpec:
     """Check every argument of a training call, before anything is compiled.
 
     Args:
@@ -189,8 +222,10 @@ def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: in
     chunk = _int("chunk", chunk, 1)
     devices = None if devices is None else _int("devices", devices, 1)
     if devices is not None and devices > jax.local_device_count():
-        raise ValueError(f"devices={devices}: only {jax.local_device_count()} local "
-                         f"{jax.default_backend()} device(s)")
+        raise ValueError(
+            f"devices={devices}: only {jax.local_device_count()} local "
+            f"{jax.default_backend()} device(s)"
+        )
     if base == algo and polish_steps is not None:
         raise ValueError(f"polish_steps={polish_steps}: only for <algo>+adam, not {algo}")
     steps = DEFAULT_POLISH_STEPS if polish_steps is None else polish_steps
@@ -202,8 +237,20 @@ def make_spec(algo: str, *, runs: int = 1, generations: int = 2000, pop_size: in
     if not isinstance(config, Config):
         raise ValueError(f"config={config!r}: must be a bipedjax.Config")
     check_fits(config.dim, config.n_samples, runs=runs, pop_size=pop_size)  # before allocating
-    return TrainSpec(algo, runs, generations, pop_size, seed, config, chunk, devices, steps,
-                     polish_lr, polish_max_grad_norm, tuple(sorted(checked.items())))
+    return TrainSpec(
+        algo,
+        runs,
+        generations,
+        pop_size,
+        seed,
+        config,
+        chunk,
+        devices,
+        steps,
+        polish_lr,
+        polish_max_grad_norm,
+        tuple(sorted(checked.items())),
+    )
 
 
 def summarize(values) -> dict[str, Any]:
@@ -213,11 +260,14 @@ def summarize(values) -> dict[str, Any]:
     """
     v = np.asarray([files.as_float(x) for x in values], np.float64)
     n, fin = v.size, np.isfinite(v)
-    return {"n": n, "finite": int(fin.sum()),
-            "best": float(np.min(v)) if n else None,
-            "worst": float(np.max(v)) if n else None,
-            "mean": None if not n else float(np.mean(v)) if fin.all() else math.inf,
-            "variance": None if n < 2 else float(np.var(v, ddof=1)) if fin.all() else math.inf}
+    return {
+        "n": n,
+        "finite": int(fin.sum()),
+        "best": float(np.min(v)) if n else None,
+        "worst": float(np.max(v)) if n else None,
+        "mean": None if not n else float(np.mean(v)) if fin.all() else math.inf,
+        "variance": None if n < 2 else float(np.var(v, ddof=1)) if fin.all() else math.inf,
+    }
 
 
 def _terms(w: np.ndarray, config: Config) -> np.ndarray:
@@ -238,8 +288,10 @@ def _refuse_other_settings(path: str, saved: Any, spec: TrainSpec) -> None:
     diff = first_difference(saved, spec.fingerprint())
     if diff is not None:
         key, old, new = diff
-        raise ValueError(f"resume: {path} was made with {key}={old!r}, this run has "
-                         f"{key}={new!r}; use the same settings, or another output folder")
+        raise ValueError(
+            f"resume: {path} was made with {key}={old!r}, this run has "
+            f"{key}={new!r}; use the same settings, or another output folder"
+        )
 
 
 def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -> int | None:
@@ -258,26 +310,36 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
             meta = ckpt.load_meta(checkpoint)
             done = int(meta["done"])
         except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as e:
-            raise ValueError(f"resume: cannot read the checkpoint {checkpoint} ({e}); delete it "
-                             "to start afresh") from None
+            raise ValueError(
+                f"resume: cannot read the checkpoint {checkpoint} ({e}); delete it to start afresh"
+            ) from None
         _refuse_other_settings(checkpoint, meta.get("fingerprint"), spec)
         if done > spec.generations:
-            raise ValueError(f"resume: {checkpoint} holds {done} generations, this run asks for "
-                             f"generations={spec.generations}; ask for >= {done}")
+            raise ValueError(
+                f"resume: {checkpoint} holds {done} generations, this run asks for "
+                f"generations={spec.generations}; ask for >= {done}"
+            )
     if results is not None and os.path.exists(results):
         try:
             saved = files.read_json(results)
         except (OSError, ValueError) as e:
             raise ValueError(f"resume: cannot read {results} ({e})") from None
-        _refuse_other_settings(results, saved.get("fingerprint") if isinstance(saved, dict)
-                               else None, spec)
+        _refuse_other_settings(
+            results, saved.get("fingerprint") if isinstance(saved, dict) else None, spec
+        )
     return done
 
 
-def train(spec: TrainSpec, out_dir: str | os.PathLike | None = None, *, resume: bool = False,
-          progress: Callable | None = None, log: Callable[[str], Any] | None = None,
-          results_name: str = "results.json",
-          checkpoint_name: str = "checkpoint.npz") -> dict[str, Any]:
+def train(
+    spec: TrainSpec,
+    out_dir: str | os.PathLike | None = None,
+    *,
+    resume: bool = False,
+    progress: Callable | None = None,
+    log: Callable[[str], Any] | None = None,
+    results_name: str = "results.json",
+    checkpoint_name: str = "checkpoint.npz",
+) -> dict[str, Any]:
     """Run ``spec.runs`` runs of ``spec.algo`` on the biped objective; return results.json.
 
     Args:
@@ -296,12 +358,24 @@ def train(spec: TrainSpec, out_dir: str | os.PathLike | None = None, *, resume: 
       OSError: the files cannot be written (a full disk: ``errno.ENOSPC``).
     """
     with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
-        return _train(spec, out and os.path.join(out, checkpoint_name),
-                      out and os.path.join(out, results_name), resume, progress, log)
+        return _train(
+            spec,
+            out and os.path.join(out, checkpoint_name),
+            out and os.path.join(out, results_name),
+            resume,
+            progress,
+            log,
+        )
 
 
-def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
-           progress: Callable | None, log: Callable[[str], Any] | None) -> dict[str, Any]:
+def _train(
+    spec: TrainSpec,
+    ck: str | None,
+    results: str | None,
+    resume: bool,
+    progress: Callable | None,
+    log: Callable[[str], Any] | None,
+) -> dict[str, Any]:
     say = log or (lambda s: None)
     t0 = time.perf_counter()
     config = spec.config
@@ -311,9 +385,11 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
     done = check_resume(spec, ck, results) if resume else None
     resuming = done is not None
     if done is None or done < spec.generations:
-        what = (f"continuing from generation {done}" if resuming else "starting")
-        say(f"{spec.base_algo.upper()}: compiling ({spec.runs} run(s) x NP = {spec.pop_size}, "
-            f"{config.accel}), then {what}")
+        what = f"continuing from generation {done}" if resuming else "starting"
+        say(
+            f"{spec.base_algo.upper()}: compiling ({spec.runs} run(s) x NP = {spec.pop_size}, "
+            f"{config.accel}), then {what}"
+        )
 
     def warm_up():  # once the optimizer steps (XLA releases the GIL): the winners' rollout
         with contextlib.suppress(Exception):  # the real call that follows raises it
@@ -327,10 +403,22 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
         return None if progress is None else progress(p)
 
     try:
-        res = opt.run(spec.base_algo, fn, lo, hi, pop_size=spec.pop_size,
-                      generations=spec.generations, seeds=spec.seeds, params=params,
-                      chunk=spec.chunk, callback=report, checkpoint=ck, resume=resuming,
-                      devices=spec.devices, fingerprint=spec.fingerprint())
+        res = opt.run(
+            spec.base_algo,
+            fn,
+            lo,
+            hi,
+            pop_size=spec.pop_size,
+            generations=spec.generations,
+            seeds=spec.seeds,
+            params=params,
+            chunk=spec.chunk,
+            callback=report,
+            checkpoint=ck,
+            resume=resuming,
+            devices=spec.devices,
+            fingerprint=spec.fingerprint(),
+        )
     except (ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
         if not resuming:
             raise
@@ -350,9 +438,15 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
         terms = _terms(w, config)
         if spec.polish_steps:
             tp = time.perf_counter()
-            p = opt.polish.adam(fn, w, lo, hi, steps=spec.polish_steps,
-                                learning_rate=spec.polish_lr,
-                                max_grad_norm=spec.polish_max_grad_norm)
+            p = opt.polish.adam(
+                fn,
+                w,
+                lo,
+                hi,
+                steps=spec.polish_steps,
+                learning_rate=spec.polish_lr,
+                max_grad_norm=spec.polish_max_grad_norm,
+            )
             p_x = np.asarray(p.best_x, np.float32)
             p_terms = _terms(p_x, config)
             accepted = bool(p_terms[0] < terms[0])
@@ -366,19 +460,23 @@ def _train(spec: TrainSpec, ck: str | None, results: str | None, resume: bool,
             if accepted:
                 w, terms = p_x, p_terms
             polish_s += time.perf_counter() - tp
-            say(f"polish run {r + 1}/{spec.runs} (seed {seed}): E "
+            say(
+                f"polish run {r + 1}/{spec.runs} (seed {seed}): E "
                 f"{format_e(polish['start_fitness'])} -> {format_e(float(p_terms[0]))} "
-                f"({'accepted' if accepted else 'kept the run best'})")
-        runs.append({
-            "seed": seed,
-            "best_fitness": float(terms[0]),
-            "best_weights": w.astype(np.float64).tolist(),
-            "history": np.asarray(res.history[r], np.float64).tolist(),
-            "evaluations": int(res.evaluations[r]),
-            "E1": float(terms[1]),
-            "E2": float(terms[2]),
-            **({"polish": polish} if spec.polish_steps else {}),
-        })
+                f"({'accepted' if accepted else 'kept the run best'})"
+            )
+        runs.append(
+            {
+                "seed": seed,
+                "best_fitness": float(terms[0]),
+                "best_weights": w.astype(np.float64).tolist(),
+                "history": np.asarray(res.history[r], np.float64).tolist(),
+                "evaluations": int(res.evaluations[r]),
+                "E1": float(terms[1]),
+                "E2": float(terms[2]),
+                **({"polish": polish} if spec.polish_steps else {}),
+            }
+        )
     wall = time.perf_counter() - t0
 
     e = [run["best_fitness"] for run in runs]

@@ -8,14 +8,49 @@ and their batched rollout (:mod:`~bipedjax.sim.batch`, docs/ROBUSTNESS.md), the 
 optional: a function that needs it says how to install it.
 """
 
-from bipedjax.sim.mjcf import (CM, JOINT_NAMES, SERVO, SIDES, SITE_NAMES, ServoClass, SimConfig,
-                               build_mjcf, build_model, pose_qpos, require_mujoco, theta_to_qpos)
-from bipedjax.sim.playback import (SimResult, Trajectory, executed_zmp, open_loop_rollout,
-                                   playback, simulate)
+from bipedjax.sim.mjcf import (
+    CM,
+    JOINT_NAMES,
+    SERVO,
+    SIDES,
+    SITE_NAMES,
+    ServoClass,
+    SimConfig,
+    build_mjcf,
+    build_model,
+    pose_qpos,
+    require_mujoco,
+    theta_to_qpos,
+)
+from bipedjax.sim.playback import (
+    SimResult,
+    Trajectory,
+    executed_zmp,
+    open_loop_rollout,
+    playback,
+    simulate,
+)
 from bipedjax.sim.render import save_sim_outputs, simulate_cli
 
-__all__ = ["CM", "JOINT_NAMES", "SERVO", "SIDES", "ServoClass", "SITE_NAMES", "SimConfig",
-           "SimResult", "Trajectory",
-           "build_mjcf", "build_model", "executed_zmp", "open_loop_rollout",
-           "playback", "pose_qpos", "require_mujoco", "save_sim_outputs", "simulate",
-           "simulate_cli", "theta_to_qpos"]
+__all__ = [
+    "CM",
+    "JOINT_NAMES",
+    "SERVO",
+    "SIDES",
+    "ServoClass",
+    "SITE_NAMES",
+    "SimConfig",
+    "SimResult",
+    "Trajectory",
+    "build_mjcf",
+    "build_model",
+    "executed_zmp",
+    "open_loop_rollout",
+    "playback",
+    "pose_qpos",
+    "require_mujoco",
+    "save_sim_outputs",
+    "simulate",
+    "simulate_cli",
+    "theta_to_qpos",
+]

@@ -19,8 +19,19 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["DIRECTIONS", "KINDS", "PUSH_PHASES", "PUSH_SIZES", "Battery", "Episode", "battery",
-           "quick_battery", "random_battery", "select_battery", "standard_battery"]
+__all__ = [
+    "DIRECTIONS",
+    "KINDS",
+    "PUSH_PHASES",
+    "PUSH_SIZES",
+    "Battery",
+    "Episode",
+    "battery",
+    "quick_battery",
+    "random_battery",
+    "select_battery",
+    "standard_battery",
+]
 
 #: The disturbances an episode may have.
 KINDS = ("nominal", "push", "trunk_mass", "link_mass", "stiffness", "delay", "friction", "tilt")
@@ -45,8 +56,9 @@ LONG_STEPS = 50  # the long nominal walk
 _N_LINKS = 10
 
 
-def _number(name: str, v: Any, lo: float, hi: float = math.inf, *, lo_open: bool = False,
-            unit: str = "") -> float:
+def _number(
+    name: str, v: Any, lo: float, hi: float = math.inf, *, lo_open: bool = False, unit: str = ""
+) -> float:
     ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
     ok = ok and math.isfinite(float(v)) and (float(v) > lo if lo_open else float(v) >= lo)
     ok = ok and float(v) <= hi
@@ -83,49 +95,74 @@ class Episode:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(f"kind={self.kind!r}: unknown disturbance; allowed: "
-                             f"{', '.join(KINDS)}")
-        if isinstance(self.steps, bool) or not isinstance(self.steps, (int, np.integer)) \
-                or self.steps < 1:
+            raise ValueError(
+                f"kind={self.kind!r}: unknown disturbance; allowed: {', '.join(KINDS)}"
+            )
+        if (
+            isinstance(self.steps, bool)
+            or not isinstance(self.steps, (int, np.integer))
+            or self.steps < 1
+        ):
             raise ValueError(f"steps={self.steps!r}: allowed an integer >= 1")
         object.__setattr__(self, "steps", int(self.steps))
         if self.kind == "push" and self.push_direction not in DIRECTIONS:
-            raise ValueError(f"push_direction={self.push_direction!r}: allowed "
-                             f"{', '.join(DIRECTIONS)}")
-        object.__setattr__(self, "push_size", _number("push_size", self.push_size, 0.0,
-                                                      unit=" cm/s"))
+            raise ValueError(
+                f"push_direction={self.push_direction!r}: allowed {', '.join(DIRECTIONS)}"
+            )
+        object.__setattr__(
+            self, "push_size", _number("push_size", self.push_size, 0.0, unit=" cm/s")
+        )
         object.__setattr__(self, "push_phase", _number("push_phase", self.push_phase, 0.0, 1.0))
         if self.push_phase >= 1.0:
             raise ValueError(f"push_phase={self.push_phase!r}: allowed [0, 1)")
-        if (isinstance(self.push_step, bool) or not isinstance(self.push_step, (int, np.integer))
-                or not 0 <= self.push_step < (self.steps if self.kind == "push" else 10**6)):
-            raise ValueError(f"push_step={self.push_step!r}: allowed an integer in "
-                             f"[0, {self.steps - 1}] (steps={self.steps})")
+        if (
+            isinstance(self.push_step, bool)
+            or not isinstance(self.push_step, (int, np.integer))
+            or not 0 <= self.push_step < (self.steps if self.kind == "push" else 10**6)
+        ):
+            raise ValueError(
+                f"push_step={self.push_step!r}: allowed an integer in "
+                f"[0, {self.steps - 1}] (steps={self.steps})"
+            )
         object.__setattr__(self, "push_step", int(self.push_step))
-        object.__setattr__(self, "push_duration", _number("push_duration", self.push_duration,
-                                                          0.0, 1.0, lo_open=True, unit=" s"))
-        object.__setattr__(self, "trunk_mass_scale", _number(
-            "trunk_mass_scale", self.trunk_mass_scale, 0.0, 10.0, lo_open=True))
+        object.__setattr__(
+            self,
+            "push_duration",
+            _number("push_duration", self.push_duration, 0.0, 1.0, lo_open=True, unit=" s"),
+        )
+        object.__setattr__(
+            self,
+            "trunk_mass_scale",
+            _number("trunk_mass_scale", self.trunk_mass_scale, 0.0, 10.0, lo_open=True),
+        )
         links = tuple(self.link_mass_scale)
         if len(links) != _N_LINKS:
             raise ValueError(f"link_mass_scale: allowed {_N_LINKS} numbers, got {len(links)}")
-        object.__setattr__(self, "link_mass_scale", tuple(
-            _number("link_mass_scale", v, 0.0, 10.0, lo_open=True) for v in links))
-        object.__setattr__(self, "kp_scale", _number("kp_scale", self.kp_scale, 0.0, 10.0,
-                                                     lo_open=True))
-        if (isinstance(self.delay_samples, bool)
-                or not isinstance(self.delay_samples, (int, np.integer))
-                or not 0 <= self.delay_samples <= 50):
+        object.__setattr__(
+            self,
+            "link_mass_scale",
+            tuple(_number("link_mass_scale", v, 0.0, 10.0, lo_open=True) for v in links),
+        )
+        object.__setattr__(
+            self, "kp_scale", _number("kp_scale", self.kp_scale, 0.0, 10.0, lo_open=True)
+        )
+        if (
+            isinstance(self.delay_samples, bool)
+            or not isinstance(self.delay_samples, (int, np.integer))
+            or not 0 <= self.delay_samples <= 50
+        ):
             raise ValueError(f"delay_samples={self.delay_samples!r}: allowed an integer in [0, 50]")
         object.__setattr__(self, "delay_samples", int(self.delay_samples))
         if self.friction is not None:
-            object.__setattr__(self, "friction", _number("friction", self.friction, 0.0, 10.0,
-                                                         lo_open=True))
+            object.__setattr__(
+                self, "friction", _number("friction", self.friction, 0.0, 10.0, lo_open=True)
+            )
         tilt = tuple(self.tilt_deg)
         if len(tilt) != 2:
             raise ValueError(f"tilt_deg={self.tilt_deg!r}: allowed (pitch, roll) in degrees")
-        object.__setattr__(self, "tilt_deg", tuple(
-            _number("tilt_deg", v, -30.0, 30.0) for v in tilt))
+        object.__setattr__(
+            self, "tilt_deg", tuple(_number("tilt_deg", v, -30.0, 30.0) for v in tilt)
+        )
 
     @property
     def group(self) -> str:
@@ -134,17 +171,24 @@ class Episode:
             return f"push {self.push_direction}"
         if self.kind == "nominal":
             return "nominal" if self.steps <= LONG_STEPS - 1 else f"nominal {self.steps} steps"
-        return {"trunk_mass": "trunk mass", "link_mass": "link masses",
-                "stiffness": "servo stiffness",
-                "delay": "servo delay", "friction": "friction", "tilt": "floor tilt"}[self.kind]
+        return {
+            "trunk_mass": "trunk mass",
+            "link_mass": "link masses",
+            "stiffness": "servo stiffness",
+            "delay": "servo delay",
+            "friction": "friction",
+            "tilt": "floor tilt",
+        }[self.kind]
 
     @property
     def label(self) -> str:
         """A short description of this episode."""
         k = self.kind
         if k == "push":
-            return (f"push {self.push_direction} {self.push_size:g} cm/s at phase "
-                    f"{self.push_phase:g} of step {self.push_step}")
+            return (
+                f"push {self.push_direction} {self.push_size:g} cm/s at phase "
+                f"{self.push_phase:g} of step {self.push_step}"
+            )
         if k == "trunk_mass":
             return f"trunk mass x{self.trunk_mass_scale:g}"
         if k == "link_mass":
@@ -172,8 +216,9 @@ class Episode:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"episode field {unknown[0]!r}: unknown; allowed: "
-                             f"{', '.join(sorted(names))}")
+            raise ValueError(
+                f"episode field {unknown[0]!r}: unknown; allowed: {', '.join(sorted(names))}"
+            )
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 
@@ -186,8 +231,11 @@ class Battery(NamedTuple):
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able form (episodes as dicts)."""
-        return {"name": self.name, "seed": self.seed,
-                "episodes": [e.to_dict() for e in self.episodes]}
+        return {
+            "name": self.name,
+            "seed": self.seed,
+            "episodes": [e.to_dict() for e in self.episodes],
+        }
 
 
 def _sizes(push_sizes) -> tuple[float, ...]:
@@ -207,8 +255,12 @@ def standard_battery(seed: int = 0, steps: int = 20, push_sizes=PUSH_SIZES) -> B
     undisturbed walk (all of ``steps`` steps) and a nominal walk of max(50, steps) steps;
     ``push_sizes`` (cm/s, each >= 0) replaces :data:`PUSH_SIZES`."""
     ps = _push_step(steps)
-    eps = [Episode("push", steps, push_direction=d, push_size=s, push_phase=ph, push_step=ps)
-           for d in DIRECTIONS for s in _sizes(push_sizes) for ph in PUSH_PHASES]
+    eps = [
+        Episode("push", steps, push_direction=d, push_size=s, push_phase=ph, push_step=ps)
+        for d in DIRECTIONS
+        for s in _sizes(push_sizes)
+        for ph in PUSH_PHASES
+    ]
     eps += [Episode("trunk_mass", steps, trunk_mass_scale=s) for s in TRUNK_MASS_SCALES]
     rng = np.random.default_rng(seed)
     for _ in range(LINK_MASS_DRAWS):
@@ -230,17 +282,24 @@ def quick_battery(seed: int = 0, steps: int = 4) -> Battery:
     mid = PUSH_SIZES[len(PUSH_SIZES) // 2]
     rng = np.random.default_rng(seed)
     links = rng.uniform(1 - LINK_MASS_SPREAD, 1 + LINK_MASS_SPREAD, _N_LINKS)
-    return Battery("quick", int(seed), (
-        Episode("nominal", steps),
-        Episode("push", steps, push_direction="forward", push_size=mid, push_phase=0.5,
-                push_step=ps),
-        Episode("push", steps, push_direction="left", push_size=mid, push_phase=0.25, push_step=ps),
-        Episode("trunk_mass", steps, trunk_mass_scale=max(TRUNK_MASS_SCALES)),
-        Episode("link_mass", steps, link_mass_scale=tuple(float(v) for v in links)),
-        Episode("delay", steps, delay_samples=max(DELAYS)),
-        Episode("friction", steps, friction=min(FRICTIONS)),
-        Episode("tilt", steps, tilt_deg=TILTS_DEG[0]),
-    ))
+    return Battery(
+        "quick",
+        int(seed),
+        (
+            Episode("nominal", steps),
+            Episode(
+                "push", steps, push_direction="forward", push_size=mid, push_phase=0.5, push_step=ps
+            ),
+            Episode(
+                "push", steps, push_direction="left", push_size=mid, push_phase=0.25, push_step=ps
+            ),
+            Episode("trunk_mass", steps, trunk_mass_scale=max(TRUNK_MASS_SCALES)),
+            Episode("link_mass", steps, link_mass_scale=tuple(float(v) for v in links)),
+            Episode("delay", steps, delay_samples=max(DELAYS)),
+            Episode("friction", steps, friction=min(FRICTIONS)),
+            Episode("tilt", steps, tilt_deg=TILTS_DEG[0]),
+        ),
+    )
 
 
 #: The selection battery's pushes per direction: (size cm/s, phase of the step), and its
@@ -257,11 +316,16 @@ def select_battery(seed: int = 0, steps: int = 6) -> Battery:
     ``seed`` is only recorded."""
     ps = _push_step(steps)
     eps = [Episode("nominal", steps)]
-    eps += [Episode("push", steps, push_direction=d, push_size=s, push_phase=ph, push_step=ps)
-            for d in DIRECTIONS for s, ph in SELECT_PUSHES]
-    eps += [Episode("trunk_mass", steps, trunk_mass_scale=SELECT_TRUNK_MASS),
-            Episode("friction", steps, friction=SELECT_FRICTION),
-            Episode("delay", steps, delay_samples=SELECT_DELAY)]
+    eps += [
+        Episode("push", steps, push_direction=d, push_size=s, push_phase=ph, push_step=ps)
+        for d in DIRECTIONS
+        for s, ph in SELECT_PUSHES
+    ]
+    eps += [
+        Episode("trunk_mass", steps, trunk_mass_scale=SELECT_TRUNK_MASS),
+        Episode("friction", steps, friction=SELECT_FRICTION),
+        Episode("delay", steps, delay_samples=SELECT_DELAY),
+    ]
     return Battery("select", int(seed), tuple(eps))
 
 
@@ -278,9 +342,16 @@ def random_battery(n: int, seed: int = 0, steps: int = 20) -> Battery:
         k = KINDS[int(rng.integers(len(KINDS)))]
         if k == "push":
             d = list(DIRECTIONS)[int(rng.integers(4))]
-            eps.append(Episode(k, steps, push_direction=d, push_step=ps,
-                               push_size=float(rng.uniform(0, max(PUSH_SIZES))),
-                               push_phase=float(rng.uniform(0, 1))))
+            eps.append(
+                Episode(
+                    k,
+                    steps,
+                    push_direction=d,
+                    push_step=ps,
+                    push_size=float(rng.uniform(0, max(PUSH_SIZES))),
+                    push_phase=float(rng.uniform(0, 1)),
+                )
+            )
         elif k == "trunk_mass":
             eps.append(Episode(k, steps, trunk_mass_scale=float(rng.uniform(0.7, 1.6))))
         elif k == "link_mass":
@@ -293,15 +364,17 @@ def random_battery(n: int, seed: int = 0, steps: int = 20) -> Battery:
         elif k == "friction":
             eps.append(Episode(k, steps, friction=float(rng.uniform(0.3, 1.0))))
         elif k == "tilt":
-            eps.append(Episode(k, steps, tilt_deg=(float(rng.uniform(-2, 2)),
-                                                   float(rng.uniform(-2, 2)))))
+            eps.append(
+                Episode(k, steps, tilt_deg=(float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2))))
+            )
         else:
             eps.append(Episode(k, steps))
     return Battery(f"random {n}", int(seed), tuple(eps))
 
 
-def battery(spec: str = "standard", seed: int = 0, steps: int = 20,
-            push_sizes=PUSH_SIZES) -> Battery:
+def battery(
+    spec: str = "standard", seed: int = 0, steps: int = 20, push_sizes=PUSH_SIZES
+) -> Battery:
     """The battery ``spec`` names.
 
     Args:
@@ -332,8 +405,13 @@ def battery(spec: str = "standard", seed: int = 0, steps: int = 20,
     std = standard_battery(seed, steps, push_sizes)
     groups = {e.group for e in std.episodes}
     wanted = [w.strip().replace("_", " ") for w in spec.split(",") if w.strip()]
-    alias = {"trunk mass": "trunk mass", "link mass": "link masses", "stiffness": "servo stiffness",
-             "delay": "servo delay", "tilt": "floor tilt"}
+    alias = {
+        "trunk mass": "trunk mass",
+        "link mass": "link masses",
+        "stiffness": "servo stiffness",
+        "delay": "servo delay",
+        "tilt": "floor tilt",
+    }
     chosen = []
     for w in wanted or [spec]:
         g = alias.get(w, w)
@@ -345,8 +423,10 @@ def battery(spec: str = "standard", seed: int = 0, steps: int = 20,
             hit = [e for e in std.episodes if e.group == g]
         if not hit:
             allowed = ["standard", "quick", "select", "FILE.json", "push", *sorted(groups)]
-            raise ValueError(f"battery={w!r}: unknown disturbance; allowed: {', '.join(allowed)} "
-                             "(or a comma list of them)")
+            raise ValueError(
+                f"battery={w!r}: unknown disturbance; allowed: {', '.join(allowed)} "
+                "(or a comma list of them)"
+            )
         chosen += [e for e in hit if e not in chosen]
     return Battery(spec, int(seed), tuple(chosen))
 
@@ -361,8 +441,9 @@ def _from_file(path: str, seed: int) -> Battery:
         raise ValueError(f"battery={path!r}: cannot read as JSON ({e})") from None
     rows = obj.get("episodes") if isinstance(obj, dict) else obj
     if not isinstance(rows, list) or not rows:
-        raise ValueError(f"battery={path!r}: allowed a non-empty list of episodes "
-                         "(or {\"episodes\": [...]})")
+        raise ValueError(
+            f'battery={path!r}: allowed a non-empty list of episodes (or {{"episodes": [...]}})'
+        )
     try:
         eps = tuple(Episode.from_dict(r) for r in rows)
     except (TypeError, ValueError) as e:

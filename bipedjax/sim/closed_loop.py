@@ -35,15 +35,37 @@ import numpy as np
 from bipedjax.model import Config, gait, rollout, sample_times, zmp_reference
 from bipedjax.model.loop import check_weights, param_bounds
 from bipedjax.model.narx import fold, narx, unpack
-from bipedjax.sim.batch import (BatchSim, _Layout, _new_acc, episode_model, finish,
-                                initial_states, measure_segment, push_controls)
+from bipedjax.sim.batch import (
+    BatchSim,
+    _Layout,
+    _new_acc,
+    episode_model,
+    finish,
+    initial_states,
+    measure_segment,
+    push_controls,
+)
 from bipedjax.sim.battery import Episode
 from bipedjax.sim.mjcf import CM, SIDES, SimConfig, build_model, require_mujoco
-from bipedjax.sim.playback import (initial_qpos, nominal_distance, nominal_footholds,
-                                   rate_step, servo_targets)
+from bipedjax.sim.playback import (
+    initial_qpos,
+    nominal_distance,
+    nominal_footholds,
+    rate_step,
+    servo_targets,
+)
 
-__all__ = ["COP_DELAY", "COP_TAU", "MODES", "feedback_weights", "has_feedback",
-           "measured_cop", "network_gait", "open_loop_trajectory", "run_closed_loop"]
+__all__ = [
+    "COP_DELAY",
+    "COP_TAU",
+    "MODES",
+    "feedback_weights",
+    "has_feedback",
+    "measured_cop",
+    "network_gait",
+    "open_loop_trajectory",
+    "run_closed_loop",
+]
 
 #: Time constant (s) of the first-order low-pass filter of the measured CoP (a foot sensor's).
 COP_TAU = 0.01
@@ -67,7 +89,9 @@ def has_feedback(weights, config: Config) -> bool:
 @jax.jit
 def _network_gait(w, zx, zy, rk, tk, config):
     """p (B, 4) and theta (B, 10) of the NARX at one sample for B regressors (zx, zy (B,))."""
-    net = fold(unpack(jnp.broadcast_to(w, zx.shape + w.shape), config.hidden), *param_bounds(config))
+    net = fold(
+        unpack(jnp.broadcast_to(w, zx.shape + w.shape), config.hidden), *param_bounds(config)
+    )
     p = narx(net, (zx, zy, rk[0] + 0.0 * zx, rk[1] + 0.0 * zx)).T
     theta = gait(jnp.broadcast_to(tk, zx.shape), p, config)[0]
     return p, theta
@@ -96,8 +120,14 @@ class _NetworkGait:
         self.config = config
 
     def __call__(self, zx, zy, k: int):
-        p, theta = _network_gait(self.w, np.asarray(zx, np.float32), np.asarray(zy, np.float32),
-                                 self.ref[k], self.tk[k], self.config)
+        p, theta = _network_gait(
+            self.w,
+            np.asarray(zx, np.float32),
+            np.asarray(zy, np.float32),
+            self.ref[k],
+            self.tk[k],
+            self.config,
+        )
         return np.asarray(p, np.float64), np.asarray(theta, np.float64)
 
 
@@ -114,8 +144,12 @@ def open_loop_trajectory(weights, config: Config = Config(), batch: int = 1):
     ref = np.asarray(zmp_reference(config))
     prev = np.concatenate([ref[:1], z[:-1]])  # x_real(k-1): x_ref(0) at k = 0
     net = _NetworkGait(weights, config)
-    theta = np.stack([net(np.full(batch, prev[k, 0]), np.full(batch, prev[k, 1]), k)[1][0]
-                      for k in range(config.n_samples)])
+    theta = np.stack(
+        [
+            net(np.full(batch, prev[k, 0]), np.full(batch, prev[k, 1]), k)[1][0]
+            for k in range(config.n_samples)
+        ]
+    )
     return r._replace(theta=theta)
 
 
@@ -131,8 +165,11 @@ def measured_cop(sens: np.ndarray, lay: _Layout, step: int) -> tuple[np.ndarray,
       model's, touching (...,) bool)``; the cop is NaN where no foot touches.
     """
     s = lay.s
-    f = {side: np.abs(sens[..., s[f"{side}_force"]][..., 2])
-         * (sens[..., s[f"{side}_found"]][..., 0] > 0) for side in SIDES}
+    f = {
+        side: np.abs(sens[..., s[f"{side}_force"]][..., 2])
+        * (sens[..., s[f"{side}_found"]][..., 0] > 0)
+        for side in SIDES
+    }
     total = f["left"] + f["right"]
     cop = sum(f[side][..., None] * sens[..., s[f"{side}_cop"]] for side in SIDES)
     cop = cop / np.where(total > 0, total, 1.0)[..., None]
@@ -150,18 +187,30 @@ def measured_cop(sens: np.ndarray, lay: _Layout, step: int) -> tuple[np.ndarray,
 
 
 def _check(tau: float, delay: int) -> None:
-    if not (isinstance(tau, (int, float)) and not isinstance(tau, bool) and math.isfinite(tau)
-            and tau >= 0):
+    if not (
+        isinstance(tau, (int, float))
+        and not isinstance(tau, bool)
+        and math.isfinite(tau)
+        and tau >= 0
+    ):
         raise ValueError(f"tau={tau!r}: allowed a finite number >= 0 (s)")
     if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or not 1 <= delay <= 50:
         raise ValueError(f"delay={delay!r}: allowed an integer in [1, 50] (control samples)")
 
 
-def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
-                    sim_config: SimConfig = SimConfig(), *, tau: float = COP_TAU,
-                    delay: int = COP_DELAY, nthread: int | None = None,
-                    progress: Callable[[int, int], Any] | None = None,
-                    record: bool = False, stats: dict | None = None) -> list[dict[str, Any]]:
+def run_closed_loop(
+    weights,
+    config: Config,
+    episodes: Sequence[Episode],
+    sim_config: SimConfig = SimConfig(),
+    *,
+    tau: float = COP_TAU,
+    delay: int = COP_DELAY,
+    nthread: int | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+    record: bool = False,
+    stats: dict | None = None,
+) -> list[dict[str, Any]]:
     """Walk every episode with the network online (module docstring) and measure.
 
     Args:
@@ -190,8 +239,10 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
     traj = rollout(w, config)
     theta0, points = np.asarray(traj.theta, np.float64), np.asarray(traj.points, np.float64)
     if not (np.all(np.isfinite(theta0)) and np.all(np.isfinite(points))):
-        raise ValueError("gait: its trajectory has non-finite angles or points (the legs cannot "
-                         "reach them in this config)")
+        raise ValueError(
+            "gait: its trajectory has non-finite angles or points (the legs cannot "
+            "reach them in this config)"
+        )
     n, tc = config.n_samples, float(config.t_cycle)
     tk = np.asarray(sample_times(config), np.float64)
     ref = np.asarray(zmp_reference(config), np.float64)
@@ -216,8 +267,13 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
     tloc = np.clip(np.arange(n_step) * dt, 0.0, tc)
     jint = np.clip(np.searchsorted(tk, tloc, side="right") - 1, 0, n - 2)
     cuts = np.flatnonzero(np.diff(jint)) + 1
-    runs = list(zip(np.concatenate([[0], cuts]), np.concatenate([cuts, [n_step]]), jint[
-        np.concatenate([[0], cuts])]))
+    runs = list(
+        zip(
+            np.concatenate([[0], cuts]),
+            np.concatenate([cuts, [n_step]]),
+            jint[np.concatenate([[0], cuts])],
+        )
+    )
     # the theta of every step of every episode (filled as the walk goes), the CoP history
     theta = np.zeros((b, n_steps, n, 10))
     params = np.zeros((b, n_steps, n, 4))
@@ -240,8 +296,7 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
         p, th = net(full_x, full_y, k)
         th = th[rows]
         if k > 0 and sim_config.servo_speed > 0:  # the playback's rate limiter, sample by sample
-            th = rate_step(theta[rows, s, k - 1], th,
-                           sim_config.servo_speed * (tk[k] - tk[k - 1]))
+            th = rate_step(theta[rows, s, k - 1], th, sim_config.servo_speed * (tk[k] - tk[k - 1]))
         params[rows, s, k], theta[rows, s, k] = p[rows], th
 
     def targets(i: int, i0: int, i1: int) -> np.ndarray:
@@ -250,12 +305,16 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
         out = np.empty((i1 - i0, lay.nu))
         for s in np.unique(kk):
             sel = kk == s
-            out[sel] = servo_targets(t[sel], theta[i, min(s, steps[i] - 1)], tk, tc,
-                                     int(steps[i]))[0]
+            out[sel] = servo_targets(t[sel], theta[i, min(s, steps[i] - 1)], tk, tc, int(steps[i]))[
+                0
+            ]
         return out
 
-    rec = ([{"sensordata": [], "state": [], "time": [], "control": []}
-            for _ in episodes] if record else None)
+    rec = (
+        [{"sensordata": [], "state": [], "time": [], "control": []} for _ in episodes]
+        if record
+        else None
+    )
     acc = _new_acc(b)
     acc["steps_total"] = steps
     nominal = {}
@@ -267,10 +326,11 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
 
     def run(bs, members, i0, i1, s):
         nonlocal t_roll, n_phys
-        ctrl = np.stack([push_controls(config, episodes[i], lay, models[i], i0, i1, dt)
-                         for i in members])
+        ctrl = np.stack(
+            [push_controls(config, episodes[i], lay, models[i], i0, i1, dt) for i in members]
+        )
         for j, i in enumerate(members):
-            ctrl[j, :, :lay.nu] = targets(i, i0, i1)
+            ctrl[j, :, : lay.nu] = targets(i, i0, i1)
         t1 = time.perf_counter()
         st, sens = bs.advance(members, ctrl, cspec)
         t_roll += time.perf_counter() - t1
@@ -280,7 +340,7 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
                 rec[i]["sensordata"].append(sens[j])
                 rec[i]["state"].append(st[j])
                 rec[i]["time"].append(np.arange(i0, i1) * dt)
-                rec[i]["control"].append(ctrl[j, :, :lay.nu])
+                rec[i]["control"].append(ctrl[j, :, : lay.nu])
         return st, sens
 
     with BatchSim(models, np.stack(states), nthread) as bs:
@@ -295,8 +355,15 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
             if len(hold):
                 members = [int(i) for i in hold]
                 _, sens = run(bs, members, bounds[s], bounds[s] + n_hold, s)
-                measure_segment(acc, hold, sens, np.arange(bounds[s], bounds[s] + n_hold) * dt,
-                                s, lay, sim_config)
+                measure_segment(
+                    acc,
+                    hold,
+                    sens,
+                    np.arange(bounds[s], bounds[s] + n_hold) * dt,
+                    s,
+                    lay,
+                    sim_config,
+                )
             rows = np.flatnonzero(alive & (steps > s))
             if not len(rows):
                 break
@@ -319,19 +386,23 @@ def run_closed_loop(weights, config: Config, episodes: Sequence[Episode],
                 # is measured by the next segment's first sensor row: use the last one here)
                 hist[rows, s * (n - 1) + int(j) + 1] = filt[rows]
             sens = np.concatenate(seg, axis=1)
-            measure_segment(acc, rows, sens, np.arange(bounds[s], bounds[s + 1]) * dt, s, lay,
-                            sim_config)
+            measure_segment(
+                acc, rows, sens, np.arange(bounds[s], bounds[s + 1]) * dt, s, lay, sim_config
+            )
             alive &= ~acc["fell"]
             if progress is not None:
                 progress(s + 1, n_steps)
     out = [finish(acc, i, nominal[e.steps]) for i, e in enumerate(episodes)]
     if stats is not None:
-        for k, v in (("physics_steps", n_phys), ("rollout_s", t_roll),
-                     ("host_s", time.perf_counter() - t_start - t_roll)):
+        for k, v in (
+            ("physics_steps", n_phys),
+            ("rollout_s", t_roll),
+            ("host_s", time.perf_counter() - t_start - t_roll),
+        ):
             stats[k] = stats.get(k, 0) + v
     if record:
         for i, (o, r) in enumerate(zip(out, rec)):
             o.update({k: np.concatenate(v) for k, v in r.items()})
             o["cop"] = hist[i, : steps[i] * (n - 1) + 1]
-            o["params"] = params[i, :steps[i]]
+            o["params"] = params[i, : steps[i]]
     return out

@@ -14,9 +14,24 @@ import numpy as np
 
 from bipedjax.model import Config
 
-__all__ = ["CM", "JOINT_NAMES", "KGF_CM", "MG996R", "SENSORS", "SERVO", "SIDES", "SITE_NAMES",
-           "ServoClass", "SimConfig", "build_mjcf",
-           "build_model", "pose_qpos", "require_mujoco", "sensor_slices", "theta_to_qpos"]
+__all__ = [
+    "CM",
+    "JOINT_NAMES",
+    "KGF_CM",
+    "MG996R",
+    "SENSORS",
+    "SERVO",
+    "SIDES",
+    "SITE_NAMES",
+    "ServoClass",
+    "SimConfig",
+    "build_mjcf",
+    "build_model",
+    "pose_qpos",
+    "require_mujoco",
+    "sensor_slices",
+    "theta_to_qpos",
+]
 
 CM = 0.01  # m per cm
 
@@ -37,8 +52,10 @@ SITE_NAMES = (
 #: the foot in the world frame (N) and the point it acts at (m: the force-weighted centroid of
 #: the contact points, i.e. that foot's centre of pressure on a flat floor).
 SENSORS = (("trunk_pos", 3), ("trunk_quat", 4)) + tuple(
-    (f"{s}_{k}", n) for s in SIDES for k, n in (("sole_pos", 3), ("sole_quat", 4),
-                                                 ("found", 1), ("force", 3), ("cop", 3)))
+    (f"{s}_{k}", n)
+    for s in SIDES
+    for k, n in (("sole_pos", 3), ("sole_quat", 4), ("found", 1), ("force", 3), ("cop", 3))
+)
 
 
 def sensor_slices() -> dict[str, slice]:
@@ -51,13 +68,17 @@ def sensor_slices() -> dict[str, slice]:
 
 
 def _sensor_block() -> str:
-    rows = ['    <framepos name="trunk_pos" objtype="site" objname="trunk"/>',
-            '    <framequat name="trunk_quat" objtype="site" objname="trunk"/>']
+    rows = [
+        '    <framepos name="trunk_pos" objtype="site" objname="trunk"/>',
+        '    <framequat name="trunk_quat" objtype="site" objname="trunk"/>',
+    ]
     for s in SIDES:
-        rows += [f'    <framepos name="{s}_sole_pos" objtype="site" objname="{s}_sole"/>',
-                 f'    <framequat name="{s}_sole_quat" objtype="site" objname="{s}_sole"/>',
-                 f'    <contact name="{s}_contact" geom1="{s}_foot" geom2="floor" '
-                 'data="found force pos" reduce="netforce"/>']
+        rows += [
+            f'    <framepos name="{s}_sole_pos" objtype="site" objname="{s}_sole"/>',
+            f'    <framequat name="{s}_sole_quat" objtype="site" objname="{s}_sole"/>',
+            f'    <contact name="{s}_contact" geom1="{s}_foot" geom2="floor" '
+            'data="found force pos" reduce="netforce"/>',
+        ]
     return "  <sensor>\n" + "\n".join(rows) + "\n  </sensor>\n"
 
 
@@ -76,16 +97,22 @@ class ServoClass:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON view, with the limits also in the datasheet's units."""
-        return {**dataclasses.asdict(self), "stall_torque_kgf_cm": self.stall_torque / KGF_CM,
-                "no_load_speed_deg_s": math.degrees(self.no_load_speed)}
+        return {
+            **dataclasses.asdict(self),
+            "stall_torque_kgf_cm": self.stall_torque / KGF_CM,
+            "no_load_speed_deg_s": math.degrees(self.no_load_speed),
+        }
 
 
 #: The servo class of the robot (about 0.9 kg, 30 cm, 12 cm legs): TowerPro MG996R at 4.8 V.
 MG996R = ServoClass(
-    name="TowerPro MG996R", voltage=4.8, stall_torque=9.4 * KGF_CM,
+    name="TowerPro MG996R",
+    voltage=4.8,
+    stall_torque=9.4 * KGF_CM,
     no_load_speed=math.radians(60.0) / 0.17,
     source="TowerPro MG996R datasheet: stall torque 9.4 kgf cm (4.8 V), 11 kgf cm (6 V); "
-           "operating speed 0.17 s/60 deg (4.8 V), 0.14 s/60 deg (6 V), no load")
+    "operating speed 0.17 s/60 deg (4.8 V), 0.14 s/60 deg (6 V), no load",
+)
 #: The servo class the playback's defaults (``SimConfig.torque_limit``, ``servo_speed``) are.
 SERVO = MG996R
 
@@ -117,15 +144,32 @@ class SimConfig:
     gif_size: tuple[int, int] = (480, 360)  # (width, height) of the animation
 
     def __post_init__(self) -> None:
-        positive = ("foot_thickness", "friction", "contact_timeconst", "point_radius", "kp",
-                    "timestep", "fps")
-        non_negative = ("armature", "kv", "torque_limit", "servo_speed", "settle_time",
-                        "hold_time", "after_fall")
+        positive = (
+            "foot_thickness",
+            "friction",
+            "contact_timeconst",
+            "point_radius",
+            "kp",
+            "timestep",
+            "fps",
+        )
+        non_negative = (
+            "armature",
+            "kv",
+            "torque_limit",
+            "servo_speed",
+            "settle_time",
+            "hold_time",
+            "after_fall",
+        )
         for name in positive + non_negative + ("fall_height_frac", "fall_tilt_deg"):
             v, strict = getattr(self, name), name not in non_negative
-            ok = (isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
-                  and math.isfinite(v)
-                  and (v > 0 if strict else v >= 0))
+            ok = (
+                isinstance(v, (int, float, np.integer, np.floating))
+                and not isinstance(v, bool)
+                and math.isfinite(v)
+                and (v > 0 if strict else v >= 0)
+            )
             if not ok:
                 bound = "> 0" if strict else ">= 0"
                 raise ValueError(f"SimConfig.{name}={v!r}: allowed a finite number {bound}")
@@ -136,13 +180,20 @@ class SimConfig:
         if self.contact_timeconst < 2 * self.timestep:
             raise ValueError(
                 f"SimConfig.contact_timeconst={self.contact_timeconst!r}: allowed >= 2 timestep "
-                f"= {2 * self.timestep} (MuJoCo's soft contacts need it)")
+                f"= {2 * self.timestep} (MuJoCo's soft contacts need it)"
+            )
         size = self.gif_size
-        if (not isinstance(size, (tuple, list)) or len(size) != 2
-                or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 16
-                           for v in size)):
-            raise ValueError(f"SimConfig.gif_size={size!r}: allowed (width, height), integers "
-                             ">= 16")
+        if (
+            not isinstance(size, (tuple, list))
+            or len(size) != 2
+            or not all(
+                isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 16
+                for v in size
+            )
+        ):
+            raise ValueError(
+                f"SimConfig.gif_size={size!r}: allowed (width, height), integers >= 16"
+            )
         object.__setattr__(self, "gif_size", tuple(int(v) for v in size))
 
     def to_dict(self) -> dict[str, Any]:
@@ -163,26 +214,40 @@ class SimConfig:
                 raise ValueError(
                     f"SimConfig.{key}: not a physics setting; the robot's {key} is "
                     f"Config.{key} (the robot file's top level), which the model, the figures "
-                    "and MuJoCo all use")
+                    "and MuJoCo all use"
+                )
             if key not in names:
                 near = difflib.get_close_matches(str(key), names, n=1)
                 hint = f"did you mean {near[0]!r}? " if near else ""
-                raise ValueError(f"SimConfig: unknown field {key!r}; {hint}allowed fields: "
-                                 f"{', '.join(names)}")
+                raise ValueError(
+                    f"SimConfig: unknown field {key!r}; {hint}allowed fields: {', '.join(names)}"
+                )
         return dataclasses.replace(base or cls(), **dict(d))
 
 
 #: Config fields the MJCF takes from the Config (refused in a SimConfig dict).
-_ROBOT_FIELDS = ("d0", "d1", "d2", "d3", "d4", "w", "link_mass", "trunk_mass", "g",
-                 "foot_length", "foot_width")
+_ROBOT_FIELDS = (
+    "d0",
+    "d1",
+    "d2",
+    "d3",
+    "d4",
+    "w",
+    "link_mass",
+    "trunk_mass",
+    "g",
+    "foot_length",
+    "foot_width",
+)
 
 
 def _vec(*xs: float) -> str:
     return " ".join(f"{x:.9g}" for x in xs)
 
 
-def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig(), *,
-               sensors: bool = False) -> str:
+def build_mjcf(
+    config: Config = Config(), sim_config: SimConfig = SimConfig(), *, sensors: bool = False
+) -> str:
     """The MJCF of the robot of MODEL.md §1 on a floor (docs/SIM.md, "What is modelled").
 
     Args:
@@ -201,15 +266,19 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig(), *
     d0, d1, d2, d3, d4, w = (v * CM for v in (c.d0, c.d1, c.d2, c.d3, c.d4, c.w))
     hl, hw, ft = 0.5 * (c.foot_length * CM), 0.5 * (c.foot_width * CM), s.foot_thickness * CM
     grav = c.g * CM
-    frange = (f'forcerange="{_vec(-s.torque_limit, s.torque_limit)}"' if s.torque_limit > 0 else "")
+    frange = f'forcerange="{_vec(-s.torque_limit, s.torque_limit)}"' if s.torque_limit > 0 else ""
 
     def inertial(mass: float, inert: float, z: float = 0.0) -> str:
-        return (f'<inertial pos="{_vec(0, 0, z)}" mass="{mass:.9g}" '
-                f'diaginertia="{_vec(inert, inert, inert)}"/>')
+        return (
+            f'<inertial pos="{_vec(0, 0, z)}" mass="{mass:.9g}" '
+            f'diaginertia="{_vec(inert, inert, inert)}"/>'
+        )
 
     def ball(name: str) -> str:
-        return (f'<geom name="{name}_mass" class="visual" type="sphere" size="{r:.9g}" '
-                'rgba=".9 .5 .1 1"/>')
+        return (
+            f'<geom name="{name}_mass" class="visual" type="sphere" size="{r:.9g}" '
+            'rgba=".9 .5 .1 1"/>'
+        )
 
     def capsule(*fromto: float) -> str:  # a link, drawn only
         return f'<geom class="visual" type="capsule" fromto="{_vec(*fromto)}" size="0.004"/>'
@@ -255,7 +324,9 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig(), *
         </body>
       </body>
     </body>""")
-    actuators = "\n".join(f'    <position name="{j}" joint="{j}" class="servo"/>' for j in JOINT_NAMES)
+    actuators = "\n".join(
+        f'    <position name="{j}" joint="{j}" class="servo"/>' for j in JOINT_NAMES
+    )
     return f"""<mujoco model="bipedjax">
   <!-- built by bipedjax.sim.build_mjcf from Config {c.to_dict()} and SimConfig {s.to_dict()}; SI units -->
   <compiler angle="radian" inertiafromgeom="false" autolimits="true"/>
@@ -302,15 +373,15 @@ def build_mjcf(config: Config = Config(), sim_config: SimConfig = SimConfig(), *
 """
 
 
-def build_model(config: Config = Config(), sim_config: SimConfig = SimConfig(), *,
-                sensors: bool = False):
+def build_model(
+    config: Config = Config(), sim_config: SimConfig = SimConfig(), *, sensors: bool = False
+):
     """The compiled ``mujoco.MjModel`` of :func:`build_mjcf` (``sensors`` as there).
 
     Raises:
       ImportError: MuJoCo is not installed (:func:`require_mujoco`).
     """
-    return require_mujoco().MjModel.from_xml_string(build_mjcf(config, sim_config,
-                                                               sensors=sensors))
+    return require_mujoco().MjModel.from_xml_string(build_mjcf(config, sim_config, sensors=sensors))
 
 
 def require_mujoco():
@@ -322,16 +393,24 @@ def require_mujoco():
     try:
         import mujoco
     except ImportError as e:
-        raise ImportError("MuJoCo is not installed (a dependency of bipedjax): run "
-                          "`.venv/bin/pip install mujoco`, or `pip install -e .` again in the "
-                          "clone") from e
+        raise ImportError(
+            "MuJoCo is not installed (a dependency of bipedjax): run "
+            "`.venv/bin/pip install mujoco`, or `pip install -e .` again in the "
+            "clone"
+        ) from e
     return mujoco
 
 
 # support -> (paper angle index, sign) of each joint of JOINT_NAMES (docs/SIM.md's table)
 _ANGLE_MAP = {
-    "left": (np.array([4, 3, 2, 1, 0, 5, 6, 7, 8, 9]), np.array([1, -1, 1, -1, 1, 1, -1, 1, -1, 1.0])),
-    "right": (np.array([5, 6, 7, 8, 9, 4, 3, 2, 1, 0]), np.array([-1, -1, 1, -1, -1, -1, -1, 1, -1, -1.0])),
+    "left": (
+        np.array([4, 3, 2, 1, 0, 5, 6, 7, 8, 9]),
+        np.array([1, -1, 1, -1, 1, 1, -1, 1, -1, 1.0]),
+    ),
+    "right": (
+        np.array([5, 6, 7, 8, 9, 4, 3, 2, 1, 0]),
+        np.array([-1, -1, 1, -1, -1, -1, -1, 1, -1, -1.0]),
+    ),
 }
 
 
@@ -365,5 +444,10 @@ def pose_qpos(theta, points, config: Config = Config(), support: str = "left") -
     pts = np.asarray(points, dtype=np.float64)
     waist = 0.5 * (pts[2] + pts[5]) + np.array([0.0, 0.0, config.d4])
     mirror = np.array([1.0, 1.0 if support == "left" else -1.0, 1.0])
-    return np.concatenate([waist * mirror * CM, [1.0, 0.0, 0.0, 0.0],  # the identity quaternion
-                           theta_to_qpos(theta, support)])
+    return np.concatenate(
+        [
+            waist * mirror * CM,
+            [1.0, 0.0, 0.0, 0.0],  # the identity quaternion
+            theta_to_qpos(theta, support),
+        ]
+    )

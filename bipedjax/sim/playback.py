@@ -17,12 +17,32 @@ import jax.numpy as jnp
 import numpy as np
 
 from bipedjax.model import Config, gait, rollout, sample_times, zmp_of_points, zmp_reference
-from bipedjax.sim.mjcf import (CM, SIDES, SITE_NAMES, SimConfig, build_mjcf, pose_qpos,
-                               require_mujoco, theta_to_qpos)
+from bipedjax.sim.mjcf import (
+    CM,
+    SIDES,
+    SITE_NAMES,
+    SimConfig,
+    build_mjcf,
+    pose_qpos,
+    require_mujoco,
+    theta_to_qpos,
+)
 
-__all__ = ["SimResult", "Trajectory", "executed_zmp", "fall_test", "initial_qpos",
-           "nominal_distance", "nominal_footholds", "open_loop_rollout", "playback",
-           "rate_limit", "rate_step", "servo_targets", "simulate"]
+__all__ = [
+    "SimResult",
+    "Trajectory",
+    "executed_zmp",
+    "fall_test",
+    "initial_qpos",
+    "nominal_distance",
+    "nominal_footholds",
+    "open_loop_rollout",
+    "playback",
+    "rate_limit",
+    "rate_step",
+    "servo_targets",
+    "simulate",
+]
 
 
 class Trajectory(NamedTuple):
@@ -124,9 +144,12 @@ class SimResult:
         alone = np.all(self.contact == (self.step[:, None] % 2 == np.arange(2)), axis=1)
         single = alone & (self.step < self.steps)  # only the support foot touches
         track = np.abs(self.qpos[:, 7:] - self.target)[before]
-        rmse = {"cop_rmse_zmp": self.cop_rmse_zmp, "cop_rmse_ref": self.cop_rmse_ref,
-                "cop_rmse_zmp_single_support": self.cop_rmse_zmp_single,
-                "cop_rmse_zmp_executed": self.cop_rmse_exec}
+        rmse = {
+            "cop_rmse_zmp": self.cop_rmse_zmp,
+            "cop_rmse_ref": self.cop_rmse_ref,
+            "cop_rmse_zmp_single_support": self.cop_rmse_zmp_single,
+            "cop_rmse_zmp_executed": self.cop_rmse_exec,
+        }
         return {
             "fell": bool(self.fell),
             "fall_time": num(self.fall_time),
@@ -135,21 +158,27 @@ class SimResult:
             "steps": int(self.steps),
             "steps_completed": int(self.steps_completed),
             **{k: [num(v) for v in a] for k, a in rmse.items()},
-            **{f"{k}_mean": num(np.nanmean(a)) if np.isfinite(a).any() else None
-               for k, a in rmse.items()},
+            **{
+                f"{k}_mean": num(np.nanmean(a)) if np.isfinite(a).any() else None
+                for k, a in rmse.items()
+            },
             "contact_fraction": num(valid[before].mean()) if before.any() else None,
             "single_support_fraction": num(single[before].mean()) if before.any() else None,
             "max_tracking_error_rad": num(track.max()) if track.size else None,
             "max_target_jump_rad": num(np.max(self.target_jump)),
             "max_torque_nm": num(np.abs(self.torque[before]).max()) if before.any() else None,
             "torque_limit_nm": num(self.sim_config.get("torque_limit")),
-            "max_target_speed_rad_s": (num(np.abs(np.diff(self.target, axis=0)).max()
-                                           / (self.time[1] - self.time[0]))
-                                       if len(self.time) > 1 else None),
+            "max_target_speed_rad_s": (
+                num(np.abs(np.diff(self.target, axis=0)).max() / (self.time[1] - self.time[0]))
+                if len(self.time) > 1
+                else None
+            ),
             "servo_speed_rad_s": num(self.sim_config.get("servo_speed")),
             "max_tilt_deg": num(np.max(self.tilt[before])) if before.any() else None,
-            **{k: [[num(v) for v in a] for a in getattr(self, k)]
-               for k in ("anchors", "nominal_anchors")},
+            **{
+                k: [[num(v) for v in a] for a in getattr(self, k)]
+                for k in ("anchors", "nominal_anchors")
+            },
             "units": {"length": "cm", "time": "s", "force": "N", "angle": "rad (tilt: deg)"},
         }
 
@@ -270,8 +299,9 @@ def fall_test(trunk_z, trunk_z0, r22, sim_config: SimConfig):
     return np.where(low, 1, np.where(tilt, 2, 0))
 
 
-def playback(traj, config: Config = Config(), steps: int = 6,
-             sim_config: SimConfig = SimConfig()) -> SimResult:
+def playback(
+    traj, config: Config = Config(), steps: int = 6, sim_config: SimConfig = SimConfig()
+) -> SimResult:
     """Play one step's joint trajectories back for ``steps`` steps in MuJoCo (docs/SIM.md).
 
     Args:
@@ -292,8 +322,9 @@ def playback(traj, config: Config = Config(), steps: int = 6,
     mujoco = require_mujoco()
     s = sim_config
     theta, points, tk, z_model, z_ref, params = (
-        np.asarray(a, np.float64) for a in (traj.theta, traj.points, traj.times, traj.zmp,
-                                            traj.reference, traj.params))
+        np.asarray(a, np.float64)
+        for a in (traj.theta, traj.points, traj.times, traj.zmp, traj.reference, traj.params)
+    )
     if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(points))):
         raise ValueError("playback: the trajectory has non-finite angles or points")
     tc = float(config.t_cycle)
@@ -312,9 +343,17 @@ def playback(traj, config: Config = Config(), steps: int = 6,
     t_play = np.arange(n_play + n_hold) * dt
     limited = rate_limit(theta, tk, s.servo_speed)  # what the servos can follow
     target, k_step, t_local = servo_targets(t_play, limited, tk, tc, steps)
-    jumps = [0.0] + [float(np.max(np.abs(theta_to_qpos(theta[0], SIDES[k % 2])
-                                         - theta_to_qpos(theta[-1], SIDES[(k - 1) % 2]))))
-                     for k in range(1, steps)]
+    jumps = [0.0] + [
+        float(
+            np.max(
+                np.abs(
+                    theta_to_qpos(theta[0], SIDES[k % 2])
+                    - theta_to_qpos(theta[-1], SIDES[(k - 1) % 2])
+                )
+            )
+        )
+        for k in range(1, steps)
+    ]
 
     # First pose, feet flat on the floor (the last 8 sites are the sole corners), at rest; settle.
     data.qpos[:] = initial_qpos(model, theta, points, config)
@@ -347,12 +386,19 @@ def playback(traj, config: Config = Config(), steps: int = 6,
                 contact[foot] = True
         sites = data.site_xpos[site_ids] / CM  # SITE_NAMES[0]: the trunk mass point
         r22 = data.xmat[trunk_body][8]
-        rows.append(dict(
-            cop=moment / fz / CM if fz > 1e-6 else np.full(2, np.nan), normal_force=fz,
-            contact=contact, com=data.subtree_com[trunk_body] / CM, trunk=sites[0], sites=sites,
-            tilt=math.degrees(math.acos(max(-1.0, min(1.0, r22)))),
-            qpos=data.qpos.copy(),  # the state after this step; close enough for pictures
-            torque=data.actuator_force.copy()))
+        rows.append(
+            dict(
+                cop=moment / fz / CM if fz > 1e-6 else np.full(2, np.nan),
+                normal_force=fz,
+                contact=contact,
+                com=data.subtree_com[trunk_body] / CM,
+                trunk=sites[0],
+                sites=sites,
+                tilt=math.degrees(math.acos(max(-1.0, min(1.0, r22)))),
+                qpos=data.qpos.copy(),  # the state after this step; close enough for pictures
+                torque=data.actuator_force.copy(),
+            )
+        )
         if fall_reason is None:
             fall_reason = fall_test(sites[0, 2], rows[0]["trunk"][2], r22, s)
             if fall_reason:
@@ -387,20 +433,37 @@ def playback(traj, config: Config = Config(), steps: int = 6,
 
     completed = int(min(steps, math.floor((fall_time if fell else steps * tc) / tc + 1e-9)))
     return SimResult(
-        fell=fell, fall_time=fall_time, fall_reason=fall_reason,
+        fell=fell,
+        fall_time=fall_time,
+        fall_reason=fall_reason,
         distance=float(rec["trunk"][i_end, 0] - rec["trunk"][0, 0]),
         distance_nominal=nominal_distance(points, nominal),
-        cop_rmse_zmp=rmse(zmp_w), cop_rmse_ref=rmse(ref_w),
-        cop_rmse_zmp_single=rmse(zmp_w, single), cop_rmse_exec=rmse(exe_w),
-        steps=steps, steps_completed=completed,
-        time=t_rec, step=k_rec, zmp=zmp_w, ref=ref_w, zmp_exec=exe_w, target=target,
-        anchors=anchors, nominal_anchors=nominal, target_jump=np.asarray(jumps),
-        t_cycle=tc, xml=xml, config=config.to_dict(), sim_config=s.to_dict(), **rec,
+        cop_rmse_zmp=rmse(zmp_w),
+        cop_rmse_ref=rmse(ref_w),
+        cop_rmse_zmp_single=rmse(zmp_w, single),
+        cop_rmse_exec=rmse(exe_w),
+        steps=steps,
+        steps_completed=completed,
+        time=t_rec,
+        step=k_rec,
+        zmp=zmp_w,
+        ref=ref_w,
+        zmp_exec=exe_w,
+        target=target,
+        anchors=anchors,
+        nominal_anchors=nominal,
+        target_jump=np.asarray(jumps),
+        t_cycle=tc,
+        xml=xml,
+        config=config.to_dict(),
+        sim_config=s.to_dict(),
+        **rec,
     )
 
 
-def simulate(weights, config: Config = Config(), steps: int = 6,
-             sim_config: SimConfig = SimConfig()) -> SimResult:
+def simulate(
+    weights, config: Config = Config(), steps: int = 6, sim_config: SimConfig = SimConfig()
+) -> SimResult:
     """Roll the NARX-MLP out for one step (:func:`bipedjax.rollout`) and play it back.
 
     Args:

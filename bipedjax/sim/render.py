@@ -53,11 +53,16 @@ def _plot_cop(result: SimResult, path: pathlib.Path) -> None:
     ax.plot(r.zmp[:, 0], r.zmp[:, 1], "C0", lw=1.2, label="model ZMP")
     ax.plot(r.cop[:, 0], r.cop[:, 1], ".", color="C3", ms=1, label="MuJoCo CoP")
     ax.set(xlabel="x (cm)", ylabel="y (cm)", aspect="equal", adjustable="datalim")
-    ax.set_title("top view: support soles at each step start (orange left, purple right)", fontsize=9)
+    ax.set_title(
+        "top view: support soles at each step start (orange left, purple right)", fontsize=9
+    )
     rm = ", ".join("-" if not np.isfinite(v) else f"{v:.2f}" for v in r.cop_rmse_zmp)
-    fig.suptitle(f"CoP vs ZMP: fell={r.fell}"
-                 + (f" at {r.fall_time:.2f} s" if r.fell else "")
-                 + f", distance {r.distance:.1f} cm\nCoP RMSE vs model ZMP per step (cm): {rm}", fontsize=10)
+    fig.suptitle(
+        f"CoP vs ZMP: fell={r.fell}"
+        + (f" at {r.fall_time:.2f} s" if r.fell else "")
+        + f", distance {r.distance:.1f} cm\nCoP RMSE vs model ZMP per step (cm): {rm}",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
 
@@ -68,7 +73,9 @@ def _frame_indices(result: SimResult, fps: float) -> np.ndarray:
     return np.arange(0, len(result.time), every)
 
 
-def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tuple[int, int]) -> None:
+def _gif_matplotlib(
+    result: SimResult, path: pathlib.Path, fps: float, size: tuple[int, int]
+) -> None:
     """Stick figure of the recorded sites (side, front): no OpenGL; axes drawn once, blitted."""
     r = result
     frames_i = _frame_indices(r, fps)
@@ -81,11 +88,15 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
     styles = []  # (the site indices of a polyline, or the (T, 2) series of a ground marker; style)
     for side, col in zip(SIDES, ("C1", "C4")):
         chain = ["waist"] + [f"{side}_{p}" for p in ("hip", "knee", "ankle", "sole")]
-        styles += [([ix(n) for n in chain], "-o", dict(color=col, ms=3, lw=2)),
-                   ([ix(f"{side}_{c}") for c in _CORNERS + _CORNERS[:1]], "-",
-                    dict(color=col, lw=1.5))]
-    styles += [([ix("waist"), ix("trunk")], "-", dict(color="C0", lw=4)),
-               (r.cop, "v", dict(color="C3", ms=6)), (r.zmp, "x", dict(color="k", ms=6))]
+        styles += [
+            ([ix(n) for n in chain], "-o", dict(color=col, ms=3, lw=2)),
+            ([ix(f"{side}_{c}") for c in _CORNERS + _CORNERS[:1]], "-", dict(color=col, lw=1.5)),
+        ]
+    styles += [
+        ([ix("waist"), ix("trunk")], "-", dict(color="C0", lw=4)),
+        (r.cop, "v", dict(color="C3", ms=6)),
+        (r.zmp, "x", dict(color="k", ms=6)),
+    ]
     artists = []
     for ax, a, title in ((axes[0], 0, "side (x-z), cm"), (axes[1], 1, "front (y-z), cm")):
         lo, hi = float(np.nanmin(pts_all[..., a])) - 3.0, float(np.nanmax(pts_all[..., a])) + 3.0
@@ -93,7 +104,9 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
         ax.axhline(0.0, color="0.5", lw=1)
         ax.set_title(title, fontsize=8)
         ax.tick_params(labelsize=6)
-        artists += [(ax, a, what, ax.plot([], [], fmt, animated=True, **kw)[0]) for what, fmt, kw in styles]
+        artists += [
+            (ax, a, what, ax.plot([], [], fmt, animated=True, **kw)[0]) for what, fmt, kw in styles
+        ]
     label = fig.text(0.01, 0.02, "", fontsize=7, animated=True)
     fig.text(0.99, 0.02, "v CoP   x model ZMP   (matplotlib stick figure)", fontsize=6, ha="right")
     fig.canvas.draw()
@@ -108,8 +121,10 @@ def _gif_matplotlib(result: SimResult, path: pathlib.Path, fps: float, size: tup
                 v = what[i, a]
                 art.set_data(([v], [0.0]) if np.isfinite(v) else ([], []))
             ax.draw_artist(art)
-        label.set_text(f"t = {r.time[i]:5.2f} s   step {min(r.step[i], r.steps - 1) + 1}/{r.steps}"
-                       + ("   FALLEN" if r.fell and r.time[i] >= r.fall_time else ""))
+        label.set_text(
+            f"t = {r.time[i]:5.2f} s   step {min(r.step[i], r.steps - 1) + 1}/{r.steps}"
+            + ("   FALLEN" if r.fell and r.time[i] >= r.fall_time else "")
+        )
         fig.draw_artist(label)
         frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
     _save_gif(frames, path, fps, colors=128, octree=True)
@@ -139,8 +154,14 @@ def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend
     """Render with mujoco.Renderer under MUJOCO_GL=backend in a subprocess: None, or why not."""
     with tempfile.TemporaryDirectory() as tmp:
         npz = os.path.join(tmp, "frames.npz")
-        np.savez(npz, xml=np.array(result.xml), qpos=result.qpos[_frame_indices(result, fps)],
-                 size=np.array(size), fps=np.array(fps), out=np.array(str(path)))
+        np.savez(
+            npz,
+            xml=np.array(result.xml),
+            qpos=result.qpos[_frame_indices(result, fps)],
+            size=np.array(size),
+            fps=np.array(fps),
+            out=np.array(str(path)),
+        )
         env = dict(os.environ, MUJOCO_GL=backend)
         root = str(pathlib.Path(__file__).resolve().parents[2])  # importable without install
         env["PYTHONPATH"] = os.pathsep.join(filter(None, (root, env.get("PYTHONPATH"))))
@@ -148,8 +169,9 @@ def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend
             env.setdefault("PYOPENGL_PLATFORM", backend)
         code = f"from bipedjax.sim.render import _render_worker; _render_worker({npz!r})"
         try:
-            proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                                  timeout=300.0)
+            proc = subprocess.run(
+                [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300.0
+            )
         except subprocess.TimeoutExpired:
             return f"{backend}: timed out"
         if proc.returncode != 0 or not path.exists():
@@ -183,7 +205,9 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto") -> dict[s
     if render in ("auto", "mujoco"):
         try:
             require_mujoco()
-            backends = [os.environ["MUJOCO_GL"]] if os.environ.get("MUJOCO_GL") else ["egl", "osmesa"]
+            backends = (
+                [os.environ["MUJOCO_GL"]] if os.environ.get("MUJOCO_GL") else ["egl", "osmesa"]
+            )
         except ImportError as e:
             backends, notes = [], [str(e)]
         for backend in backends:
@@ -193,48 +217,73 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto") -> dict[s
                 break
             notes.append(why)
         if used is None and render == "mujoco":
-            raise RuntimeError("save_sim_outputs(render='mujoco'): offscreen rendering failed: "
-                               + "; ".join(notes))
+            raise RuntimeError(
+                "save_sim_outputs(render='mujoco'): offscreen rendering failed: " + "; ".join(notes)
+            )
     if render != "none":
         files["gif"] = "sim.gif"
         if used is None:
             _gif_matplotlib(result, gif, fps, size)
             fallback = " (fallback: offscreen OpenGL unavailable)" if notes else ""
             used = "matplotlib stick figure" + fallback
-    summary = {"format": "bipedjax.sim/1", **result.summary(), "render": used or "none",
-               "render_notes": notes,
-               "files": files, "config": result.config, "sim_config": result.sim_config}
+    summary = {
+        "format": "bipedjax.sim/1",
+        **result.summary(),
+        "render": used or "none",
+        "render_notes": notes,
+        "files": files,
+        "config": result.config,
+        "sim_config": result.sim_config,
+    }
     (out / "sim.json").write_text(json.dumps(summary, indent=2))
     return summary
 
 
-def _closed_cli(weights, steps: int, out_dir, config: Config, sim_config: SimConfig
-                ) -> dict[str, Any]:
+def _closed_cli(
+    weights, steps: int, out_dir, config: Config, sim_config: SimConfig
+) -> dict[str, Any]:
     """The closed loop of ``simulate --mode closed|both``: one nominal walk with the network
     online (:func:`bipedjax.sim.closed_loop.run_closed_loop`), written to sim_closed.json."""
     from bipedjax.runner.files import atomic_write_json, jsonable
     from bipedjax.sim import closed_loop
     from bipedjax.sim.battery import Episode
 
-    m = closed_loop.run_closed_loop(weights, config, [Episode(steps=steps)], sim_config,
-                                    record=True)[0]
-    keep = {k: v for k, v in m.items() if k not in ("sensordata", "state", "control", "time",
-                                                    "cop", "params")}
-    out = {"mode": "closed", "steps": steps, **keep, "cop_tau_s": closed_loop.COP_TAU,
-           "cop_delay": closed_loop.COP_DELAY,
-           "measured_cop_cm": np.asarray(m["cop"]).tolist(),
-           "params": np.asarray(m["params"]).tolist(),
-           "units": {"length": "cm", "time": "s"}}
+    m = closed_loop.run_closed_loop(
+        weights, config, [Episode(steps=steps)], sim_config, record=True
+    )[0]
+    keep = {
+        k: v
+        for k, v in m.items()
+        if k not in ("sensordata", "state", "control", "time", "cop", "params")
+    }
+    out = {
+        "mode": "closed",
+        "steps": steps,
+        **keep,
+        "cop_tau_s": closed_loop.COP_TAU,
+        "cop_delay": closed_loop.COP_DELAY,
+        "measured_cop_cm": np.asarray(m["cop"]).tolist(),
+        "params": np.asarray(m["params"]).tolist(),
+        "units": {"length": "cm", "time": "s"},
+    }
     os.makedirs(out_dir, exist_ok=True)
     atomic_write_json(os.path.join(out_dir, "sim_closed.json"), jsonable(out))
-    print(f"sim (closed loop): fell={m['fell']}, distance {m['distance_cm']:.2f} cm, steps "
-          f"{m['steps_completed']}/{steps}; wrote {out_dir}/sim_closed.json")
+    print(
+        f"sim (closed loop): fell={m['fell']}, distance {m['distance_cm']:.2f} cm, steps "
+        f"{m['steps_completed']}/{steps}; wrote {out_dir}/sim_closed.json"
+    )
     return out
 
 
-def simulate_cli(weights, steps: int = 6, out_dir="results/sim", config: Config = Config(),
-                 sim_config: SimConfig = SimConfig(), render: str = "auto",
-                 mode: str = "open") -> dict[str, Any]:
+def simulate_cli(
+    weights,
+    steps: int = 6,
+    out_dir="results/sim",
+    config: Config = Config(),
+    sim_config: SimConfig = SimConfig(),
+    render: str = "auto",
+    mode: str = "open",
+) -> dict[str, Any]:
     """What ``bipedjax simulate`` calls: simulate, write the outputs, print one line.
 
     Args:
@@ -251,8 +300,7 @@ def simulate_cli(weights, steps: int = 6, out_dir="results/sim", config: Config 
     if mode not in ("open", "closed", "both"):
         raise ValueError(f"mode={mode!r}: allowed open, closed, both")
     if isinstance(weights, Trajectory) and mode != "open":
-        raise ValueError(f"mode={mode!r}: a trajectory has no network to run online; allowed "
-                         "open")
+        raise ValueError(f"mode={mode!r}: a trajectory has no network to run online; allowed open")
     if mode != "open":
         w = np.asarray(weights, dtype=np.float64)
         if w.shape != (config.dim,):
@@ -270,8 +318,10 @@ def simulate_cli(weights, steps: int = 6, out_dir="results/sim", config: Config 
     summary = save_sim_outputs(result, out_dir, render=render)
     rm = summary["cop_rmse_zmp_mean"]
     fell = f" at {summary['fall_time']:.3f} s ({summary['fall_reason']})" if summary["fell"] else ""
-    print(f"sim: fell={summary['fell']}{fell}, distance {summary['distance']:.2f} cm, steps "
-          f"{summary['steps_completed']}/{steps}, CoP RMSE vs ZMP "
-          f"{'n/a' if rm is None else f'{rm:.3f} cm'}; render: {summary['render']}; "
-          f"wrote {out_dir}")
+    print(
+        f"sim: fell={summary['fell']}{fell}, distance {summary['distance']:.2f} cm, steps "
+        f"{summary['steps_completed']}/{steps}, CoP RMSE vs ZMP "
+        f"{'n/a' if rm is None else f'{rm:.3f} cm'}; render: {summary['render']}; "
+        f"wrote {out_dir}"
+    )
     return summary

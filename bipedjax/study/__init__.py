@@ -2,3 +2,5 @@
 constant-gait baseline, cross-evaluation, rank test, summaries),
 :mod:`bipedjax.study.reproduce` and :mod:`bipedjax.study.preview` (the preview-control
 baseline, Kajita 2003). Import the submodules; nothing is imported here."""
+
+__all__: list[str] = []  # submodules only

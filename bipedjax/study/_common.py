@@ -11,6 +11,8 @@ import numpy as np
 from bipedjax.runner import files
 from bipedjax.runner.train import TrainSpec
 
+__all__ = ["best_weights", "complete", "csv_text", "energies"]
+
 
 def energies(res: dict) -> list[float]:
     """E (cm^2) of every run of a results dict, ``null`` as +inf."""

@@ -15,12 +15,21 @@ from bipedjax import optimizers as opt
 from bipedjax.model import BLOCK, Config, check_weights, fitness
 from bipedjax.model.loop import LoopCarry, closed_loop, loop_setup, loop_step, loop_tables
 
-__all__ = ["LoopGain", "closed_loop_gain", "step_jacobians", "ConstantGait", "constant_gait_weights",
-           "best_constant_gait", "cross_evaluate", "MannWhitney", "mann_whitney_u"]
+__all__ = [
+    "LoopGain",
+    "closed_loop_gain",
+    "step_jacobians",
+    "ConstantGait",
+    "constant_gait_weights",
+    "best_constant_gait",
+    "cross_evaluate",
+    "MannWhitney",
+    "mann_whitney_u",
+]
 
 
 class LoopGain(NamedTuple):
-    """Gain of the fed-back ZMP along one rollout (k = 1 .. N-1; leading batch axes "..." if any)."""
+    """Gain of the fed-back ZMP along one rollout (k = 1 .. N-1; leading batch axes "...")."""
 
     jacobians: np.ndarray  # (..., N-1, 2, 2): [i, j] is d zmp_i(k) / d zmp_j(k-1), cm/cm
     spectral_radius: np.ndarray  # (..., N-1) max |eigenvalue|
@@ -28,8 +37,12 @@ class LoopGain(NamedTuple):
     max_radius: np.ndarray  # (...) max over k (+inf where not finite)
     max_norm: np.ndarray  # (...) max over k (+inf where not finite)
     above_one: np.ndarray  # (...) how many k have norm > 1
-    log10_amplification: np.ndarray  # (...) log10 ||J_{N-1} ... J_1|| (-inf if 0, +inf if not finite)
-    log10_max_growth: np.ndarray  # (...) max over i <= j of log10 ||J_j ... J_i|| (> 0: a perturbation grows)
+    log10_amplification: (
+        np.ndarray
+    )  # (...) log10 ||J_{N-1} ... J_1|| (-inf if 0, +inf if not finite)
+    log10_max_growth: (
+        np.ndarray
+    )  # (...) max over i <= j of log10 ||J_j ... J_i|| (> 0: a perturbation grows)
 
 
 @jax.jit
@@ -49,6 +62,7 @@ def _jacobians(weights: jax.Array, config: Config, tables):
         def step(a, b):  # zmp(k-1) -> zmp(k), rows (M,); the history held
             _, (ox, oy, _, _) = loop_step(net, config, LoopCarry(a, b, p1_k, p2_k, zero, zero), x_k)
             return jnp.stack([ox, oy])
+
         # The members are independent lanes: one jvp per input gives a column for all of them.
         out, col_x = jax.jvp(step, (zx_k, zy_k), (one, zero))
         _, col_y = jax.jvp(step, (zx_k, zy_k), (zero, one))
@@ -94,8 +108,15 @@ def closed_loop_gain(weights, config: Config = Config()) -> LoopGain:
     safe = np.where(ok[..., None, None], jac, 0.0)
     rad = np.where(ok, np.max(np.abs(np.linalg.eigvals(safe)), axis=-1), np.inf)
     nrm = np.where(ok, np.linalg.norm(safe, 2, axis=(-2, -1)), np.inf)
-    return LoopGain(jac, rad, nrm, np.max(rad, axis=-1), np.max(nrm, axis=-1),
-                    np.sum(nrm > 1.0, axis=-1), *_log10_chain(safe, np.all(ok, axis=-1)))
+    return LoopGain(
+        jac,
+        rad,
+        nrm,
+        np.max(rad, axis=-1),
+        np.max(nrm, axis=-1),
+        np.sum(nrm > 1.0, axis=-1),
+        *_log10_chain(safe, np.all(ok, axis=-1)),
+    )
 
 
 def _log10_chain(jac: np.ndarray, ok: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,10 +149,10 @@ def constant_gait_weights(p, config: Config = Config()) -> np.ndarray:
 
 
 def _bias_weights(u, dim):
-    """(..., D) float32 weights with V = 0, b_h = 0, W = 0 and output biases logit(u), u (..., 4)."""
+    """(..., D) float32 weights: V = 0, b_h = 0, W = 0, output biases logit(u), u (..., 4)."""
     b = np.asarray(np.log(u) - np.log1p(-u), np.float32)
     w = np.zeros(b.shape[:-1] + (dim,), np.float32)
-    w[..., dim - 4:] = b
+    w[..., dim - 4 :] = b
     return w
 
 
@@ -148,8 +169,14 @@ class ConstantGait(NamedTuple):
 _EPS = 1e-6  # fractions of the box searched: [_EPS, 1 - _EPS] (a bound needs an infinite bias)
 
 
-def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations: int = 150,
-                       pop_size: int = 16, seed: int = 0) -> ConstantGait:
+def best_constant_gait(
+    config: Config = Config(),
+    *,
+    grid: int = 7,
+    generations: int = 150,
+    pop_size: int = 16,
+    seed: int = 0,
+) -> ConstantGait:
     """The best constant gait p in the box [lo, hi], E by :func:`bipedjax.fitness` (eq. 11): a
     ``grid^4`` grid of the box fractions, then DE on them (docs/MODEL_NOTES.md).
 
@@ -161,9 +188,11 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
     Returns:
       :class:`ConstantGait` (``energy <= centre_energy``).
     """
-    for name, v, bad, want in (("grid", grid, grid < 1 or grid % 2 == 0, "an odd integer >= 1"),
-                               ("pop_size", pop_size, pop_size < 4, ">= 4"),
-                               ("generations", generations, generations < 0, ">= 0")):
+    for name, v, bad, want in (
+        ("grid", grid, grid < 1 or grid % 2 == 0, "an odd integer >= 1"),
+        ("pop_size", pop_size, pop_size < 4, ">= 4"),
+        ("generations", generations, generations < 0, ">= 0"),
+    ):
         if bad:
             raise ValueError(f"best_constant_gait: {name} must be {want}, got {v}")
     lo, hi = np.asarray(config.lo, np.float64), np.asarray(config.hi, np.float64)
@@ -175,7 +204,7 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
         w = weights(u)
         pad = np.concatenate([w, np.repeat(w[:1], (-len(w)) % pop_size, 0)])
         out = [np.asarray(fitness(c, config)) for c in np.split(pad, len(pad) // pop_size)]
-        return np.concatenate(out)[:len(w)].astype(np.float64)
+        return np.concatenate(out)[: len(w)].astype(np.float64)
 
     axis = np.linspace(0.0, 1.0, grid)
     axis[grid // 2] = 0.5
@@ -184,8 +213,16 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
     centre = float(e_grid[np.all(u_grid == 0.5, axis=1)][0])
     cands, evals = [u_grid[np.argmin(e_grid)]], len(u_grid)
     if generations > 0:
-        res = opt.minimize(energy, np.zeros(4), np.ones(4), algo="de", pop_size=pop_size,
-                           generations=generations, seed=seed, jax_fn=False)
+        res = opt.minimize(
+            energy,
+            np.zeros(4),
+            np.ones(4),
+            algo="de",
+            pop_size=pop_size,
+            generations=generations,
+            seed=seed,
+            jax_fn=False,
+        )
         cands.append(np.asarray(res.x, np.float64))
         evals += int(res.nfev)
     e_cands = energy(np.stack(cands))
@@ -196,7 +233,8 @@ def best_constant_gait(config: Config = Config(), *, grid: int = 7, generations:
 
 
 def cross_evaluate(weights, modes: Sequence[str] = ("fd", "ad"), config: Config = Config()) -> dict:
-    """E of weights (..., D) under each ``accel`` mode: ``{mode: (...) E}`` (cm^2, +inf if not finite)."""
+    """E of weights (..., D) under each ``accel`` mode: ``{mode: (...) E}`` (cm^2, +inf if not
+    finite)."""
     return {m: np.asarray(fitness(weights, config.replace(accel=m))) for m in modes}
 
 
@@ -208,8 +246,9 @@ class MannWhitney(NamedTuple):
     method: str  # "exact" or "asymptotic": the one used
 
 
-def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto",
-                   use_continuity: bool = True) -> MannWhitney:
+def mann_whitney_u(
+    x, y, *, alternative: str = "two-sided", method: str = "auto", use_continuity: bool = True
+) -> MannWhitney:
     """The Mann-Whitney U test of two independent samples (``scipy.stats.mannwhitneyu``).
 
     Args:
@@ -231,11 +270,14 @@ def mann_whitney_u(x, y, *, alternative: str = "two-sided", method: str = "auto"
     try:
         from scipy import stats
     except ImportError as e:
-        raise ImportError("mann_whitney_u needs scipy: run `.venv/bin/pip install scipy` "
-                          "(or `pip install -e '.[test]'` in the clone)") from e
+        raise ImportError(
+            "mann_whitney_u needs scipy: run `.venv/bin/pip install scipy` "
+            "(or `pip install -e '.[test]'` in the clone)"
+        ) from e
     if method == "auto":
         ties = np.unique(np.concatenate([x, y])).size < x.size + y.size
         method = "asymptotic" if (x.size > 8 and y.size > 8) or ties else "exact"
-    r = stats.mannwhitneyu(x, y, alternative=alternative, method=method,
-                           use_continuity=use_continuity)
+    r = stats.mannwhitneyu(
+        x, y, alternative=alternative, method=method, use_continuity=use_continuity
+    )
     return MannWhitney(float(r.statistic), float(r.pvalue), method)

@@ -44,8 +44,17 @@ from bipedjax.model.reference import reference
 from bipedjax.model.zmp import point_masses, zmp_of_points
 from bipedjax.sim.playback import Trajectory
 
-__all__ = ["PreviewGains", "PreviewResult", "cart_table_run", "com_height", "hips_for_com",
-           "preview_control", "preview_gains", "preview_summary", "preview_trajectory"]
+__all__ = [
+    "PreviewGains",
+    "PreviewResult",
+    "cart_table_run",
+    "com_height",
+    "hips_for_com",
+    "preview_control",
+    "preview_gains",
+    "preview_summary",
+    "preview_trajectory",
+]
 
 
 _reference = jax.jit(reference)  # one program each, not one per operation
@@ -103,8 +112,9 @@ class PreviewResult(NamedTuple):
     zmp_multibody: np.ndarray
 
 
-def preview_gains(z_c: float, g: float, dt: float, horizon: float = 1.6, q_e: float = 1.0,
-                  r: float = 1e-6) -> PreviewGains:
+def preview_gains(
+    z_c: float, g: float, dt: float, horizon: float = 1.6, q_e: float = 1.0, r: float = 1e-6
+) -> PreviewGains:
     """The preview servo's gains for a cart-table of height z_c (module docstring).
 
     Args:
@@ -119,8 +129,14 @@ def preview_gains(z_c: float, g: float, dt: float, horizon: float = 1.6, q_e: fl
     Raises:
       ValueError: a non-positive argument.
     """
-    for name, v in (("z_c", z_c), ("g", g), ("dt", dt), ("horizon", horizon), ("q_e", q_e),
-                    ("r", r)):
+    for name, v in (
+        ("z_c", z_c),
+        ("g", g),
+        ("dt", dt),
+        ("horizon", horizon),
+        ("q_e", q_e),
+        ("r", r),
+    ):
         if not (np.isfinite(v) and v > 0):
             raise ValueError(f"preview_gains: {name}={v!r}: allowed a finite number > 0")
     from scipy.linalg import solve_discrete_are  # scipy: the baseline's only user
@@ -144,8 +160,9 @@ def preview_gains(z_c: float, g: float, dt: float, horizon: float = 1.6, q_e: fl
     for j in range(1, n_l):
         G_d[j] = inv * (Bt @ X)
         X = Ac.T @ X
-    return PreviewGains(A, B, C, At, Bt, Qt, float(r), P, float(K[0]), K[1:], G_d, float(dt),
-                        float(z_c))
+    return PreviewGains(
+        A, B, C, At, Bt, Qt, float(r), P, float(K[0]), K[1:], G_d, float(dt), float(z_c)
+    )
 
 
 def cart_table_run(ref: np.ndarray, gains: PreviewGains, x0: np.ndarray | None = None):
@@ -176,7 +193,7 @@ def cart_table_run(ref: np.ndarray, gains: PreviewGains, x0: np.ndarray | None =
     for k in range(t_n):
         p = np.tensordot(C, x, 1)
         e = p - ref[k]
-        du = -gains.G_i * e - np.tensordot(G_x, dx, 1) - np.tensordot(G_d, dref[k:k + n_l], 1)
+        du = -gains.G_i * e - np.tensordot(G_x, dx, 1) - np.tensordot(G_d, dref[k : k + n_l], 1)
         u = u + du
         xs[k], us[k], ps[k] = x, u, p
         x_next = np.tensordot(A, x, 1) + np.multiply.outer(B, u)
@@ -272,8 +289,9 @@ def _step_motion(com_local, t_local, p, config):
     """IK of one step: hips for the CoM, swing ankle of eq. 3 (MODEL.md §2). Returns
     (theta (M, 10), points (M, 7, 3), hips (M, 2)), float32 as the model's."""
     f32 = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
-    theta, pts, hx, hy = jax.device_get(_step_jax(f32(t_local), f32(com_local[:, 0]),
-                                                  f32(com_local[:, 1]), f32(p), config))
+    theta, pts, hx, hy = jax.device_get(
+        _step_jax(f32(t_local), f32(com_local[:, 0]), f32(com_local[:, 1]), f32(p), config)
+    )
     return theta, pts, np.stack([hx, hy], -1)
 
 
@@ -284,10 +302,20 @@ def _zmp_fd(points: np.ndarray, dt: float, config: Config) -> np.ndarray:
     return np.asarray(_zmp_of_points(pts[1:-1], acc, config), np.float64)
 
 
-def preview_control(config: Config = Config(), *, steps: int = 10, step: int | None = None,
-                    h: float | None = None, lift: float | None = None, horizon: float = 1.6,
-                    q_e: float = 1.0, r: float = 1e-6, stand: float = 1.0,
-                    filter_passes: int = 1, z_c: float | None = None) -> PreviewResult:
+def preview_control(
+    config: Config = Config(),
+    *,
+    steps: int = 10,
+    step: int | None = None,
+    h: float | None = None,
+    lift: float | None = None,
+    horizon: float = 1.6,
+    q_e: float = 1.0,
+    r: float = 1e-6,
+    stand: float = 1.0,
+    filter_passes: int = 1,
+    z_c: float | None = None,
+) -> PreviewResult:
     """Preview control of the project's reference ZMP, taken to the robot (module docstring).
 
     Args:
@@ -316,8 +344,9 @@ def preview_control(config: Config = Config(), *, steps: int = 10, step: int | N
     if not (np.isfinite(stand) and stand >= 0):
         raise ValueError(f"preview_control: stand={stand!r}: allowed a finite number >= 0")
     if int(filter_passes) != filter_passes or filter_passes < 0:
-        raise ValueError(f"preview_control: filter_passes={filter_passes!r}: allowed an "
-                         "integer >= 0")
+        raise ValueError(
+            f"preview_control: filter_passes={filter_passes!r}: allowed an integer >= 0"
+        )
     h = 0.5 * (config.lo[2] + config.hi[2]) if h is None else float(h)
     lift = config.h_ref if lift is None else float(lift)
     if not 0.0 <= h < config.d2 + config.d3 - abs(config.d2 - config.d3):
@@ -333,8 +362,9 @@ def preview_control(config: Config = Config(), *, steps: int = 10, step: int | N
     n_after = gains.G_d.shape[0] + 1
     k = np.arange(-n_stand, n_walk + n_after)
     times = k * dt
-    ref = np.asarray(_reference(jnp.asarray(np.clip(times, 0.0, steps * tc), jnp.float32),
-                                config), np.float64)
+    ref = np.asarray(
+        _reference(jnp.asarray(np.clip(times, 0.0, steps * tc), jnp.float32), config), np.float64
+    )
     step_index = np.where(k < 0, -1, np.minimum(k // (n - 1), steps))
     com, jerk, zmp_cart = cart_table_run(ref, gains)
 
@@ -358,23 +388,50 @@ def preview_control(config: Config = Config(), *, steps: int = 10, step: int | N
     ref_loc = _to_step(ref[sel][in_step], step, s, w)
     params = np.tile(np.array([s, lift, h, 0.0], np.float32), (n, 1))
     params[:, 3] = hips[in_step, 1]
-    traj = Trajectory(z_mb.astype(np.float32), ref_loc.astype(np.float32), params,
-                      theta[in_step], pts[in_step], np.asarray(t_local[in_step], np.float32))
-    return PreviewResult(traj, times, ref, com, jerk, zmp_cart, step_index, int(step), gains,
-                         (s, lift, h), c_loc[in_step], z_mb)
+    traj = Trajectory(
+        z_mb.astype(np.float32),
+        ref_loc.astype(np.float32),
+        params,
+        theta[in_step],
+        pts[in_step],
+        np.asarray(t_local[in_step], np.float32),
+    )
+    return PreviewResult(
+        traj,
+        times,
+        ref,
+        com,
+        jerk,
+        zmp_cart,
+        step_index,
+        int(step),
+        gains,
+        (s, lift, h),
+        c_loc[in_step],
+        z_mb,
+    )
 
 
 def _check_reach(pts: np.ndarray, com: np.ndarray, config: Config, h: float) -> None:
     """ValueError if a leg is longer than d2 + d3 or the hips missed the CoM (cm)."""
-    legs = np.concatenate([np.linalg.norm(pts[:, 2] - pts[:, 0], axis=-1),
-                           np.linalg.norm(pts[:, 5] - pts[:, 3], axis=-1)])
+    legs = np.concatenate(
+        [
+            np.linalg.norm(pts[:, 2] - pts[:, 0], axis=-1),
+            np.linalg.norm(pts[:, 5] - pts[:, 3], axis=-1),
+        ]
+    )
     m = np.asarray(point_masses(config))
     miss = np.abs(np.einsum("i,kij->kj", m, pts[..., :2]) / m.sum() - com).max()
-    if not (np.all(np.isfinite(pts)) and legs.max() < (config.d2 + config.d3) * (1 - 1e-6)
-            and miss < 1e-3):
-        raise ValueError(f"preview_control: h={h}: the preview CoM leaves the legs' reach "
-                         f"(|hip - ankle| up to {legs.max():.4f} cm, d2 + d3 = "
-                         f"{config.d2 + config.d3}); allowed: a larger h")
+    if not (
+        np.all(np.isfinite(pts))
+        and legs.max() < (config.d2 + config.d3) * (1 - 1e-6)
+        and miss < 1e-3
+    ):
+        raise ValueError(
+            f"preview_control: h={h}: the preview CoM leaves the legs' reach "
+            f"(|hip - ankle| up to {legs.max():.4f} cm, d2 + d3 = "
+            f"{config.d2 + config.d3}); allowed: a larger h"
+        )
 
 
 def _mirror(step: int) -> np.ndarray:
@@ -433,13 +490,19 @@ def preview_summary(result: PreviewResult, config: Config = Config()) -> dict:
     last = np.concatenate([_to_step(last[:, :2], 1, s, w), last[:, 2:]], -1)
     g = result.gains
     return {
-        "cart_rmse_cm": _rms(e[steady]), "cart_rmse_walk_cm": _rms(e[walk]),
+        "cart_rmse_cm": _rms(e[steady]),
+        "cart_rmse_walk_cm": _rms(e[walk]),
         "cart_max_error_cm": float(np.abs(e[steady]).max()),
         "multibody_rmse_cm": _rms(np.asarray(traj.zmp) - np.asarray(traj.reference)),
         "periodic_jump_com_cm": float(np.abs(c1 - c0).max()),
         "periodic_jump_points_cm": float(np.abs(last - pts[0]).max()),
-        "z_c_cm": g.z_c, "dt_s": g.dt, "preview_samples": int(g.G_d.shape[0]),
-        "G_i": g.G_i, "G_x": g.G_x.tolist(), "S_H_h_cm": list(result.params),
+        "z_c_cm": g.z_c,
+        "dt_s": g.dt,
+        "preview_samples": int(g.G_d.shape[0]),
+        "G_i": g.G_i,
+        "G_x": g.G_x.tolist(),
+        "S_H_h_cm": list(result.params),
         "hip_y_range_cm": [float(np.min(traj.params[:, 3])), float(np.max(traj.params[:, 3]))],
-        "steps": steps, "step": result.step,
+        "steps": steps,
+        "step": result.step,
     }

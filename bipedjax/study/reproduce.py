@@ -33,40 +33,105 @@ ALGOS = (("de", "DE"), ("ede", "EDE"))
 
 #: Paper Table 3: E (cm^2) of the 10 runs.
 PAPER_TABLE3 = {
-    "DE": (544.568, 353.814, 436.233, 343.809, 368.244, 406.201, 680.712, 361.987, 540.523, 379.065),
-    "EDE": (332.307, 353.814, 332.134, 334.724, 332.480, 342.878, 333.311, 332.442, 336.210, 390.073),
+    "DE": (
+        544.568,
+        353.814,
+        436.233,
+        343.809,
+        368.244,
+        406.201,
+        680.712,
+        361.987,
+        540.523,
+        379.065,
+    ),
+    "EDE": (
+        332.307,
+        353.814,
+        332.134,
+        334.724,
+        332.480,
+        342.878,
+        333.311,
+        332.442,
+        336.210,
+        390.073,
+    ),
 }
 #: Paper Table 4 (MATLAB 2020b, 2x Xeon Silver 4216).
 PAPER_TABLE4 = {
-    "DE": {"best": 343.809, "worst": 680.712, "mean": 441.516, "variance": 1.241e4,
-           "wall_s_per_run": 17909.2135660000},
-    "EDE": {"best": 332.134, "worst": 390.073, "mean": 342.037, "variance": 3.318e2,
-            "wall_s_per_run": 18479.5821080000},
+    "DE": {
+        "best": 343.809,
+        "worst": 680.712,
+        "mean": 441.516,
+        "variance": 1.241e4,
+        "wall_s_per_run": 17909.2135660000,
+    },
+    "EDE": {
+        "best": 332.134,
+        "worst": 390.073,
+        "mean": 342.037,
+        "variance": 3.318e2,
+        "wall_s_per_run": 18479.5821080000,
+    },
 }
 #: Every file :func:`reproduce` writes.
-FILES = ("results_de.json", "results_ede.json", "table3.md", "table3.csv", "table4.md",
-         "fig6_convergence.png", "fig7_zmp.png", "fig8_joints.png", "fig9_gait.png", "gait.gif",
-         "best_gait_joints.csv", "best_gait_joints.json", "params.png", "walk.json", "walk.md",
-         "summary.json")
+FILES = (
+    "results_de.json",
+    "results_ede.json",
+    "table3.md",
+    "table3.csv",
+    "table4.md",
+    "fig6_convergence.png",
+    "fig7_zmp.png",
+    "fig8_joints.png",
+    "fig9_gait.png",
+    "gait.gif",
+    "best_gait_joints.csv",
+    "best_gait_joints.json",
+    "params.png",
+    "walk.json",
+    "walk.md",
+    "summary.json",
+)
 _NO_TIMING = dict.fromkeys(("compile_s", "stepping_s_per_run", "first_chunk_s"))
 
 RECONSTRUCTION_NOTE = (
-    "This is a reconstruction: the paper leaves the geometry, the inverse kinematics and its input/output "
-    "scalings to its reference [18], and bipedjax fixes them as MODEL.md says, so the numbers come from a "
-    "different model than the paper's and are not expected to be the same; compare the ranking and the "
-    "spread of DE and EDE, not the values.")
+    "This is a reconstruction: the paper leaves the geometry, the inverse kinematics and its "
+    "input/output scalings to its reference [18], and bipedjax fixes them as MODEL.md says, so "
+    "the numbers come from a different model than the paper's and are not expected to be the "
+    "same; compare the ranking and the "
+    "spread of DE and EDE, not the values."
+)
 
 
-def reproduce_specs(*, runs: int = 10, generations: int = 2000, pop_size: int = 50,
-                    seed: int = 0, config: Config | None = None, chunk: int = 100,
-                    devices: int | None = None,
-                    params: dict[str, dict[str, Any]] | None = None) -> dict[str, TrainSpec]:
+def reproduce_specs(
+    *,
+    runs: int = 10,
+    generations: int = 2000,
+    pop_size: int = 50,
+    seed: int = 0,
+    config: Config | None = None,
+    chunk: int = 100,
+    devices: int | None = None,
+    params: dict[str, dict[str, Any]] | None = None,
+) -> dict[str, TrainSpec]:
     """The two :class:`~bipedjax.runner.TrainSpec` of the study (validated: ValueError naming
     the parameter, as :func:`~bipedjax.runner.make_spec`)."""
-    return {key: make_spec(key, runs=runs, generations=generations, pop_size=pop_size,
-                           seed=seed, config=config, chunk=chunk, devices=devices,
-                           params=(params or {}).get(key))
-            for key, _ in ALGOS}
+    return {
+        key: make_spec(
+            key,
+            runs=runs,
+            generations=generations,
+            pop_size=pop_size,
+            seed=seed,
+            config=config,
+            chunk=chunk,
+            devices=devices,
+            params=(params or {}).get(key),
+        )
+        for key, _ in ALGOS
+    }
 
 
 def _num(x: Any, fmt: str = "{:.3f}") -> str:
@@ -89,17 +154,28 @@ def _table3(per: dict[str, list[float]], stats: dict[str, dict]) -> tuple[str, s
     n = max(len(v) for v in per.values())
     # run r: each algorithm's E, then the paper's (None past its 10 runs)
     rows = list(itertools.zip_longest(*per.values(), *(PAPER_TABLE3[lb] for lb in labels)))[:n]
-    lines = ["# Table 3: E (LMS, cm^2) after each training run", "",
-             "Paired runs: run r of DE and of EDE use the same seed (same initial population).",
-             "", _md(["Run", *labels, *(f"paper {lb}" for lb in labels)]),
-             "|---|" + "---:|" * (2 * len(labels))]
+    lines = [
+        "# Table 3: E (LMS, cm^2) after each training run",
+        "",
+        "Paired runs: run r of DE and of EDE use the same seed (same initial population).",
+        "",
+        _md(["Run", *labels, *(f"paper {lb}" for lb in labels)]),
+        "|---|" + "---:|" * (2 * len(labels)),
+    ]
     lines += [_md([str(r + 1), *map(_num, row)]) for r, row in enumerate(rows)]
-    lines.append(_md(["Average"] + [_num(stats[lb]["mean"]) for lb in labels]
-                     + [_num(PAPER_TABLE4[lb]["mean"]) for lb in labels]))
+    lines.append(
+        _md(
+            ["Average"]
+            + [_num(stats[lb]["mean"]) for lb in labels]
+            + [_num(PAPER_TABLE4[lb]["mean"]) for lb in labels]
+        )
+    )
     lines += ["", RECONSTRUCTION_NOTE, "", "inf: the closed loop exploded (E not finite).", ""]
-    csv_rows = ([["run", *labels]] + [[r + 1, *map(repr, row[:len(labels)])]
-                                      for r, row in enumerate(rows)]
-                + [["average"] + [repr(stats[lb]["mean"]) for lb in labels]])
+    csv_rows = (
+        [["run", *labels]]
+        + [[r + 1, *map(repr, row[: len(labels)])] for r, row in enumerate(rows)]
+        + [["average"] + [repr(stats[lb]["mean"]) for lb in labels]]
+    )
     return "\n".join(lines), csv_text(csv_rows)
 
 
@@ -123,46 +199,98 @@ class _ChunkTimes:
             return {**_NO_TIMING, "first_chunk_s": self.marks[0][1] if self.marks else None}
         (g1, t1), (g2, t2) = self.marks[0], self.marks[-1]
         rate = (t2 - t1) / (g2 - g1)  # s per generation, whole batch
-        return {"compile_s": max(t1 - rate * g1, 0.0), "stepping_s_per_run": rate * g2 / runs,
-                "first_chunk_s": t1}
+        return {
+            "compile_s": max(t1 - rate * g1, 0.0),
+            "stepping_s_per_run": rate * g2 / runs,
+            "first_chunk_s": t1,
+        }
 
 
 def _stats_row(name: str, s: dict, median: float, times: list[str]) -> str:
-    return _md([name, _num(s["best"]), _num(s["worst"]), _num(s["mean"]), _num(median),
-                _sci(s["variance"]), *times])
+    return _md(
+        [
+            name,
+            _num(s["best"]),
+            _num(s["worst"]),
+            _num(s["mean"]),
+            _num(median),
+            _sci(s["variance"]),
+            *times,
+        ]
+    )
 
 
 def _table4(summary: dict, stats: dict[str, dict]) -> str:
     """Table 4 (Markdown) from the summary.json dict and each algorithm's statistics."""
-    head = ("| Algorithm | Best (cm^2) | Worst (cm^2) | Mean (cm^2) | Median (cm^2) | "
-            "Variance (cm^2) | Time for 1 run (s) | Compile, once per batch (s) | "
-            "Stepping, per run (s) |")
-    lines = ["# Table 4: comparison of E over the runs", "", head,
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    head = (
+        "| Algorithm | Best (cm^2) | Worst (cm^2) | Mean (cm^2) | Median (cm^2) | "
+        "Variance (cm^2) | Time for 1 run (s) | Compile, once per batch (s) | "
+        "Stepping, per run (s) |"
+    )
+    lines = [
+        "# Table 4: comparison of E over the runs",
+        "",
+        head,
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for label, s in stats.items():
         a, t = summary["algos"][label], summary["algos"][label]["timing"]
-        lines.append(_stats_row(f"{label} (bipedjax, {s['n']} runs)", s, s["median"], [
-            _num(a["summary"]["wall_s_per_run"], "{:.2f}"),
-            _num(t["compile_s"], "{:.2f}"), _num(t["stepping_s_per_run"], "{:.3f}")]))
+        lines.append(
+            _stats_row(
+                f"{label} (bipedjax, {s['n']} runs)",
+                s,
+                s["median"],
+                [
+                    _num(a["summary"]["wall_s_per_run"], "{:.2f}"),
+                    _num(t["compile_s"], "{:.2f}"),
+                    _num(t["stepping_s_per_run"], "{:.3f}"),
+                ],
+            )
+        )
         p = PAPER_TABLE4[label]
-        lines.append(_stats_row(f"{label} (paper)", p, float(np.median(PAPER_TABLE3[label])),
-                                [f"{p['wall_s_per_run']:.1f}", "-", "-"]))
+        lines.append(
+            _stats_row(
+                f"{label} (paper)",
+                p,
+                float(np.median(PAPER_TABLE3[label])),
+                [f"{p['wall_s_per_run']:.1f}", "-", "-"],
+            )
+        )
     cg, rt, machine = summary["constant_gait"], summary["rank_test"], summary["machine"]
-    lines.append(_md(["best constant gait (no network)", _num(cg["E"]), *["-"] * 4,
-                      _num(cg["seconds"], "{:.2f}"), "-", "-"]))
+    lines.append(
+        _md(
+            [
+                "best constant gait (no network)",
+                _num(cg["E"]),
+                *["-"] * 4,
+                _num(cg["seconds"], "{:.2f}"),
+                "-",
+                "-",
+            ]
+        )
+    )
     lines += [
-        "", RECONSTRUCTION_NOTE, "",
+        "",
+        RECONSTRUCTION_NOTE,
+        "",
         "Median and mean side by side: a mean can be carried by one run. DE vs EDE, "
         "Mann-Whitney U (scipy.stats.mannwhitneyu, two-sided, "
-        + (f"{rt['method']}): U(DE) = {rt['u']:.1f}, p = {rt['p']:.4g}; "
-           f"{'significant' if rt['p'] < 0.05 else 'not significant'} at 0.05 with {rt['n']} "
-           "runs each." if rt.get("p") is not None else f"not run: {rt['error']}).")
-        + " Run r of DE and of EDE share a seed (same initial population).", "",
-        "Best constant gait: p(k) = (S, H, h, n) = (" + ", ".join(f"{v:.3f}" for v in cg["p"])
+        + (
+            f"{rt['method']}): U(DE) = {rt['u']:.1f}, p = {rt['p']:.4g}; "
+            f"{'significant' if rt['p'] < 0.05 else 'not significant'} at 0.05 with {rt['n']} "
+            "runs each."
+            if rt.get("p") is not None
+            else f"not run: {rt['error']})."
+        )
+        + " Run r of DE and of EDE share a seed (same initial population).",
+        "",
+        "Best constant gait: p(k) = (S, H, h, n) = ("
+        + ", ".join(f"{v:.3f}" for v in cg["p"])
         + ") cm at every sample (V = 0, W = 0), the best of a 7^4 grid and a 150-generation DE "
         "in this objective (`bipedjax.study.analysis.best_constant_gait`): what the network "
         "has to beat. Its time is the wall time of that search, run on a thread beside the "
-        "optimizers (so it shares the cores with them).", "",
+        "optimizers (so it shares the cores with them).",
+        "",
         "Variance: the sample variance (ddof = 1) of the runs' E, the convention that gives the "
         "paper's Table 4 from its Table 3. Time for 1 run: bipedjax runs all runs of an "
         "algorithm as one batched, compiled program, so this is the wall time of the batch "
@@ -172,10 +300,15 @@ def _table4(summary: dict, stats: dict[str, dict]) -> str:
         "the first chunk's time less one chunk of stepping, for the whole batch (it does not "
         "shrink with more runs); stepping per run: the later chunks' rate over all generations, "
         "divided by the runs (measured through the progress callback; '-' for a reused result "
-        "or a single chunk).", "",
-        "## Walk card of each algorithm's best gait", "", walk.walk_markdown(summary["walk"]),
+        "or a single chunk).",
+        "",
+        "## Walk card of each algorithm's best gait",
+        "",
+        walk.walk_markdown(summary["walk"]),
         "MuJoCo plays the best gait over both algorithms (6 steps), the one of the figures and "
-        "of best_gait_joints.csv; the other cards say why they were not played.", ""]
+        "of best_gait_joints.csv; the other cards say why they were not played.",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -190,14 +323,23 @@ def _constant_gait(cfg: Config) -> tuple[dict, np.ndarray]:
     t0 = time.perf_counter()
     cg = best_constant_gait(cfg)
     seconds = time.perf_counter() - t0
-    return {"E": cg.energy, "p": np.asarray(cg.p).tolist(), "evaluations": cg.evaluations,
-            "seconds": seconds}, cg.weights
+    return {
+        "E": cg.energy,
+        "p": np.asarray(cg.p).tolist(),
+        "evaluations": cg.evaluations,
+        "seconds": seconds,
+    }, cg.weights
 
 
 def _preload() -> None:
     """Import what the tables and figures need (matplotlib, PIL, scipy.stats where installed)."""
-    for name in ("bipedjax.plots", "matplotlib.figure", "matplotlib.backends.backend_agg",
-                 "PIL.Image", "scipy.stats"):
+    for name in (
+        "bipedjax.plots",
+        "matplotlib.figure",
+        "matplotlib.backends.backend_agg",
+        "PIL.Image",
+        "scipy.stats",
+    ):
         with contextlib.suppress(ImportError):
             importlib.import_module(name)
 
@@ -206,13 +348,23 @@ def _history(res: dict) -> np.ndarray:
     return np.asarray([[files.as_float(v) for v in r["history"]] for r in res["runs"]], np.float64)
 
 
-def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, seed: int = 0,
-              config: Config | None = None, chunk: int = 100, devices: int | None = None,
-              params: dict[str, dict[str, Any]] | None = None,
-              out: str | os.PathLike = "results/reproduce", resume: bool = False,
-              progress: Callable[[str], Any] | None = None,
-              log: Callable[[str], Any] | None = None, simulate: bool | str = "auto",
-              sim_config: SimConfig | None = None) -> dict[str, Any]:
+def reproduce(
+    *,
+    runs: int = 10,
+    generations: int = 2000,
+    pop_size: int = 50,
+    seed: int = 0,
+    config: Config | None = None,
+    chunk: int = 100,
+    devices: int | None = None,
+    params: dict[str, dict[str, Any]] | None = None,
+    out: str | os.PathLike = "results/reproduce",
+    resume: bool = False,
+    progress: Callable[[str], Any] | None = None,
+    log: Callable[[str], Any] | None = None,
+    simulate: bool | str = "auto",
+    sim_config: SimConfig | None = None,
+) -> dict[str, Any]:
     """Run the study and write :data:`FILES` into ``out``.
 
     Args:
@@ -234,12 +386,22 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
         (files of other settings), or ``"out=...: in use by ..."``.
       OSError: the files cannot be written (e.g. a full disk).
     """
-    specs = reproduce_specs(runs=runs, generations=generations, pop_size=pop_size, seed=seed,
-                            config=config, chunk=chunk, devices=devices, params=params)
+    specs = reproduce_specs(
+        runs=runs,
+        generations=generations,
+        pop_size=pop_size,
+        seed=seed,
+        config=config,
+        chunk=chunk,
+        devices=devices,
+        params=params,
+    )
     out = files.check_out_dir(out)
     say = log or (lambda s: None)
-    paths = {key: (os.path.join(out, f"checkpoint_{key}.npz"),
-                   os.path.join(out, f"results_{key}.json")) for key, _ in ALGOS}
+    paths = {
+        key: (os.path.join(out, f"checkpoint_{key}.npz"), os.path.join(out, f"results_{key}.json"))
+        for key, _ in ALGOS
+    }
     with files.locked(out, log=say), concurrent.futures.ThreadPoolExecutor(1) as background:
         t0 = time.perf_counter()
         if resume:  # check both algorithms' files before anything is written
@@ -263,9 +425,17 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
                 continue
             bar = _ChunkTimes(progress(label) if progress is not None else None, constant_gait)
             continued = resume and os.path.exists(ck)  # its first chunk's generation is unknown
-            results[label] = files.jsonable(train(
-                specs[key], out, resume=resume, progress=bar, log=say,
-                results_name=f"results_{key}.json", checkpoint_name=f"checkpoint_{key}.npz"))
+            results[label] = files.jsonable(
+                train(
+                    specs[key],
+                    out,
+                    resume=resume,
+                    progress=bar,
+                    log=say,
+                    results_name=f"results_{key}.json",
+                    checkpoint_name=f"checkpoint_{key}.npz",
+                )
+            )
             timing[label] = dict(_NO_TIMING) if continued else bar.timing(specs[key].runs)
 
         from bipedjax import plots  # matplotlib: imported when the figures are drawn
@@ -280,54 +450,87 @@ def reproduce(*, runs: int = 10, generations: int = 2000, pop_size: int = 50, se
         best_run = results[best_label]["runs"][best_i]
         try:
             mw = mann_whitney_u(per["DE"], per["EDE"])
-            rank = {"test": "mann-whitney-u", "u": mw.statistic, "p": mw.pvalue,
-                    "method": mw.method, "n": len(per["DE"])}
+            rank = {
+                "test": "mann-whitney-u",
+                "u": mw.statistic,
+                "p": mw.pvalue,
+                "method": mw.method,
+                "n": len(per["DE"]),
+            }
         except ImportError as err:
             rank = {"test": "mann-whitney-u", "p": None, "error": str(err).split(":")[0]}
         constant, constant_weights = constant_gait().result()  # started here if both reused
         say("MuJoCo check of the best gait" if simulate is not False else "walk cards")
         played = dict(simulate=simulate, sim_config=sim_config or SimConfig())
         why = "only the best gait over both algorithms is played"
-        cards = {f"{lb} best (run {i + 1})": _card(w, cfg, rolls[lb], why_not=why,
-                                                   **(played if lb == best_label else {}))
-                 for lb, (i, w) in best.items()}
+        cards = {
+            f"{lb} best (run {i + 1})": _card(
+                w, cfg, rolls[lb], why_not=why, **(played if lb == best_label else {})
+            )
+            for lb, (i, w) in best.items()
+        }
         cards["best constant gait"] = _card(constant_weights, cfg, why_not=why)
         best_card = f"{best_label} best (run {best_i + 1})"
         summary = {
-            "format": "bipedjax.reproduce/1", "config": cfg.to_dict(), "runs": spec.runs,
-            "generations": spec.generations, "pop_size": spec.pop_size, "seeds": spec.seeds,
-            "algos": {label: {
-                "results": f"results_{key}.json", "reused": label not in timing,
-                "per_run": [r["best_fitness"] for r in results[label]["runs"]],
-                "summary": results[label]["summary"],
-                "params": results[label]["optimizer"]["params"], "median": stats[label]["median"],
-                "timing": timing.get(label, dict(_NO_TIMING)),
-                "paper": {"per_run": list(PAPER_TABLE3[label]), **PAPER_TABLE4[label]},
-            } for key, label in ALGOS},
-            "best": {"algo": best_label, "run": best_i + 1, "index": best_i,
-                     "seed": best_run["seed"], "E": best_run["best_fitness"],
-                     "E1": best_run["E1"], "E2": best_run["E2"]},
-            "constant_gait": constant, "rank_test": rank, "walk": cards,
-            "verdict": cards[best_card]["verdict"], "sim_config": played["sim_config"].to_dict(),
+            "format": "bipedjax.reproduce/1",
+            "config": cfg.to_dict(),
+            "runs": spec.runs,
+            "generations": spec.generations,
+            "pop_size": spec.pop_size,
+            "seeds": spec.seeds,
+            "algos": {
+                label: {
+                    "results": f"results_{key}.json",
+                    "reused": label not in timing,
+                    "per_run": [r["best_fitness"] for r in results[label]["runs"]],
+                    "summary": results[label]["summary"],
+                    "params": results[label]["optimizer"]["params"],
+                    "median": stats[label]["median"],
+                    "timing": timing.get(label, dict(_NO_TIMING)),
+                    "paper": {"per_run": list(PAPER_TABLE3[label]), **PAPER_TABLE4[label]},
+                }
+                for key, label in ALGOS
+            },
+            "best": {
+                "algo": best_label,
+                "run": best_i + 1,
+                "index": best_i,
+                "seed": best_run["seed"],
+                "E": best_run["best_fitness"],
+                "E1": best_run["E1"],
+                "E2": best_run["E2"],
+            },
+            "constant_gait": constant,
+            "rank_test": rank,
+            "walk": cards,
+            "verdict": cards[best_card]["verdict"],
+            "sim_config": played["sim_config"].to_dict(),
             "files": list(FILES),
-            "note": RECONSTRUCTION_NOTE, "wall_s": None,  # set once the files are written
+            "note": RECONSTRUCTION_NOTE,
+            "wall_s": None,  # set once the files are written
             "machine": machine_info(),
         }
         say("writing tables and figures")
         with files.staged_outputs(out) as stage:
             t3_md, t3_csv = _table3(per, stats)
-            for name, text in (("table3.md", t3_md), ("table3.csv", t3_csv),
-                               ("table4.md", _table4(summary, stats))):
+            for name, text in (
+                ("table3.md", t3_md),
+                ("table3.csv", t3_csv),
+                ("table4.md", _table4(summary, stats)),
+            ):
                 files.atomic_write_text(os.path.join(stage, name), text)
             plots.plot_convergence(
                 {label: _history(results[label]) for _, label in ALGOS},
                 os.path.join(stage, "fig6_convergence.png"),
-                title=f"Convergence of E, {spec.runs} runs each (cf. paper Fig. 6)")
+                title=f"Convergence of E, {spec.runs} runs each (cf. paper Fig. 6)",
+            )
             plots.save_all(rolls[best_label], cfg, stage)
             walk.write_gait_csv(rolls[best_label], os.path.join(stage, "best_gait_joints.csv"), cfg)
             walk.write_walk(cards, stage)
             summary["wall_s"] = time.perf_counter() - t0
             files.atomic_write_json(os.path.join(stage, "summary.json"), summary)
-        say(f"best gait: {best_label} run {best_i + 1} (seed {best_run['seed']}; Table 3's "
-            f"numbering), E = {_num(per[best_label][best_i])}")
+        say(
+            f"best gait: {best_label} run {best_i + 1} (seed {best_run['seed']}; Table 3's "
+            f"numbering), E = {_num(per[best_label][best_i])}"
+        )
         return summary

@@ -32,8 +32,17 @@ from bipedjax.sim.closed_loop import MODES as _MODES
 from bipedjax.sim.mjcf import SimConfig
 from bipedjax.study import preview
 
-__all__ = ["BASELINES", "RESULTS_FORMAT", "constant_trajectory", "envelope", "robustness",
-           "robustness_figure", "robustness_markdown", "summarize", "zero_trajectory"]
+__all__ = [
+    "BASELINES",
+    "RESULTS_FORMAT",
+    "constant_trajectory",
+    "envelope",
+    "robustness",
+    "robustness_figure",
+    "robustness_markdown",
+    "summarize",
+    "zero_trajectory",
+]
 
 RESULTS_FORMAT = "bipedjax.robustness/1"
 CHECKPOINT = "robustness.checkpoint.json"
@@ -93,8 +102,11 @@ def envelope(episodes: list[Episode], measures: list[dict]) -> dict[str, float |
     smaller push of that direction survived too (cm/s); None if the smallest one falls."""
     out: dict[str, float | None] = {}
     for d in DIRECTIONS:
-        rows = [(e.push_size, m["fell"]) for e, m in zip(episodes, measures)
-                if e.kind == "push" and e.push_direction == d]
+        rows = [
+            (e.push_size, m["fell"])
+            for e, m in zip(episodes, measures)
+            if e.kind == "push" and e.push_direction == d
+        ]
         if not rows:
             continue
         best = None
@@ -119,23 +131,51 @@ def summarize(episodes: list[Episode], measures: list[dict]) -> dict[str, Any]:
         g["success_rate"] = g["success"] / g["episodes"]
         g["fall_rate"] = g["fell"] / g["episodes"]
     n = len(measures)
-    nominal = {e.group: {k: m[k] for k in ("fell", "distance_ratio", "drift_cm", "final_yaw_deg",
-                                           "foot_rotated", "min_clearance_cm", "max_slip_cm",
-                                           "max_trunk_tilt_deg", "success")}
-               for e, m in zip(episodes, measures) if e.kind == "nominal"}
-    return {"episodes": n, "success_rate": sum(m["success"] for m in measures) / n if n else None,
-            "fall_rate": sum(m["fell"] for m in measures) / n if n else None,
-            "by_disturbance": groups, "push_envelope_cm_s": envelope(episodes, measures),
-            "nominal": nominal}
+    nominal = {
+        e.group: {
+            k: m[k]
+            for k in (
+                "fell",
+                "distance_ratio",
+                "drift_cm",
+                "final_yaw_deg",
+                "foot_rotated",
+                "min_clearance_cm",
+                "max_slip_cm",
+                "max_trunk_tilt_deg",
+                "success",
+            )
+        }
+        for e, m in zip(episodes, measures)
+        if e.kind == "nominal"
+    }
+    return {
+        "episodes": n,
+        "success_rate": sum(m["success"] for m in measures) / n if n else None,
+        "fall_rate": sum(m["fell"] for m in measures) / n if n else None,
+        "by_disturbance": groups,
+        "push_envelope_cm_s": envelope(episodes, measures),
+        "nominal": nominal,
+    }
 
 
-def robustness(gait: tuple[str, Any] | None, config: Config = Config(), bat: Battery | None = None,
-               *, sim_config: SimConfig = SimConfig(), baselines: bool = True,
-               out_dir: str | os.PathLike | None = None, resume: bool = False,
-               nthread: int | None = None, chunk: int = 32, source: Mapping | None = None,
-               weights=None, progress: Callable[[dict], Any] | None = None,
-               log: Callable[[str], Any] | None = None, mode: str | None = None
-               ) -> dict[str, Any]:
+def robustness(
+    gait: tuple[str, Any] | None,
+    config: Config = Config(),
+    bat: Battery | None = None,
+    *,
+    sim_config: SimConfig = SimConfig(),
+    baselines: bool = True,
+    out_dir: str | os.PathLike | None = None,
+    resume: bool = False,
+    nthread: int | None = None,
+    chunk: int = 32,
+    source: Mapping | None = None,
+    weights=None,
+    progress: Callable[[dict], Any] | None = None,
+    log: Callable[[str], Any] | None = None,
+    mode: str | None = None,
+) -> dict[str, Any]:
     """Run the battery on a gait and the baselines; write the outputs (module docstring).
 
     Args:
@@ -185,38 +225,100 @@ def robustness(gait: tuple[str, Any] | None, config: Config = Config(), bat: Bat
     feedback = gait is not None and weights is not None and has_feedback(weights, config)
     mode = ("both" if feedback else "open") if mode is None else mode
     if mode != "open" and not feedback:
-        say(f"robustness: mode {mode}: the gait has no network feedback (no weights or zero "
-            "feedback weights), its closed loop is its open loop: open loop only")
+        say(
+            f"robustness: mode {mode}: the gait has no network feedback (no weights or zero "
+            "feedback weights), its closed loop is its open loop: open loop only"
+        )
         mode = "open"
     closed: dict[str, Any] = {}  # gait name -> weights, run with the network online
     if mode == "closed":
         closed[gait[0]] = weights
     elif mode == "both":
-        gaits = {gait[0]: gaits[gait[0]], f"{gait[0]} (closed loop)": gaits[gait[0]],
-                 **{k: v for k, v in gaits.items() if k != gait[0]}}
+        gaits = {
+            gait[0]: gaits[gait[0]],
+            f"{gait[0]} (closed loop)": gaits[gait[0]],
+            **{k: v for k, v in gaits.items() if k != gait[0]},
+        }
         closed[f"{gait[0]} (closed loop)"] = weights
     for name, traj in gaits.items():
-        if not (np.all(np.isfinite(np.asarray(traj.theta)))
-                and np.all(np.isfinite(np.asarray(traj.points)))):
-            raise ValueError(f"gait {name!r}: its step has non-finite joint angles (the legs "
-                             "cannot reach it in this config)")
+        if not (
+            np.all(np.isfinite(np.asarray(traj.theta)))
+            and np.all(np.isfinite(np.asarray(traj.points)))
+        ):
+            raise ValueError(
+                f"gait {name!r}: its step has non-finite joint angles (the legs "
+                "cannot reach it in this config)"
+            )
     import mujoco
 
-    fp = files.jsonable({
-        "command": "robustness", "config": config.to_dict(), "sim_config": sim_config.to_dict(),
-        "battery": bat.to_dict(), "gaits": {k: _traj_hash(v) for k, v in gaits.items()},
-        "closed_loop": {k: {"cop_tau_s": COP_TAU, "cop_delay": COP_DELAY} for k in closed},
-        "mujoco": mujoco.__version__, "sim_code": _sim_code_hash(), **versions()})
+    fp = files.jsonable(
+        {
+            "command": "robustness",
+            "config": config.to_dict(),
+            "sim_config": sim_config.to_dict(),
+            "battery": bat.to_dict(),
+            "gaits": {k: _traj_hash(v) for k, v in gaits.items()},
+            "closed_loop": {k: {"cop_tau_s": COP_TAU, "cop_delay": COP_DELAY} for k in closed},
+            "mujoco": mujoco.__version__,
+            "sim_code": _sim_code_hash(),
+            **versions(),
+        }
+    )
     if out_dir is None:
-        return _run(gaits, config, bat, sim_config, fp, None, resume, nthread, chunk, source,
-                    weights, gait, progress, say, closed)
+        return _run(
+            gaits,
+            config,
+            bat,
+            sim_config,
+            fp,
+            None,
+            resume,
+            nthread,
+            chunk,
+            source,
+            weights,
+            gait,
+            progress,
+            say,
+            closed,
+        )
     with files.locked(out_dir, log=log) as out:
-        return _run(gaits, config, bat, sim_config, fp, out, resume, nthread, chunk, source,
-                    weights, gait, progress, say, closed)
+        return _run(
+            gaits,
+            config,
+            bat,
+            sim_config,
+            fp,
+            out,
+            resume,
+            nthread,
+            chunk,
+            source,
+            weights,
+            gait,
+            progress,
+            say,
+            closed,
+        )
 
 
-def _run(gaits, config, bat, sim_config, fp, out, resume, nthread, chunk, source, weights, gait,
-         progress, say, closed):
+def _run(
+    gaits,
+    config,
+    bat,
+    sim_config,
+    fp,
+    out,
+    resume,
+    nthread,
+    chunk,
+    source,
+    weights,
+    gait,
+    progress,
+    say,
+    closed,
+):
     t0 = time.perf_counter()
     ck = None if out is None else os.path.join(out, CHECKPOINT)
     done: dict[str, dict[str, dict]] = {name: {} for name in gaits}
@@ -224,8 +326,10 @@ def _run(gaits, config, bat, sim_config, fp, out, resume, nthread, chunk, source
         saved = files.read_json(ck)
         diff = first_difference(saved.get("fingerprint"), fp)
         if diff is not None:
-            raise ValueError(f"resume: {ck} was made with {diff[0]}={diff[1]!r}, this run has "
-                             f"{diff[0]}={diff[2]!r}; refusing to mix them")
+            raise ValueError(
+                f"resume: {ck} was made with {diff[0]}={diff[1]!r}, this run has "
+                f"{diff[0]}={diff[2]!r}; refusing to mix them"
+            )
         for name in gaits:
             done[name] = dict(saved.get("done", {}).get(name, {}))
         say(f"robustness: resuming, {sum(map(len, done.values()))} episode(s) done")
@@ -235,36 +339,55 @@ def _run(gaits, config, bat, sim_config, fp, out, resume, nthread, chunk, source
         todo = [i for i in order if str(i) not in done[name]]
         say(f"robustness: {name}: {len(eps)} episode(s), {len(todo)} to run")
         for c in range(0, len(todo), chunk):
-            part = todo[c:c + chunk]
+            part = todo[c : c + chunk]
             if name in closed:
-                res = run_closed_loop(closed[name], config, [eps[i] for i in part], sim_config,
-                                      nthread=nthread)
+                res = run_closed_loop(
+                    closed[name], config, [eps[i] for i in part], sim_config, nthread=nthread
+                )
             else:
-                res = batch.run_episodes(traj, config, [eps[i] for i in part], sim_config,
-                                         nthread=nthread)
+                res = batch.run_episodes(
+                    traj, config, [eps[i] for i in part], sim_config, nthread=nthread
+                )
             done[name].update({str(i): r for i, r in zip(part, res)})
             if ck is not None:
                 files.atomic_write_json(ck, {"fingerprint": fp, "done": done})
             if progress is not None:
-                progress({"gait": name, "done": len(done[name]), "episodes": len(eps),
-                          "elapsed_s": time.perf_counter() - t0})
+                progress(
+                    {
+                        "gait": name,
+                        "done": len(done[name]),
+                        "episodes": len(eps),
+                        "elapsed_s": time.perf_counter() - t0,
+                    }
+                )
     results: dict[str, Any] = {
-        "format": RESULTS_FORMAT, "command": "robustness", "fingerprint": fp,
-        "config": config.to_dict(), "sim_config": sim_config.to_dict(), "battery": bat.to_dict(),
-        "gait": None if gait is None else gait[0], "source": source,
+        "format": RESULTS_FORMAT,
+        "command": "robustness",
+        "fingerprint": fp,
+        "config": config.to_dict(),
+        "sim_config": sim_config.to_dict(),
+        "battery": bat.to_dict(),
+        "gait": None if gait is None else gait[0],
+        "source": source,
         "success_definition": "no fall, distance >= 90 % of the commanded, no support-foot "
-                              f"rotation (sole tilt > {batch.FOOT_ROTATION_DEG:g} deg)",
+        f"rotation (sole tilt > {batch.FOOT_ROTATION_DEG:g} deg)",
         "envelope_definition": "per direction, the largest push (cm/s) survived without a fall "
-                               "at every phase, all smaller pushes survived too",
-        "gaits": {}, "machine": machine_info(), "wall_s": time.perf_counter() - t0}
+        "at every phase, all smaller pushes survived too",
+        "gaits": {},
+        "machine": machine_info(),
+        "wall_s": time.perf_counter() - t0,
+    }
     for name in gaits:
         ms = [done[name][str(i)] for i in range(len(eps))]
         results["gaits"][name] = {
             "baseline": name in BASELINES and (gait is None or name != gait[0]),
             "mode": "closed" if name in closed else "open",
             "summary": summarize(eps, ms),
-            "episodes": [{"episode": e.to_dict(), "label": e.label, "group": e.group, **m}
-                         for e, m in zip(eps, ms)]}
+            "episodes": [
+                {"episode": e.to_dict(), "label": e.label, "group": e.group, **m}
+                for e, m in zip(eps, ms)
+            ],
+        }
     results = files.jsonable(results)
     if out is not None:
         _write(out, results, config, weights, gait, say)
@@ -283,57 +406,100 @@ def robustness_markdown(results: Mapping[str, Any]) -> str:
     names = list(results["gaits"])
     sums = {n: results["gaits"][n]["summary"] for n in names}
     head = "| | " + " | ".join(names) + " |\n|---|" + "---|" * len(names) + "\n"
-    lines = [f"# Robustness battery: {results['battery']['name']} (seed "
-             f"{results['battery']['seed']}, {len(results['battery']['episodes'])} episodes)", "",
-             f"Success: {results['success_definition']}. Cells: success rate (fall rate), "
-             "episodes of each class in brackets.", "", "## Success by disturbance", "",
-             head.rstrip("\n")]
+    lines = [
+        f"# Robustness battery: {results['battery']['name']} (seed "
+        f"{results['battery']['seed']}, {len(results['battery']['episodes'])} episodes)",
+        "",
+        f"Success: {results['success_definition']}. Cells: success rate (fall rate), "
+        "episodes of each class in brackets.",
+        "",
+        "## Success by disturbance",
+        "",
+        head.rstrip("\n"),
+    ]
     groups = list(dict.fromkeys(g for n in names for g in sums[n]["by_disturbance"]))
     for g in groups:
         cells = []
         for n in names:
             r = sums[n]["by_disturbance"].get(g)
-            cells.append("—" if r is None else
-                         f"{_pct(r['success_rate'])} ({_pct(r['fall_rate'])}) [{r['episodes']}]")
+            cells.append(
+                "—"
+                if r is None
+                else f"{_pct(r['success_rate'])} ({_pct(r['fall_rate'])}) [{r['episodes']}]"
+            )
         lines.append(f"| {g} | " + " | ".join(cells) + " |")
-    lines.append("| **all** | " + " | ".join(
-        f"**{_pct(sums[n]['success_rate'])}** ({_pct(sums[n]['fall_rate'])})"
-        for n in names) + " |")
-    lines += ["", "## Push envelope (cm/s)", "", results["envelope_definition"] + ".", "",
-              head.rstrip("\n")]
+    lines.append(
+        "| **all** | "
+        + " | ".join(
+            f"**{_pct(sums[n]['success_rate'])}** ({_pct(sums[n]['fall_rate'])})" for n in names
+        )
+        + " |"
+    )
+    lines += [
+        "",
+        "## Push envelope (cm/s)",
+        "",
+        results["envelope_definition"] + ".",
+        "",
+        head.rstrip("\n"),
+    ]
     for d in DIRECTIONS:
         cells = []
         for n in names:
             env = sums[n]["push_envelope_cm_s"]
-            cells.append("—" if d not in env else ("falls at the smallest" if env[d] is None
-                                                   else f"{env[d]:g}"))
+            cells.append(
+                "—"
+                if d not in env
+                else ("falls at the smallest" if env[d] is None else f"{env[d]:g}")
+            )
         lines.append(f"| {d} | " + " | ".join(cells) + " |")
-    keys = (("distance_ratio", "distance / commanded", "{:.2f}"),
-            ("drift_cm", "sideways drift (cm)", "{:.1f}"),
-            ("final_yaw_deg", "final yaw (deg)", "{:.1f}"),
-            ("min_clearance_cm", "least swing clearance (cm)", "{:.2f}"),
-            ("max_slip_cm", "largest support slip (cm)", "{:.2f}"),
-            ("max_trunk_tilt_deg", "largest trunk tilt (deg)", "{:.1f}"))
+    keys = (
+        ("distance_ratio", "distance / commanded", "{:.2f}"),
+        ("drift_cm", "sideways drift (cm)", "{:.1f}"),
+        ("final_yaw_deg", "final yaw (deg)", "{:.1f}"),
+        ("min_clearance_cm", "least swing clearance (cm)", "{:.2f}"),
+        ("max_slip_cm", "largest support slip (cm)", "{:.2f}"),
+        ("max_trunk_tilt_deg", "largest trunk tilt (deg)", "{:.1f}"),
+    )
     for g in [g for g in groups if g.startswith("nominal")]:
         lines += ["", f"## {g.capitalize()}", "", head.rstrip("\n")]
         nom = {n: sums[n]["nominal"].get(g) for n in names}
-        lines.append("| fell / foot rotated | " + " | ".join(
-            "—" if nom[n] is None else f"{'yes' if nom[n]['fell'] else 'no'} / "
-            f"{'yes' if nom[n]['foot_rotated'] else 'no'}" for n in names) + " |")
+        lines.append(
+            "| fell / foot rotated | "
+            + " | ".join(
+                "—"
+                if nom[n] is None
+                else f"{'yes' if nom[n]['fell'] else 'no'} / "
+                f"{'yes' if nom[n]['foot_rotated'] else 'no'}"
+                for n in names
+            )
+            + " |"
+        )
         for k, label, f in keys:
-            lines.append(f"| {label} | " + " | ".join(
-                "—" if nom[n] is None or nom[n][k] is None else f.format(nom[n][k])
-                for n in names) + " |")
+            lines.append(
+                f"| {label} | "
+                + " | ".join(
+                    "—" if nom[n] is None or nom[n][k] is None else f.format(nom[n][k])
+                    for n in names
+                )
+                + " |"
+            )
     if results.get("gait") is not None:
         eps = results["gaits"][results["gait"]]["episodes"]
         bad = [e for e in eps if not e["success"]]
-        lines += ["", f"## {results['gait']}: episodes that did not succeed ({len(bad)} of "
-                  f"{len(eps)})", "", "| episode | fell | distance / commanded | foot rotated "
-                  "| why |", "|---|---|---|---|---|"]
+        lines += [
+            "",
+            f"## {results['gait']}: episodes that did not succeed ({len(bad)} of {len(eps)})",
+            "",
+            "| episode | fell | distance / commanded | foot rotated | why |",
+            "|---|---|---|---|---|",
+        ]
         for e in bad:
             ratio = "—" if e["distance_ratio"] is None else f"{e['distance_ratio']:.2f}"
-            lines.append(f"| {e['label']} | {'yes' if e['fell'] else 'no'} | {ratio} | "
-                         f"{'yes' if e['foot_rotated'] else 'no'} | {e['why'] or ''} |")
+            lines.append(
+                f"| {e['label']} | {'yes' if e['fell'] else 'no'} | {ratio} | "
+                f"{'yes' if e['foot_rotated'] else 'no'} | {e['why'] or ''} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -369,8 +535,9 @@ def robustness_figure(results: Mapping[str, Any], path: str) -> str:
         fall = [100 * s["by_disturbance"].get(g, {}).get("fall_rate", np.nan) for g in groups]
         off = (j - (len(names) - 1) / 2) * width
         bars = ax2.barh(y + off, rate, width, label=f"{n}: success")
-        ax2.plot(fall, y + off, "x", color=bars.patches[0].get_facecolor(), ms=6,
-                 label=f"{n}: fell")
+        ax2.plot(
+            fall, y + off, "x", color=bars.patches[0].get_facecolor(), ms=6, label=f"{n}: fell"
+        )
     ax2.set_yticks(y, groups)
     ax2.invert_yaxis()
     ax2.set_xlim(0, 100)

@@ -21,9 +21,23 @@ from scipy import special
 from scipy import stats as _st
 
 __all__ = [
-    "holm", "a12", "bca_interval", "a12_ci", "differences", "mann_whitney", "wilcoxon",
-    "mw_null_cdf", "signed_rank_null_cdf", "hodges_lehmann", "hodges_lehmann_ci", "compare",
-    "welch_from_summary", "anytime", "log_targets", "fixed_target_ecdf", "ALPHA",
+    "holm",
+    "a12",
+    "bca_interval",
+    "a12_ci",
+    "differences",
+    "mann_whitney",
+    "wilcoxon",
+    "mw_null_cdf",
+    "signed_rank_null_cdf",
+    "hodges_lehmann",
+    "hodges_lehmann_ci",
+    "compare",
+    "welch_from_summary",
+    "anytime",
+    "log_targets",
+    "fixed_target_ecdf",
+    "ALPHA",
 ]
 
 ALPHA = 0.05
@@ -65,8 +79,10 @@ def a12(a, b) -> float:
     Mann-Whitney statistic of B (pairs with B above A).
     """
     a, b = _sample(a, "a"), _sample(b, "b")
-    return float((np.sum(a[:, None] < b[None, :]) + 0.5 * np.sum(a[:, None] == b[None, :]))
-                 / (a.size * b.size))
+    return float(
+        (np.sum(a[:, None] < b[None, :]) + 0.5 * np.sum(a[:, None] == b[None, :]))
+        / (a.size * b.size)
+    )
 
 
 def _a12_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -99,9 +115,9 @@ def bca_interval(theta: float, boot, jack, confidence: float = 0.95) -> tuple[fl
     num, den = 0.0, 0.0
     for j in jack:
         d = np.mean(j) - np.asarray(j, np.float64)
-        num += np.sum(d ** 3)
-        den += np.sum(d ** 2)
-    acc = num / (6.0 * den ** 1.5) if den > 0 else 0.0
+        num += np.sum(d**3)
+        den += np.sum(d**2)
+    acc = num / (6.0 * den**1.5) if den > 0 else 0.0
     alpha = (1.0 - confidence) / 2.0
     out = []
     for q in (alpha, 1.0 - alpha):
@@ -111,8 +127,9 @@ def bca_interval(theta: float, boot, jack, confidence: float = 0.95) -> tuple[fl
     return out[0], out[1]
 
 
-def a12_ci(a, b, paired: bool, confidence: float = 0.95, n_resamples: int = 10000,
-           seed: int = 0) -> tuple[float, float]:
+def a12_ci(
+    a, b, paired: bool, confidence: float = 0.95, n_resamples: int = 10000, seed: int = 0
+) -> tuple[float, float]:
     """BCa bootstrap interval of :func:`a12` (pairs resampled together when ``paired``).
 
     Args:
@@ -134,12 +151,14 @@ def a12_ci(a, b, paired: bool, confidence: float = 0.95, n_resamples: int = 1000
         k = min(step, n_resamples - s)
         ia = rng.integers(0, a.size, (k, a.size))
         ib = ia if paired else rng.integers(0, b.size, (k, b.size))
-        boot[s:s + k] = _a12_rows(a[ia], b[ib])
+        boot[s : s + k] = _a12_rows(a[ia], b[ib])
     if paired:
         jack = [np.array([a12(np.delete(a, i), np.delete(b, i)) for i in range(a.size)])]
     else:
-        jack = [np.array([a12(np.delete(a, i), b) for i in range(a.size)]),
-                np.array([a12(a, np.delete(b, j)) for j in range(b.size)])]
+        jack = [
+            np.array([a12(np.delete(a, i), b) for i in range(a.size)]),
+            np.array([a12(a, np.delete(b, j)) for j in range(b.size)]),
+        ]
     return bca_interval(theta, boot, jack, confidence)
 
 
@@ -163,11 +182,19 @@ def mann_whitney(a, b) -> dict:
     a, b = _sample(a, "a"), _sample(b, "b")
     ties = np.unique(np.r_[a, b]).size < a.size + b.size
     method = "asymptotic" if ties else "exact"
-    p = {alt: float(_st.mannwhitneyu(a, b, alternative=alt, method=method).pvalue)
-         for alt in ("two-sided", "less", "greater")}
+    p = {
+        alt: float(_st.mannwhitneyu(a, b, alternative=alt, method=method).pvalue)
+        for alt in ("two-sided", "less", "greater")
+    }
     u = float(_st.mannwhitneyu(a, b, method=method).statistic)
-    return {"test": "Mann-Whitney U", "u": u, "p_two_sided": p["two-sided"], "p_less": p["less"],
-            "p_greater": p["greater"], "method": method}
+    return {
+        "test": "Mann-Whitney U",
+        "u": u,
+        "p_two_sided": p["two-sided"],
+        "p_less": p["less"],
+        "p_greater": p["greater"],
+        "method": method,
+    }
 
 
 def wilcoxon(a, b) -> dict:
@@ -183,16 +210,30 @@ def wilcoxon(a, b) -> dict:
     nz = d[d != 0]
     out = {"test": "Wilcoxon signed-rank", "n_nonzero": int(nz.size)}
     if nz.size == 0:
-        return {**out, "t_plus": 0.0, "p_two_sided": 1.0, "p_less": 1.0, "p_greater": 1.0,
-                "method": "identical runs"}
+        return {
+            **out,
+            "t_plus": 0.0,
+            "p_two_sided": 1.0,
+            "p_less": 1.0,
+            "p_greater": 1.0,
+            "method": "identical runs",
+        }
     finite = np.where(np.isfinite(nz), nz, np.sign(nz) * 1e300)  # +-inf: the largest |d|
     ties = np.unique(np.abs(finite)).size < nz.size
     method = "approx" if ties or nz.size > 50 else "exact"
-    p = {alt: float(_st.wilcoxon(finite, alternative=alt, method=method).pvalue)
-         for alt in ("two-sided", "less", "greater")}
+    p = {
+        alt: float(_st.wilcoxon(finite, alternative=alt, method=method).pvalue)
+        for alt in ("two-sided", "less", "greater")
+    }
     ranks = _st.rankdata(np.abs(finite))
-    return {**out, "t_plus": float(np.sum(ranks[finite > 0])), "p_two_sided": p["two-sided"],
-            "p_less": p["less"], "p_greater": p["greater"], "method": method}
+    return {
+        **out,
+        "t_plus": float(np.sum(ranks[finite > 0])),
+        "p_two_sided": p["two-sided"],
+        "p_less": p["less"],
+        "p_greater": p["greater"],
+        "method": method,
+    }
 
 
 def mw_null_cdf(m: int, n: int) -> np.ndarray:
@@ -209,7 +250,7 @@ def mw_null_cdf(m: int, n: int) -> np.ndarray:
     for _ in range(m):
         new = [np.eye(1, size)[0]]  # f(i, 0): U = 0
         for j in range(1, n + 1):
-            new.append(np.r_[np.zeros(j), row[j][:size - j]] + new[j - 1])
+            new.append(np.r_[np.zeros(j), row[j][: size - j]] + new[j - 1])
         row = new
     pmf = row[n] / row[n].sum()
     return np.minimum(np.cumsum(pmf), 1.0)
@@ -224,7 +265,7 @@ def signed_rank_null_cdf(n: int) -> np.ndarray:
     counts[0] = 1.0
     for k in range(1, n + 1):
         counts[k:] = counts[k:] + counts[:-k].copy()
-    return np.minimum(np.cumsum(counts / 2.0 ** n), 1.0)
+    return np.minimum(np.cumsum(counts / 2.0**n), 1.0)
 
 
 def _pairwise(a: np.ndarray, b: np.ndarray, paired: bool) -> np.ndarray:
@@ -283,29 +324,41 @@ def compare(a, b, paired: bool, confidence: float = 0.95, seed: int = 0) -> dict
     out = wilcoxon(a, b) if paired else mann_whitney(a, b)
     with np.errstate(invalid="ignore"):
         md = float(np.median(a) - np.median(b))
-    out.update(paired=bool(paired), n_a=int(a.size), n_b=int(b.size),
-               median_a=float(np.median(a)), median_b=float(np.median(b)),
-               median_diff=md if np.isfinite(md) or np.median(a) != np.median(b) else 0.0,
-               a12=a12(a, b), a12_ci=list(a12_ci(a, b, paired, confidence, seed=seed)),
-               hl=hodges_lehmann(a, b, paired),
-               hl_ci=list(hodges_lehmann_ci(a, b, paired, confidence)))
+    out.update(
+        paired=bool(paired),
+        n_a=int(a.size),
+        n_b=int(b.size),
+        median_a=float(np.median(a)),
+        median_b=float(np.median(b)),
+        median_diff=md if np.isfinite(md) or np.median(a) != np.median(b) else 0.0,
+        a12=a12(a, b),
+        a12_ci=list(a12_ci(a, b, paired, confidence, seed=seed)),
+        hl=hodges_lehmann(a, b, paired),
+        hl_ci=list(hodges_lehmann_ci(a, b, paired, confidence)),
+    )
     return out
 
 
-def welch_from_summary(mean_a: float, var_a: float, n_a: int, mean_b: float, var_b: float,
-                       n_b: int) -> dict:
+def welch_from_summary(
+    mean_a: float, var_a: float, n_a: int, mean_b: float, var_b: float, n_b: int
+) -> dict:
     """Welch's two-sample t test from published summaries (mean, sample variance, n): the test
     a table of means and variances supports (``scipy.stats.ttest_ind_from_stats``).
 
     Returns:
       ``{"test", "t", "df", "p_two_sided"}``.
     """
-    r = _st.ttest_ind_from_stats(mean_a, np.sqrt(var_a), n_a, mean_b, np.sqrt(var_b), n_b,
-                                 equal_var=False)
+    r = _st.ttest_ind_from_stats(
+        mean_a, np.sqrt(var_a), n_a, mean_b, np.sqrt(var_b), n_b, equal_var=False
+    )
     va, vb = var_a / n_a, var_b / n_b
-    df = (va + vb) ** 2 / (va ** 2 / (n_a - 1) + vb ** 2 / (n_b - 1))
-    return {"test": "Welch t (from summaries)", "t": float(r.statistic), "df": float(df),
-            "p_two_sided": float(r.pvalue)}
+    df = (va + vb) ** 2 / (va**2 / (n_a - 1) + vb**2 / (n_b - 1))
+    return {
+        "test": "Welch t (from summaries)",
+        "t": float(r.statistic),
+        "df": float(df),
+        "p_two_sided": float(r.pvalue),
+    }
 
 
 def anytime(history) -> dict:
@@ -315,8 +368,9 @@ def anytime(history) -> dict:
       ``{"median", "q25", "q75"}``, each (K,) float64 (+inf where over half the runs are +inf).
     """
     h = np.asarray(history, np.float64)
-    q = np.quantile(np.where(np.isnan(h), np.inf, h), [0.25, 0.5, 0.75], axis=0,
-                    method="inverted_cdf")  # order statistics: defined with +inf
+    q = np.quantile(
+        np.where(np.isnan(h), np.inf, h), [0.25, 0.5, 0.75], axis=0, method="inverted_cdf"
+    )  # order statistics: defined with +inf
     return {"q25": q[0], "median": q[1], "q75": q[2]}
 
 

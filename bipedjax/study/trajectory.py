@@ -29,9 +29,20 @@ from bipedjax.model import Config, closed_loop, zmp_reference
 from bipedjax.model.loop import param_bounds
 from bipedjax.model.narx import fold, narx, unpack
 
-__all__ = ["adam", "adam_steps", "bspline_basis", "distil_steps", "fit_error", "network_params",
-           "spline_fit", "spline_params", "spline_units", "to_units", "trajectory_steps",
-           "unit_error"]
+__all__ = [
+    "adam",
+    "adam_steps",
+    "bspline_basis",
+    "distil_steps",
+    "fit_error",
+    "network_params",
+    "spline_fit",
+    "spline_params",
+    "spline_units",
+    "to_units",
+    "trajectory_steps",
+    "unit_error",
+]
 
 
 def bspline_basis(n: int, k: int) -> np.ndarray:
@@ -70,7 +81,8 @@ def network_params(w: jax.Array, config: Config) -> jax.Array:
     net = fold(unpack(w, config.hidden), *param_bounds(config))
     zero = jnp.zeros_like(w[:, 0])
     return jax.vmap(lambda r: narx(net, (zero, zero, r[0] + zero, r[1] + zero)))(
-        zmp_reference(config))
+        zmp_reference(config)
+    )
 
 
 def spline_units(coef: jax.Array, basis: jax.Array) -> jax.Array:
@@ -134,6 +146,7 @@ def adam_steps(loss, x: jax.Array, state, lr, n_steps: int, mask=None):
 @functools.partial(jax.jit, static_argnames="n_steps")
 def trajectory_steps(coef, state, basis, lr, config: Config, n_steps: int):
     """``n_steps`` Adam steps on sum(E + P) of the loop driven by the splines coef (M, K, 4)."""
+
     def loss(c):
         return jnp.sum(closed_loop(None, config, params=spline_params(c, basis, config))[0][:, 0])
 
@@ -144,5 +157,4 @@ def trajectory_steps(coef, state, basis, lr, config: Config, n_steps: int):
 def distil_steps(w, state, target, lr, mask, config: Config, n_steps: int):
     """``n_steps`` Adam steps fitting networks w (M, D) to the trajectories ``target``
     (N, 4, M) in bound units (:func:`fit_error`); ``mask`` (D,) freezes weights at 0."""
-    return adam_steps(lambda x: jnp.sum(fit_error(x, target, config)), w, state, lr, n_steps,
-                      mask)
+    return adam_steps(lambda x: jnp.sum(fit_error(x, target, config)), w, state, lr, n_steps, mask)

@@ -33,10 +33,21 @@ from bipedjax.model.terms import mirror_angles, servo_speeds, support_margin
 from bipedjax.runner.files import as_float, atomic_write_text
 from bipedjax.sim.mjcf import JOINT_NAMES, SERVO, SIDES, SimConfig, theta_to_qpos
 
-__all__ = ["walk_card", "trajectory_card", "add_robustness", "walk_markdown", "write_walk",
-           "write_gait_csv", "read_gait_csv",
-           "gait_csv_meta_path", "verdict", "sim_result", "JOINTS_FORMAT", "DISTANCE_RATIO_MIN",
-           "NO_LIFT_CM"]
+__all__ = [
+    "walk_card",
+    "trajectory_card",
+    "add_robustness",
+    "walk_markdown",
+    "write_walk",
+    "write_gait_csv",
+    "read_gait_csv",
+    "gait_csv_meta_path",
+    "verdict",
+    "sim_result",
+    "JOINTS_FORMAT",
+    "DISTANCE_RATIO_MIN",
+    "NO_LIFT_CM",
+]
 
 #: A MuJoCo playback that covers less than this fraction of the nominal distance fails.
 DISTANCE_RATIO_MIN = 0.5
@@ -65,9 +76,17 @@ def _card_arrays(zmp, ref, theta, S, config):
     return (m_zmp, m_ref, *servo_speeds(theta, config.dt), mirror_angles(theta[0]))
 
 
-def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "auto",
-              sim_config: SimConfig = SimConfig(), steps: int = 6, roll=None,
-              why_not: str = "not asked", mode: str = "open") -> dict[str, Any]:
+def walk_card(
+    weights,
+    config: Config = Config(),
+    *,
+    simulate: bool | str = "auto",
+    sim_config: SimConfig = SimConfig(),
+    steps: int = 6,
+    roll=None,
+    why_not: str = "not asked",
+    mode: str = "open",
+) -> dict[str, Any]:
     """The walk card of one gait (see the module docstring for every field).
 
     Args:
@@ -89,13 +108,27 @@ def walk_card(weights, config: Config = Config(), *, simulate: bool | str = "aut
     if mode not in ("open", "closed"):
         raise ValueError(f"mode={mode!r}: allowed open, closed")
     roll = rollout(weights, config) if roll is None else roll
-    return trajectory_card(roll, config, simulate=simulate, sim_config=sim_config, steps=steps,
-                           why_not=why_not, _closed=weights if mode == "closed" else None)
+    return trajectory_card(
+        roll,
+        config,
+        simulate=simulate,
+        sim_config=sim_config,
+        steps=steps,
+        why_not=why_not,
+        _closed=weights if mode == "closed" else None,
+    )
 
 
-def trajectory_card(traj, config: Config = Config(), *, simulate: bool | str = "auto",
-                    sim_config: SimConfig = SimConfig(), steps: int = 6,
-                    why_not: str = "not asked", _closed=None) -> dict[str, Any]:
+def trajectory_card(
+    traj,
+    config: Config = Config(),
+    *,
+    simulate: bool | str = "auto",
+    sim_config: SimConfig = SimConfig(),
+    steps: int = 6,
+    why_not: str = "not asked",
+    _closed=None,
+) -> dict[str, Any]:
     """The walk card of any one-step trajectory (:func:`walk_card` without the network).
 
     Args:
@@ -109,8 +142,9 @@ def trajectory_card(traj, config: Config = Config(), *, simulate: bool | str = "
       A JSON-able dict; per-sample arrays under ``"samples"``.
     """
     roll = traj
-    zmp, ref, params, theta = (np.asarray(a, np.float64)
-                               for a in (roll.zmp, roll.reference, roll.params, roll.theta))
+    zmp, ref, params, theta = (
+        np.asarray(a, np.float64) for a in (roll.zmp, roll.reference, roll.params, roll.theta)
+    )
     finite = bool(np.all(np.isfinite(zmp)) and np.all(np.isfinite(theta)))
     if hasattr(roll, "E"):
         e, e1, e2 = roll.E, roll.E1, roll.E2
@@ -119,13 +153,19 @@ def trajectory_card(traj, config: Config = Config(), *, simulate: bool | str = "
         e2 = float(np.sum((params[:, 1] - config.h_ref) ** 2))
         e = config.lam * e1 + (1.0 - config.lam) * e2
     L, W = config.foot_length, config.foot_width
-    m_zmp, m_ref, speed, accel, mirrored = (np.asarray(a, np.float64) for a in _card_arrays(
-        roll.zmp, roll.reference, roll.theta, roll.params[:, 0], config))
+    m_zmp, m_ref, speed, accel, mirrored = (
+        np.asarray(a, np.float64)
+        for a in _card_arrays(roll.zmp, roll.reference, roll.theta, roll.params[:, 0], config)
+    )
     tv = np.sum(np.abs(np.diff(params, axis=0)), axis=0)
     card: dict[str, Any] = {
-        "E": _num(e), "E1": _num(e1), "E2": _num(e2), "finite": finite,
+        "E": _num(e),
+        "E1": _num(e1),
+        "E2": _num(e2),
+        "finite": finite,
         "zmp_rmse_cm": _num(np.sqrt(np.mean(np.sum((ref - zmp) ** 2, -1)))),
-        "min_margin_cm": _num(m_zmp.min()), "min_margin_reference_cm": _num(m_ref.min()),
+        "min_margin_cm": _num(m_zmp.min()),
+        "min_margin_reference_cm": _num(m_ref.min()),
         "margin_gap_cm": _num(np.max(m_ref - m_zmp)),
         "lift_rmse_cm": _num(np.sqrt(np.mean((params[:, 1] - config.h_ref) ** 2))),
         "max_joint_speed_deg_s": _num(np.abs(speed).max()),
@@ -134,21 +174,30 @@ def trajectory_card(traj, config: Config = Config(), *, simulate: bool | str = "
         "boundary_jump_deg": _num(np.degrees(np.abs(mirrored - theta[-1]).max())),
         "total_variation_cm": {k: _num(v) for k, v in zip(PARAM_NAMES, tv)},
         "max_foot_lift_cm": _num(np.max(np.asarray(roll.points, np.float64)[:, 3, 2]) - config.d1),
-        "servo_speed_limit_deg_s": config.speed_limit, "foot_cm": [L, W], "accel": config.accel,
-        "criteria": {"speed_limit_deg_s": config.speed_limit, "h_ref_cm": config.h_ref,
-                     "lift_tol_cm": config.lift_tol, "margin_tol_cm": config.margin_tol,
-                     "distance_ratio_min": DISTANCE_RATIO_MIN, "no_lift_cm": NO_LIFT_CM},
+        "servo_speed_limit_deg_s": config.speed_limit,
+        "foot_cm": [L, W],
+        "accel": config.accel,
+        "criteria": {
+            "speed_limit_deg_s": config.speed_limit,
+            "h_ref_cm": config.h_ref,
+            "lift_tol_cm": config.lift_tol,
+            "margin_tol_cm": config.margin_tol,
+            "distance_ratio_min": DISTANCE_RATIO_MIN,
+            "no_lift_cm": NO_LIFT_CM,
+        },
         "double_support": config.double_support,
         "samples": {"margin_cm": m_zmp.tolist(), "margin_reference_cm": m_ref.tolist()},
     }
-    card["sim"] = (_simulate(roll, config, sim_config, steps, simulate, why_not, _closed)
-                   if finite else {"skipped": "the rollout is not finite"})
+    card["sim"] = (
+        _simulate(roll, config, sim_config, steps, simulate, why_not, _closed)
+        if finite
+        else {"skipped": "the rollout is not finite"}
+    )
     card["verdict"] = verdict(card)
     return card
 
 
-def _simulate(traj, config, sim_config, steps, simulate, why_not, closed=None
-              ) -> dict[str, Any]:
+def _simulate(traj, config, sim_config, steps, simulate, why_not, closed=None) -> dict[str, Any]:
     """The card's ``sim``: the playback's summary, or ``{"skipped": why}``; ``closed``: the
     weights to run online (the closed loop's measures of one nominal walk)."""
     if simulate is False:
@@ -157,50 +206,79 @@ def _simulate(traj, config, sim_config, steps, simulate, why_not, closed=None
         raise ValueError(f"simulate={simulate!r}: allowed True, False or 'auto'")
     from bipedjax import sim
 
-    servo = {"servo_class": SERVO.to_dict(), "torque_limit_nm": sim_config.torque_limit,
-             "servo_speed_limit_deg_s": math.degrees(sim_config.servo_speed)}
+    servo = {
+        "servo_class": SERVO.to_dict(),
+        "torque_limit_nm": sim_config.torque_limit,
+        "servo_speed_limit_deg_s": math.degrees(sim_config.servo_speed),
+    }
     if closed is not None:
         try:
             sim.require_mujoco()
             from bipedjax.sim import battery, closed_loop
 
-            m = closed_loop.run_closed_loop(closed, config, [battery.Episode(steps=steps)],
-                                            sim_config)[0]
+            m = closed_loop.run_closed_loop(
+                closed, config, [battery.Episode(steps=steps)], sim_config
+            )[0]
         except Exception as e:  # noqa: BLE001 - as the open loop's
             if simulate is True:
                 raise
-            return {"skipped": str(e) if isinstance(e, ImportError)
-                    else f"the closed loop failed: {type(e).__name__}: {e}"}
-        return {"mode": "closed", "steps": steps, "fell": m["fell"],
-                "fall_time_s": m["fall_time_s"], "steps_completed": m["steps_completed"],
-                "distance_cm": m["distance_cm"], "distance_nominal_cm": m["distance_nominal_cm"],
-                "distance_ratio": m["distance_ratio"], "cop_rmse_single_support_cm": None,
-                "cop_tau_s": closed_loop.COP_TAU, "cop_delay": closed_loop.COP_DELAY, **servo}
+            return {
+                "skipped": str(e)
+                if isinstance(e, ImportError)
+                else f"the closed loop failed: {type(e).__name__}: {e}"
+            }
+        return {
+            "mode": "closed",
+            "steps": steps,
+            "fell": m["fell"],
+            "fall_time_s": m["fall_time_s"],
+            "steps_completed": m["steps_completed"],
+            "distance_cm": m["distance_cm"],
+            "distance_nominal_cm": m["distance_nominal_cm"],
+            "distance_ratio": m["distance_ratio"],
+            "cop_rmse_single_support_cm": None,
+            "cop_tau_s": closed_loop.COP_TAU,
+            "cop_delay": closed_loop.COP_DELAY,
+            **servo,
+        }
     try:
         sim.require_mujoco()
         s = sim.playback(traj, config, steps=steps, sim_config=sim_config).summary()
     except Exception as e:  # noqa: BLE001 - "auto": the card says why, the caller goes on
         if simulate is True:
             raise
-        return {"skipped": str(e) if isinstance(e, ImportError)
-                else f"the playback failed: {type(e).__name__}: {e}"}
+        return {
+            "skipped": str(e)
+            if isinstance(e, ImportError)
+            else f"the playback failed: {type(e).__name__}: {e}"
+        }
     nominal = s["distance_nominal"]
-    return {"steps": s["steps"], "fell": s["fell"], "fall_time_s": s["fall_time"],
-            "steps_completed": s["steps_completed"], "distance_cm": s["distance"],
-            "distance_nominal_cm": nominal,
-            "distance_ratio": None if not nominal or s["distance"] is None else s["distance"] / nominal,
-            "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"],
-            "mode": "open", "max_torque_nm": s["max_torque_nm"],
-            "max_target_speed_deg_s": (None if s["max_target_speed_rad_s"] is None
-                                       else math.degrees(s["max_target_speed_rad_s"])),
-            **servo}
+    return {
+        "steps": s["steps"],
+        "fell": s["fell"],
+        "fall_time_s": s["fall_time"],
+        "steps_completed": s["steps_completed"],
+        "distance_cm": s["distance"],
+        "distance_nominal_cm": nominal,
+        "distance_ratio": None if not nominal or s["distance"] is None else s["distance"] / nominal,
+        "cop_rmse_single_support_cm": s["cop_rmse_zmp_single_support_mean"],
+        "mode": "open",
+        "max_torque_nm": s["max_torque_nm"],
+        "max_target_speed_deg_s": (
+            None
+            if s["max_target_speed_rad_s"] is None
+            else math.degrees(s["max_target_speed_rad_s"])
+        ),
+        **servo,
+    }
 
 
 def add_robustness(card: dict[str, Any], summary: Mapping[str, Any]) -> dict[str, Any]:
     """Put a robustness battery's summary (:func:`bipedjax.study.robustness.summarize`) on the
     card, under ``"robustness"``: success and fall rates, the push envelope (cm/s)."""
-    card["robustness"] = {k: summary.get(k) for k in ("episodes", "success_rate", "fall_rate",
-                                                      "push_envelope_cm_s")}
+    card["robustness"] = {
+        k: summary.get(k) for k in ("episodes", "success_rate", "fall_rate", "push_envelope_cm_s")
+    }
     return card
 
 
@@ -232,32 +310,50 @@ def verdict(card: Mapping[str, Any]) -> str:
     def check(ok: bool, fail: str, passed: str) -> None:
         (good if ok else bad).append(passed if ok else fail)
 
-    v, limit = card["max_joint_speed_deg_s"], crit.get("speed_limit_deg_s",
-                                                        card.get("servo_speed_limit_deg_s"))
+    v, limit = (
+        card["max_joint_speed_deg_s"],
+        crit.get("speed_limit_deg_s", card.get("servo_speed_limit_deg_s")),
+    )
     if limit is not None:
         check(v <= limit, f"{v:,.0f} deg/s > {limit:,.0f}", f"{v:,.0f} deg/s <= {limit:,.0f}")
     peak, rmse = card.get("max_foot_lift_cm"), card.get("lift_rmse_cm")
     tol, h_ref = crit.get("lift_tol_cm"), crit.get("h_ref_cm")
     if None not in (peak, rmse, tol, h_ref):
         if peak < h_ref - tol:
-            check(False, "the foot never lifts" if peak < crit.get("no_lift_cm", NO_LIFT_CM)
-                  else f"the foot lifts only {peak:.2f} cm (H_ref {h_ref:g})", "")
+            check(
+                False,
+                "the foot never lifts"
+                if peak < crit.get("no_lift_cm", NO_LIFT_CM)
+                else f"the foot lifts only {peak:.2f} cm (H_ref {h_ref:g})",
+                "",
+            )
         else:
-            check(rmse <= tol, f"lift RMSE {rmse:.2f} cm > {tol:g}",
-                  f"foot lift {peak:.2f} cm (RMSE {rmse:.2f})")
-    m, m_ref, mtol = (card.get("min_margin_cm"), card.get("min_margin_reference_cm"),
-                      crit.get("margin_tol_cm"))
+            check(
+                rmse <= tol,
+                f"lift RMSE {rmse:.2f} cm > {tol:g}",
+                f"foot lift {peak:.2f} cm (RMSE {rmse:.2f})",
+            )
+    m, m_ref, mtol = (
+        card.get("min_margin_cm"),
+        card.get("min_margin_reference_cm"),
+        crit.get("margin_tol_cm"),
+    )
     if None not in (m, m_ref, mtol):
-        check(m >= min(m_ref, 0.0) - mtol, f"the ZMP leaves the foot by {-m:.2f} cm",
-              f"ZMP margin {m:+.2f} cm")
+        check(
+            m >= min(m_ref, 0.0) - mtol,
+            f"the ZMP leaves the foot by {-m:.2f} cm",
+            f"ZMP margin {m:+.2f} cm",
+        )
     if ran is not None:
         ratio, rmin = ran.get("distance_ratio"), crit.get("distance_ratio_min", DISTANCE_RATIO_MIN)
         if ran["fell"]:
             check(False, f"falls at {ran['fall_time_s']:.1f} s in MuJoCo", "")
         else:
-            check(ratio is not None and ratio >= rmin,
-                  f"walks {0.0 if ratio is None else ratio:.0%} of the nominal distance in MuJoCo",
-                  f"walks {ran['steps']} steps in MuJoCo ({ratio:.0%} of the nominal distance)")
+            check(
+                ratio is not None and ratio >= rmin,
+                f"walks {0.0 if ratio is None else ratio:.0%} of the nominal distance in MuJoCo",
+                f"walks {ran['steps']} steps in MuJoCo ({ratio:.0%} of the nominal distance)",
+            )
     if bad:
         tail = "" if why is None else f" (MuJoCo not run: {why})"
         return "not playable: " + ", ".join(bad) + tail
@@ -266,11 +362,14 @@ def verdict(card: Mapping[str, Any]) -> str:
 
 
 _COLUMNS = (  # (card key, walk.md heading, format)
-    ("E", "E (cm^2)", "{:.1f}"), ("zmp_rmse_cm", "ZMP RMSE (cm)", "{:.2f}"),
-    ("min_margin_cm", "min margin (cm)", "{:.2f}"), ("margin_gap_cm", "margin gap (cm)", "{:.2f}"),
+    ("E", "E (cm^2)", "{:.1f}"),
+    ("zmp_rmse_cm", "ZMP RMSE (cm)", "{:.2f}"),
+    ("min_margin_cm", "min margin (cm)", "{:.2f}"),
+    ("margin_gap_cm", "margin gap (cm)", "{:.2f}"),
     ("lift_rmse_cm", "lift RMSE (cm)", "{:.2f}"),
     ("max_joint_speed_deg_s", "max joint speed (deg/s)", "{:.0f}"),
-    ("max_joint_accel_deg_s2", "max joint accel (deg/s^2)", "{:.0f}"))
+    ("max_joint_accel_deg_s2", "max joint accel (deg/s^2)", "{:.0f}"),
+)
 
 
 def _fmt(v, f) -> str:
@@ -279,7 +378,9 @@ def _fmt(v, f) -> str:
 
 def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
     """A Markdown table, one row per named card."""
-    head = ["gait"] + [c[1] for c in _COLUMNS] + ["TV of S (cm)", "MuJoCo: fell", "distance / nominal"]
+    head = (
+        ["gait"] + [c[1] for c in _COLUMNS] + ["TV of S (cm)", "MuJoCo: fell", "distance / nominal"]
+    )
     robust = any(c.get("robustness") for c in cards.values())
     head += ["battery: success (fell)"] if robust else []
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -287,26 +388,39 @@ def walk_markdown(cards: Mapping[str, Mapping[str, Any]]) -> str:
         s = sim_result(c)
         row = [name] + [_fmt(c.get(k), f) for k, _, f in _COLUMNS]
         row.append(_fmt((c.get("total_variation_cm") or {}).get("S"), "{:.1f}"))
-        row += (["—", "—"] if s is None else
-                ["yes" if s["fell"] else "no", _fmt(s["distance_ratio"], "{:.2f}")])
+        row += (
+            ["—", "—"]
+            if s is None
+            else ["yes" if s["fell"] else "no", _fmt(s["distance_ratio"], "{:.2f}")]
+        )
         if robust:
             r = c.get("robustness") or {}
-            row.append("—" if r.get("success_rate") is None else
-                       f"{100 * r['success_rate']:.0f} % ({100 * r['fall_rate']:.0f} %)")
+            row.append(
+                "—"
+                if r.get("success_rate") is None
+                else f"{100 * r['success_rate']:.0f} % ({100 * r['fall_rate']:.0f} %)"
+            )
         lines.append("| " + " | ".join(row) + " |")
     limits = sorted({c.get("servo_speed_limit_deg_s") for c in cards.values()} - {None})
-    lines += ["", "Joint speeds by finite differences over dt = Tc/(N-1) of two mirrored steps "
-              f"(the servo speed: {', '.join(f'{v:g}' for v in limits) or '—'} deg/s, "
-              "Config.speed_limit). Margin: signed distance of the ZMP to the support region's "
-              "edge (the support foot, or in double support the hull of both feet; negative = "
-              "outside); gap: the most the ZMP's margin is below the reference's own at the "
-              "same sample.", "",
-              "Verdicts (`bipedjax.study.walk.verdict`):", ""]
+    lines += [
+        "",
+        "Joint speeds by finite differences over dt = Tc/(N-1) of two mirrored steps "
+        f"(the servo speed: {', '.join(f'{v:g}' for v in limits) or '—'} deg/s, "
+        "Config.speed_limit). Margin: signed distance of the ZMP to the support region's "
+        "edge (the support foot, or in double support the hull of both feet; negative = "
+        "outside); gap: the most the ZMP's margin is below the reference's own at the "
+        "same sample.",
+        "",
+        "Verdicts (`bipedjax.study.walk.verdict`):",
+        "",
+    ]
     lines += [f"- {name}: {c.get('verdict') or verdict(c)}" for name, c in cards.items()]
     return "\n".join(lines) + "\n"
 
 
-def write_walk(cards: Mapping[str, Mapping[str, Any]], out_dir: str | os.PathLike) -> dict[str, str]:
+def write_walk(
+    cards: Mapping[str, Mapping[str, Any]], out_dir: str | os.PathLike
+) -> dict[str, str]:
     """Write ``walk.json`` (every card, per-sample margins included) and ``walk.md``."""
     paths = {name: os.path.join(os.fspath(out_dir), name) for name in ("walk.json", "walk.md")}
     atomic_write_text(paths["walk.json"], json.dumps(dict(cards), indent=1, sort_keys=True))
@@ -342,8 +456,14 @@ def _stance(p, t: float, b: np.ndarray, config: Config, side: str) -> np.ndarray
     return theta_to_qpos(theta, side)
 
 
-def write_gait_csv(roll, path: str | os.PathLike, config: Config, *, steps: int = 20,
-                   sim_config: SimConfig = SimConfig()) -> str:
+def write_gait_csv(
+    roll,
+    path: str | os.PathLike,
+    config: Config,
+    *,
+    steps: int = 20,
+    sim_config: SimConfig = SimConfig(),
+) -> str:
     """The joint CSV of every command: a walk from rest to rest, servo angles as the robot
     plays them (:mod:`bipedjax.sim`), and its sidecar JSON (:func:`gait_csv_meta_path`).
 
@@ -388,50 +508,84 @@ def write_gait_csv(roll, path: str | os.PathLike, config: Config, *, steps: int 
     # the start ends in theta[0], the stop begins at theta[-1], whatever made the trajectory
     one = np.ones(1)
     side = SIDES[(steps - 1) % 2]
-    start = first + (_stance(params[0], 0.0, b, config, "left")
-                     - _stance(params[0], 0.0, one, config, "left"))[:-1]
-    stop = last + (_stance(params[-1], float(tk[-1]), 1.0 - b, config, side)
-                   - _stance(params[-1], float(tk[-1]), one, config, side))
+    start = (
+        first
+        + (
+            _stance(params[0], 0.0, b, config, "left")
+            - _stance(params[0], 0.0, one, config, "left")
+        )[:-1]
+    )
+    stop = last + (
+        _stance(params[-1], float(tk[-1]), 1.0 - b, config, side)
+        - _stance(params[-1], float(tk[-1]), one, config, side)
+    )
     walk_q = [theta_to_qpos(th, SIDES[k % 2])[:-1] for k in range(steps)]
     q = np.degrees(np.concatenate([start] + walk_q + [stop]))
     t = np.concatenate([k * tc + tk[:-1] for k in range(steps + 1)] + [(steps + 1) * tc + tk])
     columns = ["t_s"] + [f"{name}_deg" for name in JOINT_NAMES]
-    rows = [",".join(columns)] + [",".join([f"{ti:.6f}"] + [f"{v:.4f}" for v in qi])
-                                  for ti, qi in zip(t, q)]
+    rows = [",".join(columns)] + [
+        ",".join([f"{ti:.6f}"] + [f"{v:.4f}" for v in qi]) for ti, qi in zip(t, q)
+    ]
     path = atomic_write_text(os.fspath(path), "\n".join(rows) + "\n")
     speed = np.abs(np.diff(q, axis=0)) / np.diff(t)[:, None]
     finite = bool(np.all(np.isfinite(speed)))
     fastest = float(speed.max()) if finite else None
     servo_deg_s = math.degrees(sim_config.servo_speed)
-    segs = [{"kind": "start", "support": "both", "t0_s": 0.0, "first_row": 0,
-             "last_row": n - 2}]
+    segs = [{"kind": "start", "support": "both", "t0_s": 0.0, "first_row": 0, "last_row": n - 2}]
     for k in range(steps):
         r0 = (k + 1) * (n - 1)
-        segs.append({"kind": "walk", "support": SIDES[k % 2], "t0_s": float(t[r0]),
-                     "first_row": r0, "last_row": r0 + n - 2})
+        segs.append(
+            {
+                "kind": "walk",
+                "support": SIDES[k % 2],
+                "t0_s": float(t[r0]),
+                "first_row": r0,
+                "last_row": r0 + n - 2,
+            }
+        )
     r0 = (steps + 1) * (n - 1)
-    segs.append({"kind": "stop", "support": "both", "t0_s": float(t[r0]), "first_row": r0,
-                 "last_row": r0 + n - 1})
-    atomic_write_text(gait_csv_meta_path(path), json.dumps({
-        "format": JOINTS_FORMAT, "csv": os.path.basename(path), "columns": columns,
-        "joints": list(JOINT_NAMES), "units": {"time": "s", "angles": "deg"},
-        "dt_s": config.dt, "rate_hz": 1.0 / config.dt, "rows": int(t.shape[0]),
-        "walk_steps": steps, "rest_to_rest": True,
-        "zero_pose": "straight legs, feet flat, trunk upright (MuJoCo qpos 0)",
-        "axes": "roll joints about +x (forward), pitch joints and the knee about +y (left), "
+    segs.append(
+        {
+            "kind": "stop",
+            "support": "both",
+            "t0_s": float(t[r0]),
+            "first_row": r0,
+            "last_row": r0 + n - 1,
+        }
+    )
+    atomic_write_text(
+        gait_csv_meta_path(path),
+        json.dumps(
+            {
+                "format": JOINTS_FORMAT,
+                "csv": os.path.basename(path),
+                "columns": columns,
+                "joints": list(JOINT_NAMES),
+                "units": {"time": "s", "angles": "deg"},
+                "dt_s": config.dt,
+                "rate_hz": 1.0 / config.dt,
+                "rows": int(t.shape[0]),
+                "walk_steps": steps,
+                "rest_to_rest": True,
+                "zero_pose": "straight legs, feet flat, trunk upright (MuJoCo qpos 0)",
+                "axes": "roll joints about +x (forward), pitch joints and the knee about +y "
+                "(left), "
                 "right-hand rule: docs/SIM.md",
-        "start_stop": "one Tc each: the first (last) pose, both feet on the floor, its hip "
-                      "lowering h blended from (to) standing tall "
-                      f"({STAND_MARGIN_CM:g} cm below the legs' reach), (1 - cos(pi t / Tc)) / 2",
-        "steps": segs,
-        "servo_speed_limit_deg_s": config.speed_limit,
-        "servo_class": SERVO.to_dict(),
-        "servo_limits": {"speed_deg_s": servo_deg_s, "torque_nm": sim_config.torque_limit},
-        "max_joint_speed_deg_s": fastest,
-        "fastest_joint": JOINT_NAMES[int(np.argmax(speed.max(0)))] if finite else None,
-        "within_speed_limit": finite and fastest <= config.speed_limit,
-        "within_servo_speed": finite and fastest <= servo_deg_s,
-    }, indent=1))
+                "start_stop": "one Tc each: the first (last) pose, both feet on the floor, its hip "
+                "lowering h blended from (to) standing tall "
+                f"({STAND_MARGIN_CM:g} cm below the legs' reach), (1 - cos(pi t / Tc)) / 2",
+                "steps": segs,
+                "servo_speed_limit_deg_s": config.speed_limit,
+                "servo_class": SERVO.to_dict(),
+                "servo_limits": {"speed_deg_s": servo_deg_s, "torque_nm": sim_config.torque_limit},
+                "max_joint_speed_deg_s": fastest,
+                "fastest_joint": JOINT_NAMES[int(np.argmax(speed.max(0)))] if finite else None,
+                "within_speed_limit": finite and fastest <= config.speed_limit,
+                "within_servo_speed": finite and fastest <= servo_deg_s,
+            },
+            indent=1,
+        ),
+    )
     return path
 
 
@@ -446,8 +600,9 @@ def read_gait_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, dict
         header = fh.readline().strip().split(",")
     want = ["t_s"] + [f"{name}_deg" for name in JOINT_NAMES]
     if header != want:
-        raise ValueError(f"{path}: header {header[:3]}...: not a bipedjax joint CSV "
-                         f"({', '.join(want[:3])}, ...)")
+        raise ValueError(
+            f"{path}: header {header[:3]}...: not a bipedjax joint CSV ({', '.join(want[:3])}, ...)"
+        )
     a = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     with open(gait_csv_meta_path(path)) as fh:
         meta = json.load(fh)
@@ -462,6 +617,12 @@ def run_cards(runs, config: Config, *, simulate: bool | str = "auto") -> dict[st
     """
     best = int(np.argmin([as_float(r.get("best_fitness")) for r in runs])) if runs else -1
     why = "not asked" if simulate is False else f"only the best run (run {best + 1}) is played"
-    return {f"run {i + 1}": walk_card(np.asarray(r["best_weights"], np.float32), config,
-                                      simulate=simulate if i == best else False, why_not=why)
-            for i, r in enumerate(runs)}
+    return {
+        f"run {i + 1}": walk_card(
+            np.asarray(r["best_weights"], np.float32),
+            config,
+            simulate=simulate if i == best else False,
+            why_not=why,
+        )
+        for i, r in enumerate(runs)
+    }
