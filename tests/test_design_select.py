@@ -50,12 +50,12 @@ def test_walk_candidates_stops_when_the_budget_left_does_not_cover_a_round(monke
     monkeypatch.setattr(d, "time", clock)
     calls = []
 
-    def fake(traj, config, eps, sim_config, nthread=None):
-        calls.append(traj)
-        clock.t += 1.0
-        return _measures(len(eps), fell=False)
+    def fake(trajs, config, eps, sim_config, nthread=None):
+        calls.extend(trajs)
+        clock.t += 1.0 * len(trajs)
+        return [_measures(len(eps), fell=False) for _ in trajs]
 
-    monkeypatch.setattr(batch, "run_episodes", fake)
+    monkeypatch.setattr(batch, "run_gaits", fake)
     todo = [[(r, k) for r in range(3)] for k in range(3)]
     rolls = [[(r, k) for k in range(3)] for r in range(3)]  # stand-ins: fake sees them
     bat = bl.select_battery(0, 2)
@@ -89,17 +89,18 @@ def test_select_prefers_the_candidate_that_walks_and_resumes_after_a_kill(tmp_pa
     then keeps another, and says why. Killed during the stage, a resume walks the others only."""
     seen, calls = [], []
 
-    def fake(traj, config, eps, sim_config, nthread=None):
+    def fake(trajs, config, eps, sim_config, nthread=None):
         fake_clock.tick = 0.0  # the stage's budget: test_walk_candidates_stops_when_...
-        calls.append(np.asarray(traj.params).tobytes())
-        if len(calls) == 3:
+        if len(calls) >= 2:
             raise KeyboardInterrupt  # killed after the first round
-        return _measures(len(eps), fell=len(calls) <= 2)
+        calls.extend(np.asarray(t.params).tobytes() for t in trajs)
+        return [_measures(len(eps), fell=True) for _ in trajs]
 
-    monkeypatch.setattr(batch, "run_episodes", fake)
+    monkeypatch.setattr(batch, "run_gaits", fake)
     out = tmp_path / "d"
     kw = dict(runs=2, budget_s=0.5, starts=2, out_dir=out, simulate=False, start=START,
-              phases=(1.0, 1.0, 1.0, 1.0), select=True, select_battery=bl.select_battery(0, 2))
+              phases=(1.0, 1.0, 1.0, 1.0), select=True, select_battery=bl.select_battery(0, 2),
+              physics=False)
     with pytest.raises(KeyboardInterrupt):
         d.design(C, progress=seen.append, **kw)
     first = list(calls[:2])
@@ -107,11 +108,11 @@ def test_select_prefers_the_candidate_that_walks_and_resumes_after_a_kill(tmp_pa
     calls.clear()
     calls.extend([b"", b""])  # the resumed walks are calls 3.. (the third no longer raises)
 
-    def resumed(traj, config, eps, sim_config, nthread=None):
-        calls.append(np.asarray(traj.params).tobytes())
-        return _measures(len(eps), fell=False)
+    def resumed(trajs, config, eps, sim_config, nthread=None):
+        calls.extend(np.asarray(t.params).tobytes() for t in trajs)
+        return [_measures(len(eps), fell=False) for _ in trajs]
 
-    monkeypatch.setattr(batch, "run_episodes", resumed)
+    monkeypatch.setattr(batch, "run_gaits", resumed)
     res = d.design(C, resume=True, **kw)
     walked_again = calls[2:]
     assert not set(walked_again) & set(first), "a walked candidate was walked again"
@@ -143,6 +144,7 @@ def test_no_select_is_todays_design(tmp_path, monkeypatch, fake_clock):
         raise AssertionError("run_episodes called with select=False")
 
     monkeypatch.setattr(batch, "run_episodes", never)
+    monkeypatch.setattr(batch, "run_gaits", never)
     kw = dict(runs=2, budget_s=0.5, starts=2, simulate=False, start=START,
               phases=(1.0, 1.0, 1.0, 1.0))
     res = d.design(C, select=False, out_dir=tmp_path / "a", **kw)
@@ -151,9 +153,11 @@ def test_no_select_is_todays_design(tmp_path, monkeypatch, fake_clock):
     assert all("selection" not in r for r in res["runs"])
     assert set(res["E_meaning"]) == {"best_fitness", "objective"}
     fake_clock.t = 0.0
-    monkeypatch.setattr(batch, "run_episodes",
-                        lambda traj, config, eps, *a, **k: _measures(len(eps), False))
-    with_sel = d.design(C, select=True, select_battery=bl.select_battery(0, 2), **kw)
+    monkeypatch.setattr(batch, "run_gaits",
+                        lambda trajs, config, eps, *a, **k: [_measures(len(eps), False)
+                                                             for _ in trajs])
+    with_sel = d.design(C, select=True, select_battery=bl.select_battery(0, 2), physics=False,
+                        **kw)
     assert with_sel["steps_done"] < res["steps_done"], "the search leaves the stage its share"
     with pytest.raises(ValueError, match="select="):
         d.design(C, select="yes", **kw)

@@ -29,7 +29,8 @@ from bipedjax.sim.playback import (Trajectory, fall_test, initial_qpos, nominal_
                                    nominal_footholds, rate_limit, servo_targets)
 
 __all__ = ["BatchSim", "FOOT_ROTATION_DEG", "MARGIN_EVERY", "episode_model", "hull_margin",
-           "initial_states", "measure_segment", "push_controls", "run_episodes", "success"]
+           "initial_states", "measure_segment", "push_controls", "run_episodes", "run_gaits",
+           "success"]
 
 #: A support sole tilted more than this (deg) has rotated about an edge: its CoP reached it.
 FOOT_ROTATION_DEG = 2.0
@@ -425,29 +426,69 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
     Raises:
       ValueError: a trajectory with non-finite angles (the legs cannot reach).
     """
-    mujoco = require_mujoco()
+    _check_finite(traj)
+    return run_gaits([traj], config, episodes, sim_config, nthread=nthread, progress=progress,
+                     record=record, stats=stats)[0]
+
+
+def _check_finite(traj) -> None:
     theta, points = np.asarray(traj.theta, np.float64), np.asarray(traj.points, np.float64)
     if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(points))):
         raise ValueError("gait: its trajectory has non-finite angles or points (the legs cannot "
                          "reach them in this config)")
+
+
+def run_gaits(trajs: Sequence, config: Config, episodes: Sequence[Episode],
+              sim_config: SimConfig = SimConfig(), *, nthread: int | None = None,
+              progress: Callable[[int, int], Any] | None = None,
+              record: bool = False, stats: dict | None = None) -> list[list[dict] | None]:
+    """Walk every episode with every gait of ``trajs``: C x E walks in one batched rollout.
+
+    Each walk's numbers are those :func:`run_episodes` gives that gait alone (an episode's
+    numbers do not depend on its batch). Args as :func:`run_episodes`, ``trajs`` (C,) gaits.
+
+    Returns:
+      (C,) per gait the list of its E episodes' measures, or None for a gait whose trajectory
+      has non-finite angles or points (it cannot be played).
+    """
+    mujoco = require_mujoco()
     episodes = list(episodes)
-    if not episodes:
-        return []
+    ok = []
+    for tr in trajs:
+        try:
+            _check_finite(tr)
+            ok.append(True)
+        except ValueError:
+            ok.append(False)
+    out: list[list[dict] | None] = [None if not f else [] for f in ok]
+    gaits = [i for i, f in enumerate(ok) if f]
+    if not episodes or not gaits:
+        return out
     # what the servos can follow (the playback's limiter); theta[0], the first pose, is kept
-    traj = Trajectory(traj.zmp, traj.reference, traj.params,
-                      rate_limit(theta, traj.times, sim_config.servo_speed), traj.points,
-                      traj.times)
+    limited = {}
+    for c in gaits:
+        tr = trajs[c]
+        theta = np.asarray(tr.theta, np.float64)
+        limited[c] = Trajectory(tr.zmp, tr.reference, tr.params,
+                                rate_limit(theta, tr.times, sim_config.servo_speed),
+                                np.asarray(tr.points, np.float64), tr.times)
     base = build_model(config, sim_config, sensors=True)
     lay = _Layout(base, sim_config)
     dt = float(base.opt.timestep)
     tc = float(config.t_cycle)
     spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
     cspec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
-    models = [episode_model(base, e, sim_config) for e in episodes]
-    states = initial_states(models, initial_qpos(base, theta, points, config), spec)
+    ep_models = [episode_model(base, e, sim_config) for e in episodes]
+    jobs = [(c, j) for c in gaits for j in range(len(episodes))]  # (gait, episode) per walk
+    models = [ep_models[j] for _, j in jobs]
+    states = []
+    for c in gaits:
+        q0 = initial_qpos(base, np.asarray(trajs[c].theta, np.float64), limited[c].points,
+                          config)
+        states += initial_states(ep_models, q0, spec)
     n_settle = int(round(sim_config.settle_time / dt))
     n_hold = int(round(sim_config.hold_time / dt))
-    steps = np.array([e.steps for e in episodes])
+    steps = np.array([episodes[j].steps for _, j in jobs])
     bounds = {k: int(round(k * tc / dt)) for k in range(int(steps.max()) + 1)}
 
     def segment(e: Episode, g: int) -> tuple[int, int]:  # physics samples of segment g
@@ -457,26 +498,27 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
             return bounds[g - 1], bounds[g]
         return bounds[e.steps], bounds[e.steps] + n_hold
 
-    acc = _new_acc(len(episodes))
+    acc = _new_acc(len(jobs))
     acc["steps_total"] = steps
     nominal = {}
-    for k in set(steps.tolist()):
-        feet = nominal_footholds(np.asarray(traj.params), config, k, (0.0, 0.0, 0.0))
-        nominal[k] = nominal_distance(points, feet)
-    rec = ([{"sensordata": [], "state": [], "time": [], "control": []} for _ in episodes]
+    for c in gaits:
+        for k in set(steps.tolist()):
+            feet = nominal_footholds(np.asarray(limited[c].params), config, k, (0.0, 0.0, 0.0))
+            nominal[c, k] = nominal_distance(limited[c].points, feet)
+    rec = ([{"sensordata": [], "state": [], "time": [], "control": []} for _ in jobs]
            if record else None)
     total = int(steps.max()) + 2
-    alive = np.ones(len(episodes), bool)
+    alive = np.ones(len(jobs), bool)
     t_start, t_roll, n_phys = time.perf_counter(), 0.0, 0
     with BatchSim(models, np.stack(states), nthread) as bs:
         for g in range(total):
             active = np.flatnonzero(alive & (g <= steps + 1))
             groups: dict[tuple[int, int], list[int]] = {}
             for i in active:
-                groups.setdefault(segment(episodes[i], g), []).append(int(i))
+                groups.setdefault(segment(episodes[jobs[i][1]], g), []).append(int(i))
             for (i0, i1), members in sorted(groups.items()):
-                ctrl = np.stack([_controls(traj, config, episodes[i], lay, models[i], i0, i1, dt)
-                                 for i in members])
+                ctrl = np.stack([_controls(limited[jobs[i][0]], config, episodes[jobs[i][1]],
+                                           lay, models[i], i0, i1, dt) for i in members])
                 t1 = time.perf_counter()
                 st, sens = bs.advance(members, ctrl, cspec)
                 t_roll += time.perf_counter() - t1
@@ -495,12 +537,13 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
             alive &= ~acc["fell"]
             if progress is not None:
                 progress(g + 1, total)
-    out = [finish(acc, i, nominal[e.steps]) for i, e in enumerate(episodes)]
+    for i, (c, j) in enumerate(jobs):
+        m = finish(acc, i, nominal[c, episodes[j].steps])
+        if record:
+            m.update({k: np.concatenate(v) for k, v in rec[i].items()})
+        out[c].append(m)
     if stats is not None:
         for k, v in (("physics_steps", n_phys), ("rollout_s", t_roll),
                      ("host_s", time.perf_counter() - t_start - t_roll)):
             stats[k] = stats.get(k, 0) + v
-    if record:
-        for o, r in zip(out, rec):
-            o.update({k: np.concatenate(v) for k, v in r.items()})
     return out

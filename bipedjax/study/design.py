@@ -42,13 +42,14 @@ from bipedjax.runner.fingerprint import first_difference, versions
 from bipedjax.runner.machine import machine_info
 from bipedjax.sim import battery as battery_lib
 from bipedjax.sim.mjcf import SimConfig, require_mujoco
+from bipedjax.study import physics_search as phys
 from bipedjax.study import trajectory as traj
 from bipedjax.study import walk
 from bipedjax.study.analysis import best_constant_gait
 
-__all__ = ["DESIGN_TERMS", "SELECT_FORMAT", "SELECT_FRACTION", "SELECT_STEPS",
-           "SPEED_HEADROOM_DEG_S", "design", "design_config", "design_terms",
-           "initial_weights"]
+__all__ = ["DESIGN_DOUBLE_SUPPORT", "DESIGN_TERMS", "PHYSICS_FRACTION", "SELECT_FORMAT",
+           "SELECT_FRACTION", "SELECT_STEPS", "SPEED_HEADROOM_DEG_S", "design", "design_config",
+           "design_terms", "initial_weights"]
 
 #: The penalties design switches on (cm^2 per unit^2; limits in cm); the speed term's limit
 #: is the robot's servo speed less :data:`SPEED_HEADROOM_DEG_S` (:func:`design_terms`).
@@ -76,6 +77,12 @@ SELECT_FORMAT = "bipedjax.design/2"
 SELECT_FRACTION = 0.15
 #: Steps of each walk of the selection battery.
 SELECT_STEPS = 6
+#: The physics search's share of the budget (:mod:`bipedjax.study.physics_search`), before
+#: the select stage's: the searching phases end at (1 - this - SELECT_FRACTION) of it.
+PHYSICS_FRACTION = 0.35
+#: The double-support fraction design gives a robot whose config has none
+#: (``double_support="auto"``): the robot the battery discriminates on (docs/ROBUSTNESS.md).
+DESIGN_DOUBLE_SUPPORT = 0.4
 
 
 def design_terms(config: Config, **terms: float) -> dict[str, float]:
@@ -142,6 +149,7 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
            progress: Callable[[dict], Any] | None = None,
            log: Callable[[str], Any] | None = None, sim_config: SimConfig | None = None,
            select: bool | str = "auto", select_battery=None, nthread: int | None = None,
+           physics: bool | str = "auto", double_support: float | str = "auto",
            **terms: float) -> dict[str, Any]:
     """Search the best walkable gait of ``config``'s robot (module docstring).
 
@@ -175,7 +183,13 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
         the whole budget searching) or "auto" (True where MuJoCo is installed).
       select_battery: its :class:`~bipedjax.sim.battery.Battery` (default: ``select``, seed 0,
         :data:`SELECT_STEPS` steps).
-      nthread: threads of the select stage's MuJoCo rollouts (default: the CPU count).
+      nthread: threads of the MuJoCo stages' rollouts (default: the CPU count).
+      physics: the physics search stage before the select stage (module docstring,
+        :mod:`bipedjax.study.physics_search`; needs ``select``): True, False or "auto" (True
+        where ``select`` is on).
+      double_support: the double-support fraction of the robot design searches, checks and
+        writes: a number in [0, 0.9], or "auto": ``config``'s own where it is not 0, else
+        :data:`DESIGN_DOUBLE_SUPPORT` (``Config()``'s default stays 0, MODEL.md).
       log: one-line messages.
       **terms: overrides of :func:`design_terms` (``speed_limit`` and :data:`DESIGN_TERMS`).
 
@@ -200,6 +214,17 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
                          "in [0, 1], the last 1")
     if select not in (True, False, "auto"):
         raise ValueError(f"select={select!r}: allowed True, False or 'auto'")
+    if physics not in (True, False, "auto"):
+        raise ValueError(f"physics={physics!r}: allowed True, False or 'auto'")
+    if double_support == "auto":
+        config = (config if config.double_support > 0
+                  else config.replace(double_support=DESIGN_DOUBLE_SUPPORT))
+    elif (isinstance(double_support, bool) or not isinstance(double_support, (int, float))
+          or not 0.0 <= double_support <= 0.9):
+        raise ValueError(f"double_support={double_support!r}: allowed 'auto' or a number in "
+                         "[0, 0.9]")
+    else:
+        config = config.replace(double_support=float(double_support))
     if select == "auto":
         try:
             require_mujoco()
@@ -211,13 +236,17 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
         bat = select_battery or battery_lib.select_battery(0, SELECT_STEPS)
         if not isinstance(bat, battery_lib.Battery) or not bat.episodes:
             raise ValueError(f"select_battery={bat!r:.60}: allowed a non-empty Battery")
+    if physics is True and not select:
+        raise ValueError("physics=True: needs the select stage (select True or 'auto' with "
+                         "MuJoCo installed)")
+    physics = bool(select) if physics == "auto" else physics
     cfg = design_config(config, **terms)  # validates the terms
     paper = config.replace(objective="paper")
     with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
         return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start,
                        tuple(float(e) for e in ends), out, resume,
-                       (simulate, sim_config or SimConfig()), progress, log, (bat, nthread),
-                       plants)
+                       (simulate, sim_config or SimConfig()), progress, log,
+                       (bat, nthread, physics), plants)
 
 
 class _Search(NamedTuple):
@@ -270,7 +299,7 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
             resume, simulate, progress, log, sel, plants=0):
     say = log or (lambda s: None)
     t0 = time.perf_counter()
-    bat, nthread = sel
+    bat, nthread, physics = sel
     fp = files.jsonable({"command": "design", "config": cfg.to_dict(), "runs": runs,
                          "seeds": list(range(seed, seed + runs)), "starts": starts,
                          "init_scale": float(init_scale), "budget_s": float(budget_s), "lr": list(LR),
@@ -280,8 +309,11 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
     if bat is not None:  # absent without the stage: a --no-select fingerprint is today's
         fp["select"] = files.jsonable({"battery": bat.to_dict(), "fraction": SELECT_FRACTION,
                                        "sim_config": simulate[1].to_dict()})
-    # the searching phases' budget: all of it, or all but the select stage's share
-    search_budget = budget_s * (1.0 - SELECT_FRACTION) if bat is not None else budget_s
+    if physics:
+        fp["physics"] = files.jsonable(phys.settings(PHYSICS_FRACTION))
+    # the searching phases' budget: all of it, or all but the MuJoCo stages' shares
+    search_budget = budget_s * (1.0 - (SELECT_FRACTION if bat is not None else 0.0)
+                                - (PHYSICS_FRACTION if physics else 0.0))
     ck = None if out is None else os.path.join(out, "checkpoint.npz")
     mask = jnp.asarray(np.ones(cfg.dim, np.float32) if plants else _feedback_mask(cfg))
     plant_set = sample_plants(seed, plants) if plants else None
@@ -292,7 +324,7 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
     like = _Search(w_like, jax.eval_shape(_adam().init, w_like), c_like,
                    jax.eval_shape(_adam().init, c_like),
                    jax.ShapeDtypeStruct((cfg.n_samples, 4, n), jnp.float32), w_like)
-    searched, selected = False, {}
+    searched, selected, physics_state = False, {}, None
     if resume and ck is not None and os.path.exists(ck):
         meta = ckpt.load_meta(ck)
         diff = first_difference(meta.get("fingerprint"), fp)
@@ -304,6 +336,7 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
         phase, in_phase, log_ = int(meta["phase"]), int(meta["phase_chunks"]), meta["phase_log"]
         p0 = np.asarray(meta["p0"])
         searched, selected = bool(meta.get("searched", False)), dict(meta.get("selected", {}))
+        physics_state = meta.get("physics")
         where = (f"the select stage, {len(selected)} candidate(s) walked" if searched
                  else f"step {steps} ({PHASES[phase][0]} phase)")
         say(f"design: resuming at {where}, {spent:.0f} s of {budget_s:.0f} s spent")
@@ -351,12 +384,17 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
         if time.perf_counter() - t0 >= search_budget - spent:
             break
 
-    def checkpoint_selection(done: dict) -> None:  # the search as it ended, the walked ones
+    held = {"physics": physics_state}
+
+    def checkpoint_selection(done: dict, physics_now: dict | None = None) -> None:
+        """Checkpoint the search as it ended, the physics stage's state, the walked ones."""
+        if physics_now is not None:
+            held["physics"] = physics_now
         if ck is not None:
             ckpt.save(ck, tuple(jax.device_get(search)), {
                 "fingerprint": fp, "steps": steps, "elapsed_s": spent + time.perf_counter() - t0,
                 "p0": p0.tolist(), "phase": phase, "phase_chunks": in_phase, "phase_log": log_,
-                "searched": True, "selected": done})
+                "searched": True, "selected": done, "physics": held["physics"]})
 
     # each start's candidates: its network now and, once the phases after it ran, at the end
     # of the network phase
@@ -366,7 +404,8 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
     sel = None
     if bat is not None:
         checkpoint_selection(selected)
-        sel = (bat, nthread, selected, checkpoint_selection, progress)
+        sel = (bat, nthread, selected, checkpoint_selection, progress,
+               (held if physics else None))
     return _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
                    simulate, p0, log_, say, sel)
 
@@ -395,16 +434,17 @@ def _walk_candidates(todo, rolls, paper, bat, sim_config, nthread, done, save, p
                     f"{per:.2f} s each; the others were not walked (each run's best by paper E "
                     "first)")
             rnd = rnd[:fit]
-        for r, i in rnd:
-            t1 = time.perf_counter()
-            try:
-                ms = batch.run_episodes(rolls[r][i], paper, eps, sim_config, nthread=nthread)
-            except ValueError:  # non-finite trajectory: it cannot walk
+        t1 = time.perf_counter()  # the round's candidates x episodes: one batched rollout
+        walks = batch.run_gaits([rolls[r][i] for r, i in rnd], paper, eps, sim_config,
+                                nthread=nthread) if rnd else []
+        each = (time.perf_counter() - t1) / max(len(rnd), 1)
+        for (r, i), ms in zip(rnd, walks):
+            if ms is None:  # non-finite trajectory: it cannot walk
                 ms = [{"success": False, "fell": True, "foot_rotated": False} for _ in eps]
             done[f"{r}:{i}"] = files.jsonable({
                 "success": int(sum(bool(m["success"]) for m in ms)),
                 "fell": int(sum(bool(m["fell"]) for m in ms)), "episodes": len(ms),
-                "walk_s": time.perf_counter() - t1,
+                "walk_s": each,
                 "summary": summarize(eps, ms) if all("drift_cm" in m for m in ms) else None})
         save(done)
         if progress is not None and rnd:
@@ -451,18 +491,30 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
     for r in range(runs):
         rolls.append([rollout(x, paper) for x in cand[r]])
         rows = [walk.walk_card(x, paper, simulate=False, roll=o) for x, o in zip(cand[r], rolls[r])]
-        ok = np.array([c["max_joint_speed_deg_s"] is not None
-                       and c["max_joint_speed_deg_s"] <= paper.speed_limit
-                       and c["lift_rmse_cm"] <= paper.lift_tol for c in rows])
+        ok = np.array([_servo_ok(c, paper) for c in rows])
         score = np.where(ok, pap[r, :, 0], np.inf) if ok.any() else obj[r, :, 0]
         oks.append(ok)
         firsts.append(int(np.argmin(score)))
-    stage = None
+    stage, phys_rec, phys_idx = None, None, None
+    if sel is not None and sel[5] is not None:  # the physics search: one more candidate a run
+        phys_idx = cand.shape[1]
+        cand, phys_rec = _physics_stage(cand, firsts, cfg, paper, sel, sim_config, budget_s,
+                                        spent, t0, steps, obj, say, fp["seeds"][0])
+        o2 = np.asarray(objective_terms(cand[:, -1], cfg), np.float64)[:, None]
+        p2 = np.asarray(objective_terms(cand[:, -1], paper), np.float64)[:, None]
+        obj, pap = np.concatenate([obj, o2], 1), np.concatenate([pap, p2], 1)
+        for r in range(runs):
+            rolls[r].append(rollout(cand[r, -1], paper))
+            oks[r] = np.append(oks[r], _servo_ok(walk.walk_card(
+                cand[r, -1], paper, simulate=False, roll=rolls[r][-1]), paper))
     if sel is not None:
-        bat, nthread, done, save, progress = sel
-        # rounds: each run's feasible candidates by paper E (the fallback alone where none is)
-        order = [_distinct([int(i) for i in np.argsort(pap[r, :, 0], kind="stable") if oks[r][i]]
-                           or [firsts[r]], cand[r]) for r in range(runs)]
+        bat, nthread, done, save, progress = sel[:5]
+        # rounds: each run's physics-search candidate (where a servo can play it), then its
+        # feasible candidates by paper E (the fallback alone where none is)
+        order = [_distinct(([phys_idx] if phys_idx is not None and oks[r][phys_idx] else [])
+                           + [int(i) for i in np.argsort(pap[r, :, 0], kind="stable")
+                              if oks[r][i] and i != phys_idx] or [firsts[r]], cand[r])
+                 for r in range(runs)]
         todo = [[(r, order[r][k]) for r in range(runs) if k < len(order[r])]
                 for k in range(max(map(len, order)))]
         t_sel = spent + time.perf_counter() - t0
@@ -482,7 +534,8 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
                 return (-m["success"] / m["episodes"], m["fell"], pap[r, j, 0])
 
             i = min(walked, key=key) if walked else i
-            choice = _selection_table(r, i, order[r], walked, done, pap, obj, starts, oks[r])
+            choice = _selection_table(r, i, order[r], walked, done, pap, obj, starts, oks[r],
+                                      phys_idx)
         best.append(rolls[r][i])  # the run's chosen gait, for the files
         card = cards[f"run {r + 1}"] = walk.walk_card(cand[r, i], paper, simulate=simulate,
                                                       sim_config=sim_config, roll=rolls[r][i])
@@ -490,13 +543,16 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
         if m is not None and m.get("summary") is not None:
             walk.add_robustness(card, m["summary"])
         row = {
-            "run": r + 1, "seed": fp["seeds"][r], "start": i % starts,
-            "from_phase": "final" if i < starts else PHASES[0][0],
+            "run": r + 1, "seed": fp["seeds"][r], **_origin(i, starts, phys_idx),
             "feasible_starts": int(oks[r][:starts].sum()),
             "best_fitness": float(pap[r, i, 0]), "E1": float(pap[r, i, 1]), "E2": float(pap[r, i, 2]),
             "objective": float(obj[r, i, 0]), "best_weights": cand[r, i].tolist(),
             "walk": {k: v for k, v in card.items() if k != "samples"},
         }
+        if phys_rec is not None:
+            row["physics"] = {k: phys_rec["state"][k][r] for k in
+                              ("best_x", "best_f", "best_success", "best_E", "centers")}
+            row["physics"]["base_candidate"] = int(firsts[r])
         if choice is not None:
             row["selection"] = choice
             keys.append((-choice["success_rate"] if m else 0.0, m["fell"] if m else 0,
@@ -516,11 +572,20 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
             "selection.table[].success_rate": "fraction of the selection battery's MuJoCo "
                                               "episodes walked with success (no fall, no foot "
                                               "rotation, >= 90 % of the distance); not an E"})
+        if phys_rec is not None:
+            e_meaning["physics.best_E"] = "the paper's E (eq. 11) of the physics search's best"
+            e_meaning["physics.best_f"] = ("the physics search's fitness: mean episode loss on "
+                                           "its battery + E_WEIGHT max(0, E / E_target - 1); "
+                                           "not an E")
+            extra["physics"] = {k: v for k, v in phys_rec.items() if k != "state"}
+            extra["physics"].update({k: phys_rec["state"][k] for k in
+                                     ("generations", "evaluations", "wall_s", "history")})
         extra["selection"] = {
             "battery": bat.to_dict(), "fraction": SELECT_FRACTION,
             "search_budget_s": budget_s * (1.0 - SELECT_FRACTION),
-            "rule": "per run, of its walked servo-playable candidates: highest battery success "
-                    "rate, then fewest falls, then lowest paper E; best_run by the same key",
+            "rule": "per run, of its walked servo-playable candidates (the physics search's "
+                    "first where it ran): highest battery success rate, then fewest falls, "
+                    "then lowest paper E; best_run by the same key",
             **stage, "wall_s_end": spent + time.perf_counter() - t0}
     results = files.jsonable({
         "format": RESULTS_FORMAT if sel is None else SELECT_FORMAT, "command": "design",
@@ -551,13 +616,64 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
     return results
 
 
-def _selection_table(r, chosen, order, walked, done, pap, obj, starts, ok):
-    """Run r's selection: a row per candidate (by paper E), the chosen one and why."""
+def _servo_ok(card: dict, paper: Config) -> bool:
+    """A walk card's gait a servo can play: joint speeds within the limit, the lift within
+    its tolerance."""
+    v = card["max_joint_speed_deg_s"]
+    return bool(v is not None and v <= paper.speed_limit and card["lift_rmse_cm"] <= paper.lift_tol)
+
+
+def _origin(j: int, starts: int, phys_idx: int | None) -> dict[str, Any]:
+    """Where candidate j comes from: its start and phase ("physics": the physics search's,
+    start None)."""
+    if phys_idx is not None and j == phys_idx:
+        return {"start": None, "from_phase": "physics"}
+    return {"start": int(j % starts), "from_phase": "final" if j < starts else PHASES[0][0]}
+
+
+def _physics_stage(cand, firsts, cfg, paper, sel, sim_config, budget_s, spent, t0, steps, obj,
+                   say, seed):
+    """The physics search (:mod:`bipedjax.study.physics_search`) from each run's candidate
+    ``firsts[r]`` until the select stage's share of the budget; resumable from ``sel``'s
+    held state. Returns (cand with the search's best appended (runs, C + 1, D), record)."""
+    bat, nthread, done, save, progress, held = sel
+    runs = cand.shape[0]
+    bases = np.stack([cand[r, firsts[r]] for r in range(runs)])
+    state = held.get("physics")
+    e_const = best_constant_gait(paper).energy
+    e_target = phys.E_TARGET_FRACTION * e_const
+    t_in = spent + time.perf_counter() - t0
+    left = budget_s * (1.0 - SELECT_FRACTION) - t_in
+    if state is None or not state.get("done"):
+        say(f"design: physics: {runs} run(s) x {phys.POPULATION} candidates a generation "
+            f"through the '{phys.search_battery().name}' battery, {max(left, 0.0):.0f} s; paper "
+            f"E target {e_target:.1f} cm^2")
+
+        def report(p):
+            if progress is not None:
+                progress({**p, "elapsed_s": spent + time.perf_counter() - t0,
+                          "budget_s": budget_s, "steps": steps, "phase": "physics",
+                          "best_objective": obj[:, :, 0].min(1)})
+
+        state = phys.physics_search(
+            bases, paper, e_target=e_target, budget_s=max(left, 0.0), seed=int(seed),
+            sim_config=sim_config, nthread=nthread, state=state,
+            save=lambda st: save(done, st), progress=report)
+        state["done"] = True
+        save(done, state)
+    best = phys.best_weights(bases, state, paper)
+    rec = {"battery": phys.search_battery().to_dict(), "e_target": e_target,
+           "e_constant_gait": e_const, **phys.settings(PHYSICS_FRACTION),
+           "started_s": t_in, "state": state}
+    return np.concatenate([cand, best[:, None]], axis=1), rec
+
+
+def _selection_table(r, chosen, order, walked, done, pap, obj, starts, ok, phys_idx=None):
+    """Run r's selection: a row per candidate (in walking order), the chosen one and why."""
     table = []
     for j in order:
         m = done.get(f"{r}:{j}")
-        table.append({"candidate": int(j), "start": int(j % starts),
-                      "from_phase": "final" if j < starts else PHASES[0][0],
+        table.append({"candidate": int(j), **_origin(j, starts, phys_idx),
                       "servo_playable": bool(ok[j]),
                       "E": float(pap[r, j, 0]), "objective": float(obj[r, j, 0]),
                       "walked": m is not None,
@@ -566,7 +682,7 @@ def _selection_table(r, chosen, order, walked, done, pap, obj, starts, ok):
                       "episodes": None if m is None else m["episodes"],
                       "success_rate": None if m is None else m["success"] / m["episodes"]})
     m = done.get(f"{r}:{chosen}")
-    lowest = order[0] if order else chosen
+    lowest = min(order, key=lambda j: pap[r, j, 0]) if order else chosen
     if m is None:
         why = "no candidate was walked: the lowest paper E a servo can play"
     else:
