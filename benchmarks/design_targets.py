@@ -1,17 +1,26 @@
-"""The targets of ``bipedjax design`` (default robot, "fd", 10 runs, 300 s) and what it reached.
+"""The targets of "Gaits that hold" (#19) for ``bipedjax design --runs 10 --budget-s 300``.
 
-Runs :func:`bipedjax.study.design.design` (the same call as ``bipedjax design``), then checks
-every target of the "Gaits that walk" issue against each run's walk card:
+Runs :func:`bipedjax.study.design.design` (the same call as ``bipedjax design``: the default
+robot with the double support design gives it, ``double_support = "auto"``, the physics
+search and the select stage on), then the standard battery (``bipedjax.sim.battery``, 103
+episodes of 20 steps, one of 50) on each run's chosen gait beside the three baselines
+(zero weights, the best constant gait, preview control) in ONE batched rollout per group of
+gaits (open loop), and the closed loop (``bipedjax.sim.closed_loop``) of the median run's
+network on the push episodes. Checks every #19 target:
 
-* every run's paper E below the best constant gait's, the median at most 0.8 x it;
-* every run's largest joint speed at most 350 deg/s;
-* the swing foot lifts: RMS of H - h_ref at most 0.5 cm in every run;
-* the ZMP's margin never more than 0.5 cm worse than the reference's own, in >= 9 of 10 runs;
-* MuJoCo: >= 9 of 10 best gaits walk 6 steps without falling, covering >= 70 % of nominal.
+* every run's battery success >= the best baseline's + 15 points;
+* the median run's push envelope >= 1.5 x the best constant gait's, per direction;
+* the 50-step nominal walk without a fall and >= 90 % of the distance in 10 of 10 runs;
+* paper E median <= 0.8 x the best constant gait's (same model); margin gap <= 0.5 cm in
+  >= 9 of 10 runs; every run's joint speed <= 350 deg/s;
+* closed loop >= open loop + 10 points on the pushes (the median run's network);
 
-Writes ``docs/DESIGN.md`` (the table and the verdicts) and the raw numbers as JSON.
+and writes ``docs/DESIGN.md`` (the tables, the verdicts and the frontier: the measured reasons
+for every target not met) and the raw numbers as JSON (checkpointed per group of gaits:
+``--resume`` goes on).
 
     python benchmarks/design_targets.py [--runs 10] [--budget-s 300] [--out results/bench/design]
+    python benchmarks/design_targets.py --from-json results/bench/design/design_targets.json
 """
 
 from __future__ import annotations
@@ -23,8 +32,16 @@ import os
 import sys
 import time
 
+import numpy as np
+
 from bipedjax.xla_setup import configure_cpu
 
+#: Gaits per batched rollout of the standard battery (memory: one walking step of sensors of
+#: gaits x 103 episodes).
+GROUP = 5
+#: Labels of the physics search's generation-0 points (physics_search.starts' order).
+START_LABELS = ("the run's candidate", "zero weights", "constant gait at the candidate's mean",
+                "that constant gait, H at mid-range", "the candidate, mean H at mid-range")
 
 #: The robust-plants comparison (hand-run, labelled with its date and commands).
 ROBUST = """## Robust plants: `design --robust-plants 8` against the feedback-free design (measured 2026-12-23)
@@ -68,212 +85,468 @@ What this says, and what it does not:
   no longer matches the loop once feedback weights are trained.
 """
 
-#: What was tried, and why two targets look out of reach together. Not written by this
-#: script: measured on 2026-12-15 with throwaway probe scripts (one or two cores of the 2-core
-#: Intel Xeon VM; each probe a fixed number of steps, so the load does not change its
-#: numbers), so labelled.
-FRONTIER = """## The frontier (measured 2026-12-15 with throwaway probe scripts, not in this repository)
-
-- **The median E target, and what met it.** With the network phase alone (the earlier
-  code; the variants table) 9 of 10 runs ended in one local minimum (E 350.5-352.6, nearly
-  the same gait-parameter trajectories: S from its upper bound down to about 7 cm within
-  a tenth of the step, h at its lower bound and n at its upper bound throughout), run 8 in
-  another (311.4). Probes on 96 fresh starts of that method (8,000 Adam steps each) all
-  ended at 352-356, also with the speed limit ramped from 900 down to 300 deg/s (best
-  352.0) or the lift weight ramped up from 1 (353.3); a floor of 0.05 under the output
-  sigmoid's derivative made it worse (373.4); earlier probes (h or n started mid-range,
-  other learning rates, feedback weights freed, SHADE around the best) moved nothing. The
-  gait itself was not stuck: the same networks' trajectories, optimised directly through the
-  same closed loop and E + P, fell to 180-200 with every sample free (within the servo
-  limit, but nothing a network of the reference ZMP can produce) and to 290-336 (median
-  327) as 40-coefficient cubic B-splines. Distilling those splines back into the networks
-  and tuning with a decaying proximal term took 21 of the 96 below 337, and the best of
-  each group of 8 starts below 337 in 10 of 12 groups; that is what design now runs
-  (`bipedjax.study.trajectory`, docs/CLI.md "design"), and this page's table is its run.
-- **Why the margin target and the E targets clash.** The best constant gait already misses
-  the margin target (gap 1.16 cm) and the lift target (0.58 cm): its worst sample is near
-  t = 0.76 s, where the ZMP lags the reference's move toward the next foot; the model has
-  no double support (MODEL.md §7b). With the margin term on (`--margin-weight 1000`,
-  margin_tol 0.4; its row in the variants table, same code as this page) the margin target
-  is met and the gaits walk, but the median E falls back to about the constant gait's (the
-  row's median E and runs below the constant gait; a run of the same variant before the
-  proximal term took the loop's own gait parameters gave 422.5). Earlier probes, with the network
-  phase alone, gave the same picture (margin met, median E 440-448); a direct search of
-  smooth trajectories with the margin constraint (gap <= 0.5 cm) found E 389 at best. No
-  setting tried meets the median E and the margin targets together.
-- **MuJoCo.** The earlier code's gaits walked 0.70-0.83 of nominal in one run of this
-  script and 7 of 10 at >= 70 % (misses at 67-69 %) in another, on the 70 % line; this
-  page's gaits walk as its walk-card table says (an earlier run of this method 0.80-0.89).
-  Every solution sits at the speed cap at the step boundary,
-  where playback jumps from one step into the mirrored next; a separate, tighter cap there
-  is not tried.
-- **Before the redesign** (evolutionary search on the paper's E, "fd"): the lowest-E gaits
-  chattered at about 7,500 deg/s and walked 1-3 cm of about 35 cm in MuJoCo (docs/RESULTS.md)."""
-
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--budget-s", type=float, default=300.0)
-    ap.add_argument("--starts", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--init-scale", type=float, default=1.0)
-    ap.add_argument("--margin-weight", type=float, default=None,
-                    help="override DESIGN_TERMS['margin_weight'] (cm^2 per cm^2)")
-    ap.add_argument("--speed-limit", type=float, default=None,
-                    help="override design_terms()['speed_limit'] (deg/s)")
-    ap.add_argument("--phases", type=float, nargs=4, default=None, metavar="END",
-                    help="where design's four phases end, fractions of the budget "
-                         "(default design.PHASES; 1 1 1 1: the network phase alone)")
+    ap.add_argument("--threads", type=int, default=None, help="rollout threads (CPU count)")
     ap.add_argument("--out", default="results/bench/design")
     ap.add_argument("--doc", default="docs/DESIGN.md")
     ap.add_argument("--from-json", default=None, help="render the doc from a saved run's JSON")
-    ap.add_argument("--variants", nargs="*", default=[],
-                    help="JSON files of other runs of this script, summarised in one table")
+    ap.add_argument("--resume", action="store_true", help="go on from --out's JSON")
+    ap.add_argument("--note", default=None, help="a line for the doc (e.g. the commit it ran at)")
     args = ap.parse_args(argv)
     configure_cpu()
-
-    import bipedjax as bj
-    from bipedjax.study.analysis import best_constant_gait
-    from bipedjax.study.design import PHASES, design, design_terms
-    from _common import meta, write_json
-
-    terms = {k: v for k, v in (("margin_weight", args.margin_weight),
-                               ("speed_limit", args.speed_limit)) if v is not None}
     if args.from_json:
         with open(args.from_json) as fh:
             payload = json.load(fh)
     else:
-        c = bj.Config()
-        const = best_constant_gait(c)
-        t0 = time.perf_counter()
-        res = design(c, runs=args.runs, budget_s=args.budget_s, seed=args.seed, starts=args.starts,
-                     init_scale=args.init_scale, phases=args.phases, out_dir=args.out, simulate=True,
-                     log=lambda s: print(s, file=sys.stderr), **terms)
-        payload = {"meta": meta(runs=args.runs, budget_s=args.budget_s, starts=args.starts,
-                                seed=args.seed, init_scale=args.init_scale,
-                                phases=args.phases or [end for _, end in PHASES],
-                                date=datetime.date.today().isoformat()),
-                   "constant_gait": {"E": const.energy, "p": list(map(float, const.p))},
-                   "design_terms": design_terms(c, **terms), "wall_s": time.perf_counter() - t0,
-                   "steps_done": res["steps_done"], "runs": res["runs"]}
-        payload["targets"] = [{"target": t, "measured": m, "met": ok} for t, m, ok in _targets(payload)]
-        write_json(os.path.join(args.out, "design_targets.json"), payload)
-    variants = []
-    for path in args.variants:
-        with open(path) as fh:
-            variants.append(json.load(fh))
+        payload = measure(args)
+    _complete(payload, os.path.dirname(args.from_json) if args.from_json else args.out)
+    if args.note:
+        payload["note"] = args.note
+    payload["targets"] = [{"target": t, "measured": m, "met": ok}
+                          for t, m, ok in _targets(payload)]
+    src = args.from_json or os.path.join(args.out, "design_targets.json")
+    from _common import write_json
+
+    write_json(src, payload)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     with open(args.doc, "w") as fh:
-        src = args.from_json or os.path.join(args.out, "design_targets.json")
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        fh.write(render(payload, variants, os.path.relpath(os.path.abspath(src), root)))
+        fh.write(render(payload, os.path.relpath(os.path.abspath(src), root)))
     print(f"wrote {args.doc}")
     print(json.dumps(payload["targets"], indent=1))
 
 
-def _targets(payload):
-    """(target, measured, met) of every target, from a payload's walk cards."""
-    import numpy as np
-
-    e_const = payload["constant_gait"]["E"]
-    runs = payload["runs"]
-    cards = [r["walk"] for r in runs]
-    e = np.array([r["best_fitness"] for r in runs])
-    v = np.array([k["max_joint_speed_deg_s"] for k in cards])
-    lift = np.array([k["lift_rmse_cm"] for k in cards])
-    gap = np.array([k["margin_gap_cm"] for k in cards])
-    from bipedjax.study.walk import sim_result
-
-    sims = [sim_result(k) for k in cards]
-    walked = [s is not None and not s["fell"] and (s["distance_ratio"] or 0) >= 0.7 for s in sims]
-    stayed = [s is not None and not s["fell"] for s in sims]
-    n = len(e)
-    return [
-        ("every run's paper E below the best constant gait's", f"{int(np.sum(e < e_const))} of {n} below {e_const:.1f}", bool(np.all(e < e_const))),
-        ("median E <= 0.8 x the constant gait's", f"median {np.median(e):.1f} = {np.median(e) / e_const:.3f} x (target {0.8 * e_const:.1f})", bool(np.median(e) <= 0.8 * e_const)),
-        ("every run's max joint speed <= 350 deg/s", f"max {v.max():.0f} deg/s", bool(np.all(v <= 350.0))),
-        ("every run's lift RMS <= 0.5 cm", f"max {lift.max():.3f} cm", bool(np.all(lift <= 0.5))),
-        ("margin gap <= 0.5 cm in >= 9 of 10 runs", f"{int(np.sum(gap <= 0.5))} of {n} (gaps {gap.min():.2f}-{gap.max():.2f} cm)", bool(np.sum(gap <= 0.5) >= 0.9 * n)),
-        ("MuJoCo: >= 9 of 10 walk 6 steps, >= 70 % of nominal", f"{sum(walked)} of {n} (stay up: {sum(stayed)})", sum(walked) >= 0.9 * n),
-    ]
-
-
-def _flags(payload) -> str:
+def measure(args) -> dict:
+    """Run design, the batteries and the closed loop; the payload (saved as it grows)."""
     import bipedjax as bj
-    from bipedjax.study.design import PHASES, design_terms
+    from bipedjax.sim import battery as bt
+    from bipedjax.sim import batch
+    from bipedjax.sim.closed_loop import run_closed_loop
+    from bipedjax.study import robustness as rb
+    from bipedjax.study.analysis import best_constant_gait
+    from bipedjax.study.design import design
+    from _common import meta, write_json
 
-    defaults = design_terms(bj.Config())
-    m = payload["meta"]
-    out = f"--runs {m['runs']} --budget-s {m['budget_s']:g}"
-    if m.get("starts", 8) != 8:
-        out += f" --starts {m['starts']}"
-    if m.get("init_scale", 1.0) != 1.0:
-        out += f" --init-scale {m['init_scale']:g}"
-    for k, v in payload["design_terms"].items():
-        if v != defaults.get(k):
-            out += f" --{k.replace('_', '-')} {v:g}"
-    if "phases" not in m:
-        return out + " [earlier code: the network phase alone]"
-    if list(m["phases"]) != [end for _, end in PHASES]:
-        out += " --phases " + " ".join(f"{e:g}" for e in m["phases"])
+    path = os.path.join(args.out, "design_targets.json")
+    say = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
+    payload = {}
+    if args.resume and os.path.exists(path):
+        with open(path) as fh:
+            payload = json.load(fh)
+    if "runs" not in payload:
+        t0 = time.perf_counter()
+        res = design(bj.Config(), runs=args.runs, budget_s=args.budget_s, seed=args.seed,
+                     out_dir=os.path.join(args.out, "design"), simulate=True, log=say,
+                     nthread=args.threads)
+        cfg = bj.Config.from_dict(res["config"])
+        const = best_constant_gait(cfg)
+        import subprocess
+
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                                text=True).stdout.strip() or None
+        payload = {"meta": meta(runs=args.runs, budget_s=args.budget_s, seed=args.seed,
+                                date=datetime.date.today().isoformat(), commit=commit),
+                   "design_wall_s": time.perf_counter() - t0, "steps_done": res["steps_done"],
+                   "config": res["config"], "constant_gait": {"E": const.energy,
+                                                              "p": list(map(float, const.p))},
+                   "runs": res["runs"], "physics": res.get("physics"),
+                   "selection": {k: v for k, v in res.get("selection", {}).items()
+                                 if k != "battery"}, "battery": {}}
+        write_json(path, payload)
+    cfg = bj.Config.from_dict(payload["config"])
+    bat = bt.standard_battery()
+    eps = list(bat.episodes)
+    payload["battery_name"] = f"{bat.name} (seed {bat.seed}, {len(eps)} episodes)"
+    gaits = {name: fn(cfg) for name, fn in rb.BASELINES.items()}
+    for r in payload["runs"]:
+        gaits[f"run {r['run']}"] = bj.rollout(np.asarray(r["best_weights"], np.float32), cfg)
+    todo = [k for k in gaits if k not in payload["battery"]]
+    for g in range(0, len(todo), GROUP):
+        names = todo[g:g + GROUP]
+        t1 = time.perf_counter()
+        walks = batch.run_gaits([gaits[k] for k in names], cfg, eps, nthread=args.threads)
+        for k, ms in zip(names, walks):
+            payload["battery"][k] = _compact(eps, ms)
+        payload["battery_wall_s"] = payload.get("battery_wall_s", 0.0) + time.perf_counter() - t1
+        say(f"design_targets: battery: {', '.join(names)} in {time.perf_counter() - t1:.0f} s")
+        write_json(path, payload)
+    if "closed" not in payload:
+        med = _median_run(payload)
+        pushes = [e for e in eps if e.kind == "push"]
+        w = np.asarray(payload["runs"][med]["best_weights"], np.float32)
+        t1 = time.perf_counter()
+        ms = run_closed_loop(w, cfg, pushes, nthread=args.threads)
+        payload["closed"] = {"run": med + 1, **_compact(pushes, ms),
+                             "wall_s": time.perf_counter() - t1,
+                             "feedback_max_abs": float(np.abs(w[:2 * cfg.hidden]).max())}
+        say(f"design_targets: closed loop of run {med + 1} on {len(pushes)} pushes in "
+            f"{time.perf_counter() - t1:.0f} s")
+        payload["meta"]["loadavg_end"] = list(os.getloadavg())
+        write_json(path, payload)
+    return payload
+
+
+def _complete(payload, out) -> None:
+    """Fill what a payload of an earlier version of this script lacks: the zero weights' paper
+    E, and the physics search's rounds, evaluated points and time per candidate from the
+    design's checkpoint (``out/design/checkpoint.npz``, the state the stage ended with)."""
+    import bipedjax as bj
+    from bipedjax.model import objective_terms
+
+    cfg = bj.Config.from_dict(payload["config"])
+    if "baseline_E" not in payload:
+        z = np.zeros((1, cfg.dim), np.float32)
+        payload["baseline_E"] = {"zero weights": float(objective_terms(z, cfg)[0, 0])}
+    phys = payload.get("physics")
+    ck = os.path.join(out, "design", "checkpoint.npz")
+    if phys is not None and "evaluated" not in phys and os.path.exists(ck):
+        from bipedjax.optimizers import checkpoint
+
+        st = checkpoint.load_meta(ck).get("physics") or {}
+        for k in ("rounds", "s_per_candidate", "evaluated"):
+            if k in st:
+                phys[k] = st[k]
+
+
+def _compact(eps, ms) -> dict:
+    """A gait's battery: the summary (robustness.summarize), each episode's success, fall and
+    foot rotation, and the push successes; None measures (not playable) count as failures."""
+    from bipedjax.study.robustness import summarize
+
+    if ms is None:
+        ms = [{"success": False, "fell": True, "foot_rotated": False, "distance_ratio": None,
+               "drift_cm": None, "final_yaw_deg": None, "min_clearance_cm": None,
+               "max_slip_cm": None, "max_trunk_tilt_deg": None} for _ in eps]
+    push = [m for e, m in zip(eps, ms) if e.kind == "push"]
+    return {"summary": summarize(eps, ms),
+            "episodes": [{"label": e.label, "group": e.group, "success": bool(m["success"]),
+                          "fell": bool(m["fell"]), "foot_rotated": bool(m["foot_rotated"]),
+                          "distance_ratio": m.get("distance_ratio"),
+                          "max_slip_cm": m.get("max_slip_cm")} for e, m in zip(eps, ms)],
+            "push_success_rate": (sum(bool(m["success"]) for m in push) / len(push)
+                                  if push else None)}
+
+
+def _median_run(payload) -> int:
+    """Index of the median run by standard-battery success (the lower median), or by paper E
+    before the battery ran."""
+    runs = payload["runs"]
+    bat = payload.get("battery", {})
+    key = [(bat[f"run {r['run']}"]["summary"]["success_rate"] if f"run {r['run']}" in bat
+            else -r["best_fitness"]) for r in runs]
+    return int(np.argsort(key, kind="stable")[(len(runs) - 1) // 2])
+
+
+BASE = ("zero weights", "best constant gait", "preview control")
+
+
+def _rate(payload, name):
+    return payload["battery"][name]["summary"]["success_rate"]
+
+
+def _nominal50(b) -> dict | None:
+    rows = [e for e in b["episodes"] if e["group"].startswith("nominal ") and "steps" in e["group"]]
+    return rows[0] if rows else None
+
+
+def _env(b) -> dict:
+    return b["summary"]["push_envelope_cm_s"]
+
+
+def _targets(payload):
+    """(target, measured, met) of every #19 target."""
+    runs, bat = payload["runs"], payload["battery"]
+    n = len(runs)
+    names = [f"run {r['run']}" for r in runs]
+    best_name = max(BASE, key=lambda k: _rate(payload, k))
+    best = _rate(payload, best_name)
+    succ = np.array([_rate(payload, k) for k in names])
+    med = _median_run(payload)
+    env_m, env_c = _env(bat[names[med]]), _env(bat["best constant gait"])
+    env_ok = {d: (env_m.get(d) or 0.0) >= 1.5 * (env_c.get(d) or 0.0) for d in env_c}
+    noms = [_nominal50(bat[k]) for k in names]
+    nom_ok = [m is not None and not m["fell"] and (m["distance_ratio"] or 0.0) >= 0.9 for m in noms]
+    e = np.array([r["best_fitness"] for r in runs])
+    e_const = payload["constant_gait"]["E"]
+    gap = np.array([r["walk"]["margin_gap_cm"] for r in runs], float)
+    v = np.array([r["walk"]["max_joint_speed_deg_s"] for r in runs], float)
+    cl = payload.get("closed")
+    op = bat[names[med]]["push_success_rate"]
+    fmt = lambda x: "-" if x is None else f"{x:g}"  # noqa: E731
+    out = [
+        ("every run's standard-battery success >= best baseline + 15 points",
+         f"runs {100 * succ.min():.0f}-{100 * succ.max():.0f} % (median "
+         f"{100 * np.median(succ):.0f} %); best baseline {best_name} {100 * best:.0f} %, "
+         f"target {100 * (best + 0.15):.0f} %; {int(np.sum(succ >= best + 0.15))} of {n} reach it",
+         bool(np.all(succ >= best + 0.15 - 1e-12))),
+        ("median run's push envelope >= 1.5 x the best constant gait's, each direction",
+         f"run {med + 1}: " + ", ".join(f"{d} {fmt(env_m.get(d))} vs 1.5 x {fmt(env_c.get(d))}"
+                                        for d in env_c) + " cm/s",
+         all(env_ok.values())),
+        ("50-step nominal walk: no fall, >= 90 % of the distance, in 10 of 10 runs",
+         f"{sum(nom_ok)} of {n} (distance ratios "
+         + ", ".join("-" if m is None or m["distance_ratio"] is None
+                     else f"{m['distance_ratio']:.2f}" for m in noms)
+         + f"; falls {sum(bool(m and m['fell']) for m in noms)})",
+         sum(nom_ok) == n),
+        ("paper E median <= 0.8 x the best constant gait's (same model)",
+         f"median {np.median(e):.1f} = {np.median(e) / e_const:.3f} x {e_const:.1f} "
+         f"(target {0.8 * e_const:.1f})", bool(np.median(e) <= 0.8 * e_const)),
+        ("margin gap <= 0.5 cm in >= 9 of 10 runs",
+         f"{int(np.sum(gap <= 0.5))} of {n} (gaps {np.nanmin(gap):.2f}-{np.nanmax(gap):.2f} cm)",
+         bool(np.sum(gap <= 0.5) >= 0.9 * n)),
+        ("every run's max joint speed <= 350 deg/s", f"max {np.nanmax(v):.0f} deg/s",
+         bool(np.all(v <= 350.0))),
+    ]
+    if cl is not None:
+        out.append(("closed loop >= open loop + 10 points on the pushes (same network)",
+                    f"run {cl['run']}: closed {100 * cl['push_success_rate']:.1f} %, open "
+                    f"{100 * op:.1f} % of {len(cl['episodes'])} pushes (feedback weights' largest "
+                    f"magnitude {cl['feedback_max_abs']:g})", cl["push_success_rate"] >= op + 0.10))
     return out
 
 
-def render(payload, variants, source: str) -> str:
-    """docs/DESIGN.md from a payload of this script (and variants' payloads)."""
-    import numpy as np
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.0f} %"
 
-    info, runs = payload["meta"], payload["runs"]
-    cards = [r["walk"] for r in runs]
-    from bipedjax.study.walk import sim_result
 
-    sims = [sim_result(k) for k in cards]
+def render(payload, source: str) -> str:
+    """docs/DESIGN.md from a payload of this script."""
+    info, runs, bat = payload["meta"], payload["runs"], payload["battery"]
+    names = [f"run {r['run']}" for r in runs]
+    cfg = payload["config"]
     const = payload["constant_gait"]
+    med = _median_run(payload)
+    phys_at = (payload.get("physics") or {}).get("started_s") or float("nan")
+    sel_end = (payload.get("selection") or {}).get("wall_s_end") or float("nan")
     lines = [
-        "# `bipedjax design`: the targets and what it reached",
+        "# `bipedjax design`: the targets of \"Gaits that hold\" and what it reached",
         "",
         f"Written by `benchmarks/design_targets.py` (`python benchmarks/design_targets.py "
-        f"{_flags(payload)}`, run on {info.get('date', '?')}; raw numbers in `{source}`); "
-        "do not edit by hand.",
+        f"--runs {info['runs']} --budget-s {info['budget_s']:g}`, run on {info.get('date', '?')}; "
+        f"raw numbers in `{source}`); do not edit by hand. The design call is "
+        f"`bipedjax design --runs {info['runs']} --budget-s {info['budget_s']:g}`'s"
+        + (f", at commit {info['commit']}" if info.get("commit") else "") + "."
+        + (f" {payload['note']}" if payload.get("note") else ""),
         "",
-        f"Machine: {info.get('cpu_model') or '?'}, {info.get('cpus', '?')} cores, load average at "
-        f"the end {info['loadavg_end'][0]:.2f}; jax {info.get('jax', '?')}. Default robot, \"fd\", "
-        f"{len(runs)} runs x {info['starts']} starts, budget {info['budget_s']:g} s for the whole "
-        f"search ({payload['steps_done']} Adam steps done; the search plus the walk cards and "
-        f"MuJoCo checks took {payload['wall_s']:.0f} s). Objective E + P with "
-        + ", ".join(f"{k} = {v:g}" for k, v in payload["design_terms"].items())
-        + " (`bipedjax.model.terms`); E below is always the paper's. Best constant gait "
-        f"(no network): E = {const['E']:.1f} cm² at p = {np.round(const['p'], 3).tolist()}.",
+        f"Machine: {info.get('cpu_model') or '?'}, {info.get('cpus', '?')} cores shared with other "
+        f"jobs (load average at the end {info['loadavg_end'][0]:.2f}); jax {info.get('jax', '?')}. "
+        f"The default robot with the double support design gives it (`double_support = "
+        f"{cfg['double_support']:g}`, design's `double_support=\"auto\"`; `Config()` keeps 0), "
+        f"\"{cfg['accel']}\". Budget {info['budget_s']:g} s: {payload['steps_done']} Adam steps, "
+        f"the physics search from {phys_at:.0f} s, the select stage ended at {sel_end:.0f} s (a "
+        "stage's first round always runs), then the walk cards and their MuJoCo checks: the "
+        f"design call took {payload['design_wall_s']:.0f} s in all; "
+        f"the standard battery of all gaits {payload.get('battery_wall_s', 0):.0f} s. "
+        "**E is always the paper's E (eq. 11), cm², under this model** (the design objective "
+        f"E + P is labelled as such). Best constant gait: E = {const['E']:.1f} cm² at p = "
+        f"{np.round(const['p'], 3).tolist()}. Battery: {payload.get('battery_name', 'standard')}, "
+        "open loop (the baselines have no feedback; design's networks neither, see the closed-loop "
+        "row). Success: no fall, no support-foot rotation (> 2°), >= 90 % of the commanded "
+        "distance (`sim.batch.success`).",
         "",
         "| target | measured | met |",
         "|---|---|---|",
     ] + [f"| {t['target']} | {t['measured']} | {'yes' if t['met'] else '**no**'} |"
          for t in payload["targets"]] + [
         "",
-        "## Walk card of every run's best gait",
+        "## Every run's chosen gait, and the baselines, on the standard battery",
         "",
-        "| run | E (cm²) | E + P | max joint speed (deg/s) | lift RMSE (cm) | margin gap (cm) | ZMP RMSE (cm) | MuJoCo: fell | distance / nominal |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| gait | from | paper E | E + P | search battery (8) | select battery (12) | standard: success | falls | pushes | envelope fwd/back/left/right cm/s | 50 steps: fell, distance | margin gap cm | max joint speed deg/s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r, k, s in zip(runs, cards, sims):
+    fmt = lambda x: "-" if x is None else f"{x:g}"  # noqa: E731
+
+    def nominal(nm):
+        if nm is None:
+            return "-"
+        ratio = "-" if nm["distance_ratio"] is None else f"{nm['distance_ratio']:.2f}"
+        return f"{'yes' if nm['fell'] else 'no'}, {ratio}"
+
+    for r, k in zip(runs, names):
+        b = bat[k]
+        ph = r.get("physics") or {}
+        sel = r.get("selection") or {}
+        tbl = [t for t in sel.get("table", []) if t["candidate"] == sel.get("chosen")]
+        sel_s = (f"{tbl[0]['success']}/{tbl[0]['episodes']}" if tbl and tbl[0]["walked"] else "-")
+        srch = (f"{ph['best_success']}/8" if r["from_phase"] == "physics" and ph else "-")
+        env = b["summary"]["push_envelope_cm_s"]
         lines.append(
-            f"| {r['run']} | {r['best_fitness']:.1f} | {r['objective']:.1f} | {k['max_joint_speed_deg_s']:.0f} | "
-            f"{k['lift_rmse_cm']:.3f} | {k['margin_gap_cm']:.2f} | {k['zmp_rmse_cm']:.2f} | "
-            + ("—" if s is None else ("yes" if s["fell"] else "no")) + " | "
-            + ("—" if s is None or s["distance_ratio"] is None else f"{s['distance_ratio']:.2f}") + " |")
-    if variants:
-        lines += ["", "## Variants of the method (the same script with other flags)", "",
-                  "| flags | Adam steps | load at end | median E | runs below the constant gait | max joint speed | margin gap <= 0.5 cm | walk >= 70 % |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for v in [payload] + variants:
-            t = [x["measured"] for x in v["targets"]]  # in _targets' order
-            e = np.median([r["best_fitness"] for r in v["runs"]])
-            lines.append(f"| `{_flags(v)}` | {v['steps_done']} | {v['meta']['loadavg_end'][0]:.1f} | "
-                         f"{e:.1f} | {t[0].split(' below')[0]} | {t[2].removeprefix('max ')} | "
-                         f"{t[4].split(' (')[0]} | {t[5].split(' (')[0]} |")
-    lines += ["", "The method is in `bipedjax/study/design.py`'s docstring.", "", FRONTIER, "",
-              ROBUST]
+            f"| {k}{' (median)' if k == names[med] else ''} | {r['from_phase']} | "
+            f"{r['best_fitness']:.1f} | {r['objective']:.1f} | {srch} | {sel_s} | "
+            f"{_pct(b['summary']['success_rate'])} | {_pct(b['summary']['fall_rate'])} | "
+            f"{_pct(b['push_success_rate'])} | "
+            + "/".join(fmt(env.get(d)) for d in ("forward", "back", "left", "right")) + " | "
+            + nominal(_nominal50(b))
+            + f" | {r['walk']['margin_gap_cm']:.2f} | {r['walk']['max_joint_speed_deg_s']:.0f} |")
+    e_base = {"best constant gait": const["E"], **payload.get("baseline_E", {})}
+    for k in BASE:
+        b = bat[k]
+        env = b["summary"]["push_envelope_cm_s"]
+        e = e_base.get(k)
+        lines.append(
+            f"| {k} | baseline | {'-' if e is None else f'{e:.1f}'} | - | - | - | "
+            f"{_pct(b['summary']['success_rate'])} | {_pct(b['summary']['fall_rate'])} | "
+            f"{_pct(b['push_success_rate'])} | "
+            + "/".join(fmt(env.get(d)) for d in ("forward", "back", "left", "right")) + " | "
+            + nominal(_nominal50(b)) + " | - | - |")
+    lines += ["", "Success by disturbance class (standard battery, open loop):", ""]
+    groups = list(bat[BASE[0]]["summary"]["by_disturbance"])
+    cols = list(BASE) + ["runs: median", "runs: min-max"]
+    lines += ["| class | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for g in groups:
+        row = [_pct(bat[k]["summary"]["by_disturbance"][g]["success_rate"]) for k in BASE]
+        rs = [bat[k]["summary"]["by_disturbance"][g]["success_rate"] for k in names]
+        row += [_pct(float(np.median(rs))), f"{_pct(min(rs))}-{_pct(max(rs))}"]
+        lines.append(f"| {g} | " + " | ".join(row) + " |")
+    lines += ["", "## The method", "", METHOD, "", "## The frontier: the measured reasons", ""]
+    lines += _frontier(payload)
+    lines += ["", HISTORY, "", ROBUST]
     return "\n".join(lines) + "\n"
+
+
+METHOD = """`design` (`bipedjax/study/design.py`'s docstring) searches in the kinematic model first
+(multi-start Adam on E + P, a spline-trajectory phase distilled back into the networks, Adam
+with a decaying proximal term; the NARX's two fed-back inputs at weight 0) for the first
+1 - PHYSICS_FRACTION - SELECT_FRACTION = 50 % of the budget. Then the **physics search**
+(`bipedjax/study/physics_search.py`, 35 % of the budget) moves each run's lowest-E
+servo-playable network in a 5-dimensional subspace: offsets of the four output biases (the
+logits of S, H, h, n) and a scale on the hidden-to-output weights about their mean over the
+step (the scale 0 is a constant gait, 1 the network). Its fitness is an 8-walk MuJoCo battery
+of 3 steps (undisturbed; a 30 cm/s push in each direction; trunk x1.6; friction 0.3; servo
+delay 2 samples), all runs' candidates x episodes in one batched `mujoco.rollout`
+(`sim.batch.run_gaits`), scored continuously (failure, fall, distance shortfall, support-sole
+tilt, CoP margin) plus the paper's E above 0.8 x the best constant gait's. Its first
+generation walks five fixed points per run, one round of all runs at a time while the budget
+lasts (the constant gait at the network's mean logits with H at mid-range, the network with
+its mean H at mid-range, the network, that constant gait, the zero weights); a separable
+evolution strategy follows where a whole generation still fits. The **select stage** (the
+last 15 %) walks each run's physics-search best first, then its other candidates by paper E,
+through the 12-walk `select` battery (one batched rollout a round) and keeps the one of
+highest success, then fewest falls, then lowest paper E. Design's robot gets
+`double_support = 0.4` where its config has none (`DESIGN_DOUBLE_SUPPORT`)."""
+
+
+def _frontier(payload) -> list[str]:
+    """The measured reasons, from this payload."""
+    from bipedjax.study.physics_search import START_ORDER
+
+    runs, bat = payload["runs"], payload["battery"]
+    names = [f"run {r['run']}" for r in runs]
+    phys = payload.get("physics") or {}
+    out = []
+    ev = phys.get("evaluated") or []
+    if ev:
+        out += ["**What the physics search saw** (its first generation on the search battery, "
+                "8 walks of 3 steps; medians over the runs):", "",
+                "| point (round) | runs | search-battery successes (of 8) | paper E |",
+                "|---|---|---|---|"]
+        for k, rnd in enumerate(ev[:len(START_ORDER)]):
+            su = np.asarray(rnd["success"], float)[:, 0]
+            e = np.asarray(rnd["E"], float)[:, 0]
+            ok = su >= 0
+            out.append(f"| {START_LABELS[START_ORDER[k]]} ({k + 1}) | {int(ok.sum())} | "
+                       f"{np.median(su[ok]) if ok.any() else float('nan'):.1f} | "
+                       f"{np.median(e[ok]) if ok.any() else float('nan'):.1f} |")
+        out += ["", f"The search did {phys.get('rounds', 0)} of {len(START_ORDER)} start rounds "
+                f"and {phys.get('generations', 0)} evolution-strategy generation(s) "
+                f"({phys.get('evaluations', 0)} candidates in {phys.get('wall_s', 0):.0f} s, "
+                f"{phys.get('s_per_candidate') or 0:.2f} s per candidate on this machine); the "
+                "rounds the budget did not reach are not in the table.", ""]
+    out += [PROBES, ""]
+    chosen = [r["from_phase"] for r in runs]
+    e = np.array([r["best_fitness"] for r in runs])
+    e_const = payload["constant_gait"]["E"]
+    low = []
+    for r in runs:  # the run's lowest-E walked candidate of the kinematic search
+        t = [x for x in (r.get("selection") or {}).get("table", []) if x["walked"]
+             and x["from_phase"] != "physics"]
+        if t:
+            x = min(t, key=lambda x: x["E"])
+            low.append((x["E"], x["success_rate"]))
+    best_name = max(BASE, key=lambda k: _rate(payload, k))
+    succ = [_rate(payload, k) for k in names]
+    cand_e = [t["E"] for r in runs for t in (r.get("selection") or {}).get("table", [])
+              if t["candidate"] == (r.get("physics") or {}).get("base_candidate")]
+    out += [f"- **Battery success against E.** {sum(c == 'physics' for c in chosen)} of "
+            f"{len(runs)} runs chose the physics search's gait; the chosen gaits' paper E is "
+            f"median {np.median(e):.1f} cm² ({np.median(e) / e_const:.2f} x the best constant "
+            "gait's)"
+            + (f", their searches' lowest-E candidates' median {np.median(cand_e):.1f}"
+               if cand_e else "") + ". "
+            + (f"Of those candidates the select stage walked {len(low)}: select-battery success "
+               f"median {100 * np.median([b for _, b in low]):.0f} %. " if low else
+               "The select stage's budget walked none of those candidates. ")
+            + "The network's time-varying gait parameters are what lowers E below the "
+            "constant gaits', and the points that hold the battery are the constant gaits near "
+            "the network's mean with the foot lift H at mid-range, at about the constant gait's "
+            "E: no point walked is both below 0.8 x the constant gait's E and as robust as the "
+            "best baseline, so the E target and the battery target are not met together here."]
+    b0 = bat[best_name]["summary"]["by_disturbance"]
+
+    def med_rate(g):
+        return float(np.median([bat[k]["summary"]["by_disturbance"][g]["success_rate"]
+                                for k in names]))
+
+    worst = sorted(b0, key=lambda g: med_rate(g) - b0[g]["success_rate"])[:3]
+    out += [f"- **The battery target** (best baseline {best_name} "
+            f"{100 * _rate(payload, best_name):.0f} % + 15 points): the runs reach "
+            f"{100 * min(succ):.0f}-{100 * max(succ):.0f} %. The classes where the runs' median "
+            f"is furthest below the {best_name}': "
+            + "; ".join(f"{g} {100 * med_rate(g):.0f} % against {100 * b0[g]['success_rate']:.0f} %"
+                        for g in worst)
+            + ". Pushes are 80 of the 103 episodes, and an open-loop gait cannot react to them."]
+    rot = [np.mean([m["foot_rotated"] for m in bat[k]["episodes"]]) for k in names]
+    fell = [bat[k]["summary"]["fall_rate"] for k in names]
+    out += [f"- **How the runs fail**: the support foot rotates in {100 * np.median(rot):.0f} % "
+            f"of the episodes (median over runs), the robot falls in {100 * np.median(fell):.0f} %."]
+    gap = np.array([r["walk"]["margin_gap_cm"] for r in runs], float)
+    out += [f"- **Margin gap**: {np.nanmin(gap):.2f}-{np.nanmax(gap):.2f} cm (walk card: the "
+            "model ZMP's worst margin in the support foot against the reference's own); the "
+            "margin term (`--margin-weight`) is off by default and the physics search does not "
+            "see the model's margin."]
+    cl = payload.get("closed")
+    if cl is not None:
+        op = bat[f"run {cl['run']}"]["push_success_rate"]
+        out += [f"- **Closed loop**: run {cl['run']}'s network has feedback weights of largest "
+                f"magnitude {cl['feedback_max_abs']:g}: design holds them at 0 (trained, they made the "
+                "model's loop unstable: the robust-plants section below), so the measured CoP "
+                "reaches the network with weight 0 and the closed loop walks what the open "
+                f"loop walks; pushes: closed {100 * cl['push_success_rate']:.1f} %, open "
+                f"{100 * op:.1f} %. A +10-point gain needs feedback that is trained and stable; "
+                "that is not reached."]
+    return out
+
+
+PROBES = """**Probes before the run** (measured 2026-12-23 by hand, not by this script: throwaway
+scripts calling `physics_search._evaluate` on an earlier 12-walk search battery of 4 steps:
+undisturbed, pushes of 20 and 30 cm/s in each direction, trunk x1.6, friction 0.3, delay 2;
+the default robot with `double_support = 0.4`, paper E). The best constant gait
+(S, H, h, n) = (9.03, 0.50, 2.04, 4.90) cm walked 1 of 12 at E 427; the same with H at
+mid-range (1.25 cm) 7 of 12 at E 437, with h at mid-range 3 of 12 at E 482, with n at
+mid-range 1 of 12 at E 989; the zero weights 5 of 12 at E 1045. Over H alone (the rest the
+constant gait's): H 0.75, 1.0, 1.5, 2.0 cm walked 5, 6, 6, 6 of 12 at E 418, 421, 435, 459.
+The two gaits of an earlier `design --runs 2 --budget-s 120` on that robot (E 347 and 325):
+1 of 12 each; with their H raised (output-bias offsets of 0.7 to 2.1) still 1 of 12 at E
+353-691; the constant gaits at their mean logits 5 and 4 of 12 (E 419, 416), with H at
+mid-range 6 and 6 of 12 (E 427, 426); the networks with their mean H at mid-range 1 and 1 of
+12 (E 352, 341). So on this robot the foot lift H decides the constant gaits' battery, and the
+networks' time variation, which is what buys their lower E, is what fails it: that is why the
+physics search's first point is the constant gait at the network's mean with H at mid-range."""
+
+
+HISTORY = """## History: the kinematic search's frontier (measured 2026-12-15, the paper's model without double support)
+
+Earlier runs of this script (2026-12-15, before the select and physics stages, `Config()`
+with no double support, against the "Gaits that walk" targets) reached a median paper E of
+322.7 = 0.766 x the constant gait's (421.5) with every joint speed <= 304 deg/s, and the
+margin gap in 0 of 10 runs (1.13-1.21 cm); with `--margin-weight 1000` the margin target was
+met in 10 of 10 and the median E rose to 417.2. Those tables are in the git history of
+docs/DESIGN.md, no longer on this page."""
 
 
 if __name__ == "__main__":

@@ -161,3 +161,154 @@ def test_no_select_is_todays_design(tmp_path, monkeypatch, fake_clock):
     assert with_sel["steps_done"] < res["steps_done"], "the search leaves the stage its share"
     with pytest.raises(ValueError, match="select="):
         d.design(C, select="yes", **kw)
+
+
+# ---- the physics search stage (bipedjax.study.physics_search) and the batched rollout ----
+
+from bipedjax.study import physics_search as ps  # noqa: E402
+
+
+def test_run_gaits_is_each_gaits_run_episodes_bit_for_bit():
+    """C gaits x E episodes in one rollout give each gait's own run_episodes, bit for bit; a
+    gait the legs cannot reach comes back as None, the others unchanged."""
+    cfg = C.replace(double_support=0.4)
+    w = np.zeros((2, cfg.dim), np.float32)
+    w[1, -4:] = [0.8, 0.5, -0.5, 0.3]
+    trajs = [bj.rollout(x, cfg) for x in w]
+    eps = [bl.Episode("nominal", 1),
+           bl.Episode("push", 1, push_direction="left", push_size=30.0, push_phase=0.5,
+                      push_step=0)]
+    both = batch.run_gaits(trajs, cfg, eps, nthread=2)
+    alone = [batch.run_episodes(t, cfg, eps, nthread=1) for t in trajs]
+    assert both == alone
+    assert both[0] != both[1], "two different gaits: the case tests nothing"
+    bad = trajs[0]._replace(theta=np.full_like(np.asarray(trajs[0].theta), np.nan))
+    mixed = batch.run_gaits([bad, trajs[1]], cfg, eps, nthread=1)
+    assert mixed[0] is None and mixed[1] == alone[1]
+
+
+def test_the_subspace_holds_the_candidate_the_zero_weights_and_constant_gaits():
+    cfg = C.replace(double_support=0.4)
+    rng = np.random.default_rng(3)
+    base = (0.5 * rng.standard_normal(cfg.dim)).astype(np.float32)
+    base[: 2 * cfg.hidden] = 0.0
+    center = ps.output_center(base, cfg)
+    pts = ps.starts(base, center, cfg)
+    assert np.array_equal(ps.subspace_weights(base, pts[0], cfg, center), base)
+    zero = bj.rollout(ps.subspace_weights(base, pts[1], cfg, center), cfg).params
+    mid = (np.asarray(cfg.lo) + np.asarray(cfg.hi)) / 2
+    np.testing.assert_allclose(np.asarray(zero), np.broadcast_to(mid, zero.shape), atol=1e-4)
+    for k in (2, 3):  # the constant gaits: parameters that do not move over the step
+        p = np.asarray(bj.rollout(ps.subspace_weights(base, pts[k], cfg, center), cfg).params)
+        np.testing.assert_allclose(p, np.broadcast_to(p[0], p.shape), atol=1e-4)
+    p3 = np.asarray(bj.rollout(ps.subspace_weights(base, pts[3], cfg, center), cfg).params)
+    assert abs(p3[0, 1] - mid[1]) < 1e-4, "start 3: the foot lift H at mid-range"
+    pb = np.asarray(bj.rollout(base, cfg).params)
+    assert np.std(pb, 0).max() > 1e-3, "the base varies over the step: the case tests nothing"
+
+
+def test_episode_loss_orders_success_failure_and_fall():
+    ok = {"success": True, "fell": False, "distance_ratio": 0.95, "max_support_tilt_deg": 0.5,
+          "min_cop_margin_cm": 1.0}
+    short = dict(ok, success=False, distance_ratio=0.8)
+    fall = dict(short, fell=True, distance_ratio=0.3)
+    assert ps.episode_loss(ok) < ps.episode_loss(short) < ps.episode_loss(fall)
+    assert ps.episode_loss(dict(ok, max_support_tilt_deg=1.5)) > ps.episode_loss(ok)
+    assert ps.fitness(None, 1.0, 1.0) == np.inf
+    assert ps.fitness([ok], 2.0, 1.0) == pytest.approx(ps.episode_loss(ok) + ps.E_WEIGHT)
+
+
+def _fake_gaits(trajs, config, eps, sim_config=None, nthread=None, stats=None):
+    """Walks that succeed where the gait's mean foot lift H is in (1.1, 1.45) cm (a stand-in
+    for the physics; a servo-playable lift)."""
+    out = []
+    for t in trajs:
+        h = float(np.mean(np.asarray(t.params)[:, 1]))
+        out.append(_measures(len(eps), fell=h < 0.6))
+        for m in out[-1]:
+            m.update(success=1.1 < h < 1.45, max_support_tilt_deg=abs(1.25 - h),
+                     min_cop_margin_cm=0.2, distance_ratio=min(1.0, h))
+    return out
+
+
+def test_physics_search_keeps_the_best_it_walked_and_resumes_to_the_same_end(monkeypatch):
+    cfg = C.replace(double_support=0.4)
+    monkeypatch.setattr(ps, "run_gaits", _fake_gaits)
+    rng = np.random.default_rng(0)
+    bases = (0.3 * rng.standard_normal((2, cfg.dim))).astype(np.float32)
+    bases[:, : 2 * cfg.hidden] = 0.0
+    bases[:, -4:] = [0.0, -2.0, 0.0, 0.0]  # low H: the base itself fails
+    kw = dict(e_target=1e9, budget_s=1e6, seed=1, population=2, max_generations=2)
+    full = ps.physics_search(bases, cfg, **kw)
+    assert full["rounds"] == len(ps.START_ORDER) and full["generations"] == 2
+    allf = np.concatenate([np.asarray(r["f"]) for r in full["evaluated"]], 1)
+    np.testing.assert_allclose(full["best_f"], allf.min(1))
+    hist = np.asarray(full["history"])
+    assert np.all(np.diff(hist, axis=0) <= 0), "the best never gets worse"
+    first = np.asarray(full["evaluated"][ps.START_ORDER.index(0)]["f"])[:, 0]  # the base
+    assert np.all(np.asarray(full["best_f"]) < first), "the search beat its start"
+    best = ps.best_weights(bases, full, cfg)
+    h = [float(np.mean(np.asarray(bj.rollout(w, cfg).params)[:, 1])) for w in best]
+    assert all(1.1 < x < 1.45 for x in h), "the best weights are the point that was walked"
+    saved = []
+
+    def stop(st):
+        saved.append(json.loads(json.dumps(st)))
+        if len(saved) == 3:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        ps.physics_search(bases, cfg, save=stop, **kw)
+    again = ps.physics_search(bases, cfg, state=saved[-1], **kw)
+    for k in ("best_x", "best_f", "mean", "sigma", "rounds", "generations", "evaluations",
+              "history"):
+        assert again[k] == full[k], k
+
+
+def test_physics_search_stops_a_round_the_budget_does_not_cover(monkeypatch):
+    clock = Clock(tick=0.0)
+    monkeypatch.setattr(ps, "time", clock)
+
+    def costly(trajs, *a, **k):
+        clock.t += 1.0 * len(trajs)
+        return _fake_gaits(trajs, *a, **k)
+
+    monkeypatch.setattr(ps, "run_gaits", costly)
+    cfg = C.replace(double_support=0.4)
+    bases = np.zeros((2, cfg.dim), np.float32)
+    st = ps.physics_search(bases, cfg, e_target=1e9, budget_s=3.5)
+    assert st["rounds"] == 1 and st["evaluations"] == 2 and clock.t <= 3.5
+    st = ps.physics_search(bases, cfg, e_target=1e9, budget_s=4.5, state=None)
+    assert st["rounds"] == 2
+
+
+def test_design_with_physics_chooses_by_the_battery(tmp_path, monkeypatch, fake_clock):
+    """physics=True: each run gets the physics search's candidate, walked first; the chosen
+    gait has the highest battery success of all the walked ones; results and E_meaning say so."""
+    def fake(trajs, config, eps, sim_config=None, nthread=None, stats=None):
+        fake_clock.t += 0.02 * len(trajs)  # a walk's fake cost: the stages end in the budget
+        return _fake_gaits(trajs, config, eps)
+
+    monkeypatch.setattr(batch, "run_gaits", fake)
+    monkeypatch.setattr(ps, "run_gaits", fake)
+    monkeypatch.setattr(ps, "time", fake_clock)
+    res = d.design(C, runs=2, budget_s=2.0, starts=2, simulate=False, start=START,
+                   phases=(1.0, 1.0, 1.0, 1.0), select=True,
+                   select_battery=bl.select_battery(0, 2), physics=True,
+                   out_dir=tmp_path / "p")
+    assert res["config"]["double_support"] == d.DESIGN_DOUBLE_SUPPORT
+    assert res["fingerprint"]["physics"]["fraction"] == d.PHYSICS_FRACTION
+    assert "physics.best_E" in res["E_meaning"] and res["physics"]["evaluations"] >= 2
+    for r in res["runs"]:
+        sel = r["selection"]
+        assert sel["table"][0]["from_phase"] == "physics"
+        walked = [t for t in sel["table"] if t["walked"]]
+        assert len(walked) >= 2, "fewer than two walked: the case tests nothing"
+        chosen = [t for t in walked if t["candidate"] == sel["chosen"]][0]
+        assert chosen["success_rate"] == max(t["success_rate"] for t in walked)
+        assert r["physics"]["best_f"] <= min(np.asarray(x["f"])[r["run"] - 1].min()
+                                             for x in res["physics"]["evaluated"])
+    with pytest.raises(ValueError, match="physics="):
+        d.design(C, physics="yes")
+    with pytest.raises(ValueError, match="double_support="):
+        d.design(C, double_support=2.0)

@@ -411,11 +411,13 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
 
 
 def _walk_candidates(todo, rolls, paper, bat, sim_config, nthread, done, save, progress, budget_s,
-                     spent, t0, steps, obj, say):
+                     spent, t0, steps, obj, say, prior=None):
     """The select stage: walk ``todo`` (rounds of (run, candidate) pairs, each run's next best
-    by paper E) through ``bat``, round by round, while the budget's estimate allows; fills
-    ``done`` {"r:i": measures} and checkpoints it after every round. Returns the stage's
-    record (time per candidate, walked, skipped)."""
+    by paper E) through ``bat``, round by round, while the budget's estimate allows (the first
+    round always, unless ``prior``, an estimate of the seconds per candidate from an earlier
+    stage, says it does not fit: then as many of it as fit); fills ``done`` {"r:i": measures}
+    and checkpoints it after every round. Returns the stage's record (time per candidate,
+    walked, skipped)."""
     from bipedjax.sim import batch
     from bipedjax.study.robustness import summarize
 
@@ -426,9 +428,9 @@ def _walk_candidates(todo, rolls, paper, bat, sim_config, nthread, done, save, p
         rnd = [(r, i) for r, i in rnd if f"{r}:{i}" not in done]
         if not rnd:
             continue
-        per = _per_candidate(done)
+        per = _per_candidate(done) or prior
         left = budget_s - (spent + time.perf_counter() - t0)
-        if k > 0 and per is not None and per * len(rnd) > left:
+        if (k > 0 or prior is not None) and per is not None and per * len(rnd) > left:
             fit = max(int(left // per), 0) if per > 0 else len(rnd)
             note = (f"the budget left ({max(left, 0.0):.2f} s) covers {fit} more candidate(s) at "
                     f"{per:.2f} s each; the others were not walked (each run's best by paper E "
@@ -520,8 +522,13 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
         t_sel = spent + time.perf_counter() - t0
         say(f"design: select: {sum(map(len, order))} candidate(s) of {runs} run(s) through the "
             f"'{bat.name}' battery ({len(bat.episodes)} episodes), {budget_s - t_sel:.0f} s left")
+        prior = None
+        if phys_rec is not None and phys_rec["state"].get("s_per_candidate"):
+            prior = phys_rec["state"]["s_per_candidate"] * (
+                _physics_steps(bat, paper, sim_config)
+                / _physics_steps(phys.search_battery(), paper, sim_config))
         stage = _walk_candidates(todo, rolls, paper, bat, sim_config, nthread, done, save,
-                                 progress, budget_s, spent, t0, steps, obj, say)
+                                 progress, budget_s, spent, t0, steps, obj, say, prior)
         stage["started_s"] = t_sel
     out_runs, cards, best, keys = [], {}, [], []
     for r in range(runs):
@@ -533,7 +540,10 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
                 m = done[f"{r}:{j}"]
                 return (-m["success"] / m["episodes"], m["fell"], pap[r, j, 0])
 
-            i = min(walked, key=key) if walked else i
+            if walked:
+                i = min(walked, key=key)
+            elif phys_idx is not None and oks[r][phys_idx]:  # none walked: the physics search's
+                i = phys_idx
             choice = _selection_table(r, i, order[r], walked, done, pap, obj, starts, oks[r],
                                       phys_idx)
         best.append(rolls[r][i])  # the run's chosen gait, for the files
@@ -579,7 +589,8 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
                                            "not an E")
             extra["physics"] = {k: v for k, v in phys_rec.items() if k != "state"}
             extra["physics"].update({k: phys_rec["state"][k] for k in
-                                     ("generations", "evaluations", "wall_s", "history")})
+                                     ("rounds", "generations", "evaluations", "wall_s",
+                                      "s_per_candidate", "history", "evaluated")})
         extra["selection"] = {
             "battery": bat.to_dict(), "fraction": SELECT_FRACTION,
             "search_budget_s": budget_s * (1.0 - SELECT_FRACTION),
@@ -616,11 +627,13 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
     return results
 
 
-def _servo_ok(card: dict, paper: Config) -> bool:
-    """A walk card's gait a servo can play: joint speeds within the limit, the lift within
-    its tolerance."""
-    v = card["max_joint_speed_deg_s"]
-    return bool(v is not None and v <= paper.speed_limit and card["lift_rmse_cm"] <= paper.lift_tol)
+def _physics_steps(bat, config: Config, sim_config: SimConfig) -> float:
+    """Simulated seconds of a battery's walks (settling, steps, hold): its cost's measure."""
+    return float(sum(e.steps * config.t_cycle + sim_config.settle_time + sim_config.hold_time
+                     for e in bat.episodes))
+
+
+_servo_ok = phys.playable  # a walk card's gait a servo can play
 
 
 def _origin(j: int, starts: int, phys_idx: int | None) -> dict[str, Any]:
@@ -684,7 +697,9 @@ def _selection_table(r, chosen, order, walked, done, pap, obj, starts, ok, phys_
     m = done.get(f"{r}:{chosen}")
     lowest = min(order, key=lambda j: pap[r, j, 0]) if order else chosen
     if m is None:
-        why = "no candidate was walked: the lowest paper E a servo can play"
+        why = ("no candidate was walked: the physics search's best" if phys_idx is not None
+               and chosen == phys_idx else
+               "no candidate was walked: the lowest paper E a servo can play")
     else:
         why = (f"highest battery success ({m['success']}/{m['episodes']}), then fewest falls "
                f"({m['fell']}), then lowest paper E, of {len(walked)} walked of {len(order)} "

@@ -15,7 +15,8 @@ run, all runs' populations walked through :func:`search_battery` as ONE batched
 ``mujoco.rollout`` over (candidates x episodes) (:func:`bipedjax.sim.batch.run_gaits`).
 The fitness (:func:`fitness`) is continuous: per episode the failure (1), a fall (0.5), the
 distance shortfall below 90 % of the commanded, the support sole's tilt and the CoP's margin
-to the soles' hull (:func:`episode_loss`), averaged, plus :data:`E_WEIGHT` times the paper's
+to the soles' hull (:func:`episode_loss`), averaged, plus :data:`UNPLAYABLE` for a gait a
+servo cannot play (design's rule, :func:`playable`), plus :data:`E_WEIGHT` times the paper's
 E above a target (E_target, by default :data:`E_TARGET_FRACTION` of the best constant
 gait's, the target of docs/DESIGN.md) in units of E_target. The first generation walks
 five deterministic points (:func:`starts`: the candidate, the zero weights, the constant gait
@@ -36,11 +37,12 @@ from bipedjax.model import Config, objective_terms, rollout
 from bipedjax.sim.battery import Battery, Episode, DIRECTIONS
 from bipedjax.sim.batch import FOOT_ROTATION_DEG, DISTANCE_FRACTION, run_gaits
 from bipedjax.sim.mjcf import SimConfig
+from bipedjax.study.walk import walk_card
 
 __all__ = ["DIM", "E_TARGET_FRACTION", "E_WEIGHT", "POPULATION", "SEARCH_PUSH", "SEARCH_STEPS",
-           "START_ORDER", "settings",
-           "best_weights", "episode_loss", "fitness", "output_center", "physics_search",
-           "search_battery", "starts", "subspace_weights"]
+           "START_ORDER", "UNPLAYABLE", "best_weights", "episode_loss", "fitness",
+           "output_center", "physics_search", "playable", "search_battery", "settings", "starts",
+           "subspace_weights"]
 
 #: Coordinates of the subspace: four output-bias offsets (logits) and the W_out scale.
 DIM = 5
@@ -56,6 +58,9 @@ START_ORDER = (3, 4, 0, 2, 1)
 SIGMA0 = (0.6, 0.6, 0.6, 0.6, 0.3)
 #: The penalty on paper E above its target, per unit of E_target.
 E_WEIGHT = 1.0
+#: Added to the fitness of a gait a servo cannot play (:func:`playable`): more than any
+#: battery's loss, so a playable point always ranks first.
+UNPLAYABLE = 3.0
 #: E_target as a fraction of the best constant gait's paper E.
 E_TARGET_FRACTION = 0.8
 
@@ -148,6 +153,14 @@ def starts(base: np.ndarray, center: np.ndarray, config: Config) -> np.ndarray:
     return x
 
 
+def playable(card: dict, config: Config) -> bool:
+    """A walk card's gait a servo can play (design's rule): joint speeds within
+    ``config.speed_limit``, the lift RMSE within ``config.lift_tol``."""
+    v = card["max_joint_speed_deg_s"]
+    return bool(v is not None and v <= config.speed_limit
+                and card["lift_rmse_cm"] <= config.lift_tol)
+
+
 def fitness(ms: list[dict] | None, e: float, e_target: float) -> float:
     """A candidate's fitness (lower is better) from its walks ``ms`` (None: not playable,
     inf) and paper E: the mean :func:`episode_loss` + E_WEIGHT max(0, e / e_target - 1)."""
@@ -164,7 +177,9 @@ def _evaluate(w: np.ndarray, config: Config, eps: Sequence[Episode], sim_config:
     e = np.asarray(objective_terms(w, paper), np.float64)[:, 0]
     trajs = [rollout(x, paper) for x in w]
     walks = run_gaits(trajs, paper, eps, sim_config, nthread=nthread, stats=stats)
-    f = np.array([fitness(ms, float(ek), e_target) for ms, ek in zip(walks, e)])
+    ok = [playable(walk_card(x, paper, simulate=False, roll=t), paper) for x, t in zip(w, trajs)]
+    f = np.array([fitness(ms, float(ek), e_target) + (0.0 if good else UNPLAYABLE)
+                  for ms, ek, good in zip(walks, e, ok)])
     succ = np.array([-1 if ms is None else sum(bool(m["success"]) for m in ms) for ms in walks])
     return f, succ, e
 
