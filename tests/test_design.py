@@ -10,7 +10,8 @@ import pytest
 import bipedjax as bj
 from bipedjax.model import closed_loop
 from bipedjax.study import trajectory as traj
-from bipedjax.study.design import DISTIL_CHUNKS, PHASES, design, initial_weights
+from bipedjax.study.design import (DESIGN_DOUBLE_SUPPORT, DISTIL_CHUNKS, PHASES, design,
+                                   initial_weights)
 
 
 def test_initial_weights_start_at_the_gait_and_cut_the_feedback():
@@ -89,14 +90,20 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
         assert (out / name).exists(), name
     saved = json.loads((out / "results.json").read_text())
     assert saved["steps_done"] == res["steps_done"] >= 50 and seen and seen[-1]["steps"] == res["steps_done"]
+    # design's robot: the config with the double support design gives one that has none
+    cd = bj.Config.from_dict(saved["config"])
+    assert cd == c.replace(double_support=DESIGN_DOUBLE_SUPPORT) and c.double_support == 0.0
     for r in saved["runs"]:
         w = np.asarray(r["best_weights"], np.float32)
         assert np.all(w[:2 * c.hidden] == 0.0), "the feedback weights stay cut"
-        assert r["best_fitness"] == float(bj.fitness(w, c)), "best_fitness is the paper's E"
+        assert r["best_fitness"] == float(bj.fitness(w, cd)), "best_fitness is the paper's E"
         # E + P with P >= 0; E comes from two compiled programs (walk and paper objective),
         # whose float32 sums may differ in the last bit when P is 0
         assert r["objective"] >= r["best_fitness"] * (1.0 - 1e-6)
-        assert r["walk"]["E"] == r["best_fitness"] and r["from_phase"] in ("final", "network")
+        # the card's E is the one-row rollout's, best_fitness the batched program's: with
+        # double support their float32 sums may differ in the last bits
+        assert r["walk"]["E"] == pytest.approx(r["best_fitness"], rel=1e-6)
+        assert r["from_phase"] in ("final", "network")
     cards = json.loads((out / "walk.json").read_text())
     assert set(cards) == {"run 1", "run 2"} and saved["best_run"] in (1, 2)
     with pytest.raises(ValueError, match="config.lam"):

@@ -273,6 +273,12 @@ def _add_design(sub) -> None:
                    help="no select stage: the whole budget searches and each run keeps its "
                         "servo-playable candidate of lowest paper E (default: the last 15 %% of "
                         "the budget walks the candidates through the MuJoCo 'select' battery)")
+    d.add_argument("--no-physics", action="store_true",
+                   help="no physics search before the select stage (default: 35 %% of the budget "
+                        "moves each run's network in MuJoCo, bipedjax.study.physics_search)")
+    d.add_argument("--double-support", default="auto", metavar="F",
+                   help="the robot's double-support fraction in [0, 0.9] for the design, or "
+                        "'auto': the config's own where it is not 0, else 0.4 (auto)")
     _add_out_args(d, None, "continue an interrupted design in DIR with the budget it had left "
                   "(every setting must be the same, checked)")
 
@@ -477,6 +483,17 @@ def _sweep(args) -> int:
     return 0
 
 
+def _double_support(text: str) -> float | str:
+    """``--double-support``: 'auto' or a number (design() checks its range)."""
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"--double-support={text!r}: allowed 'auto' or a number in [0, 0.9]") \
+            from None
+
+
 def _design(args) -> int:
     from bipedjax.study.design import design
 
@@ -502,7 +519,8 @@ def _design(args) -> int:
                  starts=args.starts, out_dir=out, resume=args.resume,
                  simulate=False if args.no_sim else "auto", progress=progress, log=say,
                  sim_config=sim_config, select=False if args.no_select else "auto",
-                 plants=args.robust_plants, **terms)
+                 plants=args.robust_plants, physics=False if args.no_physics else "auto",
+                 double_support=_double_support(args.double_support), **terms)
     e = [r["best_fitness"] for r in res["runs"]]
     wk = res["runs"][res["best_run"] - 1]["walk"]  # the best gait's card
     print(f"design: {args.runs} run(s), {res['steps_done']} steps in {res['wall_s']:.0f} s: paper E "

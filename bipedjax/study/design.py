@@ -13,6 +13,12 @@ The select stage (the last :data:`SELECT_FRACTION` of the budget, ``select=True`
 run's servo-playable candidates, best paper E first, through the MuJoCo battery
 :func:`bipedjax.sim.battery.select_battery` and keeps, per run, the one of highest battery
 success, then fewest falls, then lowest paper E; ``select=False`` is the choice by paper E alone.
+Before it, the physics stage (:data:`PHYSICS_FRACTION` of the budget, ``physics``) moves each
+run's lowest-E servo-playable candidate in MuJoCo (:mod:`bipedjax.study.physics_search`:
+output-bias offsets and a scale on the time-varying part, fitness a batched battery plus the
+paper's E above a target) and adds its best as one more candidate, walked first. The robot
+gets :data:`DESIGN_DOUBLE_SUPPORT` where its config has no double support
+(``double_support="auto"``).
 Every number says which E it is: the paper's (``E``) or the optimised one (``objective``).
 With ``plants=K`` the network and tune phases minimise instead the mean of E + P over K
 perturbed plants (:mod:`bipedjax.model.plant`: masses, servo lag, ZMP-sensor offset and
