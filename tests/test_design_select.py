@@ -312,3 +312,46 @@ def test_design_with_physics_chooses_by_the_battery(tmp_path, monkeypatch, fake_
         d.design(C, physics="yes")
     with pytest.raises(ValueError, match="double_support="):
         d.design(C, double_support=2.0)
+
+
+def test_design_killed_in_the_physics_stage_resumes_its_rounds(tmp_path, monkeypatch, fake_clock):
+    """A design killed after the physics stage's second round resumes with those rounds done:
+    no point is walked twice, and the end is the uninterrupted design's."""
+    walked = []
+
+    def fake(trajs, config, eps, sim_config=None, nthread=None, stats=None):
+        fake_clock.t += 0.02 * len(trajs)
+        if len(eps) == len(ps.search_battery().episodes):
+            walked.extend(np.asarray(t.params).tobytes() for t in trajs)
+        return _fake_gaits(trajs, config, eps)
+
+    monkeypatch.setattr(batch, "run_gaits", fake)
+    monkeypatch.setattr(ps, "run_gaits", fake)
+    monkeypatch.setattr(ps, "time", fake_clock)
+    kw = dict(runs=2, budget_s=2.0, starts=2, simulate=False, start=START,
+              phases=(1.0, 1.0, 1.0, 1.0), select=True, select_battery=bl.select_battery(0, 2),
+              physics=True)
+    rounds = []
+    real = ps.physics_search
+
+    def killed(*a, save=None, **k):
+        def stop(st):
+            save(st)
+            rounds.append(st["rounds"])
+            if st["rounds"] == 2:
+                raise KeyboardInterrupt
+        return real(*a, save=stop, **k)
+
+    monkeypatch.setattr(ps, "physics_search", killed)
+    with pytest.raises(KeyboardInterrupt):
+        d.design(C, out_dir=tmp_path / "k", **kw)
+    first = list(walked)
+    assert rounds == [1, 2] and len(first) == 4
+    monkeypatch.setattr(ps, "physics_search", real)
+    res = d.design(C, out_dir=tmp_path / "k", resume=True, **kw)
+    again = walked[len(first):]
+    assert not set(again) & set(first), "a walked point was walked again"
+    assert res["physics"]["rounds"] >= 3
+    assert len(first) + len(again) == res["physics"]["evaluations"], "the rounds before the "\
+        "kill count in the resumed stage"
+    assert len(res["physics"]["evaluated"]) == len(res["physics"]["history"])
