@@ -475,6 +475,19 @@ def _add_design(sub) -> None:
         "servo-playable candidate of lowest paper E (default: the last 15 %% of "
         "the budget walks the candidates through the MuJoCo 'select' battery)",
     )
+    d.add_argument(
+        "--no-physics",
+        action="store_true",
+        help="no physics search before the select stage (default: 35 %% of the budget "
+        "moves each run's network in MuJoCo, bipedjax.study.physics_search)",
+    )
+    d.add_argument(
+        "--double-support",
+        default="auto",
+        metavar="F",
+        help="the robot's double-support fraction in [0, 0.9] for the design, or "
+        "'auto': the config's own where it is not 0, else 0.4 (auto)",
+    )
     _add_out_args(
         d,
         None,
@@ -808,6 +821,18 @@ def _sweep(args) -> int:
     return 0
 
 
+def _double_support(text: str) -> float | str:
+    """``--double-support``: 'auto' or a number (design() checks its range)."""
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(
+            f"--double-support={text!r}: allowed 'auto' or a number in [0, 0.9]"
+        ) from None
+
+
 def _design(args) -> int:
     from bipedjax.study.design import design
 
@@ -867,6 +892,8 @@ def _design(args) -> int:
         sim_config=sim_config,
         select=False if args.no_select else "auto",
         plants=args.robust_plants,
+        physics=False if args.no_physics else "auto",
+        double_support=_double_support(args.double_support),
         **terms,
     )
     e = [r["best_fitness"] for r in res["runs"]]

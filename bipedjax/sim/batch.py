@@ -25,11 +25,29 @@ import numpy as np
 from bipedjax.model import Config
 from bipedjax.sim.battery import DIRECTIONS, Episode
 from bipedjax.sim.mjcf import CM, SIDES, SimConfig, build_model, require_mujoco, sensor_slices
-from bipedjax.sim.playback import (Trajectory, fall_test, initial_qpos, nominal_distance,
-                                   nominal_footholds, rate_limit, servo_targets)
+from bipedjax.sim.playback import (
+    Trajectory,
+    fall_test,
+    initial_qpos,
+    nominal_distance,
+    nominal_footholds,
+    rate_limit,
+    servo_targets,
+)
 
-__all__ = ["BatchSim", "FOOT_ROTATION_DEG", "MARGIN_EVERY", "episode_model", "hull_margin",
-           "initial_states", "measure_segment", "push_controls", "run_episodes", "success"]
+__all__ = [
+    "BatchSim",
+    "FOOT_ROTATION_DEG",
+    "MARGIN_EVERY",
+    "episode_model",
+    "hull_margin",
+    "initial_states",
+    "measure_segment",
+    "push_controls",
+    "run_episodes",
+    "run_gaits",
+    "success",
+]
 
 #: A support sole tilted more than this (deg) has rotated about an edge: its CoP reached it.
 FOOT_ROTATION_DEG = 2.0
@@ -39,8 +57,9 @@ MARGIN_EVERY = 10
 EDGE_CM = 0.1
 #: Success: no fall, no foot rotation and at least this fraction of the commanded distance.
 DISTANCE_FRACTION = 0.9
-_LINK_BODIES = tuple(f"{s}_{b}" for s in SIDES
-                     for b in ("hip_roll_link", "thigh", "shank", "ankle_link", "foot"))
+_LINK_BODIES = tuple(
+    f"{s}_{b}" for s in SIDES for b in ("hip_roll_link", "thigh", "shank", "ankle_link", "foot")
+)
 
 
 def episode_model(base, episode: Episode, sim_config: SimConfig = SimConfig()):
@@ -101,8 +120,9 @@ class BatchSim:
     def __exit__(self, *exc):
         self.close()
 
-    def advance(self, idx: Sequence[int], control: np.ndarray, control_spec: int
-                ) -> tuple[np.ndarray, np.ndarray]:
+    def advance(
+        self, idx: Sequence[int], control: np.ndarray, control_spec: int
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Run episodes ``idx`` (len b) for control (b, n, ncontrol) of ``control_spec``.
 
         Returns:
@@ -111,9 +131,13 @@ class BatchSim:
         """
         idx = list(idx)
         state, sens = self.pool.rollout(
-            [self.models[i] for i in idx], self.datas, self.state[idx],
-            np.ascontiguousarray(control, np.float64), control_spec=control_spec,
-            initial_warmstart=np.zeros((len(idx), self.nv)))
+            [self.models[i] for i in idx],
+            self.datas,
+            self.state[idx],
+            np.ascontiguousarray(control, np.float64),
+            control_spec=control_spec,
+            initial_warmstart=np.zeros((len(idx), self.nv)),
+        )
         self.state[idx] = state[:, -1]
         return state, sens
 
@@ -170,7 +194,7 @@ def hull_margin(points: np.ndarray, valid: np.ndarray, q: np.ndarray) -> np.ndar
     left = np.all((cross >= -tol) | ~vk, axis=2)
     right = np.all((cross <= tol) | ~vk, axis=2)
     edge = valid[:, i] & valid[:, j] & (length > 0) & (left ^ right)
-    cq = (e[..., 0] * (q[:, None, 1] - a[..., 1]) - e[..., 1] * (q[:, None, 0] - a[..., 0]))
+    cq = e[..., 0] * (q[:, None, 1] - a[..., 1]) - e[..., 1] * (q[:, None, 0] - a[..., 0])
     dist = np.where(left, cq, -cq) / np.where(length > 0, length, 1.0)
     out = np.min(np.where(edge, dist, np.inf), axis=1)
     return np.where(valid.sum(1) >= 3, out, np.nan)
@@ -185,31 +209,56 @@ class _Layout:
         self.hl, self.hw = float(geom.size[0]), float(geom.size[1])
         self.trunk = model.body("trunk").id
         self.nbody, self.nu = model.nbody, model.nu
-        self.corners = np.array([[sx * self.hl, sy * self.hw] for sx, sy in
-                                 ((1, 1), (1, -1), (-1, -1), (-1, 1))])
+        self.corners = np.array(
+            [[sx * self.hl, sy * self.hw] for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
+        )
 
 
 def _corners(lay: _Layout, pos: np.ndarray, quat: np.ndarray):
     """(..., 4, 3) sole corners in the world from the sole site's pos (..., 3), quat (..., 4)."""
     ax, ay, _ = _quat_axes(quat)
     c = lay.corners
-    return (pos[..., None, :] + c[:, 0, None] * ax[..., None, :] + c[:, 1, None] * ay[..., None, :])
+    return pos[..., None, :] + c[:, 0, None] * ax[..., None, :] + c[:, 1, None] * ay[..., None, :]
 
 
 def _new_acc(n: int) -> dict[str, np.ndarray]:
     f = lambda v: np.full(n, v, np.float64)  # noqa: E731
-    return {"fell": np.zeros(n, bool), "fall_time": f(np.nan), "fall_step": np.full(n, -1),
-            "fall_code": np.zeros(n, int), "fall_axis": np.zeros((n, 2)), "z0": f(np.nan),
-            "x0": f(np.nan), "y0": f(np.nan), "x_end": f(np.nan), "y_end": f(np.nan),
-            "yaw_end": f(np.nan), "max_tilt": f(0.0), "max_sole_tilt": f(0.0),
-            "rotation_time": f(np.nan), "rotation_step": np.full(n, -1), "min_margin": f(np.inf),
-            "min_clear": f(np.inf), "sum_clear": f(0.0), "n_clear": np.zeros(n, int),
-            "max_slip": f(0.0), "steps_done": np.zeros(n, int), "n_margin": np.zeros(n, int),
-            "n_edge": np.zeros(n, int)}
+    return {
+        "fell": np.zeros(n, bool),
+        "fall_time": f(np.nan),
+        "fall_step": np.full(n, -1),
+        "fall_code": np.zeros(n, int),
+        "fall_axis": np.zeros((n, 2)),
+        "z0": f(np.nan),
+        "x0": f(np.nan),
+        "y0": f(np.nan),
+        "x_end": f(np.nan),
+        "y_end": f(np.nan),
+        "yaw_end": f(np.nan),
+        "max_tilt": f(0.0),
+        "max_sole_tilt": f(0.0),
+        "rotation_time": f(np.nan),
+        "rotation_step": np.full(n, -1),
+        "min_margin": f(np.inf),
+        "min_clear": f(np.inf),
+        "sum_clear": f(0.0),
+        "n_clear": np.zeros(n, int),
+        "max_slip": f(0.0),
+        "steps_done": np.zeros(n, int),
+        "n_margin": np.zeros(n, int),
+        "n_edge": np.zeros(n, int),
+    }
 
 
-def measure_segment(acc: dict, idx: np.ndarray, sens: np.ndarray, t: np.ndarray, step: int,
-                    lay: _Layout, sim_config: SimConfig) -> None:
+def measure_segment(
+    acc: dict,
+    idx: np.ndarray,
+    sens: np.ndarray,
+    t: np.ndarray,
+    step: int,
+    lay: _Layout,
+    sim_config: SimConfig,
+) -> None:
     """Update the accumulators ``acc`` of episodes ``idx`` with one segment's sensors.
 
     Args:
@@ -250,14 +299,16 @@ def measure_segment(acc: dict, idx: np.ndarray, sens: np.ndarray, t: np.ndarray,
     sax = _quat_axes(sq[rows, last])[0]
     yaw = np.arctan2(sax[:, 1], sax[:, 0])
     acc["yaw_end"][idx] = np.where(walking, yaw, acc["yaw_end"][idx])
-    f_sup, f_all = (np.abs(sens[..., s[f"{side}_force"]][..., 2])
-                    * (sens[..., s[f"{side}_found"]][..., 0] > 0) for side in (sup, swi))
+    f_sup, f_all = (
+        np.abs(sens[..., s[f"{side}_force"]][..., 2]) * (sens[..., s[f"{side}_found"]][..., 0] > 0)
+        for side in (sup, swi)
+    )
     f_all = f_all + f_sup
     loaded = before & (f_sup > 0) & (f_sup >= 0.5 * f_all)  # the foot the robot stands on
     sole_tilt = np.where(loaded, _tilt_deg(_zz(sq)), 0.0)
-    acc["max_sole_tilt"][idx] = np.where(walking, np.maximum(acc["max_sole_tilt"][idx],
-                                                             sole_tilt.max(1)),
-                                         acc["max_sole_tilt"][idx])
+    acc["max_sole_tilt"][idx] = np.where(
+        walking, np.maximum(acc["max_sole_tilt"][idx], sole_tilt.max(1)), acc["max_sole_tilt"][idx]
+    )
     rot = sole_tilt > FOOT_ROTATION_DEG
     new_rot = walking & rot.any(1) & np.isnan(acc["rotation_time"][idx])
     acc["rotation_time"][idx[new_rot]] = t[np.argmax(rot[new_rot], 1)]
@@ -266,42 +317,61 @@ def measure_segment(acc: dict, idx: np.ndarray, sens: np.ndarray, t: np.ndarray,
     low = _lowest_corner(lay, sens[..., s[f"{swi}_sole_pos"]], sens[..., s[f"{swi}_sole_quat"]])
     clear = np.where(before, low, -np.inf).max(1) / CM
     done = walking & ~fell
-    acc["min_clear"][idx] = np.where(done, np.minimum(acc["min_clear"][idx], clear),
-                                     acc["min_clear"][idx])
+    acc["min_clear"][idx] = np.where(
+        done, np.minimum(acc["min_clear"][idx], clear), acc["min_clear"][idx]
+    )
     acc["sum_clear"][idx] += np.where(done, clear, 0.0)
     acc["n_clear"][idx] += done
     slip = np.hypot(*(sp[rows, last, :2] - sp[:, 0, :2]).T) / CM
-    acc["max_slip"][idx] = np.where(walking, np.maximum(acc["max_slip"][idx], slip),
-                                    acc["max_slip"][idx])
+    acc["max_slip"][idx] = np.where(
+        walking, np.maximum(acc["max_slip"][idx], slip), acc["max_slip"][idx]
+    )
     acc["steps_done"][idx] += done
     # the CoP of both feet and its margin to the hull of the touching soles, every MARGIN_EVERY
     sub = slice(0, None, MARGIN_EVERY)
-    f = {side: (np.abs(sens[:, sub, s[f"{side}_force"]][..., 2])
-                * (sens[:, sub, s[f"{side}_found"]][..., 0] > 0)) for side in SIDES}
+    f = {
+        side: (
+            np.abs(sens[:, sub, s[f"{side}_force"]][..., 2])
+            * (sens[:, sub, s[f"{side}_found"]][..., 0] > 0)
+        )
+        for side in SIDES
+    }
     total = f["left"] + f["right"]
     cop = sum(f[side][..., None] * sens[:, sub, s[f"{side}_cop"]][..., :2] for side in SIDES)
     cop = cop / np.where(total > 0, total, 1.0)[..., None]
-    pts = np.concatenate([_corners(lay, sens[:, sub, s[f"{side}_sole_pos"]],
-                                   sens[:, sub, s[f"{side}_sole_quat"]])[..., :2]
-                          for side in SIDES], axis=-2)  # (b, m, 8, 2)
+    pts = np.concatenate(
+        [
+            _corners(
+                lay, sens[:, sub, s[f"{side}_sole_pos"]], sens[:, sub, s[f"{side}_sole_quat"]]
+            )[..., :2]
+            for side in SIDES
+        ],
+        axis=-2,
+    )  # (b, m, 8, 2)
     valid = np.repeat(np.stack([f[side] > 0 for side in SIDES], -1), 4, axis=-1)
     b, m = total.shape
-    marg = hull_margin(pts.reshape(b * m, 8, 2), valid.reshape(b * m, 8),
-                       cop.reshape(b * m, 2)).reshape(b, m) / CM
+    marg = (
+        hull_margin(
+            pts.reshape(b * m, 8, 2), valid.reshape(b * m, 8), cop.reshape(b * m, 2)
+        ).reshape(b, m)
+        / CM
+    )
     use = before[:, sub] & (total > 0)
     ok = use & np.isfinite(marg)
     acc["n_margin"][idx] += np.where(walking, ok.sum(1), 0)
     acc["n_edge"][idx] += np.where(walking, (ok & (marg < EDGE_CM)).sum(1), 0)
     marg = np.where(ok, marg, np.inf).min(1)
-    acc["min_margin"][idx] = np.where(walking, np.minimum(acc["min_margin"][idx], marg),
-                                      acc["min_margin"][idx])
+    acc["min_margin"][idx] = np.where(
+        walking, np.minimum(acc["min_margin"][idx], marg), acc["min_margin"][idx]
+    )
 
 
 def success(m: dict) -> bool:
     """An episode's success: no fall, distance >= 90 % of the commanded, no foot rotation."""
     ratio = m.get("distance_ratio")
-    return bool(not m["fell"] and not m["foot_rotated"] and ratio is not None
-                and ratio >= DISTANCE_FRACTION)
+    return bool(
+        not m["fell"] and not m["foot_rotated"] and ratio is not None and ratio >= DISTANCE_FRACTION
+    )
 
 
 def _direction(axis: np.ndarray) -> str:
@@ -327,15 +397,20 @@ def finish(acc: dict, i: int, distance_nominal: float) -> dict[str, Any]:
         d = _direction(acc["fall_axis"][i])
         why = f"{reason}: fell {d} in step {int(acc['fall_step'][i])}"
         if math.isfinite(rot_t) and rot_t <= acc["fall_time"][i]:
-            why += (f", after the support foot rotated (CoP at an edge) in step "
-                    f"{int(acc['rotation_step'][i])} at {rot_t:.2f} s")
+            why += (
+                f", after the support foot rotated (CoP at an edge) in step "
+                f"{int(acc['rotation_step'][i])} at {rot_t:.2f} s"
+            )
     m = {
-        "fell": fell, "fall_time_s": _num(acc["fall_time"][i]) if fell else None,
+        "fell": fell,
+        "fall_time_s": _num(acc["fall_time"][i]) if fell else None,
         "fall_step": int(acc["fall_step"][i]) if fell else None,
         "fall_reason": {1: "height", 2: "tilt"}[int(acc["fall_code"][i])] if fell else None,
-        "fall_direction": _direction(acc["fall_axis"][i]) if fell else None, "why": why,
+        "fall_direction": _direction(acc["fall_axis"][i]) if fell else None,
+        "why": why,
         "steps_completed": int(acc["steps_done"][i]),
-        "distance_cm": _num(dist), "distance_nominal_cm": _num(distance_nominal),
+        "distance_cm": _num(dist),
+        "distance_nominal_cm": _num(distance_nominal),
         "distance_ratio": _num(dist / distance_nominal) if distance_nominal else None,
         "drift_cm": _num((acc["y_end"][i] - acc["y0"][i]) / CM),
         "final_yaw_deg": _num(math.degrees(acc["yaw_end"][i])),
@@ -343,11 +418,13 @@ def finish(acc: dict, i: int, distance_nominal: float) -> dict[str, Any]:
         "foot_rotation_time_s": _num(rot_t),
         "max_support_tilt_deg": _num(acc["max_sole_tilt"][i]),
         "min_cop_margin_cm": _num(acc["min_margin"][i]),
-        "edge_fraction": (_num(acc["n_edge"][i] / acc["n_margin"][i])
-                          if acc["n_margin"][i] else None),
+        "edge_fraction": (
+            _num(acc["n_edge"][i] / acc["n_margin"][i]) if acc["n_margin"][i] else None
+        ),
         "min_clearance_cm": _num(acc["min_clear"][i]),
-        "mean_clearance_cm": (_num(acc["sum_clear"][i] / acc["n_clear"][i])
-                              if acc["n_clear"][i] else None),
+        "mean_clearance_cm": (
+            _num(acc["sum_clear"][i] / acc["n_clear"][i]) if acc["n_clear"][i] else None
+        ),
         "max_slip_cm": _num(acc["max_slip"][i]),
         "max_trunk_tilt_deg": _num(acc["max_tilt"][i]),
     }
@@ -355,8 +432,9 @@ def finish(acc: dict, i: int, distance_nominal: float) -> dict[str, Any]:
     return m
 
 
-def _controls(traj, config: Config, episode: Episode, lay: _Layout, model, i0: int, i1: int,
-              dt: float) -> np.ndarray:
+def _controls(
+    traj, config: Config, episode: Episode, lay: _Layout, model, i0: int, i1: int, dt: float
+) -> np.ndarray:
     """(i1 - i0, nu + 6 nbody) controls of physics samples i0..i1-1 of the playback (negative:
     the settling): the servo targets at t - delay, the push as the trunk's xfrc_applied."""
     e = episode
@@ -365,12 +443,13 @@ def _controls(traj, config: Config, episode: Episode, lay: _Layout, model, i0: i
     theta, tk = np.asarray(traj.theta, np.float64), np.asarray(traj.times, np.float64)
     target = servo_targets(t - delay, theta, tk, float(config.t_cycle), e.steps)[0]
     out = push_controls(config, e, lay, model, i0, i1, dt)
-    out[:, :lay.nu] = target
+    out[:, : lay.nu] = target
     return out
 
 
-def push_controls(config: Config, episode: Episode, lay: _Layout, model, i0: int, i1: int,
-                  dt: float) -> np.ndarray:
+def push_controls(
+    config: Config, episode: Episode, lay: _Layout, model, i0: int, i1: int, dt: float
+) -> np.ndarray:
     """(i1 - i0, nu + 6 nbody) controls of physics samples i0..i1-1, zero but for the push
     (the trunk's xfrc_applied); the caller fills the servo targets ``[:, :nu]``."""
     e = episode
@@ -400,10 +479,17 @@ def initial_states(models: Sequence, q0: np.ndarray, spec: int) -> list[np.ndarr
     return states
 
 
-def run_episodes(traj, config: Config, episodes: Sequence[Episode],
-                 sim_config: SimConfig = SimConfig(), *, nthread: int | None = None,
-                 progress: Callable[[int, int], Any] | None = None,
-                 record: bool = False, stats: dict | None = None) -> list[dict[str, Any]]:
+def run_episodes(
+    traj,
+    config: Config,
+    episodes: Sequence[Episode],
+    sim_config: SimConfig = SimConfig(),
+    *,
+    nthread: int | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+    record: bool = False,
+    stats: dict | None = None,
+) -> list[dict[str, Any]]:
     """Walk every episode with the gait ``traj`` (one step, odd steps mirrored) and measure.
 
     Args:
@@ -425,29 +511,90 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
     Raises:
       ValueError: a trajectory with non-finite angles (the legs cannot reach).
     """
-    mujoco = require_mujoco()
+    _check_finite(traj)
+    return run_gaits(
+        [traj],
+        config,
+        episodes,
+        sim_config,
+        nthread=nthread,
+        progress=progress,
+        record=record,
+        stats=stats,
+    )[0]
+
+
+def _check_finite(traj) -> None:
     theta, points = np.asarray(traj.theta, np.float64), np.asarray(traj.points, np.float64)
     if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(points))):
-        raise ValueError("gait: its trajectory has non-finite angles or points (the legs cannot "
-                         "reach them in this config)")
+        raise ValueError(
+            "gait: its trajectory has non-finite angles or points (the legs cannot "
+            "reach them in this config)"
+        )
+
+
+def run_gaits(
+    trajs: Sequence,
+    config: Config,
+    episodes: Sequence[Episode],
+    sim_config: SimConfig = SimConfig(),
+    *,
+    nthread: int | None = None,
+    progress: Callable[[int, int], Any] | None = None,
+    record: bool = False,
+    stats: dict | None = None,
+) -> list[list[dict] | None]:
+    """Walk every episode with every gait of ``trajs``: C x E walks in one batched rollout.
+
+    Each walk's numbers are those :func:`run_episodes` gives that gait alone (an episode's
+    numbers do not depend on its batch). Args as :func:`run_episodes`, ``trajs`` (C,) gaits.
+
+    Returns:
+      (C,) per gait the list of its E episodes' measures, or None for a gait whose trajectory
+      has non-finite angles or points (it cannot be played).
+    """
+    mujoco = require_mujoco()
     episodes = list(episodes)
-    if not episodes:
-        return []
+    ok = []
+    for tr in trajs:
+        try:
+            _check_finite(tr)
+            ok.append(True)
+        except ValueError:
+            ok.append(False)
+    out: list[list[dict] | None] = [None if not f else [] for f in ok]
+    gaits = [i for i, f in enumerate(ok) if f]
+    if not episodes or not gaits:
+        return out
     # what the servos can follow (the playback's limiter); theta[0], the first pose, is kept
-    traj = Trajectory(traj.zmp, traj.reference, traj.params,
-                      rate_limit(theta, traj.times, sim_config.servo_speed), traj.points,
-                      traj.times)
+    limited = {}
+    for c in gaits:
+        tr = trajs[c]
+        theta = np.asarray(tr.theta, np.float64)
+        limited[c] = Trajectory(
+            tr.zmp,
+            tr.reference,
+            tr.params,
+            rate_limit(theta, tr.times, sim_config.servo_speed),
+            np.asarray(tr.points, np.float64),
+            tr.times,
+        )
     base = build_model(config, sim_config, sensors=True)
     lay = _Layout(base, sim_config)
     dt = float(base.opt.timestep)
     tc = float(config.t_cycle)
     spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
     cspec = int(mujoco.mjtState.mjSTATE_CTRL) | int(mujoco.mjtState.mjSTATE_XFRC_APPLIED)
-    models = [episode_model(base, e, sim_config) for e in episodes]
-    states = initial_states(models, initial_qpos(base, theta, points, config), spec)
+    ep_models = [episode_model(base, e, sim_config) for e in episodes]
+    jobs = [(c, j) for c in gaits for j in range(len(episodes))]  # (gait, episode) per walk
+    models = [ep_models[j] for _, j in jobs]
+    states = []
+    for c in gaits:
+        q0 = initial_qpos(base, np.asarray(trajs[c].theta, np.float64), limited[c].points, config)
+        states += initial_states(ep_models, q0, spec)
     n_settle = int(round(sim_config.settle_time / dt))
     n_hold = int(round(sim_config.hold_time / dt))
-    steps = np.array([e.steps for e in episodes])
+    steps = np.array([episodes[j].steps for _, j in jobs])
     bounds = {k: int(round(k * tc / dt)) for k in range(int(steps.max()) + 1)}
 
     def segment(e: Episode, g: int) -> tuple[int, int]:  # physics samples of segment g
@@ -457,26 +604,43 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
             return bounds[g - 1], bounds[g]
         return bounds[e.steps], bounds[e.steps] + n_hold
 
-    acc = _new_acc(len(episodes))
+    acc = _new_acc(len(jobs))
     acc["steps_total"] = steps
     nominal = {}
-    for k in set(steps.tolist()):
-        feet = nominal_footholds(np.asarray(traj.params), config, k, (0.0, 0.0, 0.0))
-        nominal[k] = nominal_distance(points, feet)
-    rec = ([{"sensordata": [], "state": [], "time": [], "control": []} for _ in episodes]
-           if record else None)
+    for c in gaits:
+        for k in set(steps.tolist()):
+            feet = nominal_footholds(np.asarray(limited[c].params), config, k, (0.0, 0.0, 0.0))
+            nominal[c, k] = nominal_distance(limited[c].points, feet)
+    rec = (
+        [{"sensordata": [], "state": [], "time": [], "control": []} for _ in jobs]
+        if record
+        else None
+    )
     total = int(steps.max()) + 2
-    alive = np.ones(len(episodes), bool)
+    alive = np.ones(len(jobs), bool)
     t_start, t_roll, n_phys = time.perf_counter(), 0.0, 0
     with BatchSim(models, np.stack(states), nthread) as bs:
         for g in range(total):
             active = np.flatnonzero(alive & (g <= steps + 1))
             groups: dict[tuple[int, int], list[int]] = {}
             for i in active:
-                groups.setdefault(segment(episodes[i], g), []).append(int(i))
+                groups.setdefault(segment(episodes[jobs[i][1]], g), []).append(int(i))
             for (i0, i1), members in sorted(groups.items()):
-                ctrl = np.stack([_controls(traj, config, episodes[i], lay, models[i], i0, i1, dt)
-                                 for i in members])
+                ctrl = np.stack(
+                    [
+                        _controls(
+                            limited[jobs[i][0]],
+                            config,
+                            episodes[jobs[i][1]],
+                            lay,
+                            models[i],
+                            i0,
+                            i1,
+                            dt,
+                        )
+                        for i in members
+                    ]
+                )
                 t1 = time.perf_counter()
                 st, sens = bs.advance(members, ctrl, cspec)
                 t_roll += time.perf_counter() - t1
@@ -487,7 +651,7 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
                         rec[i]["sensordata"].append(sens[j])
                         rec[i]["state"].append(st[j])
                         rec[i]["time"].append(t)
-                        rec[i]["control"].append(ctrl[j, :, :lay.nu])
+                        rec[i]["control"].append(ctrl[j, :, : lay.nu])
                 if g == 0:
                     continue
                 idx = np.array(members)
@@ -495,12 +659,16 @@ def run_episodes(traj, config: Config, episodes: Sequence[Episode],
             alive &= ~acc["fell"]
             if progress is not None:
                 progress(g + 1, total)
-    out = [finish(acc, i, nominal[e.steps]) for i, e in enumerate(episodes)]
+    for i, (c, j) in enumerate(jobs):
+        m = finish(acc, i, nominal[c, episodes[j].steps])
+        if record:
+            m.update({k: np.concatenate(v) for k, v in rec[i].items()})
+        out[c].append(m)
     if stats is not None:
-        for k, v in (("physics_steps", n_phys), ("rollout_s", t_roll),
-                     ("host_s", time.perf_counter() - t_start - t_roll)):
+        for k, v in (
+            ("physics_steps", n_phys),
+            ("rollout_s", t_roll),
+            ("host_s", time.perf_counter() - t_start - t_roll),
+        ):
             stats[k] = stats.get(k, 0) + v
-    if record:
-        for o, r in zip(out, rec):
-            o.update({k: np.concatenate(v) for k, v in r.items()})
     return out

@@ -13,6 +13,12 @@ The select stage (the last :data:`SELECT_FRACTION` of the budget, ``select=True`
 run's servo-playable candidates, best paper E first, through the MuJoCo battery
 :func:`bipedjax.sim.battery.select_battery` and keeps, per run, the one of highest battery
 success, then fewest falls, then lowest paper E; ``select=False`` is the choice by paper E alone.
+Before it, the physics stage (:data:`PHYSICS_FRACTION` of the budget, ``physics``) moves each
+run's lowest-E servo-playable candidate in MuJoCo (:mod:`bipedjax.study.physics_search`:
+output-bias offsets and a scale on the time-varying part, fitness a batched battery plus the
+paper's E above a target) and adds its best as one more candidate, walked first. The robot
+gets :data:`DESIGN_DOUBLE_SUPPORT` where its config has no double support
+(``double_support="auto"``).
 Every number says which E it is: the paper's (``E``) or the optimised one (``objective``).
 With ``plants=K`` the network and tune phases minimise instead the mean of E + P over K
 perturbed plants (:mod:`bipedjax.model.plant`: masses, servo lag, ZMP-sensor offset and
@@ -34,26 +40,37 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from bipedjax.model import (Config, closed_loop, objective_terms, robust_loop, rollout,
-                            sample_plants)
+from bipedjax.model import Config, closed_loop, objective_terms, robust_loop, rollout, sample_plants
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
 from bipedjax.runner.machine import machine_info
 from bipedjax.sim import battery as battery_lib
 from bipedjax.sim.mjcf import SimConfig, require_mujoco
+from bipedjax.study import physics_search as phys
 from bipedjax.study import trajectory as traj
 from bipedjax.study import walk
 from bipedjax.study.analysis import best_constant_gait
 
-__all__ = ["DESIGN_TERMS", "SELECT_FORMAT", "SELECT_FRACTION", "SELECT_STEPS",
-           "SPEED_HEADROOM_DEG_S", "design", "design_config", "design_terms",
-           "initial_weights"]
+__all__ = [
+    "DESIGN_DOUBLE_SUPPORT",
+    "DESIGN_TERMS",
+    "PHYSICS_FRACTION",
+    "SELECT_FORMAT",
+    "SELECT_FRACTION",
+    "SELECT_STEPS",
+    "SPEED_HEADROOM_DEG_S",
+    "design",
+    "design_config",
+    "design_terms",
+    "initial_weights",
+]
 
 #: The penalties design switches on (cm^2 per unit^2; limits in cm); the speed term's limit
 #: is the robot's servo speed less :data:`SPEED_HEADROOM_DEG_S` (:func:`design_terms`).
-DESIGN_TERMS = dict(speed_weight=0.01, lift_tol=0.45, lift_weight=1e4, margin_tol=0.4,
-                    margin_weight=0.0)
+DESIGN_TERMS = dict(
+    speed_weight=0.01, lift_tol=0.45, lift_weight=1e4, margin_tol=0.4, margin_weight=0.0
+)
 #: The objective pays for joint speeds above ``Config.speed_limit`` less this, deg/s.
 SPEED_HEADROOM_DEG_S = 50.0
 #: Adam's learning rate on the weights: cosine from LR[0] to LR[1] over the network phase.
@@ -76,14 +93,23 @@ SELECT_FORMAT = "bipedjax.design/2"
 SELECT_FRACTION = 0.15
 #: Steps of each walk of the selection battery.
 SELECT_STEPS = 6
+#: The physics search's share of the budget (:mod:`bipedjax.study.physics_search`), before
+#: the select stage's: the searching phases end at (1 - this - SELECT_FRACTION) of it.
+PHYSICS_FRACTION = 0.35
+#: The double-support fraction design gives a robot whose config has none
+#: (``double_support="auto"``): the robot the battery discriminates on (docs/ROBUSTNESS.md).
+DESIGN_DOUBLE_SUPPORT = 0.4
 
 
 def design_terms(config: Config, **terms: float) -> dict[str, float]:
     """The objective's terms for ``config``'s robot: ``speed_limit`` = its ``speed_limit``
     less :data:`SPEED_HEADROOM_DEG_S` (at least 0), then :data:`DESIGN_TERMS`, overridden by
     ``terms``."""
-    return {"speed_limit": max(config.speed_limit - SPEED_HEADROOM_DEG_S, 0.0), **DESIGN_TERMS,
-            **terms}
+    return {
+        "speed_limit": max(config.speed_limit - SPEED_HEADROOM_DEG_S, 0.0),
+        **DESIGN_TERMS,
+        **terms,
+    }
 
 
 def design_config(config: Config, **terms: float) -> Config:
@@ -107,11 +133,11 @@ def initial_weights(key: jax.Array, n: int, config: Config, p0, scale: float = 1
     frac = np.clip((np.asarray(p0, np.float64) - lo) / (hi - lo), 0.05, 0.95)
     k_v, k_b, k_w, k_o = jax.random.split(key, 4)
     w = jnp.zeros((n, config.dim), jnp.float32)
-    w = w.at[:, 2 * q:4 * q].set(0.5 * scale * jax.random.normal(k_v, (n, 2 * q)))
-    w = w.at[:, 4 * q:5 * q].set(0.5 * scale * jax.random.normal(k_b, (n, q)))
-    w = w.at[:, 5 * q:9 * q].set(0.3 * scale * jax.random.normal(k_w, (n, 4 * q)))
+    w = w.at[:, 2 * q : 4 * q].set(0.5 * scale * jax.random.normal(k_v, (n, 2 * q)))
+    w = w.at[:, 4 * q : 5 * q].set(0.5 * scale * jax.random.normal(k_b, (n, q)))
+    w = w.at[:, 5 * q : 9 * q].set(0.3 * scale * jax.random.normal(k_w, (n, 4 * q)))
     bias = np.log(frac / (1.0 - frac)).astype(np.float32)
-    return w.at[:, 9 * q:].set(bias + 0.2 * jax.random.normal(k_o, (n, 4)))
+    return w.at[:, 9 * q :].set(bias + 0.2 * jax.random.normal(k_o, (n, 4)))
 
 
 _adam = traj.adam  # the optimizer of every phase (its rate set per chunk)
@@ -123,6 +149,7 @@ def _steps(w, state, lr, mu, target, mask, config, n_steps: int, plants=None):
     u its gait parameters in bound units as the loop produced them (target (N, 4, M),
     :func:`bipedjax.study.trajectory.unit_error`); with ``plants`` (a Plant of rows (K,)),
     each term the mean over the K plants (u the executed parameters)."""
+
     def loss(x):
         if plants is None:
             terms, (_, _, p_k, _) = closed_loop(x, config, keep=True)
@@ -135,14 +162,31 @@ def _steps(w, state, lr, mu, target, mask, config, n_steps: int, plants=None):
     return traj.adam_steps(loss, w, state, lr, n_steps, mask)
 
 
-def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0, seed: int = 0,
-           starts: int = 8, chunk: int = 50, init_scale: float = 1.0, start=None, phases=None,
-           plants: int = 0,
-           out_dir: str | os.PathLike | None = None, resume: bool = False, simulate: bool | str = "auto",
-           progress: Callable[[dict], Any] | None = None,
-           log: Callable[[str], Any] | None = None, sim_config: SimConfig | None = None,
-           select: bool | str = "auto", select_battery=None, nthread: int | None = None,
-           **terms: float) -> dict[str, Any]:
+def design(
+    config: Config = Config(),
+    *,
+    runs: int = 10,
+    budget_s: float = 300.0,
+    seed: int = 0,
+    starts: int = 8,
+    chunk: int = 50,
+    init_scale: float = 1.0,
+    start=None,
+    phases=None,
+    plants: int = 0,
+    out_dir: str | os.PathLike | None = None,
+    resume: bool = False,
+    simulate: bool | str = "auto",
+    progress: Callable[[dict], Any] | None = None,
+    log: Callable[[str], Any] | None = None,
+    sim_config: SimConfig | None = None,
+    select: bool | str = "auto",
+    select_battery=None,
+    nthread: int | None = None,
+    physics: bool | str = "auto",
+    double_support: float | str = "auto",
+    **terms: float,
+) -> dict[str, Any]:
     """Search the best walkable gait of ``config``'s robot (module docstring).
 
     Args:
@@ -175,15 +219,26 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
         the whole budget searching) or "auto" (True where MuJoCo is installed).
       select_battery: its :class:`~bipedjax.sim.battery.Battery` (default: ``select``, seed 0,
         :data:`SELECT_STEPS` steps).
-      nthread: threads of the select stage's MuJoCo rollouts (default: the CPU count).
+      nthread: threads of the MuJoCo stages' rollouts (default: the CPU count).
+      physics: the physics search stage before the select stage (module docstring,
+        :mod:`bipedjax.study.physics_search`; needs ``select``): True, False or "auto" (True
+        where ``select`` is on).
+      double_support: the double-support fraction of the robot design searches, checks and
+        writes: a number in [0, 0.9], or "auto": ``config``'s own where it is not 0, else
+        :data:`DESIGN_DOUBLE_SUPPORT` (``Config()``'s default stays 0, MODEL.md).
       log: one-line messages.
       **terms: overrides of :func:`design_terms` (``speed_limit`` and :data:`DESIGN_TERMS`).
 
     Returns:
       The results dict (also written to ``out_dir/results.json``).
     """
-    for name, v, lo in (("runs", runs, 1), ("starts", starts, 1), ("chunk", chunk, 1),
-                        ("seed", seed, 0), ("plants", plants, 0)):
+    for name, v, lo in (
+        ("runs", runs, 1),
+        ("starts", starts, 1),
+        ("chunk", chunk, 1),
+        ("seed", seed, 0),
+        ("plants", plants, 0),
+    ):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
             raise ValueError(f"{name}={v!r}: must be an integer >= {lo}")
     if not (isinstance(budget_s, (int, float)) and math.isfinite(budget_s) and budget_s > 0):
@@ -193,13 +248,37 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
     if unknown:
         raise ValueError(f"{unknown[0]}: unknown design term; allowed: {', '.join(allowed)}")
     ends = tuple(end for _, end in PHASES) if phases is None else phases
-    if (not isinstance(ends, (tuple, list)) or len(ends) != len(PHASES)
-            or not all(isinstance(e, (int, float)) and 0.0 <= e <= 1.0 for e in ends)
-            or list(ends) != sorted(ends) or ends[-1] != 1.0):
-        raise ValueError(f"phases={phases!r}: must be {len(PHASES)} non-decreasing fractions "
-                         "in [0, 1], the last 1")
+    if (
+        not isinstance(ends, (tuple, list))
+        or len(ends) != len(PHASES)
+        or not all(isinstance(e, (int, float)) and 0.0 <= e <= 1.0 for e in ends)
+        or list(ends) != sorted(ends)
+        or ends[-1] != 1.0
+    ):
+        raise ValueError(
+            f"phases={phases!r}: must be {len(PHASES)} non-decreasing fractions "
+            "in [0, 1], the last 1"
+        )
     if select not in (True, False, "auto"):
         raise ValueError(f"select={select!r}: allowed True, False or 'auto'")
+    if physics not in (True, False, "auto"):
+        raise ValueError(f"physics={physics!r}: allowed True, False or 'auto'")
+    if double_support == "auto":
+        config = (
+            config
+            if config.double_support > 0
+            else config.replace(double_support=DESIGN_DOUBLE_SUPPORT)
+        )
+    elif (
+        isinstance(double_support, bool)
+        or not isinstance(double_support, (int, float))
+        or not 0.0 <= double_support <= 0.9
+    ):
+        raise ValueError(
+            f"double_support={double_support!r}: allowed 'auto' or a number in [0, 0.9]"
+        )
+    else:
+        config = config.replace(double_support=float(double_support))
     if select == "auto":
         try:
             require_mujoco()
@@ -211,13 +290,33 @@ def design(config: Config = Config(), *, runs: int = 10, budget_s: float = 300.0
         bat = select_battery or battery_lib.select_battery(0, SELECT_STEPS)
         if not isinstance(bat, battery_lib.Battery) or not bat.episodes:
             raise ValueError(f"select_battery={bat!r:.60}: allowed a non-empty Battery")
+    if physics is True and not select:
+        raise ValueError(
+            "physics=True: needs the select stage (select True or 'auto' with MuJoCo installed)"
+        )
+    physics = bool(select) if physics == "auto" else physics
     cfg = design_config(config, **terms)  # validates the terms
     paper = config.replace(objective="paper")
     with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
-        return _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start,
-                       tuple(float(e) for e in ends), out, resume,
-                       (simulate, sim_config or SimConfig()), progress, log, (bat, nthread),
-                       plants)
+        return _design(
+            cfg,
+            paper,
+            runs,
+            budget_s,
+            seed,
+            starts,
+            chunk,
+            init_scale,
+            start,
+            tuple(float(e) for e in ends),
+            out,
+            resume,
+            (simulate, sim_config or SimConfig()),
+            progress,
+            log,
+            (bat, nthread, physics),
+            plants,
+        )
 
 
 class _Search(NamedTuple):
@@ -245,13 +344,23 @@ def _enter(name: str, s: _Search, basis, cfg) -> _Search:
     return s._replace(w_state=_adam().init(s.w))  # "tune"
 
 
-def _advance(name: str, s: _Search, g: float, basis, mask, cfg, chunk: int,
-             plants=None) -> tuple[_Search, int]:
+def _advance(
+    name: str, s: _Search, g: float, basis, mask, cfg, chunk: int, plants=None
+) -> tuple[_Search, int]:
     """One chunk of phase ``name``, ``g`` in [0, 1] the fraction of the phase spent; (s, steps);
     ``plants`` None or the Plant rows (K,) of the network and tune phases."""
     if name == "network":
-        w, st = _steps(s.w, s.w_state, jnp.float32(_cosine(LR, g)), jnp.float32(0.0), s.target,
-                       mask, cfg, chunk, plants)
+        w, st = _steps(
+            s.w,
+            s.w_state,
+            jnp.float32(_cosine(LR, g)),
+            jnp.float32(0.0),
+            s.target,
+            mask,
+            cfg,
+            chunk,
+            plants,
+        )
         return s._replace(w=w, w_state=st), chunk
     if name == "trajectory":
         c, st = traj.trajectory_steps(s.coef, s.coef_state, basis, jnp.float32(TRAJ_LR), cfg, chunk)
@@ -261,27 +370,74 @@ def _advance(name: str, s: _Search, g: float, basis, mask, cfg, chunk: int,
         w, st = traj.distil_steps(s.w, s.w_state, s.target, jnp.float32(DISTIL_LR), mask, cfg, n)
         return s._replace(w=w, w_state=st), n
     mu = MU * max(0.0, 1.0 - 2.0 * g)
-    w, st = _steps(s.w, s.w_state, jnp.float32(_cosine(TUNE_LR, g)), jnp.float32(mu), s.target,
-                   mask, cfg, chunk, plants)
+    w, st = _steps(
+        s.w,
+        s.w_state,
+        jnp.float32(_cosine(TUNE_LR, g)),
+        jnp.float32(mu),
+        s.target,
+        mask,
+        cfg,
+        chunk,
+        plants,
+    )
     return s._replace(w=w, w_state=st), chunk
 
 
-def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, ends, out,
-            resume, simulate, progress, log, sel, plants=0):
+def _design(
+    cfg,
+    paper,
+    runs,
+    budget_s,
+    seed,
+    starts,
+    chunk,
+    init_scale,
+    start,
+    ends,
+    out,
+    resume,
+    simulate,
+    progress,
+    log,
+    sel,
+    plants=0,
+):
     say = log or (lambda s: None)
     t0 = time.perf_counter()
-    bat, nthread = sel
-    fp = files.jsonable({"command": "design", "config": cfg.to_dict(), "runs": runs,
-                         "seeds": list(range(seed, seed + runs)), "starts": starts,
-                         "init_scale": float(init_scale), "budget_s": float(budget_s), "lr": list(LR),
-                         "phases": list(ends), "knots": KNOTS,
-                         "rates": [TRAJ_LR, DISTIL_LR, *TUNE_LR], "mu": MU, **versions(),
-                         **({"robust_plants": plants} if plants else {})})
+    bat, nthread, physics = sel
+    fp = files.jsonable(
+        {
+            "command": "design",
+            "config": cfg.to_dict(),
+            "runs": runs,
+            "seeds": list(range(seed, seed + runs)),
+            "starts": starts,
+            "init_scale": float(init_scale),
+            "budget_s": float(budget_s),
+            "lr": list(LR),
+            "phases": list(ends),
+            "knots": KNOTS,
+            "rates": [TRAJ_LR, DISTIL_LR, *TUNE_LR],
+            "mu": MU,
+            **versions(),
+            **({"robust_plants": plants} if plants else {}),
+        }
+    )
     if bat is not None:  # absent without the stage: a --no-select fingerprint is today's
-        fp["select"] = files.jsonable({"battery": bat.to_dict(), "fraction": SELECT_FRACTION,
-                                       "sim_config": simulate[1].to_dict()})
-    # the searching phases' budget: all of it, or all but the select stage's share
-    search_budget = budget_s * (1.0 - SELECT_FRACTION) if bat is not None else budget_s
+        fp["select"] = files.jsonable(
+            {
+                "battery": bat.to_dict(),
+                "fraction": SELECT_FRACTION,
+                "sim_config": simulate[1].to_dict(),
+            }
+        )
+    if physics:
+        fp["physics"] = files.jsonable(phys.settings(PHYSICS_FRACTION))
+    # the searching phases' budget: all of it, or all but the MuJoCo stages' shares
+    search_budget = budget_s * (
+        1.0 - (SELECT_FRACTION if bat is not None else 0.0) - (PHYSICS_FRACTION if physics else 0.0)
+    )
     ck = None if out is None else os.path.join(out, "checkpoint.npz")
     mask = jnp.asarray(np.ones(cfg.dim, np.float32) if plants else _feedback_mask(cfg))
     plant_set = sample_plants(seed, plants) if plants else None
@@ -289,10 +445,15 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
     n = runs * starts
     w_like = jax.ShapeDtypeStruct((n, cfg.dim), jnp.float32)
     c_like = jax.ShapeDtypeStruct((n, KNOTS, 4), jnp.float32)
-    like = _Search(w_like, jax.eval_shape(_adam().init, w_like), c_like,
-                   jax.eval_shape(_adam().init, c_like),
-                   jax.ShapeDtypeStruct((cfg.n_samples, 4, n), jnp.float32), w_like)
-    searched, selected = False, {}
+    like = _Search(
+        w_like,
+        jax.eval_shape(_adam().init, w_like),
+        c_like,
+        jax.eval_shape(_adam().init, c_like),
+        jax.ShapeDtypeStruct((cfg.n_samples, 4, n), jnp.float32),
+        w_like,
+    )
+    searched, selected, physics_state = False, {}, None
     finished = None if out is None else os.path.join(out, "results.json")
     if resume and finished is not None and os.path.exists(finished):  # nothing to run or write
         saved = files.read_json(finished)
@@ -303,43 +464,64 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
         meta = ckpt.load_meta(ck)
         diff = first_difference(meta.get("fingerprint"), fp)
         if diff is not None:
-            raise ValueError(f"resume: {ck} was made with {diff[0]}={diff[1]!r}, this run has "
-                             f"{diff[0]}={diff[2]!r}; refusing to mix them")
+            raise ValueError(
+                f"resume: {ck} was made with {diff[0]}={diff[1]!r}, this run has "
+                f"{diff[0]}={diff[2]!r}; refusing to mix them"
+            )
         search = jax.tree.map(jnp.asarray, _Search(*ckpt.load(ck, tuple(like))))
         steps, spent = int(meta["steps"]), float(meta["elapsed_s"])
         phase, in_phase, log_ = int(meta["phase"]), int(meta["phase_chunks"]), meta["phase_log"]
         p0 = np.asarray(meta["p0"])
         searched, selected = bool(meta.get("searched", False)), dict(meta.get("selected", {}))
-        where = (f"the select stage, {len(selected)} candidate(s) walked" if searched
-                 else f"step {steps} ({PHASES[phase][0]} phase)")
+        physics_state = meta.get("physics")
+        where = (
+            f"the select stage, {len(selected)} candidate(s) walked"
+            if searched
+            else f"step {steps} ({PHASES[phase][0]} phase)"
+        )
         say(f"design: resuming at {where}, {spent:.0f} s of {budget_s:.0f} s spent")
     else:
         if start is None:
             const = best_constant_gait(paper)
             p0 = np.array(const.p, np.float64)
             p0[1] = np.clip(paper.h_ref, paper.lo[1], paper.hi[1])
-            near = f"the best constant gait p = {np.round(p0, 3).tolist()} (its E {const.energy:.1f} cm^2)"
+            near = (
+                f"the best constant gait p = {np.round(p0, 3).tolist()} "
+                f"(its E {const.energy:.1f} cm^2)"
+            )
         else:
             p0 = np.asarray(start, np.float64)
             if p0.shape != (4,) or not np.all((p0 > paper.lo) & (p0 < paper.hi)):
-                raise ValueError(f"start={start!r}: must be 4 numbers (S, H, h, n) strictly inside "
-                                 f"lo = {list(paper.lo)}, hi = {list(paper.hi)}")
+                raise ValueError(
+                    f"start={start!r}: must be 4 numbers (S, H, h, n) strictly inside "
+                    f"lo = {list(paper.lo)}, hi = {list(paper.hi)}"
+                )
             near = f"p = {p0.tolist()}"
         keys = [jax.random.PRNGKey(s) for s in range(seed, seed + runs)]
         w = jnp.concatenate([initial_weights(k, starts, cfg, p0, init_scale) for k in keys])
         coef = jnp.zeros(c_like.shape, jnp.float32)
-        search = _Search(w, _adam().init(w), coef, _adam().init(coef),
-                         jnp.zeros(like.target.shape, jnp.float32), w)
+        search = _Search(
+            w,
+            _adam().init(w),
+            coef,
+            _adam().init(coef),
+            jnp.zeros(like.target.shape, jnp.float32),
+            w,
+        )
         steps, spent, phase, in_phase = 0, 0.0, 0, 0
         log_ = [{"phase": PHASES[0][0], "from_step": 0, "from_s": 0.0}]
-        say(f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near {near}; compiling")
+        say(
+            f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near {near}; "
+            "compiling"
+        )
     while not searched:  # >= one chunk per phase reached; stop at the chunk crossing the budget
         frac = min((spent + time.perf_counter() - t0) / search_budget, 1.0)
         if in_phase and phase + 1 < len(PHASES) and frac >= ends[phase]:
             phase, in_phase = phase + 1, 0
             search = _enter(PHASES[phase][0], search, basis, cfg)
-            log_.append({"phase": PHASES[phase][0], "from_step": steps,
-                         "from_s": frac * search_budget})
+            log_.append(
+                {"phase": PHASES[phase][0], "from_step": steps, "from_s": frac * search_budget}
+            )
         begin = ends[phase - 1] if phase else 0.0
         g = (frac - begin) / max(ends[phase] - begin, 1e-9)
         search, done = _advance(PHASES[phase][0], search, g, basis, mask, cfg, chunk, plant_set)
@@ -347,42 +529,111 @@ def _design(cfg, paper, runs, budget_s, seed, starts, chunk, init_scale, start, 
         steps, in_phase = steps + done, in_phase + 1
         elapsed = spent + time.perf_counter() - t0
         if ck is not None:
-            ckpt.save(ck, tuple(jax.device_get(search)), {
-                "fingerprint": fp, "steps": steps, "elapsed_s": elapsed, "p0": p0.tolist(),
-                "phase": phase, "phase_chunks": in_phase, "phase_log": log_})
+            ckpt.save(
+                ck,
+                tuple(jax.device_get(search)),
+                {
+                    "fingerprint": fp,
+                    "steps": steps,
+                    "elapsed_s": elapsed,
+                    "p0": p0.tolist(),
+                    "phase": phase,
+                    "phase_chunks": in_phase,
+                    "phase_log": log_,
+                },
+            )
         if progress is not None:
             e = np.asarray(objective_terms(search.w, cfg))[:, 0].reshape(runs, starts)
-            progress({"elapsed_s": elapsed, "budget_s": budget_s, "steps": steps,
-                      "phase": PHASES[phase][0], "best_objective": e.min(1)})
+            progress(
+                {
+                    "elapsed_s": elapsed,
+                    "budget_s": budget_s,
+                    "steps": steps,
+                    "phase": PHASES[phase][0],
+                    "best_objective": e.min(1),
+                }
+            )
         if time.perf_counter() - t0 >= search_budget - spent:
             break
 
-    def checkpoint_selection(done: dict) -> None:  # the search as it ended, the walked ones
+    held = {"physics": physics_state}
+
+    def checkpoint_selection(done: dict, physics_now: dict | None = None) -> None:
+        """Checkpoint the search as it ended, the physics stage's state, the walked ones."""
+        if physics_now is not None:
+            held["physics"] = physics_now
         if ck is not None:
-            ckpt.save(ck, tuple(jax.device_get(search)), {
-                "fingerprint": fp, "steps": steps, "elapsed_s": spent + time.perf_counter() - t0,
-                "p0": p0.tolist(), "phase": phase, "phase_chunks": in_phase, "phase_log": log_,
-                "searched": True, "selected": done})
+            ckpt.save(
+                ck,
+                tuple(jax.device_get(search)),
+                {
+                    "fingerprint": fp,
+                    "steps": steps,
+                    "elapsed_s": spent + time.perf_counter() - t0,
+                    "p0": p0.tolist(),
+                    "phase": phase,
+                    "phase_chunks": in_phase,
+                    "phase_log": log_,
+                    "searched": True,
+                    "selected": done,
+                    "physics": held["physics"],
+                },
+            )
 
     # each start's candidates: its network now and, once the phases after it ran, at the end
     # of the network phase
     kept = [search.kept] if len(log_) > 1 else []
-    cand = np.concatenate([np.asarray(x).reshape(runs, starts, -1) for x in [search.w, *kept]],
-                          axis=1)
+    cand = np.concatenate(
+        [np.asarray(x).reshape(runs, starts, -1) for x in [search.w, *kept]], axis=1
+    )
     sel = None
     if bat is not None:
         checkpoint_selection(selected)
-        sel = (bat, nthread, selected, checkpoint_selection, progress)
-    return _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
-                   simulate, p0, log_, say, sel)
+        sel = (bat, nthread, selected, checkpoint_selection, progress, (held if physics else None))
+    return _finish(
+        cand,
+        cfg,
+        paper,
+        runs,
+        starts,
+        steps,
+        budget_s,
+        spent,
+        t0,
+        fp,
+        out,
+        simulate,
+        p0,
+        log_,
+        say,
+        sel,
+    )
 
 
-def _walk_candidates(todo, rolls, paper, bat, sim_config, nthread, done, save, progress, budget_s,
-                     spent, t0, steps, obj, say):
+def _walk_candidates(
+    todo,
+    rolls,
+    paper,
+    bat,
+    sim_config,
+    nthread,
+    done,
+    save,
+    progress,
+    budget_s,
+    spent,
+    t0,
+    steps,
+    obj,
+    say,
+    prior=None,
+):
     """The select stage: walk ``todo`` (rounds of (run, candidate) pairs, each run's next best
-    by paper E) through ``bat``, round by round, while the budget's estimate allows; fills
-    ``done`` {"r:i": measures} and checkpoints it after every round. Returns the stage's
-    record (time per candidate, walked, skipped)."""
+    by paper E) through ``bat``, round by round, while the budget's estimate allows (the first
+    round always, unless ``prior``, an estimate of the seconds per candidate from an earlier
+    stage, says it does not fit: then as many of it as fit); fills ``done`` {"r:i": measures}
+    and checkpoints it after every round. Returns the stage's record (time per candidate,
+    walked, skipped)."""
     from bipedjax.sim import batch
     from bipedjax.study.robustness import summarize
 
@@ -393,39 +644,65 @@ def _walk_candidates(todo, rolls, paper, bat, sim_config, nthread, done, save, p
         rnd = [(r, i) for r, i in rnd if f"{r}:{i}" not in done]
         if not rnd:
             continue
-        per = _per_candidate(done)
+        per = _per_candidate(done) or prior
         left = budget_s - (spent + time.perf_counter() - t0)
-        if k > 0 and per is not None and per * len(rnd) > left:
+        if (k > 0 or prior is not None) and per is not None and per * len(rnd) > left:
             fit = max(int(left // per), 0) if per > 0 else len(rnd)
-            note = (f"the budget left ({max(left, 0.0):.2f} s) covers {fit} more candidate(s) at "
-                    f"{per:.2f} s each; the others were not walked (each run's best by paper E "
-                    "first)")
+            note = (
+                f"the budget left ({max(left, 0.0):.2f} s) covers {fit} more candidate(s) at "
+                f"{per:.2f} s each; the others were not walked (each run's best by paper E "
+                "first)"
+            )
             rnd = rnd[:fit]
-        for r, i in rnd:
-            t1 = time.perf_counter()
-            try:
-                ms = batch.run_episodes(rolls[r][i], paper, eps, sim_config, nthread=nthread)
-            except ValueError:  # non-finite trajectory: it cannot walk
+        t1 = time.perf_counter()  # the round's candidates x episodes: one batched rollout
+        walks = (
+            batch.run_gaits([rolls[r][i] for r, i in rnd], paper, eps, sim_config, nthread=nthread)
+            if rnd
+            else []
+        )
+        each = (time.perf_counter() - t1) / max(len(rnd), 1)
+        for (r, i), ms in zip(rnd, walks):
+            if ms is None:  # non-finite trajectory: it cannot walk
                 ms = [{"success": False, "fell": True, "foot_rotated": False} for _ in eps]
-            done[f"{r}:{i}"] = files.jsonable({
-                "success": int(sum(bool(m["success"]) for m in ms)),
-                "fell": int(sum(bool(m["fell"]) for m in ms)), "episodes": len(ms),
-                "walk_s": time.perf_counter() - t1,
-                "summary": summarize(eps, ms) if all("drift_cm" in m for m in ms) else None})
+            done[f"{r}:{i}"] = files.jsonable(
+                {
+                    "success": int(sum(bool(m["success"]) for m in ms)),
+                    "fell": int(sum(bool(m["fell"]) for m in ms)),
+                    "episodes": len(ms),
+                    "walk_s": each,
+                    "summary": summarize(eps, ms) if all("drift_cm" in m for m in ms) else None,
+                }
+            )
         save(done)
         if progress is not None and rnd:
-            rate = lambda r: [done[x]["success"] / done[x]["episodes"]  # noqa: E731
-                              for x in done if x.split(":")[0] == str(r)]
-            progress({"elapsed_s": spent + time.perf_counter() - t0, "budget_s": budget_s,
-                      "steps": steps, "phase": "select", "best_objective": obj[:, :, 0].min(1),
-                      "walked": len(done), "candidates": n_all,
-                      "success": [max(rate(r), default=None) for r in range(len(rolls))]})
+            rate = lambda r: [
+                done[x]["success"] / done[x]["episodes"]  # noqa: E731
+                for x in done
+                if x.split(":")[0] == str(r)
+            ]
+            progress(
+                {
+                    "elapsed_s": spent + time.perf_counter() - t0,
+                    "budget_s": budget_s,
+                    "steps": steps,
+                    "phase": "select",
+                    "best_objective": obj[:, :, 0].min(1),
+                    "walked": len(done),
+                    "candidates": n_all,
+                    "success": [max(rate(r), default=None) for r in range(len(rolls))],
+                }
+            )
         if note is not None:
             break
     if note is not None:
         say(f"design: select: {note}")
-    return {"s_per_candidate": _per_candidate(done), "walked": len(done), "candidates": n_all,
-            "stage_s": time.perf_counter() - t_stage, "note": note}
+    return {
+        "s_per_candidate": _per_candidate(done),
+        "walked": len(done),
+        "candidates": n_all,
+        "stage_s": time.perf_counter() - t_stage,
+        "note": note,
+    }
 
 
 def _distinct(idx: list[int], w: np.ndarray) -> list[int]:
@@ -442,8 +719,24 @@ def _per_candidate(done: dict) -> float | None:
     return float(np.mean([m["walk_s"] for m in done.values()])) if done else None
 
 
-def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out, simulate, p0,
-            phase_log, say, sel=None):
+def _finish(
+    cand,
+    cfg,
+    paper,
+    runs,
+    starts,
+    steps,
+    budget_s,
+    spent,
+    t0,
+    fp,
+    out,
+    simulate,
+    p0,
+    phase_log,
+    say,
+    sel=None,
+):
     """Results: per run, the candidate (of cand (runs, starts or 2 starts, D)) of lowest paper E
     among those a servo can play (else of lowest E + P), with its walk card; ``simulate`` is
     (walk_card's simulate, the SimConfig). With ``sel`` (the battery, nthread, the walked
@@ -457,25 +750,89 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
     for r in range(runs):
         rolls.append([rollout(x, paper) for x in cand[r]])
         rows = [walk.walk_card(x, paper, simulate=False, roll=o) for x, o in zip(cand[r], rolls[r])]
-        ok = np.array([c["max_joint_speed_deg_s"] is not None
-                       and c["max_joint_speed_deg_s"] <= paper.speed_limit
-                       and c["lift_rmse_cm"] <= paper.lift_tol for c in rows])
+        ok = np.array([_servo_ok(c, paper) for c in rows])
         score = np.where(ok, pap[r, :, 0], np.inf) if ok.any() else obj[r, :, 0]
         oks.append(ok)
         firsts.append(int(np.argmin(score)))
-    stage = None
+    stage, phys_rec, phys_idx = None, None, None
+    if sel is not None and sel[5] is not None:  # the physics search: one more candidate a run
+        phys_idx = cand.shape[1]
+        cand, phys_rec = _physics_stage(
+            cand,
+            firsts,
+            cfg,
+            paper,
+            sel,
+            sim_config,
+            budget_s,
+            spent,
+            t0,
+            steps,
+            obj,
+            say,
+            fp["seeds"][0],
+        )
+        o2 = np.asarray(objective_terms(cand[:, -1], cfg), np.float64)[:, None]
+        p2 = np.asarray(objective_terms(cand[:, -1], paper), np.float64)[:, None]
+        obj, pap = np.concatenate([obj, o2], 1), np.concatenate([pap, p2], 1)
+        for r in range(runs):
+            rolls[r].append(rollout(cand[r, -1], paper))
+            oks[r] = np.append(
+                oks[r],
+                _servo_ok(
+                    walk.walk_card(cand[r, -1], paper, simulate=False, roll=rolls[r][-1]), paper
+                ),
+            )
     if sel is not None:
-        bat, nthread, done, save, progress = sel
-        # rounds: each run's feasible candidates by paper E (the fallback alone where none is)
-        order = [_distinct([int(i) for i in np.argsort(pap[r, :, 0], kind="stable") if oks[r][i]]
-                           or [firsts[r]], cand[r]) for r in range(runs)]
-        todo = [[(r, order[r][k]) for r in range(runs) if k < len(order[r])]
-                for k in range(max(map(len, order)))]
+        bat, nthread, done, save, progress = sel[:5]
+        # rounds: each run's physics-search candidate (where a servo can play it), then its
+        # feasible candidates by paper E (the fallback alone where none is)
+        order = [
+            _distinct(
+                ([phys_idx] if phys_idx is not None and oks[r][phys_idx] else [])
+                + [
+                    int(i)
+                    for i in np.argsort(pap[r, :, 0], kind="stable")
+                    if oks[r][i] and i != phys_idx
+                ]
+                or [firsts[r]],
+                cand[r],
+            )
+            for r in range(runs)
+        ]
+        todo = [
+            [(r, order[r][k]) for r in range(runs) if k < len(order[r])]
+            for k in range(max(map(len, order)))
+        ]
         t_sel = spent + time.perf_counter() - t0
-        say(f"design: select: {sum(map(len, order))} candidate(s) of {runs} run(s) through the "
-            f"'{bat.name}' battery ({len(bat.episodes)} episodes), {budget_s - t_sel:.0f} s left")
-        stage = _walk_candidates(todo, rolls, paper, bat, sim_config, nthread, done, save,
-                                 progress, budget_s, spent, t0, steps, obj, say)
+        say(
+            f"design: select: {sum(map(len, order))} candidate(s) of {runs} run(s) through the "
+            f"'{bat.name}' battery ({len(bat.episodes)} episodes), {budget_s - t_sel:.0f} s left"
+        )
+        prior = None
+        if phys_rec is not None and phys_rec["state"].get("s_per_candidate"):
+            prior = phys_rec["state"]["s_per_candidate"] * (
+                _physics_steps(bat, paper, sim_config)
+                / _physics_steps(phys.search_battery(), paper, sim_config)
+            )
+        stage = _walk_candidates(
+            todo,
+            rolls,
+            paper,
+            bat,
+            sim_config,
+            nthread,
+            done,
+            save,
+            progress,
+            budget_s,
+            spent,
+            t0,
+            steps,
+            obj,
+            say,
+            prior,
+        )
         stage["started_s"] = t_sel
     out_runs, cards, best, keys = [], {}, [], []
     for r in range(runs):
@@ -483,108 +840,276 @@ def _finish(cand, cfg, paper, runs, starts, steps, budget_s, spent, t0, fp, out,
         choice = None
         if sel is not None:
             walked = [j for j in order[r] if f"{r}:{j}" in done]
+
             def key(j, r=r):  # highest success rate, fewest falls, lowest paper E
                 m = done[f"{r}:{j}"]
                 return (-m["success"] / m["episodes"], m["fell"], pap[r, j, 0])
 
-            i = min(walked, key=key) if walked else i
-            choice = _selection_table(r, i, order[r], walked, done, pap, obj, starts, oks[r])
+            if walked:
+                i = min(walked, key=key)
+            elif phys_idx is not None and oks[r][phys_idx]:  # none walked: the physics search's
+                i = phys_idx
+            choice = _selection_table(
+                r, i, order[r], walked, done, pap, obj, starts, oks[r], phys_idx
+            )
         best.append(rolls[r][i])  # the run's chosen gait, for the files
-        card = cards[f"run {r + 1}"] = walk.walk_card(cand[r, i], paper, simulate=simulate,
-                                                      sim_config=sim_config, roll=rolls[r][i])
+        card = cards[f"run {r + 1}"] = walk.walk_card(
+            cand[r, i], paper, simulate=simulate, sim_config=sim_config, roll=rolls[r][i]
+        )
         m = None if choice is None else done.get(f"{r}:{i}")
         if m is not None and m.get("summary") is not None:
             walk.add_robustness(card, m["summary"])
         row = {
-            "run": r + 1, "seed": fp["seeds"][r], "start": i % starts,
-            "from_phase": "final" if i < starts else PHASES[0][0],
+            "run": r + 1,
+            "seed": fp["seeds"][r],
+            **_origin(i, starts, phys_idx),
             "feasible_starts": int(oks[r][:starts].sum()),
-            "best_fitness": float(pap[r, i, 0]), "E1": float(pap[r, i, 1]), "E2": float(pap[r, i, 2]),
-            "objective": float(obj[r, i, 0]), "best_weights": cand[r, i].tolist(),
+            "best_fitness": float(pap[r, i, 0]),
+            "E1": float(pap[r, i, 1]),
+            "E2": float(pap[r, i, 2]),
+            "objective": float(obj[r, i, 0]),
+            "best_weights": cand[r, i].tolist(),
             "walk": {k: v for k, v in card.items() if k != "samples"},
         }
+        if phys_rec is not None:
+            row["physics"] = {
+                k: phys_rec["state"][k][r]
+                for k in ("best_x", "best_f", "best_success", "best_E", "centers")
+            }
+            row["physics"]["base_candidate"] = int(firsts[r])
         if choice is not None:
             row["selection"] = choice
-            keys.append((-choice["success_rate"] if m else 0.0, m["fell"] if m else 0,
-                         float(pap[r, i, 0])))
+            keys.append(
+                (-choice["success_rate"] if m else 0.0, m["fell"] if m else 0, float(pap[r, i, 0]))
+            )
         else:
             keys.append((float(pap[r, i, 0]),))
         out_runs.append(row)
-    order_runs = (np.argsort([o["best_fitness"] for o in out_runs]) if sel is None
-                  else sorted(range(runs), key=lambda r: keys[r]))
-    e_meaning = {"best_fitness": "the paper's E (eq. 11), cm^2",
-                 "objective": "E + P, the design objective, cm^2"}
+    order_runs = (
+        np.argsort([o["best_fitness"] for o in out_runs])
+        if sel is None
+        else sorted(range(runs), key=lambda r: keys[r])
+    )
+    e_meaning = {
+        "best_fitness": "the paper's E (eq. 11), cm^2",
+        "objective": "E + P, the design objective, cm^2",
+    }
     extra = {}
     if sel is not None:
-        e_meaning.update({
-            "selection.table[].E": "the paper's E (eq. 11) of the candidate, cm^2",
-            "selection.table[].objective": "E + P of the candidate, cm^2",
-            "selection.table[].success_rate": "fraction of the selection battery's MuJoCo "
-                                              "episodes walked with success (no fall, no foot "
-                                              "rotation, >= 90 % of the distance); not an E"})
+        e_meaning.update(
+            {
+                "selection.table[].E": "the paper's E (eq. 11) of the candidate, cm^2",
+                "selection.table[].objective": "E + P of the candidate, cm^2",
+                "selection.table[].success_rate": "fraction of the selection battery's MuJoCo "
+                "episodes walked with success (no fall, no foot "
+                "rotation, >= 90 % of the distance); not an E",
+            }
+        )
+        if phys_rec is not None:
+            e_meaning["physics.best_E"] = "the paper's E (eq. 11) of the physics search's best"
+            e_meaning["physics.best_f"] = (
+                "the physics search's fitness: mean episode loss on "
+                "its battery + E_WEIGHT max(0, E / E_target - 1); "
+                "not an E"
+            )
+            extra["physics"] = {k: v for k, v in phys_rec.items() if k != "state"}
+            extra["physics"].update(
+                {
+                    k: phys_rec["state"][k]
+                    for k in (
+                        "rounds",
+                        "generations",
+                        "evaluations",
+                        "wall_s",
+                        "s_per_candidate",
+                        "history",
+                        "evaluated",
+                    )
+                }
+            )
         extra["selection"] = {
-            "battery": bat.to_dict(), "fraction": SELECT_FRACTION,
+            "battery": bat.to_dict(),
+            "fraction": SELECT_FRACTION,
             "search_budget_s": budget_s * (1.0 - SELECT_FRACTION),
-            "rule": "per run, of its walked servo-playable candidates: highest battery success "
-                    "rate, then fewest falls, then lowest paper E; best_run by the same key",
-            **stage, "wall_s_end": spent + time.perf_counter() - t0}
-    results = files.jsonable({
-        "format": RESULTS_FORMAT if sel is None else SELECT_FORMAT, "command": "design",
-        "fingerprint": fp,
-        "config": paper.to_dict(), "objective_config": cfg.to_dict(),
-        "method": {"search": ("multi-start Adam on E + P with the feedback weights held at 0, "
-                              if not fp.get("robust_plants") else
-                              f"multi-start Adam on the mean E + P over {fp['robust_plants']} "
-                              "perturbed plants (bipedjax.model.plant), feedback weights "
-                              "trained, ")
-                             + "a spline-trajectory phase distilled back into the networks, "
-                             "then Adam with a decaying proximal term (bipedjax.study.trajectory)",
-                   "starts": starts, "init_scale": fp["init_scale"], "lr": list(LR),
-                   "phases": [[name, end] for (name, _), end in zip(PHASES, fp["phases"])],
-                   "knots": KNOTS,
-                   "rates": {"trajectory": TRAJ_LR, "distil": DISTIL_LR, "tune": list(TUNE_LR)},
-                   "mu": MU, "terms": {k: getattr(cfg, k) for k in design_terms(cfg)},
-                   "start_near": np.round(p0, 6).tolist()},
-        "budget_s": budget_s, "wall_s": spent + time.perf_counter() - t0, "steps_done": steps,
-        "phase_log": phase_log,
-        "E_meaning": e_meaning,
-        "runs": out_runs, "best_run": int(order_runs[0]) + 1, **extra,
-        "sim_config": sim_config.to_dict(),
-        "machine": machine_info(),
-    })
+            "rule": "per run, of its walked servo-playable candidates (the physics search's "
+            "first where it ran): highest battery success rate, then fewest falls, "
+            "then lowest paper E; best_run by the same key",
+            **stage,
+            "wall_s_end": spent + time.perf_counter() - t0,
+        }
+    results = files.jsonable(
+        {
+            "format": RESULTS_FORMAT if sel is None else SELECT_FORMAT,
+            "command": "design",
+            "fingerprint": fp,
+            "config": paper.to_dict(),
+            "objective_config": cfg.to_dict(),
+            "method": {
+                "search": (
+                    "multi-start Adam on E + P with the feedback weights held at 0, "
+                    if not fp.get("robust_plants")
+                    else f"multi-start Adam on the mean E + P over {fp['robust_plants']} "
+                    "perturbed plants (bipedjax.model.plant), feedback weights "
+                    "trained, "
+                )
+                + "a spline-trajectory phase distilled back into the networks, "
+                "then Adam with a decaying proximal term (bipedjax.study.trajectory)",
+                "starts": starts,
+                "init_scale": fp["init_scale"],
+                "lr": list(LR),
+                "phases": [[name, end] for (name, _), end in zip(PHASES, fp["phases"])],
+                "knots": KNOTS,
+                "rates": {"trajectory": TRAJ_LR, "distil": DISTIL_LR, "tune": list(TUNE_LR)},
+                "mu": MU,
+                "terms": {k: getattr(cfg, k) for k in design_terms(cfg)},
+                "start_near": np.round(p0, 6).tolist(),
+            },
+            "budget_s": budget_s,
+            "wall_s": spent + time.perf_counter() - t0,
+            "steps_done": steps,
+            "phase_log": phase_log,
+            "E_meaning": e_meaning,
+            "runs": out_runs,
+            "best_run": int(order_runs[0]) + 1,
+            **extra,
+            "sim_config": sim_config.to_dict(),
+            "machine": machine_info(),
+        }
+    )
     if out is not None:
         _write(out, results, cards, best[int(order_runs[0])], paper, say)
     return results
 
 
-def _selection_table(r, chosen, order, walked, done, pap, obj, starts, ok):
-    """Run r's selection: a row per candidate (by paper E), the chosen one and why."""
+def _physics_steps(bat, config: Config, sim_config: SimConfig) -> float:
+    """Simulated seconds of a battery's walks (settling, steps, hold): its cost's measure."""
+    return float(
+        sum(
+            e.steps * config.t_cycle + sim_config.settle_time + sim_config.hold_time
+            for e in bat.episodes
+        )
+    )
+
+
+_servo_ok = phys.playable  # a walk card's gait a servo can play
+
+
+def _origin(j: int, starts: int, phys_idx: int | None) -> dict[str, Any]:
+    """Where candidate j comes from: its start and phase ("physics": the physics search's,
+    start None)."""
+    if phys_idx is not None and j == phys_idx:
+        return {"start": None, "from_phase": "physics"}
+    return {"start": int(j % starts), "from_phase": "final" if j < starts else PHASES[0][0]}
+
+
+def _physics_stage(
+    cand, firsts, cfg, paper, sel, sim_config, budget_s, spent, t0, steps, obj, say, seed
+):
+    """The physics search (:mod:`bipedjax.study.physics_search`) from each run's candidate
+    ``firsts[r]`` until the select stage's share of the budget; resumable from ``sel``'s
+    held state. Returns (cand with the search's best appended (runs, C + 1, D), record)."""
+    bat, nthread, done, save, progress, held = sel
+    runs = cand.shape[0]
+    bases = np.stack([cand[r, firsts[r]] for r in range(runs)])
+    state = held.get("physics")
+    e_const = best_constant_gait(paper).energy
+    e_target = phys.E_TARGET_FRACTION * e_const
+    t_in = spent + time.perf_counter() - t0
+    left = budget_s * (1.0 - SELECT_FRACTION) - t_in
+    if state is None or not state.get("done"):
+        say(
+            f"design: physics: {runs} run(s) x {phys.POPULATION} candidates a generation "
+            f"through the '{phys.search_battery().name}' battery, {max(left, 0.0):.0f} s; paper "
+            f"E target {e_target:.1f} cm^2"
+        )
+
+        def report(p):
+            if progress is not None:
+                progress(
+                    {
+                        **p,
+                        "elapsed_s": spent + time.perf_counter() - t0,
+                        "budget_s": budget_s,
+                        "steps": steps,
+                        "phase": "physics",
+                        "best_objective": obj[:, :, 0].min(1),
+                    }
+                )
+
+        state = phys.physics_search(
+            bases,
+            paper,
+            e_target=e_target,
+            budget_s=max(left, 0.0),
+            seed=int(seed),
+            sim_config=sim_config,
+            nthread=nthread,
+            state=state,
+            save=lambda st: save(done, st),
+            progress=report,
+        )
+        state["done"] = True
+        save(done, state)
+    best = phys.best_weights(bases, state, paper)
+    rec = {
+        "battery": phys.search_battery().to_dict(),
+        "e_target": e_target,
+        "e_constant_gait": e_const,
+        **phys.settings(PHYSICS_FRACTION),
+        "started_s": t_in,
+        "state": state,
+    }
+    return np.concatenate([cand, best[:, None]], axis=1), rec
+
+
+def _selection_table(r, chosen, order, walked, done, pap, obj, starts, ok, phys_idx=None):
+    """Run r's selection: a row per candidate (in walking order), the chosen one and why."""
     table = []
     for j in order:
         m = done.get(f"{r}:{j}")
-        table.append({"candidate": int(j), "start": int(j % starts),
-                      "from_phase": "final" if j < starts else PHASES[0][0],
-                      "servo_playable": bool(ok[j]),
-                      "E": float(pap[r, j, 0]), "objective": float(obj[r, j, 0]),
-                      "walked": m is not None,
-                      "success": None if m is None else m["success"],
-                      "falls": None if m is None else m["fell"],
-                      "episodes": None if m is None else m["episodes"],
-                      "success_rate": None if m is None else m["success"] / m["episodes"]})
+        table.append(
+            {
+                "candidate": int(j),
+                **_origin(j, starts, phys_idx),
+                "servo_playable": bool(ok[j]),
+                "E": float(pap[r, j, 0]),
+                "objective": float(obj[r, j, 0]),
+                "walked": m is not None,
+                "success": None if m is None else m["success"],
+                "falls": None if m is None else m["fell"],
+                "episodes": None if m is None else m["episodes"],
+                "success_rate": None if m is None else m["success"] / m["episodes"],
+            }
+        )
     m = done.get(f"{r}:{chosen}")
-    lowest = order[0] if order else chosen
+    lowest = min(order, key=lambda j: pap[r, j, 0]) if order else chosen
     if m is None:
-        why = "no candidate was walked: the lowest paper E a servo can play"
+        why = (
+            "no candidate was walked: the physics search's best"
+            if phys_idx is not None and chosen == phys_idx
+            else "no candidate was walked: the lowest paper E a servo can play"
+        )
     else:
-        why = (f"highest battery success ({m['success']}/{m['episodes']}), then fewest falls "
-               f"({m['fell']}), then lowest paper E, of {len(walked)} walked of {len(order)} "
-               "candidate(s)")
-        why += ("; it is also the lowest paper E" if chosen == lowest else
-                f"; the lowest paper E (candidate {lowest}, E {pap[r, lowest, 0]:.2f}) "
-                "walked worse" if f"{r}:{lowest}" in done else "")
-    return {"table": table, "chosen": int(chosen), "why": why,
-            "success_rate": None if m is None else m["success"] / m["episodes"],
-            "falls": None if m is None else m["fell"]}
+        why = (
+            f"highest battery success ({m['success']}/{m['episodes']}), then fewest falls "
+            f"({m['fell']}), then lowest paper E, of {len(walked)} walked of {len(order)} "
+            "candidate(s)"
+        )
+        why += (
+            "; it is also the lowest paper E"
+            if chosen == lowest
+            else f"; the lowest paper E (candidate {lowest}, E {pap[r, lowest, 0]:.2f}) "
+            "walked worse"
+            if f"{r}:{lowest}" in done
+            else ""
+        )
+    return {
+        "table": table,
+        "chosen": int(chosen),
+        "why": why,
+        "success_rate": None if m is None else m["success"] / m["episodes"],
+        "falls": None if m is None else m["fell"],
+    }
 
 
 def _write(out, results, cards, roll, paper, say):
@@ -597,7 +1122,11 @@ def _write(out, results, cards, roll, paper, say):
     best = cards[f"run {results['best_run']}"]
     played = walk.sim_result(best)
     if played is not None:
-        say(f"design: MuJoCo check of the best gait: fell={played['fell']}, "
-            f"distance {played['distance_cm']:.1f} of {played['distance_nominal_cm']:.1f} cm")
-    say(f"design: wrote {out}/results.json, walk.json, walk.md, best_gait_joints.csv/.json and "
-        "figures")
+        say(
+            f"design: MuJoCo check of the best gait: fell={played['fell']}, "
+            f"distance {played['distance_cm']:.1f} of {played['distance_nominal_cm']:.1f} cm"
+        )
+    say(
+        f"design: wrote {out}/results.json, walk.json, walk.md, best_gait_joints.csv/.json and "
+        "figures"
+    )
