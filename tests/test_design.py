@@ -9,12 +9,7 @@ import pytest
 import bipedjax as bj
 from bipedjax.model import closed_loop
 from bipedjax.study import trajectory as traj
-from bipedjax.study.design import (
-    DESIGN_DOUBLE_SUPPORT,
-    DISTIL_CHUNKS,
-    design,
-    initial_weights,
-)
+from bipedjax.study.design import DESIGN_DOUBLE_SUPPORT, DISTIL_CHUNKS, design, initial_weights
 
 
 def test_initial_weights_start_at_the_gait_and_cut_the_feedback():
