@@ -30,6 +30,7 @@ from types import SimpleNamespace
 import numpy as np
 
 from bipedjax.runner.train import summarize
+from bipedjax.study import reproduce
 from bipedjax.study import stats as st
 
 __all__ = ["render", "analyse", "load", "fmt", "table", "FULL_STUDY"]
@@ -48,48 +49,12 @@ FULL_STUDY = dict(
 # each of the 10 runs; Table 4: summary; MATLAB 2020b, one run at a time).
 PAPER_NP, PAPER_GENERATIONS = 50, 2000
 PAPER_EVALUATIONS = PAPER_NP + PAPER_NP * PAPER_GENERATIONS
-# Paper (Table 3: E of each of the 10 runs; Table 4: summary; MATLAB 2020b, one run at a time).
-PAPER_TABLE3 = {
-    "DE": [
-        544.568,
-        353.814,
-        436.233,
-        343.809,
-        368.244,
-        406.201,
-        680.712,
-        361.987,
-        540.523,
-        379.065,
-    ],
-    "EDE": [
-        332.307,
-        353.814,
-        332.134,
-        334.724,
-        332.480,
-        342.878,
-        333.311,
-        332.442,
-        336.210,
-        390.073,
-    ],
-}
+# Paper (Table 3: E of each of the 10 runs; Table 4: summary; MATLAB 2020b, one run at a time):
+# the package's one copy of the published numbers (bipedjax.study.reproduce).
+PAPER_TABLE3 = {k: list(v) for k, v in reproduce.PAPER_TABLE3.items()}
 PAPER_TABLE4 = {
-    "DE": {
-        "best": 343.809,
-        "worst": 680.712,
-        "mean": 441.516,
-        "variance": 1.241e4,
-        "time_s": 17909.2,
-    },
-    "EDE": {
-        "best": 332.134,
-        "worst": 390.073,
-        "mean": 342.037,
-        "variance": 3.318e2,
-        "time_s": 18479.6,
-    },
+    k: {**{f: v[f] for f in ("best", "worst", "mean", "variance")}, "time_s": v["wall_s_per_run"]}
+    for k, v in reproduce.PAPER_TABLE4.items()
 }
 
 
