@@ -307,12 +307,15 @@ def fitness(weights, config: Config = Config(), tables: LoopTables | None = None
     return objective_terms(weights, config, tables)[..., 0]
 
 
-def robust_loop(weights, config: Config, plants: pl.Plant, keep: bool = False):
+def robust_loop(
+    weights, config: Config, plants: pl.Plant, keep: bool = False, tables: LoopTables | None = None
+):
     """:func:`closed_loop` of M networks on K plants, as one (M K)-row call.
 
     Args:
       weights: (M, D) weights.  config: the :class:`Config`.
-      plants: a :class:`~bipedjax.model.plant.Plant` of rows (K,).  keep: as for closed_loop.
+      plants: a :class:`~bipedjax.model.plant.Plant` of rows (K,).  keep, tables: as for
+        closed_loop.
 
     Returns:
       (terms (M, K, 3) [E, E1, E2] cm^2, traj None or closed_loop's with M K columns,
@@ -320,7 +323,7 @@ def robust_loop(weights, config: Config, plants: pl.Plant, keep: bool = False):
     """
     m, k = weights.shape[0], jnp.shape(plants.lag)[0]
     terms, traj = closed_loop(
-        jnp.repeat(weights, k, axis=0), config, keep, plant=pl.tile_plants(plants, m)
+        jnp.repeat(weights, k, axis=0), config, keep, plant=pl.tile_plants(plants, m), tables=tables
     )
     return terms.reshape(m, k, 3), traj
 

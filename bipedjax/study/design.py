@@ -41,6 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bipedjax.model import Config, closed_loop, objective_terms, robust_loop, rollout, sample_plants
+from bipedjax.model.loop import loop_tables
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
@@ -144,17 +145,18 @@ _adam = traj.adam  # the optimizer of every phase (its rate set per chunk)
 
 
 @functools.partial(jax.jit, static_argnames="n_steps")
-def _steps(w, state, lr, mu, target, mask, config, n_steps: int, plants=None):
+def _steps(w, state, lr, mu, target, mask, config, n_steps: int, plants=None, tables=None):
     """``n_steps`` Adam steps on sum(E + P + mu |u - target|^2) of the population w (M, D),
     u its gait parameters in bound units as the loop produced them (target (N, 4, M),
     :func:`bipedjax.study.trajectory.unit_error`); with ``plants`` (a Plant of rows (K,)),
-    each term the mean over the K plants (u the executed parameters)."""
+    each term the mean over the K plants (u the executed parameters); ``tables``: the config's
+    :func:`~bipedjax.model.loop.loop_tables` (None: computed inside the program)."""
 
     def loss(x):
         if plants is None:
-            terms, (_, _, p_k, _) = closed_loop(x, config, keep=True)
+            terms, (_, _, p_k, _) = closed_loop(x, config, keep=True, tables=tables)
             return jnp.sum(terms[:, 0] + mu * traj.unit_error(p_k, target, config))
-        terms, (_, _, p_k, _) = robust_loop(x, config, plants, keep=True)
+        terms, (_, _, p_k, _) = robust_loop(x, config, plants, keep=True, tables=tables)
         k = terms.shape[1]
         err = traj.unit_error(p_k, jnp.repeat(target, k, axis=2), config)
         return jnp.sum(terms[:, :, 0] + mu * err.reshape(terms.shape[:2])) / k
@@ -360,10 +362,13 @@ def _advance(
             cfg,
             chunk,
             plants,
+            loop_tables(cfg),
         )
         return s._replace(w=w, w_state=st), chunk
     if name == "trajectory":
-        c, st = traj.trajectory_steps(s.coef, s.coef_state, basis, jnp.float32(TRAJ_LR), cfg, chunk)
+        c, st = traj.trajectory_steps(
+            s.coef, s.coef_state, basis, jnp.float32(TRAJ_LR), cfg, chunk, loop_tables(cfg)
+        )
         return s._replace(coef=c, coef_state=st), chunk
     if name == "distil":
         n = chunk * DISTIL_CHUNKS
@@ -380,6 +385,7 @@ def _advance(
         cfg,
         chunk,
         plants,
+        loop_tables(cfg),
     )
     return s._replace(w=w, w_state=st), chunk
 

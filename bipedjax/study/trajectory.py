@@ -144,11 +144,13 @@ def adam_steps(loss, x: jax.Array, state, lr, n_steps: int, mask=None):
 
 
 @functools.partial(jax.jit, static_argnames="n_steps")
-def trajectory_steps(coef, state, basis, lr, config: Config, n_steps: int):
-    """``n_steps`` Adam steps on sum(E + P) of the loop driven by the splines coef (M, K, 4)."""
+def trajectory_steps(coef, state, basis, lr, config: Config, n_steps: int, tables=None):
+    """``n_steps`` Adam steps on sum(E + P) of the loop driven by the splines coef (M, K, 4);
+    ``tables``: the config's :func:`~bipedjax.model.loop.loop_tables` (None: computed inside)."""
 
     def loss(c):
-        return jnp.sum(closed_loop(None, config, params=spline_params(c, basis, config))[0][:, 0])
+        e = closed_loop(None, config, params=spline_params(c, basis, config), tables=tables)[0]
+        return jnp.sum(e[:, 0])
 
     return adam_steps(loss, coef, state, lr, n_steps)
 
