@@ -220,3 +220,26 @@ def test_chained_gain_helpers_against_brute_force():
             assert total[b] == -np.inf
         else:
             np.testing.assert_allclose(total[b], np.log10(full), rtol=1e-10, err_msg="product")
+
+
+def test_feedback_gait_weights_gives_the_gait_and_the_gains():
+    """At zero deviation the NARX (the NumPy oracle) outputs p; its slopes in the deviation
+    x_real - x_ref, y_real - y_ref are the gains asked (central differences, float64)."""
+    cfg = bj.Config()
+    p = np.array([9.3, 1.1, 2.6, 1.7])
+    gains = np.array([[0.5, -0.2], [0.0, 0.3], [-0.4, 0.0], [0.1, 0.8]])
+    w = an.feedback_gait_weights(p, gains, cfg).astype(np.float64)
+    ref = np.array([1.3, -0.7])
+    phi0 = np.array([[ref[0], ref[1], ref[0], ref[1]]])
+    np.testing.assert_allclose(narx_numpy(phi0, w[None])[0], p, rtol=1e-5)
+    h = 1e-4
+    for j in range(2):
+        d = np.zeros((1, 4))
+        d[0, j] = h
+        slope = (narx_numpy(phi0 + d, w[None])[0] - narx_numpy(phi0 - d, w[None])[0]) / (2 * h)
+        np.testing.assert_allclose(slope, gains[:, j], atol=2e-3)
+    # the reference input enters with the opposite sign: only the deviation counts
+    moved = phi0 + np.array([[0.4, 0.4, 0.4, 0.4]])
+    np.testing.assert_allclose(narx_numpy(moved, w[None])[0], p, rtol=1e-5)
+    with pytest.raises(ValueError, match="gains"):
+        an.feedback_gait_weights(p, np.zeros((4, 3)), cfg)

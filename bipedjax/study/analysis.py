@@ -21,6 +21,7 @@ __all__ = [
     "step_jacobians",
     "ConstantGait",
     "constant_gait_weights",
+    "feedback_gait_weights",
     "best_constant_gait",
     "cross_evaluate",
     "MannWhitney",
@@ -146,6 +147,50 @@ def constant_gait_weights(p, config: Config = Config()) -> np.ndarray:
     if not np.all((frac > 0) & (frac < 1)):
         raise ValueError(f"constant_gait_weights: p must lie strictly inside [{lo}, {hi}], got {p}")
     return _bias_weights(frac, config.dim)
+
+
+def feedback_gait_weights(
+    p, gains, config: Config = Config(), input_gain: float = 1.0
+) -> np.ndarray:
+    """Weights (D,) of the constant gait p with a linear feedback of the fed-back ZMP.
+
+    The NARX (eq. 6) is built so that p(k) = p where the regressor's deviation
+    e = (x_real(k-1) - x_ref(k), y_real(k-1) - y_ref(k)) is 0, with
+    dp/de = ``gains`` there: hidden node 0 reads e_x (v = +a on x_real, -a on x_ref), node 1
+    reads e_y; the others are unused (V = 0, W = 0); b_h = 0 and the output biases are
+    shifted so that e = 0 gives p. Away from e = 0 the two sigmoids saturate the feedback.
+
+    Args:
+      p: (4,) the gait (S, H, h, n), cm, strictly inside [lo, hi].
+      gains: (4, 2) dp_o / de_j at e = 0, cm per cm (row o: S, H, h, n; column j: x, y).
+      config: the model (its bounds and hidden size, >= 2).  input_gain: a, the hidden
+        nodes' weight on e (> 0; larger saturates sooner).
+
+    Returns:
+      (D,) float32 weights (Table 5 layout).
+    """
+    q = config.hidden
+    gains = np.asarray(gains, np.float64)
+    if q < 2 or gains.shape != (4, 2) or not np.all(np.isfinite(gains)):
+        raise ValueError(
+            f"feedback_gait_weights: gains must be a finite (4, 2) array and hidden >= 2, "
+            f"got shape {gains.shape}, hidden {q}"
+        )
+    if not (np.isfinite(input_gain) and input_gain > 0):
+        raise ValueError(f"feedback_gait_weights: input_gain must be > 0, got {input_gain}")
+    w = constant_gait_weights(p, config).astype(np.float64)
+    lo, hi = np.asarray(config.lo, np.float64), np.asarray(config.hi, np.float64)
+    u = (np.asarray(p, np.float64) - lo) / (hi - lo)
+    v = np.zeros((4, q))
+    v[0, 0], v[2, 0], v[1, 1], v[3, 1] = input_gain, -input_gain, input_gain, -input_gain
+    # dp_o/de_j = span_o u_o (1 - u_o) W[j, o] a / 4 (both sigmoids' slopes at the centre)
+    out = 4.0 * gains.T / (input_gain * ((hi - lo) * u * (1.0 - u))[None, :])  # (2, 4)
+    big_w = np.zeros((q, 4))
+    big_w[:2] = out
+    w[: 4 * q] = v.ravel()
+    w[5 * q : 9 * q] = big_w.ravel()
+    w[9 * q :] -= 0.5 * out.sum(0)  # sigmoid(0) = 1/2 of each feedback node
+    return w.astype(np.float32)
 
 
 def _bias_weights(u, dim):

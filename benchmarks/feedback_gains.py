@@ -1,0 +1,255 @@
+"""Does feedback of the measured CoP help a gait hold pushes? A sweep of hand-built feedback laws.
+
+The NARX's two fed-back inputs (x_real(k-1), y_real(k-1), paper eq. 6) are the only way the
+network can react to the robot. ``design`` holds their weights at 0 (trained in the model they
+destabilised its loop: docs/DESIGN.md), so its gaits' closed loop is their open loop. This
+script asks the question directly, without training: it builds constant gaits p with a linear
+feedback law p(k) = p + K e(k), e = (x_real(k-1) - x_ref(k), y_real(k-1) - y_ref(k))
+(:func:`bipedjax.study.analysis.feedback_gait_weights`), and walks them on the robot with the
+network online (:func:`bipedjax.sim.closed_loop.run_closed_loop`: the measured CoP, filtered
+and delayed, in place of the model's ZMP).
+
+1. **Screen**: for each base gait (the zero weights' mid-range gait; the best constant gait
+   with its foot lift H at mid-range, the point design's physics search starts from and its
+   chosen gaits sit at), every single entry of K (S, H, h, n on e_x and e_y) at each of
+   ``--gains``, on a screening battery of pushes (20 and 30 cm/s, each direction, at a
+   quarter and three quarters of step 4 of ``--screen-steps``) and the undisturbed walk.
+2. **Confirm**: each base's best K of the screen (most successes, then fewest falls; K = 0
+   when nothing beats it), and the best entries combined, on the standard battery's 80 pushes
+   (:func:`bipedjax.sim.battery.standard_battery`), closed loop and open loop (the same network,
+   its model trajectory replayed), against the issue's goal: closed >= open + 10 points.
+
+Every network's paper E (eq. 11, cm², the model with design's double support) is reported
+beside its walks. Writes ``--out`` (JSON) and ``--doc`` (docs/FEEDBACK.md).
+
+    PYTHONPATH=$PWD .venv/bin/python benchmarks/feedback_gains.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import bipedjax as bj
+from bipedjax.sim import battery as bt
+from bipedjax.sim import closed_loop as cl
+from bipedjax.sim.batch import run_episodes, success
+from bipedjax.study import analysis as an
+from bipedjax.study.design import DESIGN_DOUBLE_SUPPORT
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import meta, write_json  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUTPUTS = ("S", "H", "h", "n")
+#: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
+ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
+SCREEN_PUSHES = ((20.0, 0.25), (20.0, 0.75), (30.0, 0.25), (30.0, 0.75))
+
+
+def screen_battery(steps: int) -> list[bt.Episode]:
+    """The screening walks: :data:`SCREEN_PUSHES` in each direction in step min(4, steps // 2),
+    and the undisturbed walk; ``steps`` steps each."""
+    ps = min(bt.PUSH_STEP, steps // 2)
+    eps = [
+        bt.Episode("push", steps, push_direction=d, push_size=s, push_phase=ph, push_step=ps)
+        for d in bt.DIRECTIONS
+        for s, ph in SCREEN_PUSHES
+    ]
+    return eps + [bt.Episode("nominal", steps)]
+
+
+def score(measures: list[dict]) -> dict:
+    ok = [success(m) for m in measures]
+    return {
+        "success": int(sum(ok)),
+        "episodes": len(ok),
+        "fell": int(sum(m["fell"] for m in measures)),
+        "foot_rotated": int(sum(m["foot_rotated"] for m in measures)),
+        "pattern": "".join("1" if o else "0" for o in ok),
+    }
+
+
+def k_label(k: np.ndarray) -> str:
+    parts = [
+        f"{OUTPUTS[o]} <- {k[o, j]:+g} e_{'xy'[j]}"
+        for o in range(4)
+        for j in range(2)
+        if k[o, j] != 0
+    ]
+    return ", ".join(parts) or "K = 0"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--gains", type=float, nargs="+", default=[-0.5, -0.2, 0.2, 0.5])
+    ap.add_argument("--screen-steps", type=int, default=8)
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--quick", action="store_true", help="2 gains, 4 steps, no confirmation")
+    ap.add_argument("--out", default="results/bench/feedback_gains.json")
+    ap.add_argument("--doc", default=os.path.join(ROOT, "docs", "FEEDBACK.md"))
+    args = ap.parse_args()
+    if args.quick:
+        args.gains, args.screen_steps = [-0.5, 0.5], 4
+    cfg = bj.Config(double_support=DESIGN_DOUBLE_SUPPORT)
+    lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
+    t_all = time.perf_counter()
+    cg = an.best_constant_gait(cfg)
+    cg_h = cg.p.copy()
+    cg_h[1] = 0.5 * (lo[1] + hi[1])
+    bases = {
+        "zero weights (mid-range gait)": 0.5 * (lo + hi),
+        "constant gait, H at mid-range": cg_h,
+    }
+    eps = screen_battery(args.screen_steps)
+    out = {"bases": {}, "screen_episodes": [e.to_dict() for e in eps]}
+
+    def walk(w, episodes, mode):
+        if mode == "closed":
+            return cl.run_closed_loop(w, cfg, episodes, nthread=args.threads)
+        return run_episodes(bj.rollout(w, cfg), cfg, episodes, nthread=args.threads)
+
+    for name, p in bases.items():
+        rows = []
+        for entry in [None] + [(o, j, g) for (o, j) in ENTRIES for g in args.gains]:
+            k = np.zeros((4, 2))
+            if entry is not None:
+                k[entry[0], entry[1]] = entry[2]
+            w = an.feedback_gait_weights(p, k, cfg)
+            t0 = time.perf_counter()
+            s = score(walk(w, eps, "closed"))
+            row = dict(
+                s,
+                gains=k.tolist(),
+                label=k_label(k),
+                paper_e=float(bj.fitness(w, cfg)),
+                seconds=time.perf_counter() - t0,
+            )
+            rows.append(row)
+            print(
+                f"[{name}] {row['label']}: {s['success']}/{s['episodes']} (fell {s['fell']}), "
+                f"E {row['paper_e']:.1f}",
+                flush=True,
+            )
+        base0 = rows[0]
+        better = [
+            r for r in rows[1:] if (r["success"], -r["fell"]) > (base0["success"], -base0["fell"])
+        ]
+        best = max(rows, key=lambda r: (r["success"], -r["fell"], r is base0))
+        out["bases"][name] = {"p": p.tolist(), "screen": rows}
+        if args.quick:
+            continue
+        # the best single entries of each improving (output, axis), combined
+        comb = np.zeros((4, 2))
+        for o, j in ENTRIES:
+            cand = [r for r in better if np.asarray(r["gains"])[o, j] != 0]
+            if cand:
+                comb[o, j] = np.asarray(
+                    max(cand, key=lambda r: (r["success"], -r["fell"]))["gains"]
+                )[o, j]
+        picks = {"screen's best": np.asarray(best["gains"])}
+        if np.count_nonzero(comb) > 1:
+            picks["improving entries combined"] = comb
+        pushes = [e for e in bt.standard_battery(0).episodes if e.kind == "push"]
+        conf = []
+        for why, k in picks.items():
+            w = an.feedback_gait_weights(p, k, cfg)
+            res = {
+                "why": why,
+                "gains": k.tolist(),
+                "label": k_label(k),
+                "paper_e": float(bj.fitness(w, cfg)),
+            }
+            for mode in ("closed", "open"):
+                t0 = time.perf_counter()
+                res[mode] = dict(score(walk(w, pushes, mode)), seconds=time.perf_counter() - t0)
+            conf.append(res)
+            print(
+                f"[{name}] standard pushes, {res['label']}: closed {res['closed']['success']}/80, "
+                f"open {res['open']['success']}/80",
+                flush=True,
+            )
+        out["bases"][name]["confirm"] = conf
+    out["meta"] = meta(
+        args=vars(args),
+        seconds=time.perf_counter() - t_all,
+        commit=subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
+        ).stdout.strip(),
+        date=datetime.date.today().isoformat(),
+    )
+    write_json(args.out, out)
+    if args.doc:
+        with open(args.doc, "w") as fh:
+            fh.write(render(out))
+        print(f"wrote {args.doc}")
+
+
+def render(out: dict) -> str:
+    m = out["meta"]
+    a = m["args"]
+    lines = [
+        "# Feedback of the measured CoP: does it help a gait hold pushes?",
+        "",
+        f"Written by `benchmarks/feedback_gains.py` (run on {m['date']} at commit {m['commit']}, "
+        f"{m.get('cpu', '?')}, load average at the end {m['loadavg_end'][0]:.2f}, "
+        f"{m['seconds'] / 60:.0f} min; raw numbers in `{a['out']}`); do not edit by hand.",
+        "",
+        "The question behind the closed-loop target of docs/DESIGN.md: can the NARX's fed-back "
+        "inputs, fed the CoP measured on the robot, make a gait hold pushes it does not hold "
+        "open loop? No training here: each network is a constant gait p with a linear feedback "
+        "law p(k) = p + K e(k), e = (x_real(k-1) - x_ref(k), y_real(k-1) - y_ref(k)) "
+        "(`bipedjax.study.analysis.feedback_gait_weights`: two hidden nodes, the slope K at "
+        "e = 0, saturating away from it), walked with the network online "
+        "(`bipedjax.sim.closed_loop.run_closed_loop`, CoP filter "
+        f"{cl.COP_TAU} s, delay {cl.COP_DELAY} sample). The default robot with design's double "
+        f"support {DESIGN_DOUBLE_SUPPORT}. Success as the battery's: no fall, no support-foot "
+        "rotation, >= 90 % of the commanded distance. Paper E (eq. 11, cm²) is the model's, "
+        "with the same feedback acting on the model's own ZMP.",
+        "",
+        f"**Screen** ({out['screen_episodes'][0]['steps']} steps: pushes of "
+        + ", ".join(f"{s:g} cm/s at phase {ph:g}" for s, ph in SCREEN_PUSHES)
+        + " of step 4 in each direction, then the undisturbed walk; "
+        f"{len(out['screen_episodes'])} walks, closed loop):",
+        "",
+    ]
+    for name, b in out["bases"].items():
+        p = ", ".join(f"{v:.2f}" for v in b["p"])
+        lines += [
+            f"### {name}: p = ({p}) cm",
+            "",
+            "| K | success | fell | foot rotated | paper E |",
+            "|---|---|---|---|---|",
+        ]
+        for r in b["screen"]:
+            lines.append(
+                f"| {r['label']} | {r['success']}/{r['episodes']} | {r['fell']} | "
+                f"{r['foot_rotated']} | {r['paper_e']:.1f} |"
+            )
+        lines.append("")
+        if b.get("confirm"):
+            lines += [
+                "On the standard battery's 80 pushes (20 steps, seed 0):",
+                "",
+                "| K | why | closed loop | open loop | closed - open | paper E |",
+                "|---|---|---|---|---|---|",
+            ]
+            for c in b["confirm"]:
+                d = 100 * (c["closed"]["success"] - c["open"]["success"]) / 80
+                lines.append(
+                    f"| {c['label']} | {c['why']} | {c['closed']['success']}/80 "
+                    f"(fell {c['closed']['fell']}) | {c['open']['success']}/80 "
+                    f"(fell {c['open']['fell']}) | {d:+.1f} points | {c['paper_e']:.1f} |"
+                )
+            lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    main()
