@@ -9,6 +9,7 @@ XLA's CPU flags for the closed loop where the user set none and JAX's backend ha
 
 import importlib
 
+from bipedjax.errors import ParamError
 from bipedjax.xla_setup import configure_import
 
 configure_import()  # XLA's CPU flags for the closed loop, if nobody set any (docs/PERFORMANCE.md)
@@ -16,6 +17,7 @@ configure_import()  # XLA's CPU flags for the closed loop, if nobody set any (do
 __all__ = [
     "Config",
     "PAPER_WEIGHTS",
+    "ParamError",
     "Rollout",
     "fitness",
     "fitness_fn",

@@ -15,6 +15,8 @@ from __future__ import annotations
 import contextlib
 import os
 
+from bipedjax.errors import ParamError
+
 __all__ = ["MEMBER_FLOATS", "SAMPLE_FLOATS", "available_bytes", "check_fits", "estimate_bytes"]
 
 #: float32 numbers held per evaluated member: 8 per weight (population, trials, donors,
@@ -90,8 +92,9 @@ def check_fits(
         return estimate_bytes(s["runs"] * s["pop_size"], dim, s["n_samples"])
 
     name = min(sizes, key=without)
-    raise ValueError(
-        f"{name}={sizes[name]}: needs about {_gb(need)} of memory ({runs} run(s) x "
-        f"NP = {pop_size} member(s) x N = {n_samples} samples), {_gb(have)} are "
-        f"available; use a smaller {name}"
+    raise ParamError(
+        name,
+        sizes[name],
+        f"needs about {_gb(need)} of memory ({runs} run(s) x NP = {pop_size} member(s) x "
+        f"N = {n_samples} samples), {_gb(have)} are available; use a smaller {name}",
     )

@@ -435,19 +435,35 @@ def test_load_config_file_fields_and_precedence(tmp_path):
 
 
 def test_runner_errors_map_to_flags():
+    from bipedjax.errors import NO_VALUE, ParamError
+
     class Args:
         pop_size, f_range, out = 4, [0.9, 0.3], ""
 
-    e = errors.from_value_error(ValueError("pop_size=4: must be >= 6 (x)"), Args())
+    e = errors.from_value_error(ParamError("pop_size", 4, "must be >= 6 (x)"), Args())
     assert str(e) == "--pop-size 4: must be >= 6 (x)"
-    e = errors.from_value_error(ValueError("f_lo=0.9: must be <= f_hi = 0.3 for EDE"), Args())
+    e = errors.from_value_error(
+        ParamError("f_lo", 0.9, "must be <= f_hi = 0.3 for EDE", shown="0.9"), Args()
+    )
     assert str(e) == "--f-range 0.9 0.3: f_lo must be <= f_hi = 0.3 for EDE"
-    assert str(errors.from_value_error(ValueError("out='': empty"), Args())) == "--out '': empty"
-    assert errors.from_value_error(ValueError("weights: bad"), Args()) is None
+    assert str(errors.from_value_error(ParamError("out", "", "empty"), Args())) == "--out '': empty"
+    # nothing parses messages: a plain ValueError, or a setting of another owner, names no flag
+    assert errors.from_value_error(ValueError("pop_size=4: must be >= 6"), Args()) is None
+    assert errors.from_value_error(ParamError("pop_size", 4, "x", owner="plant"), Args()) is None
+    assert errors.from_value_error(ParamError("weights", 1, "bad"), Args()) is None
     assert (
-        str(errors.from_value_error(ValueError("resume: x.npz was made with a=1"), Args()))
+        str(
+            errors.from_value_error(
+                ParamError("resume", NO_VALUE, "x.npz was made with a=1"), Args()
+            )
+        )
         == "--resume: x.npz was made with a=1"
     )
+    # the layers below raise it, with the message the library user reads
+    with pytest.raises(ParamError, match=r"^Config.lam=2.0: allowed \[0, 1\]$") as info:
+        bj.Config(lam=2.0)
+    assert (info.value.name, info.value.value, info.value.owner) == ("lam", 2.0, "Config")
+    assert errors.PARAM_FLAGS["lam"] == "--lam" and errors.PARAM_FLAGS["cr_lo"] == "--cr-range"
 
 
 def test_simulate_without_mujoco_says_how_to_install(tmp_path, capsys, monkeypatch):

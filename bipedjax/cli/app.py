@@ -32,7 +32,13 @@ from bipedjax.optimizers import distributed
 from bipedjax.runner import files
 from bipedjax.runner.config_file import load_robot
 from bipedjax.sim.mjcf import SimConfig
-from bipedjax.runner.train import ALGO_NAMES, OPTIMIZER_SETTINGS, make_spec, train
+from bipedjax.runner.train import (
+    ALGO_NAMES,
+    CONFIG_SETTINGS,
+    OPTIMIZER_SETTINGS,
+    make_spec,
+    train,
+)
 from bipedjax.study import reproduce as rp
 from bipedjax.study import walk
 from bipedjax.xla_setup import configure_cache, configure_cpu
@@ -40,7 +46,6 @@ from bipedjax.xla_setup import configure_cache, configure_cpu
 __all__ = ["main", "build_parser"]
 
 #: Config fields with a flag of their own (argparse dest = field name).
-CONFIG_FLAGS = ("accel", "n_samples", "lam", "h_ref")
 #: Commands that run in several processes (--coordinator ...), and those --resume continues.
 _MULTIPROCESS = ("train", "reproduce", "sweep")
 _RESUMABLE = _MULTIPROCESS + ("design", "robustness")
@@ -520,7 +525,7 @@ def _robot(args, info: dict | None = None) -> tuple[Config, SimConfig]:
         except ValueError as e:
             reason = str(e).removeprefix(f"{args.config}: ")
             raise ArgError("--config", args.config, reason) from None
-    flags = {k: getattr(args, k) for k in CONFIG_FLAGS if getattr(args, k) is not None}
+    flags = {k: getattr(args, k) for k in CONFIG_SETTINGS if getattr(args, k) is not None}
     if flags:
         try:
             config = config.replace(**flags)

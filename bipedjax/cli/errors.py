@@ -1,54 +1,57 @@
 """Errors of the command line, named as the user typed them.
 
-The runner raises ``ValueError`` naming the *parameter* (``"pop_size=4: must be >= 6 (...)"``,
-``"Config.lam=2.0: allowed [0, 1]"``, ``"resume: ..."``); :func:`from_value_error` turns the
-parameter into its flag and the value into what was typed (``"--pop-size 4: must be >= 6
+The layers below raise :class:`bipedjax.errors.ParamError` naming the *setting*
+(``pop_size``, ``Config.lam``, ``resume``); :func:`from_value_error` turns it into its flag
+through :data:`PARAM_FLAGS` and the value into what was typed (``"--pop-size 4: must be >= 6
 (...)"``). :class:`ArgError` is what the commands raise themselves.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import errno
-import re
 from typing import Any
+
+from bipedjax.errors import NO_VALUE, ParamError
+from bipedjax.model.config import Config
+from bipedjax.runner.train import OPTIMIZER_SETTINGS
 
 __all__ = ["ArgError", "PARAM_FLAGS", "from_value_error", "os_error_message"]
 
-#: Runner parameter (or Config field) -> command-line flag (``pop_size`` -> ``--pop-size``).
-PARAM_FLAGS = {
-    name: "--" + name.replace("_", "-")
-    for name in (
-        "algo",
-        "runs",
-        "generations",
-        "pop_size",
-        "seed",
-        "chunk",
-        "devices",
-        "polish_steps",
-        "polish_lr",
-        "threshold",
-        "n_samples",
-        "accel",
-        "lam",
-        "h_ref",
-        "out",
-        "resume",
-        "steps",
-        "coordinator",
-        "num_processes",
-        "process_id",
-        "budget_s",
-        "starts",
-        "speed_limit",
-        "margin_weight",
-    )
-}
-PARAM_FLAGS.update(
-    f="--F", cr="--CR", f_lo="--f-range", f_hi="--f-range", cr_lo="--cr-range", cr_hi="--cr-range"
+#: Arguments of the runners (train, design, simulate, sweep, multi-process) with a flag.
+_RUNNER_ARGS = (
+    "algo",
+    "runs",
+    "generations",
+    "pop_size",
+    "seed",
+    "chunk",
+    "devices",
+    "polish_steps",
+    "polish_lr",
+    "out",
+    "resume",
+    "steps",
+    "coordinator",
+    "num_processes",
+    "process_id",
+    "budget_s",
+    "starts",
 )
 
-_MESSAGE = re.compile(r"^(?:Config\.)?([A-Za-z_][\w.]*?)(?:=(.*?))?: (.*)$", re.S)
+
+def _flag(dest: str) -> str:
+    return "--" + dest.replace("_", "-")
+
+
+#: Setting -> command-line flag, the one table: every Config field, the runners' arguments and
+#: every optimizer parameter (``pop_size`` -> ``--pop-size``, ``f_lo`` -> ``--f-range``). A
+#: setting the command has no flag for is reported by what holds it (``--config``).
+PARAM_FLAGS = {
+    **{f.name: _flag(f.name) for f in dataclasses.fields(Config)},
+    **{a: _flag(a) for a in _RUNNER_ARGS},
+    **{p: _flag(dest) for dest, (params, _) in OPTIMIZER_SETTINGS.items() for p in params},
+}
 
 
 class ArgError(ValueError):
@@ -70,26 +73,26 @@ def from_value_error(err: ValueError, args, *, allowed: set[str] | None = None) 
     """The runner's ``err`` as an :class:`ArgError` naming the flag; None if no flag fits.
 
     Args:
-      err: a ``ValueError`` whose message is ``"name=value: reason"`` or ``"name: reason"``.
+      err: an error of the layers below; only a :class:`~bipedjax.errors.ParamError` names a
+        setting (anything else: None).
       args: the parsed command line (for what was typed).
-      allowed: parameters that may be named by their flag (default: all of
+      allowed: settings that may be named by their flag (default: all of
         :data:`PARAM_FLAGS` that this command has).
     """
-    m = _MESSAGE.match(str(err))
-    if m is None:
+    if not isinstance(err, ParamError) or err.owner not in (None, "Config"):
         return None
-    name, value, reason = m.groups()
+    name, reason = err.name, err.allowed
     flag = PARAM_FLAGS.get(name)
     if flag is None or (allowed is not None and name not in allowed):
         return None
-    if flag == "--resume":
+    if err.value is NO_VALUE:
         return ArgError(flag, None, reason)
     typed = _typed(args, flag)
     if typed is None and flag != "--out":
         return None
     if flag in ("--f-range", "--cr-range"):
         reason = f"{name} {reason}"
-    shown = typed if typed is not None else value
+    shown = typed if typed is not None else err.value
     return ArgError(flag, "''" if shown == "" else shown, reason)
 
 

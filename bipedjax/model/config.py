@@ -14,6 +14,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.memory import available_bytes, estimate_bytes
 from bipedjax.model.kinematics import gait_positions, phase
 from bipedjax.model.narx import weight_dim
@@ -132,8 +133,11 @@ class Config:
                 allowed = "4 finite numbers (S, H, h, n)" if vector else "a finite real number"
                 _fail(name, value, allowed)
             if vector and len(norm) != 4:
-                raise ValueError(
-                    f"Config.{name}={value!r}: must have 4 entries (S, H, h, n), got {len(norm)}"
+                raise ParamError(
+                    name,
+                    value,
+                    f"must have 4 entries (S, H, h, n), got {len(norm)}",
+                    owner="Config",
                 )
             object.__setattr__(self, name, norm)
         for name, allowed in _CHOICES.items():
@@ -258,7 +262,7 @@ jax.tree_util.register_pytree_with_keys(Config, _flatten_with_keys, _unflatten, 
 
 
 def _fail(name: str, value: Any, allowed: str) -> None:
-    raise ValueError(f"Config.{name}={value!r}: allowed {allowed}")
+    raise ParamError(name, value, f"allowed {allowed}", owner="Config")
 
 
 def _real(name: str, v: Any) -> float:

@@ -28,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.model.narx import narx
 
 __all__ = [
@@ -106,7 +107,7 @@ def check_plant(plant: Plant) -> Plant:
         text, ok = allowed[name]
         if not np.all(np.isfinite(v) & ok(v)):
             bad = v.ravel()[~(np.isfinite(v) & ok(v)).ravel()][0]
-            raise ValueError(f"plant.{name}={bad!r}: must be {text}")
+            raise ParamError(name, bad, f"must be {text}", owner="plant")
     return Plant(*(jnp.asarray(v, jnp.float32) for v in leaves))
 
 
@@ -120,7 +121,7 @@ def sample_plants(seed: int, k: int) -> Plant:
       A :class:`Plant` of float32 rows (k,).
     """
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise ValueError(f"k={k!r}: the number of plants must be an integer >= 1")
+        raise ParamError("k", k, "the number of plants must be an integer >= 1")
     rng = np.random.default_rng(seed)
     vals = {}
     for name in Plant._fields:

@@ -24,6 +24,8 @@ from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
+from bipedjax.errors import ParamError
+
 __all__ = [
     "HEARTBEAT_TIMEOUT_S",
     "JOIN_TIMEOUT_S",
@@ -107,25 +109,26 @@ def resolve(
     missing = [k for k, v in given.items() if v is None]
     if missing:
         k = missing[0]
-        raise ValueError(
-            f"{k}=None: coordinator, num_processes and process_id go together "
-            f"(missing: {', '.join(missing)})"
+        raise ParamError(
+            k,
+            None,
+            "coordinator, num_processes and process_id go together "
+            f"(missing: {', '.join(missing)})",
         )
     host, _, port = str(coordinator).rpartition(":")
     if not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(
-            f"coordinator={coordinator!r}: must be HOST:PORT with a port in [1, 65535]"
-        )
+        raise ParamError("coordinator", coordinator, "must be HOST:PORT with a port in [1, 65535]")
     for k in ("num_processes", "process_id"):
         v = given[k]
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
-            raise ValueError(f"{k}={v!r}: must be an integer")
+            raise ParamError(k, v, "must be an integer")
     if num_processes < 1:
-        raise ValueError(f"num_processes={num_processes}: must be >= 1")
+        raise ParamError("num_processes", num_processes, "must be >= 1")
     if not 0 <= process_id < num_processes:
-        raise ValueError(
-            f"process_id={process_id}: must lie in [0, {num_processes - 1}] "
-            f"(num_processes = {num_processes})"
+        raise ParamError(
+            "process_id",
+            process_id,
+            f"must lie in [0, {num_processes - 1}] (num_processes = {num_processes})",
         )
     if num_processes == 1:
         return None

@@ -1,5 +1,6 @@
 """Argument checks for the drivers, done in Python before anything is traced or compiled: every
-failure is a ``ValueError`` that names the argument and the allowed range."""
+failure is a ``ValueError`` that names the argument and the allowed range (a
+:class:`bipedjax.errors.ParamError` where it concerns one named setting)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,8 @@ from typing import Any
 
 import jax.numpy as jnp
 import numpy as np
+
+from bipedjax.errors import ParamError
 
 from .base import Algorithm
 
@@ -30,7 +33,7 @@ __all__ = [
 def check_int(name: str, value: Any, minimum: int, why: str = "") -> int:
     """``value`` as an int ``>= minimum`` (bools refused); ``why`` follows the bound in errors."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}{why}, got {value!r}")
+        raise ParamError(name, value, f"must be an integer >= {minimum}{why}")
     return int(value)
 
 
@@ -76,26 +79,38 @@ def resolve_params(algo: Algorithm, params: Any = None):
 
     Returns:
       ``Params`` of () float32 arrays, each inside ``algo.param_ranges``.
+
+    Raises:
+      ParamError: naming the first bad parameter (``"F=3: must lie in [0, 2] for DE"``).
     """
     defaults = algo.default_params()
     values = params_to_dict(defaults)
+    label = algo.name.upper()
     given = {} if params is None else params
     given = given._asdict() if hasattr(given, "_asdict") else dict(given)
     for k, v in given.items():
         if k not in values:
-            raise ValueError(
-                f"unknown parameter {k!r} for {algo.name!r}; allowed: {', '.join(values)}"
+            raise ParamError(
+                k, v, f"not a parameter of {label} (its parameters: {', '.join(values)})"
             )
-        values[k] = float(np.asarray(v))
+        try:
+            if isinstance(v, (bool, str, bytes)):
+                raise TypeError
+            values[k] = float(np.asarray(v))
+        except (TypeError, ValueError):
+            raise ParamError(k, v, "must be a number") from None
+        if not math.isfinite(values[k]):
+            raise ParamError(k, v, "must be a finite number", shown=str(v))
     for k, lo, hi in algo.param_ranges:
         if not lo <= values[k] <= hi:  # NaN too
-            raise ValueError(
-                f"parameter {k} of {algo.name!r} must lie in [{lo}, {hi}], got {values[k]}"
+            raise ParamError(
+                k, values[k], f"must lie in [{lo:g}, {hi:g}] for {label}", shown=f"{values[k]:g}"
             )
     for k, v in values.items():
-        if k.endswith("_lo") and v > values[k[:-3] + "_hi"]:
-            raise ValueError(
-                f"parameter {k} must be <= {k[:-3]}_hi, got {v} > {values[k[:-3] + '_hi']}"
+        hi_key = k[:-3] + "_hi"
+        if k.endswith("_lo") and v > values[hi_key]:
+            raise ParamError(
+                k, v, f"must be <= {hi_key} = {values[hi_key]:g} for {label}", shown=f"{v:g}"
             )
     return type(defaults)(**{k: jnp.float32(v) for k, v in values.items()})
 
@@ -114,7 +129,7 @@ def check_tol(name: str, value: Any) -> float:
     with contextlib.suppress(TypeError, ValueError):
         v = float(value)
     if isinstance(value, bool) or not (math.isfinite(v) and v >= 0):
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        raise ParamError(name, value, "must be a finite number >= 0")
     return v
 
 

@@ -21,6 +21,7 @@ from typing import Any, Callable, Iterator
 
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.model import PAPER_WEIGHTS
 
 __all__ = [
@@ -58,8 +59,13 @@ class WeightsError(ValueError):
     """A weights source that cannot be used (missing, wrong shape or type, non-finite)."""
 
 
-class OutDirError(ValueError):
-    """An output folder that cannot be created or written, or that another process writes."""
+class OutDirError(ParamError):
+    """An output folder that cannot be created or written, or that another process writes:
+    a :class:`~bipedjax.errors.ParamError` of ``out`` (``"out=DIR: reason"``)."""
+
+    def __init__(self, path: Any, reason: str):
+        path = os.fspath(path)
+        super().__init__("out", path, reason, shown=str(path) if path.strip() else repr(path))
 
 
 def _number_list(w: list, what: str) -> list:
@@ -259,8 +265,7 @@ def check_out_dir(path: str | os.PathLike) -> str:
     """
     if not os.fspath(path).strip():
         raise OutDirError(
-            f"out={os.fspath(path)!r}: an empty folder name (give a folder, "
-            "e.g. results/run1; '.' for the current one)"
+            path, "an empty folder name (give a folder, e.g. results/run1; '.' for the current one)"
         )
     path = os.path.abspath(os.fspath(path))
     probe = path
@@ -268,13 +273,13 @@ def check_out_dir(path: str | os.PathLike) -> str:
         probe = os.path.dirname(probe)
     if not os.path.isdir(probe):
         what = "is not a folder" if probe == path else f"cannot be made: {probe!r} is not a folder"
-        raise OutDirError(f"out={path}: {what}")
+        raise OutDirError(path, what)
     try:
         fd, tmp = tempfile.mkstemp(dir=probe, prefix=".bipedjax-probe-")
         os.close(fd)
         os.unlink(tmp)
     except OSError as e:
-        raise OutDirError(f"out={path}: not writable ({e.strerror or e})") from None
+        raise OutDirError(path, f"not writable ({e.strerror or e})") from None
     return path
 
 
@@ -337,8 +342,9 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
             if e.errno != errno.ELOOP:
                 raise
             raise OutDirError(
-                f"out={out_dir}: its lock {path} is a symbolic link; remove it "
-                "(bipedjax makes its own) or use another folder"
+                out_dir,
+                f"its lock {path} is a symbolic link; remove it "
+                "(bipedjax makes its own) or use another folder",
             ) from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -348,8 +354,9 @@ def locked(out_dir: str | os.PathLike, *, log: Callable[[str], Any] | None = Non
             if e.errno not in (errno.EAGAIN, errno.EACCES, errno.EWOULDBLOCK):
                 raise
             raise OutDirError(
-                f"out={out_dir}: in use by {_owner_text(owner)} (lock {path}); wait for it "
-                "to finish or use another folder"
+                out_dir,
+                f"in use by {_owner_text(owner)} (lock {path}); wait for it "
+                "to finish or use another folder",
             ) from None
         with contextlib.suppress(FileNotFoundError):  # its previous owner may have removed it
             if os.fstat(fd).st_ino == os.stat(path).st_ino:

@@ -18,6 +18,7 @@ import jax
 import numpy as np
 
 from bipedjax import optimizers as opt
+from bipedjax.errors import NO_VALUE, ParamError
 from bipedjax.memory import check_fits
 from bipedjax.model import Config, fitness_fn, rollout
 from bipedjax.model.loop import compile_rollout
@@ -31,6 +32,7 @@ __all__ = [
     "ALGO_NAMES",
     "DEFAULT_POLISH_STEPS",
     "LOWER",
+    "CONFIG_SETTINGS",
     "OPTIMIZER_SETTINGS",
     "RESULTS_FORMAT",
     "UPPER",
@@ -53,6 +55,8 @@ OPTIMIZER_SETTINGS = {
     "cr_range": (("cr_lo", "cr_hi"), ("ede",)),
     "threshold": (("threshold",), ("ede",)),
 }
+#: Config fields a run sets by flag (train, reproduce, design) or by grid (sweep).
+CONFIG_SETTINGS = ("lam", "h_ref", "accel", "n_samples")
 #: Adam steps of "<algo>+adam" when none are given.
 DEFAULT_POLISH_STEPS = 100
 #: Every algorithm name :func:`make_spec` takes.
@@ -127,9 +131,9 @@ class TrainSpec:
 
 def _int(name: str, value: Any, minimum: int, why: str = "") -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name}={value!r}: must be an integer")
+        raise ParamError(name, value, "must be an integer")
     if value < minimum:
-        raise ValueError(f"{name}={value}: must be >= {minimum}" + (f" ({why})" if why else ""))
+        raise ParamError(name, value, f"must be >= {minimum}" + (f" ({why})" if why else ""))
     return int(value)
 
 
@@ -139,42 +143,26 @@ def _real(name: str, value: Any, positive: bool = False) -> float:
             raise TypeError
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name}={value!r}: must be a number") from None
+        raise ParamError(name, value, "must be a number") from None
     if not math.isfinite(v) or positive and not v > 0:
-        raise ValueError(
-            f"{name}={value}: must be a finite number" + (" > 0" if math.isfinite(v) else "")
+        raise ParamError(
+            name,
+            value,
+            "must be a finite number" + (" > 0" if math.isfinite(v) else ""),
+            shown=str(value),
         )
     return v
 
 
 def check_params(algo: str, params: dict[str, Any]) -> dict[str, float]:
-    """Algorithm ``algo``'s parameters by name, as floats checked against its ranges.
+    """Algorithm ``algo``'s parameters by name, as floats checked against its ranges
+    (:func:`bipedjax.optimizers.validate.resolve_params`, the one check).
 
     Raises:
-      ValueError: ``"<name>=<value>: <reason>"``, naming the first bad parameter.
+      ParamError: ``"<name>=<value>: <reason>"``, naming the first bad parameter.
     """
-    algorithm = opt.ALGOS[algo]
-    defaults = algorithm.default_params()
-    fields, label = defaults._fields, algo.upper()
-    out: dict[str, float] = {}
-    for k, v in params.items():
-        if k not in fields:
-            raise ValueError(
-                f"{k}={v!r}: not a parameter of {label} (its parameters: {', '.join(fields)})"
-            )
-        out[k] = _real(k, v)
-    for k, lo, hi in algorithm.param_ranges:
-        if k in out and not lo <= out[k] <= hi:
-            raise ValueError(f"{k}={out[k]:g}: must lie in [{lo:g}, {hi:g}] for {label}")
-    both = {**params_to_dict(defaults), **out}
-    for k, hi_key in ((k, k[:-3] + "_hi") for k in fields if k.endswith("_lo")):
-        if both[k] > both[hi_key]:
-            raise ValueError(f"{k}={both[k]:g}: must be <= {hi_key} = {both[hi_key]:g} for {label}")
-    try:
-        resolve_params(algorithm, out)
-    except ValueError as e:  # a rule of the optimizers not mirrored above
-        raise ValueError(f"params={out}: {e}") from None
-    return out
+    resolved = params_to_dict(resolve_params(opt.ALGOS[algo], params))
+    return {k: float(np.asarray(params[k], np.float64)) for k in params if k in resolved}
 
 
 def make_spec(
@@ -207,10 +195,10 @@ def make_spec(
       A :class:`TrainSpec`.
 
     Raises:
-      ValueError: ``"<parameter>=<value>: <reason>"`` (e.g. ``"pop_size=4: must be >= 6 ..."``).
+      ParamError: ``"<parameter>=<value>: <reason>"`` (e.g. ``"pop_size=4: must be >= 6 ..."``).
     """
     if algo not in ALGO_NAMES:
-        raise ValueError(f"algo={algo!r}: must be one of {', '.join(ALGO_NAMES)}")
+        raise ParamError("algo", algo, f"must be one of {', '.join(ALGO_NAMES)}")
     base = algo.removesuffix("+adam")
     algorithm = opt.ALGOS[base]
     runs = _int("runs", runs, 1)
@@ -218,16 +206,17 @@ def make_spec(
     pop_size = _int("pop_size", pop_size, algorithm.min_pop_size, algorithm.pop_size_reason)
     seed = _int("seed", seed, 0)
     if seed + runs - 1 >= 2**32:
-        raise ValueError(f"seed={seed}: seed + runs - 1 must be < 2**32 (runs = {runs})")
+        raise ParamError("seed", seed, f"seed + runs - 1 must be < 2**32 (runs = {runs})")
     chunk = _int("chunk", chunk, 1)
     devices = None if devices is None else _int("devices", devices, 1)
     if devices is not None and devices > jax.local_device_count():
-        raise ValueError(
-            f"devices={devices}: only {jax.local_device_count()} local "
-            f"{jax.default_backend()} device(s)"
+        raise ParamError(
+            "devices",
+            devices,
+            f"only {jax.local_device_count()} local {jax.default_backend()} device(s)",
         )
     if base == algo and polish_steps is not None:
-        raise ValueError(f"polish_steps={polish_steps}: only for <algo>+adam, not {algo}")
+        raise ParamError("polish_steps", polish_steps, f"only for <algo>+adam, not {algo}")
     steps = DEFAULT_POLISH_STEPS if polish_steps is None else polish_steps
     steps = 0 if base == algo else _int("polish_steps", steps, 1)
     polish_lr = _real("polish_lr", polish_lr, positive=True)
@@ -235,7 +224,7 @@ def make_spec(
     checked = check_params(base, dict(params or {}))
     config = Config() if config is None else config
     if not isinstance(config, Config):
-        raise ValueError(f"config={config!r}: must be a bipedjax.Config")
+        raise ParamError("config", config, "must be a bipedjax.Config")
     check_fits(config.dim, config.n_samples, runs=runs, pop_size=pop_size)  # before allocating
     return TrainSpec(
         algo,
@@ -288,9 +277,11 @@ def _refuse_other_settings(path: str, saved: Any, spec: TrainSpec) -> None:
     diff = first_difference(saved, spec.fingerprint())
     if diff is not None:
         key, old, new = diff
-        raise ValueError(
-            f"resume: {path} was made with {key}={old!r}, this run has "
-            f"{key}={new!r}; use the same settings, or another output folder"
+        raise ParamError(
+            "resume",
+            NO_VALUE,
+            f"{path} was made with {key}={old!r}, this run has "
+            f"{key}={new!r}; use the same settings, or another output folder",
         )
 
 
@@ -310,20 +301,24 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
             meta = ckpt.load_meta(checkpoint)
             done = int(meta["done"])
         except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as e:
-            raise ValueError(
-                f"resume: cannot read the checkpoint {checkpoint} ({e}); delete it to start afresh"
+            raise ParamError(
+                "resume",
+                NO_VALUE,
+                f"cannot read the checkpoint {checkpoint} ({e}); delete it to start afresh",
             ) from None
         _refuse_other_settings(checkpoint, meta.get("fingerprint"), spec)
         if done > spec.generations:
-            raise ValueError(
-                f"resume: {checkpoint} holds {done} generations, this run asks for "
-                f"generations={spec.generations}; ask for >= {done}"
+            raise ParamError(
+                "resume",
+                NO_VALUE,
+                f"{checkpoint} holds {done} generations, this run asks for "
+                f"generations={spec.generations}; ask for >= {done}",
             )
     if results is not None and os.path.exists(results):
         try:
             saved = files.read_json(results)
         except (OSError, ValueError) as e:
-            raise ValueError(f"resume: cannot read {results} ({e})") from None
+            raise ParamError("resume", NO_VALUE, f"cannot read {results} ({e})") from None
         _refuse_other_settings(
             results, saved.get("fingerprint") if isinstance(saved, dict) else None, spec
         )
@@ -422,7 +417,7 @@ def _train(
     except (ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
         if not resuming:
             raise
-        raise ValueError(f"resume: cannot resume from {ck}: {e}") from None
+        raise ParamError("resume", NO_VALUE, f"cannot resume from {ck}: {e}") from None
     finally:
         if hasattr(progress, "close"):
             progress.close()

@@ -18,6 +18,7 @@ import os
 from typing import Any, NamedTuple
 
 import numpy as np
+from bipedjax.errors import ParamError
 
 __all__ = [
     "DIRECTIONS",
@@ -103,7 +104,7 @@ class Episode:
             or not isinstance(self.steps, (int, np.integer))
             or self.steps < 1
         ):
-            raise ValueError(f"steps={self.steps!r}: allowed an integer >= 1")
+            raise ParamError("steps", self.steps, "allowed an integer >= 1")
         object.__setattr__(self, "steps", int(self.steps))
         if self.kind == "push" and self.push_direction not in DIRECTIONS:
             raise ValueError(
@@ -390,9 +391,9 @@ def battery(
       ValueError: an unknown name or disturbance, a bad file or episode (one line).
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed={seed!r}: allowed an integer >= 0")
+        raise ParamError("seed", seed, "allowed an integer >= 0")
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps={steps!r}: allowed an integer >= 1")
+        raise ParamError("steps", steps, "allowed an integer >= 1")
     spec = str(spec).strip()
     if spec == "standard":
         return standard_battery(seed, steps, push_sizes)

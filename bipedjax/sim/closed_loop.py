@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.model import Config, gait, rollout, sample_times, zmp_reference
 from bipedjax.model.loop import check_weights, param_bounds
 from bipedjax.model.narx import fold, narx, unpack
@@ -193,7 +194,7 @@ def _check(tau: float, delay: int) -> None:
         and math.isfinite(tau)
         and tau >= 0
     ):
-        raise ValueError(f"tau={tau!r}: allowed a finite number >= 0 (s)")
+        raise ParamError("tau", tau, "allowed a finite number >= 0 (s)")
     if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or not 1 <= delay <= 50:
         raise ValueError(f"delay={delay!r}: allowed an integer in [1, 50] (control samples)")
 

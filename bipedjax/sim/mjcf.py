@@ -12,6 +12,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.model import Config
 
 __all__ = [
@@ -425,7 +426,7 @@ def theta_to_qpos(theta, support: str = "left") -> np.ndarray:
       (..., 10) qpos of :data:`JOINT_NAMES`, rad.
     """
     if support not in _ANGLE_MAP:
-        raise ValueError(f"support={support!r}: allowed 'left' or 'right'")
+        raise ParamError("support", support, "allowed 'left' or 'right'")
     idx, sign = _ANGLE_MAP[support]
     return np.asarray(theta, dtype=np.float64)[..., idx] * sign
 

@@ -16,6 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.model import Config, gait, rollout, sample_times, zmp_of_points, zmp_reference
 from bipedjax.sim.mjcf import (
     CM,
@@ -317,7 +318,7 @@ def playback(
       ImportError: MuJoCo is not installed.
     """
     if int(steps) != steps or steps < 1:
-        raise ValueError(f"steps={steps!r}: allowed an integer >= 1")
+        raise ParamError("steps", steps, "allowed an integer >= 1")
     steps = int(steps)
     mujoco = require_mujoco()
     s = sim_config

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.model import Config
 from bipedjax.plots import _figure, _save_gif
 from bipedjax.sim.mjcf import _CORNERS, SIDES, SITE_NAMES, SimConfig, require_mujoco
@@ -192,7 +193,7 @@ def save_sim_outputs(result: SimResult, out_dir, render: str = "auto") -> dict[s
       The dict written to sim.json (with "files", "render" and "render_notes").
     """
     if render not in ("auto", "mujoco", "matplotlib", "none"):
-        raise ValueError(f"render={render!r}: allowed 'auto', 'mujoco', 'matplotlib' or 'none'")
+        raise ParamError("render", render, "allowed 'auto', 'mujoco', 'matplotlib' or 'none'")
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fps = float(result.sim_config["fps"])
@@ -298,9 +299,9 @@ def simulate_cli(
       The sim.json dict (closed: the sim_closed.json dict).
     """
     if mode not in ("open", "closed", "both"):
-        raise ValueError(f"mode={mode!r}: allowed open, closed, both")
+        raise ParamError("mode", mode, "allowed open, closed, both")
     if isinstance(weights, Trajectory) and mode != "open":
-        raise ValueError(f"mode={mode!r}: a trajectory has no network to run online; allowed open")
+        raise ParamError("mode", mode, "a trajectory has no network to run online; allowed open")
     if mode != "open":
         w = np.asarray(weights, dtype=np.float64)
         if w.shape != (config.dim,):

@@ -50,6 +50,7 @@ from bipedjax.sim import battery as battery_lib
 from bipedjax.sim.mjcf import SimConfig, require_mujoco
 from bipedjax.study import physics_search as phys
 from bipedjax.study import trajectory as traj
+from bipedjax.errors import NO_VALUE, ParamError
 from bipedjax.study import walk
 from bipedjax.study.analysis import best_constant_gait
 
@@ -242,9 +243,9 @@ def design(
         ("plants", plants, 0),
     ):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-            raise ValueError(f"{name}={v!r}: must be an integer >= {lo}")
+            raise ParamError(name, v, f"must be an integer >= {lo}")
     if not (isinstance(budget_s, (int, float)) and math.isfinite(budget_s) and budget_s > 0):
-        raise ValueError(f"budget_s={budget_s!r}: must be a number of seconds > 0")
+        raise ParamError("budget_s", budget_s, "must be a number of seconds > 0")
     allowed = list(design_terms(config))
     unknown = sorted(set(terms) - set(allowed))
     if unknown:
@@ -257,14 +258,15 @@ def design(
         or list(ends) != sorted(ends)
         or ends[-1] != 1.0
     ):
-        raise ValueError(
-            f"phases={phases!r}: must be {len(PHASES)} non-decreasing fractions "
-            "in [0, 1], the last 1"
+        raise ParamError(
+            "phases",
+            phases,
+            f"must be {len(PHASES)} non-decreasing fractions in [0, 1], the last 1",
         )
     if select not in (True, False, "auto"):
-        raise ValueError(f"select={select!r}: allowed True, False or 'auto'")
+        raise ParamError("select", select, "allowed True, False or 'auto'")
     if physics not in (True, False, "auto"):
-        raise ValueError(f"physics={physics!r}: allowed True, False or 'auto'")
+        raise ParamError("physics", physics, "allowed True, False or 'auto'")
     if double_support == "auto":
         config = (
             config
@@ -276,9 +278,7 @@ def design(
         or not isinstance(double_support, (int, float))
         or not 0.0 <= double_support <= 0.9
     ):
-        raise ValueError(
-            f"double_support={double_support!r}: allowed 'auto' or a number in [0, 0.9]"
-        )
+        raise ParamError("double_support", double_support, "allowed 'auto' or a number in [0, 0.9]")
     else:
         config = config.replace(double_support=float(double_support))
     if select == "auto":
@@ -470,9 +470,11 @@ def _design(
         meta = ckpt.load_meta(ck)
         diff = first_difference(meta.get("fingerprint"), fp)
         if diff is not None:
-            raise ValueError(
-                f"resume: {ck} was made with {diff[0]}={diff[1]!r}, this run has "
-                f"{diff[0]}={diff[2]!r}; refusing to mix them"
+            raise ParamError(
+                "resume",
+                NO_VALUE,
+                f"{ck} was made with {diff[0]}={diff[1]!r}, this run has "
+                f"{diff[0]}={diff[2]!r}; refusing to mix them",
             )
         search = jax.tree.map(jnp.asarray, _Search(*ckpt.load(ck, tuple(like))))
         steps, spent = int(meta["steps"]), float(meta["elapsed_s"])
@@ -498,9 +500,11 @@ def _design(
         else:
             p0 = np.asarray(start, np.float64)
             if p0.shape != (4,) or not np.all((p0 > paper.lo) & (p0 < paper.hi)):
-                raise ValueError(
-                    f"start={start!r}: must be 4 numbers (S, H, h, n) strictly inside "
-                    f"lo = {list(paper.lo)}, hi = {list(paper.hi)}"
+                raise ParamError(
+                    "start",
+                    start,
+                    "must be 4 numbers (S, H, h, n) strictly inside "
+                    f"lo = {list(paper.lo)}, hi = {list(paper.hi)}",
                 )
             near = f"p = {p0.tolist()}"
         keys = [jax.random.PRNGKey(s) for s in range(seed, seed + runs)]

@@ -33,6 +33,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.model import Config, objective_terms, rollout
 from bipedjax.sim.battery import Battery, Episode, DIRECTIONS
 from bipedjax.sim.batch import FOOT_ROTATION_DEG, DISTANCE_FRACTION, run_gaits
@@ -269,7 +270,7 @@ def physics_search(
       successes (R, n) each); JSON-able.
     """
     if isinstance(population, bool) or not isinstance(population, int) or population < 2:
-        raise ValueError(f"population={population!r}: allowed an integer >= 2")
+        raise ParamError("population", population, "allowed an integer >= 2")
     bases = np.asarray(bases, np.float32)
     runs = bases.shape[0]
     eps = list((battery or search_battery()).episodes)

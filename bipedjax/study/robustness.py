@@ -21,6 +21,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from bipedjax.errors import NO_VALUE, ParamError
 from bipedjax.model import Config, rollout
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
@@ -221,7 +222,7 @@ def robustness(
     if not gaits:
         raise ValueError("robustness: no gait to run (give a gait or keep the baselines)")
     if mode not in (None,) + _MODES + ("both",):
-        raise ValueError(f"mode={mode!r}: allowed {', '.join(_MODES + ('both',))}")
+        raise ParamError("mode", mode, f"allowed {', '.join(_MODES + ('both',))}")
     feedback = gait is not None and weights is not None and has_feedback(weights, config)
     mode = ("both" if feedback else "open") if mode is None else mode
     if mode != "open" and not feedback:
@@ -326,9 +327,11 @@ def _run(
         saved = files.read_json(ck)
         diff = first_difference(saved.get("fingerprint"), fp)
         if diff is not None:
-            raise ValueError(
-                f"resume: {ck} was made with {diff[0]}={diff[1]!r}, this run has "
-                f"{diff[0]}={diff[2]!r}; refusing to mix them"
+            raise ParamError(
+                "resume",
+                NO_VALUE,
+                f"{ck} was made with {diff[0]}={diff[1]!r}, this run has "
+                f"{diff[0]}={diff[2]!r}; refusing to mix them",
             )
         for name in gaits:
             done[name] = dict(saved.get("done", {}).get(name, {}))

@@ -26,6 +26,7 @@ from bipedjax.runner import files
 from bipedjax.runner.config_file import read_table
 from bipedjax.runner.train import (
     ALGO_NAMES,
+    CONFIG_SETTINGS as CONFIG_KEYS,
     OPTIMIZER_SETTINGS as OPT_KEYS,
     TrainSpec,
     check_params,
@@ -39,8 +40,6 @@ from bipedjax.study._common import best_weights, complete, csv_text, energies
 
 __all__ = ["GRID_KEYS", "Setting", "load_grid", "plan", "programs", "sweep", "table"]
 
-#: Config fields a grid may vary.
-CONFIG_KEYS = ("lam", "h_ref", "accel", "n_samples")
 #: Keys that take one value (not a list).
 SCALAR_KEYS = ("runs", "seed", "generations", "polish_steps")
 #: Every key of a grid.

@@ -28,6 +28,7 @@ from typing import Any, Mapping
 import jax
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.model import PARAM_NAMES, Config, gait, rollout, sample_times
 from bipedjax.model.terms import mirror_angles, servo_speeds, support_margin
 from bipedjax.runner.files import as_float, atomic_write_text
@@ -106,7 +107,7 @@ def walk_card(
       A JSON-able dict; per-sample arrays under ``"samples"``.
     """
     if mode not in ("open", "closed"):
-        raise ValueError(f"mode={mode!r}: allowed open, closed")
+        raise ParamError("mode", mode, "allowed open, closed")
     roll = rollout(weights, config) if roll is None else roll
     return trajectory_card(
         roll,
@@ -203,7 +204,7 @@ def _simulate(traj, config, sim_config, steps, simulate, why_not, closed=None) -
     if simulate is False:
         return {"skipped": why_not}
     if simulate not in (True, "auto"):
-        raise ValueError(f"simulate={simulate!r}: allowed True, False or 'auto'")
+        raise ParamError("simulate", simulate, "allowed True, False or 'auto'")
     from bipedjax import sim
 
     servo = {
@@ -497,7 +498,7 @@ def write_gait_csv(
       ValueError: steps < 1.
     """
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps={steps!r}: allowed an integer >= 1")
+        raise ParamError("steps", steps, "allowed an integer >= 1")
     steps = int(steps)
     tk, th = np.asarray(roll.times, np.float64), np.asarray(roll.theta, np.float64)
     n, tc = tk.shape[0], float(tk[-1])
