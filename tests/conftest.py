@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import bipedjax as bj  # noqa: E402
+from bipedjax.model.narx import layout  # noqa: E402
 
 
 def stable_weights(n: int, seed: int = 0, scale: float = 2.0) -> np.ndarray:
@@ -34,7 +35,7 @@ def stable_weights(n: int, seed: int = 0, scale: float = 2.0) -> np.ndarray:
     """
     rng = np.random.default_rng(seed)
     w = rng.uniform(-scale, scale, (n, 76)).astype(np.float32)
-    w[:, :16] = 0.0
+    w[:, layout(8).feedback] = 0.0
     return w
 
 

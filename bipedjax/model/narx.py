@@ -15,7 +15,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-__all__ = ["Net", "Folded", "unpack", "fold", "narx", "sigmoid", "PAPER_WEIGHTS", "weight_dim"]
+__all__ = [
+    "Net",
+    "Folded",
+    "Layout",
+    "layout",
+    "unpack",
+    "fold",
+    "narx",
+    "sigmoid",
+    "PAPER_WEIGHTS",
+    "weight_dim",
+]
 
 
 class Net(NamedTuple):
@@ -43,15 +54,39 @@ def weight_dim(hidden: int) -> int:
     return 5 * hidden + 4 * (hidden + 1)
 
 
+class Layout(NamedTuple):
+    """Where each block of eq. 6 sits in a (D,) weight vector (Table 5 layout), as slices."""
+
+    v: slice  # V (4 x q), row-major: the rows of x_real(k-1), y_real(k-1), x_ref(k), y_ref(k)
+    feedback: slice  # V's first two rows: the fed-back real ZMP's weights (2 q)
+    reference: slice  # V's last two rows: the reference's weights (2 q)
+    b_h: slice  # hidden biases (q,)
+    w: slice  # W (q x 4), row-major: hidden -> output
+    b_o: slice  # output biases (4,): the logits of (S, H, h, n) when W = 0
+
+
+def layout(hidden: int) -> Layout:
+    """The :class:`Layout` of a network of ``hidden`` = q nodes (D = :func:`weight_dim`)."""
+    q = hidden
+    return Layout(
+        slice(0, 4 * q),
+        slice(0, 2 * q),
+        slice(2 * q, 4 * q),
+        slice(4 * q, 5 * q),
+        slice(5 * q, 9 * q),
+        slice(9 * q, 9 * q + 4),
+    )
+
+
 def unpack(weights: jax.Array, hidden: int) -> Net:
     """Split (M, D) weight vectors (Table 5 layout) into a :class:`Net` of rows."""
-    q = hidden
+    q, lay = hidden, layout(hidden)
     wr = weights.T  # (D, M)
     return Net(
-        wr[: 4 * q].reshape(4, q, -1),
-        wr[4 * q : 5 * q],
-        wr[5 * q : 9 * q].reshape(q, 4, -1),
-        wr[9 * q : 9 * q + 4],
+        wr[lay.v].reshape(4, q, -1),
+        wr[lay.b_h],
+        wr[lay.w].reshape(q, 4, -1),
+        wr[lay.b_o],
     )
 
 

@@ -35,7 +35,7 @@ import numpy as np
 from bipedjax.errors import ParamError
 from bipedjax.model import Config, gait, rollout, sample_times, zmp_reference
 from bipedjax.model.loop import check_weights, param_bounds
-from bipedjax.model.narx import fold, narx, unpack
+from bipedjax.model.narx import fold, layout, narx, unpack
 from bipedjax.sim.batch import (
     BatchSim,
     _Layout,
@@ -79,7 +79,7 @@ MODES = ("open", "closed")
 def feedback_weights(weights, config: Config) -> np.ndarray:
     """(2, q) the network's feedback weights: the rows of V for x_real(k-1), y_real(k-1)."""
     w = np.asarray(weights, np.float64).reshape(-1)
-    return w[: 2 * config.hidden].reshape(2, config.hidden)
+    return w[layout(config.hidden).feedback].reshape(2, config.hidden)
 
 
 def has_feedback(weights, config: Config) -> bool:

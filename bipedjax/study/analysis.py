@@ -13,6 +13,7 @@ import numpy as np
 
 from bipedjax import optimizers as opt
 from bipedjax.model import BLOCK, Config, check_weights, fitness
+from bipedjax.model.narx import layout
 from bipedjax.model.loop import LoopCarry, closed_loop, loop_setup, loop_step, loop_tables
 
 __all__ = [
@@ -187,9 +188,10 @@ def feedback_gait_weights(
     out = 4.0 * gains.T / (input_gain * ((hi - lo) * u * (1.0 - u))[None, :])  # (2, 4)
     big_w = np.zeros((q, 4))
     big_w[:2] = out
-    w[: 4 * q] = v.ravel()
-    w[5 * q : 9 * q] = big_w.ravel()
-    w[9 * q :] -= 0.5 * out.sum(0)  # sigmoid(0) = 1/2 of each feedback node
+    lay = layout(q)
+    w[lay.v] = v.ravel()
+    w[lay.w] = big_w.ravel()
+    w[lay.b_o] -= 0.5 * out.sum(0)  # sigmoid(0) = 1/2 of each feedback node
     return w.astype(np.float32)
 
 

@@ -42,6 +42,7 @@ import numpy as np
 
 from bipedjax.model import Config, closed_loop, objective_terms, robust_loop, rollout, sample_plants
 from bipedjax.model.loop import loop_tables
+from bipedjax.model.narx import layout
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference, versions
@@ -122,7 +123,7 @@ def design_config(config: Config, **terms: float) -> Config:
 def _feedback_mask(config: Config) -> np.ndarray:
     """(D,) 0 on the weights of the two fed-back real-ZMP inputs (V rows 0, 1), else 1."""
     m = np.ones(config.dim, np.float32)
-    m[: 2 * config.hidden] = 0.0
+    m[layout(config.hidden).feedback] = 0.0
     return m
 
 
@@ -130,16 +131,16 @@ def initial_weights(key: jax.Array, n: int, config: Config, p0, scale: float = 1
     """(n, D) starts: output biases at the logits of p0 (+ N(0, 0.2)), reference-input weights
     and hidden biases N(0, 0.5 scale), hidden-to-output weights N(0, 0.3 scale), feedback
     weights 0."""
-    q = config.hidden
+    q, lay = config.hidden, layout(config.hidden)
     lo, hi = np.asarray(config.lo), np.asarray(config.hi)
     frac = np.clip((np.asarray(p0, np.float64) - lo) / (hi - lo), 0.05, 0.95)
     k_v, k_b, k_w, k_o = jax.random.split(key, 4)
     w = jnp.zeros((n, config.dim), jnp.float32)
-    w = w.at[:, 2 * q : 4 * q].set(0.5 * scale * jax.random.normal(k_v, (n, 2 * q)))
-    w = w.at[:, 4 * q : 5 * q].set(0.5 * scale * jax.random.normal(k_b, (n, q)))
-    w = w.at[:, 5 * q : 9 * q].set(0.3 * scale * jax.random.normal(k_w, (n, 4 * q)))
+    w = w.at[:, lay.reference].set(0.5 * scale * jax.random.normal(k_v, (n, 2 * q)))
+    w = w.at[:, lay.b_h].set(0.5 * scale * jax.random.normal(k_b, (n, q)))
+    w = w.at[:, lay.w].set(0.3 * scale * jax.random.normal(k_w, (n, 4 * q)))
     bias = np.log(frac / (1.0 - frac)).astype(np.float32)
-    return w.at[:, 9 * q :].set(bias + 0.2 * jax.random.normal(k_o, (n, 4)))
+    return w.at[:, lay.b_o].set(bias + 0.2 * jax.random.normal(k_o, (n, 4)))
 
 
 _adam = traj.adam  # the optimizer of every phase (its rate set per chunk)

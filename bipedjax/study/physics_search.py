@@ -35,6 +35,7 @@ import numpy as np
 
 from bipedjax.errors import ParamError
 from bipedjax.model import Config, objective_terms, rollout
+from bipedjax.model.narx import layout
 from bipedjax.sim.battery import Battery, Episode, DIRECTIONS
 from bipedjax.sim.batch import FOOT_ROTATION_DEG, DISTANCE_FRACTION, run_gaits
 from bipedjax.sim.mjcf import SimConfig
@@ -141,14 +142,14 @@ def subspace_weights(
     (1 - x[4]) center + x[:4]; ``center`` (..., 4) the mean over the step of W_out h(k) of the
     base (:func:`output_center`; None: 0), so that x[4] scales the time-varying part of the
     logits about their mean."""
-    q = config.hidden
+    lay = layout(config.hidden)
     base = np.asarray(base, np.float32)
     x = np.asarray(x, np.float32)
     shape = np.broadcast_shapes(base.shape, x.shape[:-1] + base.shape[-1:])
     w = np.array(np.broadcast_to(base, shape))
     c = np.zeros(4, np.float32) if center is None else np.asarray(center, np.float32)
-    w[..., 5 * q : 9 * q] *= x[..., 4:5]
-    w[..., 9 * q :] += (1.0 - x[..., 4:5]) * c + x[..., :4]
+    w[..., lay.w] *= x[..., 4:5]
+    w[..., lay.b_o] += (1.0 - x[..., 4:5]) * c + x[..., :4]
     return w
 
 
@@ -156,14 +157,13 @@ def output_center(base: np.ndarray, config: Config) -> np.ndarray:
     """(4,) the mean over the step of W_out h(k), the logits' time-varying part, of the
     network ``base`` (D,): the mean logit of its gait parameters (clipped 1e-4 inside the
     bounds) less its output biases."""
-    q = config.hidden
     p = np.asarray(
         rollout(np.asarray(base, np.float32), config.replace(objective="paper")).params, np.float64
     )
     lo, hi = np.asarray(config.lo), np.asarray(config.hi)
     frac = np.clip((p - lo) / (hi - lo), 1e-4, 1.0 - 1e-4)
     logit = np.log(frac / (1.0 - frac)).mean(0)
-    out = logit - np.asarray(base, np.float64)[9 * q :]
+    out = logit - np.asarray(base, np.float64)[layout(config.hidden).b_o]
     return np.where(np.isfinite(out), out, 0.0).astype(np.float32)
 
 
@@ -171,8 +171,9 @@ def starts(base: np.ndarray, center: np.ndarray, config: Config) -> np.ndarray:
     """(5, 5) the first generation's deterministic points of a run: the base (its candidate);
     the zero weights; the constant gait at the base's mean logits (x[4] = 0); that gait with
     H at mid-range; the base with its mean H moved to mid-range (H: the foot lift)."""
-    q = config.hidden
-    mid = -(np.asarray(base, np.float64)[9 * q :] + center)  # offsets to logit 0 (mid-range)
+    mid = -(
+        np.asarray(base, np.float64)[layout(config.hidden).b_o] + center
+    )  # offsets to logit 0 (mid-range)
     x = np.zeros((5, DIM))
     x[0, 4] = 1.0
     x[1, :4] = mid
