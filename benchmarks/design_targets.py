@@ -642,7 +642,10 @@ def _frontier(payload) -> list[str]:
             "reaches the network with weight 0 and the closed loop walks what the open "
             f"loop walks; pushes: closed {100 * cl['push_success_rate']:.1f} %, open "
             f"{100 * op:.1f} %. A +10-point gain needs feedback that is trained and stable; "
-            "that is not reached."
+            "that is not reached. Untrained feedback laws do not reach it either: "
+            "docs/FEEDBACK.md (`benchmarks/feedback_gains.py`) walks constant gaits with a "
+            "linear law from the measured CoP's deviation to each gait parameter, closed loop, "
+            "and gives the largest gain over the open loop it measured."
         ]
     return out
 

@@ -51,6 +51,9 @@ OUTPUTS = ("S", "H", "h", "n")
 #: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
 ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
 SCREEN_PUSHES = ((20.0, 0.25), (20.0, 0.75), (30.0, 0.25), (30.0, 0.75))
+#: Fraction of the box a base gait's parameter is kept inside its bounds (the feedback's slope
+#: needs the output sigmoid's slope: zero at a bound).
+INSET = 0.05
 
 
 def screen_battery(steps: int) -> list[bt.Episode]:
@@ -103,6 +106,8 @@ def main() -> None:
     cg = an.best_constant_gait(cfg)
     cg_h = cg.p.copy()
     cg_h[1] = 0.5 * (lo[1] + hi[1])
+    # a parameter at its bound has no slope left (the sigmoid's): move it INSET inside
+    cg_h = np.clip(cg_h, lo + INSET * (hi - lo), hi - INSET * (hi - lo))
     bases = {
         "zero weights (mid-range gait)": 0.5 * (lo + hi),
         "constant gait, H at mid-range": cg_h,
@@ -157,6 +162,11 @@ def main() -> None:
         if np.count_nonzero(comb) > 1:
             picks["improving entries combined"] = comb
         pushes = [e for e in bt.standard_battery(0).episodes if e.kind == "push"]
+        w0 = an.feedback_gait_weights(p, np.zeros((4, 2)), cfg)
+        t0 = time.perf_counter()
+        out["bases"][name]["standard_pushes_base"] = dict(
+            score(walk(w0, pushes, "open")), seconds=time.perf_counter() - t0
+        )
         conf = []
         for why, k in picks.items():
             w = an.feedback_gait_weights(p, k, cfg)
@@ -198,7 +208,8 @@ def render(out: dict) -> str:
         "# Feedback of the measured CoP: does it help a gait hold pushes?",
         "",
         f"Written by `benchmarks/feedback_gains.py` (run on {m['date']} at commit {m['commit']}, "
-        f"{m.get('cpu', '?')}, load average at the end {m['loadavg_end'][0]:.2f}, "
+        f"{m.get('cpu_model', '?')}, {m.get('cpus', '?')} CPUs, "
+        f"load average at the end {m['loadavg_end'][0]:.2f}, "
         f"{m['seconds'] / 60:.0f} min; raw numbers in `{a['out']}`); do not edit by hand.",
         "",
         "The question behind the closed-loop target of docs/DESIGN.md: can the NARX's fed-back "
@@ -219,6 +230,35 @@ def render(out: dict) -> str:
         f"{len(out['screen_episodes'])} walks, closed loop):",
         "",
     ]
+    conf = [
+        (name, c, b["standard_pushes_base"])
+        for name, b in out["bases"].items()
+        for c in b.get("confirm", [])
+    ]
+    screens = [b["screen"] for b in out["bases"].values()]
+    laws = sum(len(r) - 1 for r in screens)
+    more = sum(x["foot_rotated"] > r[0]["foot_rotated"] for r in screens for x in r[1:])
+    fewer = sum(x["foot_rotated"] < r[0]["foot_rotated"] for r in screens for x in r[1:])
+    sn = [
+        x["paper_e"] for r in screens for x in r[1:] if np.any(np.asarray(x["gains"])[[0, 3]] != 0)
+    ]
+    sn_e = min(sn) if sn else float("nan")
+    base_e = [r[0]["paper_e"] for r in screens]
+    if conf:
+        name, c, b0 = max(conf, key=lambda t: t[1]["closed"]["success"] - t[1]["open"]["success"])
+        gain = 100 * (c["closed"]["success"] - c["open"]["success"]) / 80
+        best0 = max(100 * (t[1]["closed"]["success"] - t[2]["success"]) / 80 for t in conf)
+        lines[-2:-2] = [
+            f"**Result**: the largest closed-loop gain over the same network's open loop on the "
+            f"standard battery's 80 pushes is {gain:+.1f} points ({name}, {c['label']}); over "
+            f"the base gait without feedback, at most {best0:+.1f} points. The goal of "
+            f"+10 points is {'met' if gain >= 10 else 'not met'} by the laws tried here. In "
+            f"the screens, {more} of {laws} laws rotate the support foot in more walks than "
+            f"their base gait and {fewer} in fewer; the laws that move S or n give the model's "
+            f"own loop a paper E of at least {sn_e:.3g} cm² (the base gaits': "
+            f"{', '.join(f'{e:.4g}' for e in base_e)}).",
+            "",
+        ]
     for name, b in out["bases"].items():
         p = ", ".join(f"{v:.2f}" for v in b["p"])
         lines += [
@@ -230,22 +270,28 @@ def render(out: dict) -> str:
         for r in b["screen"]:
             lines.append(
                 f"| {r['label']} | {r['success']}/{r['episodes']} | {r['fell']} | "
-                f"{r['foot_rotated']} | {r['paper_e']:.1f} |"
+                f"{r['foot_rotated']} | {r['paper_e']:.4g} |"
             )
         lines.append("")
         if b.get("confirm"):
+            b0 = b["standard_pushes_base"]
             lines += [
-                "On the standard battery's 80 pushes (20 steps, seed 0):",
+                "On the standard battery's 80 pushes (20 steps, seed 0); the base gait itself "
+                f"(K = 0, closed = open) holds {b0['success']}/80 (fell {b0['fell']}). 'Open "
+                "loop' replays the network's model trajectory, in which K acts on the model's own "
+                "ZMP (its E in the last column):",
                 "",
-                "| K | why | closed loop | open loop | closed - open | paper E |",
-                "|---|---|---|---|---|---|",
+                "| K | why | closed loop | open loop | closed - open | closed - base | paper E |",
+                "|---|---|---|---|---|---|---|",
             ]
             for c in b["confirm"]:
                 d = 100 * (c["closed"]["success"] - c["open"]["success"]) / 80
+                d0 = 100 * (c["closed"]["success"] - b0["success"]) / 80
                 lines.append(
                     f"| {c['label']} | {c['why']} | {c['closed']['success']}/80 "
                     f"(fell {c['closed']['fell']}) | {c['open']['success']}/80 "
-                    f"(fell {c['open']['fell']}) | {d:+.1f} points | {c['paper_e']:.1f} |"
+                    f"(fell {c['open']['fell']}) | {d:+.1f} points | {d0:+.1f} points | "
+                    f"{c['paper_e']:.4g} |"
                 )
             lines.append("")
     return "\n".join(lines) + "\n"
