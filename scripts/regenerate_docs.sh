@@ -31,6 +31,7 @@ $PY benchmarks/preview_card.py                # docs/PREVIEW.md, the preview-con
 $PY benchmarks/double_support.py              # docs/MODEL_NOTES.md, "Double support"
 $PY benchmarks/robustness_speed.py            # the robustness battery's speed, docs/PERFORMANCE.md
 $PY benchmarks/robustness_report.py           # docs/ROBUSTNESS.md's tables
+$PY benchmarks/feedback_gains.py              # docs/FEEDBACK.md: feedback laws, closed loop on the pushes
 $PY benchmarks/bbob.py --dims 2,3,5,10,20 --functions 1-24 --instances 1 --budget-mult 400 \
     --out results/bbob --doc docs/BENCHMARKS.md \
     --reduced "instance 1 only and 400 x D evaluations, to fit about 10 minutes on a 2-core machine"
