@@ -49,11 +49,11 @@ class ParamError(ValueError):
         super().__init__(f"{head}: {allowed}")
 
     def __reduce__(self):  # picklable (multi-process runs send errors between processes)
-        return (_rebuild, (self.name, self.value, self.allowed, self.owner, str(self)))
+        return (_rebuild, (type(self), self.name, self.value, self.allowed, self.owner, str(self)))
 
 
-def _rebuild(name, value, allowed, owner, message):
-    e = ParamError.__new__(ParamError)
+def _rebuild(cls, name, value, allowed, owner, message):
+    e = cls.__new__(cls)
     e.name, e.value, e.allowed, e.owner = name, value, allowed, owner
     ValueError.__init__(e, message)
     return e

@@ -464,6 +464,11 @@ def test_runner_errors_map_to_flags():
         bj.Config(lam=2.0)
     assert (info.value.name, info.value.value, info.value.owner) == ("lam", 2.0, "Config")
     assert errors.PARAM_FLAGS["lam"] == "--lam" and errors.PARAM_FLAGS["cr_lo"] == "--cr-range"
+    # it crosses processes whole (multi-process runs pickle errors)
+    import pickle
+
+    back = pickle.loads(pickle.dumps(files.OutDirError("/x", "in use")))
+    assert type(back) is files.OutDirError and (back.name, str(back)) == ("out", "out=/x: in use")
 
 
 def test_simulate_without_mujoco_says_how_to_install(tmp_path, capsys, monkeypatch):
