@@ -19,16 +19,23 @@ and delayed, in place of the model's ZMP).
    (:func:`bipedjax.sim.battery.standard_battery`), closed loop and open loop (the same network,
    its model trajectory replayed), against the issue's goal: closed >= open + 10 points.
 
+3. **Constant gaits** (``--sections grid``): every constant gait of a 3^4 grid of the box,
+   open loop on the same screen (one batched rollout), to say how much of the screen any gait
+   of that family holds without feedback.
+
 Every network's paper E (eq. 11, cm², the model with design's double support) is reported
 beside its walks. Writes ``--out`` (JSON) and ``--doc`` (docs/FEEDBACK.md).
 
     PYTHONPATH=$PWD .venv/bin/python benchmarks/feedback_gains.py [--quick]
+        [--sections laws grid] [--merge]
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import itertools
+import json
 import os
 import subprocess
 import sys
@@ -39,7 +46,7 @@ import numpy as np
 import bipedjax as bj
 from bipedjax.sim import battery as bt
 from bipedjax.sim import closed_loop as cl
-from bipedjax.sim.batch import run_episodes, success
+from bipedjax.sim.batch import run_episodes, run_gaits, success
 from bipedjax.study import analysis as an
 from bipedjax.study.design import DESIGN_DOUBLE_SUPPORT
 
@@ -50,6 +57,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
 #: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
 ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
+SECTIONS = ("laws", "grid")
+#: The constant-gait grid's points per parameter, as fractions of [lo, hi].
+GRID_FRACTIONS = (0.1, 0.5, 0.9)
 SCREEN_PUSHES = ((20.0, 0.25), (20.0, 0.75), (30.0, 0.25), (30.0, 0.75))
 #: Fraction of the box a base gait's parameter is kept inside its bounds (the feedback's slope
 #: needs the output sigmoid's slope: zero at a bound).
@@ -89,6 +99,26 @@ def k_label(k: np.ndarray) -> str:
     return ", ".join(parts) or "K = 0"
 
 
+def constant_grid(cfg, eps, threads) -> dict:
+    """Every constant gait of a :data:`GRID_FRACTIONS`^4 grid of the box, open loop on the
+    screen, all gaits x walks in one batched rollout (:func:`bipedjax.sim.batch.run_gaits`)."""
+    lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
+    fr = np.array(list(itertools.product(GRID_FRACTIONS, repeat=4)))
+    ps = lo + fr * (hi - lo)
+    t0 = time.perf_counter()
+    trajs = [bj.rollout(an.constant_gait_weights(p, cfg), cfg) for p in ps]
+    res = run_gaits(trajs, cfg, eps, nthread=threads)
+    rows = [
+        dict(
+            score(r), p=p.tolist(), paper_e=float(bj.fitness(an.constant_gait_weights(p, cfg), cfg))
+        )
+        for p, r in zip(ps, res)
+        if r is not None
+    ]
+    print(f"grid: {len(rows)} constant gaits, best {max(r['success'] for r in rows)}/{len(eps)}")
+    return {"fractions": list(GRID_FRACTIONS), "rows": rows, "seconds": time.perf_counter() - t0}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--gains", type=float, nargs="+", default=[-0.5, -0.2, 0.2, 0.5])
@@ -97,6 +127,14 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="2 gains, 4 steps, no confirmation")
     ap.add_argument("--out", default="results/bench/feedback_gains.json")
     ap.add_argument("--doc", default=os.path.join(ROOT, "docs", "FEEDBACK.md"))
+    ap.add_argument(
+        "--sections",
+        nargs="+",
+        default=list(SECTIONS),
+        choices=SECTIONS,
+        help="laws: the feedback laws (screen and confirmation); grid: constant gaits over the box",
+    )
+    ap.add_argument("--merge", action="store_true", help="keep --out's other sections")
     args = ap.parse_args()
     if args.quick:
         args.gains, args.screen_steps = [-0.5, 0.5], 4
@@ -114,6 +152,13 @@ def main() -> None:
     }
     eps = screen_battery(args.screen_steps)
     out = {"bases": {}, "screen_episodes": [e.to_dict() for e in eps]}
+    if args.merge and os.path.exists(args.out):
+        with open(args.out) as fh:
+            out = json.load(fh)
+    if "grid" in args.sections:
+        out["grid"] = constant_grid(cfg, eps, args.threads)
+    if "laws" not in args.sections:
+        bases = {}
 
     def walk(w, episodes, mode):
         if mode == "closed":
@@ -186,6 +231,10 @@ def main() -> None:
                 flush=True,
             )
         out["bases"][name]["confirm"] = conf
+    runs = out.setdefault("runs", {})
+    if "laws" not in runs and "meta" in out:  # a file of before the sections
+        runs["laws"] = f"{out['meta']['date']} at commit {out['meta']['commit']}"
+    runs.update({sec: date_commit() for sec in args.sections})
     out["meta"] = meta(
         args=vars(args),
         seconds=time.perf_counter() - t_all,
@@ -201,13 +250,22 @@ def main() -> None:
         print(f"wrote {args.doc}")
 
 
+def date_commit() -> str:
+    commit = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
+    ).stdout.strip()
+    return f"{datetime.date.today().isoformat()} at commit {commit}"
+
+
 def render(out: dict) -> str:
     m = out["meta"]
     a = m["args"]
     lines = [
         "# Feedback of the measured CoP: does it help a gait hold pushes?",
         "",
-        f"Written by `benchmarks/feedback_gains.py` (run on {m['date']} at commit {m['commit']}, "
+        "Written by `benchmarks/feedback_gains.py` (run "
+        + "; ".join(f"{k} {v}" for k, v in out.get("runs", {}).items())
+        + ", on "
         f"{m.get('cpu_model', '?')}, {m.get('cpus', '?')} CPUs, "
         f"load average at the end {m['loadavg_end'][0]:.2f}, "
         f"{m['seconds'] / 60:.0f} min; raw numbers in `{a['out']}`); do not edit by hand.",
@@ -294,7 +352,42 @@ def render(out: dict) -> str:
                     f"{c['paper_e']:.4g} |"
                 )
             lines.append("")
+    g = out.get("grid")
+    if g:
+        rows = sorted(g["rows"], key=lambda r: (-r["success"], r["fell"]))
+        n = len(out["screen_episodes"])
+        zero = next((r for r in rows if np.allclose(r["p"], np.add(LO_HI[0], LO_HI[1]) / 2)), None)
+        lines += [
+            "## Constant gaits over the box, open loop",
+            "",
+            f"Every constant gait (S, H, h, n) of a {len(g['fractions'])}^4 grid at "
+            f"{', '.join(f'{100 * f:g} %' for f in g['fractions'])} of each parameter's range, "
+            f"on the same screen, open loop ({len(rows)} gaits, {g['seconds'] / 60:.0f} min, run "
+            f"{out.get('runs', {}).get('grid', '?')}). The best hold "
+            f"{rows[0]['success']}/{n} walks"
+            + (
+                f" (the grid's mid-range gait, the zero weights': {zero['success']}/{n})"
+                if zero
+                else ""
+            )
+            + f"; the support foot rotates in {min(r['foot_rotated'] for r in rows)} or more of "
+            f"the {n} walks for every gait. The ten best:",
+            "",
+            "| p = (S, H, h, n) cm | success | fell | foot rotated | paper E |",
+            "|---|---|---|---|---|",
+        ]
+        for r in rows[:10]:
+            p = ", ".join(f"{v:.2f}" for v in r["p"])
+            lines.append(
+                f"| ({p}) | {r['success']}/{n} | {r['fell']} | {r['foot_rotated']} | "
+                f"{r['paper_e']:.4g} |"
+            )
+        lines.append("")
     return "\n".join(lines) + "\n"
+
+
+#: The default robot's bounds of (S, H, h, n) (for naming the mid-range gait in the grid).
+LO_HI = (bj.Config().lo, bj.Config().hi)
 
 
 if __name__ == "__main__":
