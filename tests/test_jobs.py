@@ -186,7 +186,7 @@ def test_out_of_memory_names_only_the_commands_flags(monkeypatch, tmp_path, caps
     def oom(args):
         raise MemoryError
 
-    monkeypatch.setitem(app._COMMANDS, command, oom)
+    monkeypatch.setitem(app.COMMANDS, command, oom)
     argv = {
         "train": ["train", "--algo", "de", *TINY],
         "design": ["design"],
