@@ -305,12 +305,24 @@ def render(out: dict) -> str:
     if conf:
         name, c, b0 = max(conf, key=lambda t: t[1]["closed"]["success"] - t[1]["open"]["success"])
         gain = 100 * (c["closed"]["success"] - c["open"]["success"]) / 80
+        vs_base = 100 * (c["closed"]["success"] - b0["success"]) / 80
         best0 = max(100 * (t[1]["closed"]["success"] - t[2]["success"]) / 80 for t in conf)
         lines[-2:-2] = [
             f"**Result**: the largest closed-loop gain over the same network's open loop on the "
             f"standard battery's 80 pushes is {gain:+.1f} points ({name}, {c['label']}); over "
-            f"the base gait without feedback, at most {best0:+.1f} points. The goal of "
-            f"+10 points is {'met' if gain >= 10 else 'not met'} by the laws tried here. In "
+            f"the base gait without feedback, at most {best0:+.1f} points. "
+            + (
+                "So the +10 points over the open loop come from the open loop failing, not "
+                "from the closed loop holding more: that network's open loop replays a model "
+                f"trajectory whose loop the law destabilises (its paper E {c['paper_e']:.3g} "
+                f"cm²), while on the robot it holds {vs_base:+.1f} "
+                "points against its base gait without feedback. Feedback that "
+                "makes a gait hold more pushes than the same gait without it (+10 points) is "
+                + ("reached. " if best0 >= 10 else "not reached by any law tried here. ")
+                if gain >= 10
+                else "The goal of +10 points is not reached by any law tried here. "
+            )
+            + "In "
             f"the screens, {more} of {laws} laws rotate the support foot in more walks than "
             f"their base gait and {fewer} in fewer; the laws that move S or n give the model's "
             f"own loop a paper E of at least {sn_e:.3g} cm² (the base gaits': "
