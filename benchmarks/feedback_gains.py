@@ -125,7 +125,7 @@ def main() -> None:
     ap.add_argument("--screen-steps", type=int, default=8)
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--quick", action="store_true", help="2 gains, 4 steps, no confirmation")
-    ap.add_argument("--out", default="results/bench/feedback_gains.json")
+    ap.add_argument("--out", default="docs/data/feedback_gains.json")
     ap.add_argument("--doc", default=os.path.join(ROOT, "docs", "FEEDBACK.md"))
     ap.add_argument(
         "--sections",
