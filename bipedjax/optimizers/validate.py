@@ -99,8 +99,6 @@ def resolve_params(algo: Algorithm, params: Any = None):
             values[k] = float(np.asarray(v))
         except (TypeError, ValueError):
             raise ParamError(k, v, "must be a number") from None
-        if not math.isfinite(values[k]):
-            raise ParamError(k, v, "must be a finite number", shown=str(v))
     for k, lo, hi in algo.param_ranges:
         if not lo <= values[k] <= hi:  # NaN too
             raise ParamError(

@@ -161,7 +161,13 @@ def check_params(algo: str, params: dict[str, Any]) -> dict[str, float]:
     Raises:
       ParamError: ``"<name>=<value>: <reason>"``, naming the first bad parameter.
     """
-    resolved = params_to_dict(resolve_params(opt.ALGOS[algo], params))
+    algorithm = opt.ALGOS[algo]
+    for k, v in params.items():  # a run's settings are finite (the library allows inf bounds)
+        number = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+        if number and not math.isfinite(v):
+            if k in algorithm.default_params()._fields:
+                raise ParamError(k, v, "must be a finite number", shown=str(v))
+    resolved = params_to_dict(resolve_params(algorithm, params))
     return {k: float(np.asarray(params[k], np.float64)) for k in params if k in resolved}
 
 
