@@ -37,8 +37,8 @@ LATER_FILES = {
 #: (module, top-level name or Class.method) -> the issue it serves alone.
 LATER_DEFS = {
     # issue 9: gaits that walk
-    ("cli/app.py", "_design"): 9,
-    ("cli/app.py", "_add_design"): 9,
+    ("cli/commands.py", "_design"): 9,
+    ("cli/parser.py", "_add_design"): 9,
     ("study/reproduce.py", "_card"): 9,
     # issue 11: trust and fixed cost
     ("cli/app.py", "_exit_now"): 11,  # Ctrl-C while a compile thread runs: 130
@@ -47,10 +47,10 @@ LATER_DEFS = {
     ("cli/progress.py", "check_interrupt"): 11,
     ("cli/progress.py", "quiet_interrupts"): 11,
     ("cli/errors.py", "os_error_message"): 11,  # a full disk: one line, exit 1
-    ("cli/app.py", "_Environment"): 11,  # environment problems: exit 1 with the fix
-    ("cli/app.py", "_pip_hint"): 11,
-    ("cli/app.py", "_add_optimizer_args"): 11,  # the CLI sets F, CR, EDE's ranges, threshold
-    ("cli/app.py", "_opt_params"): 11,
+    ("cli/commands.py", "EnvironmentFailure"): 11,  # environment problems: exit 1 with the fix
+    ("cli/commands.py", "pip_hint"): 11,
+    ("cli/parser.py", "_add_optimizer_args"): 11,  # the CLI sets F, CR, EDE's ranges, threshold
+    ("cli/commands.py", "_opt_params"): 11,
     ("runner/files.py", "locked"): 11,  # one writer per output folder
     ("runner/files.py", "_read_owner"): 11,
     ("runner/files.py", "_owner_text"): 11,
@@ -74,9 +74,9 @@ LATER_DEFS = {
     ("xla_setup.py", "cache_dir"): 11,  # the persistent compilation cache
     ("xla_setup.py", "configure_cache"): 11,
     # issue 12: several processes, sweeps
-    ("cli/app.py", "_sweep"): 12,
-    ("cli/app.py", "_add_sweep"): 12,
-    ("cli/app.py", "_add_process_args"): 12,
+    ("cli/commands.py", "_sweep"): 12,
+    ("cli/parser.py", "_add_sweep"): 12,
+    ("cli/parser.py", "_add_process_args"): 12,
     ("cli/app.py", "_join"): 12,
     ("cli/app.py", "_run"): 12,
 }
