@@ -128,8 +128,10 @@ def main() -> None:
         for name, traj in (
             design_gaits(designs[robot], config) if robot in designs else {}
         ).items():
-            if name in res["gaits"] and a.reuse:  # kept from the earlier run
-                continue
+            digest = rb.trajectory_hash(traj)
+            if a.reuse and res.get("design_hashes", {}).get(name) == digest:
+                continue  # the same gait, walked by the earlier run
+            res.setdefault("design_hashes", {})[name] = digest
             one = rb.robustness(
                 (name, traj), config, bat, baselines=False, nthread=a.threads, progress=progress
             )

@@ -42,6 +42,7 @@ __all__ = [
     "robustness_figure",
     "robustness_markdown",
     "summarize",
+    "trajectory_hash",
     "zero_trajectory",
 ]
 
@@ -91,7 +92,9 @@ def _sim_code_hash() -> str:
     return "sha256:" + h.hexdigest()[:16]
 
 
-def _traj_hash(traj) -> str:
+def trajectory_hash(traj) -> str:
+    """A digest of one step's joint angles, points, times and parameters (what a battery walks):
+    equal digests, the same walks."""
     h = hashlib.sha256()
     for a in (traj.theta, traj.points, traj.times, traj.params):
         h.update(np.ascontiguousarray(np.asarray(a, np.float64)).tobytes())
@@ -258,7 +261,7 @@ def robustness(
             "config": config.to_dict(),
             "sim_config": sim_config.to_dict(),
             "battery": bat.to_dict(),
-            "gaits": {k: _traj_hash(v) for k, v in gaits.items()},
+            "gaits": {k: trajectory_hash(v) for k, v in gaits.items()},
             "closed_loop": {k: {"cop_tau_s": COP_TAU, "cop_delay": COP_DELAY} for k in closed},
             "mujoco": mujoco.__version__,
             "sim_code": _sim_code_hash(),
