@@ -17,8 +17,9 @@ from typing import Any
 import jax
 
 import bipedjax
+from bipedjax.errors import NO_VALUE, ParamError
 
-__all__ = ["CODE_PACKAGES", "code_hash", "first_difference", "flatten"]
+__all__ = ["CODE_PACKAGES", "code_hash", "first_difference", "flatten", "refuse_other_settings"]
 
 #: The packages whose source decides the numbers (hashed by :func:`code_hash`).
 CODE_PACKAGES = ("model", "optimizers")
@@ -77,3 +78,21 @@ def first_difference(saved: Any, wanted: dict) -> tuple[str, Any, Any] | None:
         if k not in want:
             return (k, v, _MISSING)
     return None
+
+
+def refuse_other_settings(
+    path: str,
+    saved: Any,
+    wanted: dict,
+    fix: str = "use the same settings, or another output folder",
+) -> None:
+    """Raise ``ParamError("resume", ...)`` naming the first setting in which the fingerprint
+    ``saved`` (of the file at ``path``) differs from ``wanted``, both values, and ``fix``."""
+    diff = first_difference(saved, wanted)
+    if diff is not None:
+        key, old, new = diff
+        raise ParamError(
+            "resume",
+            NO_VALUE,
+            f"{path} was made with {key}={old!r}, this run has {key}={new!r}; {fix}",
+        )

@@ -25,7 +25,7 @@ from bipedjax.model.loop import compile_rollout
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.optimizers.validate import params_to_dict, resolve_params
 from bipedjax.runner import files
-from bipedjax.runner.fingerprint import first_difference, versions
+from bipedjax.runner.fingerprint import refuse_other_settings, versions
 from bipedjax.runner.machine import machine_info
 
 __all__ = [
@@ -280,15 +280,7 @@ def format_e(x: float) -> str:
 
 def _refuse_other_settings(path: str, saved: Any, spec: TrainSpec) -> None:
     """Raise if fingerprint ``saved`` (of the file at ``path``) is not ``spec``'s."""
-    diff = first_difference(saved, spec.fingerprint())
-    if diff is not None:
-        key, old, new = diff
-        raise ParamError(
-            "resume",
-            NO_VALUE,
-            f"{path} was made with {key}={old!r}, this run has "
-            f"{key}={new!r}; use the same settings, or another output folder",
-        )
+    refuse_other_settings(path, saved, spec.fingerprint())
 
 
 def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -> int | None:

@@ -45,13 +45,13 @@ from bipedjax.model.loop import loop_tables
 from bipedjax.model.narx import layout
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
-from bipedjax.runner.fingerprint import first_difference, versions
+from bipedjax.runner.fingerprint import refuse_other_settings, versions
 from bipedjax.runner.machine import machine_info
 from bipedjax.sim import battery as battery_lib
 from bipedjax.sim.mjcf import SimConfig, require_mujoco
 from bipedjax.study import physics_search as phys
 from bipedjax.study import trajectory as traj
-from bipedjax.errors import NO_VALUE, ParamError
+from bipedjax.errors import ParamError
 from bipedjax.study import walk
 from bipedjax.study.analysis import best_constant_gait
 
@@ -469,14 +469,7 @@ def _design(
             return saved
     if resume and ck is not None and os.path.exists(ck):
         meta = ckpt.load_meta(ck)
-        diff = first_difference(meta.get("fingerprint"), fp)
-        if diff is not None:
-            raise ParamError(
-                "resume",
-                NO_VALUE,
-                f"{ck} was made with {diff[0]}={diff[1]!r}, this run has "
-                f"{diff[0]}={diff[2]!r}; refusing to mix them",
-            )
+        refuse_other_settings(ck, meta.get("fingerprint"), fp, "refusing to mix them")
         search = jax.tree.map(jnp.asarray, _Search(*ckpt.load(ck, tuple(like))))
         steps, spent = int(meta["steps"]), float(meta["elapsed_s"])
         phase, in_phase, log_ = int(meta["phase"]), int(meta["phase_chunks"]), meta["phase_log"]

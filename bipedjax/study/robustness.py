@@ -21,10 +21,10 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from bipedjax.errors import NO_VALUE, ParamError
+from bipedjax.errors import ParamError
 from bipedjax.model import Config, rollout
 from bipedjax.runner import files
-from bipedjax.runner.fingerprint import first_difference, versions
+from bipedjax.runner.fingerprint import refuse_other_settings, versions
 from bipedjax.runner.machine import machine_info
 from bipedjax.sim import batch
 from bipedjax.sim.battery import DIRECTIONS, Battery, Episode
@@ -328,14 +328,7 @@ def _run(
     done: dict[str, dict[str, dict]] = {name: {} for name in gaits}
     if resume and ck is not None and os.path.exists(ck):
         saved = files.read_json(ck)
-        diff = first_difference(saved.get("fingerprint"), fp)
-        if diff is not None:
-            raise ParamError(
-                "resume",
-                NO_VALUE,
-                f"{ck} was made with {diff[0]}={diff[1]!r}, this run has "
-                f"{diff[0]}={diff[2]!r}; refusing to mix them",
-            )
+        refuse_other_settings(ck, saved.get("fingerprint"), fp, "refusing to mix them")
         for name in gaits:
             done[name] = dict(saved.get("done", {}).get(name, {}))
         say(f"robustness: resuming, {sum(map(len, done.values()))} episode(s) done")
