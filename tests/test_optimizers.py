@@ -550,21 +550,21 @@ def test_new_params_do_not_recompile(name):
     assert ask._cache_size() == n_ask, f"{name}: new params or bounds recompiled ask"
 
 
-def test_background_compile_is_keyed_by_the_shapes():
-    """The chunk program compiled on a thread is one per population size and dimension: a run
-    of another NP (or D) compiles its own in the background instead of assuming it is cached."""
-    from bipedjax.optimizers import driver
+def test_the_compiled_chunk_program_is_the_runs_own():
+    """The chunk program compiled ahead of time on a thread belongs to its run's NP and D: runs
+    of other shapes in any order give the same numbers as each run alone in a fresh order."""
 
     def sphere(x):
         return jnp.sum(x * x, axis=-1)
 
-    saved = set(driver._COMPILED)
-    driver._COMPILED.clear()
-    try:
-        for n, d in ((6, 3), (8, 3), (8, 4), (6, 3)):  # the last: found, not compiled again
-            lo, hi = np.full(d, -2.0, np.float32), np.full(d, 2.0, np.float32)
-            opt.run("de", sphere, lo, hi, pop_size=n, generations=2, seeds=[0], chunk=2, devices=1)
-        assert len(driver._COMPILED) == 3, driver._COMPILED
-    finally:
-        driver._COMPILED.clear()
-        driver._COMPILED.update(saved)
+    def once(n, d):
+        lo, hi = np.full(d, -2.0, np.float32), np.full(d, 2.0, np.float32)
+        r = opt.run("de", sphere, lo, hi, pop_size=n, generations=3, seeds=[0], chunk=2, devices=1)
+        assert r.x.shape == (1, d) and r.state.population.shape == (1, n, d)
+        return r.fun.tolist(), r.history.tolist()
+
+    shapes = ((6, 3), (8, 3), (8, 4), (6, 3))
+    forward = [once(n, d) for n, d in shapes]
+    backward = [once(n, d) for n, d in reversed(shapes)][::-1]
+    assert forward == backward
+    assert forward[0] == forward[3] and forward[0] != forward[1]

@@ -5,7 +5,7 @@ chunks, histories, devices and processes: docs/OPTIMIZERS.md.
 
 from __future__ import annotations
 
-import contextlib
+import concurrent.futures
 import functools
 import hashlib
 import itertools
@@ -275,22 +275,22 @@ def make_mesh(devices: int | None = None) -> Mesh | None:
     return None if len(devs) == 1 else Mesh(np.array(devs), ("runs",))
 
 
-_COMPILED: set = set()  # programs _compile_in_background has compiled (their cache keys)
+def _compile_in_background(lower: Callable) -> concurrent.futures.Future:
+    """``lower().compile()`` on a daemon thread: a Future of the compiled program (or its error).
 
-
-def _compile_in_background(key, lower: Callable) -> threading.Thread:
-    """Start ``lower().compile()`` on a daemon thread that records ``key``; the thread, to join."""
+    XLA compiles without the GIL, so the caller's own work (the init program) goes on meanwhile;
+    a repeated call finds JAX's trace, lowering and compilation caches and returns in ms.
+    """
+    future: concurrent.futures.Future = concurrent.futures.Future()
 
     def work():
-        with contextlib.suppress(Exception):  # the real call reports it
-            lower().compile()
-            if len(_COMPILED) > 256:  # keys hold the objective; do not grow without bound
-                _COMPILED.clear()
-            _COMPILED.add(key)
+        try:
+            future.set_result(lower().compile())
+        except BaseException as err:  # noqa: BLE001 - delivered to the caller by .result()
+            future.set_exception(err)
 
-    thread = threading.Thread(target=work, name="bipedjax-compile", daemon=True)
-    thread.start()
-    return thread
+    threading.Thread(target=work, name="bipedjax-compile", daemon=True).start()
+    return future
 
 
 def _result(state, history, mean_history, stopped: bool, done: int, generations: int) -> Result:
@@ -477,45 +477,32 @@ def run(
     if jax.process_count() > 1:  # process 0's checkpoint, whatever the others' folders hold
         data = distributed.share_bytes(source and pathlib.Path(source).read_bytes())
         source = source if main else data or None
+    compiling = None  # the chunk program (ahead of time), compiled while init runs
+
+    def lower():
+        return _run_chunk_batch.lower(
+            algo, t_fn, *like, t_params, _control(n_gen, tol, atol), **statics
+        )
+
     try:
-        if source is not None:
+        like = jax.eval_shape(start, keys)  # the states (padded runs), for the chunk program
+        if mesh is not None:
             like = jax.tree.map(
-                lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype),
-                jax.eval_shape(start, keys),
+                lambda a: jax.ShapeDtypeStruct(
+                    a.shape, a.dtype, sharding=NamedSharding(mesh, _RUNS)
+                ),
+                like,
+            )
+        if source is not None:
+            saved = jax.tree.map(
+                lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype), like
             )
             (states, loop_keys, best_h, mean_h), done = _resume(
-                source, checkpoint, meta, generations, like, lo, hi
+                source, checkpoint, meta, generations, saved, lo, hi
             )
             states, loop_keys = pad((states, loop_keys))
         else:
-            # the chunk program compiles on another thread (into jit's cache) while init runs
-            program = (
-                algo,
-                mesh,
-                n_gen,
-                stopping,
-                keys.shape,
-                pop_size,
-                lo.shape,
-                jax.tree.structure(t_fn),
-                tuple((a.shape, a.dtype) for a in jax.tree.leaves(t_fn)),
-            )
-            compiling = None
-            if program not in _COMPILED:  # (eval_shape and lowering cost ms per call)
-                like = jax.eval_shape(start, keys)
-                if mesh is not None:
-                    like = jax.tree.map(
-                        lambda a: jax.ShapeDtypeStruct(
-                            a.shape, a.dtype, sharding=NamedSharding(mesh, _RUNS)
-                        ),
-                        like,
-                    )
-                compiling = _compile_in_background(
-                    program,
-                    lambda: _run_chunk_batch.lower(
-                        algo, t_fn, *like, t_params, _control(n_gen, tol, atol), **statics
-                    ),
-                )
+            compiling = _compile_in_background(lower)
             try:
                 states, loop_keys = start(keys)
                 done = 0
@@ -523,8 +510,7 @@ def run(
                 best_h = np.asarray(best0)[:n_runs, None]
                 mean_h = np.mean(np.asarray(first)[:n_runs], axis=1, dtype=np.float32)[:, None]
             finally:  # also when init raises: a compile thread left running aborts at exit
-                if compiling is not None:
-                    compiling.join()
+                compiling.exception()
 
         stopped = False
         while (
@@ -537,8 +523,10 @@ def run(
         ):
             n = min(n_gen, generations - done)
             t0 = time.perf_counter()
-            states, loop_keys, h = _run_chunk_batch(
-                algo, t_fn, states, loop_keys, t_params, _control(n, tol, atol), **statics
+            if compiling is None:  # a resumed run: nothing to overlap
+                compiling = _compile_in_background(lower)
+            states, loop_keys, h = compiling.result()(
+                t_fn, states, loop_keys, t_params, _control(n, tol, atol)
             )
             h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, :n], host(h))
             dt = time.perf_counter() - t0
