@@ -416,6 +416,7 @@ _DEVICES = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_two_devices_equal_one_device():
     proc = subprocess.run(
         [sys.executable, "-c", _DEVICES], capture_output=True, text=True, timeout=600

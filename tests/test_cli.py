@@ -71,6 +71,7 @@ def test_help(command, capsys):
             assert flag in out, flag
 
 
+@pytest.mark.slow
 def test_console_script_entry_point():
     """The installed ``bipedjax`` script (pyproject: bipedjax.cli:main), else ``-m``."""
     script = os.path.join(os.path.dirname(sys.executable), "bipedjax")
@@ -86,6 +87,7 @@ def test_console_script_entry_point():
         assert bad.returncode == 2 and "argument --algo" in bad.stderr
 
 
+@pytest.mark.slow
 def test_python_dash_m_and_version():
     """``python -m bipedjax`` is the console script; ``--version`` prints the package's version
     (without importing JAX: it answers before the commands load)."""
@@ -110,6 +112,7 @@ def test_python_dash_m_and_version():
     assert e.value.code == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay_s", [0.6, 1.0])  # Python is up by then; JAX imports for ~1-2 s
 def test_ctrl_c_while_jax_is_imported_exits_130(delay_s, tmp_path):
     """SIGINT soon after the console script starts (while it imports JAX, on this machine
@@ -162,6 +165,7 @@ except KeyboardInterrupt:
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("hook", ["quiet", "default"])
 def test_a_ctrl_c_swallowed_in_a_callback_still_interrupts(hook):
     """A KeyboardInterrupt raised inside a gc callback (as in JAX's) is swallowed by Python;
@@ -175,6 +179,7 @@ def test_a_ctrl_c_swallowed_in_a_callback_still_interrupts(hook):
     assert ("Traceback" in out.stderr) == (hook == "default"), out.stderr
 
 
+@pytest.mark.slow
 def test_layout_runner_knows_no_cli():
     """The runner and the study import nothing of the command line; bipedjax.io is gone."""
     code = (

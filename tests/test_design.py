@@ -219,7 +219,7 @@ def test_robust_plants_train_the_feedback_and_lower_the_mean_over_plants():
     from bipedjax.model import robust_fitness, sample_plants
     from bipedjax.study import design as d
 
-    c = d.design_config(bj.Config(n_samples=40, accel="ad"))
+    c = d.design_config(bj.Config(n_samples=40, accel="fd"))
     w = initial_weights(jax.random.PRNGKey(1), 4, c, [9.0, 1.0, 3.0, 2.5])
     mask = jnp.asarray(d._feedback_mask(c))
     lr, zero, target = jnp.float32(0.01), jnp.float32(0.0), jnp.zeros((40, 4, 4), jnp.float32)

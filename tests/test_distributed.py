@@ -101,6 +101,7 @@ def _procs_flags(port: int, i: int) -> list[str]:
     return ["--coordinator", f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", str(i)]
 
 
+@pytest.mark.slow
 @needs_gloo
 def test_sweep_two_processes_is_bit_identical_to_one(tmp_path):
     grid = tmp_path / "grid.toml"
@@ -157,6 +158,7 @@ def _driver(n: int, port: int, out, generations: int, sleep_s: float) -> list[li
     ]
 
 
+@pytest.mark.slow
 @needs_gloo
 def test_driver_kill_9_and_resume_across_processes(tmp_path):
     from tests_objective import SETTINGS, objective

@@ -309,6 +309,7 @@ np.save(sys.argv[1], np.asarray(bj.objective_terms(w, bj.Config(accel="fd"))))
 """
 
 
+@pytest.mark.slow
 def test_xla_flags_change_no_bit_in_fd(tmp_path):
     """The suite runs under configure_cpu's XLA flags; a process with XLA's defaults gives
     the same "fd" terms bit for bit (docs/PERFORMANCE.md: the flags are speed only)."""
@@ -341,6 +342,7 @@ print(os.environ.get("XLA_FLAGS", ""))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["plain", "opt-out", "user-flags", "backend-started"])
 def test_import_sets_the_cpu_flags_only_where_nobody_chose(case):
     """import bipedjax adds configure_cpu's one-device flags where XLA_FLAGS is empty and

@@ -280,6 +280,7 @@ def test_minimize_raising_in_init_joins_its_compile_thread():
             pass
 
 
+@pytest.mark.slow
 def test_minimize_runs_a_plain_numpy_function_without_extra_arguments(capsys):
     """SciPy's users expect any Python function to work: sphere, D = 5, below 1e-6."""
 

@@ -187,6 +187,7 @@ def test_no_global_matplotlib_state_change(ro, cfg, tmp_path):
         plt.switch_backend(original)
 
 
+@pytest.mark.slow
 def test_import_does_not_load_matplotlib():
     code = (
         "import sys, bipedjax, bipedjax.plots; "

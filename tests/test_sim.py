@@ -293,6 +293,7 @@ def test_open_loop_rollout_matches_the_numpy_oracle():
         sim.open_loop_rollout((9.0, 1.0, 3.0))
 
 
+@pytest.mark.slow
 def test_import_without_mujoco_and_clear_error():
     """``import bipedjax.sim`` works with MuJoCo hidden; a MuJoCo function says how to install
     it."""

@@ -18,6 +18,9 @@ import study  # noqa: E402
 import study_render  # noqa: E402
 
 
+pytestmark = pytest.mark.slow  # the quick study runs benchmarks/study.py in a subprocess
+
+
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")

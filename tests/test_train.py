@@ -1,5 +1,6 @@
-"""Tests of the runner (bipedjax.runner), the study (bipedjax.study.reproduce), the command
-line's training paths and the faults the issue "Trust and fixed cost" lists.
+"""Tests of the runner (bipedjax.runner.train), the command line's training paths and the
+faults the issue "Trust and fixed cost" lists (``bipedjax reproduce``: test_reproduce.py; the
+runner's small pieces: test_runner_files.py).
 
 Budgets are tiny (NP = 8, G = 6, chunk = 2, R = 3, the real biped fitness in "fd" mode) and
 every in-process test uses the same shapes, so the compiled programs are shared. The checks
@@ -19,12 +20,9 @@ The compilation cache of every command here is a temporary folder (``BIPEDJAX_CA
 from __future__ import annotations
 
 import errno
-import hashlib
 import importlib
-import io as _stdio
 import json
 import os
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -35,31 +33,26 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import bipedjax as bj  # noqa: E402
-from bipedjax import cli  # noqa: E402
 from bipedjax import optimizers as opt  # noqa: E402
-from bipedjax.cli.progress import ProgressBar  # noqa: E402
 from bipedjax.runner import files as bio  # noqa: E402
 
-from bipedjax.sim.mjcf import theta_to_qpos  # noqa: E402
-from bipedjax.study import reproduce as rp  # noqa: E402
-from bipedjax.study import walk  # noqa: E402
+
+from _runner_cli import (  # noqa: E402
+    CHUNK,
+    G,
+    NP,
+    R,
+    SEED,
+    SIZE,
+    copy_of,
+    numbers,
+    one_error_line,
+    run_cli,
+    snapshot,
+)
 
 tr = importlib.import_module("bipedjax.runner.train")  # the package's ``train`` is the function
 
-R, G, NP, SEED, CHUNK = 3, 6, 8, 5, 2
-SIZE = [
-    "--runs",
-    str(R),
-    "--generations",
-    str(G),
-    "--pop-size",
-    str(NP),
-    "--seed",
-    str(SEED),
-    "--chunk",
-    str(CHUNK),
-    "--quiet",
-]
 TIMEOUT = 300  # s, for the background subprocesses
 
 _CHILD = textwrap.dedent("""
@@ -111,17 +104,27 @@ _DEVICES = textwrap.dedent("""
     from bipedjax import optimizers as opt
     from bipedjax.optimizers import driver
     assert jax.local_device_count() == 2, jax.devices()
-    spread = []
-    real = driver._run_chunk_batch
+    spread = []  # devices holding each chunk's output states
+    real = driver._compile_in_background
 
-    def spy(*a, **k):
-        out = real(*a, **k)
-        if k.get("mesh") is not None:  # the sharded program
-            spread.append(len(out[0].population.sharding.device_set))
-        return out
+    class Spied:  # the compiled chunk program, recording where its output lives
+        def __init__(self, future):
+            self.future = future
 
-    spy.lower = real.lower  # the background compile lowers the real program
-    driver._run_chunk_batch = spy
+        def exception(self):
+            return self.future.exception()
+
+        def result(self):
+            program = self.future.result()
+
+            def call(*a):
+                out = program(*a)
+                spread.append(len(out[0].population.sharding.device_set))
+                return out
+
+            return call
+
+    driver._compile_in_background = lambda lower: Spied(real(lower))
 
     def fn(x):  # Rastrigin summed in a fixed order: batch-size invariant arithmetic
         t = x * x - 10.0 * jnp.cos(2 * jnp.pi * x)
@@ -282,44 +285,6 @@ def _finish(proc) -> str:
     return out
 
 
-def run_cli(*argv) -> int:
-    try:
-        return cli.main([str(a) for a in argv])
-    except SystemExit as e:  # argparse (--help, errors)
-        return int(e.code or 0)
-
-
-def numbers(results: dict) -> list:
-    """Everything of results.json that must be reproducible (not timings or the machine)."""
-    return [
-        {
-            k: run[k]
-            for k in ("seed", "best_fitness", "best_weights", "history", "evaluations", "E1", "E2")
-        }
-        for run in results["runs"]
-    ]
-
-
-def snapshot(folder) -> dict:
-    """name -> (size, mtime_ns, sha256) of every entry: "nothing changed on disk"."""
-    out = {}
-    for name in sorted(os.listdir(folder)):
-        p = os.path.join(folder, name)
-        st = os.stat(p)
-        digest = hashlib.sha256(open(p, "rb").read()).hexdigest() if os.path.isfile(p) else None
-        out[name] = (st.st_size, st.st_mtime_ns, digest)
-    return out
-
-
-def one_error_line(capsys, prog: str) -> str:
-    err = capsys.readouterr().err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"bipedjax {prog}: error: "), lines[0]
-    assert "Traceback" not in err
-    return lines[0]
-
-
 @pytest.fixture(scope="module")
 def ede3(background, tmp_path_factory):
     """``bipedjax train --algo ede`` R = 3, uninterrupted (starts ``background`` first)."""
@@ -328,41 +293,8 @@ def ede3(background, tmp_path_factory):
     return out, bio.read_json(out / "results.json")
 
 
-@pytest.fixture(scope="module")
-def study(ede3, tmp_path_factory):
-    """``bipedjax reproduce`` at the same tiny size (DE and EDE, seeds 5, 6, 7)."""
-    out = tmp_path_factory.mktemp("study")
-    assert (
-        run_cli(
-            "reproduce",
-            "--runs",
-            R,
-            "--generations",
-            G,
-            "--pop-size",
-            NP,
-            "--seed",
-            SEED,
-            "--chunk",
-            CHUNK,
-            "--quiet",
-            "--out",
-            out,
-        )
-        == 0
-    )
-    return out
-
-
 #: What `bipedjax train` leaves in its folder (walk cards of every run's best gait included).
 TRAIN_FILES = ["checkpoint.npz", "results.json", "walk.json", "walk.md"]
-
-
-def copy_of(src, dst, names):
-    dst.mkdir()
-    for name in names:
-        shutil.copy2(src / name, dst / name)
-    return dst
 
 
 # --------------------------------------------------------------------------- results.json
@@ -553,6 +485,7 @@ def test_resume_to_more_generations_equals_the_longer_run(ede3, tmp_path):
 
 
 # --------------------------------------------------------------------------- kill / resume
+@pytest.mark.slow
 def test_killed_run_resumes_to_the_uninterrupted_result(background, ede3):
     proc, out = background["kill"]
     info = json.loads(_finish(proc))
@@ -573,6 +506,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(background, ede3):
     assert os.listdir(os.environ["BIPEDJAX_CACHE_DIR"]), "nothing was cached"
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_the_first_compile_exits_130(background):
     """SIGINT while the console script compiles (a background compile thread runs): status
     130 and one line, not SIGABRT/SIGSEGV; the lock is released."""
@@ -627,6 +561,7 @@ _HOLDER = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_one_writer_per_folder_and_stale_locks(ede3, tmp_path, capsys):
     """A live writer's folder: status 2, one line naming its PID; once it is dead, its lock
     is taken over (with a message) and the leftovers of dead writers are removed."""
@@ -664,12 +599,13 @@ def test_one_writer_per_folder_and_stale_locks(ede3, tmp_path, capsys):
 
 
 # --------------------------------------------------------------------------- +adam
-def test_adam_polish_is_never_worse_and_recorded(study, tmp_path):
-    """de+adam vs plain DE (reproduce's, same seeds): the DE stage is the same run, bit for
-    bit, and the polish never makes the reported E worse."""
+def test_adam_polish_is_never_worse_and_recorded(tmp_path):
+    """de+adam vs plain DE (same seeds): the DE stage is the same run, bit for bit, and the
+    polish never makes the reported E worse."""
+    assert run_cli("train", "--algo", "de", *SIZE, "--out", tmp_path / "de") == 0
     assert run_cli("train", "--algo", "de+adam", *SIZE, "--polish-steps", 5, "--out", tmp_path) == 0
     polished = bio.read_json(tmp_path / "results.json")
-    plain = bio.read_json(study / "results_de.json")
+    plain = bio.read_json(tmp_path / "de" / "results.json")
     assert polished["algo"] == "de+adam" and polished["optimizer"]["polish"]["steps"] == 5
     assert polished["fingerprint"]["polish"]["steps"] == 5
     for a, b in zip(polished["runs"], plain["runs"]):
@@ -716,10 +652,11 @@ def test_optimizer_flags_reach_the_optimizer(tmp_path):
 
 
 # --------------------------------------------------------------------------- devices
+@pytest.mark.slow
 def test_two_devices_bit_identical_to_one(background):
     proc, _ = background["devices"]
     info = json.loads(_finish(proc).strip().splitlines()[-1])
-    assert info["spread"] and set(info["spread"]) == {2}, "runs were not spread over 2 devices"
+    assert set(info["spread"]) == {1, 2}, "the devices=2 runs were not spread over 2 devices"
     assert info["same"], "devices=2 differs from devices=1"
     assert info["same_resumed"], "a 2-device checkpoint resumed on 1 device differs"
     assert info["shape"] == [3, 5]
@@ -736,248 +673,3 @@ def test_make_mesh_rejects_bad_device_counts():
     for bad in (0, 10_000):
         with pytest.raises(ValueError, match="devices"):
             opt.make_mesh(bad)
-
-
-# --------------------------------------------------------------------------- reproduce
-def _is_png(p):
-    return p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
-def test_reproduce_writes_every_file(study, ede3):
-    files = sorted(os.listdir(study))
-    for name in rp.FILES:
-        assert name in files, name
-    assert not [f for f in files if f.startswith(".")], "staging or lock files left"
-    for name in ("fig6_convergence.png", "fig7_zmp.png", "fig8_joints.png", "fig9_gait.png"):
-        assert _is_png(study / name), name
-    assert (study / "gait.gif").read_bytes()[:6] in (b"GIF87a", b"GIF89a")
-    t, joints, meta = walk.read_gait_csv(study / "best_gait_joints.csv")
-    n = bj.Config().n_samples
-    # rest to rest: a start step, 20 walking steps of N - 1 rows, a stop step of N rows
-    assert joints.shape == (21 * (n - 1) + n, 10) and meta["walk_steps"] == 20
-    assert meta["rate_hz"] == pytest.approx(1 / bj.Config().dt)
-    t3 = (study / "table3.csv").read_text().splitlines()
-    assert t3[0] == "run,DE,EDE" and len(t3) == R + 2 and t3[-1].startswith("average,")
-    summary = bio.read_json(study / "summary.json")
-    de = bio.read_json(study / "results_de.json")
-    ede = bio.read_json(study / "results_ede.json")
-    assert numbers(ede) == numbers(ede3[1]), "reproduce's EDE differs from bipedjax train"
-    assert summary["algos"]["DE"]["per_run"] == [r["best_fitness"] for r in de["runs"]]
-    best = min(r["best_fitness"] for r in de["runs"] + ede["runs"])
-    assert summary["best"]["E"] == best
-    assert summary["best"]["run"] == summary["best"]["index"] + 1
-    best_res = de if summary["best"]["algo"] == "DE" else ede
-    theta = bj.rollout(
-        np.asarray(best_res["runs"][summary["best"]["index"]]["best_weights"], np.float32)
-    ).theta
-    first = next(seg for seg in meta["steps"] if seg["kind"] == "walk")  # after the start
-    assert first["support"] == "left" and first["first_row"] == n - 1
-    rows = slice(first["first_row"], first["last_row"] + 1)  # the step's samples 0..N-2
-    assert np.allclose(np.degrees(theta_to_qpos(theta, "left"))[: n - 1], joints[rows], atol=1e-4)
-    second = [seg for seg in meta["steps"] if seg["kind"] == "walk"][1]  # mirrored
-    assert second["support"] == "right" and second["first_row"] == 2 * (n - 1)
-    rows = slice(second["first_row"], second["last_row"] + 1)
-    assert np.allclose(np.degrees(theta_to_qpos(theta, "right"))[: n - 1], joints[rows], atol=1e-4)
-    # the best gait's verdict (MuJoCo played it: the test environment has MuJoCo)
-    b = summary["best"]
-    card = summary["walk"][f"{b['algo']} best (run {b['run']})"]
-    assert walk.sim_result(card) is not None and summary["verdict"] == card["verdict"]
-    assert summary["verdict"].startswith(("playable", "not playable"))
-    assert (
-        f"- {b['algo']} best (run {b['run']}): {summary['verdict']}"
-        in (study / "walk.md").read_text()
-    )
-    others = [c for k, c in summary["walk"].items() if c is not card]
-    assert all(
-        c["sim"] == {"skipped": "only the best gait over both algorithms is played"} for c in others
-    )
-    t4 = (study / "table4.md").read_text()
-    for number in (
-        "343.809",
-        "680.712",
-        "441.516",
-        "1.241e+04",
-        "17909.2",
-        "332.134",
-        "390.073",
-        "342.037",
-        "18479.6",
-    ):
-        assert number in t4, number
-    assert "reconstruction" in t4
-    for part in (
-        "| Median (cm^2) |",
-        "| best constant gait (no network) |",
-        "Mann-Whitney",
-        "Walk card",
-    ):
-        assert part in t4, part
-    t = summary["algos"]["EDE"]["timing"]
-    assert t["compile_s"] >= 0 and t["stepping_s_per_run"] > 0, t
-    assert len((study / "table3.md").read_text().splitlines()) > R + 4
-
-
-def test_reproduce_resume_reuses_and_numbers_runs_as_table3(study, tmp_path, capsys):
-    """A finished study resumed: nothing retrained; the console's best run is Table 3's row."""
-    names = ["results_de.json", "results_ede.json", "checkpoint_de.npz", "checkpoint_ede.npz"]
-    d = copy_of(study, tmp_path / "copy", names)
-    assert (
-        run_cli(
-            "reproduce",
-            "--runs",
-            R,
-            "--generations",
-            G,
-            "--pop-size",
-            NP,
-            "--seed",
-            SEED,
-            "--chunk",
-            CHUNK,
-            "--out",
-            d,
-            "--resume",
-        )
-        == 0
-    )
-    cap = capsys.readouterr()
-    err = cap.err
-    assert "DE: " in err and "is complete, not rerun" in err
-    summary = bio.read_json(d / "summary.json")
-    b = summary["best"]
-    assert f"best gait ({b['algo']} run {b['run']}): {summary['verdict']}\n" in cap.out
-    assert f"best gait: {b['algo']} run {b['run']} (seed {b['seed']};" in err, err
-    rows = {
-        row.split(",")[0]: row.split(",") for row in (d / "table3.csv").read_text().splitlines()
-    }
-    col = 1 if b["algo"] == "DE" else 2
-    assert float(rows[str(b["run"])][col]) == pytest.approx(b["E"], rel=1e-12)
-    assert b["seed"] == SEED + b["run"] - 1
-
-
-def test_reproduce_resume_with_other_settings_changes_nothing(study, tmp_path, capsys):
-    names = [
-        "results_de.json",
-        "results_ede.json",
-        "checkpoint_de.npz",
-        "checkpoint_ede.npz",
-        "summary.json",
-    ]
-    d = copy_of(study, tmp_path / "copy", names)
-    before = snapshot(d)
-    assert (
-        run_cli(
-            "reproduce",
-            "--runs",
-            R,
-            "--generations",
-            G,
-            "--pop-size",
-            NP,
-            "--seed",
-            SEED,
-            "--chunk",
-            CHUNK,
-            "--quiet",
-            "--out",
-            d,
-            "--resume",
-            "--accel",
-            "ad",
-        )
-        == 2
-    )
-    line = one_error_line(capsys, "reproduce")
-    assert (
-        "checkpoint_de.npz was made with config.accel='fd', this run has config.accel='ad'" in line
-    ), line
-    assert snapshot(d) == before
-
-
-# --------------------------------------------------------------------------- pieces
-class _Stream(_stdio.StringIO):
-    def __init__(self, tty):
-        super().__init__()
-        self._tty = tty
-
-    def isatty(self):
-        return self._tty
-
-
-def _progress(gen, best):
-    return opt.Progress(
-        gen, 4, np.asarray(best, np.float32), np.asarray(best, np.float32), 1234.0, 1.5
-    )
-
-
-def test_progress_bar_tty_plain_and_quiet():
-    tty = _Stream(True)
-    bar = ProgressBar("EDE", stream=tty)
-    bar(_progress(2, [3.0, np.inf]))
-    bar(_progress(4, [2.0, 1.0]))
-    text = tty.getvalue()
-    assert text.count("\r") == 2 and text.endswith("\n") and text.count("\n") == 1
-    assert "gen 2/4" in text and "best E 3" in text and "1,234 evals/s" in text
-    plain = _Stream(False)
-    bar = ProgressBar("DE", stream=plain)
-    bar(_progress(2, [3.0]))
-    bar(_progress(4, [1.0]))
-    assert "\r" not in plain.getvalue() and len(plain.getvalue().splitlines()) == 2
-    quiet = _Stream(True)
-    bar = ProgressBar("DE", stream=quiet, quiet=True)
-    bar(_progress(2, [3.0]))
-    bar.message("x")
-    assert quiet.getvalue() == ""
-
-
-def test_json_non_finite_is_null_and_atomic_write(tmp_path):
-    obj = {"a": np.float32(np.inf), "b": [1.5, float("nan")], "c": np.arange(2)}
-    path = bio.atomic_write_json(tmp_path / "x.json", obj)
-    assert bio.read_json(path) == {"a": None, "b": [1.5, None], "c": [0, 1]}
-    assert bio.as_float(None) == float("inf")
-    assert sorted(os.listdir(tmp_path)) == ["x.json"]
-    s = tr.summarize([1.0, None, 3.0])
-    assert s["best"] == 1.0 and s["worst"] == float("inf") and s["finite"] == 2
-
-
-def test_load_weights_picks_the_best_run(tmp_path):
-    runs = [
-        {"seed": 0, "best_fitness": None, "best_weights": [0.0] * 76},
-        {"seed": 1, "best_fitness": 5.0, "best_weights": [1.0] * 76},
-    ]
-    bio.atomic_write_json(tmp_path / "r.json", {"runs": runs, "config": bj.Config().to_dict()})
-    w, info = bio.load_weights(str(tmp_path / "r.json"))
-    assert w.dtype == np.float32 and np.all(w == 1.0) and info["run"] == 1
-    w, info = bio.load_weights("paper")
-    np.testing.assert_array_equal(w, np.asarray(bj.PAPER_WEIGHTS, np.float32))
-    with pytest.raises(bio.WeightsError, match="76"):
-        bio.load_weights(np.zeros(75))
-
-
-def test_load_weights_file_formats_round_trip(tmp_path):
-    """A .npy (also of shape (1, D)), a JSON list and a JSON object with "weights" or
-    "best_weights" give back the same float32 weights; dim=None takes any length."""
-    w = np.linspace(-3.0, 3.0, 76).astype(np.float32)
-    np.save(tmp_path / "a.npy", w)
-    np.save(tmp_path / "b.npy", w[None])
-    bio.atomic_write_json(tmp_path / "c.json", w.tolist())
-    bio.atomic_write_json(tmp_path / "d.json", {"weights": w.tolist()})
-    bio.atomic_write_json(tmp_path / "e.json", {"best_weights": w.tolist()})
-    for name in ("a.npy", "b.npy", "c.json", "d.json", "e.json"):
-        got, info = bio.load_weights(str(tmp_path / name))
-        assert got.dtype == np.float32 and info["source"] == str(tmp_path / name)
-        np.testing.assert_array_equal(got, w, err_msg=name)
-    got, _ = bio.load_weights(np.zeros(40), dim=None)
-    assert got.shape == (40,)
-
-
-def test_make_spec_names_parameters_not_flags():
-    """The runner speaks in parameters; the command line maps them to flags."""
-    with pytest.raises(ValueError, match=r"^pop_size=4: must be >= 6"):
-        tr.make_spec("ede", pop_size=4)
-    with pytest.raises(ValueError, match=r"^f=3: must lie in \[0, 2\] for DE"):
-        tr.make_spec("de", params={"f": 3})
-    with pytest.raises(ValueError, match=r"^threshold=0.001: not a parameter of DE"):
-        tr.make_spec("de", params={"threshold": 1e-3})
-    with pytest.raises(ValueError, match=r"^cr_lo=0.9: must be <= cr_hi = 0.8"):
-        tr.make_spec("ede", params={"cr_lo": 0.9, "cr_hi": 0.8})
