@@ -99,6 +99,11 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=None, help="rollout threads (CPU count)")
     ap.add_argument("--out", default="results/bench/design")
     ap.add_argument("--doc", default="docs/DESIGN.md")
+    ap.add_argument(
+        "--json",
+        default="docs/data/design_targets.json",
+        help="the raw summary the doc cites, committed beside it ('' for none)",
+    )
     ap.add_argument("--from-json", default=None, help="render the doc from a saved run's JSON")
     ap.add_argument("--resume", action="store_true", help="go on from --out's JSON")
     ap.add_argument("--note", default=None, help="a line for the doc (e.g. the commit it ran at)")
@@ -112,16 +117,24 @@ def main(argv=None):
     _complete(payload, os.path.dirname(args.from_json) if args.from_json else args.out)
     if args.note:
         payload["note"] = args.note
-    payload["targets"] = [{"target": t, "measured": m, "met": ok} for t, m, ok in _targets(payload)]
-    src = args.from_json or os.path.join(args.out, "design_targets.json")
     from _common import write_json
 
+    src = args.from_json or os.path.join(args.out, "design_targets.json")
     write_json(src, payload)
+    if args.json and os.path.abspath(args.json) != os.path.abspath(src):
+        write_json(args.json, payload)
+    cited = args.json or src
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     with open(args.doc, "w") as fh:
-        fh.write(render(payload, os.path.relpath(os.path.abspath(src), root)))
+        fh.write(page(payload, os.path.relpath(os.path.abspath(cited), root)))
     print(f"wrote {args.doc}")
     print(json.dumps(payload["targets"], indent=1))
+
+
+def page(payload: dict, source: str) -> str:
+    """docs/DESIGN.md from a payload (its ``targets`` set from the numbers), citing ``source``."""
+    payload["targets"] = [{"target": t, "measured": m, "met": ok} for t, m, ok in _targets(payload)]
+    return render(payload, source)
 
 
 def measure(args) -> dict:

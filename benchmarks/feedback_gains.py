@@ -135,7 +135,17 @@ def main() -> None:
         help="laws: the feedback laws (screen and confirmation); grid: constant gaits over the box",
     )
     ap.add_argument("--merge", action="store_true", help="keep --out's other sections")
+    ap.add_argument(
+        "--render-only", action="store_true", help="only write --doc from --out's JSON (no walks)"
+    )
     args = ap.parse_args()
+    if args.render_only:
+        with open(args.out) as fh:
+            text = render(json.load(fh))
+        with open(args.doc, "w") as fh:
+            fh.write(text)
+        print(f"wrote {args.doc}")
+        return
     if args.quick:
         args.gains, args.screen_steps = [-0.5, 0.5], 4
     cfg = bj.Config(double_support=DESIGN_DOUBLE_SUPPORT)

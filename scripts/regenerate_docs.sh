@@ -13,16 +13,14 @@ if [ -n "$(git status --porcelain --untracked-files=no)" ] && [ "${ALLOW_DIRTY:-
 fi
 echo "regenerating at commit $(git rev-parse --short HEAD) on $(uname -n), $(nproc) CPUs"
 PY=${PY:-.venv/bin/python}
-$PY -m pip install -q -e ".[test,sim,bench]"
+if [ "${SKIP_INSTALL:-0}" != 1 ]; then
+    $PY -m pip install -q -e ".[test,sim,bench]"
+fi
 $PY benchmarks/fitness_throughput.py          # docs/PERFORMANCE.md quotes its JSON
 $PY benchmarks/optimizer_bookkeeping.py
 $PY benchmarks/optimizer_wall_time.py         # the speed section of docs/RESULTS.md
 $PY benchmarks/study.py --ablations           # docs/RESULTS.md, docs/img/, docs/data/results.json (hours on 2 cores)
-# docs/DESIGN.md: the margin-term variant first, then the default run with every variant's
-# JSON in its table (results/bench/design_variants/*.json: kept runs of earlier code, if any)
-$PY benchmarks/design_targets.py --margin-weight 1000 --out results/bench/design_variants/margin1000 --doc /dev/null
-$PY benchmarks/design_targets.py --variants results/bench/design_variants/margin1000/design_targets.json \
-    $(ls results/bench/design_variants/*.json 2>/dev/null)
+$PY benchmarks/design_targets.py             # docs/DESIGN.md, docs/data/design_targets.json
 $PY benchmarks/fixed_cost.py                  # the fixed-cost table of docs/PERFORMANCE.md
 $PY benchmarks/kernel_variants.py             # the naive / variant / fitness table of docs/PERFORMANCE.md
 $PY benchmarks/kernel_variants.py --kernels fitness rows one-array --xla cli --scale 1 \
@@ -31,7 +29,7 @@ $PY benchmarks/preview_card.py                # docs/PREVIEW.md, the preview-con
 $PY benchmarks/double_support.py              # docs/MODEL_NOTES.md, "Double support"
 $PY benchmarks/robustness_speed.py            # the robustness battery's speed, docs/PERFORMANCE.md
 $PY benchmarks/robustness_report.py           # docs/ROBUSTNESS.md's tables
-$PY benchmarks/feedback_gains.py              # docs/FEEDBACK.md: feedback laws, closed loop on the pushes
+$PY benchmarks/feedback_gains.py              # docs/FEEDBACK.md, docs/data/feedback_gains.json
 $PY benchmarks/bbob.py --dims 2,3,5,10,20 --functions 1-24 --instances 1 --budget-mult 400 \
     --out results/bbob --doc docs/BENCHMARKS.md \
     --reduced "instance 1 only and 400 x D evaluations, to fit about 10 minutes on a 2-core machine"
