@@ -35,6 +35,7 @@ from bipedjax.study import robustness as rb
 BEGIN, END = "<!-- robustness-report:begin -->", "<!-- robustness-report:end -->"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DOC = os.path.join(ROOT, "docs", "ROBUSTNESS.md")
+DATA = os.path.join(ROOT, "docs", "data", "robustness.json")
 #: The robots of the report: name -> Config fields changed from Config().
 ROBOTS = {"paper model (no double support)": {}, "double support 0.4": {"double_support": 0.4}}
 
@@ -94,13 +95,24 @@ def main() -> None:
         "earlier run in --out (same battery and robot) instead of running them "
         "again (--design gaits still run)",
     )
+    ap.add_argument(
+        "--data",
+        default=DATA,
+        help="the raw summary committed beside the doc (every robot's results, the stamp)",
+    )
+    ap.add_argument(
+        "--render-only", action="store_true", help="only write the doc's section from --data"
+    )
     a = ap.parse_args()
+    if a.render_only:
+        write_doc(files.read_json(a.data))
+        return
     designs = dict(d.split("=", 1) for d in a.design)
     unknown = set(designs) - set(a.robots)
     if unknown:
         sys.exit(f"--design: unknown robot {sorted(unknown)[0]!r}; robots: {a.robots}")
     bat = bt.battery(a.battery, a.seed, a.steps)
-    sections, summary = [], {}
+    results, summary = {}, {}
     for robot in a.robots:
         config = bj.Config(**ROBOTS[robot])
         out = os.path.join(a.out, _slug(robot))
@@ -149,16 +161,8 @@ def main() -> None:
             "wall_s": res["wall_s"],
             "summaries": {n: g["summary"] for n, g in res["gaits"].items()},
         }
-        md = rb.robustness_markdown(res).split("\n", 2)[2].replace("\n## ", "\n#### ")
-        check = (
-            f"Targets: classes the zero weights fail in >= 50 % of their episodes: "
-            f"{', '.join(tg['zero_weights_fail_at_least_half']) or 'none'}; classes that "
-            f"every gait fails: {', '.join(tg['every_gait_fails']) or 'none'}."
-        )
-        fields = ", ".join(f"{k}={v}" for k, v in ROBOTS[robot].items())
-        fig = f"![{robot}](img/robustness_{_slug(robot)}.png)"
-        sections.append(f"### {robot} (`Config({fields})`)\n\n{check}\n\n{fig}\n\n{md.strip()}\n")
-        print(check, flush=True)
+        results[robot] = res
+        print(_check(tg), flush=True)
     files.atomic_write_json(os.path.join(a.out, "report.json"), summary)
     print(json.dumps({r: s["targets"] for r, s in summary.items()}, indent=1))
     if a.no_doc:
@@ -166,18 +170,56 @@ def main() -> None:
     commit = subprocess.run(
         ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
     ).stdout.strip()
-    cmd = " ".join(["benchmarks/robustness_report.py"] + sys.argv[1:])
-    wall = sum(s["wall_s"] for s in summary.values())
-    stamp = (
-        f"Generated {datetime.date.today().isoformat()} by `{cmd}` (commit {commit}, "
-        f"{os.cpu_count()} CPUs, {wall:.0f} s of batteries); the figures: "
-        f"`{a.out}/<robot>/robustness.png`."
+    data = {
+        "format": "bipedjax.robustness_report/1",
+        "generated": {
+            "date": datetime.date.today().isoformat(),
+            "command": " ".join(["benchmarks/robustness_report.py"] + sys.argv[1:]),
+            "commit": commit,
+            "cpus": os.cpu_count(),
+            "out": a.out,
+        },
+        "robots": results,
+    }
+    files.atomic_write_json(a.data, data)
+    write_doc(files.read_json(a.data))  # as --render-only reads it
+
+
+def _check(tg: dict) -> str:
+    return (
+        f"Targets: classes the zero weights fail in >= 50 % of their episodes: "
+        f"{', '.join(tg['zero_weights_fail_at_least_half']) or 'none'}; classes that "
+        f"every gait fails: {', '.join(tg['every_gait_fails']) or 'none'}."
     )
-    text = open(DOC).read()
+
+
+def section(data: dict) -> str:
+    """The doc's generated section (between its markers) from the committed data alone."""
+    g, sections = data["generated"], []
+    for robot, res in data["robots"].items():
+        md = rb.robustness_markdown(res).split("\n", 2)[2].replace("\n## ", "\n#### ")
+        fields = ", ".join(f"{k}={v}" for k, v in ROBOTS[robot].items())
+        fig = f"![{robot}](img/robustness_{_slug(robot)}.png)"
+        sections.append(
+            f"### {robot} (`Config({fields})`)\n\n{_check(targets(res))}\n\n{fig}\n\n{md.strip()}\n"
+        )
+    wall = sum(res["wall_s"] for res in data["robots"].values())
+    stamp = (
+        f"Generated {g['date']} by `{g['command']}` (commit {g['commit']}, "
+        f"{g['cpus']} CPUs, {wall:.0f} s of batteries); the figures: "
+        f"`{g['out']}/<robot>/robustness.png`; raw numbers in "
+        f"`{os.path.relpath(DATA, ROOT)}`."
+    )
+    return "\n" + stamp + "\n\n" + "\n".join(sections)
+
+
+def write_doc(data: dict, doc: str = DOC) -> None:
+    """Replace the generated section of ``doc`` (docs/ROBUSTNESS.md) with :func:`section`."""
+    text = open(doc).read()
     i, j = text.index(BEGIN), text.index(END)
-    with open(DOC, "w") as fh:
-        fh.write(text[: i + len(BEGIN)] + "\n" + stamp + "\n\n" + "\n".join(sections) + text[j:])
-    print(f"wrote {DOC}")
+    with open(doc, "w") as fh:
+        fh.write(text[: i + len(BEGIN)] + section(data) + text[j:])
+    print(f"wrote {doc}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """The measured docs are what their scripts write: each page with committed raw data
-(docs/data/) rendered again from it equals the page in the repository byte for byte, and
-every command of scripts/regenerate_docs.sh is one its script accepts.
+(docs/data/: RESULTS.md, DESIGN.md, FEEDBACK.md, ROBUSTNESS.md) rendered again from it equals
+the page in the repository byte for byte, and every command of scripts/regenerate_docs.sh is
+one its script accepts.
 
 The full regeneration (hours on 2 cores) is not run here; this is its small version: the
 renderers from the committed numbers, and every flag the script passes checked by the
@@ -68,6 +69,18 @@ def test_feedback_md_is_its_committed_data_rendered():
     fg = _bench("feedback_gains")
     out = json.loads(_read("docs", "data", "feedback_gains.json"))
     assert fg.render(out) == _read("docs", "FEEDBACK.md")
+
+
+def test_robustness_md_is_its_committed_data_rendered(tmp_path):
+    """docs/ROBUSTNESS.md's generated section from docs/data/robustness.json
+    (``robustness_report.write_doc``, as ``--render-only`` writes it)."""
+    rr = _bench("robustness_report")
+    from bipedjax.runner import files
+
+    doc = tmp_path / "ROBUSTNESS.md"
+    shutil.copyfile(os.path.join(DOCS, "ROBUSTNESS.md"), doc)
+    rr.write_doc(files.read_json(os.path.join(DOCS, "data", "robustness.json")), str(doc))
+    assert doc.read_text() == _read("docs", "ROBUSTNESS.md")
 
 
 #: Runs ``benchmarks/X.py ARGS`` up to its argument parser: a bad flag exits 2 (argparse's
