@@ -28,7 +28,8 @@ $PY benchmarks/kernel_variants.py --kernels fitness rows one-array --xla cli --s
 $PY benchmarks/preview_card.py                # docs/PREVIEW.md, the preview-control baseline
 $PY benchmarks/double_support.py              # docs/MODEL_NOTES.md, "Double support"
 $PY benchmarks/robustness_speed.py            # the robustness battery's speed, docs/PERFORMANCE.md
-$PY benchmarks/robustness_report.py           # docs/ROBUSTNESS.md, docs/data/robustness.json
+# docs/ROBUSTNESS.md, docs/data/robustness.json: the baselines and design_targets.py's design gaits
+$PY benchmarks/robustness_report.py --design "double support 0.4=results/bench/design/design/results.json"
 $PY benchmarks/feedback_gains.py              # docs/FEEDBACK.md, docs/data/feedback_gains.json
 $PY benchmarks/bbob.py --dims 2,3,5,10,20 --functions 1-24 --instances 1 --budget-mult 400 \
     --out results/bbob --doc docs/BENCHMARKS.md \
