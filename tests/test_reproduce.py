@@ -15,9 +15,6 @@ from bipedjax.study import reproduce as rp
 from bipedjax.study import walk
 
 from _runner_cli import (
-    CHUNK,
-    G,
-    NP,
     R,
     SEED,
     SIZE,
@@ -27,6 +24,11 @@ from _runner_cli import (
     run_cli,
     snapshot,
 )
+
+
+#: ``bipedjax reproduce`` at the runner tests' size, quiet; and with its messages.
+REPRODUCE = ["reproduce", *SIZE]
+LOUD = [a for a in REPRODUCE if a != "--quiet"]
 
 
 @pytest.fixture(scope="module")
@@ -43,18 +45,7 @@ def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("study")
     assert (
         run_cli(
-            "reproduce",
-            "--runs",
-            R,
-            "--generations",
-            G,
-            "--pop-size",
-            NP,
-            "--seed",
-            SEED,
-            "--chunk",
-            CHUNK,
-            "--quiet",
+            *REPRODUCE,
             "--out",
             out,
         )
@@ -147,17 +138,7 @@ def test_reproduce_resume_reuses_and_numbers_runs_as_table3(study, tmp_path, cap
     d = copy_of(study, tmp_path / "copy", names)
     assert (
         run_cli(
-            "reproduce",
-            "--runs",
-            R,
-            "--generations",
-            G,
-            "--pop-size",
-            NP,
-            "--seed",
-            SEED,
-            "--chunk",
-            CHUNK,
+            *LOUD,
             "--out",
             d,
             "--resume",
@@ -191,18 +172,7 @@ def test_reproduce_resume_with_other_settings_changes_nothing(study, tmp_path, c
     before = snapshot(d)
     assert (
         run_cli(
-            "reproduce",
-            "--runs",
-            R,
-            "--generations",
-            G,
-            "--pop-size",
-            NP,
-            "--seed",
-            SEED,
-            "--chunk",
-            CHUNK,
-            "--quiet",
+            *REPRODUCE,
             "--out",
             d,
             "--resume",
