@@ -127,6 +127,7 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
         assert r["from_phase"] in ("final", "network")
     cards = json.loads((out / "walk.json").read_text())
     assert set(cards) == {"run 1", "run 2"} and saved["best_run"] in (1, 2)
+    assert saved["best_run"] == saved["best_index"] + 1
     with pytest.raises(ValueError, match="config.lam"):
         design(
             c.replace(lam=0.5),

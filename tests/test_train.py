@@ -339,6 +339,8 @@ def test_results_schema_and_public_fitness(ede3):
         np.var(e, ddof=1)
     )
     assert s["wall_s_per_run"] > 0
+    # runs numbered 1..R as people (and design) number them; best_index into runs
+    assert e[s["best_index"]] == min(e) and s["best_run"] == s["best_index"] + 1
     text = (out / "results.json").read_text()
     assert "Infinity" not in text and "NaN" not in text
 
@@ -378,7 +380,7 @@ def test_evaluate_results_file_and_npy_give_the_best_run(ede3, tmp_path, capsys)
         text = capsys.readouterr().out
         assert f"{best['best_fitness']:.6g}" in text
         if src.suffix == ".json":  # runs are numbered 1..R for people, as in Table 3
-            assert f"(run {res['summary']['best_run'] + 1}, seed {best['seed']})" in text
+            assert f"(run {res['summary']['best_run']}, seed {best['seed']})" in text
 
 
 # --------------------------------------------------------------------------- resume checks

@@ -189,7 +189,7 @@ def _train(args) -> int:
     s = res["summary"]
     print(
         f"{args.algo}: {spec.runs} run(s) x {spec.generations} generations, NP = "
-        f"{spec.pop_size}: best E {_f(s['best'])} (run {s['best_run'] + 1}), worst "
+        f"{spec.pop_size}: best E {_f(s['best'])} (run {s['best_run']}), worst "
         f"{_f(s['worst'])}, mean {_f(s['mean'])} cm^2; {s['wall_s_per_run']:.2f} s per run; "
         f"wrote {os.path.join(out, 'results.json')}"
     )

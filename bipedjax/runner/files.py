@@ -49,6 +49,7 @@ LOCK_NAME = ".bipedjax.lock"
 RESULTS_FORMATS = (
     "bipedjax.results/1",
     "bipedjax.results/2",
+    "bipedjax.results/3",
     "bipedjax.design/1",
     "bipedjax.design/2",
     "bipedjax.evaluate/1",

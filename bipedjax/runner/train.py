@@ -61,7 +61,7 @@ CONFIG_SETTINGS = ("lam", "h_ref", "accel", "n_samples")
 DEFAULT_POLISH_STEPS = 100
 #: Every algorithm name :func:`make_spec` takes.
 ALGO_NAMES = tuple(opt.ALGOS) + tuple(f"{a}+adam" for a in opt.ALGOS)
-RESULTS_FORMAT = "bipedjax.results/2"
+RESULTS_FORMAT = "bipedjax.results/3"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -473,7 +473,13 @@ def _train(
     wall = time.perf_counter() - t0
 
     e = [run["best_fitness"] for run in runs]
-    summary = {**summarize(e), "best_run": int(np.argmin(e)), "wall_s_per_run": wall / spec.runs}
+    best = int(np.argmin(e))
+    summary = {
+        **summarize(e),
+        "best_run": best + 1,  # 1..R, as people (and design's results) number runs
+        "best_index": best,  # into runs
+        "wall_s_per_run": wall / spec.runs,
+    }
     mesh = opt.make_mesh(spec.devices)
     out = {
         "format": RESULTS_FORMAT,

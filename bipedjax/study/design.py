@@ -974,7 +974,8 @@ def _finish(
             "phase_log": phase_log,
             "E_meaning": e_meaning,
             "runs": out_runs,
-            "best_run": int(order_runs[0]) + 1,
+            "best_run": int(order_runs[0]) + 1,  # 1..R
+            "best_index": int(order_runs[0]),  # into runs
             **extra,
             "sim_config": sim_config.to_dict(),
             "machine": machine_info(),
