@@ -120,13 +120,13 @@ def main(argv=None):
     from _common import write_json
 
     src = args.from_json or os.path.join(args.out, "design_targets.json")
-    write_json(src, payload)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    text = page(payload, os.path.relpath(os.path.abspath(args.json or src), root))
+    write_json(src, payload)  # with the targets page() set
     if args.json and os.path.abspath(args.json) != os.path.abspath(src):
         write_json(args.json, payload)
-    cited = args.json or src
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     with open(args.doc, "w") as fh:
-        fh.write(page(payload, os.path.relpath(os.path.abspath(cited), root)))
+        fh.write(text)
     print(f"wrote {args.doc}")
     print(json.dumps(payload["targets"], indent=1))
 

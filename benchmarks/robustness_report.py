@@ -105,7 +105,7 @@ def main() -> None:
     )
     a = ap.parse_args()
     if a.render_only:
-        write_doc(files.read_json(a.data))
+        write_doc(files.read_json(a.data), source=a.data)
         return
     designs = dict(d.split("=", 1) for d in a.design)
     unknown = set(designs) - set(a.robots)
@@ -182,7 +182,7 @@ def main() -> None:
         "robots": results,
     }
     files.atomic_write_json(a.data, data)
-    write_doc(files.read_json(a.data))  # as --render-only reads it
+    write_doc(files.read_json(a.data), source=a.data)  # as --render-only reads it
 
 
 def _check(tg: dict) -> str:
@@ -193,8 +193,9 @@ def _check(tg: dict) -> str:
     )
 
 
-def section(data: dict) -> str:
-    """The doc's generated section (between its markers) from the committed data alone."""
+def section(data: dict, source: str = DATA) -> str:
+    """The doc's generated section (between its markers) from the committed data alone, citing
+    the data file ``source``."""
     g, sections = data["generated"], []
     for robot, res in data["robots"].items():
         md = rb.robustness_markdown(res).split("\n", 2)[2].replace("\n## ", "\n#### ")
@@ -208,17 +209,17 @@ def section(data: dict) -> str:
         f"Generated {g['date']} by `{g['command']}` (commit {g['commit']}, "
         f"{g['cpus']} CPUs, {wall:.0f} s of batteries); the figures: "
         f"`{g['out']}/<robot>/robustness.png`; raw numbers in "
-        f"`{os.path.relpath(DATA, ROOT)}`."
+        f"`{os.path.relpath(os.path.abspath(source), ROOT)}`."
     )
     return "\n" + stamp + "\n\n" + "\n".join(sections)
 
 
-def write_doc(data: dict, doc: str = DOC) -> None:
+def write_doc(data: dict, doc: str = DOC, source: str = DATA) -> None:
     """Replace the generated section of ``doc`` (docs/ROBUSTNESS.md) with :func:`section`."""
     text = open(doc).read()
     i, j = text.index(BEGIN), text.index(END)
     with open(doc, "w") as fh:
-        fh.write(text[: i + len(BEGIN)] + section(data) + text[j:])
+        fh.write(text[: i + len(BEGIN)] + section(data, source) + text[j:])
     print(f"wrote {doc}")
 
 

@@ -278,11 +278,6 @@ def format_e(x: float) -> str:
     return f"{x:.4g}" if abs(x) < 1e5 else f"{x:.3e}"
 
 
-def _refuse_other_settings(path: str, saved: Any, spec: TrainSpec) -> None:
-    """Raise if fingerprint ``saved`` (of the file at ``path``) is not ``spec``'s."""
-    refuse_other_settings(path, saved, spec.fingerprint())
-
-
 def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -> int | None:
     """Check, reading only, that the files a resume would continue belong to ``spec``.
 
@@ -304,7 +299,7 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
                 NO_VALUE,
                 f"cannot read the checkpoint {checkpoint} ({e}); delete it to start afresh",
             ) from None
-        _refuse_other_settings(checkpoint, meta.get("fingerprint"), spec)
+        refuse_other_settings(checkpoint, meta.get("fingerprint"), spec.fingerprint())
         if done > spec.generations:
             raise ParamError(
                 "resume",
@@ -317,9 +312,8 @@ def check_resume(spec: TrainSpec, checkpoint: str | None, results: str | None) -
             saved = files.read_json(results)
         except (OSError, ValueError) as e:
             raise ParamError("resume", NO_VALUE, f"cannot read {results} ({e})") from None
-        _refuse_other_settings(
-            results, saved.get("fingerprint") if isinstance(saved, dict) else None, spec
-        )
+        fingerprint = saved.get("fingerprint") if isinstance(saved, dict) else None
+        refuse_other_settings(results, fingerprint, spec.fingerprint())
     return done
 
 

@@ -358,77 +358,6 @@ def _figures(plots, results: dict, roll, cfg: Config, stage: str, runs: int) -> 
     plots.save_all(roll, cfg, stage)
 
 
-def _summary(
-    specs, results, timing, per, stats, best, rolls, best_label, constant, constant_weights,
-    simulate, sim_config, say,
-) -> dict[str, Any]:  # fmt: skip
-    """summary.json's dict (``wall_s`` None): the rank test, the walk cards, the MuJoCo check."""
-    spec, cfg = specs["de"], specs["de"].config
-    best_i = best[best_label][0]
-    best_run = results[best_label]["runs"][best_i]
-    try:
-        mw = mann_whitney_u(per["DE"], per["EDE"])
-        rank = {
-            "test": "mann-whitney-u",
-            "u": mw.statistic,
-            "p": mw.pvalue,
-            "method": mw.method,
-            "n": len(per["DE"]),
-        }
-    except ImportError as err:
-        rank = {"test": "mann-whitney-u", "p": None, "error": str(err).split(":")[0]}
-    say("MuJoCo check of the best gait" if simulate is not False else "walk cards")
-    played = dict(simulate=simulate, sim_config=sim_config or SimConfig())
-    why = "only the best gait over both algorithms is played"
-    cards = {
-        f"{lb} best (run {i + 1})": _card(
-            w, cfg, rolls[lb], why_not=why, **(played if lb == best_label else {})
-        )
-        for lb, (i, w) in best.items()
-    }
-    cards["best constant gait"] = _card(constant_weights, cfg, why_not=why)
-    best_card = f"{best_label} best (run {best_i + 1})"
-    return {
-        "format": "bipedjax.reproduce/1",
-        "config": cfg.to_dict(),
-        "runs": spec.runs,
-        "generations": spec.generations,
-        "pop_size": spec.pop_size,
-        "seeds": spec.seeds,
-        "algos": {
-            label: {
-                "results": f"results_{key}.json",
-                "reused": label not in timing,
-                "per_run": [r["best_fitness"] for r in results[label]["runs"]],
-                "summary": results[label]["summary"],
-                "params": results[label]["optimizer"]["params"],
-                "median": stats[label]["median"],
-                "timing": timing.get(label, dict(_NO_TIMING)),
-                "paper": {"per_run": list(PAPER_TABLE3[label]), **PAPER_TABLE4[label]},
-            }
-            for key, label in ALGOS
-        },
-        "best": {
-            "algo": best_label,
-            "run": best_i + 1,
-            "index": best_i,
-            "seed": best_run["seed"],
-            "E": best_run["best_fitness"],
-            "E1": best_run["E1"],
-            "E2": best_run["E2"],
-        },
-        "constant_gait": constant,
-        "rank_test": rank,
-        "walk": cards,
-        "verdict": cards[best_card]["verdict"],
-        "sim_config": played["sim_config"].to_dict(),
-        "files": list(FILES),
-        "note": RECONSTRUCTION_NOTE,
-        "wall_s": None,  # set once the files are written
-        "machine": machine_info(),
-    }
-
-
 def reproduce(
     *,
     runs: int = 10,
@@ -530,6 +459,17 @@ def reproduce(
         best_i = best[best_label][0]
         best_run = results[best_label]["runs"][best_i]
         constant, constant_weights = constant_gait().result()  # started here if both reused
+        try:
+            mw = mann_whitney_u(per["DE"], per["EDE"])
+            rank = {
+                "test": "mann-whitney-u",
+                "u": mw.statistic,
+                "p": mw.pvalue,
+                "method": mw.method,
+                "n": len(per["DE"]),
+            }
+        except ImportError as err:
+            rank = {"test": "mann-whitney-u", "p": None, "error": str(err).split(":")[0]}
         with files.staged_outputs(out) as stage:
             # the figures (matplotlib, Python-bound) draw on the background thread while the
             # walk cards and the MuJoCo check (XLA and MuJoCo, which release the GIL) run here
@@ -537,12 +477,58 @@ def reproduce(
                 _figures, plots, results, rolls[best_label], cfg, stage, spec.runs
             )
             try:
-                summary = _summary(
-                    specs, results, timing, per, stats, best, rolls, best_label, constant,
-                    constant_weights, simulate, sim_config, say,
-                )  # fmt: skip
+                say("MuJoCo check of the best gait" if simulate is not False else "walk cards")
+                played = dict(simulate=simulate, sim_config=sim_config or SimConfig())
+                why = "only the best gait over both algorithms is played"
+                cards = {
+                    f"{lb} best (run {i + 1})": _card(
+                        w, cfg, rolls[lb], why_not=why, **(played if lb == best_label else {})
+                    )
+                    for lb, (i, w) in best.items()
+                }
+                cards["best constant gait"] = _card(constant_weights, cfg, why_not=why)
+                best_card = f"{best_label} best (run {best_i + 1})"
             finally:  # the figures end (or fail) before the stage goes
                 figures.exception()
+            summary = {
+                "format": "bipedjax.reproduce/1",
+                "config": cfg.to_dict(),
+                "runs": spec.runs,
+                "generations": spec.generations,
+                "pop_size": spec.pop_size,
+                "seeds": spec.seeds,
+                "algos": {
+                    label: {
+                        "results": f"results_{key}.json",
+                        "reused": label not in timing,
+                        "per_run": [r["best_fitness"] for r in results[label]["runs"]],
+                        "summary": results[label]["summary"],
+                        "params": results[label]["optimizer"]["params"],
+                        "median": stats[label]["median"],
+                        "timing": timing.get(label, dict(_NO_TIMING)),
+                        "paper": {"per_run": list(PAPER_TABLE3[label]), **PAPER_TABLE4[label]},
+                    }
+                    for key, label in ALGOS
+                },
+                "best": {
+                    "algo": best_label,
+                    "run": best_i + 1,
+                    "index": best_i,
+                    "seed": best_run["seed"],
+                    "E": best_run["best_fitness"],
+                    "E1": best_run["E1"],
+                    "E2": best_run["E2"],
+                },
+                "constant_gait": constant,
+                "rank_test": rank,
+                "walk": cards,
+                "verdict": cards[best_card]["verdict"],
+                "sim_config": played["sim_config"].to_dict(),
+                "files": list(FILES),
+                "note": RECONSTRUCTION_NOTE,
+                "wall_s": None,  # set once the files are written
+                "machine": machine_info(),
+            }
             say("writing tables and figures")
             t3_md, t3_csv = _table3(per, stats)
             for name, text in (
@@ -552,7 +538,7 @@ def reproduce(
             ):
                 files.atomic_write_text(os.path.join(stage, name), text)
             walk.write_gait_csv(rolls[best_label], os.path.join(stage, "best_gait_joints.csv"), cfg)
-            walk.write_walk(summary["walk"], stage)
+            walk.write_walk(cards, stage)
             figures.result()  # its error, if any, here
             summary["wall_s"] = time.perf_counter() - t0
             files.atomic_write_json(os.path.join(stage, "summary.json"), summary)
