@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import bipedjax as bj
+from bipedjax import ParamError
 from bipedjax.model import closed_loop
 from bipedjax.study import trajectory as traj
 from bipedjax.study.design import DESIGN_DOUBLE_SUPPORT, DISTIL_CHUNKS, design, initial_weights
@@ -159,6 +160,28 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     )
     assert again == saved and again["steps_done"] == res["steps_done"]
     assert kept == {n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns) for n in kept}
+    # the budget is not in the fingerprint: a resume may grow it (not below the time spent),
+    # and the search goes on from its checkpoint
+    grown = dict(
+        runs=2,
+        starts=2,
+        out_dir=out,
+        simulate=False,
+        resume=True,
+        start=[9.0, 1.0, 3.0, 2.5],
+        select=False,
+    )
+    with pytest.raises(ParamError, match="budget_s=0.5: must be >= ") as err:
+        design(c, budget_s=0.5, **grown)
+    assert err.value.name == "budget_s"
+    assert kept == {n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns) for n in kept}
+    bigger = float(np.ceil(saved["wall_s"])) + 4.0  # the first call's compile took most of it
+    more = design(c, budget_s=bigger, **grown)
+    assert more["budget_s"] == bigger and more["wall_s"] > saved["wall_s"]
+    assert more["steps_done"] > saved["steps_done"]
+    assert more["phase_log"][: len(saved["phase_log"])] == saved["phase_log"]
+    assert more["fingerprint"] == saved["fingerprint"] and "budget_s" not in more["fingerprint"]
+    assert json.loads((out / "results.json").read_text())["steps_done"] == more["steps_done"]
 
 
 def test_every_phase_does_its_part():
@@ -304,3 +327,24 @@ def test_design_command_line(tmp_path, capsys):
     assert res["config"]["trunk_mass"] == 250.0 and res["config"]["n_samples"] == 40
     assert (out / "best_gait_joints.csv").exists() and (out / "walk.md").exists()
     assert "paper E best" in capsys.readouterr().out
+
+
+def test_a_grown_budget_reopens_a_stage_only_while_no_later_one_has_begun():
+    from bipedjax.study.design import SELECT_FRACTION, _reopen
+
+    done_phys = {"done": True, "rounds": 5}
+    # the search ended, nothing later began, time is left in the search's share: it reopens
+    assert _reopen(100.0, 20.0, True, None, {}, 50.0) == (False, None)
+    # ... but not once the time spent is past the new share
+    assert _reopen(100.0, 60.0, True, None, {}, 50.0) == (True, None)
+    # the physics search began: the search stays ended; physics reopens below its share
+    searched, phys = _reopen(100.0, 60.0, True, done_phys, {}, 50.0)
+    assert searched and phys == {"done": False, "rounds": 5} and done_phys["done"]
+    late = 100.0 * (1.0 - SELECT_FRACTION) + 1.0
+    assert _reopen(100.0, late, True, done_phys, {}, 50.0) == (True, done_phys)
+    # a candidate was walked: nothing before the select stage reopens
+    walked = {"0:1": {"success": 1}}
+    assert _reopen(100.0, 10.0, True, None, walked, 50.0) == (True, None)
+    assert _reopen(100.0, 10.0, True, done_phys, walked, 50.0) == (True, done_phys)
+    # a search still running is left running
+    assert _reopen(100.0, 10.0, False, None, {}, 50.0) == (False, None)

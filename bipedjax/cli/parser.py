@@ -459,6 +459,7 @@ def _add_design(sub) -> None:
     _add_out_args(
         d,
         None,
-        "continue an interrupted design in DIR with the budget it had left "
-        "(every setting must be the same, checked)",
+        "continue an interrupted or finished design in DIR with the budget left "
+        "(every setting but --budget-s must be the same, checked; a larger --budget-s "
+        "gives it more time, at least the time spent)",
     )

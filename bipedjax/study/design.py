@@ -212,6 +212,9 @@ def design(
       out_dir: where results.json, walk.json/.md, best_gait_joints.csv, figures and the
         checkpoint go (locked while written); None: nothing is written.
       resume: continue from ``out_dir``'s checkpoint (same fingerprint) with the budget left.
+        ``budget_s`` is not in the fingerprint: a resume may give another budget, at least the
+        time already spent; each stage then goes on to its share of the new budget, a stage
+        that has ended reopening only while no later one has begun (:func:`_reopen`).
       simulate: the MuJoCo check of the walk cards (True, False, "auto").
       sim_config: its physics (default ``SimConfig()``; the robot is ``config``).
       progress: called after every chunk with a dict: elapsed_s, budget_s, steps (Adam
@@ -421,7 +424,6 @@ def _design(
             "seeds": list(range(seed, seed + runs)),
             "starts": starts,
             "init_scale": float(init_scale),
-            "budget_s": float(budget_s),
             "lr": list(LR),
             "phases": list(ends),
             "knots": KNOTS,
@@ -464,18 +466,36 @@ def _design(
     finished = None if out is None else os.path.join(out, "results.json")
     if resume and finished is not None and os.path.exists(finished):  # nothing to run or write
         saved = files.read_json(finished)
-        if isinstance(saved, dict) and saved.get("fingerprint") == fp:
+        if (
+            isinstance(saved, dict)
+            and _without_budget(saved.get("fingerprint")) == fp
+            and saved.get("budget_s") == float(budget_s)
+        ):
             say(f"design: {finished} is finished with these settings; nothing to run")
             return saved
     if resume and ck is not None and os.path.exists(ck):
         meta = ckpt.load_meta(ck)
-        refuse_other_settings(ck, meta.get("fingerprint"), fp, "refusing to mix them")
+        saved_fp = meta.get("fingerprint")
+        refuse_other_settings(ck, _without_budget(saved_fp), fp, "refusing to mix them")
         search = jax.tree.map(jnp.asarray, _Search(*ckpt.load(ck, tuple(like))))
         steps, spent = int(meta["steps"]), float(meta["elapsed_s"])
+        if budget_s < spent:
+            raise ParamError(
+                "budget_s",
+                budget_s,
+                f"must be >= {spent:.1f}: {ck} has spent {spent:.1f} s (a resumed design's "
+                "budget can grow, not shrink below the time spent)",
+            )
         phase, in_phase, log_ = int(meta["phase"]), int(meta["phase_chunks"]), meta["phase_log"]
         p0 = np.asarray(meta["p0"])
         searched, selected = bool(meta.get("searched", False)), dict(meta.get("selected", {}))
         physics_state = meta.get("physics")
+        old_budget = float(meta.get("budget_s", (saved_fp or {}).get("budget_s", budget_s)))
+        if budget_s != old_budget:
+            searched, physics_state = _reopen(
+                budget_s, spent, searched, physics_state, selected, search_budget
+            )
+            say(f"design: the budget changes from {old_budget:.0f} s to {budget_s:.0f} s")
         where = (
             f"the select stage, {len(selected)} candidate(s) walked"
             if searched
@@ -540,6 +560,7 @@ def _design(
                     "fingerprint": fp,
                     "steps": steps,
                     "elapsed_s": elapsed,
+                    "budget_s": float(budget_s),
                     "p0": p0.tolist(),
                     "phase": phase,
                     "phase_chunks": in_phase,
@@ -574,6 +595,7 @@ def _design(
                     "fingerprint": fp,
                     "steps": steps,
                     "elapsed_s": spent + time.perf_counter() - t0,
+                    "budget_s": float(budget_s),
                     "p0": p0.tolist(),
                     "phase": phase,
                     "phase_chunks": in_phase,
@@ -968,7 +990,7 @@ def _finish(
                 "terms": {k: getattr(cfg, k) for k in design_terms(cfg)},
                 "start_near": np.round(p0, 6).tolist(),
             },
-            "budget_s": budget_s,
+            "budget_s": float(budget_s),
             "wall_s": spent + time.perf_counter() - t0,
             "steps_done": steps,
             "phase_log": phase_log,
@@ -984,6 +1006,43 @@ def _finish(
     if out is not None:
         _write(out, results, cards, best[int(order_runs[0])], paper, say)
     return results
+
+
+def _without_budget(fingerprint: Any) -> Any:
+    """A saved fingerprint without ``budget_s`` (earlier versions kept the budget in it; it
+    is now the checkpoint's and results' own field, as it may grow on resume)."""
+    if not isinstance(fingerprint, dict):
+        return fingerprint
+    return {k: v for k, v in fingerprint.items() if k != "budget_s"}
+
+
+def _reopen(
+    budget_s: float,
+    spent: float,
+    searched: bool,
+    physics_state: dict | None,
+    selected: dict,
+    search_budget: float,
+) -> tuple[bool, dict | None]:
+    """What a resume with another budget continues: (searched, physics_state) as it goes on.
+
+    A stage that has ended reopens for the new budget's share of it, unless a later stage
+    has begun (its work rests on what the earlier one chose): the kinematic search while
+    the physics search has not started and no candidate was walked, and the time spent is
+    below the search's share; the physics search while no candidate was walked and the time
+    spent is below the stages' share before the select stage. The select stage always goes
+    on with the budget left.
+    """
+    if not selected and searched and physics_state is None and spent < search_budget:
+        searched = False
+    if (
+        not selected
+        and physics_state is not None
+        and physics_state.get("done")
+        and spent < budget_s * (1.0 - SELECT_FRACTION)
+    ):
+        physics_state = {**physics_state, "done": False}
+    return searched, physics_state
 
 
 def _physics_steps(bat, config: Config, sim_config: SimConfig) -> float:
