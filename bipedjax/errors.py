@@ -8,9 +8,10 @@ nothing parses the message.
 
 from __future__ import annotations
 
-from typing import Any
+import difflib
+from typing import Any, Iterable
 
-__all__ = ["NO_VALUE", "ParamError"]
+__all__ = ["NO_VALUE", "ParamError", "UnknownNameError", "refuse_unknown"]
 
 
 class _NoValue:
@@ -57,3 +58,34 @@ def _rebuild(cls, name, value, allowed, owner, message):
     e.name, e.value, e.allowed, e.owner = name, value, allowed, owner
     ValueError.__init__(e, message)
     return e
+
+
+class UnknownNameError(TypeError, ValueError):
+    """A name that is not a field (a misspelt keyword): a TypeError, as Python raises for an
+    unexpected keyword argument, and a ValueError, as a bad setting is.
+
+    Attributes:
+      name: the unknown name; owner: where it was looked for (``"Config"``);
+      suggestion: the nearest known name, or None; known: the known names, sorted.
+    """
+
+    def __init__(self, name: str, owner: str, known: Iterable[str]):
+        self.name, self.owner, self.known = name, owner, sorted(known)
+        near = difflib.get_close_matches(name, self.known, n=1)
+        self.suggestion = near[0] if near else None
+        hint = f"did you mean {self.suggestion!r}? " if self.suggestion else ""
+        super().__init__(
+            f"{owner}: unknown field {name!r}; {hint}allowed fields: {', '.join(self.known)}"
+        )
+
+    def __reduce__(self):
+        return (type(self), (self.name, self.owner, self.known))
+
+
+def refuse_unknown(given: Iterable[str], known: Iterable[str], owner: str) -> None:
+    """Raise :class:`UnknownNameError` for the first (sorted) name of ``given`` not in
+    ``known``."""
+    known = list(known)
+    unknown = sorted(set(given) - set(known))
+    if unknown:
+        raise UnknownNameError(unknown[0], owner, known)

@@ -265,6 +265,10 @@ BAD = [
     (TRAIN + ["--n-samples", "4"], "--n-samples 4: allowed an integer >= 8"),
     (TRAIN + ["--polish-lr", "0"], "--polish-lr 0"),
     (TRAIN + ["--lam", "2"], "--lam 2.0: allowed [0, 1]"),
+    # an unknown flag first, before the required ones it leaves out, with the nearest flag
+    (["train", "--lamm", "2"], "unrecognized argument --lamm; did you mean --lam?"),
+    (TRAIN + ["--lam=2", "--zzzzz"], "unrecognized argument --zzzzz; see bipedjax train --help"),
+    (["design", "--budgt-s", "3"], "unrecognized argument --budgt-s; did you mean --budget-s?"),
     (TRAIN + ["--h-ref", "-1"], "--h-ref -1.0: allowed >= 0"),
     (DE + ["--F", "3"], "--F 3.0: must lie in [0, 2] for DE"),
     (DE + ["--cr", "1.5"], "--CR 1.5: must lie in [0, 1] for DE"),

@@ -86,6 +86,26 @@ def test_roundtrip_dict():
         bj.Config.from_dict({"nope": 1})
 
 
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: bj.Config(lamm=0.5),
+        lambda: bj.Config().replace(lamm=0.5),
+        lambda: bj.Config.from_dict({"lamm": 0.5}),
+    ],
+    ids=["init", "replace", "from_dict"],
+)
+def test_a_misspelt_field_names_the_nearest(make):
+    """Config(lamm=...) is a TypeError as Python's own, and a ValueError as a bad setting,
+    naming the nearest field."""
+    with pytest.raises(bj.errors.UnknownNameError, match="did you mean 'lam'") as err:
+        make()
+    assert isinstance(err.value, TypeError) and isinstance(err.value, ValueError)
+    assert err.value.name == "lamm" and err.value.suggestion == "lam"
+    with pytest.raises(TypeError, match="unknown field 'zzz'; allowed fields: accel"):
+        bj.Config(zzz=1)  # nothing near: no guess
+
+
 def test_config_is_a_pytree_with_static_shape_fields():
     """n_samples, hidden, accel are static (in the tree structure); every float a leaf."""
     import jax

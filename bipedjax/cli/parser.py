@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import argparse
-
+import difflib
 
 from bipedjax import __version__
 from bipedjax.runner.train import (
@@ -15,10 +15,36 @@ __all__ = ["build_parser"]
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with a one-line error message (no usage block) and exit status 2."""
+    """argparse with a one-line error message (no usage block) and exit status 2, and, in a
+    command's parser, an unknown ``--flag`` refused first, with the nearest flag named."""
+
+    #: False for the top-level parser, whose arguments include its commands' flags.
+    leaf = True
 
     def error(self, message: str):  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+    def parse_known_args(self, args=None, namespace=None):  # type: ignore[override]
+        if self.leaf and args is not None:
+            self._refuse_unknown_flags(list(args))
+        return super().parse_known_args(args, namespace)
+
+    def _refuse_unknown_flags(self, args: list[str]) -> None:
+        """``--lamm 1``: "unrecognized argument --lamm; did you mean --lam?" before argparse
+        would complain of the required flags it then misses. Unique prefixes pass (argparse
+        reads them as the flag); ``--`` ends the flags."""
+        flags = [s for a in self._actions for s in a.option_strings if s.startswith("--")]
+        for token in args:
+            if token == "--":
+                return
+            if not token.startswith("--"):
+                continue
+            name = token.split("=", 1)[0]
+            if name in flags or any(f.startswith(name) for f in flags):
+                continue  # a flag, or a prefix argparse reads (or calls ambiguous)
+            near = difflib.get_close_matches(name, flags, n=1)
+            hint = f"did you mean {near[0]}?" if near else f"see {self.prog} --help"
+            self.error(f"unrecognized argument {name}; {hint}")
 
 
 def _add_config_args(p: argparse.ArgumentParser, from_weights: bool = False) -> None:
@@ -173,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
             "NARX-MLP walking-pattern generator of a ten-joint biped, trained by DE/EDE in JAX."
         ),
     )
+    parser.leaf = False
     parser.add_argument("-V", "--version", action="version", version=f"bipedjax {__version__}")
     sub = parser.add_subparsers(
         dest="command", metavar="COMMAND", required=True, parser_class=_Parser

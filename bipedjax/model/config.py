@@ -7,6 +7,7 @@ validation: docs/MODEL_NOTES.md.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import math
 from typing import Any
@@ -14,7 +15,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from bipedjax.errors import ParamError
+from bipedjax.errors import ParamError, refuse_unknown
 from bipedjax.memory import available_bytes, estimate_bytes
 from bipedjax.model.kinematics import gait_positions, phase
 from bipedjax.model.narx import weight_dim
@@ -207,7 +208,9 @@ class Config:
         return weight_dim(self.hidden)
 
     def replace(self, **changes: Any) -> "Config":
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again); a name that is no field raises
+        :class:`~bipedjax.errors.UnknownNameError` naming the nearest one."""
+        refuse_unknown(changes, _FIELD_NAMES, "Config")
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
@@ -218,15 +221,24 @@ class Config:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "Config":
-        """Inverse of :meth:`to_dict`; an unknown key raises ValueError naming it."""
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(
-                f"Config: unknown field {unknown[0]!r}; allowed fields: {', '.join(sorted(names))}"
-            )
+        """Inverse of :meth:`to_dict`; an unknown key raises
+        :class:`~bipedjax.errors.UnknownNameError` (a ValueError) naming it and the nearest
+        field."""
+        refuse_unknown(d, _FIELD_NAMES, "Config")
         return cls(**dict(d))
 
+
+_FIELD_NAMES = tuple(f.name for f in dataclasses.fields(Config))
+_dataclass_init = Config.__init__
+
+
+@functools.wraps(_dataclass_init)
+def _init(self, *args, **kwargs) -> None:  # Config(lamm=1): "did you mean 'lam'?"
+    refuse_unknown(kwargs, _FIELD_NAMES, "Config")
+    _dataclass_init(self, *args, **kwargs)
+
+
+Config.__init__ = _init
 
 #: The float fields: the pytree's leaves (lo and hi four each), in field order.
 FLOAT_FIELDS = tuple(f.name for f in dataclasses.fields(Config) if f.name not in STATIC_FIELDS)
