@@ -29,7 +29,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from bipedjax.runner.train import summarize
+from bipedjax.runner.training import summarize
 from bipedjax.study import reproduce
 from bipedjax.study import stats as st
 

@@ -28,7 +28,7 @@ def snap(path: str) -> None:
 
     import bipedjax as bj
     from bipedjax.model import PAPER_WEIGHTS
-    from bipedjax.sim.playback import open_loop_rollout
+    from bipedjax.sim.replay import open_loop_rollout
     from bipedjax.study.walk import walk_card
 
     rng = np.random.default_rng(4)

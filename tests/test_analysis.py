@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 import bipedjax as bj
-from bipedjax.runner.train import summarize
+from bipedjax.runner.training import summarize
 from bipedjax.study import analysis as an
 from oracle import gait_kinematics_numpy, narx_numpy, zmp_numpy
 

@@ -193,6 +193,31 @@ def test_layout_runner_knows_no_cli():
     assert callable(cli.main) and callable(importlib.import_module("bipedjax.cli.app").main)
 
 
+def test_no_module_is_shadowed_by_its_packages_attribute():
+    """``bipedjax.runner.train`` is one thing: no package exports a name equal to one of its
+    submodules' that is not that submodule (the function ``train`` hid runner/train.py)."""
+    import pkgutil
+    import types
+
+    import bipedjax
+
+    packages = [bipedjax] + [
+        importlib.import_module(m.name)
+        for m in pkgutil.walk_packages(bipedjax.__path__, "bipedjax.")
+        if m.ispkg
+    ]
+    shadowed = []
+    for pkg in packages:
+        for sub in pkgutil.iter_modules(pkg.__path__):
+            if sub.name == "__main__":  # running it is its import
+                continue
+            importlib.import_module(f"{pkg.__name__}.{sub.name}")
+            attr = getattr(pkg, sub.name)
+            if not isinstance(attr, types.ModuleType):
+                shadowed.append(f"{pkg.__name__}.{sub.name}")
+    assert len(packages) >= 7 and shadowed == []
+
+
 @pytest.fixture
 def files_dir(tmp_path):
     """A file (for 'an --out under a file'), bad weight files and bad config files."""

@@ -19,7 +19,7 @@ mujoco = pytest.importorskip("mujoco")
 
 from bipedjax import sim  # noqa: E402
 from bipedjax.sim import batch  # noqa: E402
-from bipedjax.sim.playback import initial_qpos  # noqa: E402
+from bipedjax.sim.replay import initial_qpos  # noqa: E402
 from bipedjax.study import robustness as rb  # noqa: E402
 from bipedjax.study import walk  # noqa: E402
 

@@ -3,7 +3,6 @@ writes), loading weights from every format, and the runner speaking in parameter
 
 from __future__ import annotations
 
-import importlib
 import io as _stdio
 import os
 
@@ -14,8 +13,7 @@ import bipedjax as bj
 from bipedjax import optimizers as opt
 from bipedjax.cli.progress import ProgressBar
 from bipedjax.runner import files as bio
-
-tr = importlib.import_module("bipedjax.runner.train")  # the package's ``train`` is the function
+from bipedjax.runner import training as tr
 
 
 class _Stream(_stdio.StringIO):

@@ -1,4 +1,4 @@
-"""Servos as they are (bipedjax.sim.mjcf.SERVO, playback.rate_limit): the datasheet's numbers
+"""Servos as they are (bipedjax.sim.mjcf.SERVO, replay.rate_limit): the datasheet's numbers
 in SI, the rate limiter against a plain loop, a gait too fast for the servo followed at the
 servo's speed, the torque within the stall torque, and the walk card's servo fields."""
 
@@ -15,7 +15,7 @@ import bipedjax as bj
 mujoco = pytest.importorskip("mujoco")
 
 from bipedjax import sim  # noqa: E402
-from bipedjax.sim.playback import rate_limit  # noqa: E402
+from bipedjax.sim.replay import rate_limit  # noqa: E402
 from bipedjax.study import walk  # noqa: E402
 
 ZEROS = (9.0, 1.25, 3.0, 2.5)

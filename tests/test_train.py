@@ -1,4 +1,4 @@
-"""Tests of the runner (bipedjax.runner.train), the command line's training paths and the
+"""Tests of the runner (bipedjax.runner.training), the command line's training paths and the
 faults the issue "Trust and fixed cost" lists (``bipedjax reproduce``: test_reproduce.py; the
 runner's small pieces: test_runner_files.py).
 
@@ -20,7 +20,6 @@ The compilation cache of every command here is a temporary folder (``BIPEDJAX_CA
 from __future__ import annotations
 
 import errno
-import importlib
 import json
 import os
 import subprocess
@@ -50,8 +49,7 @@ from _runner_cli import (  # noqa: E402
     run_cli,
     snapshot,
 )
-
-tr = importlib.import_module("bipedjax.runner.train")  # the package's ``train`` is the function
+from bipedjax.runner import training as tr
 
 TIMEOUT = 300  # s, for the background subprocesses
 

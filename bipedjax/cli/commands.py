@@ -28,7 +28,7 @@ from bipedjax.optimizers import distributed
 from bipedjax.runner import files
 from bipedjax.runner.config_file import load_robot
 from bipedjax.sim.mjcf import SimConfig
-from bipedjax.runner.train import (
+from bipedjax.runner.training import (
     CONFIG_SETTINGS,
     OPTIMIZER_SETTINGS,
     make_spec,

@@ -14,7 +14,7 @@ from typing import Any
 
 from bipedjax.errors import NO_VALUE, ParamError
 from bipedjax.model.config import Config
-from bipedjax.runner.train import OPTIMIZER_SETTINGS
+from bipedjax.runner.training import OPTIMIZER_SETTINGS
 
 __all__ = ["ArgError", "PARAM_FLAGS", "from_value_error", "os_error_message"]
 

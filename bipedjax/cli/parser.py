@@ -7,7 +7,7 @@ import argparse
 import difflib
 
 from bipedjax import __version__
-from bipedjax.runner.train import (
+from bipedjax.runner.training import (
     ALGO_NAMES,
 )
 

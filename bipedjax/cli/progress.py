@@ -14,7 +14,7 @@ from typing import TextIO
 
 import numpy as np
 
-from bipedjax.runner.train import format_e as _fmt
+from bipedjax.runner.training import format_e as _fmt
 
 __all__ = ["INTERRUPTED", "ProgressBar", "check_interrupt", "on_sigint", "quiet_interrupts"]
 

@@ -18,7 +18,7 @@ from .driver import (
     run_chunk,
     run_chunk_batch,
 )
-from .minimize import ask_tell_loop, minimize
+from .minimizer import ask_tell_loop, minimize
 from .sampling import draw_distinct
 
 __all__ = [

@@ -1,6 +1,6 @@
 """The runner: training calls, their files and their checks, knowing nothing of the command line.
 
-:mod:`~bipedjax.runner.train` (the training calls), :mod:`~bipedjax.runner.files` (weights,
+:mod:`~bipedjax.runner.training` (the training calls), :mod:`~bipedjax.runner.files` (weights,
 JSON, atomic writes, the lock), :mod:`~bipedjax.runner.config_file`,
 :mod:`~bipedjax.runner.fingerprint`, :mod:`~bipedjax.runner.machine` (docs/CLI.md). Errors are
 ``ValueError`` whose message starts with the parameter (``"pop_size=4: ..."``), or ``OSError``
@@ -10,7 +10,7 @@ for the environment (a full disk).
 from bipedjax.runner.config_file import load_config, load_robot
 from bipedjax.runner.files import OutDirError, WeightsError, check_out_dir, load_weights, locked
 from bipedjax.runner.machine import machine_info
-from bipedjax.runner.train import (
+from bipedjax.runner.training import (
     ALGO_NAMES,
     DEFAULT_POLISH_STEPS,
     LOWER,

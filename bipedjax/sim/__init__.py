@@ -1,7 +1,7 @@
 """Physics check in MuJoCo: play the optimised gait back on a simulated robot (docs/SIM.md).
 
 The model of MODEL.md §1-4 (paper eq. 3-5) as MuJoCo MJCF (:mod:`~bipedjax.sim.mjcf`), the
-servo playback and CoP-vs-ZMP measurement (:mod:`~bipedjax.sim.playback`), the outputs
+servo playback and CoP-vs-ZMP measurement (:mod:`~bipedjax.sim.replay`), the outputs
 (:mod:`~bipedjax.sim.render`); the robustness battery's episodes (:mod:`~bipedjax.sim.battery`)
 and their batched rollout (:mod:`~bipedjax.sim.batch`, docs/ROBUSTNESS.md), the network online
 (:mod:`~bipedjax.sim.closed_loop`). MuJoCo is
@@ -22,7 +22,7 @@ from bipedjax.sim.mjcf import (
     require_mujoco,
     theta_to_qpos,
 )
-from bipedjax.sim.playback import (
+from bipedjax.sim.replay import (
     SimResult,
     Trajectory,
     executed_zmp,

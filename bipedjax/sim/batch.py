@@ -2,8 +2,8 @@
 
 Each :class:`~bipedjax.sim.battery.Episode` gets its own ``MjModel`` (masses, servo gains,
 friction, gravity rotated for a floor tilt: :func:`episode_model`) and its own servo targets
-(:func:`bipedjax.sim.playback.servo_targets` at t - delay, the one implementation that
-:func:`~bipedjax.sim.playback.playback` also uses) with the push as ``xfrc_applied`` on the
+(:func:`bipedjax.sim.replay.servo_targets` at t - delay, the one implementation that
+:func:`~bipedjax.sim.replay.playback` also uses) with the push as ``xfrc_applied`` on the
 trunk. :class:`BatchSim` steps all episodes together with ``mujoco.rollout`` (a persistent
 pool of threads), one segment at a time from the state the last one ended in; the open loop
 runs segments of one walking step (the settling and the final hold are segments too) and
@@ -25,7 +25,7 @@ import numpy as np
 from bipedjax.model import Config
 from bipedjax.sim.battery import DIRECTIONS, Episode
 from bipedjax.sim.mjcf import CM, SIDES, SimConfig, build_model, require_mujoco, sensor_slices
-from bipedjax.sim.playback import (
+from bipedjax.sim.replay import (
     Trajectory,
     fall_test,
     initial_qpos,

@@ -8,7 +8,7 @@ sensors, in the support sole's frame (y mirrored on odd steps, as the playback m
 low-pass filtered as a foot sensor would be (first order, time constant ``tau``) and delayed
 by ``delay`` control samples. The network's p(k) (eq. 6) goes through the WPG (eq. 3-4,
 :func:`bipedjax.gait`) to the ten angles theta(k) and, through the one target function
-:func:`bipedjax.sim.playback.servo_targets` (linear between theta(k-1) and theta(k), odd
+:func:`bipedjax.sim.replay.servo_targets` (linear between theta(k-1) and theta(k), odd
 steps mirrored), to the servo targets. Episodes run together in segments of one control
 sample through :meth:`bipedjax.sim.batch.BatchSim.advance`; the measures are the open
 loop's (:func:`bipedjax.sim.batch.measure_segment`, step by step).
@@ -48,7 +48,7 @@ from bipedjax.sim.batch import (
 )
 from bipedjax.sim.battery import Episode
 from bipedjax.sim.mjcf import CM, SIDES, SimConfig, build_model, require_mujoco
-from bipedjax.sim.playback import (
+from bipedjax.sim.replay import (
     initial_qpos,
     nominal_distance,
     nominal_footholds,

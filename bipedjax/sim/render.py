@@ -19,7 +19,7 @@ from bipedjax.errors import ParamError
 from bipedjax.model import Config
 from bipedjax.plots import _figure, _save_gif
 from bipedjax.sim.mjcf import _CORNERS, SIDES, SITE_NAMES, SimConfig, require_mujoco
-from bipedjax.sim.playback import SimResult, Trajectory, playback, simulate
+from bipedjax.sim.replay import SimResult, Trajectory, playback, simulate
 
 __all__ = ["save_sim_outputs", "simulate_cli"]
 

@@ -9,7 +9,7 @@ import os
 import numpy as np
 
 from bipedjax.runner import files
-from bipedjax.runner.train import TrainSpec
+from bipedjax.runner.training import TrainSpec
 
 __all__ = ["best_weights", "complete", "csv_text", "energies"]
 
@@ -27,7 +27,7 @@ def best_weights(res: dict, dim: int) -> tuple[int, np.ndarray]:
 
 def complete(path: str, spec: TrainSpec, resume: bool) -> dict | None:
     """The results file ``path`` if ``resume`` and it holds ``spec.generations``, else None
-    (its fingerprint is checked before, by :func:`bipedjax.runner.train.check_resume`)."""
+    (its fingerprint is checked before, by :func:`bipedjax.runner.training.check_resume`)."""
     if not (resume and os.path.exists(path)):
         return None
     saved = files.read_json(path)

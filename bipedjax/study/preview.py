@@ -42,7 +42,7 @@ from bipedjax.model import kinematics as kin
 from bipedjax.model.config import Config
 from bipedjax.model.reference import reference
 from bipedjax.model.zmp import point_masses, zmp_of_points
-from bipedjax.sim.playback import Trajectory
+from bipedjax.sim.replay import Trajectory
 
 __all__ = [
     "PreviewGains",

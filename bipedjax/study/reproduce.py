@@ -20,7 +20,7 @@ import bipedjax as bj
 from bipedjax.model import Config
 from bipedjax.runner import files
 from bipedjax.runner.machine import machine_info
-from bipedjax.runner.train import TrainSpec, check_resume, make_spec, summarize, train
+from bipedjax.runner.training import TrainSpec, check_resume, make_spec, summarize, train
 from bipedjax.sim.mjcf import SimConfig
 from bipedjax.study import walk
 from bipedjax.study._common import best_weights, complete, csv_text, energies

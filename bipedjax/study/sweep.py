@@ -24,7 +24,7 @@ import numpy as np
 from bipedjax.model import Config
 from bipedjax.runner import files
 from bipedjax.runner.config_file import read_table
-from bipedjax.runner.train import (
+from bipedjax.runner.training import (
     ALGO_NAMES,
     CONFIG_SETTINGS as CONFIG_KEYS,
     OPTIMIZER_SETTINGS as OPT_KEYS,
