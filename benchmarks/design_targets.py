@@ -162,6 +162,7 @@ def measure(args) -> dict:
             budget_s=args.budget_s,
             seed=args.seed,
             out_dir=os.path.join(args.out, "design"),
+            overwrite=True,  # a fresh measurement replaces the last one's design
             simulate=True,
             log=say,
             nthread=args.threads,

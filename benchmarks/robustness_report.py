@@ -135,7 +135,14 @@ def main() -> None:
             print(f"{robot}: reusing {saved}")
         else:
             res = rb.robustness(
-                None, config, bat, out_dir=out, nthread=a.threads, log=print, progress=progress
+                None,
+                config,
+                bat,
+                out_dir=out,
+                overwrite=True,  # without --reuse: measured again
+                nthread=a.threads,
+                log=print,
+                progress=progress,
             )
         for name, traj in (
             design_gaits(designs[robot], config) if robot in designs else {}

@@ -59,7 +59,6 @@ LATER_DEFS = {
     ("runner/training.py", "check_resume"): 11,
     ("runner/training.py", "TrainSpec.fingerprint"): 11,
     ("optimizers/checkpoint.py", "remove_stale_temporaries"): 11,  # temp files of dead writers
-    ("runner/training.py", "_refuse_other_settings"): 11,
     ("optimizers/driver.py", "converged"): 11,  # SciPy's tol/atol stop
     ("optimizers/driver.py", "_Control"): 11,  # tol/atol and a leftover chunk as data
     ("optimizers/driver.py", "_control"): 11,

@@ -101,6 +101,68 @@ def test_resume_with_nothing_to_resume_says_so(tmp_path, capsys, command):
     assert not (tmp_path / "new").exists() and os.listdir(tmp_path) == ["notes.txt"]
 
 
+def test_the_job_rule_is_the_librarys(tmp_path):
+    """The fresh-or-resume rule lives in bipedjax.runner.job, so a library call gets it as the
+    command line does: refusals before the folder is made or touched, overwrite deleting
+    only the job's state files, "auto" for a job inside another."""
+    from bipedjax.errors import ParamError
+    from bipedjax.runner import job
+
+    state = ("results.json", "checkpoint.npz", "runs")
+    d = tmp_path / "d"
+    with pytest.raises(job.NothingToResumeError, match="holds nothing to resume") as err:
+        with job.job(d, state, resume=True):
+            pass
+    assert err.value.name == "resume" and not d.exists()
+    with job.job(d, state, resume="auto") as out:  # nothing there: it starts
+        assert out == str(d) and os.path.exists(os.path.join(out, files.LOCK_NAME))
+        (d / "results.json").write_text("{}")
+        (d / "runs").mkdir()
+        (d / "runs" / "x.json").write_text("{}")
+        (d / "notes.txt").write_text("mine")
+        with job.job(d, ("results_x.json",)):  # a job inside: the same lock, its own files
+            pass
+    before = snapshot(d)
+    with pytest.raises(job.EarlierRunError, match="holds results.json, runs of an earlier") as e:
+        with job.job(d, state):
+            pass
+    assert e.value.name == "out" and e.value.found == ["results.json", "runs"]
+    assert snapshot(d) == before and not os.path.exists(d / files.LOCK_NAME)
+    with pytest.raises(ParamError, match="not both"):
+        job.check(d, state, resume=True, overwrite=True)
+    for bad in (1, "yes", None):
+        with pytest.raises(ParamError, match="allowed False, True or 'auto'"):
+            job.check(d, state, resume=bad)
+    assert job.check(d, state, resume=True) == str(d) and snapshot(d) == before
+    with job.job(d, state, overwrite=True):
+        assert sorted(os.listdir(d)) == [files.LOCK_NAME, "notes.txt"]
+    assert os.listdir(d) == ["notes.txt"]
+
+
+def test_a_library_train_over_an_earlier_run_is_refused_before_compute(tmp_path, monkeypatch):
+    """train(spec, folder) into a folder holding another run's results used to replace them."""
+    from bipedjax import runner
+    from bipedjax.runner import job
+
+    spec = runner.make_spec("de", runs=1, generations=2, pop_size=8, chunk=1)
+    (tmp_path / "results.json").write_text('{"format": "bipedjax.results/3", "runs": []}')
+    before = snapshot(tmp_path)
+
+    def no_compute(*a, **k):
+        raise AssertionError("the optimizer ran")
+
+    monkeypatch.setattr(opt, "run", no_compute)
+    with pytest.raises(job.EarlierRunError):
+        runner.train(spec, tmp_path)
+    assert snapshot(tmp_path) == before
+    with pytest.raises(job.NothingToResumeError):
+        runner.train(spec, tmp_path / "empty", resume=True)
+    assert not (tmp_path / "empty").exists()
+    monkeypatch.undo()
+    res = runner.train(spec, tmp_path, overwrite=True)
+    assert res["algo"] == "de" and files.read_json(tmp_path / "results.json")["runs"]
+
+
 def test_sweep_folder_names_are_exact_and_never_shared(monkeypatch):
     """%g made F = 0.1234567 / 0.1234568 / 0.1234569 one folder (two settings lost)."""
     grid = {"algo": "de", "F": [0.1234567, 0.1234568, 0.1234569, 0.5], "runs": 1, "generations": 1}

@@ -13,7 +13,6 @@ import contextlib
 import importlib.util
 import io as _stdio
 import os
-import shutil
 import sys
 from typing import Sequence
 
@@ -24,8 +23,7 @@ from bipedjax.cli.errors import ArgError, from_value_error
 from bipedjax.cli.progress import ProgressBar, check_interrupt
 from bipedjax.memory import check_fits
 from bipedjax.model import Config
-from bipedjax.optimizers import distributed
-from bipedjax.runner import files
+from bipedjax.runner import files, job
 from bipedjax.runner.config_file import load_robot
 from bipedjax.sim.mjcf import SimConfig
 from bipedjax.runner.training import (
@@ -105,57 +103,6 @@ def _weights(args) -> tuple[np.ndarray, dict, Config, SimConfig]:
     return files.check_weights(w, config.dim, what), info, config, sim_config
 
 
-#: The files a resumable command keeps in --out (by command): an earlier run's, if present.
-_STATE_FILES = {
-    "train": ("results.json", "checkpoint.npz"),
-    "reproduce": tuple(
-        f"{kind}_{key}.{ext}"
-        for key, _ in rp.ALGOS
-        for kind, ext in (("results", "json"), ("checkpoint", "npz"))
-    ),
-    "sweep": ("sweep.json", "runs"),
-    "design": ("results.json", "checkpoint.npz"),
-    "robustness": ("robustness.json", "robustness.checkpoint.json"),
-}
-
-
-def _fresh_or_resume(args, out: str) -> None:
-    """Refuse a fresh start over an earlier run's files (unless --overwrite: then delete them)
-    and a --resume with nothing to resume, before any compute (docs/CLI.md, "Output folders")."""
-    names = _STATE_FILES[args.command]
-    found = [n for n in names if os.path.lexists(os.path.join(out, n))]
-    if args.resume and args.overwrite:
-        raise ArgError(
-            "--overwrite", None, "give --resume (continue) or --overwrite (start afresh), not both"
-        )
-    if args.resume and not found:
-        raise ArgError(
-            "--resume",
-            None,
-            f"{out} holds nothing to resume (none of "
-            f"{', '.join(names)}); run without --resume to start",
-        )
-    if args.resume or not found:
-        return
-    if not args.overwrite:
-        raise ArgError(
-            "--out",
-            out,
-            f"holds {', '.join(found)} of an earlier run: --resume "
-            "continues it, --overwrite deletes it and starts afresh, or use another "
-            "folder",
-        )
-    if not distributed.is_main():
-        return
-    with files.locked(out):  # not under another writer's feet
-        for n in found:
-            path = os.path.join(out, n)
-            if os.path.isdir(path) and not os.path.islink(path):
-                shutil.rmtree(path)
-            else:
-                os.unlink(path)
-
-
 def _say(quiet: bool):
     return (lambda s: None) if quiet else (lambda s: print(s, file=sys.stderr, flush=True))
 
@@ -180,10 +127,16 @@ def _train(args) -> int:
         polish_lr=args.polish_lr,
         params=params,
     )
-    out = files.check_out_dir(args.out)
-    _fresh_or_resume(args, out)
     bar = ProgressBar(args.algo.upper(), quiet=args.quiet)
-    res = train(spec, out, resume=args.resume, progress=bar, log=bar.message)
+    res = train(
+        spec,
+        args.out,
+        resume=args.resume,
+        overwrite=args.overwrite,
+        progress=bar,
+        log=bar.message,
+    )
+    out = files.check_out_dir(args.out)
     with files.locked(out, log=bar.message):
         walk.write_walk(walk.run_cards(res["runs"], spec.config, simulate=False), out)
     s = res["summary"]
@@ -316,11 +269,11 @@ def _reproduce(args) -> int:
     )
     rp.reproduce_specs(**kw)
     out = files.check_out_dir(args.out)
-    _fresh_or_resume(args, out)
     summary = rp.reproduce(
         **kw,
         out=out,
         resume=args.resume,
+        overwrite=args.overwrite,
         progress=lambda label: ProgressBar(label, quiet=args.quiet),
         log=_say(args.quiet),
         simulate=False if args.no_sim else "auto",
@@ -348,13 +301,13 @@ def _sweep(args) -> int:
         err = from_value_error(e, args, allowed={"chunk", "devices"})
         raise err or ArgError("--grid", None, str(e)) from None
     out = files.check_out_dir(args.out)
-    _fresh_or_resume(args, out)
     say = _say(args.quiet)
     say(f"sweep: {len(settings)} setting(s), {sw.programs(settings)} compiled program(s)")
     res = sw.sweep(
         settings,
         out,
         resume=args.resume,
+        overwrite=args.overwrite,
         progress=lambda label: ProgressBar(label, quiet=args.quiet),
         log=say,
     )
@@ -402,7 +355,6 @@ def _design(args) -> int:
                 .replace(f"smaller {name}", f"smaller {flag}"),
             ) from None
     out = files.check_out_dir(args.out)
-    _fresh_or_resume(args, out)
     say = _say(args.quiet)
 
     def progress(p) -> None:
@@ -430,6 +382,7 @@ def _design(args) -> int:
         starts=args.starts,
         out_dir=out,
         resume=args.resume,
+        overwrite=args.overwrite,
         simulate=False if args.no_sim else "auto",
         progress=progress,
         log=say,
@@ -552,14 +505,15 @@ def _robustness(args) -> int:
             " ".join(f"{v:g}" for v in args.push_sizes) if flag == "--push-sizes" else args.battery
         )
         raise ArgError(flag, shown, str(e).split(": ", 1)[-1]) from None
-    out = files.check_out_dir(args.out)
-    _fresh_or_resume(args, out)
+    from bipedjax.study import robustness as rb
+
+    # the folder's refusals before the gait is computed (a constant gait's search)
+    out = job.check(args.out, rb.STATE_FILES, resume=args.resume, overwrite=args.overwrite)
     if importlib.util.find_spec("mujoco") is None:
         raise EnvironmentFailure(
             f"MuJoCo is not installed; install it into this environment with "
             f"{pip_hint()} install mujoco"
         )
-    from bipedjax.study import robustness as rb
 
     say = _say(args.quiet)
     if word == "zeros":
@@ -596,6 +550,7 @@ def _robustness(args) -> int:
         baselines=not args.no_baselines,
         out_dir=out,
         resume=args.resume,
+        overwrite=args.overwrite,
         nthread=args.threads,
         chunk=args.chunk,
         source=source or {"source": word},

@@ -14,6 +14,7 @@ from typing import Any
 
 from bipedjax.errors import NO_VALUE, ParamError
 from bipedjax.model.config import Config
+from bipedjax.runner.job import EarlierRunError, NothingToResumeError
 from bipedjax.runner.training import OPTIMIZER_SETTINGS
 
 __all__ = ["ArgError", "PARAM_FLAGS", "from_value_error", "os_error_message"]
@@ -31,6 +32,7 @@ _RUNNER_ARGS = (
     "polish_lr",
     "out",
     "resume",
+    "overwrite",
     "steps",
     "coordinator",
     "num_processes",
@@ -79,6 +81,20 @@ def from_value_error(err: ValueError, args, *, allowed: set[str] | None = None) 
       allowed: settings that may be named by their flag (default: all of
         :data:`PARAM_FLAGS` that this command has).
     """
+    if isinstance(err, EarlierRunError):  # the job's rule, in the flags that change it
+        return ArgError(
+            "--out",
+            err.value,
+            f"holds {', '.join(err.found)} of an earlier run: --resume continues it, "
+            "--overwrite deletes it and starts afresh, or use another folder",
+        )
+    if isinstance(err, NothingToResumeError):
+        return ArgError(
+            "--resume",
+            None,
+            f"{err.path} holds nothing to resume (none of {', '.join(err.state)}); run "
+            "without --resume to start",
+        )
     if not isinstance(err, ParamError) or err.owner not in (None, "Config"):
         return None
     name, reason = err.name, err.allowed

@@ -488,5 +488,5 @@ def _add_design(sub) -> None:
         None,
         "continue an interrupted or finished design in DIR with the budget left "
         "(every setting but --budget-s must be the same, checked; a larger --budget-s "
-        "gives it more time, at least the time spent)",
+        "gives it more time; a smaller one at least the time spent)",
     )

@@ -1,7 +1,8 @@
 """The runner: training calls, their files and their checks, knowing nothing of the command line.
 
-:mod:`~bipedjax.runner.training` (the training calls), :mod:`~bipedjax.runner.files` (weights,
-JSON, atomic writes, the lock), :mod:`~bipedjax.runner.config_file`,
+:mod:`~bipedjax.runner.training` (the training calls), :mod:`~bipedjax.runner.job` (the gate of
+every resumable job: the lock, fresh or resume, overwrite), :mod:`~bipedjax.runner.files`
+(weights, JSON, atomic writes, the lock), :mod:`~bipedjax.runner.config_file`,
 :mod:`~bipedjax.runner.fingerprint`, :mod:`~bipedjax.runner.machine` (docs/CLI.md). Errors are
 ``ValueError`` whose message starts with the parameter (``"pop_size=4: ..."``), or ``OSError``
 for the environment (a full disk).

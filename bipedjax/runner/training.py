@@ -25,6 +25,7 @@ from bipedjax.model.loop import compile_rollout
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.optimizers.validate import params_to_dict, resolve_params
 from bipedjax.runner import files
+from bipedjax.runner.job import job
 from bipedjax.runner.fingerprint import refuse_other_settings, versions
 from bipedjax.runner.machine import machine_info
 
@@ -321,7 +322,8 @@ def train(
     spec: TrainSpec,
     out_dir: str | os.PathLike | None = None,
     *,
-    resume: bool = False,
+    resume: bool | str = False,
+    overwrite: bool = False,
     progress: Callable | None = None,
     log: Callable[[str], Any] | None = None,
     results_name: str = "results.json",
@@ -331,8 +333,12 @@ def train(
 
     Args:
       spec: from :func:`make_spec`.
-      out_dir: folder of the two files, locked while written (None: no files, no resume).
-      resume: continue from the checkpoint in ``out_dir``, bit-identical to one call.
+      out_dir: folder of the two files, a :func:`~bipedjax.runner.job.job` (None: no files,
+        no resume).
+      resume: continue from the checkpoint in ``out_dir``, bit-identical to one call: True
+        (the folder must hold the results or the checkpoint), "auto" (continue what there
+        is), False (a fresh start, refused over an earlier run's files).
+      overwrite: with ``resume=False``, delete an earlier run's two files first.
       progress: called with an ``optimizers.Progress`` after every chunk (``close()`` at end).
       log: called with one-line messages (compiling, polish results, lock takeovers).
       results_name, checkpoint_name: file names in ``out_dir``.
@@ -341,10 +347,16 @@ def train(
       The results dict (docs/CLI.md; non-finite numbers as ``inf``, ``null`` in the file).
 
     Raises:
-      ValueError: ``"resume: ..."`` or ``"out=...: in use by ..."``.
+      ValueError: ``"resume: ..."``, ``"out=...: in use by ..."``, or an earlier run's
+        files without ``resume`` or ``overwrite`` (:class:`~bipedjax.runner.job.EarlierRunError`).
       OSError: the files cannot be written (a full disk: ``errno.ENOSPC``).
     """
-    with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
+    state = (results_name, checkpoint_name)
+    with (
+        contextlib.nullcontext()
+        if out_dir is None
+        else job(out_dir, state, resume=resume, overwrite=overwrite, log=log)
+    ) as out:
         return _train(
             spec,
             out and os.path.join(out, checkpoint_name),

@@ -46,6 +46,7 @@ from bipedjax.model.narx import layout
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import refuse_other_settings, versions
+from bipedjax.runner.job import job
 from bipedjax.runner.machine import machine_info
 from bipedjax.sim import battery as battery_lib
 from bipedjax.sim.mjcf import SimConfig, require_mujoco
@@ -63,11 +64,15 @@ __all__ = [
     "SELECT_FRACTION",
     "SELECT_STEPS",
     "SPEED_HEADROOM_DEG_S",
+    "STATE_FILES",
     "design",
     "design_config",
     "design_terms",
     "initial_weights",
 ]
+
+#: A design's state in its folder (:func:`bipedjax.runner.job.job`).
+STATE_FILES = ("results.json", "checkpoint.npz")
 
 #: The penalties design switches on (cm^2 per unit^2; limits in cm); the speed term's limit
 #: is the robot's servo speed less :data:`SPEED_HEADROOM_DEG_S` (:func:`design_terms`).
@@ -179,7 +184,8 @@ def design(
     phases=None,
     plants: int = 0,
     out_dir: str | os.PathLike | None = None,
-    resume: bool = False,
+    resume: bool | str = False,
+    overwrite: bool = False,
     simulate: bool | str = "auto",
     progress: Callable[[dict], Any] | None = None,
     log: Callable[[str], Any] | None = None,
@@ -211,10 +217,13 @@ def design(
         (module docstring).
       out_dir: where results.json, walk.json/.md, best_gait_joints.csv, figures and the
         checkpoint go (locked while written); None: nothing is written.
-      resume: continue from ``out_dir``'s checkpoint (same fingerprint) with the budget left.
-        ``budget_s`` is not in the fingerprint: a resume may give another budget, at least the
-        time already spent; each stage then goes on to its share of the new budget, a stage
-        that has ended reopening only while no later one has begun (:func:`_reopen`).
+      resume: continue from ``out_dir``'s checkpoint (same fingerprint) with the budget left
+        (True, "auto", False: as for :func:`bipedjax.runner.job.job` over
+        :data:`STATE_FILES`). ``budget_s`` is not in the fingerprint: a resume may give
+        another budget, at least the time already spent (or the budget it had, which it may
+        have overspent); each stage then goes on to its share of the new budget, a stage that
+        has ended reopening only while no later one has begun (:func:`_reopen`).
+      overwrite: with ``resume=False``, delete an earlier design's :data:`STATE_FILES` first.
       simulate: the MuJoCo check of the walk cards (True, False, "auto").
       sim_config: its physics (default ``SimConfig()``; the robot is ``config``).
       progress: called after every chunk with a dict: elapsed_s, budget_s, steps (Adam
@@ -303,7 +312,11 @@ def design(
     physics = bool(select) if physics == "auto" else physics
     cfg = design_config(config, **terms)  # validates the terms
     paper = config.replace(objective="paper")
-    with contextlib.nullcontext() if out_dir is None else files.locked(out_dir, log=log) as out:
+    with (
+        contextlib.nullcontext()
+        if out_dir is None
+        else job(out_dir, STATE_FILES, resume=resume, overwrite=overwrite, log=log)
+    ) as out:
         return _design(
             cfg,
             paper,
@@ -479,18 +492,20 @@ def _design(
         refuse_other_settings(ck, _without_budget(saved_fp), fp, "refusing to mix them")
         search = jax.tree.map(jnp.asarray, _Search(*ckpt.load(ck, tuple(like))))
         steps, spent = int(meta["steps"]), float(meta["elapsed_s"])
-        if budget_s < spent:
+        old_budget = float(meta.get("budget_s", (saved_fp or {}).get("budget_s", budget_s)))
+        least = min(old_budget, spent)  # its own budget always resumes (it may be overspent)
+        if budget_s < least:
             raise ParamError(
                 "budget_s",
                 budget_s,
-                f"must be >= {spent:.1f}: {ck} has spent {spent:.1f} s (a resumed design's "
-                "budget can grow, not shrink below the time spent)",
+                f"must be >= {least:.1f}: {ck} has spent {spent:.1f} s of its budget of "
+                f"{old_budget:.1f} s (a resumed design's budget can grow, not shrink below the "
+                "time spent)",
             )
         phase, in_phase, log_ = int(meta["phase"]), int(meta["phase_chunks"]), meta["phase_log"]
         p0 = np.asarray(meta["p0"])
         searched, selected = bool(meta.get("searched", False)), dict(meta.get("selected", {}))
         physics_state = meta.get("physics")
-        old_budget = float(meta.get("budget_s", (saved_fp or {}).get("budget_s", budget_s)))
         if budget_s != old_budget:
             searched, physics_state = _reopen(
                 budget_s, spent, searched, physics_state, selected, search_budget

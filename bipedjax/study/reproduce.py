@@ -19,6 +19,7 @@ import numpy as np
 import bipedjax as bj
 from bipedjax.model import Config
 from bipedjax.runner import files
+from bipedjax.runner.job import job
 from bipedjax.runner.machine import machine_info
 from bipedjax.runner.training import TrainSpec, check_resume, make_spec, summarize, train
 from bipedjax.sim.mjcf import SimConfig
@@ -26,10 +27,26 @@ from bipedjax.study import walk
 from bipedjax.study._common import best_weights, complete, csv_text, energies
 from bipedjax.study.analysis import best_constant_gait, mann_whitney_u
 
-__all__ = ["ALGOS", "PAPER_TABLE3", "PAPER_TABLE4", "FILES", "reproduce", "reproduce_specs"]
+__all__ = [
+    "ALGOS",
+    "FILES",
+    "PAPER_TABLE3",
+    "PAPER_TABLE4",
+    "STATE_FILES",
+    "reproduce",
+    "reproduce_specs",
+]
 
 #: The two algorithms of the study, in table order: (key, label).
 ALGOS = (("de", "DE"), ("ede", "EDE"))
+
+#: The study's state in its folder (:func:`bipedjax.runner.job.job`): each training's results
+#: and checkpoint.
+STATE_FILES = tuple(
+    f"{kind}_{key}.{ext}"
+    for key, _ in ALGOS
+    for kind, ext in (("results", "json"), ("checkpoint", "npz"))
+)
 
 #: Paper Table 3: E (cm^2) of the 10 runs.
 PAPER_TABLE3 = {
@@ -369,7 +386,8 @@ def reproduce(
     devices: int | None = None,
     params: dict[str, dict[str, Any]] | None = None,
     out: str | os.PathLike = "results/reproduce",
-    resume: bool = False,
+    resume: bool | str = False,
+    overwrite: bool = False,
     progress: Callable[[str], Any] | None = None,
     log: Callable[[str], Any] | None = None,
     simulate: bool | str = "auto",
@@ -382,7 +400,9 @@ def reproduce(
         :func:`~bipedjax.runner.make_spec` (paper: 10, 2000, 50).
       params: algorithm parameters by algorithm, e.g. ``{"de": {"f": 0.5}}`` (default: Table 2).
       out: the output folder (checked before any compute, made if missing).
-      resume: continue unfinished trainings and skip finished ones.
+      resume: continue unfinished trainings and skip finished ones (True, "auto", False: as
+        for :func:`bipedjax.runner.job.job` over :data:`STATE_FILES`).
+      overwrite: with ``resume=False``, delete an earlier run's :data:`STATE_FILES` first.
       simulate, sim_config: the MuJoCo check of the best gait (as for
         :func:`~bipedjax.study.walk.walk_card`); its verdict is ``summary["verdict"]``.
       progress: ``label -> callable(Progress)`` factory for each training's progress bar.
@@ -406,13 +426,18 @@ def reproduce(
         devices=devices,
         params=params,
     )
-    out = files.check_out_dir(out)
     say = log or (lambda s: None)
-    paths = {
-        key: (os.path.join(out, f"checkpoint_{key}.npz"), os.path.join(out, f"results_{key}.json"))
-        for key, _ in ALGOS
-    }
-    with files.locked(out, log=say), concurrent.futures.ThreadPoolExecutor(1) as background:
+    with (
+        job(out, STATE_FILES, resume=resume, overwrite=overwrite, log=say) as out,
+        concurrent.futures.ThreadPoolExecutor(1) as background,
+    ):
+        paths = {
+            key: (
+                os.path.join(out, f"checkpoint_{key}.npz"),
+                os.path.join(out, f"results_{key}.json"),
+            )
+            for key, _ in ALGOS
+        }
         t0 = time.perf_counter()
         if resume:  # check both algorithms' files before anything is written
             for key, _ in ALGOS:
@@ -439,7 +464,7 @@ def reproduce(
                 train(
                     specs[key],
                     out,
-                    resume=resume,
+                    resume="auto" if resume else False,
                     progress=bar,
                     log=say,
                     results_name=f"results_{key}.json",

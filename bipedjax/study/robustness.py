@@ -25,6 +25,8 @@ from bipedjax.errors import ParamError
 from bipedjax.model import Config, rollout
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import refuse_other_settings, versions
+from bipedjax.runner.job import check as job_check
+from bipedjax.runner.job import job
 from bipedjax.runner.machine import machine_info
 from bipedjax.sim import batch
 from bipedjax.sim.battery import DIRECTIONS, Battery, Episode
@@ -36,6 +38,7 @@ from bipedjax.study import preview
 __all__ = [
     "BASELINES",
     "RESULTS_FORMAT",
+    "STATE_FILES",
     "constant_trajectory",
     "envelope",
     "robustness",
@@ -48,6 +51,8 @@ __all__ = [
 
 RESULTS_FORMAT = "bipedjax.robustness/1"
 CHECKPOINT = "robustness.checkpoint.json"
+#: The battery's state in its folder (:func:`bipedjax.runner.job.job`).
+STATE_FILES = ("robustness.json", CHECKPOINT)
 
 
 def zero_trajectory(config: Config):
@@ -171,7 +176,8 @@ def robustness(
     sim_config: SimConfig = SimConfig(),
     baselines: bool = True,
     out_dir: str | os.PathLike | None = None,
-    resume: bool = False,
+    resume: bool | str = False,
+    overwrite: bool = False,
     nthread: int | None = None,
     chunk: int = 32,
     source: Mapping | None = None,
@@ -189,7 +195,9 @@ def robustness(
       baselines: also run every :data:`BASELINES` entry.
       out_dir: where robustness.json/.md/.png, walk.json/.md and the checkpoint go (locked);
         None: nothing written.
-      resume: continue from ``out_dir``'s checkpoint (the same settings, checked).
+      resume: continue from ``out_dir``'s checkpoint (the same settings, checked): True,
+        "auto", False as for :func:`bipedjax.runner.job.job` over :data:`STATE_FILES`.
+      overwrite: with ``resume=False``, delete an earlier battery's :data:`STATE_FILES` first.
       nthread: rollout threads (default: the CPU count).
       chunk: episodes per batch (the checkpoint interval).
       source: a JSON-able description of where the gait came from.
@@ -215,6 +223,8 @@ def robustness(
         raise ValueError(f"chunk={chunk!r}: must be an integer >= 1")
     bat = standard_battery() if bat is None else bat
     say = log or (lambda s: None)
+    if out_dir is not None:  # the folder's refusals before the baselines are computed
+        job_check(out_dir, STATE_FILES, resume=resume, overwrite=overwrite)
     gaits: dict[str, Any] = {}
     if gait is not None:
         gaits[gait[0]] = gait[1]
@@ -286,7 +296,7 @@ def robustness(
             say,
             closed,
         )
-    with files.locked(out_dir, log=log) as out:
+    with job(out_dir, STATE_FILES, resume=resume, overwrite=overwrite, log=log) as out:
         return _run(
             gaits,
             config,

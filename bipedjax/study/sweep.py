@@ -24,6 +24,7 @@ import numpy as np
 from bipedjax.model import Config
 from bipedjax.runner import files
 from bipedjax.runner.config_file import read_table
+from bipedjax.runner.job import job
 from bipedjax.runner.training import (
     ALGO_NAMES,
     CONFIG_SETTINGS as CONFIG_KEYS,
@@ -38,7 +39,20 @@ from bipedjax.runner.training import (
 )
 from bipedjax.study._common import best_weights, complete, csv_text, energies
 
-__all__ = ["GRID_KEYS", "Setting", "load_grid", "plan", "programs", "sweep", "table"]
+__all__ = [
+    "GRID_KEYS",
+    "STATE_FILES",
+    "Setting",
+    "load_grid",
+    "plan",
+    "programs",
+    "sweep",
+    "table",
+]
+
+#: The sweep's state in its folder (:func:`bipedjax.runner.job.job`): the table and the
+#: settings' trainings.
+STATE_FILES = ("sweep.json", "runs")
 
 #: Keys that take one value (not a list).
 SCALAR_KEYS = ("runs", "seed", "generations", "polish_steps")
@@ -337,7 +351,8 @@ def sweep(
     settings: list[Setting],
     out: str | os.PathLike,
     *,
-    resume: bool = False,
+    resume: bool | str = False,
+    overwrite: bool = False,
     progress: Callable[[str], Any] | None = None,
     log: Callable[[str], Any] | None = None,
 ) -> dict[str, Any]:
@@ -346,7 +361,9 @@ def sweep(
     Args:
       settings: from :func:`plan`.
       out: the output folder (made if missing, locked while the sweep writes it).
-      resume: reuse finished settings, continue unfinished ones from their checkpoints.
+      resume: reuse finished settings, continue unfinished ones from their checkpoints (True,
+        "auto", False: as for :func:`bipedjax.runner.job.job` over :data:`STATE_FILES`).
+      overwrite: with ``resume=False``, delete an earlier sweep's :data:`STATE_FILES` first.
       progress: ``setting name -> callable(Progress)`` factory for each training's progress.
       log: called with one-line messages.
 
@@ -361,8 +378,7 @@ def sweep(
 
     say = log or (lambda s: None)
     t0 = time.perf_counter()
-    out = files.check_out_dir(out)
-    with files.locked(out, log=say):
+    with job(out, STATE_FILES, resume=resume, overwrite=overwrite, log=say) as out:
         where = {s.name: os.path.join(out, "runs", s.name) for s in settings}
         if resume:  # every setting's files, before anything runs
             for s in settings:
@@ -389,7 +405,13 @@ def sweep(
             say(f"[{i + 1}/{len(order)}] {s.name}")
             bar = progress(s.name) if progress is not None else None
             results[s.name] = files.jsonable(
-                train(s.spec, where[s.name], resume=resume, progress=bar, log=say)
+                train(
+                    s.spec,
+                    where[s.name],
+                    resume="auto" if resume else False,
+                    progress=bar,
+                    log=say,
+                )
             )
         rows = []
         for s in settings:  # the grid's order
