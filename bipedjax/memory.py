@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+from typing import Mapping
 
 from bipedjax.errors import ParamError
 
@@ -63,13 +64,21 @@ def _gb(b: float) -> str:
 
 
 def check_fits(
-    dim: int, n_samples: int, *, runs: int = 1, pop_size: int = 1, available: int | None = None
+    dim: int,
+    n_samples: int,
+    *,
+    runs: int = 1,
+    pop_size: int = 1,
+    available: int | None = None,
+    names: Mapping[str, str] | None = None,
 ) -> int:
     """Refuse a job whose arrays need more memory than there is, naming the size to lower.
 
     Args:
       dim, n_samples: the model's D and N.  runs, pop_size: the job's sizes (members = runs x
         pop_size).  available: bytes available (None: :func:`available_bytes`).
+      names: what the caller calls a size, where not its name (design's ``pop_size`` is
+        ``starts``): the error names that setting.
 
     Returns:
       The estimate, bytes.
@@ -92,9 +101,11 @@ def check_fits(
         return estimate_bytes(s["runs"] * s["pop_size"], dim, s["n_samples"])
 
     name = min(sizes, key=without)
+    called = {k: (names or {}).get(k, k) for k in sizes}
     raise ParamError(
-        name,
+        called[name],
         sizes[name],
-        f"needs about {_gb(need)} of memory ({runs} run(s) x NP = {pop_size} member(s) x "
-        f"N = {n_samples} samples), {_gb(have)} are available; use a smaller {name}",
+        f"needs about {_gb(need)} of memory ({called['runs']} {runs} x {called['pop_size']} "
+        f"{pop_size} members, {called['n_samples']} {n_samples}), {_gb(have)} are available: "
+        "lower it",
     )

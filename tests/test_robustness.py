@@ -288,6 +288,7 @@ def test_cli_runs_and_bad_input_exits_2(tmp_path, capsys):
         (["zeros", "--config", cant], "--config"),  # Config refuses legs that cannot reach
         (["zeros", "--steps", "0"], "--steps 0"),
         (["zeros", "--episodes", "3", "--battery", "quick"], "--episodes"),
+        (["zeros", "--episodes", "0"], "--episodes 0: must be >= 1"),
     ):
         assert _run_cli("robustness", *argv, "--out", out) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()

@@ -19,12 +19,12 @@ from typing import Sequence
 import numpy as np
 
 import bipedjax as bj
+from bipedjax.errors import ParamError
 from bipedjax.cli.errors import ArgError, from_value_error
 from bipedjax.cli.progress import ProgressBar, check_interrupt
-from bipedjax.memory import check_fits
 from bipedjax.model import Config
 from bipedjax.runner import files, job
-from bipedjax.runner.config_file import load_robot
+from bipedjax.runner.config_file import RobotFileError, load_robot
 from bipedjax.sim.mjcf import SimConfig
 from bipedjax.runner.training import (
     CONFIG_SETTINGS,
@@ -49,19 +49,14 @@ def _robot(args, info: dict | None = None) -> tuple[Config, SimConfig]:
     if info is not None and "config" in info:
         try:
             config = Config.from_dict(info["config"])
-        except (TypeError, ValueError) as e:
-            raise ArgError(
-                "WEIGHTS",
-                info["source"],
-                "its field "
-                + str(e).replace("Config.", "config.", 1).replace("Config: ", "config: ", 1),
-            ) from None
+        except (TypeError, ValueError) as e:  # Config's errors: "Config.<field>..." / "Config: "
+            inside = str(e)[len("Config") :] if getattr(e, "owner", None) == "Config" else f": {e}"
+            raise ArgError("WEIGHTS", info["source"], f"its field config{inside}") from None
     if args.config is not None:
         try:
             config, sim_config = load_robot(args.config, base=config)
-        except ValueError as e:
-            reason = str(e).removeprefix(f"{args.config}: ")
-            raise ArgError("--config", args.config, reason) from None
+        except RobotFileError as e:
+            raise ArgError("--config", args.config, e.reason) from None
     flags = {k: getattr(args, k) for k in CONFIG_SETTINGS if getattr(args, k) is not None}
     if flags:
         try:
@@ -339,21 +334,6 @@ def _design(args) -> int:
         if getattr(args, k) is not None
     }  # design() checks them all, before any compute
     config, sim_config = _robot(args)
-    if args.runs >= 1 and args.starts >= 1:  # design() names smaller values itself
-        try:  # R x starts networks at once, before anything is allocated
-            check_fits(config.dim, config.n_samples, runs=args.runs, pop_size=args.starts)
-        except ValueError as e:
-            name, value = str(e).split(":", 1)[0].split("=")
-            flag = {"runs": "--runs", "pop_size": "--starts"}.get(name, "--n-samples")
-            raise ArgError(
-                flag,
-                value,
-                str(e)
-                .split(": ", 1)[1]
-                .replace("member(s)", "start(s)")
-                .replace("NP", "starts")
-                .replace(f"smaller {name}", f"smaller {flag}"),
-            ) from None
     out = files.check_out_dir(args.out)
     say = _say(args.quiet)
 
@@ -499,12 +479,18 @@ def _robustness(args) -> int:
                 args.steps,
                 args.push_sizes if args.push_sizes is not None else bt.PUSH_SIZES,
             )
-    except ValueError as e:
-        flag = "--push-sizes" if str(e).startswith("push_sizes") else "--battery"
-        shown = (
-            " ".join(f"{v:g}" for v in args.push_sizes) if flag == "--push-sizes" else args.battery
-        )
-        raise ArgError(flag, shown, str(e).split(": ", 1)[-1]) from None
+    except ParamError as e:  # a battery's own setting by its flag, an episode's by --battery
+        if e.name == "push_sizes" and e.owner is None:
+            raise ArgError(
+                "--push-sizes", " ".join(f"{v:g}" for v in args.push_sizes), e.allowed
+            ) from None
+        mapped = from_value_error(e, args, allowed={"episodes", "seed", "steps"})
+        if mapped is None:
+            own = e.name == "battery"
+            mapped = ArgError(
+                "--battery", e.value if own else args.battery, e.allowed if own else str(e)
+            )
+        raise mapped from None
     from bipedjax.study import robustness as rb
 
     # the folder's refusals before the gait is computed (a constant gait's search)

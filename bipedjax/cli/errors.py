@@ -39,6 +39,7 @@ _RUNNER_ARGS = (
     "process_id",
     "budget_s",
     "starts",
+    "episodes",
 )
 
 

@@ -21,7 +21,20 @@ from typing import Any
 from bipedjax.model import Config
 from bipedjax.sim.mjcf import SimConfig
 
-__all__ = ["load_config", "load_robot", "read_table"]
+__all__ = ["RobotFileError", "load_config", "load_robot", "read_table"]
+
+
+class RobotFileError(ValueError):
+    """A robot (or grid) file that cannot be used: ``"<path>: <reason>"``.
+
+    Attributes:
+      path: the file; reason: what is wrong with it (names the field where one is wrong).
+    """
+
+    def __init__(self, path: str, reason: str):
+        self.path, self.reason = path, reason
+        super().__init__(f"{path}: {reason}")
+
 
 #: The table of physics settings in a robot file.
 SIM_TABLE = "sim"
@@ -31,22 +44,22 @@ def read_table(path: str | os.PathLike) -> Any:
     """The parsed content of a ``.toml`` or ``.json`` file.
 
     Raises:
-      ValueError: ``"<path>: ..."`` for another extension, a missing or unreadable file, or
+      RobotFileError: ``"<path>: ..."`` for another extension, a missing or unreadable file, or
         bad TOML/JSON.
     """
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lower()
     if ext not in (".toml", ".json"):
-        raise ValueError(f"{path}: use a .toml or a .json file")
+        raise RobotFileError(path, "use a .toml or a .json file")
     try:
         with open(path, "rb") as fh:
             raw = fh.read()
     except OSError as e:
-        raise ValueError(f"{path}: cannot read ({e.strerror or e})") from None
+        raise RobotFileError(path, f"cannot read ({e.strerror or e})") from None
     try:
         return tomllib.loads(raw.decode("utf-8")) if ext == ".toml" else json.loads(raw)
     except (tomllib.TOMLDecodeError, ValueError) as e:
-        raise ValueError(f"{path}: not valid {ext[1:].upper()} ({e})") from None
+        raise RobotFileError(path, f"not valid {ext[1:].upper()} ({e})") from None
 
 
 def load_robot(
@@ -66,7 +79,7 @@ def load_robot(
       ``(config, sim_config)``, both checked.
 
     Raises:
-      ValueError: naming the file (as :func:`read_table`, or not a table) and the field (an
+      RobotFileError: naming the file (as :func:`read_table`, or not a table) and the field (an
         unknown field with the nearest name, a wrong type, a value out of range), e.g.
         ``"walk.toml: Config.t_dsp=2.0: allowed [0.00447761, 0.891045] ..."`` or
         ``"robot.toml: [sim] SimConfig: unknown field 'kpp'; did you mean 'kp'? ..."``.
@@ -74,7 +87,7 @@ def load_robot(
     path = os.fspath(path)
     fields = read_table(path)
     if not isinstance(fields, dict):
-        raise ValueError(f"{path}: must be a table of Config fields, got {type(fields).__name__}")
+        raise RobotFileError(path, f"must be a table of Config fields, got {type(fields).__name__}")
     fmt = fields.get("format")
     sim_fields: Any = fields.get(SIM_TABLE, {})
     if (
@@ -96,14 +109,15 @@ def load_robot(
                 if key in SimConfig.__dataclass_fields__
                 else ""
             )
-            raise ValueError(
-                f"{path}: unknown field {key!r}{where}; {hint}allowed fields: "
-                f"{', '.join(names)}, and a [{SIM_TABLE}] table"
+            raise RobotFileError(
+                path,
+                f"unknown field {key!r}{where}; {hint}allowed fields: "
+                f"{', '.join(names)}, and a [{SIM_TABLE}] table",
             )
     if not isinstance(sim_fields, dict):
-        raise ValueError(
-            f"{path}: [{SIM_TABLE}] must be a table of SimConfig fields, got "
-            f"{type(sim_fields).__name__}"
+        raise RobotFileError(
+            path,
+            f"[{SIM_TABLE}] must be a table of SimConfig fields, got {type(sim_fields).__name__}",
         )
     d = (base or Config()).to_dict()
     d.update(fields)
@@ -111,11 +125,11 @@ def load_robot(
     try:
         config = Config.from_dict(d)
     except ValueError as e:
-        raise ValueError(f"{path}: {e}") from None
+        raise RobotFileError(path, str(e)) from None
     try:
         return config, SimConfig.from_dict(sim_fields, base=sim_base)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"{path}: [{SIM_TABLE}] {e}") from None
+        raise RobotFileError(path, f"[{SIM_TABLE}] {e}") from None
 
 
 def load_config(path: str | os.PathLike, base: Config | None = None, **overrides: Any) -> Config:

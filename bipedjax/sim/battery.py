@@ -18,7 +18,7 @@ import os
 from typing import Any, NamedTuple
 
 import numpy as np
-from bipedjax.errors import ParamError
+from bipedjax.errors import NO_VALUE, ParamError
 
 __all__ = [
     "DIRECTIONS",
@@ -58,7 +58,14 @@ _N_LINKS = 10
 
 
 def _number(
-    name: str, v: Any, lo: float, hi: float = math.inf, *, lo_open: bool = False, unit: str = ""
+    name: str,
+    v: Any,
+    lo: float,
+    hi: float = math.inf,
+    *,
+    lo_open: bool = False,
+    unit: str = "",
+    owner: str | None = "Episode",
 ) -> float:
     ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
     ok = ok and math.isfinite(float(v)) and (float(v) > lo if lo_open else float(v) >= lo)
@@ -66,7 +73,7 @@ def _number(
     if not ok:
         bound = f"> {lo:g}" if lo_open else f">= {lo:g}"
         bound += "" if hi == math.inf else f" and <= {hi:g}"
-        raise ValueError(f"{name}={v!r}: allowed a number {bound}{unit}")
+        raise ParamError(name, v, f"allowed a number {bound}{unit}", owner=owner)
     return float(v)
 
 
@@ -96,34 +103,42 @@ class Episode:
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
-            raise ValueError(
-                f"kind={self.kind!r}: unknown disturbance; allowed: {', '.join(KINDS)}"
+            raise ParamError(
+                "kind",
+                self.kind,
+                f"unknown disturbance; allowed: {', '.join(KINDS)}",
+                owner="Episode",
             )
         if (
             isinstance(self.steps, bool)
             or not isinstance(self.steps, (int, np.integer))
             or self.steps < 1
         ):
-            raise ParamError("steps", self.steps, "allowed an integer >= 1")
+            raise ParamError("steps", self.steps, "allowed an integer >= 1", owner="Episode")
         object.__setattr__(self, "steps", int(self.steps))
         if self.kind == "push" and self.push_direction not in DIRECTIONS:
-            raise ValueError(
-                f"push_direction={self.push_direction!r}: allowed {', '.join(DIRECTIONS)}"
+            raise ParamError(
+                "push_direction",
+                self.push_direction,
+                f"allowed {', '.join(DIRECTIONS)}",
+                owner="Episode",
             )
         object.__setattr__(
             self, "push_size", _number("push_size", self.push_size, 0.0, unit=" cm/s")
         )
         object.__setattr__(self, "push_phase", _number("push_phase", self.push_phase, 0.0, 1.0))
         if self.push_phase >= 1.0:
-            raise ValueError(f"push_phase={self.push_phase!r}: allowed [0, 1)")
+            raise ParamError("push_phase", self.push_phase, "allowed [0, 1)", owner="Episode")
         if (
             isinstance(self.push_step, bool)
             or not isinstance(self.push_step, (int, np.integer))
             or not 0 <= self.push_step < (self.steps if self.kind == "push" else 10**6)
         ):
-            raise ValueError(
-                f"push_step={self.push_step!r}: allowed an integer in "
-                f"[0, {self.steps - 1}] (steps={self.steps})"
+            raise ParamError(
+                "push_step",
+                self.push_step,
+                f"allowed an integer in [0, {self.steps - 1}] (steps={self.steps})",
+                owner="Episode",
             )
         object.__setattr__(self, "push_step", int(self.push_step))
         object.__setattr__(
@@ -138,7 +153,12 @@ class Episode:
         )
         links = tuple(self.link_mass_scale)
         if len(links) != _N_LINKS:
-            raise ValueError(f"link_mass_scale: allowed {_N_LINKS} numbers, got {len(links)}")
+            raise ParamError(
+                "link_mass_scale",
+                NO_VALUE,
+                f"allowed {_N_LINKS} numbers, got {len(links)}",
+                owner="Episode",
+            )
         object.__setattr__(
             self,
             "link_mass_scale",
@@ -152,7 +172,12 @@ class Episode:
             or not isinstance(self.delay_samples, (int, np.integer))
             or not 0 <= self.delay_samples <= 50
         ):
-            raise ValueError(f"delay_samples={self.delay_samples!r}: allowed an integer in [0, 50]")
+            raise ParamError(
+                "delay_samples",
+                self.delay_samples,
+                "allowed an integer in [0, 50]",
+                owner="Episode",
+            )
         object.__setattr__(self, "delay_samples", int(self.delay_samples))
         if self.friction is not None:
             object.__setattr__(
@@ -160,7 +185,9 @@ class Episode:
             )
         tilt = tuple(self.tilt_deg)
         if len(tilt) != 2:
-            raise ValueError(f"tilt_deg={self.tilt_deg!r}: allowed (pitch, roll) in degrees")
+            raise ParamError(
+                "tilt_deg", self.tilt_deg, "allowed (pitch, roll) in degrees", owner="Episode"
+            )
         object.__setattr__(
             self, "tilt_deg", tuple(_number("tilt_deg", v, -30.0, 30.0) for v in tilt)
         )
@@ -242,8 +269,8 @@ class Battery(NamedTuple):
 def _sizes(push_sizes) -> tuple[float, ...]:
     sizes = tuple(push_sizes)
     if not sizes:
-        raise ValueError("push_sizes=(): allowed one or more numbers >= 0 cm/s")
-    return tuple(sorted({_number("push_sizes", v, 0.0, unit=" cm/s") for v in sizes}))
+        raise ParamError("push_sizes", (), "allowed one or more numbers >= 0 cm/s")
+    return tuple(sorted({_number("push_sizes", v, 0.0, unit=" cm/s", owner=None) for v in sizes}))
 
 
 def _push_step(steps: int) -> int:
@@ -335,7 +362,7 @@ def random_battery(n: int, seed: int = 0, steps: int = 20) -> Battery:
     disturbance of :data:`KINDS`, its size uniform in the standard battery's range (pushes in
     [0, max(PUSH_SIZES)], phase in [0, 1))."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"episodes={n!r}: allowed an integer >= 1")
+        raise ParamError("episodes", n, "allowed an integer >= 1")
     rng = np.random.default_rng(seed)
     ps = _push_step(steps)
     eps = []
@@ -424,9 +451,10 @@ def battery(
             hit = [e for e in std.episodes if e.group == g]
         if not hit:
             allowed = ["standard", "quick", "select", "FILE.json", "push", *sorted(groups)]
-            raise ValueError(
-                f"battery={w!r}: unknown disturbance; allowed: {', '.join(allowed)} "
-                "(or a comma list of them)"
+            raise ParamError(
+                "battery",
+                w,
+                f"unknown disturbance; allowed: {', '.join(allowed)} (or a comma list of them)",
             )
         chosen += [e for e in hit if e not in chosen]
     return Battery(spec, int(seed), tuple(chosen))
@@ -434,19 +462,19 @@ def battery(
 
 def _from_file(path: str, seed: int) -> Battery:
     if not os.path.isfile(path):
-        raise ValueError(f"battery={path!r}: no such file")
+        raise ParamError("battery", path, "no such file")
     try:
         with open(path) as fh:
             obj = json.load(fh)
     except (OSError, ValueError) as e:
-        raise ValueError(f"battery={path!r}: cannot read as JSON ({e})") from None
+        raise ParamError("battery", path, f"cannot read as JSON ({e})") from None
     rows = obj.get("episodes") if isinstance(obj, dict) else obj
     if not isinstance(rows, list) or not rows:
-        raise ValueError(
-            f'battery={path!r}: allowed a non-empty list of episodes (or {{"episodes": [...]}})'
+        raise ParamError(
+            "battery", path, 'allowed a non-empty list of episodes (or {"episodes": [...]})'
         )
     try:
         eps = tuple(Episode.from_dict(r) for r in rows)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"battery={path!r}: {e}") from None
+        raise ParamError("battery", path, str(e)) from None
     return Battery(os.path.basename(path), int(seed), eps)

@@ -44,6 +44,7 @@ from bipedjax.model import Config, closed_loop, objective_terms, robust_loop, ro
 from bipedjax.model.loop import loop_tables
 from bipedjax.model.narx import layout
 from bipedjax.optimizers import checkpoint as ckpt
+from bipedjax.memory import check_fits
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import refuse_other_settings, versions
 from bipedjax.runner.job import job
@@ -259,6 +260,10 @@ def design(
             raise ParamError(name, v, f"must be an integer >= {lo}")
     if not (isinstance(budget_s, (int, float)) and math.isfinite(budget_s) and budget_s > 0):
         raise ParamError("budget_s", budget_s, "must be a number of seconds > 0")
+    # runs x starts networks at once: refused before anything is allocated
+    check_fits(
+        config.dim, config.n_samples, runs=runs, pop_size=starts, names={"pop_size": "starts"}
+    )
     allowed = list(design_terms(config))
     unknown = sorted(set(terms) - set(allowed))
     if unknown:
