@@ -19,6 +19,7 @@ mujoco = pytest.importorskip("mujoco")
 
 from bipedjax import sim  # noqa: E402
 from bipedjax.sim import batch  # noqa: E402
+from bipedjax.runner.job import EarlierRunError  # noqa: E402
 from bipedjax.sim.replay import initial_qpos  # noqa: E402
 from bipedjax.study import robustness as rb  # noqa: E402
 from bipedjax.study import walk  # noqa: E402
@@ -246,9 +247,14 @@ def test_resume_after_an_interrupt_gives_identical_episodes(tmp_path, walk_traj)
     on_disk = json.loads((out / "robustness.json").read_text())
     assert on_disk["gaits"]["g"]["summary"] == res["gaits"]["g"]["summary"]
     assert (out / "robustness.md").exists() and (out / "robustness.png").exists()
+    # a fresh battery over the finished one is refused (nothing touched), unless overwrite
+    with pytest.raises(EarlierRunError, match="holds robustness.json of an earlier run"):
+        rb.robustness(("g", walk_traj), out_dir=out, progress=stop, **kw)
+    assert json.loads((out / "robustness.json").read_text()) == on_disk
     # a resume with other settings is refused
     with pytest.raises(KeyboardInterrupt):
-        rb.robustness(("g", walk_traj), out_dir=out, progress=stop, **kw)
+        rb.robustness(("g", walk_traj), out_dir=out, progress=stop, overwrite=True, **kw)
+    assert not (out / "robustness.json").exists()
     other = dict(kw, sim_config=sim.SimConfig(kp=25.0))
     with pytest.raises(ValueError, match="resume: .*sim_config.kp"):
         rb.robustness(("g", walk_traj), out_dir=out, resume=True, **other)
