@@ -9,7 +9,6 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import optax
 
 from .base import as_objective, sanitize
 
@@ -28,6 +27,8 @@ class PolishResult(NamedTuple):
 
 @functools.partial(jax.jit, static_argnames=("steps",))
 def _adam(fn, x0, lower, upper, learning_rate, max_grad_norm, shrink, steps):
+    import optax  # on the first polish: a training without one does not import it (0.1 s)
+
     value_and_grad = jax.value_and_grad(lambda x: fn(x[None])[0])
     tx = optax.chain(optax.clip_by_global_norm(max_grad_norm), optax.adam(learning_rate))
     f0, g0 = value_and_grad(x0)
