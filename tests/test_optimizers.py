@@ -568,3 +568,14 @@ def test_the_compiled_chunk_program_is_the_runs_own():
     backward = [once(n, d) for n, d in reversed(shapes)][::-1]
     assert forward == backward
     assert forward[0] == forward[3] and forward[0] != forward[1]
+
+
+def test_a_run_says_when_it_compiles(caplog):
+    """The library's opt.run is silent by default; its logger says when a compile starts."""
+    import logging
+
+    lo, hi = -np.ones(3, np.float32), np.ones(3, np.float32)
+    with caplog.at_level(logging.INFO, logger="bipedjax.optimizers"):
+        opt.run("de", sphere, lo, hi, pop_size=8, generations=3, seeds=[0], chunk=2)
+    lines = [r.getMessage() for r in caplog.records if r.name == "bipedjax.optimizers"]
+    assert lines == ["de: compiling 1 run(s) x NP = 8, D = 3 (2 generations a chunk)"], lines

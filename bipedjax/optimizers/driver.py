@@ -10,6 +10,7 @@ import functools
 import hashlib
 import itertools
 import json
+import logging
 import os
 import pathlib
 import threading
@@ -165,6 +166,10 @@ def _init(
     init = jax.vmap(algo.init, in_axes=(0, 0, 0, None, None, None))
     return init(k_init, population, f, lower, upper, params), k_loop
 
+
+#: ``logging.getLogger("bipedjax.optimizers")``: one INFO line when a run starts compiling
+#: (``logging.basicConfig(level=logging.INFO)`` shows it; docs/OPTIMIZERS.md).
+LOG = logging.getLogger("bipedjax.optimizers")
 
 _RUNS = PartitionSpec("runs")
 _REP = PartitionSpec()
@@ -480,6 +485,14 @@ def run(
     compiling = None  # the chunk program (ahead of time), compiled while init runs
 
     def lower():
+        LOG.info(
+            "%s: compiling %d run(s) x NP = %d, D = %d (%d generations a chunk)",
+            algo.name,
+            n_runs,
+            pop_size,
+            lo.shape[0],
+            n_gen,
+        )
         return _run_chunk_batch.lower(
             algo, t_fn, *like, t_params, _control(n_gen, tol, atol), **statics
         )

@@ -432,6 +432,11 @@ def _train(
     best_x = np.asarray(res.best_x, np.float32)
     runs = []
     polish_s = 0.0
+    if spec.polish_steps:  # its first call compiles the gradient of the loop: say so first
+        say(
+            f"polish: compiling Adam on the gradient ({spec.polish_steps} steps, "
+            f"{config.accel}), then each run's best"
+        )
     for r, seed in enumerate(spec.seeds):
         w = best_x[r].copy()
         terms = _terms(w, config)
