@@ -14,6 +14,7 @@ import importlib.util
 import io as _stdio
 import os
 import sys
+import time
 from typing import Sequence
 
 import numpy as np
@@ -326,6 +327,7 @@ def _double_support(text: str) -> float | str:
 
 
 def _design(args) -> int:
+    t_start = time.perf_counter()
     from bipedjax.study.design import design
 
     terms = {
@@ -375,8 +377,15 @@ def _design(args) -> int:
     )
     e = [r["best_fitness"] for r in res["runs"]]
     wk = res["runs"][res["best_run"] - 1]["walk"]  # the best gait's card
+    total = time.perf_counter() - t_start
     print(
-        f"design: {args.runs} run(s), {res['steps_done']} steps in {res['wall_s']:.0f} s: paper E "
+        f"design: {args.runs} run(s) in {total:.0f} s for a budget of {res['budget_s']:g} s "
+        f"(the search and select stages stop at the chunk or round that crosses it, compiles "
+        f"included; then the walk cards, their MuJoCo checks and the files, "
+        f"{max(total - res['wall_s'], 0.0):.0f} s)"
+    )
+    print(
+        f"design: {res['steps_done']} steps in {res['wall_s']:.0f} s: paper E "
         f"best {_f(min(e))} (run {res['best_run']}), median {_f(float(np.median(e)))} cm^2; "
         f"best gait: max joint speed {_f(wk['max_joint_speed_deg_s'])} deg/s, lift RMSE "
         f"{_f(wk['lift_rmse_cm'])} cm; wrote {out}"
