@@ -22,6 +22,11 @@ and delayed, in place of the model's ZMP).
 3. **Constant gaits** (``--sections grid``): every constant gait of a 3^4 grid of the box,
    open loop on the same screen (one batched rollout), to say how much of the screen any gait
    of that family holds without feedback.
+4. **The grid's best on the standard battery** (``--sections standard``, after ``grid``):
+   the :data:`STANDARD_TOP` best of the grid (most successes, then fewest falls) and the
+   mid-range gait (the zero weights'), open loop on the whole standard battery (its 103
+   episodes, one batched rollout), by push size and disturbance class: how far the best gait
+   of the family the network's outputs span gets towards docs/DESIGN.md's battery target.
 
 Every network's paper E (eq. 11, cm², the model with design's double support) is reported
 beside its walks. Writes ``--out`` (JSON) and ``--doc`` (docs/FEEDBACK.md).
@@ -57,7 +62,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
 #: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
 ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
-SECTIONS = ("laws", "grid")
+SECTIONS = ("laws", "grid", "standard")
+#: How many of the grid's best gaits the standard section walks (beside the mid-range gait).
+STANDARD_TOP = 4
 #: The constant-gait grid's points per parameter, as fractions of [lo, hi].
 GRID_FRACTIONS = (0.1, 0.5, 0.9)
 SCREEN_PUSHES = ((20.0, 0.25), (20.0, 0.75), (30.0, 0.25), (30.0, 0.75))
@@ -119,6 +126,43 @@ def constant_grid(cfg, eps, threads) -> dict:
     return {"fractions": list(GRID_FRACTIONS), "rows": rows, "seconds": time.perf_counter() - t0}
 
 
+def _is_mid(p) -> bool:
+    return bool(np.allclose(p, np.add(LO_HI[0], LO_HI[1]) / 2))
+
+
+def grid_on_standard(cfg, grid: dict, threads) -> dict:
+    """The grid's :data:`STANDARD_TOP` best gaits and its mid-range one, open loop on the
+    standard battery (seed 0, 20 steps), all gaits x episodes in one batched rollout."""
+    rows = sorted(grid["rows"], key=lambda r: (-r["success"], r["fell"]))
+    picks = rows[:STANDARD_TOP] + [r for r in rows[STANDARD_TOP:] if _is_mid(r["p"])]
+    eps = list(bt.standard_battery(0).episodes)
+    t0 = time.perf_counter()
+    ps = [np.asarray(r["p"], np.float64) for r in picks]
+    res = run_gaits(
+        [bj.rollout(an.constant_gait_weights(p, cfg), cfg) for p in ps], cfg, eps, nthread=threads
+    )
+    out = []
+    for p, r, ms in zip(ps, picks, res):
+        ok = [success(m) for m in ms]
+        by: dict[str, list[int]] = {}
+        for o, e in zip(ok, eps):
+            key = f"push {e.push_size:g}" if e.kind == "push" else e.group
+            by.setdefault(key, [0, 0])
+            by[key][0] += int(o)
+            by[key][1] += 1
+        out.append(
+            dict(
+                score(ms),
+                p=p.tolist(),
+                screen_success=r["success"],
+                paper_e=r["paper_e"],
+                by=by,
+            )
+        )
+    print(f"standard: {len(out)} gaits, best {max(x['success'] for x in out)}/{len(eps)}")
+    return {"gaits": out, "episodes": len(eps), "seconds": time.perf_counter() - t0}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--gains", type=float, nargs="+", default=[-0.5, -0.2, 0.2, 0.5])
@@ -132,7 +176,8 @@ def main() -> None:
         nargs="+",
         default=list(SECTIONS),
         choices=SECTIONS,
-        help="laws: the feedback laws (screen and confirmation); grid: constant gaits over the box",
+        help="laws: the feedback laws (screen and confirmation); grid: constant gaits over the "
+        "box; standard: the grid's best on the standard battery (needs grid in --out or run)",
     )
     ap.add_argument("--merge", action="store_true", help="keep --out's other sections")
     ap.add_argument(
@@ -167,6 +212,10 @@ def main() -> None:
             out = json.load(fh)
     if "grid" in args.sections:
         out["grid"] = constant_grid(cfg, eps, args.threads)
+    if "standard" in args.sections:
+        if "grid" not in out:
+            sys.exit("--sections standard needs the grid: run it with grid, or --merge a file")
+        out["standard"] = grid_on_standard(cfg, out["grid"], args.threads)
     if "laws" not in args.sections:
         bases = {}
 
@@ -403,6 +452,46 @@ def render(out: dict) -> str:
             lines.append(
                 f"| ({p}) | {r['success']}/{n} | {r['fell']} | {r['foot_rotated']} | "
                 f"{r['paper_e']:.4g} |"
+            )
+        lines.append("")
+    st = out.get("standard")
+    if st:
+        gaits, n = st["gaits"], st["episodes"]
+        best = max(gaits, key=lambda x: (x["success"], -x["fell"]))
+        mid = next((x for x in gaits if _is_mid(x["p"])), None)
+        keys = list(dict.fromkeys(k for x in gaits for k in x["by"]))
+        pushes = [k for k in keys if k.startswith("push ")]
+        lines += [
+            "## The grid's best on the standard battery, open loop",
+            "",
+            f"The grid's {len(gaits) - (mid is not None)} best gaits and its mid-range gait (the "
+            f"zero weights') on the whole standard battery ({n} episodes, seed 0, 20 steps; "
+            f"{st['seconds'] / 60:.1f} min, run {out.get('runs', {}).get('standard', '?')}). "
+            f"The best holds {best['success']}/{n} = {100 * best['success'] / n:.0f} %"
+            + (
+                f", the mid-range gait {mid['success']}/{n} = {100 * mid['success'] / n:.0f} %"
+                if mid
+                else ""
+            )
+            + ". docs/DESIGN.md's battery target is the best baseline + 15 points; by push "
+            "size, the pushes of 20 cm/s and more are what no gait of this family holds open "
+            "loop (the support foot rotates):",
+            "",
+            "| p = (S, H, h, n) cm | standard success | fell | foot rotated | "
+            + " | ".join(pushes)
+            + " | other classes | paper E |",
+            "|---|---|---|---|" + "---|" * len(pushes) + "---|---|",
+        ]
+        for x in sorted(gaits, key=lambda x: (-x["success"], x["fell"])):
+            p = ", ".join(f"{v:.2f}" for v in x["p"])
+            other = [x["by"][k] for k in keys if k not in pushes]
+            lines.append(
+                f"| ({p}){' (mid-range)' if _is_mid(x['p']) else ''} | "
+                f"{x['success']}/{n} ({100 * x['success'] / n:.0f} %) | {x['fell']} | "
+                f"{x['foot_rotated']} | "
+                + " | ".join(f"{x['by'][k][0]}/{x['by'][k][1]}" for k in pushes)
+                + f" | {sum(a for a, _ in other)}/{sum(b for _, b in other)} | "
+                f"{x['paper_e']:.4g} |"
             )
         lines.append("")
     return "\n".join(lines) + "\n"
