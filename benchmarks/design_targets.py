@@ -631,7 +631,10 @@ def _frontier(payload) -> list[str]:
             f"{g} {100 * med_rate(g):.0f} % against {100 * b0[g]['success_rate']:.0f} %"
             for g in worst
         )
-        + ". Pushes are 80 of the 103 episodes, and an open-loop gait cannot react to them."
+        + ". Pushes are 80 of the 103 episodes, and an open-loop gait cannot react to them. "
+        "How far any constant gait of the box gets on this battery (the family the network's "
+        "outputs span, open loop): docs/FEEDBACK.md, \"The grid's best on the standard "
+        'battery", by push size.'
     ]
     rot = [np.mean([m["foot_rotated"] for m in bat[k]["episodes"]]) for k in names]
     fell = [bat[k]["summary"]["fall_rate"] for k in names]

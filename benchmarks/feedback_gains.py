@@ -473,9 +473,16 @@ def render(out: dict) -> str:
                 if mid
                 else ""
             )
-            + ". docs/DESIGN.md's battery target is the best baseline + 15 points; by push "
-            "size, the pushes of 20 cm/s and more are what no gait of this family holds open "
-            "loop (the support foot rotates):",
+            + ". docs/DESIGN.md's battery target is the best baseline + 15 points. The small "
+            "pushes and the other classes are held; the larger pushes are where every gait of "
+            "this family fails open loop, mostly by a rotating support foot: at most "
+            + ", ".join(
+                f"{max(x['by'][k][0] for x in gaits)}/{gaits[0]['by'][k][1]} at "
+                f"{k.removeprefix('push ')} cm/s"
+                for k in pushes
+                if max(x["by"][k][0] / x["by"][k][1] for x in gaits) < 0.5
+            )
+            + ".",
             "",
             "| p = (S, H, h, n) cm | standard success | fell | foot rotated | "
             + " | ".join(pushes)
