@@ -16,14 +16,19 @@ the ratio of the medians.
 Targets (issue "The kernel at the speed a pure-JAX kernel reaches on this host"): ``make
 run`` at most 20 s with an empty cache and 12 s warm on 2 cores; a warm 2000-generation
 ``train`` at most 3 s. Prints a table and writes JSON (default
-``results/bench/fixed_cost.json``).
+``docs/data/fixed_cost.json``) and the newest section of docs/PERFORMANCE.md's "Fixed cost"
+(between the markers :data:`BEGIN` and :data:`END`; ``--doc ''``: no page); ``--render-only``
+writes that section again from the JSON.
 
-    python benchmarks/fixed_cost.py [--repeats 1] [--skip-reproduce] [--baseline REV]
+    python benchmarks/fixed_cost.py [--repeats 1] [--warm-repeats 7] [--skip-reproduce]
+        [--baseline REV] [--render-only]
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
+import json
 import os
 import shutil
 import subprocess
@@ -40,6 +45,9 @@ TARGETS = {
     "reproduce": {"empty_cache_s": 20.0, "warm_cache_s": 12.0},
 }
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: The markers of the section this script writes in docs/PERFORMANCE.md.
+BEGIN = "<!-- fixed_cost.py writes from here; do not edit by hand -->"
+END = "<!-- fixed_cost.py writes up to here -->"
 
 
 def _run(cmd, cache, out, pythonpath):
@@ -130,12 +138,19 @@ def main(argv=None):
     )
     ap.add_argument("--skip-reproduce", action="store_true")
     ap.add_argument("--baseline", metavar="REV", help="also time the package at git revision REV")
-    ap.add_argument("--out", default="results/bench/fixed_cost.json")
+    ap.add_argument("--out", default="docs/data/fixed_cost.json")
+    ap.add_argument("--doc", default=os.path.join(ROOT, "docs", "PERFORMANCE.md"))
+    ap.add_argument("--render-only", action="store_true", help="only --doc, from --out's JSON")
     args = ap.parse_args(argv)
+    if args.render_only:
+        with open(args.out) as fh:
+            write_doc(json.load(fh), args.doc, args.out)
+        return
     commands = {"train": ["train", "--algo", "ede", "--runs", "1", "--generations", "2000"]}
     if not args.skip_reproduce:
         commands["reproduce"] = ["reproduce"]
     rows = []
+    started = datetime.datetime.now(datetime.timezone.utc)
     work = tempfile.mkdtemp(prefix="bipedjax-fixed-cost-")
     try:
         trees = {"tree": ROOT}
@@ -150,14 +165,100 @@ def main(argv=None):
     summary = _summary(rows, list(trees))
     for name, s in summary.items():
         print(name, s)
-    write_json(
-        args.out,
-        {
-            "meta": meta(repeats=args.repeats, baseline=args.baseline, targets=TARGETS),
-            "rows": rows,
-            "summary": summary,
-        },
-    )
+    data = {
+        "meta": meta(
+            repeats=args.repeats,
+            warm_repeats=args.warm_repeats,
+            baseline=args.baseline,
+            baseline_commit=args.baseline and _commit(args.baseline),
+            commit=_commit("HEAD"),
+            dirty=bool(
+                subprocess.run(
+                    ["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no"],
+                    capture_output=True,
+                    text=True,
+                ).stdout.strip()
+            ),
+            started=started.isoformat(timespec="minutes"),
+            ended=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="minutes"),
+            targets=TARGETS,
+        ),
+        "rows": rows,
+        "summary": summary,
+    }
+    write_json(args.out, data)
+    if args.doc:
+        write_doc(data, args.doc, args.out)
+
+
+def _commit(rev: str) -> str:
+    return subprocess.run(
+        ["git", "-C", ROOT, "rev-parse", "--short", rev], capture_output=True, text=True
+    ).stdout.strip()
+
+
+def render(data: dict, source: str) -> str:
+    """The section of docs/PERFORMANCE.md for one run of this script (``source``: its JSON)."""
+    m, summary = data["meta"], data["summary"]
+    tree = m["commit"] + (" with uncommitted changes" if m.get("dirty") else "")
+    base = m.get("baseline_commit") or m.get("baseline")
+    when = f"{m['started'].replace('T', ' ')[:16]} UTC"
+    lines = [
+        f"### {when}, {tree}" + (f" against {base}" if base else "") + ", interleaved, "
+        f"{m['warm_repeats']} warm runs",
+        "",
+        f"Written by `python benchmarks/fixed_cost.py --warm-repeats {m['warm_repeats']}"
+        + (f" --baseline {m['baseline']}" if m.get("baseline") else "")
+        + f"` from {when} to {m['ended'].replace('T', ' ')[11:16]} UTC (raw numbers: "
+        f"`{source}`; `--render-only` writes this section again from them). Machine: "
+        f"{m.get('cpu_model') or m['machine']}, {m['cpus']} CPUs, jax {m['jax']}; load average "
+        f"at the end {m['loadavg_end'][0]:.2f}. Each tree: {m['repeats']} empty-cache round(s), "
+        f"then {m['warm_repeats']} warm runs (median), then the cache off.",
+        "",
+        "| command | tree | empty cache | warm cache (median; all) | cache off | target |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, targets in TARGETS.items():
+        rows = [r for r in data["rows"] if r["command"].split()[1] == name]
+        for i, r in enumerate(rows):
+            label = f"`{r['command']}`" if i == 0 else "the same"
+            commit = m["commit"] if r["tree"] == "tree" else base
+            met = ""
+            if r["tree"] == "tree":
+                s = summary[name]["tree"]
+                met = ", ".join(f"{k.split('_')[0]} <= {v:g} s" for k, v in targets.items()) + (
+                    ": met" if all(s["met"].values()) else ": **not met**"
+                )
+            lines.append(
+                f"| {label} | {commit} | {r['empty_cache_s']:.1f} s | {r['warm_cache_s']:.1f} s; "
+                + ", ".join(f"{w:.1f}" for w in r["warm_cache_all_s"])
+                + f" | {r['cache_off_s']:.1f} s | {met} |"
+            )
+    ratios = [
+        f"{s['ratio_tree_over_baseline']['warm_cache_s']:.2f} for `{name}`"
+        for name, s in summary.items()
+        if "ratio_tree_over_baseline" in s
+    ]
+    if ratios:
+        lines += [
+            "",
+            "- Tree/baseline, warm medians: " + ", ".join(ratios) + ". The empty-cache and "
+            "cache-off columns are single runs; only ratios of one run are compared.",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def write_doc(data: dict, doc: str, source: str) -> None:
+    """Replace the section between :data:`BEGIN` and :data:`END` of ``doc`` by :func:`render`."""
+    with open(doc) as fh:
+        text = fh.read()
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"{doc}: no {BEGIN!r} ... {END!r} markers")
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    with open(doc, "w") as fh:
+        fh.write(head + BEGIN + "\n\n" + render(data, source) + "\n" + END + tail)
+    print(f"wrote {doc}")
 
 
 if __name__ == "__main__":

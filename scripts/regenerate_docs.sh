@@ -21,7 +21,7 @@ $PY benchmarks/optimizer_bookkeeping.py
 $PY benchmarks/optimizer_wall_time.py         # the speed section of docs/RESULTS.md
 $PY benchmarks/study.py --ablations           # docs/RESULTS.md, docs/img/, docs/data/results.json (hours on 2 cores)
 $PY benchmarks/design_targets.py             # docs/DESIGN.md, docs/data/design_targets.json
-$PY benchmarks/fixed_cost.py                  # the fixed-cost table of docs/PERFORMANCE.md
+$PY benchmarks/fixed_cost.py --warm-repeats 7  # PERFORMANCE.md's newest fixed-cost section, docs/data/fixed_cost.json
 $PY benchmarks/kernel_variants.py             # the naive / variant / fitness table of docs/PERFORMANCE.md
 $PY benchmarks/kernel_variants.py --kernels fitness rows one-array --xla cli --scale 1 \
     --out results/bench/kernel_layouts.json   # its carry-layout table
