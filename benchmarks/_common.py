@@ -48,3 +48,17 @@ def write_json(path: str, payload: dict) -> None:
     with open(path, "w") as fh:
         json.dump(payload, fh, indent=2)
     print(f"wrote {path}")
+
+
+def write_section(doc: str, begin: str, end: str, text: str) -> None:
+    """Replace what lies between the markers ``begin`` and ``end`` of the page ``doc`` by
+    ``text`` (the rest of the page kept as it is)."""
+    with open(doc) as fh:
+        page = fh.read()
+    if begin not in page or end not in page:
+        raise SystemExit(f"{doc}: no {begin!r} ... {end!r} markers")
+    head, rest = page.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    with open(doc, "w") as fh:
+        fh.write(head + begin + "\n\n" + text + "\n" + end + tail)
+    print(f"wrote {doc}")

@@ -38,7 +38,7 @@ import time
 
 import numpy as np
 
-from _common import meta, write_json
+from _common import meta, write_json, write_section
 
 TARGETS = {
     "train": {"warm_cache_s": 3.0},
@@ -250,15 +250,7 @@ def render(data: dict, source: str) -> str:
 
 def write_doc(data: dict, doc: str, source: str) -> None:
     """Replace the section between :data:`BEGIN` and :data:`END` of ``doc`` by :func:`render`."""
-    with open(doc) as fh:
-        text = fh.read()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"{doc}: no {BEGIN!r} ... {END!r} markers")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    with open(doc, "w") as fh:
-        fh.write(head + BEGIN + "\n\n" + render(data, source) + "\n" + END + tail)
-    print(f"wrote {doc}")
+    write_section(doc, BEGIN, END, render(data, source))
 
 
 if __name__ == "__main__":

@@ -23,11 +23,18 @@ the ratios to ``variant`` and ``naive``. ``bit_identical``: E equal to ``fitness
 member.
 
     python benchmarks/kernel_variants.py [--repeats 11] [--xla xla-default import cli] [--out PATH]
+        [--doc PAGE | --doc ''] [--render-only]
+
+Writes ``--out`` (default ``docs/data/kernel_variants.json``) and the newest table of
+docs/PERFORMANCE.md's "The kernel against a naive vmap and a hand-written variant" (between
+:data:`BEGIN` and :data:`END`; ``--doc ''``: no page, as for the carry layouts' call);
+``--render-only`` writes that section again from the JSON.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
 import os
 import subprocess
@@ -36,9 +43,13 @@ import time
 
 import numpy as np
 
-from _common import meta, write_json
+from _common import meta, write_json, write_section
 
 SETTINGS = ("xla-default", "import", "cli")
+#: The markers of the section this script writes in docs/PERFORMANCE.md.
+BEGIN = "<!-- kernel_variants.py writes from here; do not edit by hand -->"
+END = "<!-- kernel_variants.py writes up to here -->"
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _setup(setting: str) -> None:
@@ -399,14 +410,22 @@ def main(argv=None):
     )
     ap.add_argument("--xla", nargs="+", default=list(SETTINGS), choices=SETTINGS)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--out", default="results/bench/kernel_variants.json")
+    ap.add_argument("--out", default="docs/data/kernel_variants.json")
+    ap.add_argument("--doc", default=os.path.join(ROOT, "docs", "PERFORMANCE.md"))
+    ap.add_argument("--render-only", action="store_true", help="only --doc, from --out's JSON")
     args = ap.parse_args(argv)
+    if args.render_only:
+        with open(args.out) as fh:
+            write_doc(json.load(fh), args.doc, args.out)
+        return None
     if args.child:
         args.xla = args.xla[0]
         json.dump(_child(args), sys.stdout)
         return None
 
     rows = []
+    started = datetime.datetime.now(datetime.timezone.utc)
+    load_start = os.getloadavg()[0]
     for setting in args.xla:  # one process per flag set (XLA reads its flags once)
         cmd = [
             sys.executable,
@@ -426,21 +445,45 @@ def main(argv=None):
         env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "BIPEDJAX_XLA_FLAGS")}
         out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
         rows += json.loads(out)
-    import jax
+    commit = subprocess.run(
+        ["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+    data = {
+        "meta": meta(
+            repeats=args.repeats,
+            scale=args.scale,
+            kernels=args.kernels,
+            commit=commit,
+            started=started.isoformat(timespec="minutes"),
+            loadavg_start=load_start,
+        ),
+        "rows": rows,
+    }
+    print(render(data, args.out))
+    write_json(args.out, data)
+    if args.doc:
+        write_doc(data, args.doc, args.out)
+    return rows
 
-    print(
-        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; device: "
-        f"{jax.devices()[0].device_kind}, jax {jax.__version__}, {os.cpu_count()} cpus, "
-        f"load {os.getloadavg()[0]:.2f}; weights N(0, {args.scale:g}^2), "
-        f"{args.repeats} interleaved repeats, medians"
-    )
-    print(
+
+def render(data: dict, source: str) -> str:
+    """The table of one run (``source``: its JSON) with its stamp."""
+    m, rows = data["meta"], data["rows"]
+    lines = [
+        f"`python benchmarks/kernel_variants.py --repeats {m['repeats']}`, "
+        f"{m['started'].replace('T', ' ')[:16]} UTC, commit {m['commit']}, "
+        f"{m.get('cpu_model') or m['machine']}, {m['cpus']} CPUs, jax {m['jax']} (load average "
+        f"{m['loadavg_start']:.1f} at the start, {m['loadavg_end'][0]:.1f} at the end; the CPU "
+        f"time of the process, `time.process_time`, is the steadier column); weights "
+        f"N(0, {m['scale']:g}^2), {m['repeats']} interleaved repeats, medians. Written by the "
+        f"script from `{source}` (`--render-only` writes it again).",
+        "",
         "| XLA flags | NP | kernel | evals/s (wall) | evals/s (CPU) | vs variant (wall / CPU) "
-        "| vs naive (wall / CPU) | E bit-identical to fitness |"
-    )
-    print("|---|---|---|---|---|---|---|---|")
+        "| vs naive (wall / CPU) | E bit-identical to fitness |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        print(
+        lines.append(
             f"| {r['xla']} | {r['pop_size']} | {r['kernel']} | {r['evals_per_s']:.0f} | "
             f"{r['cpu_evals_per_s']:.0f} | {_ratio(rows, r, 'evals_per_s', 'variant')} / "
             f"{_ratio(rows, r, 'cpu_evals_per_s', 'variant')} | "
@@ -448,8 +491,12 @@ def main(argv=None):
             f"{_ratio(rows, r, 'cpu_evals_per_s', 'naive')} | "
             f"{'yes' if r['bit_identical'] else 'no'} |"
         )
-    write_json(args.out, {"meta": meta(repeats=args.repeats, scale=args.scale), "rows": rows})
-    return rows
+    return "\n".join(lines) + "\n"
+
+
+def write_doc(data: dict, doc: str, source: str) -> None:
+    """Replace the section between :data:`BEGIN` and :data:`END` of ``doc`` by :func:`render`."""
+    write_section(doc, BEGIN, END, render(data, source))
 
 
 if __name__ == "__main__":

@@ -22,9 +22,9 @@ $PY benchmarks/optimizer_wall_time.py         # the speed section of docs/RESULT
 $PY benchmarks/study.py --ablations           # docs/RESULTS.md, docs/img/, docs/data/results.json (hours on 2 cores)
 $PY benchmarks/design_targets.py             # docs/DESIGN.md, docs/data/design_targets.json
 $PY benchmarks/fixed_cost.py --warm-repeats 7  # PERFORMANCE.md's newest fixed-cost section, docs/data/fixed_cost.json
-$PY benchmarks/kernel_variants.py             # the naive / variant / fitness table of docs/PERFORMANCE.md
+$PY benchmarks/kernel_variants.py             # PERFORMANCE.md's naive / variant / fitness table, docs/data/kernel_variants.json
 $PY benchmarks/kernel_variants.py --kernels fitness rows one-array --xla cli --scale 1 \
-    --out results/bench/kernel_layouts.json   # its carry-layout table
+    --out results/bench/kernel_layouts.json --doc ""  # its carry-layout table (by hand)
 $PY benchmarks/preview_card.py                # docs/PREVIEW.md, the preview-control baseline
 $PY benchmarks/double_support.py              # docs/MODEL_NOTES.md, "Double support"
 $PY benchmarks/robustness_speed.py            # the robustness battery's speed, docs/PERFORMANCE.md

@@ -1,6 +1,6 @@
 """The measured docs are what their scripts write: each page with committed raw data
 (docs/data/: RESULTS.md, DESIGN.md, FEEDBACK.md, ROBUSTNESS.md, and PERFORMANCE.md's newest
-fixed-cost section) rendered again from it equals the page in the repository byte for byte,
+fixed-cost and kernel sections) rendered again from it equals the page in the repository byte for byte,
 and every command of scripts/regenerate_docs.sh is one its script accepts.
 
 The full regeneration (hours on 2 cores) is not run here; this is its small version: the
@@ -83,16 +83,18 @@ def test_robustness_md_is_its_committed_data_rendered(tmp_path):
     assert doc.read_text() == _read("docs", "ROBUSTNESS.md")
 
 
-def test_performance_md_fixed_cost_is_its_committed_data_rendered(tmp_path):
-    """docs/PERFORMANCE.md's newest fixed-cost section from docs/data/fixed_cost.json
-    (``fixed_cost.write_doc``, as ``--render-only`` writes it); the rest of the page kept."""
-    fc = _bench("fixed_cost")
+@pytest.mark.parametrize("script", ["fixed_cost", "kernel_variants"])
+def test_performance_md_sections_are_their_committed_data_rendered(tmp_path, script):
+    """docs/PERFORMANCE.md's newest fixed-cost and kernel sections from docs/data/<script>.json
+    (``<script>.write_doc``, as ``--render-only`` writes it); the rest of the page kept."""
+    mod = _bench(script)
     doc = tmp_path / "PERFORMANCE.md"
     shutil.copyfile(os.path.join(DOCS, "PERFORMANCE.md"), doc)
-    data = json.loads(_read("docs", "data", "fixed_cost.json"))
-    fc.write_doc(data, str(doc), "docs/data/fixed_cost.json")
+    source = f"docs/data/{script}.json"
+    data = json.loads(_read(*source.split("/")))
+    mod.write_doc(data, str(doc), source)
     assert doc.read_text() == _read("docs", "PERFORMANCE.md")
-    assert fc.render(data, "docs/data/fixed_cost.json") in doc.read_text()
+    assert mod.render(data, source) in doc.read_text()
 
 
 #: Runs ``benchmarks/X.py ARGS`` up to its argument parser: a bad flag exits 2 (argparse's
