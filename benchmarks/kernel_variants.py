@@ -491,6 +491,38 @@ def render(data: dict, source: str) -> str:
             f"{_ratio(rows, r, 'cpu_evals_per_s', 'naive')} | "
             f"{'yes' if r['bit_identical'] else 'no'} |"
         )
+    fit = [r for r in rows if r["kernel"] == "fitness"]
+    if fit and {"variant", "naive"} <= {r["kernel"] for r in rows}:
+
+        def ratio(r, base, key):
+            b = next(
+                x
+                for x in rows
+                if x["kernel"] == base and (x["xla"], x["pop_size"]) == (r["xla"], r["pop_size"])
+            )
+            return r[key] / b[key]
+
+        v = [min(ratio(r, "variant", k) for k in ("evals_per_s", "cpu_evals_per_s")) for r in fit]
+        lines += [
+            "",
+            "The issue's kernel targets in this run: fitness against the variant >= 1.0 in every "
+            f"cell (lowest of wall and CPU: {min(v):.2f}, {'met' if min(v) >= 1.0 else 'not met'})"
+            + "".join(
+                f"; with a plain import, >= {want:g}x the naive vmap at NP = {r['pop_size']} "
+                f"(wall {ratio(r, 'naive', 'evals_per_s'):.2f}, CPU "
+                f"{ratio(r, 'naive', 'cpu_evals_per_s'):.2f}: "
+                + (
+                    "met"
+                    if min(ratio(r, "naive", k) for k in ("evals_per_s", "cpu_evals_per_s")) >= want
+                    else "not met"
+                )
+                + ")"
+                for r in fit
+                for want in [{50: 4.0, 500: 8.0}.get(r["pop_size"])]
+                if r["xla"] == "import" and want
+            )
+            + ". One run on one host: the ratios move between runs (the earlier ones below).",
+        ]
     return "\n".join(lines) + "\n"
 
 

@@ -1,7 +1,7 @@
 """The measured docs are what their scripts write: each page with committed raw data
 (docs/data/: RESULTS.md, DESIGN.md, FEEDBACK.md, ROBUSTNESS.md, and PERFORMANCE.md's newest
-fixed-cost and kernel sections) rendered again from it equals the page in the repository byte for byte,
-and every command of scripts/regenerate_docs.sh is one its script accepts.
+fixed-cost and kernel sections) rendered again from it equals the page in the repository
+byte for byte, and every command of scripts/regenerate_docs.sh is one its script accepts.
 
 The full regeneration (hours on 2 cores) is not run here; this is its small version: the
 renderers from the committed numbers, and every flag the script passes checked by the
