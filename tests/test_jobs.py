@@ -130,7 +130,7 @@ def test_the_job_rule_is_the_librarys(tmp_path):
     assert snapshot(d) == before and not os.path.exists(d / files.LOCK_NAME)
     with pytest.raises(ParamError, match="not both"):
         job.check(d, state, resume=True, overwrite=True)
-    for bad in (1, "yes", None):
+    for bad in (1, 0.0, "yes", None):
         with pytest.raises(ParamError, match="allowed False, True or 'auto'"):
             job.check(d, state, resume=bad)
     assert job.check(d, state, resume=True) == str(d) and snapshot(d) == before

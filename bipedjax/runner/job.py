@@ -79,7 +79,7 @@ def check(
 ) -> str:
     """The refusals of :func:`job`, reading only (nothing made or touched): for a caller that
     computes before it opens the job. Returns the folder's absolute path."""
-    if resume not in RESUME_CHOICES or isinstance(resume, int) and not isinstance(resume, bool):
+    if not (isinstance(resume, bool) or (isinstance(resume, str) and resume == "auto")):
         raise ParamError("resume", resume, "allowed False, True or 'auto'")
     if not isinstance(overwrite, bool):
         raise ParamError("overwrite", overwrite, "allowed True or False")
