@@ -129,54 +129,34 @@ def test_design_writes_every_file_and_resumes_only_itself(tmp_path):
     cards = json.loads((out / "walk.json").read_text())
     assert set(cards) == {"run 1", "run 2"} and saved["best_run"] in (1, 2)
     assert saved["best_run"] == saved["best_index"] + 1
+    again_kw = dict(
+        runs=2,
+        starts=2,
+        out_dir=out,
+        simulate=False,
+        resume=True,
+        start=[9.0, 1.0, 3.0, 2.5],
+        select=False,
+    )
     with pytest.raises(ValueError, match="config.lam"):
-        design(
-            c.replace(lam=0.5),
-            runs=2,
-            budget_s=2.0,
-            starts=2,
-            out_dir=out,
-            simulate=False,
-            resume=True,
-            start=[9.0, 1.0, 3.0, 2.5],
-            select=False,
-        )
+        design(c.replace(lam=0.5), budget_s=2.0, **again_kw)
     # resuming a finished design with its own settings runs nothing and writes nothing: its
     # results.json and joint CSV stay as they were, byte for byte and in their mtimes
     kept = {
         n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns)
         for n in ("results.json", "best_gait_joints.csv", "checkpoint.npz")
     }
-    again = design(
-        c,
-        runs=2,
-        budget_s=2.0,
-        starts=2,
-        out_dir=out,
-        simulate=False,
-        resume=True,
-        start=[9.0, 1.0, 3.0, 2.5],
-        select=False,
-    )
+    again = design(c, budget_s=2.0, **again_kw)
     assert again == saved and again["steps_done"] == res["steps_done"]
     assert kept == {n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns) for n in kept}
     # the budget is not in the fingerprint: a resume may grow it (not below the time spent),
     # and the search goes on from its checkpoint
-    grown = dict(
-        runs=2,
-        starts=2,
-        out_dir=out,
-        simulate=False,
-        resume=True,
-        start=[9.0, 1.0, 3.0, 2.5],
-        select=False,
-    )
     with pytest.raises(ParamError, match="budget_s=0.5: must be >= ") as err:
-        design(c, budget_s=0.5, **grown)
+        design(c, budget_s=0.5, **again_kw)
     assert err.value.name == "budget_s"
     assert kept == {n: ((out / n).read_bytes(), (out / n).stat().st_mtime_ns) for n in kept}
     bigger = float(np.ceil(saved["wall_s"])) + 4.0  # the first call's compile took most of it
-    more = design(c, budget_s=bigger, **grown)
+    more = design(c, budget_s=bigger, **again_kw)
     assert more["budget_s"] == bigger and more["wall_s"] > saved["wall_s"]
     assert more["steps_done"] > saved["steps_done"]
     assert more["phase_log"][: len(saved["phase_log"])] == saved["phase_log"]
