@@ -15,9 +15,12 @@ at NP = 50 and 500: argument + output + temporary bytes; the per-run working set
 between R = 1 and R = 4 (the state, keys and fitness of a run, and the scan's temporaries), and
 runs per GiB = 2^30 / that slope.
 
-Prints a table and writes JSON (default ``results/bench/multiprocess_overhead.json``).
+Prints a table and writes JSON (default ``docs/data/multiprocess_overhead.json``) and the
+newest section of docs/SCALING.md (between :data:`BEGIN` and :data:`END`; ``--doc ''``: no
+page); ``--render-only`` writes that section again from the JSON.
 
     python benchmarks/multiprocess_overhead.py [--runs 4] [--generations 50] [--repeats 3]
+        [--render-only]
 """
 
 from __future__ import annotations
@@ -32,6 +35,10 @@ import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+#: The markers of the section this script writes in docs/SCALING.md.
+BEGIN = "<!-- multiprocess_overhead.py writes from here; do not edit by hand -->"
+END = "<!-- multiprocess_overhead.py writes up to here -->"
 
 
 def _worker(args) -> None:
@@ -202,7 +209,9 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=4)
     ap.add_argument("--generations", type=int, default=50)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--out", default="results/bench/multiprocess_overhead.json")
+    ap.add_argument("--out", default="docs/data/multiprocess_overhead.json")
+    ap.add_argument("--doc", default=os.path.join(ROOT, "docs", "SCALING.md"))
+    ap.add_argument("--render-only", action="store_true", help="only --doc, from --out's JSON")
     ap.add_argument("--skip-memory", action="store_true")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--processes", type=int, default=1, help=argparse.SUPPRESS)
@@ -214,6 +223,11 @@ def main() -> None:
     if a.worker:
         _worker(a)
         return
+    if a.render_only:
+        with open(a.out) as fh:
+            write_doc(json.load(fh), a.doc, a.out)
+        return
+    started = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     with tempfile.TemporaryDirectory() as tmp:
         one = _launch(1, 2, a, tmp)
         two = _launch(2, 1, a, tmp)
@@ -235,29 +249,90 @@ def main() -> None:
     sys.path.insert(0, HERE)
     from _common import meta, write_json
 
-    write_json(
-        a.out,
-        {
-            "date": time.strftime("%Y-%m-%d"),
-            "settings": {
-                "algo": "de",
-                "accel": "fd",
-                "pop_size": 50,
-                "runs": a.runs,
-                "generations": a.generations,
-                "repeats": a.repeats,
-                "evaluations_per_call": evals,
-            },
-            "one_process_two_devices": one,
-            "two_processes_one_device": two,
-            "ratio_two_over_one": ratio,
-            "memory": memory,
-            "meta": meta(
-                memory_method="jax.jit(_run_chunk_batch).lower(...).compile()"
-                ".memory_analysis() on CPU, 10-generation chunk"
-            ),
+    commit = subprocess.run(
+        ["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+    ).stdout.strip()
+    data = {
+        "date": time.strftime("%Y-%m-%d"),
+        "settings": {
+            "algo": "de",
+            "accel": "fd",
+            "pop_size": 50,
+            "runs": a.runs,
+            "generations": a.generations,
+            "repeats": a.repeats,
+            "evaluations_per_call": evals,
         },
-    )
+        "one_process_two_devices": one,
+        "two_processes_one_device": two,
+        "ratio_two_over_one": ratio,
+        "memory": memory,
+        "meta": meta(
+            memory_method="jax.jit(_run_chunk_batch).lower(...).compile()"
+            ".memory_analysis() on CPU, 10-generation chunk",
+            commit=commit,
+            started=started,
+        ),
+    }
+    write_json(a.out, data)
+    if a.doc:
+        write_doc(data, a.doc, a.out)
+
+
+def render(d: dict, source: str) -> str:
+    """The section of docs/SCALING.md for one run (``source``: its JSON)."""
+    m, st = d["meta"], d["settings"]
+    one, two = d["one_process_two_devices"], d["two_processes_one_device"]
+    lines = [
+        f"### {m['started']}, commit {m['commit']}",
+        "",
+        f"Written by `python benchmarks/multiprocess_overhead.py --runs {st['runs']} "
+        f"--generations {st['generations']} --repeats {st['repeats']}` (raw numbers: "
+        f"`{source}`; `--render-only` writes this section again). Machine: "
+        f"{m.get('cpu_model') or m['machine']}, {m['cpus']} CPUs, jax {m['jax']}; load average "
+        f'at the end {m["loadavg_end"][0]:.2f}. DE, "{st["accel"]}", NP = {st["pop_size"]}, '
+        f"{st['runs']} runs x {st['generations']} generations a call "
+        f"({st['evaluations_per_call']:,} evaluations), the compile cache off; results "
+        "bit-identical in both (checked by the script).",
+        "",
+        "| processes x devices | first call (compiles) | calls after it | median | fastest |",
+        "|---|---:|---|---:|---:|",
+    ]
+    for label, r in (("1 x 2", one), ("2 x 1", two)):
+        lines.append(
+            f"| {label} | {r['first_call_s']:.2f} s | "
+            + ", ".join(f"{t:.3f}" for t in r["times_s"])
+            + f" s | {r['median_s']:.3f} s | {min(r['times_s']):.3f} s |"
+        )
+    lines += [
+        "",
+        f"Two processes / one: {d['ratio_two_over_one']:.2f} (medians), "
+        f"{min(two['times_s']) / min(one['times_s']):.2f} (fastest calls).",
+    ]
+    if d.get("memory"):
+        lines += [
+            "",
+            "| NP | R = 1: arguments / outputs / temporaries (bytes) | R = 4 total (bytes) | "
+            "per run | runs per GiB |",
+            "|---:|---|---:|---:|---:|",
+        ]
+        for r in d["memory"]:
+            a = r["R1"]
+            lines.append(
+                f"| {r['pop_size']} | {a['argument_bytes']:,} / {a['output_bytes']:,} / "
+                f"{a['temp_bytes']:,} ({a['total_bytes']:,}) | {r['R4']['total_bytes']:,} | "
+                f"{r['per_run_bytes'] / 2**20:.3g} MiB ({r['per_run_bytes']:,.0f} B) | "
+                f"{r['runs_per_gib']:,} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def write_doc(d: dict, doc: str, source: str) -> None:
+    """Replace the section between :data:`BEGIN` and :data:`END` of ``doc`` by :func:`render`."""
+    sys.path.insert(0, HERE)
+    from _common import write_section
+
+    write_section(doc, BEGIN, END, render(d, source))
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ $PY benchmarks/kernel_variants.py --kernels fitness rows one-array --xla cli --s
     --out results/bench/kernel_layouts.json --doc ""  # its carry-layout table (by hand)
 $PY benchmarks/preview_card.py                # docs/PREVIEW.md, the preview-control baseline
 $PY benchmarks/double_support.py              # docs/MODEL_NOTES.md, "Double support"
+$PY benchmarks/multiprocess_overhead.py       # docs/SCALING.md's newest section, docs/data/multiprocess_overhead.json
 $PY benchmarks/robustness_speed.py            # the robustness battery's speed, docs/PERFORMANCE.md
 # docs/ROBUSTNESS.md, docs/data/robustness.json: the baselines and design_targets.py's design gaits
 $PY benchmarks/robustness_report.py --design "double support 0.4=results/bench/design/design/results.json"

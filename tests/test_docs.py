@@ -1,7 +1,7 @@
 """The measured docs are what their scripts write: each page with committed raw data
-(docs/data/: RESULTS.md, DESIGN.md, FEEDBACK.md, ROBUSTNESS.md, and PERFORMANCE.md's newest
-fixed-cost and kernel sections) rendered again from it equals the page in the repository
-byte for byte, and every command of scripts/regenerate_docs.sh is one its script accepts.
+(docs/data/: RESULTS.md, DESIGN.md, FEEDBACK.md, ROBUSTNESS.md, the newest fixed-cost and
+kernel sections of PERFORMANCE.md and the multi-process one of SCALING.md) rendered again
+from it equals the page in the repository byte for byte, and every command of scripts/regenerate_docs.sh is one its script accepts.
 
 The full regeneration (hours on 2 cores) is not run here; this is its small version: the
 renderers from the committed numbers, and every flag the script passes checked by the
@@ -83,17 +83,25 @@ def test_robustness_md_is_its_committed_data_rendered(tmp_path):
     assert doc.read_text() == _read("docs", "ROBUSTNESS.md")
 
 
-@pytest.mark.parametrize("script", ["fixed_cost", "kernel_variants"])
-def test_performance_md_sections_are_their_committed_data_rendered(tmp_path, script):
-    """docs/PERFORMANCE.md's newest fixed-cost and kernel sections from docs/data/<script>.json
-    (``<script>.write_doc``, as ``--render-only`` writes it); the rest of the page kept."""
+@pytest.mark.parametrize(
+    "script, page",
+    [
+        ("fixed_cost", "PERFORMANCE.md"),
+        ("kernel_variants", "PERFORMANCE.md"),
+        ("multiprocess_overhead", "SCALING.md"),
+    ],
+)
+def test_marked_sections_are_their_committed_data_rendered(tmp_path, script, page):
+    """The newest fixed-cost and kernel sections of docs/PERFORMANCE.md and the multi-process
+    section of docs/SCALING.md from docs/data/<script>.json (``<script>.write_doc``, as
+    ``--render-only`` writes it); the rest of the page kept."""
     mod = _bench(script)
-    doc = tmp_path / "PERFORMANCE.md"
-    shutil.copyfile(os.path.join(DOCS, "PERFORMANCE.md"), doc)
+    doc = tmp_path / page
+    shutil.copyfile(os.path.join(DOCS, page), doc)
     source = f"docs/data/{script}.json"
     data = json.loads(_read(*source.split("/")))
     mod.write_doc(data, str(doc), source)
-    assert doc.read_text() == _read("docs", "PERFORMANCE.md")
+    assert doc.read_text() == _read("docs", page)
     assert mod.render(data, source) in doc.read_text()
 
 
@@ -139,12 +147,11 @@ def test_every_regenerate_docs_command_parses(tmp_path):
     calls = log.read_text().splitlines()
     scripts = {c.split()[0] for c in calls}
     listed = {f"benchmarks/{n}" for n in os.listdir(BENCH) if n.endswith(".py") and not n[0] == "_"}
-    # the benchmarks no doc quotes (peers, the multi-process and XLA-flag studies, the study's
-    # renderer) are run by hand; every other one is in the script
+    # the benchmarks no doc quotes (peers, the XLA-flag study, the study's renderer) are run
+    # by hand; every other one is in the script
     by_hand = {
         "benchmarks/peers.py",
         "benchmarks/study_render.py",
-        "benchmarks/multiprocess_overhead.py",
         "benchmarks/xla_flags.py",
     }
     assert scripts == listed - by_hand, sorted(scripts ^ (listed - by_hand))
