@@ -1,7 +1,8 @@
 """The measured docs are what their scripts write: each page with committed raw data
 (docs/data/: RESULTS.md, DESIGN.md, FEEDBACK.md, ROBUSTNESS.md, the newest fixed-cost and
 kernel sections of PERFORMANCE.md and the multi-process one of SCALING.md) rendered again
-from it equals the page in the repository byte for byte, and every command of scripts/regenerate_docs.sh is one its script accepts.
+from it equals the page in the repository byte for byte, and every command of
+scripts/regenerate_docs.sh is one its script accepts.
 
 The full regeneration (hours on 2 cores) is not run here; this is its small version: the
 renderers from the committed numbers, and every flag the script passes checked by the
