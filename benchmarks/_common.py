@@ -5,12 +5,24 @@ from __future__ import annotations
 import json
 import os
 import platform
+import subprocess
 import time
 from importlib.metadata import PackageNotFoundError, version
 
 import numpy as np
 
 from bipedjax.runner.machine import machine_info
+
+
+#: The repository the benchmarks belong to.
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def git_commit(rev: str = "HEAD") -> str:
+    """The short hash of ``rev`` in this repository ("" outside a git checkout)."""
+    return subprocess.run(
+        ["git", "-C", ROOT, "rev-parse", "--short", rev], capture_output=True, text=True
+    ).stdout.strip()
 
 
 def meta(**extra) -> dict:
@@ -52,7 +64,7 @@ def write_json(path: str, payload: dict) -> None:
 
 def write_section(doc: str, begin: str, end: str, text: str) -> None:
     """Replace what lies between the markers ``begin`` and ``end`` of the page ``doc`` by
-    ``text`` (the rest of the page kept as it is)."""
+    ``text``, exactly (the rest of the page kept as it is)."""
     with open(doc) as fh:
         page = fh.read()
     if begin not in page or end not in page:
@@ -60,5 +72,5 @@ def write_section(doc: str, begin: str, end: str, text: str) -> None:
     head, rest = page.split(begin, 1)
     _, tail = rest.split(end, 1)
     with open(doc, "w") as fh:
-        fh.write(head + begin + "\n\n" + text + "\n" + end + tail)
+        fh.write(head + begin + text + end + tail)
     print(f"wrote {doc}")

@@ -146,7 +146,7 @@ def measure(args) -> dict:
     from bipedjax.study import robustness as rb
     from bipedjax.study.analysis import best_constant_gait
     from bipedjax.study.design import design
-    from _common import meta, write_json
+    from _common import git_commit, meta, write_json
 
     path = os.path.join(args.out, "design_targets.json")
     say = lambda s: print(s, file=sys.stderr, flush=True)  # noqa: E731
@@ -169,14 +169,7 @@ def measure(args) -> dict:
         )
         cfg = bj.Config.from_dict(res["config"])
         const = best_constant_gait(cfg)
-        import subprocess
-
-        commit = (
-            subprocess.run(
-                ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True
-            ).stdout.strip()
-            or None
-        )
+        commit = git_commit() or None
         payload = {
             "meta": meta(
                 runs=args.runs,

@@ -42,7 +42,6 @@ import datetime
 import itertools
 import json
 import os
-import subprocess
 import sys
 import time
 
@@ -56,7 +55,7 @@ from bipedjax.study import analysis as an
 from bipedjax.study.design import DESIGN_DOUBLE_SUPPORT
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import meta, write_json  # noqa: E402
+from _common import git_commit, meta, write_json  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
@@ -297,9 +296,7 @@ def main() -> None:
     out["meta"] = meta(
         args=vars(args),
         seconds=time.perf_counter() - t_all,
-        commit=subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
-        ).stdout.strip(),
+        commit=git_commit(),
         date=datetime.date.today().isoformat(),
     )
     write_json(args.out, out)
@@ -310,10 +307,7 @@ def main() -> None:
 
 
 def date_commit() -> str:
-    commit = subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
-    ).stdout.strip()
-    return f"{datetime.date.today().isoformat()} at commit {commit}"
+    return f"{datetime.date.today().isoformat()} at commit {git_commit()}"
 
 
 def render(out: dict) -> str:
@@ -427,7 +421,7 @@ def render(out: dict) -> str:
     if g:
         rows = sorted(g["rows"], key=lambda r: (-r["success"], r["fell"]))
         n = len(out["screen_episodes"])
-        zero = next((r for r in rows if np.allclose(r["p"], np.add(LO_HI[0], LO_HI[1]) / 2)), None)
+        zero = next((r for r in rows if _is_mid(r["p"])), None)
         lines += [
             "## Constant gaits over the box, open loop",
             "",

@@ -38,7 +38,7 @@ import time
 
 import numpy as np
 
-from _common import meta, write_json, write_section
+from _common import git_commit, meta, write_json, write_section
 
 TARGETS = {
     "train": {"warm_cache_s": 3.0},
@@ -170,8 +170,8 @@ def main(argv=None):
             repeats=args.repeats,
             warm_repeats=args.warm_repeats,
             baseline=args.baseline,
-            baseline_commit=args.baseline and _commit(args.baseline),
-            commit=_commit("HEAD"),
+            baseline_commit=args.baseline and git_commit(args.baseline),
+            commit=git_commit(),
             dirty=bool(
                 subprocess.run(
                     ["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no"],
@@ -189,12 +189,6 @@ def main(argv=None):
     write_json(args.out, data)
     if args.doc:
         write_doc(data, args.doc, args.out)
-
-
-def _commit(rev: str) -> str:
-    return subprocess.run(
-        ["git", "-C", ROOT, "rev-parse", "--short", rev], capture_output=True, text=True
-    ).stdout.strip()
 
 
 def render(data: dict, source: str) -> str:
@@ -250,7 +244,7 @@ def render(data: dict, source: str) -> str:
 
 def write_doc(data: dict, doc: str, source: str) -> None:
     """Replace the section between :data:`BEGIN` and :data:`END` of ``doc`` by :func:`render`."""
-    write_section(doc, BEGIN, END, render(data, source))
+    write_section(doc, BEGIN, END, "\n\n" + render(data, source) + "\n")
 
 
 if __name__ == "__main__":

@@ -43,7 +43,7 @@ import time
 
 import numpy as np
 
-from _common import meta, write_json, write_section
+from _common import git_commit, meta, write_json, write_section
 
 SETTINGS = ("xla-default", "import", "cli")
 #: The markers of the section this script writes in docs/PERFORMANCE.md.
@@ -445,15 +445,12 @@ def main(argv=None):
         env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "BIPEDJAX_XLA_FLAGS")}
         out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
         rows += json.loads(out)
-    commit = subprocess.run(
-        ["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True, text=True
-    ).stdout.strip()
     data = {
         "meta": meta(
             repeats=args.repeats,
             scale=args.scale,
             kernels=args.kernels,
-            commit=commit,
+            commit=git_commit(),
             started=started.isoformat(timespec="minutes"),
             loadavg_start=load_start,
         ),
@@ -528,7 +525,7 @@ def render(data: dict, source: str) -> str:
 
 def write_doc(data: dict, doc: str, source: str) -> None:
     """Replace the section between :data:`BEGIN` and :data:`END` of ``doc`` by :func:`render`."""
-    write_section(doc, BEGIN, END, render(data, source))
+    write_section(doc, BEGIN, END, "\n\n" + render(data, source) + "\n")
 
 
 if __name__ == "__main__":

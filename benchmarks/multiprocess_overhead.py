@@ -247,11 +247,8 @@ def main() -> None:
             f"{m['runs_per_gib']} runs per GiB"
         )
     sys.path.insert(0, HERE)
-    from _common import meta, write_json
+    from _common import git_commit, meta, write_json
 
-    commit = subprocess.run(
-        ["git", "-C", ROOT, "rev-parse", "--short", "HEAD"], capture_output=True, text=True
-    ).stdout.strip()
     data = {
         "date": time.strftime("%Y-%m-%d"),
         "settings": {
@@ -270,7 +267,7 @@ def main() -> None:
         "meta": meta(
             memory_method="jax.jit(_run_chunk_batch).lower(...).compile()"
             ".memory_analysis() on CPU, 10-generation chunk",
-            commit=commit,
+            commit=git_commit(),
             started=started,
         ),
     }
@@ -332,7 +329,7 @@ def write_doc(d: dict, doc: str, source: str) -> None:
     sys.path.insert(0, HERE)
     from _common import write_section
 
-    write_section(doc, BEGIN, END, render(d, source))
+    write_section(doc, BEGIN, END, "\n\n" + render(d, source) + "\n")
 
 
 if __name__ == "__main__":

@@ -22,7 +22,6 @@ import datetime
 import json
 import os
 import shutil
-import subprocess
 import sys
 
 import numpy as np
@@ -31,6 +30,9 @@ import bipedjax as bj
 from bipedjax.runner import files
 from bipedjax.sim import battery as bt
 from bipedjax.study import robustness as rb
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import git_commit, write_section  # noqa: E402
 
 BEGIN, END = "<!-- robustness-report:begin -->", "<!-- robustness-report:end -->"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -174,9 +176,7 @@ def main() -> None:
     print(json.dumps({r: s["targets"] for r, s in summary.items()}, indent=1))
     if a.no_doc:
         return
-    commit = subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
-    ).stdout.strip()
+    commit = git_commit()
     data = {
         "format": "bipedjax.robustness_report/1",
         "generated": {
@@ -223,11 +223,7 @@ def section(data: dict, source: str = DATA) -> str:
 
 def write_doc(data: dict, doc: str = DOC, source: str = DATA) -> None:
     """Replace the generated section of ``doc`` (docs/ROBUSTNESS.md) with :func:`section`."""
-    text = open(doc).read()
-    i, j = text.index(BEGIN), text.index(END)
-    with open(doc, "w") as fh:
-        fh.write(text[: i + len(BEGIN)] + section(data, source) + text[j:])
-    print(f"wrote {doc}")
+    write_section(doc, BEGIN, END, section(data, source))
 
 
 if __name__ == "__main__":

@@ -489,11 +489,7 @@ def _robustness(args) -> int:
                 args.push_sizes if args.push_sizes is not None else bt.PUSH_SIZES,
             )
     except ParamError as e:  # a battery's own setting by its flag, an episode's by --battery
-        if e.name == "push_sizes" and e.owner is None:
-            raise ArgError(
-                "--push-sizes", " ".join(f"{v:g}" for v in args.push_sizes), e.allowed
-            ) from None
-        mapped = from_value_error(e, args, allowed={"episodes", "seed", "steps"})
+        mapped = from_value_error(e, args, allowed={"episodes", "push_sizes", "seed", "steps"})
         if mapped is None:
             own = e.name == "battery"
             mapped = ArgError(

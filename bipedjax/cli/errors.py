@@ -40,6 +40,7 @@ _RUNNER_ARGS = (
     "budget_s",
     "starts",
     "episodes",
+    "push_sizes",
 )
 
 

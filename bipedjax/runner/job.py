@@ -28,16 +28,12 @@ from bipedjax.errors import NO_VALUE, ParamError
 from bipedjax.runner import files
 
 __all__ = [
-    "RESUME_CHOICES",
     "EarlierRunError",
     "NothingToResumeError",
     "check",
     "job",
     "state_found",
 ]
-
-#: What ``resume`` may be: a fresh start, a continuation of what the folder holds, or either.
-RESUME_CHOICES = (False, True, "auto")
 
 
 class EarlierRunError(files.OutDirError):
@@ -71,14 +67,14 @@ def state_found(out_dir: str | os.PathLike, state: Sequence[str]) -> list[str]:
 
 
 def check(
-    out_dir: str | os.PathLike,
+    out_dir: str | os.PathLike | None,
     state: Sequence[str],
     *,
     resume: bool | str = False,
     overwrite: bool = False,
-) -> str:
+) -> str | None:
     """The refusals of :func:`job`, reading only (nothing made or touched): for a caller that
-    computes before it opens the job. Returns the folder's absolute path."""
+    computes before it opens the job. Returns the folder's absolute path (None: no folder)."""
     if not (isinstance(resume, bool) or (isinstance(resume, str) and resume == "auto")):
         raise ParamError("resume", resume, "allowed False, True or 'auto'")
     if not isinstance(overwrite, bool):
@@ -87,6 +83,8 @@ def check(
         raise ParamError(
             "overwrite", NO_VALUE, "give resume (continue) or overwrite (start afresh), not both"
         )
+    if out_dir is None:
+        return None
     out = files.check_out_dir(out_dir)
     found = state_found(out, state)
     if resume is True and not found:
@@ -98,7 +96,7 @@ def check(
 
 @contextlib.contextmanager
 def job(
-    out_dir: str | os.PathLike,
+    out_dir: str | os.PathLike | None,
     state: Sequence[str],
     *,
     resume: bool | str = False,
@@ -112,7 +110,8 @@ def job(
     the same folder shares its lock.
 
     Args:
-      out_dir: the job's folder (made if missing).
+      out_dir: the job's folder (made if missing); None: a job without files (nothing checked,
+        locked or written; it yields None).
       state: the names of the job's state files and folders in it.
       resume: False (a fresh start), True (continue; the folder must hold some state) or
         "auto" (continue what there is).
@@ -120,7 +119,7 @@ def job(
       log: one-line messages (a lock taken over, leftovers removed).
 
     Yields:
-      The folder's absolute path.
+      The folder's absolute path (None without a folder).
 
     Raises:
       ParamError: ``resume``/``overwrite`` not allowed values or both given;
@@ -128,6 +127,9 @@ def job(
       OutDirError: the folder cannot be written, or another process writes it.
     """
     out = check(out_dir, state, resume=resume, overwrite=overwrite)
+    if out is None:
+        yield None
+        return
     with files.locked(out, log=log):
         if resume is False:
             for name in state_found(out, state):  # again, holding the lock

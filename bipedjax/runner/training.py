@@ -352,11 +352,7 @@ def train(
       OSError: the files cannot be written (a full disk: ``errno.ENOSPC``).
     """
     state = (results_name, checkpoint_name)
-    with (
-        contextlib.nullcontext()
-        if out_dir is None
-        else job(out_dir, state, resume=resume, overwrite=overwrite, log=log)
-    ) as out:
+    with job(out_dir, state, resume=resume, overwrite=overwrite, log=log) as out:
         return _train(
             spec,
             out and os.path.join(out, checkpoint_name),

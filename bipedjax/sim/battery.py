@@ -18,7 +18,7 @@ import os
 from typing import Any, NamedTuple
 
 import numpy as np
-from bipedjax.errors import NO_VALUE, ParamError
+from bipedjax.errors import NO_VALUE, ParamError, refuse_unknown
 
 __all__ = [
     "DIRECTIONS",
@@ -241,12 +241,7 @@ class Episode:
         """An Episode from :meth:`to_dict`'s form; unknown fields are an error."""
         if not isinstance(d, dict):
             raise ValueError(f"episode: allowed an object of Episode fields, got {d!r:.60}")
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(
-                f"episode field {unknown[0]!r}: unknown; allowed: {', '.join(sorted(names))}"
-            )
+        refuse_unknown(d, [f.name for f in dataclasses.fields(cls)], "Episode")
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
 
 

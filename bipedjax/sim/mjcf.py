@@ -6,13 +6,12 @@ MuJoCo is imported only on use.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 from typing import Any, Mapping
 
 import numpy as np
 
-from bipedjax.errors import ParamError
+from bipedjax.errors import ParamError, refuse_unknown
 from bipedjax.model import Config
 
 __all__ = [
@@ -217,12 +216,7 @@ class SimConfig:
                     f"Config.{key} (the robot file's top level), which the model, the figures "
                     "and MuJoCo all use"
                 )
-            if key not in names:
-                near = difflib.get_close_matches(str(key), names, n=1)
-                hint = f"did you mean {near[0]!r}? " if near else ""
-                raise ValueError(
-                    f"SimConfig: unknown field {key!r}; {hint}allowed fields: {', '.join(names)}"
-                )
+        refuse_unknown(map(str, d), names, "SimConfig")
         return dataclasses.replace(base or cls(), **dict(d))
 
 

@@ -29,7 +29,6 @@ The method and its files: docs/CLI.md, "design"; what it reaches: docs/DESIGN.md
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import math
 import os
@@ -317,11 +316,7 @@ def design(
     physics = bool(select) if physics == "auto" else physics
     cfg = design_config(config, **terms)  # validates the terms
     paper = config.replace(objective="paper")
-    with (
-        contextlib.nullcontext()
-        if out_dir is None
-        else job(out_dir, STATE_FILES, resume=resume, overwrite=overwrite, log=log)
-    ) as out:
+    with job(out_dir, STATE_FILES, resume=resume, overwrite=overwrite, log=log) as out:
         return _design(
             cfg,
             paper,
@@ -558,6 +553,23 @@ def _design(
             f"design: {runs} run(s) x {starts} starts, {budget_s:.0f} s; start near {near}; "
             "compiling"
         )
+
+    def save_search(elapsed: float, **later) -> None:
+        """Checkpoint the search where it is, ``elapsed`` s spent (``later``: the stages after
+        it, once it has ended)."""
+        if ck is not None:
+            meta = {
+                "fingerprint": fp,
+                "steps": steps,
+                "elapsed_s": elapsed,
+                "budget_s": float(budget_s),
+                "p0": p0.tolist(),
+                "phase": phase,
+                "phase_chunks": in_phase,
+                "phase_log": log_,
+            }
+            ckpt.save(ck, tuple(jax.device_get(search)), {**meta, **later})
+
     while not searched:  # >= one chunk per phase reached; stop at the chunk crossing the budget
         frac = min((spent + time.perf_counter() - t0) / search_budget, 1.0)
         if in_phase and phase + 1 < len(PHASES) and frac >= ends[phase]:
@@ -572,21 +584,7 @@ def _design(
         jax.block_until_ready(search)
         steps, in_phase = steps + done, in_phase + 1
         elapsed = spent + time.perf_counter() - t0
-        if ck is not None:
-            ckpt.save(
-                ck,
-                tuple(jax.device_get(search)),
-                {
-                    "fingerprint": fp,
-                    "steps": steps,
-                    "elapsed_s": elapsed,
-                    "budget_s": float(budget_s),
-                    "p0": p0.tolist(),
-                    "phase": phase,
-                    "phase_chunks": in_phase,
-                    "phase_log": log_,
-                },
-            )
+        save_search(elapsed)
         if progress is not None:
             e = np.asarray(objective_terms(search.w, cfg))[:, 0].reshape(runs, starts)
             progress(
@@ -607,24 +605,12 @@ def _design(
         """Checkpoint the search as it ended, the physics stage's state, the walked ones."""
         if physics_now is not None:
             held["physics"] = physics_now
-        if ck is not None:
-            ckpt.save(
-                ck,
-                tuple(jax.device_get(search)),
-                {
-                    "fingerprint": fp,
-                    "steps": steps,
-                    "elapsed_s": spent + time.perf_counter() - t0,
-                    "budget_s": float(budget_s),
-                    "p0": p0.tolist(),
-                    "phase": phase,
-                    "phase_chunks": in_phase,
-                    "phase_log": log_,
-                    "searched": True,
-                    "selected": done,
-                    "physics": held["physics"],
-                },
-            )
+        save_search(
+            spent + time.perf_counter() - t0,
+            searched=True,
+            selected=done,
+            physics=held["physics"],
+        )
 
     # each start's candidates: its network now and, once the phases after it ran, at the end
     # of the network phase

@@ -223,8 +223,8 @@ def robustness(
         raise ValueError(f"chunk={chunk!r}: must be an integer >= 1")
     bat = standard_battery() if bat is None else bat
     say = log or (lambda s: None)
-    if out_dir is not None:  # the folder's refusals before the baselines are computed
-        job_check(out_dir, STATE_FILES, resume=resume, overwrite=overwrite)
+    # the folder's refusals before the baselines are computed
+    job_check(out_dir, STATE_FILES, resume=resume, overwrite=overwrite)
     gaits: dict[str, Any] = {}
     if gait is not None:
         gaits[gait[0]] = gait[1]
@@ -278,24 +278,6 @@ def robustness(
             **versions(),
         }
     )
-    if out_dir is None:
-        return _run(
-            gaits,
-            config,
-            bat,
-            sim_config,
-            fp,
-            None,
-            resume,
-            nthread,
-            chunk,
-            source,
-            weights,
-            gait,
-            progress,
-            say,
-            closed,
-        )
     with job(out_dir, STATE_FILES, resume=resume, overwrite=overwrite, log=log) as out:
         return _run(
             gaits,
