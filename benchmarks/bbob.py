@@ -36,9 +36,15 @@ Usage::
     PYTHONPATH=$PWD python benchmarks/bbob.py --doc-only --out results/bbob \\
         --doc docs/BENCHMARKS.md                         # the page again, from summary.json
 
-Output under ``--out``: ``exdata/<algo>/`` (COCO's layout, one folder per algorithm),
-``ppdata/`` (cocopp's figures and tables), ``summary.json``; ``--doc`` writes the Markdown page
-and copies the 5-D (and other) ECDF figures into ``docs/img/``.
+The campaign runs in units of one algorithm on one dimension; each unit's record is written to
+``units/<algo>_dNN.json`` when it ends, and a rerun with the same settings skips the finished
+units, so a killed campaign loses at most the unit it was in. Several processes may share one
+``--out`` when they run different ``--algos`` (then ``--post-only`` with all of them gathers the
+units, runs cocopp and writes the page).
+
+Output under ``--out``: ``exdata/<algo>/dNN/`` (COCO's layout, one folder per algorithm and
+dimension), ``units/``, ``ppdata/`` (cocopp's figures and tables), ``summary.json``; ``--doc``
+writes the Markdown page and copies the 5-D (and other) ECDF figures into ``docs/img/``.
 """
 
 from __future__ import annotations
@@ -95,17 +101,23 @@ class Objective:
         return self.budget - self.problem.evaluations
 
     def __call__(self, x) -> np.ndarray:
-        x = np.asarray(x, np.float64).reshape(-1, self.problem.dimension)
+        p = self.problem
+        x = np.asarray(x, np.float64).reshape(-1, p.dimension)
         out = np.full(x.shape[0], np.inf)
-        for j, row in enumerate(x):
-            if self.done or self.problem.evaluations >= self.budget:
-                self.done = True
-                if not self.soft:
-                    raise OutOfBudget
+        n = 0 if self.done else min(x.shape[0], self.budget - p.evaluations)
+        hit = self.fopt + 1e-8 * (1 + 1e-6)  # the final target, a little wide: confirmed below
+        for j in range(n):
+            v = out[j] = p(x[j])
+            if v <= hit and p.final_target_hit:
+                self.done, n = True, j + 1
                 break
-            out[j] = self.problem(row) - self.fopt
-            self.best = min(self.best, out[j])
-            self.done = bool(self.problem.final_target_hit)
+        out[:n] -= self.fopt
+        if n:
+            self.best = min(self.best, float(np.min(out[:n])))
+        if n < x.shape[0]:
+            self.done = True
+            if not self.soft:
+                raise OutOfBudget
         return out
 
 
@@ -146,20 +158,39 @@ def _bipedjax(algo: str, obj: Objective, d: int, seed: int) -> None:
 _EVOSAX = {}
 
 
-def _evosax(algo: str, obj: Objective, d: int, seed: int) -> None:
+def _evosax_programs(algo: str, d: int):
+    """evosax's strategy, its default params and one jitted ask and tell per generation (the
+    generation's keys split inside, so a generation is two dispatches), made once per (algo, D)."""
     import jax
     import jax.numpy as jnp
     from evosax.algorithms import CMA_ES, DifferentialEvolution
 
-    n = _pop_size(algo, d)
     if (algo, d) not in _EVOSAX:
+        n = _pop_size(algo, d)
         cls = CMA_ES if algo == "evosax_cma" else DifferentialEvolution
         es = cls(population_size=n, solution=jnp.zeros(d, jnp.float32))
         params = es.default_params
         if algo == "evosax_cma":
             params = params.replace(std_init=jnp.float32(2.0))
-        _EVOSAX[algo, d] = (es, params, jax.jit(es.ask), jax.jit(es.tell))
-    es, params, ask, tell = _EVOSAX[algo, d]
+
+        def ask(key, g, state):
+            k_ask, _ = jax.random.split(jax.random.fold_in(key, g))
+            return es.ask(k_ask, state, params)
+
+        def tell(key, g, x, f, state):
+            _, k_tell = jax.random.split(jax.random.fold_in(key, g))
+            return es.tell(k_tell, x, f, state, params)[0]
+
+        _EVOSAX[algo, d] = (es, params, jax.jit(ask), jax.jit(tell))
+    return _EVOSAX[algo, d]
+
+
+def _evosax(algo: str, obj: Objective, d: int, seed: int) -> None:
+    import jax
+    import jax.numpy as jnp
+
+    n = _pop_size(algo, d)
+    es, params, ask, tell = _evosax_programs(algo, d)
     key = jax.random.PRNGKey(seed)
     k_init, k_x, key = jax.random.split(key, 3)
     if algo == "evosax_cma":
@@ -168,10 +199,9 @@ def _evosax(algo: str, obj: Objective, d: int, seed: int) -> None:
         x = jax.random.uniform(k_x, (n, d), minval=-5.0, maxval=5.0)
         state = es.init(k_init, x, jnp.asarray(obj(x), jnp.float32), params)
     for g in range(10**9):
-        k_ask, k_tell = jax.random.split(jax.random.fold_in(key, g))
-        x, state = ask(k_ask, state, params)
+        x, state = ask(key, g, state)
         f = obj(x)
-        state, _ = tell(k_tell, x, jnp.asarray(f, jnp.float32), state, params)
+        state = tell(key, g, x, np.asarray(f, np.float32), state)
         if _stalled(f):
             return
 
@@ -260,21 +290,23 @@ def run_problem(algo: str, problem, observer, budget_mult: float, seed0: int = 0
     )
 
 
-def experiment(algo: str, dims, functions, instances, budget_mult: float, out: str) -> list:
-    """One algorithm on the selected bbob problems, logged to ``out/exdata/<algo>``."""
+def experiment(algo: str, dim: int, functions, instances, budget_mult: float, out: str) -> list:
+    """One algorithm on the selected bbob problems of one dimension, logged by COCO to
+    ``out/exdata/<algo>/dNN`` (cocopp reads an algorithm's folder with its dimensions below)."""
     import cocoex
 
     cocoex.log_level("warning")
-    sel = (
-        f"dimensions: {','.join(map(str, dims))} function_indices: {','.join(map(str, functions))}"
-    )
+    sel = f"dimensions: {dim} function_indices: {','.join(map(str, functions))}"
     suite = cocoex.Suite("bbob", f"instances: {','.join(map(str, instances))}", sel)
-    shutil.rmtree(os.path.join(out, "exdata", algo), ignore_errors=True)
+    folder = f"{algo}/d{dim:02d}"
+    shutil.rmtree(os.path.join(out, "exdata", folder), ignore_errors=True)
     os.makedirs(out, exist_ok=True)
     cwd = os.getcwd()
     os.chdir(out)  # cocoex writes exdata/<result_folder> below the working directory
     try:
-        observer = cocoex.Observer("bbob", f"result_folder: {algo} algorithm_name: {LABELS[algo]}")
+        observer = cocoex.Observer(
+            "bbob", f"result_folder: {folder} algorithm_name: {LABELS[algo]}"
+        )
         rows = []
         for problem in suite:
             problem.observe_with(observer)
@@ -289,9 +321,51 @@ def experiment(algo: str, dims, functions, instances, budget_mult: float, out: s
                 )
             )
             problem.free()
+        del observer  # COCO writes the last .info lines when the observer goes
     finally:
         os.chdir(cwd)
     return rows
+
+
+def unit_path(out: str, algo: str, dim: int) -> str:
+    """The record of one finished (algorithm, dimension) unit of the campaign."""
+    return os.path.join(out, "units", f"{algo}_d{dim:02d}.json")
+
+
+def run_unit(algo: str, dim: int, settings: dict, out: str) -> dict:
+    """One (algorithm, dimension) unit, or its record if it finished before with the same
+    settings: a killed campaign resumes at the first unfinished unit, which starts over.
+
+    Raises:
+      SystemExit: a finished unit of other settings is in ``out`` (move it, or ``--fresh``).
+    """
+    path = unit_path(out, algo, dim)
+    if os.path.exists(path):
+        with open(path) as fh:
+            rec = json.load(fh)
+        if rec["settings"] == settings:
+            print(f"{algo:11s} d={dim:<2d} done before ({path})", flush=True)
+            return rec
+        raise SystemExit(
+            f"bbob.py: {path} was run with other settings ({rec['settings']}, now {settings}); "
+            "use another --out, or --fresh to start over"
+        )
+    t0 = time.perf_counter()
+    rows = experiment(
+        algo, dim, settings["functions"], settings["instances"], settings["budget_mult"], out
+    )
+    rec = dict(settings=settings, rows=rows, seconds=time.perf_counter() - t0)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path + ".tmp", "w") as fh:
+        json.dump(rec, fh)
+    os.replace(path + ".tmp", path)
+    n = sum(r["evals"] for r in rows)
+    print(
+        f"{algo:11s} d={dim:<2d} {rec['seconds']:7.1f} s  {n:>10d} evals  "
+        f"solved {fractions(rows)[dim]:.3f}",
+        flush=True,
+    )
+    return rec
 
 
 def fractions(rows: list) -> dict:
@@ -353,7 +427,8 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         f"instances {s['instances_label']}, budget {s['budget_mult']:g} x D evaluations per "
         "problem (restarts included), final target 1e-8",
         f"- command: `{summary['command']}`",
-        f"- wall time: {summary['wall_s']:.0f} s for the experiments, "
+        f"- time: {summary['wall_s']:.0f} s of experiments (summed over the (algorithm, "
+        "dimension) units, which may have run side by side in several processes), "
         f"{summary['post_s']:.0f} s for cocopp",
     ]
     if summary.get("reduced"):
@@ -465,7 +540,16 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="results/bbob")
     ap.add_argument("--doc", default=None, help="write this Markdown page (docs/BENCHMARKS.md)")
     ap.add_argument("--reduced", default="", help="say why the run is smaller than the full one")
-    ap.add_argument("--post-only", action="store_true", help="only cocopp and the page")
+    ap.add_argument(
+        "--post-only",
+        action="store_true",
+        help="only the summary from the finished units, cocopp and the page",
+    )
+    ap.add_argument(
+        "--fresh",
+        action="store_true",
+        help="run the selected units again (a rerun otherwise skips the finished ones)",
+    )
     ap.add_argument("--no-post", action="store_true", help="skip cocopp")
     ap.add_argument(
         "--doc-only",
@@ -485,17 +569,31 @@ def main(argv=None) -> int:
     out = os.path.abspath(args.out)
     os.makedirs(out, exist_ok=True)
     path = os.path.join(out, "summary.json")
-    if args.post_only or args.doc_only:
+    settings = dict(functions=functions, instances=instances, budget_mult=args.budget_mult)
+    if args.fresh and not (args.post_only or args.doc_only):
+        for a in algos:
+            for d in dims:
+                with contextlib.suppress(FileNotFoundError):
+                    os.remove(unit_path(out, a, d))
+    if args.doc_only:
         with open(path) as fh:
             summary = json.load(fh)
     else:
+        t0 = time.perf_counter()
+        units = {}
+        for d in dims:  # each unit is written when it ends; a rerun skips the finished ones
+            for a in algos:  # dimension by dimension: a cut-short campaign has whole dimensions
+                if args.post_only:
+                    with open(unit_path(out, a, d)) as fh:
+                        units[a, d] = json.load(fh)
+                else:
+                    units[a, d] = run_unit(a, d, settings, out)
         summary = dict(
             date=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             command="python benchmarks/bbob.py " + " ".join(sys.argv[1:] if argv is None else argv),
             algos=algos,
-            rows={},
-            fractions={},
-            evals_per_s={},
+            rows={a: [r for d in dims for r in units[a, d]["rows"]] for a in algos},
+            unit_seconds={a: {str(d): units[a, d]["seconds"] for d in dims} for a in algos},
             settings=dict(
                 dims=dims,
                 instances=instances,
@@ -506,23 +604,17 @@ def main(argv=None) -> int:
             ),
             reduced=args.reduced,
             meta=meta(),
+            wall_s=sum(u["seconds"] for u in units.values()),
+            session_s=time.perf_counter() - t0,
         )
+        summary["fractions"] = {a: fractions(summary["rows"][a]) for a in algos}
+        summary["evals_per_s"] = {
+            a: sum(r["evals"] for r in summary["rows"][a])
+            / max(sum(units[a, d]["seconds"] for d in dims), 1e-9)
+            for a in algos
+        }
         m = summary["meta"]
         summary["machine"] = f"{m.get('cpu', m.get('machine'))}, {os.cpu_count()} CPUs"
-        t0 = time.perf_counter()
-        for a in algos:
-            ta = time.perf_counter()
-            rows = experiment(a, dims, functions, instances, args.budget_mult, out)
-            dt = time.perf_counter() - ta
-            summary["rows"][a] = rows
-            summary["fractions"][a] = fractions(rows)
-            summary["evals_per_s"][a] = sum(r["evals"] for r in rows) / max(dt, 1e-9)
-            print(
-                f"{a:11s} {dt:7.1f} s  {sum(r['evals'] for r in rows):>10d} evals  "
-                f"solved {summary['fractions'][a]}",
-                flush=True,
-            )
-        summary["wall_s"] = time.perf_counter() - t0
     summary["full"] = full_estimate(summary)
     if args.doc_only:
         pp = os.path.join(out, "ppdata")

@@ -48,14 +48,14 @@ def test_objective_is_cocoex_minus_fopt(tmp_path, fid, dim, inst):
 
 
 def test_lshade_run_is_logged_by_cocoex(tmp_path):
-    rows = bbob.experiment("lshade", [2], [3], [1], 100, str(tmp_path))  # Rastrigin, 200 evals
+    rows = bbob.experiment("lshade", 2, [3], [1], 100, str(tmp_path))  # Rastrigin, 200 evals
     assert len(rows) == 1 and rows[0]["evals"] == 200 and rows[0]["restarts"] >= 1
-    info = (tmp_path / "exdata" / "lshade" / "bbobexp_f3.info").read_text()
+    info = (tmp_path / "exdata" / "lshade" / "d02" / "bbobexp_f3.info").read_text()
     assert "algId = 'L-SHADE'" in info and "DIM = 2" in info
     evals, best = re.search(r"1:(\d+)\|([-+.\deE]+)", info).groups()
     assert int(evals) == rows[0]["evals"], "COCO logged another number of evaluations"
     np.testing.assert_allclose(float(best), rows[0]["best"], rtol=0.06)  # .info: 2 digits
-    dat = (tmp_path / "exdata" / "lshade" / "data_f3" / "bbobexp_f3_DIM2.dat").read_text()
+    dat = (tmp_path / "exdata" / "lshade" / "d02" / "data_f3" / "bbobexp_f3_DIM2.dat").read_text()
     logged = [float(line.split()[2]) for line in dat.splitlines() if line[:1].isdigit()]
     assert min(logged) == pytest.approx(rows[0]["best"], rel=1e-6)  # best f - f_opt recorded
     assert bbob.fractions(rows)[2] == np.mean(rows[0]["best"] <= bbob.TARGETS + 1e-20)

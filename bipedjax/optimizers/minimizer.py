@@ -230,19 +230,18 @@ def ask_tell_loop(
     if x0 is not None:
         pop[0] = x0[0]
     state = start(k_init, pop, _numpy_fitness(fn, pop), lo, hi, params)
+    tol32, atol32 = np.float32(tol), np.float32(atol)
     best_h = [np.float32(state.best_f)]
     mean_h = [np.mean(np.asarray(state.fitness), dtype=np.float32)]
-    stopped, t0 = False, time.perf_counter()
-    while (
-        not stopped
-        and int(state.generation) < generations
-        and not (stopping and bool(converged(state.fitness, np.float32(tol), np.float32(atol))))
-    ):
-        x, state = ask(jax.random.fold_in(k_loop, state.generation), state, params)
-        state = tell(x, _numpy_fitness(fn, x), state, params)
-        best_h.append(np.float32(state.best_f))
-        mean_h.append(np.float32(_mean(state.fitness)))
-        g = int(state.generation)
+    done = stopping and bool(converged(state.fitness, tol32, atol32))
+    g, stopped, t0 = int(state.generation), False, time.perf_counter()
+    while not stopped and g < generations and not (stopping and done):
+        x, state = ask(k_loop, state, params)  # one dispatch each way per generation
+        state, stats = tell(x, _numpy_fitness(fn, x), state, params, tol32, atol32)
+        best_f, mean_f, done = jax.device_get(stats)
+        best_h.append(np.float32(best_f))
+        mean_h.append(np.float32(mean_f))
+        g += 1
         if callback is not None and (g % chunk == 0 or g == generations):
             n = (g - 1) % chunk + 1
             dt, t0 = time.perf_counter() - t0, time.perf_counter()
@@ -267,5 +266,16 @@ _DRAW = {mode: jax.jit(draw, static_argnums=3) for mode, draw in POPULATIONS.ite
 
 @functools.cache
 def _jitted(algo):
-    """Jitted ``(ask, tell, init)`` of an algorithm, made once."""
-    return jax.jit(algo.ask), jax.jit(algo.tell), jax.jit(algo.init)
+    """Jitted ``(ask, tell, init)`` of an algorithm, made once: ``ask(k_loop, state, params)``
+    draws with ``fold_in(k_loop, generation)`` (the driver's keys); ``tell(x, f, state, params,
+    tol, atol)`` also returns ``(best_f, mean f, converged)`` of the new state, so a generation
+    is two dispatches and one small transfer."""
+
+    def ask(k_loop, state, params):
+        return algo.ask(jax.random.fold_in(k_loop, state.generation), state, params)
+
+    def tell(x, f, state, params, tol, atol):
+        state = algo.tell(x, f, state, params)
+        return state, (state.best_f, _mean(state.fitness), converged(state.fitness, tol, atol))
+
+    return jax.jit(ask), jax.jit(tell), jax.jit(algo.init)
