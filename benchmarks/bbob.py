@@ -40,7 +40,8 @@ The campaign runs in units of one algorithm on one dimension; each unit's record
 ``units/<algo>_dNN.json`` when it ends, and a rerun with the same settings skips the finished
 units, so a killed campaign loses at most the unit it was in. Several processes may share one
 ``--out`` when they run different ``--algos`` (then ``--post-only`` with all of them gathers the
-units, runs cocopp and writes the page).
+units, runs cocopp and writes the page; a unit not finished by then is named on the page as not
+run, and its partial COCO data are moved to ``partial/``, out of cocopp's reach).
 
 Output under ``--out``: ``exdata/<algo>/dNN/`` (COCO's layout, one folder per algorithm and
 dimension), ``units/``, ``ppdata/`` (cocopp's figures and tables), ``summary.json``; ``--doc``
@@ -436,6 +437,11 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
             "- **smaller than the full set-up** (all 24 functions, dimensions 2, 3, 5, "
             "10, 20, instances 1-15, 10^4 x D): " + summary["reduced"]
         ]
+    if summary.get("missing"):
+        lines += [
+            "- **units not run** (left out of the figures and the table): "
+            + ", ".join(f"{LABELS[a]} {d}-D" for a, d in summary["missing"])
+        ]
     lines += [
         "",
         "## Runtime ECDFs (cocopp)",
@@ -457,13 +463,13 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         "| algorithm | " + " | ".join(f"{d}-D" for d in dims) + " | evals/s |",
         "|---|" + "---:|" * (len(dims) + 1),
     ]
+    missing = [tuple(m) for m in summary.get("missing", [])]
     for a in algos:
         fr, rate = summary["fractions"][a], summary["evals_per_s"][a]
-        lines.append(
-            f"| {LABELS[a]} | "
-            + " | ".join(f"{fr.get(str(d), fr.get(d, 0)):.2f}" for d in dims)
-            + f" | {rate:,.0f} |"
-        )
+        cells = [
+            "not run" if (a, d) in missing else f"{fr.get(str(d), fr.get(d, 0)):.2f}" for d in dims
+        ]
+        lines.append(f"| {LABELS[a]} | " + " | ".join(cells) + f" | {rate:,.0f} |")
     lines += [
         "",
         "evals/s: evaluations logged per second of this run, cocoex's cost included "
@@ -490,7 +496,7 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
             "its ECDFs are of single runs with restarts, not averages over instances."
         ]
     lines += [""]
-    if summary.get("full"):
+    if summary.get("full") and (summary.get("reduced") or summary.get("missing")):
         lines += [
             "## The full campaign",
             "",
@@ -580,20 +586,36 @@ def main(argv=None) -> int:
             summary = json.load(fh)
     else:
         t0 = time.perf_counter()
-        units = {}
+        units, missing = {}, []
         for d in dims:  # each unit is written when it ends; a rerun skips the finished ones
             for a in algos:  # dimension by dimension: a cut-short campaign has whole dimensions
-                if args.post_only:
+                if not args.post_only:
+                    units[a, d] = run_unit(a, d, settings, out)
+                elif os.path.exists(unit_path(out, a, d)):
                     with open(unit_path(out, a, d)) as fh:
                         units[a, d] = json.load(fh)
-                else:
-                    units[a, d] = run_unit(a, d, settings, out)
+                    if units[a, d]["settings"] != settings:
+                        raise SystemExit(f"bbob.py: {unit_path(out, a, d)} has other settings")
+                else:  # not run, or cut short: its partial COCO data are left out of cocopp
+                    missing.append([a, d])
+                    part = os.path.join(out, "exdata", a, f"d{d:02d}")
+                    if os.path.isdir(part):
+                        os.makedirs(os.path.join(out, "partial", a), exist_ok=True)
+                        os.replace(part, os.path.join(out, "partial", a, f"d{d:02d}"))
+                        print(f"{a} d={d}: unfinished, its data moved to {out}/partial")
+        if [a for a in algos if all([a, d] in missing for d in dims)]:
+            raise SystemExit(f"bbob.py: no finished unit of some --algos in {out}: {missing}")
         summary = dict(
             date=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             command="python benchmarks/bbob.py " + " ".join(sys.argv[1:] if argv is None else argv),
             algos=algos,
-            rows={a: [r for d in dims for r in units[a, d]["rows"]] for a in algos},
-            unit_seconds={a: {str(d): units[a, d]["seconds"] for d in dims} for a in algos},
+            rows={
+                a: [r for (b, _), u in units.items() if b == a for r in u["rows"]] for a in algos
+            },
+            unit_seconds={
+                a: {str(d): u["seconds"] for (b, d), u in units.items() if b == a} for a in algos
+            },
+            missing=missing,
             settings=dict(
                 dims=dims,
                 instances=instances,
@@ -610,7 +632,7 @@ def main(argv=None) -> int:
         summary["fractions"] = {a: fractions(summary["rows"][a]) for a in algos}
         summary["evals_per_s"] = {
             a: sum(r["evals"] for r in summary["rows"][a])
-            / max(sum(units[a, d]["seconds"] for d in dims), 1e-9)
+            / max(sum(summary["unit_seconds"][a].values()), 1e-9)
             for a in algos
         }
         m = summary["meta"]

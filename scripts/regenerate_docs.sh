@@ -32,7 +32,11 @@ $PY benchmarks/robustness_speed.py            # the robustness battery's speed, 
 # docs/ROBUSTNESS.md, docs/data/robustness.json: the baselines and design_targets.py's design gaits
 $PY benchmarks/robustness_report.py --design "double support 0.4=results/bench/design/design/results.json"
 $PY benchmarks/feedback_gains.py              # docs/FEEDBACK.md, docs/data/feedback_gains.json
-$PY benchmarks/bbob.py --dims 2,3,5,10,20 --functions 1-24 --instances 1 --budget-mult 400 \
-    --out results/bbob --doc docs/BENCHMARKS.md \
-    --reduced "instance 1 only and 400 x D evaluations, to fit about 10 minutes on a 2-core machine"
+# docs/BENCHMARKS.md: the full COCO campaign (24 functions, dimensions 2-20, instances 1-15,
+# 10^4 x D evaluations), in (algorithm, dimension) units: a rerun skips the finished ones, and
+# units may run side by side in several processes with the same --out (then --post-only).
+# Its time on 2 cores: BENCHMARKS.md, "This run"; for a 10-minute version add
+# --instances 1 --budget-mult 400 --reduced "instance 1 only and 400 x D evaluations"
+$PY benchmarks/bbob.py --dims 2,3,5,10,20 --functions 1-24 --instances 1-15 --budget-mult 10000 \
+    --out results/bbob --doc docs/BENCHMARKS.md
 echo "regenerated; review with: git diff --stat docs/"

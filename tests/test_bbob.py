@@ -8,6 +8,7 @@ the script counted.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import sys
@@ -59,3 +60,25 @@ def test_lshade_run_is_logged_by_cocoex(tmp_path):
     logged = [float(line.split()[2]) for line in dat.splitlines() if line[:1].isdigit()]
     assert min(logged) == pytest.approx(rows[0]["best"], rel=1e-6)  # best f - f_opt recorded
     assert bbob.fractions(rows)[2] == np.mean(rows[0]["best"] <= bbob.TARGETS + 1e-20)
+
+
+def test_units_resume_and_an_unfinished_one_is_left_out(tmp_path):
+    """A finished (algorithm, dimension) unit is not run again; ``--post-only`` gathers the
+    finished ones, names an unfinished one and moves its partial COCO data out of cocopp's way."""
+    out = str(tmp_path)
+    small = ["--functions", "1", "--instances", "1", "--budget-mult", "20", "--out", out]
+    assert bbob.main(["--dims", "2", "--algos", "de,ede", "--no-post", *small]) == 0
+    first = (tmp_path / "units" / "de_d02.json").read_text()
+    assert bbob.main(["--dims", "2,3", "--algos", "de", "--no-post", *small]) == 0
+    assert (tmp_path / "units" / "de_d02.json").read_text() == first  # skipped, not rerun
+    os.makedirs(tmp_path / "exdata" / "ede" / "d03")  # as a killed unit leaves it
+    args = ["--dims", "2,3", "--algos", "de,ede", "--post-only", "--no-post", *small]
+    assert bbob.main(args) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["missing"] == [["ede", 3]]
+    assert set(summary["unit_seconds"]["de"]) == {"2", "3"}
+    assert set(summary["unit_seconds"]["ede"]) == {"2"}
+    assert not (tmp_path / "exdata" / "ede" / "d03").exists()
+    assert (tmp_path / "partial" / "ede" / "d03").is_dir()
+    with pytest.raises(SystemExit, match="other settings"):
+        bbob.main(["--dims", "2", "--algos", "de", "--budget-mult", "30", "--out", out])
