@@ -427,7 +427,13 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         f"- functions {s['functions_label']}, dimensions {', '.join(map(str, dims))}, "
         f"instances {s['instances_label']}, budget {s['budget_mult']:g} x D evaluations per "
         "problem (restarts included), final target 1e-8",
-        f"- command: `{summary['command']}`",
+        f"- command: `{summary['command']}`"
+        + (
+            " (its units run as several processes, each with a part of `--algos`, then "
+            "gathered by the same command with `--post-only`)"
+            if summary.get("gathered")
+            else ""
+        ),
         f"- time: {summary['wall_s']:.0f} s of experiments (summed over the (algorithm, "
         "dimension) units, which may have run side by side in several processes), "
         f"{summary['post_s']:.0f} s for cocopp",
@@ -460,8 +466,8 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         "From the script's own record of each problem's best f - f_opt (the value "
         "the ECDFs reach at the budget).",
         "",
-        "| algorithm | " + " | ".join(f"{d}-D" for d in dims) + " | evals/s |",
-        "|---|" + "---:|" * (len(dims) + 1),
+        "| algorithm | " + " | ".join(f"{d}-D" for d in dims) + " | evals/s | time s |",
+        "|---|" + "---:|" * (len(dims) + 2),
     ]
     missing = [tuple(m) for m in summary.get("missing", [])]
     for a in algos:
@@ -469,11 +475,12 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         cells = [
             "not run" if (a, d) in missing else f"{fr.get(str(d), fr.get(d, 0)):.2f}" for d in dims
         ]
-        lines.append(f"| {LABELS[a]} | " + " | ".join(cells) + f" | {rate:,.0f} |")
+        secs = sum(summary.get("unit_seconds", {}).get(a, {}).values())
+        lines.append(f"| {LABELS[a]} | " + " | ".join(cells) + f" | {rate:,.0f} | {secs:,.0f} |")
     lines += [
         "",
         "evals/s: evaluations logged per second of this run, cocoex's cost included "
-        "(this machine, shared).",
+        "(this machine, shared); time: the algorithm's units, summed.",
         "",
         "cocopp's full output (per-function ECDFs, ERT tables, `index.html`): "
         f"`{os.path.relpath(pp)}` (git-ignored, remade by the command above).",
@@ -607,7 +614,9 @@ def main(argv=None) -> int:
             raise SystemExit(f"bbob.py: no finished unit of some --algos in {out}: {missing}")
         summary = dict(
             date=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-            command="python benchmarks/bbob.py " + " ".join(sys.argv[1:] if argv is None else argv),
+            command="python benchmarks/bbob.py "
+            + " ".join(a for a in (sys.argv[1:] if argv is None else argv) if a != "--post-only"),
+            gathered=args.post_only,
             algos=algos,
             rows={
                 a: [r for (b, _), u in units.items() if b == a for r in u["rows"]] for a in algos

@@ -76,9 +76,16 @@ def test_units_resume_and_an_unfinished_one_is_left_out(tmp_path):
     assert bbob.main(args) == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["missing"] == [["ede", 3]]
+    assert summary["gathered"] and "--post-only" not in summary["command"]
     assert set(summary["unit_seconds"]["de"]) == {"2", "3"}
     assert set(summary["unit_seconds"]["ede"]) == {"2"}
     assert not (tmp_path / "exdata" / "ede" / "d03").exists()
     assert (tmp_path / "partial" / "ede" / "d03").is_dir()
+    doc = tmp_path / "docs" / "BENCHMARKS.md"
+    os.makedirs(doc.parent)
+    bbob.write_doc(str(doc), {**summary, "post_s": 0.0}, str(tmp_path / "no-ppdata"))
+    rows = {line.split(" | ")[0]: line for line in doc.read_text().splitlines()}
+    assert "| not run |" in rows["| EDE"] and "not run" not in rows["| DE"]
+    assert "units not run** (left out of the figures and the table): EDE 3-D" in doc.read_text()
     with pytest.raises(SystemExit, match="other settings"):
         bbob.main(["--dims", "2", "--algos", "de", "--budget-mult", "30", "--out", out])
