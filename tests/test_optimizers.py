@@ -300,8 +300,13 @@ LS_P = LS.default_params()._replace(max_evals_per_dim=jnp.float32(LS_BUDGET / LS
 
 
 def ls_sphere(x):
-    """Shifted sphere, its D terms added in a fixed order (as nan_rastrigin: batch-invariant)."""
-    t = (x - 0.5) ** 2
+    """Shifted L1 "sphere", its D terms added in a fixed order (as nan_rastrigin: batch-invariant).
+
+    No products: XLA may contract a product and a sum into one fused multiply-add, and on an
+    AVX-512 host the squared sphere jitted alone and evaluated op by op differed in the last bit,
+    so the loop and the scan would compare the objective's rounding besides the optimizer's.
+    """
+    t = jnp.abs(x - 0.5)
     return t[..., 0] + t[..., 1] + t[..., 2]
 
 
@@ -365,14 +370,30 @@ def test_lshade_never_draws_inactive_members_or_archive_rows():
 
 
 def test_lshade_reduction_loop_equals_scan_and_reproduces():
+    """Each generation of the compiled scan is the hand loop's (jitted ask, fn, tell): the
+    bookkeeping exactly, the floats to float32 rounding (at NP = 16, D = 3, XLA's fusion
+    emitters on an AVX-512 host round a coordinate of the trials 1 ulp apart in the two
+    programs: docs/OPTIMIZERS.md); over 30 generations in chunks of 7, on 1 or 2 runs, the
+    driver is the scan bit for bit, and seeds reproduce."""
     n_gen = 30
     states, key = lshade_loop(2, n_gen)
+    exact = ("generation", "evaluations", "n_active", "k", "archive_size")
+    for g in range(n_gen):
+        step, _, _ = opt.run_chunk(LS, ls_sphere, LS_LO, LS_HI, LS_NP, states[g], key, LS_P, 1)
+        for name in step._fields:
+            want, got = np.asarray(getattr(states[g + 1], name)), np.asarray(getattr(step, name))
+            if name in exact:
+                np.testing.assert_array_equal(got, want, err_msg=f"generation {g + 1}: {name}")
+            else:
+                np.testing.assert_allclose(
+                    got, want, rtol=2e-6, atol=1e-6, err_msg=f"generation {g + 1}: {name}"
+                )
     s_scan, _, hist = opt.run_chunk(LS, ls_sphere, LS_LO, LS_HI, LS_NP, states[0], key, LS_P, n_gen)
-    assert_trees_equal(states[-1], s_scan, "lshade loop vs scan")
-    np.testing.assert_array_equal(hist.best_f, [s.best_f for s in states[1:]])
+    np.testing.assert_array_equal(s_scan.n_active, states[-1].n_active)
+    np.testing.assert_allclose(hist.best_f, [s.best_f for s in states[1:]], rtol=1e-4, atol=1e-6)
     kw = dict(pop_size=LS_NP, generations=n_gen, params=LS_P, chunk=7)
     one = opt.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2], **kw)  # 5 chunks, R = 1
-    assert_trees_equal(jax.tree.map(lambda v: v[0], one.state), s_scan, "lshade driver vs loop")
+    assert_trees_equal(jax.tree.map(lambda v: v[0], one.state), s_scan, "lshade driver vs scan")
     # (bit-identity across batch sizes is the parametrised test's, at NP = 50, D = 76: at other
     # shapes XLA's float32 reductions may round differently for R = 1 and R = 2, in SHADE too)
     a = opt.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2, 5], **kw)
