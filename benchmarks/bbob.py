@@ -45,7 +45,8 @@ run, and its partial COCO data are moved to ``partial/``, out of cocopp's reach)
 
 Output under ``--out``: ``exdata/<algo>/dNN/`` (COCO's layout, one folder per algorithm and
 dimension), ``units/``, ``ppdata/`` (cocopp's figures and tables), ``summary.json``; ``--doc``
-writes the Markdown page and copies the 5-D (and other) ECDF figures into ``docs/img/``.
+writes the Markdown page, copies the 5-D (and other) ECDF figures into ``docs/img/`` and the
+summary into ``docs/data/bbob.json`` (the page's raw numbers, committed beside it).
 """
 
 from __future__ import annotations
@@ -482,8 +483,9 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         "evals/s: evaluations logged per second of this run, cocoex's cost included "
         "(this machine, shared); time: the algorithm's units, summed.",
         "",
-        "cocopp's full output (per-function ECDFs, ERT tables, `index.html`): "
-        f"`{os.path.relpath(pp)}` (git-ignored, remade by the command above).",
+        "Raw numbers (every problem's evaluations, restarts and best f - f_opt, each unit's "
+        "time): `docs/data/bbob.json`. cocopp's full output (per-function ECDFs, ERT tables, "
+        f"`index.html`): `{os.path.relpath(pp)}` (git-ignored, remade by the command above).",
         "",
     ]
     lines += [
@@ -658,6 +660,11 @@ def main(argv=None) -> int:
     print(f"wrote {path}")
     if args.doc and (args.doc_only or not args.no_post):
         write_doc(args.doc, summary, pp)
+        data = os.path.join(os.path.dirname(args.doc), "data", "bbob.json")
+        os.makedirs(os.path.dirname(data), exist_ok=True)
+        with open(data, "w") as fh:  # the page's raw numbers, committed beside it
+            json.dump(summary, fh, separators=(",", ":"))
+        print(f"wrote {data}")
     return 0
 
 
