@@ -67,7 +67,18 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _common import meta  # noqa: E402
 
-__all__ = ["ALGOS", "Objective", "OutOfBudget", "fractions", "main", "run_problem"]
+__all__ = [
+    "ALGOS",
+    "Objective",
+    "OutOfBudget",
+    "finished_unit",
+    "fractions",
+    "main",
+    "render_doc",
+    "run_problem",
+    "run_unit",
+    "write_doc",
+]
 
 ALGOS = ("de", "ede", "shade", "lshade", "evosax_de", "evosax_cma", "scipy_de", "mutax_de")
 LABELS = {
@@ -334,24 +345,33 @@ def unit_path(out: str, algo: str, dim: int) -> str:
     return os.path.join(out, "units", f"{algo}_d{dim:02d}.json")
 
 
-def run_unit(algo: str, dim: int, settings: dict, out: str) -> dict:
-    """One (algorithm, dimension) unit, or its record if it finished before with the same
-    settings: a killed campaign resumes at the first unfinished unit, which starts over.
+def finished_unit(out: str, algo: str, dim: int, settings: dict) -> dict | None:
+    """The record of the unit if it finished with ``settings``; None if it has not finished.
 
     Raises:
       SystemExit: a finished unit of other settings is in ``out`` (move it, or ``--fresh``).
     """
     path = unit_path(out, algo, dim)
-    if os.path.exists(path):
-        with open(path) as fh:
-            rec = json.load(fh)
-        if rec["settings"] == settings:
-            print(f"{algo:11s} d={dim:<2d} done before ({path})", flush=True)
-            return rec
+    if not os.path.exists(path):
+        return None
+    with open(path) as fh:
+        rec = json.load(fh)
+    if rec["settings"] != settings:
         raise SystemExit(
             f"bbob.py: {path} was run with other settings ({rec['settings']}, now {settings}); "
             "use another --out, or --fresh to start over"
         )
+    return rec
+
+
+def run_unit(algo: str, dim: int, settings: dict, out: str) -> dict:
+    """One (algorithm, dimension) unit, or its record if it finished before with the same
+    settings: a killed campaign resumes at the first unfinished unit, which starts over."""
+    rec = finished_unit(out, algo, dim, settings)
+    if rec is not None:
+        print(f"{algo:11s} d={dim:<2d} done before ({unit_path(out, algo, dim)})", flush=True)
+        return rec
+    path = unit_path(out, algo, dim)
     t0 = time.perf_counter()
     rows = experiment(
         algo, dim, settings["functions"], settings["instances"], settings["budget_mult"], out
@@ -406,10 +426,27 @@ def _ecdf_figures(pp: str) -> dict:
 
 
 def write_doc(doc: str, summary: dict, pp: str) -> None:
-    """docs/BENCHMARKS.md: the set-up, the 5-D (and other) ECDFs from cocopp, the table."""
+    """docs/BENCHMARKS.md (:func:`render_doc`), cocopp's all-functions ECDF figures copied into
+    ``docs/img/`` and the summary, the page's raw numbers, into ``docs/data/bbob.json``."""
     img = os.path.join(os.path.dirname(doc), "img")
     os.makedirs(img, exist_ok=True)
     figs = _ecdf_figures(pp)
+    for d, path in figs.items():
+        shutil.copyfile(path, os.path.join(img, f"bbob_ecdf_{d:02d}D.png"))
+    summary = {**summary, "ppdata": os.path.relpath(pp)}
+    with open(doc, "w") as fh:
+        fh.write(render_doc(summary, sorted(figs)))
+    print(f"wrote {doc}")
+    data = os.path.join(os.path.dirname(doc), "data", "bbob.json")
+    os.makedirs(os.path.dirname(data), exist_ok=True)
+    with open(data, "w") as fh:
+        json.dump(summary, fh, separators=(",", ":"))
+    print(f"wrote {data}")
+
+
+def render_doc(summary: dict, fig_dims) -> str:
+    """The text of docs/BENCHMARKS.md from ``summary`` (as docs/data/bbob.json holds it) and the
+    dimensions whose ECDF figure ``docs/img/bbob_ecdf_<D>D.png`` shows."""
     s, algos, dims = summary["settings"], summary["algos"], summary["settings"]["dims"]
     lines = [
         "# Benchmarks: COCO/BBOB",
@@ -457,10 +494,8 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         "functions, 51 targets 10^2 .. 10^-8 (cocopp's `pprldmany`).",
         "",
     ]
-    for d in sorted(figs, key=lambda d: (d != 5, d)):
-        name = f"bbob_ecdf_{d:02d}D.png"
-        shutil.copyfile(figs[d], os.path.join(img, name))
-        lines += [f"![{d}-D runtime ECDF, all functions](img/{name})", ""]
+    for d in sorted(fig_dims, key=lambda d: (d != 5, d)):
+        lines += [f"![{d}-D runtime ECDF, all functions](img/bbob_ecdf_{d:02d}D.png)", ""]
     lines += [
         "## Fraction of (function, instance, target) triples reached within the budget",
         "",
@@ -485,7 +520,7 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
         "",
         "Raw numbers (every problem's evaluations, restarts and best f - f_opt, each unit's "
         "time): `docs/data/bbob.json`. cocopp's full output (per-function ECDFs, ERT tables, "
-        f"`index.html`): `{os.path.relpath(pp)}` (git-ignored, remade by the command above).",
+        f"`index.html`): `{summary['ppdata']}` (git-ignored, remade by the command above).",
         "",
     ]
     lines += [
@@ -512,9 +547,7 @@ def write_doc(doc: str, summary: dict, pp: str) -> None:
             f"`{summary['full']['command']}`: {summary['full']['estimate']}",
             "",
         ]
-    with open(doc, "w") as fh:
-        fh.write("\n".join(lines))
-    print(f"wrote {doc}")
+    return "\n".join(lines)
 
 
 FULL = "python benchmarks/bbob.py --dims 2,3,5,10,20 --instances 1-15 --budget-mult 10000"
@@ -600,11 +633,8 @@ def main(argv=None) -> int:
             for a in algos:  # dimension by dimension: a cut-short campaign has whole dimensions
                 if not args.post_only:
                     units[a, d] = run_unit(a, d, settings, out)
-                elif os.path.exists(unit_path(out, a, d)):
-                    with open(unit_path(out, a, d)) as fh:
-                        units[a, d] = json.load(fh)
-                    if units[a, d]["settings"] != settings:
-                        raise SystemExit(f"bbob.py: {unit_path(out, a, d)} has other settings")
+                elif (rec := finished_unit(out, a, d, settings)) is not None:
+                    units[a, d] = rec
                 else:  # not run, or cut short: its partial COCO data are left out of cocopp
                     missing.append([a, d])
                     part = os.path.join(out, "exdata", a, f"d{d:02d}")
@@ -660,11 +690,6 @@ def main(argv=None) -> int:
     print(f"wrote {path}")
     if args.doc and (args.doc_only or not args.no_post):
         write_doc(args.doc, summary, pp)
-        data = os.path.join(os.path.dirname(args.doc), "data", "bbob.json")
-        os.makedirs(os.path.dirname(data), exist_ok=True)
-        with open(data, "w") as fh:  # the page's raw numbers, committed beside it
-            json.dump(summary, fh, separators=(",", ":"))
-        print(f"wrote {data}")
     return 0
 
 

@@ -1,7 +1,7 @@
 """The measured docs are what their scripts write: each page with committed raw data
-(docs/data/: RESULTS.md, DESIGN.md, FEEDBACK.md, ROBUSTNESS.md, the newest fixed-cost and
-kernel sections of PERFORMANCE.md and the multi-process one of SCALING.md) rendered again
-from it equals the page in the repository byte for byte, and every command of
+(docs/data/: RESULTS.md, DESIGN.md, FEEDBACK.md, ROBUSTNESS.md, BENCHMARKS.md, the newest
+fixed-cost and kernel sections of PERFORMANCE.md and the multi-process one of SCALING.md)
+rendered again from it equals the page in the repository byte for byte, and every command of
 scripts/regenerate_docs.sh is one its script accepts.
 
 The full regeneration (hours on 2 cores) is not run here; this is its small version: the
@@ -70,6 +70,20 @@ def test_feedback_md_is_its_committed_data_rendered():
     fg = _bench("feedback_gains")
     out = json.loads(_read("docs", "data", "feedback_gains.json"))
     assert fg.render(out) == _read("docs", "FEEDBACK.md")
+
+
+def test_benchmarks_md_is_its_committed_data_rendered():
+    """docs/BENCHMARKS.md from docs/data/bbob.json (``bbob.render_doc``), with the ECDF figures
+    that docs/img holds; every figure the page shows is there."""
+    bbob = _bench("bbob")
+    summary = json.loads(_read("docs", "data", "bbob.json"))
+    figs = sorted(
+        int(n[len("bbob_ecdf_") : -len("D.png")])
+        for n in os.listdir(os.path.join(DOCS, "img"))
+        if n.startswith("bbob_ecdf_") and n.endswith("D.png")
+    )
+    assert figs == summary["settings"]["dims"]
+    assert bbob.render_doc(summary, figs) == _read("docs", "BENCHMARKS.md")
 
 
 def test_robustness_md_is_its_committed_data_rendered(tmp_path):

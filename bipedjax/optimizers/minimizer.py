@@ -235,10 +235,11 @@ def ask_tell_loop(
     mean_h = [np.mean(np.asarray(state.fitness), dtype=np.float32)]
     done = stopping and bool(converged(state.fitness, tol32, atol32))
     g, stopped, t0 = int(state.generation), False, time.perf_counter()
-    while not stopped and g < generations and not (stopping and done):
+    while not stopped and g < generations and not done:
         x, state = ask(k_loop, state, params)  # one dispatch each way per generation
         state, stats = tell(x, _numpy_fitness(fn, x), state, params, tol32, atol32)
-        best_f, mean_f, done = jax.device_get(stats)
+        best_f, mean_f, conv = jax.device_get(stats)
+        done = stopping and bool(conv)
         best_h.append(np.float32(best_f))
         mean_h.append(np.float32(mean_f))
         g += 1
