@@ -48,49 +48,6 @@ START_LABELS = (
     "the candidate, mean H at mid-range",
 )
 
-#: The robust-plants comparison (hand-run, labelled with its date and commands).
-ROBUST = """## Robust plants: `design --robust-plants 8` against the feedback-free design (measured 2026-12-23)
-
-Hand-run, not by this script: 2-core Intel Xeon VM shared with other jobs, jax 0.10.2, the
-default robot with `double_support = 0.4` (`results/ds04.toml`, that one line), "fd",
-seed 0:
-`bipedjax design --config results/ds04.toml --runs 2 --budget-s 60 --no-sim [--robust-plants 8]`,
-then `bipedjax robustness RESULTS --no-baselines --battery quick|push --threads 1` on each
-design's best run (MuJoCo plays the gait open loop). "Held-out" is
-`robust_fitness(w, objective config, sample_plants(123, 32))`.
-
-| | plain (feedback at 0) | `--robust-plants 8` |
-|---|---|---|
-| Adam steps in 60 s (all phases) | 3450 | 1200 |
-| paper E of run 1 / run 2, cm² | 351.7 / 353.9 | 114,722 / 7,683,010 |
-| E + P of run 1 / run 2, cm² | 351.7 / 353.9 | 365,798 / 11,338,041 |
-| feedback weights (V rows 0-1), max abs / rms, run 1 | 0 / 0 | 0.048 / 0.035 |
-| mean E + P over 32 held-out plants, run 1 | 340.3 | 7.5e8 |
-| max joint speed / lift RMS, run 1 | 296 deg/s / 0.425 cm | 1330 deg/s / 0.161 cm |
-| battery `quick` (8 episodes): success (fell) | 12 % (12 %) | 62 % (0 %) |
-| battery `push` (80 episodes): success (fell) | 0 % (41 %) | 41 % (28 %) |
-| push envelope fwd / back / left / right, cm/s | 10 / 20 / - / 10 | 20 / 30 / 10 / 20 |
-
-What this says, and what it does not:
-
-- In "fd" the trained feedback makes the model's loop unstable: a feedback weight of a few
-  hundredths is enough to make the model's E explode (chatter at 1330 deg/s, far above the
-  servo's 350), on the nominal plant and the perturbed ones. Adam at design's rates (0.03)
-  moves the feedback weights that far in its first steps, and the mean over plants does not
-  stop it. The robust run's best gait is the network phase's (`from_phase` "network"). So
-  the robust objective as built does **not** give gaits that hold in the model, by its own
-  measure.
-- The MuJoCo battery plays the gait open loop, so it never sees the feedback act; the robust
-  gait's better battery scores come from its different trajectory (lower lift, 1200 Adam
-  steps), not from correcting anything. The plain gait failed the battery's nominal episode
-  as well (distance below 90 % of the commanded). Two runs, one battery seed: no claim.
-- Not tried for lack of time: "ad" (stable loop), a smaller rate or a norm penalty on the
-  feedback weights, a risk measure other than the mean; and the trajectory and distil
-  phases read a network with its feedback input at 0 (`trajectory.network_params`), which
-  no longer matches the loop once feedback weights are trained.
-"""
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10)
@@ -501,7 +458,7 @@ def render(payload, source: str) -> str:
         lines.append(f"| {g} | " + " | ".join(row) + " |")
     lines += ["", "## The method", "", METHOD, "", "## The frontier: the measured reasons", ""]
     lines += _frontier(payload)
-    lines += ["", HISTORY, "", ROBUST]
+    lines += ["", "## Earlier measurements", "", EARLIER]
     return "\n".join(lines) + "\n"
 
 
@@ -648,7 +605,7 @@ def _frontier(payload) -> list[str]:
         out += [
             f"- **Closed loop**: run {cl['run']}'s network has feedback weights of largest "
             f"magnitude {cl['feedback_max_abs']:g}: design holds them at 0 (trained, they made the "
-            "model's loop unstable: the robust-plants section below), so the measured CoP "
+            "model's loop unstable: the robust-plants entry of log/DESIGN.md), so the measured CoP "
             "reaches the network with weight 0 and the closed loop walks what the open "
             f"loop walks; pushes: closed {100 * cl['push_success_rate']:.1f} %, open "
             f"{100 * op:.1f} %. A +10-point gain needs feedback that is trained and stable; "
@@ -660,31 +617,21 @@ def _frontier(payload) -> list[str]:
     return out
 
 
-PROBES = """**Probes before the run** (measured 2026-12-23 by hand, not by this script: throwaway
-scripts calling `physics_search._evaluate` on an earlier 12-walk search battery of 4 steps:
-undisturbed, pushes of 20 and 30 cm/s in each direction, trunk x1.6, friction 0.3, delay 2;
-the default robot with `double_support = 0.4`, paper E). The best constant gait
-(S, H, h, n) = (9.03, 0.50, 2.04, 4.90) cm walked 1 of 12 at E 427; the same with H at
-mid-range (1.25 cm) 7 of 12 at E 437, with h at mid-range 3 of 12 at E 482, with n at
-mid-range 1 of 12 at E 989; the zero weights 5 of 12 at E 1045. Over H alone (the rest the
-constant gait's): H 0.75, 1.0, 1.5, 2.0 cm walked 5, 6, 6, 6 of 12 at E 418, 421, 435, 459.
-The two gaits of an earlier `design --runs 2 --budget-s 120` on that robot (E 347 and 325):
-1 of 12 each; with their H raised (output-bias offsets of 0.7 to 2.1) still 1 of 12 at E
-353-691; the constant gaits at their mean logits 5 and 4 of 12 (E 419, 416), with H at
-mid-range 6 and 6 of 12 (E 427, 426); the networks with their mean H at mid-range 1 and 1 of
-12 (E 352, 341). So on this robot the foot lift H decides the constant gaits' battery, and the
-networks' time variation, which is what buys their lower E, is what fails it: that is why the
-physics search's first point is the constant gait at the network's mean with H at mid-range."""
-
-
-HISTORY = """## History: the kinematic search's frontier (measured 2026-12-15, the paper's model without double support)
-
-Earlier runs of this script (2026-12-15, before the select and physics stages, `Config()`
-with no double support, against the "Gaits that walk" targets) reached a median paper E of
-322.7 = 0.766 x the constant gait's (421.5) with every joint speed <= 304 deg/s, and the
-margin gap in 0 of 10 runs (1.13-1.21 cm); with `--margin-weight 1000` the margin target was
-met in 10 of 10 and the median E rose to 417.2. Those tables are in the git history of
-docs/DESIGN.md, no longer on this page."""
+#: Where the dated hand measurements went (docs/log/DESIGN.md, not regenerated).
+PROBES = (
+    "**Why the physics search starts where it does**: probes by hand before the run "
+    "(throwaway scripts on an earlier search battery) found that the foot lift H decides the "
+    "constant gaits' battery, and that the networks' time variation fails it; they are dated "
+    "entries of [log/DESIGN.md](log/DESIGN.md#probes-before-the-physics-search-2026-12-23), "
+    "not regenerated by this script."
+)
+EARLIER = (
+    "The kinematic search's frontier before the physics stages (2026-12-15, the paper's model "
+    "without double support) and `design --robust-plants 8` against the feedback-free design "
+    "(2026-12-23) were measured by hand or by earlier versions of this script: "
+    "[log/DESIGN.md](log/DESIGN.md), each entry with its date, host and commands; not "
+    "regenerated."
+)
 
 
 if __name__ == "__main__":

@@ -200,6 +200,24 @@ def _check(tg: dict) -> str:
     )
 
 
+def _summary(res: dict) -> str:
+    """One line per gait: success and falls over the battery, the push envelope, and the
+    distance ratio of the undisturbed walk."""
+    lines = []
+    for name, g in res["gaits"].items():
+        s = g["summary"]
+        env = "/".join(f"{v:g}" for v in s["push_envelope_cm_s"].values())
+        nominal = s["nominal"].get("nominal", {})
+        ratio = nominal.get("distance_ratio")
+        lines.append(
+            f"- {name}: success {100 * s['success_rate']:.0f} % of {s['episodes']} episodes "
+            f"(falls {100 * s['fall_rate']:.0f} %); push envelope "
+            f"{'/'.join(s['push_envelope_cm_s'])} {env} cm/s; undisturbed: "
+            + ("-" if ratio is None else f"{100 * ratio:.0f} % of the commanded distance")
+        )
+    return "\n".join(lines)
+
+
 def section(data: dict, source: str = DATA) -> str:
     """The doc's generated section (between its markers) from the committed data alone, citing
     the data file ``source``."""
@@ -209,7 +227,8 @@ def section(data: dict, source: str = DATA) -> str:
         fields = ", ".join(f"{k}={v}" for k, v in ROBOTS[robot].items())
         fig = f"![{robot}](img/robustness_{_slug(robot)}.png)"
         sections.append(
-            f"### {robot} (`Config({fields})`)\n\n{_check(targets(res))}\n\n{fig}\n\n{md.strip()}\n"
+            f"### {robot} (`Config({fields})`)\n\n{_check(targets(res))}\n\n"
+            f"{_summary(res)}\n\n{fig}\n\n{md.strip()}\n"
         )
     wall = sum(res["wall_s"] for res in data["robots"].values())
     stamp = (
