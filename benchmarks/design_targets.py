@@ -48,6 +48,7 @@ START_LABELS = (
     "the candidate, mean H at mid-range",
 )
 
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=10)
@@ -456,17 +457,49 @@ def render(payload, source: str) -> str:
         rs = [bat[k]["summary"]["by_disturbance"][g]["success_rate"] for k in names]
         row += [_pct(float(np.median(rs))), f"{_pct(min(rs))}-{_pct(max(rs))}"]
         lines.append(f"| {g} | " + " | ".join(row) + " |")
-    lines += ["", "## The method", "", METHOD, "", "## The frontier: the measured reasons", ""]
+    lines += [
+        "",
+        "## The method",
+        "",
+        _method(payload),
+        "",
+        "## The frontier: the measured reasons",
+    ]
+    lines += [""]
     lines += _frontier(payload)
     lines += ["", "## Earlier measurements", "", EARLIER]
     return "\n".join(lines) + "\n"
 
 
+def _method(payload: dict) -> str:
+    """The method paragraph with the run's budget shares (and, where the run had it, the
+    physics search's safe start as the select stage's second candidate)."""
+    physics = payload["physics"]["fraction"]
+    select = payload["selection"]["fraction"]
+    runs = payload["runs"]
+    safe = any(
+        row.get("from_phase") == "physics start"
+        for r in runs
+        for row in (r.get("selection") or {}).get("table", [])
+    )
+    return METHOD.format(
+        search=f"{100 * (1 - physics - select):.0f}",
+        physics=f"{100 * physics:.0f}",
+        select=f"{100 * select:.0f}",
+        safe=(
+            "then its safe start (the constant gait at the network's mean logits with H at "
+            "mid-range) "
+            if safe
+            else ""
+        ),
+    )
+
+
 METHOD = """`design` (`bipedjax/study/design.py`'s docstring) searches in the kinematic model first
 (multi-start Adam on E + P, a spline-trajectory phase distilled back into the networks, Adam
 with a decaying proximal term; the NARX's two fed-back inputs at weight 0) for the first
-1 - PHYSICS_FRACTION - SELECT_FRACTION = 50 % of the budget. Then the **physics search**
-(`bipedjax/study/physics_search.py`, 35 % of the budget) moves each run's lowest-E
+1 - PHYSICS_FRACTION - SELECT_FRACTION = {search} % of the budget. Then the **physics search**
+(`bipedjax/study/physics_search.py`, {physics} % of the budget) moves each run's lowest-E
 servo-playable network in a 5-dimensional subspace: offsets of the four output biases (the
 logits of S, H, h, n) and a scale on the hidden-to-output weights about their mean over the
 step (the scale 0 is a constant gait, 1 the network). Its fitness is an 8-walk MuJoCo battery
@@ -478,9 +511,9 @@ generation walks five fixed points per run, one round of all runs at a time whil
 lasts (the constant gait at the network's mean logits with H at mid-range, the network with
 its mean H at mid-range, the network, that constant gait, the zero weights); a separable
 evolution strategy follows where a whole generation still fits. The **select stage** (the
-last 15 %) walks each run's physics-search best first, then its other candidates by paper E,
-through the 12-walk `select` battery (one batched rollout a round) and keeps the one of
-highest success, then fewest falls, then lowest paper E. Design's robot gets
+last {select} %) walks each run's physics-search best first, {safe}then its other candidates by
+paper E, through the 12-walk `select` battery (one batched rollout a round) and keeps the one
+of highest success, then fewest falls, then lowest paper E. Design's robot gets
 `double_support = 0.4` where its config has none (`DESIGN_DOUBLE_SUPPORT`)."""
 
 

@@ -258,6 +258,10 @@ def test_the_subspace_holds_the_candidate_the_zero_weights_and_constant_gaits():
     assert abs(p3[0, 1] - mid[1]) < 1e-4, "start 3: the foot lift H at mid-range"
     pb = np.asarray(bj.rollout(base, cfg).params)
     assert np.std(pb, 0).max() > 1e-3, "the base varies over the step: the case tests nothing"
+    # the select stage's safe start is that point 3, from the search's state alone
+    state = {"centers": [center.tolist()]}
+    safe = ps.safe_start_weights(base[None], state, cfg)[0]
+    assert np.array_equal(safe, ps.subspace_weights(base, pts[3], cfg, center))
 
 
 def test_episode_loss_orders_success_failure_and_fall():
@@ -353,7 +357,8 @@ def test_physics_search_stops_a_round_the_budget_does_not_cover(monkeypatch):
 
 
 def test_design_with_physics_chooses_by_the_battery(tmp_path, monkeypatch, fake_clock):
-    """physics=True: each run gets the physics search's candidate, walked first; the chosen
+    """physics=True: each run gets the physics search's candidate, walked first, then its safe
+    start (the constant gait with H at mid-range); the chosen
     gait has the highest battery success of all the walked ones; results and E_meaning say so."""
 
     def fake(trajs, config, eps, sim_config=None, nthread=None, stats=None):
@@ -382,6 +387,10 @@ def test_design_with_physics_chooses_by_the_battery(tmp_path, monkeypatch, fake_
     for r in res["runs"]:
         sel = r["selection"]
         assert sel["table"][0]["from_phase"] == "physics"
+        # its safe start second (unless it is the same gait as the search's best)
+        assert sel["table"][1]["from_phase"] in ("physics start", "final", "network")
+        if sel["table"][1]["from_phase"] == "physics start":
+            assert sel["table"][1]["walked"], "walked in the second round"
         walked = [t for t in sel["table"] if t["walked"]]
         assert len(walked) >= 2, "fewer than two walked: the case tests nothing"
         chosen = [t for t in walked if t["candidate"] == sel["chosen"]][0]
@@ -393,6 +402,46 @@ def test_design_with_physics_chooses_by_the_battery(tmp_path, monkeypatch, fake_
         d.design(C, physics="yes")
     with pytest.raises(ValueError, match="double_support="):
         d.design(C, double_support=2.0)
+
+
+def test_select_keeps_the_safe_start_where_the_search_best_walks_worse(
+    tmp_path, monkeypatch, fake_clock
+):
+    """The physics search's best (here forced to the run's network, whose foot lift fails the
+    fake physics) is walked first, its safe start (H at mid-range, which walks) second: the run
+    keeps the safe start, and says why."""
+
+    def fake(trajs, config, eps, sim_config=None, nthread=None, stats=None):
+        fake_clock.t += 0.02 * len(trajs)
+        return _fake_gaits(trajs, config, eps)
+
+    monkeypatch.setattr(batch, "run_gaits", fake)
+    monkeypatch.setattr(ps, "run_gaits", fake)
+    monkeypatch.setattr(ps, "time", fake_clock)
+    monkeypatch.setattr(ps, "best_weights", lambda bases, state, config: np.asarray(bases))
+    res = d.design(
+        C,
+        runs=2,
+        budget_s=2.0,
+        starts=2,
+        simulate=False,
+        start=START,
+        phases=(1.0, 1.0, 1.0, 1.0),
+        select=True,
+        select_battery=bl.select_battery(0, 2),
+        physics=True,
+        out_dir=tmp_path / "s",
+    )
+    cases = 0
+    for r in res["runs"]:
+        table = r["selection"]["table"]
+        assert table[0]["from_phase"] == "physics" and table[1]["from_phase"] == "physics start"
+        assert table[0]["walked"] and table[1]["walked"]
+        if table[1]["success_rate"] > table[0]["success_rate"]:
+            cases += 1
+            assert r["from_phase"] == "physics start"
+            assert r["selection"]["chosen"] == table[1]["candidate"]
+    assert cases >= 1, "the search's best walked as well as the safe start: nothing tested"
 
 
 def test_design_killed_in_the_physics_stage_resumes_its_rounds(tmp_path, monkeypatch, fake_clock):

@@ -467,13 +467,13 @@ def _add_design(sub) -> None:
         "--no-select",
         action="store_true",
         help="no select stage: the whole budget searches and each run keeps its "
-        "servo-playable candidate of lowest paper E (default: the last 15 %% of "
+        "servo-playable candidate of lowest paper E (default: the last 30 %% of "
         "the budget walks the candidates through the MuJoCo 'select' battery)",
     )
     d.add_argument(
         "--no-physics",
         action="store_true",
-        help="no physics search before the select stage (default: 35 %% of the budget "
+        help="no physics search before the select stage (default: 20 %% of the budget "
         "moves each run's network in MuJoCo, bipedjax.study.physics_search)",
     )
     d.add_argument(

@@ -16,7 +16,10 @@ success, then fewest falls, then lowest paper E; ``select=False`` is the choice 
 Before it, the physics stage (:data:`PHYSICS_FRACTION` of the budget, ``physics``) moves each
 run's lowest-E servo-playable candidate in MuJoCo (:mod:`bipedjax.study.physics_search`:
 output-bias offsets and a scale on the time-varying part, fitness a batched battery plus the
-paper's E above a target) and adds its best as one more candidate, walked first. The robot
+paper's E above a target) and adds two candidates: its best, walked first, and its safe start
+(the constant gait at the candidate's mean logits with the foot lift H at mid-range), walked
+second, so a run keeps the search's best only where it walks the select battery at least as
+well as that constant gait. The robot
 gets :data:`DESIGN_DOUBLE_SUPPORT` where its config has no double support
 (``double_support="auto"``).
 Every number says which E it is: the paper's (``E``) or the optimised one (``objective``).
@@ -98,12 +101,12 @@ RESULTS_FORMAT = "bipedjax.design/1"
 #: ``selection``; the run's gait is the one the battery chose.
 SELECT_FORMAT = "bipedjax.design/2"
 #: The select stage's share of the budget: the searching phases end at (1 - this) of it.
-SELECT_FRACTION = 0.15
+SELECT_FRACTION = 0.3
 #: Steps of each walk of the selection battery.
 SELECT_STEPS = 6
 #: The physics search's share of the budget (:mod:`bipedjax.study.physics_search`), before
 #: the select stage's: the searching phases end at (1 - this - SELECT_FRACTION) of it.
-PHYSICS_FRACTION = 0.35
+PHYSICS_FRACTION = 0.2
 #: The double-support fraction design gives a robot whose config has none
 #: (``double_support="auto"``): the robot the battery discriminates on (docs/ROBUSTNESS.md).
 DESIGN_DOUBLE_SUPPORT = 0.4
@@ -787,8 +790,8 @@ def _finish(
         oks.append(ok)
         firsts.append(int(np.argmin(score)))
     stage, phys_rec, phys_idx = None, None, None
-    if sel is not None and sel[5] is not None:  # the physics search: one more candidate a run
-        phys_idx = cand.shape[1]
+    if sel is not None and sel[5] is not None:  # the physics search: two more candidates a run
+        phys_idx = cand.shape[1]  # its best; phys_idx + 1: its safe start
         cand, phys_rec = _physics_stage(
             cand,
             firsts,
@@ -804,28 +807,27 @@ def _finish(
             say,
             fp["seeds"][0],
         )
-        o2 = np.asarray(objective_terms(cand[:, -1], cfg), np.float64)[:, None]
-        p2 = np.asarray(objective_terms(cand[:, -1], paper), np.float64)[:, None]
+        new = cand[:, phys_idx:].reshape(-1, cand.shape[2])  # (runs x 2, D)
+        o2 = np.asarray(objective_terms(new, cfg), np.float64).reshape(runs, 2, -1)
+        p2 = np.asarray(objective_terms(new, paper), np.float64).reshape(runs, 2, -1)
         obj, pap = np.concatenate([obj, o2], 1), np.concatenate([pap, p2], 1)
         for r in range(runs):
-            rolls[r].append(rollout(cand[r, -1], paper))
-            oks[r] = np.append(
-                oks[r],
-                _servo_ok(
-                    walk.walk_card(cand[r, -1], paper, simulate=False, roll=rolls[r][-1]), paper
-                ),
-            )
+            for x in cand[r, phys_idx:]:
+                rolls[r].append(rollout(x, paper))
+                card = walk.walk_card(x, paper, simulate=False, roll=rolls[r][-1])
+                oks[r] = np.append(oks[r], _servo_ok(card, paper))
     if sel is not None:
         bat, nthread, done, save, progress = sel[:5]
-        # rounds: each run's physics-search candidate (where a servo can play it), then its
-        # feasible candidates by paper E (the fallback alone where none is)
+        # rounds: each run's physics-search best and then its safe start (where a servo can
+        # play them), then its feasible candidates by paper E (the fallback alone where none is)
+        first = [] if phys_idx is None else [phys_idx, phys_idx + 1]
         order = [
             _distinct(
-                ([phys_idx] if phys_idx is not None and oks[r][phys_idx] else [])
+                [j for j in first if oks[r][j]]
                 + [
                     int(i)
                     for i in np.argsort(pap[r, :, 0], kind="stable")
-                    if oks[r][i] and i != phys_idx
+                    if oks[r][i] and i not in first
                 ]
                 or [firsts[r]],
                 cand[r],
@@ -1065,10 +1067,12 @@ _servo_ok = phys.playable  # a walk card's gait a servo can play
 
 
 def _origin(j: int, starts: int, phys_idx: int | None) -> dict[str, Any]:
-    """Where candidate j comes from: its start and phase ("physics": the physics search's,
-    start None)."""
+    """Where candidate j comes from: its start and phase ("physics": the physics search's
+    best, "physics start": its safe start; start None)."""
     if phys_idx is not None and j == phys_idx:
         return {"start": None, "from_phase": "physics"}
+    if phys_idx is not None and j == phys_idx + 1:
+        return {"start": None, "from_phase": "physics start"}
     return {"start": int(j % starts), "from_phase": "final" if j < starts else PHASES[0][0]}
 
 
@@ -1077,7 +1081,8 @@ def _physics_stage(
 ):
     """The physics search (:mod:`bipedjax.study.physics_search`) from each run's candidate
     ``firsts[r]`` until the select stage's share of the budget; resumable from ``sel``'s
-    held state. Returns (cand with the search's best appended (runs, C + 1, D), record)."""
+    held state. Returns (cand with the search's best and its safe start appended
+    (runs, C + 2, D), record)."""
     bat, nthread, done, save, progress, held = sel
     runs = cand.shape[0]
     bases = np.stack([cand[r, firsts[r]] for r in range(runs)])
@@ -1121,6 +1126,7 @@ def _physics_stage(
         state["done"] = True
         save(done, state)
     best = phys.best_weights(bases, state, paper)
+    safe = phys.safe_start_weights(bases, state, paper)
     rec = {
         "battery": phys.search_battery().to_dict(),
         "e_target": e_target,
@@ -1129,7 +1135,7 @@ def _physics_stage(
         "started_s": t_in,
         "state": state,
     }
-    return np.concatenate([cand, best[:, None]], axis=1), rec
+    return np.concatenate([cand, best[:, None], safe[:, None]], axis=1), rec
 
 
 def _selection_table(r, chosen, order, walked, done, pap, obj, starts, ok, phys_idx=None):

@@ -51,6 +51,7 @@ __all__ = [
     "START_ORDER",
     "UNPLAYABLE",
     "best_weights",
+    "safe_start_weights",
     "episode_loss",
     "fitness",
     "output_center",
@@ -393,3 +394,13 @@ def best_weights(bases: np.ndarray, state: dict, config: Config) -> np.ndarray:
         config,
         np.asarray(state["centers"]),
     )
+
+
+def safe_start_weights(bases: np.ndarray, state: dict, config: Config) -> np.ndarray:
+    """(R, D) each run's safe start as weights: the constant gait at the base's mean logits
+    with the foot lift H at mid-range (:func:`starts`' point 3, the first of
+    :data:`START_ORDER`), the start that held the search battery best in docs/DESIGN.md."""
+    bases = np.asarray(bases, np.float32)
+    centers = np.asarray(state["centers"])
+    x = np.stack([starts(b, c, config)[START_ORDER[0]] for b, c in zip(bases, centers)])
+    return subspace_weights(bases, x, config, centers)
