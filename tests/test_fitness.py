@@ -377,3 +377,20 @@ def test_import_sets_the_cpu_flags_only_where_nobody_chose(case):
         assert out == "--xla_cpu_enable_fast_math=false", out
     else:
         assert out == "", out
+
+
+def test_fitness_under_a_callers_jit_with_a_closed_over_config_and_two_shapes():
+    """``jax.jit(lambda w: fitness(w, cfg))`` called with two population sizes: the config's
+    time tables are cached as concrete arrays, not as the first trace's values (which leaked
+    into the second trace), and both calls equal the eager fitness."""
+    from bipedjax.model import loop
+
+    cfg = bj.Config(n_samples=59)
+    loop._TABLES.pop((hash(cfg), cfg), None)  # this config first seen inside the jit
+    f = jax.jit(lambda w: bj.fitness(w, cfg))
+    rng = np.random.default_rng(5)
+    for n in (3, 5):
+        w = (0.3 * rng.standard_normal((n, cfg.dim))).astype(np.float32)
+        got = np.asarray(f(w))
+        assert got.shape == (n,)
+        np.testing.assert_array_equal(got, np.asarray(bj.fitness(w, cfg)))

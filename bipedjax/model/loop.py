@@ -131,7 +131,10 @@ def loop_tables(config: Config) -> LoopTables:
     if tables is None:
         if len(_TABLES) >= 64:
             _TABLES.clear()
-        tables = _TABLES[key] = _tables(config)
+        # concrete arrays even inside a caller's jit (a closed-over config): a traced value
+        # kept here would leak into the next trace of another shape
+        with jax.ensure_compile_time_eval():
+            tables = _TABLES[key] = _tables(config)
     return tables
 
 
