@@ -25,6 +25,46 @@ def git_commit(rev: str = "HEAD") -> str:
     ).stdout.strip()
 
 
+def tree_state(*paths: str) -> dict:
+    """``commit`` (short HEAD) and ``dirty`` (uncommitted changes to tracked files under
+    ``paths`` of the repository, default all of it), for a results file's stamp."""
+    status = subprocess.run(
+        ["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no", "--", *paths],
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    return {"commit": git_commit(), "dirty": bool(status)}
+
+
+def stamp(m: dict) -> str:
+    """``commit X`` (``with uncommitted changes to bipedjax/`` where ``m['dirty']``), the
+    machine, and the load average at the start and the end, from a results file's meta."""
+    tree = f"commit {m['commit']}" + (
+        " with uncommitted changes to bipedjax/" if m.get("dirty") else ""
+    )
+    load = (
+        f"load average {m['loadavg_start']:.2f} at the start, "
+        if "loadavg_start" in m
+        else "load average "
+    )
+    return (
+        f"{tree}, {m.get('cpu_model') or m['machine']}, {m['cpus']} CPUs, device {m['device']}, "
+        f"jax {m['jax']} ({load}{m['loadavg_end'][0]:.2f} at the end)"
+    )
+
+
+def command(script: str, argv: list[str]) -> str:
+    """``python benchmarks/SCRIPT ARGS`` as a shell would take it, in backquotes."""
+    import shlex
+
+    return "`" + " ".join(["python", f"benchmarks/{script}", *map(shlex.quote, argv)]) + "`"
+
+
+def utc_now() -> str:
+    """The time now, UTC, to the minute: ``2026-12-24 08:30 UTC``."""
+    return time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+
+
 def meta(**extra) -> dict:
     """Machine, versions and load average, plus the script's own settings."""
     out = dict(

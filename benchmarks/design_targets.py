@@ -561,7 +561,7 @@ def _frontier(payload) -> list[str]:
         t = [
             x
             for x in (r.get("selection") or {}).get("table", [])
-            if x["walked"] and x["from_phase"] != "physics"
+            if x["walked"] and x["from_phase"] not in ("physics", "physics start")
         ]
         if t:
             x = min(t, key=lambda x: x["E"])
@@ -576,7 +576,13 @@ def _frontier(payload) -> list[str]:
     ]
     out += [
         f"- **Battery success against E.** {sum(c == 'physics' for c in chosen)} of "
-        f"{len(runs)} runs chose the physics search's gait; the chosen gaits' paper E is "
+        f"{len(runs)} runs chose the physics search's best"
+        + (
+            f", {sum(c == 'physics start' for c in chosen)} its safe start"
+            if "physics start" in chosen
+            else ""
+        )
+        + "; the chosen gaits' paper E is "
         f"median {np.median(e):.1f} cm² ({np.median(e) / e_const:.2f} x the best constant "
         "gait's)"
         + (
@@ -589,7 +595,8 @@ def _frontier(payload) -> list[str]:
             f"Of those candidates the select stage walked {len(low)}: select-battery success "
             f"median {100 * np.median([b for _, b in low]):.0f} %. "
             if low
-            else "The select stage's budget walked none of those candidates. "
+            else "The select stage's budget walked none of those candidates (it walks the "
+            "physics search's best and its safe start first). "
         )
         + "The network's time-varying gait parameters are what lowers E below the "
         "constant gaits', and the points that hold the battery are the constant gaits near "

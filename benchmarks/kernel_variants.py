@@ -27,8 +27,14 @@ member.
 
 Writes ``--out`` (default ``docs/data/kernel_variants.json``) and the newest table of
 docs/PERFORMANCE.md's "The kernel against a naive vmap and a hand-written variant" (between
-:data:`BEGIN` and :data:`END`; ``--doc ''``: no page, as for the carry layouts' call);
-``--render-only`` writes that section again from the JSON.
+:data:`BEGIN` and :data:`END`; ``--doc ''``: no page); ``--render-only`` writes that section
+again from the JSON. ``--section layouts`` (the carry layouts: scripts/regenerate_docs.sh runs
+it with ``--kernels fitness rows one-array --xla cli --scale 1``) writes
+``docs/data/kernel_layouts.json`` and the table of "Carry layouts of the closed loop" instead
+(between :data:`LAYOUTS_BEGIN` and :data:`LAYOUTS_END`; the JSON records which section).
+
+    python benchmarks/kernel_variants.py --section layouts --kernels fitness rows one-array \
+        --xla cli --scale 1 [--render-only]
 """
 
 from __future__ import annotations
@@ -43,12 +49,22 @@ import time
 
 import numpy as np
 
-from _common import git_commit, meta, write_json, write_section
+from _common import command, git_commit, meta, stamp, tree_state, write_json, write_section
 
 SETTINGS = ("xla-default", "import", "cli")
 #: The markers of the section this script writes in docs/PERFORMANCE.md.
 BEGIN = "<!-- kernel_variants.py writes from here; do not edit by hand -->"
 END = "<!-- kernel_variants.py writes up to here -->"
+#: The markers of the carry layouts' section (``--section layouts``).
+LAYOUTS_BEGIN = (
+    "<!-- kernel_variants.py --section layouts writes from here; do not edit by hand -->"
+)
+LAYOUTS_END = "<!-- kernel_variants.py --section layouts writes up to here -->"
+#: Each section's markers and default JSON.
+SECTIONS = {
+    "variants": (BEGIN, END, "docs/data/kernel_variants.json"),
+    "layouts": (LAYOUTS_BEGIN, LAYOUTS_END, "docs/data/kernel_layouts.json"),
+}
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
@@ -410,10 +426,19 @@ def main(argv=None):
     )
     ap.add_argument("--xla", nargs="+", default=list(SETTINGS), choices=SETTINGS)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--out", default="docs/data/kernel_variants.json")
+    ap.add_argument(
+        "--section",
+        choices=list(SECTIONS),
+        default="variants",
+        help="the section of --doc to write: the naive / variant / fitness table (variants) or "
+        "the carry layouts' (layouts)",
+    )
+    ap.add_argument("--out", default=None, help="the JSON (default: the section's, docs/data/)")
     ap.add_argument("--doc", default=os.path.join(ROOT, "docs", "PERFORMANCE.md"))
     ap.add_argument("--render-only", action="store_true", help="only --doc, from --out's JSON")
     args = ap.parse_args(argv)
+    if args.out is None:
+        args.out = SECTIONS[args.section][2]
     if args.render_only:
         with open(args.out) as fh:
             write_doc(json.load(fh), args.doc, args.out)
@@ -445,6 +470,13 @@ def main(argv=None):
         env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "BIPEDJAX_XLA_FLAGS")}
         out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=env).stdout
         rows += json.loads(out)
+    extra = {}
+    if args.section != "variants":  # the variants' JSON keeps the keys it always had
+        extra = dict(
+            section=args.section,
+            argv=sys.argv[1:] if argv is None else list(argv),
+            dirty=tree_state("bipedjax")["dirty"],
+        )
     data = {
         "meta": meta(
             repeats=args.repeats,
@@ -453,6 +485,7 @@ def main(argv=None):
             commit=git_commit(),
             started=started.isoformat(timespec="minutes"),
             loadavg_start=load_start,
+            **extra,
         ),
         "rows": rows,
     }
@@ -466,6 +499,8 @@ def main(argv=None):
 def render(data: dict, source: str) -> str:
     """The table of one run (``source``: its JSON) with its stamp."""
     m, rows = data["meta"], data["rows"]
+    if m.get("section", "variants") == "layouts":
+        return render_layouts(data, source)
     lines = [
         f"`python benchmarks/kernel_variants.py --repeats {m['repeats']}`, "
         f"{m['started'].replace('T', ' ')[:16]} UTC, commit {m['commit']}, "
@@ -518,14 +553,43 @@ def render(data: dict, source: str) -> str:
                 for want in [{50: 4.0, 500: 8.0}.get(r["pop_size"])]
                 if r["xla"] == "import" and want
             )
-            + ". One run on one host: the ratios move between runs (the earlier ones below).",
+            + ". One run on one host: the ratios move between runs (earlier runs: "
+            "[log/PERFORMANCE.md](log/PERFORMANCE.md#the-kernel-against-a-naive-vmap-and-a-hand-"
+            "written-variant-benchmarkskernel_variantspy)).",
         ]
     return "\n".join(lines) + "\n"
 
 
+def render_layouts(data: dict, source: str) -> str:
+    """The carry layouts' table of one ``--section layouts`` run (``source``: its JSON)."""
+    m, rows = data["meta"], data["rows"]
+    lines = [
+        f"{command('kernel_variants.py', m['argv'])}, {m['started'].replace('T', ' ')[:16]} "
+        f"UTC, {stamp(m)}; XLA flags: "
+        + ", ".join(dict.fromkeys(f"`{r['xla']}`" for r in rows))
+        + f" (one process each); weights N(0, {m['scale']:g}^2), {m['repeats']} interleaved "
+        "repeats, medians; the CPU time of the process (`time.process_time`) is the steadier "
+        f"column. Written by the script from `{source}` (`--render-only` writes it again).",
+        "",
+        "| XLA flags | NP | kernel | evals/s (wall) | evals/s (CPU) | vs fitness (wall / CPU) "
+        "| E bit-identical to fitness |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['xla']} | {r['pop_size']} | {r['kernel']} | {r['evals_per_s']:.0f} | "
+            f"{r['cpu_evals_per_s']:.0f} | {_ratio(rows, r, 'evals_per_s', 'fitness')} / "
+            f"{_ratio(rows, r, 'cpu_evals_per_s', 'fitness')} | "
+            f"{'yes' if r['bit_identical'] else 'no'} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def write_doc(data: dict, doc: str, source: str) -> None:
-    """Replace the section between :data:`BEGIN` and :data:`END` of ``doc`` by :func:`render`."""
-    write_section(doc, BEGIN, END, "\n\n" + render(data, source) + "\n")
+    """Replace the section of ``doc`` between the markers of the run's section (:data:`BEGIN`
+    and :data:`END`, or :data:`LAYOUTS_BEGIN` and :data:`LAYOUTS_END`) by :func:`render`."""
+    begin, end, _ = SECTIONS[data["meta"].get("section", "variants")]
+    write_section(doc, begin, end, "\n\n" + render(data, source) + "\n")
 
 
 if __name__ == "__main__":

@@ -5,24 +5,32 @@ over the whole walk from standing), the ZMP of eq. 5 of the robot's motion again
 reference (RMS, margin in the foot), the periodic step's boundary jump, the joint speeds, and
 the MuJoCo playback of 6 and 20 steps (fell? distance / nominal), for the default preview
 gait (one pass of Kajita's dynamics filter), the cart-table CoM alone (no filter), and, for
-context, the open-loop constant gait of docs/DESIGN.md's best constant gait. Writes
-``docs/PREVIEW.md`` and ``results/bench/preview_card.json``. About 1 minute on 2 cores.
+context, the open-loop constant gait of docs/DESIGN.md's best constant gait. Writes the raw
+numbers to ``results/bench/preview_card.json`` (``--out``, git-ignored) and to
+``docs/data/preview_card.json`` (``--json``, committed: everything the page shows, with the
+run's date, commit, machine and load average), and ``docs/PREVIEW.md`` (:func:`page`) from
+them. ``--render-only`` writes the page again from ``--json`` alone (no measurement). About 1
+minute on 2 cores.
 
     python benchmarks/preview_card.py [--doc docs/PREVIEW.md] [--out results/bench]
+        [--json docs/data/preview_card.json] [--render-only]
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
+import shlex
+import subprocess
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 
-from _common import meta, write_json  # noqa: E402
+from _common import ROOT, git_commit, meta, write_json  # noqa: E402
 from bipedjax import Config, sim  # noqa: E402
 from bipedjax.study import preview as pv  # noqa: E402
 from bipedjax.study import walk  # noqa: E402
@@ -79,14 +87,24 @@ def _f(v, fmt="{:.3f}"):
     return "—" if v is None else fmt.format(v)
 
 
-def render(payload: dict, cmd: str) -> str:
+def page(payload: dict, source: str) -> str:
+    """docs/PREVIEW.md from a payload (as ``docs/data/preview_card.json`` holds it), citing
+    ``source`` for its raw numbers."""
+    return render(payload, source)
+
+
+def render(payload: dict, source: str) -> str:
     info = payload["meta"]
     pre = payload["rows"][0]["preview"]
+    tree = f"commit {info['commit']}" + (
+        " with uncommitted changes to bipedjax/" if info.get("dirty") else ""
+    )
     lines = [
         "# Preview control of the ZMP: the baseline (Kajita et al., ICRA 2003)",
         "",
-        f"Written by `benchmarks/preview_card.py` (`{cmd}`, run on {info['date']}; raw numbers "
-        "in `results/bench/preview_card.json`); do not edit by hand.",
+        f"Written by `benchmarks/preview_card.py` (`{info['command']}`, run on "
+        f"{info['date']} UTC at {tree}; raw numbers in `{source}`, from which `--render-only` "
+        "writes this page again); do not edit by hand.",
         "",
         "The method a roboticist would pick instead of the NARX-MLP: the cart-table (linear "
         "inverted pendulum) model p = c - (z_c/g) c'' of each horizontal axis, sampled at "
@@ -180,13 +198,39 @@ def render(payload: dict, cmd: str) -> str:
 
 
 def main(argv=None):
+    argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--doc", default="docs/PREVIEW.md")
     ap.add_argument("--out", default="results/bench")
+    ap.add_argument(
+        "--json",
+        default="docs/data/preview_card.json",
+        help="the raw summary the page cites, committed beside it",
+    )
+    ap.add_argument(
+        "--render-only", action="store_true", help="only write --doc from --json (no runs)"
+    )
     args = ap.parse_args(argv)
+    source = os.path.relpath(os.path.abspath(args.json), ROOT)
+    if args.render_only:
+        with open(args.json) as fh:
+            _write_page(page(json.load(fh), source), args.doc)
+        return
     config = Config()
     payload = measure(config)
-    payload["meta"] = meta(date=datetime.date.today().isoformat(), config=config.to_dict())
+    payload["meta"] = meta(
+        date=datetime.datetime.now(datetime.timezone.utc).date().isoformat(),
+        command=" ".join(["python", "benchmarks/preview_card.py", *map(shlex.quote, argv)]),
+        commit=git_commit() or None,
+        dirty=bool(
+            subprocess.run(
+                ["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no", "bipedjax"],
+                capture_output=True,
+                text=True,
+            ).stdout.strip()
+        ),
+        config=config.to_dict(),
+    )
     for r in payload["rows"]:
         c, s6, s20 = r["card"], r["sim6"], r["sim20"]
         pre = r.get("preview") or {}
@@ -198,10 +242,15 @@ def main(argv=None):
             f"{_f(s20['distance_ratio'], '{:.2f}')}"
         )
     write_json(os.path.join(args.out, "preview_card.json"), payload)
-    cmd = "python benchmarks/preview_card.py" + (" " + " ".join(argv or sys.argv[1:])).rstrip()
-    with open(args.doc, "w") as fh:
-        fh.write(render(payload, cmd.strip()))
-    print(f"wrote {args.doc}")
+    write_json(args.json, payload)
+    with open(args.json) as fh:  # the page from the committed file's numbers, as --render-only
+        _write_page(page(json.load(fh), source), args.doc)
+
+
+def _write_page(text: str, doc: str) -> None:
+    with open(doc, "w") as fh:
+        fh.write(text)
+    print(f"wrote {doc}")
 
 
 if __name__ == "__main__":

@@ -16,19 +16,24 @@ PY=${PY:-.venv/bin/python}
 if [ "${SKIP_INSTALL:-0}" != 1 ]; then
     $PY -m pip install -q -e ".[test,sim,bench]"
 fi
-$PY benchmarks/fitness_throughput.py          # docs/PERFORMANCE.md quotes its JSON
-$PY benchmarks/optimizer_bookkeeping.py
+# docs/PERFORMANCE.md's fitness throughput and optimizer bookkeeping sections, docs/data/
+$PY benchmarks/fitness_throughput.py --out docs/data/fitness_throughput.json --doc docs/PERFORMANCE.md
+$PY benchmarks/optimizer_bookkeeping.py --out docs/data/optimizer_bookkeeping.json \
+    --doc docs/PERFORMANCE.md
 $PY benchmarks/optimizer_wall_time.py         # the speed section of docs/RESULTS.md
 $PY benchmarks/study.py --ablations           # docs/RESULTS.md, docs/img/, docs/data/results.json (hours on 2 cores)
 $PY benchmarks/design_targets.py             # docs/DESIGN.md, docs/data/design_targets.json
 $PY benchmarks/fixed_cost.py --warm-repeats 7  # PERFORMANCE.md's newest fixed-cost section, docs/data/fixed_cost.json
-$PY benchmarks/kernel_variants.py             # PERFORMANCE.md's naive / variant / fitness table, docs/data/kernel_variants.json
-$PY benchmarks/kernel_variants.py --kernels fitness rows one-array --xla cli --scale 1 \
-    --out results/bench/kernel_layouts.json --doc ""  # its carry-layout table (by hand)
+$PY benchmarks/kernel_variants.py --repeats 31  # PERFORMANCE.md's naive / variant / fitness table, docs/data/kernel_variants.json
+# PERFORMANCE.md's carry-layout table, docs/data/kernel_layouts.json
+$PY benchmarks/kernel_variants.py --section layouts --kernels fitness rows one-array --xla cli --scale 1
 $PY benchmarks/preview_card.py                # docs/PREVIEW.md, the preview-control baseline
 $PY benchmarks/double_support.py              # docs/MODEL_NOTES.md, "Double support"
+$PY benchmarks/double_support.py --config examples/long_legs.toml --out results/bench/double_support_long_legs.json  # its long-legged robot's entry
 $PY benchmarks/multiprocess_overhead.py       # docs/SCALING.md's newest section, docs/data/multiprocess_overhead.json
-$PY benchmarks/robustness_speed.py            # the robustness battery's speed, docs/PERFORMANCE.md
+# the robustness battery's speed: docs/PERFORMANCE.md's section, docs/data/robustness_speed.json
+$PY benchmarks/robustness_speed.py --mode open closed --out docs/data/robustness_speed.json \
+    --doc docs/PERFORMANCE.md
 # docs/ROBUSTNESS.md, docs/data/robustness.json: the baselines and design_targets.py's design gaits
 $PY benchmarks/robustness_report.py --design "double support 0.4=results/bench/design/design/results.json"
 $PY benchmarks/feedback_gains.py              # docs/FEEDBACK.md, docs/data/feedback_gains.json

@@ -176,3 +176,146 @@ def test_every_regenerate_docs_command_parses(tmp_path):
 
 def _shell_quote(text: str) -> str:
     return "'" + text.replace("'", "'\"'\"'") + "'"
+
+
+def test_preview_md_is_its_committed_data_rendered():
+    """docs/PREVIEW.md from docs/data/preview_card.json (``preview_card.page``, as
+    ``--render-only`` writes it)."""
+    pc = _bench("preview_card")
+    payload = json.loads(_read("docs", "data", "preview_card.json"))
+    assert pc.page(payload, "docs/data/preview_card.json") == _read("docs", "PREVIEW.md")
+
+
+def test_model_notes_double_support_section_is_its_committed_data_rendered(tmp_path):
+    """docs/MODEL_NOTES.md's section "Measured: the best constant gait per f" from
+    docs/data/double_support.json, both robots' entries (``double_support.write_doc``, as
+    ``--render-only`` writes it); the rest of the page kept."""
+    ds = _bench("double_support")
+    doc = tmp_path / "MODEL_NOTES.md"
+    shutil.copyfile(os.path.join(DOCS, "MODEL_NOTES.md"), doc)
+    source = "docs/data/double_support.json"
+    data = json.loads(_read(*source.split("/")))
+    assert set(data["robots"]) == {ds.DEFAULT, "examples/long_legs.toml"}
+    ds.write_doc(data, str(doc), source)
+    assert doc.read_text() == _read("docs", "MODEL_NOTES.md")
+    assert ds.render(data, source) in doc.read_text()
+
+
+#: The sections of docs/PERFORMANCE.md written by the scripts that had none before issue 22's
+#: log (docs/log/): (script, its committed JSON).
+_NEW_SECTIONS = [
+    ("fitness_throughput", "docs/data/fitness_throughput.json"),
+    ("optimizer_bookkeeping", "docs/data/optimizer_bookkeeping.json"),
+    ("robustness_speed", "docs/data/robustness_speed.json"),
+    ("kernel_variants", "docs/data/kernel_layouts.json"),  # --section layouts
+]
+
+
+@pytest.mark.parametrize("script, source", _NEW_SECTIONS)
+def test_new_sections_are_their_committed_data_rendered(tmp_path, script, source):
+    """The fitness-throughput, bookkeeping, robustness-battery and carry-layout sections of
+    docs/PERFORMANCE.md from their docs/data/ JSON, by ``benchmarks/<script>.py --render-only``
+    on a copy of the page: the copy equals the page byte for byte."""
+    doc = tmp_path / "PERFORMANCE.md"
+    shutil.copyfile(os.path.join(DOCS, "PERFORMANCE.md"), doc)
+    subprocess.run(
+        [
+            sys.executable,
+            os.path.join(BENCH, f"{script}.py"),
+            "--render-only",
+            "--out",
+            source,
+            "--doc",
+            str(doc),
+        ],
+        check=True,
+        cwd=ROOT,
+        capture_output=True,
+        timeout=300,
+    )
+    assert doc.read_text() == _read("docs", "PERFORMANCE.md")
+    data = json.loads(_read(*source.split("/")))
+    assert _bench(script).render(data, source) in doc.read_text()
+
+
+def test_every_marked_section_is_checked():
+    """Every ``<!-- X writes from here -->`` section of docs/PERFORMANCE.md and docs/SCALING.md
+    is one the tests above render again (a new script-written section needs its test)."""
+    import re
+
+    want = {
+        "PERFORMANCE.md": {
+            "fitness_throughput.py",
+            "optimizer_bookkeeping.py",
+            "kernel_variants.py --section layouts",
+            "kernel_variants.py",
+            "fixed_cost.py",
+            "robustness_speed.py",
+        },
+        "SCALING.md": {"multiprocess_overhead.py"},
+    }
+    for page, names in want.items():
+        text = _read("docs", page)
+        begins = re.findall(r"<!-- (.+?) writes from here; do not edit by hand -->", text)
+        ends = re.findall(r"<!-- (.+?) writes up to here -->", text)
+        assert sorted(begins) == sorted(ends) == sorted(names), page
+
+
+def _slugs(markdown: str) -> set[str]:
+    """The anchors GitHub gives the headings of a page (lower case, punctuation but ``-`` and
+    ``_`` dropped, spaces as ``-``, ``-1``, ``-2`` ... for repeats; code fences skipped)."""
+    import re
+
+    seen: dict[str, int] = {}
+    out = set()
+    fence = False
+    for line in markdown.splitlines():
+        if line.startswith("```"):
+            fence = not fence
+        m = None if fence else re.match(r"#{1,6} (.+)", line)
+        if not m:
+            continue
+        slug = re.sub(r"[^\w\- ]", "", m.group(1).strip().lower()).replace(" ", "-")
+        n = seen.get(slug, 0)
+        seen[slug] = n + 1
+        out.add(slug if n == 0 else f"{slug}-{n}")
+    return out
+
+
+def test_links_to_and_within_the_performance_pages_resolve():
+    """Relative links of docs/PERFORMANCE.md, docs/SCALING.md and their logs (docs/log/), and
+    every link of docs/ and README.md into those four pages, name a file that exists and, with
+    ``#anchor``, a heading of it."""
+    import re
+
+    owned = ["PERFORMANCE.md", "SCALING.md", "log/PERFORMANCE.md", "log/SCALING.md"]
+    owned_abs = {os.path.normpath(os.path.join(DOCS, p)) for p in owned}
+    pages = [os.path.join(ROOT, "README.md")] + [
+        os.path.join(d, n) for d, _, ns in os.walk(DOCS) for n in ns if n.endswith(".md")
+    ]
+    checked = 0
+    for page in pages:
+        with open(page) as fh:
+            text = fh.read()
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            if re.match(r"[a-z]+:", target):
+                continue
+            path, _, anchor = target.partition("#")
+            dest = os.path.normpath(os.path.join(os.path.dirname(page), path)) if path else page
+            if os.path.normpath(page) not in owned_abs and dest not in owned_abs:
+                continue
+            assert os.path.exists(dest), f"{page}: {target}"
+            if anchor:
+                with open(dest) as fh:
+                    assert anchor in _slugs(fh.read()), f"{page}: {target}"
+            checked += 1
+    assert checked > 0
+
+
+def test_logs_say_what_they_are():
+    """docs/log/PERFORMANCE.md and docs/log/SCALING.md open with the notebook's header."""
+    for page in ("PERFORMANCE.md", "SCALING.md"):
+        text = _read("docs", "log", page)
+        assert text.startswith("# Lab notebook")
+        assert f"moved here from\ndocs/{page} on 2026-12-24" in text
+        assert "Not regenerated" in text and f"(../{page})" in text
