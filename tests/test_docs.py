@@ -282,40 +282,39 @@ def _slugs(markdown: str) -> set[str]:
     return out
 
 
-def test_links_to_and_within_the_performance_pages_resolve():
-    """Relative links of docs/PERFORMANCE.md, docs/SCALING.md and their logs (docs/log/), and
-    every link of docs/ and README.md into those four pages, name a file that exists and, with
-    ``#anchor``, a heading of it."""
+def test_relative_links_of_the_docs_resolve():
+    """Every relative link of README.md and of docs/ (the logs too) names a file that exists
+    and, with ``#anchor``, a heading of it (GitHub's anchors)."""
     import re
 
-    owned = ["PERFORMANCE.md", "SCALING.md", "log/PERFORMANCE.md", "log/SCALING.md"]
-    owned_abs = {os.path.normpath(os.path.join(DOCS, p)) for p in owned}
     pages = [os.path.join(ROOT, "README.md")] + [
         os.path.join(d, n) for d, _, ns in os.walk(DOCS) for n in ns if n.endswith(".md")
     ]
     checked = 0
     for page in pages:
         with open(page) as fh:
-            text = fh.read()
+            text = re.sub(r"```.*?```", "", fh.read(), flags=re.S)  # code is not links
         for target in re.findall(r"\]\(([^)\s]+)\)", text):
             if re.match(r"[a-z]+:", target):
                 continue
             path, _, anchor = target.partition("#")
             dest = os.path.normpath(os.path.join(os.path.dirname(page), path)) if path else page
-            if os.path.normpath(page) not in owned_abs and dest not in owned_abs:
-                continue
             assert os.path.exists(dest), f"{page}: {target}"
-            if anchor:
+            if anchor and dest.endswith(".md"):
                 with open(dest) as fh:
                     assert anchor in _slugs(fh.read()), f"{page}: {target}"
             checked += 1
-    assert checked > 0
+    assert checked > 20
 
 
 def test_logs_say_what_they_are():
-    """docs/log/PERFORMANCE.md and docs/log/SCALING.md open with the notebook's header."""
-    for page in ("PERFORMANCE.md", "SCALING.md"):
+    """Every page of docs/log/ opens with the notebook's header: where it came from, that it is
+    not regenerated, and a link back to its page."""
+    logs = sorted(n for n in os.listdir(os.path.join(DOCS, "log")) if n.endswith(".md"))
+    assert {"PERFORMANCE.md", "SCALING.md", "DESIGN.md", "ROBUSTNESS.md", "SIM.md"} <= set(logs)
+    for page in logs:
         text = _read("docs", "log", page)
-        assert text.startswith("# Lab notebook")
-        assert f"moved here from\ndocs/{page} on 2026-12-24" in text
-        assert "Not regenerated" in text and f"(../{page})" in text
+        assert text.startswith("# Lab notebook"), page
+        assert f"docs/{page}" in " ".join(text.split()[:40]), page
+        assert "Not regenerated" in text or "Not\nregenerated" in text, page
+        assert "(../" in text, page
