@@ -423,6 +423,9 @@ def render(payload, source: str) -> str:
         tbl = [t for t in sel.get("table", []) if t["candidate"] == sel.get("chosen")]
         sel_s = f"{tbl[0]['success']}/{tbl[0]['episodes']}" if tbl and tbl[0]["walked"] else "-"
         srch = f"{ph['best_success']}/8" if r["from_phase"] == "physics" and ph else "-"
+        first = (payload.get("physics") or {}).get("evaluated") or [{}]
+        if r["from_phase"] == "physics start" and "success" in first[0]:
+            srch = f"{first[0]['success'][r['run'] - 1][0]}/8"  # round 1: the safe start
         env = b["summary"]["push_envelope_cm_s"]
         lines.append(
             f"| {k}{' (median)' if k == names[med] else ''} | {r['from_phase']} | "
