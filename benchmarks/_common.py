@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import shlex
 import subprocess
 import time
 from importlib.metadata import PackageNotFoundError, version
@@ -55,8 +56,6 @@ def stamp(m: dict) -> str:
 
 def command(script: str, argv: list[str]) -> str:
     """``python benchmarks/SCRIPT ARGS`` as a shell would take it, in backquotes."""
-    import shlex
-
     return "`" + " ".join(["python", f"benchmarks/{script}", *map(shlex.quote, argv)]) + "`"
 
 

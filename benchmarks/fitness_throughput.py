@@ -60,9 +60,7 @@ def main(argv=None):
     rng = np.random.default_rng(0)
     for accel in ("fd", "ad"):
         cfg = bj.Config(accel=accel)
-        # the config as an argument (a pytree of float leaves), as the optimizers pass it: a
-        # config closed over as a constant makes loop_tables cache the tables of the first
-        # trace, whose tracers the trace of the next population size then meets
+        # the config as an argument (a pytree of float leaves), as the optimizers pass it
         f = jax.jit(lambda w, c: bj.fitness(w, c))
         for npop in args.sizes:
             w = rng.uniform(-20, 20, (npop, cfg.dim)).astype(np.float32)
