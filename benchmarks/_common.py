@@ -37,6 +37,14 @@ def tree_state(*paths: str) -> dict:
     return {"commit": git_commit(), "dirty": bool(status)}
 
 
+def run_fields(argv: list[str], started: str, loadavg_start: float) -> dict:
+    """A run's stamp fields for :func:`meta`: its arguments, start time (:func:`utc_now`), the
+    load average at the start, and :func:`tree_state` of bipedjax/ (commit, dirty)."""
+    return dict(
+        argv=list(argv), started=started, loadavg_start=loadavg_start, **tree_state("bipedjax")
+    )
+
+
 def stamp(m: dict) -> str:
     """``commit X`` (``with uncommitted changes to bipedjax/`` where ``m['dirty']``), the
     machine, and the load average at the start and the end, from a results file's meta."""

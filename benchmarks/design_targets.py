@@ -670,8 +670,9 @@ PROBES = (
 )
 EARLIER = (
     "The kinematic search's frontier before the physics stages (2026-12-15, the paper's model "
-    "without double support) and `design --robust-plants 8` against the feedback-free design "
-    "(2026-12-23) were measured by hand or by earlier versions of this script: "
+    "without double support), `design --robust-plants 8` against the feedback-free design "
+    "(2026-12-23) and the physics search without its paper-E term (2026-12-24) were measured "
+    "by hand or by earlier versions of this script: "
     "[log/DESIGN.md](log/DESIGN.md), each entry with its date, host and commands; not "
     "regenerated."
 )

@@ -27,7 +27,7 @@ import numpy as np
 
 from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
-from _common import command, meta, median_time, stamp, tree_state, utc_now, write_json
+from _common import command, meta, median_time, run_fields, stamp, utc_now, write_json
 from _common import write_section
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "tests"))
@@ -104,10 +104,7 @@ def main(argv=None):
             repeats=args.repeats,
             numpy_repeats=args.numpy_repeats,
             sizes=args.sizes,
-            argv=sys.argv[1:] if argv is None else list(argv),
-            started=started,
-            loadavg_start=load_start,
-            **tree_state("bipedjax"),
+            **run_fields(sys.argv[1:] if argv is None else list(argv), started, load_start),
         ),
         "rows": rows,
     }

@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from _common import command, meta, stamp, tree_state, utc_now, write_json, write_section
+from _common import command, meta, run_fields, stamp, utc_now, write_json, write_section
 from bipedjax.xla_setup import configure_cpu
 from bipedjax import optimizers as opt
 
@@ -133,10 +133,7 @@ def main(argv=None):
             pop_size=NP,
             dim=D,
             generations=g,
-            argv=sys.argv[1:] if argv is None else list(argv),
-            started=started,
-            loadavg_start=load_start,
-            **tree_state("bipedjax"),
+            **run_fields(sys.argv[1:] if argv is None else list(argv), started, load_start),
         ),
         "rows": rows,
     }

@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import command, meta, stamp, tree_state, utc_now, write_json  # noqa: E402
+from _common import command, meta, run_fields, stamp, utc_now, write_json  # noqa: E402
 from _common import write_section  # noqa: E402
 
 #: The markers of the section this script writes in docs/PERFORMANCE.md.
@@ -92,10 +92,7 @@ def _measure(a) -> dict:
             episodes_of_steps=n_steps,
             longest_steps=max(e.steps for e in bat.episodes),
             mujoco=mujoco.__version__,
-            argv=sys.argv[1:],
-            started=started,
-            loadavg_start=load_start,
-            **tree_state("bipedjax"),
+            **run_fields(sys.argv[1:], started, load_start),
         ),
         "rows": rows,
     }
