@@ -186,10 +186,17 @@ def main() -> None:
             "cpus": os.cpu_count(),
             "out": a.out,
         },
-        "robots": results,
+        "robots": {robot: summaries(res) for robot, res in results.items()},
     }
     files.atomic_write_json(a.data, data)
     write_doc(files.read_json(a.data), source=a.data)  # as --render-only reads it
+
+
+def summaries(res: dict) -> dict:
+    """``res`` (a robot's robustness results) without each gait's per-episode measures: what
+    the page is rendered from, small enough to commit (the whole file stays under --out)."""
+    gaits = {n: {k: v for k, v in g.items() if k != "episodes"} for n, g in res["gaits"].items()}
+    return dict(res, gaits=gaits)
 
 
 def _check(tg: dict) -> str:

@@ -94,8 +94,12 @@ def test_robustness_md_is_its_committed_data_rendered(tmp_path):
 
     doc = tmp_path / "ROBUSTNESS.md"
     shutil.copyfile(os.path.join(DOCS, "ROBUSTNESS.md"), doc)
-    rr.write_doc(files.read_json(os.path.join(DOCS, "data", "robustness.json")), str(doc))
+    data = files.read_json(os.path.join(DOCS, "data", "robustness.json"))
+    rr.write_doc(data, str(doc))
     assert doc.read_text() == _read("docs", "ROBUSTNESS.md")
+    # the committed data are the summaries (the per-episode measures stay under --out)
+    gaits = [g for res in data["robots"].values() for g in res["gaits"].values()]
+    assert gaits and all("episodes" not in g and "summary" in g for g in gaits)
 
 
 @pytest.mark.parametrize(
