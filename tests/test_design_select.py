@@ -356,19 +356,18 @@ def test_physics_search_stops_a_round_the_budget_does_not_cover(monkeypatch):
     assert st["rounds"] == 2
 
 
-def test_design_with_physics_chooses_by_the_battery(tmp_path, monkeypatch, fake_clock):
-    """physics=True: each run gets the physics search's candidate, walked first, then its safe
-    start (the constant gait with H at mid-range); the chosen
-    gait has the highest battery success of all the walked ones; results and E_meaning say so."""
+def _design_with_fake_physics(out, monkeypatch, fake_clock):
+    """A 2-run design with the physics and select stages, walks by :func:`_fake_gaits` (each
+    costing 0.02 fake seconds a gait, so the stages end in the budget)."""
 
     def fake(trajs, config, eps, sim_config=None, nthread=None, stats=None):
-        fake_clock.t += 0.02 * len(trajs)  # a walk's fake cost: the stages end in the budget
+        fake_clock.t += 0.02 * len(trajs)
         return _fake_gaits(trajs, config, eps)
 
     monkeypatch.setattr(batch, "run_gaits", fake)
     monkeypatch.setattr(ps, "run_gaits", fake)
     monkeypatch.setattr(ps, "time", fake_clock)
-    res = d.design(
+    return d.design(
         C,
         runs=2,
         budget_s=2.0,
@@ -379,8 +378,16 @@ def test_design_with_physics_chooses_by_the_battery(tmp_path, monkeypatch, fake_
         select=True,
         select_battery=bl.select_battery(0, 2),
         physics=True,
-        out_dir=tmp_path / "p",
+        out_dir=out,
     )
+
+
+def test_design_with_physics_chooses_by_the_battery(tmp_path, monkeypatch, fake_clock):
+    """physics=True: each run gets the physics search's candidate, walked first, then its safe
+    start (the constant gait with H at mid-range); the chosen
+    gait has the highest battery success of all the walked ones; results and E_meaning say so."""
+
+    res = _design_with_fake_physics(tmp_path / "p", monkeypatch, fake_clock)
     assert res["config"]["double_support"] == d.DESIGN_DOUBLE_SUPPORT
     assert res["fingerprint"]["physics"]["fraction"] == d.PHYSICS_FRACTION
     assert "physics.best_E" in res["E_meaning"] and res["physics"]["evaluations"] >= 2
@@ -411,27 +418,8 @@ def test_select_keeps_the_safe_start_where_the_search_best_walks_worse(
     fake physics) is walked first, its safe start (H at mid-range, which walks) second: the run
     keeps the safe start, and says why."""
 
-    def fake(trajs, config, eps, sim_config=None, nthread=None, stats=None):
-        fake_clock.t += 0.02 * len(trajs)
-        return _fake_gaits(trajs, config, eps)
-
-    monkeypatch.setattr(batch, "run_gaits", fake)
-    monkeypatch.setattr(ps, "run_gaits", fake)
-    monkeypatch.setattr(ps, "time", fake_clock)
     monkeypatch.setattr(ps, "best_weights", lambda bases, state, config: np.asarray(bases))
-    res = d.design(
-        C,
-        runs=2,
-        budget_s=2.0,
-        starts=2,
-        simulate=False,
-        start=START,
-        phases=(1.0, 1.0, 1.0, 1.0),
-        select=True,
-        select_battery=bl.select_battery(0, 2),
-        physics=True,
-        out_dir=tmp_path / "s",
-    )
+    res = _design_with_fake_physics(tmp_path / "s", monkeypatch, fake_clock)
     cases = 0
     for r in res["runs"]:
         table = r["selection"]["table"]
@@ -441,6 +429,7 @@ def test_select_keeps_the_safe_start_where_the_search_best_walks_worse(
             cases += 1
             assert r["from_phase"] == "physics start"
             assert r["selection"]["chosen"] == table[1]["candidate"]
+            assert r["selection"]["why"].startswith("highest battery success")
     assert cases >= 1, "the search's best walked as well as the safe start: nothing tested"
 
 
