@@ -45,12 +45,17 @@ def run_fields(argv: list[str], started: str, loadavg_start: float) -> dict:
     )
 
 
-def stamp(m: dict) -> str:
-    """``commit X`` (``with uncommitted changes to bipedjax/`` where ``m['dirty']``), the
-    machine, and the load average at the start and the end, from a results file's meta."""
-    tree = f"commit {m['commit']}" + (
+def tree_label(m: dict) -> str:
+    """``commit X``, with `` with uncommitted changes to bipedjax/`` where ``m['dirty']``."""
+    return f"commit {m['commit']}" + (
         " with uncommitted changes to bipedjax/" if m.get("dirty") else ""
     )
+
+
+def stamp(m: dict) -> str:
+    """:func:`tree_label`, the machine, and the load average at the start and the end, from a
+    results file's meta."""
+    tree = tree_label(m)
     load = (
         f"load average {m['loadavg_start']:.2f} at the start, "
         if "loadavg_start" in m
@@ -62,9 +67,14 @@ def stamp(m: dict) -> str:
     )
 
 
+def command_line(script: str, argv: list[str]) -> str:
+    """``python benchmarks/SCRIPT ARGS`` as a shell would take it."""
+    return " ".join(["python", f"benchmarks/{script}", *map(shlex.quote, argv)])
+
+
 def command(script: str, argv: list[str]) -> str:
-    """``python benchmarks/SCRIPT ARGS`` as a shell would take it, in backquotes."""
-    return "`" + " ".join(["python", f"benchmarks/{script}", *map(shlex.quote, argv)]) + "`"
+    """:func:`command_line` in backquotes (Markdown code)."""
+    return f"`{command_line(script, argv)}`"
 
 
 def utc_now() -> str:

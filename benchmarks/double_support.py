@@ -35,8 +35,6 @@ import datetime
 import json
 import os
 import platform
-import shlex
-import subprocess
 import sys
 import time
 
@@ -45,6 +43,7 @@ import numpy as np
 from bipedjax.xla_setup import configure_cpu
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _common import command_line, meta, tree_label, tree_state, write_section  # noqa: E402
 
 #: The repository.
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -144,8 +143,6 @@ def main(argv=None) -> dict:
     wall_s = time.perf_counter() - t0
     met = [r["double_support"] for r in rows if r["margin_gap_cm"] <= GAP_TARGET_CM]
     print(_met_line(met, wall_s))
-    from _common import git_commit, meta
-
     out = {
         "date": started.date().isoformat(),
         "accel": args.accel,
@@ -157,12 +154,11 @@ def main(argv=None) -> dict:
         "machine": platform.processor() or platform.machine(),
         "wall_s": wall_s,
         "meta": meta(
-            command=" ".join(["python", "benchmarks/double_support.py", *map(shlex.quote, argv)]),
+            command=command_line("double_support.py", argv),
             config_file=args.config,
             started_utc=started.strftime("%Y-%m-%dT%H:%M"),
             ended_utc=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M"),
-            commit=git_commit() or None,
-            dirty=_dirty("bipedjax"),
+            **tree_state("bipedjax"),
         ),
     }
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
@@ -189,17 +185,6 @@ def main(argv=None) -> dict:
 def _source(path: str) -> str:
     """``path`` relative to the repository (as the page cites it)."""
     return os.path.relpath(os.path.abspath(path), ROOT)
-
-
-def _dirty(*paths: str) -> bool:
-    """Whether tracked files under ``paths`` of the repository have uncommitted changes."""
-    return bool(
-        subprocess.run(
-            ["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no", "--", *paths],
-            capture_output=True,
-            text=True,
-        ).stdout.strip()
-    )
 
 
 def _fs(values) -> str:
@@ -327,9 +312,7 @@ def render(data: dict, source: str) -> str:
     for key in keys:
         e = data["robots"][key]
         m = e["meta"]
-        tree = f"commit {m['commit']}" + (
-            " with uncommitted changes to bipedjax/" if m.get("dirty") else ""
-        )
+        tree = tree_label(m)
         lines += [
             "",
             f"{_title(key)}: `{m['command']}` ({m['started_utc'].replace('T', ' ')} UTC, "
@@ -350,8 +333,6 @@ def render(data: dict, source: str) -> str:
 
 def write_doc(data: dict, doc: str, source: str) -> None:
     """Replace the section between :data:`BEGIN` and :data:`END` of ``doc`` by :func:`render`."""
-    from _common import write_section
-
     write_section(doc, BEGIN, END, "\n\n" + render(data, source) + "\n")
 
 

@@ -22,15 +22,13 @@ import argparse
 import datetime
 import json
 import os
-import shlex
-import subprocess
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 
-from _common import ROOT, git_commit, meta, write_json  # noqa: E402
+from _common import ROOT, command_line, meta, tree_label, tree_state, write_json  # noqa: E402
 from bipedjax import Config, sim  # noqa: E402
 from bipedjax.study import preview as pv  # noqa: E402
 from bipedjax.study import walk  # noqa: E402
@@ -90,15 +88,9 @@ def _f(v, fmt="{:.3f}"):
 def page(payload: dict, source: str) -> str:
     """docs/PREVIEW.md from a payload (as ``docs/data/preview_card.json`` holds it), citing
     ``source`` for its raw numbers."""
-    return render(payload, source)
-
-
-def render(payload: dict, source: str) -> str:
     info = payload["meta"]
     pre = payload["rows"][0]["preview"]
-    tree = f"commit {info['commit']}" + (
-        " with uncommitted changes to bipedjax/" if info.get("dirty") else ""
-    )
+    tree = tree_label(info)
     lines = [
         "# Preview control of the ZMP: the baseline (Kajita et al., ICRA 2003)",
         "",
@@ -220,15 +212,8 @@ def main(argv=None):
     payload = measure(config)
     payload["meta"] = meta(
         date=datetime.datetime.now(datetime.timezone.utc).date().isoformat(),
-        command=" ".join(["python", "benchmarks/preview_card.py", *map(shlex.quote, argv)]),
-        commit=git_commit() or None,
-        dirty=bool(
-            subprocess.run(
-                ["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no", "bipedjax"],
-                capture_output=True,
-                text=True,
-            ).stdout.strip()
-        ),
+        command=command_line("preview_card.py", argv),
+        **tree_state("bipedjax"),
         config=config.to_dict(),
     )
     for r in payload["rows"]:
