@@ -321,7 +321,8 @@ def plot_joints(rollout: Any, path: str | os.PathLike | None = None):
         raise ValueError(f"plot_joints: theta must be (N, 10), got {th.shape}")
     leg = ("ankle roll", "ankle pitch", "knee", "hip pitch", "hip roll")
     names = [f"support {j}" for j in leg] + [f"swing {j}" for j in leg[::-1]]
-    fig = _figure((12.0, 4.8), layout="tight")
+    fig = _figure((12.0, 4.8))
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.1, top=0.87, wspace=0.3, hspace=0.3)
     for j, ax in enumerate(fig.subplots(2, 5, sharex=True).ravel()):
         ax.plot(t, th[:, j], "-", color="tab:red", lw=1.5)
         _style(
@@ -334,8 +335,9 @@ def plot_joints(rollout: Any, path: str | os.PathLike | None = None):
     return _finish(fig, path)
 
 
-def _draw_frame(ax_side, ax_front, p: np.ndarray, config: Any, color, sc, lw: float) -> list:
-    """Stick figure of one frame's (7, 3) points p (swing leg in sc), side and front views."""
+def _frame_lines(p: np.ndarray, config: Any, color, sc, lw: float) -> list:
+    """Stick figure of one frame's (7, 3) points p (swing leg in sc): ``(view, x, y, style)``
+    per line, view 0 the side (x-z) and 1 the front (y-z), in a fixed order."""
     mid = 0.5 * (p[_Q_S] + p[_Q_W])
     waist = mid + np.array([0.0, 0.0, float(config.d4)])
     trunk = np.stack([mid, waist, waist + np.array([0.0, 0.0, float(config.d0)])])
@@ -343,29 +345,35 @@ def _draw_frame(ax_side, ax_front, p: np.ndarray, config: Any, color, sc, lw: fl
         np.stack([p[a] - np.array([0.0, 0.0, float(config.d1)]), p[a], p[k], p[q]])
         for a, k, q in ((_A_S, _K_S, _Q_S), (_A_W, _K_W, _Q_W))
     ]  # sole, ankle, knee, hip
-    arts = []
-    for i, ax in enumerate((ax_side, ax_front)):
+    lines = []
+    for i in (0, 1):
         for seg, c, wgt in (
             (legs[0], color, 1.0),
             (legs[1], sc, 0.75),
             (p[[_Q_S, _Q_W]], color, 0.75),
             (trunk, color, 1.4),
         ):
-            arts += ax.plot(seg[:, i], seg[:, 2], "-", color=c, lw=lw * wgt, solid_capstyle="round")
+            style = dict(ls="-", color=c, lw=lw * wgt, solid_capstyle="round")
+            lines.append((i, seg[:, i], seg[:, 2], style))
         for leg, c, mfc in ((legs[0], color, color), (legs[1], sc, "white")):
-            arts += ax.plot(leg[1:, i], leg[1:, 2], "o", color=c, ms=2.5, mfc=mfc)
-        for leg, c in ((legs[0], color), (legs[1], sc)):  # flat feet at sole height
-            half = 0.5 * float((config.foot_length, config.foot_width)[i])
-            arts += ax.plot(
-                [leg[0, i] - half, leg[0, i] + half],
-                leg[[0, 0], 2],
-                "-",
-                color=c,
-                lw=lw * 1.6,
-                solid_capstyle="butt",
+            lines.append(
+                (i, leg[1:, i], leg[1:, 2], dict(ls="", marker="o", color=c, ms=2.5, mfc=mfc))
             )
-        arts += ax.plot(p[[_TRUNK], i], p[[_TRUNK], 2], "s", color=color, ms=4)
-    return arts
+        half = 0.5 * float((config.foot_length, config.foot_width)[i])
+        for leg, c in ((legs[0], color), (legs[1], sc)):  # flat feet at sole height
+            style = dict(ls="-", color=c, lw=lw * 1.6, solid_capstyle="butt")
+            lines.append((i, [leg[0, i] - half, leg[0, i] + half], leg[[0, 0], 2], style))
+        lines.append(
+            (i, p[[_TRUNK], i], p[[_TRUNK], 2], dict(ls="", marker="s", color=color, ms=4))
+        )
+    return lines
+
+
+def _draw_frame(axes, p: np.ndarray, config: Any, color, sc, lw: float) -> list:
+    """:func:`_frame_lines` drawn on ``axes`` (side, front): the Line2D artists, in order."""
+    return [
+        axes[i].plot(x, y, **style)[0] for i, x, y, style in _frame_lines(p, config, color, sc, lw)
+    ]
 
 
 def _gait_axes(fig, points: np.ndarray, config: Any):
@@ -414,7 +422,7 @@ def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None, 
     cmap = mpl.colormaps["viridis_r"]
     for j, k in enumerate(idx):
         color = cmap(0.15 + 0.85 * j / max(len(idx) - 1, 1))
-        _draw_frame(ax_side, ax_front, pts[k], config, color, color, lw=1.4)
+        _draw_frame((ax_side, ax_front), pts[k], config, color, color, lw=1.4)
     sm = mpl.cm.ScalarMappable(
         norm=mpl.colors.Normalize(t[idx[0]], t[idx[-1]]),
         cmap=mpl.colors.ListedColormap(cmap(np.linspace(0.15, 1.0, 256))),
@@ -451,27 +459,35 @@ def animate_gait(
 
     fig = _figure((7.0, 4.4), dpi=80)
     ax_side, ax_front = _gait_axes(fig, pts, config)
-    txt = fig.suptitle("", fontsize=9)
+    fig.suptitle(
+        "black: support (left) leg, orange: swing leg\n"
+        "red dot: real ZMP, blue ring: reference ZMP (on the ground)",
+        fontsize=9,
+        y=0.955,
+    )
+    clock = fig.text(0.5, 0.985, "", ha="center", va="top", fontsize=9)
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.1, top=0.83, wspace=0.12)
-    # the axes, ticks and labels are drawn once; each frame draws only what moves onto them
+    # the axes, ticks and labels are drawn once; each frame moves the same artists to its
+    # sample and draws only them onto that background
     fig.canvas.draw()
     background = fig.canvas.copy_from_bbox(fig.bbox)
+    axes = (ax_side, ax_front)
+    arts = _draw_frame(axes, pts[idx[0]], config, "k", "tab:orange", lw=1.6)
+    for ax in axes:
+        arts += ax.plot([0.0], [0.0], "o", ms=7, mfc="none", mec="tab:blue", mew=1.5)
+        arts += ax.plot([0.0], [0.0], "o", ms=4, color="tab:red")
     images = []
     for k in idx:
         fig.canvas.restore_region(background)
-        arts = _draw_frame(ax_side, ax_front, pts[k], config, "k", "tab:orange", lw=1.6)
-        for ax, i in ((ax_side, 0), (ax_front, 1)):
-            arts += ax.plot([ref[k, i]], [0.0], "o", ms=7, mfc="none", mec="tab:blue", mew=1.5)
-            arts += ax.plot([zmp[k, i]], [0.0], "o", ms=4, color="tab:red")
-        txt.set_text(
-            f"t = {t[k]:.3f} s   black: support (left) leg, orange: swing leg\n"
-            "red dot: real ZMP, blue ring: reference ZMP (on the ground)"
-        )
-        for a in arts + [txt]:
+        lines = [(i, x, y) for i, x, y, _ in _frame_lines(pts[k], config, "k", "k", 1.0)]
+        for i in (0, 1):
+            lines += [(i, [ref[k, i]], [0.0]), (i, [zmp[k, i]], [0.0])]
+        for a, (_, x, y) in zip(arts, lines, strict=True):
+            a.set_data(x, y)
+        clock.set_text(f"t = {t[k]:.3f} s")
+        for a in arts + [clock]:
             fig.draw_artist(a)
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
-        for a in arts:
-            a.remove()
     _save_gif(images, path, fps)
     return path
 
