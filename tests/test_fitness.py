@@ -394,3 +394,47 @@ def test_fitness_under_a_callers_jit_with_a_closed_over_config_and_two_shapes():
         got = np.asarray(f(w))
         assert got.shape == (n,)
         np.testing.assert_array_equal(got, np.asarray(bj.fitness(w, cfg)))
+
+
+def test_tables_kept_on_disk_read_back_bit_identical_and_refuse_what_is_not_theirs(tmp_path):
+    """keep_tables_in: the first lookup of a config writes its tables; a fresh process (the
+    memory cache emptied) reads them back equal to the computed ones bit for bit, and the
+    fitness on them is the same; another config gets its own file; a damaged file, or one of
+    another key, is computed again, not trusted."""
+    from bipedjax.model import loop
+
+    cfg, other = bj.Config(n_samples=61), bj.Config(n_samples=61, step=5.5)
+    w = (0.3 * np.random.default_rng(2).standard_normal((4, cfg.dim))).astype(np.float32)
+    computed = jax.tree.leaves(loop._tables(cfg))
+    e_ref = np.asarray(bj.fitness(w, cfg, tables=loop._tables(cfg)))
+
+    def fresh(c):
+        loop._TABLES.pop((hash(c), c), None)
+        return loop.loop_tables(c)
+
+    try:
+        loop.keep_tables_in(tmp_path)
+        fresh(cfg)
+        (path,) = tmp_path.glob("tables-*.npz")
+        for _ in range(2):  # from the file
+            got = jax.tree.leaves(fresh(cfg))
+            for a, b in zip(got, computed, strict=True):
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+                assert a.dtype == b.dtype
+        loop._TABLES.pop((hash(cfg), cfg), None)
+        np.testing.assert_array_equal(np.asarray(bj.fitness(w, cfg)), e_ref)
+        fresh(other)
+        assert len(list(tmp_path.glob("tables-*.npz"))) == 2
+        # another key's tables under this name: recomputed (and the file rewritten)
+        other_path = next(p for p in tmp_path.glob("tables-*.npz") if p != path)
+        path.write_bytes(other_path.read_bytes())
+        for a, b in zip(jax.tree.leaves(fresh(cfg)), computed, strict=True):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        path.write_bytes(b"not an npz")
+        for a, b in zip(jax.tree.leaves(fresh(cfg)), computed, strict=True):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        with np.load(path) as z:  # rewritten with its own key
+            assert str(z["key"]) == loop._tables_key(cfg)
+    finally:
+        loop.keep_tables_in(None)
+        loop._TABLES.pop((hash(cfg), cfg), None)

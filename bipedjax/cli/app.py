@@ -20,6 +20,7 @@ from typing import Sequence
 from bipedjax.cli.errors import PARAM_FLAGS, ArgError, from_value_error, os_error_message
 from bipedjax.cli import supervisor
 from bipedjax.cli.progress import check_interrupt, on_sigint, quiet_interrupts
+from bipedjax.model.loop import keep_tables_in
 from bipedjax.optimizers import distributed
 from bipedjax.runner import files
 from bipedjax.xla_setup import configure_cache, configure_cpu
@@ -66,7 +67,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         # one device per core only where runs are sharded; the scheduler flag everywhere
         configure_cpu(None if args.command in _MULTIPROCESS else 1)
-        configure_cache()
+        cache = configure_cache()
+        if cache is not None:  # the time-only tables of a config too (their trace is costly)
+            keep_tables_in(os.path.join(cache, "bipedjax-tables"))
         status = _run(args, prog)
         check_interrupt()
         return status

@@ -8,7 +8,14 @@ bit for bit; padding and barrier: docs/PERFORMANCE.md, docs/ARCHITECTURE.md.
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import hashlib
+import json
+import os
+import pathlib
+import platform
+import tempfile
 from typing import NamedTuple
 
 import jax
@@ -31,6 +38,7 @@ __all__ = [
     "fitness",
     "fitness_fn",
     "gait",
+    "keep_tables_in",
     "loop_tables",
     "objective_terms",
     "plant_objective_terms",
@@ -109,13 +117,102 @@ def _tables(config: Config) -> LoopTables:
 
 
 _TABLES: dict = {}  # concrete configs' tables (a Config of Python floats is hashable)
+_TABLES_DIR: list = [None]  # the folder of keep_tables_in, or None
+
+
+def keep_tables_in(path: str | os.PathLike | None) -> None:
+    """Keep the tables of concrete configs also as files in ``path`` (None: in memory only).
+
+    Tracing the tables' program (the reference spline, the phase factors' nested jvp) costs
+    a command about as much as loading all its compiled programs, and JAX's persistent cache
+    keeps compilations, not traces; the command line therefore keeps the tables themselves
+    beside that cache (docs/CLI.md). A file is named by everything its values depend on: the
+    config, this package's model sources, the JAX and jaxlib versions, ``XLA_FLAGS``, the
+    backend and the host; one that does not read back as it was written is computed again.
+
+    Args:
+      path: a folder (made when the first table is written), or None.
+    """
+    _TABLES_DIR[0] = None if path is None else os.fspath(path)
+
+
+@functools.cache
+def _sources_digest() -> str:
+    """A digest of this package's model sources (what the tables' values are computed by)."""
+    h = hashlib.sha256()
+    for f in sorted(pathlib.Path(__file__).parent.glob("*.py")):
+        h.update(f.name.encode() + b"\0" + f.read_bytes())
+    return h.hexdigest()
+
+
+def _tables_key(config: Config) -> str:
+    import jaxlib
+
+    what = {
+        "config": config.to_dict(),
+        "model": _sources_digest(),
+        "jax": (jax.__version__, jaxlib.__version__),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "backend": (jax.default_backend(), jax.devices()[0].device_kind),
+        "host": (platform.machine(), platform.processor()),
+    }
+    return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:32]
+
+
+def _read_tables(path: str, key: str, like: LoopTables) -> LoopTables | None:
+    """The tables in ``path`` if they are the ones of ``key`` with ``like``'s shapes, else None."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key:
+                return None
+            leaves = [z[f"leaf{i}"] for i in range(len(jax.tree.leaves(like)))]
+    except (OSError, KeyError, ValueError):
+        return None
+    if any(a.shape != b.shape or a.dtype != b.dtype for a, b in zip(leaves, jax.tree.leaves(like))):
+        return None
+    return jax.tree.unflatten(jax.tree.structure(like), [jnp.asarray(a) for a in leaves])
+
+
+def _write_tables(path: str, key: str, tables: LoopTables) -> None:
+    """Write ``tables`` atomically (a file that cannot be written costs only a recomputation)."""
+    try:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".tmp")
+        with os.fdopen(fd, "wb") as f:
+            leaves = {f"leaf{i}": np.asarray(a) for i, a in enumerate(jax.tree.leaves(tables))}
+            np.savez(f, key=np.array(key), **leaves)
+        os.replace(tmp, path)
+    except OSError:
+        with contextlib.suppress(OSError, UnboundLocalError):
+            os.unlink(tmp)
+
+
+def _concrete_tables(config: Config) -> LoopTables:
+    """:func:`_tables` of a concrete config, from the folder of :func:`keep_tables_in` if there."""
+    folder = _TABLES_DIR[0]
+    if folder is None:
+        return _tables(config)
+    key = _tables_key(config)
+    path = os.path.join(folder, f"tables-{key}.npz")
+    like = jax.eval_shape(
+        lambda: LoopTables(
+            LoopInputs(*(jnp.zeros((config.n_samples, k)) for k in (4, 4, 4, 2))),
+            jnp.zeros((4, 2)),
+        )
+    )
+    tables = _read_tables(path, key, like)
+    if tables is None:
+        tables = _tables(config)
+        _write_tables(path, key, tables)
+    return tables
 
 
 def loop_tables(config: Config) -> LoopTables:
     """The time-only tables of :func:`closed_loop` for ``config`` (MODEL.md §2, §6, eq. 3).
 
     A program of its own, so that the programs of the loop take the tables as data and do not
-    compile the reference spline and the phase factors again; kept per concrete config.
+    compile the reference spline and the phase factors again; kept per concrete config, in
+    memory and, after :func:`keep_tables_in`, on disk.
 
     Args:
       config: the :class:`Config` (concrete, or traced inside a caller's ``jit``).
@@ -134,7 +231,7 @@ def loop_tables(config: Config) -> LoopTables:
         # concrete arrays even inside a caller's jit (a closed-over config): a traced value
         # kept here would leak into the next trace of another shape
         with jax.ensure_compile_time_eval():
-            tables = _TABLES[key] = _tables(config)
+            tables = _TABLES[key] = _concrete_tables(config)
     return tables
 
 
