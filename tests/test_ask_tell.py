@@ -145,12 +145,13 @@ def test_partial_objective_leaf_is_traced_data():
 
 
 def test_leftover_chunk_does_not_recompile():
-    """generations=25, chunk=10: the last 5 generations run in the 10-program, masked."""
+    """generations=25, chunk=10: the last 5 generations run in the 10-program, masked; the
+    program that starts the runs is that chunk program (its first step), not one of its own."""
     fn = jax.tree_util.Partial(scaled_sphere, scale=jnp.float32(1.0))
     n = len(TRACES)
     res = go("ede", fn, generations=25, chunk=10, seeds=(5,))
     traces = [t for t in TRACES[n:]]
-    assert len(traces) == 2, traces  # the init program and the one chunk program
+    assert len(traces) == 1, traces  # the one chunk program, which also starts the runs
     assert res.history.shape == (1, 26) and int(res.nit[0]) == 25
     whole = go("ede", fn, generations=25, chunk=25, seeds=(5,))
     assert_trees_equal(arrays(res), arrays(whole), "masked last chunk vs one chunk")

@@ -115,8 +115,8 @@ _DEVICES = textwrap.dedent("""
         def result(self):
             program = self.future.result()
 
-            def call(*a):
-                out = program(*a)
+            def call(*a, **k):
+                out = program(*a, **k)
                 spread.append(len(out[0].population.sharding.device_set))
                 return out
 

@@ -100,10 +100,11 @@ class _Control(NamedTuple):
     n_active: jax.Array  # () int32, scan steps that run a generation (the rest are skipped)
     tol: jax.Array  # () float32, SciPy's relative tolerance
     atol: jax.Array  # () float32, its absolute tolerance
+    start: jax.Array  # () bool, step 0 evaluates the states' population and runs init on it
 
 
-def _control(n_active: int, tol: float = 0.0, atol: float = 0.0) -> _Control:
-    return _Control(jnp.int32(n_active), jnp.float32(tol), jnp.float32(atol))
+def _control(n_active: int, tol: float = 0.0, atol: float = 0.0, start: bool = False) -> _Control:
+    return _Control(jnp.int32(n_active), jnp.float32(tol), jnp.float32(atol), jnp.bool_(start))
 
 
 def _call(fn, x: jax.Array) -> jax.Array:
@@ -115,12 +116,24 @@ def _call(fn, x: jax.Array) -> jax.Array:
     return f.reshape(r, n)
 
 
-def _generation(algo: Algorithm, fn, states, keys, params):
-    """One generation of R runs: vmapped ask, ONE call of fn over all runs, vmapped tell."""
+def _generation(algo: Algorithm, fn, states, keys, params, init_keys=None, start=None):
+    """One generation of R runs: vmapped ask, ONE call of fn over all runs, vmapped tell.
+
+    With ``init_keys`` (R, 2) and a traced bool ``start``: where ``start``, the same call of
+    fn evaluates the states' own population instead and the result is ``init``'s state of it,
+    so that a run's first chunk program also starts it (fn is compiled once, not twice).
+    """
     gen_keys = jax.vmap(jax.random.fold_in)(keys, states.generation)
-    x, states = jax.vmap(algo.ask, in_axes=(0, 0, None))(gen_keys, states, params)
+    x, asked = jax.vmap(algo.ask, in_axes=(0, 0, None))(gen_keys, states, params)
+    if init_keys is not None:
+        x = jnp.where(start, states.population, x)
     f = _call(fn, x)
-    return jax.vmap(algo.tell, in_axes=(0, 0, 0, None))(x, f, states, params)
+    told = jax.vmap(algo.tell, in_axes=(0, 0, 0, None))(x, f, asked, params)
+    if init_keys is None:
+        return told
+    init = jax.vmap(algo.init, in_axes=(0, 0, 0, 0, 0, None))
+    started = init(init_keys, x, f, states.lower, states.upper, params)
+    return jax.tree.map(lambda a, b: jnp.where(start, a, b), started, told)
 
 
 def converged(fitness: jax.Array, tol, atol) -> jax.Array:
@@ -128,14 +141,21 @@ def converged(fitness: jax.Array, tol, atol) -> jax.Array:
     return jnp.std(fitness, axis=-1) <= atol + tol * jnp.abs(jnp.mean(fitness, axis=-1))
 
 
-def _chunk(algo: Algorithm, states, keys, fn, params, ctl: _Control, n_gen: int, stopping: bool):
-    """``ctl.n_active <= n_gen`` generations in a while_loop; History (R, n_gen), NaN past it."""
+def _chunk(
+    algo: Algorithm, states, keys, init_keys, fn, params, ctl: _Control, n_gen: int, stopping: bool
+):
+    """``ctl.n_active <= n_gen`` generations in a while_loop; History (R, n_gen), NaN past it.
+
+    With ``ctl.start``, step 0 is the runs' start instead (:func:`_generation`, ``init_keys``):
+    its History entry is that of the initial population, as :func:`run` reports it.
+    """
 
     def body(carry):
         s, best, mean, i = carry
-        new = _generation(algo, fn, s, keys, params)
+        start = ctl.start & (i == 0)
+        new = _generation(algo, fn, s, keys, params, init_keys, start)
         if stopping:  # runs that have converged keep their state
-            done = converged(s.fitness, ctl.tol, ctl.atol)  # (R,)
+            done = converged(s.fitness, ctl.tol, ctl.atol) & ~start  # (R,)
             new = jax.tree.map(
                 lambda a, b: jnp.where(jnp.reshape(done, done.shape + (1,) * (a.ndim - 1)), b, a),
                 new,
@@ -151,10 +171,8 @@ def _chunk(algo: Algorithm, states, keys, fn, params, ctl: _Control, n_gen: int,
     return states, keys, History(best, mean)
 
 
-def _init(
-    algo: Algorithm, keys, population, x0, fn, lower, upper, params, pop_size: int, mode: str
-):
-    """Initial states of R runs: population (drawn or given), ONE call of fn, vmapped init."""
+def _draw(keys, population, x0, lower, upper, pop_size: int, mode: str):
+    """R runs' initial populations (drawn or given, x0 in member 0) and init and loop keys."""
     split = jax.vmap(jax.random.split)(keys)  # (R, 2, 2)
     k_init, k_loop = split[:, 0], split[:, 1]
     if mode != "array":  # else the given (R, NP, D)
@@ -162,9 +180,26 @@ def _init(
         population = jax.vmap(lambda k: draw(k, lower, upper, pop_size))(k_init)
     if x0 is not None:  # SciPy's x0 replaces member 0
         population = population.at[:, 0].set(x0)
+    return population, k_init, k_loop
+
+
+def _init(
+    algo: Algorithm, keys, population, x0, fn, lower, upper, params, pop_size: int, mode: str
+):
+    """Initial states of R runs: population (drawn or given), ONE call of fn, vmapped init."""
+    population, k_init, k_loop = _draw(keys, population, x0, lower, upper, pop_size, mode)
     f = _call(fn, population)
     init = jax.vmap(algo.init, in_axes=(0, 0, 0, None, None, None))
     return init(k_init, population, f, lower, upper, params), k_loop
+
+
+def _seed(algo: Algorithm, keys, population, x0, lower, upper, params, pop_size: int, mode: str):
+    """:func:`_init`'s states with the population not yet evaluated (fitness 0), and the init
+    and loop keys: a chunk program with ``start`` evaluates it and starts the runs."""
+    population, k_init, k_loop = _draw(keys, population, x0, lower, upper, pop_size, mode)
+    f = jnp.zeros(population.shape[:2], jnp.float32)
+    init = jax.vmap(algo.init, in_axes=(0, 0, 0, None, None, None))
+    return init(k_init, population, f, lower, upper, params), k_init, k_loop
 
 
 #: ``logging.getLogger("bipedjax.optimizers")``: one INFO line when a run starts compiling
@@ -189,10 +224,17 @@ def _init_batch(algo, fn, keys, lower, upper, params, population, x0, pop_size, 
     return _on_mesh(local, mesh, 3, keys, population, x0, fn, lower, upper, params)
 
 
+@functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode", "mesh"))
+def _seed_batch(algo, keys, lower, upper, params, population, x0, pop_size, mode, mesh=None):
+    local = functools.partial(_seed, algo, pop_size=pop_size, mode=mode)
+    return _on_mesh(local, mesh, 3, keys, population, x0, lower, upper, params)
+
+
 @functools.partial(jax.jit, static_argnames=("algo", "n_gen", "stopping", "mesh"))
-def _run_chunk_batch(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh=None):
+def _run_chunk_batch(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh=None, starts=None):
+    """The chunk program; ``starts``: the runs' init keys where ``ctl.start`` may be set."""
     local = functools.partial(_chunk, algo, n_gen=n_gen, stopping=stopping)
-    return _on_mesh(local, mesh, 2, states, keys, fn, params, ctl)
+    return _on_mesh(local, mesh, 3, states, keys, starts, fn, params, ctl)
 
 
 def _f32(tree):
@@ -240,8 +282,16 @@ def run_chunk_batch(
         lower=jnp.broadcast_to(lo, states.lower.shape),
         upper=jnp.broadcast_to(hi, states.upper.shape),
     )
-    return _run_chunk_batch(
-        algo, as_objective(fn), states, keys, params, _control(n_gen), int(n_gen), False
+    return _run_chunk_batch(  # run's program (it may start runs), never starting here
+        algo,
+        as_objective(fn),
+        states,
+        keys,
+        params,
+        _control(n_gen),
+        int(n_gen),
+        False,
+        starts=keys,
     )
 
 
@@ -451,7 +501,7 @@ def run(
     )
     n_pad = 0 if mesh is None else (-n_runs) % mesh.size
     stopping = tol > 0 or atol > 0
-    n_gen = min(chunk, generations)
+    n_gen = min(chunk, generations) + 1  # a fresh run's first chunk also starts it
     t_start = time.perf_counter()
 
     place, traced = jnp.asarray, (fn, *_f32((lo, hi, params)))
@@ -471,8 +521,8 @@ def run(
     )
     keys = pad(np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds]))
     t_pop, t_x0 = pad(population), pad(x0)
-    start = lambda k: _init_batch(  # noqa: E731
-        algo, t_fn, k, t_lo, t_hi, t_params, t_pop, t_x0, pop_size=pop_size, mode=mode, mesh=mesh
+    seed = lambda k: _seed_batch(  # noqa: E731 - the states before their first evaluation
+        algo, k, t_lo, t_hi, t_params, t_pop, t_x0, pop_size=pop_size, mode=mode, mesh=mesh
     )
 
     saving = checkpoint is not None and main  # process 0 keeps the checkpoint for all
@@ -482,7 +532,7 @@ def run(
     if jax.process_count() > 1:  # process 0's checkpoint, whatever the others' folders hold
         data = distributed.share_bytes(source and pathlib.Path(source).read_bytes())
         source = source if main else data or None
-    compiling = None  # the chunk program (ahead of time), compiled while init runs
+    compiling = None  # the chunk program (ahead of time), compiled while the seed runs
 
     def lower():
         LOG.info(
@@ -491,14 +541,16 @@ def run(
             n_runs,
             pop_size,
             lo.shape[0],
-            n_gen,
+            n_gen - 1,
         )
         return _run_chunk_batch.lower(
-            algo, t_fn, *like, t_params, _control(n_gen, tol, atol), **statics
+            algo, t_fn, *like, t_params, _control(n_gen, tol, atol), **statics, starts=like[1]
         )
 
     try:
-        like = jax.eval_shape(start, keys)  # the states (padded runs), for the chunk program
+        # the states (padded runs) and keys the chunk program takes
+        like = jax.eval_shape(seed, keys)
+        like = (like[0], like[2])
         if mesh is not None:
             like = jax.tree.map(
                 lambda a: jax.ShapeDtypeStruct(
@@ -514,34 +566,41 @@ def run(
                 source, checkpoint, meta, generations, saved, lo, hi
             )
             states, loop_keys = pad((states, loop_keys))
-        else:
+            starts, fresh = loop_keys, False  # a stand-in: no run starts
+        else:  # the first chunk evaluates the population and starts the runs (ctl.start)
             compiling = _compile_in_background(lower)
             try:
-                states, loop_keys = start(keys)
-                done = 0
-                first, best0 = host((states.fitness, states.best_f))
-                best_h = np.asarray(best0)[:n_runs, None]
-                mean_h = np.mean(np.asarray(first)[:n_runs], axis=1, dtype=np.float32)[:, None]
-            finally:  # also when init raises: a compile thread left running aborts at exit
+                states, starts, loop_keys = seed(keys)
+            finally:  # also when the seed raises: a compile thread left running aborts at exit
                 compiling.exception()
+            done, fresh = 0, True
+            best_h = mean_h = np.zeros((n_runs, 0), np.float32)
 
         stopped = False
         while (
             not stopped
             and done < generations
-            and not (
-                stopping
-                and bool(np.all(host(converged(states.fitness, np.float32(tol), np.float32(atol)))))
+            and (
+                fresh
+                or not stopping
+                or not bool(
+                    np.all(host(converged(states.fitness, np.float32(tol), np.float32(atol))))
+                )
             )
         ):
-            n = min(n_gen, generations - done)
+            n = min(n_gen - 1, generations - done)  # generations in this chunk
             t0 = time.perf_counter()
             if compiling is None:  # a resumed run: nothing to overlap
                 compiling = _compile_in_background(lower)
             states, loop_keys, h = compiling.result()(
-                t_fn, states, loop_keys, t_params, _control(n, tol, atol)
+                t_fn,
+                states,
+                loop_keys,
+                t_params,
+                _control(n + fresh, tol, atol, fresh),
+                starts=starts,
             )
-            h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, :n], host(h))
+            h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, : n + fresh], host(h))
             dt = time.perf_counter() - t0
             best_h, mean_h = (np.concatenate(a, axis=1) for a in zip((best_h, mean_h), h))
             done += n
@@ -560,12 +619,13 @@ def run(
                         generations,
                         h.best_f[:, -1],
                         h.mean_f[:, -1],
-                        n * pop_size * n_runs / max(dt, 1e-12),
+                        (n + fresh) * pop_size * n_runs / max(dt, 1e-12),
                         time.perf_counter() - t_start,
                     )
                 )
             )
             stopped = bool(distributed.share_json(stopped if main else None))  # process 0's
+            fresh = False
     except (
         jax.errors.TracerArrayConversionError,
         jax.errors.ConcretizationTypeError,
