@@ -157,6 +157,21 @@ def test_leftover_chunk_does_not_recompile():
     assert_trees_equal(arrays(res), arrays(whole), "masked last chunk vs one chunk")
 
 
+def test_runs_converged_at_their_start_run_no_generation():
+    """A tolerance every run meets at its start: no generation runs (the chunk program that
+    started them ran frozen), one history column, ``nit`` 0, one population's evaluations;
+    a tolerance met later stops each run where it is met, the same with any chunk size."""
+    fn = jax.tree_util.Partial(scaled_sphere, scale=jnp.float32(1.0))
+    res = go("de", fn, generations=40, chunk=10, seeds=(1, 2), tol=1e9)
+    assert res.history.shape == (2, 1) and res.mean_history.shape == (2, 1)
+    assert np.all(res.nit == 0) and np.all(res.nfev == NP) and res.message.startswith("converged")
+    later = go("de", fn, generations=200, chunk=7, seeds=(1, 2), tol=0.05)
+    assert np.all((later.nit > 0) & (later.nit < 200)), later.nit
+    whole = go("de", fn, generations=200, chunk=200, seeds=(1, 2), tol=0.05)
+    np.testing.assert_array_equal(later.nit, whole.nit)
+    np.testing.assert_array_equal(later.x, whole.x)
+
+
 # --- sanitize and selection ------------------------------------------------------------------
 
 

@@ -333,8 +333,8 @@ def make_mesh(devices: int | None = None) -> Mesh | None:
 def _compile_in_background(lower: Callable) -> concurrent.futures.Future:
     """``lower().compile()`` on a daemon thread: a Future of the compiled program (or its error).
 
-    XLA compiles without the GIL, so the caller's own work (the init program) goes on meanwhile;
-    a repeated call finds JAX's trace, lowering and compilation caches and returns in ms.
+    XLA compiles without the GIL, so the caller's own work (drawing the populations) goes on
+    meanwhile; a repeated call finds JAX's trace, lowering and compilation caches (ms).
     """
     future: concurrent.futures.Future = concurrent.futures.Future()
 
@@ -603,6 +603,8 @@ def run(
             h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, : n + fresh], host(h))
             dt = time.perf_counter() - t0
             best_h, mean_h = (np.concatenate(a, axis=1) for a in zip((best_h, mean_h), h))
+            if fresh and stopping and not np.any(host(states.generation)):
+                best_h, mean_h, n = best_h[:, :1], mean_h[:, :1], 0  # all converged at start
             done += n
             if checkpoint is not None:  # a gather: every process
                 now = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host((states, loop_keys)))
