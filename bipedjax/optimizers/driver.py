@@ -119,21 +119,25 @@ def _call(fn, x: jax.Array) -> jax.Array:
 def _generation(algo: Algorithm, fn, states, keys, params, init_keys=None, start=None):
     """One generation of R runs: vmapped ask, ONE call of fn over all runs, vmapped tell.
 
-    With ``init_keys`` (R, 2) and a traced bool ``start``: where ``start``, the same call of
-    fn evaluates the states' own population instead and the result is ``init``'s state of it,
-    so that a run's first chunk program also starts it (fn is compiled once, not twice).
+    With ``init_keys`` (R, 2) and a traced bool ``start``: when ``start``, the same call of fn
+    evaluates the states' own population instead and the result is ``init``'s state of it (a
+    ``lax.cond`` between init and tell, so neither runs in vain), so that a run's first chunk
+    program also starts it (fn is compiled once, not twice).
     """
     gen_keys = jax.vmap(jax.random.fold_in)(keys, states.generation)
     x, asked = jax.vmap(algo.ask, in_axes=(0, 0, None))(gen_keys, states, params)
     if init_keys is not None:
         x = jnp.where(start, states.population, x)
     f = _call(fn, x)
-    told = jax.vmap(algo.tell, in_axes=(0, 0, 0, None))(x, f, asked, params)
+    tell = jax.vmap(algo.tell, in_axes=(0, 0, 0, None))
     if init_keys is None:
-        return told
+        return tell(x, f, asked, params)
     init = jax.vmap(algo.init, in_axes=(0, 0, 0, 0, 0, None))
-    started = init(init_keys, x, f, states.lower, states.upper, params)
-    return jax.tree.map(lambda a, b: jnp.where(start, a, b), started, told)
+    return jax.lax.cond(
+        start,
+        lambda: init(init_keys, x, f, states.lower, states.upper, params),
+        lambda: tell(x, f, asked, params),
+    )
 
 
 def converged(fitness: jax.Array, tol, atol) -> jax.Array:

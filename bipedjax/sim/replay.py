@@ -293,11 +293,12 @@ def fall_test(trunk_z, trunk_z0, r22, sim_config: SimConfig):
     start height trunk_z0), else "tilt" (its z axis more than ``fall_tilt_deg`` from vertical:
     r22 = that axis' z component, below the cosine), else None. Scalars, or arrays (then an
     array of codes: 0 none, 1 height, 2 tilt)."""
+    cos_max = math.cos(math.radians(sim_config.fall_tilt_deg))
+    if np.ndim(trunk_z) == 0 and np.ndim(trunk_z0) == 0 and np.ndim(r22) == 0:  # per step
+        low = float(trunk_z) < sim_config.fall_height_frac * float(trunk_z0)
+        return "height" if low else "tilt" if float(r22) < cos_max else None
     low = np.asarray(trunk_z) < sim_config.fall_height_frac * np.asarray(trunk_z0)
-    tilt = np.asarray(r22) < math.cos(math.radians(sim_config.fall_tilt_deg))
-    if np.ndim(low) == 0 and np.ndim(tilt) == 0:
-        return "height" if low else "tilt" if tilt else None
-    return np.where(low, 1, np.where(tilt, 2, 0))
+    return np.where(low, 1, np.where(np.asarray(r22) < cos_max, 2, 0))
 
 
 def playback(
