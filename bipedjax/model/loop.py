@@ -145,6 +145,20 @@ def _sources_digest() -> str:
     return h.hexdigest()
 
 
+@functools.cache
+def _cpu_features() -> str:
+    """A digest of the CPU's model and instruction-set flags where the OS tells them (Linux),
+    since XLA compiles for the host's ISA: a cache shared by hosts keeps each one's tables."""
+    try:
+        text = pathlib.Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return ""
+    keep = sorted(
+        {ln for ln in text.splitlines() if ln.split(":")[0].strip() in ("model name", "flags")}
+    )
+    return hashlib.sha256("\n".join(keep).encode()).hexdigest()[:16]
+
+
 def _tables_key(config: Config) -> str:
     import jaxlib
 
@@ -154,7 +168,7 @@ def _tables_key(config: Config) -> str:
         "jax": (jax.__version__, jaxlib.__version__),
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "backend": (jax.default_backend(), jax.devices()[0].device_kind),
-        "host": (platform.machine(), platform.processor()),
+        "host": (platform.machine(), platform.processor(), _cpu_features()),
     }
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:32]
 
