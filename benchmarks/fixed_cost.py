@@ -10,8 +10,9 @@ the cache the first call filled ("warm"), then with the cache off.
 
 With ``--baseline REV`` the same commands of the package at git revision REV (unpacked with
 ``git archive`` into a temporary folder, run by the same interpreter) are timed interleaved
-with this tree's, each round tree then baseline, so both see the same machine; the table gives
-the ratio of the medians.
+with this tree's, run by run (each empty-cache, warm and cache-off run of the tree followed by
+the same run of the baseline), so both see the same machine even where its speed drifts over
+minutes; the table gives the ratio of the medians.
 
 Targets (issue "The kernel at the speed a pure-JAX kernel reaches on this host"): ``make
 run`` at most 20 s with an empty cache and 12 s warm on 2 cores; a warm 2000-generation
@@ -79,31 +80,43 @@ def _unpack(rev: str, into: str) -> str:
     return dest
 
 
-def _measure(name, cmd, tree, path, work, rep, warm_repeats):
-    cache = os.path.join(work, f"cache-{tree}-{name}-{rep}")
-    out = os.path.join(work, f"out-{tree}-{name}")
-    empty = _run(cmd, cache, out, path)
-    warm_all = [_run(cmd, cache, out, path) for _ in range(max(1, warm_repeats))]
-    off = _run(cmd, "0", out, path)
-    size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(cache) for f in fs)
-    row = {
-        "tree": tree,
-        "command": " ".join(["bipedjax", *cmd]),
-        "round": rep + 1,
-        "empty_cache_s": empty,
-        "warm_cache_s": float(np.median(warm_all)),
-        "warm_cache_all_s": warm_all,
-        "cache_off_s": off,
-        "cache_bytes": size,
-        "loadavg_1min": os.getloadavg()[0],
-    }
-    print(
-        f"{tree:8s} {name:9s} empty cache {empty:6.1f} s  warm {row['warm_cache_s']:6.1f} s "
-        f"(median of {' '.join(f'{w:.1f}' for w in warm_all)})  off {off:6.1f} s  "
-        f"cache {size / 1e6:.1f} MB  load {row['loadavg_1min']:.1f}",
-        flush=True,
-    )
-    return row
+def _measure(name, cmd, trees, work, rep, warm_repeats):
+    """One round of ``cmd`` for every tree, interleaved run by run (the trees' empty-cache runs,
+    then each warm repetition for every tree in turn, then the cache off), so that a machine
+    whose speed drifts over minutes slows them alike; one row per tree."""
+    runs = {tree: {"empty": None, "warm": [], "off": None} for tree in trees}
+    cache = {tree: os.path.join(work, f"cache-{tree}-{name}-{rep}") for tree in trees}
+    out = {tree: os.path.join(work, f"out-{tree}-{name}") for tree in trees}
+    for tree, path in trees.items():
+        runs[tree]["empty"] = _run(cmd, cache[tree], out[tree], path)
+    for _ in range(max(1, warm_repeats)):
+        for tree, path in trees.items():
+            runs[tree]["warm"].append(_run(cmd, cache[tree], out[tree], path))
+    for tree, path in trees.items():
+        runs[tree]["off"] = _run(cmd, "0", out[tree], path)
+    rows = []
+    for tree in trees:
+        r, c = runs[tree], cache[tree]
+        size = sum(os.path.getsize(os.path.join(d, f)) for d, _, fs in os.walk(c) for f in fs)
+        row = {
+            "tree": tree,
+            "command": " ".join(["bipedjax", *cmd]),
+            "round": rep + 1,
+            "empty_cache_s": r["empty"],
+            "warm_cache_s": float(np.median(r["warm"])),
+            "warm_cache_all_s": r["warm"],
+            "cache_off_s": r["off"],
+            "cache_bytes": size,
+            "loadavg_1min": os.getloadavg()[0],
+        }
+        print(
+            f"{tree:8s} {name:9s} empty cache {r['empty']:6.1f} s  warm "
+            f"{row['warm_cache_s']:6.1f} s (median of {' '.join(f'{w:.1f}' for w in r['warm'])})"
+            f"  off {r['off']:6.1f} s  cache {size / 1e6:.1f} MB  load {row['loadavg_1min']:.1f}",
+            flush=True,
+        )
+        rows.append(row)
+    return rows
 
 
 def _summary(rows, trees):
@@ -157,9 +170,8 @@ def main(argv=None):
         if args.baseline:
             trees["baseline"] = _unpack(args.baseline, work)
         for name, cmd in commands.items():
-            for rep in range(args.repeats):
-                for tree, path in trees.items():  # interleaved: the same machine state
-                    rows.append(_measure(name, cmd, tree, path, work, rep, args.warm_repeats))
+            for rep in range(args.repeats):  # the trees interleaved run by run
+                rows += _measure(name, cmd, trees, work, rep, args.warm_repeats)
     finally:
         shutil.rmtree(work, ignore_errors=True)
     summary = _summary(rows, list(trees))
@@ -169,6 +181,7 @@ def main(argv=None):
         "meta": meta(
             repeats=args.repeats,
             warm_repeats=args.warm_repeats,
+            interleave="run",  # each run of a tree followed by the same run of the other
             baseline=args.baseline,
             baseline_commit=args.baseline and git_commit(args.baseline),
             commit=git_commit(),
@@ -207,7 +220,8 @@ def render(data: dict, source: str) -> str:
         f"`{source}`; `--render-only` writes this section again from them). Machine: "
         f"{m.get('cpu_model') or m['machine']}, {m['cpus']} CPUs, jax {m['jax']}; load average "
         f"at the end {m['loadavg_end'][0]:.2f}. Each tree: {m['repeats']} empty-cache round(s), "
-        f"then {m['warm_repeats']} warm runs (median), then the cache off.",
+        f"then {m['warm_repeats']} warm runs (median), then the cache off"
+        + (", the trees alternating run by run." if m.get("interleave") == "run" else "."),
         "",
         "| command | tree | empty cache | warm cache (median; all) | cache off | target |",
         "|---|---|---|---|---|---|",

@@ -162,9 +162,9 @@ def _memory() -> list[dict]:
         sizes = {}
         for r in (1, 4):
             keys = jnp.stack([jax.random.PRNGKey(s) for s in range(r)])
-            states, loop_keys = jax.eval_shape(
-                lambda k: driver._init_batch(
-                    algo, fn, k, lo, hi, params, None, None, pop_size=np_, mode="random"
+            states, starts, loop_keys = jax.eval_shape(
+                lambda k: driver._seed_batch(
+                    algo, k, lo, hi, params, None, None, pop_size=np_, mode="random"
                 ),
                 keys,
             )
@@ -178,6 +178,7 @@ def _memory() -> list[dict]:
                     driver._control(10),
                     n_gen=10,
                     stopping=False,
+                    starts=starts,
                 )
                 .compile()
                 .memory_analysis()

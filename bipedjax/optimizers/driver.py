@@ -175,8 +175,10 @@ def _chunk(
     return states, keys, History(best, mean)
 
 
-def _draw(keys, population, x0, lower, upper, pop_size: int, mode: str):
-    """R runs' initial populations (drawn or given, x0 in member 0) and init and loop keys."""
+def _seed(algo: Algorithm, keys, population, x0, lower, upper, params, pop_size: int, mode: str):
+    """R runs' states with the population drawn (or given) but not yet evaluated (fitness 0,
+    ``init`` on it), and the init and loop keys: a chunk program with ``start`` evaluates the
+    population and starts the runs (:func:`_generation`)."""
     split = jax.vmap(jax.random.split)(keys)  # (R, 2, 2)
     k_init, k_loop = split[:, 0], split[:, 1]
     if mode != "array":  # else the given (R, NP, D)
@@ -184,23 +186,6 @@ def _draw(keys, population, x0, lower, upper, pop_size: int, mode: str):
         population = jax.vmap(lambda k: draw(k, lower, upper, pop_size))(k_init)
     if x0 is not None:  # SciPy's x0 replaces member 0
         population = population.at[:, 0].set(x0)
-    return population, k_init, k_loop
-
-
-def _init(
-    algo: Algorithm, keys, population, x0, fn, lower, upper, params, pop_size: int, mode: str
-):
-    """Initial states of R runs: population (drawn or given), ONE call of fn, vmapped init."""
-    population, k_init, k_loop = _draw(keys, population, x0, lower, upper, pop_size, mode)
-    f = _call(fn, population)
-    init = jax.vmap(algo.init, in_axes=(0, 0, 0, None, None, None))
-    return init(k_init, population, f, lower, upper, params), k_loop
-
-
-def _seed(algo: Algorithm, keys, population, x0, lower, upper, params, pop_size: int, mode: str):
-    """:func:`_init`'s states with the population not yet evaluated (fitness 0), and the init
-    and loop keys: a chunk program with ``start`` evaluates it and starts the runs."""
-    population, k_init, k_loop = _draw(keys, population, x0, lower, upper, pop_size, mode)
     f = jnp.zeros(population.shape[:2], jnp.float32)
     init = jax.vmap(algo.init, in_axes=(0, 0, 0, None, None, None))
     return init(k_init, population, f, lower, upper, params), k_init, k_loop
@@ -220,12 +205,6 @@ def _on_mesh(local, mesh: Mesh | None, n_split: int, *args):
         return local(*args)
     specs = (_RUNS,) * n_split + (_REP,) * (len(args) - n_split)
     return jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=_RUNS, check_vma=False)(*args)
-
-
-@functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode", "mesh"))
-def _init_batch(algo, fn, keys, lower, upper, params, population, x0, pop_size, mode, mesh=None):
-    local = functools.partial(_init, algo, pop_size=pop_size, mode=mode)
-    return _on_mesh(local, mesh, 3, keys, population, x0, fn, lower, upper, params)
 
 
 @functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode", "mesh"))
@@ -255,9 +234,22 @@ def init_batch(algo: Algorithm, fn, lower, upper, pop_size: int, keys: jax.Array
     Returns:
       ``(states, loop_keys)`` with a leading R axis; loop_keys go to :func:`run_chunk_batch`.
     """
-    return _init_batch(
-        algo, as_objective(fn), keys, *_f32((lower, upper, params)), None, None, pop_size, "random"
+    lo, hi, params = _f32((lower, upper, params))
+    states, starts, loop_keys = _seed_batch(
+        algo, keys, lo, hi, params, None, None, pop_size=pop_size, mode="random"
     )
+    states, loop_keys, _ = _run_chunk_batch(  # run's start: one step of its chunk program
+        algo,
+        as_objective(fn),
+        states,
+        loop_keys,
+        params,
+        _control(1, start=True),
+        1,
+        False,
+        starts=starts,
+    )
+    return states, loop_keys
 
 
 def init_run(algo: Algorithm, fn, lower, upper, pop_size: int, key: jax.Array, params):
