@@ -39,7 +39,7 @@ import time
 
 import numpy as np
 
-from _common import git_commit, meta, write_json, write_section
+from _common import git_commit, meta, tree_state, write_json, write_section
 
 TARGETS = {
     "train": {"warm_cache_s": 3.0},
@@ -184,14 +184,7 @@ def main(argv=None):
             interleave="run",  # each run of a tree followed by the same run of the other
             baseline=args.baseline,
             baseline_commit=args.baseline and git_commit(args.baseline),
-            commit=git_commit(),
-            dirty=bool(
-                subprocess.run(
-                    ["git", "-C", ROOT, "status", "--porcelain", "--untracked-files=no"],
-                    capture_output=True,
-                    text=True,
-                ).stdout.strip()
-            ),
+            **tree_state("bipedjax"),  # the code the commands run (docs written meanwhile: not)
             started=started.isoformat(timespec="minutes"),
             ended=datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="minutes"),
             targets=TARGETS,
@@ -207,7 +200,7 @@ def main(argv=None):
 def render(data: dict, source: str) -> str:
     """The section of docs/PERFORMANCE.md for one run of this script (``source``: its JSON)."""
     m, summary = data["meta"], data["summary"]
-    tree = m["commit"] + (" with uncommitted changes" if m.get("dirty") else "")
+    tree = m["commit"] + (" with uncommitted changes to bipedjax/" if m.get("dirty") else "")
     base = m.get("baseline_commit") or m.get("baseline")
     when = f"{m['started'].replace('T', ' ')[:16]} UTC"
     lines = [
