@@ -430,9 +430,11 @@ def test_tables_kept_on_disk_read_back_bit_identical_and_refuse_what_is_not_thei
         path.write_bytes(other_path.read_bytes())
         for a, b in zip(jax.tree.leaves(fresh(cfg)), computed, strict=True):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-        path.write_bytes(b"not an npz")
-        for a, b in zip(jax.tree.leaves(fresh(cfg)), computed, strict=True):
-            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        whole = path.read_bytes()
+        for damaged in (b"not an npz", whole[: len(whole) // 2]):  # garbage, cut short
+            path.write_bytes(damaged)
+            for a, b in zip(jax.tree.leaves(fresh(cfg)), computed, strict=True):
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
         with np.load(path) as z:  # rewritten with its own key
             assert str(z["key"]) == loop._tables_key(cfg)
     finally:

@@ -16,9 +16,11 @@ import os
 import pathlib
 import platform
 import tempfile
+import zipfile
 from typing import NamedTuple
 
 import jax
+import jaxlib
 import jax.numpy as jnp
 import numpy as np
 
@@ -160,8 +162,6 @@ def _cpu_features() -> str:
 
 
 def _tables_key(config: Config) -> str:
-    import jaxlib
-
     what = {
         "config": config.to_dict(),
         "model": _sources_digest(),
@@ -173,32 +173,32 @@ def _tables_key(config: Config) -> str:
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:32]
 
 
-def _read_tables(path: str, key: str, like: LoopTables) -> LoopTables | None:
-    """The tables in ``path`` if they are the ones of ``key`` with ``like``'s shapes, else None."""
+def _read_tables(path: str, key: str) -> LoopTables | None:
+    """The tables in ``path`` if it holds those of ``key`` (none, damaged, another's: None)."""
     try:
         with np.load(path, allow_pickle=False) as z:
             if str(z["key"]) != key:
                 return None
-            leaves = [z[f"leaf{i}"] for i in range(len(jax.tree.leaves(like)))]
-    except (OSError, KeyError, ValueError):
+            xs = LoopInputs(*(jnp.asarray(z[name]) for name in LoopInputs._fields))
+            return LoopTables(xs, jnp.asarray(z["hist"]))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
         return None
-    if any(a.shape != b.shape or a.dtype != b.dtype for a, b in zip(leaves, jax.tree.leaves(like))):
-        return None
-    return jax.tree.unflatten(jax.tree.structure(like), [jnp.asarray(a) for a in leaves])
 
 
 def _write_tables(path: str, key: str, tables: LoopTables) -> None:
     """Write ``tables`` atomically (a file that cannot be written costs only a recomputation)."""
+    folder, tmp = os.path.dirname(path), None
     try:
-        os.makedirs(os.path.dirname(path), exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), suffix=".tmp")
+        os.makedirs(folder, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
-            leaves = {f"leaf{i}": np.asarray(a) for i, a in enumerate(jax.tree.leaves(tables))}
-            np.savez(f, key=np.array(key), **leaves)
+            arrays = {k: np.asarray(v) for k, v in tables.xs._asdict().items()}
+            np.savez(f, key=np.array(key), hist=np.asarray(tables.hist), **arrays)
         os.replace(tmp, path)
     except OSError:
-        with contextlib.suppress(OSError, UnboundLocalError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
 
 
 def _concrete_tables(config: Config) -> LoopTables:
@@ -208,13 +208,7 @@ def _concrete_tables(config: Config) -> LoopTables:
         return _tables(config)
     key = _tables_key(config)
     path = os.path.join(folder, f"tables-{key}.npz")
-    like = jax.eval_shape(
-        lambda: LoopTables(
-            LoopInputs(*(jnp.zeros((config.n_samples, k)) for k in (4, 4, 4, 2))),
-            jnp.zeros((4, 2)),
-        )
-    )
-    tables = _read_tables(path, key, like)
+    tables = _read_tables(path, key)
     if tables is None:
         tables = _tables(config)
         _write_tables(path, key, tables)
