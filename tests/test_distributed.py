@@ -196,6 +196,103 @@ def test_driver_kill_9_and_resume_across_processes(tmp_path):
     np.testing.assert_array_equal(got["nfev"], want.nfev)
 
 
+TRAIN = ["train", "--algo", "de", "--runs", "3", "--pop-size", "6", "--n-samples", "8"]
+TRAIN += ["--chunk", "1", "--quiet"]
+
+
+def _train_two(tmp_path, outs, *extra: str, per_process=((), ())) -> tuple[list, list[str]]:
+    """``bipedjax train`` in 2 processes, process i in ``outs[i]``: (processes, logs), ended."""
+    port = _port()
+    logs = [str(tmp_path / f"t{i}.log") for i in range(2)]
+    argvs = [
+        _cli(*TRAIN, *extra, *per_process[i], "--out", str(outs[i]), *_procs_flags(port, i))
+        for i in range(2)
+    ]
+    procs = _start(argvs, logs)
+    deadline = time.monotonic() + 240
+    for p in procs:
+        try:
+            p.wait(timeout=max(1.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            for q in procs:
+                q.kill()
+            pytest.fail(f"processes timed out\n{_output(logs)}")
+    return procs, logs
+
+
+def _errors(log: str) -> list[str]:
+    with open(log, errors="replace") as fh:
+        return [ln for ln in fh.read().splitlines() if ": error: " in ln]
+
+
+@pytest.mark.slow
+@needs_gloo
+def test_processes_stop_together_and_resume_from_process_0s_folder_alone(tmp_path):
+    """SPMD: every process runs the command; the others work in a copy of process 0's --out.
+    Ctrl-C (or SIGTERM) to process 0 stops both at a chunk's end (status 130, one line); a
+    resume needs only process 0's folder; the others' own --out is never touched."""
+    outs = [tmp_path / "two", tmp_path / "p1-first"]
+    port = _port()
+    logs = [str(tmp_path / f"i{i}.log") for i in range(2)]
+    argvs = [
+        _cli(*TRAIN, "--generations", "100000", "--out", str(outs[i]), *_procs_flags(port, i))
+        for i in range(2)
+    ]
+    procs = _start(argvs, logs)
+    path = outs[0] / "checkpoint.npz"
+    deadline = time.monotonic() + 120
+    try:
+        while not (path.exists() and ckpt.load_meta(path)["done"] >= 2):
+            assert time.monotonic() < deadline, f"no checkpoint\n{_output(logs)}"
+            assert all(p.poll() is None for p in procs), f"a process ended\n{_output(logs)}"
+            time.sleep(0.1)
+        procs[0].send_signal(signal.SIGINT)
+        codes = [p.wait(timeout=60) for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+    assert codes == [130, 130], _output(logs)
+    assert _errors(logs[1]) == [] and "interrupted" in _output(logs[:1]), _output(logs)
+    done = int(ckpt.load_meta(path)["done"])
+
+    outs[1] = tmp_path / "p1-second"  # process 1 has nothing to resume from but process 0's
+    more = str(done + 2)
+    procs, logs = _train_two(tmp_path, outs, "--generations", more, "--resume")
+    assert [p.returncode for p in procs] == [0, 0], _output(logs)
+    one = tmp_path / "one"
+    assert main([*TRAIN, "--generations", more, "--out", str(one)]) == 0
+    a, b = (json.loads((d / "results.json").read_text()) for d in (one, outs[0]))
+    assert a["runs"] == b["runs"]  # every weight, history and E, bit for bit
+    assert b["timing"]["resumed"] is True and b["timing"]["devices"] == 2
+    assert not (tmp_path / "p1-first").exists() and not (tmp_path / "p1-second").exists()
+
+
+@pytest.mark.slow
+@needs_gloo
+def test_processes_refuse_together(tmp_path):
+    """Process 0's refusal (an earlier run in its --out) ends every process with status 2 and
+    one line, process 0's; processes started with other flags are refused by every process."""
+    out0 = tmp_path / "earlier"
+    assert main([*TRAIN, "--generations", "1", "--out", str(out0)]) == 0
+    before = (out0 / "results.json").read_bytes()
+    procs, logs = _train_two(tmp_path, [out0, tmp_path / "p1"], "--generations", "2")
+    assert [p.returncode for p in procs] == [2, 2], _output(logs)
+    (line,) = _errors(logs[0])
+    assert "--out" in line and "--overwrite" in line, line
+    assert _errors(logs[1]) == [], _output(logs)
+    assert (out0 / "results.json").read_bytes() == before and not (tmp_path / "p1").exists()
+
+    odd = ((), ("--seed", "5"))
+    procs, logs = _train_two(
+        tmp_path, [tmp_path / "a", tmp_path / "b"], "--generations", "2", per_process=odd
+    )
+    assert [p.returncode for p in procs] == [2, 2], _output(logs)
+    (line0,), (line1,) = _errors(logs[0]), _errors(logs[1])
+    assert "process(es) 1 were started with other flags than process 0" in line0, line0
+    assert "here seed=5, process 0: 0" in line1, line1
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
 # --- no processes started: the settings and the grid, checked before any compute --------------
 def test_resolve_names_the_bad_setting():
     assert dist.resolve(None, None, None, environ={}) is None

@@ -10,19 +10,24 @@ the subcommands; :mod:`bipedjax.runner` and :mod:`bipedjax.study` do the work.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
+import hashlib
+import io
 import os
 import signal
 import sys
+import tempfile
 from typing import Sequence
 
 
 from bipedjax.cli.errors import PARAM_FLAGS, ArgError, from_value_error, os_error_message
 from bipedjax.cli import supervisor
-from bipedjax.cli.progress import check_interrupt, on_sigint, quiet_interrupts
+from bipedjax.cli.progress import check_interrupt, defer_sigint, on_sigint, quiet_interrupts
 from bipedjax.model.loop import keep_tables_in
 from bipedjax.optimizers import distributed
 from bipedjax.runner import files
+from bipedjax.runner.fingerprint import first_difference
 from bipedjax.xla_setup import configure_cache, configure_cpu
 from bipedjax.cli.commands import COMMANDS, EnvironmentFailure
 from bipedjax.cli.parser import build_parser
@@ -34,8 +39,14 @@ _MULTIPROCESS = ("train", "reproduce", "sweep")
 _RESUMABLE = _MULTIPROCESS + ("design", "robustness")
 
 
+class _PeerInterrupt(KeyboardInterrupt):
+    """A process other than 0 of a command: process 0's Ctrl-C ended the run."""
+
+
 def _exit_now(status: int) -> None:
     """Leave at once (no interpreter shutdown): a compile thread may still run in XLA."""
+    with contextlib.suppress(Exception):
+        distributed.leave()
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()
@@ -73,13 +84,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         status = _run(args, prog)
         check_interrupt()
         return status
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         if standalone:
             with contextlib.suppress(Exception):
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
                 signal.signal(signal.SIGTERM, signal.SIG_IGN)
         hint = "; rerun with --resume to continue" if prog.endswith(_RESUMABLE) else ""
-        print(f"{prog}: interrupted{hint}", file=sys.stderr, flush=True)
+        if not isinstance(err, _PeerInterrupt):  # process 0 says it for all
+            print(f"{prog}: interrupted{hint}", file=sys.stderr, flush=True)
         if standalone:
             _exit_now(130)
         return 130
@@ -115,14 +127,73 @@ def _run(args, prog: str) -> int:
             return supervisor.supervise(a.argv, prog)  # native crashes: one line, status 1
         if not _join(a, cluster):
             return COMMANDS[a.command](a)
-        if not distributed.is_main():  # lend the devices to process 0's driver calls
-            return distributed.serve()
-        with distributed.lead() as set_status:
-            status = _guarded(a, prog, COMMANDS[a.command])
-            set_status(status)
-            return status
+        return _spmd(a, prog)
 
     return _guarded(args, prog, command)
+
+
+#: The flags that may differ between the processes of one command (the rest must not).
+_PER_PROCESS = ("argv", "out", "quiet", "process_id")
+
+
+def _settings(args) -> dict:
+    """What every process of a command must share: its flags, a file flag by the file's digest."""
+    got = {}
+    for k, v in sorted(vars(args).items()):
+        if k in ("config", "grid") and v is not None and os.path.isfile(v):
+            with open(v, "rb") as fh:
+                v = "sha256:" + hashlib.sha256(fh.read()).hexdigest()
+        if k not in _PER_PROCESS:
+            got[k] = v if v is None or isinstance(v, (bool, int, float, str)) else repr(v)
+    got["out"] = args.out is not None
+    return got
+
+
+def _spmd(args, prog: str) -> int:
+    """Every process runs the command (SPMD, docs/SCALING.md): process 0 in its ``--out``, each
+    other in a copy of that folder in a temporary folder of its own (deleted at the end), its
+    output held back (but its own error line) and Ctrl-C and SIGTERM left to process 0, which
+    stops every process at a chunk's end."""
+    main = distributed.is_main()
+    odd = distributed.differing(_settings(args))
+    if odd:
+        ours = distributed.share_json(_settings(args))
+        diff = None if main else first_difference(ours, _settings(args))
+        why = f" (here {diff[0]}={diff[2]!r}, process 0: {diff[1]!r})" if diff else ""
+        raise ArgError(
+            "--process-id",
+            args.process_id,
+            f"process(es) {', '.join(map(str, odd))} were started with other flags than process "
+            f"0{why}; every process needs the same command but --process-id and --out",
+        )
+    data = b""
+    if main and args.out is not None:
+        with contextlib.suppress(OSError):  # unreadable: the job's gate says so, for all
+            data = files.folder_archive(args.out)
+    data = distributed.share_bytes(data)
+    if main:  # Ctrl-C at a chunk's end, where the others stop with it (not mid-collective)
+        signal.signal(signal.SIGINT, defer_sigint)
+        signal.signal(signal.SIGTERM, defer_sigint)
+        return _guarded(args, prog, COMMANDS[args.command])
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    held = io.StringIO()
+    with tempfile.TemporaryDirectory(prefix=f"bipedjax-process{distributed.process_index()}-") as t:
+        copy = argparse.Namespace(**vars(args))
+        if args.out is not None:
+            copy.out = os.path.join(t, "out")
+            files.unpack_folder(data, copy.out)
+        try:
+            with contextlib.redirect_stdout(held), contextlib.redirect_stderr(held):
+                status = _guarded(copy, prog, COMMANDS[args.command])
+        except KeyboardInterrupt:  # process 0's Ctrl-C, which ended its run in the driver
+            raise _PeerInterrupt from None
+    if status and not distributed.zero_failed():  # process 0 does not speak for this one
+        lines = [ln for ln in held.getvalue().splitlines() if ln.startswith(f"{prog}: error: ")]
+        for line in lines[-1:]:
+            here = f"{prog}: error: process {distributed.process_index()}: "
+            print(line.replace(f"{prog}: error: ", here, 1), file=sys.stderr, flush=True)
+    return status
 
 
 #: What to lower when a command runs out of memory (the flags it has).
@@ -154,7 +225,7 @@ def _guarded(args, prog: str, command) -> int:
         if err is None and debug:
             raise
         return fail(2, str(err or e))
-    except EnvironmentFailure as e:
+    except (EnvironmentFailure, distributed.PeerError) as e:
         return fail(1, str(e))
     except OSError as e:
         if debug:

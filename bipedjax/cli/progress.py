@@ -16,7 +16,14 @@ import numpy as np
 
 from bipedjax.runner.training import format_e as _fmt
 
-__all__ = ["INTERRUPTED", "ProgressBar", "check_interrupt", "on_sigint", "quiet_interrupts"]
+__all__ = [
+    "INTERRUPTED",
+    "ProgressBar",
+    "check_interrupt",
+    "defer_sigint",
+    "on_sigint",
+    "quiet_interrupts",
+]
 
 #: Set by :func:`on_sigint`: a Ctrl-C arrived (it may have been swallowed in a callback).
 INTERRUPTED = threading.Event()
@@ -26,6 +33,12 @@ def on_sigint(signum, frame) -> None:
     """The command line's SIGINT handler: remember it, then interrupt as Python would."""
     INTERRUPTED.set()
     raise KeyboardInterrupt
+
+
+def defer_sigint(signum, frame) -> None:
+    """SIGINT/SIGTERM of process 0 of several: remembered only, raised at the next progress
+    report (a chunk's end, where every process stops with it) or the command's end."""
+    INTERRUPTED.set()
 
 
 def check_interrupt() -> None:

@@ -3,24 +3,21 @@
 JAX's multi-controller runtime joins P processes into one set of devices; the driver
 (:func:`bipedjax.optimizers.run`) spreads the runs axis over the global mesh as over one
 process's devices, so results are bit-identical to one process whenever the objective is
-batch-invariant. Either every process calls ``run`` with the same arguments (SPMD), or process
-0 runs the command inside :func:`lead` and the others :func:`serve` its forwarded driver calls
-(docs/OPTIMIZERS.md). Messages go through the coordination service's key-value store, bulk
-data (a checkpoint) over the collectives (gloo on CPU). :func:`initialize` must run before
-anything touches the JAX backend.
+batch-invariant. Every process runs the same program (SPMD): the same driver calls with the
+same arguments, in the same order. Process 0's decisions (a stop, a checkpoint read on resume)
+reach the others by :func:`share_json` and :func:`share_bytes`, broadcasts over the collectives
+(gloo on CPU), the only channel between processes (docs/SCALING.md). :func:`initialize` must
+run before anything touches the JAX backend.
 """
 
 from __future__ import annotations
 
-import contextlib
-import itertools
 import json
 import os
-import pickle
 import socket
 import sys
 import threading
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -30,19 +27,23 @@ __all__ = [
     "HEARTBEAT_TIMEOUT_S",
     "JOIN_TIMEOUT_S",
     "Cluster",
+    "PeerError",
+    "agree",
     "check_port",
     "cluster_from_env",
+    "differing",
+    "gather",
     "gloo_available",
     "join_timeout_s",
     "initialize",
+    "leave",
     "is_main",
-    "lead",
     "multiprocess",
     "process_index",
     "resolve",
-    "serve",
     "share_bytes",
     "share_json",
+    "zero_failed",
 ]
 
 #: The variables JAX's ``SlurmCluster`` reads (all must be set; srun sets them in a job step).
@@ -53,9 +54,6 @@ SLURM_VARS = (
     "SLURM_PROCID",
     "SLURM_LOCALID",
 )
-_PREFIX = "bipedjax/msg/"
-_seq = itertools.count()  # message numbers: every process sends/receives in the same order
-_leading = False
 
 
 class Cluster(dict):
@@ -63,17 +61,14 @@ class Cluster(dict):
 
 
 def gloo_available() -> bool:
-    """Whether the installed jaxlib has the gloo CPU collectives (needed on CPU)."""
-    try:
-        from jax._src.lib import _jax
-    except ImportError:  # older jaxlib
-        try:
-            from jax._src.lib import xla_client
+    """Whether this JAX offers the gloo CPU collectives (multi-process runs on CPU need them).
 
-            _jax = xla_client._xla
-        except ImportError:
-            return False
-    return hasattr(_jax, "make_gloo_tcp_collectives")
+    A jaxlib built without them fails when the backend starts; :func:`initialize` reports that
+    as one line.
+    """
+    import jax
+
+    return sys.platform != "win32" and "jax_cpu_collectives_implementation" in jax.config.values
 
 
 def cluster_from_env(environ: Mapping[str, str] | None = None) -> Cluster | None:
@@ -138,6 +133,8 @@ def resolve(
         process_id=int(process_id),
     )
 
+
+_JOINED = [False]  # initialize() joined a cluster (leave() before os._exit)
 
 #: Seconds every process waits for all P to join before it ends with one line and status 1
 #: (a missing peer, two with one --process-id); the variable BIPEDJAX_JOIN_TIMEOUT_S overrides.
@@ -222,12 +219,25 @@ def initialize(
             initialization_timeout=timeout + 30,
             heartbeat_timeout_seconds=HEARTBEAT_TIMEOUT_S,
         )
+        n = jax.process_count()  # starts the backend: its failure (no gloo) as one line too
     except Exception as e:  # noqa: BLE001 - the runtime's error, as one line
         text = (str(e).strip().splitlines() or [type(e).__name__])[0][:300]
         raise RuntimeError(f"joining the processes failed: {text}") from None
     finally:
         joined.set()
-    return jax.process_count() > 1
+    _JOINED[0] = True
+    return n > 1
+
+
+def leave() -> None:
+    """Leave the processes (``jax.distributed.shutdown``, a barrier) if :func:`initialize`
+    joined them: before ``os._exit``, which skips the exit hook that does it (a peer whose
+    coordinator vanishes without it is aborted by the runtime)."""
+    if _JOINED[0]:
+        import jax
+
+        _JOINED[0] = False
+        jax.distributed.shutdown()
 
 
 def process_index() -> int:
@@ -249,48 +259,73 @@ def is_main() -> bool:
     return not multiprocess() or process_index() == 0
 
 
-def _client():
-    from jax._src import distributed
-
-    return distributed.global_state.client
-
-
-def _post(value: bytes) -> None:
-    _client().key_value_set_bytes(f"{_PREFIX}{next(_seq)}", value)
-
-
-def _wait(poll_ms: int = 60_000) -> bytes:
-    key = f"{_PREFIX}{next(_seq)}"
-    while True:
-        try:
-            return _client().blocking_key_value_get_bytes(key, poll_ms)
-        except Exception as err:  # noqa: BLE001 - a timeout: wait on; anything else: raise
-            if "DEADLINE" not in str(err).upper():
-                raise
-
-
-def share_json(value: Any = None) -> Any:
-    """Process 0's JSON-able ``value``, on every process (one process: ``value``)."""
-    if not multiprocess():
-        return value
-    if process_index() == 0:
-        _post(json.dumps(value).encode())
-        return value
-    return json.loads(_wait().decode())
-
-
 def share_bytes(data: bytes | None = None) -> bytes:
-    """Process 0's ``data`` on every process, broadcast over the collectives (bulk data)."""
+    """Process 0's ``data`` on every process (one process: ``data``), over the collectives.
+
+    Every process must call it at the same point of the same program (SPMD); the others'
+    ``data`` is ignored.
+    """
     if not multiprocess():
         return data or b""
     from jax.experimental import multihost_utils
 
     main = process_index() == 0
-    n = share_json(len(data or b"") if main else None)
+    size = np.array([len(data or b"") if main else 0], np.int64)
+    n = int(np.asarray(multihost_utils.broadcast_one_to_all(size))[0])
     if n == 0:
         return b""
     buf = np.frombuffer(data, np.uint8) if main else np.zeros(n, np.uint8)
     return np.asarray(multihost_utils.broadcast_one_to_all(buf)).tobytes()  # uint8 sums: exact
+
+
+def share_json(value: Any = None) -> Any:
+    """Process 0's JSON-able ``value`` on every process (one process: ``value``)."""
+    if not multiprocess():
+        return value
+    text = json.dumps(value).encode() if process_index() == 0 else None
+    return json.loads(share_bytes(text).decode())
+
+
+class PeerError(RuntimeError):
+    """Other processes of the command could not go on (their own lines say why)."""
+
+    def __init__(self, failed: list[int]):
+        self.failed = failed
+        super().__init__(
+            f"process(es) {', '.join(map(str, failed))} could not start the job "
+            "(their own error lines say why)"
+        )
+
+
+_ZERO_FAILED = [False]  # process 0 failed at an agree(): it reports it for all
+
+
+def agree(ok: bool) -> list[int]:
+    """The processes whose ``ok`` is False (one process: ``[]`` or ``[0]``), on every process."""
+    if not multiprocess():
+        return [] if ok else [0]
+    from jax.experimental import multihost_utils
+
+    flags = np.asarray(multihost_utils.process_allgather(np.array([not ok], np.int32)))
+    failed = [int(i) for i in np.flatnonzero(flags.reshape(-1))]
+    _ZERO_FAILED[0] = _ZERO_FAILED[0] or 0 in failed
+    return failed
+
+
+def zero_failed() -> bool:
+    """Whether process 0 failed at an :func:`agree` (its error line speaks for every process)."""
+    return _ZERO_FAILED[0]
+
+
+def differing(value: Any) -> list[int]:
+    """The processes whose JSON-able ``value`` is not process 0's (one process: none)."""
+    if not multiprocess():
+        return []
+    from jax.experimental import multihost_utils
+
+    other = json.dumps(value, sort_keys=True) != json.dumps(share_json(value), sort_keys=True)
+    flags = np.asarray(multihost_utils.process_allgather(np.array([other], np.int32)))
+    return [int(i) for i in np.flatnonzero(flags.reshape(-1))]
 
 
 def gather(tree):
@@ -302,49 +337,3 @@ def gather(tree):
     from jax.experimental import multihost_utils
 
     return multihost_utils.process_allgather(tree, tiled=True)
-
-
-# --- lead / serve -----------------------------------------------------------------------------
-def forward(func: Callable, kwargs: dict) -> None:
-    """Process 0 inside :func:`lead`: have every other process call ``func(**kwargs)`` too."""
-    if _leading:
-        _post(pickle.dumps(("call", func, kwargs)))
-
-
-@contextlib.contextmanager
-def lead() -> Iterator[Callable[[int], None]]:
-    """Process 0 runs a command; the others :func:`serve` its driver calls until it ends.
-
-    Yields a function to record the exit status the other processes return with (default 1
-    when the block raises, else 0); it is sent to them when the block ends.
-    """
-    global _leading
-    status = [0]
-    _leading = multiprocess() and process_index() == 0
-    try:
-        yield lambda s: status.__setitem__(0, int(s))
-    except BaseException:
-        status[0] = status[0] or 1
-        raise
-    finally:
-        if _leading:
-            _leading = False
-            _post(pickle.dumps(("stop", status[0], None)))
-
-
-def serve(log: Callable[[str], Any] | None = None) -> int:
-    """A process other than 0: run process 0's forwarded calls until it stops; its status.
-
-    A call that raises here is reported to ``log`` and the next one awaited (process 0 meets
-    the same error, since every process computes from the same data).
-    """
-    say = log or (lambda s: print(s, file=sys.stderr, flush=True))
-    while True:
-        kind, func, kwargs = pickle.loads(_wait())
-        if kind == "stop":
-            return func
-        try:
-            func(**kwargs)
-        except Exception as err:  # noqa: BLE001 - process 0 reports it
-            text = str(err).splitlines()[0][:300] if str(err) else ""
-            say(f"process {process_index()}: {type(err).__name__}: {text}")

@@ -213,6 +213,9 @@ def _seed_batch(algo, keys, lower, upper, params, population, x0, pop_size, mode
     return _on_mesh(local, mesh, 3, keys, population, x0, lower, upper, params)
 
 
+_RAISED = "raised"  # shared instead of a stop where process 0's callback raised
+
+
 @functools.partial(jax.jit, static_argnames=("algo", "n_gen", "stopping", "mesh"))
 def _run_chunk_batch(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh=None, starts=None):
     """The chunk program; ``starts``: the runs' init keys where ``ctl.start`` may be set."""
@@ -455,7 +458,6 @@ def run(
       ValueError: an argument out of its range (before any compute), or a foreign checkpoint.
       TypeError: ``fn`` cannot be traced by JAX.
     """
-    distributed.forward(run, dict(locals(), callback=None))  # process 0 leading: the others too
     algo = get_algorithm(algo_name)
     lo, hi = check_box(lower, upper)
     pop_size = check_pop_size(algo, pop_size)
@@ -610,19 +612,26 @@ def run(
                         (*now, best_h, mean_h),
                         dict(meta, done=done, generations=generations),
                     )
-            stopped = callback is not None and bool(
-                callback(
-                    Progress(
-                        done,
-                        generations,
-                        h.best_f[:, -1],
-                        h.mean_f[:, -1],
-                        (n + fresh) * pop_size * n_runs / max(dt, 1e-12),
-                        time.perf_counter() - t_start,
+            try:
+                stopped = callback is not None and bool(
+                    callback(
+                        Progress(
+                            done,
+                            generations,
+                            h.best_f[:, -1],
+                            h.mean_f[:, -1],
+                            (n + fresh) * pop_size * n_runs / max(dt, 1e-12),
+                            time.perf_counter() - t_start,
+                        )
                     )
                 )
-            )
-            stopped = bool(distributed.share_json(stopped if main else None))  # process 0's
+            except BaseException:  # process 0's raise (Ctrl-C) ends the others' runs too
+                distributed.share_json(_RAISED if main else None)
+                raise
+            stopped = distributed.share_json(stopped if main else None)  # process 0's
+            if stopped == _RAISED:
+                raise KeyboardInterrupt("process 0's callback raised")
+            stopped = bool(stopped)
             fresh = False
     except (
         jax.errors.TracerArrayConversionError,

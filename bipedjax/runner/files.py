@@ -10,11 +10,13 @@ import errno
 import fcntl
 import functools
 import glob
+import io
 import json
 import math
 import os
 import shutil
 import socket
+import tarfile
 import tempfile
 import time
 from typing import Any, Callable, Iterator
@@ -34,12 +36,14 @@ __all__ = [
     "atomic_write_text",
     "check_out_dir",
     "check_weights",
+    "folder_archive",
     "jsonable",
     "load_weights",
     "locked",
     "read_json",
     "remove_leftovers",
     "staged_outputs",
+    "unpack_folder",
 ]
 
 #: The lock file of an output folder (:func:`locked`).
@@ -409,3 +413,23 @@ def staged_outputs(out_dir: str | os.PathLike) -> Iterator[str]:
         _fsync_dir(out_dir)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def folder_archive(path: str | os.PathLike) -> bytes:
+    """Folder ``path`` as an uncompressed tar in memory: its files, folders and links, not its
+    lock; ``b""`` where there is no folder (what :func:`unpack_folder` makes again)."""
+    path = os.fspath(path)
+    if not os.path.isdir(path):
+        return b""
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w") as tar:
+        tar.add(path, arcname=".", filter=lambda t: None if t.name == f"./{LOCK_NAME}" else t)
+    return buf.getvalue()
+
+
+def unpack_folder(data: bytes, path: str | os.PathLike) -> None:
+    """Make folder ``path`` from :func:`folder_archive`'s ``data`` (``b""``: nothing made)."""
+    if data:
+        with tarfile.open(fileobj=io.BytesIO(data)) as tar:
+            safe = {"filter": "tar"} if hasattr(tarfile, "tar_filter") else {}  # 3.11.4+
+            tar.extractall(os.fspath(path), **safe)

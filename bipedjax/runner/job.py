@@ -10,7 +10,10 @@ inside :func:`job`, which owns what they share (docs/CLI.md, "Fresh start, --res
 * the fresh-or-resume rule: a fresh job over an earlier run's state files is refused unless
   ``overwrite`` (then they are deleted, holding the lock), and ``resume=True`` on a folder
   holding none of them is refused; ``resume="auto"`` (a job inside another job: sweep's and
-  reproduce's trainings) continues what there is and starts what there is not.
+  reproduce's trainings) continues what there is and starts what there is not;
+* several processes (SPMD, docs/SCALING.md) pass the gate together: where one cannot, every
+  process ends (:class:`~bipedjax.optimizers.distributed.PeerError` in the others) before any
+  of them computes.
 
 Two more pieces are the jobs' own, from shared helpers: the fingerprint check of what a resume
 reads (:func:`bipedjax.runner.fingerprint.refuse_other_settings`, the one resume-mismatch
@@ -25,6 +28,7 @@ import shutil
 from typing import Any, Callable, Iterator, Sequence
 
 from bipedjax.errors import NO_VALUE, ParamError
+from bipedjax.optimizers import distributed
 from bipedjax.runner import files
 
 __all__ = [
@@ -122,22 +126,34 @@ def job(
       The folder's absolute path (None without a folder).
 
     Raises:
+      PeerError: another process of a multi-process command could not pass the gate.
       ParamError: ``resume``/``overwrite`` not allowed values or both given;
         :class:`NothingToResumeError` (``resume``); :class:`EarlierRunError` (``out``).
       OutDirError: the folder cannot be written, or another process writes it.
     """
-    out = check(out_dir, state, resume=resume, overwrite=overwrite)
-    if out is None:
-        yield None
-        return
-    with files.locked(out, log=log):
-        if resume is False:
-            for name in state_found(out, state):  # again, holding the lock
-                if not overwrite:
-                    raise EarlierRunError(out, [name])
-                path = os.path.join(out, name)
-                if os.path.isdir(path) and not os.path.islink(path):
-                    shutil.rmtree(path)
-                else:
-                    os.unlink(path)
+    with contextlib.ExitStack() as held:
+        try:
+            out = check(out_dir, state, resume=resume, overwrite=overwrite)
+            if out is not None:
+                held.enter_context(files.locked(out, log=log))
+                if resume is False:
+                    _clear(out, state, overwrite)
+        except Exception:
+            distributed.agree(False)  # several processes (SPMD): each knows who could not
+            raise
+        failed = distributed.agree(True)
+        if failed:
+            raise distributed.PeerError(failed)
         yield out
+
+
+def _clear(out: str, state: Sequence[str], overwrite: bool) -> None:
+    """Delete the earlier state files for a fresh start (``overwrite``), holding the lock."""
+    for name in state_found(out, state):  # again, holding the lock
+        if not overwrite:
+            raise EarlierRunError(out, [name])
+        path = os.path.join(out, name)
+        if os.path.isdir(path) and not os.path.islink(path):
+            shutil.rmtree(path)
+        else:
+            os.unlink(path)
