@@ -7,6 +7,7 @@ import argparse
 import difflib
 
 from bipedjax import __version__
+from bipedjax.optimizers.polish import DEFAULT_LEARNING_RATE
 from bipedjax.runner.training import (
     ALGO_NAMES,
 )
@@ -238,7 +239,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="K",
         help="Adam steps of <algo>+adam (default 100)",
     )
-    t.add_argument("--polish-lr", type=float, default=1e-2, help="Adam step size (0.01)")
+    t.add_argument(
+        "--polish-lr",
+        type=float,
+        default=DEFAULT_LEARNING_RATE,
+        help=f"Adam step size ({DEFAULT_LEARNING_RATE:g})",
+    )
     _add_run_args(t, out_default=None)
 
     e = sub.add_parser(

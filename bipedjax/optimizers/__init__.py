@@ -18,11 +18,12 @@ from .driver import (
     run_chunk,
     run_chunk_batch,
 )
-from .minimizer import ask_tell_loop, minimize
+from .minimizer import ALGO_NAMES, ask_tell_loop, minimize
 from .sampling import draw_distinct
 
 __all__ = [
     "ALGOS",
+    "ALGO_NAMES",
     "Algorithm",
     "History",
     "Progress",

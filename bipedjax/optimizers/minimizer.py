@@ -26,11 +26,14 @@ from .validate import (
     resolve_params,
 )
 
-__all__ = ["DEFAULT_POLISH_STEPS", "POLISH_DEFAULTS", "ask_tell_loop", "minimize", "traceable"]
+__all__ = ["ALGO_NAMES", "ask_tell_loop", "minimize", "traceable"]
 
-POLISH_DEFAULTS = {"polish_lr": 1e-2, "polish_max_grad_norm": 1.0}
-DEFAULT_POLISH_STEPS = 100  # used by "<algo>+adam" when polish_steps is 0
-_NAMES = sorted(ALGOS) + [f"{a}+adam" for a in sorted(ALGOS)]
+#: Every algorithm name ``minimize`` and ``train`` take: the algorithms and their "+adam".
+ALGO_NAMES = tuple(ALGOS) + tuple(f"{a}+adam" for a in ALGOS)
+_POLISH = {
+    "polish_lr": polish.DEFAULT_LEARNING_RATE,
+    "polish_max_grad_norm": polish.DEFAULT_MAX_GRAD_NORM,
+}
 
 
 def minimize(
@@ -69,7 +72,7 @@ def minimize(
       jax_fn: True runs the compiled driver; False the Python ask/tell loop (no polish);
         None (default): the driver if JAX can trace ``fn`` (tried on one row by
         ``jax.eval_shape``), else the loop, saying so in one line on stderr.
-      polish_steps: Adam steps after the run (0: none, or DEFAULT_POLISH_STEPS for "+adam").
+      polish_steps: Adam steps after the run (0: none, or polish.DEFAULT_STEPS for "+adam").
       **params: algorithm parameters, ``polish_lr`` (1e-2) and ``polish_max_grad_norm`` (1.0).
 
     Returns:
@@ -82,20 +85,20 @@ def minimize(
     if jax_fn not in (None, True, False):
         raise ValueError(f"jax_fn must be None (detect), True or False, got {jax_fn!r}")
     if not isinstance(algo, str):
-        raise ValueError(f"algo must be a string, one of {_NAMES}, got {algo!r}")
+        raise ValueError(f"algo must be a string, one of {list(ALGO_NAMES)}, got {algo!r}")
     name = algo.removesuffix("+adam")
     if name not in ALGOS:
-        raise ValueError(f"algo must be one of {_NAMES}, got {algo!r}")
+        raise ValueError(f"algo must be one of {list(ALGO_NAMES)}, got {algo!r}")
     if generations is not None and maxiter is not None:
         raise ValueError("give generations or maxiter (its SciPy name), not both")
     if generations is None:
         generations = 200 if maxiter is None else maxiter
     polish_steps = check_int("polish_steps", polish_steps, 0)
     lo, hi = check_bounds(lower, upper, bounds, dim)
-    popts = {k: float(params.pop(k, v)) for k, v in POLISH_DEFAULTS.items()}
+    popts = {k: float(params.pop(k, v)) for k, v in _POLISH.items()}
     if not popts["polish_lr"] > 0 or not popts["polish_max_grad_norm"] > 0:
         raise ValueError(f"polish_lr and polish_max_grad_norm must be > 0, got {popts}")
-    polish_steps = polish_steps or (DEFAULT_POLISH_STEPS if name != algo else 0)
+    polish_steps = polish_steps or (polish.DEFAULT_STEPS if name != algo else 0)
     if jax_fn is None:  # every argument checked before fn is traced
         algorithm = get_algorithm(name)
         check_pop_size(algorithm, pop_size)

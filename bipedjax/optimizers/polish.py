@@ -12,7 +12,18 @@ import jax.numpy as jnp
 
 from .base import as_objective, sanitize
 
-__all__ = ["PolishResult", "adam"]
+__all__ = [
+    "DEFAULT_LEARNING_RATE",
+    "DEFAULT_MAX_GRAD_NORM",
+    "DEFAULT_STEPS",
+    "PolishResult",
+    "adam",
+]
+
+#: The polish's defaults, for :func:`adam`, ``minimize(algo="<algo>+adam")`` and ``train``.
+DEFAULT_STEPS = 100
+DEFAULT_LEARNING_RATE = 1e-2
+DEFAULT_MAX_GRAD_NORM = 1.0
 
 
 class PolishResult(NamedTuple):
@@ -54,7 +65,15 @@ def _adam(fn, x0, lower, upper, learning_rate, max_grad_norm, shrink, steps):
 
 
 def adam(
-    fn, x0, lower, upper, *, steps: int = 100, learning_rate=1e-2, max_grad_norm=1.0, shrink=0.5
+    fn,
+    x0,
+    lower,
+    upper,
+    *,
+    steps: int = DEFAULT_STEPS,
+    learning_rate=DEFAULT_LEARNING_RATE,
+    max_grad_norm=DEFAULT_MAX_GRAD_NORM,
+    shrink=0.5,
 ) -> PolishResult:
     """Polish ``x0`` by ``steps`` Adam steps on ``fn(x[None])[0]``, projected to the box.
 

@@ -58,10 +58,10 @@ OPTIMIZER_SETTINGS = {
 }
 #: Config fields a run sets by flag (train, reproduce, design) or by grid (sweep).
 CONFIG_SETTINGS = ("lam", "h_ref", "accel", "n_samples")
-#: Adam steps of "<algo>+adam" when none are given.
-DEFAULT_POLISH_STEPS = 100
-#: Every algorithm name :func:`make_spec` takes.
-ALGO_NAMES = tuple(opt.ALGOS) + tuple(f"{a}+adam" for a in opt.ALGOS)
+#: Adam steps of "<algo>+adam" when none are given (the polish's own default).
+DEFAULT_POLISH_STEPS = opt.polish.DEFAULT_STEPS
+#: Every algorithm name :func:`make_spec` takes (``optimizers.ALGO_NAMES``).
+ALGO_NAMES = opt.ALGO_NAMES
 RESULTS_FORMAT = "bipedjax.results/3"
 
 
@@ -183,8 +183,8 @@ def make_spec(
     chunk: int = 100,
     devices: int | None = None,
     polish_steps: int | None = None,
-    polish_lr: float = 1e-2,
-    polish_max_grad_norm: float = 1.0,
+    polish_lr: float = opt.polish.DEFAULT_LEARNING_RATE,
+    polish_max_grad_norm: float = opt.polish.DEFAULT_MAX_GRAD_NORM,
     params: dict[str, Any] | None = None,
 ) -> TrainSpec:
     """Check every argument of a training call, before anything is compiled.
@@ -204,8 +204,8 @@ def make_spec(
     Raises:
       ParamError: ``"<parameter>=<value>: <reason>"`` (e.g. ``"pop_size=4: must be >= 6 ..."``).
     """
-    if algo not in ALGO_NAMES:
-        raise ParamError("algo", algo, f"must be one of {', '.join(ALGO_NAMES)}")
+    if algo not in opt.ALGO_NAMES:
+        raise ParamError("algo", algo, f"must be one of {', '.join(opt.ALGO_NAMES)}")
     base = algo.removesuffix("+adam")
     algorithm = opt.ALGOS[base]
     runs = _int("runs", runs, 1)
