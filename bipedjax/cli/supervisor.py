@@ -4,8 +4,9 @@ line and status 1 (docs/RELIABILITY.md, "Several processes").
 The runtime ends a process natively when a peer is missing, duplicated or killed (``abort`` in
 a C++ thread, a page of stack; Python cannot catch it). So the command line runs each process's
 command in a child, this module's :func:`supervise` in front: it forwards Ctrl-C and SIGTERM,
-passes the child's output through without the runtime's native log lines and stack, and where the
-child dies by a signal prints ``"<prog>: error: ..."`` with the runtime's reason and returns 1.
+passes the child's output through without the runtime's native log lines, stack and gloo's
+greeting, and where the child dies by a signal prints ``"<prog>: error: ..."`` with the
+runtime's reason and returns 1.
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ def supervise(argv: Sequence[str], prog: str) -> int:
     child = subprocess.Popen(
         [sys.executable, "-m", "bipedjax", *argv],
         env=env,
+        stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         errors="replace",
@@ -89,14 +91,23 @@ def supervise(argv: Sequence[str], prog: str) -> int:
                 sys.stderr.write(line)
                 sys.stderr.flush()
 
+    def pump_out() -> None:  # gloo greets on stdout ("[Gloo] Rank 0 is connected ...")
+        for line in child.stdout:
+            if not line.startswith(_GLOO):
+                sys.stdout.write(line)
+                sys.stdout.flush()
+
     reader = threading.Thread(target=pump, name="bipedjax-stderr", daemon=True)
     reader.start()
+    out_reader = threading.Thread(target=pump_out, name="bipedjax-stdout", daemon=True)
+    out_reader.start()
     try:
         status = child.wait()
     finally:
         for s, h in old.items():
             signal.signal(s, h)
     reader.join(10)
+    out_reader.join(10)
     if status >= 0:
         return status
     sig = signal.Signals(-status).name
