@@ -196,6 +196,9 @@ def test_driver_kill_9_and_resume_across_processes(tmp_path):
     np.testing.assert_array_equal(got["nfev"], want.nfev)
 
 
+#: The documented bound on a survivor's end (docs/CLI.md: the runtime's heartbeat timeout).
+HEARTBEAT_BOUND_S = dist.HEARTBEAT_TIMEOUT_S
+
 TRAIN = ["train", "--algo", "de", "--runs", "3", "--pop-size", "6", "--n-samples", "8"]
 TRAIN += ["--chunk", "1", "--quiet"]
 
@@ -265,6 +268,40 @@ def test_processes_stop_together_and_resume_from_process_0s_folder_alone(tmp_pat
     assert a["runs"] == b["runs"]  # every weight, history and E, bit for bit
     assert b["timing"]["resumed"] is True and b["timing"]["devices"] == 2
     assert not (tmp_path / "p1-first").exists() and not (tmp_path / "p1-second").exists()
+
+
+@pytest.mark.slow
+@needs_gloo
+def test_a_killed_peer_ends_the_other_with_one_line(tmp_path):
+    """kill -9 of process 1 mid-run: process 0 ends at its next collective, status 1, one line
+    (it used to wait for the runtime's heartbeat and abort natively, a second line)."""
+    port = _port()
+    logs = [str(tmp_path / f"k{i}.log") for i in range(2)]
+    outs = [tmp_path / "k0", tmp_path / "k1"]
+    argvs = [
+        _cli(*TRAIN, "--generations", "100000", "--out", str(outs[i]), *_procs_flags(port, i))
+        for i in range(2)
+    ]
+    procs = _start(argvs, logs)
+    path = outs[0] / "checkpoint.npz"
+    deadline = time.monotonic() + 120
+    try:
+        while not (path.exists() and ckpt.load_meta(path)["done"] >= 2):
+            assert time.monotonic() < deadline, f"no checkpoint\n{_output(logs)}"
+            assert all(p.poll() is None for p in procs), f"a process ended\n{_output(logs)}"
+            time.sleep(0.1)
+        procs[1].send_signal(signal.SIGKILL)  # its command, a child, dies with it
+        t0 = time.monotonic()
+        code = procs[0].wait(timeout=60)
+        waited = time.monotonic() - t0
+    finally:
+        for p in procs:
+            p.kill()
+    assert code == 1, _output(logs)
+    (line,) = _errors(logs[0])
+    assert "another process of this command ended or cannot be reached" in line, line
+    assert waited < HEARTBEAT_BOUND_S, waited
+    assert ckpt.load_meta(path)["done"] >= 2  # process 0's checkpoint stays for --resume
 
 
 @pytest.mark.slow

@@ -174,7 +174,7 @@ def _spmd(args, prog: str) -> int:
     if main:  # Ctrl-C at a chunk's end, where the others stop with it (not mid-collective)
         signal.signal(signal.SIGINT, defer_sigint)
         signal.signal(signal.SIGTERM, defer_sigint)
-        return _guarded(args, prog, COMMANDS[args.command])
+        return _failed_leave(_guarded(args, prog, COMMANDS[args.command]))
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     held = io.StringIO()
@@ -193,6 +193,17 @@ def _spmd(args, prog: str) -> int:
         for line in lines[-1:]:
             here = f"{prog}: error: process {distributed.process_index()}: "
             print(line.replace(f"{prog}: error: ", here, 1), file=sys.stderr, flush=True)
+    return _failed_leave(status)
+
+
+def _failed_leave(status: int) -> int:
+    """A failed process of several ends at once: JAX's exit hook would wait at the runtime's
+    shutdown barrier for peers that may be gone (a killed peer: a second, native abort)."""
+    if status:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        os._exit(status)
     return status
 
 
@@ -222,6 +233,8 @@ def _guarded(args, prog: str, command) -> int:
         return fail(2, f"WEIGHTS: {e}")
     except ValueError as e:
         err = from_value_error(e, args)
+        if err is None and distributed.peer_gone(e):  # a collective whose peer ended
+            return fail(1, distributed.peer_gone(e))
         if err is None and debug:
             raise
         return fail(2, str(err or e))
@@ -241,6 +254,8 @@ def _guarded(args, prog: str, command) -> int:
             + ")",
         )
     except Exception as e:  # noqa: BLE001 - one line, never a traceback
+        if distributed.peer_gone(e):  # a collective whose peer ended
+            return fail(1, distributed.peer_gone(e))
         if debug:
             raise
         return fail(

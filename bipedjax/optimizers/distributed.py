@@ -37,6 +37,7 @@ __all__ = [
     "join_timeout_s",
     "initialize",
     "leave",
+    "peer_gone",
     "is_main",
     "multiprocess",
     "process_index",
@@ -227,6 +228,18 @@ def initialize(
         joined.set()
     _JOINED[0] = True
     return n > 1
+
+
+#: Words of the runtime's errors when a peer is gone (gloo's socket, the coordination service).
+_PEER_GONE = ("Gloo", "Connection reset", "heartbeat", "coordination service")
+
+
+def peer_gone(err: BaseException) -> str | None:
+    """One line for an error of a collective whose peer ended, else None (one process: None)."""
+    text = (str(err).strip().splitlines() or [""])[0]
+    if not _JOINED[0] or not any(w in text for w in _PEER_GONE):
+        return None
+    return f"another process of this command ended or cannot be reached ({text[:200]})"
 
 
 def leave() -> None:
