@@ -93,6 +93,21 @@ def _wait(procs, logs, timeout_s: float) -> None:
     assert codes == [0] * len(procs), f"exit codes {codes}\n{_output(logs)}"
 
 
+def _await_checkpoint(path, procs, logs, done: int, timeout_s: float = 120) -> None:
+    """Wait until ``path`` holds ``done`` generations, every process still running (else kill
+    them all and fail)."""
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not (path.exists() and ckpt.load_meta(path)["done"] >= done):
+            assert time.monotonic() < deadline, f"no checkpoint\n{_output(logs)}"
+            assert all(p.poll() is None for p in procs), f"a process ended\n{_output(logs)}"
+            time.sleep(0.1)
+    except BaseException:
+        for p in procs:
+            p.kill()
+        raise
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "bipedjax.cli", *args]
 
@@ -170,16 +185,7 @@ def test_driver_kill_9_and_resume_across_processes(tmp_path):
     logs = [str(tmp_path / f"p{i}.log") for i in range(2)]
     procs = _start(_driver(2, _port(), out, generations, 0.3), logs)
     path = out / "checkpoint.npz"
-    deadline = time.monotonic() + 120
-    try:
-        while not (path.exists() and ckpt.load_meta(path)["done"] >= 3):
-            assert time.monotonic() < deadline, f"no checkpoint\n{_output(logs)}"
-            assert all(p.poll() is None for p in procs), f"a process ended\n{_output(logs)}"
-            time.sleep(0.1)
-    except BaseException:
-        for p in procs:
-            p.kill()
-        raise
+    _await_checkpoint(path, procs, logs, 3)
     procs[1].send_signal(signal.SIGKILL)
     procs[1].wait()
     procs[0].send_signal(signal.SIGKILL)
@@ -223,6 +229,20 @@ def _train_two(tmp_path, outs, *extra: str, per_process=((), ())) -> tuple[list,
     return procs, logs
 
 
+def _long_train_two(tmp_path, outs) -> tuple[list, list[str]]:
+    """A train far too long to end, in 2 processes, once process 0's checkpoint holds 2
+    generations: (processes, logs), still running."""
+    port = _port()
+    logs = [str(tmp_path / f"{os.path.basename(outs[0])}-{i}.log") for i in range(2)]
+    argvs = [
+        _cli(*TRAIN, "--generations", "100000", "--out", str(outs[i]), *_procs_flags(port, i))
+        for i in range(2)
+    ]
+    procs = _start(argvs, logs)
+    _await_checkpoint(outs[0] / "checkpoint.npz", procs, logs, 2)
+    return procs, logs
+
+
 def _errors(log: str) -> list[str]:
     with open(log, errors="replace") as fh:
         return [ln for ln in fh.read().splitlines() if ": error: " in ln]
@@ -235,20 +255,9 @@ def test_processes_stop_together_and_resume_from_process_0s_folder_alone(tmp_pat
     Ctrl-C (or SIGTERM) to process 0 stops both at a chunk's end (status 130, one line); a
     resume needs only process 0's folder; the others' own --out is never touched."""
     outs = [tmp_path / "two", tmp_path / "p1-first"]
-    port = _port()
-    logs = [str(tmp_path / f"i{i}.log") for i in range(2)]
-    argvs = [
-        _cli(*TRAIN, "--generations", "100000", "--out", str(outs[i]), *_procs_flags(port, i))
-        for i in range(2)
-    ]
-    procs = _start(argvs, logs)
+    procs, logs = _long_train_two(tmp_path, outs)
     path = outs[0] / "checkpoint.npz"
-    deadline = time.monotonic() + 120
     try:
-        while not (path.exists() and ckpt.load_meta(path)["done"] >= 2):
-            assert time.monotonic() < deadline, f"no checkpoint\n{_output(logs)}"
-            assert all(p.poll() is None for p in procs), f"a process ended\n{_output(logs)}"
-            time.sleep(0.1)
         procs[0].send_signal(signal.SIGINT)
         codes = [p.wait(timeout=60) for p in procs]
     finally:
@@ -275,21 +284,10 @@ def test_processes_stop_together_and_resume_from_process_0s_folder_alone(tmp_pat
 def test_a_killed_peer_ends_the_other_with_one_line(tmp_path):
     """kill -9 of process 1 mid-run: process 0 ends at its next collective, status 1, one line
     (it used to wait for the runtime's heartbeat and abort natively, a second line)."""
-    port = _port()
-    logs = [str(tmp_path / f"k{i}.log") for i in range(2)]
     outs = [tmp_path / "k0", tmp_path / "k1"]
-    argvs = [
-        _cli(*TRAIN, "--generations", "100000", "--out", str(outs[i]), *_procs_flags(port, i))
-        for i in range(2)
-    ]
-    procs = _start(argvs, logs)
+    procs, logs = _long_train_two(tmp_path, outs)
     path = outs[0] / "checkpoint.npz"
-    deadline = time.monotonic() + 120
     try:
-        while not (path.exists() and ckpt.load_meta(path)["done"] >= 2):
-            assert time.monotonic() < deadline, f"no checkpoint\n{_output(logs)}"
-            assert all(p.poll() is None for p in procs), f"a process ended\n{_output(logs)}"
-            time.sleep(0.1)
         procs[1].send_signal(signal.SIGKILL)  # its command, a child, dies with it
         t0 = time.monotonic()
         code = procs[0].wait(timeout=60)
