@@ -164,7 +164,7 @@ def _spmd(args, prog: str) -> int:
             "--process-id",
             args.process_id,
             f"process(es) {', '.join(map(str, odd))} were started with other flags than process "
-            f"0{why}; every process needs the same command but --process-id and --out",
+            f"0{why}; every process needs the same command but --process-id, --out and --quiet",
         )
     data = b""
     if main and args.out is not None:

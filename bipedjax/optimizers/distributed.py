@@ -334,11 +334,7 @@ def differing(value: Any) -> list[int]:
     """The processes whose JSON-able ``value`` is not process 0's (one process: none)."""
     if not multiprocess():
         return []
-    from jax.experimental import multihost_utils
-
-    other = json.dumps(value, sort_keys=True) != json.dumps(share_json(value), sort_keys=True)
-    flags = np.asarray(multihost_utils.process_allgather(np.array([other], np.int32)))
-    return [int(i) for i in np.flatnonzero(flags.reshape(-1))]
+    return agree(json.dumps(value, sort_keys=True) == json.dumps(share_json(value), sort_keys=True))
 
 
 def gather(tree):
