@@ -17,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 __all__ = [
+    "agg_figure",
     "plot_convergence",
     "plot_zmp",
     "plot_joints",
@@ -24,6 +25,7 @@ __all__ = [
     "animate_gait",
     "plot_params",
     "save_all",
+    "save_gif",
 ]
 
 _DPI = 100
@@ -31,7 +33,7 @@ _PARAM_LABELS = ("S (step length)", "H (foot lift)", "h (hip lowering)", "n (hip
 _A_S, _K_S, _Q_S, _A_W, _K_W, _Q_W, _TRUNK = range(7)  # mass points (MODEL.md §1)
 
 
-def _figure(figsize: tuple[float, float], dpi: int = _DPI, layout: str | None = None):
+def agg_figure(figsize: tuple[float, float], dpi: int = _DPI, layout: str | None = None):
     """A Figure on its own Agg canvas (no pyplot, no global backend change)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -79,7 +81,7 @@ def _style(
     ax.grid(True, alpha=grid)
 
 
-def _save_gif(
+def save_gif(
     frames: list[np.ndarray], path, fps: float, colors: int = 255, octree: bool = False
 ) -> None:
     """RGB frames (H, W, 3) -> a looping GIF, every frame on the first frame's palette."""
@@ -135,7 +137,7 @@ def plot_convergence(
         ]
     )
     fixed = {"DE": "tab:blue", "EDE": "tab:red"}
-    fig = _figure((6.4, 4.2), layout="tight")
+    fig = agg_figure((6.4, 4.2), layout="tight")
     ax = fig.add_subplot(1, 1, 1)
     for name, hist in histories.items():
         h = _finite(hist)
@@ -209,7 +211,7 @@ def plot_zmp(
     w = float(config.w)
     fl, fw = float(config.foot_length), float(config.foot_width)
 
-    fig = _figure((10.0, 5.0), layout="constrained")
+    fig = agg_figure((10.0, 5.0), layout="constrained")
     ax = fig.add_subplot(1, 2, 1)
     for cx, cy, kw in (
         (0.0, 0.0, dict(fill=True, fc="0.92", ec="k", lw=1.2, label="support foot")),
@@ -321,7 +323,7 @@ def plot_joints(rollout: Any, path: str | os.PathLike | None = None):
         raise ValueError(f"plot_joints: theta must be (N, 10), got {th.shape}")
     leg = ("ankle roll", "ankle pitch", "knee", "hip pitch", "hip roll")
     names = [f"support {j}" for j in leg] + [f"swing {j}" for j in leg[::-1]]
-    fig = _figure((12.0, 4.8))
+    fig = agg_figure((12.0, 4.8))
     fig.subplots_adjust(left=0.05, right=0.99, bottom=0.1, top=0.87, wspace=0.3, hspace=0.3)
     for j, ax in enumerate(fig.subplots(2, 5, sharex=True).ravel()):
         ax.plot(t, th[:, j], "-", color="tab:red", lw=1.5)
@@ -417,7 +419,7 @@ def plot_gait(rollout: Any, config: Any, path: str | os.PathLike | None = None, 
     pts = _finite(_field(rollout, "points"))
     t = _field(rollout, "times")
     idx = np.unique(np.linspace(0, len(t) - 1, snapshots).round().astype(int))
-    fig = _figure((8.0, 4.8), layout="constrained")
+    fig = agg_figure((8.0, 4.8), layout="constrained")
     ax_side, ax_front = _gait_axes(fig, pts, config)
     cmap = mpl.colormaps["viridis_r"]
     for j, k in enumerate(idx):
@@ -457,7 +459,7 @@ def animate_gait(
     t = _field(rollout, "times")
     idx = np.unique(np.linspace(0, len(t) - 1, min(frames, len(t))).round().astype(int))
 
-    fig = _figure((7.0, 4.4), dpi=80)
+    fig = agg_figure((7.0, 4.4), dpi=80)
     ax_side, ax_front = _gait_axes(fig, pts, config)
     fig.suptitle(
         "black: support (left) leg, orange: swing leg\n"
@@ -488,7 +490,7 @@ def animate_gait(
         for a in arts + [clock]:
             fig.draw_artist(a)
         images.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
-    _save_gif(images, path, fps)
+    save_gif(images, path, fps)
     return path
 
 
@@ -505,7 +507,7 @@ def plot_params(rollout: Any, path: str | os.PathLike | None = None, *, config: 
     """
     p = _finite(_field(rollout, "params"))
     t = _field(rollout, "times")
-    fig = _figure((9.0, 4.6), layout="tight")
+    fig = agg_figure((9.0, 4.6), layout="tight")
     for j, ax in enumerate(fig.subplots(2, 2, sharex=True).ravel()):
         ax.plot(t, p[:, j], "-", color="tab:purple", lw=1.6)
         for b in (config.lo[j], config.hi[j]):

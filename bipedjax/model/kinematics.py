@@ -19,6 +19,7 @@ __all__ = [
     "point_accelerations",
     "stack_points",
     "leg_angles",
+    "safe_sqrt",
     "joint_angles",
     "forward_kinematics",
 ]
@@ -70,7 +71,7 @@ def gait_positions(ph, p, config):
     return hx, hy, hz, ax, az
 
 
-def _safe_sqrt(x):
+def safe_sqrt(x):
     """sqrt with a finite gradient at 0 (the "double where")."""
     ok = x > 1e-12
     return jnp.where(ok, jnp.sqrt(jnp.where(ok, x, 1.0)), 0.0)
@@ -99,7 +100,7 @@ def knee_offset(x, y, z, d2, d3):
     along_l = 0.5 * (d2 * d2 - d3 * d3 + l2)  # along * l
     ka = along_l * inv_l2
     # perp / (l rho) = sqrt((perp l)^2 / rho^2) / l^2, perp l = sqrt(d2^2 l^2 - along_l^2)
-    kpr = _safe_sqrt((d2 * d2 * l2 - along_l * along_l) / rho2) * inv_l2
+    kpr = safe_sqrt((d2 * d2 * l2 - along_l * along_l) / rho2) * inv_l2
     return ka * x + kpr * rho2, ka * y - kpr * x * y, ka * z - kpr * x * z
 
 
@@ -186,8 +187,8 @@ def leg_angles(x, y, z, d2, d3):
       (roll, phi, kappa), rad, each of x's shape.
     """
     roll = jnp.arctan2(y, z)
-    rho = _safe_sqrt(y * y + z * z)
-    l = _safe_sqrt(x * x + rho * rho)
+    rho = safe_sqrt(y * y + z * z)
+    l = safe_sqrt(x * x + rho * rho)
     beta = jnp.arctan2(x, rho)
     alpha = _safe_acos((d2 * d2 + l * l - d3 * d3) / (2.0 * d2 * l))
     gamma = _safe_acos((d3 * d3 + l * l - d2 * d2) / (2.0 * d3 * l))

@@ -16,7 +16,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from bipedjax.model.kinematics import _safe_sqrt, phase
+from bipedjax.model.kinematics import safe_sqrt, phase
 from bipedjax.model.reference import sample_times
 
 __all__ = [
@@ -98,7 +98,7 @@ def sole_hull_margin(x, y, bx, by, foot_length, foot_width):
     """
     a, b = 0.5 * foot_length, 0.5 * foot_width
     nb2 = bx * bx + by * by
-    inv = 1.0 / _safe_sqrt(jnp.where(nb2 > 0, nb2, 1.0))
+    inv = 1.0 / safe_sqrt(jnp.where(nb2 > 0, nb2, 1.0))
     nx = jnp.where(nb2 > 0, -by * inv, 1.0)  # unit normal to B ((1, 0) if B = 0)
     ny = jnp.where(nb2 > 0, bx * inv, 0.0)
     h_n = a * jnp.abs(nx) + b * jnp.abs(ny)  # support of the hull along +-n (n.B = 0)
@@ -121,7 +121,7 @@ def sole_hull_margin(x, y, bx, by, foot_length, foot_width):
         s = jnp.clip((ux * bx + uy * by) * inv_nb2, 0.0, 1.0)
         ex, ey = ux - s * bx, uy - s * by
         d2 = jnp.minimum(d2, ex * ex + ey * ey)
-    return jnp.where(depth >= 0, depth, -_safe_sqrt(d2))
+    return jnp.where(depth >= 0, depth, -safe_sqrt(d2))
 
 
 def support_margin(x, y, t, S, config):

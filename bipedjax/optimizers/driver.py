@@ -47,6 +47,7 @@ __all__ = [
     "init_batch",
     "init_run",
     "make_mesh",
+    "make_result",
     "run",
     "run_chunk",
     "run_chunk_batch",
@@ -347,7 +348,7 @@ def _compile_in_background(lower: Callable) -> concurrent.futures.Future:
     return future
 
 
-def _result(state, history, mean_history, stopped: bool, done: int, generations: int) -> Result:
+def make_result(state, history, mean_history, stopped: bool, done: int, generations: int) -> Result:
     """The :class:`Result` of a final state (numpy leaves), its histories and why it ended."""
     early = np.any(state.generation < generations)  # a tolerance froze a run
     message = (
@@ -647,4 +648,4 @@ def run(
         ) from err
 
     states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host(states))
-    return _result(states, best_h, mean_h, stopped, done, generations)
+    return make_result(states, best_h, mean_h, stopped, done, generations)

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import polish
 from .base import POPULATIONS
-from .driver import ALGOS, Progress, Result, _result, converged, get_algorithm, run
+from .driver import ALGOS, Progress, Result, make_result, converged, get_algorithm, run
 from .validate import (
     check_bounds,
     check_init,
@@ -262,7 +262,7 @@ def ask_tell_loop(
                 )
             )
     state = jax.tree.map(np.asarray, state)
-    return _result(state, best_h, mean_h, stopped, int(state.generation), generations)
+    return make_result(state, best_h, mean_h, stopped, int(state.generation), generations)
 
 
 _DRAW = {mode: jax.jit(draw, static_argnums=3) for mode, draw in POPULATIONS.items()}

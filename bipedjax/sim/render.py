@@ -17,7 +17,7 @@ import numpy as np
 
 from bipedjax.errors import ParamError
 from bipedjax.model import Config
-from bipedjax.plots import _figure, _save_gif
+from bipedjax.plots import agg_figure, save_gif
 from bipedjax.sim.mjcf import _CORNERS, SIDES, SITE_NAMES, SimConfig, require_mujoco
 from bipedjax.sim.replay import SimResult, Trajectory, playback, simulate
 
@@ -28,7 +28,7 @@ def _plot_cop(result: SimResult, path: pathlib.Path) -> None:
     from matplotlib.patches import Polygon
 
     r = result
-    fig = _figure((9, 10))
+    fig = agg_figure((9, 10))
     axes = fig.subplots(3, 1, gridspec_kw={"height_ratios": [1, 1, 1.3]})
     for ax, j, name in ((axes[0], 0, "x"), (axes[1], 1, "y")):
         ax.plot(r.time, r.ref[:, j], "k--", lw=1, label="reference ZMP")
@@ -82,7 +82,7 @@ def _gif_matplotlib(
     frames_i = _frame_indices(r, fps)
     pts_all = r.sites[frames_i]
     dpi = 80
-    fig = _figure((size[0] / dpi, size[1] / dpi), dpi)
+    fig = agg_figure((size[0] / dpi, size[1] / dpi), dpi)
     axes = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
     top = float(np.nanmax(pts_all[..., 2])) + 2.0
     ix = SITE_NAMES.index
@@ -128,7 +128,7 @@ def _gif_matplotlib(
         )
         fig.draw_artist(label)
         frames.append(np.asarray(fig.canvas.buffer_rgba())[..., :3].copy())
-    _save_gif(frames, path, fps, colors=128, octree=True)
+    save_gif(frames, path, fps, colors=128, octree=True)
 
 
 def _render_worker(npz_path: str) -> None:
@@ -148,7 +148,7 @@ def _render_worker(npz_path: str) -> None:
         renderer.update_scene(data, camera=cam)
         frames.append(renderer.render())
     renderer.close()
-    _save_gif(frames, pathlib.Path(str(z["out"])), float(z["fps"]), colors=128, octree=True)
+    save_gif(frames, pathlib.Path(str(z["out"])), float(z["fps"]), colors=128, octree=True)
 
 
 def _gif_mujoco(result: SimResult, path: pathlib.Path, fps: float, size, backend: str):
