@@ -71,9 +71,10 @@ def test_spline_fit_recovers_a_spline_and_distil_fits_the_network_to_it():
     w = initial_weights(jax.random.PRNGKey(1), 3, c, [9.0, 1.0, 3.0, 2.5])
     target = traj.spline_units(coef, basis)
     mask = jnp.asarray(np.r_[np.zeros(2 * c.hidden), np.ones(c.dim - 2 * c.hidden)], jnp.float32)
-    from bipedjax.study.design import _adam
 
-    fitted, _ = traj.distil_steps(w, _adam().init(w), target, jnp.float32(3e-3), mask, c, 300)
+    fitted, _ = traj.distil_steps(
+        w, traj.rate_adam().init(w), target, jnp.float32(3e-3), mask, c, 300
+    )
     before, after = traj.fit_error(w, target, c), traj.fit_error(fitted, target, c)
     assert np.all(np.asarray(after) < 0.5 * np.asarray(before))
     assert np.all(np.asarray(fitted)[:, : 2 * c.hidden] == 0.0)
@@ -179,7 +180,12 @@ def test_every_phase_does_its_part():
     mask = jnp.asarray(d._feedback_mask(c))
     zc = jnp.zeros((4, d.KNOTS, 4), jnp.float32)
     s = d._Search(
-        w, d._adam().init(w), zc, d._adam().init(zc), jnp.zeros((c.n_samples, 4, 4), jnp.float32), w
+        w,
+        traj.rate_adam().init(w),
+        zc,
+        traj.rate_adam().init(zc),
+        jnp.zeros((c.n_samples, 4, 4), jnp.float32),
+        w,
     )
     e0 = np.asarray(bj.objective_terms(w, c))[:, 0]
     s, n = d._advance("network", s, 0.0, basis, mask, c, 50)
@@ -227,7 +233,7 @@ def test_robust_plants_train_the_feedback_and_lower_the_mean_over_plants():
     w = initial_weights(jax.random.PRNGKey(1), 4, c, [9.0, 1.0, 3.0, 2.5])
     mask = jnp.asarray(d._feedback_mask(c))
     lr, zero, target = jnp.float32(0.01), jnp.float32(0.0), jnp.zeros((40, 4, 4), jnp.float32)
-    nominal, _ = d._steps(w, d._adam().init(w), lr, zero, target, mask, c, 5)
+    nominal, _ = d._steps(w, traj.rate_adam().init(w), lr, zero, target, mask, c, 5)
 
     @functools.partial(jax.jit, static_argnames="n_steps")
     def old_steps(w, state, lr, mu, target, mask, config, n_steps):  # design's before plants
@@ -237,11 +243,11 @@ def test_robust_plants_train_the_feedback_and_lower_the_mean_over_plants():
 
         return traj.adam_steps(loss, w, state, lr, n_steps, mask)
 
-    by_hand, _ = old_steps(w, d._adam().init(w), lr, zero, target, mask, c, 5)
+    by_hand, _ = old_steps(w, traj.rate_adam().init(w), lr, zero, target, mask, c, 5)
     np.testing.assert_array_equal(np.asarray(nominal), np.asarray(by_hand))
     plants = sample_plants(0, 3)
     free = jnp.ones(c.dim, jnp.float32)
-    robust, _ = d._steps(w, d._adam().init(w), lr, zero, target, free, c, 5, plants)
+    robust, _ = d._steps(w, traj.rate_adam().init(w), lr, zero, target, free, c, 5, plants)
     assert np.all(np.asarray(w)[:, :16] == 0.0) and np.all(np.asarray(robust)[:, :16] != 0.0)
     before, after = robust_fitness(w, c, plants), robust_fitness(robust, c, plants)
     assert np.all(np.asarray(after) < np.asarray(before))

@@ -372,7 +372,7 @@ def _pad(flat: jax.Array) -> jax.Array:
 
 
 @jax.jit
-def _terms_flat(flat: jax.Array, config: Config, tables: LoopTables) -> jax.Array:
+def _objective_terms_rows(flat: jax.Array, config: Config, tables: LoopTables) -> jax.Array:
     config = jax.lax.optimization_barrier(config)  # docs/PERFORMANCE.md
     return closed_loop(_pad(flat), config, tables=tables)[0][: flat.shape[0]]
 
@@ -399,7 +399,9 @@ def objective_terms(
     """
     w = check_weights(weights, config.dim)
     tables = loop_tables(config) if tables is None else tables
-    return _terms_flat(w.reshape((-1, w.shape[-1])), config, tables).reshape(w.shape[:-1] + (3,))
+    return _objective_terms_rows(w.reshape((-1, w.shape[-1])), config, tables).reshape(
+        w.shape[:-1] + (3,)
+    )
 
 
 def fitness(weights, config: Config = Config(), tables: LoopTables | None = None) -> jax.Array:
@@ -448,7 +450,7 @@ def _pad_plant(plant: pl.Plant, rows: int) -> pl.Plant:
 
 
 @jax.jit
-def _plant_terms_flat(
+def _plant_terms_rows(
     flat: jax.Array, config: Config, plant: pl.Plant, tables: LoopTables
 ) -> jax.Array:
     config = jax.lax.optimization_barrier(config)
@@ -474,13 +476,13 @@ def plant_objective_terms(weights, config: Config = Config(), plant: pl.Plant = 
     if plant.lag.ndim == 1 and plant.lag.shape[0] != w.shape[0]:
         raise ValueError(f"plant: rows must number M = {w.shape[0]}, got {plant.lag.shape[0]}")
     plant = jax.tree.map(lambda v: jnp.broadcast_to(v, w.shape[:1]), plant)
-    return _plant_terms_flat(w, config, plant, loop_tables(config))
+    return _plant_terms_rows(w, config, plant, loop_tables(config))
 
 
 @jax.jit
 def _robust_flat(w: jax.Array, config: Config, plants: pl.Plant, tables: LoopTables) -> jax.Array:
     m, k = w.shape[0], plants.lag.shape[0]
-    e = _plant_terms_flat(jnp.repeat(w, k, axis=0), config, pl.tile_plants(plants, m), tables)[:, 0]
+    e = _plant_terms_rows(jnp.repeat(w, k, axis=0), config, pl.tile_plants(plants, m), tables)[:, 0]
     mean = jnp.mean(e.reshape(m, k), axis=1)
     return jnp.where(jnp.isfinite(mean), mean, jnp.inf)
 

@@ -266,7 +266,7 @@ def summarize(values) -> dict[str, Any]:
     }
 
 
-def _terms(w: np.ndarray, config: Config) -> np.ndarray:
+def _rollout_terms(w: np.ndarray, config: Config) -> np.ndarray:
     """(E, E1, E2) of one (76,) float32 vector, float32, from its rollout (docs/CLI.md)."""
     r = rollout(w, config)
     return np.array([r.E, r.E1, r.E2], np.float32)
@@ -435,7 +435,7 @@ def _train(
         )
     for r, seed in enumerate(spec.seeds):
         w = best_x[r].copy()
-        terms = _terms(w, config)
+        terms = _rollout_terms(w, config)
         if spec.polish_steps:
             tp = time.perf_counter()
             p = opt.polish.adam(
@@ -448,7 +448,7 @@ def _train(
                 max_grad_norm=spec.polish_max_grad_norm,
             )
             p_x = np.asarray(p.best_x, np.float32)
-            p_terms = _terms(p_x, config)
+            p_terms = _rollout_terms(p_x, config)
             accepted = bool(p_terms[0] < terms[0])
             polish = spec.polish_record(
                 start_fitness=float(terms[0]),

@@ -151,9 +151,6 @@ def initial_weights(key: jax.Array, n: int, config: Config, p0, scale: float = 1
     return w.at[:, lay.b_o].set(bias + 0.2 * jax.random.normal(k_o, (n, 4)))
 
 
-_adam = traj.adam  # the optimizer of every phase (its rate set per chunk)
-
-
 @functools.partial(jax.jit, static_argnames="n_steps")
 def _steps(w, state, lr, mu, target, mask, config, n_steps: int, plants=None, tables=None):
     """``n_steps`` Adam steps on sum(E + P + mu |u - target|^2) of the population w (M, D),
@@ -360,10 +357,12 @@ def _enter(name: str, s: _Search, basis, cfg) -> _Search:
     """The search as the phase ``name`` starts it."""
     if name == "trajectory":
         coef = traj.spline_fit(traj.network_params(s.w, cfg), np.asarray(basis), cfg)
-        return s._replace(coef=coef, coef_state=_adam().init(coef), kept=s.w)
+        return s._replace(coef=coef, coef_state=traj.rate_adam().init(coef), kept=s.w)
     if name == "distil":
-        return s._replace(target=traj.spline_units(s.coef, basis), w_state=_adam().init(s.w))
-    return s._replace(w_state=_adam().init(s.w))  # "tune"
+        return s._replace(
+            target=traj.spline_units(s.coef, basis), w_state=traj.rate_adam().init(s.w)
+        )
+    return s._replace(w_state=traj.rate_adam().init(s.w))  # "tune"
 
 
 def _advance(
@@ -472,9 +471,9 @@ def _design(
     c_like = jax.ShapeDtypeStruct((n, KNOTS, 4), jnp.float32)
     like = _Search(
         w_like,
-        jax.eval_shape(_adam().init, w_like),
+        jax.eval_shape(traj.rate_adam().init, w_like),
         c_like,
-        jax.eval_shape(_adam().init, c_like),
+        jax.eval_shape(traj.rate_adam().init, c_like),
         jax.ShapeDtypeStruct((cfg.n_samples, 4, n), jnp.float32),
         w_like,
     )
@@ -544,9 +543,9 @@ def _design(
         coef = jnp.zeros(c_like.shape, jnp.float32)
         search = _Search(
             w,
-            _adam().init(w),
+            traj.rate_adam().init(w),
             coef,
-            _adam().init(coef),
+            traj.rate_adam().init(coef),
             jnp.zeros(like.target.shape, jnp.float32),
             w,
         )

@@ -30,7 +30,7 @@ from bipedjax.model.loop import param_bounds
 from bipedjax.model.narx import fold, narx, unpack
 
 __all__ = [
-    "adam",
+    "rate_adam",
     "adam_steps",
     "bspline_basis",
     "distil_steps",
@@ -120,16 +120,16 @@ def fit_error(w: jax.Array, target: jax.Array, config: Config) -> jax.Array:
     return unit_error(network_params(w, config), target, config)
 
 
-def adam() -> optax.GradientTransformation:
+def rate_adam() -> optax.GradientTransformation:
     """Adam whose learning rate lives in its state, so each call of :func:`adam_steps` sets it."""
     return optax.inject_hyperparams(optax.adam)(learning_rate=0.0)
 
 
 def adam_steps(loss, x: jax.Array, state, lr, n_steps: int, mask=None):
-    """``n_steps`` steps of :func:`adam` (state ``state``, rate ``lr``) on ``loss(x)``, one
+    """``n_steps`` steps of :func:`rate_adam` (state ``state``, rate ``lr``) on ``loss(x)``, one
     ``lax.scan`` (trace it inside a ``jit``); ``mask`` multiplies the gradient (0 freezes an
     entry) and a non-finite gradient entry counts as 0. Returns ``(x, state)``."""
-    opt = adam()
+    opt = rate_adam()
     state = state._replace(hyperparams={**state.hyperparams, "learning_rate": lr})
 
     def body(carry, _):
