@@ -179,7 +179,7 @@ def _spmd(args, prog: str) -> int:
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     held = io.StringIO()
     with tempfile.TemporaryDirectory(prefix=f"bipedjax-process{distributed.process_index()}-") as t:
-        copy = argparse.Namespace(**vars(args))
+        copy = argparse.Namespace(**{**vars(args), "quiet": True})  # no progress held back
         if args.out is not None:
             copy.out = os.path.join(t, "out")
             files.unpack_folder(data, copy.out)
