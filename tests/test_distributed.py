@@ -304,6 +304,45 @@ def test_a_killed_peer_ends_the_other_with_one_line(tmp_path):
 
 @pytest.mark.slow
 @needs_gloo
+def test_a_process_failing_alone_before_the_gate_ends_both(tmp_path):
+    """Process 1 cannot make its copy of the folder (its disk full, injected): it ends with its
+    line, and process 0 with the peer line, at once (this deadlocked at the shutdown barrier)."""
+    inject = tmp_path / "inject"
+    inject.mkdir()
+    (inject / "sitecustomize.py").write_text(
+        "import errno\n"
+        "from bipedjax.runner import files\n"
+        "def unpack_folder(data, path):\n"
+        "    raise OSError(errno.ENOSPC, 'No space left on device')\n"
+        "files.unpack_folder = unpack_folder\n"
+    )
+    port = _port()
+    logs = [str(tmp_path / f"f{i}.log") for i in range(2)]
+    procs = []
+    for i in range(2):
+        env = _env()
+        if i == 1:
+            env["PYTHONPATH"] = os.pathsep.join([str(inject), env["PYTHONPATH"]])
+        argv = _cli(*TRAIN, "--generations", "2", "--out", str(tmp_path / f"o{i}"))
+        with open(logs[i], "wb") as fh:
+            procs.append(
+                subprocess.Popen(
+                    argv + _procs_flags(port, i), stdout=fh, stderr=subprocess.STDOUT, env=env
+                )
+            )
+    try:
+        codes = [p.wait(timeout=HEARTBEAT_BOUND_S + 60) for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
+    assert codes == [1, 1], _output(logs)
+    (line0,), (line1,) = _errors(logs[0]), _errors(logs[1])
+    assert "another process of this command ended or cannot be reached" in line0, line0
+    assert "No space left on device" in line1 or "disk is full" in line1, line1
+
+
+@pytest.mark.slow
+@needs_gloo
 def test_processes_refuse_together(tmp_path):
     """Process 0's refusal (an earlier run in its --out) ends every process with status 2 and
     one line, process 0's; processes started with other flags are refused by every process."""

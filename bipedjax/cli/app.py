@@ -127,7 +127,7 @@ def _run(args, prog: str) -> int:
             return supervisor.supervise(a.argv, prog)  # native crashes: one line, status 1
         if not _join(a, cluster):
             return COMMANDS[a.command](a)
-        return _spmd(a, prog)
+        return _failed_leave(_guarded(a, prog, lambda b: _spmd(b, prog)))  # its own errors too
 
     return _guarded(args, prog, command)
 
