@@ -127,7 +127,7 @@ def _run(args, prog: str) -> int:
             return supervisor.supervise(a.argv, prog)  # native crashes: one line, status 1
         if not _join(a, cluster):
             return COMMANDS[a.command](a)
-        return _failed_leave(_guarded(a, prog, lambda b: _spmd(b, prog)))  # its own errors too
+        return _failed_leave(_guarded(a, prog, lambda b: _spmd(b, prog)))
 
     return _guarded(args, prog, command)
 
@@ -174,7 +174,7 @@ def _spmd(args, prog: str) -> int:
     if main:  # Ctrl-C at a chunk's end, where the others stop with it (not mid-collective)
         signal.signal(signal.SIGINT, defer_sigint)
         signal.signal(signal.SIGTERM, defer_sigint)
-        return _failed_leave(_guarded(args, prog, COMMANDS[args.command]))
+        return _guarded(args, prog, COMMANDS[args.command])
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     held = io.StringIO()
@@ -193,7 +193,7 @@ def _spmd(args, prog: str) -> int:
         for line in lines[-1:]:
             here = f"{prog}: error: process {distributed.process_index()}: "
             print(line.replace(f"{prog}: error: ", here, 1), file=sys.stderr, flush=True)
-    return _failed_leave(status)
+    return status
 
 
 def _failed_leave(status: int) -> int:
