@@ -43,10 +43,12 @@ class _PeerInterrupt(KeyboardInterrupt):
     """A process other than 0 of a command: process 0's Ctrl-C ended the run."""
 
 
-def _exit_now(status: int) -> None:
-    """Leave at once (no interpreter shutdown): a compile thread may still run in XLA."""
-    with contextlib.suppress(Exception):
-        distributed.leave()
+def _exit_now(status: int, leave: bool = True) -> None:
+    """Leave at once (no interpreter shutdown): a compile thread may still run in XLA.
+    ``leave``: first leave the processes of a multi-process command (a barrier)."""
+    if leave:
+        with contextlib.suppress(Exception):
+            distributed.leave()
     for stream in (sys.stdout, sys.stderr):
         with contextlib.suppress(Exception):
             stream.flush()
@@ -200,10 +202,7 @@ def _failed_leave(status: int) -> int:
     """A failed process of several ends at once: JAX's exit hook would wait at the runtime's
     shutdown barrier for peers that may be gone (a killed peer: a second, native abort)."""
     if status:
-        for stream in (sys.stdout, sys.stderr):
-            with contextlib.suppress(Exception):
-                stream.flush()
-        os._exit(status)
+        _exit_now(status, leave=False)
     return status
 
 
@@ -233,8 +232,9 @@ def _guarded(args, prog: str, command) -> int:
         return fail(2, f"WEIGHTS: {e}")
     except ValueError as e:
         err = from_value_error(e, args)
-        if err is None and distributed.peer_gone(e):  # a collective whose peer ended
-            return fail(1, distributed.peer_gone(e))
+        gone = None if err is not None else distributed.peer_gone(e)
+        if gone:  # a collective whose peer ended
+            return fail(1, gone)
         if err is None and debug:
             raise
         return fail(2, str(err or e))
@@ -254,8 +254,9 @@ def _guarded(args, prog: str, command) -> int:
             + ")",
         )
     except Exception as e:  # noqa: BLE001 - one line, never a traceback
-        if distributed.peer_gone(e):  # a collective whose peer ended
-            return fail(1, distributed.peer_gone(e))
+        gone = distributed.peer_gone(e)
+        if gone:  # a collective whose peer ended
+            return fail(1, gone)
         if debug:
             raise
         return fail(
