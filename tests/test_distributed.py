@@ -302,26 +302,43 @@ def test_a_killed_peer_ends_the_other_with_one_line(tmp_path):
     assert ckpt.load_meta(path)["done"] >= 2  # process 0's checkpoint stays for --resume
 
 
-@pytest.mark.slow
-@needs_gloo
-def test_a_process_failing_alone_before_the_gate_ends_both(tmp_path):
-    """Process 1 cannot make its copy of the folder (its disk full, injected): it ends with its
-    line, and process 0 with the peer line, at once (this deadlocked at the shutdown barrier)."""
-    inject = tmp_path / "inject"
-    inject.mkdir()
-    (inject / "sitecustomize.py").write_text(
-        "import errno\n"
-        "from bipedjax.runner import files\n"
+#: sitecustomize.py bodies that fill one process's disk: before the job's gate (the copy of
+#: process 0's folder) and after its last collective (results.json).
+_DISK_FULL = {
+    "copy": (
         "def unpack_folder(data, path):\n"
         "    raise OSError(errno.ENOSPC, 'No space left on device')\n"
         "files.unpack_folder = unpack_folder\n"
-    )
+    ),
+    "results": (
+        "_write = files.atomic_write_json\n"
+        "def atomic_write_json(path, obj):\n"
+        "    if str(path).endswith('results.json'):\n"
+        "        raise OSError(errno.ENOSPC, 'No space left on device')\n"
+        "    return _write(path, obj)\n"
+        "files.atomic_write_json = atomic_write_json\n"
+    ),
+}
+
+
+@pytest.mark.slow
+@needs_gloo
+@pytest.mark.parametrize("who, when", [(1, "copy"), (1, "results"), (0, "results")])
+def test_a_process_failing_alone_ends_both(tmp_path, who, when):
+    """One process's disk is full (injected by a ``sitecustomize``): before the job's gate, or
+    after the run's last collective. Both processes end with status 1 and one line each: the
+    failing one says why; a process 1 that did its part says its peer ended, not the runtime's
+    shutdown barrier (it waited there for the heartbeat to time out, or deadlocked)."""
+    inject = tmp_path / "inject"
+    inject.mkdir()
+    preamble = "import errno\nfrom bipedjax.runner import files\n"
+    (inject / "sitecustomize.py").write_text(preamble + _DISK_FULL[when])
     port = _port()
     logs = [str(tmp_path / f"f{i}.log") for i in range(2)]
     procs = []
     for i in range(2):
         env = _env()
-        if i == 1:
+        if i == who:
             env["PYTHONPATH"] = os.pathsep.join([str(inject), env["PYTHONPATH"]])
         argv = _cli(*TRAIN, "--generations", "2", "--out", str(tmp_path / f"o{i}"))
         with open(logs[i], "wb") as fh:
@@ -336,9 +353,17 @@ def test_a_process_failing_alone_before_the_gate_ends_both(tmp_path):
         for p in procs:
             p.kill()
     assert codes == [1, 1], _output(logs)
-    (line0,), (line1,) = _errors(logs[0]), _errors(logs[1])
-    assert "another process of this command ended or cannot be reached" in line0, line0
-    assert "No space left on device" in line1 or "disk is full" in line1, line1
+    lines = [_errors(log) for log in logs]
+    assert [len(x) for x in lines] == [1, 1], _output(logs)
+    failing, other = lines[who][0], lines[1 - who][0]
+    assert "No space left on device" in failing or "disk is full" in failing, failing
+    if who == 1:
+        assert failing.startswith("bipedjax train: error: process 1: "), failing
+        assert "another process of this command ended or cannot be reached" in other, other
+    else:  # process 1 hears it from the collective or from the runtime, whichever comes first
+        assert "another process" in other or "distributed runtime" in other, other
+    if when == "results" and who == 1:  # process 0's folder is whole
+        assert (tmp_path / "o0" / "results.json").is_file()
 
 
 @pytest.mark.slow

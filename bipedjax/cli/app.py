@@ -176,7 +176,16 @@ def _spmd(args, prog: str) -> int:
     if main:  # Ctrl-C at a chunk's end, where the others stop with it (not mid-collective)
         signal.signal(signal.SIGINT, defer_sigint)
         signal.signal(signal.SIGTERM, defer_sigint)
-        return _guarded(args, prog, COMMANDS[args.command])
+        status = _guarded(args, prog, COMMANDS[args.command])
+    else:
+        status = _as_peer(args, prog, data)
+    if status == 0:  # all there at the end: a peer that failed alone after the job's gate
+        distributed.agree(True)  # ends this one here at once, not at the shutdown barrier
+    return status
+
+
+def _as_peer(args, prog: str, data: bytes) -> int:
+    """A process other than 0: the command in a copy of process 0's folder (``data``)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     held = io.StringIO()
@@ -184,10 +193,15 @@ def _spmd(args, prog: str) -> int:
         copy = argparse.Namespace(**{**vars(args), "quiet": True})  # no progress held back
         if args.out is not None:
             copy.out = os.path.join(t, "out")
-            files.unpack_folder(data, copy.out)
+
+        def command(a) -> int:
+            if a.out is not None:
+                files.unpack_folder(data, a.out)
+            return COMMANDS[a.command](a)
+
         try:
             with contextlib.redirect_stdout(held), contextlib.redirect_stderr(held):
-                status = _guarded(copy, prog, COMMANDS[args.command])
+                status = _guarded(copy, prog, command)
         except KeyboardInterrupt:  # process 0's Ctrl-C, which ended its run in the driver
             raise _PeerInterrupt from None
     if status and not distributed.zero_failed():  # process 0 does not speak for this one
