@@ -156,26 +156,26 @@ def _memory() -> list[dict]:
     fn = opt.base.as_objective(bj.fitness_fn(cfg))
     lo, hi = np.full(cfg.dim, -20.0, np.float32), np.full(cfg.dim, 20.0, np.float32)
     algo = opt.ALGOS["de"]
-    params = driver._f32(algo.default_params())
+    params = driver.as_f32(algo.default_params())
     rows = []
     for np_ in (50, 500):
         sizes = {}
         for r in (1, 4):
             keys = jnp.stack([jax.random.PRNGKey(s) for s in range(r)])
             states, starts, loop_keys = jax.eval_shape(
-                lambda k: driver._seed_batch(
+                lambda k: driver.seed_program(
                     algo, k, lo, hi, params, None, None, pop_size=np_, mode="random"
                 ),
                 keys,
             )
             m = (
-                driver._run_chunk_batch.lower(
+                driver.chunk_program.lower(
                     algo,
                     fn,
                     states,
                     loop_keys,
                     params,
-                    driver._control(10),
+                    driver.control(10),
                     n_gen=10,
                     stopping=False,
                     starts=starts,
@@ -266,7 +266,7 @@ def main() -> None:
         "ratio_two_over_one": ratio,
         "memory": memory,
         "meta": meta(
-            memory_method="jax.jit(_run_chunk_batch).lower(...).compile()"
+            memory_method="jax.jit(chunk_program).lower(...).compile()"
             ".memory_analysis() on CPU, 10-generation chunk",
             commit=git_commit(),
             started=started,

@@ -60,9 +60,9 @@ LATER_DEFS = {
     ("runner/training.py", "TrainSpec.fingerprint"): 11,
     ("optimizers/checkpoint.py", "remove_stale_temporaries"): 11,  # temp files of dead writers
     ("optimizers/driver.py", "converged"): 11,  # SciPy's tol/atol stop
-    ("optimizers/driver.py", "_Control"): 11,  # tol/atol and a leftover chunk as data
-    ("optimizers/driver.py", "_control"): 11,
-    ("optimizers/driver.py", "_digest"): 11,  # an initial population / x0 in the checkpoint
+    ("optimizers/driver.py", "Control"): 11,  # tol/atol and a leftover chunk as data
+    ("optimizers/driver.py", "control"): 11,
+    ("optimizers/loop.py", "_digest"): 11,  # an initial population / x0 in the checkpoint
     ("optimizers/validate.py", "check_tol"): 11,
     ("optimizers/validate.py", "check_x0"): 11,
     ("optimizers/validate.py", "check_init"): 11,

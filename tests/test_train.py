@@ -100,10 +100,10 @@ _DEVICES = textwrap.dedent("""
     import jax, jax.numpy as jnp, numpy as np
     import bipedjax as bj
     from bipedjax import optimizers as opt
-    from bipedjax.optimizers import driver
+    from bipedjax.optimizers import loop
     assert jax.local_device_count() == 2, jax.devices()
     spread = []  # devices holding each chunk's output states
-    real = driver._compile_in_background
+    real = loop._compile_in_background
 
     class Spied:  # the compiled chunk program, recording where its output lives
         def __init__(self, future):
@@ -122,7 +122,7 @@ _DEVICES = textwrap.dedent("""
 
             return call
 
-    driver._compile_in_background = lambda lower: Spied(real(lower))
+    loop._compile_in_background = lambda lower: Spied(real(lower))
 
     def fn(x):  # Rastrigin summed in a fixed order: batch-size invariant arithmetic
         t = x * x - 10.0 * jnp.cos(2 * jnp.pi * x)

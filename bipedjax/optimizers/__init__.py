@@ -7,17 +7,16 @@ from .base import Algorithm, State, as_objective, lhs_population, sanitize, unif
 from .driver import (
     ALGOS,
     History,
-    Progress,
     Result,
     converged,
     get_algorithm,
     init_batch,
     init_run,
     make_mesh,
-    run,
     run_chunk,
     run_chunk_batch,
 )
+from .loop import Progress, run
 from .minimizer import ALGO_NAMES, ask_tell_loop, minimize
 from .sampling import draw_distinct
 

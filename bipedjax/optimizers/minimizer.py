@@ -15,7 +15,8 @@ import numpy as np
 
 from . import polish
 from .base import POPULATIONS
-from .driver import ALGOS, Progress, Result, make_result, converged, get_algorithm, run
+from .driver import ALGOS, Result, converged, get_algorithm, make_result
+from .loop import Progress, run
 from .validate import (
     check_bounds,
     check_init,

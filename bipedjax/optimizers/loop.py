@@ -1,0 +1,369 @@
+"""The host loop of :func:`run`: R runs of the compiled chunk program (:mod:`.driver`) chunk by
+chunk, the first chunk compiled ahead of time on a thread while the populations are drawn, a
+checkpoint after each chunk and a resume that checks it is this run's, the callback, and the
+stop or raise of process 0 shared with the other processes. It stays beside the driver (not in
+the runner) because :func:`minimize` and the library's ``opt.run`` drive it; docs/OPTIMIZERS.md.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import hashlib
+import json
+import logging
+import os
+import pathlib
+import threading
+import time
+from typing import Callable, NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import NamedSharding
+
+from . import checkpoint as ckpt
+from . import distributed
+from .base import as_objective
+from .driver import (
+    REPLICATED,
+    RUNS,
+    Result,
+    as_f32,
+    chunk_program,
+    control,
+    converged,
+    get_algorithm,
+    make_mesh,
+    make_result,
+    seed_program,
+)
+from .validate import (
+    check_box,
+    check_init,
+    check_int,
+    check_pop_size,
+    check_seeds,
+    check_tol,
+    check_x0,
+    params_to_dict,
+    resolve_params,
+)
+
+__all__ = ["LOG", "Progress", "run"]
+
+
+class Progress(NamedTuple):
+    """What :func:`run` passes to ``callback`` after each chunk (return True to stop)."""
+
+    generation: int  # generations done
+    generations: int  # generations asked for
+    best_f: np.ndarray  # (R,) best fitness per run
+    mean_f: np.ndarray  # (R,) mean population fitness per run
+    evals_per_s: float  # evaluations/s in the last chunk, all runs (1st chunk: incl. compile)
+    elapsed_s: float  # wall time of the driver so far
+
+
+#: ``logging.getLogger("bipedjax.optimizers")``: one INFO line when a run starts compiling
+#: (``logging.basicConfig(level=logging.INFO)`` shows it; docs/OPTIMIZERS.md).
+LOG = logging.getLogger("bipedjax.optimizers")
+
+_RAISED = "raised"  # shared instead of a stop where process 0's callback raised
+
+
+def _compile_in_background(lower: Callable) -> concurrent.futures.Future:
+    """``lower().compile()`` on a daemon thread: a Future of the compiled program (or its error).
+
+    XLA compiles without the GIL, so the caller's own work (drawing the populations) goes on
+    meanwhile; a repeated call finds JAX's trace, lowering and compilation caches (ms).
+    """
+    future: concurrent.futures.Future = concurrent.futures.Future()
+
+    def work():
+        try:
+            future.set_result(lower().compile())
+        except BaseException as err:  # noqa: BLE001 - delivered to the caller by .result()
+            future.set_exception(err)
+
+    threading.Thread(target=work, name="bipedjax-compile", daemon=True).start()
+    return future
+
+
+def _digest(a) -> str | None:
+    """A short content hash of an array setting, for checkpoint metadata."""
+    if a is None:
+        return None
+    a = np.ascontiguousarray(a, np.float32)
+    return f"sha256:{hashlib.sha256(a.tobytes() + str(a.shape).encode()).hexdigest()[:16]}"
+
+
+def _resume(source, path, meta: dict, generations: int, like, lo, hi):
+    """Checkpoint ``source`` (file ``path`` or its bytes) if it is this run's; ``(tree, done)``."""
+    refuse = f"refusing to resume {os.fspath(path)}:"
+    saved = ckpt.load_meta(source)
+    for k, v in meta.items():
+        old, v = saved.get(k), json.loads(json.dumps(v))  # as it reads back (tuples: lists)
+        if old != v:
+            if isinstance(old, dict) and isinstance(v, dict):  # name the first differing entry
+                sub = next(j for j in sorted(set(old) | set(v), key=str) if old.get(j) != v.get(j))
+                k, old, v = f"{k}[{sub!r}]", old.get(sub), v.get(sub)
+            raise ValueError(f"{refuse} checkpoint has {k}={old!r}, this run has {v!r}")
+    done = int(saved["done"])
+    if done > generations:
+        raise ValueError(
+            f"{refuse} checkpoint has done {done} generations, this run asks for "
+            f"generations={generations}"
+        )
+    hist = jax.ShapeDtypeStruct((len(meta["seeds"]), done + 1), jnp.float32)
+    tree = ckpt.load(source, (*like, hist, hist))
+    pop, fit = np.asarray(tree[0].population), np.asarray(tree[0].fitness)
+    for bad, what in (
+        (~np.isfinite(pop), " holds non-finite values"),
+        ((pop < lo) | (pop > hi), " lies outside the box [lower, upper]"),
+        (
+            np.isnan(fit) | (fit == -np.inf),
+            "'s fitness holds NaN or -inf (only +inf may be non-finite)",
+        ),
+    ):
+        if np.any(bad):
+            raise ValueError(f"{refuse} its population{what}")
+    return tree, done
+
+
+def run(
+    algo_name,
+    fn: Callable,
+    lower,
+    upper,
+    *,
+    pop_size: int,
+    generations: int,
+    seeds: Sequence[int],
+    params=None,
+    chunk: int = 100,
+    callback: Callable | None = None,
+    checkpoint: str | os.PathLike | None = None,
+    resume: bool = False,
+    devices: int | None = None,
+    init="random",
+    x0=None,
+    tol: float = 0.0,
+    atol: float = 0.0,
+    fingerprint: dict | None = None,
+) -> Result:
+    """Run ``len(seeds)`` independent minimisations of ``fn`` as one compiled program.
+
+    Args:
+      algo_name: a name in :data:`ALGOS` ("de", "ede", "shade", "lshade") or an :class:`Algorithm`.
+      fn: JAX objective ``(M, D) float32 -> (M,)``, one call per generation on all runs' trials.
+      lower, upper: (D,) box, ``lower < upper``.
+      pop_size, generations: NP, and G >= 1 generations per run.
+      seeds: run r uses ``jax.random.PRNGKey(seeds[r])``.
+      params: None (paper defaults), a dict of overrides, or a ``Params``.
+      chunk: generations per compiled loop call (results do not depend on it).
+      callback: called with a :class:`Progress` after each chunk; True stops the run.
+      checkpoint: ``.npz`` path (state, keys, histories, settings), written after each chunk.
+      resume: continue from ``checkpoint`` if it exists (its settings must match this call's).
+      devices: local JAX devices to spread the runs over (None: all; results do not change).
+      init: "random", "lhs", or the initial population (NP, D) or (R, NP, D) inside the box.
+      x0: None or a (D,) / (R, D) point replacing member 0 (as SciPy does).
+      tol, atol: a run freezes once ``std(f) <= atol + tol |mean(f)|``; both 0: never.
+      fingerprint: a JSON-able dict stored in the checkpoint and compared on resume.
+
+    Returns:
+      :class:`Result` with a leading run axis R = len(seeds).
+
+    Raises:
+      ValueError: an argument out of its range (before any compute), or a foreign checkpoint.
+      TypeError: ``fn`` cannot be traced by JAX.
+    """
+    algo = get_algorithm(algo_name)
+    lo, hi = check_box(lower, upper)
+    pop_size = check_pop_size(algo, pop_size)
+    generations = check_int("generations", generations, 1)
+    chunk = check_int("chunk", chunk, 1)
+    seeds = check_seeds(seeds)
+    params = resolve_params(algo, params)
+    tol, atol = check_tol("tol", tol), check_tol("atol", atol)
+    n_runs = len(seeds)
+    init = check_init(init, pop_size, lo, hi, n_runs=n_runs)  # a mode name or (R, NP, D)
+    mode, population = (init, None) if isinstance(init, str) else ("array", init)
+    x0 = check_x0(x0, lo, hi, n_runs=n_runs)
+    if fingerprint is not None and not isinstance(fingerprint, dict):
+        raise ValueError(f"fingerprint must be a dict or None, got {type(fingerprint).__name__}")
+    try:
+        fingerprint = json.loads(json.dumps(fingerprint))
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"fingerprint must be JSON-serialisable: {err}") from None
+    if callback is not None and not callable(callback):
+        raise ValueError("callback must be callable or None")
+    fn = as_objective(fn)
+    mesh = make_mesh(devices)
+    main = jax.process_index() == 0
+    host = distributed.gather
+    meta = dict(
+        format=3,
+        algo=algo.name,
+        pop_size=pop_size,
+        dim=int(lo.shape[0]),
+        seeds=seeds,
+        params=params_to_dict(params),
+        lower=lo.tolist(),
+        upper=hi.tolist(),
+        init=mode if population is None else _digest(population),
+        x0=_digest(x0),
+        tol=tol,
+        atol=atol,
+        fingerprint=fingerprint,
+    )
+    n_pad = 0 if mesh is None else (-n_runs) % mesh.size
+    stopping = tol > 0 or atol > 0
+    n_gen = min(chunk, generations) + 1  # a fresh run's first chunk also starts it
+    t_start = time.perf_counter()
+
+    place, traced = jnp.asarray, (fn, *as_f32((lo, hi, params)))
+    if mesh is not None:  # every process places its own shards of the same host arrays
+        put = lambda spec: (
+            lambda a: jax.make_array_from_callback(  # noqa: E731
+                np.shape(a), NamedSharding(mesh, spec), lambda i: np.asarray(a)[i]
+            )
+        )
+        place, traced = put(RUNS), jax.tree.map(put(REPLICATED), traced)
+    t_fn, t_lo, t_hi, t_params = traced
+    statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
+    pad = (
+        lambda tree: jax.tree.map(  # noqa: E731 - copies of the last run fill the mesh
+            lambda a: place(np.concatenate([a, np.repeat(a[-1:], n_pad, 0)]) if n_pad else a), tree
+        )
+    )
+    keys = pad(np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds]))
+    t_pop, t_x0 = pad(population), pad(x0)
+    seed = lambda k: seed_program(  # noqa: E731 - the states before their first evaluation
+        algo, k, t_lo, t_hi, t_params, t_pop, t_x0, pop_size=pop_size, mode=mode, mesh=mesh
+    )
+
+    saving = checkpoint is not None and main  # process 0 keeps the checkpoint for all
+    if saving:
+        ckpt.remove_stale_temporaries(checkpoint)
+    source = checkpoint if resume and saving and os.path.exists(checkpoint) else None
+    if jax.process_count() > 1:  # process 0's checkpoint, whatever the others' folders hold
+        data = distributed.share_bytes(source and pathlib.Path(source).read_bytes())
+        source = source if main else data or None
+    compiling = None  # the chunk program (ahead of time), compiled while the seed runs
+
+    def lower():
+        LOG.info(
+            "%s: compiling %d run(s) x NP = %d, D = %d (%d generations a chunk)",
+            algo.name,
+            n_runs,
+            pop_size,
+            lo.shape[0],
+            n_gen - 1,
+        )
+        return chunk_program.lower(
+            algo, t_fn, *like, t_params, control(n_gen, tol, atol), **statics, starts=like[1]
+        )
+
+    try:
+        # the states (padded runs) and keys the chunk program takes
+        like = jax.eval_shape(seed, keys)
+        like = (like[0], like[2])
+        if mesh is not None:
+            like = jax.tree.map(
+                lambda a: jax.ShapeDtypeStruct(
+                    a.shape, a.dtype, sharding=NamedSharding(mesh, RUNS)
+                ),
+                like,
+            )
+        if source is not None:
+            saved = jax.tree.map(
+                lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype), like
+            )
+            (states, loop_keys, best_h, mean_h), done = _resume(
+                source, checkpoint, meta, generations, saved, lo, hi
+            )
+            states, loop_keys = pad((states, loop_keys))
+            starts, fresh = loop_keys, False  # a stand-in: no run starts
+        else:  # the first chunk evaluates the population and starts the runs (ctl.start)
+            compiling = _compile_in_background(lower)
+            try:
+                states, starts, loop_keys = seed(keys)
+            finally:  # also when the seed raises: a compile thread left running aborts at exit
+                compiling.exception()
+            done, fresh = 0, True
+            best_h = mean_h = np.zeros((n_runs, 0), np.float32)
+
+        stopped = False
+        while (
+            not stopped
+            and done < generations
+            and (
+                fresh
+                or not stopping
+                or not bool(
+                    np.all(host(converged(states.fitness, np.float32(tol), np.float32(atol))))
+                )
+            )
+        ):
+            n = min(n_gen - 1, generations - done)  # generations in this chunk
+            t0 = time.perf_counter()
+            if compiling is None:  # a resumed run: nothing to overlap
+                compiling = _compile_in_background(lower)
+            states, loop_keys, h = compiling.result()(
+                t_fn,
+                states,
+                loop_keys,
+                t_params,
+                control(n + fresh, tol, atol, fresh),
+                starts=starts,
+            )
+            h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, : n + fresh], host(h))
+            dt = time.perf_counter() - t0
+            best_h, mean_h = (np.concatenate(a, axis=1) for a in zip((best_h, mean_h), h))
+            if fresh and stopping and not np.any(host(states.generation)):
+                best_h, mean_h, n = best_h[:, :1], mean_h[:, :1], 0  # all converged at start
+            done += n
+            if checkpoint is not None:  # a gather: every process
+                now = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host((states, loop_keys)))
+                if saving:
+                    ckpt.save(
+                        checkpoint,
+                        (*now, best_h, mean_h),
+                        dict(meta, done=done, generations=generations),
+                    )
+            try:
+                stopped = callback is not None and bool(
+                    callback(
+                        Progress(
+                            done,
+                            generations,
+                            h.best_f[:, -1],
+                            h.mean_f[:, -1],
+                            (n + fresh) * pop_size * n_runs / max(dt, 1e-12),
+                            time.perf_counter() - t_start,
+                        )
+                    )
+                )
+            except BaseException:  # process 0's raise (Ctrl-C) ends the others' runs too
+                distributed.share_json(_RAISED if main else None)
+                raise
+            stopped = distributed.share_json(stopped if main else None)  # process 0's
+            if stopped == _RAISED:
+                raise KeyboardInterrupt("process 0's callback raised")
+            stopped = bool(stopped)
+            fresh = False
+    except (
+        jax.errors.TracerArrayConversionError,
+        jax.errors.ConcretizationTypeError,
+        jax.errors.TracerBoolConversionError,
+        jax.errors.TracerIntegerConversionError,
+    ) as err:
+        raise TypeError(
+            "fn could not be traced by JAX (it converts its input to NumPy or "
+            f"branches on values: {type(err).__name__}); run() needs a JAX function. "
+            "For a NumPy objective use minimize(..., jax_fn=False), or the ask/tell "
+            "loop in docs/OPTIMIZERS.md"
+        ) from err
+
+    states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host(states))
+    return make_result(states, best_h, mean_h, stopped, done, generations)
