@@ -27,6 +27,13 @@ and delayed, in place of the model's ZMP).
    mid-range gait (the zero weights'), open loop on the whole standard battery (its 103
    episodes, one batched rollout), by push size and disturbance class: how far the best gait
    of the family the network's outputs span gets towards docs/DESIGN.md's battery target.
+5. **A search of the whole law** (``--sections search``, after ``standard``): all eight
+   entries of K at once, in [-b, b]^8 cm per cm for each b of :data:`SEARCH_BOUNDS`, about the
+   grid's best gait of the standard battery, by bipedjax's own SHADE through ``minimize`` on a
+   NumPy objective (the host ask/tell loop): the mean of the physics search's episode loss
+   (:func:`bipedjax.study.physics_search.episode_loss`) over the screen, closed loop; K = 0 is
+   member 0. Its best K then walks the standard battery's 80 pushes closed and open loop,
+   against its base gait without feedback.
 
 Every network's paper E (eq. 11, cm², the model with design's double support) is reported
 beside its walks. Writes ``--out`` (JSON) and ``--doc`` (docs/FEEDBACK.md).
@@ -51,7 +58,9 @@ import bipedjax as bj
 from bipedjax.sim import battery as bt
 from bipedjax.sim import closed_loop as cl
 from bipedjax.sim.batch import run_episodes, run_gaits, success
+from bipedjax import optimizers as opt
 from bipedjax.study import analysis as an
+from bipedjax.study.physics_search import episode_loss
 from bipedjax.study.design import DESIGN_DOUBLE_SUPPORT
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -61,7 +70,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
 #: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
 ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
-SECTIONS = ("laws", "grid", "standard")
+SECTIONS = ("laws", "grid", "standard", "search")
 #: How many of the grid's best gaits the standard section walks (beside the mid-range gait).
 STANDARD_TOP = 4
 #: The constant-gait grid's points per parameter, as fractions of [lo, hi].
@@ -70,6 +79,10 @@ SCREEN_PUSHES = ((20.0, 0.25), (20.0, 0.75), (30.0, 0.25), (30.0, 0.75))
 #: Fraction of the box a base gait's parameter is kept inside its bounds (the feedback's slope
 #: needs the output sigmoid's slope: zero at a bound).
 INSET = 0.05
+#: The searches' boxes of each entry of K, cm per cm (the screen's gains: 0.2 and 0.5).
+SEARCH_BOUNDS = (1.0, 0.25)
+#: The search's population and generations: (1 + 20) x 10 closed-loop screens.
+SEARCH_POP, SEARCH_GENERATIONS = 10, 20
 
 
 def screen_battery(steps: int) -> list[bt.Episode]:
@@ -162,6 +175,79 @@ def grid_on_standard(cfg, grid: dict, threads) -> dict:
     return {"gaits": out, "episodes": len(eps), "seconds": time.perf_counter() - t0}
 
 
+def search_law(cfg, standard: dict, eps, threads, bound: float) -> dict:
+    """SHADE over the eight entries of K in [-bound, bound] (docstring, item 5) about the
+    standard section's best gait; its best K and K = 0 on the standard battery's pushes."""
+    best = max(standard["gaits"], key=lambda x: (x["success"], -x["fell"]))
+    lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
+    p = np.clip(np.asarray(best["p"], np.float64), lo + INSET * (hi - lo), hi - INSET * (hi - lo))
+    trace = []
+
+    def loss(ks: np.ndarray) -> np.ndarray:  # (NP, 8) -> (NP,)
+        out = []
+        for k in np.asarray(ks, np.float64):
+            w = an.feedback_gait_weights(p, k.reshape(4, 2), cfg)
+            ms = cl.run_closed_loop(w, cfg, eps, nthread=threads)
+            out.append(float(np.mean([episode_loss(m) for m in ms])))
+            trace.append(dict(score(ms), gains=k.reshape(4, 2).tolist(), loss=out[-1]))
+        return np.asarray(out, np.float32)
+
+    t0 = time.perf_counter()
+    res = opt.minimize(
+        loss,
+        np.full(8, -bound),
+        np.full(8, bound),
+        algo="shade",
+        pop_size=SEARCH_POP,
+        generations=SEARCH_GENERATIONS,
+        seed=0,
+        x0=np.zeros(8),
+        jax_fn=False,
+    )
+    k = np.asarray(res.x, np.float64).reshape(4, 2)
+    found = min(trace, key=lambda r: r["loss"])
+    others = [r for r in trace if np.any(np.asarray(r["gains"]) != 0)]
+    runner_up = min(others, key=lambda r: r["loss"])
+    losses = np.array([r["loss"] for r in trace])
+    print(f"search: best loss {found['loss']:.3f}, {found['success']}/{found['episodes']}")
+    pushes = [e for e in bt.standard_battery(0).episodes if e.kind == "push"]
+    w = an.feedback_gait_weights(p, k, cfg)
+    w0 = an.feedback_gait_weights(p, np.zeros((4, 2)), cfg)
+    conf = {
+        "closed": score(cl.run_closed_loop(w, cfg, pushes, nthread=threads)),
+        "open": score(run_episodes(bj.rollout(w, cfg), cfg, pushes, nthread=threads)),
+        "base": score(run_episodes(bj.rollout(w0, cfg), cfg, pushes, nthread=threads)),
+    }
+    print(
+        f"search: standard pushes closed {conf['closed']['success']}/{len(pushes)}, open "
+        f"{conf['open']['success']}/{len(pushes)}, base {conf['base']['success']}/{len(pushes)}"
+    )
+    return {
+        "p": p.tolist(),
+        "bound": bound,
+        "pop_size": SEARCH_POP,
+        "generations": SEARCH_GENERATIONS,
+        "gains": k.tolist(),
+        "label": k_label(np.round(k, 3)),
+        "loss": float(res.fun),
+        "zero_loss": trace[0]["loss"],
+        "zero_screen": {x: trace[0][x] for x in ("success", "episodes", "fell", "foot_rotated")},
+        "found_screen": {x: found[x] for x in ("success", "episodes", "fell", "foot_rotated")},
+        "evaluations": len(trace),
+        "best_nonzero": {
+            x: runner_up[x] for x in ("success", "episodes", "fell", "foot_rotated", "loss")
+        }
+        | {"label": k_label(np.round(np.asarray(runner_up["gains"]), 3))},
+        "below_zero_loss": int(np.sum(losses < trace[0]["loss"])),
+        "median_loss": float(np.median(losses)),
+        "max_screen_success": int(max(r["success"] for r in trace)),
+        "paper_e": float(bj.fitness(w, cfg)),
+        "base_paper_e": float(bj.fitness(w0, cfg)),
+        "standard_pushes": conf,
+        "seconds": time.perf_counter() - t0,
+    }
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--gains", type=float, nargs="+", default=[-0.5, -0.2, 0.2, 0.5])
@@ -215,6 +301,12 @@ def main() -> None:
         if "grid" not in out:
             sys.exit("--sections standard needs the grid: run it with grid, or --merge a file")
         out["standard"] = grid_on_standard(cfg, out["grid"], args.threads)
+    if "search" in args.sections:
+        if "standard" not in out:
+            sys.exit("--sections search needs standard: run it with standard, or --merge a file")
+        out["search"] = [
+            search_law(cfg, out["standard"], eps, args.threads, b) for b in SEARCH_BOUNDS
+        ]
     if "laws" not in args.sections:
         bases = {}
 
@@ -493,6 +585,51 @@ def render(out: dict) -> str:
                 + " | ".join(f"{x['by'][k][0]}/{x['by'][k][1]}" for k in pushes)
                 + f" | {sum(a for a, _ in other)}/{sum(b for _, b in other)} | "
                 f"{x['paper_e']:.4g} |"
+            )
+        lines.append("")
+    searches = out.get("search") or []
+    if isinstance(searches, dict):  # one search, as a first version wrote it
+        searches = [searches]
+    if searches:
+        sr0 = searches[0]
+        p = ", ".join(f"{v:.2f}" for v in sr0["p"])
+        z = sr0["zero_screen"]
+        lines += [
+            "## All eight entries of K at once: a search on the robot",
+            "",
+            f"SHADE (bipedjax's own, `minimize` on a NumPy objective: the host ask/tell loop), "
+            f"NP {sr0['pop_size']}, {sr0['generations']} generations, over K in [-b, b]^8 cm per "
+            f"cm about the standard section's best gait p = ({p}) cm (run "
+            f"{out.get('runs', {}).get('search', '?')}); K = 0 is member 0 (screen: "
+            f"{z['success']}/{z['episodes']}, fell {z['fell']}, foot rotated {z['foot_rotated']}, "
+            f"loss {sr0['zero_loss']:.3f}). The loss is the mean over the screen's walks, "
+            "closed loop, of the physics search's episode loss "
+            "(`bipedjax.study.physics_search.episode_loss`: failure, fall, distance shortfall, "
+            "support-sole tilt, CoP margin). The best K of each search then walks the standard "
+            "battery's 80 pushes (20 steps, seed 0), closed and open loop, beside the base gait "
+            "without feedback.",
+            "",
+            "| b | networks walked | min | loss below K = 0's | median loss | best screen "
+            "success | best K (loss) | best K other than 0: screen, loss | standard pushes: "
+            "closed / open / base | closed - base | paper E |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for sr in searches:
+            c = sr["standard_pushes"]
+            n = c["closed"]["episodes"]
+            d_base = 100 * (c["closed"]["success"] - c["base"]["success"]) / n
+            nz = sr.get("best_nonzero")
+            nz_text = (
+                f"{nz['label']}: {nz['success']}/{nz['episodes']}, {nz['loss']:.3f}" if nz else "-"
+            )
+            lines.append(
+                f"| {sr['bound']:g} | {sr['evaluations']} | {sr['seconds'] / 60:.0f} | "
+                f"{sr.get('below_zero_loss', '-')} | "
+                + (f"{sr['median_loss']:.3f}" if "median_loss" in sr else "-")
+                + f" | {sr.get('max_screen_success', '-')}/{z['episodes']} | "
+                f"{sr['label']} ({sr['loss']:.3f}) | {nz_text} | "
+                f"{c['closed']['success']}/{n} / {c['open']['success']}/{n} / "
+                f"{c['base']['success']}/{n} | {d_base:+.1f} points | {sr['paper_e']:.4g} |"
             )
         lines.append("")
     return "\n".join(lines) + "\n"
