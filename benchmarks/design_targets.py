@@ -655,7 +655,8 @@ def _frontier(payload) -> list[str]:
             "that is not reached. Untrained feedback laws do not reach it either: "
             "docs/FEEDBACK.md (`benchmarks/feedback_gains.py`) walks constant gaits with a "
             "linear law from the measured CoP's deviation to each gait parameter, closed loop, "
-            "and gives the largest gain over the open loop it measured."
+            "one entry at a time and all eight searched at once on the robot, and gives the "
+            "largest gains over the open loop and over the gait without feedback it measured."
         ]
     return out
 

@@ -471,7 +471,7 @@ def render(out: dict) -> str:
             f"the screens, {more} of {laws} laws rotate the support foot in more walks than "
             f"their base gait and {fewer} in fewer; the laws that move S or n give the model's "
             f"own loop a paper E of at least {sn_e:.3g} cm² (the base gaits': "
-            f"{', '.join(f'{e:.4g}' for e in base_e)}).",
+            f"{', '.join(f'{e:.4g}' for e in base_e)})." + _search_result(out),
             "",
         ]
     for name, b in out["bases"].items():
@@ -611,8 +611,8 @@ def render(out: dict) -> str:
             "",
             "| b | networks walked | min | loss below K = 0's | median loss | best screen "
             "success | best K (loss) | best K other than 0: screen, loss | standard pushes: "
-            "closed / open / base | closed - base | paper E |",
-            "|---|---|---|---|---|---|---|---|---|---|---|",
+            "closed / open / base | closed - open | closed - base | paper E |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
         ]
         for sr in searches:
             c = sr["standard_pushes"]
@@ -620,8 +620,13 @@ def render(out: dict) -> str:
             d_base = 100 * (c["closed"]["success"] - c["base"]["success"]) / n
             nz = sr.get("best_nonzero")
             nz_text = (
-                f"{nz['label']}: {nz['success']}/{nz['episodes']}, {nz['loss']:.3f}" if nz else "-"
+                "-"
+                if not nz
+                else "the same"
+                if nz["label"] == sr["label"]
+                else f"{nz['label']}: {nz['success']}/{nz['episodes']}, {nz['loss']:.3f}"
             )
+            d_open = 100 * (c["closed"]["success"] - c["open"]["success"]) / n
             lines.append(
                 f"| {sr['bound']:g} | {sr['evaluations']} | {sr['seconds'] / 60:.0f} | "
                 f"{sr.get('below_zero_loss', '-')} | "
@@ -629,10 +634,39 @@ def render(out: dict) -> str:
                 + f" | {sr.get('max_screen_success', '-')}/{z['episodes']} | "
                 f"{sr['label']} ({sr['loss']:.3f}) | {nz_text} | "
                 f"{c['closed']['success']}/{n} / {c['open']['success']}/{n} / "
-                f"{c['base']['success']}/{n} | {d_base:+.1f} points | {sr['paper_e']:.4g} |"
+                f"{c['base']['success']}/{n} | {d_open:+.1f} points | {d_base:+.1f} points | "
+                f"{sr['paper_e']:.4g} |"
             )
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _search_result(out: dict) -> str:
+    """The Result paragraph's sentence on the searches of the whole law (or "")."""
+    searches = out.get("search") or []
+    searches = [searches] if isinstance(searches, dict) else searches
+    if not searches:
+        return ""
+    walked = sum(sr["evaluations"] for sr in searches)
+    below = [sr.get("below_zero_loss") for sr in searches]
+    gains = [
+        100
+        * (sr["standard_pushes"]["closed"]["success"] - sr["standard_pushes"]["base"]["success"])
+        / sr["standard_pushes"]["closed"]["episodes"]
+        for sr in searches
+    ]
+    return (
+        f" The searches of all eight entries of K at once on the robot (last section; "
+        f"{walked} networks walked, boxes "
+        + ", ".join(f"±{sr['bound']:g}" for sr in searches)
+        + ") find "
+        + (
+            f"{sum(below)} laws whose screen loss is below K = 0's"
+            if None not in below
+            else "their best laws"
+        )
+        + f"; their best, on the 80 pushes, {max(gains):+.1f} points against the base gait."
+    )
 
 
 #: The default robot's bounds of (S, H, h, n) (for naming the mid-range gait in the grid).
