@@ -81,6 +81,7 @@ class Control(NamedTuple):
 
 
 def control(n_active: int, tol: float = 0.0, atol: float = 0.0, start: bool = False) -> Control:
+    """A chunk call's traced :class:`Control` (changing it never recompiles the program)."""
     return Control(jnp.int32(n_active), jnp.float32(tol), jnp.float32(atol), jnp.bool_(start))
 
 
@@ -168,6 +169,7 @@ def _seed(algo: Algorithm, keys, population, x0, lower, upper, params, pop_size:
     return init(k_init, population, f, lower, upper, params), k_init, k_loop
 
 
+#: The runs axis split over the mesh ``("runs",)``; everything else replicated.
 RUNS = PartitionSpec("runs")
 REPLICATED = PartitionSpec()
 
@@ -182,18 +184,22 @@ def _on_mesh(local, mesh: Mesh | None, n_split: int, *args):
 
 @functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode", "mesh"))
 def seed_program(algo, keys, lower, upper, params, population, x0, pop_size, mode, mesh=None):
+    """:func:`_seed` compiled (on ``mesh``: split by runs): the (R, 2) seed keys' states before
+    their first evaluation, their init keys and their loop keys."""
     local = functools.partial(_seed, algo, pop_size=pop_size, mode=mode)
     return _on_mesh(local, mesh, 3, keys, population, x0, lower, upper, params)
 
 
 @functools.partial(jax.jit, static_argnames=("algo", "n_gen", "stopping", "mesh"))
 def chunk_program(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh=None, starts=None):
-    """The chunk program; ``starts``: the runs' init keys where ``ctl.start`` may be set."""
+    """:func:`_chunk` compiled (on ``mesh``: split by runs), the program every chunk of a run
+    calls; ``starts``: the runs' init keys where ``ctl.start`` may be set."""
     local = functools.partial(_chunk, algo, n_gen=n_gen, stopping=stopping)
     return _on_mesh(local, mesh, 3, states, keys, starts, fn, params, ctl)
 
 
 def as_f32(tree):
+    """Every leaf of ``tree`` as a float32 array (the programs' traced box and parameters)."""
     return jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), tree)
 
 
