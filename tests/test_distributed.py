@@ -327,8 +327,8 @@ _DISK_FULL = {
 def test_a_process_failing_alone_ends_both(tmp_path, who, when):
     """One process's disk is full (injected by a ``sitecustomize``): before the job's gate, or
     after the run's last collective. Both processes end with status 1 and one line each: the
-    failing one says why; a process 1 that did its part says its peer ended, not the runtime's
-    shutdown barrier (it waited there for the heartbeat to time out, or deadlocked)."""
+    failing one says why; the other that its peer ended, not the runtime's shutdown barrier
+    (process 0 waited there for the heartbeat to time out, or deadlocked)."""
     inject = tmp_path / "inject"
     inject.mkdir()
     preamble = "import errno\nfrom bipedjax.runner import files\n"
@@ -359,9 +359,8 @@ def test_a_process_failing_alone_ends_both(tmp_path, who, when):
     assert "No space left on device" in failing or "disk is full" in failing, failing
     if who == 1:
         assert failing.startswith("bipedjax train: error: process 1: "), failing
-        assert "another process of this command ended or cannot be reached" in other, other
-    else:  # process 1 hears it from the collective or from the runtime, whichever comes first
-        assert "another process" in other or "distributed runtime" in other, other
+    # process 1 hears of process 0 from the collective or the runtime, whichever comes first
+    assert "another process of this command ended or cannot be reached" in other, other
     if when == "results" and who == 1:  # process 0's folder is whole
         assert (tmp_path / "o0" / "results.json").is_file()
 

@@ -35,6 +35,8 @@ _NATIVE = re.compile(
 # "bipedjax train: error: ...", "EDE: compiling ...", "[2/4] setting", a progress bar
 _OURS = re.compile(r"^(?:[\w+\-./]+(?: [\w+\-./]+){0,2}: |\[\d+/\d+\] |\S+ \[[#.]+\] )")
 _GLOO = "[Gloo] "
+#: The runtime's reason where the coordinator (process 0) is gone.
+_LEADER_GONE = "leader task was preempted/died"
 
 
 def _fatal_reason(line: str) -> str | None:
@@ -115,10 +117,12 @@ def supervise(argv: Sequence[str], prog: str) -> int:
         return 130
     why = reason[0] if reason else f"it ended by {sig}"
     why = why.split("absl::Status: ", 1)[-1].split(" Disable Python buffering")[0].rstrip(". ")
-    print(
-        f"{prog}: error: the JAX distributed runtime ended this process ({sig}): "
-        f"{why[:300]}; check that all processes run, each with its own --process-id",
-        file=sys.stderr,
-        flush=True,
-    )
+    if _LEADER_GONE in why:  # process 0, which holds the coordination service, has ended
+        line = f"another process of this command ended or cannot be reached ({why[:200]})"
+    else:
+        line = (
+            f"the JAX distributed runtime ended this process ({sig}): {why[:300]}; check that "
+            "all processes run, each with its own --process-id"
+        )
+    print(f"{prog}: error: {line}", file=sys.stderr, flush=True)
     return 1
