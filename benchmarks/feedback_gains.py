@@ -588,8 +588,6 @@ def render(out: dict) -> str:
             )
         lines.append("")
     searches = out.get("search") or []
-    if isinstance(searches, dict):  # one search, as a first version wrote it
-        searches = [searches]
     if searches:
         sr0 = searches[0]
         p = ", ".join(f"{v:.2f}" for v in sr0["p"])
@@ -618,20 +616,17 @@ def render(out: dict) -> str:
             c = sr["standard_pushes"]
             n = c["closed"]["episodes"]
             d_base = 100 * (c["closed"]["success"] - c["base"]["success"]) / n
-            nz = sr.get("best_nonzero")
+            nz = sr["best_nonzero"]
             nz_text = (
-                "-"
-                if not nz
-                else "the same"
+                "the same"
                 if nz["label"] == sr["label"]
                 else f"{nz['label']}: {nz['success']}/{nz['episodes']}, {nz['loss']:.3f}"
             )
             d_open = 100 * (c["closed"]["success"] - c["open"]["success"]) / n
             lines.append(
                 f"| {sr['bound']:g} | {sr['evaluations']} | {sr['seconds'] / 60:.0f} | "
-                f"{sr.get('below_zero_loss', '-')} | "
-                + (f"{sr['median_loss']:.3f}" if "median_loss" in sr else "-")
-                + f" | {sr.get('max_screen_success', '-')}/{z['episodes']} | "
+                f"{sr['below_zero_loss']} | {sr['median_loss']:.3f} | "
+                f"{sr['max_screen_success']}/{z['episodes']} | "
                 f"{sr['label']} ({sr['loss']:.3f}) | {nz_text} | "
                 f"{c['closed']['success']}/{n} / {c['open']['success']}/{n} / "
                 f"{c['base']['success']}/{n} | {d_open:+.1f} points | {d_base:+.1f} points | "
@@ -644,11 +639,10 @@ def render(out: dict) -> str:
 def _search_result(out: dict) -> str:
     """The Result paragraph's sentence on the searches of the whole law (or "")."""
     searches = out.get("search") or []
-    searches = [searches] if isinstance(searches, dict) else searches
     if not searches:
         return ""
     walked = sum(sr["evaluations"] for sr in searches)
-    below = [sr.get("below_zero_loss") for sr in searches]
+    below = sum(sr["below_zero_loss"] for sr in searches)
     gains = [
         100
         * (sr["standard_pushes"]["closed"]["success"] - sr["standard_pushes"]["base"]["success"])
@@ -659,13 +653,8 @@ def _search_result(out: dict) -> str:
         f" The searches of all eight entries of K at once on the robot (last section; "
         f"{walked} networks walked, boxes "
         + ", ".join(f"±{sr['bound']:g}" for sr in searches)
-        + ") find "
-        + (
-            f"{sum(below)} laws whose screen loss is below K = 0's"
-            if None not in below
-            else "their best laws"
-        )
-        + f"; their best, on the 80 pushes, {max(gains):+.1f} points against the base gait."
+        + f") find {below} laws whose screen loss is below K = 0's; their best, on the 80 "
+        f"pushes, {max(gains):+.1f} points against the base gait."
     )
 
 

@@ -157,10 +157,10 @@ def _spmd(args, prog: str) -> int:
     output held back (but its own error line) and Ctrl-C and SIGTERM left to process 0, which
     stops every process at a chunk's end."""
     main = distributed.is_main()
-    odd = distributed.differing(_settings(args))
+    ours = _settings(args)
+    odd, zero = distributed.differing(ours)
     if odd:
-        ours = distributed.share_json(_settings(args))
-        diff = None if main else first_difference(ours, _settings(args))
+        diff = None if main else first_difference(zero, ours)
         why = f" (here {diff[0]}={diff[2]!r}, process 0: {diff[1]!r})" if diff else ""
         raise ArgError(
             "--process-id",

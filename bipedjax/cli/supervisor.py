@@ -20,6 +20,8 @@ import sys
 import threading
 from typing import Sequence
 
+from bipedjax.optimizers import distributed
+
 __all__ = ["SUPERVISED", "supervise"]
 
 #: Set in the child's environment: it runs the command itself.
@@ -118,7 +120,7 @@ def supervise(argv: Sequence[str], prog: str) -> int:
     why = reason[0] if reason else f"it ended by {sig}"
     why = why.split("absl::Status: ", 1)[-1].split(" Disable Python buffering")[0].rstrip(". ")
     if _LEADER_GONE in why:  # process 0, which holds the coordination service, has ended
-        line = f"another process of this command ended or cannot be reached ({why[:200]})"
+        line = distributed.peer_line(why)
     else:
         line = (
             f"the JAX distributed runtime ended this process ({sig}): {why[:300]}; check that "

@@ -38,6 +38,7 @@ __all__ = [
     "initialize",
     "leave",
     "peer_gone",
+    "peer_line",
     "is_main",
     "multiprocess",
     "process_index",
@@ -234,12 +235,17 @@ def initialize(
 _PEER_GONE = ("Gloo", "Connection reset", "heartbeat", "coordination service")
 
 
+def peer_line(reason: str) -> str:
+    """The one line of a process whose peer ended, with the runtime's ``reason``."""
+    return f"another process of this command ended or cannot be reached ({reason[:200]})"
+
+
 def peer_gone(err: BaseException) -> str | None:
     """One line for an error of a collective whose peer ended, else None (one process: None)."""
     text = (str(err).strip().splitlines() or [""])[0]
     if not _JOINED[0] or not any(w in text for w in _PEER_GONE):
         return None
-    return f"another process of this command ended or cannot be reached ({text[:200]})"
+    return peer_line(text)
 
 
 def leave() -> None:
@@ -330,11 +336,13 @@ def zero_failed() -> bool:
     return _ZERO_FAILED[0]
 
 
-def differing(value: Any) -> list[int]:
-    """The processes whose JSON-able ``value`` is not process 0's (one process: none)."""
+def differing(value: Any) -> tuple[list[int], Any]:
+    """The processes whose JSON-able ``value`` is not process 0's (one process: none), and
+    process 0's value, on every process."""
     if not multiprocess():
-        return []
-    return agree(json.dumps(value, sort_keys=True) == json.dumps(share_json(value), sort_keys=True))
+        return [], value
+    zero = share_json(value)
+    return agree(json.dumps(value, sort_keys=True) == json.dumps(zero, sort_keys=True)), zero
 
 
 def gather(tree):
