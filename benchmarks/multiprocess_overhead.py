@@ -1,7 +1,7 @@
 """Two processes against one on the same host, and the memory a run needs per device.
 
 Overhead: the same runs (DE on the biped, "fd", NP = 50, N = 202, R runs, G generations, one
-chunk) timed with ``bipedjax.optimizers.run`` in
+chunk) timed with ``bipedjax.runner.run`` in
 
 * one process with ``--devices`` = 2 XLA CPU devices (the usual one-host setting), and
 * two processes of one device each, joined by ``jax.distributed`` (gloo on 127.0.0.1),
@@ -43,7 +43,7 @@ END = "<!-- multiprocess_overhead.py writes up to here -->"
 
 def _worker(args) -> None:
     """One process: join (if 2), warm up, time ``repeats`` calls, process 0 writes JSON."""
-    from bipedjax.optimizers import distributed as dist
+    from bipedjax.runner import distributed as dist
     from bipedjax.xla_setup import configure_cpu
 
     configure_cpu(devices=args.local_devices)
@@ -53,12 +53,13 @@ def _worker(args) -> None:
 
     import bipedjax as bj
     from bipedjax import optimizers as opt
+    from bipedjax import runner
 
     cfg = bj.Config(accel="fd")
     lo, hi = np.full(cfg.dim, -20.0, np.float32), np.full(cfg.dim, 20.0, np.float32)
 
     def call():
-        return opt.run(
+        return runner.run(
             "de",
             bj.fitness_fn(cfg),
             lo,

@@ -21,7 +21,7 @@ The problem is the paper's: NP = 50, D = 76, weights in [-20, 20]^76, the biped 
   is ``popsize * D``, at least 76 members, so it does 76 evaluations per generation, not 50
   (compare its time per evaluation); it has no callback, so in the race its generation
   count is set from its fixed-budget speed (``benchmarks/peers.py``);
-* ``bipedjax de / ede / shade``: ``bipedjax.optimizers.run``, one run;
+* ``bipedjax de / ede / shade``: ``bipedjax.runner.run``, one run;
 * ``bipedjax ede xR``: R runs batched in one program (``--batch-runs``), time per run;
 * ``fitness only``: no optimizer, the 1 + G fitness calls alone in a jitted scan (each on a
   shifted, clipped copy of one population). Every peer's time is also given in units of
@@ -61,6 +61,7 @@ import numpy as np
 from bipedjax.xla_setup import configure_cpu
 import bipedjax as bj
 from bipedjax import optimizers as opt
+from bipedjax import runner
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), os.pardir, "tests"))
 from oracle import fitness_numpy  # noqa: E402  (the NumPy oracle, tests/oracle.py)
@@ -270,7 +271,7 @@ class BipedjaxPeer(Peer):
         return [seed * 1000 + r for r in range(self.runs)]
 
     def fixed(self, generations, seed):
-        res = opt.run(
+        res = runner.run(
             self.algo,
             self.fn,
             self.lo,
@@ -283,7 +284,7 @@ class BipedjaxPeer(Peer):
         return float(np.median(res.best_f))
 
     def race(self, seconds, seed):
-        # The same compiled programs as opt.run (batched over R = 1 runs), chunk by chunk.
+        # The same compiled programs as runner.run (batched over R = 1 runs), chunk by chunk.
         algo = opt.get_algorithm(self.algo)
         params = algo.default_params()
         keys = jnp.stack([jax.random.PRNGKey(s) for s in self._seeds(seed)])

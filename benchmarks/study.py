@@ -4,9 +4,9 @@ For both ``accel`` modes ("fd": the executed motion, "ad": quasi-static; MODEL.m
 bipedjax DE, EDE and SHADE (paper §3-4, MODEL.md §8: NP = 50, weights in [-20, 20]^76):
 
 * ``--seeds`` independent runs (default 31) of ``--generations`` generations each, all runs of
-  one algorithm and mode batched in one ``bipedjax.optimizers.run`` call. **Paired by design:**
+  one algorithm and mode batched in one ``bipedjax.runner.run`` call. **Paired by design:**
   run r of every algorithm and variant uses seed ``SEED_BASE + r`` (:func:`paired_seeds`), so
-  the same initial population (``optimizers.run`` draws it from the seed alone), and the
+  the same initial population (``runner.run`` draws it from the seed alone), and the
   study's tests pair run r of A with run r of B (Wilcoxon signed-rank);
 * the gradient-polished variants "<algo>+adam" (``optimizers.polish.adam``), baselines (the
   best constant gait, the paper's Table 5 weights), cross-evaluation and closed-loop gain;
@@ -53,6 +53,7 @@ import bipedjax as bj
 from bipedjax.study import analysis as an
 from bipedjax.runner.files import jsonable
 from bipedjax import optimizers as opt
+from bipedjax import runner
 from bipedjax.optimizers import ede
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # peers.py, study_render.py
@@ -143,9 +144,9 @@ def machine_info():
 def _devices_kw(devices):
     if devices is None:
         return {}
-    if "devices" not in inspect.signature(opt.run).parameters:
+    if "devices" not in inspect.signature(runner.run).parameters:
         sys.exit(
-            "study.py: --devices needs bipedjax.optimizers.run(..., devices=N); this "
+            "study.py: --devices needs bipedjax.runner.run(..., devices=N); this "
             "bipedjax has no such argument yet"
         )
     return {"devices": devices}
@@ -169,11 +170,11 @@ def run_algo(algorithm, fn, args, params=None, checkpoint=None):
         pop_size=NP, seeds=seeds, chunk=args.chunk, params=params, **_devices_kw(args.devices)
     )
     t0 = time.perf_counter()
-    opt.run(algorithm, fn, lo, hi, generations=args.chunk, **kw)  # compile (init + one chunk)
+    runner.run(algorithm, fn, lo, hi, generations=args.chunk, **kw)  # compile (init + one chunk)
     warm = time.perf_counter() - t0
     progress = []
     t0 = time.perf_counter()
-    res = opt.run(
+    res = runner.run(
         algorithm,
         fn,
         lo,
@@ -229,7 +230,7 @@ def continue_runs(fn, runs, args, ckpts):
         out[g] = {}
         for a, (algorithm, params, ck) in ckpts.items():
             t0 = time.perf_counter()
-            res = opt.run(
+            res = runner.run(
                 algorithm,
                 fn,
                 lo,
@@ -624,7 +625,7 @@ def parse(argv=None):
         "--devices",
         type=int,
         default=None,
-        help="shard the runs axis over N devices (passed to optimizers.run)",
+        help="shard the runs axis over N devices (passed to runner.run)",
     )
     ap.add_argument(
         "--quick",

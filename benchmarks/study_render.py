@@ -595,7 +595,7 @@ def render(raw, bench=None, img_dir=None, bench_json="results/bench/optimizer_wa
         "SHADE: Tanabe & Fukunaga 2013. Budgets are counted in evaluations, NP + NP x "
         "generations (the initial population included). The runs of one algorithm and mode are "
         "one batched "
-        "program (`bipedjax.optimizers.run`); wall time per run = batch time / runs, compile "
+        "program (`bipedjax.runner.run`); wall time per run = batch time / runs, compile "
         f"excluded (reported apart); runs spread over {a.devices or len(info['local_devices'])} "
         f"of the local devices {', '.join(info['local_devices'])}. "
         '"+adam": `optimizers.polish.adam` from each run\'s best, '

@@ -28,14 +28,18 @@ configure_cpu(devices=1)
 import numpy as np
 import bipedjax as bj
 from bipedjax import optimizers as opt
+try:  # the runner's since the host loop moved there; the optimizers' before
+    from bipedjax.runner import run
+except ImportError:
+    run = opt.run
 lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)
 fn, res = bj.fitness_fn(bj.Config()), {}
 for runs in (1, 10):
     kw = dict(pop_size=50, generations=400, seeds=list(range(runs)), chunk=100, devices=1)
-    opt.run("ede", fn, lo, hi, **kw)  # compile
+    run("ede", fn, lo, hi, **kw)  # compile
     ts = []
     for _ in range(3):
-        t0 = time.perf_counter(); opt.run("ede", fn, lo, hi, **kw); ts.append(time.perf_counter() - t0)
+        t0 = time.perf_counter(); run("ede", fn, lo, hi, **kw); ts.append(time.perf_counter() - t0)
     res[str(runs)] = 1e3 * float(np.median(ts)) / 400
 json.dump({"ede_ms_per_generation": res}, open(sys.argv[1], "w"))
 PY

@@ -30,7 +30,7 @@ LATER_FILES = {
     "model/terms.py": 9,  # servo-speed / lift / margin penalties of the design objective
     "runner/config_file.py": 9,  # a robot described in a TOML/JSON file
     "runner/fingerprint.py": 11,  # resume that checks what it resumes
-    "optimizers/distributed.py": 12,  # jax.distributed
+    "runner/distributed.py": 12,  # jax.distributed
     "study/sweep.py": 12,  # `bipedjax sweep`
 }
 
@@ -62,7 +62,7 @@ LATER_DEFS = {
     ("optimizers/driver.py", "converged"): 11,  # SciPy's tol/atol stop
     ("optimizers/driver.py", "Control"): 11,  # tol/atol and a leftover chunk as data
     ("optimizers/driver.py", "control"): 11,
-    ("optimizers/loop.py", "_digest"): 11,  # an initial population / x0 in the checkpoint
+    ("runner/loop.py", "_digest"): 11,  # an initial population / x0 in the checkpoint
     ("optimizers/validate.py", "check_tol"): 11,
     ("optimizers/validate.py", "check_x0"): 11,
     ("optimizers/validate.py", "check_init"): 11,

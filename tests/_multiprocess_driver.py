@@ -10,7 +10,7 @@ import os
 import sys
 import time
 
-from bipedjax.optimizers import distributed as dist
+from bipedjax.runner import distributed as dist
 
 
 def main() -> None:
@@ -20,12 +20,12 @@ def main() -> None:
     import numpy as np
 
     from tests_objective import SETTINGS, objective  # noqa: E402 - after initialize
-    from bipedjax import optimizers as opt
+    from bipedjax import runner
 
     def callback(p):
         time.sleep(float(sleep_s))
 
-    res = opt.run(
+    res = runner.run(
         "de",
         objective,
         **SETTINGS,

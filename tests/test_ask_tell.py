@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from bipedjax import optimizers as opt
+from bipedjax import runner
 from bipedjax.optimizers import shade
 
 NAMES = sorted(opt.ALGOS)
@@ -55,7 +56,7 @@ def assert_trees_equal(a, b, what):
 
 
 def go(name="ede", fn=ras, generations=20, seeds=(1, 2), chunk=6, **kw):
-    return opt.run(
+    return runner.run(
         name, fn, LO, HI, pop_size=NP, generations=generations, seeds=list(seeds), chunk=chunk, **kw
     )
 
@@ -80,8 +81,26 @@ def test_numpy_ask_tell_loop_equals_compiled_driver(name, d, n):
     assert loop.success and loop.nit == 9 and loop.nfev == n * 10
 
 
+def test_minimize_is_the_runners_run_of_its_seed():
+    """minimize drives the driver's compiled programs itself (one run, one device, no files); the
+    runner's run of seeds=[seed] gives the same numbers and the same progress, bit for bit."""
+    pop = np.asarray(opt.uniform_population(jax.random.PRNGKey(9), LO, HI, NP))
+    for kw in (
+        dict(algo="ede", generations=23, chunk=5, tol=1e-3),
+        dict(algo="shade", generations=11, chunk=4, init=pop, x0=np.zeros(D, np.float32)),
+    ):
+        seen = {"minimize": [], "run": []}
+        on = lambda who: lambda p: seen[who].append(tuple(p)[:4])  # noqa: E731
+        m = opt.minimize(ras, LO, HI, pop_size=NP, seed=6, callback=on("minimize"), **kw)
+        algo = kw.pop("algo")
+        r = runner.run(algo, ras, LO, HI, pop_size=NP, seeds=[6], callback=on("run"), **kw)
+        assert_trees_equal(arrays(m), jax.tree.map(lambda a: a[0], arrays(r)), algo)
+        assert (m.message, m.success) == (r.message, r.success) and len(seen["run"]) > 1
+        assert_trees_equal(seen["minimize"], seen["run"], f"{algo}: progress")
+
+
 def test_documented_ask_tell_loop():
-    """The loop of docs/OPTIMIZERS.md, by hand, equals opt.run with the same seed."""
+    """The loop of docs/OPTIMIZERS.md, by hand, equals runner.run with the same seed."""
     algo = opt.get_algorithm("ede")
     params = algo.default_params()
     ask, tell, init = jax.jit(algo.ask), jax.jit(algo.tell), jax.jit(algo.init)
@@ -204,7 +223,7 @@ def test_shade_weights_all_zero_gains_are_equal():
 def test_shade_memory_stays_finite_when_gains_flush_to_zero():
     """10-D sphere in [-20, 20]^10, 2000 generations: successes whose float32 gain is 0."""
     lo, hi = np.full(10, -20.0, np.float32), np.full(10, 20.0, np.float32)
-    res = opt.run(
+    res = runner.run(
         "shade",
         lambda x: jnp.sum(x * x, -1),
         lo,
@@ -323,11 +342,11 @@ def test_x0_replaces_member_zero_and_init_array():
     res = opt.minimize(ras, LO, HI, algo="ede", pop_size=NP, generations=1, x0=x0)
     assert res.history[0] == 0.0 and res.fun == 0.0
     pop = np.asarray(opt.uniform_population(jax.random.PRNGKey(9), LO, HI, NP))
-    res = opt.run("de", ras, LO, HI, pop_size=NP, generations=1, seeds=[0, 1], init=pop)
+    res = runner.run("de", ras, LO, HI, pop_size=NP, generations=1, seeds=[0, 1], init=pop)
     np.testing.assert_array_equal(res.history[:, 0], np.min(np.asarray(RAS(pop))))
     per_run = np.stack([pop, pop[::-1]])
-    both = opt.run("de", ras, LO, HI, pop_size=NP, generations=3, seeds=[0, 0], init=per_run)
-    one = opt.run("de", ras, LO, HI, pop_size=NP, generations=3, seeds=[0], init=pop[::-1])
+    both = runner.run("de", ras, LO, HI, pop_size=NP, generations=3, seeds=[0, 0], init=per_run)
+    one = runner.run("de", ras, LO, HI, pop_size=NP, generations=3, seeds=[0], init=pop[::-1])
     assert_trees_equal(
         jax.tree.map(lambda a: a[1], arrays(both)),
         jax.tree.map(lambda a: a[0], arrays(one)),
@@ -404,7 +423,7 @@ _DEVICES = textwrap.dedent("""
     from bipedjax.xla_setup import configure_cpu
     configure_cpu(devices=2)
     import jax, jax.numpy as jnp, numpy as np
-    from bipedjax import optimizers as opt
+    from bipedjax import optimizers as opt, runner
     assert jax.local_device_count() == 2
 
     def ras(x):
@@ -423,8 +442,8 @@ _DEVICES = textwrap.dedent("""
     }
     for name, extra in cases.items():  # R = 3 runs: padded to 4 on 2 devices
         kw = dict(pop_size=12, generations=11, seeds=[3, 4, 5], chunk=4, **extra)
-        two = opt.run(name, ras, lo, hi, devices=2, **kw)
-        one = opt.run(name, ras, lo, hi, devices=1, **kw)
+        two = runner.run(name, ras, lo, hi, devices=2, **kw)
+        one = runner.run(name, ras, lo, hi, devices=1, **kw)
         same = all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(two),
                                                          jax.tree.leaves(one)))
         out[f"{name}{sorted(extra)}"] = same

@@ -23,10 +23,10 @@ import time
 import numpy as np
 import pytest
 
-from bipedjax import optimizers as opt
+from bipedjax import runner
 from bipedjax.cli import main
 from bipedjax.optimizers import checkpoint as ckpt
-from bipedjax.optimizers import distributed as dist
+from bipedjax.runner import distributed as dist
 from bipedjax.study import sweep as sw
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -179,7 +179,7 @@ def test_driver_kill_9_and_resume_across_processes(tmp_path):
     from tests_objective import SETTINGS, objective
 
     generations = 30
-    want = opt.run("de", objective, **SETTINGS, generations=generations)
+    want = runner.run("de", objective, **SETTINGS, generations=generations)
     out = tmp_path / "run"
     out.mkdir()
     logs = [str(tmp_path / f"p{i}.log") for i in range(2)]

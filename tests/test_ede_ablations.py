@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bipedjax import optimizers as opt
+from bipedjax import runner
 from bipedjax.optimizers import ede
 
 NP, D = 12, 5
@@ -73,10 +74,10 @@ def test_variants_run_through_the_driver():
     fn = lambda x: jnp.sum(x**2, axis=1)  # noqa: E731
     lo, hi = np.full(D, -3.0, np.float32), np.full(D, 3.0, np.float32)
     kw = dict(pop_size=NP, generations=30, seeds=[0, 1], chunk=10)
-    base = opt.run("ede", fn, lo, hi, **kw)
-    same = opt.run(ede.variant(), fn, lo, hi, **kw)
+    base = runner.run("ede", fn, lo, hi, **kw)
+    same = runner.run(ede.variant(), fn, lo, hi, **kw)
     np.testing.assert_array_equal(base.history, same.history)
-    g = opt.run(ede.variant(local_search=False), fn, lo, hi, params={"threshold": np.inf}, **kw)
+    g = runner.run(ede.variant(local_search=False), fn, lo, hi, params={"threshold": np.inf}, **kw)
     np.testing.assert_array_equal(g.state.global_steps, [30, 30])
-    loc = opt.run("ede", fn, lo, hi, params={"threshold": np.inf}, **kw)
+    loc = runner.run("ede", fn, lo, hi, params={"threshold": np.inf}, **kw)
     np.testing.assert_array_equal(ede.local_generations(loc.state), [30, 30])

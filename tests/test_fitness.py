@@ -233,11 +233,11 @@ def test_optimizer_sees_public_fitness_bit_for_bit_in_ad():
     """fitness_fn passes the config to the optimizer's compiled program as data, so every
     member's E there is exactly bipedjax.fitness's ("ad": where a baked-in constant config
     moved the last bits under the command line's XLA flags)."""
-    from bipedjax import optimizers as opt
+    from bipedjax import runner
 
     c = bj.Config(accel="ad", n_samples=40)
     lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)
-    res = opt.run(
+    res = runner.run(
         "ede",
         bj.fitness_fn(c),
         lo,
@@ -256,7 +256,7 @@ def test_config_is_a_pytree_whose_floats_are_leaves():
     """Static fields in the structure, every float a leaf: a float-only change gives an
     equal structure, so the optimizer's compiled programs are reused, and the results
     follow the new values."""
-    from bipedjax import optimizers as opt
+    from bipedjax import runner
 
     a, b = bj.Config(n_samples=40), bj.Config(n_samples=40, lam=0.5, h_ref=1.5)
     assert jax.tree.structure(a) == jax.tree.structure(b)
@@ -266,9 +266,9 @@ def test_config_is_a_pytree_whose_floats_are_leaves():
     assert jax.tree.structure(fa) == jax.tree.structure(fb)
     lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)
     kw = dict(pop_size=8, generations=2, seeds=[0], chunk=2, devices=1)
-    ra = opt.run("de", fa, lo, hi, **kw)
+    ra = runner.run("de", fa, lo, hi, **kw)
     out = {}
-    compiled = _compiles(lambda: out.setdefault("rb", opt.run("de", fb, lo, hi, **kw)))
+    compiled = _compiles(lambda: out.setdefault("rb", runner.run("de", fb, lo, hi, **kw)))
     assert not compiled, compiled
     rb = out["rb"]
     np.testing.assert_array_equal(rb.state.fitness, np.asarray(bj.fitness(rb.state.population, b)))

@@ -142,7 +142,7 @@ def test_the_job_rule_is_the_librarys(tmp_path):
 def test_a_library_train_over_an_earlier_run_is_refused_before_compute(tmp_path, monkeypatch):
     """train(spec, folder) into a folder holding another run's results used to replace them."""
     from bipedjax import runner
-    from bipedjax.runner import job
+    from bipedjax.runner import job, loop
 
     spec = runner.make_spec("de", runs=1, generations=2, pop_size=8, chunk=1)
     (tmp_path / "results.json").write_text('{"format": "bipedjax.results/3", "runs": []}')
@@ -151,7 +151,7 @@ def test_a_library_train_over_an_earlier_run_is_refused_before_compute(tmp_path,
     def no_compute(*a, **k):
         raise AssertionError("the optimizer ran")
 
-    monkeypatch.setattr(opt, "run", no_compute)
+    monkeypatch.setattr(loop, "run", no_compute)  # the run training.train calls
     with pytest.raises(job.EarlierRunError):
         runner.train(spec, tmp_path)
     assert snapshot(tmp_path) == before
@@ -472,7 +472,7 @@ def _lines(p: subprocess.Popen) -> list[str]:
 
 @pytest.mark.slow
 @pytest.mark.skipif(
-    not __import__("bipedjax.optimizers.distributed", fromlist=["x"]).gloo_available(),
+    not __import__("bipedjax.runner.distributed", fromlist=["x"]).gloo_available(),
     reason="jaxlib without gloo",
 )
 def test_multiprocess_failures_are_one_line(tmp_path):

@@ -24,6 +24,7 @@ import pytest
 from scipy import stats
 
 from bipedjax import optimizers as opt
+from bipedjax import runner
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.optimizers.sampling import draw_distinct
 
@@ -91,7 +92,7 @@ def per_run(res, r):
 
 
 def run_batch(name, seeds=(3, 4, 5), chunk=CHUNK, **kw):
-    return opt.run(
+    return runner.run(
         name,
         nan_rastrigin,
         LO,
@@ -392,12 +393,12 @@ def test_lshade_reduction_loop_equals_scan_and_reproduces():
     np.testing.assert_array_equal(s_scan.n_active, states[-1].n_active)
     np.testing.assert_allclose(hist.best_f, [s.best_f for s in states[1:]], rtol=1e-4, atol=1e-6)
     kw = dict(pop_size=LS_NP, generations=n_gen, params=LS_P, chunk=7)
-    one = opt.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2], **kw)  # 5 chunks, R = 1
+    one = runner.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2], **kw)  # 5 chunks, R = 1
     assert_trees_equal(jax.tree.map(lambda v: v[0], one.state), s_scan, "lshade driver vs scan")
     # (bit-identity across batch sizes is the parametrised test's, at NP = 50, D = 76: at other
     # shapes XLA's float32 reductions may round differently for R = 1 and R = 2, in SHADE too)
-    a = opt.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2, 5], **kw)
-    b = opt.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2, 5], **kw)
+    a = runner.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2, 5], **kw)
+    b = runner.run("lshade", ls_sphere, LS_LO, LS_HI, seeds=[2, 5], **kw)
     assert_trees_equal(a, b, "lshade same seeds")
     assert not np.array_equal(a.state.population[0], a.state.population[1])
 
@@ -580,7 +581,9 @@ def test_the_compiled_chunk_program_is_the_runs_own():
 
     def once(n, d):
         lo, hi = np.full(d, -2.0, np.float32), np.full(d, 2.0, np.float32)
-        r = opt.run("de", sphere, lo, hi, pop_size=n, generations=3, seeds=[0], chunk=2, devices=1)
+        r = runner.run(
+            "de", sphere, lo, hi, pop_size=n, generations=3, seeds=[0], chunk=2, devices=1
+        )
         assert r.x.shape == (1, d) and r.state.population.shape == (1, n, d)
         return r.fun.tolist(), r.history.tolist()
 
@@ -592,11 +595,35 @@ def test_the_compiled_chunk_program_is_the_runs_own():
 
 
 def test_a_run_says_when_it_compiles(caplog):
-    """The library's opt.run is silent by default; its logger says when a compile starts."""
+    """The runner's run is silent by default; its logger says when a compile starts."""
     import logging
 
     lo, hi = -np.ones(3, np.float32), np.ones(3, np.float32)
     with caplog.at_level(logging.INFO, logger="bipedjax.optimizers"):
-        opt.run("de", sphere, lo, hi, pop_size=8, generations=3, seeds=[0], chunk=2)
+        runner.run("de", sphere, lo, hi, pop_size=8, generations=3, seeds=[0], chunk=2)
     lines = [r.getMessage() for r in caplog.records if r.name == "bipedjax.optimizers"]
     assert lines == ["de: compiling 1 run(s) x NP = 8, D = 3 (2 generations a chunk)"], lines
+
+
+def test_the_optimizers_import_no_other_part_of_bipedjax():
+    """docs/ARCHITECTURE.md: the optimizers minimise any fn, so they import neither the model nor
+    the runner whose host loop drives their programs (nor sim, study, plots, the CLI); only
+    bipedjax.errors and bipedjax.memory, which every part may import."""
+    import ast
+    import pathlib
+
+    allowed = ("bipedjax.optimizers", "bipedjax.errors", "bipedjax.memory")
+    found = []
+    for path in sorted(pathlib.Path(opt.__file__).parent.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names = [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level > 1:
+                names = ["bipedjax." + ".".join(filter(None, [node.module]))]
+            else:
+                continue
+            found += [(path.name, n) for n in names if n.split(".")[0] == "bipedjax"]
+    bad = [(f, n) for f, n in found if not n.startswith(allowed)]
+    assert found and not bad, bad  # found: validate.py imports bipedjax.errors

@@ -99,8 +99,8 @@ _DEVICES = textwrap.dedent("""
     configure_cpu(devices=2)  # the command line's XLA flags, on 2 host devices
     import jax, jax.numpy as jnp, numpy as np
     import bipedjax as bj
-    from bipedjax import optimizers as opt
-    from bipedjax.optimizers import loop
+    from bipedjax import runner
+    from bipedjax.runner import loop
     assert jax.local_device_count() == 2, jax.devices()
     spread = []  # devices holding each chunk's output states
     real = loop._compile_in_background
@@ -132,8 +132,8 @@ _DEVICES = textwrap.dedent("""
 
     lo, hi = np.full(12, -5.12, np.float32), np.full(12, 5.12, np.float32)
     kw = dict(pop_size=8, generations=4, seeds=[3, 4, 5], chunk=2)  # R = 3: padded to 4
-    two = opt.run("ede", fn, lo, hi, devices=2, **kw)
-    one = opt.run("ede", fn, lo, hi, devices=1, **kw)
+    two = runner.run("ede", fn, lo, hi, devices=2, **kw)
+    one = runner.run("ede", fn, lo, hi, devices=1, **kw)
     same = all(np.array_equal(a, b) for a, b in zip(jax.tree.leaves(two), jax.tree.leaves(one)))
 
     class Stop(Exception):
@@ -145,10 +145,10 @@ _DEVICES = textwrap.dedent("""
 
     ck = sys.argv[1]
     try:  # a checkpoint of a 2-device run resumes on 1 device
-        opt.run("ede", fn, lo, hi, devices=2, checkpoint=ck, callback=stop, **kw)
+        runner.run("ede", fn, lo, hi, devices=2, checkpoint=ck, callback=stop, **kw)
     except Stop:
         pass
-    resumed = opt.run("ede", fn, lo, hi, devices=1, checkpoint=ck, resume=True, **kw)
+    resumed = runner.run("ede", fn, lo, hi, devices=1, checkpoint=ck, resume=True, **kw)
     same_resumed = all(np.array_equal(a, b)
                        for a, b in zip(jax.tree.leaves(resumed), jax.tree.leaves(one)))
     # the biped objective ("ad": the mode whose bits the XLA flags can move): the config
@@ -156,8 +156,8 @@ _DEVICES = textwrap.dedent("""
     cfg = bj.Config(accel="ad")
     lo, hi = np.full(76, -20, np.float32), np.full(76, 20, np.float32)
     kw = dict(pop_size=8, generations=3, seeds=[3, 4, 5], chunk=3)
-    b_two = opt.run("ede", bj.fitness_fn(cfg), lo, hi, devices=2, **kw)
-    b_one = opt.run("ede", bj.fitness_fn(cfg), lo, hi, devices=1, **kw)
+    b_two = runner.run("ede", bj.fitness_fn(cfg), lo, hi, devices=2, **kw)
+    b_one = runner.run("ede", bj.fitness_fn(cfg), lo, hi, devices=1, **kw)
     same_biped = all(np.array_equal(a, b)
                      for a, b in zip(jax.tree.leaves(b_two), jax.tree.leaves(b_one)))
     public = np.asarray(bj.fitness(b_one.state.population, cfg))

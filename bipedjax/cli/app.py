@@ -25,7 +25,7 @@ from bipedjax.cli.errors import PARAM_FLAGS, ArgError, from_value_error, os_erro
 from bipedjax.cli import supervisor
 from bipedjax.cli.progress import check_interrupt, defer_sigint, on_sigint, quiet_interrupts
 from bipedjax.model.loop import keep_tables_in
-from bipedjax.optimizers import distributed
+from bipedjax.runner import distributed
 from bipedjax.runner import files
 from bipedjax.runner.fingerprint import first_difference
 from bipedjax.xla_setup import configure_cache, configure_cpu

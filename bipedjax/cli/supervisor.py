@@ -20,7 +20,7 @@ import sys
 import threading
 from typing import Sequence
 
-from bipedjax.optimizers import distributed
+from bipedjax.runner import distributed
 
 __all__ = ["SUPERVISED", "supervise"]
 

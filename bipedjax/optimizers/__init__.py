@@ -1,12 +1,14 @@
 """Box-constrained minimisers of batched ``fn((M, D)) -> (M,)``: DE, EDE (paper §3, MODEL.md §8),
-SHADE, L-SHADE and an Adam polish, in evosax's ask/tell shape, driven by :func:`run` and
-:func:`minimize` (docs/OPTIMIZERS.md)."""
+SHADE, L-SHADE and an Adam polish, in evosax's ask/tell shape; their compiled programs of R runs
+(:mod:`.driver`) and :func:`minimize`, one run. R runs with checkpoints, resume and several
+processes are the runner's :func:`bipedjax.runner.run` (docs/OPTIMIZERS.md)."""
 
 from . import de, ede, lshade, polish, shade
 from .base import Algorithm, State, as_objective, lhs_population, sanitize, uniform_population
 from .driver import (
     ALGOS,
     History,
+    Progress,
     Result,
     converged,
     get_algorithm,
@@ -16,7 +18,6 @@ from .driver import (
     run_chunk,
     run_chunk_batch,
 )
-from .loop import Progress, run
 from .minimizer import ALGO_NAMES, ask_tell_loop, minimize
 from .sampling import draw_distinct
 
@@ -42,7 +43,6 @@ __all__ = [
     "make_mesh",
     "minimize",
     "polish",
-    "run",
     "run_chunk",
     "run_chunk_batch",
     "sanitize",

@@ -1,14 +1,17 @@
 """The compiled programs of R runs at once: ``vmap(ask)``, ONE call ``fn(x.reshape(R * NP, D))``,
 ``vmap(tell)``, a chunk of generations in one ``while_loop``, the runs axis sharded over devices
-and processes. The host loop around them (checkpoints, resume, callbacks) is :mod:`.loop`. Keys,
-chunks, histories, devices and processes: docs/OPTIMIZERS.md.
+and processes; :func:`chunks`, the run's chunks one after the other. ``minimize`` drives them for
+one run; the runner's ``run`` (:mod:`bipedjax.runner.loop`) for R runs with checkpoints, resume
+and several processes. Keys, chunks, histories, devices and processes: docs/OPTIMIZERS.md.
 """
 
 from __future__ import annotations
 
 import functools
 import itertools
-from typing import Any, NamedTuple
+import logging
+import time
+from typing import Any, Callable, Iterator, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -21,13 +24,18 @@ from .validate import check_int
 
 __all__ = [
     "ALGOS",
+    "LOG",
     "REPLICATED",
     "RUNS",
+    "TRACER_ERRORS",
+    "Chunk",
     "Control",
     "History",
+    "Progress",
     "Result",
     "as_f32",
     "chunk_program",
+    "chunks",
     "control",
     "converged",
     "get_algorithm",
@@ -35,10 +43,15 @@ __all__ = [
     "init_run",
     "make_mesh",
     "make_result",
+    "not_traceable",
     "run_chunk",
     "run_chunk_batch",
     "seed_program",
 ]
+
+#: ``logging.getLogger("bipedjax.optimizers")``: one INFO line when a run starts compiling
+#: (``logging.basicConfig(level=logging.INFO)`` shows it; docs/OPTIMIZERS.md).
+LOG = logging.getLogger("bipedjax.optimizers")
 
 ALGOS: dict[str, Algorithm] = {
     a.name: a for a in (de.ALGORITHM, ede.ALGORITHM, shade.ALGORITHM, lshade.ALGORITHM)
@@ -53,7 +66,7 @@ class History(NamedTuple):
 
 
 class Result(NamedTuple):
-    """Outcome of :func:`run` (leading R axis) or ``minimize`` (no run axis), SciPy's names."""
+    """Outcome of ``runner.run`` (leading R axis) or ``minimize`` (no run axis), SciPy's names."""
 
     x: np.ndarray  # (R, D) best point per run
     fun: np.ndarray  # (R,) its fitness
@@ -69,6 +82,17 @@ class Result(NamedTuple):
     best_x = property(lambda self: self.x, doc="Alias of ``x``.")
     best_f = property(lambda self: self.fun, doc="Alias of ``fun``.")
     evaluations = property(lambda self: self.nfev, doc="Alias of ``nfev``.")
+
+
+class Progress(NamedTuple):
+    """What ``minimize`` and ``run`` pass to ``callback`` after each chunk (return True to stop)."""
+
+    generation: int  # generations done
+    generations: int  # generations asked for
+    best_f: np.ndarray  # (R,) best fitness per run
+    mean_f: np.ndarray  # (R,) mean population fitness per run
+    evals_per_s: float  # evaluations/s in the last chunk, all runs (1st chunk: incl. compile)
+    elapsed_s: float  # wall time of the driver so far
 
 
 class Control(NamedTuple):
@@ -198,6 +222,101 @@ def chunk_program(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh=Non
     return _on_mesh(local, mesh, 3, states, keys, starts, fn, params, ctl)
 
 
+class Chunk(NamedTuple):
+    """What :func:`chunks` yields after each chunk of a run."""
+
+    states: Any  # the runs' states after it (padded runs included, where they are placed)
+    keys: jax.Array  # their loop keys
+    best: np.ndarray  # (R, done + 1) best fitness after the start and each generation so far
+    mean: np.ndarray  # (R, done + 1) mean population fitness, likewise
+    done: int  # generations done
+    evaluated: int  # generations it evaluated (a fresh run's first chunk: its start too)
+    seconds: float  # its wall time, s
+
+    def progress(self, generations: int, pop_size: int, t_start: float) -> Progress:
+        """The callback's :class:`Progress` after this chunk (``t_start``: perf_counter, s)."""
+        n_runs = self.best.shape[0]
+        return Progress(
+            self.done,
+            generations,
+            self.best[:, -1],
+            self.mean[:, -1],
+            self.evaluated * pop_size * n_runs / max(self.seconds, 1e-12),
+            time.perf_counter() - t_start,
+        )
+
+
+def chunks(
+    program: Callable,
+    fn,
+    states,
+    keys,
+    params,
+    history: tuple[np.ndarray, np.ndarray],
+    done: int,
+    *,
+    starts,
+    generations: int,
+    n_gen: int,
+    tol: float,
+    atol: float,
+    host: Callable = jax.device_get,
+) -> Iterator[Chunk]:
+    """A run's chunks of ``program`` until ``generations`` are done or every run has converged.
+
+    Args:
+      program: ``(fn, states, keys, params, ctl, starts=) -> (states, keys, History)``, the
+        :func:`chunk_program` of ``n_gen`` steps with its static arguments bound (or compiled).
+      fn, states, keys, params, starts: its traced arguments (a fresh run: ``seed_program``'s).
+      history: the (R, done + 1) best and mean so far; (R, 0) for a fresh run, whose first
+        chunk also starts the runs.
+      done: generations done; ``generations``: G; ``n_gen``: one more than a chunk's generations.
+      tol, atol: the stopping rule of :func:`converged` (both 0: never).
+      host: the arrays to the host (several processes: their gather).
+
+    Yields:
+      :class:`Chunk` after each chunk; the caller may stop by leaving the loop.
+    """
+    best, mean = history
+    n_runs, fresh, stopping = best.shape[0], best.shape[1] == 0, tol > 0 or atol > 0
+    while done < generations and (
+        fresh
+        or not stopping
+        or not bool(np.all(host(converged(states.fitness, np.float32(tol), np.float32(atol)))))
+    ):
+        n = min(n_gen - 1, generations - done)  # generations in this chunk
+        t0 = time.perf_counter()
+        ctl = control(n + fresh, tol, atol, fresh)
+        states, keys, h = program(fn, states, keys, params, ctl, starts=starts)
+        h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, : n + fresh], host(h))
+        seconds = time.perf_counter() - t0
+        best, mean = (np.concatenate(a, axis=1) for a in zip((best, mean), h))
+        if fresh and stopping and not np.any(host(states.generation)):
+            best, mean, n = best[:, :1], mean[:, :1], 0  # all converged at start
+        done += n
+        yield Chunk(states, keys, best, mean, done, n + fresh, seconds)
+        fresh = False
+
+
+#: What tracing a function JAX cannot trace raises.
+TRACER_ERRORS = (
+    jax.errors.TracerArrayConversionError,
+    jax.errors.ConcretizationTypeError,
+    jax.errors.TracerBoolConversionError,
+    jax.errors.TracerIntegerConversionError,
+)
+
+
+def not_traceable(err: Exception, who: str) -> TypeError:
+    """The TypeError for a tracer error ``err`` of ``fn`` in ``who`` ("run()", ...)."""
+    return TypeError(
+        "fn could not be traced by JAX (it converts its input to NumPy or "
+        f"branches on values: {type(err).__name__}); {who} needs a JAX function. "
+        "For a NumPy objective use minimize(..., jax_fn=False), or the ask/tell "
+        "loop in docs/OPTIMIZERS.md"
+    )
+
+
 def as_f32(tree):
     """Every leaf of ``tree`` as a float32 array (the programs' traced box and parameters)."""
     return jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), tree)
@@ -207,7 +326,7 @@ def init_batch(algo: Algorithm, fn, lower, upper, pop_size: int, keys: jax.Array
     """Start R runs from their seed keys: uniform populations, one call of ``fn``, ``init``.
 
     Args:
-      algo, fn, lower, upper, pop_size, params: as for :func:`run` (NP static).
+      algo, fn, lower, upper, pop_size, params: as for ``runner.run`` (NP static).
       keys: (R, 2) uint32, ``jax.random.PRNGKey(seed)`` per run.
 
     Returns:
@@ -243,7 +362,7 @@ def run_chunk_batch(
     """Run ``n_gen`` (static) generations of R runs as one compiled loop.
 
     Args:
-      algo, fn, pop_size, params, n_gen: as for :func:`run` (NP as in ``states``).
+      algo, fn, pop_size, params, n_gen: as for ``runner.run`` (NP as in ``states``).
       lower, upper: (D,) box, written into the states (it may change between chunks).
       states, keys: the runs' states and loop keys (R, 2), as :func:`init_batch` returns them.
 

@@ -15,8 +15,22 @@ import numpy as np
 
 from . import polish
 from .base import POPULATIONS
-from .driver import ALGOS, Result, converged, get_algorithm, make_result
-from .loop import Progress, run
+from .base import as_objective
+from .driver import (
+    ALGOS,
+    LOG,
+    TRACER_ERRORS,
+    Progress,
+    Result,
+    as_f32,
+    chunk_program,
+    chunks,
+    converged,
+    get_algorithm,
+    make_result,
+    not_traceable,
+    seed_program,
+)
 from .validate import (
     check_bounds,
     check_init,
@@ -69,7 +83,8 @@ def minimize(
       algo: "de", "ede", "shade", "lshade", or "<one of them>+adam" (Adam polish of the best
         member).
       pop_size, generations: NP, and G >= 1 (default 200; ``maxiter`` is SciPy's name for G).
-      seed, x0, init, tol, atol, callback, chunk: as for :func:`run`, for one run (of ``seed``).
+      seed, x0, init, tol, atol, callback, chunk: as for the runner's ``run``, for one run (of
+        ``seed``): the same numbers as its run of ``seeds=[seed]``.
       jax_fn: True runs the compiled driver; False the Python ask/tell loop (no polish);
         None (default): the driver if JAX can trace ``fn`` (tried on one row by
         ``jax.eval_shape``), else the loop, saying so in one line on stderr.
@@ -100,19 +115,17 @@ def minimize(
     if not popts["polish_lr"] > 0 or not popts["polish_max_grad_norm"] > 0:
         raise ValueError(f"polish_lr and polish_max_grad_norm must be > 0, got {popts}")
     polish_steps = polish_steps or (polish.DEFAULT_STEPS if name != algo else 0)
-    if jax_fn is None:  # every argument checked before fn is traced
-        algorithm = get_algorithm(name)
-        check_pop_size(algorithm, pop_size)
-        for k, v, least in (
-            ("generations", generations, 1),
-            ("chunk", chunk, 1),
-            ("seed", seed, 0),
-        ):
-            check_int(k, v, least)
-        resolve_params(algorithm, params)
-        check_tol("tol", tol), check_tol("atol", atol)
-        check_init(init, pop_size, lo, hi)
-        check_x0(x0, lo, hi)
+    algorithm = get_algorithm(name)  # every argument checked before fn is traced
+    check_pop_size(algorithm, pop_size)
+    for k, v, least in (("generations", generations, 1), ("chunk", chunk, 1), ("seed", seed, 0)):
+        check_int(k, v, least)
+    params = resolve_params(algorithm, params)
+    tol, atol = check_tol("tol", tol), check_tol("atol", atol)
+    init = check_init(init, pop_size, lo, hi)
+    x0 = check_x0(x0, lo, hi)
+    if callback is not None and not callable(callback):
+        raise ValueError("callback must be callable or None")
+    if jax_fn is None:
         jax_fn = traceable(fn, int(lo.shape[0]))
         if not jax_fn:
             print(
@@ -127,6 +140,7 @@ def minimize(
     kw = dict(
         pop_size=pop_size,
         generations=generations,
+        seed=seed,
         params=params,
         chunk=chunk,
         callback=callback,
@@ -135,11 +149,7 @@ def minimize(
         tol=tol,
         atol=atol,
     )
-    if jax_fn:
-        res = run(name, fn, lo, hi, seeds=[check_int("seed", seed, 0)], **kw)
-        res = jax.tree.map(lambda a: a if isinstance(a, (bool, str)) else a[0], res)  # one run
-    else:
-        res = ask_tell_loop(name, fn, lo, hi, seed=seed, **kw)
+    res = (_compiled_run if jax_fn else ask_tell_loop)(algorithm, fn, lo, hi, **kw)
     if polish_steps == 0:
         return res
     p = polish.adam(
@@ -156,12 +166,43 @@ def minimize(
     return res._replace(polish_history=np.asarray(p.history))
 
 
-_TRACER_ERRORS = (
-    jax.errors.TracerArrayConversionError,
-    jax.errors.ConcretizationTypeError,
-    jax.errors.TracerBoolConversionError,
-    jax.errors.TracerIntegerConversionError,
-)
+def _compiled_run(
+    algo, fn, lo, hi, *, pop_size, generations, seed, params, chunk, callback, init, x0, tol, atol
+) -> Result:
+    """One run of the driver's compiled programs on one device, checked arguments (no files)."""
+    mode, population = (init, None) if isinstance(init, str) else ("array", init)
+    n_gen, stopping = min(chunk, generations) + 1, tol > 0 or atol > 0
+    fn, (t_lo, t_hi, t_params) = as_objective(fn), as_f32((lo, hi, params))
+    t0, keys = time.perf_counter(), jnp.asarray(jax.random.PRNGKey(seed))[None]
+    program = functools.partial(chunk_program, algo, n_gen=n_gen, stopping=stopping)
+    LOG.info("%s: compiling NP = %d, D = %d", algo.name, pop_size, lo.shape[0])
+    try:
+        states, starts, keys = seed_program(
+            algo, keys, t_lo, t_hi, t_params, population, x0, pop_size=pop_size, mode=mode
+        )
+        history, stopped = [np.zeros((1, 0), np.float32)] * 2, False
+        steps = chunks(
+            program,
+            fn,
+            states,
+            keys,
+            t_params,
+            history,
+            0,
+            starts=starts,
+            generations=generations,
+            n_gen=n_gen,
+            tol=tol,
+            atol=atol,
+        )
+        for c in steps:
+            stopped = callback is not None and bool(callback(c.progress(generations, pop_size, t0)))
+            if stopped:
+                break
+    except TRACER_ERRORS as err:
+        raise not_traceable(err, "minimize(jax_fn=True)") from err
+    state = jax.tree.map(lambda a: np.asarray(a)[0], c.states)
+    return make_result(state, c.best[0], c.mean[0], stopped, c.done, generations)
 
 
 def traceable(fn, dim: int) -> bool:
@@ -171,7 +212,7 @@ def traceable(fn, dim: int) -> bool:
     try:
         jax.eval_shape(fn, jax.ShapeDtypeStruct((1, dim), jnp.float32))
         return True
-    except _TRACER_ERRORS:
+    except TRACER_ERRORS:
         return False
     except Exception:  # noqa: BLE001 - e.g. a SciPy function refusing a tracer: try NumPy
         fn(np.zeros((1, dim), np.float32))  # raises fn's own error

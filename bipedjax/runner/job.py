@@ -12,7 +12,7 @@ inside :func:`job`, which owns what they share (docs/CLI.md, "Fresh start, --res
   holding none of them is refused; ``resume="auto"`` (a job inside another job: sweep's and
   reproduce's trainings) continues what there is and starts what there is not;
 * several processes (SPMD, docs/SCALING.md) pass the gate together: where one cannot, every
-  process ends (:class:`~bipedjax.optimizers.distributed.PeerError` in the others) before any
+  process ends (:class:`~bipedjax.runner.distributed.PeerError` in the others) before any
   of them computes.
 
 Two more pieces are the jobs' own, from shared helpers: the fingerprint check of what a resume
@@ -28,7 +28,7 @@ import shutil
 from typing import Any, Callable, Iterator, Sequence
 
 from bipedjax.errors import NO_VALUE, ParamError
-from bipedjax.optimizers import distributed
+from bipedjax.runner import distributed
 from bipedjax.runner import files
 
 __all__ = [

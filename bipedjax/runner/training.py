@@ -24,7 +24,7 @@ from bipedjax.model import Config, fitness_fn, rollout
 from bipedjax.model.loop import compile_rollout
 from bipedjax.optimizers import checkpoint as ckpt
 from bipedjax.optimizers.validate import params_to_dict, resolve_params
-from bipedjax.runner import files
+from bipedjax.runner import files, loop
 from bipedjax.runner.job import job
 from bipedjax.runner.fingerprint import refuse_other_settings, versions
 from bipedjax.runner.machine import machine_info
@@ -398,7 +398,7 @@ def _train(
         return None if progress is None else progress(p)
 
     try:
-        res = opt.run(
+        res = loop.run(
             spec.base_algo,
             fn,
             lo,

@@ -8,7 +8,7 @@ anything is compiled; :func:`sweep` runs each as one :func:`bipedjax.runner.trai
 :func:`programs`) and writes ``out/sweep.csv``, ``sweep.md`` and ``sweep.json``: per setting
 the median, best, worst and IQR of the runs' E and the walk card of its best gait
 (:func:`bipedjax.study.walk.walk_card`, ``simulate=False``). Resumable; with several JAX
-processes (:mod:`bipedjax.optimizers.distributed`) every process runs it, SPMD, process 0 in
+processes (:mod:`bipedjax.runner.distributed`) every process runs it, SPMD, process 0 in
 ``out`` and the others in copies of it (docs/SCALING.md), bit-identically.
 """
 

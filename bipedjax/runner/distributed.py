@@ -1,7 +1,7 @@
 """Several processes, one batch of runs: ``jax.distributed`` and a global ``("runs",)`` mesh.
 
 JAX's multi-controller runtime joins P processes into one set of devices; the driver
-(:func:`bipedjax.optimizers.run`) spreads the runs axis over the global mesh as over one
+(:func:`bipedjax.runner.run`) spreads the runs axis over the global mesh as over one
 process's devices, so results are bit-identical to one process whenever the objective is
 batch-invariant. Every process runs the same program (SPMD): the same driver calls with the
 same arguments, in the same order. Process 0's decisions (a stop, a checkpoint read on resume)

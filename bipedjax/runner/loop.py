@@ -1,8 +1,8 @@
-"""The host loop of :func:`run`: R runs of the compiled chunk program (:mod:`.driver`) chunk by
-chunk, the first chunk compiled ahead of time on a thread while the populations are drawn, a
-checkpoint after each chunk and a resume that checks it is this run's, the callback, and the
-stop or raise of process 0 shared with the other processes. It stays beside the driver (not in
-the runner) because :func:`minimize` and the library's ``opt.run`` drive it; docs/OPTIMIZERS.md.
+"""``run``: R runs of the optimizers' compiled chunk program (:mod:`bipedjax.optimizers.driver`)
+as one resumable job: the first chunk compiled ahead of time on a thread while the populations
+are drawn, a checkpoint after each chunk and a resume that checks it is this run's, the callback,
+and the stop or raise of process 0 shared with the other processes (:mod:`.distributed`);
+docs/OPTIMIZERS.md.
 """
 
 from __future__ import annotations
@@ -10,35 +10,36 @@ from __future__ import annotations
 import concurrent.futures
 import hashlib
 import json
-import logging
 import os
 import pathlib
 import threading
 import time
-from typing import Callable, NamedTuple, Sequence
+from typing import Callable, Sequence
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import NamedSharding
 
-from . import checkpoint as ckpt
-from . import distributed
-from .base import as_objective
-from .driver import (
+from bipedjax.optimizers import checkpoint as ckpt
+from bipedjax.optimizers.base import as_objective
+from bipedjax.optimizers.driver import (
+    LOG,
     REPLICATED,
     RUNS,
+    TRACER_ERRORS,
     Result,
     as_f32,
     chunk_program,
+    chunks,
     control,
-    converged,
     get_algorithm,
     make_mesh,
     make_result,
+    not_traceable,
     seed_program,
 )
-from .validate import (
+from bipedjax.optimizers.validate import (
     check_box,
     check_init,
     check_int,
@@ -49,24 +50,9 @@ from .validate import (
     params_to_dict,
     resolve_params,
 )
+from bipedjax.runner import distributed
 
-__all__ = ["LOG", "Progress", "run"]
-
-
-class Progress(NamedTuple):
-    """What :func:`run` passes to ``callback`` after each chunk (return True to stop)."""
-
-    generation: int  # generations done
-    generations: int  # generations asked for
-    best_f: np.ndarray  # (R,) best fitness per run
-    mean_f: np.ndarray  # (R,) mean population fitness per run
-    evals_per_s: float  # evaluations/s in the last chunk, all runs (1st chunk: incl. compile)
-    elapsed_s: float  # wall time of the driver so far
-
-
-#: ``logging.getLogger("bipedjax.optimizers")``: one INFO line when a run starts compiling
-#: (``logging.basicConfig(level=logging.INFO)`` shows it; docs/OPTIMIZERS.md).
-LOG = logging.getLogger("bipedjax.optimizers")
+__all__ = ["run"]
 
 _RAISED = "raised"  # shared instead of a stop where process 0's callback raised
 
@@ -154,7 +140,8 @@ def run(
     """Run ``len(seeds)`` independent minimisations of ``fn`` as one compiled program.
 
     Args:
-      algo_name: a name in :data:`ALGOS` ("de", "ede", "shade", "lshade") or an :class:`Algorithm`.
+      algo_name: a name in ``optimizers.ALGOS`` ("de", "ede", "shade", "lshade") or an
+        ``Algorithm``.
       fn: JAX objective ``(M, D) float32 -> (M,)``, one call per generation on all runs' trials.
       lower, upper: (D,) box, ``lower < upper``.
       pop_size, generations: NP, and G >= 1 generations per run.
@@ -264,6 +251,13 @@ def run(
             algo, t_fn, *like, t_params, control(n_gen, tol, atol), **statics, starts=like[1]
         )
 
+    def program(*args, **kwargs):  # the compiled chunk program (a resumed run: compiled now)
+        nonlocal compiling
+        if compiling is None:
+            compiling = _compile_in_background(lower)
+        return compiling.result()(*args, **kwargs)
+
+    stopped = False
     try:
         # the states (padded runs) and keys the chunk program takes
         like = jax.eval_shape(seed, keys)
@@ -279,70 +273,48 @@ def run(
             saved = jax.tree.map(
                 lambda a: jax.ShapeDtypeStruct((n_runs, *a.shape[1:]), a.dtype), like
             )
-            (states, loop_keys, best_h, mean_h), done = _resume(
+            (states, loop_keys, *history), done = _resume(
                 source, checkpoint, meta, generations, saved, lo, hi
             )
             states, loop_keys = pad((states, loop_keys))
-            starts, fresh = loop_keys, False  # a stand-in: no run starts
+            starts = loop_keys  # a stand-in: no run starts
         else:  # the first chunk evaluates the population and starts the runs (ctl.start)
             compiling = _compile_in_background(lower)
             try:
                 states, starts, loop_keys = seed(keys)
             finally:  # also when the seed raises: a compile thread left running aborts at exit
                 compiling.exception()
-            done, fresh = 0, True
-            best_h = mean_h = np.zeros((n_runs, 0), np.float32)
+            done, history = 0, [np.zeros((n_runs, 0), np.float32)] * 2
 
-        stopped = False
-        while (
-            not stopped
-            and done < generations
-            and (
-                fresh
-                or not stopping
-                or not bool(
-                    np.all(host(converged(states.fitness, np.float32(tol), np.float32(atol))))
-                )
-            )
-        ):
-            n = min(n_gen - 1, generations - done)  # generations in this chunk
-            t0 = time.perf_counter()
-            if compiling is None:  # a resumed run: nothing to overlap
-                compiling = _compile_in_background(lower)
-            states, loop_keys, h = compiling.result()(
-                t_fn,
-                states,
-                loop_keys,
-                t_params,
-                control(n + fresh, tol, atol, fresh),
-                starts=starts,
-            )
-            h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, : n + fresh], host(h))
-            dt = time.perf_counter() - t0
-            best_h, mean_h = (np.concatenate(a, axis=1) for a in zip((best_h, mean_h), h))
-            if fresh and stopping and not np.any(host(states.generation)):
-                best_h, mean_h, n = best_h[:, :1], mean_h[:, :1], 0  # all converged at start
-            done += n
+        best, mean = history
+        steps = chunks(
+            program,
+            t_fn,
+            states,
+            loop_keys,
+            t_params,
+            history,
+            done,
+            starts=starts,
+            generations=generations,
+            n_gen=n_gen,
+            tol=tol,
+            atol=atol,
+            host=host,
+        )
+        for c in steps:
+            states, done, best, mean = c.states, c.done, c.best, c.mean
             if checkpoint is not None:  # a gather: every process
-                now = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host((states, loop_keys)))
+                now = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host((c.states, c.keys)))
                 if saving:
                     ckpt.save(
                         checkpoint,
-                        (*now, best_h, mean_h),
+                        (*now, c.best, c.mean),
                         dict(meta, done=done, generations=generations),
                     )
             try:
                 stopped = callback is not None and bool(
-                    callback(
-                        Progress(
-                            done,
-                            generations,
-                            h.best_f[:, -1],
-                            h.mean_f[:, -1],
-                            (n + fresh) * pop_size * n_runs / max(dt, 1e-12),
-                            time.perf_counter() - t_start,
-                        )
-                    )
+                    callback(c.progress(generations, pop_size, t_start))
                 )
             except BaseException:  # process 0's raise (Ctrl-C) ends the others' runs too
                 distributed.share_json(_RAISED if main else None)
@@ -351,19 +323,10 @@ def run(
             if stopped == _RAISED:
                 raise KeyboardInterrupt("process 0's callback raised")
             stopped = bool(stopped)
-            fresh = False
-    except (
-        jax.errors.TracerArrayConversionError,
-        jax.errors.ConcretizationTypeError,
-        jax.errors.TracerBoolConversionError,
-        jax.errors.TracerIntegerConversionError,
-    ) as err:
-        raise TypeError(
-            "fn could not be traced by JAX (it converts its input to NumPy or "
-            f"branches on values: {type(err).__name__}); run() needs a JAX function. "
-            "For a NumPy objective use minimize(..., jax_fn=False), or the ask/tell "
-            "loop in docs/OPTIMIZERS.md"
-        ) from err
+            if stopped:
+                break
+    except TRACER_ERRORS as err:
+        raise not_traceable(err, "run()") from err
 
     states = jax.tree.map(lambda a: np.asarray(a)[:n_runs], host(states))
-    return make_result(states, best_h, mean_h, stopped, done, generations)
+    return make_result(states, best, mean, stopped, done, generations)
