@@ -145,11 +145,13 @@ def test_gain_matches_finite_differences_ad():
     for i, j in ((0, 5), (30, 60), (100, 200)):
         w = np.linalg.norm(np.linalg.multi_dot(list(j64[i : j + 1][::-1])), 2)
         assert g.log10_max_growth >= np.log10(w) - 1e-9, (i, j)
-    brute = max(
-        np.log10(np.linalg.norm(np.linalg.multi_dot([np.eye(2)] + list(j64[i : j + 1][::-1])), 2))
-        for i in range(0, 200, 7)
-        for j in range(i, 200, 7)
-    )
+    brute = -np.inf  # ||J_j ... J_i|| for i, j in steps of 7, each i's products built up in j
+    for i in range(0, 200, 7):
+        prod = np.eye(2)
+        for m in range(i, 200):
+            prod = j64[m] @ prod
+            if (m - i) % 7 == 0:
+                brute = max(brute, np.log10(np.linalg.norm(prod, 2)))
     assert g.log10_max_growth >= brute - 1e-9
 
 
