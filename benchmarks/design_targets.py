@@ -656,7 +656,9 @@ def _frontier(payload) -> list[str]:
             "docs/FEEDBACK.md (`benchmarks/feedback_gains.py`) walks constant gaits with a "
             "linear law from the measured CoP's deviation to each gait parameter, closed loop, "
             "one entry at a time and all eight searched at once on the robot, and gives the "
-            "largest gains over the open loop and over the gait without feedback it measured."
+            "largest gains over the open loop and over the gait without feedback it measured, "
+            "and how far one cm of each gait parameter moves the centre of mass at each phase "
+            "of the step (the feedback's lever)."
         ]
     return out
 

@@ -34,6 +34,11 @@ and delayed, in place of the model's ZMP).
    (:func:`bipedjax.study.physics_search.episode_loss`) over the screen, closed loop; K = 0 is
    member 0. Its best K then walks the standard battery's 80 pushes closed and open loop,
    against its base gait without feedback.
+6. **The feedback's lever** (``--sections authority``, after ``standard``, no walks): how far
+   one cm of each gait parameter moves the centre of mass over the support ankle, and the
+   swing sole, at each phase of the step (forward-mode derivatives of the model's eq. 3 gait
+   and mass points, MODEL.md §1-2, at the standard section's best gait): what a law K e can
+   move for each cm of CoP deviation, and where in the step it can move nothing.
 
 Every network's paper E (eq. 11, cm², the model with design's double support) is reported
 beside its walks. Writes ``--out`` (JSON) and ``--doc`` (docs/FEEDBACK.md).
@@ -70,7 +75,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
 #: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
 ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
-SECTIONS = ("laws", "grid", "standard", "search")
+SECTIONS = ("laws", "grid", "standard", "search", "authority")
 #: How many of the grid's best gaits the standard section walks (beside the mid-range gait).
 STANDARD_TOP = 4
 #: The constant-gait grid's points per parameter, as fractions of [lo, hi].
@@ -173,6 +178,54 @@ def grid_on_standard(cfg, grid: dict, threads) -> dict:
         )
     print(f"standard: {len(out)} gaits, best {max(x['success'] for x in out)}/{len(eps)}")
     return {"gaits": out, "episodes": len(eps), "seconds": time.perf_counter() - t0}
+
+
+#: Phases of the step (t / Tc) the lever table names: the screen's pushes are at 0.25, 0.75.
+AUTHORITY_PHASES = (0.0, 0.25, 0.5, 0.75, 1.0)
+
+
+def authority(cfg, standard: dict) -> dict:
+    """d(centre of mass x, y over the support ankle, swing sole x, y) / d(S, H, h, n) over one
+    step at the standard section's best gait (docstring, item 6), cm per cm."""
+    import jax
+    import jax.numpy as jnp
+
+    from bipedjax.model import kinematics as kin
+    from bipedjax.model import sample_times
+    from bipedjax.model.zmp import point_masses
+
+    best = max(standard["gaits"], key=lambda x: (x["success"], -x["fell"]))
+    masses = jnp.asarray(point_masses(cfg), jnp.float32)
+    t = np.asarray(sample_times(cfg))
+
+    def measures(p, tk):  # (4,) gait, () time -> (3,): CoM x, y; swing sole x
+        ph = kin.phase(tk, cfg)
+        points = kin.mass_points(kin.moving_coordinates(ph, p, cfg), cfg)
+        xy = jnp.stack([jnp.stack([jnp.asarray(c, jnp.float32) for c in pt[:2]]) for pt in points])
+        com = masses @ xy / jnp.sum(masses)
+        _, _, _, ax, _ = kin.gait_positions(ph, p, cfg)
+        return jnp.stack([com[0], com[1], ax])
+
+    jac = jax.vmap(jax.jacfwd(measures), in_axes=(None, 0))
+    d = np.asarray(jac(jnp.asarray(best["p"], jnp.float32), jnp.asarray(t, jnp.float32)))
+    frac = t / cfg.t_cycle  # (N,) phase; d: (N, 3 measures, 4 parameters)
+    at = [int(np.argmin(np.abs(frac - f))) for f in AUTHORITY_PHASES]
+    rows = []
+    for i, what in enumerate(("CoM x", "CoM y", "swing sole x")):
+        for j, name in enumerate(OUTPUTS):
+            col = np.abs(d[:, i, j])
+            if col.max() < 1e-6:
+                continue
+            rows.append(
+                dict(
+                    measure=what,
+                    parameter=name,
+                    max=float(col.max()),
+                    at_phases=[float(d[k, i, j]) for k in at],
+                    below_tenth=float(np.mean(col < 0.1 * col.max())),
+                )
+            )
+    return dict(p=best["p"], phases=list(AUTHORITY_PHASES), rows=rows, samples=len(t))
 
 
 def search_law(cfg, standard: dict, eps, threads, bound: float) -> dict:
@@ -307,6 +360,10 @@ def main() -> None:
         out["search"] = [
             search_law(cfg, out["standard"], eps, args.threads, b) for b in SEARCH_BOUNDS
         ]
+    if "authority" in args.sections:
+        if "standard" not in out:
+            sys.exit("--sections authority needs standard: run it with standard, or --merge")
+        out["authority"] = authority(cfg, out["standard"])
     if "laws" not in args.sections:
         bases = {}
 
@@ -410,9 +467,9 @@ def render(out: dict) -> str:
         "",
         "Written by `benchmarks/feedback_gains.py` (run "
         + "; ".join(f"{k} {v}" for k, v in out.get("runs", {}).items())
-        + ", on "
+        + f"; the last of them ({', '.join(a['sections'])}) on "
         f"{m.get('cpu_model', '?')}, {m.get('cpus', '?')} CPUs, "
-        f"load average at the end {m['loadavg_end'][0]:.2f}, "
+        f"load average at its end {m['loadavg_end'][0]:.2f}, "
         f"{m['seconds'] / 60:.0f} min; raw numbers in `{a['out']}`); do not edit by hand.",
         "",
         "The question behind the closed-loop target of docs/DESIGN.md: can the NARX's fed-back "
@@ -633,7 +690,59 @@ def render(out: dict) -> str:
                 f"{sr['paper_e']:.4g} |"
             )
         lines.append("")
+    au = out.get("authority")
+    if au:
+        pg = ", ".join(f"{v:.2f}" for v in au["p"])
+        lines += [
+            "## The feedback's lever: what one cm of a gait parameter moves",
+            "",
+            "A law p(k) = p + K e(k) moves the robot only through the gait of eq. 3, which keeps "
+            "the trunk upright and both soles flat: a parameter moves the hips and the swing "
+            "sole, and with them the centre of mass over the support ankle. The derivatives of "
+            "the model's centre of mass (the 7 mass points of MODEL.md §1, design's double "
+            f"support) and swing sole with respect to each parameter, at p = ({pg}) cm (the "
+            "standard section's best gait), over the step's "
+            f"{au['samples']} samples (forward mode, no walks; run "
+            f"{out.get('runs', {}).get('authority', '?')}). Only the entries that move "
+            "something are listed; h moves the hips only vertically and H only the swing "
+            "sole's height, so they move the centre of mass horizontally only through the "
+            "knees and the swing leg." + _lever_reading(au),
+            "",
+            "| measure | per cm of | largest over the step | "
+            + " | ".join(f"at t/Tc = {f:g}" for f in au["phases"])
+            + " | share of the step below a tenth of its largest |",
+            "|---|---|---|" + "---|" * len(au["phases"]) + "---|",
+        ]
+        for r in au["rows"]:
+            lines.append(
+                f"| {r['measure']} | {r['parameter']} | {r['max']:.3f} | "
+                + " | ".join(f"{v:+.3f}" for v in r["at_phases"])
+                + f" | {100 * r['below_tenth']:.0f} % |"
+            )
+        lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _lever_reading(au: dict) -> str:
+    """The lever paragraph's reading: the largest CoM shift a law of each search box makes per
+    cm of CoP deviation, and where in the step the two main levers vanish."""
+    row = {(r["measure"], r["parameter"]): r for r in au["rows"]}
+    sx, ny = row[("CoM x", "S")], row[("CoM y", "n")]
+    box = ", ".join(
+        f"±{b:g}: {b * sx['max']:.3f} cm forward or back and {b * ny['max']:.3f} cm sideways"
+        for b in SEARCH_BOUNDS
+    )
+    return (
+        " The levers are S for the centre of mass's x and n for its y. So one entry of K in "
+        "a search box moves the centre of mass, per cm of CoP deviation, by at most "
+        f"({box}); S's lever is {abs(sx['at_phases'][2]):.3f} at mid-step and n's "
+        f"{abs(ny['at_phases'][0]):.3f} at the step's ends "
+        f"(below a tenth of their largest in {100 * sx['below_tenth']:.0f} % and "
+        f"{100 * ny['below_tenth']:.0f} % of the step). These are levers on positions; a fast "
+        "change of p also moves the ZMP through the hips' acceleration, the model's loop gain "
+        "(docs/DESIGN.md), which is where the larger laws' model loops go unstable (their "
+        "paper E above)."
+    )
 
 
 def _search_result(out: dict) -> str:
