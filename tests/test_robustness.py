@@ -180,6 +180,25 @@ def test_hull_margin_of_a_synthetic_case():
     assert np.isnan(m[3])
 
 
+@pytest.mark.parametrize(
+    "make", [bt.battery, lambda seed, steps: bt.random_battery(3, seed, steps)]
+)
+def test_a_batterys_seed_and_steps_are_refused_by_name(make):
+    """Both battery makers name a bad seed or step count (random_battery's seed used to reach
+    NumPy's "expected non-negative integer", its steps an episode's field)."""
+    from bipedjax.errors import ParamError
+
+    for seed, steps, name in (
+        (-1, 20, "seed"),
+        (1.5, 20, "seed"),
+        (0, 0, "steps"),
+        (0, True, "steps"),
+    ):
+        with pytest.raises(ParamError) as err:
+            make(seed=seed, steps=steps)
+        assert err.value.name == name, (seed, steps, str(err.value))
+
+
 def test_seeds_reproduce_and_episodes_do_not_depend_on_their_batch(walk_traj):
     b1, b2 = bt.standard_battery(seed=3, steps=6), bt.standard_battery(seed=3, steps=6)
     assert b1 == b2 and b1 != bt.standard_battery(seed=4, steps=6)

@@ -352,12 +352,21 @@ def select_battery(seed: int = 0, steps: int = 6) -> Battery:
     return Battery("select", int(seed), tuple(eps))
 
 
+def _check_seed_steps(seed, steps) -> None:
+    """A battery's seed (an integer >= 0) and steps (>= 1), by name, before any episode."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ParamError("seed", seed, "allowed an integer >= 0")
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ParamError("steps", steps, "allowed an integer >= 1")
+
+
 def random_battery(n: int, seed: int = 0, steps: int = 20) -> Battery:
     """``n`` episodes drawn (seeded) from the standard ranges: each a uniformly chosen
     disturbance of :data:`KINDS`, its size uniform in the standard battery's range (pushes in
     [0, max(PUSH_SIZES)], phase in [0, 1))."""
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ParamError("episodes", n, "allowed an integer >= 1")
+    _check_seed_steps(seed, steps)
     rng = np.random.default_rng(seed)
     ps = _push_step(steps)
     eps = []
@@ -412,10 +421,7 @@ def battery(
     Raises:
       ValueError: an unknown name or disturbance, a bad file or episode (one line).
     """
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ParamError("seed", seed, "allowed an integer >= 0")
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ParamError("steps", steps, "allowed an integer >= 1")
+    _check_seed_steps(seed, steps)
     spec = str(spec).strip()
     if spec == "standard":
         return standard_battery(seed, steps, push_sizes)
