@@ -313,7 +313,9 @@ def test_cli_runs_and_bad_input_exits_2(tmp_path, capsys):
         (["zeros", "--config", cant], "--config"),  # Config refuses legs that cannot reach
         (["zeros", "--steps", "0"], "--steps 0"),
         (["zeros", "--episodes", "3", "--battery", "quick"], "--episodes"),
-        (["zeros", "--episodes", "0"], "--episodes 0: must be >= 1"),
+        (["zeros", "--episodes", "0"], "--episodes 0: allowed an integer >= 1"),
+        (["zeros", "--episodes", "2", "--seed", "-1"], "--seed -1: allowed an integer >= 0"),
+        (["zeros", "--seed", "-1"], "--seed -1: allowed an integer >= 0"),
     ):
         assert _run_cli("robustness", *argv, "--out", out) == 2, argv
         err = capsys.readouterr().err.strip().splitlines()

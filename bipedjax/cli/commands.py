@@ -447,13 +447,11 @@ def _robustness(args) -> int:
     from bipedjax.sim import battery as bt
 
     for flag, v, lo in (
-        ("--steps", args.steps, 1),
-        ("--seed", args.seed, 0),
         ("--chunk", args.chunk, 1),
         ("--run", args.run, 1),
-        ("--episodes", args.episodes, 1),
         ("--threads", args.threads, 1),
     ):
+        # (the battery's own settings, --steps, --seed and --episodes: sim.battery's ParamError)
         if v is not None and v < lo:
             raise ArgError(flag, v, f"must be >= {lo}")
     if args.episodes is not None and (args.battery is not None or args.push_sizes is not None):
