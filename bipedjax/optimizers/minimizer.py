@@ -14,8 +14,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import polish
-from .base import POPULATIONS
-from .base import as_objective
+from .base import POPULATIONS, as_objective
 from .driver import (
     ALGOS,
     LOG,
