@@ -148,7 +148,7 @@ def run(
       seeds: run r uses ``jax.random.PRNGKey(seeds[r])``.
       params: None (paper defaults), a dict of overrides, or a ``Params``.
       chunk: generations per compiled loop call (results do not depend on it).
-      callback: called with a :class:`Progress` after each chunk; True stops the run.
+      callback: called with an ``optimizers.Progress`` after each chunk; True stops the run.
       checkpoint: ``.npz`` path (state, keys, histories, settings), written after each chunk.
       resume: continue from ``checkpoint`` if it exists (its settings must match this call's).
       devices: local JAX devices to spread the runs over (None: all; results do not change).
