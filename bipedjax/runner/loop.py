@@ -28,6 +28,7 @@ from bipedjax.optimizers.driver import (
     REPLICATED,
     RUNS,
     TRACER_ERRORS,
+    Progress,
     Result,
     as_f32,
     chunk_program,
@@ -114,6 +115,41 @@ def _resume(source, path, meta: dict, generations: int, like, lo, hi):
         if np.any(bad):
             raise ValueError(f"{refuse} its population{what}")
     return tree, done
+
+
+def _placement(mesh, n_runs: int):
+    """``(pad, replicate)`` for host trees on ``mesh``: ``pad`` places a leading run axis split
+    over the mesh, copies of the last run filling it; ``replicate`` places a tree whole on every
+    device. Every process places its own shards of the same host arrays. Without a mesh, or
+    with nothing to pad, ``pad`` leaves a tree as it is (and without a mesh ``replicate``)."""
+    if mesh is None:
+        return (lambda tree: tree), (lambda tree: tree)
+    n_pad = (-n_runs) % mesh.size
+
+    def put(spec):
+        return lambda a: jax.make_array_from_callback(
+            np.shape(a), NamedSharding(mesh, spec), lambda i: np.asarray(a)[i]
+        )
+
+    def pad(tree):
+        grow = lambda a: put(RUNS)(np.concatenate([a, np.repeat(a[-1:], n_pad, 0)]))  # noqa: E731
+        return jax.tree.map(grow, tree) if n_pad else tree
+
+    return pad, lambda tree: jax.tree.map(put(REPLICATED), tree)
+
+
+def _stop(callback, progress: Progress, main: bool) -> bool:
+    """Whether to stop after a chunk: process 0's callback decides, for every process (each
+    calls its own); a raise in process 0's (Ctrl-C) raises in every process."""
+    try:
+        stop = callback is not None and bool(callback(progress))
+    except BaseException:  # process 0's raise ends the others' runs too
+        distributed.share_json(_RAISED if main else None)
+        raise
+    stop = distributed.share_json(stop if main else None)  # process 0's
+    if stop == _RAISED:
+        raise KeyboardInterrupt("process 0's callback raised")
+    return bool(stop)
 
 
 def run(
@@ -203,26 +239,12 @@ def run(
         atol=atol,
         fingerprint=fingerprint,
     )
-    n_pad = 0 if mesh is None else (-n_runs) % mesh.size
     stopping = tol > 0 or atol > 0
     n_gen = min(chunk, generations) + 1  # a fresh run's first chunk also starts it
     t_start = time.perf_counter()
-
-    place, traced = jnp.asarray, (fn, *as_f32((lo, hi, params)))
-    if mesh is not None:  # every process places its own shards of the same host arrays
-        put = lambda spec: (
-            lambda a: jax.make_array_from_callback(  # noqa: E731
-                np.shape(a), NamedSharding(mesh, spec), lambda i: np.asarray(a)[i]
-            )
-        )
-        place, traced = put(RUNS), jax.tree.map(put(REPLICATED), traced)
-    t_fn, t_lo, t_hi, t_params = traced
+    pad, replicate = _placement(mesh, n_runs)
+    t_fn, t_lo, t_hi, t_params = replicate((fn, *as_f32((lo, hi, params))))
     statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
-    pad = (
-        lambda tree: jax.tree.map(  # noqa: E731 - copies of the last run fill the mesh
-            lambda a: place(np.concatenate([a, np.repeat(a[-1:], n_pad, 0)]) if n_pad else a), tree
-        )
-    )
     keys = pad(np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds]))
     t_pop, t_x0 = pad(population), pad(x0)
     seed = lambda k: seed_program(  # noqa: E731 - the states before their first evaluation
@@ -312,17 +334,7 @@ def run(
                         (*now, c.best, c.mean),
                         dict(meta, done=done, generations=generations),
                     )
-            try:
-                stopped = callback is not None and bool(
-                    callback(c.progress(generations, pop_size, t_start))
-                )
-            except BaseException:  # process 0's raise (Ctrl-C) ends the others' runs too
-                distributed.share_json(_RAISED if main else None)
-                raise
-            stopped = distributed.share_json(stopped if main else None)  # process 0's
-            if stopped == _RAISED:
-                raise KeyboardInterrupt("process 0's callback raised")
-            stopped = bool(stopped)
+            stopped = _stop(callback, c.progress(generations, pop_size, t_start), main)
             if stopped:
                 break
     except TRACER_ERRORS as err:
