@@ -446,12 +446,12 @@ def _simulate(args) -> int:
 def _robustness(args) -> int:
     from bipedjax.sim import battery as bt
 
+    # the battery's own settings (--steps, --seed, --episodes): sim.battery's ParamError below
     for flag, v, lo in (
         ("--chunk", args.chunk, 1),
         ("--run", args.run, 1),
         ("--threads", args.threads, 1),
     ):
-        # (the battery's own settings, --steps, --seed and --episodes: sim.battery's ParamError)
         if v is not None and v < lo:
             raise ArgError(flag, v, f"must be >= {lo}")
     if args.episodes is not None and (args.battery is not None or args.push_sizes is not None):

@@ -35,6 +35,7 @@ __all__ = [
     "Result",
     "as_f32",
     "chunk_program",
+    "chunk_statics",
     "chunks",
     "control",
     "converged",
@@ -220,6 +221,13 @@ def chunk_program(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh=Non
     calls; ``starts``: the runs' init keys where ``ctl.start`` may be set."""
     local = functools.partial(_chunk, algo, n_gen=n_gen, stopping=stopping)
     return _on_mesh(local, mesh, 3, states, keys, starts, fn, params, ctl)
+
+
+def chunk_statics(chunk: int, generations: int, tol: float, atol: float) -> dict:
+    """The static settings of a run's :func:`chunk_program`: ``n_gen``, one more step than a
+    chunk's generations (a fresh run's first chunk also starts it), and ``stopping`` (a
+    tolerance is set, so converged runs keep their state)."""
+    return dict(n_gen=min(chunk, generations) + 1, stopping=tol > 0 or atol > 0)
 
 
 class Chunk(NamedTuple):

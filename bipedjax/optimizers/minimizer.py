@@ -23,6 +23,7 @@ from .driver import (
     Result,
     as_f32,
     chunk_program,
+    chunk_statics,
     chunks,
     converged,
     get_algorithm,
@@ -32,6 +33,7 @@ from .driver import (
 )
 from .validate import (
     check_bounds,
+    check_callback,
     check_init,
     check_int,
     check_pop_size,
@@ -122,8 +124,7 @@ def minimize(
     tol, atol = check_tol("tol", tol), check_tol("atol", atol)
     init = check_init(init, pop_size, lo, hi)
     x0 = check_x0(x0, lo, hi)
-    if callback is not None and not callable(callback):
-        raise ValueError("callback must be callable or None")
+    callback = check_callback(callback)
     if jax_fn is None:
         jax_fn = traceable(fn, int(lo.shape[0]))
         if not jax_fn:
@@ -170,10 +171,10 @@ def _compiled_run(
 ) -> Result:
     """One run of the driver's compiled programs on one device, checked arguments (no files)."""
     mode, population = (init, None) if isinstance(init, str) else ("array", init)
-    n_gen, stopping = min(chunk, generations) + 1, tol > 0 or atol > 0
+    statics = chunk_statics(chunk, generations, tol, atol)
     fn, (t_lo, t_hi, t_params) = as_objective(fn), as_f32((lo, hi, params))
     t0, keys = time.perf_counter(), jnp.asarray(jax.random.PRNGKey(seed))[None]
-    program = functools.partial(chunk_program, algo, n_gen=n_gen, stopping=stopping)
+    program = functools.partial(chunk_program, algo, **statics)
     LOG.info("%s: compiling NP = %d, D = %d", algo.name, pop_size, lo.shape[0])
     try:
         states, starts, keys = seed_program(
@@ -190,7 +191,7 @@ def _compiled_run(
             0,
             starts=starts,
             generations=generations,
-            n_gen=n_gen,
+            n_gen=statics["n_gen"],
             tol=tol,
             atol=atol,
         )

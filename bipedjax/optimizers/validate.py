@@ -19,6 +19,7 @@ __all__ = [
     "INIT_MODES",
     "check_bounds",
     "check_box",
+    "check_callback",
     "check_init",
     "check_int",
     "check_pop_size",
@@ -35,6 +36,13 @@ def check_int(name: str, value: Any, minimum: int, why: str = "") -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ParamError(name, value, f"must be an integer >= {minimum}{why}")
     return int(value)
+
+
+def check_callback(callback: Any):
+    """``callback``: None or a callable (of a ``Progress``)."""
+    if callback is not None and not callable(callback):
+        raise ValueError("callback must be callable or None")
+    return callback
 
 
 def check_seeds(seeds) -> list[int]:

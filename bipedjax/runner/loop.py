@@ -32,6 +32,7 @@ from bipedjax.optimizers.driver import (
     Result,
     as_f32,
     chunk_program,
+    chunk_statics,
     chunks,
     control,
     get_algorithm,
@@ -42,6 +43,7 @@ from bipedjax.optimizers.driver import (
 )
 from bipedjax.optimizers.validate import (
     check_box,
+    check_callback,
     check_init,
     check_int,
     check_pop_size,
@@ -218,8 +220,7 @@ def run(
         fingerprint = json.loads(json.dumps(fingerprint))
     except (TypeError, ValueError) as err:
         raise ValueError(f"fingerprint must be JSON-serialisable: {err}") from None
-    if callback is not None and not callable(callback):
-        raise ValueError("callback must be callable or None")
+    callback = check_callback(callback)
     fn = as_objective(fn)
     mesh = make_mesh(devices)
     main = jax.process_index() == 0
@@ -239,12 +240,10 @@ def run(
         atol=atol,
         fingerprint=fingerprint,
     )
-    stopping = tol > 0 or atol > 0
-    n_gen = min(chunk, generations) + 1  # a fresh run's first chunk also starts it
-    t_start = time.perf_counter()
+    statics = dict(chunk_statics(chunk, generations, tol, atol), mesh=mesh)
+    n_gen, t_start = statics["n_gen"], time.perf_counter()
     pad, replicate = _placement(mesh, n_runs)
     t_fn, t_lo, t_hi, t_params = replicate((fn, *as_f32((lo, hi, params))))
-    statics = dict(n_gen=n_gen, stopping=stopping, mesh=mesh)
     keys = pad(np.stack([np.asarray(jax.random.PRNGKey(s)) for s in seeds]))
     t_pop, t_x0 = pad(population), pad(x0)
     seed = lambda k: seed_program(  # noqa: E731 - the states before their first evaluation
