@@ -39,6 +39,13 @@ and delayed, in place of the model's ZMP).
    swing sole, at each phase of the step (forward-mode derivatives of the model's eq. 3 gait
    and mass points, MODEL.md §1-2, at the standard section's best gait): what a law K e can
    move for each cm of CoP deviation, and where in the step it can move nothing.
+7. **The rigid robot's bound** (``--sections tipping``, after ``standard``): the push each
+   direction and phase of the standard battery takes before the support sole tips by 2°, for
+   the robot as a rigid body in its pose (:mod:`bipedjax.study.tipping`), for the standard
+   section's best gait and the largest over a :data:`TIP_GRID`^4 grid of constant gaits, beside
+   that gait walked in MuJoCo at every push size of :data:`TIP_SIZES`: which of the battery's
+   pushes any gait of this family holds without a reaction, and what that leaves of
+   docs/DESIGN.md's battery target.
 
 Every network's paper E (eq. 11, cm², the model with design's double support) is reported
 beside its walks. Writes ``--out`` (JSON) and ``--doc`` (docs/FEEDBACK.md).
@@ -75,7 +82,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
 #: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
 ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
-SECTIONS = ("laws", "grid", "standard", "search", "authority")
+SECTIONS = ("laws", "grid", "standard", "search", "authority", "tipping")
 #: How many of the grid's best gaits the standard section walks (beside the mid-range gait).
 STANDARD_TOP = 4
 #: The constant-gait grid's points per parameter, as fractions of [lo, hi].
@@ -228,6 +235,127 @@ def authority(cfg, standard: dict) -> dict:
     return dict(p=best["p"], phases=list(AUTHORITY_PHASES), rows=rows, samples=len(t))
 
 
+#: The tipping section's push sizes walked (cm/s) and its grid of constant gaits (fractions of
+#: the box, INSET inside its bounds).
+TIP_SIZES = tuple(float(v) for v in np.arange(2.5, 47.5, 2.5))
+TIP_GRID = (0.05, 0.275, 0.5, 0.725, 0.95)
+#: docs/DESIGN.md's baselines (benchmarks/design_targets.py's BASE).
+DESIGN_BASELINES = ("zero weights", "best constant gait", "preview control")
+
+
+def _tip_rows(cfg, p) -> list[dict]:
+    """The rigid robot's bound (:func:`bipedjax.study.tipping.tip_bound`) of the constant gait
+    p for each push direction and phase of the standard battery, at the push's midpoint."""
+    from bipedjax.sim.batch import FOOT_ROTATION_DEG
+    from bipedjax.study import tipping as tp
+
+    r = bj.rollout(an.constant_gait_weights(p, cfg), cfg)
+    pts, zmp, t = np.asarray(r.points), np.asarray(r.zmp), np.asarray(r.times)
+    n, rows = len(t), []
+    for ph in bt.PUSH_PHASES:
+        k = int(round((ph + 0.5 * bt.PUSH_DURATION / cfg.t_cycle) * (n - 1)))
+        for name, u in bt.DIRECTIONS.items():
+            ext = tp.support_extent(t[k], float(p[0]), u, cfg)
+            kw = dict(duration=bt.PUSH_DURATION, angle_deg=FOOT_ROTATION_DEG)
+            b = tp.tip_bound(pts[k], zmp[k], ext, u, cfg, **kw)
+            # the same pose with its ZMP at the far edge: what any ZMP there could allow
+            far = tp.support_extent(t[k], float(p[0]), (-u[0], -u[1]), cfg)
+            anyz = tp.tip_bound(pts[k], -far * np.asarray(u), ext, u, cfg, **kw)
+            rows.append(
+                dict(
+                    direction=name,
+                    phase=ph,
+                    extent=ext,
+                    margin=b.margin,
+                    height=b.height,
+                    onset=b.onset,
+                    limit=b.limit,
+                    limit_any_zmp=anyz.limit,
+                )
+            )
+    return rows
+
+
+def tipping(cfg, standard: dict, threads) -> dict:
+    """The rigid robot's push bound against the walks (docstring, item 7)."""
+    best = max(standard["gaits"], key=lambda x: (x["success"], -x["fell"]))
+    p = np.asarray(best["p"], np.float64)
+    rows = _tip_rows(cfg, p)
+    lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
+    box = [lo + np.asarray(f) * (hi - lo) for f in itertools.product(TIP_GRID, repeat=4)]
+    box_rows = [_tip_rows(cfg, q) for q in box]
+    for i, row in enumerate(rows):
+        lims = [br[i]["limit"] for br in box_rows]
+        j = int(np.argmax(lims))
+        row["box_limit"], row["box_limit_p"] = lims[j], box[j].tolist()
+        row["box_limit_any_zmp"] = max(br[i]["limit_any_zmp"] for br in box_rows)
+    eps = [
+        bt.Episode("push", 20, push_direction=d, push_size=s, push_phase=ph)
+        for ph in bt.PUSH_PHASES
+        for d in bt.DIRECTIONS
+        for s in TIP_SIZES
+    ]
+    t0 = time.perf_counter()
+    gait = bj.rollout(an.constant_gait_weights(p, cfg), cfg)
+    (ms,) = run_gaits([gait], cfg, eps, nthread=threads)
+    seconds = time.perf_counter() - t0
+    walks = {}
+    for e, m in zip(eps, ms):
+        walks.setdefault(f"{e.push_direction} {e.push_phase:g}", []).append(
+            dict(
+                size=e.push_size,
+                rotated=bool(m["foot_rotated"]),
+                fell=bool(m["fell"]),
+                success=bool(success(m)),
+                tilt=m["max_support_tilt_deg"],
+            )
+        )
+    for row in rows:
+        w = walks[f"{row['direction']} {row['phase']:g}"]
+        rot = [x["size"] for x in w if x["rotated"] or x["fell"]]
+        row["first_rotated"] = min(rot) if rot else None
+        row["largest_held"] = max([x["size"] for x in w if x["success"]], default=None)
+        row["walks"] = w
+    print(f"tipping: {len(eps)} walks in {seconds:.0f} s, {len(box)} gaits' bounds")
+    std = list(bt.standard_battery(0).episodes)
+    sizes = [e.push_size for e in std if e.kind == "push"]
+    # the standard pushes above the largest this gait holds, walked by every gait of the grid
+    top = max([x["size"] for w in walks.values() for x in w if x["success"]], default=0.0)
+    big = [e for e in std if e.kind == "push" and e.push_size > top]
+    fr = np.array(list(itertools.product(GRID_FRACTIONS, repeat=4)))
+    ps = lo + fr * (hi - lo)
+    t0 = time.perf_counter()
+    res = run_gaits(
+        [bj.rollout(an.constant_gait_weights(q, cfg), cfg) for q in ps], cfg, big, nthread=threads
+    )
+    held = [
+        dict(p=q.tolist(), held=int(sum(success(m) for m in ms)))
+        for q, ms in zip(ps, res)
+        if ms is not None
+    ]
+    big_s = time.perf_counter() - t0
+    print(f"tipping: {len(held)} gaits x {len(big)} pushes above {top:g} cm/s in {big_s:.0f} s")
+    target = None
+    path = os.path.join(ROOT, "docs", "data", "design_targets.json")
+    if os.path.exists(path):  # docs/DESIGN.md's battery target: the best baseline + 15 points
+        with open(path) as fh:
+            bat = json.load(fh)["battery"]
+        base = {k: bat[k]["summary"]["success_rate"] for k in DESIGN_BASELINES if k in bat}
+        name = max(base, key=base.get)
+        target = dict(baseline=name, rate=base[name], target=base[name] + 0.15)
+    return dict(
+        p=p.tolist(),
+        grid=list(TIP_GRID),
+        gaits=len(box),
+        rows=rows,
+        seconds=seconds,
+        standard_episodes=len(std),
+        standard_push_sizes=sizes,
+        design_target=target,
+        grid_big=dict(above=top, pushes=len(big), gaits=held, seconds=big_s),
+    )
+
+
 def search_law(cfg, standard: dict, eps, threads, bound: float) -> dict:
     """SHADE over the eight entries of K in [-bound, bound] (docstring, item 5) about the
     standard section's best gait; its best K and K = 0 on the standard battery's pushes."""
@@ -364,6 +492,10 @@ def main() -> None:
         if "standard" not in out:
             sys.exit("--sections authority needs standard: run it with standard, or --merge")
         out["authority"] = authority(cfg, out["standard"])
+    if "tipping" in args.sections:
+        if "standard" not in out:
+            sys.exit("--sections tipping needs standard: run it with standard, or --merge")
+        out["tipping"] = tipping(cfg, out["standard"], args.threads)
     if "laws" not in args.sections:
         bases = {}
 
@@ -720,7 +852,117 @@ def render(out: dict) -> str:
                 + f" | {100 * r['below_tenth']:.0f} % |"
             )
         lines.append("")
+    tip = out.get("tipping")
+    if tip:
+        lines += _tipping_lines(tip, out.get("runs", {}).get("tipping", "?"))
     return "\n".join(lines) + "\n"
+
+
+def _tipping_lines(tip: dict, run: str) -> list[str]:
+    """The tipping section: the rigid robot's bound against the walks, and what it leaves of
+    docs/DESIGN.md's battery target."""
+    rows = tip["rows"]
+    pg = ", ".join(f"{v:.2f}" for v in tip["p"])
+    held = [r["largest_held"] or 0.0 for r in rows]
+    box_top = max(rows, key=lambda r: r["box_limit"])
+    rel = [
+        r["first_rotated"] / r["limit"] - 1 for r in rows if r["first_rotated"] and r["limit"] > 0
+    ]
+    near = sum(abs(x) <= 0.25 for x in rel)
+    above = [
+        r
+        for r in rows
+        if r["first_rotated"] and r["limit"] > 0 and r["first_rotated"] > 1.5 * r["limit"]
+    ]
+    top = max(held)
+    lost = [v for v in tip["standard_push_sizes"] if v > top]
+    n_std = tip["standard_episodes"]
+    big = tip["grid_big"]
+    most = max(big["gaits"], key=lambda g: g["held"])
+    ceiling = (n_std - len(lost) + most["held"]) / n_std
+    sizes = sorted(set(lost))
+    box_any = max(r["box_limit_any_zmp"] for r in rows)
+    text = [
+        "## How large a push the robot takes flat-footed: the rigid robot's bound",
+        "",
+        "The battery's push is a force on the trunk for "
+        f"{bt.PUSH_DURATION:g} s; an episode fails when the support sole tilts by more than "
+        "2° (`sim.batch.FOOT_ROTATION_DEG`). With the servos holding the pose the robot is a "
+        "rigid body on its support region; `bipedjax.study.tipping.tip_bound` gives the push "
+        "at which it starts to pivot about the edge (onset: the push's moment about the edge "
+        "exceeds the ground's, from the nominal ZMP's distance d to that edge) and the push that "
+        "tips it by 2° (the rigid inverted pendulum on the edge, closed form; "
+        "tests/test_tipping.py checks it against an integration exact in the angle). A gait "
+        "acts only through eq. 3's joint angles, which keep the soles flat; this is what the "
+        "pose and its ZMP at the push allow before any reaction. Below, the bound of the "
+        f"standard section's best gait p = ({pg}) cm at each push direction and phase of the "
+        "standard battery (the pose and ZMP at the push's midpoint), the same bound with the "
+        "ZMP at the far edge of the support region (what any ZMP could allow in that pose), "
+        f"the largest bound over a {len(tip['grid'])}^4 grid of constant gaits in the box "
+        f"({tip['gaits']} gaits, fractions "
+        + ", ".join(f"{v:g}" for v in tip["grid"])
+        + "), and that gait walked in MuJoCo (20 steps, push in step 4, open loop) at every "
+        f"push size from {min(TIP_SIZES):g} to {max(TIP_SIZES):g} cm/s in steps of "
+        f"{TIP_SIZES[1] - TIP_SIZES[0]:g} ({len(rows) * len(TIP_SIZES)} walks, "
+        f"{tip['seconds']:.0f} s; run {run}).",
+        "",
+        f"**Reading**: the walks' first rotating push is within ±25 % of the rigid bound in "
+        f"{near} of {len(rel)} cells; it is more than 1.5 x the bound in {len(above)} ("
+        + ", ".join(f"{r['direction']} at phase {r['phase']:g}" for r in above)
+        + ": in single support a push toward the swing sole, which is "
+        f"{tip['p'][1]:g} cm above the floor at most and catches the robot). The largest push "
+        "this gait holds in any cell is "
+        f"{top:g} cm/s; the largest rigid bound of any gait of the grid in any cell is "
+        f"{box_top['box_limit']:.1f} cm/s ({box_top['direction']} at phase "
+        f"{box_top['phase']:g}). So the standard battery's {len(lost)} pushes of "
+        + " and ".join(f"{v:g}" for v in sizes)
+        + " cm/s are beyond what this gait holds flat-footed in every direction and phase"
+        + (
+            ", and beyond the rigid bound of every constant gait of the grid"
+            if sizes and box_top["box_limit"] < min(sizes)
+            else ""
+        ),
+    ]
+    pm = ", ".join(f"{v:.2f}" for v in most["p"])
+    text[-1] += (
+        f" (with the ZMP anywhere in the support region, the grid's largest bound is "
+        f"{box_any:.1f} cm/s). Walked in MuJoCo, every constant gait of the "
+        f"{len(GRID_FRACTIONS)}^4 grid of the section above ({len(big['gaits'])} gaits) holds "
+        f"at most {most['held']} of those {big['pushes']} pushes (p = ({pm}) cm; "
+        f"{len(big['gaits']) * big['pushes']} walks, {big['seconds']:.0f} s)"
+    )
+    t = tip.get("design_target")
+    if t:
+        text[-1] += (
+            f". A gait of this family then reaches at most {n_std - len(lost) + most['held']}/"
+            f"{n_std} = {100 * ceiling:.1f} % of the standard battery, if it held every other "
+            f"episode; docs/DESIGN.md's target is {100 * t['target']:.1f} % ({t['baseline']} "
+            f"{100 * t['rate']:.1f} % + 15 points)"
+            + (
+                ": it needs pushes of "
+                + " and ".join(f"{v:g}" for v in sizes)
+                + " cm/s held, flat-footed, by a ZMP far from the pushed edge at the push (the "
+                "any-ZMP column) or by a reaction within the push's tenth of a second."
+                if ceiling < t["target"]
+                else "."
+            )
+        )
+    else:
+        text[-1] += "."
+    text += [
+        "",
+        "| push | at t/Tc | d cm | onset cm/s | 2° bound cm/s | any ZMP cm/s | grid's largest "
+        "bound cm/s | walks: first rotating cm/s | walks: largest held cm/s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        fr = "-" if r["first_rotated"] is None else f"{r['first_rotated']:g}"
+        lh = "-" if r["largest_held"] is None else f"{r['largest_held']:g}"
+        text.append(
+            f"| {r['direction']} | {r['phase']:g} | {r['margin']:.2f} | {r['onset']:.1f} | "
+            f"{r['limit']:.1f} | {r['limit_any_zmp']:.1f} | {r['box_limit']:.1f} | {fr} | {lh} |"
+        )
+    return text + [""]
 
 
 def _lever_reading(au: dict) -> str:
