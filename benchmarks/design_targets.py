@@ -28,6 +28,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import math
 import os
 import sys
 import time
@@ -262,6 +263,32 @@ def _median_run(payload) -> int:
 
 
 BASE = ("zero weights", "best constant gait", "preview control")
+
+
+def _tipping_ceiling(target: float) -> str:
+    """What docs/FEEDBACK.md's tipping section leaves of the battery ``target`` (a success
+    rate), or "" without that section."""
+    path = os.path.join(os.path.dirname(__file__), "..", "docs", "data", "feedback_gains.json")
+    if not os.path.exists(path):
+        return ""
+    with open(path) as fh:
+        tip = json.load(fh).get("tipping")
+    if not tip or "grid_big" not in tip:
+        return ""
+    big, n = tip["grid_big"], tip["standard_episodes"]
+    most = max(g["held"] for g in big["gaits"])
+    bound = max(r["box_limit"] for r in tip["rows"])
+    return (
+        f" The standard pushes above {big['above']:g} cm/s ({big['pushes']} of the 80) tip "
+        "the support sole of the constant gaits of the box: walked, the "
+        f"{len(big['gaits'])} gaits of docs/FEEDBACK.md's grid hold at most {most} of them, and the rigid "
+        f"robot's bound of a {len(tip['grid'])}^4 grid is at most {bound:.1f} cm/s in every "
+        'push direction and phase (docs/FEEDBACK.md, "How large a push the robot takes '
+        'flat-footed"); such a gait reaches at most '
+        f"{n - big['pushes'] + most}/{n} = {100 * (n - big['pushes'] + most) / n:.1f} % "
+        f"even if it held every other episode, and the target needs "
+        f"{math.ceil(target * n - 1e-9)}."
+    )
 
 
 def _rate(payload, name):
@@ -627,7 +654,7 @@ def _frontier(payload) -> list[str]:
         + ". Pushes are 80 of the 103 episodes, and an open-loop gait cannot react to them. "
         "How far any constant gait of the box gets on this battery (the family the network's "
         "outputs span, open loop): docs/FEEDBACK.md, \"The grid's best on the standard "
-        'battery", by push size.'
+        'battery", by push size.' + _tipping_ceiling(_rate(payload, best_name) + 0.15)
     ]
     rot = [np.mean([m["foot_rotated"] for m in bat[k]["episodes"]]) for k in names]
     fell = [bat[k]["summary"]["fall_rate"] for k in names]

@@ -60,6 +60,7 @@ import argparse
 import datetime
 import itertools
 import json
+import math
 import os
 import sys
 import time
@@ -933,18 +934,21 @@ def _tipping_lines(tip: dict, run: str) -> list[str]:
     )
     t = tip.get("design_target")
     if t:
+        top_n, need = n_std - len(lost) + most["held"], math.ceil(t["target"] * n_std - 1e-9)
         text[-1] += (
-            f". A gait of this family then reaches at most {n_std - len(lost) + most['held']}/"
-            f"{n_std} = {100 * ceiling:.1f} % of the standard battery, if it held every other "
-            f"episode; docs/DESIGN.md's target is {100 * t['target']:.1f} % ({t['baseline']} "
-            f"{100 * t['rate']:.1f} % + 15 points)"
+            f". A gait of this family then reaches at most {top_n}/{n_std} = "
+            f"{100 * ceiling:.1f} % of the standard battery; docs/DESIGN.md's target, "
+            f"{100 * t['target']:.1f} % ({t['baseline']} {100 * t['rate']:.1f} % + 15 points), "
+            f"needs {need} of {n_std}"
             + (
-                ": it needs pushes of "
+                ": out of this family's reach without holding pushes of "
                 + " and ".join(f"{v:g}" for v in sizes)
-                + " cm/s held, flat-footed, by a ZMP far from the pushed edge at the push (the "
+                + " cm/s flat-footed, by a ZMP far from the pushed edge at the push (the "
                 "any-ZMP column) or by a reaction within the push's tenth of a second."
-                if ceiling < t["target"]
-                else "."
+                if top_n < need
+                else f": a gait of this family reaches it only if it loses at most "
+                f"{top_n - need} of the battery's other {n_std - len(lost)} episodes and holds "
+                f"as many of the large pushes as the grid's best ({most['held']})."
             )
         )
     else:

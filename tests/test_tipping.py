@@ -85,14 +85,8 @@ def test_tip_bound_matches_the_rigid_body_integrated(u):
     lo, hi = b.onset, 3.0 * b.limit
     for _ in range(18):
         mid = 0.5 * (lo + hi)
-        lo, hi = (
-            (mid, hi)
-            if _peak_integrated(pts, ext, u, config, mid) < math.radians(2)
-            else (
-                lo,
-                mid,
-            )
-        )
+        below = _peak_integrated(pts, ext, u, config, mid) < math.radians(2)
+        lo, hi = (mid, hi) if below else (lo, mid)
     assert 0.5 * (lo + hi) == pytest.approx(b.limit, rel=0.005)
 
 
