@@ -46,6 +46,14 @@ and delayed, in place of the model's ZMP).
    that gait walked in MuJoCo at every push size of :data:`TIP_SIZES`: which of the battery's
    pushes any gait of this family holds without a reaction, and what that leaves of
    docs/DESIGN.md's battery target.
+8. **The reaction's ceiling** (``--sections oracle``, after ``tipping``): for each push of
+   30 cm/s (and of 20 cm/s where the tipping section's walks rotate the base gait's sole), at
+   phases :data:`ORACLE_PHASES` of the step, SHADE searches a schedule of offsets of all four
+   gait parameters after the push (piecewise linear, :data:`ORACLE_KNOTS` knots Tc /
+   :data:`ORACLE_KNOT_DIV` apart from the push's start, then back to the base gait), walked on
+   the robot (``run_closed_loop(..., gait_params=...)``). A feedback law's outputs in one
+   walk are one such schedule, so a push that no schedule found holds is one that the
+   feedback of the NARX holds only through a schedule this search missed.
 
 Every network's paper E (eq. 11, cm², the model with design's double support) is reported
 beside its walks. Writes ``--out`` (JSON) and ``--doc`` (docs/FEEDBACK.md).
@@ -83,7 +91,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
 #: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
 ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
-SECTIONS = ("laws", "grid", "standard", "search", "authority", "tipping")
+SECTIONS = ("laws", "grid", "standard", "search", "authority", "tipping", "oracle")
 #: How many of the grid's best gaits the standard section walks (beside the mid-range gait).
 STANDARD_TOP = 4
 #: The constant-gait grid's points per parameter, as fractions of [lo, hi].
@@ -357,6 +365,118 @@ def tipping(cfg, standard: dict, threads) -> dict:
     )
 
 
+#: The oracle's walks: steps, the push's step, its knots (Tc / ORACLE_KNOT_DIV apart from the
+#: push's start, the last back at 0), SHADE's population and generations per push.
+ORACLE_STEPS, ORACLE_PUSH_STEP, ORACLE_KNOTS, ORACLE_KNOT_DIV = 6, 2, 6, 4
+ORACLE_POP, ORACLE_GENERATIONS = 16, 30
+ORACLE_PHASES = (0.25, 0.75)
+
+
+def _oracle_loss(m: dict) -> float:
+    """A walk's loss for the oracle: failure, fall, distance shortfall, and the support sole's
+    largest tilt (deg / 10, at most 3: it keeps a slope beyond the 2° of a rotated foot)."""
+    tilt = m["max_support_tilt_deg"]
+    tilt = 30.0 if tilt is None else min(float(tilt), 30.0)
+    r = m.get("distance_ratio")
+    short = 1.0 if r is None else min(1.0, max(0.0, 0.9 - r) / 0.3)
+    return float(not success(m)) + 0.5 * float(m["fell"]) + 0.5 * short + 0.1 * tilt
+
+
+def oracle(cfg, standard: dict, tip: dict, threads) -> dict:
+    """The reaction's ceiling (docstring, item 8): per push, a schedule of gait-parameter
+    offsets after it, searched on the robot, that knows the push in advance."""
+    from bipedjax.model import sample_times
+
+    best = max(standard["gaits"], key=lambda x: (x["success"], -x["fell"]))
+    p0 = np.asarray(best["p"], np.float64)
+    lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
+    w0 = an.feedback_gait_weights(p0, np.zeros((4, 2)), cfg)
+    n, tc, kk = cfg.n_samples, float(cfg.t_cycle), ORACLE_KNOTS
+    tglob = np.arange(ORACLE_STEPS)[:, None] * tc + np.asarray(sample_times(cfg))[None, :]
+    first = {(r["direction"], r["phase"]): r["first_rotated"] for r in tip["rows"]}
+    cases = [(d, ph, 30.0) for ph in ORACLE_PHASES for d in bt.DIRECTIONS]
+    cases += [  # 20 cm/s where the walks of the tipping section rotate the base gait's sole
+        (d, ph, 20.0)
+        for ph in ORACLE_PHASES
+        for d in bt.DIRECTIONS
+        if first.get((d, ph)) is not None and first[(d, ph)] <= 20.0
+    ]
+    rows = []
+    for d, ph, size in cases:
+        ep = bt.Episode(
+            "push",
+            ORACLE_STEPS,
+            push_direction=d,
+            push_size=size,
+            push_phase=ph,
+            push_step=ORACLE_PUSH_STEP,
+        )
+        knots = (ORACLE_PUSH_STEP + ph) * tc + np.arange(kk + 1) * tc / ORACLE_KNOT_DIV
+
+        def schedule(x):  # (NP, 4 kk) offsets at the knots -> (NP, steps, N, 4) gaits
+            x = np.asarray(x, np.float64).reshape(-1, kk, 4)
+            out = np.broadcast_to(p0, (len(x), ORACLE_STEPS, n, 4)).copy()
+            for i in range(len(x)):
+                for j in range(4):
+                    vals = np.append(x[i, :, j], 0.0)
+                    out[i, :, :, j] += np.interp(tglob, knots, vals, left=0.0, right=0.0)
+            return np.clip(out, lo + 1e-3, hi - 1e-3)
+
+        trace = []
+
+        def loss(xs):
+            ms = cl.run_closed_loop(
+                w0, cfg, [ep] * len(xs), gait_params=schedule(xs), nthread=threads
+            )
+            for x, m in zip(np.asarray(xs), ms):
+                trace.append(
+                    dict(
+                        loss=_oracle_loss(m),
+                        success=bool(success(m)),
+                        fell=bool(m["fell"]),
+                        tilt=m["max_support_tilt_deg"],
+                        x=np.asarray(x, np.float64).reshape(kk, 4).tolist(),
+                    )
+                )
+            return np.asarray([t["loss"] for t in trace[-len(ms) :]], np.float32)
+
+        t0 = time.perf_counter()
+        span = np.tile(hi - lo, kk)
+        opt.minimize(
+            loss,
+            -span,
+            span,
+            algo="shade",
+            pop_size=ORACLE_POP,
+            generations=ORACLE_GENERATIONS,
+            seed=0,
+            x0=np.zeros(4 * kk),
+            jax_fn=False,
+        )
+        top = min(trace, key=lambda t: t["loss"])
+        zero = trace[0]  # x0: the base gait without a reaction
+        rows.append(
+            dict(
+                direction=d,
+                phase=ph,
+                size=size,
+                walks=len(trace),
+                held=int(sum(t["success"] for t in trace)),
+                zero={k: zero[k] for k in ("success", "fell", "tilt", "loss")},
+                best=top,
+                least_tilt=min(t["tilt"] for t in trace if t["tilt"] is not None),
+                seconds=time.perf_counter() - t0,
+            )
+        )
+        print(
+            f"oracle {d} {size:g} cm/s at {ph:g}: tilt {zero['tilt']} -> {top['tilt']} "
+            f"deg, {rows[-1]['held']} of {len(trace)} walks held, "
+            f"{rows[-1]['seconds']:.0f} s",
+            flush=True,
+        )
+    return dict(p=p0.tolist(), rows=rows)
+
+
 def search_law(cfg, standard: dict, eps, threads, bound: float) -> dict:
     """SHADE over the eight entries of K in [-bound, bound] (docstring, item 5) about the
     standard section's best gait; its best K and K = 0 on the standard battery's pushes."""
@@ -497,6 +617,10 @@ def main() -> None:
         if "standard" not in out:
             sys.exit("--sections tipping needs standard: run it with standard, or --merge")
         out["tipping"] = tipping(cfg, out["standard"], args.threads)
+    if "oracle" in args.sections:
+        if "tipping" not in out:
+            sys.exit("--sections oracle needs tipping: run it with tipping, or --merge")
+        out["oracle"] = oracle(cfg, out["standard"], out["tipping"], args.threads)
     if "laws" not in args.sections:
         bases = {}
 

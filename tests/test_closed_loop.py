@@ -102,6 +102,38 @@ def test_feedback_sees_the_measured_cop():
     assert -CFG.w < cop[0, 1] < 0
 
 
+def test_gait_params_replays_the_networks_outputs():
+    """A schedule equal to the network's own outputs (recorded with feedback) plays the same
+    servo targets (to float32 rounding: the network's p and theta are one XLA program); a
+    schedule that differs from the second sample on changes
+    them from that sample's interval on, never before; a wrong shape is refused by name."""
+    w = _weights(1.0)
+    eps = [
+        bt.Episode(steps=2),
+        bt.Episode("push", 2, push_direction="back", push_size=10.0, push_step=1),
+    ]
+    net = cl.run_closed_loop(w, CFG, eps, SC, nthread=1, record=True)
+    sched = np.stack([m["params"] for m in net])  # (B, steps, N, 4)
+    again = cl.run_closed_loop(w, CFG, eps, SC, nthread=1, record=True, gait_params=sched)
+    for a, b in zip(net, again):
+        assert a["control"].shape == b["control"].shape
+        np.testing.assert_allclose(b["control"], a["control"], rtol=0, atol=2e-6)
+        assert a["fell"] == b["fell"]
+        assert b["distance_cm"] == pytest.approx(a["distance_cm"], abs=1e-3)
+    moved = sched.copy()
+    moved[:, 1, 1:, 0] += 1.0  # S + 1 cm in step 1 from its second sample on
+    other = cl.run_closed_loop(w, CFG, eps, SC, nthread=1, record=True, gait_params=moved)
+    for i, (a, b) in enumerate(zip(again, other)):
+        t = a["time"]
+        n = min(len(a["control"]), len(b["control"]))
+        diff = np.abs(a["control"][:n] - b["control"][:n]).max(1) > 0
+        assert diff.any()
+        assert t[:n][diff].min() >= CFG.t_cycle - 1e-9  # only from step 1 on
+        np.testing.assert_array_equal(b["params"][1, 1:, 0], moved[i, 1, 1:, 0])
+    with pytest.raises(ValueError, match="gait_params"):
+        cl.run_closed_loop(w, CFG, eps, SC, gait_params=sched[:, :1])
+
+
 def test_measured_cop_in_the_support_frame():
     """A synthetic sensor row: sole yawed 90 deg at (1, 2) cm, both feet loaded; the CoP in
     its frame by hand, and mirrored (y -> -y) for an odd step (right support)."""

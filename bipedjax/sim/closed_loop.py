@@ -98,6 +98,12 @@ def _network_gait(w, zx, zy, rk, tk, config):
     return p, theta
 
 
+@jax.jit
+def _gait_rows(p, tk, config):
+    """theta (B, 10) of the gait p (B, 4) at the time tk."""
+    return gait(jnp.broadcast_to(tk, p.shape[:1]), p, config)[0]
+
+
 def network_gait(weights, zx, zy, k: int, config: Config = Config()):
     """The network's p(k) and joint angles theta(k) for B measured CoPs of sample k.
 
@@ -211,6 +217,7 @@ def run_closed_loop(
     progress: Callable[[int, int], Any] | None = None,
     record: bool = False,
     stats: dict | None = None,
+    gait_params: np.ndarray | None = None,
 ) -> list[dict[str, Any]]:
     """Walk every episode with the network online (module docstring) and measure.
 
@@ -224,6 +231,11 @@ def run_closed_loop(
         ``"time"`` of each episode as the open loop records them, ``"cop"`` (steps (N - 1) + 1, 2)
         the filtered measured CoP at the control samples (cm, support sole frames), and
         ``"params"`` (steps, N, 4) the network's outputs.
+      gait_params: None, or (B, steps, N, 4) cm: the gait parameters (S, H, h, n) of every
+        sample of every step of each episode, played through the WPG in place of the network's
+        outputs from the first step's second sample on (a schedule fixed in advance, as an
+        oracle that knows the episode would play it: the measured CoP is not read). The
+        network still gives the first pose and the nominal distance.
 
     Returns:
       One dict of measures per episode (:func:`bipedjax.sim.batch.finish`), in order.
@@ -236,6 +248,14 @@ def run_closed_loop(
     episodes = list(episodes)
     if not episodes:
         return []
+    if gait_params is not None:
+        gait_params = np.asarray(gait_params, np.float32)
+        want = (len(episodes), max(e.steps for e in episodes), config.n_samples, 4)
+        if gait_params.shape != want or not np.all(np.isfinite(gait_params)):
+            raise ValueError(
+                f"gait_params: allowed a finite array of shape {want} (episodes, steps, "
+                f"samples, (S, H, h, n)), got shape {gait_params.shape}"
+            )
     w = np.asarray(check_weights(weights, config.dim))
     traj = rollout(w, config)
     theta0, points = np.asarray(traj.theta, np.float64), np.asarray(traj.points, np.float64)
@@ -291,11 +311,15 @@ def run_closed_loop(
         return z[:, 0], z[:, 1]
 
     def net_sample(rows: np.ndarray, s: int, k: int) -> None:
-        zx, zy = regressor(rows, s, k)
-        full_x, full_y = np.full(b, ref[0, 0]), np.full(b, ref[0, 1])  # fixed shape: one jit
-        full_x[rows], full_y[rows] = zx, zy
-        p, th = net(full_x, full_y, k)
-        th = th[rows]
+        if gait_params is not None:
+            p = gait_params[:, s, k]
+            th = np.asarray(_gait_rows(p, np.float32(tk[k]), config), np.float64)[rows]
+        else:
+            zx, zy = regressor(rows, s, k)
+            full_x, full_y = np.full(b, ref[0, 0]), np.full(b, ref[0, 1])  # one jit: B rows
+            full_x[rows], full_y[rows] = zx, zy
+            p, th = net(full_x, full_y, k)
+            th = th[rows]
         if k > 0 and sim_config.servo_speed > 0:  # the playback's rate limiter, sample by sample
             th = rate_step(theta[rows, s, k - 1], th, sim_config.servo_speed * (tk[k] - tk[k - 1]))
         params[rows, s, k], theta[rows, s, k] = p[rows], th
