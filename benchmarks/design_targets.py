@@ -685,9 +685,30 @@ def _frontier(payload) -> list[str]:
             "one entry at a time and all eight searched at once on the robot, and gives the "
             "largest gains over the open loop and over the gait without feedback it measured, "
             "and how far one cm of each gait parameter moves the centre of mass at each phase "
-            "of the step (the feedback's lever)."
+            "of the step (the feedback's lever)." + _oracle_reading()
         ]
     return out
+
+
+def _oracle_reading() -> str:
+    """The closed-loop bullet's sentence from docs/FEEDBACK.md's oracle section (or "")."""
+    path = os.path.join(os.path.dirname(__file__), "..", "docs", "data", "feedback_gains.json")
+    if not os.path.exists(path):
+        return ""
+    with open(path) as fh:
+        orc = json.load(fh).get("oracle")
+    if not orc:
+        return ""
+    rows = orc["rows"]
+    sizes = sorted({r["size"] for r in rows})
+    held = sum(1 for r in rows if r["held"])
+    return (
+        " A schedule of the gait parameters searched on the robot for each push, knowing it "
+        "in advance (which can do whatever a feedback law's outputs do in that walk), holds "
+        f"{held} of {len(rows)} pushes of "
+        + " and ".join(f"{v:g}" for v in sizes)
+        + ' cm/s that the base gait does not (docs/FEEDBACK.md, "The reaction\'s ceiling").'
+    )
 
 
 #: Where the dated hand measurements went (docs/log/DESIGN.md, not regenerated).

@@ -980,7 +980,78 @@ def render(out: dict) -> str:
     tip = out.get("tipping")
     if tip:
         lines += _tipping_lines(tip, out.get("runs", {}).get("tipping", "?"))
+    orc = out.get("oracle")
+    if orc:
+        lines += _oracle_lines(orc, out.get("runs", {}).get("oracle", "?"))
     return "\n".join(lines) + "\n"
+
+
+def _deg(v) -> str:
+    return "-" if v is None else f"{v:.2f}"
+
+
+def _oracle_lines(orc: dict, run: str) -> list[str]:
+    """The oracle section: the reaction's ceiling, per push."""
+    rows = orc["rows"]
+    pg = ", ".join(f"{v:.2f}" for v in orc["p"])
+    walks = sum(r["walks"] for r in rows)
+    minutes = sum(r["seconds"] for r in rows) / 60
+    held = [r for r in rows if r["held"]]
+    by = {}
+    for r in rows:
+        by.setdefault(r["size"], []).append(r)
+    reading = "; ".join(
+        f"of the {len(v)} pushes of {k:g} cm/s, {sum(1 for r in v if r['held'])} held by a "
+        f"schedule found, the least tilt found {min(r['least_tilt'] for r in v):.2f}-"
+        f"{max(r['least_tilt'] for r in v):.2f}° (without a reaction "
+        f"{min(r['zero']['tilt'] for r in v):.2f}-{max(r['zero']['tilt'] for r in v):.2f}°)"
+        for k, v in sorted(by.items(), reverse=True)
+    )
+    text = [
+        "## The reaction's ceiling: a schedule that knows the push",
+        "",
+        "A feedback law acts on the robot only through the gait parameters it outputs; in one "
+        "walk its outputs are one schedule p(t). Here, for each push, SHADE (bipedjax's own, "
+        f"`minimize` on a NumPy objective; NP {ORACLE_POP}, {ORACLE_GENERATIONS} generations, "
+        "the schedule without a reaction as member 0) searches offsets of all four parameters "
+        f"after the push, piecewise linear between {ORACLE_KNOTS} knots Tc/{ORACLE_KNOT_DIV} "
+        "apart from the push's start and back to the base gait at the next, each offset "
+        "within the box's width and p clipped to the box, walked on the robot "
+        "(`run_closed_loop(..., gait_params=...)`, which plays the schedule through the WPG "
+        "and IK in place of the network's outputs). The schedule knows the push in advance "
+        "and needs no sensor, so it can do what any feedback of the measured CoP can, and "
+        f"more. Base gait p = ({pg}) cm (the standard section's best), walks of "
+        f"{ORACLE_STEPS} steps with the push in step {ORACLE_PUSH_STEP}; the loss is "
+        "failure, fall, distance shortfall and the support sole's largest tilt "
+        f"({walks} walks, {minutes:.0f} min; run {run}).",
+        "",
+        f"**Reading**: {reading}. "
+        + (
+            "No schedule found holds any of these pushes: within this search, no reaction "
+            "through the gait parameters, with or without the measured CoP, makes them held."
+            if not held
+            else f"{len(held)} of the {len(rows)} pushes are held by a schedule found ("
+            + ", ".join(f"{r['direction']} {r['size']:g} cm/s at {r['phase']:g}" for r in held)
+            + "): there a reaction through the gait parameters holds what the base gait does "
+            "not, beyond the tipping section's flat-footed bound. A feedback law of the NARX "
+            "would have to produce such a schedule from what it measures: its p(k) is a "
+            "function of x_real(k-1), y_real(k-1), x_ref(k), y_ref(k) alone (MODEL.md §5, no "
+            "other state), so of the CoP and the step's phase, not of the time since the push."
+        ),
+        "",
+        "| push | at t/Tc | cm/s | without a reaction: tilt °, fell | best schedule found: "
+        "tilt °, fell, held | walks held of walked |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        z, b = r["zero"], r["best"]
+        text.append(
+            f"| {r['direction']} | {r['phase']:g} | {r['size']:g} | {_deg(z['tilt'])}, "
+            f"{'yes' if z['fell'] else 'no'} | {_deg(b['tilt'])}, "
+            f"{'yes' if b['fell'] else 'no'}, {'yes' if b['success'] else 'no'} | "
+            f"{r['held']}/{r['walks']} |"
+        )
+    return text + [""]
 
 
 def _tipping_lines(tip: dict, run: str) -> list[str]:

@@ -20,6 +20,9 @@ x_real(-1) = x_ref(0) (MODEL.md §5), so p(0) and the first pose are the open lo
 step boundary the network's state (the last measured CoPs, each in the frame of the sole it
 was measured on) carries over. A network whose feedback weights (the first two rows of V)
 are zero computes the same p(k) whatever it measures: its closed loop is its open loop.
+
+``gait_params`` replaces the network's outputs by a schedule given in advance (an oracle's,
+benchmarks/feedback_gains.py): the same WPG, IK, servo targets and measures.
 """
 
 from __future__ import annotations
@@ -314,6 +317,11 @@ def run_closed_loop(
         if gait_params is not None:
             p = gait_params[:, s, k]
             th = np.asarray(_gait_rows(p, np.float32(tk[k]), config), np.float64)[rows]
+            if not np.all(np.isfinite(th)):
+                raise ValueError(
+                    f"gait_params: step {s}, sample {k} has a gait the legs cannot reach "
+                    "(non-finite joint angles)"
+                )
         else:
             zx, zy = regressor(rows, s, k)
             full_x, full_y = np.full(b, ref[0, 0]), np.full(b, ref[0, 1])  # one jit: B rows
