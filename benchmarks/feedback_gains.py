@@ -1036,7 +1036,9 @@ def _oracle_lines(orc: dict, run: str) -> list[str]:
             "not, beyond the tipping section's flat-footed bound. A feedback law of the NARX "
             "would have to produce such a schedule from what it measures: its p(k) is a "
             "function of x_real(k-1), y_real(k-1), x_ref(k), y_ref(k) alone (MODEL.md §5, no "
-            "other state), so of the CoP and the step's phase, not of the time since the push."
+            "other state), so of the CoP and the step's phase, not of the time since the push. "
+            "A NARX fitted by hand to these schedules held none of the pushes: "
+            "[log/DESIGN.md](log/DESIGN.md#a-narx-fitted-to-the-oracles-schedules-2026-12-24)."
         ),
         "",
         "| push | at t/Tc | cm/s | without a reaction: tilt °, fell | best schedule found: "
