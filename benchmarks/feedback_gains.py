@@ -597,30 +597,26 @@ def main() -> None:
     if args.merge and os.path.exists(args.out):
         with open(args.out) as fh:
             out = json.load(fh)
-    if "grid" in args.sections:
-        out["grid"] = constant_grid(cfg, eps, args.threads)
-    if "standard" in args.sections:
-        if "grid" not in out:
-            sys.exit("--sections standard needs the grid: run it with grid, or --merge a file")
-        out["standard"] = grid_on_standard(cfg, out["grid"], args.threads)
-    if "search" in args.sections:
-        if "standard" not in out:
-            sys.exit("--sections search needs standard: run it with standard, or --merge a file")
-        out["search"] = [
-            search_law(cfg, out["standard"], eps, args.threads, b) for b in SEARCH_BOUNDS
-        ]
-    if "authority" in args.sections:
-        if "standard" not in out:
-            sys.exit("--sections authority needs standard: run it with standard, or --merge")
-        out["authority"] = authority(cfg, out["standard"])
-    if "tipping" in args.sections:
-        if "standard" not in out:
-            sys.exit("--sections tipping needs standard: run it with standard, or --merge")
-        out["tipping"] = tipping(cfg, out["standard"], args.threads)
-    if "oracle" in args.sections:
-        if "tipping" not in out:
-            sys.exit("--sections oracle needs tipping: run it with tipping, or --merge")
-        out["oracle"] = oracle(cfg, out["standard"], out["tipping"], args.threads)
+    sections = {  # each section: the section it reads, and what computes it
+        "grid": (None, lambda: constant_grid(cfg, eps, args.threads)),
+        "standard": ("grid", lambda: grid_on_standard(cfg, out["grid"], args.threads)),
+        "search": (
+            "standard",
+            lambda: [search_law(cfg, out["standard"], eps, args.threads, b) for b in SEARCH_BOUNDS],
+        ),
+        "authority": ("standard", lambda: authority(cfg, out["standard"])),
+        "tipping": ("standard", lambda: tipping(cfg, out["standard"], args.threads)),
+        "oracle": (
+            "tipping",
+            lambda: oracle(cfg, out["standard"], out["tipping"], args.threads),
+        ),
+    }
+    for name, (need, compute) in sections.items():
+        if name not in args.sections:
+            continue
+        if need is not None and need not in out:
+            sys.exit(f"--sections {name} needs {need}: run it with {need}, or --merge a file")
+        out[name] = compute()
     if "laws" not in args.sections:
         bases = {}
 
