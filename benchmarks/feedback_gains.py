@@ -47,8 +47,9 @@ and delayed, in place of the model's ZMP).
    pushes any gait of this family holds without a reaction, and what that leaves of
    docs/DESIGN.md's battery target.
 8. **The reaction's ceiling** (``--sections oracle``, after ``tipping``): for each push of
-   30 cm/s (and of 20 cm/s where the tipping section's walks rotate the base gait's sole), at
-   phases :data:`ORACLE_PHASES` of the step, SHADE searches a schedule of offsets of all four
+   :data:`ORACLE_SIZES` (and of 20 cm/s where the tipping section's walks rotate the base
+   gait's sole), at phases :data:`ORACLE_PHASES` of the step, in each direction, SHADE
+   searches a schedule of offsets of all four
    gait parameters after the push (piecewise linear, :data:`ORACLE_KNOTS` knots Tc /
    :data:`ORACLE_KNOT_DIV` apart from the push's start, then back to the base gait), walked on
    the robot (``run_closed_loop(..., gait_params=...)``). A feedback law's outputs in one
@@ -370,6 +371,9 @@ def tipping(cfg, standard: dict, threads) -> dict:
 ORACLE_STEPS, ORACLE_PUSH_STEP, ORACLE_KNOTS, ORACLE_KNOT_DIV = 6, 2, 6, 4
 ORACLE_POP, ORACLE_GENERATIONS = 16, 30
 ORACLE_PHASES = (0.25, 0.75)
+#: The oracle's push sizes in every direction at those phases (cm/s; the standard battery's
+#: two largest, beyond the tipping section's flat-footed bound).
+ORACLE_SIZES = (30.0, 45.0)
 
 
 def _oracle_loss(m: dict) -> float:
@@ -394,7 +398,7 @@ def oracle(cfg, standard: dict, tip: dict, threads) -> dict:
     n, tc, kk = cfg.n_samples, float(cfg.t_cycle), ORACLE_KNOTS
     tglob = np.arange(ORACLE_STEPS)[:, None] * tc + np.asarray(sample_times(cfg))[None, :]
     first = {(r["direction"], r["phase"]): r["first_rotated"] for r in tip["rows"]}
-    cases = [(d, ph, 30.0) for ph in ORACLE_PHASES for d in bt.DIRECTIONS]
+    cases = [(d, ph, v) for v in ORACLE_SIZES for ph in ORACLE_PHASES for d in bt.DIRECTIONS]
     cases += [  # 20 cm/s where the walks of the tipping section rotate the base gait's sole
         (d, ph, 20.0)
         for ph in ORACLE_PHASES
