@@ -690,6 +690,11 @@ def _frontier(payload) -> list[str]:
     return out
 
 
+def _and(words: list[str]) -> str:
+    """ "a", "a and b", "a, b and c"."""
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
+
+
 def _oracle_reading() -> str:
     """The closed-loop bullet's sentence from docs/FEEDBACK.md's oracle section (or "")."""
     path = os.path.join(os.path.dirname(__file__), "..", "docs", "data", "feedback_gains.json")
@@ -705,8 +710,7 @@ def _oracle_reading() -> str:
     return (
         " A schedule of the gait parameters searched on the robot for each push, knowing it "
         "in advance (which can do whatever a feedback law's outputs do in that walk), holds "
-        f"{held} of {len(rows)} pushes of "
-        + " and ".join(f"{v:g}" for v in sizes)
+        f"{held} of {len(rows)} pushes of {_and([f'{v:g}' for v in sizes])}"
         + ' cm/s that the base gait does not (docs/FEEDBACK.md, "The reaction\'s ceiling").'
     )
 

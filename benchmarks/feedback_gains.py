@@ -1037,7 +1037,8 @@ def _oracle_lines(orc: dict, run: str) -> list[str]:
             "would have to produce such a schedule from what it measures: its p(k) is a "
             "function of x_real(k-1), y_real(k-1), x_ref(k), y_ref(k) alone (MODEL.md §5, no "
             "other state), so of the CoP and the step's phase, not of the time since the push. "
-            "A NARX fitted by hand to these schedules held none of the pushes: "
+            "A NARX fitted by hand to the schedules of the 20 and 30 cm/s pushes (the same "
+            "schedules, found before the 45 cm/s ones were added) held none of the pushes: "
             "[log/DESIGN.md](log/DESIGN.md#a-narx-fitted-to-the-oracles-schedules-2026-12-24)."
         ),
         "",
@@ -1133,17 +1134,17 @@ def _tipping_lines(tip: dict, run: str) -> list[str]:
     if t:
         top_n, need = n_std - len(lost) + most["held"], math.ceil(t["target"] * n_std - 1e-9)
         text[-1] += (
-            f". A gait of this family then reaches at most {top_n}/{n_std} = "
+            f". A gait of the grid then reaches at most {top_n}/{n_std} = "
             f"{100 * ceiling:.1f} % of the standard battery; docs/DESIGN.md's target, "
             f"{100 * t['target']:.1f} % ({t['baseline']} {100 * t['rate']:.1f} % + 15 points), "
             f"needs {need} of {n_std}"
             + (
-                ": out of this family's reach without holding pushes of "
+                ": out of the grid's reach without holding pushes of "
                 + " and ".join(f"{v:g}" for v in sizes)
                 + " cm/s flat-footed, by a ZMP far from the pushed edge at the push (the "
                 "any-ZMP column) or by a reaction within the push's tenth of a second."
                 if top_n < need
-                else f": a gait of this family reaches it only if it loses at most "
+                else f": a gait of the grid reaches it only if it loses at most "
                 f"{top_n - need} of the battery's other {n_std - len(lost)} episodes and holds "
                 f"as many of the large pushes as the grid's best ({most['held']})."
             )

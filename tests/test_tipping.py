@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import bipedjax as bj
+from bipedjax.errors import ParamError
 from bipedjax.model.zmp import point_masses
 from bipedjax.study import tipping as tp
 
@@ -95,6 +96,30 @@ def test_tip_bound_is_zero_with_the_zmp_at_the_edge():
     pts = _pose(config)
     b = tp.tip_bound(pts, (5.0, 0.0), 5.0, (1.0, 0.0), config, duration=T_PUSH, angle_deg=2.0)
     assert (b.onset, b.limit) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        ({"points": np.zeros((6, 3))}, "points"),
+        ({"u": (1.0, 1.0)}, "u"),
+        ({"duration": 0.0}, "duration"),
+        ({"angle_deg": -1.0}, "angle_deg"),
+    ],
+)
+def test_tip_bound_refuses_bad_input_by_name(kw, name):
+    config = bj.Config()
+    args = dict(points=_pose(config), u=(1.0, 0.0), duration=T_PUSH, angle_deg=2.0) | kw
+    with pytest.raises(ParamError, match=name):
+        tp.tip_bound(
+            args["points"],
+            (0.0, 0.0),
+            5.0,
+            args["u"],
+            config,
+            duration=args["duration"],
+            angle_deg=args["angle_deg"],
+        )
 
 
 def test_support_extent_single_and_double_support():

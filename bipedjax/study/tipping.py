@@ -35,6 +35,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from bipedjax.errors import ParamError
 from bipedjax.model import Config
 from bipedjax.model.kinematics import phase
 from bipedjax.model.zmp import point_masses
@@ -98,8 +99,18 @@ def tip_bound(
 
     Returns:
       :class:`TipBound`; onset = limit = 0 where the nominal ZMP is not inside the edge.
+
+    Raises:
+      ParamError: points not (7, 3) finite, u not a unit vector, duration or angle_deg not > 0.
     """
-    pts = np.asarray(points, np.float64).reshape(7, 3)
+    pts = np.asarray(points, np.float64)
+    if pts.shape != (7, 3) or not np.all(np.isfinite(pts)):
+        raise ParamError("points", pts.shape, "allowed a finite (7, 3) array of mass points, cm")
+    if np.asarray(u).shape != (2,) or not abs(math.hypot(float(u[0]), float(u[1])) - 1) < 1e-6:
+        raise ParamError("u", u, "allowed a unit vector (x, y)")
+    for name, v in (("duration", duration), ("angle_deg", angle_deg)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ParamError(name, v, "allowed a finite number > 0")
     m = np.asarray(point_masses(config), np.float64)
     ux, uy = float(u[0]), float(u[1])
     mass, g, dt = float(m.sum()), float(config.g), float(duration)
