@@ -1105,7 +1105,8 @@ def _tipping_lines(tip: dict, run: str) -> list[str]:
         f"{TIP_SIZES[1] - TIP_SIZES[0]:g} ({len(rows) * len(TIP_SIZES)} walks, "
         f"{tip['seconds']:.0f} s; run {run}).",
         "",
-        f"**Reading**: the walks' first rotating push is within ±25 % of the rigid bound in "
+        "**Reading**: the walks' first push that rotates the sole (or fells the robot) is "
+        "within ±25 % of the rigid bound in "
         f"{near} of {len(rel)} cells; it is more than 1.5 x the bound in {len(above)} ("
         + ", ".join(f"{r['direction']} at phase {r['phase']:g}" for r in above)
         + ": in single support a push toward the swing sole, which is "
@@ -1154,7 +1155,7 @@ def _tipping_lines(tip: dict, run: str) -> list[str]:
     text += [
         "",
         "| push | at t/Tc | d cm | onset cm/s | 2° bound cm/s | any ZMP cm/s | grid's largest "
-        "bound cm/s | walks: first rotating cm/s | walks: largest held cm/s |",
+        "bound cm/s | walks: first rotated or fell, cm/s | walks: largest held cm/s |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
