@@ -19,6 +19,10 @@ from bipedjax.runner.machine import machine_info
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+#: docs/DESIGN.md's baselines, beside which every design run is judged.
+DESIGN_BASELINES = ("zero weights", "best constant gait", "preview control")
+
+
 def git_commit(rev: str = "HEAD") -> str:
     """The short hash of ``rev`` in this repository ("" outside a git checkout)."""
     return subprocess.run(

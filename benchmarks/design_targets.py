@@ -37,6 +37,8 @@ import numpy as np
 
 from bipedjax.xla_setup import configure_cpu
 
+from _common import DESIGN_BASELINES as BASE
+
 #: Gaits per batched rollout of the standard battery (memory: one walking step of sensors of
 #: gaits x 103 episodes).
 GROUP = 5
@@ -262,17 +264,20 @@ def _median_run(payload) -> int:
     return int(np.argsort(key, kind="stable")[(len(runs) - 1) // 2])
 
 
-BASE = ("zero weights", "best constant gait", "preview control")
+def _feedback_section(name: str) -> dict | None:
+    """Section ``name`` of docs/data/feedback_gains.json (benchmarks/feedback_gains.py), or
+    None without the file or the section."""
+    path = os.path.join(os.path.dirname(__file__), "..", "docs", "data", "feedback_gains.json")
+    if not os.path.exists(path):
+        return None
+    with open(path) as fh:
+        return json.load(fh).get(name)
 
 
 def _tipping_ceiling(target: float) -> str:
     """What docs/FEEDBACK.md's tipping section leaves of the battery ``target`` (a success
     rate), or "" without that section."""
-    path = os.path.join(os.path.dirname(__file__), "..", "docs", "data", "feedback_gains.json")
-    if not os.path.exists(path):
-        return ""
-    with open(path) as fh:
-        tip = json.load(fh).get("tipping")
+    tip = _feedback_section("tipping")
     if not tip or "grid_big" not in tip:
         return ""
     big, n = tip["grid_big"], tip["standard_episodes"]
@@ -281,7 +286,8 @@ def _tipping_ceiling(target: float) -> str:
     return (
         f" The standard pushes above {big['above']:g} cm/s ({big['pushes']} of the 80) tip "
         "the support sole of the constant gaits of the box: walked, the "
-        f"{len(big['gaits'])} gaits of docs/FEEDBACK.md's grid hold at most {most} of them, and the rigid "
+        f"{len(big['gaits'])} gaits of docs/FEEDBACK.md's grid hold at most {most} of them, "
+        "and the rigid "
         f"robot's bound of a {len(tip['grid'])}^4 grid is at most {bound:.1f} cm/s in every "
         'push direction and phase (docs/FEEDBACK.md, "How large a push the robot takes '
         'flat-footed"); such a gait reaches at most '
@@ -697,11 +703,7 @@ def _and(words: list[str]) -> str:
 
 def _oracle_reading() -> str:
     """The closed-loop bullet's sentence from docs/FEEDBACK.md's oracle section (or "")."""
-    path = os.path.join(os.path.dirname(__file__), "..", "docs", "data", "feedback_gains.json")
-    if not os.path.exists(path):
-        return ""
-    with open(path) as fh:
-        orc = json.load(fh).get("oracle")
+    orc = _feedback_section("oracle")
     if not orc:
         return ""
     rows = orc["rows"]

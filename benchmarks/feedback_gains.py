@@ -79,14 +79,14 @@ import numpy as np
 import bipedjax as bj
 from bipedjax.sim import battery as bt
 from bipedjax.sim import closed_loop as cl
-from bipedjax.sim.batch import run_episodes, run_gaits, success
+from bipedjax.sim.batch import DISTANCE_FRACTION, run_episodes, run_gaits, success
 from bipedjax import optimizers as opt
 from bipedjax.study import analysis as an
 from bipedjax.study.physics_search import episode_loss
 from bipedjax.study.design import DESIGN_DOUBLE_SUPPORT
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import git_commit, meta, write_json  # noqa: E402
+from _common import DESIGN_BASELINES, git_commit, meta, write_json  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
@@ -164,6 +164,11 @@ def _is_mid(p) -> bool:
     return bool(np.allclose(p, np.add(LO_HI[0], LO_HI[1]) / 2))
 
 
+def standard_best(standard: dict) -> dict:
+    """The standard section's best gait: most successes, then fewest falls."""
+    return max(standard["gaits"], key=lambda x: (x["success"], -x["fell"]))
+
+
 def grid_on_standard(cfg, grid: dict, threads) -> dict:
     """The grid's :data:`STANDARD_TOP` best gaits and its mid-range one, open loop on the
     standard battery (seed 0, 20 steps), all gaits x episodes in one batched rollout."""
@@ -211,7 +216,7 @@ def authority(cfg, standard: dict) -> dict:
     from bipedjax.model import sample_times
     from bipedjax.model.zmp import point_masses
 
-    best = max(standard["gaits"], key=lambda x: (x["success"], -x["fell"]))
+    best = standard_best(standard)
     masses = jnp.asarray(point_masses(cfg), jnp.float32)
     t = np.asarray(sample_times(cfg))
 
@@ -249,8 +254,6 @@ def authority(cfg, standard: dict) -> dict:
 #: the box, INSET inside its bounds).
 TIP_SIZES = tuple(float(v) for v in np.arange(2.5, 47.5, 2.5))
 TIP_GRID = (0.05, 0.275, 0.5, 0.725, 0.95)
-#: docs/DESIGN.md's baselines (benchmarks/design_targets.py's BASE).
-DESIGN_BASELINES = ("zero weights", "best constant gait", "preview control")
 
 
 def _tip_rows(cfg, p) -> list[dict]:
@@ -288,7 +291,7 @@ def _tip_rows(cfg, p) -> list[dict]:
 
 def tipping(cfg, standard: dict, threads) -> dict:
     """The rigid robot's push bound against the walks (docstring, item 7)."""
-    best = max(standard["gaits"], key=lambda x: (x["success"], -x["fell"]))
+    best = standard_best(standard)
     p = np.asarray(best["p"], np.float64)
     rows = _tip_rows(cfg, p)
     lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
@@ -382,7 +385,7 @@ def _oracle_loss(m: dict) -> float:
     tilt = m["max_support_tilt_deg"]
     tilt = 30.0 if tilt is None else min(float(tilt), 30.0)
     r = m.get("distance_ratio")
-    short = 1.0 if r is None else min(1.0, max(0.0, 0.9 - r) / 0.3)
+    short = 1.0 if r is None else min(1.0, max(0.0, DISTANCE_FRACTION - r) / 0.3)
     return float(not success(m)) + 0.5 * float(m["fell"]) + 0.5 * short + 0.1 * tilt
 
 
@@ -391,7 +394,7 @@ def oracle(cfg, standard: dict, tip: dict, threads) -> dict:
     offsets after it, searched on the robot, that knows the push in advance."""
     from bipedjax.model import sample_times
 
-    best = max(standard["gaits"], key=lambda x: (x["success"], -x["fell"]))
+    best = standard_best(standard)
     p0 = np.asarray(best["p"], np.float64)
     lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
     w0 = an.feedback_gait_weights(p0, np.zeros((4, 2)), cfg)
@@ -484,7 +487,7 @@ def oracle(cfg, standard: dict, tip: dict, threads) -> dict:
 def search_law(cfg, standard: dict, eps, threads, bound: float) -> dict:
     """SHADE over the eight entries of K in [-bound, bound] (docstring, item 5) about the
     standard section's best gait; its best K and K = 0 on the standard battery's pushes."""
-    best = max(standard["gaits"], key=lambda x: (x["success"], -x["fell"]))
+    best = standard_best(standard)
     lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
     p = np.clip(np.asarray(best["p"], np.float64), lo + INSET * (hi - lo), hi - INSET * (hi - lo))
     trace = []

@@ -11,6 +11,7 @@ import pytest
 import bipedjax as bj
 from bipedjax.errors import ParamError
 from bipedjax.model.zmp import point_masses
+from bipedjax.study import analysis as an
 from bipedjax.study import tipping as tp
 
 T_PUSH = 0.05
@@ -18,8 +19,6 @@ T_PUSH = 0.05
 
 def _pose(config):
     """(7, 3) the mass points of the mid-range constant gait at a quarter step, cm."""
-    from bipedjax.study import analysis as an
-
     lo, hi = np.asarray(config.lo), np.asarray(config.hi)
     r = bj.rollout(an.constant_gait_weights(0.5 * (lo + hi), config), config)
     return np.asarray(r.points, np.float64)[len(r.times) // 4]
