@@ -122,7 +122,7 @@ _DEVICES = textwrap.dedent("""
 
             return call
 
-    loop._compile_in_background = lambda lower: Spied(real(lower))
+    loop._compile_in_background = lambda *a, **k: Spied(real(*a, **k))
 
     def fn(x):  # Rastrigin summed in a fixed order: batch-size invariant arithmetic
         t = x * x - 10.0 * jnp.cos(2 * jnp.pi * x)

@@ -83,7 +83,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         cache = configure_cache()
         if cache is not None:  # the time-only tables of a config too (their trace is costly)
             keep_tables_in(os.path.join(cache, "bipedjax-tables"))
-        status = _run(args, prog)
+        status = _guarded(args, prog)
         check_interrupt()
         return status
     except KeyboardInterrupt as err:
@@ -118,20 +118,17 @@ def _join(args, cluster: distributed.Cluster | None) -> bool:
         raise EnvironmentFailure(str(e).replace("coordinator=", "--coordinator ", 1)) from None
 
 
-def _run(args, prog: str) -> int:
-    """The command, in this process or, with --coordinator (or SLURM), in several."""
+def _command(args, prog: str):
+    """The command to run: in this process or, with --coordinator (or SLURM), in several (under
+    the supervisor, or joined to the others and run as SPMD)."""
     if args.command not in _MULTIPROCESS:
-        return _guarded(args, prog, COMMANDS[args.command])
-
-    def command(a) -> int:
-        cluster = _cluster(a)
-        if cluster is not None and not os.environ.get(supervisor.SUPERVISED):
-            return supervisor.supervise(a.argv, prog)  # native crashes: one line, status 1
-        if not _join(a, cluster):
-            return COMMANDS[a.command](a)
-        return _failed_leave(_guarded(a, prog, lambda b: _spmd(b, prog)))
-
-    return _guarded(args, prog, command)
+        return COMMANDS[args.command]
+    cluster = _cluster(args)
+    if cluster is not None and not os.environ.get(supervisor.SUPERVISED):
+        return lambda a: supervisor.supervise(a.argv, prog)  # native crashes: one line, status 1
+    if not _join(args, cluster):
+        return COMMANDS[args.command]
+    return lambda a: _failed_leave(_guarded(a, prog, lambda b: _spmd(b, prog)))
 
 
 #: The flags that may differ between the processes of one command (the rest must not).
@@ -230,7 +227,9 @@ _MEMORY_HINTS = {
 }
 
 
-def _guarded(args, prog: str, command) -> int:
+def _guarded(args, prog: str, command=None) -> int:
+    """``command(args)`` (None: :func:`_command`'s), its errors one line and a status."""
+
     def fail(status: int, text: str) -> int:
         lines = text.strip().splitlines() or ["?"]
         line = lines[0] + (" (...)" if len(lines) > 1 else "")
@@ -239,7 +238,7 @@ def _guarded(args, prog: str, command) -> int:
 
     debug = bool(os.environ.get("BIPEDJAX_DEBUG"))
     try:
-        return command(args)
+        return (command or _command(args, prog))(args)
     except ArgError as e:
         return fail(2, str(e))
     except files.WeightsError as e:

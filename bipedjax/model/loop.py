@@ -414,7 +414,11 @@ def fitness(weights, config: Config = Config(), tables: LoopTables | None = None
     Returns:
       (...,) float32 E, cm^2; +inf where E is not finite.
     """
-    return objective_terms(weights, config, tables)[..., 0]
+    w = check_weights(weights, config.dim)
+    tables = loop_tables(config) if tables is None else tables
+    return _objective_terms_rows(w.reshape((-1, w.shape[-1])), config, tables)[:, 0].reshape(
+        w.shape[:-1]
+    )
 
 
 def robust_loop(

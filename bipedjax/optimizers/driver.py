@@ -110,37 +110,46 @@ def control(n_active: int, tol: float = 0.0, atol: float = 0.0, start: bool = Fa
     return Control(jnp.int32(n_active), jnp.float32(tol), jnp.float32(atol), jnp.bool_(start))
 
 
-def _call(fn, x: jax.Array) -> jax.Array:
-    """``fn`` on the flat ``(R, NP, D)`` population: one call of ``(R NP, D)``, back to (R, NP)."""
-    r, n, d = x.shape
-    f = jnp.asarray(fn(x.reshape(r * n, d)))
-    if f.shape != (r * n,):
-        raise ValueError(f"fn must map (M, D) = {(r * n, d)} to (M,), got shape {f.shape}")
-    return f.reshape(r, n)
+def _generation(algo: Algorithm, fn, keys, params, init_keys, ctl: Control, stopping: bool, carry):
+    """One generation of R runs, the while body of :func:`_chunk`: vmapped ask, ONE call of fn
+    over all runs (the flat ``(R NP, D)`` population), vmapped tell; its History entries.
 
-
-def _generation(algo: Algorithm, fn, states, keys, params, init_keys=None, start=None):
-    """One generation of R runs: vmapped ask, ONE call of fn over all runs, vmapped tell.
-
-    With ``init_keys`` (R, 2) and a traced bool ``start``: when ``start``, the same call of fn
+    ``carry``: (states, best, mean, i). With ``init_keys`` (R, 2) and ``ctl.start``, step 0
     evaluates the states' own population instead and the result is ``init``'s state of it (a
     ``lax.cond`` between init and tell, so neither runs in vain), so that a run's first chunk
-    program also starts it (fn is compiled once, not twice).
+    program also starts it (fn is compiled once, not twice). With ``stopping``, runs that
+    have converged keep their state.
     """
+    states, best, mean, i = carry
+    start = ctl.start & (i == 0)
     gen_keys = jax.vmap(jax.random.fold_in)(keys, states.generation)
     x, asked = jax.vmap(algo.ask, in_axes=(0, 0, None))(gen_keys, states, params)
     if init_keys is not None:
         x = jnp.where(start, states.population, x)
-    f = _call(fn, x)
+    r, n, d = x.shape
+    f = jnp.asarray(fn(x.reshape(r * n, d)))
+    if f.shape != (r * n,):
+        raise ValueError(f"fn must map (M, D) = {(r * n, d)} to (M,), got shape {f.shape}")
+    f = f.reshape(r, n)
     tell = jax.vmap(algo.tell, in_axes=(0, 0, 0, None))
     if init_keys is None:
-        return tell(x, f, asked, params)
-    init = jax.vmap(algo.init, in_axes=(0, 0, 0, 0, 0, None))
-    return jax.lax.cond(
-        start,
-        lambda: init(init_keys, x, f, states.lower, states.upper, params),
-        lambda: tell(x, f, asked, params),
-    )
+        new = tell(x, f, asked, params)
+    else:
+        init = jax.vmap(algo.init, in_axes=(0, 0, 0, 0, 0, None))
+        new = jax.lax.cond(
+            start,
+            lambda: init(init_keys, x, f, states.lower, states.upper, params),
+            lambda: tell(x, f, asked, params),
+        )
+    if stopping:
+        done = converged(states.fitness, ctl.tol, ctl.atol) & ~start  # (R,)
+        new = jax.tree.map(
+            lambda a, b: jnp.where(jnp.reshape(done, done.shape + (1,) * (a.ndim - 1)), b, a),
+            new,
+            states,
+        )
+    mean = mean.at[:, i].set(jnp.mean(new.fitness, axis=-1))
+    return new, best.at[:, i].set(new.best_f), mean, i + 1
 
 
 def converged(fitness: jax.Array, tol, atol) -> jax.Array:
@@ -157,20 +166,7 @@ def _chunk(
     its History entry is that of the initial population, as :func:`run` reports it.
     """
 
-    def body(carry):
-        s, best, mean, i = carry
-        start = ctl.start & (i == 0)
-        new = _generation(algo, fn, s, keys, params, init_keys, start)
-        if stopping:  # runs that have converged keep their state
-            done = converged(s.fitness, ctl.tol, ctl.atol) & ~start  # (R,)
-            new = jax.tree.map(
-                lambda a, b: jnp.where(jnp.reshape(done, done.shape + (1,) * (a.ndim - 1)), b, a),
-                new,
-                s,
-            )
-        mean = mean.at[:, i].set(jnp.mean(new.fitness, axis=-1))
-        return new, best.at[:, i].set(new.best_f), mean, i + 1
-
+    body = functools.partial(_generation, algo, fn, keys, params, init_keys, ctl, stopping)
     hist = jnp.full((*states.best_f.shape, n_gen), jnp.nan, jnp.float32)
     states, best, mean, _ = jax.lax.while_loop(
         lambda c: c[3] < ctl.n_active, body, (states, hist, hist, jnp.int32(0))
@@ -199,12 +195,13 @@ RUNS = PartitionSpec("runs")
 REPLICATED = PartitionSpec()
 
 
-def _on_mesh(local, mesh: Mesh | None, n_split: int, *args):
-    """``local(*args)``, or its ``shard_map`` over ``mesh`` (the first ``n_split`` args split)."""
+def _on_mesh(local, mesh: Mesh | None, n_split: int, n_args: int):
+    """``local``, or its ``shard_map`` over ``mesh`` (its first ``n_split`` of ``n_args`` args
+    split by runs)."""
     if mesh is None:
-        return local(*args)
-    specs = (RUNS,) * n_split + (REPLICATED,) * (len(args) - n_split)
-    return jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=RUNS, check_vma=False)(*args)
+        return local
+    specs = (RUNS,) * n_split + (REPLICATED,) * (n_args - n_split)
+    return jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=RUNS, check_vma=False)
 
 
 @functools.partial(jax.jit, static_argnames=("algo", "pop_size", "mode", "mesh"))
@@ -212,7 +209,7 @@ def seed_program(algo, keys, lower, upper, params, population, x0, pop_size, mod
     """:func:`_seed` compiled (on ``mesh``: split by runs): the (R, 2) seed keys' states before
     their first evaluation, their init keys and their loop keys."""
     local = functools.partial(_seed, algo, pop_size=pop_size, mode=mode)
-    return _on_mesh(local, mesh, 3, keys, population, x0, lower, upper, params)
+    return _on_mesh(local, mesh, 3, 6)(keys, population, x0, lower, upper, params)
 
 
 @functools.partial(jax.jit, static_argnames=("algo", "n_gen", "stopping", "mesh"))
@@ -220,7 +217,7 @@ def chunk_program(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh=Non
     """:func:`_chunk` compiled (on ``mesh``: split by runs), the program every chunk of a run
     calls; ``starts``: the runs' init keys where ``ctl.start`` may be set."""
     local = functools.partial(_chunk, algo, n_gen=n_gen, stopping=stopping)
-    return _on_mesh(local, mesh, 3, states, keys, starts, fn, params, ctl)
+    return _on_mesh(local, mesh, 3, 6)(states, keys, starts, fn, params, ctl)
 
 
 def chunk_statics(chunk: int, generations: int, tol: float, atol: float) -> dict:

@@ -60,8 +60,9 @@ __all__ = ["run"]
 _RAISED = "raised"  # shared instead of a stop where process 0's callback raised
 
 
-def _compile_in_background(lower: Callable) -> concurrent.futures.Future:
-    """``lower().compile()`` on a daemon thread: a Future of the compiled program (or its error).
+def _compile_in_background(lower: Callable, *args, **kwargs) -> concurrent.futures.Future:
+    """``lower(*args, **kwargs).compile()`` on a daemon thread: a Future of the compiled
+    program (or its error).
 
     XLA compiles without the GIL, so the caller's own work (drawing the populations) goes on
     meanwhile; a repeated call finds JAX's trace, lowering and compilation caches (ms).
@@ -70,7 +71,7 @@ def _compile_in_background(lower: Callable) -> concurrent.futures.Future:
 
     def work():
         try:
-            future.set_result(lower().compile())
+            future.set_result(lower(*args, **kwargs).compile())
         except BaseException as err:  # noqa: BLE001 - delivered to the caller by .result()
             future.set_exception(err)
 
@@ -259,7 +260,7 @@ def run(
         source = source if main else data or None
     compiling = None  # the chunk program (ahead of time), compiled while the seed runs
 
-    def lower():
+    def compile_chunk() -> concurrent.futures.Future:
         LOG.info(
             "%s: compiling %d run(s) x NP = %d, D = %d (%d generations a chunk)",
             algo.name,
@@ -268,14 +269,17 @@ def run(
             lo.shape[0],
             n_gen - 1,
         )
-        return chunk_program.lower(
-            algo, t_fn, *like, t_params, control(n_gen, tol, atol), **statics, starts=like[1]
+        return _compile_in_background(
+            chunk_program.lower,
+            *(algo, t_fn, *like, t_params, control(n_gen, tol, atol)),
+            **statics,
+            starts=like[1],
         )
 
     def program(*args, **kwargs):  # the compiled chunk program (a resumed run: compiled now)
         nonlocal compiling
         if compiling is None:
-            compiling = _compile_in_background(lower)
+            compiling = compile_chunk()
         return compiling.result()(*args, **kwargs)
 
     stopped = False
@@ -300,7 +304,7 @@ def run(
             states, loop_keys = pad((states, loop_keys))
             starts = loop_keys  # a stand-in: no run starts
         else:  # the first chunk evaluates the population and starts the runs (ctl.start)
-            compiling = _compile_in_background(lower)
+            compiling = compile_chunk()
             try:
                 states, starts, loop_keys = seed(keys)
             finally:  # also when the seed raises: a compile thread left running aborts at exit

@@ -352,172 +352,156 @@ def train(
       OSError: the files cannot be written (a full disk: ``errno.ENOSPC``).
     """
     state = (results_name, checkpoint_name)
-    with job(out_dir, state, resume=resume, overwrite=overwrite, log=log) as out:
-        return _train(
-            spec,
-            out and os.path.join(out, checkpoint_name),
-            out and os.path.join(out, results_name),
-            resume,
-            progress,
-            log,
-        )
+    with job(out_dir, state, resume=resume, overwrite=overwrite, log=log) as folder:
+        ck = folder and os.path.join(folder, checkpoint_name)
+        results = folder and os.path.join(folder, results_name)
+        say = log or (lambda s: None)
+        t0 = time.perf_counter()
+        config = spec.config
+        fn = fitness_fn(config)
+        lo, hi = np.full(config.dim, LOWER, np.float32), np.full(config.dim, UPPER, np.float32)
+        params = spec.resolved_params()
+        done = check_resume(spec, ck, results) if resume else None
+        resuming = done is not None
+        if done is None or done < spec.generations:
+            what = f"continuing from generation {done}" if resuming else "starting"
+            say(
+                f"{spec.base_algo.upper()}: compiling ({spec.runs} run(s) x NP = {spec.pop_size}, "
+                f"{config.accel}), then {what}"
+            )
 
+        def warm_up():  # once the optimizer steps (XLA releases the GIL): the winners' rollout
+            with contextlib.suppress(Exception):  # the real call that follows raises it
+                compile_rollout(config)
 
-def _train(
-    spec: TrainSpec,
-    ck: str | None,
-    results: str | None,
-    resume: bool,
-    progress: Callable | None,
-    log: Callable[[str], Any] | None,
-) -> dict[str, Any]:
-    say = log or (lambda s: None)
-    t0 = time.perf_counter()
-    config = spec.config
-    fn = fitness_fn(config)
-    lo, hi = np.full(config.dim, LOWER, np.float32), np.full(config.dim, UPPER, np.float32)
-    params = spec.resolved_params()
-    done = check_resume(spec, ck, results) if resume else None
-    resuming = done is not None
-    if done is None or done < spec.generations:
-        what = f"continuing from generation {done}" if resuming else "starting"
-        say(
-            f"{spec.base_algo.upper()}: compiling ({spec.runs} run(s) x NP = {spec.pop_size}, "
-            f"{config.accel}), then {what}"
-        )
+        warm = threading.Thread(target=warm_up, daemon=True)
 
-    def warm_up():  # once the optimizer steps (XLA releases the GIL): the winners' rollout
-        with contextlib.suppress(Exception):  # the real call that follows raises it
-            compile_rollout(config)
+        def report(p):
+            if warm.ident is None:
+                warm.start()
+            return None if progress is None else progress(p)
 
-    warm = threading.Thread(target=warm_up, daemon=True)
-
-    def report(p):
-        if warm.ident is None:
-            warm.start()
-        return None if progress is None else progress(p)
-
-    try:
-        res = loop.run(
-            spec.base_algo,
-            fn,
-            lo,
-            hi,
-            pop_size=spec.pop_size,
-            generations=spec.generations,
-            seeds=spec.seeds,
-            params=params,
-            chunk=spec.chunk,
-            callback=report,
-            checkpoint=ck,
-            resume=resuming,
-            devices=spec.devices,
-            fingerprint=spec.fingerprint(),
-        )
-    except (ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
-        if not resuming:
-            raise
-        raise ParamError("resume", NO_VALUE, f"cannot resume from {ck}: {e}") from None
-    finally:
-        if hasattr(progress, "close"):
-            progress.close()
-    t_opt = time.perf_counter()
-    if warm.ident is not None:
-        warm.join()
-
-    best_x = np.asarray(res.best_x, np.float32)
-    runs = []
-    polish_s = 0.0
-    if spec.polish_steps:  # its first call compiles the gradient of the loop: say so first
-        say(
-            f"polish: compiling Adam on the gradient ({spec.polish_steps} steps, "
-            f"{config.accel}), then each run's best"
-        )
-    for r, seed in enumerate(spec.seeds):
-        w = best_x[r].copy()
-        terms = _rollout_terms(w, config)
-        if spec.polish_steps:
-            tp = time.perf_counter()
-            p = opt.polish.adam(
+        try:
+            res = loop.run(
+                spec.base_algo,
                 fn,
-                w,
                 lo,
                 hi,
-                steps=spec.polish_steps,
-                learning_rate=spec.polish_lr,
-                max_grad_norm=spec.polish_max_grad_norm,
+                pop_size=spec.pop_size,
+                generations=spec.generations,
+                seeds=spec.seeds,
+                params=params,
+                chunk=spec.chunk,
+                callback=report,
+                checkpoint=ck,
+                resume=resuming,
+                devices=spec.devices,
+                fingerprint=spec.fingerprint(),
             )
-            p_x = np.asarray(p.best_x, np.float32)
-            p_terms = _rollout_terms(p_x, config)
-            accepted = bool(p_terms[0] < terms[0])
-            polish = spec.polish_record(
-                start_fitness=float(terms[0]),
-                polished_fitness=float(p_terms[0]),
-                accepted=accepted,
-                rejected_steps=int(p.rejected),
-                history=np.asarray(p.history, np.float64).tolist(),
-            )
-            if accepted:
-                w, terms = p_x, p_terms
-            polish_s += time.perf_counter() - tp
-            say(
-                f"polish run {r + 1}/{spec.runs} (seed {seed}): E "
-                f"{format_e(polish['start_fitness'])} -> {format_e(float(p_terms[0]))} "
-                f"({'accepted' if accepted else 'kept the run best'})"
-            )
-        runs.append(
-            {
-                "seed": seed,
-                "best_fitness": float(terms[0]),
-                "best_weights": w.astype(np.float64).tolist(),
-                "history": np.asarray(res.history[r], np.float64).tolist(),
-                "evaluations": int(res.evaluations[r]),
-                "E1": float(terms[1]),
-                "E2": float(terms[2]),
-                **({"polish": polish} if spec.polish_steps else {}),
-            }
-        )
-    wall = time.perf_counter() - t0
+        except (ValueError, EOFError, KeyError, zipfile.BadZipFile) as e:
+            if not resuming:
+                raise
+            raise ParamError("resume", NO_VALUE, f"cannot resume from {ck}: {e}") from None
+        finally:
+            if hasattr(progress, "close"):
+                progress.close()
+        t_opt = time.perf_counter()
+        if warm.ident is not None:
+            warm.join()
 
-    e = [run["best_fitness"] for run in runs]
-    best = int(np.argmin(e))
-    summary = {
-        **summarize(e),
-        "best_run": best + 1,  # 1..R, as people (and design's results) number runs
-        "best_index": best,  # into runs
-        "wall_s_per_run": wall / spec.runs,
-    }
-    mesh = opt.make_mesh(spec.devices)
-    out = {
-        "format": RESULTS_FORMAT,
-        "algo": spec.algo,
-        "config": config.to_dict(),
-        "optimizer": {
-            "algo": spec.base_algo,
-            "pop_size": spec.pop_size,
-            "generations": spec.generations,
-            "runs": spec.runs,
-            "seed": spec.seed,
-            "seeds": spec.seeds,
-            "lower": LOWER,
-            "upper": UPPER,
-            "params": params_to_dict(params),
-            "polish": spec.polish_record(),
-        },
-        "fingerprint": spec.fingerprint(),
-        "runs": runs,
-        "summary": summary,
-        "timing": {
-            "wall_s": wall,
-            "optimizer_s": t_opt - t0,
-            "polish_s": polish_s,
-            "resumed": resuming,
-            "chunk": spec.chunk,
-            "devices": 1 if mesh is None else mesh.size,
-            "note": "one batched program for all runs; wall_s includes compilation",
-        },
-        "machine": machine_info(),
-    }
-    if results is not None:
-        files.atomic_write_json(results, out)
-    return out
+        best_x = np.asarray(res.best_x, np.float32)
+        runs = []
+        polish_s = 0.0
+        if spec.polish_steps:  # its first call compiles the gradient of the loop: say so first
+            say(
+                f"polish: compiling Adam on the gradient ({spec.polish_steps} steps, "
+                f"{config.accel}), then each run's best"
+            )
+        for r, seed in enumerate(spec.seeds):
+            w = best_x[r].copy()
+            terms = _rollout_terms(w, config)
+            if spec.polish_steps:
+                tp = time.perf_counter()
+                p = opt.polish.adam(
+                    fn,
+                    w,
+                    lo,
+                    hi,
+                    steps=spec.polish_steps,
+                    learning_rate=spec.polish_lr,
+                    max_grad_norm=spec.polish_max_grad_norm,
+                )
+                p_x = np.asarray(p.best_x, np.float32)
+                p_terms = _rollout_terms(p_x, config)
+                accepted = bool(p_terms[0] < terms[0])
+                polish = spec.polish_record(
+                    start_fitness=float(terms[0]),
+                    polished_fitness=float(p_terms[0]),
+                    accepted=accepted,
+                    rejected_steps=int(p.rejected),
+                    history=np.asarray(p.history, np.float64).tolist(),
+                )
+                if accepted:
+                    w, terms = p_x, p_terms
+                polish_s += time.perf_counter() - tp
+                say(
+                    f"polish run {r + 1}/{spec.runs} (seed {seed}): E "
+                    f"{format_e(polish['start_fitness'])} -> {format_e(float(p_terms[0]))} "
+                    f"({'accepted' if accepted else 'kept the run best'})"
+                )
+            runs.append(
+                {
+                    "seed": seed,
+                    "best_fitness": float(terms[0]),
+                    "best_weights": w.astype(np.float64).tolist(),
+                    "history": np.asarray(res.history[r], np.float64).tolist(),
+                    "evaluations": int(res.evaluations[r]),
+                    "E1": float(terms[1]),
+                    "E2": float(terms[2]),
+                    **({"polish": polish} if spec.polish_steps else {}),
+                }
+            )
+        wall = time.perf_counter() - t0
+
+        e = [run["best_fitness"] for run in runs]
+        best = int(np.argmin(e))
+        summary = {
+            **summarize(e),
+            "best_run": best + 1,  # 1..R, as people (and design's results) number runs
+            "best_index": best,  # into runs
+            "wall_s_per_run": wall / spec.runs,
+        }
+        mesh = opt.make_mesh(spec.devices)
+        out = {
+            "format": RESULTS_FORMAT,
+            "algo": spec.algo,
+            "config": config.to_dict(),
+            "optimizer": {
+                "algo": spec.base_algo,
+                "pop_size": spec.pop_size,
+                "generations": spec.generations,
+                "runs": spec.runs,
+                "seed": spec.seed,
+                "seeds": spec.seeds,
+                "lower": LOWER,
+                "upper": UPPER,
+                "params": params_to_dict(params),
+                "polish": spec.polish_record(),
+            },
+            "fingerprint": spec.fingerprint(),
+            "runs": runs,
+            "summary": summary,
+            "timing": {
+                "wall_s": wall,
+                "optimizer_s": t_opt - t0,
+                "polish_s": polish_s,
+                "resumed": resuming,
+                "chunk": spec.chunk,
+                "devices": 1 if mesh is None else mesh.size,
+                "note": "one batched program for all runs; wall_s includes compilation",
+            },
+            "machine": machine_info(),
+        }
+        if results is not None:
+            files.atomic_write_json(results, out)
+        return out
