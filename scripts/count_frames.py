@@ -50,8 +50,11 @@ def flag_frames(argv: list[str] | None = None) -> dict[str, list[tuple[str, str,
       ``{"main": [...], "compile": [...]}``, each a list of (thread, module, function),
       outermost first; a stack not reached is empty.
     """
+    import jax
+
     from bipedjax.cli.app import main
 
+    jax.clear_caches()  # traced afresh: an earlier identical program would skip the trace
     got: dict[str, list] = {"main": [], "compile": []}
 
     def hook(frame, event, arg):
