@@ -83,7 +83,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         cache = configure_cache()
         if cache is not None:  # the time-only tables of a config too (their trace is costly)
             keep_tables_in(os.path.join(cache, "bipedjax-tables"))
-        status = _guarded(args, prog)
+        with _Guard(args, prog) as guard:  # the command in this frame
+            guard.status = _command(args, prog)(args)
+        status = guard.status
         check_interrupt()
         return status
     except KeyboardInterrupt as err:
@@ -227,53 +229,67 @@ _MEMORY_HINTS = {
 }
 
 
-def _guarded(args, prog: str, command=None) -> int:
-    """``command(args)`` (None: :func:`_command`'s), its errors one line and a status."""
+def _guarded(args, prog: str, command) -> int:
+    """``command(args)``'s status, or its error's (:class:`_Guard`)."""
+    with _Guard(args, prog) as guard:
+        guard.status = command(args)
+    return guard.status
 
-    def fail(status: int, text: str) -> int:
+
+class _Guard:
+    """``with _Guard(args, prog) as g: g.status = ...``: an error in the block is printed as one
+    line and sets ``g.status`` (2: the arguments, 1: the environment or a bug); a context, so
+    the command runs in the caller's own frame. Ctrl-C and ``SystemExit`` pass through; with
+    ``BIPEDJAX_DEBUG`` set, so do the errors that would have been reported as internal."""
+
+    def __init__(self, args, prog: str):
+        self.args, self.prog, self.status = args, prog, 1
+
+    def __enter__(self) -> _Guard:
+        return self
+
+    def __exit__(self, kind, err, tb) -> bool:
+        if not isinstance(err, Exception):  # no error, Ctrl-C or SystemExit
+            return False
+        reported = _report(err, self.args)
+        if reported is None:  # BIPEDJAX_DEBUG: the traceback
+            return False
+        self.status, text = reported
         lines = text.strip().splitlines() or ["?"]
         line = lines[0] + (" (...)" if len(lines) > 1 else "")
-        print(f"{prog}: error: {line}", file=sys.stderr, flush=True)
-        return status
+        print(f"{self.prog}: error: {line}", file=sys.stderr, flush=True)
+        return True
 
+
+def _report(e: Exception, args) -> tuple[int, str] | None:
+    """The status and line of an error of a command (None: raise it, under BIPEDJAX_DEBUG)."""
     debug = bool(os.environ.get("BIPEDJAX_DEBUG"))
-    try:
-        return (command or _command(args, prog))(args)
-    except ArgError as e:
-        return fail(2, str(e))
-    except files.WeightsError as e:
-        return fail(2, f"WEIGHTS: {e}")
-    except ValueError as e:
+    if isinstance(e, ArgError):
+        return 2, str(e)
+    if isinstance(e, files.WeightsError):
+        return 2, f"WEIGHTS: {e}"
+    if isinstance(e, ValueError):
         err = from_value_error(e, args)
         gone = None if err is not None else distributed.peer_gone(e)
         if gone:  # a collective whose peer ended
-            return fail(1, gone)
-        if err is None and debug:
-            raise
-        return fail(2, str(err or e))
-    except (EnvironmentFailure, distributed.PeerError) as e:
-        return fail(1, str(e))
-    except OSError as e:
-        if debug:
-            raise
-        return fail(1, os_error_message(e, getattr(args, "out", None), args.command in _RESUMABLE))
-    except MemoryError:
-        return fail(
-            1,
-            "out of memory ("
-            + _MEMORY_HINTS.get(
-                args.command, "a smaller n_samples in --config, or a machine with more memory"
-            )
-            + ")",
+            return 1, gone
+        return None if err is None and debug else (2, str(err or e))
+    if isinstance(e, (EnvironmentFailure, distributed.PeerError)):
+        return 1, str(e)
+    if isinstance(e, OSError):
+        out = getattr(args, "out", None)
+        return None if debug else (1, os_error_message(e, out, args.command in _RESUMABLE))
+    if isinstance(e, MemoryError):
+        hint = _MEMORY_HINTS.get(
+            args.command, "a smaller n_samples in --config, or a machine with more memory"
         )
-    except Exception as e:  # noqa: BLE001 - one line, never a traceback
-        gone = distributed.peer_gone(e)
-        if gone:  # a collective whose peer ended
-            return fail(1, gone)
-        if debug:
-            raise
-        return fail(
-            1,
-            f"internal error: {type(e).__name__}: {e} (BIPEDJAX_DEBUG=1 shows the "
-            "traceback; please report it)",
-        )
+        return 1, f"out of memory ({hint})"
+    gone = distributed.peer_gone(e)
+    if gone:  # a collective whose peer ended
+        return 1, gone
+    if debug:
+        return None
+    return 1, (
+        f"internal error: {type(e).__name__}: {e} (BIPEDJAX_DEBUG=1 shows the traceback; "
+        "please report it)"
+    )

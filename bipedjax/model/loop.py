@@ -371,12 +371,6 @@ def _pad(flat: jax.Array) -> jax.Array:
     return jnp.concatenate([flat, jnp.zeros((pad, flat.shape[1]), flat.dtype)]) if pad else flat
 
 
-@jax.jit
-def _objective_terms_rows(flat: jax.Array, config: Config, tables: LoopTables) -> jax.Array:
-    config = jax.lax.optimization_barrier(config)  # docs/PERFORMANCE.md
-    return closed_loop(_pad(flat), config, tables=tables)[0][: flat.shape[0]]
-
-
 def check_weights(weights, dim: int) -> jax.Array:
     """Weights as a float32 array whose last axis is D, or ValueError naming the problem."""
     dtype = weights.dtype if isinstance(weights, jax.Array) else np.asarray(weights).dtype
@@ -390,6 +384,21 @@ def check_weights(weights, dim: int) -> jax.Array:
     return w
 
 
+def _terms(weights: jax.Array, config: Config, tables: LoopTables, e_only: bool) -> jax.Array:
+    """[E, E1, E2] (..., 3), or E (...,) with ``e_only``, of (..., D) weights: closed_loop on
+    their rows, padded to blocks; the body of the compiled kernels below."""
+    w = check_weights(weights, config.dim)
+    config = jax.lax.optimization_barrier(config)  # docs/PERFORMANCE.md
+    flat = w.reshape((-1, w.shape[-1]))
+    terms = closed_loop(_pad(flat), config, tables=tables)[0][: flat.shape[0]]
+    return terms[:, 0].reshape(w.shape[:-1]) if e_only else terms.reshape(w.shape[:-1] + (3,))
+
+
+#: :func:`_terms` compiled: all three terms, and E alone (the objective :func:`fitness_fn` binds).
+_terms_kernel = jax.jit(functools.partial(_terms, e_only=False))
+_fitness_kernel = jax.jit(functools.partial(_terms, e_only=True))
+
+
 def objective_terms(
     weights, config: Config = Config(), tables: LoopTables | None = None
 ) -> jax.Array:
@@ -398,10 +407,7 @@ def objective_terms(
     ``tables``: :func:`loop_tables` of ``config`` (None: looked up or computed).
     """
     w = check_weights(weights, config.dim)
-    tables = loop_tables(config) if tables is None else tables
-    return _objective_terms_rows(w.reshape((-1, w.shape[-1])), config, tables).reshape(
-        w.shape[:-1] + (3,)
-    )
+    return _terms_kernel(w, config, loop_tables(config) if tables is None else tables)
 
 
 def fitness(weights, config: Config = Config(), tables: LoopTables | None = None) -> jax.Array:
@@ -415,10 +421,7 @@ def fitness(weights, config: Config = Config(), tables: LoopTables | None = None
       (...,) float32 E, cm^2; +inf where E is not finite.
     """
     w = check_weights(weights, config.dim)
-    tables = loop_tables(config) if tables is None else tables
-    return _objective_terms_rows(w.reshape((-1, w.shape[-1])), config, tables)[:, 0].reshape(
-        w.shape[:-1]
-    )
+    return _fitness_kernel(w, config, loop_tables(config) if tables is None else tables)
 
 
 def robust_loop(
@@ -512,13 +515,14 @@ def robust_fitness(weights, config: Config, plants: pl.Plant) -> jax.Array:
 
 
 def fitness_fn(config: Config = Config()) -> jax.tree_util.Partial:
-    """:func:`fitness` bound to ``config``: a ``Partial`` whose leaves are the config's floats
-    and its :func:`loop_tables` (data, so a program built on it does not compile them).
+    """:func:`fitness` bound to ``config`` (its compiled kernel, so weights are arrays): a
+    ``Partial`` whose leaves are the config's floats and its :func:`loop_tables` (data, so a
+    program built on it does not compile them).
 
     Returns:
       ``fn((M, D)) -> (M,)`` for the optimizers (docs/ARCHITECTURE.md).
     """
-    return jax.tree_util.Partial(fitness, config=config, tables=loop_tables(config))
+    return jax.tree_util.Partial(_fitness_kernel, config=config, tables=loop_tables(config))
 
 
 @jax.jit

@@ -158,15 +158,30 @@ def converged(fitness: jax.Array, tol, atol) -> jax.Array:
 
 
 def _chunk(
-    algo: Algorithm, states, keys, init_keys, fn, params, ctl: Control, n_gen: int, stopping: bool
+    algo: Algorithm,
+    fn,
+    states,
+    keys,
+    params,
+    ctl: Control,
+    starts=None,
+    *,
+    n_gen: int,
+    stopping: bool,
+    mesh: Mesh | None = None,
 ):
-    """``ctl.n_active <= n_gen`` generations in a while_loop; History (R, n_gen), NaN past it.
+    """``ctl.n_active <= n_gen`` generations of R runs in a while_loop, the body of
+    :data:`chunk_program`: their states, keys and History (R, n_gen), NaN past it.
 
-    With ``ctl.start``, step 0 is the runs' start instead (:func:`_generation`, ``init_keys``):
-    its History entry is that of the initial population, as :func:`run` reports it.
+    With ``ctl.start``, step 0 is the runs' start instead (:func:`_generation`; ``starts``: the
+    runs' init keys): its History entry is that of the initial population, as :func:`run`
+    reports it. On ``mesh``: the same on each device's share of the runs (``shard_map``).
     """
-
-    body = functools.partial(_generation, algo, fn, keys, params, init_keys, ctl, stopping)
+    if mesh is not None:  # split by runs: the states, keys and starts
+        local = functools.partial(_chunk, algo, n_gen=n_gen, stopping=stopping)
+        split = (False, True, True, False, False, True)
+        return _on_mesh(local, mesh, split)(fn, states, keys, params, ctl, starts)
+    body = functools.partial(_generation, algo, fn, keys, params, starts, ctl, stopping)
     hist = jnp.full((*states.best_f.shape, n_gen), jnp.nan, jnp.float32)
     states, best, mean, _ = jax.lax.while_loop(
         lambda c: c[3] < ctl.n_active, body, (states, hist, hist, jnp.int32(0))
@@ -195,12 +210,12 @@ RUNS = PartitionSpec("runs")
 REPLICATED = PartitionSpec()
 
 
-def _on_mesh(local, mesh: Mesh | None, n_split: int, n_args: int):
-    """``local``, or its ``shard_map`` over ``mesh`` (its first ``n_split`` of ``n_args`` args
-    split by runs)."""
+def _on_mesh(local, mesh: Mesh | None, split: tuple[bool, ...]):
+    """``local``, or its ``shard_map`` over ``mesh`` (the args where ``split`` is True split by
+    runs, the others replicated)."""
     if mesh is None:
         return local
-    specs = (RUNS,) * n_split + (REPLICATED,) * (n_args - n_split)
+    specs = tuple(RUNS if s else REPLICATED for s in split)
     return jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=RUNS, check_vma=False)
 
 
@@ -209,15 +224,14 @@ def seed_program(algo, keys, lower, upper, params, population, x0, pop_size, mod
     """:func:`_seed` compiled (on ``mesh``: split by runs): the (R, 2) seed keys' states before
     their first evaluation, their init keys and their loop keys."""
     local = functools.partial(_seed, algo, pop_size=pop_size, mode=mode)
-    return _on_mesh(local, mesh, 3, 6)(keys, population, x0, lower, upper, params)
+    split = (True, True, True, False, False, False)
+    return _on_mesh(local, mesh, split)(keys, population, x0, lower, upper, params)
 
 
-@functools.partial(jax.jit, static_argnames=("algo", "n_gen", "stopping", "mesh"))
-def chunk_program(algo, fn, states, keys, params, ctl, n_gen, stopping, mesh=None, starts=None):
-    """:func:`_chunk` compiled (on ``mesh``: split by runs), the program every chunk of a run
-    calls; ``starts``: the runs' init keys where ``ctl.start`` may be set."""
-    local = functools.partial(_chunk, algo, n_gen=n_gen, stopping=stopping)
-    return _on_mesh(local, mesh, 3, 6)(states, keys, starts, fn, params, ctl)
+#: :func:`_chunk` compiled (``algo``, ``n_gen``, ``stopping`` and ``mesh`` static), the
+#: program every chunk of a run calls: ``chunk_program(algo, fn, states, keys, params, ctl,
+#: starts=None, *, n_gen, stopping, mesh=None)``.
+chunk_program = jax.jit(_chunk, static_argnames=("algo", "n_gen", "stopping", "mesh"))
 
 
 def chunk_statics(chunk: int, generations: int, tol: float, atol: float) -> dict:
@@ -348,9 +362,9 @@ def init_batch(algo: Algorithm, fn, lower, upper, pop_size: int, keys: jax.Array
         loop_keys,
         params,
         control(1, start=True),
-        1,
-        False,
-        starts=starts,
+        starts,
+        n_gen=1,
+        stopping=False,
     )
     return states, loop_keys
 
@@ -388,9 +402,9 @@ def run_chunk_batch(
         keys,
         params,
         control(n_gen),
-        int(n_gen),
-        False,
-        starts=keys,
+        keys,
+        n_gen=int(n_gen),
+        stopping=False,
     )
 
 
