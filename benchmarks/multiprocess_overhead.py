@@ -170,17 +170,8 @@ def _memory() -> list[dict]:
                 keys,
             )
             m = (
-                driver.chunk_program.lower(
-                    algo,
-                    fn,
-                    states,
-                    loop_keys,
-                    params,
-                    driver.control(10),
-                    n_gen=10,
-                    stopping=False,
-                    starts=starts,
-                )
+                driver.chunk_program(algo, n_gen=10, stopping=False)
+                .lower(fn, states, loop_keys, params, driver.control(10), starts)
                 .compile()
                 .memory_analysis()
             )

@@ -7,10 +7,13 @@ library's are not counted) on two stacks:
 * the main thread's when :func:`bipedjax.runner.loop.run` is entered: the flag is parsed in
   ``cli.app.main``, becomes ``Config.lam`` in the command and a leaf of the objective, which
   the host loop hands to the compile thread;
+* the main thread's where that hand-off happens (the first ``ThreadPoolExecutor.submit``
+  below ``run``): the frames inside ``run`` that start the compile;
 * the compile thread's when :func:`bipedjax.model.loop.closed_loop` is entered (traced): the
   function whose body multiplies E1 and E2 by ``config.lam`` (eq. 11).
 
-The count is the sum of the two. Usage: ``python scripts/count_frames.py [--markdown]``.
+The count is main + compile (the convention of issue #20's "about 20 frames"), and with the
+hand-off frames. Usage: ``python scripts/count_frames.py [--markdown]``.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: Where each stack is read: (module path under the package, function name).
 MAIN_END = ("bipedjax/runner/loop.py", "run")
 ARITHMETIC = ("bipedjax/model/loop.py", "closed_loop")
+#: The standard library's call that hands the compile to its thread.
+HANDOFF = ("concurrent/futures/thread.py", "submit")
 
 
 def _own(frame) -> list[tuple[str, str, str]]:
@@ -47,23 +52,31 @@ def flag_frames(argv: list[str] | None = None) -> dict[str, list[tuple[str, str,
         folder).
 
     Returns:
-      ``{"main": [...], "compile": [...]}``, each a list of (thread, module, function),
-      outermost first; a stack not reached is empty.
+      ``{"main": [...], "handoff": [...], "compile": [...]}``, each a list of (thread, module,
+      function), outermost first; a stack not reached is empty.
     """
     import jax
 
     from bipedjax.cli.app import main
 
     jax.clear_caches()  # traced afresh: an earlier identical program would skip the trace
-    got: dict[str, list] = {"main": [], "compile": []}
+    got: dict[str, list] = {"main": [], "handoff": [], "compile": []}
 
     def hook(frame, event, arg):
         if event != "call":
             return
         where = (frame.f_code.co_filename.replace(os.sep, "/"), frame.f_code.co_name)
-        for key, (module, name) in (("main", MAIN_END), ("compile", ARITHMETIC)):
+        for key, (module, name) in (
+            ("main", MAIN_END),
+            ("handoff", HANDOFF),
+            ("compile", ARITHMETIC),
+        ):
             if not got[key] and where[1] == name and where[0].endswith(module):
-                got[key] = _own(frame)
+                own = _own(frame)
+                if key != "handoff" or any(
+                    m == MAIN_END[0] and f == MAIN_END[1] for _, m, f in own
+                ):
+                    got[key] = own
 
     with tempfile.TemporaryDirectory() as out:
         args = argv or [
@@ -93,7 +106,11 @@ def main() -> int:
     else:
         for i, (_, thread, module, name) in enumerate(rows, 1):
             print(f"{i:3d} {thread:18s} {module}:{name}")
-    print(f"{len(got['main'])} + {len(got['compile'])} = {len(rows)} frames")
+    handoff = got["handoff"][len(got["main"]) :]
+    print(f"{len(got['main'])} + {len(got['compile'])} = {len(rows)} frames", end="")
+    print(
+        f"; with the hand-off ({', '.join(f for _, _, f in handoff)}): {len(rows) + len(handoff)}"
+    )
     return 0
 
 

@@ -319,7 +319,7 @@ def test_minimize_raising_in_init_joins_its_compile_thread():
         raise RuntimeError("boom in init")
 
     def fn(x):  # traced slowly by the compile thread; raises when init runs (not traces) it
-        if threading.current_thread().name == "bipedjax-compile":
+        if threading.current_thread().name.startswith("bipedjax-compile"):
             time.sleep(1.0)
         return jax.pure_callback(boom, jax.ShapeDtypeStruct(x.shape[:1], x.dtype), x)
 
@@ -334,7 +334,7 @@ def test_minimize_raising_in_init_joins_its_compile_thread():
             seed=12345,
             jax_fn=True,
         )
-    assert not [t for t in threading.enumerate() if t.name == "bipedjax-compile"]
+    assert not [t for t in threading.enumerate() if t.name.startswith("bipedjax-compile")]
     for _ in range(2):  # JAX keeps the callback's error in its runtime token: drop it here
         try:
             jax.effects_barrier()

@@ -158,29 +158,15 @@ def converged(fitness: jax.Array, tol, atol) -> jax.Array:
 
 
 def _chunk(
-    algo: Algorithm,
-    fn,
-    states,
-    keys,
-    params,
-    ctl: Control,
-    starts=None,
-    *,
-    n_gen: int,
-    stopping: bool,
-    mesh: Mesh | None = None,
+    algo: Algorithm, fn, states, keys, params, ctl: Control, starts, *, n_gen: int, stopping: bool
 ):
     """``ctl.n_active <= n_gen`` generations of R runs in a while_loop, the body of
-    :data:`chunk_program`: their states, keys and History (R, n_gen), NaN past it.
+    :func:`chunk_program`: their states, keys and History (R, n_gen), NaN past it.
 
     With ``ctl.start``, step 0 is the runs' start instead (:func:`_generation`; ``starts``: the
     runs' init keys): its History entry is that of the initial population, as :func:`run`
-    reports it. On ``mesh``: the same on each device's share of the runs (``shard_map``).
+    reports it.
     """
-    if mesh is not None:  # split by runs: the states, keys and starts
-        local = functools.partial(_chunk, algo, n_gen=n_gen, stopping=stopping)
-        split = (False, True, True, False, False, True)
-        return _on_mesh(local, mesh, split)(fn, states, keys, params, ctl, starts)
     body = functools.partial(_generation, algo, fn, keys, params, starts, ctl, stopping)
     hist = jnp.full((*states.best_f.shape, n_gen), jnp.nan, jnp.float32)
     states, best, mean, _ = jax.lax.while_loop(
@@ -228,10 +214,18 @@ def seed_program(algo, keys, lower, upper, params, population, x0, pop_size, mod
     return _on_mesh(local, mesh, split)(keys, population, x0, lower, upper, params)
 
 
-#: :func:`_chunk` compiled (``algo``, ``n_gen``, ``stopping`` and ``mesh`` static), the
-#: program every chunk of a run calls: ``chunk_program(algo, fn, states, keys, params, ctl,
-#: starts=None, *, n_gen, stopping, mesh=None)``.
-chunk_program = jax.jit(_chunk, static_argnames=("algo", "n_gen", "stopping", "mesh"))
+def chunk_program(algo: Algorithm, n_gen: int, stopping: bool, mesh: Mesh | None = None):
+    """:func:`_chunk` compiled (on ``mesh``: split by runs), the program every chunk of a run
+    calls: ``program(fn, states, keys, params, ctl, starts)``, ``starts`` the runs' init keys
+    where ``ctl.start`` may be set. One per static setting (cached, as ``jax.jit`` caches its
+    static arguments), so a later run of the same shapes finds it compiled."""
+    return _chunk_program(algo, int(n_gen), bool(stopping), mesh)
+
+
+@functools.cache
+def _chunk_program(algo: Algorithm, n_gen: int, stopping: bool, mesh: Mesh | None):
+    local = functools.partial(_chunk, algo, n_gen=n_gen, stopping=stopping)
+    return jax.jit(_on_mesh(local, mesh, (False, True, True, False, False, True)))
 
 
 def chunk_statics(chunk: int, generations: int, tol: float, atol: float) -> dict:
@@ -284,8 +278,8 @@ def chunks(
     """A run's chunks of ``program`` until ``generations`` are done or every run has converged.
 
     Args:
-      program: ``(fn, states, keys, params, ctl, starts=) -> (states, keys, History)``, the
-        :func:`chunk_program` of ``n_gen`` steps with its static arguments bound (or compiled).
+      program: ``(fn, states, keys, params, ctl, starts) -> (states, keys, History)``, the
+        :func:`chunk_program` of ``n_gen`` steps (or its compiled form).
       fn, states, keys, params, starts: its traced arguments (a fresh run: ``seed_program``'s).
       history: the (R, done + 1) best and mean so far; (R, 0) for a fresh run, whose first
         chunk also starts the runs.
@@ -306,7 +300,7 @@ def chunks(
         n = min(n_gen - 1, generations - done)  # generations in this chunk
         t0 = time.perf_counter()
         ctl = control(n + fresh, tol, atol, fresh)
-        states, keys, h = program(fn, states, keys, params, ctl, starts=starts)
+        states, keys, h = program(fn, states, keys, params, ctl, starts)
         h = jax.tree.map(lambda a: np.asarray(a)[:n_runs, : n + fresh], host(h))
         seconds = time.perf_counter() - t0
         best, mean = (np.concatenate(a, axis=1) for a in zip((best, mean), h))
@@ -355,16 +349,9 @@ def init_batch(algo: Algorithm, fn, lower, upper, pop_size: int, keys: jax.Array
     states, starts, loop_keys = seed_program(
         algo, keys, lo, hi, params, None, None, pop_size=pop_size, mode="random"
     )
-    states, loop_keys, _ = chunk_program(  # run's start: one step of its chunk program
-        algo,
-        as_objective(fn),
-        states,
-        loop_keys,
-        params,
-        control(1, start=True),
-        starts,
-        n_gen=1,
-        stopping=False,
+    start = chunk_program(algo, n_gen=1, stopping=False)  # run's start: one step of it
+    states, loop_keys, _ = start(
+        as_objective(fn), states, loop_keys, params, control(1, start=True), starts
     )
     return states, loop_keys
 
@@ -395,17 +382,8 @@ def run_chunk_batch(
         lower=jnp.broadcast_to(lo, states.lower.shape),
         upper=jnp.broadcast_to(hi, states.upper.shape),
     )
-    return chunk_program(  # run's program (it may start runs), never starting here
-        algo,
-        as_objective(fn),
-        states,
-        keys,
-        params,
-        control(n_gen),
-        keys,
-        n_gen=int(n_gen),
-        stopping=False,
-    )
+    program = chunk_program(algo, n_gen, stopping=False)  # never starting here
+    return program(as_objective(fn), states, keys, params, control(n_gen), keys)
 
 
 def run_chunk(algo: Algorithm, fn, lower, upper, pop_size: int, state, key, params, n_gen: int):

@@ -174,7 +174,7 @@ def _compiled_run(
     statics = chunk_statics(chunk, generations, tol, atol)
     fn, (t_lo, t_hi, t_params) = as_objective(fn), as_f32((lo, hi, params))
     t0, keys = time.perf_counter(), jnp.asarray(jax.random.PRNGKey(seed))[None]
-    program = functools.partial(chunk_program, algo, **statics)
+    program = chunk_program(algo, **statics)
     LOG.info("%s: compiling NP = %d, D = %d", algo.name, pop_size, lo.shape[0])
     try:
         states, starts, keys = seed_program(

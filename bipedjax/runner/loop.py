@@ -12,7 +12,6 @@ import hashlib
 import json
 import os
 import pathlib
-import threading
 import time
 from typing import Callable, Sequence
 
@@ -57,26 +56,25 @@ from bipedjax.runner import distributed
 
 __all__ = ["run"]
 
+#: The name of the compile thread (its executor's prefix).
+COMPILE_THREAD = "bipedjax-compile"
 _RAISED = "raised"  # shared instead of a stop where process 0's callback raised
 
 
-def _compile_in_background(lower: Callable, *args, **kwargs) -> concurrent.futures.Future:
-    """``lower(*args, **kwargs).compile()`` on a daemon thread: a Future of the compiled
-    program (or its error).
+def _compile_in_background(lower: Callable, *args) -> concurrent.futures.Future:
+    """``lower(*args).compile()`` on a thread of its own: a Future of the compiled program (or
+    its error).
 
     XLA compiles without the GIL, so the caller's own work (drawing the populations) goes on
-    meanwhile; a repeated call finds JAX's trace, lowering and compilation caches (ms).
+    meanwhile; a repeated call finds JAX's trace, lowering and compilation caches (ms). The
+    thread is the standard library's (an executor's worker), which the interpreter joins at
+    exit rather than tearing it down inside XLA.
     """
-    future: concurrent.futures.Future = concurrent.futures.Future()
-
-    def work():
-        try:
-            future.set_result(lower(*args, **kwargs).compile())
-        except BaseException as err:  # noqa: BLE001 - delivered to the caller by .result()
-            future.set_exception(err)
-
-    threading.Thread(target=work, name="bipedjax-compile", daemon=True).start()
-    return future
+    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix=COMPILE_THREAD)
+    lowered = pool.submit(lower, *args)
+    compiled = pool.submit(lambda: lowered.result().compile())
+    pool.shutdown(wait=False)  # the worker ends once both are done
+    return compiled
 
 
 def _digest(a) -> str | None:
@@ -270,10 +268,8 @@ def run(
             n_gen - 1,
         )
         return _compile_in_background(
-            chunk_program.lower,
-            *(algo, t_fn, *like, t_params, control(n_gen, tol, atol)),
-            **statics,
-            starts=like[1],
+            chunk_program(algo, **statics).lower,
+            *(t_fn, *like, t_params, control(n_gen, tol, atol), like[1]),
         )
 
     def program(*args, **kwargs):  # the compiled chunk program (a resumed run: compiled now)
@@ -307,7 +303,7 @@ def run(
             compiling = compile_chunk()
             try:
                 states, starts, loop_keys = seed(keys)
-            finally:  # also when the seed raises: a compile thread left running aborts at exit
+            finally:  # also when the seed raises: no compile left running behind the caller
                 compiling.exception()
             done, history = 0, [np.zeros((n_runs, 0), np.float32)] * 2
 
