@@ -240,7 +240,8 @@ class _Guard:
     """``with _Guard(args, prog) as g: g.status = ...``: an error in the block is printed as one
     line and sets ``g.status`` (2: the arguments, 1: the environment or a bug); a context, so
     the command runs in the caller's own frame. Ctrl-C and ``SystemExit`` pass through; with
-    ``BIPEDJAX_DEBUG`` set, so do the errors that would have been reported as internal."""
+    ``BIPEDJAX_DEBUG`` set, so do an OSError, a ValueError that names no flag and an internal
+    error (:func:`_report`)."""
 
     def __init__(self, args, prog: str):
         self.args, self.prog, self.status = args, prog, 1

@@ -114,33 +114,28 @@ def _generation(algo: Algorithm, fn, keys, params, init_keys, ctl: Control, stop
     """One generation of R runs, the while body of :func:`_chunk`: vmapped ask, ONE call of fn
     over all runs (the flat ``(R NP, D)`` population), vmapped tell; its History entries.
 
-    ``carry``: (states, best, mean, i). With ``init_keys`` (R, 2) and ``ctl.start``, step 0
-    evaluates the states' own population instead and the result is ``init``'s state of it (a
-    ``lax.cond`` between init and tell, so neither runs in vain), so that a run's first chunk
-    program also starts it (fn is compiled once, not twice). With ``stopping``, runs that
-    have converged keep their state.
+    ``carry``: (states, best, mean, i). At step 0 with ``ctl.start``, the same call of fn
+    evaluates the states' own population instead and the result is ``init``'s state of it
+    (``init_keys`` (R, 2); a ``lax.cond`` between init and tell, so neither runs in vain), so
+    that a run's first chunk program also starts it (fn is compiled once, not twice). With
+    ``stopping``, runs that have converged keep their state.
     """
     states, best, mean, i = carry
     start = ctl.start & (i == 0)
     gen_keys = jax.vmap(jax.random.fold_in)(keys, states.generation)
     x, asked = jax.vmap(algo.ask, in_axes=(0, 0, None))(gen_keys, states, params)
-    if init_keys is not None:
-        x = jnp.where(start, states.population, x)
+    x = jnp.where(start, states.population, x)
     r, n, d = x.shape
     f = jnp.asarray(fn(x.reshape(r * n, d)))
     if f.shape != (r * n,):
         raise ValueError(f"fn must map (M, D) = {(r * n, d)} to (M,), got shape {f.shape}")
     f = f.reshape(r, n)
-    tell = jax.vmap(algo.tell, in_axes=(0, 0, 0, None))
-    if init_keys is None:
-        new = tell(x, f, asked, params)
-    else:
-        init = jax.vmap(algo.init, in_axes=(0, 0, 0, 0, 0, None))
-        new = jax.lax.cond(
-            start,
-            lambda: init(init_keys, x, f, states.lower, states.upper, params),
-            lambda: tell(x, f, asked, params),
-        )
+    init = jax.vmap(algo.init, in_axes=(0, 0, 0, 0, 0, None))
+    new = jax.lax.cond(
+        start,
+        lambda: init(init_keys, x, f, states.lower, states.upper, params),
+        lambda: jax.vmap(algo.tell, in_axes=(0, 0, 0, None))(x, f, asked, params),
+    )
     if stopping:
         done = converged(states.fitness, ctl.tol, ctl.atol) & ~start  # (R,)
         new = jax.tree.map(
