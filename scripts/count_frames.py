@@ -24,7 +24,6 @@ import sys
 import tempfile
 import threading
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: Where each stack is read: (module path under the package, function name).
 MAIN_END = ("bipedjax/runner/loop.py", "run")
 ARITHMETIC = ("bipedjax/model/loop.py", "closed_loop")
@@ -45,7 +44,7 @@ def _own(frame) -> list[tuple[str, str, str]]:
 
 
 def flag_frames(argv: list[str] | None = None) -> dict[str, list[tuple[str, str, str]]]:
-    """The two stacks (module docstring) of ``bipedjax`` run with ``argv``.
+    """The stacks of the module docstring, of ``bipedjax`` run with ``argv``.
 
     Args:
       argv: the command (default: ``train --lam 0.5`` at its smallest, into a temporary
