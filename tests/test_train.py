@@ -103,26 +103,17 @@ _DEVICES = textwrap.dedent("""
     from bipedjax.runner import loop
     assert jax.local_device_count() == 2, jax.devices()
     spread = []  # devices holding each chunk's output states
-    real = loop._compile_in_background
+    real = loop.chunks
 
-    class Spied:  # the compiled chunk program, recording where its output lives
-        def __init__(self, future):
-            self.future = future
+    def spied(program, *a, **k):  # each chunk's call, recording where its output states live
+        def call(*args):
+            out = program(*args)
+            spread.append(len(out[0].population.sharding.device_set))
+            return out
 
-        def exception(self):
-            return self.future.exception()
+        return real(call, *a, **k)
 
-        def result(self):
-            program = self.future.result()
-
-            def call(*a, **k):
-                out = program(*a, **k)
-                spread.append(len(out[0].population.sharding.device_set))
-                return out
-
-            return call
-
-    loop._compile_in_background = lambda *a, **k: Spied(real(*a, **k))
+    loop.chunks = spied
 
     def fn(x):  # Rastrigin summed in a fixed order: batch-size invariant arithmetic
         t = x * x - 10.0 * jnp.cos(2 * jnp.pi * x)

@@ -61,22 +61,6 @@ COMPILE_THREAD = "bipedjax-compile"
 _RAISED = "raised"  # shared instead of a stop where process 0's callback raised
 
 
-def _compile_in_background(lower: Callable, *args) -> concurrent.futures.Future:
-    """``lower(*args).compile()`` on a thread of its own: a Future of the compiled program (or
-    its error).
-
-    XLA compiles without the GIL, so the caller's own work (drawing the populations) goes on
-    meanwhile; a repeated call finds JAX's trace, lowering and compilation caches (ms). The
-    thread is the standard library's (an executor's worker), which the interpreter joins at
-    exit rather than tearing it down inside XLA.
-    """
-    pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix=COMPILE_THREAD)
-    lowered = pool.submit(lower, *args)
-    compiled = pool.submit(lambda: lowered.result().compile())
-    pool.shutdown(wait=False)  # the worker ends once both are done
-    return compiled
-
-
 def _digest(a) -> str | None:
     """A short content hash of an array setting, for checkpoint metadata."""
     if a is None:
@@ -258,7 +242,7 @@ def run(
         source = source if main else data or None
     compiling = None  # the chunk program (ahead of time), compiled while the seed runs
 
-    def compile_chunk() -> concurrent.futures.Future:
+    def compile_chunk() -> concurrent.futures.Future:  # of the compiled chunk program
         LOG.info(
             "%s: compiling %d run(s) x NP = %d, D = %d (%d generations a chunk)",
             algo.name,
@@ -267,10 +251,16 @@ def run(
             lo.shape[0],
             n_gen - 1,
         )
-        return _compile_in_background(
+        # on a thread of its own (XLA compiles without the GIL, so the seed runs meanwhile):
+        # the standard library's worker, which the interpreter joins at exit
+        pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix=COMPILE_THREAD)
+        lowered = pool.submit(
             chunk_program(algo, **statics).lower,
             *(t_fn, *like, t_params, control(n_gen, tol, atol), like[1]),
         )
+        compiled = pool.submit(lambda: lowered.result().compile())
+        pool.shutdown(wait=False)  # the worker ends once both are done
+        return compiled
 
     def program(*args, **kwargs):  # the compiled chunk program (a resumed run: compiled now)
         nonlocal compiling
