@@ -9,6 +9,9 @@ later command, a branch inside a shared function) stays in the count, so the "is
 features" line is an upper bound. The attribution below is a reading of the issues' texts;
 change it there, not in the numbers.
 
+It also counts issue #20's "machinery": optimizers/ without the four algorithm modules,
+runner/ and cli/.
+
 Usage: ``python scripts/count_lines.py [--markdown]``
 """
 
@@ -21,6 +24,9 @@ import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "bipedjax"
+
+#: The algorithms, which issue #20's "machinery" leaves out of optimizers/.
+ALGORITHM_FILES = tuple(f"optimizers/{a}.py" for a in ("de", "ede", "shade", "lshade"))
 
 #: Modules that exist only for a later issue.
 LATER_FILES = {
@@ -77,7 +83,7 @@ LATER_DEFS = {
     ("cli/parser.py", "_add_sweep"): 12,
     ("cli/parser.py", "_add_process_args"): 12,
     ("cli/app.py", "_join"): 12,
-    ("cli/app.py", "_run"): 12,
+    ("cli/app.py", "_command"): 12,  # was _run: this process or several
 }
 
 
@@ -113,9 +119,15 @@ def count() -> dict:
     if missing:
         raise SystemExit(f"count_lines: attributed but not found: {', '.join(missing)}")
     total = sum(modules.values())
+    machinery = sum(
+        n
+        for f, n in modules.items()
+        if f.split("/")[0] in ("optimizers", "runner", "cli") and f not in ALGORITHM_FILES
+    )
     return {
         "modules": modules,
         "total": total,
+        "machinery": machinery,
         "later": later,
         "same_features": total - sum(later.values()),
     }
@@ -129,6 +141,9 @@ def main(argv=None) -> int:
     rows = [("bipedjax/ (all .py files)", c["total"])]
     rows += [(f"features of issue #{i}", -n) for i, n in c["later"].items()]
     rows += [("issue #10's count: the features before #9, #11, #12", c["same_features"])]
+    rows += [
+        ("issue #20's machinery: optimizers/ but the algorithms, runner/, cli/", c["machinery"])
+    ]
     if args.markdown:
         print("| part | lines |\n|---|---|")
         print("\n".join(f"| {k} | {v:,} |" for k, v in rows))

@@ -322,3 +322,28 @@ def test_logs_say_what_they_are():
         assert f"docs/{page}" in " ".join(text.split()[:40]), page
         assert "Not regenerated" in text or "Not\nregenerated" in text, page
         assert "(../" in text, page
+
+
+def test_count_lines_attributes_only_code_that_exists():
+    """scripts/count_lines.py (docs/ARCHITECTURE.md, "Size") names functions by issue; a rename
+    left one dangling (``cli/app.py:_run``) and the script refused to count. Its totals are
+    the modules' line counts: the package, and issue #20's machinery (optimizers/ without
+    the four algorithms, runner/, cli/)."""
+    import runpy
+
+    count = runpy.run_path(os.path.join(ROOT, "scripts", "count_lines.py"))["count"]()
+    lines = {}
+    for folder, _, names in os.walk(os.path.join(ROOT, "bipedjax")):
+        for n in names:
+            if n.endswith(".py"):
+                path = os.path.join(folder, n)
+                with open(path) as fh:
+                    lines[os.path.relpath(path, os.path.join(ROOT, "bipedjax"))] = len(
+                        fh.read().splitlines()
+                    )
+    assert count["total"] == sum(lines.values())
+    algorithms = {f"optimizers{os.sep}{a}.py" for a in ("de", "ede", "shade", "lshade")}
+    parts = (f"optimizers{os.sep}", f"runner{os.sep}", f"cli{os.sep}")
+    machinery = sum(n for f, n in lines.items() if f.startswith(parts) and f not in algorithms)
+    assert count["machinery"] == machinery
+    assert 0 < count["same_features"] < count["total"]

@@ -386,7 +386,9 @@ def check_weights(weights, dim: int) -> jax.Array:
 
 def _terms(weights: jax.Array, config: Config, tables: LoopTables, e_only: bool) -> jax.Array:
     """[E, E1, E2] (..., 3), or E (...,) with ``e_only``, of (..., D) weights: closed_loop on
-    their rows, padded to blocks; the body of the compiled kernels below."""
+    their rows, padded to blocks; the body of the compiled kernels below. The weights are
+    checked here (at trace time: no operation) for :func:`fitness_fn`'s callers, who reach
+    it without :func:`fitness`."""
     w = check_weights(weights, config.dim)
     config = jax.lax.optimization_barrier(config)  # docs/PERFORMANCE.md
     flat = w.reshape((-1, w.shape[-1]))

@@ -262,11 +262,11 @@ def run(
         pool.shutdown(wait=False)  # the worker ends once both are done
         return compiled
 
-    def program(*args, **kwargs):  # the compiled chunk program (a resumed run: compiled now)
+    def program(*args):  # the compiled chunk program (a resumed run: compiled now)
         nonlocal compiling
         if compiling is None:
             compiling = compile_chunk()
-        return compiling.result()(*args, **kwargs)
+        return compiling.result()(*args)
 
     stopped = False
     try:

@@ -255,9 +255,12 @@ def run_closed_loop(
         gait_params = np.asarray(gait_params, np.float32)
         want = (len(episodes), max(e.steps for e in episodes), config.n_samples, 4)
         if gait_params.shape != want or not np.all(np.isfinite(gait_params)):
-            raise ValueError(
-                f"gait_params: allowed a finite array of shape {want} (episodes, steps, "
-                f"samples, (S, H, h, n)), got shape {gait_params.shape}"
+            raise ParamError(
+                "gait_params",
+                gait_params.shape,
+                f"allowed a finite array of shape {want} (episodes, steps, samples, "
+                "(S, H, h, n)), cm",
+                shown=f"shape {gait_params.shape}",
             )
     w = np.asarray(check_weights(weights, config.dim))
     traj = rollout(w, config)
