@@ -55,6 +55,12 @@ and delayed, in place of the model's ZMP).
    the robot (``run_closed_loop(..., gait_params=...)``). A feedback law's outputs in one
    walk are one such schedule, so a push that no schedule found holds is one that the
    feedback of the NARX holds only through a schedule this search missed.
+9. **The ceiling over the battery's pushes** (``--sections ceiling``, after ``oracle``): the
+   base gait walked without a reaction in the oracle's walk of every push cell of the
+   standard battery (4 directions x ``PUSH_PHASES`` x ``PUSH_SIZES``, 80), and the oracle's
+   search on each cell it fails that item 8 did not search: how many of the pushes a
+   reaction through the gait parameters was found to hold, against docs/DESIGN.md's
+   closed-loop target (+10 points of the 80 pushes: 8 of them).
 
 Every network's paper E (eq. 11, cm², the model with design's double support) is reported
 beside its walks. Writes ``--out`` (JSON) and ``--doc`` (docs/FEEDBACK.md).
@@ -92,7 +98,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
 #: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
 ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
-SECTIONS = ("laws", "grid", "standard", "search", "authority", "tipping", "oracle")
+SECTIONS = ("laws", "grid", "standard", "search", "authority", "tipping", "oracle", "ceiling")
 #: How many of the grid's best gaits the standard section walks (beside the mid-range gait).
 STANDARD_TOP = 4
 #: The constant-gait grid's points per parameter, as fractions of [lo, hi].
@@ -389,17 +395,99 @@ def _oracle_loss(m: dict) -> float:
     return float(not success(m)) + 0.5 * float(m["fell"]) + 0.5 * short + 0.1 * tilt
 
 
+def _oracle_setup(cfg, standard: dict):
+    """The oracle's base gait: p0 (4,) cm, its constant network w0 (D,), the box lo, hi (4,)."""
+    p0 = np.asarray(standard_best(standard)["p"], np.float64)
+    lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
+    return p0, an.feedback_gait_weights(p0, np.zeros((4, 2)), cfg), lo, hi
+
+
+def _oracle_episode(direction: str, phase: float, size: float) -> bt.Episode:
+    """The oracle's walk of one push: :data:`ORACLE_STEPS` steps, the push in step
+    :data:`ORACLE_PUSH_STEP`."""
+    return bt.Episode(
+        "push",
+        ORACLE_STEPS,
+        push_direction=direction,
+        push_size=size,
+        push_phase=phase,
+        push_step=ORACLE_PUSH_STEP,
+    )
+
+
+def _oracle_push(cfg, p0, w0, lo, hi, d: str, ph: float, size: float, threads) -> dict:
+    """One push's search (docstring, item 8): SHADE over the knots' offsets, walked on the
+    robot; the row of the oracle's table."""
+    from bipedjax.model import sample_times
+
+    n, tc, kk = cfg.n_samples, float(cfg.t_cycle), ORACLE_KNOTS
+    tglob = np.arange(ORACLE_STEPS)[:, None] * tc + np.asarray(sample_times(cfg))[None, :]
+    ep = _oracle_episode(d, ph, size)
+    knots = (ORACLE_PUSH_STEP + ph) * tc + np.arange(kk + 1) * tc / ORACLE_KNOT_DIV
+
+    def schedule(x):  # (NP, 4 kk) offsets at the knots -> (NP, steps, N, 4) gaits
+        x = np.asarray(x, np.float64).reshape(-1, kk, 4)
+        out = np.broadcast_to(p0, (len(x), ORACLE_STEPS, n, 4)).copy()
+        for i in range(len(x)):
+            for j in range(4):
+                vals = np.append(x[i, :, j], 0.0)
+                out[i, :, :, j] += np.interp(tglob, knots, vals, left=0.0, right=0.0)
+        return np.clip(out, lo + 1e-3, hi - 1e-3)
+
+    trace = []
+
+    def loss(xs):
+        ms = cl.run_closed_loop(w0, cfg, [ep] * len(xs), gait_params=schedule(xs), nthread=threads)
+        for x, m in zip(np.asarray(xs), ms):
+            trace.append(
+                dict(
+                    loss=_oracle_loss(m),
+                    success=bool(success(m)),
+                    fell=bool(m["fell"]),
+                    tilt=m["max_support_tilt_deg"],
+                    x=np.asarray(x, np.float64).reshape(kk, 4).tolist(),
+                )
+            )
+        return np.asarray([t["loss"] for t in trace[-len(ms) :]], np.float32)
+
+    t0 = time.perf_counter()
+    span = np.tile(hi - lo, kk)
+    opt.minimize(
+        loss,
+        -span,
+        span,
+        algo="shade",
+        pop_size=ORACLE_POP,
+        generations=ORACLE_GENERATIONS,
+        seed=0,
+        x0=np.zeros(4 * kk),
+        jax_fn=False,
+    )
+    top = min(trace, key=lambda t: t["loss"])
+    zero = trace[0]  # x0: the base gait without a reaction
+    row = dict(
+        direction=d,
+        phase=ph,
+        size=size,
+        walks=len(trace),
+        held=int(sum(t["success"] for t in trace)),
+        zero={k: zero[k] for k in ("success", "fell", "tilt", "loss")},
+        best=top,
+        least_tilt=min(t["tilt"] for t in trace if t["tilt"] is not None),
+        seconds=time.perf_counter() - t0,
+    )
+    print(
+        f"oracle {d} {size:g} cm/s at {ph:g}: tilt {zero['tilt']} -> {top['tilt']} "
+        f"deg, {row['held']} of {len(trace)} walks held, {row['seconds']:.0f} s",
+        flush=True,
+    )
+    return row
+
+
 def oracle(cfg, standard: dict, tip: dict, threads) -> dict:
     """The reaction's ceiling (docstring, item 8): per push, a schedule of gait-parameter
     offsets after it, searched on the robot, that knows the push in advance."""
-    from bipedjax.model import sample_times
-
-    best = standard_best(standard)
-    p0 = np.asarray(best["p"], np.float64)
-    lo, hi = np.asarray(cfg.lo, np.float64), np.asarray(cfg.hi, np.float64)
-    w0 = an.feedback_gait_weights(p0, np.zeros((4, 2)), cfg)
-    n, tc, kk = cfg.n_samples, float(cfg.t_cycle), ORACLE_KNOTS
-    tglob = np.arange(ORACLE_STEPS)[:, None] * tc + np.asarray(sample_times(cfg))[None, :]
+    p0, w0, lo, hi = _oracle_setup(cfg, standard)
     first = {(r["direction"], r["phase"]): r["first_rotated"] for r in tip["rows"]}
     cases = [(d, ph, v) for v in ORACLE_SIZES for ph in ORACLE_PHASES for d in bt.DIRECTIONS]
     cases += [  # 20 cm/s where the walks of the tipping section rotate the base gait's sole
@@ -408,80 +496,41 @@ def oracle(cfg, standard: dict, tip: dict, threads) -> dict:
         for d in bt.DIRECTIONS
         if first.get((d, ph)) is not None and first[(d, ph)] <= 20.0
     ]
-    rows = []
-    for d, ph, size in cases:
-        ep = bt.Episode(
-            "push",
-            ORACLE_STEPS,
-            push_direction=d,
-            push_size=size,
-            push_phase=ph,
-            push_step=ORACLE_PUSH_STEP,
-        )
-        knots = (ORACLE_PUSH_STEP + ph) * tc + np.arange(kk + 1) * tc / ORACLE_KNOT_DIV
-
-        def schedule(x):  # (NP, 4 kk) offsets at the knots -> (NP, steps, N, 4) gaits
-            x = np.asarray(x, np.float64).reshape(-1, kk, 4)
-            out = np.broadcast_to(p0, (len(x), ORACLE_STEPS, n, 4)).copy()
-            for i in range(len(x)):
-                for j in range(4):
-                    vals = np.append(x[i, :, j], 0.0)
-                    out[i, :, :, j] += np.interp(tglob, knots, vals, left=0.0, right=0.0)
-            return np.clip(out, lo + 1e-3, hi - 1e-3)
-
-        trace = []
-
-        def loss(xs):
-            ms = cl.run_closed_loop(
-                w0, cfg, [ep] * len(xs), gait_params=schedule(xs), nthread=threads
-            )
-            for x, m in zip(np.asarray(xs), ms):
-                trace.append(
-                    dict(
-                        loss=_oracle_loss(m),
-                        success=bool(success(m)),
-                        fell=bool(m["fell"]),
-                        tilt=m["max_support_tilt_deg"],
-                        x=np.asarray(x, np.float64).reshape(kk, 4).tolist(),
-                    )
-                )
-            return np.asarray([t["loss"] for t in trace[-len(ms) :]], np.float32)
-
-        t0 = time.perf_counter()
-        span = np.tile(hi - lo, kk)
-        opt.minimize(
-            loss,
-            -span,
-            span,
-            algo="shade",
-            pop_size=ORACLE_POP,
-            generations=ORACLE_GENERATIONS,
-            seed=0,
-            x0=np.zeros(4 * kk),
-            jax_fn=False,
-        )
-        top = min(trace, key=lambda t: t["loss"])
-        zero = trace[0]  # x0: the base gait without a reaction
-        rows.append(
-            dict(
-                direction=d,
-                phase=ph,
-                size=size,
-                walks=len(trace),
-                held=int(sum(t["success"] for t in trace)),
-                zero={k: zero[k] for k in ("success", "fell", "tilt", "loss")},
-                best=top,
-                least_tilt=min(t["tilt"] for t in trace if t["tilt"] is not None),
-                seconds=time.perf_counter() - t0,
-            )
-        )
-        print(
-            f"oracle {d} {size:g} cm/s at {ph:g}: tilt {zero['tilt']} -> {top['tilt']} "
-            f"deg, {rows[-1]['held']} of {len(trace)} walks held, "
-            f"{rows[-1]['seconds']:.0f} s",
-            flush=True,
-        )
+    rows = [_oracle_push(cfg, p0, w0, lo, hi, d, ph, v, threads) for d, ph, v in cases]
     return dict(p=p0.tolist(), rows=rows)
+
+
+def ceiling(cfg, standard: dict, orc: dict, threads) -> dict:
+    """The reaction's ceiling over the standard battery's pushes (docstring, item 9): the base
+    gait walked without a reaction in the oracle's walk of every push cell, and the oracle's
+    search on each cell it fails that the oracle section did not search."""
+    p0, w0, lo, hi = _oracle_setup(cfg, standard)
+    cells = [(d, ph, v) for v in bt.PUSH_SIZES for ph in bt.PUSH_PHASES for d in bt.DIRECTIONS]
+    t0 = time.perf_counter()
+    n = cfg.n_samples
+    still = np.broadcast_to(np.clip(p0, lo + 1e-3, hi - 1e-3), (len(cells), ORACLE_STEPS, n, 4))
+    ms = cl.run_closed_loop(  # as the searches' member 0 walks it: the schedule without offsets
+        w0, cfg, [_oracle_episode(*c) for c in cells], gait_params=still, nthread=threads
+    )
+    base = [
+        dict(
+            direction=d,
+            phase=ph,
+            size=v,
+            success=bool(success(m)),
+            fell=bool(m["fell"]),
+            tilt=m["max_support_tilt_deg"],
+        )
+        for (d, ph, v), m in zip(cells, ms)
+    ]
+    screen_s = time.perf_counter() - t0
+    searched = {(r["direction"], r["phase"], r["size"]) for r in orc["rows"]}
+    rows = [
+        _oracle_push(cfg, p0, w0, lo, hi, b["direction"], b["phase"], b["size"], threads)
+        for b in base
+        if not b["success"] and (b["direction"], b["phase"], b["size"]) not in searched
+    ]
+    return dict(p=p0.tolist(), base=base, screen_seconds=screen_s, rows=rows)
 
 
 def search_law(cfg, standard: dict, eps, threads, bound: float) -> dict:
@@ -616,6 +665,10 @@ def main() -> None:
         "oracle": (
             "tipping",
             lambda: oracle(cfg, out["standard"], out["tipping"], args.threads),
+        ),
+        "ceiling": (
+            "oracle",
+            lambda: ceiling(cfg, out["standard"], out["oracle"], args.threads),
         ),
     }
     for name, (need, compute) in sections.items():
