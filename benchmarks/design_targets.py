@@ -714,6 +714,33 @@ def _oracle_reading() -> str:
         "in advance (which can do whatever a feedback law's outputs do in that walk), holds "
         f"{held} of {len(rows)} pushes of {_and([f'{v:g}' for v in sizes])}"
         + ' cm/s that the base gait does not (docs/FEEDBACK.md, "The reaction\'s ceiling").'
+        + _ceiling_reading(orc)
+    )
+
+
+def _ceiling_reading(orc: dict) -> str:
+    """The closed-loop bullet's sentence from docs/FEEDBACK.md's ceiling section (or "")."""
+    ceil = _feedback_section("ceiling")
+    if not ceil:
+        return ""
+    from feedback_gains import ceiling_summary  # beside this script
+
+    sm = ceiling_summary(ceil, orc)
+    n, held = sm["cells"], len(sm["held"])
+    need = math.ceil(0.10 * n)
+    return (
+        f" Over all {len(sm['failed'])} of the standard battery's {n} push cells that this "
+        "base gait fails without a reaction, the schedules found hold "
+        f"{held}: {100 * held / n:.1f} points of the pushes, "
+        + ("below" if held < need else "at least")
+        + f" the {need} pushes (+10 points) that the target asks of a feedback law over its "
+        'open loop (docs/FEEDBACK.md, "The ceiling over the battery\'s pushes")'
+        + (
+            ": the robot's physics does not rule the closed-loop target out; a law that finds "
+            "such a reaction from the measured CoP, without knowing the push, is what is missing."
+            if held >= need
+            else "."
+        )
     )
 
 

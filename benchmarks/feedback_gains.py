@@ -1039,7 +1039,91 @@ def render(out: dict) -> str:
     orc = out.get("oracle")
     if orc:
         lines += _oracle_lines(orc, out.get("runs", {}).get("oracle", "?"))
+    if orc and out.get("ceiling"):
+        lines += _ceiling_lines(out["ceiling"], orc, out.get("runs", {}).get("ceiling", "?"))
     return "\n".join(lines) + "\n"
+
+
+def ceiling_summary(ceil: dict, orc: dict) -> dict:
+    """What the ceiling section found: the push cells the base gait fails without a reaction
+    (``failed``), the searched rows of those cells (the oracle section's and the ceiling's),
+    those a schedule found holds (``held``), and how the screen's walks agree with the oracle
+    section's walks without a reaction (``agree`` of ``both``)."""
+    key = lambda r: (r["direction"], r["phase"], r["size"])  # noqa: E731
+    zero = {key(r): r["zero"]["success"] for r in orc["rows"]}
+    failed = [b for b in ceil["base"] if not b["success"]]
+    rows = {key(r): r for r in orc["rows"] + ceil["rows"]}
+    searched = [rows[key(b)] for b in failed if key(b) in rows]
+    both = [b for b in ceil["base"] if key(b) in zero]
+    return dict(
+        cells=len(ceil["base"]),
+        failed=failed,
+        searched=searched,
+        held=[r for r in searched if r["held"]],
+        agree=sum(1 for b in both if zero[key(b)] == b["success"]),
+        both=len(both),
+    )
+
+
+def _ceiling_lines(ceil: dict, orc: dict, run: str) -> list[str]:
+    """The ceiling section: the oracle's search over every push cell the base gait fails."""
+    sm = ceiling_summary(ceil, orc)
+    n, held, failed = sm["cells"], sm["held"], sm["failed"]
+    need = math.ceil(0.10 * n)
+    walks = sum(r["walks"] for r in ceil["rows"])
+    minutes = (ceil["screen_seconds"] + sum(r["seconds"] for r in ceil["rows"])) / 60
+    pg = ", ".join(f"{v:.2f}" for v in ceil["p"])
+    names = ", ".join(f"{r['direction']} {r['size']:g} cm/s at {r['phase']:g}" for r in held)
+    if len(held) < need:
+        verdict = (
+            f"the schedules found hold {len(held)} of them, {100 * len(held) / n:.1f} points "
+            f"of the {n} pushes, against the {need} pushes (+10 points) the closed-loop target "
+            "asks of a feedback law over its own open loop. A law's outputs in a walk are one "
+            "such schedule, so a feedback law gains more than that over this gait only through "
+            "schedules these searches missed, found from the measured CoP rather than from "
+            "the push"
+        )
+    else:
+        verdict = (
+            f"the schedules found hold {len(held)} of them, {100 * len(held) / n:.1f} points "
+            f"of the {n} pushes, at least the {need} pushes (+10 points) the closed-loop target "
+            "asks of a feedback law over its own open loop. So the robot's physics does not "
+            "rule that target out for this gait, in these walks: a reaction through the gait "
+            "parameters exists. What is missing is a law that finds it from the measured CoP, "
+            "without knowing the push (the linear laws above and a NARX fitted to the oracle's "
+            "schedules do not)"
+        )
+    by_size = {}
+    for b in failed:
+        by_size.setdefault(b["size"], [0, 0])[0] += 1
+    for r in held:
+        by_size[r["size"]][1] += 1
+    text = [
+        "## The ceiling over the battery's pushes: every push the base gait fails",
+        "",
+        f"The oracle's base gait p = ({pg}) cm, walked without a reaction in the oracle's walk "
+        f"({ORACLE_STEPS} steps, the push in step {ORACLE_PUSH_STEP}: the standard battery "
+        "walks 20 steps with the push in step 4) of each of the standard battery's "
+        f"{n} push cells (4 directions x phases "
+        + ", ".join(f"{v:g}" for v in bt.PUSH_PHASES)
+        + " x "
+        + ", ".join(f"{v:g}" for v in bt.PUSH_SIZES)
+        + f" cm/s), fails {len(failed)} of them. These walks agree with the oracle section's "
+        f"walks without a reaction in {sm['agree']} of the {sm['both']} cells both walked. The "
+        f"oracle section searched {len(sm['searched']) - len(ceil['rows'])} of the "
+        f"{len(failed)}; this section searches the other {len(ceil['rows'])} with the same "
+        f"search ({walks} walks, {minutes:.0f} min; run {run}).",
+        "",
+        f"**Reading**: of the {len(failed)} pushes the base gait fails, {verdict}."
+        + (f" Held: {names}." if held else ""),
+        "",
+        "| cm/s | pushes failed without a reaction (of "
+        f"{4 * len(bt.PUSH_PHASES)}) | held by a schedule found |",
+        "|---|---|---|",
+    ]
+    for size in sorted(by_size):
+        text.append(f"| {size:g} | {by_size[size][0]} | {by_size[size][1]} |")
+    return text + ["", "The cells this section searched:", ""] + _search_table(ceil["rows"])
 
 
 def _deg(v) -> str:
@@ -1098,6 +1182,13 @@ def _oracle_lines(orc: dict, run: str) -> list[str]:
             "[log/DESIGN.md](log/DESIGN.md#a-narx-fitted-to-the-oracles-schedules-2026-12-24)."
         ),
         "",
+    ]
+    return text + _search_table(rows)
+
+
+def _search_table(rows: list[dict]) -> list[str]:
+    """The oracle's searches, a row each: the push, the walk without a reaction, the best."""
+    text = [
         "| push | at t/Tc | cm/s | without a reaction: tilt °, fell | best schedule found: "
         "tilt °, fell, held | walks held of walked |",
         "|---|---|---|---|---|---|",

@@ -72,6 +72,32 @@ def test_feedback_md_is_its_committed_data_rendered():
     assert fg.render(out) == _read("docs", "FEEDBACK.md")
 
 
+def test_ceiling_counts_only_the_cells_the_base_gait_fails():
+    """``feedback_gains.ceiling_summary``: a held search counts only in a cell the base gait
+    fails in the screen (E: searched by the oracle section, held by the screen's walk, so not a
+    reaction's gain), and a screen that disagrees with the oracle's walk is counted."""
+    fg = _bench("feedback_gains")
+
+    def row(d, held, zero_ok):
+        return dict(direction=d, phase=0.25, size=30.0, held=held, zero=dict(success=zero_ok))
+
+    def base(d, ok):
+        return dict(direction=d, phase=0.25, size=30.0, success=ok)
+
+    orc = {"rows": [row("A", 5, False), row("B", 0, False), row("E", 2, False)]}
+    ceil = {
+        "base": [base("A", False), base("B", False), base("C", True), base("D", False)]
+        + [base("E", True)],
+        "rows": [row("D", 3, False)],
+    }
+    sm = fg.ceiling_summary(ceil, orc)
+    assert sm["cells"] == 5
+    assert [b["direction"] for b in sm["failed"]] == ["A", "B", "D"]
+    assert [r["direction"] for r in sm["searched"]] == ["A", "B", "D"]
+    assert [r["direction"] for r in sm["held"]] == ["A", "D"]
+    assert (sm["agree"], sm["both"]) == (2, 3)
+
+
 def test_benchmarks_md_is_its_committed_data_rendered():
     """docs/BENCHMARKS.md from docs/data/bbob.json (``bbob.render_doc``), with the ECDF figures
     that docs/img holds; every figure the page shows is there."""
