@@ -61,6 +61,11 @@ and delayed, in place of the model's ZMP).
    search on each cell it fails that item 8 did not search: how many of the pushes a
    reaction through the gait parameters was found to hold, against docs/DESIGN.md's
    closed-loop target (+10 points of the 80 pushes: 8 of them).
+10. **Does a reaction serve other pushes** (``--sections transfer``, after ``ceiling``): each
+    schedule found that holds its push, played at its push's time on the pushes of the same
+    size and phase in all four directions and on the walk without a push. A law that only
+    has to notice *when* a push came needs one schedule for several directions; one that must
+    also tell the direction, and not react without a push, needs more from the measured CoP.
 
 Every network's paper E (eq. 11, cm², the model with design's double support) is reported
 beside its walks. Writes ``--out`` (JSON) and ``--doc`` (docs/FEEDBACK.md).
@@ -98,7 +103,17 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
 #: The entries of K swept: (output, deviation axis 0 = x / 1 = y).
 ENTRIES = ((0, 0), (3, 1), (2, 0), (2, 1), (1, 0), (1, 1))
-SECTIONS = ("laws", "grid", "standard", "search", "authority", "tipping", "oracle", "ceiling")
+SECTIONS = (
+    "laws",
+    "grid",
+    "standard",
+    "search",
+    "authority",
+    "tipping",
+    "oracle",
+    "ceiling",
+    "transfer",
+)
 #: How many of the grid's best gaits the standard section walks (beside the mid-range gait).
 STANDARD_TOP = 4
 #: The constant-gait grid's points per parameter, as fractions of [lo, hi].
@@ -415,29 +430,34 @@ def _oracle_episode(direction: str, phase: float, size: float) -> bt.Episode:
     )
 
 
-def _oracle_push(cfg, p0, w0, lo, hi, d: str, ph: float, size: float, threads) -> dict:
-    """One push's search (docstring, item 8): SHADE over the knots' offsets, walked on the
-    robot; the row of the oracle's table."""
+def _schedule(cfg, p0, lo, hi, ph: float, x) -> np.ndarray:
+    """The oracle's gait schedules: offsets x (NP, 4 kk) at the knots of a push at phase ``ph``
+    of step :data:`ORACLE_PUSH_STEP` -> (NP, steps, N, 4) gait parameters, p clipped to the
+    box."""
     from bipedjax.model import sample_times
 
     n, tc, kk = cfg.n_samples, float(cfg.t_cycle), ORACLE_KNOTS
     tglob = np.arange(ORACLE_STEPS)[:, None] * tc + np.asarray(sample_times(cfg))[None, :]
-    ep = _oracle_episode(d, ph, size)
     knots = (ORACLE_PUSH_STEP + ph) * tc + np.arange(kk + 1) * tc / ORACLE_KNOT_DIV
+    x = np.asarray(x, np.float64).reshape(-1, kk, 4)
+    out = np.broadcast_to(p0, (len(x), ORACLE_STEPS, n, 4)).copy()
+    for i in range(len(x)):
+        for j in range(4):
+            vals = np.append(x[i, :, j], 0.0)
+            out[i, :, :, j] += np.interp(tglob, knots, vals, left=0.0, right=0.0)
+    return np.clip(out, lo + 1e-3, hi - 1e-3)
 
-    def schedule(x):  # (NP, 4 kk) offsets at the knots -> (NP, steps, N, 4) gaits
-        x = np.asarray(x, np.float64).reshape(-1, kk, 4)
-        out = np.broadcast_to(p0, (len(x), ORACLE_STEPS, n, 4)).copy()
-        for i in range(len(x)):
-            for j in range(4):
-                vals = np.append(x[i, :, j], 0.0)
-                out[i, :, :, j] += np.interp(tglob, knots, vals, left=0.0, right=0.0)
-        return np.clip(out, lo + 1e-3, hi - 1e-3)
 
+def _oracle_push(cfg, p0, w0, lo, hi, d: str, ph: float, size: float, threads) -> dict:
+    """One push's search (docstring, item 8): SHADE over the knots' offsets, walked on the
+    robot; the row of the oracle's table."""
+    kk = ORACLE_KNOTS
+    ep = _oracle_episode(d, ph, size)
     trace = []
 
     def loss(xs):
-        ms = cl.run_closed_loop(w0, cfg, [ep] * len(xs), gait_params=schedule(xs), nthread=threads)
+        sched = _schedule(cfg, p0, lo, hi, ph, xs)
+        ms = cl.run_closed_loop(w0, cfg, [ep] * len(xs), gait_params=sched, nthread=threads)
         for x, m in zip(np.asarray(xs), ms):
             trace.append(
                 dict(
@@ -507,8 +527,7 @@ def ceiling(cfg, standard: dict, orc: dict, threads) -> dict:
     p0, w0, lo, hi = _oracle_setup(cfg, standard)
     cells = [(d, ph, v) for v in bt.PUSH_SIZES for ph in bt.PUSH_PHASES for d in bt.DIRECTIONS]
     t0 = time.perf_counter()
-    n = cfg.n_samples
-    still = np.broadcast_to(np.clip(p0, lo + 1e-3, hi - 1e-3), (len(cells), ORACLE_STEPS, n, 4))
+    still = _schedule(cfg, p0, lo, hi, 0.0, np.zeros((len(cells), 4 * ORACLE_KNOTS)))
     ms = cl.run_closed_loop(  # as the searches' member 0 walks it: the schedule without offsets
         w0, cfg, [_oracle_episode(*c) for c in cells], gait_params=still, nthread=threads
     )
@@ -531,6 +550,47 @@ def ceiling(cfg, standard: dict, orc: dict, threads) -> dict:
         if not b["success"] and (b["direction"], b["phase"], b["size"]) not in searched
     ]
     return dict(p=p0.tolist(), base=base, screen_seconds=screen_s, rows=rows)
+
+
+def _walk_row(m: dict) -> dict:
+    return dict(success=bool(success(m)), fell=bool(m["fell"]), tilt=m["max_support_tilt_deg"])
+
+
+def transfer(cfg, standard: dict, orc: dict, ceil: dict, threads) -> dict:
+    """Does a reaction found for one push serve others (docstring, item 10)? Each held
+    schedule of the ceiling, played at its push's time on the pushes of its size and phase in
+    all four directions, and on the walk without a push."""
+    p0, w0, lo, hi = _oracle_setup(cfg, standard)
+    base = {(b["direction"], b["phase"], b["size"]): b["success"] for b in ceil["base"]}
+    rows = []
+    t0 = time.perf_counter()
+    for r in ceiling_summary(ceil, orc)["held"]:
+        ph, size = r["phase"], r["size"]
+        eps = [_oracle_episode(d, ph, size) for d in bt.DIRECTIONS]
+        eps.append(bt.Episode("nominal", ORACLE_STEPS))
+        x = np.asarray(r["best"]["x"], np.float64).reshape(1, -1)
+        sched = np.repeat(_schedule(cfg, p0, lo, hi, ph, x), len(eps), axis=0)
+        ms = cl.run_closed_loop(w0, cfg, eps, gait_params=sched, nthread=threads)
+        walks = [
+            dict(_walk_row(m), direction=d, base_success=base[(d, ph, size)])
+            for d, m in zip(bt.DIRECTIONS, ms)
+        ]
+        rows.append(
+            dict(
+                direction=r["direction"],
+                phase=ph,
+                size=size,
+                walks=walks,
+                nominal=_walk_row(ms[-1]),
+            )
+        )
+        print(
+            f"transfer {r['direction']} {size:g} cm/s at {ph:g}: "
+            + ", ".join(f"{w['direction']} {'held' if w['success'] else 'not'}" for w in walks)
+            + f"; no push {'held' if rows[-1]['nominal']['success'] else 'not'}",
+            flush=True,
+        )
+    return dict(rows=rows, seconds=time.perf_counter() - t0)
 
 
 def search_law(cfg, standard: dict, eps, threads, bound: float) -> dict:
@@ -669,6 +729,10 @@ def main() -> None:
         "ceiling": (
             "oracle",
             lambda: ceiling(cfg, out["standard"], out["oracle"], args.threads),
+        ),
+        "transfer": (
+            "ceiling",
+            lambda: transfer(cfg, out["standard"], out["oracle"], out["ceiling"], args.threads),
         ),
     }
     for name, (need, compute) in sections.items():
@@ -1041,6 +1105,8 @@ def render(out: dict) -> str:
         lines += _oracle_lines(orc, out.get("runs", {}).get("oracle", "?"))
     if orc and out.get("ceiling"):
         lines += _ceiling_lines(out["ceiling"], orc, out.get("runs", {}).get("ceiling", "?"))
+    if out.get("ceiling") and out.get("transfer"):
+        lines += _transfer_lines(out["transfer"], out.get("runs", {}).get("transfer", "?"))
     return "\n".join(lines) + "\n"
 
 
@@ -1124,6 +1190,69 @@ def _ceiling_lines(ceil: dict, orc: dict, run: str) -> list[str]:
     for size in sorted(by_size):
         text.append(f"| {size:g} | {by_size[size][0]} | {by_size[size][1]} |")
     return text + ["", "The cells this section searched:", ""] + _search_table(ceil["rows"])
+
+
+def _transfer_lines(tr: dict, run: str) -> list[str]:
+    """The transfer section: each held schedule on the other directions' pushes and no push."""
+    rows = tr["rows"]
+
+    def gained(r):  # the other directions' pushes it holds that the base gait fails
+        return [
+            w["direction"]
+            for w in r["walks"]
+            if w["direction"] != r["direction"] and w["success"] and not w["base_success"]
+        ]
+
+    def broke(r):  # the other directions' pushes the base gait holds that it fails
+        return [w["direction"] for w in r["walks"] if w["base_success"] and not w["success"]]
+
+    own = sum(
+        1 for r in rows for w in r["walks"] if w["direction"] == r["direction"] and w["success"]
+    )
+    serve = [r for r in rows if gained(r)]
+    calm = [r for r in rows if r["nominal"]["success"]]
+    text = [
+        "## Does a reaction found for one push serve others?",
+        "",
+        "Each schedule of the two sections above that holds its push, played at that push's "
+        f"time (step {ORACLE_PUSH_STEP}, the same phase) on the pushes of the same size and "
+        "phase in all four directions, and on the walk without a push "
+        f"({sum(len(r['walks']) + 1 for r in rows)} walks, {tr['seconds']:.0f} s; run {run}).",
+        "",
+        f"**Reading**: replayed, {own} of the {len(rows)} schedules hold their own push again. "
+        f"{len(serve)} of the {len(rows)} hold a push of another direction that the base gait "
+        f"fails; {sum(len(broke(r)) for r in rows)} walks fail a push of another direction "
+        "that the base gait holds; "
+        f"{len(calm)} of the {len(rows)} keep the walk without a push held. "
+        + (
+            "No reaction found here holds a push of another direction that the base gait "
+            "fails, so a feedback law must tell from the measured CoP which way a push came"
+            if not serve
+            else "Reactions that hold pushes of other directions too: "
+            + ", ".join(f"{r['direction']} {r['size']:g} cm/s at {r['phase']:g}" for r in serve)
+        )
+        + (
+            "; and a law must not react without a push, where "
+            f"{len(rows) - len(calm)} of the schedules fail the walk."
+            if len(calm) < len(rows)
+            else "."
+        )
+        + " The NARX reacts at each sample to the CoP of the sample before (MODEL.md §5) and "
+        "keeps no state of when a push came.",
+        "",
+        "| schedule found for | held again | other directions held (base gait fails them) | "
+        "other directions failed (base gait holds them) | no push: held, tilt ° |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        again = next(w for w in r["walks"] if w["direction"] == r["direction"])
+        text.append(
+            f"| {r['direction']} {r['size']:g} cm/s at {r['phase']:g} | "
+            f"{'yes' if again['success'] else 'no'} | {', '.join(gained(r)) or '-'} | "
+            f"{', '.join(broke(r)) or '-'} | {'yes' if r['nominal']['success'] else 'no'}, "
+            f"{_deg(r['nominal']['tilt'])} |"
+        )
+    return text + [""]
 
 
 def _deg(v) -> str:
