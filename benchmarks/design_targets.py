@@ -741,6 +741,31 @@ def _ceiling_reading(orc: dict) -> str:
             if held >= need
             else "."
         )
+        + _transfer_reading()
+    )
+
+
+def _transfer_reading() -> str:
+    """The closed-loop bullet's sentence from docs/FEEDBACK.md's transfer section (or "")."""
+    tr = _feedback_section("transfer")
+    if not tr:
+        return ""
+    rows = tr["rows"]
+    serve = sum(
+        1
+        for r in rows
+        if any(
+            w["direction"] != r["direction"] and w["success"] and not w["base_success"]
+            for w in r["walks"]
+        )
+    )
+    calm = sum(1 for r in rows if not r["nominal"]["success"])
+    return (
+        f" Played on the pushes of the same size and phase in the other directions, {serve} of "
+        f"those {len(rows)} schedules {'holds' if serve == 1 else 'hold'} one that the base "
+        f"gait fails, and {calm} {'fails' if calm == 1 else 'fail'} the walk without a push "
+        '(docs/FEEDBACK.md, "Does a reaction found for one push serve others?"): the law must '
+        "tell from the measured CoP that a push came and which way."
     )
 
 

@@ -1210,6 +1210,7 @@ def _transfer_lines(tr: dict, run: str) -> list[str]:
         1 for r in rows for w in r["walks"] if w["direction"] == r["direction"] and w["success"]
     )
     serve = [r for r in rows if gained(r)]
+    nb = sum(len(broke(r)) for r in rows)
     calm = [r for r in rows if r["nominal"]["success"]]
     text = [
         "## Does a reaction found for one push serve others?",
@@ -1220,8 +1221,9 @@ def _transfer_lines(tr: dict, run: str) -> list[str]:
         f"({sum(len(r['walks']) + 1 for r in rows)} walks, {tr['seconds']:.0f} s; run {run}).",
         "",
         f"**Reading**: replayed, {own} of the {len(rows)} schedules hold their own push again. "
-        f"{len(serve)} of the {len(rows)} hold a push of another direction that the base gait "
-        f"fails; {sum(len(broke(r)) for r in rows)} walks fail a push of another direction "
+        f"{len(serve)} of the {len(rows)} {'holds' if len(serve) == 1 else 'hold'} a push of "
+        "another direction that the base gait "
+        f"fails; {nb} {'walk fails' if nb == 1 else 'walks fail'} a push of another direction "
         "that the base gait holds; "
         f"{len(calm)} of the {len(rows)} keep the walk without a push held. "
         + (
@@ -1233,7 +1235,9 @@ def _transfer_lines(tr: dict, run: str) -> list[str]:
         )
         + (
             "; and a law must not react without a push, where "
-            f"{len(rows) - len(calm)} of the schedules fail the walk."
+            f"{len(rows) - len(calm)} of the schedules "
+            + ("fails" if len(rows) - len(calm) == 1 else "fail")
+            + " the walk."
             if len(calm) < len(rows)
             else "."
         )

@@ -98,6 +98,34 @@ def test_ceiling_counts_only_the_cells_the_base_gait_fails():
     assert (sm["agree"], sm["both"]) == (2, 3)
 
 
+def test_transfer_counts_other_directions_the_base_gait_fails():
+    """``feedback_gains._transfer_lines``: a schedule "serves" another push only in another
+    direction, held with it and failed by the base gait; its own push and pushes the base gait
+    holds anyway do not count, and pushes it makes fail are counted apart."""
+    fg = _bench("feedback_gains")
+
+    def walk(d, ok, base_ok):
+        return dict(direction=d, success=ok, base_success=base_ok, fell=False, tilt=1.0)
+
+    def row(d, walks, calm=True):
+        return dict(
+            direction=d, phase=0.0, size=20.0, walks=walks, nominal=dict(success=calm, tilt=1.0)
+        )
+
+    rows = [  # "own": its own push only; "left": holds forward too; "back": breaks right
+        row("right", [walk("right", True, False), walk("left", True, True)]),
+        row("left", [walk("left", True, False), walk("forward", True, False)]),
+        row("back", [walk("back", True, False), walk("right", False, True)], calm=False),
+    ]
+    text = "\n".join(fg._transfer_lines({"rows": rows, "seconds": 1.0}, "now"))
+    assert "3 of the 3 schedules hold their own push again" in text
+    assert "1 of the 3 holds a push of another direction" in text
+    assert "1 walk fails a push of another direction that the base gait holds" in text
+    assert "2 of the 3 keep the walk without a push held" in text
+    assert "| left 20 cm/s at 0 | yes | forward | - | yes, 1.00 |" in text
+    assert "| back 20 cm/s at 0 | yes | - | right | no, 1.00 |" in text
+
+
 def test_benchmarks_md_is_its_committed_data_rendered():
     """docs/BENCHMARKS.md from docs/data/bbob.json (``bbob.render_doc``), with the ECDF figures
     that docs/img holds; every figure the page shows is there."""
