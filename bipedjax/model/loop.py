@@ -423,7 +423,9 @@ def fitness(weights, config: Config = Config(), tables: LoopTables | None = None
       (...,) float32 E, cm^2; +inf where E is not finite.
     """
     w = check_weights(weights, config.dim)
-    return _fitness_kernel(w, config, loop_tables(config) if tables is None else tables)
+    tables = loop_tables(config) if tables is None else tables
+    # by keyword, as fitness_fn's Partial calls it: one cache entry of the kernel for both
+    return _fitness_kernel(w, config=config, tables=tables)
 
 
 def robust_loop(
