@@ -750,15 +750,10 @@ def _transfer_reading() -> str:
     tr = _feedback_section("transfer")
     if not tr:
         return ""
+    from feedback_gains import gained  # beside this script
+
     rows = tr["rows"]
-    serve = sum(
-        1
-        for r in rows
-        if any(
-            w["direction"] != r["direction"] and w["success"] and not w["base_success"]
-            for w in r["walks"]
-        )
-    )
+    serve = sum(1 for r in rows if gained(r))
     calm = sum(1 for r in rows if not r["nominal"]["success"])
     return (
         f" Played on the pushes of the same size and phase in the other directions, {serve} of "

@@ -1192,16 +1192,19 @@ def _ceiling_lines(ceil: dict, orc: dict, run: str) -> list[str]:
     return text + ["", "The cells this section searched:", ""] + _search_table(ceil["rows"])
 
 
+def gained(r: dict) -> list[str]:
+    """The transfer row ``r``'s other directions whose push its schedule holds and the base
+    gait fails."""
+    return [
+        w["direction"]
+        for w in r["walks"]
+        if w["direction"] != r["direction"] and w["success"] and not w["base_success"]
+    ]
+
+
 def _transfer_lines(tr: dict, run: str) -> list[str]:
     """The transfer section: each held schedule on the other directions' pushes and no push."""
     rows = tr["rows"]
-
-    def gained(r):  # the other directions' pushes it holds that the base gait fails
-        return [
-            w["direction"]
-            for w in r["walks"]
-            if w["direction"] != r["direction"] and w["success"] and not w["base_success"]
-        ]
 
     def broke(r):  # the other directions' pushes the base gait holds that it fails
         return [w["direction"] for w in r["walks"] if w["base_success"] and not w["success"]]

@@ -221,6 +221,19 @@ def test_runs_axis_vmap_is_bit_identical_to_single_runs():
         )
 
 
+def test_fitness_and_fitness_fn_share_one_compiled_kernel():
+    """fitness and fitness_fn call the E kernel alike, so one program serves both (called in
+    two ways, jit cached two entries and compiled it twice)."""
+    from bipedjax.model import loop
+
+    c = bj.Config(n_samples=12)
+    w = jnp.asarray(stable_weights(2, seed=3))
+    e = bj.fitness(w, c)
+    size = loop._fitness_kernel._cache_size()
+    np.testing.assert_array_equal(bj.fitness_fn(c)(w), e)
+    assert loop._fitness_kernel._cache_size() == size
+
+
 def test_fitness_fn_is_differentiable_like_fitness():
     c = bj.Config(accel="ad", n_samples=40)
     w = jnp.asarray(stable_weights(1, seed=8))
