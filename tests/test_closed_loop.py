@@ -134,6 +134,49 @@ def test_gait_params_replays_the_networks_outputs():
         cl.run_closed_loop(w, CFG, eps, SC, gait_params=sched[:, :1])
 
 
+def test_a_law_with_state_gets_what_the_network_gets():
+    """``law``: a law that computes the network's own p(k) from the CoP it is given walks the
+    network's closed loop (so it is handed the regressor the network gets: the filtered CoP
+    ``delay`` samples before, each sample once, in time order, only the rows still walking); a
+    law that ignores the CoP and plays a schedule walks ``gait_params``' walk; both at once are
+    refused."""
+    w = _weights(1.0)
+    eps = [
+        bt.Episode(steps=2),
+        bt.Episode("push", 2, push_direction="back", push_size=10.0, push_step=1),
+    ]
+    net = cl.run_closed_loop(w, CFG, eps, SC, nthread=1, record=True)
+    calls = []
+
+    def narx_law(rows, s, k, cop):
+        calls.append((s, k, tuple(rows)))
+        zx, zy = np.full(len(eps), np.nan), np.full(len(eps), np.nan)
+        zx[rows], zy[rows] = cop[:, 0], cop[:, 1]
+        p, _ = cl.network_gait(w, np.nan_to_num(zx), np.nan_to_num(zy), k, CFG)
+        return p[rows]
+
+    again = cl.run_closed_loop(w, CFG, eps, SC, nthread=1, record=True, law=narx_law)
+    n = CFG.n_samples
+    assert [c[:2] for c in calls] == [(0, k) for k in range(1, n)] + [(1, k) for k in range(n)]
+    for a, b in zip(net, again):
+        assert a["control"].shape == b["control"].shape
+        # the law's p goes through another XLA program of the gait (float32 rounding, ~1e-7
+        # rad), which the contacts of two steps amplify; a regressor one sample late: ~2e-2
+        np.testing.assert_allclose(b["control"], a["control"], rtol=0, atol=5e-5)
+        # and p with the CoP (a touchdown amplifies most); one sample late: ~0.5 cm
+        np.testing.assert_allclose(b["params"], a["params"], rtol=0, atol=1e-3)
+        assert a["fell"] == b["fell"]
+    sched = np.stack([m["params"] for m in net])
+    played = cl.run_closed_loop(
+        w, CFG, eps, SC, nthread=1, record=True, law=lambda rows, s, k, cop: sched[rows, s, k]
+    )
+    given = cl.run_closed_loop(w, CFG, eps, SC, nthread=1, record=True, gait_params=sched)
+    for a, b in zip(given, played):
+        np.testing.assert_array_equal(b["control"], a["control"])
+    with pytest.raises(ValueError, match="gait_params and law"):
+        cl.run_closed_loop(w, CFG, eps, SC, gait_params=sched, law=narx_law)
+
+
 def test_measured_cop_in_the_support_frame():
     """A synthetic sensor row: sole yawed 90 deg at (1, 2) cm, both feet loaded; the CoP in
     its frame by hand, and mirrored (y -> -y) for an odd step (right support)."""

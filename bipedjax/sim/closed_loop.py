@@ -221,6 +221,7 @@ def run_closed_loop(
     record: bool = False,
     stats: dict | None = None,
     gait_params: np.ndarray | None = None,
+    law: Callable[[np.ndarray, int, int, np.ndarray], np.ndarray] | None = None,
 ) -> list[dict[str, Any]]:
     """Walk every episode with the network online (module docstring) and measure.
 
@@ -239,6 +240,12 @@ def run_closed_loop(
         outputs from the first step's second sample on (a schedule fixed in advance, as an
         oracle that knows the episode would play it: the measured CoP is not read). The
         network still gives the first pose and the nominal distance.
+      law: None, or a feedback law with a state of its own in place of the network's outputs
+        from the first step's second sample on: ``law(rows, s, k, cop) -> (R, 4)`` cm, the gait
+        parameters (S, H, h, n) of sample k of step s for the episodes ``rows`` (R,) still
+        walking, given ``cop`` (R, 2) cm, the filtered CoP measured ``delay`` samples before
+        (support sole frame: what the network's x_real(k-1), y_real(k-1) get). It is called
+        once per sample, in time order. Not with ``gait_params``.
 
     Returns:
       One dict of measures per episode (:func:`bipedjax.sim.batch.finish`), in order.
@@ -251,6 +258,8 @@ def run_closed_loop(
     episodes = list(episodes)
     if not episodes:
         return []
+    if gait_params is not None and law is not None:
+        raise ValueError("gait_params and law: give one of them, not both")
     if gait_params is not None:
         gait_params = np.asarray(gait_params, np.float32)
         want = (len(episodes), max(e.steps for e in episodes), config.n_samples, 4)
@@ -317,13 +326,18 @@ def run_closed_loop(
         return z[:, 0], z[:, 1]
 
     def net_sample(rows: np.ndarray, s: int, k: int) -> None:
-        if gait_params is not None:
-            p = gait_params[:, s, k]
+        if gait_params is not None or law is not None:
+            if law is None:
+                p = gait_params[:, s, k]
+            else:
+                zx, zy = regressor(rows, s, k)
+                p = np.broadcast_to(np.asarray(p_first, np.float32)[:1], (b, 4)).copy()
+                p[rows] = np.asarray(law(rows, s, k, np.stack([zx, zy], axis=1)), np.float32)
             th = np.asarray(_gait_rows(p, np.float32(tk[k]), config), np.float64)[rows]
             if not np.all(np.isfinite(th)):
                 raise ValueError(
-                    f"gait_params: step {s}, sample {k} has a gait the legs cannot reach "
-                    "(non-finite joint angles)"
+                    f"{'gait_params' if law is None else 'law'}: step {s}, sample {k} has a "
+                    "gait the legs cannot reach (non-finite joint angles)"
                 )
         else:
             zx, zy = regressor(rows, s, k)
