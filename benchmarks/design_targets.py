@@ -760,8 +760,20 @@ def _transfer_reading() -> str:
         f"those {len(rows)} schedules {'holds' if serve == 1 else 'hold'} one that the base "
         f"gait fails, and {calm} {'fails' if calm == 1 else 'fail'} the walk without a push "
         '(docs/FEEDBACK.md, "Does a reaction found for one push serve others?"): the law must '
-        "tell from the measured CoP that a push came and which way."
+        "tell from the measured CoP that a push came and which way." + _reflex_reading()
     )
+
+
+def _reflex_reading() -> str:
+    """The closed-loop bullet's sentence from docs/REFLEX.md's data (or "")."""
+    path = os.path.join(os.path.dirname(__file__), "..", "docs", "data", "reflex_laws.json")
+    if not os.path.exists(path):
+        return ""
+    from reflex_laws import reading  # beside this script
+
+    with open(path) as fh:
+        text = reading(json.load(fh))
+    return f" Laws that keep such a state (docs/REFLEX.md): {text}"
 
 
 #: Where the dated hand measurements went (docs/log/DESIGN.md, not regenerated).
