@@ -428,7 +428,11 @@ def render(out: dict) -> str:
                 f"{st['gained']} and loses {st['lost']}: "
                 f"{100 * (st['gained'] - st['lost']) / st['pushes']:+.1f} points; on the "
                 f"random pushes it was not built for, {rd['gained']} gained, {rd['lost']} "
-                f"lost: {100 * (rd['gained'] - rd['lost']) / rd['pushes']:+.1f} points."
+                f"lost: {100 * (rd['gained'] - rd['lost']) / rd['pushes']:+.1f} points. Its "
+                f"trigger fires in {st['fired_without_push']} of the battery's "
+                f"{st['walks'] - st['pushes']} walks without a push too (a heavier trunk, "
+                "softer servos, friction or a tilted floor move the CoP off the calibration "
+                f"walk's as well), changing the outcome of {st['other_changed']} of them."
                 if st and rd
                 else ""
             ),

@@ -37,6 +37,9 @@ $PY benchmarks/robustness_speed.py --mode open closed --out docs/data/robustness
 # docs/ROBUSTNESS.md, docs/data/robustness.json: the baselines and design_targets.py's design gaits
 $PY benchmarks/robustness_report.py --design "double support 0.4=results/bench/design/design/results.json"
 $PY benchmarks/feedback_gains.py              # docs/FEEDBACK.md, docs/data/feedback_gains.json
+$PY benchmarks/reflex_laws.py                 # docs/REFLEX.md, docs/data/reflex_laws.json (reads feedback_gains.json)
+# DESIGN.md's closed-loop bullet quotes FEEDBACK.md's and REFLEX.md's data: render it again
+$PY benchmarks/design_targets.py --from-json docs/data/design_targets.json
 # docs/BENCHMARKS.md: the full COCO campaign (24 functions, dimensions 2-20, instances 1-15,
 # 10^4 x D evaluations), in (algorithm, dimension) units: a rerun skips the finished ones, and
 # units may run side by side in several processes with the same --out (then --post-only).

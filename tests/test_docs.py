@@ -401,3 +401,27 @@ def test_count_lines_attributes_only_code_that_exists():
     machinery = sum(n for f, n in lines.items() if f.startswith(parts) and f not in algorithms)
     assert count["machinery"] == machinery
     assert 0 < count["same_features"] < count["total"]
+
+
+def test_reflex_md_is_its_committed_data_rendered():
+    """docs/REFLEX.md from docs/data/reflex_laws.json (``reflex_laws.render``)."""
+    rl = _bench("reflex_laws")
+    out = json.loads(_read("docs", "data", "reflex_laws.json"))
+    assert rl.render(out) == _read("docs", "REFLEX.md")
+
+
+def test_reflex_reading_holds_the_in_sample_gain_apart():
+    """``reflex_laws.reading``: a gain of +10 points on the standard battery is called in sample
+    and does not make the held-out verdict; only a held-out gain of +10 points drops it."""
+    rl = _bench("reflex_laws")
+
+    def counts(gained, lost, pushes=80):
+        return dict(gained=gained, lost=lost, pushes=pushes)
+
+    out = {"library": dict(standard=counts(9, 0), random=counts(1, 2))}
+    text = rl.reading(out)
+    assert "+11.2 points" in text and "at least the +10" in text and "in sample" in text
+    assert "-1.2 points" in text
+    assert "no law tried here holds pushes it was not built for by +10 points" in text
+    out["library"]["random"] = counts(9, 0)
+    assert "no law tried" not in rl.reading(out)
