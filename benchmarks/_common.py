@@ -135,3 +135,13 @@ def write_section(doc: str, begin: str, end: str, text: str) -> None:
     with open(doc, "w") as fh:
         fh.write(head + begin + text + end + tail)
     print(f"wrote {doc}")
+
+
+def render_page(data_path: str, doc: str, render) -> None:
+    """Write the page ``doc`` as ``render`` makes it from the JSON file ``data_path`` (a
+    script's ``--render-only``: no measurement)."""
+    with open(data_path) as fh:
+        text = render(json.load(fh))
+    with open(doc, "w") as fh:
+        fh.write(text)
+    print(f"wrote {doc}")

@@ -97,7 +97,7 @@ from bipedjax.study.physics_search import episode_loss
 from bipedjax.study.design import DESIGN_DOUBLE_SUPPORT
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from _common import DESIGN_BASELINES, git_commit, meta, write_json  # noqa: E402
+from _common import DESIGN_BASELINES, git_commit, meta, render_page, write_json  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUTPUTS = ("S", "H", "h", "n")
@@ -688,11 +688,7 @@ def main() -> None:
     )
     args = ap.parse_args()
     if args.render_only:
-        with open(args.out) as fh:
-            text = render(json.load(fh))
-        with open(args.doc, "w") as fh:
-            fh.write(text)
-        print(f"wrote {args.doc}")
+        render_page(args.out, args.doc, render)
         return
     if args.quick:
         args.gains, args.screen_steps = [-0.5, 0.5], 4

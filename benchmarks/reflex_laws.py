@@ -60,7 +60,7 @@ from bipedjax.study.design import DESIGN_DOUBLE_SUPPORT
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import feedback_gains as fg  # noqa: E402
-from _common import ROOT, command, git_commit, meta, utc_now, write_json  # noqa: E402
+from _common import ROOT, command, git_commit, meta, render_page, utc_now, write_json  # noqa: E402
 
 SECTIONS = ("library", "linear")
 #: The library's trigger (cm of departure in x or y) and its weight of the phase mismatch (cm
@@ -264,15 +264,11 @@ def library(cfg, fb: dict, tests: dict, threads) -> dict:
             f"library {name}: {out[name]['closed_pushes']} of 80 (open {out[name]['open_pushes']})",
             flush=True,
         )
-    for name, (t_eps, c20, opened) in tests.items():
-        law = LibraryLaw(cfg, p0, lo, hi, c20, lib, len(t_eps))
-        ms = cl.run_closed_loop(w0, cfg, t_eps, law=law, nthread=threads)
-        out[name] = compare(opened, ms, t_eps, law)
-        print(
-            f"library {name}: pushes {out[name]['closed_pushes']} (open "
-            f"{out[name]['open_pushes']}) of {out[name]['pushes']}",
-            flush=True,
+    out.update(
+        walk_tests(
+            "library", lambda c, m: LibraryLaw(cfg, p0, lo, hi, c, lib, m), tests, cfg, w0, threads
         )
+    )
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -331,13 +327,22 @@ def linear(cfg, fb: dict, tests: dict, threads, pop: int, generations: int, m: i
         ),
         a=a[0].tolist(),
     )
-    for name, (t_eps, c20, opened) in tests.items():
-        law = LinearReflex(cfg, p0, lo, hi, c20, a, np.zeros(len(t_eps), int))
-        ms = cl.run_closed_loop(w0, cfg, t_eps, law=law, nthread=threads)
-        out[name] = compare(opened, ms, t_eps, law)
+    law = lambda c, m: LinearReflex(cfg, p0, lo, hi, c, a, np.zeros(m, int))  # noqa: E731
+    out.update(walk_tests("linear", law, tests, cfg, w0, threads))
+    return out
+
+
+def walk_tests(what: str, make_law, tests: dict, cfg, w0, threads) -> dict:
+    """Each of :func:`held_out`'s walks with the law ``make_law(calibration, walks)``: name ->
+    :func:`compare`'s counts."""
+    out = {}
+    for name, (eps, calib, opened) in tests.items():
+        law = make_law(calib, len(eps))
+        ms = cl.run_closed_loop(w0, cfg, eps, law=law, nthread=threads)
+        out[name] = r = compare(opened, ms, eps, law)
         print(
-            f"linear {name}: pushes {out[name]['closed_pushes']} (open "
-            f"{out[name]['open_pushes']}) of {out[name]['pushes']}",
+            f"{what} {name}: pushes {r['closed_pushes']} (open {r['open_pushes']}) of "
+            f"{r['pushes']}",
             flush=True,
         )
     return out
@@ -513,11 +518,7 @@ def main() -> None:
     ap.add_argument("--render-only", action="store_true", help="only write --doc from --out")
     args = ap.parse_args()
     if args.render_only:
-        with open(args.out) as fh:
-            text = render(json.load(fh))
-        with open(args.doc, "w") as fh:
-            fh.write(text)
-        print(f"wrote {args.doc}")
+        render_page(args.out, args.doc, render)
         return
     if args.quick:
         args.pop, args.generations, args.train_pushes = 4, 1, 4
