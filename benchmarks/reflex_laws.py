@@ -75,6 +75,8 @@ POP, GENERATIONS, TRAIN_PUSHES, TRAIN_SEED, TRAIN_STEPS = 12, 20, 32, 2, 10
 BOX_DIV = 10.0
 #: The held-out random pushes: how many, their seed, their walk's steps.
 TEST_PUSHES, TEST_SEED, TEST_STEPS = 80, 1, 20
+#: The pushes near a held cell: its size scaled by these at its phase, its phase plus these.
+NEAR_SIZES, NEAR_PHASES = (0.9, 1.1), (0.02, 0.04)
 
 
 def random_pushes(seed: int, m: int, steps: int, push_step: int) -> list[bt.Episode]:
@@ -355,6 +357,7 @@ def held_out(cfg, fb: dict, threads, quick: bool = False) -> dict:
     sets = {
         "standard": list(bt.standard_battery(0).episodes),
         "random": random_pushes(TEST_SEED, TEST_PUSHES, TEST_STEPS, bt.PUSH_STEP),
+        "near": near_pushes(fb),
     }
     if quick:
         sets = {k: v[::10] for k, v in sets.items()}
@@ -366,10 +369,32 @@ def held_out(cfg, fb: dict, threads, quick: bool = False) -> dict:
     return out
 
 
+def near_pushes(fb: dict) -> list[bt.Episode]:
+    """Pushes near each cell a reaction of the ceiling holds: its size x NEAR_SIZES at its
+    phase, and its phase + NEAR_PHASES at its size, in the battery's walk (step 4 of 20)."""
+    out = []
+    for r in fg.ceiling_summary(fb["ceiling"], fb["oracle"])["held"]:
+        d, ph, v = r["direction"], r["phase"], r["size"]
+        near = [(v * f, ph) for f in NEAR_SIZES] + [(v, ph + dp) for dp in NEAR_PHASES]
+        out += [
+            bt.Episode(
+                "push",
+                TEST_STEPS,
+                push_direction=d,
+                push_step=bt.PUSH_STEP,
+                push_size=float(size),
+                push_phase=float(phase),
+            )
+            for size, phase in near
+        ]
+    return out
+
+
 TESTS = {
     "in_sample": "the oracle's walks of the 80 cells (the library's own)",
     "leave_one_out": "the same, each cell's own entry left out",
     "standard": "the standard battery (20 steps, push in step 4)",
+    "near": "pushes near the cells a reaction holds (size x0.9, x1.1; phase +0.02, +0.04)",
     "random": f"random pushes (seed {TEST_SEED}, step 4 of {TEST_STEPS}), held out",
 }
 
@@ -400,7 +425,14 @@ def render(out: dict) -> str:
         "The method is the script's docstring. The robot is the default one with design's "
         f"double support; the base gait p = {out['p']} cm is docs/FEEDBACK.md's standard "
         "section's best constant gait, the one its ceiling section searched reactions for. "
-        "Open loop: the base gait without a reaction on the same walks. Success: "
+        + (
+            "Sections measured: "
+            + "; ".join(f"{k} {v}" for k, v in out["runs"].items())
+            + " (the header's run is the last). "
+            if out.get("runs")
+            else ""
+        )
+        + "Open loop: the base gait without a reaction on the same walks. Success: "
         "`sim.batch.success`. The target these are read against: docs/DESIGN.md's closed "
         "loop >= open loop + 10 points on the pushes.",
         "",
@@ -433,7 +465,15 @@ def render(out: dict) -> str:
                 f"{st['gained']} and loses {st['lost']}: "
                 f"{100 * (st['gained'] - st['lost']) / st['pushes']:+.1f} points; on the "
                 f"random pushes it was not built for, {rd['gained']} gained, {rd['lost']} "
-                f"lost: {100 * (rd['gained'] - rd['lost']) / rd['pushes']:+.1f} points. Its "
+                f"lost: {100 * (rd['gained'] - rd['lost']) / rd['pushes']:+.1f} points. "
+                + (
+                    f"On the {lib['near']['pushes']} pushes near the cells its reactions hold, "
+                    f"{lib['near']['gained']} gained and {lib['near']['lost']} lost of the "
+                    f"{lib['near']['pushes'] - lib['near']['open_pushes']} the open loop fails. "
+                    if "near" in lib
+                    else ""
+                )
+                + "Its "
                 f"trigger fires in {st['fired_without_push']} of the battery's "
                 f"{st['walks'] - st['pushes']} walks without a push too (a heavier trunk, "
                 "softer servos, friction or a tilted floor move the CoP off the calibration "
@@ -544,6 +584,12 @@ def main() -> None:
         out["linear"] = linear(
             cfg, fb, tests, args.threads, args.pop, args.generations, args.train_pushes
         )
+    runs = out.setdefault("runs", {})
+    if "meta" in out:  # a file of before the per-section stamps
+        for sec in SECTIONS:
+            if sec in out and sec not in runs:
+                runs[sec] = f"{out['meta']['started'][:10]} at commit {out['meta']['commit']}"
+    runs.update({sec: f"{utc_now()[:10]} at commit {git_commit()}" for sec in args.sections})
     out["meta"] = meta(
         argv=sys.argv[1:],
         started=started,
