@@ -225,6 +225,11 @@ def compare(opened: list[dict], closed: list[dict], eps, law) -> dict:
         other_changed=sum(o != c for o, c, p in zip(so, sc, push) if not p),
         fired_without_push=sum(f for f, p in zip(fired, push) if not p),
         fired_pushes=sum(f for f, p in zip(fired, push) if p),
+        **(
+            {"picks": [None if c is None else list(c["cell"]) for c in law.pick]}
+            if hasattr(law, "pick")
+            else {}
+        ),
     )
 
 
@@ -271,6 +276,11 @@ def library(cfg, fb: dict, tests: dict, threads) -> dict:
             "library", lambda c, m: LibraryLaw(cfg, p0, lo, hi, c, lib, m), tests, cfg, w0, threads
         )
     )
+    out["near_home"] = [  # the held cell each near push is near (near_pushes' order)
+        [r["direction"], r["phase"], r["size"]]
+        for r in fg.ceiling_summary(fb["ceiling"], fb["oracle"])["held"]
+        for _ in range(len(NEAR_SIZES) + len(NEAR_PHASES))
+    ]
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -470,6 +480,7 @@ def render(out: dict) -> str:
                     f"On the {lib['near']['pushes']} pushes near the cells its reactions hold, "
                     f"{lib['near']['gained']} gained and {lib['near']['lost']} lost of the "
                     f"{lib['near']['pushes'] - lib['near']['open_pushes']} the open loop fails. "
+                    + _near_picks(lib)
                     if "near" in lib
                     else ""
                 )
@@ -499,6 +510,27 @@ def render(out: dict) -> str:
     return "\n".join(text)
 
 
+def _near_picks(lib: dict) -> str:
+    """What the library picked for the pushes near its held cells (or "" without picks)."""
+    near, home = lib["near"], lib.get("near_home")
+    if "picks" not in near or not home:
+        return ""
+    per = len(NEAR_SIZES) + len(NEAR_PHASES)
+    size_i = [i for i in range(len(home)) if i % per < len(NEAR_SIZES)]
+    phase_i = [i for i in range(len(home)) if i % per >= len(NEAR_SIZES)]
+    right = lambda idx: sum(near["picks"][i] == home[i] for i in idx)  # noqa: E731
+    small = sum(
+        near["picks"][i] is not None and near["picks"][i][2] == min(bt.PUSH_SIZES) for i in phase_i
+    )
+    return (
+        f"For the size neighbours it picked the cell they are near in {right(size_i)} of "
+        f"{len(size_i)}, for the phase neighbours in {right(phase_i)} of {len(phase_i)}; "
+        f"{small} of these picked a cell of {min(bt.PUSH_SIZES):g} cm/s (the departure at the "
+        "trigger is about the threshold whatever the push's size, and a push later in the "
+        "step triggers later, as a smaller one does). "
+    )
+
+
 def reading(out: dict) -> str:
     """What the laws' counts say against the target (also docs/DESIGN.md's sentence)."""
     parts = []
@@ -514,6 +546,14 @@ def reading(out: dict) -> str:
             + " the +10 of the target, but these are the very cells its reactions were "
             f"searched for (in sample); on random pushes it was not built for it gets "
             f"{pts(rd):+.1f} points"
+            + (
+                f", and of the {lib['near']['pushes'] - lib['near']['open_pushes']} pushes near "
+                "those cells (a tenth larger or smaller, or 0.02-0.04 of a step later) that "
+                f"the open loop fails it holds {lib['near']['gained']}"
+                f" ({lib['near']['lost']} lost)"
+                if "near" in lib
+                else ""
+            )
         )
     if lin and "standard" in lin and "random" in lin:
         st, rd = lin["standard"], lin["random"]
