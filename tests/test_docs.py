@@ -425,3 +425,25 @@ def test_reflex_reading_holds_the_in_sample_gain_apart():
     assert "no law tried here holds pushes it was not built for by +10 points" in text
     out["library"]["random"] = counts(9, 0)
     assert "no law tried" not in rl.reading(out)
+
+
+def test_reflex_near_picks_are_counted_by_neighbour_kind():
+    """``reflex_laws._near_picks``: the size neighbours and the phase neighbours of a held cell
+    are told apart by their place in ``near_pushes``' order; a pick counts when it is that
+    cell, and the phase neighbours' picks of the smallest push size are counted."""
+    rl = _bench("reflex_laws")
+    home = [["back", 0.25, 20.0]] * 4 + [["right", 0.5, 30.0]] * 4
+    picks = [
+        ["back", 0.25, 20.0],  # size x0.9: right
+        ["back", 0.25, 30.0],  # size x1.1: wrong
+        ["back", 0.25, 5.0],  # phase +0.02: wrong, smallest size
+        ["back", 0.25, 20.0],  # phase +0.04: right
+        ["right", 0.5, 30.0],
+        ["right", 0.5, 30.0],
+        ["right", 0.5, 5.0],
+        None,
+    ]
+    text = rl._near_picks({"near": {"picks": picks}, "near_home": home})
+    assert "near in 3 of 4, for the phase neighbours in 1 of 4; 2 of these picked a cell of 5" in (
+        text
+    )
