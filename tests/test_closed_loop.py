@@ -175,6 +175,8 @@ def test_a_law_with_state_gets_what_the_network_gets():
         np.testing.assert_array_equal(b["control"], a["control"])
     with pytest.raises(ValueError, match="gait_params and law"):
         cl.run_closed_loop(w, CFG, eps, SC, gait_params=sched, law=narx_law)
+    with pytest.raises(ValueError, match=r"law.*shape \(2, 3\).*allowed a finite array"):
+        cl.run_closed_loop(w, CFG, eps, SC, law=lambda rows, s, k, cop: np.zeros((len(rows), 3)))
 
 
 def test_measured_cop_in_the_support_frame():

@@ -332,7 +332,16 @@ def run_closed_loop(
             else:
                 zx, zy = regressor(rows, s, k)
                 p = np.broadcast_to(np.asarray(p_first, np.float32)[:1], (b, 4)).copy()
-                p[rows] = np.asarray(law(rows, s, k, np.stack([zx, zy], axis=1)), np.float32)
+                got = np.asarray(law(rows, s, k, np.stack([zx, zy], axis=1)), np.float32)
+                if got.shape != (len(rows), 4) or not np.all(np.isfinite(got)):
+                    raise ParamError(
+                        "law",
+                        got.shape,
+                        f"allowed a finite array of shape ({len(rows)}, 4) (the walking "
+                        "episodes, (S, H, h, n)), cm",
+                        shown=f"step {s}, sample {k}: shape {got.shape}",
+                    )
+                p[rows] = got
             th = np.asarray(_gait_rows(p, np.float32(tk[k]), config), np.float64)[rows]
             if not np.all(np.isfinite(th)):
                 raise ValueError(
