@@ -568,7 +568,7 @@ def reading(out: dict) -> str:
     return (
         "; ".join(parts)
         + ". A reaction found on the robot for a push holds that push; no law tried here "
-        "holds pushes it was not built for by +10 points."
+        "holds pushes drawn at random, which it was not built for, by +10 points."
         if all(
             100 * (r["random"]["gained"] - r["random"]["lost"]) / r["random"]["pushes"] < 10
             for r in (lib, lin)

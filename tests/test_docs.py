@@ -422,7 +422,9 @@ def test_reflex_reading_holds_the_in_sample_gain_apart():
     text = rl.reading(out)
     assert "+11.2 points" in text and "at least the +10" in text and "in sample" in text
     assert "-1.2 points" in text
-    assert "no law tried here holds pushes it was not built for by +10 points" in text
+    assert "no law tried here holds pushes drawn at random, which it was not built for, by +10" in (
+        text
+    )
     out["library"]["random"] = counts(9, 0)
     assert "no law tried" not in rl.reading(out)
 
