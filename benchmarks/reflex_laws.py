@@ -80,21 +80,9 @@ NEAR_SIZES, NEAR_PHASES = (0.9, 1.1), (0.02, 0.04)
 
 
 def random_pushes(seed: int, m: int, steps: int, push_step: int) -> list[bt.Episode]:
-    """``m`` pushes drawn (seeded): a uniform direction, size in [0, 45] cm/s, phase in [0, 1)
-    of step ``push_step`` (the ranges of :func:`bipedjax.sim.battery.random_battery`)."""
-    rng = np.random.default_rng(seed)
-    top = max(bt.PUSH_SIZES)
-    return [
-        bt.Episode(
-            "push",
-            steps,
-            push_direction=list(bt.DIRECTIONS)[int(rng.integers(4))],
-            push_step=push_step,
-            push_size=float(rng.uniform(0, top)),
-            push_phase=float(rng.uniform(0, 1)),
-        )
-        for _ in range(m)
-    ]
+    """``m`` pushes drawn (seeded) as :func:`bipedjax.sim.battery.random_battery` draws them,
+    in step ``push_step``."""
+    return list(bt.random_pushes(m, seed, steps, push_step))
 
 
 class _Base:

@@ -342,3 +342,17 @@ def test_cli_runs_and_bad_input_exits_2(tmp_path, capsys):
     assert list(res["gaits"]) == ["zero weights"]
     assert len(res["gaits"]["zero weights"]["episodes"]) == 1
     assert (out / "walk.json").exists() and "zero weights: success" in capsys.readouterr().out
+
+
+def test_random_pushes_are_random_batterys_pushes():
+    """``random_pushes`` draws its pushes as ``random_battery`` draws its own (the same rng
+    calls per push, one helper): seeded, in the standard ranges, in the step asked for."""
+    a = bt.random_pushes(6, seed=3, steps=10, push_step=2)
+    assert a == bt.random_pushes(6, seed=3, steps=10, push_step=2)
+    assert a != bt.random_pushes(6, seed=4, steps=10, push_step=2)
+    for e in a:
+        assert e.kind == "push" and e.steps == 10 and e.push_step == 2
+        assert 0 <= e.push_size <= max(bt.PUSH_SIZES) and 0 <= e.push_phase < 1
+    assert {e.push_step for e in bt.random_pushes(4, steps=20)} == {bt.PUSH_STEP}
+    with pytest.raises(ValueError, match="episodes"):
+        bt.random_pushes(0)

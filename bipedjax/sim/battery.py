@@ -30,6 +30,7 @@ __all__ = [
     "battery",
     "quick_battery",
     "random_battery",
+    "random_pushes",
     "select_battery",
     "standard_battery",
 ]
@@ -360,6 +361,31 @@ def _check_seed_steps(seed, steps) -> None:
         raise ParamError("steps", steps, "allowed an integer >= 1")
 
 
+def _draw_push(rng: np.random.Generator, steps: int, push_step: int) -> Episode:
+    """One push of the standard ranges: a uniform direction, size uniform in
+    [0, max(PUSH_SIZES)] cm/s, phase uniform in [0, 1) of step ``push_step``."""
+    d = list(DIRECTIONS)[int(rng.integers(4))]
+    return Episode(
+        "push",
+        steps,
+        push_direction=d,
+        push_step=push_step,
+        push_size=float(rng.uniform(0, max(PUSH_SIZES))),
+        push_phase=float(rng.uniform(0, 1)),
+    )
+
+
+def random_pushes(n: int, seed: int = 0, steps: int = 20, push_step: int | None = None):
+    """``n`` pushes drawn (seeded) as :func:`random_battery` draws its pushes, in step
+    ``push_step`` (default its own: min(PUSH_STEP, steps // 2)); a tuple of episodes."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ParamError("episodes", n, "allowed an integer >= 1")
+    _check_seed_steps(seed, steps)
+    rng = np.random.default_rng(seed)
+    ps = _push_step(steps) if push_step is None else push_step
+    return tuple(_draw_push(rng, steps, ps) for _ in range(int(n)))
+
+
 def random_battery(n: int, seed: int = 0, steps: int = 20) -> Battery:
     """``n`` episodes drawn (seeded) from the standard ranges: each a uniformly chosen
     disturbance of :data:`KINDS`, its size uniform in the standard battery's range (pushes in
@@ -373,17 +399,7 @@ def random_battery(n: int, seed: int = 0, steps: int = 20) -> Battery:
     for _ in range(int(n)):
         k = KINDS[int(rng.integers(len(KINDS)))]
         if k == "push":
-            d = list(DIRECTIONS)[int(rng.integers(4))]
-            eps.append(
-                Episode(
-                    k,
-                    steps,
-                    push_direction=d,
-                    push_step=ps,
-                    push_size=float(rng.uniform(0, max(PUSH_SIZES))),
-                    push_phase=float(rng.uniform(0, 1)),
-                )
-            )
+            eps.append(_draw_push(rng, steps, ps))
         elif k == "trunk_mass":
             eps.append(Episode(k, steps, trunk_mass_scale=float(rng.uniform(0.7, 1.6))))
         elif k == "link_mass":
